@@ -1,0 +1,1 @@
+"""ift-ros: testbed emulator and IFT tuner for high-precision motion stages."""

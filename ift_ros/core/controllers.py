@@ -1,0 +1,309 @@
+"""The stage controller: feedback ``C_fb = C_PID C_LP prod N_i`` (paper 1 eqs. 28-30), acceleration/velocity
+feedforward (paper 2 ``F(s) = rho1 s^2 + rho2 s``) and force-ripple compensation (paper 2 section IV.A).
+
+Parameters are one frozen, self-validating object (:class:`ControllerParams`); :func:`realise` turns it into the
+discrete filter the 10 kHz loop runs (:class:`ControllerRealisation`).
+
+Discretisation (stated, and relied on by the IFT filters)
+--------------------------------------------------------
+* ``C_PID C_LP`` is discretised as one rational function with plain Tustin (``K = 2/Ts``, no prewarp). The
+  integrator is kept as its own section ``(Ts/2)(1 + z^-1)/(1 - z^-1)``.
+* Each notch is discretised with Tustin prewarped at its zero frequency ``fz_hz``, so the notch sits exactly at
+  ``fz_hz``.
+* Because ``K`` of the PID group does not depend on ``rho``, ``C_m(z) = (1/C(z)) dC(z)/drho_m`` (eq. 22) equals
+  the plain-Tustin image of the continuous ``(1/C_PID) dC_PID/drho_m``: the filters are exact, not approximate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ift_ros.core.lti import FloatArray, ComplexArray, biquad_from_z, sos_response, tustin, tustin_k
+from ift_ros.core.plants import TS_DEFAULT_S
+from ift_ros.errors import InvalidParameterError
+
+TWO_PI = 2.0 * math.pi
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(name, value, "must be a number") from None
+    if not math.isfinite(v):
+        raise InvalidParameterError(name, value, "must be finite")
+    return v
+
+
+def _in_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = True, unit: str = "") -> float:
+    v = _finite(name, value)
+    ok_lo = v > lo if lo_open else v >= lo
+    if not ok_lo or not v < hi:
+        bracket = "(" if lo_open else "["
+        raise InvalidParameterError(name, value, f"must lie in {bracket}{lo:g}, {hi:g}){unit}")
+    return v
+
+
+@dataclass(frozen=True)
+class LowPass:
+    """Second-order low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)`` (eq. 29)."""
+
+    f_hz: float
+    zeta: float
+
+    def validated(self, nyquist_hz: float, prefix: str = "lp") -> LowPass:
+        _in_range(f"{prefix}_f_hz", self.f_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
+        _in_range(f"{prefix}_zeta", self.zeta, 0.0, 10.0)
+        return self
+
+
+@dataclass(frozen=True)
+class Notch:
+    """Notch ``(wp/wz) (s^2 + 2 zz wz s + wz^2) / (s^2 + 2 zp wp s + wp^2)`` (eq. 30), frequencies in Hz.
+
+    ``zeta_z > 0`` is required so the filter stays invertible (the feedforward tuners filter by ``1/C``).
+    """
+
+    fz_hz: float
+    zeta_z: float
+    fp_hz: float
+    zeta_p: float
+
+    def validated(self, nyquist_hz: float, prefix: str) -> Notch:
+        _in_range(f"{prefix}.fz_hz", self.fz_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
+        _in_range(f"{prefix}.fp_hz", self.fp_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
+        _in_range(f"{prefix}.zeta_z", self.zeta_z, 0.0, 10.0)
+        _in_range(f"{prefix}.zeta_p", self.zeta_p, 0.0, 10.0)
+        return self
+
+
+@dataclass(frozen=True)
+class RippleCompensation:
+    """Paper 2's additive force-ripple compensation (section IV.A)::
+
+        F_fr(t) = kc v(t) [sum_k a_k sin(k w0 r(t)) + sum_k b_k cos(k w0 r(t)) + gamma0 + gamma1 r(t)]
+
+    with ``r``, ``v`` the reference position (m) and velocity (m/s).
+
+    Attributes
+    ----------
+    kc : float
+        Gain from reference velocity to the approximated controller output, N s/m.
+    w0_rad_per_m : float
+        Spatial fundamental of the ripple, rad/m (known beforehand, e.g. from the magnet pitch).
+    a, b : tuple of float, length n_harmonics
+        Sine and cosine coefficients (dimensionless).
+    gamma0 : float
+        Offset term (dimensionless). ``gamma1`` : slope term, 1/m.
+    """
+
+    kc: float = 1.0
+    w0_rad_per_m: float = 1.0
+    a: tuple[float, ...] = ()
+    b: tuple[float, ...] = ()
+    gamma0: float = 0.0
+    gamma1: float = 0.0
+
+    def validated(self) -> RippleCompensation:
+        _finite("ripple_kc", self.kc)
+        _in_range("ripple_w0_rad_per_m", self.w0_rad_per_m, 0.0, 1e9, unit=" rad/m")
+        if len(self.a) != len(self.b):
+            raise InvalidParameterError(
+                "ripple_b", list(self.b), f"must have the same length as ripple_a ({len(self.a)})"
+            )
+        if len(self.a) > 32:
+            raise InvalidParameterError("ripple_a", list(self.a), "at most 32 harmonics")
+        for i, (ak, bk) in enumerate(zip(self.a, self.b, strict=True)):
+            _finite(f"ripple_a[{i}]", ak)
+            _finite(f"ripple_b[{i}]", bk)
+        _finite("ripple_gamma0", self.gamma0)
+        _finite("ripple_gamma1", self.gamma1)
+        return self
+
+    @property
+    def theta(self) -> FloatArray:
+        """The tuned vector ``[a_1..a_n, b_1..b_n, gamma0, gamma1]``."""
+        return np.array([*self.a, *self.b, self.gamma0, self.gamma1], dtype=float)
+
+    def with_theta(self, theta: Sequence[float]) -> RippleCompensation:
+        n = len(self.a)
+        th = [float(x) for x in theta]
+        if len(th) != 2 * n + 2:
+            raise InvalidParameterError("theta", th, f"needs {2 * n + 2} values (a, b, gamma0, gamma1)")
+        return replace(self, a=tuple(th[:n]), b=tuple(th[n : 2 * n]), gamma0=th[2 * n], gamma1=th[2 * n + 1])
+
+    def basis(self, r_m: FloatArray, v_m_s: FloatArray) -> FloatArray:
+        """Regressors of ``F_fr`` with respect to ``theta``, shape (len(theta), N), in N per unit parameter."""
+        n = len(self.a)
+        out = np.empty((2 * n + 2, len(r_m)))
+        scale = self.kc * v_m_s
+        for k in range(1, n + 1):
+            out[k - 1] = scale * np.sin(k * self.w0_rad_per_m * r_m)
+            out[n + k - 1] = scale * np.cos(k * self.w0_rad_per_m * r_m)
+        out[2 * n] = scale
+        out[2 * n + 1] = scale * r_m
+        return out
+
+    def force(self, r_m: FloatArray, v_m_s: FloatArray) -> FloatArray:
+        """``F_fr(t)`` in N, shape (N,)."""
+        return np.asarray(self.theta @ self.basis(r_m, v_m_s))
+
+
+FEEDBACK_RHO_NAMES = ("kp", "fd_hz", "fi_hz")
+FEEDFORWARD_RHO_NAMES = ("ff_acc", "ff_vel")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Every parameter of the stage controller; validates itself on construction.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain in N/m.
+    fd_hz : float
+        Derivative corner ``wd / 2 pi`` in Hz.
+    fi_hz : float
+        Integrator corner ``wi / 2 pi`` in Hz.
+    lowpass : LowPass
+        Roll-off, required so the PID is realisable.
+    notches : tuple of Notch
+    ff_acc : float
+        Feedforward gain on the reference acceleration, N s^2/m (a mass; paper 2's rho1 in input units).
+    ff_vel : float
+        Feedforward gain on the reference velocity, N s/m (paper 2's rho2).
+    ripple : RippleCompensation or None
+    ts_s : float
+        Sample time in s.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the first bad parameter and its allowed range.
+    """
+
+    kp: float
+    fd_hz: float
+    fi_hz: float
+    lowpass: LowPass
+    notches: tuple[Notch, ...] = ()
+    ff_acc: float = 0.0
+    ff_vel: float = 0.0
+    ripple: RippleCompensation | None = None
+    ts_s: float = TS_DEFAULT_S
+    extra: dict[str, float] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        _in_range("ts_s", self.ts_s, 0.0, 1.0, unit=" s")
+        nyq = 0.5 / self.ts_s
+        _in_range("kp", self.kp, 0.0, 1e12, unit=" N/m")
+        _in_range("fd_hz", self.fd_hz, 0.0, nyq, unit=" Hz (below Nyquist)")
+        _in_range("fi_hz", self.fi_hz, 0.0, nyq, unit=" Hz (below Nyquist)")
+        if not isinstance(self.lowpass, LowPass):
+            raise InvalidParameterError("lowpass", self.lowpass, "a LowPass is required (the PID needs a roll-off)")
+        self.lowpass.validated(nyq)
+        if len(self.notches) > 16:
+            raise InvalidParameterError("notches", len(self.notches), "at most 16 notches")
+        for i, n in enumerate(self.notches):
+            n.validated(nyq, f"notch{i + 1}")
+        _in_range("ff_acc", self.ff_acc, -1e9, 1e9, lo_open=False)
+        _in_range("ff_vel", self.ff_vel, -1e9, 1e9, lo_open=False)
+        if self.ripple is not None:
+            self.ripple.validated()
+
+    # -- parameter vectors the tuners work on -------------------------------------------------------------
+    @property
+    def rho_feedback(self) -> FloatArray:
+        """``[kp, fd_hz, fi_hz]``, paper 1's rho."""
+        return np.array([self.kp, self.fd_hz, self.fi_hz])
+
+    def with_feedback(self, rho: Sequence[float]) -> ControllerParams:
+        r = list(rho)
+        if len(r) != 3:
+            raise InvalidParameterError("rho", r, "needs 3 values [kp, fd_hz, fi_hz]")
+        return replace(self, kp=float(r[0]), fd_hz=float(r[1]), fi_hz=float(r[2]))
+
+    @property
+    def rho_feedforward(self) -> FloatArray:
+        """``[ff_acc, ff_vel]``, paper 2's rho."""
+        return np.array([self.ff_acc, self.ff_vel])
+
+    def with_feedforward(self, rho: Sequence[float]) -> ControllerParams:
+        r = list(rho)
+        if len(r) != 2:
+            raise InvalidParameterError("rho", r, "needs 2 values [ff_acc, ff_vel]")
+        return replace(self, ff_acc=float(r[0]), ff_vel=float(r[1]))
+
+    def with_ripple_theta(self, theta: Sequence[float]) -> ControllerParams:
+        if self.ripple is None:
+            raise InvalidParameterError("ripple", None, "no ripple compensation is configured")
+        return replace(self, ripple=self.ripple.with_theta(theta))
+
+
+@dataclass(frozen=True)
+class ControllerRealisation:
+    """The discrete controller the loop runs.
+
+    Attributes
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+        ``C_fb(z)`` as second-order sections, error (m) to force (N).
+    params : ControllerParams
+        What it was realised from (feedforward gains and ripple compensation are applied by the simulator).
+    """
+
+    sos: FloatArray
+    params: ControllerParams
+    discretisation: str = "tustin (PID x LP, no prewarp); notches tustin prewarped at fz"
+
+    @property
+    def ts_s(self) -> float:
+        return self.params.ts_s
+
+    def response(self, f_hz: FloatArray) -> ComplexArray:
+        """``C_fb(exp(j w ts))`` in N/m at ``f_hz``."""
+        return sos_response(self.sos, f_hz, self.ts_s)
+
+
+def _pid_lp_continuous(p: ControllerParams) -> tuple[FloatArray, FloatArray]:
+    """Numerator and denominator (descending s) of ``C_PID C_LP`` without the integrator's ``1/s``."""
+    wd, wi = TWO_PI * p.fd_hz, TWO_PI * p.fi_hz
+    wl, zl = TWO_PI * p.lowpass.f_hz, p.lowpass.zeta
+    num = p.kp * wl**2 / wd * np.array([1.0, wd, wd * wi])
+    den = np.array([1.0, 2.0 * zl * wl, wl**2])
+    return num, den
+
+
+def realise(p: ControllerParams) -> ControllerRealisation:
+    """Discretise the feedback controller into second-order sections (see the module docstring)."""
+    k = tustin_k(p.ts_s)
+    num, den = _pid_lp_continuous(p)
+    rows = [biquad_from_z(*tustin(num, den, k))]
+    rows.append(biquad_from_z(np.array([p.ts_s / 2.0, p.ts_s / 2.0]), np.array([1.0, -1.0])))  # 1/s
+    for n in p.notches:
+        wz, wp = TWO_PI * n.fz_hz, TWO_PI * n.fp_hz
+        nn = (wp / wz) * np.array([1.0, 2.0 * n.zeta_z * wz, wz**2])
+        nd = np.array([1.0, 2.0 * n.zeta_p * wp, wp**2])
+        rows.append(biquad_from_z(*tustin(nn, nd, tustin_k(p.ts_s, n.fz_hz))))
+    return ControllerRealisation(np.array(rows), p)
+
+
+def feedback_gradient_filters(p: ControllerParams) -> FloatArray:
+    """The IFT filters ``C_m = (1/C_fb) dC_fb/drho_m`` (eq. 22) for ``rho = [kp, fd_hz, fi_hz]``.
+
+    Returns
+    -------
+    ndarray, shape (3, 1, 6)
+        One single-section sos per parameter; units 1/(unit of rho_m). All are stable for kp, fd, fi > 0.
+    """
+    k = tustin_k(p.ts_s)
+    wd, wi = TWO_PI * p.fd_hz, TWO_PI * p.fi_hz
+    pid_den = np.array([1.0, wd, wd * wi])
+    c_kp = biquad_from_z(np.array([1.0 / p.kp]), np.array([1.0]))
+    c_fd = biquad_from_z(*tustin(np.array([-TWO_PI / wd, 0.0, 0.0]), pid_den, k))
+    c_fi = biquad_from_z(*tustin(np.array([TWO_PI * wd]), pid_den, k))
+    return np.array([[c_kp], [c_fd], [c_fi]])

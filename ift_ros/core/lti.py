@@ -1,0 +1,219 @@
+"""Linear time-invariant building blocks: continuous rational functions, their discretisation, and discrete
+filters as second-order sections.
+
+Conventions
+-----------
+* Continuous polynomials are coefficient arrays in *descending* powers of ``s`` (as ``numpy.polyval``).
+* Discrete polynomials are coefficient arrays in *ascending* powers of ``z^-1`` (as ``scipy.signal.lfilter``).
+* A cascade of second-order sections is an array of shape ``(n_sections, 6)`` with rows
+  ``[b0, b1, b2, 1, a1, a2]`` (scipy's ``sos`` layout).
+
+Tustin's map ``s = K (1 - z^-1) / (1 + z^-1)`` is a substitution, so the Tustin image of a product is the product
+of the Tustin images when all factors use the same ``K``. The controller relies on this so that the IFT filters
+``C_m = (1/C) dC/drho_m`` are exact in discrete time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal as sig
+from numpy.typing import NDArray
+
+from ift_ros.errors import InvalidParameterError
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+
+def tustin_k(ts_s: float, prewarp_hz: float | None = None) -> float:
+    """Return Tustin's ``K`` so that ``s = K (1 - z^-1)/(1 + z^-1)``.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sample time in s.
+    prewarp_hz : float, optional
+        Frequency in Hz at which the discrete response matches the continuous one exactly. ``None`` gives
+        plain Tustin, ``K = 2 / ts_s``.
+    """
+    if prewarp_hz is None:
+        return 2.0 / ts_s
+    w = 2.0 * np.pi * prewarp_hz
+    if not 0.0 < w * ts_s < np.pi:
+        raise InvalidParameterError("prewarp_hz", prewarp_hz, f"must lie in (0, {0.5 / ts_s:g}) Hz")
+    return float(w / np.tan(w * ts_s / 2.0))
+
+
+def tustin(num_s: FloatArray, den_s: FloatArray, k: float) -> tuple[FloatArray, FloatArray]:
+    """Map a proper continuous rational function to ``z^-1`` polynomials with Tustin's substitution.
+
+    Parameters
+    ----------
+    num_s, den_s : array_like, shape (n+1,), (m+1,)
+        Descending powers of ``s``; ``n <= m`` is not required (an improper function gives a discrete
+        function with poles at ``z = -1``).
+    k : float
+        Tustin's constant from :func:`tustin_k`.
+
+    Returns
+    -------
+    num_z, den_z : ndarray, shape (N+1,)
+        Ascending powers of ``z^-1`` with ``N = max(n, m)``, normalised so ``den_z[0] == 1``.
+    """
+    num_s = np.atleast_1d(np.asarray(num_s, dtype=float))
+    den_s = np.atleast_1d(np.asarray(den_s, dtype=float))
+    order = max(len(num_s), len(den_s)) - 1
+    one_minus = np.polynomial.Polynomial([1.0, -1.0])  # in q = z^-1
+    one_plus = np.polynomial.Polynomial([1.0, 1.0])
+
+    def _map(p: FloatArray) -> FloatArray:
+        deg = len(p) - 1
+        acc = np.polynomial.Polynomial([0.0])
+        for i, c in enumerate(p[::-1]):  # c multiplies s^i
+            if i > deg:
+                break
+            acc = acc + c * (k**i) * one_minus**i * one_plus ** (order - i)
+        coef = np.zeros(order + 1)
+        coef[: len(acc.coef)] = acc.coef
+        return coef
+
+    nz, dz = _map(num_s), _map(den_s)
+    if dz[0] == 0.0:
+        raise InvalidParameterError("den_s", den_s.tolist(), "Tustin image has a zero leading coefficient")
+    return nz / dz[0], dz / dz[0]
+
+
+def biquad_from_z(num_z: FloatArray, den_z: FloatArray) -> FloatArray:
+    """Pad ``z^-1`` polynomials of order <= 2 into one sos row ``[b0, b1, b2, 1, a1, a2]``."""
+    b = np.zeros(3)
+    a = np.zeros(3)
+    b[: len(num_z)] = num_z
+    a[: len(den_z)] = den_z
+    if a[0] != 1.0:
+        b, a = b / a[0], a / a[0]
+    return np.concatenate([b, a])
+
+
+def sos_response(sos: FloatArray, f_hz: FloatArray, ts_s: float) -> ComplexArray:
+    """Frequency response of a cascade of sections at ``f_hz``.
+
+    Returns
+    -------
+    ndarray of complex, shape (len(f_hz),)
+    """
+    if len(sos) == 0:
+        return np.ones(np.shape(f_hz), dtype=complex)
+    _, h = sig.sosfreqz(sos, worN=np.asarray(f_hz, dtype=float), fs=1.0 / ts_s)
+    return np.asarray(h, dtype=complex)
+
+
+def sos_is_stable(sos: FloatArray, *, margin: float = 0.0) -> bool:
+    """True when every section's poles lie strictly inside the circle of radius ``1 - margin``."""
+    for row in np.atleast_2d(sos):
+        poles = np.roots(row[3:])
+        if poles.size and np.max(np.abs(poles)) >= 1.0 - margin:
+            return False
+    return True
+
+
+def sos_inverse(sos: FloatArray) -> FloatArray:
+    """Causal stable inverse of a minimum-phase cascade, ``1/H``.
+
+    Zeros exactly on ``z = -1`` (Tustin's image of zeros at infinity) cannot be inverted; each factor
+    ``(1 + z^-1)`` is replaced by its DC gain ``2`` so the inverse stays bounded. This changes the response only
+    near the Nyquist frequency; the low-frequency signals that the tuners filter are unaffected.
+
+    Raises
+    ------
+    InvalidParameterError
+        If a zero lies outside the unit circle (the inverse would be unstable).
+    """
+    rows = []
+    for row in np.atleast_2d(sos):
+        b = np.trim_zeros(row[:3], "b")
+        roots = np.roots(b) if len(b) > 1 else np.array([])
+        kept = []
+        gain = b[0]
+        for r in roots:
+            if abs(r + 1.0) < 1e-6:
+                gain *= 2.0  # (1 + z^-1) -> its DC gain
+            elif abs(r) >= 1.0:
+                raise InvalidParameterError("sos", row.tolist(), "zero outside the unit circle, no stable inverse")
+            else:
+                kept.append(r)
+        new_den = np.real(np.poly(kept)) if kept else np.array([1.0])
+        rows.append(biquad_from_z(row[3:] / gain, new_den))
+    return np.array(rows)
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """Discrete state-space model ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    Attributes
+    ----------
+    a : ndarray, shape (n, n)
+    b : ndarray, shape (n,)
+    c : ndarray, shape (n,)
+    d : float
+    ts_s : float
+        Sample time in s.
+    """
+
+    a: FloatArray
+    b: FloatArray
+    c: FloatArray
+    d: float
+    ts_s: float
+
+    @property
+    def order(self) -> int:
+        return int(self.a.shape[0])
+
+    def response(self, f_hz: FloatArray) -> ComplexArray:
+        """Frequency response ``C (zI - A)^-1 B + D`` at ``z = exp(j 2 pi f ts)``, shape (len(f_hz),)."""
+        z = np.exp(1j * 2.0 * np.pi * np.asarray(f_hz, dtype=float) * self.ts_s)
+        eye = np.eye(self.order)
+        out = np.empty(z.shape, dtype=complex)
+        for i, zi in enumerate(z):
+            out[i] = self.c @ np.linalg.solve(zi * eye - self.a, self.b) + self.d
+        return out
+
+
+def ss_from_z(num_z: FloatArray, den_z: FloatArray, ts_s: float) -> StateSpace:
+    """Controllable-canonical state-space realisation of ``num(z^-1)/den(z^-1)``.
+
+    With ``H = (b0 + b1 q + ... + bn q^n) / (1 + a1 q + ... + an q^n)``, ``q = z^-1``:
+    ``A = [[-a1 ... -an], [I 0]]``, ``B = e1``, ``C = [b_i - a_i b0]``, ``D = b0``.
+    """
+    num_z = np.asarray(num_z, dtype=float)
+    den_z = np.asarray(den_z, dtype=float)
+    n = max(len(num_z), len(den_z))
+    b = np.zeros(n)
+    a = np.zeros(n)
+    b[: len(num_z)] = num_z
+    a[: len(den_z)] = den_z
+    if a[0] == 0.0:
+        raise InvalidParameterError("den_z", den_z.tolist(), "leading coefficient must be non-zero")
+    b, a = b / a[0], a / a[0]
+    order = n - 1
+    am = np.zeros((order, order))
+    am[0, :] = -a[1:]
+    am[1:, :-1] = np.eye(order - 1)
+    bm = np.zeros(order)
+    bm[0] = 1.0
+    cm = b[1:] - a[1:] * b[0]
+    return StateSpace(am, bm, cm, float(b[0]), ts_s)
+
+
+def zoh_from_s(num_s: FloatArray, den_s: FloatArray, ts_s: float) -> StateSpace:
+    """Zero-order-hold discretisation of a continuous transfer function (descending powers of ``s``)."""
+    num_s = np.atleast_1d(np.asarray(num_s, dtype=float))
+    den_s = np.atleast_1d(np.asarray(den_s, dtype=float))
+    if len(num_s) > len(den_s):
+        raise InvalidParameterError("num_s", num_s.tolist(), "the transfer function must be proper")
+    am, bm, cm, dm = sig.tf2ss(num_s, den_s)
+    ad, bd, cd, dd, _ = sig.cont2discrete((am, bm, cm, dm), ts_s, method="zoh")
+    return StateSpace(np.asarray(ad), np.asarray(bd).ravel(), np.asarray(cd).ravel(), float(np.squeeze(dd)), ts_s)

@@ -1,0 +1,126 @@
+"""The emulated testbed: a plant the tuner never sees, its disturbances, a reference, and the controller that
+is currently applied. It runs experiments and returns traces, as a real stage would.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple
+from ift_ros.core.feedforward import feedforward_force
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.plants import DiscretePlant
+from ift_ros.core.simulate import Interlocks, LoopInputs, simulate
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.errors import InvalidParameterError
+
+
+@dataclass(frozen=True)
+class StageModel:
+    """Everything physical about an emulated stage (what a real testbed hides)."""
+
+    plant: DiscretePlant
+    disturbance: DisturbanceModel = field(default_factory=DisturbanceModel)
+    ripple: ForceRipple | None = None
+    cable: CableForce | None = None
+    interlocks: Interlocks = field(default_factory=Interlocks)
+
+    @property
+    def ts_s(self) -> float:
+        return self.plant.ts_s
+
+
+class SimulatedTestbed:
+    """An in-process stage: runs experiments with the applied controller.
+
+    Parameters
+    ----------
+    stage : StageModel
+    trajectory : JerkProfile
+        The reference used by every tuning experiment.
+    controller : ControllerParams
+        Initially applied controller.
+    """
+
+    def __init__(self, stage: StageModel, trajectory: JerkProfile, controller: ControllerParams) -> None:
+        if abs(controller.ts_s - stage.ts_s) > 1e-15:
+            raise InvalidParameterError("ts_s", controller.ts_s, f"must equal the plant's {stage.ts_s}")
+        self.stage = stage
+        self.trajectory = trajectory
+        self._params = controller
+        self._real = realise(controller)
+        self.version = 1
+        self.experiments_run = 0
+
+    # -- controller ---------------------------------------------------------------------------------------
+    @property
+    def controller(self) -> ControllerParams:
+        return self._params
+
+    @property
+    def realisation(self) -> ControllerRealisation:
+        return self._real
+
+    def apply(self, params: ControllerParams) -> None:
+        """Apply a controller (already validated by construction)."""
+        self._real = realise(params)
+        self._params = params
+        self.version += 1
+
+    # -- experiments --------------------------------------------------------------------------------------
+    def time_grid(self, duration_s: float | None = None) -> FloatArray:
+        d = self.trajectory.duration_s if duration_s is None or duration_s <= 0.0 else duration_s
+        n = int(round(d / self.stage.ts_s)) + 1
+        return np.arange(n) * self.stage.ts_s
+
+    def run(
+        self,
+        *,
+        experiment_id: int,
+        kind: str = "nominal",
+        u_aux_m: FloatArray | None = None,
+        duration_s: float | None = None,
+        reference: bool = True,
+    ) -> Trace:
+        """Run one experiment on the tuning reference (or at standstill with ``reference=False``).
+
+        Parameters
+        ----------
+        experiment_id : int
+            Selects the disturbance realisation; reusing an id reproduces the experiment exactly.
+        u_aux_m : ndarray, shape (N,), optional
+            Auxiliary input added at the error summation (experiment II uses ``e_I``).
+        """
+        t = self.time_grid(duration_s)
+        n = len(t)
+        if u_aux_m is None:
+            u_aux = np.zeros(n)
+        else:
+            u_aux = np.asarray(u_aux_m, dtype=float)
+            if u_aux.shape != (n,):
+                raise InvalidParameterError("u_aux_m", f"shape {u_aux.shape}", f"must have {n} samples")
+            if not np.all(np.isfinite(u_aux)):
+                raise InvalidParameterError("u_aux_m", "non-finite", "every sample must be finite")
+        if reference:
+            r = self.trajectory.sample(t).pos_m
+            u_ff = feedforward_force(self._params, self.trajectory, t)
+        else:
+            r = np.zeros(n)
+            u_ff = np.zeros(n)
+        v, noise = self.stage.disturbance.realise(n, experiment_id, self.stage.ts_s)
+        self.experiments_run += 1
+        tr = simulate(
+            self.stage.plant,
+            self._real,
+            LoopInputs(t, r, u_aux, u_ff, v, noise),
+            ripple=self.stage.ripple,
+            cable=self.stage.cable,
+            interlocks=self.stage.interlocks,
+            experiment_id=experiment_id,
+            kind=kind,
+        )
+        return replace(tr, controller_version=self.version)

@@ -1,0 +1,207 @@
+"""Reference trajectories with analytic position, velocity, acceleration and jerk.
+
+A trajectory is a sequence of constant-jerk segments; integrating it in closed form gives exact derivatives at
+any time, so feedforward uses the true acceleration and velocity, not differences of sampled positions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ift_ros.core.lti import FloatArray
+from ift_ros.errors import InvalidParameterError
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A trajectory sampled on a time grid; every array has shape (N,).
+
+    Attributes
+    ----------
+    t_s : time in s. pos_m : position in m. vel_m_s : m/s. acc_m_s2 : m/s^2. jerk_m_s3 : m/s^3.
+    """
+
+    t_s: FloatArray
+    pos_m: FloatArray
+    vel_m_s: FloatArray
+    acc_m_s2: FloatArray
+    jerk_m_s3: FloatArray
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A named time interval of a trajectory, e.g. ``acceleration`` or ``scan`` (s)."""
+
+    name: str
+    t0_s: float
+    t1_s: float
+
+
+@dataclass(frozen=True)
+class JerkProfile:
+    """Piecewise constant-jerk trajectory.
+
+    Attributes
+    ----------
+    durations_s : tuple of float
+        Segment durations in s.
+    jerks_m_s3 : tuple of float
+        Jerk in each segment, m/s^3.
+    phases : tuple of Phase
+        Named intervals (acceleration, scan, ...) for cost windows and reports.
+    p0_m : float
+        Start position in m.
+    name : str
+    """
+
+    durations_s: tuple[float, ...]
+    jerks_m_s3: tuple[float, ...]
+    phases: tuple[Phase, ...] = ()
+    p0_m: float = 0.0
+    name: str = "trajectory"
+
+    def __post_init__(self) -> None:
+        if len(self.durations_s) != len(self.jerks_m_s3) or not self.durations_s:
+            raise InvalidParameterError("durations_s", self.durations_s, "one duration per jerk, at least one")
+        for i, d in enumerate(self.durations_s):
+            if not math.isfinite(d) or d < 0.0:
+                raise InvalidParameterError(f"durations_s[{i}]", d, "must be finite and >= 0")
+        for i, j in enumerate(self.jerks_m_s3):
+            if not math.isfinite(j):
+                raise InvalidParameterError(f"jerks_m_s3[{i}]", j, "must be finite")
+
+    @property
+    def duration_s(self) -> float:
+        return float(sum(self.durations_s))
+
+    def _knots(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Segment start times and the state (p, v, a) at each start."""
+        n = len(self.durations_s)
+        t0 = np.zeros(n + 1)
+        p, v, a = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        p[0] = self.p0_m
+        for i, (d, j) in enumerate(zip(self.durations_s, self.jerks_m_s3, strict=True)):
+            t0[i + 1] = t0[i] + d
+            p[i + 1] = p[i] + v[i] * d + a[i] * d**2 / 2.0 + j * d**3 / 6.0
+            v[i + 1] = v[i] + a[i] * d + j * d**2 / 2.0
+            a[i + 1] = a[i] + j * d
+        return t0, p, v, a
+
+    def sample(self, t_s: FloatArray) -> Samples:
+        """Evaluate at times ``t_s`` (s); before 0 the start state holds, after the end the final state
+        continues with its velocity and acceleration set to the end values (normally at rest)."""
+        t = np.asarray(t_s, dtype=float)
+        t0, p, v, a = self._knots()
+        jerks = np.asarray(self.jerks_m_s3, dtype=float)
+        idx = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(jerks))
+        tau = np.clip(t - t0[idx], 0.0, None)
+        j = np.where(idx < len(jerks), jerks[np.minimum(idx, len(jerks) - 1)], 0.0)
+        j = np.where(t < 0.0, 0.0, j)
+        pos = p[idx] + v[idx] * tau + a[idx] * tau**2 / 2.0 + j * tau**3 / 6.0
+        vel = v[idx] + a[idx] * tau + j * tau**2 / 2.0
+        acc = a[idx] + j * tau
+        return Samples(t, pos, vel, acc, j)
+
+    def phase(self, name: str) -> Phase:
+        for ph in self.phases:
+            if ph.name == name:
+                return ph
+        raise InvalidParameterError("phase", name, f"known phases: {[p.name for p in self.phases]}")
+
+
+def _accel_segments(v_m_s: float, a_max_m_s2: float, j_max_m_s3: float) -> tuple[list[float], list[float]]:
+    """Jerk-limited change of velocity from 0 to ``v`` (sign included): 3 segments +j, 0, -j."""
+    if a_max_m_s2 <= 0.0 or j_max_m_s3 <= 0.0:
+        raise InvalidParameterError("a_max/j_max", (a_max_m_s2, j_max_m_s3), "must be > 0")
+    s = math.copysign(1.0, v_m_s)
+    vv = abs(v_m_s)
+    tj = a_max_m_s2 / j_max_m_s3
+    if vv < a_max_m_s2 * tj:  # triangular acceleration profile: a_max is never reached
+        tj = math.sqrt(vv / j_max_m_s3)
+        ta = 0.0
+    else:
+        ta = vv / a_max_m_s2 - tj
+    return [tj, ta, tj], [s * j_max_m_s3, 0.0, -s * j_max_m_s3]
+
+
+def point_to_point(
+    *,
+    scan_velocity_m_s: float,
+    a_max_m_s2: float,
+    j_max_m_s3: float,
+    scan_time_s: float,
+    settle_time_s: float = 0.02,
+    lead_time_s: float = 0.0,
+) -> JerkProfile:
+    """A point-to-point move with an acceleration phase and a constant-velocity scan phase (paper 1 remark 2),
+    then deceleration and rest.
+
+    Phases: ``acceleration``, ``scan``, ``deceleration``, ``settle``. A negative ``scan_velocity_m_s`` moves in the negative direction."""
+    if not math.isfinite(scan_velocity_m_s) or scan_velocity_m_s == 0.0:
+        raise InvalidParameterError("scan_velocity_m_s", scan_velocity_m_s, "must be finite and non-zero")
+    if not math.isfinite(scan_time_s) or scan_time_s <= 0.0:
+        raise InvalidParameterError("scan_time_s", scan_time_s, "must be finite and > 0")
+    ad, aj = _accel_segments(scan_velocity_m_s, a_max_m_s2, j_max_m_s3)
+    dd, dj = _accel_segments(-scan_velocity_m_s, a_max_m_s2, j_max_m_s3)
+    durations = [lead_time_s, *ad, scan_time_s, *dd, settle_time_s]
+    jerks = [0.0, *aj, 0.0, *dj, 0.0]
+    t_acc = lead_time_s + sum(ad)
+    t_scan = t_acc + scan_time_s
+    t_dec = t_scan + sum(dd)
+    phases = (
+        Phase("acceleration", lead_time_s, t_acc),
+        Phase("scan", t_acc, t_scan),
+        Phase("deceleration", t_scan, t_dec),
+        Phase("settle", t_dec, t_dec + settle_time_s),
+    )
+    return JerkProfile(tuple(durations), tuple(jerks), phases, name="point-to-point")
+
+
+def scan_and_return(
+    *,
+    scan_velocity_m_s: float,
+    a_max_m_s2: float,
+    j_max_m_s3: float,
+    scan_time_s: float,
+    dwell_time_s: float = 0.05,
+    lead_time_s: float = 0.02,
+) -> JerkProfile:
+    """Paper 2's scan-and-return motion (Fig. 3): scan forward at constant velocity, stop, dwell, scan back
+    at the same speed, stop and dwell.
+
+    Phases: ``acceleration``, ``scan``, ``deceleration``, ``dwell``, ``return_acceleration``, ``return_scan``,
+    ``return_deceleration``, ``end_dwell``.
+    """
+    fwd = point_to_point(
+        scan_velocity_m_s=scan_velocity_m_s,
+        a_max_m_s2=a_max_m_s2,
+        j_max_m_s3=j_max_m_s3,
+        scan_time_s=scan_time_s,
+        settle_time_s=dwell_time_s,
+        lead_time_s=lead_time_s,
+    )
+    back = point_to_point(
+        scan_velocity_m_s=-scan_velocity_m_s,
+        a_max_m_s2=a_max_m_s2,
+        j_max_m_s3=j_max_m_s3,
+        scan_time_s=scan_time_s,
+        settle_time_s=dwell_time_s,
+    )
+    offset = fwd.duration_s
+    phases = [*fwd.phases[:3], Phase("dwell", *_span(fwd.phases[3]))]
+    names = ("return_acceleration", "return_scan", "return_deceleration", "end_dwell")
+    for nm, ph in zip(names, back.phases, strict=True):
+        phases.append(Phase(nm, ph.t0_s + offset, ph.t1_s + offset))
+    return JerkProfile(
+        fwd.durations_s + back.durations_s,
+        fwd.jerks_m_s3 + back.jerks_m_s3,
+        tuple(phases),
+        name="scan-and-return",
+    )
+
+
+def _span(ph: Phase) -> tuple[float, float]:
+    return ph.t0_s, ph.t1_s

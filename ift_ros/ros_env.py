@@ -1,0 +1,56 @@
+"""What the Python side does before it uses ROS 2 from the venv's PyPI wheels.
+
+The wheels need no sourcing: ``ros_wheels_bootstrapper.pth`` re-executes the interpreter once at start-up with
+``LD_LIBRARY_PATH`` = ``<sys.prefix>/lib`` (where ``scripts/build_msgs`` installs the ``ift_ros_msgs`` libraries)
+plus ``site-packages/ros_*.libs``, and sets ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1``. So ``import rclpy`` and
+``from ift_ros_msgs.msg import Trace`` work as they are.
+
+What the wheels do not set is ``AMENT_PREFIX_PATH``, which the ament index (``ament_index_python``, and the
+stock ROS 2 tools built on it) needs to find any package: :func:`ensure_ament_prefix_path` adds the venv prefix.
+
+A node started as a subprocess needs nothing special as long as it inherits this process's environment
+(``LD_LIBRARY_PATH`` comes along with the guard variable). Do not pass a child an environment that keeps
+``_ROS_WHEELS_BOOTSTRAP_COMPLETE`` but drops ``LD_LIBRARY_PATH``: its bootstrap would then do nothing and the
+ROS libraries would not load. :func:`child_env` builds a safe environment for such a child.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping
+
+_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+
+
+def _prepend(value: str, entry: str) -> str:
+    parts = [p for p in value.split(os.pathsep) if p]
+    if entry in parts:
+        return os.pathsep.join(parts)
+    return os.pathsep.join([entry, *parts])
+
+
+def ensure_ament_prefix_path(prefix: str | None = None) -> str:
+    """Put ``prefix`` (default: ``sys.prefix``, where the wheels and ift_ros_msgs live) on ``AMENT_PREFIX_PATH``.
+
+    Idempotent; returns the new value. Call it before using ``ament_index_python``.
+    """
+    value = _prepend(os.environ.get("AMENT_PREFIX_PATH", ""), prefix or sys.prefix)
+    os.environ["AMENT_PREFIX_PATH"] = value
+    return value
+
+
+def child_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """An environment for a subprocess running ``sys.executable`` that uses rclpy.
+
+    It is a copy of ``os.environ`` with ``AMENT_PREFIX_PATH`` set and ``extra`` applied. If the result's
+    ``LD_LIBRARY_PATH`` lacks ``<sys.prefix>/lib``, the bootstrap guard is dropped so that the child's
+    bootstrap sets it again.
+    """
+    env = dict(os.environ)
+    env["AMENT_PREFIX_PATH"] = _prepend(env.get("AMENT_PREFIX_PATH", ""), sys.prefix)
+    if extra:
+        env.update(extra)
+    if os.path.join(sys.prefix, "lib") not in env.get("LD_LIBRARY_PATH", "").split(os.pathsep):
+        env.pop(_GUARD, None)
+    return env
