@@ -1,12 +1,13 @@
 """What the Python side does before it uses ROS 2 from the venv's PyPI wheels.
 
-The wheels need no sourcing: ``ros_wheels_bootstrapper.pth`` re-executes the interpreter once at start-up with
-``LD_LIBRARY_PATH`` = ``<sys.prefix>/lib`` (where ``scripts/build_msgs`` installs the ``ift_ros_msgs`` libraries)
-plus ``site-packages/ros_*.libs``, and sets ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1``. So ``import rclpy`` and
-``from ift_ros_msgs.msg import Trace`` work as they are.
+The wheels need no sourcing: ``ros_wheels_bootstrapper.pth`` re-executes the interpreter once at start-up
+with ``LD_LIBRARY_PATH`` = ``<sys.prefix>/lib`` (where ``scripts/build_msgs`` installs the ``ift_ros_msgs``
+libraries) plus ``site-packages/ros_*.libs``, and sets ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1``. So
+``import rclpy`` and ``from ift_ros_msgs.msg import Trace`` work as they are.
 
-What the wheels do not set is ``AMENT_PREFIX_PATH``, which the ament index (``ament_index_python``, and the
-stock ROS 2 tools built on it) needs to find any package: :func:`ensure_ament_prefix_path` adds the venv prefix.
+What the wheels do not set is ``AMENT_PREFIX_PATH``, which the ament index (``ament_index_python``, and
+the stock ROS 2 tools built on it) needs to find any package: :func:`ensure_ament_prefix_path` adds the
+venv prefix.
 
 A node started as a subprocess needs nothing special as long as it inherits this process's environment
 (``LD_LIBRARY_PATH`` comes along with the guard variable). Do not pass a child an environment that keeps
@@ -31,7 +32,7 @@ def _prepend(value: str, entry: str) -> str:
 
 
 def ensure_ament_prefix_path(prefix: str | None = None) -> str:
-    """Put ``prefix`` (default: ``sys.prefix``, where the wheels and ift_ros_msgs live) on ``AMENT_PREFIX_PATH``.
+    """Put ``prefix`` (default ``sys.prefix``: the wheels and ift_ros_msgs) on ``AMENT_PREFIX_PATH``.
 
     Idempotent; returns the new value. Call it before using ``ament_index_python``.
     """

@@ -153,6 +153,22 @@ class RippleCompensation:
         return np.asarray(self.theta @ self.basis(r_m, v_m_s))
 
 
+PAPER1_LOWPASS = LowPass(f_hz=1400.0, zeta=0.80)
+"""Table 1's low-pass."""
+PAPER1_NOTCHES = (
+    Notch(1100.0, 0.12, 900.0, 0.20),
+    Notch(430.0, 0.01, 430.0, 0.03),
+    Notch(718.0, 0.01, 718.0, 0.05),
+    Notch(812.0, 0.01, 812.0, 0.03),
+    Notch(1950.0, 0.01, 1850.0, 0.05),
+)
+"""Table 1's notches N1..N5."""
+PRESETS: dict[str, tuple[LowPass, tuple[Notch, ...]]] = {
+    "paper1_simulation": (PAPER1_LOWPASS, PAPER1_NOTCHES[:1]),
+    "paper1_experiment": (PAPER1_LOWPASS, PAPER1_NOTCHES),
+}
+"""Controller presets: paper 1's 4th-order-model controller (N1 only) and its experimental one (N1..N5)."""
+
 FEEDBACK_RHO_NAMES = ("kp", "fd_hz", "fi_hz")
 FEEDFORWARD_RHO_NAMES = ("ff_acc", "ff_vel")
 

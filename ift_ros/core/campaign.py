@@ -1,0 +1,150 @@
+"""The campaign runner: iterates a tuning mode against an :class:`ExperimentExecutor`.
+
+It does the experiments and applies accepted parameters; every decision is made by the pure update functions
+(:func:`~ift_ros.core.ift.feedback_update`, :func:`~ift_ros.core.ff_tuning.feedforward_update`,
+:func:`~ift_ros.core.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
+``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.executor import ExperimentExecutor
+from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import FeedbackSettings, constraint_g, feedback_update, next_gamma
+from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
+from ift_ros.core.trace import Trace
+from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
+from ift_ros.errors import InvalidParameterError, UnsafeControllerError
+
+MAX_ITERATIONS = 200
+
+
+@dataclass(frozen=True)
+class CampaignSettings:
+    """What to tune and how.
+
+    Attributes
+    ----------
+    mode : {"feedback", "feedforward", "ripple"}
+    iterations : int
+        Number of tuning iterations, 1..200.
+    first_experiment_id : int
+        Id of the campaign's first experiment; the rest follow in order.
+    """
+
+    mode: str = "feedback"
+    iterations: int = 10
+    feedback: FeedbackSettings = field(default_factory=FeedbackSettings)
+    feedforward: FeedforwardSettings = field(default_factory=FeedforwardSettings)
+    ripple: RippleSettings = field(default_factory=RippleSettings)
+    first_experiment_id: int = 1
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InvalidParameterError("mode", self.mode, f"must be one of {MODES}")
+        if not isinstance(self.iterations, int) or not 1 <= self.iterations <= MAX_ITERATIONS:
+            raise InvalidParameterError("iterations", self.iterations, f"must be an integer in [1, {MAX_ITERATIONS}]")
+        if self.first_experiment_id < 0:
+            raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
+
+
+@dataclass
+class CampaignLog:
+    """Everything a campaign measured, for reports and audits (the tuner's inputs, in order)."""
+
+    frf: FrequencyResponse | None = None
+    traces: list[Trace] = field(default_factory=list)
+    final_trace: Trace | None = None
+
+
+def run_campaign(
+    executor: ExperimentExecutor,
+    settings: CampaignSettings,
+    *,
+    on_step: Callable[[TuningStep], None] | None = None,
+    log: CampaignLog | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> CampaignResult:
+    """Run ``settings.iterations`` iterations of ``settings.mode`` and return the result.
+
+    Feedback mode measures the plant FRF first (with the current, known-safe controller) and refuses to start
+    from a controller the FRF says violates the constraint. Every iteration's accepted parameters are applied
+    through ``executor.apply_controller``; a final experiment at the last parameters measures the achieved cost.
+    """
+    log = log if log is not None else CampaignLog()
+    params0 = executor.current_controller()
+    params = params0
+    next_id = settings.first_experiment_id
+    frf = None
+    fb = settings.feedback
+    if settings.mode == "feedback" and fb.constrained:
+        frf = executor.identify_frf(experiment_id=next_id)
+        next_id += 1
+        log.frf = frf
+        g0 = constraint_g(params, frf, fb.bound)
+        if g0 > fb.epsilon_db:
+            raise UnsafeControllerError(
+                f"the initial controller violates the constraint on the measured FRF: g={g0:.3f} dB > "
+                f"epsilon={fb.epsilon_db} dB"
+            )
+    steps: list[TuningStep] = []
+    stopped = "completed"
+    for it in range(settings.iterations):
+        if should_stop is not None and should_stop():
+            stopped = "cancelled"
+            break
+        if settings.mode == "feedback":
+            tr_i = executor.run_experiment(experiment_id=next_id, kind="ift_I")
+            tr_ii = executor.run_experiment(experiment_id=next_id + 1, kind="ift_II", u_aux_m=tr_i.e_m)
+            tr_iii = executor.run_experiment(experiment_id=next_id + 2, kind="ift_III")
+            next_id += 3
+            log.traces.extend((tr_i, tr_ii, tr_iii))
+            gamma = fb.gamma0 if not steps else next_gamma(steps[-2] if len(steps) > 1 else None, steps[-1], fb)
+            step, new = feedback_update(
+                params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
+            )
+        else:
+            tr = executor.run_experiment(experiment_id=next_id, kind=settings.mode)
+            next_id += 1
+            log.traces.append(tr)
+            if settings.mode == "feedforward":
+                step, new = feedforward_update(params, tr, executor.trajectory, settings.feedforward, iteration=it)
+            else:
+                step, new = ripple_update(params, tr, executor.trajectory, settings.ripple, iteration=it)
+        if step.accepted and new != params:
+            executor.apply_controller(new)
+            params = new
+        steps.append(step)
+        if on_step is not None:
+            on_step(step)
+    final = executor.run_experiment(experiment_id=next_id, kind="final")
+    log.final_trace = final
+    window = {"feedback": fb.window, "feedforward": settings.feedforward.window, "ripple": settings.ripple.window}
+    m = window_mask(final, executor.trajectory, window[settings.mode])
+    e = final.e_m[m]
+    return CampaignResult(
+        mode=settings.mode,
+        steps=tuple(steps),
+        initial=params0,
+        final=params,
+        stopped=stopped,
+        final_cost_e=float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e),
+    )
+
+
+def rho_of(params: ControllerParams, mode: str) -> np.ndarray:
+    """The tuned vector of ``mode`` in ``params``."""
+    if mode == "feedback":
+        return params.rho_feedback
+    if mode == "feedforward":
+        return params.rho_feedforward
+    if params.ripple is None:
+        raise InvalidParameterError("ripple", None, "no ripple compensation configured")
+    return params.ripple.theta

@@ -1,0 +1,389 @@
+"""Iterative tuning of the acceleration/velocity feedforward (paper 2, section II).
+
+The feedforward is paper 2's ``F(s) = rho1 s^2 + rho2 s`` with ``rho = [ff_acc, ff_vel]``
+(:attr:`ControllerParams.rho_feedforward`). One iteration takes the trace of one experiment on the tuning
+reference and returns the update (paper 2, section II)::
+
+    J(rho)       = sum_k e[k]^2                                   eq. (1), discrete, m^2
+    dJ/drho      = -2 sum_k e[k] psi[k]                           eq. (2)
+    psi          = dy/drho = [(y/C)'', (y/C)']                     paper 2, section II
+    rho_{k+1}    = rho_k - gamma R^{-1} dJ/drho                    the update equation
+
+with ``e = r - y`` the tracking error, ``y`` the *measured* position and ``C`` the feedback controller.
+
+What the tuner uses
+-------------------
+Only what a real tuner has: the measured ``y`` of the trace, the reference ``r`` it commanded (from the
+trajectory, which also gives the cost windows) and the feedback controller ``C_fb`` it applied. Never the plant,
+the disturbance realisation or the force on the plant.
+
+Discrete details (why they are what they are)
+---------------------------------------------
+* ``1/C`` is :func:`~ift_ros.core.lti.sos_inverse` of the realised ``C_fb`` (its zero at ``z = -1`` is replaced
+  by its DC gain, which only changes the filter near Nyquist).
+* The feedforward reads the reference at ``t_k + Ts/2`` (see :mod:`ift_ros.core.feedforward`), so the
+  derivatives of ``y/C`` are taken at the same half-sample instants: ``(x[k+1] - x[k]) / Ts`` for ``'`` and the
+  mean of the second differences at ``k`` and ``k+1`` for ``''``. Both are exact to second order in ``Ts`` and
+  non-causal, which is fine for offline data.
+* ``R`` defaults to the Gauss-Newton matrix ``R = 2 sum psi psi^T`` (the Hessian of ``J`` when ``psi`` is
+  exact), so ``gamma = 1`` is a Newton step. ``R = I`` (``direction="steepest"``) is the paper's plain gradient
+  step and needs a ``gamma`` of order ``1 / lambda_max(2 sum psi psi^T)``.
+
+Is ``psi = [(y/C)'', (y/C)']`` exact when ``rho != 0``?
+-----------------------------------------------------
+The exact sensitivity is ``psi_true = S P [a_r, v_r]`` with ``S = 1/(1 + P C)``. The paper's derivation uses
+``y = S P C r``, which holds only at ``F = 0``; with feedforward applied ``y = S P (C + F) r`` and so
+``(y/C)'' = psi_true_acc (1 + F/C)``: the estimate is exact at ``rho = 0`` and off by ``F/C`` (tens of percent at
+the reference's frequencies) elsewhere. That does not move the fixed point: ``e`` is affine in ``rho``
+(``e = S r - psi_true^T rho``), and with the true plant inside the model set ``e -> 0`` at the optimum, where
+``sum e psi = 0`` for *any* ``psi``. With ``psi`` inexact each Gauss-Newton step contracts the distance to the
+optimum by a factor of order ``|F/C|`` instead of landing on it. ``filter_by="paper"`` (the default) is the
+paper's expression. ``filter_by="controller_plus_feedforward"`` filters ``y`` by ``1/(C + F)`` with ``F``
+realised by the same half-sample differences, which recovers ``S P r`` and so the exact ``psi`` up to the
+discretisation of ``F`` (see :func:`_exact_plant_response`): each Gauss-Newton step then lands (nearly) on the
+optimum, noise permitting.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal as sig
+
+from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.lti import FloatArray, sos_inverse
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.errors import InvalidParameterError, TuningError
+
+DIRECTIONS = ("gauss-newton", "steepest")
+FILTERS = ("paper", "controller_plus_feedforward")
+_REF_TOL_M = 1e-9
+"""How far the trace's reference may be from the trajectory's (m) before the trace is refused."""
+
+
+@dataclass(frozen=True)
+class FeedforwardSettings:
+    """How the feedforward tuner steps; validates itself with :meth:`validated`.
+
+    Attributes
+    ----------
+    gamma : float
+        Step size, in ``(0, 1e12]`` (dimensionless with Gauss-Newton ``R``; in (N s^2/m)^2 per m^2... for ``R = I``).
+    window : tuple of str
+        Trajectory phases whose samples enter the cost; ``()`` = the whole trace.
+    direction : {"gauss-newton", "steepest"}
+        ``R = 2 sum psi psi^T`` (default) or ``R = I``.
+    filter_by : {"paper", "controller_plus_feedforward"}
+        ``y/C`` (paper 2's expression, default) or ``y/(C + F)`` (exact at any ``rho``, see the module docstring).
+    smoothing_hz : float
+        Corner (Hz) of a zero-phase 4th-order Butterworth low-pass applied to ``y/C`` before it is
+        differentiated; 0 turns it off. Differentiating twice after ``1/C`` (itself a differentiator above the
+        loop's roll-off) amplifies sensor noise roughly as ``f^3``: even 1 nm RMS noise then dominates
+        ``sum psi psi^T`` and shrinks each step (errors in variables). The true ``psi = S P [a_r, v_r]`` lives
+        below a few tens of Hz for jerk-limited references, so 200 Hz leaves it intact.
+    levenberg : float
+        Ridge ``lambda``: ``R + lambda diag(R)`` (Gauss-Newton only), ``>= 0``. Not needed for paper 2's
+        scenarios (``R`` is well conditioned on a scan-and-return), so 0 by default.
+    """
+
+    gamma: float = 1.0
+    window: tuple[str, ...] = ()
+    direction: str = "gauss-newton"
+    filter_by: str = "paper"
+    smoothing_hz: float = 200.0
+    levenberg: float = 0.0
+
+    def validated(self) -> FeedforwardSettings:
+        _check_gamma(self.gamma)
+        _check_window(self.window)
+        if self.direction not in DIRECTIONS:
+            raise InvalidParameterError("direction", self.direction, f"must be one of {DIRECTIONS}")
+        if self.filter_by not in FILTERS:
+            raise InvalidParameterError("filter_by", self.filter_by, f"must be one of {FILTERS}")
+        if not (isinstance(self.levenberg, (int, float)) and math.isfinite(self.levenberg) and self.levenberg >= 0):
+            raise InvalidParameterError("levenberg", self.levenberg, "must be finite and >= 0")
+        _check_smoothing(self.smoothing_hz)
+        return self
+
+
+# -- shared helpers (also used by ripple_tuning) ---------------------------------------------------------------
+def _check_gamma(gamma: float) -> None:
+    if not isinstance(gamma, (int, float)) or not math.isfinite(gamma) or not 0.0 < gamma <= 1e12:
+        raise InvalidParameterError("gamma", gamma, "must be finite and in (0, 1e12]")
+
+
+def _check_window(window: tuple[str, ...]) -> None:
+    if not isinstance(window, tuple) or not all(isinstance(w, str) and w for w in window):
+        raise InvalidParameterError("window", window, "must be a tuple of trajectory phase names")
+
+
+def _check_smoothing(f_hz: float) -> None:
+    if not isinstance(f_hz, (int, float)) or not math.isfinite(f_hz) or f_hz < 0.0:
+        raise InvalidParameterError("smoothing_hz", f_hz, "must be finite and >= 0 (0 = off)")
+
+
+def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:
+    """Zero-phase 4th-order Butterworth low-pass at ``f_hz`` along the last axis (``f_hz = 0``: unchanged)."""
+    if f_hz == 0.0:
+        return np.asarray(x)
+    nyq = 0.5 / ts_s
+    if not f_hz < nyq:
+        raise InvalidParameterError("smoothing_hz", f_hz, f"must be below Nyquist ({nyq:g} Hz)")
+    sos = sig.butter(4, f_hz, btype="lowpass", fs=1.0 / ts_s, output="sos")
+    padlen = min(int(np.shape(x)[-1]) - 1, int(math.ceil(10.0 / (f_hz * ts_s))))
+    return np.asarray(sig.sosfiltfilt(sos, x, axis=-1, padlen=padlen))
+
+
+def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: ControllerParams) -> FloatArray:
+    """Validate a tuning trace against what the tuner commanded and return ``e = r - y`` (m), shape (N,).
+
+    Raises
+    ------
+    InvalidParameterError
+        If the trace was aborted, is not on the tuning reference, is truncated, has signals of different
+        lengths or non-finite samples, used an auxiliary input, or its sample time is not the controller's.
+    """
+    n = len(trace)
+    if not trace.ok:
+        raise InvalidParameterError("trace.status", trace.status, f"must be 'ok' ({trace.message})")
+    for name in ("r_m", "y_m", "u_aux_m"):
+        arr = np.asarray(getattr(trace, name))
+        if arr.shape != (n,):
+            raise InvalidParameterError(f"trace.{name}", f"shape {arr.shape}", f"must have shape ({n},) like t_s")
+        if not np.all(np.isfinite(arr)):
+            raise InvalidParameterError(f"trace.{name}", "non-finite", "every sample must be finite")
+    if not np.all(np.isfinite(trace.t_s)):
+        raise InvalidParameterError("trace.t_s", "non-finite", "every sample must be finite")
+    if abs(trace.ts_s - params.ts_s) > 1e-15:
+        raise InvalidParameterError("trace.ts_s", trace.ts_s, f"must equal the controller's ts_s={params.ts_s}")
+    if n < 8 or trace.t_s[-1] + 0.5 * trace.ts_s < trajectory.duration_s:
+        raise InvalidParameterError(
+            "trace", f"{n} samples", f"must cover the whole trajectory ({trajectory.duration_s:g} s)"
+        )
+    if np.any(trace.u_aux_m != 0.0):
+        raise InvalidParameterError("trace.u_aux_m", "non-zero", "feedforward tuning needs a nominal experiment")
+    r = trajectory.sample(trace.t_s).pos_m
+    dev = float(np.max(np.abs(r - trace.r_m)))
+    if dev > _REF_TOL_M:
+        raise InvalidParameterError("trace.r_m", f"max deviation {dev:g} m", "must be the tuning trajectory")
+    return np.asarray(r - trace.y_m)
+
+
+def half_sample_derivatives(x: FloatArray, ts_s: float) -> tuple[FloatArray, FloatArray]:
+    """First and second derivative of samples ``x`` at ``t_k + ts/2`` (non-causal, second-order accurate).
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., N)
+        Samples at ``t_k``, ``N >= 4``; at the record's ends the nearest computable derivative is held.
+    ts_s : float
+        Sample time in s.
+
+    Returns
+    -------
+    d1, d2 : ndarray, shape (..., N)
+        ``(x[k+1] - x[k]) / ts`` and ``(x[k+2] - x[k+1] - x[k] + x[k-1]) / (2 ts^2)``.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1] < 4:
+        raise InvalidParameterError("x", f"{x.shape[-1]} samples", "needs at least 4 samples")
+    d1 = np.empty_like(x)
+    d2 = np.empty_like(x)
+    d1[..., :-1] = (x[..., 1:] - x[..., :-1]) / ts_s
+    d2[..., 1:-2] = (x[..., 3:] - x[..., 2:-1] - x[..., 1:-2] + x[..., :-3]) / (2.0 * ts_s**2)
+    # At the edges the derivative is held (not the signal: a held signal would put a kink, a spike in d2, there).
+    d1[..., -1] = d1[..., -2]
+    d2[..., 0] = d2[..., 1]
+    d2[..., -2:] = d2[..., -3:-2]
+    return d1, d2
+
+
+def gauss_newton_step(
+    e: FloatArray, psi: FloatArray, mask: FloatArray, gamma: float, *, levenberg: float, steepest: bool
+) -> tuple[float, FloatArray, FloatArray, FloatArray]:
+    """Cost, gradient, ``R`` and the step ``-gamma R^{-1} dJ/drho`` over the masked samples.
+
+    Parameters
+    ----------
+    e : ndarray, shape (N,)
+        Tracking error (m).
+    psi : ndarray, shape (m, N)
+        Estimate of ``dy/drho`` (m per unit of each parameter).
+    mask : ndarray of bool, shape (N,)
+
+    Returns
+    -------
+    cost : float
+        ``J = sum e^2`` (m^2).
+    gradient : ndarray, shape (m,)
+        ``dJ/drho = -2 sum e psi`` (eq. 2).
+    r_matrix : ndarray, shape (m, m)
+        ``R``: ``2 sum psi psi^T (+ levenberg diag)`` or ``I``.
+    step : ndarray, shape (m,)
+
+    Raises
+    ------
+    TuningError
+        If ``R`` is singular or too badly conditioned to invert (the window does not excite every parameter).
+    """
+    em = e[mask]
+    pm = psi[:, mask]
+    cost = float(em @ em)
+    grad = -2.0 * (pm @ em)
+    if steepest:
+        r_mat = np.eye(len(grad))
+    else:
+        r_mat = 2.0 * (pm @ pm.T)
+        r_mat = r_mat + levenberg * np.diag(np.diag(r_mat))
+        d = np.sqrt(np.diag(r_mat))
+        if not np.all(np.isfinite(r_mat)) or np.any(d <= 0.0) or np.linalg.cond(r_mat / np.outer(d, d)) > 1e10:
+            raise TuningError(
+                "R = 2 sum psi psi^T is singular on the cost window: the window does not excite every parameter"
+            )
+    step = -gamma * np.linalg.solve(r_mat, grad)
+    if not np.all(np.isfinite(step)):
+        raise TuningError("the update is not finite")
+    return cost, grad, r_mat, step
+
+
+# -- feedforward ---------------------------------------------------------------------------------------------
+def _exact_plant_response(y: FloatArray, sos_c: FloatArray, rho: FloatArray, ts_s: float) -> FloatArray:
+    """``S P r`` recovered from the measured ``y = S P (C + F) r`` by solving ``(C + F) x = y`` for ``x``.
+
+    ``C = N/D`` (polynomials in ``z^-1`` from the sos) and ``F`` is realised with the half-sample differences of
+    :func:`half_sample_derivatives`, so ``(N + D F) x = D y``. ``D F`` looks two samples ahead; the difference
+    equation is solved for ``x[k+2]`` forwards in time from rest, with its leading coefficient
+    ``rho1 / (2 ts^2) + rho2 / ts`` (the system is at rest before the trajectory starts).
+
+    Raises
+    ------
+    TuningError
+        If the recursion is unstable (``C + F`` has a zero outside the unit circle).
+    """
+    num = np.array([1.0])
+    den = np.array([1.0])
+    for row in np.atleast_2d(sos_c):
+        num = np.convolve(num, row[:3])
+        den = np.convolve(den, row[3:])
+    # F in powers of z: z^2 .. z^-1 -> coefficients for [z^2, z^1, z^0, z^-1]
+    f_adv = rho[0] * np.array([1.0, -1.0, -1.0, 1.0]) / (2.0 * ts_s**2) + rho[1] * np.array([0.0, 1.0, -1.0, 0.0]) / ts_s
+    # multiply by z^-2 so that everything is a polynomial in q = z^-1: q^2 N + D (q^2 F)
+    lhs = np.convolve(den, f_adv)
+    lhs[2 : 2 + len(num)] += num
+    rhs = np.concatenate([[0.0, 0.0], den])
+    lhs = np.trim_zeros(lhs, "b")
+    if lhs[0] == 0.0:
+        raise TuningError("C + F has no leading term; use filter_by='paper'")
+    if np.max(np.abs(np.roots(lhs)), initial=0.0) >= 1.0:
+        raise TuningError("1/(C + F) is unstable for this rho; use filter_by='paper'")
+    # lfilter with b = q^2 D, a = q^2 N + D q^2 F gives x delayed by two samples; undo the delay.
+    x = sig.lfilter(rhs, lhs, np.concatenate([y, np.full(2, y[-1])]))
+    return np.asarray(x[2:])
+
+
+def feedforward_sensitivity(
+    params: ControllerParams, y_m: FloatArray, *, filter_by: str = "paper", smoothing_hz: float = 0.0
+) -> FloatArray:
+    """The estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]`` (paper 2, section II).
+
+    Parameters
+    ----------
+    params : ControllerParams
+        The controller the experiment ran with (its ``C_fb`` and, for the exact filter, its ``rho``).
+    y_m : ndarray, shape (N,)
+        Measured position (m), from rest at ``k = 0``.
+    filter_by : {"paper", "controller_plus_feedforward"}
+    smoothing_hz : float
+        Zero-phase low-pass of ``y/C`` before differentiation (0 = none), see :class:`FeedforwardSettings`.
+
+    Returns
+    -------
+    ndarray, shape (2, N)
+        ``[(y/C)'', (y/C)']`` at ``t_k + Ts/2``, in m per (N s^2/m) and m per (N s/m).
+    """
+    sos_c = realise(params).sos
+    if filter_by == "paper":
+        x = sig.sosfilt(sos_inverse(sos_c), y_m)  # y/C
+    else:
+        x = _exact_plant_response(y_m, sos_c, params.rho_feedforward, params.ts_s)
+    d1, d2 = half_sample_derivatives(smooth(np.asarray(x), smoothing_hz, params.ts_s), params.ts_s)
+    return np.vstack([d2, d1])
+
+
+def feedforward_update(
+    params: ControllerParams,
+    trace: Trace,
+    trajectory: JerkProfile,
+    settings: FeedforwardSettings,
+    *,
+    iteration: int = 0,
+) -> tuple[TuningStep, ControllerParams]:
+    """One iteration of paper 2's feedforward tuning: ``rho_{k+1} = rho_k - gamma R^{-1} dJ/drho``.
+
+    Parameters
+    ----------
+    params : ControllerParams
+        The controller the experiment ran with; ``rho_k = params.rho_feedforward``.
+    trace : Trace
+        One nominal experiment on ``trajectory`` (N samples covering it).
+    trajectory : JerkProfile
+        The tuning reference (gives ``r`` and the cost-window phases).
+    settings : FeedforwardSettings
+    iteration : int
+        0-based iteration number, recorded in the step.
+
+    Returns
+    -------
+    step : TuningStep
+        ``rho``, ``rho_next``, ``J`` (m^2), ``dJ/drho``, ``R`` (in ``hessian``); ``extra`` holds the peak
+        ``|e|`` on the window (m) and the cost predicted for ``rho_next`` by the linear model (m^2).
+    params_next : ControllerParams
+        ``params`` with ``rho_next`` applied.
+
+    Raises
+    ------
+    InvalidParameterError
+        Bad settings, an unknown window phase, or a trace that is aborted, truncated, non-finite or not on
+        ``trajectory``. Nothing is updated.
+    TuningError
+        If ``R`` cannot be inverted on the window or ``1/(C + F)`` is unstable.
+    """
+    s = settings.validated()
+    e = checked_tracking_error(trace, trajectory, params)
+    mask = window_mask(trace, trajectory, s.window)
+    psi = feedforward_sensitivity(params, np.asarray(trace.y_m), filter_by=s.filter_by, smoothing_hz=s.smoothing_hz)
+    cost, grad, r_mat, step = gauss_newton_step(
+        e, psi, mask, s.gamma, levenberg=s.levenberg, steepest=s.direction == "steepest"
+    )
+    rho = params.rho_feedforward
+    rho_next = rho + step
+    # The linear model e(rho + d) = e - psi^T d predicts the next cost (a check on the step, not used by it).
+    e_pred = e[mask] - step @ psi[:, mask]
+    params_next = params.with_feedforward(rho_next)
+    note = f"{s.direction} step, psi from y/{'C' if s.filter_by == 'paper' else '(C+F)'}"
+    tuning_step = TuningStep(
+        iteration=iteration,
+        parameter_names=FEEDFORWARD_RHO_NAMES,
+        rho=rho,
+        rho_next=params_next.rho_feedforward,
+        cost=cost,
+        cost_e=cost,
+        gradient=grad,
+        hessian=r_mat,
+        g_db=float("nan"),
+        g_next_db=float("nan"),
+        gamma=float(s.gamma),
+        inner_iterations=0,
+        accepted=True,
+        note=note,
+        experiment_ids=(int(trace.experiment_id),),
+        extra={
+            "peak_abs_e_m": float(np.max(np.abs(e[mask]))),
+            "predicted_cost": float(e_pred @ e_pred),
+        },
+    )
+    return tuning_step, params_next

@@ -1,0 +1,139 @@
+"""Non-parametric frequency-response identification: the "measured FRF" of paper 1 section 2.4.
+
+The stage is identified in closed loop, as on a real machine: at standstill an excitation ``d`` is injected at
+the error summation (``u_aux = d``). Because the plant's input ``u`` and output ``y`` are both correlated with the
+loop's own noise, the ordinary H1 estimate ``S_uy / S_uu`` is biased in closed loop; the estimator here uses the
+known excitation as instrument (the "indirect" or three-point estimate)::
+
+    P(jw) = S_dy(w) / S_du(w)
+
+which is unbiased for noise uncorrelated with ``d``. Spectra are Welch averages (scipy.signal.csd, Hann window).
+Coherence ``|S_dy|^2 / (S_dd S_yy)`` says where the estimate can be trusted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal as sig
+
+from ift_ros.core.lti import ComplexArray, FloatArray
+from ift_ros.core.trace import Trace
+from ift_ros.errors import FrfError, InvalidParameterError
+
+MIN_FRF_POINTS = 8
+
+
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """Frequency-response data of a SISO system.
+
+    Attributes
+    ----------
+    f_hz : ndarray, shape (M,)
+        Strictly increasing frequencies in Hz.
+    response : ndarray of complex, shape (M,)
+        The response at ``f_hz`` (for a plant FRF: m/N).
+    coherence : ndarray, shape (M,)
+        Coherence in [0, 1]; ones when unknown.
+    method, quantity : str
+        How it was obtained and what it is (e.g. ``"plant m/N"``).
+    """
+
+    f_hz: FloatArray
+    response: ComplexArray
+    coherence: FloatArray
+    method: str = "closed-loop indirect S_dy/S_du (Welch)"
+    quantity: str = "plant m/N"
+    experiment_id: int = 0
+
+    def __post_init__(self) -> None:
+        f, h, c = self.f_hz, self.response, self.coherence
+        if f.ndim != 1 or f.shape != h.shape or f.shape != c.shape:
+            raise FrfError(f"f_hz, response and coherence must be 1-D of one length, got {f.shape}, {h.shape}, {c.shape}")
+        if f.size < MIN_FRF_POINTS:
+            raise FrfError(f"an FRF needs at least {MIN_FRF_POINTS} points, got {f.size}")
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(h)) and np.all(np.isfinite(c))):
+            raise FrfError("FRF data must be finite")
+        if np.any(np.diff(f) <= 0.0) or f[0] <= 0.0:
+            raise FrfError("f_hz must be positive and strictly increasing")
+
+    def band(self, f_lo_hz: float, f_hi_hz: float) -> FrequencyResponse:
+        """The points with ``f_lo_hz <= f <= f_hi_hz``."""
+        m = (self.f_hz >= f_lo_hz) & (self.f_hz <= f_hi_hz)
+        return FrequencyResponse(self.f_hz[m], self.response[m], self.coherence[m], self.method, self.quantity)
+
+    @property
+    def magnitude_db(self) -> FloatArray:
+        return np.asarray(20.0 * np.log10(np.abs(self.response)))
+
+    @property
+    def phase_deg(self) -> FloatArray:
+        return np.asarray(np.degrees(np.unwrap(np.angle(self.response))))
+
+
+def excitation(n: int, *, rms_m: float, f_max_hz: float, seed: int, ts_s: float) -> FloatArray:
+    """Band-limited Gaussian excitation for identification, shape (n,), RMS ``rms_m`` (m).
+
+    Parameters
+    ----------
+    f_max_hz : float
+        Upper band edge (8th-order Butterworth), below Nyquist.
+    """
+    if not rms_m > 0.0 or not np.isfinite(rms_m):
+        raise InvalidParameterError("amplitude_m", rms_m, "must be finite and > 0")
+    if not 0.0 < f_max_hz < 0.5 / ts_s:
+        raise InvalidParameterError("f_max_hz", f_max_hz, f"must lie in (0, {0.5 / ts_s:g}) Hz")
+    rng = np.random.default_rng([int(seed), 0xF4F])
+    w = rng.standard_normal(n)
+    if f_max_hz < 0.49 / ts_s:
+        w = sig.sosfilt(sig.butter(8, f_max_hz, fs=1.0 / ts_s, output="sos"), w)
+    return np.asarray(rms_m * w / np.std(w))
+
+
+def estimate_plant_frf(
+    trace: Trace,
+    *,
+    resolution_hz: float = 2.0,
+    f_min_hz: float = 1.0,
+    f_max_hz: float | None = None,
+    settle_s: float = 0.1,
+) -> FrequencyResponse:
+    """Estimate ``P(jw)`` (m/N) from a closed-loop excitation experiment.
+
+    Parameters
+    ----------
+    trace : Trace
+        An experiment at standstill with the excitation in ``u_aux_m``; the commanded force is
+        ``u_fb_n + u_ff_n`` and the measured output ``y_m``.
+    resolution_hz : float
+        Welch segment length is ``1 / (resolution_hz ts)`` samples.
+    settle_s : float
+        Initial part discarded (loop transient).
+
+    Raises
+    ------
+    FrfError
+        If the trace is too short for the resolution or carries no excitation.
+    """
+    ts = trace.ts_s
+    k0 = int(round(settle_s / ts))
+    d = trace.u_aux_m[k0:]
+    u = (trace.u_fb_n + trace.u_ff_n)[k0:]
+    y = trace.y_m[k0:]
+    nper = int(round(1.0 / (resolution_hz * ts)))
+    if len(d) < 4 * nper:
+        raise FrfError(f"trace too short: {len(d)} samples after settling, need >= {4 * nper} for {resolution_hz} Hz")
+    if not np.any(d):
+        raise FrfError("the trace carries no excitation (u_aux_m is zero)")
+    fs = 1.0 / ts
+    kw = {"fs": fs, "nperseg": nper, "window": "hann", "detrend": "constant"}
+    f, s_du = sig.csd(d, u, **kw)
+    _, s_dy = sig.csd(d, y, **kw)
+    _, coh = sig.coherence(d, y, **kw)
+    f_hi = f_max_hz if f_max_hz is not None else 0.45 * fs
+    m = (f >= max(f_min_hz, f[1])) & (f <= f_hi)
+    return FrequencyResponse(
+        np.asarray(f[m]), np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=trace.experiment_id
+    )

@@ -1,0 +1,336 @@
+"""Constrained Iterative Feedback Tuning of the PID part of ``C_fb`` (paper 1, sections 2.2-2.4).
+
+``rho = [kp, fd_hz, fi_hz]``. One iteration uses three experiments at ``rho_i``: I (``u_aux = 0``),
+II (``u_aux = e_I``) and III (``u_aux = 0``), and the plant FRF measured once per campaign. The update is pure:
+it sees only traces, the (known) controller and the *measured* FRF — never the plant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal as sig
+
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_gradient_filters, realise
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
+
+
+@dataclass(frozen=True)
+class SensitivityBound:
+    """``S_b(f)`` in dB: a constant, or piecewise linear in log frequency through ``(f_hz, sb_db)`` points."""
+
+    sb_db: float | tuple[tuple[float, float], ...] = 9.5
+
+    def __post_init__(self) -> None:
+        if isinstance(self.sb_db, tuple):
+            pts = self.sb_db
+            if len(pts) < 2 or any(len(p) != 2 for p in pts):
+                raise InvalidParameterError("sb_db", pts, "a curve needs >= 2 (f_hz, sb_db) points")
+            f = [p[0] for p in pts]
+            if any(not math.isfinite(x) or x <= 0 for x in f) or any(b <= a for a, b in zip(f, f[1:], strict=False)):
+                raise InvalidParameterError("sb_db", pts, "curve frequencies must be > 0 and increasing")
+            if any(not math.isfinite(p[1]) or p[1] <= 0 for p in pts):
+                raise InvalidParameterError("sb_db", pts, "curve values must be finite and > 0 dB")
+        elif not math.isfinite(self.sb_db) or self.sb_db <= 0.0:
+            raise InvalidParameterError("sb_db", self.sb_db, "must be finite and > 0 dB")
+
+    def at(self, f_hz: FloatArray) -> FloatArray:
+        """``S_b`` in dB at ``f_hz``, shape like ``f_hz``."""
+        if isinstance(self.sb_db, tuple):
+            f = np.log10([p[0] for p in self.sb_db])
+            v = [p[1] for p in self.sb_db]
+            return np.asarray(np.interp(np.log10(f_hz), f, v))
+        return np.full(np.shape(f_hz), float(self.sb_db))
+
+
+@dataclass(frozen=True)
+class FeedbackSettings:
+    """Settings of constrained IFT (paper 1's symbols).
+
+    Attributes
+    ----------
+    bound : SensitivityBound
+        ``S_b`` (eq. 3), default 9.5 dB.
+    epsilon_db : float
+        Accepted violation ``epsilon`` (remark 1), dB.
+    alpha_m2 : float
+        Penalty weight ``alpha`` (eq. 7), m^2 (remark 2: 10 nm^2 = 1e-17 m^2).
+    gamma0 : float
+        Initial step size (remark 3).
+    constrained : bool
+        ``False`` runs plain IFT (no FRF check), to show what the constraint prevents.
+    window : tuple of str
+        Trajectory phases that form the cost window of ``J_e`` (eq. 1).
+    h_rel : float
+        Central-difference step ``h = h_rel rho`` (eq. 24: 0.01).
+    max_inner : int
+        Inner constraint iterations (eqs. 23-26) before backtracking along the step.
+    f_band_hz : tuple of float
+        FRF band over which ``g`` is evaluated.
+    """
+
+    bound: SensitivityBound = SensitivityBound()
+    epsilon_db: float = 0.5
+    alpha_m2: float = 1e-17
+    gamma0: float = 1.0
+    constrained: bool = True
+    window: tuple[str, ...] = ("acceleration", "scan")
+    h_rel: float = 0.01
+    max_inner: int = 30
+    f_band_hz: tuple[float, float] = (1.0, 5000.0)
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("epsilon_db", self.epsilon_db, 0.0, 20.0, False),
+            ("alpha_m2", self.alpha_m2, 0.0, 1.0, True),
+            ("gamma0", self.gamma0, 0.0, 1.0, True),
+            ("h_rel", self.h_rel, 0.0, 0.5, True),
+        )
+        for name, v, lo, hi, lo_open in checks:
+            ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
+            if not ok:
+                raise InvalidParameterError(name, v, f"must lie in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+        if not 0 <= self.max_inner <= 1000:
+            raise InvalidParameterError("max_inner", self.max_inner, "must lie in [0, 1000]")
+
+
+@dataclass(frozen=True)
+class IftGradient:
+    """The data part of one IFT iteration at ``rho``.
+
+    Attributes
+    ----------
+    cost_e : float
+        ``J_e = e^T e / 2N`` (eq. 1), m^2.
+    gradient : ndarray, shape (3,)
+        ``dJ_e/drho = (1/N) de^T/drho e`` (eq. 10, first term), m^2 per unit of rho.
+    hessian : ndarray, shape (3, 3)
+        ``H_e = (1/N) de^T/drho de/drho`` (eq. 11).
+    de_drho : ndarray, shape (3, N)
+        ``-C_m (y_III - y_II)`` over the window (eq. 21).
+    """
+
+    cost_e: float
+    gradient: FloatArray
+    hessian: FloatArray
+    de_drho: FloatArray
+
+
+def ift_gradient(
+    params: ControllerParams, trace_i: Trace, trace_ii: Trace, trace_iii: Trace, mask: FloatArray
+) -> IftGradient:
+    """Unbiased IFT gradient of ``J_e`` from experiments I, II, III (eqs. 17-22).
+
+    The filters ``C_m`` run over the whole experiment from rest (the Toeplitz matrices of eq. 21); only the
+    windowed samples enter the cost.
+    """
+    n = len(trace_i)
+    if not (len(trace_ii) == n == len(trace_iii)) or mask.shape != (n,):
+        raise InvalidParameterError("traces", (len(trace_i), len(trace_ii), len(trace_iii)), "must be equally long")
+    for tr in (trace_i, trace_ii, trace_iii):
+        if not (np.all(np.isfinite(tr.e_m)) and np.all(np.isfinite(tr.y_m))):
+            raise InvalidParameterError(f"trace {tr.experiment_id}", "non-finite", "traces must be finite")
+    dy = trace_iii.y_m - trace_ii.y_m  # est{S_c (r - y_I)}, eq. (18)
+    filters = feedback_gradient_filters(params)
+    de = np.vstack([-sig.sosfilt(f, dy) for f in filters])[:, mask]  # eq. (20)-(21)
+    e = trace_i.e_m[mask]
+    nw = e.shape[0]
+    return IftGradient(float(e @ e) / (2.0 * nw), de @ e / nw, de @ de.T / nw, de)
+
+
+def sensitivity_db(params: ControllerParams, frf: FrequencyResponse) -> FloatArray:
+    """``|S| = |1/(1 + C_fb P)|`` in dB on the measured FRF's frequencies (eq. 4), shape (M,)."""
+    c = realise(params).response(frf.f_hz)
+    return np.asarray(20.0 * np.log10(np.abs(1.0 / (1.0 + c * frf.response))))
+
+
+def constraint_g(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound) -> float:
+    """``g(rho) = max_w (|S|_dB - S_b,dB)`` on the measured FRF (eq. 3), dB."""
+    return float(np.max(sensitivity_db(params, frf) - bound.at(frf.f_hz)))
+
+
+def _params_or_none(params: ControllerParams, rho: FloatArray) -> ControllerParams | None:
+    try:
+        return params.with_feedback(rho)
+    except IftRosError:
+        return None
+
+
+def constraint_gradient(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound, h_rel: float) -> FloatArray:
+    """``dg/drho`` by central differences with ``h_j = h_rel rho_j`` (eqs. 23-24), dB per unit of rho."""
+    rho = params.rho_feedback
+    out = np.zeros(3)
+    for j in range(3):
+        h = h_rel * rho[j]
+        up, dn = rho.copy(), rho.copy()
+        up[j] += h
+        dn[j] -= h
+        out[j] = (constraint_g(params.with_feedback(up), frf, bound) - constraint_g(params.with_feedback(dn), frf, bound)) / (
+            2.0 * h
+        )
+    return out
+
+
+def _newton_step(rho: FloatArray, grad: FloatArray, hess: FloatArray) -> FloatArray:
+    """``H^-1 grad``, solved in coordinates scaled by ``rho`` (the problem spans 1e6 N/m and 10 Hz)."""
+    d = np.abs(rho)
+    try:
+        x = np.linalg.solve(hess * np.outer(d, d), grad * d)
+    except np.linalg.LinAlgError:
+        x = np.linalg.lstsq(hess * np.outer(d, d), grad * d, rcond=None)[0]
+    return np.asarray(x * d)
+
+
+def feedback_update(
+    params: ControllerParams,
+    traces: tuple[Trace, Trace, Trace],
+    frf: FrequencyResponse | None,
+    trajectory: JerkProfile,
+    settings: FeedbackSettings,
+    *,
+    iteration: int = 0,
+    gamma: float | None = None,
+) -> tuple[TuningStep, ControllerParams]:
+    """One constrained IFT iteration (paper 1, Fig. 2), with step size ``gamma`` (default ``gamma0``).
+
+    1. Gradient and ``H_e`` from experiments I-III (eqs. 10-11, 19-22); Gauss-Newton candidate (eq. 9).
+    2. If the measured FRF says ``g(candidate) > epsilon``: re-compute the candidate from the penalised cost with
+       the Taylor-predicted gradient and frozen ``H_e`` (eqs. 25-26) and the finite-difference ``dg/drho``
+       (eqs. 23-24), halving ``gamma`` whenever the violation does not shrink (remark 3), until
+       ``g <= epsilon``.
+    3. If that does not converge in ``max_inner`` iterations, back off along the step to the largest fraction
+       with ``g <= epsilon``; if none, keep ``rho_i``.
+
+    Returns the step and the parameters to apply next. Every returned parameter set satisfies
+    ``g <= epsilon`` on the measured FRF when ``settings.constrained``.
+
+    Raises
+    ------
+    UnsafeControllerError
+        When constrained and ``rho_i`` itself violates ``g <= epsilon`` (it should never have been applied).
+    """
+    tr_i, tr_ii, tr_iii = traces
+    if settings.constrained and frf is None:
+        raise InvalidParameterError("frf", None, "constrained IFT needs a measured FRF")
+    ids = tuple(t.experiment_id for t in traces)
+    mask = window_mask(tr_i, trajectory, settings.window)
+    grad_data = ift_gradient(params, tr_i, tr_ii, tr_iii, mask)
+    rho = params.rho_feedback
+    alpha, eps, bound = settings.alpha_m2, settings.epsilon_db, settings.bound
+    h_e = grad_data.hessian
+
+    def penalised(cand: FloatArray, cand_params: ControllerParams, g: float) -> tuple[FloatArray, FloatArray, float]:
+        """Predicted gradient and Hessian of J at a candidate (eqs. 10-11 with 23-26)."""
+        grad_e = grad_data.gradient + h_e @ (cand - rho)  # eq. (25)
+        if g <= 0.0 or frf is None:  # phi(g) = 0, eq. (6)
+            return grad_e, h_e, 0.0
+        dg = constraint_gradient(cand_params, frf, bound, settings.h_rel)
+        return grad_e + alpha * g * dg, h_e + alpha * np.outer(dg, dg), 0.5 * g * g
+
+    g_i = constraint_g(params, frf, bound) if frf is not None else float("nan")
+    if settings.constrained and g_i > eps:
+        raise UnsafeControllerError(f"rho_i={rho.tolist()} violates the constraint: g={g_i:.3f} dB > {eps} dB")
+    grad0, hess0, jg0 = penalised(rho, params, g_i if settings.constrained else 0.0)
+    cost = grad_data.cost_e + alpha * jg0
+    gamma = settings.gamma0 if gamma is None else float(gamma)
+    step = _newton_step(rho, grad0, hess0)
+    cand = rho - gamma * step
+    cand_params = _params_or_none(params, cand)
+    while cand_params is None and gamma > 1e-6:  # the step left the valid range (e.g. fd <= 0): shorten it
+        gamma *= 0.5
+        cand = rho - gamma * step
+        cand_params = _params_or_none(params, cand)
+    if cand_params is None:
+        return _step(iteration, rho, rho, grad_data, cost, grad0, hess0, g_i, g_i, gamma, 0, False, "no valid step", tr_i), params
+
+    inner = 0
+    note = "accepted"
+    g_c = constraint_g(cand_params, frf, bound) if frf is not None else float("nan")
+    if settings.constrained and frf is not None:
+        while g_c > eps and inner < settings.max_inner:
+            inner += 1
+            grad_c, hess_c, _ = penalised(cand, cand_params, g_c)
+            new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
+            new_params = _params_or_none(params, new)
+            g_new = constraint_g(new_params, frf, bound) if new_params is not None else math.inf
+            if new_params is None or g_new >= g_c:
+                gamma *= 0.5  # remark 3: refine the step when the violation does not shrink
+                if gamma < 1e-4:
+                    break
+                continue
+            cand, cand_params, g_c = new, new_params, g_new
+        if g_c > eps:  # back off along rho_i -> cand until the FRF says it is safe
+            base = cand
+            for frac in 0.5 ** np.arange(1, 30):
+                trial = rho + frac * (base - rho)
+                tp = _params_or_none(params, trial)
+                if tp is not None and (gt := constraint_g(tp, frf, bound)) <= eps:
+                    cand, cand_params, g_c = trial, tp, gt
+                    note = f"backed off to {frac:.3g} of the step"
+                    break
+            else:
+                note = "no safe step found; kept rho_i"
+                return _step(iteration, rho, rho, grad_data, cost, grad0, hess0, g_i, g_i, gamma, inner, False, note, ids), params
+        elif inner:
+            note = f"constraint met after {inner} inner iterations"
+    step_rec = _step(iteration, rho, cand, grad_data, cost, grad0, hess0, g_i, g_c, gamma, inner, True, note, ids)
+    return step_rec, cand_params
+
+
+def next_gamma(previous: TuningStep | None, step: TuningStep, settings: FeedbackSettings) -> float:
+    """Step size for the next iteration (remark 3: start at ``gamma0``, refine on violation).
+
+    The step is halved when the accepted parameters violate the constraint ``g <= 0`` (eq. 2) on the measured
+    FRF, even within the tolerated ``epsilon`` (the iteration is then working along the constraint, where the
+    noisy gradient makes full steps oscillate), when the candidate needed inner iterations or a back-off, or
+    when the measured ``J_e`` rose against the previous iteration. It never drops below ``gamma0 / 64``. This is
+    what makes the noisy iteration settle, as in stochastic approximation.
+    """
+    gamma = step.gamma
+    violated = step.inner_iterations > 0 or not step.accepted or step.g_next_db > 0.0
+    rose = previous is not None and step.cost_e > previous.cost_e
+    if violated or rose:
+        gamma *= 0.5
+    return max(gamma, settings.gamma0 / 64.0)
+
+
+def _step(
+    iteration: int,
+    rho: FloatArray,
+    rho_next: FloatArray,
+    gd: IftGradient,
+    cost: float,
+    grad: FloatArray,
+    hess: FloatArray,
+    g: float,
+    g_next: float,
+    gamma: float,
+    inner: int,
+    accepted: bool,
+    note: str,
+    ids: tuple[int, ...],
+) -> TuningStep:
+    return TuningStep(
+        iteration=iteration,
+        parameter_names=FEEDBACK_RHO_NAMES,
+        rho=rho.copy(),
+        rho_next=np.asarray(rho_next, dtype=float).copy(),
+        cost=float(cost),
+        cost_e=gd.cost_e,
+        gradient=np.asarray(grad),
+        hessian=np.asarray(hess),
+        g_db=float(g),
+        g_next_db=float(g_next),
+        gamma=float(gamma),
+        inner_iterations=inner,
+        accepted=accepted,
+        note=note,
+        experiment_ids=ids,
+    )

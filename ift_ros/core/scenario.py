@@ -1,0 +1,290 @@
+"""Scenario files: a testbed (plant, disturbances, ripple, cable, interlocks), a controller, a reference and
+tuning settings, as YAML. A user writes a new stage without touching code.
+
+Parsing is safe (``yaml.safe_load``: no object construction from tags) and strict: an unknown key, a wrong type or
+an out-of-range value is a :class:`~ift_ros.errors.ScenarioError` that names the key path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.controllers import PRESETS, ControllerParams, LowPass, Notch, RippleCompensation
+from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
+from ift_ros.core.executor import FrfSettings, InProcessExecutor
+from ift_ros.core.ff_tuning import FeedforwardSettings
+from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
+from ift_ros.core.ripple_tuning import RippleSettings
+from ift_ros.core.simulate import Interlocks
+from ift_ros.core.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.trajectories import JerkProfile, point_to_point, scan_and_return
+from ift_ros.errors import IftRosError, ScenarioError
+
+MAX_SCENARIO_BYTES = 1 << 20
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded scenario: everything needed to build a testbed and run a campaign."""
+
+    name: str
+    description: str
+    stage: StageModel
+    controller: ControllerParams
+    trajectory: JerkProfile
+    frf: FrfSettings
+    campaign: CampaignSettings
+    source: str = ""
+
+    def testbed(self) -> SimulatedTestbed:
+        """A fresh emulated testbed with the scenario's initial controller."""
+        return SimulatedTestbed(self.stage, self.trajectory, self.controller)
+
+    def executor(self) -> InProcessExecutor:
+        return InProcessExecutor(self.testbed(), self.frf)
+
+
+def _take(d: Mapping[str, Any], path: str, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(d, Mapping):
+        raise ScenarioError(f"{path}: expected a mapping, got {type(d).__name__}")
+    unknown = set(d) - allowed
+    if unknown:
+        raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
+    return dict(d)
+
+
+def _num(d: Mapping[str, Any], key: str, path: str, default: float | None = None) -> float:
+    if key not in d or d[key] is None:
+        if default is None:
+            raise ScenarioError(f"{path}.{key}: required")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ScenarioError(f"{path}.{key}: expected a number, got {v!r}")
+    return float(v)
+
+
+def _floats(d: Mapping[str, Any], key: str, path: str) -> tuple[float, ...]:
+    v = d.get(key, [])
+    if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v):
+        raise ScenarioError(f"{path}.{key}: expected a list of numbers, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+def _fields(cls: type) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def _plant(d: Mapping[str, Any], ts: float) -> DiscretePlant:
+    kind = d.get("type") if isinstance(d, Mapping) else None
+    if kind == "wafer_stage_eq27":
+        d = _take(d, "plant", {"type", "beta", "omega_n_rad_s", "damping"})
+        return wafer_stage_eq27(
+            beta=_num(d, "beta", "plant", 4.42e9),
+            omega_n_rad_s=_num(d, "omega_n_rad_s", "plant", 6.6e3),
+            damping=_num(d, "damping", "plant", 0.0),
+            ts_s=ts,
+        )
+    if kind == "mass_damper":
+        d = _take(d, "plant", {"type", "k", "m", "b"})
+        return mass_damper(k=_num(d, "k", "plant"), m=_num(d, "m", "plant"), b=_num(d, "b", "plant"), ts_s=ts)
+    if kind == "transfer_function":
+        d = _take(d, "plant", {"type", "num_s", "den_s", "name"})
+        return from_continuous_tf(
+            list(_floats(d, "num_s", "plant")), list(_floats(d, "den_s", "plant")), ts_s=ts, name=str(d.get("name", "custom"))
+        )
+    raise ScenarioError(f"plant.type: {kind!r} is not one of 'wafer_stage_eq27', 'mass_damper', 'transfer_function'")
+
+
+def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
+    d = _take(d, "controller", {"preset", "kp", "fd_hz", "fi_hz", "lowpass", "notches", "ff_acc", "ff_vel", "ripple_compensation"})
+    preset = d.get("preset")
+    if preset is not None and preset not in PRESETS:
+        raise ScenarioError(f"controller.preset: {preset!r} is not one of {sorted(PRESETS)}")
+    lp, notches = PRESETS[preset] if preset else (None, ())
+    if "lowpass" in d:
+        ld = _take(d["lowpass"], "controller.lowpass", {"f_hz", "zeta"})
+        lp = LowPass(_num(ld, "f_hz", "controller.lowpass"), _num(ld, "zeta", "controller.lowpass"))
+    if lp is None:
+        raise ScenarioError("controller: needs a preset or a lowpass")
+    if "notches" in d:
+        if not isinstance(d["notches"], list):
+            raise ScenarioError("controller.notches: expected a list")
+        notches = tuple(
+            Notch(*(_num(_take(n, f"controller.notches[{i}]", {"fz_hz", "zeta_z", "fp_hz", "zeta_p"}), k, f"controller.notches[{i}]")
+                    for k in ("fz_hz", "zeta_z", "fp_hz", "zeta_p")))
+            for i, n in enumerate(d["notches"])
+        )
+    ripple = None
+    if d.get("ripple_compensation") is not None:
+        rd = _take(d["ripple_compensation"], "controller.ripple_compensation", _fields(RippleCompensation))
+        ripple = RippleCompensation(
+            kc=_num(rd, "kc", "controller.ripple_compensation", 1.0),
+            w0_rad_per_m=_num(rd, "w0_rad_per_m", "controller.ripple_compensation"),
+            a=_floats(rd, "a", "controller.ripple_compensation"),
+            b=_floats(rd, "b", "controller.ripple_compensation"),
+            gamma0=_num(rd, "gamma0", "controller.ripple_compensation", 0.0),
+            gamma1=_num(rd, "gamma1", "controller.ripple_compensation", 0.0),
+        )
+    return ControllerParams(
+        kp=_num(d, "kp", "controller"),
+        fd_hz=_num(d, "fd_hz", "controller"),
+        fi_hz=_num(d, "fi_hz", "controller"),
+        lowpass=lp,
+        notches=notches,
+        ff_acc=_num(d, "ff_acc", "controller", 0.0),
+        ff_vel=_num(d, "ff_vel", "controller", 0.0),
+        ripple=ripple,
+        ts_s=ts,
+    )
+
+
+def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
+    kind = d.get("type") if isinstance(d, Mapping) else None
+    common = {"type", "scan_velocity_m_s", "a_max_m_s2", "j_max_m_s3", "scan_time_s", "lead_time_s"}
+    if kind == "point_to_point":
+        d = _take(d, "trajectory", common | {"settle_time_s"})
+        return point_to_point(
+            scan_velocity_m_s=_num(d, "scan_velocity_m_s", "trajectory"),
+            a_max_m_s2=_num(d, "a_max_m_s2", "trajectory"),
+            j_max_m_s3=_num(d, "j_max_m_s3", "trajectory"),
+            scan_time_s=_num(d, "scan_time_s", "trajectory"),
+            settle_time_s=_num(d, "settle_time_s", "trajectory", 0.02),
+            lead_time_s=_num(d, "lead_time_s", "trajectory", 0.0),
+        )
+    if kind == "scan_and_return":
+        d = _take(d, "trajectory", common | {"dwell_time_s"})
+        return scan_and_return(
+            scan_velocity_m_s=_num(d, "scan_velocity_m_s", "trajectory"),
+            a_max_m_s2=_num(d, "a_max_m_s2", "trajectory"),
+            j_max_m_s3=_num(d, "j_max_m_s3", "trajectory"),
+            scan_time_s=_num(d, "scan_time_s", "trajectory"),
+            dwell_time_s=_num(d, "dwell_time_s", "trajectory", 0.05),
+            lead_time_s=_num(d, "lead_time_s", "trajectory", 0.02),
+        )
+    raise ScenarioError(f"trajectory.type: {kind!r} is not one of 'point_to_point', 'scan_and_return'")
+
+
+def _settings(cls: type, d: Any, path: str) -> Any:
+    d = _take(d or {}, path, _fields(cls))
+    for k, v in list(d.items()):
+        if isinstance(v, list):
+            d[k] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+    if cls is FeedbackSettings:
+        sb = d.pop("sb_db", None)
+        if sb is not None:
+            d["bound"] = SensitivityBound(sb)
+    return cls(**d)
+
+
+def _campaign(d: Mapping[str, Any]) -> CampaignSettings:
+    fb_fields = _fields(FeedbackSettings) | {"sb_db"}
+    d = _take(d or {}, "tuning", {"mode", "iterations", "first_experiment_id", "feedback", "feedforward", "ripple"})
+    fb = d.get("feedback") or {}
+    _take(fb, "tuning.feedback", fb_fields)
+    return CampaignSettings(
+        mode=str(d.get("mode", "feedback")),
+        iterations=int(d.get("iterations", 10)),
+        first_experiment_id=int(d.get("first_experiment_id", 1)),
+        feedback=_settings(FeedbackSettings, {k: v for k, v in fb.items()}, "tuning.feedback") if fb else FeedbackSettings(),
+        feedforward=_settings(FeedforwardSettings, d.get("feedforward"), "tuning.feedforward"),
+        ripple=_settings(RippleSettings, d.get("ripple"), "tuning.ripple"),
+    )
+
+
+def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
+    """Build a :class:`Scenario` from parsed YAML data.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the offending key; any invalid value is reported with the parameter's allowed range.
+    """
+    top = {"name", "description", "ts_s", "plant", "disturbance", "ripple", "cable", "interlocks", "controller",
+           "trajectory", "frf", "tuning"}
+    try:
+        d = _take(data, "scenario", top)
+        for key in ("plant", "controller", "trajectory"):
+            if key not in d:
+                raise ScenarioError(f"scenario: missing required section '{key}'")
+        ts = _num(d, "ts_s", "scenario", TS_DEFAULT_S)
+        dd = _take(d.get("disturbance") or {}, "disturbance", {"seed", "sensor_noise_rms_m", "output"})
+        comps = dd.get("output") or []
+        if not isinstance(comps, list):
+            raise ScenarioError("disturbance.output: expected a list")
+        dist = DisturbanceModel(
+            tuple(NoiseComponent(**_take(c, f"disturbance.output[{i}]", _fields(NoiseComponent))) for i, c in enumerate(comps)),
+            _num(dd, "sensor_noise_rms_m", "disturbance", 0.0),
+            int(_num(dd, "seed", "disturbance", 0.0)),
+        ).validated(ts)
+        ripple = None
+        if d.get("ripple") is not None:
+            rd = _take(d["ripple"], "ripple", {"w0_rad_per_m", "a", "b"})
+            ripple = ForceRipple(_num(rd, "w0_rad_per_m", "ripple"), _floats(rd, "a", "ripple"), _floats(rd, "b", "ripple")).validated()
+        cable = None
+        if d.get("cable") is not None:
+            cd = _take(d["cable"], "cable", {"offset_n", "slope_n_per_m"})
+            cable = CableForce(_num(cd, "offset_n", "cable", 0.0), _num(cd, "slope_n_per_m", "cable", 0.0)).validated()
+        il = _take(d.get("interlocks") or {}, "interlocks", {"following_error_limit_m", "force_limit_n"})
+        interlocks = Interlocks(
+            _num(il, "following_error_limit_m", "interlocks", float("inf")), _num(il, "force_limit_n", "interlocks", float("inf"))
+        )
+        for name, val in (("following_error_limit_m", interlocks.following_error_limit_m), ("force_limit_n", interlocks.force_limit_n)):
+            if not val > 0:
+                raise ScenarioError(f"interlocks.{name}: must be > 0, got {val}")
+        fd = _take(d.get("frf") or {}, "frf", _fields(FrfSettings))
+        frf = FrfSettings(**{k: float(v) for k, v in fd.items()})
+        stage = StageModel(_plant(d["plant"], ts), dist, ripple, cable, interlocks)
+        return Scenario(
+            name=str(d.get("name", Path(source).stem)),
+            description=str(d.get("description", "")),
+            stage=stage,
+            controller=_controller(d["controller"], ts),
+            trajectory=_trajectory(d["trajectory"]),
+            frf=frf,
+            campaign=_campaign(d.get("tuning") or {}),
+            source=source,
+        )
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    except IftRosError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load a scenario file; a bare name (``wafer_stage``) loads a shipped scenario.
+
+    Raises
+    ------
+    ScenarioError
+        If the file does not exist, is too large, is not YAML, or describes an invalid testbed.
+    """
+    p = Path(path)
+    if not p.exists() and p.suffix == "" and not p.parent.parts:
+        shipped = resources.files("ift_ros") / "scenarios" / f"{p.name}.yaml"
+        if shipped.is_file():
+            return parse_scenario(yaml.safe_load(shipped.read_text()), source=str(shipped))
+    if not p.is_file():
+        raise ScenarioError(f"{path}: no such scenario file (shipped: {', '.join(shipped_scenarios())})")
+    if p.stat().st_size > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_SCENARIO_BYTES} bytes")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    return parse_scenario(data, source=str(p))
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    return sorted(f.name[:-5] for f in (resources.files("ift_ros") / "scenarios").iterdir() if f.name.endswith(".yaml"))

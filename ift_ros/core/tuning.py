@@ -1,0 +1,109 @@
+"""Data types shared by every tuner: what one iteration decided and what a campaign produced.
+
+A tuner update is pure: ``update(params, traces, frf, settings) -> (TuningStep, new_params)``; the campaign
+runner does the experiments. That is what lets ``retune`` recompute every decision from a bag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.errors import InvalidParameterError
+
+MODES = ("feedback", "feedforward", "ripple")
+
+
+@dataclass(frozen=True)
+class TuningStep:
+    """One iteration of a tuner.
+
+    Attributes
+    ----------
+    iteration : int
+        0-based iteration number.
+    parameter_names : tuple of str
+    rho : ndarray, shape (m,)
+        Parameters the iteration's experiments ran with.
+    rho_next : ndarray, shape (m,)
+        The update (equal to ``rho`` when nothing was accepted).
+    cost : float
+        ``J`` at ``rho`` (feedback: ``J_e + alpha J_g``; feedforward/ripple: the data cost).
+    cost_e : float
+        The time-domain part ``J_e`` (m^2).
+    gradient : ndarray, shape (m,)
+    hessian : ndarray, shape (m, m)
+        Gauss-Newton approximation used for the step (``R`` for feedforward).
+    g_db : float
+        Constraint value at ``rho`` on the measured FRF (dB); NaN where not applicable.
+    g_next_db : float
+        Constraint value predicted for ``rho_next`` (dB); NaN where not applicable.
+    gamma : float
+        Step size used.
+    inner_iterations : int
+        Constraint iterations (eqs. 23-26) needed to bring ``g`` under ``epsilon``.
+    accepted : bool
+        Whether ``rho_next`` was applied.
+    note : str
+        Why the step ended as it did.
+    experiment_ids : tuple of int
+        The experiments that fed this step.
+    """
+
+    iteration: int
+    parameter_names: tuple[str, ...]
+    rho: FloatArray
+    rho_next: FloatArray
+    cost: float
+    cost_e: float
+    gradient: FloatArray
+    hessian: FloatArray
+    g_db: float = float("nan")
+    g_next_db: float = float("nan")
+    gamma: float = 1.0
+    inner_iterations: int = 0
+    accepted: bool = True
+    note: str = ""
+    experiment_ids: tuple[int, ...] = ()
+    extra: dict[str, float] = field(default_factory=dict, compare=False)
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A finished (or stopped) campaign."""
+
+    mode: str
+    steps: tuple[TuningStep, ...]
+    initial: ControllerParams
+    final: ControllerParams
+    stopped: str = "completed"
+    final_cost_e: float = float("nan")
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return self.steps[0].parameter_names if self.steps else ()
+
+    @property
+    def rho_history(self) -> FloatArray:
+        """Shape (iterations + 1, m): the start and every update."""
+        if not self.steps:
+            return np.zeros((0, 0))
+        return np.vstack([self.steps[0].rho, *[s.rho_next for s in self.steps]])
+
+
+def window_mask(trace: Trace, trajectory: JerkProfile, phases: tuple[str, ...] | None) -> FloatArray:
+    """Boolean mask (N,) of the samples in the named trajectory phases; ``None`` or ``()`` = every sample."""
+    if not phases:
+        return np.ones(len(trace), dtype=bool)
+    m = np.zeros(len(trace), dtype=bool)
+    for name in phases:
+        ph = trajectory.phase(name)
+        m[trace.window(ph.t0_s, ph.t1_s)] = True
+    if not m.any():
+        raise InvalidParameterError("window", phases, "selects no samples of the trace")
+    return m

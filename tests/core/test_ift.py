@@ -1,0 +1,137 @@
+"""Paper 1's IFT mathematics, checked against independent computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
+from ift_ros.core.disturbances import DisturbanceModel
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import (
+    FeedbackSettings,
+    SensitivityBound,
+    constraint_g,
+    constraint_gradient,
+    feedback_update,
+    ift_gradient,
+    sensitivity_db,
+)
+from ift_ros.core.plants import wafer_stage_eq27
+from ift_ros.core.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.trajectories import point_to_point
+from ift_ros.core.tuning import window_mask
+from ift_ros.errors import InvalidParameterError, UnsafeControllerError
+
+PLANT = wafer_stage_eq27(damping=0.009)
+TRAJ = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5.0, j_max_m_s3=1000.0, scan_time_s=0.1, lead_time_s=0.005)
+WINDOW = ("acceleration", "scan")
+
+
+def _params(rho: tuple[float, float, float]) -> ControllerParams:
+    return ControllerParams(kp=rho[0], fd_hz=rho[1], fi_hz=rho[2], lowpass=PAPER1_LOWPASS, notches=PAPER1_NOTCHES[:1], ff_acc=18.0)
+
+
+def _cost_e(rho: tuple[float, float, float]) -> float:
+    tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, _params(rho))
+    tr = tb.run(experiment_id=0)
+    e = tr.e_m[window_mask(tr, TRAJ, WINDOW)]
+    return float(e @ e) / (2 * len(e))
+
+
+@pytest.mark.parametrize("rho", [(3e6, 50.0, 10.0), (8e6, 90.0, 20.0), (1.5e7, 130.0, 35.0)])
+def test_ift_gradient_matches_finite_differences_noise_free(rho: tuple[float, float, float]) -> None:
+    """eqs. (19)-(22) from experiments I, II, III equal a central difference of J_e by re-simulation (1%)."""
+    tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, _params(rho))
+    t1 = tb.run(experiment_id=1)
+    t2 = tb.run(experiment_id=2, u_aux_m=t1.e_m)
+    t3 = tb.run(experiment_id=3)
+    gd = ift_gradient(_params(rho), t1, t2, t3, window_mask(t1, TRAJ, WINDOW))
+    assert gd.cost_e == pytest.approx(_cost_e(rho), rel=1e-12)
+    for j in range(3):
+        h = 1e-4 * rho[j]
+        up, dn = list(rho), list(rho)
+        up[j] += h
+        dn[j] -= h
+        fd = (_cost_e(tuple(up)) - _cost_e(tuple(dn))) / (2 * h)  # type: ignore[arg-type]
+        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2), f"component {j}"
+    # H_e is the Gram matrix of de/drho: symmetric positive semi-definite
+    assert np.allclose(gd.hessian, gd.hessian.T)
+    assert np.all(np.linalg.eigvalsh(gd.hessian) >= -1e-12 * np.abs(gd.hessian).max())
+
+
+def _true_frf() -> FrequencyResponse:
+    f = np.logspace(0, np.log10(4900), 800)
+    return FrequencyResponse(f, PLANT.response(f), np.ones_like(f))
+
+
+def test_sensitivity_on_frf_matches_direct_formula() -> None:
+    frf = _true_frf()
+    p = _params((5e6, 60.0, 12.0))
+    from ift_ros.core.controllers import realise
+
+    s_direct = 1 / (1 + realise(p).response(frf.f_hz) * PLANT.response(frf.f_hz))
+    np.testing.assert_allclose(sensitivity_db(p, frf), 20 * np.log10(np.abs(s_direct)), rtol=1e-12)
+    g = constraint_g(p, frf, SensitivityBound(9.5))
+    assert g == pytest.approx(20 * np.log10(np.abs(s_direct).max()) - 9.5)
+
+
+def test_frequency_dependent_bound() -> None:
+    sb = SensitivityBound(((10.0, 3.0), (1000.0, 9.0)))
+    np.testing.assert_allclose(sb.at(np.array([10.0, 100.0, 1000.0, 5000.0])), [3.0, 6.0, 9.0, 9.0])
+    with pytest.raises(InvalidParameterError, match="sb_db"):
+        SensitivityBound(-1.0)
+    with pytest.raises(InvalidParameterError, match="sb_db"):
+        SensitivityBound(((100.0, 3.0), (10.0, 9.0)))
+
+
+def test_constraint_gradient_is_central_difference_with_h_one_percent() -> None:
+    frf = _true_frf()
+    p = _params((8e6, 80.0, 15.0))
+    bound = SensitivityBound(9.5)
+    dg = constraint_gradient(p, frf, bound, 0.01)
+    for j in range(3):
+        h = 0.01 * p.rho_feedback[j]
+        up, dn = p.rho_feedback.copy(), p.rho_feedback.copy()
+        up[j] += h
+        dn[j] -= h
+        expect = (constraint_g(p.with_feedback(up), frf, bound) - constraint_g(p.with_feedback(dn), frf, bound)) / (2 * h)
+        assert dg[j] == pytest.approx(expect, rel=1e-12)
+    assert dg[0] > 0  # more gain, higher sensitivity peak
+
+
+def _triple(p: ControllerParams) -> tuple:
+    tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
+    t1 = tb.run(experiment_id=1)
+    return t1, tb.run(experiment_id=2, u_aux_m=t1.e_m), tb.run(experiment_id=3)
+
+
+def test_update_never_returns_a_candidate_violating_the_bound() -> None:
+    """From a start close to the bound, a full Gauss-Newton step would violate it; the inner loop must not."""
+    frf = _true_frf()
+    p = _params((1.2e7, 100.0, 20.0))
+    st = FeedbackSettings(bound=SensitivityBound(9.5), epsilon_db=0.5)
+    assert constraint_g(p, frf, st.bound) <= st.epsilon_db
+    step, new = feedback_update(p, _triple(p), frf, TRAJ, st)
+    unconstrained, _ = feedback_update(p, _triple(p), frf, TRAJ, FeedbackSettings(constrained=False))
+    assert constraint_g(new, frf, st.bound) <= st.epsilon_db
+    assert step.g_next_db == pytest.approx(constraint_g(new, frf, st.bound))
+    if unconstrained.g_next_db > st.epsilon_db:
+        assert step.inner_iterations > 0 or "backed off" in step.note
+
+
+def test_update_refuses_a_start_that_violates_the_bound() -> None:
+    frf = _true_frf()
+    p = _params((4e7, 200.0, 60.0))
+    st = FeedbackSettings(bound=SensitivityBound(3.0))
+    assert constraint_g(p, frf, st.bound) > st.epsilon_db
+    with pytest.raises(UnsafeControllerError):
+        feedback_update(p, _triple(p), frf, TRAJ, st)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("epsilon_db", -0.1), ("alpha_m2", 0.0), ("gamma0", 1.5), ("gamma0", float("nan")), ("h_rel", 0.0)]
+)
+def test_bad_settings_are_refused(field: str, value: float) -> None:
+    with pytest.raises(InvalidParameterError, match=field):
+        FeedbackSettings(**{field: value})
