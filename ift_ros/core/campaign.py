@@ -101,9 +101,7 @@ def run_campaign(
             stopped = "cancelled"
             break
         if settings.mode == "feedback":
-            tr_i = executor.run_experiment(experiment_id=next_id, kind="ift_I")
-            tr_ii = executor.run_experiment(experiment_id=next_id + 1, kind="ift_II", u_aux_m=tr_i.e_m)
-            tr_iii = executor.run_experiment(experiment_id=next_id + 2, kind="ift_III")
+            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=next_id)
             next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
             gamma = fb.gamma0 if not steps else next_gamma(steps[-2] if len(steps) > 1 else None, steps[-1], fb)

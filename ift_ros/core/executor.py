@@ -51,6 +51,10 @@ class ExperimentExecutor(Protocol):
         """Run one experiment on the tuning reference with the applied controller."""
         ...
 
+    def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        """IFT experiments I (``u_aux = 0``), II (``u_aux = e_I``) and III, ids ``first..first+2``."""
+        ...
+
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         """Measure the plant FRF in closed loop with the applied controller."""
         ...
@@ -81,6 +85,9 @@ class InProcessExecutor:
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}) aborted: {tr.message}")
         return tr
 
+    def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        return ift_triple(self, first_experiment_id)
+
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         s = self.frf_settings
         n = int(round(s.duration_s / self._tb.stage.ts_s)) + 1
@@ -89,3 +96,15 @@ class InProcessExecutor:
         if not tr.ok:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id} aborted: {tr.message}")
         return estimate_plant_frf(tr, resolution_hz=s.resolution_hz)
+
+
+class _RunsExperiments(Protocol):
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace: ...
+
+
+def ift_triple(executor: _RunsExperiments, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+    """Paper 1 section 2.3: experiment I, then II with ``u_aux = e_I``, then III (ids in that order)."""
+    tr_i = executor.run_experiment(experiment_id=first_experiment_id, kind="ift_I")
+    tr_ii = executor.run_experiment(experiment_id=first_experiment_id + 1, kind="ift_II", u_aux_m=tr_i.e_m)
+    tr_iii = executor.run_experiment(experiment_id=first_experiment_id + 2, kind="ift_III")
+    return tr_i, tr_ii, tr_iii

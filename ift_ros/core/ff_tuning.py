@@ -2,12 +2,12 @@
 
 The feedforward is paper 2's ``F(s) = rho1 s^2 + rho2 s`` with ``rho = [ff_acc, ff_vel]``
 (:attr:`ControllerParams.rho_feedforward`). One iteration takes the trace of one experiment on the tuning
-reference and returns the update (paper 2, section II)::
+reference and returns the update::
 
     J(rho)       = sum_k e[k]^2                                   eq. (1), discrete, m^2
     dJ/drho      = -2 sum_k e[k] psi[k]                           eq. (2)
-    psi          = dy/drho = [(y/C)'', (y/C)']                     paper 2, section II
-    rho_{k+1}    = rho_k - gamma R^{-1} dJ/drho                    the update equation
+    psi          = dy/drho ~ [(y/C)'', (y/C)']                     paper 2, section II
+    rho_{k+1}    = rho_k - gamma R^{-1} dJ/drho                    paper 2's update equation
 
 with ``e = r - y`` the tracking error, ``y`` the *measured* position and ``C`` the feedback controller.
 
@@ -19,29 +19,33 @@ the disturbance realisation or the force on the plant.
 
 Discrete details (why they are what they are)
 ---------------------------------------------
-* ``1/C`` is :func:`~ift_ros.core.lti.sos_inverse` of the realised ``C_fb`` (its zero at ``z = -1`` is replaced
-  by its DC gain, which only changes the filter near Nyquist).
-* The feedforward reads the reference at ``t_k + Ts/2`` (see :mod:`ift_ros.core.feedforward`), so the
-  derivatives of ``y/C`` are taken at the same half-sample instants: ``(x[k+1] - x[k]) / Ts`` for ``'`` and the
-  mean of the second differences at ``k`` and ``k+1`` for ``''``. Both are exact to second order in ``Ts`` and
-  non-causal, which is fine for offline data.
+* ``1/C`` is :func:`~ift_ros.core.lti.sos_inverse` of the realised ``C_fb``. It replaces each zero at
+  ``z = -1`` by its DC gain, i.e. multiplies the exact inverse by ``(1 + z^-1)/2``: a half-sample *delay* at
+  low frequency. The feedforward reads the reference half a sample *ahead* (:mod:`ift_ros.core.feedforward`).
+  The derivatives of ``y/C`` are therefore taken ``(1 + n_-1)/2`` samples ahead (one sample for the usual
+  ``C_fb`` with one such zero, from the integrator), with central differences (:func:`derivatives_ahead`).
+  Without that shift the one-step estimate of ``rho2`` is biased by ~0.3 %; with it ``psi`` at ``rho = 0``
+  matches the re-simulated sensitivity to ~2e-5 (relative).
+* ``y/C`` is low-passed (zero phase, ``smoothing_hz``) before it is differentiated twice: ``1/C`` is itself a
+  differentiator above the loop's roll-off, so the sensor noise in ``psi`` grows like ``f^3`` and, in
+  ``R = sum psi psi^T``, shrinks each step (errors in variables: 1 nm RMS noise cost 1.5 % of ``rho1`` on the
+  first step of paper 2's scenario). Lowering the cut-off blurs the sharp ``psi`` at jerk switches; 200 Hz
+  is far above the reference's content and the loop's bandwidth.
 * ``R`` defaults to the Gauss-Newton matrix ``R = 2 sum psi psi^T`` (the Hessian of ``J`` when ``psi`` is
   exact), so ``gamma = 1`` is a Newton step. ``R = I`` (``direction="steepest"``) is the paper's plain gradient
-  step and needs a ``gamma`` of order ``1 / lambda_max(2 sum psi psi^T)``.
+  step and needs ``gamma`` of order ``1 / lambda_max(2 sum psi psi^T)``.
 
 Is ``psi = [(y/C)'', (y/C)']`` exact when ``rho != 0``?
 -----------------------------------------------------
-The exact sensitivity is ``psi_true = S P [a_r, v_r]`` with ``S = 1/(1 + P C)``. The paper's derivation uses
-``y = S P C r``, which holds only at ``F = 0``; with feedforward applied ``y = S P (C + F) r`` and so
-``(y/C)'' = psi_true_acc (1 + F/C)``: the estimate is exact at ``rho = 0`` and off by ``F/C`` (tens of percent at
-the reference's frequencies) elsewhere. That does not move the fixed point: ``e`` is affine in ``rho``
+No. The exact sensitivity is ``psi_true = S P [a_r, v_r]`` with ``S = 1/(1 + P C)``. The paper's derivation
+uses ``y = S P C r``, which holds only at ``F = 0``; with feedforward applied ``y = S P (C + F) r`` and so
+``(y/C)'' = (1 + F/C) psi_true_acc``: exact at ``rho = 0``, off by ``F/C`` (tens of percent at the reference's
+frequencies) elsewhere. That does not move the fixed point: ``e`` is affine in ``rho``
 (``e = S r - psi_true^T rho``), and with the true plant inside the model set ``e -> 0`` at the optimum, where
-``sum e psi = 0`` for *any* ``psi``. With ``psi`` inexact each Gauss-Newton step contracts the distance to the
-optimum by a factor of order ``|F/C|`` instead of landing on it. ``filter_by="paper"`` (the default) is the
-paper's expression. ``filter_by="controller_plus_feedforward"`` filters ``y`` by ``1/(C + F)`` with ``F``
-realised by the same half-sample differences, which recovers ``S P r`` and so the exact ``psi`` up to the
-discretisation of ``F`` (see :func:`_exact_plant_response`): each Gauss-Newton step then lands (nearly) on the
-optimum, noise permitting.
+``sum e psi = 0`` for *any* ``psi``. Starting from ``rho = 0`` the first Gauss-Newton step uses the exact
+``psi`` and lands next to the optimum (0.01 % / 0.001 % off in paper 2's scenario, noise-free); later steps are
+small and contract by a factor of order ``|F/C|``. That is fast enough (paper 2's scenario converges to 0.02 %
+in two iterations), so the paper's expression is kept rather than an exact ``1/(C + F)`` filter.
 """
 
 from __future__ import annotations
@@ -60,7 +64,6 @@ from ift_ros.core.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError, TuningError
 
 DIRECTIONS = ("gauss-newton", "steepest")
-FILTERS = ("paper", "controller_plus_feedforward")
 _REF_TOL_M = 1e-9
 """How far the trace's reference may be from the trajectory's (m) before the trace is refused."""
 
@@ -77,8 +80,6 @@ class FeedforwardSettings:
         Trajectory phases whose samples enter the cost; ``()`` = the whole trace.
     direction : {"gauss-newton", "steepest"}
         ``R = 2 sum psi psi^T`` (default) or ``R = I``.
-    filter_by : {"paper", "controller_plus_feedforward"}
-        ``y/C`` (paper 2's expression, default) or ``y/(C + F)`` (exact at any ``rho``, see the module docstring).
     smoothing_hz : float
         Corner (Hz) of a zero-phase 4th-order Butterworth low-pass applied to ``y/C`` before it is
         differentiated; 0 turns it off. Differentiating twice after ``1/C`` (itself a differentiator above the
@@ -93,7 +94,6 @@ class FeedforwardSettings:
     gamma: float = 1.0
     window: tuple[str, ...] = ()
     direction: str = "gauss-newton"
-    filter_by: str = "paper"
     smoothing_hz: float = 200.0
     levenberg: float = 0.0
 
@@ -102,8 +102,6 @@ class FeedforwardSettings:
         _check_window(self.window)
         if self.direction not in DIRECTIONS:
             raise InvalidParameterError("direction", self.direction, f"must be one of {DIRECTIONS}")
-        if self.filter_by not in FILTERS:
-            raise InvalidParameterError("filter_by", self.filter_by, f"must be one of {FILTERS}")
         if not (isinstance(self.levenberg, (int, float)) and math.isfinite(self.levenberg) and self.levenberg >= 0):
             raise InvalidParameterError("levenberg", self.levenberg, "must be finite and >= 0")
         _check_smoothing(self.smoothing_hz)
@@ -127,15 +125,36 @@ def _check_smoothing(f_hz: float) -> None:
 
 
 def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:
-    """Zero-phase 4th-order Butterworth low-pass at ``f_hz`` along the last axis (``f_hz = 0``: unchanged)."""
+    """Zero-phase 4th-order Butterworth low-pass at ``f_hz`` along the last axis (``f_hz = 0``: unchanged).
+
+    The record is extended before filtering so the filter's edge transients fall outside it: at the start by
+    its first value (every experiment starts at rest), at the end by the quadratic least-squares fit of its last
+    ``2 / (f_hz ts)`` samples (an experiment may end before the loop has settled, and an odd or even reflection
+    would then flip the sign of the second derivative there).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+    f_hz : float
+        Corner frequency in Hz, in ``[0, 1/(2 ts))``.
+    ts_s : float
+        Sample time in s.
+    """
+    x = np.asarray(x, dtype=float)
     if f_hz == 0.0:
-        return np.asarray(x)
+        return x
     nyq = 0.5 / ts_s
     if not f_hz < nyq:
         raise InvalidParameterError("smoothing_hz", f_hz, f"must be below Nyquist ({nyq:g} Hz)")
+    n = x.shape[-1]
+    pad = int(math.ceil(10.0 / (f_hz * ts_s)))
+    fit = max(3, min(n, int(math.ceil(2.0 / (f_hz * ts_s)))))
+    tail = np.arange(fit, dtype=float)
+    coef = np.polyfit(tail, x[n - fit :], 2)
+    ext = np.polyval(coef, np.arange(fit, fit + pad, dtype=float))
+    xe = np.concatenate([np.full(pad, x[0]), x, ext])
     sos = sig.butter(4, f_hz, btype="lowpass", fs=1.0 / ts_s, output="sos")
-    padlen = min(int(np.shape(x)[-1]) - 1, int(math.ceil(10.0 / (f_hz * ts_s))))
-    return np.asarray(sig.sosfiltfilt(sos, x, axis=-1, padlen=padlen))
+    return np.asarray(sig.sosfiltfilt(sos, xe, padlen=0)[pad : pad + n])
 
 
 def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: ControllerParams) -> FloatArray:
@@ -173,33 +192,64 @@ def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: Contro
     return np.asarray(r - trace.y_m)
 
 
-def half_sample_derivatives(x: FloatArray, ts_s: float) -> tuple[FloatArray, FloatArray]:
-    """First and second derivative of samples ``x`` at ``t_k + ts/2`` (non-causal, second-order accurate).
+def zeros_at_nyquist(sos: FloatArray) -> int:
+    """How many ``(1 + z^-1)`` factors :func:`~ift_ros.core.lti.sos_inverse` replaces by their DC gain.
+
+    Each replacement multiplies the exact ``1/C`` by ``(1 + z^-1)/2 = exp(-j w Ts/2) cos(w Ts/2)``, i.e. delays
+    the filtered signal by half a sample at low frequency; the tuners undo that delay.
+    """
+    n = 0
+    for row in np.atleast_2d(sos):
+        b = np.trim_zeros(row[:3], "b")
+        if len(b) > 1:
+            n += int(np.sum(np.abs(np.roots(b) + 1.0) < 1e-6))
+    return n
+
+
+def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[FloatArray, FloatArray]:
+    """First and second derivative of samples ``x`` at ``t_k + half_samples ts/2`` (non-causal differences).
+
+    Central differences about sample ``k + j`` when ``half_samples = 2 j``; the two-point first difference and
+    the mean of the second differences at ``k + j`` and ``k + j + 1`` when ``half_samples = 2 j + 1``. All are
+    second-order accurate in ``ts``.
 
     Parameters
     ----------
     x : ndarray, shape (..., N)
-        Samples at ``t_k``, ``N >= 4``; at the record's ends the nearest computable derivative is held.
+        Samples at ``t_k``, ``N >= half_samples + 4``; where a difference would need samples beyond the
+        record, the nearest computable derivative is held.
     ts_s : float
         Sample time in s.
+    half_samples : int
+        How far ahead, in half samples, ``>= 0``.
 
     Returns
     -------
     d1, d2 : ndarray, shape (..., N)
-        ``(x[k+1] - x[k]) / ts`` and ``(x[k+2] - x[k+1] - x[k] + x[k-1]) / (2 ts^2)``.
+        In units of ``x`` per s and per s^2.
     """
     x = np.asarray(x, dtype=float)
-    if x.shape[-1] < 4:
-        raise InvalidParameterError("x", f"{x.shape[-1]} samples", "needs at least 4 samples")
-    d1 = np.empty_like(x)
-    d2 = np.empty_like(x)
-    d1[..., :-1] = (x[..., 1:] - x[..., :-1]) / ts_s
-    d2[..., 1:-2] = (x[..., 3:] - x[..., 2:-1] - x[..., 1:-2] + x[..., :-3]) / (2.0 * ts_s**2)
-    # At the edges the derivative is held (not the signal: a held signal would put a kink, a spike in d2, there).
-    d1[..., -1] = d1[..., -2]
-    d2[..., 0] = d2[..., 1]
-    d2[..., -2:] = d2[..., -3:-2]
-    return d1, d2
+    n = x.shape[-1]
+    j, odd = divmod(int(half_samples), 2)
+    if half_samples < 0 or n < j + 4:
+        raise InvalidParameterError("x", f"{n} samples", f"needs at least {j + 4} samples, half_samples >= 0")
+    xp = np.concatenate([x[..., :1], x], axis=-1)  # xp[i] = x[i - 1], x[-1] := x[0] (at rest before k = 0)
+
+    rows = n - (j + 2 if odd else j + 1)  # samples k whose differences lie inside the record
+
+    def at(offset: int) -> FloatArray:
+        """``x[k + offset]`` for ``k = 0 .. rows - 1`` (offset >= -1)."""
+        return xp[..., offset + 1 : offset + 1 + rows]
+
+    if odd:
+        d1v = (at(j + 1) - at(j)) / ts_s
+        d2v = (at(j + 2) - at(j + 1) - at(j) + at(j - 1)) / (2.0 * ts_s**2)
+    else:
+        d1v = (at(j + 1) - at(j - 1)) / (2.0 * ts_s)
+        d2v = (at(j + 1) - 2.0 * at(j) + at(j - 1)) / ts_s**2
+    pad = [(0, 0)] * (x.ndim - 1) + [(0, n - d1v.shape[-1])]
+    # Hold the derivative (not the signal: a held signal would put a kink, i.e. a spike in d2, at the end).
+    return np.pad(d1v, pad, mode="edge"), np.pad(d2v, pad, mode="edge")
 
 
 def gauss_newton_step(
@@ -251,66 +301,27 @@ def gauss_newton_step(
 
 
 # -- feedforward ---------------------------------------------------------------------------------------------
-def _exact_plant_response(y: FloatArray, sos_c: FloatArray, rho: FloatArray, ts_s: float) -> FloatArray:
-    """``S P r`` recovered from the measured ``y = S P (C + F) r`` by solving ``(C + F) x = y`` for ``x``.
-
-    ``C = N/D`` (polynomials in ``z^-1`` from the sos) and ``F`` is realised with the half-sample differences of
-    :func:`half_sample_derivatives`, so ``(N + D F) x = D y``. ``D F`` looks two samples ahead; the difference
-    equation is solved for ``x[k+2]`` forwards in time from rest, with its leading coefficient
-    ``rho1 / (2 ts^2) + rho2 / ts`` (the system is at rest before the trajectory starts).
-
-    Raises
-    ------
-    TuningError
-        If the recursion is unstable (``C + F`` has a zero outside the unit circle).
-    """
-    num = np.array([1.0])
-    den = np.array([1.0])
-    for row in np.atleast_2d(sos_c):
-        num = np.convolve(num, row[:3])
-        den = np.convolve(den, row[3:])
-    # F in powers of z: z^2 .. z^-1 -> coefficients for [z^2, z^1, z^0, z^-1]
-    f_adv = rho[0] * np.array([1.0, -1.0, -1.0, 1.0]) / (2.0 * ts_s**2) + rho[1] * np.array([0.0, 1.0, -1.0, 0.0]) / ts_s
-    # multiply by z^-2 so that everything is a polynomial in q = z^-1: q^2 N + D (q^2 F)
-    lhs = np.convolve(den, f_adv)
-    lhs[2 : 2 + len(num)] += num
-    rhs = np.concatenate([[0.0, 0.0], den])
-    lhs = np.trim_zeros(lhs, "b")
-    if lhs[0] == 0.0:
-        raise TuningError("C + F has no leading term; use filter_by='paper'")
-    if np.max(np.abs(np.roots(lhs)), initial=0.0) >= 1.0:
-        raise TuningError("1/(C + F) is unstable for this rho; use filter_by='paper'")
-    # lfilter with b = q^2 D, a = q^2 N + D q^2 F gives x delayed by two samples; undo the delay.
-    x = sig.lfilter(rhs, lhs, np.concatenate([y, np.full(2, y[-1])]))
-    return np.asarray(x[2:])
-
-
-def feedforward_sensitivity(
-    params: ControllerParams, y_m: FloatArray, *, filter_by: str = "paper", smoothing_hz: float = 0.0
-) -> FloatArray:
-    """The estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]`` (paper 2, section II).
+def feedforward_sensitivity(params: ControllerParams, y_m: FloatArray, *, smoothing_hz: float = 0.0) -> FloatArray:
+    """Paper 2's estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]``: ``[(y/C)'', (y/C)']`` (section II).
 
     Parameters
     ----------
     params : ControllerParams
-        The controller the experiment ran with (its ``C_fb`` and, for the exact filter, its ``rho``).
+        The controller the experiment ran with (its ``C_fb``).
     y_m : ndarray, shape (N,)
         Measured position (m), from rest at ``k = 0``.
-    filter_by : {"paper", "controller_plus_feedforward"}
     smoothing_hz : float
         Zero-phase low-pass of ``y/C`` before differentiation (0 = none), see :class:`FeedforwardSettings`.
 
     Returns
     -------
     ndarray, shape (2, N)
-        ``[(y/C)'', (y/C)']`` at ``t_k + Ts/2``, in m per (N s^2/m) and m per (N s/m).
+        ``[(y/C)'', (y/C)']`` at the feedforward instants, in m per (N s^2/m) and m per (N s/m).
     """
     sos_c = realise(params).sos
-    if filter_by == "paper":
-        x = sig.sosfilt(sos_inverse(sos_c), y_m)  # y/C
-    else:
-        x = _exact_plant_response(y_m, sos_c, params.rho_feedforward, params.ts_s)
-    d1, d2 = half_sample_derivatives(smooth(np.asarray(x), smoothing_hz, params.ts_s), params.ts_s)
+    x = smooth(sig.sosfilt(sos_inverse(sos_c), y_m), smoothing_hz, params.ts_s)  # y/C
+    # 1 half sample for the feedforward's t + Ts/2, 1 per (1 + z^-1) that sos_inverse dropped (its delay).
+    d1, d2 = derivatives_ahead(x, params.ts_s, 1 + zeros_at_nyquist(sos_c))
     return np.vstack([d2, d1])
 
 
@@ -350,12 +361,12 @@ def feedforward_update(
         Bad settings, an unknown window phase, or a trace that is aborted, truncated, non-finite or not on
         ``trajectory``. Nothing is updated.
     TuningError
-        If ``R`` cannot be inverted on the window or ``1/(C + F)`` is unstable.
+        If ``R`` cannot be inverted on the window.
     """
     s = settings.validated()
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
-    psi = feedforward_sensitivity(params, np.asarray(trace.y_m), filter_by=s.filter_by, smoothing_hz=s.smoothing_hz)
+    psi = feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz)
     cost, grad, r_mat, step = gauss_newton_step(
         e, psi, mask, s.gamma, levenberg=s.levenberg, steepest=s.direction == "steepest"
     )
@@ -364,7 +375,7 @@ def feedforward_update(
     # The linear model e(rho + d) = e - psi^T d predicts the next cost (a check on the step, not used by it).
     e_pred = e[mask] - step @ psi[:, mask]
     params_next = params.with_feedforward(rho_next)
-    note = f"{s.direction} step, psi from y/{'C' if s.filter_by == 'paper' else '(C+F)'}"
+    note = f"{s.direction} step, psi = [(y/C)'', (y/C)'] (paper 2 section II)"
     tuning_step = TuningStep(
         iteration=iteration,
         parameter_names=FEEDFORWARD_RHO_NAMES,
