@@ -290,15 +290,15 @@ def next_gamma(previous: TuningStep | None, step: TuningStep, settings: Feedback
     The step is halved when the accepted parameters violate the constraint ``g <= 0`` (eq. 2) on the measured
     FRF, even within the tolerated ``epsilon`` (the iteration is then working along the constraint, where the
     noisy gradient makes full steps oscillate), when the candidate needed inner iterations or a back-off, or
-    when the measured ``J_e`` rose against the previous iteration. It never drops below ``gamma0 / 64``. This is
-    what makes the noisy iteration settle, as in stochastic approximation.
+    when the measured ``J_e`` rose against the previous iteration. This is
+    what makes the noisy iteration settle, as in stochastic approximation (``gamma0/1024`` floor).
     """
     gamma = step.gamma
     violated = step.inner_iterations > 0 or not step.accepted or step.g_next_db > 0.0
     rose = previous is not None and step.cost_e > previous.cost_e
     if violated or rose:
         gamma *= 0.5
-    return max(gamma, settings.gamma0 / 64.0)
+    return max(gamma, settings.gamma0 / 1024.0)
 
 
 def _step(

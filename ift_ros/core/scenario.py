@@ -8,6 +8,7 @@ an out-of-range value is a :class:`~ift_ros.errors.ScenarioError` that names the
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -30,6 +31,30 @@ from ift_ros.core.trajectories import JerkProfile, point_to_point, scan_and_retu
 from ift_ros.errors import IftRosError, ScenarioError
 
 MAX_SCENARIO_BYTES = 1 << 20
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads YAML 1.2 floats such as ``4.42e9`` (PyYAML's YAML 1.1 rules
+    would read them as strings)."""
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def safe_load(text: str) -> Any:
+    """Parse YAML without constructing arbitrary objects (no ``!!python`` tags)."""
+    return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - _SafeLoader is a SafeLoader
 
 @dataclass(frozen=True)
 class Scenario:
@@ -173,28 +198,23 @@ def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
     raise ScenarioError(f"trajectory.type: {kind!r} is not one of 'point_to_point', 'scan_and_return'")
 
 
-def _settings(cls: type, d: Any, path: str) -> Any:
-    d = _take(d or {}, path, _fields(cls))
+def _settings(cls: type, d: Any, path: str, extra: set[str] | None = None) -> Any:
+    d = _take(d or {}, path, _fields(cls) | (extra or set()))
     for k, v in list(d.items()):
         if isinstance(v, list):
             d[k] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-    if cls is FeedbackSettings:
-        sb = d.pop("sb_db", None)
-        if sb is not None:
-            d["bound"] = SensitivityBound(sb)
+    if "sb_db" in d:
+        d["bound"] = SensitivityBound(d.pop("sb_db"))
     return cls(**d)
 
 
 def _campaign(d: Mapping[str, Any]) -> CampaignSettings:
-    fb_fields = _fields(FeedbackSettings) | {"sb_db"}
     d = _take(d or {}, "tuning", {"mode", "iterations", "first_experiment_id", "feedback", "feedforward", "ripple"})
-    fb = d.get("feedback") or {}
-    _take(fb, "tuning.feedback", fb_fields)
     return CampaignSettings(
         mode=str(d.get("mode", "feedback")),
         iterations=int(d.get("iterations", 10)),
         first_experiment_id=int(d.get("first_experiment_id", 1)),
-        feedback=_settings(FeedbackSettings, {k: v for k, v in fb.items()}, "tuning.feedback") if fb else FeedbackSettings(),
+        feedback=_settings(FeedbackSettings, d.get("feedback"), "tuning.feedback", {"sb_db"}),
         feedforward=_settings(FeedforwardSettings, d.get("feedforward"), "tuning.feedforward"),
         ripple=_settings(RippleSettings, d.get("ripple"), "tuning.ripple"),
     )
@@ -273,13 +293,13 @@ def load_scenario(path: str | Path) -> Scenario:
     if not p.exists() and p.suffix == "" and not p.parent.parts:
         shipped = resources.files("ift_ros") / "scenarios" / f"{p.name}.yaml"
         if shipped.is_file():
-            return parse_scenario(yaml.safe_load(shipped.read_text()), source=str(shipped))
+            return parse_scenario(safe_load(shipped.read_text()), source=str(shipped))
     if not p.is_file():
         raise ScenarioError(f"{path}: no such scenario file (shipped: {', '.join(shipped_scenarios())})")
     if p.stat().st_size > MAX_SCENARIO_BYTES:
         raise ScenarioError(f"{path}: larger than {MAX_SCENARIO_BYTES} bytes")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = safe_load(p.read_text())
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
     return parse_scenario(data, source=str(p))

@@ -100,11 +100,12 @@ def _loop(  # pragma: no cover - compiled
         e_out[k] = e
         ufb_out[k] = s
         f_out[k] = f
-        if not (math.isfinite(f) and math.isfinite(y)):
-            return ABORT_NON_FINITE, k
-        if abs(e) > e_limit:
-            return ABORT_FOLLOWING_ERROR, k
-        if abs(f) > f_limit:
+        # One test on the hot path: NaN compares false, and a non-finite y makes e non-finite.
+        if not (abs(e) <= e_limit and abs(f) <= f_limit):
+            if not (math.isfinite(f) and math.isfinite(e)):
+                return ABORT_NON_FINITE, k
+            if abs(e) > e_limit:
+                return ABORT_FOLLOWING_ERROR, k
             return ABORT_FORCE, k
         for i in range(nx):
             acc = b[i] * f
@@ -170,7 +171,7 @@ def simulate(
     """
     a, b, c, rw0, ra, rb = _arrays(plant, ripple)
     n = inputs.r_m.shape[0]
-    y, e, ufb, f = (np.zeros(n) for _ in range(4))
+    y, e, ufb, f = (np.empty(n) for _ in range(4))  # every sample up to an abort is written by the loop
     cab = cable or CableForce()
     lim = interlocks or Interlocks()
     code, k_end = _loop(

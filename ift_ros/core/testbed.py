@@ -65,9 +65,13 @@ class SimulatedTestbed:
     def realisation(self) -> ControllerRealisation:
         return self._real
 
-    def apply(self, params: ControllerParams) -> None:
-        """Apply a controller (already validated by construction)."""
-        self._real = realise(params)
+    def apply(self, params: ControllerParams, realisation: ControllerRealisation | None = None) -> None:
+        """Apply a controller (already validated by construction).
+
+        ``realisation`` is the discrete filter to run, as a controller node publishes it (embedded mode runs
+        exactly what it receives); ``None`` realises ``params`` here.
+        """
+        self._real = realise(params) if realisation is None else realisation
         self._params = params
         self.version += 1
 
