@@ -124,7 +124,11 @@ def run_campaign(
             on_step(step)
     final = executor.run_experiment(experiment_id=next_id, kind="final")
     log.final_trace = final
-    window = {"feedback": fb.window, "feedforward": settings.feedforward.window, "ripple": settings.ripple.window}
+    window = {
+        "feedback": fb.window,
+        "feedforward": settings.feedforward.window,
+        "ripple": settings.ripple.window,
+    }
     m = window_mask(final, executor.trajectory, window[settings.mode])
     e = final.e_m[m]
     return CampaignResult(

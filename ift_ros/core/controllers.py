@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ift_ros.core.lti import FloatArray, ComplexArray, biquad_from_z, sos_response, tustin, tustin_k
+from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_response, tustin, tustin_k
 from ift_ros.core.plants import TS_DEFAULT_S
 from ift_ros.errors import InvalidParameterError
 
@@ -129,7 +129,7 @@ class RippleCompensation:
         """The tuned vector ``[a_1..a_n, b_1..b_n, gamma0, gamma1]``."""
         return np.array([*self.a, *self.b, self.gamma0, self.gamma1], dtype=float)
 
-    def with_theta(self, theta: Sequence[float]) -> RippleCompensation:
+    def with_theta(self, theta: Sequence[float] | FloatArray) -> RippleCompensation:
         n = len(self.a)
         th = [float(x) for x in theta]
         if len(th) != 2 * n + 2:
@@ -237,7 +237,7 @@ class ControllerParams:
         """``[kp, fd_hz, fi_hz]``, paper 1's rho."""
         return np.array([self.kp, self.fd_hz, self.fi_hz])
 
-    def with_feedback(self, rho: Sequence[float]) -> ControllerParams:
+    def with_feedback(self, rho: Sequence[float] | FloatArray) -> ControllerParams:
         r = list(rho)
         if len(r) != 3:
             raise InvalidParameterError("rho", r, "needs 3 values [kp, fd_hz, fi_hz]")
@@ -248,13 +248,13 @@ class ControllerParams:
         """``[ff_acc, ff_vel]``, paper 2's rho."""
         return np.array([self.ff_acc, self.ff_vel])
 
-    def with_feedforward(self, rho: Sequence[float]) -> ControllerParams:
+    def with_feedforward(self, rho: Sequence[float] | FloatArray) -> ControllerParams:
         r = list(rho)
         if len(r) != 2:
             raise InvalidParameterError("rho", r, "needs 2 values [ff_acc, ff_vel]")
         return replace(self, ff_acc=float(r[0]), ff_vel=float(r[1]))
 
-    def with_ripple_theta(self, theta: Sequence[float]) -> ControllerParams:
+    def with_ripple_theta(self, theta: Sequence[float] | FloatArray) -> ControllerParams:
         if self.ripple is None:
             raise InvalidParameterError("ripple", None, "no ripple compensation is configured")
         return replace(self, ripple=self.ripple.with_theta(theta))

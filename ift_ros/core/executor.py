@@ -90,7 +90,7 @@ class InProcessExecutor:
 
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         s = self.frf_settings
-        n = int(round(s.duration_s / self._tb.stage.ts_s)) + 1
+        n = round(s.duration_s / self._tb.stage.ts_s) + 1
         d = excitation(n, rms_m=s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._tb.stage.ts_s)
         tr = self._tb.run(experiment_id=experiment_id, kind="frf", u_aux_m=d, duration_s=s.duration_s, reference=False)
         if not tr.ok:

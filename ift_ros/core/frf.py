@@ -51,7 +51,9 @@ class FrequencyResponse:
     def __post_init__(self) -> None:
         f, h, c = self.f_hz, self.response, self.coherence
         if f.ndim != 1 or f.shape != h.shape or f.shape != c.shape:
-            raise FrfError(f"f_hz, response and coherence must be 1-D of one length, got {f.shape}, {h.shape}, {c.shape}")
+            raise FrfError(
+                f"f_hz, response and coherence must be 1-D of one length, got {f.shape}, {h.shape}, {c.shape}"
+            )
         if f.size < MIN_FRF_POINTS:
             raise FrfError(f"an FRF needs at least {MIN_FRF_POINTS} points, got {f.size}")
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(h)) and np.all(np.isfinite(c))):
@@ -118,20 +120,19 @@ def estimate_plant_frf(
         If the trace is too short for the resolution or carries no excitation.
     """
     ts = trace.ts_s
-    k0 = int(round(settle_s / ts))
+    k0 = round(settle_s / ts)
     d = trace.u_aux_m[k0:]
     u = (trace.u_fb_n + trace.u_ff_n)[k0:]
     y = trace.y_m[k0:]
-    nper = int(round(1.0 / (resolution_hz * ts)))
+    nper = round(1.0 / (resolution_hz * ts))
     if len(d) < 4 * nper:
         raise FrfError(f"trace too short: {len(d)} samples after settling, need >= {4 * nper} for {resolution_hz} Hz")
     if not np.any(d):
         raise FrfError("the trace carries no excitation (u_aux_m is zero)")
     fs = 1.0 / ts
-    kw = {"fs": fs, "nperseg": nper, "window": "hann", "detrend": "constant"}
-    f, s_du = sig.csd(d, u, **kw)
-    _, s_dy = sig.csd(d, y, **kw)
-    _, coh = sig.coherence(d, y, **kw)
+    f, s_du = sig.csd(d, u, fs=fs, nperseg=nper, window="hann", detrend="constant")
+    _, s_dy = sig.csd(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
+    _, coh = sig.coherence(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
     f_hi = f_max_hz if f_max_hz is not None else 0.45 * fs
     m = (f >= max(f_min_hz, f[1])) & (f <= f_hi)
     return FrequencyResponse(

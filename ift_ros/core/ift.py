@@ -7,6 +7,7 @@ it sees only traces, the (known) controller and the *measured* FRF — never the
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -34,7 +35,7 @@ class SensitivityBound:
             if len(pts) < 2 or any(len(p) != 2 for p in pts):
                 raise InvalidParameterError("sb_db", pts, "a curve needs >= 2 (f_hz, sb_db) points")
             f = [p[0] for p in pts]
-            if any(not math.isfinite(x) or x <= 0 for x in f) or any(b <= a for a, b in zip(f, f[1:], strict=False)):
+            if any(not math.isfinite(x) or x <= 0 for x in f) or any(b <= a for a, b in itertools.pairwise(f)):
                 raise InvalidParameterError("sb_db", pts, "curve frequencies must be > 0 and increasing")
             if any(not math.isfinite(p[1]) or p[1] <= 0 for p in pts):
                 raise InvalidParameterError("sb_db", pts, "curve values must be finite and > 0 dB")
@@ -163,7 +164,9 @@ def _params_or_none(params: ControllerParams, rho: FloatArray) -> ControllerPara
         return None
 
 
-def constraint_gradient(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound, h_rel: float) -> FloatArray:
+def constraint_gradient(
+    params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound, h_rel: float
+) -> FloatArray:
     """``dg/drho`` by central differences with ``h_j = h_rel rho_j`` (eqs. 23-24), dB per unit of rho."""
     rho = params.rho_feedback
     out = np.zeros(3)
@@ -172,9 +175,9 @@ def constraint_gradient(params: ControllerParams, frf: FrequencyResponse, bound:
         up, dn = rho.copy(), rho.copy()
         up[j] += h
         dn[j] -= h
-        out[j] = (constraint_g(params.with_feedback(up), frf, bound) - constraint_g(params.with_feedback(dn), frf, bound)) / (
-            2.0 * h
-        )
+        out[j] = (
+            constraint_g(params.with_feedback(up), frf, bound) - constraint_g(params.with_feedback(dn), frf, bound)
+        ) / (2.0 * h)
     return out
 
 
@@ -248,7 +251,22 @@ def feedback_update(
         cand = rho - gamma * step
         cand_params = _params_or_none(params, cand)
     if cand_params is None:
-        return _step(iteration, rho, rho, grad_data, cost, grad0, hess0, g_i, g_i, gamma, 0, False, "no valid step", tr_i), params
+        return _step(
+            iteration,
+            rho,
+            rho,
+            grad_data,
+            cost,
+            grad0,
+            hess0,
+            g_i,
+            g_i,
+            gamma,
+            0,
+            False,
+            "no valid step",
+            ids,
+        ), params
 
     inner = 0
     note = "accepted"
@@ -277,7 +295,22 @@ def feedback_update(
                     break
             else:
                 note = "no safe step found; kept rho_i"
-                return _step(iteration, rho, rho, grad_data, cost, grad0, hess0, g_i, g_i, gamma, inner, False, note, ids), params
+                return _step(
+                    iteration,
+                    rho,
+                    rho,
+                    grad_data,
+                    cost,
+                    grad0,
+                    hess0,
+                    g_i,
+                    g_i,
+                    gamma,
+                    inner,
+                    False,
+                    note,
+                    ids,
+                ), params
         elif inner:
             note = f"constraint met after {inner} inner iterations"
     step_rec = _step(iteration, rho, cand, grad_data, cost, grad0, hess0, g_i, g_c, gamma, inner, True, note, ids)

@@ -54,7 +54,8 @@ _SafeLoader.add_implicit_resolver(
 
 def safe_load(text: str) -> Any:
     """Parse YAML without constructing arbitrary objects (no ``!!python`` tags)."""
-    return yaml.load(text, Loader=_SafeLoader)  # noqa: S506 - _SafeLoader is a SafeLoader
+    return yaml.load(text, Loader=_SafeLoader)
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -124,13 +125,20 @@ def _plant(d: Mapping[str, Any], ts: float) -> DiscretePlant:
     if kind == "transfer_function":
         d = _take(d, "plant", {"type", "num_s", "den_s", "name"})
         return from_continuous_tf(
-            list(_floats(d, "num_s", "plant")), list(_floats(d, "den_s", "plant")), ts_s=ts, name=str(d.get("name", "custom"))
+            list(_floats(d, "num_s", "plant")),
+            list(_floats(d, "den_s", "plant")),
+            ts_s=ts,
+            name=str(d.get("name", "custom")),
         )
     raise ScenarioError(f"plant.type: {kind!r} is not one of 'wafer_stage_eq27', 'mass_damper', 'transfer_function'")
 
 
 def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
-    d = _take(d, "controller", {"preset", "kp", "fd_hz", "fi_hz", "lowpass", "notches", "ff_acc", "ff_vel", "ripple_compensation"})
+    d = _take(
+        d,
+        "controller",
+        {"preset", "kp", "fd_hz", "fi_hz", "lowpass", "notches", "ff_acc", "ff_vel", "ripple_compensation"},
+    )
     preset = d.get("preset")
     if preset is not None and preset not in PRESETS:
         raise ScenarioError(f"controller.preset: {preset!r} is not one of {sorted(PRESETS)}")
@@ -144,8 +152,16 @@ def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
         if not isinstance(d["notches"], list):
             raise ScenarioError("controller.notches: expected a list")
         notches = tuple(
-            Notch(*(_num(_take(n, f"controller.notches[{i}]", {"fz_hz", "zeta_z", "fp_hz", "zeta_p"}), k, f"controller.notches[{i}]")
-                    for k in ("fz_hz", "zeta_z", "fp_hz", "zeta_p")))
+            Notch(
+                *(
+                    _num(
+                        _take(n, f"controller.notches[{i}]", {"fz_hz", "zeta_z", "fp_hz", "zeta_p"}),
+                        k,
+                        f"controller.notches[{i}]",
+                    )
+                    for k in ("fz_hz", "zeta_z", "fp_hz", "zeta_p")
+                )
+            )
             for i, n in enumerate(d["notches"])
         )
     ripple = None
@@ -228,8 +244,20 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
     ScenarioError
         Naming the offending key; any invalid value is reported with the parameter's allowed range.
     """
-    top = {"name", "description", "ts_s", "plant", "disturbance", "ripple", "cable", "interlocks", "controller",
-           "trajectory", "frf", "tuning"}
+    top = {
+        "name",
+        "description",
+        "ts_s",
+        "plant",
+        "disturbance",
+        "ripple",
+        "cable",
+        "interlocks",
+        "controller",
+        "trajectory",
+        "frf",
+        "tuning",
+    }
     try:
         d = _take(data, "scenario", top)
         for key in ("plant", "controller", "trajectory"):
@@ -241,23 +269,32 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         if not isinstance(comps, list):
             raise ScenarioError("disturbance.output: expected a list")
         dist = DisturbanceModel(
-            tuple(NoiseComponent(**_take(c, f"disturbance.output[{i}]", _fields(NoiseComponent))) for i, c in enumerate(comps)),
+            tuple(
+                NoiseComponent(**_take(c, f"disturbance.output[{i}]", _fields(NoiseComponent)))
+                for i, c in enumerate(comps)
+            ),
             _num(dd, "sensor_noise_rms_m", "disturbance", 0.0),
             int(_num(dd, "seed", "disturbance", 0.0)),
         ).validated(ts)
         ripple = None
         if d.get("ripple") is not None:
             rd = _take(d["ripple"], "ripple", {"w0_rad_per_m", "a", "b"})
-            ripple = ForceRipple(_num(rd, "w0_rad_per_m", "ripple"), _floats(rd, "a", "ripple"), _floats(rd, "b", "ripple")).validated()
+            ripple = ForceRipple(
+                _num(rd, "w0_rad_per_m", "ripple"), _floats(rd, "a", "ripple"), _floats(rd, "b", "ripple")
+            ).validated()
         cable = None
         if d.get("cable") is not None:
             cd = _take(d["cable"], "cable", {"offset_n", "slope_n_per_m"})
             cable = CableForce(_num(cd, "offset_n", "cable", 0.0), _num(cd, "slope_n_per_m", "cable", 0.0)).validated()
         il = _take(d.get("interlocks") or {}, "interlocks", {"following_error_limit_m", "force_limit_n"})
         interlocks = Interlocks(
-            _num(il, "following_error_limit_m", "interlocks", float("inf")), _num(il, "force_limit_n", "interlocks", float("inf"))
+            _num(il, "following_error_limit_m", "interlocks", float("inf")),
+            _num(il, "force_limit_n", "interlocks", float("inf")),
         )
-        for name, val in (("following_error_limit_m", interlocks.following_error_limit_m), ("force_limit_n", interlocks.force_limit_n)):
+        for name, val in (
+            ("following_error_limit_m", interlocks.following_error_limit_m),
+            ("force_limit_n", interlocks.force_limit_n),
+        ):
             if not val > 0:
                 raise ScenarioError(f"interlocks.{name}: must be > 0, got {val}")
         fd = _take(d.get("frf") or {}, "frf", _fields(FrfSettings))

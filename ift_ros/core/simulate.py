@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -40,7 +41,7 @@ ABORT_REASONS = {
 }
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
 def _loop(  # pragma: no cover - compiled
     sos: FloatArray,
     a: FloatArray,
@@ -174,7 +175,8 @@ def simulate(
     y, e, ufb, f = (np.empty(n) for _ in range(4))  # every sample up to an abort is written by the loop
     cab = cable or CableForce()
     lim = interlocks or Interlocks()
-    code, k_end = _loop(
+    loop: Any = _loop
+    code, k_end = loop(
         np.ascontiguousarray(controller.sos, dtype=float),
         a,
         b,

@@ -78,8 +78,8 @@ class SimulatedTestbed:
     # -- experiments --------------------------------------------------------------------------------------
     def time_grid(self, duration_s: float | None = None) -> FloatArray:
         d = self.trajectory.duration_s if duration_s is None or duration_s <= 0.0 else duration_s
-        n = int(round(d / self.stage.ts_s)) + 1
-        return np.arange(n) * self.stage.ts_s
+        n = round(d / self.stage.ts_s) + 1
+        return np.arange(n, dtype=float) * self.stage.ts_s
 
     def run(
         self,

@@ -139,7 +139,9 @@ def point_to_point(
     """A point-to-point move with an acceleration phase and a constant-velocity scan phase (paper 1 remark 2),
     then deceleration and rest.
 
-    Phases: ``acceleration``, ``scan``, ``deceleration``, ``settle``. A negative ``scan_velocity_m_s`` moves in the negative direction."""
+    Phases: ``acceleration``, ``scan``, ``deceleration``, ``settle``. A negative ``scan_velocity_m_s`` moves in
+    the negative direction.
+    """
     if not math.isfinite(scan_velocity_m_s) or scan_velocity_m_s == 0.0:
         raise InvalidParameterError("scan_velocity_m_s", scan_velocity_m_s, "must be finite and non-zero")
     if not math.isfinite(scan_time_s) or scan_time_s <= 0.0:

@@ -65,7 +65,7 @@ def test_settings_are_papers(scenario: Scenario) -> None:
 
 
 def test_constrained_ift_converges_and_respects_the_bound(scenario: Scenario, constrained) -> None:  # type: ignore[no-untyped-def]
-    ex, res, log = constrained
+    ex, res, _ = constrained
     h = res.rho_history
     assert h.shape == (11, 3)
     rel = np.abs(np.diff(h, axis=0)) / np.abs(h[:-1])

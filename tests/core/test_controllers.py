@@ -26,9 +26,18 @@ NAN, INF = float("nan"), float("inf")
 @pytest.mark.parametrize(
     ("field", "value"),
     [
-        ("kp", 0.0), ("kp", -1.0), ("kp", NAN), ("kp", INF), ("kp", "big"),
-        ("fd_hz", 0.0), ("fd_hz", 6000.0), ("fi_hz", -2.0), ("fi_hz", NAN),
-        ("ff_acc", NAN), ("ff_vel", INF), ("ts_s", 0.0),
+        ("kp", 0.0),
+        ("kp", -1.0),
+        ("kp", NAN),
+        ("kp", INF),
+        ("kp", "big"),
+        ("fd_hz", 0.0),
+        ("fd_hz", 6000.0),
+        ("fi_hz", -2.0),
+        ("fi_hz", NAN),
+        ("ff_acc", NAN),
+        ("ff_vel", INF),
+        ("ts_s", 0.0),
     ],
 )
 def test_bad_scalar_is_refused_by_name(field: str, value: object) -> None:
@@ -65,8 +74,11 @@ def test_every_valid_realisation_is_stable() -> None:
     rng = np.random.default_rng(0)
     for _ in range(50):
         p = ControllerParams(
-            kp=10 ** rng.uniform(3, 9), fd_hz=rng.uniform(1, 4000), fi_hz=rng.uniform(0.1, 4000),
-            lowpass=LowPass(rng.uniform(10, 4900), rng.uniform(0.05, 3)), notches=PAPER1_NOTCHES,
+            kp=10 ** rng.uniform(3, 9),
+            fd_hz=rng.uniform(1, 4000),
+            fi_hz=rng.uniform(0.1, 4000),
+            lowpass=LowPass(rng.uniform(10, 4900), rng.uniform(0.05, 3)),
+            notches=PAPER1_NOTCHES,
         )
         sos = realise(p).sos
         assert sos_is_stable(np.delete(sos, 1, axis=0))  # all but the integrator, which sits on z = 1 by design

@@ -29,9 +29,13 @@ def test_no_core_module_imports_ros_statically() -> None:
 
 def test_importing_every_core_module_loads_no_ros() -> None:
     mods = [f"ift_ros.core.{m.name}" for m in pkgutil.iter_modules([str(CORE)])]
-    code = "import sys\n" + "".join(f"import {m}\n" for m in mods) + (
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'ift_ros_msgs', 'rcl_interfaces')"
-        " or m.startswith('ift_ros.ros')]\nprint(len(sys.modules)); assert not bad, bad\n"
+    code = (
+        "import sys\n"
+        + "".join(f"import {m}\n" for m in mods)
+        + (
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'ift_ros_msgs', 'rcl_interfaces')"
+            " or m.startswith('ift_ros.ros')]\nprint(len(sys.modules)); assert not bad, bad\n"
+        )
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

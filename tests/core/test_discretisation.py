@@ -54,7 +54,10 @@ def _params(**kw: float) -> ControllerParams:
     base = {"kp": 5e6, "fd_hz": 60.0, "fi_hz": 12.0}
     base.update(kw)
     return ControllerParams(
-        kp=base["kp"], fd_hz=base["fd_hz"], fi_hz=base["fi_hz"], lowpass=LowPass(1400.0, 0.8),
+        kp=base["kp"],
+        fd_hz=base["fd_hz"],
+        fi_hz=base["fi_hz"],
+        lowpass=LowPass(1400.0, 0.8),
         notches=(Notch(1100.0, 0.12, 900.0, 0.2), Notch(430.0, 0.01, 430.0, 0.03)),
     )
 
@@ -73,7 +76,13 @@ def test_controller_matches_python_control_tustin() -> None:
 
 
 def test_notch_is_exact_at_its_prewarped_frequency() -> None:
-    p = ControllerParams(kp=1.0, fd_hz=60.0, fi_hz=12.0, lowpass=LowPass(1400.0, 0.8), notches=(Notch(718.0, 0.001, 718.0, 0.5),))
+    p = ControllerParams(
+        kp=1.0,
+        fd_hz=60.0,
+        fi_hz=12.0,
+        lowpass=LowPass(1400.0, 0.8),
+        notches=(Notch(718.0, 0.001, 718.0, 0.5),),
+    )
     notch_only = realise(p).sos[2:]
     f = np.linspace(700, 736, 3601)
     assert abs(f[np.argmin(np.abs(sos_response(notch_only, f, TS)))] - 718.0) < 0.02

@@ -16,7 +16,9 @@ from ift_ros.errors import FrfError, InvalidParameterError
 
 # the wafer_stage scenario's disturbance ("default noise")
 NOISE = DisturbanceModel(
-    (NoiseComponent("bandpass", 1.5e-9, 150.0, 300.0, 4), NoiseComponent("lowpass", 1.0e-9, 0.0, 20.0, 2)), 0.3e-9, seed=7
+    (NoiseComponent("bandpass", 1.5e-9, 150.0, 300.0, 4), NoiseComponent("lowpass", 1.0e-9, 0.0, 20.0, 2)),
+    0.3e-9,
+    seed=7,
 )
 PLANT = wafer_stage_eq27(damping=0.009)
 TRAJ = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5.0, j_max_m_s3=1000.0, scan_time_s=0.1)

@@ -29,7 +29,9 @@ WINDOW = ("acceleration", "scan")
 
 
 def _params(rho: tuple[float, float, float]) -> ControllerParams:
-    return ControllerParams(kp=rho[0], fd_hz=rho[1], fi_hz=rho[2], lowpass=PAPER1_LOWPASS, notches=PAPER1_NOTCHES[:1], ff_acc=18.0)
+    return ControllerParams(
+        kp=rho[0], fd_hz=rho[1], fi_hz=rho[2], lowpass=PAPER1_LOWPASS, notches=PAPER1_NOTCHES[:1], ff_acc=18.0
+    )
 
 
 def _cost_e(rho: tuple[float, float, float]) -> float:
@@ -95,7 +97,9 @@ def test_constraint_gradient_is_central_difference_with_h_one_percent() -> None:
         up, dn = p.rho_feedback.copy(), p.rho_feedback.copy()
         up[j] += h
         dn[j] -= h
-        expect = (constraint_g(p.with_feedback(up), frf, bound) - constraint_g(p.with_feedback(dn), frf, bound)) / (2 * h)
+        expect = (constraint_g(p.with_feedback(up), frf, bound) - constraint_g(p.with_feedback(dn), frf, bound)) / (
+            2 * h
+        )
         assert dg[j] == pytest.approx(expect, rel=1e-12)
     assert dg[0] > 0  # more gain, higher sensitivity peak
 
@@ -130,7 +134,8 @@ def test_update_refuses_a_start_that_violates_the_bound() -> None:
 
 
 @pytest.mark.parametrize(
-    ("field", "value"), [("epsilon_db", -0.1), ("alpha_m2", 0.0), ("gamma0", 1.5), ("gamma0", float("nan")), ("h_rel", 0.0)]
+    ("field", "value"),
+    [("epsilon_db", -0.1), ("alpha_m2", 0.0), ("gamma0", 1.5), ("gamma0", float("nan")), ("h_rel", 0.0)],
 )
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidParameterError, match=field):

@@ -27,7 +27,9 @@ def test_every_shipped_scenario_loads_and_runs_one_experiment() -> None:
 
 def test_a_user_can_write_a_new_stage(tmp_path: Path) -> None:
     p = tmp_path / "mine.yaml"
-    p.write_text(MINIMAL + "ripple: {w0_rad_per_m: 209.4, a: [0.02], b: [0.01]}\ncable: {offset_n: 0.1, slope_n_per_m: 1e-1}\n")
+    p.write_text(
+        MINIMAL + "ripple: {w0_rad_per_m: 209.4, a: [0.02], b: [0.01]}\ncable: {offset_n: 0.1, slope_n_per_m: 1e-1}\n"
+    )
     sc = load_scenario(p)
     assert sc.name == "mine" and sc.stage.ripple is not None and sc.stage.cable is not None
     assert sc.controller.kp == 5e3

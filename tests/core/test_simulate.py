@@ -26,7 +26,14 @@ def _inputs(n: int, r: np.ndarray | None = None, seed: int = 0) -> LoopInputs:
     t = np.arange(n) * TS
     if r is None:
         r = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5, j_max_m_s3=1000, scan_time_s=0.1).sample(t).pos_m
-    return LoopInputs(t, r, 1e-9 * rng.standard_normal(n), 0.01 * rng.standard_normal(n), 1e-9 * rng.standard_normal(n), np.zeros(n))
+    return LoopInputs(
+        t,
+        r,
+        1e-9 * rng.standard_normal(n),
+        0.01 * rng.standard_normal(n),
+        1e-9 * rng.standard_normal(n),
+        np.zeros(n),
+    )
 
 
 def test_matches_python_control_forced_response() -> None:
@@ -64,7 +71,11 @@ def test_ripple_and_cable_act_on_the_plant_input() -> None:
     y_true = tr.y_m - inp.v_m - inp.noise_m
     u = tr.u_fb_n + tr.u_ff_n
     w0 = ripple.w0_rad_per_m
-    expect = u * (1 + 0.05 * np.sin(w0 * y_true) + 0.01 * np.sin(2 * w0 * y_true) + 0.02 * np.cos(w0 * y_true)) + 0.3 - 2.0 * y_true
+    expect = (
+        u * (1 + 0.05 * np.sin(w0 * y_true) + 0.01 * np.sin(2 * w0 * y_true) + 0.02 * np.cos(w0 * y_true))
+        + 0.3
+        - 2.0 * y_true
+    )
     np.testing.assert_allclose(tr.force_n, expect, rtol=1e-12, atol=1e-12)
 
 
