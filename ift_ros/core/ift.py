@@ -320,14 +320,13 @@ def feedback_update(
 def next_gamma(previous: TuningStep | None, step: TuningStep, settings: FeedbackSettings) -> float:
     """Step size for the next iteration (remark 3: start at ``gamma0``, refine on violation).
 
-    The step is halved when the accepted parameters violate the constraint ``g <= 0`` (eq. 2) on the measured
-    FRF, even within the tolerated ``epsilon`` (the iteration is then working along the constraint, where the
-    noisy gradient makes full steps oscillate), when the candidate needed inner iterations or a back-off, or
-    when the measured ``J_e`` rose against the previous iteration. This is
-    what makes the noisy iteration settle, as in stochastic approximation (``gamma0/1024`` floor).
+    The step is halved when the iteration's Gauss-Newton candidate violated the constraint (inner iterations
+    were needed, the step was backed off, or nothing safe was found) or when the measured ``J_e`` rose against
+    the previous iteration (the step overshot, or the gradient noise now dominates the descent). That is what
+    lets the noisy iteration settle, as in stochastic approximation; the floor is ``gamma0 / 1024``.
     """
     gamma = step.gamma
-    violated = step.inner_iterations > 0 or not step.accepted or step.g_next_db > 0.0
+    violated = step.inner_iterations > 0 or not step.accepted or "backed off" in step.note
     rose = previous is not None and step.cost_e > previous.cost_e
     if violated or rose:
         gamma *= 0.5

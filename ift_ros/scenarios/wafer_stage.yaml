@@ -22,10 +22,10 @@ interlocks:
   force_limit_n: 2.0e4
 controller:
   preset: paper1_simulation      # Table 1's LP (1400 Hz, 0.8) and N1 (1100/0.12, 900/0.20)
-  # rho0: a conservative default (max|S| 3.2 dB, crossover ~140 Hz), far from the constraint.
-  kp: 3.0e6                      # N/m
-  fd_hz: 50.0
-  fi_hz: 10.0
+  # rho0: a manual loop-shaping default, well inside the bound (see README for its |S|).
+  kp: 8.0e6                      # N/m
+  fd_hz: 80.0
+  fi_hz: 20.0
   ff_acc: 18.5                   # kg; the true rigid-body mass of eq. (27) is 18.56 kg: a 0.3% mismatch
   ff_vel: 0.0
 trajectory:
