@@ -39,3 +39,7 @@ class TuningError(IftRosError):
 
 class FrfError(IftRosError, ValueError):
     """A frequency-response estimate or FRF data set is unusable (too few points, non-finite values)."""
+
+
+class BagError(IftRosError):
+    """A bag cannot be written, read or repaired (missing type, corrupt file, wrong layout)."""

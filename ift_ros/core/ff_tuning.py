@@ -14,8 +14,8 @@ with ``e = r - y`` the tracking error, ``y`` the *measured* position and ``C`` t
 What the tuner uses
 -------------------
 Only what a real tuner has: the measured ``y`` of the trace, the reference ``r`` it commanded (from the
-trajectory, which also gives the cost windows) and the feedback controller ``C_fb`` it applied. Never the plant,
-the disturbance realisation or the force on the plant.
+trajectory, which also gives the cost windows) and the feedback controller ``C_fb`` it applied. Never the
+plant, the disturbance realisation or the force on the plant.
 
 Discrete details (why they are what they are)
 ---------------------------------------------
@@ -28,11 +28,12 @@ Discrete details (why they are what they are)
   matches the re-simulated sensitivity to ~2e-5 (relative).
 * ``y/C`` is low-passed (zero phase, ``smoothing_hz``) before it is differentiated twice: ``1/C`` is itself a
   differentiator above the loop's roll-off, so the sensor noise in ``psi`` grows like ``f^3`` and, in
-  ``R = sum psi psi^T``, shrinks each step (errors in variables: 1 nm RMS noise cost 1.5 % of ``rho1`` on the
-  first step of paper 2's scenario). Lowering the cut-off blurs the sharp ``psi`` at jerk switches; 200 Hz
-  is far above the reference's content and the loop's bandwidth.
+  ``R = sum psi psi^T``, shrinks each step (errors in variables: unsmoothed, 1 nm RMS noise makes the first
+  step of paper 2's scenario fall 11 % short in ``rho1``, 10 nm 92 %; smoothed, both land within 0.01 %).
+  200 Hz is far above the reference's content and the loop's bandwidth; a lower cut-off starts to blur
+  ``psi`` at the jerk switches.
 * ``R`` defaults to the Gauss-Newton matrix ``R = 2 sum psi psi^T`` (the Hessian of ``J`` when ``psi`` is
-  exact), so ``gamma = 1`` is a Newton step. ``R = I`` (``direction="steepest"``) is the paper's plain gradient
+  exact), so ``gamma = 1`` is a Newton step. ``R = I`` (``direction="steepest"``) is the plain gradient
   step and needs ``gamma`` of order ``1 / lambda_max(2 sum psi psi^T)``.
 
 Is ``psi = [(y/C)'', (y/C)']`` exact when ``rho != 0``?
@@ -43,9 +44,10 @@ uses ``y = S P C r``, which holds only at ``F = 0``; with feedforward applied ``
 frequencies) elsewhere. That does not move the fixed point: ``e`` is affine in ``rho``
 (``e = S r - psi_true^T rho``), and with the true plant inside the model set ``e -> 0`` at the optimum, where
 ``sum e psi = 0`` for *any* ``psi``. Starting from ``rho = 0`` the first Gauss-Newton step uses the exact
-``psi`` and lands next to the optimum (0.01 % / 0.001 % off in paper 2's scenario, noise-free); later steps are
-small and contract by a factor of order ``|F/C|``. That is fast enough (paper 2's scenario converges to 0.02 %
-in two iterations), so the paper's expression is kept rather than an exact ``1/(C + F)`` filter.
+``psi`` and lands next to the optimum (4e-5 / 2e-5 relative in paper 2's scenario, noise-free); later steps
+are small and contract by a factor of order ``|F/C|``. That is fast enough (paper 2's scenario is within
+0.01 % after two iterations), so the paper's expression is kept rather than an exact ``1/(C + F)`` filter
+(which would also need ``F``'s non-causal half-sample differences inverted).
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
-from ift_ros.core.lti import FloatArray, sos_inverse
+from ift_ros.core.lti import BoolArray, FloatArray, sos_inverse
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import TuningStep, window_mask
@@ -75,7 +77,8 @@ class FeedforwardSettings:
     Attributes
     ----------
     gamma : float
-        Step size, in ``(0, 1e12]`` (dimensionless with Gauss-Newton ``R``; in (N s^2/m)^2 per m^2... for ``R = I``).
+        Step size in ``(0, 1e12]``: dimensionless with the Gauss-Newton ``R``, (unit of rho)^2 / m^2 for
+        ``R = I``.
     window : tuple of str
         Trajectory phases whose samples enter the cost; ``()`` = the whole trace.
     direction : {"gauss-newton", "steepest"}
@@ -83,7 +86,7 @@ class FeedforwardSettings:
     smoothing_hz : float
         Corner (Hz) of a zero-phase 4th-order Butterworth low-pass applied to ``y/C`` before it is
         differentiated; 0 turns it off. Differentiating twice after ``1/C`` (itself a differentiator above the
-        loop's roll-off) amplifies sensor noise roughly as ``f^3``: even 1 nm RMS noise then dominates
+        loop's roll-off) amplifies sensor noise roughly as ``f^3``: even 1 nm RMS noise then inflates
         ``sum psi psi^T`` and shrinks each step (errors in variables). The true ``psi = S P [a_r, v_r]`` lives
         below a few tens of Hz for jerk-limited references, so 200 Hz leaves it intact.
     levenberg : float
@@ -98,23 +101,26 @@ class FeedforwardSettings:
     levenberg: float = 0.0
 
     def validated(self) -> FeedforwardSettings:
-        _check_gamma(self.gamma)
-        _check_window(self.window)
+        check_gamma(self.gamma)
+        check_window(self.window)
         if self.direction not in DIRECTIONS:
             raise InvalidParameterError("direction", self.direction, f"must be one of {DIRECTIONS}")
-        if not (isinstance(self.levenberg, (int, float)) and math.isfinite(self.levenberg) and self.levenberg >= 0):
+        lev = self.levenberg
+        if not (isinstance(lev, (int, float)) and math.isfinite(lev) and lev >= 0.0):
             raise InvalidParameterError("levenberg", self.levenberg, "must be finite and >= 0")
         _check_smoothing(self.smoothing_hz)
         return self
 
 
-# -- shared helpers (also used by ripple_tuning) ---------------------------------------------------------------
-def _check_gamma(gamma: float) -> None:
+# -- shared helpers (also used by ripple_tuning) --------------------------------------------------------
+def check_gamma(gamma: float) -> None:
+    """Raise :class:`InvalidParameterError` unless ``gamma`` is a finite step size in ``(0, 1e12]``."""
     if not isinstance(gamma, (int, float)) or not math.isfinite(gamma) or not 0.0 < gamma <= 1e12:
         raise InvalidParameterError("gamma", gamma, "must be finite and in (0, 1e12]")
 
 
-def _check_window(window: tuple[str, ...]) -> None:
+def check_window(window: tuple[str, ...]) -> None:
+    """Raise :class:`InvalidParameterError` unless ``window`` is a tuple of non-empty phase names."""
     if not isinstance(window, tuple) or not all(isinstance(w, str) and w for w in window):
         raise InvalidParameterError("window", window, "must be a tuple of trajectory phase names")
 
@@ -128,13 +134,14 @@ def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:
     """Zero-phase 4th-order Butterworth low-pass at ``f_hz`` along the last axis (``f_hz = 0``: unchanged).
 
     The record is extended before filtering so the filter's edge transients fall outside it: at the start by
-    its first value (every experiment starts at rest), at the end by the quadratic least-squares fit of its last
-    ``2 / (f_hz ts)`` samples (an experiment may end before the loop has settled, and an odd or even reflection
-    would then flip the sign of the second derivative there).
+    its first value (every experiment starts at rest), at the end by the cubic least-squares fit of its last
+    ``2 / (f_hz ts)`` samples (an experiment may end before the loop has settled, and an odd or even
+    reflection would then flip the sign of the second derivative there; a quadratic fit misses its slope).
 
     Parameters
     ----------
     x : ndarray, shape (N,)
+        Samples, any unit.
     f_hz : float
         Corner frequency in Hz, in ``[0, 1/(2 ts))``.
     ts_s : float
@@ -147,10 +154,10 @@ def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:
     if not f_hz < nyq:
         raise InvalidParameterError("smoothing_hz", f_hz, f"must be below Nyquist ({nyq:g} Hz)")
     n = x.shape[-1]
-    pad = int(math.ceil(10.0 / (f_hz * ts_s)))
-    fit = max(3, min(n, int(math.ceil(2.0 / (f_hz * ts_s)))))
+    pad = math.ceil(2.0 / (f_hz * ts_s))
+    fit = max(4, min(n, pad))
     tail = np.arange(fit, dtype=float)
-    coef = np.polyfit(tail, x[n - fit :], 2)
+    coef = np.polyfit(tail, x[n - fit :], 3)
     ext = np.polyval(coef, np.arange(fit, fit + pad, dtype=float))
     xe = np.concatenate([np.full(pad, x[0]), x, ext])
     sos = sig.butter(4, f_hz, btype="lowpass", fs=1.0 / ts_s, output="sos")
@@ -169,22 +176,20 @@ def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: Contro
     n = len(trace)
     if not trace.ok:
         raise InvalidParameterError("trace.status", trace.status, f"must be 'ok' ({trace.message})")
-    for name in ("r_m", "y_m", "u_aux_m"):
+    for name in ("t_s", "r_m", "y_m", "e_m", "u_aux_m"):
         arr = np.asarray(getattr(trace, name))
         if arr.shape != (n,):
-            raise InvalidParameterError(f"trace.{name}", f"shape {arr.shape}", f"must have shape ({n},) like t_s")
+            raise InvalidParameterError(f"trace.{name}", f"shape {arr.shape}", f"must have shape ({n},)")
         if not np.all(np.isfinite(arr)):
             raise InvalidParameterError(f"trace.{name}", "non-finite", "every sample must be finite")
-    if not np.all(np.isfinite(trace.t_s)):
-        raise InvalidParameterError("trace.t_s", "non-finite", "every sample must be finite")
     if abs(trace.ts_s - params.ts_s) > 1e-15:
-        raise InvalidParameterError("trace.ts_s", trace.ts_s, f"must equal the controller's ts_s={params.ts_s}")
+        raise InvalidParameterError("trace.ts_s", trace.ts_s, f"must equal the controller's {params.ts_s}")
     if n < 8 or trace.t_s[-1] + 0.5 * trace.ts_s < trajectory.duration_s:
         raise InvalidParameterError(
             "trace", f"{n} samples", f"must cover the whole trajectory ({trajectory.duration_s:g} s)"
         )
     if np.any(trace.u_aux_m != 0.0):
-        raise InvalidParameterError("trace.u_aux_m", "non-zero", "feedforward tuning needs a nominal experiment")
+        raise InvalidParameterError("trace.u_aux_m", "non-zero", "tuning needs a nominal experiment")
     r = trajectory.sample(trace.t_s).pos_m
     dev = float(np.max(np.abs(r - trace.r_m)))
     if dev > _REF_TOL_M:
@@ -195,8 +200,8 @@ def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: Contro
 def zeros_at_nyquist(sos: FloatArray) -> int:
     """How many ``(1 + z^-1)`` factors :func:`~ift_ros.core.lti.sos_inverse` replaces by their DC gain.
 
-    Each replacement multiplies the exact ``1/C`` by ``(1 + z^-1)/2 = exp(-j w Ts/2) cos(w Ts/2)``, i.e. delays
-    the filtered signal by half a sample at low frequency; the tuners undo that delay.
+    Each replacement multiplies the exact ``1/C`` by ``(1 + z^-1)/2 = exp(-j w Ts/2) cos(w Ts/2)``, i.e.
+    delays the filtered signal by half a sample at low frequency; the tuners undo that delay.
     """
     n = 0
     for row in np.atleast_2d(sos):
@@ -253,7 +258,14 @@ def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[Fl
 
 
 def gauss_newton_step(
-    e: FloatArray, psi: FloatArray, mask: FloatArray, gamma: float, *, levenberg: float, steepest: bool
+    e: FloatArray,
+    psi: FloatArray,
+    mask: BoolArray,
+    gamma: float,
+    *,
+    levenberg: float = 0.0,
+    ridge_abs: float = 0.0,
+    steepest: bool = False,
 ) -> tuple[float, FloatArray, FloatArray, FloatArray]:
     """Cost, gradient, ``R`` and the step ``-gamma R^{-1} dJ/drho`` over the masked samples.
 
@@ -264,6 +276,14 @@ def gauss_newton_step(
     psi : ndarray, shape (m, N)
         Estimate of ``dy/drho`` (m per unit of each parameter).
     mask : ndarray of bool, shape (N,)
+    gamma : float
+        Step size.
+    levenberg : float
+        ``R + levenberg diag(R)``.
+    ridge_abs : float
+        ``R + ridge_abs I`` (in m^2 per unit parameter squared).
+    steepest : bool
+        ``R = I`` instead of Gauss-Newton.
 
     Returns
     -------
@@ -284,23 +304,23 @@ def gauss_newton_step(
     pm = psi[:, mask]
     cost = float(em @ em)
     grad = -2.0 * (pm @ em)
+    r_mat: FloatArray
     if steepest:
         r_mat = np.eye(len(grad))
     else:
         r_mat = 2.0 * (pm @ pm.T)
-        r_mat = r_mat + levenberg * np.diag(np.diag(r_mat))
+        r_mat = r_mat + levenberg * np.diag(np.diag(r_mat)) + ridge_abs * np.eye(len(grad))
         d = np.sqrt(np.diag(r_mat))
+        # Conditioning of the scaled R: independent of the parameters' units.
         if not np.all(np.isfinite(r_mat)) or np.any(d <= 0.0) or np.linalg.cond(r_mat / np.outer(d, d)) > 1e10:
-            raise TuningError(
-                "R = 2 sum psi psi^T is singular on the cost window: the window does not excite every parameter"
-            )
-    step = -gamma * np.linalg.solve(r_mat, grad)
+            raise TuningError("R = 2 sum psi psi^T is singular: the cost window does not excite every parameter")
+    step: FloatArray = np.asarray(-gamma * np.linalg.solve(r_mat, grad), dtype=np.float64)
     if not np.all(np.isfinite(step)):
         raise TuningError("the update is not finite")
     return cost, grad, r_mat, step
 
 
-# -- feedforward ---------------------------------------------------------------------------------------------
+# -- feedforward -------------------------------------------------------------------------------------------
 def feedforward_sensitivity(params: ControllerParams, y_m: FloatArray, *, smoothing_hz: float = 0.0) -> FloatArray:
     """Paper 2's estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]``: ``[(y/C)'', (y/C)']`` (section II).
 
@@ -374,7 +394,7 @@ def feedforward_update(
     rho_next = rho + step
     # The linear model e(rho + d) = e - psi^T d predicts the next cost (a check on the step, not used by it).
     e_pred = e[mask] - step @ psi[:, mask]
-    params_next = params.with_feedforward(rho_next)
+    params_next = params.with_feedforward(rho_next.tolist())
     note = f"{s.direction} step, psi = [(y/C)'', (y/C)'] (paper 2 section II)"
     tuning_step = TuningStep(
         iteration=iteration,

@@ -16,7 +16,7 @@ import scipy.signal as sig
 
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_gradient_filters, realise
 from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.lti import BoolArray, FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import TuningStep, window_mask
@@ -125,7 +125,7 @@ class IftGradient:
 
 
 def ift_gradient(
-    params: ControllerParams, trace_i: Trace, trace_ii: Trace, trace_iii: Trace, mask: FloatArray
+    params: ControllerParams, trace_i: Trace, trace_ii: Trace, trace_iii: Trace, mask: BoolArray
 ) -> IftGradient:
     """Unbiased IFT gradient of ``J_e`` from experiments I, II, III (eqs. 17-22).
 

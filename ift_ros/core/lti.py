@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from ift_ros.errors import InvalidParameterError
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 ComplexArray = NDArray[np.complex128]
 
 
@@ -122,8 +123,10 @@ def sos_inverse(sos: FloatArray) -> FloatArray:
     """Causal stable inverse of a minimum-phase cascade, ``1/H``.
 
     Zeros exactly on ``z = -1`` (Tustin's image of zeros at infinity) cannot be inverted; each factor
-    ``(1 + z^-1)`` is replaced by its DC gain ``2`` so the inverse stays bounded. This changes the response only
-    near the Nyquist frequency; the low-frequency signals that the tuners filter are unaffected.
+    ``(1 + z^-1)`` is replaced by its DC gain ``2`` so the inverse stays bounded. The result is the exact inverse
+    times ``(1 + z^-1)/2`` per such zero: a gain ``cos(w Ts/2)`` (1 at DC, 0 at Nyquist) and a half-sample *delay*
+    at every frequency, which a caller that filters recorded data can undo by reading its output half a sample
+    later (the feedforward tuners do).
 
     Raises
     ------

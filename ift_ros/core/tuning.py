@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.lti import BoolArray, FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.errors import InvalidParameterError
@@ -96,7 +96,7 @@ class CampaignResult:
         return np.vstack([self.steps[0].rho, *[s.rho_next for s in self.steps]])
 
 
-def window_mask(trace: Trace, trajectory: JerkProfile, phases: tuple[str, ...] | None) -> FloatArray:
+def window_mask(trace: Trace, trajectory: JerkProfile, phases: tuple[str, ...] | None) -> BoolArray:
     """Boolean mask (N,) of the samples in the named trajectory phases; ``None`` or ``()`` = every sample."""
     if not phases:
         return np.ones(len(trace), dtype=bool)
