@@ -37,6 +37,7 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "notches": "sequence<ift_ros_msgs/Notch>",
         "ff_acc": D,
         "ff_vel": D,
+        "ripple_enabled": "boolean",
         "ripple_kc": D,
         "ripple_w0_rad_per_m": D,
         "ripple_a": SD,
@@ -96,13 +97,16 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "iteration": "uint32",
         "parameter_names": "sequence<string>",
         "parameters": SD,
+        "parameters_next": SD,
         "cost": D,
         "cost_e": D,
         "g_db": D,
+        "g_next_db": D,
         "gamma": D,
         "inner_iterations": "uint32",
         "accepted": "boolean",
         "note": "string",
+        "experiment_ids": "sequence<uint64>",
     },
     "TuningProgress": {
         "stamp": TIME,
@@ -139,15 +143,29 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "parameter_names": "sequence<string>",
             "final_parameters": SD,
             "history": "sequence<ift_ros_msgs/IterationRecord>",
+            "final_cost_e": D,
             "bag_path": "string",
         },
     ),
     "RunExperiment": (
-        {"experiment_id": "uint64", "kind": "string", "u_aux_m": SD, "duration_s": D},
-        {"success": "boolean", "message": "string", "trace": "ift_ros_msgs/Trace"},
+        {
+            "experiment_id": "uint64",
+            "kind": "string",
+            "u_aux_m": SD,
+            "duration_s": D,
+            "reference": "boolean",
+            "controller_version": "uint64",
+        },
+        {
+            "success": "boolean",
+            "message": "string",
+            "trace": "ift_ros_msgs/Trace",
+            "wall_time_s": D,
+            "real_time_factor": D,
+        },
     ),
     "RunIftTriple": (
-        {"first_experiment_id": "uint64"},
+        {"first_experiment_id": "uint64", "controller_version": "uint64"},
         {
             "success": "boolean",
             "message": "string",
@@ -157,7 +175,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
     "IdentifyFrf": (
-        {"experiment_id": "uint64", "duration_s": D, "amplitude_m": D},
+        {"experiment_id": "uint64", "duration_s": D, "amplitude_m": D, "controller_version": "uint64"},
         {"success": "boolean", "message": "string", "frf": "ift_ros_msgs/Frf"},
     ),
     "ResetStage": ({}, {"success": "boolean", "message": "string"}),
@@ -175,9 +193,16 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "gamma0": 1.0,
         "constrained": True,
     },
-    "RunExperiment": {"experiment_id": 0, "kind": "nominal", "u_aux_m": [], "duration_s": 0.0},
-    "RunIftTriple": {"first_experiment_id": 0},
-    "IdentifyFrf": {"experiment_id": 0, "duration_s": 20.0, "amplitude_m": 0.0},
+    "RunExperiment": {
+        "experiment_id": 0,
+        "kind": "nominal",
+        "u_aux_m": [],
+        "duration_s": 0.0,
+        "reference": True,
+        "controller_version": 0,
+    },
+    "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0},
+    "IdentifyFrf": {"experiment_id": 0, "duration_s": 0.0, "amplitude_m": 0.0, "controller_version": 0},
 }
 
 
@@ -246,9 +271,7 @@ def test_tune_request_defaults() -> None:
 
 
 def test_nested_and_array_fields_accept_values() -> None:
-    params = msg.ControllerParams(
-        kp=1e6, notches=[msg.Notch(fz_hz=500.0, zeta_z=0.01, fp_hz=500.0, zeta_p=0.3)]
-    )
+    params = msg.ControllerParams(kp=1e6, notches=[msg.Notch(fz_hz=500.0, zeta_z=0.01, fp_hz=500.0, zeta_p=0.3)])
     realisation = msg.ControllerRealisation(n_sections=1, sos=[0.5, 0.1, 0.2, 1.0, -0.3, 0.1], params=params)
     assert realisation.params.notches[0].fz_hz == 500.0
     assert list(realisation.sos) == [0.5, 0.1, 0.2, 1.0, -0.3, 0.1]
@@ -270,9 +293,7 @@ def test_definitions_installed_in_share() -> None:
         installed = {p.stem for p in (share / kind).glob(f"*.{kind}")}
         assert installed == _spec_names(kind)
         for name in installed:
-            assert (share / kind / f"{name}.{kind}").read_text() == (
-                SPEC / kind / f"{name}.{kind}"
-            ).read_text()
+            assert (share / kind / f"{name}.{kind}").read_text() == (SPEC / kind / f"{name}.{kind}").read_text()
 
 
 def test_ament_index_lists_package_and_interfaces() -> None:
@@ -441,9 +462,7 @@ def test_tune_service_call(ros_context: Any) -> None:
         response.campaign_id = "campaign-1"
         response.parameter_names = ["kp", "fd_hz"]
         response.final_parameters = [2.0 * p for p in request.initial_parameters]
-        response.history = [
-            msg.IterationRecord(iteration=i, cost=1.0 / (i + 1)) for i in range(request.iterations)
-        ]
+        response.history = [msg.IterationRecord(iteration=i, cost=1.0 / (i + 1)) for i in range(request.iterations)]
         return response
 
     try:
