@@ -64,7 +64,9 @@ class FrequencyResponse:
     def band(self, f_lo_hz: float, f_hi_hz: float) -> FrequencyResponse:
         """The points with ``f_lo_hz <= f <= f_hi_hz``."""
         m = (self.f_hz >= f_lo_hz) & (self.f_hz <= f_hi_hz)
-        return FrequencyResponse(self.f_hz[m], self.response[m], self.coherence[m], self.method, self.quantity)
+        return FrequencyResponse(
+            self.f_hz[m], self.response[m], self.coherence[m], self.method, self.quantity, self.experiment_id
+        )
 
     @property
     def magnitude_db(self) -> FloatArray:
@@ -113,6 +115,9 @@ def estimate_plant_frf(
         Welch segment length is ``1 / (resolution_hz ts)`` samples.
     settle_s : float
         Initial part discarded (loop transient).
+    f_min_hz : float
+        Lowest frequency kept; never below ``3 resolution_hz``: the Hann window's main lobe spans two bins, so the
+        first bins mix with the removed mean (DC) and are biased.
 
     Raises
     ------
@@ -134,7 +139,7 @@ def estimate_plant_frf(
     _, s_dy = sig.csd(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
     _, coh = sig.coherence(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
     f_hi = f_max_hz if f_max_hz is not None else 0.45 * fs
-    m = (f >= max(f_min_hz, f[1])) & (f <= f_hi)
+    m = (f >= max(f_min_hz, 3.0 * resolution_hz)) & (f <= f_hi)
     return FrequencyResponse(
         np.asarray(f[m]), np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=trace.experiment_id
     )
