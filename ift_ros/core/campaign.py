@@ -8,6 +8,7 @@ It does the experiments and applies accepted parameters; every decision is made 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -17,8 +18,9 @@ from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.executor import ExperimentExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import FeedbackSettings, constraint_g, feedback_update, next_gamma
+from ift_ros.core.ift import FeedbackSettings, feedback_update, next_gamma
 from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
+from ift_ros.core.safety import check_controller
 from ift_ros.core.trace import Trace
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError, UnsafeControllerError
@@ -75,8 +77,10 @@ def run_campaign(
     """Run ``settings.iterations`` iterations of ``settings.mode`` and return the result.
 
     Feedback mode measures the plant FRF first (with the current, known-safe controller) and refuses to start
-    from a controller the FRF says violates the constraint. Every iteration's accepted parameters are applied
-    through ``executor.apply_controller``; a final experiment at the last parameters measures the achieved cost.
+    from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted parameter
+    set is checked the same way before ``executor.apply_controller``: one that fails is never applied, the
+    campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward and
+    ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
     """
     log = log if log is not None else CampaignLog()
     params0 = executor.current_controller()
@@ -84,16 +88,15 @@ def run_campaign(
     next_id = settings.first_experiment_id
     frf = None
     fb = settings.feedback
-    if settings.mode == "feedback" and fb.constrained:
+    bound = fb.bound if fb.constrained else None
+    if settings.mode == "feedback":
+        # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
         frf = executor.identify_frf(experiment_id=next_id)
         next_id += 1
         log.frf = frf
-        g0 = constraint_g(params, frf, fb.bound)
-        if g0 > fb.epsilon_db:
-            raise UnsafeControllerError(
-                f"the initial controller violates the constraint on the measured FRF: g={g0:.3f} dB > "
-                f"epsilon={fb.epsilon_db} dB"
-            )
+        verdict = check_controller(params, frf, bound=bound, epsilon_db=fb.epsilon_db)
+        if not verdict.safe:
+            raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
     steps: list[TuningStep] = []
     stopped = "completed"
     for it in range(settings.iterations):
@@ -116,12 +119,22 @@ def run_campaign(
                 step, new = feedforward_update(params, tr, executor.trajectory, settings.feedforward, iteration=it)
             else:
                 step, new = ripple_update(params, tr, executor.trajectory, settings.ripple, iteration=it)
+        if step.accepted and new != params and frf is not None:
+            verdict = check_controller(new, frf, bound=bound, epsilon_db=fb.epsilon_db)
+            if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
+                step = dataclasses.replace(
+                    step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
+                )
+                new = params
+                stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
         if step.accepted and new != params:
             executor.apply_controller(new)
             params = new
         steps.append(step)
         if on_step is not None:
             on_step(step)
+        if stopped != "completed":
+            break
     final = executor.run_experiment(experiment_id=next_id, kind="final")
     log.final_trace = final
     window = {

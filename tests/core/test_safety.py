@@ -1,0 +1,80 @@
+"""No controller the measured FRF calls unsafe reaches the stage."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ift_ros.core.campaign as campaign_mod
+from ift_ros.core.campaign import run_campaign
+from ift_ros.core.controllers import realise
+from ift_ros.core.executor import InProcessExecutor
+from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.safety import check_controller
+from ift_ros.core.scenario import load_scenario
+from ift_ros.core.stability import closed_loop_poles
+from ift_ros.errors import IftRosError
+
+
+class CountingExecutor(InProcessExecutor):
+    def __init__(self, *a: object, **k: object) -> None:
+        super().__init__(*a, **k)  # type: ignore[arg-type]
+        self.applied: list[object] = []
+
+    def apply_controller(self, params):  # type: ignore[no-untyped-def]
+        self.applied.append(params)
+        super().apply_controller(params)
+
+
+def test_check_controller_reasons() -> None:
+    sc = load_scenario("wafer_stage")
+    frf = sc.executor().identify_frf(experiment_id=1)
+    ok = check_controller(sc.controller, frf, bound=SensitivityBound(9.5))
+    assert ok.safe and ok.g_db < 0
+    hot = check_controller(sc.controller.with_feedback([1.8e7, 100.0, 50.0]), frf, bound=SensitivityBound(9.5))
+    assert not hot.safe and "sensitivity bound" in hot.reason and f"{hot.g_db:.3f}" in hot.reason
+    wild = sc.controller.with_feedback([2e8, 100.0, 50.0])
+    ss = sc.stage.plant.ss
+    assert np.max(np.abs(closed_loop_poles(ss.a, ss.b, ss.c, realise(wild)))) > 1  # truly unstable
+    v = check_controller(wild, frf, bound=None)
+    assert not v.safe and "unstable" in v.reason
+
+
+@pytest.mark.parametrize("constrained", [True, False])
+def test_an_unsafe_candidate_is_never_applied_and_the_campaign_says_why(
+    monkeypatch: pytest.MonkeyPatch, constrained: bool
+) -> None:
+    """Even unconstrained IFT (no bound) never applies a set the measured FRF calls unstable."""
+    sc = load_scenario("wafer_stage")
+    fb = dataclasses.replace(sc.campaign.feedback, constrained=constrained)
+    settings = dataclasses.replace(sc.campaign, feedback=fb)
+    real_update = campaign_mod.feedback_update
+    calls = {"n": 0}
+
+    def rogue(params, traces, frf, trajectory, settings, **kw):  # type: ignore[no-untyped-def]
+        step, new = real_update(params, traces, frf, trajectory, settings, **kw)
+        calls["n"] += 1
+        if calls["n"] == 2:  # a buggy tuner proposes an unstable controller in iteration 1
+            bad = params.with_feedback([2e8, 100.0, 50.0])
+            return dataclasses.replace(step, rho_next=bad.rho_feedback), bad
+        return step, new
+
+    monkeypatch.setattr(campaign_mod, "feedback_update", rogue)
+    ex = CountingExecutor(sc.testbed(), sc.frf)
+    res = run_campaign(ex, settings)
+    assert "refused" in res.stopped and "unstable" in res.stopped
+    assert len(res.steps) == 2 and not res.steps[1].accepted and "refused" in res.steps[1].note
+    assert len(ex.applied) == 1  # iteration 0's set only
+    assert ex.current_controller() == ex.applied[0] == res.final
+    assert all(p.kp < 1e8 for p in ex.applied)  # type: ignore[attr-defined]
+
+
+def test_an_unstable_initial_controller_never_gets_an_frf() -> None:
+    """Measuring the FRF with an unstable loop trips the stage interlock instead of running on."""
+    sc = load_scenario("wafer_stage")
+    tb = sc.testbed()
+    tb.apply(sc.controller.with_feedback([2e8, 100.0, 50.0]))
+    with pytest.raises(IftRosError, match="aborted"):
+        run_campaign(InProcessExecutor(tb, sc.frf), sc.campaign)
