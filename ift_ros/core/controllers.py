@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_response, tustin, tustin_k
+from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_is_stable, sos_response, tustin, tustin_k
 from ift_ros.core.plants import TS_DEFAULT_S
 from ift_ros.errors import InvalidParameterError
 
@@ -230,6 +230,18 @@ class ControllerParams:
         _in_range("ff_vel", self.ff_vel, -1e9, 1e9, lo_open=False)
         if self.ripple is not None:
             self.ripple.validated()
+        self._check_realisation()
+
+    def _check_realisation(self) -> None:
+        """Refuse parameters whose discrete filters are not strictly stable (e.g. a damping so small that the
+        poles land on the unit circle in floating point)."""
+        sos = realise(self).sos
+        names = ["PID x low-pass (lp_zeta)", None, *[f"notch{i + 1} (zeta_p)" for i in range(len(self.notches))]]
+        for name, row in zip(names, sos, strict=True):
+            if name is None:
+                continue  # the integrator, on z = 1 by design
+            if not np.all(np.isfinite(row)) or not sos_is_stable(row[None, :], margin=1e-9):
+                raise InvalidParameterError(name, row[3:].tolist(), "the discrete filter is not strictly stable")
 
     # -- parameter vectors the tuners work on -------------------------------------------------------------
     @property

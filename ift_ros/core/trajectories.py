@@ -114,8 +114,9 @@ class JerkProfile:
 
 def _accel_segments(v_m_s: float, a_max_m_s2: float, j_max_m_s3: float) -> tuple[list[float], list[float]]:
     """Jerk-limited change of velocity from 0 to ``v`` (sign included): 3 segments +j, 0, -j."""
-    if a_max_m_s2 <= 0.0 or j_max_m_s3 <= 0.0:
-        raise InvalidParameterError("a_max/j_max", (a_max_m_s2, j_max_m_s3), "must be > 0")
+    for name, val in (("a_max_m_s2", a_max_m_s2), ("j_max_m_s3", j_max_m_s3)):
+        if not math.isfinite(val) or val <= 0.0:
+            raise InvalidParameterError(name, val, "must be finite and > 0")
     s = math.copysign(1.0, v_m_s)
     vv = abs(v_m_s)
     tj = a_max_m_s2 / j_max_m_s3
