@@ -123,7 +123,7 @@ def test_scenario_loader_never_crashes_and_never_half_builds(path: tuple[str, st
 def test_arbitrary_text_is_a_scenario_error_or_a_scenario(text: str) -> None:
     try:
         data = safe_load(text)
-    except Exception:  # noqa: BLE001 - yaml errors are reported by load_scenario as ScenarioError
+    except Exception:
         return
     try:
         parse_scenario(data)
