@@ -2,10 +2,12 @@
 
 The isolation (own ``ROS_DOMAIN_ID``, discovery limited to this host) is set in the environment at import of
 this conftest, i.e. before any test can call ``rclpy.init``, and is passed to ``rclpy.init`` explicitly too.
+Tests that start a graph (nodes in-process or the launcher) take a fresh domain from :func:`domain_id`.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Iterator
 
@@ -41,3 +43,17 @@ def ros_context(ros_domain_id: int) -> Iterator[object]:
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+_DOMAINS = itertools.count()
+
+
+def fresh_domain_id() -> int:
+    """A domain in [1, 101] that no other test of this process uses (spread over processes by the pid)."""
+    return 1 + (os.getpid() * 37 + next(_DOMAINS)) % 101
+
+
+@pytest.fixture
+def domain_id() -> int:
+    """A fresh ``ROS_DOMAIN_ID`` for one test's graph."""
+    return fresh_domain_id()

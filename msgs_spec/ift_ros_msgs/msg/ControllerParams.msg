@@ -9,7 +9,8 @@ Notch[] notches  # notch filters, in series
 float64 ff_acc   # feedforward gain on reference acceleration, N s^2/m
 float64 ff_vel   # feedforward gain on reference velocity, N s/m
 
-# Position-dependent force-ripple compensation.
+# Position-dependent force-ripple compensation (ignored unless ripple_enabled).
+bool ripple_enabled
 float64 ripple_kc
 float64 ripple_w0_rad_per_m  # fundamental spatial frequency, rad/m
 float64[] ripple_a

@@ -1,0 +1,186 @@
+"""``ift-ros``: the command line for users without the ros2 CLI.
+
+Subcommands (one function each, registered in :data:`COMMANDS`):
+
+* ``ift-ros tune``: call ``/tuner/tune`` on a running graph (``scripts/launch.py``), show a progress bar fed by
+  ``/tuner/progress`` on stderr, print the iterations and the final parameters as a table.
+
+rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+
+def _fmt(x: float) -> str:
+    return "nan" if isinstance(x, float) and math.isnan(x) else f"{x:.6g}"
+
+
+def result_table(result: dict[str, Any]) -> str:
+    """The iterations (rho, J, J_e, g) and the final parameters of a ``Tune`` response (as plain data)."""
+    names = result["parameter_names"]
+    head = ["it", *names, "J", "J_e", "g_dB", "g_next_dB", "gamma", "acc", "note"]
+    rows = []
+    for r in result["history"]:
+        rows.append(
+            [
+                str(r["iteration"]),
+                *(_fmt(v) for v in r["parameters"]),
+                _fmt(r["cost"]),
+                _fmt(r["cost_e"]),
+                _fmt(r["g_db"]),
+                _fmt(r["g_next_db"]),
+                _fmt(r["gamma"]),
+                "y" if r["accepted"] else "n",
+                r["note"],
+            ]
+        )
+    rows.append(
+        ["final", *(_fmt(v) for v in result["final_parameters"]), "", _fmt(result["final_cost_e"]), "", "", "", "", ""]
+    )
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in rows]
+    return "\n".join(lines)
+
+
+class ProgressBar:
+    """A one-line progress bar on ``stream`` (a line per update when it is not a terminal)."""
+
+    def __init__(self, stream: Any = None, width: int = 30) -> None:
+        self.stream = stream or sys.stderr
+        self.width = width
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def update(self, done: int, total: int, text: str) -> None:
+        total = max(total, 1)
+        fill = int(self.width * min(done, total) / total)
+        line = f"[{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} {text}"
+        if self.tty:
+            self.stream.write("\r" + line[:200].ljust(100))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def cmd_tune(a: argparse.Namespace) -> int:
+    """Run a campaign on the graph; exit 0 on success, 1 if the tuner said no, 2 if the graph is not there."""
+    from ift_ros.ros.client import set_discovery
+
+    set_discovery(a.discovery)
+    from ift_ros.ros import convert
+    from ift_ros.ros.client import GraphClient, tune_request
+    from ift_ros.ros.errors import GraphError
+
+    req = tune_request(
+        mode=a.mode,
+        iterations=a.iterations,
+        sb_db=a.sb_db,
+        epsilon_db=a.epsilon_db,
+        alpha_m2=a.alpha_m2,
+        gamma0=a.gamma0,
+        constrained=a.constrained,
+        initial_parameters=[float(x) for x in a.initial] if a.initial else None,
+    )
+    bar = None if a.no_progress else ProgressBar()
+
+    def on_progress(m: Any) -> None:
+        if bar is None:
+            return
+        rec = m.record
+        text = f"{m.state}"
+        if m.state == "running":
+            text += f" J_e={rec.cost_e:.4g} g={rec.g_db:.3g} dB"
+        else:
+            text += f": {m.message[:80]}"
+        bar.update(int(m.iteration), int(m.iterations_total), text)
+
+    try:
+        with GraphClient(domain_id=a.domain_id) as client:
+            resp = client.tune(req, timeout_s=a.timeout, on_progress=on_progress, discovery_timeout_s=a.wait)
+    except GraphError as exc:
+        print(f"ift-ros tune: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if bar is not None:
+            bar.close()
+    result = convert.tune_response_to_dict(resp)
+    if a.json:
+        text = json.dumps(result, indent=1)
+        if a.json == "-":
+            print(text)
+        else:
+            Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(a.json).write_text(text + "\n")
+    if not resp.success:
+        print(f"ift-ros tune: failed: {resp.message}", file=sys.stderr)
+        return 1
+    if a.json != "-":
+        print(f"campaign {resp.campaign_id}: {resp.message}")
+        print(result_table(result))
+    return 0
+
+
+def _tune_parser(sub: Any) -> None:
+    p = sub.add_parser("tune", help="run a tuning campaign on a running graph (/tuner/tune)")
+    p.add_argument("--mode", choices=("feedback", "feedforward", "ripple"), help="default feedback")
+    p.add_argument("--iterations", type=int, help="default 10")
+    p.add_argument("--sb-db", type=float, help="sensitivity bound S_b, dB (default 9.5)")
+    p.add_argument("--epsilon-db", type=float, help="accepted violation epsilon, dB (default 0.5)")
+    p.add_argument("--alpha-m2", type=float, help="penalty weight alpha, m^2 (default 1e-17)")
+    p.add_argument("--gamma0", type=float, help="initial step size (default 1)")
+    c = p.add_mutually_exclusive_group()
+    c.add_argument("--constrained", dest="constrained", action="store_true", default=None, help="(default)")
+    c.add_argument("--unconstrained", dest="constrained", action="store_false", help="plain IFT, no FRF check")
+    p.add_argument("--initial", nargs="+", metavar="P", help="initial parameters (default: the controller's)")
+    p.add_argument(
+        "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), help="ROS_DOMAIN_ID"
+    )
+    p.add_argument("--discovery", default="LOCALHOST", type=str.upper, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
+    p.add_argument("--timeout", type=float, default=3600.0, help="bound of the whole campaign, s (default 3600)")
+    p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/tune, s (default 30)")
+    p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_tune)
+
+
+COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser}
+"""Subcommand name -> function adding its parser (``replay``, ``retune``, ``report``, ``bag`` go here)."""
+
+
+def parser() -> argparse.ArgumentParser:
+    """The ``ift-ros`` command line."""
+    p = argparse.ArgumentParser(prog="ift-ros", description="IFT tuning of an emulated motion stage over ROS 2")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in COMMANDS.values():
+        add(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ift-ros`` console script."""
+    a = parser().parse_args(argv)
+    try:
+        code: int = a.func(a)
+    except KeyboardInterrupt:
+        print("ift-ros: interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,8 @@
+"""The ROS 2 testbed: thin node adapters over :mod:`ift_ros.core`.
+
+Nodes (names fixed): ``/stage`` (:mod:`.stage`), ``/controller`` (:mod:`.controller`), ``/orchestrator``
+(:mod:`.orchestrator`) and ``/tuner`` (:mod:`.tuner`). :mod:`.convert` is the one module that maps core data to and
+from ``ift_ros_msgs``; :mod:`.launcher` starts the graph, :mod:`.client` calls ``/tuner/tune``.
+
+Importing this package does not import rclpy; its submodules that define nodes do.
+"""

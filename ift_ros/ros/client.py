@@ -1,0 +1,144 @@
+# mypy: disallow-untyped-calls=False
+"""A client of the graph for programs without the ros2 CLI: call ``/tuner/tune`` and follow ``/tuner/progress``.
+
+It uses its own rclpy context (so it can live next to other contexts, e.g. in tests) on an explicit domain, and
+spins its own single-threaded executor in the calling thread; every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from types import TracebackType
+from typing import Any
+
+import rclpy
+from ift_ros_msgs.msg import TuningProgress
+from ift_ros_msgs.srv import Tune
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ift_ros.ros.common import STREAM
+from ift_ros.ros.errors import GraphError
+
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
+
+
+def set_discovery(discovery: str | None) -> None:
+    """Limit DDS discovery for this process (before ``rclpy.init``): ``LOCALHOST`` by default.
+
+    Raises
+    ------
+    ValueError
+        For a range other than :data:`DISCOVERY_RANGES`.
+    """
+    value = (discovery or "LOCALHOST").upper()
+    if value not in DISCOVERY_RANGES:
+        raise ValueError(f"discovery {discovery!r}: must be one of {DISCOVERY_RANGES}")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = value
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; it would override the range
+    if value == "LOCALHOST":
+        os.environ.pop("ROS_STATIC_PEERS", None)
+
+
+def tune_request(**fields: Any) -> Tune.Request:
+    """A ``Tune`` request with the ``.srv`` defaults and ``fields`` (``None`` values are left at the default)."""
+    req = Tune.Request()
+    for name, value in fields.items():
+        if value is None:
+            continue
+        if name not in Tune.Request.get_fields_and_field_types():
+            raise ValueError(f"Tune request has no field {name!r}")
+        setattr(req, name, value)
+    return req
+
+
+class GraphClient:
+    """A node in its own context on ``domain_id`` that talks to the graph.
+
+    Parameters
+    ----------
+    domain_id : int, optional
+        ``ROS_DOMAIN_ID`` of the graph; default the environment's (0 if unset).
+    node_name : str, optional
+        Default ``ift_ros_client_<pid>``.
+    """
+
+    def __init__(self, *, domain_id: int | None = None, node_name: str | None = None) -> None:
+        if domain_id is None:
+            domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+        self.domain_id = domain_id
+        self.context = Context()
+        # no rclpy signal handlers: Ctrl-C is a KeyboardInterrupt in the caller, whose ``with`` cleans up
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(node_name or f"ift_ros_client_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+
+    def __enter__(self) -> GraphClient:
+        return self
+
+    def __exit__(self, *exc: type[BaseException] | BaseException | TracebackType | None) -> None:
+        self.close()
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Spin this client's executor until ``done()`` or ``timeout_s`` seconds; returns ``done()``."""
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            left = deadline - time.monotonic()
+            if left <= 0.0 or not self.context.ok():
+                return done()
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+        return True
+
+    def call(
+        self, srv_type: Any, name: str, request: Any, timeout_s: float, *, discovery_timeout_s: float = 30.0
+    ) -> Any:
+        """Call a service and return its response.
+
+        Raises
+        ------
+        GraphError
+            If the service is not discovered within ``discovery_timeout_s`` or does not answer in ``timeout_s``.
+        """
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not self.spin_until(client.service_is_ready, discovery_timeout_s):
+                raise GraphError(
+                    f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
+                )
+            future = client.call_async(request)
+            if not self.spin_until(future.done, timeout_s):
+                client.remove_pending_request(future)
+                raise GraphError(f"service {name} did not answer within {timeout_s:g} s")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def tune(
+        self,
+        request: Tune.Request,
+        *,
+        timeout_s: float = 3600.0,
+        on_progress: Callable[[TuningProgress], None] | None = None,
+        discovery_timeout_s: float = 30.0,
+    ) -> Tune.Response:
+        """Call ``/tuner/tune``; ``on_progress`` gets every ``/tuner/progress`` message meanwhile."""
+        sub = None
+        if on_progress is not None:
+            sub = self.node.create_subscription(TuningProgress, "tuner/progress", on_progress, STREAM)
+            self.spin_until(lambda: sub.get_publisher_count() > 0, min(discovery_timeout_s, 5.0))
+        try:
+            return self.call(Tune, "tuner/tune", request, timeout_s, discovery_timeout_s=discovery_timeout_s)
+        finally:
+            if sub is not None:
+                self.node.destroy_subscription(sub)

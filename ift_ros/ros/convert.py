@@ -1,0 +1,283 @@
+# mypy: disallow-untyped-calls=False
+"""The one mapping between core data objects and ``ift_ros_msgs`` messages.
+
+``float64[]`` fields are filled from ``array.array('d')`` built from the numpy buffer (the generated setters
+check every element of any other sequence, which costs ~0.1 s per 10^5 samples) and read back with
+``np.frombuffer`` (deserialised messages hold ``array.array``). Everything round-trips exactly: a trace, FRF or
+parameter set that went through a message compares equal to the original.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from ift_ros_msgs import msg
+
+from ift_ros.core.controllers import ControllerParams, ControllerRealisation, LowPass, Notch, RippleCompensation
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.trace import TRACE_SIGNALS, Trace
+from ift_ros.core.tuning import TuningStep
+from ift_ros.ros.errors import GraphError
+
+
+def to_array(x: Any) -> array.array[float]:
+    """A ``float64[]`` field value from anything array-like, shape (N,)."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(x, dtype=np.float64).ravel().tobytes())
+    return out
+
+
+def from_array(a: Any) -> FloatArray:
+    """A float64 numpy copy of a ``float64[]`` field (``array.array`` after deserialisation, or a list)."""
+    if isinstance(a, array.array) and a.typecode == "d":
+        return np.frombuffer(a, dtype=np.float64).copy()
+    return np.asarray(a, dtype=np.float64).copy()
+
+
+def to_stamp(t_s: float) -> Time:
+    """A ``builtin_interfaces/Time`` from seconds."""
+    sec = math.floor(t_s)
+    return Time(sec=int(sec), nanosec=round((t_s - sec) * 1e9) % 1_000_000_000)
+
+
+# -- traces ---------------------------------------------------------------------------------------------------
+def trace_to_msg(trace: Trace, *, stamp: Time | None = None) -> msg.Trace:
+    """A :class:`~ift_ros.core.trace.Trace` as a ``Trace`` message (``meta`` is not carried)."""
+    m = msg.Trace(
+        experiment_id=int(trace.experiment_id),
+        kind=trace.kind,
+        ts_s=float(trace.ts_s),
+        controller_version=int(trace.controller_version),
+        status=trace.status,
+        message=trace.message,
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    for name in TRACE_SIGNALS:
+        setattr(m, name, to_array(getattr(trace, name)))
+    return m
+
+
+def trace_from_msg(m: msg.Trace) -> Trace:
+    """The core trace a ``Trace`` message carries.
+
+    Raises
+    ------
+    GraphError
+        If the signals do not all have the same length.
+    """
+    signals = {name: from_array(getattr(m, name)) for name in TRACE_SIGNALS}
+    lengths = {name: s.shape[0] for name, s in signals.items()}
+    if len(set(lengths.values())) != 1:
+        raise GraphError(f"trace {m.experiment_id}: signals of different lengths {lengths}")
+    return Trace(
+        t_s=signals["t_s"],
+        r_m=signals["r_m"],
+        y_m=signals["y_m"],
+        e_m=signals["e_m"],
+        u_aux_m=signals["u_aux_m"],
+        u_fb_n=signals["u_fb_n"],
+        u_ff_n=signals["u_ff_n"],
+        force_n=signals["force_n"],
+        v_m=signals["v_m"],
+        noise_m=signals["noise_m"],
+        ts_s=float(m.ts_s),
+        experiment_id=int(m.experiment_id),
+        kind=str(m.kind),
+        controller_version=int(m.controller_version),
+        status=str(m.status) or "ok",
+        message=str(m.message),
+    )
+
+
+# -- frequency responses --------------------------------------------------------------------------------------
+def frf_to_msg(frf: FrequencyResponse, *, stamp: Time | None = None) -> msg.Frf:
+    """A :class:`~ift_ros.core.frf.FrequencyResponse` as an ``Frf`` message."""
+    m = msg.Frf(
+        experiment_id=int(frf.experiment_id),
+        method=frf.method,
+        quantity=frf.quantity,
+        f_hz=to_array(frf.f_hz),
+        re=to_array(frf.response.real),
+        im=to_array(frf.response.imag),
+        coherence=to_array(frf.coherence),
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    return m
+
+
+def frf_from_msg(m: msg.Frf) -> FrequencyResponse:
+    """The frequency response an ``Frf`` message carries (validated by the core: raises ``FrfError``)."""
+    f = from_array(m.f_hz)
+    re, im = from_array(m.re), from_array(m.im)
+    coh = from_array(m.coherence)
+    if re.shape != f.shape or im.shape != f.shape:
+        raise GraphError(f"FRF {m.experiment_id}: f_hz, re and im have different lengths")
+    return FrequencyResponse(
+        f,
+        re + 1j * im,
+        coh if coh.size else np.ones_like(f),
+        method=str(m.method),
+        quantity=str(m.quantity),
+        experiment_id=int(m.experiment_id),
+    )
+
+
+# -- controller parameters and realisation --------------------------------------------------------------------
+def params_to_msg(p: ControllerParams) -> msg.ControllerParams:
+    """Controller parameters as a ``ControllerParams`` message (``ts_s`` travels in the realisation)."""
+    rip = p.ripple
+    return msg.ControllerParams(
+        kp=p.kp,
+        fd_hz=p.fd_hz,
+        fi_hz=p.fi_hz,
+        lp_f_hz=p.lowpass.f_hz,
+        lp_zeta=p.lowpass.zeta,
+        notches=[msg.Notch(fz_hz=n.fz_hz, zeta_z=n.zeta_z, fp_hz=n.fp_hz, zeta_p=n.zeta_p) for n in p.notches],
+        ff_acc=p.ff_acc,
+        ff_vel=p.ff_vel,
+        ripple_enabled=rip is not None,
+        ripple_kc=rip.kc if rip is not None else 1.0,
+        ripple_w0_rad_per_m=rip.w0_rad_per_m if rip is not None else 1.0,
+        ripple_a=to_array(rip.a if rip is not None else ()),
+        ripple_b=to_array(rip.b if rip is not None else ()),
+        ripple_gamma0=rip.gamma0 if rip is not None else 0.0,
+        ripple_gamma1=rip.gamma1 if rip is not None else 0.0,
+    )
+
+
+def _floats(a: Any) -> tuple[float, ...]:
+    return tuple(float(x) for x in from_array(a))
+
+
+def params_from_msg(m: msg.ControllerParams, *, ts_s: float) -> ControllerParams:
+    """The parameters a ``ControllerParams`` message carries, at sample time ``ts_s`` (s).
+
+    Raises
+    ------
+    InvalidParameterError
+        If they are not a valid controller.
+    """
+    ripple = None
+    if m.ripple_enabled:
+        ripple = RippleCompensation(
+            kc=float(m.ripple_kc),
+            w0_rad_per_m=float(m.ripple_w0_rad_per_m),
+            a=_floats(m.ripple_a),
+            b=_floats(m.ripple_b),
+            gamma0=float(m.ripple_gamma0),
+            gamma1=float(m.ripple_gamma1),
+        )
+    return ControllerParams(
+        kp=float(m.kp),
+        fd_hz=float(m.fd_hz),
+        fi_hz=float(m.fi_hz),
+        lowpass=LowPass(float(m.lp_f_hz), float(m.lp_zeta)),
+        notches=tuple(Notch(float(n.fz_hz), float(n.zeta_z), float(n.fp_hz), float(n.zeta_p)) for n in m.notches),
+        ff_acc=float(m.ff_acc),
+        ff_vel=float(m.ff_vel),
+        ripple=ripple,
+        ts_s=float(ts_s),
+    )
+
+
+def realisation_to_msg(
+    real: ControllerRealisation, *, version: int, stamp: Time | None = None
+) -> msg.ControllerRealisation:
+    """The discrete controller as a latched ``ControllerRealisation`` message, with its ``version``."""
+    sos = np.atleast_2d(np.asarray(real.sos, dtype=np.float64))
+    m = msg.ControllerRealisation(
+        ts_s=float(real.ts_s),
+        discretisation=real.discretisation,
+        n_sections=int(sos.shape[0]),
+        sos=to_array(sos),
+        params=params_to_msg(real.params),
+        version=int(version),
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    return m
+
+
+def realisation_from_msg(m: msg.ControllerRealisation) -> ControllerRealisation:
+    """The realisation (sections and the parameters they realise) a message carries.
+
+    Raises
+    ------
+    GraphError
+        If ``sos`` is not ``n_sections x 6``.
+    """
+    sos = from_array(m.sos)
+    n = int(m.n_sections)
+    if n < 1 or sos.shape != (6 * n,):
+        raise GraphError(f"realisation {m.version}: sos has {sos.shape[0]} values, expected 6 x {n}")
+    return ControllerRealisation(
+        sos.reshape(n, 6), params_from_msg(m.params, ts_s=m.ts_s), discretisation=str(m.discretisation)
+    )
+
+
+# -- tuning ---------------------------------------------------------------------------------------------------
+def step_to_record(step: TuningStep) -> msg.IterationRecord:
+    """One tuner iteration as an ``IterationRecord`` (NaN ``g`` where the mode has no constraint)."""
+    return msg.IterationRecord(
+        iteration=int(step.iteration),
+        parameter_names=list(step.parameter_names),
+        parameters=to_array(step.rho),
+        parameters_next=to_array(step.rho_next),
+        cost=float(step.cost),
+        cost_e=float(step.cost_e),
+        g_db=float(step.g_db),
+        g_next_db=float(step.g_next_db),
+        gamma=float(step.gamma),
+        inner_iterations=int(step.inner_iterations),
+        accepted=bool(step.accepted),
+        note=step.note,
+        experiment_ids=[int(i) for i in step.experiment_ids],
+    )
+
+
+def record_to_dict(rec: msg.IterationRecord) -> dict[str, Any]:
+    """An ``IterationRecord`` as plain data (lists and floats), e.g. for JSON."""
+    return {
+        "iteration": int(rec.iteration),
+        "parameter_names": list(rec.parameter_names),
+        "parameters": from_array(rec.parameters).tolist(),
+        "parameters_next": from_array(rec.parameters_next).tolist(),
+        "cost": float(rec.cost),
+        "cost_e": float(rec.cost_e),
+        "g_db": float(rec.g_db),
+        "g_next_db": float(rec.g_next_db),
+        "gamma": float(rec.gamma),
+        "inner_iterations": int(rec.inner_iterations),
+        "accepted": bool(rec.accepted),
+        "note": str(rec.note),
+        "experiment_ids": [int(i) for i in rec.experiment_ids],
+    }
+
+
+def tune_response_to_dict(resp: Any) -> dict[str, Any]:
+    """A ``Tune`` response as plain data."""
+    return {
+        "success": bool(resp.success),
+        "message": str(resp.message),
+        "campaign_id": str(resp.campaign_id),
+        "parameter_names": list(resp.parameter_names),
+        "final_parameters": from_array(resp.final_parameters).tolist(),
+        "history": [record_to_dict(r) for r in resp.history],
+        "final_cost_e": float(resp.final_cost_e),
+        "bag_path": str(resp.bag_path),
+    }
+
+
+def rho_history(records: Sequence[msg.IterationRecord]) -> FloatArray:
+    """Shape (iterations + 1, m): the start and every update, like :attr:`CampaignResult.rho_history`."""
+    if not records:
+        return np.zeros((0, 0))
+    return np.vstack([from_array(records[0].parameters), *[from_array(r.parameters_next) for r in records]])

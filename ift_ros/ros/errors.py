@@ -1,0 +1,13 @@
+"""Errors of the ROS layer; all derive from :class:`~ift_ros.errors.IftRosError`, so nodes answer them alike."""
+
+from __future__ import annotations
+
+from ift_ros.errors import IftRosError
+
+
+class GraphError(IftRosError):
+    """A node, service or message the graph needs did not answer in time, or answered nonsense."""
+
+
+class ControllerRefusedError(IftRosError):
+    """The controller node refused a parameter set; the message carries its reason."""

@@ -1,0 +1,28 @@
+# mypy: disallow-untyped-calls=False
+"""All four nodes in one process and one executor (the launcher's ``--single-process``).
+
+``python -m ift_ros.ros.graph --ros-args -p scenario:=wafer_stage -p loop_mode:=lockstep``: the ``--ros-args``
+parameters apply to every node (each declares what it uses).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from ift_ros.ros.common import run_nodes
+from ift_ros.ros.controller import ControllerNode
+from ift_ros.ros.orchestrator import OrchestratorNode
+from ift_ros.ros.stage import StageNode
+from ift_ros.ros.tuner import TunerNode
+
+NODE_CLASSES = (StageNode, ControllerNode, OrchestratorNode, TunerNode)
+"""The graph's nodes, in start order."""
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the whole graph in this process until Ctrl-C or SIGTERM."""
+    return run_nodes(NODE_CLASSES, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

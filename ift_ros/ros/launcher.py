@@ -1,0 +1,349 @@
+# mypy: disallow-untyped-calls=False
+"""Start the graph: the four nodes as processes (or one), wait until it is ready, stop it cleanly.
+
+``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.<node>`` in its
+own process group (so a terminal's Ctrl-C reaches only the launcher, which then stops the nodes in order),
+with ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``LOCALHOST`` unless ``--discovery`` says
+otherwise) set for it. Their output is forwarded line by line, prefixed ``[stage]``, ``[controller]``...
+
+Ready means every service of the graph is visible from a probe node on the same domain; the time it took is
+printed. On SIGINT or SIGTERM the launcher sends SIGINT to every node, waits, then escalates to SIGTERM and
+SIGKILL, and exits 0; if a node dies on its own it stops the rest and exits 1. A node whose launcher is gone
+(even killed with SIGKILL) notices within half a second and shuts down (see
+:func:`ift_ros.ros.common.start_parent_watchdog`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TextIO
+
+from ift_ros import ros_env
+from ift_ros.ros.client import DISCOVERY_RANGES, set_discovery
+
+NODES = ("stage", "controller", "orchestrator", "tuner")
+"""Node names; each is also its module in :mod:`ift_ros.ros`."""
+
+SERVICES = (
+    "/stage/run_experiment",
+    "/stage/reset",
+    "/controller/set_parameters_atomically",
+    "/controller/get_parameters",
+    "/orchestrator/run_experiment",
+    "/orchestrator/run_ift_triple",
+    "/orchestrator/identify_frf",
+    "/tuner/tune",
+)
+"""What must be visible before the graph counts as ready."""
+
+READY_LINE = "graph ready in"
+
+
+@dataclass
+class LaunchOptions:
+    """What to start.
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario file or shipped name.
+    loop_mode : {"embedded", "lockstep"}
+    domain_id : int
+        ``ROS_DOMAIN_ID`` of the graph, 0..101 (0..232 with care).
+    single_process : bool
+        All four nodes in one process (``python -m ift_ros.ros.graph``).
+    discovery : str
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE``: ``LOCALHOST`` (default), ``SUBNET``, ``OFF``, ``SYSTEM_DEFAULT``.
+    real_time_factor : float
+        The stage's initial ``real_time_factor``.
+    ready_timeout_s, stop_timeout_s : float
+        Bounds of the start-up and of each stop stage, s.
+    ros_args : list of str
+        Extra ``-p name:=value`` parameters for every node.
+    """
+
+    scenario: str = "wafer_stage"
+    loop_mode: str = "embedded"
+    domain_id: int = 0
+    single_process: bool = False
+    discovery: str = "LOCALHOST"
+    real_time_factor: float = 0.0
+    ready_timeout_s: float = 60.0
+    stop_timeout_s: float = 5.0
+    ros_args: list[str] = field(default_factory=list)
+
+
+class Launcher:
+    """The running graph: child processes, their log forwarding, readiness, shutdown.
+
+    Parameters
+    ----------
+    options : LaunchOptions
+    out : file, optional
+        Where prefixed log lines go (default ``sys.stdout``).
+    """
+
+    def __init__(self, options: LaunchOptions, *, out: TextIO | None = None) -> None:
+        if options.loop_mode not in ("embedded", "lockstep"):
+            raise ValueError(f"loop_mode {options.loop_mode!r}: must be 'embedded' or 'lockstep'")
+        if options.discovery.upper() not in DISCOVERY_RANGES:
+            raise ValueError(f"discovery {options.discovery!r}: must be one of {DISCOVERY_RANGES}")
+        if not 0 <= options.domain_id <= 232:
+            raise ValueError(f"domain_id {options.domain_id}: must be in 0..232")
+        self.options = options
+        self.out = out or sys.stdout
+        self.children: dict[str, subprocess.Popen[bytes]] = {}
+        self._readers: list[threading.Thread] = []
+        self._out_lock = threading.Lock()
+        self.time_to_ready_s = float("nan")
+        self._stopping = False
+        self._t_start = time.monotonic()
+
+    # -- output ---------------------------------------------------------------------------------------------
+    def say(self, line: str, prefix: str = "launch") -> None:
+        """Print one line with a ``[prefix]``."""
+        with self._out_lock:
+            self.out.write(f"[{prefix}] {line.rstrip()}\n")
+            self.out.flush()
+
+    def _forward(self, name: str, stream: TextIO) -> None:
+        for line in stream:
+            self.say(line, name)
+
+    # -- start ----------------------------------------------------------------------------------------------
+    def env(self) -> dict[str, str]:
+        """The children's environment."""
+        o = self.options
+        env = ros_env.child_env(
+            {
+                "ROS_DOMAIN_ID": str(o.domain_id),
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": o.discovery.upper(),
+                "PYTHONUNBUFFERED": "1",
+                "RCUTILS_COLORIZED_OUTPUT": "0",
+                "IFT_ROS_PARENT_PID": str(os.getpid()),
+            }
+        )
+        env.pop("ROS_LOCALHOST_ONLY", None)
+        if o.discovery.upper() == "LOCALHOST":
+            env.pop("ROS_STATIC_PEERS", None)
+        return env
+
+    def commands(self) -> dict[str, list[str]]:
+        """Child name -> command line."""
+        o = self.options
+        ros = [
+            "--ros-args",
+            "-p",
+            f"scenario:={o.scenario}",
+            "-p",
+            f"loop_mode:={o.loop_mode}",
+            "-p",
+            f"real_time_factor:={float(o.real_time_factor)!r}",
+            *o.ros_args,
+        ]
+        if o.single_process:
+            return {"graph": [sys.executable, "-m", "ift_ros.ros.graph", *ros]}
+        return {name: [sys.executable, "-m", f"ift_ros.ros.{name}", *ros] for name in NODES}
+
+    def start(self) -> None:
+        """Start every child (each in its own process group)."""
+        env = self.env()
+        o = self.options
+        self._t_start = time.monotonic()
+        self.say(
+            f"scenario {o.scenario}, loop mode {o.loop_mode}, domain {o.domain_id}, discovery {o.discovery.upper()}"
+            + (", single process" if o.single_process else "")
+        )
+        for name, cmd in self.commands().items():
+            proc = subprocess.Popen(
+                cmd,
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+                text=True,
+                bufsize=1,
+            )
+            self.children[name] = proc  # type: ignore[assignment]
+            reader = threading.Thread(target=self._forward, args=(name, proc.stdout), daemon=True, name=f"log-{name}")
+            reader.start()
+            self._readers.append(reader)
+            self.say(f"started {name} (pid {proc.pid})")
+
+    def dead(self) -> list[str]:
+        """Children that have exited."""
+        return [name for name, p in self.children.items() if p.poll() is not None]
+
+    def wait_ready(self, timeout_s: float | None = None) -> float:
+        """Wait until every service in :data:`SERVICES` is visible on the domain; returns the time since
+        :meth:`start` (s).
+
+        Raises
+        ------
+        RuntimeError
+            If a child dies first or the graph is not ready in time.
+        """
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+
+        t0 = time.monotonic()
+        timeout = self.options.ready_timeout_s if timeout_s is None else timeout_s
+        set_discovery(self.options.discovery)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node(f"ift_ros_launch_probe_{os.getpid()}", context=ctx)
+        try:
+            while True:
+                seen = {name for name, _ in node.get_service_names_and_types()}
+                missing = [s for s in SERVICES if s not in seen]
+                if not missing:
+                    break
+                if self.dead():
+                    raise RuntimeError(f"{', '.join(self.dead())} exited during start-up")
+                if time.monotonic() - t0 > timeout:
+                    raise RuntimeError(f"graph not ready after {timeout:g} s; missing {missing}")
+                time.sleep(0.02)
+        finally:
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)
+        self.time_to_ready_s = time.monotonic() - self._t_start
+        self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id})")
+        return self.time_to_ready_s
+
+    def __enter__(self) -> Launcher:
+        self.start()
+        try:
+            self.wait_ready()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # -- stop -----------------------------------------------------------------------------------------------
+    def _signal_all(self, sig: int) -> None:
+        for p in self.children.values():
+            if p.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, sig)
+
+    def _wait_all(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while any(p.poll() is None for p in self.children.values()):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def stop(self) -> bool:
+        """Stop every child: SIGINT, then SIGTERM, then SIGKILL; returns True if SIGINT sufficed."""
+        if self._stopping:
+            return True
+        self._stopping = True
+        clean = True
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            self._signal_all(sig)
+            if self._wait_all(self.options.stop_timeout_s):
+                break
+            clean = False
+            self.say(
+                f"still running after {signal.Signals(sig).name}: {[n for n in self.children if n not in self.dead()]}"
+            )
+        for p in self.children.values():  # anything a child left in its group
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(p.pid, signal.SIGKILL)
+        for r in self._readers:
+            r.join(timeout=1.0)
+        codes = {name: p.returncode for name, p in self.children.items()}
+        self.say(f"stopped {'cleanly' if clean else 'with escalation'}: exit codes {codes}")
+        return clean
+
+    def run(self) -> int:
+        """Start, wait until ready, then supervise until SIGINT/SIGTERM or a child's death; returns the exit
+        code (0 on a requested stop, 1 on a child's death or failed start)."""
+        stop = threading.Event()
+        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        code = 0
+        try:
+            self.start()
+            try:
+                self.wait_ready()
+            except RuntimeError as exc:
+                if not stop.is_set():
+                    self.say(f"start failed: {exc}")
+                    code = 1
+            while not stop.is_set() and code == 0:
+                dead = self.dead()
+                if dead:
+                    self.say(f"{', '.join(dead)} exited unexpectedly (code {self.children[dead[0]].returncode})")
+                    code = 1
+                    break
+                stop.wait(0.2)
+        finally:
+            self.stop()
+            for s, h in previous.items():
+                signal.signal(s, h)
+        return code
+
+
+def parser() -> argparse.ArgumentParser:
+    """The launcher's command line."""
+    p = argparse.ArgumentParser(prog="launch.py", description="Start the ift-ros node graph (Ctrl-C stops it).")
+    p.add_argument("--scenario", default="wafer_stage", help="scenario file or shipped name (default wafer_stage)")
+    p.add_argument("--loop-mode", choices=("embedded", "lockstep"), default="embedded", help="default embedded")
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
+        help="ROS_DOMAIN_ID (default: the environment's, else 0)",
+    )
+    p.add_argument("--single-process", action="store_true", help="all four nodes in one process")
+    p.add_argument(
+        "--discovery",
+        default="LOCALHOST",
+        type=str.upper,
+        choices=DISCOVERY_RANGES,
+        help="ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST: only this host)",
+    )
+    p.add_argument("--real-time-factor", type=float, default=0.0, help="stage pacing: 0 = as fast as possible")
+    p.add_argument("--ready-timeout", type=float, default=60.0, help="s (default 60)")
+    p.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="extra ROS parameter for every node"
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``scripts/launch.py``: run the graph in the foreground."""
+    a = parser().parse_args(argv)
+    extra = [x for v in a.param for x in ("-p", v)]
+    try:
+        launcher = Launcher(
+            LaunchOptions(
+                scenario=a.scenario,
+                loop_mode=a.loop_mode,
+                domain_id=a.domain_id,
+                single_process=a.single_process,
+                discovery=a.discovery,
+                real_time_factor=a.real_time_factor,
+                ready_timeout_s=a.ready_timeout,
+                ros_args=extra,
+            )
+        )
+    except ValueError as exc:
+        print(f"launch.py: {exc}", file=sys.stderr)
+        return 2
+    return launcher.run()

@@ -1,0 +1,161 @@
+"""Lockstep mode, the stage's half: the loop closed over DDS, one sample at a time.
+
+Per sample ``k`` the stage computes the measured position and the error exactly as the compiled loop
+(:func:`ift_ros.core.simulate.simulate`) does, publishes the error as a ``LoopSample``, waits for the
+controller node's ``ControlSample`` (the feedback force), adds the feedforward and advances the plant
+(:class:`~ift_ros.core.simulate.PlantState`). Same inputs, same arithmetic, same order: the trace equals the
+embedded one.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ift_ros.core.feedforward import feedforward_force
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.simulate import ABORT_FOLLOWING_ERROR, ABORT_FORCE, ABORT_NON_FINITE, ABORT_REASONS, PlantState
+from ift_ros.core.testbed import SimulatedTestbed
+from ift_ros.core.trace import Trace
+from ift_ros.errors import ExperimentAbortedError, InvalidParameterError
+
+
+class ControlLink:
+    """The stage's end of the per-sample exchange.
+
+    Parameters
+    ----------
+    send : callable
+        ``send(experiment_id, index, e_m, r_m)`` publishes one ``LoopSample``.
+    timeout_s : float
+        How long one sample may wait for its answer before the experiment is aborted, s.
+    resend_s : float
+        A sample whose answer has not come after this long is sent again (the controller answers a repeat
+        without stepping its filter), s.
+    """
+
+    def __init__(
+        self, send: Callable[[int, int, float, float], None], *, timeout_s: float, resend_s: float = 0.2
+    ) -> None:
+        self._send = send
+        self.timeout_s = timeout_s
+        self.resend_s = resend_s
+        self._lock = threading.Lock()
+        self._want: tuple[int, int] = (-1, -1)
+        self._answer = 0.0
+        self._event = threading.Event()
+
+    def on_control(self, experiment_id: int, index: int, u_fb_n: float) -> None:
+        """Deliver a ``ControlSample`` (called from the subscription's callback)."""
+        with self._lock:
+            if (experiment_id, index) != self._want:
+                return
+            self._answer = u_fb_n
+        self._event.set()
+
+    def exchange(self, experiment_id: int, index: int, e_m: float, r_m: float) -> float:
+        """Send the error of sample ``index`` and return the controller's force for it (N).
+
+        Raises
+        ------
+        ExperimentAbortedError
+            If no answer comes within ``timeout_s``.
+        """
+        with self._lock:
+            self._want = (experiment_id, index)
+            self._event.clear()
+        deadline = time.monotonic() + self.timeout_s
+        while True:
+            self._send(experiment_id, index, e_m, r_m)
+            if self._event.wait(min(self.resend_s, max(deadline - time.monotonic(), 0.0))):
+                with self._lock:
+                    return self._answer
+            if time.monotonic() >= deadline:
+                raise ExperimentAbortedError(
+                    f"lockstep: no control for experiment {experiment_id} sample {index} within {self.timeout_s:g} s"
+                )
+
+
+def run_lockstep(
+    testbed: SimulatedTestbed,
+    link: ControlLink,
+    *,
+    experiment_id: int,
+    kind: str = "nominal",
+    u_aux_m: FloatArray | None = None,
+    duration_s: float | None = None,
+    reference: bool = True,
+    on_sample: Callable[[int, float, float, float, float], None] | None = None,
+) -> Trace:
+    """Run one experiment with the feedback computed by the controller node (arguments as
+    :meth:`SimulatedTestbed.run`).
+
+    ``on_sample(k, r_m, y_m, e_m, force_n)`` is called after each sample (telemetry, pacing).
+    """
+    stage = testbed.stage
+    t = testbed.time_grid(duration_s)
+    n = len(t)
+    if u_aux_m is None:
+        u_aux = np.zeros(n)
+    else:
+        u_aux = np.asarray(u_aux_m, dtype=float)
+        if u_aux.shape != (n,):
+            raise InvalidParameterError("u_aux_m", f"shape {u_aux.shape}", f"must have {n} samples")
+        if not np.all(np.isfinite(u_aux)):
+            raise InvalidParameterError("u_aux_m", "non-finite", "every sample must be finite")
+    if reference:
+        r = testbed.trajectory.sample(t).pos_m
+        u_ff = feedforward_force(testbed.controller, testbed.trajectory, t)
+    else:
+        r, u_ff = np.zeros(n), np.zeros(n)
+    v, noise = stage.disturbance.realise(n, experiment_id, stage.ts_s)
+    plant = PlantState(stage.plant, stage.ripple, stage.cable)
+    e_lim = stage.interlocks.following_error_limit_m
+    f_lim = stage.interlocks.force_limit_n
+    y, e, ufb, f = (np.zeros(n) for _ in range(4))
+    rl, ual, ufl, vl, nl = (x.tolist() for x in (r, u_aux, u_ff, v, noise))
+    code, stop = 0, n
+    for k in range(n):  # the order of ift_ros.core.simulate._loop
+        yt = plant.position()
+        yk = yt + vl[k] + nl[k]
+        ek = rl[k] - ual[k] - yk
+        uk = link.exchange(experiment_id, k, ek, rl[k])
+        fk = plant.force(uk + ufl[k], yt)
+        y[k], e[k], ufb[k], f[k] = yk, ek, uk, fk
+        if not (math.isfinite(fk) and math.isfinite(yk)):
+            code, stop = ABORT_NON_FINITE, k
+        elif abs(ek) > e_lim:
+            code, stop = ABORT_FOLLOWING_ERROR, k + 1
+        elif abs(fk) > f_lim:
+            code, stop = ABORT_FORCE, k + 1
+        if code:
+            break
+        plant.advance(fk)
+        if on_sample is not None:
+            on_sample(k, rl[k], yk, ek, fk)
+    status, message = "ok", ""
+    if code:
+        k_end = stop if code == ABORT_NON_FINITE else stop - 1
+        status, message = "aborted", f"{ABORT_REASONS[code]} at t={t[k_end]:.6f} s (sample {k_end})"
+    cut = slice(0, stop)
+    return Trace(
+        t_s=t[cut].copy(),
+        r_m=r[cut],
+        y_m=y[cut],
+        e_m=e[cut],
+        u_aux_m=u_aux[cut],
+        u_fb_n=ufb[cut],
+        u_ff_n=u_ff[cut],
+        force_n=f[cut],
+        v_m=v[cut],
+        noise_m=noise[cut],
+        ts_s=stage.ts_s,
+        experiment_id=experiment_id,
+        kind=kind,
+        status=status,
+        message=message,
+    )

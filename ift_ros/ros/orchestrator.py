@@ -1,0 +1,197 @@
+# mypy: disallow-untyped-calls=False
+"""The ``/orchestrator`` node: the one node that sequences experiments on the stage.
+
+Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
+
+* ``/orchestrator/run_experiment`` (``RunExperiment``): one experiment (nominal, feedforward, ripple, final...).
+* ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III,
+  sequenced by :func:`ift_ros.core.executor.ift_triple`.
+* ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
+  (:func:`ift_ros.core.frf.excitation`), the plant FRF estimated from its trace
+  (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf``.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+from ift_ros_msgs.msg import Frf
+from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ift_ros.core.executor import ift_triple
+from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, excitation
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.trace import Trace
+from ift_ros.errors import ExperimentAbortedError, IftRosError
+from ift_ros.ros import convert
+from ift_ros.ros.common import LATCHED, call, now_stamp, run_nodes, threaded
+from ift_ros.ros.tuner_view import orchestrator_view
+
+
+class _StageRunner:
+    """``run_experiment`` over ``/stage/run_experiment`` at one controller version (for ``ift_triple``)."""
+
+    def __init__(self, node: OrchestratorNode, controller_version: int) -> None:
+        self._node = node
+        self._version = controller_version
+
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        return self._node.stage_experiment(
+            experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, controller_version=self._version
+        )[0]
+
+
+class OrchestratorNode(Node):
+    """Sequences experiments on ``/stage`` (see the module docstring)."""
+
+    def __init__(self, node_name: str = "orchestrator", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        scenario = self.declare_parameter(
+            "scenario",
+            "wafer_stage",
+            ParameterDescriptor(description="scenario file or shipped name (FRF experiment settings)", read_only=True),
+        ).value
+        self.declare_parameter(
+            "timeout_s",
+            120.0,
+            ParameterDescriptor(
+                description="how long one stage experiment may take before it counts as failed, s",
+                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=86400.0, step=0.0)],
+            ),
+        )
+        self._view = orchestrator_view(scenario)
+        self._sequence = threading.Lock()
+        group = ReentrantCallbackGroup()  # the stage's answers must not wait for the service task awaiting them
+        self._stage = self.create_client(RunExperiment, "stage/run_experiment", callback_group=group)
+        self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
+        self.create_service(
+            RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
+        )
+        self.create_service(
+            RunIftTriple, "~/run_ift_triple", threaded(self, self._on_run_ift_triple), callback_group=group
+        )
+        self.create_service(IdentifyFrf, "~/identify_frf", threaded(self, self._on_identify_frf), callback_group=group)
+        self.get_logger().info(f"scenario {self._view.name}: FRF {self._view.frf}")
+
+    @property
+    def timeout_s(self) -> float:
+        return float(self.get_parameter("timeout_s").value)
+
+    # -- the stage ------------------------------------------------------------------------------------------
+    def stage_experiment(
+        self,
+        *,
+        experiment_id: int,
+        kind: str,
+        u_aux_m: FloatArray | None = None,
+        duration_s: float = 0.0,
+        reference: bool = True,
+        controller_version: int = 0,
+    ) -> tuple[Trace, RunExperiment.Response]:
+        """Run one experiment on the stage; returns the trace and the stage's response.
+
+        Raises
+        ------
+        ExperimentAbortedError
+            When the stage refuses or aborts the experiment (its message says why) or does not answer.
+        """
+        req = RunExperiment.Request(
+            experiment_id=experiment_id,
+            kind=kind,
+            duration_s=duration_s,
+            reference=reference,
+            controller_version=controller_version,
+        )
+        if u_aux_m is not None:
+            req.u_aux_m = convert.to_array(u_aux_m)
+        try:
+            resp = call(self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0))
+        except IftRosError as exc:
+            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
+        if not resp.success:
+            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}) failed on the stage: {resp.message}")
+        return convert.trace_from_msg(resp.trace), resp
+
+    def identify_frf(
+        self, *, experiment_id: int, duration_s: float = 0.0, amplitude_m: float = 0.0, controller_version: int = 0
+    ) -> FrequencyResponse:
+        """The FRF experiment of :meth:`ift_ros.core.executor.InProcessExecutor.identify_frf`, on the stage."""
+        s = self._view.frf
+        duration = duration_s or s.duration_s
+        n = round(duration / self._view.ts_s) + 1
+        d = excitation(
+            n, rms_m=amplitude_m or s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._view.ts_s
+        )
+        tr, _ = self.stage_experiment(
+            experiment_id=experiment_id,
+            kind="frf",
+            u_aux_m=d,
+            duration_s=duration,
+            reference=False,
+            controller_version=controller_version,
+        )
+        return estimate_plant_frf(tr, resolution_hz=s.resolution_hz)
+
+    # -- services -------------------------------------------------------------------------------------------
+    def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
+        u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
+        with self._sequence:
+            try:
+                _, stage_resp = self.stage_experiment(
+                    experiment_id=int(req.experiment_id),
+                    kind=str(req.kind),
+                    u_aux_m=u_aux,
+                    duration_s=float(req.duration_s),
+                    reference=bool(req.reference),
+                    controller_version=int(req.controller_version),
+                )
+            except IftRosError as exc:
+                resp.success, resp.message = False, str(exc)
+                return resp
+        return stage_resp
+
+    def _on_run_ift_triple(self, req: RunIftTriple.Request, resp: RunIftTriple.Response) -> RunIftTriple.Response:
+        with self._sequence:
+            try:
+                traces = ift_triple(_StageRunner(self, int(req.controller_version)), int(req.first_experiment_id))
+            except IftRosError as exc:
+                resp.success, resp.message = False, str(exc)
+                self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
+                return resp
+        stamp = now_stamp(self)
+        resp.trace_i, resp.trace_ii, resp.trace_iii = (convert.trace_to_msg(t, stamp=stamp) for t in traces)
+        resp.success, resp.message = True, f"experiments {[t.experiment_id for t in traces]}"
+        return resp
+
+    def _on_identify_frf(self, req: IdentifyFrf.Request, resp: IdentifyFrf.Response) -> IdentifyFrf.Response:
+        with self._sequence:
+            try:
+                frf = self.identify_frf(
+                    experiment_id=int(req.experiment_id),
+                    duration_s=float(req.duration_s),
+                    amplitude_m=float(req.amplitude_m),
+                    controller_version=int(req.controller_version),
+                )
+            except IftRosError as exc:
+                resp.success, resp.message = False, str(exc)
+                self.get_logger().warning(f"FRF {req.experiment_id}: {exc}")
+                return resp
+        resp.frf = convert.frf_to_msg(frf, stamp=now_stamp(self))
+        self._frf_pub.publish(resp.frf)
+        resp.success, resp.message = True, f"{frf.f_hz.size} points, {frf.f_hz[0]:g}..{frf.f_hz[-1]:g} Hz"
+        self.get_logger().info(f"FRF {req.experiment_id}: {resp.message}")
+        return resp
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the ``/orchestrator`` node until Ctrl-C or SIGTERM."""
+    return run_nodes([OrchestratorNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,171 @@
+# mypy: disallow-untyped-calls=False
+"""The :class:`~ift_ros.core.executor.ExperimentExecutor` protocol over the ROS graph, for the tuner.
+
+Experiments and the FRF come from ``/orchestrator``; controllers are applied through
+``/controller/set_parameters_atomically`` (so ``ros2 param get /controller kp`` shows them), and the executor
+then waits until ``/controller/realisation`` carries the new version and passes that version with the next
+experiment, so the stage never runs an experiment with a stale controller. It has no plant and no scenario:
+only the trajectory the tuner commands.
+
+Every method blocks the calling thread (the tune service's worker) with bounded waits; the answers are
+delivered by the node's executor thread.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
+from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.errors import ExperimentAbortedError, IftRosError
+from ift_ros.ros import convert, params
+from ift_ros.ros.common import LATCHED, call
+from ift_ros.ros.errors import ControllerRefusedError, GraphError
+
+
+class RosExecutor:
+    """Experiments through ``/orchestrator``, controllers through ``/controller``'s parameter service.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the clients (the tuner). Its executor must be spinning in another thread: the methods
+        block their caller (a worker thread) until the executor delivers the answers.
+    trajectory : JerkProfile
+        The tuning reference (what the experiments command).
+    callback_group : CallbackGroup
+        For the clients and the realisation subscription: reentrant, so that a running service task of the
+        node (the campaign) does not hold back the answers it waits for.
+    timeout_s : float
+        Bound of one experiment or FRF call, s.
+    apply_timeout_s : float
+        Bound of a parameter set plus the wait for its realisation, s.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        trajectory: JerkProfile,
+        *,
+        callback_group: CallbackGroup,
+        timeout_s: float = 120.0,
+        apply_timeout_s: float = 10.0,
+    ) -> None:
+        self._node = node
+        self._trajectory = trajectory
+        self.timeout_s = timeout_s
+        self.apply_timeout_s = apply_timeout_s
+        g = callback_group
+        self._run = node.create_client(RunExperiment, "orchestrator/run_experiment", callback_group=g)
+        self._triple = node.create_client(RunIftTriple, "orchestrator/run_ift_triple", callback_group=g)
+        self._frf = node.create_client(IdentifyFrf, "orchestrator/identify_frf", callback_group=g)
+        self._set = node.create_client(
+            SetParametersAtomically, "controller/set_parameters_atomically", callback_group=g
+        )
+        self._cond = threading.Condition()
+        self._latest: tuple[int, ControllerParams] | None = None
+        node.create_subscription(
+            ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED, callback_group=g
+        )
+        self.version = 0
+        """The controller version the next experiment must run with (0 until the first one is known)."""
+        self.experiment_ids: list[int] = []
+        """Every experiment id used, in order."""
+
+    # -- controller -----------------------------------------------------------------------------------------
+    def _on_realisation(self, m: ControllerRealisationMsg) -> None:
+        try:
+            p = convert.params_from_msg(m.params, ts_s=m.ts_s)
+        except IftRosError as exc:
+            self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
+            return
+        with self._cond:
+            if self._latest is None or m.version > self._latest[0]:
+                self._latest = (int(m.version), p)
+            self._cond.notify_all()
+
+    def _wait_latest(self, pred: Any, timeout_s: float, what: str) -> tuple[int, ControllerParams]:
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._latest is not None and pred(*self._latest), timeout_s):
+                raise GraphError(f"{what}: /controller/realisation did not show it within {timeout_s:g} s")
+            assert self._latest is not None
+            return self._latest
+
+    @property
+    def trajectory(self) -> JerkProfile:
+        return self._trajectory
+
+    def current_controller(self) -> ControllerParams:
+        """The controller in force, from the latched ``/controller/realisation``."""
+        version, p = self._wait_latest(lambda v, p: True, self.apply_timeout_s, "the controller in force")
+        self.version = version
+        return p
+
+    def apply_controller(self, params_: ControllerParams) -> None:
+        """Set every controller parameter in one atomic call and wait until the realisation shows them.
+
+        Raises
+        ------
+        ControllerRefusedError
+            With the controller's reason; nothing changed.
+        GraphError
+            If the controller does not answer or publish in time.
+        """
+        with self._cond:
+            before = self._latest[0] if self._latest is not None else 0
+        req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
+        t0 = time.monotonic()
+        result = call(self._set, req, self.apply_timeout_s).result
+        if not result.successful:
+            raise ControllerRefusedError(f"the controller refused the parameters: {result.reason}")
+        left = max(self.apply_timeout_s - (time.monotonic() - t0), 0.0)
+        version, _ = self._wait_latest(lambda v, p: v > before and p == params_, left, "the new controller")
+        self.version = version
+
+    # -- experiments ----------------------------------------------------------------------------------------
+    def _check(self, tr: Trace, what: str) -> Trace:
+        if not tr.ok:
+            raise ExperimentAbortedError(f"{what} aborted: {tr.message}")
+        if tr.controller_version != self.version:
+            raise GraphError(f"{what} ran with controller v{tr.controller_version}, expected v{self.version}")
+        return tr
+
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        req = RunExperiment.Request(experiment_id=experiment_id, kind=kind, controller_version=self.version)
+        if u_aux_m is not None:
+            req.u_aux_m = convert.to_array(u_aux_m)
+        self.experiment_ids.append(experiment_id)
+        resp = call(self._run, req, self.timeout_s)
+        if not resp.success:
+            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {resp.message}")
+        return self._check(convert.trace_from_msg(resp.trace), f"experiment {experiment_id} ({kind})")
+
+    def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
+        self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
+        resp = call(self._triple, req, 3 * self.timeout_s)
+        if not resp.success:
+            raise ExperimentAbortedError(
+                f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}: {resp.message}"
+            )
+        i, ii, iii = (convert.trace_from_msg(m) for m in (resp.trace_i, resp.trace_ii, resp.trace_iii))
+        return self._check(i, "experiment I"), self._check(ii, "experiment II"), self._check(iii, "experiment III")
+
+    def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
+        req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
+        self.experiment_ids.append(experiment_id)
+        resp = call(self._frf, req, self.timeout_s)
+        if not resp.success:
+            raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")
+        return convert.frf_from_msg(resp.frf)

@@ -1,0 +1,346 @@
+# mypy: disallow-untyped-calls=False
+"""The ``/stage`` node: the emulated testbed (the only node that has the plant).
+
+* ``/stage/run_experiment`` (``RunExperiment``): runs one experiment at 10 kHz with the controller realisation
+  the ``/controller`` node published (re-loaded whenever it changes; a request may name the version it needs
+  and the stage waits for it), returns the trace and publishes it on ``/stage/trace``.
+* ``/stage/telemetry`` (``TelemetryBatch``): the loop's samples in batches of ``telemetry_batch``, for viewing.
+* ``/stage/reset`` (``ResetStage``): a fresh testbed with the controller in force.
+
+Parameters: ``scenario`` (read-only), ``loop_mode`` (``embedded``: the loop runs here, compiled, like a real-time
+servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
+``real_time_factor`` (0: as fast as possible; 1: the 10 kHz loop paced to the wall clock; the achieved
+factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
+from ift_ros_msgs.msg import ControlSample, LoopSample, TelemetryBatch
+from ift_ros_msgs.msg import Trace as TraceMsg
+from ift_ros_msgs.srv import ResetStage, RunExperiment
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ift_ros.core.scenario import Scenario, load_scenario
+from ift_ros.core.trace import Trace
+from ift_ros.errors import IftRosError
+from ift_ros.ros import convert
+from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, now_stamp, run_nodes, threaded
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.lockstep import ControlLink, run_lockstep
+
+LOOP_MODES = ("embedded", "lockstep")
+
+
+class _Pacer:
+    """Holds sample ``k`` back until ``(k + 1) ts / rtf`` after the start (``rtf = 0``: never waits)."""
+
+    def __init__(self, ts_s: float, rtf: float) -> None:
+        self.period_s = ts_s / rtf if rtf > 0.0 else 0.0
+        self.t0 = time.perf_counter()
+
+    def wait(self, k: int) -> None:
+        if self.period_s:
+            delay = self.t0 + (k + 1) * self.period_s - time.perf_counter()
+            if delay > 0.0:
+                time.sleep(delay)
+
+
+class StageNode(Node):
+    """The emulated stage as a node (see the module docstring)."""
+
+    def __init__(self, node_name: str = "stage", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        d = ParameterDescriptor
+        scenario = self.declare_parameter(
+            "scenario", "wafer_stage", d(description="scenario file or shipped name", read_only=True)
+        ).value
+        self.declare_parameter(
+            "loop_mode", "embedded", d(description="embedded | lockstep", additional_constraints=" | ".join(LOOP_MODES))
+        )
+        self.declare_parameter(
+            "real_time_factor",
+            0.0,
+            d(
+                description="0 = as fast as possible; 1 = the loop paced to the wall clock (>= 0)",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)],
+            ),
+        )
+        self.declare_parameter(
+            "telemetry_batch",
+            1000,
+            d(
+                description="samples per /stage/telemetry message",
+                integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)],
+            ),
+        )
+        self.declare_parameter(
+            "controller_timeout_s",
+            10.0,
+            d(
+                description="how long an experiment waits for the controller realisation it needs, s",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)],
+            ),
+        )
+        self.declare_parameter(
+            "lockstep_timeout_s",
+            5.0,
+            d(
+                description="lockstep: how long one sample waits for the controller's answer, s",
+                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0, step=0.0)],
+            ),
+        )
+        self.add_on_set_parameters_callback(self._on_set)
+        self._scenario: Scenario = load_scenario(scenario)
+        self._testbed = self._scenario.testbed()
+        # load the compiled loop now (numba's cache), not in the first experiment: a target boots before it serves
+        self._scenario.testbed().run(experiment_id=0, kind="warm-up", duration_s=10 * self._testbed.stage.ts_s)
+        self._version = 0  # no realisation from the controller yet
+        self._cond = threading.Condition()
+        self.last_real_time_factor = float("nan")
+
+        # one reentrant group: a running experiment (an async service task) must not hold back the
+        # subscriptions it waits for (the realisation, lockstep's control samples)
+        group = ReentrantCallbackGroup()
+        self._trace_pub = self.create_publisher(TraceMsg, "~/trace", STREAM)
+        self._telemetry_pub = self.create_publisher(TelemetryBatch, "~/telemetry", STREAM)
+        self._loop_pub = self.create_publisher(LoopSample, "~/loop_sample", LOCKSTEP)
+        self._link = ControlLink(self._send_sample, timeout_s=self._param("lockstep_timeout_s"))
+        self._control_sub = self.create_subscription(
+            ControlSample,
+            "controller/control",
+            self._on_control,
+            LOCKSTEP,
+            callback_group=group,
+        )
+        self.create_subscription(
+            ControllerRealisationMsg,
+            "controller/realisation",
+            self._on_realisation,
+            LATCHED,
+            callback_group=group,
+        )
+        self.create_service(
+            RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
+        )
+        self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
+        self.get_logger().info(
+            f"scenario {self._scenario.name} ({self._scenario.source}), loop_mode={self._param('loop_mode')}, "
+            f"real_time_factor={self._param('real_time_factor')}"
+        )
+
+    def _param(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    @staticmethod
+    def _on_set(changes: list[Parameter]) -> SetParametersResult:
+        for p in changes:
+            if p.name == "loop_mode" and p.value not in LOOP_MODES:
+                return SetParametersResult(
+                    successful=False, reason=f"loop_mode={p.value!r}: must be one of {LOOP_MODES}"
+                )
+            if p.name == "real_time_factor" and not (
+                isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0
+            ):
+                return SetParametersResult(successful=False, reason=f"real_time_factor={p.value!r}: must be >= 0")
+        return SetParametersResult(successful=True)
+
+    # -- controller -----------------------------------------------------------------------------------------
+    @property
+    def version(self) -> int:
+        """Version of the controller realisation loaded (0: none received yet)."""
+        return self._version
+
+    def _on_realisation(self, m: ControllerRealisationMsg) -> None:
+        try:
+            real = convert.realisation_from_msg(m)
+            if abs(real.ts_s - self._testbed.stage.ts_s) > 1e-15:
+                raise GraphError(f"realisation ts_s={real.ts_s} differs from the stage's {self._testbed.stage.ts_s}")
+        except IftRosError as exc:
+            self.get_logger().error(f"ignored controller realisation {m.version}: {exc}")
+            return
+        with self._cond:  # waits for a running experiment: a realisation changes between experiments only
+            self._testbed.apply(real.params, real)
+            self._version = int(m.version)
+            self._cond.notify_all()
+        self.get_logger().debug(f"loaded controller realisation {m.version}")
+
+    def _wait_version(self, version: int) -> None:
+        """With ``self._cond`` held: wait until realisation ``version`` (0: any) is loaded."""
+        timeout = float(self._param("controller_timeout_s"))
+        if not self._cond.wait_for(lambda: self._version >= max(version, 1), timeout):
+            raise GraphError(
+                f"controller realisation {version or 'any'} not received within {timeout:g} s "
+                f"(loaded: {self._version or 'none'}); is /controller running?"
+            )
+
+    # -- experiments ----------------------------------------------------------------------------------------
+    def run(
+        self,
+        *,
+        experiment_id: int,
+        kind: str = "nominal",
+        u_aux_m: Any = None,
+        duration_s: float | None = None,
+        reference: bool = True,
+        controller_version: int = 0,
+    ) -> tuple[Trace, float]:
+        """Run one experiment; returns the trace and the wall-clock time it took (s).
+
+        Raises
+        ------
+        IftRosError
+            Bad input (``InvalidParameterError``), missing controller (``GraphError``), lockstep timeout.
+        """
+        with self._cond:
+            self._wait_version(controller_version)
+            mode = self._param("loop_mode")
+            rtf = float(self._param("real_time_factor"))
+            batch = int(self._param("telemetry_batch"))
+            ts = self._testbed.stage.ts_s
+            pacer = _Pacer(ts, rtf)
+            if mode == "lockstep":
+                trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
+            else:
+                trace = self._testbed.run(
+                    experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+                )
+                for i0 in range(0, len(trace), batch):
+                    i1 = min(i0 + batch, len(trace))
+                    pacer.wait(i1 - 1)
+                    self._publish_telemetry(
+                        experiment_id,
+                        i0,
+                        ts,
+                        trace.r_m[i0:i1],
+                        trace.y_m[i0:i1],
+                        trace.e_m[i0:i1],
+                        trace.force_n[i0:i1],
+                    )
+            wall = time.perf_counter() - pacer.t0
+            return replace(trace, controller_version=self._version), wall
+
+    def _run_lockstep(
+        self,
+        experiment_id: int,
+        kind: str,
+        u_aux_m: Any,
+        duration_s: float | None,
+        reference: bool,
+        pacer: _Pacer,
+        batch: int,
+    ) -> Trace:
+        self._link.timeout_s = float(self._param("lockstep_timeout_s"))
+        deadline = time.monotonic() + self._link.timeout_s
+        while self._loop_pub.get_subscription_count() == 0 or self._control_sub.get_publisher_count() == 0:
+            if time.monotonic() > deadline:
+                raise GraphError(
+                    "lockstep: the controller node is not connected (/stage/loop_sample, /controller/control)"
+                )
+            time.sleep(0.01)
+        buf: list[list[float]] = [[], [], [], []]
+        ts = self._testbed.stage.ts_s
+
+        def on_sample(k: int, r: float, y: float, e: float, f: float) -> None:
+            for b, v in zip(buf, (r, y, e, f), strict=True):
+                b.append(v)
+            if len(buf[0]) >= batch:
+                self._publish_telemetry(experiment_id, k + 1 - len(buf[0]), ts, *buf)
+                for b in buf:
+                    b.clear()
+            pacer.wait(k)
+
+        trace = run_lockstep(
+            self._testbed,
+            self._link,
+            experiment_id=experiment_id,
+            kind=kind,
+            u_aux_m=u_aux_m,
+            duration_s=duration_s,
+            reference=reference,
+            on_sample=on_sample,
+        )
+        if buf[0]:
+            self._publish_telemetry(experiment_id, len(trace) - len(buf[0]), ts, *buf)
+        return trace
+
+    def _on_control(self, m: ControlSample) -> None:
+        self._link.on_control(int(m.experiment_id), int(m.index), float(m.u_fb_n))
+
+    def _send_sample(self, experiment_id: int, index: int, e_m: float, r_m: float) -> None:
+        self._loop_pub.publish(LoopSample(experiment_id=experiment_id, index=index, e_m=e_m, r_m=r_m))
+
+    def _publish_telemetry(self, experiment_id: int, first: int, ts_s: float, r: Any, y: Any, e: Any, f: Any) -> None:
+        if self._telemetry_pub.get_subscription_count() == 0:
+            return
+        self._telemetry_pub.publish(
+            TelemetryBatch(
+                stamp=now_stamp(self),
+                experiment_id=experiment_id,
+                first_index=first,
+                ts_s=ts_s,
+                r_m=convert.to_array(r),
+                y_m=convert.to_array(y),
+                e_m=convert.to_array(e),
+                force_n=convert.to_array(f),
+            )
+        )
+
+    def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
+        u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
+        try:
+            trace, wall = self.run(
+                experiment_id=int(req.experiment_id),
+                kind=str(req.kind),
+                u_aux_m=u_aux,
+                duration_s=float(req.duration_s) or None,
+                reference=bool(req.reference),
+                controller_version=int(req.controller_version),
+            )
+        except IftRosError as exc:
+            resp.success, resp.message = False, str(exc)
+            self.get_logger().warning(f"experiment {req.experiment_id} ({req.kind}) refused: {exc}")
+            return resp
+        m = convert.trace_to_msg(trace, stamp=now_stamp(self))
+        if self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: serialise it only for a listener
+            self._trace_pub.publish(m)
+        resp.trace = m
+        resp.wall_time_s = wall
+        resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
+        self.last_real_time_factor = resp.real_time_factor
+        resp.success = trace.ok
+        resp.message = trace.message if not trace.ok else f"{len(trace)} samples"
+        self.get_logger().info(
+            f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
+            f"{wall:.3f} s, real-time factor {resp.real_time_factor:.3g}, controller v{trace.controller_version}"
+            + ("" if trace.ok else f", ABORTED: {trace.message}")
+        )
+        return resp
+
+    def _on_reset(self, _req: ResetStage.Request, resp: ResetStage.Response) -> ResetStage.Response:
+        with self._cond:
+            fresh = self._scenario.testbed()
+            if self._version:
+                fresh.apply(self._testbed.controller, self._testbed.realisation)
+            self._testbed = fresh
+        resp.success, resp.message = True, f"stage reset (controller realisation {self._version or 'none'})"
+        return resp
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the ``/stage`` node until Ctrl-C or SIGTERM."""
+    return run_nodes([StageNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

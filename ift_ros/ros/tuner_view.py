@@ -1,0 +1,69 @@
+"""What each node may know of a scenario, as separate views, so that the tuner cannot reach the plant.
+
+:func:`tuner_view` returns the trajectory (the tuner knows what it commands), the controller structure and the
+tuning settings, and nothing else: no plant, disturbance, ripple or interlock model. The tuner node builds its
+executor from this view only; the plant stays in the stage. :func:`orchestrator_view` is the FRF experiment
+design the orchestrator needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.executor import FrfSettings
+from ift_ros.core.scenario import load_scenario
+from ift_ros.core.trajectories import JerkProfile
+
+
+@dataclass(frozen=True)
+class TunerView:
+    """The parts of a scenario a tuner may use.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    ts_s : float
+        Sample time of the controller, s.
+    trajectory : JerkProfile
+        The tuning reference.
+    controller : ControllerParams
+        The scenario's initial controller (its structure: notches, low-pass, ripple harmonics).
+    campaign : CampaignSettings
+        Tuning settings; a ``Tune`` request overrides some of them.
+    """
+
+    name: str
+    ts_s: float
+    trajectory: JerkProfile
+    controller: ControllerParams
+    campaign: CampaignSettings
+
+
+@dataclass(frozen=True)
+class OrchestratorView:
+    """The parts of a scenario the orchestrator uses: the FRF experiment design and the sample time (s)."""
+
+    name: str
+    ts_s: float
+    frf: FrfSettings
+
+
+def tuner_view(scenario: str | Path) -> TunerView:
+    """Load ``scenario`` (file or shipped name) and keep only what a tuner may know."""
+    sc = load_scenario(scenario)
+    return TunerView(sc.name, sc.controller.ts_s, sc.trajectory, sc.controller, sc.campaign)
+
+
+def orchestrator_view(scenario: str | Path) -> OrchestratorView:
+    """Load ``scenario`` and keep the FRF experiment settings."""
+    sc = load_scenario(scenario)
+    return OrchestratorView(sc.name, sc.stage.ts_s, sc.frf)
+
+
+def controller_view(scenario: str | Path) -> ControllerParams:
+    """The scenario's initial controller, for the controller node."""
+    return load_scenario(scenario).controller

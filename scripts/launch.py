@@ -1,0 +1,18 @@
+#!/usr/bin/env python3
+"""Start the ift-ros ROS 2 graph: ``.venv/bin/python scripts/launch.py [--scenario NAME] [--loop-mode lockstep]
+[--domain-id N] [--single-process] [--discovery SUBNET]``; Ctrl-C (or SIGTERM) stops every node.
+
+The logic is :mod:`ift_ros.ros.launcher` (importable by tests and the CLI).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ift_ros.ros.launcher import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""Test helpers: the launcher as a subprocess, the CLI as a client process, in-process node graphs.
+
+Every wait is bounded; :class:`LaunchedGraph` kills whatever it started (launcher and node pids) on exit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import Any
+
+from ift_ros import ros_env
+
+ROOT = Path(__file__).resolve().parents[2]
+LAUNCH = ROOT / "scripts" / "launch.py"
+
+
+def pid_alive(pid: int) -> bool:
+    """True if ``pid`` exists and is not a zombie."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def graph_env(domain_id: int) -> dict[str, str]:
+    return ros_env.child_env(
+        {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+    )
+
+
+class LaunchedGraph:
+    """``scripts/launch.py`` running as a subprocess; its output is collected line by line."""
+
+    def __init__(self, domain_id: int, *args: str, ready_timeout_s: float = 90.0) -> None:
+        self.domain_id = domain_id
+        self.proc = subprocess.Popen(
+            [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
+            env=graph_env(domain_id),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        self.lines: list[str] = []
+        self._ready = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        if not self._ready.wait(ready_timeout_s):
+            self.kill()
+            raise AssertionError("graph not ready:\n" + "\n".join(self.lines[-40:]))
+        m = re.search(r"graph ready in ([0-9.]+) s", self.text)
+        assert m, self.text
+        self.time_to_ready_s = float(m.group(1))
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+            if "graph ready in" in line or "start failed" in line:
+                self._ready.set()
+        self._ready.set()
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    @property
+    def node_pids(self) -> dict[str, int]:
+        """Node name -> pid, from the launcher's ``started NAME (pid N)`` lines."""
+        return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+) \(pid (\d+)\)", self.text)}
+
+    def stop(self, sig: int = signal.SIGINT, timeout_s: float = 30.0) -> int:
+        """Signal the launcher, wait for it; returns its exit code (kills everything if it hangs)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError("launcher did not stop:\n" + "\n".join(self.lines[-40:])) from None
+        self._reader.join(5.0)
+        return code
+
+    def kill(self) -> None:
+        """Last resort: SIGKILL the launcher and every node it reported."""
+        for pid in [self.proc.pid, *self.node_pids.values()]:
+            with suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGKILL)
+        with suppress(subprocess.TimeoutExpired):
+            self.proc.wait(5.0)
+
+
+@contextmanager
+def launched(domain_id: int, *args: str) -> Iterator[LaunchedGraph]:
+    """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind."""
+    g = LaunchedGraph(domain_id, *args)
+    try:
+        yield g
+    finally:
+        code = g.stop()
+        pids = g.node_pids
+        deadline = time.monotonic() + 10.0
+        while any(pid_alive(p) for p in pids.values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        alive = [n for n, p in pids.items() if pid_alive(p)]
+        if alive:
+            g.kill()
+        assert not alive, f"left behind: {alive}"
+        assert code == 0, f"launcher exit code {code}:\n" + "\n".join(g.lines[-30:])
+
+
+def cli_tune(domain_id: int, *args: str, timeout_s: float = 300.0, tmp: Path) -> tuple[int, dict[str, Any], str]:
+    """``ift-ros tune --json`` as a separate client process; returns (exit code, result, output)."""
+    out = tmp / f"tune-{time.monotonic_ns()}.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ift_ros.cli", "tune", "--domain-id", str(domain_id), "--json", str(out), *args],
+        env=graph_env(domain_id),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    result = json.loads(out.read_text()) if out.exists() else {}
+    return proc.returncode, result, proc.stdout + proc.stderr
+
+
+def start_cli_tune(domain_id: int, *args: str, tmp: Path) -> tuple[subprocess.Popen[str], Path]:
+    """Start ``ift-ros tune`` in the background; returns the process and where its JSON result will be."""
+    out = tmp / f"tune-{time.monotonic_ns()}.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ift_ros.cli", "tune", "--domain-id", str(domain_id), "--json", str(out), *args],
+        env=graph_env(domain_id),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    return proc, out
+
+
+class InProcessGraph:
+    """Nodes in this process on their own context and domain, spun by one executor in a thread.
+
+    ``client`` is a :class:`~ift_ros.ros.client.GraphClient`-like node on the same context for service calls.
+    """
+
+    def __init__(self, domain_id: int, node_classes: Sequence[type], overrides: dict[str, Any] | None = None) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
+        self.nodes = [cls(context=self.context, parameter_overrides=params) for cls in node_classes]
+        self.client = rclpy.create_node(f"test_client_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        for n in [*self.nodes, self.client]:
+            self.executor.add_node(n)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        with suppress(ExternalShutdownException):
+            self.executor.spin()
+
+    def node(self, cls: type) -> Any:
+        return next(n for n in self.nodes if isinstance(n, cls))
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout_s: float = 30.0) -> Any:
+        """Call a service from the test thread (the executor thread delivers the answer)."""
+        from ift_ros.ros.common import call
+
+        client = self.client.create_client(srv_type, name)
+        try:
+            return call(client, request, timeout_s)
+        finally:
+            self.client.destroy_client(client)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=2.0)
+        for n in [*self.nodes, self.client]:
+            n.destroy_node()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+        self._thread.join(5.0)
+
+
+def wait_until(pred: Any, timeout_s: float, poll_s: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not pred():
+        if time.monotonic() > deadline:
+            return bool(pred())
+        time.sleep(poll_s)
+    return True

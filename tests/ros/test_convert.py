@@ -1,0 +1,113 @@
+"""ift_ros.ros.convert: every core object survives a message, and a serialisation, exactly."""
+
+from __future__ import annotations
+
+import array
+import dataclasses
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from ift_ros.core.controllers import Notch, RippleCompensation, realise  # noqa: E402
+from ift_ros.core.frf import FrequencyResponse  # noqa: E402
+from ift_ros.core.scenario import load_scenario  # noqa: E402
+from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
+from ift_ros.core.tuning import TuningStep  # noqa: E402
+from ift_ros.ros import convert  # noqa: E402
+from ift_ros.ros.errors import GraphError  # noqa: E402
+
+
+def _wire(m):  # type: ignore[no-untyped-def]
+    """The message as a subscriber receives it."""
+    return deserialize_message(serialize_message(m), type(m))
+
+
+@pytest.fixture(scope="module")
+def scenario():  # type: ignore[no-untyped-def]
+    return load_scenario("wafer_stage")
+
+
+def test_trace_round_trip(scenario) -> None:  # type: ignore[no-untyped-def]
+    tb = scenario.testbed()
+    tr = tb.run(experiment_id=5, kind="ift_II", u_aux_m=None, duration_s=0.05)
+    tr = dataclasses.replace(tr, controller_version=7)
+    m = _wire(convert.trace_to_msg(tr))
+    assert isinstance(m.y_m, array.array)
+    back = convert.trace_from_msg(m)
+    assert back.equals(tr, rtol=0.0)
+    for name in TRACE_SIGNALS:
+        np.testing.assert_array_equal(getattr(back, name), getattr(tr, name))
+    assert (back.experiment_id, back.kind, back.controller_version, back.status, back.ts_s) == (
+        5,
+        "ift_II",
+        7,
+        "ok",
+        tr.ts_s,
+    )
+
+
+def test_trace_with_unequal_signals_is_refused(scenario) -> None:  # type: ignore[no-untyped-def]
+    m = convert.trace_to_msg(scenario.testbed().run(experiment_id=1, duration_s=0.01))
+    m.y_m = convert.to_array(np.zeros(3))
+    with pytest.raises(GraphError, match="different lengths"):
+        convert.trace_from_msg(m)
+
+
+def test_frf_round_trip() -> None:
+    f = np.linspace(2.0, 4500.0, 100)
+    h = (1.0 + 2j) / (1j * f) ** 2
+    frf = FrequencyResponse(f, h, np.linspace(0.5, 1.0, 100), experiment_id=3)
+    back = convert.frf_from_msg(_wire(convert.frf_to_msg(frf)))
+    np.testing.assert_array_equal(back.f_hz, f)
+    np.testing.assert_array_equal(back.response, h)
+    np.testing.assert_array_equal(back.coherence, frf.coherence)
+    assert (back.method, back.quantity, back.experiment_id) == (frf.method, frf.quantity, 3)
+
+
+@pytest.mark.parametrize("variant", ["scenario", "notches+ripple"])
+def test_params_and_realisation_round_trip(scenario, variant: str) -> None:  # type: ignore[no-untyped-def]
+    p = scenario.controller
+    if variant != "scenario":
+        p = dataclasses.replace(
+            p,
+            notches=(Notch(1100.0, 0.12, 900.0, 0.2), Notch(430.0, 0.01, 430.0, 0.03)),
+            ff_vel=1.5,
+            ripple=RippleCompensation(kc=2.0, w0_rad_per_m=196.35, a=(0.01, 0.003), b=(0.005, 0.001), gamma0=0.1),
+        )
+    assert convert.params_from_msg(_wire(convert.params_to_msg(p)), ts_s=p.ts_s) == p
+    real = realise(p)
+    m = _wire(convert.realisation_to_msg(real, version=42))
+    assert m.version == 42 and m.n_sections == real.sos.shape[0]
+    back = convert.realisation_from_msg(m)
+    np.testing.assert_array_equal(back.sos, real.sos)
+    assert back.params == p and back.discretisation == real.discretisation
+
+
+def test_step_to_record() -> None:
+    step = TuningStep(
+        iteration=2,
+        parameter_names=("kp", "fd_hz", "fi_hz"),
+        rho=np.array([1e7, 90.0, 40.0]),
+        rho_next=np.array([1.1e7, 95.0, 41.0]),
+        cost=2e-18,
+        cost_e=1.5e-18,
+        gradient=np.zeros(3),
+        hessian=np.eye(3),
+        g_db=-0.4,
+        g_next_db=0.2,
+        gamma=0.5,
+        inner_iterations=3,
+        accepted=True,
+        note="constraint met",
+        experiment_ids=(8, 9, 10),
+    )
+    d = convert.record_to_dict(_wire(convert.step_to_record(step)))
+    assert d["parameters"] == step.rho.tolist() and d["parameters_next"] == step.rho_next.tolist()
+    assert (d["cost"], d["cost_e"], d["g_db"], d["g_next_db"], d["gamma"]) == (2e-18, 1.5e-18, -0.4, 0.2, 0.5)
+    assert (d["iteration"], d["inner_iterations"], d["accepted"], d["experiment_ids"]) == (2, 3, True, [8, 9, 10])
+    nan = convert.step_to_record(dataclasses.replace(step, g_db=float("nan")))
+    assert np.isnan(_wire(nan).g_db)

@@ -1,0 +1,147 @@
+"""End to end: scripts/launch.py as a subprocess, /tuner/tune called from a separate client process (ift-ros tune).
+
+Checks the core's criteria for paper 1 (constrained feedback) and paper 2 (feedforward), that the graph campaign
+repeats the offline one exactly, that a busy tuner says so, that a refused request changes nothing, that the
+launcher leaves no process behind, and that graphs on different domains do not see each other.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import Tune  # noqa: E402
+from rcl_interfaces.srv import GetParameters  # noqa: E402
+
+from ift_ros.core.campaign import run_campaign  # noqa: E402
+from ift_ros.core.controllers import realise  # noqa: E402
+from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
+from ift_ros.ros.client import GraphClient, tune_request  # noqa: E402
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until  # noqa: E402
+
+F_TRUE = np.logspace(0, np.log10(4999), 6000)
+GRAPH_NODES = ("stage", "controller", "orchestrator", "tuner")
+
+
+def true_max_s_db(sc: Scenario, rho: list[float]) -> float:
+    """max |S| on the true plant (the test may look at the plant; the tuner may not)."""
+    p = sc.controller.with_feedback(rho)
+    s = 1 / (1 + realise(p).response(F_TRUE) * sc.stage.plant.response(F_TRUE))
+    return float(20 * np.log10(np.abs(s).max()))
+
+
+def controller_param(client: GraphClient, name: str) -> float:
+    resp = client.call(GetParameters, "controller/get_parameters", GetParameters.Request(names=[name]), 10.0)
+    return float(resp.values[0].double_value)
+
+
+def test_paper1_constrained_feedback_through_the_graph(domain_id: int, tmp_path: Path) -> None:
+    sc = load_scenario("wafer_stage")
+    with launched(domain_id, "--scenario", "wafer_stage") as g:
+        assert set(g.node_pids) == {"stage", "controller", "orchestrator", "tuner"}
+        code, res, out = cli_tune(domain_id, "--mode", "feedback", "--iterations", "10", tmp=tmp_path)
+        assert code == 0, out
+        assert res["success"] and len(res["history"]) == 10
+        hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
+        rel = np.abs(np.diff(hist, axis=0)) / np.abs(hist[:-1])
+        assert np.all(rel[-2:] < 0.01), f"rho still moving: {rel[-2:]}"
+        cost = [r["cost_e"] for r in res["history"]]
+        assert cost[-1] < cost[0] and res["final_cost_e"] < 0.5 * cost[0]  # as the core test (measured: ~3x)
+        eps = sc.campaign.feedback.epsilon_db
+        assert all(r["g_next_db"] <= eps for r in res["history"] if r["accepted"])
+        assert true_max_s_db(sc, res["final_parameters"]) <= 10.0
+        with GraphClient(domain_id=domain_id) as client:  # `ros2 param get /controller kp` shows the result
+            assert controller_param(client, "kp") == res["final_parameters"][0]
+            # a refused request changes nothing: bad initial parameters, bad settings
+            for fields, name in (
+                ({"initial_parameters": [-1.0, 80.0, 20.0]}, "initial_parameters"),
+                ({"sb_db": -3.0}, "sb_db"),
+            ):
+                bad = client.tune(tune_request(iterations=1, **fields), timeout_s=60.0)
+                assert not bad.success and name in bad.message, bad.message
+            assert controller_param(client, "kp") == res["final_parameters"][0]
+    # the graph campaign is the offline campaign: same ids, same seed, same parameters
+    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
+    np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
+    assert res["final_cost_e"] == pytest.approx(offline.final_cost_e, rel=1e-9)
+
+
+@pytest.mark.skipif("mass_damper" not in shipped_scenarios(), reason="mass_damper scenario (paper 2) not shipped yet")
+def test_paper2_feedforward_through_the_graph(domain_id: int, tmp_path: Path) -> None:
+    with launched(domain_id, "--scenario", "mass_damper", "--single-process") as g:
+        assert set(g.node_pids) == {"graph"}
+        code, res, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "5", tmp=tmp_path)
+    assert code == 0, out
+    assert res["parameter_names"] == ["ff_acc", "ff_vel"]
+    k, m, b = 12.0, 5.3, 7.2  # the scenario's plant, P(s) = k / (m s^2 + b s)
+    np.testing.assert_allclose(res["final_parameters"], [m / k, b / k], rtol=0.01)
+    cost = [r["cost"] for r in res["history"]]
+    assert cost[-1] < 1e-2 * cost[0]
+
+
+def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: int, tmp_path: Path) -> None:
+    with launched(domain_id, "--single-process") as _g, GraphClient(domain_id=domain_id) as client:
+        first, out = start_cli_tune(domain_id, "--iterations", "60", "--no-progress", tmp=tmp_path)
+        try:
+            progress: list[object] = []
+            from ift_ros_msgs.msg import TuningProgress
+
+            from ift_ros.ros.common import STREAM
+
+            client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
+            assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "never started"
+            t0 = time.monotonic()
+            busy = client.call(Tune, "tuner/tune", tune_request(iterations=1), 10.0)
+            assert time.monotonic() - t0 < 2.0
+            assert not busy.success and "busy" in busy.message
+            t0 = time.monotonic()
+            get = client.call(GetParameters, "tuner/get_parameters", GetParameters.Request(names=["timeout_s"]), 5.0)
+            assert get.values[0].double_value == 120.0 and time.monotonic() - t0 < 2.0
+            assert first.poll() is None, "the first campaign should still be running"
+        finally:
+            first.wait(180.0)
+        assert first.returncode == 0, first.stdout.read() if first.stdout else ""
+        assert out.exists()
+
+
+def test_shutdown_on_sigterm_leaves_no_process(domain_id: int) -> None:
+    g = LaunchedGraph(domain_id)
+    pids = g.node_pids
+    assert len(pids) == 4 and all(pid_alive(p) for p in pids.values())
+    assert g.stop(signal.SIGTERM) == 0
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids.values()), 10.0), g.text
+    assert "stopped cleanly" in g.text
+
+
+def test_graphs_on_different_domains_do_not_see_each_other(domain_id: int) -> None:
+    other = fresh_domain_id()
+    a = LaunchedGraph(domain_id, "--single-process", "--scenario", "wafer_stage")
+    try:
+        b = LaunchedGraph(other, "--single-process", "--scenario", "mass_damper")
+        try:
+            for dom, scenario in ((domain_id, "wafer_stage"), (other, "mass_damper")):
+                with GraphClient(domain_id=dom) as client:
+
+                    def seen(c: GraphClient = client) -> list[str]:
+                        return [n for n in c.node.get_node_names() if n in GRAPH_NODES]
+
+                    client.spin_until(lambda: len(seen()) >= 4, 20.0)
+                    client.spin_until(lambda: False, 1.0)  # a second graph, if visible, would show by now
+                    names = seen()
+                    assert sorted(names) == ["controller", "orchestrator", "stage", "tuner"], names
+                    resp = client.call(
+                        GetParameters, "stage/get_parameters", GetParameters.Request(names=["scenario"]), 10.0
+                    )
+                    assert resp.values[0].string_value == scenario
+        finally:
+            assert b.stop() == 0
+    finally:
+        assert a.stop() == 0

@@ -1,0 +1,85 @@
+"""The /stage node: embedded and lockstep give the same trace; real-time pacing; requests it refuses."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import RunExperiment  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
+from ift_ros.ros import convert  # noqa: E402
+from ift_ros.ros.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.stage import StageNode  # noqa: E402
+from tests.ros.graphs import InProcessGraph  # noqa: E402
+
+
+@pytest.fixture
+def graph(domain_id: int) -> Iterator[InProcessGraph]:
+    g = InProcessGraph(domain_id, [StageNode, ControllerNode], {"scenario": "wafer_stage_experimental"})
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+def _set_stage(graph: InProcessGraph, **values: object) -> None:
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    results = graph.call(SetParameters, "stage/set_parameters", req).results
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
+def _run(graph: InProcessGraph, **fields: object) -> RunExperiment.Response:
+    resp = graph.call(RunExperiment, "stage/run_experiment", RunExperiment.Request(**fields), timeout_s=60.0)
+    assert resp.success, resp.message
+    return resp
+
+
+def test_embedded_and_lockstep_give_the_same_trace(graph: InProcessGraph) -> None:
+    """Experimental scenario: five notches, force ripple and cable force all in the per-sample arithmetic."""
+    fields = {"experiment_id": 11, "kind": "nominal", "duration_s": 0.05, "controller_version": 1}
+    embedded = convert.trace_from_msg(_run(graph, **fields).trace)
+    _set_stage(graph, loop_mode="lockstep")
+    resp = _run(graph, **fields)
+    lockstep = convert.trace_from_msg(resp.trace)
+    assert len(lockstep) == len(embedded) == 501
+    for name in TRACE_SIGNALS:  # 1e-12 relative to each signal's largest magnitude
+        a, b = getattr(embedded, name), getattr(lockstep, name)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * max(np.max(np.abs(a)), 1e-300), err_msg=name)
+    assert np.any(embedded.u_fb_n != 0.0)
+    rate = len(lockstep) / resp.wall_time_s
+    print(f"lockstep: {rate:.0f} samples/s")
+    assert rate > 200.0
+
+
+def test_real_time_factor_one_paces_the_loop(graph: InProcessGraph) -> None:
+    _set_stage(graph, real_time_factor=1.0)
+    resp = _run(graph, experiment_id=3, duration_s=0.3)
+    print(f"achieved real-time factor {resp.real_time_factor:.3f}")
+    assert 0.85 < resp.real_time_factor <= 1.05
+    assert resp.wall_time_s >= 0.28
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [({"u_aux_m": [1.0, 2.0]}, "u_aux_m"), ({"controller_version": 99}, "controller realisation 99")],
+    ids=["u_aux-length", "missing-version"],
+)
+def test_bad_requests_are_refused_not_fatal(graph: InProcessGraph, fields: dict[str, object], match: str) -> None:
+    _set_stage(graph, controller_timeout_s=0.5)
+    resp = graph.call(RunExperiment, "stage/run_experiment", RunExperiment.Request(experiment_id=1, **fields))
+    assert not resp.success and match in resp.message
+    assert _run(graph, experiment_id=2, duration_s=0.01).success  # still serving
+
+
+def test_bad_loop_mode_is_refused(graph: InProcessGraph) -> None:
+    req = SetParameters.Request(parameters=[Parameter("loop_mode", value="async").to_parameter_msg()])
+    result = graph.call(SetParameters, "stage/set_parameters", req).results[0]
+    assert not result.successful and "loop_mode" in result.reason
+    assert graph.node(StageNode).get_parameter("loop_mode").value == "embedded"

@@ -1,0 +1,88 @@
+"""The tuner's side of the scenario and its request handling, without a graph."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import Tune  # noqa: E402
+
+from ift_ros.errors import InvalidParameterError  # noqa: E402
+from ift_ros.ros import tuner, tuner_view  # noqa: E402
+
+ROS = Path(tuner_view.__file__).parent
+
+
+def _imports(path: Path) -> set[str]:
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names |= {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+    return names
+
+
+def test_the_tuner_view_has_no_plant() -> None:
+    view = tuner_view.tuner_view("wafer_stage")
+    fields = {f.name for f in dataclasses.fields(view)}
+    assert fields == {"name", "ts_s", "trajectory", "controller", "campaign"}
+    for f in fields:
+        assert "Stage" not in type(getattr(view, f)).__name__ and "Plant" not in type(getattr(view, f)).__name__
+
+
+@pytest.mark.parametrize("module", ["tuner.py", "ros_executor.py"])
+def test_the_tuner_cannot_reach_the_plant(module: str) -> None:
+    """Structural: the tuner and its executor import nothing that builds or holds a plant."""
+    forbidden = ("scenario", "testbed", "plants", "simulate", "disturbances", "lockstep", "stage")
+    imported = _imports(ROS / module)
+    assert not [i for i in imported if any(f in i.split(".")[-2:] for f in forbidden)], imported
+
+
+@pytest.mark.parametrize(
+    ("fields", "name"),
+    [
+        ({"mode": "chaos"}, "mode"),
+        ({"iterations": 0}, "iterations"),
+        ({"sb_db": 0.0}, "sb_db"),
+        ({"epsilon_db": -1.0}, "epsilon_db"),
+        ({"alpha_m2": float("nan")}, "alpha_m2"),
+        ({"gamma0": 2.0}, "gamma0"),
+    ],
+)
+def test_bad_request_fields_are_named(fields: dict[str, object], name: str) -> None:
+    base = tuner_view.tuner_view("wafer_stage").campaign
+    with pytest.raises(InvalidParameterError) as err:
+        tuner.campaign_settings(base, Tune.Request(**fields), first_experiment_id=1)
+    assert err.value.name == name
+
+
+def test_request_defaults_are_paper1s_settings() -> None:
+    base = tuner_view.tuner_view("wafer_stage").campaign
+    s = tuner.campaign_settings(base, Tune.Request(), first_experiment_id=7)
+    assert s.first_experiment_id == 7 and s.iterations == 10 and s.mode == "feedback"
+    assert dataclasses.replace(s, first_experiment_id=base.first_experiment_id) == base
+
+
+def test_initial_parameters_of_the_wrong_length_are_refused() -> None:
+    p = tuner_view.tuner_view("wafer_stage").controller
+    with pytest.raises(InvalidParameterError, match="initial_parameters"):
+        tuner.with_rho(p, "feedback", [1e7, 80.0])
+    assert tuner.with_rho(p, "feedforward", [1.0, 2.0]).rho_feedforward.tolist() == [1.0, 2.0]
+
+
+def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
+    """``ros2 service call /tuner/tune ift_ros_msgs/srv/Tune "{mode: feedback, iterations: 10}"`` sets just these
+    two fields (ros2cli is not in the wheels; this is what its YAML-to-request step does)."""
+    import yaml
+
+    from ift_ros.ros.client import tune_request
+
+    req = tune_request(**yaml.safe_load("{mode: feedback, iterations: 10}"))
+    base = tuner_view.tuner_view("wafer_stage").campaign
+    assert tuner.campaign_settings(base, req, first_experiment_id=base.first_experiment_id) == base
