@@ -158,7 +158,13 @@ def _tune_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_tune)
 
 
-COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser}
+def _bag_parsers(sub: Any) -> None:
+    from ift_ros.ros.bag_cli import add_parsers
+
+    add_parsers(sub)
+
+
+COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser, "bags": _bag_parsers}
 """Subcommand name -> function adding its parser (``replay``, ``retune``, ``report``, ``bag`` go here)."""
 
 

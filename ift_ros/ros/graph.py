@@ -7,21 +7,25 @@ parameters apply to every node (each declares what it uses).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 
 from ift_ros.ros.common import run_nodes
 from ift_ros.ros.controller import ControllerNode
 from ift_ros.ros.orchestrator import OrchestratorNode
+from ift_ros.ros.recorder import RecorderNode
 from ift_ros.ros.stage import StageNode
 from ift_ros.ros.tuner import TunerNode
 
 NODE_CLASSES = (StageNode, ControllerNode, OrchestratorNode, TunerNode)
-"""The graph's nodes, in start order."""
+"""The graph's nodes, in start order (the recorder joins unless ``-p record:=false``)."""
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run the whole graph in this process until Ctrl-C or SIGTERM."""
-    return run_nodes(NODE_CLASSES, args)
+    argv = list(args) if args is not None else sys.argv
+    record = "record:=false" not in argv
+    return run_nodes((*NODE_CLASSES, RecorderNode) if record else NODE_CLASSES, args)
 
 
 if __name__ == "__main__":

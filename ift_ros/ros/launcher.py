@@ -32,6 +32,9 @@ from ift_ros.ros.client import DISCOVERY_RANGES, set_discovery
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
+RECORDER = "recorder"
+"""The recorder node, started unless ``record=False``."""
+RECORDER_SERVICES = ("/recorder/start", "/recorder/stop")
 
 SERVICES = (
     "/stage/run_experiment",
@@ -69,6 +72,10 @@ class LaunchOptions:
         Bounds of the start-up and of each stop stage, s.
     ros_args : list of str
         Extra ``-p name:=value`` parameters for every node.
+    record : bool
+        Start the ``/recorder`` (every campaign is recorded into a bag); in single-process mode it joins the graph.
+    bags_dir : str
+        Where the recorder puts bags ("" = the repository's ``bags/``).
     """
 
     scenario: str = "wafer_stage"
@@ -80,6 +87,8 @@ class LaunchOptions:
     ready_timeout_s: float = 60.0
     stop_timeout_s: float = 5.0
     ros_args: list[str] = field(default_factory=list)
+    record: bool = True
+    bags_dir: str = ""
 
 
 class Launcher:
@@ -148,11 +157,20 @@ class Launcher:
             f"loop_mode:={o.loop_mode}",
             "-p",
             f"real_time_factor:={float(o.real_time_factor)!r}",
+            "-p",
+            f"record:={'true' if o.record else 'false'}",
+            *(["-p", f"bags_dir:={o.bags_dir}"] if o.bags_dir else []),
             *o.ros_args,
         ]
         if o.single_process:
             return {"graph": [sys.executable, "-m", "ift_ros.ros.graph", *ros]}
-        return {name: [sys.executable, "-m", f"ift_ros.ros.{name}", *ros] for name in NODES}
+        names = (*NODES, RECORDER) if o.record else NODES
+        return {name: [sys.executable, "-m", f"ift_ros.ros.{name}", *ros] for name in names}
+
+    @property
+    def services(self) -> tuple[str, ...]:
+        """What must be visible before the graph counts as ready."""
+        return (*SERVICES, *RECORDER_SERVICES) if self.options.record else SERVICES
 
     def start(self) -> None:
         """Start every child (each in its own process group)."""
@@ -185,7 +203,7 @@ class Launcher:
         return [name for name, p in self.children.items() if p.poll() is not None]
 
     def wait_ready(self, timeout_s: float | None = None) -> float:
-        """Wait until every service in :data:`SERVICES` is visible on the domain; returns the time since
+        """Wait until every service in :attr:`services` is visible on the domain; returns the time since
         :meth:`start` (s).
 
         Raises
@@ -206,7 +224,7 @@ class Launcher:
         try:
             while True:
                 seen = {name for name, _ in node.get_service_names_and_types()}
-                missing = [s for s in SERVICES if s not in seen]
+                missing = [s for s in self.services if s not in seen]
                 if not missing:
                     break
                 if self.dead():
@@ -320,6 +338,8 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--real-time-factor", type=float, default=0.0, help="stage pacing: 0 = as fast as possible")
     p.add_argument("--ready-timeout", type=float, default=60.0, help="s (default 60)")
+    p.add_argument("--no-record", action="store_true", help="do not start the /recorder (campaigns are not bagged)")
+    p.add_argument("--bags-dir", default="", help="where the recorder writes bags (default: the repository's bags/)")
     p.add_argument(
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="extra ROS parameter for every node"
     )
@@ -341,6 +361,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 real_time_factor=a.real_time_factor,
                 ready_timeout_s=a.ready_timeout,
                 ros_args=extra,
+                record=not a.no_record,
+                bags_dir=a.bags_dir,
             )
         )
     except ValueError as exc:

@@ -11,6 +11,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -47,6 +48,9 @@ class LaunchedGraph:
 
     def __init__(self, domain_id: int, *args: str, ready_timeout_s: float = 90.0) -> None:
         self.domain_id = domain_id
+        if "--bags-dir" not in args and "--no-record" not in args:  # tests never write into the repository's bags/
+            self._bags = tempfile.TemporaryDirectory(prefix="ift_ros_bags_")
+            args = (*args, "--bags-dir", self._bags.name)
         self.proc = subprocess.Popen(
             [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
             env=graph_env(domain_id),

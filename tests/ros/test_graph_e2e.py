@@ -28,7 +28,7 @@ from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until  # noqa: E402
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)
-GRAPH_NODES = ("stage", "controller", "orchestrator", "tuner")
+GRAPH_NODES = ("stage", "controller", "orchestrator", "tuner", "recorder")
 
 
 def true_max_s_db(sc: Scenario, rho: list[float]) -> float:
@@ -46,7 +46,7 @@ def controller_param(client: GraphClient, name: str) -> float:
 def test_paper1_constrained_feedback_through_the_graph(domain_id: int, tmp_path: Path) -> None:
     sc = load_scenario("wafer_stage")
     with launched(domain_id, "--scenario", "wafer_stage") as g:
-        assert set(g.node_pids) == {"stage", "controller", "orchestrator", "tuner"}
+        assert set(g.node_pids) == {"stage", "controller", "orchestrator", "tuner", "recorder"}
         code, res, out = cli_tune(domain_id, "--mode", "feedback", "--iterations", "10", tmp=tmp_path)
         assert code == 0, out
         assert res["success"] and len(res["history"]) == 10
@@ -115,7 +115,7 @@ def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: i
 def test_shutdown_on_sigterm_leaves_no_process(domain_id: int) -> None:
     g = LaunchedGraph(domain_id)
     pids = g.node_pids
-    assert len(pids) == 4 and all(pid_alive(p) for p in pids.values())
+    assert len(pids) == 5 and all(pid_alive(p) for p in pids.values())
     assert g.stop(signal.SIGTERM) == 0
     assert wait_until(lambda: not any(pid_alive(p) for p in pids.values()), 10.0), g.text
     assert "stopped cleanly" in g.text
@@ -133,10 +133,10 @@ def test_graphs_on_different_domains_do_not_see_each_other(domain_id: int) -> No
                     def seen(c: GraphClient = client) -> list[str]:
                         return [n for n in c.node.get_node_names() if n in GRAPH_NODES]
 
-                    client.spin_until(lambda: len(seen()) >= 4, 20.0)
+                    client.spin_until(lambda: len(seen()) >= 5, 20.0)
                     client.spin_until(lambda: False, 1.0)  # a second graph, if visible, would show by now
                     names = seen()
-                    assert sorted(names) == ["controller", "orchestrator", "stage", "tuner"], names
+                    assert sorted(names) == ["controller", "orchestrator", "recorder", "stage", "tuner"], names
                     resp = client.call(
                         GetParameters, "stage/get_parameters", GetParameters.Request(names=["scenario"]), 10.0
                     )

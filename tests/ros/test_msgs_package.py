@@ -27,6 +27,16 @@ TIME = "builtin_interfaces/Time"
 
 # Field name -> ROS 2 type, in declaration order, as rosidl reports them (get_fields_and_field_types).
 MSG_FIELDS: dict[str, dict[str, str]] = {
+    "CampaignInfo": {
+        "stamp": TIME,
+        "campaign_id": "string",
+        "mode": "string",
+        "settings_yaml": "string",
+        "trajectory_yaml": "string",
+        "initial": "ift_ros_msgs/ControllerParams",
+        "first_experiment_id": "uint64",
+        "bag_path": "string",
+    },
     "Notch": {"fz_hz": D, "zeta_z": D, "fp_hz": D, "zeta_p": D},
     "ControllerParams": {
         "kp": D,
@@ -145,6 +155,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "history": "sequence<ift_ros_msgs/IterationRecord>",
             "final_cost_e": D,
             "bag_path": "string",
+            "bag_messages": "uint64",
         },
     ),
     "RunExperiment": (
@@ -179,6 +190,22 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         {"success": "boolean", "message": "string", "frf": "ift_ros_msgs/Frf"},
     ),
     "ResetStage": ({}, {"success": "boolean", "message": "string"}),
+    "StartBag": (
+        {"name": "string", "path": "string"},
+        {"success": "boolean", "message": "string", "bag_path": "string"},
+    ),
+    "StopBag": (
+        {},
+        {
+            "success": "boolean",
+            "message": "string",
+            "bag_path": "string",
+            "topics": "sequence<string>",
+            "message_counts": "sequence<uint64>",
+            "total_messages": "uint64",
+            "dropped": "uint64",
+        },
+    ),
 }
 
 # Defaults of request fields that have one in the .srv.

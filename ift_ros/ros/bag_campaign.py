@@ -1,0 +1,178 @@
+# mypy: disallow-untyped-calls=False
+"""A recorded campaign, read back from its bag: what was asked (``/tuner/campaign``), what was measured (traces,
+FRF) and what the tuner decided (``/tuner/progress``); and the audit that re-runs every decision from it.
+
+Messages are decoded with the installed ``ift_ros_msgs`` types (no graph needs to run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from ift_ros_msgs import msg
+from rclpy.serialization import deserialize_message
+
+from ift_ros.bag.reader import BagScan, scan_bag
+from ift_ros.core.campaign import CampaignSettings, run_campaign
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.recorded import RecordedExecutor
+from ift_ros.core.records import campaign_from_dict, from_yaml, trajectory_from_dict
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tuning import CampaignResult
+from ift_ros.errors import BagError
+from ift_ros.ros import convert
+
+CAMPAIGN_TOPIC = "/tuner/campaign"
+PROGRESS_TOPIC = "/tuner/progress"
+TRACE_TOPIC = "/stage/trace"
+FRF_TOPIC = "/orchestrator/frf"
+
+
+@dataclass(frozen=True)
+class RecordedCampaign:
+    """Everything a bag says about one campaign."""
+
+    path: Path
+    campaign_id: str
+    settings: CampaignSettings
+    trajectory: JerkProfile
+    initial: ControllerParams
+    frf: FrequencyResponse | None
+    traces: dict[int, Trace]
+    records: list[Any]
+    """The ``IterationRecord`` of every ``running`` progress message, in order."""
+    final_state: str
+    final_message: str
+    scan: BagScan
+
+    @property
+    def recorded_rho(self) -> np.ndarray:
+        """Shape (iterations + 1, m): the start and every recorded update."""
+        if not self.records:
+            return np.zeros((0, 0))
+        return convert.rho_history(self.records)
+
+    @property
+    def campaign_traces(self) -> list[Trace]:
+        """The campaign's own experiments (ids from its first one), in id order."""
+        first = self.settings.first_experiment_id
+        return [self.traces[i] for i in sorted(self.traces) if i >= first]
+
+
+def _decode(scan: BagScan, topic: str, cls: Any) -> list[Any]:
+    return [deserialize_message(m.data, cls) for m in scan.on(topic)]
+
+
+def load_campaign(bag: Path) -> RecordedCampaign:
+    """Read a campaign bag.
+
+    Raises
+    ------
+    BagError
+        If the bag lacks the campaign record (``/tuner/campaign``), i.e. it is not a campaign bag.
+    """
+    scan = scan_bag(bag)
+    infos = _decode(scan, CAMPAIGN_TOPIC, msg.CampaignInfo)
+    if not infos:
+        raise BagError(f"{bag}: no {CAMPAIGN_TOPIC} message: not a campaign bag (topics: {sorted(scan.topics)})")
+    info = infos[-1]  # a latched record of an earlier campaign may precede this one's
+    settings = campaign_from_dict(from_yaml(info.settings_yaml))
+    trajectory = trajectory_from_dict(from_yaml(info.trajectory_yaml))
+    traces = {}
+    for m in _decode(scan, TRACE_TOPIC, msg.Trace):
+        tr = convert.trace_from_msg(m)
+        traces[tr.experiment_id] = tr
+    ts = next(iter(traces.values())).ts_s if traces else 1e-4
+    initial = convert.params_from_msg(info.initial, ts_s=ts)
+    frfs = _decode(scan, FRF_TOPIC, msg.Frf)
+    frf = convert.frf_from_msg(frfs[-1]) if frfs else None
+    progress = [p for p in _decode(scan, PROGRESS_TOPIC, msg.TuningProgress) if p.campaign_id == info.campaign_id]
+    records = [p.record for p in progress if p.state == "running"]
+    final = next((p for p in reversed(progress) if p.state in ("done", "failed")), None)
+    return RecordedCampaign(
+        path=Path(bag),
+        campaign_id=str(info.campaign_id),
+        settings=settings,
+        trajectory=trajectory,
+        initial=initial,
+        frf=frf,
+        traces=traces,
+        records=records,
+        final_state=str(final.state) if final is not None else "unfinished",
+        final_message=str(final.message) if final is not None else "",
+        scan=scan,
+    )
+
+
+@dataclass(frozen=True)
+class RetuneReport:
+    """Outcome of :func:`retune`."""
+
+    campaign_id: str
+    iterations: int
+    recomputed_rho: np.ndarray
+    recorded_rho: np.ndarray
+    exact: bool
+    max_rel_difference: float
+    result: CampaignResult
+
+    def summary(self) -> str:
+        verdict = (
+            "reproduces the recorded parameter sequence exactly"
+            if self.exact
+            else (f"does NOT reproduce the recorded sequence (max relative difference {self.max_rel_difference:.3g})")
+        )
+        return f"{self.campaign_id}: {self.iterations} iterations re-computed from the bag alone; {verdict}"
+
+
+def retune(bag: Path) -> RetuneReport:
+    """Re-run every tuner update from the bag's experiments and FRF (no graph) and compare with the record."""
+    rc = load_campaign(bag)
+    settings = dataclasses.replace(rc.settings, iterations=max(len(rc.records), 1))
+    ex = RecordedExecutor(rc.trajectory, rc.initial, rc.traces, rc.frf)
+    result = run_campaign(ex, settings)
+    mine = result.rho_history
+    rec = rc.recorded_rho
+    if mine.shape != rec.shape:
+        diff = float("inf")
+    else:
+        scale = np.maximum(np.abs(rec), 1e-300)
+        diff = float(np.max(np.abs(mine - rec) / scale)) if rec.size else 0.0
+    exact = mine.shape == rec.shape and bool(np.array_equal(mine, rec))
+    return RetuneReport(rc.campaign_id, len(result.steps), mine, rec, exact, diff, result)
+
+
+def campaign_record(bag: Path) -> Any:
+    """The report's :class:`~ift_ros.report.record.CampaignRecord` of a bag (steps re-computed exactly)."""
+    from ift_ros.report.record import CampaignRecord
+
+    rc = load_campaign(bag)
+    rt = retune(bag)
+    traces = rc.campaign_traces
+    final = next((t for t in reversed(traces) if t.kind == "final"), None)
+    s = rc.settings
+    windows = {"feedback": s.feedback.window, "feedforward": s.feedforward.window, "ripple": s.ripple.window}
+    return CampaignRecord(
+        mode=s.mode,
+        parameter_names=rt.result.parameter_names,
+        steps=rt.result.steps,
+        initial=rc.initial,
+        final=rt.result.final,
+        frf=rc.frf if s.mode == "feedback" else None,
+        traces=tuple(t for t in traces if t.kind not in ("final", "frf")),
+        final_trace=final,
+        trajectory=rc.trajectory,
+        window=tuple(windows[s.mode]),
+        sb_db_curve=s.feedback.bound,
+        epsilon_db=s.feedback.epsilon_db,
+        title=f"{rc.campaign_id}: {s.mode} tuning",
+        source=str(bag),
+        final_cost_e=rt.result.final_cost_e,
+        stopped=rt.result.stopped,
+    )

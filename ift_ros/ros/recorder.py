@@ -1,0 +1,237 @@
+# mypy: disallow-untyped-calls=False
+"""The ``/recorder`` node: records every topic of the graph into rosbag2-layout MCAP bags, one bag per campaign.
+
+It discovers topics continuously and subscribes to each with ``raw=True``, so messages arrive as the CDR bytes
+DDS delivered and are written without being decoded (:class:`~ift_ros.bag.writer.BagWriter`). Subscriptions copy
+their publishers' reliability and durability; the last message of every latched (transient-local) topic is
+kept, so a bag opened later still starts with the controller, its realisation and the FRF in force.
+
+Services: ``/recorder/start`` (``ift_ros_msgs/srv/StartBag``) opens a bag, ``/recorder/stop`` (``StopBag``)
+closes it and returns per-topic counts. Bag names are confined to ``bags_dir`` (a plain name: letters, digits,
+``_ . -``); a bag elsewhere needs an explicit absolute ``path``. Writing happens in a worker thread fed by a
+queue, so the executor only copies bytes; messages that arrive while the queue is full are counted as dropped.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import queue
+import re
+import threading
+import time
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ift_ros.bag.writer import BagWriter, qos_profile
+from ift_ros.errors import BagError, IftRosError
+from ift_ros.ros.common import run_nodes
+
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+_REPO = Path(__file__).resolve().parents[2]
+DEFAULT_BAGS_DIR = _REPO / "bags" if (_REPO / "pyproject.toml").is_file() else Path.cwd() / "bags"
+"""The repository's ``bags/`` in a source checkout, else ``./bags``."""
+
+
+def bag_directory(bags_dir: Path, name: str, path: str) -> Path:
+    """Where a bag goes: ``path`` when given explicitly (absolute), else ``bags_dir/name`` with a plain name.
+
+    Raises
+    ------
+    BagError
+        For a name with separators or ``..``, a relative explicit path, or an existing non-empty directory.
+    """
+    if path:
+        p = Path(path)
+        if not p.is_absolute():
+            raise BagError(f"path={path!r}: an explicit bag path must be absolute")
+    else:
+        if not NAME_RE.match(name) or ".." in name:
+            raise BagError(f"name={name!r}: a bag name is letters, digits and _ . - (at most 100), no path")
+        p = bags_dir / name
+    if p.exists() and any(p.iterdir()):
+        raise BagError(f"bag directory {p} exists and is not empty")
+    return p
+
+
+def _msg_class(msgtype: str) -> Any:
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _qos_name(policy: Any) -> str:
+    return str(policy.name).lower()
+
+
+class RecorderNode(Node):
+    """Records the graph's topics into one bag at a time."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        self.declare_parameter("bags_dir", str(DEFAULT_BAGS_DIR))
+        self.declare_parameter("compression", "zstd")
+        self.declare_parameter("discovery_period_s", 0.2)
+        self.declare_parameter("flush_interval_s", 0.5)
+        self.declare_parameter("queue_size", 10000)
+        self.declare_parameter("exclude", ["/rosout"])
+        self._lock = threading.Lock()
+        self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
+        self._latched: dict[str, tuple[int, bytes]] = {}
+        self._writer: BagWriter | None = None
+        self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(
+            maxsize=int(self.get_parameter("queue_size").value)
+        )
+        self.received: dict[str, int] = {}
+        self.dropped = 0
+        self._thread = threading.Thread(target=self._drain, daemon=True, name="recorder-writer")
+        self._thread.start()
+        from ift_ros_msgs.srv import StartBag, StopBag
+
+        self.create_service(StartBag, "/recorder/start", self._on_start)
+        self.create_service(StopBag, "/recorder/stop", self._on_stop)
+        self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
+        self._discover()
+
+    # -- discovery ------------------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        exclude = set(self.get_parameter("exclude").value or [])
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in exclude or len(types) != 1:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # subscribers only: nothing to record yet
+            try:
+                cls = _msg_class(types[0])
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f"not recording {topic}: type {types[0]} is not installed")
+                self._subs[topic] = (None, types[0], [], False)
+                continue
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1 if latched else 1000,
+                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+            )
+            offered = [
+                qos_profile(
+                    reliability=_qos_name(i.qos_profile.reliability),
+                    durability=_qos_name(i.qos_profile.durability),
+                    history=_qos_name(i.qos_profile.history),
+                    depth=int(i.qos_profile.depth),
+                )
+                for i in infos
+            ]
+            sub = self.create_subscription(cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
+            self._subs[topic] = (sub, types[0], offered, latched)
+
+    # -- data path ------------------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes) -> None:
+        t_ns = time.time_ns()
+        self.received[topic] = self.received.get(topic, 0) + 1
+        if self._subs[topic][3]:
+            self._latched[topic] = (t_ns, data)
+        if self._writer is not None:
+            try:
+                self._queue.put_nowait((topic, t_ns, data))
+            except queue.Full:
+                self.dropped += 1
+
+    def _drain(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                self._queue.task_done()
+                return
+            topic, t_ns, data = item
+            with self._lock:
+                w = self._writer
+                if w is not None:
+                    self._ensure_topic(w, topic)
+                    w.write(topic, t_ns, data)
+            self._queue.task_done()
+
+    def _ensure_topic(self, w: BagWriter, topic: str) -> None:
+        if topic not in w.topics:
+            _, msgtype, offered, _ = self._subs[topic]
+            w.add_topic(topic, msgtype, offered)
+
+    # -- services -------------------------------------------------------------------------------------------
+    def start_bag(self, name: str = "", path: str = "") -> BagWriter:
+        """Open a bag (closing none: a bag must be stopped first). Returns its writer."""
+        if self._writer is not None:
+            raise BagError(f"already recording into {self._writer.directory}; stop it first")
+        name = name or datetime.now(UTC).strftime("ift_%Y%m%d_%H%M%S_%f")
+        directory = bag_directory(Path(str(self.get_parameter("bags_dir").value)), name, path)
+        w = BagWriter(
+            directory,
+            compression=str(self.get_parameter("compression").value),
+            flush_interval_s=float(self.get_parameter("flush_interval_s").value),
+        )
+        self._discover()
+        with self._lock:
+            for topic, (t_ns, data) in sorted(self._latched.items()):
+                self._ensure_topic(w, topic)
+                w.write(topic, t_ns, data)
+            self._writer = w
+        self.get_logger().info(f"recording into {directory}")
+        return w
+
+    def stop_bag(self) -> tuple[BagWriter, dict[str, int]]:
+        """Close the open bag once everything queued is written; returns it and its per-topic counts."""
+        if self._writer is None:
+            raise BagError("no bag is being recorded")
+        self._queue.join()
+        with self._lock:
+            w, self._writer = self._writer, None
+            w.close()
+        counts = {t: info.message_count for t, info in w.topics.items()}
+        self.get_logger().info(f"closed {w.directory}: {sum(counts.values())} messages on {len(counts)} topics")
+        return w, counts
+
+    def _on_start(self, request: Any, response: Any) -> Any:
+        try:
+            w = self.start_bag(request.name, request.path)
+        except (IftRosError, OSError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message, response.bag_path = True, "recording", str(w.directory)
+        return response
+
+    def _on_stop(self, request: Any, response: Any) -> Any:
+        try:
+            w, counts = self.stop_bag()
+        except (IftRosError, OSError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = True
+        response.message = f"{sum(counts.values())} messages on {len(counts)} topics, {self.dropped} dropped"
+        response.bag_path = str(w.directory)
+        response.topics = list(counts)
+        response.message_counts = [int(c) for c in counts.values()]
+        response.total_messages = int(sum(counts.values()))
+        return response
+
+    def destroy_node(self) -> None:
+        if self._writer is not None:
+            try:
+                self.stop_bag()
+            except (IftRosError, OSError) as exc:
+                self.get_logger().error(f"could not close the bag: {exc}")
+        self._queue.put(None)
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_nodes([RecorderNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,162 @@
+# mypy: disallow-untyped-calls=False
+"""Replay a bag: publish its topics with their recorded timing and QoS, as serialized bytes (no decoding).
+
+``ift-ros replay BAG [--rate R] [--topics /a /b] [--start-offset S] [--loop]``. Latched topics are re-published
+transient-local, so a late subscriber still gets the last controller realisation or FRF.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import try_shutdown
+
+from ift_ros.bag.reader import BagScan, scan_bag
+from ift_ros.errors import BagError
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """``rate``: time scale (2 = twice as fast, 0 = as fast as possible); ``topics``: only these (empty: all);
+    ``start_offset_s``: skip the first seconds of the bag; ``loop``: start over at the end (``loops`` times,
+    0 = until interrupted)."""
+
+    rate: float = 1.0
+    topics: tuple[str, ...] = ()
+    start_offset_s: float = 0.0
+    loop: bool = False
+    loops: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.rate >= 0.0:
+            raise BagError(f"rate={self.rate}: must be >= 0")
+        if not self.start_offset_s >= 0.0:
+            raise BagError(f"start_offset_s={self.start_offset_s}: must be >= 0")
+
+
+def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
+    first = profiles[0] if profiles else {}
+    latched = first.get("durability") == "transient_local"
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=int(first.get("depth", 10)) if latched else max(int(first.get("depth", 10)), 100),
+        reliability=ReliabilityPolicy.BEST_EFFORT
+        if first.get("reliability") == "best_effort"
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class ReplayNode(Node):
+    """Publishes a scanned bag's messages."""
+
+    def __init__(self, scan: BagScan, options: ReplayOptions, **kwargs: Any) -> None:
+        super().__init__("replay", **kwargs)
+        self.scan = scan
+        self.options = options
+        wanted = set(options.topics)
+        unknown = wanted - set(scan.topics)
+        if unknown:
+            raise BagError(f"topics not in the bag: {sorted(unknown)}; it has {sorted(scan.topics)}")
+        self.publishers_: dict[str, Any] = {}
+        for topic, (msgtype, qos, _) in scan.topics.items():
+            if wanted and topic not in wanted:
+                continue
+            pkg, kind, name = msgtype.split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+            self.publishers_[topic] = self.create_publisher(cls, topic, _qos(qos))
+        self.published = 0
+
+    def messages(self) -> list[tuple[int, str, bytes]]:
+        msgs = [(m.log_time_ns, m.topic, m.data) for m in self.scan.messages if m.topic in self.publishers_]
+        if not msgs:
+            return []
+        t0 = min(t for t, _, _ in msgs) + int(self.options.start_offset_s * 1e9)
+        return sorted((m for m in msgs if m[0] >= t0), key=lambda m: m[0])
+
+    def play_once(self) -> int:
+        """Publish every selected message at its recorded time (scaled); returns how many."""
+        msgs = self.messages()
+        if not msgs:
+            return 0
+        start_wall = time.monotonic()
+        t_first = msgs[0][0]
+        n = 0
+        for t_ns, topic, data in msgs:
+            if self.options.rate > 0.0:
+                due = start_wall + (t_ns - t_first) / 1e9 / self.options.rate
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            self.publishers_[topic].publish(data)
+            n += 1
+        self.published += n
+        return n
+
+
+def wait_for_subscribers(node: ReplayNode, timeout_s: float) -> None:
+    """Give subscribers that are already up a moment to match the new publishers."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if all(p.get_subscription_count() > 0 for p in node.publishers_.values()):
+            return
+        time.sleep(0.05)
+
+
+def replay(bag: Path, options: ReplayOptions, *, discovery_s: float = 1.0) -> int:
+    """Replay ``bag`` (rclpy must not be initialised by the caller); returns the number of messages published."""
+    scan = scan_bag(bag)
+    rclpy.init()
+    try:
+        node = ReplayNode(scan, options)
+        wait_for_subscribers(node, discovery_s)
+        loops = 0
+        while True:
+            node.play_once()
+            loops += 1
+            if not options.loop or (options.loops and loops >= options.loops):
+                break
+        time.sleep(0.2)  # let reliable writers deliver the tail
+        n = node.published
+        node.destroy_node()
+        return n
+    finally:
+        try_shutdown()
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("bag", type=Path, help="bag directory (or its .mcap file)")
+    p.add_argument("--rate", type=float, default=1.0, help="time scale; 0 = as fast as possible")
+    p.add_argument("--topics", nargs="*", default=[], help="only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, help="skip the first seconds")
+    p.add_argument("--loop", action="store_true", help="start over at the end")
+    p.add_argument("--loops", type=int, default=0, help="with --loop: how many times (0 = until Ctrl-C)")
+
+
+def run(ns: argparse.Namespace) -> int:
+    opts = ReplayOptions(ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops)
+    try:
+        n = replay(ns.bag, opts)
+    except KeyboardInterrupt:
+        return 130
+    print(f"replayed {n} messages from {ns.bag}")
+    return 0
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="ift-ros replay", description=__doc__)
+    add_arguments(p)
+    return run(p.parse_args(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
