@@ -48,7 +48,16 @@ STREAM = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Traces, telemetry and progress."""
+"""Traces and progress."""
+
+TELEMETRY = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Telemetry batches: a whole experiment's batches can leave at once (real_time_factor 0), so the writer keeps
+enough history (1000 x ~32 kB) for a slower reliable reader, such as the recorder, to catch up without a loss."""
 
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -25,12 +25,13 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError
-from ift_ros.ros.common import run_nodes
+from ift_ros.ros.common import run_nodes, threaded
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 _REPO = Path(__file__).resolve().parents[2]
@@ -79,6 +80,9 @@ class RecorderNode(Node):
         self.declare_parameter("flush_interval_s", 0.5)
         self.declare_parameter("queue_size", 10000)
         self.declare_parameter("exclude", ["/rosout"])
+        self.declare_parameter("quiet_s", 0.3)
+        self.declare_parameter("quiet_timeout_s", 5.0)
+        self._last_rx = time.monotonic()
         self._lock = threading.Lock()
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
@@ -92,8 +96,9 @@ class RecorderNode(Node):
         self._thread.start()
         from ift_ros_msgs.srv import StartBag, StopBag
 
-        self.create_service(StartBag, "/recorder/start", self._on_start)
-        self.create_service(StopBag, "/recorder/stop", self._on_stop)
+        group = ReentrantCallbackGroup()  # stopping waits for messages, which must keep arriving meanwhile
+        self.create_service(StartBag, "/recorder/start", self._on_start, callback_group=group)
+        self.create_service(StopBag, "/recorder/stop", threaded(self, self._on_stop), callback_group=group)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
         self._discover()
 
@@ -135,6 +140,7 @@ class RecorderNode(Node):
     # -- data path ------------------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes) -> None:
         t_ns = time.time_ns()
+        self._last_rx = time.monotonic()
         self.received[topic] = self.received.get(topic, 0) + 1
         if self._subs[topic][3]:
             self._latched[topic] = (t_ns, data)
@@ -185,9 +191,18 @@ class RecorderNode(Node):
         return w
 
     def stop_bag(self) -> tuple[BagWriter, dict[str, int]]:
-        """Close the open bag once everything queued is written; returns it and its per-topic counts."""
+        """Close the open bag once the graph has gone quiet and everything queued is written.
+
+        "Quiet" is ``quiet_s`` without a message (bounded by ``quiet_timeout_s``): a campaign's last messages (the
+        final experiment's telemetry, the last progress) may still be in flight when the tuner asks to stop.
+        Returns the writer and its per-topic counts.
+        """
         if self._writer is None:
             raise BagError("no bag is being recorded")
+        quiet = float(self.get_parameter("quiet_s").value)
+        deadline = time.monotonic() + float(self.get_parameter("quiet_timeout_s").value)
+        while time.monotonic() - self._last_rx < quiet and time.monotonic() < deadline:
+            time.sleep(0.02)
         self._queue.join()
         with self._lock:
             w, self._writer = self._writer, None

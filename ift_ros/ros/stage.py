@@ -35,7 +35,7 @@ from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.trace import Trace
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, TELEMETRY, now_stamp, run_nodes, threaded
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.lockstep import ControlLink, run_lockstep
 
@@ -113,7 +113,7 @@ class StageNode(Node):
         # subscriptions it waits for (the realisation, lockstep's control samples)
         group = ReentrantCallbackGroup()
         self._trace_pub = self.create_publisher(TraceMsg, "~/trace", STREAM)
-        self._telemetry_pub = self.create_publisher(TelemetryBatch, "~/telemetry", STREAM)
+        self._telemetry_pub = self.create_publisher(TelemetryBatch, "~/telemetry", TELEMETRY)
         self._loop_pub = self.create_publisher(LoopSample, "~/loop_sample", LOCKSTEP)
         self._link = ControlLink(self._send_sample, timeout_s=self._param("lockstep_timeout_s"))
         self._control_sub = self.create_subscription(

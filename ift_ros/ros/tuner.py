@@ -264,7 +264,6 @@ class TunerNode(Node):
     def _stop_bag(self, resp: Tune.Response, bag: str) -> None:
         if not bag:
             return
-        time.sleep(0.15)  # let the last progress message reach the recorder (localhost DDS: ~ms) before it closes
         try:
             ans = call(self._bag_stop, StopBag.Request(), float(self.get_parameter("recorder_timeout_s").value))
         except GraphError as exc:

@@ -1,0 +1,236 @@
+"""Campaign bags through the graph: every experiment, parameter change and the FRF are in the bag, counts match
+what was published, stock readers decode every message, retune reproduces the tuner exactly, replay re-publishes
+message for message, and reports render."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs import msg  # noqa: E402
+from rcl_interfaces.msg import ParameterEvent  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from ift_ros.bag.reader import scan_bag  # noqa: E402
+from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune  # noqa: E402
+from ift_ros.ros.client import GraphClient, tune_request  # noqa: E402
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.graphs import graph_env, launched, wait_until  # noqa: E402
+
+LATCHED_TOPICS = {
+    "/controller/params": msg.ControllerParams,
+    "/controller/realisation": msg.ControllerRealisation,
+    "/orchestrator/frf": msg.Frf,
+    "/tuner/campaign": msg.CampaignInfo,
+}
+STREAM_TOPICS = {
+    "/stage/trace": msg.Trace,
+    "/stage/telemetry": msg.TelemetryBatch,
+    "/tuner/progress": msg.TuningProgress,
+    "/parameter_events": ParameterEvent,
+}
+
+
+def _qos(latched: bool) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1 if latched else 1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def _campaign_with_listener(domain_id: int, bags: Path, **req: Any) -> tuple[Any, dict[str, list[bytes]]]:
+    """Run one campaign with a raw listener on every recorded topic; returns the response and what it heard."""
+    heard: dict[str, list[bytes]] = {t: [] for t in (*LATCHED_TOPICS, *STREAM_TOPICS)}
+    with GraphClient(domain_id=domain_id) as c:
+        for topic, cls in (*LATCHED_TOPICS.items(), *STREAM_TOPICS.items()):
+            c.node.create_subscription(
+                cls, topic, lambda data, t=topic: heard[t].append(data), _qos(topic in LATCHED_TOPICS), raw=True
+            )
+        c.spin_until(lambda: all(heard[t] for t in ("/controller/params", "/controller/realisation")), 20.0)
+        c.spin_until(lambda: False, 0.5)  # let every subscription match its publishers
+        resp = c.tune(tune_request(**req), timeout_s=300.0)
+        c.spin_until(lambda: False, 0.5)
+    return resp, heard
+
+
+@pytest.fixture(scope="module")
+def feedback_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any, dict[str, list[bytes]]]:
+    bags = tmp_path_factory.mktemp("bags")
+    domain = fresh_domain_id()
+    with launched(domain, "--scenario", "wafer_stage", "--bags-dir", str(bags)) as g:
+        resp, heard = _campaign_with_listener(domain, bags, mode="feedback", iterations=2)
+        assert resp.success, resp.message
+        # the launcher's log names the bag and its counts
+        assert wait_until(lambda: "recording into" in g.text and "messages on" in g.text, 10.0), g.text[-2000:]
+    return Path(resp.bag_path), resp, heard
+
+
+def test_the_response_names_the_bag_and_its_counts(feedback_bag: tuple[Path, Any, Any]) -> None:
+    bag, resp, _ = feedback_bag
+    assert bag.is_dir() and bag.parent.name.startswith("bags") and bag.name == resp.campaign_id
+    assert resp.bag_messages == len(scan_bag(bag).messages) > 0
+    assert str(bag) in resp.message and "/stage/trace" in resp.message
+
+
+def test_bag_holds_every_experiment_parameter_change_and_the_frf(feedback_bag: tuple[Path, Any, Any]) -> None:
+    bag, resp, _ = feedback_bag
+    rc = load_campaign(bag)
+    ids = {int(i) for r in resp.history for i in r.experiment_ids}
+    first = rc.settings.first_experiment_id
+    assert ids <= set(rc.traces)
+    kinds = [rc.traces[i].kind for i in sorted(rc.traces) if i >= first]
+    assert kinds == ["frf", *["ift_I", "ift_II", "ift_III"] * 2, "final"]
+    assert rc.frf is not None and len(rc.frf.f_hz) > 100
+    scan = rc.scan
+    applied = [m for m in scan.on("/controller/params")]
+    assert len(applied) == 1 + 2  # the controller in force when the bag opened, and one set per iteration
+    assert scan.count("/parameter_events") >= 2
+    last = load_campaign(bag).traces  # every trace: finite data only
+    assert all(np.all(np.isfinite(t.y_m)) for t in last.values())
+    assert rc.final_state == "done" and len(rc.records) == 2
+
+
+def test_counts_per_topic_match_what_was_published(feedback_bag: tuple[Path, Any, dict[str, list[bytes]]]) -> None:
+    bag, _, heard = feedback_bag
+    scan = scan_bag(bag)
+    for topic, got in heard.items():
+        recorded = [m.data for m in scan.on(topic)]
+        if topic == "/parameter_events":  # the listener's own context publishes none; compare the controller's
+            assert len(recorded) >= 2
+            continue
+        if topic in LATCHED_TOPICS:
+            # the bag starts with the last latched value before the campaign; the listener heard it too
+            assert recorded == got[-len(recorded) :], topic
+        else:
+            assert recorded == got, f"{topic}: bag {len(recorded)}, published {len(got)}"
+
+
+def test_rosbags_decodes_every_message_from_the_bags_own_definitions(feedback_bag: tuple[Path, Any, Any]) -> None:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    bag, _, _ = feedback_bag
+    store = get_typestore(Stores.EMPTY)
+    n = 0
+    with Reader(bag) as reader:
+        types: dict[str, Any] = {}
+        for conn in reader.connections:
+            for block in conn.msgdef.data.split("=" * 80 + "\n"):
+                head, _, body = block.partition("\n")
+                name, text = (head[5:], body) if head.startswith("MSG: ") else (conn.msgtype, block)
+                types.update(get_types_from_msg(text, name))
+        store.register(types)
+        for conn, _, raw in reader.messages():
+            store.deserialize_cdr(raw, conn.msgtype)
+            n += 1
+        assert n == reader.message_count > 0
+        assert {c.topic for c in reader.connections} >= {*LATCHED_TOPICS, *STREAM_TOPICS} - {"/parameter_events"}
+
+
+def test_mcap_reader_with_ros2_decoder_decodes_every_message(feedback_bag: tuple[Path, Any, Any]) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag, resp, _ = feedback_bag
+    with next(bag.glob("*.mcap")).open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        decoded = list(reader.iter_decoded_messages())
+        summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert len(decoded) == summary.statistics.message_count == resp.bag_messages
+    assert all(c.compression in ("zstd", "lz4") for c in summary.chunk_indexes)
+
+
+def test_retune_reproduces_the_recorded_sequence_exactly(feedback_bag: tuple[Path, Any, Any]) -> None:
+    bag, resp, _ = feedback_bag
+    r = retune(bag)
+    assert r.exact, r.summary()
+    final = np.asarray(resp.final_parameters)
+    np.testing.assert_array_equal(r.recomputed_rho[-1], final)
+
+
+def test_retune_detects_a_doctored_bag(feedback_bag: tuple[Path, Any, Any], tmp_path: Path) -> None:
+    """Drop one experiment from a copy of the bag: the audit must fail, not invent a result."""
+    from ift_ros.bag.msgdefs import MessageDefinition
+    from ift_ros.bag.writer import BagWriter
+    from ift_ros.core.recorded import ReplayMismatchError
+
+    bag, _, _ = feedback_bag
+    scan = scan_bag(bag)
+    copy = tmp_path / "doctored"
+    w = BagWriter(copy)
+    for topic, (msgtype, qos, rihs) in scan.topics.items():
+        w.add_topic(topic, msgtype, qos, MessageDefinition(msgtype, scan.schemas[msgtype], rihs))
+    skipped = False
+    for m in scan.messages:
+        if m.topic == "/stage/trace" and not skipped and b"ift_II" in m.data:
+            skipped = True
+            continue
+        w.write(m.topic, m.log_time_ns, m.data)
+    w.close()
+    with pytest.raises(ReplayMismatchError):
+        retune(copy)
+
+
+def test_report_of_a_feedback_bag(feedback_bag: tuple[Path, Any, Any], tmp_path: Path) -> None:
+    from ift_ros.report import write_report
+
+    bag, _, _ = feedback_bag
+    page = write_report(campaign_record(bag), tmp_path / "report")
+    html = page.read_text()
+    for fig in ("parameters", "cost", "sensitivity", "error", "frf"):
+        assert (tmp_path / "report" / f"{fig}.png").stat().st_size > 10_000
+    assert html.count("data:image/png;base64,") == 5 and str(bag) in html
+
+
+def test_feedforward_bag_retunes_and_reports(tmp_path: Path) -> None:
+    from ift_ros.report import write_report
+
+    domain = fresh_domain_id()
+    with launched(domain, "--scenario", "mass_damper", "--bags-dir", str(tmp_path)):
+        resp, _ = _campaign_with_listener(domain, tmp_path, mode="feedforward", iterations=3)
+    assert resp.success, resp.message
+    bag = Path(resp.bag_path)
+    assert retune(bag).exact
+    write_report(campaign_record(bag), tmp_path / "report")
+    pngs = sorted(p.name for p in (tmp_path / "report").glob("*.png"))
+    assert pngs == ["cost.png", "error.png", "parameters.png"]
+
+
+def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, Any]) -> None:
+    bag, _, _ = feedback_bag
+    scan = scan_bag(bag)
+    topics = ("/stage/trace", "/tuner/progress", "/controller/params")
+    domain = fresh_domain_id()
+    heard: dict[str, list[bytes]] = {t: [] for t in topics}
+    with GraphClient(domain_id=domain) as c:
+        for t in topics:
+            latched = t == "/controller/params"
+            cls = {"/stage/trace": msg.Trace, "/tuner/progress": msg.TuningProgress}.get(t, msg.ControllerParams)
+            c.node.create_subscription(cls, t, lambda d, t=t: heard[t].append(d), _qos(latched), raw=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "ift_ros.cli", "replay", str(bag), "--rate", "20", "--topics", *topics],
+            env=graph_env(domain),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        want = {t: [m.data for m in scan.on(t)] for t in topics}
+        try:
+            ok = c.spin_until(lambda: all(len(heard[t]) >= len(want[t]) for t in topics), 60.0)
+        finally:
+            out, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0, out
+        assert ok, {t: (len(heard[t]), len(want[t])) for t in topics}
+    for t in ("/stage/trace", "/tuner/progress"):
+        assert heard[t] == want[t], t
+    assert heard["/controller/params"][-1] == want["/controller/params"][-1]  # latched: at least the last one
