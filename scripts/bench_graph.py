@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"offline: cold {off_times[0]:.3f} s, warm {off_times[1]:.3f} s", flush=True)
 
     log = sys.stdout if a.show_log else open(os.devnull, "w")  # noqa: SIM115
-    opts = LaunchOptions(scenario=a.scenario, domain_id=a.domain_id)
+    # no recorder: this measures the graph itself (scripts/bench_recorder.py measures recording)
+    opts = LaunchOptions(scenario=a.scenario, domain_id=a.domain_id, record=False)
     figures: dict[str, Any] = {"scenario": a.scenario, "iterations": a.iterations, "cpus": os.cpu_count()}
     with Launcher(opts, out=log) as launcher, GraphClient(domain_id=a.domain_id) as client:
         figures["time_to_ready_s"] = launcher.time_to_ready_s

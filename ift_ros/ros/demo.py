@@ -4,8 +4,11 @@
    shut the graph down.
 2. Launch it for ``mass_damper``, run paper 2's feedforward campaign, shut it down.
 
-Both results tables are printed and written as JSON to ``out/demo/`` (``--out``). Exit 0 only if both campaigns
-succeeded. ``python -m ift_ros.ros.demo [--domain-id N] [--out DIR]``.
+Each campaign is recorded by the ``/recorder`` into ``bags/<campaign id>/``; from each bag the demo re-computes
+every tuner decision (``ift-ros retune``) and writes the report (``ift-ros report``). Both results tables are
+printed and written as JSON to ``out/demo/`` (``--out``), with the emulator's view of the result (true max|S|,
+the plant's m/k and b/k: facts the tuner never saw). Exit 0 only if both campaigns succeeded and both bags
+re-tune exactly. ``python -m ift_ros.ros.demo [--domain-id N] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -26,8 +29,40 @@ from ift_ros.ros.launcher import Launcher, LaunchOptions
 
 CAMPAIGNS = (
     ("wafer_stage", {"mode": "feedback", "iterations": 10}, "paper 1: constrained feedback IFT"),
-    ("mass_damper", {"mode": "feedforward", "iterations": 5}, "paper 2: feedforward tuning"),
+    ("mass_damper", {"mode": "feedforward", "iterations": 10}, "paper 2: feedforward tuning"),
 )
+
+
+def emulator_view(scenario: str, mode: str, result: dict[str, Any]) -> str:
+    """What the emulator (which knows the plant) says of the tuned controller; the tuner never sees this."""
+    import numpy as np
+
+    from ift_ros.core.controllers import realise
+    from ift_ros.core.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    final = result["final_parameters"]
+    if mode == "feedback":
+        f = np.logspace(0, np.log10(4999), 6000)
+        p = sc.controller.with_feedback(final)
+        s = 1 / (1 + realise(p).response(f) * sc.stage.plant.response(f))
+        return f"true max|S| of the final controller: {20 * np.log10(np.abs(s).max()):.2f} dB (bound Sb+eps = 10 dB)"
+    d = sc.stage.plant.description
+    mk, bk = float(d["m"]) / float(d["k"]), float(d["b"]) / float(d["k"])
+    return (
+        f"plant m/k = {mk:.4f}, b/k = {bk:.4f}; tuned ({final[0]:.4f}, {final[1]:.4f}): "
+        f"{100 * abs(final[0] / mk - 1):.3f} %, {100 * abs(final[1] / bk - 1):.3f} % off"
+    )
+
+
+def audit_and_report(bag: str, out: Path) -> dict[str, Any]:
+    """Re-tune from the bag and write its report; returns what happened."""
+    from ift_ros.report import write_report
+    from ift_ros.ros.bag_campaign import campaign_record, retune
+
+    r = retune(Path(bag))
+    page = write_report(campaign_record(Path(bag)), out)
+    return {"retune_exact": r.exact, "retune": r.summary(), "report": str(page)}
 
 
 def run_one(scenario: str, fields: dict[str, Any], *, domain_id: int, out: Path, log: Any) -> dict[str, Any]:
@@ -40,6 +75,10 @@ def run_one(scenario: str, fields: dict[str, Any], *, domain_id: int, out: Path,
         result["scenario"] = scenario
         result["graph_time_s"] = time.perf_counter() - t0
         result["time_to_ready_s"] = launcher.time_to_ready_s
+    if result.get("success"):
+        result["emulator_view"] = emulator_view(scenario, str(fields.get("mode", "feedback")), result)
+        if result.get("bag_path"):
+            result.update(audit_and_report(result["bag_path"], out / f"{scenario}_report"))
     path = out / f"{scenario}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=1) + "\n")
@@ -69,8 +108,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"graph ready in {result['time_to_ready_s']:.2f} s; campaign {result['graph_time_s']:.2f} s")
         if result["success"]:
             print(result_table(result))
+            print(result["emulator_view"])
+        if "retune" in result:
+            print(f"bag: {result['bag_path']}\nretune: {result['retune']}\nreport: {result['report']}")
         print(f"result: {result['path']}")
-        ok = ok and bool(result["success"])
+        ok = ok and bool(result["success"]) and bool(result.get("retune_exact", False))
     print("\ndemo " + ("succeeded" if ok else "FAILED"))
     return 0 if ok else 1
 
