@@ -250,23 +250,14 @@ def feedback_update(
         gamma *= 0.5
         cand = rho - gamma * step
         cand_params = _params_or_none(params, cand)
-    if cand_params is None:
+
+    def record(rho_next: FloatArray, g_next: float, inner: int, accepted: bool, note: str) -> TuningStep:
         return _step(
-            iteration,
-            rho,
-            rho,
-            grad_data,
-            cost,
-            grad0,
-            hess0,
-            g_i,
-            g_i,
-            gamma,
-            0,
-            False,
-            "no valid step",
-            ids,
-        ), params
+            iteration, rho, rho_next, grad_data, cost, grad0, hess0, g_i, g_next, gamma, inner, accepted, note, ids
+        )
+
+    if cand_params is None:
+        return record(rho, g_i, 0, False, "no valid step"), params
 
     inner = 0
     note = "accepted"
@@ -294,27 +285,10 @@ def feedback_update(
                     note = f"backed off to {frac:.3g} of the step"
                     break
             else:
-                note = "no safe step found; kept rho_i"
-                return _step(
-                    iteration,
-                    rho,
-                    rho,
-                    grad_data,
-                    cost,
-                    grad0,
-                    hess0,
-                    g_i,
-                    g_i,
-                    gamma,
-                    inner,
-                    False,
-                    note,
-                    ids,
-                ), params
+                return record(rho, g_i, inner, False, "no safe step found; kept rho_i"), params
         elif inner:
             note = f"constraint met after {inner} inner iterations"
-    step_rec = _step(iteration, rho, cand, grad_data, cost, grad0, hess0, g_i, g_c, gamma, inner, True, note, ids)
-    return step_rec, cand_params
+    return record(cand, g_c, inner, True, note), cand_params
 
 
 def next_gamma(previous: TuningStep | None, step: TuningStep, settings: FeedbackSettings) -> float:

@@ -103,20 +103,14 @@ def loop_stability(real: ControllerRealisation, frf: FrequencyResponse) -> Stabi
     one_plus = 1.0 + loop
     mm = float(np.min(np.abs(one_plus[len(f_ext) :])))
     tail = float(abs(loop[-1]))
+
+    def uncertain(winding: int, reason: str) -> StabilityVerdict:
+        return StabilityVerdict(False, False, winding, p_ol, n_int, mm, reason)
+
     if tail > MAX_TAIL_LOOP_GAIN:
-        return StabilityVerdict(
-            False,
-            False,
-            0,
-            p_ol,
-            n_int,
-            mm,
-            f"|L| = {tail:.2f} at the FRF's upper edge {f[-1]:g} Hz: the band above is not covered",
-        )
+        return uncertain(0, f"|L| = {tail:.2f} at the FRF's upper edge {f[-1]:g} Hz: the band above is not covered")
     if np.abs(loop[0]) < 10.0:
-        return StabilityVerdict(
-            False, False, 0, p_ol, n_int, mm, "no high loop gain below the FRF: cannot close the contour"
-        )
+        return uncertain(0, "no high loop gain below the FRF: cannot close the contour")
     phase = np.unwrap(np.angle(one_plus))
     # Above the FRF |L| < MAX_TAIL_LOOP_GAIN: arg(1 + L) returns to that of a point near 1, i.e. near 0 mod 2 pi.
     end = phase[-1] - np.angle(one_plus[-1])
@@ -124,14 +118,8 @@ def loop_stability(real: ControllerRealisation, frf: FrequencyResponse) -> Stabi
     w_real = (2.0 * delta - n_int * np.pi) / (2.0 * np.pi)
     w = round(w_real)
     if abs(w_real - w) > 0.25:
-        return StabilityVerdict(
-            False,
-            False,
-            w,
-            p_ol,
-            n_int,
-            mm,
-            f"winding number {w_real:.2f} is not an integer: the FRF is too coarse or too noisy near -1",
+        return uncertain(
+            w, f"winding number {w_real:.2f} is not an integer: the FRF is too coarse or too noisy near -1"
         )
     stable = w == p_ol
     reason = "" if stable else f"{p_ol - w} closed-loop pole(s) outside the unit circle (W = {w}, P = {p_ol})"

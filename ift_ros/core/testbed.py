@@ -81,23 +81,21 @@ class SimulatedTestbed:
         n = round(d / self.stage.ts_s) + 1
         return np.arange(n, dtype=float) * self.stage.ts_s
 
-    def run(
+    def loop_inputs(
         self,
         *,
         experiment_id: int,
-        kind: str = "nominal",
         u_aux_m: FloatArray | None = None,
         duration_s: float | None = None,
         reference: bool = True,
-    ) -> Trace:
-        """Run one experiment on the tuning reference (or at standstill with ``reference=False``).
+    ) -> LoopInputs:
+        """Everything one experiment feeds the loop (arguments as :meth:`run`): the time grid, the reference and
+        its feedforward with the applied controller, the auxiliary input, and the disturbance realisation.
 
-        Parameters
-        ----------
-        experiment_id : int
-            Selects the disturbance realisation; reusing an id reproduces the experiment exactly.
-        u_aux_m : ndarray, shape (N,), optional
-            Auxiliary input added at the error summation (experiment II uses ``e_I``).
+        Raises
+        ------
+        InvalidParameterError
+            If ``u_aux_m`` has the wrong length or a non-finite sample.
         """
         t = self.time_grid(duration_s)
         n = len(t)
@@ -116,11 +114,34 @@ class SimulatedTestbed:
             r = np.zeros(n)
             u_ff = np.zeros(n)
         v, noise = self.stage.disturbance.realise(n, experiment_id, self.stage.ts_s)
+        return LoopInputs(t, r, u_aux, u_ff, v, noise)
+
+    def run(
+        self,
+        *,
+        experiment_id: int,
+        kind: str = "nominal",
+        u_aux_m: FloatArray | None = None,
+        duration_s: float | None = None,
+        reference: bool = True,
+    ) -> Trace:
+        """Run one experiment on the tuning reference (or at standstill with ``reference=False``).
+
+        Parameters
+        ----------
+        experiment_id : int
+            Selects the disturbance realisation; reusing an id reproduces the experiment exactly.
+        u_aux_m : ndarray, shape (N,), optional
+            Auxiliary input added at the error summation (experiment II uses ``e_I``).
+        """
+        inputs = self.loop_inputs(
+            experiment_id=experiment_id, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+        )
         self.experiments_run += 1
         tr = simulate(
             self.stage.plant,
             self._real,
-            LoopInputs(t, r, u_aux, u_ff, v, noise),
+            inputs,
             ripple=self.stage.ripple,
             cable=self.stage.cable,
             interlocks=self.stage.interlocks,

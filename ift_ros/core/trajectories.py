@@ -112,6 +112,10 @@ class JerkProfile:
         raise InvalidParameterError("phase", name, f"known phases: {[p.name for p in self.phases]}")
 
 
+MAX_SEGMENT_S = 1e4
+"""Longest acceleration segment a trajectory may have (s): anything longer is a unit mistake."""
+
+
 def _accel_segments(v_m_s: float, a_max_m_s2: float, j_max_m_s3: float) -> tuple[list[float], list[float]]:
     """Jerk-limited change of velocity from 0 to ``v`` (sign included): 3 segments +j, 0, -j."""
     for name, val in (("a_max_m_s2", a_max_m_s2), ("j_max_m_s3", j_max_m_s3)):
@@ -125,6 +129,9 @@ def _accel_segments(v_m_s: float, a_max_m_s2: float, j_max_m_s3: float) -> tuple
         ta = 0.0
     else:
         ta = vv / a_max_m_s2 - tj
+    for name, val, dur in (("j_max_m_s3", j_max_m_s3, tj), ("a_max_m_s2", a_max_m_s2, ta)):
+        if not math.isfinite(dur) or dur > MAX_SEGMENT_S:
+            raise InvalidParameterError(name, val, f"too small: the move would take {dur:g} s (> {MAX_SEGMENT_S:g} s)")
     return [tj, ta, tj], [s * j_max_m_s3, 0.0, -s * j_max_m_s3]
 
 

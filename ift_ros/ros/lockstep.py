@@ -16,12 +16,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ift_ros.core.feedforward import feedforward_force
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.simulate import ABORT_FOLLOWING_ERROR, ABORT_FORCE, ABORT_NON_FINITE, ABORT_REASONS, PlantState
 from ift_ros.core.testbed import SimulatedTestbed
 from ift_ros.core.trace import Trace
-from ift_ros.errors import ExperimentAbortedError, InvalidParameterError
+from ift_ros.errors import ExperimentAbortedError
 
 
 class ControlLink:
@@ -97,22 +96,11 @@ def run_lockstep(
     ``on_sample(k, r_m, y_m, e_m, force_n)`` is called after each sample (telemetry, pacing).
     """
     stage = testbed.stage
-    t = testbed.time_grid(duration_s)
+    inputs = testbed.loop_inputs(
+        experiment_id=experiment_id, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+    )
+    t, r, u_aux, u_ff, v, noise = inputs.t_s, inputs.r_m, inputs.u_aux_m, inputs.u_ff_n, inputs.v_m, inputs.noise_m
     n = len(t)
-    if u_aux_m is None:
-        u_aux = np.zeros(n)
-    else:
-        u_aux = np.asarray(u_aux_m, dtype=float)
-        if u_aux.shape != (n,):
-            raise InvalidParameterError("u_aux_m", f"shape {u_aux.shape}", f"must have {n} samples")
-        if not np.all(np.isfinite(u_aux)):
-            raise InvalidParameterError("u_aux_m", "non-finite", "every sample must be finite")
-    if reference:
-        r = testbed.trajectory.sample(t).pos_m
-        u_ff = feedforward_force(testbed.controller, testbed.trajectory, t)
-    else:
-        r, u_ff = np.zeros(n), np.zeros(n)
-    v, noise = stage.disturbance.realise(n, experiment_id, stage.ts_s)
     plant = PlantState(stage.plant, stage.ripple, stage.cable)
     e_lim = stage.interlocks.following_error_limit_m
     f_lim = stage.interlocks.force_limit_n
