@@ -49,14 +49,21 @@ def _batches(bag: Path) -> tuple[list[tuple[int, int]], int, float]:
 
 def real_time(c: GraphClient, seconds: float) -> dict[str, Any]:
     value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.0)
-    c.call(SetParameters, "stage/set_parameters", SetParameters.Request(parameters=[
-        Parameter(name="real_time_factor", value=value)]), 10.0)
+    c.call(
+        SetParameters,
+        "stage/set_parameters",
+        SetParameters.Request(parameters=[Parameter(name="real_time_factor", value=value)]),
+        10.0,
+    )
     start = c.call(StartBag, "recorder/start", StartBag.Request(name=f"bench_rt_{os.getpid()}"), 10.0)
     assert start.success, start.message
     t0 = time.perf_counter()
-    resp = c.call(RunExperiment, "stage/run_experiment",
-                  RunExperiment.Request(experiment_id=777_001, kind="nominal", duration_s=seconds, reference=False),
-                  seconds * 3 + 30.0)
+    resp = c.call(
+        RunExperiment,
+        "stage/run_experiment",
+        RunExperiment.Request(experiment_id=777_001, kind="nominal", duration_s=seconds, reference=False),
+        seconds * 3 + 30.0,
+    )
     wall = time.perf_counter() - t0
     stop = c.call(StopBag, "recorder/stop", StopBag.Request(), 60.0)
     assert resp.success and stop.success, (resp.message, stop.message)
@@ -89,7 +96,9 @@ def flood(c: GraphClient, seconds: float) -> dict[str, Any]:
     sent = 0
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        pub.publish(TelemetryBatch(experiment_id=1, first_index=sent, ts_s=1e-4, r_m=arr, y_m=arr, e_m=arr, force_n=arr))
+        pub.publish(
+            TelemetryBatch(experiment_id=1, first_index=sent, ts_s=1e-4, r_m=arr, y_m=arr, e_m=arr, force_n=arr)
+        )
         sent += 1
         if sent % 50 == 0:
             c.executor.spin_once(timeout_sec=0.0)
@@ -121,20 +130,26 @@ def main() -> int:
     a = p.parse_args()
     set_discovery("LOCALHOST")
     bags = tempfile.mkdtemp(prefix="ift_bench_bags_")
-    with open(os.devnull, "w") as log, Launcher(
-        LaunchOptions(scenario="wafer_stage", domain_id=a.domain_id, bags_dir=bags), out=log
-    ), GraphClient(domain_id=a.domain_id) as c:
+    with (
+        open(os.devnull, "w") as log,
+        Launcher(LaunchOptions(scenario="wafer_stage", domain_id=a.domain_id, bags_dir=bags), out=log),
+        GraphClient(domain_id=a.domain_id) as c,
+    ):
         rt = real_time(c, a.seconds)
         fl = flood(c, a.flood_seconds)
     res = {"real_time": rt, "flood": fl, "bags_dir": bags}
     print(f"real time (10 kHz loop streamed at rtf {rt['achieved_real_time_factor']:.3f}, {a.seconds:g} s):")
-    print(f"  {rt['telemetry_messages']}/{rt['telemetry_expected']} telemetry messages recorded, dropped "
-          f"{rt['dropped']}, in order {rt['in_order']}; {rt['messages_per_s']:.1f} msg/s, {rt['mb_per_s']:.3f} MB/s, "
-          f"{rt['samples_per_s_equivalent']:.0f} samples/s")
+    print(
+        f"  {rt['telemetry_messages']}/{rt['telemetry_expected']} telemetry messages recorded, dropped "
+        f"{rt['dropped']}, in order {rt['in_order']}; {rt['messages_per_s']:.1f} msg/s, {rt['mb_per_s']:.3f} MB/s, "
+        f"{rt['samples_per_s_equivalent']:.0f} samples/s"
+    )
     print(f"flood ({fl['seconds']:.1f} s, 32 kB messages as fast as this process publishes):")
-    print(f"  published {fl['published']}, recorded {fl['recorded']}, dropped {fl['dropped']}, in order "
-          f"{fl['in_order']}; {fl['messages_per_s']:.0f} msg/s, {fl['mb_per_s']:.1f} MB/s, "
-          f"{fl['samples_per_s_equivalent'] / 1e3:.0f} k samples/s equivalent")
+    print(
+        f"  published {fl['published']}, recorded {fl['recorded']}, dropped {fl['dropped']}, in order "
+        f"{fl['in_order']}; {fl['messages_per_s']:.0f} msg/s, {fl['mb_per_s']:.1f} MB/s, "
+        f"{fl['samples_per_s_equivalent'] / 1e3:.0f} k samples/s equivalent"
+    )
     OUT.mkdir(exist_ok=True)
     (OUT / "bench_recorder.json").write_text(json.dumps(res, indent=2))
     return 0 if rt["dropped"] == 0 and fl["dropped"] == 0 else 1
