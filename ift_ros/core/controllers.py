@@ -30,10 +30,10 @@ TWO_PI = 2.0 * math.pi
 
 
 def _finite(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(name, value, "must be a number") from None
+    # A number, not something float() happens to parse: a string "1" would be stored as a string.
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidParameterError(name, value, "must be a number")
+    v = float(value)
     if not math.isfinite(v):
         raise InvalidParameterError(name, value, "must be finite")
     return v
@@ -236,7 +236,11 @@ class ControllerParams:
         """Refuse parameters whose discrete filters are not strictly stable (e.g. a damping so small that the
         poles land on the unit circle in floating point)."""
         sos = realise(self).sos
-        names = ["PID x low-pass (lp_zeta)", None, *[f"notch{i + 1} (zeta_p)" for i in range(len(self.notches))]]
+        names = [
+            "PID x low-pass (fd_hz, fi_hz, lp_f_hz, lp_zeta)",
+            None,
+            *[f"notch{i + 1} (zeta_p)" for i in range(len(self.notches))],
+        ]
         for name, row in zip(names, sos, strict=True):
             if name is None:
                 continue  # the integrator, on z = 1 by design

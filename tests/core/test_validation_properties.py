@@ -28,11 +28,9 @@ anything = st.one_of(
 @settings(max_examples=300, deadline=None)
 def test_pid_values_are_accepted_exactly_when_in_range(kp: Any, fd: Any, fi: Any) -> None:
     def ok(v: Any, hi: float) -> bool:
-        try:
-            x = float(v)
-        except (TypeError, ValueError):
-            return False
-        return math.isfinite(x) and 0.0 < x < hi
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            return False  # strings, None: refused even when float() could parse them
+        return math.isfinite(float(v)) and 0.0 < float(v) < hi
 
     expect = ok(kp, 1e12) and ok(fd, NYQ) and ok(fi, NYQ)
     try:
