@@ -40,11 +40,14 @@ def _finite(name: str, value: float) -> float:
 
 
 def _in_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = True, unit: str = "") -> float:
-    v = _finite(name, value)
+    allowed = f"must lie in {'(' if lo_open else '['}{lo:g}, {hi:g}){unit}"
+    try:
+        v = _finite(name, value)
+    except InvalidParameterError as exc:  # say the range too, not only "must be finite"
+        raise InvalidParameterError(name, value, f"{exc.allowed}; {allowed}") from None
     ok_lo = v > lo if lo_open else v >= lo
     if not ok_lo or not v < hi:
-        bracket = "(" if lo_open else "["
-        raise InvalidParameterError(name, value, f"must lie in {bracket}{lo:g}, {hi:g}){unit}")
+        raise InvalidParameterError(name, value, allowed)
     return v
 
 

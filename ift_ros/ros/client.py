@@ -2,7 +2,8 @@
 """A client of the graph for programs without the ros2 CLI: call ``/tuner/tune`` and follow ``/tuner/progress``.
 
 It uses its own rclpy context (so it can live next to other contexts, e.g. in tests) on an explicit domain, and
-spins its own single-threaded executor in the calling thread; every wait is bounded.
+spins its own single-threaded executor in the calling thread; every wait is bounded, and a tune call ends at once
+(failing) when the tuner dies during the campaign (:class:`~ift_ros.ros.common.Peer`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ift_ros.ros.common import STREAM
+from ift_ros.ros.common import STREAM, Peer
 from ift_ros.ros.errors import GraphError
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
@@ -101,14 +102,22 @@ class GraphClient:
         return True
 
     def call(
-        self, srv_type: Any, name: str, request: Any, timeout_s: float, *, discovery_timeout_s: float = 30.0
+        self,
+        srv_type: Any,
+        name: str,
+        request: Any,
+        timeout_s: float,
+        *,
+        discovery_timeout_s: float = 30.0,
+        peer: Peer | None = None,
     ) -> Any:
         """Call a service and return its response.
 
         Raises
         ------
         GraphError
-            If the service is not discovered within ``discovery_timeout_s`` or does not answer in ``timeout_s``.
+            If the service is not discovered within ``discovery_timeout_s``, does not answer in ``timeout_s``, or
+            ``peer`` (the serving node) dies while the call is pending.
         """
         client = self.node.create_client(srv_type, name)
         try:
@@ -117,9 +126,22 @@ class GraphClient:
                     f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
                 )
             future = client.call_async(request)
-            if not self.spin_until(future.done, timeout_s):
+            watched = [peer.current() if peer is not None else ""]
+
+            def lost() -> bool:
+                if peer is None:
+                    return False
+                if not watched[0]:  # not heard when the call began: watch the first instance heard
+                    watched[0] = peer.current()
+                return peer.gone or (bool(watched[0]) and peer.stale(watched[0]))
+
+            if not self.spin_until(lambda: future.done() or lost(), timeout_s):
                 client.remove_pending_request(future)
                 raise GraphError(f"service {name} did not answer within {timeout_s:g} s")
+            if not future.done():
+                client.remove_pending_request(future)
+                assert peer is not None
+                raise GraphError(f"service {name}: /{peer.name} went away while the call was pending (it died)")
             return future.result()
         finally:
             self.node.destroy_client(client)
@@ -134,11 +156,15 @@ class GraphClient:
     ) -> Tune.Response:
         """Call ``/tuner/tune``; ``on_progress`` gets every ``/tuner/progress`` message meanwhile."""
         sub = None
+        tuner = Peer(self.node, "tuner")
         if on_progress is not None:
             sub = self.node.create_subscription(TuningProgress, "tuner/progress", on_progress, STREAM)
             self.spin_until(lambda: sub.get_publisher_count() > 0, min(discovery_timeout_s, 5.0))
         try:
-            return self.call(Tune, "tuner/tune", request, timeout_s, discovery_timeout_s=discovery_timeout_s)
+            return self.call(
+                Tune, "tuner/tune", request, timeout_s, discovery_timeout_s=discovery_timeout_s, peer=tuner
+            )
         finally:
+            tuner.destroy(self.node)
             if sub is not None:
                 self.node.destroy_subscription(sub)

@@ -8,29 +8,51 @@
   ``/controller/realisation`` with a ``version`` that grows by one per update.
 * Lockstep mode: answers each ``/stage/loop_sample`` (the error) with ``/controller/control`` (the feedback
   force), running the published realisation sample by sample (:class:`~ift_ros.core.simulate.SosState`).
+* Safety gate: the node keeps the last good FRF from the latched ``/orchestrator/frf`` (a malformed one is ignored
+  with a warning). While ``safety.enforce`` is on (default) and an FRF is known, a set that changes the feedback
+  loop (``kp``, ``fd_hz``, ``fi_hz``, ``lp_*``, ``notch_*``) is judged by
+  :func:`~ift_ros.core.safety.check_controller` on it: Nyquist stability always, and ``g <= safety.epsilon_db``
+  for the bound ``safety.sb_db`` when ``safety.check_bound`` is on (default). A set that fails is refused, with
+  the verdict, the modulus margin and ``g`` in the reason; the controller keeps what it had. The tuner's own sets
+  pass the same gate. Plain (unconstrained) IFT needs ``safety.check_bound`` off, set on purpose; stability is
+  checked regardless while ``safety.enforce`` is on.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Sequence
 from typing import Any
 
 from ift_ros_msgs.msg import ControllerParams as ControllerParamsMsg
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
-from ift_ros_msgs.msg import ControlSample, LoopSample
+from ift_ros_msgs.msg import ControlSample, Frf, LoopSample
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.safety import SafetyVerdict, check_controller
 from ift_ros.core.simulate import SosState
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import LATCHED, LOCKSTEP, now_stamp, run_nodes
+from ift_ros.ros.common import LATCHED, LOCKSTEP, announce_alive, now_stamp, run_nodes
+from ift_ros.ros.errors import GraphError
 from ift_ros.ros.tuner_view import controller_view
 
 _ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
+
+SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
+SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
+SB_DB_MAX = 60.0
+EPSILON_DB_MAX = 20.0
+
+
+def _feedback_part(p: ControllerParams) -> tuple[object, ...]:
+    return (p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches)
 
 
 class ControllerNode(Node):
@@ -64,6 +86,32 @@ class ControllerNode(Node):
                     self.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [])])
             else:
                 self.declare_parameter(spec.name, value, desc)
+        d = ParameterDescriptor
+        self.declare_parameter(
+            SAFETY_ENFORCE,
+            True,
+            d(description="judge every feedback change on the last measured FRF (acts once an FRF was received)"),
+        )
+        self.declare_parameter(
+            SAFETY_CHECK_BOUND,
+            True,
+            d(description="the gate also requires g <= safety.epsilon_db (off: stability only, e.g. plain IFT)"),
+        )
+        self.declare_parameter(
+            SAFETY_SB_DB,
+            9.5,
+            d(description=f"the gate's sensitivity bound S_b, dB (0 < sb_db <= {SB_DB_MAX:g})"),
+        )
+        self.declare_parameter(
+            SAFETY_EPSILON_DB,
+            0.5,
+            d(description=f"the gate's accepted violation epsilon, dB (0 <= epsilon_db <= {EPSILON_DB_MAX:g})"),
+        )
+        self._frf: FrequencyResponse | None = None
+        self.refusals = 0
+        """Feedback sets the gate refused (for tests and the log)."""
+        self.frf_ignored = 0
+        """Malformed FRF messages ignored."""
         self._lock = threading.Lock()
         self._checked: tuple[ControllerParams, ControllerRealisation] | None = None
         self._params = params.params_from_values(self._values(), ts_s=self._ts_s)  # overrides validated here
@@ -86,6 +134,8 @@ class ControllerNode(Node):
             self._on_loop_sample,
             LOCKSTEP,
         )
+        self.create_subscription(Frf, "orchestrator/frf", self._on_frf, LATCHED)
+        self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
 
     # -- parameters -----------------------------------------------------------------------------------------
@@ -113,17 +163,82 @@ class ControllerNode(Node):
         self._checked = (cand, realise(cand))
         return self._checked
 
+    @property
+    def frf(self) -> FrequencyResponse | None:
+        """The FRF the safety gate judges on (None until one was received)."""
+        return self._frf
+
+    def _on_frf(self, m: Frf) -> None:
+        try:
+            frf = convert.frf_from_msg(m)
+            if not frf.quantity.startswith("plant"):
+                raise GraphError(f"quantity {frf.quantity!r} is not a plant response")
+        except (IftRosError, ValueError, TypeError) as exc:
+            kept = f"keeping FRF {self._frf.experiment_id}" if self._frf is not None else "no FRF yet"
+            self.frf_ignored += 1
+            self.get_logger().warning(f"ignored FRF message {m.experiment_id}: {exc}; {kept}")
+            return
+        self._frf = frf
+        self.get_logger().info(
+            f"safety gate: FRF {frf.experiment_id} ({frf.f_hz.size} points, {frf.f_hz[0]:g}..{frf.f_hz[-1]:g} Hz)"
+        )
+
+    def _safety_settings(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+        values = {name: self.get_parameter(name).value for name in SAFETY_NAMES}
+        values.update({p.name: p.value for p in changes if p.name in values})
+        return values
+
+    @staticmethod
+    def _check_safety_settings(values: dict[str, Any]) -> str:
+        """Why the gate's settings are invalid ("" when they are fine)."""
+        sb, eps = values[SAFETY_SB_DB], values[SAFETY_EPSILON_DB]
+        if not (isinstance(sb, float) and math.isfinite(sb) and 0.0 < sb <= SB_DB_MAX):
+            return f"{SAFETY_SB_DB}={sb!r} is invalid: must lie in (0, {SB_DB_MAX:g}] dB"
+        if not (isinstance(eps, float) and math.isfinite(eps) and 0.0 <= eps <= EPSILON_DB_MAX):
+            return f"{SAFETY_EPSILON_DB}={eps!r} is invalid: must lie in [0, {EPSILON_DB_MAX:g}] dB"
+        return ""
+
+    def gate(self, cand: ControllerParams, changes: Sequence[Parameter] = ()) -> SafetyVerdict | None:
+        """The safety gate's verdict on ``cand`` (with the gate settings in ``changes`` applied); None when the gate
+        does not act (off, no FRF, or the feedback loop unchanged)."""
+        s = self._safety_settings(changes)
+        frf = self._frf
+        if not s[SAFETY_ENFORCE] or frf is None or _feedback_part(cand) == _feedback_part(self._params):
+            return None
+        bound = SensitivityBound(float(s[SAFETY_SB_DB])) if s[SAFETY_CHECK_BOUND] else None
+        return check_controller(cand, frf, bound=bound, epsilon_db=float(s[SAFETY_EPSILON_DB]))
+
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
-        """Refuse the whole set unless current values plus all changes make a valid controller."""
+        """Refuse the whole set unless current values plus all changes make a valid controller that, if it changes
+        the feedback loop, the safety gate accepts."""
+        if any(p.name in SAFETY_NAMES for p in changes):
+            reason = self._check_safety_settings(self._safety_settings(changes))
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            for p in changes:
+                if p.name in (SAFETY_ENFORCE, SAFETY_CHECK_BOUND) and p.value is False:
+                    self.get_logger().warning(f"{p.name} turned OFF: feedback changes are judged less strictly")
         if not any(p.name in params.NAMES for p in changes):
             return SetParametersResult(successful=True)
         try:
-            self._candidate(changes)
+            cand, _ = self._candidate(changes)
+            verdict = self.gate(cand, changes)
         except IftRosError as exc:
             self.get_logger().warning(f"refused {[p.name for p in changes]}: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         except (TypeError, ValueError) as exc:  # anything the core did not name
             return SetParametersResult(successful=False, reason=f"invalid controller: {exc}")
+        if verdict is not None and not verdict.safe:
+            assert self._frf is not None
+            g = "n/a (safety.check_bound off)" if math.isnan(verdict.g_db) else f"{verdict.g_db:.3f} dB"
+            reason = (
+                f"refused by the safety gate ({SAFETY_ENFORCE} is on): {verdict.reason}; "
+                f"modulus margin {verdict.stability.modulus_margin:.3f}, g = {g}, "
+                f"judged on FRF {self._frf.experiment_id}; the controller keeps version {self._version}"
+            )
+            self.refusals += 1
+            self.get_logger().warning(f"refused {[p.name for p in changes]}: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _on_applied(self, changes: list[Parameter]) -> None:

@@ -8,8 +8,12 @@ otherwise) set for it. Their output is forwarded line by line, prefixed ``[stage
 
 Ready means every service of the graph is visible from a probe node on the same domain; the time it took is
 printed. On SIGINT or SIGTERM the launcher sends SIGINT to every node, waits, then escalates to SIGTERM and
-SIGKILL, and exits 0; if a node dies on its own it stops the rest and exits 1. A node whose launcher is gone
-(even killed with SIGKILL) notices within half a second and shuts down (see
+SIGKILL, and exits 0. A node that dies on its own is restarted if it is in ``restart`` (default: the recorder
+only; ``--restart stage`` etc. adds others), at most ``max_restarts`` times each, with the log line
+``[launch] recorder died (exit -9); restarted (pid 1234)``; the other nodes keep running (a restarted stage
+gets the controller in force from the latched realisation). Any other death, or one past the restart budget,
+stops the rest and exits 1, except the recorder's: without it the graph goes on, unrecorded, and says so. A node
+whose launcher is gone (even killed with SIGKILL) notices within half a second and shuts down (see
 :func:`ift_ros.ros.common.start_parent_watchdog`).
 """
 
@@ -76,6 +80,13 @@ class LaunchOptions:
         Start the ``/recorder`` (every campaign is recorded into a bag); in single-process mode it joins the graph.
     bags_dir : str
         Where the recorder puts bags ("" = the repository's ``bags/``).
+    static_peers : str
+        ``ROS_STATIC_PEERS`` for the nodes (``;``-separated hosts), given on purpose; "" keeps the environment's,
+        except with ``LOCALHOST`` discovery, where an inherited one is dropped.
+    restart : tuple of str
+        Children restarted when they die on their own (names from :data:`NODES`, ``recorder``, or ``graph``).
+    max_restarts : int
+        Restarts per child before the launcher gives up on it.
     """
 
     scenario: str = "wafer_stage"
@@ -89,6 +100,9 @@ class LaunchOptions:
     ros_args: list[str] = field(default_factory=list)
     record: bool = True
     bags_dir: str = ""
+    static_peers: str = ""
+    restart: tuple[str, ...] = (RECORDER,)
+    max_restarts: int = 3
 
 
 class Launcher:
@@ -108,12 +122,20 @@ class Launcher:
             raise ValueError(f"discovery {options.discovery!r}: must be one of {DISCOVERY_RANGES}")
         if not 0 <= options.domain_id <= 232:
             raise ValueError(f"domain_id {options.domain_id}: must be in 0..232")
+        unknown = [n for n in options.restart if n not in (*NODES, RECORDER, "graph")]
+        if unknown:
+            raise ValueError(f"restart {unknown}: must be among {(*NODES, RECORDER, 'graph')}")
+        if options.max_restarts < 0:
+            raise ValueError(f"max_restarts {options.max_restarts}: must be >= 0")
         self.options = options
         self.out = out or sys.stdout
         self.children: dict[str, subprocess.Popen[bytes]] = {}
         self._readers: list[threading.Thread] = []
         self._out_lock = threading.Lock()
         self.time_to_ready_s = float("nan")
+        self.restarts: dict[str, int] = {}
+        """Child name -> how often it was restarted."""
+        self._given_up: set[str] = set()
         self._stopping = False
         self._t_start = time.monotonic()
 
@@ -143,7 +165,9 @@ class Launcher:
         )
         env.pop("ROS_LOCALHOST_ONLY", None)
         if o.discovery.upper() == "LOCALHOST":
-            env.pop("ROS_STATIC_PEERS", None)
+            env.pop("ROS_STATIC_PEERS", None)  # a stray shell setting must not open the graph
+        if o.static_peers:
+            env["ROS_STATIC_PEERS"] = o.static_peers
         return env
 
     def commands(self) -> dict[str, list[str]]:
@@ -177,30 +201,58 @@ class Launcher:
         env = self.env()
         o = self.options
         self._t_start = time.monotonic()
+        peers = env.get("ROS_STATIC_PEERS", "")
         self.say(
             f"scenario {o.scenario}, loop mode {o.loop_mode}, domain {o.domain_id}, discovery {o.discovery.upper()}"
+            + (f", static peers {peers}" if peers else "")
             + (", single process" if o.single_process else "")
         )
         for name, cmd in self.commands().items():
-            proc = subprocess.Popen(
-                cmd,
-                env=env,
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-                text=True,
-                bufsize=1,
-            )
-            self.children[name] = proc  # type: ignore[assignment]
-            reader = threading.Thread(target=self._forward, args=(name, proc.stdout), daemon=True, name=f"log-{name}")
-            reader.start()
-            self._readers.append(reader)
+            proc = self._spawn(name, cmd, env)
             self.say(f"started {name} (pid {proc.pid})")
 
+    def _spawn(self, name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
+        proc = subprocess.Popen(
+            cmd,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            text=True,
+            bufsize=1,
+        )
+        self.children[name] = proc  # type: ignore[assignment]
+        reader = threading.Thread(target=self._forward, args=(name, proc.stdout), daemon=True, name=f"log-{name}")
+        reader.start()
+        self._readers.append(reader)
+        return proc
+
     def dead(self) -> list[str]:
-        """Children that have exited."""
-        return [name for name, p in self.children.items() if p.poll() is not None]
+        """Children that have exited (a recorder the launcher gave up on is not counted)."""
+        return [name for name, p in self.children.items() if p.poll() is not None and name not in self._given_up]
+
+    def supervise_once(self) -> str:
+        """Handle children that died on their own: restart those in ``restart`` within the budget.
+
+        Returns the name of a child whose death ends the graph ("" if none).
+        """
+        for name in self.dead():
+            code = self.children[name].returncode
+            budget = self.options.max_restarts
+            if name in self.options.restart and self.restarts.get(name, 0) < budget:
+                self.restarts[name] = self.restarts.get(name, 0) + 1
+                proc = self._spawn(name, self.commands()[name], self.env())
+                self.say(f"{name} died (exit {code}); restarted (pid {proc.pid})")
+            elif name == RECORDER:
+                self._given_up.add(name)
+                why = f"already restarted {budget} times" if name in self.options.restart else "restart is off"
+                self.say(f"{name} died (exit {code}); not restarted ({why}): campaigns are no longer recorded")
+            else:
+                if name in self.options.restart:
+                    self.say(f"{name} died (exit {code}); not restarted (already restarted {budget} times)")
+                return name
+        return ""
 
     def wait_ready(self, timeout_s: float | None = None) -> float:
         """Wait until every service in :attr:`services` is visible on the domain; returns the time since
@@ -304,9 +356,9 @@ class Launcher:
                     self.say(f"start failed: {exc}")
                     code = 1
             while not stop.is_set() and code == 0:
-                dead = self.dead()
-                if dead:
-                    self.say(f"{', '.join(dead)} exited unexpectedly (code {self.children[dead[0]].returncode})")
+                fatal = self.supervise_once()
+                if fatal:
+                    self.say(f"{fatal} exited unexpectedly (code {self.children[fatal].returncode})")
                     code = 1
                     break
                 stop.wait(0.2)
@@ -336,6 +388,12 @@ def parser() -> argparse.ArgumentParser:
         choices=DISCOVERY_RANGES,
         help="ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST: only this host)",
     )
+    p.add_argument(
+        "--static-peers",
+        default="",
+        metavar="HOSTS",
+        help="ROS_STATIC_PEERS for the nodes, ';'-separated: these hosts can discover the graph too",
+    )
     p.add_argument("--real-time-factor", type=float, default=0.0, help="stage pacing: 0 = as fast as possible")
     p.add_argument("--ready-timeout", type=float, default=60.0, help="s (default 60)")
     p.add_argument("--no-record", action="store_true", help="do not start the /recorder (campaigns are not bagged)")
@@ -343,11 +401,26 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "-p", "--param", action="append", default=[], metavar="NAME:=VALUE", help="extra ROS parameter for every node"
     )
+    p.add_argument(
+        "--restart",
+        action="append",
+        metavar="NODE",
+        choices=(*NODES, RECORDER, "graph", "none"),
+        help="restart NODE when it dies (repeatable; default: recorder only; 'none': no restarts)",
+    )
+    p.add_argument("--max-restarts", type=int, default=3, help="restarts per node (default 3)")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``scripts/launch.py``: run the graph in the foreground."""
+    """``scripts/launch.py``: run the graph in the foreground.
+
+    Started by a supervisor that sets ``IFT_ROS_PARENT_PID`` to its own pid (the tests do), the launcher stops the
+    graph when that process is gone, so no graph outlives a killed test run.
+    """
+    from ift_ros.ros.common import start_parent_watchdog
+
+    start_parent_watchdog()
     a = parser().parse_args(argv)
     extra = [x for v in a.param for x in ("-p", v)]
     try:
@@ -363,6 +436,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ros_args=extra,
                 record=not a.no_record,
                 bags_dir=a.bags_dir,
+                static_peers=a.static_peers,
+                restart=tuple(n for n in (a.restart or [RECORDER]) if n != "none"),
+                max_restarts=a.max_restarts,
             )
         )
     except ValueError as exc:

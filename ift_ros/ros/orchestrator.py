@@ -8,11 +8,17 @@ Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
   sequenced by :func:`ift_ros.core.executor.ift_triple`.
 * ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
   (:func:`ift_ros.core.frf.excitation`), the plant FRF estimated from its trace
-  (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf``.
+  (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf`` (the
+  controller's safety gate judges manual changes on it).
+
+Requests are checked before anything runs (durations, amplitudes, experiment ids; the answer names the field and
+its range). A stage that dies during an experiment is noticed within about a second (:class:`~ift_ros.ros.common.Peer`),
+one that hangs after ``timeout_s``; either way the request fails and the orchestrator keeps serving.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Sequence
 from typing import Any
@@ -27,10 +33,14 @@ from ift_ros.core.executor import ift_triple
 from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
-from ift_ros.errors import ExperimentAbortedError, IftRosError
+from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, call, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import LATCHED, Peer, announce_alive, call, now_stamp, run_nodes, threaded
 from ift_ros.ros.tuner_view import orchestrator_view
+
+MAX_EXPERIMENT_ID = 2**64 - 1
+FRF_SETTLE_S = 0.1
+"""The FRF estimate discards this much of the excitation experiment (:func:`estimate_plant_frf`'s default), s."""
 
 
 class _StageRunner:
@@ -65,9 +75,27 @@ class OrchestratorNode(Node):
             ),
         )
         self._view = orchestrator_view(scenario)
+        frf = self._view.frf
+        self.declare_parameter(
+            "max_frf_duration_s",
+            max(60.0, frf.duration_s),
+            ParameterDescriptor(
+                description="longest FRF experiment a request may ask for, s",
+                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=3600.0, step=0.0)],
+            ),
+        )
+        self.declare_parameter(
+            "max_frf_amplitude_m",
+            10.0 * frf.amplitude_m,
+            ParameterDescriptor(
+                description="largest FRF excitation RMS a request may ask for, m (default 10x the scenario's)",
+                floating_point_range=[FloatingPointRange(from_value=1e-12, to_value=1.0, step=0.0)],
+            ),
+        )
         self._sequence = threading.Lock()
         group = ReentrantCallbackGroup()  # the stage's answers must not wait for the service task awaiting them
         self._stage = self.create_client(RunExperiment, "stage/run_experiment", callback_group=group)
+        self._stage_peer = Peer(self, "stage", callback_group=group)
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
             RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
@@ -76,6 +104,7 @@ class OrchestratorNode(Node):
             RunIftTriple, "~/run_ift_triple", threaded(self, self._on_run_ift_triple), callback_group=group
         )
         self.create_service(IdentifyFrf, "~/identify_frf", threaded(self, self._on_identify_frf), callback_group=group)
+        self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {self._view.name}: FRF {self._view.frf}")
 
     @property
@@ -110,7 +139,9 @@ class OrchestratorNode(Node):
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         try:
-            resp = call(self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0))
+            resp = call(
+                self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0), peer=self._stage_peer
+            )
         except IftRosError as exc:
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
         if not resp.success:
@@ -120,8 +151,32 @@ class OrchestratorNode(Node):
     def identify_frf(
         self, *, experiment_id: int, duration_s: float = 0.0, amplitude_m: float = 0.0, controller_version: int = 0
     ) -> FrequencyResponse:
-        """The FRF experiment of :meth:`ift_ros.core.executor.InProcessExecutor.identify_frf`, on the stage."""
+        """The FRF experiment of :meth:`ift_ros.core.executor.InProcessExecutor.identify_frf`, on the stage.
+
+        Raises
+        ------
+        InvalidParameterError
+            For a duration or amplitude out of range (nothing runs).
+        ExperimentAbortedError
+            When the stage refuses or aborts the experiment.
+        """
         s = self._view.frf
+        shortest = FRF_SETTLE_S + 4.0 / s.resolution_hz + self._view.ts_s  # 4 Welch segments after settling
+        longest = float(self.get_parameter("max_frf_duration_s").value)
+        if not (duration_s == 0.0 or (math.isfinite(duration_s) and shortest <= duration_s <= longest)):
+            raise InvalidParameterError(
+                "duration_s",
+                duration_s,
+                f"must lie in [{shortest:g}, {longest:g}] s for a {s.resolution_hz:g} Hz resolution "
+                f"(0 = the scenario's {s.duration_s:g} s)",
+            )
+        largest = float(self.get_parameter("max_frf_amplitude_m").value)
+        if not (amplitude_m == 0.0 or (math.isfinite(amplitude_m) and 0.0 < amplitude_m <= largest)):
+            raise InvalidParameterError(
+                "amplitude_m",
+                amplitude_m,
+                f"must lie in (0, {largest:g}] m (0 = the scenario's {s.amplitude_m:g} m; max_frf_amplitude_m)",
+            )
         duration = duration_s or s.duration_s
         n = round(duration / self._view.ts_s) + 1
         d = excitation(
@@ -156,6 +211,16 @@ class OrchestratorNode(Node):
         return stage_resp
 
     def _on_run_ift_triple(self, req: RunIftTriple.Request, resp: RunIftTriple.Response) -> RunIftTriple.Response:
+        if int(req.first_experiment_id) > MAX_EXPERIMENT_ID - 2:
+            resp.success = False
+            resp.message = str(
+                InvalidParameterError(
+                    "first_experiment_id",
+                    int(req.first_experiment_id),
+                    f"must be <= {MAX_EXPERIMENT_ID - 2} (ids +1, +2)",
+                )
+            )
+            return resp
         with self._sequence:
             try:
                 traces = ift_triple(_StageRunner(self, int(req.controller_version)), int(req.first_experiment_id))

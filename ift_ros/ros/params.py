@@ -69,6 +69,16 @@ SPECS: tuple[ParamSpec, ...] = (
 """Every controller parameter, in declaration order."""
 
 NAMES = tuple(s.name for s in SPECS)
+
+FEEDBACK_NAMES = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta", *NOTCH_FIELDS)
+"""The parameters of the feedback loop: a set that changes one of them passes the controller's safety gate."""
+
+SAFETY_ENFORCE = "safety.enforce"
+SAFETY_CHECK_BOUND = "safety.check_bound"
+SAFETY_SB_DB = "safety.sb_db"
+SAFETY_EPSILON_DB = "safety.epsilon_db"
+SAFETY_NAMES = (SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB)
+"""The controller's safety-gate parameters (see :mod:`ift_ros.ros.controller`)."""
 _KIND = {s.name: s.kind for s in SPECS}
 
 Value = float | bool | list[float]

@@ -8,7 +8,10 @@ kept, so a bag opened later still starts with the controller, its realisation an
 
 Services: ``/recorder/start`` (``ift_ros_msgs/srv/StartBag``) opens a bag, ``/recorder/stop`` (``StopBag``)
 closes it and returns per-topic counts. Bag names are confined to ``bags_dir`` (a plain name: letters, digits,
-``_ . -``); a bag elsewhere needs an explicit absolute ``path``. Writing happens in a worker thread fed by a
+``_ . -``); a bag elsewhere needs an explicit absolute ``path``. A bag started with an ``owner`` (the tuner names
+itself) is closed properly if the owner dies before stopping it (its ``~/alive`` liveliness is lost), so a killed
+tuner leaves a whole bag and the recorder free for the next campaign. The nodes' ``~/alive`` heartbeats are not
+recorded. Writing happens in a worker thread fed by a
 queue, so the executor only copies bytes; messages that arrive while the queue is full are counted as dropped.
 """
 
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import math
 import queue
 import re
 import threading
@@ -31,8 +35,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError
-from ift_ros.ros.common import run_nodes, threaded
+from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, guarded, run_nodes, threaded
 
+COMPRESSIONS = ("zstd", "lz4", "none")
+NOT_RECORDED = (
+    "/rosout",
+    *(f"/{n}/{ALIVE_TOPIC}" for n in ("stage", "controller", "orchestrator", "tuner", "recorder")),
+)
+"""Default ``exclude``: the log, and the nodes' ``~/alive`` heartbeats."""
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 _REPO = Path(__file__).resolve().parents[2]
 DEFAULT_BAGS_DIR = _REPO / "bags" if (_REPO / "pyproject.toml").is_file() else Path.cwd() / "bags"
@@ -79,7 +89,7 @@ class RecorderNode(Node):
         self.declare_parameter("discovery_period_s", 0.2)
         self.declare_parameter("flush_interval_s", 0.5)
         self.declare_parameter("queue_size", 10000)
-        self.declare_parameter("exclude", ["/rosout"])
+        self.declare_parameter("exclude", list(NOT_RECORDED))
         self.declare_parameter("quiet_s", 0.3)
         self.declare_parameter("quiet_timeout_s", 5.0)
         self._last_rx = time.monotonic()
@@ -87,6 +97,10 @@ class RecorderNode(Node):
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._writer: BagWriter | None = None
+        self._owner: Peer | None = None  # who started the bag being recorded
+        self._owner_instance = ""  # which process instance of it
+        self._peers: dict[str, Peer] = {}  # one heartbeat watch per owner name, kept (a handful at most)
+        self._stop_lock = threading.Lock()  # one stop at a time: a service call, or the owner's death
         self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(
             maxsize=int(self.get_parameter("queue_size").value)
         )
@@ -97,10 +111,56 @@ class RecorderNode(Node):
         from ift_ros_msgs.srv import StartBag, StopBag
 
         group = ReentrantCallbackGroup()  # stopping waits for messages, which must keep arriving meanwhile
-        self.create_service(StartBag, "/recorder/start", self._on_start, callback_group=group)
+        self._group = group
+        self.add_on_set_parameters_callback(self._on_set)
+        self.create_service(StartBag, "/recorder/start", guarded(self, self._on_start), callback_group=group)
         self.create_service(StopBag, "/recorder/stop", threaded(self, self._on_stop), callback_group=group)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
+        self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()
+        self._alive = announce_alive(self)
+        self.get_logger().info(f"ready: bags under {self.get_parameter('bags_dir').value} (idle until /recorder/start)")
+
+    @staticmethod
+    def _on_set(changes: list[Any]) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in changes:
+            v = p.value
+            if p.name == "compression" and v not in COMPRESSIONS:
+                return SetParametersResult(successful=False, reason=f"compression={v!r}: must be one of {COMPRESSIONS}")
+            if p.name in ("flush_interval_s", "quiet_s", "quiet_timeout_s") and not (
+                isinstance(v, float) and math.isfinite(v) and 0.0 <= v <= 600.0
+            ):
+                return SetParametersResult(successful=False, reason=f"{p.name}={v!r}: must lie in [0, 600] s")
+            if p.name in ("queue_size", "discovery_period_s"):
+                return SetParametersResult(successful=False, reason=f"{p.name} is read at start-up only")
+            if p.name == "bags_dir":  # bag names are confined to it; moving it is a start-up decision
+                return SetParametersResult(
+                    successful=False,
+                    reason="bags_dir is fixed at start-up (launch.py --bags-dir); StartBag.path records elsewhere",
+                )
+        return SetParametersResult(successful=True)
+
+    def _watch_owner(self) -> None:
+        """Close the bag, in a worker thread, when the node that started it has died."""
+        owner = self._owner
+        if owner is None or self._writer is None:
+            return
+        if not self._owner_instance:  # adopt the owner's instance when its first heartbeat arrives
+            self._owner_instance = owner.current()
+            return
+        if not owner.stale(self._owner_instance):
+            return
+        self._owner = None
+        self.get_logger().warning(f"/{owner.name}, which started {self._writer.directory}, is gone: closing the bag")
+        threading.Thread(target=self._stop_quietly, daemon=True, name="recorder-orphan-stop").start()
+
+    def _stop_quietly(self) -> None:
+        try:
+            self.stop_bag()
+        except (IftRosError, OSError) as exc:
+            self.get_logger().error(f"could not close the bag: {exc}")
 
     # -- discovery ------------------------------------------------------------------------------------------
     def _discover(self) -> None:
@@ -170,8 +230,11 @@ class RecorderNode(Node):
             w.add_topic(topic, msgtype, offered)
 
     # -- services -------------------------------------------------------------------------------------------
-    def start_bag(self, name: str = "", path: str = "") -> BagWriter:
-        """Open a bag (closing none: a bag must be stopped first). Returns its writer."""
+    def start_bag(self, name: str = "", path: str = "", owner: str = "") -> BagWriter:
+        """Open a bag (closing none: a bag must be stopped first). Returns its writer.
+
+        With ``owner`` (a node name such as ``/tuner``), the bag is closed when that node dies.
+        """
         if self._writer is not None:
             raise BagError(f"already recording into {self._writer.directory}; stop it first")
         name = name or datetime.now(UTC).strftime("ift_%Y%m%d_%H%M%S_%f")
@@ -187,7 +250,11 @@ class RecorderNode(Node):
                 self._ensure_topic(w, topic)
                 w.write(topic, t_ns, data)
             self._writer = w
-        self.get_logger().info(f"recording into {directory}")
+        if owner:
+            self._owner = self._peers.get(owner) or Peer(self, owner, callback_group=self._group)
+            self._peers[owner] = self._owner
+            self._owner_instance = self._owner.current()
+        self.get_logger().info(f"recording into {directory}" + (f" for {owner}" if owner else ""))
         return w
 
     def stop_bag(self) -> tuple[BagWriter, dict[str, int]]:
@@ -197,23 +264,25 @@ class RecorderNode(Node):
         final experiment's telemetry, the last progress) may still be in flight when the tuner asks to stop.
         Returns the writer and its per-topic counts.
         """
-        if self._writer is None:
-            raise BagError("no bag is being recorded")
-        quiet = float(self.get_parameter("quiet_s").value)
-        deadline = time.monotonic() + float(self.get_parameter("quiet_timeout_s").value)
-        while time.monotonic() - self._last_rx < quiet and time.monotonic() < deadline:
-            time.sleep(0.02)
-        self._queue.join()
-        with self._lock:
-            w, self._writer = self._writer, None
-            w.close()
+        with self._stop_lock:
+            if self._writer is None:
+                raise BagError("no bag is being recorded")
+            quiet = float(self.get_parameter("quiet_s").value)
+            deadline = time.monotonic() + float(self.get_parameter("quiet_timeout_s").value)
+            while time.monotonic() - self._last_rx < quiet and time.monotonic() < deadline:
+                time.sleep(0.02)
+            self._queue.join()
+            with self._lock:
+                w, self._writer = self._writer, None
+                w.close()
+            self._owner = None
         counts = {t: info.message_count for t, info in w.topics.items()}
         self.get_logger().info(f"closed {w.directory}: {sum(counts.values())} messages on {len(counts)} topics")
         return w, counts
 
     def _on_start(self, request: Any, response: Any) -> Any:
         try:
-            w = self.start_bag(request.name, request.path)
+            w = self.start_bag(request.name, request.path, request.owner)
         except (IftRosError, OSError) as exc:
             response.success, response.message = False, str(exc)
             return response

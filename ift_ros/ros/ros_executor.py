@@ -8,7 +8,8 @@ experiment, so the stage never runs an experiment with a stale controller. It ha
 only the trajectory the tuner commands.
 
 Every method blocks the calling thread (the tune service's worker) with bounded waits; the answers are
-delivered by the node's executor thread.
+delivered by the node's executor thread. A call ends at once, failing, when the orchestrator or the controller
+dies meanwhile (:class:`~ift_ros.ros.common.Peer`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import LATCHED, call
+from ift_ros.ros.common import LATCHED, Peer, call
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
 
 
@@ -73,6 +74,8 @@ class RosExecutor:
         self._set = node.create_client(
             SetParametersAtomically, "controller/set_parameters_atomically", callback_group=g
         )
+        self.orchestrator = Peer(node, "orchestrator", callback_group=g)
+        self.controller = Peer(node, "controller", callback_group=g)
         self._cond = threading.Condition()
         self._latest: tuple[int, ControllerParams] | None = None
         node.create_subscription(
@@ -126,7 +129,7 @@ class RosExecutor:
             before = self._latest[0] if self._latest is not None else 0
         req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
         t0 = time.monotonic()
-        result = call(self._set, req, self.apply_timeout_s).result
+        result = call(self._set, req, self.apply_timeout_s, peer=self.controller).result
         if not result.successful:
             raise ControllerRefusedError(f"the controller refused the parameters: {result.reason}")
         left = max(self.apply_timeout_s - (time.monotonic() - t0), 0.0)
@@ -146,15 +149,16 @@ class RosExecutor:
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         self.experiment_ids.append(experiment_id)
-        resp = call(self._run, req, self.timeout_s)
+        resp = call(self._run, req, self.timeout_s, peer=self.orchestrator)
         if not resp.success:
-            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {resp.message}")
+            what = f"experiment {experiment_id} ({kind})"
+            raise ExperimentAbortedError(resp.message if resp.message.startswith(what) else f"{what}: {resp.message}")
         return self._check(convert.trace_from_msg(resp.trace), f"experiment {experiment_id} ({kind})")
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
         req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
-        resp = call(self._triple, req, 3 * self.timeout_s)
+        resp = call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
         if not resp.success:
             raise ExperimentAbortedError(
                 f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}: {resp.message}"
@@ -165,7 +169,7 @@ class RosExecutor:
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
         self.experiment_ids.append(experiment_id)
-        resp = call(self._frf, req, self.timeout_s)
+        resp = call(self._frf, req, self.timeout_s, peer=self.orchestrator)
         if not resp.success:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")
         return convert.frf_from_msg(resp.frf)

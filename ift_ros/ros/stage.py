@@ -5,12 +5,20 @@
   the ``/controller`` node published (re-loaded whenever it changes; a request may name the version it needs
   and the stage waits for it), returns the trace and publishes it on ``/stage/trace``.
 * ``/stage/telemetry`` (``TelemetryBatch``): the loop's samples in batches of ``telemetry_batch``, for viewing.
-* ``/stage/reset`` (``ResetStage``): a fresh testbed with the controller in force.
+* ``/stage/reset`` (``ResetStage``): a fresh testbed with the controller in force; leaves the safe state.
+
+Interlocks, like a real stage's: ``|e|`` above the following-error limit, ``|F|`` above the actuator limit, or a
+non-finite value in the loop (and, in lockstep mode, a controller that stops answering) aborts the experiment.
+The trace ends before the offending sample (nothing non-finite is ever published), the response is
+``success: false`` with the reason, and the stage goes to its **safe state**: it refuses every experiment, saying
+why, until ``/stage/reset`` is called.
 
 Parameters: ``scenario`` (read-only), ``loop_mode`` (``embedded``: the loop runs here, compiled, like a real-time
 servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
 ``real_time_factor`` (0: as fast as possible; 1: the 10 kHz loop paced to the wall clock; the achieved
-factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``.
+factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``,
+``max_duration_s`` (longest experiment a request may ask for), ``interlocks.following_error_limit_m`` and
+``interlocks.force_limit_n`` (default: the scenario's machine limits; they can be tightened, never raised).
 """
 
 from __future__ import annotations
@@ -32,14 +40,21 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ift_ros.core.scenario import Scenario, load_scenario
+from ift_ros.core.simulate import Interlocks
 from ift_ros.core.trace import Trace
-from ift_ros.errors import IftRosError
+from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, TELEMETRY, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, TELEMETRY, announce_alive, now_stamp, run_nodes, threaded
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.lockstep import ControlLink, run_lockstep
 
 LOOP_MODES = ("embedded", "lockstep")
+MAX_KIND_CHARS = 64
+INTERLOCK_PARAMS = {
+    "interlocks.following_error_limit_m": "following_error_limit_m",
+    "interlocks.force_limit_n": "force_limit_n",
+}
+"""Stage parameter -> :class:`~ift_ros.core.simulate.Interlocks` field."""
 
 
 class _Pacer:
@@ -100,9 +115,29 @@ class StageNode(Node):
                 floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0, step=0.0)],
             ),
         )
-        self.add_on_set_parameters_callback(self._on_set)
+        self.declare_parameter(
+            "max_duration_s",
+            60.0,
+            d(
+                description="longest experiment a request may ask for, s (a 60 s trace is ~50 MB)",
+                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0, step=0.0)],
+            ),
+        )
         self._scenario: Scenario = load_scenario(scenario)
+        self._machine_limits = self._scenario.stage.interlocks
+        for name, attr in INTERLOCK_PARAMS.items():
+            self.declare_parameter(
+                name,
+                float(getattr(self._machine_limits, attr)),
+                d(
+                    description=f"interlock: abort above this, {'m' if name.endswith('_m') else 'N'}; "
+                    f"0 < value <= the scenario's {getattr(self._machine_limits, attr):g} (tighten only)"
+                ),
+            )
+        self.add_on_set_parameters_callback(self._on_set)
         self._testbed = self._scenario.testbed()
+        self._apply_interlocks()
+        self._fault = ""  # why the stage is in its safe state ("" = it is not)
         # load the compiled loop now (numba's cache), not in the first experiment: a target boots before it serves
         self._scenario.testbed().run(experiment_id=0, kind="warm-up", duration_s=10 * self._testbed.stage.ts_s)
         self._version = 0  # no realisation from the controller yet
@@ -134,6 +169,7 @@ class StageNode(Node):
             RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
+        self._alive = announce_alive(self)
         self.get_logger().info(
             f"scenario {self._scenario.name} ({self._scenario.source}), loop_mode={self._param('loop_mode')}, "
             f"real_time_factor={self._param('real_time_factor')}"
@@ -142,8 +178,7 @@ class StageNode(Node):
     def _param(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    @staticmethod
-    def _on_set(changes: list[Parameter]) -> SetParametersResult:
+    def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
         for p in changes:
             if p.name == "loop_mode" and p.value not in LOOP_MODES:
                 return SetParametersResult(
@@ -153,7 +188,36 @@ class StageNode(Node):
                 isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0
             ):
                 return SetParametersResult(successful=False, reason=f"real_time_factor={p.value!r}: must be >= 0")
+            if p.name in INTERLOCK_PARAMS:
+                machine = float(getattr(self._machine_limits, INTERLOCK_PARAMS[p.name]))
+                v = p.value
+                if isinstance(v, bool) or not isinstance(v, float) or not 0.0 < v <= machine:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"{p.name}={v!r}: must lie in (0, {machine:g}] (the scenario's machine limit; "
+                        "interlocks can be tightened, never raised)",
+                    )
         return SetParametersResult(successful=True)
+
+    def _apply_interlocks(self) -> None:
+        """Put the interlock parameters into the testbed (called with the testbed idle)."""
+        limits = Interlocks(**{attr: float(self._param(name)) for name, attr in INTERLOCK_PARAMS.items()})
+        self._testbed.stage = replace(self._testbed.stage, interlocks=limits)
+
+    @property
+    def fault(self) -> str:
+        """Why the stage is in its safe state ("" when it is not)."""
+        return self._fault
+
+    def _check_request(self, kind: str, duration_s: float) -> None:
+        """Refuse a request the stage cannot run, naming the field and its allowed range."""
+        if not 1 <= len(kind) <= MAX_KIND_CHARS:
+            raise InvalidParameterError("kind", kind, f"must have 1..{MAX_KIND_CHARS} characters")
+        longest = float(self._param("max_duration_s"))
+        if not (math.isfinite(duration_s) and 0.0 <= duration_s <= longest):
+            raise InvalidParameterError(
+                "duration_s", duration_s, f"must lie in [0, {longest:g}] s (0 = the trajectory's; max_duration_s)"
+            )
 
     # -- controller -----------------------------------------------------------------------------------------
     @property
@@ -202,15 +266,25 @@ class StageNode(Node):
         IftRosError
             Bad input (``InvalidParameterError``), missing controller (``GraphError``), lockstep timeout.
         """
+        self._check_request(kind, 0.0 if duration_s is None else duration_s)
         with self._cond:
+            if self._fault:
+                raise ExperimentAbortedError(
+                    f"the stage is in its safe state ({self._fault}); call /stage/reset (ResetStage) first"
+                )
             self._wait_version(controller_version)
+            self._apply_interlocks()
             mode = self._param("loop_mode")
             rtf = float(self._param("real_time_factor"))
             batch = int(self._param("telemetry_batch"))
             ts = self._testbed.stage.ts_s
             pacer = _Pacer(ts, rtf)
             if mode == "lockstep":
-                trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
+                try:
+                    trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
+                except ExperimentAbortedError as exc:  # the controller stopped answering: trip, like a servo
+                    self._trip(f"experiment {experiment_id} ({kind}) aborted: {exc}")
+                    raise
             else:
                 trace = self._testbed.run(
                     experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
@@ -228,7 +302,14 @@ class StageNode(Node):
                         trace.force_n[i0:i1],
                     )
             wall = time.perf_counter() - pacer.t0
+            if not trace.ok:
+                self._trip(f"experiment {experiment_id} ({kind}) aborted: {trace.message}")
             return replace(trace, controller_version=self._version), wall
+
+    def _trip(self, reason: str) -> None:
+        """Enter the safe state (with ``self._cond`` held): no experiment runs until ``/stage/reset``."""
+        self._fault = reason
+        self.get_logger().error(f"INTERLOCK: {reason}; safe state until /stage/reset")
 
     def _run_lockstep(
         self,
@@ -298,12 +379,13 @@ class StageNode(Node):
 
     def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
         u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
+        duration = float(req.duration_s)
         try:
             trace, wall = self.run(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
                 u_aux_m=u_aux,
-                duration_s=float(req.duration_s) or None,
+                duration_s=duration if duration != 0.0 else None,
                 reference=bool(req.reference),
                 controller_version=int(req.controller_version),
             )
@@ -319,7 +401,11 @@ class StageNode(Node):
         resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
         self.last_real_time_factor = resp.real_time_factor
         resp.success = trace.ok
-        resp.message = trace.message if not trace.ok else f"{len(trace)} samples"
+        resp.message = (
+            f"{len(trace)} samples"
+            if trace.ok
+            else f"aborted: {trace.message}; the stage is in its safe state until /stage/reset"
+        )
         self.get_logger().info(
             f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
             f"{wall:.3f} s, real-time factor {resp.real_time_factor:.3g}, controller v{trace.controller_version}"
@@ -333,7 +419,13 @@ class StageNode(Node):
             if self._version:
                 fresh.apply(self._testbed.controller, self._testbed.realisation)
             self._testbed = fresh
-        resp.success, resp.message = True, f"stage reset (controller realisation {self._version or 'none'})"
+            self._apply_interlocks()
+            cleared, self._fault = self._fault, ""
+        resp.success = True
+        resp.message = f"stage reset (controller realisation {self._version or 'none'})" + (
+            f"; left the safe state ({cleared})" if cleared else ""
+        )
+        self.get_logger().info(resp.message)
         return resp
 
 

@@ -8,6 +8,13 @@
 ``success: false`` at once. The campaign runs in a worker thread; the node's executor keeps serving its other callbacks
 (parameters, the clients' answers, the busy answer) meanwhile.
 
+Everything a request can get wrong is refused before anything runs or is recorded: the settings (named, with
+their ranges), ``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
+safety gate would refuse mid-campaign: ``constrained: false`` while ``/controller``'s ``safety.check_bound`` is on,
+or a bound looser than the gate's. With the gate's bound switched off on purpose, an unconstrained campaign runs
+and says so in its answer (the gate still checks stability). If a node the campaign needs dies, the campaign fails
+within about a second (or its timeout), the bag is closed, and the controller keeps its last accepted set.
+
 The tuner knows the scenario only through :func:`~ift_ros.ros.tuner_view.tuner_view`: trajectory, controller
 structure, tuning settings. Experiment ids continue across campaigns (the first starts at the scenario's
 ``first_experiment_id``), so every experiment of the node's life has its own disturbance realisation.
@@ -26,21 +33,26 @@ import numpy as np
 from ift_ros_msgs.msg import CampaignInfo, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 
 from ift_ros.core.campaign import CampaignSettings, rho_of, run_campaign
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams
-from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.ift import FeedbackSettings, SensitivityBound
 from ift_ros.core.records import campaign_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
 from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
-from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, STREAM, call, now_stamp, run_nodes, threaded
+from ift_ros.ros import convert, params
+from ift_ros.ros.common import LATCHED, STREAM, Peer, announce_alive, call, now_stamp, run_nodes, threaded
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.ros_executor import RosExecutor
 from ift_ros.ros.tuner_view import TunerView, tuner_view
+
+RECORDER_DISCOVERY_S = 3.0
+"""How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
 
 
 def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experiment_id: int) -> CampaignSettings:
@@ -154,7 +166,11 @@ class TunerNode(Node):
         self._info = self.create_publisher(CampaignInfo, "~/campaign", LATCHED)
         self._bag_start = self.create_client(StartBag, "/recorder/start", callback_group=group)
         self._bag_stop = self.create_client(StopBag, "/recorder/stop", callback_group=group)
+        self._recorder = Peer(self, "recorder", callback_group=group)
+        self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
+        self._controller_params = self.create_client(GetParameters, "controller/get_parameters", callback_group=group)
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
+        self._alive = announce_alive(self)
         self.get_logger().info(
             f"scenario {self._view.name}: trajectory {self._view.trajectory.name} "
             f"({self._view.trajectory.duration_s:g} s), next experiment id {self._next_id}"
@@ -186,16 +202,18 @@ class TunerNode(Node):
         ids_before = len(ex.experiment_ids)
         try:
             settings = campaign_settings(self._view.campaign, req, first_experiment_id=self._next_id)
+            rho0, note = self._preflight(settings, req)
             self.get_logger().info(
                 f"campaign {campaign_id}: {settings.mode} x{settings.iterations}, first experiment {self._next_id}"
+                + (f"; {note}" if note else "")
             )
             bag = self._start_bag(campaign_id)
         except IftRosError as exc:
             return self._failed(resp, campaign_id, mode, req, str(exc))
         try:
             try:
-                if len(req.initial_parameters):
-                    self._apply_initial(settings, convert.from_array(req.initial_parameters).tolist())
+                if rho0 is not None:
+                    self._apply_initial(settings, rho0)
                     settings = dataclasses.replace(settings, first_experiment_id=self._next_id)
                 self._publish_info(campaign_id, settings, bag)
 
@@ -204,7 +222,7 @@ class TunerNode(Node):
 
                 result = run_campaign(ex, settings, on_step=on_step)
             except IftRosError as exc:
-                return self._failed(resp, campaign_id, mode, req, str(exc), bag=bag)
+                return self._failed(resp, campaign_id, mode, req, str(exc) + self._kept(), bag=bag)
             except Exception as exc:  # no request may kill the node
                 self.get_logger().error(f"campaign {campaign_id}: internal error: {exc!r}")
                 return self._failed(resp, campaign_id, mode, req, f"internal error: {exc!r}", bag=bag)
@@ -216,7 +234,7 @@ class TunerNode(Node):
             resp.message = (
                 f"{result.stopped}: {len(result.steps)} iterations in {time.perf_counter() - t0:.2f} s, "
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
-            )
+            ) + (f"; {note}" if note else "")
             self._publish(
                 campaign_id, mode, settings.iterations, None, "done", resp.message, iteration=len(result.steps), bag=bag
             )
@@ -224,6 +242,64 @@ class TunerNode(Node):
             return resp
         finally:
             self._stop_bag(resp, bag)
+
+    def _kept(self) -> str:
+        """What the controller runs after a failed campaign (its last accepted set), for the failure message."""
+        v = self.executor_adapter.version
+        return f"; the controller keeps its last accepted set (version {v})" if v else ""
+
+    def _preflight(self, settings: CampaignSettings, req: Tune.Request) -> tuple[list[float] | None, str]:
+        """Refuse, before anything runs or is recorded, what the campaign could not do; returns the initial
+        parameters (None: the controller's) and a note for the answer ("" or what is not enforced)."""
+        current = self.executor_adapter.current_controller()
+        rho0 = None
+        if len(req.initial_parameters):
+            rho0 = convert.from_array(req.initial_parameters).tolist()
+            with_rho(current, settings.mode, rho0)  # raises naming initial_parameters
+        if settings.mode == "ripple" and current.ripple is None:
+            raise InvalidParameterError(
+                "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
+            )
+        return rho0, self._check_gate(settings.feedback) if settings.mode == "feedback" else ""
+
+    def _gate_settings(self) -> dict[str, Any]:
+        """``/controller``'s safety-gate parameters (an unset one is None)."""
+        ex = self.executor_adapter
+        req = GetParameters.Request(names=list(params.SAFETY_NAMES))
+        ans = call(self._controller_params, req, ex.apply_timeout_s, peer=ex.controller)
+        return {n: parameter_value_to_python(v) for n, v in zip(params.SAFETY_NAMES, ans.values, strict=False)}
+
+    def _check_gate(self, fb: FeedbackSettings) -> str:
+        """Refuse feedback settings the controller's safety gate would refuse mid-campaign; say what the
+        campaign does not enforce."""
+        gate = self._gate_settings()
+        enforce, check_bound = gate.get(params.SAFETY_ENFORCE) is True, gate.get(params.SAFETY_CHECK_BOUND) is True
+        sb, eps = gate.get(params.SAFETY_SB_DB), gate.get(params.SAFETY_EPSILON_DB)
+        if enforce and check_bound and isinstance(sb, float) and isinstance(eps, float):
+            if not fb.constrained:
+                raise InvalidParameterError(
+                    "constrained",
+                    False,
+                    f"plain IFT would be refused by /controller's safety gate ({params.SAFETY_CHECK_BOUND} is on: "
+                    f"g <= {eps:g} dB for S_b = {sb:g} dB); to run it on purpose, first "
+                    f"`ros2 param set /controller {params.SAFETY_CHECK_BOUND} false` (stability is still checked)",
+                )
+            mine = fb.bound.sb_db
+            if isinstance(mine, float) and mine + fb.epsilon_db > sb + eps + 1e-9:
+                raise InvalidParameterError(
+                    "sb_db",
+                    mine,
+                    f"with epsilon_db={fb.epsilon_db:g} it allows max|S| = {mine + fb.epsilon_db:g} dB, more than "
+                    f"/controller's safety gate ({params.SAFETY_SB_DB} + {params.SAFETY_EPSILON_DB} = "
+                    f"{sb + eps:g} dB) accepts: must satisfy sb_db + epsilon_db <= {sb + eps:g} dB",
+                )
+            return ""
+        if fb.constrained:
+            return ""
+        checks = "checks stability only" if enforce else "is off"
+        return (
+            f"unconstrained: plain IFT, the sensitivity bound is not enforced (the controller's safety gate {checks})"
+        )
 
     def _apply_initial(self, settings: CampaignSettings, rho: list[float]) -> None:
         """Apply ``initial_parameters``; in feedback mode only if the FRF measured with the controller in force
@@ -244,15 +320,26 @@ class TunerNode(Node):
 
     # -- recording -------------------------------------------------------------------------------------------
     def _start_bag(self, campaign_id: str) -> str:
-        """Open the campaign's bag through /recorder; returns its path, or "" when not recording."""
+        """Open the campaign's bag through /recorder; returns its path, or "" when not recording.
+
+        The tuner owns the bag (``StartBag.owner``): if the tuner dies mid-campaign the recorder closes it.
+        """
         if not bool(self.get_parameter("record").value):
             return ""
-        if not self._bag_start.service_is_ready():
+        timeout = float(self.get_parameter("recorder_timeout_s").value)
+        # Right after start-up the recorder may not be discovered yet: wait for it (a recorder that was heard is
+        # waited for up to the timeout, an unknown one up to RECORDER_DISCOVERY_S, once).
+        grace = timeout if self._recorder.known else (0.0 if self._recorder_missing else RECORDER_DISCOVERY_S)
+        deadline = time.monotonic() + grace
+        while not self._bag_start.service_is_ready() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if not self._bag_start.service_is_ready() or self._recorder.gone:
+            self._recorder_missing = not self._recorder.known
             self.get_logger().warning("no /recorder: this campaign is not recorded")
             return ""
-        timeout = float(self.get_parameter("recorder_timeout_s").value)
         try:
-            ans = call(self._bag_start, StartBag.Request(name=campaign_id), timeout)
+            request = StartBag.Request(name=campaign_id, owner=self.get_fully_qualified_name())
+            ans = call(self._bag_start, request, timeout, peer=self._recorder)
         except GraphError as exc:
             self.get_logger().warning(f"recorder did not start a bag: {exc}; this campaign is not recorded")
             return ""
@@ -264,10 +351,19 @@ class TunerNode(Node):
     def _stop_bag(self, resp: Tune.Response, bag: str) -> None:
         if not bag:
             return
+        resp.bag_path = bag
+        repair = f"(what was written is readable; `ift-ros bag repair {bag}` makes it whole)"
         try:
-            ans = call(self._bag_stop, StopBag.Request(), float(self.get_parameter("recorder_timeout_s").value))
+            timeout = float(self.get_parameter("recorder_timeout_s").value)
+            ans = call(self._bag_stop, StopBag.Request(), timeout, peer=self._recorder)
         except GraphError as exc:
-            resp.message += f"; bag {bag} not closed: {exc}"
+            resp.message += f"; bag {bag} not closed: {exc} {repair}"
+            self.get_logger().warning(f"bag {bag} not closed: {exc}")
+            return
+        if not ans.success or str(ans.bag_path) != bag:
+            why = ans.message if not ans.success else f"the recorder closed {ans.bag_path} instead"
+            resp.message += f"; bag {bag} not closed: {why} (was the recorder restarted?) {repair}"
+            self.get_logger().warning(f"bag {bag} not closed: {why}")
             return
         resp.bag_path = str(ans.bag_path)
         resp.bag_messages = int(ans.total_messages)

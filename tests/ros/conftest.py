@@ -48,9 +48,41 @@ def ros_context(ros_domain_id: int) -> Iterator[object]:
 _DOMAINS = itertools.count()
 
 
+def domain_is_busy(domain: int, listen_s: float = 0.4) -> bool:
+    """True if another participant's topics or nodes show on ``domain`` within ``listen_s`` (a graph another run
+    left behind, or one of a concurrent test session). Discovery on localhost takes ~0.1 s, rarely more than 0.4 s."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node(f"ift_ros_domain_probe_{os.getpid()}", context=ctx)
+        own = {"/rosout", "/parameter_events"}
+        deadline = time.monotonic() + listen_s
+        busy = False
+        while time.monotonic() < deadline and not busy:
+            busy = any(t not in own for t, _ in node.get_topic_names_and_types()) or any(
+                n != node.get_name() for n in node.get_node_names()
+            )
+            time.sleep(0.01)
+        node.destroy_node()
+        return busy
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
 def fresh_domain_id() -> int:
-    """A domain in [1, 101] that no other test of this process uses (spread over processes by the pid)."""
-    return 1 + (os.getpid() * 37 + next(_DOMAINS)) % 101
+    """A domain in [1, 101] that no other test of this process uses (spread over processes by the pid) and on which
+    no node is running (a graph left behind by another run would answer this test's calls)."""
+    for _ in range(101):
+        domain = 1 + (os.getpid() * 37 + next(_DOMAINS)) % 101
+        if not domain_is_busy(domain):
+            return domain
+    raise RuntimeError("every ROS domain 1..101 has nodes on it")
 
 
 @pytest.fixture

@@ -53,7 +53,7 @@ class LaunchedGraph:
             args = (*args, "--bags-dir", self._bags.name)
         self.proc = subprocess.Popen(
             [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
-            env=graph_env(domain_id),
+            env={**graph_env(domain_id), "IFT_ROS_PARENT_PID": str(os.getpid())},  # no graph outlives this run
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -61,6 +61,8 @@ class LaunchedGraph:
             start_new_session=True,
         )
         self.lines: list[str] = []
+        self.times: list[float] = []
+        """``time.monotonic()`` when each line of ``lines`` was read."""
         self._ready = threading.Event()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -74,6 +76,7 @@ class LaunchedGraph:
     def _read(self) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
+            self.times.append(time.monotonic())
             self.lines.append(line.rstrip("\n"))
             if "graph ready in" in line or "start failed" in line:
                 self._ready.set()
@@ -85,8 +88,28 @@ class LaunchedGraph:
 
     @property
     def node_pids(self) -> dict[str, int]:
-        """Node name -> pid, from the launcher's ``started NAME (pid N)`` lines."""
-        return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+) \(pid (\d+)\)", self.text)}
+        """Node name -> pid, from the launcher's ``started NAME (pid N)`` and ``NAME died (exit X); restarted
+        (pid N)`` lines (the latest wins)."""
+        pat = r"started (\w+) \(pid (\d+)\)|\[launch\] (\w+) died \(exit -?\d+\); restarted \(pid (\d+)\)"
+        pids: dict[str, int] = {}
+        for m in re.finditer(pat, self.text):
+            pids[m.group(1) or m.group(3)] = int(m.group(2) or m.group(4))
+        return pids
+
+    @property
+    def all_pids(self) -> list[int]:
+        """Every node pid the launcher reported, restarted ones included."""
+        return [int(m.group(1)) for m in re.finditer(r"\(pid (\d+)\)", self.text)]
+
+    def wait_for_line(self, text: str, timeout_s: float, *, after: int = 0) -> str:
+        """Wait until a line from index ``after`` on contains ``text``; returns it ("" on timeout)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in self.lines[after:]:
+                if text in line:
+                    return line
+            time.sleep(0.02)
+        return ""
 
     def stop(self, sig: int = signal.SIGINT, timeout_s: float = 30.0) -> int:
         """Signal the launcher, wait for it; returns its exit code (kills everything if it hangs)."""
@@ -102,7 +125,7 @@ class LaunchedGraph:
 
     def kill(self) -> None:
         """Last resort: SIGKILL the launcher and every node it reported."""
-        for pid in [self.proc.pid, *self.node_pids.values()]:
+        for pid in [self.proc.pid, *self.all_pids]:
             with suppress(ProcessLookupError, PermissionError):
                 os.killpg(pid, signal.SIGKILL)
         with suppress(subprocess.TimeoutExpired):
@@ -117,11 +140,11 @@ def launched(domain_id: int, *args: str) -> Iterator[LaunchedGraph]:
         yield g
     finally:
         code = g.stop()
-        pids = g.node_pids
         deadline = time.monotonic() + 10.0
-        while any(pid_alive(p) for p in pids.values()) and time.monotonic() < deadline:
+        while any(pid_alive(p) for p in g.all_pids) and time.monotonic() < deadline:
             time.sleep(0.05)
-        alive = [n for n, p in pids.items() if pid_alive(p)]
+        alive = [f"{n} (pid {p})" for n, p in g.node_pids.items() if pid_alive(p)]
+        alive += [f"pid {p}" for p in g.all_pids if pid_alive(p) and p not in g.node_pids.values()]
         if alive:
             g.kill()
         assert not alive, f"left behind: {alive}"
@@ -216,3 +239,29 @@ def wait_until(pred: Any, timeout_s: float, poll_s: float = 0.01) -> bool:
             return bool(pred())
         time.sleep(poll_s)
     return True
+
+
+def full_graph(domain_id: int, bags_dir: Path, overrides: dict[str, Any] | None = None) -> InProcessGraph:
+    """Stage, controller, orchestrator, tuner and recorder in this process (``bags_dir`` for the recorder)."""
+    from ift_ros.ros.controller import ControllerNode
+    from ift_ros.ros.orchestrator import OrchestratorNode
+    from ift_ros.ros.recorder import RecorderNode
+    from ift_ros.ros.stage import StageNode
+    from ift_ros.ros.tuner import TunerNode
+
+    values = {"bags_dir": str(bags_dir), **(overrides or {})}
+    return InProcessGraph(domain_id, [StageNode, ControllerNode, OrchestratorNode, TunerNode, RecorderNode], values)
+
+
+def set_params(graph: InProcessGraph, node: str, **values: Any) -> list[Any]:
+    """``/<node>/set_parameters`` (one result per parameter, in order)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    return list(graph.call(SetParameters, f"{node}/set_parameters", req).results)
+
+
+def set_param(graph: InProcessGraph, node: str, name: str, value: Any) -> Any:
+    """Set one parameter of ``/<node>``; returns its ``SetParametersResult``."""
+    return set_params(graph, node, **{name: value})[0]

@@ -114,11 +114,15 @@ def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: i
 
 def test_shutdown_on_sigterm_leaves_no_process(domain_id: int) -> None:
     g = LaunchedGraph(domain_id)
-    pids = g.node_pids
-    assert len(pids) == 5 and all(pid_alive(p) for p in pids.values())
-    assert g.stop(signal.SIGTERM) == 0
-    assert wait_until(lambda: not any(pid_alive(p) for p in pids.values()), 10.0), g.text
-    assert "stopped cleanly" in g.text
+    try:
+        pids = g.node_pids
+        assert len(pids) == 5 and all(pid_alive(p) for p in pids.values())
+        assert g.stop(signal.SIGTERM) == 0
+        assert wait_until(lambda: not any(pid_alive(p) for p in pids.values()), 10.0), g.text
+        assert "stopped cleanly" in g.text
+    finally:
+        if g.proc.poll() is None:  # a failed assertion must not leave the graph behind
+            g.kill()
 
 
 def test_graphs_on_different_domains_do_not_see_each_other(domain_id: int) -> None:

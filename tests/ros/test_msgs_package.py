@@ -191,7 +191,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
     ),
     "ResetStage": ({}, {"success": "boolean", "message": "string"}),
     "StartBag": (
-        {"name": "string", "path": "string"},
+        {"name": "string", "path": "string", "owner": "string"},
         {"success": "boolean", "message": "string", "bag_path": "string"},
     ),
     "StopBag": (

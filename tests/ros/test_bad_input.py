@@ -1,0 +1,495 @@
+"""Bad input to every service and every parameter of the graph, as a table.
+
+Each row is answered ``success: false`` (or a refused parameter) with a message naming the field and its allowed
+range; afterwards the graph's state is what it was (parameters, controller version and FRF, stage fault state
+and experiment count, tuner experiment ids, recorder idle, no bag written) and every node still answers. Also:
+concurrent tune requests (one runs, the others are told busy), and unknown or malformed scenario files (the node
+refuses to start, saying why; no code runs from YAML).
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple, StartBag, StopBag, Tune  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E402
+
+from ift_ros.errors import ScenarioError  # noqa: E402
+from ift_ros.ros import params  # noqa: E402
+from ift_ros.ros.client import tune_request  # noqa: E402
+from ift_ros.ros.common import call  # noqa: E402
+from ift_ros.ros.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.orchestrator import OrchestratorNode  # noqa: E402
+from ift_ros.ros.recorder import RecorderNode  # noqa: E402
+from ift_ros.ros.stage import StageNode  # noqa: E402
+from ift_ros.ros.tuner import TunerNode  # noqa: E402
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.graphs import LAUNCH, InProcessGraph, full_graph, graph_env, set_params  # noqa: E402
+
+NAN, INF = math.nan, math.inf
+N = 5251  # samples of the wafer-stage trajectory (0.525 s at 10 kHz)
+NODES = ("stage", "controller", "orchestrator", "tuner", "recorder")
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[InProcessGraph]:
+    bags = tmp_path_factory.mktemp("bags")
+    (bags / "taken").mkdir()
+    (bags / "taken" / "x").write_text("occupied")
+    g = full_graph(fresh_domain_id(), bags, {"controller_timeout_s": 0.5})
+    try:
+        resp = g.call(IdentifyFrf, "orchestrator/identify_frf", IdentifyFrf.Request(experiment_id=1), 60.0)
+        assert resp.success, resp.message  # the controller's safety gate is active from here on
+        yield g
+    finally:
+        g.close()
+
+
+def snapshot(g: InProcessGraph) -> dict[str, Any]:
+    """Everything a refused request must leave as it was."""
+    out: dict[str, Any] = {}
+    for node in g.nodes:
+        names = node.list_parameters([], 0).names
+        out[node.get_name()] = {n: node.get_parameter(n).value for n in names}
+    c, s, t, r = (g.node(k) for k in (ControllerNode, StageNode, TunerNode, RecorderNode))
+    out["controller_state"] = (c.version, c.controller, c.frf.experiment_id if c.frf is not None else None)
+    out["stage_state"] = (s.version, s.fault, s._testbed.experiments_run)
+    out["tuner_state"] = (t.next_experiment_id, len(t.executor_adapter.experiment_ids))
+    bags = Path(r.get_parameter("bags_dir").value)
+    out["recorder_state"] = (r._writer is None, sorted(p.name for p in bags.iterdir()))
+    return out
+
+
+def assert_all_alive(g: InProcessGraph) -> None:
+    """Every node of the graph answers a service call; the executor still runs."""
+    assert g._thread.is_alive(), "the executor thread died"
+    for name in NODES:
+        resp = g.call(GetParameters, f"{name}/get_parameters", GetParameters.Request(names=["use_sim_time"]), 5.0)
+        assert len(resp.values) == 1, name
+
+
+# -- services -----------------------------------------------------------------------------------------------------
+FRF_RANGE = "[2.1001, 60] s"
+SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
+    # /tuner/tune
+    ("tune/mode-unknown", Tune, "tuner/tune", {"mode": "chaos"}, ("mode=", "feedback")),
+    ("tune/iterations-0", Tune, "tuner/tune", {"iterations": 0}, ("iterations=0", "[1, 200]")),
+    ("tune/iterations-1e9", Tune, "tuner/tune", {"iterations": 10**9}, ("iterations=1000000000", "[1, 200]")),
+    ("tune/sb-zero", Tune, "tuner/tune", {"sb_db": 0.0}, ("sb_db=0.0", "> 0 dB")),
+    ("tune/sb-negative", Tune, "tuner/tune", {"sb_db": -3.0}, ("sb_db=-3.0", "> 0 dB")),
+    ("tune/sb-nan", Tune, "tuner/tune", {"sb_db": NAN}, ("sb_db=nan", "finite")),
+    ("tune/sb-inf", Tune, "tuner/tune", {"sb_db": INF}, ("sb_db=inf", "finite")),
+    ("tune/epsilon-negative", Tune, "tuner/tune", {"epsilon_db": -1.0}, ("epsilon_db=-1.0", "[0, 20]")),
+    ("tune/epsilon-nan", Tune, "tuner/tune", {"epsilon_db": NAN}, ("epsilon_db=nan", "[0, 20]")),
+    ("tune/alpha-zero", Tune, "tuner/tune", {"alpha_m2": 0.0}, ("alpha_m2=0.0", "(0, 1]")),
+    ("tune/alpha-nan", Tune, "tuner/tune", {"alpha_m2": NAN}, ("alpha_m2=nan", "(0, 1]")),
+    ("tune/gamma0-negative", Tune, "tuner/tune", {"gamma0": -1.0}, ("gamma0=-1.0", "(0, 1]")),
+    ("tune/gamma0-inf", Tune, "tuner/tune", {"gamma0": INF}, ("gamma0=inf", "(0, 1]")),
+    (
+        "tune/initial-wrong-length",
+        Tune,
+        "tuner/tune",
+        {"initial_parameters": [1e7, 80.0]},
+        ("initial_parameters", "needs 3 values"),
+    ),
+    (
+        "tune/initial-negative-gain",
+        Tune,
+        "tuner/tune",
+        {"initial_parameters": [-1e7, 80.0, 20.0]},
+        ("initial_parameters", "kp=-10000000.0", "(0, 1e+12)"),
+    ),
+    (
+        "tune/initial-zero-gain",
+        Tune,
+        "tuner/tune",
+        {"initial_parameters": [0.0, 80.0, 20.0]},
+        ("initial_parameters", "kp=0.0", "(0, 1e+12)"),
+    ),
+    (
+        "tune/initial-nan",
+        Tune,
+        "tuner/tune",
+        {"initial_parameters": [NAN, 80.0, 20.0]},
+        ("initial_parameters", "kp=nan", "(0, 1e+12)"),
+    ),
+    (
+        "tune/initial-inf",
+        Tune,
+        "tuner/tune",
+        {"initial_parameters": [1e7, INF, 20.0]},
+        ("initial_parameters", "fd_hz=inf", "(0, 5000)"),
+    ),
+    (
+        "tune/feedforward-initial-wrong-length",
+        Tune,
+        "tuner/tune",
+        {"mode": "feedforward", "initial_parameters": [1.0]},
+        ("initial_parameters", "2 values"),
+    ),
+    ("tune/ripple-not-configured", Tune, "tuner/tune", {"mode": "ripple"}, ("mode='ripple'", "ripple_enabled")),
+    (
+        "tune/unconstrained-while-gate-checks-bound",
+        Tune,
+        "tuner/tune",
+        {"constrained": False},
+        ("constrained=False", "safety.check_bound"),
+    ),
+    ("tune/bound-looser-than-gate", Tune, "tuner/tune", {"sb_db": 12.0}, ("sb_db=12.0", "<= 10 dB")),
+    # /stage/run_experiment
+    ("stage/u-aux-wrong-length", RunExperiment, "stage/run_experiment", {"u_aux_m": [1.0, 2.0]}, ("u_aux_m", "5251")),
+    ("stage/u-aux-nan", RunExperiment, "stage/run_experiment", {"u_aux_m": [NAN] * N}, ("u_aux_m", "finite")),
+    ("stage/duration-nan", RunExperiment, "stage/run_experiment", {"duration_s": NAN}, ("duration_s=nan", "[0, 60]")),
+    ("stage/duration-inf", RunExperiment, "stage/run_experiment", {"duration_s": INF}, ("duration_s=inf", "[0, 60]")),
+    (
+        "stage/duration-negative",
+        RunExperiment,
+        "stage/run_experiment",
+        {"duration_s": -1.0},
+        ("duration_s=-1.0", "[0, 60]"),
+    ),
+    (
+        "stage/duration-1e9",
+        RunExperiment,
+        "stage/run_experiment",
+        {"duration_s": 1e9},
+        ("duration_s=1000000000.0", "[0, 60]"),
+    ),
+    ("stage/kind-empty", RunExperiment, "stage/run_experiment", {"kind": ""}, ("kind=''", "1..64 characters")),
+    ("stage/kind-too-long", RunExperiment, "stage/run_experiment", {"kind": "x" * 65}, ("kind=", "1..64 characters")),
+    (
+        "stage/controller-version-never-published",
+        RunExperiment,
+        "stage/run_experiment",
+        {"controller_version": 999},
+        ("controller realisation 999", "within 0.5 s"),
+    ),
+    # /orchestrator/*
+    (
+        "orchestrator/run-u-aux-wrong-length",
+        RunExperiment,
+        "orchestrator/run_experiment",
+        {"u_aux_m": [1.0]},
+        ("u_aux_m", "5251 samples"),
+    ),
+    (
+        "orchestrator/run-duration-nan",
+        RunExperiment,
+        "orchestrator/run_experiment",
+        {"duration_s": NAN},
+        ("duration_s=nan", "[0, 60]"),
+    ),
+    (
+        "orchestrator/triple-controller-version-never-published",
+        RunIftTriple,
+        "orchestrator/run_ift_triple",
+        {"controller_version": 999},
+        ("controller realisation 999",),
+    ),
+    (
+        "orchestrator/triple-id-overflow",
+        RunIftTriple,
+        "orchestrator/run_ift_triple",
+        {"first_experiment_id": 2**64 - 1},
+        ("first_experiment_id=18446744073709551615", "<= 18446744073709551613"),
+    ),
+    ("frf/duration-nan", IdentifyFrf, "orchestrator/identify_frf", {"duration_s": NAN}, ("duration_s=nan", FRF_RANGE)),
+    ("frf/duration-inf", IdentifyFrf, "orchestrator/identify_frf", {"duration_s": INF}, ("duration_s=inf", FRF_RANGE)),
+    (
+        "frf/duration-negative",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"duration_s": -1.0},
+        ("duration_s=-1.0", FRF_RANGE),
+    ),
+    (
+        "frf/duration-too-short",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"duration_s": 0.5},
+        ("duration_s=0.5", FRF_RANGE, "2 Hz resolution"),
+    ),
+    (
+        "frf/duration-1e9",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"duration_s": 1e9},
+        ("duration_s=1000000000.0", FRF_RANGE),
+    ),
+    (
+        "frf/amplitude-nan",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"amplitude_m": NAN},
+        ("amplitude_m=nan", "(0, 1e-05] m"),
+    ),
+    (
+        "frf/amplitude-negative",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"amplitude_m": -1e-6},
+        ("amplitude_m=-1e-06", "(0, 1e-05] m"),
+    ),
+    (
+        "frf/amplitude-inf",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"amplitude_m": INF},
+        ("amplitude_m=inf", "(0, 1e-05] m"),
+    ),
+    (
+        "frf/amplitude-1m",
+        IdentifyFrf,
+        "orchestrator/identify_frf",
+        {"amplitude_m": 1.0},
+        ("amplitude_m=1.0", "(0, 1e-05] m"),
+    ),
+    # /recorder/*: names are confined to bags_dir; an explicit path must be absolute
+    ("bag/name-traversal", StartBag, "/recorder/start", {"name": "../escape"}, ("name='../escape'", "no path")),
+    ("bag/name-separator", StartBag, "/recorder/start", {"name": "a/b"}, ("name='a/b'", "no path")),
+    ("bag/name-absolute", StartBag, "/recorder/start", {"name": "/tmp/evil"}, ("name='/tmp/evil'", "no path")),
+    ("bag/name-dots-only", StartBag, "/recorder/start", {"name": ".."}, ("name='..'", "no path")),
+    ("bag/name-existing", StartBag, "/recorder/start", {"name": "taken"}, ("taken exists and is not empty",)),
+    ("bag/path-relative", StartBag, "/recorder/start", {"path": "rel/dir"}, ("path='rel/dir'", "must be absolute")),
+    ("bag/stop-when-idle", StopBag, "/recorder/stop", {}, ("no bag is being recorded",)),
+]
+
+
+def _request(srv: Any, fields: dict[str, Any]) -> Any:
+    if srv is Tune:
+        return tune_request(**fields)
+    req = srv.Request()
+    for k, v in fields.items():
+        setattr(req, k, v)
+    return req
+
+
+@pytest.mark.parametrize(
+    ("srv", "name", "fields", "expect"), [c[1:] for c in SERVICE_CASES], ids=[c[0] for c in SERVICE_CASES]
+)
+def test_bad_request_is_refused_and_changes_nothing(
+    graph: InProcessGraph, srv: Any, name: str, fields: dict[str, Any], expect: tuple[str, ...]
+) -> None:
+    before = snapshot(graph)
+    resp = graph.call(srv, name, _request(srv, fields), 30.0)
+    assert not resp.success
+    for text in expect:
+        assert text in resp.message, resp.message
+    assert snapshot(graph) == before
+    assert_all_alive(graph)
+
+
+# -- parameters ---------------------------------------------------------------------------------------------------
+E_LIMIT, F_LIMIT = "interlocks.following_error_limit_m", "interlocks.force_limit_n"
+PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
+    ("controller/kp-nan", "controller", {"kp": NAN}, ("kp out of range", "Max: 1000000000000.0")),
+    ("controller/kp-inf", "controller", {"kp": INF}, ("kp out of range",)),
+    ("controller/kp-negative", "controller", {"kp": -1.0}, ("kp out of range", "Min: 0.0")),
+    ("controller/kp-zero", "controller", {"kp": 0.0}, ("kp=0.0", "(0, 1e+12) N/m")),
+    ("controller/kp-string", "controller", {"kp": "fast"}, ("Wrong parameter type", "DOUBLE")),
+    ("controller/fd-zero", "controller", {"fd_hz": 0.0}, ("fd_hz=0.0", "(0, 5000) Hz")),
+    ("controller/fd-above-nyquist", "controller", {"fd_hz": 6000.0}, ("fd_hz out of range", "Max: 5000.0")),
+    ("controller/fi-nan", "controller", {"fi_hz": NAN}, ("fi_hz out of range",)),
+    ("controller/lp-zeta-zero", "controller", {"lp_zeta": 0.0}, ("lp_zeta=0.0", "(0, 10)")),
+    ("controller/lp-f-nyquist", "controller", {"lp_f_hz": 5000.0}, ("lp_f_hz=5000.0", "(0, 5000) Hz")),
+    ("controller/ff-vel-nan", "controller", {"ff_vel": NAN}, ("ff_vel out of range",)),
+    ("controller/ff-acc-inf", "controller", {"ff_acc": INF}, ("ff_acc out of range",)),
+    ("controller/ff-acc-huge", "controller", {"ff_acc": 1e10}, ("ff_acc out of range", "Max: 1000000000.0")),
+    (
+        "controller/notch-lengths",
+        "controller",
+        {"notch_fz_hz": [1100.0, 500.0]},
+        ("notch_zeta_z", "one entry per notch"),
+    ),
+    ("controller/notch-zeta-nan", "controller", {"notch_zeta_p": [NAN]}, ("notch1.zeta_p=nan", "finite")),
+    (
+        "controller/ripple-lengths",
+        "controller",
+        {"ripple_enabled": True, "ripple_a": [0.1], "ripple_b": []},
+        ("ripple_b",),
+    ),
+    ("controller/scenario-read-only", "controller", {"scenario": "mass_damper"}, ("read-only", "scenario")),
+    (
+        "controller/unstable-on-the-frf",
+        "controller",
+        {"kp": 5e7},
+        ("safety gate", "unstable on the measured FRF", "modulus margin", "g = "),
+    ),
+    (
+        "controller/beyond-the-bound",
+        "controller",
+        {"kp": 1.4e7},
+        ("safety gate", "g = 7.3", "> epsilon = 0.5 dB"),
+    ),
+    ("controller/gate-sb-zero", "controller", {"safety.sb_db": 0.0}, ("safety.sb_db=0.0", "(0, 60] dB")),
+    ("controller/gate-sb-nan", "controller", {"safety.sb_db": NAN}, ("safety.sb_db=nan", "(0, 60] dB")),
+    (
+        "controller/gate-epsilon-negative",
+        "controller",
+        {"safety.epsilon_db": -0.1},
+        ("safety.epsilon_db=-0.1", "[0, 20] dB"),
+    ),
+    ("stage/loop-mode-unknown", "stage", {"loop_mode": "async"}, ("loop_mode='async'", "embedded")),
+    ("stage/rtf-negative", "stage", {"real_time_factor": -1.0}, ("real_time_factor out of range", "Min: 0.0")),
+    ("stage/rtf-nan", "stage", {"real_time_factor": NAN}, ("real_time_factor out of range",)),
+    ("stage/telemetry-batch-zero", "stage", {"telemetry_batch": 0}, ("telemetry_batch out of range", "Min: 1")),
+    ("stage/controller-timeout-negative", "stage", {"controller_timeout_s": -1.0}, ("controller_timeout_s out of",)),
+    ("stage/lockstep-timeout-zero", "stage", {"lockstep_timeout_s": 0.0}, ("lockstep_timeout_s out of range",)),
+    ("stage/max-duration-zero", "stage", {"max_duration_s": 0.0}, ("max_duration_s out of range",)),
+    ("stage/e-limit-raised", "stage", {E_LIMIT: 1.0}, (E_LIMIT, "(0, 0.001]", "never raised")),
+    ("stage/e-limit-zero", "stage", {E_LIMIT: 0.0}, (E_LIMIT, "(0, 0.001]")),
+    ("stage/e-limit-nan", "stage", {E_LIMIT: NAN}, (E_LIMIT, "(0, 0.001]")),
+    ("stage/f-limit-raised", "stage", {F_LIMIT: 1e9}, (F_LIMIT, "(0, 20000]")),
+    ("stage/f-limit-negative", "stage", {F_LIMIT: -5.0}, (F_LIMIT, "(0, 20000]")),
+    ("stage/scenario-read-only", "stage", {"scenario": "mass_damper"}, ("read-only", "scenario")),
+    ("orchestrator/timeout-zero", "orchestrator", {"timeout_s": 0.0}, ("timeout_s out of range", "Min: 0.1")),
+    ("orchestrator/timeout-nan", "orchestrator", {"timeout_s": NAN}, ("timeout_s out of range",)),
+    ("orchestrator/frf-duration-zero", "orchestrator", {"max_frf_duration_s": 0.0}, ("max_frf_duration_s out",)),
+    ("orchestrator/frf-amplitude-huge", "orchestrator", {"max_frf_amplitude_m": 10.0}, ("max_frf_amplitude_m out",)),
+    ("tuner/timeout-zero", "tuner", {"timeout_s": 0.0}, ("timeout_s out of range", "Min: 0.1")),
+    ("tuner/apply-timeout-negative", "tuner", {"apply_timeout_s": -1.0}, ("apply_timeout_s out of range",)),
+    ("tuner/recorder-timeout-nan", "tuner", {"recorder_timeout_s": NAN}, ("recorder_timeout_s out of range",)),
+    ("tuner/first-id-read-only", "tuner", {"first_experiment_id": 5}, ("read-only", "first_experiment_id")),
+    ("recorder/compression-unknown", "recorder", {"compression": "rar"}, ("compression='rar'", "zstd")),
+    ("recorder/flush-negative", "recorder", {"flush_interval_s": -1.0}, ("flush_interval_s=-1.0", "[0, 600] s")),
+    ("recorder/queue-size", "recorder", {"queue_size": 5}, ("queue_size", "start-up")),
+    ("recorder/bags-dir", "recorder", {"bags_dir": "/"}, ("bags_dir is fixed at start-up",)),
+]
+
+
+def _param(name: str, value: Any) -> Any:
+    from rclpy.parameter import Parameter
+
+    if isinstance(value, list) and not value:  # rclpy would infer a byte array
+        return Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])
+    return Parameter(name, value=value)
+
+
+@pytest.mark.parametrize(("node", "values", "expect"), [c[1:] for c in PARAM_CASES], ids=[c[0] for c in PARAM_CASES])
+def test_bad_parameter_is_refused_and_changes_nothing(
+    graph: InProcessGraph, node: str, values: dict[str, Any], expect: tuple[str, ...]
+) -> None:
+    before = snapshot(graph)
+    if len(values) == 1:
+        results = set_params(graph, node, **values)
+    else:  # several at once: atomically, all or nothing
+        req = SetParametersAtomically.Request(parameters=[_param(k, v).to_parameter_msg() for k, v in values.items()])
+        results = [graph.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result]
+    assert not any(r.successful for r in results)
+    reason = " ".join(r.reason for r in results)
+    for text in expect:
+        assert text in reason, reason
+    assert snapshot(graph) == before
+    assert_all_alive(graph)
+
+
+def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) -> None:
+    """The table covers every settable parameter the graph declares (rclpy's own ones aside)."""
+    covered = {name for _, _, values, _ in PARAM_CASES for name in values}
+    covered |= {"notch_fz_hz", "notch_zeta_z", "notch_fp_hz", "notch_zeta_p"}  # refused as a group (lengths)
+    covered |= {"ripple_kc", "ripple_w0_rad_per_m", "ripple_gamma0", "ripple_gamma1"}  # ignored unless enabled
+    covered |= {"safety.enforce", "safety.check_bound", "record"}  # bools: any value is valid
+    covered |= {"exclude", "quiet_s", "quiet_timeout_s", "discovery_period_s"}  # recorder tuning
+    rclpy_own = {"use_sim_time", "start_type_description_service"}
+    declared = {n for node in graph.nodes for n in node.list_parameters([], 0).names} - rclpy_own
+    assert declared - covered == set()
+    assert set(params.NAMES) <= covered
+
+
+# -- concurrency --------------------------------------------------------------------------------------------------
+def test_concurrent_tune_requests_exactly_one_runs(graph: InProcessGraph) -> None:
+    """Five clients ask at once: one campaign runs, four are answered busy at once; the graph stays responsive."""
+    results: list[Any] = []
+    lock = threading.Lock()
+
+    def ask() -> None:
+        client = graph.client.create_client(Tune, "tuner/tune")
+        try:
+            resp = call(client, tune_request(mode="feedforward", iterations=3), 120.0)
+        finally:
+            graph.client.destroy_client(client)
+        with lock:
+            results.append(resp)
+
+    threads = [threading.Thread(target=ask) for _ in range(5)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(150.0)
+    assert len(results) == 5
+    ok = [r for r in results if r.success]
+    busy = [r for r in results if not r.success]
+    assert len(ok) == 1, [r.message for r in results]
+    assert all(r.message.startswith("busy: campaign") for r in busy), [r.message for r in busy]
+    assert_all_alive(graph)
+
+
+# -- scenario files -----------------------------------------------------------------------------------------------
+MALFORMED = {
+    "unknown-file": None,
+    "not-yaml": "plant: [unclosed\n",
+    "not-a-mapping": "- just\n- a list\n",
+    "python-tag": "!!python/object/apply:os.system ['touch {marker}']\n",
+    "unknown-key": "name: x\nplant: {type: mass_damper, k: 1, m: 1, b: 1}\ncontroller: {}\ntrajectory: {}\nbogus: 1\n",
+}
+
+
+@pytest.mark.parametrize("kind", list(MALFORMED))
+@pytest.mark.parametrize("cls", [StageNode, ControllerNode, OrchestratorNode, TunerNode])
+def test_a_bad_scenario_file_is_refused_at_start(ros_context: Any, tmp_path: Path, kind: str, cls: type) -> None:
+    marker = tmp_path / "pwned"
+    path = tmp_path / "missing.yaml"
+    text = MALFORMED[kind]
+    if text is not None:
+        path = tmp_path / f"{kind}.yaml"
+        path.write_text(text.replace("{marker}", str(marker)))
+    from rclpy.parameter import Parameter
+
+    with pytest.raises(ScenarioError, match=str(path).replace(".", r"\.")):
+        cls(context=ros_context, parameter_overrides=[Parameter("scenario", value=str(path))])
+    assert not marker.exists()  # no code ran from the YAML
+
+
+def test_a_node_process_with_a_bad_scenario_exits_2_saying_why(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "ift_ros.ros.stage", "--ros-args", "-p", f"scenario:={tmp_path}/nope.yaml"],
+        env=graph_env(fresh_domain_id()),
+        capture_output=True,
+        text=True,
+        timeout=60.0,
+    )
+    assert proc.returncode == 2
+    out = proc.stdout + proc.stderr
+    assert "cannot start" in out and "no such scenario file" in out and "Traceback" not in out
+
+
+def test_the_launcher_reports_a_bad_scenario_and_exits_1(tmp_path: Path) -> None:
+    dom = fresh_domain_id()
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(LAUNCH),
+            "--domain-id",
+            str(dom),
+            "--scenario",
+            str(tmp_path / "nope.yaml"),
+            "--no-record",
+        ],
+        env=graph_env(dom),
+        capture_output=True,
+        text=True,
+        timeout=60.0,
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 1 and "start failed" in out and "no such scenario file" in out, out
+    assert "stopped cleanly" in out

@@ -1,0 +1,260 @@
+"""Failing nodes, through the launched graph (one process per node): the stage, the orchestrator, the tuner and the
+recorder are each SIGKILLed mid-campaign.
+
+The campaign in flight fails cleanly and quickly (the dead node's liveliness is lost within about a second; the
+configured timeouts bound a hang), the controller keeps its last accepted parameters, the bag is closed (or, when
+the recorder itself died, the answer says it was not and ``repair_bag`` makes it whole), the launcher restarts the
+node, and the next campaign succeeds without restarting the others. Measured times are printed (``-s``) for
+docs/faults.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.msg import TuningProgress  # noqa: E402
+from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from ift_ros.bag.reader import scan_bag  # noqa: E402
+from ift_ros.bag.repair import repair_bag  # noqa: E402
+from ift_ros.ros.client import GraphClient  # noqa: E402
+from ift_ros.ros.common import STREAM  # noqa: E402
+from ift_ros.ros.errors import GraphError  # noqa: E402
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
+
+TIMEOUT_S = 15.0  # the tuner's and orchestrator's timeout_s: the bound if a death went unnoticed
+FAIL_WITHIN_S = 5.0  # what the liveliness watch must achieve (measured: ~1-2 s, CLI exit included)
+READY_LINE = {
+    "stage": "loop_mode=",
+    "orchestrator": "FRF FrfSettings",
+    "tuner": "next experiment id",
+    "recorder": "ready: bags under",
+}
+"""A line each node logs at the end of its constructor (services up)."""
+
+
+@pytest.fixture(scope="module")
+def graph() -> Iterator[LaunchedGraph]:
+    args = ["--restart", "stage", "--restart", "orchestrator", "--restart", "tuner", "--restart", "recorder"]
+    with launched(fresh_domain_id(), *args, "-p", f"timeout_s:={TIMEOUT_S}") as g:
+        yield g
+
+
+@pytest.fixture
+def client(graph: LaunchedGraph) -> Iterator[GraphClient]:
+    with GraphClient(domain_id=graph.domain_id) as c:
+        yield c
+
+
+def _call(client: GraphClient, srv: Any, name: str, req: Any, *, tries: int = 10) -> Any:
+    """A short, idempotent call, retried: right after a restart a long-lived client may still send to the dead
+    server's endpoint, which DDS discovery keeps for ~20 s (the request is then lost)."""
+    for attempt in range(tries):
+        try:
+            return client.call(srv, name, req, 2.0)
+        except GraphError:
+            if attempt == tries - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _set(client: GraphClient, node: str, **values: Any) -> None:
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    results = _call(client, SetParameters, f"{node}/set_parameters", req).results
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
+def _get(client: GraphClient, node: str, *names: str) -> list[Any]:
+    from rclpy.parameter import parameter_value_to_python
+
+    resp = _call(client, GetParameters, f"{node}/get_parameters", GetParameters.Request(names=list(names)))
+    return [parameter_value_to_python(v) for v in resp.values]
+
+
+def _kill_mid_campaign(
+    graph: LaunchedGraph, client: GraphClient, victim: str, tmp: Path, *, delay_s: float = 0.0
+) -> dict[str, Any]:
+    """Start a 10-iteration feedforward campaign (stage paced to real time: ~0.55 s per experiment), SIGKILL
+    ``victim`` after the first iteration (+ ``delay_s``) and wait for the campaign's end."""
+    _set(client, "stage", real_time_factor=1.0)
+    progress: list[Any] = []
+    sub = client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
+    assert client.spin_until(lambda: sub.get_publisher_count() > 0, 10.0)
+    before = graph.node_pids
+    proc, out = start_cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "10", "--no-progress", tmp=tmp)
+    try:
+        assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "campaign never ran"
+        client.spin_until(lambda: False, delay_s)
+        mark = len(graph.lines)
+        t_kill = time.monotonic()
+        os.kill(before[victim], signal.SIGKILL)
+        proc.wait(TIMEOUT_S * 4)
+        t_end = time.monotonic() - t_kill
+        if victim != "tuner":  # a dead tuner says nothing more
+            client.spin_until(lambda: any(p.state in ("done", "failed") for p in progress), 5.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5.0)
+    client.node.destroy_subscription(sub)
+    restarted = graph.wait_for_line(f"[launch] {victim} died (exit -9); restarted (pid", 10.0, after=mark)
+    assert restarted, graph.text[-3000:]
+    up = graph.wait_for_line(READY_LINE[victim], 60.0, after=graph.lines.index(restarted))
+    assert up, graph.text[-3000:]
+    t_up = graph.times[graph.lines.index(up)] - t_kill  # the restarted node's constructor is done
+    assert _get(client, victim, "use_sim_time") == [False]  # the restarted node answers
+    client.spin_until(lambda: False, 0.5)  # and its heartbeat has reached the graph's nodes
+    after = graph.node_pids
+    assert {n: p for n, p in after.items() if n != victim} == {n: p for n, p in before.items() if n != victim}
+    assert after[victim] != before[victim]
+    result = json.loads(out.read_text()) if out.exists() else {}
+    output = proc.stdout.read() if proc.stdout is not None else ""
+    running = [p for p in progress if p.state == "running"]
+    return {
+        "code": proc.returncode,
+        "result": result,
+        "output": output,
+        "seconds": t_end,
+        "restarted_s": t_up,
+        "last": running[-1],
+        "progress": progress,
+    }
+
+
+def _report(victim: str, run: dict[str, Any], message: str, **extra: Any) -> None:
+    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (scripts/faults_table.py)."""
+    out = os.environ.get("IFT_ROS_FAULTS_OUT")
+    if out:
+        record = {
+            "victim": victim,
+            "answered_s": run["seconds"],
+            "restarted_s": run["restarted_s"],
+            "exit_code": run["code"],
+            "message": message.strip(),
+            **extra,
+        }
+        with open(out, "a") as f:
+            f.write(json.dumps(record) + "\n")
+    print(
+        f"\n{victim} SIGKILL: answered {run['seconds']:.2f} s after the kill; the restarted node was up "
+        f"{run['restarted_s']:.2f} s after it: {message.strip()}"
+    )
+
+
+def _controller_kept(client: GraphClient, last_progress: Any) -> None:
+    """The controller runs the parameters of the last iteration the campaign completed."""
+    from ift_ros.ros import convert
+
+    ff = _get(client, "controller", "ff_acc", "ff_vel")
+    assert ff == convert.from_array(last_progress.record.parameters_next).tolist()
+
+
+def _next_campaign_succeeds(graph: LaunchedGraph, client: GraphClient, tmp: Path) -> dict[str, Any]:
+    _set(client, "stage", real_time_factor=0.0)
+    code, res, out = cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp, timeout_s=120.0)
+    assert code == 0, out
+    assert res["success"] and len(res["history"]) == 2
+    assert res["bag_path"] and (Path(res["bag_path"]) / "metadata.yaml").is_file()
+    return res
+
+
+def test_the_stage_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
+    run = _kill_mid_campaign(graph, client, "stage", tmp_path)
+    res = run["result"]
+    _report("stage", run, res["message"])
+    assert run["code"] == 1 and not res["success"], run["output"]
+    assert run["seconds"] < FAIL_WITHIN_S
+    assert "/stage went away" in res["message"] and "keeps its last accepted set" in res["message"]
+    assert res["bag_path"] and scan_bag(Path(res["bag_path"])).complete  # closed properly
+    _controller_kept(client, run["last"])
+    last_id = max(i for p in run["progress"] if p.state == "running" for i in p.record.experiment_ids)
+    nxt = _next_campaign_succeeds(graph, client, tmp_path)
+    assert nxt["history"][0]["experiment_ids"][0] > last_id  # ids continue at the tuner
+
+
+def test_the_orchestrator_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
+    run = _kill_mid_campaign(graph, client, "orchestrator", tmp_path)
+    res = run["result"]
+    _report("orchestrator", run, res["message"])
+    assert run["code"] == 1 and not res["success"], run["output"]
+    assert run["seconds"] < FAIL_WITHIN_S
+    assert "/orchestrator went away" in res["message"]
+    assert res["bag_path"] and scan_bag(Path(res["bag_path"])).complete
+    _controller_kept(client, run["last"])
+    _next_campaign_succeeds(graph, client, tmp_path)
+
+
+def test_the_tuner_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
+    mark = len(graph.lines)
+    run = _kill_mid_campaign(graph, client, "tuner", tmp_path)
+    _report("tuner", run, run["output"])
+    assert run["code"] == 2 and "/tuner went away" in run["output"], run["output"]
+    assert run["seconds"] < FAIL_WITHIN_S
+    _controller_kept(client, run["last"])
+    # the recorder closed the dead tuner's bag itself, so it is whole and the recorder is free
+    closing = graph.wait_for_line("/tuner, which started", 10.0, after=mark)
+    assert closing, graph.text[-3000:]
+    bag = Path(closing.split("which started ")[1].split(", is gone")[0])
+    assert graph.wait_for_line(f"closed {bag}", 10.0, after=mark)
+    scan = scan_bag(bag)
+    assert scan.complete and scan.count("/tuner/progress") >= 1
+    nxt = _next_campaign_succeeds(graph, client, tmp_path)
+    _report(
+        "tuner (bag)",
+        run,
+        f"the recorder closed the dead tuner's bag itself ({len(scan.messages)} messages, complete); "
+        f"the restarted tuner's next campaign: {nxt['message'][:60]}...",
+    )
+
+
+def test_the_recorder_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
+    run = _kill_mid_campaign(graph, client, "recorder", tmp_path, delay_s=1.0)
+    res = run["result"]
+    _report("recorder", run, res["message"])
+    assert run["code"] == 0 and res["success"], run["output"]  # the campaign goes on
+    assert len(res["history"]) == 10
+    assert "not closed" in res["message"] and "ift-ros bag repair" in res["message"]
+    # the restarted recorder answers
+    stop = client.call(StopBag, "/recorder/stop", StopBag.Request(), 10.0)
+    assert not stop.success and "no bag is being recorded" in stop.message
+    probe = client.call(StartBag, "/recorder/start", StartBag.Request(path=str(tmp_path / "probe")), 10.0)
+    assert probe.success, probe.message
+    assert client.call(StopBag, "/recorder/stop", StopBag.Request(), 30.0).success
+    # the partial bag: what was flushed is readable, and repair makes it whole
+    bag = Path(res["bag_path"])
+    partial = scan_bag(bag)
+    assert not partial.complete and partial.messages, partial.problem
+    report = repair_bag(bag)
+    assert not report.was_complete and report.messages == len(partial.messages)
+    assert scan_bag(bag).complete
+    print(f"partial bag: {len(partial.messages)} messages readable ({partial.problem}); repaired: {report.topics}")
+    nxt = _next_campaign_succeeds(graph, client, tmp_path)
+    _report(
+        "recorder (bag)",
+        run,
+        f"partial bag: {len(partial.messages)} messages readable ({partial.problem}); repair_bag: "
+        f"{report.messages} messages, complete; next campaign: {nxt['message'][:60]}...",
+    )
+
+
+def test_a_dead_peer_is_noticed_not_waited_for(graph: LaunchedGraph) -> None:
+    """After the kills above, every node of the graph answers (none is a stale, dead entry)."""
+    with GraphClient(domain_id=graph.domain_id) as c:
+        for node in ("stage", "controller", "orchestrator", "tuner", "recorder"):
+            try:
+                assert _get(c, node, "use_sim_time") == [False]
+            except GraphError as exc:  # pragma: no cover - the failure message is the point
+                raise AssertionError(f"{node}: {exc}") from None

@@ -1,0 +1,49 @@
+"""Soak: consecutive short campaigns through the launched graph (scripts/soak.py), no failure, bounded memory.
+
+The short run (5 campaigns, ~10 s) is part of the default test run; the full one (50 campaigns, ~30 s plus start-up)
+is marked ``soak`` and runs with ``pytest -m soak``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from tests.ros.graphs import ROOT, graph_env  # noqa: E402
+
+SOAK = ROOT / "scripts" / "soak.py"
+
+
+def _soak(domain_id: int, campaigns: int, out: Path, timeout_s: float) -> dict[str, object]:
+    proc = subprocess.run(
+        [sys.executable, str(SOAK), "--campaigns", str(campaigns), "--domain-id", str(domain_id), "--out", str(out)],
+        env=graph_env(domain_id),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    print(proc.stdout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result: dict[str, object] = json.loads(out.read_text())
+    return result
+
+
+@pytest.mark.slow
+def test_short_soak(domain_id: int, tmp_path: Path) -> None:
+    r = _soak(domain_id, 5, tmp_path / "soak.json", 120.0)
+    assert r["campaigns_run"] == 5 and r["failures"] == [] and r["dead_nodes"] == []
+    growth = r["rss_growth"]
+    assert isinstance(growth, dict) and set(growth) == {"stage", "controller", "orchestrator", "tuner", "recorder"}
+    assert all(g <= 0.20 for g in growth.values()), growth
+
+
+@pytest.mark.soak
+def test_soak_50_campaigns(domain_id: int, tmp_path: Path) -> None:
+    r = _soak(domain_id, 50, tmp_path / "soak.json", 600.0)
+    assert r["campaigns_run"] == 50 and r["failures"] == []
