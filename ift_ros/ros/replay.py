@@ -112,7 +112,7 @@ def wait_for_subscribers(node: ReplayNode, timeout_s: float) -> None:
         time.sleep(0.05)
 
 
-def replay(bag: Path, options: ReplayOptions, *, discovery_s: float = 1.0) -> int:
+def replay(bag: Path, options: ReplayOptions, *, discovery_s: float = 2.0) -> int:
     """Replay ``bag`` (rclpy must not be initialised by the caller); returns the number of messages published."""
     scan = scan_bag(bag)
     rclpy.init()
@@ -140,12 +140,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first seconds")
     p.add_argument("--loop", action="store_true", help="start over at the end")
     p.add_argument("--loops", type=int, default=0, help="with --loop: how many times (0 = until Ctrl-C)")
+    p.add_argument(
+        "--wait-subscribers", type=float, default=2.0, help="wait up to this long for subscribers to match, s"
+    )
 
 
 def run(ns: argparse.Namespace) -> int:
     opts = ReplayOptions(ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops)
     try:
-        n = replay(ns.bag, opts)
+        n = replay(ns.bag, opts, discovery_s=ns.wait_subscribers)
     except KeyboardInterrupt:
         return 130
     print(f"replayed {n} messages from {ns.bag}")

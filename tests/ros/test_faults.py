@@ -59,12 +59,12 @@ def client(graph: LaunchedGraph) -> Iterator[GraphClient]:
         yield c
 
 
-def _call(client: GraphClient, srv: Any, name: str, req: Any, *, tries: int = 10) -> Any:
+def _call(client: GraphClient, srv: Any, name: str, req: Any, *, tries: int = 12) -> Any:
     """A short, idempotent call, retried: right after a restart a long-lived client may still send to the dead
     server's endpoint, which DDS discovery keeps for ~20 s (the request is then lost)."""
     for attempt in range(tries):
         try:
-            return client.call(srv, name, req, 2.0)
+            return client.call(srv, name, req, 5.0)
         except GraphError:
             if attempt == tries - 1:
                 raise

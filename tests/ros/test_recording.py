@@ -218,7 +218,19 @@ def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, A
             cls = {"/stage/trace": msg.Trace, "/tuner/progress": msg.TuningProgress}.get(t, msg.ControllerParams)
             c.node.create_subscription(cls, t, lambda d, t=t: heard[t].append(d), _qos(latched), raw=True)
         proc = subprocess.Popen(
-            [sys.executable, "-m", "ift_ros.cli", "replay", str(bag), "--rate", "20", "--topics", *topics],
+            [
+                sys.executable,
+                "-m",
+                "ift_ros.cli",
+                "replay",
+                str(bag),
+                "--rate",
+                "20",
+                "--wait-subscribers",
+                "20",
+                "--topics",
+                *topics,
+            ],
             env=graph_env(domain),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
