@@ -133,7 +133,11 @@ class RetuneReport:
 
 def retune(bag: Path) -> RetuneReport:
     """Re-run every tuner update from the bag's experiments and FRF (no graph) and compare with the record."""
-    rc = load_campaign(bag)
+    return retune_campaign(load_campaign(bag))
+
+
+def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
+    """:func:`retune` of a campaign already read from its bag."""
     settings = dataclasses.replace(rc.settings, iterations=max(len(rc.records), 1))
     ex = RecordedExecutor(rc.trajectory, rc.initial, rc.traces, rc.frf)
     result = run_campaign(ex, settings)
@@ -153,7 +157,7 @@ def campaign_record(bag: Path) -> Any:
     from ift_ros.report.record import CampaignRecord
 
     rc = load_campaign(bag)
-    rt = retune(bag)
+    rt = retune_campaign(rc)  # the bag is read once
     traces = rc.campaign_traces
     final = next((t for t in reversed(traces) if t.kind == "final"), None)
     s = rc.settings

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +59,13 @@ def _campaign_with_listener(domain_id: int, bags: Path, **req: Any) -> tuple[Any
         c.spin_until(lambda: all(heard[t] for t in ("/controller/params", "/controller/realisation")), 20.0)
         c.spin_until(lambda: False, 0.5)  # let every subscription match its publishers
         resp = c.tune(tune_request(**req), timeout_s=300.0)
-        c.spin_until(lambda: False, 0.5)
+        # listen until the graph is quiet, as the recorder does before it closes the bag (bounded)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            before = sum(len(v) for v in heard.values())
+            c.spin_until(lambda: False, 0.5)
+            if sum(len(v) for v in heard.values()) == before:
+                break
     return resp, heard
 
 
@@ -94,8 +101,7 @@ def test_bag_holds_every_experiment_parameter_change_and_the_frf(feedback_bag: t
     applied = [m for m in scan.on("/controller/params")]
     assert len(applied) == 1 + 2  # the controller in force when the bag opened, and one set per iteration
     assert scan.count("/parameter_events") >= 2
-    last = load_campaign(bag).traces  # every trace: finite data only
-    assert all(np.all(np.isfinite(t.y_m)) for t in last.values())
+    assert all(np.all(np.isfinite(t.y_m)) for t in rc.traces.values())  # every trace: finite data only
     assert rc.final_state == "done" and len(rc.records) == 2
 
 
@@ -206,10 +212,8 @@ def test_feedforward_bag_retunes_and_reports(tmp_path: Path) -> None:
     assert pngs == ["cost.png", "error.png", "parameters.png"]
 
 
-def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, Any]) -> None:
-    bag, _, _ = feedback_bag
-    scan = scan_bag(bag)
-    topics = ("/stage/trace", "/tuner/progress", "/controller/params")
+def _replay_and_listen(bag: Path, topics: tuple[str, ...], want: dict[str, list[bytes]]) -> tuple[Any, ...]:
+    """Replay ``bag`` on a fresh domain into raw listeners; returns (ok, heard, exit code, output)."""
     domain = fresh_domain_id()
     heard: dict[str, list[bytes]] = {t: [] for t in topics}
     with GraphClient(domain_id=domain) as c:
@@ -217,32 +221,34 @@ def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, A
             latched = t == "/controller/params"
             cls = {"/stage/trace": msg.Trace, "/tuner/progress": msg.TuningProgress}.get(t, msg.ControllerParams)
             c.node.create_subscription(cls, t, lambda d, t=t: heard[t].append(d), _qos(latched), raw=True)
+        cmd = [sys.executable, "-m", "ift_ros.cli", "replay", str(bag), "--rate", "20", "--wait-subscribers", "20"]
         proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "ift_ros.cli",
-                "replay",
-                str(bag),
-                "--rate",
-                "20",
-                "--wait-subscribers",
-                "20",
-                "--topics",
-                *topics,
-            ],
+            [*cmd, "--topics", *topics],
             env=graph_env(domain),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
         )
-        want = {t: [m.data for m in scan.on(t)] for t in topics}
         try:
             ok = c.spin_until(lambda: all(len(heard[t]) >= len(want[t]) for t in topics), 60.0)
         finally:
             out, _ = proc.communicate(timeout=60)
-        assert proc.returncode == 0, out
-        assert ok, {t: (len(heard[t]), len(want[t])) for t in topics}
+    return ok, heard, proc.returncode, out
+
+
+def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, Any]) -> None:
+    bag, _, _ = feedback_bag
+    scan = scan_bag(bag)
+    topics = ("/stage/trace", "/tuner/progress", "/controller/params")
+    want = {t: [m.data for m in scan.on(t)] for t in topics}
+    # DDS discovery of one endpoint pair occasionally takes longer than the replay on a loaded 2-core machine
+    # (seen for /tuner/progress); a second replay on a fresh domain tells that apart from a replay that loses data.
+    for _ in range(2):
+        ok, heard, code, out = _replay_and_listen(bag, topics, want)
+        if ok:
+            break
+    assert code == 0, out
+    assert ok, {t: (len(heard[t]), len(want[t])) for t in topics}
     for t in ("/stage/trace", "/tuner/progress"):
         assert heard[t] == want[t], t
     assert heard["/controller/params"][-1] == want["/controller/params"][-1]  # latched: at least the last one
