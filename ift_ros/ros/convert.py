@@ -281,3 +281,24 @@ def rho_history(records: Sequence[msg.IterationRecord]) -> FloatArray:
     if not records:
         return np.zeros((0, 0))
     return np.vstack([from_array(records[0].parameters), *[from_array(r.parameters_next) for r in records]])
+
+
+def add_published(tally: dict[str, int], resp: Any) -> dict[str, int]:
+    """Add a response's ``published_topics``/``published_counts`` (what the stage published) to ``tally``.
+
+    Returns ``tally``, updated in place. A response whose two arrays differ in length is a bug of its sender.
+    """
+    if len(resp.published_topics) != len(resp.published_counts):
+        raise GraphError(
+            f"published_topics ({len(resp.published_topics)}) and published_counts "
+            f"({len(resp.published_counts)}) differ in length"
+        )
+    for topic, n in zip(resp.published_topics, resp.published_counts, strict=True):
+        tally[str(topic)] = tally.get(str(topic), 0) + int(n)
+    return tally
+
+
+def set_published(resp: Any, tally: dict[str, int]) -> None:
+    """Write ``tally`` (topic -> messages) into a response's ``published_topics``/``published_counts``."""
+    resp.published_topics = list(tally)
+    resp.published_counts = [int(n) for n in tally.values()]

@@ -49,11 +49,14 @@ class _StageRunner:
     def __init__(self, node: OrchestratorNode, controller_version: int) -> None:
         self._node = node
         self._version = controller_version
+        self.published: dict[str, int] = {}  # what the stage published for these experiments, per topic
 
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
-        return self._node.stage_experiment(
+        trace, resp = self._node.stage_experiment(
             experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, controller_version=self._version
-        )[0]
+        )
+        convert.add_published(self.published, resp)
+        return trace
 
 
 class OrchestratorNode(Node):
@@ -149,9 +152,17 @@ class OrchestratorNode(Node):
         return convert.trace_from_msg(resp.trace), resp
 
     def identify_frf(
-        self, *, experiment_id: int, duration_s: float = 0.0, amplitude_m: float = 0.0, controller_version: int = 0
+        self,
+        *,
+        experiment_id: int,
+        duration_s: float = 0.0,
+        amplitude_m: float = 0.0,
+        controller_version: int = 0,
+        published: dict[str, int] | None = None,
     ) -> FrequencyResponse:
         """The FRF experiment of :meth:`ift_ros.core.executor.InProcessExecutor.identify_frf`, on the stage.
+
+        What the stage published for it is added to ``published`` (topic -> messages) when given.
 
         Raises
         ------
@@ -182,7 +193,7 @@ class OrchestratorNode(Node):
         d = excitation(
             n, rms_m=amplitude_m or s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._view.ts_s
         )
-        tr, _ = self.stage_experiment(
+        tr, resp = self.stage_experiment(
             experiment_id=experiment_id,
             kind="frf",
             u_aux_m=d,
@@ -190,6 +201,8 @@ class OrchestratorNode(Node):
             reference=False,
             controller_version=controller_version,
         )
+        if published is not None:
+            convert.add_published(published, resp)
         return estimate_plant_frf(tr, resolution_hz=s.resolution_hz)
 
     # -- services -------------------------------------------------------------------------------------------
@@ -222,8 +235,9 @@ class OrchestratorNode(Node):
             )
             return resp
         with self._sequence:
+            runner = _StageRunner(self, int(req.controller_version))
             try:
-                traces = ift_triple(_StageRunner(self, int(req.controller_version)), int(req.first_experiment_id))
+                traces = ift_triple(runner, int(req.first_experiment_id))
             except IftRosError as exc:
                 resp.success, resp.message = False, str(exc)
                 self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
@@ -231,9 +245,11 @@ class OrchestratorNode(Node):
         stamp = now_stamp(self)
         resp.trace_i, resp.trace_ii, resp.trace_iii = (convert.trace_to_msg(t, stamp=stamp) for t in traces)
         resp.success, resp.message = True, f"experiments {[t.experiment_id for t in traces]}"
+        convert.set_published(resp, runner.published)
         return resp
 
     def _on_identify_frf(self, req: IdentifyFrf.Request, resp: IdentifyFrf.Response) -> IdentifyFrf.Response:
+        published: dict[str, int] = {}
         with self._sequence:
             try:
                 frf = self.identify_frf(
@@ -241,6 +257,7 @@ class OrchestratorNode(Node):
                     duration_s=float(req.duration_s),
                     amplitude_m=float(req.amplitude_m),
                     controller_version=int(req.controller_version),
+                    published=published,
                 )
             except IftRosError as exc:
                 resp.success, resp.message = False, str(exc)
@@ -248,6 +265,8 @@ class OrchestratorNode(Node):
                 return resp
         resp.frf = convert.frf_to_msg(frf, stamp=now_stamp(self))
         self._frf_pub.publish(resp.frf)
+        published[self._frf_pub.topic_name] = published.get(self._frf_pub.topic_name, 0) + 1
+        convert.set_published(resp, published)
         resp.success, resp.message = True, f"{frf.f_hz.size} points, {frf.f_hz[0]:g}..{frf.f_hz[-1]:g} Hz"
         self.get_logger().info(f"FRF {req.experiment_id}: {resp.message}")
         return resp

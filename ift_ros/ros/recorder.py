@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ift_ros.bag.writer import BagWriter, qos_profile
-from ift_ros.errors import BagError, IftRosError
+from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, guarded, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
@@ -105,6 +105,7 @@ class RecorderNode(Node):
             maxsize=int(self.get_parameter("queue_size").value)
         )
         self.received: dict[str, int] = {}
+        self._since_open: dict[str, int] = {}  # messages received per topic since the open bag was opened
         self.dropped = 0
         self._thread = threading.Thread(target=self._drain, daemon=True, name="recorder-writer")
         self._thread.start()
@@ -205,6 +206,7 @@ class RecorderNode(Node):
         if self._subs[topic][3]:
             self._latched[topic] = (t_ns, data)
         if self._writer is not None:
+            self._since_open[topic] = self._since_open.get(topic, 0) + 1
             try:
                 self._queue.put_nowait((topic, t_ns, data))
             except queue.Full:
@@ -249,6 +251,7 @@ class RecorderNode(Node):
             for topic, (t_ns, data) in sorted(self._latched.items()):
                 self._ensure_topic(w, topic)
                 w.write(topic, t_ns, data)
+            self._since_open = {}
             self._writer = w
         if owner:
             self._owner = self._peers.get(owner) or Peer(self, owner, callback_group=self._group)
@@ -257,20 +260,39 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording into {directory}" + (f" for {owner}" if owner else ""))
         return w
 
-    def stop_bag(self) -> tuple[BagWriter, dict[str, int]]:
-        """Close the open bag once the graph has gone quiet and everything queued is written.
+    def _missing(self, expect: dict[str, int]) -> dict[str, tuple[int, int]]:
+        """Topics of ``expect`` with fewer messages received since the bag opened: topic -> (received, expected)."""
+        return {t: (self._since_open.get(t, 0), n) for t, n in expect.items() if self._since_open.get(t, 0) < n}
 
-        "Quiet" is ``quiet_s`` without a message (bounded by ``quiet_timeout_s``): a campaign's last messages (the
-        final experiment's telemetry, the last progress) may still be in flight when the tuner asks to stop.
-        Returns the writer and its per-topic counts.
+    def stop_bag(
+        self, expect: dict[str, int] | None = None
+    ) -> tuple[BagWriter, dict[str, int], dict[str, tuple[int, int]]]:
+        """Close the open bag once what was published has arrived, the graph has gone quiet, and everything
+        queued is written.
+
+        A campaign's last messages (the final experiment's telemetry and trace, the last progress) may still be
+        in flight when the tuner asks to stop, and a loaded machine can hold them back for a while. ``expect``
+        (topic -> messages published since the bag opened, as the publishers reported them) is waited for; then
+        ``quiet_s`` without a message. Both are bounded by ``quiet_timeout_s``, after which the bag is closed
+        with what it has.
+
+        Returns
+        -------
+        writer, counts, missing
+            The closed writer, its per-topic message counts, and the expected topics that fell short:
+            topic -> (received, expected); empty when the bag is complete.
         """
+        expect = dict(expect or {})
         with self._stop_lock:
             if self._writer is None:
                 raise BagError("no bag is being recorded")
             quiet = float(self.get_parameter("quiet_s").value)
             deadline = time.monotonic() + float(self.get_parameter("quiet_timeout_s").value)
-            while time.monotonic() - self._last_rx < quiet and time.monotonic() < deadline:
+            while time.monotonic() < deadline:
+                if not self._missing(expect) and time.monotonic() - self._last_rx >= quiet:
+                    break
                 time.sleep(0.02)
+            missing = self._missing(expect)
             self._queue.join()
             with self._lock:
                 w, self._writer = self._writer, None
@@ -278,7 +300,9 @@ class RecorderNode(Node):
             self._owner = None
         counts = {t: info.message_count for t, info in w.topics.items()}
         self.get_logger().info(f"closed {w.directory}: {sum(counts.values())} messages on {len(counts)} topics")
-        return w, counts
+        if missing:
+            self.get_logger().warning(f"{w.directory} is incomplete: {_shortfall(missing)}")
+        return w, counts, missing
 
     def _on_start(self, request: Any, response: Any) -> Any:
         try:
@@ -291,12 +315,15 @@ class RecorderNode(Node):
 
     def _on_stop(self, request: Any, response: Any) -> Any:
         try:
-            w, counts = self.stop_bag()
+            expect = _expectation(request.expect_topics, request.expect_counts)
+            w, counts, missing = self.stop_bag(expect)
         except (IftRosError, OSError) as exc:
             response.success, response.message = False, str(exc)
             return response
-        response.success = True
-        response.message = f"{sum(counts.values())} messages on {len(counts)} topics, {self.dropped} dropped"
+        response.success, response.complete = True, not missing
+        response.message = f"{sum(counts.values())} messages on {len(counts)} topics, {self.dropped} dropped" + (
+            f"; short of what was published: {_shortfall(missing)}" if missing else ""
+        )
         response.bag_path = str(w.directory)
         response.topics = list(counts)
         response.message_counts = [int(c) for c in counts.values()]
@@ -311,6 +338,24 @@ class RecorderNode(Node):
                 self.get_logger().error(f"could not close the bag: {exc}")
         self._queue.put(None)
         super().destroy_node()
+
+
+def _expectation(topics: Sequence[str], counts: Sequence[int]) -> dict[str, int]:
+    """A StopBag request's ``expect_topics``/``expect_counts`` as topic -> count (validated)."""
+    if len(topics) != len(counts):
+        raise InvalidParameterError(
+            "expect_counts", len(counts), f"must have one count per expect_topics entry ({len(topics)})"
+        )
+    expect: dict[str, int] = {}
+    for t, n in zip(topics, counts, strict=True):
+        if not str(t).startswith("/"):
+            raise InvalidParameterError("expect_topics", str(t), "must be absolute topic names (start with '/')")
+        expect[str(t)] = expect.get(str(t), 0) + int(n)
+    return expect
+
+
+def _shortfall(missing: dict[str, tuple[int, int]]) -> str:
+    return ", ".join(f"{t} {got} of {want}" for t, (got, want) in sorted(missing.items()))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -85,6 +85,8 @@ class RosExecutor:
         """The controller version the next experiment must run with (0 until the first one is known)."""
         self.experiment_ids: list[int] = []
         """Every experiment id used, in order."""
+        self.published: dict[str, int] = {}
+        """What the graph published for these experiments, per topic (traces, telemetry, FRF), as reported."""
 
     # -- controller -----------------------------------------------------------------------------------------
     def _on_realisation(self, m: ControllerRealisationMsg) -> None:
@@ -150,6 +152,7 @@ class RosExecutor:
             req.u_aux_m = convert.to_array(u_aux_m)
         self.experiment_ids.append(experiment_id)
         resp = call(self._run, req, self.timeout_s, peer=self.orchestrator)
+        convert.add_published(self.published, resp)
         if not resp.success:
             what = f"experiment {experiment_id} ({kind})"
             raise ExperimentAbortedError(resp.message if resp.message.startswith(what) else f"{what}: {resp.message}")
@@ -159,6 +162,7 @@ class RosExecutor:
         req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
         resp = call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
+        convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(
                 f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}: {resp.message}"
@@ -170,6 +174,7 @@ class RosExecutor:
         req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
         self.experiment_ids.append(experiment_id)
         resp = call(self._frf, req, self.timeout_s, peer=self.orchestrator)
+        convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")
         return convert.frf_from_msg(resp.frf)

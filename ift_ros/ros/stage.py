@@ -141,6 +141,7 @@ class StageNode(Node):
         # load the compiled loop now (numba's cache), not in the first experiment: a target boots before it serves
         self._scenario.testbed().run(experiment_id=0, kind="warm-up", duration_s=10 * self._testbed.stage.ts_s)
         self._version = 0  # no realisation from the controller yet
+        self._telemetry_sent = 0  # /stage/telemetry messages of the experiment running (under self._cond)
         self._cond = threading.Condition()
         self.last_real_time_factor = float("nan")
 
@@ -258,8 +259,9 @@ class StageNode(Node):
         duration_s: float | None = None,
         reference: bool = True,
         controller_version: int = 0,
-    ) -> tuple[Trace, float]:
-        """Run one experiment; returns the trace and the wall-clock time it took (s).
+    ) -> tuple[Trace, float, int]:
+        """Run one experiment; returns the trace, the wall-clock time it took (s) and how many
+        ``/stage/telemetry`` messages it published.
 
         Raises
         ------
@@ -274,6 +276,7 @@ class StageNode(Node):
                 )
             self._wait_version(controller_version)
             self._apply_interlocks()
+            self._telemetry_sent = 0
             mode = self._param("loop_mode")
             rtf = float(self._param("real_time_factor"))
             batch = int(self._param("telemetry_batch"))
@@ -304,7 +307,7 @@ class StageNode(Node):
             wall = time.perf_counter() - pacer.t0
             if not trace.ok:
                 self._trip(f"experiment {experiment_id} ({kind}) aborted: {trace.message}")
-            return replace(trace, controller_version=self._version), wall
+            return replace(trace, controller_version=self._version), wall, self._telemetry_sent
 
     def _trip(self, reason: str) -> None:
         """Enter the safe state (with ``self._cond`` held): no experiment runs until ``/stage/reset``."""
@@ -364,6 +367,7 @@ class StageNode(Node):
     def _publish_telemetry(self, experiment_id: int, first: int, ts_s: float, r: Any, y: Any, e: Any, f: Any) -> None:
         if self._telemetry_pub.get_subscription_count() == 0:
             return
+        self._telemetry_sent += 1
         self._telemetry_pub.publish(
             TelemetryBatch(
                 stamp=now_stamp(self),
@@ -381,7 +385,7 @@ class StageNode(Node):
         u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
         duration = float(req.duration_s)
         try:
-            trace, wall = self.run(
+            trace, wall, n_telemetry = self.run(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
                 u_aux_m=u_aux,
@@ -394,8 +398,11 @@ class StageNode(Node):
             self.get_logger().warning(f"experiment {req.experiment_id} ({req.kind}) refused: {exc}")
             return resp
         m = convert.trace_to_msg(trace, stamp=now_stamp(self))
+        published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
         if self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: serialise it only for a listener
             self._trace_pub.publish(m)
+            published[self._trace_pub.topic_name] = 1
+        convert.set_published(resp, published)
         resp.trace = m
         resp.wall_time_s = wall
         resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf

@@ -198,6 +198,7 @@ class TunerNode(Node):
         ex = self.executor_adapter
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
+        ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
         t0 = time.perf_counter()
         ids_before = len(ex.experiment_ids)
         try:
@@ -355,7 +356,9 @@ class TunerNode(Node):
         repair = f"(what was written is readable; `ift-ros bag repair {bag}` makes it whole)"
         try:
             timeout = float(self.get_parameter("recorder_timeout_s").value)
-            ans = call(self._bag_stop, StopBag.Request(), timeout, peer=self._recorder)
+            expected = self.executor_adapter.published
+            request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))
+            ans = call(self._bag_stop, request, timeout, peer=self._recorder)
         except GraphError as exc:
             resp.message += f"; bag {bag} not closed: {exc} {repair}"
             self.get_logger().warning(f"bag {bag} not closed: {exc}")
@@ -369,7 +372,11 @@ class TunerNode(Node):
         resp.bag_messages = int(ans.total_messages)
         counts = ", ".join(f"{t}: {c}" for t, c in zip(ans.topics, ans.message_counts, strict=True))
         resp.message += f"; bag {ans.bag_path} ({ans.total_messages} messages: {counts})"
-        self.get_logger().info(f"bag {ans.bag_path}: {ans.message}")
+        if not ans.complete:
+            resp.message += f"; the bag is incomplete: {ans.message}"
+            self.get_logger().warning(f"bag {ans.bag_path}: {ans.message}")
+        else:
+            self.get_logger().info(f"bag {ans.bag_path}: {ans.message}")
 
     def _publish_info(self, campaign_id: str, settings: CampaignSettings, bag: str) -> None:
         self._info.publish(
@@ -384,6 +391,7 @@ class TunerNode(Node):
                 bag_path=bag,
             )
         )
+        self._tally(self._info)
 
     def _fill(self, resp: Tune.Response, result: CampaignResult) -> None:
         resp.success = True
@@ -428,6 +436,12 @@ class TunerNode(Node):
         elif iteration is not None:
             m.iteration = iteration
         self._progress.publish(m)
+        self._tally(self._progress)
+
+    def _tally(self, publisher: Any) -> None:
+        """Count one message of this campaign on ``publisher``'s topic (see :meth:`_stop_bag`)."""
+        tally = self.executor_adapter.published
+        tally[publisher.topic_name] = tally.get(publisher.topic_name, 0) + 1
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -262,6 +262,20 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
     ("bag/name-existing", StartBag, "/recorder/start", {"name": "taken"}, ("taken exists and is not empty",)),
     ("bag/path-relative", StartBag, "/recorder/start", {"path": "rel/dir"}, ("path='rel/dir'", "must be absolute")),
     ("bag/stop-when-idle", StopBag, "/recorder/stop", {}, ("no bag is being recorded",)),
+    (
+        "bag/stop-expect-lengths",
+        StopBag,
+        "/recorder/stop",
+        {"expect_topics": ["/stage/trace", "/stage/telemetry"], "expect_counts": [3]},
+        ("expect_counts=1", "one count per expect_topics entry (2)"),
+    ),
+    (
+        "bag/stop-expect-relative-topic",
+        StopBag,
+        "/recorder/stop",
+        {"expect_topics": ["stage/trace"], "expect_counts": [1]},
+        ("expect_topics='stage/trace'", "absolute topic names"),
+    ),
 ]
 
 

@@ -173,6 +173,8 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "trace": "ift_ros_msgs/Trace",
             "wall_time_s": D,
             "real_time_factor": D,
+            "published_topics": "sequence<string>",
+            "published_counts": "sequence<uint64>",
         },
     ),
     "RunIftTriple": (
@@ -183,11 +185,19 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "trace_i": "ift_ros_msgs/Trace",
             "trace_ii": "ift_ros_msgs/Trace",
             "trace_iii": "ift_ros_msgs/Trace",
+            "published_topics": "sequence<string>",
+            "published_counts": "sequence<uint64>",
         },
     ),
     "IdentifyFrf": (
         {"experiment_id": "uint64", "duration_s": D, "amplitude_m": D, "controller_version": "uint64"},
-        {"success": "boolean", "message": "string", "frf": "ift_ros_msgs/Frf"},
+        {
+            "success": "boolean",
+            "message": "string",
+            "frf": "ift_ros_msgs/Frf",
+            "published_topics": "sequence<string>",
+            "published_counts": "sequence<uint64>",
+        },
     ),
     "ResetStage": ({}, {"success": "boolean", "message": "string"}),
     "StartBag": (
@@ -195,7 +205,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         {"success": "boolean", "message": "string", "bag_path": "string"},
     ),
     "StopBag": (
-        {},
+        {"expect_topics": "sequence<string>", "expect_counts": "sequence<uint64>"},
         {
             "success": "boolean",
             "message": "string",
@@ -204,6 +214,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "message_counts": "sequence<uint64>",
             "total_messages": "uint64",
             "dropped": "uint64",
+            "complete": "boolean",
         },
     ),
 }

@@ -39,6 +39,15 @@ STREAM_TOPICS = {
 }
 
 
+def _first_difference(a: list[bytes], b: list[bytes]) -> int | None:
+    """Index of the first message that differs between ``a`` and ``b`` (None: equal). Messages are megabytes:
+    an assertion on the lists themselves would print them all."""
+    for i, (x, y) in enumerate(zip(a, b, strict=False)):
+        if x != y:
+            return i
+    return None if len(a) == len(b) else min(len(a), len(b))
+
+
 def _qos(latched: bool) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
@@ -59,7 +68,11 @@ def _campaign_with_listener(domain_id: int, bags: Path, **req: Any) -> tuple[Any
         c.spin_until(lambda: all(heard[t] for t in ("/controller/params", "/controller/realisation")), 20.0)
         c.spin_until(lambda: False, 0.5)  # let every subscription match its publishers
         resp = c.tune(tune_request(**req), timeout_s=300.0)
-        # listen until the graph is quiet, as the recorder does before it closes the bag (bounded)
+        # A loaded machine delivers to this listener late, too: listen until it has heard at least what the bag
+        # holds (a bag with more than was heard fails below all the same), then until the graph is quiet.
+        if resp.bag_path:
+            in_bag = scan_bag(Path(resp.bag_path))
+            c.spin_until(lambda: all(len(heard[t]) >= in_bag.count(t) for t in STREAM_TOPICS), 30.0)
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
             before = sum(len(v) for v in heard.values())
@@ -115,9 +128,13 @@ def test_counts_per_topic_match_what_was_published(feedback_bag: tuple[Path, Any
             continue
         if topic in LATCHED_TOPICS:
             # the bag starts with the last latched value before the campaign; the listener heard it too
-            assert recorded == got[-len(recorded) :], topic
+            assert _first_difference(recorded, got[-len(recorded) :]) is None, (
+                f"{topic}: bag {len(recorded)}, heard {len(got)}"
+            )
         else:
-            assert recorded == got, f"{topic}: bag {len(recorded)}, published {len(got)}"
+            # compare counts first: a list of multi-MB messages as an assertion diff buries the summary
+            assert len(recorded) == len(got), f"{topic}: bag {len(recorded)}, published {len(got)}"
+            assert _first_difference(recorded, got) is None, f"{topic}: same count, different bytes or order"
 
 
 def test_rosbags_decodes_every_message_from_the_bags_own_definitions(feedback_bag: tuple[Path, Any, Any]) -> None:
@@ -250,5 +267,6 @@ def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, A
     assert code == 0, out
     assert ok, {t: (len(heard[t]), len(want[t])) for t in topics}
     for t in ("/stage/trace", "/tuner/progress"):
-        assert heard[t] == want[t], t
-    assert heard["/controller/params"][-1] == want["/controller/params"][-1]  # latched: at least the last one
+        assert len(heard[t]) == len(want[t]), f"{t}: heard {len(heard[t])}, bag {len(want[t])}"
+        assert _first_difference(heard[t], want[t]) is None, f"{t}: same count, different bytes or order"
+    assert _first_difference(heard["/controller/params"][-1:], want["/controller/params"][-1:]) is None, "latched"

@@ -1,0 +1,87 @@
+"""Closing a bag waits for what was published: messages still in flight when the stop is asked for (a loaded
+machine holds them back) land in the bag; a shortfall is reported, not hidden."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from ift_ros.bag.reader import scan_bag  # noqa: E402
+from ift_ros.ros.recorder import RecorderNode  # noqa: E402
+from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
+
+QUIET_S = 0.2
+QUIET_TIMEOUT_S = 4.0
+LATE_S = 1.0  # well past quiet_s: a stop that only waits for quiet closes the bag before these arrive
+
+
+@pytest.fixture
+def recorder(domain_id: int, tmp_path: Path) -> Iterator[tuple[InProcessGraph, object]]:
+    g = InProcessGraph(
+        domain_id,
+        [RecorderNode],
+        {"bags_dir": str(tmp_path / "bags"), "quiet_s": QUIET_S, "quiet_timeout_s": QUIET_TIMEOUT_S},
+    )
+    try:
+        pub = g.client.create_publisher(String, "/probe", 100)
+        rec = g.node(RecorderNode)
+        assert wait_until(lambda: "/probe" in rec._subs and pub.get_subscription_count() == 1, 10.0)
+        yield g, pub
+    finally:
+        g.close()
+
+
+def _campaign(g: InProcessGraph, pub: object, name: str, now: int, late: int, expect: int | None) -> tuple:
+    """Open a bag, publish ``now`` messages, ask for the stop, publish ``late`` more LATE_S later."""
+    assert g.call(StartBag, "/recorder/start", StartBag.Request(name=name)).success
+    for i in range(now):
+        pub.publish(String(data=f"{name} {i}"))  # type: ignore[attr-defined]
+
+    def publish_late() -> None:
+        time.sleep(LATE_S)
+        for i in range(now, now + late):
+            pub.publish(String(data=f"{name} {i}"))  # type: ignore[attr-defined]
+
+    late_thread = threading.Thread(target=publish_late, daemon=True)
+    late_thread.start()
+    req = StopBag.Request()
+    if expect is not None:
+        req.expect_topics, req.expect_counts = ["/probe"], [expect]
+    t0 = time.monotonic()
+    ans = g.call(StopBag, "/recorder/stop", req, 30.0)
+    took = time.monotonic() - t0
+    late_thread.join()
+    assert ans.success, ans.message
+    return ans, took, [m.data for m in scan_bag(Path(ans.bag_path)).on("/probe")]
+
+
+def test_stop_waits_for_the_expected_messages(recorder: tuple[InProcessGraph, object]) -> None:
+    g, pub = recorder
+    ans, took, data = _campaign(g, pub, "expected", now=3, late=2, expect=5)
+    assert ans.complete and len(data) == 5 and LATE_S <= took < QUIET_TIMEOUT_S, (ans.message, took)
+    assert "short of" not in ans.message
+
+
+def test_without_an_expectation_the_stop_closes_after_quiet(recorder: tuple[InProcessGraph, object]) -> None:
+    """The control: what the expectation is for (late messages miss a bag closed on quiet alone)."""
+    g, pub = recorder
+    ans, took, data = _campaign(g, pub, "quiet-only", now=3, late=2, expect=None)
+    assert ans.complete and len(data) == 3 and took < LATE_S, (ans.message, took)
+
+
+def test_a_shortfall_is_reported_and_the_bag_still_closes(recorder: tuple[InProcessGraph, object]) -> None:
+    g, pub = recorder
+    ans, took, data = _campaign(g, pub, "short", now=2, late=0, expect=10)
+    assert not ans.complete and len(data) == 2, ans.message
+    assert "short of what was published: /probe 2 of 10" in ans.message
+    assert QUIET_TIMEOUT_S <= took < QUIET_TIMEOUT_S + 5.0
+    assert (Path(ans.bag_path) / "metadata.yaml").is_file()  # closed properly
