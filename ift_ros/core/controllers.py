@@ -16,6 +16,7 @@ Discretisation (stated, and relied on by the IFT filters)
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -304,27 +305,38 @@ class ControllerRealisation:
         return sos_response(self.sos, f_hz, self.ts_s)
 
 
-def _pid_lp_continuous(p: ControllerParams) -> tuple[FloatArray, FloatArray]:
+def _pid_lp_continuous(kp: float, fd_hz: float, fi_hz: float, lowpass: LowPass) -> tuple[FloatArray, FloatArray]:
     """Numerator and denominator (descending s) of ``C_PID C_LP`` without the integrator's ``1/s``."""
-    wd, wi = TWO_PI * p.fd_hz, TWO_PI * p.fi_hz
-    wl, zl = TWO_PI * p.lowpass.f_hz, p.lowpass.zeta
-    num = p.kp * wl**2 / wd * np.array([1.0, wd, wd * wi])
+    wd, wi = TWO_PI * fd_hz, TWO_PI * fi_hz
+    wl, zl = TWO_PI * lowpass.f_hz, lowpass.zeta
+    num = kp * wl**2 / wd * np.array([1.0, wd, wd * wi])
     den = np.array([1.0, 2.0 * zl * wl, wl**2])
     return num, den
 
 
 def realise(p: ControllerParams) -> ControllerRealisation:
     """Discretise the feedback controller into second-order sections (see the module docstring)."""
-    k = tustin_k(p.ts_s)
-    num, den = _pid_lp_continuous(p)
+    return ControllerRealisation(_sections(p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches, p.ts_s).copy(), p)
+
+
+@functools.lru_cache(maxsize=1024)
+def _sections(
+    kp: float, fd_hz: float, fi_hz: float, lowpass: LowPass, notches: tuple[Notch, ...], ts_s: float
+) -> FloatArray:
+    """The sections of :func:`realise`, read-only, cached by the values that define them: validating a set
+    realises it, and a campaign, the controller node and the safety gate realise the same sets again."""
+    k = tustin_k(ts_s)
+    num, den = _pid_lp_continuous(kp, fd_hz, fi_hz, lowpass)
     rows = [biquad_from_z(*tustin(num, den, k))]
-    rows.append(biquad_from_z(np.array([p.ts_s / 2.0, p.ts_s / 2.0]), np.array([1.0, -1.0])))  # 1/s
-    for n in p.notches:
+    rows.append(biquad_from_z(np.array([ts_s / 2.0, ts_s / 2.0]), np.array([1.0, -1.0])))  # 1/s
+    for n in notches:
         wz, wp = TWO_PI * n.fz_hz, TWO_PI * n.fp_hz
         nn = (wp / wz) * np.array([1.0, 2.0 * n.zeta_z * wz, wz**2])
         nd = np.array([1.0, 2.0 * n.zeta_p * wp, wp**2])
-        rows.append(biquad_from_z(*tustin(nn, nd, tustin_k(p.ts_s, n.fz_hz))))
-    return ControllerRealisation(np.array(rows), p)
+        rows.append(biquad_from_z(*tustin(nn, nd, tustin_k(ts_s, n.fz_hz))))
+    sos = np.array(rows)
+    sos.setflags(write=False)
+    return sos
 
 
 def feedback_gradient_filters(p: ControllerParams) -> FloatArray:

@@ -66,18 +66,19 @@ def tustin(num_s: FloatArray, den_s: FloatArray, k: float) -> tuple[FloatArray, 
     num_s = np.atleast_1d(np.asarray(num_s, dtype=float))
     den_s = np.atleast_1d(np.asarray(den_s, dtype=float))
     order = max(len(num_s), len(den_s)) - 1
-    one_minus = np.polynomial.Polynomial([1.0, -1.0])  # in q = z^-1
-    one_plus = np.polynomial.Polynomial([1.0, 1.0])
+    # s^i -> k^i (1 - q)^i (1 + q)^(order - i) with q = z^-1, after multiplying through by (1 + q)^order;
+    # basis[i] holds that polynomial's ascending coefficients (plain convolutions: this runs per controller).
+    minus = [np.ones(1)]
+    plus = [np.ones(1)]
+    for _ in range(order):
+        minus.append(np.convolve(minus[-1], (1.0, -1.0)))
+        plus.append(np.convolve(plus[-1], (1.0, 1.0)))
+    basis = [k**i * np.convolve(minus[i], plus[order - i]) for i in range(order + 1)]
 
     def _map(p: FloatArray) -> FloatArray:
-        deg = len(p) - 1
-        acc = np.polynomial.Polynomial([0.0])
-        for i, c in enumerate(p[::-1]):  # c multiplies s^i
-            if i > deg:
-                break
-            acc = acc + c * (k**i) * one_minus**i * one_plus ** (order - i)
         coef = np.zeros(order + 1)
-        coef[: len(acc.coef)] = acc.coef
+        for i, c in enumerate(p[::-1]):  # c multiplies s^i
+            coef += c * basis[i]
         return coef
 
     nz, dz = _map(num_s), _map(den_s)
