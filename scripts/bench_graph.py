@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -24,8 +25,8 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-from ift_ros_msgs.srv import RunExperiment, Tune
-from rcl_interfaces.srv import SetParameters
+from ift_ros_msgs.srv import RunExperiment, RunIftTriple, Tune
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 
 from ift_ros.core.campaign import run_campaign
@@ -61,6 +62,38 @@ def stage_run(client: GraphClient, **fields: Any) -> Any:
     if not resp.success:
         raise RuntimeError(resp.message)
     return resp
+
+
+def latencies_ms(client: GraphClient, calls: int = 15) -> dict[str, float]:
+    """Median round trip (ms, at this client) of the calls a campaign is made of, each repeated ``calls`` times."""
+
+    def median_ms(make: Any, srv: Any, name: str) -> float:
+        times = []
+        for i in range(calls):
+            t0 = time.perf_counter()
+            client.call(srv, name, make(i), 60.0)
+            times.append(1e3 * (time.perf_counter() - t0))
+        return float(statistics.median(times))
+
+    kp = 1.3e7  # inside the safety bound on the measured FRF
+    return {
+        "get_parameters (no work)": median_ms(
+            lambda i: GetParameters.Request(names=["real_time_factor"]), GetParameters, "stage/get_parameters"
+        ),
+        "stage experiment": median_ms(
+            lambda i: RunExperiment.Request(experiment_id=800_000 + i), RunExperiment, "stage/run_experiment"
+        ),
+        "IFT triple via the orchestrator": median_ms(
+            lambda i: RunIftTriple.Request(first_experiment_id=810_000 + 3 * i),
+            RunIftTriple,
+            "orchestrator/run_ift_triple",
+        ),
+        "controller parameter set": median_ms(
+            lambda i: SetParametersAtomically.Request(parameters=[Parameter("kp", value=kp + i).to_parameter_msg()]),
+            SetParametersAtomically,
+            "controller/set_parameters_atomically",
+        ),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         same = bool(np.allclose(hist, off.rho_history, rtol=1e-9, atol=0.0))
         print(f"graph:   cold {graph_times[0]:.3f} s, warm {graph_times[1]:.3f} s; same sequence as offline: {same}")
 
+        latency = latencies_ms(client)
+        print("round trips (median ms): " + ", ".join(f"{k} {v:.1f}" for k, v in latency.items()), flush=True)
+
         rtf = {}
         set_stage(client, real_time_factor=1.0)
         rtf["embedded"] = stage_run(client, experiment_id=900_000).real_time_factor
@@ -122,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         ratio_warm=graph_times[1] / off_times[1],
         graph_equals_offline_1e9=same,
         lockstep_samples_per_s=lockstep_rate,
+        round_trip_median_ms=latency,
         achieved_real_time_factor_at_1=rtf,
         goal="graph time <= 2x offline",
         goal_met_cold=graph_times[0] <= 2.0 * off_times[0],
