@@ -82,6 +82,10 @@ class Notch:
         _in_range(f"{prefix}.fp_hz", self.fp_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
         _in_range(f"{prefix}.zeta_z", self.zeta_z, 0.0, 10.0)
         _in_range(f"{prefix}.zeta_p", self.zeta_p, 0.0, 10.0)
+        if not math.isfinite(self.fp_hz / self.fz_hz):
+            raise InvalidParameterError(
+                f"{prefix}.fz_hz", self.fz_hz, f"too small against fp_hz={self.fp_hz:g}: the notch gain fp/fz overflows"
+            )
         return self
 
 

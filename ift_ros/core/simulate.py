@@ -11,8 +11,12 @@ Per sample ``k`` (the order a real servo target runs in)::
     x      = A x + B F
 
 The loop is compiled with numba (``cache=True``, IEEE semantics, no fastmath) because the 10 kHz emulator must run
-campaigns far faster than real time; :func:`simulate_python` is the same loop in plain Python, used as the
-reference implementation and as the per-sample step of the lockstep mode.
+campaigns far faster than real time. It is bound by the latency of one sample's dependency chain, so what does not
+need this sample's force is computed beside it (see ``_loop``). :func:`simulate_python` is the same loop, the same
+operations in the same order, in plain Python: the reference implementation (they agree bit for bit) and the
+per-sample step of the lockstep mode. Fusing ``a * b + c`` (fastmath ``contract``) made the loop another 10 %
+faster but the Python steps could no longer follow it to 1e-12 (the tracking error, a small difference of large
+positions, differed by 4e-10 relative); it is not used.
 """
 
 from __future__ import annotations
@@ -47,6 +51,8 @@ def _loop(  # pragma: no cover - compiled
     a: FloatArray,
     b: FloatArray,
     c: FloatArray,
+    ca: FloatArray,
+    cb: float,
     r: FloatArray,
     u_aux: FloatArray,
     u_ff: FloatArray,
@@ -75,12 +81,16 @@ def _loop(  # pragma: no cover - compiled
     x = np.zeros(nx)
     xn = np.zeros(nx)
     n = r.shape[0]
+    # The loop is bound by the latency of one sample's dependency chain (y -> e -> sections -> force -> next y), so
+    # everything that does not need this sample's force is computed beside it: the next position is
+    # ``(c A) x + (c b) f`` (not ``c (A x + b f)``), the disturbances and cable force are summed first.
+    yt = 0.0
+    for i in range(nx):
+        yt += c[i] * x[i]
     for k in range(n):
-        yt = 0.0
-        for i in range(nx):
-            yt += c[i] * x[i]
-        y = yt + v[k] + noise[k]
-        e = r[k] - u_aux[k] - y
+        dn = v[k] + noise[k]
+        y = yt + dn
+        e = (r[k] - u_aux[k] - dn) - yt
         s = e
         for j in range(n_sec):
             o = b0[j] * s + z0[j]
@@ -96,7 +106,7 @@ def _loop(  # pragma: no cover - compiled
             for h in range(nh):
                 rip += rip_a[h] * sk + rip_b[h] * ck
                 sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
-        f = u * (1.0 + rip) + cable_off + cable_slope * yt
+        f = u * (1.0 + rip) + (cable_off + cable_slope * yt)
         y_out[k] = y
         e_out[k] = e
         ufb_out[k] = s
@@ -108,11 +118,15 @@ def _loop(  # pragma: no cover - compiled
             if abs(e) > e_limit:
                 return ABORT_FOLLOWING_ERROR, k
             return ABORT_FORCE, k
+        acc = 0.0
+        for jj in range(nx):
+            acc += ca[jj] * x[jj]
+        yt = acc + cb * f
         for i in range(nx):
-            acc = b[i] * f
+            acc = 0.0
             for jj in range(nx):
                 acc += a[i, jj] * x[jj]
-            xn[i] = acc
+            xn[i] = acc + b[i] * f
         x, xn = xn, x
     return ABORT_NONE, n
 
@@ -181,6 +195,8 @@ def simulate(
         a,
         b,
         c,
+        np.ascontiguousarray(c @ a),
+        float(c @ b),
         *(np.ascontiguousarray(x, dtype=float) for x in (inputs.r_m, inputs.u_aux_m, inputs.u_ff_n)),
         *(np.ascontiguousarray(x, dtype=float) for x in (inputs.v_m, inputs.noise_m)),
         rw0,
@@ -236,7 +252,7 @@ def _trace(
 
 
 class SosState:
-    """Per-sample second-order-section filter (transposed direct form II), the same arithmetic as ``_loop``."""
+    """Per-sample second-order-section filter (transposed direct form II): ``_loop``'s operations, in its order."""
 
     def __init__(self, sos: FloatArray) -> None:
         self.sos = [tuple(float(x) for x in row) for row in np.atleast_2d(sos)]
@@ -253,7 +269,7 @@ class SosState:
 
 
 class PlantState:
-    """Per-sample plant with ripple and cable force, the same arithmetic as ``_loop``."""
+    """Per-sample plant with ripple and cable force: ``_loop``'s operations, in its order."""
 
     def __init__(self, plant: DiscretePlant, ripple: ForceRipple | None, cable: CableForce | None) -> None:
         a, b, c, rw0, ra, rb = _arrays(plant, ripple)
@@ -263,13 +279,16 @@ class PlantState:
         self.rw0, self.ra, self.rb = rw0, [float(x) for x in ra], [float(x) for x in rb]
         cab = cable or CableForce()
         self.cable_off, self.cable_slope = float(cab.offset_n), float(cab.slope_n_per_m)
+        self.ca = [float(x) for x in c @ a]
+        self.cb = float(c @ b)
         self.x = [0.0] * len(self.b)
+        self.yt = 0.0
+        for ci, xi in zip(self.c, self.x, strict=True):
+            self.yt += ci * xi
 
     def position(self) -> float:
-        yt = 0.0
-        for ci, xi in zip(self.c, self.x, strict=True):
-            yt += ci * xi
-        return yt
+        """The plant output ``c x`` at this sample, m (without disturbance and noise)."""
+        return self.yt
 
     def force(self, u: float, yt: float) -> float:
         rip = 0.0
@@ -279,15 +298,19 @@ class PlantState:
             for ah, bh in zip(self.ra, self.rb, strict=True):
                 rip += ah * sk + bh * ck
                 sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
-        return u * (1.0 + rip) + self.cable_off + self.cable_slope * yt
+        return u * (1.0 + rip) + (self.cable_off + self.cable_slope * yt)
 
     def advance(self, f: float) -> None:
+        acc = 0.0
+        for caj, xj in zip(self.ca, self.x, strict=True):
+            acc += caj * xj
+        self.yt = acc + self.cb * f
         xn = []
         for bi, row in zip(self.b, self.a, strict=True):
-            acc = bi * f
+            acc = 0.0
             for aij, xj in zip(row, self.x, strict=True):
                 acc += aij * xj
-            xn.append(acc)
+            xn.append(acc + bi * f)
         self.x = xn
 
 
@@ -309,8 +332,9 @@ def simulate_python(
     r, ua, uf, v, nz = (x.tolist() for x in (inputs.r_m, inputs.u_aux_m, inputs.u_ff_n, inputs.v_m, inputs.noise_m))
     for k in range(n):
         yt = ps.position()
-        yk = yt + v[k] + nz[k]
-        ek = r[k] - ua[k] - yk
+        dn = v[k] + nz[k]
+        yk = yt + dn
+        ek = (r[k] - ua[k] - dn) - yt
         uk = cs.step(ek)
         fk = ps.force(uk + uf[k], yt)
         y[k], e[k], ufb[k], f[k] = yk, ek, uk, fk

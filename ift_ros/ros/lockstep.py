@@ -109,8 +109,9 @@ def run_lockstep(
     code, stop = 0, n
     for k in range(n):  # the order of ift_ros.core.simulate._loop
         yt = plant.position()
-        yk = yt + vl[k] + nl[k]
-        ek = rl[k] - ual[k] - yk
+        dn = vl[k] + nl[k]
+        yk = yt + dn
+        ek = (rl[k] - ual[k] - dn) - yt
         uk = link.exchange(experiment_id, k, ek, rl[k])
         fk = plant.force(uk + ufl[k], yt)
         y[k], e[k], ufb[k], f[k] = yk, ek, uk, fk

@@ -35,7 +35,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
-from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, guarded, run_nodes, threaded
+from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 NOT_RECORDED = (
@@ -92,15 +92,17 @@ class RecorderNode(Node):
         self.declare_parameter("exclude", list(NOT_RECORDED))
         self.declare_parameter("quiet_s", 0.3)
         self.declare_parameter("quiet_timeout_s", 5.0)
+        self.declare_parameter("match_timeout_s", 3.0)
         self._last_rx = time.monotonic()
         self._lock = threading.Lock()
+        self._discover_lock = threading.Lock()  # the discovery timer and a starting bag both discover
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._writer: BagWriter | None = None
         self._owner: Peer | None = None  # who started the bag being recorded
         self._owner_instance = ""  # which process instance of it
         self._peers: dict[str, Peer] = {}  # one heartbeat watch per owner name, kept (a handful at most)
-        self._stop_lock = threading.Lock()  # one stop at a time: a service call, or the owner's death
+        self._stop_lock = threading.Lock()  # one start or stop at a time (service calls, or the owner's death)
         self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(
             maxsize=int(self.get_parameter("queue_size").value)
         )
@@ -114,7 +116,8 @@ class RecorderNode(Node):
         group = ReentrantCallbackGroup()  # stopping waits for messages, which must keep arriving meanwhile
         self._group = group
         self.add_on_set_parameters_callback(self._on_set)
-        self.create_service(StartBag, "/recorder/start", guarded(self, self._on_start), callback_group=group)
+        # threaded: opening waits for subscriptions to match, which needs the executor to keep spinning
+        self.create_service(StartBag, "/recorder/start", threaded(self, self._on_start), callback_group=group)
         self.create_service(StopBag, "/recorder/stop", threaded(self, self._on_stop), callback_group=group)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
         self.create_timer(0.1, self._watch_owner, callback_group=group)
@@ -130,7 +133,7 @@ class RecorderNode(Node):
             v = p.value
             if p.name == "compression" and v not in COMPRESSIONS:
                 return SetParametersResult(successful=False, reason=f"compression={v!r}: must be one of {COMPRESSIONS}")
-            if p.name in ("flush_interval_s", "quiet_s", "quiet_timeout_s") and not (
+            if p.name in ("flush_interval_s", "quiet_s", "quiet_timeout_s", "match_timeout_s") and not (
                 isinstance(v, float) and math.isfinite(v) and 0.0 <= v <= 600.0
             ):
                 return SetParametersResult(successful=False, reason=f"{p.name}={v!r}: must lie in [0, 600] s")
@@ -165,6 +168,19 @@ class RecorderNode(Node):
 
     # -- discovery ------------------------------------------------------------------------------------------
     def _discover(self) -> None:
+        with self._discover_lock:
+            self._discover_locked()
+
+    def _unmatched(self) -> list[str]:
+        """Topics whose subscription has not matched every publisher the graph shows yet (once matched, a latched
+        topic's last value is on its way)."""
+        return [
+            topic
+            for topic, (sub, _, _, _) in list(self._subs.items())
+            if sub is not None and sub.get_publisher_count() < len(self.get_publishers_info_by_topic(topic))
+        ]
+
+    def _discover_locked(self) -> None:
         exclude = set(self.get_parameter("exclude").value or [])
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in exclude or len(types) != 1:
@@ -237,16 +253,29 @@ class RecorderNode(Node):
 
         With ``owner`` (a node name such as ``/tuner``), the bag is closed when that node dies.
         """
+        with self._stop_lock:
+            return self._start_bag(name, path, owner)
+
+    def _start_bag(self, name: str, path: str, owner: str) -> BagWriter:
         if self._writer is not None:
             raise BagError(f"already recording into {self._writer.directory}; stop it first")
         name = name or datetime.now(UTC).strftime("ift_%Y%m%d_%H%M%S_%f")
         directory = bag_directory(Path(str(self.get_parameter("bags_dir").value)), name, path)
+        # Every topic's subscription must have matched its publishers before the bag opens: on a loaded machine DDS
+        # can take seconds to match an endpoint, and a latched value (the controller in force) that is replaced
+        # before the match is never delivered at all (bounded by match_timeout_s; what is left is logged).
+        self._discover()
+        deadline = time.monotonic() + float(self.get_parameter("match_timeout_s").value)
+        while (unmatched := self._unmatched()) and time.monotonic() < deadline:
+            time.sleep(0.01)
+            self._discover()
+        if unmatched:
+            self.get_logger().warning(f"opening {directory} before these topics matched: {', '.join(unmatched)}")
         w = BagWriter(
             directory,
             compression=str(self.get_parameter("compression").value),
             flush_interval_s=float(self.get_parameter("flush_interval_s").value),
         )
-        self._discover()
         with self._lock:
             for topic, (t_ns, data) in sorted(self._latched.items()):
                 self._ensure_topic(w, topic)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
@@ -28,17 +29,20 @@ from ift_ros.errors import BagError
 class ReplayOptions:
     """``rate``: time scale (2 = twice as fast, 0 = as fast as possible); ``topics``: only these (empty: all);
     ``start_offset_s``: skip the first seconds of the bag; ``loop``: start over at the end (``loops`` times,
-    0 = until interrupted)."""
+    0 = until interrupted); ``ack_timeout_s``: at the end, how long to wait for subscribers to acknowledge."""
 
     rate: float = 1.0
     topics: tuple[str, ...] = ()
     start_offset_s: float = 0.0
     loop: bool = False
     loops: int = 0
+    ack_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not self.rate >= 0.0:
             raise BagError(f"rate={self.rate}: must be >= 0")
+        if not 0.0 <= self.ack_timeout_s <= 600.0:
+            raise BagError(f"ack_timeout_s={self.ack_timeout_s}: must lie in [0, 600] s")
         if not self.start_offset_s >= 0.0:
             raise BagError(f"start_offset_s={self.start_offset_s}: must be >= 0")
 
@@ -102,6 +106,17 @@ class ReplayNode(Node):
         self.published += n
         return n
 
+    def wait_for_delivery(self, timeout_s: float) -> bool:
+        """Wait until every matched subscriber has acknowledged everything published (reliable topics), at most
+        ``timeout_s`` in all: a writer destroyed earlier drops what a slow subscriber has not taken yet."""
+        deadline = time.monotonic() + timeout_s
+        for topic, pub in self.publishers_.items():
+            left = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{topic}: not every subscriber acknowledged within {timeout_s:g} s")
+                return False
+        return True
+
 
 def wait_for_subscribers(node: ReplayNode, timeout_s: float) -> None:
     """Give subscribers that are already up a moment to match the new publishers."""
@@ -125,7 +140,7 @@ def replay(bag: Path, options: ReplayOptions, *, discovery_s: float = 2.0) -> in
             loops += 1
             if not options.loop or (options.loops and loops >= options.loops):
                 break
-        time.sleep(0.2)  # let reliable writers deliver the tail
+        node.wait_for_delivery(options.ack_timeout_s)
         n = node.published
         node.destroy_node()
         return n
@@ -143,11 +158,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--wait-subscribers", type=float, default=2.0, help="wait up to this long for subscribers to match, s"
     )
+    p.add_argument(
+        "--ack-timeout",
+        type=float,
+        default=10.0,
+        help="at the end, wait up to this long for subscribers to acknowledge every message (reliable topics), s",
+    )
 
 
 def run(ns: argparse.Namespace) -> int:
-    opts = ReplayOptions(ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops)
     try:
+        opts = ReplayOptions(ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops, ns.ack_timeout)
         n = replay(ns.bag, opts, discovery_s=ns.wait_subscribers)
     except KeyboardInterrupt:
         return 130

@@ -6,7 +6,7 @@ import math
 from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from ift_ros.core.controllers import PAPER1_LOWPASS, ControllerParams, LowPass, Notch, realise
@@ -52,11 +52,13 @@ def test_pid_values_are_accepted_exactly_when_in_range(kp: Any, fd: Any, fi: Any
     lf=st.floats(-10, 6000),
     lz=st.floats(-1, 12),
 )
+@example(fz=2.2250738585e-313, zz=1.0, fp=1.0, zp=1.0, lf=1.0, lz=1.0)  # found by hypothesis: fp/fz overflows
 @settings(max_examples=300, deadline=None)
 def test_filters_are_valid_exactly_when_realisable_and_stable(
     fz: float, zz: float, fp: float, zp: float, lf: float, lz: float
 ) -> None:
     expect = all(0 < f < NYQ for f in (fz, fp, lf)) and all(0 < z < 10 for z in (zz, zp, lz))
+    expect = expect and bool(np.isfinite(fp / fz))  # realisable in float64: the notch gain fp/fz exists
     if expect:  # independent oracle: Tustin maps a continuous pole s to z = (K + s)/(K - s)
 
         def radius(f_hz: float, zeta: float, k: float) -> float:

@@ -85,3 +85,19 @@ def test_a_shortfall_is_reported_and_the_bag_still_closes(recorder: tuple[InProc
     assert "short of what was published: /probe 2 of 10" in ans.message
     assert QUIET_TIMEOUT_S <= took < QUIET_TIMEOUT_S + 5.0
     assert (Path(ans.bag_path) / "metadata.yaml").is_file()  # closed properly
+
+
+def test_a_bag_opens_only_once_every_topic_is_matched(recorder: tuple[InProcessGraph, object]) -> None:
+    """A publisher that appeared just before the start is matched when the start returns: on a loaded machine DDS
+    can take seconds to match, and a latched value replaced before the match would never reach the bag."""
+    g, _ = recorder
+    rec = g.node(RecorderNode)
+    late = g.client.create_publisher(String, "/appeared_just_now", 10)
+    assert wait_until(lambda: "/appeared_just_now" in dict(g.client.get_topic_names_and_types()), 10.0)
+    ans = g.call(StartBag, "/recorder/start", StartBag.Request(name="matched"))
+    assert ans.success, ans.message
+    sub = rec._subs["/appeared_just_now"][0]
+    assert sub is not None and sub.get_publisher_count() == 1 and late.get_subscription_count() >= 1
+    late.publish(String(data="first"))
+    assert g.call(StopBag, "/recorder/stop", StopBag.Request(expect_topics=["/appeared_just_now"], expect_counts=[1]))
+    assert [m.data for m in scan_bag(Path(ans.bag_path)).on("/appeared_just_now")] != []

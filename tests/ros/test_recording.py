@@ -247,7 +247,14 @@ def _replay_and_listen(bag: Path, topics: tuple[str, ...], want: dict[str, list[
             text=True,
         )
         try:
-            ok = c.spin_until(lambda: all(len(heard[t]) >= len(want[t]) for t in topics), 60.0)
+
+            def complete() -> bool:  # a latched topic (depth 1) owes only its last value
+                return all(
+                    heard[t][-1:] == want[t][-1:] if t == "/controller/params" else len(heard[t]) >= len(want[t])
+                    for t in topics
+                )
+
+            ok = c.spin_until(complete, 60.0)
         finally:
             out, _ = proc.communicate(timeout=60)
     return ok, heard, proc.returncode, out
