@@ -19,6 +19,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ift_ros.errors import IftRosError
+
 
 def _fmt(x: float) -> str:
     return "nan" if isinstance(x, float) and math.isnan(x) else f"{x:.6g}"
@@ -185,6 +187,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ift-ros: interrupted", file=sys.stderr)
         return 130
+    except IftRosError as exc:  # bad input (a bag, a rate, a scenario): the reason, not a traceback
+        print(f"ift-ros {a.command}: {exc}", file=sys.stderr)
+        return 2
     return code
 
 

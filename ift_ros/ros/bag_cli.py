@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ def cmd_retune(a: argparse.Namespace) -> int:
     try:
         r = retune(a.bag)
     except IftRosError as exc:
-        print(f"ift-ros retune: {exc}")
+        print(f"ift-ros retune: {exc}", file=sys.stderr)
         return 2
     print(r.summary())
     names = r.result.parameter_names
@@ -36,7 +37,7 @@ def cmd_report(a: argparse.Namespace) -> int:
     try:
         rec = campaign_record(a.bag)
     except IftRosError as exc:
-        print(f"ift-ros report: {exc}")
+        print(f"ift-ros report: {exc}", file=sys.stderr)
         return 2
     out = Path(a.out) if a.out else Path(a.bag) / "report"
     page = write_report(rec, out)
@@ -62,7 +63,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
             return 0
         scan = scan_bag(a.bag)
     except IftRosError as exc:
-        print(f"ift-ros bag {a.action}: {exc}")
+        print(f"ift-ros bag {a.action}: {exc}", file=sys.stderr)
         return 2
     info: dict[str, Any] = {
         "path": str(scan.path),

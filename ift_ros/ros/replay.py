@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import try_shutdown
 
 from ift_ros.bag.reader import BagScan, scan_bag
-from ift_ros.errors import BagError
+from ift_ros.errors import BagError, IftRosError
 
 
 @dataclass(frozen=True)
@@ -172,6 +173,9 @@ def run(ns: argparse.Namespace) -> int:
         n = replay(ns.bag, opts, discovery_s=ns.wait_subscribers)
     except KeyboardInterrupt:
         return 130
+    except IftRosError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 2
     print(f"replayed {n} messages from {ns.bag}")
     return 0
 
