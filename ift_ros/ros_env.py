@@ -13,13 +13,17 @@ A node started as a subprocess needs nothing special as long as it inherits this
 (``LD_LIBRARY_PATH`` comes along with the guard variable). Do not pass a child an environment that keeps
 ``_ROS_WHEELS_BOOTSTRAP_COMPLETE`` but drops ``LD_LIBRARY_PATH``: its bootstrap would then do nothing and the
 ROS libraries would not load. :func:`child_env` builds a safe environment for such a child.
+
+Every ift-ros process also uses the project's Fast DDS profile (:func:`ensure_fastdds_profile`, applied when
+:mod:`ift_ros.ros` is imported and in :func:`child_env`) unless the user configured one.
 """
 
 from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, MutableMapping
+from pathlib import Path
 
 _GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 
@@ -41,6 +45,22 @@ def ensure_ament_prefix_path(prefix: str | None = None) -> str:
     return value
 
 
+FASTDDS_PROFILE = Path(__file__).resolve().parent / "ros" / "fastdds_profile.xml"
+"""The project's Fast DDS default profile (reliable writers' heartbeat period 50 ms; see the file)."""
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def ensure_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
+    """Point ``env`` (default: this process's environment) at :data:`FASTDDS_PROFILE` unless a Fast DDS profile
+    file is configured already; returns the profile file in force. Must run before ``rclpy.init``."""
+    env = os.environ if env is None else env
+    for var in PROFILE_VARS:
+        if env.get(var):
+            return env[var]
+    env[PROFILE_VARS[0]] = str(FASTDDS_PROFILE)
+    return env[PROFILE_VARS[0]]
+
+
 def child_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
     """An environment for a subprocess running ``sys.executable`` that uses rclpy.
 
@@ -50,6 +70,7 @@ def child_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
     """
     env = dict(os.environ)
     env["AMENT_PREFIX_PATH"] = _prepend(env.get("AMENT_PREFIX_PATH", ""), sys.prefix)
+    ensure_fastdds_profile(env)
     if extra:
         env.update(extra)
     if os.path.join(sys.prefix, "lib") not in env.get("LD_LIBRARY_PATH", "").split(os.pathsep):

@@ -94,6 +94,7 @@ class RecorderNode(Node):
         self.declare_parameter("quiet_timeout_s", 5.0)
         self.declare_parameter("match_timeout_s", 3.0)
         self._last_rx = time.monotonic()
+        self._last_topic = ""
         self._lock = threading.Lock()
         self._discover_lock = threading.Lock()  # the discovery timer and a starting bag both discover
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
@@ -218,6 +219,7 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes) -> None:
         t_ns = time.time_ns()
         self._last_rx = time.monotonic()
+        self._last_topic = topic
         self.received[topic] = self.received.get(topic, 0) + 1
         if self._subs[topic][3]:
             self._latched[topic] = (t_ns, data)
@@ -316,12 +318,22 @@ class RecorderNode(Node):
             if self._writer is None:
                 raise BagError("no bag is being recorded")
             quiet = float(self.get_parameter("quiet_s").value)
-            deadline = time.monotonic() + float(self.get_parameter("quiet_timeout_s").value)
+            t0 = time.monotonic()
+            deadline = t0 + float(self.get_parameter("quiet_timeout_s").value)
+            met_at = None
             while time.monotonic() < deadline:
-                if not self._missing(expect) and time.monotonic() - self._last_rx >= quiet:
+                if met_at is None and not self._missing(expect):
+                    met_at = time.monotonic()
+                if met_at is not None and time.monotonic() - self._last_rx >= quiet:
                     break
                 time.sleep(0.02)
             missing = self._missing(expect)
+            if time.monotonic() - t0 > 1.0:  # say what held the bag open
+                self.get_logger().info(
+                    f"stop waited {time.monotonic() - t0:.2f} s: expected messages "
+                    + (f"in after {met_at - t0:.2f} s" if met_at is not None else f"short: {_shortfall(missing)}")
+                    + f", last message {time.monotonic() - self._last_rx:.2f} s ago, last topic {self._last_topic}"
+                )
             self._queue.join()
             with self._lock:
                 w, self._writer = self._writer, None

@@ -55,6 +55,7 @@ def test_every_node_process_runs_localhost_only_on_its_domain(domain_id: int) ->
             assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", name
             assert env["ROS_DOMAIN_ID"] == str(domain_id), name
             assert "ROS_STATIC_PEERS" not in env, name
+            assert env["FASTRTPS_DEFAULT_PROFILES_FILE"].endswith("ift_ros/ros/fastdds_profile.xml"), name
 
 
 @pytest.fixture

@@ -1,0 +1,21 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS default profile of every ift-ros process (set through FASTRTPS_DEFAULT_PROFILES_FILE by
+  ift_ros.ros_env.ensure_fastdds_profile unless that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set).
+
+  Reliable writers announce what they hold every 50 ms instead of Fast DDS's default 3 s, so a sample a reader
+  missed (a burst of telemetry at the end of an experiment, say) is repaired within tens of milliseconds, not
+  seconds. Measured: without it, the last telemetry of 2 in 20 short campaigns reached the recorder 1.5 and 2.4 s
+  after the campaign ended; with it, none was later than 1 s. QoS that ROS sets (reliability, durability,
+  history, depth) still comes from the ROS side: RMW_FASTRTPS_USE_QOS_FROM_XML stays unset.
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <publisher profile_name="ift_ros_default_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>50000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </publisher>
+</profiles>
