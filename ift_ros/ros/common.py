@@ -30,6 +30,7 @@ from collections.abc import Awaitable, Callable, Sequence
 from typing import Any, TypeVar
 
 import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import CallbackGroup
 from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -331,6 +332,20 @@ def threaded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, A
             return _internal_error(node, handler, response, exc)
 
     return callback
+
+
+def declare_bounded(
+    node: Node, name: str, default: float, description: str, lo: float, hi: float, *, read_only: bool = False
+) -> Any:
+    """Declare a number parameter with its description (units) and inclusive range ``[lo, hi]``, which rclpy
+    enforces on every set: an integer range when ``default`` is an ``int``, a floating-point one otherwise.
+    Returns the value in force (an override from the command line, or ``default``)."""
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if isinstance(default, int) and not isinstance(default, bool):
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    else:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return node.declare_parameter(name, default, d).value
 
 
 def now_stamp(node: Node) -> Any:

@@ -283,6 +283,11 @@ def rho_history(records: Sequence[msg.IterationRecord]) -> FloatArray:
     return np.vstack([from_array(records[0].parameters), *[from_array(r.parameters_next) for r in records]])
 
 
+def count_published(tally: dict[str, int], topic: str, n: int = 1) -> None:
+    """Add ``n`` messages on ``topic`` to ``tally`` (topic -> messages published)."""
+    tally[topic] = tally.get(topic, 0) + int(n)
+
+
 def add_published(tally: dict[str, int], resp: Any) -> dict[str, int]:
     """Add a response's ``published_topics``/``published_counts`` (what the stage published) to ``tally``.
 
@@ -294,7 +299,7 @@ def add_published(tally: dict[str, int], resp: Any) -> dict[str, int]:
             f"({len(resp.published_counts)}) differ in length"
         )
     for topic, n in zip(resp.published_topics, resp.published_counts, strict=True):
-        tally[str(topic)] = tally.get(str(topic), 0) + int(n)
+        count_published(tally, str(topic), n)
     return tally
 
 

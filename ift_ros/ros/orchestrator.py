@@ -25,7 +25,7 @@ from typing import Any
 
 from ift_ros_msgs.msg import Frf
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -35,7 +35,7 @@ from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, Peer, announce_alive, call, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import LATCHED, Peer, announce_alive, call, declare_bounded, now_stamp, run_nodes, threaded
 from ift_ros.ros.tuner_view import orchestrator_view
 
 MAX_EXPERIMENT_ID = 2**64 - 1
@@ -69,31 +69,31 @@ class OrchestratorNode(Node):
             "wafer_stage",
             ParameterDescriptor(description="scenario file or shipped name (FRF experiment settings)", read_only=True),
         ).value
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "timeout_s",
             120.0,
-            ParameterDescriptor(
-                description="how long one stage experiment may take before it counts as failed, s",
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=86400.0, step=0.0)],
-            ),
+            "how long one stage experiment may take before it counts as failed, s",
+            0.1,
+            86400.0,
         )
         self._view = orchestrator_view(scenario)
         frf = self._view.frf
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "max_frf_duration_s",
             max(60.0, frf.duration_s),
-            ParameterDescriptor(
-                description="longest FRF experiment a request may ask for, s",
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=3600.0, step=0.0)],
-            ),
+            "longest FRF experiment a request may ask for, s",
+            1.0,
+            3600.0,
         )
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "max_frf_amplitude_m",
             10.0 * frf.amplitude_m,
-            ParameterDescriptor(
-                description="largest FRF excitation RMS a request may ask for, m (default 10x the scenario's)",
-                floating_point_range=[FloatingPointRange(from_value=1e-12, to_value=1.0, step=0.0)],
-            ),
+            "largest FRF excitation RMS a request may ask for, m (default 10x the scenario's)",
+            1e-12,
+            1.0,
         )
         self._sequence = threading.Lock()
         group = ReentrantCallbackGroup()  # the stage's answers must not wait for the service task awaiting them
@@ -265,7 +265,7 @@ class OrchestratorNode(Node):
                 return resp
         resp.frf = convert.frf_to_msg(frf, stamp=now_stamp(self))
         self._frf_pub.publish(resp.frf)
-        published[self._frf_pub.topic_name] = published.get(self._frf_pub.topic_name, 0) + 1
+        convert.count_published(published, self._frf_pub.topic_name)
         convert.set_published(resp, published)
         resp.success, resp.message = True, f"{frf.f_hz.size} points, {frf.f_hz[0]:g}..{frf.f_hz[-1]:g} Hz"
         self.get_logger().info(f"FRF {req.experiment_id}: {resp.message}")

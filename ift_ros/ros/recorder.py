@@ -266,11 +266,10 @@ class RecorderNode(Node):
         # Every topic's subscription must have matched its publishers before the bag opens: on a loaded machine DDS
         # can take seconds to match an endpoint, and a latched value (the controller in force) that is replaced
         # before the match is never delivered at all (bounded by match_timeout_s; what is left is logged).
-        self._discover()
+        self._discover()  # topics that appear while this waits are subscribed by the discovery timer
         deadline = time.monotonic() + float(self.get_parameter("match_timeout_s").value)
         while (unmatched := self._unmatched()) and time.monotonic() < deadline:
             time.sleep(0.01)
-            self._discover()
         if unmatched:
             self.get_logger().warning(f"opening {directory} before these topics matched: {', '.join(unmatched)}")
         w = BagWriter(

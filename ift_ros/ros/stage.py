@@ -34,7 +34,7 @@ from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
 from ift_ros_msgs.msg import ControlSample, LoopSample, TelemetryBatch
 from ift_ros_msgs.msg import Trace as TraceMsg
 from ift_ros_msgs.srv import ResetStage, RunExperiment
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -44,7 +44,17 @@ from ift_ros.core.simulate import Interlocks
 from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, LOCKSTEP, STREAM, TELEMETRY, announce_alive, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import (
+    LATCHED,
+    LOCKSTEP,
+    STREAM,
+    TELEMETRY,
+    announce_alive,
+    declare_bounded,
+    now_stamp,
+    run_nodes,
+    threaded,
+)
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.lockstep import ControlLink, run_lockstep
 
@@ -83,45 +93,38 @@ class StageNode(Node):
         self.declare_parameter(
             "loop_mode", "embedded", d(description="embedded | lockstep", additional_constraints=" | ".join(LOOP_MODES))
         )
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "real_time_factor",
             0.0,
-            d(
-                description="0 = as fast as possible; 1 = the loop paced to the wall clock (>= 0)",
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)],
-            ),
+            "0 = as fast as possible; 1 = the loop paced to the wall clock (>= 0)",
+            0.0,
+            1000.0,
         )
-        self.declare_parameter(
-            "telemetry_batch",
-            1000,
-            d(
-                description="samples per /stage/telemetry message",
-                integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)],
-            ),
-        )
-        self.declare_parameter(
+        declare_bounded(self, "telemetry_batch", 1000, "samples per /stage/telemetry message", 1, 1_000_000)
+        declare_bounded(
+            self,
             "controller_timeout_s",
             10.0,
-            d(
-                description="how long an experiment waits for the controller realisation it needs, s",
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)],
-            ),
+            "how long an experiment waits for the controller realisation it needs, s",
+            0.0,
+            3600.0,
         )
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "lockstep_timeout_s",
             5.0,
-            d(
-                description="lockstep: how long one sample waits for the controller's answer, s",
-                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0, step=0.0)],
-            ),
+            "lockstep: how long one sample waits for the controller's answer, s",
+            0.001,
+            3600.0,
         )
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "max_duration_s",
             60.0,
-            d(
-                description="longest experiment a request may ask for, s (a 60 s trace is ~50 MB)",
-                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0, step=0.0)],
-            ),
+            "longest experiment a request may ask for, s (a 60 s trace is ~50 MB)",
+            0.001,
+            3600.0,
         )
         self._scenario: Scenario = load_scenario(scenario)
         self._machine_limits = self._scenario.stage.interlocks

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from ift_ros_msgs.msg import CampaignInfo, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -46,7 +46,17 @@ from ift_ros.core.safety import check_controller
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
 from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import LATCHED, STREAM, Peer, announce_alive, call, now_stamp, run_nodes, threaded
+from ift_ros.ros.common import (
+    LATCHED,
+    STREAM,
+    Peer,
+    announce_alive,
+    call,
+    declare_bounded,
+    now_stamp,
+    run_nodes,
+    threaded,
+)
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.ros_executor import RosExecutor
 from ift_ros.ros.tuner_view import TunerView, tuner_view
@@ -110,43 +120,31 @@ class TunerNode(Node):
                 read_only=True,
             ),
         ).value
-        self.declare_parameter(
-            "timeout_s",
-            120.0,
-            d(
-                description="bound of one experiment or FRF call, s",
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=86400.0, step=0.0)],
-            ),
-        )
-        self.declare_parameter(
+        declare_bounded(self, "timeout_s", 120.0, "bound of one experiment or FRF call, s", 0.1, 86400.0)
+        declare_bounded(
+            self,
             "apply_timeout_s",
             10.0,
-            d(
-                description="bound of one parameter set on /controller plus the wait for its realisation, s",
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0, step=0.0)],
-            ),
+            "bound of one parameter set on /controller plus the wait for its realisation, s",
+            0.1,
+            3600.0,
         )
-        self.declare_parameter(
+        declare_bounded(
+            self,
             "first_experiment_id",
             -1,
-            d(
-                description="id of the first campaign's first experiment; -1 = the scenario's",
-                read_only=True,
-                integer_range=[IntegerRange(from_value=-1, to_value=2**62, step=1)],
-            ),
+            "id of the first campaign's first experiment; -1 = the scenario's",
+            -1,
+            2**62,
+            read_only=True,
         )
         self.declare_parameter(
             "record",
             True,
             d(description="record every campaign into a bag through /recorder (when it runs)"),
         )
-        self.declare_parameter(
-            "recorder_timeout_s",
-            10.0,
-            d(
-                description="bound of a /recorder/start or /recorder/stop call, s",
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=600.0, step=0.0)],
-            ),
+        declare_bounded(
+            self, "recorder_timeout_s", 10.0, "bound of a /recorder/start or /recorder/stop call, s", 0.1, 600.0
         )
         self._view: TunerView = tuner_view(scenario)
         first = int(self.get_parameter("first_experiment_id").value)
@@ -440,8 +438,7 @@ class TunerNode(Node):
 
     def _tally(self, publisher: Any) -> None:
         """Count one message of this campaign on ``publisher``'s topic (see :meth:`_stop_bag`)."""
-        tally = self.executor_adapter.published
-        tally[publisher.topic_name] = tally.get(publisher.topic_name, 0) + 1
+        convert.count_published(self.executor_adapter.published, publisher.topic_name)
 
 
 def main(args: Sequence[str] | None = None) -> int:
