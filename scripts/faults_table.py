@@ -18,7 +18,6 @@ import math
 import os
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from tests.ros import conftest  # noqa: E402  (the test environment: LOCALHOST, ament prefix)
-from tests.ros.graphs import full_graph, set_param, set_params  # noqa: E402
+from tests.ros.graphs import concurrent_tunes, full_graph, set_param, set_params  # noqa: E402
 
 
 def cell(text: str, limit: int = 220) -> str:
@@ -78,29 +77,7 @@ def bad_inputs(graph: Any) -> tuple[list[str], list[str]]:
 
 
 def concurrency(graph: Any) -> str:
-    from ift_ros_msgs.srv import Tune
-
-    from ift_ros.ros.client import tune_request
-    from ift_ros.ros.common import call
-
-    answers: list[tuple[float, Any]] = []
-    lock = threading.Lock()
-    t0 = time.perf_counter()
-
-    def ask() -> None:
-        client = graph.client.create_client(Tune, "tuner/tune")
-        try:
-            resp = call(client, tune_request(mode="feedforward", iterations=3), 120.0)
-        finally:
-            graph.client.destroy_client(client)
-        with lock:
-            answers.append((time.perf_counter() - t0, resp))
-
-    threads = [threading.Thread(target=ask) for _ in range(5)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(150.0)
+    answers = concurrent_tunes(graph, 5)
     ok = [(t, r) for t, r in answers if r.success]
     busy = [(t, r) for t, r in answers if not r.success]
     return (

@@ -221,6 +221,12 @@ class InProcessGraph:
         finally:
             self.client.destroy_client(client)
 
+    def __enter__(self) -> InProcessGraph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def close(self) -> None:
         import rclpy
 
@@ -265,3 +271,32 @@ def set_params(graph: InProcessGraph, node: str, **values: Any) -> list[Any]:
 def set_param(graph: InProcessGraph, node: str, name: str, value: Any) -> Any:
     """Set one parameter of ``/<node>``; returns its ``SetParametersResult``."""
     return set_params(graph, node, **{name: value})[0]
+
+
+def concurrent_tunes(graph: InProcessGraph, n: int = 5, timeout_s: float = 120.0) -> list[tuple[float, Any]]:
+    """``n`` clients call ``/tuner/tune`` (feedforward x3) at once, each from a thread of its own; returns
+    (seconds from the start to the answer, the answer) in the order the answers came."""
+    from ift_ros_msgs.srv import Tune
+
+    from ift_ros.ros.client import tune_request
+    from ift_ros.ros.common import call
+
+    answers: list[tuple[float, Any]] = []
+    lock = threading.Lock()
+    t0 = time.perf_counter()
+
+    def ask() -> None:
+        client = graph.client.create_client(Tune, "tuner/tune")
+        try:
+            resp = call(client, tune_request(mode="feedforward", iterations=3), timeout_s)
+        finally:
+            graph.client.destroy_client(client)
+        with lock:
+            answers.append((time.perf_counter() - t0, resp))
+
+    threads = [threading.Thread(target=ask) for _ in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout_s + 30.0)
+    return answers

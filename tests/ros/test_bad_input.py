@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,14 +26,13 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E
 from ift_ros.errors import ScenarioError  # noqa: E402
 from ift_ros.ros import params  # noqa: E402
 from ift_ros.ros.client import tune_request  # noqa: E402
-from ift_ros.ros.common import call  # noqa: E402
 from ift_ros.ros.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.orchestrator import OrchestratorNode  # noqa: E402
 from ift_ros.ros.recorder import RecorderNode  # noqa: E402
 from ift_ros.ros.stage import StageNode  # noqa: E402
 from ift_ros.ros.tuner import TunerNode  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LAUNCH, InProcessGraph, full_graph, graph_env, set_params  # noqa: E402
+from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_graph, graph_env, set_params  # noqa: E402
 
 NAN, INF = math.nan, math.inf
 N = 5251  # samples of the wafer-stage trajectory (0.525 s at 10 kHz)
@@ -424,23 +422,7 @@ def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) ->
 # -- concurrency --------------------------------------------------------------------------------------------------
 def test_concurrent_tune_requests_exactly_one_runs(graph: InProcessGraph) -> None:
     """Five clients ask at once: one campaign runs, four are answered busy at once; the graph stays responsive."""
-    results: list[Any] = []
-    lock = threading.Lock()
-
-    def ask() -> None:
-        client = graph.client.create_client(Tune, "tuner/tune")
-        try:
-            resp = call(client, tune_request(mode="feedforward", iterations=3), 120.0)
-        finally:
-            graph.client.destroy_client(client)
-        with lock:
-            results.append(resp)
-
-    threads = [threading.Thread(target=ask) for _ in range(5)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(150.0)
+    results = [resp for _, resp in concurrent_tunes(graph, 5)]
     assert len(results) == 5
     ok = [r for r in results if r.success]
     busy = [r for r in results if not r.success]

@@ -22,11 +22,8 @@ from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 @pytest.fixture
 def graph(domain_id: int) -> Iterator[InProcessGraph]:
-    g = InProcessGraph(domain_id, [ControllerNode])
-    try:
+    with InProcessGraph(domain_id, [ControllerNode]) as g:
         yield g
-    finally:
-        g.close()
 
 
 def _latest(graph: InProcessGraph) -> list[Any]:

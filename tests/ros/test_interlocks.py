@@ -34,11 +34,8 @@ F_LIMIT = "interlocks.force_limit_n"
 
 @pytest.fixture
 def graph(domain_id: int, tmp_path: Path) -> Iterator[InProcessGraph]:
-    g = full_graph(domain_id, tmp_path / "bags")
-    try:
+    with full_graph(domain_id, tmp_path / "bags") as g:
         yield g
-    finally:
-        g.close()
 
 
 def _listen(graph: InProcessGraph) -> tuple[list[Any], list[Any]]:

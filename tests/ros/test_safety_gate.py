@@ -31,11 +31,8 @@ KP_UNSTABLE = 5e7  # two closed-loop poles outside the unit circle
 
 @pytest.fixture
 def graph(domain_id: int, tmp_path: Path) -> Iterator[InProcessGraph]:
-    g = full_graph(domain_id, tmp_path / "bags")
-    try:
+    with full_graph(domain_id, tmp_path / "bags") as g:
         yield g
-    finally:
-        g.close()
 
 
 def _identify(graph: InProcessGraph, experiment_id: int = 1) -> Any:

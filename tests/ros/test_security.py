@@ -60,11 +60,8 @@ def test_every_node_process_runs_localhost_only_on_its_domain(domain_id: int) ->
 
 @pytest.fixture
 def recorder(domain_id: int, tmp_path: Path) -> Iterator[InProcessGraph]:
-    g = InProcessGraph(domain_id, [RecorderNode], {"bags_dir": str(tmp_path / "bags")})
-    try:
+    with InProcessGraph(domain_id, [RecorderNode], {"bags_dir": str(tmp_path / "bags")}) as g:
         yield g
-    finally:
-        g.close()
 
 
 def test_bag_names_are_confined_and_explicit_paths_are_honoured(recorder: InProcessGraph, tmp_path: Path) -> None:

@@ -22,11 +22,8 @@ from tests.ros.graphs import InProcessGraph  # noqa: E402
 
 @pytest.fixture
 def graph(domain_id: int) -> Iterator[InProcessGraph]:
-    g = InProcessGraph(domain_id, [StageNode, ControllerNode], {"scenario": "wafer_stage_experimental"})
-    try:
+    with InProcessGraph(domain_id, [StageNode, ControllerNode], {"scenario": "wafer_stage_experimental"}) as g:
         yield g
-    finally:
-        g.close()
 
 
 def _set_stage(graph: InProcessGraph, **values: object) -> None:
