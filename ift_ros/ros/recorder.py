@@ -38,6 +38,9 @@ from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
+MATCH_SETTLE_S = 0.5
+"""A bag opens no sooner than this after a subscription it records was made (s): the publisher's side of the match
+must have caught up too, and the recorder cannot see it."""
 NOT_RECORDED = (
     "/rosout",
     *(f"/{n}/{ALIVE_TOPIC}" for n in ("stage", "controller", "orchestrator", "tuner", "recorder")),
@@ -98,6 +101,7 @@ class RecorderNode(Node):
         self._lock = threading.Lock()
         self._discover_lock = threading.Lock()  # the discovery timer and a starting bag both discover
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
+        self._created: dict[str, float] = {}  # when each subscription was made (time.monotonic)
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._writer: BagWriter | None = None
         self._owner: Peer | None = None  # who started the bag being recorded
@@ -174,11 +178,19 @@ class RecorderNode(Node):
 
     def _unmatched(self) -> list[str]:
         """Topics whose subscription has not matched every publisher the graph shows yet (once matched, a latched
-        topic's last value is on its way)."""
+        topic's last value is on its way), or was created less than :data:`MATCH_SETTLE_S` ago: matching is
+        learnt on each side separately, and a publisher that has not yet learnt of a new subscription does not
+        send to it (seen in CI: a bag opened right after its /stage/trace subscription was made missed the FRF
+        trace published next)."""
+        now = time.monotonic()
         return [
             topic
             for topic, (sub, _, _, _) in list(self._subs.items())
-            if sub is not None and sub.get_publisher_count() < len(self.get_publishers_info_by_topic(topic))
+            if sub is not None
+            and (
+                sub.get_publisher_count() < len(self.get_publishers_info_by_topic(topic))
+                or now - self._created.get(topic, 0.0) < MATCH_SETTLE_S
+            )
         ]
 
     def _discover_locked(self) -> None:
@@ -214,6 +226,7 @@ class RecorderNode(Node):
             ]
             sub = self.create_subscription(cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
             self._subs[topic] = (sub, types[0], offered, latched)
+            self._created[topic] = time.monotonic()
 
     # -- data path ------------------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes) -> None:

@@ -16,7 +16,7 @@ from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.recorder import RecorderNode  # noqa: E402
+from ift_ros.ros.recorder import MATCH_SETTLE_S, RecorderNode  # noqa: E402
 from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 QUIET_S = 0.2
@@ -98,6 +98,8 @@ def test_a_bag_opens_only_once_every_topic_is_matched(recorder: tuple[InProcessG
     assert ans.success, ans.message
     sub = rec._subs["/appeared_just_now"][0]
     assert sub is not None and sub.get_publisher_count() == 1 and late.get_subscription_count() >= 1
+    # and the publisher's side had time to learn of the new subscription before the bag opened
+    assert time.monotonic() - rec._created["/appeared_just_now"] >= MATCH_SETTLE_S
     late.publish(String(data="first"))
     assert g.call(StopBag, "/recorder/stop", StopBag.Request(expect_topics=["/appeared_just_now"], expect_counts=[1]))
     assert [m.data for m in scan_bag(Path(ans.bag_path)).on("/appeared_just_now")] != []

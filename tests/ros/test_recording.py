@@ -99,6 +99,7 @@ def test_the_response_names_the_bag_and_its_counts(feedback_bag: tuple[Path, Any
     assert bag.is_dir() and bag.parent.name.startswith("bags") and bag.name == resp.campaign_id
     assert resp.bag_messages == len(scan_bag(bag).messages) > 0
     assert str(bag) in resp.message and "/stage/trace" in resp.message
+    assert "incomplete" not in resp.message, resp.message  # the recorder had everything the graph published
 
 
 def test_bag_holds_every_experiment_parameter_change_and_the_frf(feedback_bag: tuple[Path, Any, Any]) -> None:
