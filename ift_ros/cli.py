@@ -81,12 +81,12 @@ class ProgressBar:
 
 def cmd_tune(a: argparse.Namespace) -> int:
     """Run a campaign on the graph; exit 0 on success, 1 if the tuner said no, 2 if the graph is not there."""
-    from ift_ros.ros.client import set_discovery
+    from ift_ros.ros.tools.client import set_discovery
 
     set_discovery(a.discovery)
     from ift_ros.ros import convert
-    from ift_ros.ros.client import GraphClient, tune_request
     from ift_ros.ros.errors import GraphError
+    from ift_ros.ros.tools.client import GraphClient, tune_request
 
     req = tune_request(
         mode=a.mode,
@@ -161,7 +161,7 @@ def _tune_parser(sub: Any) -> None:
 
 
 def _bag_parsers(sub: Any) -> None:
-    from ift_ros.ros.bag_cli import add_parsers
+    from ift_ros.ros.tools.bag_cli import add_parsers
 
     add_parsers(sub)
 

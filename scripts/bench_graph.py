@@ -32,8 +32,8 @@ from rclpy.parameter import Parameter
 from ift_ros.core.campaign import run_campaign
 from ift_ros.core.scenario import load_scenario
 from ift_ros.ros import convert
-from ift_ros.ros.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
 
 def offline(scenario: str, iterations: int) -> tuple[list[float], Any]:

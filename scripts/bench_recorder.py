@@ -30,9 +30,9 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import scan_bag
-from ift_ros.ros.client import GraphClient, set_discovery
-from ift_ros.ros.common import TELEMETRY
-from ift_ros.ros.launcher import Launcher, LaunchOptions
+from ift_ros.ros.runtime import TELEMETRY
+from ift_ros.ros.tools.client import GraphClient, set_discovery
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
 OUT = Path(__file__).resolve().parent.parent / "out"
 

@@ -94,7 +94,7 @@ def interlocks(graph: Any) -> list[str]:
 
     from ift_ros.core.trace import TRACE_SIGNALS
     from ift_ros.ros import convert
-    from ift_ros.ros.client import tune_request
+    from ift_ros.ros.tools.client import tune_request
 
     rows = []
 

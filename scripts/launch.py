@@ -2,7 +2,7 @@
 """Start the ift-ros ROS 2 graph: ``.venv/bin/python scripts/launch.py [--scenario NAME] [--loop-mode lockstep]
 [--domain-id N] [--single-process] [--discovery SUBNET]``; Ctrl-C (or SIGTERM) stops every node.
 
-The logic is :mod:`ift_ros.ros.launcher` (importable by tests and the CLI).
+The logic is :mod:`ift_ros.ros.tools.launcher` (importable by tests and the CLI).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.ros.launcher import main
+from ift_ros.ros.tools.launcher import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,7 @@
 """Re-publish a recorded bag with its recorded timing and QoS: ``.venv/bin/python scripts/replay.py BAG
 [--rate R] [--topics ...] [--start-offset S] [--loop [--loops N]] [--wait-subscribers S] [--ack-timeout S]``.
 
-The same as ``ift-ros replay``; the logic is :mod:`ift_ros.ros.replay`.
+The same as ``ift-ros replay``; the logic is :mod:`ift_ros.ros.tools.replay`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.ros.replay import main
+from ift_ros.ros.tools.replay import main
 
 if __name__ == "__main__":
     sys.exit(main())

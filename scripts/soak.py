@@ -24,8 +24,8 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.ros.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
 
 def rss_kib(pid: int) -> int:

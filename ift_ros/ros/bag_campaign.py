@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """A recorded campaign, read back from its bag: what was asked (``/tuner/campaign``), what was measured (traces,
 FRF) and what the tuner decided (``/tuner/progress``); and the audit that re-runs every decision from it.
 

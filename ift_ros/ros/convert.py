@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The one mapping between core data objects and ``ift_ros_msgs`` messages.
 
 ``float64[]`` fields are filled from ``array.array('d')`` built from the numpy buffer (the generated setters

@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """Controller parameters as ROS parameters: names, descriptors, and the mapping to :class:`ControllerParams`.
 
 Every field of :class:`~ift_ros.core.controllers.ControllerParams` is one ROS parameter; notches are four double
@@ -78,7 +77,7 @@ SAFETY_CHECK_BOUND = "safety.check_bound"
 SAFETY_SB_DB = "safety.sb_db"
 SAFETY_EPSILON_DB = "safety.epsilon_db"
 SAFETY_NAMES = (SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB)
-"""The controller's safety-gate parameters (see :mod:`ift_ros.ros.controller`)."""
+"""The controller's safety-gate parameters (see :mod:`ift_ros.ros.nodes.controller`)."""
 _KIND = {s.name: s.kind for s in SPECS}
 
 Value = float | bool | list[float]

@@ -181,7 +181,7 @@ def start_cli_tune(domain_id: int, *args: str, tmp: Path) -> tuple[subprocess.Po
 class InProcessGraph:
     """Nodes in this process on their own context and domain, spun by one executor in a thread.
 
-    ``client`` is a :class:`~ift_ros.ros.client.GraphClient`-like node on the same context for service calls.
+    ``client`` is a :class:`~ift_ros.ros.tools.client.GraphClient`-like node on the same context for service calls.
     """
 
     def __init__(self, domain_id: int, node_classes: Sequence[type], overrides: dict[str, Any] | None = None) -> None:
@@ -195,7 +195,10 @@ class InProcessGraph:
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
         self.nodes = [cls(context=self.context, parameter_overrides=params) for cls in node_classes]
+        from ift_ros.ros.runtime import Caller
+
         self.client = rclpy.create_node(f"test_client_{os.getpid()}", context=self.context)
+        self.caller = Caller(self.client)
         self.executor = SingleThreadedExecutor(context=self.context)
         for n in [*self.nodes, self.client]:
             self.executor.add_node(n)
@@ -212,14 +215,12 @@ class InProcessGraph:
         return next(n for n in self.nodes if isinstance(n, cls))
 
     def call(self, srv_type: Any, name: str, request: Any, timeout_s: float = 30.0) -> Any:
-        """Call a service from the test thread (the executor thread delivers the answer)."""
-        from ift_ros.ros.common import call
-
-        client = self.client.create_client(srv_type, name)
+        """Call a service from the test thread (which takes the answer itself)."""
+        client = self.caller.client(srv_type, name)
         try:
-            return call(client, request, timeout_s)
+            return self.caller.call(client, request, timeout_s)
         finally:
-            self.client.destroy_client(client)
+            self.caller.node.destroy_client(client)
 
     def __enter__(self) -> InProcessGraph:
         return self
@@ -231,6 +232,7 @@ class InProcessGraph:
         import rclpy
 
         self.executor.shutdown(timeout_sec=2.0)
+        self.caller.destroy()
         for n in [*self.nodes, self.client]:
             n.destroy_node()
         if self.context.ok():
@@ -249,11 +251,11 @@ def wait_until(pred: Any, timeout_s: float, poll_s: float = 0.01) -> bool:
 
 def full_graph(domain_id: int, bags_dir: Path, overrides: dict[str, Any] | None = None) -> InProcessGraph:
     """Stage, controller, orchestrator, tuner and recorder in this process (``bags_dir`` for the recorder)."""
-    from ift_ros.ros.controller import ControllerNode
-    from ift_ros.ros.orchestrator import OrchestratorNode
-    from ift_ros.ros.recorder import RecorderNode
-    from ift_ros.ros.stage import StageNode
-    from ift_ros.ros.tuner import TunerNode
+    from ift_ros.ros.nodes.controller import ControllerNode
+    from ift_ros.ros.nodes.orchestrator import OrchestratorNode
+    from ift_ros.ros.nodes.recorder import RecorderNode
+    from ift_ros.ros.nodes.stage import StageNode
+    from ift_ros.ros.nodes.tuner import TunerNode
 
     values = {"bags_dir": str(bags_dir), **(overrides or {})}
     return InProcessGraph(domain_id, [StageNode, ControllerNode, OrchestratorNode, TunerNode, RecorderNode], values)
@@ -278,25 +280,30 @@ def concurrent_tunes(graph: InProcessGraph, n: int = 5, timeout_s: float = 120.0
     (seconds from the start to the answer, the answer) in the order the answers came."""
     from ift_ros_msgs.srv import Tune
 
-    from ift_ros.ros.client import tune_request
-    from ift_ros.ros.common import call
+    from ift_ros.ros.runtime import Caller
+    from ift_ros.ros.tools.client import tune_request
 
     answers: list[tuple[float, Any]] = []
     lock = threading.Lock()
-    t0 = time.perf_counter()
+    callers = [
+        Caller(graph.client, suffix=f"tune{i}") for i in range(n)
+    ]  # one each: a caller serves one waiting thread at a time
+    for c in callers:
+        c.node.create_client(Tune, "tuner/tune")
+    for c in callers:
+        c.spin_until(c.node.clients[0].service_is_ready, 10.0)
 
-    def ask() -> None:
-        client = graph.client.create_client(Tune, "tuner/tune")
-        try:
-            resp = call(client, tune_request(mode="feedforward", iterations=3), timeout_s)
-        finally:
-            graph.client.destroy_client(client)
+    def ask(caller: Caller) -> None:
+        resp = caller.call(caller.node.clients[0], tune_request(mode="feedforward", iterations=3), timeout_s)
         with lock:
             answers.append((time.perf_counter() - t0, resp))
 
-    threads = [threading.Thread(target=ask) for _ in range(n)]
+    t0 = time.perf_counter()
+    threads = [threading.Thread(target=ask, args=(c,)) for c in callers]
     for t in threads:
         t.start()
     for t in threads:
         t.join(timeout_s + 30.0)
+    for c in callers:
+        c.destroy()
     return answers

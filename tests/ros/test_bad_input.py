@@ -25,12 +25,12 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E
 
 from ift_ros.errors import ScenarioError  # noqa: E402
 from ift_ros.ros import params  # noqa: E402
-from ift_ros.ros.client import tune_request  # noqa: E402
-from ift_ros.ros.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.orchestrator import OrchestratorNode  # noqa: E402
-from ift_ros.ros.recorder import RecorderNode  # noqa: E402
-from ift_ros.ros.stage import StageNode  # noqa: E402
-from ift_ros.ros.tuner import TunerNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
+from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
+from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
+from ift_ros.ros.nodes.tuner import TunerNode  # noqa: E402
+from ift_ros.ros.tools.client import tune_request  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_graph, graph_env, set_params  # noqa: E402
 
@@ -459,7 +459,7 @@ def test_a_bad_scenario_file_is_refused_at_start(ros_context: Any, tmp_path: Pat
 
 def test_a_node_process_with_a_bad_scenario_exits_2_saying_why(tmp_path: Path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "ift_ros.ros.stage", "--ros-args", "-p", f"scenario:={tmp_path}/nope.yaml"],
+        [sys.executable, "-m", "ift_ros.ros.nodes.stage", "--ros-args", "-p", f"scenario:={tmp_path}/nope.yaml"],
         env=graph_env(fresh_domain_id()),
         capture_output=True,
         text=True,

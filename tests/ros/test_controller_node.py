@@ -15,8 +15,8 @@ from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersA
 
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros import convert, params  # noqa: E402
-from ift_ros.ros.common import LATCHED  # noqa: E402
-from ift_ros.ros.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.runtime import LATCHED  # noqa: E402
 from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 

@@ -29,9 +29,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.bag.repair import repair_bag  # noqa: E402
-from ift_ros.ros.client import GraphClient  # noqa: E402
-from ift_ros.ros.common import STREAM  # noqa: E402
 from ift_ros.ros.errors import GraphError  # noqa: E402
+from ift_ros.ros.runtime import STREAM  # noqa: E402
+from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
 

@@ -23,7 +23,7 @@ from rcl_interfaces.srv import GetParameters  # noqa: E402
 from ift_ros.core.campaign import run_campaign  # noqa: E402
 from ift_ros.core.controllers import realise  # noqa: E402
 from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
-from ift_ros.ros.client import GraphClient, tune_request  # noqa: E402
+from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until  # noqa: E402
 
@@ -94,7 +94,7 @@ def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: i
             progress: list[object] = []
             from ift_ros_msgs.msg import TuningProgress
 
-            from ift_ros.ros.common import STREAM
+            from ift_ros.ros.runtime import STREAM
 
             client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
             assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "never started"

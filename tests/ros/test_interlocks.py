@@ -21,10 +21,10 @@ from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.client import tune_request  # noqa: E402
-from ift_ros.ros.common import STREAM, TELEMETRY  # noqa: E402
-from ift_ros.ros.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.stage import StageNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
+from ift_ros.ros.runtime import STREAM, TELEMETRY  # noqa: E402
+from ift_ros.ros.tools.client import tune_request  # noqa: E402
 from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until  # noqa: E402
 
 N_SAMPLES = round(load_scenario("wafer_stage").trajectory.duration_s / 1e-4) + 1

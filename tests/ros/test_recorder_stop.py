@@ -16,7 +16,7 @@ from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.recorder import MATCH_SETTLE_S, RecorderNode  # noqa: E402
+from ift_ros.ros.nodes.recorder import MATCH_SETTLE_S, RecorderNode  # noqa: E402
 from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 QUIET_S = 0.2

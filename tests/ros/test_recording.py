@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune  # noqa: E402
-from ift_ros.ros.client import GraphClient, tune_request  # noqa: E402
+from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import graph_env, launched, wait_until  # noqa: E402
 

@@ -18,10 +18,10 @@ from ift_ros_msgs.srv import IdentifyFrf, Tune  # noqa: E402
 
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.client import tune_request  # noqa: E402
-from ift_ros.ros.common import LATCHED  # noqa: E402
-from ift_ros.ros.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.tuner import TunerNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.tuner import TunerNode  # noqa: E402
+from ift_ros.ros.runtime import LATCHED  # noqa: E402
+from ift_ros.ros.tools.client import tune_request  # noqa: E402
 from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until  # noqa: E402
 
 KP0 = load_scenario("wafer_stage").controller.kp

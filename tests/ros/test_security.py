@@ -13,9 +13,9 @@ pytestmark = pytest.mark.ros
 
 from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
 
-from ift_ros.ros.client import set_discovery  # noqa: E402
-from ift_ros.ros.launcher import Launcher, LaunchOptions, parser  # noqa: E402
-from ift_ros.ros.recorder import RecorderNode  # noqa: E402
+from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
+from ift_ros.ros.tools.client import set_discovery  # noqa: E402
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser  # noqa: E402
 from tests.ros.graphs import InProcessGraph, launched  # noqa: E402
 
 

@@ -15,8 +15,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.stage import StageNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from tests.ros.graphs import InProcessGraph  # noqa: E402
 
 

@@ -13,7 +13,7 @@ pytestmark = pytest.mark.ros
 from ift_ros_msgs.srv import Tune  # noqa: E402
 
 from ift_ros.errors import InvalidParameterError  # noqa: E402
-from ift_ros.ros import tuner, tuner_view  # noqa: E402
+from ift_ros.ros.nodes import tuner, tuner_view  # noqa: E402
 
 ROS = Path(tuner_view.__file__).parent
 
@@ -81,7 +81,7 @@ def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
     two fields (ros2cli is not in the wheels; this is what its YAML-to-request step does)."""
     import yaml
 
-    from ift_ros.ros.client import tune_request
+    from ift_ros.ros.tools.client import tune_request
 
     req = tune_request(**yaml.safe_load("{mode: feedback, iterations: 10}"))
     base = tuner_view.tuner_view("wafer_stage").campaign

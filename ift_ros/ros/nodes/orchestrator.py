@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The ``/orchestrator`` node: the one node that sequences experiments on the stage.
 
 Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
@@ -12,8 +11,11 @@ Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
   controller's safety gate judges manual changes on it).
 
 Requests are checked before anything runs (durations, amplitudes, experiment ids; the answer names the field and
-its range). A stage that dies during an experiment is noticed within about a second (:class:`~ift_ros.ros.common.Peer`),
-one that hangs after ``timeout_s``; either way the request fails and the orchestrator keeps serving.
+its range). A stage that dies during an experiment is noticed within about a second
+(:class:`~ift_ros.ros.runtime.Peer`), one that hangs after ``timeout_s``; either way the request fails and the
+orchestrator keeps serving. A stage that is gone when an experiment is asked for (the launcher restarting it) is
+waited for, up to ``peer_restart_wait_s``. The stage's answers are taken by the waiting worker itself
+(:class:`~ift_ros.ros.runtime.Caller`).
 """
 
 from __future__ import annotations
@@ -35,8 +37,18 @@ from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import LATCHED, Peer, announce_alive, call, declare_bounded, now_stamp, run_nodes, threaded
-from ift_ros.ros.tuner_view import orchestrator_view
+from ift_ros.ros.nodes.tuner_view import orchestrator_view
+from ift_ros.ros.runtime import (
+    LATCHED,
+    Caller,
+    Peer,
+    announce_alive,
+    declare_bounded,
+    declare_restart_wait,
+    now_stamp,
+    run_nodes,
+    threaded,
+)
 
 MAX_EXPERIMENT_ID = 2**64 - 1
 FRF_SETTLE_S = 0.1
@@ -96,8 +108,9 @@ class OrchestratorNode(Node):
             1.0,
         )
         self._sequence = threading.Lock()
-        group = ReentrantCallbackGroup()  # the stage's answers must not wait for the service task awaiting them
-        self._stage = self.create_client(RunExperiment, "stage/run_experiment", callback_group=group)
+        group = ReentrantCallbackGroup()  # the heartbeats must not wait for a service task
+        self._caller = Caller(self, restart_wait_s=declare_restart_wait(self))
+        self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
         self._stage_peer = Peer(self, "stage", callback_group=group)
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
@@ -142,7 +155,8 @@ class OrchestratorNode(Node):
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         try:
-            resp = call(
+            self._caller.restart_wait_s = float(self.get_parameter("peer_restart_wait_s").value)
+            resp = self._caller.call(
                 self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0), peer=self._stage_peer
             )
         except IftRosError as exc:

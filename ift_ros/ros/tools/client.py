@@ -1,9 +1,8 @@
-# mypy: disallow-untyped-calls=False
 """A client of the graph for programs without the ros2 CLI: call ``/tuner/tune`` and follow ``/tuner/progress``.
 
 It uses its own rclpy context (so it can live next to other contexts, e.g. in tests) on an explicit domain, and
 spins its own single-threaded executor in the calling thread; every wait is bounded, and a tune call ends at once
-(failing) when the tuner dies during the campaign (:class:`~ift_ros.ros.common.Peer`).
+(failing) when the tuner dies during the campaign (:class:`~ift_ros.ros.runtime.Peer`).
 """
 
 from __future__ import annotations
@@ -21,8 +20,8 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ift_ros.ros.common import STREAM, Peer
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime import STREAM, Peer
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -77,6 +76,7 @@ class GraphClient:
         self.node = rclpy.create_node(node_name or f"ift_ros_client_{os.getpid()}", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients: dict[tuple[Any, str], Any] = {}
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
@@ -111,7 +111,9 @@ class GraphClient:
         discovery_timeout_s: float = 30.0,
         peer: Peer | None = None,
     ) -> Any:
-        """Call a service and return its response.
+        """Call a service and return its response; the calling thread spins this client's executor until it is there.
+
+        The service's client is made on the first call and kept, so later calls pay no discovery.
 
         Raises
         ------
@@ -119,32 +121,29 @@ class GraphClient:
             If the service is not discovered within ``discovery_timeout_s``, does not answer in ``timeout_s``, or
             ``peer`` (the serving node) dies while the call is pending.
         """
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not self.spin_until(client.service_is_ready, discovery_timeout_s):
-                raise GraphError(
-                    f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
-                )
-            future = client.call_async(request)
-            watched = [peer.current() if peer is not None else ""]
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
+        if not self.spin_until(client.service_is_ready, discovery_timeout_s):
+            raise GraphError(f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s")
+        future = client.call_async(request)
+        watched = [peer.current() if peer is not None else ""]
 
-            def lost() -> bool:
-                if peer is None:
-                    return False
-                if not watched[0]:  # not heard when the call began: watch the first instance heard
-                    watched[0] = peer.current()
-                return peer.gone or (bool(watched[0]) and peer.stale(watched[0]))
+        def lost() -> bool:
+            if peer is None:
+                return False
+            if not watched[0]:  # not heard when the call began: watch the first instance heard
+                watched[0] = peer.current()
+            return peer.gone or (bool(watched[0]) and peer.stale(watched[0]))
 
-            if not self.spin_until(lambda: future.done() or lost(), timeout_s):
-                client.remove_pending_request(future)
-                raise GraphError(f"service {name} did not answer within {timeout_s:g} s")
-            if not future.done():
-                client.remove_pending_request(future)
-                assert peer is not None
-                raise GraphError(f"service {name}: /{peer.name} went away while the call was pending (it died)")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        if not self.spin_until(lambda: future.done() or lost(), timeout_s):
+            client.remove_pending_request(future)
+            raise GraphError(f"service {name} did not answer within {timeout_s:g} s")
+        if not future.done():
+            client.remove_pending_request(future)
+            assert peer is not None
+            raise GraphError(f"service {name}: /{peer.name} went away while the call was pending (it died)")
+        return future.result()
 
     def tune(
         self,

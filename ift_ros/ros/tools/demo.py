@@ -8,7 +8,7 @@ Each campaign is recorded by the ``/recorder`` into ``bags/<campaign id>/``; fro
 every tuner decision (``ift-ros retune``) and writes the report (``ift-ros report``). Both results tables are
 printed and written as JSON to ``out/demo/`` (``--out``), with the emulator's view of the result (true max|S|,
 the plant's m/k and b/k: facts the tuner never saw). Exit 0 only if both campaigns succeeded and both bags
-re-tune exactly. ``python -m ift_ros.ros.demo [--domain-id N] [--out DIR]``.
+re-tune exactly. ``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from typing import Any
 
 from ift_ros.cli import result_table
 from ift_ros.ros import convert
-from ift_ros.ros.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
 CAMPAIGNS = (
     ("wafer_stage", {"mode": "feedback", "iterations": 10}, "paper 1: constrained feedback IFT"),
@@ -88,7 +88,7 @@ def run_one(scenario: str, fields: dict[str, Any], *, domain_id: int, out: Path,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run both campaigns; 0 only if both succeeded."""
-    p = argparse.ArgumentParser(prog="python -m ift_ros.ros.demo", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m ift_ros.ros.tools.demo", description=__doc__.splitlines()[0])
     p.add_argument("--domain-id", type=int, default=1 + os.getpid() % 100, help="ROS_DOMAIN_ID (default 1 + pid % 100)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="where the JSON results go (default out/demo)")
     p.add_argument("--quiet", action="store_true", help="do not show the nodes' log lines")

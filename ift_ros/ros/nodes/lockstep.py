@@ -5,12 +5,15 @@ Per sample ``k`` the stage computes the measured position and the error exactly 
 controller node's ``ControlSample`` (the feedback force), adds the feedforward and advances the plant
 (:class:`~ift_ros.core.simulate.PlantState`). Same inputs, same arithmetic, same order: the trace equals the
 embedded one.
+
+The stage's thread that runs the loop also takes the controller's answers itself: its ``wait`` spins the executor
+that delivers ``/controller/control`` (:meth:`ift_ros.ros.runtime.Caller.spin_until`), so each sample costs the
+two DDS hops and no hand-off between threads.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable
 
@@ -30,6 +33,9 @@ class ControlLink:
     ----------
     send : callable
         ``send(experiment_id, index, e_m, r_m)`` publishes one ``LoopSample``.
+    wait : callable
+        ``wait(done, timeout_s) -> bool`` delivers ``ControlSample`` messages (to :meth:`on_control`) in the
+        calling thread until ``done()`` or the timeout, and returns ``done()``.
     timeout_s : float
         How long one sample may wait for its answer before the experiment is aborted, s.
     resend_s : float
@@ -38,23 +44,28 @@ class ControlLink:
     """
 
     def __init__(
-        self, send: Callable[[int, int, float, float], None], *, timeout_s: float, resend_s: float = 0.2
+        self,
+        send: Callable[[int, int, float, float], None],
+        *,
+        wait: Callable[[Callable[[], bool], float], bool],
+        timeout_s: float,
+        resend_s: float = 0.2,
     ) -> None:
         self._send = send
+        self._wait = wait
         self.timeout_s = timeout_s
         self.resend_s = resend_s
-        self._lock = threading.Lock()
         self._want: tuple[int, int] = (-1, -1)
         self._answer = 0.0
-        self._event = threading.Event()
+        self._have = False
 
     def on_control(self, experiment_id: int, index: int, u_fb_n: float) -> None:
-        """Deliver a ``ControlSample`` (called from the subscription's callback)."""
-        with self._lock:
-            if (experiment_id, index) != self._want:
-                return
-            self._answer = u_fb_n
-        self._event.set()
+        """Deliver a ``ControlSample`` (called from the subscription's callback, inside ``wait``)."""
+        if (experiment_id, index) == self._want:
+            self._answer, self._have = u_fb_n, True
+
+    def _answered(self) -> bool:
+        return self._have
 
     def exchange(self, experiment_id: int, index: int, e_m: float, r_m: float) -> float:
         """Send the error of sample ``index`` and return the controller's force for it (N).
@@ -64,15 +75,12 @@ class ControlLink:
         ExperimentAbortedError
             If no answer comes within ``timeout_s``.
         """
-        with self._lock:
-            self._want = (experiment_id, index)
-            self._event.clear()
+        self._want, self._have = (experiment_id, index), False
         deadline = time.monotonic() + self.timeout_s
         while True:
             self._send(experiment_id, index, e_m, r_m)
-            if self._event.wait(min(self.resend_s, max(deadline - time.monotonic(), 0.0))):
-                with self._lock:
-                    return self._answer
+            if self._wait(self._answered, min(self.resend_s, max(deadline - time.monotonic(), 0.0))):
+                return self._answer
             if time.monotonic() >= deadline:
                 raise ExperimentAbortedError(
                     f"lockstep: no control for experiment {experiment_id} sample {index} within {self.timeout_s:g} s"

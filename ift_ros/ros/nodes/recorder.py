@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The ``/recorder`` node: records every topic of the graph into rosbag2-layout MCAP bags, one bag per campaign.
 
 It discovers topics continuously and subscribes to each with ``raw=True``, so messages arrive as the CDR bytes
@@ -35,7 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
-from ift_ros.ros.common import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
+from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 MATCH_SETTLE_S = 0.5

@@ -1,8 +1,7 @@
-# mypy: disallow-untyped-calls=False
 """The ``/tuner`` node: the ``/tuner/tune`` service runs the core's campaign against the graph.
 
 ``/tuner/tune`` (``ift_ros_msgs/srv/Tune``) runs :func:`ift_ros.core.campaign.run_campaign` with a
-:class:`~ift_ros.ros.ros_executor.RosExecutor` (experiments from ``/orchestrator``, parameters applied to
+:class:`~ift_ros.ros.nodes.ros_executor.RosExecutor` (experiments from ``/orchestrator``, parameters applied to
 ``/controller``), publishes ``/tuner/progress`` after every iteration and once at the end (``done`` or
 ``failed``), and answers when the campaign ends. One campaign at a time: a request while one runs is answered
 ``success: false`` at once. The campaign runs in a worker thread; the node's executor keeps serving its other callbacks
@@ -15,7 +14,7 @@ or a bound looser than the gate's. With the gate's bound switched off on purpose
 and says so in its answer (the gate still checks stability). If a node the campaign needs dies, the campaign fails
 within about a second (or its timeout), the bag is closed, and the controller keeps its last accepted set.
 
-The tuner knows the scenario only through :func:`~ift_ros.ros.tuner_view.tuner_view`: trajectory, controller
+The tuner knows the scenario only through :func:`~ift_ros.ros.nodes.tuner_view.tuner_view`: trajectory, controller
 structure, tuning settings. Experiment ids continue across campaigns (the first starts at the scenario's
 ``first_experiment_id``), so every experiment of the node's life has its own disturbance realisation.
 """
@@ -46,20 +45,21 @@ from ift_ros.core.safety import check_controller
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
 from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import (
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.nodes.ros_executor import RosExecutor
+from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
+from ift_ros.ros.runtime import (
     LATCHED,
     STREAM,
+    Caller,
     Peer,
     announce_alive,
-    call,
     declare_bounded,
+    declare_restart_wait,
     now_stamp,
     run_nodes,
     threaded,
 )
-from ift_ros.ros.errors import GraphError
-from ift_ros.ros.ros_executor import RosExecutor
-from ift_ros.ros.tuner_view import TunerView, tuner_view
 
 RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
@@ -152,21 +152,23 @@ class TunerNode(Node):
         self._busy = threading.Lock()
         self._campaign: str = ""
         self._count = itertools.count(1)
-        group = ReentrantCallbackGroup()  # the campaign's answers must not wait for the tune task awaiting it
+        group = ReentrantCallbackGroup()  # the heartbeats must not wait for the tune task
+        self._caller = Caller(self, restart_wait_s=declare_restart_wait(self))
         self.executor_adapter = RosExecutor(
             self,
             self._view.trajectory,
+            caller=self._caller,
             callback_group=group,
             timeout_s=float(self.get_parameter("timeout_s").value),
             apply_timeout_s=float(self.get_parameter("apply_timeout_s").value),
         )
         self._progress = self.create_publisher(TuningProgress, "~/progress", STREAM)
         self._info = self.create_publisher(CampaignInfo, "~/campaign", LATCHED)
-        self._bag_start = self.create_client(StartBag, "/recorder/start", callback_group=group)
-        self._bag_stop = self.create_client(StopBag, "/recorder/stop", callback_group=group)
+        self._bag_start = self._caller.client(StartBag, "/recorder/start")
+        self._bag_stop = self._caller.client(StopBag, "/recorder/stop")
         self._recorder = Peer(self, "recorder", callback_group=group)
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
-        self._controller_params = self.create_client(GetParameters, "controller/get_parameters", callback_group=group)
+        self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
         self._alive = announce_alive(self)
         self.get_logger().info(
@@ -194,6 +196,7 @@ class TunerNode(Node):
         self._campaign = resp.campaign_id = campaign_id
         mode = str(req.mode)
         ex = self.executor_adapter
+        self._caller.restart_wait_s = float(self.get_parameter("peer_restart_wait_s").value)
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
         ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
@@ -265,7 +268,7 @@ class TunerNode(Node):
         """``/controller``'s safety-gate parameters (an unset one is None)."""
         ex = self.executor_adapter
         req = GetParameters.Request(names=list(params.SAFETY_NAMES))
-        ans = call(self._controller_params, req, ex.apply_timeout_s, peer=ex.controller)
+        ans = self._caller.call(self._controller_params, req, ex.apply_timeout_s, peer=ex.controller)
         return {n: parameter_value_to_python(v) for n, v in zip(params.SAFETY_NAMES, ans.values, strict=False)}
 
     def _check_gate(self, fb: FeedbackSettings) -> str:
@@ -329,16 +332,14 @@ class TunerNode(Node):
         # Right after start-up the recorder may not be discovered yet: wait for it (a recorder that was heard is
         # waited for up to the timeout, an unknown one up to RECORDER_DISCOVERY_S, once).
         grace = timeout if self._recorder.known else (0.0 if self._recorder_missing else RECORDER_DISCOVERY_S)
-        deadline = time.monotonic() + grace
-        while not self._bag_start.service_is_ready() and time.monotonic() < deadline:
-            time.sleep(0.02)
+        self._caller.spin_until(self._bag_start.service_is_ready, grace)
         if not self._bag_start.service_is_ready() or self._recorder.gone:
             self._recorder_missing = not self._recorder.known
             self.get_logger().warning("no /recorder: this campaign is not recorded")
             return ""
         try:
             request = StartBag.Request(name=campaign_id, owner=self.get_fully_qualified_name())
-            ans = call(self._bag_start, request, timeout, peer=self._recorder)
+            ans = self._caller.call(self._bag_start, request, timeout, peer=self._recorder)
         except GraphError as exc:
             self.get_logger().warning(f"recorder did not start a bag: {exc}; this campaign is not recorded")
             return ""
@@ -356,7 +357,7 @@ class TunerNode(Node):
             timeout = float(self.get_parameter("recorder_timeout_s").value)
             expected = self.executor_adapter.published
             request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))
-            ans = call(self._bag_stop, request, timeout, peer=self._recorder)
+            ans = self._caller.call(self._bag_stop, request, timeout, peer=self._recorder)
         except GraphError as exc:
             resp.message += f"; bag {bag} not closed: {exc} {repair}"
             self.get_logger().warning(f"bag {bag} not closed: {exc}")

@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The :class:`~ift_ros.core.executor.ExperimentExecutor` protocol over the ROS graph, for the tuner.
 
 Experiments and the FRF come from ``/orchestrator``; controllers are applied through
@@ -7,14 +6,14 @@ then waits until ``/controller/realisation`` carries the new version and passes 
 experiment, so the stage never runs an experiment with a stale controller. It has no plant and no scenario:
 only the trajectory the tuner commands.
 
-Every method blocks the calling thread (the tune service's worker) with bounded waits; the answers are
-delivered by the node's executor thread. A call ends at once, failing, when the orchestrator or the controller
-dies meanwhile (:class:`~ift_ros.ros.common.Peer`).
+Every method blocks the calling thread (the tune service's worker) with bounded waits; the answers, and the
+realisations, are taken by that thread itself (:class:`~ift_ros.ros.runtime.Caller`). A call ends at once,
+failing, when the orchestrator or the controller dies meanwhile; one asked for while either is gone (restarting)
+waits for it, up to the caller's ``restart_wait_s`` (:class:`~ift_ros.ros.runtime.Peer`).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
@@ -31,8 +30,8 @@ from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import LATCHED, Peer, call
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
+from ift_ros.ros.runtime import LATCHED, Caller, Peer
 
 
 class RosExecutor:
@@ -41,13 +40,15 @@ class RosExecutor:
     Parameters
     ----------
     node : rclpy.node.Node
-        The node that owns the clients (the tuner). Its executor must be spinning in another thread: the methods
-        block their caller (a worker thread) until the executor delivers the answers.
+        The node on whose behalf it calls (the tuner). Its executor must be spinning in another thread (it delivers
+        the peers' heartbeats); the methods block their caller, a worker thread, which takes the answers itself.
+    caller : Caller
+        Owns the clients and the realisation subscription.
     trajectory : JerkProfile
         The tuning reference (what the experiments command).
     callback_group : CallbackGroup
-        For the clients and the realisation subscription: reentrant, so that a running service task of the
-        node (the campaign) does not hold back the answers it waits for.
+        For the heartbeat subscriptions: reentrant, so that a running service task of the node (the campaign)
+        does not hold them back.
     timeout_s : float
         Bound of one experiment or FRF call, s.
     apply_timeout_s : float
@@ -59,6 +60,7 @@ class RosExecutor:
         node: Node,
         trajectory: JerkProfile,
         *,
+        caller: Caller,
         callback_group: CallbackGroup,
         timeout_s: float = 120.0,
         apply_timeout_s: float = 10.0,
@@ -68,19 +70,15 @@ class RosExecutor:
         self.timeout_s = timeout_s
         self.apply_timeout_s = apply_timeout_s
         g = callback_group
-        self._run = node.create_client(RunExperiment, "orchestrator/run_experiment", callback_group=g)
-        self._triple = node.create_client(RunIftTriple, "orchestrator/run_ift_triple", callback_group=g)
-        self._frf = node.create_client(IdentifyFrf, "orchestrator/identify_frf", callback_group=g)
-        self._set = node.create_client(
-            SetParametersAtomically, "controller/set_parameters_atomically", callback_group=g
-        )
+        self.caller = caller
+        self._run = caller.client(RunExperiment, "orchestrator/run_experiment")
+        self._triple = caller.client(RunIftTriple, "orchestrator/run_ift_triple")
+        self._frf = caller.client(IdentifyFrf, "orchestrator/identify_frf")
+        self._set = caller.client(SetParametersAtomically, "controller/set_parameters_atomically")
         self.orchestrator = Peer(node, "orchestrator", callback_group=g)
         self.controller = Peer(node, "controller", callback_group=g)
-        self._cond = threading.Condition()
         self._latest: tuple[int, ControllerParams] | None = None
-        node.create_subscription(
-            ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED, callback_group=g
-        )
+        caller.subscription(ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED)
         self.version = 0
         """The controller version the next experiment must run with (0 until the first one is known)."""
         self.experiment_ids: list[int] = []
@@ -95,17 +93,15 @@ class RosExecutor:
         except IftRosError as exc:
             self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
             return
-        with self._cond:
-            if self._latest is None or m.version > self._latest[0]:
-                self._latest = (int(m.version), p)
-            self._cond.notify_all()
+        if self._latest is None or m.version > self._latest[0]:
+            self._latest = (int(m.version), p)
 
     def _wait_latest(self, pred: Any, timeout_s: float, what: str) -> tuple[int, ControllerParams]:
-        with self._cond:
-            if not self._cond.wait_for(lambda: self._latest is not None and pred(*self._latest), timeout_s):
-                raise GraphError(f"{what}: /controller/realisation did not show it within {timeout_s:g} s")
-            assert self._latest is not None
-            return self._latest
+        """Take realisations in this thread until the newest satisfies ``pred(version, params)``."""
+        if not self.caller.spin_until(lambda: self._latest is not None and pred(*self._latest), timeout_s, drain=True):
+            raise GraphError(f"{what}: /controller/realisation did not show it within {timeout_s:g} s")
+        assert self._latest is not None
+        return self._latest
 
     @property
     def trajectory(self) -> JerkProfile:
@@ -127,11 +123,11 @@ class RosExecutor:
         GraphError
             If the controller does not answer or publish in time.
         """
-        with self._cond:
-            before = self._latest[0] if self._latest is not None else 0
+        self.caller.spin_until(lambda: False, 0.0, drain=True)  # the newest realisation already sent
+        before = self._latest[0] if self._latest is not None else 0
         req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
         t0 = time.monotonic()
-        result = call(self._set, req, self.apply_timeout_s, peer=self.controller).result
+        result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
         if not result.successful:
             raise ControllerRefusedError(f"the controller refused the parameters: {result.reason}")
         left = max(self.apply_timeout_s - (time.monotonic() - t0), 0.0)
@@ -151,7 +147,7 @@ class RosExecutor:
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         self.experiment_ids.append(experiment_id)
-        resp = call(self._run, req, self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._run, req, self.timeout_s, peer=self.orchestrator)
         convert.add_published(self.published, resp)
         if not resp.success:
             what = f"experiment {experiment_id} ({kind})"
@@ -161,7 +157,7 @@ class RosExecutor:
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
         req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
-        resp = call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
         convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(
@@ -173,7 +169,7 @@ class RosExecutor:
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
         self.experiment_ids.append(experiment_id)
-        resp = call(self._frf, req, self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._frf, req, self.timeout_s, peer=self.orchestrator)
         convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")

@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """Replay a bag: publish its topics with their recorded timing and QoS, as serialized bytes (no decoding).
 
 ``ift-ros replay BAG [--rate R] [--topics /a /b] [--start-offset S] [--loop]``. Latched topics are re-published

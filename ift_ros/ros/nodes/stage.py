@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The ``/stage`` node: the emulated testbed (the only node that has the plant).
 
 * ``/stage/run_experiment`` (``RunExperiment``): runs one experiment at 10 kHz with the controller realisation
@@ -44,19 +43,21 @@ from ift_ros.core.simulate import Interlocks
 from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.common import (
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.nodes.lockstep import ControlLink, run_lockstep
+from ift_ros.ros.runtime import (
     LATCHED,
     LOCKSTEP,
     STREAM,
     TELEMETRY,
+    Caller,
+    FastLog,
     announce_alive,
     declare_bounded,
     now_stamp,
     run_nodes,
     threaded,
 )
-from ift_ros.ros.errors import GraphError
-from ift_ros.ros.lockstep import ControlLink, run_lockstep
 
 LOOP_MODES = ("embedded", "lockstep")
 MAX_KIND_CHARS = 64
@@ -149,19 +150,18 @@ class StageNode(Node):
         self.last_real_time_factor = float("nan")
 
         # one reentrant group: a running experiment (an async service task) must not hold back the
-        # subscriptions it waits for (the realisation, lockstep's control samples)
+        # subscription it waits for (the realisation)
         group = ReentrantCallbackGroup()
         self._trace_pub = self.create_publisher(TraceMsg, "~/trace", STREAM)
         self._telemetry_pub = self.create_publisher(TelemetryBatch, "~/telemetry", TELEMETRY)
         self._loop_pub = self.create_publisher(LoopSample, "~/loop_sample", LOCKSTEP)
-        self._link = ControlLink(self._send_sample, timeout_s=self._param("lockstep_timeout_s"))
-        self._control_sub = self.create_subscription(
-            ControlSample,
-            "controller/control",
-            self._on_control,
-            LOCKSTEP,
-            callback_group=group,
+        # lockstep: the experiment's thread takes the controller's answers itself (no hand-off per sample)
+        self._loop = Caller(self, suffix="loop")
+        self._link = ControlLink(
+            self._send_sample, wait=self._loop.spin_until, timeout_s=self._param("lockstep_timeout_s")
         )
+        self._control_sub = self._loop.subscription(ControlSample, "controller/control", self._on_control, LOCKSTEP)
+        self._log = FastLog(self)
         self.create_subscription(
             ControllerRealisationMsg,
             "controller/realisation",
@@ -416,7 +416,7 @@ class StageNode(Node):
             if trace.ok
             else f"aborted: {trace.message}; the stage is in its safe state until /stage/reset"
         )
-        self.get_logger().info(
+        self._log.info(
             f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
             f"{wall:.3f} s, real-time factor {resp.real_time_factor:.3g}, controller v{trace.controller_version}"
             + ("" if trace.ok else f", ABORTED: {trace.message}")

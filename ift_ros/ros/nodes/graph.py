@@ -1,7 +1,6 @@
-# mypy: disallow-untyped-calls=False
 """All four nodes in one process and one executor (the launcher's ``--single-process``).
 
-``python -m ift_ros.ros.graph --ros-args -p scenario:=wafer_stage -p loop_mode:=lockstep``: the ``--ros-args``
+``python -m ift_ros.ros.nodes.graph --ros-args -p scenario:=wafer_stage -p loop_mode:=lockstep``: the ``--ros-args``
 parameters apply to every node (each declares what it uses).
 """
 
@@ -10,12 +9,12 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from ift_ros.ros.common import run_nodes
-from ift_ros.ros.controller import ControllerNode
-from ift_ros.ros.orchestrator import OrchestratorNode
-from ift_ros.ros.recorder import RecorderNode
-from ift_ros.ros.stage import StageNode
-from ift_ros.ros.tuner import TunerNode
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode
+from ift_ros.ros.nodes.recorder import RecorderNode
+from ift_ros.ros.nodes.stage import StageNode
+from ift_ros.ros.nodes.tuner import TunerNode
+from ift_ros.ros.runtime import run_nodes
 
 NODE_CLASSES = (StageNode, ControllerNode, OrchestratorNode, TunerNode)
 """The graph's nodes, in start order (the recorder joins unless ``-p record:=false``)."""

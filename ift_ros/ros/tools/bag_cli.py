@@ -46,7 +46,7 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def cmd_replay(a: argparse.Namespace) -> int:
-    from ift_ros.ros.replay import run
+    from ift_ros.ros.tools.replay import run
 
     return run(a)
 
@@ -81,7 +81,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """Add ``replay``, ``retune``, ``report`` and ``bag`` to the ``ift-ros`` command line."""
-    from ift_ros.ros.replay import add_arguments
+    from ift_ros.ros.tools.replay import add_arguments
 
     p = sub.add_parser("replay", help="publish a bag's topics with their recorded timing and QoS")
     add_arguments(p)

@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """Start the graph: the four nodes as processes (or one), wait until it is ready, stop it cleanly.
 
 ``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.<node>`` in its
@@ -14,7 +13,7 @@ only; ``--restart stage`` etc. adds others), at most ``max_restarts`` times each
 gets the controller in force from the latched realisation). Any other death, or one past the restart budget,
 stops the rest and exits 1, except the recorder's: without it the graph goes on, unrecorded, and says so. A node
 whose launcher is gone (even killed with SIGKILL) notices within half a second and shuts down (see
-:func:`ift_ros.ros.common.start_parent_watchdog`).
+:func:`ift_ros.ros.runtime.start_parent_watchdog`).
 """
 
 from __future__ import annotations
@@ -32,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 from ift_ros import ros_env
-from ift_ros.ros.client import DISCOVERY_RANGES, set_discovery
+from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
@@ -67,7 +66,7 @@ class LaunchOptions:
     domain_id : int
         ``ROS_DOMAIN_ID`` of the graph, 0..101 (0..232 with care).
     single_process : bool
-        All four nodes in one process (``python -m ift_ros.ros.graph``).
+        All four nodes in one process (``python -m ift_ros.ros.nodes.graph``).
     discovery : str
         ``ROS_AUTOMATIC_DISCOVERY_RANGE``: ``LOCALHOST`` (default), ``SUBNET``, ``OFF``, ``SYSTEM_DEFAULT``.
     real_time_factor : float
@@ -187,9 +186,9 @@ class Launcher:
             *o.ros_args,
         ]
         if o.single_process:
-            return {"graph": [sys.executable, "-m", "ift_ros.ros.graph", *ros]}
+            return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
         names = (*NODES, RECORDER) if o.record else NODES
-        return {name: [sys.executable, "-m", f"ift_ros.ros.{name}", *ros] for name in names}
+        return {name: [sys.executable, "-m", f"ift_ros.ros.nodes.{name}", *ros] for name in names}
 
     @property
     def services(self) -> tuple[str, ...]:
@@ -418,7 +417,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Started by a supervisor that sets ``IFT_ROS_PARENT_PID`` to its own pid (the tests do), the launcher stops the
     graph when that process is gone, so no graph outlives a killed test run.
     """
-    from ift_ros.ros.common import start_parent_watchdog
+    from ift_ros.ros.runtime import start_parent_watchdog
 
     start_parent_watchdog()
     a = parser().parse_args(argv)

@@ -1,4 +1,3 @@
-# mypy: disallow-untyped-calls=False
 """The ``/controller`` node: every controller parameter is a ROS parameter; it publishes what is in force.
 
 * Parameters (see :mod:`ift_ros.ros.params`): declared with descriptors (units, ranges), validated on set by
@@ -39,9 +38,9 @@ from ift_ros.core.safety import SafetyVerdict, check_controller
 from ift_ros.core.simulate import SosState
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
-from ift_ros.ros.common import LATCHED, LOCKSTEP, announce_alive, now_stamp, run_nodes
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.tuner_view import controller_view
+from ift_ros.ros.nodes.tuner_view import controller_view
+from ift_ros.ros.runtime import LATCHED, LOCKSTEP, announce_alive, now_stamp, run_nodes
 
 _ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
 

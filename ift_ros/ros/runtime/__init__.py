@@ -1,0 +1,55 @@
+"""The runtime every node shares: how a node spins and serves, how a worker calls another node and waits for the
+answer, how peers' liveness is known, and the QoS profiles.
+
+* :mod:`.qos`: the topics' QoS profiles.
+* :mod:`.serve`: service callbacks in the executor thread (:func:`guarded`) or in a worker (:func:`threaded`).
+* :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself.
+* :mod:`.liveness`: heartbeats (:func:`announce_alive`) and :class:`Peer`.
+* :mod:`.process`: a node process's entry point (:func:`run_nodes`).
+* :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
+* :mod:`.log`: log lines without rclpy's per-line caller inspection.
+"""
+
+from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller
+from ift_ros.ros.runtime.liveness import (
+    ALIVE_PERIOD_S,
+    ALIVE_SETTLE_S,
+    ALIVE_TIMEOUT_S,
+    ALIVE_TOPIC,
+    INSTANCE,
+    Peer,
+    announce_alive,
+)
+from ift_ros.ros.runtime.log import FastLog
+from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
+from ift_ros.ros.runtime.process import PARENT_PID_ENV, run_nodes, start_parent_watchdog
+from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY
+from ift_ros.ros.runtime.serve import guarded, now_stamp, offload, threaded
+
+__all__ = [
+    "ALIVE",
+    "ALIVE_PERIOD_S",
+    "ALIVE_SETTLE_S",
+    "ALIVE_TIMEOUT_S",
+    "ALIVE_TOPIC",
+    "INSTANCE",
+    "LATCHED",
+    "LOCKSTEP",
+    "PARENT_PID_ENV",
+    "PEER_POLL_S",
+    "PEER_RESTART_WAIT",
+    "STREAM",
+    "TELEMETRY",
+    "Caller",
+    "FastLog",
+    "Peer",
+    "announce_alive",
+    "declare_bounded",
+    "declare_restart_wait",
+    "guarded",
+    "now_stamp",
+    "offload",
+    "run_nodes",
+    "start_parent_watchdog",
+    "threaded",
+]

@@ -1,0 +1,184 @@
+"""Calls from a worker thread to other nodes, answered on an executor that the waiting thread spins itself.
+
+Why: the answer to a service call is taken by whichever executor spins the client's node. When that is the
+node's main executor, the waiting worker is woken by a hand-off between threads (measured here: a stage
+experiment called from the orchestrator's worker that way took 7.6 ms, 5.8 ms when the worker spun the answer
+itself). A :class:`Caller` owns a hidden node (``_<node>_calls``, no parameter services, no rosout) and a
+``SingleThreadedExecutor`` of its own; its clients and subscriptions belong to that node, and the thread that
+waits spins that executor until the answer is there, as rclpy's own client examples do. Nothing polls: the
+executor returns as soon as the answer arrives, and between answers it wakes every :data:`PEER_POLL_S` only to
+see whether the peer it waits on is still alive.
+
+Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphError`). With a
+:class:`~ift_ros.ros.runtime.liveness.Peer`:
+
+* a peer that is gone when the call starts (the launcher is restarting it) is waited for, up to ``restart_wait_s``
+  (the nodes' ``peer_restart_wait_s`` parameter), then called; one that does not come back is named;
+* a just restarted peer is called only once it has settled (:data:`~ift_ros.ros.runtime.liveness.ALIVE_SETTLE_S`);
+* a peer that dies while the call is pending ends the wait at once (within about a second), not at the timeout.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.client import Client
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
+
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime.liveness import ALIVE_SETTLE_S, Peer
+
+PEER_POLL_S = 0.05
+"""While an answer is pending, how often the waiting thread looks at the peer's heartbeat, s."""
+
+DRAIN_ROUNDS = 4
+"""Callbacks delivered without waiting before a draining :meth:`Caller.spin_until` looks (a handful are queued at
+most: its subscriptions keep the last message)."""
+
+DEFAULT_RESTART_WAIT_S = 10.0
+"""Default of the nodes' ``peer_restart_wait_s``: how long a call waits for a peer the launcher restarts, s."""
+
+
+class Caller:
+    """Service calls (and waits for messages) from worker threads of ``node``, answered in the waiting thread.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node on whose behalf calls are made (its name, namespace and context are used).
+    restart_wait_s : float
+        How long a call waits for a peer that is gone when it starts, s (0: fail at once).
+    suffix : str
+        The hidden node is ``_<node>_<suffix>``.
+
+    Notes
+    -----
+    One thread spins the private executor at a time (a lock); a second caller waits for it. Never call from the
+    thread that spins ``node``'s own executor: use a worker (:func:`~ift_ros.ros.runtime.serve.threaded`).
+    """
+
+    def __init__(self, node: Node, *, restart_wait_s: float = DEFAULT_RESTART_WAIT_S, suffix: str = "calls") -> None:
+        self.restart_wait_s = restart_wait_s
+        self.node = rclpy.create_node(
+            f"_{node.get_name()}_{suffix}",
+            namespace=node.get_namespace(),
+            context=node.context,
+            start_parameter_services=False,
+            enable_rosout=False,
+            use_global_arguments=False,
+        )
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(self.node)
+        self._lock = threading.RLock()
+
+    # -- entities -------------------------------------------------------------------------------------------
+    def client(self, srv_type: Any, name: str) -> Client:
+        """A client of service ``name`` (resolved like the owner node's names) whose answers this caller takes."""
+        return self.node.create_client(srv_type, name)
+
+    def subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile) -> Subscription:
+        """A subscription whose messages are delivered only while a thread waits in :meth:`spin_until`."""
+        return self.node.create_subscription(msg_type, topic, callback, qos)
+
+    # -- waiting --------------------------------------------------------------------------------------------
+    def spin_until(
+        self, done: Callable[[], bool], timeout_s: float, *, tick_s: float = PEER_POLL_S, drain: bool = False
+    ) -> bool:
+        """Deliver this caller's answers and messages in the calling thread until ``done()`` or ``timeout_s``;
+        returns ``done()``. With ``drain``, what has already arrived is delivered before ``done`` is first asked
+        (for a wait on the newest message of a topic)."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            for _ in range(DRAIN_ROUNDS if drain else 0):
+                self.executor.spin_once(timeout_sec=0.0)
+            while not done():
+                left = deadline - time.monotonic()
+                if left <= 0.0 or not self.node.context.ok():
+                    return done()
+                self.executor.spin_once(timeout_sec=min(left, tick_s))
+        return True
+
+    def _wait_peer(self, peer: Peer, what: str) -> None:
+        """Before a call: wait for a peer that is gone (restarting) or not settled yet."""
+        if not peer.known or peer.settled():
+            return
+        wait = self.restart_wait_s if peer.gone else ALIVE_SETTLE_S + 0.5
+        if not peer.wait_back(wait):
+            raise GraphError(
+                f"{what}: /{peer.name} is gone (its process ended) and no new instance came back within {wait:g} s"
+                " (peer_restart_wait_s)"
+            )
+
+    def call(
+        self,
+        client: Client,
+        request: Any,
+        timeout_s: float,
+        *,
+        peer: Peer | None = None,
+        discovery_timeout_s: float | None = None,
+    ) -> Any:
+        """Call ``client``'s service and return the answer; the calling thread spins until it is there.
+
+        Parameters
+        ----------
+        client : Client
+            Made by :meth:`client`.
+        request
+            The request message.
+        timeout_s : float
+            Bound of the answer, s.
+        peer : Peer, optional
+            The serving node's heartbeat (see the module docstring).
+        discovery_timeout_s : float, optional
+            Bound of the wait for the service to be discovered, s (default ``timeout_s``).
+
+        Raises
+        ------
+        GraphError
+            Naming the service and what did not happen in time.
+        """
+        what = f"call to {client.service_name}"
+        if peer is not None:
+            self._wait_peer(peer, what)
+        discovery = timeout_s if discovery_timeout_s is None else discovery_timeout_s
+        with self._lock:
+            if not self.spin_until(client.service_is_ready, discovery):
+                raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
+            future = client.call_async(request)
+            instance = peer.current() if peer is not None else ""
+
+            def lost() -> bool:
+                nonlocal instance
+                if peer is None:
+                    return False
+                if not instance:  # not heard when the call began: watch the first instance heard
+                    instance = peer.current()
+                return peer.gone or (bool(instance) and peer.stale(instance))
+
+            self.spin_until(lambda: future.done() or lost(), timeout_s)
+            if not future.done():
+                client.remove_pending_request(future)
+                if lost():
+                    assert peer is not None
+                    raise GraphError(f"{what}: /{peer.name} went away while the call was pending (its process ended)")
+                raise GraphError(f"{what}: no answer within {timeout_s:g} s")
+        exc = future.exception()
+        if exc is not None:
+            raise GraphError(f"{what}: {exc}") from exc
+        result = future.result()
+        if result is None:
+            raise GraphError(f"{what}: empty answer (shutting down?)")
+        return result
+
+    def destroy(self) -> None:
+        """Destroy the private node and executor."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()

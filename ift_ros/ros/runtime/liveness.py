@@ -1,0 +1,149 @@
+"""Who is there: every node beats on ``~/alive``; a :class:`Peer` follows one node's beats.
+
+A node that dies is noticed within about :data:`ALIVE_TIMEOUT_S`, not after DDS's 20 s participant lease: every
+node sends a heartbeat on ``~/alive`` naming its process instance (:func:`announce_alive`), and a caller gives up
+as soon as the instance it called stops beating, whatever the call's timeout. (DDS liveliness was tried first:
+Fast DDS miscounts it when a dead writer leaves discovery, 20 s after a restart.) A restarted node is another
+instance; :meth:`Peer.wait_back` lets a caller wait for it, bounded.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from typing import Any
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from ift_ros.ros.runtime.qos import ALIVE
+
+ALIVE_PERIOD_S = 0.2
+"""Heartbeat period of ``~/alive``, s."""
+
+ALIVE_TIMEOUT_S = 1.5
+"""A node whose heartbeat has not been heard for this long is taken as gone, s."""
+
+ALIVE_SETTLE_S = 0.3
+"""A newly heard instance (a restarted node) is called only this long after its first heartbeat, so that its
+services are matched too (a request sent before its reader matched would be lost), s."""
+
+ALIVE_TOPIC = "alive"
+
+INSTANCE = f"{os.getpid()}-{time.time_ns()}"
+"""This process's instance id, carried by its heartbeats (a restarted node has another)."""
+
+
+def announce_alive(node: Node) -> Any:
+    """Send a heartbeat naming this process instance on ``~/alive`` every :data:`ALIVE_PERIOD_S`, from a thread of
+    its own (so a busy executor does not look dead); peers holding a :class:`Peer` learn when it stops.
+
+    Call it last in a node's constructor, after its services exist. Returns the publisher.
+    """
+    pub = node.create_publisher(String, f"~/{ALIVE_TOPIC}", ALIVE)
+    beat = String(data=INSTANCE)
+    context = node.context
+
+    def run() -> None:
+        while context.ok():
+            try:
+                pub.publish(beat)
+            except Exception:  # the node or context is going away
+                return
+            time.sleep(ALIVE_PERIOD_S)
+
+    threading.Thread(target=run, daemon=True, name=f"{node.get_name()}-alive").start()
+    return pub
+
+
+class Peer:
+    """Whether the node ``name`` (e.g. ``"stage"``) is there, from the heartbeats on its ``~/alive``.
+
+    Each process instance of that node is tracked apart: :meth:`current` is the one heard last, and
+    :meth:`stale` says whether a given instance has stopped beating (it died; a restarted node is another
+    instance). ``gone`` is true when no instance has been heard for :data:`ALIVE_TIMEOUT_S` after one was.
+    Before any heartbeat was heard nothing is known: then only the caller's timeout applies.
+
+    The beats are delivered by the executor of ``node``; the other methods may be called from any thread.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that watches (its executor delivers the heartbeats).
+    name : str
+        The watched node's name, relative (``stage``) or absolute (``/stage``).
+    callback_group : CallbackGroup, optional
+        For the subscription.
+    """
+
+    def __init__(self, node: Node, name: str, *, callback_group: CallbackGroup | None = None) -> None:
+        self.name = name.strip("/")
+        self._heard: dict[str, float] = {}
+        self._first: dict[str, float] = {}
+        self._latest = ""
+        self._changed = threading.Condition()
+        self._sub = node.create_subscription(
+            String, f"{name}/{ALIVE_TOPIC}", self._on_beat, ALIVE, callback_group=callback_group
+        )
+
+    def _on_beat(self, m: String) -> None:
+        now = time.monotonic()
+        new = m.data not in self._first
+        self._heard[m.data] = now
+        self._first.setdefault(m.data, now)
+        self._latest = m.data
+        if new:
+            with self._changed:
+                self._changed.notify_all()
+
+    @property
+    def known(self) -> bool:
+        """True once any instance of the node was heard."""
+        return bool(self._latest)
+
+    def settled(self) -> bool:
+        """True when an instance is beating and was first heard at least :data:`ALIVE_SETTLE_S` ago."""
+        inst = self.current()
+        return bool(inst) and time.monotonic() - self._first[inst] >= ALIVE_SETTLE_S
+
+    def current(self) -> str:
+        """The instance heard last if it is still beating, else ""."""
+        latest = self._latest
+        return latest if latest and not self.stale(latest) else ""
+
+    def stale(self, instance: str) -> bool:
+        """True when ``instance`` was heard and has not been for :data:`ALIVE_TIMEOUT_S`."""
+        t = self._heard.get(instance)
+        return t is not None and time.monotonic() - t > ALIVE_TIMEOUT_S
+
+    @property
+    def alive(self) -> bool:
+        """True while some instance of the node is beating."""
+        return bool(self.current())
+
+    @property
+    def gone(self) -> bool:
+        """True when the node was heard and no instance of it is beating now."""
+        return bool(self._latest) and not self.current()
+
+    def wait_back(self, timeout_s: float) -> bool:
+        """Block until an instance is beating and has settled (:meth:`settled`), at most ``timeout_s`` seconds;
+        returns whether one has. Woken by the first beat of a new instance, then sleeps out its settle time."""
+        deadline = time.monotonic() + timeout_s
+        while not self.settled():
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return False
+            inst = self.current()
+            if inst:  # beating, not settled yet: the rest of its settle time
+                time.sleep(min(left, max(ALIVE_SETTLE_S - (time.monotonic() - self._first[inst]), 0.0) + 1e-3))
+            else:
+                with self._changed:
+                    self._changed.wait(min(left, ALIVE_PERIOD_S))
+        return True
+
+    def destroy(self, node: Node) -> None:
+        """Stop watching (``node`` is the one passed to the constructor)."""
+        node.destroy_subscription(self._sub)

@@ -1,0 +1,70 @@
+"""A node process: init, build the nodes, spin them in one executor, shut down cleanly; never outlive the launcher."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.utilities import try_shutdown
+
+from ift_ros.errors import IftRosError
+from ift_ros.ros.runtime.serve import shutdown_pool
+
+PARENT_PID_ENV = "IFT_ROS_PARENT_PID"
+"""Set by the launcher: a node process whose parent dies shuts itself down (no orphan survives a killed launcher)."""
+
+
+def _watch_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    while True:
+        time.sleep(poll_s)
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), signal.SIGINT)  # rclpy's handler shuts the context down; main() then ends
+            return
+
+
+def start_parent_watchdog() -> None:
+    """If started by the launcher, end this process with SIGINT when the launcher is gone."""
+    pid = os.environ.get(PARENT_PID_ENV)
+    if pid and pid.isdigit() and os.getppid() == int(pid):
+        threading.Thread(target=_watch_parent, args=(int(pid),), daemon=True, name="parent-watchdog").start()
+
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None) -> int:
+    """Entry point of a node process: init, build the nodes, spin them in one executor, shut down cleanly.
+
+    rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin``.
+
+    Returns 0 on a normal shutdown (Ctrl-C, SIGTERM, the launcher's SIGINT) and 2 when a node cannot be built
+    (bad scenario, bad parameter override); the reason is logged, not a traceback.
+    """
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    start_parent_watchdog()
+    nodes: list[Node] = []
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        for make in factories:
+            nodes.append(make())
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except IftRosError as exc:
+        get_logger("ift_ros").error(f"cannot start: {exc}")
+        code = 2
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        for node in nodes:
+            shutdown_pool(node)
+            node.destroy_node()
+        try_shutdown()
+    return code

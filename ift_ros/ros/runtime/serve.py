@@ -1,0 +1,121 @@
+"""How a node serves: short callbacks in its executor thread, long ones in worker threads; no request kills it.
+
+* Each process spins one ``SingleThreadedExecutor`` (:func:`~ift_ros.ros.runtime.process.run_nodes`): it only
+  dispatches, so its latency stays low (with rclpy's ``MultiThreadedExecutor`` about one service response in a
+  hundred came 100-500 ms late here; the ``EventsExecutor`` of these wheels served no reply at all).
+* A service that takes long (an experiment, a sequence, a campaign) is an ``async`` callback that hands the work
+  to the node's worker pool (:func:`threaded`) and awaits it; the executor keeps serving everything else
+  meanwhile, and the worker wakes it when the answer is ready. The pool's threads are kept (starting a thread per
+  request blocked the executor for ~0.5 ms a call here).
+* A worker that calls other nodes does so through a :class:`~ift_ros.ros.runtime.calls.Caller`.
+* :func:`threaded` and :func:`guarded` turn an unexpected exception in a handler into a ``success: false``
+  answer (and an error in the log) instead of an executor crash.
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Awaitable, Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
+from rclpy.node import Node
+from rclpy.task import Future
+
+T = TypeVar("T")
+
+WORKERS = 4
+"""Worker threads per node at most (a campaign, a busy answer, a parameter check and a reset can overlap)."""
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def worker_pool(node: Node) -> ThreadPoolExecutor:
+    """The worker threads of ``node`` (made on first use, kept for the node's life)."""
+    pool = _POOLS.get(id(node))
+    if pool is None:
+        pool = _POOLS[id(node)] = ThreadPoolExecutor(
+            max_workers=WORKERS, thread_name_prefix=f"{node.get_name()}-worker"
+        )
+    return pool
+
+
+def shutdown_pool(node: Node) -> None:
+    """Let ``node``'s workers end (after the work they hold)."""
+    pool = _POOLS.pop(id(node), None)
+    if pool is not None:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+async def offload(node: Node, work: Callable[[], T]) -> T:
+    """Run ``work()`` in ``node``'s worker pool and await its result (inside an ``async`` callback of ``node``).
+
+    The worker wakes ``node``'s executor when it is done, so the awaiting callback resumes at once.
+    """
+    future: Future = Future()
+    executor = node.executor
+
+    def run() -> None:
+        try:
+            future.set_result(work())
+        except BaseException as exc:  # handed to the awaiting callback
+            future.set_exception(exc)
+        finally:
+            if executor is not None:
+                executor.wake()
+
+    worker_pool(node).submit(run)
+    result: T = await future
+    return result
+
+
+def _internal_error(node: Node, handler: Callable[[Any, Any], Any], response: Any, exc: BaseException) -> Any:
+    """Answer ``response`` with ``success: false`` naming an exception nobody expected (and log its traceback)."""
+    name = getattr(handler, "__name__", "handler")
+    node.get_logger().error(f"{name}: internal error {exc!r}\n{traceback.format_exc()}")
+    if hasattr(response, "success"):
+        response.success = False
+    if hasattr(response, "message"):
+        response.message = f"internal error in {node.get_name()}: {exc!r} (the node keeps serving)"
+    return response
+
+
+def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Any]:
+    """A service callback that runs ``handler(request, response)`` in the executor thread; an unexpected exception
+    is answered ``success: false`` instead of ending the executor (and with it the node)."""
+
+    def callback(request: Any, response: Any) -> Any:
+        try:
+            return handler(request, response)
+        except Exception as exc:
+            return _internal_error(node, handler, response, exc)
+
+    return callback
+
+
+def threaded(
+    node: Node, handler: Callable[[Any, Any], Any], *, admit: Callable[[Any, Any], Any | None] | None = None
+) -> Callable[[Any, Any], Awaitable[Any]]:
+    """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
+    exception is answered ``success: false`` (see :func:`guarded`).
+
+    ``admit(request, response)``, run first in the executor thread, may answer at once (return the response, e.g.
+    "busy") without taking a worker; it returns None to let the request through.
+    """
+
+    async def callback(request: Any, response: Any) -> Any:
+        try:
+            if admit is not None:
+                early = admit(request, response)
+                if early is not None:
+                    return early
+            return await offload(node, lambda: handler(request, response))
+        except Exception as exc:
+            return _internal_error(node, handler, response, exc)
+
+    return callback
+
+
+def now_stamp(node: Node) -> Any:
+    """The node clock's current time as a ``builtin_interfaces/Time``."""
+    return node.get_clock().now().to_msg()
