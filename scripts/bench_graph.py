@@ -1,7 +1,17 @@
 #!/usr/bin/env python3
 """Benchmark: a 10-iteration constrained feedback campaign through the ROS 2 graph (embedded mode) against the
-same campaign offline in one process; plus the launcher's time to ready, lockstep's samples/s and the achieved
-real-time factor at ``real_time_factor = 1``. Goal: graph time at most 2x offline.
+same campaign offline in one process; the round trips a campaign is made of against the bare-rclpy floor measured
+in the same run (:mod:`bench_floor`: a parameter round trip, a service answering with a trace as large as the
+stage's, a topic ping-pong, each between two processes); the launcher's time to ready, lockstep's samples/s and
+the achieved real-time factor at ``real_time_factor = 1``.
+
+Targets (issue 8), each printed as a ratio beside its figure and written to the JSON:
+
+* ``get_parameters`` to ``/controller`` <= 1.5x the floor's parameter round trip;
+* a stage experiment <= its simulation time (the stage's reported wall time) + 1.5x the floor's trace round trip;
+* an IFT triple via the orchestrator <= its three simulations + 4x the floor's trace round trip;
+* the warm campaign <= 1.3x offline, the cold one <= 1.5x, the same parameter sequence to 1e-9;
+* lockstep samples/s >= 0.7x the floor's ping-pong round trips/s.
 
 ``.venv/bin/python scripts/bench_graph.py [--domain-id N] [--out out/bench_graph.json]``
 
@@ -23,12 +33,15 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bench_floor  # type: ignore[import-not-found]
 import numpy as np
 from ift_ros_msgs.srv import RunExperiment, RunIftTriple, Tune
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 
+from ift_ros import ros_env
 from ift_ros.core.campaign import run_campaign
 from ift_ros.core.scenario import load_scenario
 from ift_ros.ros import convert
@@ -64,36 +77,45 @@ def stage_run(client: GraphClient, **fields: Any) -> Any:
     return resp
 
 
-def latencies_ms(client: GraphClient, calls: int = 15) -> dict[str, float]:
-    """Median round trip (ms, at this client) of the calls a campaign is made of, each repeated ``calls`` times."""
+def latencies_ms(client: GraphClient, calls: int = 30) -> dict[str, float]:
+    """Median round trip (ms, at this client) of the calls a campaign is made of, each repeated ``calls`` times
+    (after two unmeasured ones), and the stage's median simulation time."""
+    sims: list[float] = []
 
     def median_ms(make: Any, srv: Any, name: str) -> float:
         times = []
-        for i in range(calls):
+        for i in range(-2, calls):
             t0 = time.perf_counter()
-            client.call(srv, name, make(i), 60.0)
-            times.append(1e3 * (time.perf_counter() - t0))
+            resp = client.call(srv, name, make(i), 60.0)
+            if i >= 0:
+                times.append(1e3 * (time.perf_counter() - t0))
+                if srv is RunExperiment:
+                    sims.append(1e3 * resp.wall_time_s)
         return float(statistics.median(times))
 
     kp = 1.3e7  # inside the safety bound on the measured FRF
-    return {
-        "get_parameters (no work)": median_ms(
-            lambda i: GetParameters.Request(names=["real_time_factor"]), GetParameters, "stage/get_parameters"
+    out = {
+        "get_parameters": median_ms(
+            lambda i: GetParameters.Request(names=["kp"]), GetParameters, "controller/get_parameters"
         ),
-        "stage experiment": median_ms(
-            lambda i: RunExperiment.Request(experiment_id=800_000 + i), RunExperiment, "stage/run_experiment"
+        "stage_experiment": median_ms(
+            lambda i: RunExperiment.Request(experiment_id=800_100 + i), RunExperiment, "stage/run_experiment"
         ),
-        "IFT triple via the orchestrator": median_ms(
-            lambda i: RunIftTriple.Request(first_experiment_id=810_000 + 3 * i),
+        "ift_triple": median_ms(
+            lambda i: RunIftTriple.Request(first_experiment_id=810_100 + 3 * i),
             RunIftTriple,
             "orchestrator/run_ift_triple",
         ),
-        "controller parameter set": median_ms(
-            lambda i: SetParametersAtomically.Request(parameters=[Parameter("kp", value=kp + i).to_parameter_msg()]),
+        "controller_parameter_set": median_ms(
+            lambda i: SetParametersAtomically.Request(
+                parameters=[Parameter("kp", value=kp + 10 * i).to_parameter_msg()]
+            ),
             SetParametersAtomically,
             "controller/set_parameters_atomically",
         ),
     }
+    out["stage_simulation"] = float(statistics.median(sims))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--domain-id", type=int, default=1 + os.getpid() % 100)
     p.add_argument("--scenario", default="wafer_stage")
     p.add_argument("--iterations", type=int, default=10)
-    p.add_argument("--lockstep-s", type=float, default=0.2, help="lockstep experiment length, s")
+    p.add_argument("--lockstep-s", type=float, default=0.5, help="lockstep experiment length, s")
     p.add_argument("--out", type=Path, default=Path("out/bench_graph.json"))
     p.add_argument("--show-log", action="store_true", help="show the nodes' log lines")
     a = p.parse_args(argv)
@@ -114,6 +136,18 @@ def main(argv: list[str] | None = None) -> int:
     # no recorder: this measures the graph itself (scripts/bench_recorder.py measures recording)
     opts = LaunchOptions(scenario=a.scenario, domain_id=a.domain_id, record=False)
     figures: dict[str, Any] = {"scenario": a.scenario, "iterations": a.iterations, "cpus": os.cpu_count()}
+    floor_domain = 1 + (a.domain_id + 50) % 101
+    server = bench_floor.start_server(ros_env.child_env({"ROS_DOMAIN_ID": str(floor_domain)}))
+    try:
+        with GraphClient(domain_id=floor_domain) as floor_client:
+            floor = bench_floor.measure(floor_client)
+    finally:
+        bench_floor.stop_server(server)
+    print(
+        f"bare rclpy floor: get_parameters {floor['get_parameters_ms']:.2f} ms, trace round trip "
+        f"{floor['trace_round_trip_ms']:.2f} ms, ping-pong {floor['ping_pong_per_s']:.0f}/s",
+        flush=True,
+    )
     with Launcher(opts, out=log) as launcher, GraphClient(domain_id=a.domain_id) as client:
         figures["time_to_ready_s"] = launcher.time_to_ready_s
         print(f"launcher: ready in {launcher.time_to_ready_s:.2f} s", flush=True)
@@ -136,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"graph:   cold {graph_times[0]:.3f} s, warm {graph_times[1]:.3f} s; same sequence as offline: {same}")
 
         latency = latencies_ms(client)
-        print("round trips (median ms): " + ", ".join(f"{k} {v:.1f}" for k, v in latency.items()), flush=True)
+        print("round trips (median ms): " + ", ".join(f"{k} {v:.2f}" for k, v in latency.items()), flush=True)
 
         rtf = {}
         set_stage(client, real_time_factor=1.0)
@@ -149,7 +183,32 @@ def main(argv: list[str] | None = None) -> int:
         set_stage(client, loop_mode="embedded", real_time_factor=0.0)
         print(f"lockstep: {lockstep_rate:.0f} samples/s; achieved real-time factor at 1: {rtf}")
 
+    trace_ms = floor["trace_round_trip_ms"]
+    sim_ms = latency["stage_simulation"]
+    ratios = {
+        "get_parameters_vs_floor": latency["get_parameters"] / floor["get_parameters_ms"],
+        "stage_overhead_vs_floor_trace": (latency["stage_experiment"] - sim_ms) / trace_ms,
+        "triple_overhead_vs_floor_trace": (latency["ift_triple"] - 3.0 * sim_ms) / trace_ms,
+        "campaign_warm_vs_offline": graph_times[1] / off_times[1],
+        "campaign_cold_vs_offline": graph_times[0] / off_times[0],
+        "lockstep_vs_floor_ping_pong": lockstep_rate / floor["ping_pong_per_s"],
+    }
+    targets = {
+        "get_parameters_vs_floor": ("<=", 1.5),
+        "stage_overhead_vs_floor_trace": ("<=", 1.5),
+        "triple_overhead_vs_floor_trace": ("<=", 4.0),
+        "campaign_warm_vs_offline": ("<=", 1.3),
+        "campaign_cold_vs_offline": ("<=", 1.5),
+        "lockstep_vs_floor_ping_pong": (">=", 0.7),
+    }
+    met = {k: (v <= targets[k][1] if targets[k][0] == "<=" else v >= targets[k][1]) for k, v in ratios.items()}
+    for k, v in ratios.items():
+        print(f"  {k:32s} {v:6.2f}  (target {targets[k][0]} {targets[k][1]:g}: {'met' if met[k] else 'NOT met'})")
     figures.update(
+        floor=floor,
+        ratios=ratios,
+        targets={k: f"{op} {x:g}" for k, (op, x) in targets.items()},
+        targets_met=met,
         offline_cold_s=off_times[0],
         offline_warm_s=off_times[1],
         graph_cold_s=graph_times[0],
@@ -160,16 +219,10 @@ def main(argv: list[str] | None = None) -> int:
         lockstep_samples_per_s=lockstep_rate,
         round_trip_median_ms=latency,
         achieved_real_time_factor_at_1=rtf,
-        goal="graph time <= 2x offline",
-        goal_met_cold=graph_times[0] <= 2.0 * off_times[0],
-        goal_met_warm=graph_times[1] <= 2.0 * off_times[1],
     )
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(figures, indent=1) + "\n")
-    print(
-        f"ratio graph/offline: cold {figures['ratio_cold']:.2f}x, warm {figures['ratio_warm']:.2f}x "
-        f"(goal <= 2x); written {a.out}"
-    )
+    print(f"written {a.out}")
     return 0 if same else 1
 
 

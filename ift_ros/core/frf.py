@@ -124,11 +124,39 @@ def estimate_plant_frf(
     FrfError
         If the trace is too short for the resolution or carries no excitation.
     """
-    ts = trace.ts_s
+    return estimate_plant_frf_from_signals(
+        trace.u_aux_m,
+        trace.u_fb_n + trace.u_ff_n,
+        trace.y_m,
+        ts_s=trace.ts_s,
+        experiment_id=trace.experiment_id,
+        resolution_hz=resolution_hz,
+        f_min_hz=f_min_hz,
+        f_max_hz=f_max_hz,
+        settle_s=settle_s,
+    )
+
+
+def estimate_plant_frf_from_signals(
+    d_m: FloatArray,
+    u_n: FloatArray,
+    y_m: FloatArray,
+    *,
+    ts_s: float,
+    experiment_id: int = 0,
+    resolution_hz: float = 2.0,
+    f_min_hz: float = 1.0,
+    f_max_hz: float | None = None,
+    settle_s: float = 0.1,
+) -> FrequencyResponse:
+    """:func:`estimate_plant_frf` from the three signals it uses, shape (N,) each: the excitation ``d_m`` (m),
+    the commanded force ``u_n`` (feedback plus feedforward, N) and the measured output ``y_m`` (m), sampled
+    every ``ts_s`` seconds (for a caller that has only these, such as the orchestrator)."""
+    ts = ts_s
     k0 = round(settle_s / ts)
-    d = trace.u_aux_m[k0:]
-    u = (trace.u_fb_n + trace.u_ff_n)[k0:]
-    y = trace.y_m[k0:]
+    d = np.asarray(d_m)[k0:]
+    u = np.asarray(u_n)[k0:]
+    y = np.asarray(y_m)[k0:]
     nper = round(1.0 / (resolution_hz * ts))
     if len(d) < 4 * nper:
         raise FrfError(f"trace too short: {len(d)} samples after settling, need >= {4 * nper} for {resolution_hz} Hz")
@@ -141,5 +169,5 @@ def estimate_plant_frf(
     f_hi = f_max_hz if f_max_hz is not None else 0.45 * fs
     m = (f >= max(f_min_hz, 3.0 * resolution_hz)) & (f <= f_hi)
     return FrequencyResponse(
-        np.asarray(f[m]), np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=trace.experiment_id
+        np.asarray(f[m]), np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=experiment_id
     )

@@ -21,7 +21,10 @@ from ift_ros.core.controllers import ControllerParams, ControllerRealisation, Lo
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
+
+__all__ = ["TRACE_SIGNALS"]  # re-exported: the names a partial trace may carry
 from ift_ros.core.tuning import TuningStep
+from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
 
 
@@ -46,8 +49,25 @@ def to_stamp(t_s: float) -> Time:
 
 
 # -- traces ---------------------------------------------------------------------------------------------------
-def trace_to_msg(trace: Trace, *, stamp: Time | None = None) -> msg.Trace:
-    """A :class:`~ift_ros.core.trace.Trace` as a ``Trace`` message (``meta`` is not carried)."""
+def check_signals(names: Sequence[str]) -> tuple[str, ...]:
+    """The trace signals a request names, validated (empty: all of them).
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``signals`` and what is allowed.
+    """
+    unknown = [n for n in names if n not in TRACE_SIGNALS]
+    if unknown:
+        raise InvalidParameterError("signals", list(names), f"unknown {unknown}; must be among {TRACE_SIGNALS}")
+    return tuple(names) or TRACE_SIGNALS
+
+
+def trace_to_msg(trace: Trace, *, stamp: Time | None = None, signals: Sequence[str] = ()) -> msg.Trace:
+    """A :class:`~ift_ros.core.trace.Trace` as a ``Trace`` message (``meta`` is not carried).
+
+    ``signals`` (validated by :func:`check_signals`) limits the arrays filled; the others stay empty (a partial
+    trace: read it with :func:`signals_from_msg`)."""
     m = msg.Trace(
         experiment_id=int(trace.experiment_id),
         kind=trace.kind,
@@ -58,9 +78,24 @@ def trace_to_msg(trace: Trace, *, stamp: Time | None = None) -> msg.Trace:
     )
     if stamp is not None:
         m.stamp = stamp
-    for name in TRACE_SIGNALS:
+    for name in check_signals(signals):
         setattr(m, name, to_array(getattr(trace, name)))
     return m
+
+
+def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray]:
+    """The named signals of a (partial) ``Trace`` message, each shape (N,).
+
+    Raises
+    ------
+    GraphError
+        If a named signal is missing or their lengths differ.
+    """
+    out = {name: from_array(getattr(m, name)) for name in check_signals(names)}
+    lengths = {name: s.shape[0] for name, s in out.items()}
+    if len(set(lengths.values())) != 1 or 0 in lengths.values():
+        raise GraphError(f"trace {m.experiment_id}: signals missing or of different lengths {lengths}")
+    return out
 
 
 def trace_from_msg(m: msg.Trace) -> Trace:

@@ -40,7 +40,7 @@ from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.nodes.tuner_view import controller_view
-from ift_ros.ros.runtime import LATCHED, LOCKSTEP, announce_alive, now_stamp, run_nodes
+from ift_ros.ros.runtime import LATCHED, LOCKSTEP, FastLog, ServoThread, announce_alive, now_stamp, run_nodes
 
 _ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
 
@@ -112,6 +112,7 @@ class ControllerNode(Node):
         self.frf_ignored = 0
         """Malformed FRF messages ignored."""
         self._lock = threading.Lock()
+        self._log = FastLog(self)
         self._checked: tuple[ControllerParams, ControllerRealisation] | None = None
         self._params = params.params_from_values(self._values(), ts_s=self._ts_s)  # overrides validated here
         self._realisation = realise(self._params)
@@ -127,12 +128,10 @@ class ControllerNode(Node):
         self._loop_key: tuple[int, int] = (-1, -1)
         self._loop_last = 0.0
         self._control_pub = self.create_publisher(ControlSample, "~/control", LOCKSTEP)
-        self.create_subscription(
-            LoopSample,
-            "stage/loop_sample",
-            self._on_loop_sample,
-            LOCKSTEP,
-        )
+        # answered by a thread of its own: a sample never waits behind parameter services or the gate
+        self._servo = ServoThread(self)
+        self._servo.node.create_subscription(LoopSample, "stage/loop_sample", self._on_loop_sample, LOCKSTEP)
+        self._servo.start()
         self.create_subscription(Frf, "orchestrator/frf", self._on_frf, LATCHED)
         self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
@@ -248,7 +247,7 @@ class ControllerNode(Node):
             self._params, self._realisation = cand, real
             self._version += 1
         self._publish()
-        self.get_logger().info(f"controller version {self._version} ({self._summary(cand)})")
+        self._log.info(f"controller version {self._version} ({self._summary(cand)})")
 
     def _publish(self) -> None:
         with self._lock:
@@ -262,6 +261,10 @@ class ControllerNode(Node):
             f"kp={p.kp:.6g} N/m, fd={p.fd_hz:.6g} Hz, fi={p.fi_hz:.6g} Hz, ff_acc={p.ff_acc:.6g}, ff_vel={p.ff_vel:.6g}"
         )
 
+    def destroy_node(self) -> None:
+        self._servo.destroy()
+        super().destroy_node()
+
     # -- lockstep -------------------------------------------------------------------------------------------
     def _on_loop_sample(self, m: LoopSample) -> None:
         key = (int(m.experiment_id), int(m.index))
@@ -274,7 +277,7 @@ class ControllerNode(Node):
         elif self._loop_state is not None and key == (self._loop_key[0], self._loop_key[1] + 1):
             u = self._loop_state.step(float(m.e_m))
         else:
-            self.get_logger().warning(f"lockstep: sample {key} out of order after {self._loop_key}; ignored")
+            self._log.warning(f"lockstep: sample {key} out of order after {self._loop_key}; ignored")
             return
         self._loop_key, self._loop_last = key, u
         self._control_pub.publish(ControlSample(experiment_id=m.experiment_id, index=m.index, u_fb_n=u))

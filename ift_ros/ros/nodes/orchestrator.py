@@ -32,7 +32,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ift_ros.core.executor import ift_triple
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, excitation
+from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
@@ -51,6 +51,8 @@ from ift_ros.ros.runtime import (
 )
 
 MAX_EXPERIMENT_ID = 2**64 - 1
+FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
+"""What the FRF estimate needs from the stage besides the excitation (:func:`estimate_plant_frf_from_signals`)."""
 FRF_SETTLE_S = 0.1
 """The FRF estimate discards this much of the excitation experiment (:func:`estimate_plant_frf`'s default), s."""
 
@@ -68,6 +70,7 @@ class _StageRunner:
             experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, controller_version=self._version
         )
         convert.add_published(self.published, resp)
+        assert trace is not None  # a whole trace was asked for
         return trace
 
 
@@ -137,8 +140,10 @@ class OrchestratorNode(Node):
         duration_s: float = 0.0,
         reference: bool = True,
         controller_version: int = 0,
-    ) -> tuple[Trace, RunExperiment.Response]:
-        """Run one experiment on the stage; returns the trace and the stage's response.
+        signals: tuple[str, ...] = (),
+    ) -> tuple[Trace | None, RunExperiment.Response]:
+        """Run one experiment on the stage; returns the trace (None when only ``signals`` were asked for: read
+        them from the response) and the stage's response.
 
         Raises
         ------
@@ -151,6 +156,7 @@ class OrchestratorNode(Node):
             duration_s=duration_s,
             reference=reference,
             controller_version=controller_version,
+            signals=list(signals),
         )
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
@@ -163,7 +169,7 @@ class OrchestratorNode(Node):
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
         if not resp.success:
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}) failed on the stage: {resp.message}")
-        return convert.trace_from_msg(resp.trace), resp
+        return (None if signals else convert.trace_from_msg(resp.trace)), resp
 
     def identify_frf(
         self,
@@ -207,17 +213,37 @@ class OrchestratorNode(Node):
         d = excitation(
             n, rms_m=amplitude_m or s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._view.ts_s
         )
-        tr, resp = self.stage_experiment(
+        # only what the estimate uses comes back (4.8 of 16 MB; the excitation is ours): the stage still
+        # publishes the whole trace on /stage/trace for a recorder
+        _, resp = self.stage_experiment(
             experiment_id=experiment_id,
             kind="frf",
             u_aux_m=d,
             duration_s=duration,
             reference=False,
             controller_version=controller_version,
+            signals=FRF_SIGNALS,
         )
         if published is not None:
             convert.add_published(published, resp)
-        return estimate_plant_frf(tr, resolution_hz=s.resolution_hz)
+        try:
+            got = convert.signals_from_msg(resp.trace, FRF_SIGNALS)
+        except IftRosError as exc:
+            raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {exc}") from None
+        y = got["y_m"]
+        if y.shape[0] != d.shape[0]:
+            raise ExperimentAbortedError(
+                f"FRF experiment {experiment_id}: the stage returned {y.shape[0]} samples "
+                f" for {d.shape[0]} of excitation"
+            )
+        return estimate_plant_frf_from_signals(
+            d,
+            got["u_fb_n"] + got["u_ff_n"],
+            y,
+            ts_s=float(resp.trace.ts_s),
+            experiment_id=experiment_id,
+            resolution_hz=s.resolution_hz,
+        )
 
     # -- services -------------------------------------------------------------------------------------------
     def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
@@ -231,6 +257,7 @@ class OrchestratorNode(Node):
                     duration_s=float(req.duration_s),
                     reference=bool(req.reference),
                     controller_version=int(req.controller_version),
+                    signals=tuple(req.signals),
                 )
             except IftRosError as exc:
                 resp.success, resp.message = False, str(exc)

@@ -388,6 +388,7 @@ class StageNode(Node):
         u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
         duration = float(req.duration_s)
         try:
+            signals = convert.check_signals(list(req.signals))
             trace, wall, n_telemetry = self.run(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
@@ -400,13 +401,15 @@ class StageNode(Node):
             resp.success, resp.message = False, str(exc)
             self.get_logger().warning(f"experiment {req.experiment_id} ({req.kind}) refused: {exc}")
             return resp
-        m = convert.trace_to_msg(trace, stamp=now_stamp(self))
+        stamp = now_stamp(self)
+        whole = len(signals) == len(convert.TRACE_SIGNALS)
+        m = convert.trace_to_msg(trace, stamp=stamp) if whole or self._trace_pub.get_subscription_count() else None
         published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
-        if self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: serialise it only for a listener
+        if m is not None and self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: only for a listener
             self._trace_pub.publish(m)
             published[self._trace_pub.topic_name] = 1
         convert.set_published(resp, published)
-        resp.trace = m
+        resp.trace = m if whole and m is not None else convert.trace_to_msg(trace, stamp=stamp, signals=signals)
         resp.wall_time_s = wall
         resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
         self.last_real_time_factor = resp.real_time_factor

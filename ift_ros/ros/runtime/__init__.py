@@ -3,14 +3,14 @@ answer, how peers' liveness is known, and the QoS profiles.
 
 * :mod:`.qos`: the topics' QoS profiles.
 * :mod:`.serve`: service callbacks in the executor thread (:func:`guarded`) or in a worker (:func:`threaded`).
-* :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself.
+* :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself; :class:`ServoThread`.
 * :mod:`.liveness`: heartbeats (:func:`announce_alive`) and :class:`Peer`.
 * :mod:`.process`: a node process's entry point (:func:`run_nodes`).
 * :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
 * :mod:`.log`: log lines without rclpy's per-line caller inspection.
 """
 
-from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller
+from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller, ServoThread
 from ift_ros.ros.runtime.liveness import (
     ALIVE_PERIOD_S,
     ALIVE_SETTLE_S,
@@ -43,6 +43,7 @@ __all__ = [
     "Caller",
     "FastLog",
     "Peer",
+    "ServoThread",
     "announce_alive",
     "declare_bounded",
     "declare_restart_wait",

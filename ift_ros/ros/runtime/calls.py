@@ -20,6 +20,7 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -27,7 +28,7 @@ from typing import Any
 
 import rclpy
 from rclpy.client import Client
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
@@ -181,4 +182,47 @@ class Caller:
     def destroy(self) -> None:
         """Destroy the private node and executor."""
         self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+class ServoThread:
+    """A hidden node (``_<node>_<suffix>``) whose callbacks a thread of its own runs, like a servo task: for a
+    per-sample exchange that must not wait behind the node's other callbacks, nor rebuild their wait set each
+    sample (the controller's lockstep loop).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The owner (name, namespace, context).
+    suffix : str
+        Of the hidden node's name.
+    """
+
+    def __init__(self, node: Node, *, suffix: str = "servo") -> None:
+        self.node = rclpy.create_node(
+            f"_{node.get_name()}_{suffix}",
+            namespace=node.get_namespace(),
+            context=node.context,
+            start_parameter_services=False,
+            enable_rosout=False,
+            use_global_arguments=False,
+        )
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(self.node)
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        """Start the thread (after the node's subscriptions exist)."""
+        self._thread = threading.Thread(target=self._spin, daemon=True, name=f"{self.node.get_name()}-servo")
+        self._thread.start()
+
+    def _spin(self) -> None:
+        with contextlib.suppress(ExternalShutdownException, ShutdownException):
+            self.executor.spin()
+
+    def destroy(self) -> None:
+        """Stop the thread, destroy the node."""
+        self.executor.shutdown(timeout_sec=1.0)
+        if self._thread is not None:
+            self._thread.join(2.0)
         self.node.destroy_node()
