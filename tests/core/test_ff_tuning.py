@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
+from ift_ros.core.campaign import CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.disturbances import DisturbanceModel
+from ift_ros.core.executor import InProcessExecutor
 from ift_ros.core.ff_tuning import (
     FeedforwardSettings,
     derivatives_ahead,
@@ -293,26 +295,58 @@ def _with(tr: Trace, name: str, index: int, value: float) -> Trace:
     return dataclasses.replace(tr, **{name: arr})  # type: ignore[arg-type]
 
 
-BAD_TRACES: dict[str, Callable[[Trace], Trace]] = {
-    "truncated": lambda tr: _cut(tr, len(tr) // 2),
-    "y shorter than t": lambda tr: dataclasses.replace(tr, y_m=tr.y_m[:-1]),
-    "nan in y": lambda tr: _with(tr, "y_m", 1000, math.nan),
-    "inf in e": lambda tr: _with(tr, "e_m", 5, math.inf),
-    "nan in t": lambda tr: _with(tr, "t_s", 7, math.nan),
-    "aborted": lambda tr: dataclasses.replace(tr, status="aborted", message="following error"),
-    "other reference": lambda tr: dataclasses.replace(tr, r_m=1.01 * tr.r_m),
-    "auxiliary input": lambda tr: _with(tr, "u_aux_m", 10, 1e-6),
-    "other sample time": lambda tr: dataclasses.replace(tr, ts_s=2e-4),
+BAD_TRACES: dict[str, tuple[Callable[[Trace], Trace], str]] = {  # case -> (the damage, the field refused)
+    "truncated": (lambda tr: _cut(tr, len(tr) // 2), "trace"),
+    "y shorter than t": (lambda tr: dataclasses.replace(tr, y_m=tr.y_m[:-1]), "trace.y_m"),
+    "nan in y": (lambda tr: _with(tr, "y_m", 1000, math.nan), "trace.y_m"),
+    "inf in e": (lambda tr: _with(tr, "e_m", 5, math.inf), "trace.e_m"),
+    "nan in t": (lambda tr: _with(tr, "t_s", 7, math.nan), "trace.t_s"),
+    "aborted": (lambda tr: dataclasses.replace(tr, status="aborted", message="following error"), "trace.status"),
+    "other reference": (lambda tr: dataclasses.replace(tr, r_m=1.01 * tr.r_m), "trace.r_m"),
+    "auxiliary input": (lambda tr: _with(tr, "u_aux_m", 10, 1e-6), "trace.u_aux_m"),
+    "other sample time": (lambda tr: dataclasses.replace(tr, ts_s=2e-4), "trace.ts_s"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD_TRACES))
 def test_bad_trace_is_refused(case: str, nominal: tuple[ControllerParams, Trace], trajectory: JerkProfile) -> None:
+    """Refused by the check meant for it (the error names the field), not by some later failure."""
     params, tr = nominal
-    before = params.rho_feedforward.copy()
-    with pytest.raises(InvalidParameterError):
-        feedforward_update(params, BAD_TRACES[case](tr), trajectory, FeedforwardSettings())
-    np.testing.assert_array_equal(params.rho_feedforward, before)
+    damage, field = BAD_TRACES[case]
+    with pytest.raises(InvalidParameterError) as exc:
+        feedforward_update(params, damage(tr), trajectory, FeedforwardSettings())
+    assert exc.value.name == field and str(exc.value).startswith(f"{field}="), str(exc.value)
+
+
+class _DamagesOneTrace(InProcessExecutor):
+    """The emulator, except that experiment ``bad_id`` comes back with a NaN in ``y_m``."""
+
+    def __init__(self, testbed: SimulatedTestbed, bad_id: int) -> None:
+        super().__init__(testbed)
+        self.bad_id = bad_id
+        self.applied: list[ControllerParams] = []
+
+    def apply_controller(self, params: ControllerParams) -> None:
+        self.applied.append(params)
+        super().apply_controller(params)
+
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        tr = super().run_experiment(experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m)
+        return _with(tr, "y_m", 1000, math.nan) if experiment_id == self.bad_id else tr
+
+
+def test_a_campaign_stops_at_a_bad_trace_and_keeps_the_last_applied_controller(trajectory: JerkProfile) -> None:
+    """Experiments 1, 2 are good, 3 is damaged: the campaign refuses it, the testbed keeps the controller applied
+    after experiment 2 (nothing half-updated is applied), and no experiment runs after the refusal."""
+    settings = CampaignSettings(mode="feedforward", iterations=5)
+    clean = run_campaign(InProcessExecutor(SimulatedTestbed(stage(PAPER_PLANT), trajectory, pid(8000.0))), settings)
+    ex = _DamagesOneTrace(SimulatedTestbed(stage(PAPER_PLANT), trajectory, pid(8000.0)), bad_id=3)
+    with pytest.raises(InvalidParameterError) as exc:
+        run_campaign(ex, settings)
+    assert exc.value.name == "trace.y_m"
+    assert ex.traces_run == 3
+    assert len(ex.applied) == 2 and ex.current_controller() is ex.applied[-1]
+    np.testing.assert_array_equal(ex.current_controller().rho_feedforward, clean.rho_history[2])
 
 
 BAD_SETTINGS: dict[str, FeedforwardSettings] = {

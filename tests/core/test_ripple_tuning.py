@@ -12,8 +12,10 @@ import math
 import numpy as np
 import pytest
 
+from ift_ros.core.campaign import CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams, LowPass, RippleCompensation
 from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple
+from ift_ros.core.executor import InProcessExecutor
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.plants import mass_damper
 from ift_ros.core.ripple_tuning import (
@@ -182,29 +184,62 @@ def _with_nan(tr: Trace) -> Trace:
 
 
 @pytest.mark.parametrize(
-    ("settings", "bad_trace"),
+    ("settings", "bad_trace", "field"),
     [
-        (RippleSettings(window=("scan", "no_such_phase")), False),
-        (RippleSettings(window="scan"), False),  # type: ignore[arg-type]
-        (RippleSettings(gamma=-0.5), False),
-        (RippleSettings(gamma=math.inf), False),
-        (RippleSettings(ridge=-1.0), False),
-        (RippleSettings(), True),
+        (RippleSettings(window=("scan", "no_such_phase")), False, "phase"),
+        (RippleSettings(window="scan"), False, "window"),  # type: ignore[arg-type]
+        (RippleSettings(gamma=-0.5), False, "gamma"),
+        (RippleSettings(gamma=math.inf), False, "gamma"),
+        (RippleSettings(ridge=-1.0), False, "ridge"),
+        (RippleSettings(), True, "trace.y_m"),
     ],
     ids=["unknown phase", "bare string window", "negative gamma", "inf gamma", "negative ridge", "nan trace"],
 )
 def test_bad_input_is_refused(
     settings: RippleSettings,
     bad_trace: bool,
+    field: str,
     nominal: tuple[ControllerParams, Trace],
     trajectory: JerkProfile,
 ) -> None:
+    """Refused by the check meant for it (the error names the field), not by some later failure."""
     params, tr = nominal
-    before = params.ripple.theta.copy() if params.ripple else None
-    with pytest.raises(InvalidParameterError):
+    with pytest.raises(InvalidParameterError) as exc:
         ripple_update(params, _with_nan(tr) if bad_trace else tr, trajectory, settings)
-    assert params.ripple is not None and before is not None
-    np.testing.assert_array_equal(params.ripple.theta, before)
+    assert exc.value.name == field and str(exc.value).startswith(f"{field}="), str(exc.value)
+
+
+class _DamagesOneTrace(InProcessExecutor):
+    """The emulator, except that experiment ``bad_id`` comes back with a NaN in ``y_m``."""
+
+    def __init__(self, testbed: SimulatedTestbed, bad_id: int) -> None:
+        super().__init__(testbed)
+        self.bad_id = bad_id
+        self.applied: list[ControllerParams] = []
+
+    def apply_controller(self, params: ControllerParams) -> None:
+        self.applied.append(params)
+        super().apply_controller(params)
+
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        tr = super().run_experiment(experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m)
+        return _with_nan(tr) if experiment_id == self.bad_id else tr
+
+
+def test_a_campaign_stops_at_a_bad_trace_and_keeps_the_last_applied_theta(trajectory: JerkProfile) -> None:
+    """Experiments 1, 2 are good, 3 is damaged: the campaign refuses it, the testbed keeps the compensation applied
+    after experiment 2, and no experiment runs after the refusal."""
+    settings = CampaignSettings(mode="ripple", iterations=4)
+    clean = run_campaign(InProcessExecutor(make_testbed(trajectory, controller())), settings)
+    ex = _DamagesOneTrace(make_testbed(trajectory, controller()), bad_id=3)
+    with pytest.raises(InvalidParameterError) as exc:
+        run_campaign(ex, settings)
+    assert exc.value.name == "trace.y_m"
+    assert ex.traces_run == 3
+    assert len(ex.applied) == 2 and ex.current_controller() is ex.applied[-1]
+    ripple = ex.current_controller().ripple
+    assert ripple is not None
+    np.testing.assert_array_equal(ripple.theta, clean.rho_history[2])
 
 
 def test_truncated_trace_is_refused(nominal: tuple[ControllerParams, Trace], trajectory: JerkProfile) -> None:
@@ -213,5 +248,6 @@ def test_truncated_trace_is_refused(nominal: tuple[ControllerParams, Trace], tra
     short = dataclasses.replace(
         tr, t_s=tr.t_s[sl], r_m=tr.r_m[sl], y_m=tr.y_m[sl], e_m=tr.e_m[sl], u_aux_m=tr.u_aux_m[sl]
     )
-    with pytest.raises(InvalidParameterError):
+    with pytest.raises(InvalidParameterError) as exc:
         ripple_update(params, short, trajectory, RippleSettings())
+    assert exc.value.name == "trace", str(exc.value)
