@@ -22,8 +22,9 @@ from ift_ros.errors import BagError
 from ift_ros.ros_env import ensure_ament_prefix_path
 
 ensure_ament_prefix_path()
-rclpy_serialization = pytest.importorskip("rclpy.serialization")
-msgs = pytest.importorskip("ift_ros_msgs.msg")
+# A missing build fails loudly here (as in tests/ros), never a silent skip: scripts/build_msgs builds the interfaces.
+import ift_ros_msgs.msg as msgs  # noqa: E402
+import rclpy.serialization as rclpy_serialization  # noqa: E402
 from rcl_interfaces.msg import ParameterEvent  # noqa: E402
 
 pytestmark = pytest.mark.ros
