@@ -20,8 +20,9 @@ from ift_ros.ros.nodes.recorder import MATCH_SETTLE_S, RecorderNode  # noqa: E40
 from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 QUIET_S = 0.2
-QUIET_TIMEOUT_S = 4.0
+QUIET_TIMEOUT_S = 6.0
 LATE_S = 1.0  # well past quiet_s: a stop that only waits for quiet closes the bag before these arrive
+QUIET_STOP_BOUND_S = 5.0  # a stop on quiet alone (measured ~0.25 s): generous for a loaded machine, < the timeout
 
 
 @pytest.fixture
@@ -46,8 +47,12 @@ def _campaign(g: InProcessGraph, pub: object, name: str, now: int, late: int, ex
     for i in range(now):
         pub.publish(String(data=f"{name} {i}"))  # type: ignore[attr-defined]
 
+    answered = threading.Event()
+
     def publish_late() -> None:
         time.sleep(LATE_S)
+        if expect is None:  # the control: these come after a bag closed on quiet, however long the stop took
+            answered.wait(QUIET_TIMEOUT_S + 10.0)
         for i in range(now, now + late):
             pub.publish(String(data=f"{name} {i}"))  # type: ignore[attr-defined]
 
@@ -59,7 +64,9 @@ def _campaign(g: InProcessGraph, pub: object, name: str, now: int, late: int, ex
     t0 = time.monotonic()
     ans = g.call(StopBag, "/recorder/stop", req, 30.0)
     took = time.monotonic() - t0
+    answered.set()
     late_thread.join()
+    print(f"{name}: the stop took {took:.3f} s")
     assert ans.success, ans.message
     return ans, took, [m.data for m in scan_bag(Path(ans.bag_path)).on("/probe")]
 
@@ -69,13 +76,14 @@ def test_stop_waits_for_the_expected_messages(recorder: tuple[InProcessGraph, ob
     ans, took, data = _campaign(g, pub, "expected", now=3, late=2, expect=5)
     assert ans.complete and len(data) == 5 and LATE_S <= took < QUIET_TIMEOUT_S, (ans.message, took)
     assert "short of" not in ans.message
+    assert ans.topics == ["/probe"] and list(ans.message_counts) == [5] and ans.total_messages == 5
 
 
 def test_without_an_expectation_the_stop_closes_after_quiet(recorder: tuple[InProcessGraph, object]) -> None:
     """The control: what the expectation is for (late messages miss a bag closed on quiet alone)."""
     g, pub = recorder
     ans, took, data = _campaign(g, pub, "quiet-only", now=3, late=2, expect=None)
-    assert ans.complete and len(data) == 3 and took < LATE_S, (ans.message, took)
+    assert ans.complete and len(data) == 3 and QUIET_S <= took < QUIET_STOP_BOUND_S, (ans.message, took)
 
 
 def test_a_shortfall_is_reported_and_the_bag_still_closes(recorder: tuple[InProcessGraph, object]) -> None:
@@ -84,6 +92,7 @@ def test_a_shortfall_is_reported_and_the_bag_still_closes(recorder: tuple[InProc
     assert not ans.complete and len(data) == 2, ans.message
     assert "short of what was published: /probe 2 of 10" in ans.message
     assert QUIET_TIMEOUT_S <= took < QUIET_TIMEOUT_S + 5.0
+    assert ans.topics == ["/probe"] and list(ans.message_counts) == [2] and ans.total_messages == 2
     assert (Path(ans.bag_path) / "metadata.yaml").is_file()  # closed properly
 
 
@@ -101,5 +110,11 @@ def test_a_bag_opens_only_once_every_topic_is_matched(recorder: tuple[InProcessG
     # and the publisher's side had time to learn of the new subscription before the bag opened
     assert time.monotonic() - rec._created["/appeared_just_now"] >= MATCH_SETTLE_S
     late.publish(String(data="first"))
-    assert g.call(StopBag, "/recorder/stop", StopBag.Request(expect_topics=["/appeared_just_now"], expect_counts=[1]))
-    assert [m.data for m in scan_bag(Path(ans.bag_path)).on("/appeared_just_now")] != []
+    req = StopBag.Request(expect_topics=["/appeared_just_now"], expect_counts=[1])
+    stop = g.call(StopBag, "/recorder/stop", req)
+    assert stop.success and stop.complete, stop.message
+    assert stop.bag_path == ans.bag_path and "short of" not in stop.message
+    counts = dict(zip(stop.topics, stop.message_counts, strict=True))
+    assert counts.get("/appeared_just_now") == 1 and stop.total_messages == sum(counts.values()), stop.message
+    (recorded,) = [m.data for m in scan_bag(Path(ans.bag_path)).on("/appeared_just_now")]
+    assert b"first" in recorded
