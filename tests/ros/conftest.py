@@ -7,9 +7,13 @@ Tests that start a graph (nodes in-process or the launcher) take a fresh domain 
 
 from __future__ import annotations
 
+import fcntl
 import itertools
 import os
+import tempfile
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -45,14 +49,32 @@ def ros_context(ros_domain_id: int) -> Iterator[object]:
             rclpy.shutdown(context=context)
 
 
-_DOMAINS = itertools.count()
+GRAPH_DOMAINS = range(1, 100)
+"""Domains for the tests' graphs: disjoint from the processes' own 100..199."""
+LOCK_DIR = Path(tempfile.gettempdir())
+_held: dict[int, int] = {}  # domain -> the open lock file's descriptor, held until this process exits
+_order = itertools.count()
 
 
-def domain_is_busy(domain: int, listen_s: float = 0.4) -> bool:
-    """True if another participant's topics or nodes show on ``domain`` within ``listen_s`` (a graph another run
-    left behind, or one of a concurrent test session). Discovery on localhost takes ~0.1 s, rarely more than 0.4 s."""
-    import time
+def _lock_domain(domain: int) -> bool:
+    """Take the machine-wide lock of ``domain`` for this process (kept until it exits); False if another process
+    holds it. Concurrent test processes (a second pytest, scripts/faults_table.py) so never share a domain."""
+    if domain in _held:
+        return True
+    fd = os.open(LOCK_DIR / f"ift_ros_test_domain_{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return False
+    _held[domain] = fd
+    return True
 
+
+def domain_is_busy(domain: int, listen_s: float = 0.5) -> bool:
+    """True if another participant's topics or nodes show on ``domain`` within ``listen_s`` (a graph a killed run
+    left behind: processes of live test runs are kept off the domain by its lock). Returns as soon as one shows;
+    discovery on localhost takes ~0.1 s, so the full ``listen_s`` is only spent on a free domain."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -76,13 +98,23 @@ def domain_is_busy(domain: int, listen_s: float = 0.4) -> bool:
 
 
 def fresh_domain_id() -> int:
-    """A domain in [1, 101] that no other test of this process uses (spread over processes by the pid) and on which
-    no node is running (a graph left behind by another run would answer this test's calls)."""
-    for _ in range(101):
-        domain = 1 + (os.getpid() * 37 + next(_DOMAINS)) % 101
+    """A domain of :data:`GRAPH_DOMAINS` that this process holds the lock of and on which no node is running.
+
+    A domain this process has not used yet is preferred (a graph it closed a moment ago may still be leaving the
+    domain); once it holds them all it takes them again in turn. The start is spread over processes by the pid."""
+    n = len(GRAPH_DOMAINS)
+    start = os.getpid() * 37
+    candidates = [GRAPH_DOMAINS[(start + i) % n] for i in range(n)]
+    new = [d for d in candidates if d not in _held]
+    for domain in new:
+        if _lock_domain(domain) and not domain_is_busy(domain):
+            return domain
+    mine = sorted(_held)
+    for i in range(len(mine)):
+        domain = mine[(next(_order) + i) % len(mine)]
         if not domain_is_busy(domain):
             return domain
-    raise RuntimeError("every ROS domain 1..101 has nodes on it")
+    raise RuntimeError(f"no free ROS domain in {GRAPH_DOMAINS.start}..{GRAPH_DOMAINS.stop - 1}")
 
 
 @pytest.fixture
