@@ -116,18 +116,15 @@ def cmd_tune(a: argparse.Namespace) -> int:
             resp = client.tune(req, timeout_s=a.timeout, on_progress=on_progress, discovery_timeout_s=a.wait)
     except GraphError as exc:
         print(f"ift-ros tune: {exc}", file=sys.stderr)
+        if a.json:  # a script reading the result learns why there is none
+            _write_json(a.json, {"success": False, "message": str(exc), "answered": False})
         return 2
     finally:
         if bar is not None:
             bar.close()
     result = convert.tune_response_to_dict(resp)
     if a.json:
-        text = json.dumps(result, indent=1)
-        if a.json == "-":
-            print(text)
-        else:
-            Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-            Path(a.json).write_text(text + "\n")
+        _write_json(a.json, result)
     if not resp.success:
         print(f"ift-ros tune: failed: {resp.message}", file=sys.stderr)
         return 1
@@ -135,6 +132,16 @@ def cmd_tune(a: argparse.Namespace) -> int:
         print(f"campaign {resp.campaign_id}: {resp.message}")
         print(result_table(result))
     return 0
+
+
+def _write_json(where: str, result: dict[str, Any]) -> None:
+    """The ``--json`` output: to stdout for ``-``, else into the file."""
+    text = json.dumps(result, indent=1)
+    if where == "-":
+        print(text)
+    else:
+        Path(where).parent.mkdir(parents=True, exist_ok=True)
+        Path(where).write_text(text + "\n")
 
 
 def _tune_parser(sub: Any) -> None:

@@ -250,6 +250,30 @@ def test_the_recorder_killed_mid_campaign(graph: LaunchedGraph, client: GraphCli
     )
 
 
+@pytest.mark.parametrize("victim", ["stage", "orchestrator"])
+def test_a_campaign_requested_while_a_node_restarts(
+    graph: LaunchedGraph, client: GraphClient, tmp_path: Path, victim: str
+) -> None:
+    """Kill a node and ask for a campaign at once: the calls to it wait for the restarted instance
+    (``peer_restart_wait_s``) and the campaign succeeds."""
+    _set(client, "stage", real_time_factor=0.0)
+    before = graph.node_pids
+    mark = len(graph.lines)
+    os.kill(before[victim], signal.SIGKILL)
+    t_kill = time.monotonic()
+    code, res, out = cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp_path)
+    answered = time.monotonic() - t_kill
+    assert code == 0, out
+    assert res["success"] and len(res["history"]) == 2, res.get("message")
+    restarted = graph.wait_for_line(f"[launch] {victim} died (exit -9); restarted (pid", 10.0, after=mark)
+    assert restarted, graph.text[-3000:]
+    up = graph.wait_for_line(READY_LINE[victim], 60.0, after=graph.lines.index(restarted))
+    assert up, graph.text[-3000:]
+    run = {"seconds": answered, "restarted_s": graph.times[graph.lines.index(up)] - t_kill, "code": code}
+    _report(f"{victim} (campaign during its restart)", run, f"the campaign succeeded: {res['message'][:60]}...")
+    assert graph.node_pids[victim] != before[victim]
+
+
 def test_a_dead_peer_is_noticed_not_waited_for(graph: LaunchedGraph) -> None:
     """After the kills above, every node of the graph answers (none is a stale, dead entry)."""
     with GraphClient(domain_id=graph.domain_id) as c:

@@ -14,7 +14,8 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
 
 * a peer that is gone when the call starts (the launcher is restarting it) is waited for, up to ``restart_wait_s``
   (the nodes' ``peer_restart_wait_s`` parameter), then called; one that does not come back is named;
-* a just restarted peer is called only once it has settled (:data:`~ift_ros.ros.runtime.liveness.ALIVE_SETTLE_S`);
+* a just restarted peer is called only once it has settled (:data:`~ift_ros.ros.runtime.liveness.ALIVE_SETTLE_S`),
+  and one whose beats are late (it may have just died) only once it beats again or is known to be gone;
 * a peer that dies while the call is pending ends the wait at once (within about a second), not at the timeout.
 """
 
@@ -107,7 +108,9 @@ class Caller:
         return True
 
     def _wait_peer(self, peer: Peer, what: str) -> None:
-        """Before a call: wait for a peer that is gone (restarting) or not settled yet."""
+        """Before a call: make sure of a peer whose beats are late, wait for one that is gone (restarting) or not
+        settled yet."""
+        peer.wait_fresh()
         if not peer.known or peer.settled():
             return
         wait = self.restart_wait_s if peer.gone else ALIVE_SETTLE_S + 0.5

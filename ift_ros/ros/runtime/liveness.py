@@ -9,6 +9,7 @@ instance; :meth:`Peer.wait_back` lets a caller wait for it, bounded.
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -25,6 +26,10 @@ ALIVE_PERIOD_S = 0.2
 
 ALIVE_TIMEOUT_S = 1.5
 """A node whose heartbeat has not been heard for this long is taken as gone, s."""
+
+ALIVE_SUSPECT_S = 2.5 * ALIVE_PERIOD_S
+"""A node whose last heartbeat is older than this may have just died: a call waits to know (:meth:`Peer.wait_fresh`),
+s."""
 
 ALIVE_SETTLE_S = 0.3
 """A newly heard instance (a restarted node) is called only this long after its first heartbeat, so that its
@@ -90,13 +95,11 @@ class Peer:
 
     def _on_beat(self, m: String) -> None:
         now = time.monotonic()
-        new = m.data not in self._first
         self._heard[m.data] = now
         self._first.setdefault(m.data, now)
         self._latest = m.data
-        if new:
-            with self._changed:
-                self._changed.notify_all()
+        with self._changed:
+            self._changed.notify_all()
 
     @property
     def known(self) -> bool:
@@ -127,6 +130,22 @@ class Peer:
     def gone(self) -> bool:
         """True when the node was heard and no instance of it is beating now."""
         return bool(self._latest) and not self.current()
+
+    def age_s(self) -> float:
+        """Seconds since the instance heard last beat (inf before any beat)."""
+        t = self._heard.get(self._latest)
+        return math.inf if t is None else time.monotonic() - t
+
+    def wait_fresh(self) -> None:
+        """If the last beat is older than :data:`ALIVE_SUSPECT_S` (the node may have just died), block until it
+        beats again or is taken as gone, at most :data:`ALIVE_TIMEOUT_S`. A call then goes to a live instance, or
+        waits for a restarted one, instead of being sent to a dead one and lost."""
+        if not self.known or self.age_s() <= ALIVE_SUSPECT_S:
+            return
+        deadline = time.monotonic() + ALIVE_TIMEOUT_S
+        with self._changed:
+            while self.age_s() > ALIVE_SUSPECT_S and not self.gone and time.monotonic() < deadline:
+                self._changed.wait(ALIVE_PERIOD_S)
 
     def wait_back(self, timeout_s: float) -> bool:
         """Block until an instance is beating and has settled (:meth:`settled`), at most ``timeout_s`` seconds;

@@ -1,0 +1,167 @@
+"""ift_ros.ros.runtime.calls: a Caller's answers are taken by the waiting thread, restarts are waited for (bounded,
+named), a peer that dies mid-call ends the wait at once, and every wait is bounded and named."""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from ift_ros.ros.errors import GraphError  # noqa: E402
+from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer  # noqa: E402
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+
+
+class Rig:
+    """A server node with a ``Trigger`` service that answers after ``delay_s``, heartbeats we control, and a
+    client node with a :class:`Peer` of the server, each spun by an executor thread of its own (like two node
+    processes)."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=fresh_domain_id(), signal_handler_options=SignalHandlerOptions.NO)
+        self.server = rclpy.create_node("server", context=self.context)
+        self.delay_s = 0.0
+        self.served_in: list[int] = []
+        self.server.create_service(Trigger, "~/ask", self._answer)
+        self.beats = self.server.create_publisher(String, "~/alive", ALIVE)
+        self.instance = "first"
+        self.beating = threading.Event()
+        self.beating.set()
+        self.me = rclpy.create_node("me", context=self.context)
+        self.peer = Peer(self.me, "server")
+        self.executors = [SingleThreadedExecutor(context=self.context) for _ in range(2)]
+        self.executors[0].add_node(self.server)
+        self.executors[1].add_node(self.me)
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._spin, args=(e,), daemon=True) for e in self.executors]
+        self._threads.append(threading.Thread(target=self._beat))
+        for t in self._threads:
+            t.start()
+        self.caller = Caller(self.me, restart_wait_s=5.0)
+        self.client = self.caller.client(Trigger, "server/ask")
+        assert self.caller.spin_until(self.client.service_is_ready, 10.0)
+        assert self.peer.wait_back(10.0)
+
+    def _answer(self, _req: Any, resp: Any) -> Any:
+        if self.delay_s:
+            self._stop.wait(self.delay_s)
+        resp.success, resp.message = True, self.instance
+        return resp
+
+    @staticmethod
+    def _spin(executor: SingleThreadedExecutor) -> None:
+        with contextlib.suppress(ExternalShutdownException):
+            executor.spin()
+
+    def _beat(self) -> None:
+        while not self._stop.wait(0.05):
+            if self.beating.is_set():
+                self.beats.publish(String(data=self.instance))
+
+    def close(self) -> None:
+        self._stop.set()
+        time.sleep(0.1)  # a delayed answer in flight is sent before its service goes
+        for e in self.executors:
+            e.shutdown(timeout_sec=2.0)
+        self.caller.destroy()
+        self.server.destroy_node()
+        self.me.destroy_node()
+        rclpy.shutdown(context=self.context)
+        for t in self._threads:
+            t.join(5.0)
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    r = Rig()
+    try:
+        yield r
+    finally:
+        r.close()
+
+
+def test_the_waiting_thread_takes_the_answer_itself(rig: Rig) -> None:
+    delivered: list[int] = []
+    future = rig.client.call_async(Trigger.Request())
+    future.add_done_callback(lambda _f: delivered.append(threading.get_ident()))
+    assert rig.caller.spin_until(future.done, 10.0)
+    assert rig.caller.spin_until(lambda: bool(delivered), 5.0)  # its callbacks run on the caller's executor...
+    assert delivered == [threading.get_ident()]  # ...in this thread: nothing was handed over by another
+    assert rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer).message == "first"
+
+
+def test_a_peer_that_is_gone_is_waited_for_until_it_is_back(rig: Rig) -> None:
+    rig.beating.clear()
+    assert _wait(lambda: rig.peer.gone, ALIVE_TIMEOUT_S + 3.0)
+
+    def restart() -> None:
+        time.sleep(1.0)
+        rig.instance = "second"
+        rig.beating.set()
+
+    threading.Thread(target=restart, daemon=True).start()
+    t0 = time.monotonic()
+    answer = rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer)
+    waited = time.monotonic() - t0
+    print(f"\ncall to a restarting peer answered after {waited:.2f} s (restart 1.0 s + settle)")
+    assert answer.success and answer.message == "second"
+    assert 1.0 <= waited < 5.0
+
+
+def test_a_peer_that_does_not_come_back_is_named_within_the_bound(rig: Rig) -> None:
+    rig.beating.clear()
+    assert _wait(lambda: rig.peer.gone, ALIVE_TIMEOUT_S + 3.0)
+    rig.caller.restart_wait_s = 0.5
+    t0 = time.monotonic()
+    with pytest.raises(GraphError, match=r"/server is gone .* within 0.5 s \(peer_restart_wait_s\)"):
+        rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer)
+    took = time.monotonic() - t0
+    print(f"\nno peer: refused after {took:.2f} s (bound 0.5 s)")
+    assert 0.5 <= took < 3.0
+
+
+def test_a_peer_dying_mid_call_ends_the_wait_at_once(rig: Rig) -> None:
+    rig.delay_s = 8.0
+
+    def die() -> None:
+        time.sleep(0.3)
+        rig.beating.clear()
+
+    threading.Thread(target=die, daemon=True).start()
+    t0 = time.monotonic()
+    with pytest.raises(GraphError, match="/server went away while the call was pending"):
+        rig.caller.call(rig.client, Trigger.Request(), 30.0, peer=rig.peer)
+    took = time.monotonic() - t0
+    print(f"\npeer died mid-call: noticed after {took:.2f} s (heartbeat timeout {ALIVE_TIMEOUT_S} s)")
+    assert took < ALIVE_TIMEOUT_S + 3.0
+
+
+def test_an_unanswered_call_fails_at_its_timeout_naming_the_service(rig: Rig) -> None:
+    rig.delay_s = 3.0
+    t0 = time.monotonic()
+    with pytest.raises(GraphError, match=r"call to /server/ask: no answer within 0.5 s"):
+        rig.caller.call(rig.client, Trigger.Request(), 0.5)
+    assert time.monotonic() - t0 < 2.5
+
+
+def _wait(pred: Any, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not pred():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
