@@ -37,6 +37,7 @@ from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_grap
 NAN, INF = math.nan, math.inf
 N = 5251  # samples of the wafer-stage trajectory (0.525 s at 10 kHz)
 NODES = ("stage", "controller", "orchestrator", "tuner", "recorder")
+BUSY_BOUND_S = 2.0  # a busy answer (measured 24-29 ms): generous for a loaded machine, far below a campaign
 
 
 @pytest.fixture(scope="module")
@@ -421,13 +422,19 @@ def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) ->
 
 # -- concurrency --------------------------------------------------------------------------------------------------
 def test_concurrent_tune_requests_exactly_one_runs(graph: InProcessGraph) -> None:
-    """Five clients ask at once: one campaign runs, four are answered busy at once; the graph stays responsive."""
-    results = [resp for _, resp in concurrent_tunes(graph, 5)]
-    assert len(results) == 5
-    ok = [r for r in results if r.success]
-    busy = [r for r in results if not r.success]
-    assert len(ok) == 1, [r.message for r in results]
-    assert all(r.message.startswith("busy: campaign") for r in busy), [r.message for r in busy]
+    """Five clients ask at once: one campaign runs, four are answered busy at once (README: within 24-29 ms), before
+    the campaign ends; the graph stays responsive."""
+    answers = concurrent_tunes(graph, 5)
+    assert len(answers) == 5
+    ok = [(t, r) for t, r in answers if r.success]
+    busy = [(t, r) for t, r in answers if not r.success]
+    assert len(ok) == 1, [r.message for _, r in answers]
+    assert all(r.message.startswith("busy: campaign") for _, r in busy), [r.message for _, r in busy]
+    (campaign_s, _) = ok[0]
+    busy_s = sorted(t for t, _ in busy)
+    busy_ms = ", ".join(f"{1e3 * t:.1f}" for t in busy_s)
+    print(f"busy answers after {busy_ms} ms; the campaign's after {campaign_s:.2f} s")
+    assert max(busy_s) < min(BUSY_BOUND_S, campaign_s), (busy_s, campaign_s)  # at once, not queued behind it
     assert_all_alive(graph)
 
 
