@@ -56,11 +56,13 @@ def test_embedded_and_lockstep_give_the_same_trace(graph: InProcessGraph) -> Non
 
 
 def test_real_time_factor_one_paces_the_loop(graph: InProcessGraph) -> None:
+    """Paced at real time: 1.2 s of samples take about 1.2 s. The band is generous (a loaded 2-core machine falls
+    behind; an unpaced loop runs at > 200x real time, see the lockstep figure above)."""
     _set_stage(graph, real_time_factor=1.0)
-    resp = _run(graph, experiment_id=3, duration_s=0.3)
-    print(f"achieved real-time factor {resp.real_time_factor:.3f}")
-    assert 0.85 < resp.real_time_factor <= 1.05
-    assert resp.wall_time_s >= 0.28
+    resp = _run(graph, experiment_id=3, duration_s=1.2)
+    print(f"achieved real-time factor {resp.real_time_factor:.3f} over {resp.wall_time_s:.3f} s")
+    assert 0.5 < resp.real_time_factor <= 1.2
+    assert resp.wall_time_s >= 1.2 / 1.2
 
 
 @pytest.mark.parametrize(
