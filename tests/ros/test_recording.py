@@ -61,12 +61,19 @@ def _campaign_with_listener(domain_id: int, bags: Path, **req: Any) -> tuple[Any
     """Run one campaign with a raw listener on every recorded topic; returns the response and what it heard."""
     heard: dict[str, list[bytes]] = {t: [] for t in (*LATCHED_TOPICS, *STREAM_TOPICS)}
     with GraphClient(domain_id=domain_id) as c:
-        for topic, cls in (*LATCHED_TOPICS.items(), *STREAM_TOPICS.items()):
+        subs = [
             c.node.create_subscription(
                 cls, topic, lambda data, t=topic: heard[t].append(data), _qos(topic in LATCHED_TOPICS), raw=True
             )
+            for topic, cls in (*LATCHED_TOPICS.items(), *STREAM_TOPICS.items())
+        ]
         c.spin_until(lambda: all(heard[t] for t in ("/controller/params", "/controller/realisation")), 20.0)
-        c.spin_until(lambda: False, 0.5)  # let every subscription match its publishers
+        # every subscription matched to its publishers before the campaign publishes anything on it
+        t0 = time.monotonic()
+        matched = c.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in subs), 20.0)
+        unmatched = [s.topic_name for s in subs if s.get_publisher_count() < 1]
+        assert matched, f"no publisher matched in 20 s: {unmatched}"
+        print(f"listener matched every topic {time.monotonic() - t0:.3f} s after the latched values arrived")
         resp = c.tune(tune_request(**req), timeout_s=300.0)
         # A loaded machine delivers to this listener late, too: listen until it has heard at least what the bag
         # holds (a bag with more than was heard fails below all the same), then until the graph is quiet.
