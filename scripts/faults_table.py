@@ -151,9 +151,9 @@ def gate(graph: Any) -> list[str]:
 
 
 def faults(path: Path) -> list[str]:
+    """One row per kind of fault: how often it was tried, the range of the times measured, the first answer."""
     if not path.is_file():
-        return ["| (no observations: run the fault tests with `IFT_ROS_FAULTS_OUT`) | | | |"]
-    rows = []
+        return ["| (no observations: run the fault tests with `IFT_ROS_FAULTS_OUT`) | | | | |"]
     tried = {
         "stage": "stage SIGKILLed during a 10-iteration campaign (real-time pacing)",
         "orchestrator": "orchestrator SIGKILLed during a campaign",
@@ -161,13 +161,23 @@ def faults(path: Path) -> list[str]:
         "tuner (bag)": "... the bag the dead tuner had open",
         "recorder": "recorder SIGKILLed 1 s into a campaign",
         "recorder (bag)": "... the partial bag",
+        "stage (campaign during its restart)": "stage SIGKILLed, a campaign asked for at once (during the restart)",
+        "orchestrator (campaign during its restart)": "orchestrator SIGKILLed, a campaign asked for at once",
     }
+    seen: dict[str, list[dict[str, Any]]] = {}
     for line in path.read_text().splitlines():
         r = json.loads(line)
-        v = r["victim"]
-        rows.append(
-            f"| {tried.get(v, v)} | {r['answered_s']:.2f} s | {r['restarted_s']:.2f} s | {cell(r['message'], 400)} |"
-        )
+        seen.setdefault(r["victim"], []).append(r)
+
+    def span(values: list[float]) -> str:
+        lo, hi = min(values), max(values)
+        return f"{lo:.2f} s" if abs(hi - lo) < 0.005 else f"{lo:.2f}-{hi:.2f} s"
+
+    rows = []
+    for v, runs in seen.items():
+        answered = span([r["answered_s"] for r in runs])
+        up = span([r["restarted_s"] for r in runs])
+        rows.append(f"| {tried.get(v, v)} | {len(runs)} | {answered} | {up} | {cell(runs[0]['message'], 400)} |")
     return rows
 
 
@@ -224,12 +234,13 @@ outcomes are named in the text; the tables are their rows.
 
 Graph launched one process per node (`scripts/launch.py --restart stage --restart orchestrator --restart tuner`,
 the recorder restarts by default), `timeout_s` 15 s on the tuner and orchestrator; each node SIGKILLed in turn
-during a running campaign. "Answered" is from the kill to the end of the `ift-ros tune` client process; "up" is
-from the kill to the restarted node's start-up line. After every kill the next campaign succeeded without
-restarting the other nodes (their pids unchanged), and the controller ran the last accepted parameters.
+during a running campaign, or right before a campaign is asked for. "Answered" is from the kill to the end of the
+`ift-ros tune` client process; "up" is from the kill to the restarted node's start-up line; ranges over the runs
+(`scripts/stress` repeats the tests, with busy loops hogging cores). After every kill the next campaign succeeded
+without restarting the other nodes (their pids unchanged), and the controller ran the last accepted parameters.
 
-| what was tried | answered | restarted node up | what happened |
-|---|---|---|---|
+| what was tried | runs | answered | restarted node up | what happened (first run) |
+|---|---|---|---|---|
 {chr(10).join(faults(Path(a.faults)))}
 
 ## Safety gate (`tests/ros/test_safety_gate.py`)

@@ -285,16 +285,14 @@ def concurrent_tunes(graph: InProcessGraph, n: int = 5, timeout_s: float = 120.0
 
     answers: list[tuple[float, Any]] = []
     lock = threading.Lock()
-    callers = [
-        Caller(graph.client, suffix=f"tune{i}") for i in range(n)
-    ]  # one each: a caller serves one waiting thread at a time
+    # one caller each: a caller serves one waiting thread at a time
+    callers = [Caller(graph.client, suffix=f"tune{i}") for i in range(n)]
+    clients = {id(c): c.client(Tune, "tuner/tune") for c in callers}
     for c in callers:
-        c.node.create_client(Tune, "tuner/tune")
-    for c in callers:
-        c.spin_until(c.node.clients[0].service_is_ready, 10.0)
+        c.spin_until(clients[id(c)].service_is_ready, 10.0)
 
     def ask(caller: Caller) -> None:
-        resp = caller.call(caller.node.clients[0], tune_request(mode="feedforward", iterations=3), timeout_s)
+        resp = caller.call(clients[id(caller)], tune_request(mode="feedforward", iterations=3), timeout_s)
         with lock:
             answers.append((time.perf_counter() - t0, resp))
 

@@ -370,6 +370,8 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("orchestrator/frf-duration-zero", "orchestrator", {"max_frf_duration_s": 0.0}, ("max_frf_duration_s out",)),
     ("orchestrator/frf-amplitude-huge", "orchestrator", {"max_frf_amplitude_m": 10.0}, ("max_frf_amplitude_m out",)),
     ("tuner/timeout-zero", "tuner", {"timeout_s": 0.0}, ("timeout_s out of range", "Min: 0.1")),
+    ("tuner/restart-wait-negative", "tuner", {"peer_restart_wait_s": -1.0}, ("peer_restart_wait_s out of range",)),
+    ("orchestrator/restart-wait-nan", "orchestrator", {"peer_restart_wait_s": NAN}, ("peer_restart_wait_s out of",)),
     ("tuner/apply-timeout-negative", "tuner", {"apply_timeout_s": -1.0}, ("apply_timeout_s out of range",)),
     ("tuner/recorder-timeout-nan", "tuner", {"recorder_timeout_s": NAN}, ("recorder_timeout_s out of range",)),
     ("tuner/first-id-read-only", "tuner", {"first_experiment_id": 5}, ("read-only", "first_experiment_id")),

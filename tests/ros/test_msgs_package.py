@@ -166,6 +166,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "duration_s": D,
             "reference": "boolean",
             "controller_version": "uint64",
+            "signals": "sequence<string>",
         },
         {
             "success": "boolean",
@@ -238,6 +239,7 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "duration_s": 0.0,
         "reference": True,
         "controller_version": 0,
+        "signals": [],
     },
     "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0},
     "IdentifyFrf": {"experiment_id": 0, "duration_s": 0.0, "amplitude_m": 0.0, "controller_version": 0},
