@@ -48,6 +48,22 @@ DEFAULT_RESTART_WAIT_S = 10.0
 """Default of the nodes' ``peer_restart_wait_s``: how long a call waits for a peer the launcher restarts, s."""
 
 
+def hidden_node(node: Node, suffix: str) -> tuple[Node, SingleThreadedExecutor]:
+    """A hidden node ``_<node>_<suffix>`` beside ``node`` (same namespace and context; no parameter services, no
+    rosout, no global remappings) in an executor of its own."""
+    hidden = rclpy.create_node(
+        f"_{node.get_name()}_{suffix}",
+        namespace=node.get_namespace(),
+        context=node.context,
+        start_parameter_services=False,
+        enable_rosout=False,
+        use_global_arguments=False,
+    )
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(hidden)
+    return hidden, executor
+
+
 class Caller:
     """Service calls (and waits for messages) from worker threads of ``node``, answered in the waiting thread.
 
@@ -68,16 +84,7 @@ class Caller:
 
     def __init__(self, node: Node, *, restart_wait_s: float = DEFAULT_RESTART_WAIT_S, suffix: str = "calls") -> None:
         self.restart_wait_s = restart_wait_s
-        self.node = rclpy.create_node(
-            f"_{node.get_name()}_{suffix}",
-            namespace=node.get_namespace(),
-            context=node.context,
-            start_parameter_services=False,
-            enable_rosout=False,
-            use_global_arguments=False,
-        )
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(self.node)
+        self.node, self.executor = hidden_node(node, suffix)
         self._lock = threading.RLock()
 
     # -- entities -------------------------------------------------------------------------------------------
@@ -202,16 +209,7 @@ class ServoThread:
     """
 
     def __init__(self, node: Node, *, suffix: str = "servo") -> None:
-        self.node = rclpy.create_node(
-            f"_{node.get_name()}_{suffix}",
-            namespace=node.get_namespace(),
-            context=node.context,
-            start_parameter_services=False,
-            enable_rosout=False,
-            use_global_arguments=False,
-        )
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(self.node)
+        self.node, self.executor = hidden_node(node, suffix)
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
