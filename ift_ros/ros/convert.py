@@ -21,8 +21,6 @@ from ift_ros.core.controllers import ControllerParams, ControllerRealisation, Lo
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
-
-__all__ = ["TRACE_SIGNALS"]  # re-exported: the names a partial trace may carry
 from ift_ros.core.tuning import TuningStep
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError

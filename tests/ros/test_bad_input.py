@@ -165,6 +165,7 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         ("duration_s=1000000000.0", "[0, 60]"),
     ),
     ("stage/kind-empty", RunExperiment, "stage/run_experiment", {"kind": ""}, ("kind=''", "1..64 characters")),
+    ("stage/signals-unknown", RunExperiment, "stage/run_experiment", {"signals": ["y_m", "x"]}, ("signals", "'x'")),
     ("stage/kind-too-long", RunExperiment, "stage/run_experiment", {"kind": "x" * 65}, ("kind=", "1..64 characters")),
     (
         "stage/controller-version-never-published",

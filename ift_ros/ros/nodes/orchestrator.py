@@ -112,7 +112,8 @@ class OrchestratorNode(Node):
         )
         self._sequence = threading.Lock()
         group = ReentrantCallbackGroup()  # the heartbeats must not wait for a service task
-        self._caller = Caller(self, restart_wait_s=declare_restart_wait(self))
+        self._caller = Caller(self)
+        declare_restart_wait(self, self._caller)
         self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
         self._stage_peer = Peer(self, "stage", callback_group=group)
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
@@ -161,7 +162,6 @@ class OrchestratorNode(Node):
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         try:
-            self._caller.restart_wait_s = float(self.get_parameter("peer_restart_wait_s").value)
             resp = self._caller.call(
                 self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0), peer=self._stage_peer
             )
@@ -234,7 +234,7 @@ class OrchestratorNode(Node):
         if y.shape[0] != d.shape[0]:
             raise ExperimentAbortedError(
                 f"FRF experiment {experiment_id}: the stage returned {y.shape[0]} samples "
-                f" for {d.shape[0]} of excitation"
+                f"for {d.shape[0]} of excitation"
             )
         return estimate_plant_frf_from_signals(
             d,

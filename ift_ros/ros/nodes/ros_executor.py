@@ -123,7 +123,7 @@ class RosExecutor:
         GraphError
             If the controller does not answer or publish in time.
         """
-        self.caller.spin_until(lambda: False, 0.0, drain=True)  # the newest realisation already sent
+        self.caller.drain()  # the newest realisation already sent
         before = self._latest[0] if self._latest is not None else 0
         req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
         t0 = time.monotonic()

@@ -40,7 +40,7 @@ from rclpy.parameter import Parameter
 
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.simulate import Interlocks
-from ift_ros.core.trace import Trace
+from ift_ros.core.trace import TRACE_SIGNALS, Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
@@ -402,14 +402,16 @@ class StageNode(Node):
             self.get_logger().warning(f"experiment {req.experiment_id} ({req.kind}) refused: {exc}")
             return resp
         stamp = now_stamp(self)
-        whole = len(signals) == len(convert.TRACE_SIGNALS)
-        m = convert.trace_to_msg(trace, stamp=stamp) if whole or self._trace_pub.get_subscription_count() else None
         published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
-        if m is not None and self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: only for a listener
-            self._trace_pub.publish(m)
+        whole = None
+        if self._trace_pub.get_subscription_count():  # an FRF trace is 16 MB: serialise it only for a listener
+            whole = convert.trace_to_msg(trace, stamp=stamp)
+            self._trace_pub.publish(whole)
             published[self._trace_pub.topic_name] = 1
         convert.set_published(resp, published)
-        resp.trace = m if whole and m is not None else convert.trace_to_msg(trace, stamp=stamp, signals=signals)
+        if whole is None or signals != TRACE_SIGNALS:  # the request may ask for fewer signals than the topic carries
+            whole = convert.trace_to_msg(trace, stamp=stamp, signals=signals)
+        resp.trace = whole
         resp.wall_time_s = wall
         resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
         self.last_real_time_factor = resp.real_time_factor

@@ -153,7 +153,8 @@ class TunerNode(Node):
         self._campaign: str = ""
         self._count = itertools.count(1)
         group = ReentrantCallbackGroup()  # the heartbeats must not wait for the tune task
-        self._caller = Caller(self, restart_wait_s=declare_restart_wait(self))
+        self._caller = Caller(self)
+        declare_restart_wait(self, self._caller)
         self.executor_adapter = RosExecutor(
             self,
             self._view.trajectory,
@@ -196,7 +197,6 @@ class TunerNode(Node):
         self._campaign = resp.campaign_id = campaign_id
         mode = str(req.mode)
         ex = self.executor_adapter
-        self._caller.restart_wait_s = float(self.get_parameter("peer_restart_wait_s").value)
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
         ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag

@@ -75,6 +75,9 @@ class Caller:
         How long a call waits for a peer that is gone when it starts, s (0: fail at once).
     suffix : str
         The hidden node is ``_<node>_<suffix>``.
+    executor : SingleThreadedExecutor, optional
+        Given, no hidden node is made: the caller uses ``node`` and this executor, which only the calling thread
+        spins (a client program such as :class:`~ift_ros.ros.tools.client.GraphClient`).
 
     Notes
     -----
@@ -82,9 +85,20 @@ class Caller:
     thread that spins ``node``'s own executor: use a worker (:func:`~ift_ros.ros.runtime.serve.threaded`).
     """
 
-    def __init__(self, node: Node, *, restart_wait_s: float = DEFAULT_RESTART_WAIT_S, suffix: str = "calls") -> None:
+    def __init__(
+        self,
+        node: Node,
+        *,
+        restart_wait_s: float = DEFAULT_RESTART_WAIT_S,
+        suffix: str = "calls",
+        executor: SingleThreadedExecutor | None = None,
+    ) -> None:
         self.restart_wait_s = restart_wait_s
-        self.node, self.executor = hidden_node(node, suffix)
+        self._owns = executor is None
+        if executor is None:
+            self.node, self.executor = hidden_node(node, suffix)
+        else:
+            self.node, self.executor = node, executor
         self._lock = threading.RLock()
 
     # -- entities -------------------------------------------------------------------------------------------
@@ -113,6 +127,10 @@ class Caller:
                     return done()
                 self.executor.spin_once(timeout_sec=min(left, tick_s))
         return True
+
+    def drain(self) -> None:
+        """Deliver what has already arrived (the newest message of each subscription), without waiting."""
+        self.spin_until(lambda: False, 0.0, drain=True)
 
     def _wait_peer(self, peer: Peer, what: str) -> None:
         """Before a call: make sure of a peer whose beats are late, wait for one that is gone (restarting) or not
@@ -190,9 +208,10 @@ class Caller:
         return result
 
     def destroy(self) -> None:
-        """Destroy the private node and executor."""
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
+        """Destroy the hidden node and its executor (nothing when they were given)."""
+        if self._owns:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
 
 
 class ServoThread:

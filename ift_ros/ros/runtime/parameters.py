@@ -6,8 +6,9 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-from ift_ros.ros.runtime.calls import DEFAULT_RESTART_WAIT_S
+from ift_ros.ros.runtime.calls import DEFAULT_RESTART_WAIT_S, Caller
 
 PEER_RESTART_WAIT = "peer_restart_wait_s"
 
@@ -26,10 +27,10 @@ def declare_bounded(
     return node.declare_parameter(name, default, d).value
 
 
-def declare_restart_wait(node: Node) -> float:
-    """Declare ``peer_restart_wait_s``: how long a call waits for a peer that is gone (the launcher restarting
-    it) before it fails naming the peer, s. Returns the value in force."""
-    return float(
+def declare_restart_wait(node: Node, caller: Caller) -> None:
+    """Declare ``peer_restart_wait_s`` (how long a call waits for a peer that is gone, the launcher restarting it,
+    before it fails naming the peer, s) and keep ``caller.restart_wait_s`` equal to it, also after a set."""
+    caller.restart_wait_s = float(
         declare_bounded(
             node,
             PEER_RESTART_WAIT,
@@ -39,3 +40,10 @@ def declare_restart_wait(node: Node) -> float:
             3600.0,
         )
     )
+
+    def follow(changes: list[Parameter]) -> None:
+        for p in changes:
+            if p.name == PEER_RESTART_WAIT:
+                caller.restart_wait_s = float(p.value)
+
+    node.add_post_set_parameters_callback(follow)

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import traceback
+import weakref
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
@@ -27,22 +28,20 @@ T = TypeVar("T")
 WORKERS = 4
 """Worker threads per node at most (a campaign, a busy answer, a parameter check and a reset can overlap)."""
 
-_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS: weakref.WeakKeyDictionary[Node, ThreadPoolExecutor] = weakref.WeakKeyDictionary()
 
 
 def worker_pool(node: Node) -> ThreadPoolExecutor:
     """The worker threads of ``node`` (made on first use, kept for the node's life)."""
-    pool = _POOLS.get(id(node))
+    pool = _POOLS.get(node)
     if pool is None:
-        pool = _POOLS[id(node)] = ThreadPoolExecutor(
-            max_workers=WORKERS, thread_name_prefix=f"{node.get_name()}-worker"
-        )
+        pool = _POOLS[node] = ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix=f"{node.get_name()}-worker")
     return pool
 
 
 def shutdown_pool(node: Node) -> None:
     """Let ``node``'s workers end (after the work they hold)."""
-    pool = _POOLS.pop(id(node), None)
+    pool = _POOLS.pop(node, None)
     if pool is not None:
         pool.shutdown(wait=False, cancel_futures=True)
 
@@ -93,22 +92,12 @@ def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, An
     return callback
 
 
-def threaded(
-    node: Node, handler: Callable[[Any, Any], Any], *, admit: Callable[[Any, Any], Any | None] | None = None
-) -> Callable[[Any, Any], Awaitable[Any]]:
+def threaded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
-    exception is answered ``success: false`` (see :func:`guarded`).
-
-    ``admit(request, response)``, run first in the executor thread, may answer at once (return the response, e.g.
-    "busy") without taking a worker; it returns None to let the request through.
-    """
+    exception is answered ``success: false`` (see :func:`guarded`)."""
 
     async def callback(request: Any, response: Any) -> Any:
         try:
-            if admit is not None:
-                early = admit(request, response)
-                if early is not None:
-                    return early
             return await offload(node, lambda: handler(request, response))
         except Exception as exc:
             return _internal_error(node, handler, response, exc)

@@ -8,7 +8,6 @@ spins its own single-threaded executor in the calling thread; every wait is boun
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable
 from types import TracebackType
 from typing import Any
@@ -21,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime import STREAM, Peer
+from ift_ros.ros.runtime import STREAM, Caller, Peer
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -77,6 +76,8 @@ class GraphClient:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients: dict[tuple[Any, str], Any] = {}
+        # calls and waits run in the calling thread, on this client's own executor
+        self._caller = Caller(self.node, executor=self.executor, restart_wait_s=0.0)
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
@@ -93,13 +94,7 @@ class GraphClient:
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
         """Spin this client's executor until ``done()`` or ``timeout_s`` seconds; returns ``done()``."""
-        deadline = time.monotonic() + timeout_s
-        while not done():
-            left = deadline - time.monotonic()
-            if left <= 0.0 or not self.context.ok():
-                return done()
-            self.executor.spin_once(timeout_sec=min(left, 0.05))
-        return True
+        return self._caller.spin_until(done, timeout_s)
 
     def call(
         self,
@@ -126,24 +121,7 @@ class GraphClient:
             client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
         if not self.spin_until(client.service_is_ready, discovery_timeout_s):
             raise GraphError(f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s")
-        future = client.call_async(request)
-        watched = [peer.current() if peer is not None else ""]
-
-        def lost() -> bool:
-            if peer is None:
-                return False
-            if not watched[0]:  # not heard when the call began: watch the first instance heard
-                watched[0] = peer.current()
-            return peer.gone or (bool(watched[0]) and peer.stale(watched[0]))
-
-        if not self.spin_until(lambda: future.done() or lost(), timeout_s):
-            client.remove_pending_request(future)
-            raise GraphError(f"service {name} did not answer within {timeout_s:g} s")
-        if not future.done():
-            client.remove_pending_request(future)
-            assert peer is not None
-            raise GraphError(f"service {name}: /{peer.name} went away while the call was pending (it died)")
-        return future.result()
+        return self._caller.call(client, request, timeout_s, peer=peer, discovery_timeout_s=0.0)
 
     def tune(
         self,
