@@ -16,7 +16,8 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
   (the nodes' ``peer_restart_wait_s`` parameter), then called; one that does not come back is named;
 * a just restarted peer is called only once it has settled (:data:`~ift_ros.ros.runtime.liveness.ALIVE_SETTLE_S`),
   and one whose beats are late (it may have just died) only once it beats again or is known to be gone;
-* a peer that dies while the call is pending ends the wait at once (within about a second), not at the timeout.
+* a peer that dies while the call is pending ends the wait within about 2 s (its heartbeat timeout plus
+  :data:`LOSS_CONFIRM_S`), not at the timeout.
 """
 
 from __future__ import annotations
@@ -35,10 +36,13 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime.liveness import ALIVE_SETTLE_S, Peer
+from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_SETTLE_S, Peer
 
 PEER_POLL_S = 0.05
 """While an answer is pending, how often the waiting thread looks at the peer's heartbeat, s."""
+
+LOSS_CONFIRM_S = 2 * ALIVE_PERIOD_S
+"""How long a pending call's peer must stay silent after its heartbeat timed out before the call gives up, s."""
 
 DRAIN_ROUNDS = 4
 """Callbacks delivered without waiting before a draining :meth:`Caller.spin_until` looks (a handful are queued at
@@ -183,14 +187,23 @@ class Caller:
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
             future = client.call_async(request)
             instance = peer.current() if peer is not None else ""
+            suspect_since: float | None = None
 
             def lost() -> bool:
-                nonlocal instance
+                # A peer whose beats are late is taken as gone only once they stay late for LOSS_CONFIRM_S more, as
+                # seen by this loop: a process that was not scheduled for a while (a loaded machine) sees every
+                # beat as late when it resumes, until the beats queued meanwhile are delivered.
+                nonlocal instance, suspect_since
                 if peer is None:
                     return False
                 if not instance:  # not heard when the call began: watch the first instance heard
                     instance = peer.current()
-                return peer.gone or (bool(instance) and peer.stale(instance))
+                if not (peer.gone or (bool(instance) and peer.stale(instance))):
+                    suspect_since = None
+                    return False
+                now = time.monotonic()
+                suspect_since = now if suspect_since is None else suspect_since
+                return now - suspect_since >= LOSS_CONFIRM_S
 
             self.spin_until(lambda: future.done() or lost(), timeout_s)
             if not future.done():

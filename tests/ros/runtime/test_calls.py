@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from ift_ros.ros.errors import GraphError  # noqa: E402
 from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer  # noqa: E402
+from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 
 
@@ -165,3 +166,20 @@ def _wait(pred: Any, timeout_s: float) -> bool:
             return False
         time.sleep(0.02)
     return True
+
+
+def test_late_beats_seen_after_a_stall_do_not_end_the_call(rig: Rig) -> None:
+    """A caller that was not scheduled for a while sees the peer's last beat as old until the beats queued meanwhile
+    are delivered: that alone must not end the call (the loss is confirmed for LOSS_CONFIRM_S first)."""
+    rig.delay_s = 1.0
+    stall_s = 0.75 * LOSS_CONFIRM_S
+
+    def stall() -> None:  # what the caller sees after a stall: the last beat long ago, for a while
+        time.sleep(0.2)
+        t_end = time.monotonic() + stall_s
+        while time.monotonic() < t_end:
+            rig.peer._heard[rig.instance] = time.monotonic() - 2 * ALIVE_TIMEOUT_S
+            time.sleep(0.005)
+
+    threading.Thread(target=stall, daemon=True).start()
+    assert rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer).success
