@@ -3,11 +3,12 @@
   Fast DDS default profile of every ift-ros process (set through FASTRTPS_DEFAULT_PROFILES_FILE by
   ift_ros.ros_env.ensure_fastdds_profile unless that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set).
 
-  Transports: shared memory with a 4 MiB segment for peers on this host, UDPv4 for everything else. Fast DDS's
-  builtin shared-memory segment is 512 KiB, smaller than the answer of an IFT triple (three 420 kB traces): such a
-  sample went over UDP fragments instead, and an IFT triple through the orchestrator took 13.8-46.1 ms (median
-  30.5 ms); with this segment, 13.3-19.5 ms (median 16.3 ms). Each process maps one segment (5 processes:
-  20 MiB of /dev/shm). Larger samples (an FRF experiment's trace) still go over UDP.
+  Transports: UDPv4 only (4 MiB socket buffers requested; the kernel caps them at net.core.rmem_max/wmem_max).
+  Shared memory, Fast DDS's builtin default beside UDP, was measured and left out: with a 4 MiB segment an IFT
+  triple took 16 ms instead of 30 ms, but the fault tests SIGKILL nodes, and every killed process left its
+  segments in /dev/shm (206 MB after a day of test runs); in 1 of 27 repeated fault-test runs, new participants
+  then no longer discovered the nodes that had not been restarted (Fast DDS logged "Failed init_port ...:
+  open_and_lock_file failed"), so `get_parameters` to /controller found no service for minutes.
 
   Reliable writers announce what they hold every 50 ms instead of Fast DDS's default 3 s, so a sample a reader
   missed (a burst of telemetry at the end of an experiment, say) is repaired within tens of milliseconds, not
@@ -18,19 +19,15 @@
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
-      <transport_id>ift_ros_shm</transport_id>
-      <type>SHM</type>
-      <segment_size>4194304</segment_size>
-    </transport_descriptor>
-    <transport_descriptor>
       <transport_id>ift_ros_udp</transport_id>
       <type>UDPv4</type>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="ift_ros_default_participant" is_default_profile="true">
     <rtps>
       <userTransports>
-        <transport_id>ift_ros_shm</transport_id>
         <transport_id>ift_ros_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
