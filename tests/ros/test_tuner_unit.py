@@ -86,3 +86,10 @@ def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
     req = tune_request(**yaml.safe_load("{mode: feedback, iterations: 10}"))
     base = tuner_view.tuner_view("wafer_stage").campaign
     assert tuner.campaign_settings(base, req, first_experiment_id=base.first_experiment_id) == base
+
+
+def test_a_bag_does_not_wait_for_what_a_dead_node_published() -> None:
+    published = {"/stage/telemetry": 6, "/stage/trace": 1, "/orchestrator/frf": 1, "/tuner/progress": 3}
+    assert tuner.expectations_without(published, {"stage"}) == {"/orchestrator/frf": 1, "/tuner/progress": 3}
+    assert tuner.expectations_without(published, set()) == published
+    assert tuner.expectations_without(published, {"orchestrator", "stage"}) == {"/tuner/progress": 3}

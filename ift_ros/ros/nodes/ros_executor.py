@@ -77,6 +77,8 @@ class RosExecutor:
         self._set = caller.client(SetParametersAtomically, "controller/set_parameters_atomically")
         self.orchestrator = Peer(node, "orchestrator", callback_group=g)
         self.controller = Peer(node, "controller", callback_group=g)
+        self.stage = Peer(node, "stage", callback_group=g)
+        """Not called, only watched: a stage that dies takes what it had not delivered yet with it."""
         self._latest: tuple[int, ControllerParams] | None = None
         caller.subscription(ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED)
         self.version = 0

@@ -88,6 +88,12 @@ def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experi
     )
 
 
+def expectations_without(published: dict[str, int], nodes: set[str]) -> dict[str, int]:
+    """What a bag must hold (topic -> messages) less the topics of ``nodes`` (``/<node>/...``): a node that died
+    took with it what it had published and not yet delivered, so a bag waiting for it would only time out."""
+    return {t: n for t, n in published.items() if t.split("/")[1] not in nodes}
+
+
 def with_rho(params: ControllerParams, mode: str, rho: Sequence[float]) -> ControllerParams:
     """``params`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``).
 
@@ -168,6 +174,7 @@ class TunerNode(Node):
         self._bag_start = self._caller.client(StartBag, "/recorder/start")
         self._bag_stop = self._caller.client(StopBag, "/recorder/stop")
         self._recorder = Peer(self, "recorder", callback_group=group)
+        self._instances: dict[str, tuple[Peer, str]] = {}  # publishing nodes' instances when the campaign began
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
@@ -200,6 +207,8 @@ class TunerNode(Node):
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
         ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
+        publishers = {p.name: p for p in (ex.stage, ex.orchestrator, ex.controller)}
+        self._instances = {name: (peer, peer.current()) for name, peer in publishers.items()}
         t0 = time.perf_counter()
         ids_before = len(ex.experiment_ids)
         try:
@@ -355,7 +364,13 @@ class TunerNode(Node):
         repair = f"(what was written is readable; `ift-ros bag repair {bag}` makes it whole)"
         try:
             timeout = float(self.get_parameter("recorder_timeout_s").value)
-            expected = self.executor_adapter.published
+            died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
+            expected = expectations_without(self.executor_adapter.published, died)
+            if died:
+                resp.message += (
+                    f"; the bag was not made to wait for what {', '.join(f'/{n}' for n in sorted(died))} published, "
+                    "which died during the campaign (what it had not delivered is lost)"
+                )
             request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))
             ans = self._caller.call(self._bag_stop, request, timeout, peer=self._recorder)
         except GraphError as exc:
