@@ -236,8 +236,10 @@ Graph launched one process per node (`scripts/launch.py --restart stage --restar
 the recorder restarts by default), `timeout_s` 15 s on the tuner and orchestrator; each node SIGKILLed in turn
 during a running campaign, or right before a campaign is asked for. "Answered" is from the kill to the end of the
 `ift-ros tune` client process; "up" is from the kill to the restarted node's start-up line; ranges over the runs
-(`scripts/stress` repeats the tests, with busy loops hogging cores). After every kill the next campaign succeeded
-without restarting the other nodes (their pids unchanged), and the controller ran the last accepted parameters.
+(`scripts/stress` repeats the tests, with busy loops hogging cores). The tests assert that after every kill the next
+campaign succeeds without restarting the other nodes (their pids unchanged) and that the controller runs the last
+accepted parameters; the ranges include the runs whose test failed (a run's figures are written before its
+assertions).
 
 | what was tried | runs | answered | restarted node up | what happened (first run) |
 |---|---|---|---|---|
