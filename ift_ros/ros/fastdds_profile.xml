@@ -3,12 +3,11 @@
   Fast DDS default profile of every ift-ros process (set through FASTRTPS_DEFAULT_PROFILES_FILE by
   ift_ros.ros_env.ensure_fastdds_profile unless that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set).
 
-  Transports: UDPv4 only (4 MiB socket buffers requested; the kernel caps them at net.core.rmem_max/wmem_max).
-  Shared memory, Fast DDS's builtin default beside UDP, was measured and left out: with a 4 MiB segment an IFT
-  triple took 16 ms instead of 30 ms, but the fault tests SIGKILL nodes, and every killed process left its
-  segments in /dev/shm (206 MB after a day of test runs); in 1 of 27 repeated fault-test runs, new participants
-  then no longer discovered the nodes that had not been restarted (Fast DDS logged "Failed init_port ...:
-  open_and_lock_file failed"), so `get_parameters` to /controller found no service for minutes.
+  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Tried this session and
+  left out: a 4 MiB shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB
+  in /dev/shm and in 1 of 27 fault-test runs new participants stopped discovering the nodes not restarted) and
+  UDPv4 alone with 4 MiB buffers (2 of 3 clean-clone CI runs had a bag that received nothing from one node for a
+  whole campaign). The builtin transports are what every green CI run before this session used.
 
   Reliable writers announce what they hold every 50 ms instead of Fast DDS's default 3 s, so a sample a reader
   missed (a burst of telemetry at the end of an experiment, say) is repaired within tens of milliseconds, not
@@ -17,22 +16,6 @@
   history, depth) still comes from the ROS side: RMW_FASTRTPS_USE_QOS_FROM_XML stays unset.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>ift_ros_udp</transport_id>
-      <type>UDPv4</type>
-      <sendBufferSize>4194304</sendBufferSize>
-      <receiveBufferSize>4194304</receiveBufferSize>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="ift_ros_default_participant" is_default_profile="true">
-    <rtps>
-      <userTransports>
-        <transport_id>ift_ros_udp</transport_id>
-      </userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
   <publisher profile_name="ift_ros_default_writer" is_default_profile="true">
     <times>
       <heartbeatPeriod>
