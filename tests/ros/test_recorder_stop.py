@@ -13,6 +13,7 @@ import pytest
 pytestmark = pytest.mark.ros
 
 from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
@@ -22,6 +23,7 @@ from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 QUIET_S = 0.2
 QUIET_TIMEOUT_S = 6.0
 LATE_S = 1.0  # well past quiet_s: a stop that only waits for quiet closes the bag before these arrive
+APPEAR_AFTER_S = 0.5  # a node starts this long after a bag that expects it was asked for
 QUIET_STOP_BOUND_S = 5.0  # a stop on quiet alone (measured ~0.25 s): generous for a loaded machine, < the timeout
 
 
@@ -118,3 +120,71 @@ def test_a_bag_opens_only_once_every_topic_is_matched(recorder: tuple[InProcessG
     assert counts.get("/appeared_just_now") == 1 and stop.total_messages == sum(counts.values()), stop.message
     (recorded,) = [m.data for m in scan_bag(Path(ans.bag_path)).on("/appeared_just_now")]
     assert b"first" in recorded
+
+
+def test_a_bag_waits_for_an_expected_publisher_that_appears_late(recorder: tuple[InProcessGraph, object]) -> None:
+    """A node that starts a moment before a campaign may not be discovered by the recorder yet (seen under
+    scripts/stress: a bag opened 0.6 s after the controller came up missed its parameter sets). The owner names
+    the publishers it expects; the bag opens only once they are matched, and holds their first message."""
+    import rclpy
+
+    g, _ = recorder
+    started: dict[str, object] = {}
+
+    def start() -> None:
+        req = StartBag.Request(name="late-node", expect_topics=["/late/data"], expect_nodes=["/late"])
+        started["ans"] = g.call(StartBag, "/recorder/start", req)
+        started["at"] = time.monotonic()
+
+    t = threading.Thread(target=start, daemon=True)
+    t.start()
+    time.sleep(APPEAR_AFTER_S)  # the node is not there when the start is asked for
+    appeared_at = time.monotonic()
+    late = rclpy.create_node("late", context=g.context)
+    try:
+        pub = late.create_publisher(String, "/late/data", 10)
+        t.join(30.0)
+        ans = started["ans"]
+        assert ans.success and list(ans.unmatched) == [], ans.message  # type: ignore[attr-defined]
+        assert started["at"] >= appeared_at  # type: ignore[operator]
+        pub.publish(String(data="first"))
+        req = StopBag.Request(expect_topics=["/late/data"], expect_counts=[1])
+        stop = g.call(StopBag, "/recorder/stop", req)
+        assert stop.success and stop.complete, stop.message
+        (recorded,) = [m.data for m in scan_bag(Path(stop.bag_path)).on("/late/data")]
+        assert b"first" in recorded
+    finally:
+        late.destroy_node()
+
+
+def test_an_expected_publisher_that_never_appears_is_named(recorder: tuple[InProcessGraph, object]) -> None:
+    g, _ = recorder
+    rec = g.node(RecorderNode)
+    rec.set_parameters([Parameter("match_timeout_s", value=0.5)])
+    req = StartBag.Request(name="ghost", expect_topics=["/ghost/data", "/probe"], expect_nodes=["/ghost", "/ghost"])
+    t0 = time.monotonic()
+    ans = g.call(StartBag, "/recorder/start", req)
+    took = time.monotonic() - t0
+    assert ans.success, ans.message
+    assert list(ans.unmatched) == ["/ghost/data from /ghost", "/probe from /ghost"], ans.unmatched
+    assert "opened before these matched: /ghost/data from /ghost" in ans.message
+    assert 0.5 <= took < 0.5 + QUIET_STOP_BOUND_S, took
+    assert g.call(StopBag, "/recorder/stop", StopBag.Request()).success
+
+
+@pytest.mark.parametrize(
+    ("topics", "nodes", "says"),
+    [
+        (["/a"], [], "expect_nodes"),
+        (["a"], ["/n"], "expect_topics"),
+        (["/a"], ["n"], "expect_nodes"),
+    ],
+)
+def test_a_malformed_expectation_is_refused_and_opens_nothing(
+    recorder: tuple[InProcessGraph, object], topics: list[str], nodes: list[str], says: str
+) -> None:
+    g, _ = recorder
+    req = StartBag.Request(name="malformed", expect_topics=topics, expect_nodes=nodes)
+    ans = g.call(StartBag, "/recorder/start", req)
+    assert not ans.success and says in ans.message, ans.message
+    assert g.node(RecorderNode)._writer is None

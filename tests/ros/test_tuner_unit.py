@@ -93,3 +93,18 @@ def test_a_bag_does_not_wait_for_what_a_dead_node_published() -> None:
     assert tuner.expectations_without(published, {"stage"}) == {"/orchestrator/frf": 1, "/tuner/progress": 3}
     assert tuner.expectations_without(published, set()) == published
     assert tuner.expectations_without(published, {"orchestrator", "stage"}) == {"/tuner/progress": 3}
+
+
+def test_the_bag_expects_every_campaign_topic_of_every_node() -> None:
+    pairs = tuner.bag_publishers(["/stage", "/controller", "/orchestrator", "/tuner"])
+    assert set(pairs) == {
+        ("/stage/trace", "/stage"),
+        ("/stage/telemetry", "/stage"),
+        ("/controller/params", "/controller"),
+        ("/controller/realisation", "/controller"),
+        ("/orchestrator/frf", "/orchestrator"),
+        ("/tuner/progress", "/tuner"),
+        ("/tuner/campaign", "/tuner"),
+        *(("/parameter_events", n) for n in ("/stage", "/controller", "/orchestrator", "/tuner")),
+    }
+    assert len(pairs) == len(set(pairs))

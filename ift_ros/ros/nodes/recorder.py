@@ -40,6 +40,8 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 MATCH_SETTLE_S = 0.5
 """A bag opens no sooner than this after a subscription it records was made (s): the publisher's side of the match
 must have caught up too, and the recorder cannot see it."""
+DISCOVER_WAITING_S = 0.05
+"""While a bag waits to open, the graph is searched for new topics this often (s)."""
 NOT_RECORDED = (
     "/rosout",
     *(f"/{n}/{ALIVE_TOPIC}" for n in ("stage", "controller", "orchestrator", "tuner", "recorder")),
@@ -175,14 +177,18 @@ class RecorderNode(Node):
         with self._discover_lock:
             self._discover_locked()
 
-    def _unmatched(self) -> list[str]:
-        """Topics whose subscription has not matched every publisher the graph shows yet (once matched, a latched
-        topic's last value is on its way), or was created less than :data:`MATCH_SETTLE_S` ago: matching is
-        learnt on each side separately, and a publisher that has not yet learnt of a new subscription does not
-        send to it (seen in CI: a bag opened right after its /stage/trace subscription was made missed the FRF
-        trace published next)."""
+    def _unmatched(self, expect: Sequence[tuple[str, str]] = ()) -> list[str]:
+        """What keeps a bag from opening: topics whose subscription has not matched every publisher the graph
+        shows yet (once matched, a latched topic's last value is on its way), or was created less than
+        :data:`MATCH_SETTLE_S` ago, and the expected ``(topic, node)`` publishers not discovered yet.
+
+        Matching is learnt on each side separately, and a publisher that has not yet learnt of a new subscription
+        does not send to it (seen in CI: a bag opened right after its /stage/trace subscription was made missed
+        the FRF trace published next). And a node that started a moment ago may not be discovered at all: its
+        topics are then missing here, not unmatched (seen under scripts/stress: a bag opened 0.6 s after the
+        controller came up had no subscription to its topics, and missed its parameter sets)."""
         now = time.monotonic()
-        return [
+        waiting = [
             topic
             for topic, (sub, _, _, _) in list(self._subs.items())
             if sub is not None
@@ -191,6 +197,13 @@ class RecorderNode(Node):
                 or now - self._created.get(topic, 0.0) < MATCH_SETTLE_S
             )
         ]
+        exclude = set(self.get_parameter("exclude").value or [])
+        for topic, node in expect:
+            if topic in exclude:
+                continue
+            if topic not in self._subs or node not in {_full_name(i) for i in self.get_publishers_info_by_topic(topic)}:
+                waiting.append(f"{topic} from {node}")
+        return waiting
 
     def _discover_locked(self) -> None:
         exclude = set(self.get_parameter("exclude").value or [])
@@ -262,15 +275,26 @@ class RecorderNode(Node):
             w.add_topic(topic, msgtype, offered)
 
     # -- services -------------------------------------------------------------------------------------------
-    def start_bag(self, name: str = "", path: str = "", owner: str = "") -> BagWriter:
-        """Open a bag (closing none: a bag must be stopped first). Returns its writer.
+    def start_bag(
+        self, name: str = "", path: str = "", owner: str = "", expect: Sequence[tuple[str, str]] = ()
+    ) -> tuple[BagWriter, list[str]]:
+        """Open a bag (closing none: a bag must be stopped first).
 
-        With ``owner`` (a node name such as ``/tuner``), the bag is closed when that node dies.
+        With ``owner`` (a node name such as ``/tuner``), the bag is closed when that node dies. ``expect`` names
+        ``(topic, node)`` publishers (node: full name, ``/controller``) the bag must hold from its first message on:
+        it opens once each is discovered and matched, or after ``match_timeout_s`` with what has.
+
+        Returns
+        -------
+        writer, unmatched
+            The open bag's writer, and what had not matched when it opened (empty: everything had).
         """
         with self._stop_lock:
-            return self._start_bag(name, path, owner)
+            return self._start_bag(name, path, owner, expect)
 
-    def _start_bag(self, name: str, path: str, owner: str) -> BagWriter:
+    def _start_bag(
+        self, name: str, path: str, owner: str, expect: Sequence[tuple[str, str]]
+    ) -> tuple[BagWriter, list[str]]:
         if self._writer is not None:
             raise BagError(f"already recording into {self._writer.directory}; stop it first")
         name = name or datetime.now(UTC).strftime("ift_%Y%m%d_%H%M%S_%f")
@@ -278,10 +302,14 @@ class RecorderNode(Node):
         # Every topic's subscription must have matched its publishers before the bag opens: on a loaded machine DDS
         # can take seconds to match an endpoint, and a latched value (the controller in force) that is replaced
         # before the match is never delivered at all (bounded by match_timeout_s; what is left is logged).
-        self._discover()  # topics that appear while this waits are subscribed by the discovery timer
+        self._discover()
         deadline = time.monotonic() + float(self.get_parameter("match_timeout_s").value)
-        while (unmatched := self._unmatched()) and time.monotonic() < deadline:
+        discovered_at = time.monotonic()
+        while (unmatched := self._unmatched(expect)) and time.monotonic() < deadline:
             time.sleep(0.01)
+            if time.monotonic() - discovered_at >= DISCOVER_WAITING_S:  # an expected topic may have appeared
+                self._discover()
+                discovered_at = time.monotonic()
         if unmatched:
             self.get_logger().warning(f"opening {directory} before these topics matched: {', '.join(unmatched)}")
         w = BagWriter(
@@ -300,7 +328,7 @@ class RecorderNode(Node):
             self._peers[owner] = self._owner
             self._owner_instance = self._owner.current()
         self.get_logger().info(f"recording into {directory}" + (f" for {owner}" if owner else ""))
-        return w
+        return w, unmatched
 
     def _missing(self, expect: dict[str, int]) -> dict[str, tuple[int, int]]:
         """Topics of ``expect`` with fewer messages received since the bag opened: topic -> (received, expected)."""
@@ -358,11 +386,13 @@ class RecorderNode(Node):
 
     def _on_start(self, request: Any, response: Any) -> Any:
         try:
-            w = self.start_bag(request.name, request.path, request.owner)
+            expect = _pairs(request.expect_topics, request.expect_nodes)
+            w, unmatched = self.start_bag(request.name, request.path, request.owner, expect)
         except (IftRosError, OSError) as exc:
             response.success, response.message = False, str(exc)
             return response
-        response.success, response.message, response.bag_path = True, "recording", str(w.directory)
+        response.success, response.bag_path, response.unmatched = True, str(w.directory), unmatched
+        response.message = "recording" + (f"; opened before these matched: {', '.join(unmatched)}" if unmatched else "")
         return response
 
     def _on_stop(self, request: Any, response: Any) -> Any:
@@ -390,6 +420,24 @@ class RecorderNode(Node):
                 self.get_logger().error(f"could not close the bag: {exc}")
         self._queue.put(None)
         super().destroy_node()
+
+
+def _full_name(info: Any) -> str:
+    """A publisher's node as a full name (``/ns/node``), from rclpy's ``TopicEndpointInfo``."""
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
+def _pairs(topics: Sequence[str], nodes: Sequence[str]) -> list[tuple[str, str]]:
+    """A StartBag request's ``expect_topics``/``expect_nodes`` as ``(topic, node)`` pairs (validated)."""
+    if len(topics) != len(nodes):
+        raise InvalidParameterError(
+            "expect_nodes", len(nodes), f"must have one node per expect_topics entry ({len(topics)})"
+        )
+    for field, names in (("expect_topics", topics), ("expect_nodes", nodes)):
+        bad = [str(n) for n in names if not str(n).startswith("/")]
+        if bad:
+            raise InvalidParameterError(field, bad, "must be absolute names (start with '/')")
+    return list(zip(topics, nodes, strict=True))
 
 
 def _expectation(topics: Sequence[str], counts: Sequence[int]) -> dict[str, int]:

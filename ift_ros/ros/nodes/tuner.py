@@ -65,6 +65,25 @@ RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
 
 
+CAMPAIGN_TOPICS = {
+    "stage": ("trace", "telemetry"),
+    "controller": ("params", "realisation"),
+    "orchestrator": ("frf",),
+    "tuner": ("progress", "campaign"),
+}
+"""What each node publishes during a campaign (topics relative to the node), besides ``/parameter_events``."""
+
+
+def bag_publishers(nodes: Sequence[str]) -> list[tuple[str, str]]:
+    """The ``(topic, node)`` publishers a campaign's bag must hold from its first message on: each node's
+    :data:`CAMPAIGN_TOPICS` and its ``/parameter_events``. ``nodes`` are full names (``/stage``)."""
+    return [
+        (topic, node)
+        for node in nodes
+        for topic in (*(f"{node}/{t}" for t in CAMPAIGN_TOPICS[node.rsplit("/", 1)[-1]]), "/parameter_events")
+    ]
+
+
 def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experiment_id: int) -> CampaignSettings:
     """The scenario's tuning settings with the request's overrides; validated by the core.
 
@@ -175,6 +194,7 @@ class TunerNode(Node):
         self._bag_stop = self._caller.client(StopBag, "/recorder/stop")
         self._recorder = Peer(self, "recorder", callback_group=group)
         self._instances: dict[str, tuple[Peer, str]] = {}  # publishing nodes' instances when the campaign began
+        self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
@@ -333,8 +353,11 @@ class TunerNode(Node):
     def _start_bag(self, campaign_id: str) -> str:
         """Open the campaign's bag through /recorder; returns its path, or "" when not recording.
 
-        The tuner owns the bag (``StartBag.owner``): if the tuner dies mid-campaign the recorder closes it.
+        The tuner owns the bag (``StartBag.owner``): if the tuner dies mid-campaign the recorder closes it. The bag
+        opens once the recorder has matched every node's campaign topics (:func:`bag_publishers`): a node that
+        started a moment ago may not be discovered by the recorder yet.
         """
+        self._bag_unmatched = []
         if not bool(self.get_parameter("record").value):
             return ""
         timeout = float(self.get_parameter("recorder_timeout_s").value)
@@ -347,14 +370,26 @@ class TunerNode(Node):
             self.get_logger().warning("no /recorder: this campaign is not recorded")
             return ""
         try:
-            request = StartBag.Request(name=campaign_id, owner=self.get_fully_qualified_name())
+            ex = self.executor_adapter
+            nodes = [f"/{p.name}" for p in (ex.stage, ex.controller, ex.orchestrator)]
+            expect = bag_publishers([*nodes, self.get_fully_qualified_name()])
+            request = StartBag.Request(
+                name=campaign_id,
+                owner=self.get_fully_qualified_name(),
+                expect_topics=[t for t, _ in expect],
+                expect_nodes=[n for _, n in expect],
+            )
             ans = self._caller.call(self._bag_start, request, timeout, peer=self._recorder)
         except GraphError as exc:
             self.get_logger().warning(f"recorder did not start a bag: {exc}; this campaign is not recorded")
             return ""
         if not ans.success:
             raise GraphError(f"the recorder refused to start a bag: {ans.message}")
-        self.get_logger().info(f"campaign {campaign_id}: recording into {ans.bag_path}")
+        self._bag_unmatched = list(ans.unmatched)
+        if self._bag_unmatched:
+            self.get_logger().warning(f"campaign {campaign_id}: {ans.bag_path}: {ans.message}")
+        else:
+            self.get_logger().info(f"campaign {campaign_id}: recording into {ans.bag_path}")
         return str(ans.bag_path)
 
     def _stop_bag(self, resp: Tune.Response, bag: str) -> None:
@@ -386,6 +421,9 @@ class TunerNode(Node):
         resp.bag_messages = int(ans.total_messages)
         counts = ", ".join(f"{t}: {c}" for t, c in zip(ans.topics, ans.message_counts, strict=True))
         resp.message += f"; bag {ans.bag_path} ({ans.total_messages} messages: {counts})"
+        if self._bag_unmatched:  # the recorder could not have had their first messages
+            late = ", ".join(self._bag_unmatched)
+            resp.message += f"; the bag is incomplete: it opened before the recorder had matched {late}"
         if not ans.complete:
             resp.message += f"; the bag is incomplete: {ans.message}"
             self.get_logger().warning(f"bag {ans.bag_path}: {ans.message}")
