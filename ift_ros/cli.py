@@ -2,8 +2,9 @@
 
 Subcommands (one function each, registered in :data:`COMMANDS`):
 
-* ``ift-ros tune``: call ``/tuner/tune`` on a running graph (``scripts/launch.py``), show a progress bar fed by
-  ``/tuner/progress`` on stderr, print the iterations and the final parameters as a table.
+* ``ift-ros tune``: run a campaign on a running graph (``scripts/launch.py``) through the ``/tuner/campaign``
+  action, show a progress bar fed by its feedback on stderr, print the iterations and the final parameters as a
+  table; Ctrl-C cancels the campaign.
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
 """
@@ -15,6 +16,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -80,7 +82,12 @@ class ProgressBar:
 
 
 def cmd_tune(a: argparse.Namespace) -> int:
-    """Run a campaign on the graph; exit 0 on success, 1 if the tuner said no, 2 if the graph is not there."""
+    """Run a campaign on the graph through the ``/tuner/campaign`` action.
+
+    Ctrl-C cancels the campaign and exits once the tuner confirms it stopped (after the experiment in flight); a
+    second Ctrl-C exits at once. Exit 0 when the campaign completed, 1 when the tuner refused it or it failed or was
+    cancelled elsewhere, 2 when the graph is not there, 130 when this Ctrl-C cancelled it.
+    """
     from ift_ros.ros.tools.client import set_discovery
 
     set_discovery(a.discovery)
@@ -101,37 +108,68 @@ def cmd_tune(a: argparse.Namespace) -> int:
     bar = None if a.no_progress else ProgressBar()
 
     def on_progress(m: Any) -> None:
-        if bar is None:
-            return
-        rec = m.record
-        text = f"{m.state}"
-        if m.state == "running":
-            text += f" J_e={rec.cost_e:.4g} g={rec.g_db:.3g} dB"
-        else:
-            text += f": {m.message[:80]}"
-        bar.update(int(m.iteration), int(m.iterations_total), text)
+        if bar is not None:
+            rec = m.record
+            bar.update(int(m.iteration), int(m.iterations_total), f"J_e={rec.cost_e:.4g} g={rec.g_db:.3g} dB")
 
+    cancelled_here = False
     try:
         with GraphClient(domain_id=a.domain_id) as client:
-            resp = client.tune(req, timeout_s=a.timeout, on_progress=on_progress, discovery_timeout_s=a.wait)
+            goal = client.send_campaign(req, on_feedback=on_progress, discovery_timeout_s=a.wait)
+            try:
+                resp, cancelled_here = _wait_for(goal, a.timeout, bar)
+            finally:
+                goal.close()
     except GraphError as exc:
         print(f"ift-ros tune: {exc}", file=sys.stderr)
         if a.json:  # a script reading the result learns why there is none
             _write_json(a.json, {"success": False, "message": str(exc), "answered": False})
         return 2
+    except KeyboardInterrupt:  # the second Ctrl-C
+        print("ift-ros tune: exiting without waiting for the tuner", file=sys.stderr)
+        return 130
     finally:
         if bar is not None:
             bar.close()
-    result = convert.tune_response_to_dict(resp)
+    result = {**convert.tune_response_to_dict(resp), "state": str(resp.state)}
     if a.json:
         _write_json(a.json, result)
-    if not resp.success:
-        print(f"ift-ros tune: failed: {resp.message}", file=sys.stderr)
-        return 1
+    if resp.state != "done":
+        print(f"ift-ros tune: {resp.state}: {resp.message}", file=sys.stderr)
+        return 130 if cancelled_here else 1
     if a.json != "-":
         print(f"campaign {resp.campaign_id}: {resp.message}")
         print(result_table(result))
     return 0
+
+
+def _wait_for(goal: Any, timeout_s: float, bar: ProgressBar | None) -> tuple[Any, bool]:
+    """Wait for a campaign goal's result; the first Ctrl-C cancels it and keeps waiting (a second one propagates).
+    Returns the result and whether this wait cancelled it."""
+    from ift_ros.ros.errors import GraphError
+
+    cancelled = False
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            resp = goal.wait(min(0.5, max(deadline - time.monotonic(), 0.0)))
+        except KeyboardInterrupt:
+            if cancelled:
+                raise
+            cancelled = True
+            if bar is not None:
+                bar.close()
+            print(
+                "ift-ros tune: cancelling: the campaign stops after the experiment in flight (Ctrl-C again: exit now)",
+                file=sys.stderr,
+                flush=True,
+            )
+            if not goal.cancel():
+                print("ift-ros tune: the tuner did not accept the cancel", file=sys.stderr)
+            continue
+        if resp is not None:
+            return resp, cancelled
+    raise GraphError(f"the campaign did not end within {timeout_s:g} s")
 
 
 def _write_json(where: str, result: dict[str, Any]) -> None:
@@ -145,7 +183,7 @@ def _write_json(where: str, result: dict[str, Any]) -> None:
 
 
 def _tune_parser(sub: Any) -> None:
-    p = sub.add_parser("tune", help="run a tuning campaign on a running graph (/tuner/tune)")
+    p = sub.add_parser("tune", help="run a tuning campaign on a running graph (/tuner/campaign; Ctrl-C cancels)")
     p.add_argument("--mode", choices=("feedback", "feedforward", "ripple"), help="default feedback")
     p.add_argument("--iterations", type=int, help="default 10")
     p.add_argument("--sb-db", type=float, help="sensitivity bound S_b, dB (default 9.5)")
@@ -161,7 +199,7 @@ def _tune_parser(sub: Any) -> None:
     )
     p.add_argument("--discovery", default="LOCALHOST", type=str.upper, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
     p.add_argument("--timeout", type=float, default=3600.0, help="bound of the whole campaign, s (default 3600)")
-    p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/tune, s (default 30)")
+    p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/campaign, s (default 30)")
     p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)

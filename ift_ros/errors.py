@@ -43,3 +43,7 @@ class FrfError(IftRosError, ValueError):
 
 class BagError(IftRosError):
     """A bag cannot be written, read or repaired (missing type, corrupt file, wrong layout)."""
+
+
+class CampaignCancelledError(IftRosError):
+    """A campaign was cancelled: raised by an executor instead of starting the call asked for (nothing ran)."""

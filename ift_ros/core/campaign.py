@@ -23,7 +23,7 @@ from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.safety import check_controller
 from ift_ros.core.trace import Trace
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
-from ift_ros.errors import InvalidParameterError, UnsafeControllerError
+from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
 
@@ -81,10 +81,67 @@ def run_campaign(
     set is checked the same way before ``executor.apply_controller``: one that fails is never applied, the
     campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward and
     ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
+
+    Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
+    :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
+    asked for: the experiment, IFT triple or FRF in flight ends first). Either way the campaign ends there:
+    ``stopped`` is ``"cancelled after N iterations"``, the steps are the N completed ones (an iteration cut short
+    leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """
     log = log if log is not None else CampaignLog()
     params0 = executor.current_controller()
-    params = params0
+    run = _Run(params=params0, next_id=settings.first_experiment_id)
+    try:
+        _iterate(executor, settings, run, log, on_step, should_stop)
+    except CampaignCancelledError:
+        return CampaignResult(
+            mode=settings.mode,
+            steps=tuple(run.steps),
+            initial=params0,
+            final=run.params,
+            stopped=f"cancelled after {len(run.steps)} iterations",
+            final_cost_e=float("nan"),
+        )
+    final = executor.run_experiment(experiment_id=run.next_id, kind="final")
+    log.final_trace = final
+    fb = settings.feedback
+    window = {
+        "feedback": fb.window,
+        "feedforward": settings.feedforward.window,
+        "ripple": settings.ripple.window,
+    }
+    m = window_mask(final, executor.trajectory, window[settings.mode])
+    e = final.e_m[m]
+    return CampaignResult(
+        mode=settings.mode,
+        steps=tuple(run.steps),
+        initial=params0,
+        final=run.params,
+        stopped=run.stopped,
+        final_cost_e=float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e),
+    )
+
+
+@dataclass
+class _Run:
+    """Where a campaign stands: the controller in force, why it stopped, the next experiment id, its steps."""
+
+    params: ControllerParams
+    next_id: int
+    stopped: str = "completed"
+    steps: list[TuningStep] = field(default_factory=list)
+
+
+def _iterate(
+    executor: ExperimentExecutor,
+    settings: CampaignSettings,
+    run: _Run,
+    log: CampaignLog,
+    on_step: Callable[[TuningStep], None] | None,
+    should_stop: Callable[[], bool] | None,
+) -> None:
+    """The FRF and the iterations of :func:`run_campaign`, recorded in ``run`` as they complete."""
+    params, steps = run.params, run.steps
     next_id = settings.first_experiment_id
     frf = None
     fb = settings.feedback
@@ -92,20 +149,17 @@ def run_campaign(
     if settings.mode == "feedback":
         # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
         frf = executor.identify_frf(experiment_id=next_id)
-        next_id += 1
+        next_id = run.next_id = next_id + 1
         log.frf = frf
         verdict = check_controller(params, frf, bound=bound, epsilon_db=fb.epsilon_db)
         if not verdict.safe:
             raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
-    steps: list[TuningStep] = []
-    stopped = "completed"
     for it in range(settings.iterations):
         if should_stop is not None and should_stop():
-            stopped = "cancelled"
-            break
+            raise CampaignCancelledError(f"cancelled before iteration {it}")
         if settings.mode == "feedback":
             tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=next_id)
-            next_id += 3
+            next_id = run.next_id = next_id + 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
             gamma = fb.gamma0 if not steps else next_gamma(steps[-2] if len(steps) > 1 else None, steps[-1], fb)
             step, new = feedback_update(
@@ -113,7 +167,7 @@ def run_campaign(
             )
         else:
             tr = executor.run_experiment(experiment_id=next_id, kind=settings.mode)
-            next_id += 1
+            next_id = run.next_id = next_id + 1
             log.traces.append(tr)
             if settings.mode == "feedforward":
                 step, new = feedforward_update(params, tr, executor.trajectory, settings.feedforward, iteration=it)
@@ -126,32 +180,15 @@ def run_campaign(
                     step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
                 )
                 new = params
-                stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
+                run.stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
         if step.accepted and new != params:
             executor.apply_controller(new)
-            params = new
+            params = run.params = new
         steps.append(step)
         if on_step is not None:
             on_step(step)
-        if stopped != "completed":
+        if run.stopped != "completed":
             break
-    final = executor.run_experiment(experiment_id=next_id, kind="final")
-    log.final_trace = final
-    window = {
-        "feedback": fb.window,
-        "feedforward": settings.feedforward.window,
-        "ripple": settings.ripple.window,
-    }
-    m = window_mask(final, executor.trajectory, window[settings.mode])
-    e = final.e_m[m]
-    return CampaignResult(
-        mode=settings.mode,
-        steps=tuple(steps),
-        initial=params0,
-        final=params,
-        stopped=stopped,
-        final_cost_e=float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e),
-    )
 
 
 def rho_of(params: ControllerParams, mode: str) -> np.ndarray:

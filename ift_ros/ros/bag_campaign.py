@@ -16,7 +16,7 @@ from ift_ros_msgs import msg
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import BagScan, scan_bag
-from ift_ros.core.campaign import CampaignSettings, run_campaign
+from ift_ros.core.campaign import MAX_ITERATIONS, CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.recorded import RecordedExecutor
@@ -31,6 +31,8 @@ CAMPAIGN_TOPIC = "/tuner/campaign"
 PROGRESS_TOPIC = "/tuner/progress"
 TRACE_TOPIC = "/stage/trace"
 FRF_TOPIC = "/orchestrator/frf"
+FINAL_STATES = ("done", "failed", "cancelled")
+"""How a campaign's last ``/tuner/progress`` message says it ended."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,7 @@ def load_campaign(bag: Path) -> RecordedCampaign:
     frf = convert.frf_from_msg(frfs[-1]) if frfs else None
     progress = [p for p in _decode(scan, PROGRESS_TOPIC, msg.TuningProgress) if p.campaign_id == info.campaign_id]
     records = [p.record for p in progress if p.state == "running"]
-    final = next((p for p in reversed(progress) if p.state in ("done", "failed")), None)
+    final = next((p for p in reversed(progress) if p.state in FINAL_STATES), None)
     return RecordedCampaign(
         path=Path(bag),
         campaign_id=str(info.campaign_id),
@@ -137,9 +139,14 @@ def retune(bag: Path) -> RetuneReport:
 
 def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
     """:func:`retune` of a campaign already read from its bag."""
-    settings = dataclasses.replace(rc.settings, iterations=max(len(rc.records), 1))
+    done: list[object] = []
+    should_stop = None
+    iterations = max(len(rc.records), 1)
+    if rc.final_state == "cancelled":  # it ran its recorded iterations and no final experiment: stop there too
+        should_stop, iterations = (lambda: len(done) >= len(rc.records)), min(len(rc.records) + 1, MAX_ITERATIONS)
+    settings = dataclasses.replace(rc.settings, iterations=iterations)
     ex = RecordedExecutor(rc.trajectory, rc.initial, rc.traces, rc.frf)
-    result = run_campaign(ex, settings)
+    result = run_campaign(ex, settings, on_step=done.append, should_stop=should_stop)
     mine = result.rho_history
     rec = rc.recorded_rho
     if mine.shape != rec.shape:

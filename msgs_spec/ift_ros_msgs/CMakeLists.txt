@@ -13,14 +13,18 @@ endif()
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
+find_package(action_msgs REQUIRED)
 
-# Every msg/*.msg and srv/*.srv is an interface: adding a file needs no edit here.
+# Every msg/*.msg, srv/*.srv and action/*.action is an interface: adding a file needs no edit here.
 file(GLOB _msg_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS
   "${CMAKE_CURRENT_SOURCE_DIR}/msg/*.msg")
 file(GLOB _srv_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS
   "${CMAKE_CURRENT_SOURCE_DIR}/srv/*.srv")
+file(GLOB _action_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS
+  "${CMAKE_CURRENT_SOURCE_DIR}/action/*.action")
 list(SORT _msg_files)
 list(SORT _srv_files)
+list(SORT _action_files)
 if(NOT _msg_files AND NOT _srv_files)
   message(FATAL_ERROR "ift_ros_msgs: no msg/*.msg or srv/*.srv found")
 endif()
@@ -28,7 +32,8 @@ endif()
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${_msg_files}
   ${_srv_files}
-  DEPENDENCIES builtin_interfaces
+  ${_action_files}
+  DEPENDENCIES builtin_interfaces action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

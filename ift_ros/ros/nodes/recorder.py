@@ -208,7 +208,7 @@ class RecorderNode(Node):
     def _discover_locked(self) -> None:
         exclude = set(self.get_parameter("exclude").value or [])
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in exclude or len(types) != 1:
+            if topic in self._subs or topic in exclude or len(types) != 1 or _hidden(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
@@ -420,6 +420,12 @@ class RecorderNode(Node):
                 self.get_logger().error(f"could not close the bag: {exc}")
         self._queue.put(None)
         super().destroy_node()
+
+
+def _hidden(topic: str) -> bool:
+    """A hidden topic (a name part starting with ``_``, such as an action's ``_action/feedback``): not recorded, as
+    ``ros2 bag record`` does not by default (``/tuner/progress`` carries what the campaign action's feedback does)."""
+    return any(part.startswith("_") for part in topic.split("/"))
 
 
 def _full_name(info: Any) -> str:

@@ -14,6 +14,7 @@ waits for it, up to the caller's ``restart_wait_s`` (:class:`~ift_ros.ros.runtim
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -28,7 +29,7 @@ from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
-from ift_ros.errors import ExperimentAbortedError, IftRosError
+from ift_ros.errors import CampaignCancelledError, ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
 from ift_ros.ros.runtime import LATCHED, Caller, Peer
@@ -87,6 +88,13 @@ class RosExecutor:
         """Every experiment id used, in order."""
         self.published: dict[str, int] = {}
         """What the graph published for these experiments, per topic (traces, telemetry, FRF), as reported."""
+        self.cancel = threading.Event()
+        """Once set, every call raises :class:`~ift_ros.errors.CampaignCancelledError` instead of starting: the
+        call in flight (an experiment, an IFT triple, the FRF, a parameter set) ends first, none is cut short."""
+
+    def _go_on(self, what: str) -> None:
+        if self.cancel.is_set():
+            raise CampaignCancelledError(f"cancelled before {what}")
 
     # -- controller -----------------------------------------------------------------------------------------
     def _on_realisation(self, m: ControllerRealisationMsg) -> None:
@@ -125,6 +133,7 @@ class RosExecutor:
         GraphError
             If the controller does not answer or publish in time.
         """
+        self._go_on("applying a controller")
         self.caller.drain()  # the newest realisation already sent
         before = self._latest[0] if self._latest is not None else 0
         req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
@@ -145,6 +154,7 @@ class RosExecutor:
         return tr
 
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        self._go_on(f"experiment {experiment_id} ({kind})")
         req = RunExperiment.Request(experiment_id=experiment_id, kind=kind, controller_version=self.version)
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
@@ -157,6 +167,7 @@ class RosExecutor:
         return self._check(convert.trace_from_msg(resp.trace), f"experiment {experiment_id} ({kind})")
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        self._go_on(f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}")
         req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
         resp = self.caller.call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
@@ -169,6 +180,7 @@ class RosExecutor:
         return self._check(i, "experiment I"), self._check(ii, "experiment II"), self._check(iii, "experiment III")
 
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
+        self._go_on(f"FRF experiment {experiment_id}")
         req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
         self.experiment_ids.append(experiment_id)
         resp = self.caller.call(self._frf, req, self.timeout_s, peer=self.orchestrator)

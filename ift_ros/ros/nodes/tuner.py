@@ -1,11 +1,14 @@
-"""The ``/tuner`` node: the ``/tuner/tune`` service runs the core's campaign against the graph.
+"""The ``/tuner`` node: the ``/tuner/tune`` service and the ``/tuner/campaign`` action run the core's campaign
+against the graph.
 
 ``/tuner/tune`` (``ift_ros_msgs/srv/Tune``) runs :func:`ift_ros.core.campaign.run_campaign` with a
 :class:`~ift_ros.ros.nodes.ros_executor.RosExecutor` (experiments from ``/orchestrator``, parameters applied to
-``/controller``), publishes ``/tuner/progress`` after every iteration and once at the end (``done`` or
-``failed``), and answers when the campaign ends. One campaign at a time: a request while one runs is answered
-``success: false`` at once. The campaign runs in a worker thread; the node's executor keeps serving its other callbacks
-(parameters, the clients' answers, the busy answer) meanwhile.
+``/controller``), publishes ``/tuner/progress`` after every iteration and once at the end (``done``, ``failed``
+or ``cancelled``), and answers when the campaign ends. ``/tuner/campaign`` (``ift_ros_msgs/action/Tune``,
+:mod:`~ift_ros.ros.nodes.campaign_action`) does the same as an action with feedback and cancel; ``/tuner/cancel``
+(``std_srvs/srv/Trigger``) cancels a campaign however it was started. One campaign at a time across both: a
+request while one runs is answered ``success: false`` at once. The campaign runs in a worker thread; the node's
+executor keeps serving its other callbacks (parameters, the clients' answers, the busy answer, a cancel) meanwhile.
 
 Everything a request can get wrong is refused before anything runs or is recorded: the settings (named, with
 their ranges), ``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
@@ -25,7 +28,7 @@ import dataclasses
 import itertools
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -43,9 +46,10 @@ from ift_ros.core.ift import FeedbackSettings, SensitivityBound
 from ift_ros.core.records import campaign_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
-from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
+from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.nodes.campaign_action import CampaignAction
 from ift_ros.ros.nodes.ros_executor import RosExecutor
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
 from ift_ros.ros.runtime import (
@@ -195,9 +199,12 @@ class TunerNode(Node):
         self._recorder = Peer(self, "recorder", callback_group=group)
         self._instances: dict[str, tuple[Peer, str]] = {}  # publishing nodes' instances when the campaign began
         self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
+        self._feedback: Callable[[TuningProgress], None] | None = None  # the action goal's, while one runs
+        self._state = ""  # how the campaign last run ended: done, failed, cancelled
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
+        self._action = CampaignAction(self, callback_group=group)
         self._alive = announce_alive(self)
         self.get_logger().info(
             f"scenario {self._view.name}: trajectory {self._view.trajectory.name} "
@@ -208,16 +215,46 @@ class TunerNode(Node):
     def next_experiment_id(self) -> int:
         return self._next_id
 
-    # -- the service ----------------------------------------------------------------------------------------
+    # -- the service, the action ----------------------------------------------------------------------------
     def _on_tune(self, req: Tune.Request, resp: Tune.Response) -> Tune.Response:
+        return self.run_request(req, resp)[1]
+
+    @property
+    def running(self) -> str:
+        """The id of the campaign running, or ""."""
+        return self._campaign if self._busy.locked() else ""
+
+    def run_request(
+        self, req: Tune.Request, resp: Tune.Response, *, feedback: Callable[[TuningProgress], None] | None = None
+    ) -> tuple[str, Tune.Response]:
+        """Run one campaign (for ``/tuner/tune`` or ``/tuner/campaign``), one at a time; blocks its caller.
+
+        ``feedback`` gets each iteration's progress message. Returns how it ended (``"done"``, ``"failed"``,
+        ``"cancelled"``) and the answer; a request while a campaign runs fails at once, naming it.
+        """
         if not self._busy.acquire(blocking=False):
             resp.success = False
-            resp.message = f"busy: campaign {self._campaign} is running; one campaign at a time, try again when it ends"
-            return resp
+            resp.message = (
+                f"busy: campaign {self._campaign} is running; one campaign at a time, try again when it ends "
+                "(or cancel it: /tuner/cancel)"
+            )
+            return "failed", resp
         try:
-            return self._tune(req, resp)
+            self.executor_adapter.cancel.clear()  # a cancel is for the campaign it was asked during
+            self._feedback, self._state = feedback, "failed"
+            resp = self._tune(req, resp)
+            return self._state, resp
         finally:
+            self._feedback = None
             self._busy.release()
+
+    def cancel(self) -> str:
+        """Ask the running campaign to stop once the call in flight has ended; returns its id ("" if none runs)."""
+        running = self.running
+        if running:
+            self.executor_adapter.cancel.set()
+            self.get_logger().info(f"campaign {running}: cancel asked for; it stops once the call in flight has ended")
+        return running
 
     def _tune(self, req: Tune.Request, resp: Tune.Response) -> Tune.Response:
         campaign_id = f"{self._view.name}-{next(self._count):03d}-{time.strftime('%Y%m%dT%H%M%S')}"
@@ -252,6 +289,8 @@ class TunerNode(Node):
                     self._publish(campaign_id, mode, settings.iterations, step, "running", step.note, bag=bag)
 
                 result = run_campaign(ex, settings, on_step=on_step)
+            except CampaignCancelledError as exc:  # before the campaign proper (initial_parameters)
+                return self._cancelled(resp, campaign_id, mode, req, f"{exc}{self._kept()}", bag=bag)
             except IftRosError as exc:
                 return self._failed(resp, campaign_id, mode, req, str(exc) + self._kept(), bag=bag)
             except Exception as exc:  # no request may kill the node
@@ -266,6 +305,10 @@ class TunerNode(Node):
                 f"{result.stopped}: {len(result.steps)} iterations in {time.perf_counter() - t0:.2f} s, "
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
             ) + (f"; {note}" if note else "")
+            if result.stopped.startswith("cancelled"):
+                resp.success = False
+                return self._cancelled(resp, campaign_id, mode, req, resp.message + self._kept(), bag=bag)
+            self._state = "done"
             self._publish(
                 campaign_id, mode, settings.iterations, None, "done", resp.message, iteration=len(result.steps), bag=bag
             )
@@ -457,8 +500,19 @@ class TunerNode(Node):
         self, resp: Tune.Response, campaign_id: str, mode: str, req: Tune.Request, message: str, *, bag: str = ""
     ) -> Tune.Response:
         resp.success, resp.message = False, message
+        self._state = "failed"
         self.get_logger().warning(f"campaign {campaign_id} failed: {message}")
         self._publish(campaign_id, mode, int(req.iterations), None, "failed", message, bag=bag)
+        return resp
+
+    def _cancelled(
+        self, resp: Tune.Response, campaign_id: str, mode: str, req: Tune.Request, message: str, *, bag: str = ""
+    ) -> Tune.Response:
+        resp.success, resp.message = False, message
+        self._state = "cancelled"
+        self.get_logger().info(f"campaign {campaign_id}: {message}")
+        total, done = int(req.iterations), len(resp.history)
+        self._publish(campaign_id, mode, total, None, "cancelled", message, iteration=done, bag=bag)
         return resp
 
     def _publish(
@@ -489,6 +543,8 @@ class TunerNode(Node):
             m.iteration = iteration
         self._progress.publish(m)
         self._tally(self._progress)
+        if self._feedback is not None and state == "running":
+            self._feedback(m)
 
     def _tally(self, publisher: Any) -> None:
         """Count one message of this campaign on ``publisher``'s topic (see :meth:`_stop_bag`)."""

@@ -186,32 +186,12 @@ class Caller:
             if not self.spin_until(client.service_is_ready, discovery):
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
             future = client.call_async(request)
-            instance = peer.current() if peer is not None else ""
-            suspect_since: float | None = None
-
-            def lost() -> bool:
-                # A peer whose beats are late is taken as gone only once they stay late for LOSS_CONFIRM_S more, as
-                # seen by this loop: a process that was not scheduled for a while (a loaded machine) sees every
-                # beat as late when it resumes, until the beats queued meanwhile are delivered.
-                nonlocal instance, suspect_since
-                if peer is None:
-                    return False
-                if not instance:  # not heard when the call began: watch the first instance heard
-                    instance = peer.current()
-                if not (peer.gone or (bool(instance) and peer.stale(instance))):
-                    suspect_since = None
-                    return False
-                now = time.monotonic()
-                suspect_since = now if suspect_since is None else suspect_since
-                return now - suspect_since >= LOSS_CONFIRM_S
-
-            self.spin_until(lambda: future.done() or lost(), timeout_s)
-            if not future.done():
+            try:
+                if not self.wait_for(future, timeout_s, peer=peer, what=what):
+                    raise GraphError(f"{what}: no answer within {timeout_s:g} s")
+            except GraphError:
                 client.remove_pending_request(future)
-                if lost():
-                    assert peer is not None
-                    raise GraphError(f"{what}: /{peer.name} went away while the call was pending (its process ended)")
-                raise GraphError(f"{what}: no answer within {timeout_s:g} s")
+                raise
         exc = future.exception()
         if exc is not None:
             raise GraphError(f"{what}: {exc}") from exc
@@ -219,6 +199,38 @@ class Caller:
         if result is None:
             raise GraphError(f"{what}: empty answer (shutting down?)")
         return result
+
+    def wait_for(self, future: Any, timeout_s: float, *, peer: Peer | None = None, what: str = "the answer") -> bool:
+        """Spin in this thread until ``future`` is done or ``timeout_s``; returns whether it is done.
+
+        Raises
+        ------
+        GraphError
+            If ``peer`` (the node that will complete the future) dies meanwhile: its beats stop, and stay stopped
+            for :data:`LOSS_CONFIRM_S` more as seen by this loop (a process that was not scheduled for a while, on
+            a loaded machine, sees every beat as late when it resumes, until the beats queued meanwhile arrive).
+        """
+        instance = peer.current() if peer is not None else ""
+        suspect_since: float | None = None
+
+        def lost() -> bool:
+            nonlocal instance, suspect_since
+            if peer is None:
+                return False
+            if not instance:  # not heard when the wait began: watch the first instance heard
+                instance = peer.current()
+            if not (peer.gone or (bool(instance) and peer.stale(instance))):
+                suspect_since = None
+                return False
+            now = time.monotonic()
+            suspect_since = now if suspect_since is None else suspect_since
+            return now - suspect_since >= LOSS_CONFIRM_S
+
+        self.spin_until(lambda: future.done() or lost(), timeout_s)
+        if not future.done() and lost():
+            assert peer is not None
+            raise GraphError(f"{what}: /{peer.name} went away while the call was pending (its process ended)")
+        return bool(future.done())
 
     def destroy(self) -> None:
         """Destroy the hidden node and its executor (nothing when they were given)."""

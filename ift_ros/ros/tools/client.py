@@ -1,4 +1,5 @@
-"""A client of the graph for programs without the ros2 CLI: call ``/tuner/tune`` and follow ``/tuner/progress``.
+"""A client of the graph for programs without the ros2 CLI: call ``/tuner/tune`` and follow ``/tuner/progress``,
+or run a campaign through the ``/tuner/campaign`` action (feedback, cancel).
 
 It uses its own rclpy context (so it can live next to other contexts, e.g. in tests) on an explicit domain, and
 spins its own single-threaded executor in the calling thread; every wait is bounded, and a tune call ends at once
@@ -76,6 +77,7 @@ class GraphClient:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients: dict[tuple[Any, str], Any] = {}
+        self._actions: dict[str, Any] = {}
         # calls and waits run in the calling thread, on this client's own executor
         self._caller = Caller(self.node, executor=self.executor, restart_wait_s=0.0)
 
@@ -95,6 +97,11 @@ class GraphClient:
     def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
         """Spin this client's executor until ``done()`` or ``timeout_s`` seconds; returns ``done()``."""
         return self._caller.spin_until(done, timeout_s)
+
+    def wait_for(self, future: Any, timeout_s: float, *, peer: Peer | None = None, what: str = "the answer") -> bool:
+        """Spin until ``future`` is done (True) or ``timeout_s`` (False); raises GraphError if ``peer`` dies
+        meanwhile (:meth:`~ift_ros.ros.runtime.Caller.wait_for`)."""
+        return self._caller.wait_for(future, timeout_s, peer=peer, what=what)
 
     def call(
         self,
@@ -145,3 +152,85 @@ class GraphClient:
             tuner.destroy(self.node)
             if sub is not None:
                 self.node.destroy_subscription(sub)
+
+    def send_campaign(
+        self,
+        request: Tune.Request,
+        *,
+        on_feedback: Callable[[TuningProgress], None] | None = None,
+        discovery_timeout_s: float = 30.0,
+        timeout_s: float = 10.0,
+    ) -> CampaignGoal:
+        """Send a campaign to the ``/tuner/campaign`` action (the goal has the request's fields); returns the
+        accepted goal, whose result, feedback and cancel are waited for in the calling thread.
+
+        Raises
+        ------
+        GraphError
+            If the action is not found in ``discovery_timeout_s``, the goal is not answered in ``timeout_s``, or the
+            tuner rejects it (a campaign is running).
+        """
+        from ift_ros_msgs.action import Tune as TuneAction
+        from rclpy.action.client import ActionClient
+
+        goal = TuneAction.Goal()
+        for name in Tune.Request.get_fields_and_field_types():
+            setattr(goal, name, getattr(request, name))
+        action = self._actions.get("tuner/campaign")
+        if action is None:
+            action = self._actions["tuner/campaign"] = ActionClient(self.node, TuneAction, "tuner/campaign")
+        if not self.spin_until(action.server_is_ready, discovery_timeout_s):
+            raise GraphError(
+                f"action /tuner/campaign not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
+            )
+
+        def feedback(m: Any) -> None:
+            if on_feedback is not None:
+                on_feedback(m.feedback.progress)
+
+        sent = action.send_goal_async(goal, feedback_callback=feedback)
+        if not self.spin_until(sent.done, timeout_s):
+            raise GraphError(f"/tuner/campaign did not answer the goal within {timeout_s:g} s")
+        handle = sent.result()
+        if not handle.accepted:
+            raise GraphError(
+                "the tuner rejected the campaign: one is running (one at a time; "
+                "`ros2 service call /tuner/cancel std_srvs/srv/Trigger` cancels it)"
+            )
+        return CampaignGoal(self, handle)
+
+
+class CampaignGoal:
+    """An accepted ``/tuner/campaign`` goal: wait for its result, or cancel it (bounded waits, in this thread)."""
+
+    def __init__(self, client: GraphClient, handle: Any) -> None:
+        self._client = client
+        self._handle = handle
+        self._result = handle.get_result_async()
+        self.tuner = Peer(client.node, "tuner")
+
+    @property
+    def done(self) -> bool:
+        return bool(self._result.done())
+
+    def wait(self, timeout_s: float) -> Any | None:
+        """Spin until the result is there or ``timeout_s``; returns it (``ift_ros_msgs/action/Tune`` result) or None.
+
+        Raises
+        ------
+        GraphError
+            If the tuner dies meanwhile ("/tuner went away").
+        """
+        if self._client.wait_for(self._result, timeout_s, peer=self.tuner, what="campaign /tuner/campaign"):
+            return self._result.result().result
+        return None
+
+    def cancel(self, timeout_s: float = 10.0) -> bool:
+        """Ask the tuner to cancel; returns whether it accepted (it stops once the call in flight has ended)."""
+        fut = self._handle.cancel_goal_async()
+        if not self._client.spin_until(fut.done, timeout_s):
+            return False
+        return bool(fut.result().goals_canceling)
+
+    def close(self) -> None:
+        self.tuner.destroy(self._client.node)

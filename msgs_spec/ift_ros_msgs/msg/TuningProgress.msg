@@ -5,6 +5,6 @@ string mode                # feedback | feedforward | ripple
 uint32 iteration
 uint32 iterations_total
 IterationRecord record
-string state               # "running", "done", "failed"
+string state               # "running", "done", "failed", "cancelled"
 string message
 string bag_path
