@@ -78,6 +78,9 @@ SAFETY_SB_DB = "safety.sb_db"
 SAFETY_EPSILON_DB = "safety.epsilon_db"
 SAFETY_NAMES = (SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB)
 """The controller's safety-gate parameters (see :mod:`ift_ros.ros.nodes.controller`)."""
+CAMPAIGN_ID = "campaign.id"
+"""The campaign that owns the controller parameters while it runs ("" = none): a set of a controller parameter is
+accepted then only in a set that names the same ``campaign.id`` (the tuner's own)."""
 _KIND = {s.name: s.kind for s in SPECS}
 
 Value = float | bool | list[float]

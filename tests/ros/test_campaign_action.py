@@ -215,3 +215,37 @@ def test_a_second_ctrl_c_exits_at_once(client: GraphClient, graph: LaunchedGraph
     print(f"second Ctrl-C: exited {took:.2f} s later")
     assert code == 130 and "exiting without waiting" in "".join(lines), "".join(lines)
     assert took < 5.0  # at once (generous: a loaded machine), not after the experiment in flight
+
+
+def _set_controller(client: GraphClient, **values: Any) -> Any:
+    """What ``ros2 param set /controller NAME VALUE`` does: one SetParameters call; returns its result."""
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    (result,) = client.call(SetParameters, "controller/set_parameters", req, 10.0).results
+    return result
+
+
+def test_a_hand_on_the_controller_while_a_campaign_runs(client: GraphClient) -> None:
+    """A set of a parameter the campaign owns is refused at once with the reason; the safety gate's parameters
+    stay settable, and the campaign's answer names the change it saw."""
+    kp_before, eps_before = _controller(client, "kp", "safety.epsilon_db")
+    _set_stage(client, real_time_factor=1.0)
+    try:
+        feedback: list[Any] = []
+        handle = _send(client, feedback, mode="feedforward", iterations=10)
+        assert handle.accepted and client.spin_until(lambda: len(feedback) >= 1, 60.0)
+        refused = _set_controller(client, kp=9.0e6)
+        assert not refused.successful
+        assert "belongs to campaign mass_damper-" in refused.reason and "/tuner/cancel" in refused.reason
+        assert _set_controller(client, **{"safety.epsilon_db": 0.4}).successful
+        cancel = handle.cancel_goal_async()
+        assert client.spin_until(cancel.done, 10.0)
+        r = _result(client, handle).result
+    finally:
+        _set_stage(client, real_time_factor=0.0)
+        _set_controller(client, **{"safety.epsilon_db": eps_before})
+    assert r.state == "cancelled", r.message
+    assert "changed during the campaign, not by it: safety.epsilon_db=0.4" in r.message, r.message
+    assert _controller(client, "kp") == [kp_before]  # the refused set changed nothing
+    # the campaign is over: the controller is the user's again
+    assert _set_controller(client, kp=kp_before * 1.01).successful
+    assert _set_controller(client, kp=kp_before).successful

@@ -15,6 +15,12 @@
   the verdict, the modulus margin and ``g`` in the reason; the controller keeps what it had. The tuner's own sets
   pass the same gate. Plain (unconstrained) IFT needs ``safety.check_bound`` off, set on purpose; stability is
   checked regardless while ``safety.enforce`` is on.
+* Campaign lock: while a tuning campaign runs, ``campaign.id`` names it (the tuner sets it at the start and clears it
+  at the end), and every controller parameter belongs to it: the campaign's data are valid only for the controller
+  it applies. A set of one of them is then refused, naming the campaign and how to cancel it, unless the same set
+  names the campaign (the tuner's own sets do). The ``safety.*`` parameters stay settable (tightening the gate is
+  always allowed; the tuner names such changes in its answer). If the tuner dies, the lock is dropped once its
+  heartbeat stops; ``ros2 param set /controller campaign.id ''`` drops it by hand.
 """
 
 from __future__ import annotations
@@ -40,12 +46,23 @@ from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.nodes.tuner_view import controller_view
-from ift_ros.ros.runtime import LATCHED, LOCKSTEP, FastLog, ServoThread, announce_alive, now_stamp, run_nodes
+from ift_ros.ros.runtime import (
+    ALIVE_PERIOD_S,
+    LATCHED,
+    LOCKSTEP,
+    FastLog,
+    Peer,
+    ServoThread,
+    announce_alive,
+    now_stamp,
+    run_nodes,
+)
 
 _ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
 
 SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
 SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
+CAMPAIGN_ID = params.CAMPAIGN_ID
 SB_DB_MAX = 60.0
 EPSILON_DB_MAX = 20.0
 
@@ -106,6 +123,15 @@ class ControllerNode(Node):
             0.5,
             d(description=f"the gate's accepted violation epsilon, dB (0 <= epsilon_db <= {EPSILON_DB_MAX:g})"),
         )
+        self.declare_parameter(
+            CAMPAIGN_ID,
+            "",
+            d(
+                description="the tuning campaign that owns the controller parameters while it runs (set by /tuner; "
+                "'' = none): a set of one of them is accepted only in a set naming the same campaign.id"
+            ),
+        )
+        self._lock_owner: tuple[Peer, str] | None = None  # the tuner instance that took campaign.id
         self._frf: FrequencyResponse | None = None
         self.refusals = 0
         """Feedback sets the gate refused (for tests and the log)."""
@@ -133,6 +159,8 @@ class ControllerNode(Node):
         self._servo.node.create_subscription(LoopSample, "stage/loop_sample", self._on_loop_sample, LOCKSTEP)
         self._servo.start()
         self.create_subscription(Frf, "orchestrator/frf", self._on_frf, LATCHED)
+        self._tuner = Peer(self, "tuner")
+        self.create_timer(ALIVE_PERIOD_S, self._watch_lock)
         self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
 
@@ -206,9 +234,42 @@ class ControllerNode(Node):
         bound = SensitivityBound(float(s[SAFETY_SB_DB])) if s[SAFETY_CHECK_BOUND] else None
         return check_controller(cand, frf, bound=bound, epsilon_db=float(s[SAFETY_EPSILON_DB]))
 
+    def _watch_lock(self) -> None:
+        """Drop ``campaign.id`` when the tuner instance that took it has died (its campaign cannot end it)."""
+        owner = self._lock_owner
+        if owner is None or not self.get_parameter(CAMPAIGN_ID).value:
+            return
+        peer, instance = owner
+        if not instance:
+            self._lock_owner = (peer, peer.current())
+        elif peer.stale(instance):
+            campaign = self.get_parameter(CAMPAIGN_ID).value
+            self.get_logger().warning(f"/tuner, which ran campaign {campaign}, is gone: {CAMPAIGN_ID} dropped")
+            self.set_parameters([Parameter(CAMPAIGN_ID, value="")])
+
+    def _locked_out(self, changes: Sequence[Parameter]) -> str:
+        """Why ``changes`` may not touch the controller now ("" if they may): a campaign owns it."""
+        campaign = str(self.get_parameter(CAMPAIGN_ID).value)
+        touched = [p.name for p in changes if p.name in params.NAMES]
+        named = [p.value for p in changes if p.name == CAMPAIGN_ID]
+        if not campaign or not touched or (named and named[-1] == campaign):
+            return ""
+        return (
+            f"{', '.join(touched)}: the controller belongs to campaign {campaign}, which is running; wait for it to "
+            "end, or cancel it (ros2 service call /tuner/cancel std_srvs/srv/Trigger); "
+            f"the controller keeps version {self._version}"
+        )
+
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
         """Refuse the whole set unless current values plus all changes make a valid controller that, if it changes
-        the feedback loop, the safety gate accepts."""
+        the feedback loop, the safety gate accepts, and no other campaign owns the controller."""
+        for p in changes:
+            if p.name == CAMPAIGN_ID and not isinstance(p.value, str):
+                return SetParametersResult(successful=False, reason=f"{CAMPAIGN_ID} must be a string")
+        locked = self._locked_out(changes)
+        if locked:
+            self.get_logger().warning(f"refused: {locked}")
+            return SetParametersResult(successful=False, reason=locked)
         if any(p.name in SAFETY_NAMES for p in changes):
             reason = self._check_safety_settings(self._safety_settings(changes))
             if reason:
@@ -240,6 +301,9 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_applied(self, changes: list[Parameter]) -> None:
+        for p in changes:
+            if p.name == CAMPAIGN_ID:
+                self._lock_owner = (self._tuner, self._tuner.current()) if p.value else None
         if not any(p.name in params.NAMES for p in changes):
             return
         cand, real = self._candidate(())

@@ -23,6 +23,7 @@ from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.frf import FrequencyResponse
@@ -92,6 +93,30 @@ class RosExecutor:
         """Once set, every call raises :class:`~ift_ros.errors.CampaignCancelledError` instead of starting: the
         call in flight (an experiment, an IFT triple, the FRF, a parameter set) ends first, none is cut short."""
 
+        self.campaign_id = ""
+        """The campaign this executor runs: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
+
+    def claim(self, campaign_id: str) -> None:
+        """Take ``/controller`` for ``campaign_id`` (its ``campaign.id``): until :meth:`release`, the controller
+        refuses any set of its parameters that does not name this campaign, as :meth:`apply_controller`'s do."""
+        self._set_campaign_id(campaign_id)
+        self.campaign_id = campaign_id
+
+    def release(self) -> None:
+        """Give ``/controller`` back (``campaign.id`` cleared)."""
+        self.campaign_id = ""
+        self._set_campaign_id("")
+
+    def _set_campaign_id(self, campaign_id: str) -> None:
+        req = SetParametersAtomically.Request(
+            parameters=[Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg()]
+        )
+        result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
+        if not result.successful:
+            raise ControllerRefusedError(
+                f"the controller refused {params.CAMPAIGN_ID}={campaign_id!r}: {result.reason}"
+            )
+
     def _go_on(self, what: str) -> None:
         if self.cancel.is_set():
             raise CampaignCancelledError(f"cancelled before {what}")
@@ -136,7 +161,10 @@ class RosExecutor:
         self._go_on("applying a controller")
         self.caller.drain()  # the newest realisation already sent
         before = self._latest[0] if self._latest is not None else 0
-        req = SetParametersAtomically.Request(parameters=params.to_parameter_msgs(params.values_of(params_)))
+        msgs = params.to_parameter_msgs(params.values_of(params_))
+        if self.campaign_id:  # the campaign's own set: the controller's lock lets it through
+            msgs.append(Parameter(params.CAMPAIGN_ID, value=self.campaign_id).to_parameter_msg())
+        req = SetParametersAtomically.Request(parameters=msgs)
         t0 = time.monotonic()
         result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
         if not result.successful:

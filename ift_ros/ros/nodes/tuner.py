@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from ift_ros_msgs.msg import CampaignInfo, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -201,6 +201,8 @@ class TunerNode(Node):
         self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
         self._feedback: Callable[[TuningProgress], None] | None = None  # the action goal's, while one runs
         self._state = ""  # how the campaign last run ended: done, failed, cancelled
+        self._foreign: list[str] = []  # /controller changes others made during the campaign
+        self._caller.subscription(ParameterEvent, "/parameter_events", self._on_parameter_event, STREAM)
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
@@ -280,6 +282,8 @@ class TunerNode(Node):
             return self._failed(resp, campaign_id, mode, req, str(exc))
         try:
             try:
+                self._foreign = []
+                ex.claim(campaign_id)  # /controller belongs to this campaign until it ends
                 if rho0 is not None:
                     self._apply_initial(settings, rho0)
                     settings = dataclasses.replace(settings, first_experiment_id=self._next_id)
@@ -315,7 +319,37 @@ class TunerNode(Node):
             self.get_logger().info(f"campaign {campaign_id} {resp.message}")
             return resp
         finally:
+            self._release(resp)
             self._stop_bag(resp, bag)
+
+    def _release(self, resp: Tune.Response) -> None:
+        """Give /controller back, and name the changes others made to it during the campaign."""
+        ex = self.executor_adapter
+        if ex.campaign_id and ex.controller.gone:  # a restarted controller starts without the lock
+            ex.campaign_id = ""
+        if ex.campaign_id:
+            try:
+                ex.release()
+            except IftRosError as exc:  # a dead controller drops nothing; its restart has no lock
+                self.get_logger().warning(f"could not clear /controller's {params.CAMPAIGN_ID}: {exc}")
+        ex.caller.drain()  # the last parameter events
+        if self._foreign:
+            resp.message += (
+                "; /controller was changed during the campaign, not by it: "
+                + ", ".join(self._foreign)
+                + " (ROS 2 parameter events do not name who set them)"
+            )
+
+    def _on_parameter_event(self, m: ParameterEvent) -> None:
+        """Note a change of /controller's parameters that is not this campaign's (its sets name campaign.id)."""
+        if m.node != "/controller" or not self.executor_adapter.campaign_id:
+            return
+        changed = [*m.new_parameters, *m.changed_parameters]
+        names = {p.name for p in changed}
+        if params.CAMPAIGN_ID in names or names & set(params.NAMES):  # the campaign's own, or its lock
+            return
+        for p in changed:
+            self._foreign.append(f"{p.name}={parameter_value_to_python(p.value)!r}")
 
     def _kept(self) -> str:
         """What the controller runs after a failed campaign (its last accepted set), for the failure message."""
