@@ -47,12 +47,19 @@ class ReplayOptions:
             raise BagError(f"start_offset_s={self.start_offset_s}: must be >= 0")
 
 
+LATCHED_DEPTH, STREAM_DEPTH = 1, 100
+"""Replay depths: a latched topic keeps its last message; a stream keeps at least 100 for a slow subscriber."""
+
+
 def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
+    """The replay QoS of a topic from the profiles its publishers offered when recorded. A recorded depth of 0
+    means unknown (rosbag2 writes 0 for it): replay then uses :data:`LATCHED_DEPTH` or :data:`STREAM_DEPTH`."""
     first = profiles[0] if profiles else {}
     latched = first.get("durability") == "transient_local"
+    recorded = int(first.get("depth", 0) or 0)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=int(first.get("depth", 10)) if latched else max(int(first.get("depth", 10)), 100),
+        depth=(recorded or LATCHED_DEPTH) if latched else max(recorded, STREAM_DEPTH),
         reliability=ReliabilityPolicy.BEST_EFFORT
         if first.get("reliability") == "best_effort"
         else ReliabilityPolicy.RELIABLE,
