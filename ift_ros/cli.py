@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -21,64 +20,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ift_ros.console import ProgressBar, result_table
 from ift_ros.errors import IftRosError
-
-
-def _fmt(x: float) -> str:
-    return "nan" if isinstance(x, float) and math.isnan(x) else f"{x:.6g}"
-
-
-def result_table(result: dict[str, Any]) -> str:
-    """The iterations (rho, J, J_e, g) and the final parameters of a ``Tune`` response (as plain data)."""
-    names = result["parameter_names"]
-    head = ["it", *names, "J", "J_e", "g_dB", "g_next_dB", "gamma", "acc", "note"]
-    rows = []
-    for r in result["history"]:
-        rows.append(
-            [
-                str(r["iteration"]),
-                *(_fmt(v) for v in r["parameters"]),
-                _fmt(r["cost"]),
-                _fmt(r["cost_e"]),
-                _fmt(r["g_db"]),
-                _fmt(r["g_next_db"]),
-                _fmt(r["gamma"]),
-                "y" if r["accepted"] else "n",
-                r["note"],
-            ]
-        )
-    rows.append(
-        ["final", *(_fmt(v) for v in result["final_parameters"]), "", _fmt(result["final_cost_e"]), "", "", "", "", ""]
-    )
-    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in rows]
-    return "\n".join(lines)
-
-
-class ProgressBar:
-    """A one-line progress bar on ``stream`` (a line per update when it is not a terminal)."""
-
-    def __init__(self, stream: Any = None, width: int = 30) -> None:
-        self.stream = stream or sys.stderr
-        self.width = width
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def update(self, done: int, total: int, text: str) -> None:
-        total = max(total, 1)
-        fill = int(self.width * min(done, total) / total)
-        line = f"[{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} {text}"
-        if self.tty:
-            self.stream.write("\r" + line[:200].ljust(100))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def cmd_tune(a: argparse.Namespace) -> int:

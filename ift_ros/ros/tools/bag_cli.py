@@ -65,18 +65,78 @@ def cmd_bag(a: argparse.Namespace) -> int:
     except IftRosError as exc:
         print(f"ift-ros bag {a.action}: {exc}", file=sys.stderr)
         return 2
+    info = bag_info(scan)
+    if a.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(format_bag_info(info))
+    return 0 if scan.complete else 1
+
+
+def _metadata_topics(bag_dir: Path) -> tuple[str, dict[str, str]]:
+    """The storage id and each topic's serialization format from a rosbag2 ``metadata.yaml`` (if there is one)."""
+    meta = bag_dir / "metadata.yaml"
+    if not meta.is_file():
+        return "mcap", {}
+    import yaml
+
+    doc = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
+    formats = {
+        t["topic_metadata"]["name"]: str(t["topic_metadata"].get("serialization_format", "cdr"))
+        for t in doc.get("topics_with_message_count", [])
+    }
+    return str(doc.get("storage_identifier", "mcap")), formats
+
+
+def bag_info(scan: Any) -> dict[str, Any]:
+    """What ``ift-ros bag info`` shows, as plain data (``--json``)."""
+    path = Path(scan.path)
+    bag_dir = path.parent if path.is_file() else path
+    storage, formats = _metadata_topics(bag_dir)
+    times = [m.log_time_ns for m in scan.messages]
     info: dict[str, Any] = {
         "path": str(scan.path),
+        "storage": storage,
+        "size_bytes": path.stat().st_size if path.is_file() else 0,
         "complete": scan.complete,
         "problem": scan.problem,
         "messages": len(scan.messages),
-        "topics": {t: {"type": v[0], "count": scan.count(t)} for t, v in scan.topics.items()},
+        "topics": {
+            t: {"type": v[0], "count": scan.count(t), "serialization": formats.get(t, "cdr")}
+            for t, v in scan.topics.items()
+        },
     }
-    if scan.messages:
-        t0, t1 = scan.messages[0].log_time_ns, scan.messages[-1].log_time_ns
-        info["duration_s"] = (max(m.log_time_ns for m in scan.messages) - min(t0, t1)) / 1e9
-    print(json.dumps(info, indent=2))
-    return 0 if scan.complete else 1
+    if times:
+        info["start_ns"], info["end_ns"] = min(times), max(times)
+        info["duration_s"] = (max(times) - min(times)) / 1e9
+    return info
+
+
+def _when(t_ns: int) -> str:
+    from datetime import UTC, datetime
+
+    return datetime.fromtimestamp(t_ns / 1e9, UTC).strftime("%b %d %Y %H:%M:%S.%f")[:-3] + f" UTC ({t_ns / 1e9:.9f})"
+
+
+def format_bag_info(info: dict[str, Any]) -> str:
+    """A human summary, like ``ros2 bag info``: the bag, then a table of its topics."""
+    from ift_ros.console import table
+
+    size = info["size_bytes"]
+    lines = [
+        f"Files:          {Path(info['path']).name}",
+        f"Bag size:       {size / 2**20:.1f} MiB" if size >= 2**20 else f"Bag size:       {size / 2**10:.1f} KiB",
+        f"Storage id:     {info['storage']}",
+        f"Duration:       {info.get('duration_s', 0.0):.3f} s",
+    ]
+    if "start_ns" in info:
+        lines += [f"Start:          {_when(info['start_ns'])}", f"End:            {_when(info['end_ns'])}"]
+    lines.append(f"Messages:       {info['messages']}")
+    whole = "yes" if info["complete"] else f"no: {info['problem']} (`ift-ros bag repair` makes it whole)"
+    lines.append(f"Complete:       {whole}")
+    rows = [[t, v["type"], str(v["count"]), v["serialization"]] for t, v in info["topics"].items()]
+    lines.append(table(["topic", "type", "count", "serialization"], rows, title="Topic information"))
+    return "\n".join(lines)
 
 
 def add_parsers(sub: Any) -> None:
@@ -96,4 +156,5 @@ def add_parsers(sub: Any) -> None:
     p = sub.add_parser("bag", help="inspect or repair a bag")
     p.add_argument("action", choices=("info", "repair"))
     p.add_argument("bag", type=Path)
+    p.add_argument("--json", action="store_true", help="info as JSON, for scripts")
     p.set_defaults(func=cmd_bag)

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ift_ros.cli import result_table
+from ift_ros.console import result_table
 from ift_ros.ros import convert
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
