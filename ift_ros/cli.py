@@ -63,6 +63,8 @@ def cmd_tune(a: argparse.Namespace) -> int:
                 resp, cancelled_here = _wait_for(goal, a.timeout, bar)
             finally:
                 goal.close()
+            if a.save_params and resp.state in ("done", "cancelled"):
+                _save_params(client, Path(a.save_params))
     except GraphError as exc:
         print(f"ift-ros tune: {exc}", file=sys.stderr)
         if a.json:  # a script reading the result learns why there is none
@@ -84,6 +86,18 @@ def cmd_tune(a: argparse.Namespace) -> int:
         print(f"campaign {resp.campaign_id}: {resp.message}")
         print(result_table(result))
     return 0
+
+
+def _save_params(client: Any, path: Path) -> None:
+    """Write the controller in force as ``ros2 param dump /controller`` would (``launch.py --params-file`` loads it
+    back); ``campaign.id`` is left out (the tuner sets it at run time)."""
+    from ift_ros.ros import params
+    from ift_ros.ros.tools.params_file import dump_params
+
+    values = {k: v for k, v in client.parameters("controller").items() if k != params.CAMPAIGN_ID}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(dump_params("controller", values))
+    print(f"ift-ros tune: the controller in force saved to {path} (launch.py --params-file {path})", file=sys.stderr)
 
 
 def _wait_for(goal: Any, timeout_s: float, bar: ProgressBar | None) -> tuple[Any, bool]:
@@ -145,6 +159,11 @@ def _tune_parser(sub: Any) -> None:
     p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/campaign, s (default 30)")
     p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--save-params",
+        metavar="FILE",
+        help="after the campaign, write /controller's parameters as ros2 param dump does (launch.py --params-file)",
+    )
     p.set_defaults(func=cmd_tune)
 
 

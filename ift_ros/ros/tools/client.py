@@ -153,6 +153,18 @@ class GraphClient:
             if sub is not None:
                 self.node.destroy_subscription(sub)
 
+    def parameters(self, node: str, timeout_s: float = 10.0) -> dict[str, Any]:
+        """Every parameter of ``node`` (e.g. ``controller``) by name, as Python values (what ``ros2 param dump``
+        reads)."""
+        from rcl_interfaces.srv import GetParameters, ListParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        names = list(
+            self.call(ListParameters, f"{node}/list_parameters", ListParameters.Request(), timeout_s).result.names
+        )
+        values = self.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names), timeout_s)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, values.values, strict=True)}
+
     def send_campaign(
         self,
         request: Tune.Request,

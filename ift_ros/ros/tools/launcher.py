@@ -28,10 +28,12 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TextIO
 
 from ift_ros import ros_env
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
+from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
@@ -82,6 +84,9 @@ class LaunchOptions:
     static_peers : str
         ``ROS_STATIC_PEERS`` for the nodes (``;``-separated hosts), given on purpose; "" keeps the environment's,
         except with ``LOCALHOST`` discovery, where an inherited one is dropped.
+    params_files : tuple of str
+        ROS 2 parameter files (``/controller:`` or ``/**:`` with ``ros__parameters:``) every node reads
+        (``--params-file``), checked first by :func:`~ift_ros.ros.tools.params_file.check_params_file`.
     restart : tuple of str
         Children restarted when they die on their own (names from :data:`NODES`, ``recorder``, or ``graph``).
     max_restarts : int
@@ -100,6 +105,7 @@ class LaunchOptions:
     record: bool = True
     bags_dir: str = ""
     static_peers: str = ""
+    params_files: tuple[str, ...] = ()
     restart: tuple[str, ...] = (RECORDER,)
     max_restarts: int = 3
 
@@ -184,6 +190,7 @@ class Launcher:
             f"record:={'true' if o.record else 'false'}",
             *(["-p", f"bags_dir:={o.bags_dir}"] if o.bags_dir else []),
             *o.ros_args,
+            *(x for f in o.params_files for x in ("--params-file", str(Path(f).resolve()))),
         ]
         if o.single_process:
             return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
@@ -408,7 +415,31 @@ def parser() -> argparse.ArgumentParser:
         help="restart NODE when it dies (repeatable; default: recorder only; 'none': no restarts)",
     )
     p.add_argument("--max-restarts", type=int, default=3, help="restarts per node (default 3)")
+    p.add_argument(
+        "--params-file",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a ROS 2 parameter file (/controller: or /**: with ros__parameters:, as ros2 param dump writes it); "
+        "checked first, then read by every node; repeatable",
+    )
     return p
+
+
+def check_launch_params_file(path: Path, *, scenario: str) -> None:
+    """:func:`~ift_ros.ros.tools.params_file.check_params_file`, and a ``scenario`` line must be the launch's own:
+    one node on another scenario than the rest would make a graph that does not fit together.
+
+    Raises
+    ------
+    ParamsFileError
+    """
+    for e in check_params_file(path):
+        if e.name == "scenario" and e.value != scenario:
+            raise ParamsFileError(
+                f"{path}:{e.line}: scenario: the file says {e.value!r}, the launch {scenario!r}: launch with "
+                f"--scenario {e.value} or remove the line"
+            )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -423,6 +454,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = parser().parse_args(argv)
     extra = [x for v in a.param for x in ("-p", v)]
     try:
+        for f in a.params_file:
+            check_launch_params_file(Path(f), scenario=a.scenario)
+    except ParamsFileError as exc:
+        print(f"launch.py: --params-file refused: {exc}", file=sys.stderr)
+        return 2
+    try:
         launcher = Launcher(
             LaunchOptions(
                 scenario=a.scenario,
@@ -436,6 +473,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 record=not a.no_record,
                 bags_dir=a.bags_dir,
                 static_peers=a.static_peers,
+                params_files=tuple(a.params_file),
                 restart=tuple(n for n in (a.restart or [RECORDER]) if n != "none"),
                 max_restarts=a.max_restarts,
             )
