@@ -45,6 +45,7 @@ from ift_ros import ros_env
 from ift_ros.core.campaign import run_campaign
 from ift_ros.core.scenario import load_scenario
 from ift_ros.ros import convert
+from ift_ros.ros.nodes.ros_executor import IFT_SIGNALS
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
@@ -101,8 +102,13 @@ def latencies_ms(client: GraphClient, calls: int = 30) -> dict[str, float]:
         "stage_experiment": median_ms(
             lambda i: RunExperiment.Request(experiment_id=800_100 + i), RunExperiment, "stage/run_experiment"
         ),
-        "ift_triple": median_ms(
-            lambda i: RunIftTriple.Request(first_experiment_id=810_100 + 3 * i),
+        "ift_triple": median_ms(  # as the tuner calls it: the signals the feedback update reads
+            lambda i: RunIftTriple.Request(first_experiment_id=810_100 + 3 * i, signals=list(IFT_SIGNALS)),
+            RunIftTriple,
+            "orchestrator/run_ift_triple",
+        ),
+        "ift_triple_whole_traces": median_ms(
+            lambda i: RunIftTriple.Request(first_experiment_id=820_100 + 3 * i),
             RunIftTriple,
             "orchestrator/run_ift_triple",
         ),

@@ -96,6 +96,38 @@ def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray
     return out
 
 
+def partial_trace_from_msg(m: msg.Trace, names: Sequence[str]) -> Trace:
+    """The core trace of a partial ``Trace`` message that carries ``names``: the other signals are NaN, so that a
+    computation reading one of them gives NaN, not a plausible number.
+
+    Raises
+    ------
+    GraphError
+        If a named signal is missing or their lengths differ.
+    """
+    got = signals_from_msg(m, names)
+    n = next(iter(got.values())).shape[0]
+    full = {name: got.get(name, np.full(n, np.nan)) for name in TRACE_SIGNALS}
+    return Trace(
+        t_s=full["t_s"],
+        r_m=full["r_m"],
+        y_m=full["y_m"],
+        e_m=full["e_m"],
+        u_aux_m=full["u_aux_m"],
+        u_fb_n=full["u_fb_n"],
+        u_ff_n=full["u_ff_n"],
+        force_n=full["force_n"],
+        v_m=full["v_m"],
+        noise_m=full["noise_m"],
+        ts_s=float(m.ts_s),
+        experiment_id=int(m.experiment_id),
+        kind=str(m.kind),
+        controller_version=int(m.controller_version),
+        status=str(m.status),
+        message=str(m.message),
+    )
+
+
 def trace_from_msg(m: msg.Trace) -> Trace:
     """The core trace a ``Trace`` message carries.
 

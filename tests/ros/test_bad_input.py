@@ -346,6 +346,7 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
         ("safety gate", "g = 7.3", "> epsilon = 0.5 dB"),
     ),
     ("controller/gate-sb-zero", "controller", {"safety.sb_db": 0.0}, ("safety.sb_db=0.0", "(0, 60] dB")),
+    ("controller/campaign-id-not-a-string", "controller", {"campaign.id": 5}, ("Wrong parameter type", "STRING")),
     ("controller/gate-sb-nan", "controller", {"safety.sb_db": NAN}, ("safety.sb_db=nan", "(0, 60] dB")),
     (
         "controller/gate-epsilon-negative",

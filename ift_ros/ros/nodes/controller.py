@@ -263,9 +263,6 @@ class ControllerNode(Node):
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
         """Refuse the whole set unless current values plus all changes make a valid controller that, if it changes
         the feedback loop, the safety gate accepts, and no other campaign owns the controller."""
-        for p in changes:
-            if p.name == CAMPAIGN_ID and not isinstance(p.value, str):
-                return SetParametersResult(successful=False, reason=f"{CAMPAIGN_ID} must be a string")
         locked = self._locked_out(changes)
         if locked:
             self.get_logger().warning(f"refused: {locked}")

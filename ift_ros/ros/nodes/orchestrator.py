@@ -58,19 +58,30 @@ FRF_SETTLE_S = 0.1
 
 
 class _StageRunner:
-    """``run_experiment`` over ``/stage/run_experiment`` at one controller version (for ``ift_triple``)."""
+    """``run_experiment`` over ``/stage/run_experiment`` at one controller version (for ``ift_triple``), asking the
+    stage for ``signals`` and the error ``e_m`` (experiment II's auxiliary input is experiment I's error) only:
+    what does not cross the graph costs nothing (``()``: every signal)."""
 
-    def __init__(self, node: OrchestratorNode, controller_version: int) -> None:
+    def __init__(self, node: OrchestratorNode, controller_version: int, signals: tuple[str, ...] = ()) -> None:
         self._node = node
         self._version = controller_version
+        self._signals = tuple(dict.fromkeys((*signals, "e_m"))) if signals else ()
         self.published: dict[str, int] = {}  # what the stage published for these experiments, per topic
 
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
         trace, resp = self._node.stage_experiment(
-            experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, controller_version=self._version
+            experiment_id=experiment_id,
+            kind=kind,
+            u_aux_m=u_aux_m,
+            controller_version=self._version,
+            signals=self._signals,
         )
         convert.add_published(self.published, resp)
-        assert trace is not None  # a whole trace was asked for
+        if trace is None:  # a partial trace: the signals asked for, NaN for the rest
+            try:
+                return convert.partial_trace_from_msg(resp.trace, self._signals)
+            except IftRosError as exc:
+                raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
         return trace
 
 
@@ -275,8 +286,13 @@ class OrchestratorNode(Node):
                 )
             )
             return resp
+        try:
+            signals = convert.check_signals(list(req.signals)) if len(req.signals) else ()
+        except IftRosError as exc:
+            resp.success, resp.message = False, str(exc)
+            return resp
         with self._sequence:
-            runner = _StageRunner(self, int(req.controller_version))
+            runner = _StageRunner(self, int(req.controller_version), signals)
             try:
                 traces = ift_triple(runner, int(req.first_experiment_id))
             except IftRosError as exc:
@@ -284,7 +300,9 @@ class OrchestratorNode(Node):
                 self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
                 return resp
         stamp = now_stamp(self)
-        resp.trace_i, resp.trace_ii, resp.trace_iii = (convert.trace_to_msg(t, stamp=stamp) for t in traces)
+        resp.trace_i, resp.trace_ii, resp.trace_iii = (
+            convert.trace_to_msg(t, stamp=stamp, signals=signals) for t in traces
+        )
         resp.success, resp.message = True, f"experiments {[t.experiment_id for t in traces]}"
         convert.set_published(resp, runner.published)
         return resp

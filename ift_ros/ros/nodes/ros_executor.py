@@ -35,6 +35,10 @@ from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
 from ift_ros.ros.runtime import LATCHED, Caller, Peer
 
+IFT_SIGNALS = ("t_s", "e_m", "y_m")
+"""What the feedback update reads of an IFT triple (:func:`~ift_ros.core.ift.feedback_update`): the time for its
+window, experiment I's error, experiments II and III's output."""
+
 
 class RosExecutor:
     """Experiments through ``/orchestrator``, controllers through ``/controller``'s parameter service.
@@ -195,8 +199,12 @@ class RosExecutor:
         return self._check(convert.trace_from_msg(resp.trace), f"experiment {experiment_id} ({kind})")
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        """The three IFT experiments; their traces carry :data:`IFT_SIGNALS` only (the rest NaN): all the feedback
+        update reads, a third of the data of whole traces (the bag still gets whole ones on ``/stage/trace``)."""
         self._go_on(f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}")
-        req = RunIftTriple.Request(first_experiment_id=first_experiment_id, controller_version=self.version)
+        req = RunIftTriple.Request(
+            first_experiment_id=first_experiment_id, controller_version=self.version, signals=list(IFT_SIGNALS)
+        )
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
         resp = self.caller.call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
         convert.add_published(self.published, resp)
@@ -204,7 +212,12 @@ class RosExecutor:
             raise ExperimentAbortedError(
                 f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}: {resp.message}"
             )
-        i, ii, iii = (convert.trace_from_msg(m) for m in (resp.trace_i, resp.trace_ii, resp.trace_iii))
+        try:
+            i, ii, iii = (
+                convert.partial_trace_from_msg(m, IFT_SIGNALS) for m in (resp.trace_i, resp.trace_ii, resp.trace_iii)
+            )
+        except GraphError as exc:
+            raise ExperimentAbortedError(f"IFT experiments {first_experiment_id}..: {exc}") from None
         return self._check(i, "experiment I"), self._check(ii, "experiment II"), self._check(iii, "experiment III")
 
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
