@@ -179,7 +179,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
     "RunIftTriple": (
-        {"first_experiment_id": "uint64", "controller_version": "uint64"},
+        {"first_experiment_id": "uint64", "controller_version": "uint64", "signals": "sequence<string>"},
         {
             "success": "boolean",
             "message": "string",
@@ -202,8 +202,14 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
     ),
     "ResetStage": ({}, {"success": "boolean", "message": "string"}),
     "StartBag": (
-        {"name": "string", "path": "string", "owner": "string"},
-        {"success": "boolean", "message": "string", "bag_path": "string"},
+        {
+            "name": "string",
+            "path": "string",
+            "owner": "string",
+            "expect_topics": "sequence<string>",
+            "expect_nodes": "sequence<string>",
+        },
+        {"success": "boolean", "message": "string", "bag_path": "string", "unmatched": "sequence<string>"},
     ),
     "StopBag": (
         {"expect_topics": "sequence<string>", "expect_counts": "sequence<uint64>"},
@@ -241,7 +247,7 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "controller_version": 0,
         "signals": [],
     },
-    "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0},
+    "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0, "signals": []},
     "IdentifyFrf": {"experiment_id": 0, "duration_s": 0.0, "amplitude_m": 0.0, "controller_version": 0},
 }
 
@@ -264,6 +270,23 @@ def test_every_spec_file_is_tested_and_importable() -> None:
         assert hasattr(msg, name), name
     for name in SRV_FIELDS:
         assert hasattr(srv, name), name
+
+
+def test_the_campaign_action_is_the_tune_service_with_feedback() -> None:
+    """``ift_ros_msgs/action/Tune``: the goal is the Tune request (fields, order, defaults), the result the Tune
+    response plus ``state``, the feedback one TuningProgress."""
+    from ift_ros_msgs import action
+
+    assert _spec_names("action") == {"Tune"}
+    goal, result, feedback = action.Tune.Goal, action.Tune.Result, action.Tune.Feedback
+    assert goal.get_fields_and_field_types() == srv.Tune.Request.get_fields_and_field_types()
+    g, r = goal(), srv.Tune.Request()
+    assert {k: _as_list(getattr(g, k)) for k in SRV_DEFAULTS["Tune"]} == {
+        k: _as_list(getattr(r, k)) for k in SRV_DEFAULTS["Tune"]
+    }
+    want = {"state": "string", **srv.Tune.Response.get_fields_and_field_types()}
+    assert dict(result.get_fields_and_field_types()) == want
+    assert feedback.get_fields_and_field_types() == {"progress": "ift_ros_msgs/TuningProgress"}
 
 
 @pytest.mark.parametrize("name", sorted(MSG_FIELDS))
@@ -329,7 +352,7 @@ def test_definitions_installed_in_share() -> None:
     assert get_package_prefix("ift_ros_msgs") == get_package_prefix("std_msgs")
     share = Path(get_package_share_directory("ift_ros_msgs"))
     assert (share / "package.xml").is_file()
-    for kind in ("msg", "srv"):
+    for kind in ("msg", "srv", "action"):
         installed = {p.stem for p in (share / kind).glob(f"*.{kind}")}
         assert installed == _spec_names(kind)
         for name in installed:
@@ -344,7 +367,7 @@ def test_ament_index_lists_package_and_interfaces() -> None:
     content, prefix = get_resource("rosidl_interfaces", "ift_ros_msgs")
     assert Path(prefix) == Path(sys.prefix)
     listed = set(content.splitlines())
-    for kind in ("msg", "srv"):
+    for kind in ("msg", "srv", "action"):
         for name in _spec_names(kind):
             assert f"{kind}/{name}.{kind}" in listed
 

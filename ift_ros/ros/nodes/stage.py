@@ -170,7 +170,10 @@ class StageNode(Node):
             callback_group=group,
         )
         self.create_service(
-            RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
+            RunExperiment,
+            "~/run_experiment",
+            threaded(self, self._on_run_experiment, inline=self._runs_inline),
+            callback_group=group,
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
         self._alive = announce_alive(self)
@@ -242,6 +245,18 @@ class StageNode(Node):
             self._version = int(m.version)
             self._cond.notify_all()
         self.get_logger().debug(f"loaded controller realisation {m.version}")
+
+    def _runs_inline(self, req: RunExperiment.Request) -> bool:
+        """Whether an experiment can run in the executor thread: unpaced and embedded (milliseconds; an FRF tens),
+        its controller already loaded (waiting for one needs the executor), and no other experiment running."""
+        if self._param("loop_mode") != "embedded" or float(self._param("real_time_factor")) != 0.0:
+            return False
+        if not (self._version > 0 and int(req.controller_version) <= self._version):
+            return False
+        if not self._cond.acquire(blocking=False):  # another experiment runs in a worker: wait there, not here
+            return False
+        self._cond.release()
+        return True
 
     def _wait_version(self, version: int) -> None:
         """With ``self._cond`` held: wait until realisation ``version`` (0: any) is loaded."""

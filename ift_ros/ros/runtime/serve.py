@@ -92,12 +92,20 @@ def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, An
     return callback
 
 
-def threaded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, Any], Awaitable[Any]]:
+def threaded(
+    node: Node, handler: Callable[[Any, Any], Any], *, inline: Callable[[Any], bool] | None = None
+) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
-    exception is answered ``success: false`` (see :func:`guarded`)."""
+    exception is answered ``success: false`` (see :func:`guarded`).
+
+    ``inline(request)`` true: this request is short and needs nothing the executor delivers meanwhile, so it runs
+    in the executor thread instead (the hand-off to a worker and back costs more than such a request).
+    """
 
     async def callback(request: Any, response: Any) -> Any:
         try:
+            if inline is not None and inline(request):
+                return handler(request, response)
             return await offload(node, lambda: handler(request, response))
         except Exception as exc:
             return _internal_error(node, handler, response, exc)
