@@ -96,6 +96,19 @@ def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray
     return out
 
 
+def _trace(m: msg.Trace, signals: dict[str, FloatArray]) -> Trace:
+    """A core trace of ``m``'s header and ``signals`` (every name of ``TRACE_SIGNALS``, equal lengths)."""
+    return Trace(
+        **{name: signals[name] for name in TRACE_SIGNALS},  # type: ignore[arg-type]
+        ts_s=float(m.ts_s),
+        experiment_id=int(m.experiment_id),
+        kind=str(m.kind),
+        controller_version=int(m.controller_version),
+        status=str(m.status) or "ok",
+        message=str(m.message),
+    )
+
+
 def partial_trace_from_msg(m: msg.Trace, names: Sequence[str]) -> Trace:
     """The core trace of a partial ``Trace`` message that carries ``names``: the other signals are NaN, so that a
     computation reading one of them gives NaN, not a plausible number.
@@ -107,25 +120,7 @@ def partial_trace_from_msg(m: msg.Trace, names: Sequence[str]) -> Trace:
     """
     got = signals_from_msg(m, names)
     n = next(iter(got.values())).shape[0]
-    full = {name: got.get(name, np.full(n, np.nan)) for name in TRACE_SIGNALS}
-    return Trace(
-        t_s=full["t_s"],
-        r_m=full["r_m"],
-        y_m=full["y_m"],
-        e_m=full["e_m"],
-        u_aux_m=full["u_aux_m"],
-        u_fb_n=full["u_fb_n"],
-        u_ff_n=full["u_ff_n"],
-        force_n=full["force_n"],
-        v_m=full["v_m"],
-        noise_m=full["noise_m"],
-        ts_s=float(m.ts_s),
-        experiment_id=int(m.experiment_id),
-        kind=str(m.kind),
-        controller_version=int(m.controller_version),
-        status=str(m.status),
-        message=str(m.message),
-    )
+    return _trace(m, {name: got.get(name, np.full(n, np.nan)) for name in TRACE_SIGNALS})
 
 
 def trace_from_msg(m: msg.Trace) -> Trace:
@@ -140,24 +135,7 @@ def trace_from_msg(m: msg.Trace) -> Trace:
     lengths = {name: s.shape[0] for name, s in signals.items()}
     if len(set(lengths.values())) != 1:
         raise GraphError(f"trace {m.experiment_id}: signals of different lengths {lengths}")
-    return Trace(
-        t_s=signals["t_s"],
-        r_m=signals["r_m"],
-        y_m=signals["y_m"],
-        e_m=signals["e_m"],
-        u_aux_m=signals["u_aux_m"],
-        u_fb_n=signals["u_fb_n"],
-        u_ff_n=signals["u_ff_n"],
-        force_n=signals["force_n"],
-        v_m=signals["v_m"],
-        noise_m=signals["noise_m"],
-        ts_s=float(m.ts_s),
-        experiment_id=int(m.experiment_id),
-        kind=str(m.kind),
-        controller_version=int(m.controller_version),
-        status=str(m.status) or "ok",
-        message=str(m.message),
-    )
+    return _trace(m, signals)
 
 
 # -- frequency responses --------------------------------------------------------------------------------------

@@ -50,6 +50,23 @@ def test_trace_round_trip(scenario) -> None:  # type: ignore[no-untyped-def]
     )
 
 
+def test_a_partial_trace_carries_its_signals_exactly_and_nan_for_the_rest(scenario) -> None:  # type: ignore[no-untyped-def]
+    tr = scenario.testbed().run(experiment_id=6, kind="ift_I", duration_s=0.05)
+    names = ("t_s", "e_m", "y_m")
+    m = _wire(convert.trace_to_msg(tr, signals=names))
+    assert len(m.r_m) == 0 and len(m.u_fb_n) == 0  # what is not asked for does not cross the graph
+    back = convert.partial_trace_from_msg(m, names)
+    for name in TRACE_SIGNALS:
+        got = getattr(back, name)
+        if name in names:
+            np.testing.assert_array_equal(got, getattr(tr, name))
+        else:
+            assert got.shape == tr.t_s.shape and np.all(np.isnan(got)), name
+    assert (back.experiment_id, back.kind, back.status) == (6, "ift_I", "ok")
+    with pytest.raises(GraphError, match="missing"):
+        convert.partial_trace_from_msg(m, ("t_s", "r_m"))
+
+
 def test_trace_with_unequal_signals_is_refused(scenario) -> None:  # type: ignore[no-untyped-def]
     m = convert.trace_to_msg(scenario.testbed().run(experiment_id=1, duration_s=0.01))
     m.y_m = convert.to_array(np.zeros(3))

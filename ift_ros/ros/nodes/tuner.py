@@ -533,20 +533,23 @@ class TunerNode(Node):
     def _failed(
         self, resp: Tune.Response, campaign_id: str, mode: str, req: Tune.Request, message: str, *, bag: str = ""
     ) -> Tune.Response:
-        resp.success, resp.message = False, message
-        self._state = "failed"
         self.get_logger().warning(f"campaign {campaign_id} failed: {message}")
-        self._publish(campaign_id, mode, int(req.iterations), None, "failed", message, bag=bag)
-        return resp
+        return self._ended("failed", resp, campaign_id, mode, req, message, bag=bag)
 
     def _cancelled(
         self, resp: Tune.Response, campaign_id: str, mode: str, req: Tune.Request, message: str, *, bag: str = ""
     ) -> Tune.Response:
-        resp.success, resp.message = False, message
-        self._state = "cancelled"
         self.get_logger().info(f"campaign {campaign_id}: {message}")
+        return self._ended("cancelled", resp, campaign_id, mode, req, message, bag=bag)
+
+    def _ended(
+        self, state: str, resp: Tune.Response, campaign_id: str, mode: str, req: Tune.Request, message: str, *, bag: str
+    ) -> Tune.Response:
+        """Answer an unsuccessful campaign and publish its final progress (``state``: failed or cancelled)."""
+        resp.success, resp.message = False, message
+        self._state = state
         total, done = int(req.iterations), len(resp.history)
-        self._publish(campaign_id, mode, total, None, "cancelled", message, iteration=done, bag=bag)
+        self._publish(campaign_id, mode, total, None, state, message, iteration=done, bag=bag)
         return resp
 
     def _publish(
