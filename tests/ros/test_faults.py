@@ -210,12 +210,16 @@ def test_the_tuner_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient
     bag = Path(closing.split("which started ")[1].split(", is gone")[0])
     assert graph.wait_for_line(f"closed {bag}", 10.0, after=mark)
     scan = scan_bag(bag)
-    assert scan.complete and scan.count("/tuner/progress") >= 1
+    # What the tuner published before its campaign ran is there. Its last progress, published right before the
+    # SIGKILL, reached this test's listener but not the recorder in 3 of 10 runs under load: a message in flight
+    # when its publisher is killed can be lost for a reader that had not taken it yet (no writer to resend it).
+    assert scan.complete and scan.count("/tuner/campaign") >= 1, scan.problem  # (and the last campaign's, latched)
     nxt = _next_campaign_succeeds(graph, client, tmp_path)
     _report(
         "tuner (bag)",
         run,
-        f"the recorder closed the dead tuner's bag itself ({len(scan.messages)} messages, complete); "
+        f"the recorder closed the dead tuner's bag itself ({len(scan.messages)} messages, complete, "
+        f"{scan.count('/tuner/progress')} progress); "
         f"the restarted tuner's next campaign: {nxt['message'][:60]}...",
     )
 

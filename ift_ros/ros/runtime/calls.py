@@ -200,36 +200,30 @@ class Caller:
             raise GraphError(f"{what}: empty answer (shutting down?)")
         return result
 
-    def wait_for(self, future: Any, timeout_s: float, *, peer: Peer | None = None, what: str = "the answer") -> bool:
+    def wait_for(
+        self,
+        future: Any,
+        timeout_s: float,
+        *,
+        peer: Peer | None = None,
+        what: str = "the answer",
+        watch: PeerWatch | None = None,
+    ) -> bool:
         """Spin in this thread until ``future`` is done or ``timeout_s``; returns whether it is done.
+
+        ``peer`` is the node that will complete the future; a wait that is resumed several times (in slices, to
+        stay responsive to Ctrl-C) passes the same ``watch`` each time instead, so that the instance it watches
+        and the time its beats have been late carry over from one slice to the next.
 
         Raises
         ------
         GraphError
-            If ``peer`` (the node that will complete the future) dies meanwhile: its beats stop, and stay stopped
-            for :data:`LOSS_CONFIRM_S` more as seen by this loop (a process that was not scheduled for a while, on
-            a loaded machine, sees every beat as late when it resumes, until the beats queued meanwhile arrive).
+            If that node dies meanwhile (:class:`PeerWatch`).
         """
-        instance = peer.current() if peer is not None else ""
-        suspect_since: float | None = None
-
-        def lost() -> bool:
-            nonlocal instance, suspect_since
-            if peer is None:
-                return False
-            if not instance:  # not heard when the wait began: watch the first instance heard
-                instance = peer.current()
-            if not (peer.gone or (bool(instance) and peer.stale(instance))):
-                suspect_since = None
-                return False
-            now = time.monotonic()
-            suspect_since = now if suspect_since is None else suspect_since
-            return now - suspect_since >= LOSS_CONFIRM_S
-
-        self.spin_until(lambda: future.done() or lost(), timeout_s)
-        if not future.done() and lost():
-            assert peer is not None
-            raise GraphError(f"{what}: /{peer.name} went away while the call was pending (its process ended)")
+        watch = watch if watch is not None else (PeerWatch(peer) if peer is not None else None)
+        self.spin_until(lambda: future.done() or (watch is not None and watch.lost()), timeout_s)
+        if not future.done() and watch is not None and watch.lost():
+            raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending (its process ended)")
         return bool(future.done())
 
     def destroy(self) -> None:
@@ -237,6 +231,31 @@ class Caller:
         if self._owns:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
+
+
+class PeerWatch:
+    """Whether the instance of ``peer`` that a pending call went to has died.
+
+    The instance is the one beating when the watch is made (or the first heard after). It is taken as gone only
+    once its beats stay late for :data:`LOSS_CONFIRM_S` more as seen by the waiting loop: a process that was not
+    scheduled for a while (a loaded machine) sees every beat as late when it resumes, until the beats queued
+    meanwhile arrive. A restarted node is another instance: it does not revive the call the dead one held.
+    """
+
+    def __init__(self, peer: Peer) -> None:
+        self.peer = peer
+        self.instance = peer.current()
+        self._suspect_since: float | None = None
+
+    def lost(self) -> bool:
+        if not self.instance:  # not heard when the wait began: watch the first instance heard
+            self.instance = self.peer.current()
+        if not (self.peer.gone or (bool(self.instance) and self.peer.stale(self.instance))):
+            self._suspect_since = None
+            return False
+        now = time.monotonic()
+        self._suspect_since = now if self._suspect_since is None else self._suspect_since
+        return now - self._suspect_since >= LOSS_CONFIRM_S
 
 
 class ServoThread:

@@ -50,13 +50,19 @@ def announce_alive(node: Node) -> Any:
     pub = node.create_publisher(String, f"~/{ALIVE_TOPIC}", ALIVE)
     beat = String(data=INSTANCE)
     context = node.context
+    logger = node.get_logger()
 
     def run() -> None:
+        last = time.monotonic()
         while context.ok():
             try:
                 pub.publish(beat)
             except Exception:  # the node or context is going away
                 return
+            now = time.monotonic()
+            if now - last > ALIVE_SUSPECT_S:  # peers may take this process for dead: say so, with the gap
+                logger.warning(f"heartbeat {now - last:.2f} s after the last one (this process was held up)")
+            last = now
             time.sleep(ALIVE_PERIOD_S)
 
     threading.Thread(target=run, daemon=True, name=f"{node.get_name()}-alive").start()

@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.runtime import STREAM, Caller, Peer
+from ift_ros.ros.runtime.calls import PeerWatch
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -98,10 +99,12 @@ class GraphClient:
         """Spin this client's executor until ``done()`` or ``timeout_s`` seconds; returns ``done()``."""
         return self._caller.spin_until(done, timeout_s)
 
-    def wait_for(self, future: Any, timeout_s: float, *, peer: Peer | None = None, what: str = "the answer") -> bool:
-        """Spin until ``future`` is done (True) or ``timeout_s`` (False); raises GraphError if ``peer`` dies
-        meanwhile (:meth:`~ift_ros.ros.runtime.Caller.wait_for`)."""
-        return self._caller.wait_for(future, timeout_s, peer=peer, what=what)
+    def wait_for(
+        self, future: Any, timeout_s: float, *, what: str = "the answer", watch: PeerWatch | None = None
+    ) -> bool:
+        """Spin until ``future`` is done (True) or ``timeout_s`` (False); raises GraphError if the node ``watch``
+        follows dies meanwhile (:meth:`~ift_ros.ros.runtime.Caller.wait_for`)."""
+        return self._caller.wait_for(future, timeout_s, what=what, watch=watch)
 
     def call(
         self,
@@ -200,26 +203,33 @@ class GraphClient:
             if on_feedback is not None:
                 on_feedback(m.feedback.progress)
 
+        # the tuner instance the goal goes to, known before it is sent: if it dies and the launcher restarts it,
+        # the wait for the result must end, not follow the new instance (which knows nothing of this goal)
+        tuner = Peer(self.node, "tuner")
+        self.spin_until(lambda: tuner.known, min(timeout_s, 5.0))
+        watch = PeerWatch(tuner)
         sent = action.send_goal_async(goal, feedback_callback=feedback)
         if not self.spin_until(sent.done, timeout_s):
             raise GraphError(f"/tuner/campaign did not answer the goal within {timeout_s:g} s")
         handle = sent.result()
         if not handle.accepted:
+            tuner.destroy(self.node)
             raise GraphError(
                 "the tuner rejected the campaign: one is running (one at a time; "
                 "`ros2 service call /tuner/cancel std_srvs/srv/Trigger` cancels it)"
             )
-        return CampaignGoal(self, handle)
+        return CampaignGoal(self, handle, tuner, watch)
 
 
 class CampaignGoal:
     """An accepted ``/tuner/campaign`` goal: wait for its result, or cancel it (bounded waits, in this thread)."""
 
-    def __init__(self, client: GraphClient, handle: Any) -> None:
+    def __init__(self, client: GraphClient, handle: Any, tuner: Peer, watch: PeerWatch) -> None:
         self._client = client
         self._handle = handle
         self._result = handle.get_result_async()
-        self.tuner = Peer(client.node, "tuner")
+        self.tuner = tuner
+        self._watch = watch  # one watch over every slice of the wait: the instance that runs the goal
 
     @property
     def done(self) -> bool:
@@ -233,7 +243,7 @@ class CampaignGoal:
         GraphError
             If the tuner dies meanwhile ("/tuner went away").
         """
-        if self._client.wait_for(self._result, timeout_s, peer=self.tuner, what="campaign /tuner/campaign"):
+        if self._client.wait_for(self._result, timeout_s, what="campaign /tuner/campaign", watch=self._watch):
             return self._result.result().result
         return None
 

@@ -183,3 +183,25 @@ def test_late_beats_seen_after_a_stall_do_not_end_the_call(rig: Rig) -> None:
 
     threading.Thread(target=stall, daemon=True).start()
     assert rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer).success
+
+
+def test_a_wait_in_slices_ends_when_its_instance_dies_even_if_the_node_restarts(rig: Rig) -> None:
+    """``ift-ros tune`` waits for a campaign's result in 0.5 s slices (to stay responsive to Ctrl-C). One
+    PeerWatch over all slices follows the instance the goal went to: its death ends the wait although the
+    launcher's restart beats at once (a watch made per slice would follow the new instance and wait for ever;
+    seen under scripts/stress)."""
+    from rclpy.task import Future
+
+    from ift_ros.ros.runtime.calls import PeerWatch
+
+    watch = PeerWatch(rig.peer)
+    assert watch.instance == "first"
+    never: Future = Future()
+    rig.instance = "second"  # the first instance dies and its restart beats from the next beat on
+    t0 = time.monotonic()
+    with pytest.raises(GraphError, match="/server went away"):
+        while time.monotonic() - t0 < ALIVE_TIMEOUT_S + LOSS_CONFIRM_S + 5.0:
+            rig.caller.wait_for(never, 0.5, what="the result", watch=watch)
+    took = time.monotonic() - t0
+    print(f"a dead instance's wait ended {took:.2f} s after it stopped beating, its restart beating meanwhile")
+    assert took < ALIVE_TIMEOUT_S + LOSS_CONFIRM_S + 3.0
