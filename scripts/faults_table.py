@@ -157,7 +157,7 @@ def faults(path: Path) -> list[str]:
     tried = {
         "stage": "stage SIGKILLed during a 10-iteration campaign (real-time pacing)",
         "orchestrator": "orchestrator SIGKILLed during a campaign",
-        "tuner": "tuner SIGKILLed during a campaign (the client is waiting on /tuner/tune)",
+        "tuner": "tuner SIGKILLed during a campaign (`ift-ros tune` waiting on the /tuner/campaign action)",
         "tuner (bag)": "... the bag the dead tuner had open",
         "recorder": "recorder SIGKILLed 1 s into a campaign",
         "recorder (bag)": "... the partial bag",
