@@ -69,6 +69,16 @@ def _send(client: GraphClient, feedback: list[Any], **fields: Any) -> Any:
     return sent.result()
 
 
+def _wait_tuner_idle(client: GraphClient, timeout_s: float = 30.0) -> None:
+    """Until no campaign runs: /tuner/cancel answers "no campaign is running" (for a campaign already being
+    cancelled, asking again changes nothing). A campaign whose client left is still closing its bag a moment after
+    it logged that it was cancelled; a goal sent meanwhile is rightly rejected."""
+    deadline = time.monotonic() + timeout_s
+    while client.call(Trigger, "tuner/cancel", Trigger.Request(), 10.0).success:
+        assert time.monotonic() < deadline, "a campaign is still running"
+        client.spin_until(lambda: False, 0.1)
+
+
 def _result(client: GraphClient, handle: Any, timeout_s: float = 120.0) -> Any:
     fut = handle.get_result_async()
     assert client.spin_until(fut.done, timeout_s), "no result"
@@ -210,6 +220,7 @@ def test_a_second_ctrl_c_exits_at_once(client: GraphClient, graph: LaunchedGraph
         reader.join(5.0)
         # the tuner still ends the campaign it was asked to cancel
         assert graph.wait_for_line("cancelled after", CANCEL_BOUND_S + 10.0, after=mark), graph.text[-2000:]
+        _wait_tuner_idle(client)
     finally:
         _set_stage(client, real_time_factor=0.0)
     print(f"second Ctrl-C: exited {took:.2f} s later")
@@ -227,6 +238,7 @@ def _set_controller(client: GraphClient, **values: Any) -> Any:
 def test_a_hand_on_the_controller_while_a_campaign_runs(client: GraphClient) -> None:
     """A set of a parameter the campaign owns is refused at once with the reason; the safety gate's parameters
     stay settable, and the campaign's answer names the change it saw."""
+    _wait_tuner_idle(client)
     kp_before, eps_before = _controller(client, "kp", "safety.epsilon_db")
     _set_stage(client, real_time_factor=1.0)
     try:
