@@ -141,49 +141,48 @@ def _iterate(
     should_stop: Callable[[], bool] | None,
 ) -> None:
     """The FRF and the iterations of :func:`run_campaign`, recorded in ``run`` as they complete."""
-    params, steps = run.params, run.steps
-    next_id = settings.first_experiment_id
+    steps = run.steps
     frf = None
     fb = settings.feedback
     bound = fb.bound if fb.constrained else None
     if settings.mode == "feedback":
         # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
-        frf = executor.identify_frf(experiment_id=next_id)
-        next_id = run.next_id = next_id + 1
+        frf = executor.identify_frf(experiment_id=run.next_id)
+        run.next_id += 1
         log.frf = frf
-        verdict = check_controller(params, frf, bound=bound, epsilon_db=fb.epsilon_db)
+        verdict = check_controller(run.params, frf, bound=bound, epsilon_db=fb.epsilon_db)
         if not verdict.safe:
             raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
     for it in range(settings.iterations):
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")
         if settings.mode == "feedback":
-            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=next_id)
-            next_id = run.next_id = next_id + 3
+            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=run.next_id)
+            run.next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
             gamma = fb.gamma0 if not steps else next_gamma(steps[-2] if len(steps) > 1 else None, steps[-1], fb)
             step, new = feedback_update(
-                params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
+                run.params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
             )
         else:
-            tr = executor.run_experiment(experiment_id=next_id, kind=settings.mode)
-            next_id = run.next_id = next_id + 1
+            tr = executor.run_experiment(experiment_id=run.next_id, kind=settings.mode)
+            run.next_id += 1
             log.traces.append(tr)
             if settings.mode == "feedforward":
-                step, new = feedforward_update(params, tr, executor.trajectory, settings.feedforward, iteration=it)
+                step, new = feedforward_update(run.params, tr, executor.trajectory, settings.feedforward, iteration=it)
             else:
-                step, new = ripple_update(params, tr, executor.trajectory, settings.ripple, iteration=it)
-        if step.accepted and new != params and frf is not None:
+                step, new = ripple_update(run.params, tr, executor.trajectory, settings.ripple, iteration=it)
+        if step.accepted and new != run.params and frf is not None:
             verdict = check_controller(new, frf, bound=bound, epsilon_db=fb.epsilon_db)
             if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
                 step = dataclasses.replace(
                     step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
                 )
-                new = params
+                new = run.params
                 run.stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
-        if step.accepted and new != params:
+        if step.accepted and new != run.params:
             executor.apply_controller(new)
-            params = run.params = new
+            run.params = new
         steps.append(step)
         if on_step is not None:
             on_step(step)

@@ -26,6 +26,14 @@ from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
 
 
+def copy_fields(src: Any, dst: Any) -> Any:
+    """Copy every field of the message ``src`` into the message ``dst`` (which has them all, e.g. a ``Tune``
+    request into the ``Tune`` action's goal); returns ``dst``."""
+    for name in src.get_fields_and_field_types():
+        setattr(dst, name, getattr(src, name))
+    return dst
+
+
 def to_array(x: Any) -> array.array[float]:
     """A ``float64[]`` field value from anything array-like, shape (N,)."""
     out = array.array("d")

@@ -90,11 +90,10 @@ def test_launch_refuses_a_bad_file_before_starting_anything(tmp_path: Path) -> N
 
 
 def test_launch_refuses_a_file_for_another_scenario(tmp_path: Path) -> None:
-    from ift_ros.ros.tools.launcher import check_launch_params_file
-
     f = _file(tmp_path, DUMP)
     with pytest.raises(ParamsFileError, match="the file says 'mass_damper', the launch 'wafer_stage'"):
-        check_launch_params_file(f, scenario="wafer_stage")
+        check_params_file(f, scenario="wafer_stage")
+    assert check_params_file(f, scenario="mass_damper")  # the launch's own scenario is fine
 
 
 def test_a_tuned_controller_is_kept_and_launched_again(tmp_path: Path) -> None:

@@ -30,20 +30,8 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from ift_ros.ros import convert
 from ift_ros.ros.runtime import guarded, offload
-
-RESULT_FIELDS = (
-    "success",
-    "message",
-    "campaign_id",
-    "parameter_names",
-    "final_parameters",
-    "history",
-    "final_cost_e",
-    "bag_path",
-    "bag_messages",
-)
-"""The ``Tune`` response fields the action's result carries too."""
 
 
 class CampaignRunner(Protocol):
@@ -57,22 +45,6 @@ class CampaignRunner(Protocol):
     ) -> tuple[str, Tune.Response]: ...
 
     def cancel(self) -> str: ...
-
-
-def goal_to_request(goal: Any) -> Tune.Request:
-    """The ``/tuner/tune`` request with a goal's fields (the goal has exactly the request's fields)."""
-    req = Tune.Request()
-    for name in Tune.Request.get_fields_and_field_types():
-        setattr(req, name, getattr(goal, name))
-    return req
-
-
-def result_of(state: str, resp: Tune.Response) -> Any:
-    """The action result of a campaign that ended in ``state`` with the service answer ``resp``."""
-    result = TuneAction.Result(state=state)
-    for name in RESULT_FIELDS:
-        setattr(result, name, getattr(resp, name))
-    return result
 
 
 class CampaignAction:
@@ -116,7 +88,7 @@ class CampaignAction:
         return response
 
     async def _execute(self, goal_handle: ServerGoalHandle) -> Any:
-        req = goal_to_request(goal_handle.request)
+        req = convert.copy_fields(goal_handle.request, Tune.Request())  # the goal has the request's fields
 
         def feedback(m: TuningProgress) -> None:
             goal_handle.publish_feedback(TuneAction.Feedback(progress=m))
@@ -134,7 +106,7 @@ class CampaignAction:
             goal_handle.canceled()
         else:  # failed, or cancelled through /tuner/cancel (the goal itself was never asked to cancel)
             goal_handle.abort()
-        return result_of(state, resp)
+        return convert.copy_fields(resp, TuneAction.Result(state=state))  # the result: the answer and its state
 
     def destroy(self) -> None:
         self._server.destroy()

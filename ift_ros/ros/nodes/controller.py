@@ -131,7 +131,7 @@ class ControllerNode(Node):
                 "'' = none): a set of one of them is accepted only in a set naming the same campaign.id"
             ),
         )
-        self._lock_owner: tuple[Peer, str] | None = None  # the tuner instance that took campaign.id
+        self._lock_instance: str | None = None  # the tuner instance that took campaign.id ("" until heard)
         self._frf: FrequencyResponse | None = None
         self.refusals = 0
         """Feedback sets the gate refused (for tests and the log)."""
@@ -236,13 +236,12 @@ class ControllerNode(Node):
 
     def _watch_lock(self) -> None:
         """Drop ``campaign.id`` when the tuner instance that took it has died (its campaign cannot end it)."""
-        owner = self._lock_owner
-        if owner is None or not self.get_parameter(CAMPAIGN_ID).value:
+        instance = self._lock_instance
+        if instance is None or not self.get_parameter(CAMPAIGN_ID).value:
             return
-        peer, instance = owner
         if not instance:
-            self._lock_owner = (peer, peer.current())
-        elif peer.stale(instance):
+            self._lock_instance = self._tuner.current()
+        elif self._tuner.stale(instance):
             campaign = self.get_parameter(CAMPAIGN_ID).value
             self.get_logger().warning(f"/tuner, which ran campaign {campaign}, is gone: {CAMPAIGN_ID} dropped")
             self.set_parameters([Parameter(CAMPAIGN_ID, value="")])
@@ -300,7 +299,7 @@ class ControllerNode(Node):
     def _on_applied(self, changes: list[Parameter]) -> None:
         for p in changes:
             if p.name == CAMPAIGN_ID:
-                self._lock_owner = (self._tuner, self._tuner.current()) if p.value else None
+                self._lock_instance = self._tuner.current() if p.value else None
         if not any(p.name in params.NAMES for p in changes):
             return
         cand, real = self._candidate(())

@@ -327,10 +327,10 @@ class TunerNode(Node):
         ex = self.executor_adapter
         if ex.campaign_id and ex.controller.gone:  # a restarted controller starts without the lock
             ex.campaign_id = ""
-        if ex.campaign_id:
+        elif ex.campaign_id:
             try:
                 ex.release()
-            except IftRosError as exc:  # a dead controller drops nothing; its restart has no lock
+            except IftRosError as exc:  # a controller that died meanwhile restarts without the lock
                 self.get_logger().warning(f"could not clear /controller's {params.CAMPAIGN_ID}: {exc}")
         ex.caller.drain()  # the last parameter events
         if self._foreign:

@@ -187,7 +187,8 @@ class Caller:
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
             future = client.call_async(request)
             try:
-                if not self.wait_for(future, timeout_s, peer=peer, what=what):
+                watch = PeerWatch(peer) if peer is not None else None
+                if not self.wait_for(future, timeout_s, what=what, watch=watch):
                     raise GraphError(f"{what}: no answer within {timeout_s:g} s")
             except GraphError:
                 client.remove_pending_request(future)
@@ -201,26 +202,19 @@ class Caller:
         return result
 
     def wait_for(
-        self,
-        future: Any,
-        timeout_s: float,
-        *,
-        peer: Peer | None = None,
-        what: str = "the answer",
-        watch: PeerWatch | None = None,
+        self, future: Any, timeout_s: float, *, what: str = "the answer", watch: PeerWatch | None = None
     ) -> bool:
         """Spin in this thread until ``future`` is done or ``timeout_s``; returns whether it is done.
 
-        ``peer`` is the node that will complete the future; a wait that is resumed several times (in slices, to
-        stay responsive to Ctrl-C) passes the same ``watch`` each time instead, so that the instance it watches
-        and the time its beats have been late carry over from one slice to the next.
+        ``watch`` follows the node that will complete the future. A wait resumed several times (in slices, to stay
+        responsive to Ctrl-C) passes the same watch each time, so that the instance it follows and the time its
+        beats have been late carry over from one slice to the next.
 
         Raises
         ------
         GraphError
             If that node dies meanwhile (:class:`PeerWatch`).
         """
-        watch = watch if watch is not None else (PeerWatch(peer) if peer is not None else None)
         self.spin_until(lambda: future.done() or (watch is not None and watch.lost()), timeout_s)
         if not future.done() and watch is not None and watch.lost():
             raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending (its process ended)")

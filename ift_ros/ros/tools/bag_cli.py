@@ -108,7 +108,7 @@ def bag_info(scan: Any) -> dict[str, Any]:
     }
     if times:
         info["start_ns"], info["end_ns"] = min(times), max(times)
-        info["duration_s"] = (max(times) - min(times)) / 1e9
+        info["duration_s"] = (info["end_ns"] - info["start_ns"]) / 1e9
     return info
 
 

@@ -20,6 +20,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
@@ -188,9 +189,7 @@ class GraphClient:
         from ift_ros_msgs.action import Tune as TuneAction
         from rclpy.action.client import ActionClient
 
-        goal = TuneAction.Goal()
-        for name in Tune.Request.get_fields_and_field_types():
-            setattr(goal, name, getattr(request, name))
+        goal = convert.copy_fields(request, TuneAction.Goal())
         action = self._actions.get("tuner/campaign")
         if action is None:
             action = self._actions["tuner/campaign"] = ActionClient(self.node, TuneAction, "tuner/campaign")

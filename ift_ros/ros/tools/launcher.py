@@ -426,22 +426,6 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def check_launch_params_file(path: Path, *, scenario: str) -> None:
-    """:func:`~ift_ros.ros.tools.params_file.check_params_file`, and a ``scenario`` line must be the launch's own:
-    one node on another scenario than the rest would make a graph that does not fit together.
-
-    Raises
-    ------
-    ParamsFileError
-    """
-    for e in check_params_file(path):
-        if e.name == "scenario" and e.value != scenario:
-            raise ParamsFileError(
-                f"{path}:{e.line}: scenario: the file says {e.value!r}, the launch {scenario!r}: launch with "
-                f"--scenario {e.value} or remove the line"
-            )
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``scripts/launch.py``: run the graph in the foreground.
 
@@ -455,7 +439,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     extra = [x for v in a.param for x in ("-p", v)]
     try:
         for f in a.params_file:
-            check_launch_params_file(Path(f), scenario=a.scenario)
+            check_params_file(Path(f), scenario=a.scenario)
     except ParamsFileError as exc:
         print(f"launch.py: --params-file refused: {exc}", file=sys.stderr)
         return 2

@@ -121,8 +121,10 @@ def read_params_file(path: Path) -> list[ParamEntry]:
     return entries
 
 
-def check_params_file(path: Path) -> list[ParamEntry]:
-    """:func:`read_params_file`, and what the controller would refuse at start-up (names, types, the lock).
+def check_params_file(path: Path, *, scenario: str | None = None) -> list[ParamEntry]:
+    """:func:`read_params_file`, and what the controller would refuse at start-up (names, types, the lock). With
+    ``scenario`` (the launch's), a ``scenario`` line must name it: one node on another scenario than the rest would
+    make a graph that does not fit together.
 
     Raises
     ------
@@ -133,6 +135,11 @@ def check_params_file(path: Path) -> list[ParamEntry]:
     kinds = _controller_kinds()
     for e in entries:
         where = f"{path}:{e.line}: {e.name}"
+        if e.name == "scenario" and scenario is not None and e.value != scenario:
+            raise ParamsFileError(
+                f"{where}: the file says {e.value!r}, the launch {scenario!r}: launch with --scenario {e.value} "
+                "or remove the line"
+            )
         if e.name == params.CAMPAIGN_ID and e.value:
             raise ParamsFileError(f"{where}: is set by the tuner while a campaign runs; leave it out")
         if e.node != "controller" or e.name == params.CAMPAIGN_ID or e.name.startswith("qos_overrides."):
