@@ -140,6 +140,9 @@ def launched(domain_id: int, *args: str) -> Iterator[LaunchedGraph]:
         yield g
     finally:
         code = g.stop()
+        if os.environ.get("IFT_ROS_GRAPH_LOG"):  # scripts/stress keeps each failed run's graph output
+            with open(os.environ["IFT_ROS_GRAPH_LOG"], "a", encoding="utf-8") as log:
+                log.write("\n".join(f"{t:.3f} {line}" for t, line in zip(g.times, g.lines, strict=False)) + "\n")
         deadline = time.monotonic() + 10.0
         while any(pid_alive(p) for p in g.all_pids) and time.monotonic() < deadline:
             time.sleep(0.05)

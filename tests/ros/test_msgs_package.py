@@ -167,10 +167,12 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "reference": "boolean",
             "controller_version": "uint64",
             "signals": "sequence<string>",
+            "call_id": "string",
         },
         {
             "success": "boolean",
             "message": "string",
+            "pending": "boolean",
             "trace": "ift_ros_msgs/Trace",
             "wall_time_s": D,
             "real_time_factor": D,
@@ -179,10 +181,16 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
     "RunIftTriple": (
-        {"first_experiment_id": "uint64", "controller_version": "uint64", "signals": "sequence<string>"},
+        {
+            "first_experiment_id": "uint64",
+            "controller_version": "uint64",
+            "signals": "sequence<string>",
+            "call_id": "string",
+        },
         {
             "success": "boolean",
             "message": "string",
+            "pending": "boolean",
             "trace_i": "ift_ros_msgs/Trace",
             "trace_ii": "ift_ros_msgs/Trace",
             "trace_iii": "ift_ros_msgs/Trace",
@@ -191,10 +199,17 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
     "IdentifyFrf": (
-        {"experiment_id": "uint64", "duration_s": D, "amplitude_m": D, "controller_version": "uint64"},
+        {
+            "experiment_id": "uint64",
+            "duration_s": D,
+            "amplitude_m": D,
+            "controller_version": "uint64",
+            "call_id": "string",
+        },
         {
             "success": "boolean",
             "message": "string",
+            "pending": "boolean",
             "frf": "ift_ros_msgs/Frf",
             "published_topics": "sequence<string>",
             "published_counts": "sequence<uint64>",
@@ -246,9 +261,10 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "reference": True,
         "controller_version": 0,
         "signals": [],
+        "call_id": "",
     },
-    "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0, "signals": []},
-    "IdentifyFrf": {"experiment_id": 0, "duration_s": 0.0, "amplitude_m": 0.0, "controller_version": 0},
+    "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0, "signals": [], "call_id": ""},
+    "IdentifyFrf": {"experiment_id": 0, "duration_s": 0.0, "amplitude_m": 0.0, "controller_version": 0, "call_id": ""},
 }
 
 

@@ -15,7 +15,8 @@ its range). A stage that dies during an experiment is noticed within about a sec
 (:class:`~ift_ros.ros.runtime.Peer`), one that hangs after ``timeout_s``; either way the request fails and the
 orchestrator keeps serving. A stage that is gone when an experiment is asked for (the launcher restarting it) is
 waited for, up to ``peer_restart_wait_s``. The stage's answers are taken by the waiting worker itself
-(:class:`~ift_ros.ros.runtime.Caller`).
+(:class:`~ift_ros.ros.runtime.Caller`); a late one is asked for again with the same ``call_id``, and a request
+repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.Replay`).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from ift_ros.ros.runtime import (
     LATCHED,
     Caller,
     Peer,
+    Replay,
     announce_alive,
     declare_bounded,
     declare_restart_wait,
@@ -129,12 +131,23 @@ class OrchestratorNode(Node):
         self._stage_peer = Peer(self, "stage", callback_group=group)
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
-            RunExperiment, "~/run_experiment", threaded(self, self._on_run_experiment), callback_group=group
+            RunExperiment,
+            "~/run_experiment",
+            threaded(self, self._on_run_experiment, replay=Replay(self)),
+            callback_group=group,
         )
         self.create_service(
-            RunIftTriple, "~/run_ift_triple", threaded(self, self._on_run_ift_triple), callback_group=group
+            RunIftTriple,
+            "~/run_ift_triple",
+            threaded(self, self._on_run_ift_triple, replay=Replay(self)),
+            callback_group=group,
         )
-        self.create_service(IdentifyFrf, "~/identify_frf", threaded(self, self._on_identify_frf), callback_group=group)
+        self.create_service(
+            IdentifyFrf,
+            "~/identify_frf",
+            threaded(self, self._on_identify_frf, replay=Replay(self)),
+            callback_group=group,
+        )
         self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {self._view.name}: FRF {self._view.frf}")
 
@@ -174,7 +187,12 @@ class OrchestratorNode(Node):
             req.u_aux_m = convert.to_array(u_aux_m)
         try:
             resp = self._caller.call(
-                self._stage, req, self.timeout_s, discovery_timeout_s=min(self.timeout_s, 10.0), peer=self._stage_peer
+                self._stage,
+                req,
+                self.timeout_s,
+                discovery_timeout_s=min(self.timeout_s, 10.0),
+                peer=self._stage_peer,
+                resend=True,
             )
         except IftRosError as exc:
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None

@@ -191,7 +191,7 @@ class RosExecutor:
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         self.experiment_ids.append(experiment_id)
-        resp = self.caller.call(self._run, req, self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._run, req, self.timeout_s, peer=self.orchestrator, resend=True)
         convert.add_published(self.published, resp)
         if not resp.success:
             what = f"experiment {experiment_id} ({kind})"
@@ -206,7 +206,7 @@ class RosExecutor:
             first_experiment_id=first_experiment_id, controller_version=self.version, signals=list(IFT_SIGNALS)
         )
         self.experiment_ids.extend(range(first_experiment_id, first_experiment_id + 3))
-        resp = self.caller.call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._triple, req, 3 * self.timeout_s, peer=self.orchestrator, resend=True)
         convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(
@@ -224,7 +224,7 @@ class RosExecutor:
         self._go_on(f"FRF experiment {experiment_id}")
         req = IdentifyFrf.Request(experiment_id=experiment_id, controller_version=self.version)
         self.experiment_ids.append(experiment_id)
-        resp = self.caller.call(self._frf, req, self.timeout_s, peer=self.orchestrator)
+        resp = self.caller.call(self._frf, req, self.timeout_s, peer=self.orchestrator, resend=True)
         convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")

@@ -52,6 +52,7 @@ from ift_ros.ros.runtime import (
     TELEMETRY,
     Caller,
     FastLog,
+    Replay,
     announce_alive,
     declare_bounded,
     now_stamp,
@@ -172,7 +173,7 @@ class StageNode(Node):
         self.create_service(
             RunExperiment,
             "~/run_experiment",
-            threaded(self, self._on_run_experiment, inline=self._runs_inline),
+            threaded(self, self._on_run_experiment, inline=self._runs_inline, replay=Replay(self)),
             callback_group=group,
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)

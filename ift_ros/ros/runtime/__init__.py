@@ -24,7 +24,7 @@ from ift_ros.ros.runtime.log import FastLog
 from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
 from ift_ros.ros.runtime.process import PARENT_PID_ENV, run_nodes, start_parent_watchdog
 from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY
-from ift_ros.ros.runtime.serve import guarded, now_stamp, offload, threaded
+from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, threaded
 
 __all__ = [
     "ALIVE",
@@ -43,6 +43,7 @@ __all__ = [
     "Caller",
     "FastLog",
     "Peer",
+    "Replay",
     "ServoThread",
     "announce_alive",
     "declare_bounded",

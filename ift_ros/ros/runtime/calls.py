@@ -18,13 +18,20 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
   and one whose beats are late (it may have just died) only once it beats again or is known to be gone;
 * a peer that dies while the call is pending ends the wait within about 2 s (its heartbeat timeout plus
   :data:`LOSS_CONFIRM_S`), not at the timeout.
+
+A call made with ``resend`` marks its request with a ``call_id`` and sends it again every :data:`RESEND_S` while
+its answer has not come; the server runs the work once, answers a repeat of a call still running with ``pending:
+true`` and one of a call answered with the same answer (:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here
+lost service answers between two live nodes, and every re-send for seconds after (see :mod:`.serve`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
+import uuid
 from collections.abc import Callable
 from typing import Any
 
@@ -47,6 +54,15 @@ LOSS_CONFIRM_S = 2 * ALIVE_PERIOD_S
 DRAIN_ROUNDS = 4
 """Callbacks delivered without waiting before a draining :meth:`Caller.spin_until` looks (a handful are queued at
 most: its subscriptions keep the last message)."""
+
+RESEND_RENEW = 2
+"""A ``resend`` call whose last this many sends got no answer at all (not even ``pending``) makes a new client for
+the service and sends through it: the answers to the old one may be the ones being lost (seen here for 15 s and
+more, while the requests went through)."""
+
+RESEND_S = 1.0
+"""A ``resend`` call sends its request again each time this long has passed without its answer, s (an unpaced
+experiment or IFT triple takes milliseconds; a repeat of a call still running costs one small answer)."""
 
 DEFAULT_RESTART_WAIT_S = 10.0
 """Default of the nodes' ``peer_restart_wait_s``: how long a call waits for a peer the launcher restarts, s."""
@@ -104,6 +120,11 @@ class Caller:
         else:
             self.node, self.executor = node, executor
         self._lock = threading.RLock()
+        self.resent = 0
+        """Requests sent again by ``resend`` calls (each one a request or an answer that was late or lost)."""
+        self.renewed = 0
+        """Clients made anew by ``resend`` calls whose answers stopped coming (:data:`RESEND_RENEW`)."""
+        self._renewed: dict[Client, Client] = {}
 
     # -- entities -------------------------------------------------------------------------------------------
     def client(self, srv_type: Any, name: str) -> Client:
@@ -157,6 +178,7 @@ class Caller:
         *,
         peer: Peer | None = None,
         discovery_timeout_s: float | None = None,
+        resend: bool = False,
     ) -> Any:
         """Call ``client``'s service and return the answer; the calling thread spins until it is there.
 
@@ -172,6 +194,10 @@ class Caller:
             The serving node's heartbeat (see the module docstring).
         discovery_timeout_s : float, optional
             Bound of the wait for the service to be discovered, s (default ``timeout_s``).
+        resend : bool
+            Send the request again while its answer is late (see the module docstring). The request must have a
+            ``call_id`` field, which is set here when empty, and the server must answer repeats
+            (:class:`~ift_ros.ros.runtime.serve.Replay`).
 
         Raises
         ------
@@ -183,16 +209,46 @@ class Caller:
             self._wait_peer(peer, what)
         discovery = timeout_s if discovery_timeout_s is None else discovery_timeout_s
         with self._lock:
+            asked = client
+            client = self._renewed.get(asked, asked)
             if not self.spin_until(client.service_is_ready, discovery):
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
-            future = client.call_async(request)
+            if resend and not request.call_id:
+                request.call_id = uuid.uuid4().hex
+            t0 = time.monotonic()
+            futures = [client.call_async(request)]
+            next_send = t0 + RESEND_S if resend else math.inf
+            watch = PeerWatch(peer) if peer is not None else None
+            unanswered = 1  # sends since the last answer of any kind
             try:
-                watch = PeerWatch(peer) if peer is not None else None
-                if not self.wait_for(future, timeout_s, what=what, watch=watch):
-                    raise GraphError(f"{what}: no answer within {timeout_s:g} s")
-            except GraphError:
-                client.remove_pending_request(future)
-                raise
+                future = None
+                while future is None:
+                    now = time.monotonic()
+                    left = t0 + timeout_s - now
+                    if left <= 0.0:
+                        raise GraphError(f"{what}: no answer within {timeout_s:g} s")
+                    self._wait_any(futures, min(next_send - now, left), what, watch)
+                    for f in [f for f in futures if f.done()]:
+                        futures.remove(f)
+                        unanswered = 0
+                        if f.exception() is not None or not getattr(f.result(), "pending", False):
+                            future = f  # the answer (a "pending" one only says the server has the call)
+                            break
+                    if future is None and time.monotonic() >= next_send:
+                        if unanswered >= RESEND_RENEW:
+                            self.node.get_logger().warning(
+                                f"{what}: no answer to {unanswered} sends of call {request.call_id}: sending it "
+                                "through a new client"
+                            )
+                            client = self._renew(asked, client, futures, t0 + timeout_s)
+                        unanswered += 1
+                        futures.append(client.call_async(request))
+                        self.resent += 1
+                        next_send = time.monotonic() + RESEND_S
+            finally:
+                for f in futures:
+                    if not f.done():
+                        client.remove_pending_request(f)
         exc = future.exception()
         if exc is not None:
             raise GraphError(f"{what}: {exc}") from exc
@@ -200,6 +256,29 @@ class Caller:
         if result is None:
             raise GraphError(f"{what}: empty answer (shutting down?)")
         return result
+
+    def _renew(self, asked: Client, client: Client, futures: list[Any], deadline: float) -> Client:
+        """A new client in place of ``client`` (made for ``asked``), once it has matched the service (bounded by
+        ``deadline``); the requests pending on the old one are dropped with it."""
+        fresh = self.node.create_client(asked.srv_type, asked.srv_name)
+        for f in futures:
+            client.remove_pending_request(f)
+        futures.clear()
+        if client is not asked:
+            self.node.destroy_client(client)
+        self._renewed[asked] = fresh
+        self.renewed += 1
+        self.spin_until(fresh.service_is_ready, max(deadline - time.monotonic(), 0.0))
+        return fresh
+
+    def _wait_any(self, futures: list[Any], timeout_s: float, what: str, watch: PeerWatch | None) -> bool:
+        """Spin until one of ``futures`` is done (True) or ``timeout_s`` (False); raise if ``watch``'s peer died."""
+        self.spin_until(lambda: any(f.done() for f in futures) or (watch is not None and watch.lost()), timeout_s)
+        if any(f.done() for f in futures):
+            return True
+        if watch is not None and watch.lost():
+            raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending (its process ended)")
+        return False
 
     def wait_for(
         self, future: Any, timeout_s: float, *, what: str = "the answer", watch: PeerWatch | None = None
@@ -215,10 +294,7 @@ class Caller:
         GraphError
             If that node dies meanwhile (:class:`PeerWatch`).
         """
-        self.spin_until(lambda: future.done() or (watch is not None and watch.lost()), timeout_s)
-        if not future.done() and watch is not None and watch.lost():
-            raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending (its process ended)")
-        return bool(future.done())
+        return self._wait_any([future], timeout_s, what, watch)
 
     def destroy(self) -> None:
         """Destroy the hidden node and its executor (nothing when they were given)."""

@@ -10,12 +10,18 @@
 * A worker that calls other nodes does so through a :class:`~ift_ros.ros.runtime.calls.Caller`.
 * :func:`threaded` and :func:`guarded` turn an unexpected exception in a handler into a ``success: false``
   answer (and an error in the log) instead of an executor crash.
+* A request that carries a ``call_id`` is answered once per id (:class:`Replay`): its caller re-sends it while the
+  answer is late (:meth:`~ift_ros.ros.runtime.calls.Caller.call` with ``resend``), because DDS here lost service
+  answers between two live nodes, and every re-send for seconds, after a third node was SIGKILLed (10 of 30
+  campaigns over shared memory, 4 of 13 over UDP alone). A repeat of a request still running is answered at once
+  with ``pending: true`` (small); a repeat of one answered gets that answer again; the work runs once.
 """
 
 from __future__ import annotations
 
 import traceback
 import weakref
+from collections import OrderedDict
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
@@ -92,23 +98,94 @@ def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, An
     return callback
 
 
+REPLAY_KEEP = 8
+"""Answers a :class:`Replay` keeps for repeats (the newest; a caller repeats only the call it waits for)."""
+
+
+class Replay:
+    """The answers of one service to requests that carry a ``call_id``, so that a repeated request runs once.
+
+    A repeat of a request still running is answered at once with ``pending: true`` (the answer follows); a repeat
+    of a request already answered gets the same answer again (and a warning in the log: the first answer was lost
+    on the way). Requests with an empty ``call_id`` are not tracked. Used from the executor thread (the callbacks of
+    :func:`threaded`).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The serving node (its logger).
+    keep : int
+        Answered calls remembered.
+    """
+
+    def __init__(self, node: Node, keep: int = REPLAY_KEEP) -> None:
+        self._node = node
+        self._keep = keep
+        self._running: set[str] = set()
+        self._answered: OrderedDict[str, Any] = OrderedDict()
+        self.repeats = 0
+        """Repeated requests seen (of calls running or answered)."""
+
+    def begin(self, call_id: str, response: Any) -> Any:
+        """For a request with ``call_id``: the answer to give now if it is a repeat (``response`` marked
+        ``pending`` while the call runs, the first answer once it was answered), else None: the call is now
+        running, and :meth:`end` gets its answer."""
+        if call_id in self._answered:
+            self.repeats += 1
+            self._node.get_logger().warning(
+                f"call {call_id} repeated after it was answered: answered again (the first answer was lost on the way)"
+            )
+            return self._answered[call_id]
+        if call_id in self._running:
+            self.repeats += 1
+            response.pending, response.success = True, False
+            response.message = f"call {call_id} is running; its answer follows"
+            return response
+        self._running.add(call_id)
+        return None
+
+    def end(self, call_id: str, answer: Any) -> None:
+        """``call_id``'s answer, kept for its repeats."""
+        self._running.discard(call_id)
+        self._answered[call_id] = answer
+        while len(self._answered) > self._keep:
+            self._answered.popitem(last=False)
+
+
 def threaded(
-    node: Node, handler: Callable[[Any, Any], Any], *, inline: Callable[[Any], bool] | None = None
+    node: Node,
+    handler: Callable[[Any, Any], Any],
+    *,
+    inline: Callable[[Any], bool] | None = None,
+    replay: Replay | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
     exception is answered ``success: false`` (see :func:`guarded`).
 
     ``inline(request)`` true: this request is short and needs nothing the executor delivers meanwhile, so it runs
     in the executor thread instead (the hand-off to a worker and back costs more than such a request).
+    With ``replay``, a request whose ``call_id`` was seen before is answered as the first one was (:class:`Replay`).
     """
 
-    async def callback(request: Any, response: Any) -> Any:
+    async def run(request: Any, response: Any) -> Any:
         try:
             if inline is not None and inline(request):
                 return handler(request, response)
             return await offload(node, lambda: handler(request, response))
         except Exception as exc:
             return _internal_error(node, handler, response, exc)
+
+    async def callback(request: Any, response: Any) -> Any:
+        call_id = str(request.call_id) if replay is not None else ""
+        if not call_id:
+            return await run(request, response)
+        assert replay is not None
+        answer = replay.begin(call_id, response)
+        if answer is not None:
+            return answer
+        answer = await run(request, response)
+        replay.end(call_id, answer)
+        return answer
 
     return callback
 
