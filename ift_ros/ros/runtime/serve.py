@@ -12,8 +12,8 @@
   answer (and an error in the log) instead of an executor crash.
 * A request that carries a ``call_id`` is answered once per id (:class:`Replay`): its caller re-sends it while the
   answer is late (:meth:`~ift_ros.ros.runtime.calls.Caller.call` with ``resend``), because DDS here lost service
-  answers between two live nodes, and every re-send for seconds, after a third node was SIGKILLed (10 of 30
-  campaigns over shared memory, 4 of 13 over UDP alone). A repeat of a request still running is answered at once
+  answers between two live nodes, and every re-send for seconds, after a third node was SIGKILLed (15 of 30
+  campaigns over shared memory, 7 of 21 over UDP alone). A repeat of a request still running is answered at once
   with ``pending: true`` (small); a repeat of one answered gets that answer again; the work runs once.
 """
 
