@@ -98,8 +98,9 @@ def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, An
     return callback
 
 
-REPLAY_KEEP = 8
-"""Answers a :class:`Replay` keeps for repeats (the newest; a caller repeats only the call it waits for)."""
+REPLAY_KEEP = 2
+"""Answers a :class:`Replay` keeps for repeats, the newest (a caller repeats only the call it waits for; an answer
+can be an FRF experiment's 4.8 MB)."""
 
 
 class Replay:
