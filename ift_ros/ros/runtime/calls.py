@@ -20,9 +20,11 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
   :data:`LOSS_CONFIRM_S`), not at the timeout.
 
 A call made with ``resend`` marks its request with a ``call_id`` and sends it again every :data:`RESEND_S` while
-its answer has not come; the server runs the work once, answers a repeat of a call still running with ``pending:
-true`` and one of a call answered with the same answer (:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here
-lost service answers between two live nodes, and every re-send for seconds after (see :mod:`.serve`).
+its answer has not come and the peer instance it went to beats (never to a restarted one: that would run the work
+a second time, on a stage that started afresh). The server runs the work once, answers a repeat of a call still
+running with ``pending: true`` and one of a call answered with the same answer
+(:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here lost service answers between two live nodes, and every
+re-send for seconds after (see :mod:`.serve`).
 """
 
 from __future__ import annotations
@@ -234,7 +236,7 @@ class Caller:
                         if f.exception() is not None or not getattr(f.result(), "pending", False):
                             future = f  # the answer (a "pending" one only says the server has the call)
                             break
-                    if future is None and time.monotonic() >= next_send:
+                    if future is None and time.monotonic() >= next_send and (watch is None or watch.beating()):
                         if unanswered >= RESEND_RENEW:
                             self.node.get_logger().warning(
                                 f"{what}: no answer to {unanswered} sends of call {request.call_id}: sending it "
@@ -316,6 +318,11 @@ class PeerWatch:
         self.peer = peer
         self.instance = peer.current()
         self._suspect_since: float | None = None
+
+    def beating(self) -> bool:
+        """True while the instance the call went to is the one beating, and its last beat is recent (a re-send
+        then reaches it; it must never reach a restarted instance, which would run the call again)."""
+        return bool(self.instance) and self.peer.current() == self.instance and self.peer.fresh(self.instance)
 
     def lost(self) -> bool:
         if not self.instance:  # not heard when the wait began: watch the first instance heard

@@ -127,6 +127,11 @@ class Peer:
         t = self._heard.get(instance)
         return t is not None and time.monotonic() - t > ALIVE_TIMEOUT_S
 
+    def fresh(self, instance: str) -> bool:
+        """True when ``instance`` beat within the last :data:`ALIVE_SUSPECT_S`."""
+        t = self._heard.get(instance)
+        return t is not None and time.monotonic() - t <= ALIVE_SUSPECT_S
+
     @property
     def alive(self) -> bool:
         """True while some instance of the node is beating."""

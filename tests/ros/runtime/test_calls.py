@@ -14,6 +14,8 @@ import pytest
 pytestmark = pytest.mark.ros
 
 import rclpy  # noqa: E402
+from ift_ros_msgs.srv import RunExperiment  # noqa: E402
+from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
@@ -21,7 +23,7 @@ from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer  # noqa: E402
+from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer, Replay, threaded  # noqa: E402
 from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 
@@ -38,6 +40,16 @@ class Rig:
         self.delay_s = 0.0
         self.served_in: list[int] = []
         self.server.create_service(Trigger, "~/ask", self._answer)
+        self.ran: list[int] = []
+        self.mute = False  # True: the server sends no answer to ~/run
+        run = self.server.create_service(
+            RunExperiment,
+            "~/run",
+            threaded(self.server, self._run, replay=Replay(self.server)),
+            callback_group=ReentrantCallbackGroup(),
+        )
+        send = run.send_response
+        run.send_response = lambda resp, header: None if self.mute else send(resp, header)  # type: ignore[method-assign]
         self.beats = self.server.create_publisher(String, "~/alive", ALIVE)
         self.instance = "first"
         self.beating = threading.Event()
@@ -54,8 +66,15 @@ class Rig:
             t.start()
         self.caller = Caller(self.me, restart_wait_s=5.0)
         self.client = self.caller.client(Trigger, "server/ask")
+        self.run = self.caller.client(RunExperiment, "server/run")
         assert self.caller.spin_until(self.client.service_is_ready, 10.0)
+        assert self.caller.spin_until(self.run.service_is_ready, 10.0)
         assert self.peer.wait_back(10.0)
+
+    def _run(self, req: Any, resp: Any) -> Any:
+        self.ran.append(int(req.experiment_id))
+        resp.success, resp.message = True, self.instance
+        return resp
 
     def _answer(self, _req: Any, resp: Any) -> Any:
         if self.delay_s:
@@ -205,3 +224,20 @@ def test_a_wait_in_slices_ends_when_its_instance_dies_even_if_the_node_restarts(
     took = time.monotonic() - t0
     print(f"a dead instance's wait ended {took:.2f} s after it stopped beating, its restart beating meanwhile")
     assert took < ALIVE_TIMEOUT_S + LOSS_CONFIRM_S + 3.0
+
+
+def test_a_late_answer_is_never_asked_of_a_restarted_instance(rig: Rig) -> None:
+    """A ``resend`` call whose peer dies without answering must fail naming it, not re-send to the launcher's
+    restart, which would run the experiment again on a stage started afresh (seen under scripts/stress: a campaign
+    whose stage was SIGKILLed went on with the new one)."""
+    rig.mute = True  # the first instance takes the request, never answers, and dies
+
+    def restart() -> None:
+        time.sleep(0.3)
+        rig.instance = "second"  # beats from the next beat on: well before the first is taken as gone
+        rig.mute = False
+
+    threading.Thread(target=restart, daemon=True).start()
+    with pytest.raises(GraphError, match="/server went away"):
+        rig.caller.call(rig.run, RunExperiment.Request(experiment_id=1), 20.0, peer=rig.peer, resend=True)
+    assert rig.ran == [1] and rig.caller.resent == 0
