@@ -100,6 +100,25 @@ def test_a_goal_runs_the_campaign_with_feedback_per_iteration(client: GraphClien
     assert load_campaign(Path(r.bag_path)).final_state == "done"
 
 
+def test_a_lost_result_answer_is_asked_for_again(client: GraphClient) -> None:
+    """``ift-ros tune``'s wait: once the goal's status says it ended and no result came (the answer lost, as DDS
+    here loses service answers), the result is asked for again, not waited for forever."""
+    from rclpy.task import Future
+
+    _set_stage(client, real_time_factor=0.0)
+    goal = client.send_campaign(tune_request(mode="feedforward", iterations=2))
+    try:
+        goal._result = Future()  # the first get_result answer never comes
+        deadline = time.monotonic() + 60.0
+        result = None
+        while result is None and time.monotonic() < deadline:
+            result = goal.wait(0.5)
+        assert result is not None and result.success, "no result"
+        assert goal.result_requests == 2
+    finally:
+        goal.close()
+
+
 def test_a_cancel_mid_campaign_stops_it_and_leaves_a_whole_bag(client: GraphClient) -> None:
     _set_stage(client, real_time_factor=1.0)  # 3.4 s an experiment: the cancel arrives mid-campaign
     try:

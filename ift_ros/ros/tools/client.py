@@ -9,11 +9,13 @@ spins its own single-threaded executor in the calling thread; every wait is boun
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable
 from types import TracebackType
 from typing import Any
 
 import rclpy
+from action_msgs.msg import GoalStatus
 from ift_ros_msgs.msg import TuningProgress
 from ift_ros_msgs.srv import Tune
 from rclpy.context import Context
@@ -26,6 +28,13 @@ from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
+
+ENDED_STATUSES = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED)
+
+RESULT_RETRY_S = 1.0
+"""A goal whose status says it ended and whose result has not come this long after is asked for its result again,
+s (the action server keeps results; DDS here lost service answers between live nodes, see
+:mod:`ift_ros.ros.runtime.serve`)."""
 
 
 def set_discovery(discovery: str | None) -> None:
@@ -229,6 +238,9 @@ class CampaignGoal:
         self._result = handle.get_result_async()
         self.tuner = tuner
         self._watch = watch  # one watch over every slice of the wait: the instance that runs the goal
+        self._ended_at: float | None = None  # when the goal's status said it ended, with no result here yet
+        self.result_requests = 1
+        """``get_result`` requests sent (more than one: an answer was late or lost, see :meth:`wait`)."""
 
     @property
     def done(self) -> bool:
@@ -237,6 +249,9 @@ class CampaignGoal:
     def wait(self, timeout_s: float) -> Any | None:
         """Spin until the result is there or ``timeout_s``; returns it (``ift_ros_msgs/action/Tune`` result) or None.
 
+        Called in slices until it returns the result: when the goal's status has said it ended for
+        :data:`RESULT_RETRY_S` and no result came, the result is asked for again.
+
         Raises
         ------
         GraphError
@@ -244,6 +259,13 @@ class CampaignGoal:
         """
         if self._client.wait_for(self._result, timeout_s, what="campaign /tuner/campaign", watch=self._watch):
             return self._result.result().result
+        if self._handle.status in ENDED_STATUSES:  # ended, but its result is late or lost (DDS here loses answers)
+            now = time.monotonic()
+            self._ended_at = self._ended_at or now
+            if now - self._ended_at >= RESULT_RETRY_S:  # ask again: the action server keeps the result
+                self._result = self._handle.get_result_async()
+                self.result_requests += 1
+                self._ended_at = now
         return None
 
     def cancel(self, timeout_s: float = 10.0) -> bool:
