@@ -28,3 +28,15 @@ def test_the_profile_sets_a_50_ms_heartbeat_on_the_default_writer() -> None:
     sec, nanosec = (int(period.findtext(f"f:{k}", namespaces=NS) or "x") for k in ("sec", "nanosec"))
     assert sec + nanosec * 1e-9 == 0.05
     assert not root.findall(".//f:qos", NS)  # ROS keeps setting the QoS it knows
+
+
+def test_the_profile_drops_a_dead_participant_after_5_s() -> None:
+    """While a SIGKILLed node's participant lingers (Fast DDS's 20 s lease), answers between live nodes were lost."""
+    root = ET.parse(FASTDDS_PROFILE).getroot()
+    (participant,) = root.findall("f:participant", NS)
+    assert participant.get("is_default_profile") == "true"
+    config = participant.find("f:rtps/f:builtin/f:discovery_config", NS)
+    assert config is not None
+    assert config.findtext("f:leaseDuration/f:sec", namespaces=NS) == "5"
+    assert config.findtext("f:leaseAnnouncement/f:sec", namespaces=NS) == "1"
+    assert not participant.findall(".//f:userTransports", NS)  # the builtin transports stay

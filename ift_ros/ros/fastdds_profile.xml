@@ -14,8 +14,31 @@
   seconds. Measured: without it, the last telemetry of 2 in 20 short campaigns reached the recorder 1.5 and 2.4 s
   after the campaign ended; with it, none was later than 1 s. QoS that ROS sets (reliability, durability,
   history, depth) still comes from the ROS side: RMW_FASTRTPS_USE_QOS_FROM_XML stays unset.
+
+  Participants announce themselves every 1 s and are dropped 5 s after their last announcement, instead of Fast
+  DDS's 3 s and 20 s. Why: while a SIGKILLed node's participant lingers, answers between other, live nodes were
+  lost (every answer from /stage to the orchestrator, for 5-15 s after the recorder was killed; the callers' re-sends
+  recover once it is dropped). With re-sending callers and the 20 s lease, 1 of the first 5 runs of
+  tests/ros/test_faults.py under scripts/stress still ran into its 15 s timeout; with 5 s, a repro that kills the
+  recorder 1 s into each of 14 paced campaigns saw the last lost answer 5.5-7.5 s after the kill, and all 14
+  completed. (The nodes' own heartbeats, not
+  the lease, tell the graph that a node died: within about 2 s.)
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="ift_ros_default_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseDuration>
+            <sec>5</sec>
+          </leaseDuration>
+          <leaseAnnouncement>
+            <sec>1</sec>
+          </leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
   <publisher profile_name="ift_ros_default_writer" is_default_profile="true">
     <times>
       <heartbeatPeriod>
