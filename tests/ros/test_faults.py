@@ -61,7 +61,8 @@ def client(graph: LaunchedGraph) -> Iterator[GraphClient]:
 
 def _call(client: GraphClient, srv: Any, name: str, req: Any, *, tries: int = 12) -> Any:
     """A short, idempotent call, retried: right after a restart a long-lived client may still send to the dead
-    server's endpoint, which DDS discovery keeps for ~20 s (the request is then lost)."""
+    server's endpoint, which DDS discovery keeps until its lease ends (5 s in the project's profile; the request is
+    then lost)."""
     for attempt in range(tries):
         try:
             return client.call(srv, name, req, 5.0)

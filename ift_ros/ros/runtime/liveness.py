@@ -1,10 +1,10 @@
 """Who is there: every node beats on ``~/alive``; a :class:`Peer` follows one node's beats.
 
-A node that dies is noticed within about :data:`ALIVE_TIMEOUT_S`, not after DDS's 20 s participant lease: every
-node sends a heartbeat on ``~/alive`` naming its process instance (:func:`announce_alive`), and a caller gives up
-as soon as the instance it called stops beating, whatever the call's timeout. (DDS liveliness was tried first:
-Fast DDS miscounts it when a dead writer leaves discovery, 20 s after a restart.) A restarted node is another
-instance; :meth:`Peer.wait_back` lets a caller wait for it, bounded.
+A node that dies is noticed within about :data:`ALIVE_TIMEOUT_S`, not after the DDS participant lease (5 s in the
+project's Fast DDS profile, 20 s by default): every node sends a heartbeat on ``~/alive`` naming its process
+instance (:func:`announce_alive`), and a caller gives up as soon as the instance it called stops beating, whatever
+the call's timeout. (DDS liveliness was tried first: Fast DDS miscounts it when a dead writer leaves discovery, 20 s
+after a restart.) A restarted node is another instance; :meth:`Peer.wait_back` lets a caller wait for it, bounded.
 """
 
 from __future__ import annotations
