@@ -168,6 +168,13 @@ def cli_tune(domain_id: int, *args: str, timeout_s: float = 300.0, tmp: Path) ->
     return proc.returncode, result, proc.stdout + proc.stderr
 
 
+def _sigint_as_in_a_terminal() -> None:
+    """In the child: SIGINT raises KeyboardInterrupt, as in a program started from a terminal. A test run started in
+    the background by a shell without job control has SIGINT ignored, which its children inherit (a clean-clone CI
+    run started that way failed the Ctrl-C tests: the client never saw the signal)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_cli_tune(domain_id: int, *args: str, tmp: Path) -> tuple[subprocess.Popen[str], Path]:
     """Start ``ift-ros tune`` in the background; returns the process and where its JSON result will be."""
     out = tmp / f"tune-{time.monotonic_ns()}.json"
@@ -177,6 +184,7 @@ def start_cli_tune(domain_id: int, *args: str, tmp: Path) -> tuple[subprocess.Po
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=_sigint_as_in_a_terminal,
     )
     return proc, out
 
