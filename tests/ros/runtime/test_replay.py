@@ -6,8 +6,6 @@ live nodes after a third was SIGKILLed (see ``ift_ros.ros.runtime.serve``)."""
 
 from __future__ import annotations
 
-import contextlib
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -17,18 +15,14 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-import rclpy  # noqa: E402
 from ift_ros_msgs.srv import RunExperiment  # noqa: E402
 from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from rclpy.node import Node  # noqa: E402
 
 from ift_ros.ros.errors import GraphError  # noqa: E402
 from ift_ros.ros.runtime import Caller, Replay, threaded  # noqa: E402
 from ift_ros.ros.runtime.calls import RESEND_S  # noqa: E402
-from ift_ros.ros.runtime.serve import shutdown_pool  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.runtime.pair import server_and_caller  # noqa: E402
 
 
 @dataclass
@@ -46,49 +40,35 @@ class Server:
 
 @pytest.fixture
 def served() -> Iterator[tuple[Caller, Any, Server]]:
-    context = Context()
-    rclpy.init(context=context, domain_id=fresh_domain_id(), signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("server", context=context)
-    server = Server(replay=Replay(node))
+    def setup(node: Node) -> Server:
+        server = Server(replay=Replay(node))
 
-    def handle(req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
-        server.ran.append(int(req.experiment_id))
-        time.sleep(server.work_s)
-        resp.success, resp.message = True, f"experiment {req.experiment_id} run {len(server.ran)}"
-        return resp
+        def handle(req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
+            server.ran.append(int(req.experiment_id))
+            time.sleep(server.work_s)
+            resp.success, resp.message = True, f"experiment {req.experiment_id} run {len(server.ran)}"
+            return resp
 
-    srv = node.create_service(  # reentrant, as the nodes' are: a repeat is taken while the first call runs
-        RunExperiment, "~/run", threaded(node, handle, replay=server.replay), callback_group=ReentrantCallbackGroup()
-    )
-    send = srv.send_response
+        srv = node.create_service(  # reentrant, as the nodes' are: a repeat is taken while the first call runs
+            RunExperiment,
+            "~/run",
+            threaded(node, handle, replay=server.replay),
+            callback_group=ReentrantCallbackGroup(),
+        )
+        send = srv.send_response
 
-    def lossy_send(response: Any, header: Any) -> None:
-        if server.drop_answers > 0 and not response.pending:
-            server.drop_answers -= 1
-            return
-        server.sent.append(response)
-        send(response, header)
+        def lossy_send(response: Any, header: Any) -> None:
+            if server.drop_answers > 0 and not response.pending:
+                server.drop_answers -= 1
+                return
+            server.sent.append(response)
+            send(response, header)
 
-    srv.send_response = lossy_send  # type: ignore[method-assign]
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+        srv.send_response = lossy_send  # type: ignore[method-assign]
+        return server
 
-    def spin() -> None:
-        with contextlib.suppress(ExternalShutdownException):
-            executor.spin()
-
-    threading.Thread(target=spin, daemon=True).start()
-    client = rclpy.create_node("client", context=context)
-    caller = Caller(client)
-    try:
+    with server_and_caller(setup) as (server, caller, _):
         yield caller, caller.client(RunExperiment, "/server/run"), server
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        shutdown_pool(node)
-        caller.destroy()
-        client.destroy_node()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 def test_a_lost_answer_is_asked_for_again_and_the_work_runs_once(served: Any) -> None:
