@@ -21,8 +21,8 @@
   recover once it is dropped). With re-sending callers and the 20 s lease, 1 of the first 5 runs of
   tests/ros/test_faults.py under scripts/stress still ran into its 15 s timeout; with 5 s, a repro that kills the
   recorder 1 s into each of 14 paced campaigns lost answers in 6 of them, the last one 0.5-7.5 s after the kill,
-  and all 14 completed. (The nodes' own heartbeats, not
-  the lease, tell the graph that a node died: within about 2 s.)
+  and all 14 completed. (The nodes' own heartbeats, not the lease, tell the graph that a node died: within about
+  2 s.)
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="ift_ros_default_participant" is_default_profile="true">

@@ -262,7 +262,7 @@ class Caller:
     def _renew(self, asked: Client, client: Client, futures: list[Any], deadline: float) -> Client:
         """A new client in place of ``client`` (made for ``asked``), once it has matched the service (bounded by
         ``deadline``); the requests pending on the old one are dropped with it."""
-        fresh = self.node.create_client(asked.srv_type, asked.srv_name)
+        fresh = self.client(asked.srv_type, asked.srv_name)
         for f in futures:
             client.remove_pending_request(f)
         futures.clear()

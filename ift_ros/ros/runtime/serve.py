@@ -177,10 +177,9 @@ def threaded(
             return _internal_error(node, handler, response, exc)
 
     async def callback(request: Any, response: Any) -> Any:
-        call_id = str(request.call_id) if replay is not None else ""
-        if not call_id:
+        if replay is None or not request.call_id:
             return await run(request, response)
-        assert replay is not None
+        call_id = str(request.call_id)
         answer = replay.begin(call_id, response)
         if answer is not None:
             return answer
