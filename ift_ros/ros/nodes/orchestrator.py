@@ -3,8 +3,9 @@
 Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
 
 * ``/orchestrator/run_experiment`` (``RunExperiment``): one experiment (nominal, feedforward, ripple, final...).
-* ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III,
-  sequenced by :func:`ift_ros.core.executor.ift_triple`.
+* ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III, the
+  experiments of :func:`ift_ros.core.executor.ift_triple`; III is sent beside I (it does not depend on it), so the
+  stage runs it while I's answer travels and II is prepared.
 * ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
   (:func:`ift_ros.core.frf.excitation`), the plant FRF estimated from its trace
   (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf`` (the
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Generator, Sequence
 from typing import Any
 
 from ift_ros_msgs.msg import Frf
@@ -32,7 +33,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ift_ros.core.executor import ift_triple
 from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
@@ -43,12 +43,15 @@ from ift_ros.ros.runtime import (
     LATCHED,
     Caller,
     Peer,
+    PendingCall,
     Replay,
+    ServoThread,
     announce_alive,
     declare_bounded,
     declare_restart_wait,
     now_stamp,
     run_nodes,
+    stepped,
     threaded,
 )
 
@@ -57,34 +60,6 @@ FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
 """What the FRF estimate needs from the stage besides the excitation (:func:`estimate_plant_frf_from_signals`)."""
 FRF_SETTLE_S = 0.1
 """The FRF estimate discards this much of the excitation experiment (:func:`estimate_plant_frf`'s default), s."""
-
-
-class _StageRunner:
-    """``run_experiment`` over ``/stage/run_experiment`` at one controller version (for ``ift_triple``), asking the
-    stage for ``signals`` and the error ``e_m`` (experiment II's auxiliary input is experiment I's error) only:
-    what does not cross the graph costs nothing (``()``: every signal)."""
-
-    def __init__(self, node: OrchestratorNode, controller_version: int, signals: tuple[str, ...] = ()) -> None:
-        self._node = node
-        self._version = controller_version
-        self._signals = tuple(dict.fromkeys((*signals, "e_m"))) if signals else ()
-        self.published: dict[str, int] = {}  # what the stage published for these experiments, per topic
-
-    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
-        trace, resp = self._node.stage_experiment(
-            experiment_id=experiment_id,
-            kind=kind,
-            u_aux_m=u_aux_m,
-            controller_version=self._version,
-            signals=self._signals,
-        )
-        convert.add_published(self.published, resp)
-        if trace is None:  # a partial trace: the signals asked for, NaN for the rest
-            try:
-                return convert.partial_trace_from_msg(resp.trace, self._signals)
-            except IftRosError as exc:
-                raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
-        return trace
 
 
 class OrchestratorNode(Node):
@@ -128,18 +103,37 @@ class OrchestratorNode(Node):
         self._caller = Caller(self)
         declare_restart_wait(self, self._caller)
         self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
-        self._stage_peer = Peer(self, "stage", callback_group=group)
+        # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
+        # experiments itself (stepped)
+        self._peers = ServoThread(self, suffix="peers")
+        self._stage_peer = Peer(self._peers.node, "stage")
+        self._peers.start()
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
             RunExperiment,
             "~/run_experiment",
-            threaded(self, self._on_run_experiment, replay=Replay(self)),
+            stepped(
+                self,
+                self._caller,
+                self._on_run_experiment,
+                lock=self._sequence,
+                inline=self._stage_peer.ready,
+                replay=Replay(self),
+            ),
             callback_group=group,
         )
         self.create_service(
             RunIftTriple,
             "~/run_ift_triple",
-            threaded(self, self._on_run_ift_triple, replay=Replay(self)),
+            stepped(
+                self,
+                self._caller,
+                self._on_run_ift_triple,
+                lock=self._sequence,
+                inline=self._stage_peer.ready,
+                check=self._check_ift_triple,
+                replay=Replay(self),
+            ),
             callback_group=group,
         )
         self.create_service(
@@ -175,6 +169,31 @@ class OrchestratorNode(Node):
         ExperimentAbortedError
             When the stage refuses or aborts the experiment (its message says why) or does not answer.
         """
+        call = self._send_stage(
+            experiment_id=experiment_id,
+            kind=kind,
+            u_aux_m=u_aux_m,
+            duration_s=duration_s,
+            reference=reference,
+            controller_version=controller_version,
+            signals=signals,
+        )
+        resp = self._stage_answer(call)
+        return (None if signals else convert.trace_from_msg(resp.trace)), resp
+
+    def _send_stage(
+        self,
+        *,
+        experiment_id: int,
+        kind: str,
+        u_aux_m: FloatArray | None = None,
+        duration_s: float = 0.0,
+        reference: bool = True,
+        controller_version: int = 0,
+        signals: tuple[str, ...] = (),
+    ) -> PendingCall:
+        """Send one experiment's request to the stage (arguments of :meth:`stage_experiment`); its answer is
+        :meth:`_stage_answer`'s."""
         req = RunExperiment.Request(
             experiment_id=experiment_id,
             kind=kind,
@@ -186,7 +205,7 @@ class OrchestratorNode(Node):
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         try:
-            resp = self._caller.call(
+            return self._caller.send(
                 self._stage,
                 req,
                 self.timeout_s,
@@ -196,9 +215,75 @@ class OrchestratorNode(Node):
             )
         except IftRosError as exc:
             raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
+
+    def _stage_answer(self, call: PendingCall) -> RunExperiment.Response:
+        """The stage's successful answer to ``call`` (:meth:`_send_stage`).
+
+        Raises
+        ------
+        ExperimentAbortedError
+            When the stage refuses or aborts the experiment (its message says why) or does not answer.
+        """
+        what = f"experiment {call.request.experiment_id} ({call.request.kind})"
+        try:
+            resp = self._caller.result(call)
+        except IftRosError as exc:
+            raise ExperimentAbortedError(f"{what}: {exc}") from None
         if not resp.success:
-            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}) failed on the stage: {resp.message}")
-        return (None if signals else convert.trace_from_msg(resp.trace)), resp
+            raise ExperimentAbortedError(f"{what} failed on the stage: {resp.message}")
+        return resp
+
+    def ift_triple(
+        self, first_experiment_id: int, *, controller_version: int, signals: tuple[str, ...] = ()
+    ) -> Generator[PendingCall, None, tuple[RunExperiment.Response, RunExperiment.Response, RunExperiment.Response]]:
+        """Paper 1's experiments I, II (``u_aux = e_I``) and III on the stage, ids ``first_experiment_id`` + 0, 1,
+        2 as :func:`ift_ros.core.executor.ift_triple` runs them; returns the stage's answers in that order. A
+        generator that yields each call whose answer it needs next (:func:`~ift_ros.ros.runtime.stepped`).
+
+        III is sent right after I: it does not depend on I, and the stage runs it while I's answer travels to
+        here and II's request back (each experiment's disturbance depends on its id only, so the order the stage
+        runs them in changes nothing). Each answer carries ``signals`` and ``e_m`` (experiment II's auxiliary
+        input is experiment I's error); ``()``: every signal.
+
+        Raises
+        ------
+        ExperimentAbortedError
+            When the stage refuses, aborts or does not answer one of them (III's answer is then not waited for).
+        """
+        asked = tuple(dict.fromkeys((*signals, "e_m"))) if signals else ()
+        first = self._send_stage(
+            experiment_id=first_experiment_id, kind="ift_I", controller_version=controller_version, signals=asked
+        )
+        third: PendingCall | None = None
+        try:
+            third = self._send_stage(
+                experiment_id=first_experiment_id + 2,
+                kind="ift_III",
+                controller_version=controller_version,
+                signals=asked,
+            )
+            yield first
+            i = self._stage_answer(first)
+            try:
+                e_i = convert.signals_from_msg(i.trace, ("e_m",))["e_m"]
+            except IftRosError as exc:
+                raise ExperimentAbortedError(f"experiment {first_experiment_id} (ift_I): {exc}") from None
+            second = self._send_stage(
+                experiment_id=first_experiment_id + 1,
+                kind="ift_II",
+                u_aux_m=e_i,
+                controller_version=controller_version,
+                signals=asked,
+            )
+            yield second
+            ii = self._stage_answer(second)
+            yield third
+            iii = self._stage_answer(third)
+        finally:
+            self._caller.abandon(first)  # nothing once answered; else a later answer is dropped
+            if third is not None:
+                self._caller.abandon(third)
+        return i, ii, iii
 
     def identify_frf(
         self,
@@ -274,55 +359,65 @@ class OrchestratorNode(Node):
             resolution_hz=s.resolution_hz,
         )
 
-    # -- services -------------------------------------------------------------------------------------------
-    def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
-        u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
-        with self._sequence:
-            try:
-                _, stage_resp = self.stage_experiment(
-                    experiment_id=int(req.experiment_id),
-                    kind=str(req.kind),
-                    u_aux_m=u_aux,
-                    duration_s=float(req.duration_s),
-                    reference=bool(req.reference),
-                    controller_version=int(req.controller_version),
-                    signals=tuple(req.signals),
-                )
-            except IftRosError as exc:
-                resp.success, resp.message = False, str(exc)
-                return resp
-        return stage_resp
+    def destroy_node(self) -> None:
+        self._peers.destroy()
+        super().destroy_node()
 
-    def _on_run_ift_triple(self, req: RunIftTriple.Request, resp: RunIftTriple.Response) -> RunIftTriple.Response:
-        if int(req.first_experiment_id) > MAX_EXPERIMENT_ID - 2:
-            resp.success = False
-            resp.message = str(
-                InvalidParameterError(
+    # -- services -------------------------------------------------------------------------------------------
+    def _on_run_experiment(
+        self, req: RunExperiment.Request, resp: RunExperiment.Response
+    ) -> Generator[PendingCall, None, RunExperiment.Response]:
+        try:
+            call = self._send_stage(
+                experiment_id=int(req.experiment_id),
+                kind=str(req.kind),
+                u_aux_m=convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None,
+                duration_s=float(req.duration_s),
+                reference=bool(req.reference),
+                controller_version=int(req.controller_version),
+                signals=tuple(req.signals),
+            )
+            yield call
+            return self._stage_answer(call)
+        except IftRosError as exc:
+            resp.success, resp.message = False, str(exc)
+            return resp
+
+    def _check_ift_triple(self, req: RunIftTriple.Request, resp: RunIftTriple.Response) -> RunIftTriple.Response | None:
+        """A refusal of a bad triple request (before anything runs), or None."""
+        try:
+            if int(req.first_experiment_id) > MAX_EXPERIMENT_ID - 2:
+                raise InvalidParameterError(
                     "first_experiment_id",
                     int(req.first_experiment_id),
                     f"must be <= {MAX_EXPERIMENT_ID - 2} (ids +1, +2)",
                 )
-            )
-            return resp
-        try:
-            signals = convert.check_signals(list(req.signals)) if len(req.signals) else ()
+            convert.check_signals(list(req.signals))
         except IftRosError as exc:
             resp.success, resp.message = False, str(exc)
             return resp
-        with self._sequence:
-            runner = _StageRunner(self, int(req.controller_version), signals)
-            try:
-                traces = ift_triple(runner, int(req.first_experiment_id))
-            except IftRosError as exc:
-                resp.success, resp.message = False, str(exc)
-                self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
-                return resp
-        stamp = now_stamp(self)
-        resp.trace_i, resp.trace_ii, resp.trace_iii = (
-            convert.trace_to_msg(t, stamp=stamp, signals=signals) for t in traces
-        )
-        resp.success, resp.message = True, f"experiments {[t.experiment_id for t in traces]}"
-        convert.set_published(resp, runner.published)
+        return None
+
+    def _on_run_ift_triple(
+        self, req: RunIftTriple.Request, resp: RunIftTriple.Response
+    ) -> Generator[PendingCall, None, RunIftTriple.Response]:
+        signals = tuple(req.signals)
+        try:
+            answers = yield from self.ift_triple(
+                int(req.first_experiment_id), controller_version=int(req.controller_version), signals=signals
+            )
+        except IftRosError as exc:
+            resp.success, resp.message = False, str(exc)
+            self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
+            return resp
+        published: dict[str, int] = {}
+        for a in answers:
+            convert.add_published(published, a)
+        # the stage's trace messages as they came (stamped by the stage): converting them to traces and back
+        # would cost two copies each; only what the request did not ask for is left out
+        resp.trace_i, resp.trace_ii, resp.trace_iii = (convert.only_signals(a.trace, signals) for a in answers)
+        resp.success, resp.message = True, f"experiments {[int(a.trace.experiment_id) for a in answers]}"
+        convert.set_published(resp, published)
         return resp
 
     def _on_identify_frf(self, req: IdentifyFrf.Request, resp: IdentifyFrf.Response) -> IdentifyFrf.Response:

@@ -3,14 +3,15 @@ answer, how peers' liveness is known, and the QoS profiles.
 
 * :mod:`.qos`: the topics' QoS profiles.
 * :mod:`.serve`: service callbacks in the executor thread (:func:`guarded`) or in a worker (:func:`threaded`).
-* :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself; :class:`ServoThread`.
+* :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself (one at a
+  time, or several pending: :class:`PendingCall`); :class:`ServoThread`.
 * :mod:`.liveness`: heartbeats (:func:`announce_alive`) and :class:`Peer`.
 * :mod:`.process`: a node process's entry point (:func:`run_nodes`).
 * :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
 * :mod:`.log`: log lines without rclpy's per-line caller inspection.
 """
 
-from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller, ServoThread
+from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller, PendingCall, ServoThread
 from ift_ros.ros.runtime.liveness import (
     ALIVE_PERIOD_S,
     ALIVE_SETTLE_S,
@@ -24,7 +25,7 @@ from ift_ros.ros.runtime.log import FastLog
 from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
 from ift_ros.ros.runtime.process import PARENT_PID_ENV, run_nodes, start_parent_watchdog
 from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY
-from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, threaded
+from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, stepped, threaded
 
 __all__ = [
     "ALIVE",
@@ -43,6 +44,7 @@ __all__ = [
     "Caller",
     "FastLog",
     "Peer",
+    "PendingCall",
     "Replay",
     "ServoThread",
     "announce_alive",
@@ -53,5 +55,6 @@ __all__ = [
     "offload",
     "run_nodes",
     "start_parent_watchdog",
+    "stepped",
     "threaded",
 ]

@@ -127,6 +127,8 @@ class Caller:
         self.renewed = 0
         """Clients made anew by ``resend`` calls whose answers stopped coming (:data:`RESEND_RENEW`)."""
         self._renewed: dict[Client, Client] = {}
+        self._retired: list[Client] = []
+        self._pending: set[PendingCall] = set()
 
     # -- entities -------------------------------------------------------------------------------------------
     def client(self, srv_type: Any, name: str) -> Client:
@@ -206,72 +208,148 @@ class Caller:
         GraphError
             Naming the service and what did not happen in time.
         """
+        return self.result(
+            self.send(client, request, timeout_s, peer=peer, discovery_timeout_s=discovery_timeout_s, resend=resend)
+        )
+
+    def send(
+        self,
+        client: Client,
+        request: Any,
+        timeout_s: float,
+        *,
+        peer: Peer | None = None,
+        discovery_timeout_s: float | None = None,
+        resend: bool = False,
+    ) -> PendingCall:
+        """Send the request of :meth:`call` (same arguments) and return at once; :meth:`result` waits for its
+        answer. Several calls may be pending at a time (a sequence whose next request does not depend on the
+        answer to the last one: the server works on it while that answer travels); each is re-sent as
+        :meth:`call` would, while a thread waits in :meth:`result` for it or for another.
+
+        Raises
+        ------
+        GraphError
+            Naming the service, when its server is gone (and not back in time) or not discovered.
+        """
         what = f"call to {client.service_name}"
         if peer is not None:
             self._wait_peer(peer, what)
         discovery = timeout_s if discovery_timeout_s is None else discovery_timeout_s
         with self._lock:
-            asked = client
-            client = self._renewed.get(asked, asked)
-            if not self.spin_until(client.service_is_ready, discovery):
+            if not self.spin_until(self._renewed.get(client, client).service_is_ready, discovery):
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
             if resend and not request.call_id:
                 request.call_id = uuid.uuid4().hex
-            t0 = time.monotonic()
-            futures = [client.call_async(request)]
-            next_send = t0 + RESEND_S if resend else math.inf
-            watch = PeerWatch(peer) if peer is not None else None
-            unanswered = 1  # sends since the last answer of any kind
+            call = PendingCall(
+                what=what,
+                asked=client,
+                request=request,
+                deadline=time.monotonic() + timeout_s,
+                timeout_s=timeout_s,
+                resend=resend,
+                watch=PeerWatch(peer) if peer is not None else None,
+            )
+            self._pending.add(call)
+            self._send(call)
+        return call
+
+    def wait(self, call: PendingCall, timeout_s: float) -> bool:
+        """Wait in this thread, at most ``timeout_s``, for ``call`` (made by :meth:`send`) to be over: answered,
+        or failed (its bound passed, its peer died); returns whether it is. Re-sends it while it is late
+        (``resend``). :meth:`result` then gives the answer or raises the error."""
+        until = time.monotonic() + timeout_s
+        with self._lock:
             try:
-                future = None
-                while future is None:
+                while call.answer is None and call.error is None:
                     now = time.monotonic()
-                    left = t0 + timeout_s - now
+                    left = call.deadline - now
                     if left <= 0.0:
-                        raise GraphError(f"{what}: no answer within {timeout_s:g} s")
-                    self._wait_any(futures, min(next_send - now, left), what, watch)
-                    for f in [f for f in futures if f.done()]:
-                        futures.remove(f)
-                        unanswered = 0
-                        if f.exception() is not None or not getattr(f.result(), "pending", False):
-                            future = f  # the answer (a "pending" one only says the server has the call)
-                            break
-                    if future is None and time.monotonic() >= next_send and (watch is None or watch.beating()):
-                        if unanswered >= RESEND_RENEW:
-                            self.node.get_logger().warning(
-                                f"{what}: no answer to {unanswered} sends of call {request.call_id}: sending it "
-                                "through a new client"
-                            )
-                            client = self._renew(asked, client, futures, t0 + timeout_s)
-                        unanswered += 1
-                        futures.append(client.call_async(request))
-                        self.resent += 1
-                        next_send = time.monotonic() + RESEND_S
-            finally:
-                for f in futures:
-                    if not f.done():
-                        client.remove_pending_request(f)
-        exc = future.exception()
+                        raise GraphError(f"{call.what}: no answer within {call.timeout_s:g} s")
+                    if now >= until:
+                        return False
+                    self._wait_any(call.futures, min(call.next_send - now, left, until - now), call.what, call.watch)
+                    call.take_answer()
+                    if call.answer is None and time.monotonic() >= call.next_send and call.may_resend():
+                        self._resend(call)
+            except GraphError as exc:
+                call.error = exc
+            self.abandon(call)
+        return True
+
+    def result(self, call: PendingCall) -> Any:
+        """Wait in this thread for the answer to ``call`` (made by :meth:`send`) and return it (see :meth:`wait`).
+        Its answer, or the error that ended it, is given once: the call is then over.
+
+        Raises
+        ------
+        GraphError
+            Naming the service and what did not happen in time.
+        """
+        try:
+            self.wait(call, math.inf)
+        finally:
+            self.abandon(call)  # also when the wait itself was interrupted
+        if call.error is not None:
+            raise call.error
+        exc = call.answer.exception()
         if exc is not None:
-            raise GraphError(f"{what}: {exc}") from exc
-        result = future.result()
+            raise GraphError(f"{call.what}: {exc}") from exc
+        result = call.answer.result()
         if result is None:
-            raise GraphError(f"{what}: empty answer (shutting down?)")
+            raise GraphError(f"{call.what}: empty answer (shutting down?)")
         return result
 
-    def _renew(self, asked: Client, client: Client, futures: list[Any], deadline: float) -> Client:
-        """A new client in place of ``client`` (made for ``asked``), once it has matched the service (bounded by
-        ``deadline``); the requests pending on the old one are dropped with it."""
-        fresh = self.client(asked.srv_type, asked.srv_name)
-        for f in futures:
-            client.remove_pending_request(f)
-        futures.clear()
-        if client is not asked:
-            self.node.destroy_client(client)
-        self._renewed[asked] = fresh
+    def abandon(self, call: PendingCall) -> None:
+        """Stop waiting for ``call``: an answer that comes later is dropped (the server may still do the work)."""
+        with self._lock:
+            self._drop_sends(call)
+            self._pending.discard(call)
+            if not self._pending:  # the clients replaced meanwhile have no pending request left
+                for c in self._retired:
+                    self.node.destroy_client(c)
+                self._retired.clear()
+
+    @staticmethod
+    def _drop_sends(call: PendingCall) -> None:
+        """Drop the answers still awaited for ``call``'s sends (from its client's pending requests too)."""
+        for f in call.futures:
+            if not f.done():
+                call.client.remove_pending_request(f)
+        call.futures.clear()
+
+    def _send(self, call: PendingCall) -> None:
+        """Send ``call``'s request (again) through the client its service is called through now."""
+        client = self._renewed.get(call.asked, call.asked)
+        if client is not call.client:  # another call replaced it: what was pending on the old one is lost
+            self._drop_sends(call)
+            call.client = client
+        call.futures.append(client.call_async(call.request))
+        call.unanswered += 1
+        call.next_send = time.monotonic() + RESEND_S if call.resend else math.inf
+
+    def _resend(self, call: PendingCall) -> None:
+        """Send a late ``call`` again, through a new client once :data:`RESEND_RENEW` sends got no answer."""
+        if call.unanswered >= RESEND_RENEW:
+            self.node.get_logger().warning(
+                f"{call.what}: no answer to {call.unanswered} sends of call {call.request.call_id}: sending it "
+                "through a new client"
+            )
+            self._renew(call)
+        self._send(call)
+        self.resent += 1
+
+    def _renew(self, call: PendingCall) -> None:
+        """A new client in place of ``call``'s, once it has matched the service (bounded by the call's deadline);
+        the requests pending on the old one are dropped with it (it is destroyed once no call is pending)."""
+        old = call.client
+        fresh = self.client(call.asked.srv_type, call.asked.srv_name)
+        self._drop_sends(call)
+        if old is not call.asked:
+            self._retired.append(old)
+        self._renewed[call.asked] = fresh
         self.renewed += 1
-        self.spin_until(fresh.service_is_ready, max(deadline - time.monotonic(), 0.0))
-        return fresh
+        self.spin_until(fresh.service_is_ready, max(call.deadline - time.monotonic(), 0.0))
 
     def _wait_any(self, futures: list[Any], timeout_s: float, what: str, watch: PeerWatch | None) -> bool:
         """Spin until one of ``futures`` is done (True) or ``timeout_s`` (False); raise if ``watch``'s peer died."""
@@ -303,6 +381,55 @@ class Caller:
         if self._owns:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
+
+
+class PendingCall:
+    """A request sent by :meth:`Caller.send` whose answer :meth:`Caller.result` waits for (the caller's own
+    bookkeeping: what was sent, through which client, and when to send it again)."""
+
+    def __init__(
+        self,
+        *,
+        what: str,
+        asked: Client,
+        request: Any,
+        deadline: float,
+        timeout_s: float,
+        resend: bool,
+        watch: PeerWatch | None,
+    ) -> None:
+        self.what = what
+        self.asked = asked
+        """The client the call was made with (a replaced one is looked up by it)."""
+        self.client = asked
+        """The client the last send went through."""
+        self.request = request
+        self.deadline = deadline
+        self.timeout_s = timeout_s
+        self.resend = resend
+        self.watch = watch
+        self.futures: list[Any] = []
+        """The sends whose answers are awaited."""
+        self.answer: Any = None
+        """The future holding the answer, once it came."""
+        self.error: GraphError | None = None
+        """What ended the call without an answer (its bound passed, its peer died)."""
+        self.unanswered = 0
+        """Sends since the last answer of any kind."""
+        self.next_send = math.inf
+
+    def take_answer(self) -> None:
+        """Take the answers that came: a ``pending`` one only says the server has the call."""
+        for f in [f for f in self.futures if f.done()]:
+            self.futures.remove(f)
+            self.unanswered = 0
+            if f.exception() is not None or not getattr(f.result(), "pending", False):
+                self.answer = f
+                return
+
+    def may_resend(self) -> bool:
+        """Whether a send now would reach the instance the call went to (never a restarted one)."""
+        return self.watch is None or self.watch.beating()
 
 
 class PeerWatch:

@@ -147,6 +147,11 @@ class Peer:
         t = self._heard.get(self._latest)
         return math.inf if t is None else time.monotonic() - t
 
+    def ready(self) -> bool:
+        """True when a call to the node would be sent at once: an instance is beating, its last beat is recent
+        (:data:`ALIVE_SUSPECT_S`) and it has settled (nothing for :meth:`wait_fresh` or :meth:`wait_back` to do)."""
+        return self.known and self.age_s() <= ALIVE_SUSPECT_S and self.settled()
+
     def wait_fresh(self) -> None:
         """If the last beat is older than :data:`ALIVE_SUSPECT_S` (the node may have just died), block until it
         beats again or is taken as gone, at most :data:`ALIVE_TIMEOUT_S`. A call then goes to a live instance, or

@@ -19,15 +19,19 @@
 
 from __future__ import annotations
 
+import math
+import threading
 import traceback
 import weakref
 from collections import OrderedDict
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Generator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
 from rclpy.node import Node
 from rclpy.task import Future
+
+from ift_ros.ros.runtime.calls import Caller, PendingCall
 
 T = TypeVar("T")
 
@@ -169,21 +173,106 @@ def threaded(
     """
 
     async def run(request: Any, response: Any) -> Any:
+        if inline is not None and inline(request):
+            return handler(request, response)
+        return await offload(node, lambda: handler(request, response))
+
+    return _served(node, handler, run, replay)
+
+
+INLINE_WAIT_S = 0.1
+"""How long a :func:`stepped` handler waits for one answer in the executor thread before the rest of it moves to a
+worker, s (an unpaced experiment answers in milliseconds; this bounds how long the node's other callbacks wait)."""
+
+
+def stepped(
+    node: Node,
+    caller: Caller,
+    handler: Callable[[Any, Any], Generator[PendingCall, None, Any]],
+    *,
+    lock: threading.Lock,
+    inline: Callable[[], bool] = lambda: True,
+    check: Callable[[Any, Any], Any] | None = None,
+    replay: Replay | None = None,
+) -> Callable[[Any, Any], Awaitable[Any]]:
+    """A service callback for a ``handler`` that calls other nodes: a generator function that sends its calls with
+    ``caller.send``, yields each :class:`~ift_ros.ros.runtime.calls.PendingCall` it needs the answer of next, and
+    returns the response. Answered as :func:`threaded` answers; ``handler`` runs holding ``lock`` (one sequence
+    at a time), after ``check(request, response)``, which returns a refusal to answer at once or None.
+
+    When ``lock`` is free and ``inline()`` says nothing will keep the first send waiting (its peer is beating and
+    settled: no wait for a restart), the handler runs in the executor thread, and each yielded call is waited
+    for there up to :data:`INLINE_WAIT_S`: a relay of short experiments then costs no hand-off between threads
+    (to a worker and back cost about as much as a stage experiment's simulation here). The first call not
+    answered by then, and the rest of the handler, move to a worker, so the node keeps serving while a long
+    (paced) experiment runs. When a worker holds ``lock``, the handler waits for it in a worker. A node whose
+    callbacks judge a peer's liveness must hear its beats from a thread of its own
+    (:class:`~ift_ros.ros.runtime.calls.ServoThread`): the executor thread may be waiting here.
+    """
+
+    def finish(steps: Generator[PendingCall, None, Any], call: PendingCall | None) -> Any:
+        """The rest of the handler, in a worker, ``lock`` held: from its start (``call`` None) or from its wait
+        for ``call``."""
         try:
-            if inline is not None and inline(request):
-                return handler(request, response)
-            return await offload(node, lambda: handler(request, response))
+            call = next(steps) if call is None else call
+            while True:
+                caller.wait(call, math.inf)
+                call = steps.send(None)
+        except StopIteration as stop:
+            return stop.value
+        finally:
+            steps.close()
+            lock.release()
+
+    def locked_finish(steps: Generator[PendingCall, None, Any]) -> Any:
+        lock.acquire()
+        return finish(steps, None)
+
+    async def run(request: Any, response: Any) -> Any:
+        refusal = check(request, response) if check is not None else None
+        if refusal is not None:
+            return refusal
+        steps = handler(request, response)
+        if not (inline() and lock.acquire(blocking=False)):
+            return await offload(node, lambda: locked_finish(steps))
+        try:
+            call = next(steps)
+            while caller.wait(call, INLINE_WAIT_S):
+                call = steps.send(None)
+        except StopIteration as stop:
+            lock.release()
+            return stop.value
+        except BaseException:
+            steps.close()
+            lock.release()
+            raise
+        return await offload(node, lambda: finish(steps, call))
+
+    return _served(node, handler, run, replay)
+
+
+def _served(
+    node: Node,
+    handler: Callable[..., Any],
+    run: Callable[[Any, Any], Awaitable[Any]],
+    replay: Replay | None,
+) -> Callable[[Any, Any], Awaitable[Any]]:
+    """The service callback of :func:`threaded` and :func:`stepped`: ``run`` guarded, behind ``replay``."""
+
+    async def guarded_run(request: Any, response: Any) -> Any:
+        try:
+            return await run(request, response)
         except Exception as exc:
             return _internal_error(node, handler, response, exc)
 
     async def callback(request: Any, response: Any) -> Any:
         if replay is None or not request.call_id:
-            return await run(request, response)
+            return await guarded_run(request, response)
         call_id = str(request.call_id)
         answer = replay.begin(call_id, response)
         if answer is not None:
             return answer
-        answer = await run(request, response)
+        answer = await guarded_run(request, response)
         replay.end(call_id, answer)
         return answer
 
