@@ -97,3 +97,37 @@ def test_non_atomic_set_refuses_only_the_bad_one(graph: InProcessGraph) -> None:
     node = graph.node(ControllerNode)
     assert node.controller.kp == 1e7 and node.controller.fi_hz == load_scenario("wafer_stage").controller.fi_hz
     assert node.version == 2
+
+
+def test_a_set_whose_answer_is_lost_is_known_applied_from_the_realisation(graph: InProcessGraph) -> None:
+    """As DDS lost experiment answers for seconds (ift_ros.ros.runtime.serve): the tuner's set cannot be sent
+    again, and it need not be: the realisation shows it. A refusal still comes as the answer."""
+    from rclpy.callback_groups import ReentrantCallbackGroup
+
+    from ift_ros.ros.errors import ControllerRefusedError
+    from ift_ros.ros.nodes.ros_executor import RosExecutor
+
+    node = graph.node(ControllerNode)
+    srv = next(s for s in node.services if s.srv_name.endswith("/set_parameters_atomically"))
+    send = srv.send_response
+    dropped: list[Any] = []
+
+    def lossy(response: Any, header: Any) -> None:
+        if response.result.successful:
+            dropped.append(response)
+            return
+        send(response, header)
+
+    srv.send_response = lossy  # type: ignore[method-assign]
+    sc = load_scenario("wafer_stage")
+    ex = RosExecutor(graph.client, sc.trajectory, caller=graph.caller, callback_group=ReentrantCallbackGroup())
+    p0 = ex.current_controller()
+    assert ex.version == 1
+    ex.apply_controller(p0.with_feedback([1.1 * p0.kp, p0.fd_hz, p0.fi_hz]))
+    assert len(dropped) == 1 and ex.version == 2 and node.version == 2
+    from rclpy.parameter import Parameter
+
+    assert node.set_parameters([Parameter(params.CAMPAIGN_ID, value="another")])[0].successful  # a campaign owns it
+    with pytest.raises(ControllerRefusedError, match="belongs to campaign another"):
+        ex.apply_controller(p0)
+    assert node.version == 2

@@ -35,6 +35,10 @@ from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
 from ift_ros.ros.runtime import LATCHED, Caller, Peer
 
+SET_ANSWER_POLL_S = 0.25
+"""While a parameter set's answer has not come, how often the controller's realisation is looked at, s (the answer
+normally comes milliseconds after the realisation)."""
+
 IFT_SIGNALS = ("t_s", "e_m", "y_m")
 """What the feedback update reads of an IFT triple (:func:`~ift_ros.core.ift.feedback_update`): the time for its
 window, experiment I's error, experiments II and III's output."""
@@ -170,11 +174,27 @@ class RosExecutor:
             msgs.append(Parameter(params.CAMPAIGN_ID, value=self.campaign_id).to_parameter_msg())
         req = SetParametersAtomically.Request(parameters=msgs)
         t0 = time.monotonic()
-        result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
+
+        def shown(v: int, p: ControllerParams) -> bool:
+            return v > before and p == params_
+
+        call = self.caller.send(self._set, req, self.apply_timeout_s, peer=self.controller)
+        # The set cannot be sent again (a repeat arriving after a later set would undo it), and DDS here has lost
+        # answers for seconds (see ift_ros.ros.runtime.serve): the realisation the controller publishes before it
+        # answers shows the set as well, so either ends the wait.
+        while not self.caller.wait(call, SET_ANSWER_POLL_S):
+            if self._latest is not None and shown(*self._latest):
+                self.caller.abandon(call)
+                self._node.get_logger().warning(
+                    f"the controller's answer to set v{self._latest[0]} did not come; its realisation shows the set"
+                )
+                self.version = self._latest[0]
+                return
+        result = self.caller.result(call).result
         if not result.successful:
             raise ControllerRefusedError(f"the controller refused the parameters: {result.reason}")
         left = max(self.apply_timeout_s - (time.monotonic() - t0), 0.0)
-        version, _ = self._wait_latest(lambda v, p: v > before and p == params_, left, "the new controller")
+        version, _ = self._wait_latest(shown, left, "the new controller")
         self.version = version
 
     # -- experiments ----------------------------------------------------------------------------------------
