@@ -223,14 +223,22 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "owner": "string",
             "expect_topics": "sequence<string>",
             "expect_nodes": "sequence<string>",
+            "call_id": "string",
         },
-        {"success": "boolean", "message": "string", "bag_path": "string", "unmatched": "sequence<string>"},
-    ),
-    "StopBag": (
-        {"expect_topics": "sequence<string>", "expect_counts": "sequence<uint64>"},
         {
             "success": "boolean",
             "message": "string",
+            "pending": "boolean",
+            "bag_path": "string",
+            "unmatched": "sequence<string>",
+        },
+    ),
+    "StopBag": (
+        {"expect_topics": "sequence<string>", "expect_counts": "sequence<uint64>", "call_id": "string"},
+        {
+            "success": "boolean",
+            "message": "string",
+            "pending": "boolean",
             "bag_path": "string",
             "topics": "sequence<string>",
             "message_counts": "sequence<uint64>",

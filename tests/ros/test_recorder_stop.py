@@ -188,3 +188,22 @@ def test_a_malformed_expectation_is_refused_and_opens_nothing(
     ans = g.call(StartBag, "/recorder/start", req)
     assert not ans.success and says in ans.message, ans.message
     assert g.node(RecorderNode)._writer is None
+
+
+def test_a_repeated_start_or_stop_runs_once(recorder: tuple[InProcessGraph, object]) -> None:
+    """The tuner sends a start or stop again while its answer is late (DDS here lost answers for seconds): a repeat
+    of the same ``call_id`` gets the first answer, it opens or closes nothing more."""
+    g, pub = recorder
+    start = StartBag.Request(name="once", call_id="start-1")
+    first = g.call(StartBag, "/recorder/start", start)
+    again = g.call(StartBag, "/recorder/start", start)
+    assert first.success and not again.pending and again.bag_path == first.bag_path and again.success
+    pub.publish(String(data="in the bag"))  # type: ignore[attr-defined]
+    stop = StopBag.Request(expect_topics=["/probe"], expect_counts=[1], call_id="stop-1")
+    closed = g.call(StopBag, "/recorder/stop", stop)
+    repeat = g.call(StopBag, "/recorder/stop", stop)
+    assert closed.success and closed.complete, closed.message
+    assert repeat.success and repeat.bag_path == closed.bag_path and repeat.total_messages == closed.total_messages
+    other = g.call(StopBag, "/recorder/stop", StopBag.Request(call_id="stop-2"))  # a new call runs: no bag is open
+    assert not other.success
+    assert [p.name for p in Path(first.bag_path).parent.iterdir()] == ["once"]

@@ -34,7 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
-from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
+from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, Replay, announce_alive, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 MATCH_SETTLE_S = 0.5
@@ -123,8 +123,13 @@ class RecorderNode(Node):
         self._group = group
         self.add_on_set_parameters_callback(self._on_set)
         # threaded: opening waits for subscriptions to match, which needs the executor to keep spinning
-        self.create_service(StartBag, "/recorder/start", threaded(self, self._on_start), callback_group=group)
-        self.create_service(StopBag, "/recorder/stop", threaded(self, self._on_stop), callback_group=group)
+        # a start or stop is run once per call_id: the tuner sends it again while its answer is late (see Replay)
+        self.create_service(
+            StartBag, "/recorder/start", threaded(self, self._on_start, replay=Replay(self)), callback_group=group
+        )
+        self.create_service(
+            StopBag, "/recorder/stop", threaded(self, self._on_stop, replay=Replay(self)), callback_group=group
+        )
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
         self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()

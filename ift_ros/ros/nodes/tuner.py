@@ -456,7 +456,7 @@ class TunerNode(Node):
                 expect_topics=[t for t, _ in expect],
                 expect_nodes=[n for _, n in expect],
             )
-            ans = self._caller.call(self._bag_start, request, timeout, peer=self._recorder)
+            ans = self._caller.call(self._bag_start, request, timeout, peer=self._recorder, resend=True)
         except GraphError as exc:
             self.get_logger().warning(f"recorder did not start a bag: {exc}; this campaign is not recorded")
             return ""
@@ -484,7 +484,7 @@ class TunerNode(Node):
                     "which died during the campaign (what it had not delivered is lost)"
                 )
             request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))
-            ans = self._caller.call(self._bag_stop, request, timeout, peer=self._recorder)
+            ans = self._caller.call(self._bag_stop, request, timeout, peer=self._recorder, resend=True)
         except GraphError as exc:
             resp.message += f"; bag {bag} not closed: {exc} {repair}"
             self.get_logger().warning(f"bag {bag} not closed: {exc}")
