@@ -35,7 +35,6 @@ from rclpy.node import Node
 
 from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, excitation
 from ift_ros.core.lti import FloatArray
-from ift_ros.core.trace import Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
@@ -150,37 +149,6 @@ class OrchestratorNode(Node):
         return float(self.get_parameter("timeout_s").value)
 
     # -- the stage ------------------------------------------------------------------------------------------
-    def stage_experiment(
-        self,
-        *,
-        experiment_id: int,
-        kind: str,
-        u_aux_m: FloatArray | None = None,
-        duration_s: float = 0.0,
-        reference: bool = True,
-        controller_version: int = 0,
-        signals: tuple[str, ...] = (),
-    ) -> tuple[Trace | None, RunExperiment.Response]:
-        """Run one experiment on the stage; returns the trace (None when only ``signals`` were asked for: read
-        them from the response) and the stage's response.
-
-        Raises
-        ------
-        ExperimentAbortedError
-            When the stage refuses or aborts the experiment (its message says why) or does not answer.
-        """
-        call = self._send_stage(
-            experiment_id=experiment_id,
-            kind=kind,
-            u_aux_m=u_aux_m,
-            duration_s=duration_s,
-            reference=reference,
-            controller_version=controller_version,
-            signals=signals,
-        )
-        resp = self._stage_answer(call)
-        return (None if signals else convert.trace_from_msg(resp.trace)), resp
-
     def _send_stage(
         self,
         *,
@@ -192,8 +160,14 @@ class OrchestratorNode(Node):
         controller_version: int = 0,
         signals: tuple[str, ...] = (),
     ) -> PendingCall:
-        """Send one experiment's request to the stage (arguments of :meth:`stage_experiment`); its answer is
-        :meth:`_stage_answer`'s."""
+        """Send one experiment's request to the stage (``signals``: the trace signals to answer with, ``()``
+        every one); its answer is :meth:`_stage_answer`'s.
+
+        Raises
+        ------
+        ExperimentAbortedError
+            When the stage is gone and not back in time, or its service is not discovered.
+        """
         req = RunExperiment.Request(
             experiment_id=experiment_id,
             kind=kind,
@@ -329,7 +303,7 @@ class OrchestratorNode(Node):
         )
         # only what the estimate uses comes back (4.8 of 16 MB; the excitation is ours): the stage still
         # publishes the whole trace on /stage/trace for a recorder
-        _, resp = self.stage_experiment(
+        call = self._send_stage(
             experiment_id=experiment_id,
             kind="frf",
             u_aux_m=d,
@@ -338,6 +312,7 @@ class OrchestratorNode(Node):
             controller_version=controller_version,
             signals=FRF_SIGNALS,
         )
+        resp = self._stage_answer(call)
         if published is not None:
             convert.add_published(published, resp)
         try:
