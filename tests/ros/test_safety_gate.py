@@ -97,13 +97,15 @@ def _bad_frf(good: Frf, kind: str) -> Frf:
 def test_a_malformed_frf_is_ignored_and_the_last_good_one_kept(graph: InProcessGraph, kind: str) -> None:
     good = _identify(graph)
     node = graph.node(ControllerNode)
-    pub = graph.client.create_publisher(Frf, "orchestrator/frf", LATCHED)
+    # on the caller's node, which only this thread spins: destroying an entity of a node another thread spins
+    # can end that thread's executor (rclpy raises InvalidHandle while it builds its wait set; seen under load)
+    pub = graph.caller.node.create_publisher(Frf, "orchestrator/frf", LATCHED)
     try:
         assert wait_until(lambda: pub.get_subscription_count() >= 1, 5.0)
         pub.publish(_bad_frf(good, kind))
         assert wait_until(lambda: node.frf_ignored == 1, 5.0)  # it arrived and was ignored (a warning in the log)
     finally:
-        graph.client.destroy_publisher(pub)
+        graph.caller.node.destroy_publisher(pub)
     assert node.frf is not None and node.frf.experiment_id == 1
     assert not set_param(graph, "controller", "kp", KP_BEYOND_BOUND).successful  # still judged on the good FRF
     assert set_param(graph, "controller", "kp", 9e6).successful  # the node is alive and serving
