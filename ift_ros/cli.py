@@ -34,6 +34,8 @@ def cmd_tune(a: argparse.Namespace) -> int:
     from ift_ros.ros.tools.client import set_discovery
 
     set_discovery(a.discovery)
+    if a.static_peers:
+        os.environ["ROS_STATIC_PEERS"] = a.static_peers
     from ift_ros.ros import convert
     from ift_ros.ros.errors import GraphError
     from ift_ros.ros.tools.client import GraphClient, tune_request
@@ -57,7 +59,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
     cancelled_here = False
     try:
-        with GraphClient(domain_id=a.domain_id) as client:
+        with GraphClient(domain_id=a.domain_id, namespace=a.namespace) as client:
             goal = client.send_campaign(req, on_feedback=on_progress, discovery_timeout_s=a.wait)
             try:
                 resp, cancelled_here = _wait_for(goal, a.timeout, bar)
@@ -155,6 +157,8 @@ def _tune_parser(sub: Any) -> None:
         "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), help="ROS_DOMAIN_ID"
     )
     p.add_argument("--discovery", default="LOCALHOST", type=str.upper, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
+    p.add_argument("--namespace", default="", metavar="NS", help="the graph's namespace (launch.py --namespace)")
+    p.add_argument("--static-peers", default="", metavar="HOSTS", help="ROS_STATIC_PEERS (';'-separated hosts)")
     p.add_argument("--timeout", type=float, default=3600.0, help="bound of the whole campaign, s (default 3600)")
     p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/campaign, s (default 30)")
     p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")

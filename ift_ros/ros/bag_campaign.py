@@ -26,11 +26,14 @@ from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import CampaignResult
 from ift_ros.errors import BagError
 from ift_ros.ros import convert
+from ift_ros.ros.names import namespace_of, qualified
 
 CAMPAIGN_TOPIC = "/tuner/campaign"
 PROGRESS_TOPIC = "/tuner/progress"
 TRACE_TOPIC = "/stage/trace"
 FRF_TOPIC = "/orchestrator/frf"
+"""The topics a campaign is read from, in a graph without a namespace; a namespaced graph's are under it
+(``/x/tuner/campaign``; :func:`bag_namespace`)."""
 FINAL_STATES = ("done", "failed", "cancelled")
 """How a campaign's last ``/tuner/progress`` message says it ended."""
 
@@ -70,6 +73,22 @@ def _decode(scan: BagScan, topic: str, cls: Any) -> list[Any]:
     return [deserialize_message(m.data, cls) for m in scan.on(topic)]
 
 
+def bag_namespace(scan: BagScan) -> str:
+    """The namespace of the graph whose campaign the bag holds (``"/"``: none), from where its campaign record
+    (``tuner/campaign``) is; ``"/"`` when there is none (the caller says it is not a campaign bag).
+
+    Raises
+    ------
+    BagError
+        If the bag holds the campaign records of several namespaces (a recorder without a namespace records
+        every graph of its domain): which campaign is meant is not known.
+    """
+    found = sorted({ns for t in scan.topics if (ns := namespace_of(t)) and t == qualified(ns, CAMPAIGN_TOPIC)})
+    if len(found) > 1:
+        raise BagError(f"{scan.path}: campaign records of several graphs ({', '.join(found)}): which one is not known")
+    return found[0] if found else "/"
+
+
 def load_campaign(bag: Path) -> RecordedCampaign:
     """Read a campaign bag.
 
@@ -79,21 +98,24 @@ def load_campaign(bag: Path) -> RecordedCampaign:
         If the bag lacks the campaign record (``/tuner/campaign``), i.e. it is not a campaign bag.
     """
     scan = scan_bag(bag)
-    infos = _decode(scan, CAMPAIGN_TOPIC, msg.CampaignInfo)
+    ns = bag_namespace(scan)
+    infos = _decode(scan, qualified(ns, CAMPAIGN_TOPIC), msg.CampaignInfo)
     if not infos:
         raise BagError(f"{bag}: no {CAMPAIGN_TOPIC} message: not a campaign bag (topics: {sorted(scan.topics)})")
     info = infos[-1]  # a latched record of an earlier campaign may precede this one's
     settings = campaign_from_dict(from_yaml(info.settings_yaml))
     trajectory = trajectory_from_dict(from_yaml(info.trajectory_yaml))
     traces = {}
-    for m in _decode(scan, TRACE_TOPIC, msg.Trace):
+    for m in _decode(scan, qualified(ns, TRACE_TOPIC), msg.Trace):
         tr = convert.trace_from_msg(m)
         traces[tr.experiment_id] = tr
     ts = next(iter(traces.values())).ts_s if traces else 1e-4
     initial = convert.params_from_msg(info.initial, ts_s=ts)
-    frfs = _decode(scan, FRF_TOPIC, msg.Frf)
+    frfs = _decode(scan, qualified(ns, FRF_TOPIC), msg.Frf)
     frf = convert.frf_from_msg(frfs[-1]) if frfs else None
-    progress = [p for p in _decode(scan, PROGRESS_TOPIC, msg.TuningProgress) if p.campaign_id == info.campaign_id]
+    progress = [
+        p for p in _decode(scan, qualified(ns, PROGRESS_TOPIC), msg.TuningProgress) if p.campaign_id == info.campaign_id
+    ]
     records = [p.record for p in progress if p.state == "running"]
     final = next((p for p in reversed(progress) if p.state in FINAL_STATES), None)
     return RecordedCampaign(

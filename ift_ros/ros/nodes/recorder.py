@@ -1,7 +1,9 @@
 """The ``/recorder`` node: records every topic of the graph into rosbag2-layout MCAP bags, one bag per campaign.
 
 It discovers topics continuously and subscribes to each with ``raw=True``, so messages arrive as the CDR bytes
-DDS delivered and are written without being decoded (:class:`~ift_ros.bag.writer.BagWriter`). Subscriptions copy
+DDS delivered and are written without being decoded (:class:`~ift_ros.bag.writer.BagWriter`). A recorder under a
+namespace (``/x/recorder``, see :mod:`ift_ros.ros.names`) records only the topics under it, so two graphs on one
+domain each get bags of their own graph. Subscriptions copy
 their publishers' reliability and durability; the last message of every latched (transient-local) topic is
 kept, so a bag opened later still starts with the controller, its realisation and the FRF in force.
 
@@ -34,6 +36,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
+from ift_ros.ros.names import GRAPH_NODES, qualified, under
 from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
 
 COMPRESSIONS = ("zstd", "lz4", "none")
@@ -42,11 +45,13 @@ MATCH_SETTLE_S = 0.5
 must have caught up too, and the recorder cannot see it."""
 DISCOVER_WAITING_S = 0.05
 """While a bag waits to open, the graph is searched for new topics this often (s)."""
-NOT_RECORDED = (
-    "/rosout",
-    *(f"/{n}/{ALIVE_TOPIC}" for n in ("stage", "controller", "orchestrator", "tuner", "recorder")),
-)
-"""Default ``exclude``: the log, and the nodes' ``~/alive`` heartbeats."""
+
+
+def not_recorded(namespace: str) -> list[str]:
+    """Default ``exclude`` of the recorder in ``namespace``: the log, and its graph's ``~/alive`` heartbeats."""
+    return ["/rosout", *(qualified(namespace, f"{n}/{ALIVE_TOPIC}") for n in GRAPH_NODES)]
+
+
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 _REPO = Path(__file__).resolve().parents[2]
 DEFAULT_BAGS_DIR = _REPO / "bags" if (_REPO / "pyproject.toml").is_file() else Path.cwd() / "bags"
@@ -93,7 +98,7 @@ class RecorderNode(Node):
         self.declare_parameter("discovery_period_s", 0.2)
         self.declare_parameter("flush_interval_s", 0.5)
         self.declare_parameter("queue_size", 10000)
-        self.declare_parameter("exclude", list(NOT_RECORDED))
+        self.declare_parameter("exclude", not_recorded(self.get_namespace()))
         self.declare_parameter("quiet_s", 0.3)
         self.declare_parameter("quiet_timeout_s", 5.0)
         self.declare_parameter("match_timeout_s", 3.0)
@@ -123,8 +128,8 @@ class RecorderNode(Node):
         self._group = group
         self.add_on_set_parameters_callback(self._on_set)
         # threaded: opening waits for subscriptions to match, which needs the executor to keep spinning
-        self.create_service(StartBag, "/recorder/start", threaded(self, self._on_start), callback_group=group)
-        self.create_service(StopBag, "/recorder/stop", threaded(self, self._on_stop), callback_group=group)
+        self.create_service(StartBag, "~/start", threaded(self, self._on_start), callback_group=group)
+        self.create_service(StopBag, "~/stop", threaded(self, self._on_stop), callback_group=group)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
         self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()
@@ -207,8 +212,11 @@ class RecorderNode(Node):
 
     def _discover_locked(self) -> None:
         exclude = set(self.get_parameter("exclude").value or [])
+        namespace = self.get_namespace()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in exclude or len(types) != 1 or _hidden(topic):
+                continue
+            if not under(namespace, topic):  # another graph's (a namespaced recorder records its graph only)
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:

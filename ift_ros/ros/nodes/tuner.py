@@ -49,6 +49,7 @@ from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.campaign_action import CampaignAction
 from ift_ros.ros.nodes.ros_executor import RosExecutor
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
@@ -78,13 +79,14 @@ CAMPAIGN_TOPICS = {
 """What each node publishes during a campaign (topics relative to the node), besides ``/parameter_events``."""
 
 
-def bag_publishers(nodes: Sequence[str]) -> list[tuple[str, str]]:
+def bag_publishers(nodes: Sequence[str], parameter_events: str = "/parameter_events") -> list[tuple[str, str]]:
     """The ``(topic, node)`` publishers a campaign's bag must hold from its first message on: each node's
-    :data:`CAMPAIGN_TOPICS` and its ``/parameter_events``. ``nodes`` are full names (``/stage``)."""
+    :data:`CAMPAIGN_TOPICS` and its parameter events (``parameter_events``: ``/NS/parameter_events`` in a
+    namespaced graph, see :mod:`ift_ros.ros.names`). ``nodes`` are full names (``/stage``, ``/x/stage``)."""
     return [
         (topic, node)
         for node in nodes
-        for topic in (*(f"{node}/{t}" for t in CAMPAIGN_TOPICS[node.rsplit("/", 1)[-1]]), "/parameter_events")
+        for topic in (*(f"{node}/{t}" for t in CAMPAIGN_TOPICS[node.rsplit("/", 1)[-1]]), parameter_events)
     ]
 
 
@@ -111,10 +113,11 @@ def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experi
     )
 
 
-def expectations_without(published: dict[str, int], nodes: set[str]) -> dict[str, int]:
-    """What a bag must hold (topic -> messages) less the topics of ``nodes`` (``/<node>/...``): a node that died
-    took with it what it had published and not yet delivered, so a bag waiting for it would only time out."""
-    return {t: n for t, n in published.items() if t.split("/")[1] not in nodes}
+def expectations_without(published: dict[str, int], nodes: set[str], namespace: str = "/") -> dict[str, int]:
+    """What a bag must hold (topic -> messages) less the topics of ``nodes`` (``<namespace>/<node>/...``): a node
+    that died took with it what it had published and not yet delivered, so a bag waiting for it would only time
+    out."""
+    return {t: n for t, n in published.items() if not any(t.startswith(qualified(namespace, f"{d}/")) for d in nodes)}
 
 
 def with_rho(params: ControllerParams, mode: str, rho: Sequence[float]) -> ControllerParams:
@@ -194,15 +197,18 @@ class TunerNode(Node):
         )
         self._progress = self.create_publisher(TuningProgress, "~/progress", STREAM)
         self._info = self.create_publisher(CampaignInfo, "~/campaign", LATCHED)
-        self._bag_start = self._caller.client(StartBag, "/recorder/start")
-        self._bag_stop = self._caller.client(StopBag, "/recorder/stop")
+        self._bag_start = self._caller.client(StartBag, "recorder/start")  # the recorder of this graph's namespace
+        self._bag_stop = self._caller.client(StopBag, "recorder/stop")
         self._recorder = Peer(self, "recorder", callback_group=group)
         self._instances: dict[str, tuple[Peer, str]] = {}  # publishing nodes' instances when the campaign began
         self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
         self._feedback: Callable[[TuningProgress], None] | None = None  # the action goal's, while one runs
         self._state = ""  # how the campaign last run ended: done, failed, cancelled
         self._foreign: list[str] = []  # /controller changes others made during the campaign
-        self._caller.subscription(ParameterEvent, "/parameter_events", self._on_parameter_event, STREAM)
+        # /parameter_events as this node's own events are remapped (/NS/parameter_events in a namespaced graph)
+        self._parameter_events = self.resolve_topic_name("/parameter_events")
+        self._controller_name = qualified(self.get_namespace(), "controller")
+        self._caller.subscription(ParameterEvent, self._parameter_events, self._on_parameter_event, STREAM)
         self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
@@ -342,7 +348,7 @@ class TunerNode(Node):
 
     def _on_parameter_event(self, m: ParameterEvent) -> None:
         """Note a change of /controller's parameters that is not this campaign's (its sets name campaign.id)."""
-        if m.node != "/controller" or not self.executor_adapter.campaign_id:
+        if m.node != self._controller_name or not self.executor_adapter.campaign_id:
             return
         changed = [*m.new_parameters, *m.changed_parameters]
         names = {p.name for p in changed}
@@ -448,8 +454,8 @@ class TunerNode(Node):
             return ""
         try:
             ex = self.executor_adapter
-            nodes = [f"/{p.name}" for p in (ex.stage, ex.controller, ex.orchestrator)]
-            expect = bag_publishers([*nodes, self.get_fully_qualified_name()])
+            nodes = [qualified(self.get_namespace(), p.name) for p in (ex.stage, ex.controller, ex.orchestrator)]
+            expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
             request = StartBag.Request(
                 name=campaign_id,
                 owner=self.get_fully_qualified_name(),
@@ -477,10 +483,11 @@ class TunerNode(Node):
         try:
             timeout = float(self.get_parameter("recorder_timeout_s").value)
             died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
-            expected = expectations_without(self.executor_adapter.published, died)
+            expected = expectations_without(self.executor_adapter.published, died, self.get_namespace())
             if died:
+                names = ", ".join(qualified(self.get_namespace(), n) for n in sorted(died))
                 resp.message += (
-                    f"; the bag was not made to wait for what {', '.join(f'/{n}' for n in sorted(died))} published, "
+                    f"; the bag was not made to wait for what {names} published, "
                     "which died during the campaign (what it had not delivered is lost)"
                 )
             request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))

@@ -24,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
 
@@ -75,16 +76,27 @@ class GraphClient:
         ``ROS_DOMAIN_ID`` of the graph; default the environment's (0 if unset).
     node_name : str, optional
         Default ``ift_ros_client_<pid>``.
+    namespace : str, optional
+        The graph's namespace (``launch.py --namespace``): relative names (``tuner/tune``, ``controller``) resolve
+        under it. Default none.
+
+    Raises
+    ------
+    InvalidParameterError
+        For a namespace ROS refuses (:func:`~ift_ros.ros.names.normalize_namespace`).
     """
 
-    def __init__(self, *, domain_id: int | None = None, node_name: str | None = None) -> None:
+    def __init__(self, *, domain_id: int | None = None, node_name: str | None = None, namespace: str = "") -> None:
         if domain_id is None:
             domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
         self.domain_id = domain_id
+        self.namespace = normalize_namespace(namespace)  # before anything is made: bad input changes nothing
         self.context = Context()
         # no rclpy signal handlers: Ctrl-C is a KeyboardInterrupt in the caller, whose ``with`` cleans up
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(node_name or f"ift_ros_client_{os.getpid()}", context=self.context)
+        self.node = rclpy.create_node(
+            node_name or f"ift_ros_client_{os.getpid()}", namespace=self.namespace, context=self.context
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients: dict[tuple[Any, str], Any] = {}
@@ -140,7 +152,9 @@ class GraphClient:
         if client is None:
             client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
         if not self.spin_until(client.service_is_ready, discovery_timeout_s):
-            raise GraphError(f"service {name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s")
+            raise GraphError(
+                f"service {client.srv_name} not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
+            )
         return self._caller.call(client, request, timeout_s, peer=peer, discovery_timeout_s=0.0)
 
     def tune(
@@ -204,7 +218,8 @@ class GraphClient:
             action = self._actions["tuner/campaign"] = ActionClient(self.node, TuneAction, "tuner/campaign")
         if not self.spin_until(action.server_is_ready, discovery_timeout_s):
             raise GraphError(
-                f"action /tuner/campaign not found on domain {self.domain_id} within {discovery_timeout_s:g} s"
+                f"action {qualified(self.namespace, 'tuner/campaign')} not found on domain {self.domain_id} "
+                f"within {discovery_timeout_s:g} s"
             )
 
         def feedback(m: Any) -> None:
@@ -218,7 +233,9 @@ class GraphClient:
         watch = PeerWatch(tuner)
         sent = action.send_goal_async(goal, feedback_callback=feedback)
         if not self.spin_until(sent.done, timeout_s):
-            raise GraphError(f"/tuner/campaign did not answer the goal within {timeout_s:g} s")
+            raise GraphError(
+                f"{qualified(self.namespace, 'tuner/campaign')} did not answer the goal within {timeout_s:g} s"
+            )
         handle = sent.result()
         if not handle.accepted:
             tuner.destroy(self.node)

@@ -29,9 +29,10 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from ift_ros import ros_env
+from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualified
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
 
@@ -39,21 +40,30 @@ NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
 RECORDER = "recorder"
 """The recorder node, started unless ``record=False``."""
-RECORDER_SERVICES = ("/recorder/start", "/recorder/stop")
 
-SERVICES = (
-    "/stage/run_experiment",
-    "/stage/reset",
-    "/controller/set_parameters_atomically",
-    "/controller/get_parameters",
-    "/orchestrator/run_experiment",
-    "/orchestrator/run_ift_triple",
-    "/orchestrator/identify_frf",
-    "/tuner/tune",
-)
-"""What must be visible before the graph counts as ready."""
+NODE_SERVICES = {
+    "stage": ("stage/run_experiment", "stage/reset"),
+    "controller": ("controller/set_parameters_atomically", "controller/get_parameters"),
+    "orchestrator": ("orchestrator/run_experiment", "orchestrator/run_ift_triple", "orchestrator/identify_frf"),
+    "tuner": ("tuner/tune",),
+    RECORDER: ("recorder/start", "recorder/stop"),
+}
+"""Each node's services (relative to the graph's namespace) that must be visible before it counts as up."""
+
+NEEDS = {
+    "stage": ("controller",),
+    "controller": (),
+    "orchestrator": ("stage",),
+    "tuner": ("orchestrator", "controller", "stage", RECORDER),
+    RECORDER: (),
+}
+"""Whom each node calls or listens to (the stage runs the controller's realisation; the tuner records through the
+recorder): a launcher that starts only some nodes (``--nodes``) names those of them started elsewhere."""
 
 READY_LINE = "graph ready in"
+PEERS_LINE = "peers up:"
+PEER_REPORT_S = 5.0
+"""While peers are missing, the launcher names them this often, s."""
 
 
 @dataclass
@@ -91,6 +101,12 @@ class LaunchOptions:
         Children restarted when they die on their own (names from :data:`NODES`, ``recorder``, or ``graph``).
     max_restarts : int
         Restarts per child before the launcher gives up on it.
+    namespace : str
+        Start the graph under this namespace (``/NS/stage`` ... ``/NS/recorder``, every topic and service under
+        it; see :mod:`ift_ros.ros.names`); "" = none, as always.
+    nodes : tuple of str
+        Start only these nodes (from :data:`NODES` and ``recorder``; empty = all): each host of a graph spread over
+        several starts its part. The others it needs (:data:`NEEDS`) are its peers, named while missing.
     """
 
     scenario: str = "wafer_stage"
@@ -108,6 +124,8 @@ class LaunchOptions:
     params_files: tuple[str, ...] = ()
     restart: tuple[str, ...] = (RECORDER,)
     max_restarts: int = 3
+    namespace: str = ""
+    nodes: tuple[str, ...] = ()
 
 
 class Launcher:
@@ -132,6 +150,16 @@ class Launcher:
             raise ValueError(f"restart {unknown}: must be among {(*NODES, RECORDER, 'graph')}")
         if options.max_restarts < 0:
             raise ValueError(f"max_restarts {options.max_restarts}: must be >= 0")
+        self.namespace = normalize_namespace(options.namespace)  # raises InvalidParameterError, a ValueError
+        bad = [n for n in options.nodes if n not in (*NODES, RECORDER)]
+        if bad:
+            raise ValueError(f"nodes {bad}: must be among {(*NODES, RECORDER)}")
+        if len(set(options.nodes)) != len(options.nodes):
+            raise ValueError(f"nodes {list(options.nodes)}: each node once")
+        if options.nodes and options.single_process:
+            raise ValueError("nodes: a chosen subset runs as processes; single_process starts the whole graph")
+        if RECORDER in options.nodes and not options.record:
+            raise ValueError("nodes: recorder chosen, but record is off (--no-record)")
         self.options = options
         self.out = out or sys.stdout
         self.children: dict[str, subprocess.Popen[bytes]] = {}
@@ -143,6 +171,10 @@ class Launcher:
         self._given_up: set[str] = set()
         self._stopping = False
         self._t_start = time.monotonic()
+        self._probe_node: Any = None
+        self._peers_missing: list[str] = []
+        self._peers_checked = False
+        self._peers_told = 0.0
 
     # -- output ---------------------------------------------------------------------------------------------
     def say(self, line: str, prefix: str = "launch") -> None:
@@ -192,15 +224,30 @@ class Launcher:
             *o.ros_args,
             *(x for f in o.params_files for x in ("--params-file", str(Path(f).resolve()))),
         ]
+        ros += namespace_arguments(self.namespace)
         if o.single_process:
             return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
-        names = (*NODES, RECORDER) if o.record else NODES
-        return {name: [sys.executable, "-m", f"ift_ros.ros.nodes.{name}", *ros] for name in names}
+        return {name: [sys.executable, "-m", f"ift_ros.ros.nodes.{name}", *ros] for name in self.nodes}
+
+    @property
+    def nodes(self) -> tuple[str, ...]:
+        """The graph nodes this launcher starts (all in one process with ``single_process``)."""
+        if self.options.nodes:
+            return tuple(n for n in (*NODES, RECORDER) if n in self.options.nodes)
+        return (*NODES, RECORDER) if self.options.record else NODES
+
+    @property
+    def peers(self) -> tuple[str, ...]:
+        """The nodes the started ones need that another launcher starts (full names, e.g. ``/x/tuner``)."""
+        needed = {p for n in self.nodes for p in NEEDS[n] if p not in self.nodes}
+        if not self.options.record:
+            needed.discard(RECORDER)
+        return tuple(qualified(self.namespace, n) for n in (*NODES, RECORDER) if n in needed)
 
     @property
     def services(self) -> tuple[str, ...]:
-        """What must be visible before the graph counts as ready."""
-        return (*SERVICES, *RECORDER_SERVICES) if self.options.record else SERVICES
+        """What must be visible before the graph counts as ready: the started nodes' services."""
+        return tuple(qualified(self.namespace, s) for n in self.nodes for s in NODE_SERVICES[n])
 
     def start(self) -> None:
         """Start every child (each in its own process group)."""
@@ -211,8 +258,14 @@ class Launcher:
         self.say(
             f"scenario {o.scenario}, loop mode {o.loop_mode}, domain {o.domain_id}, discovery {o.discovery.upper()}"
             + (f", static peers {peers}" if peers else "")
+            + (f", namespace {self.namespace}" if self.namespace != "/" else "")
             + (", single process" if o.single_process else "")
         )
+        if o.nodes:
+            self.say(
+                f"nodes {', '.join(qualified(self.namespace, n) for n in self.nodes)}; "
+                + (f"waits for peers {', '.join(self.peers)}" if self.peers else "needs no peer")
+            )
         for name, cmd in self.commands().items():
             proc = self._spawn(name, cmd, env)
             self.say(f"started {name} (pid {proc.pid})")
@@ -260,41 +313,88 @@ class Launcher:
                 return name
         return ""
 
+    def _probe(self) -> Any:
+        """The launcher's own node on the graph's domain (made once, kept until :meth:`stop`): it sees services and
+        peers."""
+        if self._probe_node is None:
+            import rclpy
+            from rclpy.context import Context
+            from rclpy.signals import SignalHandlerOptions
+
+            set_discovery(self.options.discovery)
+            if self.options.static_peers:
+                os.environ["ROS_STATIC_PEERS"] = self.options.static_peers
+            ctx = Context()
+            rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+            self._probe_node = rclpy.create_node(f"ift_ros_launch_probe_{os.getpid()}", context=ctx)
+        return self._probe_node
+
+    def _close_probe(self) -> None:
+        import rclpy
+
+        node, self._probe_node = self._probe_node, None
+        if node is not None:
+            ctx = node.context
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)
+
+    def missing_peers(self) -> list[str]:
+        """The peers (:attr:`peers`) not on the graph now, by full name."""
+        if not self.peers:
+            return []
+        seen = {qualified(ns, name) for name, ns in self._probe().get_node_names_and_namespaces()}
+        return [p for p in self.peers if p not in seen]
+
+    def check_peers(self) -> list[str]:
+        """Tell which peers came or went since the last check, and name the missing ones every
+        :data:`PEER_REPORT_S` while any is; returns the missing ones."""
+        if not self.peers:
+            return []
+        missing = self.missing_peers()
+        now = time.monotonic()
+        came = [p for p in self._peers_missing if p not in missing]
+        went = [p for p in missing if p not in self._peers_missing]
+        if self._peers_checked and came:
+            self.say(f"peer{'s' if len(came) > 1 else ''} {', '.join(came)} up")
+        if self._peers_checked and went:
+            self.say(f"peer{'s' if len(went) > 1 else ''} {', '.join(went)} gone")
+        if missing and (not self._peers_checked or went or now - self._peers_told >= PEER_REPORT_S):
+            self.say(f"waiting for peers: {', '.join(missing)} missing (started by another launcher)")
+            self._peers_told = now
+        if not missing and (self._peers_missing or not self._peers_checked):
+            self.say(f"{PEERS_LINE} {', '.join(self.peers)} ({time.monotonic() - self._t_start:.2f} s after start)")
+        self._peers_missing, self._peers_checked = missing, True
+        return missing
+
     def wait_ready(self, timeout_s: float | None = None) -> float:
-        """Wait until every service in :attr:`services` is visible on the domain; returns the time since
-        :meth:`start` (s).
+        """Wait until the started nodes' services (:attr:`services`) are visible on the domain; returns the time
+        since :meth:`start` (s). Peers started elsewhere are not waited for: they are named while missing
+        (:meth:`check_peers`).
 
         Raises
         ------
         RuntimeError
             If a child dies first or the graph is not ready in time.
         """
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
-
         t0 = time.monotonic()
         timeout = self.options.ready_timeout_s if timeout_s is None else timeout_s
-        set_discovery(self.options.discovery)
-        ctx = Context()
-        rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node(f"ift_ros_launch_probe_{os.getpid()}", context=ctx)
-        try:
-            while True:
-                seen = {name for name, _ in node.get_service_names_and_types()}
-                missing = [s for s in self.services if s not in seen]
-                if not missing:
-                    break
-                if self.dead():
-                    raise RuntimeError(f"{', '.join(self.dead())} exited during start-up")
-                if time.monotonic() - t0 > timeout:
-                    raise RuntimeError(f"graph not ready after {timeout:g} s; missing {missing}")
-                time.sleep(0.02)
-        finally:
-            node.destroy_node()
-            rclpy.shutdown(context=ctx)
+        node = self._probe()
+        while True:
+            seen = {name for name, _ in node.get_service_names_and_types()}
+            missing = [s for s in self.services if s not in seen]
+            if not missing:
+                break
+            if self.dead():
+                raise RuntimeError(f"{', '.join(self.dead())} exited during start-up")
+            if time.monotonic() - t0 > timeout:
+                raise RuntimeError(f"graph not ready after {timeout:g} s; missing {missing}")
+            time.sleep(0.02)
         self.time_to_ready_s = time.monotonic() - self._t_start
-        self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id})")
+        part = f", its part: {', '.join(self.nodes)}" if self.options.nodes else ""
+        self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id}{part})")
+        self.check_peers()
+        if not self.peers:
+            self._close_probe()
         return self.time_to_ready_s
 
     def __enter__(self) -> Launcher:
@@ -329,6 +429,7 @@ class Launcher:
         if self._stopping:
             return True
         self._stopping = True
+        self._close_probe()
         clean = True
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             self._signal_all(sig)
@@ -362,6 +463,7 @@ class Launcher:
                     self.say(f"start failed: {exc}")
                     code = 1
             while not stop.is_set() and code == 0:
+                self.check_peers()
                 fatal = self.supervise_once()
                 if fatal:
                     self.say(f"{fatal} exited unexpectedly (code {self.children[fatal].returncode})")
@@ -416,6 +518,19 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--max-restarts", type=int, default=3, help="restarts per node (default 3)")
     p.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="start /NS/stage ... /NS/recorder, every topic and service under /NS (default: none)",
+    )
+    p.add_argument(
+        "--nodes",
+        default="",
+        metavar="NODE,...",
+        help="start only these nodes (e.g. stage,controller; default all): the others are peers another launcher "
+        "starts, named while missing",
+    )
+    p.add_argument(
         "--params-file",
         action="append",
         default=[],
@@ -460,6 +575,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 params_files=tuple(a.params_file),
                 restart=tuple(n for n in (a.restart or [RECORDER]) if n != "none"),
                 max_restarts=a.max_restarts,
+                namespace=a.namespace,
+                nodes=tuple(n.strip() for n in a.nodes.split(",") if n.strip()),
             )
         )
     except ValueError as exc:

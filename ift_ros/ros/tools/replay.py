@@ -1,7 +1,10 @@
 """Replay a bag: publish its topics with their recorded timing and QoS, as serialized bytes (no decoding).
 
-``ift-ros replay BAG [--rate R] [--topics /a /b] [--start-offset S] [--loop]``. Latched topics are re-published
-transient-local, so a late subscriber still gets the last controller realisation or FRF.
+``ift-ros replay BAG [--rate R] [--topics /a /b] [--start-offset S] [--loop] [--namespace NS]``. Latched topics are
+re-published transient-local, so a late subscriber still gets the last controller realisation or FRF. Topics go
+out as recorded (a bag of the graph ``/x`` publishes ``/x/stage/trace``); ``--namespace NS`` publishes the graph's
+topics under ``NS`` instead (``/x/stage/trace`` -> ``/NS/stage/trace``; ``/`` strips the recorded namespace), to feed
+another graph or a tool that listens there.
 """
 
 from __future__ import annotations
@@ -23,13 +26,16 @@ from rclpy.utilities import try_shutdown
 
 from ift_ros.bag.reader import BagScan, scan_bag
 from ift_ros.errors import BagError, IftRosError
+from ift_ros.ros.names import namespace_of, normalize_namespace, qualified, relative_to
 
 
 @dataclass(frozen=True)
 class ReplayOptions:
     """``rate``: time scale (2 = twice as fast, 0 = as fast as possible); ``topics``: only these (empty: all);
     ``start_offset_s``: skip the first seconds of the bag; ``loop``: start over at the end (``loops`` times,
-    0 = until interrupted); ``ack_timeout_s``: at the end, how long to wait for subscribers to acknowledge."""
+    0 = until interrupted); ``ack_timeout_s``: at the end, how long to wait for subscribers to acknowledge;
+    ``namespace``: publish the graph's topics under this namespace instead of the recorded one (None: as
+    recorded)."""
 
     rate: float = 1.0
     topics: tuple[str, ...] = ()
@@ -37,8 +43,11 @@ class ReplayOptions:
     loop: bool = False
     loops: int = 0
     ack_timeout_s: float = 10.0
+    namespace: str | None = None
 
     def __post_init__(self) -> None:
+        if self.namespace is not None:
+            normalize_namespace(self.namespace)  # raises InvalidParameterError
         if not self.rate >= 0.0:
             raise BagError(f"rate={self.rate}: must be >= 0")
         if not 0.0 <= self.ack_timeout_s <= 600.0:
@@ -67,6 +76,16 @@ def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
     )
 
 
+def retarget(topic: str, namespace: str | None) -> str:
+    """Where a recorded ``topic`` is re-published: as recorded (``namespace`` None), else under ``namespace`` in
+    place of the graph namespace it was recorded in (:func:`~ift_ros.ros.names.namespace_of`); a topic of no graph
+    (``/rosout``) goes under ``namespace`` whole."""
+    if namespace is None:
+        return topic
+    recorded = namespace_of(topic)
+    return qualified(namespace, relative_to(recorded, topic) if recorded else topic)
+
+
 class ReplayNode(Node):
     """Publishes a scanned bag's messages."""
 
@@ -84,7 +103,7 @@ class ReplayNode(Node):
                 continue
             pkg, kind, name = msgtype.split("/")
             cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-            self.publishers_[topic] = self.create_publisher(cls, topic, _qos(qos))
+            self.publishers_[topic] = self.create_publisher(cls, retarget(topic, options.namespace), _qos(qos))
         self.published = 0
 
     def messages(self) -> list[tuple[int, str, bytes]]:
@@ -163,6 +182,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop", action="store_true", help="start over at the end")
     p.add_argument("--loops", type=int, default=0, help="with --loop: how many times (0 = until Ctrl-C)")
     p.add_argument(
+        "--namespace",
+        default=None,
+        metavar="NS",
+        help="publish the graph's topics under NS instead of the recorded namespace ('/': none)",
+    )
+    p.add_argument(
         "--wait-subscribers", type=float, default=2.0, help="wait up to this long for subscribers to match, s"
     )
     p.add_argument(
@@ -175,7 +200,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(ns: argparse.Namespace) -> int:
     try:
-        opts = ReplayOptions(ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops, ns.ack_timeout)
+        opts = ReplayOptions(
+            ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops, ns.ack_timeout, ns.namespace
+        )
         n = replay(ns.bag, opts, discovery_s=ns.wait_subscribers)
     except KeyboardInterrupt:
         return 130
