@@ -11,3 +11,8 @@ class GraphError(IftRosError):
 
 class ControllerRefusedError(IftRosError):
     """The controller node refused a parameter set; the message carries its reason."""
+
+
+class HostsError(IftRosError):
+    """The emulated hosts (:mod:`ift_ros.ros.tools.hosts`) could not be made: not root, no ``ip``, or the kernel
+    refused a network namespace or a veth pair."""

@@ -354,7 +354,7 @@ class Launcher:
         now = time.monotonic()
         came = [p for p in self._peers_missing if p not in missing]
         went = [p for p in missing if p not in self._peers_missing]
-        if self._peers_checked and came:
+        if self._peers_checked and came and missing:  # all up: said once below
             self.say(f"peer{'s' if len(came) > 1 else ''} {', '.join(came)} up")
         if self._peers_checked and went:
             self.say(f"peer{'s' if len(went) > 1 else ''} {', '.join(went)} gone")
