@@ -44,15 +44,16 @@ def graph_env(domain_id: int) -> dict[str, str]:
 
 
 class LaunchedGraph:
-    """``scripts/launch.py`` running as a subprocess; its output is collected line by line."""
+    """``scripts/launch.py`` running as a subprocess; its output is collected line by line. ``prefix`` runs it
+    through another command (``ip netns exec NS``, which execs the launcher: the pid stays the launcher's)."""
 
-    def __init__(self, domain_id: int, *args: str, ready_timeout_s: float = 90.0) -> None:
+    def __init__(self, domain_id: int, *args: str, ready_timeout_s: float = 90.0, prefix: Sequence[str] = ()) -> None:
         self.domain_id = domain_id
         if "--bags-dir" not in args and "--no-record" not in args:  # tests never write into the repository's bags/
             self._bags = tempfile.TemporaryDirectory(prefix="ift_ros_bags_")
             args = (*args, "--bags-dir", self._bags.name)
         self.proc = subprocess.Popen(
-            [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
+            [*prefix, sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
             env={**graph_env(domain_id), "IFT_ROS_PARENT_PID": str(os.getpid())},  # no graph outlives this run
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
@@ -133,9 +134,9 @@ class LaunchedGraph:
 
 
 @contextmanager
-def launched(domain_id: int, *args: str) -> Iterator[LaunchedGraph]:
+def launched(domain_id: int, *args: str, prefix: Sequence[str] = ()) -> Iterator[LaunchedGraph]:
     """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind."""
-    g = LaunchedGraph(domain_id, *args)
+    g = LaunchedGraph(domain_id, *args, prefix=prefix)
     try:
         yield g
     finally:
@@ -154,11 +155,15 @@ def launched(domain_id: int, *args: str) -> Iterator[LaunchedGraph]:
         assert code == 0, f"launcher exit code {code}:\n" + "\n".join(g.lines[-30:])
 
 
-def cli_tune(domain_id: int, *args: str, timeout_s: float = 300.0, tmp: Path) -> tuple[int, dict[str, Any], str]:
-    """``ift-ros tune --json`` as a separate client process; returns (exit code, result, output)."""
+def cli_tune(
+    domain_id: int, *args: str, timeout_s: float = 300.0, tmp: Path, prefix: Sequence[str] = ()
+) -> tuple[int, dict[str, Any], str]:
+    """``ift-ros tune --json`` as a separate client process (through ``prefix``, e.g. ``ip netns exec NS``);
+    returns (exit code, result, output)."""
     out = tmp / f"tune-{time.monotonic_ns()}.json"
+    cli = [sys.executable, "-m", "ift_ros.cli", "tune", "--domain-id", str(domain_id), "--json", str(out)]
     proc = subprocess.run(
-        [sys.executable, "-m", "ift_ros.cli", "tune", "--domain-id", str(domain_id), "--json", str(out), *args],
+        [*prefix, *cli, *args],
         env=graph_env(domain_id),
         capture_output=True,
         text=True,

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
+from ift_ros_msgs.msg import TuningProgress  # noqa: E402
 from rcl_interfaces.srv import GetParameters  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
@@ -25,8 +27,9 @@ from ift_ros.core.campaign import run_campaign  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros.bag_campaign import retune  # noqa: E402
 from ift_ros.ros.names import GRAPH_NODES  # noqa: E402
+from ift_ros.ros.runtime import STREAM  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
-from tests.ros.graphs import launched, start_cli_tune  # noqa: E402
+from tests.ros.graphs import graph_env, launched, start_cli_tune  # noqa: E402
 
 CAMPAIGNS = {
     "x": ("wafer_stage", "feedback", 6),
@@ -52,9 +55,10 @@ def _history(res: dict[str, Any]) -> np.ndarray:
 
 def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_path: Path) -> None:
     (sx, mx, nx), (sy, my, ny) = CAMPAIGNS["x"], CAMPAIGNS["y"]
+    replay_args = ["--rate", "0", "--namespace", "z", "--topics", "/x/tuner/progress", "--wait-subscribers", "10"]
     with (
         launched(domain_id, "--namespace", "x", "--scenario", sx, *PACE) as gx,
-        launched(domain_id, "--namespace", "/y", "--scenario", sy, "--single-process", *PACE) as gy,
+        launched(domain_id, "--namespace", "/y", "--scenario", sy, *PACE) as gy,
     ):
         assert "namespace /x" in gx.text and "namespace /y" in gy.text
         with GraphClient(domain_id=domain_id) as probe:  # both graphs on the domain, every node under its namespace
@@ -90,18 +94,36 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         alone = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode=mode, iterations=iterations))
         np.testing.assert_allclose(_history(r), alone.rho_history, rtol=1e-9, atol=0)
         # each bag: complete, only its own graph's topics, and the campaign re-computes from it exactly
-        assert "incomplete" not in r["message"], r["message"]
+        assert "incomplete" not in r["message"] and "not closed" not in r["message"], r["message"]
         scan = scan_bag(Path(r["bag_path"]))
         assert scan.complete, scan.problem
         assert scan.topics and all(t.startswith(f"/{ns}/") for t in scan.topics), sorted(scan.topics)
         for topic in ("stage/trace", "stage/telemetry", "controller/params", "tuner/progress", "parameter_events"):
             assert scan.count(f"/{ns}/{topic}") > 0, (topic, sorted(scan.topics))
-        assert scan.count(f"/{ns}/tuner/progress") == iterations + 1  # every iteration and the end
+        counts = {t: scan.count(t) for t in scan.topics}
+        assert scan.count(f"/{ns}/tuner/progress") == iterations + 1, (counts, r["message"])  # each iteration, the end
         rt = retune(Path(r["bag_path"]))
         assert rt.exact, rt.summary()
         # the stage streams telemetry during every experiment, the FRF's first (a trace comes at an experiment's end)
         times = [m.log_time_ns for m in scan.messages if m.topic == f"/{ns}/stage/telemetry"]
         spans[ns] = (min(times), max(times))
+    # `ift-ros replay --namespace z` re-publishes x's campaign under /z
+    with GraphClient(domain_id=domain_id, namespace="z") as client:
+        got: list[Any] = []
+        client.node.create_subscription(TuningProgress, "tuner/progress", got.append, STREAM)
+        replay = subprocess.Popen(
+            [sys.executable, "-m", "ift_ros.cli", "replay", res["x"]["bag_path"], *replay_args],
+            env=graph_env(domain_id),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        try:
+            assert client.spin_until(lambda: len(got) == nx + 1, 60.0), len(got)
+        finally:
+            replay.wait(60.0)
+        assert replay.returncode == 0, replay.stdout.read() if replay.stdout else ""
+        assert [m.campaign_id for m in got] == [res["x"]["campaign_id"]] * (nx + 1)
     # the two campaigns ran at the same time: their stages' experiments overlap in time
     (ax, bx), (ay, by) = spans["x"], spans["y"]
     assert ax < by and ay < bx, f"campaigns did not overlap: x {spans['x']}, y {spans['y']}"

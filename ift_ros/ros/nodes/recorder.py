@@ -38,6 +38,7 @@ from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.names import GRAPH_NODES, qualified, under
 from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, announce_alive, run_nodes, threaded
+from ift_ros.ros.runtime.calls import PeerWatch
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 MATCH_SETTLE_S = 0.5
@@ -111,7 +112,7 @@ class RecorderNode(Node):
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._writer: BagWriter | None = None
         self._owner: Peer | None = None  # who started the bag being recorded
-        self._owner_instance = ""  # which process instance of it
+        self._owner_watch: PeerWatch | None = None  # whether the instance of it that started the bag died
         self._peers: dict[str, Peer] = {}  # one heartbeat watch per owner name, kept (a handful at most)
         self._stop_lock = threading.Lock()  # one start or stop at a time (service calls, or the owner's death)
         self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(
@@ -162,10 +163,12 @@ class RecorderNode(Node):
         owner = self._owner
         if owner is None or self._writer is None:
             return
-        if not self._owner_instance:  # adopt the owner's instance when its first heartbeat arrives
-            self._owner_instance = owner.current()
-            return
-        if not owner.stale(self._owner_instance):
+        watch = self._owner_watch
+        # lost: its beats stayed late for a while as this timer sees them (PeerWatch); a recorder that was not
+        # scheduled for a while (a loaded machine) sees every beat as late until the queued ones are taken. The likely
+        # cause of a bag closed mid-campaign in 2 of 9 runs of tests/ros/test_namespaces.py at load 6 on 2 cores
+        # (no log kept), when one stale look sufficed
+        if watch is None or not watch.lost():
             return
         self._owner = None
         self.get_logger().warning(f"/{owner.name}, which started {self._writer.directory}, is gone: closing the bag")
@@ -334,7 +337,7 @@ class RecorderNode(Node):
         if owner:
             self._owner = self._peers.get(owner) or Peer(self, owner, callback_group=self._group)
             self._peers[owner] = self._owner
-            self._owner_instance = self._owner.current()
+            self._owner_watch = PeerWatch(self._owner)
         self.get_logger().info(f"recording into {directory}" + (f" for {owner}" if owner else ""))
         return w, unmatched
 

@@ -1,0 +1,198 @@
+#!/usr/bin/env python3
+"""Benchmark: the graph on one host against the graph across two emulated hosts (root needed).
+
+Two network namespaces joined by a veth pair (:mod:`ift_ros.ros.tools.hosts`) stand for the real-time box and the
+workstation. Layouts, one after the other on the same link:
+
+* ``one_host``: one launcher in the workstation namespace starts all five nodes (localhost discovery);
+* ``two_hosts``: the stage and the controller in the real-time box (``--nodes stage,controller``), the
+  orchestrator, the tuner and the recorder in the workstation (``--nodes orchestrator,tuner,recorder``), found
+  through ``--static-peers`` (or ``--discovery SUBNET`` with ``--subnet``).
+
+For each: the launchers' time to ready (and, across hosts, when the workstation's launcher saw its peers), then,
+from a client in the workstation namespace: a 10-iteration constrained campaign twice (cold, warm; the first must
+repeat the offline campaign to 1e-9) and the median round trips of the calls a campaign is made of
+(``scripts/bench_graph.py``'s :func:`latencies_ms`): ``get_parameters`` to ``/controller``, a stage experiment and a
+controller parameter set cross the link in ``two_hosts``; an IFT triple's three stage experiments do too.
+
+``sudo .venv/bin/python scripts/bench_hosts.py [--calls 20] [--subnet] [--out out/bench_hosts.json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from ift_ros import ros_env  # noqa: E402
+from ift_ros.ros.tools.hosts import Host, TwoHosts  # noqa: E402
+
+LAUNCH = ROOT / "scripts" / "launch.py"
+
+
+class Launched:
+    """``launch.py`` in a host's namespace; its lines are read in a thread (nothing is printed)."""
+
+    def __init__(self, host: Host, domain_id: int, *args: str) -> None:
+        env = {**ros_env.child_env({"ROS_DOMAIN_ID": str(domain_id)}), "IFT_ROS_PARENT_PID": str(os.getpid())}
+        self.proc = subprocess.Popen(
+            host.command([sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args]),
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        self.lines: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, pattern: str, timeout_s: float = 120.0) -> float:
+        """Wait for a ``[launch]`` line matching ``pattern`` (one group: seconds); returns that figure."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for line in list(self.lines):
+                m = re.search(pattern, line)
+                if m:
+                    return float(m.group(1))
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.05)
+        raise SystemExit(f"launcher: no {pattern!r}:\n" + "\n".join(self.lines[-30:]))
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(2)
+        try:
+            self.proc.wait(30.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, 9)
+            self.proc.wait(5.0)
+
+
+def measure(domain_id: int, iterations: int, calls: int) -> dict[str, Any]:
+    """The client's part (run inside the workstation namespace): two campaigns and the round trips."""
+    import numpy as np
+    from bench_graph import latencies_ms  # type: ignore[import-not-found]
+
+    from ift_ros.core.campaign import run_campaign
+    from ift_ros.core.scenario import load_scenario
+    from ift_ros.ros import convert
+    from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
+
+    set_discovery("LOCALHOST")
+    sc = load_scenario("wafer_stage")
+    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
+    out: dict[str, Any] = {}
+    with GraphClient(domain_id=domain_id) as client:
+        times, same = [], False
+        for i in range(2):
+            t0 = time.perf_counter()
+            resp = client.tune(tune_request(mode="feedback", iterations=iterations), timeout_s=600.0)
+            times.append(time.perf_counter() - t0)
+            if not resp.success:
+                raise SystemExit(f"campaign failed: {resp.message}")
+            if i == 0:
+                same = bool(np.allclose(convert.rho_history(resp.history), offline.rho_history, rtol=1e-9, atol=0))
+                out["bag_complete"] = "incomplete" not in resp.message and "not closed" not in resp.message
+        out.update(campaign_cold_s=times[0], campaign_warm_s=times[1], equals_offline_1e9=same)
+        out["round_trip_median_ms"] = latencies_ms(client, calls)
+    return out
+
+
+def run_layout(hosts: TwoHosts, layout: str, domain_id: int, a: argparse.Namespace) -> dict[str, Any]:
+    bags = f"/tmp/ift_ros_bench_hosts_{os.getpid()}_{layout}"
+    launched: list[Launched] = []
+    fig: dict[str, Any] = {}
+    try:
+        if layout == "one_host":
+            ws = Launched(hosts.ws, domain_id, "--bags-dir", bags)
+            launched.append(ws)
+            fig["time_to_ready_s"] = ws.wait_for(r"graph ready in ([0-9.]+) s")
+        else:
+            if a.subnet:
+                ws_args, rt_args = ["--discovery", "SUBNET"], ["--discovery", "SUBNET"]
+            else:
+                ws_args, rt_args = ["--static-peers", hosts.rt.address], ["--static-peers", hosts.ws.address]
+            ws = Launched(hosts.ws, domain_id, "--nodes", "orchestrator,tuner,recorder", "--bags-dir", bags, *ws_args)
+            rt = Launched(hosts.rt, domain_id, "--nodes", "stage,controller", *rt_args)
+            launched += [ws, rt]
+            fig["workstation_ready_s"] = ws.wait_for(r"graph ready in ([0-9.]+) s")
+            fig["realtime_box_ready_s"] = rt.wait_for(r"graph ready in ([0-9.]+) s")
+            fig["workstation_peers_up_s"] = ws.wait_for(r"peers up: .* \(([0-9.]+) s after start\)")
+        rx0, tx0 = hosts.ws.link_bytes()
+        proc = subprocess.run(
+            hosts.ws.command(
+                [sys.executable, __file__, "--measure", "--domain-id", str(domain_id), "--calls", str(a.calls)]
+            ),
+            env=ros_env.child_env({"ROS_DOMAIN_ID": str(domain_id)}),
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
+        if proc.returncode != 0:
+            raise SystemExit(f"{layout}: client failed:\n{proc.stdout}\n{proc.stderr}")
+        fig.update(json.loads(proc.stdout.strip().splitlines()[-1]))
+        rx1, tx1 = hosts.ws.link_bytes()
+        fig["link_bytes_to_workstation"], fig["link_bytes_from_workstation"] = rx1 - rx0, tx1 - tx0
+    finally:
+        for la in launched:
+            la.stop()
+    return fig
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--domain-id", type=int, default=1 + os.getpid() % 100)
+    p.add_argument("--calls", type=int, default=20, help="calls per round-trip figure (default 20)")
+    p.add_argument("--iterations", type=int, default=10)
+    p.add_argument("--subnet", action="store_true", help="two hosts discover by multicast (default: static peers)")
+    p.add_argument("--out", type=Path, default=ROOT / "out" / "bench_hosts.json")
+    p.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)  # the client's part, in a namespace
+    a = p.parse_args(argv)
+    if a.measure:
+        print(json.dumps(measure(a.domain_id, a.iterations, a.calls)))
+        return 0
+    figures: dict[str, Any] = {"cpus": os.cpu_count(), "discovery": "SUBNET" if a.subnet else "static peers"}
+    with TwoHosts() as hosts:
+        for layout in ("one_host", "two_hosts"):
+            fig = figures[layout] = run_layout(hosts, layout, a.domain_id, a)
+            rt = fig["round_trip_median_ms"]
+            ready = (
+                f"ready {fig['time_to_ready_s']:.2f} s"
+                if layout == "one_host"
+                else f"ready: workstation {fig['workstation_ready_s']:.2f} s, real-time box "
+                f"{fig['realtime_box_ready_s']:.2f} s, peers up {fig['workstation_peers_up_s']:.2f} s"
+            )
+            print(
+                f"{layout}: {ready}; campaign cold {fig['campaign_cold_s']:.3f} s, warm {fig['campaign_warm_s']:.3f} s,"
+                f" = offline: {fig['equals_offline_1e9']}, bag complete: {fig['bag_complete']}; round trips (median"
+                " ms): " + ", ".join(f"{k} {v:.2f}" for k, v in rt.items()),
+                flush=True,
+            )
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(figures, indent=1) + "\n")
+    print(f"written {a.out}")
+    ok = all(figures[k]["equals_offline_1e9"] and figures[k]["bag_complete"] for k in ("one_host", "two_hosts"))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""The launcher's namespace and node-subset options, without starting a graph: what each child is given, what
+readiness waits for, which peers are named, and that bad input is refused with the option named."""
+
+from __future__ import annotations
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros.errors import InvalidParameterError  # noqa: E402
+from ift_ros.ros import names  # noqa: E402
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, main  # noqa: E402
+
+
+def test_without_options_the_graph_is_as_before() -> None:
+    la = Launcher(LaunchOptions())
+    assert la.nodes == ("stage", "controller", "orchestrator", "tuner", "recorder") and la.peers == ()
+    assert "/stage/run_experiment" in la.services and "/recorder/start" in la.services
+    assert all("__ns" not in " ".join(cmd) for cmd in la.commands().values())
+    assert Launcher(LaunchOptions(record=False)).nodes == ("stage", "controller", "orchestrator", "tuner")
+
+
+def test_a_namespace_reaches_every_node_and_what_readiness_waits_for() -> None:
+    la = Launcher(LaunchOptions(namespace="x"))
+    for cmd in la.commands().values():
+        args = " ".join(cmd)
+        assert "-r __ns:=/x" in args and "-r /parameter_events:=/x/parameter_events" in args
+    assert all(s.startswith("/x/") for s in la.services) and "/x/tuner/tune" in la.services
+    single = Launcher(LaunchOptions(namespace="/lab/y/", single_process=True)).commands()["graph"]
+    assert "__ns:=/lab/y" in " ".join(single)
+
+
+def test_a_subset_names_the_peers_it_needs() -> None:
+    ws = Launcher(LaunchOptions(nodes=("tuner", "orchestrator", "recorder"), namespace="x"))
+    assert ws.nodes == ("orchestrator", "tuner", "recorder")  # in graph order
+    assert ws.peers == ("/x/stage", "/x/controller")
+    assert set(ws.commands()) == {"orchestrator", "tuner", "recorder"}
+    assert not any(s.startswith(("/x/stage/", "/x/controller/")) for s in ws.services)
+    rt = Launcher(LaunchOptions(nodes=("stage", "controller")))
+    assert rt.peers == () and set(rt.commands()) == {"stage", "controller"}
+    assert Launcher(LaunchOptions(nodes=("stage",))).peers == ("/controller",)
+    assert Launcher(LaunchOptions(nodes=("tuner",), record=False)).peers == ("/stage", "/controller", "/orchestrator")
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        (LaunchOptions(namespace="1x"), "namespace"),
+        (LaunchOptions(namespace="x//y"), "namespace"),
+        (LaunchOptions(namespace="~x"), "namespace"),
+        (LaunchOptions(namespace="stage"), "namespace"),
+        (LaunchOptions(nodes=("stage", "planner")), "nodes"),
+        (LaunchOptions(nodes=("stage", "stage")), "nodes"),
+        (LaunchOptions(nodes=("stage",), single_process=True), "nodes"),
+        (LaunchOptions(nodes=("recorder",), record=False), "nodes"),
+    ],
+)
+def test_bad_options_are_refused_naming_the_option(options: LaunchOptions, named: str) -> None:
+    with pytest.raises(ValueError, match=named):
+        Launcher(options)
+
+
+def test_the_command_line_refuses_a_bad_namespace_before_starting_anything(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--namespace", "x y", "--no-record"]) == 2
+    assert "namespace" in capsys.readouterr().err
+
+
+def test_names_under_a_namespace() -> None:
+    assert names.normalize_namespace("") == "/" and names.normalize_namespace("x/") == "/x"
+    assert names.qualified("/", "stage") == "/stage" and names.qualified("/x", "tuner/tune") == "/x/tuner/tune"
+    assert names.namespace_of("/x/stage/trace") == "/x" and names.namespace_of("/stage/trace") == "/"
+    assert names.namespace_of("/lab/x/parameter_events") == "/lab/x" and names.namespace_of("/rosout") == ""
+    assert names.relative_to("/x", "/x/stage/trace") == "stage/trace"
+    with pytest.raises(InvalidParameterError):
+        names.relative_to("/x", "/y/stage/trace")
+    assert names.under("/", "/y/a") and names.under("/x", "/x/a") and not names.under("/x", "/xy/a")
+
+
+def test_replay_retargets_a_bags_namespace() -> None:
+    from ift_ros.ros.tools.replay import ReplayOptions, retarget
+
+    assert retarget("/x/stage/trace", None) == "/x/stage/trace"  # as recorded
+    assert retarget("/x/stage/trace", "y") == "/y/stage/trace"
+    assert retarget("/stage/trace", "/lab/y") == "/lab/y/stage/trace"
+    assert retarget("/x/parameter_events", "/") == "/parameter_events"
+    assert retarget("/rosout", "y") == "/y/rosout"
+    with pytest.raises(InvalidParameterError, match="namespace"):
+        ReplayOptions(namespace="9")

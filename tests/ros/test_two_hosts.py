@@ -1,0 +1,98 @@
+"""One graph across two hosts, emulated by two network namespaces joined by a veth pair (root needed).
+
+The real-time box runs the stage and the controller (``launch.py --nodes stage,controller``), the workstation
+the orchestrator, the tuner and the recorder; discovery goes over the link, by multicast (``--discovery SUBNET``) or
+to the other host's address (``--static-peers``). The campaign, asked for on the workstation, must be the
+single-host one (the offline campaign, same seed) to 1e-9, the workstation's bag complete, and the stage's data
+must have crossed the link (its bytes counted on the workstation's end). The namespaces are made and removed by
+the fixture, also when the test fails; where the kernel or the user may not make them, the test is skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros.bag.reader import scan_bag  # noqa: E402
+from ift_ros.core.campaign import run_campaign  # noqa: E402
+from ift_ros.core.scenario import load_scenario  # noqa: E402
+from ift_ros.ros.bag_campaign import retune  # noqa: E402
+from ift_ros.ros.errors import HostsError  # noqa: E402
+from ift_ros.ros.tools.hosts import TwoHosts  # noqa: E402
+from tests.ros.graphs import cli_tune, launched  # noqa: E402
+
+RT_NODES = "stage,controller"
+WS_NODES = "orchestrator,tuner,recorder"
+
+
+@pytest.fixture
+def hosts() -> Iterator[TwoHosts]:
+    """Two emulated hosts, removed afterwards (also on failure); skipped where they cannot be made."""
+    if os.geteuid() != 0:
+        pytest.skip("network namespaces need root")
+    h = TwoHosts()
+    try:
+        h.create()
+    except HostsError as exc:
+        pytest.skip(f"the kernel refused the emulated hosts: {exc}")
+    try:
+        yield h
+    finally:
+        h.remove()
+
+
+def test_the_hosts_are_made_and_removed() -> None:
+    """The fixture's promise: both namespaces exist while in use and are gone after, also when the body raises."""
+    if os.geteuid() != 0:
+        pytest.skip("network namespaces need root")
+    netns = Path("/run/netns")
+    h = TwoHosts(tag=f"{os.getpid()}t")
+    try:
+        with h:
+            assert (netns / h.rt.netns).exists() and (netns / h.ws.netns).exists()
+            raise RuntimeError("the body failed")
+    except HostsError as exc:
+        pytest.skip(f"the kernel refused the emulated hosts: {exc}")
+    except RuntimeError:
+        pass
+    assert not (netns / h.rt.netns).exists() and not (netns / h.ws.netns).exists()
+
+
+@pytest.mark.parametrize("discovery", ["subnet", "static_peers"])
+def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: Path, discovery: str) -> None:
+    rt, ws = hosts.rt, hosts.ws
+    if discovery == "subnet":
+        rt_args, ws_args = ("--discovery", "SUBNET"), ("--discovery", "SUBNET")
+    else:
+        rt_args, ws_args = ("--static-peers", ws.address), ("--static-peers", rt.address)
+    with launched(domain_id, "--nodes", WS_NODES, *ws_args, prefix=ws.command([])) as gws:
+        assert "waits for peers /stage, /controller" in gws.text, gws.text
+        with launched(domain_id, "--nodes", RT_NODES, *rt_args, prefix=rt.command([])) as grt:
+            assert "needs no peer" in grt.text and set(grt.node_pids) == {"stage", "controller"}
+            assert set(gws.node_pids) == {"orchestrator", "tuner", "recorder"}
+            assert gws.wait_for_line("peers up: /stage, /controller", 30.0), gws.text[-3000:]
+            rx0, _ = ws.link_bytes()
+            code, res, out = cli_tune(domain_id, "--iterations", "10", tmp=tmp_path, prefix=ws.command([]))
+            rx1, _ = ws.link_bytes()
+    assert code == 0, out
+    sc = load_scenario("wafer_stage")
+    single_host = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
+    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
+    np.testing.assert_allclose(hist, single_host.rho_history, rtol=1e-9, atol=0)
+    # the workstation's bag: complete, and the campaign re-computes from it exactly
+    assert "incomplete" not in res["message"], res["message"]
+    scan = scan_bag(Path(res["bag_path"]))
+    assert scan.complete, scan.problem
+    for topic in ("/stage/trace", "/stage/telemetry", "/controller/params", "/controller/realisation"):
+        assert scan.count(topic) > 0, (topic, sorted(scan.topics))
+    assert retune(Path(res["bag_path"])).exact
+    # what the stage and the controller sent reached the workstation over the link (not through shared memory)
+    from_rt = sum(len(m.data) for m in scan.messages if m.topic.startswith(("/stage/", "/controller/")))
+    assert rx1 - rx0 >= from_rt, f"{rx1 - rx0} bytes over the link, {from_rt} recorded from the real-time box"
