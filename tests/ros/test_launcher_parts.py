@@ -86,3 +86,22 @@ def test_replay_retargets_a_bags_namespace() -> None:
     assert retarget("/rosout", "y") == "/y/rosout"
     with pytest.raises(InvalidParameterError, match="namespace"):
         ReplayOptions(namespace="9")
+
+
+def test_a_stop_ends_the_wait_for_readiness(domain_id: int) -> None:
+    """Ctrl-C while the nodes cannot find each other (a peer host or a discovery server that is not there) stops the
+    launcher at once, not after the ready timeout."""
+    import io
+    import threading
+    import time
+
+    la = Launcher(LaunchOptions(domain_id=domain_id, ready_timeout_s=60.0), out=io.StringIO())
+    stop = threading.Event()
+    threading.Timer(0.3, stop.set).start()
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(RuntimeError, match="stopped during start-up"):
+            la.wait_ready(cancel=stop)  # nothing was started: every service is missing
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        la.stop()

@@ -366,7 +366,7 @@ class Launcher:
         self._peers_missing, self._peers_checked = missing, True
         return missing
 
-    def wait_ready(self, timeout_s: float | None = None) -> float:
+    def wait_ready(self, timeout_s: float | None = None, *, cancel: threading.Event | None = None) -> float:
         """Wait until the started nodes' services (:attr:`services`) are visible on the domain; returns the time
         since :meth:`start` (s). Peers started elsewhere are not waited for: they are named while missing
         (:meth:`check_peers`).
@@ -374,7 +374,8 @@ class Launcher:
         Raises
         ------
         RuntimeError
-            If a child dies first or the graph is not ready in time.
+            If a child dies first, the graph is not ready in time, or ``cancel`` is set meanwhile (Ctrl-C while the
+            nodes wait for a discovery that does not come).
         """
         t0 = time.monotonic()
         timeout = self.options.ready_timeout_s if timeout_s is None else timeout_s
@@ -388,7 +389,9 @@ class Launcher:
                 raise RuntimeError(f"{', '.join(self.dead())} exited during start-up")
             if time.monotonic() - t0 > timeout:
                 raise RuntimeError(f"graph not ready after {timeout:g} s; missing {missing}")
-            time.sleep(0.02)
+            if cancel is not None and cancel.wait(0.02):
+                raise RuntimeError(f"stopped during start-up; missing {missing}")
+            time.sleep(0.0 if cancel is not None else 0.02)
         self.time_to_ready_s = time.monotonic() - self._t_start
         part = f", its part: {', '.join(self.nodes)}" if self.options.nodes else ""
         self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id}{part})")
@@ -457,7 +460,7 @@ class Launcher:
         try:
             self.start()
             try:
-                self.wait_ready()
+                self.wait_ready(cancel=stop)
             except RuntimeError as exc:
                 if not stop.is_set():
                     self.say(f"start failed: {exc}")
