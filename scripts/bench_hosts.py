@@ -112,6 +112,7 @@ def measure(domain_id: int, iterations: int, calls: int) -> dict[str, Any]:
             if i == 0:
                 same = bool(np.allclose(convert.rho_history(resp.history), offline.rho_history, rtol=1e-9, atol=0))
                 out["bag_complete"] = "incomplete" not in resp.message and "not closed" not in resp.message
+                out["cold_campaign_message"] = str(resp.message)
         out.update(campaign_cold_s=times[0], campaign_warm_s=times[1], equals_offline_1e9=same)
         out["round_trip_median_ms"] = latencies_ms(client, calls)
     return out
@@ -165,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=10)
     p.add_argument("--subnet", action="store_true", help="two hosts discover by multicast (default: static peers)")
     p.add_argument("--out", type=Path, default=ROOT / "out" / "bench_hosts.json")
+    p.add_argument("--layouts", default="one_host,two_hosts", help="which, in order (default one_host,two_hosts)")
     p.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)  # the client's part, in a namespace
     a = p.parse_args(argv)
     if a.measure:
@@ -172,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     figures: dict[str, Any] = {"cpus": os.cpu_count(), "discovery": "SUBNET" if a.subnet else "static peers"}
     with TwoHosts() as hosts:
-        for layout in ("one_host", "two_hosts"):
+        for layout in a.layouts.split(","):
             fig = figures[layout] = run_layout(hosts, layout, a.domain_id, a)
             rt = fig["round_trip_median_ms"]
             ready = (
@@ -190,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(figures, indent=1) + "\n")
     print(f"written {a.out}")
-    ok = all(figures[k]["equals_offline_1e9"] and figures[k]["bag_complete"] for k in ("one_host", "two_hosts"))
+    ok = all(figures[k]["equals_offline_1e9"] and figures[k]["bag_complete"] for k in a.layouts.split(","))
     return 0 if ok else 1
 
 

@@ -83,7 +83,8 @@ def test_every_param_set_value_has_the_declared_type(ros_context: object) -> Non
     nodes: dict[str, Any] = {}
     try:
         for cmd in sets:
-            node_name, param, text = cmd[3], cmd[4], cmd[5]
+            # a namespace (launch.py --namespace x: /x/controller) changes no declaration
+            node_name, param, text = "/" + cmd[3].rsplit("/", 1)[-1], cmd[4], cmd[5]
             assert node_name in classes, f"{' '.join(cmd)}: no such node"
             node = nodes.get(node_name) or classes[node_name](context=ros_context)
             nodes[node_name] = node
@@ -109,6 +110,19 @@ def test_every_request_parses_into_its_type() -> None:
         fields = yaml.safe_load(text)
         assert isinstance(fields, dict), f"{' '.join(cmd)}: the request is not a YAML mapping"
         _fill(msg, fields)
+
+
+def test_namespaced_lines_are_the_plain_ones_under_the_namespace() -> None:
+    """A line with ``/x/...`` names (a graph started with ``--namespace x``) is a plain line of the README with the
+    prefix: it names a service, action, node or topic the graph has."""
+    from ift_ros.ros.names import relative_to
+
+    plain = {" ".join(cmd) for cmd in ros2_lines()}
+    namespaced = [cmd for cmd in ros2_lines() if cmd[3].startswith("/x/")]
+    assert namespaced, "the README shows the namespace prefix"
+    for cmd in namespaced:
+        unprefixed = [cmd[0], cmd[1], cmd[2], "/" + relative_to("/x", cmd[3]), *cmd[4:]]
+        assert " ".join(unprefixed) in plain, " ".join(cmd)
 
 
 def test_yaml_1_1_reads_an_exponent_without_sign_as_a_string() -> None:

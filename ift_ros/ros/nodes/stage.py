@@ -48,8 +48,8 @@ from ift_ros.ros.nodes.lockstep import ControlLink, run_lockstep
 from ift_ros.ros.runtime import (
     LATCHED,
     LOCKSTEP,
-    STREAM,
     TELEMETRY,
+    TRACES,
     Caller,
     FastLog,
     Replay,
@@ -153,7 +153,7 @@ class StageNode(Node):
         # one reentrant group: a running experiment (an async service task) must not hold back the
         # subscription it waits for (the realisation)
         group = ReentrantCallbackGroup()
-        self._trace_pub = self.create_publisher(TraceMsg, "~/trace", STREAM)
+        self._trace_pub = self.create_publisher(TraceMsg, "~/trace", TRACES)
         self._telemetry_pub = self.create_publisher(TelemetryBatch, "~/telemetry", TELEMETRY)
         self._loop_pub = self.create_publisher(LoopSample, "~/loop_sample", LOCKSTEP)
         # lockstep: the experiment's thread takes the controller's answers itself (no hand-off per sample)

@@ -23,7 +23,7 @@ from ift_ros.ros.runtime.liveness import (
 from ift_ros.ros.runtime.log import FastLog
 from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
 from ift_ros.ros.runtime.process import PARENT_PID_ENV, run_nodes, start_parent_watchdog
-from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY
+from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY, TRACES
 from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, threaded
 
 __all__ = [
@@ -40,6 +40,7 @@ __all__ = [
     "PEER_RESTART_WAIT",
     "STREAM",
     "TELEMETRY",
+    "TRACES",
     "Caller",
     "FastLog",
     "Peer",
