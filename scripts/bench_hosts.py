@@ -27,7 +27,6 @@ import os
 import re
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -37,54 +36,16 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from ift_ros import ros_env  # noqa: E402
-from ift_ros.ros.tools.hosts import Host, TwoHosts  # noqa: E402
+from ift_ros.ros.tools.hosts import TwoHosts  # noqa: E402
+from tests.ros.graphs import LaunchedGraph  # noqa: E402
 
-LAUNCH = ROOT / "scripts" / "launch.py"
 
-
-class Launched:
-    """``launch.py`` in a host's namespace; its lines are read in a thread (nothing is printed)."""
-
-    def __init__(self, host: Host, domain_id: int, *args: str) -> None:
-        env = {**ros_env.child_env({"ROS_DOMAIN_ID": str(domain_id)}), "IFT_ROS_PARENT_PID": str(os.getpid())}
-        self.proc = subprocess.Popen(
-            host.command([sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args]),
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,
-        )
-        self.lines: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def wait_for(self, pattern: str, timeout_s: float = 120.0) -> float:
-        """Wait for a ``[launch]`` line matching ``pattern`` (one group: seconds); returns that figure."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            for line in list(self.lines):
-                m = re.search(pattern, line)
-                if m:
-                    return float(m.group(1))
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        raise SystemExit(f"launcher: no {pattern!r}:\n" + "\n".join(self.lines[-30:]))
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)
-        try:
-            self.proc.wait(30.0)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, 9)
-            self.proc.wait(5.0)
+def _seconds(g: LaunchedGraph, text: str, pattern: str, timeout_s: float = 60.0) -> float:
+    """The figure (``pattern``'s one group: seconds) of the launcher's first line containing ``text``."""
+    m = re.search(pattern, g.wait_for_line(text, timeout_s))
+    if not m:
+        raise SystemExit(f"launcher: no {text!r} line:\n" + "\n".join(g.lines[-30:]))
+    return float(m.group(1))
 
 
 def measure(domain_id: int, iterations: int, calls: int) -> dict[str, Any]:
@@ -119,25 +80,25 @@ def measure(domain_id: int, iterations: int, calls: int) -> dict[str, Any]:
 
 
 def run_layout(hosts: TwoHosts, layout: str, domain_id: int, a: argparse.Namespace) -> dict[str, Any]:
-    bags = f"/tmp/ift_ros_bench_hosts_{os.getpid()}_{layout}"
-    launched: list[Launched] = []
+    launched: list[LaunchedGraph] = []
     fig: dict[str, Any] = {}
     try:
         if layout == "one_host":
-            ws = Launched(hosts.ws, domain_id, "--bags-dir", bags)
+            ws = LaunchedGraph(domain_id, prefix=hosts.ws.command([]))
             launched.append(ws)
-            fig["time_to_ready_s"] = ws.wait_for(r"graph ready in ([0-9.]+) s")
+            fig["time_to_ready_s"] = ws.time_to_ready_s
         else:
             if a.subnet:
                 ws_args, rt_args = ["--discovery", "SUBNET"], ["--discovery", "SUBNET"]
             else:
                 ws_args, rt_args = ["--static-peers", hosts.rt.address], ["--static-peers", hosts.ws.address]
-            ws = Launched(hosts.ws, domain_id, "--nodes", "orchestrator,tuner,recorder", "--bags-dir", bags, *ws_args)
-            rt = Launched(hosts.rt, domain_id, "--nodes", "stage,controller", *rt_args)
-            launched += [ws, rt]
-            fig["workstation_ready_s"] = ws.wait_for(r"graph ready in ([0-9.]+) s")
-            fig["realtime_box_ready_s"] = rt.wait_for(r"graph ready in ([0-9.]+) s")
-            fig["workstation_peers_up_s"] = ws.wait_for(r"peers up: .* \(([0-9.]+) s after start\)")
+            ws_nodes = ("--nodes", "orchestrator,tuner,recorder")
+            ws = LaunchedGraph(domain_id, *ws_nodes, *ws_args, prefix=hosts.ws.command([]))
+            launched.append(ws)
+            rt = LaunchedGraph(domain_id, "--nodes", "stage,controller", *rt_args, prefix=hosts.rt.command([]))
+            launched.append(rt)
+            fig["workstation_ready_s"], fig["realtime_box_ready_s"] = ws.time_to_ready_s, rt.time_to_ready_s
+            fig["workstation_peers_up_s"] = _seconds(ws, "peers up:", r"\(([0-9.]+) s after start\)")
         rx0, tx0 = hosts.ws.link_bytes()
         proc = subprocess.run(
             hosts.ws.command(
@@ -154,8 +115,8 @@ def run_layout(hosts: TwoHosts, layout: str, domain_id: int, a: argparse.Namespa
         rx1, tx1 = hosts.ws.link_bytes()
         fig["link_bytes_to_workstation"], fig["link_bytes_from_workstation"] = rx1 - rx0, tx1 - tx0
     finally:
-        for la in launched:
-            la.stop()
+        for g in launched:
+            g.stop()
     return fig
 
 
