@@ -1,19 +1,24 @@
-"""Start the graph: the four nodes as processes (or one), wait until it is ready, stop it cleanly.
+"""Start the graph: its nodes as processes (or one, or a part of them), wait until it is ready, stop it cleanly.
 
 ``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.<node>`` in its
 own process group (so a terminal's Ctrl-C reaches only the launcher, which then stops the nodes in order),
 with ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``LOCALHOST`` unless ``--discovery`` says
 otherwise) set for it. Their output is forwarded line by line, prefixed ``[stage]``, ``[controller]``...
 
-Ready means every service of the graph is visible from a probe node on the same domain; the time it took is
-printed. On SIGINT or SIGTERM the launcher sends SIGINT to every node, waits, then escalates to SIGTERM and
-SIGKILL, and exits 0. A node that dies on its own is restarted if it is in ``restart`` (default: the recorder
-only; ``--restart stage`` etc. adds others), at most ``max_restarts`` times each, with the log line
-``[launch] recorder died (exit -9); restarted (pid 1234)``; the other nodes keep running (a restarted stage
-gets the controller in force from the latched realisation). Any other death, or one past the restart budget,
-stops the rest and exits 1, except the recorder's: without it the graph goes on, unrecorded, and says so. A node
-whose launcher is gone (even killed with SIGKILL) notices within half a second and shuts down (see
-:func:`ift_ros.ros.runtime.start_parent_watchdog`).
+``--namespace NS`` starts the graph under ``/NS`` (:mod:`ift_ros.ros.names`). ``--nodes stage,controller`` starts
+only those (each host of a graph spread over several starts its part); the nodes they need that are not started
+here are its peers (:data:`NEEDS`), named when it starts, every :data:`PEER_REPORT_S` while missing, and when they
+come (``peers up: ...``) or go.
+
+Ready means every service of the nodes started here is visible from a probe node on the same domain (peers are not
+waited for); the time it took is printed. On SIGINT or SIGTERM (also while it waits for readiness) the launcher
+sends SIGINT to every node, waits, then escalates to SIGTERM and SIGKILL, and exits 0. A node that dies on its own
+is restarted if it is in ``restart`` (default: the recorder only; ``--restart stage`` etc. adds others), at most
+``max_restarts`` times each, with the log line ``[launch] recorder died (exit -9); restarted (pid 1234)``; the other
+nodes keep running (a restarted stage gets the controller in force from the latched realisation). Any other death,
+or one past the restart budget, stops the rest and exits 1, except the recorder's: without it the graph goes on,
+unrecorded, and says so. A node whose launcher is gone (even killed with SIGKILL) notices within half a second and
+shuts down (see :func:`ift_ros.ros.runtime.start_parent_watchdog`).
 """
 
 from __future__ import annotations
