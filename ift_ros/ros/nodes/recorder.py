@@ -166,7 +166,7 @@ class RecorderNode(Node):
         watch = self._owner_watch
         # lost: its beats stayed late for a while as this timer sees them (PeerWatch); a recorder that was not
         # scheduled for a while (a loaded machine) sees every beat as late until the queued ones are taken. The likely
-        # cause of a bag closed mid-campaign in 2 of 9 runs of tests/ros/test_namespaces.py at load 6 on 2 cores
+        # cause of a bag closed mid-campaign in 2 of 11 runs of tests/ros/test_namespaces.py at load 5-6 on 2 cores
         # (no log kept), when one stale look sufficed
         if watch is None or not watch.lost():
             return
