@@ -108,3 +108,12 @@ def test_the_bag_expects_every_campaign_topic_of_every_node() -> None:
         *(("/parameter_events", n) for n in ("/stage", "/controller", "/orchestrator", "/tuner")),
     }
     assert len(pairs) == len(set(pairs))
+
+
+def test_under_a_namespace_the_bag_expectations_are_the_namespaces() -> None:
+    published = {"/x/stage/telemetry": 6, "/x/stage/trace": 1, "/x/tuner/progress": 3, "/x/stagex/y": 1}
+    assert tuner.expectations_without(published, {"stage"}, "/x") == {"/x/tuner/progress": 3, "/x/stagex/y": 1}
+    assert tuner.expectations_without(published, {"stage"}) == published  # not the root graph's /stage
+    pairs = tuner.bag_publishers(["/x/stage", "/x/tuner"], "/x/parameter_events")
+    assert ("/x/stage/trace", "/x/stage") in pairs and ("/x/parameter_events", "/x/tuner") in pairs
+    assert all(t.startswith("/x/") and n.startswith("/x/") for t, n in pairs)
