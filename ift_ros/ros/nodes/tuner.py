@@ -117,7 +117,7 @@ def expectations_without(published: dict[str, int], nodes: set[str], namespace: 
     """What a bag must hold (topic -> messages) less the topics of ``nodes`` (``<namespace>/<node>/...``): a node
     that died took with it what it had published and not yet delivered, so a bag waiting for it would only time
     out."""
-    return {t: n for t, n in published.items() if not any(t.startswith(qualified(namespace, f"{d}/")) for d in nodes)}
+    return {t: n for t, n in published.items() if not any(t.startswith(qualified(namespace, d) + "/") for d in nodes)}
 
 
 def with_rho(params: ControllerParams, mode: str, rho: Sequence[float]) -> ControllerParams:
