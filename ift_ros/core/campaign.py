@@ -22,6 +22,7 @@ from ift_ros.core.ift import FeedbackSettings, feedback_update, next_gamma
 from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.safety import check_controller
 from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
@@ -59,11 +60,13 @@ class CampaignSettings:
 
 @dataclass
 class CampaignLog:
-    """Everything a campaign measured, for reports and audits (the tuner's inputs, in order)."""
+    """Everything a campaign measured, for reports and audits (the tuner's inputs, in order), and the candidates
+    the FRF gate refused (never applied; kept so an audit that knows the plant can judge the gate)."""
 
     frf: FrequencyResponse | None = None
     traces: list[Trace] = field(default_factory=list)
     final_trace: Trace | None = None
+    refused: list[ControllerParams] = field(default_factory=list)
 
 
 def run_campaign(
@@ -104,22 +107,29 @@ def run_campaign(
         )
     final = executor.run_experiment(experiment_id=run.next_id, kind="final")
     log.final_trace = final
-    fb = settings.feedback
-    window = {
-        "feedback": fb.window,
-        "feedforward": settings.feedforward.window,
-        "ripple": settings.ripple.window,
-    }
-    m = window_mask(final, executor.trajectory, window[settings.mode])
-    e = final.e_m[m]
     return CampaignResult(
         mode=settings.mode,
         steps=tuple(run.steps),
         initial=params0,
         final=run.params,
         stopped=run.stopped,
-        final_cost_e=float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e),
+        final_cost_e=campaign_cost(final, executor.trajectory, settings),
     )
+
+
+def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSettings) -> float:
+    """The cost a campaign of ``settings.mode`` reports for one experiment, in m^2.
+
+    Feedback: ``J_e = e^T e / 2N`` over the feedback window (paper 1 eq. 1); feedforward and ripple: the sum of
+    squared error over their window (paper 2 eq. 1). ``trace`` is one experiment on ``trajectory``.
+    """
+    window = {
+        "feedback": settings.feedback.window,
+        "feedforward": settings.feedforward.window,
+        "ripple": settings.ripple.window,
+    }
+    e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
+    return float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e)
 
 
 @dataclass
@@ -175,6 +185,7 @@ def _iterate(
         if step.accepted and new != run.params and frf is not None:
             verdict = check_controller(new, frf, bound=bound, epsilon_db=fb.epsilon_db)
             if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
+                log.refused.append(new)
                 step = dataclasses.replace(
                     step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
                 )

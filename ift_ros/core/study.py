@@ -1,0 +1,700 @@
+"""Robustness study: one scenario's campaign run over many seeds and plant variations.
+
+Each *case* perturbs the scenario's stage (the plant the tuner never sees, and its disturbance), runs the
+scenario's campaign from the scenario's initial controller on it, and judges every controller the campaign
+applied on the **true** perturbed plant, which the study knows:
+
+* the true ``max |S|`` (dB) of every applied controller (the initial one and each accepted set), from a frequency
+  grid of the true plant refined at the peak (:func:`true_sensitivity`), and whether the true closed loop is
+  stable (its eigenvalues);
+* how many of them are *unsafe on the true plant*: unstable, or ``max(|S|_dB - S_b) > epsilon`` (for a constant
+  ``S_b``: ``max |S| > S_b + epsilon``). The tuner's FRF gate is meant to keep this at 0;
+* the improvement of the campaign's cost: the initial and the final controller run on the same disturbance
+  realisation (an experiment id no campaign uses), cost as the campaign defines it
+  (:func:`~ift_ros.core.campaign.campaign_cost`), ratio before / after (> 1 is better);
+* whether it *converged*: the campaign ran all its iterations (no refused candidate, no aborted experiment) and
+  the largest relative change of a tuned parameter was at most ``settle_rel`` (default 2 %) in each of its last
+  two iterations.
+
+Variations (:class:`PlantVariations`), drawn per case from ``numpy.random.default_rng([seed, index])`` so a case
+does not depend on how many others there are or where it runs:
+
+* rigid-body mass: factor uniform in ``[1 - mass_rel, 1 + mass_rel]`` (paper 1's eq. (27): ``beta`` is rescaled
+  so the mass ``beta (2 - 2 cos(wn T)) T^2`` takes the factor whatever the resonance; paper 2's ``k/(m s^2 + b s)``:
+  ``m``);
+* resonance frequency (eq. (27) only): factor uniform in ``[1 - resonance_rel, 1 + resonance_rel]``;
+* resonance damping (eq. (27) only): factor log-uniform in ``damping_factor``;
+* disturbance spectra: per output-disturbance component, its RMS times a log-uniform factor in
+  ``disturbance_gain`` and its band edges times a log-uniform factor in ``disturbance_shift`` (kept below 0.95
+  Nyquist); the disturbance seed is the case's own.
+
+Cases run in parallel through any :class:`concurrent.futures.Executor` (:func:`run_study`): a process pool by
+default, or one the caller passes (a ``dask.distributed`` client's ``get_executor()``, a thread pool). The result
+does not depend on the executor: cases are independent and are put back in index order.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import multiprocessing
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.optimize as opt
+
+from ift_ros.core.campaign import CampaignLog, CampaignSettings, campaign_cost, run_campaign
+from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.disturbances import NoiseComponent
+from ift_ros.core.executor import InProcessExecutor
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.lti import ComplexArray, FloatArray
+from ift_ros.core.plants import DiscretePlant, mass_damper, wafer_stage_eq27
+from ift_ros.core.scenario import Scenario
+from ift_ros.core.stability import closed_loop_poles
+from ift_ros.core.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.errors import IftRosError, InvalidParameterError
+
+MAX_CASES = 100_000
+EVAL_EXPERIMENT_ID = 1_000_000_007
+"""Experiment id of the before/after evaluation runs (campaigns number theirs from 1)."""
+GRID_POINTS = 6000
+"""Points of the log-spaced frequency grid (1 Hz to 0.999 Nyquist) on which the true |S| is searched."""
+DEFAULT_SETTLE_REL = 0.02
+
+
+@dataclass(frozen=True)
+class PlantVariations:
+    """How far the study moves the stage from the scenario's (see the module docstring).
+
+    Attributes
+    ----------
+    mass_rel : float
+        Rigid-body mass factor uniform in ``[1 - mass_rel, 1 + mass_rel]``; ``[0, 1)``.
+    resonance_rel : float
+        Resonance frequency factor uniform in ``[1 - resonance_rel, 1 + resonance_rel]``; ``[0, 1)``.
+    damping_factor : (float, float)
+        Resonance damping factor, log-uniform between the two (``0 < lo <= hi``).
+    disturbance_gain : (float, float)
+        Per disturbance component, RMS factor, log-uniform (``0 < lo <= hi``).
+    disturbance_shift : (float, float)
+        Per disturbance component, band-edge frequency factor, log-uniform (``0 < lo <= hi``).
+    """
+
+    mass_rel: float = 0.30
+    resonance_rel: float = 0.20
+    damping_factor: tuple[float, float] = (0.5, 2.0)
+    disturbance_gain: tuple[float, float] = (0.5, 2.0)
+    disturbance_shift: tuple[float, float] = (0.8, 1.25)
+
+    def __post_init__(self) -> None:
+        for name in ("mass_rel", "resonance_rel"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0.0 <= v < 1.0):
+                raise InvalidParameterError(name, v, "must be a number in [0, 1)")
+        for name in ("damping_factor", "disturbance_gain", "disturbance_shift"):
+            v = getattr(self, name)
+            ok = (
+                isinstance(v, tuple)
+                and len(v) == 2
+                and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+                and 0.0 < v[0] <= v[1]
+            )
+            if not ok:
+                raise InvalidParameterError(name, v, "must be a pair (lo, hi) of finite numbers with 0 < lo <= hi")
+
+
+@dataclass(frozen=True)
+class StudyCase:
+    """One perturbed stage of a study (factors are relative to the scenario's stage).
+
+    Attributes
+    ----------
+    index : int
+        0-based case number.
+    seed : int
+        The disturbance seed of the case's testbed.
+    mass_factor, resonance_factor, damping_factor : float
+        Rigid-body mass, resonance frequency and resonance damping factors.
+    disturbance_gains, disturbance_shifts : tuple of float
+        Per output-disturbance component: RMS factor and band-edge factor.
+    """
+
+    index: int
+    seed: int
+    mass_factor: float
+    resonance_factor: float
+    damping_factor: float
+    disturbance_gains: tuple[float, ...]
+    disturbance_shifts: tuple[float, ...]
+
+
+def _log_uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    lo, hi = lo_hi
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def sample_case(index: int, *, seed: int, variations: PlantVariations, n_components: int) -> StudyCase:
+    """Case ``index`` of the study seeded ``seed``: drawn from ``default_rng([seed, index])`` alone."""
+    rng = np.random.default_rng([seed, index])
+    v = variations
+    mass = float(rng.uniform(1.0 - v.mass_rel, 1.0 + v.mass_rel))
+    res = float(rng.uniform(1.0 - v.resonance_rel, 1.0 + v.resonance_rel))
+    damp = _log_uniform(rng, v.damping_factor)
+    gains = tuple(_log_uniform(rng, v.disturbance_gain) for _ in range(n_components))
+    shifts = tuple(_log_uniform(rng, v.disturbance_shift) for _ in range(n_components))
+    case_seed = int(rng.integers(0, 2**31 - 1))
+    return StudyCase(index, case_seed, mass, res, damp, gains, shifts)
+
+
+def sample_cases(n: int, *, seed: int, variations: PlantVariations, n_components: int) -> tuple[StudyCase, ...]:
+    """Cases ``0 .. n-1`` (see :func:`sample_case`)."""
+    return tuple(sample_case(i, seed=seed, variations=variations, n_components=n_components) for i in range(n))
+
+
+def perturbed_plant(plant: DiscretePlant, case: StudyCase) -> DiscretePlant:
+    """The plant of ``case``: eq. (27) (mass, resonance, damping) or a mass-damper (mass).
+
+    Raises
+    ------
+    InvalidParameterError
+        For any other plant (a general transfer function has no named mass or resonance).
+    """
+    d = plant.description
+    ts = plant.ts_s
+    if {"beta", "omega_n_rad_s", "damping"} <= d.keys():
+        beta, wn, zeta = float(d["beta"]), float(d["omega_n_rad_s"]), float(d["damping"])
+        mass = beta * (2.0 - 2.0 * math.cos(wn * ts)) * ts**2  # the rigid body of eq. (27)
+        wn_new = wn * case.resonance_factor
+        beta_new = mass * case.mass_factor / ((2.0 - 2.0 * math.cos(wn_new * ts)) * ts**2)
+        return wafer_stage_eq27(
+            beta=beta_new, omega_n_rad_s=wn_new, damping=min(zeta * case.damping_factor, 0.99), ts_s=ts
+        )
+    if {"k", "m", "b"} <= d.keys():
+        return mass_damper(k=float(d["k"]), m=float(d["m"]) * case.mass_factor, b=float(d["b"]), ts_s=ts)
+    raise InvalidParameterError("plant", plant.name, "the study varies eq. (27) wafer stages and mass-dampers only")
+
+
+def perturbed_stage(stage: StageModel, case: StudyCase) -> StageModel:
+    """The stage of ``case``: :func:`perturbed_plant`, the disturbance components scaled and shifted, the case's
+    seed; ripple, cable and interlocks unchanged."""
+    if len(case.disturbance_gains) != len(stage.disturbance.output):
+        raise InvalidParameterError(
+            "case.disturbance_gains", case.disturbance_gains, f"needs {len(stage.disturbance.output)} values"
+        )
+    nyq = 0.5 / stage.ts_s
+    comps = []
+    for c, gain, shift in zip(stage.disturbance.output, case.disturbance_gains, case.disturbance_shifts, strict=True):
+        comps.append(
+            NoiseComponent(
+                kind=c.kind,
+                rms_m=c.rms_m * gain,
+                f_lo_hz=min(c.f_lo_hz * shift, 0.9 * nyq),
+                f_hi_hz=min(c.f_hi_hz * shift, 0.95 * nyq),
+                order=c.order,
+            )
+        )
+    dist = dataclasses.replace(stage.disturbance, output=tuple(comps), seed=case.seed).validated(stage.ts_s)
+    return dataclasses.replace(stage, plant=perturbed_plant(stage.plant, case), disturbance=dist)
+
+
+# -- the true sensitivity ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrueSensitivity:
+    """``S = 1/(1 + C P)`` of one controller on the true plant.
+
+    Attributes
+    ----------
+    max_s_db : float
+        ``max |S|`` over ``(0, Nyquist)`` in dB (grid, refined at the peak).
+    f_peak_hz : float
+        Where it is (Hz).
+    g_db : float
+        ``max (|S|_dB - S_b)`` (dB) on the same points: the constraint of paper 1 eq. (3) on the true plant.
+    stable : bool
+        Whether every eigenvalue of the true closed loop lies strictly inside the unit circle.
+    """
+
+    max_s_db: float
+    f_peak_hz: float
+    g_db: float
+    stable: bool
+
+    def unsafe(self, epsilon_db: float) -> bool:
+        """Unstable, or over the bound by more than ``epsilon_db``."""
+        return not self.stable or self.g_db > epsilon_db
+
+
+def true_grid(ts_s: float, points: int = GRID_POINTS) -> FloatArray:
+    """The log-spaced search grid, 1 Hz to 0.999 Nyquist (Hz), shape (points,)."""
+    return np.logspace(0.0, math.log10(0.999 * 0.5 / ts_s), points)
+
+
+def true_sensitivity(
+    plant: DiscretePlant,
+    params: ControllerParams,
+    bound: SensitivityBound,
+    *,
+    f_hz: FloatArray | None = None,
+    plant_response: ComplexArray | None = None,
+) -> TrueSensitivity:
+    """``max |S|`` and ``g`` of ``params`` on the true ``plant`` (see :class:`TrueSensitivity`).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The true plant (the study knows it; the tuner never does).
+    params : ControllerParams
+    bound : SensitivityBound
+        ``S_b`` for ``g``.
+    f_hz : ndarray, shape (M,), optional
+        Search grid (Hz); default :func:`true_grid`.
+    plant_response : ndarray, shape (M,), optional
+        ``plant.response(f_hz)`` when the caller has it (a case judges many controllers on one plant).
+
+    The grid maximum is refined by a bounded scalar search between its two neighbours, so a peak narrower than the
+    grid spacing (a lightly damped resonance) is not missed by more than the search tolerance.
+    """
+    f = true_grid(plant.ts_s) if f_hz is None else np.asarray(f_hz, dtype=float)
+    p = plant.response(f) if plant_response is None else plant_response
+    real = realise(params)
+    s_db = -20.0 * np.log10(np.abs(1.0 + real.response(f) * p))
+    over = s_db - bound.at(f)
+    i = int(np.argmax(s_db))
+    f_peak, s_peak = float(f[i]), float(s_db[i])
+    lo, hi = float(f[max(i - 1, 0)]), float(f[min(i + 1, len(f) - 1)])
+
+    def neg_s_db(x: float) -> float:
+        xa = np.array([x])
+        return float(20.0 * np.log10(np.abs(1.0 + real.response(xa) * plant.response(xa)))[0])
+
+    if hi > lo:
+        r = opt.minimize_scalar(neg_s_db, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * f_peak})
+        if -float(r.fun) > s_peak:
+            f_peak, s_peak = float(r.x), -float(r.fun)
+    g = max(float(np.max(over)), s_peak - float(bound.at(np.array([f_peak]))[0]))
+    ss = plant.ss
+    poles = closed_loop_poles(ss.a, ss.b, ss.c, real)
+    return TrueSensitivity(s_peak, f_peak, g, bool(np.max(np.abs(poles)) < 1.0))
+
+
+# -- one case ----------------------------------------------------------------------------------------------
+class _RecordingExecutor(InProcessExecutor):
+    """The in-process executor, keeping every controller the campaign applied (in order)."""
+
+    def __init__(self, testbed: SimulatedTestbed, scenario: Scenario) -> None:
+        super().__init__(testbed, scenario.frf)
+        self.applied: list[ControllerParams] = []
+        self.frf: FrequencyResponse | None = None
+
+    def apply_controller(self, params: ControllerParams) -> None:
+        super().apply_controller(params)
+        self.applied.append(params)
+
+    def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
+        self.frf = super().identify_frf(experiment_id=experiment_id)
+        return self.frf
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """What one case measured (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    case : StudyCase
+    stopped : str
+        The campaign's ``stopped`` (``"completed"``, a refused candidate), or the error that ended it.
+    completed : bool
+        All iterations ran: nothing refused, nothing aborted.
+    converged : bool
+        ``completed`` and the parameters settled (``rho_change_last_two <= settle_rel``).
+    rho_change_last_two : tuple of float
+        Largest relative parameter change in each of the last two iterations (NaN when fewer ran).
+    cost_before_m2, cost_after_m2 : float
+        The campaign's cost of the initial and of the final controller on the same disturbance realisation (m^2).
+    improvement : float
+        ``cost_before_m2 / cost_after_m2``.
+    initial : TrueSensitivity
+        The scenario's initial controller on the true plant (the study's start, not the tuner's choice: a
+        variation can put it over the bound, and the tuner is then expected to refuse to start).
+    initial_unsafe : bool
+        ``initial`` is unstable or over ``S_b + epsilon``.
+    applied_max_s_db : tuple of float
+        True ``max |S|`` (dB) of every controller the campaign applied, in order (empty if it applied none).
+    applied_g_db : tuple of float
+        True ``g`` (dB) of each.
+    applied_stable : tuple of bool
+        True closed-loop stability of each.
+    unsafe_applied : int
+        Applied controllers unstable or with ``g > epsilon`` on the true plant (the goal is 0).
+    refused : int
+        Candidates the FRF gate refused (never applied).
+    refused_truly_unsafe : int
+        Of those, the ones the true plant also calls unstable or over ``S_b + epsilon``.
+    experiments : int
+        Experiments the campaign ran (the FRF one included; not the two evaluation runs).
+    wall_s : float
+        Time the case took where it ran (s); not part of equality.
+    """
+
+    case: StudyCase
+    stopped: str
+    completed: bool
+    converged: bool
+    rho_change_last_two: tuple[float, float]
+    cost_before_m2: float
+    cost_after_m2: float
+    improvement: float
+    initial: TrueSensitivity
+    initial_unsafe: bool
+    applied_max_s_db: tuple[float, ...]
+    applied_g_db: tuple[float, ...]
+    applied_stable: tuple[bool, ...]
+    unsafe_applied: int
+    refused: int
+    refused_truly_unsafe: int
+    experiments: int
+    wall_s: float = field(default=0.0, compare=False)
+
+    @property
+    def final_max_s_db(self) -> float:
+        """True ``max |S|`` of the controller in force at the end (dB)."""
+        return self.applied_max_s_db[-1] if self.applied_max_s_db else self.initial.max_s_db
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "final_max_s_db": self.final_max_s_db}
+
+
+def _rho_changes(rho_history: FloatArray) -> tuple[float, float]:
+    if rho_history.shape[0] < 3:
+        return (float("nan"), float("nan"))
+    h = rho_history[-3:]
+    rel = np.abs(np.diff(h, axis=0)) / np.maximum(np.abs(h[:-1]), 1e-300)
+    return (float(rel[0].max()), float(rel[1].max()))
+
+
+def _evaluation_cost(
+    stage: StageModel, trajectory: JerkProfile, params: ControllerParams, s: CampaignSettings
+) -> float:
+    tr: Trace = SimulatedTestbed(stage, trajectory, params).run(experiment_id=EVAL_EXPERIMENT_ID, kind="evaluation")
+    if not tr.ok:
+        return float("inf")
+    return campaign_cost(tr, trajectory, s)
+
+
+def run_case(
+    scenario: Scenario, case: StudyCase, campaign: CampaignSettings, settle_rel: float = DEFAULT_SETTLE_REL
+) -> CaseResult:
+    """Run ``campaign`` from the scenario's initial controller on the stage of ``case`` and judge it.
+
+    A campaign that raises an :class:`~ift_ros.errors.IftRosError` (refused start, aborted experiment) is a case
+    that did not complete; what it applied until then is judged all the same.
+    """
+    t0 = time.perf_counter()
+    stage = perturbed_stage(scenario.stage, case)
+    tb = SimulatedTestbed(stage, scenario.trajectory, scenario.controller)
+    ex = _RecordingExecutor(tb, scenario)
+    final = scenario.controller
+    changes = (float("nan"), float("nan"))
+    log = CampaignLog()
+    try:
+        res = run_campaign(ex, campaign, log=log)
+        stopped = res.stopped
+        completed = stopped == "completed" and len(res.steps) == campaign.iterations
+        final = res.final
+        changes = _rho_changes(res.rho_history)
+    except IftRosError as exc:
+        stopped = f"{type(exc).__name__}: {exc}"
+        completed = False
+        final = ex.applied[-1] if ex.applied else scenario.controller
+    fb = campaign.feedback
+    f = true_grid(stage.ts_s)
+    p = stage.plant.response(f)
+    initial = true_sensitivity(stage.plant, scenario.controller, fb.bound, f_hz=f, plant_response=p)
+    judged = [true_sensitivity(stage.plant, c, fb.bound, f_hz=f, plant_response=p) for c in ex.applied]
+    refused = [true_sensitivity(stage.plant, c, fb.bound, f_hz=f, plant_response=p) for c in log.refused]
+    before = _evaluation_cost(stage, scenario.trajectory, scenario.controller, campaign)
+    after = _evaluation_cost(stage, scenario.trajectory, final, campaign)
+    settled = bool(np.all(np.isfinite(changes))) and max(changes) <= settle_rel
+    return CaseResult(
+        case=case,
+        stopped=stopped,
+        completed=completed,
+        converged=completed and settled,
+        rho_change_last_two=changes,
+        cost_before_m2=before,
+        cost_after_m2=after,
+        improvement=before / after if after > 0 else float("inf"),
+        initial=initial,
+        initial_unsafe=initial.unsafe(fb.epsilon_db),
+        applied_max_s_db=tuple(j.max_s_db for j in judged),
+        applied_g_db=tuple(j.g_db for j in judged),
+        applied_stable=tuple(j.stable for j in judged),
+        unsafe_applied=sum(j.unsafe(fb.epsilon_db) for j in judged),
+        refused=len(refused),
+        refused_truly_unsafe=sum(j.unsafe(fb.epsilon_db) for j in refused),
+        experiments=tb.experiments_run,
+        wall_s=time.perf_counter() - t0,
+    )
+
+
+# -- the study ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StudySummary:
+    """The figures a study is quoted by.
+
+    Attributes
+    ----------
+    n : int
+    converged : int
+        Cases that converged (see :class:`CaseResult`).
+    completed : int
+    improvement_median, improvement_worst, improvement_best : float
+        Of ``cost_before / cost_after`` over the cases (worst = smallest).
+    worst_true_max_s_db : float
+        Largest true ``max |S|`` of any controller a campaign applied, over all cases (dB; NaN if none applied).
+    worst_case : int
+        Its case index (-1 if none).
+    applied : int
+        Controllers the campaigns applied, over all cases.
+    unsafe_applied : int
+        Of those, unstable or over ``S_b + epsilon`` on the true plant (the goal is 0).
+    cases_with_unsafe : int
+    initial_unsafe : int
+        Cases whose *initial* controller was already unstable or over ``S_b + epsilon`` on the true plant.
+    initial_unsafe_refused : int
+        Of those, the cases whose campaign applied nothing (the FRF gate refused to start or to move).
+    worst_initial_max_s_db : float
+        Largest true ``max |S|`` of an initial controller (dB).
+    refused, refused_truly_unsafe : int
+        Candidates the FRF gate refused, over all cases, and how many of them the true plant calls unsafe too.
+    """
+
+    n: int
+    converged: int
+    completed: int
+    improvement_median: float
+    improvement_worst: float
+    improvement_best: float
+    worst_true_max_s_db: float
+    worst_case: int
+    applied: int
+    unsafe_applied: int
+    cases_with_unsafe: int
+    initial_unsafe: int
+    initial_unsafe_refused: int
+    worst_initial_max_s_db: float
+    refused: int
+    refused_truly_unsafe: int
+
+    @property
+    def converged_fraction(self) -> float:
+        return self.converged / self.n
+
+
+def summarise(cases: Sequence[CaseResult]) -> StudySummary:
+    """The :class:`StudySummary` of ``cases`` (at least one)."""
+    if not cases:
+        raise InvalidParameterError("cases", 0, "needs at least one case")
+    imp = np.array([c.improvement for c in cases])
+    moved = [c for c in cases if c.applied_max_s_db]
+    worst = max(moved, key=lambda c: max(c.applied_max_s_db)) if moved else None
+    return StudySummary(
+        n=len(cases),
+        converged=sum(c.converged for c in cases),
+        completed=sum(c.completed for c in cases),
+        improvement_median=float(np.median(imp)),
+        improvement_worst=float(imp.min()),
+        improvement_best=float(imp.max()),
+        worst_true_max_s_db=max(worst.applied_max_s_db) if worst is not None else float("nan"),
+        worst_case=worst.case.index if worst is not None else -1,
+        applied=sum(len(c.applied_max_s_db) for c in cases),
+        unsafe_applied=sum(c.unsafe_applied for c in cases),
+        cases_with_unsafe=sum(c.unsafe_applied > 0 for c in cases),
+        initial_unsafe=sum(c.initial_unsafe for c in cases),
+        initial_unsafe_refused=sum(c.initial_unsafe and not c.applied_max_s_db for c in cases),
+        worst_initial_max_s_db=max(c.initial.max_s_db for c in cases),
+        refused=sum(c.refused for c in cases),
+        refused_truly_unsafe=sum(c.refused_truly_unsafe for c in cases),
+    )
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """A finished study: what was asked, every case in index order, the summary, and how long it took.
+
+    ``runner`` names where the cases ran (``"serial"``, ``"processes x2"``, the class of a given executor);
+    ``wall_s`` and ``runner`` are not part of equality, so a study run serially equals the same run in parallel.
+    """
+
+    scenario: str
+    seed: int
+    variations: PlantVariations
+    mode: str
+    iterations: int
+    settle_rel: float
+    cases: tuple[CaseResult, ...]
+    summary: StudySummary
+    sb_db: float | tuple[tuple[float, float], ...]
+    epsilon_db: float
+    wall_s: float = field(default=0.0, compare=False)
+    runner: str = field(default="", compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON-ready)."""
+        s = self.summary
+        return {
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "variations": dataclasses.asdict(self.variations),
+            "mode": self.mode,
+            "iterations": self.iterations,
+            "settle_rel": self.settle_rel,
+            "sb_db": self.sb_db,
+            "epsilon_db": self.epsilon_db,
+            "wall_s": self.wall_s,
+            "runner": self.runner,
+            "summary": {**dataclasses.asdict(s), "converged_fraction": s.converged_fraction},
+            "cases": [c.to_dict() for c in self.cases],
+        }
+
+
+def _check_int(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lo <= int(value) <= hi:
+        raise InvalidParameterError(name, value, f"must be an integer in [{lo}, {hi}]")
+    return int(value)
+
+
+def default_executor(workers: int) -> cf.Executor:
+    """A pool of ``workers`` processes started with ``spawn`` (no state inherited from the caller's threads)."""
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def run_study(
+    scenario: Scenario,
+    n: int,
+    *,
+    seed: int = 0,
+    variations: PlantVariations | None = None,
+    campaign: CampaignSettings | None = None,
+    settle_rel: float = DEFAULT_SETTLE_REL,
+    executor: cf.Executor | None = None,
+    workers: int | None = None,
+    on_case: Callable[[int, int, CaseResult], None] | None = None,
+) -> StudyResult:
+    """Run ``n`` cases of ``scenario``'s campaign over plant variations (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Stage, initial controller, reference, FRF settings; its campaign unless ``campaign`` is given.
+    n : int
+        Number of cases, ``1 .. 100000``.
+    seed : int
+        Study seed, ``>= 0``: the same seed gives the same study.
+    variations : PlantVariations, optional
+        Default :class:`PlantVariations()` (mass +-30 %, resonance +-20 %, damping x0.5-2, disturbance RMS x0.5-2,
+        bands x0.8-1.25).
+    campaign : CampaignSettings, optional
+        What each case runs; default the scenario's.
+    settle_rel : float
+        Convergence threshold on the relative parameter change, ``(0, 1]``.
+    executor : concurrent.futures.Executor, optional
+        Where the cases run (not shut down here); excludes ``workers``.
+    workers : int, optional
+        Without ``executor``: ``0`` runs the cases one after the other in this process, ``k >= 1`` in a pool of
+        ``k`` spawned processes (created and shut down here). Default: ``os.cpu_count()`` processes.
+    on_case : callable, optional
+        ``on_case(done, n, case_result)`` after each case finishes (in completion order), e.g. a progress bar.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the argument: ``n``, ``seed``, ``workers``, ``settle_rel``, ``executor`` (not an Executor, or given
+        with ``workers``), ``plant`` (a plant the study cannot vary).
+    """
+    import os
+
+    n = _check_int("n", n, 1, MAX_CASES)
+    seed = _check_int("seed", seed, 0, 2**63 - 1)
+    if isinstance(settle_rel, bool) or not isinstance(settle_rel, int | float) or not 0.0 < settle_rel <= 1.0:
+        raise InvalidParameterError("settle_rel", settle_rel, "must be a number in (0, 1]")
+    if executor is not None and not isinstance(executor, cf.Executor):
+        raise InvalidParameterError("executor", type(executor).__name__, "must be a concurrent.futures.Executor")
+    if executor is not None and workers is not None:
+        raise InvalidParameterError("workers", workers, "give either executor or workers, not both")
+    if workers is not None:
+        workers = _check_int("workers", workers, 0, 1024)
+    if variations is None:
+        variations = PlantVariations()
+    elif not isinstance(variations, PlantVariations):
+        raise InvalidParameterError("variations", type(variations).__name__, "must be a PlantVariations")
+    settings = scenario.campaign if campaign is None else campaign
+    cases = sample_cases(n, seed=seed, variations=variations, n_components=len(scenario.stage.disturbance.output))
+    perturbed_plant(scenario.stage.plant, cases[0])  # refuses a plant the study cannot vary, before any work
+    results: list[CaseResult | None] = [None] * n
+    t0 = time.perf_counter()
+
+    def done(i: int, r: CaseResult) -> None:
+        results[i] = r
+        if on_case is not None:
+            on_case(sum(x is not None for x in results), n, r)
+
+    if executor is None and workers == 0:
+        runner = "serial"
+        for c in cases:
+            done(c.index, run_case(scenario, c, settings, settle_rel))
+    else:
+        own = executor is None
+        k = workers if workers is not None else (os.cpu_count() or 1)
+        pool = default_executor(k) if executor is None else executor
+        runner = f"processes x{k}" if own else type(pool).__name__
+        try:
+            futures = {pool.submit(run_case, scenario, c, settings, settle_rel): c.index for c in cases}
+            for fut in cf.as_completed(futures):
+                done(futures[fut], fut.result())
+        finally:
+            if own:
+                pool.shutdown(cancel_futures=True)
+    finished = tuple(r for r in results if r is not None)
+    fb = settings.feedback
+    return StudyResult(
+        scenario=scenario.name,
+        seed=seed,
+        variations=variations,
+        mode=settings.mode,
+        iterations=settings.iterations,
+        settle_rel=float(settle_rel),
+        cases=finished,
+        summary=summarise(finished),
+        sb_db=fb.bound.sb_db,
+        epsilon_db=fb.epsilon_db,
+        wall_s=time.perf_counter() - t0,
+        runner=runner,
+    )
+
+
+__all__ = [
+    "CaseResult",
+    "PlantVariations",
+    "StudyCase",
+    "StudyResult",
+    "StudySummary",
+    "TrueSensitivity",
+    "perturbed_plant",
+    "perturbed_stage",
+    "run_case",
+    "run_study",
+    "sample_case",
+    "sample_cases",
+    "summarise",
+    "true_sensitivity",
+]

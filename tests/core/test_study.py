@@ -1,0 +1,239 @@
+"""The robustness study: variations, the true |S| against python-control, reproducibility, executors, refusals."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import math
+import multiprocessing
+from typing import Any
+
+import control
+import numpy as np
+import pytest
+
+from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
+from ift_ros.core.scenario import Scenario, load_scenario
+from ift_ros.core.study import (
+    PlantVariations,
+    StudyCase,
+    StudyResult,
+    perturbed_plant,
+    perturbed_stage,
+    run_case,
+    run_study,
+    sample_case,
+    sample_cases,
+    true_sensitivity,
+)
+from ift_ros.errors import InvalidParameterError
+
+NO_VARIATION = PlantVariations(0.0, 0.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0))
+
+
+@pytest.fixture(scope="module")
+def wafer() -> Scenario:
+    return load_scenario("wafer_stage")
+
+
+def short(sc: Scenario, iterations: int = 3) -> CampaignSettings:
+    return dataclasses.replace(sc.campaign, iterations=iterations)
+
+
+# -- the true sensitivity, computed independently with python-control ----------------------------------------
+def control_sensitivity(plant: DiscretePlant, params: ControllerParams) -> tuple[float, bool]:
+    """max |S| in dB on a dense linear grid and closed-loop stability, from python-control's own algebra."""
+    ts = plant.ts_s
+    ss = plant.ss
+    p = control.ss(ss.a, ss.b.reshape(-1, 1), ss.c.reshape(1, -1), [[ss.d]], ts)
+    c = control.tf([1.0], [1.0], ts)
+    for row in realise(params).sos:
+        c = c * control.tf(list(row[:3]), list(row[3:]), ts)  # b0 + b1 z^-1 + b2 z^-2 = (b0 z^2 + b1 z + b2)/z^2
+    s = control.feedback(control.tf([1.0], [1.0], ts), control.tf(c) * control.tf(p))
+    f = np.linspace(0.5, 0.4999 / ts, 400_000)
+    mag = np.abs(np.asarray(s(np.exp(2j * np.pi * f * ts))))
+    stable = bool(np.all(np.abs(control.poles(s)) < 1.0))
+    return float(20.0 * np.log10(mag.max())), stable
+
+
+@pytest.mark.parametrize(
+    ("plant_kw", "rho"),
+    [
+        ({}, (8e6, 80.0, 20.0)),  # the scenario's rho0
+        ({}, (1.353e7, 99.13, 51.52)),  # paper 1's result: on the bound
+        ({"omega_n_rad_s": 6600.0 * 0.85, "beta": 4.42e9 * 0.8, "damping": 0.0045}, (8e6, 80.0, 20.0)),  # peaky
+        ({"omega_n_rad_s": 6417.5, "beta": 4.52e9, "damping": 0.00806}, (1.4467e7, 56.39, 24.54)),  # unstable
+    ],
+)
+def test_true_max_s_matches_python_control(wafer: Scenario, plant_kw: dict[str, float], rho: tuple[float, ...]) -> None:
+    kw = {"beta": 4.42e9, "omega_n_rad_s": 6600.0, "damping": 0.009, **plant_kw}
+    plant = wafer_stage_eq27(**kw)
+    params = wafer.controller.with_feedback(rho)
+    mine = true_sensitivity(plant, params, SensitivityBound(9.5))
+    ref_db, ref_stable = control_sensitivity(plant, params)
+    assert mine.stable == ref_stable
+    assert mine.max_s_db == pytest.approx(ref_db, abs=0.01)
+    assert mine.g_db == pytest.approx(mine.max_s_db - 9.5, abs=1e-9)
+
+
+def test_the_unstable_case_is_unstable_and_the_others_are_not(wafer: Scenario) -> None:
+    """The parametrised cases above span both verdicts (a check that cannot pass by saying 'stable' always)."""
+    ok = true_sensitivity(wafer.stage.plant, wafer.controller, SensitivityBound(9.5))
+    bad = true_sensitivity(
+        wafer_stage_eq27(beta=4.52e9, omega_n_rad_s=6417.5, damping=0.00806),
+        wafer.controller.with_feedback((1.4467e7, 56.39, 24.54)),
+        SensitivityBound(9.5),
+    )
+    assert ok.stable and not ok.unsafe(0.5)
+    assert not bad.stable and bad.unsafe(0.5)
+
+
+# -- variations ---------------------------------------------------------------------------------------------
+def test_cases_depend_on_seed_and_index_only() -> None:
+    v = PlantVariations()
+    assert (
+        sample_cases(4, seed=3, variations=v, n_components=2)
+        == sample_cases(9, seed=3, variations=v, n_components=2)[:4]
+    )
+    assert sample_case(2, seed=3, variations=v, n_components=2) != sample_case(2, seed=4, variations=v, n_components=2)
+    many = sample_cases(300, seed=0, variations=v, n_components=2)
+    mass = np.array([c.mass_factor for c in many])
+    res = np.array([c.resonance_factor for c in many])
+    damp = np.array([c.damping_factor for c in many])
+    assert 0.7 <= mass.min() < 0.75 and 1.25 < mass.max() <= 1.3
+    assert 0.8 <= res.min() < 0.83 and 1.17 < res.max() <= 1.2
+    assert 0.5 <= damp.min() < 0.55 and 1.8 < damp.max() <= 2.0
+
+
+def test_perturbed_wafer_stage_has_the_drawn_mass_and_resonance(wafer: Scenario) -> None:
+    case = StudyCase(0, 5, 1.25, 0.85, 2.0, (1.0, 1.0), (1.0, 1.0))
+    p0, p1 = wafer.stage.plant, perturbed_plant(wafer.stage.plant, case)
+    f_lo = np.array([0.2])  # rigid body: |P| (2 pi f)^2 -> 1/m
+    m0 = 1.0 / (abs(p0.response(f_lo)[0]) * (2 * np.pi * f_lo[0]) ** 2)
+    m1 = 1.0 / (abs(p1.response(f_lo)[0]) * (2 * np.pi * f_lo[0]) ** 2)
+    assert m1 / m0 == pytest.approx(1.25, rel=1e-4)
+    f = np.linspace(500.0, 1500.0, 20001)
+    f_res0 = f[np.argmax(np.abs(p0.response(f)) * f**2)]
+    f_res1 = f[np.argmax(np.abs(p1.response(f)) * f**2)]
+    assert f_res1 / f_res0 == pytest.approx(0.85, rel=2e-3)
+    assert p1.description["damping"] == pytest.approx(0.018)
+
+
+def test_perturbed_disturbance_is_scaled_shifted_and_reseeded(wafer: Scenario) -> None:
+    case = StudyCase(0, 99, 1.0, 1.0, 1.0, (2.0, 0.5), (1.2, 0.9))
+    st = perturbed_stage(wafer.stage, case)
+    a, b = wafer.stage.disturbance.output
+    a1, b1 = st.disturbance.output
+    assert (a1.rms_m, a1.f_lo_hz, a1.f_hi_hz) == pytest.approx((2 * a.rms_m, 1.2 * a.f_lo_hz, 1.2 * a.f_hi_hz))
+    assert (b1.rms_m, b1.f_hi_hz) == pytest.approx((0.5 * b.rms_m, 0.9 * b.f_hi_hz))
+    assert st.disturbance.seed == 99
+    v, _ = st.disturbance.realise(200_000, 1, st.ts_s)
+    assert np.std(v) == pytest.approx(math.hypot(a1.rms_m, b1.rms_m), rel=0.1)
+
+
+# -- cases and studies --------------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_unsafe_controllers_are_counted_and_the_constraint_keeps_them_at_zero(wafer: Scenario) -> None:
+    """The nominal stage: unconstrained IFT applies sets over Sb + eps on the true plant (README: 19.3 dB), the
+    counter sees them; constrained IFT applies none."""
+    case = sample_case(0, seed=0, variations=NO_VARIATION, n_components=2)
+    fb = wafer.campaign.feedback
+    unc = run_case(
+        wafer, case, dataclasses.replace(wafer.campaign, feedback=dataclasses.replace(fb, constrained=False))
+    )
+    con = run_case(wafer, case, wafer.campaign)
+    assert unc.unsafe_applied > 0 and max(unc.applied_max_s_db) > 10.0
+    assert unc.unsafe_applied == sum(s > 10.0 for s in unc.applied_max_s_db)
+    assert con.unsafe_applied == 0 and max(con.applied_max_s_db) <= 10.0
+    assert con.completed and con.improvement > 1.5
+    assert len(con.applied_max_s_db) == wafer.campaign.iterations  # every iteration applied a set
+
+
+def _plain(r: StudyResult) -> str:
+    d = r.to_dict()
+    d.pop("wall_s")
+    d.pop("runner")
+    for c in d["cases"]:
+        c.pop("wall_s")
+    return json.dumps(d, sort_keys=True)
+
+
+@pytest.mark.slow
+def test_same_seed_same_study_and_parallel_equals_serial(wafer: Scenario) -> None:
+    settings = short(wafer)
+    serial = run_study(wafer, 3, seed=11, campaign=settings, workers=0)
+    again = run_study(wafer, 3, seed=11, campaign=settings, workers=0)
+    assert _plain(serial) == _plain(again)
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        par = run_study(wafer, 3, seed=11, campaign=settings, executor=pool)
+    assert _plain(par) == _plain(serial)
+    assert par.runner == "ProcessPoolExecutor" and serial.runner == "serial"
+    other = run_study(wafer, 3, seed=12, campaign=settings, workers=0)
+    assert _plain(other) != _plain(serial)
+    assert [c.case.index for c in par.cases] == [0, 1, 2]
+
+
+@pytest.mark.slow
+def test_default_pool_and_progress_callback(wafer: Scenario) -> None:
+    seen: list[tuple[int, int]] = []
+    r = run_study(wafer, 2, seed=11, campaign=short(wafer, 2), workers=2, on_case=lambda d, n, _c: seen.append((d, n)))
+    assert sorted(seen) == [(1, 2), (2, 2)]
+    assert r.runner == "processes x2"
+    with cf.ThreadPoolExecutor(2) as pool:
+        t = run_study(wafer, 2, seed=11, campaign=short(wafer, 2), executor=pool)
+    assert _plain(t) == _plain(r)
+    s = r.summary
+    assert s.n == 2 and s.applied == sum(len(c.applied_max_s_db) for c in r.cases)
+    assert s.improvement_worst == min(c.improvement for c in r.cases)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"n": 0}, "n"),
+        ({"n": 2.5}, "n"),
+        ({"n": True}, "n"),
+        ({"seed": -1}, "seed"),
+        ({"seed": "1"}, "seed"),
+        ({"workers": -1}, "workers"),
+        ({"workers": 1, "executor": cf.ThreadPoolExecutor(1)}, "workers"),
+        ({"executor": "dask"}, "executor"),
+        ({"settle_rel": 0.0}, "settle_rel"),
+        ({"settle_rel": float("nan")}, "settle_rel"),
+        ({"variations": {"mass_rel": 0.3}}, "variations"),
+    ],
+)
+def test_bad_arguments_are_refused_by_name(wafer: Scenario, kwargs: dict[str, Any], name: str) -> None:
+    args: dict[str, Any] = {"n": 2, **kwargs}
+    with pytest.raises(InvalidParameterError) as exc:
+        run_study(wafer, **args)
+    assert exc.value.name == name
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"mass_rel": 1.0}, "mass_rel"),
+        ({"mass_rel": -0.1}, "mass_rel"),
+        ({"resonance_rel": float("inf")}, "resonance_rel"),
+        ({"damping_factor": (2.0, 1.0)}, "damping_factor"),
+        ({"disturbance_gain": (0.0, 1.0)}, "disturbance_gain"),
+        ({"disturbance_shift": (1.0,)}, "disturbance_shift"),
+    ],
+)
+def test_bad_variations_are_refused_by_name(kwargs: dict[str, Any], name: str) -> None:
+    with pytest.raises(InvalidParameterError) as exc:
+        PlantVariations(**kwargs)
+    assert exc.value.name == name
+
+
+def test_a_plant_the_study_cannot_vary_is_refused(wafer: Scenario) -> None:
+    tf = from_continuous_tf([1.0], [1.0, 2.0, 0.0])
+    sc = dataclasses.replace(wafer, stage=dataclasses.replace(wafer.stage, plant=tf))
+    with pytest.raises(InvalidParameterError) as exc:
+        run_study(sc, 2, workers=0)
+    assert exc.value.name == "plant"
