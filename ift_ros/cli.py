@@ -5,6 +5,8 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
 * ``ift-ros tune``: run a campaign on a running graph (``scripts/launch.py``) through the ``/tuner/campaign``
   action, show a progress bar fed by its feedback on stderr, print the iterations and the final parameters as a
   table; Ctrl-C cancels the campaign.
+* ``ift-ros study``: the robustness study, offline (no graph): N campaigns over plant variations in parallel, a
+  progress bar, a summary table and a report page.
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
 """
@@ -167,13 +169,135 @@ def _tune_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_tune)
 
 
+def cmd_study(a: argparse.Namespace) -> int:
+    """Run the robustness study (:mod:`ift_ros.core.study`) offline, with a progress bar; print the summary and
+    write the report page (``study.html``, figures, ``study.json``) into ``--out``."""
+    import dataclasses
+
+    from ift_ros.console import table
+    from ift_ros.core.scenario import load_scenario
+    from ift_ros.core.study import PlantVariations, run_study
+
+    sc = load_scenario(a.scenario)
+    campaign = sc.campaign if a.iterations is None else dataclasses.replace(sc.campaign, iterations=a.iterations)
+    v = PlantVariations(
+        mass_rel=a.mass_rel,
+        resonance_rel=a.resonance_rel,
+        damping_factor=tuple(a.damping),
+        disturbance_gain=tuple(a.disturbance_gain),
+        disturbance_shift=tuple(a.disturbance_shift),
+    )
+    bar = None if a.no_progress else ProgressBar(label="study")
+    unsafe = 0
+
+    def on_case(done: int, total: int, c: Any) -> None:
+        nonlocal unsafe
+        unsafe += c.unsafe_applied
+        if bar is not None:
+            bar.update(done, total, f"case {c.case.index}: x{c.improvement:.3g}, unsafe so far {unsafe}")
+
+    executor = None
+    client: Any = None
+    if a.dask is not None:
+        import importlib
+
+        try:
+            distributed: Any = importlib.import_module("distributed")  # the optional extra, untyped
+        except ImportError:
+            print("ift-ros study: --dask needs the optional extra: pip install 'ift-ros[dask]'", file=sys.stderr)
+            return 2
+        if a.dask:
+            client = distributed.Client(a.dask)
+        else:
+            client = distributed.Client(n_workers=a.workers or 1, threads_per_worker=1, dashboard_address=None)
+        executor = client.get_executor()
+    try:
+        result = run_study(
+            sc,
+            a.n,
+            seed=a.seed,
+            variations=v,
+            campaign=campaign,
+            settle_rel=a.settle_rel,
+            executor=executor,
+            workers=None if executor is not None else a.workers,
+            on_case=on_case,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+        if client is not None:
+            client.close()
+    s = result.summary
+    rows = [
+        ["cases", f"{s.n} (seed {result.seed}, {result.mode}, {result.iterations} iterations)"],
+        ["wall time", f"{result.wall_s:.1f} s ({result.runner})"],
+        ["converged", f"{s.converged}/{s.n} ({100 * s.converged_fraction:.1f} %)"],
+        ["completed", f"{s.completed}/{s.n}"],
+        ["improvement median", f"{s.improvement_median:.3g}x"],
+        ["improvement worst", f"{s.improvement_worst:.3g}x"],
+        ["worst true max|S| applied", f"{s.worst_true_max_s_db:.2f} dB (case {s.worst_case})"],
+        ["unsafe applied", f"{s.unsafe_applied} of {s.applied} ({s.cases_with_unsafe} cases)"],
+        ["initial already unsafe", f"{s.initial_unsafe} cases (nothing applied in {s.initial_unsafe_refused})"],
+        ["refused candidates", f"{s.refused} ({s.refused_truly_unsafe} unsafe on the true plant)"],
+    ]
+    print(table(["study", "value"], rows))
+    if a.json:
+        from ift_ros.report.study import write_study_json
+
+        write_study_json(result, a.json)
+    if not a.no_report:
+        from ift_ros.report.study import write_study_report
+
+        print(f"report: {write_study_report(result, a.out)}")
+    return 0
+
+
+def _pair(text: str) -> tuple[float, float]:
+    lo, _, hi = text.partition(",")
+    return float(lo), float(hi or lo)
+
+
+def _study_parser(sub: Any) -> None:
+    p = sub.add_parser("study", help="robustness study: N offline campaigns over plant variations, in parallel")
+    p.add_argument("--scenario", default="wafer_stage", help="scenario name or file (default wafer_stage)")
+    p.add_argument("-n", type=int, default=200, help="number of cases (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes (default: every core; 0 = serially in this process)"
+    )
+    p.add_argument("--iterations", type=int, help="iterations per campaign (default: the scenario's)")
+    p.add_argument("--mass-rel", type=float, default=0.30, help="mass factor in [1-x, 1+x] (default 0.3)")
+    p.add_argument("--resonance-rel", type=float, default=0.20, help="resonance factor in [1-x, 1+x] (default 0.2)")
+    p.add_argument("--damping", type=_pair, default=(0.5, 2.0), metavar="LO,HI", help="damping factor (0.5,2)")
+    p.add_argument(
+        "--disturbance-gain", type=_pair, default=(0.5, 2.0), metavar="LO,HI", help="disturbance RMS factor (0.5,2)"
+    )
+    p.add_argument(
+        "--disturbance-shift", type=_pair, default=(0.8, 1.25), metavar="LO,HI", help="band-edge factor (0.8,1.25)"
+    )
+    p.add_argument("--settle-rel", type=float, default=0.02, help="convergence threshold (default 0.02)")
+    p.add_argument("--out", default="out/study", help="report directory (default out/study)")
+    p.add_argument("--json", metavar="FILE", help="also write the study as JSON")
+    p.add_argument("--no-report", action="store_true", help="no report page")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--dask",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="run the cases on a dask.distributed scheduler (no address: a local cluster of --workers)",
+    )
+    p.set_defaults(func=cmd_study)
+
+
 def _bag_parsers(sub: Any) -> None:
     from ift_ros.ros.tools.bag_cli import add_parsers
 
     add_parsers(sub)
 
 
-COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser, "bags": _bag_parsers}
+COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser, "study": _study_parser, "bags": _bag_parsers}
 """Subcommand name -> function adding its parser (``replay``, ``retune``, ``report``, ``bag`` go here)."""
 
 

@@ -74,9 +74,10 @@ class ProgressBar:
     """A campaign's progress on ``stream`` (default stderr): rich's bar on a terminal, one plain line per update
     (``[#####.....] 3/10 text``) elsewhere."""
 
-    def __init__(self, stream: TextIO | None = None, width: int = 30) -> None:
+    def __init__(self, stream: TextIO | None = None, width: int = 30, label: str = "campaign") -> None:
         self.stream = stream or sys.stderr
         self.width = width
+        self.label = label
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._progress: Progress | None = None
         self._task: Any = None
@@ -90,7 +91,7 @@ class ProgressBar:
             return
         if self._progress is None:
             self._progress = Progress(
-                TextColumn("campaign"),
+                TextColumn(self.label),
                 BarColumn(),
                 MofNCompleteColumn(),
                 TimeElapsedColumn(),

@@ -13,6 +13,9 @@ figure             what it shows                                               p
 ``error``          error before/after and its cumulative PSD                   P1 Fig. 7, P2 Figs. 6, 8, 14
 ``frf``            the measured plant FRF with coherence                       P1 Fig. 4
 =================  ==========================================================  ============================
+
+The robustness study's page (:mod:`ift_ros.report.study`) has two more: histograms of the improvement and of the
+true ``max |S|`` of every applied controller.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from ift_ros.core.study import StudyResult
     from ift_ros.core.trace import Trace
 
 FIGURES = ("parameters", "cost", "sensitivity", "error", "frf")
@@ -481,3 +485,60 @@ def render_figures(record: CampaignRecord, out_dir: str | Path, *, dpi: int = DP
     """Save every available figure as ``out_dir/<name>.png``; returns ``{name: path}`` in page order."""
     out = Path(out_dir)
     return {name: _PLOTTERS[name](record, out / f"{name}.png", dpi=dpi) for name in available_figures(record)}
+
+
+# -- the robustness study (ift_ros.core.study) -------------------------------------------------------------
+def study_histogram_data(result: StudyResult) -> dict[str, FloatArray]:
+    """What the study's histograms show: ``improvement`` (cost before / after, one per case) and
+    ``true_max_s_db`` (the true ``max |S|`` of every controller a campaign applied, all cases)."""
+    imp = np.array([c.improvement for c in result.cases], dtype=float)
+    s_db = np.array([s for c in result.cases for s in c.applied_max_s_db], dtype=float)
+    return {"improvement": imp, "true_max_s_db": s_db}
+
+
+def plot_study_improvement(result: StudyResult, path: str | Path, *, dpi: int = DPI) -> Path:
+    """Histogram of the cost improvement (before / after on one disturbance realisation), log-spaced bins."""
+    imp = study_histogram_data(result)["improvement"]
+    imp = imp[np.isfinite(imp) & (imp > 0)]
+    fig = _new_figure(8.0, 4.0)
+    ax = fig.subplots()
+    lo, hi = (float(imp.min()), float(imp.max())) if imp.size else (0.5, 2.0)
+    lo, hi = min(lo, 0.9), max(hi, 1.1)
+    bins = np.logspace(np.log10(lo), np.log10(hi), 31)
+    ax.hist(imp, bins=bins.tolist(), color=_BEFORE, edgecolor="white")
+    ax.set_xscale("log")
+    ax.axvline(1.0, color="k", lw=1, ls=":", label="no change")
+    ax.axvline(float(np.median(imp)) if imp.size else 1.0, color=_AFTER, lw=2, label="median")
+    ax.set_xlabel("cost before / cost after (same disturbance realisation)")
+    ax.set_ylabel("cases")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    fig.suptitle(f"Improvement over {len(result.cases)} cases ({result.mode}, {result.iterations} iterations)")
+    return _save(fig, path, dpi)
+
+
+def plot_study_sensitivity(result: StudyResult, path: str | Path, *, dpi: int = DPI) -> Path:
+    """Histogram of the true ``max |S|`` of every applied controller, with ``S_b`` and ``S_b + epsilon``."""
+    s_db = study_histogram_data(result)["true_max_s_db"]
+    s_db = s_db[np.isfinite(s_db)]
+    fig = _new_figure(8.0, 4.0)
+    ax = fig.subplots()
+    ax.hist(s_db, bins=40, color=_BEFORE, edgecolor="white")
+    if isinstance(result.sb_db, float | int):
+        sb = float(result.sb_db)
+        ax.axvline(sb, color="k", lw=1, ls="--", label="$S_b$")
+        ax.axvline(sb + result.epsilon_db, color="C3", lw=1.5, label=r"$S_b + \epsilon$")
+        ax.legend(loc="upper left", fontsize="small")
+    ax.set_xlabel("true max |S| of an applied controller (dB)")
+    ax.set_ylabel("controllers")
+    ax.grid(True, alpha=0.3)
+    s = result.summary
+    fig.suptitle(
+        f"True max |S| of the {s.applied} controllers applied in {s.n} cases; "
+        f"{s.unsafe_applied} unsafe on the true plant"
+    )
+    return _save(fig, path, dpi)
+
+
+STUDY_FIGURES = {"improvement": plot_study_improvement, "sensitivity": plot_study_sensitivity}
+"""The study page's figures, in order."""

@@ -237,3 +237,18 @@ def test_a_plant_the_study_cannot_vary_is_refused(wafer: Scenario) -> None:
     with pytest.raises(InvalidParameterError) as exc:
         run_study(sc, 2, workers=0)
     assert exc.value.name == "plant"
+
+
+@pytest.mark.slow
+def test_a_dask_local_cluster_runs_the_same_study(wafer: Scenario) -> None:
+    """The optional extra ``ift-ros[dask]``: a ``dask.distributed`` client's executor, two worker processes."""
+    distributed = pytest.importorskip("distributed", reason="the optional extra ift-ros[dask] is not installed")
+    settings = short(wafer, 2)
+    serial = run_study(wafer, 3, seed=5, campaign=settings, workers=0)
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        on_dask = run_study(wafer, 3, seed=5, campaign=settings, executor=client.get_executor())
+    assert _plain(on_dask) == _plain(serial)
+    assert on_dask.runner == "ClientExecutor"
