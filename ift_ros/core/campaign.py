@@ -4,6 +4,26 @@ It does the experiments and applies accepted parameters; every decision is made 
 (:func:`~ift_ros.core.ift.feedback_update`, :func:`~ift_ros.core.ff_tuning.feedforward_update`,
 :func:`~ift_ros.core.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
 ``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
+
+The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign, paper 2's feedforward
+tuning (``feedforward_before`` iterations), then paper 1's constrained feedback IFT (``iterations``), then the
+feedforward again (``feedforward_after``). Why in that order (measured on the ``wafer_stage`` scenario, see the
+README's table):
+
+* feedforward first: the feedforward tuner needs no FRF and cannot touch the loop's robustness, and it removes
+  the reference-induced error (the mass mismatch) that the feedback IFT would otherwise spend its robustness
+  margin on. Feedback IFT tuned against that error raises the integrator (fi 20 -> 52 Hz from ff_acc = 18.5 kg;
+  12 Hz when the feedforward was tuned first) and ends with a higher J_e than feedback tuned after the
+  feedforward;
+* the feedback next, against what is left (the disturbance), with the FRF measured at its start and every
+  candidate gated on it as in the feedback mode;
+* the feedforward again, briefly: its optimum in ``F = rho1 s^2 + rho2 s`` depends on the feedback controller
+  when the plant is not in the feedforward's model set (eq. (27) has a resonance), so it is re-centred for the
+  feedback just tuned. It does not change ``|S|`` or stability.
+
+The feedforward's gradient stays valid with any feedback controller, and the IFT gradient with any feedforward
+(experiment II's ``u_aux`` does not pass through the feedforward), so the parts need nothing from each other but
+the controller in force. If a part stops (a refused candidate), the campaign stops there.
 """
 
 from __future__ import annotations
@@ -27,6 +47,9 @@ from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
+COMBINED_MODE = "feedforward+feedback"
+"""Paper 2's feedforward, paper 1's feedback, then the feedforward again, in one campaign (see the module doc)."""
+CAMPAIGN_MODES = (*MODES, COMBINED_MODE)
 
 
 @dataclass(frozen=True)
@@ -35,11 +58,13 @@ class CampaignSettings:
 
     Attributes
     ----------
-    mode : {"feedback", "feedforward", "ripple"}
+    mode : {"feedback", "feedforward", "ripple", "feedforward+feedback"}
     iterations : int
-        Number of tuning iterations, 1..200.
+        Number of tuning iterations, 1..200 (of the feedback part in ``"feedforward+feedback"``).
     first_experiment_id : int
         Id of the campaign's first experiment; the rest follow in order.
+    feedforward_before, feedforward_after : int
+        ``"feedforward+feedback"`` only: feedforward iterations before and after the feedback part, 0..200.
     """
 
     mode: str = "feedback"
@@ -48,10 +73,16 @@ class CampaignSettings:
     feedforward: FeedforwardSettings = field(default_factory=FeedforwardSettings)
     ripple: RippleSettings = field(default_factory=RippleSettings)
     first_experiment_id: int = 1
+    feedforward_before: int = 3
+    feedforward_after: int = 2
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise InvalidParameterError("mode", self.mode, f"must be one of {MODES}")
+        if self.mode not in CAMPAIGN_MODES:
+            raise InvalidParameterError("mode", self.mode, f"must be one of {CAMPAIGN_MODES}")
+        for name in ("feedforward_before", "feedforward_after"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_ITERATIONS:
+                raise InvalidParameterError(name, v, f"must be an integer in [0, {MAX_ITERATIONS}]")
         if not isinstance(self.iterations, int) or not 1 <= self.iterations <= MAX_ITERATIONS:
             raise InvalidParameterError("iterations", self.iterations, f"must be an integer in [1, {MAX_ITERATIONS}]")
         if self.first_experiment_id < 0:
@@ -95,7 +126,10 @@ def run_campaign(
     params0 = executor.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
-        _iterate(executor, settings, run, log, on_step, should_stop)
+        for mode, iterations in campaign_parts(settings):
+            _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
+            if run.stopped != "completed":
+                break
     except CampaignCancelledError:
         return CampaignResult(
             mode=settings.mode,
@@ -127,9 +161,22 @@ def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSetti
         "feedback": settings.feedback.window,
         "feedforward": settings.feedforward.window,
         "ripple": settings.ripple.window,
+        COMBINED_MODE: settings.feedback.window,
     }
     e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
-    return float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e)
+    return float(e @ e) / (2.0 * len(e)) if settings.mode in ("feedback", COMBINED_MODE) else float(e @ e)
+
+
+def campaign_parts(settings: CampaignSettings) -> tuple[tuple[str, int], ...]:
+    """The single-mode parts a campaign runs, in order, as ``(mode, iterations)``; empty parts left out."""
+    if settings.mode != COMBINED_MODE:
+        return ((settings.mode, settings.iterations),)
+    parts = (
+        ("feedforward", settings.feedforward_before),
+        ("feedback", settings.iterations),
+        ("feedforward", settings.feedforward_after),
+    )
+    return tuple(p for p in parts if p[1] > 0)
 
 
 @dataclass
@@ -149,13 +196,17 @@ def _iterate(
     log: CampaignLog,
     on_step: Callable[[TuningStep], None] | None,
     should_stop: Callable[[], bool] | None,
+    mode: str,
+    iterations: int,
 ) -> None:
-    """The FRF and the iterations of :func:`run_campaign`, recorded in ``run`` as they complete."""
-    steps = run.steps
+    """The FRF and the iterations of one part of :func:`run_campaign` (``mode`` for ``iterations``), recorded in
+    ``run`` as they complete; iterations are numbered on from the steps already in ``run``."""
+    steps: list[TuningStep] = []  # this part's, for the step size
+    first = len(run.steps)
     frf = None
     fb = settings.feedback
     bound = fb.bound if fb.constrained else None
-    if settings.mode == "feedback":
+    if mode == "feedback":
         # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
         frf = executor.identify_frf(experiment_id=run.next_id)
         run.next_id += 1
@@ -163,10 +214,10 @@ def _iterate(
         verdict = check_controller(run.params, frf, bound=bound, epsilon_db=fb.epsilon_db)
         if not verdict.safe:
             raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
-    for it in range(settings.iterations):
+    for it in range(first, first + iterations):
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")
-        if settings.mode == "feedback":
+        if mode == "feedback":
             tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=run.next_id)
             run.next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
@@ -175,10 +226,10 @@ def _iterate(
                 run.params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
             )
         else:
-            tr = executor.run_experiment(experiment_id=run.next_id, kind=settings.mode)
+            tr = executor.run_experiment(experiment_id=run.next_id, kind=mode)
             run.next_id += 1
             log.traces.append(tr)
-            if settings.mode == "feedforward":
+            if mode == "feedforward":
                 step, new = feedforward_update(run.params, tr, executor.trajectory, settings.feedforward, iteration=it)
             else:
                 step, new = ripple_update(run.params, tr, executor.trajectory, settings.ripple, iteration=it)
@@ -195,6 +246,7 @@ def _iterate(
             executor.apply_controller(new)
             run.params = new
         steps.append(step)
+        run.steps.append(step)
         if on_step is not None:
             on_step(step)
         if run.stopped != "completed":

@@ -52,6 +52,9 @@ def campaign_from_dict(d: dict[str, Any]) -> CampaignSettings:
             feedback=FeedbackSettings(bound=SensitivityBound(_tuplify(bound)), **fb),
             feedforward=FeedforwardSettings(**{k: _tuplify(v) for k, v in d["feedforward"].items()}),
             ripple=RippleSettings(**{k: _tuplify(v) for k, v in d["ripple"].items()}),
+            # absent from records written before the combined mode existed: its defaults
+            feedforward_before=int(d.get("feedforward_before", 3)),
+            feedforward_after=int(d.get("feedforward_after", 2)),
         )
     except (KeyError, TypeError) as exc:
         raise ScenarioError(f"not a campaign settings record: {exc}") from None

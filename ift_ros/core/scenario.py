@@ -225,11 +225,26 @@ def _settings(cls: type, d: Any, path: str, extra: set[str] | None = None) -> An
 
 
 def _campaign(d: Mapping[str, Any]) -> CampaignSettings:
-    d = _take(d or {}, "tuning", {"mode", "iterations", "first_experiment_id", "feedback", "feedforward", "ripple"})
+    d = _take(
+        d or {},
+        "tuning",
+        {
+            "mode",
+            "iterations",
+            "first_experiment_id",
+            "feedback",
+            "feedforward",
+            "ripple",
+            "feedforward_before",
+            "feedforward_after",
+        },
+    )
     return CampaignSettings(
         mode=str(d.get("mode", "feedback")),
         iterations=int(d.get("iterations", 10)),
         first_experiment_id=int(d.get("first_experiment_id", 1)),
+        feedforward_before=int(d.get("feedforward_before", 3)),
+        feedforward_after=int(d.get("feedforward_after", 2)),
         feedback=_settings(FeedbackSettings, d.get("feedback"), "tuning.feedback", {"sb_db"}),
         feedforward=_settings(FeedforwardSettings, d.get("feedforward"), "tuning.feedforward"),
         ripple=_settings(RippleSettings, d.get("ripple"), "tuning.ripple"),

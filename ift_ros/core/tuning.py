@@ -86,14 +86,32 @@ class CampaignResult:
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
-        return self.steps[0].parameter_names if self.steps else ()
+        """The tuned parameters; a campaign of several parts (``"feedforward+feedback"``) tunes the union of its
+        parts' parameters, in the order they first appear."""
+        names: list[str] = []
+        for s in self.steps:
+            names.extend(n for n in s.parameter_names if n not in names)
+        return tuple(names)
 
     @property
     def rho_history(self) -> FloatArray:
-        """Shape (iterations + 1, m): the start and every update."""
+        """Shape (iterations + 1, m): the start and every update, over :attr:`parameter_names`.
+
+        In a campaign of several parts a step changes its own part's parameters only; the others keep their
+        values (a parameter's start is the ``rho`` of the first step that tunes it, which no earlier part moved).
+        """
         if not self.steps:
             return np.zeros((0, 0))
-        return np.vstack([self.steps[0].rho, *[s.rho_next for s in self.steps]])
+        names = self.parameter_names
+        row: dict[str, float] = {}
+        for s in self.steps:
+            for n, v in zip(s.parameter_names, s.rho, strict=True):
+                row.setdefault(n, float(v))
+        rows = [[row[n] for n in names]]
+        for s in self.steps:
+            row.update(zip(s.parameter_names, (float(v) for v in s.rho_next), strict=True))
+            rows.append([row[n] for n in names])
+        return np.array(rows)
 
 
 def window_mask(trace: Trace, trajectory: JerkProfile, phases: tuple[str, ...] | None) -> BoolArray:
