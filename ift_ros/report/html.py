@@ -180,6 +180,15 @@ def _iterations_table(record: CampaignRecord) -> str:
     return f'<table class="iter">{"".join(lines)}</table>{note}'
 
 
+def figure_html(name: str, path: str | Path, title: str, caption: str) -> str:
+    """A ``<figure>`` with the PNG at ``path`` embedded as a data URI; ``caption`` is HTML, ``title`` text."""
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return (
+        f'<figure id="fig-{name}"><img src="data:image/png;base64,{data}" alt="{_e(title)}">'
+        f"<figcaption><b>{_e(title)}.</b> {caption}</figcaption></figure>"
+    )
+
+
 def render_html(record: CampaignRecord, figures: dict[str, Path]) -> str:
     """The report page, with the PNG files in ``figures`` embedded as data URIs."""
     caps = _captions(record)
@@ -197,11 +206,7 @@ def render_html(record: CampaignRecord, figures: dict[str, Path]) -> str:
         parts += ["<h2>Iterations</h2>", _iterations_table(record)]
     parts.append("<h2>Figures</h2>")
     for name, path in figures.items():
-        data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-        parts.append(
-            f'<figure id="fig-{name}"><img src="data:image/png;base64,{data}" alt="{_e(_FIGURE_TITLES[name])}">'
-            f"<figcaption><b>{_e(_FIGURE_TITLES[name])}.</b> {caps[name]}</figcaption></figure>"
-        )
+        parts.append(figure_html(name, path, _FIGURE_TITLES[name], caps[name]))
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 

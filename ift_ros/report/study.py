@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import base64
 import json
 import math
 from pathlib import Path
@@ -11,11 +10,12 @@ from typing import Any
 
 from ift_ros.core.study import StudyResult
 from ift_ros.report.figures import DPI, STUDY_FIGURES
-from ift_ros.report.html import _CSS, _e, _num, _row
+from ift_ros.report.html import _CSS, _e, _num, _row, figure_html
 
 STUDY_FILE = "study.html"
 STUDY_JSON = "study.json"
 
+_TITLES = {"improvement": "Improvement per case", "sensitivity": "True max |S| of every applied controller"}
 _CAPTIONS = {
     "improvement": (
         "Per case, the campaign's cost of the initial controller divided by that of the final one, both run on the "
@@ -130,11 +130,7 @@ def render_study_html(result: StudyResult, figures: dict[str, Path]) -> str:
         "<h2>Figures</h2>",
     ]
     for name, path in figures.items():
-        data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-        parts.append(
-            f'<figure id="fig-{name}"><img src="data:image/png;base64,{data}" alt="{_e(name)}">'
-            f"<figcaption>{_CAPTIONS[name]}</figcaption></figure>"
-        )
+        parts.append(figure_html(name, path, _TITLES[name], _CAPTIONS[name]))
     parts += ["<h2>Cases</h2>", _cases_table(result), "</body></html>"]
     return "\n".join(parts) + "\n"
 
