@@ -143,7 +143,9 @@ def _write_json(where: str, result: dict[str, Any]) -> None:
 
 def _tune_parser(sub: Any) -> None:
     p = sub.add_parser("tune", help="run a tuning campaign on a running graph (/tuner/campaign; Ctrl-C cancels)")
-    p.add_argument("--mode", choices=("feedback", "feedforward", "ripple"), help="default feedback")
+    p.add_argument(
+        "--mode", choices=("feedback", "feedforward", "ripple", "feedforward+feedback"), help="default feedback"
+    )
     p.add_argument("--iterations", type=int, help="default 10")
     p.add_argument("--sb-db", type=float, help="sensitivity bound S_b, dB (default 9.5)")
     p.add_argument("--epsilon-db", type=float, help="accepted violation epsilon, dB (default 0.5)")

@@ -88,6 +88,11 @@ class CampaignSettings:
         if self.first_experiment_id < 0:
             raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
 
+    @property
+    def total_iterations(self) -> int:
+        """Iterations over every part (``iterations`` but in ``"feedforward+feedback"``)."""
+        return sum(n for _, n in campaign_parts(self))
+
 
 @dataclass
 class CampaignLog:
@@ -254,11 +259,14 @@ def _iterate(
 
 
 def rho_of(params: ControllerParams, mode: str) -> np.ndarray:
-    """The tuned vector of ``mode`` in ``params``."""
+    """The tuned vector of ``mode`` in ``params`` (``"feedforward+feedback"``: the feedforward's, then the
+    feedback's, the order of its default parts)."""
     if mode == "feedback":
         return params.rho_feedback
     if mode == "feedforward":
         return params.rho_feedforward
+    if mode == COMBINED_MODE:
+        return np.concatenate([params.rho_feedforward, params.rho_feedback])
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation configured")
     return params.ripple.theta

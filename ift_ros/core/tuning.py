@@ -6,6 +6,7 @@ runner does the experiments. That is what lets ``retune`` recompute every decisi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,30 +89,40 @@ class CampaignResult:
     def parameter_names(self) -> tuple[str, ...]:
         """The tuned parameters; a campaign of several parts (``"feedforward+feedback"``) tunes the union of its
         parts' parameters, in the order they first appear."""
-        names: list[str] = []
-        for s in self.steps:
-            names.extend(n for n in s.parameter_names if n not in names)
-        return tuple(names)
+        return rho_history_of([(s.parameter_names, s.rho, s.rho_next) for s in self.steps])[0]
 
     @property
     def rho_history(self) -> FloatArray:
-        """Shape (iterations + 1, m): the start and every update, over :attr:`parameter_names`.
+        """Shape (iterations + 1, m): the start and every update, over :attr:`parameter_names` (see
+        :func:`rho_history_of`)."""
+        return rho_history_of([(s.parameter_names, s.rho, s.rho_next) for s in self.steps])[1]
 
-        In a campaign of several parts a step changes its own part's parameters only; the others keep their
-        values (a parameter's start is the ``rho`` of the first step that tunes it, which no earlier part moved).
-        """
-        if not self.steps:
-            return np.zeros((0, 0))
-        names = self.parameter_names
-        row: dict[str, float] = {}
-        for s in self.steps:
-            for n, v in zip(s.parameter_names, s.rho, strict=True):
-                row.setdefault(n, float(v))
-        rows = [[row[n] for n in names]]
-        for s in self.steps:
-            row.update(zip(s.parameter_names, (float(v) for v in s.rho_next), strict=True))
-            rows.append([row[n] for n in names])
-        return np.array(rows)
+
+def rho_history_of(
+    steps: Sequence[tuple[Sequence[str], FloatArray, FloatArray]],
+) -> tuple[tuple[str, ...], FloatArray]:
+    """The parameter names and the history of ``steps`` given as ``(names, rho, rho_next)``, in order.
+
+    Returns the union of the names in the order they first appear and an array of shape (len(steps) + 1, m): the
+    start and every update. In a campaign of several parts a step changes its own part's parameters only; the
+    others keep their values (a parameter's start is the ``rho`` of the first step that tunes it, which no earlier
+    part moved). With one part this is ``vstack([rho_0, rho_next_0, rho_next_1, ...])``. No steps: ``()`` and an
+    array of shape (0, 0).
+    """
+    if not steps:
+        return (), np.zeros((0, 0))
+    names: list[str] = []
+    row: dict[str, float] = {}
+    for step_names, rho, _ in steps:
+        for n, v in zip(step_names, rho, strict=True):
+            if n not in row:
+                names.append(n)
+                row[n] = float(v)
+    rows = [[row[n] for n in names]]
+    for step_names, _, rho_next in steps:
+        row.update(zip(step_names, (float(v) for v in rho_next), strict=True))
+        rows.append([row[n] for n in names])
+    return tuple(names), np.array(rows)
 
 
 def window_mask(trace: Trace, trajectory: JerkProfile, phases: tuple[str, ...] | None) -> BoolArray:

@@ -16,7 +16,7 @@ from ift_ros_msgs import msg
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import BagScan, scan_bag
-from ift_ros.core.campaign import MAX_ITERATIONS, CampaignSettings, run_campaign
+from ift_ros.core.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.recorded import RecordedExecutor
@@ -141,7 +141,8 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
     """:func:`retune` of a campaign already read from its bag."""
     done: list[object] = []
     should_stop = None
-    iterations = max(len(rc.records), 1)
+    # a combined campaign's records span its parts: its settings say how many of each
+    iterations = rc.settings.iterations if rc.settings.mode == COMBINED_MODE else max(len(rc.records), 1)
     if rc.final_state == "cancelled":  # it ran its recorded iterations and no final experiment: stop there too
         should_stop, iterations = (lambda: len(done) >= len(rc.records)), min(len(rc.records) + 1, MAX_ITERATIONS)
     settings = dataclasses.replace(rc.settings, iterations=iterations)
@@ -167,7 +168,12 @@ def campaign_record(bag: Path) -> Any:
     traces = rc.campaign_traces
     final = next((t for t in reversed(traces) if t.kind == "final"), None)
     s = rc.settings
-    windows = {"feedback": s.feedback.window, "feedforward": s.feedforward.window, "ripple": s.ripple.window}
+    windows = {
+        "feedback": s.feedback.window,
+        "feedforward": s.feedforward.window,
+        "ripple": s.ripple.window,
+        COMBINED_MODE: s.feedback.window,
+    }
     return CampaignRecord(
         mode=s.mode,
         parameter_names=rt.result.parameter_names,

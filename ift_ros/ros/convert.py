@@ -21,7 +21,7 @@ from ift_ros.core.controllers import ControllerParams, ControllerRealisation, Lo
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
-from ift_ros.core.tuning import TuningStep
+from ift_ros.core.tuning import TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
 
@@ -327,10 +327,14 @@ def tune_response_to_dict(resp: Any) -> dict[str, Any]:
 
 
 def rho_history(records: Sequence[msg.IterationRecord]) -> FloatArray:
-    """Shape (iterations + 1, m): the start and every update, like :attr:`CampaignResult.rho_history`."""
+    """Shape (iterations + 1, m): the start and every update, like :attr:`CampaignResult.rho_history` (over the
+    union of the records' parameter names when a campaign had several parts)."""
     if not records:
         return np.zeros((0, 0))
-    return np.vstack([from_array(records[0].parameters), *[from_array(r.parameters_next) for r in records]])
+    if any(len(r.parameter_names) != len(r.parameters) for r in records):  # unnamed: one part
+        return np.vstack([from_array(records[0].parameters), *[from_array(r.parameters_next) for r in records]])
+    steps = [(list(r.parameter_names), from_array(r.parameters), from_array(r.parameters_next)) for r in records]
+    return rho_history_of(steps)[1]
 
 
 def count_published(tally: dict[str, int], topic: str, n: int = 1) -> None:

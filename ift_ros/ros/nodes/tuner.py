@@ -40,12 +40,12 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
-from ift_ros.core.campaign import CampaignSettings, rho_of, run_campaign
+from ift_ros.core.campaign import CAMPAIGN_MODES, COMBINED_MODE, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams
 from ift_ros.core.ift import FeedbackSettings, SensitivityBound
 from ift_ros.core.records import campaign_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.safety import check_controller
-from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
+from ift_ros.core.tuning import CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
@@ -96,8 +96,8 @@ def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experi
     InvalidParameterError
         Naming the request field (``mode``, ``iterations``, ``sb_db``, ``epsilon_db``, ``alpha_m2``, ``gamma0``).
     """
-    if req.mode not in MODES:
-        raise InvalidParameterError("mode", req.mode, f"must be one of {MODES}")
+    if req.mode not in CAMPAIGN_MODES:
+        raise InvalidParameterError("mode", req.mode, f"must be one of {CAMPAIGN_MODES}")
     fb = dataclasses.replace(
         base.feedback,
         bound=SensitivityBound(float(req.sb_db)),
@@ -290,7 +290,7 @@ class TunerNode(Node):
                 self._publish_info(campaign_id, settings, bag)
 
                 def on_step(step: TuningStep) -> None:
-                    self._publish(campaign_id, mode, settings.iterations, step, "running", step.note, bag=bag)
+                    self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
 
                 result = run_campaign(ex, settings, on_step=on_step)
             except CampaignCancelledError as exc:  # before the campaign proper (initial_parameters)
@@ -313,9 +313,8 @@ class TunerNode(Node):
                 resp.success = False
                 return self._cancelled(resp, campaign_id, mode, req, resp.message + self._kept(), bag=bag)
             self._state = "done"
-            self._publish(
-                campaign_id, mode, settings.iterations, None, "done", resp.message, iteration=len(result.steps), bag=bag
-            )
+            total, done = settings.total_iterations, len(result.steps)
+            self._publish(campaign_id, mode, total, None, "done", resp.message, iteration=done, bag=bag)
             self.get_logger().info(f"campaign {campaign_id} {resp.message}")
             return resp
         finally:
@@ -363,12 +362,17 @@ class TunerNode(Node):
         rho0 = None
         if len(req.initial_parameters):
             rho0 = convert.from_array(req.initial_parameters).tolist()
+            if settings.mode == COMBINED_MODE:
+                raise InvalidParameterError(
+                    "initial_parameters", rho0, f"not taken in mode {COMBINED_MODE}: set /controller's parameters first"
+                )
             with_rho(current, settings.mode, rho0)  # raises naming initial_parameters
         if settings.mode == "ripple" and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
             )
-        return rho0, self._check_gate(settings.feedback) if settings.mode == "feedback" else ""
+        feedback = settings.mode in ("feedback", COMBINED_MODE)
+        return rho0, self._check_gate(settings.feedback) if feedback else ""
 
     def _gate_settings(self) -> dict[str, Any]:
         """``/controller``'s safety-gate parameters (an unset one is None)."""
@@ -524,9 +528,15 @@ class TunerNode(Node):
 
     def _fill(self, resp: Tune.Response, result: CampaignResult) -> None:
         resp.success = True
-        default = {"feedback": FEEDBACK_RHO_NAMES, "feedforward": FEEDFORWARD_RHO_NAMES}.get(result.mode, ())
+        default = {
+            "feedback": FEEDBACK_RHO_NAMES,
+            "feedforward": FEEDFORWARD_RHO_NAMES,
+            COMBINED_MODE: FEEDFORWARD_RHO_NAMES + FEEDBACK_RHO_NAMES,
+        }.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
-        resp.final_parameters = convert.to_array(rho_of(result.final, result.mode))
+        # a combined campaign's vector follows its parts' order (result.parameter_names)
+        final = result.rho_history[-1] if result.mode == COMBINED_MODE and result.steps else None
+        resp.final_parameters = convert.to_array(rho_of(result.final, result.mode) if final is None else final)
         resp.history = [convert.step_to_record(s) for s in result.steps]
         resp.final_cost_e = float(result.final_cost_e)
 
