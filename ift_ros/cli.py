@@ -236,10 +236,17 @@ def cmd_study(a: argparse.Namespace) -> int:
         ["wall time", f"{result.wall_s:.1f} s ({result.runner})"],
         ["converged", f"{s.converged}/{s.n} ({100 * s.converged_fraction:.1f} %)"],
         ["completed", f"{s.completed}/{s.n}"],
-        ["improvement median", f"{s.improvement_median:.3g}x"],
-        ["improvement worst", f"{s.improvement_worst:.3g}x"],
-        ["worst true max|S| applied", f"{s.worst_true_max_s_db:.2f} dB (case {s.worst_case})"],
-        ["unsafe applied", f"{s.unsafe_applied} of {s.applied} ({s.cases_with_unsafe} cases)"],
+        [
+            "improvement median / worst",
+            f"{s.improvement_median:.3g}x / {s.improvement_worst:.3g}x ({s.evaluated} cases)",
+        ],
+        ["improvement median, tuned", f"{s.improvement_median_tuned:.3g}x ({s.tuned} cases applied a controller)"],
+        ["worst true max|S| applied", f"{s.worst_true_max_s_db:.4f} dB (case {s.worst_case})"],
+        ["worst true g applied", f"{s.worst_true_g_db:.4f} dB (epsilon {result.epsilon_db:g} dB)"],
+        [
+            "unsafe applied",
+            f"{s.unsafe_applied} of {s.applied} ({s.cases_with_unsafe} cases; unstable {s.unstable_applied})",
+        ],
         ["initial already unsafe", f"{s.initial_unsafe} cases (nothing applied in {s.initial_unsafe_refused})"],
         ["refused candidates", f"{s.refused} ({s.refused_truly_unsafe} unsafe on the true plant)"],
     ]

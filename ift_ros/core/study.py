@@ -11,7 +11,8 @@ applied on the **true** perturbed plant, which the study knows:
   ``S_b``: ``max |S| > S_b + epsilon``). The tuner's FRF gate is meant to keep this at 0;
 * the improvement of the campaign's cost: the initial and the final controller run on the same disturbance
   realisation (an experiment id no campaign uses), cost as the campaign defines it
-  (:func:`~ift_ros.core.campaign.campaign_cost`), ratio before / after (> 1 is better);
+  (:func:`~ift_ros.core.campaign.campaign_cost`), ratio before / after (> 1 is better; 1 when the campaign applied
+  nothing; NaN when the initial controller's own evaluation run tripped an interlock, so there is no baseline);
 * whether it *converged*: the campaign ran all its iterations (no refused candidate, no aborted experiment) and
   the largest relative change of a tuned parameter was at most ``settle_rel`` (default 2 %) in each of its last
   two iterations.
@@ -321,7 +322,8 @@ class CaseResult:
     cost_before_m2, cost_after_m2 : float
         The campaign's cost of the initial and of the final controller on the same disturbance realisation (m^2).
     improvement : float
-        ``cost_before_m2 / cost_after_m2``.
+        ``cost_before_m2 / cost_after_m2``: 1 when nothing was applied, NaN when the initial controller's
+        evaluation aborted (no baseline), 0 when only the final one's did.
     initial : TrueSensitivity
         The scenario's initial controller on the true plant (the study's start, not the tuner's choice: a
         variation can put it over the bound, and the tuner is then expected to refuse to start).
@@ -390,6 +392,14 @@ def _evaluation_cost(
     return campaign_cost(tr, trajectory, s)
 
 
+def _improvement(before: float, after: float, *, applied: bool) -> float:
+    if not math.isfinite(before):
+        return float("nan")
+    if not applied:
+        return 1.0
+    return before / after if math.isfinite(after) and after > 0 else 0.0
+
+
 def run_case(
     scenario: Scenario, case: StudyCase, campaign: CampaignSettings, settle_rel: float = DEFAULT_SETTLE_REL
 ) -> CaseResult:
@@ -432,7 +442,7 @@ def run_case(
         rho_change_last_two=changes,
         cost_before_m2=before,
         cost_after_m2=after,
-        improvement=before / after if after > 0 else float("inf"),
+        improvement=_improvement(before, after, applied=bool(ex.applied)),
         initial=initial,
         initial_unsafe=initial.unsafe(fb.epsilon_db),
         applied_max_s_db=tuple(j.max_s_db for j in judged),
@@ -458,7 +468,13 @@ class StudySummary:
         Cases that converged (see :class:`CaseResult`).
     completed : int
     improvement_median, improvement_worst, improvement_best : float
-        Of ``cost_before / cost_after`` over the cases (worst = smallest).
+        Of ``cost_before / cost_after`` over the cases with a baseline (worst = smallest; NaN if none).
+    evaluated : int
+        Cases with a baseline (the initial controller's evaluation run did not abort).
+    improvement_median_tuned : float
+        The median over the cases whose campaign applied at least one controller (NaN if none).
+    tuned : int
+        How many cases applied at least one controller.
     worst_true_max_s_db : float
         Largest true ``max |S|`` of any controller a campaign applied, over all cases (dB; NaN if none applied).
     worst_case : int
@@ -467,6 +483,10 @@ class StudySummary:
         Controllers the campaigns applied, over all cases.
     unsafe_applied : int
         Of those, unstable or over ``S_b + epsilon`` on the true plant (the goal is 0).
+    unstable_applied : int
+        Of those, unstable on the true plant.
+    worst_true_g_db : float
+        Largest true ``g = max(|S|_dB - S_b)`` of an applied controller (dB): ``> epsilon`` means over the bound.
     cases_with_unsafe : int
     initial_unsafe : int
         Cases whose *initial* controller was already unstable or over ``S_b + epsilon`` on the true plant.
@@ -484,10 +504,15 @@ class StudySummary:
     improvement_median: float
     improvement_worst: float
     improvement_best: float
+    evaluated: int
+    improvement_median_tuned: float
+    tuned: int
     worst_true_max_s_db: float
     worst_case: int
     applied: int
     unsafe_applied: int
+    unstable_applied: int
+    worst_true_g_db: float
     cases_with_unsafe: int
     initial_unsafe: int
     initial_unsafe_refused: int
@@ -504,20 +529,27 @@ def summarise(cases: Sequence[CaseResult]) -> StudySummary:
     """The :class:`StudySummary` of ``cases`` (at least one)."""
     if not cases:
         raise InvalidParameterError("cases", 0, "needs at least one case")
-    imp = np.array([c.improvement for c in cases])
+    imp = np.array([c.improvement for c in cases if math.isfinite(c.improvement)])
     moved = [c for c in cases if c.applied_max_s_db]
+    imp_tuned = [c.improvement for c in moved if math.isfinite(c.improvement)]
+    nan = float("nan")
     worst = max(moved, key=lambda c: max(c.applied_max_s_db)) if moved else None
     return StudySummary(
         n=len(cases),
         converged=sum(c.converged for c in cases),
         completed=sum(c.completed for c in cases),
-        improvement_median=float(np.median(imp)),
-        improvement_worst=float(imp.min()),
-        improvement_best=float(imp.max()),
+        improvement_median=float(np.median(imp)) if imp.size else nan,
+        improvement_worst=float(imp.min()) if imp.size else nan,
+        improvement_best=float(imp.max()) if imp.size else nan,
+        evaluated=int(imp.size),
+        improvement_median_tuned=float(np.median(imp_tuned)) if imp_tuned else nan,
+        tuned=len(moved),
         worst_true_max_s_db=max(worst.applied_max_s_db) if worst is not None else float("nan"),
         worst_case=worst.case.index if worst is not None else -1,
         applied=sum(len(c.applied_max_s_db) for c in cases),
         unsafe_applied=sum(c.unsafe_applied for c in cases),
+        unstable_applied=sum(not st for c in cases for st in c.applied_stable),
+        worst_true_g_db=max((g for c in cases for g in c.applied_g_db), default=nan),
         cases_with_unsafe=sum(c.unsafe_applied > 0 for c in cases),
         initial_unsafe=sum(c.initial_unsafe for c in cases),
         initial_unsafe_refused=sum(c.initial_unsafe and not c.applied_max_s_db for c in cases),

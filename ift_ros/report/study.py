@@ -20,7 +20,7 @@ _CAPTIONS = {
     "improvement": (
         "Per case, the campaign's cost of the initial controller divided by that of the final one, both run on the "
         "same disturbance realisation of the case's stage (&gt; 1: better). A case whose campaign applied nothing "
-        "sits at 1."
+        "sits at 1; one whose initial controller tripped an interlock has no baseline and is left out."
     ),
     "sensitivity": (
         "The true max |S| = max |1/(1 + C P)| on the <em>true</em> perturbed plant (which the tuner never sees) of "
@@ -57,13 +57,18 @@ def _summary(result: StudyResult) -> str:
         (
             "improvement",
             f"median &times;{_num(s.improvement_median)}, worst &times;{_num(s.improvement_worst)}, "
-            f"best &times;{_num(s.improvement_best)}",
+            f"best &times;{_num(s.improvement_best)} over the {s.evaluated} cases with a baseline; median "
+            f"&times;{_num(s.improvement_median_tuned)} over the {s.tuned} cases that applied a controller",
         ),
         (
             "worst true max|S|",
-            f"{_num(s.worst_true_max_s_db)} dB (case {s.worst_case}), over the {s.applied} applied controllers",
+            f"{s.worst_true_max_s_db:.4f} dB (case {s.worst_case}), over the {s.applied} applied controllers; "
+            f"worst true g = {s.worst_true_g_db:.4f} dB",
         ),
-        ("unsafe applied", f"<b>{s.unsafe_applied}</b> (in {s.cases_with_unsafe} cases)"),
+        (
+            "unsafe applied",
+            f"<b>{s.unsafe_applied}</b> (in {s.cases_with_unsafe} cases; {s.unstable_applied} unstable)",
+        ),
         (
             "initial controller",
             f"already unsafe on the true plant in {s.initial_unsafe} cases (worst {_num(s.worst_initial_max_s_db)} "

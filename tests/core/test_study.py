@@ -19,15 +19,18 @@ from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.study import (
+    CaseResult,
     PlantVariations,
     StudyCase,
     StudyResult,
+    TrueSensitivity,
     perturbed_plant,
     perturbed_stage,
     run_case,
     run_study,
     sample_case,
     sample_cases,
+    summarise,
     true_sensitivity,
 )
 from ift_ros.errors import InvalidParameterError
@@ -252,3 +255,52 @@ def test_a_dask_local_cluster_runs_the_same_study(wafer: Scenario) -> None:
         on_dask = run_study(wafer, 3, seed=5, campaign=settings, executor=client.get_executor())
     assert _plain(on_dask) == _plain(serial)
     assert on_dask.runner == "ClientExecutor"
+
+
+def _result(index: int, improvement: float, applied: tuple[float, ...], stable: tuple[bool, ...]) -> CaseResult:
+    ts = TrueSensitivity(6.0, 100.0, -3.5, True)
+    return CaseResult(
+        case=StudyCase(index, 1, 1.0, 1.0, 1.0, (), ()),
+        stopped="completed",
+        completed=True,
+        converged=True,
+        rho_change_last_two=(0.0, 0.0),
+        cost_before_m2=1.0,
+        cost_after_m2=1.0,
+        improvement=improvement,
+        initial=ts,
+        initial_unsafe=False,
+        applied_max_s_db=applied,
+        applied_g_db=tuple(a - 9.5 for a in applied),
+        applied_stable=stable,
+        unsafe_applied=sum(a > 10.0 or not st for a, st in zip(applied, stable, strict=True)),
+        refused=0,
+        refused_truly_unsafe=0,
+        experiments=1,
+    )
+
+
+def test_summary_leaves_out_cases_without_a_baseline_and_counts_what_was_applied() -> None:
+    cases = [
+        _result(0, 2.0, (9.0, 9.8), (True, True)),
+        _result(1, 1.0, (), ()),  # applied nothing
+        _result(2, float("nan"), (), ()),  # the initial controller tripped an interlock
+        _result(3, 4.0, (10.2,), (False,)),
+    ]
+    s = summarise(cases)
+    assert (s.evaluated, s.tuned, s.applied) == (3, 2, 3)
+    assert (s.improvement_median, s.improvement_worst, s.improvement_best) == (2.0, 1.0, 4.0)
+    assert s.improvement_median_tuned == 3.0
+    assert (s.worst_true_max_s_db, s.worst_case) == (10.2, 3)
+    assert s.worst_true_g_db == pytest.approx(0.7)
+    assert (s.unsafe_applied, s.unstable_applied, s.cases_with_unsafe) == (1, 1, 1)
+
+
+@pytest.mark.slow
+def test_an_initial_controller_that_trips_an_interlock_has_no_baseline(wafer: Scenario) -> None:
+    """Case 38 of seed 0 (mass x0.71, resonance x0.81): the initial controller is unstable on that stage."""
+    case = sample_case(38, seed=0, variations=PlantVariations(), n_components=2)
+    r = run_case(wafer, case, short(wafer))
+    assert not r.initial.stable and r.initial_unsafe
+    assert r.stopped.startswith("ExperimentAbortedError") and not r.applied_max_s_db
+    assert math.isnan(r.improvement) and r.unsafe_applied == 0

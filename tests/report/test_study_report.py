@@ -37,7 +37,7 @@ def test_page_is_self_contained_with_both_figures_and_every_case(study: StudyRes
     assert "http" not in text.replace("http-equiv", "")
     assert text.count("<tr") == 13 + 1 + len(study.cases)  # the summary rows, the cases head row, one per case
     s = study.summary
-    assert f"<b>{s.unsafe_applied}</b> (in {s.cases_with_unsafe} cases)" in text
+    assert f"<b>{s.unsafe_applied}</b> (in {s.cases_with_unsafe} cases; {s.unstable_applied} unstable)" in text
     data = json.loads((tmp_path / "study.json").read_text())
     assert data["summary"]["n"] == 3 and len(data["cases"]) == 3
     assert data["cases"][1]["applied_max_s_db"] == list(study.cases[1].applied_max_s_db)
