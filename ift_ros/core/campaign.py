@@ -5,18 +5,21 @@ It does the experiments and applies accepted parameters; every decision is made 
 :func:`~ift_ros.core.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
 ``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
 
-The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign, paper 2's feedforward
-tuning (``feedforward_before`` iterations), then paper 1's constrained feedback IFT (``iterations``), then the
-feedforward again (``feedforward_after``). Why in that order (measured on the ``wafer_stage`` scenario, see the
-README's table):
+The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign: the FRF experiment,
+paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's constrained feedback IFT
+(``iterations``), and the feedforward again (``feedforward_after``). Why in that order (measured on the
+``wafer_stage`` scenario, see the README's table):
 
-* feedforward first: the feedforward tuner needs no FRF and cannot touch the loop's robustness, and it removes
+* the FRF first, with the initial controller, which must pass the gate on it (as in the feedback mode): no
+  experiment runs on a loop the FRF calls unsafe, and every set the campaign applies, feedforward ones included,
+  is gated on it. The plant FRF does not depend on the feedforward (its experiment runs without the reference);
+* feedforward next: the feedforward tuner cannot touch the loop's robustness, and it removes
   the reference-induced error (the mass mismatch) that the feedback IFT would otherwise spend its robustness
   margin on. Feedback IFT tuned against that error raises the integrator (fi 20 -> 52 Hz from ff_acc = 18.5 kg;
   12 Hz when the feedforward was tuned first) and ends with a higher J_e than feedback tuned after the
   feedforward;
-* the feedback next, against what is left (the disturbance), with the FRF measured at its start and every
-  candidate gated on it as in the feedback mode;
+* the feedback then, against what is left (the disturbance), every candidate gated on the FRF as in the feedback
+  mode;
 * the feedforward again, briefly: its optimum in ``F = rho1 s^2 + rho2 s`` depends on the feedback controller
   when the plant is not in the feedforward's model set (eq. (27) has a resonance), so it is re-centred for the
   feedback just tuned. It does not change ``|S|`` or stability.
@@ -115,11 +118,11 @@ def run_campaign(
 ) -> CampaignResult:
     """Run ``settings.iterations`` iterations of ``settings.mode`` and return the result.
 
-    Feedback mode measures the plant FRF first (with the current, known-safe controller) and refuses to start
-    from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted parameter
-    set is checked the same way before ``executor.apply_controller``: one that fails is never applied, the
-    campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward and
-    ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
+    Feedback and feedforward+feedback modes measure the plant FRF first (with the current controller) and refuse
+    to start from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted
+    parameter set is checked the same way before ``executor.apply_controller``: one that fails is never applied,
+    the campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward
+    and ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
 
     Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
     :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
@@ -131,6 +134,8 @@ def run_campaign(
     params0 = executor.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
+        if settings.mode in ("feedback", COMBINED_MODE):
+            _measure_frf(executor, settings, run, log)
         for mode, iterations in campaign_parts(settings):
             _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
             if run.stopped != "completed":
@@ -192,6 +197,26 @@ class _Run:
     next_id: int
     stopped: str = "completed"
     steps: list[TuningStep] = field(default_factory=list)
+    frf: FrequencyResponse | None = None
+
+
+def _measure_frf(executor: ExperimentExecutor, settings: CampaignSettings, run: _Run, log: CampaignLog) -> None:
+    """Measure the plant FRF with the controller in force and refuse to go on if that controller fails the gate.
+
+    The FRF is measured with the current, known-safe controller; every later change is judged on it.
+
+    Raises
+    ------
+    UnsafeControllerError
+        If the controller in force is unstable on the FRF or (constrained) violates the bound.
+    """
+    fb = settings.feedback
+    run.frf = log.frf = executor.identify_frf(experiment_id=run.next_id)
+    run.next_id += 1
+    bound = fb.bound if fb.constrained else None
+    verdict = check_controller(run.params, run.frf, bound=bound, epsilon_db=fb.epsilon_db)
+    if not verdict.safe:
+        raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
 
 
 def _iterate(
@@ -208,17 +233,9 @@ def _iterate(
     ``run`` as they complete; iterations are numbered on from the steps already in ``run``."""
     steps: list[TuningStep] = []  # this part's, for the step size
     first = len(run.steps)
-    frf = None
+    frf = run.frf  # measured before the first part (feedback and combined modes); every change is gated on it
     fb = settings.feedback
     bound = fb.bound if fb.constrained else None
-    if mode == "feedback":
-        # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
-        frf = executor.identify_frf(experiment_id=run.next_id)
-        run.next_id += 1
-        log.frf = frf
-        verdict = check_controller(run.params, frf, bound=bound, epsilon_db=fb.epsilon_db)
-        if not verdict.safe:
-            raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
     for it in range(first, first + iterations):
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")

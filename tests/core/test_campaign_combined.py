@@ -79,8 +79,8 @@ def test_parts_run_in_order_with_one_frf_and_consecutive_ids(sc: Scenario, combi
     assert [s.iteration for s in res.steps] == list(range(15))
     assert res.stopped == "completed" and res.mode == COMBINED_MODE
     assert log.frf is not None
-    # 3 feedforward experiments, the FRF (id 4, not through run_experiment), 10 triples, 2 feedforward, the final
-    assert ex.ids == [1, 2, 3, *range(5, 35), 35, 36, 37]
+    # the FRF (id 1, not through run_experiment), 3 feedforward experiments, 10 triples, 2 feedforward, the final
+    assert ex.ids == list(range(2, 38))
     assert res.parameter_names == FF_NAMES + FB_NAMES
     h = res.rho_history
     assert h.shape == (16, 5)
@@ -93,12 +93,15 @@ def test_parts_run_in_order_with_one_frf_and_consecutive_ids(sc: Scenario, combi
 def test_each_part_is_the_single_mode_campaign(sc: Scenario, combined: Combined) -> None:
     """The same steps as a feedforward campaign, then a feedback campaign started where it ended (same ids)."""
     _, _, res = combined
-    ff = run_campaign(Applied(sc), dataclasses.replace(sc.campaign, mode="feedforward", iterations=3))
+    ff_settings = dataclasses.replace(sc.campaign, mode="feedforward", iterations=3, first_experiment_id=2)
+    ff = run_campaign(Applied(sc), ff_settings)
     for a, b in zip(ff.steps, res.steps[:3], strict=True):
         np.testing.assert_array_equal(a.rho_next, b.rho_next)
-    fb = run_campaign(
-        Applied(sc, ff.final), dataclasses.replace(sc.campaign, mode="feedback", iterations=10, first_experiment_id=4)
-    )
+    # alone, the feedback campaign would measure its FRF at id 4 (another noise realisation): it is given the
+    # combined campaign's (id 1), so that its decisions can be compared exactly
+    fb_ex = Applied(sc, ff.final)
+    fb_ex.identify_frf = lambda *, experiment_id: Applied(sc).identify_frf(experiment_id=1)
+    fb = run_campaign(fb_ex, dataclasses.replace(sc.campaign, mode="feedback", iterations=10, first_experiment_id=4))
     for a, b in zip(fb.steps, res.steps[3:13], strict=True):
         np.testing.assert_array_equal(a.rho_next, b.rho_next)
         assert a.gamma == b.gamma
