@@ -16,7 +16,7 @@ paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's cons
 * feedforward next: the feedforward tuner cannot touch the loop's robustness, and it removes
   the reference-induced error (the mass mismatch) that the feedback IFT would otherwise spend its robustness
   margin on. Feedback IFT tuned against that error raises the integrator (fi 20 -> 52 Hz from ff_acc = 18.5 kg;
-  12 Hz when the feedforward was tuned first) and ends with a higher J_e than feedback tuned after the
+  13 Hz when the feedforward was tuned first) and ends with a higher J_e than feedback tuned after the
   feedforward;
 * the feedback then, against what is left (the disturbance), every candidate gated on the FRF as in the feedback
   mode;

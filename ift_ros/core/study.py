@@ -418,7 +418,7 @@ def run_case(
     try:
         res = run_campaign(ex, campaign, log=log)
         stopped = res.stopped
-        completed = stopped == "completed" and len(res.steps) == campaign.iterations
+        completed = stopped == "completed" and len(res.steps) == campaign.total_iterations
         final = res.final
         changes = _rho_changes(res.rho_history)
     except IftRosError as exc:

@@ -304,3 +304,12 @@ def test_an_initial_controller_that_trips_an_interlock_has_no_baseline(wafer: Sc
     assert not r.initial.stable and r.initial_unsafe
     assert r.stopped.startswith("ExperimentAbortedError") and not r.applied_max_s_db
     assert math.isnan(r.improvement) and r.unsafe_applied == 0
+
+
+@pytest.mark.slow
+def test_a_combined_campaign_that_ran_every_part_is_completed() -> None:
+    sc = load_scenario("wafer_stage_ff_fb")
+    settings = dataclasses.replace(sc.campaign, iterations=2, feedforward_before=1, feedforward_after=1)
+    r = run_case(sc, sample_case(0, seed=0, variations=NO_VARIATION, n_components=2), settings)
+    assert r.stopped == "completed" and r.completed
+    assert len(r.applied_max_s_db) == 4 and r.unsafe_applied == 0
