@@ -15,7 +15,7 @@ applied on the **true** perturbed plant, which the study knows:
   nothing; NaN when the initial controller's own evaluation run tripped an interlock, so there is no baseline);
 * whether it *converged*: the campaign ran all its iterations (no refused candidate, no aborted experiment) and
   the largest relative change of a tuned parameter was at most ``settle_rel`` (default 2 %) in each of its last
-  two iterations.
+  two iterations (in ``"feedforward+feedback"``: the last two of its feedback part).
 
 Variations (:class:`PlantVariations`), drawn per case from ``numpy.random.default_rng([seed, index])`` so a case
 does not depend on how many others there are or where it runs:
@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.campaign import CampaignLog, CampaignSettings, campaign_cost, run_campaign
+from ift_ros.core.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
 from ift_ros.core.controllers import ControllerParams, realise
 from ift_ros.core.disturbances import NoiseComponent
 from ift_ros.core.executor import InProcessExecutor
@@ -61,6 +61,7 @@ from ift_ros.core.stability import closed_loop_poles
 from ift_ros.core.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tuning import CampaignResult, rho_history_of
 from ift_ros.errors import IftRosError, InvalidParameterError
 
 MAX_CASES = 100_000
@@ -383,6 +384,17 @@ def _rho_changes(rho_history: FloatArray) -> tuple[float, float]:
     return (float(rel[0].max()), float(rel[1].max()))
 
 
+def _settling_history(res: CampaignResult, campaign: CampaignSettings) -> FloatArray:
+    """The parameter history convergence is judged on: the whole campaign's, or in ``"feedforward+feedback"`` its
+    feedback part's (the feedforward parts are Gauss-Newton steps on an error affine in rho that land in about one
+    step, and ff_vel sits near 0 on a stage without damping, where a relative change says nothing)."""
+    if campaign.mode != COMBINED_MODE:
+        return res.rho_history
+    first = campaign.feedforward_before
+    part = res.steps[first : first + campaign.iterations]
+    return rho_history_of([(s.parameter_names, s.rho, s.rho_next) for s in part])[1]
+
+
 def _evaluation_cost(
     stage: StageModel, trajectory: JerkProfile, params: ControllerParams, s: CampaignSettings
 ) -> float:
@@ -420,7 +432,7 @@ def run_case(
         stopped = res.stopped
         completed = stopped == "completed" and len(res.steps) == campaign.total_iterations
         final = res.final
-        changes = _rho_changes(res.rho_history)
+        changes = _rho_changes(_settling_history(res, campaign))
     except IftRosError as exc:
         stopped = f"{type(exc).__name__}: {exc}"
         completed = False
