@@ -13,8 +13,9 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.campaign import CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.executor import InProcessExecutor
 from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
 from ift_ros.core.scenario import Scenario, load_scenario
@@ -33,6 +34,7 @@ from ift_ros.core.study import (
     summarise,
     true_sensitivity,
 )
+from ift_ros.core.testbed import SimulatedTestbed
 from ift_ros.errors import InvalidParameterError
 
 NO_VARIATION = PlantVariations(0.0, 0.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0))
@@ -313,3 +315,10 @@ def test_a_combined_campaign_that_ran_every_part_is_completed() -> None:
     r = run_case(sc, sample_case(0, seed=0, variations=NO_VARIATION, n_components=2), settings)
     assert r.stopped == "completed" and r.completed
     assert len(r.applied_max_s_db) == 4 and r.unsafe_applied == 0
+    # settling is judged on the feedback part (steps 1 and 2), recomputed here from the same campaign
+    case = sample_case(0, seed=0, variations=NO_VARIATION, n_components=2)
+    tb = SimulatedTestbed(perturbed_stage(sc.stage, case), sc.trajectory, sc.controller)
+    steps = run_campaign(InProcessExecutor(tb, sc.frf), settings).steps[1:3]
+    h = np.array([steps[0].rho, steps[0].rho_next, steps[1].rho_next])
+    expected = (np.abs(np.diff(h, axis=0)) / np.abs(h[:-1])).max(axis=1)
+    np.testing.assert_allclose(r.rho_change_last_two, expected, rtol=1e-12)
