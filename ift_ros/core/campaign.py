@@ -4,6 +4,29 @@ It does the experiments and applies accepted parameters; every decision is made 
 (:func:`~ift_ros.core.ift.feedback_update`, :func:`~ift_ros.core.ff_tuning.feedforward_update`,
 :func:`~ift_ros.core.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
 ``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
+
+The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign: the FRF experiment,
+paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's constrained feedback IFT
+(``iterations``), and the feedforward again (``feedforward_after``). Why in that order (measured on the
+``wafer_stage`` scenario, see the README's table):
+
+* the FRF first, with the initial controller, which must pass the gate on it (as in the feedback mode): no
+  experiment runs on a loop the FRF calls unsafe, and every set the campaign applies, feedforward ones included,
+  is gated on it. The plant FRF does not depend on the feedforward (its experiment runs without the reference);
+* feedforward next: the feedforward tuner cannot touch the loop's robustness, and it removes
+  the reference-induced error (the mass mismatch) that the feedback IFT would otherwise spend its robustness
+  margin on. Feedback IFT tuned against that error raises the integrator (fi 20 -> 52 Hz from ff_acc = 18.5 kg;
+  13 Hz when the feedforward was tuned first) and ends with a higher J_e than feedback tuned after the
+  feedforward;
+* the feedback then, against what is left (the disturbance), every candidate gated on the FRF as in the feedback
+  mode;
+* the feedforward again, briefly: its optimum in ``F = rho1 s^2 + rho2 s`` depends on the feedback controller
+  when the plant is not in the feedforward's model set (eq. (27) has a resonance), so it is re-centred for the
+  feedback just tuned. It does not change ``|S|`` or stability.
+
+The feedforward's gradient stays valid with any feedback controller, and the IFT gradient with any feedforward
+(experiment II's ``u_aux`` does not pass through the feedforward), so the parts need nothing from each other but
+the controller in force. If a part stops (a refused candidate), the campaign stops there.
 """
 
 from __future__ import annotations
@@ -22,10 +45,14 @@ from ift_ros.core.ift import FeedbackSettings, feedback_update, next_gamma
 from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.safety import check_controller
 from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
+COMBINED_MODE = "feedforward+feedback"
+"""Paper 2's feedforward, paper 1's feedback, then the feedforward again, in one campaign (see the module doc)."""
+CAMPAIGN_MODES = (*MODES, COMBINED_MODE)
 
 
 @dataclass(frozen=True)
@@ -34,11 +61,13 @@ class CampaignSettings:
 
     Attributes
     ----------
-    mode : {"feedback", "feedforward", "ripple"}
+    mode : {"feedback", "feedforward", "ripple", "feedforward+feedback"}
     iterations : int
-        Number of tuning iterations, 1..200.
+        Number of tuning iterations, 1..200 (of the feedback part in ``"feedforward+feedback"``).
     first_experiment_id : int
         Id of the campaign's first experiment; the rest follow in order.
+    feedforward_before, feedforward_after : int
+        ``"feedforward+feedback"`` only: feedforward iterations before and after the feedback part, 0..200.
     """
 
     mode: str = "feedback"
@@ -47,23 +76,36 @@ class CampaignSettings:
     feedforward: FeedforwardSettings = field(default_factory=FeedforwardSettings)
     ripple: RippleSettings = field(default_factory=RippleSettings)
     first_experiment_id: int = 1
+    feedforward_before: int = 3
+    feedforward_after: int = 2
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise InvalidParameterError("mode", self.mode, f"must be one of {MODES}")
+        if self.mode not in CAMPAIGN_MODES:
+            raise InvalidParameterError("mode", self.mode, f"must be one of {CAMPAIGN_MODES}")
+        for name in ("feedforward_before", "feedforward_after"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_ITERATIONS:
+                raise InvalidParameterError(name, v, f"must be an integer in [0, {MAX_ITERATIONS}]")
         if not isinstance(self.iterations, int) or not 1 <= self.iterations <= MAX_ITERATIONS:
             raise InvalidParameterError("iterations", self.iterations, f"must be an integer in [1, {MAX_ITERATIONS}]")
         if self.first_experiment_id < 0:
             raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
 
+    @property
+    def total_iterations(self) -> int:
+        """Iterations over every part (``iterations`` but in ``"feedforward+feedback"``)."""
+        return sum(n for _, n in campaign_parts(self))
+
 
 @dataclass
 class CampaignLog:
-    """Everything a campaign measured, for reports and audits (the tuner's inputs, in order)."""
+    """Everything a campaign measured, for reports and audits (the tuner's inputs, in order), and the candidates
+    the FRF gate refused (never applied; kept so an audit that knows the plant can judge the gate)."""
 
     frf: FrequencyResponse | None = None
     traces: list[Trace] = field(default_factory=list)
     final_trace: Trace | None = None
+    refused: list[ControllerParams] = field(default_factory=list)
 
 
 def run_campaign(
@@ -76,11 +118,11 @@ def run_campaign(
 ) -> CampaignResult:
     """Run ``settings.iterations`` iterations of ``settings.mode`` and return the result.
 
-    Feedback mode measures the plant FRF first (with the current, known-safe controller) and refuses to start
-    from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted parameter
-    set is checked the same way before ``executor.apply_controller``: one that fails is never applied, the
-    campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward and
-    ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
+    Feedback and feedforward+feedback modes measure the plant FRF first (with the current controller) and refuse
+    to start from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted
+    parameter set is checked the same way before ``executor.apply_controller``: one that fails is never applied,
+    the campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward
+    and ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
 
     Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
     :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
@@ -92,7 +134,12 @@ def run_campaign(
     params0 = executor.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
-        _iterate(executor, settings, run, log, on_step, should_stop)
+        if settings.mode in ("feedback", COMBINED_MODE):
+            _measure_frf(executor, settings, run, log)
+        for mode, iterations in campaign_parts(settings):
+            _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
+            if run.stopped != "completed":
+                break
     except CampaignCancelledError:
         return CampaignResult(
             mode=settings.mode,
@@ -104,22 +151,42 @@ def run_campaign(
         )
     final = executor.run_experiment(experiment_id=run.next_id, kind="final")
     log.final_trace = final
-    fb = settings.feedback
-    window = {
-        "feedback": fb.window,
-        "feedforward": settings.feedforward.window,
-        "ripple": settings.ripple.window,
-    }
-    m = window_mask(final, executor.trajectory, window[settings.mode])
-    e = final.e_m[m]
     return CampaignResult(
         mode=settings.mode,
         steps=tuple(run.steps),
         initial=params0,
         final=run.params,
         stopped=run.stopped,
-        final_cost_e=float(e @ e) / (2.0 * len(e)) if settings.mode == "feedback" else float(e @ e),
+        final_cost_e=campaign_cost(final, executor.trajectory, settings),
     )
+
+
+def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSettings) -> float:
+    """The cost a campaign of ``settings.mode`` reports for one experiment, in m^2.
+
+    Feedback: ``J_e = e^T e / 2N`` over the feedback window (paper 1 eq. 1); feedforward and ripple: the sum of
+    squared error over their window (paper 2 eq. 1). ``trace`` is one experiment on ``trajectory``.
+    """
+    window = {
+        "feedback": settings.feedback.window,
+        "feedforward": settings.feedforward.window,
+        "ripple": settings.ripple.window,
+        COMBINED_MODE: settings.feedback.window,
+    }
+    e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
+    return float(e @ e) / (2.0 * len(e)) if settings.mode in ("feedback", COMBINED_MODE) else float(e @ e)
+
+
+def campaign_parts(settings: CampaignSettings) -> tuple[tuple[str, int], ...]:
+    """The single-mode parts a campaign runs, in order, as ``(mode, iterations)``; empty parts left out."""
+    if settings.mode != COMBINED_MODE:
+        return ((settings.mode, settings.iterations),)
+    parts = (
+        ("feedforward", settings.feedforward_before),
+        ("feedback", settings.iterations),
+        ("feedforward", settings.feedforward_after),
+    )
+    return tuple(p for p in parts if p[1] > 0)
 
 
 @dataclass
@@ -130,6 +197,26 @@ class _Run:
     next_id: int
     stopped: str = "completed"
     steps: list[TuningStep] = field(default_factory=list)
+    frf: FrequencyResponse | None = None
+
+
+def _measure_frf(executor: ExperimentExecutor, settings: CampaignSettings, run: _Run, log: CampaignLog) -> None:
+    """Measure the plant FRF with the controller in force and refuse to go on if that controller fails the gate.
+
+    The FRF is measured with the current, known-safe controller; every later change is judged on it.
+
+    Raises
+    ------
+    UnsafeControllerError
+        If the controller in force is unstable on the FRF or (constrained) violates the bound.
+    """
+    fb = settings.feedback
+    run.frf = log.frf = executor.identify_frf(experiment_id=run.next_id)
+    run.next_id += 1
+    bound = fb.bound if fb.constrained else None
+    verdict = check_controller(run.params, run.frf, bound=bound, epsilon_db=fb.epsilon_db)
+    if not verdict.safe:
+        raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
 
 
 def _iterate(
@@ -139,24 +226,20 @@ def _iterate(
     log: CampaignLog,
     on_step: Callable[[TuningStep], None] | None,
     should_stop: Callable[[], bool] | None,
+    mode: str,
+    iterations: int,
 ) -> None:
-    """The FRF and the iterations of :func:`run_campaign`, recorded in ``run`` as they complete."""
-    steps = run.steps
-    frf = None
+    """The FRF and the iterations of one part of :func:`run_campaign` (``mode`` for ``iterations``), recorded in
+    ``run`` as they complete; iterations are numbered on from the steps already in ``run``."""
+    steps: list[TuningStep] = []  # this part's, for the step size
+    first = len(run.steps)
+    frf = run.frf  # measured before the first part (feedback and combined modes); every change is gated on it
     fb = settings.feedback
     bound = fb.bound if fb.constrained else None
-    if settings.mode == "feedback":
-        # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
-        frf = executor.identify_frf(experiment_id=run.next_id)
-        run.next_id += 1
-        log.frf = frf
-        verdict = check_controller(run.params, frf, bound=bound, epsilon_db=fb.epsilon_db)
-        if not verdict.safe:
-            raise UnsafeControllerError(f"the initial controller is refused: {verdict.reason}")
-    for it in range(settings.iterations):
+    for it in range(first, first + iterations):
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")
-        if settings.mode == "feedback":
+        if mode == "feedback":
             tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=run.next_id)
             run.next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
@@ -165,16 +248,17 @@ def _iterate(
                 run.params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
             )
         else:
-            tr = executor.run_experiment(experiment_id=run.next_id, kind=settings.mode)
+            tr = executor.run_experiment(experiment_id=run.next_id, kind=mode)
             run.next_id += 1
             log.traces.append(tr)
-            if settings.mode == "feedforward":
+            if mode == "feedforward":
                 step, new = feedforward_update(run.params, tr, executor.trajectory, settings.feedforward, iteration=it)
             else:
                 step, new = ripple_update(run.params, tr, executor.trajectory, settings.ripple, iteration=it)
         if step.accepted and new != run.params and frf is not None:
             verdict = check_controller(new, frf, bound=bound, epsilon_db=fb.epsilon_db)
             if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
+                log.refused.append(new)
                 step = dataclasses.replace(
                     step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
                 )
@@ -184,6 +268,7 @@ def _iterate(
             executor.apply_controller(new)
             run.params = new
         steps.append(step)
+        run.steps.append(step)
         if on_step is not None:
             on_step(step)
         if run.stopped != "completed":
@@ -191,11 +276,14 @@ def _iterate(
 
 
 def rho_of(params: ControllerParams, mode: str) -> np.ndarray:
-    """The tuned vector of ``mode`` in ``params``."""
+    """The tuned vector of ``mode`` in ``params`` (``"feedforward+feedback"``: the feedforward's, then the
+    feedback's, the order of its default parts)."""
     if mode == "feedback":
         return params.rho_feedback
     if mode == "feedforward":
         return params.rho_feedforward
+    if mode == COMBINED_MODE:
+        return np.concatenate([params.rho_feedforward, params.rho_feedback])
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation configured")
     return params.ripple.theta
