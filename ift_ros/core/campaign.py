@@ -9,12 +9,12 @@ It does the experiments and applies accepted parameters; every decision is made 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.executor import ExperimentExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.frf import FrequencyResponse
@@ -146,6 +146,7 @@ def _iterate(
     fb = settings.feedback
     bound = fb.bound if fb.constrained else None
     if settings.mode == "feedback":
+        feedback_names(fb.parameters, len(run.params.notches))  # a notch it does not have: refused before any run
         # The FRF is measured with the current, known-safe controller; every later feedback change is judged on it.
         frf = executor.identify_frf(experiment_id=run.next_id)
         run.next_id += 1
@@ -190,10 +191,10 @@ def _iterate(
             break
 
 
-def rho_of(params: ControllerParams, mode: str) -> np.ndarray:
-    """The tuned vector of ``mode`` in ``params``."""
+def rho_of(params: ControllerParams, mode: str, names: Sequence[str] = FEEDBACK_RHO_NAMES) -> np.ndarray:
+    """The tuned vector of ``mode`` in ``params`` (feedback: the parameters ``names``)."""
     if mode == "feedback":
-        return params.rho_feedback
+        return params.feedback_vector(names)
     if mode == "feedforward":
         return params.rho_feedforward
     if params.ripple is None:

@@ -12,16 +12,26 @@ Discretisation (stated, and relied on by the IFT filters)
   ``fz_hz``.
 * Because ``K`` of the PID group does not depend on ``rho``, ``C_m(z) = (1/C(z)) dC(z)/drho_m`` (eq. 22) equals
   the plain-Tustin image of the continuous ``(1/C_PID) dC_PID/drho_m``: the filters are exact, not approximate.
+* A notch's ``K`` depends on ``fz_hz`` (the prewarp), so its filter for ``fz_hz`` differentiates the discrete
+  section's coefficients themselves, through ``wz`` and through ``K(wz)`` (:func:`feedback_gradient_filters`).
+
+Eq. (30)'s notch gain
+---------------------
+Printed, eq. (30) multiplies the notch by ``wp/wz``, which gives it the DC gain ``wz/wp`` (1.22 for Table 1's N1);
+``(wp/wz)^2`` (DC gain 1) is the likely intended form. ``ControllerParams.notch_gain`` chooses: ``"literal"``
+(the printed ``wp/wz``, the default) or ``"squared"`` (``(wp/wz)^2``).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.signal as sig
 
 from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_is_stable, sos_response, tustin, tustin_k
 from ift_ros.core.plants import TS_DEFAULT_S
@@ -178,7 +188,48 @@ PRESETS: dict[str, tuple[LowPass, tuple[Notch, ...]]] = {
 """Controller presets: paper 1's 4th-order-model controller (N1 only) and its experimental one (N1..N5)."""
 
 FEEDBACK_RHO_NAMES = ("kp", "fd_hz", "fi_hz")
+"""Paper 1's feedback rho, the default set."""
 FEEDFORWARD_RHO_NAMES = ("ff_acc", "ff_vel")
+LOWPASS_RHO_NAMES = ("lp_f_hz", "lp_zeta")
+NOTCH_RHO_FIELDS = ("fz_hz", "fp_hz", "zeta_z", "zeta_p")
+"""Each notch's tunable fields; in a feedback rho they are named ``notch<i>.<field>``, ``i`` from 1."""
+NOTCH_GAINS = ("literal", "squared")
+"""Readings of eq. (30)'s notch gain: ``wp/wz`` as printed, or ``(wp/wz)^2`` (unit DC gain)."""
+_NOTCH_NAME = re.compile(r"notch([1-9][0-9]*)\.(fz_hz|fp_hz|zeta_z|zeta_p)")
+
+
+def feedback_names(names: Sequence[str], n_notches: int | None = None) -> tuple[str, ...]:
+    """Validate a feedback rho's parameter names (empty: paper 1's ``kp, fd_hz, fi_hz``).
+
+    Allowed: ``kp``, ``fd_hz``, ``fi_hz``, ``lp_f_hz``, ``lp_zeta`` and ``notch<i>.fz_hz``, ``.fp_hz``,
+    ``.zeta_z``, ``.zeta_p`` for ``i`` in ``1..n_notches`` (any ``i >= 1`` when ``n_notches`` is None).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``feedback_parameters``, naming the unknown, duplicated or out-of-range name.
+    """
+    out = tuple(names)
+    if not out:
+        return FEEDBACK_RHO_NAMES
+    allowed = f"allowed: {', '.join(FEEDBACK_RHO_NAMES + LOWPASS_RHO_NAMES)}, notch<i>.{{{','.join(NOTCH_RHO_FIELDS)}}}"
+    for i, name in enumerate(out):
+        if not isinstance(name, str):
+            raise InvalidParameterError("feedback_parameters", list(out), f"{name!r} is not a name; {allowed}")
+        if name in out[:i]:
+            raise InvalidParameterError("feedback_parameters", list(out), f"{name!r} is named twice")
+        if name in FEEDBACK_RHO_NAMES or name in LOWPASS_RHO_NAMES:
+            continue
+        m = _NOTCH_NAME.fullmatch(name)
+        if m is None:
+            raise InvalidParameterError("feedback_parameters", list(out), f"unknown parameter {name!r}; {allowed}")
+        if n_notches is not None and int(m.group(1)) > n_notches:
+            raise InvalidParameterError(
+                "feedback_parameters",
+                list(out),
+                f"{name!r}: the controller has {n_notches} notch{'es' if n_notches != 1 else ''}",
+            )
+    return out
 
 
 @dataclass(frozen=True)
@@ -203,6 +254,8 @@ class ControllerParams:
     ripple : RippleCompensation or None
     ts_s : float
         Sample time in s.
+    notch_gain : {"literal", "squared"}
+        Eq. (30)'s notch gain read as printed, ``wp/wz``, or as ``(wp/wz)^2`` (see the module docstring).
 
     Raises
     ------
@@ -219,9 +272,12 @@ class ControllerParams:
     ff_vel: float = 0.0
     ripple: RippleCompensation | None = None
     ts_s: float = TS_DEFAULT_S
+    notch_gain: str = "literal"
     extra: dict[str, float] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
+        if self.notch_gain not in NOTCH_GAINS:
+            raise InvalidParameterError("notch_gain", self.notch_gain, f"must be one of {NOTCH_GAINS}")
         _in_range("ts_s", self.ts_s, 0.0, 1.0, unit=" s")
         nyq = 0.5 / self.ts_s
         _in_range("kp", self.kp, 0.0, 1e12, unit=" N/m")
@@ -242,8 +298,17 @@ class ControllerParams:
 
     def _check_realisation(self) -> None:
         """Refuse parameters whose discrete filters are not strictly stable (e.g. a damping so small that the
-        poles land on the unit circle in floating point)."""
+        poles land on the unit circle in floating point), or whose notch zeros are not strictly inside the unit
+        circle (the IFT filters of a notch's ``fz_hz`` and ``zeta_z`` divide by its numerator)."""
         sos = realise(self).sos
+        for i, row in enumerate(sos[2:]):
+            zeros = np.roots(row[:3]) if np.all(np.isfinite(row[:3])) and row[0] != 0.0 else np.array([np.inf])
+            if np.max(np.abs(zeros)) >= 1.0 - 1e-9:
+                raise InvalidParameterError(
+                    f"notch{i + 1} (zeta_z)",
+                    row[:3].tolist(),
+                    "the notch zeros are not strictly inside the unit circle",
+                )
         names = [
             "PID x low-pass (fd_hz, fi_hz, lp_f_hz, lp_zeta)",
             None,
@@ -267,6 +332,45 @@ class ControllerParams:
             raise InvalidParameterError("rho", r, "needs 3 values [kp, fd_hz, fi_hz]")
         return replace(self, kp=float(r[0]), fd_hz=float(r[1]), fi_hz=float(r[2]))
 
+    def feedback_vector(self, names: Sequence[str]) -> FloatArray:
+        """The feedback rho named by ``names`` (see :func:`feedback_names`), shape (len(names),)."""
+        out = []
+        for name in feedback_names(names, len(self.notches)):
+            if name in LOWPASS_RHO_NAMES:
+                out.append(getattr(self.lowpass, name[3:]))
+            elif name.startswith("notch"):
+                idx, fld = name[5:].split(".")
+                out.append(getattr(self.notches[int(idx) - 1], fld))
+            else:
+                out.append(getattr(self, name))
+        return np.array(out, dtype=float)
+
+    def with_feedback_vector(self, names: Sequence[str], rho: Sequence[float] | FloatArray) -> ControllerParams:
+        """These parameters with the feedback rho named by ``names`` set to ``rho`` (validated as a whole).
+
+        Raises
+        ------
+        InvalidParameterError
+            If a name is invalid, ``rho`` has the wrong length, or the result is not a valid controller.
+        """
+        keys = feedback_names(names, len(self.notches))
+        r = [float(x) for x in rho]
+        if len(r) != len(keys):
+            raise InvalidParameterError("rho", r, f"needs {len(keys)} values {list(keys)}")
+        top: dict[str, float] = {}
+        lp: dict[str, float] = {}
+        notches = [dict[str, float]() for _ in self.notches]
+        for name, v in zip(keys, r, strict=True):
+            if name in LOWPASS_RHO_NAMES:
+                lp[name[3:]] = v
+            elif name.startswith("notch"):
+                idx, fld = name[5:].split(".")
+                notches[int(idx) - 1][fld] = v
+            else:
+                top[name] = v
+        new_notches = tuple(replace(n, **c) for n, c in zip(self.notches, notches, strict=True))
+        return replace(self, lowpass=replace(self.lowpass, **lp), notches=new_notches, **top)  # type: ignore[arg-type]
+
     @property
     def rho_feedforward(self) -> FloatArray:
         """``[ff_acc, ff_vel]``, paper 2's rho."""
@@ -284,6 +388,9 @@ class ControllerParams:
         return replace(self, ripple=self.ripple.with_theta(theta))
 
 
+DISCRETISATION = "tustin (PID x LP, no prewarp); notches tustin prewarped at fz"
+
+
 @dataclass(frozen=True)
 class ControllerRealisation:
     """The discrete controller the loop runs.
@@ -298,7 +405,7 @@ class ControllerRealisation:
 
     sos: FloatArray
     params: ControllerParams
-    discretisation: str = "tustin (PID x LP, no prewarp); notches tustin prewarped at fz"
+    discretisation: str = DISCRETISATION
 
     @property
     def ts_s(self) -> float:
@@ -320,12 +427,25 @@ def _pid_lp_continuous(kp: float, fd_hz: float, fi_hz: float, lowpass: LowPass) 
 
 def realise(p: ControllerParams) -> ControllerRealisation:
     """Discretise the feedback controller into second-order sections (see the module docstring)."""
-    return ControllerRealisation(_sections(p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches, p.ts_s).copy(), p)
+    sos = _sections(p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches, p.ts_s, p.notch_gain).copy()
+    note = "" if p.notch_gain == "literal" else "; eq. (30) notch gain (wp/wz)^2"
+    return ControllerRealisation(sos, p, discretisation=DISCRETISATION + note)
+
+
+def _notch_gain_power(notch_gain: str) -> float:
+    """The power of ``wp/wz`` in eq. (30)'s gain: 1 as printed, 2 for the unit-DC-gain reading."""
+    return 1.0 if notch_gain == "literal" else 2.0
 
 
 @functools.lru_cache(maxsize=1024)
 def _sections(
-    kp: float, fd_hz: float, fi_hz: float, lowpass: LowPass, notches: tuple[Notch, ...], ts_s: float
+    kp: float,
+    fd_hz: float,
+    fi_hz: float,
+    lowpass: LowPass,
+    notches: tuple[Notch, ...],
+    ts_s: float,
+    notch_gain: str = "literal",
 ) -> FloatArray:
     """The sections of :func:`realise`, read-only, cached by the values that define them: validating a set
     realises it, and a campaign, the controller node and the safety gate realise the same sets again."""
@@ -333,9 +453,10 @@ def _sections(
     num, den = _pid_lp_continuous(kp, fd_hz, fi_hz, lowpass)
     rows = [biquad_from_z(*tustin(num, den, k))]
     rows.append(biquad_from_z(np.array([ts_s / 2.0, ts_s / 2.0]), np.array([1.0, -1.0])))  # 1/s
+    power = _notch_gain_power(notch_gain)
     for n in notches:
         wz, wp = TWO_PI * n.fz_hz, TWO_PI * n.fp_hz
-        nn = (wp / wz) * np.array([1.0, 2.0 * n.zeta_z * wz, wz**2])
+        nn = (wp / wz) ** power * np.array([1.0, 2.0 * n.zeta_z * wz, wz**2])
         nd = np.array([1.0, 2.0 * n.zeta_p * wp, wp**2])
         rows.append(biquad_from_z(*tustin(nn, nd, tustin_k(ts_s, n.fz_hz))))
     sos = np.array(rows)
@@ -343,18 +464,88 @@ def _sections(
     return sos
 
 
-def feedback_gradient_filters(p: ControllerParams) -> FloatArray:
-    """The IFT filters ``C_m = (1/C_fb) dC_fb/drho_m`` (eq. 22) for ``rho = [kp, fd_hz, fi_hz]``.
+def _tustin_quadratic(k: float, w: float, zeta: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Tustin's image of ``s^2 + 2 zeta w s + w^2`` times ``(1 + z^-1)^2`` and its partial derivatives.
+
+    Returns ``q, dq/dk, dq/dw, dq/dzeta``, each shape (3,), ascending powers of ``z^-1``: the unnormalised
+    numerator or denominator of a section (:func:`~ift_ros.core.lti.tustin` divides both by the same ``a0``,
+    which cancels in ``(1/C) dC/drho``).
+    """
+    q = np.array([k * k + 2.0 * zeta * w * k + w * w, 2.0 * (w * w - k * k), k * k - 2.0 * zeta * w * k + w * w])
+    dk = np.array([2.0 * k + 2.0 * zeta * w, -4.0 * k, 2.0 * k - 2.0 * zeta * w])
+    dw = np.array([2.0 * zeta * k + 2.0 * w, 4.0 * w, 2.0 * w - 2.0 * zeta * k])
+    dz = np.array([2.0 * w * k, 0.0, -2.0 * w * k])
+    return q, dk, dw, dz
+
+
+def _ratio(num: FloatArray, den: FloatArray) -> FloatArray:
+    """One sos row ``num/den`` (both ascending ``z^-1``, shape (3,))."""
+    return np.asarray(np.concatenate([num, den]) / den[0], dtype=float)
+
+
+def _notch_filters(n: Notch, ts_s: float, power: float) -> dict[str, FloatArray]:
+    """``(1/N) dN/drho`` of one prewarped notch section for each of its fields, each shape (n_terms, 6).
+
+    The section is ``g Q(K, wz, zeta_z) / Q(K, wp, zeta_p)`` with ``g = (wp/wz)^power`` and ``K = wz/tan(wz Ts/2)``
+    (the prewarp), so ``fz_hz`` enters through ``g``, the numerator's ``wz`` and ``K`` of both polynomials.
+    """
+    wz, wp = TWO_PI * n.fz_hz, TWO_PI * n.fp_hz
+    x = 0.5 * wz * ts_s
+    k = tustin_k(ts_s, n.fz_hz)
+    dk_dwz = 1.0 / math.tan(x) - 0.5 * wz * ts_s / math.sin(x) ** 2
+    qz, qz_k, qz_w, qz_zeta = _tustin_quadratic(k, wz, n.zeta_z)
+    qp, qp_k, qp_w, qp_zeta = _tustin_quadratic(k, wp, n.zeta_p)
+    c = TWO_PI  # per Hz
+    return {
+        "fz_hz": np.array([_ratio(c * (-power / wz * qz + qz_k * dk_dwz + qz_w), qz), _ratio(-c * qp_k * dk_dwz, qp)]),
+        "fp_hz": np.array([_ratio(c * (power / wp * qp - qp_w), qp)]),
+        "zeta_z": np.array([_ratio(qz_zeta, qz)]),
+        "zeta_p": np.array([_ratio(-qp_zeta, qp)]),
+    }
+
+
+def feedback_gradient_filters(p: ControllerParams, names: Sequence[str] = FEEDBACK_RHO_NAMES) -> list[FloatArray]:
+    """The IFT filters ``C_m = (1/C_fb) dC_fb/drho_m`` (eq. 22) for the feedback rho named by ``names``.
+
+    Exact for the discretisation :func:`realise` runs: ``kp``, ``fd_hz``, ``fi_hz`` and the low-pass are the
+    plain-Tustin images of the continuous log-derivatives (``K`` fixed); a notch's fields differentiate its
+    prewarped section's coefficients (:func:`_notch_filters`).
 
     Returns
     -------
-    ndarray, shape (3, 1, 6)
-        One single-section sos per parameter; units 1/(unit of rho_m). All are stable for kp, fd, fi > 0.
+    list of ndarray, each shape (n_terms, 6)
+        Per parameter, biquads whose outputs are *summed* (a parallel bank, not a cascade): one term, or two for
+        a notch's ``fz_hz`` (``b'/b - a'/a``). Units 1/(unit of rho_m). All are stable for a valid controller
+        (the poles are the controller's PID zeros, low-pass poles, notch zeros or notch poles).
     """
+    keys = feedback_names(names, len(p.notches))
     k = tustin_k(p.ts_s)
     wd, wi = TWO_PI * p.fd_hz, TWO_PI * p.fi_hz
     pid_den = np.array([1.0, wd, wd * wi])
-    c_kp = biquad_from_z(np.array([1.0 / p.kp]), np.array([1.0]))
-    c_fd = biquad_from_z(*tustin(np.array([-TWO_PI / wd, 0.0, 0.0]), pid_den, k))
-    c_fi = biquad_from_z(*tustin(np.array([TWO_PI * wd]), pid_den, k))
-    return np.array([[c_kp], [c_fd], [c_fi]])
+    wl = TWO_PI * p.lowpass.f_hz
+    ql, _, ql_w, ql_zeta = _tustin_quadratic(k, wl, p.lowpass.zeta)
+    fixed = {
+        "kp": lambda: biquad_from_z(np.array([1.0 / p.kp]), np.array([1.0])),
+        "fd_hz": lambda: biquad_from_z(*tustin(np.array([-TWO_PI / wd, 0.0, 0.0]), pid_den, k)),
+        "fi_hz": lambda: biquad_from_z(*tustin(np.array([TWO_PI * wd]), pid_den, k)),
+        "lp_f_hz": lambda: _ratio(TWO_PI * (2.0 / wl * ql - ql_w), ql),  # wl^2 / Q(K, wl, zeta)
+        "lp_zeta": lambda: _ratio(-ql_zeta, ql),
+    }
+    power = _notch_gain_power(p.notch_gain)
+    notch_filters: dict[int, dict[str, FloatArray]] = {}
+    out = []
+    for name in keys:
+        if name in fixed:
+            out.append(np.atleast_2d(fixed[name]()))
+            continue
+        idx, fld = name[5:].split(".")
+        i = int(idx) - 1
+        if i not in notch_filters:
+            notch_filters[i] = _notch_filters(p.notches[i], p.ts_s, power)
+        out.append(notch_filters[i][fld])
+    return out
+
+
+def filter_bank(terms: FloatArray, x: FloatArray) -> FloatArray:
+    """Filter ``x`` (shape (N,)) through a parallel bank of biquads (shape (n_terms, 6)): the sum of outputs."""
+    return np.asarray(sum(sig.sosfilt(row[None, :], x) for row in terms))

@@ -1,6 +1,9 @@
-"""Constrained Iterative Feedback Tuning of the PID part of ``C_fb`` (paper 1, sections 2.2-2.4).
+"""Constrained Iterative Feedback Tuning of ``C_fb`` (paper 1, sections 2.2-2.4).
 
-``rho = [kp, fd_hz, fi_hz]``. One iteration uses three experiments at ``rho_i``: I (``u_aux = 0``),
+``rho = [kp, fd_hz, fi_hz]`` (paper 1) by default; ``FeedbackSettings.parameters`` may add the low-pass's and the
+notches' parameters (:func:`~ift_ros.core.controllers.feedback_names`).
+
+One iteration uses three experiments at ``rho_i``: I (``u_aux = 0``),
 II (``u_aux = e_I``) and III (``u_aux = 0``), and the plant FRF measured once per campaign. The update is pure:
 it sees only traces, the (known) controller and the *measured* FRF — never the plant.
 """
@@ -12,9 +15,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
 
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_gradient_filters, realise
+from ift_ros.core.controllers import (
+    FEEDBACK_RHO_NAMES,
+    ControllerParams,
+    feedback_gradient_filters,
+    feedback_names,
+    filter_bank,
+    realise,
+)
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import BoolArray, FloatArray
 from ift_ros.core.trace import Trace
@@ -75,6 +84,9 @@ class FeedbackSettings:
         Inner constraint iterations (eqs. 23-26) before backtracking along the step.
     f_band_hz : tuple of float
         FRF band over which ``g`` is evaluated.
+    parameters : tuple of str
+        The feedback rho, by name (:func:`~ift_ros.core.controllers.feedback_names`): default paper 1's
+        ``kp, fd_hz, fi_hz``; ``lp_f_hz``, ``lp_zeta`` and ``notch<i>.fz_hz`` etc. may be added.
     """
 
     bound: SensitivityBound = SensitivityBound()
@@ -86,8 +98,12 @@ class FeedbackSettings:
     h_rel: float = 0.01
     max_inner: int = 30
     f_band_hz: tuple[float, float] = (1.0, 5000.0)
+    parameters: tuple[str, ...] = FEEDBACK_RHO_NAMES
 
     def __post_init__(self) -> None:
+        if isinstance(self.parameters, str) or not isinstance(self.parameters, tuple | list):
+            raise InvalidParameterError("feedback_parameters", self.parameters, "must be a list of names")
+        object.__setattr__(self, "parameters", feedback_names(tuple(self.parameters)))
         checks = (
             ("epsilon_db", self.epsilon_db, 0.0, 20.0, False),
             ("alpha_m2", self.alpha_m2, 0.0, 1.0, True),
@@ -110,11 +126,11 @@ class IftGradient:
     ----------
     cost_e : float
         ``J_e = e^T e / 2N`` (eq. 1), m^2.
-    gradient : ndarray, shape (3,)
+    gradient : ndarray, shape (m,)
         ``dJ_e/drho = (1/N) de^T/drho e`` (eq. 10, first term), m^2 per unit of rho.
-    hessian : ndarray, shape (3, 3)
+    hessian : ndarray, shape (m, m)
         ``H_e = (1/N) de^T/drho de/drho`` (eq. 11).
-    de_drho : ndarray, shape (3, N)
+    de_drho : ndarray, shape (m, N)
         ``-C_m (y_III - y_II)`` over the window (eq. 21).
     """
 
@@ -125,9 +141,14 @@ class IftGradient:
 
 
 def ift_gradient(
-    params: ControllerParams, trace_i: Trace, trace_ii: Trace, trace_iii: Trace, mask: BoolArray
+    params: ControllerParams,
+    trace_i: Trace,
+    trace_ii: Trace,
+    trace_iii: Trace,
+    mask: BoolArray,
+    names: tuple[str, ...] = FEEDBACK_RHO_NAMES,
 ) -> IftGradient:
-    """Unbiased IFT gradient of ``J_e`` from experiments I, II, III (eqs. 17-22).
+    """Unbiased IFT gradient of ``J_e`` from experiments I, II, III (eqs. 17-22) for the feedback rho ``names``.
 
     The filters ``C_m`` run over the whole experiment from rest (the Toeplitz matrices of eq. 21); only the
     windowed samples enter the cost.
@@ -139,8 +160,8 @@ def ift_gradient(
         if not (np.all(np.isfinite(tr.e_m)) and np.all(np.isfinite(tr.y_m))):
             raise InvalidParameterError(f"trace {tr.experiment_id}", "non-finite", "traces must be finite")
     dy = trace_iii.y_m - trace_ii.y_m  # est{S_c (r - y_I)}, eq. (18)
-    filters = feedback_gradient_filters(params)
-    de = np.vstack([-sig.sosfilt(f, dy) for f in filters])[:, mask]  # eq. (20)-(21)
+    filters = feedback_gradient_filters(params, names)
+    de = np.vstack([-filter_bank(f, dy) for f in filters])[:, mask]  # eq. (20)-(21)
     e = trace_i.e_m[mask]
     nw = e.shape[0]
     return IftGradient(float(e @ e) / (2.0 * nw), de @ e / nw, de @ de.T / nw, de)
@@ -157,27 +178,44 @@ def constraint_g(params: ControllerParams, frf: FrequencyResponse, bound: Sensit
     return float(np.max(sensitivity_db(params, frf) - bound.at(frf.f_hz)))
 
 
-def _params_or_none(params: ControllerParams, rho: FloatArray) -> ControllerParams | None:
+def _params_or_none(
+    params: ControllerParams, rho: FloatArray, names: tuple[str, ...] = FEEDBACK_RHO_NAMES
+) -> ControllerParams | None:
     try:
-        return params.with_feedback(rho)
+        return params.with_feedback_vector(names, rho)
     except IftRosError:
         return None
 
 
 def constraint_gradient(
-    params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound, h_rel: float
+    params: ControllerParams,
+    frf: FrequencyResponse,
+    bound: SensitivityBound,
+    h_rel: float,
+    names: tuple[str, ...] = FEEDBACK_RHO_NAMES,
 ) -> FloatArray:
-    """``dg/drho`` by central differences with ``h_j = h_rel rho_j`` (eqs. 23-24), dB per unit of rho."""
-    rho = params.rho_feedback
-    out = np.zeros(3)
-    for j in range(3):
+    """``dg/drho`` by central differences with ``h_j = h_rel rho_j`` (eqs. 23-24), dB per unit of rho.
+
+    A step that would leave the valid range (e.g. a damping near 0) is taken one-sided, so the difference is
+    still defined; the constraint only needs its direction.
+    """
+    rho = params.feedback_vector(names)
+    out = np.zeros(len(rho))
+    g0: float | None = None
+    for j in range(len(rho)):
         h = h_rel * rho[j]
         up, dn = rho.copy(), rho.copy()
         up[j] += h
         dn[j] -= h
-        out[j] = (
-            constraint_g(params.with_feedback(up), frf, bound) - constraint_g(params.with_feedback(dn), frf, bound)
-        ) / (2.0 * h)
+        p_up, p_dn = _params_or_none(params, up, names), _params_or_none(params, dn, names)
+        if p_up is not None and p_dn is not None:
+            out[j] = (constraint_g(p_up, frf, bound) - constraint_g(p_dn, frf, bound)) / (2.0 * h)
+            continue
+        g0 = constraint_g(params, frf, bound) if g0 is None else g0
+        if p_up is not None:
+            out[j] = (constraint_g(p_up, frf, bound) - g0) / h
+        elif p_dn is not None:
+            out[j] = (g0 - constraint_g(p_dn, frf, bound)) / h
     return out
 
 
@@ -223,9 +261,10 @@ def feedback_update(
     if settings.constrained and frf is None:
         raise InvalidParameterError("frf", None, "constrained IFT needs a measured FRF")
     ids = tuple(t.experiment_id for t in traces)
+    names = feedback_names(settings.parameters, len(params.notches))
     mask = window_mask(tr_i, trajectory, settings.window)
-    grad_data = ift_gradient(params, tr_i, tr_ii, tr_iii, mask)
-    rho = params.rho_feedback
+    grad_data = ift_gradient(params, tr_i, tr_ii, tr_iii, mask, names)
+    rho = params.feedback_vector(names)
     alpha, eps, bound = settings.alpha_m2, settings.epsilon_db, settings.bound
     h_e = grad_data.hessian
 
@@ -234,7 +273,7 @@ def feedback_update(
         grad_e = grad_data.gradient + h_e @ (cand - rho)  # eq. (25)
         if g <= 0.0 or frf is None:  # phi(g) = 0, eq. (6)
             return grad_e, h_e, 0.0
-        dg = constraint_gradient(cand_params, frf, bound, settings.h_rel)
+        dg = constraint_gradient(cand_params, frf, bound, settings.h_rel, names)
         return grad_e + alpha * g * dg, h_e + alpha * np.outer(dg, dg), 0.5 * g * g
 
     g_i = constraint_g(params, frf, bound) if frf is not None else float("nan")
@@ -245,15 +284,29 @@ def feedback_update(
     gamma = settings.gamma0 if gamma is None else float(gamma)
     step = _newton_step(rho, grad0, hess0)
     cand = rho - gamma * step
-    cand_params = _params_or_none(params, cand)
+    cand_params = _params_or_none(params, cand, names)
     while cand_params is None and gamma > 1e-6:  # the step left the valid range (e.g. fd <= 0): shorten it
         gamma *= 0.5
         cand = rho - gamma * step
-        cand_params = _params_or_none(params, cand)
+        cand_params = _params_or_none(params, cand, names)
 
     def record(rho_next: FloatArray, g_next: float, inner: int, accepted: bool, note: str) -> TuningStep:
         return _step(
-            iteration, rho, rho_next, grad_data, cost, grad0, hess0, g_i, g_next, gamma, inner, accepted, note, ids
+            iteration,
+            names,
+            rho,
+            rho_next,
+            grad_data,
+            cost,
+            grad0,
+            hess0,
+            g_i,
+            g_next,
+            gamma,
+            inner,
+            accepted,
+            note,
+            ids,
         )
 
     if cand_params is None:
@@ -267,7 +320,7 @@ def feedback_update(
             inner += 1
             grad_c, hess_c, _ = penalised(cand, cand_params, g_c)
             new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
-            new_params = _params_or_none(params, new)
+            new_params = _params_or_none(params, new, names)
             g_new = constraint_g(new_params, frf, bound) if new_params is not None else math.inf
             if new_params is None or g_new >= g_c:
                 gamma *= 0.5  # remark 3: refine the step when the violation does not shrink
@@ -279,7 +332,7 @@ def feedback_update(
             base = cand
             for frac in 0.5 ** np.arange(1, 30):
                 trial = rho + frac * (base - rho)
-                tp = _params_or_none(params, trial)
+                tp = _params_or_none(params, trial, names)
                 if tp is not None and (gt := constraint_g(tp, frf, bound)) <= eps:
                     cand, cand_params, g_c = trial, tp, gt
                     note = f"backed off to {frac:.3g} of the step"
@@ -309,6 +362,7 @@ def next_gamma(previous: TuningStep | None, step: TuningStep, settings: Feedback
 
 def _step(
     iteration: int,
+    names: tuple[str, ...],
     rho: FloatArray,
     rho_next: FloatArray,
     gd: IftGradient,
@@ -325,7 +379,7 @@ def _step(
 ) -> TuningStep:
     return TuningStep(
         iteration=iteration,
-        parameter_names=FEEDBACK_RHO_NAMES,
+        parameter_names=names,
         rho=rho.copy(),
         rho_next=np.asarray(rho_next, dtype=float).copy(),
         cost=float(cost),

@@ -137,7 +137,18 @@ def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
     d = _take(
         d,
         "controller",
-        {"preset", "kp", "fd_hz", "fi_hz", "lowpass", "notches", "ff_acc", "ff_vel", "ripple_compensation"},
+        {
+            "preset",
+            "kp",
+            "fd_hz",
+            "fi_hz",
+            "lowpass",
+            "notches",
+            "notch_gain",
+            "ff_acc",
+            "ff_vel",
+            "ripple_compensation",
+        },
     )
     preset = d.get("preset")
     if preset is not None and preset not in PRESETS:
@@ -185,6 +196,7 @@ def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
         ff_vel=_num(d, "ff_vel", "controller", 0.0),
         ripple=ripple,
         ts_s=ts,
+        notch_gain=str(d.get("notch_gain", "literal")),
     )
 
 

@@ -91,3 +91,44 @@ def test_rho_vectors_round_trip() -> None:
     np.testing.assert_array_equal(p.rho_feedforward, [18.0, 1.0])
     with pytest.raises(InvalidParameterError, match="rho"):
         GOOD.with_feedback([1.0, 2.0])
+
+
+def test_feedback_vectors_by_name_round_trip() -> None:
+    names = ("kp", "lp_zeta", "notch1.fz_hz", "notch1.zeta_p")
+    p = ControllerParams(kp=5e6, fd_hz=60.0, fi_hz=12.0, lowpass=LowPass(1400.0, 0.8), notches=PAPER1_NOTCHES[:2])
+    np.testing.assert_array_equal(p.feedback_vector(names), [5e6, 0.8, 1100.0, 0.2])
+    q = p.with_feedback_vector(names, [6e6, 0.7, 1000.0, 0.25])
+    assert (q.kp, q.lowpass.zeta, q.notches[0].fz_hz, q.notches[0].zeta_p) == (6e6, 0.7, 1000.0, 0.25)
+    assert q.notches[1] == p.notches[1] and q.fd_hz == p.fd_hz
+    np.testing.assert_array_equal(p.feedback_vector(()), p.rho_feedback)  # empty: paper 1's three
+
+
+@pytest.mark.parametrize(
+    ("names", "why"),
+    [
+        (("kp", "ki"), "unknown parameter 'ki'"),
+        (("kp", "kp"), "'kp' is named twice"),
+        (("notch3.fz_hz",), "has 2 notches"),
+        (("notch0.fz_hz",), "unknown parameter"),
+        (("notch1.gain",), "unknown parameter"),
+        (("",), "unknown parameter ''"),
+        (("notch1.fz_hz ",), "unknown parameter"),
+    ],
+)
+def test_bad_feedback_parameter_sets_are_refused_by_name(names: tuple[str, ...], why: str) -> None:
+    p = ControllerParams(kp=5e6, fd_hz=60.0, fi_hz=12.0, lowpass=LowPass(1400.0, 0.8), notches=PAPER1_NOTCHES[:2])
+    with pytest.raises(InvalidParameterError, match="feedback_parameters") as exc:
+        p.feedback_vector(names)
+    assert why in str(exc.value)
+
+
+def test_a_filter_rho_that_leaves_the_realisable_range_is_refused() -> None:
+    p = ControllerParams(kp=5e6, fd_hz=60.0, fi_hz=12.0, lowpass=LowPass(1400.0, 0.8), notches=PAPER1_NOTCHES[:1])
+    for names, rho, field in (
+        (("notch1.fz_hz",), [5000.0], "notch1.fz_hz"),  # at Nyquist
+        (("notch1.zeta_z",), [0.0], "notch1.zeta_z"),
+        (("lp_zeta",), [-0.1], "lp_zeta"),
+        (("notch1.zeta_z",), [1e-13], "notch1 (zeta_z)"),  # zeros on the unit circle in float64
+    ):
+        with pytest.raises(InvalidParameterError, match=field.replace("(", r"\(").replace(")", r"\)")):
+            p.with_feedback_vector(names, rho)

@@ -115,3 +115,57 @@ def test_sos_inverse_undoes_the_controller_below_nyquist() -> None:
     inv = sos_inverse(real.sos)
     f = np.logspace(0, 2, 100)  # the (1 + z^-1) -> 2 substitution costs a half-sample delay, 3% at 100 Hz
     np.testing.assert_allclose(sos_response(inv, f, TS) * real.response(f), 1.0, rtol=3.5e-2)
+
+
+FILTER_NAMES = (
+    "lp_f_hz",
+    "lp_zeta",
+    "notch1.fz_hz",
+    "notch1.fp_hz",
+    "notch1.zeta_z",
+    "notch1.zeta_p",
+    "notch2.fz_hz",
+    "notch2.zeta_p",
+)
+
+
+@pytest.mark.parametrize("notch_gain", ["literal", "squared"])
+def test_filter_parameter_ift_filters_are_the_log_derivative_of_the_discrete_controller(notch_gain: str) -> None:
+    """C_m = (1/C) dC/drho_m (eq. 22) for the low-pass and notch parameters, checked by central differences of
+    the realised C(z) (prewarped notches included: fz enters through wz and the prewarp)."""
+    p = ControllerParams(
+        kp=5e6,
+        fd_hz=60.0,
+        fi_hz=12.0,
+        lowpass=LowPass(1400.0, 0.8),
+        notches=(Notch(1100.0, 0.12, 900.0, 0.2), Notch(1950.0, 0.01, 1850.0, 0.05)),
+        notch_gain=notch_gain,
+    )
+    filt = feedback_gradient_filters(p, FILTER_NAMES)
+    c0 = realise(p).response(F_HZ)
+    rho = p.feedback_vector(FILTER_NAMES)
+    for j, name in enumerate(FILTER_NAMES):
+        h = 1e-5 * rho[j]
+        up, dn = rho.copy(), rho.copy()
+        up[j] += h
+        dn[j] -= h
+        c_up = realise(p.with_feedback_vector(FILTER_NAMES, up)).response(F_HZ)
+        c_dn = realise(p.with_feedback_vector(FILTER_NAMES, dn)).response(F_HZ)
+        fd = (c_up - c_dn) / (2 * h) / c0
+        bank = sum(sos_response(row[None, :], F_HZ, TS) for row in filt[j])  # the terms are summed
+        np.testing.assert_allclose(bank, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max(), err_msg=name)
+
+
+def test_notch_gain_readings_of_eq30() -> None:
+    """As printed, eq. (30) gives a notch the DC gain wz/wp; read as (wp/wz)^2 it has unit DC gain."""
+    n = Notch(1100.0, 0.12, 900.0, 0.2)
+    lit, sq = (
+        realise(
+            ControllerParams(kp=1.0, fd_hz=60.0, fi_hz=12.0, lowpass=LowPass(1400.0, 0.8), notches=(n,), notch_gain=g)
+        )
+        for g in ("literal", "squared")
+    )
+    dc = np.array([1e-6])
+    assert abs(sos_response(lit.sos[2:], dc, TS)[0]) == pytest.approx(1100.0 / 900.0, rel=1e-9)
+    assert abs(sos_response(sq.sos[2:], dc, TS)[0]) == pytest.approx(1.0, rel=1e-9)
+    np.testing.assert_array_equal(lit.sos[:2], sq.sos[:2])

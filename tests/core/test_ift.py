@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -60,6 +62,55 @@ def test_ift_gradient_matches_finite_differences_noise_free(rho: tuple[float, fl
     # H_e is the Gram matrix of de/drho: symmetric positive semi-definite
     assert np.allclose(gd.hessian, gd.hessian.T)
     assert np.all(np.linalg.eigvalsh(gd.hessian) >= -1e-12 * np.abs(gd.hessian).max())
+
+
+ALL_NAMES = (
+    "kp",
+    "fd_hz",
+    "fi_hz",
+    "lp_f_hz",
+    "lp_zeta",
+    "notch1.fz_hz",
+    "notch1.fp_hz",
+    "notch1.zeta_z",
+    "notch1.zeta_p",
+)
+
+
+def _cost_e_of(p: ControllerParams) -> float:
+    tr = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p).run(experiment_id=0)
+    e = tr.e_m[window_mask(tr, TRAJ, WINDOW)]
+    return float(e @ e) / (2 * len(e))
+
+
+@pytest.mark.parametrize(
+    ("rho", "notch_gain"),
+    [
+        ((3e6, 50.0, 10.0, 1400.0, 0.8, 1100.0, 900.0, 0.12, 0.2), "literal"),
+        ((8e6, 90.0, 20.0, 1200.0, 0.6, 1000.0, 950.0, 0.08, 0.3), "literal"),
+        ((1.2e7, 110.0, 30.0, 1600.0, 0.9, 1150.0, 850.0, 0.15, 0.25), "squared"),
+    ],
+)
+def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple[float, ...], notch_gain: str) -> None:
+    """The same check for the low-pass's and the notch's parameters (prewarped notch: fz enters twice), and
+    kp, fd, fi beside them, under both readings of eq. (30)."""
+    base = dataclasses.replace(_params((1.0, 1.0, 1.0)), notch_gain=notch_gain)
+    p = base.with_feedback_vector(ALL_NAMES, rho)
+    tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
+    t1 = tb.run(experiment_id=1)
+    t2 = tb.run(experiment_id=2, u_aux_m=t1.e_m)
+    t3 = tb.run(experiment_id=3)
+    gd = ift_gradient(p, t1, t2, t3, window_mask(t1, TRAJ, WINDOW), ALL_NAMES)
+    assert gd.cost_e == pytest.approx(_cost_e_of(p), rel=1e-12)
+    for j, name in enumerate(ALL_NAMES):
+        h = 1e-4 * rho[j]
+        up, dn = list(rho), list(rho)
+        up[j] += h
+        dn[j] -= h
+        fd = (
+            _cost_e_of(base.with_feedback_vector(ALL_NAMES, up)) - _cost_e_of(base.with_feedback_vector(ALL_NAMES, dn))
+        ) / (2 * h)
+        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2), name
 
 
 def _true_frf() -> FrequencyResponse:

@@ -73,7 +73,9 @@ def test_filters_are_valid_exactly_when_realisable_and_stable(
             return float(max(abs((k + s) / (k - s)), abs((k + np.conj(s)) / (k - np.conj(s)))))
 
         wz = 2 * np.pi * fz
-        expect = radius(lf, lz, 2e4) < 1 - 1e-9 and radius(fp, zp, wz / np.tan(wz * 1e-4 / 2)) < 1 - 1e-9
+        k_notch = wz / np.tan(wz * 1e-4 / 2)
+        expect = radius(lf, lz, 2e4) < 1 - 1e-9 and radius(fp, zp, k_notch) < 1 - 1e-9
+        expect = expect and radius(fz, zz, k_notch) < 1 - 1e-9  # the notch zeros too (IFT filters divide by them)
     try:
         p = ControllerParams(kp=1e6, fd_hz=50, fi_hz=10, lowpass=LowPass(lf, lz), notches=(Notch(fz, zz, fp, zp),))
     except InvalidParameterError:
