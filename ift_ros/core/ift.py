@@ -26,6 +26,7 @@ from ift_ros.core.controllers import (
 )
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import BoolArray, FloatArray
+from ift_ros.core.stability import nyquist_stability
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import TuningStep, window_mask
@@ -178,6 +179,14 @@ def constraint_g(params: ControllerParams, frf: FrequencyResponse, bound: Sensit
     return float(np.max(sensitivity_db(params, frf) - bound.at(frf.f_hz)))
 
 
+def _judged_g(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound) -> float:
+    """``g`` of a candidate on the measured FRF, or ``inf`` when the Nyquist test on it does not certify the loop
+    stable: a small ``|S|`` on the unit circle does not prove stability (a notch moved across a resonance can
+    leave ``g <= epsilon`` with the loop unstable), and the campaign would refuse such a set."""
+    verdict = nyquist_stability(params, frf)
+    return constraint_g(params, frf, bound) if verdict.certain and verdict.stable else math.inf
+
+
 def _params_or_none(
     params: ControllerParams, rho: FloatArray, names: tuple[str, ...] = FEEDBACK_RHO_NAMES
 ) -> ControllerParams | None:
@@ -316,12 +325,18 @@ def feedback_update(
     note = "accepted"
     g_c = constraint_g(cand_params, frf, bound) if frf is not None else float("nan")
     if settings.constrained and frf is not None:
-        while g_c > eps and inner < settings.max_inner:
+        g_c = _judged_g(cand_params, frf, bound)
+        while math.isinf(g_c) and gamma >= 1e-4:  # not certified stable: no penalty gradient there; shorten
+            gamma *= 0.5
+            trial = rho - gamma * step
+            if (tp := _params_or_none(params, trial, names)) is not None:
+                cand, cand_params, g_c = trial, tp, _judged_g(tp, frf, bound)
+        while g_c > eps and not math.isinf(g_c) and inner < settings.max_inner:
             inner += 1
             grad_c, hess_c, _ = penalised(cand, cand_params, g_c)
             new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
             new_params = _params_or_none(params, new, names)
-            g_new = constraint_g(new_params, frf, bound) if new_params is not None else math.inf
+            g_new = _judged_g(new_params, frf, bound) if new_params is not None else math.inf
             if new_params is None or g_new >= g_c:
                 gamma *= 0.5  # remark 3: refine the step when the violation does not shrink
                 if gamma < 1e-4:
@@ -333,7 +348,7 @@ def feedback_update(
             for frac in 0.5 ** np.arange(1, 30):
                 trial = rho + frac * (base - rho)
                 tp = _params_or_none(params, trial, names)
-                if tp is not None and (gt := constraint_g(tp, frf, bound)) <= eps:
+                if tp is not None and (gt := _judged_g(tp, frf, bound)) <= eps:
                     cand, cand_params, g_c = trial, tp, gt
                     note = f"backed off to {frac:.3g} of the step"
                     break
