@@ -47,6 +47,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         gamma0=a.gamma0,
         constrained=a.constrained,
         initial_parameters=[float(x) for x in a.initial] if a.initial else None,
+        feedback_parameters=list(a.feedback_parameters) if a.feedback_parameters else None,
     )
     bar = None if a.no_progress else ProgressBar()
 
@@ -151,6 +152,12 @@ def _tune_parser(sub: Any) -> None:
     c.add_argument("--constrained", dest="constrained", action="store_true", default=None, help="(default)")
     c.add_argument("--unconstrained", dest="constrained", action="store_false", help="plain IFT, no FRF check")
     p.add_argument("--initial", nargs="+", metavar="P", help="initial parameters (default: the controller's)")
+    p.add_argument(
+        "--feedback-parameters",
+        nargs="+",
+        metavar="NAME",
+        help="feedback rho by name, e.g. kp fd_hz fi_hz notch1.fz_hz notch1.fp_hz (default: the scenario's)",
+    )
     p.add_argument(
         "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), help="ROS_DOMAIN_ID"
     )

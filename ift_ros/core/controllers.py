@@ -389,6 +389,18 @@ class ControllerParams:
 
 
 DISCRETISATION = "tustin (PID x LP, no prewarp); notches tustin prewarped at fz"
+_SQUARED_NOTE = "; eq. (30) notch gain (wp/wz)^2"
+
+
+def discretisation_text(notch_gain: str) -> str:
+    """How :func:`realise` discretises, as :attr:`ControllerRealisation.discretisation` says it (naming the eq. (30)
+    reading when it is not the printed one, so a realisation message says which one its sections use)."""
+    return DISCRETISATION + ("" if notch_gain == "literal" else _SQUARED_NOTE)
+
+
+def notch_gain_of(discretisation: str) -> str:
+    """The eq. (30) reading a realisation's :func:`discretisation_text` names (``"literal"`` if none)."""
+    return "squared" if discretisation.endswith(_SQUARED_NOTE) else "literal"
 
 
 @dataclass(frozen=True)
@@ -428,8 +440,7 @@ def _pid_lp_continuous(kp: float, fd_hz: float, fi_hz: float, lowpass: LowPass) 
 def realise(p: ControllerParams) -> ControllerRealisation:
     """Discretise the feedback controller into second-order sections (see the module docstring)."""
     sos = _sections(p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches, p.ts_s, p.notch_gain).copy()
-    note = "" if p.notch_gain == "literal" else "; eq. (30) notch gain (wp/wz)^2"
-    return ControllerRealisation(sos, p, discretisation=DISCRETISATION + note)
+    return ControllerRealisation(sos, p, discretisation=discretisation_text(p.notch_gain))
 
 
 def _notch_gain_power(notch_gain: str) -> float:

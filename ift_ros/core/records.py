@@ -12,6 +12,7 @@ from typing import Any
 import yaml
 
 from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.controllers import NOTCH_GAINS, ControllerParams
 from ift_ros.core.ff_tuning import FeedforwardSettings
 from ift_ros.core.ift import FeedbackSettings, SensitivityBound
 from ift_ros.core.ripple_tuning import RippleSettings
@@ -33,6 +34,21 @@ def campaign_to_dict(settings: CampaignSettings) -> dict[str, Any]:
     sb = settings.feedback.bound.sb_db
     out["feedback"]["bound"] = {"sb_db": [list(p) for p in sb] if isinstance(sb, tuple) else sb}
     return out
+
+
+def structure_to_dict(params: ControllerParams) -> dict[str, Any]:
+    """What a campaign record must say of the controller beyond its parameters: eq. (30)'s reading."""
+    return {"notch_gain": params.notch_gain}
+
+
+def structure_notch_gain(record: dict[str, Any]) -> str:
+    """The eq. (30) reading a campaign record's ``controller`` entry (:func:`structure_to_dict`) names; a record
+    from before the option has none and used the printed reading, ``"literal"``."""
+    controller = record.get("controller")
+    gain = controller.get("notch_gain", "literal") if isinstance(controller, dict) else "literal"
+    if gain not in NOTCH_GAINS:
+        raise ScenarioError(f"not a campaign settings record: controller.notch_gain {gain!r} not in {NOTCH_GAINS}")
+    return str(gain)
 
 
 def _tuplify(v: Any) -> Any:

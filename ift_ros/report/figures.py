@@ -10,6 +10,8 @@ figure             what it shows                                               p
 ``parameters``     tuned parameters per iteration, one panel each              P1 Fig. 5, P2 Figs. 5, 9, 13
 ``cost``           data cost per iteration and of the final experiment         P2 Figs. 4, 7, 15
 ``sensitivity``    ``|S|`` before/after on the measured FRF with ``S_b``       P1 Fig. 6
+``controller``     ``|C|`` before/after, the tuned notches marked (when the    issue 10
+                   feedback rho holds filter parameters)
 ``error``          error before/after and its cumulative PSD                   P1 Fig. 7, P2 Figs. 6, 8, 14
 ``frf``            the measured plant FRF with coherence                       P1 Fig. 4
 =================  ==========================================================  ============================
@@ -25,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.signal as sig
 
+from ift_ros.core.controllers import realise
 from ift_ros.core.ift import sensitivity_db
 from ift_ros.core.lti import FloatArray
 from ift_ros.errors import InvalidParameterError
@@ -36,7 +39,7 @@ if TYPE_CHECKING:
 
     from ift_ros.core.trace import Trace
 
-FIGURES = ("parameters", "cost", "sensitivity", "error", "frf")
+FIGURES = ("parameters", "cost", "sensitivity", "controller", "error", "frf")
 """Every figure a report can hold, in the order the page shows them."""
 DPI = 110
 LENGTH_UNITS = ((1e-9, "nm"), (1e-6, "µm"), (1e-3, "mm"), (1.0, "m"))
@@ -319,6 +322,46 @@ def plot_sensitivity(record: CampaignRecord, path: str | Path, *, dpi: int = DPI
     return _save(fig, path, dpi)
 
 
+def tuned_notches(names: tuple[str, ...]) -> tuple[int, ...]:
+    """The 0-based indices of the notches whose parameters ``names`` holds (``notch<i>.<field>``), in order."""
+    return tuple(sorted({int(n[5:].split(".")[0]) - 1 for n in names if n.startswith("notch")}))
+
+
+def tunes_filters(names: tuple[str, ...]) -> bool:
+    """Whether a feedback rho holds filter parameters (the low-pass's or a notch's), not only kp, fd, fi."""
+    return any(n.startswith(("lp_", "notch")) for n in names)
+
+
+def plot_controller(record: CampaignRecord, path: str | Path, *, dpi: int = DPI) -> Path:
+    """``|C_fb|`` of the initial and final controllers up to Nyquist, the tuned notches' ``fz`` marked."""
+    ts = record.initial.ts_s
+    f = np.logspace(0.0, np.log10(0.5 / ts * 0.999), 4000)
+    fig = _new_figure(8.0, 4.6)
+    ax = fig.subplots()
+    for params, color, label in ((record.initial, _BEFORE, "initial"), (record.final, _AFTER, "final")):
+        mag = 20.0 * np.log10(np.abs(realise(params).response(f)))
+        ax.semilogx(f, mag, color=color, lw=1.2, label=label)
+        for i in tuned_notches(record.parameter_names):
+            n = params.notches[i]
+            ax.axvline(n.fz_hz, color=color, ls=":", lw=1.0)
+            ax.annotate(
+                f"N{i + 1} fz {n.fz_hz:.0f} Hz",
+                (n.fz_hz, 0.02),
+                xycoords=("data", "axes fraction"),
+                rotation=90,
+                color=color,
+                fontsize="small",
+            )
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("|C| (dB re 1 N/m)")
+    ax.grid(True, which="major", alpha=0.3)
+    ax.grid(True, which="minor", alpha=0.1)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"eq. (30) notch gain read {record.initial.notch_gain}", fontsize="medium")
+    fig.suptitle(f"Feedback controller |C|, initial vs final\n{record.title}")
+    return _save(fig, path, dpi)
+
+
 def _windowed(record: CampaignRecord, trace: Trace) -> FloatArray:
     return np.asarray(trace.e_m[record.window_mask(trace)])
 
@@ -460,6 +503,7 @@ _PLOTTERS: dict[str, Any] = {
     "parameters": plot_parameters,
     "cost": plot_cost,
     "sensitivity": plot_sensitivity,
+    "controller": plot_controller,
     "error": plot_error,
     "frf": plot_frf,
 }
@@ -471,6 +515,7 @@ def available_figures(record: CampaignRecord) -> tuple[str, ...]:
         "parameters": bool(record.steps),
         "cost": bool(record.steps) or record.final_trace is not None,
         "sensitivity": record.frf is not None,
+        "controller": record.mode == "feedback" and tunes_filters(record.parameter_names),
         "error": record.before is not None or record.after is not None,
         "frf": record.frf is not None,
     }

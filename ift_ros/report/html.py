@@ -79,6 +79,11 @@ def _captions(record: CampaignRecord) -> dict[str, str]:
             "<em>measured</em> plant FRF (paper 1 eq. 4), for the initial and the final parameters, with the "
             "bound S<sub>b</sub> and the tolerated limit S<sub>b</sub> + &epsilon;."
         ),
+        "controller": (
+            "|C<sub>fb</sub>(e<sup>j&omega;T</sup>)| of the initial and the final controller as the loop runs it "
+            "(paper 1 eqs. 28-30, discretised), the zero frequency of every tuned notch marked: the filters were "
+            "part of the tuned vector."
+        ),
         "error": (
             f"Top: servo error before (initial parameters, {b_id}) and after (final parameters, {a_id}); the "
             f"shaded phases are the cost window ({window}). Bottom: cumulative power spectral density of the "
@@ -98,6 +103,7 @@ _FIGURE_TITLES = {
     "parameters": "Parameter convergence",
     "cost": "Cost per iteration",
     "sensitivity": "Sensitivity before and after",
+    "controller": "Controller before and after",
     "error": "Error before and after, cumulative PSD",
     "frf": "Measured plant FRF",
 }
@@ -123,6 +129,12 @@ def _summary(record: CampaignRecord) -> str:
         bound = record.sb_db_curve.sb_db
         sb = f"{bound:g} dB" if isinstance(bound, float | int) else "curve " + _e(bound)
         rows.insert(5, ("bound", f"S<sub>b</sub> = {sb}, &epsilon; = {record.epsilon_db:g} dB"))
+        gain = (
+            "w<sub>p</sub>/w<sub>z</sub> (as printed)"
+            if record.initial.notch_gain == "literal"
+            else ("(w<sub>p</sub>/w<sub>z</sub>)<sup>2</sup> (unit DC gain)")
+        )
+        rows.insert(6, ("eq. (30) notch gain", f"{_e(record.initial.notch_gain)}: {gain}"))
     body = "".join(_row([f"<b>{k}</b>", v], left=2) for k, v in rows)
     return f"<table>{body}</table>"
 

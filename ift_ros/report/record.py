@@ -35,6 +35,7 @@ PARAMETER_UNITS: dict[str, str] = {
     "kp": "N/m",
     "fd_hz": "Hz",
     "fi_hz": "Hz",
+    "lp_f_hz": "Hz",
     "ff_acc": "N s²/m",
     "ff_vel": "N s/m",
     "gamma0": "-",
@@ -45,6 +46,8 @@ PARAMETER_UNITS: dict[str, str] = {
 
 def parameter_unit(name: str) -> str:
     """Unit of a tuned parameter (``"-"`` for dimensionless ones such as the ripple ``a_k``, ``b_k``)."""
+    if name.startswith("notch") and name.endswith("_hz"):
+        return "Hz"
     return PARAMETER_UNITS.get(name, "-")
 
 
@@ -168,7 +171,9 @@ class CampaignRecord:
         """
         s = settings if settings is not None else scenario.campaign
         windows = {"feedback": s.feedback.window, "feedforward": s.feedforward.window, "ripple": s.ripple.window}
-        names = result.parameter_names or default_parameter_names(result.mode, result.initial)
+        names = result.parameter_names or (
+            s.feedback.parameters if result.mode == "feedback" else default_parameter_names(result.mode, result.initial)
+        )
         return cls(
             mode=result.mode,
             parameter_names=names,
@@ -206,12 +211,12 @@ class CampaignRecord:
     @property
     def rho_initial(self) -> FloatArray:
         """The tuned vector of ``initial``, shape (m,)."""
-        return rho_of(self.initial, self.mode)
+        return rho_of(self.initial, self.mode, self.parameter_names)
 
     @property
     def rho_final(self) -> FloatArray:
         """The tuned vector of ``final``, shape (m,)."""
-        return rho_of(self.final, self.mode)
+        return rho_of(self.final, self.mode, self.parameter_names)
 
     @property
     def rho_history(self) -> FloatArray:

@@ -20,7 +20,7 @@ from ift_ros.core.campaign import MAX_ITERATIONS, CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.recorded import RecordedExecutor
-from ift_ros.core.records import campaign_from_dict, from_yaml, trajectory_from_dict
+from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import CampaignResult
@@ -83,14 +83,15 @@ def load_campaign(bag: Path) -> RecordedCampaign:
     if not infos:
         raise BagError(f"{bag}: no {CAMPAIGN_TOPIC} message: not a campaign bag (topics: {sorted(scan.topics)})")
     info = infos[-1]  # a latched record of an earlier campaign may precede this one's
-    settings = campaign_from_dict(from_yaml(info.settings_yaml))
+    record = from_yaml(info.settings_yaml)
+    settings = campaign_from_dict(record)
     trajectory = trajectory_from_dict(from_yaml(info.trajectory_yaml))
     traces = {}
     for m in _decode(scan, TRACE_TOPIC, msg.Trace):
         tr = convert.trace_from_msg(m)
         traces[tr.experiment_id] = tr
     ts = next(iter(traces.values())).ts_s if traces else 1e-4
-    initial = convert.params_from_msg(info.initial, ts_s=ts)
+    initial = convert.params_from_msg(info.initial, ts_s=ts, notch_gain=structure_notch_gain(record))
     frfs = _decode(scan, FRF_TOPIC, msg.Frf)
     frf = convert.frf_from_msg(frfs[-1]) if frfs else None
     progress = [p for p in _decode(scan, PROGRESS_TOPIC, msg.TuningProgress) if p.campaign_id == info.campaign_id]

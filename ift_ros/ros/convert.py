@@ -17,7 +17,14 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from ift_ros_msgs import msg
 
-from ift_ros.core.controllers import ControllerParams, ControllerRealisation, LowPass, Notch, RippleCompensation
+from ift_ros.core.controllers import (
+    ControllerParams,
+    ControllerRealisation,
+    LowPass,
+    Notch,
+    RippleCompensation,
+    notch_gain_of,
+)
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
@@ -207,8 +214,10 @@ def _floats(a: Any) -> tuple[float, ...]:
     return tuple(float(x) for x in from_array(a))
 
 
-def params_from_msg(m: msg.ControllerParams, *, ts_s: float) -> ControllerParams:
-    """The parameters a ``ControllerParams`` message carries, at sample time ``ts_s`` (s).
+def params_from_msg(m: msg.ControllerParams, *, ts_s: float, notch_gain: str = "literal") -> ControllerParams:
+    """The parameters a ``ControllerParams`` message carries, at sample time ``ts_s`` (s), with eq. (30) read as
+    ``notch_gain`` (both structure, not parameters: a realisation message says them, see
+    :func:`realisation_from_msg`).
 
     Raises
     ------
@@ -235,6 +244,7 @@ def params_from_msg(m: msg.ControllerParams, *, ts_s: float) -> ControllerParams
         ff_vel=float(m.ff_vel),
         ripple=ripple,
         ts_s=float(ts_s),
+        notch_gain=notch_gain,
     )
 
 
@@ -269,8 +279,21 @@ def realisation_from_msg(m: msg.ControllerRealisation) -> ControllerRealisation:
     if n < 1 or sos.shape != (6 * n,):
         raise GraphError(f"realisation {m.version}: sos has {sos.shape[0]} values, expected 6 x {n}")
     return ControllerRealisation(
-        sos.reshape(n, 6), params_from_msg(m.params, ts_s=m.ts_s), discretisation=str(m.discretisation)
+        sos.reshape(n, 6),
+        realised_params_from_msg(m),
+        discretisation=str(m.discretisation),
     )
+
+
+def realised_params_from_msg(m: msg.ControllerRealisation) -> ControllerParams:
+    """The parameters a realisation message realises, with its sample time and eq. (30) reading.
+
+    Raises
+    ------
+    InvalidParameterError
+        If they are not a valid controller.
+    """
+    return params_from_msg(m.params, ts_s=m.ts_s, notch_gain=notch_gain_of(str(m.discretisation)))
 
 
 # -- tuning ---------------------------------------------------------------------------------------------------
@@ -320,6 +343,7 @@ def tune_response_to_dict(resp: Any) -> dict[str, Any]:
         "campaign_id": str(resp.campaign_id),
         "parameter_names": list(resp.parameter_names),
         "final_parameters": from_array(resp.final_parameters).tolist(),
+        "notch_gain": str(resp.notch_gain),
         "history": [record_to_dict(r) for r in resp.history],
         "final_cost_e": float(resp.final_cost_e),
         "bag_path": str(resp.bag_path),

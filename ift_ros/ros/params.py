@@ -130,8 +130,12 @@ def _doubles(values: Mapping[str, Any], name: str) -> tuple[float, ...]:
     return tuple(out)
 
 
-def params_from_values(values: Mapping[str, Any], *, ts_s: float) -> ControllerParams:
-    """Build (and so validate) the controller that ``values`` (every name in :data:`NAMES`) describe.
+def params_from_values(values: Mapping[str, Any], *, ts_s: float, notch_gain: str = "literal") -> ControllerParams:
+    """Build (and so validate) the controller that ``values`` (every name in :data:`NAMES`) describe, at sample
+    time ``ts_s`` (s) with eq. (30) read as ``notch_gain`` (both fixed by the scenario, not ROS parameters).
+
+    Validation is the core's, so the filters stay realisable: frequencies in (0, Nyquist), dampings > 0, every
+    section's poles and each notch's zeros strictly inside the unit circle.
 
     Raises
     ------
@@ -173,6 +177,7 @@ def params_from_values(values: Mapping[str, Any], *, ts_s: float) -> ControllerP
         ff_vel=_double(values, "ff_vel"),
         ripple=ripple,
         ts_s=ts_s,
+        notch_gain=notch_gain,
     )
 
 

@@ -29,6 +29,7 @@ from ift_ros.report.figures import (
     sensitivity_curves,
 )
 from ift_ros.report.html import REPORT_FILE
+from ift_ros.report.record import parameter_unit
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DATA_URI = "data:image/png;base64,"
@@ -185,19 +186,42 @@ def test_sensitivity_curves_equal_an_independent_computation(feedback_record: Ca
 
 
 # -- figures and page ---------------------------------------------------------------------------------------
-def test_feedback_report_has_every_figure(feedback_report: Path) -> None:
+PAPER1_FIGURES = tuple(n for n in FIGURES if n != "controller")
+"""A campaign of kp, fd, fi has every figure but the controller's (shown when filters are tuned)."""
+
+
+def test_feedback_report_has_every_figure(feedback_record: CampaignRecord, feedback_report: Path) -> None:
     assert feedback_report.name == REPORT_FILE
-    for name in FIGURES:
+    assert available_figures(feedback_record) == PAPER1_FIGURES
+    for name in PAPER1_FIGURES:
         _assert_valid_png(feedback_report.parent / f"{name}.png")
+
+
+def test_a_filter_campaign_report_shows_the_controller_and_the_eq30_reading(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    sc = load_scenario("wafer_stage_detuned_notch")
+    names = ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
+    assert sc.campaign.feedback.parameters == names
+    rec = _record(sc, dataclasses.replace(sc.campaign, iterations=2))
+    assert rec.parameter_names == names and available_figures(rec) == FIGURES
+    np.testing.assert_array_equal(rec.rho_initial, [3e6, 50.0, 10.0, 1100.0, 900.0])
+    page = write_report(rec, tmp_path_factory.mktemp("filters"))
+    _assert_valid_png(page.parent / "controller.png")
+    text = page.read_text(encoding="utf-8")
+    assert text.count(DATA_URI) == len(FIGURES)
+    for needle in ("notch1.fz_hz", "eq. (30) notch gain", "literal", "Controller before and after"):
+        assert needle in text
+    assert parameter_unit("notch1.fz_hz") == "Hz" and parameter_unit("notch1.zeta_p") == "-"
 
 
 def test_feedback_html_embeds_every_figure_and_is_self_contained(feedback_report: Path) -> None:
     page = feedback_report.read_text(encoding="utf-8")
-    assert page.count(DATA_URI) == len(FIGURES)
+    assert page.count(DATA_URI) == len(PAPER1_FIGURES)
     _assert_self_contained(page)
     # each embedded image is exactly the PNG written next to the page
     embedded = re.findall(r'data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
-    files = {(feedback_report.parent / f"{n}.png").read_bytes() for n in FIGURES}
+    files = {(feedback_report.parent / f"{n}.png").read_bytes() for n in PAPER1_FIGURES}
     assert {base64.b64decode(b) for b in embedded} == files
     for text in ("feedback", "kp", "N/m", "fd_hz", "Hz", "g (dB)", "wafer_stage"):
         assert text in page

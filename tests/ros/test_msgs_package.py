@@ -145,6 +145,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "alpha_m2": D,
             "gamma0": D,
             "constrained": "boolean",
+            "feedback_parameters": "sequence<string>",
         },
         {
             "success": "boolean",
@@ -152,6 +153,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "campaign_id": "string",
             "parameter_names": "sequence<string>",
             "final_parameters": SD,
+            "notch_gain": "string",
             "history": "sequence<ift_ros_msgs/IterationRecord>",
             "final_cost_e": D,
             "bag_path": "string",
@@ -252,6 +254,7 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "alpha_m2": 1.0e-17,
         "gamma0": 1.0,
         "constrained": True,
+        "feedback_parameters": [],
     },
     "RunExperiment": {
         "experiment_id": 0,

@@ -91,6 +91,7 @@ class ControllerNode(Node):
         ).value
         initial = controller_view(scenario)
         self._ts_s = initial.ts_s
+        self._notch_gain = initial.notch_gain  # eq. (30)'s reading: structure, like ts_s, not a ROS parameter
         for spec in params.SPECS:
             value = params.values_of(initial)[spec.name]
             desc = params.descriptor(spec, ts_s=self._ts_s)
@@ -140,7 +141,7 @@ class ControllerNode(Node):
         self._lock = threading.Lock()
         self._log = FastLog(self)
         self._checked: tuple[ControllerParams, ControllerRealisation] | None = None
-        self._params = params.params_from_values(self._values(), ts_s=self._ts_s)  # overrides validated here
+        self._params = self._from_values(self._values())  # overrides validated here
         self._realisation = realise(self._params)
         self._version = 1
         self._params_pub = self.create_publisher(ControllerParamsMsg, "~/params", LATCHED)
@@ -182,8 +183,11 @@ class ControllerNode(Node):
                 values[p.name] = p.value
         return values
 
+    def _from_values(self, values: dict[str, Any]) -> ControllerParams:
+        return params.params_from_values(values, ts_s=self._ts_s, notch_gain=self._notch_gain)
+
     def _candidate(self, changes: Sequence[Parameter]) -> tuple[ControllerParams, ControllerRealisation]:
-        cand = params.params_from_values(self._values(changes), ts_s=self._ts_s)
+        cand = self._from_values(self._values(changes))
         if self._checked is not None and self._checked[0] == cand:  # realised by the on-set check just before
             return self._checked
         self._checked = (cand, realise(cand))

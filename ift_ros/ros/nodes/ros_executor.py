@@ -128,7 +128,7 @@ class RosExecutor:
     # -- controller -----------------------------------------------------------------------------------------
     def _on_realisation(self, m: ControllerRealisationMsg) -> None:
         try:
-            p = convert.params_from_msg(m.params, ts_s=m.ts_s)
+            p = convert.realised_params_from_msg(m)
         except IftRosError as exc:
             self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
             return

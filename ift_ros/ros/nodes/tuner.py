@@ -41,9 +41,9 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
 from ift_ros.core.campaign import CampaignSettings, rho_of, run_campaign
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.ift import FeedbackSettings, SensitivityBound
-from ift_ros.core.records import campaign_to_dict, to_yaml, trajectory_to_dict
+from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.tuning import MODES, CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
@@ -91,13 +91,18 @@ def bag_publishers(nodes: Sequence[str]) -> list[tuple[str, str]]:
 def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experiment_id: int) -> CampaignSettings:
     """The scenario's tuning settings with the request's overrides; validated by the core.
 
+    ``feedback_parameters`` names the feedback rho; empty keeps the scenario's set (default paper 1's three). A
+    notch index the controller does not have is refused by :meth:`TunerNode._preflight`, which knows it.
+
     Raises
     ------
     InvalidParameterError
-        Naming the request field (``mode``, ``iterations``, ``sb_db``, ``epsilon_db``, ``alpha_m2``, ``gamma0``).
+        Naming the request field (``mode``, ``iterations``, ``sb_db``, ``epsilon_db``, ``alpha_m2``, ``gamma0``,
+        ``feedback_parameters``).
     """
     if req.mode not in MODES:
         raise InvalidParameterError("mode", req.mode, f"must be one of {MODES}")
+    names = tuple(str(n) for n in req.feedback_parameters)
     fb = dataclasses.replace(
         base.feedback,
         bound=SensitivityBound(float(req.sb_db)),
@@ -105,6 +110,7 @@ def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experi
         alpha_m2=float(req.alpha_m2),
         gamma0=float(req.gamma0),
         constrained=bool(req.constrained),
+        parameters=names or base.feedback.parameters,
     )
     return dataclasses.replace(
         base, mode=str(req.mode), iterations=int(req.iterations), feedback=fb, first_experiment_id=first_experiment_id
@@ -117,8 +123,11 @@ def expectations_without(published: dict[str, int], nodes: set[str]) -> dict[str
     return {t: n for t, n in published.items() if t.split("/")[1] not in nodes}
 
 
-def with_rho(params: ControllerParams, mode: str, rho: Sequence[float]) -> ControllerParams:
-    """``params`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``).
+def with_rho(
+    params: ControllerParams, mode: str, rho: Sequence[float], names: Sequence[str] = FEEDBACK_RHO_NAMES
+) -> ControllerParams:
+    """``params`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``; feedback: the
+    parameters ``names``).
 
     Raises
     ------
@@ -127,7 +136,7 @@ def with_rho(params: ControllerParams, mode: str, rho: Sequence[float]) -> Contr
     """
     try:
         if mode == "feedback":
-            return params.with_feedback(rho)
+            return params.with_feedback_vector(names, rho)
         if mode == "feedforward":
             return params.with_feedforward(rho)
         return params.with_ripple_theta(rho)
@@ -304,11 +313,12 @@ class TunerNode(Node):
                 used = ex.experiment_ids[ids_before:]
                 if used:
                     self._next_id = max(self._next_id, max(used) + 1)
-            self._fill(resp, result)
+            self._fill(resp, result, settings)
             resp.message = (
                 f"{result.stopped}: {len(result.steps)} iterations in {time.perf_counter() - t0:.2f} s, "
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
-            ) + (f"; {note}" if note else "")
+            ) + (f"; eq. (30) notch gain read {resp.notch_gain}" if mode == "feedback" else "")
+            resp.message += f"; {note}" if note else ""
             if result.stopped.startswith("cancelled"):
                 resp.success = False
                 return self._cancelled(resp, campaign_id, mode, req, resp.message + self._kept(), bag=bag)
@@ -360,10 +370,13 @@ class TunerNode(Node):
         """Refuse, before anything runs or is recorded, what the campaign could not do; returns the initial
         parameters (None: the controller's) and a note for the answer ("" or what is not enforced)."""
         current = self.executor_adapter.current_controller()
+        names = settings.feedback.parameters
+        if settings.mode == "feedback":
+            feedback_names(names, len(current.notches))  # raises naming feedback_parameters
         rho0 = None
         if len(req.initial_parameters):
             rho0 = convert.from_array(req.initial_parameters).tolist()
-            with_rho(current, settings.mode, rho0)  # raises naming initial_parameters
+            with_rho(current, settings.mode, rho0, names)  # raises naming initial_parameters
         if settings.mode == "ripple" and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
@@ -413,7 +426,7 @@ class TunerNode(Node):
         """Apply ``initial_parameters``; in feedback mode only if the FRF measured with the controller in force
         says they are stable and (constrained) within the bound, so an unsafe controller never runs."""
         ex = self.executor_adapter
-        start = with_rho(ex.current_controller(), settings.mode, rho)
+        start = with_rho(ex.current_controller(), settings.mode, rho, settings.feedback.parameters)
         fb = settings.feedback
         if settings.mode == "feedback":
             frf = ex.identify_frf(experiment_id=self._next_id)
@@ -513,7 +526,12 @@ class TunerNode(Node):
                 stamp=now_stamp(self),
                 campaign_id=campaign_id,
                 mode=settings.mode,
-                settings_yaml=to_yaml(campaign_to_dict(settings)),
+                settings_yaml=to_yaml(
+                    {
+                        **campaign_to_dict(settings),
+                        "controller": structure_to_dict(self.executor_adapter.current_controller()),
+                    }
+                ),
                 trajectory_yaml=to_yaml(trajectory_to_dict(self._view.trajectory)),
                 initial=convert.params_to_msg(self.executor_adapter.current_controller()),
                 first_experiment_id=int(settings.first_experiment_id),
@@ -522,11 +540,13 @@ class TunerNode(Node):
         )
         self._tally(self._info)
 
-    def _fill(self, resp: Tune.Response, result: CampaignResult) -> None:
+    def _fill(self, resp: Tune.Response, result: CampaignResult, settings: CampaignSettings) -> None:
         resp.success = True
-        default = {"feedback": FEEDBACK_RHO_NAMES, "feedforward": FEEDFORWARD_RHO_NAMES}.get(result.mode, ())
+        names = settings.feedback.parameters
+        default = {"feedback": names, "feedforward": FEEDFORWARD_RHO_NAMES}.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
-        resp.final_parameters = convert.to_array(rho_of(result.final, result.mode))
+        resp.final_parameters = convert.to_array(rho_of(result.final, result.mode, names))
+        resp.notch_gain = result.final.notch_gain
         resp.history = [convert.step_to_record(s) for s in result.steps]
         resp.final_cost_e = float(result.final_cost_e)
 
