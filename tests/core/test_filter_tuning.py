@@ -8,52 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignLog, CampaignSettings, run_campaign
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.campaign import CampaignSettings, run_campaign
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES
+from ift_ros.core.executor import InProcessExecutor
+from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import FeedbackSettings
-from ift_ros.core.lti import FloatArray
 from ift_ros.core.plants import wafer_stage_eq27
 from ift_ros.core.records import campaign_from_dict, campaign_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario, safe_load
-from ift_ros.core.trace import Trace
-from ift_ros.core.tuning import CampaignResult
 from ift_ros.errors import InvalidParameterError, ScenarioError
-from tests.core.test_campaign_paper1 import AuditingExecutor as _GAuditingExecutor
+from ift_ros.report.filters_demo import NOTCH_SET, AuditingExecutor, FilterRun, audited_campaign, variant
 
-F_TRUE = np.unique(np.concatenate([np.logspace(0, np.log10(4999), 6000), np.linspace(400, 1400, 10001)]))
-FILTER_SET = ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
-
-
-def true_max_s_db(sc: Scenario, params: ControllerParams) -> float:
-    """max |S| on the *true* plant (the test may look at the plant; the tuner may not)."""
-    s = 1 / (1 + realise(params).response(F_TRUE) * sc.stage.plant.response(F_TRUE))
-    return float(20 * np.log10(np.abs(s).max()))
-
-
-class AuditingExecutor(_GAuditingExecutor):
-    """Also records every experiment whose controller the FRF's safety verdict (stability and bound) refuses."""
-
-    def __init__(self, sc: Scenario) -> None:
-        super().__init__(sc)
-        self.unsafe_at_experiment: list[str] = []
-
-    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
-        assert self.frf is not None
-        fb = self.sc.campaign.feedback
-        verdict = check_controller(self.current_controller(), self.frf, bound=fb.bound, epsilon_db=fb.epsilon_db)
-        if not verdict.safe:
-            self.unsafe_at_experiment.append(f"{experiment_id}: {verdict.reason}")
-        return super().run_experiment(experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m)
-
-
-def with_set(sc: Scenario, names: tuple[str, ...], notch_gain: str = "literal") -> Scenario:
-    fb = dataclasses.replace(sc.campaign.feedback, parameters=names)
-    return dataclasses.replace(
-        sc,
-        controller=dataclasses.replace(sc.controller, notch_gain=notch_gain),
-        campaign=dataclasses.replace(sc.campaign, feedback=fb),
-    )
+FILTER_SET = NOTCH_SET
 
 
 @pytest.fixture(scope="module")
@@ -62,13 +29,11 @@ def scenario() -> Scenario:
 
 
 @pytest.fixture(scope="module", params=["literal", "squared"])
-def campaigns(request: pytest.FixtureRequest, scenario: Scenario) -> dict[str, tuple[AuditingExecutor, CampaignResult]]:
-    out = {}
-    for label, names in (("pid", FEEDBACK_RHO_NAMES), ("filters", FILTER_SET)):
-        sc = with_set(scenario, names, request.param)
-        ex = AuditingExecutor(sc)
-        out[label] = (ex, run_campaign(ex, sc.campaign, log=CampaignLog()))
-    return out
+def campaigns(request: pytest.FixtureRequest, scenario: Scenario) -> dict[str, FilterRun]:
+    return {
+        label: audited_campaign(scenario, names, request.param)
+        for label, names in (("pid", FEEDBACK_RHO_NAMES), ("filters", FILTER_SET))
+    }
 
 
 def test_the_scenario_is_the_issue_case(scenario: Scenario) -> None:
@@ -84,20 +49,23 @@ def test_the_scenario_is_the_issue_case(scenario: Scenario) -> None:
     assert (fb.bound.sb_db, fb.epsilon_db) == (9.5, 0.5)
 
 
-def test_tuning_the_notch_frequencies_beats_the_pid_alone(
-    scenario: Scenario, campaigns: dict[str, tuple[AuditingExecutor, CampaignResult]]
-) -> None:
-    (ex_pid, pid), (ex_f, filt) = campaigns["pid"], campaigns["filters"]
+def test_tuning_the_notch_frequencies_beats_the_pid_alone(scenario: Scenario, campaigns: dict[str, FilterRun]) -> None:
+    pid, filt = campaigns["pid"].result, campaigns["filters"].result
     assert pid.stopped == filt.stopped == "completed"
-    assert pid.initial == filt.initial or pid.initial.notch_gain == filt.initial.notch_gain
+    assert pid.initial == filt.initial  # the same start (and the same eq. (30) reading)
     assert filt.final_cost_e < 0.8 * pid.final_cost_e  # measured: 0.59x (literal), 0.66x (squared)
     # the notch moved from 1100 Hz towards the 960 Hz resonance
     assert filt.final.notches[0].fz_hz < 0.9 * scenario.controller.notches[0].fz_hz
-    eps = scenario.campaign.feedback.epsilon_db
-    for ex in (ex_pid, ex_f):  # no experiment ran with a controller the FRF calls unsafe
-        assert ex.frf is not None and max(ex.g_at_experiment) <= eps
-        assert ex.unsafe_at_experiment == []
-    assert true_max_s_db(scenario, pid.final) <= 10.0
+    for run in campaigns.values():  # no experiment ran with a controller the FRF calls unsafe
+        assert run.experiments == 31 and run.unsafe == ()
+    assert campaigns["pid"].worst_true_db <= 10.0
+    # at the bound the true peak lies within the FRF's error of Sb + epsilon (measured: 10.001 dB, literal)
+    assert campaigns["filters"].final_true_db <= 10.01
+
+
+class _Untouchable(InProcessExecutor):
+    def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
+        raise AssertionError("nothing may run for a refused set")
 
 
 def test_the_filter_set_round_trips_through_the_campaign_record() -> None:
@@ -107,11 +75,6 @@ def test_the_filter_set_round_trips_through_the_campaign_record() -> None:
     old = campaign_to_dict(CampaignSettings())
     del old["feedback"]["parameters"]  # a record from before the field: paper 1's three
     assert campaign_from_dict(old).feedback.parameters == FEEDBACK_RHO_NAMES
-
-
-class _Untouchable(AuditingExecutor):
-    def identify_frf(self, *, experiment_id: int):  # type: ignore[no-untyped-def]
-        raise AssertionError("nothing may run for a refused set")
 
 
 @pytest.mark.parametrize(
@@ -124,9 +87,9 @@ def test_a_bad_set_is_refused_before_anything_runs(scenario: Scenario, names: tu
             FeedbackSettings(parameters=names)
         assert why in str(exc.value)
         return
-    sc = with_set(scenario, names)
+    sc = variant(scenario, names, "literal")
     with pytest.raises(InvalidParameterError, match="feedback_parameters") as exc:
-        run_campaign(_Untouchable(sc), sc.campaign)
+        run_campaign(_Untouchable(sc.testbed(), sc.frf), sc.campaign)
     assert why in str(exc.value)
 
 
@@ -149,13 +112,13 @@ def test_an_update_never_proposes_a_loop_the_frf_calls_unstable(scenario: Scenar
     loop the Nyquist test calls unstable (|S| on the unit circle does not prove stability), and the campaign
     refused it and stopped at iteration 0. Candidates are now judged by the Nyquist test too: the campaign runs
     to its end and every update it proposes is safe on the FRF."""
-    base = with_set(scenario, FILTER_SET)
+    base = variant(scenario, FILTER_SET, "literal")
     plant = wafer_stage_eq27(beta=4.42e9, omega_n_rad_s=6031.857894892402, damping=0.009)
     sc = dataclasses.replace(base, stage=dataclasses.replace(base.stage, plant=plant))
     ex = AuditingExecutor(sc)
     res = run_campaign(ex, dataclasses.replace(sc.campaign, iterations=3))
     assert res.stopped == "completed" and all(s.accepted for s in res.steps)
-    assert ex.unsafe_at_experiment == [] and ex.frf is not None
+    assert ex.unsafe == [] and ex.frf is not None
     fb = sc.campaign.feedback
     for step in res.steps:
         cand = sc.controller.with_feedback_vector(FILTER_SET, step.rho_next)

@@ -75,8 +75,22 @@ def test_valid_atomic_set_applies_all_and_bumps_the_version_once(graph: InProces
         ({"notch_fz_hz": [1100.0, 500.0]}, "notch"),  # one notch array longer than the others
         ({"lp_zeta": 0.0}, "lp_zeta"),
         ({"ripple_enabled": True, "ripple_a": [0.1], "ripple_b": []}, "ripple_b"),
+        ({"notch_fz_hz": [5000.0]}, "notch1.fz_hz"),  # a filter frequency at Nyquist
+        ({"notch_zeta_p": [0.0]}, "notch1.zeta_p"),
+        ({"notch_zeta_z": [1e-13]}, "notch1 (zeta_z)"),  # notch zeros on the unit circle in float64
+        ({"lp_f_hz": 5000.0}, "lp_f_hz"),
     ],
-    ids=["range", "atomic", "notch-lengths", "lowpass", "ripple-lengths"],
+    ids=[
+        "range",
+        "atomic",
+        "notch-lengths",
+        "lowpass",
+        "ripple-lengths",
+        "notch-nyquist",
+        "notch-damping",
+        "notch-zeros",
+        "lowpass-nyquist",
+    ],
 )
 def test_refused_set_changes_nothing(graph: InProcessGraph, values: dict[str, Any], reason: str) -> None:
     got = _latest(graph)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -149,3 +150,54 @@ def test_graphs_on_different_domains_do_not_see_each_other(domain_id: int) -> No
             assert b.stop() == 0
     finally:
         assert a.stop() == 0
+
+
+FILTER_SET = ["kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz"]
+
+
+def _notch_fz(client: GraphClient) -> list[float]:
+    resp = client.call(GetParameters, "controller/get_parameters", GetParameters.Request(names=["notch_fz_hz"]), 10.0)
+    return list(resp.values[0].double_array_value)
+
+
+@pytest.mark.parametrize("notch_gain", ["literal", "squared"])
+def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, notch_gain: str) -> None:
+    """A campaign of kp, fd, fi and N1's frequencies through /tuner/tune is the offline campaign (1e-9), under
+    either reading of eq. (30) (the controller node realises the scenario's); the bag retunes it exactly; bad sets
+    are refused by name and change nothing."""
+    from ift_ros.core.scenario import safe_load
+    from ift_ros.ros.bag_campaign import load_campaign, retune
+
+    shipped = load_scenario("wafer_stage_detuned_notch")
+    data = safe_load(Path(shipped.source).read_text())
+    data["controller"]["notch_gain"] = notch_gain
+    path = tmp_path / f"detuned_{notch_gain}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sc = load_scenario(path)
+    iterations = 3
+    with launched(domain_id, "--scenario", str(path), "--single-process") as _g, GraphClient(domain_id=domain_id) as c:
+        fz0 = _notch_fz(c)
+        for bad, why in (
+            (["kp", "notch6.fz_hz"], "has 5 notches"),
+            (["kp", "kp"], "named twice"),
+            (["kp", ""], "unknown parameter ''"),
+            (["kp", "notch1.gain"], "unknown parameter 'notch1.gain'"),
+        ):
+            resp = c.tune(tune_request(iterations=1, feedback_parameters=bad), timeout_s=60.0)
+            assert not resp.success and "feedback_parameters" in resp.message and why in resp.message, resp.message
+            assert not resp.bag_path and _notch_fz(c) == fz0
+        resp = c.tune(tune_request(iterations=iterations, feedback_parameters=FILTER_SET), timeout_s=300.0)
+        assert resp.success, resp.message
+        assert list(resp.parameter_names) == FILTER_SET and resp.notch_gain == notch_gain
+        assert f"eq. (30) notch gain read {notch_gain}" in resp.message
+        final = list(resp.final_parameters)
+        assert _notch_fz(c)[0] == final[3] and _notch_fz(c)[1:] == fz0[1:]  # ros2 param get shows the tuned notch
+        assert final[3] < fz0[0]
+    hist = np.vstack([list(resp.history[0].parameters), *[list(r.parameters_next) for r in resp.history]])
+    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
+    assert offline.parameter_names == tuple(FILTER_SET) and offline.final.notch_gain == notch_gain
+    np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
+    assert resp.final_cost_e == pytest.approx(offline.final_cost_e, rel=1e-9)
+    rc = load_campaign(Path(resp.bag_path))
+    assert rc.initial.notch_gain == notch_gain and rc.settings.feedback.parameters == tuple(FILTER_SET)
+    assert retune(Path(resp.bag_path)).exact

@@ -2,8 +2,7 @@
 builtin_interfaces/Time stamp
 string campaign_id
 string mode                 # feedback | feedforward | ripple
-string settings_yaml        # the complete tuner settings (ift_ros.core.records.campaign_to_dict), and under
-                            # `controller` what the parameters do not say (records.structure_to_dict: notch_gain)
+string settings_yaml        # the complete tuner settings (ift_ros.core.records.campaign_to_dict)
 string trajectory_yaml      # the commanded reference (ift_ros.core.records.trajectory_to_dict)
 ControllerParams initial    # the controller in force when the campaign started
 uint64 first_experiment_id
