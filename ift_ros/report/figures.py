@@ -173,6 +173,12 @@ def _save(fig: Figure, path: str | Path, dpi: int) -> Path:
     return out
 
 
+def _grid(ax: Axes) -> None:
+    """The major and minor grid every figure's axes use."""
+    ax.grid(True, which="major", alpha=0.3)
+    ax.grid(True, which="minor", alpha=0.1)
+
+
 def _integer_x(ax: Axes) -> None:
     from matplotlib.ticker import MaxNLocator
 
@@ -268,8 +274,7 @@ def plot_cost(record: CampaignRecord, path: str | Path, *, dpi: int = DPI) -> Pa
     ax.set_ylabel(f"{symbol} (m²)")
     ax.set_xlabel("iteration i")
     _integer_x(ax)
-    ax.grid(True, which="major", alpha=0.3)
-    ax.grid(True, which="minor", alpha=0.1)
+    _grid(ax)
     ax.legend(loc="best", fontsize="small")
     c0, cn = costs[0], costs[-1]
     change = f"; {c0:.3g} → {cn:.3g} m² ({TIMES}{cn / c0:.3g})" if c0 > 0 and math.isfinite(cn) else ""
@@ -300,8 +305,7 @@ def plot_sensitivity(record: CampaignRecord, path: str | Path, *, dpi: int = DPI
         a.semilogx(c.f_hz, limit, "r:", lw=1.6, label=f"$S_b + ε$ (ε = {c.epsilon_db:g} dB)")
         a.set_xlabel("frequency (Hz)")
         a.set_ylabel("|S| (dB)")
-        a.grid(True, which="major", alpha=0.3)
-        a.grid(True, which="minor", alpha=0.1)
+        _grid(a)
     lo = float(min(np.min(c.before_db), np.min(c.after_db)))
     ax.set_ylim(max(lo - 5.0, -100.0), float(np.max(limit)) + 6.0)
     ax.set_xlim(float(c.f_hz[0]), float(c.f_hz[-1]))
@@ -354,8 +358,7 @@ def plot_controller(record: CampaignRecord, path: str | Path, *, dpi: int = DPI)
             )
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("|C| (dB re 1 N/m)")
-    ax.grid(True, which="major", alpha=0.3)
-    ax.grid(True, which="minor", alpha=0.1)
+    _grid(ax)
     ax.legend(loc="best", fontsize="small")
     ax.set_title(f"eq. (30) notch gain read {record.initial.notch_gain}", fontsize="medium")
     fig.suptitle(f"Feedback controller |C|, initial vs final\n{record.title}")
@@ -450,8 +453,7 @@ def plot_error(record: CampaignRecord, path: str | Path, *, dpi: int = DPI) -> P
     ax_f.set_xlim(float(cps[0].f_hz[1]), float(cps[0].f_hz[-1]))
     ax_f.set_xlabel("frequency (Hz)")
     ax_f.set_ylabel(f"cumulative PSD of e ({unit}²)")
-    ax_f.grid(True, which="major", alpha=0.3)
-    ax_f.grid(True, which="minor", alpha=0.1)
+    _grid(ax_f)
     ax_f.legend(loc="lower right", fontsize="small")
     ax_f.set_title(f"Cumulative PSD of e over the cost window ({window_text}); end value = variance", fontsize="medium")
     fig.suptitle(f"Error before and after tuning\n{record.title}")

@@ -66,10 +66,10 @@ def true_max_s_db(sc: Scenario, params: ControllerParams) -> float:
 
 @dataclass(frozen=True)
 class FilterRun:
-    """One audited campaign of the demonstration."""
+    """One audited campaign of the demonstration: the scenario variant it ran, what it returned and measured
+    (``log``), the audit (experiments, and the FRF-unsafe ones), and the true ``max |S|`` (dB) of its final
+    controller and the largest of every controller it applied (the start and every update)."""
 
-    notch_gain: str
-    names: tuple[str, ...]
     scenario: Scenario
     result: CampaignResult
     log: CampaignLog
@@ -77,7 +77,16 @@ class FilterRun:
     unsafe: tuple[str, ...]
     final_true_db: float
     worst_true_db: float
-    """The largest true ``max |S|`` of every controller applied (the start and every update)."""
+
+    @property
+    def notch_gain(self) -> str:
+        """The eq. (30) reading the campaign's controller used."""
+        return self.scenario.controller.notch_gain
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The feedback rho it tuned."""
+        return self.scenario.campaign.feedback.parameters
 
 
 def variant(sc: Scenario, names: tuple[str, ...], notch_gain: str) -> Scenario:
@@ -98,8 +107,6 @@ def audited_campaign(sc: Scenario, names: tuple[str, ...], notch_gain: str) -> F
     res = run_campaign(ex, v.campaign, log=log)
     applied = [v.controller.with_feedback_vector(names, rho) for rho in res.rho_history]
     return FilterRun(
-        notch_gain=notch_gain,
-        names=names,
         scenario=v,
         result=res,
         log=log,

@@ -6,7 +6,15 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import ControllerParams, LowPass, Notch, feedback_gradient_filters, realise
+from ift_ros.core.controllers import (
+    LOWPASS_RHO_NAMES,
+    NOTCH_RHO_FIELDS,
+    ControllerParams,
+    LowPass,
+    Notch,
+    feedback_gradient_filters,
+    realise,
+)
 from ift_ros.core.lti import sos_inverse, sos_response, tustin, tustin_k
 from ift_ros.core.plants import from_continuous_tf, mass_damper, wafer_stage_eq27
 
@@ -117,16 +125,7 @@ def test_sos_inverse_undoes_the_controller_below_nyquist() -> None:
     np.testing.assert_allclose(sos_response(inv, f, TS) * real.response(f), 1.0, rtol=3.5e-2)
 
 
-FILTER_NAMES = (
-    "lp_f_hz",
-    "lp_zeta",
-    "notch1.fz_hz",
-    "notch1.fp_hz",
-    "notch1.zeta_z",
-    "notch1.zeta_p",
-    "notch2.fz_hz",
-    "notch2.zeta_p",
-)
+FILTER_NAMES = (*LOWPASS_RHO_NAMES, *(f"notch1.{f}" for f in NOTCH_RHO_FIELDS), "notch2.fz_hz", "notch2.zeta_p")
 
 
 @pytest.mark.parametrize("notch_gain", ["literal", "squared"])

@@ -7,7 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
+from ift_ros.core.controllers import (
+    FEEDBACK_RHO_NAMES,
+    LOWPASS_RHO_NAMES,
+    NOTCH_RHO_FIELDS,
+    PAPER1_LOWPASS,
+    PAPER1_NOTCHES,
+    ControllerParams,
+)
 from ift_ros.core.disturbances import DisturbanceModel
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import (
@@ -64,17 +71,7 @@ def test_ift_gradient_matches_finite_differences_noise_free(rho: tuple[float, fl
     assert np.all(np.linalg.eigvalsh(gd.hessian) >= -1e-12 * np.abs(gd.hessian).max())
 
 
-ALL_NAMES = (
-    "kp",
-    "fd_hz",
-    "fi_hz",
-    "lp_f_hz",
-    "lp_zeta",
-    "notch1.fz_hz",
-    "notch1.fp_hz",
-    "notch1.zeta_z",
-    "notch1.zeta_p",
-)
+ALL_NAMES = (*FEEDBACK_RHO_NAMES, *LOWPASS_RHO_NAMES, *(f"notch1.{f}" for f in NOTCH_RHO_FIELDS))
 
 
 def _cost_e_of(p: ControllerParams) -> float:
