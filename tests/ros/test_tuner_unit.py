@@ -53,6 +53,9 @@ def test_the_tuner_cannot_reach_the_plant(module: str) -> None:
         ({"epsilon_db": -1.0}, "epsilon_db"),
         ({"alpha_m2": float("nan")}, "alpha_m2"),
         ({"gamma0": 2.0}, "gamma0"),
+        ({"feedback_parameters": ["kp", "kp"]}, "feedback_parameters"),
+        ({"feedback_parameters": ["kp", "Kp"]}, "feedback_parameters"),
+        ({"feedback_parameters": [""]}, "feedback_parameters"),
     ],
 )
 def test_bad_request_fields_are_named(fields: dict[str, object], name: str) -> None:
@@ -67,6 +70,18 @@ def test_request_defaults_are_paper1s_settings() -> None:
     s = tuner.campaign_settings(base, Tune.Request(), first_experiment_id=7)
     assert s.first_experiment_id == 7 and s.iterations == 10 and s.mode == "feedback"
     assert dataclasses.replace(s, first_experiment_id=base.first_experiment_id) == base
+
+
+def test_the_feedback_set_comes_from_the_request_else_the_scenario() -> None:
+    base = tuner_view.tuner_view("wafer_stage_detuned_notch").campaign
+    filters = ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
+    assert tuner.campaign_settings(base, Tune.Request(), first_experiment_id=1).feedback.parameters == filters
+    req = Tune.Request(feedback_parameters=["kp", "notch2.zeta_p"])
+    assert tuner.campaign_settings(base, req, first_experiment_id=1).feedback.parameters == ("kp", "notch2.zeta_p")
+    p = tuner_view.tuner_view("wafer_stage_detuned_notch").controller
+    with pytest.raises(InvalidParameterError, match="initial_parameters"):  # 5 names, 3 values
+        tuner.with_rho(p, "feedback", [1e7, 80.0, 20.0], filters)
+    assert tuner.with_rho(p, "feedback", [1e7, 80.0, 20.0, 1000.0, 850.0], filters).notches[0].fz_hz == 1000.0
 
 
 def test_initial_parameters_of_the_wrong_length_are_refused() -> None:
