@@ -166,7 +166,8 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
     either reading of eq. (30) (the controller node realises the scenario's); the bag retunes it exactly; bad sets
     are refused by name and change nothing."""
     from ift_ros.core.scenario import safe_load
-    from ift_ros.ros.bag_campaign import load_campaign, retune
+    from ift_ros.report.figures import available_figures
+    from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune
 
     shipped = load_scenario("wafer_stage_detuned_notch")
     data = safe_load(Path(shipped.source).read_text())
@@ -193,6 +194,13 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
         final = list(resp.final_parameters)
         assert _notch_fz(c)[0] == final[3] and _notch_fz(c)[1:] == fz0[1:]  # ros2 param get shows the tuned notch
         assert final[3] < fz0[0]
+        if notch_gain == "literal":  # the command line names the set too (through the /tuner/campaign action)
+            code, res, out = cli_tune(
+                domain_id, "--iterations", "1", "--feedback-parameters", *FILTER_SET, tmp=tmp_path
+            )
+            assert code == 0 and res["parameter_names"] == FILTER_SET and res["notch_gain"] == "literal", out
+            code, res, out = cli_tune(domain_id, "--feedback-parameters", "kp", "notch9.fz_hz", tmp=tmp_path)
+            assert code != 0 and "feedback_parameters" in out and "notch9.fz_hz" in out, out
     hist = np.vstack([list(resp.history[0].parameters), *[list(r.parameters_next) for r in resp.history]])
     offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
     assert offline.parameter_names == tuple(FILTER_SET) and offline.final.notch_gain == notch_gain
@@ -201,3 +209,6 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
     rc = load_campaign(Path(resp.bag_path))
     assert rc.initial.notch_gain == notch_gain and rc.settings.feedback.parameters == tuple(FILTER_SET)
     assert retune(Path(resp.bag_path)).exact
+    rec = campaign_record(Path(resp.bag_path))  # what `ift-ros report BAG` shows: the controller figure too
+    assert rec.parameter_names == tuple(FILTER_SET) and "controller" in available_figures(rec)
+    assert rec.initial.notch_gain == notch_gain

@@ -1,8 +1,11 @@
 """The ``/controller`` node: every controller parameter is a ROS parameter; it publishes what is in force.
 
 * Parameters (see :mod:`ift_ros.ros.params`): declared with descriptors (units, ranges), validated on set by
-  the core (:class:`~ift_ros.core.controllers.ControllerParams` validates itself). A refused set changes
-  nothing and says why; ``set_parameters_atomically`` applies several parameters together or not at all.
+  the core (:class:`~ift_ros.core.controllers.ControllerParams` validates itself: every filter stays realisable,
+  frequencies in (0, Nyquist), dampings > 0, poles and notch zeros strictly inside the unit circle). A refused set
+  changes nothing and says why; ``set_parameters_atomically`` applies several parameters together or not at all.
+  Eq. (30)'s notch-gain reading is the scenario's (``controller.notch_gain``), fixed like the sample time; the
+  realisation message names it in ``discretisation``.
 * After every accepted set it realises the controller and publishes, latched, ``/controller/params`` and
   ``/controller/realisation`` with a ``version`` that grows by one per update.
 * Lockstep mode: answers each ``/stage/loop_sample`` (the error) with ``/controller/control`` (the feedback

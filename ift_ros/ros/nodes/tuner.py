@@ -11,7 +11,8 @@ request while one runs is answered ``success: false`` at once. The campaign runs
 executor keeps serving its other callbacks (parameters, the clients' answers, the busy answer, a cancel) meanwhile.
 
 Everything a request can get wrong is refused before anything runs or is recorded: the settings (named, with
-their ranges), ``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
+their ranges), ``feedback_parameters`` (an unknown or repeated name, a notch the controller does not have),
+``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
 safety gate would refuse mid-campaign: ``constrained: false`` while ``/controller``'s ``safety.check_bound`` is on,
 or a bound looser than the gate's. With the gate's bound switched off on purpose, an unconstrained campaign runs
 and says so in its answer (the gate still checks stability). If a node the campaign needs dies, the campaign fails
@@ -521,6 +522,7 @@ class TunerNode(Node):
             self.get_logger().info(f"bag {ans.bag_path}: {ans.message}")
 
     def _publish_info(self, campaign_id: str, settings: CampaignSettings, bag: str) -> None:
+        # settings_yaml: the tuner settings, and under "controller" what the parameters do not say (eq. (30)'s reading)
         self._info.publish(
             CampaignInfo(
                 stamp=now_stamp(self),
