@@ -188,3 +188,19 @@ def test_update_refuses_a_start_that_violates_the_bound() -> None:
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidParameterError, match=field):
         FeedbackSettings(**{field: value})
+
+
+def test_constraint_gradient_steps_one_sided_at_the_edge_of_the_valid_range() -> None:
+    """A low-pass at 4960 Hz: +1 % would pass Nyquist, so dg/d lp_f_hz is the backward difference."""
+    frf = _true_frf()
+    names = ("kp", "lp_f_hz")
+    p = dataclasses.replace(_params((8e6, 80.0, 15.0)), lowpass=dataclasses.replace(PAPER1_LOWPASS, f_hz=4960.0))
+    bound = SensitivityBound(9.5)
+    dg = constraint_gradient(p, frf, bound, 0.01, names)
+    h = 0.01 * 4960.0
+    dn = p.with_feedback_vector(names, [8e6, 4960.0 - h])
+    assert dg[1] == pytest.approx((constraint_g(p, frf, bound) - constraint_g(dn, frf, bound)) / h, rel=1e-12)
+    with pytest.raises(InvalidParameterError):
+        p.with_feedback_vector(names, [8e6, 4960.0 + h])
+    up, dn = p.with_feedback_vector(names, [8.08e6, 4960.0]), p.with_feedback_vector(names, [7.92e6, 4960.0])
+    assert dg[0] == pytest.approx((constraint_g(up, frf, bound) - constraint_g(dn, frf, bound)) / 1.6e5, rel=1e-12)
