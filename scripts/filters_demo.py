@@ -20,7 +20,7 @@ import numpy as np
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, realise
 from ift_ros.core.scenario import load_scenario
 from ift_ros.report import write_report
-from ift_ros.report.filters_demo import F_TRUE_HZ, NOTCH_SET, FilterRun, compare, table
+from ift_ros.report.filters_demo import F_TRUE_HZ, NOTCH_SET, FilterRun, compare, table, with_resonance
 from ift_ros.report.record import CampaignRecord
 
 
@@ -74,6 +74,14 @@ def plot(runs: list[FilterRun], path: str | Path, *, resonance_hz: float, dpi: i
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/filters_demo", help="output directory (default out/filters_demo)")
+    ap.add_argument(
+        "--offsets",
+        nargs="*",
+        type=float,
+        default=[],
+        metavar="X",
+        help="also run the comparison with the resonance X (a fraction, e.g. 0.15) below N1's fz (same mass)",
+    )
     a = ap.parse_args()
     out = Path(a.out)
     sc = load_scenario("wafer_stage_detuned_notch")
@@ -110,6 +118,9 @@ def main() -> int:
             )
             print(f"report: {write_report(rec, out / f'{r.notch_gain}_report')}")
     (out / "filters_demo.json").write_text(json.dumps(data, indent=2) + "\n")
+    for offset in a.offsets:
+        variant_sc = with_resonance(sc, offset)
+        print(f"\n{variant_sc.name} (resonance {offset:.0%} below N1):\n{table(compare(variant_sc))}")
     return 0
 
 

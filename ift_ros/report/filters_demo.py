@@ -19,6 +19,7 @@ from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, reali
 from ift_ros.core.executor import InProcessExecutor
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
+from ift_ros.core.plants import wafer_stage_eq27
 from ift_ros.core.safety import check_controller
 from ift_ros.core.scenario import Scenario
 from ift_ros.core.trace import Trace
@@ -120,6 +121,23 @@ def audited_campaign(sc: Scenario, names: tuple[str, ...], notch_gain: str) -> F
 def compare(sc: Scenario) -> list[FilterRun]:
     """The four campaigns: ``[kp, fd, fi]`` and :data:`NOTCH_SET`, each under both eq. (30) readings."""
     return [audited_campaign(sc, names, g) for g in ("literal", "squared") for names in (FEEDBACK_RHO_NAMES, NOTCH_SET)]
+
+
+RIGID_BODY_MASS_KG = 4.42e9 * (2.0 - 2.0 * np.cos(6.6e3 * 1e-4)) * 1e-8
+"""Eq. (27)'s rigid-body mass ``beta (2 - 2 cos(wn T)) T^2`` with paper 1's values, 18.565 kg (the shipped
+scenario's ``beta`` keeps it at its own resonance)."""
+
+
+def with_resonance(sc: Scenario, offset: float, *, damping: float = 0.009) -> Scenario:
+    """``sc`` with its eq. (27) resonance ``offset`` (a fraction) below N1's zero frequency, at the rigid-body mass
+    :data:`RIGID_BODY_MASS_KG` and resonance ``damping`` (the shipped scenario's): what-if variants of it."""
+    ts = sc.stage.ts_s
+    f_res = sc.controller.notches[0].fz_hz * (1.0 - offset)
+    wn = 2.0 * np.pi * f_res
+    beta = RIGID_BODY_MASS_KG / ((2.0 - 2.0 * np.cos(wn * ts)) * ts * ts)
+    plant = wafer_stage_eq27(beta=beta, omega_n_rad_s=wn, damping=damping, ts_s=ts)
+    stage = dataclasses.replace(sc.stage, plant=plant)
+    return dataclasses.replace(sc, name=f"{sc.name}@{f_res:.0f}Hz", stage=stage)
 
 
 def table(runs: list[FilterRun]) -> str:
