@@ -19,8 +19,17 @@ import numpy as np
 
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, realise
 from ift_ros.core.scenario import load_scenario
+from ift_ros.errors import IftRosError
 from ift_ros.report import write_report
-from ift_ros.report.filters_demo import F_TRUE_HZ, NOTCH_SET, FilterRun, compare, table, with_resonance
+from ift_ros.report.filters_demo import (
+    F_TRUE_HZ,
+    NOTCH_SET,
+    FilterRun,
+    audited_campaign,
+    compare,
+    table,
+    with_resonance,
+)
 from ift_ros.report.record import CampaignRecord
 
 
@@ -120,7 +129,15 @@ def main() -> int:
     (out / "filters_demo.json").write_text(json.dumps(data, indent=2) + "\n")
     for offset in a.offsets:
         variant_sc = with_resonance(sc, offset)
-        print(f"\n{variant_sc.name} (resonance {offset:.0%} below N1):\n{table(compare(variant_sc))}")
+        runs, refused = [], []
+        for gain in ("literal", "squared"):
+            for names in (FEEDBACK_RHO_NAMES, NOTCH_SET):
+                try:
+                    runs.append(audited_campaign(variant_sc, names, gain))
+                except IftRosError as exc:  # e.g. rho0 itself violates the bound on that stage: nothing runs
+                    refused.append(f"{gain}, {len(names)} parameters: refused: {exc}")
+        print(f"\n{variant_sc.name} (resonance {offset:.0%} below N1):")
+        print("\n".join([table(runs)] if runs else []) + "".join(f"\n{r}" for r in refused))
     return 0
 
 

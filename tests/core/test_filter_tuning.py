@@ -18,7 +18,14 @@ from ift_ros.core.records import campaign_from_dict, campaign_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario, safe_load
 from ift_ros.errors import InvalidParameterError, ScenarioError
-from ift_ros.report.filters_demo import NOTCH_SET, AuditingExecutor, FilterRun, audited_campaign, variant
+from ift_ros.report.filters_demo import (
+    NOTCH_SET,
+    AuditingExecutor,
+    FilterRun,
+    audited_campaign,
+    variant,
+    with_resonance,
+)
 
 FILTER_SET = NOTCH_SET
 
@@ -123,3 +130,14 @@ def test_an_update_never_proposes_a_loop_the_frf_calls_unstable(scenario: Scenar
     for step in res.steps:
         cand = sc.controller.with_feedback_vector(FILTER_SET, step.rho_next)
         assert check_controller(cand, ex.frf, bound=fb.bound, epsilon_db=fb.epsilon_db).safe
+
+
+def test_the_what_if_variants_keep_the_mass_and_move_the_resonance(scenario: Scenario) -> None:
+    same = with_resonance(scenario, 1.0 - 960.0 / 1100.0)  # the shipped scenario's own resonance
+    f = np.array([0.5, 100.0, 900.0, 1200.0, 3000.0])
+    np.testing.assert_allclose(same.stage.plant.response(f), scenario.stage.plant.response(f), rtol=1e-12)
+    moved = with_resonance(scenario, 0.15)
+    low = np.array([0.5, 2.0])
+    np.testing.assert_allclose(moved.stage.plant.response(low), scenario.stage.plant.response(low), rtol=1e-4)
+    g = np.linspace(850, 1050, 4001)
+    assert abs(g[np.argmax(np.abs(moved.stage.plant.response(g)) * g**2)] - 935.0) < 1.0
