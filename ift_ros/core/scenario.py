@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import PRESETS, ControllerParams, LowPass, Notch, RippleCompensation
+from ift_ros.core.controllers import PRESETS, ControllerParams, LowPass, Notch, RippleCompensation, feedback_names
 from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
 from ift_ros.core.executor import FrfSettings, InProcessExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings
@@ -312,14 +312,17 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         fd = _take(d.get("frf") or {}, "frf", _fields(FrfSettings))
         frf = FrfSettings(**{k: float(v) for k, v in fd.items()})
         stage = StageModel(_plant(d["plant"], ts), dist, ripple, cable, interlocks)
+        controller = _controller(d["controller"], ts)
+        campaign = _campaign(d.get("tuning") or {})
+        feedback_names(campaign.feedback.parameters, len(controller.notches))  # a notch the controller lacks
         return Scenario(
             name=str(d.get("name", Path(source).stem)),
             description=str(d.get("description", "")),
             stage=stage,
-            controller=_controller(d["controller"], ts),
+            controller=controller,
             trajectory=_trajectory(d["trajectory"]),
             frf=frf,
-            campaign=_campaign(d.get("tuning") or {}),
+            campaign=campaign,
             source=source,
         )
     except ScenarioError as exc:

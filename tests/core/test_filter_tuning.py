@@ -111,6 +111,9 @@ def test_scenario_options_are_parsed_and_checked(scenario: Scenario) -> None:
     data["tuning"]["feedback"]["parameters"] = ["kp", "notch1.fz"]
     with pytest.raises(ScenarioError, match="feedback_parameters"):
         parse_scenario(data)
+    data["tuning"]["feedback"]["parameters"] = ["kp", "notch6.fz_hz"]  # the controller has five notches
+    with pytest.raises(ScenarioError, match="has 5 notches"):
+        parse_scenario(data)
 
 
 def test_an_update_never_proposes_a_loop_the_frf_calls_unstable(scenario: Scenario) -> None:
