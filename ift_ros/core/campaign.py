@@ -32,12 +32,12 @@ the controller in force. If a part stops (a refused candidate), the campaign sto
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.executor import ExperimentExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.frf import FrequencyResponse
@@ -135,6 +135,8 @@ def run_campaign(
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
         if settings.mode in ("feedback", COMBINED_MODE):
+            # a notch the controller does not have is refused before anything runs
+            feedback_names(settings.feedback.parameters, len(params0.notches))
             _measure_frf(executor, settings, run, log)
         for mode, iterations in campaign_parts(settings):
             _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
@@ -275,15 +277,15 @@ def _iterate(
             break
 
 
-def rho_of(params: ControllerParams, mode: str) -> np.ndarray:
-    """The tuned vector of ``mode`` in ``params`` (``"feedforward+feedback"``: the feedforward's, then the
-    feedback's, the order of its default parts)."""
+def rho_of(params: ControllerParams, mode: str, names: Sequence[str] = FEEDBACK_RHO_NAMES) -> np.ndarray:
+    """The tuned vector of ``mode`` in ``params`` (feedback: the parameters ``names``; ``"feedforward+feedback"``:
+    the feedforward's, then the feedback's, the order of its default parts)."""
     if mode == "feedback":
-        return params.rho_feedback
+        return params.feedback_vector(names)
     if mode == "feedforward":
         return params.rho_feedforward
     if mode == COMBINED_MODE:
-        return np.concatenate([params.rho_feedforward, params.rho_feedback])
+        return np.concatenate([params.rho_feedforward, params.feedback_vector(names)])
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation configured")
     return params.ripple.theta

@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
+from ift_ros.core.controllers import (
+    FEEDBACK_RHO_NAMES,
+    LOWPASS_RHO_NAMES,
+    NOTCH_RHO_FIELDS,
+    PAPER1_LOWPASS,
+    PAPER1_NOTCHES,
+    ControllerParams,
+)
 from ift_ros.core.disturbances import DisturbanceModel
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import (
@@ -60,6 +69,45 @@ def test_ift_gradient_matches_finite_differences_noise_free(rho: tuple[float, fl
     # H_e is the Gram matrix of de/drho: symmetric positive semi-definite
     assert np.allclose(gd.hessian, gd.hessian.T)
     assert np.all(np.linalg.eigvalsh(gd.hessian) >= -1e-12 * np.abs(gd.hessian).max())
+
+
+ALL_NAMES = (*FEEDBACK_RHO_NAMES, *LOWPASS_RHO_NAMES, *(f"notch1.{f}" for f in NOTCH_RHO_FIELDS))
+
+
+def _cost_e_of(p: ControllerParams) -> float:
+    tr = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p).run(experiment_id=0)
+    e = tr.e_m[window_mask(tr, TRAJ, WINDOW)]
+    return float(e @ e) / (2 * len(e))
+
+
+@pytest.mark.parametrize(
+    ("rho", "notch_gain"),
+    [
+        ((3e6, 50.0, 10.0, 1400.0, 0.8, 1100.0, 900.0, 0.12, 0.2), "literal"),
+        ((8e6, 90.0, 20.0, 1200.0, 0.6, 1000.0, 950.0, 0.08, 0.3), "literal"),
+        ((1.2e7, 110.0, 30.0, 1600.0, 0.9, 1150.0, 850.0, 0.15, 0.25), "squared"),
+    ],
+)
+def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple[float, ...], notch_gain: str) -> None:
+    """The same check for the low-pass's and the notch's parameters (prewarped notch: fz enters twice), and
+    kp, fd, fi beside them, under both readings of eq. (30)."""
+    base = dataclasses.replace(_params((1.0, 1.0, 1.0)), notch_gain=notch_gain)
+    p = base.with_feedback_vector(ALL_NAMES, rho)
+    tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
+    t1 = tb.run(experiment_id=1)
+    t2 = tb.run(experiment_id=2, u_aux_m=t1.e_m)
+    t3 = tb.run(experiment_id=3)
+    gd = ift_gradient(p, t1, t2, t3, window_mask(t1, TRAJ, WINDOW), ALL_NAMES)
+    assert gd.cost_e == pytest.approx(_cost_e_of(p), rel=1e-12)
+    for j, name in enumerate(ALL_NAMES):
+        h = 1e-4 * rho[j]
+        up, dn = list(rho), list(rho)
+        up[j] += h
+        dn[j] -= h
+        fd = (
+            _cost_e_of(base.with_feedback_vector(ALL_NAMES, up)) - _cost_e_of(base.with_feedback_vector(ALL_NAMES, dn))
+        ) / (2 * h)
+        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2), name
 
 
 def _true_frf() -> FrequencyResponse:
@@ -140,3 +188,19 @@ def test_update_refuses_a_start_that_violates_the_bound() -> None:
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidParameterError, match=field):
         FeedbackSettings(**{field: value})
+
+
+def test_constraint_gradient_steps_one_sided_at_the_edge_of_the_valid_range() -> None:
+    """A low-pass at 4960 Hz: +1 % would pass Nyquist, so dg/d lp_f_hz is the backward difference."""
+    frf = _true_frf()
+    names = ("kp", "lp_f_hz")
+    p = dataclasses.replace(_params((8e6, 80.0, 15.0)), lowpass=dataclasses.replace(PAPER1_LOWPASS, f_hz=4960.0))
+    bound = SensitivityBound(9.5)
+    dg = constraint_gradient(p, frf, bound, 0.01, names)
+    h = 0.01 * 4960.0
+    dn = p.with_feedback_vector(names, [8e6, 4960.0 - h])
+    assert dg[1] == pytest.approx((constraint_g(p, frf, bound) - constraint_g(dn, frf, bound)) / h, rel=1e-12)
+    with pytest.raises(InvalidParameterError):
+        p.with_feedback_vector(names, [8e6, 4960.0 + h])
+    up, dn = p.with_feedback_vector(names, [8.08e6, 4960.0]), p.with_feedback_vector(names, [7.92e6, 4960.0])
+    assert dg[0] == pytest.approx((constraint_g(up, frf, bound) - constraint_g(dn, frf, bound)) / 1.6e5, rel=1e-12)

@@ -1,8 +1,11 @@
 """The ``/controller`` node: every controller parameter is a ROS parameter; it publishes what is in force.
 
 * Parameters (see :mod:`ift_ros.ros.params`): declared with descriptors (units, ranges), validated on set by
-  the core (:class:`~ift_ros.core.controllers.ControllerParams` validates itself). A refused set changes
-  nothing and says why; ``set_parameters_atomically`` applies several parameters together or not at all.
+  the core (:class:`~ift_ros.core.controllers.ControllerParams` validates itself: every filter stays realisable,
+  frequencies in (0, Nyquist), dampings > 0, poles and notch zeros strictly inside the unit circle). A refused set
+  changes nothing and says why; ``set_parameters_atomically`` applies several parameters together or not at all.
+  Eq. (30)'s notch-gain reading is the scenario's (``controller.notch_gain``), fixed like the sample time; the
+  realisation message names it in ``discretisation``.
 * After every accepted set it realises the controller and publishes, latched, ``/controller/params`` and
   ``/controller/realisation`` with a ``version`` that grows by one per update.
 * Lockstep mode: answers each ``/stage/loop_sample`` (the error) with ``/controller/control`` (the feedback
@@ -91,6 +94,7 @@ class ControllerNode(Node):
         ).value
         initial = controller_view(scenario)
         self._ts_s = initial.ts_s
+        self._notch_gain = initial.notch_gain  # eq. (30)'s reading: structure, like ts_s, not a ROS parameter
         for spec in params.SPECS:
             value = params.values_of(initial)[spec.name]
             desc = params.descriptor(spec, ts_s=self._ts_s)
@@ -140,7 +144,7 @@ class ControllerNode(Node):
         self._lock = threading.Lock()
         self._log = FastLog(self)
         self._checked: tuple[ControllerParams, ControllerRealisation] | None = None
-        self._params = params.params_from_values(self._values(), ts_s=self._ts_s)  # overrides validated here
+        self._params = self._from_values(self._values())  # overrides validated here
         self._realisation = realise(self._params)
         self._version = 1
         self._params_pub = self.create_publisher(ControllerParamsMsg, "~/params", LATCHED)
@@ -182,8 +186,11 @@ class ControllerNode(Node):
                 values[p.name] = p.value
         return values
 
+    def _from_values(self, values: dict[str, Any]) -> ControllerParams:
+        return params.params_from_values(values, ts_s=self._ts_s, notch_gain=self._notch_gain)
+
     def _candidate(self, changes: Sequence[Parameter]) -> tuple[ControllerParams, ControllerRealisation]:
-        cand = params.params_from_values(self._values(changes), ts_s=self._ts_s)
+        cand = self._from_values(self._values(changes))
         if self._checked is not None and self._checked[0] == cand:  # realised by the on-set check just before
             return self._checked
         self._checked = (cand, realise(cand))
