@@ -193,6 +193,13 @@ def cmd_study(a: argparse.Namespace) -> int:
 
     sc = load_scenario(a.scenario)
     campaign = sc.campaign if a.iterations is None else dataclasses.replace(sc.campaign, iterations=a.iterations)
+    if a.frf_margin_db is not None:
+        try:
+            fb = dataclasses.replace(campaign.feedback, frf_margin_db=a.frf_margin_db)
+        except IftRosError as exc:
+            print(f"ift-ros study: {exc}", file=sys.stderr)
+            return 2
+        campaign = dataclasses.replace(campaign, feedback=fb)
     v = PlantVariations(
         mass_rel=a.mass_rel,
         resonance_rel=a.resonance_rel,
@@ -297,6 +304,12 @@ def _study_parser(sub: Any) -> None:
         "--disturbance-shift", type=_pair, default=(0.8, 1.25), metavar="LO,HI", help="band-edge factor (0.8,1.25)"
     )
     p.add_argument("--settle-rel", type=float, default=0.02, help="convergence threshold (default 0.02)")
+    p.add_argument(
+        "--frf-margin-db",
+        type=float,
+        help="room left for the FRF's error: candidates must reach g <= epsilon - this on the FRF (default: the "
+        "scenario's, 0)",
+    )
     p.add_argument("--out", default="out/study", help="report directory (default out/study)")
     p.add_argument("--json", metavar="FILE", help="also write the study as JSON")
     p.add_argument("--no-report", action="store_true", help="no report page")

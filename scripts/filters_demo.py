@@ -11,6 +11,7 @@ figures and each filter campaign's HTML report (``out/filters_demo/<reading>_rep
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -91,9 +92,18 @@ def main() -> int:
         metavar="X",
         help="also run the comparison with the resonance X (a fraction, e.g. 0.15) below N1's fz (same mass)",
     )
+    ap.add_argument(
+        "--frf-margin-db",
+        type=float,
+        default=0.0,
+        help="room left for the FRF's error: candidates must reach g <= epsilon - this on the FRF (default 0)",
+    )
     a = ap.parse_args()
     out = Path(a.out)
     sc = load_scenario("wafer_stage_detuned_notch")
+    if a.frf_margin_db:
+        fb = dataclasses.replace(sc.campaign.feedback, frf_margin_db=a.frf_margin_db)
+        sc = dataclasses.replace(sc, campaign=dataclasses.replace(sc.campaign, feedback=fb))
     f = np.linspace(100.0, 4000.0, 39001)  # the demo may look at the plant: its resonance, for the figure
     resonance_hz = float(f[np.argmax(np.abs(sc.stage.plant.response(f)) * f**2)])
     t0 = time.perf_counter()

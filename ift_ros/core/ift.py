@@ -88,6 +88,11 @@ class FeedbackSettings:
     parameters : tuple of str
         The feedback rho, by name (:func:`~ift_ros.core.controllers.feedback_names`): default paper 1's
         ``kp, fd_hz, fi_hz``; ``lp_f_hz``, ``lp_zeta`` and ``notch<i>.fz_hz`` etc. may be added.
+    frf_margin_db : float
+        Room left for the FRF's estimation error, dB: a candidate is accepted once ``g <= epsilon -
+        frf_margin_db`` on the measured FRF (the start, and the controller's gate, still accept up to
+        ``epsilon``). Default 0, paper 1's rule: the tuner then converges onto ``g = epsilon`` on the FRF, and the
+        true ``|S|`` lands within the FRF's error of ``S_b + epsilon``, on either side.
     """
 
     bound: SensitivityBound = SensitivityBound()
@@ -100,6 +105,7 @@ class FeedbackSettings:
     max_inner: int = 30
     f_band_hz: tuple[float, float] = (1.0, 5000.0)
     parameters: tuple[str, ...] = FEEDBACK_RHO_NAMES
+    frf_margin_db: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.parameters, str) or not isinstance(self.parameters, tuple | list):
@@ -107,6 +113,7 @@ class FeedbackSettings:
         object.__setattr__(self, "parameters", feedback_names(tuple(self.parameters)))
         checks = (
             ("epsilon_db", self.epsilon_db, 0.0, 20.0, False),
+            ("frf_margin_db", self.frf_margin_db, 0.0, 20.0, False),
             ("alpha_m2", self.alpha_m2, 0.0, 1.0, True),
             ("gamma0", self.gamma0, 0.0, 1.0, True),
             ("h_rel", self.h_rel, 0.0, 0.5, True),
@@ -275,6 +282,7 @@ def feedback_update(
     grad_data = ift_gradient(params, tr_i, tr_ii, tr_iii, mask, names)
     rho = params.feedback_vector(names)
     alpha, eps, bound = settings.alpha_m2, settings.epsilon_db, settings.bound
+    accept = eps - settings.frf_margin_db  # what a candidate must reach on the FRF
     h_e = grad_data.hessian
 
     def penalised(cand: FloatArray, cand_params: ControllerParams, g: float) -> tuple[FloatArray, FloatArray, float]:
@@ -331,7 +339,7 @@ def feedback_update(
             trial = rho - gamma * step
             if (tp := _params_or_none(params, trial, names)) is not None:
                 cand, cand_params, g_c = trial, tp, _judged_g(tp, frf, bound)
-        while g_c > eps and not math.isinf(g_c) and inner < settings.max_inner:
+        while g_c > accept and not math.isinf(g_c) and inner < settings.max_inner:
             inner += 1
             grad_c, hess_c, _ = penalised(cand, cand_params, g_c)
             new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
@@ -343,12 +351,12 @@ def feedback_update(
                     break
                 continue
             cand, cand_params, g_c = new, new_params, g_new
-        if g_c > eps:  # back off along rho_i -> cand until the FRF says it is safe
+        if g_c > accept:  # back off along rho_i -> cand until the FRF says it is safe
             base = cand
             for frac in 0.5 ** np.arange(1, 30):
                 trial = rho + frac * (base - rho)
                 tp = _params_or_none(params, trial, names)
-                if tp is not None and (gt := _judged_g(tp, frf, bound)) <= eps:
+                if tp is not None and (gt := _judged_g(tp, frf, bound)) <= accept:
                     cand, cand_params, g_c = trial, tp, gt
                     note = f"backed off to {frac:.3g} of the step"
                     break

@@ -172,6 +172,31 @@ def test_update_never_returns_a_candidate_violating_the_bound() -> None:
         assert step.inner_iterations > 0 or "backed off" in step.note
 
 
+@pytest.mark.parametrize("margin_db", [0.1, 0.3])
+def test_a_margin_for_the_frf_keeps_candidates_that_far_inside_the_bound(margin_db: float) -> None:
+    """From a start whose Gauss-Newton step overshoots the bound, plain constrained IFT lands just inside epsilon
+    on the FRF; with ``frf_margin_db`` the accepted candidate lands at least the margin inside it."""
+    frf = _true_frf()
+    p = _params((1.35e7, 100.0, 20.0))
+    plain = FeedbackSettings(bound=SensitivityBound(9.5), epsilon_db=0.5)
+    free, _ = feedback_update(p, _triple(p), frf, TRAJ, plain)
+    assert plain.epsilon_db - margin_db < free.g_next_db <= plain.epsilon_db  # without it: closer than the margin
+    kept = dataclasses.replace(plain, frf_margin_db=margin_db)
+    step, new = feedback_update(p, _triple(p), frf, TRAJ, kept)
+    assert step.accepted and new != p
+    assert constraint_g(new, frf, kept.bound) <= plain.epsilon_db - margin_db
+
+
+def test_a_start_inside_epsilon_but_not_the_margin_is_not_refused() -> None:
+    """The margin is where candidates must land; the start (and the controller's gate) is judged on epsilon."""
+    frf = _true_frf()
+    p = _params((1.35e7, 100.0, 20.0))
+    g0 = constraint_g(p, frf, SensitivityBound(9.5))
+    st = FeedbackSettings(bound=SensitivityBound(9.5), epsilon_db=0.5, frf_margin_db=0.5 - g0 + 0.2)
+    _, new = feedback_update(p, _triple(p), frf, TRAJ, st)  # no UnsafeControllerError
+    assert constraint_g(new, frf, st.bound) <= max(g0, st.epsilon_db - st.frf_margin_db)
+
+
 def test_update_refuses_a_start_that_violates_the_bound() -> None:
     frf = _true_frf()
     p = _params((4e7, 200.0, 60.0))
@@ -183,7 +208,15 @@ def test_update_refuses_a_start_that_violates_the_bound() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("epsilon_db", -0.1), ("alpha_m2", 0.0), ("gamma0", 1.5), ("gamma0", float("nan")), ("h_rel", 0.0)],
+    [
+        ("epsilon_db", -0.1),
+        ("alpha_m2", 0.0),
+        ("gamma0", 1.5),
+        ("gamma0", float("nan")),
+        ("h_rel", 0.0),
+        ("frf_margin_db", -0.01),
+        ("frf_margin_db", float("inf")),
+    ],
 )
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidParameterError, match=field):
