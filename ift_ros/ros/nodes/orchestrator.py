@@ -116,7 +116,7 @@ class OrchestratorNode(Node):
                 self._caller,
                 self._on_run_experiment,
                 lock=self._sequence,
-                inline=self._stage_peer.ready,
+                inline=self.may_wait_inline,
                 replay=Replay(self),
             ),
             callback_group=group,
@@ -129,7 +129,7 @@ class OrchestratorNode(Node):
                 self._caller,
                 self._on_run_ift_triple,
                 lock=self._sequence,
-                inline=self._stage_peer.ready,
+                inline=self.may_wait_inline,
                 check=self._check_ift_triple,
                 replay=Replay(self),
             ),
@@ -143,6 +143,17 @@ class OrchestratorNode(Node):
         )
         self._alive = announce_alive(self)
         self.get_logger().info(f"scenario {self._view.name}: FRF {self._view.frf}")
+
+    def may_wait_inline(self) -> bool:
+        """Whether a stepped handler may wait for the stage's answers in the executor thread: the stage beats and
+        has settled, and this node's executor does not spin it too (one process, one executor: the stage could not
+        answer while this thread waits, and every call would wait out the inline bound first)."""
+        ns = self.get_namespace()
+        stage = ("" if ns == "/" else ns) + "/stage"
+        executor = self.executor
+        if executor is not None and any(n.get_fully_qualified_name() == stage for n in executor.get_nodes()):
+            return False
+        return self._stage_peer.ready()
 
     @property
     def timeout_s(self) -> float:

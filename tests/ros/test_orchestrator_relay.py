@@ -1,0 +1,50 @@
+"""The orchestrator waits for the stage's answers in its executor thread only when that executor does not spin the
+stage too (``--single-process``: the stage could not answer meanwhile), and a triple through it runs I, III, II."""
+
+from __future__ import annotations
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros_msgs.srv import RunIftTriple  # noqa: E402
+
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
+from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
+from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
+
+
+def test_one_executor_for_stage_and_orchestrator_never_waits_inline(domain_id: int) -> None:
+    with InProcessGraph(domain_id, [StageNode, ControllerNode, OrchestratorNode]) as g:
+        orch = g.node(OrchestratorNode)
+        assert wait_until(lambda: orch._stage_peer.ready(), 10.0)  # the stage beats and has settled
+        assert not orch.may_wait_inline()
+        resp = g.call(RunIftTriple, "orchestrator/run_ift_triple", RunIftTriple.Request(first_experiment_id=1))
+        assert resp.success, resp.message
+
+
+def test_a_stage_in_another_executor_is_waited_for_inline_and_iii_runs_beside_i(domain_id: int) -> None:
+    with (
+        InProcessGraph(domain_id, [StageNode, ControllerNode]) as plant,
+        InProcessGraph(domain_id, [OrchestratorNode]) as g,
+    ):
+        orch = g.node(OrchestratorNode)
+        assert wait_until(lambda: orch._stage_peer.ready(), 10.0)
+        assert orch.may_wait_inline()
+        stage = plant.node(StageNode)
+        assert wait_until(lambda: stage.version > 0, 10.0)  # its controller loaded: it runs each one as it comes
+        ran: list[int] = []
+        run = stage.run
+
+        def recording_run(**kw: object) -> object:
+            ran.append(int(kw["experiment_id"]))  # type: ignore[call-overload]
+            return run(**kw)  # type: ignore[arg-type]
+
+        stage.run = recording_run  # type: ignore[method-assign]
+        req = RunIftTriple.Request(first_experiment_id=40, signals=["t_s", "e_m", "y_m"])
+        resp = g.call(RunIftTriple, "orchestrator/run_ift_triple", req)
+        assert resp.success, resp.message
+        assert [int(t.experiment_id) for t in (resp.trace_i, resp.trace_ii, resp.trace_iii)] == [40, 41, 42]
+        assert ran == [40, 42, 41]  # III was sent beside I, II after I's answer
+        assert len(resp.trace_ii.y_m) == len(resp.trace_i.t_s) and not len(resp.trace_i.r_m)  # only what was asked
