@@ -262,6 +262,8 @@ class Caller:
         with self._lock:
             try:
                 while call.answer is None and call.error is None:
+                    if not self.node.context.ok():  # else the loop would spin until the deadline, holding up the exit
+                        raise GraphError(f"{call.what}: no answer, the process is shutting down")
                     now = time.monotonic()
                     left = call.deadline - now
                     if left <= 0.0:

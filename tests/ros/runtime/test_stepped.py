@@ -24,6 +24,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
+from ift_ros.ros.errors import GraphError  # noqa: E402
 from ift_ros.ros.runtime import (  # noqa: E402
     Caller,
     PendingCall,
@@ -196,3 +197,30 @@ def test_an_abandoned_call_drops_its_answer_and_others_stay_pending(relay: Any) 
     assert ans.success and ans.message == "ran 71"
     assert state.backend_got == [70, 71] or state.backend_got == [71, 70]
     assert dropped.answer is None and not dropped.futures
+
+
+def test_a_pending_call_ends_when_the_process_shuts_down() -> None:
+    """A worker waiting for an answer when the context shuts down (Ctrl-C) stops waiting at once, not at the call's
+    bound: the worker pool is joined when the process exits."""
+    context = Context()
+    rclpy.init(context=context, domain_id=fresh_domain_id(), signal_handler_options=SignalHandlerOptions.NO)
+    server = rclpy.create_node("slow", context=context)
+
+    def slow(req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
+        time.sleep(3.0)
+        resp.success = True
+        return resp
+
+    server.create_service(SetBool, "~/run", threaded(server, slow), callback_group=ReentrantCallbackGroup())
+    node = rclpy.create_node("waiter", context=context)
+    caller = Caller(node)
+    with _spun(server, "slow-executor"):
+        pending = caller.send(caller.client(SetBool, "/slow/run"), SetBool.Request(), 60.0)
+        threading.Timer(0.3, lambda: rclpy.shutdown(context=context)).start()
+        t0 = time.monotonic()
+        with pytest.raises((GraphError, ExternalShutdownException)):  # whichever the waiting thread sees first
+            caller.result(pending)
+        assert time.monotonic() - t0 < 2.5
+    with contextlib.suppress(Exception):
+        caller.destroy()
+        node.destroy_node()
