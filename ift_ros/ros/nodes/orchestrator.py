@@ -106,6 +106,7 @@ class OrchestratorNode(Node):
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
         self._stage_peer = Peer(self._peers.node, "stage")
+        self._stage_fqn = self._peers.node.resolve_service_name("stage")  # the stage node's name, namespace and all
         self._peers.start()
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
@@ -148,10 +149,8 @@ class OrchestratorNode(Node):
         """Whether a stepped handler may wait for the stage's answers in the executor thread: the stage beats and
         has settled, and this node's executor does not spin it too (one process, one executor: the stage could not
         answer while this thread waits, and every call would wait out the inline bound first)."""
-        ns = self.get_namespace()
-        stage = ("" if ns == "/" else ns) + "/stage"
         executor = self.executor
-        if executor is not None and any(n.get_fully_qualified_name() == stage for n in executor.get_nodes()):
+        if executor is not None and any(n.get_fully_qualified_name() == self._stage_fqn for n in executor.get_nodes()):
             return False
         return self._stage_peer.ready()
 
