@@ -119,10 +119,30 @@ class LaunchedGraph:
         try:
             code = self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
+            self.dump_stacks()
             self.kill()
-            raise AssertionError("launcher did not stop:\n" + "\n".join(self.lines[-40:])) from None
+            raise AssertionError(
+                "launcher did not stop (the stacks of its threads and of its nodes' follow the graph's log):\n"
+                + "\n".join(self.lines[-300:])
+            ) from None
         self._reader.join(5.0)
         return code
+
+    def dump_stacks(self, quiet_s: float = 1.0, timeout_s: float = 5.0) -> None:
+        """Ask the launcher and every node still running for the stacks of their threads (``kill -USR1``, see
+        :data:`ift_ros.ros.runtime.process.DUMP_SIGNAL`), and wait until their output has been quiet for
+        ``quiet_s``: what held a stuck graph up ends in :attr:`lines`."""
+        for pid in [self.proc.pid, *self.all_pids]:
+            if pid_alive(pid):
+                with suppress(ProcessLookupError, PermissionError):
+                    os.kill(pid, signal.SIGUSR1)
+        deadline = time.monotonic() + timeout_s
+        seen = len(self.lines)
+        quiet_since = time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
+            time.sleep(0.05)
+            if len(self.lines) != seen:
+                seen, quiet_since = len(self.lines), time.monotonic()
 
     def kill(self) -> None:
         """Last resort: SIGKILL the launcher and every node it reported."""

@@ -9,7 +9,7 @@ pytestmark = pytest.mark.ros
 
 from ift_ros.errors import InvalidParameterError  # noqa: E402
 from ift_ros.ros import names  # noqa: E402
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, main  # noqa: E402
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, StopRequest, main  # noqa: E402
 
 
 def test_without_options_the_graph_is_as_before() -> None:
@@ -96,7 +96,7 @@ def test_a_stop_ends_the_wait_for_readiness(domain_id: int) -> None:
     import time
 
     la = Launcher(LaunchOptions(domain_id=domain_id, ready_timeout_s=60.0), out=io.StringIO())
-    stop = threading.Event()
+    stop = StopRequest()  # what the launcher's signal handler sets
     threading.Timer(0.3, stop.set).start()
     t0 = time.monotonic()
     try:
@@ -105,3 +105,15 @@ def test_a_stop_ends_the_wait_for_readiness(domain_id: int) -> None:
         assert time.monotonic() - t0 < 5.0
     finally:
         la.stop()
+
+
+def test_a_stop_request_wakes_a_wait_and_times_out_otherwise() -> None:
+    import threading
+    import time
+
+    stop = StopRequest()
+    t0 = time.monotonic()
+    assert not stop.wait(0.1) and time.monotonic() - t0 >= 0.1
+    threading.Timer(0.05, stop.set).start()
+    assert stop.wait(30.0) and stop.is_set()
+    assert time.monotonic() - t0 < 10.0

@@ -23,7 +23,13 @@ from ift_ros.ros.runtime.liveness import (
 )
 from ift_ros.ros.runtime.log import FastLog
 from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
-from ift_ros.ros.runtime.process import PARENT_PID_ENV, run_nodes, start_parent_watchdog
+from ift_ros.ros.runtime.process import (
+    PARENT_PID_ENV,
+    bound_exit,
+    dump_stacks_on_signal,
+    run_nodes,
+    start_parent_watchdog,
+)
 from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY, TRACES
 from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, stepped, threaded
 
@@ -49,8 +55,10 @@ __all__ = [
     "Replay",
     "ServoThread",
     "announce_alive",
+    "bound_exit",
     "declare_bounded",
     "declare_restart_wait",
+    "dump_stacks_on_signal",
     "guarded",
     "now_stamp",
     "offload",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -17,6 +18,15 @@ from rclpy.utilities import try_shutdown
 
 from ift_ros.errors import IftRosError
 from ift_ros.ros.runtime.serve import shutdown_pool
+
+SHUTDOWN_BOUND_S = 6.0
+"""How long a node process may take to shut down once its spin has ended, s: past it, the stacks of its threads are
+written to stderr (what held it up) and the process exits with code 1. Below the launcher's escalation to SIGKILL
+(twice its ``stop_timeout_s``), so the stacks reach its log."""
+
+DUMP_SIGNAL = signal.SIGUSR1
+"""``kill -USR1 PID`` writes the stacks of every thread of a node process (or the launcher) to its stderr, and it
+goes on: for a process that looks stuck (the tests send it before they kill a graph that did not stop)."""
 
 PARENT_PID_ENV = "IFT_ROS_PARENT_PID"
 """Set by the launcher: a node process whose parent dies shuts itself down (no orphan survives a killed launcher)."""
@@ -37,16 +47,36 @@ def start_parent_watchdog() -> None:
         threading.Thread(target=_watch_parent, args=(int(pid),), daemon=True, name="parent-watchdog").start()
 
 
-def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None) -> int:
+def dump_stacks_on_signal() -> None:
+    """``kill -USR1`` this process to get its threads' stacks on stderr (:data:`DUMP_SIGNAL`)."""
+    faulthandler.register(DUMP_SIGNAL, all_threads=True, chain=False)
+
+
+def bound_exit(bound_s: float) -> None:
+    """From now on, the process has ``bound_s`` to end: then its threads' stacks go to stderr and it exits with
+    code 1. faulthandler's watchdog is a C thread: it fires even when Python code no longer runs (a thread pool
+    joined at exit, a lock that is never released)."""
+    faulthandler.dump_traceback_later(bound_s, exit=True)
+
+
+def run_nodes(
+    factories: Sequence[Callable[[], Node]],
+    args: Sequence[str] | None = None,
+    *,
+    shutdown_bound_s: float = SHUTDOWN_BOUND_S,
+) -> int:
     """Entry point of a node process: init, build the nodes, spin them in one executor, shut down cleanly.
 
-    rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin``.
+    rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin``. The shutdown that
+    follows is bounded by ``shutdown_bound_s`` (:func:`bound_exit`); ``kill -USR1`` dumps the threads' stacks at any
+    time (:func:`dump_stacks_on_signal`).
 
     Returns 0 on a normal shutdown (Ctrl-C, SIGTERM, the launcher's SIGINT) and 2 when a node cannot be built
     (bad scenario, bad parameter override); the reason is logged, not a traceback.
     """
     rclpy.init(args=list(args) if args is not None else sys.argv)
     start_parent_watchdog()
+    dump_stacks_on_signal()
     nodes: list[Node] = []
     executor = SingleThreadedExecutor()
     code = 0
@@ -62,6 +92,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
         get_logger("ift_ros").error(f"cannot start: {exc}")
         code = 2
     finally:
+        bound_exit(shutdown_bound_s)
         executor.shutdown(timeout_sec=2.0)
         for node in nodes:
             shutdown_pool(node)

@@ -41,6 +41,43 @@ from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualifie
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
 
+EXIT_BOUND_S = 5.0
+"""How long the launcher may take to exit once its nodes are stopped, s (then its stacks go to stderr, exit 1)."""
+
+STOP_POLL_S = 0.02
+"""How often the launcher's waits look at a stop request (:class:`StopRequest`), s."""
+
+
+class StopRequest:
+    """A stop asked for by SIGINT or SIGTERM: a plain flag that the signal handler sets.
+
+    Why not a ``threading.Event``: its ``set`` takes a lock, and Python's signal documentation warns that locks in
+    a signal handler can deadlock. The handler runs in the main thread, which may hold that very lock inside
+    ``Event.wait``; the launcher then hangs without stopping its nodes. Waits here sleep in short slices
+    (:data:`STOP_POLL_S`) and look at the flag, so the handler takes no lock.
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        """Ask for the stop (safe in a signal handler: one assignment, no lock)."""
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def wait(self, timeout_s: float) -> bool:
+        """Sleep until the stop is asked for or ``timeout_s`` has passed; returns whether it was asked for."""
+        deadline = time.monotonic() + timeout_s
+        while not self._set:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return False
+            time.sleep(min(left, STOP_POLL_S))
+        return True
+
+
 NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
 RECORDER = "recorder"
@@ -371,7 +408,9 @@ class Launcher:
         self._peers_missing, self._peers_checked = missing, True
         return missing
 
-    def wait_ready(self, timeout_s: float | None = None, *, cancel: threading.Event | None = None) -> float:
+    def wait_ready(
+        self, timeout_s: float | None = None, *, cancel: StopRequest | threading.Event | None = None
+    ) -> float:
         """Wait until the started nodes' services (:attr:`services`) are visible on the domain; returns the time
         since :meth:`start` (s). Peers started elsewhere are not waited for: they are named while missing
         (:meth:`check_peers`).
@@ -459,7 +498,7 @@ class Launcher:
     def run(self) -> int:
         """Start, wait until ready, then supervise until SIGINT/SIGTERM or a child's death; returns the exit
         code (0 on a requested stop, 1 on a child's death or failed start)."""
-        stop = threading.Event()
+        stop = StopRequest()
         previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
         code = 0
         try:
@@ -591,3 +630,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"launch.py: {exc}", file=sys.stderr)
         return 2
     return launcher.run()
+
+
+def run_as_process() -> int:
+    """``scripts/launch.py`` as its own process: :func:`main`, with ``kill -USR1`` writing the stacks of its threads
+    to stderr, and :data:`EXIT_BOUND_S` to end once its nodes are stopped (not in :func:`main`, which tests call in
+    their own process)."""
+    from ift_ros.ros.runtime import bound_exit, dump_stacks_on_signal
+
+    dump_stacks_on_signal()
+    code = main()
+    bound_exit(EXIT_BOUND_S)
+    return code
