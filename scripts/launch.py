@@ -12,7 +12,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.ros.tools.launcher import run_as_process
+from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals  # first: a Ctrl-C from here on is kept
 
 if __name__ == "__main__":
-    sys.exit(run_as_process())
+    stop = StopRequest()
+    on_stop_signals(stop)
+    from ift_ros.ros.tools.launcher import run_as_process
+
+    sys.exit(run_as_process(stop))

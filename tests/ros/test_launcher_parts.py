@@ -117,3 +117,53 @@ def test_a_stop_request_wakes_a_wait_and_times_out_otherwise() -> None:
     threading.Timer(0.05, stop.set).start()
     assert stop.wait(30.0) and stop.is_set()
     assert time.monotonic() - t0 < 10.0
+
+
+def test_a_stop_asked_for_before_the_start_starts_nothing() -> None:
+    import io
+
+    out = io.StringIO()
+    la = Launcher(LaunchOptions(), out=out)
+    stop = StopRequest()
+    stop.set()  # Ctrl-C while scripts/launch.py was still importing
+    assert la.run(stop) == 0
+    assert la.children == {} and "nothing started" in out.getvalue()
+
+
+def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
+    """SIGINT at once, while scripts/launch.py imports, then once more while its nodes start: it ends, code 0, and
+    leaves no node behind (a Ctrl-C raised as KeyboardInterrupt inside an import could be swallowed there)."""
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.ros.graphs import LAUNCH, graph_env, pid_alive
+
+    for delay_s in (0.0, 1.5):
+        proc = subprocess.Popen(
+            [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), "--no-record", "--single-process"],
+            env=graph_env(domain_id),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        time.sleep(delay_s)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=60.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+            raise AssertionError(
+                f"the launcher did not stop after a Ctrl-C {delay_s} s into its start:\n{out}"
+            ) from None
+        pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", out)]
+        if proc.returncode != 0:  # the signal came before Python, or the script, had a handler in place
+            assert delay_s == 0.0 and proc.returncode in (-signal.SIGINT, 1) and not pids, out
+        deadline = time.monotonic() + 10.0
+        while any(pid_alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(pid_alive(p) for p in pids), out

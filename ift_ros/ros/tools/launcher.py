@@ -40,43 +40,10 @@ from ift_ros import ros_env
 from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualified
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
+from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals
 
 EXIT_BOUND_S = 5.0
 """How long the launcher may take to exit once its nodes are stopped, s (then its stacks go to stderr, exit 1)."""
-
-STOP_POLL_S = 0.02
-"""How often the launcher's waits look at a stop request (:class:`StopRequest`), s."""
-
-
-class StopRequest:
-    """A stop asked for by SIGINT or SIGTERM: a plain flag that the signal handler sets.
-
-    Why not a ``threading.Event``: its ``set`` takes a lock, and Python's signal documentation warns that locks in
-    a signal handler can deadlock. The handler runs in the main thread, which may hold that very lock inside
-    ``Event.wait``; the launcher then hangs without stopping its nodes. Waits here sleep in short slices
-    (:data:`STOP_POLL_S`) and look at the flag, so the handler takes no lock.
-    """
-
-    def __init__(self) -> None:
-        self._set = False
-
-    def set(self) -> None:
-        """Ask for the stop (safe in a signal handler: one assignment, no lock)."""
-        self._set = True
-
-    def is_set(self) -> bool:
-        return self._set
-
-    def wait(self, timeout_s: float) -> bool:
-        """Sleep until the stop is asked for or ``timeout_s`` has passed; returns whether it was asked for."""
-        deadline = time.monotonic() + timeout_s
-        while not self._set:
-            left = deadline - time.monotonic()
-            if left <= 0.0:
-                return False
-            time.sleep(min(left, STOP_POLL_S))
-        return True
-
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros`."""
@@ -495,11 +462,21 @@ class Launcher:
         self.say(f"stopped {'cleanly' if clean else 'with escalation'}: exit codes {codes}")
         return clean
 
-    def run(self) -> int:
+    def run(self, stop: StopRequest | None = None) -> int:
         """Start, wait until ready, then supervise until SIGINT/SIGTERM or a child's death; returns the exit
-        code (0 on a requested stop, 1 on a child's death or failed start)."""
-        stop = StopRequest()
-        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        code (0 on a requested stop, 1 on a child's death or failed start).
+
+        ``stop`` given, the caller has made the signals set it (:func:`on_stop_signals`, before its imports); a stop
+        already asked for starts nothing. Else the signals set one of its own while this runs."""
+        restore = None
+        if stop is None:
+            stop = StopRequest()
+            restore = on_stop_signals(stop)
+        if stop.is_set():
+            self.say("stop asked for before the start: nothing started")
+            if restore is not None:
+                restore()
+            return 0
         code = 0
         try:
             self.start()
@@ -519,8 +496,8 @@ class Launcher:
                 stop.wait(0.2)
         finally:
             self.stop()
-            for s, h in previous.items():
-                signal.signal(s, h)
+            if restore is not None:
+                restore()
         return code
 
 
@@ -588,7 +565,7 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:
     """``scripts/launch.py``: run the graph in the foreground.
 
     Started by a supervisor that sets ``IFT_ROS_PARENT_PID`` to its own pid (the tests do), the launcher stops the
@@ -629,16 +606,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"launch.py: {exc}", file=sys.stderr)
         return 2
-    return launcher.run()
+    return launcher.run(stop)
 
 
-def run_as_process() -> int:
+def run_as_process(stop: StopRequest | None = None) -> int:
     """``scripts/launch.py`` as its own process: :func:`main`, with ``kill -USR1`` writing the stacks of its threads
     to stderr, and :data:`EXIT_BOUND_S` to end once its nodes are stopped (not in :func:`main`, which tests call in
-    their own process)."""
+    their own process). ``stop``: set by SIGINT and SIGTERM since before the imports (``scripts/launch.py``)."""
     from ift_ros.ros.runtime import bound_exit, dump_stacks_on_signal
 
     dump_stacks_on_signal()
-    code = main()
+    code = main(stop=stop)
     bound_exit(EXIT_BOUND_S)
     return code
