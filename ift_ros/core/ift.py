@@ -25,8 +25,8 @@ from ift_ros.core.controllers import (
     realise,
 )
 from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import BoolArray, FloatArray
-from ift_ros.core.stability import nyquist_stability
+from ift_ros.core.lti import BoolArray, ComplexArray, FloatArray
+from ift_ros.core.stability import loop_stability_and_response
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import TuningStep, window_mask
@@ -175,23 +175,26 @@ def ift_gradient(
     return IftGradient(float(e @ e) / (2.0 * nw), de @ e / nw, de @ de.T / nw, de)
 
 
-def sensitivity_db(params: ControllerParams, frf: FrequencyResponse) -> FloatArray:
-    """``|S| = |1/(1 + C_fb P)|`` in dB on the measured FRF's frequencies (eq. 4), shape (M,)."""
-    c = realise(params).response(frf.f_hz)
+def sensitivity_db(params: ControllerParams, frf: FrequencyResponse, c: ComplexArray | None = None) -> FloatArray:
+    """``|S| = |1/(1 + C_fb P)|`` in dB on the measured FRF's frequencies (eq. 4), shape (M,). ``c``: the
+    controller's response there, when already computed (:func:`~ift_ros.core.stability.loop_stability_and_response`)."""
+    c = realise(params).response(frf.f_hz) if c is None else c
     return np.asarray(20.0 * np.log10(np.abs(1.0 / (1.0 + c * frf.response))))
 
 
-def constraint_g(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound) -> float:
-    """``g(rho) = max_w (|S|_dB - S_b,dB)`` on the measured FRF (eq. 3), dB."""
-    return float(np.max(sensitivity_db(params, frf) - bound.at(frf.f_hz)))
+def constraint_g(
+    params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound, c: ComplexArray | None = None
+) -> float:
+    """``g(rho) = max_w (|S|_dB - S_b,dB)`` on the measured FRF (eq. 3), dB (``c`` as for :func:`sensitivity_db`)."""
+    return float(np.max(sensitivity_db(params, frf, c) - bound.at(frf.f_hz)))
 
 
 def _judged_g(params: ControllerParams, frf: FrequencyResponse, bound: SensitivityBound) -> float:
     """``g`` of a candidate on the measured FRF, or ``inf`` when the Nyquist test on it does not certify the loop
     stable: a small ``|S|`` on the unit circle does not prove stability (a notch moved across a resonance can
     leave ``g <= epsilon`` with the loop unstable), and the campaign would refuse such a set."""
-    verdict = nyquist_stability(params, frf)
-    return constraint_g(params, frf, bound) if verdict.certain and verdict.stable else math.inf
+    verdict, c = loop_stability_and_response(realise(params), frf)
+    return constraint_g(params, frf, bound, c) if verdict.certain and verdict.stable else math.inf
 
 
 def _params_or_none(

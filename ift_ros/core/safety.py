@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.controllers import ControllerParams, realise
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import SensitivityBound, constraint_g
-from ift_ros.core.stability import StabilityVerdict, nyquist_stability
+from ift_ros.core.stability import StabilityVerdict, loop_stability_and_response
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,8 @@ def check_controller(
     epsilon_db: float = 0.5,
 ) -> SafetyVerdict:
     """Judge ``params`` against the measured ``frf``; ``bound=None`` checks stability only."""
-    stab = nyquist_stability(params, frf)
-    g = constraint_g(params, frf, bound) if bound is not None else float("nan")
+    stab, c = loop_stability_and_response(realise(params), frf)  # C(e^jw) computed once for both checks
+    g = constraint_g(params, frf, bound, c) if bound is not None else float("nan")
     if not stab.certain:
         return SafetyVerdict(False, g, stab, f"stability cannot be certified on the measured FRF: {stab.reason}")
     if not stab.stable:

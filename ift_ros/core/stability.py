@@ -87,6 +87,15 @@ def nyquist_stability(params: ControllerParams, frf: FrequencyResponse) -> Stabi
 
 def loop_stability(real: ControllerRealisation, frf: FrequencyResponse) -> StabilityVerdict:
     """:func:`nyquist_stability` for any discrete controller realisation (which may have unstable poles)."""
+    return loop_stability_and_response(real, frf)[0]
+
+
+def loop_stability_and_response(
+    real: ControllerRealisation, frf: FrequencyResponse
+) -> tuple[StabilityVerdict, ComplexArray]:
+    """:func:`loop_stability`, and the controller's response at the FRF's frequencies that the test computed,
+    shape (M,): equal to ``real.response(frf.f_hz)`` bit for bit (each frequency is evaluated on its own), for a
+    check of ``|S|`` that follows (the safety gate, a candidate's judgement) without computing it again."""
     ts = real.ts_s
     p_ol, n_c = _controller_poles(real)
     n_p = plant_integrators(frf)
@@ -99,13 +108,15 @@ def loop_stability(real: ControllerRealisation, frf: FrequencyResponse) -> Stabi
     p_ext = frf.response[0] * ((np.exp(1j * w_lo) - 1.0) / (np.exp(1j * w_ext) - 1.0)) ** n_p
     f_all = np.concatenate([f_ext, f])
     p_all: ComplexArray = np.concatenate([p_ext, frf.response])
-    loop = sos_response(real.sos, f_all, ts) * p_all
+    c_all = sos_response(real.sos, f_all, ts)
+    c_f: ComplexArray = c_all[len(f_ext) :]
+    loop = c_all * p_all
     one_plus = 1.0 + loop
     mm = float(np.min(np.abs(one_plus[len(f_ext) :])))
     tail = float(abs(loop[-1]))
 
-    def uncertain(winding: int, reason: str) -> StabilityVerdict:
-        return StabilityVerdict(False, False, winding, p_ol, n_int, mm, reason)
+    def uncertain(winding: int, reason: str) -> tuple[StabilityVerdict, ComplexArray]:
+        return StabilityVerdict(False, False, winding, p_ol, n_int, mm, reason), c_f
 
     if tail > MAX_TAIL_LOOP_GAIN:
         return uncertain(0, f"|L| = {tail:.2f} at the FRF's upper edge {f[-1]:g} Hz: the band above is not covered")
@@ -123,7 +134,7 @@ def loop_stability(real: ControllerRealisation, frf: FrequencyResponse) -> Stabi
         )
     stable = w == p_ol
     reason = "" if stable else f"{p_ol - w} closed-loop pole(s) outside the unit circle (W = {w}, P = {p_ol})"
-    return StabilityVerdict(stable, True, w, p_ol, n_int, mm, reason)
+    return StabilityVerdict(stable, True, w, p_ol, n_int, mm, reason), c_f
 
 
 def closed_loop_poles(

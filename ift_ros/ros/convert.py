@@ -294,6 +294,12 @@ def realisation_from_msg(m: msg.ControllerRealisation) -> ControllerRealisation:
     )
 
 
+def realises(m: msg.ControllerRealisation, p: ControllerParams) -> bool:
+    """Whether realisation ``m`` has the sample time and eq. (30) reading of ``p`` (its parameters compared apart,
+    as messages: ``m.params == params_to_msg(p)``)."""
+    return float(m.ts_s) == p.ts_s and notch_gain_of(str(m.discretisation)) == p.notch_gain
+
+
 def realised_params_from_msg(m: msg.ControllerRealisation) -> ControllerParams:
     """The parameters a realisation message realises, with its sample time and eq. (30) reading.
 

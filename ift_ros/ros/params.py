@@ -130,6 +130,25 @@ def _doubles(values: Mapping[str, Any], name: str) -> tuple[float, ...]:
     return tuple(out)
 
 
+def changed_values(p: ControllerParams, in_force: ControllerParams | None) -> dict[str, Value]:
+    """The ROS parameter values of ``p`` that differ from those of ``in_force`` (all of them when it is None, or
+    when none differs: a set must still name one). Why: a set names only what it changes, as ``ros2 param set``
+    does; the controller makes the rest from its current values, and rclpy's per-parameter work (checks, the
+    parameter event) shrinks with it."""
+    values = values_of(p)
+    if in_force is None:
+        return values
+    old = values_of(in_force)
+    changed = {k: v for k, v in values.items() if _differs(v, old[k])}
+    return changed or values
+
+
+def _differs(a: Value, b: Value) -> bool:
+    if isinstance(a, list | tuple) or isinstance(b, list | tuple):
+        return list(a) != list(b)  # type: ignore[arg-type]
+    return bool(a != b) or type(a) is not type(b)
+
+
 def params_from_values(values: Mapping[str, Any], *, ts_s: float, notch_gain: str = "literal") -> ControllerParams:
     """Build (and so validate) the controller that ``values`` (every name in :data:`NAMES`) describe, at sample
     time ``ts_s`` (s) with eq. (30) read as ``notch_gain`` (both fixed by the scenario, not ROS parameters).

@@ -73,3 +73,27 @@ def test_controller_with_an_unstable_pole_is_accounted_for(sc: Scenario, measure
 def test_uncertain_when_the_frf_does_not_cover_crossover(sc: Scenario, measured: FrequencyResponse) -> None:
     v = nyquist_stability(sc.controller, measured.band(6.0, 300.0))
     assert not v.certain and not v.stable and "upper edge" in v.reason
+
+
+def test_the_response_the_nyquist_test_returns_is_the_controllers_exactly(
+    sc: Scenario, measured: FrequencyResponse
+) -> None:
+    """The safety gate and a candidate's judgement take |S| from the response the Nyquist test computed: it must
+    be the controller's own response at the FRF's frequencies, bit for bit, so that the gate and the tuner agree
+    on g exactly (a candidate on the constraint's boundary must not be judged twice differently)."""
+    from ift_ros.core.ift import SensitivityBound, constraint_g
+    from ift_ros.core.safety import check_controller
+    from ift_ros.core.stability import loop_stability_and_response
+
+    bound = SensitivityBound(6.0)
+    rng = np.random.default_rng(3)
+    p = sc.controller
+    for _ in range(20):
+        q = p.with_feedback(
+            [p.kp * rng.uniform(0.5, 2.0), p.fd_hz * rng.uniform(0.7, 1.5), p.fi_hz * rng.uniform(0.5, 2)]
+        )
+        real = realise(q)
+        verdict, c = loop_stability_and_response(real, measured)
+        assert np.array_equal(c, real.response(measured.f_hz))
+        assert verdict == loop_stability(real, measured)
+        assert check_controller(q, measured, bound=bound).g_db == constraint_g(q, measured, bound)

@@ -128,3 +128,26 @@ def test_step_to_record() -> None:
     assert (d["iteration"], d["inner_iterations"], d["accepted"], d["experiment_ids"]) == (2, 3, True, [8, 9, 10])
     nan = convert.step_to_record(dataclasses.replace(step, g_db=float("nan")))
     assert np.isnan(_wire(nan).g_db)
+
+
+def test_a_set_names_only_what_changes_and_builds_the_same_controller() -> None:
+    from ift_ros.ros import params
+
+    p = load_scenario("wafer_stage").controller
+    q = p.with_feedback([1.1 * p.kp, p.fd_hz, 0.9 * p.fi_hz])
+    changed = params.changed_values(q, p)
+    assert set(changed) == {"kp", "fi_hz"} and changed["kp"] == q.kp
+    # the controller builds the candidate from its current values plus the changes: the same parameters
+    built = params.params_from_values({**params.values_of(p), **changed}, ts_s=p.ts_s, notch_gain=p.notch_gain)
+    assert built == q
+    assert params.changed_values(q, None) == params.values_of(q)  # nothing known in force: every value
+    assert params.changed_values(p, p) == params.values_of(p)  # nothing differs: a set still names them
+
+
+def test_a_realisation_is_recognised_as_the_parameters_sent() -> None:
+    p = load_scenario("wafer_stage").controller
+    m = convert.realisation_to_msg(realise(p), version=3)
+    assert m.params == convert.params_to_msg(p) and convert.realises(m, p)
+    other = p.with_feedback([1.1 * p.kp, p.fd_hz, p.fi_hz])
+    assert m.params != convert.params_to_msg(other)
+    assert not convert.realises(m, dataclasses.replace(p, ts_s=2 * p.ts_s))

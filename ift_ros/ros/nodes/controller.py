@@ -143,7 +143,9 @@ class ControllerNode(Node):
         """Malformed FRF messages ignored."""
         self._lock = threading.Lock()
         self._log = FastLog(self)
-        self._checked: tuple[ControllerParams, ControllerRealisation] | None = None
+        self._checked: tuple[dict[str, Any], ControllerParams, ControllerRealisation] | None = None
+        """The values last built into a candidate, the candidate and its realisation: the on-set check builds it,
+        and the post-set callback that follows takes it from here instead of building (and validating) it again."""
         self._params = self._from_values(self._values())  # overrides validated here
         self._realisation = realise(self._params)
         self._version = 1
@@ -190,11 +192,12 @@ class ControllerNode(Node):
         return params.params_from_values(values, ts_s=self._ts_s, notch_gain=self._notch_gain)
 
     def _candidate(self, changes: Sequence[Parameter]) -> tuple[ControllerParams, ControllerRealisation]:
-        cand = self._from_values(self._values(changes))
-        if self._checked is not None and self._checked[0] == cand:  # realised by the on-set check just before
-            return self._checked
-        self._checked = (cand, realise(cand))
-        return self._checked
+        values = self._values(changes)
+        if self._checked is not None and self._checked[0] == values:  # built by the on-set check just before
+            return self._checked[1], self._checked[2]
+        cand = self._from_values(values)
+        self._checked = (values, cand, realise(cand))
+        return cand, self._checked[2]
 
     @property
     def frf(self) -> FrequencyResponse | None:

@@ -90,6 +90,9 @@ class RosExecutor:
         self.stage = Peer(node, "stage", callback_group=g)
         """Not called, only watched: a stage that dies takes what it had not delivered yet with it."""
         self._latest: tuple[int, ControllerParams] | None = None
+        self._sent: tuple[Any, ControllerParams] | None = None
+        """The parameters of the last set sent, as a message and as built: the realisation that shows them is not
+        parsed (and validated) again, on the campaign's critical path."""
         caller.subscription(ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED)
         self.version = 0
         """The controller version the next experiment must run with (0 until the first one is known)."""
@@ -131,11 +134,17 @@ class RosExecutor:
 
     # -- controller -----------------------------------------------------------------------------------------
     def _on_realisation(self, m: ControllerRealisationMsg) -> None:
-        try:
-            p = convert.realised_params_from_msg(m)
-        except IftRosError as exc:
-            self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
+        if self._latest is not None and m.version <= self._latest[0]:
             return
+        sent = self._sent
+        if sent is not None and m.params == sent[0] and convert.realises(m, sent[1]):
+            p = sent[1]
+        else:
+            try:
+                p = convert.realised_params_from_msg(m)
+            except IftRosError as exc:
+                self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
+                return
         if self._latest is None or m.version > self._latest[0]:
             self._latest = (int(m.version), p)
 
@@ -169,10 +178,11 @@ class RosExecutor:
         self._go_on("applying a controller")
         self.caller.drain()  # the newest realisation already sent
         before = self._latest[0] if self._latest is not None else 0
-        msgs = params.to_parameter_msgs(params.values_of(params_))
+        msgs = params.to_parameter_msgs(params.changed_values(params_, self._latest[1] if self._latest else None))
         if self.campaign_id:  # the campaign's own set: the controller's lock lets it through
             msgs.append(Parameter(params.CAMPAIGN_ID, value=self.campaign_id).to_parameter_msg())
         req = SetParametersAtomically.Request(parameters=msgs)
+        self._sent = (convert.params_to_msg(params_), params_)
         t0 = time.monotonic()
 
         def shown(v: int, p: ControllerParams) -> bool:
