@@ -131,8 +131,9 @@ def test_a_stop_asked_for_before_the_start_starts_nothing() -> None:
 
 
 def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
-    """SIGINT at once, while scripts/launch.py imports, then once more while its nodes start: it ends, code 0, and
-    leaves no node behind (a Ctrl-C raised as KeyboardInterrupt inside an import could be swallowed there)."""
+    """SIGINT once the launcher has said what it starts (its stop handler is in place: it is installed before the
+    imports that precede that line), and once it has started the graph process (the nodes are still starting): each
+    time it ends, code 0, and leaves no node behind."""
     import re
     import signal
     import subprocess
@@ -141,7 +142,7 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
 
     from tests.ros.graphs import LAUNCH, graph_env, pid_alive
 
-    for delay_s in (0.0, 1.5):
+    for after in ("[launch] scenario", "[launch] started graph"):
         proc = subprocess.Popen(
             [sys.executable, str(LAUNCH), "--domain-id", str(domain_id), "--no-record", "--single-process"],
             env=graph_env(domain_id),
@@ -150,19 +151,24 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
             text=True,
             start_new_session=True,
         )
-        time.sleep(delay_s)
+        assert proc.stdout is not None
+        lines = []
+        for line in proc.stdout:  # bounded: the launcher says both lines within seconds, or exits
+            lines.append(line)
+            if line.startswith(after):
+                break
         proc.send_signal(signal.SIGINT)
         try:
-            out, _ = proc.communicate(timeout=60.0)
+            rest, _ = proc.communicate(timeout=60.0)
         except subprocess.TimeoutExpired:
             proc.kill()
-            out, _ = proc.communicate()
+            rest, _ = proc.communicate()
             raise AssertionError(
-                f"the launcher did not stop after a Ctrl-C {delay_s} s into its start:\n{out}"
+                f"the launcher did not stop after a Ctrl-C at {after!r}:\n{''.join(lines)}{rest}"
             ) from None
+        out = "".join(lines) + rest
+        assert proc.returncode == 0, out
         pids = [int(p) for p in re.findall(r"\(pid (\d+)\)", out)]
-        if proc.returncode != 0:  # the signal came before Python, or the script, had a handler in place
-            assert delay_s == 0.0 and proc.returncode in (-signal.SIGINT, 1) and not pids, out
         deadline = time.monotonic() + 10.0
         while any(pid_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
