@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, excitation
+from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, identification_excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.testbed import SimulatedTestbed
 from ift_ros.core.trace import Trace
@@ -90,8 +90,9 @@ class InProcessExecutor:
 
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         s = self.frf_settings
-        n = round(s.duration_s / self._tb.stage.ts_s) + 1
-        d = excitation(n, rms_m=s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._tb.stage.ts_s)
+        d = identification_excitation(
+            experiment_id, duration_s=s.duration_s, rms_m=s.amplitude_m, f_max_hz=s.f_max_hz, ts_s=self._tb.stage.ts_s
+        )
         tr = self._tb.run(experiment_id=experiment_id, kind="frf", u_aux_m=d, duration_s=s.duration_s, reference=False)
         if not tr.ok:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id} aborted: {tr.message}")

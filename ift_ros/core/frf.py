@@ -13,6 +13,7 @@ Coherence ``|S_dy|^2 / (S_dd S_yy)`` says where the estimate can be trusted.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,19 @@ def excitation(n: int, *, rms_m: float, f_max_hz: float, seed: int, ts_s: float)
     if f_max_hz < 0.49 / ts_s:
         w = sig.sosfilt(sig.butter(8, f_max_hz, fs=1.0 / ts_s, output="sos"), w)
     return np.asarray(rms_m * w / np.std(w))
+
+
+def identification_excitation(
+    experiment_id: int, *, duration_s: float, rms_m: float, f_max_hz: float, ts_s: float
+) -> FloatArray:
+    """The excitation of FRF experiment ``experiment_id``: :func:`excitation` over ``duration_s`` (s) at ``ts_s``,
+    seeded by the experiment id, shape (round(duration_s / ts_s) + 1,). Whoever runs the experiment (the offline
+    executor, the stage) and whoever estimates from it (the orchestrator) make the same signal from these numbers.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise InvalidParameterError("duration_s", duration_s, "must be finite and > 0 for an excitation")
+    n = round(duration_s / ts_s) + 1
+    return excitation(n, rms_m=rms_m, f_max_hz=f_max_hz, seed=experiment_id, ts_s=ts_s)
 
 
 def estimate_plant_frf(

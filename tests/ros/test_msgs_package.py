@@ -169,6 +169,8 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "reference": "boolean",
             "controller_version": "uint64",
             "signals": "sequence<string>",
+            "excitation_rms_m": D,
+            "excitation_f_max_hz": D,
             "call_id": "string",
         },
         {
@@ -272,6 +274,8 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "reference": True,
         "controller_version": 0,
         "signals": [],
+        "excitation_rms_m": 0.0,
+        "excitation_f_max_hz": 0.0,
         "call_id": "",
     },
     "RunIftTriple": {"first_experiment_id": 0, "controller_version": 0, "signals": [], "call_id": ""},

@@ -82,3 +82,26 @@ def test_bad_loop_mode_is_refused(graph: InProcessGraph) -> None:
     result = graph.call(SetParameters, "stage/set_parameters", req).results[0]
     assert not result.successful and "loop_mode" in result.reason
     assert graph.node(StageNode).get_parameter("loop_mode").value == "embedded"
+
+
+def test_the_stage_makes_the_identification_excitation_it_is_asked_for(graph: InProcessGraph) -> None:
+    """An FRF request carries the excitation's numbers, not the signal: the stage's run equals one given the
+    excitation sample for sample; a request that gives both, or a bad RMS, is refused and runs nothing."""
+    from ift_ros.core.frf import identification_excitation
+
+    ts = 1e-4  # the scenario's sample time
+    fields = {"experiment_id": 21, "kind": "frf", "duration_s": 0.2, "reference": False, "controller_version": 1}
+    d = identification_excitation(21, duration_s=0.2, rms_m=1e-6, f_max_hz=4500.0, ts_s=ts)
+    made = convert.trace_from_msg(_run(graph, **fields, excitation_rms_m=1e-6, excitation_f_max_hz=4500.0).trace)
+    given = convert.trace_from_msg(_run(graph, **fields, u_aux_m=convert.to_array(d)).trace)
+    assert len(made) == len(d) == 2001
+    for name in TRACE_SIGNALS:
+        np.testing.assert_array_equal(getattr(made, name), getattr(given, name), err_msg=name)
+    assert np.any(made.y_m != 0.0)
+    for bad, named in (
+        ({"u_aux_m": convert.to_array(d), "excitation_rms_m": 1e-6, "excitation_f_max_hz": 4500.0}, "u_aux_m"),
+        ({"excitation_rms_m": -1e-6, "excitation_f_max_hz": 4500.0}, "amplitude_m"),
+        ({"excitation_rms_m": 1e-6, "excitation_f_max_hz": 6000.0}, "f_max_hz"),
+    ):
+        resp = graph.call(RunExperiment, "stage/run_experiment", RunExperiment.Request(**fields, **bad), timeout_s=60.0)
+        assert not resp.success and named in resp.message, resp.message

@@ -33,7 +33,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, excitation
+from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, identification_excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
@@ -169,9 +169,12 @@ class OrchestratorNode(Node):
         reference: bool = True,
         controller_version: int = 0,
         signals: tuple[str, ...] = (),
+        excitation_rms_m: float = 0.0,
+        excitation_f_max_hz: float = 0.0,
     ) -> PendingCall:
         """Send one experiment's request to the stage (``signals``: the trace signals to answer with, ``()``
-        every one); its answer is :meth:`_stage_answer`'s.
+        every one; ``excitation_*``: the identification excitation the stage makes itself, instead of
+        ``u_aux_m``); its answer is :meth:`_stage_answer`'s.
 
         Raises
         ------
@@ -185,6 +188,8 @@ class OrchestratorNode(Node):
             reference=reference,
             controller_version=controller_version,
             signals=list(signals),
+            excitation_rms_m=excitation_rms_m,
+            excitation_f_max_hz=excitation_f_max_hz,
         )
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
@@ -307,20 +312,23 @@ class OrchestratorNode(Node):
                 f"must lie in (0, {largest:g}] m (0 = the scenario's {s.amplitude_m:g} m; max_frf_amplitude_m)",
             )
         duration = duration_s or s.duration_s
-        n = round(duration / self._view.ts_s) + 1
-        d = excitation(
-            n, rms_m=amplitude_m or s.amplitude_m, f_max_hz=s.f_max_hz, seed=experiment_id, ts_s=self._view.ts_s
-        )
-        # only what the estimate uses comes back (4.8 of 16 MB; the excitation is ours): the stage still
-        # publishes the whole trace on /stage/trace for a recorder
+        rms = amplitude_m or s.amplitude_m
+        # The stage makes the excitation from these numbers (a 20 s one is 1.6 MB: sending it took ~20 ms more
+        # here), and only what the estimate uses comes back (4.8 of 16 MB): the stage still publishes the whole
+        # trace on /stage/trace for a recorder.
         call = self._send_stage(
             experiment_id=experiment_id,
             kind="frf",
-            u_aux_m=d,
             duration_s=duration,
             reference=False,
             controller_version=controller_version,
             signals=FRF_SIGNALS,
+            excitation_rms_m=rms,
+            excitation_f_max_hz=s.f_max_hz,
+        )
+        # the same signal, for the estimate, made while the stage runs the experiment
+        d = identification_excitation(
+            experiment_id, duration_s=duration, rms_m=rms, f_max_hz=s.f_max_hz, ts_s=self._view.ts_s
         )
         resp = self._stage_answer(call)
         if published is not None:

@@ -38,6 +38,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ift_ros.core.frf import identification_excitation
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.simulate import Interlocks
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
@@ -405,6 +406,8 @@ class StageNode(Node):
         duration = float(req.duration_s)
         try:
             signals = convert.check_signals(list(req.signals))
+            if req.excitation_rms_m != 0.0:
+                u_aux = self._excitation(req, u_aux)
             trace, wall, n_telemetry = self.run(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
@@ -443,6 +446,26 @@ class StageNode(Node):
             + ("" if trace.ok else f", ABORTED: {trace.message}")
         )
         return resp
+
+    def _excitation(self, req: RunExperiment.Request, u_aux: Any) -> Any:
+        """The identification excitation a request asks the stage to make (``excitation_rms_m`` > 0).
+
+        Raises
+        ------
+        InvalidParameterError
+            Also given in ``u_aux_m``; no ``duration_s``; a bad RMS or band edge.
+        """
+        if u_aux is not None:
+            raise InvalidParameterError(
+                "u_aux_m", f"{len(req.u_aux_m)} samples", "must be empty when excitation_rms_m asks for the excitation"
+            )
+        return identification_excitation(
+            int(req.experiment_id),
+            duration_s=float(req.duration_s),
+            rms_m=float(req.excitation_rms_m),
+            f_max_hz=float(req.excitation_f_max_hz),
+            ts_s=self._testbed.stage.ts_s,
+        )
 
     def _on_reset(self, _req: ResetStage.Request, resp: ResetStage.Response) -> ResetStage.Response:
         with self._cond:
