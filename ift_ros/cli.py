@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ift_ros.console import ProgressBar, result_table
-from ift_ros.errors import IftRosError
+from ift_ros.errors import IftRosError, is_interrupt
 
 
 def cmd_tune(a: argparse.Namespace) -> int:
@@ -75,7 +75,9 @@ def cmd_tune(a: argparse.Namespace) -> int:
         if a.json:  # a script reading the result learns why there is none
             _write_json(a.json, {"success": False, "message": str(exc), "answered": False})
         return 2
-    except KeyboardInterrupt:  # the second Ctrl-C
+    except BaseException as exc:
+        if not is_interrupt(exc):  # the second Ctrl-C, also inside rclpy (see is_interrupt)
+            raise
         print("ift-ros tune: exiting without waiting for the tuner", file=sys.stderr)
         return 130
     finally:
@@ -115,9 +117,11 @@ def _wait_for(goal: Any, timeout_s: float, bar: ProgressBar | None) -> tuple[Any
     while time.monotonic() < deadline:
         try:
             resp = goal.wait(min(0.5, max(deadline - time.monotonic(), 0.0)))
-        except KeyboardInterrupt:
-            if cancelled:
+        except BaseException as exc:
+            if not is_interrupt(exc):
                 raise
+            if cancelled:
+                raise KeyboardInterrupt from exc
             cancelled = True
             if bar is not None:
                 bar.close()
@@ -126,7 +130,13 @@ def _wait_for(goal: Any, timeout_s: float, bar: ProgressBar | None) -> tuple[Any
                 file=sys.stderr,
                 flush=True,
             )
-            if not goal.cancel():
+            try:
+                accepted = goal.cancel()
+            except BaseException as exc:  # a second Ctrl-C while the cancel is asked for
+                if is_interrupt(exc):
+                    raise KeyboardInterrupt from exc
+                raise
+            if not accepted:
                 print("ift-ros tune: the tuner did not accept the cancel", file=sys.stderr)
             continue
         if resp is not None:
@@ -348,12 +358,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = parser().parse_args(argv)
     try:
         code: int = a.func(a)
-    except KeyboardInterrupt:
-        print("ift-ros: interrupted", file=sys.stderr)
-        return 130
     except IftRosError as exc:  # bad input (a bag, a rate, a scenario): the reason, not a traceback
+        if is_interrupt(exc):
+            print("ift-ros: interrupted", file=sys.stderr)
+            return 130
         print(f"ift-ros {a.command}: {exc}", file=sys.stderr)
         return 2
+    except BaseException as exc:
+        if not is_interrupt(exc):
+            raise
+        print("ift-ros: interrupted", file=sys.stderr)
+        return 130
     return code
 
 

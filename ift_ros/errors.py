@@ -11,6 +11,24 @@ class IftRosError(Exception):
     """Base class of every error ift-ros raises on purpose."""
 
 
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or an exception it directly caused (``__cause__``; an
+    error raised while one was being handled is not one).
+
+    Why the second case: a Ctrl-C raises ``KeyboardInterrupt`` wherever Python code runs, also inside rclpy's C++
+    layer while pybind11 converts a value for it (a message being built). pybind11 then raises ``TypeError: Unable to
+    convert function return value to a Python type!`` with the ``KeyboardInterrupt`` as its cause (seen in a CI run:
+    a second Ctrl-C of ``ift-ros tune`` ended it with a traceback and code 1 instead of 130).
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__
+    return False
+
+
 class InvalidParameterError(IftRosError, ValueError):
     """A parameter value is out of its allowed range; the message names the parameter and the range."""
 

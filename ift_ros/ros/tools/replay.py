@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import try_shutdown
 
 from ift_ros.bag.reader import BagScan, scan_bag
-from ift_ros.errors import BagError, IftRosError
+from ift_ros.errors import BagError, IftRosError, is_interrupt
 from ift_ros.ros.names import namespace_of, normalize_namespace, qualified, relative_to
 
 
@@ -204,11 +204,13 @@ def run(ns: argparse.Namespace) -> int:
             ns.rate, tuple(ns.topics), ns.start_offset, ns.loop, ns.loops, ns.ack_timeout, ns.namespace
         )
         n = replay(ns.bag, opts, discovery_s=ns.wait_subscribers)
-    except KeyboardInterrupt:
-        return 130
-    except IftRosError as exc:
-        print(f"replay: {exc}", file=sys.stderr)
-        return 2
+    except BaseException as exc:
+        if is_interrupt(exc):  # also a Ctrl-C that rclpy's C++ layer turned into another error
+            return 130
+        if isinstance(exc, IftRosError):
+            print(f"replay: {exc}", file=sys.stderr)
+            return 2
+        raise
     print(f"replayed {n} messages from {ns.bag}")
     return 0
 
