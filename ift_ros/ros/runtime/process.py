@@ -16,7 +16,7 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
-from ift_ros.errors import IftRosError
+from ift_ros.errors import IftRosError, is_interrupt
 from ift_ros.ros.runtime.serve import shutdown_pool
 
 SHUTDOWN_BOUND_S = 6.0
@@ -91,6 +91,9 @@ def run_nodes(
     except IftRosError as exc:
         get_logger("ift_ros").error(f"cannot start: {exc}")
         code = 2
+    except Exception as exc:
+        if not is_interrupt(exc):  # a Ctrl-C that rclpy's C++ layer turned into another error is a Ctrl-C
+            raise
     finally:
         bound_exit(shutdown_bound_s)
         executor.shutdown(timeout_sec=2.0)

@@ -31,6 +31,14 @@ class Stuck(Node):
     def _spinning(self):
         print("spinning", flush=True)
         self.destroy_timer(self._said)
+        if sys.argv[1] == "mangled":  # what pybind11 makes of a Ctrl-C that hits inside rclpy's C++ layer
+            self.create_timer(0.2, self._mangled)
+
+    def _mangled(self):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise TypeError("Unable to convert function return value to a Python type!") from ki
 
     def destroy_node(self):  # what a hang at shutdown looks like: a call that never returns
         if sys.argv[1] == "stuck":
@@ -107,3 +115,12 @@ def test_a_clean_shutdown_exits_0_and_usr1_dumps_stacks_without_stopping(domain_
     assert node.wait_for("run_nodes", 10.0), node.text  # the main thread's stack, inside the spin
     assert node.proc.poll() is None, "USR1 must not stop the node"
     assert node.end() == 0, node.text
+
+
+def test_a_ctrl_c_that_rclpy_turned_into_another_error_is_a_clean_shutdown(domain_id: int) -> None:
+    node = NodeProcess("mangled", domain_id)
+    try:
+        code = node.proc.wait(20.0)
+    finally:
+        node.end()
+    assert code == 0, node.text
