@@ -181,6 +181,8 @@ class Launcher:
         self._stopping = False
         self._t_start = time.monotonic()
         self._probe_node: Any = None
+        self._bound_close = False
+        """Whether destroying the probe is bounded (set by :meth:`run`, the launcher as its own process)."""
         self._peers_missing: list[str] = []
         self._peers_checked = False
         self._peers_told = 0.0
@@ -323,8 +325,12 @@ class Launcher:
         return ""
 
     def _probe(self) -> Any:
-        """The launcher's own node on the graph's domain (made once, kept until :meth:`stop`): it sees services and
-        peers."""
+        """The launcher's own node on the graph's domain (made once, kept until :meth:`stop` has stopped the
+        nodes): it sees services and peers. Hidden (``_`` first), with no parameter services and no rosout.
+
+        Why it is kept: destroying it right after readiness, while the graph's participants were still discovering
+        one another, once never returned (rclpy's ``destroy_node`` on the CPU holding the GIL, in a loop of 150
+        launch-then-SIGINT cycles): the launcher then runs no Python code at all, so its Ctrl-C never acts."""
         if self._probe_node is None:
             import rclpy
             from rclpy.context import Context
@@ -335,17 +341,30 @@ class Launcher:
                 os.environ["ROS_STATIC_PEERS"] = self.options.static_peers
             ctx = Context()
             rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-            self._probe_node = rclpy.create_node(f"ift_ros_launch_probe_{os.getpid()}", context=ctx)
+            self._probe_node = rclpy.create_node(
+                f"_ift_ros_launch_probe_{os.getpid()}",
+                context=ctx,
+                start_parameter_services=False,
+                enable_rosout=False,
+            )
         return self._probe_node
 
     def _close_probe(self) -> None:
+        """Destroy the probe; in the launcher's own process (:meth:`run`) within :data:`EXIT_BOUND_S`, past which
+        its stacks go to stderr and it exits 1 (faulthandler's watchdog: it fires while a destroy holds the GIL)."""
+        import faulthandler
+
         import rclpy
 
         node, self._probe_node = self._probe_node, None
         if node is not None:
             ctx = node.context
+            if self._bound_close:
+                faulthandler.dump_traceback_later(EXIT_BOUND_S, exit=True)
             node.destroy_node()
             rclpy.shutdown(context=ctx)
+            if self._bound_close:
+                faulthandler.cancel_dump_traceback_later()
 
     def missing_peers(self) -> list[str]:
         """The peers (:attr:`peers`) not on the graph now, by full name."""
@@ -407,8 +426,6 @@ class Launcher:
         part = f", its part: {', '.join(self.nodes)}" if self.options.nodes else ""
         self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id}{part})")
         self.check_peers()
-        if not self.peers:
-            self._close_probe()
         return self.time_to_ready_s
 
     def __enter__(self) -> Launcher:
@@ -443,7 +460,6 @@ class Launcher:
         if self._stopping:
             return True
         self._stopping = True
-        self._close_probe()
         clean = True
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             self._signal_all(sig)
@@ -460,6 +476,7 @@ class Launcher:
             r.join(timeout=1.0)
         codes = {name: p.returncode for name, p in self.children.items()}
         self.say(f"stopped {'cleanly' if clean else 'with escalation'}: exit codes {codes}")
+        self._close_probe()  # last, the nodes gone: its destroy is the one step that has hung (see _probe)
         return clean
 
     def run(self, stop: StopRequest | None = None) -> int:
@@ -468,6 +485,7 @@ class Launcher:
 
         ``stop`` given, the caller has made the signals set it (:func:`on_stop_signals`, before its imports); a stop
         already asked for starts nothing. Else the signals set one of its own while this runs."""
+        self._bound_close = True
         restore = None
         if stop is None:
             stop = StopRequest()
