@@ -145,8 +145,7 @@ class RosExecutor:
             except IftRosError as exc:
                 self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
                 return
-        if self._latest is None or m.version > self._latest[0]:
-            self._latest = (int(m.version), p)
+        self._latest = (int(m.version), p)
 
     def _wait_latest(self, pred: Any, timeout_s: float, what: str) -> tuple[int, ControllerParams]:
         """Take realisations in this thread until the newest satisfies ``pred(version, params)``."""

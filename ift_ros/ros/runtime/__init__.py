@@ -26,6 +26,7 @@ from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, d
 from ift_ros.ros.runtime.process import (
     PARENT_PID_ENV,
     bound_exit,
+    cancel_bound_exit,
     dump_stacks_on_signal,
     run_nodes,
     start_parent_watchdog,
@@ -56,6 +57,7 @@ __all__ = [
     "ServoThread",
     "announce_alive",
     "bound_exit",
+    "cancel_bound_exit",
     "declare_bounded",
     "declare_restart_wait",
     "dump_stacks_on_signal",

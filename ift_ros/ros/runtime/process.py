@@ -59,6 +59,11 @@ def bound_exit(bound_s: float) -> None:
     faulthandler.dump_traceback_later(bound_s, exit=True)
 
 
+def cancel_bound_exit() -> None:
+    """The step that :func:`bound_exit` bounded has ended in time: no exit."""
+    faulthandler.cancel_dump_traceback_later()
+
+
 def run_nodes(
     factories: Sequence[Callable[[], Node]],
     args: Sequence[str] | None = None,

@@ -352,19 +352,19 @@ class Launcher:
     def _close_probe(self) -> None:
         """Destroy the probe; in the launcher's own process (:meth:`run`) within :data:`EXIT_BOUND_S`, past which
         its stacks go to stderr and it exits 1 (faulthandler's watchdog: it fires while a destroy holds the GIL)."""
-        import faulthandler
-
         import rclpy
+
+        from ift_ros.ros.runtime import bound_exit, cancel_bound_exit
 
         node, self._probe_node = self._probe_node, None
         if node is not None:
             ctx = node.context
             if self._bound_close:
-                faulthandler.dump_traceback_later(EXIT_BOUND_S, exit=True)
+                bound_exit(EXIT_BOUND_S)
             node.destroy_node()
             rclpy.shutdown(context=ctx)
             if self._bound_close:
-                faulthandler.cancel_dump_traceback_later()
+                cancel_bound_exit()
 
     def missing_peers(self) -> list[str]:
         """The peers (:attr:`peers`) not on the graph now, by full name."""
