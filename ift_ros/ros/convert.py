@@ -96,15 +96,6 @@ def trace_to_msg(trace: Trace, *, stamp: Time | None = None, signals: Sequence[s
     return m
 
 
-def only_signals(m: msg.Trace, signals: Sequence[str]) -> msg.Trace:
-    """``m`` with the signals not among ``signals`` emptied, in place (``()``: every signal is kept); returns it."""
-    keep = check_signals(signals)
-    for name in TRACE_SIGNALS:
-        if name not in keep and len(getattr(m, name)):
-            setattr(m, name, array.array("d"))
-    return m
-
-
 def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray]:
     """The named signals of a (partial) ``Trace`` message, each shape (N,).
 

@@ -129,6 +129,18 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "message": "string",
         "bag_path": "string",
     },
+    "ExperimentRequest": {
+        "experiment_id": "uint64",
+        "kind": "string",
+        "u_aux_m": SD,
+        "duration_s": D,
+        "reference": "boolean",
+        "controller_version": "uint64",
+        "signals": "sequence<string>",
+        "excitation_rms_m": D,
+        "excitation_f_max_hz": D,
+        "u_aux_from": "int32",
+    },
     "LoopSample": {"experiment_id": "uint64", "index": "uint64", "e_m": D, "r_m": D},
     "ControlSample": {"experiment_id": "uint64", "index": "uint64", "u_fb_n": D},
 }
@@ -180,6 +192,18 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "trace": "ift_ros_msgs/Trace",
             "wall_time_s": D,
             "real_time_factor": D,
+            "published_topics": "sequence<string>",
+            "published_counts": "sequence<uint64>",
+        },
+    ),
+    "RunExperiments": (
+        {"experiments": "sequence<ift_ros_msgs/ExperimentRequest>", "call_id": "string"},
+        {
+            "success": "boolean",
+            "message": "string",
+            "pending": "boolean",
+            "traces": "sequence<ift_ros_msgs/Trace>",
+            "wall_time_s": SD,
             "published_topics": "sequence<string>",
             "published_counts": "sequence<uint64>",
         },
@@ -252,6 +276,22 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
 }
+
+# Defaults of message fields that have one in the .msg.
+MSG_DEFAULTS: dict[str, dict[str, Any]] = {
+    "ExperimentRequest": {"kind": "nominal", "reference": True, "u_aux_from": -1}
+}
+
+
+def test_a_batch_experiment_is_a_run_experiment_request_plus_its_u_aux_source() -> None:
+    """ExperimentRequest (RunExperiments) has RunExperiment's request fields, types and defaults, in its order."""
+    one = srv.RunExperiment.Request.get_fields_and_field_types()
+    item = msg.ExperimentRequest.get_fields_and_field_types()
+    assert list(item) == [f for f in one if f != "call_id"] + ["u_aux_from"]
+    assert all(item[f] == one[f] for f in item if f in one)
+    a, b = msg.ExperimentRequest(), srv.RunExperiment.Request()
+    assert all(_as_list(getattr(a, f)) == _as_list(getattr(b, f)) for f in item if f in one)
+
 
 # Defaults of request fields that have one in the .srv.
 SRV_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -326,9 +366,12 @@ def test_message_fields(name: str) -> None:
     fields = cls.get_fields_and_field_types()
     assert list(fields.items()) == list(MSG_FIELDS[name].items())
     instance = cls()
-    for field, ros_type in fields.items():  # rosidl's zero defaults
+    declared = MSG_DEFAULTS.get(name, {})
+    for field, ros_type in fields.items():  # rosidl's zero defaults, unless the .msg declares one
         value = getattr(instance, field)
-        if ros_type.startswith("sequence<"):
+        if field in declared:
+            assert value == declared[field], field
+        elif ros_type.startswith("sequence<"):
             assert len(value) == 0, field
         elif ros_type == D:
             assert value == 0.0, field

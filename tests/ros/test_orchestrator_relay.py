@@ -1,5 +1,6 @@
 """The orchestrator waits for the stage's answers in its executor thread only when that executor does not spin the
-stage too (``--single-process``: the stage could not answer meanwhile), and a triple through it runs I, III, II."""
+stage too (``--single-process``: the stage could not answer meanwhile), and a triple through it is one batch on the
+stage, I, II, III in order, II taking I's error there: the traces of II given I's error."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from ift_ros_msgs.srv import RunIftTriple  # noqa: E402
+from ift_ros_msgs.srv import RunExperiment, RunIftTriple  # noqa: E402
 
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
@@ -24,7 +25,7 @@ def test_one_executor_for_stage_and_orchestrator_never_waits_inline(domain_id: i
         assert resp.success, resp.message
 
 
-def test_a_stage_in_another_executor_is_waited_for_inline_and_iii_runs_beside_i(domain_id: int) -> None:
+def test_a_stage_in_another_executor_is_waited_for_inline_and_the_triple_is_one_batch(domain_id: int) -> None:
     with (
         InProcessGraph(domain_id, [StageNode, ControllerNode]) as plant,
         InProcessGraph(domain_id, [OrchestratorNode]) as g,
@@ -46,5 +47,11 @@ def test_a_stage_in_another_executor_is_waited_for_inline_and_iii_runs_beside_i(
         resp = g.call(RunIftTriple, "orchestrator/run_ift_triple", req)
         assert resp.success, resp.message
         assert [int(t.experiment_id) for t in (resp.trace_i, resp.trace_ii, resp.trace_iii)] == [40, 41, 42]
-        assert ran == [40, 42, 41]  # III was sent beside I, II after I's answer
+        assert ran == [40, 41, 42]  # one batch, in order
+        ii = RunExperiment.Request(
+            experiment_id=41, kind="ift_II", u_aux_m=resp.trace_i.e_m, controller_version=stage.version
+        )
+        given = plant.call(RunExperiment, "stage/run_experiment", ii)
+        assert given.success, given.message
+        assert list(resp.trace_ii.y_m) == list(given.trace.y_m)  # bit for bit
         assert len(resp.trace_ii.y_m) == len(resp.trace_i.t_s) and not len(resp.trace_i.r_m)  # only what was asked

@@ -1,4 +1,4 @@
-"""The /stage node: embedded and lockstep give the same trace; real-time pacing; requests it refuses."""
+"""The /stage node: embedded and lockstep give the same trace; real-time pacing; requests it refuses; batches."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from ift_ros_msgs.srv import RunExperiment  # noqa: E402
+from ift_ros_msgs.msg import ExperimentRequest  # noqa: E402
+from ift_ros_msgs.srv import RunExperiment, RunExperiments  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
@@ -105,3 +106,65 @@ def test_the_stage_makes_the_identification_excitation_it_is_asked_for(graph: In
     ):
         resp = graph.call(RunExperiment, "stage/run_experiment", RunExperiment.Request(**fields, **bad), timeout_s=60.0)
         assert not resp.success and named in resp.message, resp.message
+
+
+def _batch(graph: InProcessGraph, *items: ExperimentRequest) -> RunExperiments.Response:
+    req = RunExperiments.Request(experiments=list(items))
+    return graph.call(RunExperiments, "stage/run_experiments", req, timeout_s=60.0)
+
+
+@pytest.mark.parametrize("loop_mode", ["embedded", "lockstep"])
+def test_a_batch_runs_its_experiments_in_order_as_single_requests_would(graph: InProcessGraph, loop_mode: str) -> None:
+    """I, II taking I's error (``u_aux_from``) and III in one batch give the traces of three single requests, II
+    given I's error, bit for bit (embedded: in the executor thread; lockstep: in a worker)."""
+    _set_stage(graph, loop_mode=loop_mode)
+    common = {"duration_s": 0.05, "controller_version": 1}
+    resp = _batch(
+        graph,
+        ExperimentRequest(experiment_id=31, kind="ift_I", signals=["e_m", "y_m"], **common),
+        ExperimentRequest(experiment_id=32, kind="ift_II", u_aux_from=0, **common),
+        ExperimentRequest(experiment_id=33, kind="ift_III", signals=["y_m"], **common),
+    )
+    assert resp.success, resp.message
+    assert [int(t.experiment_id) for t in resp.traces] == [31, 32, 33] and len(resp.wall_time_s) == 3
+    e_i = convert.from_array(resp.traces[0].e_m)
+    singles = [
+        _run(graph, experiment_id=31, kind="ift_I", **common).trace,
+        _run(graph, experiment_id=32, kind="ift_II", u_aux_m=convert.to_array(e_i), **common).trace,
+        _run(graph, experiment_id=33, kind="ift_III", **common).trace,
+    ]
+    assert np.any(np.asarray(singles[1].u_aux_m) != 0.0)
+    for name in TRACE_SIGNALS:  # II carries every signal; I and III only those asked for
+        np.testing.assert_array_equal(getattr(resp.traces[1], name), getattr(singles[1], name), err_msg=name)
+    np.testing.assert_array_equal(resp.traces[0].y_m, singles[0].y_m)
+    np.testing.assert_array_equal(resp.traces[2].y_m, singles[2].y_m)
+    assert not len(resp.traces[0].r_m) and not len(resp.traces[2].e_m)
+    telemetry = dict(zip(resp.published_topics, resp.published_counts, strict=True))
+    assert set(telemetry) == {"/stage/telemetry", "/stage/trace"}  # summed over the three
+
+
+def test_a_batch_refuses_a_bad_source_and_stops_at_the_first_failure(graph: InProcessGraph) -> None:
+    _set_stage(graph, controller_timeout_s=0.5)
+    one = {"duration_s": 0.01, "controller_version": 1}
+    for items, named in (
+        ((ExperimentRequest(experiment_id=1, u_aux_from=0, **one),), "u_aux_from"),  # no earlier one
+        (
+            (
+                ExperimentRequest(experiment_id=1, **one),
+                ExperimentRequest(experiment_id=2, u_aux_from=0, u_aux_m=[0.0] * 101, **one),
+            ),
+            "u_aux_from",
+        ),
+        ((), "experiments: 0 given"),
+    ):
+        resp = _batch(graph, *items)
+        assert not resp.success and named in resp.message, resp.message
+    resp = _batch(
+        graph,
+        ExperimentRequest(experiment_id=5, **one),
+        ExperimentRequest(experiment_id=6, controller_version=99),  # refused: never published
+        ExperimentRequest(experiment_id=7, **one),
+    )
+    assert not resp.success and "experiment 6 (nominal) refused: controller realisation 99" in resp.message
+    assert [int(t.experiment_id) for t in resp.traces] == [5]  # 7 did not run
+    assert _run(graph, experiment_id=8, duration_s=0.01).success  # still serving

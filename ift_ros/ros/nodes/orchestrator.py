@@ -1,11 +1,11 @@
 """The ``/orchestrator`` node: the one node that sequences experiments on the stage.
 
-Services (each forwards to ``/stage/run_experiment``; one sequence at a time):
+Services (each forwards to ``/stage/run_experiment`` or ``/stage/run_experiments``; one sequence at a time):
 
 * ``/orchestrator/run_experiment`` (``RunExperiment``): one experiment (nominal, feedforward, ripple, final...).
 * ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III, the
-  experiments of :func:`ift_ros.core.executor.ift_triple`; III is sent beside I (it does not depend on it), so the
-  stage runs it while I's answer travels and II is prepared.
+  experiments of :func:`ift_ros.core.executor.ift_triple`, in one batch to ``/stage/run_experiments``: the stage
+  runs the three back to back and takes II's auxiliary input from I's error itself.
 * ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
   (:func:`ift_ros.core.frf.excitation`), the plant FRF estimated from its trace
   (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf`` (the
@@ -27,8 +27,8 @@ import threading
 from collections.abc import Generator, Sequence
 from typing import Any
 
-from ift_ros_msgs.msg import Frf
-from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
+from ift_ros_msgs.msg import ExperimentRequest, Frf
+from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunExperiments, RunIftTriple
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -102,6 +102,7 @@ class OrchestratorNode(Node):
         self._caller = Caller(self)
         declare_restart_wait(self, self._caller)
         self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
+        self._stage_batch = self._caller.client(RunExperiments, "stage/run_experiments")
         # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
@@ -224,55 +225,52 @@ class OrchestratorNode(Node):
 
     def ift_triple(
         self, first_experiment_id: int, *, controller_version: int, signals: tuple[str, ...] = ()
-    ) -> Generator[PendingCall, None, tuple[RunExperiment.Response, RunExperiment.Response, RunExperiment.Response]]:
+    ) -> Generator[PendingCall, None, RunExperiments.Response]:
         """Paper 1's experiments I, II (``u_aux = e_I``) and III on the stage, ids ``first_experiment_id`` + 0, 1,
-        2 as :func:`ift_ros.core.executor.ift_triple` runs them; returns the stage's answers in that order. A
-        generator that yields each call whose answer it needs next (:func:`~ift_ros.ros.runtime.stepped`).
-
-        III is sent right after I: it does not depend on I, and the stage runs it while I's answer travels to
-        here and II's request back (each experiment's disturbance depends on its id only, so the order the stage
-        runs them in changes nothing). Each answer carries ``signals`` and ``e_m`` (experiment II's auxiliary
-        input is experiment I's error); ``()``: every signal.
+        2 as :func:`ift_ros.core.executor.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
+        ``u_aux_from`` takes I's error on the stage, and no answer travels between them. Returns the stage's
+        answer (its three traces in that order, each with ``signals``; ``()``: every signal). A generator that
+        yields the call whose answer it needs (:func:`~ift_ros.ros.runtime.stepped`).
 
         Raises
         ------
         ExperimentAbortedError
-            When the stage refuses, aborts or does not answer one of them (III's answer is then not waited for).
+            When the stage refuses or aborts one of them (its message names which), or does not answer.
         """
-        asked = tuple(dict.fromkeys((*signals, "e_m"))) if signals else ()
-        first = self._send_stage(
-            experiment_id=first_experiment_id, kind="ift_I", controller_version=controller_version, signals=asked
-        )
-        third: PendingCall | None = None
+        batch = [
+            ExperimentRequest(
+                experiment_id=first_experiment_id + k,
+                kind=kind,
+                controller_version=controller_version,
+                signals=list(signals),
+                u_aux_from=0 if kind == "ift_II" else -1,
+            )
+            for k, kind in enumerate(("ift_I", "ift_II", "ift_III"))
+        ]
+        what = f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}"
         try:
-            third = self._send_stage(
-                experiment_id=first_experiment_id + 2,
-                kind="ift_III",
-                controller_version=controller_version,
-                signals=asked,
+            call = self._caller.send(
+                self._stage_batch,
+                RunExperiments.Request(experiments=batch),
+                3 * self.timeout_s,
+                discovery_timeout_s=min(self.timeout_s, 10.0),
+                peer=self._stage_peer,
+                resend=True,
             )
-            yield first
-            i = self._stage_answer(first)
-            try:
-                e_i = convert.signals_from_msg(i.trace, ("e_m",))["e_m"]
-            except IftRosError as exc:
-                raise ExperimentAbortedError(f"experiment {first_experiment_id} (ift_I): {exc}") from None
-            second = self._send_stage(
-                experiment_id=first_experiment_id + 1,
-                kind="ift_II",
-                u_aux_m=e_i,
-                controller_version=controller_version,
-                signals=asked,
-            )
-            yield second
-            ii = self._stage_answer(second)
-            yield third
-            iii = self._stage_answer(third)
+        except IftRosError as exc:
+            raise ExperimentAbortedError(f"{what}: {exc}") from None
+        try:
+            yield call
+            resp = self._caller.result(call)
+        except IftRosError as exc:
+            raise ExperimentAbortedError(f"{what}: {exc}") from None
         finally:
-            self._caller.abandon(first)  # nothing once answered; else a later answer is dropped
-            if third is not None:
-                self._caller.abandon(third)
-        return i, ii, iii
+            self._caller.abandon(call)  # nothing once answered; else a later answer is dropped
+        if not resp.success:
+            raise ExperimentAbortedError(f"on the stage, {resp.message}")
+        if len(resp.traces) != 3:
+            raise ExperimentAbortedError(f"{what}: the stage answered {len(resp.traces)} traces, not 3")
+        return resp
 
     def identify_frf(
         self,
@@ -396,21 +394,18 @@ class OrchestratorNode(Node):
     ) -> Generator[PendingCall, None, RunIftTriple.Response]:
         signals = tuple(req.signals)
         try:
-            answers = yield from self.ift_triple(
+            answer = yield from self.ift_triple(
                 int(req.first_experiment_id), controller_version=int(req.controller_version), signals=signals
             )
         except IftRosError as exc:
             resp.success, resp.message = False, str(exc)
             self.get_logger().warning(f"IFT triple {req.first_experiment_id}: {exc}")
             return resp
-        published: dict[str, int] = {}
-        for a in answers:
-            convert.add_published(published, a)
-        # the stage's trace messages as they came (stamped by the stage): converting them to traces and back
-        # would cost two copies each; only what the request did not ask for is left out
-        resp.trace_i, resp.trace_ii, resp.trace_iii = (convert.only_signals(a.trace, signals) for a in answers)
-        resp.success, resp.message = True, f"experiments {[int(a.trace.experiment_id) for a in answers]}"
-        convert.set_published(resp, published)
+        # the stage's trace messages as they came (stamped by the stage, with the signals asked for): converting
+        # them to traces and back would cost two copies each
+        resp.trace_i, resp.trace_ii, resp.trace_iii = answer.traces
+        resp.success, resp.message = True, f"experiments {[int(t.experiment_id) for t in answer.traces]}"
+        resp.published_topics, resp.published_counts = answer.published_topics, answer.published_counts
         return resp
 
     def _on_identify_frf(self, req: IdentifyFrf.Request, resp: IdentifyFrf.Response) -> IdentifyFrf.Response:

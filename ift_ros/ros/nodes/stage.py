@@ -3,6 +3,9 @@
 * ``/stage/run_experiment`` (``RunExperiment``): runs one experiment at 10 kHz with the controller realisation
   the ``/controller`` node published (re-loaded whenever it changes; a request may name the version it needs
   and the stage waits for it), returns the trace and publishes it on ``/stage/trace``.
+* ``/stage/run_experiments`` (``RunExperiments``): a batch of experiments run back to back, in order, answered
+  together (an IFT iteration's three: no round trip between them); an item's ``u_aux_from`` takes the error of an
+  earlier one as its ``u_aux`` (experiment II's ``e_I``). It stops at the first experiment refused or aborted.
 * ``/stage/telemetry`` (``TelemetryBatch``): the loop's samples in batches of ``telemetry_batch``, for viewing.
 * ``/stage/reset`` (``ResetStage``): a fresh testbed with the controller in force; leaves the safe state.
 
@@ -26,13 +29,13 @@ import math
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
-from ift_ros_msgs.msg import ControlSample, LoopSample, TelemetryBatch
+from ift_ros_msgs.msg import ControlSample, ExperimentRequest, LoopSample, TelemetryBatch
 from ift_ros_msgs.msg import Trace as TraceMsg
-from ift_ros_msgs.srv import ResetStage, RunExperiment
+from ift_ros_msgs.srv import ResetStage, RunExperiment, RunExperiments
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -63,6 +66,8 @@ from ift_ros.ros.runtime import (
 
 LOOP_MODES = ("embedded", "lockstep")
 MAX_KIND_CHARS = 64
+MAX_BATCH = 16
+"""Experiments one ``/stage/run_experiments`` request may hold."""
 INTERLOCK_PARAMS = {
     "interlocks.following_error_limit_m": "following_error_limit_m",
     "interlocks.force_limit_n": "force_limit_n",
@@ -82,6 +87,21 @@ class _Pacer:
             delay = self.t0 + (k + 1) * self.period_s - time.perf_counter()
             if delay > 0.0:
                 time.sleep(delay)
+
+
+@dataclass(frozen=True)
+class _Ran:
+    """One experiment the stage ran, as its answer needs it."""
+
+    trace: Trace
+    msg: TraceMsg
+    """The trace with the signals asked for."""
+    wall_s: float
+    real_time_factor: float
+    published: dict[str, int]
+    """Messages per topic published for it."""
+    outcome: str
+    """The answer's message: its length, or why it aborted."""
 
 
 class StageNode(Node):
@@ -177,6 +197,12 @@ class StageNode(Node):
             threaded(self, self._on_run_experiment, inline=self._runs_inline, replay=Replay(self)),
             callback_group=group,
         )
+        self.create_service(
+            RunExperiments,
+            "~/run_experiments",
+            threaded(self, self._on_run_experiments, inline=self._batch_runs_inline, replay=Replay(self)),
+            callback_group=group,
+        )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
         self._alive = announce_alive(self)
         self.get_logger().info(
@@ -259,6 +285,10 @@ class StageNode(Node):
             return False
         self._cond.release()
         return True
+
+    def _batch_runs_inline(self, req: RunExperiments.Request) -> bool:
+        """As :meth:`_runs_inline`, for every experiment of a batch."""
+        return all(self._runs_inline(item) for item in req.experiments)
 
     def _wait_version(self, version: int) -> None:
         """With ``self._cond`` held: wait until realisation ``version`` (0: any) is loaded."""
@@ -402,24 +432,89 @@ class StageNode(Node):
         )
 
     def _on_run_experiment(self, req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
-        u_aux = convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None
-        duration = float(req.duration_s)
         try:
-            signals = convert.check_signals(list(req.signals))
-            if req.excitation_rms_m != 0.0:
-                u_aux = self._excitation(req, u_aux)
-            trace, wall, n_telemetry = self.run(
-                experiment_id=int(req.experiment_id),
-                kind=str(req.kind),
-                u_aux_m=u_aux,
-                duration_s=duration if duration != 0.0 else None,
-                reference=bool(req.reference),
-                controller_version=int(req.controller_version),
-            )
+            ran = self._experiment(req)
         except IftRosError as exc:
             resp.success, resp.message = False, str(exc)
             self.get_logger().warning(f"experiment {req.experiment_id} ({req.kind}) refused: {exc}")
             return resp
+        convert.set_published(resp, ran.published)
+        resp.trace, resp.wall_time_s, resp.real_time_factor = ran.msg, ran.wall_s, ran.real_time_factor
+        resp.success, resp.message = ran.trace.ok, ran.outcome
+        return resp
+
+    def _on_run_experiments(
+        self, req: RunExperiments.Request, resp: RunExperiments.Response
+    ) -> RunExperiments.Response:
+        """The batch's experiments in order, until one is refused or aborts; ``u_aux_from`` takes an earlier one's
+        error."""
+        items = list(req.experiments)
+        if not 1 <= len(items) <= MAX_BATCH:
+            resp.success, resp.message = False, f"experiments: {len(items)} given, must be 1..{MAX_BATCH}"
+            return resp
+        ran: list[_Ran] = []
+        published: dict[str, int] = {}
+        resp.success, resp.message = True, f"{len(items)} experiments"
+        for k, item in enumerate(items):
+            what = f"experiment {item.experiment_id} ({item.kind})"
+            try:
+                ran.append(self._experiment(item, u_aux_m=self._batch_u_aux(item, k, ran)))
+            except IftRosError as exc:
+                resp.success, resp.message = False, f"{what} refused: {exc}"
+                self.get_logger().warning(resp.message)
+                break
+            for topic, n in ran[-1].published.items():
+                published[topic] = published.get(topic, 0) + n
+            if not ran[-1].trace.ok:
+                resp.success, resp.message = False, f"{what} {ran[-1].outcome}"
+                break
+        resp.traces = [r.msg for r in ran]
+        resp.wall_time_s = [r.wall_s for r in ran]
+        convert.set_published(resp, published)
+        return resp
+
+    @staticmethod
+    def _batch_u_aux(item: ExperimentRequest, k: int, ran: list[_Ran]) -> Any:
+        """The ``u_aux`` that batch item ``k`` takes from an earlier one (None: its own fields say it).
+
+        Raises
+        ------
+        InvalidParameterError
+            ``u_aux_from`` names no earlier item, or the item gives its own ``u_aux`` too.
+        """
+        source = int(item.u_aux_from)
+        if source < 0:
+            return None
+        if source >= k:
+            raise InvalidParameterError(
+                "u_aux_from", source, f"must name an earlier experiment of the batch (0..{k - 1}), or be -1"
+            )
+        if len(item.u_aux_m) or item.excitation_rms_m != 0.0:
+            raise InvalidParameterError("u_aux_from", source, "u_aux_m must then be empty and excitation_rms_m 0")
+        return ran[source].trace.e_m
+
+    def _experiment(self, req: RunExperiment.Request | ExperimentRequest, *, u_aux_m: Any = None) -> _Ran:
+        """Run the experiment ``req`` asks for (``u_aux_m``: its auxiliary input, given here instead of in
+        ``req``), publish its whole trace for a listener, and log it; returns what its answer needs.
+
+        Raises
+        ------
+        IftRosError
+            When it is refused (bad request, safe state, no controller realisation in time).
+        """
+        u_aux = u_aux_m if u_aux_m is not None else (convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None)
+        duration = float(req.duration_s)
+        signals = convert.check_signals(list(req.signals))
+        if req.excitation_rms_m != 0.0:
+            u_aux = self._excitation(req, u_aux)
+        trace, wall, n_telemetry = self.run(
+            experiment_id=int(req.experiment_id),
+            kind=str(req.kind),
+            u_aux_m=u_aux,
+            duration_s=duration if duration != 0.0 else None,
+            reference=bool(req.reference),
+            controller_version=int(req.controller_version),
+        )
         stamp = now_stamp(self)
         published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
         whole = None
@@ -427,25 +522,21 @@ class StageNode(Node):
             whole = convert.trace_to_msg(trace, stamp=stamp)
             self._trace_pub.publish(whole)
             published[self._trace_pub.topic_name] = 1
-        convert.set_published(resp, published)
         if whole is None or signals != TRACE_SIGNALS:  # the request may ask for fewer signals than the topic carries
             whole = convert.trace_to_msg(trace, stamp=stamp, signals=signals)
-        resp.trace = whole
-        resp.wall_time_s = wall
-        resp.real_time_factor = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
-        self.last_real_time_factor = resp.real_time_factor
-        resp.success = trace.ok
-        resp.message = (
+        rtf = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
+        self.last_real_time_factor = rtf
+        outcome = (
             f"{len(trace)} samples"
             if trace.ok
             else f"aborted: {trace.message}; the stage is in its safe state until /stage/reset"
         )
         self._log.info(
             f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
-            f"{wall:.3f} s, real-time factor {resp.real_time_factor:.3g}, controller v{trace.controller_version}"
+            f"{wall:.3f} s, real-time factor {rtf:.3g}, controller v{trace.controller_version}"
             + ("" if trace.ok else f", ABORTED: {trace.message}")
         )
-        return resp
+        return _Ran(trace, whole, wall, rtf, published, outcome)
 
     def _excitation(self, req: RunExperiment.Request, u_aux: Any) -> Any:
         """The identification excitation a request asks the stage to make (``excitation_rms_m`` > 0).
