@@ -39,7 +39,7 @@ from typing import Any
 
 import rclpy
 from rclpy.client import Client
-from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
@@ -54,8 +54,8 @@ LOSS_CONFIRM_S = 2 * ALIVE_PERIOD_S
 """How long a pending call's peer must stay silent after its heartbeat timed out before the call gives up, s."""
 
 DRAIN_ROUNDS = 4
-"""Callbacks delivered without waiting before a draining :meth:`Caller.spin_until` looks (a handful are queued at
-most: its subscriptions keep the last message)."""
+"""Callbacks delivered at most, without waiting, before a draining :meth:`Caller.spin_until` looks (a handful are
+queued at most: its subscriptions keep the last message); it stops at the first look that finds none ready."""
 
 RESEND_RENEW = 2
 """A ``resend`` call whose last this many sends got no answer at all (not even ``pending``) makes a new client for
@@ -149,12 +149,27 @@ class Caller:
         deadline = time.monotonic() + timeout_s
         with self._lock:
             for _ in range(DRAIN_ROUNDS if drain else 0):
-                self.executor.spin_once(timeout_sec=0.0)
+                if not self._deliver_ready():
+                    break
             while not done():
                 left = deadline - time.monotonic()
                 if left <= 0.0 or not self.node.context.ok():
                     return done()
                 self.executor.spin_once(timeout_sec=min(left, tick_s))
+        return True
+
+    def _deliver_ready(self) -> bool:
+        """Run one callback of this caller that is ready now, as ``spin_once(0)`` would; returns whether there was
+        one. Why not ``spin_once``: it does not say, and each empty look costs a wait set (about 0.15 ms here), so a
+        drain of four looks took 0.6 ms where one finds the queue empty."""
+        try:
+            handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0.0)
+        except (TimeoutException, ShutdownException):
+            return False
+        handler()
+        exc = handler.exception()
+        if exc is not None:
+            raise exc
         return True
 
     def drain(self) -> None:

@@ -241,3 +241,29 @@ def test_a_late_answer_is_never_asked_of_a_restarted_instance(rig: Rig) -> None:
     with pytest.raises(GraphError, match="/server went away"):
         rig.caller.call(rig.run, RunExperiment.Request(experiment_id=1), 20.0, peer=rig.peer, resend=True)
     assert rig.ran == [1] and rig.caller.resent == 0
+
+
+def test_a_drain_with_nothing_queued_looks_once(rig: Rig) -> None:
+    """A drain stops at the first look that finds nothing ready (each look is a wait set, about 0.15 ms here),
+    instead of looking DRAIN_ROUNDS times; what arrived is still delivered by a draining wait."""
+    from ift_ros.ros.runtime import LATCHED
+    from ift_ros.ros.runtime.calls import DRAIN_ROUNDS
+
+    got: list[str] = []
+    pubs = [rig.server.create_publisher(String, f"~/latched_{k}", LATCHED) for k in range(2)]
+    for k in range(2):
+        rig.caller.subscription(String, f"server/latched_{k}", lambda m: got.append(m.data), LATCHED)
+    for k, pub in enumerate(pubs):
+        pub.publish(String(data=f"latched {k}"))
+    assert rig.caller.spin_until(lambda: len(got) == 2, 10.0, drain=True)
+    looks = 0
+    look = rig.caller.executor.wait_for_ready_callbacks
+
+    def counted(*a: Any, **k: Any) -> Any:
+        nonlocal looks
+        looks += 1
+        return look(*a, **k)
+
+    rig.caller.executor.wait_for_ready_callbacks = counted  # type: ignore[method-assign]
+    rig.caller.drain()
+    assert looks == 1 < DRAIN_ROUNDS and sorted(got) == ["latched 0", "latched 1"]
