@@ -173,29 +173,3 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
         while any(pid_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert not any(pid_alive(p) for p in pids), out
-
-
-def test_a_restart_removes_what_dead_processes_left_in_shared_memory_first(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Before a dead node is started again, the Fast DDS shared-memory files nobody holds are removed (the new
-    instance must not open what the SIGKILLed one left: ift_ros.ros.tools.shm_clean)."""
-    import io
-    import subprocess
-
-    from ift_ros.ros.tools import launcher as launcher_module
-
-    order: list[str] = []
-    monkeypatch.setattr(launcher_module, "clean_zombies", lambda: order.append("clean") or 3)
-    out = io.StringIO()
-    la = Launcher(LaunchOptions(restart=("stage",)), out=out)
-    dead = subprocess.Popen(["true"])
-    dead.wait()
-    la.children["stage"] = dead  # type: ignore[assignment]
-
-    def spawn(name: str, cmd: list[str], env: dict[str, str]) -> object:
-        order.append(f"spawn {name}")
-        return type("P", (), {"pid": 4242})()
-
-    monkeypatch.setattr(la, "_spawn", spawn)
-    assert la.supervise_once() == ""
-    assert order == ["clean", "spawn stage"]
-    assert "removed 3 Fast DDS shared-memory" in out.getvalue() and "restarted (pid 4242)" in out.getvalue()

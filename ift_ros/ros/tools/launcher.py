@@ -40,7 +40,6 @@ from ift_ros import ros_env
 from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualified
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
-from ift_ros.ros.tools.shm_clean import clean_zombies
 from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals
 
 EXIT_BOUND_S = 5.0
@@ -278,17 +277,9 @@ class Launcher:
                 f"nodes {', '.join(qualified(self.namespace, n) for n in self.nodes)}; "
                 + (f"waits for peers {', '.join(self.peers)}" if self.peers else "needs no peer")
             )
-        self._clean_shm("before the start")
         for name, cmd in self.commands().items():
             proc = self._spawn(name, cmd, env)
             self.say(f"started {name} (pid {proc.pid})")
-
-    def _clean_shm(self, when: str) -> None:
-        """Remove the Fast DDS shared-memory files no live process holds (:mod:`.shm_clean`): a node must not open
-        what a SIGKILLed one left."""
-        removed = clean_zombies()
-        if removed:
-            self.say(f"removed {removed} Fast DDS shared-memory port(s)/segment(s) left by dead processes ({when})")
 
     def _spawn(self, name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
         proc = subprocess.Popen(
@@ -321,7 +312,6 @@ class Launcher:
             budget = self.options.max_restarts
             if name in self.options.restart and self.restarts.get(name, 0) < budget:
                 self.restarts[name] = self.restarts.get(name, 0) + 1
-                self._clean_shm(f"{name} died")
                 proc = self._spawn(name, self.commands()[name], self.env())
                 self.say(f"{name} died (exit {code}); restarted (pid {proc.pid})")
             elif name == RECORDER:
