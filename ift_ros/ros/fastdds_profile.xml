@@ -5,7 +5,7 @@
 
   Transport: UDPv4 only (session 8; the builtin shared-memory transport is off). Why: under scripts/stress with a
   busy core, Fast DDS's shared-memory port of a live node lost its segment and mutex files (its lock file still
-  held) twice in 19 runs of tests/ros/test_faults.py, once for a stage just restarted and once for the controller,
+  held) twice in 20 runs of tests/ros/test_faults.py, once for a stage just restarted and once for the controller,
   never restarted; no participant created afterwards could reach that node (a test's client looked for its
   services for 6 minutes), while the older ones went on using it. Fast DDS issues 5737 and 6117 report the same
   files and a port mutex broken after a 2 s timeout under load. Measured with UDPv4 only, scripts/bench_graph.py:
