@@ -3,18 +3,11 @@
   Fast DDS default profile of every ift-ros process (set through FASTRTPS_DEFAULT_PROFILES_FILE by
   ift_ros.ros_env.ensure_fastdds_profile unless that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set).
 
-  Transport: UDPv4 only (session 8; the builtin shared-memory transport is off). Why: under scripts/stress with a
-  busy core, Fast DDS's shared-memory port of a live node lost its segment and mutex files (its lock file still
-  held) twice in 20 runs of tests/ros/test_faults.py, once for a stage just restarted and once for the controller,
-  never restarted; no participant created afterwards could reach that node (a test's client looked for its
-  services for 6 minutes), while the older ones went on using it. Fast DDS issues 5737 and 6117 report the same
-  files and a port mutex broken after a 2 s timeout under load. Measured with UDPv4 only, scripts/bench_graph.py:
-  the triple 6.57 ms, the warm campaign 0.303 s (1.65x), no file in /dev/shm. Before (sessions 5-8): the builtin
-  transports (UDPv4 and shared memory with its 512 KiB segment). Tried in session 5 and left out: a 4 MiB
-  shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB in /dev/shm and
-  in 1 of 27 fault-test runs new participants stopped discovering the nodes not restarted) and UDPv4 alone with 4
-  MiB buffers (2 of 3 clean-clone CI runs had a bag that received nothing from one node for a whole campaign,
-  before the re-sends and the 5 s lease below).
+  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Tried this session and
+  left out: a 4 MiB shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB
+  in /dev/shm and in 1 of 27 fault-test runs new participants stopped discovering the nodes not restarted) and
+  UDPv4 alone with 4 MiB buffers (2 of 3 clean-clone CI runs had a bag that received nothing from one node for a
+  whole campaign). The builtin transports are what every green CI run before this session used.
 
   Reliable writers announce what they hold every 50 ms instead of Fast DDS's default 3 s, so a sample a reader
   missed (a burst of telemetry at the end of an experiment, say) is repaired within tens of milliseconds, not
@@ -32,18 +25,8 @@
   2 s.)
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>ift_ros_udp</transport_id>
-      <type>UDPv4</type>
-    </transport_descriptor>
-  </transport_descriptors>
   <participant profile_name="ift_ros_default_participant" is_default_profile="true">
     <rtps>
-      <userTransports>
-        <transport_id>ift_ros_udp</transport_id>
-      </userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
       <builtin>
         <discovery_config>
           <leaseDuration>
