@@ -25,8 +25,22 @@ D = "double"
 SD = "sequence<double>"
 TIME = "builtin_interfaces/Time"
 
+# The fields of one experiment, in order: RunExperiment's request (then call_id), ExperimentRequest's (then u_aux_from).
+EXPERIMENT_FIELDS: dict[str, str] = {
+    "experiment_id": "uint64",
+    "kind": "string",
+    "u_aux_m": SD,
+    "duration_s": D,
+    "reference": "boolean",
+    "controller_version": "uint64",
+    "signals": "sequence<string>",
+    "excitation_rms_m": D,
+    "excitation_f_max_hz": D,
+}
+
 # Field name -> ROS 2 type, in declaration order, as rosidl reports them (get_fields_and_field_types).
 MSG_FIELDS: dict[str, dict[str, str]] = {
+    "ExperimentRequest": {**EXPERIMENT_FIELDS, "u_aux_from": "int32"},
     "CampaignInfo": {
         "stamp": TIME,
         "campaign_id": "string",
@@ -129,18 +143,6 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "message": "string",
         "bag_path": "string",
     },
-    "ExperimentRequest": {
-        "experiment_id": "uint64",
-        "kind": "string",
-        "u_aux_m": SD,
-        "duration_s": D,
-        "reference": "boolean",
-        "controller_version": "uint64",
-        "signals": "sequence<string>",
-        "excitation_rms_m": D,
-        "excitation_f_max_hz": D,
-        "u_aux_from": "int32",
-    },
     "LoopSample": {"experiment_id": "uint64", "index": "uint64", "e_m": D, "r_m": D},
     "ControlSample": {"experiment_id": "uint64", "index": "uint64", "u_fb_n": D},
 }
@@ -173,18 +175,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         },
     ),
     "RunExperiment": (
-        {
-            "experiment_id": "uint64",
-            "kind": "string",
-            "u_aux_m": SD,
-            "duration_s": D,
-            "reference": "boolean",
-            "controller_version": "uint64",
-            "signals": "sequence<string>",
-            "excitation_rms_m": D,
-            "excitation_f_max_hz": D,
-            "call_id": "string",
-        },
+        {**EXPERIMENT_FIELDS, "call_id": "string"},
         {
             "success": "boolean",
             "message": "string",

@@ -194,17 +194,27 @@ class OrchestratorNode(Node):
         )
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
+        return self._call_stage(self._stage, req, self.timeout_s, f"experiment {experiment_id} ({kind})")
+
+    def _call_stage(self, client: Any, request: Any, timeout_s: float, what: str) -> PendingCall:
+        """Send ``request`` to the stage through ``client`` (re-sent while late, waiting for a restarting stage).
+
+        Raises
+        ------
+        ExperimentAbortedError
+            Naming ``what``, when the stage is gone and not back in time, or its service is not discovered.
+        """
         try:
             return self._caller.send(
-                self._stage,
-                req,
-                self.timeout_s,
+                client,
+                request,
+                timeout_s,
                 discovery_timeout_s=min(self.timeout_s, 10.0),
                 peer=self._stage_peer,
                 resend=True,
             )
         except IftRosError as exc:
-            raise ExperimentAbortedError(f"experiment {experiment_id} ({kind}): {exc}") from None
+            raise ExperimentAbortedError(f"{what}: {exc}") from None
 
     def _stage_answer(self, call: PendingCall) -> RunExperiment.Response:
         """The stage's successful answer to ``call`` (:meth:`_send_stage`).
@@ -248,17 +258,7 @@ class OrchestratorNode(Node):
             for k, kind in enumerate(("ift_I", "ift_II", "ift_III"))
         ]
         what = f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}"
-        try:
-            call = self._caller.send(
-                self._stage_batch,
-                RunExperiments.Request(experiments=batch),
-                3 * self.timeout_s,
-                discovery_timeout_s=min(self.timeout_s, 10.0),
-                peer=self._stage_peer,
-                resend=True,
-            )
-        except IftRosError as exc:
-            raise ExperimentAbortedError(f"{what}: {exc}") from None
+        call = self._call_stage(self._stage_batch, RunExperiments.Request(experiments=batch), 3 * self.timeout_s, what)
         try:
             yield call
             resp = self._caller.result(call)
