@@ -35,9 +35,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     """
     from ift_ros.ros.tools.client import set_discovery
 
-    set_discovery(a.discovery)
-    if a.static_peers:
-        os.environ["ROS_STATIC_PEERS"] = a.static_peers
+    set_discovery(a.discovery, a.static_peers)
     from ift_ros.ros import convert
     from ift_ros.ros.errors import GraphError
     from ift_ros.ros.tools.client import GraphClient, tune_request

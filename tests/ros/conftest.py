@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from ift_ros.ros_env import ensure_ament_prefix_path
+from ift_ros.ros_env import ensure_ament_prefix_path, ensure_fastdds_profile
 
 # 100..199: away from the default domain 0 that interactive sessions use; one per test process.
 TEST_DOMAIN_ID = int(os.environ.get("IFT_ROS_TEST_DOMAIN_ID", str(100 + os.getpid() % 100)))
@@ -25,6 +25,7 @@ os.environ["ROS_DOMAIN_ID"] = str(TEST_DOMAIN_ID)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 ensure_ament_prefix_path()
+ensure_fastdds_profile()  # LOCALHOST through the loopback profile, as every ift-ros process has it
 
 
 @pytest.fixture(scope="session")

@@ -4,6 +4,8 @@ confined to the bags directory unless given explicitly (through /recorder/start)
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,14 +18,17 @@ from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
 from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
 from ift_ros.ros.tools.client import set_discovery  # noqa: E402
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser  # noqa: E402
-from tests.ros.graphs import InProcessGraph, launched  # noqa: E402
+from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE, FASTDDS_PROFILE  # noqa: E402
+from tests.ros.graphs import InProcessGraph, graph_env, launched  # noqa: E402
 
 
 def test_discovery_is_localhost_only_by_default(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")
     monkeypatch.setenv("ROS_LOCALHOST_ONLY", "0")
     env = Launcher(LaunchOptions(domain_id=42)).env()
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == "42"
+    assert env["ROS_DOMAIN_ID"] == "42"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"  # LOCALHOST, through the loopback profile
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_LOOPBACK_PROFILE)
     assert "ROS_STATIC_PEERS" not in env and "ROS_LOCALHOST_ONLY" not in env
     assert parser().parse_args([]).discovery == "LOCALHOST"
 
@@ -42,20 +47,89 @@ def test_opening_discovery_is_explicit(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_clients_limit_discovery_too(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        monkeypatch.delenv(var, raising=False)
     set_discovery(None)
-    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_STATIC_PEERS" not in os.environ
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT" and "ROS_STATIC_PEERS" not in os.environ
+    assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_LOOPBACK_PROFILE)
+    set_discovery("LOCALHOST", "192.0.2.7")  # plus named hosts: rmw's LOCALHOST, which reaches them
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and os.environ["ROS_STATIC_PEERS"] == "192.0.2.7"
+    assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_PROFILE)
+    set_discovery(None)
     with pytest.raises(ValueError):
         set_discovery("EVERYWHERE")
+
+
+def shm_files(pid: int) -> list[str]:
+    """The Fast DDS shared-memory files process ``pid`` holds open."""
+    found = []
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:  # closed meanwhile
+            continue
+        if target.startswith("/dev/shm/fastrtps"):
+            found.append(target)
+    return found
+
+
+def udp_addresses(pid: int) -> list[str]:
+    """The local IPv4 addresses of the UDP sockets process ``pid`` holds (from ``/proc/<pid>/net/udp``)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    found = []
+    for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if fields[9] in inodes:
+            address = bytes.fromhex(fields[1].split(":")[0])[::-1]  # little-endian hex
+            found.append(".".join(str(b) for b in address))
+    return found
 
 
 def test_every_node_process_runs_localhost_only_on_its_domain(domain_id: int) -> None:
     with launched(domain_id, "--no-record") as g:
         for name, pid in g.node_pids.items():
             env = dict(kv.split("=", 1) for kv in Path(f"/proc/{pid}/environ").read_text().split("\0") if "=" in kv)
-            assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", name
+            assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT", name
+            assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_LOOPBACK_PROFILE), name
             assert env["ROS_DOMAIN_ID"] == str(domain_id), name
             assert "ROS_STATIC_PEERS" not in env, name
-            assert env["FASTRTPS_DEFAULT_PROFILES_FILE"].endswith("ift_ros/ros/fastdds_profile.xml"), name
+            assert shm_files(pid) == [], name  # no shared-memory transport (rmw's own LOCALHOST would have one)
+            bound = udp_addresses(pid)
+            assert bound and all(a == "127.0.0.1" for a in bound), (name, bound)  # loopback only
+
+
+STOCK_CLIENT = """
+import sys, rclpy
+from rcl_interfaces.srv import GetParameters
+rclpy.init()
+node = rclpy.create_node("stock_client")
+client = node.create_client(GetParameters, "/controller/get_parameters")
+if not client.wait_for_service(timeout_sec=30.0):
+    sys.exit("no /controller/get_parameters")
+future = client.call_async(GetParameters.Request(names=["kp"]))
+rclpy.spin_until_future_complete(node, future, timeout_sec=30.0)
+print("kp", future.result().values[0].double_value)
+"""
+
+
+def test_a_stock_localhost_participant_reaches_the_graph(domain_id: int) -> None:
+    """The stock ros2 CLI under LOCALHOST has rmw_fastrtps's own transports (shared memory among them, and no
+    project profile): it must still find the nodes, which have UDPv4 on 127.0.0.1 only."""
+    env = {k: v for k, v in graph_env(domain_id).items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE",)}
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    with launched(domain_id, "--no-record"):
+        out = subprocess.run(
+            [sys.executable, "-c", STOCK_CLIENT], env=env, capture_output=True, text=True, timeout=90, check=False
+        )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert float(out.stdout.split()[-1]) > 0.0
 
 
 @pytest.fixture

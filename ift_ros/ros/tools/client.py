@@ -27,6 +27,7 @@ from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
+from ift_ros.ros_env import ensure_fastdds_profile
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -38,8 +39,12 @@ s (the action server keeps results; DDS here lost service answers between live n
 :mod:`ift_ros.ros.runtime.serve`)."""
 
 
-def set_discovery(discovery: str | None) -> None:
+def set_discovery(discovery: str | None, static_peers: str = "") -> None:
     """Limit DDS discovery for this process (before ``rclpy.init``): ``LOCALHOST`` by default.
+
+    ``LOCALHOST`` drops ``ROS_STATIC_PEERS`` from the environment unless ``static_peers`` (``;``-separated hosts) names
+    some on purpose. Without them it is carried out by the project's loopback profile (see
+    :func:`ift_ros.ros_env.ensure_fastdds_profile`): the range variable reads ``SYSTEM_DEFAULT`` afterwards.
 
     Raises
     ------
@@ -53,6 +58,9 @@ def set_discovery(discovery: str | None) -> None:
     os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; it would override the range
     if value == "LOCALHOST":
         os.environ.pop("ROS_STATIC_PEERS", None)
+    if static_peers:
+        os.environ["ROS_STATIC_PEERS"] = static_peers
+    ensure_fastdds_profile()
 
 
 def tune_request(**fields: Any) -> Tune.Request:

@@ -216,6 +216,7 @@ class Launcher:
             env.pop("ROS_STATIC_PEERS", None)  # a stray shell setting must not open the graph
         if o.static_peers:
             env["ROS_STATIC_PEERS"] = o.static_peers
+        ros_env.ensure_fastdds_profile(env)  # again: the peers decide between the loopback and the builtin profile
         return env
 
     def commands(self) -> dict[str, list[str]]:
@@ -336,9 +337,7 @@ class Launcher:
             from rclpy.context import Context
             from rclpy.signals import SignalHandlerOptions
 
-            set_discovery(self.options.discovery)
-            if self.options.static_peers:
-                os.environ["ROS_STATIC_PEERS"] = self.options.static_peers
+            set_discovery(self.options.discovery, self.options.static_peers)
             ctx = Context()
             rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
             self._probe_node = rclpy.create_node(

@@ -1,0 +1,74 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS default profile of an ift-ros process asked for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the default of
+  the launcher, the clients, the tests and the benchmarks). ift_ros.ros_env.ensure_fastdds_profile then runs the
+  process with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT and this file, which keeps it on this host by itself:
+  UDPv4 on 127.0.0.1 only, discovery by unicast to 127.0.0.1 (no multicast), no shared memory. Its discovery and
+  writer settings are those of fastdds_profile.xml (a test checks that they agree); see that file for why.
+
+  Why not rmw_fastrtps's own LOCALHOST: rmw_fastrtps 8.4 (Jazzy) then replaces the profile's transports with its
+  own, UDPv4 on 127.0.0.1 and a shared-memory transport with Fast DDS's defaults, whatever the profile says
+  (measured: a node with a UDPv4-only profile held fastrtps_port* files in /proc/<pid>/fd under LOCALHOST, none
+  under SYSTEM_DEFAULT). And that shared-memory transport failed here: under scripts/stress with a busy core, the
+  port of a live node lost its segment and mutex files (its lock file still held) in 2 of 46 runs of
+  tests/ros/test_faults.py, once for a stage just restarted, once for the controller, never restarted; no
+  participant created afterwards could reach that node, while the older ones went on using it (Fast DDS issues
+  5737 and 6117 report the same files, and a port mutex broken after a 2 s timeout under load).
+
+  A participant with rmw_fastrtps's own LOCALHOST (the stock ros2 CLI with scripts/env.sh, say) still finds these
+  ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 32:
+  a participant announces itself to the first 32 participant ports of its domain on 127.0.0.1 (Fast DDS's default
+  4 would leave the fifth and later participants of a graph unable to find each other).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>ift_ros_loopback_udp</transport_id>
+      <type>UDPv4</type>
+      <interfaceWhiteList>
+        <address>127.0.0.1</address>
+      </interfaceWhiteList>
+      <maxInitialPeersRange>32</maxInitialPeersRange>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="ift_ros_loopback_participant" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>ift_ros_loopback_udp</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <metatrafficUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </metatrafficUnicastLocatorList>
+        <initialPeersList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </initialPeersList>
+        <discovery_config>
+          <leaseDuration>
+            <sec>5</sec>
+          </leaseDuration>
+          <leaseAnnouncement>
+            <sec>1</sec>
+          </leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+  <publisher profile_name="ift_ros_default_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>50000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </publisher>
+</profiles>
