@@ -15,6 +15,12 @@
   participant created afterwards could reach that node, while the older ones went on using it (Fast DDS issues
   5737 and 6117 report the same files, and a port mutex broken after a 2 s timeout under load).
 
+  Socket buffers of 4 MiB (the kernel caps them at net.core.rmem_max / wmem_max, 4 MiB on the machine measured):
+  an answer of the stage (100-400 kB, 64 kB datagrams) overflowed the default 208 KiB receive buffer, and Fast
+  DDS's repairs made it slow. scripts/bench_graph.py on this profile: the IFT triple 6.5-7.8 ms with the buffers,
+  18.5-20.4 ms without (6.3-8.0 ms over shared memory before); the triple with whole traces 8.5-13.6 ms (31-41 ms
+  over shared memory, whose 512 KiB segment the 1.26 MB answer overflows).
+
   A participant with rmw_fastrtps's own LOCALHOST (the stock ros2 CLI with scripts/env.sh, say) still finds these
   ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 32:
   a participant announces itself to the first 32 participant ports of its domain on 127.0.0.1 (Fast DDS's default
@@ -29,6 +35,8 @@
         <address>127.0.0.1</address>
       </interfaceWhiteList>
       <maxInitialPeersRange>32</maxInitialPeersRange>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="ift_ros_loopback_participant" is_default_profile="true">
