@@ -74,12 +74,12 @@ def ensure_fastdds_profile(env: MutableMapping[str, str] | None = None) -> str:
         if env.get(var) and env[var] not in ours:
             return env[var]
     requested = env.get(RANGE_VAR, "").upper()
-    if requested == LOOPBACK_RANGE and env.get(PROFILE_VARS[0]) == ours[1]:
+    if requested == LOOPBACK_RANGE and env.get(PROFILE_VARS[0]) == str(FASTDDS_LOOPBACK_PROFILE):
         requested = "LOCALHOST"  # translated by an earlier call
     loopback = requested == "LOCALHOST" and not env.get("ROS_STATIC_PEERS")
     if requested == "LOCALHOST":
         env[RANGE_VAR] = LOOPBACK_RANGE if loopback else "LOCALHOST"
-    env[PROFILE_VARS[0]] = ours[loopback]
+    env[PROFILE_VARS[0]] = str(FASTDDS_LOOPBACK_PROFILE if loopback else FASTDDS_PROFILE)
     return env[PROFILE_VARS[0]]
 
 

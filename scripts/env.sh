@@ -8,6 +8,9 @@
 # - PATH gets .venv/bin in front (ift-ros, and the venv's python with rclpy);
 # - ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST, as ift-ros's own processes use;
 # - FASTRTPS_DEFAULT_PROFILES_FILE names the project's Fast DDS profile, unless a profile file is set already.
+#   The stock tools then run rmw_fastrtps's own LOCALHOST (shared memory among its transports); the ift-ros
+#   processes started from this shell switch to the loopback profile (UDPv4 on 127.0.0.1, no shared memory, see
+#   ift_ros/ros_env.py), and the two reach each other over UDPv4.
 # Sourcing it twice changes nothing more. A value set before sourcing is kept (the discovery range, the profile).
 _ift_ros_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")/.." && pwd)"
 if [ ! -x "$_ift_ros_root/.venv/bin/python" ]; then

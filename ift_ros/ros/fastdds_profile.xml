@@ -1,9 +1,11 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS default profile of every ift-ros process (set through FASTRTPS_DEFAULT_PROFILES_FILE by
-  ift_ros.ros_env.ensure_fastdds_profile unless that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set).
+  Fast DDS default profile of every ift-ros process opened to other hosts (ROS_STATIC_PEERS, or a discovery range
+  other than LOCALHOST), set through FASTRTPS_DEFAULT_PROFILES_FILE by ift_ros.ros_env.ensure_fastdds_profile unless
+  that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set. A process on plain LOCALHOST gets
+  fastdds_loopback_profile.xml instead: these settings over UDPv4 on 127.0.0.1, without shared memory (see there).
 
-  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Tried this session and
+  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Tried in session 5 and
   left out: a 4 MiB shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB
   in /dev/shm and in 1 of 27 fault-test runs new participants stopped discovering the nodes not restarted) and
   UDPv4 alone with 4 MiB buffers (2 of 3 clean-clone CI runs had a bag that received nothing from one node for a
