@@ -75,7 +75,8 @@ def test_the_loopback_profile_keeps_to_127_0_0_1_over_udp_only() -> None:
     ]
     assert descriptor.findtext("f:type", namespaces=NS) == "UDPv4"  # no shared memory
     assert [a.text for a in descriptor.findall("f:interfaceWhiteList/f:address", NS)] == ["127.0.0.1"]
-    assert int(descriptor.findtext("f:maxInitialPeersRange", namespaces=NS) or 0) >= 16  # a graph has 6+ participants
+    # every participant port of the domain (the RTPS port formula allows 120): many graphs on one domain find each other
+    assert descriptor.findtext("f:maxInitialPeersRange", namespaces=NS) == "120"
     builtin = rtps.find("f:builtin", NS)
     assert builtin is not None
     for where in ("metatrafficUnicastLocatorList", "initialPeersList"):

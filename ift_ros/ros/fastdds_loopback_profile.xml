@@ -22,9 +22,11 @@
   over shared memory, whose 512 KiB segment the 1.26 MB answer overflows).
 
   A participant with rmw_fastrtps's own LOCALHOST (the stock ros2 CLI with scripts/env.sh, say) still finds these
-  ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 32:
-  a participant announces itself to the first 32 participant ports of its domain on 127.0.0.1 (Fast DDS's default
-  4 would leave the fifth and later participants of a graph unable to find each other).
+  ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 120:
+  a participant announces itself to every participant port of its domain on 127.0.0.1 (120 is the limit of the
+  RTPS port formula per domain). Measured with fewer: at 32, a 37th participant found 32 of 36 others, at 120 all
+  36; Fast DDS's default, 4, would leave a graph's fifth and later participants unable to find each other. The idle
+  CPU of a graph's four node processes was 3.9-4.6 % of a core at 32 and at 120.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -34,7 +36,7 @@
       <interfaceWhiteList>
         <address>127.0.0.1</address>
       </interfaceWhiteList>
-      <maxInitialPeersRange>32</maxInitialPeersRange>
+      <maxInitialPeersRange>120</maxInitialPeersRange>
       <sendBufferSize>4194304</sendBufferSize>
       <receiveBufferSize>4194304</receiveBufferSize>
     </transport_descriptor>
