@@ -18,9 +18,11 @@
 
   Socket buffers of 4 MiB (the kernel caps them at net.core.rmem_max / wmem_max, 4 MiB on the machine measured):
   an answer of the stage (100-400 kB, 64 kB datagrams) is more than the default 208 KiB receive buffer holds, and
-  was slow with it (what a full buffer drops waits for Fast DDS's repair: the cause as read, not traced). scripts/bench_graph.py on this profile: the IFT triple 6.5-7.8 ms with the buffers,
-  18.5-20.4 ms without (6.3-8.0 ms over shared memory before); the triple with whole traces 8.5-13.6 ms (31-41 ms
-  over shared memory, whose 512 KiB segment the 1.26 MB answer overflows).
+  was slow with it (what a full buffer drops waits for Fast DDS's repair: the cause as read, not traced).
+  scripts/bench_graph.py on this profile: the IFT triple 6.5-7.8 ms with the buffers, 18.5-20.4 ms without (6.3-8.0
+  ms over shared memory before); the triple with whole traces 8.2-13.6 ms (31-41 ms over shared memory, whose 512
+  KiB segment the 1.26 MB answer overflows). With the kernel's caps at 208 KiB (two runs): the triple 7.5-7.9 ms,
+  the whole-trace triple 28.5-35.3 ms.
 
   A participant with rmw_fastrtps's own LOCALHOST (the stock ros2 CLI with scripts/env.sh, say) still finds these
   ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 120:
