@@ -11,7 +11,7 @@
   (measured: a node with a UDPv4-only profile held fastrtps_port* files in /proc/<pid>/fd under LOCALHOST, none
   under SYSTEM_DEFAULT). This profile was made to take shared memory out, which session 8 blamed for nodes that new
   participants could not reach (2 of 46 stress runs of tests/ros/test_faults.py). That was refuted: the same hang
-  came back over UDPv4 (1 of 40 runs), and a live one showed a deadlock inside Fast DDS 2.14.5 (eProsima/Fast-DDS
+  came back over UDPv4 (1 of 60 runs), and a live one showed a deadlock inside Fast DDS 2.14.5 (eProsima/Fast-DDS
   issue 6502, docs/fastdds_deadlock.md), which this profile does not prevent. It is kept for what was measured
   with it: large answers several times faster (below), no segments left in /dev/shm by SIGKILLed processes, and
   every socket bound to 127.0.0.1.
