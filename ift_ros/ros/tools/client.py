@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, MutableMapping
 from types import TracebackType
 from typing import Any
 
@@ -39,8 +39,9 @@ s (the action server keeps results; DDS here lost service answers between live n
 :mod:`ift_ros.ros.runtime.serve`)."""
 
 
-def set_discovery(discovery: str | None, static_peers: str = "") -> None:
-    """Limit DDS discovery for this process (before ``rclpy.init``): ``LOCALHOST`` by default.
+def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMapping[str, str] | None = None) -> None:
+    """Limit DDS discovery for this process (before ``rclpy.init``), or for a child's environment ``env``:
+    ``LOCALHOST`` by default.
 
     ``LOCALHOST`` drops ``ROS_STATIC_PEERS`` from the environment unless ``static_peers`` (``;``-separated hosts) names
     some on purpose. Without them it is carried out by the project's loopback profile (see
@@ -51,16 +52,17 @@ def set_discovery(discovery: str | None, static_peers: str = "") -> None:
     ValueError
         For a range other than :data:`DISCOVERY_RANGES`.
     """
+    env = os.environ if env is None else env
     value = (discovery or "LOCALHOST").upper()
     if value not in DISCOVERY_RANGES:
         raise ValueError(f"discovery {discovery!r}: must be one of {DISCOVERY_RANGES}")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = value
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; it would override the range
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = value
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; it would override the range
     if value == "LOCALHOST":
-        os.environ.pop("ROS_STATIC_PEERS", None)
+        env.pop("ROS_STATIC_PEERS", None)  # a stray shell setting must not open the graph
     if static_peers:
-        os.environ["ROS_STATIC_PEERS"] = static_peers
-    ensure_fastdds_profile()
+        env["ROS_STATIC_PEERS"] = static_peers
+    ensure_fastdds_profile(env)  # after the peers: they decide between the loopback and the builtin profile
 
 
 def tune_request(**fields: Any) -> Tune.Request:

@@ -205,18 +205,12 @@ class Launcher:
         env = ros_env.child_env(
             {
                 "ROS_DOMAIN_ID": str(o.domain_id),
-                "ROS_AUTOMATIC_DISCOVERY_RANGE": o.discovery.upper(),
                 "PYTHONUNBUFFERED": "1",
                 "RCUTILS_COLORIZED_OUTPUT": "0",
                 "IFT_ROS_PARENT_PID": str(os.getpid()),
             }
         )
-        env.pop("ROS_LOCALHOST_ONLY", None)
-        if o.discovery.upper() == "LOCALHOST":
-            env.pop("ROS_STATIC_PEERS", None)  # a stray shell setting must not open the graph
-        if o.static_peers:
-            env["ROS_STATIC_PEERS"] = o.static_peers
-        ros_env.ensure_fastdds_profile(env)  # again: the peers decide between the loopback and the builtin profile
+        set_discovery(o.discovery, o.static_peers, env)  # as this launcher's own process has it
         return env
 
     def commands(self) -> dict[str, list[str]]:
