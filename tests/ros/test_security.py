@@ -60,29 +60,25 @@ def test_clients_limit_discovery_too(monkeypatch: pytest.MonkeyPatch) -> None:
         set_discovery("EVERYWHERE")
 
 
-def shm_files(pid: int) -> list[str]:
-    """The Fast DDS shared-memory files process ``pid`` holds open."""
-    found = []
+def open_files(pid: int) -> list[str]:
+    """What process ``pid``'s file descriptors point at (``/proc/<pid>/fd``; one closed meanwhile is skipped)."""
+    targets = []
     for fd in Path(f"/proc/{pid}/fd").iterdir():
         try:
-            target = os.readlink(fd)
-        except OSError:  # closed meanwhile
+            targets.append(os.readlink(fd))
+        except OSError:
             continue
-        if target.startswith("/dev/shm/fastrtps"):
-            found.append(target)
-    return found
+    return targets
+
+
+def shm_files(pid: int) -> list[str]:
+    """The Fast DDS shared-memory files process ``pid`` holds open."""
+    return [t for t in open_files(pid) if t.startswith("/dev/shm/fastrtps")]
 
 
 def udp_addresses(pid: int) -> list[str]:
     """The local IPv4 addresses of the UDP sockets process ``pid`` holds (from ``/proc/<pid>/net/udp``)."""
-    inodes = set()
-    for fd in Path(f"/proc/{pid}/fd").iterdir():
-        try:
-            target = os.readlink(fd)
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[8:-1])
+    inodes = {t[8:-1] for t in open_files(pid) if t.startswith("socket:[")}
     found = []
     for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
         fields = line.split()
