@@ -38,19 +38,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
     set_discovery(a.discovery, a.static_peers)
     from ift_ros.ros import convert
     from ift_ros.ros.errors import GraphError
+    from ift_ros.ros.settings import request_values
     from ift_ros.ros.tools.client import GraphClient, tune_request
 
-    req = tune_request(
-        mode=a.mode,
-        iterations=a.iterations,
-        sb_db=a.sb_db,
-        epsilon_db=a.epsilon_db,
-        alpha_m2=a.alpha_m2,
-        gamma0=a.gamma0,
-        constrained=a.constrained,
-        initial_parameters=[float(x) for x in a.initial] if a.initial else None,
-        feedback_parameters=list(a.feedback_parameters) if a.feedback_parameters else None,
-    )
+    req = tune_request(**request_values(a), initial_parameters=[float(x) for x in a.initial] if a.initial else None)
     bar = None if a.no_progress else ProgressBar()
 
     def on_progress(m: Any) -> None:
@@ -95,11 +86,12 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
 def _save_params(client: Any, path: Path) -> None:
     """Write the controller in force as ``ros2 param dump /controller`` would (``launch.py --params-file`` loads it
-    back); ``campaign.id`` is left out (the tuner sets it at run time)."""
+    back); ``campaign.*`` is left out (the tuner sets it at run time)."""
     from ift_ros.ros import params
     from ift_ros.ros.tools.params_file import dump_params
 
-    values = {k: v for k, v in client.parameters("controller").items() if k != params.CAMPAIGN_ID}
+    owned = (params.CAMPAIGN_ID, *params.CAMPAIGN_BOUND_NAMES)
+    values = {k: v for k, v in client.parameters("controller").items() if k not in owned}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(dump_params("controller", values))
     print(f"ift-ros tune: the controller in force saved to {path} (launch.py --params-file {path})", file=sys.stderr)
@@ -153,25 +145,16 @@ def _write_json(where: str, result: dict[str, Any]) -> None:
 
 
 def _tune_parser(sub: Any) -> None:
-    p = sub.add_parser("tune", help="run a tuning campaign on a running graph (/tuner/campaign; Ctrl-C cancels)")
-    p.add_argument(
-        "--mode", choices=("feedback", "feedforward", "ripple", "feedforward+feedback"), help="default feedback"
+    from ift_ros.ros.settings import add_request_flags  # no rclpy: help stays instant
+
+    p = sub.add_parser(
+        "tune",
+        help="run a tuning campaign on a running graph (/tuner/campaign; Ctrl-C cancels)",
+        description="Every setting left out is the tuner's (its tuning.* parameter: the scenario's unless a "
+        "--params-file changed it); the result says each setting's value and where it came from.",
     )
-    p.add_argument("--iterations", type=int, help="default 10")
-    p.add_argument("--sb-db", type=float, help="sensitivity bound S_b, dB (default 9.5)")
-    p.add_argument("--epsilon-db", type=float, help="accepted violation epsilon, dB (default 0.5)")
-    p.add_argument("--alpha-m2", type=float, help="penalty weight alpha, m^2 (default 1e-17)")
-    p.add_argument("--gamma0", type=float, help="initial step size (default 1)")
-    c = p.add_mutually_exclusive_group()
-    c.add_argument("--constrained", dest="constrained", action="store_true", default=None, help="(default)")
-    c.add_argument("--unconstrained", dest="constrained", action="store_false", help="plain IFT, no FRF check")
+    add_request_flags(p)
     p.add_argument("--initial", nargs="+", metavar="P", help="initial parameters (default: the controller's)")
-    p.add_argument(
-        "--feedback-parameters",
-        nargs="+",
-        metavar="NAME",
-        help="feedback rho by name, e.g. kp fd_hz fi_hz notch1.fz_hz notch1.fp_hz (default: the scenario's)",
-    )
     p.add_argument(
         "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), help="ROS_DOMAIN_ID"
     )

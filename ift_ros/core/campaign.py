@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
+from ift_ros.core.declare import check_declared, group, setting
 from ift_ros.core.executor import ExperimentExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.frf import FrequencyResponse
@@ -70,26 +71,29 @@ class CampaignSettings:
         ``"feedforward+feedback"`` only: feedforward iterations before and after the feedback part, 0..200.
     """
 
-    mode: str = "feedback"
-    iterations: int = 10
-    feedback: FeedbackSettings = field(default_factory=FeedbackSettings)
-    feedforward: FeedforwardSettings = field(default_factory=FeedforwardSettings)
-    ripple: RippleSettings = field(default_factory=RippleSettings)
-    first_experiment_id: int = 1
-    feedforward_before: int = 3
-    feedforward_after: int = 2
+    mode: str = setting("feedback", request=True, choices=CAMPAIGN_MODES, description="what the campaign tunes")
+    iterations: int = setting(
+        10,
+        request=True,
+        lo=1,
+        hi=MAX_ITERATIONS,
+        description="tuning iterations (of the feedback part in feedforward+feedback)",
+    )
+    feedback: FeedbackSettings = group(factory=FeedbackSettings, prefix="feedback.")
+    feedforward: FeedforwardSettings = group(factory=FeedforwardSettings, prefix="feedforward.")
+    ripple: RippleSettings = group(factory=RippleSettings, prefix="ripple.")
+    first_experiment_id: int = setting(1, lo=0, description="id of the campaign's first experiment")
+    feedforward_before: int = setting(
+        3, lo=0, hi=MAX_ITERATIONS, description="feedforward+feedback: feedforward iterations before the feedback"
+    )
+    feedforward_after: int = setting(
+        2, lo=0, hi=MAX_ITERATIONS, description="feedforward+feedback: feedforward iterations after the feedback"
+    )
 
     def __post_init__(self) -> None:
-        if self.mode not in CAMPAIGN_MODES:
-            raise InvalidParameterError("mode", self.mode, f"must be one of {CAMPAIGN_MODES}")
-        for name in ("feedforward_before", "feedforward_after"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_ITERATIONS:
-                raise InvalidParameterError(name, v, f"must be an integer in [0, {MAX_ITERATIONS}]")
-        if not isinstance(self.iterations, int) or not 1 <= self.iterations <= MAX_ITERATIONS:
-            raise InvalidParameterError("iterations", self.iterations, f"must be an integer in [1, {MAX_ITERATIONS}]")
-        if self.first_experiment_id < 0:
-            raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
+        check_declared(self)
+        self.feedforward.validated()
+        self.ripple.validated()
 
     @property
     def total_iterations(self) -> int:

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.signal as sig
 
+from ift_ros.core.declare import NYQUIST, check_declared, group, setting
 from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_is_stable, sos_response, tustin, tustin_k
 from ift_ros.core.plants import TS_DEFAULT_S
 from ift_ros.errors import InvalidParameterError
@@ -66,12 +67,15 @@ def _in_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = 
 class LowPass:
     """Second-order low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)`` (eq. 29)."""
 
-    f_hz: float
-    zeta: float
+    f_hz: float = setting(
+        description="second-order low-pass corner frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+    )
+    zeta: float = setting(
+        description="second-order low-pass damping ratio", lo=0.0, hi=10.0, lo_open=True, hi_open=True
+    )
 
-    def validated(self, nyquist_hz: float, prefix: str = "lp") -> LowPass:
-        _in_range(f"{prefix}_f_hz", self.f_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
-        _in_range(f"{prefix}_zeta", self.zeta, 0.0, 10.0)
+    def validated(self, nyquist_hz: float, prefix: str = "lp_") -> LowPass:
+        check_declared(self, prefix=prefix, nyquist_hz=nyquist_hz)
         return self
 
 
@@ -82,16 +86,17 @@ class Notch:
     ``zeta_z > 0`` is required so the filter stays invertible (the feedforward tuners filter by ``1/C``).
     """
 
-    fz_hz: float
-    zeta_z: float
-    fp_hz: float
-    zeta_p: float
+    fz_hz: float = setting(
+        description="notch zero frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+    )
+    zeta_z: float = setting(description="notch zero damping ratio", lo=0.0, hi=10.0, lo_open=True, hi_open=True)
+    fp_hz: float = setting(
+        description="notch pole frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+    )
+    zeta_p: float = setting(description="notch pole damping ratio", lo=0.0, hi=10.0, lo_open=True, hi_open=True)
 
     def validated(self, nyquist_hz: float, prefix: str) -> Notch:
-        _in_range(f"{prefix}.fz_hz", self.fz_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
-        _in_range(f"{prefix}.fp_hz", self.fp_hz, 0.0, nyquist_hz, unit=" Hz (below Nyquist)")
-        _in_range(f"{prefix}.zeta_z", self.zeta_z, 0.0, 10.0)
-        _in_range(f"{prefix}.zeta_p", self.zeta_p, 0.0, 10.0)
+        check_declared(self, prefix=f"{prefix}.", nyquist_hz=nyquist_hz)
         if not math.isfinite(self.fp_hz / self.fz_hz):
             raise InvalidParameterError(
                 f"{prefix}.fz_hz", self.fz_hz, f"too small against fp_hz={self.fp_hz:g}: the notch gain fp/fz overflows"
@@ -119,27 +124,23 @@ class RippleCompensation:
         Offset term (dimensionless). ``gamma1`` : slope term, 1/m.
     """
 
-    kc: float = 1.0
-    w0_rad_per_m: float = 1.0
-    a: tuple[float, ...] = ()
-    b: tuple[float, ...] = ()
-    gamma0: float = 0.0
-    gamma1: float = 0.0
+    kc: float = setting(1.0, description="ripple compensation gain from reference velocity to force", unit="N s/m")
+    w0_rad_per_m: float = setting(
+        1.0, description="ripple spatial fundamental", unit="rad/m", lo=0.0, hi=1e9, lo_open=True, hi_open=True
+    )
+    a: tuple[float, ...] = setting((), description="ripple sine coefficients a_k (as many as b, at most 32)")
+    b: tuple[float, ...] = setting((), description="ripple cosine coefficients b_k (as many as a)")
+    gamma0: float = setting(0.0, description="ripple offset coefficient gamma0")
+    gamma1: float = setting(0.0, description="ripple slope coefficient gamma1", unit="1/m")
 
     def validated(self) -> RippleCompensation:
-        _finite("ripple_kc", self.kc)
-        _in_range("ripple_w0_rad_per_m", self.w0_rad_per_m, 0.0, 1e9, unit=" rad/m")
+        check_declared(self, prefix="ripple_")
         if len(self.a) != len(self.b):
             raise InvalidParameterError(
                 "ripple_b", list(self.b), f"must have the same length as ripple_a ({len(self.a)})"
             )
         if len(self.a) > 32:
             raise InvalidParameterError("ripple_a", list(self.a), "at most 32 harmonics")
-        for i, (ak, bk) in enumerate(zip(self.a, self.b, strict=True)):
-            _finite(f"ripple_a[{i}]", ak)
-            _finite(f"ripple_b[{i}]", bk)
-        _finite("ripple_gamma0", self.gamma0)
-        _finite("ripple_gamma1", self.gamma1)
         return self
 
     @property
@@ -263,14 +264,27 @@ class ControllerParams:
         Naming the first bad parameter and its allowed range.
     """
 
-    kp: float
-    fd_hz: float
-    fi_hz: float
-    lowpass: LowPass
-    notches: tuple[Notch, ...] = ()
-    ff_acc: float = 0.0
-    ff_vel: float = 0.0
-    ripple: RippleCompensation | None = None
+    kp: float = setting(description="PID proportional gain", unit="N/m", lo=0.0, hi=1e12, lo_open=True, hi_open=True)
+    fd_hz: float = setting(
+        description="PID derivative (lead) corner frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+    )
+    fi_hz: float = setting(
+        description="PID integrator corner frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+    )
+    lowpass: LowPass = group(prefix="lp_")
+    notches: tuple[Notch, ...] = group((), prefix="notch_", many=True, element="notch")
+    ff_acc: float = setting(
+        0.0,
+        description="feedforward gain on the reference acceleration (a mass)",
+        unit="N s^2/m",
+        lo=-1e9,
+        hi=1e9,
+        hi_open=True,
+    )
+    ff_vel: float = setting(
+        0.0, description="feedforward gain on the reference velocity", unit="N s/m", lo=-1e9, hi=1e9, hi_open=True
+    )
+    ripple: RippleCompensation | None = group(None, prefix="ripple_", optional=True, key="ripple_compensation")
     ts_s: float = TS_DEFAULT_S
     notch_gain: str = "literal"
     extra: dict[str, float] = field(default_factory=dict, compare=False)
@@ -280,9 +294,7 @@ class ControllerParams:
             raise InvalidParameterError("notch_gain", self.notch_gain, f"must be one of {NOTCH_GAINS}")
         _in_range("ts_s", self.ts_s, 0.0, 1.0, unit=" s")
         nyq = 0.5 / self.ts_s
-        _in_range("kp", self.kp, 0.0, 1e12, unit=" N/m")
-        _in_range("fd_hz", self.fd_hz, 0.0, nyq, unit=" Hz (below Nyquist)")
-        _in_range("fi_hz", self.fi_hz, 0.0, nyq, unit=" Hz (below Nyquist)")
+        check_declared(self, nyquist_hz=nyq)
         if not isinstance(self.lowpass, LowPass):
             raise InvalidParameterError("lowpass", self.lowpass, "a LowPass is required (the PID needs a roll-off)")
         self.lowpass.validated(nyq)
@@ -290,8 +302,6 @@ class ControllerParams:
             raise InvalidParameterError("notches", len(self.notches), "at most 16 notches")
         for i, n in enumerate(self.notches):
             n.validated(nyq, f"notch{i + 1}")
-        _in_range("ff_acc", self.ff_acc, -1e9, 1e9, lo_open=False)
-        _in_range("ff_vel", self.ff_vel, -1e9, 1e9, lo_open=False)
         if self.ripple is not None:
             self.ripple.validated()
         self._check_realisation()

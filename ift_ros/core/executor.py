@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.declare import NYQUIST, check_declared, setting
 from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, identification_excitation
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.testbed import SimulatedTestbed
@@ -24,10 +25,21 @@ from ift_ros.errors import ExperimentAbortedError
 class FrfSettings:
     """How the FRF experiment is run: duration (s), excitation RMS (m), band edge and resolution (Hz)."""
 
-    duration_s: float = 20.0
-    amplitude_m: float = 1e-6
-    f_max_hz: float = 4500.0
-    resolution_hz: float = 2.0
+    duration_s: float = setting(
+        20.0, unit="s", lo=0.0, hi=3600.0, lo_open=True, description="length of the FRF excitation experiment"
+    )
+    amplitude_m: float = setting(
+        1e-6, unit="m", lo=0.0, hi=1e-2, lo_open=True, description="RMS of the excitation added to the reference"
+    )
+    f_max_hz: float = setting(
+        4500.0, unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True, description="upper edge of the FRF band"
+    )
+    resolution_hz: float = setting(
+        2.0, unit="Hz", lo=0.0, hi=1000.0, lo_open=True, description="frequency resolution of the estimate"
+    )
+
+    def __post_init__(self) -> None:
+        check_declared(self)
 
 
 @runtime_checkable

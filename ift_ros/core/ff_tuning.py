@@ -59,6 +59,7 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.lti import BoolArray, FloatArray, sos_inverse
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
@@ -94,40 +95,27 @@ class FeedforwardSettings:
         scenarios (``R`` is well conditioned on a scan-and-return), so 0 by default.
     """
 
-    gamma: float = 1.0
-    window: tuple[str, ...] = ()
-    direction: str = "gauss-newton"
-    smoothing_hz: float = 200.0
-    levenberg: float = 0.0
+    gamma: float = setting(
+        1.0, lo=0.0, hi=1e12, lo_open=True, description="step size (dimensionless with the Gauss-Newton R)"
+    )
+    window: tuple[str, ...] = setting((), description="trajectory phases whose samples enter the cost (empty: all)")
+    direction: str = setting("gauss-newton", choices=DIRECTIONS, description="step direction")
+    smoothing_hz: float = setting(
+        200.0, unit="Hz", lo=0.0, description="zero-phase low-pass of y/C before it is differentiated (0: off)"
+    )
+    levenberg: float = setting(0.0, lo=0.0, description="Levenberg ridge lambda: R + lambda diag(R)")
 
     def validated(self) -> FeedforwardSettings:
-        check_gamma(self.gamma)
         check_window(self.window)
-        if self.direction not in DIRECTIONS:
-            raise InvalidParameterError("direction", self.direction, f"must be one of {DIRECTIONS}")
-        lev = self.levenberg
-        if not (isinstance(lev, (int, float)) and math.isfinite(lev) and lev >= 0.0):
-            raise InvalidParameterError("levenberg", self.levenberg, "must be finite and >= 0")
-        _check_smoothing(self.smoothing_hz)
+        check_declared(self)
         return self
 
 
 # -- shared helpers (also used by ripple_tuning) --------------------------------------------------------
-def check_gamma(gamma: float) -> None:
-    """Raise :class:`InvalidParameterError` unless ``gamma`` is a finite step size in ``(0, 1e12]``."""
-    if not isinstance(gamma, (int, float)) or not math.isfinite(gamma) or not 0.0 < gamma <= 1e12:
-        raise InvalidParameterError("gamma", gamma, "must be finite and in (0, 1e12]")
-
-
 def check_window(window: tuple[str, ...]) -> None:
     """Raise :class:`InvalidParameterError` unless ``window`` is a tuple of non-empty phase names."""
     if not isinstance(window, tuple) or not all(isinstance(w, str) and w for w in window):
         raise InvalidParameterError("window", window, "must be a tuple of trajectory phase names")
-
-
-def _check_smoothing(f_hz: float) -> None:
-    if not isinstance(f_hz, (int, float)) or not math.isfinite(f_hz) or f_hz < 0.0:
-        raise InvalidParameterError("smoothing_hz", f_hz, "must be finite and >= 0 (0 = off)")
 
 
 def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from ift_ros.core.controllers import (
     filter_bank,
     realise,
 )
+from ift_ros.core.declare import BOUND, check_declared, setting
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import BoolArray, ComplexArray, FloatArray
 from ift_ros.core.stability import loop_stability_and_response
@@ -35,22 +37,39 @@ from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerE
 
 @dataclass(frozen=True)
 class SensitivityBound:
-    """``S_b(f)`` in dB: a constant, or piecewise linear in log frequency through ``(f_hz, sb_db)`` points."""
+    """``S_b(f)`` in dB: a constant, or piecewise linear in log frequency through ``(f_hz, sb_db)`` points.
+
+    A curve is kept a curve everywhere it travels (scenario, request, controller gate, bag): :meth:`plain` and
+    :meth:`parse` are its one written form, :meth:`curve_arrays` its form as two arrays in messages and parameters.
+    """
 
     sb_db: float | tuple[tuple[float, float], ...] = 9.5
 
     def __post_init__(self) -> None:
-        if isinstance(self.sb_db, tuple):
-            pts = self.sb_db
-            if len(pts) < 2 or any(len(p) != 2 for p in pts):
-                raise InvalidParameterError("sb_db", pts, "a curve needs >= 2 (f_hz, sb_db) points")
+        if isinstance(self.sb_db, list | tuple):
+            pts = tuple(tuple(p) if isinstance(p, list | tuple) else p for p in self.sb_db)
+            if len(pts) < 2 or any(not isinstance(p, tuple) or len(p) != 2 for p in pts):
+                raise InvalidParameterError("sb_db", self.sb_db, "a curve needs >= 2 (f_hz, sb_db) points")
+            try:
+                pts = tuple((float(f), float(v)) for f, v in pts)
+            except (TypeError, ValueError):
+                raise InvalidParameterError("sb_db", self.sb_db, "curve points must be numbers") from None
             f = [p[0] for p in pts]
             if any(not math.isfinite(x) or x <= 0 for x in f) or any(b <= a for a, b in itertools.pairwise(f)):
                 raise InvalidParameterError("sb_db", pts, "curve frequencies must be > 0 and increasing")
             if any(not math.isfinite(p[1]) or p[1] <= 0 for p in pts):
                 raise InvalidParameterError("sb_db", pts, "curve values must be finite and > 0 dB")
+            object.__setattr__(self, "sb_db", pts)
+        elif isinstance(self.sb_db, bool) or not isinstance(self.sb_db, int | float):
+            raise InvalidParameterError("sb_db", self.sb_db, "must be a number of dB or a list of (f_hz, sb_db) points")
         elif not math.isfinite(self.sb_db) or self.sb_db <= 0.0:
             raise InvalidParameterError("sb_db", self.sb_db, "must be finite and > 0 dB")
+        else:
+            object.__setattr__(self, "sb_db", float(self.sb_db))
+
+    @property
+    def is_curve(self) -> bool:
+        return isinstance(self.sb_db, tuple)
 
     def at(self, f_hz: FloatArray) -> FloatArray:
         """``S_b`` in dB at ``f_hz``, shape like ``f_hz``."""
@@ -60,10 +79,83 @@ class SensitivityBound:
             return np.asarray(np.interp(np.log10(f_hz), f, v))
         return np.full(np.shape(f_hz), float(self.sb_db))
 
+    def plain(self) -> float | list[list[float]]:
+        """Plain data: the constant, or ``[[f_hz, sb_db], ...]``."""
+        return [list(p) for p in self.sb_db] if isinstance(self.sb_db, tuple) else float(self.sb_db)
+
+    @classmethod
+    def parse(cls, value: object, where: str = "sb_db") -> SensitivityBound:
+        """A bound from plain data (:meth:`plain`), naming ``where`` in the error.
+
+        Raises
+        ------
+        InvalidParameterError
+        """
+        try:
+            return cls(value)  # type: ignore[arg-type]
+        except InvalidParameterError as exc:
+            raise InvalidParameterError(where, exc.value, exc.allowed) from None
+
+    def curve_arrays(self) -> tuple[float, list[float], list[float]]:
+        """``(constant, f_hz, sb_db)``: the constant (NaN for a curve) and the curve's points (empty for a
+        constant); the form messages and parameters carry."""
+        if isinstance(self.sb_db, tuple):
+            return math.nan, [p[0] for p in self.sb_db], [p[1] for p in self.sb_db]
+        return float(self.sb_db), [], []
+
+    @classmethod
+    def from_arrays(
+        cls,
+        sb_db: float,
+        f_hz: Sequence[float],
+        curve_db: Sequence[float],
+        names: tuple[str, str, str] = ("sb_db", "sb_curve_f_hz", "sb_curve_db"),
+    ) -> SensitivityBound:
+        """The inverse of :meth:`curve_arrays`: a curve when ``f_hz`` is not empty (then ``sb_db`` must be NaN),
+        else the constant. ``names`` are the three fields' names, for the errors.
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming the field: both a constant and a curve, arrays of different lengths, a bad point.
+        """
+        f, v = list(f_hz), list(curve_db)
+        if len(f) != len(v):
+            raise InvalidParameterError(names[2], v, f"must have one value per frequency of {names[1]} ({len(f)})")
+        if f:
+            if not math.isnan(sb_db):
+                raise InvalidParameterError(
+                    names[0], sb_db, f"give either a constant or a curve ({names[1]}), not both"
+                )
+            return cls.parse(tuple(zip(f, v, strict=True)), names[1])
+        return cls.parse(sb_db, names[0])
+
+    def text(self) -> str:
+        """``"9.5 dB"`` or ``"curve 10 Hz: 6 dB .. 1000 Hz: 9 dB"``."""
+        if isinstance(self.sb_db, tuple):
+            return "curve " + ", ".join(f"{f:g} Hz: {v:g} dB" for f, v in self.sb_db)
+        return f"{self.sb_db:g} dB"
+
+
+def bound_excess_db(
+    inner: SensitivityBound, inner_epsilon_db: float, outer: SensitivityBound, outer_epsilon_db: float
+) -> tuple[float, float]:
+    """How far ``inner + inner_epsilon`` rises above ``outer + outer_epsilon`` at worst: ``(excess_db, f_hz)``.
+
+    Both bounds are piecewise linear in log frequency, so the worst point is one of their breakpoints (a constant
+    has none: any frequency does). ``excess_db <= 0`` means that every controller the inner bound accepts, the outer
+    one accepts too.
+    """
+    pts = [p[0] for b in (inner, outer) if isinstance(b.sb_db, tuple) for p in b.sb_db] or [1.0]
+    f = np.array(sorted(set(pts)), dtype=float)
+    diff = (inner.at(f) + inner_epsilon_db) - (outer.at(f) + outer_epsilon_db)
+    i = int(np.argmax(diff))
+    return float(diff[i]), float(f[i])
+
 
 @dataclass(frozen=True)
 class FeedbackSettings:
-    """Settings of constrained IFT (paper 1's symbols).
+    """Settings of constrained IFT (paper 1's symbols); validates itself against its declarations.
 
     Attributes
     ----------
@@ -95,35 +187,63 @@ class FeedbackSettings:
         true ``|S|`` lands within the FRF's error of ``S_b + epsilon``, on either side.
     """
 
-    bound: SensitivityBound = SensitivityBound()
-    epsilon_db: float = 0.5
-    alpha_m2: float = 1e-17
-    gamma0: float = 1.0
-    constrained: bool = True
-    window: tuple[str, ...] = ("acceleration", "scan")
-    h_rel: float = 0.01
-    max_inner: int = 30
-    f_band_hz: tuple[float, float] = (1.0, 5000.0)
-    parameters: tuple[str, ...] = FEEDBACK_RHO_NAMES
-    frf_margin_db: float = 0.0
+    bound: SensitivityBound = setting(
+        SensitivityBound(),
+        kind=BOUND,
+        key="sb_db",
+        request="sb_db",
+        unit="dB",
+        description="sensitivity bound S_b (eq. 3): a constant, or (f_hz, sb_db) points, linear in log f",
+    )
+    epsilon_db: float = setting(
+        0.5, request=True, unit="dB", lo=0.0, hi=20.0, description="accepted violation epsilon (remark 1)"
+    )
+    alpha_m2: float = setting(
+        1e-17, request=True, unit="m^2", lo=0.0, hi=1.0, lo_open=True, description="penalty weight alpha (eq. 7)"
+    )
+    gamma0: float = setting(
+        1.0, request=True, lo=0.0, hi=1.0, lo_open=True, description="initial step size gamma0 (remark 3)"
+    )
+    constrained: bool = setting(
+        True, request=True, description="constrained IFT (false: plain IFT, the bound not enforced)"
+    )
+    window: tuple[str, ...] = setting(
+        ("acceleration", "scan"), description="trajectory phases that form the cost window of J_e (eq. 1)"
+    )
+    h_rel: float = setting(
+        0.01, lo=0.0, hi=0.5, lo_open=True, description="relative central-difference step of eq. (24)"
+    )
+    max_inner: int = setting(
+        30, lo=0, hi=1000, description="inner constraint iterations (eqs. 23-26) before backtracking"
+    )
+    f_band_hz: tuple[float, float] = setting(
+        (1.0, 5000.0), unit="Hz", lo=0.0, lo_open=True, description="FRF band (low, high) over which g is evaluated"
+    )
+    parameters: tuple[str, ...] = setting(
+        FEEDBACK_RHO_NAMES,
+        request="feedback_parameters",
+        description="feedback rho by name (kp, fd_hz, fi_hz, lp_f_hz, lp_zeta, notch<i>.fz_hz|fp_hz|zeta_z|zeta_p)",
+    )
+    frf_margin_db: float = setting(
+        0.0,
+        request=True,
+        unit="dB",
+        lo=0.0,
+        hi=20.0,
+        description="room left for the FRF's error: a candidate must reach g <= epsilon - margin on the FRF",
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.parameters, str) or not isinstance(self.parameters, tuple | list):
             raise InvalidParameterError("feedback_parameters", self.parameters, "must be a list of names")
         object.__setattr__(self, "parameters", feedback_names(tuple(self.parameters)))
-        checks = (
-            ("epsilon_db", self.epsilon_db, 0.0, 20.0, False),
-            ("frf_margin_db", self.frf_margin_db, 0.0, 20.0, False),
-            ("alpha_m2", self.alpha_m2, 0.0, 1.0, True),
-            ("gamma0", self.gamma0, 0.0, 1.0, True),
-            ("h_rel", self.h_rel, 0.0, 0.5, True),
-        )
-        for name, v, lo, hi, lo_open in checks:
-            ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
-            if not ok:
-                raise InvalidParameterError(name, v, f"must lie in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
-        if not 0 <= self.max_inner <= 1000:
-            raise InvalidParameterError("max_inner", self.max_inner, "must lie in [0, 1000]")
+        if not isinstance(self.bound, SensitivityBound):
+            raise InvalidParameterError("sb_db", self.bound, "must be a SensitivityBound")
+        check_declared(self)
+        if len(self.f_band_hz) != 2 or not self.f_band_hz[0] < self.f_band_hz[1]:
+            raise InvalidParameterError("f_band_hz", list(self.f_band_hz), "must be (low, high) with low < high")
+        if not all(self.window) or not isinstance(self.window, tuple):
+            raise InvalidParameterError("window", self.window, "must be a list of trajectory phase names")
 
 
 @dataclass(frozen=True)

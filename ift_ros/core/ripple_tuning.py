@@ -50,15 +50,14 @@ pitch.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.controllers import ControllerParams, RippleCompensation, realise
+from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.ff_tuning import (
-    check_gamma,
     check_window,
     checked_tracking_error,
     gauss_newton_step,
@@ -85,15 +84,15 @@ class RippleSettings:
         Levenberg term, ``R + ridge * trace(R)/p * I``, ``>= 0`` (0: none).
     """
 
-    gamma: float = 0.7
-    window: tuple[str, ...] = ("scan", "return_scan")
-    ridge: float = 0.0
+    gamma: float = setting(0.7, lo=0.0, hi=1e12, lo_open=True, description="step size (Gauss-Newton R)")
+    window: tuple[str, ...] = setting(
+        ("scan", "return_scan"), description="trajectory phases in the cost (empty: the whole trace)"
+    )
+    ridge: float = setting(0.0, lo=0.0, description="Levenberg term: R + ridge trace(R)/p I")
 
     def validated(self) -> RippleSettings:
-        check_gamma(self.gamma)
         check_window(self.window)
-        if not isinstance(self.ridge, (int, float)) or not math.isfinite(self.ridge) or self.ridge < 0.0:
-            raise InvalidParameterError("ridge", self.ridge, "must be finite and >= 0")
+        check_declared(self)
         return self
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -18,13 +18,13 @@ from typing import Any
 import yaml
 
 from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import PRESETS, ControllerParams, LowPass, Notch, RippleCompensation, feedback_names
+from ift_ros.core.controllers import PRESETS, ControllerParams, feedback_names
+from ift_ros.core.declare import declared, from_mapping
 from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
 from ift_ros.core.executor import FrfSettings, InProcessExecutor
-from ift_ros.core.ff_tuning import FeedforwardSettings
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
-from ift_ros.core.ripple_tuning import RippleSettings
+from ift_ros.core.safety import GateSettings
 from ift_ros.core.simulate import Interlocks
 from ift_ros.core.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.trajectories import JerkProfile, point_to_point, scan_and_return
@@ -68,6 +68,10 @@ class Scenario:
     trajectory: JerkProfile
     frf: FrfSettings
     campaign: CampaignSettings
+    gate: GateSettings = field(default_factory=GateSettings)
+    """The controller's safety gate (section ``safety``)."""
+    campaign_keys: frozenset[str] = frozenset()
+    """The tuning settings the file sets (dotted keys under ``tuning``); the others are the declared defaults."""
     source: str = ""
 
     def testbed(self) -> SimulatedTestbed:
@@ -134,70 +138,16 @@ def _plant(d: Mapping[str, Any], ts: float) -> DiscretePlant:
 
 
 def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
-    d = _take(
-        d,
-        "controller",
-        {
-            "preset",
-            "kp",
-            "fd_hz",
-            "fi_hz",
-            "lowpass",
-            "notches",
-            "notch_gain",
-            "ff_acc",
-            "ff_vel",
-            "ripple_compensation",
-        },
-    )
-    preset = d.get("preset")
+    d = dict(_take(d, "controller", {"preset", "notch_gain"} | {x.key for x in declared(ControllerParams)}))
+    preset = d.pop("preset", None)
     if preset is not None and preset not in PRESETS:
         raise ScenarioError(f"controller.preset: {preset!r} is not one of {sorted(PRESETS)}")
-    lp, notches = PRESETS[preset] if preset else (None, ())
-    if "lowpass" in d:
-        ld = _take(d["lowpass"], "controller.lowpass", {"f_hz", "zeta"})
-        lp = LowPass(_num(ld, "f_hz", "controller.lowpass"), _num(ld, "zeta", "controller.lowpass"))
-    if lp is None:
+    fixed: dict[str, Any] = {"ts_s": ts, "notch_gain": str(d.pop("notch_gain", "literal"))}
+    if preset:
+        fixed["lowpass"], fixed["notches"] = PRESETS[preset]
+    elif "lowpass" not in d:
         raise ScenarioError("controller: needs a preset or a lowpass")
-    if "notches" in d:
-        if not isinstance(d["notches"], list):
-            raise ScenarioError("controller.notches: expected a list")
-        notches = tuple(
-            Notch(
-                *(
-                    _num(
-                        _take(n, f"controller.notches[{i}]", {"fz_hz", "zeta_z", "fp_hz", "zeta_p"}),
-                        k,
-                        f"controller.notches[{i}]",
-                    )
-                    for k in ("fz_hz", "zeta_z", "fp_hz", "zeta_p")
-                )
-            )
-            for i, n in enumerate(d["notches"])
-        )
-    ripple = None
-    if d.get("ripple_compensation") is not None:
-        rd = _take(d["ripple_compensation"], "controller.ripple_compensation", _fields(RippleCompensation))
-        ripple = RippleCompensation(
-            kc=_num(rd, "kc", "controller.ripple_compensation", 1.0),
-            w0_rad_per_m=_num(rd, "w0_rad_per_m", "controller.ripple_compensation"),
-            a=_floats(rd, "a", "controller.ripple_compensation"),
-            b=_floats(rd, "b", "controller.ripple_compensation"),
-            gamma0=_num(rd, "gamma0", "controller.ripple_compensation", 0.0),
-            gamma1=_num(rd, "gamma1", "controller.ripple_compensation", 0.0),
-        )
-    return ControllerParams(
-        kp=_num(d, "kp", "controller"),
-        fd_hz=_num(d, "fd_hz", "controller"),
-        fi_hz=_num(d, "fi_hz", "controller"),
-        lowpass=lp,
-        notches=notches,
-        ff_acc=_num(d, "ff_acc", "controller", 0.0),
-        ff_vel=_num(d, "ff_vel", "controller", 0.0),
-        ripple=ripple,
-        ts_s=ts,
-        notch_gain=str(d.get("notch_gain", "literal")),
-    )
+    return from_mapping(ControllerParams, d, "controller", **fixed)  # type: ignore[no-any-return]
 
 
 def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
@@ -226,41 +176,23 @@ def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
     raise ScenarioError(f"trajectory.type: {kind!r} is not one of 'point_to_point', 'scan_and_return'")
 
 
-def _settings(cls: type, d: Any, path: str, extra: set[str] | None = None) -> Any:
-    d = _take(d or {}, path, _fields(cls) | (extra or set()))
-    for k, v in list(d.items()):
-        if isinstance(v, list):
-            d[k] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-    if "sb_db" in d:
-        d["bound"] = SensitivityBound(d.pop("sb_db"))
-    return cls(**d)
-
-
 def _campaign(d: Mapping[str, Any]) -> CampaignSettings:
-    d = _take(
-        d or {},
-        "tuning",
-        {
-            "mode",
-            "iterations",
-            "first_experiment_id",
-            "feedback",
-            "feedforward",
-            "ripple",
-            "feedforward_before",
-            "feedforward_after",
-        },
+    return from_mapping(  # type: ignore[no-any-return]
+        CampaignSettings, d, "tuning", parsers={"bound": SensitivityBound.parse}
     )
-    return CampaignSettings(
-        mode=str(d.get("mode", "feedback")),
-        iterations=int(d.get("iterations", 10)),
-        first_experiment_id=int(d.get("first_experiment_id", 1)),
-        feedforward_before=int(d.get("feedforward_before", 3)),
-        feedforward_after=int(d.get("feedforward_after", 2)),
-        feedback=_settings(FeedbackSettings, d.get("feedback"), "tuning.feedback", {"sb_db"}),
-        feedforward=_settings(FeedforwardSettings, d.get("feedforward"), "tuning.feedforward"),
-        ripple=_settings(RippleSettings, d.get("ripple"), "tuning.ripple"),
-    )
+
+
+def set_keys(d: Any, prefix: str = "") -> frozenset[str]:
+    """The dotted keys a scenario section sets (``feedback.sb_db``), for saying where a setting came from."""
+    if not isinstance(d, Mapping):
+        return frozenset()
+    out: set[str] = set()
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out |= set_keys(v, f"{prefix}{k}.")
+        elif v is not None:
+            out.add(f"{prefix}{k}")
+    return frozenset(out)
 
 
 def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
@@ -284,6 +216,7 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         "trajectory",
         "frf",
         "tuning",
+        "safety",
     }
     try:
         d = _take(data, "scenario", top)
@@ -313,22 +246,12 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         if d.get("cable") is not None:
             cd = _take(d["cable"], "cable", {"offset_n", "slope_n_per_m"})
             cable = CableForce(_num(cd, "offset_n", "cable", 0.0), _num(cd, "slope_n_per_m", "cable", 0.0)).validated()
-        il = _take(d.get("interlocks") or {}, "interlocks", {"following_error_limit_m", "force_limit_n"})
-        interlocks = Interlocks(
-            _num(il, "following_error_limit_m", "interlocks", float("inf")),
-            _num(il, "force_limit_n", "interlocks", float("inf")),
-        )
-        for name, val in (
-            ("following_error_limit_m", interlocks.following_error_limit_m),
-            ("force_limit_n", interlocks.force_limit_n),
-        ):
-            if not val > 0:
-                raise ScenarioError(f"interlocks.{name}: must be > 0, got {val}")
-        fd = _take(d.get("frf") or {}, "frf", _fields(FrfSettings))
-        frf = FrfSettings(**{k: float(v) for k, v in fd.items()})
+        interlocks = from_mapping(Interlocks, d.get("interlocks"), "interlocks")
+        frf = from_mapping(FrfSettings, d.get("frf"), "frf")
         stage = StageModel(_plant(d["plant"], ts), dist, ripple, cable, interlocks)
         controller = _controller(d["controller"], ts)
         campaign = _campaign(d.get("tuning") or {})
+        gate = from_mapping(GateSettings, d.get("safety"), "safety")
         feedback_names(campaign.feedback.parameters, len(controller.notches))  # a notch the controller lacks
         return Scenario(
             name=str(d.get("name", Path(source).stem)),
@@ -338,6 +261,8 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
             trajectory=_trajectory(d["trajectory"]),
             frf=frf,
             campaign=campaign,
+            gate=gate,
+            campaign_keys=set_keys(d.get("tuning")),
             source=source,
         )
     except ScenarioError as exc:

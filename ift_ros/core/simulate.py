@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from ift_ros.core.controllers import ControllerRealisation
+from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.disturbances import CableForce, ForceRipple
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.plants import DiscretePlant
@@ -154,8 +155,15 @@ class LoopInputs:
 class Interlocks:
     """Stage interlocks: an experiment aborts when ``|e|`` or ``|F|`` exceeds its limit or a value is not finite."""
 
-    following_error_limit_m: float = math.inf
-    force_limit_n: float = math.inf
+    following_error_limit_m: float = setting(
+        math.inf, unit="m", lo=0.0, lo_open=True, allow_inf=True, description="largest |e| before the experiment aborts"
+    )
+    force_limit_n: float = setting(
+        math.inf, unit="N", lo=0.0, lo_open=True, allow_inf=True, description="largest |F| before the experiment aborts"
+    )
+
+    def __post_init__(self) -> None:
+        check_declared(self)
 
 
 def _arrays(

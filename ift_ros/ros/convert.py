@@ -17,20 +17,16 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from ift_ros_msgs import msg
 
-from ift_ros.core.controllers import (
-    ControllerParams,
-    ControllerRealisation,
-    LowPass,
-    Notch,
-    RippleCompensation,
-    notch_gain_of,
-)
+from ift_ros.core.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
+from ift_ros.core.declare import DOUBLE, DOUBLE_ARRAY, declared, flat_declared, flat_values, from_flat
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
 from ift_ros.core.tuning import TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
+
+_NOTCH_KEYS = tuple(d.name for d in declared(Notch))
 
 
 def copy_fields(src: Any, dst: Any) -> Any:
@@ -188,30 +184,19 @@ def frf_from_msg(m: msg.Frf) -> FrequencyResponse:
 
 
 # -- controller parameters and realisation --------------------------------------------------------------------
+_CONTROLLER_FLATS = flat_declared(ControllerParams)
+"""The controller's flat names: the message's fields, but the notches, which travel as ``Notch[] notches``."""
+
+
 def params_to_msg(p: ControllerParams) -> msg.ControllerParams:
     """Controller parameters as a ``ControllerParams`` message (``ts_s`` travels in the realisation)."""
-    rip = p.ripple
-    return msg.ControllerParams(
-        kp=p.kp,
-        fd_hz=p.fd_hz,
-        fi_hz=p.fi_hz,
-        lp_f_hz=p.lowpass.f_hz,
-        lp_zeta=p.lowpass.zeta,
-        notches=[msg.Notch(fz_hz=n.fz_hz, zeta_z=n.zeta_z, fp_hz=n.fp_hz, zeta_p=n.zeta_p) for n in p.notches],
-        ff_acc=p.ff_acc,
-        ff_vel=p.ff_vel,
-        ripple_enabled=rip is not None,
-        ripple_kc=rip.kc if rip is not None else 1.0,
-        ripple_w0_rad_per_m=rip.w0_rad_per_m if rip is not None else 1.0,
-        ripple_a=to_array(rip.a if rip is not None else ()),
-        ripple_b=to_array(rip.b if rip is not None else ()),
-        ripple_gamma0=rip.gamma0 if rip is not None else 0.0,
-        ripple_gamma1=rip.gamma1 if rip is not None else 0.0,
-    )
-
-
-def _floats(a: Any) -> tuple[float, ...]:
-    return tuple(float(x) for x in from_array(a))
+    values = flat_values(p)
+    m = msg.ControllerParams(notches=[msg.Notch(**{k: float(getattr(n, k)) for k in _NOTCH_KEYS}) for n in p.notches])
+    for f in _CONTROLLER_FLATS:
+        if f.path[0] != "notches":
+            v = values[f.name]
+            setattr(m, f.name, to_array(v) if f.kind == DOUBLE_ARRAY else v)
+    return m
 
 
 def params_from_msg(m: msg.ControllerParams, *, ts_s: float, notch_gain: str = "literal") -> ControllerParams:
@@ -224,28 +209,17 @@ def params_from_msg(m: msg.ControllerParams, *, ts_s: float, notch_gain: str = "
     InvalidParameterError
         If they are not a valid controller.
     """
-    ripple = None
-    if m.ripple_enabled:
-        ripple = RippleCompensation(
-            kc=float(m.ripple_kc),
-            w0_rad_per_m=float(m.ripple_w0_rad_per_m),
-            a=_floats(m.ripple_a),
-            b=_floats(m.ripple_b),
-            gamma0=float(m.ripple_gamma0),
-            gamma1=float(m.ripple_gamma1),
-        )
-    return ControllerParams(
-        kp=float(m.kp),
-        fd_hz=float(m.fd_hz),
-        fi_hz=float(m.fi_hz),
-        lowpass=LowPass(float(m.lp_f_hz), float(m.lp_zeta)),
-        notches=tuple(Notch(float(n.fz_hz), float(n.zeta_z), float(n.fp_hz), float(n.zeta_p)) for n in m.notches),
-        ff_acc=float(m.ff_acc),
-        ff_vel=float(m.ff_vel),
-        ripple=ripple,
-        ts_s=float(ts_s),
-        notch_gain=notch_gain,
-    )
+    values: dict[str, Any] = {}
+    for f in _CONTROLLER_FLATS:
+        if f.path[0] == "notches":
+            values[f.name] = [float(getattr(n, f.path[1])) for n in m.notches]
+        elif f.kind == DOUBLE_ARRAY:
+            values[f.name] = from_array(getattr(m, f.name)).tolist()
+        elif f.kind == DOUBLE:
+            values[f.name] = float(getattr(m, f.name))
+        else:
+            values[f.name] = getattr(m, f.name)
+    return from_flat(ControllerParams, values, ts_s=float(ts_s), notch_gain=notch_gain)  # type: ignore[no-any-return]
 
 
 def realisation_to_msg(

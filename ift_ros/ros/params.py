@@ -1,133 +1,119 @@
-"""Controller parameters as ROS parameters: names, descriptors, and the mapping to :class:`ControllerParams`.
+"""The controller's ROS parameters, derived from the core's declarations.
 
-Every field of :class:`~ift_ros.core.controllers.ControllerParams` is one ROS parameter; notches are four double
-arrays of equal length (one entry per notch), ripple compensation is ``ripple_enabled`` plus its coefficients.
-Validation is the core's: :func:`params_from_values` builds the frozen object, which checks itself.
+* Controller parameters: every flat name of :class:`~ift_ros.core.controllers.ControllerParams`
+  (:func:`~ift_ros.core.declare.flat_declared`): ``kp``, ``fd_hz``, ``fi_hz``, ``lp_f_hz``, ``lp_zeta``, four double
+  arrays for the notches (one entry per notch), ``ff_acc``, ``ff_vel``, and ``ripple_enabled`` plus the ripple
+  compensation's coefficients. Descriptions, units and ranges are the declarations'; validation is the core's
+  (:func:`params_from_values` builds the frozen object, which checks itself).
+* ``safety.*``: the controller's own gate, :class:`~ift_ros.core.safety.GateSettings`.
+* ``campaign.*``: the campaign that owns the controller (``campaign.id``) and the bound it promised
+  (``campaign.sb_db`` or the curve ``campaign.sb_curve_f_hz``/``campaign.sb_curve_db``, ``campaign.epsilon_db``),
+  from :class:`~ift_ros.core.ift.FeedbackSettings`' declarations; the tuner sets them in one atomic call when it
+  claims the controller, and the gate judges the campaign's sets on them.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, ParameterValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, ParameterValue
 from rcl_interfaces.msg import Parameter as ParameterMsg
 
-from ift_ros.core.controllers import ControllerParams, LowPass, Notch, RippleCompensation
+from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.declare import (
+    BOOL,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    INTEGER,
+    NYQUIST,
+    STRING,
+    STRING_ARRAY,
+    Setting,
+    declaration,
+    flat_declared,
+    flat_values,
+    from_flat,
+)
+from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.safety import FEEDBACK_FIELDS, GateSettings
 from ift_ros.errors import InvalidParameterError
-
-DOUBLE = "double"
-DOUBLE_ARRAY = "double[]"
-BOOL = "bool"
-
-NOTCH_FIELDS = ("notch_fz_hz", "notch_zeta_z", "notch_fp_hz", "notch_zeta_p")
+from ift_ros.ros.settings import curve_names
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One controller parameter as a ROS parameter.
+    """One parameter as ROS declares it.
 
     Attributes
     ----------
     name : str
-    kind : {"double", "double[]", "bool"}
-    description : str
-        With units.
-    range : tuple of float or None
-        Inclusive ``[lo, hi]`` for a ``FloatingPointRange``; ``"nyquist"`` as ``hi`` is resolved per sample time.
+    kind : {"double", "double[]", "bool", "integer", "string", "string[]"}
+    setting : Setting
+        The core's declaration: description, unit, range (``hi`` may be ``"nyquist"``, resolved per sample time).
+    per : str
+        For an array over a group's elements, the element (``"notch"``); ``""`` otherwise.
     """
 
     name: str
     kind: str
-    description: str
-    lo: float | None = None
-    hi: float | str | None = None
+    setting: Setting
+    per: str = ""
+
+    @property
+    def description(self) -> str:
+        return self.setting.text() + (f"; one entry per {self.per}" if self.per else "")
 
 
-SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("kp", DOUBLE, "PID proportional gain, N/m (> 0)", 0.0, 1e12),
-    ParamSpec("fd_hz", DOUBLE, "PID derivative (lead) corner frequency, Hz (0 < fd_hz < Nyquist)", 0.0, "nyquist"),
-    ParamSpec("fi_hz", DOUBLE, "PID integrator corner frequency, Hz (0 < fi_hz < Nyquist)", 0.0, "nyquist"),
-    ParamSpec("lp_f_hz", DOUBLE, "second-order low-pass corner frequency, Hz (0 < lp_f_hz < Nyquist)", 0.0, "nyquist"),
-    ParamSpec("lp_zeta", DOUBLE, "second-order low-pass damping ratio, - (0 < lp_zeta < 10)", 0.0, 10.0),
-    ParamSpec("notch_fz_hz", DOUBLE_ARRAY, "notch zero frequencies, Hz, one per notch (0 < f < Nyquist)"),
-    ParamSpec("notch_zeta_z", DOUBLE_ARRAY, "notch zero damping ratios, -, one per notch (0 < zeta < 10)"),
-    ParamSpec("notch_fp_hz", DOUBLE_ARRAY, "notch pole frequencies, Hz, one per notch (0 < f < Nyquist)"),
-    ParamSpec("notch_zeta_p", DOUBLE_ARRAY, "notch pole damping ratios, -, one per notch (0 < zeta < 10)"),
-    ParamSpec("ff_acc", DOUBLE, "feedforward gain on the reference acceleration, N s^2/m (a mass)", -1e9, 1e9),
-    ParamSpec("ff_vel", DOUBLE, "feedforward gain on the reference velocity, N s/m", -1e9, 1e9),
-    ParamSpec("ripple_enabled", BOOL, "force-ripple compensation on/off"),
-    ParamSpec("ripple_kc", DOUBLE, "ripple compensation gain from reference velocity to force, N s/m (finite)"),
-    ParamSpec("ripple_w0_rad_per_m", DOUBLE, "ripple spatial fundamental, rad/m (> 0)", 0.0, 1e9),
-    ParamSpec("ripple_a", DOUBLE_ARRAY, "ripple sine coefficients a_k, - (as many as ripple_b, at most 32)"),
-    ParamSpec("ripple_b", DOUBLE_ARRAY, "ripple cosine coefficients b_k, - (as many as ripple_a)"),
-    ParamSpec("ripple_gamma0", DOUBLE, "ripple offset coefficient gamma0, - (finite)"),
-    ParamSpec("ripple_gamma1", DOUBLE, "ripple slope coefficient gamma1, 1/m (finite)"),
+SPECS: tuple[ParamSpec, ...] = tuple(
+    ParamSpec(f.name, f.kind, f.setting, f.group.element if f.group is not None and f.group.many else "")
+    for f in flat_declared(ControllerParams)
 )
 """Every controller parameter, in declaration order."""
 
 NAMES = tuple(s.name for s in SPECS)
 
-FEEDBACK_NAMES = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta", *NOTCH_FIELDS)
+FEEDBACK_NAMES = tuple(f.name for f in flat_declared(ControllerParams) if f.path[0] in FEEDBACK_FIELDS)
 """The parameters of the feedback loop: a set that changes one of them passes the controller's safety gate."""
+NOTCH_FIELDS = tuple(f.name for f in flat_declared(ControllerParams) if f.path[0] == "notches")
 
-SAFETY_ENFORCE = "safety.enforce"
-SAFETY_CHECK_BOUND = "safety.check_bound"
-SAFETY_SB_DB = "safety.sb_db"
-SAFETY_EPSILON_DB = "safety.epsilon_db"
-SAFETY_NAMES = (SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB)
+SAFETY_PREFIX = "safety."
+SAFETY_SPECS: tuple[ParamSpec, ...] = tuple(
+    ParamSpec(SAFETY_PREFIX + f.name, f.kind, f.setting) for f in flat_declared(GateSettings)
+)
 """The controller's safety-gate parameters (see :mod:`ift_ros.ros.nodes.controller`)."""
+SAFETY_NAMES = tuple(s.name for s in SAFETY_SPECS)
+SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB = (
+    f"{SAFETY_PREFIX}{n}" for n in ("enforce", "check_bound", "sb_db", "epsilon_db")
+)
+assert set(SAFETY_NAMES) == {SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON_DB}
+
 CAMPAIGN_ID = "campaign.id"
 """The campaign that owns the controller parameters while it runs ("" = none): a set of a controller parameter is
 accepted then only in a set that names the same ``campaign.id`` (the tuner's own)."""
-_KIND = {s.name: s.kind for s in SPECS}
+CAMPAIGN_SB_DB = "campaign.sb_db"
+CAMPAIGN_SB_CURVE_F_HZ, CAMPAIGN_SB_CURVE_DB = curve_names(CAMPAIGN_SB_DB)
+CAMPAIGN_EPSILON_DB = "campaign.epsilon_db"
+_BOUND = declaration(FeedbackSettings, "bound")
+CAMPAIGN_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec(CAMPAIGN_SB_DB, DOUBLE, _BOUND),
+    ParamSpec(CAMPAIGN_SB_CURVE_F_HZ, DOUBLE_ARRAY, _BOUND),
+    ParamSpec(CAMPAIGN_SB_CURVE_DB, DOUBLE_ARRAY, _BOUND),
+    ParamSpec(CAMPAIGN_EPSILON_DB, DOUBLE, declaration(FeedbackSettings, "epsilon_db")),
+)
+"""The bound the campaign that owns the controller promised (NaN / empty while none does)."""
+CAMPAIGN_BOUND_NAMES = tuple(s.name for s in CAMPAIGN_SPECS)
+
+_KIND = {s.name: s.kind for s in (*SPECS, *SAFETY_SPECS, *CAMPAIGN_SPECS)}
 
 Value = float | bool | list[float]
 
 
 def values_of(p: ControllerParams) -> dict[str, Value]:
-    """The ROS parameter values of ``p`` (``ts_s`` is not one: it is fixed by the scenario)."""
-    rip = p.ripple
-    return {
-        "kp": p.kp,
-        "fd_hz": p.fd_hz,
-        "fi_hz": p.fi_hz,
-        "lp_f_hz": p.lowpass.f_hz,
-        "lp_zeta": p.lowpass.zeta,
-        "notch_fz_hz": [n.fz_hz for n in p.notches],
-        "notch_zeta_z": [n.zeta_z for n in p.notches],
-        "notch_fp_hz": [n.fp_hz for n in p.notches],
-        "notch_zeta_p": [n.zeta_p for n in p.notches],
-        "ff_acc": p.ff_acc,
-        "ff_vel": p.ff_vel,
-        "ripple_enabled": rip is not None,
-        "ripple_kc": rip.kc if rip is not None else 1.0,
-        "ripple_w0_rad_per_m": rip.w0_rad_per_m if rip is not None else 1.0,
-        "ripple_a": list(rip.a) if rip is not None else [],
-        "ripple_b": list(rip.b) if rip is not None else [],
-        "ripple_gamma0": rip.gamma0 if rip is not None else 0.0,
-        "ripple_gamma1": rip.gamma1 if rip is not None else 0.0,
-    }
-
-
-def _double(values: Mapping[str, Any], name: str) -> float:
-    v = values[name]
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise InvalidParameterError(name, v, "must be a double")
-    return float(v)
-
-
-def _doubles(values: Mapping[str, Any], name: str) -> tuple[float, ...]:
-    v = values[name]
-    if isinstance(v, str | bytes) or not hasattr(v, "__len__"):
-        raise InvalidParameterError(name, v, "must be a double array")
-    out = []
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, int | float):
-            raise InvalidParameterError(name, list(v), "must be a double array")
-        out.append(float(x))
-    return tuple(out)
+    """The ROS parameter values of ``p`` (``ts_s`` and ``notch_gain`` are not ones: the scenario fixes them)."""
+    return flat_values(p)
 
 
 def changed_values(p: ControllerParams, in_force: ControllerParams | None) -> dict[str, Value]:
@@ -161,66 +147,91 @@ def params_from_values(values: Mapping[str, Any], *, ts_s: float, notch_gain: st
     InvalidParameterError
         Naming the first bad parameter: a value out of range, notch arrays of different lengths, ...
     """
-    missing = [n for n in NAMES if n not in values]
-    if missing:
-        raise InvalidParameterError(missing[0], None, "is required")
-    notch = [_doubles(values, n) for n in NOTCH_FIELDS]
-    for name, arr in zip(NOTCH_FIELDS[1:], notch[1:], strict=True):
-        if len(arr) != len(notch[0]):
-            raise InvalidParameterError(
-                name,
-                list(arr),
-                f"must have one entry per notch, like notch_fz_hz ({len(notch[0])}); set all four at once",
-            )
-    notches = tuple(Notch(fz, zz, fp, zp) for fz, zz, fp, zp in zip(*notch, strict=True))
-    enabled = values["ripple_enabled"]
-    if not isinstance(enabled, bool):
-        raise InvalidParameterError("ripple_enabled", enabled, "must be a bool")
-    ripple = None
-    if enabled:
-        ripple = RippleCompensation(
-            kc=_double(values, "ripple_kc"),
-            w0_rad_per_m=_double(values, "ripple_w0_rad_per_m"),
-            a=_doubles(values, "ripple_a"),
-            b=_doubles(values, "ripple_b"),
-            gamma0=_double(values, "ripple_gamma0"),
-            gamma1=_double(values, "ripple_gamma1"),
-        )
-    return ControllerParams(
-        kp=_double(values, "kp"),
-        fd_hz=_double(values, "fd_hz"),
-        fi_hz=_double(values, "fi_hz"),
-        lowpass=LowPass(_double(values, "lp_f_hz"), _double(values, "lp_zeta")),
-        notches=notches,
-        ff_acc=_double(values, "ff_acc"),
-        ff_vel=_double(values, "ff_vel"),
-        ripple=ripple,
-        ts_s=ts_s,
-        notch_gain=notch_gain,
+    return from_flat(ControllerParams, values, ts_s=ts_s, notch_gain=notch_gain)  # type: ignore[no-any-return]
+
+
+def gate_from_values(values: Mapping[str, Any]) -> GateSettings:
+    """The gate's settings from the ``safety.*`` values (every name in :data:`SAFETY_NAMES`).
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the ``safety.*`` parameter and its rule.
+    """
+    kwargs = {name.removeprefix(SAFETY_PREFIX): values[name] for name in SAFETY_NAMES}
+    try:
+        return GateSettings(**kwargs)
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(SAFETY_PREFIX + exc.name, exc.value, exc.allowed) from None
+
+
+def campaign_bound_values(bound: SensitivityBound | None, epsilon_db: float) -> dict[str, Any]:
+    """The ``campaign.*`` bound values for ``bound`` (None: no campaign, NaN and empty)."""
+    if bound is None:
+        return {
+            CAMPAIGN_SB_DB: math.nan,
+            CAMPAIGN_SB_CURVE_F_HZ: [],
+            CAMPAIGN_SB_CURVE_DB: [],
+            CAMPAIGN_EPSILON_DB: 0.0,
+        }
+    constant, curve_f, curve_db = bound.curve_arrays()
+    return {
+        CAMPAIGN_SB_DB: constant,
+        CAMPAIGN_SB_CURVE_F_HZ: curve_f,
+        CAMPAIGN_SB_CURVE_DB: curve_db,
+        CAMPAIGN_EPSILON_DB: float(epsilon_db),
+    }
+
+
+def campaign_bound_from_values(values: Mapping[str, Any]) -> tuple[SensitivityBound, float]:
+    """The bound and epsilon the ``campaign.*`` values say.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the ``campaign.*`` parameter.
+    """
+    bound = SensitivityBound.from_arrays(
+        float(values[CAMPAIGN_SB_DB]),
+        [float(x) for x in values[CAMPAIGN_SB_CURVE_F_HZ]],
+        [float(x) for x in values[CAMPAIGN_SB_CURVE_DB]],
+        (CAMPAIGN_SB_DB, CAMPAIGN_SB_CURVE_F_HZ, CAMPAIGN_SB_CURVE_DB),
     )
+    eps = values[CAMPAIGN_EPSILON_DB]
+    spec = declaration(FeedbackSettings, "epsilon_db")
+    return bound, float(spec.check(CAMPAIGN_EPSILON_DB, eps))
 
 
 _TYPES = {
     DOUBLE: ParameterType.PARAMETER_DOUBLE,
     DOUBLE_ARRAY: ParameterType.PARAMETER_DOUBLE_ARRAY,
     BOOL: ParameterType.PARAMETER_BOOL,
+    INTEGER: ParameterType.PARAMETER_INTEGER,
+    STRING: ParameterType.PARAMETER_STRING,
+    STRING_ARRAY: ParameterType.PARAMETER_STRING_ARRAY,
 }
 
 
-def descriptor(spec: ParamSpec, *, ts_s: float) -> ParameterDescriptor:
-    """The ``ParameterDescriptor`` of ``spec`` at sample time ``ts_s`` (s): type, description, range."""
-    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], description=spec.description)
-    if spec.lo is not None and spec.hi is not None:
-        hi = 0.5 / ts_s if spec.hi == "nyquist" else float(spec.hi)
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=hi, step=0.0)]
-    if spec.kind == DOUBLE_ARRAY and spec.name.startswith("notch_"):
-        d.additional_constraints = "the four notch_* arrays must have equal lengths; set them in one atomic call"
+def descriptor(spec: ParamSpec, *, ts_s: float, read_only: bool = False) -> ParameterDescriptor:
+    """The ``ParameterDescriptor`` of ``spec`` at sample time ``ts_s`` (s): type, description, range (a closed
+    ``FloatingPointRange`` where both ends are declared; the core refuses an open end itself)."""
+    s = spec.setting
+    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], description=spec.description, read_only=read_only)
+    if spec.kind == DOUBLE and s.lo is not None and s.hi is not None:
+        hi = 0.5 / ts_s if s.hi == NYQUIST else float(s.hi)
+        d.floating_point_range = [FloatingPointRange(from_value=float(s.lo), to_value=hi, step=0.0)]
+    if spec.kind == INTEGER and s.lo is not None and isinstance(s.hi, int | float):
+        d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi), step=1)]
+    if spec.per:
+        d.additional_constraints = (
+            f"the {', '.join(NOTCH_FIELDS)} arrays must have equal lengths; set them in one atomic call"
+        )
     return d
 
 
 def to_parameter_msgs(values: Mapping[str, Value]) -> list[ParameterMsg]:
-    """``rcl_interfaces/Parameter`` messages for ``values`` (names from :data:`NAMES`), e.g. for
-    ``set_parameters_atomically``."""
+    """``rcl_interfaces/Parameter`` messages for ``values`` (controller, ``safety.*`` and ``campaign.*`` bound
+    names), e.g. for ``set_parameters_atomically``."""
     out = []
     for name, v in values.items():
         kind = _KIND[name]

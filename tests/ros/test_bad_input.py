@@ -24,7 +24,8 @@ from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple, StartBag,
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E402
 
 from ift_ros.errors import ScenarioError  # noqa: E402
-from ift_ros.ros import params  # noqa: E402
+from ift_ros.ros import params
+from ift_ros.ros.settings import tuning_parameters  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
 from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
@@ -82,17 +83,17 @@ FRF_RANGE = "[2.1001, 60] s"
 SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
     # /tuner/tune
     ("tune/mode-unknown", Tune, "tuner/tune", {"mode": "chaos"}, ("mode=", "feedback")),
-    ("tune/iterations-0", Tune, "tuner/tune", {"iterations": 0}, ("iterations=0", "[1, 200]")),
+    ("tune/iterations-201", Tune, "tuner/tune", {"iterations": 201}, ("iterations=201", "[1, 200]")),
     ("tune/iterations-1e9", Tune, "tuner/tune", {"iterations": 10**9}, ("iterations=1000000000", "[1, 200]")),
     ("tune/sb-zero", Tune, "tuner/tune", {"sb_db": 0.0}, ("sb_db=0.0", "> 0 dB")),
     ("tune/sb-negative", Tune, "tuner/tune", {"sb_db": -3.0}, ("sb_db=-3.0", "> 0 dB")),
     ("tune/sb-nan", Tune, "tuner/tune", {"sb_db": NAN}, ("sb_db=nan", "finite")),
     ("tune/sb-inf", Tune, "tuner/tune", {"sb_db": INF}, ("sb_db=inf", "finite")),
-    ("tune/epsilon-negative", Tune, "tuner/tune", {"epsilon_db": -1.0}, ("epsilon_db=-1.0", "[0, 20]")),
+    ("tune/epsilon-negative", Tune, "tuner/tune", {"epsilon_db": -2.0}, ("epsilon_db=-2.0", "[0, 20]")),
     ("tune/epsilon-nan", Tune, "tuner/tune", {"epsilon_db": NAN}, ("epsilon_db=nan", "[0, 20]")),
     ("tune/alpha-zero", Tune, "tuner/tune", {"alpha_m2": 0.0}, ("alpha_m2=0.0", "(0, 1]")),
     ("tune/alpha-nan", Tune, "tuner/tune", {"alpha_m2": NAN}, ("alpha_m2=nan", "(0, 1]")),
-    ("tune/gamma0-negative", Tune, "tuner/tune", {"gamma0": -1.0}, ("gamma0=-1.0", "(0, 1]")),
+    ("tune/gamma0-negative", Tune, "tuner/tune", {"gamma0": -2.0}, ("gamma0=-2.0", "(0, 1]")),
     ("tune/gamma0-inf", Tune, "tuner/tune", {"gamma0": INF}, ("gamma0=inf", "(0, 1]")),
     (
         "tune/initial-wrong-length",
@@ -347,12 +348,40 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ),
     ("controller/gate-sb-zero", "controller", {"safety.sb_db": 0.0}, ("safety.sb_db=0.0", "(0, 60] dB")),
     ("controller/campaign-id-not-a-string", "controller", {"campaign.id": 5}, ("Wrong parameter type", "STRING")),
-    ("controller/gate-sb-nan", "controller", {"safety.sb_db": NAN}, ("safety.sb_db=nan", "(0, 60] dB")),
+    # the declared range is also the descriptor's, which rclpy enforces before the node's own check
+    ("controller/gate-sb-nan", "controller", {"safety.sb_db": NAN}, ("safety.sb_db out of range", "Max: 60.0")),
     (
         "controller/gate-epsilon-negative",
         "controller",
         {"safety.epsilon_db": -0.1},
-        ("safety.epsilon_db=-0.1", "[0, 20] dB"),
+        ("safety.epsilon_db out of range", "Min: 0.0, Max: 20.0"),
+    ),
+    ("tuner/tuning-mode", "tuner", {"tuning.mode": "chaos"}, ("tuning.mode", "must be one of")),
+    ("tuner/tuning-epsilon", "tuner", {"tuning.feedback.epsilon_db": 30.0}, ("out of range", "Max: 20.0")),
+    ("tuner/tuning-iterations", "tuner", {"tuning.iterations": 0}, ("out of range", "Min: 1")),
+    (
+        "tuner/tuning-curve-lengths",
+        "tuner",
+        {"tuning.feedback.sb_curve_f_hz": [10.0, 100.0]},
+        ("tuning.feedback.sb_curve_db", "one value per frequency"),
+    ),
+    (
+        "tuner/tuning-both-bounds",
+        "tuner",
+        {"tuning.feedback.sb_curve_f_hz": [10.0, 100.0], "tuning.feedback.sb_curve_db": [6.0, 9.0]},
+        ("tuning.feedback.sb_db", "not both"),
+    ),
+    (
+        "tuner/tuning-parameters",
+        "tuner",
+        {"tuning.feedback.parameters": ["kp", "kp"]},
+        ("feedback_parameters", "named twice"),
+    ),
+    (
+        "controller/campaign-bound-without-a-claim",
+        "controller",
+        {"campaign.sb_db": 12.0},
+        ("campaign.sb_db", "set by /tuner with campaign.id"),
     ),
     ("stage/loop-mode-unknown", "stage", {"loop_mode": "async"}, ("loop_mode='async'", "embedded")),
     ("stage/rtf-negative", "stage", {"real_time_factor": -1.0}, ("real_time_factor out of range", "Min: 0.0")),
@@ -418,6 +447,9 @@ def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) ->
     covered |= {"ripple_kc", "ripple_w0_rad_per_m", "ripple_gamma0", "ripple_gamma1"}  # ignored unless enabled
     covered |= {"safety.enforce", "safety.check_bound", "record"}  # bools: any value is valid
     covered |= {"exclude", "quiet_s", "quiet_timeout_s", "discovery_period_s"}  # recorder tuning
+    # every tuning.* set is checked by resolving the campaign settings it makes (the tuner cases above), every
+    # campaign.* one by the claim rule (campaign-bound-without-a-claim)
+    covered |= {p.name for p in tuning_parameters()} | set(params.CAMPAIGN_BOUND_NAMES)
     rclpy_own = {"use_sim_time", "start_type_description_service"}
     declared = {n for node in graph.nodes for n in node.list_parameters([], 0).names} - rclpy_own
     assert declared - covered == set()

@@ -31,7 +31,7 @@ def _imports(path: Path) -> set[str]:
 def test_the_tuner_view_has_no_plant() -> None:
     view = tuner_view.tuner_view("wafer_stage")
     fields = {f.name for f in dataclasses.fields(view)}
-    assert fields == {"name", "ts_s", "trajectory", "controller", "campaign"}
+    assert fields == {"name", "ts_s", "trajectory", "controller", "campaign", "campaign_keys"}
     for f in fields:
         assert "Stage" not in type(getattr(view, f)).__name__ and "Plant" not in type(getattr(view, f)).__name__
 
@@ -48,37 +48,85 @@ def test_the_tuner_cannot_reach_the_plant(module: str) -> None:
     ("fields", "name"),
     [
         ({"mode": "chaos"}, "mode"),
-        ({"iterations": 0}, "iterations"),
+        ({"iterations": 201}, "iterations"),
         ({"sb_db": 0.0}, "sb_db"),
-        ({"epsilon_db": -1.0}, "epsilon_db"),
+        ({"sb_db": 8.0, "sb_curve_f_hz": [10.0, 100.0], "sb_curve_db": [6.0, 9.0]}, "sb_db"),
+        ({"sb_curve_f_hz": [10.0, 100.0], "sb_curve_db": [6.0]}, "sb_curve_db"),
+        ({"sb_curve_f_hz": [100.0, 10.0], "sb_curve_db": [6.0, 9.0]}, "sb_curve_f_hz"),
+        ({"epsilon_db": 30.0}, "epsilon_db"),
         ({"alpha_m2": float("nan")}, "alpha_m2"),
         ({"gamma0": 2.0}, "gamma0"),
+        ({"frf_margin_db": 25.0}, "frf_margin_db"),
+        ({"constrained": 2}, "constrained"),
         ({"feedback_parameters": ["kp", "kp"]}, "feedback_parameters"),
         ({"feedback_parameters": ["kp", "Kp"]}, "feedback_parameters"),
         ({"feedback_parameters": [""]}, "feedback_parameters"),
     ],
 )
 def test_bad_request_fields_are_named(fields: dict[str, object], name: str) -> None:
-    base = tuner_view.tuner_view("wafer_stage").campaign
+    view = tuner_view.tuner_view("wafer_stage")
     with pytest.raises(InvalidParameterError) as err:
-        tuner.campaign_settings(base, Tune.Request(**fields), first_experiment_id=1)
+        tuner.campaign_settings(view, Tune.Request(**fields), first_experiment_id=1)
     assert err.value.name == name
 
 
-def test_request_defaults_are_paper1s_settings() -> None:
-    base = tuner_view.tuner_view("wafer_stage").campaign
-    s = tuner.campaign_settings(base, Tune.Request(), first_experiment_id=7)
+def test_an_empty_request_is_the_scenarios_campaign() -> None:
+    view = tuner_view.tuner_view("wafer_stage")
+    r = tuner.campaign_settings(view, Tune.Request(), first_experiment_id=7)
+    s = r.settings
     assert s.first_experiment_id == 7 and s.iterations == 10 and s.mode == "feedback"
-    assert dataclasses.replace(s, first_experiment_id=base.first_experiment_id) == base
+    assert dataclasses.replace(s, first_experiment_id=view.campaign.first_experiment_id) == view.campaign
+    assert r.sources["feedback.sb_db"] == "scenario" and r.sources["feedback.h_rel"] == "default"
+
+
+def _scenario_with(tmp_path: Path, text: str, replace: str) -> tuner_view.TunerView:
+    src = Path(tuner_view.__file__).parents[2] / "scenarios" / "wafer_stage.yaml"
+    assert replace in src.read_text()
+    path = tmp_path / "user.yaml"
+    path.write_text(src.read_text().replace(replace, text))
+    return tuner_view.tuner_view(path)
+
+
+def test_the_scenarios_own_bound_holds_when_the_request_leaves_it_unset(tmp_path: Path) -> None:
+    """The user's 7.5 dB in the scenario file is what the campaign runs against: an unset request field never
+    brings back a shipped default (9.5 dB) over it; a request that names 8.0 gets 8.0, and says so."""
+    view = _scenario_with(tmp_path, "sb_db: 7.5", "sb_db: 9.5")
+    r = tuner.campaign_settings(view, Tune.Request(mode="feedback", iterations=3), first_experiment_id=1)
+    assert r.settings.feedback.bound.sb_db == 7.5 and r.sources["feedback.sb_db"] == "scenario"
+    assert r.settings.iterations == 3 and r.sources["iterations"] == "request"
+    r = tuner.campaign_settings(view, Tune.Request(sb_db=8.0), first_experiment_id=1)
+    assert r.settings.feedback.bound.sb_db == 8.0 and r.sources["feedback.sb_db"] == "request"
+
+
+def test_a_curve_bound_stays_a_curve(tmp_path: Path) -> None:
+    view = _scenario_with(tmp_path, "sb_db: [[1.0, 6.0], [100.0, 7.5], [5000.0, 9.0]]", "sb_db: 9.5")
+    r = tuner.campaign_settings(view, Tune.Request(), first_experiment_id=1)
+    assert r.settings.feedback.bound.sb_db == ((1.0, 6.0), (100.0, 7.5), (5000.0, 9.0))
+    req = Tune.Request(sb_curve_f_hz=[10.0, 1000.0], sb_curve_db=[6.5, 8.5])
+    r = tuner.campaign_settings(view, req, first_experiment_id=1)
+    assert r.settings.feedback.bound.sb_db == ((10.0, 6.5), (1000.0, 8.5)) and r.sources["feedback.sb_db"] == "request"
+
+
+def test_parameters_lie_between_the_scenario_and_the_request(tmp_path: Path) -> None:
+    """defaults < scenario < parameters (--params-file, ros2 param set) < request, for each setting on its own."""
+    view = _scenario_with(tmp_path, "sb_db: 7.5", "sb_db: 9.5")
+    flat = {"feedback.sb_db": 7.0, "feedback.alpha_m2": 2e-17, "feedback.h_rel": 0.02, "iterations": 10}
+    r = tuner.campaign_settings(view, Tune.Request(alpha_m2=3e-17), parameters=flat, first_experiment_id=1)
+    fb = r.settings.feedback
+    assert (fb.bound.sb_db, fb.alpha_m2, fb.h_rel, fb.epsilon_db) == (7.0, 3e-17, 0.02, 0.5)
+    assert r.sources["feedback.sb_db"] == "parameter" and r.sources["feedback.alpha_m2"] == "request"
+    assert r.sources["feedback.h_rel"] == "parameter" and r.sources["iterations"] == "scenario"  # unchanged value
+    assert r.sources["feedback.epsilon_db"] == "scenario" and r.sources["feedback.max_inner"] == "default"
 
 
 def test_the_feedback_set_comes_from_the_request_else_the_scenario() -> None:
-    base = tuner_view.tuner_view("wafer_stage_detuned_notch").campaign
+    view = tuner_view.tuner_view("wafer_stage_detuned_notch")
     filters = ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
-    assert tuner.campaign_settings(base, Tune.Request(), first_experiment_id=1).feedback.parameters == filters
+    assert tuner.campaign_settings(view, Tune.Request(), first_experiment_id=1).settings.feedback.parameters == filters
     req = Tune.Request(feedback_parameters=["kp", "notch2.zeta_p"])
-    assert tuner.campaign_settings(base, req, first_experiment_id=1).feedback.parameters == ("kp", "notch2.zeta_p")
-    p = tuner_view.tuner_view("wafer_stage_detuned_notch").controller
+    got = tuner.campaign_settings(view, req, first_experiment_id=1).settings.feedback.parameters
+    assert got == ("kp", "notch2.zeta_p")
+    p = view.controller
     with pytest.raises(InvalidParameterError, match="initial_parameters"):  # 5 names, 3 values
         tuner.with_rho(p, "feedback", [1e7, 80.0, 20.0], filters)
     assert tuner.with_rho(p, "feedback", [1e7, 80.0, 20.0, 1000.0, 850.0], filters).notches[0].fz_hz == 1000.0
@@ -99,8 +147,9 @@ def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
     from ift_ros.ros.tools.client import tune_request
 
     req = tune_request(**yaml.safe_load("{mode: feedback, iterations: 10}"))
-    base = tuner_view.tuner_view("wafer_stage").campaign
-    assert tuner.campaign_settings(base, req, first_experiment_id=base.first_experiment_id) == base
+    view = tuner_view.tuner_view("wafer_stage")
+    got = tuner.campaign_settings(view, req, first_experiment_id=view.campaign.first_experiment_id).settings
+    assert got == view.campaign
 
 
 def test_a_bag_does_not_wait_for_what_a_dead_node_published() -> None:

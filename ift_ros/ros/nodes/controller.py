@@ -41,9 +41,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.declare import flat_values
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.safety import SafetyVerdict, check_controller
+from ift_ros.core.safety import GateSettings, SafetyVerdict, campaign_within_gate, judge
 from ift_ros.core.simulate import SosState
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
@@ -57,21 +58,14 @@ from ift_ros.ros.runtime import (
     Peer,
     ServoThread,
     announce_alive,
+    declare_typed,
     now_stamp,
     run_nodes,
 )
 
-_ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
-
 SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
 SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
 CAMPAIGN_ID = params.CAMPAIGN_ID
-SB_DB_MAX = 60.0
-EPSILON_DB_MAX = 20.0
-
-
-def _feedback_part(p: ControllerParams) -> tuple[object, ...]:
-    return (p.kp, p.fd_hz, p.fi_hz, p.lowpass, p.notches)
 
 
 class ControllerNode(Node):
@@ -92,47 +86,23 @@ class ControllerNode(Node):
             "wafer_stage",
             ParameterDescriptor(description="scenario file or shipped name (initial controller, ts_s)", read_only=True),
         ).value
-        initial = controller_view(scenario)
+        initial, gate = controller_view(scenario)
         self._ts_s = initial.ts_s
         self._notch_gain = initial.notch_gain  # eq. (30)'s reading: structure, like ts_s, not a ROS parameter
-        for spec in params.SPECS:
-            value = params.values_of(initial)[spec.name]
-            desc = params.descriptor(spec, ts_s=self._ts_s)
-            if isinstance(value, list) and not value:  # an empty list would be declared as a byte array
-                self.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, desc)
-                try:
-                    self.get_parameter(spec.name)
-                except Exception:  # not overridden: uninitialised
-                    self.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [])])
-            else:
-                self.declare_parameter(spec.name, value, desc)
-        d = ParameterDescriptor
-        self.declare_parameter(
-            SAFETY_ENFORCE,
-            True,
-            d(description="judge every feedback change on the last measured FRF (acts once an FRF was received)"),
-        )
-        self.declare_parameter(
-            SAFETY_CHECK_BOUND,
-            True,
-            d(description="the gate also requires g <= safety.epsilon_db (off: stability only, e.g. plain IFT)"),
-        )
-        self.declare_parameter(
-            SAFETY_SB_DB,
-            9.5,
-            d(description=f"the gate's sensitivity bound S_b, dB (0 < sb_db <= {SB_DB_MAX:g})"),
-        )
-        self.declare_parameter(
-            SAFETY_EPSILON_DB,
-            0.5,
-            d(description=f"the gate's accepted violation epsilon, dB (0 <= epsilon_db <= {EPSILON_DB_MAX:g})"),
-        )
+        start = {
+            **params.values_of(initial),
+            **{f"{params.SAFETY_PREFIX}{k}": v for k, v in flat_values(gate).items()},
+            **params.campaign_bound_values(None, 0.0),
+        }
+        for spec in (*params.SPECS, *params.SAFETY_SPECS, *params.CAMPAIGN_SPECS):
+            self._declare(spec, start[spec.name])
         self.declare_parameter(
             CAMPAIGN_ID,
             "",
-            d(
-                description="the tuning campaign that owns the controller parameters while it runs (set by /tuner; "
-                "'' = none): a set of one of them is accepted only in a set naming the same campaign.id"
+            ParameterDescriptor(
+                description="the tuning campaign that owns the controller parameters while it runs (set by /tuner "
+                "with the campaign.* bound it promised; '' = none): a set of one of them is accepted only in a set "
+                "naming the same campaign.id"
             ),
         )
         self._lock_instance: str | None = None  # the tuner instance that took campaign.id ("" until heard)
@@ -171,6 +141,9 @@ class ControllerNode(Node):
         self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
 
     # -- parameters -----------------------------------------------------------------------------------------
+    def _declare(self, spec: params.ParamSpec, value: Any) -> None:
+        declare_typed(self, spec.name, value, params.descriptor(spec, ts_s=self._ts_s))
+
     @property
     def controller(self) -> ControllerParams:
         """The parameters in force."""
@@ -219,30 +192,48 @@ class ControllerNode(Node):
             f"safety gate: FRF {frf.experiment_id} ({frf.f_hz.size} points, {frf.f_hz[0]:g}..{frf.f_hz[-1]:g} Hz)"
         )
 
-    def _safety_settings(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
-        values = {name: self.get_parameter(name).value for name in SAFETY_NAMES}
+    def _current(self, names: Sequence[str], changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+        values = {name: self.get_parameter(name).value for name in names}
         values.update({p.name: p.value for p in changes if p.name in values})
         return values
 
-    @staticmethod
-    def _check_safety_settings(values: dict[str, Any]) -> str:
-        """Why the gate's settings are invalid ("" when they are fine)."""
-        sb, eps = values[SAFETY_SB_DB], values[SAFETY_EPSILON_DB]
-        if not (isinstance(sb, float) and math.isfinite(sb) and 0.0 < sb <= SB_DB_MAX):
-            return f"{SAFETY_SB_DB}={sb!r} is invalid: must lie in (0, {SB_DB_MAX:g}] dB"
-        if not (isinstance(eps, float) and math.isfinite(eps) and 0.0 <= eps <= EPSILON_DB_MAX):
-            return f"{SAFETY_EPSILON_DB}={eps!r} is invalid: must lie in [0, {EPSILON_DB_MAX:g}] dB"
-        return ""
+    def gate_settings(self, changes: Sequence[Parameter] = ()) -> GateSettings:
+        """The gate's own settings (``safety.*``), with those in ``changes`` applied.
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming the ``safety.*`` parameter.
+        """
+        return params.gate_from_values(self._current(SAFETY_NAMES, changes))
+
+    def campaign_bound(self, changes: Sequence[Parameter] = ()) -> tuple[SensitivityBound, float] | None:
+        """The bound and epsilon the campaign that owns the controller promised (``campaign.*``); None when no
+        campaign owns it or it promised none.
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming the ``campaign.*`` parameter.
+        """
+        if not self._current((CAMPAIGN_ID,), changes)[CAMPAIGN_ID]:
+            return None
+        values = self._current(params.CAMPAIGN_BOUND_NAMES, changes)
+        if math.isnan(values[params.CAMPAIGN_SB_DB]) and not len(values[params.CAMPAIGN_SB_CURVE_F_HZ]):
+            return None  # a campaign that promised no bound (feedforward, ripple): the gate's own holds
+        return params.campaign_bound_from_values(values)
 
     def gate(self, cand: ControllerParams, changes: Sequence[Parameter] = ()) -> SafetyVerdict | None:
-        """The safety gate's verdict on ``cand`` (with the gate settings in ``changes`` applied); None when the gate
-        does not act (off, no FRF, or the feedback loop unchanged)."""
-        s = self._safety_settings(changes)
-        frf = self._frf
-        if not s[SAFETY_ENFORCE] or frf is None or _feedback_part(cand) == _feedback_part(self._params):
-            return None
-        bound = SensitivityBound(float(s[SAFETY_SB_DB])) if s[SAFETY_CHECK_BOUND] else None
-        return check_controller(cand, frf, bound=bound, epsilon_db=float(s[SAFETY_EPSILON_DB]))
+        """The safety gate's verdict on ``cand`` (with the gate and campaign settings in ``changes`` applied): on
+        the bound of the campaign that owns the controller and on the gate's own, both; None when the gate does
+        not act (off, no FRF, or the feedback loop unchanged)."""
+        gate, frf = self.gate_settings(changes), self._frf
+        campaign = self.campaign_bound(changes)
+        if campaign is not None:
+            verdict = judge(self._params, cand, frf, gate, campaign_bound=campaign[0], campaign_epsilon_db=campaign[1])
+            if verdict is not None and not verdict.safe:
+                return verdict
+        return judge(self._params, cand, frf, gate)
 
     def _watch_lock(self) -> None:
         """Drop ``campaign.id`` when the tuner instance that took it has died (its campaign cannot end it)."""
@@ -276,13 +267,22 @@ class ControllerNode(Node):
         if locked:
             self.get_logger().warning(f"refused: {locked}")
             return SetParametersResult(successful=False, reason=locked)
-        if any(p.name in SAFETY_NAMES for p in changes):
-            reason = self._check_safety_settings(self._safety_settings(changes))
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            for p in changes:
-                if p.name in (SAFETY_ENFORCE, SAFETY_CHECK_BOUND) and p.value is False:
-                    self.get_logger().warning(f"{p.name} turned OFF: feedback changes are judged less strictly")
+        if any(p.name in params.CAMPAIGN_BOUND_NAMES for p in changes) and not any(
+            p.name == CAMPAIGN_ID for p in changes
+        ):
+            reason = f"{', '.join(params.CAMPAIGN_BOUND_NAMES)} are set by /tuner with {CAMPAIGN_ID}, in one call"
+            return SetParametersResult(successful=False, reason=reason)
+        try:
+            gate = self.gate_settings(changes)
+            campaign = self.campaign_bound(changes)
+            if campaign is not None and any(p.name == CAMPAIGN_ID for p in changes):  # a claim
+                campaign_within_gate(campaign[0], campaign[1], gate, what=params.CAMPAIGN_SB_DB)
+        except IftRosError as exc:
+            self.get_logger().warning(f"refused {[p.name for p in changes]}: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        for p in changes:
+            if p.name in (SAFETY_ENFORCE, SAFETY_CHECK_BOUND) and p.value is False:
+                self.get_logger().warning(f"{p.name} turned OFF: feedback changes are judged less strictly")
         if not any(p.name in params.NAMES for p in changes):
             return SetParametersResult(successful=True)
         try:

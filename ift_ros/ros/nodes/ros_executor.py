@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
@@ -107,20 +108,22 @@ class RosExecutor:
         self.campaign_id = ""
         """The campaign this executor runs: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
 
-    def claim(self, campaign_id: str) -> None:
-        """Take ``/controller`` for ``campaign_id`` (its ``campaign.id``): until :meth:`release`, the controller
-        refuses any set of its parameters that does not name this campaign, as :meth:`apply_controller`'s do."""
-        self._set_campaign_id(campaign_id)
+    def claim(self, campaign_id: str, bound: SensitivityBound | None = None, epsilon_db: float = 0.0) -> None:
+        """Take ``/controller`` for ``campaign_id`` (its ``campaign.id``) and the bound it promised (the gate then
+        judges every set on it, besides its own ``safety.*``): until :meth:`release`, the controller refuses any set
+        of its parameters that does not name this campaign, as :meth:`apply_controller`'s do."""
+        self._set_campaign_id(campaign_id, bound, epsilon_db)
         self.campaign_id = campaign_id
 
     def release(self) -> None:
-        """Give ``/controller`` back (``campaign.id`` cleared)."""
+        """Give ``/controller`` back (``campaign.id`` and its bound cleared)."""
         self.campaign_id = ""
-        self._set_campaign_id("")
+        self._set_campaign_id("", None, 0.0)
 
-    def _set_campaign_id(self, campaign_id: str) -> None:
+    def _set_campaign_id(self, campaign_id: str, bound: SensitivityBound | None, epsilon_db: float) -> None:
+        msgs = params.to_parameter_msgs(params.campaign_bound_values(bound, epsilon_db))
         req = SetParametersAtomically.Request(
-            parameters=[Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg()]
+            parameters=[*msgs, Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg()]
         )
         result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
         if not result.successful:

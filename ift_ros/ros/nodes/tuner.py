@@ -29,26 +29,28 @@ import dataclasses
 import itertools
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from ift_ros_msgs.msg import CampaignInfo, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
-from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
+from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 
-from ift_ros.core.campaign import CAMPAIGN_MODES, COMBINED_MODE, CampaignSettings, rho_of, run_campaign
+from ift_ros.core.campaign import COMBINED_MODE, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.ift import FeedbackSettings
+from ift_ros.core.precedence import Resolved, resolve
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
-from ift_ros.core.safety import check_controller
+from ift_ros.core.safety import campaign_within_gate, check_controller
 from ift_ros.core.tuning import CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
+from ift_ros.ros import settings as settings_io
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.campaign_action import CampaignAction
@@ -62,10 +64,20 @@ from ift_ros.ros.runtime import (
     announce_alive,
     declare_bounded,
     declare_restart_wait,
+    declare_typed,
     now_stamp,
     run_nodes,
     threaded,
 )
+
+FEEDBACK_REPORTED = (
+    "feedback.sb_db",
+    "feedback.epsilon_db",
+    "feedback.alpha_m2",
+    "feedback.gamma0",
+    "feedback.frf_margin_db",
+)
+"""The feedback settings a campaign's answer names with their sources."""
 
 RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
@@ -91,33 +103,25 @@ def bag_publishers(nodes: Sequence[str], parameter_events: str = "/parameter_eve
     ]
 
 
-def campaign_settings(base: CampaignSettings, req: Tune.Request, *, first_experiment_id: int) -> CampaignSettings:
-    """The scenario's tuning settings with the request's overrides; validated by the core.
+def campaign_settings(
+    view: TunerView, req: Tune.Request, *, parameters: Mapping[str, Any] | None = None, first_experiment_id: int
+) -> Resolved:
+    """The campaign's settings: the scenario's, under the tuner's ``tuning.*`` ``parameters`` (flat names, from
+    :func:`~ift_ros.ros.settings.settings_from_parameters`), under what the request names; validated by the core,
+    with where each came from (:func:`ift_ros.core.precedence.resolve`).
 
-    ``feedback_parameters`` names the feedback rho; empty keeps the scenario's set (default paper 1's three). A
-    notch index the controller does not have is refused by :meth:`TunerNode._preflight`, which knows it.
+    A notch index the controller does not have is refused by :meth:`TunerNode._preflight`, which knows it.
 
     Raises
     ------
     InvalidParameterError
-        Naming the request field (``mode``, ``iterations``, ``sb_db``, ``epsilon_db``, ``alpha_m2``, ``gamma0``,
-        ``feedback_parameters``).
+        Naming the setting (``mode``, ``iterations``, ``sb_db``, ``feedback.epsilon_db``, ``feedback_parameters``,
+        ...).
     """
-    if req.mode not in CAMPAIGN_MODES:
-        raise InvalidParameterError("mode", req.mode, f"must be one of {CAMPAIGN_MODES}")
-    names = tuple(str(n) for n in req.feedback_parameters)
-    fb = dataclasses.replace(
-        base.feedback,
-        bound=SensitivityBound(float(req.sb_db)),
-        epsilon_db=float(req.epsilon_db),
-        alpha_m2=float(req.alpha_m2),
-        gamma0=float(req.gamma0),
-        constrained=bool(req.constrained),
-        parameters=names or base.feedback.parameters,
+    resolved = resolve(
+        view.campaign, view.campaign_keys, parameters=parameters, request=settings_io.request_overrides(req)
     )
-    return dataclasses.replace(
-        base, mode=str(req.mode), iterations=int(req.iterations), feedback=fb, first_experiment_id=first_experiment_id
-    )
+    return Resolved(dataclasses.replace(resolved.settings, first_experiment_id=first_experiment_id), resolved.sources)
 
 
 def expectations_without(published: dict[str, int], nodes: set[str], namespace: str = "/") -> dict[str, int]:
@@ -189,6 +193,12 @@ class TunerNode(Node):
             self, "recorder_timeout_s", 10.0, "bound of a /recorder/start or /recorder/stop call, s", 0.1, 600.0
         )
         self._view: TunerView = tuner_view(scenario)
+        start = settings_io.tuning_parameter_values(self._view.campaign)
+        for tp in settings_io.tuning_parameters():
+            spec = params.ParamSpec(tp.name, tp.kind, tp.setting)
+            declare_typed(self, tp.name, start[tp.name], params.descriptor(spec, ts_s=self._view.ts_s))
+        self._tuning_parameters()  # a --params-file's values are checked here: a bad one stops the node at start
+        self.add_on_set_parameters_callback(self._on_set_tuning)
         first = int(self.get_parameter("first_experiment_id").value)
         self._next_id = first if first >= 0 else self._view.campaign.first_experiment_id
         self._busy = threading.Lock()
@@ -214,6 +224,7 @@ class TunerNode(Node):
         self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
         self._feedback: Callable[[TuningProgress], None] | None = None  # the action goal's, while one runs
         self._state = ""  # how the campaign last run ended: done, failed, cancelled
+        self._total = 0  # iterations of the campaign running, over every part
         self._foreign: list[str] = []  # /controller changes others made during the campaign
         # /parameter_events as this node's own events are remapped (/NS/parameter_events in a namespaced graph)
         self._parameter_events = self.resolve_topic_name("/parameter_events")
@@ -232,6 +243,34 @@ class TunerNode(Node):
     @property
     def next_experiment_id(self) -> int:
         return self._next_id
+
+    # -- the tuning.* parameters ----------------------------------------------------------------------------
+    def _tuning_parameters(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+        """The campaign settings the ``tuning.*`` parameters say (flat names), with ``changes`` applied; checked by
+        resolving them over the scenario.
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming the setting.
+        """
+        names = [tp.name for tp in settings_io.tuning_parameters()]
+        values = {n: self.get_parameter(n).value for n in names}
+        values.update({p.name: p.value for p in changes if p.name in values})
+        flat = settings_io.settings_from_parameters(values)
+        resolve(self._view.campaign, self._view.campaign_keys, parameters=flat)
+        return flat
+
+    def _on_set_tuning(self, changes: list[Parameter]) -> SetParametersResult:
+        """Refuse a ``tuning.*`` set that makes invalid campaign settings (it applies from the next campaign)."""
+        if not any(p.name.startswith(settings_io.TUNING_PREFIX) for p in changes):
+            return SetParametersResult(successful=True)
+        try:
+            self._tuning_parameters(changes)
+        except (IftRosError, TypeError, ValueError) as exc:
+            named = ", ".join(p.name for p in changes if p.name.startswith(settings_io.TUNING_PREFIX))
+            return SetParametersResult(successful=False, reason=f"{named}: {exc}")
+        return SetParametersResult(successful=True)
 
     # -- the service, the action ----------------------------------------------------------------------------
     def _on_tune(self, req: Tune.Request, resp: Tune.Response) -> Tune.Response:
@@ -277,7 +316,7 @@ class TunerNode(Node):
     def _tune(self, req: Tune.Request, resp: Tune.Response) -> Tune.Response:
         campaign_id = f"{self._view.name}-{next(self._count):03d}-{time.strftime('%Y%m%dT%H%M%S')}"
         self._campaign = resp.campaign_id = campaign_id
-        mode = str(req.mode)
+        mode = str(req.mode) or self._view.campaign.mode  # the campaign's, once its settings are resolved
         ex = self.executor_adapter
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
@@ -286,9 +325,19 @@ class TunerNode(Node):
         self._instances = {name: (peer, peer.current()) for name, peer in publishers.items()}
         t0 = time.perf_counter()
         ids_before = len(ex.experiment_ids)
+        self._total = int(req.iterations)
         try:
-            settings = campaign_settings(self._view.campaign, req, first_experiment_id=self._next_id)
+            resolved = campaign_settings(
+                self._view, req, parameters=self._tuning_parameters(), first_experiment_id=self._next_id
+            )
+            settings = resolved.settings
+            self._total = settings.total_iterations
+            resp.settings_yaml = to_yaml(resolved.report())
             rho0, note = self._preflight(settings, req)
+            mode = settings.mode
+            if mode in ("feedback", COMBINED_MODE):
+                promise = resolved.line(FEEDBACK_REPORTED)
+                note = f"{promise}; {note}" if note else promise
             self.get_logger().info(
                 f"campaign {campaign_id}: {settings.mode} x{settings.iterations}, first experiment {self._next_id}"
                 + (f"; {note}" if note else "")
@@ -299,11 +348,13 @@ class TunerNode(Node):
         try:
             try:
                 self._foreign = []
-                ex.claim(campaign_id)  # /controller belongs to this campaign until it ends
+                fb = settings.feedback
+                promised = fb.bound if settings.mode in ("feedback", COMBINED_MODE) and fb.constrained else None
+                ex.claim(campaign_id, promised, fb.epsilon_db)  # /controller belongs to this campaign until it ends
                 if rho0 is not None:
                     self._apply_initial(settings, rho0)
                     settings = dataclasses.replace(settings, first_experiment_id=self._next_id)
-                self._publish_info(campaign_id, settings, bag)
+                self._publish_info(campaign_id, resolved, settings, bag)
 
                 def on_step(step: TuningStep) -> None:
                     self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
@@ -402,33 +453,23 @@ class TunerNode(Node):
         return {n: parameter_value_to_python(v) for n, v in zip(params.SAFETY_NAMES, ans.values, strict=False)}
 
     def _check_gate(self, fb: FeedbackSettings) -> str:
-        """Refuse feedback settings the controller's safety gate would refuse mid-campaign; say what the
-        campaign does not enforce."""
-        gate = self._gate_settings()
-        enforce, check_bound = gate.get(params.SAFETY_ENFORCE) is True, gate.get(params.SAFETY_CHECK_BOUND) is True
-        sb, eps = gate.get(params.SAFETY_SB_DB), gate.get(params.SAFETY_EPSILON_DB)
-        if enforce and check_bound and isinstance(sb, float) and isinstance(eps, float):
+        """Refuse feedback settings the controller's safety gate would refuse mid-campaign (a bound looser than its
+        own anywhere, plain IFT while it checks the bound); say what the campaign does not enforce."""
+        gate = params.gate_from_values(self._gate_settings())
+        if gate.enforce and gate.check_bound:
             if not fb.constrained:
                 raise InvalidParameterError(
                     "constrained",
                     False,
                     f"plain IFT would be refused by /controller's safety gate ({params.SAFETY_CHECK_BOUND} is on: "
-                    f"g <= {eps:g} dB for S_b = {sb:g} dB); to run it on purpose, first "
+                    f"g <= {gate.epsilon_db:g} dB for S_b = {gate.sb_db:g} dB); to run it on purpose, first "
                     f"`ros2 param set /controller {params.SAFETY_CHECK_BOUND} false` (stability is still checked)",
                 )
-            mine = fb.bound.sb_db
-            if isinstance(mine, float) and mine + fb.epsilon_db > sb + eps + 1e-9:
-                raise InvalidParameterError(
-                    "sb_db",
-                    mine,
-                    f"with epsilon_db={fb.epsilon_db:g} it allows max|S| = {mine + fb.epsilon_db:g} dB, more than "
-                    f"/controller's safety gate ({params.SAFETY_SB_DB} + {params.SAFETY_EPSILON_DB} = "
-                    f"{sb + eps:g} dB) accepts: must satisfy sb_db + epsilon_db <= {sb + eps:g} dB",
-                )
+            campaign_within_gate(fb.bound, fb.epsilon_db, gate, what="sb_db")
             return ""
         if fb.constrained:
             return ""
-        checks = "checks stability only" if enforce else "is off"
+        checks = "checks stability only" if gate.enforce else "is off"
         return (
             f"unconstrained: plain IFT, the sensitivity bound is not enforced (the controller's safety gate {checks})"
         )
@@ -532,8 +573,9 @@ class TunerNode(Node):
         else:
             self.get_logger().info(f"bag {ans.bag_path}: {ans.message}")
 
-    def _publish_info(self, campaign_id: str, settings: CampaignSettings, bag: str) -> None:
-        # settings_yaml: the tuner settings, and under "controller" what the parameters do not say (eq. (30)'s reading)
+    def _publish_info(self, campaign_id: str, resolved: Resolved, settings: CampaignSettings, bag: str) -> None:
+        # settings_yaml: the tuner settings, under "controller" what the parameters do not say (eq. (30)'s reading),
+        # under "sources" where each setting came from
         self._info.publish(
             CampaignInfo(
                 stamp=now_stamp(self),
@@ -543,6 +585,7 @@ class TunerNode(Node):
                     {
                         **campaign_to_dict(settings),
                         "controller": structure_to_dict(self.executor_adapter.current_controller()),
+                        "sources": dict(resolved.sources),
                     }
                 ),
                 trajectory_yaml=to_yaml(trajectory_to_dict(self._view.trajectory)),
@@ -587,7 +630,7 @@ class TunerNode(Node):
         """Answer an unsuccessful campaign and publish its final progress (``state``: failed or cancelled)."""
         resp.success, resp.message = False, message
         self._state = state
-        total, done = int(req.iterations), len(resp.history)
+        total, done = self._total, len(resp.history)
         self._publish(campaign_id, mode, total, None, state, message, iteration=done, bag=bag)
         return resp
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from ift_ros.core.campaign import CampaignSettings
 from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.executor import FrfSettings
+from ift_ros.core.safety import GateSettings
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.trajectories import JerkProfile
 
@@ -33,7 +34,9 @@ class TunerView:
     controller : ControllerParams
         The scenario's initial controller (its structure: notches, low-pass, ripple harmonics).
     campaign : CampaignSettings
-        Tuning settings; a ``Tune`` request overrides some of them.
+        Tuning settings (the tuner's ``tuning.*`` parameters start from them; a ``Tune`` request overrides some).
+    campaign_keys : frozenset of str
+        The tuning settings the scenario file sets (the others are the declared defaults).
     """
 
     name: str
@@ -41,6 +44,7 @@ class TunerView:
     trajectory: JerkProfile
     controller: ControllerParams
     campaign: CampaignSettings
+    campaign_keys: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,7 @@ class OrchestratorView:
 def tuner_view(scenario: str | Path) -> TunerView:
     """Load ``scenario`` (file or shipped name) and keep only what a tuner may know."""
     sc = load_scenario(scenario)
-    return TunerView(sc.name, sc.controller.ts_s, sc.trajectory, sc.controller, sc.campaign)
+    return TunerView(sc.name, sc.controller.ts_s, sc.trajectory, sc.controller, sc.campaign, sc.campaign_keys)
 
 
 def orchestrator_view(scenario: str | Path) -> OrchestratorView:
@@ -64,6 +68,7 @@ def orchestrator_view(scenario: str | Path) -> OrchestratorView:
     return OrchestratorView(sc.name, sc.stage.ts_s, sc.frf)
 
 
-def controller_view(scenario: str | Path) -> ControllerParams:
-    """The scenario's initial controller, for the controller node."""
-    return load_scenario(scenario).controller
+def controller_view(scenario: str | Path) -> tuple[ControllerParams, GateSettings]:
+    """The scenario's initial controller and its safety gate's settings, for the controller node."""
+    sc = load_scenario(scenario)
+    return sc.controller, sc.gate

@@ -22,7 +22,7 @@ from ift_ros.ros.runtime.liveness import (
     announce_alive,
 )
 from ift_ros.ros.runtime.log import FastLog
-from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait
+from ift_ros.ros.runtime.parameters import PEER_RESTART_WAIT, declare_bounded, declare_restart_wait, declare_typed
 from ift_ros.ros.runtime.process import (
     PARENT_PID_ENV,
     bound_exit,
@@ -60,6 +60,7 @@ __all__ = [
     "cancel_bound_exit",
     "declare_bounded",
     "declare_restart_wait",
+    "declare_typed",
     "dump_stacks_on_signal",
     "guarded",
     "now_stamp",

@@ -47,3 +47,17 @@ def declare_restart_wait(node: Node, caller: Caller) -> None:
                 caller.restart_wait_s = float(p.value)
 
     node.add_post_set_parameters_callback(follow)
+
+
+def declare_typed(node: Node, name: str, value: Any, descriptor: ParameterDescriptor) -> Any:
+    """Declare ``name`` with ``value`` and ``descriptor``, whose ``type`` says the parameter's type: an empty list
+    would otherwise be declared as a byte array. Returns the value in force (an override, or ``value``)."""
+    if isinstance(value, list | tuple) and not value:
+        kind = Parameter.Type(descriptor.type)
+        node.declare_parameter(name, kind, descriptor)
+        try:
+            return node.get_parameter(name).value
+        except Exception:  # not overridden: uninitialised
+            node.set_parameters([Parameter(name, kind, [])])
+            return []
+    return node.declare_parameter(name, value, descriptor).value

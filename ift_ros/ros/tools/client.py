@@ -27,6 +27,7 @@ from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
+from ift_ros.ros.settings import set_request
 from ift_ros.ros_env import ensure_fastdds_profile
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
@@ -66,15 +67,16 @@ def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMap
 
 
 def tune_request(**fields: Any) -> Tune.Request:
-    """A ``Tune`` request with the ``.srv`` defaults and ``fields`` (``None`` values are left at the default)."""
-    req = Tune.Request()
-    for name, value in fields.items():
-        if value is None:
-            continue
-        if name not in Tune.Request.get_fields_and_field_types():
-            raise ValueError(f"Tune request has no field {name!r}")
-        setattr(req, name, value)
-    return req
+    """A ``Tune`` request that names ``fields`` (``None``: left unset, so the tuner's value, the scenario's,
+    holds). Settings are given as plain values: ``constrained=False``, ``sb_db=8.0`` or a curve
+    ``sb_db=[(10, 6), (1000, 9)]`` (:func:`ift_ros.ros.settings.set_request`).
+
+    Raises
+    ------
+    InvalidParameterError
+        For a name that is not a request field.
+    """
+    return set_request(Tune.Request(), fields)
 
 
 class GraphClient:

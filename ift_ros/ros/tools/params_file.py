@@ -11,7 +11,8 @@ The format is the one ``--ros-args --params-file`` reads and ``ros2 param dump``
 :func:`check_params_file` refuses, naming the line, what rcl would refuse or what would stop a node at start-up:
 bad YAML, a node that is not one of the graph's, a section without ``ros__parameters``, a controller parameter that
 does not exist or has the wrong type (YAML 1.1 reads ``9.0e6`` as a string, ``8000000`` as an integer, and
-``kp`` is a double), and a ``campaign.id`` (the tuner sets it at run time). The launcher then passes the file to
+``kp`` is a double), a tuner ``tuning.*`` setting that does not exist or has the wrong type, and a ``campaign.*``
+(the tuner sets them at run time). The launcher then passes the file to
 every node as ``--params-file``: rcl itself reads it.
 """
 
@@ -26,6 +27,7 @@ import yaml
 
 from ift_ros.errors import IftRosError
 from ift_ros.ros import params
+from ift_ros.ros.settings import TUNING_PREFIX, tuning_parameters
 
 NODE_NAMES = ("stage", "controller", "orchestrator", "tuner", "recorder")
 WILDCARDS = ("**", "/**")
@@ -60,12 +62,17 @@ def _kind(value: Any) -> str:
     return type(value).__name__
 
 
+_COMMON = {"scenario": "string", "use_sim_time": "bool", "start_type_description_service": "bool"}
+
+
 def _controller_kinds() -> dict[str, str]:
-    kinds = {s.name: s.kind for s in params.SPECS}
-    kinds.update({params.SAFETY_ENFORCE: "bool", params.SAFETY_CHECK_BOUND: "bool"})
-    kinds.update({params.SAFETY_SB_DB: "double", params.SAFETY_EPSILON_DB: "double"})
-    kinds.update({"scenario": "string", "use_sim_time": "bool", "start_type_description_service": "bool"})
+    kinds = {s.name: s.kind for s in (*params.SPECS, *params.SAFETY_SPECS)}
+    kinds.update(_COMMON)
     return kinds
+
+
+def _tuner_kinds() -> dict[str, str]:
+    return {p.name: p.kind for p in tuning_parameters()}
 
 
 def _flatten(loader: yaml.SafeLoader, node: yaml.Node, prefix: str, where: str) -> list[tuple[str, Any, int]]:
@@ -132,7 +139,7 @@ def check_params_file(path: Path, *, scenario: str | None = None) -> list[ParamE
         Naming the line and the reason.
     """
     entries = read_params_file(path)
-    kinds = _controller_kinds()
+    kinds, tuner_kinds = _controller_kinds(), _tuner_kinds()
     for e in entries:
         where = f"{path}:{e.line}: {e.name}"
         if e.name == "scenario" and scenario is not None and e.value != scenario:
@@ -140,15 +147,20 @@ def check_params_file(path: Path, *, scenario: str | None = None) -> list[ParamE
                 f"{where}: the file says {e.value!r}, the launch {scenario!r}: launch with --scenario {e.value} "
                 "or remove the line"
             )
-        if e.name == params.CAMPAIGN_ID and e.value:
+        if (e.name == params.CAMPAIGN_ID and e.value) or e.name in params.CAMPAIGN_BOUND_NAMES:
             raise ParamsFileError(f"{where}: is set by the tuner while a campaign runs; leave it out")
-        if e.node != "controller" or e.name == params.CAMPAIGN_ID or e.name.startswith("qos_overrides."):
+        if e.name.startswith(TUNING_PREFIX) and e.node in ("tuner", "**"):
+            want = tuner_kinds.get(e.name)
+            if want is None:
+                raise ParamsFileError(f"{where}: /tuner has no such setting ({', '.join(sorted(tuner_kinds))})")
+        elif e.node != "controller" or e.name == params.CAMPAIGN_ID or e.name.startswith("qos_overrides."):
             continue  # qos_overrides.*: rclpy's own, read when a publisher or subscription is made
-        want = kinds.get(e.name)
+        else:
+            want = kinds.get(e.name)
         if want is None:
             raise ParamsFileError(f"{where}: /controller has no such parameter ({', '.join(sorted(kinds))})")
         got = _kind(e.value)
-        if got != want and not (want == "double[]" and e.value == []):
+        if got != want and not (want.endswith("[]") and e.value == []):
             hint = " (YAML 1.1: write 9.0e+6, with the exponent's sign, or 8000000.0)" if want == "double" else ""
             raise ParamsFileError(f"{where}: {e.value!r} is {got}; /controller's {e.name} is {want}{hint}")
     return entries
