@@ -126,5 +126,6 @@ def campaign_within_gate(bound: SensitivityBound, epsilon_db: float, gate: GateS
             bound.plain(),
             f"with epsilon_db={epsilon_db:g} it allows max|S| up to {excess:.3g} dB more{at} than the controller's "
             f"safety gate accepts (S_b + epsilon must stay <= {gate.sb_db + gate.epsilon_db:g} dB: safety.sb_db "
-            f"{gate.sb_db:g} + safety.epsilon_db {gate.epsilon_db:g}); tighten the campaign's bound or raise the gate's",
+            f"{gate.sb_db:g} + safety.epsilon_db {gate.epsilon_db:g}); tighten the campaign's bound or raise "
+            "the gate's",
         )

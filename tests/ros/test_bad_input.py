@@ -24,13 +24,13 @@ from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple, StartBag,
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E402
 
 from ift_ros.errors import ScenarioError  # noqa: E402
-from ift_ros.ros import params
-from ift_ros.ros.settings import tuning_parameters  # noqa: E402
+from ift_ros.ros import params  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
 from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.nodes.tuner import TunerNode  # noqa: E402
+from ift_ros.ros.settings import tuning_parameters  # noqa: E402
 from ift_ros.ros.tools.client import tune_request  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_graph, graph_env, set_params  # noqa: E402
