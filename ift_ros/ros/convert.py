@@ -21,6 +21,7 @@ from ift_ros.core.controllers import ControllerParams, ControllerRealisation, No
 from ift_ros.core.declare import DOUBLE, DOUBLE_ARRAY, declared, flat_declared, flat_values, from_flat
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
+from ift_ros.core.records import from_yaml
 from ift_ros.core.trace import TRACE_SIGNALS, Trace
 from ift_ros.core.tuning import TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
@@ -326,6 +327,7 @@ def tune_response_to_dict(resp: Any) -> dict[str, Any]:
         "notch_gain": str(resp.notch_gain),
         "history": [record_to_dict(r) for r in resp.history],
         "final_cost_e": float(resp.final_cost_e),
+        "settings": from_yaml(str(resp.settings_yaml)) if str(resp.settings_yaml) else {},
         "bag_path": str(resp.bag_path),
     }
 
