@@ -193,7 +193,7 @@ class FeedbackSettings:
         key="sb_db",
         request="sb_db",
         unit="dB",
-        description="sensitivity bound S_b (eq. 3): a constant, or (f_hz, sb_db) points, linear in log f",
+        description="sensitivity bound S_b (eq. 3): a constant, or a curve of (f_hz, sb_db) points",
     )
     epsilon_db: float = setting(
         0.5, request=True, unit="dB", lo=0.0, hi=20.0, description="accepted violation epsilon (remark 1)"

@@ -22,7 +22,8 @@ positions, differed by 4e-10 relative); it is not used.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numba
@@ -34,6 +35,7 @@ from ift_ros.core.disturbances import CableForce, ForceRipple
 from ift_ros.core.lti import FloatArray
 from ift_ros.core.plants import DiscretePlant
 from ift_ros.core.trace import Trace
+from ift_ros.errors import InvalidParameterError
 
 ABORT_NONE = 0
 ABORT_FOLLOWING_ERROR = 1
@@ -164,6 +166,27 @@ class Interlocks:
 
     def __post_init__(self) -> None:
         check_declared(self)
+
+    def tightened(self, limits: Mapping[str, Any], *, prefix: str = "interlocks.") -> Interlocks:
+        """These interlocks (the machine's) with some limits tightened: each in ``(0, this one's]``, never raised.
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming ``prefix + name`` and its allowed range.
+        """
+        out = {}
+        for name, v in limits.items():
+            machine = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 < v <= machine:
+                raise InvalidParameterError(
+                    prefix + name,
+                    v,
+                    f"must lie in (0, {machine:g}] (the scenario's machine limit; interlocks can be tightened, "
+                    "never raised)",
+                )
+            out[name] = float(v)
+        return replace(self, **out)
 
 
 def _arrays(

@@ -3,7 +3,7 @@
 * The ``Tune`` request (service and action goal): one field per setting a request may name
   (:data:`REQUEST_FIELDS`, from the ``request`` of each declaration), each with a value meaning "unset: what is below
   it" (:func:`request_overrides`), and the interface text itself (:func:`tune_request_text`), which
-  ``scripts/build_msgs`` writes into ``Tune.srv`` and ``Tune.action``.
+  ``scripts/gen_interfaces`` writes into ``Tune.srv`` and ``Tune.action``.
 * The tuner's ``tuning.*`` parameters (:func:`tuning_parameters`): every campaign setting, initialised from the
   scenario, overridden by a ``--params-file`` or ``ros2 param set``.
 * The ``ift-ros tune`` flags (:func:`add_request_flags`).

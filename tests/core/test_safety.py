@@ -78,3 +78,23 @@ def test_an_unstable_initial_controller_never_gets_an_frf() -> None:
     tb.apply(sc.controller.with_feedback([2e8, 100.0, 50.0]))
     with pytest.raises(IftRosError, match="aborted"):
         run_campaign(InProcessExecutor(tb, sc.frf), sc.campaign)
+
+
+def test_the_gate_judges_a_campaigns_set_on_the_bound_it_promised() -> None:
+    """The paper-1 optimum for 9.5 dB (true max|S| 9.53 dB) passes the gate's own 9.5 dB but not a campaign that
+    promised 7.5 dB; with no FRF, the gate off, or the loop unchanged, the gate does not act."""
+    from ift_ros.core.safety import GateSettings, judge
+
+    sc = load_scenario("wafer_stage")
+    frf = sc.executor().identify_frf(experiment_id=1)
+    tuned = sc.controller.with_feedback([1.3526e7, 99.128, 51.521])
+    gate = GateSettings()
+    own = judge(sc.controller, tuned, frf, gate)
+    assert own is not None and own.safe
+    promised = judge(sc.controller, tuned, frf, gate, campaign_bound=SensitivityBound(7.5), campaign_epsilon_db=0.5)
+    assert promised is not None and not promised.safe and promised.g_db > 0.5
+    assert judge(sc.controller, tuned, None, gate) is None
+    assert judge(sc.controller, tuned, frf, dataclasses.replace(gate, enforce=False)) is None
+    assert judge(sc.controller, dataclasses.replace(sc.controller, ff_acc=1.0), frf, gate) is None
+    unbounded = judge(sc.controller, tuned, frf, dataclasses.replace(gate, check_bound=False))
+    assert unbounded is not None and unbounded.safe and np.isnan(unbounded.g_db)

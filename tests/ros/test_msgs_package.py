@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
@@ -153,13 +152,16 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
         {
             "mode": "string",
             "iterations": "uint32",
-            "initial_parameters": SD,
             "sb_db": D,
+            "sb_curve_f_hz": SD,
+            "sb_curve_db": SD,
             "epsilon_db": D,
             "alpha_m2": D,
             "gamma0": D,
-            "constrained": "boolean",
+            "constrained": "int8",
             "feedback_parameters": "sequence<string>",
+            "frf_margin_db": D,
+            "initial_parameters": SD,
         },
         {
             "success": "boolean",
@@ -170,6 +172,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "notch_gain": "string",
             "history": "sequence<ift_ros_msgs/IterationRecord>",
             "final_cost_e": D,
+            "settings_yaml": "string",
             "bag_path": "string",
             "bag_messages": "uint64",
         },
@@ -286,16 +289,19 @@ def test_a_batch_experiment_is_a_run_experiment_request_plus_its_u_aux_source() 
 
 # Defaults of request fields that have one in the .srv.
 SRV_DEFAULTS: dict[str, dict[str, Any]] = {
-    "Tune": {
-        "mode": "feedback",
-        "iterations": 10,
-        "initial_parameters": [],
-        "sb_db": 9.5,
-        "epsilon_db": 0.5,
-        "alpha_m2": 1.0e-17,
-        "gamma0": 1.0,
-        "constrained": True,
+    "Tune": {  # every setting unset: the tuner's (the scenario's) holds
+        "mode": "",
+        "iterations": 0,
+        "sb_db": -1.0,
+        "sb_curve_f_hz": [],
+        "sb_curve_db": [],
+        "epsilon_db": -1.0,
+        "alpha_m2": -1.0,
+        "gamma0": -1.0,
+        "constrained": -1,
         "feedback_parameters": [],
+        "frf_margin_db": -1.0,
+        "initial_parameters": [],
     },
     "RunExperiment": {
         "experiment_id": 0,
@@ -386,16 +392,14 @@ def test_service_fields_and_defaults(name: str) -> None:
     assert cls.Response().success is False
 
 
-def test_tune_request_defaults() -> None:
-    request = srv.Tune.Request()
-    assert request.mode == "feedback"
-    assert request.iterations == 10
-    assert request.sb_db == 9.5
-    assert request.epsilon_db == 0.5
-    assert math.isclose(request.alpha_m2, 1.0e-17, rel_tol=0, abs_tol=1e-30)
-    assert request.gamma0 == 1.0
-    assert request.constrained is True
-    assert len(request.initial_parameters) == 0
+def test_a_default_tune_request_names_no_setting() -> None:
+    """Every field of a default Tune request says "unset", so the tuner's settings (the scenario's) hold."""
+    from ift_ros.core.ift import SensitivityBound
+    from ift_ros.ros.settings import request_overrides
+
+    assert request_overrides(srv.Tune.Request()) == {}
+    named = request_overrides(srv.Tune.Request(sb_db=8.0, constrained=0, iterations=3))
+    assert named == {"feedback.sb_db": SensitivityBound(8.0), "feedback.constrained": False, "iterations": 3}
 
 
 def test_nested_and_array_fields_accept_values() -> None:

@@ -22,7 +22,6 @@ repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.Replay`).
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Generator, Sequence
 from typing import Any
@@ -33,7 +32,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, identification_excitation
+from ift_ros.core.executor import plan_frf
+from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
@@ -56,9 +56,7 @@ from ift_ros.ros.runtime import (
 
 MAX_EXPERIMENT_ID = 2**64 - 1
 FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
-"""What the FRF estimate needs from the stage besides the excitation (:func:`estimate_plant_frf_from_signals`)."""
-FRF_SETTLE_S = 0.1
-"""The FRF estimate discards this much of the excitation experiment (:func:`estimate_plant_frf`'s default), s."""
+"""What the FRF estimate needs from the stage besides the excitation (:class:`~ift_ros.core.executor.FrfPlan`)."""
 
 
 class OrchestratorNode(Node):
@@ -292,42 +290,29 @@ class OrchestratorNode(Node):
         ExperimentAbortedError
             When the stage refuses or aborts the experiment.
         """
-        s = self._view.frf
-        shortest = FRF_SETTLE_S + 4.0 / s.resolution_hz + self._view.ts_s  # 4 Welch segments after settling
-        longest = float(self.get_parameter("max_frf_duration_s").value)
-        if not (duration_s == 0.0 or (math.isfinite(duration_s) and shortest <= duration_s <= longest)):
-            raise InvalidParameterError(
-                "duration_s",
-                duration_s,
-                f"must lie in [{shortest:g}, {longest:g}] s for a {s.resolution_hz:g} Hz resolution "
-                f"(0 = the scenario's {s.duration_s:g} s)",
-            )
-        largest = float(self.get_parameter("max_frf_amplitude_m").value)
-        if not (amplitude_m == 0.0 or (math.isfinite(amplitude_m) and 0.0 < amplitude_m <= largest)):
-            raise InvalidParameterError(
-                "amplitude_m",
-                amplitude_m,
-                f"must lie in (0, {largest:g}] m (0 = the scenario's {s.amplitude_m:g} m; max_frf_amplitude_m)",
-            )
-        duration = duration_s or s.duration_s
-        rms = amplitude_m or s.amplitude_m
+        plan = plan_frf(
+            self._view.frf,
+            experiment_id=experiment_id,
+            ts_s=self._view.ts_s,
+            duration_s=duration_s,
+            amplitude_m=amplitude_m,
+            max_duration_s=float(self.get_parameter("max_frf_duration_s").value),
+            max_amplitude_m=float(self.get_parameter("max_frf_amplitude_m").value),
+        )
         # The stage makes the excitation from these numbers (a 20 s one is 1.6 MB: sending it took ~20 ms more
         # here), and only what the estimate uses comes back (4.8 of 16 MB): the stage still publishes the whole
         # trace on /stage/trace for a recorder.
         call = self._send_stage(
             experiment_id=experiment_id,
             kind="frf",
-            duration_s=duration,
+            duration_s=plan.duration_s,
             reference=False,
             controller_version=controller_version,
             signals=FRF_SIGNALS,
-            excitation_rms_m=rms,
-            excitation_f_max_hz=s.f_max_hz,
+            excitation_rms_m=plan.rms_m,
+            excitation_f_max_hz=plan.f_max_hz,
         )
-        # the same signal, for the estimate, made while the stage runs the experiment
-        d = identification_excitation(
-            experiment_id, duration_s=duration, rms_m=rms, f_max_hz=s.f_max_hz, ts_s=self._view.ts_s
-        )
+        d = plan.excitation()  # the same signal, for the estimate, made while the stage runs the experiment
         resp = self._stage_answer(call)
         if published is not None:
             convert.add_published(published, resp)
@@ -335,20 +320,7 @@ class OrchestratorNode(Node):
             got = convert.signals_from_msg(resp.trace, FRF_SIGNALS)
         except IftRosError as exc:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {exc}") from None
-        y = got["y_m"]
-        if y.shape[0] != d.shape[0]:
-            raise ExperimentAbortedError(
-                f"FRF experiment {experiment_id}: the stage returned {y.shape[0]} samples "
-                f"for {d.shape[0]} of excitation"
-            )
-        return estimate_plant_frf_from_signals(
-            d,
-            got["u_fb_n"] + got["u_ff_n"],
-            y,
-            ts_s=float(resp.trace.ts_s),
-            experiment_id=experiment_id,
-            resolution_hz=s.resolution_hz,
-        )
+        return plan.estimate(d, got["u_fb_n"] + got["u_ff_n"], got["y_m"], ts_s=float(resp.trace.ts_s))
 
     def destroy_node(self) -> None:
         self._peers.destroy()

@@ -41,6 +41,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ift_ros.core.declare import declaration, declared
 from ift_ros.core.frf import identification_excitation
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.simulate import Interlocks
@@ -68,10 +69,7 @@ LOOP_MODES = ("embedded", "lockstep")
 MAX_KIND_CHARS = 64
 MAX_BATCH = 16
 """Experiments one ``/stage/run_experiments`` request may hold."""
-INTERLOCK_PARAMS = {
-    "interlocks.following_error_limit_m": "following_error_limit_m",
-    "interlocks.force_limit_n": "force_limit_n",
-}
+INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)}
 """Stage parameter -> :class:`~ift_ros.core.simulate.Interlocks` field."""
 
 
@@ -156,7 +154,7 @@ class StageNode(Node):
                 name,
                 float(getattr(self._machine_limits, attr)),
                 d(
-                    description=f"interlock: abort above this, {'m' if name.endswith('_m') else 'N'}; "
+                    description=f"{declaration(Interlocks, attr).text()}; "
                     f"0 < value <= the scenario's {getattr(self._machine_limits, attr):g} (tighten only)"
                 ),
             )
@@ -223,20 +221,16 @@ class StageNode(Node):
                 isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0
             ):
                 return SetParametersResult(successful=False, reason=f"real_time_factor={p.value!r}: must be >= 0")
-            if p.name in INTERLOCK_PARAMS:
-                machine = float(getattr(self._machine_limits, INTERLOCK_PARAMS[p.name]))
-                v = p.value
-                if isinstance(v, bool) or not isinstance(v, float) or not 0.0 < v <= machine:
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f"{p.name}={v!r}: must lie in (0, {machine:g}] (the scenario's machine limit; "
-                        "interlocks can be tightened, never raised)",
-                    )
+        limits = {INTERLOCK_PARAMS[p.name]: p.value for p in changes if p.name in INTERLOCK_PARAMS}
+        try:
+            self._machine_limits.tightened(limits)
+        except IftRosError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_interlocks(self) -> None:
         """Put the interlock parameters into the testbed (called with the testbed idle)."""
-        limits = Interlocks(**{attr: float(self._param(name)) for name, attr in INTERLOCK_PARAMS.items()})
+        limits = self._machine_limits.tightened({a: float(self._param(n)) for n, a in INTERLOCK_PARAMS.items()})
         self._testbed.stage = replace(self._testbed.stage, interlocks=limits)
 
     @property
