@@ -612,7 +612,7 @@ def test_tune_service_call(ros_context: Any) -> None:
         assert response.message == "feedforward x3"
         assert list(response.final_parameters) == [2.0, 160.0]
         assert [r.iteration for r in response.history] == [0, 1, 2]
-        assert requests[0].sb_db == 9.5 and requests[0].constrained is True  # defaults travelled
+        assert requests[0].sb_db == -1.0 and requests[0].constrained == -1  # "unset" travelled
         client_node.destroy_client(client)
     finally:
         executor.shutdown(timeout_sec=1.0)
