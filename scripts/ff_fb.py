@@ -1,5 +1,5 @@
 """Feedforward and feedback in one campaign (mode ``feedforward+feedback``) against each part alone and the other
-order, on the eq. (27) wafer stage; prints the README's table and writes ``out/ff_fb.json``.
+order, on the eq. (27) wafer stage; prints the table of docs/results.md and writes ``out/ff_fb.json``.
 
 Run: ``.venv/bin/python scripts/ff_fb.py [--seeds 1-10]``. Every number is measured in the run:
 

@@ -22,7 +22,7 @@ interlocks:
   force_limit_n: 2.0e4
 controller:
   preset: paper1_simulation      # Table 1's LP (1400 Hz, 0.8) and N1 (1100/0.12, 900/0.20)
-  # rho0: a manual loop-shaping default, well inside the bound (see README for its |S|).
+  # rho0: a manual loop-shaping default, well inside the bound (see docs/results.md for its |S|).
   kp: 8.0e6                      # N/m
   fd_hz: 80.0
   fi_hz: 20.0

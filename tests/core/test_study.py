@@ -143,7 +143,7 @@ def test_perturbed_disturbance_is_scaled_shifted_and_reseeded(wafer: Scenario) -
 # -- cases and studies --------------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_unsafe_controllers_are_counted_and_the_constraint_keeps_them_at_zero(wafer: Scenario) -> None:
-    """The nominal stage: unconstrained IFT applies sets over Sb + eps on the true plant (README: 19.3 dB), the
+    """The nominal stage: unconstrained IFT applies sets over Sb + eps on the true plant (docs/results.md: 19.3 dB), the
     counter sees them; constrained IFT applies none."""
     case = sample_case(0, seed=0, variations=NO_VARIATION, n_components=2)
     fb = wafer.campaign.feedback
