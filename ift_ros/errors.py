@@ -17,8 +17,8 @@ def is_interrupt(exc: BaseException | None) -> bool:
 
     Why the second case: a Ctrl-C raises ``KeyboardInterrupt`` wherever Python code runs, also inside rclpy's C++
     layer while pybind11 converts a value for it (a message being built). pybind11 then raises ``TypeError: Unable to
-    convert function return value to a Python type!`` with the ``KeyboardInterrupt`` as its cause (seen in a CI run:
-    a second Ctrl-C of ``ift-ros tune`` ended it with a traceback and code 1 instead of 130).
+    convert function return value to a Python type!`` with the ``KeyboardInterrupt`` as its cause; taken for
+    anything else, a second Ctrl-C of ``ift-ros tune`` would end it with a traceback and code 1 instead of 130.
     """
     seen: set[int] = set()
     while exc is not None and id(exc) not in seen:

@@ -5,7 +5,7 @@ in the same run (:mod:`bench_floor`: a parameter round trip, a service answering
 stage's, a topic ping-pong, each between two processes); the launcher's time to ready, lockstep's samples/s and
 the achieved real-time factor at ``real_time_factor = 1``.
 
-Targets (issue 8), each printed as a ratio beside its figure and written to the JSON:
+Targets, each printed as a ratio beside its figure and written to the JSON:
 
 * ``get_parameters`` to ``/controller`` <= 1.5x the floor's parameter round trip;
 * a stage experiment <= its simulation time (the stage's reported wall time) + 1.5x the floor's trace round trip;

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10's demonstration (offline core, no ROS): tuning N1's frequencies beside kp, fd, fi on the shipped
+"""The filter-tuning demonstration (offline core, no ROS): tuning N1's frequencies beside kp, fd, fi on the shipped
 ``wafer_stage_detuned_notch`` scenario, under both readings of eq. (30).
 
 Prints a Markdown table, writes ``out/filters_demo/filters.png`` (|S| and |C| before and after), a JSON of the
@@ -17,12 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, realise
-from ift_ros.core.scenario import load_scenario
-from ift_ros.errors import IftRosError
-from ift_ros.report import write_report
-from ift_ros.report.filters_demo import (
+from filters_demo_runs import (
     F_TRUE_HZ,
     NOTCH_SET,
     FilterRun,
@@ -31,6 +26,11 @@ from ift_ros.report.filters_demo import (
     table,
     with_resonance,
 )
+
+from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, realise
+from ift_ros.core.scenario import load_scenario
+from ift_ros.errors import IftRosError
+from ift_ros.report import write_report
 from ift_ros.report.record import CampaignRecord
 
 

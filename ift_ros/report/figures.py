@@ -10,7 +10,7 @@ figure             what it shows                                               p
 ``parameters``     tuned parameters per iteration, one panel each              P1 Fig. 5, P2 Figs. 5, 9, 13
 ``cost``           data cost per iteration and of the final experiment         P2 Figs. 4, 7, 15
 ``sensitivity``    ``|S|`` before/after on the measured FRF with ``S_b``       P1 Fig. 6
-``controller``     ``|C|`` before/after, the tuned notches marked (when the    issue 10
+``controller``     ``|C|`` before/after, the tuned notches marked (when the    P1 eq. (30)
                    feedback rho holds filter parameters)
 ``error``          error before/after and its cumulative PSD                   P1 Fig. 7, P2 Figs. 6, 8, 14
 ``frf``            the measured plant FRF with coherence                       P1 Fig. 4

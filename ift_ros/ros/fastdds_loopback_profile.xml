@@ -9,20 +9,18 @@
   Why not rmw_fastrtps's own LOCALHOST: rmw_fastrtps 8.4 (Jazzy) then replaces the profile's transports with its
   own, UDPv4 on 127.0.0.1 and a shared-memory transport with Fast DDS's defaults, whatever the profile says
   (measured: a node with a UDPv4-only profile held fastrtps_port* files in /proc/<pid>/fd under LOCALHOST, none
-  under SYSTEM_DEFAULT). This profile was made to take shared memory out, which session 8 blamed for nodes that new
-  participants could not reach (2 of 46 stress runs of tests/ros/test_faults.py). That was refuted: the same hang
-  came back over UDPv4 (1 of 60 runs), and a live one showed a deadlock inside Fast DDS 2.14.5 (eProsima/Fast-DDS
-  issue 6502, docs/fastdds_deadlock.md), which this profile does not prevent. It is kept for what was measured
-  with it: large answers several times faster (below), no segments left in /dev/shm by SIGKILLed processes, and
-  every socket bound to 127.0.0.1.
+  under SYSTEM_DEFAULT). What this profile buys: large answers several times faster (below), no segments left in
+  /dev/shm by SIGKILLed processes, and every socket bound to 127.0.0.1. It does not prevent the deadlock inside
+  Fast DDS 2.14.5 that can leave a node deaf after a peer is killed (eProsima/Fast-DDS#6502,
+  docs/fastdds_deadlock.md).
 
   Socket buffers of 4 MiB (the kernel caps them at net.core.rmem_max / wmem_max, 4 MiB on the machine measured):
   an answer of the stage (100-400 kB, 64 kB datagrams) is more than the default 208 KiB receive buffer holds, and
-  was slow with it (what a full buffer drops waits for Fast DDS's repair: the cause as read, not traced).
-  scripts/bench_graph.py on this profile: the IFT triple 6.5-7.8 ms with the buffers, 18.5-20.4 ms without (6.3-8.0
-  ms over shared memory before); the triple with whole traces 8.2-13.6 ms (31-41 ms over shared memory, whose 512
-  KiB segment the 1.26 MB answer overflows). With the kernel's caps at 208 KiB (two runs): the triple 7.5-7.9 ms,
-  the whole-trace triple 28.5-35.3 ms.
+  is slow with it (what a full buffer drops waits for Fast DDS's repair: the cause as read, not traced).
+  scripts/bench_graph.py on this profile (docs/bench/bench_graph_loopback_run*.json): the triple with whole traces
+  11.5-16.1 ms (33-36 ms over shared memory, whose 512 KiB segment the 1.26 MB answer overflows:
+  docs/bench/bench_graph_shared_memory_run*.json); with the
+  kernel's caps at 208 KiB (docs/bench/bench_graph_loopback_rmem208k_run*.json) 28.5-35.3 ms.
 
   A participant with rmw_fastrtps's own LOCALHOST (the stock ros2 CLI with scripts/env.sh, say) still finds these
   ones: both announce themselves to 127.0.0.1, and they talk over UDPv4, which both have. maxInitialPeersRange 120:

@@ -5,11 +5,11 @@
   that variable, or FASTDDS_DEFAULT_PROFILES_FILE, is already set. A process on plain LOCALHOST gets
   fastdds_loopback_profile.xml instead: these settings over UDPv4 on 127.0.0.1, without shared memory (see there).
 
-  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Tried in session 5 and
-  left out: a 4 MiB shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB
+  Transports: Fast DDS's builtin ones (UDPv4 and shared memory with its 512 KiB segment). Measured and left out: a
+  4 MiB shared-memory segment (IFT triple 16 ms instead of ~30 ms, but SIGKILLed processes left 206 MB
   in /dev/shm and in 1 of 27 fault-test runs new participants stopped discovering the nodes not restarted) and
   UDPv4 alone with 4 MiB buffers (2 of 3 clean-clone CI runs had a bag that received nothing from one node for a
-  whole campaign). The builtin transports are what every green CI run before this session used.
+  whole campaign). The builtin transports are what the clean-clone CI runs of the two-host tests pass with.
 
   Reliable writers announce what they hold every 50 ms instead of Fast DDS's default 3 s, so a sample a reader
   missed (a burst of telemetry at the end of an experiment, say) is repaired within tens of milliseconds, not

@@ -1,4 +1,4 @@
-# Issue 10's filter-tuning case: paper 1's experimental controller C_PID x C_LP x N1..N5 (Table 1) on an eq. (27)
+# The filter-tuning case: paper 1's experimental controller C_PID x C_LP x N1..N5 (Table 1) on an eq. (27)
 # stage whose resonance sits at 960 Hz, 12.7 % below the 1100 Hz zero of N1, the notch meant for it (the
 # 4th-order model of paper 1 resonates at 1050 Hz). The off-target resonance raises |S| near 860 Hz, so the bound
 # limits the PID gains; tuning N1's frequencies beside kp, fd, fi lets the notch move onto the resonance.

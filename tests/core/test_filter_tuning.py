@@ -1,9 +1,13 @@
-"""Issue 10: filter parameters in the feedback rho, on the shipped `wafer_stage_detuned_notch` scenario."""
+"""Filter parameters in the feedback rho, on the shipped `wafer_stage_detuned_notch` scenario."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,14 +22,25 @@ from ift_ros.core.records import campaign_from_dict, campaign_to_dict
 from ift_ros.core.safety import check_controller
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario, safe_load
 from ift_ros.errors import InvalidParameterError, ScenarioError
-from ift_ros.report.filters_demo import (
-    NOTCH_SET,
-    AuditingExecutor,
-    FilterRun,
-    audited_campaign,
-    variant,
-    with_resonance,
-)
+
+
+def _demo() -> ModuleType:
+    """``scripts/filters_demo_runs.py``: the demonstration's campaigns (a script's module, not the package's)."""
+    spec = importlib.util.spec_from_file_location("filters_demo_runs", ROOT / "scripts" / "filters_demo_runs.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("filters_demo_runs", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+ROOT = Path(__file__).resolve().parents[2]
+demo = _demo()
+NOTCH_SET: tuple[str, ...] = demo.NOTCH_SET
+AuditingExecutor = demo.AuditingExecutor
+audited_campaign = demo.audited_campaign
+variant = demo.variant
+with_resonance = demo.with_resonance
 
 FILTER_SET = NOTCH_SET
 
@@ -36,14 +51,14 @@ def scenario() -> Scenario:
 
 
 @pytest.fixture(scope="module", params=["literal", "squared"])
-def campaigns(request: pytest.FixtureRequest, scenario: Scenario) -> dict[str, FilterRun]:
+def campaigns(request: pytest.FixtureRequest, scenario: Scenario) -> dict[str, Any]:
     return {
         label: audited_campaign(scenario, names, request.param)
         for label, names in (("pid", FEEDBACK_RHO_NAMES), ("filters", FILTER_SET))
     }
 
 
-def test_the_scenario_is_the_issue_case(scenario: Scenario) -> None:
+def test_the_scenario_is_the_detuned_notch_case(scenario: Scenario) -> None:
     """Paper 1's experimental controller (N1..N5) on a stage resonating 10-20 % away from N1."""
     assert len(scenario.controller.notches) == 5 and scenario.controller.notch_gain == "literal"
     f_res = 6031.857894892402 / (2 * np.pi)
@@ -56,7 +71,7 @@ def test_the_scenario_is_the_issue_case(scenario: Scenario) -> None:
     assert (fb.bound.sb_db, fb.epsilon_db) == (9.5, 0.5)
 
 
-def test_tuning_the_notch_frequencies_beats_the_pid_alone(scenario: Scenario, campaigns: dict[str, FilterRun]) -> None:
+def test_tuning_the_notch_frequencies_beats_the_pid_alone(scenario: Scenario, campaigns: dict[str, Any]) -> None:
     pid, filt = campaigns["pid"].result, campaigns["filters"].result
     assert pid.stopped == filt.stopped == "completed"
     assert pid.initial == filt.initial  # the same start (and the same eq. (30) reading)

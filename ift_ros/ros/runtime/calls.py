@@ -2,7 +2,7 @@
 
 Why: the answer to a service call is taken by whichever executor spins the client's node. When that is the
 node's main executor, the waiting worker is woken by a hand-off between threads (measured here: a stage
-experiment called from the orchestrator's worker that way took 7.6 ms, 5.8 ms when the worker spun the answer
+experiment called from the orchestrator's worker that way takes 7.6 ms, 5.8 ms when the worker spins the answer
 itself). A :class:`Caller` owns a hidden node (``_<node>_calls``, no parameter services, no rosout) and a
 ``SingleThreadedExecutor`` of its own; its clients and subscriptions belong to that node, and the thread that
 waits spins that executor until the answer is there, as rclpy's own client examples do. Nothing polls: the
@@ -23,7 +23,7 @@ A call made with ``resend`` marks its request with a ``call_id`` and sends it ag
 its answer has not come and the peer instance it went to beats (never to a restarted one: that would run the work
 a second time, on a stage that started afresh). The server runs the work once, answers a repeat of a call still
 running with ``pending: true`` and one of a call answered with the same answer
-(:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here lost service answers between two live nodes, and every
+(:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here can lose service answers between two live nodes, and every
 re-send for seconds after (see :mod:`.serve`).
 """
 

@@ -2,19 +2,20 @@
 
 * Each process spins one ``SingleThreadedExecutor`` (:func:`~ift_ros.ros.runtime.process.run_nodes`): it only
   dispatches, so its latency stays low (with rclpy's ``MultiThreadedExecutor`` about one service response in a
-  hundred came 100-500 ms late here; the ``EventsExecutor`` of these wheels served no reply at all).
+  hundred comes 100-500 ms late here; the ``EventsExecutor`` of these wheels serves no reply at all).
 * A service that takes long (an experiment, a sequence, a campaign) is an ``async`` callback that hands the work
   to the node's worker pool (:func:`threaded`) and awaits it; the executor keeps serving everything else
   meanwhile, and the worker wakes it when the answer is ready. The pool's threads are kept (starting a thread per
-  request blocked the executor for ~0.5 ms a call here).
+  request blocks the executor for ~0.5 ms a call here).
 * A worker that calls other nodes does so through a :class:`~ift_ros.ros.runtime.calls.Caller`.
 * :func:`threaded` and :func:`guarded` turn an unexpected exception in a handler into a ``success: false``
   answer (and an error in the log) instead of an executor crash.
 * A request that carries a ``call_id`` is answered once per id (:class:`Replay`): its caller re-sends it while the
-  answer is late (:meth:`~ift_ros.ros.runtime.calls.Caller.call` with ``resend``), because DDS here lost service
-  answers between two live nodes, and every re-send for seconds, after a third node was SIGKILLed (15 of 30
-  campaigns over shared memory, 7 of 21 over UDP alone). A repeat of a request still running is answered at once
-  with ``pending: true`` (small); a repeat of one answered gets that answer again; the work runs once.
+  answer is late (:meth:`~ift_ros.ros.runtime.calls.Caller.call` with ``resend``), because DDS here can lose
+  service answers between two live nodes, and every re-send for seconds, after a third node is SIGKILLed (a
+  reproduction stalled 15 of 30 campaigns over shared memory, 7 of 21 over UDP alone). A repeat of a request still
+  running is answered at once with ``pending: true`` (small); a repeat of one answered gets that answer again; the
+  work runs once.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 10's demonstration: tuning a notch's frequencies beside kp, fd, fi (``scripts/filters_demo.py``).
+"""The filter-tuning demonstration: tuning a notch's frequencies beside kp, fd, fi (``scripts/filters_demo.py``).
 
 On the ``wafer_stage_detuned_notch`` scenario (paper 1's N1..N5 on a stage resonating 12.7 % below N1), four
 constrained campaigns from the same start at the same bound: ``[kp, fd, fi]`` and ``[kp, fd, fi, N1 fz, N1 fp]``,
