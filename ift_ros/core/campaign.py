@@ -8,7 +8,7 @@ It does the experiments and applies accepted parameters; every decision is made 
 The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign: the FRF experiment,
 paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's constrained feedback IFT
 (``iterations``), and the feedforward again (``feedforward_after``). Why in that order (measured on the
-``wafer_stage`` scenario, see the README's table):
+``wafer_stage`` scenario, see docs/results.md):
 
 * the FRF first, with the initial controller, which must pass the gate on it (as in the feedback mode): no
   experiment runs on a loop the FRF calls unsafe, and every set the campaign applies, feedforward ones included,
@@ -46,7 +46,7 @@ from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.safety import check_controller
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
+from ift_ros.core.tuning import MODES, CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
@@ -127,7 +127,8 @@ def run_campaign(
     Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
     :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
     asked for: the experiment, IFT triple or FRF in flight ends first). Either way the campaign ends there:
-    ``stopped`` is ``"cancelled after N iterations"``, the steps are the N completed ones (an iteration cut short
+    ``outcome`` is :attr:`~ift_ros.core.tuning.CampaignOutcome.CANCELLED` and ``stopped`` says
+    ``"cancelled after N iterations"``, the steps are the N completed ones (an iteration cut short
     leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """
     log = log if log is not None else CampaignLog()
@@ -140,7 +141,7 @@ def run_campaign(
             _measure_frf(executor, settings, run, log)
         for mode, iterations in campaign_parts(settings):
             _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
-            if run.stopped != "completed":
+            if run.outcome is not CampaignOutcome.COMPLETED:
                 break
     except CampaignCancelledError:
         return CampaignResult(
@@ -150,6 +151,7 @@ def run_campaign(
             final=run.params,
             stopped=f"cancelled after {len(run.steps)} iterations",
             final_cost_e=float("nan"),
+            outcome=CampaignOutcome.CANCELLED,
         )
     final = executor.run_experiment(experiment_id=run.next_id, kind="final")
     log.final_trace = final
@@ -160,6 +162,7 @@ def run_campaign(
         final=run.params,
         stopped=run.stopped,
         final_cost_e=campaign_cost(final, executor.trajectory, settings),
+        outcome=run.outcome,
     )
 
 
@@ -198,6 +201,7 @@ class _Run:
     params: ControllerParams
     next_id: int
     stopped: str = "completed"
+    outcome: CampaignOutcome = CampaignOutcome.COMPLETED
     steps: list[TuningStep] = field(default_factory=list)
     frf: FrequencyResponse | None = None
 
@@ -262,10 +266,15 @@ def _iterate(
             if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
                 log.refused.append(new)
                 step = dataclasses.replace(
-                    step, accepted=False, rho_next=step.rho.copy(), note=f"refused: {verdict.reason}"
+                    step,
+                    accepted=False,
+                    rho_next=step.rho.copy(),
+                    note=f"refused: {verdict.reason}",
+                    outcome=StepOutcome.REFUSED,
                 )
                 new = run.params
                 run.stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
+                run.outcome = CampaignOutcome.REFUSED
         if step.accepted and new != run.params:
             executor.apply_controller(new)
             run.params = new
@@ -273,7 +282,7 @@ def _iterate(
         run.steps.append(step)
         if on_step is not None:
             on_step(step)
-        if run.stopped != "completed":
+        if run.outcome is not CampaignOutcome.COMPLETED:
             break
 
 

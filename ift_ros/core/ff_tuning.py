@@ -59,11 +59,12 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
-from ift_ros.core.lti import BoolArray, FloatArray, sos_inverse
+from ift_ros.core.linear_tuning import LinearModel, linear_update
+from ift_ros.core.lti import FloatArray, sos_inverse
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
 from ift_ros.core.tuning import TuningStep, window_mask
-from ift_ros.errors import InvalidParameterError, TuningError
+from ift_ros.errors import InvalidParameterError
 
 DIRECTIONS = ("gauss-newton", "steepest")
 _REF_TOL_M = 1e-9
@@ -257,69 +258,6 @@ def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[Fl
     return np.pad(d1v, pad, mode="edge"), np.pad(d2v, pad, mode="edge")
 
 
-def gauss_newton_step(
-    e: FloatArray,
-    psi: FloatArray,
-    mask: BoolArray,
-    gamma: float,
-    *,
-    levenberg: float = 0.0,
-    ridge_abs: float = 0.0,
-    steepest: bool = False,
-) -> tuple[float, FloatArray, FloatArray, FloatArray]:
-    """Cost, gradient, ``R`` and the step ``-gamma R^{-1} dJ/drho`` over the masked samples.
-
-    Parameters
-    ----------
-    e : ndarray, shape (N,)
-        Tracking error (m).
-    psi : ndarray, shape (m, N)
-        Estimate of ``dy/drho`` (m per unit of each parameter).
-    mask : ndarray of bool, shape (N,)
-    gamma : float
-        Step size.
-    levenberg : float
-        ``R + levenberg diag(R)``.
-    ridge_abs : float
-        ``R + ridge_abs I`` (in m^2 per unit parameter squared).
-    steepest : bool
-        ``R = I`` instead of Gauss-Newton.
-
-    Returns
-    -------
-    cost : float
-        ``J = sum e^2`` (m^2).
-    gradient : ndarray, shape (m,)
-        ``dJ/drho = -2 sum e psi`` (eq. 2).
-    r_matrix : ndarray, shape (m, m)
-        ``R``: ``2 sum psi psi^T (+ levenberg diag)`` or ``I``.
-    step : ndarray, shape (m,)
-
-    Raises
-    ------
-    TuningError
-        If ``R`` is singular or too badly conditioned to invert (the window does not excite every parameter).
-    """
-    em = e[mask]
-    pm = psi[:, mask]
-    cost = float(em @ em)
-    grad = -2.0 * (pm @ em)
-    r_mat: FloatArray
-    if steepest:
-        r_mat = np.eye(len(grad))
-    else:
-        r_mat = 2.0 * (pm @ pm.T)
-        r_mat = r_mat + levenberg * np.diag(np.diag(r_mat)) + ridge_abs * np.eye(len(grad))
-        d = np.sqrt(np.diag(r_mat))
-        # Conditioning of the scaled R: independent of the parameters' units.
-        if not np.all(np.isfinite(r_mat)) or np.any(d <= 0.0) or np.linalg.cond(r_mat / np.outer(d, d)) > 1e10:
-            raise TuningError("R = 2 sum psi psi^T is singular: the cost window does not excite every parameter")
-    step: FloatArray = np.asarray(-gamma * np.linalg.solve(r_mat, grad), dtype=np.float64)
-    if not np.all(np.isfinite(step)):
-        raise TuningError("the update is not finite")
-    return cost, grad, r_mat, step
-
-
 # -- feedforward -------------------------------------------------------------------------------------------
 def feedforward_sensitivity(params: ControllerParams, y_m: FloatArray, *, smoothing_hz: float = 0.0) -> FloatArray:
     """Paper 2's estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]``: ``[(y/C)'', (y/C)']`` (section II).
@@ -386,35 +324,21 @@ def feedforward_update(
     s = settings.validated()
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
-    psi = feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz)
-    cost, grad, r_mat, step = gauss_newton_step(
-        e, psi, mask, s.gamma, levenberg=s.levenberg, steepest=s.direction == "steepest"
+    model = LinearModel(
+        names=FEEDFORWARD_RHO_NAMES,
+        rho=params.rho_feedforward,
+        psi=feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz),
+        apply=lambda rho: params.with_feedforward(rho.tolist()),
+        read=lambda p: p.rho_feedforward,
+        note=f"{s.direction} step, psi = [(y/C)'', (y/C)'] (paper 2 section II)",
     )
-    rho = params.rho_feedforward
-    rho_next = rho + step
-    # The linear model e(rho + d) = e - psi^T d predicts the next cost (a check on the step, not used by it).
-    e_pred = e[mask] - step @ psi[:, mask]
-    params_next = params.with_feedforward(rho_next.tolist())
-    note = f"{s.direction} step, psi = [(y/C)'', (y/C)'] (paper 2 section II)"
-    tuning_step = TuningStep(
+    return linear_update(
+        model,
+        e,
+        mask,
+        gamma=s.gamma,
+        experiment_id=trace.experiment_id,
         iteration=iteration,
-        parameter_names=FEEDFORWARD_RHO_NAMES,
-        rho=rho,
-        rho_next=params_next.rho_feedforward,
-        cost=cost,
-        cost_e=cost,
-        gradient=grad,
-        hessian=r_mat,
-        g_db=float("nan"),
-        g_next_db=float("nan"),
-        gamma=float(s.gamma),
-        inner_iterations=0,
-        accepted=True,
-        note=note,
-        experiment_ids=(int(trace.experiment_id),),
-        extra={
-            "peak_abs_e_m": float(np.max(np.abs(e[mask]))),
-            "predicted_cost": float(e_pred @ e_pred),
-        },
+        levenberg=s.levenberg,
+        steepest=s.direction == "steepest",
     )
-    return tuning_step, params_next

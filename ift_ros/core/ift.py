@@ -29,7 +29,7 @@ from ift_ros.core.lti import BoolArray, ComplexArray, FloatArray
 from ift_ros.core.stability import loop_stability_and_response
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.core.tuning import StepOutcome, TuningStep, window_mask
 from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
 
 
@@ -248,6 +248,52 @@ def _newton_step(rho: FloatArray, grad: FloatArray, hess: FloatArray) -> FloatAr
     return np.asarray(x * d)
 
 
+@dataclass(frozen=True)
+class _Problem:
+    """What every stage of one feedback iteration reads: the controller the experiments ran with, its rho, the
+    data part of the gradient and the measured FRF."""
+
+    params: ControllerParams
+    names: tuple[str, ...]
+    rho: FloatArray
+    data: IftGradient
+    frf: FrequencyResponse | None
+    settings: FeedbackSettings
+
+    @property
+    def accept_db(self) -> float:
+        """What a candidate must reach on the measured FRF, dB: ``epsilon - frf_margin_db``."""
+        return self.settings.epsilon_db - self.settings.frf_margin_db
+
+    def at(self, rho: FloatArray) -> ControllerParams | None:
+        """The controller with feedback ``rho``, or ``None`` when that leaves the valid range."""
+        return _params_or_none(self.params, rho, self.names)
+
+    def penalised(
+        self, cand: FloatArray, cand_params: ControllerParams, g: float
+    ) -> tuple[FloatArray, FloatArray, float]:
+        """Predicted gradient and Hessian of ``J`` at a candidate, and ``J_g`` (eqs. 10-11 with 23-26)."""
+        h_e = self.data.hessian
+        grad_e = self.data.gradient + h_e @ (cand - self.rho)  # eq. (25)
+        if g <= 0.0 or self.frf is None:  # phi(g) = 0, eq. (6)
+            return grad_e, h_e, 0.0
+        s = self.settings
+        dg = constraint_gradient(cand_params, self.frf, s.bound, s.h_rel, self.names)
+        return grad_e + s.alpha_m2 * g * dg, h_e + s.alpha_m2 * np.outer(dg, dg), 0.5 * g * g
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A candidate ``rho`` with its controller, its ``g`` on the FRF (dB), the step size that reached it and the
+    inner iterations spent."""
+
+    rho: FloatArray
+    params: ControllerParams | None
+    g_db: float
+    gamma: float
+    inner: int = 0
+
+
 def feedback_update(
     params: ControllerParams,
     traces: tuple[Trace, Trace, Trace],
@@ -260,16 +306,21 @@ def feedback_update(
 ) -> tuple[TuningStep, ControllerParams]:
     """One constrained IFT iteration (paper 1, Fig. 2), with step size ``gamma`` (default ``gamma0``).
 
-    1. Gradient and ``H_e`` from experiments I-III (eqs. 10-11, 19-22); Gauss-Newton candidate (eq. 9).
-    2. If the measured FRF says ``g(candidate) > epsilon``: re-compute the candidate from the penalised cost with
-       the Taylor-predicted gradient and frozen ``H_e`` (eqs. 25-26) and the finite-difference ``dg/drho``
-       (eqs. 23-24), halving ``gamma`` whenever the violation does not shrink (remark 3), until
-       ``g <= epsilon``.
-    3. If that does not converge in ``max_inner`` iterations, back off along the step to the largest fraction
-       with ``g <= epsilon``; if none, keep ``rho_i``.
+    It reads as the figure does:
 
-    Returns the step and the parameters to apply next. Every returned parameter set satisfies
-    ``g <= epsilon`` on the measured FRF when ``settings.constrained``.
+    1. **Gradient** (:func:`_gradient`): ``J_e``, its gradient and ``H_e`` from experiments I-III (eqs. 10-11,
+       19-22), penalised by ``g`` at ``rho_i`` (eqs. 6-8).
+    2. **Candidate** (:func:`_candidate`): the Gauss-Newton step (eq. 9), shortened while it leaves the valid
+       range.
+    3. **Step-size refinement** (:func:`_refine`): if the measured FRF says ``g(candidate) > epsilon``,
+       re-compute the candidate from the penalised cost with the Taylor-predicted gradient and frozen ``H_e``
+       (eqs. 25-26) and the finite-difference ``dg/drho`` (eqs. 23-24), halving ``gamma`` whenever the violation
+       does not shrink (remark 3), until ``g <= epsilon``.
+    4. **Acceptance** (:func:`_accept`): if that did not converge in ``max_inner`` iterations, back off along the
+       step to the largest fraction with ``g <= epsilon``; if none, keep ``rho_i``.
+
+    Returns the step (its ``outcome`` says which way it ended) and the parameters to apply next. Every returned
+    parameter set satisfies ``g <= epsilon`` on the measured FRF when ``settings.constrained``.
 
     Raises
     ------
@@ -282,92 +333,135 @@ def feedback_update(
     ids = tuple(t.experiment_id for t in traces)
     names = feedback_names(settings.parameters, len(params.notches))
     mask = window_mask(tr_i, trajectory, settings.window)
-    grad_data = ift_gradient(params, tr_i, tr_ii, tr_iii, mask, names)
-    rho = params.feedback_vector(names)
-    alpha, eps, bound = settings.alpha_m2, settings.epsilon_db, settings.bound
-    accept = eps - settings.frf_margin_db  # what a candidate must reach on the FRF
-    h_e = grad_data.hessian
+    pb = _Problem(
+        params,
+        names,
+        params.feedback_vector(names),
+        ift_gradient(params, tr_i, tr_ii, tr_iii, mask, names),
+        frf,
+        settings,
+    )
+    g_i, grad0, hess0, cost = _gradient(pb)
+    direction = _newton_step(pb.rho, grad0, hess0)
+    cand = _candidate(pb, direction, settings.gamma0 if gamma is None else float(gamma))
 
-    def penalised(cand: FloatArray, cand_params: ControllerParams, g: float) -> tuple[FloatArray, FloatArray, float]:
-        """Predicted gradient and Hessian of J at a candidate (eqs. 10-11 with 23-26)."""
-        grad_e = grad_data.gradient + h_e @ (cand - rho)  # eq. (25)
-        if g <= 0.0 or frf is None:  # phi(g) = 0, eq. (6)
-            return grad_e, h_e, 0.0
-        dg = constraint_gradient(cand_params, frf, bound, settings.h_rel, names)
-        return grad_e + alpha * g * dg, h_e + alpha * np.outer(dg, dg), 0.5 * g * g
-
-    g_i = constraint_g(params, frf, bound) if frf is not None else float("nan")
-    if settings.constrained and g_i > eps:
-        raise UnsafeControllerError(f"rho_i={rho.tolist()} violates the constraint: g={g_i:.3f} dB > {eps} dB")
-    grad0, hess0, jg0 = penalised(rho, params, g_i if settings.constrained else 0.0)
-    cost = grad_data.cost_e + alpha * jg0
-    gamma = settings.gamma0 if gamma is None else float(gamma)
-    step = _newton_step(rho, grad0, hess0)
-    cand = rho - gamma * step
-    cand_params = _params_or_none(params, cand, names)
-    while cand_params is None and gamma > 1e-6:  # the step left the valid range (e.g. fd <= 0): shorten it
-        gamma *= 0.5
-        cand = rho - gamma * step
-        cand_params = _params_or_none(params, cand, names)
-
-    def record(rho_next: FloatArray, g_next: float, inner: int, accepted: bool, note: str) -> TuningStep:
-        return _step(
-            iteration,
-            names,
-            rho,
-            rho_next,
-            grad_data,
-            cost,
-            grad0,
-            hess0,
-            g_i,
-            g_next,
-            gamma,
-            inner,
-            accepted,
-            note,
-            ids,
+    def record(rho_next: FloatArray, g_next: float, c: _Candidate, outcome: StepOutcome, note: str) -> TuningStep:
+        return TuningStep(
+            iteration=iteration,
+            parameter_names=names,
+            rho=pb.rho.copy(),
+            rho_next=np.asarray(rho_next, dtype=float).copy(),
+            cost=float(cost),
+            cost_e=pb.data.cost_e,
+            gradient=np.asarray(grad0),
+            hessian=np.asarray(hess0),
+            g_db=float(g_i),
+            g_next_db=float(g_next),
+            gamma=float(c.gamma),
+            inner_iterations=c.inner,
+            accepted=outcome in APPLIED,
+            note=note,
+            experiment_ids=ids,
+            outcome=outcome,
         )
 
-    if cand_params is None:
-        return record(rho, g_i, 0, False, "no valid step"), params
-
-    inner = 0
-    note = "accepted"
-    g_c = constraint_g(cand_params, frf, bound) if frf is not None else float("nan")
+    if cand.params is None:
+        return record(pb.rho, g_i, cand, StepOutcome.NO_VALID_STEP, "no valid step"), params
     if settings.constrained and frf is not None:
-        g_c = _judged_g(cand_params, frf, bound)
-        while math.isinf(g_c) and gamma >= 1e-4:  # not certified stable: no penalty gradient there; shorten
-            gamma *= 0.5
-            trial = rho - gamma * step
-            if (tp := _params_or_none(params, trial, names)) is not None:
-                cand, cand_params, g_c = trial, tp, _judged_g(tp, frf, bound)
-        while g_c > accept and not math.isinf(g_c) and inner < settings.max_inner:
-            inner += 1
-            grad_c, hess_c, _ = penalised(cand, cand_params, g_c)
-            new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
-            new_params = _params_or_none(params, new, names)
-            g_new = _judged_g(new_params, frf, bound) if new_params is not None else math.inf
-            if new_params is None or g_new >= g_c:
-                gamma *= 0.5  # remark 3: refine the step when the violation does not shrink
-                if gamma < 1e-4:
-                    break
-                continue
-            cand, cand_params, g_c = new, new_params, g_new
-        if g_c > accept:  # back off along rho_i -> cand until the FRF says it is safe
-            base = cand
-            for frac in 0.5 ** np.arange(1, 30):
-                trial = rho + frac * (base - rho)
-                tp = _params_or_none(params, trial, names)
-                if tp is not None and (gt := _judged_g(tp, frf, bound)) <= accept:
-                    cand, cand_params, g_c = trial, tp, gt
-                    note = f"backed off to {frac:.3g} of the step"
-                    break
-            else:
-                return record(rho, g_i, inner, False, "no safe step found; kept rho_i"), params
-        elif inner:
-            note = f"constraint met after {inner} inner iterations"
-    return record(cand, g_c, inner, True, note), cand_params
+        cand = _refine(pb, cand, direction)
+    outcome, note, kept = _accept(pb, cand)
+    if kept is None:
+        return record(pb.rho, g_i, cand, outcome, note), params
+    assert kept.params is not None  # _candidate and _refine leave a controller or stop before
+    return record(kept.rho, kept.g_db, kept, outcome, note), kept.params
+
+
+APPLIED = frozenset({StepOutcome.ACCEPTED, StepOutcome.CONSTRAINED, StepOutcome.BACKED_OFF})
+"""The outcomes of a step whose parameters are applied."""
+
+
+def _gradient(pb: _Problem) -> tuple[float, FloatArray, FloatArray, float]:
+    """Fig. 2's gradient: ``g`` at ``rho_i`` on the FRF (dB), the penalised gradient and Hessian there, and ``J``.
+
+    Raises
+    ------
+    UnsafeControllerError
+        When constrained and ``rho_i`` violates ``g <= epsilon``.
+    """
+    s = pb.settings
+    g_i = constraint_g(pb.params, pb.frf, s.bound) if pb.frf is not None else float("nan")
+    if s.constrained and g_i > s.epsilon_db:
+        raise UnsafeControllerError(
+            f"rho_i={pb.rho.tolist()} violates the constraint: g={g_i:.3f} dB > {s.epsilon_db} dB"
+        )
+    grad0, hess0, jg0 = pb.penalised(pb.rho, pb.params, g_i if s.constrained else 0.0)
+    return g_i, grad0, hess0, pb.data.cost_e + s.alpha_m2 * jg0
+
+
+def _candidate(pb: _Problem, direction: FloatArray, gamma: float) -> _Candidate:
+    """Fig. 2's candidate: ``rho_i - gamma H^-1 grad`` (eq. 9), halving ``gamma`` while the step leaves the valid
+    range (e.g. ``fd <= 0``); ``params`` is ``None`` when no length down to 1e-6 is valid."""
+    cand = pb.rho - gamma * direction
+    cand_params = pb.at(cand)
+    while cand_params is None and gamma > 1e-6:
+        gamma *= 0.5
+        cand = pb.rho - gamma * direction
+        cand_params = pb.at(cand)
+    if cand_params is None or pb.frf is None:
+        return _Candidate(cand, cand_params, float("nan"), gamma)
+    return _Candidate(cand, cand_params, constraint_g(cand_params, pb.frf, pb.settings.bound), gamma)
+
+
+def _refine(pb: _Problem, c: _Candidate, direction: FloatArray) -> _Candidate:
+    """Fig. 2's step-size refinement on the measured FRF (constrained IFT only).
+
+    A candidate the Nyquist test does not certify stable has no penalty gradient: the step is shortened until it
+    is. Then, while ``g > epsilon``, the inner iterations re-compute the candidate from the penalised cost
+    (eqs. 23-26), halving ``gamma`` whenever the violation does not shrink (remark 3).
+    """
+    frf, s = pb.frf, pb.settings
+    assert frf is not None and c.params is not None
+    cand, cand_params, gamma, inner = c.rho, c.params, c.gamma, 0
+    g_c = _judged_g(cand_params, frf, s.bound)
+    while math.isinf(g_c) and gamma >= 1e-4:  # not certified stable: no penalty gradient there; shorten
+        gamma *= 0.5
+        trial = pb.rho - gamma * direction
+        if (tp := pb.at(trial)) is not None:
+            cand, cand_params, g_c = trial, tp, _judged_g(tp, frf, s.bound)
+    while g_c > pb.accept_db and not math.isinf(g_c) and inner < s.max_inner:
+        inner += 1
+        grad_c, hess_c, _ = pb.penalised(cand, cand_params, g_c)
+        new = cand - gamma * _newton_step(cand, grad_c, hess_c)  # eq. (9) at the candidate
+        new_params = pb.at(new)
+        g_new = _judged_g(new_params, frf, s.bound) if new_params is not None else math.inf
+        if new_params is None or g_new >= g_c:
+            gamma *= 0.5  # remark 3: refine the step when the violation does not shrink
+            if gamma < 1e-4:
+                break
+            continue
+        cand, cand_params, g_c = new, new_params, g_new
+    return _Candidate(cand, cand_params, g_c, gamma, inner)
+
+
+def _accept(pb: _Problem, c: _Candidate) -> tuple[StepOutcome, str, _Candidate | None]:
+    """Fig. 2's acceptance: the outcome, its note, and the candidate to apply (``None``: keep ``rho_i``).
+
+    Constrained, a candidate still over ``epsilon - frf_margin_db`` on the FRF is backed off along
+    ``rho_i -> candidate`` to the largest fraction ``0.5^k`` the FRF calls safe.
+    """
+    if not (pb.settings.constrained and pb.frf is not None):
+        return StepOutcome.ACCEPTED, "accepted", c
+    if c.g_db > pb.accept_db:  # back off along rho_i -> cand until the FRF says it is safe
+        for frac in 0.5 ** np.arange(1, 30):
+            trial = pb.rho + frac * (c.rho - pb.rho)
+            tp = pb.at(trial)
+            if tp is not None and (gt := _judged_g(tp, pb.frf, pb.settings.bound)) <= pb.accept_db:
+                backed = _Candidate(trial, tp, gt, c.gamma, c.inner)
+                return StepOutcome.BACKED_OFF, f"backed off to {frac:.3g} of the step", backed
+        return StepOutcome.NO_SAFE_STEP, "no safe step found; kept rho_i", None
+    if c.inner:
+        return StepOutcome.CONSTRAINED, f"constraint met after {c.inner} inner iterations", c
+    return StepOutcome.ACCEPTED, "accepted", c
 
 
 def next_gamma(previous: TuningStep | None, step: TuningStep, settings: FeedbackSettings) -> float:
@@ -379,44 +473,8 @@ def next_gamma(previous: TuningStep | None, step: TuningStep, settings: Feedback
     lets the noisy iteration settle, as in stochastic approximation; the floor is ``gamma0 / 1024``.
     """
     gamma = step.gamma
-    violated = step.inner_iterations > 0 or not step.accepted or "backed off" in step.note
+    violated = step.inner_iterations > 0 or not step.accepted or step.outcome is StepOutcome.BACKED_OFF
     rose = previous is not None and step.cost_e > previous.cost_e
     if violated or rose:
         gamma *= 0.5
     return max(gamma, settings.gamma0 / 1024.0)
-
-
-def _step(
-    iteration: int,
-    names: tuple[str, ...],
-    rho: FloatArray,
-    rho_next: FloatArray,
-    gd: IftGradient,
-    cost: float,
-    grad: FloatArray,
-    hess: FloatArray,
-    g: float,
-    g_next: float,
-    gamma: float,
-    inner: int,
-    accepted: bool,
-    note: str,
-    ids: tuple[int, ...],
-) -> TuningStep:
-    return TuningStep(
-        iteration=iteration,
-        parameter_names=names,
-        rho=rho.copy(),
-        rho_next=np.asarray(rho_next, dtype=float).copy(),
-        cost=float(cost),
-        cost_e=gd.cost_e,
-        gradient=np.asarray(grad),
-        hessian=np.asarray(hess),
-        g_db=float(g),
-        g_next_db=float(g_next),
-        gamma=float(gamma),
-        inner_iterations=inner,
-        accepted=accepted,
-        note=note,
-        experiment_ids=ids,
-    )

@@ -61,9 +61,9 @@ from ift_ros.core.ff_tuning import (
     check_gamma,
     check_window,
     checked_tracking_error,
-    gauss_newton_step,
     zeros_at_nyquist,
 )
+from ift_ros.core.linear_tuning import LinearModel, linear_update
 from ift_ros.core.lti import FloatArray, sos_inverse
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
@@ -181,37 +181,24 @@ def ripple_update(
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
     psi = ripple_sensitivity(params, trajectory, trace.t_s)
-    theta = params.ripple.theta
-    p = len(theta)
     # The ridge is relative to trace(R) so it is independent of kc and of the error's scale.
-    levenberg_scale = 0.0
+    ridge_abs = 0.0
     if s.ridge > 0.0:
         pm = psi[:, mask]
-        levenberg_scale = s.ridge * float(np.sum(pm * pm)) * 2.0 / p
-    cost, grad, r_mat, step = gauss_newton_step(e, psi, mask, s.gamma, ridge_abs=levenberg_scale)
-    theta_next = theta + step
-    e_pred = e[mask] - step @ psi[:, mask]
-    params_next = params.with_ripple_theta(theta_next.tolist())
-    assert params_next.ripple is not None  # for mypy: with_ripple_theta keeps the compensation
-    tuning_step = TuningStep(
-        iteration=iteration,
-        parameter_names=ripple_parameter_names(params.ripple),
-        rho=theta,
-        rho_next=params_next.ripple.theta,
-        cost=cost,
-        cost_e=cost,
-        gradient=grad,
-        hessian=r_mat,
-        g_db=float("nan"),
-        g_next_db=float("nan"),
-        gamma=float(s.gamma),
-        inner_iterations=0,
-        accepted=True,
+        ridge_abs = s.ridge * float(np.sum(pm * pm)) * 2.0 / len(params.ripple.theta)
+
+    def theta_of(p: ControllerParams) -> FloatArray:
+        assert p.ripple is not None  # with_ripple_theta keeps the compensation
+        return p.ripple.theta
+
+    model = LinearModel(
+        names=ripple_parameter_names(params.ripple),
+        rho=params.ripple.theta,
+        psi=psi,
+        apply=lambda theta: params.with_ripple_theta(theta.tolist()),
+        read=theta_of,
         note="Gauss-Newton step, psi = (1/C) kc v basis(r) (paper 2 section IV.A)",
-        experiment_ids=(int(trace.experiment_id),),
-        extra={
-            "peak_abs_e_m": float(np.max(np.abs(e[mask]))),
-            "predicted_cost": float(e_pred @ e_pred),
-        },
     )
-    return tuning_step, params_next
+    return linear_update(
+        model, e, mask, gamma=s.gamma, experiment_id=trace.experiment_id, iteration=iteration, ridge_abs=ridge_abs
+    )

@@ -61,7 +61,7 @@ from ift_ros.core.stability import closed_loop_poles
 from ift_ros.core.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.trace import Trace
 from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import CampaignResult, rho_history_of
+from ift_ros.core.tuning import CampaignOutcome, CampaignResult, rho_history_of
 from ift_ros.errors import IftRosError, InvalidParameterError
 
 MAX_CASES = 100_000
@@ -430,7 +430,7 @@ def run_case(
     try:
         res = run_campaign(ex, campaign, log=log)
         stopped = res.stopped
-        completed = stopped == "completed" and len(res.steps) == campaign.total_iterations
+        completed = res.outcome is CampaignOutcome.COMPLETED and len(res.steps) == campaign.total_iterations
         final = res.final
         changes = _rho_changes(_settling_history(res, campaign))
     except IftRosError as exc:

@@ -6,6 +6,7 @@ runner does the experiments. That is what lets ``retune`` recompute every decisi
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -18,6 +19,38 @@ from ift_ros.core.trajectories import JerkProfile
 from ift_ros.errors import InvalidParameterError
 
 MODES = ("feedback", "feedforward", "ripple")
+
+
+class StepOutcome(enum.Enum):
+    """How one tuner iteration ended; the step's ``note`` says it in words for people.
+
+    ``ACCEPTED``, ``CONSTRAINED`` and ``BACKED_OFF`` steps are applied (``TuningStep.accepted``); the others keep
+    the parameters the iteration ran with.
+    """
+
+    ACCEPTED = "accepted"
+    """The candidate as computed (feedback: it met the constraint at once)."""
+    CONSTRAINED = "constrained"
+    """Brought within ``g <= epsilon`` on the measured FRF by inner iterations (paper 1 eqs. 23-26)."""
+    BACKED_OFF = "backed off"
+    """Shortened along the step until the measured FRF called it safe."""
+    NO_SAFE_STEP = "no safe step"
+    """No fraction of the step is safe on the measured FRF: the parameters are kept."""
+    NO_VALID_STEP = "no valid step"
+    """Every step length left the parameters' valid range (a frequency <= 0, say): the parameters are kept."""
+    REFUSED = "refused"
+    """The campaign's safety gate refused the step's set, which was never applied (the campaign stops)."""
+
+
+class CampaignOutcome(enum.Enum):
+    """How a campaign ended; ``CampaignResult.stopped`` says it in words for people."""
+
+    COMPLETED = "completed"
+    """Every iteration ran."""
+    REFUSED = "refused"
+    """Stopped at a candidate the safety gate refused; the controller keeps its last accepted set."""
+    CANCELLED = "cancelled"
+    """Stopped on a cancel, after the call in flight; the iteration it cut short left no step."""
 
 
 @dataclass(frozen=True)
@@ -51,9 +84,14 @@ class TuningStep:
     accepted : bool
         Whether ``rho_next`` was applied.
     note : str
-        Why the step ended as it did.
+        Why the step ended as it did, in words.
     experiment_ids : tuple of int
         The experiments that fed this step.
+    extra : dict of str to float
+        Figures of the step that only some tuners have (feedforward, ripple: the peak ``|e|`` and the predicted
+        cost).
+    outcome : StepOutcome
+        How the step ended, for code to act on.
     """
 
     iteration: int
@@ -72,11 +110,12 @@ class TuningStep:
     note: str = ""
     experiment_ids: tuple[int, ...] = ()
     extra: dict[str, float] = field(default_factory=dict, compare=False)
+    outcome: StepOutcome = StepOutcome.ACCEPTED
 
 
 @dataclass(frozen=True)
 class CampaignResult:
-    """A finished (or stopped) campaign."""
+    """A finished (or stopped) campaign: ``outcome`` says how it ended, ``stopped`` says it in words."""
 
     mode: str
     steps: tuple[TuningStep, ...]
@@ -84,6 +123,7 @@ class CampaignResult:
     final: ControllerParams
     stopped: str = "completed"
     final_cost_e: float = float("nan")
+    outcome: CampaignOutcome = CampaignOutcome.COMPLETED
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

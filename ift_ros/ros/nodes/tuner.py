@@ -46,7 +46,7 @@ from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, 
 from ift_ros.core.ift import FeedbackSettings, SensitivityBound
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.safety import check_controller
-from ift_ros.core.tuning import CampaignResult, TuningStep
+from ift_ros.core.tuning import CampaignOutcome, CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
@@ -326,7 +326,7 @@ class TunerNode(Node):
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
             ) + (f"; eq. (30) notch gain read {resp.notch_gain}" if mode == "feedback" else "")
             resp.message += f"; {note}" if note else ""
-            if result.stopped.startswith("cancelled"):
+            if result.outcome is CampaignOutcome.CANCELLED:
                 resp.success = False
                 return self._cancelled(resp, campaign_id, mode, req, resp.message + self._kept(), bag=bag)
             self._state = "done"
