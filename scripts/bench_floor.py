@@ -125,13 +125,13 @@ def measure(client: GraphClient, *, calls: int = 50, pings: int = 2000) -> dict[
         ),
     }
     got: list[int] = []
-    sub = client.node.create_subscription(ControlSample, "floor/control", lambda m: got.append(m.index), LOCKSTEP)
+    sub = client.node.create_subscription(ControlSample, "floor/control", lambda m: got.append(m.index), LOCKSTEP)  # type: ignore[attr-defined]
     pub = client.node.create_publisher(LoopSample, "floor/loop_sample", LOCKSTEP)
     client.spin_until(lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0, 10.0)
     t0 = time.perf_counter()
     for k in range(pings):
         pub.publish(LoopSample(experiment_id=1, index=k, e_m=float(k), r_m=0.0))
-        if not client.spin_until(lambda k=k: bool(got) and got[-1] == k, 5.0):
+        if not client.spin_until(lambda k=k: bool(got) and got[-1] == k, 5.0):  # type: ignore[misc]
             raise RuntimeError(f"floor ping {k} not answered")
     out["ping_pong_per_s"] = pings / (time.perf_counter() - t0)
     client.node.destroy_subscription(sub)

@@ -43,10 +43,10 @@ def main() -> None:
 
     def inputs(n: int) -> LoopInputs:
         t = np.arange(n) * TS
-        r = traj.sample(t % traj.duration_s).pos_m
+        r = traj.sample(t % traj.duration_s).pos_m  # type: ignore[arg-type]
         z = np.zeros(n)
         rng = np.random.default_rng(0)
-        return LoopInputs(t, r, z, z, 1e-9 * rng.standard_normal(n), 3e-10 * rng.standard_normal(n))
+        return LoopInputs(t, r, z, z, 1e-9 * rng.standard_normal(n), 3e-10 * rng.standard_normal(n))  # type: ignore[arg-type]
 
     t0 = time.perf_counter()
     simulate(plant, real, inputs(100), ripple=ripple)
@@ -59,12 +59,12 @@ def main() -> None:
 
     n_pc = 200_000
     t = np.arange(n_pc) * TS
-    r = traj.sample(t % traj.duration_s).pos_m
+    r = traj.sample(t % traj.duration_s).pos_m  # type: ignore[arg-type]
     z = np.zeros(n_pc)
     loop = python_control_loop(plant, real)
     rate_pc = _best_rate(lambda: python_control_response(loop, r), n_pc, 3)
     y_pc = python_control_response(loop, r)
-    y_ours = simulate(plant, real, LoopInputs(t, r, z, z, z, z)).y_m
+    y_ours = simulate(plant, real, LoopInputs(t, r, z, z, z, z)).y_m  # type: ignore[arg-type]
     rel_err = float(np.max(np.abs(y_ours - y_pc)) / np.max(np.abs(y_pc)))
 
     n_py = 100_000
@@ -90,7 +90,7 @@ def main() -> None:
         ("python-control forced_response", rate_pc),
         ("plain Python loop (reference), ripple on", rate_py),
     ]
-    print(f"{'simulator (' + res['loop'] + ')':<72}")
+    print(f"{'simulator (' + res['loop'] + ')':<72}")  # type: ignore[operator]
     for name, rate in rows:
         print(f"  {name:<44} {rate / 1e6:10.3f} M samples/s")
     print(f"  speed-up vs python-control                   {res['speedup_vs_python_control']:10.1f} x")

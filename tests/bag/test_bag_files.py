@@ -96,13 +96,13 @@ def test_rosbags_reads_every_message_with_definitions_from_the_bag_alone(tmp_pat
                 head, _, body = block.partition("\n")
                 name, text = (head[5:], body) if head.startswith("MSG: ") else (conn.msgtype, block)
                 types.update(get_types_from_msg(text, name))
-        store.register(types)
+        store.register(types)  # type: ignore[arg-type]
         got = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages() if c.topic == "/stage/trace"]
         assert reader.message_count == 7
     assert len(got) == len(sent)
     for a, b in zip(got, sent, strict=True):
-        assert a.experiment_id == b.experiment_id and a.kind == "ift_I"
-        np.testing.assert_array_equal(a.y_m, np.asarray(b.y_m))
+        assert a.experiment_id == b.experiment_id and a.kind == "ift_I"  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(a.y_m, np.asarray(b.y_m))  # type: ignore[attr-defined]
 
 
 def test_mcap_reader_with_ros2_decoder(tmp_path: Path) -> None:
@@ -119,7 +119,7 @@ def test_mcap_reader_with_ros2_decoder(tmp_path: Path) -> None:
         assert all(c.compression == "zstd" for c in summary.chunk_indexes)
         traces = [d for _, ch, _, d in reader.iter_decoded_messages() if ch.topic == "/stage/trace"]
     assert [t.experiment_id for t in traces] == list(range(len(sent)))
-    np.testing.assert_array_equal(traces[3].e_m, np.asarray(sent[3].e_m))
+    np.testing.assert_array_equal(traces[3].e_m, np.asarray(sent[3].e_m))  # type: ignore[attr-defined]
 
 
 WRITER = textwrap.dedent(

@@ -10,8 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import run_campaign
+from ift_ros.core.campaign import CampaignSettings, run_campaign
+from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.executor import InProcessExecutor
+from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.trace import Trace
 from ift_ros.errors import CampaignCancelledError
@@ -37,16 +39,16 @@ class CancellingExecutor(InProcessExecutor):
         self._call(kind)
         return super().run_experiment(experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m)
 
-    def identify_frf(self, *, experiment_id: int) -> object:  # type: ignore[override]
+    def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         self._call("frf")
         return super().identify_frf(experiment_id=experiment_id)
 
-    def apply_controller(self, params: object) -> None:
+    def apply_controller(self, params: ControllerParams) -> None:
         self.applied += 1
-        super().apply_controller(params)  # type: ignore[arg-type]
+        super().apply_controller(params)
 
 
-def _settings(scenario: str, iterations: int) -> object:
+def _settings(scenario: str, iterations: int) -> CampaignSettings:
     return dataclasses.replace(load_scenario(scenario).campaign, iterations=iterations)
 
 

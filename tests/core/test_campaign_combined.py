@@ -100,7 +100,7 @@ def test_each_part_is_the_single_mode_campaign(sc: Scenario, combined: Combined)
     # alone, the feedback campaign would measure its FRF at id 4 (another noise realisation): it is given the
     # combined campaign's (id 1), so that its decisions can be compared exactly
     fb_ex = Applied(sc, ff.final)
-    fb_ex.identify_frf = lambda *, experiment_id: Applied(sc).identify_frf(experiment_id=1)
+    fb_ex.identify_frf = lambda *, experiment_id: Applied(sc).identify_frf(experiment_id=1)  # type: ignore[method-assign]
     fb = run_campaign(fb_ex, dataclasses.replace(sc.campaign, mode="feedback", iterations=10, first_experiment_id=4))
     for a, b in zip(fb.steps, res.steps[3:13], strict=True):
         np.testing.assert_array_equal(a.rho_next, b.rho_next)
@@ -110,7 +110,7 @@ def test_each_part_is_the_single_mode_campaign(sc: Scenario, combined: Combined)
 def test_every_applied_feedback_set_passed_the_gate(sc: Scenario, combined: Combined) -> None:
     ex, log, _ = combined
     fb = sc.campaign.feedback
-    g = [constraint_g(p, log.frf, fb.bound) for p in ex.applied]
+    g = [constraint_g(p, log.frf, fb.bound) for p in ex.applied]  # type: ignore[arg-type]
     assert len(ex.applied) == 15
     assert max(g) <= fb.epsilon_db
 
@@ -153,5 +153,5 @@ def test_a_cancel_in_the_feedback_part_keeps_the_completed_steps(sc: Scenario) -
 )
 def test_bad_settings_are_refused_by_name(kwargs: dict[str, object], name: str) -> None:
     with pytest.raises(InvalidParameterError) as exc:
-        CampaignSettings(**kwargs)
+        CampaignSettings(**kwargs)  # type: ignore[arg-type]
     assert exc.value.name == name

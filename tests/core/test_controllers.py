@@ -42,7 +42,7 @@ NAN, INF = float("nan"), float("inf")
 )
 def test_bad_scalar_is_refused_by_name(field: str, value: object) -> None:
     with pytest.raises(InvalidParameterError, match=field):
-        dataclasses.replace(GOOD, **{field: value})
+        dataclasses.replace(GOOD, **{field: value})  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(

@@ -152,7 +152,7 @@ def test_constraint_gradient_is_central_difference_with_h_one_percent() -> None:
     assert dg[0] > 0  # more gain, higher sensitivity peak
 
 
-def _triple(p: ControllerParams) -> tuple:
+def _triple(p: ControllerParams) -> tuple:  # type: ignore[type-arg]
     tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
     t1 = tb.run(experiment_id=1)
     return t1, tb.run(experiment_id=2, u_aux_m=t1.e_m), tb.run(experiment_id=3)
@@ -220,7 +220,7 @@ def test_update_refuses_a_start_that_violates_the_bound() -> None:
 )
 def test_bad_settings_are_refused(field: str, value: float) -> None:
     with pytest.raises(InvalidParameterError, match=field):
-        FeedbackSettings(**{field: value})
+        FeedbackSettings(**{field: value})  # type: ignore[arg-type]
 
 
 def test_constraint_gradient_steps_one_sided_at_the_edge_of_the_valid_range() -> None:

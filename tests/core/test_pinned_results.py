@@ -1,8 +1,8 @@
-"""The README's "Results" pinned: what ``scripts/reproduce`` prints for the shipped scenarios and their fixed seeds.
+"""The figures of docs/results.md pinned: what ``scripts/reproduce`` prints for the shipped scenarios and their seeds.
 
 The campaigns are deterministic (seeded disturbances and FRF excitation), so the figures are pinned tightly: a
 change to the simulator, the FRF estimate or the tuning mathematics that moves a published figure fails here and
-the README has to be updated with it. Computed the way scripts/reproduce.py computes them.
+docs/results.md has to be updated with it. Computed the way scripts/reproduce.py computes them.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignLog, CampaignResult, run_campaign
+from ift_ros.core.campaign import CampaignLog, run_campaign
 from ift_ros.core.controllers import ControllerParams, realise
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.tuning import window_mask
+from ift_ros.core.tuning import CampaignResult, window_mask
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)
 
@@ -33,7 +33,7 @@ def paper1() -> tuple[Scenario, CampaignResult, CampaignLog]:
 
 
 def test_paper1_constrained_feedback(paper1: tuple[Scenario, CampaignResult, CampaignLog]) -> None:
-    """README: after 10 iterations kp 1.353e7 N/m, fd 99.13 Hz, fi 51.52 Hz; J_e 1.03e-17 -> 3.52e-18 m^2 (2.9x);
+    """Results: after 10 iterations kp 1.353e7 N/m, fd 99.13 Hz, fi 51.52 Hz; J_e 1.03e-17 -> 3.52e-18 m^2 (2.9x);
     max|S| on the true plant 6.00 -> 9.53 dB; largest FRF-predicted g of an applied controller 0.077 dB."""
     sc, res, _ = paper1
     h = res.rho_history
@@ -53,7 +53,7 @@ def test_paper1_constrained_feedback(paper1: tuple[Scenario, CampaignResult, Cam
 
 
 def test_paper1_unconstrained_feedback_exceeds_the_bound() -> None:
-    """README: the unconstrained IFT from the same rho0 drives max|S| on the true plant to 19.3 dB."""
+    """Results: the unconstrained IFT from the same rho0 drives max|S| on the true plant to 19.3 dB."""
     sc = load_scenario("wafer_stage")
     fb = dataclasses.replace(sc.campaign.feedback, constrained=False)
     res = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, feedback=fb))
@@ -62,7 +62,7 @@ def test_paper1_unconstrained_feedback_exceeds_the_bound() -> None:
 
 
 def test_frf_error_against_the_true_plant(paper1: tuple[Scenario, CampaignResult, CampaignLog]) -> None:
-    """README: measured FRF vs the true plant, 10 Hz - 2 kHz: 0.24 dB, 1.5 deg."""
+    """Results: measured FRF vs the true plant, 10 Hz - 2 kHz: 0.24 dB, 1.5 deg."""
     sc, _, log = paper1
     assert log.frf is not None
     frf = log.frf.band(10.0, 2000.0)
@@ -80,7 +80,7 @@ def test_frf_error_against_the_true_plant(paper1: tuple[Scenario, CampaignResult
     ids=["12/(5.3s^2+7.2s)", "3/(20s^2+40s)"],
 )
 def test_paper2_feedforward(name: str, rho: tuple[float, float]) -> None:
-    """README: rho after 10 iterations from (0, 0); SSE ~1.8e-7 -> 3.40e-14 m^2; peak acceleration-phase error
+    """Results: rho after 10 iterations from (0, 0); SSE ~1.8e-7 -> 3.40e-14 m^2; peak acceleration-phase error
     ~9e-6 -> 3.85e-9 m."""
     sc = load_scenario(name)
     log = CampaignLog()
@@ -90,7 +90,7 @@ def test_paper2_feedforward(name: str, rho: tuple[float, float]) -> None:
     np.testing.assert_array_equal(h[0], [0.0, 0.0])
     np.testing.assert_allclose(h[-1], rho, rtol=1e-4)
     plant = sc.stage.plant.description
-    np.testing.assert_allclose(h[-1], [plant["m"] / plant["k"], plant["b"] / plant["k"]], rtol=1e-4)  # type: ignore[operator]
+    np.testing.assert_allclose(h[-1], [plant["m"] / plant["k"], plant["b"] / plant["k"]], rtol=1e-4)  # type: ignore[arg-type, operator]
     first, final = log.traces[0], log.final_trace
     assert final is not None
     assert float(final.e_m @ final.e_m) == pytest.approx(3.404e-14, rel=5e-3)
@@ -102,7 +102,7 @@ def test_paper2_feedforward(name: str, rho: tuple[float, float]) -> None:
 
 
 def test_paper2_ripple_compensation() -> None:
-    """README: scan-phase max|e| 2.35e-6 -> 8.19e-7 m (2.9x), scan-phase SSE 5.66e-9 -> 1.03e-10 m^2 (55x)."""
+    """Results: scan-phase max|e| 2.35e-6 -> 8.19e-7 m (2.9x), scan-phase SSE 5.66e-9 -> 1.03e-10 m^2 (55x)."""
     sc = load_scenario("mass_damper_ripple")
     log = CampaignLog()
     run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode="ripple"), log=log)

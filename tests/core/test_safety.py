@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import ift_ros.core.campaign as campaign_mod
+import ift_ros.core.ift as ift_mod
 from ift_ros.core.campaign import run_campaign
 from ift_ros.core.controllers import realise
 from ift_ros.core.executor import InProcessExecutor
@@ -50,7 +51,7 @@ def test_an_unsafe_candidate_is_never_applied_and_the_campaign_says_why(
     sc = load_scenario("wafer_stage")
     fb = dataclasses.replace(sc.campaign.feedback, constrained=constrained)
     settings = dataclasses.replace(sc.campaign, feedback=fb)
-    real_update = campaign_mod.feedback_update
+    real_update = ift_mod.feedback_update
     calls = {"n": 0}
 
     def rogue(params, traces, frf, trajectory, settings, **kw):  # type: ignore[no-untyped-def]

@@ -25,9 +25,9 @@ def _inputs(n: int, r: np.ndarray | None = None, seed: int = 0) -> LoopInputs:
     rng = np.random.default_rng(seed)
     t = np.arange(n) * TS
     if r is None:
-        r = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5, j_max_m_s3=1000, scan_time_s=0.1).sample(t).pos_m
+        r = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5, j_max_m_s3=1000, scan_time_s=0.1).sample(t).pos_m  # type: ignore[arg-type]
     return LoopInputs(
-        t,
+        t,  # type: ignore[arg-type]
         r,
         1e-9 * rng.standard_normal(n),
         0.01 * rng.standard_normal(n),
@@ -41,9 +41,9 @@ def test_matches_python_control_forced_response() -> None:
     real = realise(_exp_controller())
     n = 4000
     t = np.arange(n) * TS
-    r = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5, j_max_m_s3=1000, scan_time_s=0.2).sample(t).pos_m
+    r = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5, j_max_m_s3=1000, scan_time_s=0.2).sample(t).pos_m  # type: ignore[arg-type]
     zero = np.zeros(n)
-    ours = simulate(plant, real, LoopInputs(t, r, zero, zero, zero, zero)).y_m
+    ours = simulate(plant, real, LoopInputs(t, r, zero, zero, zero, zero)).y_m  # type: ignore[arg-type]
     ref = python_control_response(python_control_loop(plant, real), r)
     assert np.max(np.abs(ours - ref)) <= 1e-9 * np.max(np.abs(ref))
 
@@ -83,7 +83,7 @@ def test_interlock_aborts_on_following_error_and_keeps_no_non_finite_sample() ->
     plant = wafer_stage_eq27()
     real = realise(_exp_controller())
     n = 3000
-    inp = LoopInputs(np.arange(n) * TS, np.full(n, 1e-3), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+    inp = LoopInputs(np.arange(n) * TS, np.full(n, 1e-3), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))  # type: ignore[arg-type]
     tr = simulate(plant, real, inp, interlocks=Interlocks(following_error_limit_m=1e-4))
     assert tr.status == "aborted" and "following error" in tr.message
     assert len(tr) == 1 and abs(tr.e_m[-1]) > 1e-4

@@ -100,7 +100,7 @@ BASE = {
 
 def _traj_with(key: str, value: float) -> JerkProfile:
     """BASE's trajectory with ``key`` set to ``value``, built directly (not through the loader)."""
-    args = {k: float(v) for k, v in BASE["trajectory"].items() if k != "type"}
+    args = {k: float(v) for k, v in BASE["trajectory"].items() if k != "type"}  # type: ignore[arg-type]
     return scan_and_return(**{**args, key: value})
 
 
@@ -116,9 +116,9 @@ def _trajectory_carries(sc: Scenario, key: str, value: float) -> bool:
 # carry the value). Values accepted on their own but refused in combination (fd_hz = 1e-300 Hz is not realisable, an
 # acceleration of 1e-300 m/s^2 makes a move longer than 10000 s) are not generated as "certain".
 NUMERIC: dict[tuple[str, str], tuple[Callable[[float], bool], tuple[float, float], Any]] = {
-    ("plant", "k"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["k"])),
-    ("plant", "m"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["m"])),
-    ("plant", "b"): (lambda v: v >= 0, (0.0, 1e9), _carries(lambda sc: sc.stage.plant.description["b"])),
+    ("plant", "k"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["k"])),  # type: ignore[arg-type, return-value]
+    ("plant", "m"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["m"])),  # type: ignore[arg-type, return-value]
+    ("plant", "b"): (lambda v: v >= 0, (0.0, 1e9), _carries(lambda sc: sc.stage.plant.description["b"])),  # type: ignore[arg-type, return-value]
     ("controller", "kp"): (lambda v: 0 < v < 1e12, (1e-3, 1e11), _carries(lambda sc: sc.controller.kp)),
     ("controller", "fd_hz"): (lambda v: 0 < v < NYQ, (0.1, 4999.0), _carries(lambda sc: sc.controller.fd_hz)),
     ("controller", "fi_hz"): (lambda v: 0 < v < NYQ, (1e-3, 4999.0), _carries(lambda sc: sc.controller.fi_hz)),

@@ -17,22 +17,21 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple, StartBag, StopBag, Tune
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+
+from ift_ros.errors import ScenarioError
+from ift_ros.ros import params
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode
+from ift_ros.ros.nodes.recorder import RecorderNode
+from ift_ros.ros.nodes.stage import StageNode
+from ift_ros.ros.nodes.tuner import TunerNode
+from ift_ros.ros.tools.client import tune_request
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_graph, graph_env, set_params
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple, StartBag, StopBag, Tune  # noqa: E402
-from rcl_interfaces.srv import GetParameters, SetParametersAtomically  # noqa: E402
-
-from ift_ros.errors import ScenarioError  # noqa: E402
-from ift_ros.ros import params  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
-from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
-from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from ift_ros.ros.nodes.tuner import TunerNode  # noqa: E402
-from ift_ros.ros.tools.client import tune_request  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LAUNCH, InProcessGraph, concurrent_tunes, full_graph, graph_env, set_params  # noqa: E402
 
 NAN, INF = math.nan, math.inf
 N = 5251  # samples of the wafer-stage trajectory (0.525 s at 10 kHz)
@@ -426,8 +425,8 @@ def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) ->
 
 # -- concurrency --------------------------------------------------------------------------------------------------
 def test_concurrent_tune_requests_exactly_one_runs(graph: InProcessGraph) -> None:
-    """Five clients ask at once: one campaign runs, four are answered busy at once (README: within 24-29 ms), before
-    the campaign ends; the graph stays responsive."""
+    """Five clients ask at once: one campaign runs, four are answered busy at once (docs/faults.md: within tens of
+    ms), before the campaign ends; the graph stays responsive."""
     answers = concurrent_tunes(graph, 5)
     assert len(answers) == 5
     ok = [(t, r) for t, r in answers if r.success]

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.bag.reader import scan_bag
 
-from ift_ros.bag.reader import scan_bag  # noqa: E402
+pytestmark = pytest.mark.ros
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "bags" / "example_feedforward"
 

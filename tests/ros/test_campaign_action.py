@@ -16,19 +16,18 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs.action import Tune as TuneAction
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.action.client import ActionClient
+from rclpy.parameter import Parameter, parameter_value_to_python
+from std_srvs.srv import Trigger
+
+from ift_ros.ros.tools.bag_campaign import load_campaign, retune
+from ift_ros.ros.tools.client import GraphClient, tune_request
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import LaunchedGraph, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.action import Tune as TuneAction  # noqa: E402
-from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
-from rclpy.action.client import ActionClient  # noqa: E402
-from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from ift_ros.ros.bag_campaign import load_campaign, retune  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LaunchedGraph, launched, start_cli_tune  # noqa: E402
 
 CANCEL_BOUND_S = 15.0  # a cancel ends the campaign after the experiment in flight (3.4 s paced; measured 3.8 s)
 

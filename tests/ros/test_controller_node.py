@@ -6,18 +6,17 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from ift_ros_msgs.msg import ControllerRealisation
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically
+
+from ift_ros.core.scenario import load_scenario
+from ift_ros.ros import convert, params
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.runtime import LATCHED
+from tests.ros.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import ControllerRealisation  # noqa: E402
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-from rcl_interfaces.srv import DescribeParameters, SetParameters, SetParametersAtomically  # noqa: E402
-
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.ros import convert, params  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.runtime import LATCHED  # noqa: E402
-from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 
 @pytest.fixture

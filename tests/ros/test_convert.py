@@ -7,18 +7,17 @@ import dataclasses
 
 import numpy as np
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from ift_ros.core.controllers import Notch, RippleCompensation, realise
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.scenario import load_scenario
+from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.core.tuning import TuningStep
+from ift_ros.ros import convert
+from ift_ros.ros.errors import GraphError
 
 pytestmark = pytest.mark.ros
-
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-
-from ift_ros.core.controllers import Notch, RippleCompensation, realise  # noqa: E402
-from ift_ros.core.frf import FrequencyResponse  # noqa: E402
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
-from ift_ros.core.tuning import TuningStep  # noqa: E402
-from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.errors import GraphError  # noqa: E402
 
 
 def _wire(m):  # type: ignore[no-untyped-def]

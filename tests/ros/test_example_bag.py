@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.bag.reader import scan_bag
+from ift_ros.ros.tools.bag_campaign import campaign_record, retune
 
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.bag_campaign import campaign_record, retune  # noqa: E402
+pytestmark = pytest.mark.ros
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "bags" / "example_feedforward"
 

@@ -19,21 +19,20 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from ift_ros_msgs.msg import TuningProgress
+from ift_ros_msgs.srv import StartBag, StopBag
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
+
+from ift_ros.bag.reader import scan_bag
+from ift_ros.bag.repair import repair_bag
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime import STREAM
+from ift_ros.ros.tools.client import GraphClient
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import TuningProgress  # noqa: E402
-from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
-from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.bag.repair import repair_bag  # noqa: E402
-from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.runtime import STREAM  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
 
 TIMEOUT_S = 15.0  # the tuner's and orchestrator's timeout_s: the bound if a death went unnoticed
 FAIL_WITHIN_S = 5.0  # what the liveliness watch must achieve (measured: ~1-2 s, CLI exit included)

@@ -15,18 +15,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from ift_ros_msgs.srv import Tune
+from rcl_interfaces.srv import GetParameters
+
+from ift_ros.core.campaign import run_campaign
+from ift_ros.core.controllers import realise
+from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios
+from ift_ros.ros.tools.client import GraphClient, tune_request
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import Tune  # noqa: E402
-from rcl_interfaces.srv import GetParameters  # noqa: E402
-
-from ift_ros.core.campaign import run_campaign  # noqa: E402
-from ift_ros.core.controllers import realise  # noqa: E402
-from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until  # noqa: E402
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)
 GRAPH_NODES = ("stage", "controller", "orchestrator", "tuner", "recorder")
@@ -98,7 +97,7 @@ def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: i
             from ift_ros.ros.runtime import STREAM
 
             client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
-            assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "never started"
+            assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "never started"  # type: ignore[attr-defined]
             t0 = time.monotonic()
             busy = client.call(Tune, "tuner/tune", tune_request(iterations=1), 10.0)
             assert time.monotonic() - t0 < 2.0
@@ -167,7 +166,7 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
     are refused by name and change nothing."""
     from ift_ros.core.scenario import safe_load
     from ift_ros.report.figures import available_figures
-    from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune
+    from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retune
 
     shipped = load_scenario("wafer_stage_detuned_notch")
     data = safe_load(Path(shipped.source).read_text())

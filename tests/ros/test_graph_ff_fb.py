@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.core.campaign import COMBINED_MODE, run_campaign
+from ift_ros.core.scenario import load_scenario
+from ift_ros.ros.tools.bag_campaign import retune
+from tests.ros.graphs import cli_tune, launched
 
-from ift_ros.core.campaign import COMBINED_MODE, run_campaign  # noqa: E402
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.ros.bag_campaign import retune  # noqa: E402
-from tests.ros.graphs import cli_tune, launched  # noqa: E402
+pytestmark = pytest.mark.ros
 
 
 def test_feedforward_and_feedback_in_one_campaign_through_the_graph(domain_id: int, tmp_path: Path) -> None:

@@ -9,23 +9,22 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs.msg import TelemetryBatch
+from ift_ros_msgs.msg import Trace as TraceMsg
+from ift_ros_msgs.srv import ResetStage, RunExperiment, StartBag, StopBag, Tune
+from rclpy.serialization import deserialize_message
+
+from ift_ros.bag.reader import scan_bag
+from ift_ros.core.scenario import load_scenario
+from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.ros import convert
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.stage import StageNode
+from ift_ros.ros.runtime import STREAM, TELEMETRY
+from ift_ros.ros.tools.client import tune_request
+from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import TelemetryBatch  # noqa: E402
-from ift_ros_msgs.msg import Trace as TraceMsg  # noqa: E402
-from ift_ros_msgs.srv import ResetStage, RunExperiment, StartBag, StopBag, Tune  # noqa: E402
-from rclpy.serialization import deserialize_message  # noqa: E402
-
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
-from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from ift_ros.ros.runtime import STREAM, TELEMETRY  # noqa: E402
-from ift_ros.ros.tools.client import tune_request  # noqa: E402
-from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until  # noqa: E402
 
 N_SAMPLES = round(load_scenario("wafer_stage").trajectory.duration_s / 1e-4) + 1
 E_LIMIT = "interlocks.following_error_limit_m"

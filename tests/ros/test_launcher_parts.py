@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.errors import InvalidParameterError
+from ift_ros.ros import names
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, main
+from ift_ros.ros.tools.stop_request import StopRequest
 
-from ift_ros.errors import InvalidParameterError  # noqa: E402
-from ift_ros.ros import names  # noqa: E402
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, StopRequest, main  # noqa: E402
+pytestmark = pytest.mark.ros
 
 
 def test_without_options_the_graph_is_as_before() -> None:

@@ -12,12 +12,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs import msg, srv  # a missing build should fail loudly here
 
 from ift_ros import ros_env
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs import msg, srv  # noqa: E402  (a missing build should fail loudly here)
 
 SPEC = Path(__file__).resolve().parents[2] / "msgs_spec" / "ift_ros_msgs"
 
@@ -477,7 +476,7 @@ def test_fresh_interpreter_uses_the_types(inherit: bool) -> None:
 def _big_trace(n: int = 1000) -> Any:
     rng = np.random.default_rng(1)
     arrays = {f: rng.standard_normal(n) * 1e-6 for f, t in MSG_FIELDS["Trace"].items() if t == SD}
-    arrays["t_s"] = np.arange(n) * 1e-4
+    arrays["t_s"] = np.arange(n) * 1e-4  # type: ignore[assignment]
     trace = msg.Trace(
         experiment_id=2**63 + 5,
         kind="nominal",

@@ -16,20 +16,19 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs.msg import TuningProgress
+from rcl_interfaces.srv import GetParameters
+
+from ift_ros.bag.reader import scan_bag
+from ift_ros.core.campaign import run_campaign
+from ift_ros.core.scenario import load_scenario
+from ift_ros.ros.names import GRAPH_NODES
+from ift_ros.ros.runtime import STREAM
+from ift_ros.ros.tools.bag_campaign import retune
+from ift_ros.ros.tools.client import GraphClient
+from tests.ros.graphs import graph_env, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import TuningProgress  # noqa: E402
-from rcl_interfaces.srv import GetParameters  # noqa: E402
-
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.core.campaign import run_campaign  # noqa: E402
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.ros.bag_campaign import retune  # noqa: E402
-from ift_ros.ros.names import GRAPH_NODES  # noqa: E402
-from ift_ros.ros.runtime import STREAM  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient  # noqa: E402
-from tests.ros.graphs import graph_env, launched, start_cli_tune  # noqa: E402
 
 CAMPAIGNS = {
     "x": ("wafer_stage", "feedback", 6),

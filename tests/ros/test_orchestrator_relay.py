@@ -5,15 +5,14 @@ stage, I, II, III in order, II taking I's error there: the traces of II given I'
 from __future__ import annotations
 
 import pytest
+from ift_ros_msgs.srv import RunExperiment, RunIftTriple
+
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode
+from ift_ros.ros.nodes.stage import StageNode
+from tests.ros.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import RunExperiment, RunIftTriple  # noqa: E402
-
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
-from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 
 def test_one_executor_for_stage_and_orchestrator_never_waits_inline(domain_id: int) -> None:

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file, dump_params, read_params_file
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import LAUNCH, cli_tune, graph_env, launched
 
-from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file, dump_params, read_params_file  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LAUNCH, cli_tune, graph_env, launched  # noqa: E402
+pytestmark = pytest.mark.ros
 
 DUMP = """\
 /controller:

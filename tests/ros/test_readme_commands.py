@@ -14,11 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
+from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.ros
-
-import yaml  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 TYPE_OF_YAML = {

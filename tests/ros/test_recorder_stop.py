@@ -9,16 +9,15 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from ift_ros_msgs.srv import StartBag, StopBag
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+
+from ift_ros.bag.reader import scan_bag
+from ift_ros.ros.nodes.recorder import MATCH_SETTLE_S, RecorderNode
+from tests.ros.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.nodes.recorder import MATCH_SETTLE_S, RecorderNode  # noqa: E402
-from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
 
 QUIET_S = 0.2
 QUIET_TIMEOUT_S = 6.0
@@ -43,7 +42,7 @@ def recorder(domain_id: int, tmp_path: Path) -> Iterator[tuple[InProcessGraph, o
         g.close()
 
 
-def _campaign(g: InProcessGraph, pub: object, name: str, now: int, late: int, expect: int | None) -> tuple:
+def _campaign(g: InProcessGraph, pub: object, name: str, now: int, late: int, expect: int | None) -> tuple:  # type: ignore[type-arg]
     """Open a bag, publish ``now`` messages, ask for the stop, publish ``late`` more LATE_S later."""
     assert g.call(StartBag, "/recorder/start", StartBag.Request(name=name)).success
     for i in range(now):

@@ -12,18 +12,17 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs import msg
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ift_ros.bag.reader import scan_bag
+from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retune
+from ift_ros.ros.tools.client import GraphClient, tune_request
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import graph_env, launched, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs import msg  # noqa: E402
-from rcl_interfaces.msg import ParameterEvent  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import graph_env, launched, wait_until  # noqa: E402
 
 LATCHED_TOPICS = {
     "/controller/params": msg.ControllerParams,
@@ -63,7 +62,11 @@ def _campaign_with_listener(domain_id: int, bags: Path, **req: Any) -> tuple[Any
     with GraphClient(domain_id=domain_id) as c:
         subs = [
             c.node.create_subscription(
-                cls, topic, lambda data, t=topic: heard[t].append(data), _qos(topic in LATCHED_TOPICS), raw=True
+                cls,
+                topic,
+                lambda data, t=topic: heard[t].append(data),  # type: ignore[misc]
+                _qos(topic in LATCHED_TOPICS),
+                raw=True,
             )
             for topic, cls in (*LATCHED_TOPICS.items(), *STREAM_TOPICS.items())
         ]
@@ -245,7 +248,7 @@ def _replay_and_listen(bag: Path, topics: tuple[str, ...], want: dict[str, list[
         for t in topics:
             latched = t == "/controller/params"
             cls = {"/stage/trace": msg.Trace, "/tuner/progress": msg.TuningProgress}.get(t, msg.ControllerParams)
-            c.node.create_subscription(cls, t, lambda d, t=t: heard[t].append(d), _qos(latched), raw=True)
+            c.node.create_subscription(cls, t, lambda d, t=t: heard[t].append(d), _qos(latched), raw=True)  # type: ignore[misc]
         cmd = [sys.executable, "-m", "ift_ros.cli", "replay", str(bag), "--rate", "20", "--wait-subscribers", "20"]
         proc = subprocess.Popen(
             [*cmd, "--topics", *topics],

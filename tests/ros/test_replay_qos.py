@@ -6,12 +6,11 @@ from __future__ import annotations
 import warnings
 
 import pytest
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+from ift_ros.ros.tools.replay import LATCHED_DEPTH, STREAM_DEPTH, _qos
 
 pytestmark = pytest.mark.ros
-
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy  # noqa: E402
-
-from ift_ros.ros.tools.replay import LATCHED_DEPTH, STREAM_DEPTH, _qos  # noqa: E402
 
 
 @pytest.mark.parametrize(

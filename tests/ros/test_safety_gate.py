@@ -10,19 +10,18 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ift_ros_msgs.msg import Frf
+from ift_ros_msgs.srv import IdentifyFrf, Tune
+
+from ift_ros.core.scenario import load_scenario
+from ift_ros.ros import convert
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.tuner import TunerNode
+from ift_ros.ros.runtime import LATCHED
+from ift_ros.ros.tools.client import tune_request
+from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import Frf  # noqa: E402
-from ift_ros_msgs.srv import IdentifyFrf, Tune  # noqa: E402
-
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.tuner import TunerNode  # noqa: E402
-from ift_ros.ros.runtime import LATCHED  # noqa: E402
-from ift_ros.ros.tools.client import tune_request  # noqa: E402
-from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until  # noqa: E402
 
 KP0 = load_scenario("wafer_stage").controller.kp
 KP_BEYOND_BOUND = 1.4e7  # stable on the wafer stage, max|S| ~ 17 dB: g ~ 7.3 dB

@@ -10,16 +10,15 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from ift_ros_msgs.srv import StartBag, StopBag
+
+from ift_ros.ros.nodes.recorder import RecorderNode
+from ift_ros.ros.tools.client import set_discovery
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser
+from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE, FASTDDS_PROFILE
+from tests.ros.graphs import InProcessGraph, graph_env, launched
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
-
-from ift_ros.ros.nodes.recorder import RecorderNode  # noqa: E402
-from ift_ros.ros.tools.client import set_discovery  # noqa: E402
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser  # noqa: E402
-from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE, FASTDDS_PROFILE  # noqa: E402
-from tests.ros.graphs import InProcessGraph, graph_env, launched  # noqa: E402
 
 
 def test_discovery_is_localhost_only_by_default(monkeypatch: pytest.MonkeyPatch) -> None:

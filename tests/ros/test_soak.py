@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from tests.ros.graphs import ROOT, graph_env
 
-from tests.ros.graphs import ROOT, graph_env  # noqa: E402
+pytestmark = pytest.mark.ros
 
 SOAK = ROOT / "scripts" / "soak.py"
 

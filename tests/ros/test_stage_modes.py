@@ -6,19 +6,18 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from ift_ros_msgs.msg import ExperimentRequest
+from ift_ros_msgs.srv import RunExperiment, RunExperiments
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+
+from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.ros import convert
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.stage import StageNode
+from tests.ros.graphs import InProcessGraph
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.msg import ExperimentRequest  # noqa: E402
-from ift_ros_msgs.srv import RunExperiment, RunExperiments  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
-from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from tests.ros.graphs import InProcessGraph  # noqa: E402
 
 
 @pytest.fixture

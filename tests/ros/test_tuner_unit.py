@@ -7,13 +7,12 @@ import dataclasses
 from pathlib import Path
 
 import pytest
+from ift_ros_msgs.srv import Tune
+
+from ift_ros.errors import InvalidParameterError
+from ift_ros.ros.nodes import tuner, tuner_view
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import Tune  # noqa: E402
-
-from ift_ros.errors import InvalidParameterError  # noqa: E402
-from ift_ros.ros.nodes import tuner, tuner_view  # noqa: E402
 
 ROS = Path(tuner_view.__file__).parent
 

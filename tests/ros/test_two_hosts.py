@@ -18,15 +18,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
+from ift_ros.bag.reader import scan_bag
+from ift_ros.core.campaign import run_campaign
+from ift_ros.core.scenario import load_scenario
+from ift_ros.ros.errors import HostsError
+from ift_ros.ros.tools.bag_campaign import retune
+from ift_ros.ros.tools.hosts import TwoHosts
+from tests.ros.graphs import cli_tune, launched
 
-from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.core.campaign import run_campaign  # noqa: E402
-from ift_ros.core.scenario import load_scenario  # noqa: E402
-from ift_ros.ros.bag_campaign import retune  # noqa: E402
-from ift_ros.ros.errors import HostsError  # noqa: E402
-from ift_ros.ros.tools.hosts import TwoHosts  # noqa: E402
-from tests.ros.graphs import cli_tune, launched  # noqa: E402
+pytestmark = pytest.mark.ros
 
 RT_NODES = "stage,controller"
 WS_NODES = "orchestrator,tuner,recorder"

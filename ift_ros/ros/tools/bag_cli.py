@@ -12,7 +12,7 @@ from ift_ros.errors import IftRosError
 
 
 def cmd_retune(a: argparse.Namespace) -> int:
-    from ift_ros.ros.bag_campaign import retune
+    from ift_ros.ros.tools.bag_campaign import retune
 
     try:
         r = retune(a.bag)
@@ -32,7 +32,7 @@ def cmd_retune(a: argparse.Namespace) -> int:
 
 def cmd_report(a: argparse.Namespace) -> int:
     from ift_ros.report import write_report
-    from ift_ros.ros.bag_campaign import campaign_record
+    from ift_ros.ros.tools.bag_campaign import campaign_record
 
     try:
         rec = campaign_record(a.bag)

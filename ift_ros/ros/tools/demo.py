@@ -58,7 +58,7 @@ def emulator_view(scenario: str, mode: str, result: dict[str, Any]) -> str:
 def audit_and_report(bag: str, out: Path) -> dict[str, Any]:
     """Re-tune from the bag and write its report; returns what happened."""
     from ift_ros.report import write_report
-    from ift_ros.ros.bag_campaign import campaign_record, retune
+    from ift_ros.ros.tools.bag_campaign import campaign_record, retune
 
     r = retune(Path(bag))
     page = write_report(campaign_record(Path(bag)), out)

@@ -1,6 +1,6 @@
 """Start the graph: its nodes as processes (or one, or a part of them), wait until it is ready, stop it cleanly.
 
-``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.<node>`` in its
+``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.nodes.<node>`` in its
 own process group (so a terminal's Ctrl-C reaches only the launcher, which then stops the nodes in order),
 with ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``LOCALHOST`` unless ``--discovery`` says
 otherwise) set for it. Their output is forwarded line by line, prefixed ``[stage]``, ``[controller]``...

@@ -10,22 +10,21 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+import rclpy
+from ift_ros_msgs.srv import RunExperiment
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer, Replay, threaded
+from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S
+from tests.ros.conftest import fresh_domain_id
 
 pytestmark = pytest.mark.ros
-
-import rclpy  # noqa: E402
-from ift_ros_msgs.srv import RunExperiment  # noqa: E402
-from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer, Replay, threaded  # noqa: E402
-from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
 
 
 class Rig:
@@ -49,7 +48,7 @@ class Rig:
             callback_group=ReentrantCallbackGroup(),
         )
         send = run.send_response
-        run.send_response = lambda resp, header: None if self.mute else send(resp, header)  # type: ignore[method-assign]
+        run.send_response = lambda resp, header: None if self.mute else send(resp, header)  # type: ignore[assignment, method-assign]
         self.beats = self.server.create_publisher(String, "~/alive", ALIVE)
         self.instance = "first"
         self.beating = threading.Event()

@@ -5,19 +5,18 @@ from __future__ import annotations
 import math
 
 import pytest
+from ift_ros_msgs.srv import RunExperiment
+
+from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.ros import convert
+from ift_ros.ros.nodes.controller import ControllerNode
+from ift_ros.ros.nodes.orchestrator import OrchestratorNode
+from ift_ros.ros.nodes.stage import StageNode
+from ift_ros.ros.runtime.calls import DEFAULT_RESTART_WAIT_S
+from tests.ros.conftest import fresh_domain_id
+from tests.ros.graphs import InProcessGraph, set_param
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import RunExperiment  # noqa: E402
-
-from ift_ros.core.trace import TRACE_SIGNALS  # noqa: E402
-from ift_ros.ros import convert  # noqa: E402
-from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
-from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
-from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from ift_ros.ros.runtime.calls import DEFAULT_RESTART_WAIT_S  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import InProcessGraph, set_param  # noqa: E402
 
 
 def test_the_restart_wait_follows_its_parameter() -> None:

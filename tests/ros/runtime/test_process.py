@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+from tests.ros.graphs import graph_env
 
-from tests.ros.graphs import graph_env  # noqa: E402
+pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[3]
 

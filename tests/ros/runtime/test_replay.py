@@ -12,17 +12,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
+from ift_ros_msgs.srv import RunExperiment
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime import Caller, Replay, threaded
+from ift_ros.ros.runtime.calls import RESEND_S
+from tests.ros.runtime.pair import server_and_caller
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs.srv import RunExperiment  # noqa: E402
-from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-
-from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.runtime import Caller, Replay, threaded  # noqa: E402
-from ift_ros.ros.runtime.calls import RESEND_S  # noqa: E402
-from tests.ros.runtime.pair import server_and_caller  # noqa: E402
 
 
 @dataclass

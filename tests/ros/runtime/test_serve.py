@@ -8,14 +8,13 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from rclpy.node import Node
+from std_srvs.srv import SetBool
+
+from ift_ros.ros.runtime import Caller, threaded
+from tests.ros.runtime.pair import server_and_caller
 
 pytestmark = pytest.mark.ros
-
-from rclpy.node import Node  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
-
-from ift_ros.ros.runtime import Caller, threaded  # noqa: E402
-from tests.ros.runtime.pair import server_and_caller  # noqa: E402
 
 
 @pytest.fixture

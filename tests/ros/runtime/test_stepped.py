@@ -12,28 +12,27 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
+import rclpy
+from ift_ros_msgs.srv import RunExperiment
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import SetBool
 
-pytestmark = pytest.mark.ros
-
-import rclpy  # noqa: E402
-from ift_ros_msgs.srv import RunExperiment  # noqa: E402
-from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
-
-from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.runtime import (  # noqa: E402
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.runtime import (
     Caller,
     PendingCall,
     serve,
     stepped,
     threaded,
 )
-from ift_ros.ros.runtime.serve import INLINE_WAIT_S, shutdown_pool  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from ift_ros.ros.runtime.serve import INLINE_WAIT_S, shutdown_pool
+from tests.ros.conftest import fresh_domain_id
+
+pytestmark = pytest.mark.ros
 
 
 @dataclass
