@@ -46,7 +46,7 @@ EXIT_BOUND_S = 5.0
 """How long the launcher may take to exit once its nodes are stopped, s (then its stacks go to stderr, exit 1)."""
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
-"""Node names; each is also its module in :mod:`ift_ros.ros`."""
+"""Node names; each is also its module in :mod:`ift_ros.ros.nodes`."""
 RECORDER = "recorder"
 """The recorder node, started unless ``record=False``."""
 
