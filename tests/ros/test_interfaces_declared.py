@@ -13,19 +13,18 @@ from pathlib import Path
 
 import pytest
 import yaml
+from ift_ros_msgs import action, msg, srv
+from rcl_interfaces.msg import ParameterType
+
+from ift_ros.core.campaign import CampaignSettings
+from ift_ros.core.controllers import ControllerParams, Notch
+from ift_ros.core.declare import declared, flat_declared
+from ift_ros.core.safety import GateSettings
+from ift_ros.core.scenario import parse_scenario, safe_load
+from ift_ros.ros import params
+from ift_ros.ros import settings as settings_io
 
 pytestmark = pytest.mark.ros
-
-from ift_ros_msgs import action, msg, srv  # noqa: E402
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-
-from ift_ros.core.campaign import CampaignSettings  # noqa: E402
-from ift_ros.core.controllers import ControllerParams, Notch  # noqa: E402
-from ift_ros.core.declare import declared, flat_declared  # noqa: E402
-from ift_ros.core.safety import GateSettings  # noqa: E402
-from ift_ros.core.scenario import parse_scenario, safe_load  # noqa: E402
-from ift_ros.ros import params  # noqa: E402
-from ift_ros.ros import settings as settings_io  # noqa: E402
 
 SPEC = Path(__file__).resolve().parents[2] / "msgs_spec" / "ift_ros_msgs"
 SCENARIO = Path(__file__).resolve().parents[2] / "ift_ros" / "scenarios" / "wafer_stage.yaml"
@@ -154,8 +153,8 @@ def test_the_tune_flags_are_the_request_settings() -> None:
             f = next(f for f in settings_io.REQUEST_FIELDS if f.field == a.dest)
             assert a.help is not None and a.help.startswith(f.setting.description), a.dest
             assert a.default is None  # unset: the tuner's holds
-    a = p.parse_args(["--sb-db", "10:6,1000:9", "--unconstrained", "--iterations", "3"])
-    assert settings_io.request_values(a) == {
+    parsed = p.parse_args(["--sb-db", "10:6,1000:9", "--unconstrained", "--iterations", "3"])
+    assert settings_io.request_values(parsed) == {
         "sb_db": ((10.0, 6.0), (1000.0, 9.0)),
         "constrained": False,
         "iterations": 3,

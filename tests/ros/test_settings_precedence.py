@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -49,7 +50,7 @@ def _true_max_s_minus_bound_db(sc: Scenario, rho: list[float], bound: Sensitivit
     return float(np.max(s_db - bound.at(F_TRUE)))
 
 
-def _history(res: dict) -> np.ndarray:
+def _history(res: dict[str, Any]) -> np.ndarray:
     return np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
 
 

@@ -1,6 +1,6 @@
 """Start the graph: its nodes as processes (or one, or a part of them), wait until it is ready, stop it cleanly.
 
-``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.<node>`` in its
+``scripts/launch.py`` is this module's :func:`main`. Each node runs as ``python -m ift_ros.ros.nodes.<node>`` in its
 own process group (so a terminal's Ctrl-C reaches only the launcher, which then stops the nodes in order),
 with ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``LOCALHOST`` unless ``--discovery`` says
 otherwise) set for it. Their output is forwarded line by line, prefixed ``[stage]``, ``[controller]``...
@@ -46,7 +46,7 @@ EXIT_BOUND_S = 5.0
 """How long the launcher may take to exit once its nodes are stopped, s (then its stacks go to stderr, exit 1)."""
 
 NODES = ("stage", "controller", "orchestrator", "tuner")
-"""Node names; each is also its module in :mod:`ift_ros.ros`."""
+"""Node names; each is also its module in :mod:`ift_ros.ros.nodes`."""
 RECORDER = "recorder"
 """The recorder node, started unless ``record=False``."""
 
