@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3712885307
+    nanoseconds: 1070798260
   starting_time:
-    nanoseconds_since_epoch: 1797055213356855002
-  message_count: 60
+    nanoseconds_since_epoch: 1797711095985734352
+  message_count: 62
   topics_with_message_count:
   - topic_metadata:
       name: /controller/params
@@ -51,6 +51,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c2c6819ad8a1a4b4ae7ee51279de4a5befd81f7490ab77e331d3f65ed0fb861c
     message_count: 4
+  - topic_metadata:
+      name: /parameter_events
+      type: rcl_interfaces/msg/ParameterEvent
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204
+    message_count: 5
   - topic_metadata:
       name: /tuner/campaign
       type: ift_ros_msgs/msg/CampaignInfo
@@ -118,43 +140,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_92648cc8587f170e651cea61aa8a72961afffbc830616e187d8e0c8f60019efe
     message_count: 4
   - topic_metadata:
-      name: /parameter_events
-      type: rcl_interfaces/msg/ParameterEvent
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204
-    message_count: 3
-  - topic_metadata:
       name: /tuner/progress
       type: ift_ros_msgs/msg/TuningProgress
       serialization_format: cdr
@@ -183,9 +168,9 @@ rosbag2_bagfile_information:
   files:
   - path: example_feedforward_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797055213356855002
+      nanoseconds_since_epoch: 1797711095985734352
     duration:
-      nanoseconds: 3712885307
-    message_count: 60
+      nanoseconds: 1070798260
+    message_count: 62
   custom_data: {}
   ros_distro: jazzy

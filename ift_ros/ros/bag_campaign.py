@@ -18,6 +18,7 @@ from rclpy.serialization import deserialize_message
 from ift_ros.bag.reader import BagScan, scan_bag
 from ift_ros.core.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
 from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.crosscheck import Agreement, compare
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.recorded import RecordedExecutor
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
@@ -136,21 +137,36 @@ def load_campaign(bag: Path) -> RecordedCampaign:
 
 @dataclass(frozen=True)
 class RetuneReport:
-    """Outcome of :func:`retune`."""
+    """Outcome of :func:`retune`: the recomputed sequence judged against the recorded one by the rule of
+    :func:`ift_ros.core.crosscheck.compare` (bit for bit, within its tolerance, or diverged)."""
 
     campaign_id: str
     iterations: int
     recomputed_rho: np.ndarray
     recorded_rho: np.ndarray
-    exact: bool
-    max_rel_difference: float
+    agreement: Agreement
     result: CampaignResult
 
+    @property
+    def exact(self) -> bool:
+        """Whether the recomputed sequence is the recorded one bit for bit."""
+        return self.agreement.verdict == "bit for bit"
+
+    @property
+    def reproduces(self) -> bool:
+        """Whether the bag's decisions are reproduced (bit for bit or within the tolerance)."""
+        return self.agreement.ok
+
+    @property
+    def max_rel_difference(self) -> float:
+        return self.agreement.max_rel_difference
+
     def summary(self) -> str:
+        a = self.agreement
         verdict = (
-            "reproduces the recorded parameter sequence exactly"
-            if self.exact
-            else (f"does NOT reproduce the recorded sequence (max relative difference {self.max_rel_difference:.3g})")
+            f"reproduces the recorded parameter sequence {a.describe()}"
+            if a.ok
+            else f"does NOT reproduce the recorded sequence: {a.describe()}"
         )
         return f"{self.campaign_id}: {self.iterations} iterations re-computed from the bag alone; {verdict}"
 
@@ -172,14 +188,12 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
     ex = RecordedExecutor(rc.trajectory, rc.initial, rc.traces, rc.frf)
     result = run_campaign(ex, settings, on_step=done.append, should_stop=should_stop)
     mine = result.rho_history
-    rec = rc.recorded_rho
-    if mine.shape != rec.shape:
-        diff = float("inf")
-    else:
-        scale = np.maximum(np.abs(rec), 1e-300)
-        diff = float(np.max(np.abs(mine - rec) / scale)) if rec.size else 0.0
-    exact = mine.shape == rec.shape and bool(np.array_equal(mine, rec))
-    return RetuneReport(rc.campaign_id, len(result.steps), mine, rec, exact, diff, result)
+    decisions = (
+        [(bool(s.accepted), int(s.inner_iterations)) for s in result.steps],
+        [(bool(r.accepted), int(r.inner_iterations)) for r in rc.records],
+    )
+    agreement = compare(mine, rc.recorded_rho, decisions=decisions)
+    return RetuneReport(rc.campaign_id, len(result.steps), mine, rc.recorded_rho, agreement, result)
 
 
 def campaign_record(bag: Path) -> Any:

@@ -1,4 +1,10 @@
-"""The bag shipped in bags/ works right after cloning: it is small, complete, re-tunes exactly and reports."""
+"""The bag shipped in bags/ works right after cloning: it is small, complete, recorded with the code's own
+interfaces, re-tunes to the recorded decisions and reports.
+
+It is recorded on one machine and re-tuned on every other (CI included): the cross-machine check of
+:func:`ift_ros.core.crosscheck.compare`'s rule. When a message definition or a tuner decision changes, re-record it
+(``scripts/record_example_bag.py``) and commit it; until then these tests fail.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +14,9 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
+from ift_ros.bag.msgdefs import definition  # noqa: E402
 from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.bag_campaign import campaign_record, retune  # noqa: E402
+from ift_ros.ros.bag_campaign import campaign_record, load_campaign, retune  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "bags" / "example_feedforward"
 
@@ -22,9 +29,22 @@ def test_shipped_bag_is_small_and_complete() -> None:
     assert {"/stage/trace", "/tuner/progress", "/tuner/campaign", "/controller/params"} <= set(scan.topics)
 
 
-def test_shipped_bag_retunes_exactly_and_reports(tmp_path: Path) -> None:
+def test_shipped_bag_has_the_code_s_interfaces() -> None:
+    """Every recorded type is the installed one: same type hash (RIHS01) and the same definition text."""
+    scan = scan_bag(EXAMPLE)
+    for topic, (msgtype, _qos, rihs01) in scan.topics.items():
+        installed = definition(msgtype)
+        assert rihs01 == installed.rihs01, f"{topic}: {msgtype} recorded as {rihs01}, installed {installed.rihs01}"
+        assert scan.schemas[msgtype] == installed.text, f"{topic}: {msgtype}'s definition changed"
+
+
+def test_shipped_bag_retunes_to_its_decisions_and_reports(tmp_path: Path) -> None:
+    rc = load_campaign(EXAMPLE)
+    assert rc.final_state == "done" and len(rc.records) == 3
     r = retune(EXAMPLE)
-    assert r.exact and r.iterations == 3
+    print(r.summary())
+    assert r.reproduces, r.summary()  # bit for bit on the machine that recorded it, within 1e-9 on the others
+    assert r.iterations == 3 and [s.accepted for s in r.result.steps] == [True, True, True]
     assert abs(r.recomputed_rho[-1][0] / (5.3 / 12) - 1) < 0.01 and abs(r.recomputed_rho[-1][1] / 0.6 - 1) < 0.01
     from ift_ros.report import write_report
 

@@ -27,7 +27,7 @@ def cmd_retune(a: argparse.Namespace) -> int:
             + "  ".join(f"{n}={v:.9g}" for n, v in zip(names, mine, strict=True))
             + ("" if (mine == rec).all() else f"   recorded {rec.tolist()}")
         )
-    return 0 if r.exact else 1
+    return 0 if r.reproduces else 1
 
 
 def cmd_report(a: argparse.Namespace) -> int:
@@ -146,7 +146,14 @@ def add_parsers(sub: Any) -> None:
     p = sub.add_parser("replay", help="publish a bag's topics with their recorded timing and QoS")
     add_arguments(p)
     p.set_defaults(func=cmd_replay)
-    p = sub.add_parser("retune", help="re-compute every tuner update from a bag and compare with the record")
+    from ift_ros.core.crosscheck import REL_TOLERANCE
+
+    p = sub.add_parser(
+        "retune",
+        help="re-compute every tuner update from a bag and compare with the record: exit 0 if bit for bit or "
+        f"within a relative {REL_TOLERANCE:.0e} (the measured difference is printed), 1 if a decision, the iteration "
+        "count or a parameter beyond that differs",
+    )
     p.add_argument("bag", type=Path)
     p.set_defaults(func=cmd_retune)
     p = sub.add_parser("report", help="figures (PNG) and a self-contained HTML page of a campaign bag")

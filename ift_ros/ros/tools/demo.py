@@ -62,7 +62,7 @@ def audit_and_report(bag: str, out: Path) -> dict[str, Any]:
 
     r = retune(Path(bag))
     page = write_report(campaign_record(Path(bag)), out)
-    return {"retune_exact": r.exact, "retune": r.summary(), "report": str(page)}
+    return {"retune_reproduces": r.reproduces, "retune": r.summary(), "report": str(page)}
 
 
 def run_one(scenario: str, fields: dict[str, Any], *, domain_id: int, out: Path, log: Any) -> dict[str, Any]:
@@ -112,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "retune" in result:
             print(f"bag: {result['bag_path']}\nretune: {result['retune']}\nreport: {result['report']}")
         print(f"result: {result['path']}")
-        ok = ok and bool(result["success"]) and bool(result.get("retune_exact", False))
+        ok = ok and bool(result["success"]) and bool(result.get("retune_reproduces", False))
     print("\ndemo " + ("succeeded" if ok else "FAILED"))
     return 0 if ok else 1
 
