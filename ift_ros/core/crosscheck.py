@@ -6,22 +6,34 @@ A decision (how many iterations, which steps were accepted, how many constraint 
 parameter may differ by rounding only:
 
 - identical sequences: **bit for bit**;
-- otherwise, the largest difference, relative to each parameter's largest recorded magnitude, at most
-  :data:`REL_TOLERANCE`: **within tolerance**, reported with the measured difference;
+- otherwise, the largest difference, relative to each parameter's largest recorded magnitude, at most the
+  tolerance: **within tolerance**, reported with the measured difference;
 - beyond it, or another decision or iteration count: **diverged**.
 
 Why a tolerance and not bit-for-bit everywhere: the decision math (``e @ e`` over ``n`` samples, Gauss-Newton
 products, the small ``solve``) goes through BLAS/LAPACK, whose kernels (OpenBLAS picks one per CPU, or by
-``OPENBLAS_CORETYPE``) sum in different orders. A reduction over ``n`` terms rounds to within ``n u`` relative
-(``u = 1.1e-16``; Higham, *Accuracy and Stability of Numerical Algorithms*, sec. 4.2): for the longest traces
-(``n ~ 1e5``) about ``1e-11``. Measured across the five kernels of an AMD EPYC (docs/reproducibility.md): at most
-``2.2e-13`` on the shipped bag and ``6e-12`` on the pinned campaigns. ``1e-9`` sits a hundred times above the
-bound and six orders below the smallest change a different decision makes (a rejected step leaves rho where it
-was, an accepted one moves it by ``gamma`` times a Gauss-Newton step, ``>= 1e-3`` relative).
+``OPENBLAS_CORETYPE``) sum in different orders. The tolerance depends on what is recomputed:
 
-Making the decision math itself kernel-independent was measured and not taken: replacing the BLAS products by
-NumPy's own pairwise reductions (``np.add.reduce(a * b)``) costs 3-6x per product at trace lengths, and the
-``solve``/``lstsq`` calls and scipy's filters would need the same treatment (docs/reproducibility.md).
+- :data:`REL_TOLERANCE` (``1e-9``), the same recorded data (``ift-ros retune``): only the decision math rounds.
+  A reduction over ``n`` terms rounds to within ``n u`` relative (``u = 1.1e-16``; Higham, *Accuracy and
+  Stability of Numerical Algorithms*, sec. 4.2), about ``1e-11`` for the longest traces (``n ~ 1e5``). Measured
+  across OpenBLAS's kernels on an AMD EPYC (docs/reproducibility.md): at most ``2.2e-13``.
+- :data:`RESIMULATED_REL_TOLERANCE` (``1e-5``), a campaign whose experiments are simulated again (pinned results,
+  a graph against the offline campaign): each iteration's experiments run parameters that already differ by the
+  decision math's rounding, and the tracking error ``e = r - y`` is a difference of nearly equal numbers
+  (``|e| ~ 1e-8 |r|`` on the wafer stage), so a relative perturbation ``d`` of ``y`` is ``d |r| / |e|`` in ``e``
+  and in the gradients and costs made of it. Measured on the pinned campaigns: at most ``2.1e-7`` (parameters) and
+  ``2.7e-7`` (costs) after 10-15 iterations.
+
+Both sit well above what rounding gives and far below what another decision does (a rejected step leaves rho where
+it was, an accepted one moves it by ``gamma`` times a Gauss-Newton step, ``>= 1e-3`` relative).
+
+Making the decision math itself kernel-independent was measured and not taken (``scripts/bench_reductions.py``):
+NumPy's own pairwise reductions (``np.add.reduce(a * b)``) give the same bits under every kernel where BLAS does
+not, at 1.1-6.3x the time of a BLAS product of a 1e4-sample trace (the 9-parameter Gram matrix is the slowest), but
+the ``solve``/``lstsq``/``cond``/``eigvals`` calls would need the same treatment, and a user's NumPy built on
+another BLAS (MKL, Accelerate) or another OpenBLAS version rounds differently all the same: the tolerance is
+needed either way, and with it the products stay as they are.
 
 python-control is a development dependency; it is imported only when the loop functions run.
 """
@@ -39,7 +51,10 @@ from ift_ros.core.lti import FloatArray
 from ift_ros.core.plants import DiscretePlant
 
 REL_TOLERANCE = 1e-9
-"""Largest relative difference of a parameter that still counts as the same result (see the module docstring)."""
+"""Largest relative difference of a parameter recomputed from the same recorded data that still counts as the same
+result (see the module docstring)."""
+RESIMULATED_REL_TOLERANCE = 1e-5
+"""The same for a campaign whose experiments are simulated again (see the module docstring)."""
 
 Verdict = Literal["bit for bit", "within tolerance", "diverged"]
 
@@ -121,7 +136,8 @@ def compare(
     decisions : (sequence, sequence), optional
         The decisions of each side (e.g. ``(accepted, inner_iterations)`` per step); they must be equal.
     rel_tolerance : float
-        See :data:`REL_TOLERANCE`.
+        :data:`REL_TOLERANCE` for the same recorded data, :data:`RESIMULATED_REL_TOLERANCE` for experiments
+        simulated again.
 
     Returns
     -------

@@ -90,7 +90,12 @@ def _cost_e_of(p: ControllerParams) -> float:
 )
 def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple[float, ...], notch_gain: str) -> None:
     """The same check for the low-pass's and the notch's parameters (prewarped notch: fz enters twice), and
-    kp, fd, fi beside them, under both readings of eq. (30)."""
+    kp, fd, fi beside them, under both readings of eq. (30).
+
+    Bound 2e-3: the central difference (h = 1e-4 rho) agrees to 3e-4 at most here (measured). Dropping the
+    prewarp's ``dK/dwz`` from the fz filter moves dJ_e/dfz by 3.6 % in the third case, which fails; in the two
+    literal cases it moves it by 1e-5 and 1e-4 only, below what a difference of re-simulated J_e resolves, so
+    there the C(z) check of the filters (tests/core/test_discretisation.py) is the one that catches it."""
     base = dataclasses.replace(_params((1.0, 1.0, 1.0)), notch_gain=notch_gain)
     p = base.with_feedback_vector(ALL_NAMES, rho)
     tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
@@ -107,7 +112,7 @@ def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple
         fd = (
             _cost_e_of(base.with_feedback_vector(ALL_NAMES, up)) - _cost_e_of(base.with_feedback_vector(ALL_NAMES, dn))
         ) / (2 * h)
-        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2), name
+        assert gd.gradient[j] == pytest.approx(fd, rel=2e-3), name
 
 
 def _true_frf() -> FrequencyResponse:

@@ -3,6 +3,11 @@
 The campaigns are deterministic (seeded disturbances and FRF excitation), so the figures are pinned tightly: a
 change to the simulator, the FRF estimate or the tuning mathematics that moves a published figure fails here and
 the README has to be updated with it. Computed the way scripts/reproduce.py computes them.
+
+Beside the README's rounded figures, every pinned campaign (tests/core/pinned.py) is judged against its full
+record (``pinned_results.json``, written by ``scripts/pin_results.py``) by the one rule of
+:func:`ift_ros.core.crosscheck.compare`: the same decisions, the parameters and costs bit for bit or within its
+relative tolerance for re-simulated campaigns (another machine's BLAS kernel rounds differently).
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ import pytest
 
 from ift_ros.core.campaign import CampaignLog, CampaignResult, run_campaign
 from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE, compare
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.tuning import window_mask
+from tests.core.pinned import PINNED, load_pinned
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)
 
@@ -39,7 +46,11 @@ def test_paper1_constrained_feedback(paper1: tuple[Scenario, CampaignResult, Cam
     h = res.rho_history
     assert h.shape == (11, 3)
     np.testing.assert_allclose(h[0], [8.0e6, 80.0, 20.0], rtol=0)
-    np.testing.assert_allclose(h[-1], [1.3526e7, 99.128, 51.521], rtol=5e-3)  # measured 1.35257e7, 99.1282, 51.5209
+    # the README's four significant figures (gamma0 0.99 instead of 1 gives 1.352e7, 99.09, 51.54) and five
+    np.testing.assert_array_equal(
+        [f"{h[-1][0]:.4g}", f"{h[-1][1]:.4g}", f"{h[-1][2]:.4g}"], ["1.353e+07", "99.13", "51.52"]
+    )
+    np.testing.assert_allclose(h[-1], [1.3526e7, 99.128, 51.521], rtol=5e-5)  # measured 1.35257e7, 99.1282, 51.5209
     np.testing.assert_allclose(res.final.rho_feedback, h[-1], rtol=0)
     cost0, cost_final = res.steps[0].cost_e, res.final_cost_e
     assert cost0 == pytest.approx(1.0280e-17, rel=5e-3)
@@ -120,3 +131,18 @@ def test_paper2_ripple_compensation() -> None:
     assert (sse0, sse1) == pytest.approx((5.6553e-9, 1.0277e-10), rel=5e-3)
     assert inf0 / inf1 == pytest.approx(2.871, rel=5e-3)
     assert sse0 / sse1 == pytest.approx(55.03, rel=5e-3)
+
+
+RESIMULATED = RESIMULATED_REL_TOLERANCE  # the experiments are simulated again
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(PINNED))
+def test_campaign_matches_its_pinned_record(name: str) -> None:
+    got, pinned = PINNED[name](), load_pinned()[name]
+    decisions = (got["decisions"], pinned["decisions"])
+    params = compare(got["rho_history"], pinned["rho_history"], decisions=decisions, rel_tolerance=RESIMULATED)
+    costs = compare(got["costs"], pinned["costs"], rel_tolerance=RESIMULATED)
+    print(f"{name}: parameters {params.describe()}, costs {costs.describe()}")
+    assert params.ok, f"{name}: parameters {params.describe()}"
+    assert costs.ok, f"{name}: costs {costs.describe()}"
