@@ -65,7 +65,7 @@ def test_ift_gradient_matches_finite_differences_noise_free(rho: tuple[float, fl
         up[j] += h
         dn[j] -= h
         fd = (_cost_e(tuple(up)) - _cost_e(tuple(dn))) / (2 * h)  # type: ignore[arg-type]
-        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2), f"component {j}"
+        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2, abs=0.0), f"component {j}"
     # H_e is the Gram matrix of de/drho: symmetric positive semi-definite
     assert np.allclose(gd.hessian, gd.hessian.T)
     assert np.all(np.linalg.eigvalsh(gd.hessian) >= -1e-12 * np.abs(gd.hessian).max())
@@ -92,10 +92,11 @@ def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple
     """The same check for the low-pass's and the notch's parameters (prewarped notch: fz enters twice), and
     kp, fd, fi beside them, under both readings of eq. (30).
 
-    Bound 2e-3: the central difference (h = 1e-4 rho) agrees to 3e-4 at most here (measured). Dropping the
-    prewarp's ``dK/dwz`` from the fz filter moves dJ_e/dfz by 3.6 % in the third case, which fails; in the two
-    literal cases it moves it by 1e-5 and 1e-4 only, below what a difference of re-simulated J_e resolves, so
-    there the C(z) check of the filters (tests/core/test_discretisation.py) is the one that catches it."""
+    ``abs=0``: pytest.approx's default ``abs=1e-12`` dwarfs gradients of ``J_e`` (1e-21..1e-17 m^2 per unit),
+    and a check with it passes whatever the gradient. With 1 %: dropping the prewarp's ``dK/dwz`` from the fz
+    filter moves dJ_e/dfz by 3.6 % in the third case, which fails; in the two literal cases it moves it by 1e-5
+    and 1e-4 only (the central difference agrees to 3e-4 at best), so there the C(z) check of the filters
+    (tests/core/test_discretisation.py) is the one that catches it."""
     base = dataclasses.replace(_params((1.0, 1.0, 1.0)), notch_gain=notch_gain)
     p = base.with_feedback_vector(ALL_NAMES, rho)
     tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
@@ -112,7 +113,7 @@ def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple
         fd = (
             _cost_e_of(base.with_feedback_vector(ALL_NAMES, up)) - _cost_e_of(base.with_feedback_vector(ALL_NAMES, dn))
         ) / (2 * h)
-        assert gd.gradient[j] == pytest.approx(fd, rel=2e-3), name
+        assert gd.gradient[j] == pytest.approx(fd, rel=1e-2, abs=0.0), name
 
 
 def _true_frf() -> FrequencyResponse:

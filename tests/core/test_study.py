@@ -38,6 +38,7 @@ from ift_ros.core.testbed import SimulatedTestbed
 from ift_ros.errors import InvalidParameterError
 
 NO_VARIATION = PlantVariations(0.0, 0.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0))
+NO_VARIATION_CASE = StudyCase(0, 0, 1.0, 1.0, 1.0, (1.0, 1.0), (1.0, 1.0))
 
 
 @pytest.fixture(scope="module")
@@ -156,6 +157,87 @@ def test_unsafe_controllers_are_counted_and_the_constraint_keeps_them_at_zero(wa
     assert con.unsafe_applied == 0 and max(con.applied_max_s_db) <= 10.0
     assert con.completed and con.improvement > 1.5
     assert len(con.applied_max_s_db) == wafer.campaign.iterations  # every iteration applied a set
+
+
+# -- "0 unsafe applied", judged independently on each case's own perturbed plant ---------------------------------
+def eq27_case_plant(case: StudyCase, ts: float) -> Any:
+    """The perturbed stage of ``case``, written out from paper 1's eq. (27) in python-control (not the project's
+    plant code): the rigid-body mass ``m = beta (2 - 2 cos wn T) T^2`` scaled by the mass factor, the resonance
+    and its damping by theirs, the resonant factor normalised to the undamped DC gain."""
+    beta, wn, zeta = 4.42e9, 6600.0, 0.009  # the wafer_stage scenario
+    mass = beta * (2 - 2 * np.cos(wn * ts)) * ts**2
+    wn1, zeta1 = wn * case.resonance_factor, min(zeta * case.damping_factor, 0.99)
+    beta1 = mass * case.mass_factor / ((2 - 2 * np.cos(wn1 * ts)) * ts**2)
+    rad, wd = np.exp(-zeta1 * wn1 * ts), wn1 * np.sqrt(1 - zeta1**2)
+    res = np.array([1.0, -2 * rad * np.cos(wd * ts), rad**2])
+    dc_fix = res.sum() / (2 - 2 * np.cos(wn1 * ts))
+    num = dc_fix * np.array([0.0, 0.0, 0.5, 0.5, 0.0])
+    den = beta1 * np.convolve(res, [1.0, -2.0, 1.0])
+    return control.tf(num, den, ts)  # both ascending z^-1 of equal length: read as descending z, the same ratio
+
+
+def tustin_controller(params: ControllerParams) -> Any:
+    """``C_PID C_LP prod N_i`` from its continuous form (paper 1 eqs. 28-30) by python-control's Tustin: plain for
+    the PID and low-pass, prewarped at each notch's zero (the stated discretisation), eq. (30)'s printed gain."""
+    ts = params.ts_s
+    wd, wi = 2 * np.pi * params.fd_hz, 2 * np.pi * params.fi_hz
+    wl, zl = 2 * np.pi * params.lowpass.f_hz, params.lowpass.zeta
+    pid_lp = control.tf(
+        params.kp * wl**2 / wd * np.array([1.0, wd, wd * wi]), np.polymul([1.0, 0.0], [1, 2 * zl * wl, wl**2])
+    )
+    c = control.c2d(pid_lp, ts, method="tustin")
+    assert params.notch_gain == "literal"
+    for n in params.notches:
+        wz, wp = 2 * np.pi * n.fz_hz, 2 * np.pi * n.fp_hz
+        notch = control.tf(wp / wz * np.array([1.0, 2 * n.zeta_z * wz, wz**2]), [1.0, 2 * n.zeta_p * wp, wp**2])
+        c = c * control.c2d(notch, ts, method="tustin", prewarp_frequency=wz)
+    return c
+
+
+def control_judgement(plant: Any, c: Any) -> tuple[float, bool]:
+    """max |S| (dB) on a dense grid and closed-loop stability of ``c`` on ``plant``, by python-control."""
+    s = control.feedback(control.tf([1.0], [1.0], plant.dt), c * plant)
+    f = np.linspace(0.5, 0.4999 / plant.dt, 200_000)
+    mag = np.abs(np.asarray(s(np.exp(2j * np.pi * f * plant.dt))))
+    return float(20 * np.log10(mag.max())), bool(np.all(np.abs(control.poles(s)) < 1.0))
+
+
+class _Applied(InProcessExecutor):
+    """The in-process executor, keeping every controller the campaign applied."""
+
+    def __init__(self, tb: SimulatedTestbed, sc: Scenario) -> None:
+        super().__init__(tb, sc.frf)
+        self.applied: list[ControllerParams] = []
+
+    def apply_controller(self, params: ControllerParams) -> None:
+        super().apply_controller(params)
+        self.applied.append(params)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [1, 4, 7])
+def test_each_applied_controller_is_judged_on_the_case_plant(wafer: Scenario, index: int) -> None:
+    """Seeded cases of the default variations: every controller the campaign applied is judged by run_case as
+    python-control judges it on that case's own perturbed plant; none exceeds Sb + eps (the study's
+    "0 unsafe applied"); and the nominal plant would have judged them otherwise (the check can tell)."""
+    case = sample_case(index, seed=0, variations=PlantVariations(), n_components=2)
+    settings = short(wafer)
+    got = run_case(wafer, case, settings)
+    ex = _Applied(SimulatedTestbed(perturbed_stage(wafer.stage, case), wafer.trajectory, wafer.controller), wafer)
+    run_campaign(ex, settings)
+    assert len(ex.applied) == len(got.applied_max_s_db) >= 2
+    plant = eq27_case_plant(case, wafer.stage.ts_s)
+    nominal = eq27_case_plant(NO_VARIATION_CASE, wafer.stage.ts_s)
+    bound_db = 9.5 + wafer.campaign.feedback.epsilon_db
+    apart = 0.0
+    for params, mine_db, mine_stable in zip(ex.applied, got.applied_max_s_db, got.applied_stable, strict=True):
+        c = tustin_controller(params)
+        ref_db, ref_stable = control_judgement(plant, c)
+        assert mine_db == pytest.approx(ref_db, abs=0.02) and mine_stable == ref_stable
+        assert ref_stable and ref_db <= bound_db
+        apart = max(apart, abs(control_judgement(nominal, c)[0] - ref_db))
+    assert got.unsafe_applied == 0
+    assert apart > 0.1, f"the nominal and the case's plant judge alike ({apart:.3f} dB): pick other cases"
 
 
 def _plain(r: StudyResult) -> str:
