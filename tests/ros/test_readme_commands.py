@@ -3,13 +3,15 @@
 The ``ros2`` CLI is not installable here, so what it does with a line is done by hand, as it does it: a
 ``param set`` value is parsed with PyYAML's ``safe_load`` (YAML 1.1: ``9.0e6`` is a string there, ``9.0e+6`` a
 double) and must have the type the node declared; a ``service call`` or ``action send_goal`` request is YAML whose
-keys must be fields of the request (or goal) and whose values must fit them."""
+keys must be fields of the request (or goal) and whose values must fit them. Every name a line uses (node,
+parameter, service, action, topic) and its interface type is one the graph's nodes really have."""
 
 from __future__ import annotations
 
 import importlib
 import re
 import shlex
+import time
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +112,61 @@ def test_every_request_parses_into_its_type() -> None:
         fields = yaml.safe_load(text)
         assert isinstance(fields, dict), f"{' '.join(cmd)}: the request is not a YAML mapping"
         _fill(msg, fields)
+
+
+def _graph_names(nodes: dict[str, Any]) -> dict[str, dict[str, str]]:
+    """The services, actions and topics the nodes offer, name -> ``pkg/kind/Type``, read from the nodes and the
+    graph (action servers are known to the graph only)."""
+    from rclpy.action.graph import get_action_server_names_and_types_by_node
+
+    def type_name(t: Any) -> str:
+        pkg, kind = t.__module__.split(".")[:2]
+        return f"{pkg}/{kind}/{t.__name__}"
+
+    names: dict[str, dict[str, str]] = {"service": {}, "action": {}, "topic": {}}
+    for node in nodes.values():
+        names["service"].update({s.service_name: type_name(s.srv_type) for s in node.services})
+        names["topic"].update({p.topic_name: type_name(p.msg_type) for p in node.publishers})
+    tuner = nodes["/tuner"]
+    deadline = time.monotonic() + 10.0  # the local graph knows a local action server at once; bounded all the same
+    while not (found := get_action_server_names_and_types_by_node(tuner, tuner.get_name(), "/")):
+        assert time.monotonic() < deadline, "the tuner's action server is not in the graph"
+        time.sleep(0.05)
+    names["action"].update({n: t[0] for n, t in found})
+    return names
+
+
+def test_every_name_is_one_the_graph_has(ros_context: object) -> None:
+    """``ros2 service call /tuner/cancle ...`` or ``ros2 param get /tuner/tuner ...`` would fail on a user's install:
+    each line's node, parameter, service, action and topic exists with the line's type (a ``/x/`` line is
+    checked without its namespace, which renames but adds nothing)."""
+    from ift_ros.ros.names import relative_to
+
+    nodes = {name: cls(context=ros_context) for name, cls in _node_classes().items()}
+    try:
+        names = _graph_names(nodes)
+        checked = 0
+        for cmd in ros2_lines():
+            line = " ".join(cmd)
+            kind, verb, target = cmd[1], cmd[2], cmd[3]
+            name = "/" + relative_to("/x", target) if target.startswith("/x/") else target
+            if kind == "param":
+                assert name in nodes, f"{line}: no node {name} (nodes: {sorted(nodes)})"
+                if verb in ("get", "set"):
+                    assert nodes[name].has_parameter(cmd[4]), f"{line}: {name} has no parameter {cmd[4]}"
+            elif (kind, verb) in (("service", "call"), ("action", "send_goal")):
+                offered = names["service" if kind == "service" else "action"]
+                assert name in offered, f"{line}: no {kind} {name} (the graph's: {sorted(offered)})"
+                assert offered[name] == cmd[4], f"{line}: {name} is a {offered[name]}"
+            elif (kind, verb) == ("topic", "echo"):
+                assert name in names["topic"], f"{line}: no topic {name} (the graph's: {sorted(names['topic'])})"
+            else:
+                continue
+            checked += 1
+        assert checked >= 10, checked
+    finally:
+        for node in nodes.values():
+            node.destroy_node()
 
 
 def test_namespaced_lines_are_the_plain_ones_under_the_namespace() -> None:

@@ -189,9 +189,9 @@ def _wait(pred: Any, timeout_s: float) -> bool:
 
 def test_late_beats_seen_after_a_stall_do_not_end_the_call(rig: Rig) -> None:
     """A caller that was not scheduled for a while sees the peer's last beat as old until the beats queued meanwhile
-    are delivered: that alone must not end the call (the loss is confirmed for LOSS_CONFIRM_S first)."""
+    are delivered: that alone must not end the call (the loss is confirmed for two heartbeat periods first)."""
     rig.delay_s = 1.0
-    stall_s = 0.75 * LOSS_CONFIRM_S
+    stall_s = 0.3  # a stated stall, shorter than the two 0.2 s heartbeat periods the module promises to wait
 
     def stall() -> None:  # what the caller sees after a stall: the last beat long ago, for a while
         time.sleep(0.2)

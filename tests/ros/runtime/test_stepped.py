@@ -44,6 +44,8 @@ class Relay:
     backend_got: list[int] = field(default_factory=list)
     work_s: dict[int, float] = field(default_factory=dict)
     """Backend work time per experiment id, s (0 unless given)."""
+    answered: list[int] = field(default_factory=list)
+    """The experiment ids the backend has done (its answer is on its way)."""
     steps_in: list[str] = field(default_factory=list)
     """The thread each step of the relay's handler ran in."""
     executor_thread: str = "relay-executor"
@@ -82,6 +84,7 @@ def relay() -> Iterator[tuple[Caller, Relay]]:
         state.backend_got.append(int(req.experiment_id))
         time.sleep(state.work_s.get(int(req.experiment_id), 0.0))
         resp.success, resp.message = True, f"ran {req.experiment_id}"
+        state.answered.append(int(req.experiment_id))
         return resp
 
     backend.create_service(RunExperiment, "~/run", threaded(backend, work), callback_group=ReentrantCallbackGroup())
@@ -192,10 +195,16 @@ def test_an_abandoned_call_drops_its_answer_and_others_stay_pending(relay: Any) 
     state.work_s[70] = 0.3
     dropped = caller.send(backend, RunExperiment.Request(experiment_id=70), 10.0)
     kept = caller.send(backend, RunExperiment.Request(experiment_id=71), 10.0)
+    (future,) = dropped.futures
     caller.abandon(dropped)
+    assert future not in backend._pending_requests.values()  # rclpy's client no longer awaits it
     ans = caller.result(kept)
     assert ans.success and ans.message == "ran 71"
     assert state.backend_got == [70, 71] or state.backend_got == [71, 70]
+    # the backend answers 70 after 0.3 s: the answer arrives and is dropped, it completes nothing
+    assert caller.spin_until(lambda: 70 in state.answered, 10.0), "the backend never answered 70"
+    assert caller.call(backend, RunExperiment.Request(experiment_id=72), 10.0).success
+    assert not caller.spin_until(future.done, 1.0), "the abandoned call's answer was taken"
     assert dropped.answer is None and not dropped.futures
 
 
