@@ -20,9 +20,11 @@ import pytest
 pytestmark = pytest.mark.ros
 
 from ift_ros_msgs.action import Tune as TuneAction  # noqa: E402
+from ift_ros_msgs.msg import Trace as TraceMsg  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.action.client import ActionClient  # noqa: E402
 from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from ift_ros.ros.bag_campaign import load_campaign, retune  # noqa: E402
@@ -126,7 +128,7 @@ def test_a_cancel_mid_campaign_stops_it_and_leaves_a_whole_bag(client: GraphClie
         handle = _send(client, feedback, mode="feedforward", iterations=10)
         assert handle.accepted
         assert client.spin_until(lambda: len(feedback) >= 1, 60.0), "no feedback"
-        t0 = time.monotonic()
+        t0, cancelled_ns = time.monotonic(), time.time_ns()
         cancel = handle.cancel_goal_async()
         assert client.spin_until(cancel.done, 10.0) and len(cancel.result().goals_canceling) == 1
         res = _result(client, handle)
@@ -145,8 +147,18 @@ def test_a_cancel_mid_campaign_stops_it_and_leaves_a_whole_bag(client: GraphClie
     assert rc.final_state == "cancelled" and len(rc.records) == len(r.history)
     assert rc.scan.complete and "incomplete" not in r.message, r.message
     assert "final" not in {t.kind for t in rc.campaign_traces}
+    # "once the experiment in flight has ended": of the campaign's experiments, one at most ended after the cancel
+    # (a trace's stamp is taken by the stage when its experiment ends, on this host's clock)
+    first = rc.settings.first_experiment_id
+    ended_ns = [
+        (m.experiment_id, m.stamp.sec * 10**9 + m.stamp.nanosec)
+        for m in (deserialize_message(raw.data, TraceMsg) for raw in rc.scan.on("/stage/trace"))
+        if m.experiment_id >= first
+    ]
+    late = [i for i, t in ended_ns if t > cancelled_ns]
+    assert len(late) <= 1, f"experiments {late} ended after the cancel: the campaign went on past the one in flight"
     rt = retune(Path(r.bag_path))
-    assert rt.exact and rt.iterations == len(r.history), rt.summary()
+    assert rt.reproduces and rt.iterations == len(r.history), rt.summary()
     np.testing.assert_array_equal(rt.recomputed_rho[-1], r.final_parameters)
 
 

@@ -26,6 +26,7 @@ from ift_ros_msgs.msg import TuningProgress  # noqa: E402
 from ift_ros_msgs.srv import StartBag, StopBag  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.bag.repair import repair_bag  # noqa: E402
@@ -86,10 +87,10 @@ def _get(client: GraphClient, node: str, *names: str) -> list[Any]:
 
 
 def _kill_mid_campaign(
-    graph: LaunchedGraph, client: GraphClient, victim: str, tmp: Path, *, delay_s: float = 0.0
+    graph: LaunchedGraph, client: GraphClient, victim: str, tmp: Path, *, delay_s: float = 0.0, iterations: int = 1
 ) -> dict[str, Any]:
     """Start a 10-iteration feedforward campaign (stage paced to real time: ~0.55 s per experiment), SIGKILL
-    ``victim`` after the first iteration (+ ``delay_s``) and wait for the campaign's end."""
+    ``victim`` after ``iterations`` iterations (+ ``delay_s``) and wait for the campaign's end."""
     _set(client, "stage", real_time_factor=1.0)
     progress: list[Any] = []
     sub = client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
@@ -97,7 +98,11 @@ def _kill_mid_campaign(
     before = graph.node_pids
     proc, out = start_cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "10", "--no-progress", tmp=tmp)
     try:
-        assert client.spin_until(lambda: any(p.state == "running" for p in progress), 60.0), "campaign never ran"
+
+        def ran() -> bool:
+            return sum(p.state == "running" for p in progress) >= iterations
+
+        assert client.spin_until(ran, 60.0), "campaign never ran"
         client.spin_until(lambda: False, delay_s)
         mark = len(graph.lines)
         t_kill = time.monotonic()
@@ -200,7 +205,7 @@ def test_the_orchestrator_killed_mid_campaign(graph: LaunchedGraph, client: Grap
 
 def test_the_tuner_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
     mark = len(graph.lines)
-    run = _kill_mid_campaign(graph, client, "tuner", tmp_path)
+    run = _kill_mid_campaign(graph, client, "tuner", tmp_path, iterations=2)
     _report("tuner", run, run["output"])
     assert run["code"] == 2 and "/tuner went away" in run["output"], run["output"]
     assert run["seconds"] < FAIL_WITHIN_S
@@ -211,10 +216,19 @@ def test_the_tuner_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient
     bag = Path(closing.split("which started ")[1].split(", is gone")[0])
     assert graph.wait_for_line(f"closed {bag}", 10.0, after=mark)
     scan = scan_bag(bag)
-    # What the tuner published before its campaign ran is there. Its last progress, published right before the
-    # SIGKILL, reached this test's listener but not the recorder in 3 of 10 runs under load: a message in flight
-    # when its publisher is killed can be lost for a reader that had not taken it yet (no writer to resend it).
+    # What the tuner published before its campaign ran is there, and so is every progress it published before the
+    # last one. That last one, published right before the SIGKILL, reached this test's listener but not the
+    # recorder in 3 of 10 runs under load: a message in flight when its publisher is killed can be lost for a
+    # reader that had not taken it yet (no writer to resend it); the one before it had an experiment's time.
     assert scan.complete and scan.count("/tuner/campaign") >= 1, scan.problem  # (and the last campaign's, latched)
+    campaign = run["last"].campaign_id
+    heard = [p.record.iteration for p in run["progress"] if p.state == "running" and p.campaign_id == campaign]
+    recorded = {
+        p.record.iteration
+        for p in (deserialize_message(m.data, TuningProgress) for m in scan.on("/tuner/progress"))
+        if p.state == "running" and p.campaign_id == campaign
+    }
+    assert len(heard) >= 2 and set(heard[:-1]) <= recorded, (heard, sorted(recorded))
     nxt = _next_campaign_succeeds(graph, client, tmp_path)
     _report(
         "tuner (bag)",

@@ -23,6 +23,8 @@ from rcl_interfaces.srv import GetParameters  # noqa: E402
 
 from ift_ros.core.campaign import run_campaign  # noqa: E402
 from ift_ros.core.controllers import realise  # noqa: E402
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED  # noqa: E402
+from ift_ros.core.crosscheck import compare  # noqa: E402
 from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
@@ -71,8 +73,10 @@ def test_paper1_constrained_feedback_through_the_graph(domain_id: int, tmp_path:
             assert controller_param(client, "kp") == res["final_parameters"][0]
     # the graph campaign is the offline campaign: same ids, same seed, same parameters
     offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
-    np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
-    assert res["final_cost_e"] == pytest.approx(offline.final_cost_e, rel=1e-9)
+    decisions = ([r["accepted"] for r in res["history"]], [s.accepted for s in offline.steps])
+    same = compare(hist, offline.rho_history, decisions=decisions, rel_tolerance=RESIMULATED)
+    assert same.ok, same.describe()
+    assert compare([res["final_cost_e"]], [offline.final_cost_e], rel_tolerance=RESIMULATED).ok
 
 
 @pytest.mark.skipif("mass_damper" not in shipped_scenarios(), reason="mass_damper scenario (paper 2) not shipped yet")
@@ -204,11 +208,13 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
     hist = np.vstack([list(resp.history[0].parameters), *[list(r.parameters_next) for r in resp.history]])
     offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
     assert offline.parameter_names == tuple(FILTER_SET) and offline.final.notch_gain == notch_gain
-    np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
-    assert resp.final_cost_e == pytest.approx(offline.final_cost_e, rel=1e-9)
+    decisions = ([r.accepted for r in resp.history], [s.accepted for s in offline.steps])
+    same = compare(hist, offline.rho_history, decisions=decisions, rel_tolerance=RESIMULATED)
+    assert same.ok, same.describe()
+    assert compare([resp.final_cost_e], [offline.final_cost_e], rel_tolerance=RESIMULATED).ok
     rc = load_campaign(Path(resp.bag_path))
     assert rc.initial.notch_gain == notch_gain and rc.settings.feedback.parameters == tuple(FILTER_SET)
-    assert retune(Path(resp.bag_path)).exact
+    assert retune(Path(resp.bag_path)).reproduces
     rec = campaign_record(Path(resp.bag_path))  # what `ift-ros report BAG` shows: the controller figure too
     assert rec.parameter_names == tuple(FILTER_SET) and "controller" in available_figures(rec)
     assert rec.initial.notch_gain == notch_gain

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
 
 from ift_ros.core.campaign import COMBINED_MODE, run_campaign  # noqa: E402
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED  # noqa: E402
+from ift_ros.core.crosscheck import compare  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros.bag_campaign import retune  # noqa: E402
 from tests.ros.graphs import cli_tune, launched  # noqa: E402
@@ -23,14 +24,20 @@ def test_feedforward_and_feedback_in_one_campaign_through_the_graph(domain_id: i
         code, res, out = cli_tune(domain_id, "--mode", COMBINED_MODE, "--iterations", "10", tmp=tmp_path)
         assert code == 0, out
         again = retune(Path(res["bag_path"]))  # the bag lives as long as the launched graph's directory
-    assert again.exact, again.summary()
+    assert again.reproduces, again.summary()
     assert res["parameter_names"] == ["ff_acc", "ff_vel", "kp", "fd_hz", "fi_hz"]
     hist = res["history"]
     assert [len(r["parameters"]) for r in hist] == [2] * 3 + [3] * 10 + [2] * 2
     eps = sc.campaign.feedback.epsilon_db
     assert all(r["g_next_db"] <= eps for r in hist[3:13] if r["accepted"])
     offline = run_campaign(sc.executor(), sc.campaign)
-    np.testing.assert_allclose(res["final_parameters"], offline.rho_history[-1], rtol=1e-9, atol=0)
+    assert compare(res["final_parameters"], offline.rho_history[-1], rel_tolerance=RESIMULATED).ok
     for rec, step in zip(hist, offline.steps, strict=True):
-        np.testing.assert_allclose(rec["parameters_next"], step.rho_next, rtol=1e-9, atol=0)
-    assert res["final_cost_e"] == pytest.approx(offline.final_cost_e, rel=1e-9)
+        same = compare(
+            rec["parameters_next"],
+            step.rho_next,
+            decisions=([rec["accepted"]], [step.accepted]),
+            rel_tolerance=RESIMULATED,
+        )
+        assert same.ok, same.describe()
+    assert compare([res["final_cost_e"]], [offline.final_cost_e], rel_tolerance=RESIMULATED).ok

@@ -24,6 +24,8 @@ from rcl_interfaces.srv import GetParameters  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.core.campaign import run_campaign  # noqa: E402
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED  # noqa: E402
+from ift_ros.core.crosscheck import compare  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros.bag_campaign import retune  # noqa: E402
 from ift_ros.ros.names import GRAPH_NODES  # noqa: E402
@@ -92,7 +94,7 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         assert r["success"] and len(r["history"]) == iterations, r["message"]
         sc = load_scenario(scenario)
         alone = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode=mode, iterations=iterations))
-        np.testing.assert_allclose(_history(r), alone.rho_history, rtol=1e-9, atol=0)
+        assert compare(_history(r), alone.rho_history, rel_tolerance=RESIMULATED).ok
         # each bag: complete, only its own graph's topics, and the campaign re-computes from it exactly
         assert "incomplete" not in r["message"] and "not closed" not in r["message"], r["message"]
         scan = scan_bag(Path(r["bag_path"]))
@@ -103,7 +105,7 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         counts = {t: scan.count(t) for t in scan.topics}
         assert scan.count(f"/{ns}/tuner/progress") == iterations + 1, (counts, r["message"])  # each iteration, the end
         rt = retune(Path(r["bag_path"]))
-        assert rt.exact, rt.summary()
+        assert rt.reproduces, rt.summary()
         # the stage streams telemetry during every experiment, the FRF's first (a trace comes at an experiment's end)
         times = [m.log_time_ns for m in scan.messages if m.topic == f"/{ns}/stage/telemetry"]
         spans[ns] = (min(times), max(times))

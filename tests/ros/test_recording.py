@@ -184,7 +184,7 @@ def test_mcap_reader_with_ros2_decoder_decodes_every_message(feedback_bag: tuple
 def test_retune_reproduces_the_recorded_sequence_exactly(feedback_bag: tuple[Path, Any, Any]) -> None:
     bag, resp, _ = feedback_bag
     r = retune(bag)
-    assert r.exact, r.summary()
+    assert r.reproduces, r.summary()
     final = np.asarray(resp.final_parameters)
     np.testing.assert_array_equal(r.recomputed_rho[-1], final)
 
@@ -231,7 +231,7 @@ def test_feedforward_bag_retunes_and_reports(tmp_path: Path) -> None:
         resp, _ = _campaign_with_listener(domain, tmp_path, mode="feedforward", iterations=3)
     assert resp.success, resp.message
     bag = Path(resp.bag_path)
-    assert retune(bag).exact
+    assert retune(bag).reproduces
     write_report(campaign_record(bag), tmp_path / "report")
     pngs = sorted(p.name for p in (tmp_path / "report").glob("*.png"))
     assert pngs == ["cost.png", "error.png", "parameters.png"]
@@ -273,12 +273,9 @@ def test_replay_republishes_message_for_message(feedback_bag: tuple[Path, Any, A
     scan = scan_bag(bag)
     topics = ("/stage/trace", "/tuner/progress", "/controller/params")
     want = {t: [m.data for m in scan.on(t)] for t in topics}
-    # DDS discovery of one endpoint pair occasionally takes longer than the replay on a loaded 2-core machine
-    # (seen for /tuner/progress); a second replay on a fresh domain tells that apart from a replay that loses data.
-    for _ in range(2):
-        ok, heard, code, out = _replay_and_listen(bag, topics, want)
-        if ok:
-            break
+    # one replay: the listeners exist before it starts, it waits for them to match (--wait-subscribers) and for
+    # every reliable message to be acknowledged, so a message that does not arrive is a message lost
+    ok, heard, code, out = _replay_and_listen(bag, topics, want)
     assert code == 0, out
     assert ok, {t: (len(heard[t]), len(want[t])) for t in topics}
     for t in ("/stage/trace", "/tuner/progress"):

@@ -22,6 +22,8 @@ pytestmark = pytest.mark.ros
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
 from ift_ros.core.campaign import run_campaign  # noqa: E402
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED  # noqa: E402
+from ift_ros.core.crosscheck import compare  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros.bag_campaign import retune  # noqa: E402
 from ift_ros.ros.errors import HostsError  # noqa: E402
@@ -85,14 +87,15 @@ def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: P
     sc = load_scenario("wafer_stage")
     single_host = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
     hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
-    np.testing.assert_allclose(hist, single_host.rho_history, rtol=1e-9, atol=0)
+    same = compare(hist, single_host.rho_history, rel_tolerance=RESIMULATED)
+    assert same.ok, same.describe()
     # the workstation's bag: complete, and the campaign re-computes from it exactly
     assert "incomplete" not in res["message"], res["message"]
     scan = scan_bag(Path(res["bag_path"]))
     assert scan.complete, scan.problem
     for topic in ("/stage/trace", "/stage/telemetry", "/controller/params", "/controller/realisation"):
         assert scan.count(topic) > 0, (topic, sorted(scan.topics))
-    assert retune(Path(res["bag_path"])).exact
+    assert retune(Path(res["bag_path"])).reproduces
     # what the stage and the controller sent reached the workstation over the link (not through shared memory)
     from_rt = sum(len(m.data) for m in scan.messages if m.topic.startswith(("/stage/", "/controller/")))
     assert rx1 - rx0 >= from_rt, f"{rx1 - rx0} bytes over the link, {from_rt} recorded from the real-time box"
