@@ -8,7 +8,8 @@ Each campaign is recorded by the ``/recorder`` into ``bags/<campaign id>/``; fro
 every tuner decision (``ift-ros retune``) and writes the report (``ift-ros report``). Both results tables are
 printed and written as JSON to ``out/demo/`` (``--out``), with the emulator's view of the result (true max|S|,
 the plant's m/k and b/k: facts the tuner never saw). Exit 0 only if both campaigns succeeded and both bags
-re-tune exactly. ``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
+re-tune by :func:`ift_ros.core.crosscheck.compare`'s rule.
+``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
 """
 
 from __future__ import annotations
