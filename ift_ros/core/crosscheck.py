@@ -20,20 +20,20 @@ products, the small ``solve``) goes through BLAS/LAPACK, whose kernels (OpenBLAS
   across OpenBLAS's kernels on an AMD EPYC (docs/reproducibility.md): at most ``2.2e-13``.
 - :data:`RESIMULATED_REL_TOLERANCE` (``1e-5``), a campaign whose experiments are simulated again (pinned results,
   a graph against the offline campaign): each iteration's experiments run parameters that already differ by the
-  decision math's rounding, and the tracking error ``e = r - y`` is a difference of nearly equal numbers
-  (``|e| ~ 1e-8 |r|`` on the wafer stage), so a relative perturbation ``d`` of ``y`` is ``d |r| / |e|`` in ``e``
-  and in the gradients and costs made of it. Measured on the pinned campaigns: at most ``2.1e-7`` (parameters) and
-  ``2.7e-7`` (costs) after 10-15 iterations.
+  decision math's rounding, and the tracking error ``e = r - y`` is a difference of nearly equal numbers (rms
+  ``e`` 5.7e-9 m against ``max |r|`` 0.11 m on the wafer stage: 5e-8), so a relative perturbation ``d`` of ``y``
+  is ``d |r| / |e|`` in ``e`` and in the gradients and costs made of it. Measured on the pinned campaigns: at
+  most ``2.1e-7`` (parameters) and ``2.7e-7`` (costs) after 10-15 iterations.
 
 Both sit well above what rounding gives and far below what another decision does (a rejected step leaves rho where
 it was, an accepted one moves it by ``gamma`` times a Gauss-Newton step, ``>= 1e-3`` relative).
 
 Making the decision math itself kernel-independent was measured and not taken (``scripts/bench_reductions.py``):
-NumPy's own pairwise reductions (``np.add.reduce(a * b)``) give the same bits under every kernel where BLAS does
-not, at 1.1-6.3x the time of a BLAS product of a 1e4-sample trace (the 9-parameter Gram matrix is the slowest), but
-the ``solve``/``lstsq``/``cond``/``eigvals`` calls would need the same treatment, and a user's NumPy built on
-another BLAS (MKL, Accelerate) or another OpenBLAS version rounds differently all the same: the tolerance is
-needed either way, and with it the products stay as they are.
+NumPy's own pairwise reductions (``np.add.reduce(a * b)``) gave the same bits under the three kernels tried where
+BLAS did not, at 1.1-6.3x the time of a BLAS product of a 1e4-sample trace under the default and Haswell kernels
+(the 9-parameter Gram matrix the slowest); but the ``solve``/``lstsq``/``cond``/``eigvals`` calls would need the
+same treatment, and a user's NumPy built on another BLAS (MKL, Accelerate) or another OpenBLAS version rounds
+differently all the same: the tolerance is needed either way, and with it the products stay as they are.
 
 python-control is a development dependency; it is imported only when the loop functions run.
 """
