@@ -146,3 +146,13 @@ def test_campaign_matches_its_pinned_record(name: str) -> None:
     print(f"{name}: parameters {params.describe()}, costs {costs.describe()}")
     assert params.ok, f"{name}: parameters {params.describe()}"
     assert costs.ok, f"{name}: costs {costs.describe()}"
+
+
+def test_combined_campaign_final_parameters() -> None:
+    """README (feedforward+feedback on wafer_stage_ff_fb, seed 7, FRF, 3 + 10 + 2): kp 1.283e7, fd 94.87, fi 12.72,
+    ff_acc 18.555, ff_vel -0.099 (measured 18.5545: the README's last digit is one off)."""
+    rec = PINNED["wafer_stage_ff_fb feedforward+feedback"]()
+    ff_acc, ff_vel, kp, fd, fi = rec["rho_history"][-1]
+    assert len(rec["decisions"]) == 15
+    assert [f"{kp:.4g}", f"{fd:.4g}", f"{fi:.4g}", f"{ff_vel:.2g}"] == ["1.283e+07", "94.87", "12.72", "-0.099"]
+    assert ff_acc == pytest.approx(18.555, abs=1e-3)
