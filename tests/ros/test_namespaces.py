@@ -21,6 +21,8 @@ from rcl_interfaces.srv import GetParameters
 
 from ift_ros.bag.reader import scan_bag
 from ift_ros.core.campaign import run_campaign
+from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
+from ift_ros.core.crosscheck import compare
 from ift_ros.core.scenario import load_scenario
 from ift_ros.ros.names import GRAPH_NODES
 from ift_ros.ros.runtime import STREAM
@@ -91,7 +93,7 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         assert r["success"] and len(r["history"]) == iterations, r["message"]
         sc = load_scenario(scenario)
         alone = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode=mode, iterations=iterations))
-        np.testing.assert_allclose(_history(r), alone.rho_history, rtol=1e-9, atol=0)
+        assert compare(_history(r), alone.rho_history, rel_tolerance=RESIMULATED).ok
         # each bag: complete, only its own graph's topics, and the campaign re-computes from it exactly
         assert "incomplete" not in r["message"] and "not closed" not in r["message"], r["message"]
         scan = scan_bag(Path(r["bag_path"]))
@@ -102,7 +104,7 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         counts = {t: scan.count(t) for t in scan.topics}
         assert scan.count(f"/{ns}/tuner/progress") == iterations + 1, (counts, r["message"])  # each iteration, the end
         rt = retune(Path(r["bag_path"]))
-        assert rt.exact, rt.summary()
+        assert rt.reproduces, rt.summary()
         # the stage streams telemetry during every experiment, the FRF's first (a trace comes at an experiment's end)
         times = [m.log_time_ns for m in scan.messages if m.topic == f"/{ns}/stage/telemetry"]
         spans[ns] = (min(times), max(times))

@@ -8,7 +8,8 @@ Each campaign is recorded by the ``/recorder`` into ``bags/<campaign id>/``; fro
 every tuner decision (``ift-ros retune``) and writes the report (``ift-ros report``). Both results tables are
 printed and written as JSON to ``out/demo/`` (``--out``), with the emulator's view of the result (true max|S|,
 the plant's m/k and b/k: facts the tuner never saw). Exit 0 only if both campaigns succeeded and both bags
-re-tune exactly. ``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
+re-tune by :func:`ift_ros.core.crosscheck.compare`'s rule.
+``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def audit_and_report(bag: str, out: Path) -> dict[str, Any]:
 
     r = retune(Path(bag))
     page = write_report(campaign_record(Path(bag)), out)
-    return {"retune_exact": r.exact, "retune": r.summary(), "report": str(page)}
+    return {"retune_reproduces": r.reproduces, "retune": r.summary(), "report": str(page)}
 
 
 def run_one(scenario: str, fields: dict[str, Any], *, domain_id: int, out: Path, log: Any) -> dict[str, Any]:
@@ -112,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "retune" in result:
             print(f"bag: {result['bag_path']}\nretune: {result['retune']}\nreport: {result['report']}")
         print(f"result: {result['path']}")
-        ok = ok and bool(result["success"]) and bool(result.get("retune_exact", False))
+        ok = ok and bool(result["success"]) and bool(result.get("retune_reproduces", False))
     print("\ndemo " + ("succeeded" if ok else "FAILED"))
     return 0 if ok else 1
 
