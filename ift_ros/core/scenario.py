@@ -23,6 +23,7 @@ from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple,
 from ift_ros.core.executor import FrfSettings, InProcessExecutor
 from ift_ros.core.ff_tuning import FeedforwardSettings
 from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.modal import modal_plant_from_scenario
 from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
 from ift_ros.core.ripple_tuning import RippleSettings
 from ift_ros.core.simulate import Interlocks
@@ -130,7 +131,11 @@ def _plant(d: Mapping[str, Any], ts: float) -> DiscretePlant:
             ts_s=ts,
             name=str(d.get("name", "custom")),
         )
-    raise ScenarioError(f"plant.type: {kind!r} is not one of 'wafer_stage_eq27', 'mass_damper', 'transfer_function'")
+    if kind == "modal":
+        return modal_plant_from_scenario(d, ts)
+    raise ScenarioError(
+        f"plant.type: {kind!r} is not one of 'wafer_stage_eq27', 'mass_damper', 'transfer_function', 'modal'"
+    )
 
 
 def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
