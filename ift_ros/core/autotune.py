@@ -1,0 +1,485 @@
+"""Autotune: from a safe, low-bandwidth start on an unknown stage to a tuned ``C_PID C_LP prod N_i``.
+
+One campaign against an :class:`~ift_ros.core.executor.ExperimentExecutor` (the tuner never reads the plant):
+
+1. the plant FRF, measured under the controller in force, and one experiment for the start's ``J_e``;
+2. the placement (:func:`~ift_ros.core.placement.place_controller`): rigid-body line, resonances with their
+   confidence, a notch per resonance that limits the loop, the low-pass and ``kp, fd, fi`` shaped on the FRF;
+3. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz`` and each placed notch's ``fz_hz`` and
+   ``fp_hz``, as a trust-region method (:func:`refine_step`).
+
+Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.safety.check_controller`)
+and keeps ``|S|_dB <= S_b - margin`` on it; a step the data cannot support is refused with its reason and the
+campaign ends at the last safe controller.
+
+The refinement's step rule
+--------------------------
+Paper 1 takes Gauss-Newton steps ``gamma H^-1 dJ/drho`` (eq. 9) with a step size refined on violation (remark 3).
+With noisy data a rule that halves ``gamma`` whenever the measured ``J_e`` rises freezes the parameters early:
+half the rises are noise. Here the step is the minimiser of the Gauss-Newton model ``dJ^T d + d^T H d / 2``
+(eqs. 10-11) inside a trust region ``|d_j / rho_j| <= Delta`` and under the constraints, and it is judged against
+the noise of ``J_e`` itself: experiments I and III of each triple run the same controller with independent
+disturbances, so ``J_I - J_III`` measures that noise at no extra cost. The ``J_e`` of a candidate (the mean of
+its I and III) is compared with the best so far; a rise larger than ``noise_sigmas`` standard deviations of the
+difference sends the stage back to the best set and halves ``Delta``; a fall that large from a step that reached
+the region's edge doubles it; anything within the noise is kept (its ``J_e`` is as good as the data can tell).
+The campaign stops when ``Delta`` falls below ``trust_radius_min``.
+
+The constraints of the step subproblem (SLSQP on the model):
+
+* ``|S|_dB <= S_b - margin`` at every measured FRF point (paper 1 eq. 3 on the FRF, as a hard constraint
+  instead of the penalty ``alpha J_g`` of eq. 7);
+* each notch stays a notch: ``1 / r <= fp / fz <= r`` (``notch_ratio_max``, linear in the step), with
+  ``zeta_z < zeta_p`` kept from the placement (the dampings are not tuned);
+* each notch stays on its resonance: ``|fz / fz_placed - 1| <= notch_travel`` (the placement found it within
+  the FRF's resolution; a gradient step from noisy data must not walk it away).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as opt
+
+from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.executor import ExperimentExecutor
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import FeedbackSettings, ift_gradient
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.placement import Placement, PlacementSettings, place_controller
+from ift_ros.core.safety import check_controller
+from ift_ros.core.trace import Trace
+from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tuning import CampaignResult, TuningStep, window_mask
+from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError
+
+AUTOTUNE_MODE = "autotune"
+
+
+@dataclass(frozen=True)
+class AutotuneSettings:
+    """How autotune places and refines (the bound, epsilon and cost window come from
+    :class:`~ift_ros.core.ift.FeedbackSettings`).
+
+    Attributes
+    ----------
+    iterations : int
+        Refinement iterations (IFT triples), 1..200.
+    placement : PlacementSettings
+    trust_radius0 : float
+        Initial trust region, a relative step ``|d_j / rho_j|``.
+    trust_radius_max, trust_radius_min : float
+        Its ceiling, and the floor below which the campaign stops.
+    noise_sigmas : float
+        A ``J_e`` difference counts when it exceeds this many standard deviations of its noise.
+    notch_ratio_max : float
+        ``fp / fz`` of a notch stays within ``[1 / r, r]``.
+    notch_travel : float
+        ``fz`` of a notch stays within this fraction of its placed frequency.
+    first_experiment_id : int
+    """
+
+    iterations: int = 12
+    placement: PlacementSettings = field(default_factory=PlacementSettings)
+    trust_radius0: float = 0.15
+    trust_radius_max: float = 0.4
+    trust_radius_min: float = 0.01
+    noise_sigmas: float = 2.0
+    notch_ratio_max: float = 1.1
+    notch_travel: float = 0.08
+    first_experiment_id: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or not 1 <= self.iterations <= 200:
+            raise InvalidParameterError("iterations", self.iterations, "must be an integer in [1, 200]")
+        checks = (
+            ("trust_radius0", self.trust_radius0, 1e-4, 1.0),
+            ("trust_radius_max", self.trust_radius_max, self.trust_radius0, 1.0),
+            ("trust_radius_min", self.trust_radius_min, 1e-6, self.trust_radius0),
+            ("noise_sigmas", self.noise_sigmas, 0.0, 10.0),
+            ("notch_ratio_max", self.notch_ratio_max, 1.0, 2.0),
+            ("notch_travel", self.notch_travel, 0.0, 0.5),
+        )
+        for name, v, lo, hi in checks:
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise InvalidParameterError(name, v, f"must lie in [{lo:g}, {hi:g}]")
+        if self.first_experiment_id < 0:
+            raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
+
+
+def refined_names(n_notches: int) -> tuple[str, ...]:
+    """The refined rho: ``kp, fd_hz, fi_hz`` and each notch's ``fz_hz``, ``fp_hz``."""
+    return ("kp", "fd_hz", "fi_hz", *(f"notch{i + 1}.{k}" for i in range(n_notches) for k in ("fz_hz", "fp_hz")))
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """The trust-region subproblem of one refinement step (see the module docstring).
+
+    Attributes
+    ----------
+    params : ControllerParams
+        The centre (the best set so far).
+    names : tuple of str
+    gradient : ndarray, shape (m,)
+        ``dJ_e / drho`` at the centre, m^2 per unit.
+    hessian : ndarray, shape (m, m)
+        Gauss-Newton ``H_e`` there.
+    frf : FrequencyResponse
+    limit_db : ndarray, shape (M,)
+        ``S_b - margin`` at the FRF's points (dB).
+    radius : float
+        ``Delta``.
+    placed_fz_hz : tuple of float
+        The notches' placed zero frequencies.
+    """
+
+    params: ControllerParams
+    names: tuple[str, ...]
+    gradient: FloatArray
+    hessian: FloatArray
+    frf: FrequencyResponse
+    limit_db: FloatArray
+    radius: float
+    placed_fz_hz: tuple[float, ...]
+    notch_ratio_max: float
+    notch_travel: float
+
+
+@dataclass(frozen=True)
+class StepSolution:
+    """The subproblem's answer: the candidate (or None), its predicted decrease (m^2), and whether it reached the
+    trust region's edge."""
+
+    params: ControllerParams | None
+    rho: FloatArray
+    predicted_decrease: float
+    on_edge: bool
+    note: str
+
+
+def _s_db(params: ControllerParams, frf: FrequencyResponse) -> FloatArray:
+    return np.asarray(-20.0 * np.log10(np.abs(1.0 + realise(params).response(frf.f_hz) * frf.response)))
+
+
+def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams], str]) -> StepSolution:
+    """Solve the trust-region subproblem (the module docstring) and return a candidate the gate accepts.
+
+    ``bound_check(params)`` returns ``""`` when the gate accepts ``params``, else the reason. A solution the gate
+    refuses is shortened (halves, four times) before the step is given up.
+    """
+    pr = problem
+    rho = pr.params.feedback_vector(pr.names)
+    d = np.abs(rho)
+    # in relative coordinates x = d_rho / rho, scaled to order 1 (SLSQP's tolerances are absolute)
+    scale = float(np.max(np.abs(pr.gradient * d))) or 1.0
+    g = pr.gradient * d / scale
+    h = pr.hessian * np.outer(d, d) / scale
+    m = len(rho)
+    lo = np.full(m, -pr.radius)
+    hi = np.full(m, pr.radius)
+    lin_a: list[FloatArray] = []
+    for i, fz0 in enumerate(pr.placed_fz_hz):
+        jz, jp = pr.names.index(f"notch{i + 1}.fz_hz"), pr.names.index(f"notch{i + 1}.fp_hz")
+        fz, fp = rho[jz], rho[jp]
+        # |fz (1 + x_z) / fz0 - 1| <= travel: bounds on x_z
+        lo[jz] = max(lo[jz], (fz0 * (1.0 - pr.notch_travel)) / fz - 1.0)
+        hi[jz] = min(hi[jz], (fz0 * (1.0 + pr.notch_travel)) / fz - 1.0)
+        # fp (1 + x_p) <= r fz (1 + x_z) and fz (1 + x_z) <= r fp (1 + x_p), as a x >= b rows
+        r = pr.notch_ratio_max
+        row1 = np.zeros(m + 1)
+        row1[jz], row1[jp], row1[m] = r * fz, -fp, r * fz - fp
+        row2 = np.zeros(m + 1)
+        row2[jp], row2[jz], row2[m] = r * fp, -fz, r * fp - fz
+        lin_a.extend([row1, row2])
+    lo = np.minimum(lo, 0.0)
+    hi = np.maximum(hi, 0.0)
+
+    def at(x: FloatArray) -> ControllerParams | None:
+        try:
+            return pr.params.with_feedback_vector(pr.names, rho * (1.0 + x))
+        except IftRosError:
+            return None
+
+    def model(x: FloatArray) -> float:
+        return float(g @ x + 0.5 * x @ h @ x)
+
+    def model_grad(x: FloatArray) -> FloatArray:
+        return np.asarray(g + h @ x)
+
+    def s_margin(x: FloatArray) -> FloatArray:
+        q = at(x)
+        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+
+    cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [opt.NonlinearConstraint(s_margin, 0.0, np.inf)]
+    if lin_a:
+        a = np.array(lin_a)
+        cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))
+    res = opt.minimize(
+        model,
+        np.zeros(m),
+        jac=model_grad,
+        method="SLSQP",
+        bounds=opt.Bounds(lo, hi),
+        constraints=cons,
+        options={"maxiter": 100, "ftol": 1e-12},
+    )
+    x = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+    if model(x) >= 0.0:
+        return StepSolution(None, rho, 0.0, False, "the model predicts no decrease inside the constraints")
+    last = ""
+    for frac in (1.0, 0.5, 0.25, 0.125, 0.0625):
+        xs = frac * x
+        q = at(xs)
+        if q is None:
+            last = "the step leaves the controller's valid range"
+            continue
+        reason = bound_check(q)
+        if not reason:
+            edge = bool(np.any(np.abs(xs) >= 0.98 * pr.radius))
+            note = "step" if frac == 1.0 else f"shortened to {frac:g} of the step ({last})"
+            return StepSolution(q, rho * (1.0 + xs), -model(xs) * scale, edge, note)
+        last = reason
+    return StepSolution(None, rho, 0.0, False, f"no step the gate accepts: {last}")
+
+
+def _cost(trace: Trace, trajectory: JerkProfile, window: tuple[str, ...]) -> float:
+    """``J_e = e^T e / 2N`` over ``window`` (paper 1 eq. 1), m^2."""
+    e = trace.e_m[window_mask(trace, trajectory, window)]
+    return float(e @ e) / (2.0 * len(e))
+
+
+@dataclass(frozen=True)
+class AutotuneResult:
+    """A finished (or stopped) autotune campaign.
+
+    Attributes
+    ----------
+    frf : FrequencyResponse or None
+        Measured under the start.
+    placement : Placement or None
+        What was read off the FRF and designed (None when the placement failed).
+    start, placed, final : ControllerParams
+        The controller at each stage (``placed`` is ``start`` when the placement failed or was refused).
+    cost_e_start, cost_e_placed, cost_e_final : float
+        ``J_e`` (m^2) of each: one experiment for the start, the mean of experiments I and III of the first
+        triple for the placed set, the final experiment for the final one.
+    s_max_db : dict of str to float
+        ``max |S|`` on the measured FRF at each stage (``"start"``, ``"placed"``, ``"final"``), dB.
+    steps : tuple of TuningStep
+        The refinement (``gamma`` holds the trust radius).
+    applied : tuple of ControllerParams
+        Every controller applied, in order.
+    stopped : str
+    """
+
+    frf: FrequencyResponse | None
+    placement: Placement | None
+    start: ControllerParams
+    placed: ControllerParams
+    final: ControllerParams
+    cost_e_start: float
+    cost_e_placed: float
+    cost_e_final: float
+    s_max_db: dict[str, float]
+    steps: tuple[TuningStep, ...]
+    applied: tuple[ControllerParams, ...]
+    stopped: str
+
+    def campaign_result(self) -> CampaignResult:
+        """As a :class:`~ift_ros.core.tuning.CampaignResult` of mode ``"autotune"`` (its ``initial`` is the start)."""
+        return CampaignResult(AUTOTUNE_MODE, self.steps, self.start, self.final, self.stopped, self.cost_e_final)
+
+
+@dataclass
+class _State:
+    next_id: int
+    applied: list[ControllerParams] = field(default_factory=list)
+    steps: list[TuningStep] = field(default_factory=list)
+
+
+def run_autotune(
+    executor: ExperimentExecutor,
+    settings: AutotuneSettings,
+    feedback: FeedbackSettings,
+    *,
+    on_step: Callable[[TuningStep], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> AutotuneResult:
+    """Run an autotune campaign (the module docstring) and return what it did.
+
+    ``feedback`` gives the bound ``S_b``, ``epsilon``, the cost window and ``frf_margin_db``; the design's own
+    margin is ``settings.placement.margin_db``. Cancelling works as in
+    :func:`~ift_ros.core.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
+    executor may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
+    the result says ``"cancelled ..."`` with ``cost_e_final`` NaN.
+    """
+    st = _State(settings.first_experiment_id)
+    start = executor.current_controller()
+    bound, eps, window = feedback.bound, feedback.epsilon_db, feedback.window
+    traj = executor.trajectory
+    nan = float("nan")
+    frf: FrequencyResponse | None = None
+    placement: Placement | None = None
+    placed = current = start
+    s_max: dict[str, float] = {}
+    cost_start = cost_placed = nan
+
+    def done(stopped: str, final: ControllerParams, cost_final: float) -> AutotuneResult:
+        return AutotuneResult(
+            frf, placement, start, placed, final, cost_start, cost_placed, cost_final, s_max,
+            tuple(st.steps), tuple(st.applied), stopped,
+        )  # fmt: skip
+
+    def check_stop(where: str) -> None:
+        if should_stop is not None and should_stop():
+            raise CampaignCancelledError(f"cancelled {where}")
+
+    def apply(params: ControllerParams) -> None:
+        executor.apply_controller(params)
+        st.applied.append(params)
+
+    try:
+        check_stop("before the FRF")
+        frf = executor.identify_frf(experiment_id=st.next_id)
+        st.next_id += 1
+        limit = bound.at(frf.f_hz) - settings.placement.margin_db
+        s_max["start"] = float(np.max(_s_db(start, frf)))
+        check_stop("before the start's experiment")
+        cost_start = _cost(executor.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
+        st.next_id += 1
+
+        def gate(params: ControllerParams) -> str:
+            assert frf is not None
+            verdict = check_controller(params, frf, bound=bound, epsilon_db=eps)
+            if not verdict.safe:
+                return verdict.reason
+            over = float(np.max(_s_db(params, frf) - limit))
+            if over > 1e-9:
+                return f"|S| exceeds S_b - margin on the measured FRF by {over:.3f} dB"
+            return ""
+
+        try:
+            placement = place_controller(frf, start, bound, settings.placement, epsilon_db=eps)
+        except FrfError as exc:
+            return _final(executor, st, traj, window, done, f"stopped: no placement from the FRF ({exc})", start)
+        reason = gate(placement.params)
+        if reason:
+            return _final(
+                executor, st, traj, window, done, f"stopped: the placed controller is refused ({reason})", start
+            )
+        placed = current = placement.params
+        apply(placed)
+        s_max["placed"] = float(np.max(_s_db(placed, frf)))
+        names = refined_names(len(placed.notches))
+        placed_fz = tuple(n.fz_hz for n in placed.notches)
+        radius = settings.trust_radius0
+        best: tuple[ControllerParams, float, FloatArray, FloatArray] | None = None
+        rel_noise: list[float] = []
+        last_solution: StepSolution | None = None
+        stopped = "completed"
+        for it in range(settings.iterations):
+            check_stop(f"before iteration {it}")
+            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=st.next_id)
+            ids = (st.next_id, st.next_id + 1, st.next_id + 2)
+            st.next_id += 3
+            mask = window_mask(tr_i, traj, window)
+            grad = ift_gradient(current, tr_i, tr_ii, tr_iii, mask, names)
+            j1, j3 = grad.cost_e, _cost(tr_iii, traj, window)
+            j_cur = 0.5 * (j1 + j3)
+            rel_noise.append((j1 - j3) / j_cur)
+            sigma_rel = math.sqrt(float(np.mean(np.square(rel_noise))) / 2.0)  # of one experiment's J_e
+            rho_cur = current.feedback_vector(names)
+            if best is None:
+                cost_placed = j_cur
+                best = (current, j_cur, grad.gradient, grad.hessian)
+                note = "placed set measured"
+            else:
+                j_best = best[1]
+                sigma_diff = sigma_rel * 0.5 * (j_best + j_cur)  # each is a mean of two: var sigma^2/2 each
+                change = j_best - j_cur
+                if change < -settings.noise_sigmas * sigma_diff:
+                    radius *= 0.5
+                    note = f"J_e rose {-change / sigma_diff:.1f} sd: back to the best set, trust radius halved"
+                    current = best[0]
+                    apply(current)
+                else:
+                    grew = change > settings.noise_sigmas * sigma_diff
+                    if grew and last_solution is not None and last_solution.on_edge:
+                        radius = min(2.0 * radius, settings.trust_radius_max)
+                    note = f"J_e {'fell' if change > 0 else 'rose'} {abs(change) / sigma_diff:.1f} sd: kept" + (
+                        ", trust radius doubled" if grew and last_solution is not None and last_solution.on_edge else ""
+                    )
+                    best = (current, j_cur, grad.gradient, grad.hessian)
+            assert best is not None
+            rho_next = best[0].feedback_vector(names)
+            accepted = False
+            if radius < settings.trust_radius_min:
+                stopped = (
+                    f"stopped at iteration {it}: trust radius {radius:.3g} < {settings.trust_radius_min:g} "
+                    "(the data cannot support a smaller step)"
+                )
+            elif it < settings.iterations - 1:
+                problem = StepProblem(
+                    best[0], names, best[2], best[3], frf, limit, radius, placed_fz,
+                    settings.notch_ratio_max, settings.notch_travel,
+                )  # fmt: skip
+                last_solution = refine_step(problem, bound_check=gate)
+                note += f"; {last_solution.note}"
+                if last_solution.params is None:
+                    radius *= 0.5
+                elif last_solution.params != current:
+                    rho_next = last_solution.rho
+                    current = last_solution.params
+                    apply(current)
+                    accepted = True
+            step = TuningStep(
+                iteration=it,
+                parameter_names=names,
+                rho=rho_cur,
+                rho_next=np.asarray(rho_next, dtype=float).copy(),
+                cost=j_cur,
+                cost_e=j_cur,
+                gradient=grad.gradient,
+                hessian=grad.hessian,
+                g_db=float(np.max(_s_db(best[0] if not accepted else current, frf) - bound.at(frf.f_hz))),
+                gamma=radius,
+                accepted=accepted,
+                note=note,
+                experiment_ids=ids,
+                extra={"cost_e_iii": j3, "noise_rel": sigma_rel},
+            )
+            st.steps.append(step)
+            if on_step is not None:
+                on_step(step)
+            if stopped != "completed":
+                break
+        if best is not None and current != best[0]:  # the last candidate was not measured: end on the best one
+            current = best[0]
+            apply(current)
+        return _final(executor, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
+    except CampaignCancelledError:
+        return done(f"cancelled after {len(st.steps)} iterations", executor.current_controller(), nan)
+
+
+def _final(
+    executor: ExperimentExecutor,
+    st: _State,
+    traj: JerkProfile,
+    window: tuple[str, ...],
+    done: Callable[[str, ControllerParams, float], AutotuneResult],
+    stopped: str,
+    final: ControllerParams,
+    *,
+    s_max: dict[str, float] | None = None,
+    frf: FrequencyResponse | None = None,
+) -> AutotuneResult:
+    """The final experiment at ``final`` and the result."""
+    if s_max is not None and frf is not None:
+        s_max["final"] = float(np.max(_s_db(final, frf)))
+    trace = executor.run_experiment(experiment_id=st.next_id, kind="final")
+    st.next_id += 1
+    return done(stopped, final, _cost(trace, traj, window))

@@ -1,0 +1,471 @@
+"""A controller designed from a measured FRF alone: rigid-body line, resonances, notches, low-pass and PID gains.
+
+This is the first half of autotune (:mod:`ift_ros.core.autotune`): what a motion engineer reads off a measured
+plant FRF before any closed-loop tuning. It never sees the plant model.
+
+1. :func:`fit_rigid_body`: the mass line ``|P(jw)| = 1 / (m w^2)`` fitted to the low-frequency magnitude
+   (magnitude only, so a delay or the hold's lag does not bias it), over the band where the data follow it. A
+   viscous term is not fitted: at the FRF's lowest frequencies a stage's ``c w`` is below the estimate's error
+   (fitted, it absorbs the bias of the first Welch bins).
+2. :func:`find_resonances`: peaks of ``|P| / |P_rb|`` of at least ``min_peak_db``; each gets a frequency
+   (parabolic interpolation of the peak), a damping from its half-power width, and a confidence: its height over
+   the estimate's own standard deviation, from the coherence and the number of Welch averages (Bendat and Piersol:
+   ``std(|P|)/|P| = sqrt(1 - coh) / sqrt(2 n coh)``). A peak that is not ``min_confidence`` deviations high, spans
+   fewer than ``min_width_bins`` bins, or sits where the coherence is below ``min_coherence`` is reported and
+   refused: no notch is placed on noise.
+3. :func:`place_notch`: zero on the resonance (``fz = f_r``, ``zeta_z`` = its damping), pole at the same frequency
+   (the filter's structure: ``fz == fp``, ``zeta_z < zeta_p``), ``zeta_p`` from the peak's height so the notch's
+   depth ``zeta_z / zeta_p`` cancels it.
+4. :func:`design_loop`: ``kp, fd, fi`` and the low-pass frequency by a small optimisation (SLSQP in log
+   coordinates): minimise the log-frequency mean of ``|S|`` in dB below ``f_design_hz`` (the disturbance-rejection
+   band; the lower it is pushed, the higher the bandwidth) subject to ``|S|_dB <= S_b - margin`` at every measured
+   point, started from the highest crossover of a PID family that passes; every result is checked by the safety
+   gate (Nyquist on the measured FRF). :func:`place_controller` chooses the notches greedily: a resonance gets one
+   only when it lets the loop reach a lower objective.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.optimize as opt
+import scipy.signal as sig
+
+from ift_ros.core.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.lti import FloatArray
+from ift_ros.core.safety import check_controller
+from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
+
+DB_PER_NEPER = 20.0 / math.log(10.0)
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """The rigid-body line fitted to a measured FRF.
+
+    Attributes
+    ----------
+    mass_kg : float
+        ``m`` in kg.
+    f_lo_hz, f_hi_hz : float
+        The band the fit used (Hz).
+    rms_error_db : float
+        RMS of ``20 log10(|P| / |P_rb|)`` over that band (dB).
+    """
+
+    mass_kg: float
+    f_lo_hz: float
+    f_hi_hz: float
+    rms_error_db: float
+
+    def magnitude(self, f_hz: FloatArray) -> FloatArray:
+        """``|P_rb|`` in m/N at ``f_hz``, shape like ``f_hz``."""
+        w = 2.0 * np.pi * np.asarray(f_hz, dtype=float)
+        return np.asarray(1.0 / (self.mass_kg * w * w))
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """A peak of the measured FRF above its rigid-body line.
+
+    Attributes
+    ----------
+    f_hz : float
+        Resonance frequency (Hz).
+    damping : float
+        From the half-power width, ``(f2 - f1) / (2 f_r)``.
+    peak_db : float
+        Height above the rigid-body line (dB).
+    confidence : float
+        ``peak_db`` over the estimate's standard deviation at the peak (dB / dB).
+    coherence : float
+        The FRF's coherence at the peak.
+    width_bins : int
+        FRF points within the half-power band.
+    trusted : bool
+        Whether a notch may be placed on it; ``reason`` says why not.
+    """
+
+    f_hz: float
+    damping: float
+    peak_db: float
+    confidence: float
+    coherence: float
+    width_bins: int
+    trusted: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class PlacementSettings:
+    """How :func:`place_controller` reads the FRF and shapes the loop.
+
+    Attributes
+    ----------
+    n_averages : int
+        Welch averages behind the FRF (for the confidence of a peak).
+    min_peak_db : float
+        Smallest peak above the rigid-body line that counts as a resonance (dB).
+    min_confidence : float
+        Smallest ``peak_db / std_db`` for a notch to be placed.
+    min_coherence : float
+        Smallest coherence at a peak for a notch to be placed.
+    min_width_bins : int
+        Fewest FRF points in a peak's half-power band (a one-bin spike is noise).
+    max_notches : int
+        Most notches placed.
+    margin_db : float
+        The design keeps ``|S|_dB <= S_b - margin_db`` on the measured FRF.
+    lowpass_zeta : float
+        Damping of the placed low-pass.
+    f_design_hz : float or None
+        Upper edge of the band whose mean ``|S|`` the design lowers (Hz); ``None``: the lowest trusted resonance,
+        or 1 kHz.
+    """
+
+    n_averages: int = 79
+    min_peak_db: float = 6.0
+    min_confidence: float = 5.0
+    min_coherence: float = 0.5
+    min_width_bins: int = 3
+    max_notches: int = 4
+    margin_db: float = 0.5
+    lowpass_zeta: float = 0.7
+    f_design_hz: float | None = None
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("n_averages", self.n_averages, 1, 1e6),
+            ("min_peak_db", self.min_peak_db, 0.5, 60.0),
+            ("min_confidence", self.min_confidence, 0.0, 1e3),
+            ("min_coherence", self.min_coherence, 0.0, 1.0),
+            ("min_width_bins", self.min_width_bins, 1, 1000),
+            ("max_notches", self.max_notches, 0, 8),
+            ("margin_db", self.margin_db, 0.0, 20.0),
+            ("lowpass_zeta", self.lowpass_zeta, 0.05, 2.0),
+        )
+        for name, v, lo, hi in checks:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
+                raise InvalidParameterError(name, v, f"must lie in [{lo:g}, {hi:g}]")
+        if self.f_design_hz is not None and not (math.isfinite(self.f_design_hz) and self.f_design_hz > 0):
+            raise InvalidParameterError("f_design_hz", self.f_design_hz, "must be finite and > 0 Hz, or None")
+
+
+def welch_averages(duration_s: float, resolution_hz: float, settle_s: float = 0.1) -> int:
+    """Welch segments (50 % overlap, scipy's default) behind :func:`~ift_ros.core.frf.estimate_plant_frf`."""
+    n_seg = 1.0 / resolution_hz
+    return max(1, int(((duration_s - settle_s) - n_seg) // (0.5 * n_seg)) + 1)
+
+
+def fit_rigid_body(frf: FrequencyResponse, *, max_error_db: float = 0.1) -> RigidBody:
+    """Fit ``1 / (m s^2 + c s)`` to the low-frequency magnitude of ``frf`` (see the module docstring).
+
+    The fit starts on the lowest two octaves of coherent points and grows the band by half while the points above
+    it stay within ``max_error_db`` of the line (a mode's compliance or anti-resonance ends it).
+
+    Raises
+    ------
+    FrfError
+        If fewer than 4 coherent points lie in the lowest band, or the fit gives no positive mass.
+    """
+    f, mag, coh = frf.f_hz, np.abs(frf.response), frf.coherence
+    good = coh >= 0.8
+    if good.sum() < 4:
+        raise FrfError("too few coherent FRF points (coherence >= 0.8) to fit the rigid-body line")
+    f0 = float(f[good][0])
+    hi = 4.0 * f0
+    for _ in range(12):
+        m_band = good & (f <= hi)
+        if m_band.sum() < 4:
+            hi *= 1.5
+            continue
+        w = 2.0 * np.pi * f[m_band]
+        # the relative residual of |1/P| = m w^2: every point counts alike
+        ratio = 1.0 / (mag[m_band] * w * w)
+        m_kg = float(np.median(ratio))  # the median: the first Welch bins are biased
+        if m_kg <= 0.0:
+            raise FrfError("the rigid-body fit gives no positive mass: the FRF does not show a rigid body")
+        rb = RigidBody(m_kg, f0, hi, 0.0)
+        nxt = good & (f > hi) & (f <= 1.5 * hi)
+        if not nxt.any():
+            break
+        err = np.abs(20.0 * np.log10(mag[nxt] / rb.magnitude(f[nxt])))
+        if float(np.max(err)) > max_error_db:
+            break
+        hi *= 1.5
+    band = good & (f <= rb.f_hi_hz)
+    rms = float(np.sqrt(np.mean((20.0 * np.log10(mag[band] / rb.magnitude(f[band]))) ** 2)))
+    return replace(rb, rms_error_db=rms)
+
+
+def estimate_std_db(coherence: FloatArray, n_averages: int) -> FloatArray:
+    """Standard deviation of ``20 log10 |P_hat|`` from the coherence and ``n_averages`` (dB), shape like it."""
+    c = np.clip(np.asarray(coherence, dtype=float), 1e-6, 1.0)
+    rel = np.sqrt(np.maximum(1.0 - c, 0.0)) / np.sqrt(2.0 * n_averages * c)
+    return np.asarray(DB_PER_NEPER * rel)
+
+
+def find_resonances(
+    frf: FrequencyResponse, rigid: RigidBody, settings: PlacementSettings | None = None
+) -> tuple[Resonance, ...]:
+    """Every peak of ``|P| / |P_rb|`` at least ``settings.min_peak_db`` high, trusted or not, by frequency."""
+    st = settings or PlacementSettings()
+    f = frf.f_hz
+    r_db = 20.0 * np.log10(np.abs(frf.response) / rigid.magnitude(f))
+    std_db = estimate_std_db(frf.coherence, st.n_averages)
+    above = f > rigid.f_hi_hz
+    idx, _ = sig.find_peaks(np.where(above, r_db, -np.inf), height=st.min_peak_db, prominence=3.0)
+    out = []
+    for i in idx:
+        # the peak's own frequency: a parabola through the three points in dB
+        if 0 < i < len(f) - 1:
+            y0, y1, y2 = r_db[i - 1], r_db[i], r_db[i + 1]
+            den = y0 - 2.0 * y1 + y2
+            shift = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+            f_r = float(f[i] + np.clip(shift, -0.5, 0.5) * (f[i + 1] - f[i - 1]) / 2.0)
+            peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -0.5, 0.5))
+        else:
+            f_r, peak = float(f[i]), float(r_db[i])
+        lo, hi = _half_power(f, 20.0 * np.log10(np.abs(frf.response)), int(i))
+        width = int(np.count_nonzero((f >= lo) & (f <= hi)))
+        zeta = max((hi - lo) / (2.0 * f_r), 1e-4)
+        conf = peak / max(float(std_db[i]), 1e-9)
+        coh = float(frf.coherence[i])
+        reasons = []
+        if coh < st.min_coherence:
+            reasons.append(f"coherence {coh:.2f} < {st.min_coherence:g}")
+        if conf < st.min_confidence:
+            reasons.append(f"confidence {conf:.1f} < {st.min_confidence:g} standard deviations")
+        if width < st.min_width_bins:
+            reasons.append(f"{width} bins in the half-power band < {st.min_width_bins}")
+        out.append(Resonance(f_r, zeta, peak, conf, coh, width, not reasons, "; ".join(reasons)))
+    return tuple(out)
+
+
+def _half_power(f: FloatArray, mag_db: FloatArray, i: int) -> tuple[float, float]:
+    """The frequencies (Hz) either side of peak ``i`` where ``mag_db`` is 3 dB below it, interpolated."""
+    level = mag_db[i] - 3.0103
+    j = i
+    while j > 0 and mag_db[j] > level:
+        j -= 1
+    lo = float(np.interp(level, [mag_db[j], mag_db[j + 1]], [f[j], f[j + 1]])) if j < i else float(f[i])
+    k = i
+    while k < len(f) - 1 and mag_db[k] > level:
+        k += 1
+    hi = float(np.interp(level, [mag_db[k], mag_db[k - 1]], [f[k], f[k - 1]])) if k > i else float(f[i])
+    return lo, hi
+
+
+def place_notch(res: Resonance, *, nyquist_hz: float) -> Notch:
+    """The notch for ``res``: ``fz = fp = f_r``, ``zeta_z`` its damping, depth ``zeta_z / zeta_p`` its height.
+
+    ``zeta_p`` is at least ``3 zeta_z`` (a notch, not a flat filter) and at most 0.7 (its phase lag below the
+    resonance grows with ``zeta_p``).
+    """
+    zz = float(np.clip(res.damping, 0.005, 0.2))
+    depth = 10.0 ** (res.peak_db / 20.0)
+    zp = float(np.clip(zz * depth, 3.0 * zz, 0.7))
+    f = min(res.f_hz, 0.95 * nyquist_hz)
+    return Notch(f, zz, f, zp)
+
+
+@dataclass(frozen=True)
+class LoopDesign:
+    """One shaped loop on the measured FRF.
+
+    Attributes
+    ----------
+    params : ControllerParams
+    objective_db : float
+        Log-frequency mean of ``|S|`` (dB) over the design band; lower is better.
+    g_db : float
+        ``max(|S|_dB - S_b)`` on the measured FRF (dB).
+    crossover_hz : float
+        Where ``|C P|`` first falls below 1 on the measured FRF (Hz).
+    """
+
+    params: ControllerParams
+    objective_db: float
+    g_db: float
+    crossover_hz: float
+
+
+def _pid_family(
+    fc_hz: float, mass_kg: float, base: ControllerParams, notches: tuple[Notch, ...], zeta_lp: float
+) -> ControllerParams:
+    """A PID at crossover ``fc_hz`` on the rigid body: ``fd = fc/3``, ``fi = fc/8``, low-pass ``5 fc``."""
+    nyq = 0.5 / base.ts_s
+    kp = mass_kg * (2.0 * np.pi * fc_hz) ** 2 / math.sqrt(10.0)
+    lp = LowPass(min(5.0 * fc_hz, 0.45 * nyq), zeta_lp)
+    return replace(base, kp=kp, fd_hz=fc_hz / 3.0, fi_hz=fc_hz / 8.0, lowpass=lp, notches=notches)
+
+
+def _with_x(base: ControllerParams, x: FloatArray) -> ControllerParams:
+    kp, fd, fi, lp = np.exp(x)
+    return replace(base, kp=float(kp), fd_hz=float(fd), fi_hz=float(fi), lowpass=replace(base.lowpass, f_hz=float(lp)))
+
+
+def design_loop(
+    frf: FrequencyResponse,
+    rigid: RigidBody,
+    base: ControllerParams,
+    notches: tuple[Notch, ...],
+    bound: SensitivityBound,
+    settings: PlacementSettings,
+    *,
+    f_design_hz: float,
+    epsilon_db: float = 0.5,
+) -> LoopDesign | None:
+    """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
+
+    Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
+    """
+    f = frf.f_hz
+    p = frf.response
+    sb = bound.at(f)
+    limit = sb - settings.margin_db
+    w_obj = (f <= f_design_hz) / f  # log-frequency weights over the design band
+    if not w_obj.any():
+        raise InvalidParameterError("f_design_hz", f_design_hz, f"must lie above the FRF's first point {f[0]:g} Hz")
+    w_obj = w_obj / w_obj.sum()
+
+    def s_db(params: ControllerParams) -> FloatArray:
+        c = realise(params).response(f)
+        return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p)))
+
+    def passes(params: ControllerParams) -> bool:
+        if float(np.max(s_db(params) - limit)) > 0.0:
+            return False
+        return check_controller(params, frf, bound=bound, epsilon_db=epsilon_db).safe
+
+    nyq = 0.5 / base.ts_s
+    best: ControllerParams | None = None
+    for fc in np.geomspace(5.0, 0.2 * nyq, 60):
+        try:
+            cand = _pid_family(float(fc), rigid.mass_kg, base, notches, settings.lowpass_zeta)
+        except IftRosError:
+            continue
+        if passes(cand):
+            best = cand
+        elif best is not None and fc > 1.5 * best.fd_hz * 3.0:
+            break  # well past the last passing crossover
+    if best is None:
+        return None
+    x0 = np.log([best.kp, best.fd_hz, best.fi_hz, best.lowpass.f_hz])
+    lo = np.log([1e-3 * best.kp, 0.5, 0.1, 20.0])
+    hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq])
+
+    def at(x: FloatArray) -> ControllerParams | None:
+        try:
+            return _with_x(best, np.clip(x, lo, hi))
+        except IftRosError:
+            return None
+
+    def objective(x: FloatArray) -> float:
+        q = at(x)
+        return 1e3 if q is None else float(w_obj @ s_db(q))
+
+    def margin(x: FloatArray) -> FloatArray:
+        q = at(x)
+        return np.full(len(f), -1e3) if q is None else np.asarray(limit - s_db(q))
+
+    res = opt.minimize(
+        objective,
+        x0,
+        method="SLSQP",
+        bounds=opt.Bounds(lo, hi),
+        constraints=[opt.NonlinearConstraint(margin, 0.0, np.inf)],
+        options={"maxiter": 200, "ftol": 1e-6},
+    )
+    chosen = best
+    for frac in (1.0, 0.5, 0.25):  # SLSQP may leave the certified region: back along the path to the family point
+        q = at(x0 + frac * (np.asarray(res.x) - x0))
+        if q is not None and passes(q) and objective(np.log([q.kp, q.fd_hz, q.fi_hz, q.lowpass.f_hz])) < objective(x0):
+            chosen = q
+            break
+    sd = s_db(chosen)
+    loop = np.abs(realise(chosen).response(f) * p)
+    below = np.nonzero(loop < 1.0)[0]
+    fc_hz = float(f[below[0]]) if below.size else float(f[-1])
+    return LoopDesign(chosen, float(w_obj @ sd), float(np.max(sd - sb)), fc_hz)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """What :func:`place_controller` read off the FRF and designed.
+
+    Attributes
+    ----------
+    rigid : RigidBody
+    resonances : tuple of Resonance
+        Every peak found, trusted or not.
+    notched : tuple of int
+        Indices into ``resonances`` that got a notch, in the order of the controller's notches.
+    design : LoopDesign
+    tried : tuple of (tuple of int, float)
+        Each notch set tried and its objective (dB), in the order tried.
+    """
+
+    rigid: RigidBody
+    resonances: tuple[Resonance, ...]
+    notched: tuple[int, ...]
+    design: LoopDesign
+    tried: tuple[tuple[tuple[int, ...], float], ...] = field(default=())
+
+    @property
+    def params(self) -> ControllerParams:
+        return self.design.params
+
+
+def place_controller(
+    frf: FrequencyResponse,
+    start: ControllerParams,
+    bound: SensitivityBound,
+    settings: PlacementSettings | None = None,
+    *,
+    epsilon_db: float = 0.5,
+) -> Placement:
+    """Design ``C_PID C_LP prod N_i`` from ``frf`` alone (see the module docstring); ``start`` supplies the sample
+    time, the eq. (30) notch-gain reading and the feedforward, which are kept.
+
+    Raises
+    ------
+    FrfError
+        If the FRF shows no rigid body, or no loop of the family passes on it.
+    """
+    st = settings or PlacementSettings()
+    rigid = fit_rigid_body(frf)
+    resonances = find_resonances(frf, rigid, st)
+    trusted = [i for i, r in enumerate(resonances) if r.trusted]
+    f_design = st.f_design_hz or (min(resonances[i].f_hz for i in trusted) if trusted else 1000.0)
+    nyq = 0.5 / start.ts_s
+    notch_of = {i: place_notch(resonances[i], nyquist_hz=nyq) for i in trusted}
+
+    def design(chosen: Sequence[int]) -> LoopDesign | None:
+        notches = tuple(notch_of[i] for i in chosen)
+        return design_loop(frf, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db)
+
+    chosen: list[int] = []
+    current = design(chosen)
+    tried: list[tuple[tuple[int, ...], float]] = [((), current.objective_db if current else math.inf)]
+    while len(chosen) < st.max_notches:  # greedy: add the notch that lowers the objective most
+        best_i, best_d = None, current
+        for i in trusted:
+            if i in chosen:
+                continue
+            d = design(sorted([*chosen, i], key=lambda k: resonances[k].f_hz))
+            tried.append((tuple(sorted([*chosen, i])), d.objective_db if d else math.inf))
+            if d is not None and (best_d is None or d.objective_db < best_d.objective_db - 0.05):
+                best_i, best_d = i, d
+        if best_i is None:
+            break
+        chosen = sorted([*chosen, best_i], key=lambda k: resonances[k].f_hz)
+        current = best_d
+    if current is None:
+        raise FrfError("no PID x low-pass loop passes the gate with |S| <= S_b - margin on the measured FRF")
+    return Placement(rigid, resonances, tuple(chosen), current, tuple(tried))
