@@ -79,6 +79,8 @@ class AutotuneSettings:
         ``fp / fz`` of a notch stays within ``[1 / r, r]``.
     notch_travel : float
         ``fz`` of a notch stays within this fraction of its placed frequency.
+    tune_notches : bool
+        Refine the notches' frequencies beside ``kp, fd_hz, fi_hz`` (``False``: the PID alone).
     first_experiment_id : int
     """
 
@@ -90,6 +92,7 @@ class AutotuneSettings:
     noise_sigmas: float = 2.0
     notch_ratio_max: float = 1.1
     notch_travel: float = 0.08
+    tune_notches: bool = True
     first_experiment_id: int = 1
 
     def __post_init__(self) -> None:
@@ -110,9 +113,10 @@ class AutotuneSettings:
             raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
 
 
-def refined_names(n_notches: int) -> tuple[str, ...]:
-    """The refined rho: ``kp, fd_hz, fi_hz`` and each notch's ``fz_hz``, ``fp_hz``."""
-    return ("kp", "fd_hz", "fi_hz", *(f"notch{i + 1}.{k}" for i in range(n_notches) for k in ("fz_hz", "fp_hz")))
+def refined_names(n_notches: int, *, tune_notches: bool = True) -> tuple[str, ...]:
+    """The refined rho: ``kp, fd_hz, fi_hz`` and (``tune_notches``) each notch's ``fz_hz``, ``fp_hz``."""
+    per = ("fz_hz", "fp_hz") if tune_notches else ()
+    return ("kp", "fd_hz", "fi_hz", *(f"notch{i + 1}.{k}" for i in range(n_notches) for k in per))
 
 
 @dataclass(frozen=True)
@@ -374,8 +378,8 @@ def run_autotune(
         placed = current = placement.params
         apply(placed)
         s_max["placed"] = float(np.max(_s_db(placed, frf)))
-        names = refined_names(len(placed.notches))
-        placed_fz = tuple(n.fz_hz for n in placed.notches)
+        names = refined_names(len(placed.notches), tune_notches=settings.tune_notches)
+        placed_fz = tuple(n.fz_hz for n in placed.notches) if settings.tune_notches else ()
         radius = settings.trust_radius0
         best: tuple[ControllerParams, float, FloatArray, FloatArray] | None = None
         rel_noise: list[float] = []

@@ -128,7 +128,7 @@ class PlacementSettings:
         or 1 kHz.
     """
 
-    n_averages: int = 79
+    n_averages: int = 78
     min_peak_db: float = 6.0
     min_confidence: float = 5.0
     min_coherence: float = 0.5

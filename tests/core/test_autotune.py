@@ -1,0 +1,106 @@
+"""Autotune on a shipped modal stage: resonances found, every applied controller safe on the true plant (judged by
+python-control), the notches kept notches, J_e far below the start's and near the oracle's; the trust-region
+step against its hand-worked answer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ift_ros.core.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
+from ift_ros.core.controllers import ControllerParams, LowPass, Notch
+from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.modal import ModalStage, parse_modal_stage
+from ift_ros.core.oracle import best_controller, evaluation_cost
+from ift_ros.core.placement import PlacementSettings
+from ift_ros.core.scenario import load_scenario, safe_load
+from tests.judge import judge
+
+TS = 1e-4
+
+
+def _problem(radius: float, notches: tuple[Notch, ...] = ()) -> StepProblem:
+    p = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=notches, ts_s=TS)
+    names = refined_names(len(notches))
+    rho = p.feedback_vector(names)
+    f = np.arange(6.0, 4000.0, 4.0)
+    frf = FrequencyResponse(f, 1.0 / (-10.0 * (2 * np.pi * f) ** 2), np.ones_like(f))  # 10 kg, far from the bound
+    c = 3e-16
+    # in relative coordinates: gradient -0.1 c per parameter, Hessian c I: the Newton step is +10 % each
+    return StepProblem(
+        p, names, -0.1 * c / rho, c * np.diag(1.0 / rho**2), frf, np.full(len(f), 50.0), radius,
+        tuple(n.fz_hz for n in notches), 1.05, 0.08,
+    )  # fmt: skip
+
+
+def test_step_is_the_newton_step_inside_the_region() -> None:
+    sol = refine_step(_problem(0.3), bound_check=lambda q: "")
+    assert sol.params is not None and not sol.on_edge
+    np.testing.assert_allclose(sol.rho / _problem(0.3).params.feedback_vector(("kp", "fd_hz", "fi_hz")), 1.1, rtol=1e-6)
+    assert sol.predicted_decrease == pytest.approx(3 * 0.5 * 0.1**2 * 3e-16, rel=1e-6)
+
+
+def test_step_stops_at_the_trust_region_and_the_gate() -> None:
+    sol = refine_step(_problem(0.04), bound_check=lambda q: "")
+    assert sol.on_edge and np.allclose(sol.rho / _problem(0.04).params.feedback_vector(("kp", "fd_hz", "fi_hz")), 1.04)
+    kp0 = 1e5
+    gated = refine_step(_problem(0.3), bound_check=lambda q: "too stiff" if q.kp > 1.03 * kp0 else "")
+    assert gated.params is not None and gated.params.kp <= 1.03 * kp0 and "too stiff" in gated.note
+    refused = refine_step(_problem(0.3), bound_check=lambda q: "never")
+    assert refused.params is None and "never" in refused.note
+
+
+def test_step_keeps_a_notch_a_notch() -> None:
+    # the model pulls fz and fp up by 10 % alike; a pull on fp alone must stop at fp / fz = 1.05
+    pr = _problem(0.3, (Notch(1000.0, 0.02, 1000.0, 0.2),))
+    rho = pr.params.feedback_vector(pr.names)
+    grad = np.zeros(len(rho))
+    grad[4] = -0.1 * 3e-16 / rho[4]  # fp only
+    pr = StepProblem(**{**pr.__dict__, "gradient": grad})
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.fp_hz / n.fz_hz == pytest.approx(1.05, rel=1e-6) and n.zeta_z < n.zeta_p
+
+
+@pytest.fixture(scope="module")
+def low_mode() -> tuple[object, ModalStage, object]:
+    sc = load_scenario("modal_stage_low_mode")
+    stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
+    st = AutotuneSettings(iterations=8)
+    return sc, stage, run_autotune(sc.executor(), st, sc.campaign.feedback)
+
+
+def test_autotune_finds_the_modes_and_applies_nothing_unsafe(low_mode: tuple) -> None:  # type: ignore[type-arg]
+    sc, stage, res = low_mode
+    assert res.stopped == "completed" or res.stopped.startswith("stopped at iteration")
+    found = [r.f_hz for r in res.placement.resonances if r.trusted]
+    for m in stage.modes:  # every mode here peaks >= 17 dB above the rigid-body line
+        assert min(abs(f / m.f_hz - 1.0) for f in found) < 0.02
+    fb = sc.campaign.feedback
+    assert len(res.applied) >= 3
+    for p in res.applied:
+        v = judge(stage, p)
+        assert v.stable and v.max_s_db <= fb.bound.sb_db + fb.epsilon_db
+    for p in (res.placed, res.final):
+        for n, n0 in zip(p.notches, res.placed.notches, strict=True):
+            assert 1 / 1.1 - 1e-9 <= n.fp_hz / n.fz_hz <= 1.1 + 1e-9 and n.zeta_z < n.zeta_p
+            assert abs(n.fz_hz / n0.fz_hz - 1.0) <= 0.08 + 1e-9
+
+
+def test_autotune_ends_far_below_the_start_and_near_the_oracle(low_mode: tuple) -> None:  # type: ignore[type-arg]
+    sc, stage, res = low_mode
+    fb = sc.campaign.feedback
+    j_start = evaluation_cost(sc.stage, sc.trajectory, res.start, fb.window)
+    j_final = evaluation_cost(sc.stage, sc.trajectory, res.final, fb.window)
+    assert j_final < j_start / 10.0
+    names = refined_names(len(res.placed.notches))
+    orc = best_controller(
+        sc.stage, sc.trajectory, [res.placed, res.final], names, fb.bound,
+        margin_db=PlacementSettings().margin_db, window=fb.window, maxiter=30,
+    )  # fmt: skip
+    assert orc.cost_e <= j_final * (1 + 1e-12)
+    assert judge(stage, orc.params).max_s_db <= fb.bound.sb_db - PlacementSettings().margin_db + 0.02
+    assert j_final <= 1.3 * orc.cost_e
