@@ -7,6 +7,8 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
   table; Ctrl-C cancels the campaign.
 * ``ift-ros study``: the robustness study, offline (no graph): N campaigns over plant variations in parallel, a
   progress bar, a summary table and a report page.
+* ``ift-ros autotune``: autotune a scenario's stage offline from its controller (:mod:`ift_ros.core.autotune`):
+  the resonances found, the controllers at each stage and the refinement, as tables (and JSON).
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
 """
@@ -332,13 +334,64 @@ def _study_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_study)
 
 
+def cmd_autotune(a: argparse.Namespace) -> int:
+    """Autotune the scenario's stage offline, from the scenario's controller; print what it found and did."""
+    from ift_ros.console import table
+    from ift_ros.core.autotune import AutotuneSettings, run_autotune
+    from ift_ros.core.placement import PlacementSettings, welch_averages
+    from ift_ros.core.scenario import load_scenario
+    from ift_ros.report.autotune import autotune_dict, autotune_tables
+
+    sc = load_scenario(a.scenario)
+    placement = PlacementSettings(
+        n_averages=welch_averages(sc.frf.duration_s, sc.frf.resolution_hz), margin_db=a.margin_db
+    )
+    st = AutotuneSettings(iterations=a.iterations, placement=placement, tune_notches=not a.no_notch_tuning)
+    bar = None if a.no_progress else ProgressBar(label="autotune")
+
+    def on_step(step: Any) -> None:
+        if bar is not None:
+            bar.update(step.iteration + 1, st.iterations, f"J_e {step.cost_e:.3g} m^2")
+
+    try:
+        res = run_autotune(sc.executor(), st, sc.campaign.feedback, on_step=on_step)
+    finally:
+        if bar is not None:
+            bar.close()
+    sb = sc.campaign.feedback.bound.sb_db
+    sb_db = float(sb) if isinstance(sb, int | float) else float("nan")
+    for title, head, rows in autotune_tables(res, sb_db=sb_db):
+        print(table(head, rows, title=title))
+    print(f"stopped: {res.stopped}")
+    if a.json:
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.json).write_text(json.dumps(autotune_dict(res, sb_db=sb_db), indent=1))
+    return 0
+
+
+def _autotune_parser(sub: Any) -> None:
+    p = sub.add_parser("autotune", help="autotune a scenario's stage offline: FRF, notches placed, refinement")
+    p.add_argument("--scenario", required=True, help="scenario name or file")
+    p.add_argument("--iterations", type=int, default=12, help="refinement iterations (default 12)")
+    p.add_argument("--margin-db", type=float, default=0.5, help="keep |S| <= S_b - this on the FRF (default 0.5)")
+    p.add_argument("--no-notch-tuning", action="store_true", help="refine kp, fd, fi only")
+    p.add_argument("--json", metavar="FILE", help="also write the campaign as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_autotune)
+
+
 def _bag_parsers(sub: Any) -> None:
     from ift_ros.ros.tools.bag_cli import add_parsers
 
     add_parsers(sub)
 
 
-COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser, "study": _study_parser, "bags": _bag_parsers}
+COMMANDS: dict[str, Callable[[Any], None]] = {
+    "tune": _tune_parser,
+    "study": _study_parser,
+    "autotune": _autotune_parser,
+    "bags": _bag_parsers,
+}
 """Subcommand name -> function adding its parser (``replay``, ``retune``, ``report``, ``bag`` go here)."""
 
 

@@ -1,0 +1,99 @@
+"""What an autotune campaign did, as tables and JSON: the resonances found on the measured FRF and the notches
+placed, ``max |S|`` on the FRF at each stage against ``S_b``, ``J_e`` at each stage, and the refinement."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ift_ros.core.autotune import AutotuneResult
+from ift_ros.core.controllers import ControllerParams
+
+
+def _controller(p: ControllerParams) -> dict[str, Any]:
+    return {
+        "kp": p.kp,
+        "fd_hz": p.fd_hz,
+        "fi_hz": p.fi_hz,
+        "lowpass": {"f_hz": p.lowpass.f_hz, "zeta": p.lowpass.zeta},
+        "notches": [{"fz_hz": n.fz_hz, "zeta_z": n.zeta_z, "fp_hz": n.fp_hz, "zeta_p": n.zeta_p} for n in p.notches],
+    }
+
+
+def autotune_dict(res: AutotuneResult, *, sb_db: float) -> dict[str, Any]:
+    """The campaign as plain data (JSON-ready)."""
+    pl = res.placement
+    return {
+        "stopped": res.stopped,
+        "sb_db": sb_db,
+        "rigid_body": None
+        if pl is None
+        else {"mass_kg": pl.rigid.mass_kg, "band_hz": [pl.rigid.f_lo_hz, pl.rigid.f_hi_hz]},
+        "resonances": []
+        if pl is None
+        else [
+            {
+                "f_hz": r.f_hz,
+                "damping": r.damping,
+                "peak_db": r.peak_db,
+                "confidence": r.confidence,
+                "coherence": r.coherence,
+                "trusted": r.trusted,
+                "reason": r.reason,
+                "notched": i in pl.notched,
+            }
+            for i, r in enumerate(pl.resonances)
+        ],
+        "cost_e_m2": {"start": res.cost_e_start, "placed": res.cost_e_placed, "final": res.cost_e_final},
+        "max_s_frf_db": res.s_max_db,
+        "controllers": {
+            "start": _controller(res.start),
+            "placed": _controller(res.placed),
+            "final": _controller(res.final),
+        },
+        "steps": [
+            {
+                "iteration": s.iteration,
+                "cost_e_m2": s.cost_e,
+                "trust_radius": s.gamma,
+                "accepted": s.accepted,
+                "note": s.note,
+                "rho": dict(zip(s.parameter_names, s.rho.tolist(), strict=True)),
+                "rho_next": dict(zip(s.parameter_names, s.rho_next.tolist(), strict=True)),
+                "experiment_ids": list(s.experiment_ids),
+            }
+            for s in res.steps
+        ],
+        "applied": len(res.applied),
+    }
+
+
+def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, list[str], list[list[str]]]]:
+    """``(title, head, rows)`` of each table of the campaign."""
+    out: list[tuple[str, list[str], list[list[str]]]] = []
+    pl = res.placement
+    if pl is not None:
+        rows = [
+            [f"{r.f_hz:.1f}", f"{r.damping:.4f}", f"{r.peak_db:.1f}", f"{r.confidence:.0f}", f"{r.coherence:.2f}",
+             "notch" if i in pl.notched else ("trusted" if r.trusted else "refused")]
+            for i, r in enumerate(pl.resonances)
+            if r.trusted
+        ]  # fmt: skip
+        refused = sum(1 for r in pl.resonances if not r.trusted)
+        title = (
+            f"resonances on the measured FRF (rigid body {pl.rigid.mass_kg:.3g} kg; {refused} peaks refused as noise)"
+        )
+        out.append((title, ["f [Hz]", "damping", "peak [dB]", "confidence", "coherence", "placed"], rows))
+    stages = [("start", res.start, res.cost_e_start), ("placed", res.placed, res.cost_e_placed)]
+    stages.append(("final", res.final, res.cost_e_final))
+    rows = []
+    for name, p, j in stages:
+        s = res.s_max_db.get(name, float("nan"))
+        notches = ", ".join(f"{n.fz_hz:.0f}/{n.fp_hz:.0f} Hz" for n in p.notches) or "-"
+        rows.append([name, f"{p.kp:.4g}", f"{p.fd_hz:.2f}", f"{p.fi_hz:.2f}", f"{p.lowpass.f_hz:.0f}", notches,
+                     f"{s:.2f}", f"{j:.3g}"])  # fmt: skip
+    out.append((f"controllers (S_b = {sb_db:g} dB)", ["", "kp [N/m]", "fd [Hz]", "fi [Hz]", "lp [Hz]", "notches fz/fp",
+                "max|S| FRF [dB]", "J_e [m^2]"], rows))  # fmt: skip
+    rows = [[str(s.iteration), f"{s.cost_e:.3g}", f"{s.gamma:.3g}", "yes" if s.accepted else "no", s.note]
+            for s in res.steps]  # fmt: skip
+    out.append(("refinement", ["it", "J_e [m^2]", "trust radius", "step applied", "decision"], rows))
+    return out

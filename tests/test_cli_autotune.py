@@ -1,0 +1,38 @@
+"""``ift-ros autotune``: runs a shipped modal stage offline, prints the resonances and stages, writes the JSON;
+a bad scenario is refused with its reason."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ift_ros.cli import main
+
+
+def test_autotune_command_reports_resonances_notches_and_stages(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "autotune.json"
+    args = ["--scenario", "modal_stage_noncollocated", "--iterations", "2", "--no-progress", "--json", str(out)]
+    code = main(["autotune", *args])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "resonances on the measured FRF" in text and "refinement" in text and "stopped: " in text
+    data = json.loads(out.read_text())
+    notched = [r["f_hz"] for r in data["resonances"] if r["notched"]]
+    # the stage's modes are at 1180 Hz (non-collocated) and 2350 Hz; the design needs a notch on the first
+    assert any(abs(f / 1180.0 - 1.0) < 0.02 for f in notched)
+    assert all(r["trusted"] for r in data["resonances"] if r["notched"])
+    assert len(data["steps"]) == 2 and data["sb_db"] == 6.0
+    j = data["cost_e_m2"]
+    assert j["final"] < j["start"] / 10.0
+    assert data["max_s_frf_db"]["final"] <= 6.0 - 0.5 + 1e-6
+
+
+def test_autotune_command_refuses_a_bad_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plant: {type: modal, mass_kg: -1}\ncontroller: {}\ntrajectory: {}\n")
+    assert main(["autotune", "--scenario", str(bad), "--no-progress"]) == 2
+    assert "ift-ros autotune:" in capsys.readouterr().err
