@@ -250,6 +250,38 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     return StepSolution(None, rho, 0.0, False, f"no step the gate accepts: {last}")
 
 
+@dataclass(frozen=True)
+class CandidateVerdict:
+    """Whether a measured candidate replaces the best set, the next trust radius, and why."""
+
+    keep: bool
+    radius: float
+    note: str
+
+
+def judge_candidate(
+    j_best: float, j_cand: float, sigma_rel: float, radius: float, on_edge: bool, settings: AutotuneSettings
+) -> CandidateVerdict:
+    """The step rule of the module docstring, on the measured ``J_e`` of the best set and of the candidate (m^2,
+    each the mean of two experiments) and the relative noise ``sigma_rel`` of one experiment's ``J_e``.
+
+    The difference of two such means has the standard deviation ``sigma_rel * J`` (each mean has the variance
+    ``(sigma_rel J)^2 / 2``). A rise beyond ``noise_sigmas`` of it: back to the best set, radius halved; a fall
+    beyond it from a step on the region's edge: kept, radius doubled (up to ``trust_radius_max``); anything
+    within the noise: kept, radius unchanged.
+    """
+    sd = sigma_rel * 0.5 * (j_best + j_cand)
+    change = j_best - j_cand
+    k = settings.noise_sigmas
+    z = abs(change) / sd if sd > 0 else math.inf
+    if change < -k * sd:
+        return CandidateVerdict(False, 0.5 * radius, f"J_e rose {z:.1f} sd: back to the best set, trust radius halved")
+    if change > k * sd and on_edge:
+        grown = min(2.0 * radius, settings.trust_radius_max)
+        return CandidateVerdict(True, grown, f"J_e fell {z:.1f} sd: kept, trust radius {grown:.3g}")
+    return CandidateVerdict(True, radius, f"J_e {'fell' if change > 0 else 'rose'} {z:.1f} sd: kept")
+
+
 def _cost(trace: Trace, trajectory: JerkProfile, window: tuple[str, ...]) -> float:
     """``J_e = e^T e / 2N`` over ``window`` (paper 1 eq. 1), m^2."""
     e = trace.e_m[window_mask(trace, trajectory, window)]
@@ -402,22 +434,14 @@ def run_autotune(
                 best = (current, j_cur, grad.gradient, grad.hessian)
                 note = "placed set measured"
             else:
-                j_best = best[1]
-                sigma_diff = sigma_rel * 0.5 * (j_best + j_cur)  # each is a mean of two: var sigma^2/2 each
-                change = j_best - j_cur
-                if change < -settings.noise_sigmas * sigma_diff:
-                    radius *= 0.5
-                    note = f"J_e rose {-change / sigma_diff:.1f} sd: back to the best set, trust radius halved"
+                on_edge = last_solution is not None and last_solution.on_edge
+                verdict = judge_candidate(best[1], j_cur, sigma_rel, radius, on_edge, settings)
+                radius, note = verdict.radius, verdict.note
+                if verdict.keep:
+                    best = (current, j_cur, grad.gradient, grad.hessian)
+                else:
                     current = best[0]
                     apply(current)
-                else:
-                    grew = change > settings.noise_sigmas * sigma_diff
-                    if grew and last_solution is not None and last_solution.on_edge:
-                        radius = min(2.0 * radius, settings.trust_radius_max)
-                    note = f"J_e {'fell' if change > 0 else 'rose'} {abs(change) / sigma_diff:.1f} sd: kept" + (
-                        ", trust radius doubled" if grew and last_solution is not None and last_solution.on_edge else ""
-                    )
-                    best = (current, j_cur, grad.gradient, grad.hessian)
             assert best is not None
             rho_next = best[0].feedback_vector(names)
             accepted = False

@@ -104,3 +104,19 @@ def test_autotune_ends_far_below_the_start_and_near_the_oracle(low_mode: tuple) 
     assert orc.cost_e <= j_final * (1 + 1e-12)
     assert judge(stage, orc.params).max_s_db <= fb.bound.sb_db - PlacementSettings().margin_db + 0.02
     assert j_final <= 1.3 * orc.cost_e
+
+
+@pytest.mark.parametrize(
+    ("j_cand", "on_edge", "keep", "radius"),
+    [
+        (1.03e-18, False, True, 0.1),  # rose 1.5 sd (sd = 0.02 x 1.015e-18 = 2.03e-20): noise, kept
+        (1.05e-18, False, False, 0.05),  # rose 2.4 sd: back, halved
+        (0.95e-18, True, True, 0.2),  # fell 2.6 sd from the edge: doubled
+        (0.95e-18, False, True, 0.1),  # fell 2.6 sd, inside the region: kept as it is
+    ],
+)
+def test_candidate_judged_against_the_noise_of_j_e(j_cand: float, on_edge: bool, keep: bool, radius: float) -> None:
+    from ift_ros.core.autotune import judge_candidate
+
+    v = judge_candidate(1.0e-18, j_cand, 0.02, 0.1, on_edge, AutotuneSettings(noise_sigmas=2.0))
+    assert (v.keep, v.radius) == (keep, pytest.approx(radius))
