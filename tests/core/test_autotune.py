@@ -120,3 +120,23 @@ def test_candidate_judged_against_the_noise_of_j_e(j_cand: float, on_edge: bool,
 
     v = judge_candidate(1.0e-18, j_cand, 0.02, 0.1, on_edge, AutotuneSettings(noise_sigmas=2.0))
     assert (v.keep, v.radius) == (keep, pytest.approx(radius))
+
+
+def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
+    import dataclasses
+
+    sc = load_scenario("modal_stage_noncollocated")
+    stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
+    start = dataclasses.replace(sc.controller, kp=3.0 * sc.controller.kp)  # stable, max|S| 8.8 dB on the plant
+    fb = sc.campaign.feedback
+    assert judge(stage, start).stable and judge(stage, start).max_s_db > fb.bound.sb_db + fb.epsilon_db
+    tb = sc.testbed()
+    tb.apply(start)
+    from ift_ros.core.executor import InProcessExecutor
+
+    res = run_autotune(InProcessExecutor(tb, sc.frf), AutotuneSettings(iterations=1), fb)
+    assert res.s_max_db["start"] > fb.bound.sb_db + fb.epsilon_db  # the FRF says so too
+    assert res.applied and res.applied[0] == res.placed != start
+    for p in res.applied:
+        v = judge(stage, p)
+        assert v.stable and v.max_s_db <= fb.bound.sb_db + fb.epsilon_db
