@@ -347,8 +347,8 @@ def run_autotune(
 ) -> AutotuneResult:
     """Run an autotune campaign (the module docstring) and return what it did.
 
-    ``feedback`` gives the bound ``S_b``, ``epsilon``, the cost window and ``frf_margin_db``; the design's own
-    margin is ``settings.placement.margin_db``. Cancelling works as in
+    ``feedback`` gives the bound ``S_b``, ``epsilon`` and the cost window; the margin every applied controller
+    keeps under ``S_b`` on the FRF is ``settings.placement.margin_db``. Cancelling works as in
     :func:`~ift_ros.core.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
     executor may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
     the result says ``"cancelled ..."`` with ``cost_e_final`` NaN.

@@ -134,7 +134,7 @@ def _optimise_from(
 
     def at(x: FloatArray) -> ControllerParams | None:
         try:
-            return start.with_feedback_vector(names, np.exp(x))
+            return start.with_feedback_vector(names, np.exp(np.clip(x, -60.0, 60.0)))
         except IftRosError:
             return None
 

@@ -140,3 +140,20 @@ def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
     for p in res.applied:
         v = judge(stage, p)
         assert v.stable and v.max_s_db <= fb.bound.sb_db + fb.epsilon_db
+
+
+def test_cancel_keeps_the_last_applied_set_and_runs_no_final_experiment() -> None:
+    sc = load_scenario("modal_stage_noncollocated")
+    ex = sc.executor()
+    asked = []
+
+    def should_stop() -> bool:  # yes from the second refinement iteration on
+        asked.append(1)
+        return len(asked) > 3
+
+    seen: list[object] = []
+    st = AutotuneSettings(iterations=5)
+    res = run_autotune(ex, st, sc.campaign.feedback, on_step=seen.append, should_stop=should_stop)
+    assert res.stopped == "cancelled after 1 iterations" and len(res.steps) == len(seen) == 1
+    assert np.isnan(res.cost_e_final) and res.final == ex.current_controller() == res.applied[-1]
+    assert ex.traces_run == 1 + 3  # the start's experiment and one triple; no final experiment
