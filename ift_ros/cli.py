@@ -366,6 +366,10 @@ def cmd_autotune(a: argparse.Namespace) -> int:
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps(autotune_dict(res, sb_db=sb_db), indent=1))
+    if a.figure and res.frf is not None:
+        from ift_ros.report.figures import autotune_figure
+
+        print(f"figure: {autotune_figure(res, sb_db, a.figure)}")
     return 0
 
 
@@ -376,6 +380,7 @@ def _autotune_parser(sub: Any) -> None:
     p.add_argument("--margin-db", type=float, default=0.5, help="keep |S| <= S_b - this on the FRF (default 0.5)")
     p.add_argument("--no-notch-tuning", action="store_true", help="refine kp, fd, fi only")
     p.add_argument("--json", metavar="FILE", help="also write the campaign as JSON")
+    p.add_argument("--figure", metavar="PNG", help="also draw the FRF, resonances, notches and |S| per stage")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_autotune)
 

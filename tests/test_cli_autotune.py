@@ -15,7 +15,9 @@ def test_autotune_command_reports_resonances_notches_and_stages(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "autotune.json"
+    png = tmp_path / "autotune.png"
     args = ["--scenario", "modal_stage_noncollocated", "--iterations", "2", "--no-progress", "--json", str(out)]
+    args += ["--figure", str(png)]
     code = main(["autotune", *args])
     text = capsys.readouterr().out
     assert code == 0, text
@@ -29,6 +31,7 @@ def test_autotune_command_reports_resonances_notches_and_stages(
     j = data["cost_e_m2"]
     assert j["final"] < j["start"] / 10.0
     assert data["max_s_frf_db"]["final"] <= 6.0 - 0.5 + 1e-6
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"figure: {png}" in text
 
 
 def test_autotune_command_refuses_a_bad_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

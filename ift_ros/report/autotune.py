@@ -5,8 +5,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ift_ros.core.autotune import AutotuneResult
-from ift_ros.core.controllers import ControllerParams
+from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.lti import FloatArray
 
 
 def _controller(p: ControllerParams) -> dict[str, Any]:
@@ -96,4 +99,19 @@ def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, lis
     rows = [[str(s.iteration), f"{s.cost_e:.3g}", f"{s.gamma:.3g}", "yes" if s.accepted else "no", s.note]
             for s in res.steps]  # fmt: skip
     out.append(("refinement", ["it", "J_e [m^2]", "trust radius", "step applied", "decision"], rows))
+    return out
+
+
+def autotune_curves(res: AutotuneResult) -> dict[str, FloatArray]:
+    """What the autotune figure draws, on the measured FRF's frequencies (Hz): ``|P|`` (dB re 1 m/N), the rigid-body
+    line, the coherence, and ``|S|`` (dB) of the start, the placed and the final controller. Empty without an FRF."""
+    if res.frf is None:
+        return {}
+    f = res.frf.f_hz
+    out = {"f_hz": f, "p_db": res.frf.magnitude_db, "coherence": res.frf.coherence}
+    if res.placement is not None:
+        out["rigid_db"] = np.asarray(20.0 * np.log10(res.placement.rigid.magnitude(f)))
+    for name, p in (("start", res.start), ("placed", res.placed), ("final", res.final)):
+        c = realise(p).response(f)
+        out[f"s_{name}_db"] = np.asarray(-20.0 * np.log10(np.abs(1.0 + c * res.frf.response)))
     return out

@@ -14,6 +14,8 @@ figure             what it shows                                               p
                    feedback rho holds filter parameters)
 ``error``          error before/after and its cumulative PSD                   P1 Fig. 7, P2 Figs. 6, 8, 14
 ``frf``            the measured plant FRF with coherence                       P1 Fig. 4
+``autotune``       the FRF with its rigid-body line, resonances and notches;   issue 23
+                   ``|S|`` of the start, placed and final sets against ``S_b``
 =================  ==========================================================  ============================
 
 The robustness study's page (:mod:`ift_ros.report.study`) has two more: histograms of the improvement and of the
@@ -589,3 +591,38 @@ def plot_study_sensitivity(result: StudyResult, path: str | Path, *, dpi: int = 
 
 STUDY_FIGURES = {"improvement": plot_study_improvement, "sensitivity": plot_study_sensitivity}
 """The study page's figures, in order."""
+
+
+def autotune_figure(res: Any, sb_db: float, path: str | Path, *, dpi: int = DPI) -> Path:
+    """An autotune campaign (:class:`~ift_ros.core.autotune.AutotuneResult`): the measured FRF with the rigid-body
+    line, the trusted resonances (dots) and the placed notches (lines); ``|S|`` at each stage against ``S_b``."""
+    from ift_ros.report.autotune import autotune_curves
+
+    cv = autotune_curves(res)
+    if not cv:
+        raise InvalidParameterError("result", "no FRF", "an autotune figure needs the campaign's FRF")
+    fig = _new_figure(8.0, 6.0)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    f = cv["f_hz"]
+    good = cv["coherence"] >= COHERENCE_TRUSTED
+    ax1.semilogx(f, np.where(good, cv["p_db"], np.nan), color="C0", label="measured |P| (coherence >= 0.5)")
+    ax1.semilogx(f, np.where(good, np.nan, cv["p_db"]), color="C0", alpha=0.25, label="coherence < 0.5")
+    if "rigid_db" in cv:
+        ax1.semilogx(f, cv["rigid_db"], "k--", lw=1, label=f"rigid body {res.placement.rigid.mass_kg:.3g} kg")
+        for r in res.placement.resonances:
+            if r.trusted:
+                ax1.plot(r.f_hz, float(np.interp(r.f_hz, f, cv["p_db"])), "o", color="C3", ms=5)
+        for n in res.placed.notches:
+            ax1.axvline(n.fz_hz, color="C3", alpha=0.5, lw=1)
+    ax1.set_ylabel("|P| [dB re 1 m/N]")
+    ax1.legend(loc="lower left", fontsize=8)
+    _grid(ax1)
+    for name, color in (("start", "C7"), ("placed", _BEFORE), ("final", _AFTER)):
+        ax2.semilogx(f, cv[f"s_{name}_db"], color=color, label=name)
+    ax2.axhline(sb_db, color="k", ls="--", lw=1, label=f"S_b = {sb_db:g} dB")
+    ax2.set_ylim(-40.0, sb_db + 6.0)
+    ax2.set_xlabel("frequency [Hz]")
+    ax2.set_ylabel("|S| on the FRF [dB]")
+    ax2.legend(loc="lower right", fontsize=8)
+    _grid(ax2)
+    return _save(fig, path, dpi)
