@@ -14,7 +14,7 @@ figure             what it shows                                               p
                    feedback rho holds filter parameters)
 ``error``          error before/after and its cumulative PSD                   P1 Fig. 7, P2 Figs. 6, 8, 14
 ``frf``            the measured plant FRF with coherence                       P1 Fig. 4
-``autotune``       the FRF with its rigid-body line, resonances and notches;   issue 23
+``autotune``       the FRF with its rigid-body line, resonances and notches;   autotune
                    ``|S|`` of the start, placed and final sets against ``S_b``
 =================  ==========================================================  ============================
 
