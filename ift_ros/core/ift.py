@@ -71,6 +71,19 @@ class SensitivityBound:
     def is_curve(self) -> bool:
         return isinstance(self.sb_db, tuple)
 
+    @property
+    def constant_db(self) -> float:
+        """The bound as one number, dB, for what needs a constant one.
+
+        Raises
+        ------
+        InvalidParameterError
+            If it is a curve.
+        """
+        if isinstance(self.sb_db, tuple):
+            raise InvalidParameterError("sb_db", self.plain(), "a constant bound is needed here, not a curve")
+        return float(self.sb_db)
+
     def at(self, f_hz: FloatArray) -> FloatArray:
         """``S_b`` in dB at ``f_hz``, shape like ``f_hz``."""
         if isinstance(self.sb_db, tuple):
