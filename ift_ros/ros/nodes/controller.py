@@ -48,11 +48,13 @@ from ift_ros.core.simulate import SosState
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.nodes.health import controller_health
 from ift_ros.ros.nodes.tuner_view import controller_view
 from ift_ros.ros.runtime import (
     ALIVE_PERIOD_S,
     LATCHED,
     LOCKSTEP,
+    Diagnostics,
     FastLog,
     Peer,
     ServoThread,
@@ -168,6 +170,7 @@ class ControllerNode(Node):
         self._tuner = Peer(self, "tuner")
         self.create_timer(ALIVE_PERIOD_S, self._watch_lock)
         self._alive = announce_alive(self)
+        self.diagnostics = Diagnostics(self, lambda: controller_health(self))
         self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
 
     # -- parameters -----------------------------------------------------------------------------------------

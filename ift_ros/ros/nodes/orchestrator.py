@@ -37,10 +37,12 @@ from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals,
 from ift_ros.core.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
+from ift_ros.ros.nodes.health import orchestrator_health
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
 from ift_ros.ros.runtime import (
     LATCHED,
     Caller,
+    Diagnostics,
     Peer,
     PendingCall,
     Replay,
@@ -144,6 +146,7 @@ class OrchestratorNode(Node):
             callback_group=group,
         )
         self._alive = announce_alive(self)
+        self.diagnostics = Diagnostics(self, lambda: orchestrator_health(self))
         self.get_logger().info(f"scenario {self._view.name}: FRF {self._view.frf}")
 
     def may_wait_inline(self) -> bool:

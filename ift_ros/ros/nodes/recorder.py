@@ -37,7 +37,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.names import GRAPH_NODES, qualified, under
-from ift_ros.ros.runtime import ALIVE_TOPIC, Peer, Replay, announce_alive, run_nodes, threaded
+from ift_ros.ros.nodes.health import recorder_health
+from ift_ros.ros.runtime import (
+    ALIVE_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    Diagnostics,
+    Peer,
+    Replay,
+    announce_alive,
+    run_nodes,
+    threaded,
+)
 from ift_ros.ros.runtime.calls import PeerWatch
 
 COMPRESSIONS = ("zstd", "lz4", "none")
@@ -49,8 +59,13 @@ DISCOVER_WAITING_S = 0.05
 
 
 def not_recorded(namespace: str) -> list[str]:
-    """Default ``exclude`` of the recorder in ``namespace``: the log, and its graph's ``~/alive`` heartbeats."""
-    return ["/rosout", *(qualified(namespace, f"{n}/{ALIVE_TOPIC}") for n in GRAPH_NODES)]
+    """Default ``exclude`` of the recorder in ``namespace``: the log, and its graph's ``~/alive`` heartbeats and
+    ``diagnostics`` (health for a monitor, not campaign data)."""
+    return [
+        "/rosout",
+        qualified(namespace, DIAGNOSTICS_TOPIC),
+        *(qualified(namespace, f"{n}/{ALIVE_TOPIC}") for n in GRAPH_NODES),
+    ]
 
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
@@ -138,6 +153,7 @@ class RecorderNode(Node):
         self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()
         self._alive = announce_alive(self)
+        self.diagnostics = Diagnostics(self, lambda: recorder_health(self))
         self.get_logger().info(f"ready: bags under {self.get_parameter('bags_dir').value} (idle until /recorder/start)")
 
     @staticmethod

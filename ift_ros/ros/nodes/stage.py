@@ -15,8 +15,17 @@ The trace ends before the offending sample (nothing non-finite is ever published
 ``success: false`` with the reason, and the stage goes to its **safe state**: it refuses every experiment, saying
 why, until ``/stage/reset`` is called.
 
-Parameters: ``scenario`` (read-only), ``loop_mode`` (``embedded``: the loop runs here, compiled, like a real-time
-servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
+Lifecycle (a managed node, ``rclpy.lifecycle``; ``ros2 lifecycle get/set /stage``): experiments run only while it
+is **active**; unconfigured and inactive, every one is refused, saying so. ``configure`` builds a fresh testbed (the
+controller in force kept), ``activate`` allows experiments, ``deactivate`` stops one in flight at its next telemetry
+batch (the trace ends there, ``status: aborted``, the answer says the stage was deactivated; no trip, no reset
+needed; in lockstep mode the answer carries no trace). ``autostart`` (read-only, default true) configures and
+activates at construction (a graph in one process); the launcher starts the stage with ``autostart:=false`` and
+brings it up through ``~/change_state``, as a lifecycle manager does. The contract a stage follows is
+``docs/stage-contract.md``.
+
+Parameters: ``scenario`` (read-only), ``autostart`` (read-only), ``loop_mode`` (``embedded``: the loop runs here,
+compiled, like a real-time servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
 ``real_time_factor`` (0: as fast as possible; 1: the 10 kHz loop paced to the wall clock; the achieved
 factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``,
 ``max_duration_s`` (longest experiment a request may ask for), ``interlocks.following_error_limit_m`` and
@@ -38,7 +47,7 @@ from ift_ros_msgs.msg import Trace as TraceMsg
 from ift_ros_msgs.srv import ResetStage, RunExperiment, RunExperiments
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
 from ift_ros.core.frf import identification_excitation
@@ -55,7 +64,9 @@ from ift_ros.ros.runtime import (
     TELEMETRY,
     TRACES,
     Caller,
+    Diagnostics,
     FastLog,
+    Health,
     Replay,
     announce_alive,
     declare_bounded,
@@ -73,20 +84,37 @@ INTERLOCK_PARAMS = {
     "interlocks.force_limit_n": "force_limit_n",
 }
 """Stage parameter -> :class:`~ift_ros.core.simulate.Interlocks` field."""
+DEACTIVATE_WAIT_S = 10.0
+"""How long ``deactivate`` waits for the experiment in flight to stop (at its next telemetry batch), s."""
+
+
+class _DeactivatedError(Exception):
+    """The stage was deactivated during an experiment (raised out of a lockstep sample)."""
+
+
+def _cut(trace: Trace, n: int, message: str) -> Trace:
+    """The first ``n`` samples of ``trace``, marked aborted with ``message``."""
+    return replace(
+        trace, **{name: getattr(trace, name)[:n] for name in TRACE_SIGNALS}, status="aborted", message=message
+    )
 
 
 class _Pacer:
-    """Holds sample ``k`` back until ``(k + 1) ts / rtf`` after the start (``rtf = 0``: never waits)."""
+    """Holds sample ``k`` back until ``(k + 1) ts / rtf`` after the start (``rtf = 0``: never waits); a wait that
+    finds itself more than one period late is a missed deadline (``missed``)."""
 
     def __init__(self, ts_s: float, rtf: float) -> None:
         self.period_s = ts_s / rtf if rtf > 0.0 else 0.0
         self.t0 = time.perf_counter()
+        self.missed = 0
 
     def wait(self, k: int) -> None:
         if self.period_s:
             delay = self.t0 + (k + 1) * self.period_s - time.perf_counter()
             if delay > 0.0:
                 time.sleep(delay)
+            elif delay < -self.period_s:
+                self.missed += 1
 
 
 @dataclass(frozen=True)
@@ -104,14 +132,19 @@ class _Ran:
     """The answer's message: its length, or why it aborted."""
 
 
-class StageNode(Node):
-    """The emulated stage as a node (see the module docstring)."""
+class StageNode(LifecycleNode):
+    """The emulated stage as a managed node (see the module docstring)."""
 
     def __init__(self, node_name: str = "stage", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         d = ParameterDescriptor
         scenario = self.declare_parameter(
             "scenario", "wafer_stage", d(description="scenario file or shipped name", read_only=True)
+        ).value
+        autostart = self.declare_parameter(
+            "autostart",
+            True,
+            d(description="configure and activate at start (false: stay unconfigured for a manager)", read_only=True),
         ).value
         self.declare_parameter(
             "loop_mode", "embedded", d(description="embedded | lockstep", additional_constraints=" | ".join(LOOP_MODES))
@@ -170,6 +203,11 @@ class StageNode(Node):
         self._telemetry_sent = 0  # /stage/telemetry messages of the experiment running (under self._cond)
         self._cond = threading.Condition()
         self.last_real_time_factor = float("nan")
+        self._state = "unconfigured"  # the lifecycle state experiments are judged by
+        self._last_experiment = ""  # for the diagnostics: "id (kind): outcome"
+        self._trips = 0
+        self._missed = 0
+        self._stop = threading.Event()  # set by deactivate: the experiment in flight stops
 
         # one reentrant group: a running experiment (an async service task) must not hold back the
         # subscription it waits for (the realisation)
@@ -205,10 +243,84 @@ class StageNode(Node):
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
         self._alive = announce_alive(self)
+        self.diagnostics = Diagnostics(self, self.health)
         self.get_logger().info(
             f"scenario {self._scenario.name} ({self._scenario.source}), loop_mode={self._param('loop_mode')}, "
             f"real_time_factor={self._param('real_time_factor')}"
         )
+        if autostart:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    def health(self) -> Health:
+        """The stage's status on ``/diagnostics``: ERROR in the safe state, WARN when not active."""
+        fault = self._fault
+        level = "ERROR" if fault else ("OK" if self._state == "active" else "WARN")
+        return Health(
+            level,
+            f"safe state: {fault}" if fault else self._state,
+            {
+                "state": self._state,
+                "last_experiment": self._last_experiment,
+                "interlock_trips": self._trips,
+                "missed_deadlines": self._missed,
+                "controller_version": self._version,
+                "loop_mode": self._param("loop_mode"),
+                "real_time_factor": f"{self.last_real_time_factor:.3g}",
+            },
+        )
+
+    # -- lifecycle ------------------------------------------------------------------------------------------
+    @property
+    def state(self) -> str:
+        """The lifecycle state experiments are judged by: unconfigured, inactive, active or finalized."""
+        return self._state
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        with self._cond:
+            fresh = self._scenario.testbed()
+            if self._version:
+                fresh.apply(self._testbed.controller, self._testbed.realisation)
+            self._testbed = fresh
+            self._apply_interlocks()
+            self._state = "inactive"
+        self.get_logger().info("configured: testbed built; inactive (not moving)")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop.clear()
+        self._state = "active"
+        self.get_logger().info("active: experiments allowed")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stopping("inactive")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stopping("finalized")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stopping("unconfigured")
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stopping(self, new_state: str) -> None:
+        """Refuse new experiments (``new_state``), stop the one in flight and wait for it, bounded."""
+        self._state = new_state
+        self._stop.set()
+        # held by the experiment in flight until it has stopped; one waiting for its controller version releases it
+        # while it waits, and gives up when notified
+        if self._cond.acquire(timeout=DEACTIVATE_WAIT_S):
+            self._cond.notify_all()
+            self._cond.release()
+        else:
+            self.get_logger().error(f"{new_state}: the experiment in flight did not stop within {DEACTIVATE_WAIT_S} s")
+        self.get_logger().info(f"{new_state}: experiments refused")
 
     def _param(self, name: str) -> Any:
         return self.get_parameter(name).value
@@ -293,7 +405,7 @@ class StageNode(Node):
     def _wait_version(self, version: int) -> None:
         """With ``self._cond`` held: wait until realisation ``version`` (0: any) is loaded."""
         timeout = float(self._param("controller_timeout_s"))
-        if not self._cond.wait_for(lambda: self._version >= max(version, 1), timeout):
+        if not self._cond.wait_for(lambda: self._version >= max(version, 1) or self._stop.is_set(), timeout):
             raise GraphError(
                 f"controller realisation {version or 'any'} not received within {timeout:g} s "
                 f"(loaded: {self._version or 'none'}); is /controller running?"
@@ -320,11 +432,13 @@ class StageNode(Node):
         """
         self._check_request(kind, 0.0 if duration_s is None else duration_s)
         with self._cond:
+            self._check_active()
             if self._fault:
                 raise ExperimentAbortedError(
                     f"the stage is in its safe state ({self._fault}); call /stage/reset (ResetStage) first"
                 )
             self._wait_version(controller_version)
+            self._check_active()
             self._apply_interlocks()
             self._telemetry_sent = 0
             mode = self._param("loop_mode")
@@ -338,11 +452,20 @@ class StageNode(Node):
                 except ExperimentAbortedError as exc:  # the controller stopped answering: trip, like a servo
                     self._trip(f"experiment {experiment_id} ({kind}) aborted: {exc}")
                     raise
-            else:
+                except _DeactivatedError as exc:
+                    raise ExperimentAbortedError(
+                        f"experiment {experiment_id} ({kind}) stopped: the stage was deactivated at sample {exc}"
+                    ) from None
+            stopped = False
+            if mode != "lockstep":
                 trace = self._testbed.run(
                     experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
                 )
                 for i0 in range(0, len(trace), batch):
+                    if self._stop.is_set():  # the samples after i0 have not happened yet (paced): cut them
+                        trace = _cut(trace, i0, f"stopped: the stage was deactivated ({self._state}) at sample {i0}")
+                        stopped = True
+                        break
                     i1 = min(i0 + batch, len(trace))
                     pacer.wait(i1 - 1)
                     self._publish_telemetry(
@@ -355,13 +478,23 @@ class StageNode(Node):
                         trace.force_n[i0:i1],
                     )
             wall = time.perf_counter() - pacer.t0
-            if not trace.ok:
+            self._missed += pacer.missed
+            if not trace.ok and not stopped:
                 self._trip(f"experiment {experiment_id} ({kind}) aborted: {trace.message}")
             return replace(trace, controller_version=self._version), wall, self._telemetry_sent
+
+    def _check_active(self) -> None:
+        """Refuse an experiment unless the stage is active (with ``self._cond`` held)."""
+        if self._state != "active":
+            raise ExperimentAbortedError(
+                f"the stage is {self._state}, not active: experiments run only when it is active "
+                f"(ros2 lifecycle set {self.get_fully_qualified_name()} activate)"
+            )
 
     def _trip(self, reason: str) -> None:
         """Enter the safe state (with ``self._cond`` held): no experiment runs until ``/stage/reset``."""
         self._fault = reason
+        self._trips += 1
         self.get_logger().error(f"INTERLOCK: {reason}; safe state until /stage/reset")
 
     def _run_lockstep(
@@ -386,6 +519,8 @@ class StageNode(Node):
         ts = self._testbed.stage.ts_s
 
         def on_sample(k: int, r: float, y: float, e: float, f: float) -> None:
+            if self._stop.is_set():
+                raise _DeactivatedError(k)
             for b, v in zip(buf, (r, y, e, f), strict=True):
                 b.append(v)
             if len(buf[0]) >= batch:
@@ -526,11 +661,13 @@ class StageNode(Node):
             whole = convert.trace_to_msg(trace, stamp=stamp, signals=signals)
         rtf = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
         self.last_real_time_factor = rtf
-        outcome = (
-            f"{len(trace)} samples"
-            if trace.ok
-            else f"aborted: {trace.message}; the stage is in its safe state until /stage/reset"
-        )
+        if trace.ok:
+            outcome = f"{len(trace)} samples"
+        elif self._fault:
+            outcome = f"aborted: {trace.message}; the stage is in its safe state until /stage/reset"
+        else:
+            outcome = f"aborted: {trace.message}"
+        self._last_experiment = f"{trace.experiment_id} ({trace.kind}): {outcome}"
         self._log.info(
             f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
             f"{wall:.3f} s, real-time factor {rtf:.3g}, controller v{trace.controller_version}"

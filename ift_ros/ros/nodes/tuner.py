@@ -52,12 +52,14 @@ from ift_ros.ros import convert, params
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.campaign_action import CampaignAction
+from ift_ros.ros.nodes.health import tuner_health
 from ift_ros.ros.nodes.ros_executor import RosExecutor
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
 from ift_ros.ros.runtime import (
     LATCHED,
     STREAM,
     Caller,
+    Diagnostics,
     Peer,
     announce_alive,
     declare_bounded,
@@ -224,6 +226,7 @@ class TunerNode(Node):
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
         self._action = CampaignAction(self, callback_group=group)
         self._alive = announce_alive(self)
+        self.diagnostics = Diagnostics(self, lambda: tuner_health(self))
         self.get_logger().info(
             f"scenario {self._view.name}: trajectory {self._view.trajectory.name} "
             f"({self._view.trajectory.duration_s:g} s), next experiment id {self._next_id}"

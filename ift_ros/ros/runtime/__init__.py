@@ -9,9 +9,11 @@ answer, how peers' liveness is known, and the QoS profiles.
 * :mod:`.process`: a node process's entry point (:func:`run_nodes`).
 * :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
 * :mod:`.log`: log lines without rclpy's per-line caller inspection.
+* :mod:`.diagnostics`: every node's health on ``diagnostics`` (:class:`Diagnostics`).
 """
 
 from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller, PendingCall, ServoThread
+from ift_ros.ros.runtime.diagnostics import DIAGNOSTICS_TOPIC, Diagnostics, Health
 from ift_ros.ros.runtime.liveness import (
     ALIVE_PERIOD_S,
     ALIVE_SETTLE_S,
@@ -40,6 +42,7 @@ __all__ = [
     "ALIVE_SETTLE_S",
     "ALIVE_TIMEOUT_S",
     "ALIVE_TOPIC",
+    "DIAGNOSTICS_TOPIC",
     "INSTANCE",
     "LATCHED",
     "LOCKSTEP",
@@ -50,7 +53,9 @@ __all__ = [
     "TELEMETRY",
     "TRACES",
     "Caller",
+    "Diagnostics",
     "FastLog",
+    "Health",
     "Peer",
     "PendingCall",
     "Replay",

@@ -10,6 +10,10 @@ only those (each host of a graph spread over several starts its part); the nodes
 here are its peers (:data:`NEEDS`), named when it starts, every :data:`PEER_REPORT_S` while missing, and when they
 come (``peers up: ...``) or go.
 
+The stage is a managed node: started unconfigured (``autostart:=false``), it is brought to active through its
+``change_state`` service (``configure``, then ``activate``, as ``ros2 lifecycle set`` does) once the services are
+visible, before the graph counts as ready; a restarted stage brings itself up (``autostart:=true``).
+
 Ready means every service of the nodes started here is visible from a probe node on the same domain (peers are not
 waited for); the time it took is printed. On SIGINT or SIGTERM (also while it waits for readiness) the launcher
 sends SIGINT to every node, waits, then escalates to SIGTERM and SIGKILL, and exits 0. A node that dies on its own
@@ -51,7 +55,7 @@ RECORDER = "recorder"
 """The recorder node, started unless ``record=False``."""
 
 NODE_SERVICES = {
-    "stage": ("stage/run_experiment", "stage/reset"),
+    "stage": ("stage/run_experiment", "stage/reset", "stage/change_state"),
     "controller": ("controller/set_parameters_atomically", "controller/get_parameters"),
     "orchestrator": ("orchestrator/run_experiment", "orchestrator/run_ift_triple", "orchestrator/identify_frf"),
     "tuner": ("tuner/tune",),
@@ -68,6 +72,13 @@ NEEDS = {
 }
 """Whom each node calls or listens to (the stage runs the controller's realisation; the tuner records through the
 recorder): a launcher that starts only some nodes (``--nodes``) names those of them started elsewhere."""
+
+LIFECYCLE_BRING_UP = ("configure", "activate")
+"""The transitions that bring a managed node from unconfigured to active (``lifecycle_msgs/msg/Transition`` labels)."""
+LIFECYCLE_NODES = ("stage",)
+"""The managed nodes: started unconfigured, brought to active by the launcher."""
+LIFECYCLE_CALL_S = 30.0
+"""Bound of one lifecycle transition call (a configure builds the testbed), s."""
 
 READY_LINE = "graph ready in"
 PEERS_LINE = "peers up:"
@@ -213,8 +224,9 @@ class Launcher:
         set_discovery(o.discovery, o.static_peers, env)  # as this launcher's own process has it
         return env
 
-    def commands(self) -> dict[str, list[str]]:
-        """Child name -> command line."""
+    def commands(self, *, autostart: bool = False) -> dict[str, list[str]]:
+        """Child name -> command line; the managed nodes (:data:`LIFECYCLE_NODES`) start unconfigured unless
+        ``autostart`` (a restart, into a graph already running)."""
         o = self.options
         ros = [
             "--ros-args",
@@ -233,7 +245,17 @@ class Launcher:
         ros += namespace_arguments(self.namespace)
         if o.single_process:
             return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
-        return {name: [sys.executable, "-m", f"ift_ros.ros.nodes.{name}", *ros] for name in self.nodes}
+        managed = ["-p", f"autostart:={'true' if autostart else 'false'}"]
+        return {
+            name: [
+                sys.executable,
+                "-m",
+                f"ift_ros.ros.nodes.{name}",
+                *ros,
+                *(managed if name in LIFECYCLE_NODES else []),
+            ]
+            for name in self.nodes
+        }
 
     @property
     def nodes(self) -> tuple[str, ...]:
@@ -307,7 +329,7 @@ class Launcher:
             budget = self.options.max_restarts
             if name in self.options.restart and self.restarts.get(name, 0) < budget:
                 self.restarts[name] = self.restarts.get(name, 0) + 1
-                proc = self._spawn(name, self.commands()[name], self.env())
+                proc = self._spawn(name, self.commands(autostart=True)[name], self.env())
                 self.say(f"{name} died (exit {code}); restarted (pid {proc.pid})")
             elif name == RECORDER:
                 self._given_up.add(name)
@@ -415,11 +437,47 @@ class Launcher:
             if cancel is not None and cancel.wait(0.02):
                 raise RuntimeError(f"stopped during start-up; missing {missing}")
             time.sleep(0.0 if cancel is not None else 0.02)
+        for name in (n for n in self.nodes if n in LIFECYCLE_NODES and not self.options.single_process):
+            self.bring_up(name)
         self.time_to_ready_s = time.monotonic() - self._t_start
         part = f", its part: {', '.join(self.nodes)}" if self.options.nodes else ""
         self.say(f"{READY_LINE} {self.time_to_ready_s:.2f} s (domain {self.options.domain_id}{part})")
         self.check_peers()
         return self.time_to_ready_s
+
+    def bring_up(self, name: str) -> None:
+        """Take the managed node ``name`` from unconfigured to active through its ``change_state`` service.
+
+        Raises
+        ------
+        RuntimeError
+            If a transition is refused or not answered within :data:`LIFECYCLE_CALL_S`.
+        """
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+        from rclpy.executors import SingleThreadedExecutor
+
+        node = self._probe()
+        full = qualified(self.namespace, name)
+        client = node.create_client(ChangeState, f"{full}/change_state")
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        t0 = time.monotonic()
+        try:
+            if not client.wait_for_service(timeout_sec=LIFECYCLE_CALL_S):
+                raise RuntimeError(f"{full}/change_state not available")
+            for label in LIFECYCLE_BRING_UP:
+                future = client.call_async(ChangeState.Request(transition=Transition(label=label)))
+                executor.spin_until_future_complete(future, timeout_sec=LIFECYCLE_CALL_S)
+                if not future.done():
+                    raise RuntimeError(f"{full}: {label} not answered within {LIFECYCLE_CALL_S:g} s")
+                if not future.result().success:
+                    raise RuntimeError(f"{full}: {label} refused (see its log)")
+        finally:
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_client(client)
+        self.say(f"{full}: {', '.join(LIFECYCLE_BRING_UP)}: active in {1e3 * (time.monotonic() - t0):.0f} ms")
 
     def __enter__(self) -> Launcher:
         self.start()
