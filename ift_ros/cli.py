@@ -5,6 +5,9 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
 * ``ift-ros tune``: run a campaign on a running graph (``scripts/launch.py``) through the ``/tuner/campaign``
   action, show a progress bar fed by its feedback on stderr, print the iterations and the final parameters as a
   table; Ctrl-C cancels the campaign.
+* ``ift-ros conformance``: check the node at the stage's names against the stage contract
+  (``docs/stage-contract.md``), print a pass/fail table with the reason per check; exit 0 only when every
+  required check passes.
 * ``ift-ros study``: the robustness study, offline (no graph): N campaigns over plant variations in parallel, a
   progress bar, a summary table and a report page.
 
@@ -22,7 +25,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ift_ros.console import ProgressBar, result_table
+from ift_ros.console import ProgressBar, result_table, table
 from ift_ros.errors import IftRosError, is_interrupt
 
 
@@ -332,13 +335,55 @@ def _study_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_study)
 
 
+def cmd_conformance(a: argparse.Namespace) -> int:
+    """Run the conformance battery against the stage (``docs/stage-contract.md``).
+
+    Exit 0 when every required check passes and no optional one fails (skipped: the stage has not got what it
+    checks), else 1.
+    """
+    from ift_ros.ros.tools.conformance import CHECKS, TABLE_HEAD, passed, run_battery, table_rows
+
+    if a.list:
+        print(
+            table(("check", "", "rule"), [[c.name, "required" if c.required else "optional", c.rule] for c in CHECKS])
+        )
+        return 0
+    from ift_ros.ros.tools.client import GraphClient, set_discovery
+
+    set_discovery(a.discovery, a.static_peers)
+    with GraphClient(domain_id=a.domain_id, namespace=a.namespace, node_name=f"ift_ros_conformance_{os.getpid()}") as c:
+        results = run_battery(c)
+    print(table(TABLE_HEAD, table_rows(results), title=f"stage conformance (contract 1.0), namespace {c.namespace}"))
+    ok = passed(results)
+    failed = [r.name for r in results if r.outcome == "fail" or (r.required and r.outcome != "pass")]
+    print("conformant: every required check passed" if ok else f"not conformant: {', '.join(failed)} failed")
+    return 0 if ok else 1
+
+
+def _conformance_parser(sub: Any) -> None:
+    p = sub.add_parser("conformance", help="check the stage at /stage (or /NS/stage) against docs/stage-contract.md")
+    p.add_argument("--namespace", default="", metavar="NS", help="the graph's namespace (launch.py --namespace)")
+    p.add_argument(
+        "--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), help="ROS_DOMAIN_ID"
+    )
+    p.add_argument("--discovery", default="LOCALHOST", type=str.upper, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
+    p.add_argument("--static-peers", default="", metavar="HOSTS", help="ROS_STATIC_PEERS (';'-separated hosts)")
+    p.add_argument("--list", action="store_true", help="list the checks and the rule each checks, run nothing")
+    p.set_defaults(func=cmd_conformance)
+
+
 def _bag_parsers(sub: Any) -> None:
     from ift_ros.ros.tools.bag_cli import add_parsers
 
     add_parsers(sub)
 
 
-COMMANDS: dict[str, Callable[[Any], None]] = {"tune": _tune_parser, "study": _study_parser, "bags": _bag_parsers}
+COMMANDS: dict[str, Callable[[Any], None]] = {
+    "tune": _tune_parser,
+    "conformance": _conformance_parser,
+    "study": _study_parser,
+    "bags": _bag_parsers,
+}
 """Subcommand name -> function adding its parser (``replay``, ``retune``, ``report``, ``bag`` go here)."""
 
 

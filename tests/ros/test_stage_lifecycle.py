@@ -21,7 +21,8 @@ from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.runtime import TELEMETRY  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
-from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
+from ift_ros.ros.tools.launcher import Launcher, LaunchOptions  # noqa: E402
+from tests.ros.graphs import InProcessGraph, launched, wait_until  # noqa: E402
 
 
 def lifecycle_get(g: InProcessGraph) -> str:
@@ -103,3 +104,17 @@ def test_deactivate_stops_an_experiment_in_flight_and_the_orchestrator_reports_i
             RunExperiment, "orchestrator/run_experiment", RunExperiment.Request(experiment_id=8, duration_s=0.01)
         )
         assert again.success, again.message
+
+
+def test_the_launcher_brings_the_stage_from_unconfigured_to_active(domain_id: int) -> None:
+    with launched(domain_id, "--nodes", "stage,controller", "--no-record") as g:
+        line = next(x for x in g.lines if "/stage: configure, activate: active in" in x)
+        print(line)
+        assert "autostart:=false" in " ".join(Launcher(LaunchOptions(nodes=("stage",))).commands()["stage"])
+        with GraphClient(domain_id=domain_id) as client:
+            state = client.call(GetState, "stage/get_state", GetState.Request(), 10.0).current_state
+            assert state.label == "active"
+            ran = client.call(
+                RunExperiment, "stage/run_experiment", RunExperiment.Request(experiment_id=1, duration_s=0.01), 30.0
+            )
+            assert ran.success, ran.message

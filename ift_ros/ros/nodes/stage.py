@@ -11,9 +11,9 @@
 
 Interlocks, like a real stage's: ``|e|`` above the following-error limit, ``|F|`` above the actuator limit, or a
 non-finite value in the loop (and, in lockstep mode, a controller that stops answering) aborts the experiment.
-The trace ends before the offending sample (nothing non-finite is ever published), the response is
-``success: false`` with the reason, and the stage goes to its **safe state**: it refuses every experiment, saying
-why, until ``/stage/reset`` is called.
+The trace ends with the offending sample (before it when non-finite: nothing non-finite is ever published), the
+response is ``success: false`` with the reason, and the stage goes to its **safe state**: it refuses every
+experiment, saying why, until ``/stage/reset`` is called.
 
 Lifecycle (a managed node, ``rclpy.lifecycle``; ``ros2 lifecycle get/set /stage``): experiments run only while it
 is **active**; unconfigured and inactive, every one is refused, saying so. ``configure`` builds a fresh testbed (the

@@ -1,0 +1,561 @@
+"""``ift-ros conformance``: check whatever answers at the stage's names against ``docs/stage-contract.md``.
+
+A battery of checks (:data:`CHECKS`), run in order against ``/stage`` (or ``/NS/stage``) with a controller node
+publishing ``controller/realisation``; each names the contract rule it checks and ends ``pass``, ``fail`` or
+``skip`` with a reason. The stage is left as it was found, active: every parameter the battery changes is set
+back, a safe state it caused is reset. Every required check must pass; an optional one covers what the contract
+lets a stage leave out (an interlock parameter to tighten, diagnostics, a paced run to deactivate) and is skipped
+when the stage has not got it, but fails when what it has breaks the rule.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from ift_ros_msgs.msg import ControllerRealisation, ExperimentRequest, TelemetryBatch, Trace
+from ift_ros_msgs.srv import ResetStage, RunExperiment, RunExperiments
+from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from std_msgs.msg import String
+
+from ift_ros.errors import IftRosError
+from ift_ros.ros.names import qualified
+from ift_ros.ros.runtime import ALIVE, ALIVE_PERIOD_S, ALIVE_TIMEOUT_S, LATCHED, STREAM, TELEMETRY, TRACES
+from ift_ros.ros.runtime.diagnostics import KEYS
+from ift_ros.ros.tools.client import GraphClient
+
+TRACE_SIGNALS = ("t_s", "r_m", "y_m", "e_m", "u_aux_m", "u_fb_n", "u_ff_n", "force_n", "v_m", "noise_m")
+SHORT_S = 0.02
+"""Length of the battery's experiments, s (at standstill: ``reference: false``)."""
+CALL_S = 30.0
+"""Bound of one service call, s."""
+DISCOVERY_S = 20.0
+"""How long the stage's interfaces may take to be discovered, s."""
+BEATS = 6
+"""Heartbeats listened to."""
+TRIP_LIMIT_M = 1e-7
+"""The following-error limit the interlock check tightens to, m; its step ``TRIP_STEP_M`` trips it."""
+TRIP_STEP_M = 1e-5
+TRIP_AT = 20
+"""The sample at which the interlock check's ``u_aux`` steps."""
+INFLIGHT_S = 3.0
+"""Length of the experiment the deactivate check stops, s."""
+
+REQUIRED_SERVICES = {
+    "stage/run_experiment": "ift_ros_msgs/srv/RunExperiment",
+    "stage/run_experiments": "ift_ros_msgs/srv/RunExperiments",
+    "stage/reset": "ift_ros_msgs/srv/ResetStage",
+    "stage/get_state": "lifecycle_msgs/srv/GetState",
+    "stage/change_state": "lifecycle_msgs/srv/ChangeState",
+    "stage/get_available_transitions": "lifecycle_msgs/srv/GetAvailableTransitions",
+}
+REQUIRED_PUBLISHED = {"stage/trace": "ift_ros_msgs/msg/Trace", "stage/alive": "std_msgs/msg/String"}
+REQUIRED_SUBSCRIBED = {"controller/realisation": "ift_ros_msgs/msg/ControllerRealisation"}
+
+
+class RuleBrokenError(IftRosError):
+    """A check's verdict: the stage breaks the rule (the message says how)."""
+
+
+class CheckSkippedError(IftRosError):
+    """A check that cannot run against this stage (the message says why); optional checks only."""
+
+
+@dataclass(frozen=True)
+class Result:
+    """One check's outcome: ``outcome`` is ``pass``, ``fail`` or ``skip``."""
+
+    name: str
+    rule: str
+    required: bool
+    outcome: str
+    reason: str
+    seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class Check:
+    """A check: ``run(battery)`` returns the pass reason, or raises :class:`RuleBrokenError` (fail) or
+    :class:`CheckSkippedError` (skip)."""
+
+    name: str
+    rule: str
+    required: bool
+    run: Callable[[Battery], str] = field(repr=False)
+
+
+def _fail(why: str) -> RuleBrokenError:
+    return RuleBrokenError(why)
+
+
+class Battery:
+    """The state the checks share: the client, the stage's names, what was learnt on the way.
+
+    Parameters
+    ----------
+    client : GraphClient
+        On the stage's domain and namespace.
+    """
+
+    def __init__(self, client: GraphClient) -> None:
+        self.client = client
+        self.node = client.node
+        self.stage = qualified(client.namespace, "stage")
+        self.traces: list[Trace] = []
+        self.telemetry: list[tuple[int, int]] = []
+        self.beats: list[tuple[float, str]] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self.realisation: ControllerRealisation | None = None
+        self._next_id = 900_000_000 + (os.getpid() % 1000) * 1000
+        n = self.node
+        n.create_subscription(Trace, "stage/trace", self.traces.append, TRACES)
+        n.create_subscription(TelemetryBatch, "stage/telemetry", self._on_telemetry, TELEMETRY)
+        n.create_subscription(String, "stage/alive", self._on_beat, ALIVE)
+        n.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append, STREAM)
+        n.create_subscription(ControllerRealisation, "controller/realisation", self._on_realisation, LATCHED)
+
+    def _on_realisation(self, m: ControllerRealisation) -> None:
+        self.realisation = m
+
+    def _on_telemetry(self, m: Any) -> None:
+        self.telemetry.append((int(m.experiment_id), int(m.first_index)))
+
+    def _on_beat(self, m: Any) -> None:
+        self.beats.append((time.monotonic(), str(m.data)))
+
+    # -- helpers ------------------------------------------------------------------------------------------
+    def new_id(self) -> int:
+        self._next_id += 1
+        return self._next_id
+
+    def call(self, srv: Any, name: str, request: Any, timeout_s: float = CALL_S) -> Any:
+        try:
+            return self.client.call(srv, name, request, timeout_s, discovery_timeout_s=DISCOVERY_S)
+        except IftRosError as exc:
+            raise _fail(f"{name}: {exc}") from None
+
+    def state(self) -> str:
+        return str(self.call(GetState, "stage/get_state", GetState.Request()).current_state.label)
+
+    def transition(self, label: str) -> bool:
+        """As ``ros2 lifecycle set``: the available transitions, then ``ChangeState`` with the one named ``label``."""
+        available = self.call(
+            GetAvailableTransitions, "stage/get_available_transitions", GetAvailableTransitions.Request()
+        ).available_transitions
+        found = [t.transition for t in available if t.transition.label == label]
+        if not found:
+            return False
+        return bool(self.call(ChangeState, "stage/change_state", ChangeState.Request(transition=found[0])).success)
+
+    def bring_up(self) -> str:
+        """Bring the stage to active from wherever it is; returns the state it was found in."""
+        found = self.state()
+        for label in {"unconfigured": ("configure", "activate"), "inactive": ("activate",)}.get(found, ()):
+            if not self.transition(label):
+                raise _fail(f"{label} refused (from {self.state()})")
+        return found
+
+    def version(self) -> int:
+        if self.realisation is None and not self.client.spin_until(lambda: self.realisation is not None, 10.0):
+            raise _fail("no controller/realisation within 10 s: start the controller (launch.py --nodes controller)")
+        assert self.realisation is not None
+        return int(self.realisation.version)
+
+    def ts_s(self) -> float:
+        self.version()
+        assert self.realisation is not None
+        return float(self.realisation.ts_s)
+
+    def experiment(self, **fields: Any) -> Any:
+        fields.setdefault("experiment_id", self.new_id())
+        fields.setdefault("kind", "conformance")
+        fields.setdefault("duration_s", SHORT_S)
+        fields.setdefault("reference", False)
+        return self.call(RunExperiment, "stage/run_experiment", RunExperiment.Request(**fields))
+
+    def good(self, **fields: Any) -> Any:
+        resp = self.experiment(**fields)
+        if not resp.success:
+            raise _fail(f"a valid experiment was refused: {resp.message}")
+        return resp
+
+    def parameter(self, name: str) -> Any:
+        """The stage's parameter ``name`` (a ``ParameterValue``), None when it does not declare it."""
+        values = self.call(GetParameters, "stage/get_parameters", GetParameters.Request(names=[name])).values
+        return values[0] if values and values[0].type != ParameterType.PARAMETER_NOT_SET else None
+
+    def set_parameter(self, name: str, value: ParameterValue) -> tuple[bool, str]:
+        req = SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)])
+        r = self.call(SetParameters, "stage/set_parameters", req).results[0]
+        return bool(r.successful), str(r.reason)
+
+    def traces_of(self, experiment_id: int) -> list[Trace]:
+        return [t for t in self.traces if int(t.experiment_id) == experiment_id]
+
+    def wait_trace(self, experiment_id: int, timeout_s: float = 10.0) -> bool:
+        return self.client.spin_until(lambda: bool(self.traces_of(experiment_id)), timeout_s)
+
+
+def _double(x: float) -> ParameterValue:
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(x))
+
+
+# -- the checks -----------------------------------------------------------------------------------------------
+def check_interfaces(b: Battery) -> str:
+    node = b.node
+    deadline = time.monotonic() + DISCOVERY_S
+    while True:
+        services = dict(node.get_service_names_and_types())
+        missing = [
+            f"{qualified(b.client.namespace, s)} ({t})"
+            for s, t in REQUIRED_SERVICES.items()
+            if t not in services.get(qualified(b.client.namespace, s), [])
+        ]
+        pubs = subs = []
+        name, ns = b.stage.rsplit("/", 1)[1], b.stage.rsplit("/", 1)[0] or "/"
+        if (name, ns) in node.get_node_names_and_namespaces():
+            published = dict(node.get_publisher_names_and_types_by_node(name, ns))
+            subscribed = dict(node.get_subscriber_names_and_types_by_node(name, ns))
+            pubs = [
+                f"publishes {qualified(b.client.namespace, t)} ({ty})"
+                for t, ty in REQUIRED_PUBLISHED.items()
+                if ty not in published.get(qualified(b.client.namespace, t), [])
+            ]
+            subs = [
+                f"subscribes {qualified(b.client.namespace, t)} ({ty})"
+                for t, ty in REQUIRED_SUBSCRIBED.items()
+                if ty not in subscribed.get(qualified(b.client.namespace, t), [])
+            ]
+        else:
+            pubs = [f"no node {b.stage}"]
+        missing += pubs + subs
+        if not missing:
+            return f"{len(REQUIRED_SERVICES)} services, {len(REQUIRED_PUBLISHED)} topics, controller/realisation"
+        if time.monotonic() > deadline:
+            raise _fail("missing: " + "; ".join(missing))
+        b.client.spin_until(lambda: False, 0.2)
+
+
+def check_heartbeat(b: Battery) -> str:
+    start = len(b.beats)
+    bound = BEATS * ALIVE_PERIOD_S * 5
+    if not b.client.spin_until(lambda: len(b.beats) - start >= BEATS, bound):
+        raise _fail(f"{len(b.beats) - start} beats on stage/alive in {bound:g} s (every {ALIVE_PERIOD_S} s expected)")
+    beats = b.beats[start:]
+    instances = {d for _, d in beats}
+    if len(instances) != 1 or "" in instances:
+        raise _fail(f"the beats name {sorted(instances)}: one non-empty process instance expected")
+    gaps = np.diff([t for t, _ in beats])
+    if gaps.max() >= ALIVE_TIMEOUT_S:
+        raise _fail(f"a gap of {gaps.max():.2f} s between beats: callers take the stage as gone at {ALIVE_TIMEOUT_S} s")
+    return f"{len(beats)} beats, mean period {gaps.mean():.3f} s, instance {beats[-1][1]}"
+
+
+def check_lifecycle(b: Battery) -> str:
+    found = b.bring_up()
+    if b.state() != "active":
+        raise _fail(f"not active after bring-up ({b.state()})")
+    if not b.transition("deactivate") or b.state() != "inactive":
+        raise _fail(f"deactivate did not lead to inactive ({b.state()})")
+    resp = b.experiment()
+    if resp.success:
+        b.transition("activate")
+        raise _fail("an experiment ran while the stage was inactive")
+    if not resp.message:
+        raise _fail("the refusal while inactive gives no reason")
+    if not b.transition("activate") or b.state() != "active":
+        raise _fail(f"activate did not lead to active ({b.state()})")
+    return f"found {found}; active -> inactive (experiment refused: {resp.message[:60]}) -> active"
+
+
+def check_experiment(b: Battery) -> str:
+    version = b.version()
+    ts = b.ts_s()
+    eid = b.new_id()
+    resp = b.good(experiment_id=eid, controller_version=version)
+    t = resp.trace
+    n = round(SHORT_S / ts) + 1
+    lengths = {s: len(getattr(t, s)) for s in TRACE_SIGNALS}
+    if set(lengths.values()) != {n}:
+        raise _fail(f"signal lengths {lengths}, expected {n} each ({SHORT_S} s at ts_s {ts})")
+    if float(t.ts_s) != ts:
+        raise _fail(f"trace ts_s {t.ts_s}, the realisation's {ts}")
+    tt = np.asarray(t.t_s)
+    if not np.allclose(tt, np.arange(n) * ts, rtol=0.0, atol=1e-9):
+        raise _fail(f"t_s is not k ts_s (largest deviation {np.max(np.abs(tt - np.arange(n) * ts)):.3g} s)")
+    r, y, e, ua = (np.asarray(getattr(t, s)) for s in ("r_m", "y_m", "e_m", "u_aux_m"))
+    scale = max(float(np.max(np.abs(y))), float(np.max(np.abs(r))), 1e-12)
+    if not np.allclose(e, r - ua - y, rtol=0.0, atol=1e-9 * scale):
+        raise _fail("e_m is not r_m - u_aux_m - y_m")
+    if (int(t.experiment_id), str(t.kind), str(t.status)) != (eid, "conformance", "ok"):
+        raise _fail(f"id/kind/status {(int(t.experiment_id), t.kind, t.status)}, expected {(eid, 'conformance', 'ok')}")
+    if int(t.controller_version) != version:
+        raise _fail(f"controller_version {t.controller_version}, the realisation loaded is {version}")
+    if t.stamp.sec == 0 and t.stamp.nanosec == 0:
+        raise _fail("the trace has no stamp")
+    if not (math.isfinite(resp.wall_time_s) and resp.wall_time_s > 0.0):
+        raise _fail(f"wall_time_s {resp.wall_time_s}")
+    return f"{n} samples at {1 / ts:g} Hz, controller v{version}, wall {resp.wall_time_s * 1e3:.1f} ms"
+
+
+def check_trace_topic(b: Battery) -> str:
+    eid = b.new_id()
+    resp = b.good(experiment_id=eid, signals=["t_s", "e_m"])
+    if not b.wait_trace(eid):
+        raise _fail(f"no Trace of experiment {eid} on {b.stage}/trace within 10 s")
+    whole = b.traces_of(eid)[0]
+    n = len(resp.trace.t_s)
+    if any(len(getattr(whole, s)) != n for s in TRACE_SIGNALS):
+        raise _fail("the trace on stage/trace does not carry every signal")
+    asked = {s for s in TRACE_SIGNALS if len(getattr(resp.trace, s))}
+    if asked != {"t_s", "e_m"}:
+        raise _fail(f"signals [t_s, e_m] asked for, the answer carries {sorted(asked)}")
+    counts = dict(zip(resp.published_topics, resp.published_counts, strict=False))
+    topic = f"{b.stage}/trace"
+    if counts.get(topic) != 1:
+        raise _fail(f"published_counts says {counts.get(topic)} for {topic}, 1 was published")
+    return f"whole trace on {topic}, answer with the 2 signals asked for, counted"
+
+
+def check_batch(b: Battery) -> str:
+    version = b.version()
+    items = [
+        ExperimentRequest(
+            experiment_id=b.new_id(),
+            kind="conformance",
+            duration_s=SHORT_S,
+            reference=False,
+            controller_version=version,
+        ),
+        ExperimentRequest(
+            experiment_id=b.new_id(),
+            kind="conformance",
+            duration_s=SHORT_S,
+            reference=False,
+            controller_version=version,
+            u_aux_from=0,
+        ),
+    ]
+    resp = b.call(RunExperiments, "stage/run_experiments", RunExperiments.Request(experiments=items))
+    if not resp.success or len(resp.traces) != 2:
+        raise _fail(f"a batch of 2: success {resp.success}, {len(resp.traces)} traces ({resp.message})")
+    if list(resp.traces[1].u_aux_m) != list(resp.traces[0].e_m):
+        raise _fail("u_aux_from=0: the second experiment's u_aux_m is not the first's e_m")
+    return "2 experiments back to back, the second's u_aux the first's error"
+
+
+BAD_REQUESTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("duration_s=-1", {"duration_s": -1.0}),
+    ("duration_s=nan", {"duration_s": math.nan}),
+    ("duration_s=1e9", {"duration_s": 1e9}),
+    ("kind=''", {"kind": ""}),
+    ("u_aux_m of 3 samples", {"u_aux_m": [0.0, 0.0, 0.0]}),
+    ("u_aux_m with a NaN", {"u_aux_m": "nan-at-1"}),
+    ("signals=['bogus']", {"signals": ["bogus"]}),
+)
+
+
+def check_refusal(b: Battery) -> str:
+    ts = b.ts_s()
+    n = round(SHORT_S / ts) + 1
+    state = b.state()
+    for what, fields in BAD_REQUESTS:
+        if fields.get("u_aux_m") == "nan-at-1":
+            fields = {"u_aux_m": [0.0, math.nan, *([0.0] * (n - 2))]}
+        resp = b.experiment(**fields)
+        if resp.success:
+            raise _fail(f"{what} was run, not refused")
+        if not resp.message:
+            raise _fail(f"{what} was refused without a reason")
+        if len(resp.trace.t_s) or len(resp.trace.e_m):
+            raise _fail(f"{what} was refused with a trace")
+    if b.state() != state:
+        raise _fail(f"the refusals changed the lifecycle state ({state} -> {b.state()})")
+    b.good()
+    return f"{len(BAD_REQUESTS)} bad requests refused with reasons; still {state}, the next experiment runs"
+
+
+def check_call_id(b: Battery) -> str:
+    eid = b.new_id()
+    call_id = f"conformance-{os.getpid()}-{eid}"
+    first = b.good(experiment_id=eid, call_id=call_id)
+    again = b.experiment(experiment_id=eid, call_id=call_id)
+    if not again.success:
+        raise _fail(f"the repeat was not answered as the first: {again.message}")
+    if list(again.trace.y_m) != list(first.trace.y_m) or again.trace.stamp != first.trace.stamp:
+        raise _fail("the repeat's trace differs from the first answer's (the experiment ran again)")
+    b.wait_trace(eid)
+    b.client.spin_until(lambda: False, 0.5)  # a second run's trace would follow within this
+    runs = len(b.traces_of(eid))
+    if runs > 1:
+        raise _fail(f"{runs} traces of experiment {eid} on stage/trace: a repeated call_id must run once")
+    return "the repeat got the first answer" + ("; one trace published" if runs else "")
+
+
+def check_interlock(b: Battery) -> str:
+    name = "interlocks.following_error_limit_m"
+    before = b.parameter(name)
+    if before is None:
+        raise CheckSkippedError(f"the stage declares no {name}: no interlock can be provoked")
+    ok, why = b.set_parameter(name, _double(TRIP_LIMIT_M))
+    if not ok:
+        raise CheckSkippedError(f"{name} cannot be tightened to {TRIP_LIMIT_M:g}: {why}")
+    try:
+        ts = b.ts_s()
+        n = round(SHORT_S / ts) + 1
+        step = [0.0] * TRIP_AT + [TRIP_STEP_M] * (n - TRIP_AT)
+        resp = b.experiment(u_aux_m=step, controller_version=b.version())
+        t = resp.trace
+        if resp.success or t.status != "aborted":
+            raise _fail(
+                f"|e| ~ {TRIP_STEP_M:g} m above a limit of {TRIP_LIMIT_M:g} m: success {resp.success}, "
+                f"status {t.status!r}"
+            )
+        if not (resp.message and t.message):
+            raise _fail("the abort names no reason")
+        e = np.asarray(t.e_m)
+        within = e[:-1] if len(e) == TRIP_AT + 1 else e
+        if (
+            len(e) > TRIP_AT + 1
+            or not np.all(np.isfinite(e))
+            or (len(within) and np.max(np.abs(within)) > TRIP_LIMIT_M)
+        ):
+            raise _fail(
+                f"the aborted trace holds {len(e)} samples (the step at {TRIP_AT}): it must end with the sample that "
+                "tripped the interlock, every earlier one within the limit"
+            )
+        refused = b.experiment()
+        if refused.success:
+            raise _fail("after the trip, an experiment ran: the stage must stay in its safe state until reset")
+        reset = b.call(ResetStage, "stage/reset", ResetStage.Request())
+        if not reset.success:
+            raise _fail(f"stage/reset refused: {reset.message}")
+    finally:
+        b.set_parameter(name, before)
+        b.call(ResetStage, "stage/reset", ResetStage.Request())
+    b.good()
+    return f"aborted at sample {len(e)}: {t.message[:50]}; refused until reset"
+
+
+def check_deactivate_in_flight(b: Battery) -> str:
+    rtf = b.parameter("real_time_factor")
+    if rtf is not None and rtf.double_value != 1.0:
+        b.set_parameter("real_time_factor", _double(1.0))
+    try:
+        ts = b.ts_s()
+        eid = b.new_id()
+        client = b.node.create_client(RunExperiment, "stage/run_experiment")
+        future = client.call_async(
+            RunExperiment.Request(experiment_id=eid, kind="conformance", duration_s=INFLIGHT_S, reference=False)
+        )
+        started = b.client.spin_until(lambda: any(i == eid for i, _ in b.telemetry) or future.done(), INFLIGHT_S)
+        if not started:  # no telemetry: a stage may leave it out; then half a second into it
+            b.client.spin_until(future.done, 0.5)
+        if future.done():
+            raise CheckSkippedError(
+                f"the {INFLIGHT_S:g} s experiment ended before it could be deactivated (not paced?)"
+            )
+        t0 = time.monotonic()
+        if not b.transition("deactivate"):
+            raise _fail("deactivate refused during an experiment")
+        if not b.client.spin_until(future.done, CALL_S):
+            raise _fail(f"no answer {CALL_S:g} s after the deactivate")
+        resp = future.result()
+        b.node.destroy_client(client)
+        after_s = time.monotonic() - t0
+        if resp.success:
+            raise _fail("the experiment ran to its end although the stage was deactivated")
+        if "deactivat" not in resp.message:
+            raise _fail(f"the answer does not say the stage was deactivated: {resp.message}")
+        if len(resp.trace.t_s) >= round(INFLIGHT_S / ts) + 1:
+            raise _fail("the trace is whole: it must end where the experiment stopped")
+    finally:
+        if b.state() == "inactive":
+            b.transition("activate")
+        if rtf is not None and rtf.double_value != 1.0:
+            b.set_parameter("real_time_factor", rtf)
+    b.good()
+    return f"stopped at sample {len(resp.trace.t_s)}, answered {after_s:.2f} s after the deactivate"
+
+
+def check_diagnostics(b: Battery) -> str:
+    def mine() -> list[Any]:
+        return [s for a in b.diagnostics for s in a.status if s.name == b.stage]
+
+    if not b.client.spin_until(lambda: bool(mine()), 5.0):
+        raise CheckSkippedError(f"no DiagnosticStatus named {b.stage} on diagnostics within 5 s")
+    status = mine()[-1]
+    keys = {kv.key for kv in status.values}
+    missing = [k for k in KEYS if k not in keys]
+    if missing:
+        raise _fail(f"the status lacks {missing}")
+    level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+    return f"level {level}: {status.message}"
+
+
+CHECKS: tuple[Check, ...] = (
+    Check("interfaces", "required interfaces: names and types", True, check_interfaces),
+    Check("heartbeat", "liveness: stage/alive every 0.2 s, one instance", True, check_heartbeat),
+    Check("lifecycle", "lifecycle: experiments only when active", True, check_lifecycle),
+    Check("experiment", "an experiment: the trace's shape, timing, loop identity, version", True, check_experiment),
+    Check("trace_topic", "stage/trace carries every trace whole; signals; published_counts", True, check_trace_topic),
+    Check("batch", "RunExperiments: in order, u_aux_from", True, check_batch),
+    Check("refusal", "what a stage refuses: reason given, nothing changed", True, check_refusal),
+    Check("call_id", "repeated call_id: answered once", True, check_call_id),
+    Check("interlock", "interlocks and the safe state", False, check_interlock),
+    Check("deactivate", "lifecycle: deactivate stops an experiment in flight", False, check_deactivate_in_flight),
+    Check("diagnostics", "diagnostics: the stage's status with the keys", False, check_diagnostics),
+)
+"""The battery, in the order it runs (each check may rely on the earlier ones: the stage found and active)."""
+
+
+def run_battery(client: GraphClient, checks: Sequence[Check] = CHECKS) -> list[Result]:
+    """Run ``checks`` against the stage ``client`` sees; a required check that fails stops the ones that need the
+    stage to answer (everything after ``interfaces``) only if it is ``interfaces`` itself."""
+    b = Battery(client)
+    results: list[Result] = []
+    for check in checks:
+        t0 = time.monotonic()
+        try:
+            outcome, reason = "pass", check.run(b)
+        except CheckSkippedError as exc:
+            outcome, reason = ("skip" if not check.required else "fail"), str(exc)
+        except RuleBrokenError as exc:
+            outcome, reason = "fail", str(exc)
+        except Exception as exc:  # a stage that answers nonsense: the check fails, the battery goes on
+            outcome, reason = "fail", f"{type(exc).__name__}: {exc}"
+        results.append(Result(check.name, check.rule, check.required, outcome, reason, time.monotonic() - t0))
+        if check.name == "interfaces" and outcome == "fail":
+            results += [
+                Result(
+                    c.name, c.rule, c.required, "fail" if c.required else "skip", "the stage's interfaces are missing"
+                )
+                for c in checks[len(results) :]
+            ]
+            break
+    return results
+
+
+def passed(results: Sequence[Result]) -> bool:
+    """True when every required check passed and no optional one failed (an optional check is skipped when the
+    stage leaves out what it needs; what the stage has must follow the contract)."""
+    return all(r.outcome == "pass" for r in results if r.required) and not any(r.outcome == "fail" for r in results)
+
+
+def table_rows(results: Sequence[Result]) -> list[list[str]]:
+    return [
+        [r.name, "required" if r.required else "optional", r.outcome, f"{r.seconds:.2f}", r.rule, r.reason]
+        for r in results
+    ]
+
+
+TABLE_HEAD = ("check", "", "result", "s", "rule", "reason")

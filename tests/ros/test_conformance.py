@@ -1,0 +1,145 @@
+"""``ift-ros conformance`` against the emulator's stage, the example stage written from the contract, and broken
+copies of the example, each breaking one rule: the battery passes the first two and names the broken rule of
+each of the others (every other required check passing)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager, suppress
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from ift_ros.core.controllers import realise  # noqa: E402
+from ift_ros.core.scenario import load_scenario  # noqa: E402
+from ift_ros.ros import convert  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
+from ift_ros.ros.runtime import LATCHED  # noqa: E402
+from ift_ros.ros.tools.client import GraphClient  # noqa: E402
+from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
+from tests.ros.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
+from tests.ros.stages import BROKEN  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def battery(domain_id: int, namespace: str = "") -> dict[str, Any]:
+    with GraphClient(domain_id=domain_id, namespace=namespace) as client:
+        results = run_battery(client)
+    return {r.name: r for r in results}
+
+
+def summary(results: dict[str, Any]) -> str:
+    return "\n".join(f"{r.name}: {r.outcome}: {r.reason}" for r in results.values())
+
+
+@contextmanager
+def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) -> Iterator[subprocess.Popen[str]]:
+    """``tests/ros/stages.py KIND`` (the example, or a broken copy) as a process, active from the start;
+    ``params`` are ``name:=value`` parameters."""
+    args = ["--ros-args", "-p", "autostart:=true", *(["-r", f"__ns:={namespace}"] if namespace else [])]
+    args += [x for p in params for x in ("-p", p)]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.ros.stages", kind, *args],
+        cwd=REPO,
+        env=graph_env(domain_id),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5.0)
+        assert proc.stdout is not None
+        with suppress(Exception):
+            print(proc.stdout.read()[-3000:])
+
+
+@contextmanager
+def realisation(domain_id: int, scenario: str, namespaces: list[str]) -> Iterator[None]:
+    """A latched ``controller/realisation`` of ``scenario``'s controller in each namespace (what ``/controller``
+    publishes), without a controller node."""
+    import rclpy
+    from ift_ros_msgs.msg import ControllerRealisation
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    msg = convert.realisation_to_msg(realise(load_scenario(scenario).controller), version=1)
+    nodes = []
+    for i, ns in enumerate(namespaces):
+        node = rclpy.create_node(f"fake_controller_{i}", namespace=ns or "/", context=ctx)
+        node.create_publisher(ControllerRealisation, "controller/realisation", LATCHED).publish(msg)
+        nodes.append(node)
+    try:
+        yield
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def test_the_emulator_stage_passes_every_check(domain_id: int) -> None:
+    with InProcessGraph(domain_id, [StageNode, ControllerNode]) as g:
+        results = battery(domain_id)
+        assert g.node(StageNode).get_parameter("real_time_factor").value == 0.0  # set back after the paced check
+        assert g.node(StageNode).fault == ""  # the trip it caused is reset
+    assert all(r.outcome == "pass" for r in results.values()), summary(results)
+    assert list(results) == [c.name for c in CHECKS]
+
+
+def test_the_example_stage_passes_every_check(domain_id: int) -> None:
+    with realisation(domain_id, "mass_damper_quick", [""]), stage_process(domain_id, "ok"):
+        results = battery(domain_id)
+    assert all(r.outcome == "pass" for r in results.values()), summary(results)
+
+
+def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int) -> None:
+    namespaces = {kind: f"/broken_{kind}" for kind in BROKEN}
+    failures: list[str] = []
+    with realisation(domain_id, "mass_damper_quick", list(namespaces.values())), ExitStack() as stack:
+        for kind, ns in namespaces.items():
+            stack.enter_context(stage_process(domain_id, kind, ns))
+        for kind, ns in namespaces.items():
+            results = battery(domain_id, ns)
+            caught = results[kind].outcome == "fail"
+            if kind == "interfaces":
+                others_pass = "run_experiments" in results[kind].reason
+            else:
+                others_pass = all(r.outcome == "pass" for name, r in results.items() if name != kind and r.required)
+            if not (caught and others_pass and not passed(list(results.values()))):
+                failures.append(f"{kind}:\n{summary(results)}")
+            else:
+                print(f"{kind}: caught: {results[kind].reason}")
+    assert not failures, "\n\n".join(failures)
+
+
+def test_the_example_stage_is_tuned_by_the_unchanged_orchestrator_and_tuner(domain_id: int, tmp_path: Path) -> None:
+    m, b, k = 2.0, 3.0, 4.0  # the example's plant: feedforward F = (m/k) s^2 + (b/k) s is exact for it
+    with (
+        stage_process(domain_id, "ok", "", "real_time_factor:=0.0"),
+        launched(
+            domain_id, "--scenario", "mass_damper_quick", "--nodes", "controller,orchestrator,tuner", "--no-record"
+        ),
+    ):
+        code, result, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "5", tmp=tmp_path)
+    assert code == 0, out
+    assert result["parameter_names"] == ["ff_acc", "ff_vel"]
+    print(f"feedforward after 5 iterations: {result['final_parameters']} (m/k, b/k = {m / k}, {b / k})")
+    np.testing.assert_allclose(result["final_parameters"], [m / k, b / k], rtol=1e-3)
+    costs = [r["cost_e"] for r in result["history"]]
+    assert costs[-1] < 1e-3 * costs[0]
