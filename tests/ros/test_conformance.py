@@ -143,3 +143,32 @@ def test_the_example_stage_is_tuned_by_the_unchanged_orchestrator_and_tuner(doma
     np.testing.assert_allclose(result["final_parameters"], [m / k, b / k], rtol=1e-3)
     costs = [r["cost_e"] for r in result["history"]]
     assert costs[-1] < 1e-3 * costs[0]
+
+
+def conformance_cli(domain_id: int, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "ift_ros.cli", "conformance", "--domain-id", str(domain_id), *args],
+        cwd=REPO,
+        env=graph_env(domain_id),
+        capture_output=True,
+        text=True,
+        timeout=300.0,
+    )
+
+
+def test_the_command_exits_0_for_a_conformant_stage_and_1_naming_the_broken_rule(domain_id: int) -> None:
+    ns = "/broken_call_id"
+    with (
+        realisation(domain_id, "mass_damper_quick", ["", ns]),
+        stage_process(domain_id, "ok"),
+        stage_process(domain_id, "call_id", ns),
+    ):
+        good = conformance_cli(domain_id)
+        bad = conformance_cli(domain_id, "--namespace", ns)
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert "conformant: every required check passed" in good.stdout
+    assert sum(" pass " in line for line in good.stdout.splitlines()) == len(CHECKS)
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    row = next(line for line in bad.stdout.splitlines() if line.strip().startswith("call_id"))
+    assert " fail " in row and "ran again" in row
+    assert "not conformant: call_id failed" in bad.stdout
