@@ -118,3 +118,17 @@ def test_the_launcher_brings_the_stage_from_unconfigured_to_active(domain_id: in
                 RunExperiment, "stage/run_experiment", RunExperiment.Request(experiment_id=1, duration_s=0.01), 30.0
             )
             assert ran.success, ran.message
+
+
+def test_the_readme_lifecycle_lines_name_transitions_the_stage_has(domain_id: int) -> None:
+    from tests.ros.test_readme_commands import ros2_lines
+
+    lines = [cmd for cmd in ros2_lines() if cmd[1] == "lifecycle"]
+    assert {tuple(cmd[1:3]) for cmd in lines} == {("lifecycle", "get"), ("lifecycle", "set")}
+    with InProcessGraph(domain_id, [StageNode]) as g:
+        graph = g.call(GetAvailableTransitions, "stage/get_transition_graph", GetAvailableTransitions.Request())
+        labels = {t.transition.label for t in graph.available_transitions}
+        for cmd in lines:
+            assert cmd[3] == "/stage", cmd
+            if cmd[2] == "set":
+                assert cmd[4] in labels, (cmd, labels)
