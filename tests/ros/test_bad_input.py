@@ -416,7 +416,7 @@ def test_every_parameter_of_every_node_is_in_the_table(graph: InProcessGraph) ->
     covered = {name for _, _, values, _ in PARAM_CASES for name in values}
     covered |= {"notch_fz_hz", "notch_zeta_z", "notch_fp_hz", "notch_zeta_p"}  # refused as a group (lengths)
     covered |= {"ripple_kc", "ripple_w0_rad_per_m", "ripple_gamma0", "ripple_gamma1"}  # ignored unless enabled
-    covered |= {"safety.enforce", "safety.check_bound", "record"}  # bools: any value is valid
+    covered |= {"safety.enforce", "safety.check_bound", "record", "autostart"}  # bools: any value is valid
     covered |= {"exclude", "quiet_s", "quiet_timeout_s", "discovery_period_s"}  # recorder tuning
     rclpy_own = {"use_sim_time", "start_type_description_service"}
     declared = {n for node in graph.nodes for n in node.list_parameters([], 0).names} - rclpy_own
