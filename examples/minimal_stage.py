@@ -488,9 +488,10 @@ class MinimalStage(LifecycleNode):
         return resp
 
 
-def main(args: list[str] | None = None) -> int:
+def main(args: list[str] | None = None, stage: type[MinimalStage] = MinimalStage) -> int:
+    """Run ``stage`` (the node class) until Ctrl-C or SIGTERM."""
     rclpy.init(args=args if args is not None else sys.argv)
-    node = MinimalStage()
+    node = stage()
     executor = MultiThreadedExecutor(num_threads=4)
     executor.add_node(node)
     try:

@@ -131,26 +131,9 @@ BROKEN = (
 
 
 def main(argv: list[str]) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-
     ms = example()
     kind = argv[1]
-    cls = ms.MinimalStage if kind == "ok" else broken_classes(ms)[kind]
-    rclpy.init(args=argv)
-    node = cls()
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return int(ms.main(argv, ms.MinimalStage if kind == "ok" else broken_classes(ms)[kind]))
 
 
 if __name__ == "__main__":

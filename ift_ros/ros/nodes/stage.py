@@ -278,11 +278,7 @@ class StageNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         with self._cond:
-            fresh = self._scenario.testbed()
-            if self._version:
-                fresh.apply(self._testbed.controller, self._testbed.realisation)
-            self._testbed = fresh
-            self._apply_interlocks()
+            self._fresh_testbed()
             self._state = "inactive"
         self.get_logger().info("configured: testbed built; inactive (not moving)")
         return TransitionCallbackReturn.SUCCESS
@@ -345,6 +341,14 @@ class StageNode(LifecycleNode):
                         "interlocks can be tightened, never raised)",
                     )
         return SetParametersResult(successful=True)
+
+    def _fresh_testbed(self) -> None:
+        """A fresh testbed with the controller in force and the interlocks set (with ``self._cond`` held)."""
+        fresh = self._scenario.testbed()
+        if self._version:
+            fresh.apply(self._testbed.controller, self._testbed.realisation)
+        self._testbed = fresh
+        self._apply_interlocks()
 
     def _apply_interlocks(self) -> None:
         """Put the interlock parameters into the testbed (called with the testbed idle)."""
@@ -697,11 +701,7 @@ class StageNode(LifecycleNode):
 
     def _on_reset(self, _req: ResetStage.Request, resp: ResetStage.Response) -> ResetStage.Response:
         with self._cond:
-            fresh = self._scenario.testbed()
-            if self._version:
-                fresh.apply(self._testbed.controller, self._testbed.realisation)
-            self._testbed = fresh
-            self._apply_interlocks()
+            self._fresh_testbed()
             cleared, self._fault = self._fault, ""
         resp.success = True
         resp.message = f"stage reset (controller realisation {self._version or 'none'})" + (

@@ -328,22 +328,10 @@ def check_trace_topic(b: Battery) -> str:
 
 def check_batch(b: Battery) -> str:
     version = b.version()
+    item = {"kind": "conformance", "duration_s": SHORT_S, "reference": False, "controller_version": version}
     items = [
-        ExperimentRequest(
-            experiment_id=b.new_id(),
-            kind="conformance",
-            duration_s=SHORT_S,
-            reference=False,
-            controller_version=version,
-        ),
-        ExperimentRequest(
-            experiment_id=b.new_id(),
-            kind="conformance",
-            duration_s=SHORT_S,
-            reference=False,
-            controller_version=version,
-            u_aux_from=0,
-        ),
+        ExperimentRequest(experiment_id=b.new_id(), **item),
+        ExperimentRequest(experiment_id=b.new_id(), u_aux_from=0, **item),
     ]
     resp = b.call(RunExperiments, "stage/run_experiments", RunExperiments.Request(experiments=items))
     if not resp.success or len(resp.traces) != 2:
