@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
 from ift_ros.errors import IftRosError, is_interrupt
+from ift_ros.ros.runtime.deaf import arm, block_deaf_signal
 from ift_ros.ros.runtime.serve import shutdown_pool
 
 SHUTDOWN_BOUND_S = 6.0
@@ -74,11 +75,13 @@ def run_nodes(
 
     rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin``. The shutdown that
     follows is bounded by ``shutdown_bound_s`` (:func:`bound_exit`); ``kill -USR1`` dumps the threads' stacks at any
-    time (:func:`dump_stacks_on_signal`).
+    time (:func:`dump_stacks_on_signal`). In tests, ``kill -USR2`` can make the process deaf
+    (:mod:`~ift_ros.ros.runtime.deaf`).
 
     Returns 0 on a normal shutdown (Ctrl-C, SIGTERM, the launcher's SIGINT) and 2 when a node cannot be built
     (bad scenario, bad parameter override); the reason is logged, not a traceback.
     """
+    block_deaf_signal()  # tests only (IFT_ROS_TEST_DEAF_SIGNAL): before rclpy starts its threads
     rclpy.init(args=list(args) if args is not None else sys.argv)
     start_parent_watchdog()
     dump_stacks_on_signal()
@@ -90,6 +93,8 @@ def run_nodes(
             nodes.append(make())
         for node in nodes:
             executor.add_node(node)
+        if nodes:
+            arm(nodes[0])
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
