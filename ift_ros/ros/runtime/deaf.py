@@ -7,9 +7,11 @@ started with ``IFT_ROS_TEST_DEAF_SIGNAL=1`` in its environment (:data:`DEAF_ENV`
 blocks the executor thread for good. The worker threads and the heartbeat thread go on. Without the variable
 nothing is installed, and ``SIGUSR2`` keeps its default action.
 
-The signal is blocked in every thread of the process (:func:`block_deaf_signal`, before rclpy starts its threads)
-and taken by one thread with ``sigwait``: a Python-level handler would run only when the main thread next returns
-from its wait in the executor, which it need not do.
+The signal is taken through Python's wakeup file descriptor (:func:`block_deaf_signal`, in the main thread, before
+rclpy starts): the C-level handler writes the signal's number into a pipe at once, whichever thread it lands on, and
+a thread reading the pipe acts. A Python-level handler alone would run only when the main thread next returns from
+its wait in the executor, which it need not do; and blocking the signal does not reach the threads NumPy's BLAS
+starts at import.
 """
 
 from __future__ import annotations
@@ -35,17 +37,26 @@ def armed() -> bool:
     return os.environ.get(DEAF_ENV, "") == "1"
 
 
+_PIPE: tuple[int, int] | None = None
+
+
 def block_deaf_signal() -> None:
-    """With the switch armed, block :data:`DEAF_SIGNAL` in the calling thread and so in every thread it starts
-    (call it first, before ``rclpy.init``); nothing otherwise."""
-    if armed():
-        signal.pthread_sigmask(signal.SIG_BLOCK, {DEAF_SIGNAL})
+    """With the switch armed, route :data:`DEAF_SIGNAL` to a pipe that :func:`arm`'s thread reads (call it in the
+    main thread, first); nothing otherwise."""
+    global _PIPE
+    if not armed() or _PIPE is not None:
+        return
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    signal.signal(DEAF_SIGNAL, lambda *_: None)  # a handler, so that the signal is not fatal and is written to w
+    signal.set_wakeup_fd(w)
+    _PIPE = (r, w)
 
 
 def arm(node: Node) -> None:
     """With the switch armed, make ``node``'s executor deaf once :data:`DEAF_SIGNAL` arrives (``node`` spun by the
     executor to block: in a process of several nodes one blocks them all); nothing otherwise."""
-    if not armed():
+    if not armed() or _PIPE is None:
         return
     forever = threading.Event()
     logger = node.get_logger()
@@ -55,9 +66,11 @@ def arm(node: Node) -> None:
         forever.wait()
 
     guard = node.create_guard_condition(block)
+    r = _PIPE[0]
 
     def wait() -> None:
-        signal.sigwait({DEAF_SIGNAL})
+        while DEAF_SIGNAL.value not in os.read(r, 64):  # the numbers of the signals caught since the last read
+            pass
         guard.trigger()
 
     threading.Thread(target=wait, daemon=True, name="deaf-switch").start()
