@@ -95,11 +95,11 @@ def cmd_tune(a: argparse.Namespace) -> int:
 
 def _save_params(client: Any, path: Path) -> None:
     """Write the controller in force as ``ros2 param dump /controller`` would (``launch.py --params-file`` loads it
-    back); ``campaign.id`` is left out (the tuner sets it at run time)."""
-    from ift_ros.ros import params
+    back); ``campaign.id``, its owner and the durable-state parameters are left out (they belong to a run)."""
+    from ift_ros.ros.nodes.controller_state import NOT_SAVED
     from ift_ros.ros.tools.params_file import dump_params
 
-    values = {k: v for k, v in client.parameters("controller").items() if k != params.CAMPAIGN_ID}
+    values = {k: v for k, v in client.parameters("controller").items() if k not in NOT_SAVED}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(dump_params("controller", values))
     print(f"ift-ros tune: the controller in force saved to {path} (launch.py --params-file {path})", file=sys.stderr)

@@ -16,3 +16,7 @@ class ControllerRefusedError(IftRosError):
 class HostsError(IftRosError):
     """The emulated hosts (:mod:`ift_ros.ros.tools.hosts`) could not be made: not root, no ``ip``, or the kernel
     refused a network namespace or a veth pair."""
+
+
+class ControllerStateError(IftRosError):
+    """The controller's durable state (its last accepted set) cannot be read or used."""

@@ -81,6 +81,9 @@ SAFETY_NAMES = (SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, SAFETY_EPSILON
 CAMPAIGN_ID = "campaign.id"
 """The campaign that owns the controller parameters while it runs ("" = none): a set of a controller parameter is
 accepted then only in a set that names the same ``campaign.id`` (the tuner's own)."""
+CAMPAIGN_OWNER = "campaign.owner"
+"""The tuner process instance that claimed ``campaign.id`` (set with it): the controller drops the lock once that
+instance stops beating."""
 _KIND = {s.name: s.kind for s in SPECS}
 
 Value = float | bool | list[float]

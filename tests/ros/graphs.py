@@ -47,14 +47,21 @@ class LaunchedGraph:
     """``scripts/launch.py`` running as a subprocess; its output is collected line by line. ``prefix`` runs it
     through another command (``ip netns exec NS``, which execs the launcher: the pid stays the launcher's)."""
 
-    def __init__(self, domain_id: int, *args: str, ready_timeout_s: float = 90.0, prefix: Sequence[str] = ()) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        *args: str,
+        ready_timeout_s: float = 90.0,
+        prefix: Sequence[str] = (),
+        env: dict[str, str] | None = None,
+    ) -> None:
         self.domain_id = domain_id
         if "--bags-dir" not in args and "--no-record" not in args:  # tests never write into the repository's bags/
             self._bags = tempfile.TemporaryDirectory(prefix="ift_ros_bags_")
             args = (*args, "--bags-dir", self._bags.name)
         self.proc = subprocess.Popen(
             [*prefix, sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
-            env={**graph_env(domain_id), "IFT_ROS_PARENT_PID": str(os.getpid())},  # no graph outlives this run
+            env={**graph_env(domain_id), **(env or {}), "IFT_ROS_PARENT_PID": str(os.getpid())},  # none outlives this
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -154,9 +161,12 @@ class LaunchedGraph:
 
 
 @contextmanager
-def launched(domain_id: int, *args: str, prefix: Sequence[str] = ()) -> Iterator[LaunchedGraph]:
-    """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind."""
-    g = LaunchedGraph(domain_id, *args, prefix=prefix)
+def launched(
+    domain_id: int, *args: str, prefix: Sequence[str] = (), env: dict[str, str] | None = None
+) -> Iterator[LaunchedGraph]:
+    """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind (``env``: more
+    environment for the launcher and its nodes)."""
+    g = LaunchedGraph(domain_id, *args, prefix=prefix, env=env)
     try:
         yield g
     finally:

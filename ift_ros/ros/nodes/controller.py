@@ -22,15 +22,23 @@
   at the end), and every controller parameter belongs to it: the campaign's data are valid only for the controller
   it applies. A set of one of them is then refused, naming the campaign and how to cancel it, unless the same set
   names the campaign (the tuner's own sets do). The ``safety.*`` parameters stay settable (tightening the gate is
-  always allowed; the tuner names such changes in its answer). If the tuner dies, the lock is dropped once its
-  heartbeat stops; ``ros2 param set /controller campaign.id ''`` drops it by hand.
+  always allowed; the tuner names such changes in its answer). The claim names the tuner's process instance
+  (``campaign.owner``); the lock is dropped once that instance stops beating, or if it has not beaten within
+  :data:`CLAIM_HEARD_WITHIN_S` (a claim from a tuner that died); ``ros2 param set /controller campaign.id ''`` drops
+  it by hand.
+* Durable state: with ``state_file`` (the launcher gives one next to the bags), every accepted set and its version
+  are written there (:mod:`~ift_ros.ros.nodes.controller_state`); a controller started with ``resume`` (the
+  launcher's restart) comes back with that set and version, never the scenario's start, so the stage, which keeps
+  the realisation it had meanwhile, gets the same one again.
 """
 
 from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from ift_ros_msgs.msg import ControllerParams as ControllerParamsMsg
@@ -47,7 +55,8 @@ from ift_ros.core.safety import SafetyVerdict, check_controller
 from ift_ros.core.simulate import SosState
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
-from ift_ros.ros.errors import GraphError
+from ift_ros.ros.errors import ControllerStateError, GraphError
+from ift_ros.ros.nodes import controller_state
 from ift_ros.ros.nodes.tuner_view import controller_view
 from ift_ros.ros.runtime import (
     ALIVE_PERIOD_S,
@@ -65,7 +74,9 @@ _ARRAY_TYPE = {params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}
 
 SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
 SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
-CAMPAIGN_ID = params.CAMPAIGN_ID
+CAMPAIGN_ID, CAMPAIGN_OWNER = params.CAMPAIGN_ID, params.CAMPAIGN_OWNER
+CLAIM_HEARD_WITHIN_S = 5.0
+"""A claim naming a tuner instance that has not beaten within this long is dropped (a claim of a dead tuner), s."""
 SB_DB_MAX = 60.0
 EPSILON_DB_MAX = 20.0
 
@@ -135,7 +146,29 @@ class ControllerNode(Node):
                 "'' = none): a set of one of them is accepted only in a set naming the same campaign.id"
             ),
         )
+        self.declare_parameter(
+            CAMPAIGN_OWNER,
+            "",
+            d(description="the tuner process instance that claimed campaign.id (set with it; '' = the first heard)"),
+        )
+        self.declare_parameter(
+            "state_file",
+            "",
+            d(
+                description="where every accepted set and its version are kept ('' = nowhere); launch.py gives one "
+                "next to the bags",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "resume",
+            False,
+            d(description="start with the set and version kept in state_file, not the scenario's", read_only=True),
+        )
+        self._scenario = str(scenario)
+        restored = self._restore()
         self._lock_instance: str | None = None  # the tuner instance that took campaign.id ("" until heard)
+        self._lock_since = 0.0
         self._frf: FrequencyResponse | None = None
         self.refusals = 0
         """Feedback sets the gate refused (for tests and the log)."""
@@ -148,7 +181,8 @@ class ControllerNode(Node):
         and the post-set callback that follows takes it from here instead of building (and validating) it again."""
         self._params = self._from_values(self._values())  # overrides validated here
         self._realisation = realise(self._params)
-        self._version = 1
+        self._version = restored or 1
+        self._save()
         self._params_pub = self.create_publisher(ControllerParamsMsg, "~/params", LATCHED)
         self._real_pub = self.create_publisher(ControllerRealisationMsg, "~/realisation", LATCHED)
         self.add_on_set_parameters_callback(self._on_set)
@@ -168,7 +202,47 @@ class ControllerNode(Node):
         self._tuner = Peer(self, "tuner")
         self.create_timer(ALIVE_PERIOD_S, self._watch_lock)
         self._alive = announce_alive(self)
-        self.get_logger().info(f"scenario {scenario}: controller version 1 ({self._summary(self._params)})")
+        came = f"restored from {self.get_parameter('state_file').value}: " if restored else ""
+        self.get_logger().info(
+            f"scenario {scenario}: {came}controller version {self._version} ({self._summary(self._params)})"
+        )
+
+    # -- durable state --------------------------------------------------------------------------------------
+    def _restore(self) -> int:
+        """With ``resume``, take the set kept in ``state_file`` as the parameters' values; returns its version (0:
+        nothing restored).
+
+        Raises
+        ------
+        ControllerStateError
+            ``resume`` without a readable state of this scenario: the node does not start from the scenario's set.
+        """
+        path = str(self.get_parameter("state_file").value)
+        if not self.get_parameter("resume").value:
+            return 0
+        if not path:
+            raise ControllerStateError("resume: true needs a state_file")
+        saved = controller_state.load(Path(path), scenario=self._scenario)
+        values = []
+        for name, v in saved.values.items():
+            if isinstance(v, list) and not v:  # an empty list would be taken for a byte array
+                values.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY, []))
+            else:
+                values.append(Parameter(name, value=[float(x) for x in v] if isinstance(v, list) else v))
+        self.set_parameters(values)  # no callbacks yet; the core validates them below (_from_values)
+        return saved.version
+
+    def _save(self) -> None:
+        """Keep the set in force and its version in ``state_file`` (a failure is logged: the node goes on)."""
+        path = str(self.get_parameter("state_file").value)
+        if not path:
+            return
+        with self._lock:
+            version, values = self._version, params.values_of(self._params)
+        try:
+            controller_state.save(Path(path), controller_state.SavedController(version, values, self._scenario))
+        except OSError as exc:
+            self.get_logger().error(f"controller version {version} not kept in {path}: {exc}")
 
     # -- parameters -----------------------------------------------------------------------------------------
     @property
@@ -251,7 +325,9 @@ class ControllerNode(Node):
             return
         if not instance:
             self._lock_instance = self._tuner.current()
-        elif self._tuner.stale(instance):
+        elif self._tuner.stale(instance) or (
+            not self._tuner.heard(instance) and time.monotonic() - self._lock_since > CLAIM_HEARD_WITHIN_S
+        ):
             campaign = self.get_parameter(CAMPAIGN_ID).value
             self.get_logger().warning(f"/tuner, which ran campaign {campaign}, is gone: {CAMPAIGN_ID} dropped")
             self.set_parameters([Parameter(CAMPAIGN_ID, value="")])
@@ -309,13 +385,20 @@ class ControllerNode(Node):
     def _on_applied(self, changes: list[Parameter]) -> None:
         for p in changes:
             if p.name == CAMPAIGN_ID:
-                self._lock_instance = self._tuner.current() if p.value else None
+                owner = [str(q.value) for q in changes if q.name == CAMPAIGN_OWNER]
+                self._lock_instance = (owner[-1] if owner and owner[-1] else self._tuner.current()) if p.value else None
+                self._lock_since = time.monotonic()
+                if p.value:
+                    self._alive.busy(f"campaign:{p.value}")
+                else:
+                    self._alive.idle()
         if not any(p.name in params.NAMES for p in changes):
             return
         cand, real = self._candidate(())
         with self._lock:
             self._params, self._realisation = cand, real
             self._version += 1
+        self._save()  # before the realisation goes out: a restart after it comes back with this set
         self._publish()
         self._log.info(f"controller version {self._version} ({self._summary(cand)})")
 

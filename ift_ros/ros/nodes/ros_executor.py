@@ -10,6 +10,12 @@ Every method blocks the calling thread (the tune service's worker) with bounded 
 realisations, are taken by that thread itself (:class:`~ift_ros.ros.runtime.Caller`). A call ends at once,
 failing, when the orchestrator or the controller dies meanwhile; one asked for while either is gone (restarting)
 waits for it, up to the caller's ``restart_wait_s`` (:class:`~ift_ros.ros.runtime.Peer`).
+
+A campaign's controller that restarts (the launcher restarts a deaf or dead one) comes back with its last accepted
+set and version (:mod:`~ift_ros.ros.nodes.controller_state`). The campaign then goes on if that set is the one it
+last applied: it claims the controller again, sends a set that the old instance never answered once more, and
+says so in :attr:`RosExecutor.notes`. A controller that came back with another set stops it, naming both versions:
+its experiments belong to the controller it applied.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from ift_ros.core.trajectories import JerkProfile
 from ift_ros.errors import CampaignCancelledError, ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
-from ift_ros.ros.runtime import LATCHED, Caller, Peer
+from ift_ros.ros.runtime import INSTANCE, LATCHED, Caller, Peer
 
 SET_ANSWER_POLL_S = 0.25
 """While a parameter set's answer has not come, how often the controller's realisation is looked at, s (the answer
@@ -106,12 +112,21 @@ class RosExecutor:
 
         self.campaign_id = ""
         """The campaign this executor runs: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
+        self._claimed = ""
+        """The controller instance the campaign claimed."""
+        self._newest: Any = None
+        """The newest realisation message heard, whatever its version (a restarted controller's repeats one)."""
+        self._latest_stamp: tuple[int, int] = (0, 0)
+        self.notes: list[str] = []
+        """What the campaign went through that its answer should say (a controller restart it carried on over)."""
 
     def claim(self, campaign_id: str) -> None:
         """Take ``/controller`` for ``campaign_id`` (its ``campaign.id``): until :meth:`release`, the controller
         refuses any set of its parameters that does not name this campaign, as :meth:`apply_controller`'s do."""
         self._set_campaign_id(campaign_id)
         self.campaign_id = campaign_id
+        self._claimed = self.controller.current()
+        self.notes = []
 
     def release(self) -> None:
         """Give ``/controller`` back (``campaign.id`` cleared)."""
@@ -119,8 +134,12 @@ class RosExecutor:
         self._set_campaign_id("")
 
     def _set_campaign_id(self, campaign_id: str) -> None:
+        owner = INSTANCE if campaign_id else ""  # the claim names this process: a lock it cannot watch is dropped
         req = SetParametersAtomically.Request(
-            parameters=[Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg()]
+            parameters=[
+                Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg(),
+                Parameter(params.CAMPAIGN_OWNER, value=owner).to_parameter_msg(),
+            ]
         )
         result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
         if not result.successful:
@@ -131,9 +150,50 @@ class RosExecutor:
     def _go_on(self, what: str) -> None:
         if self.cancel.is_set():
             raise CampaignCancelledError(f"cancelled before {what}")
+        self._follow_controller()
+
+    def _follow_controller(self) -> None:
+        """If the campaign's controller restarted, go on only with the set the campaign last applied (see the module
+        docstring); nothing when it did not, or no campaign claimed it.
+
+        Raises
+        ------
+        GraphError
+            The restarted controller runs another set (or does not show its set in time).
+        """
+        instance = self.controller.current()
+        if not self.campaign_id or not self._claimed or not instance or instance == self._claimed:
+            return
+        self._claimed = instance
+        expected = self._latest
+        before = self._latest_stamp
+
+        def shown() -> bool:
+            m = self._newest
+            return m is not None and (m.stamp.sec, m.stamp.nanosec) > before
+
+        if not self.caller.spin_until(shown, self.apply_timeout_s, drain=True):
+            raise GraphError(f"/controller restarted and did not show its set within {self.apply_timeout_s:g} s")
+        m = self._newest
+        try:
+            p = convert.realised_params_from_msg(m)
+        except IftRosError as exc:
+            raise GraphError(f"/controller restarted with an unusable realisation {m.version}: {exc}") from None
+        if expected is None or int(m.version) != expected[0] or p != expected[1]:
+            was = f"version {expected[0]}" if expected is not None else "none"
+            raise GraphError(
+                f"/controller restarted into version {m.version}, not the {was} this campaign last applied: the "
+                "campaign stops (its experiments belong to the controller it applied)"
+            )
+        self._latest, self._latest_stamp = (int(m.version), p), (m.stamp.sec, m.stamp.nanosec)
+        self._set_campaign_id(self.campaign_id)  # the restarted controller belongs to no campaign
+        note = f"/controller restarted into version {m.version}, the set this campaign last applied: it went on"
+        self.notes.append(note)
+        self._node.get_logger().warning(f"campaign {self.campaign_id}: {note}")
 
     # -- controller -----------------------------------------------------------------------------------------
     def _on_realisation(self, m: ControllerRealisationMsg) -> None:
+        self._newest = m
         if self._latest is not None and m.version <= self._latest[0]:
             return
         sent = self._sent
@@ -145,7 +205,7 @@ class RosExecutor:
             except IftRosError as exc:
                 self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
                 return
-        self._latest = (int(m.version), p)
+        self._latest, self._latest_stamp = (int(m.version), p), (m.stamp.sec, m.stamp.nanosec)
 
     def _wait_latest(self, pred: Any, timeout_s: float, what: str) -> tuple[int, ControllerParams]:
         """Take realisations in this thread until the newest satisfies ``pred(version, params)``."""
@@ -175,6 +235,21 @@ class RosExecutor:
             If the controller does not answer or publish in time.
         """
         self._go_on("applying a controller")
+        try:
+            self._apply(params_)
+        except GraphError:
+            # its instance died with the set pending (a deaf one is restarted): the restarted one, if it runs the set
+            # this campaign last applied, gets the set once more
+            moved = self.controller.gone or self.controller.current() != self._claimed
+            if not (self.campaign_id and self._claimed and moved) or not self.controller.wait_back(
+                self.caller.restart_wait_s
+            ):
+                raise
+            self._follow_controller()
+            self._apply(params_)
+
+    def _apply(self, params_: ControllerParams) -> None:
+        """:meth:`apply_controller`'s one set and wait."""
         self.caller.drain()  # the newest realisation already sent
         before = self._latest[0] if self._latest is not None else 0
         msgs = params.to_parameter_msgs(params.changed_values(params_, self._latest[1] if self._latest else None))

@@ -1,8 +1,10 @@
 """The ``/stage`` node: the emulated testbed (the only node that has the plant).
 
 * ``/stage/run_experiment`` (``RunExperiment``): runs one experiment at 10 kHz with the controller realisation
-  the ``/controller`` node published (re-loaded whenever it changes; a request may name the version it needs
-  and the stage waits for it), returns the trace and publishes it on ``/stage/trace``.
+  the ``/controller`` node published (re-loaded whenever a newer version comes; a request may name the version it
+  needs and the stage waits for it), returns the trace and publishes it on ``/stage/trace``. A restarted
+  controller publishes the version it had (its durable state): the stage keeps the one loaded meanwhile, and
+  ignores an older one.
 * ``/stage/run_experiments`` (``RunExperiments``): a batch of experiments run back to back, in order, answered
   together (an IFT iteration's three: no round trip between them); an item's ``u_aux_from`` takes the error of an
   earlier one as its ``u_aux`` (experiment II's ``e_I``). It stops at the first experiment refused or aborted.
@@ -268,6 +270,15 @@ class StageNode(Node):
         except IftRosError as exc:
             self.get_logger().error(f"ignored controller realisation {m.version}: {exc}")
             return
+        if self._version and m.version < self._version:  # a controller restarted without its last accepted set
+            self.get_logger().error(
+                f"ignored controller realisation {m.version}: older than the loaded {self._version} (a restarted "
+                f"/controller that lost its set?); keeping {self._version}"
+            )
+            return
+        if self._version and m.version == self._version:  # a restarted controller, restored: the one loaded
+            self.get_logger().info(f"controller realisation {m.version} again: the one loaded, kept")
+            return
         with self._cond:  # waits for a running experiment: a realisation changes between experiments only
             self._testbed.apply(real.params, real)
             self._version = int(m.version)
@@ -326,38 +337,58 @@ class StageNode(Node):
                 )
             self._wait_version(controller_version)
             self._apply_interlocks()
-            self._telemetry_sent = 0
-            mode = self._param("loop_mode")
-            rtf = float(self._param("real_time_factor"))
-            batch = int(self._param("telemetry_batch"))
-            ts = self._testbed.stage.ts_s
-            pacer = _Pacer(ts, rtf)
-            if mode == "lockstep":
-                try:
-                    trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
-                except ExperimentAbortedError as exc:  # the controller stopped answering: trip, like a servo
-                    self._trip(f"experiment {experiment_id} ({kind}) aborted: {exc}")
-                    raise
-            else:
-                trace = self._testbed.run(
-                    experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+            self._alive.busy(f"experiment:{experiment_id}", self._expected_s(duration_s))
+            try:
+                return self._run_locked(experiment_id, kind, u_aux_m, duration_s, reference)
+            finally:
+                self._alive.idle()
+
+    def _expected_s(self, duration_s: float | None) -> float:
+        """About how long an experiment of ``duration_s`` (None: the trajectory's) takes here, s: its length over
+        the real-time factor when paced, plus a margin (unpaced, milliseconds to tens of them; lockstep, a sample
+        per round trip). What the heartbeats say, so that a supervisor takes a long experiment for busy."""
+        length = self._testbed.time_grid(duration_s).size * self._testbed.stage.ts_s
+        rtf = float(self._param("real_time_factor"))
+        paced = length / rtf if rtf > 0.0 else 0.0
+        lockstep = length * 1e4 * 1e-3 if self._param("loop_mode") == "lockstep" else 0.0  # ~1 ms a sample
+        return max(paced, lockstep) + 1.0
+
+    def _run_locked(
+        self, experiment_id: int, kind: str, u_aux_m: Any, duration_s: float | None, reference: bool
+    ) -> tuple[Trace, float, int]:
+        """:meth:`run`'s experiment, with ``self._cond`` held and the request checked."""
+        self._telemetry_sent = 0
+        mode = self._param("loop_mode")
+        rtf = float(self._param("real_time_factor"))
+        batch = int(self._param("telemetry_batch"))
+        ts = self._testbed.stage.ts_s
+        pacer = _Pacer(ts, rtf)
+        if mode == "lockstep":
+            try:
+                trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
+            except ExperimentAbortedError as exc:  # the controller stopped answering: trip, like a servo
+                self._trip(f"experiment {experiment_id} ({kind}) aborted: {exc}")
+                raise
+        else:
+            trace = self._testbed.run(
+                experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+            )
+            for i0 in range(0, len(trace), batch):
+                i1 = min(i0 + batch, len(trace))
+                pacer.wait(i1 - 1)
+                self._publish_telemetry(
+                    experiment_id,
+                    i0,
+                    ts,
+                    trace.r_m[i0:i1],
+                    trace.y_m[i0:i1],
+                    trace.e_m[i0:i1],
+                    trace.force_n[i0:i1],
                 )
-                for i0 in range(0, len(trace), batch):
-                    i1 = min(i0 + batch, len(trace))
-                    pacer.wait(i1 - 1)
-                    self._publish_telemetry(
-                        experiment_id,
-                        i0,
-                        ts,
-                        trace.r_m[i0:i1],
-                        trace.y_m[i0:i1],
-                        trace.e_m[i0:i1],
-                        trace.force_n[i0:i1],
-                    )
-            wall = time.perf_counter() - pacer.t0
-            if not trace.ok:
-                self._trip(f"experiment {experiment_id} ({kind}) aborted: {trace.message}")
-            return replace(trace, controller_version=self._version), wall, self._telemetry_sent
+        wall = time.perf_counter() - pacer.t0
+        if not trace.ok:
+            self._trip(f"experiment {experiment_id} ({kind}) aborted: {trace.message}")
+        return replace(trace, controller_version=self._version), wall, self._telemetry_sent
 
     def _trip(self, reason: str) -> None:
         """Enter the safe state (with ``self._cond`` held): no experiment runs until ``/stage/reset``."""

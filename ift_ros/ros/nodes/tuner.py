@@ -264,6 +264,7 @@ class TunerNode(Node):
             return self._state, resp
         finally:
             self._feedback = None
+            self._alive.idle()
             self._busy.release()
 
     def cancel(self) -> str:
@@ -277,6 +278,7 @@ class TunerNode(Node):
     def _tune(self, req: Tune.Request, resp: Tune.Response) -> Tune.Response:
         campaign_id = f"{self._view.name}-{next(self._count):03d}-{time.strftime('%Y%m%dT%H%M%S')}"
         self._campaign = resp.campaign_id = campaign_id
+        self._alive.busy(f"campaign:{campaign_id}")  # no bound: the executor keeps serving meanwhile
         mode = str(req.mode)
         ex = self.executor_adapter
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
@@ -349,6 +351,8 @@ class TunerNode(Node):
             except IftRosError as exc:  # a controller that died meanwhile restarts without the lock
                 self.get_logger().warning(f"could not clear /controller's {params.CAMPAIGN_ID}: {exc}")
         ex.caller.drain()  # the last parameter events
+        if ex.notes:  # a controller restart the campaign went on over
+            resp.message += "; " + "; ".join(ex.notes)
         if self._foreign:
             resp.message += (
                 "; /controller was changed during the campaign, not by it: "

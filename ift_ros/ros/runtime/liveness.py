@@ -1,5 +1,10 @@
 """Who is there: every node beats on ``~/alive``; a :class:`Peer` follows one node's beats.
 
+A beat also says what the node does (:class:`Heartbeat`, :func:`parse_beat`): ``idle``, ``campaign:<id>``, or
+busy with work of a known length, ``experiment:<id>`` and the seconds it has left. A supervisor that probes the
+node (:mod:`ift_ros.ros.tools.supervisor`) so tells a node that answers nobody because it is busy from one that is
+deaf.
+
 A node that dies is noticed within about :data:`ALIVE_TIMEOUT_S`, not after the DDS participant lease (5 s in the
 project's Fast DDS profile, 20 s by default): every node sends a heartbeat on ``~/alive`` naming its process
 instance (:func:`announce_alive`), and a caller gives up as soon as the instance it called stops beating, whatever
@@ -13,6 +18,7 @@ import math
 import os
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any
 
 from rclpy.callback_groups import CallbackGroup
@@ -37,18 +43,93 @@ services are matched too (a request sent before its reader matched would be lost
 
 ALIVE_TOPIC = "alive"
 
+IDLE = "idle"
+"""The state of a node that does nothing it was asked for."""
+
 INSTANCE = f"{os.getpid()}-{time.time_ns()}"
 """This process's instance id, carried by its heartbeats (a restarted node has another)."""
 
 
-def announce_alive(node: Node) -> Any:
-    """Send a heartbeat naming this process instance on ``~/alive`` every :data:`ALIVE_PERIOD_S`, from a thread of
-    its own (so a busy executor does not look dead); peers holding a :class:`Peer` learn when it stops.
+@dataclass(frozen=True)
+class Beat:
+    """One heartbeat, parsed (:func:`parse_beat`).
 
-    Call it last in a node's constructor, after its services exist. Returns the publisher.
+    Attributes
+    ----------
+    instance : str
+        The process instance that beat (:data:`INSTANCE` of that process).
+    state : str
+        What it does: :data:`IDLE`, ``campaign:<id>``, ``experiment:<id>`` ...
+    busy_for_s : float
+        Seconds the work of ``state`` has left as the node estimates it (0: no bound, e.g. idle or a campaign,
+        whose executor keeps serving).
+    """
+
+    instance: str
+    state: str = IDLE
+    busy_for_s: float = 0.0
+
+
+def parse_beat(data: str) -> Beat:
+    """A beat's text (``"<instance> <state> [<busy_for_s>]"``, or the bare instance) as a :class:`Beat`; a field
+    that does not parse is left at its default."""
+    parts = data.split()
+    if not parts:
+        return Beat("")
+    busy = 0.0
+    if len(parts) > 2:
+        try:
+            busy = float(parts[2])
+        except ValueError:
+            busy = 0.0
+        busy = busy if math.isfinite(busy) and busy > 0.0 else 0.0
+    return Beat(parts[0], parts[1] if len(parts) > 1 else IDLE, busy)
+
+
+class Heartbeat:
+    """The heartbeats of one node (:func:`announce_alive`) and the state they carry.
+
+    :meth:`busy` and :meth:`idle` may be called from any thread; the next beat carries the change.
+    """
+
+    def __init__(self, publisher: Any) -> None:
+        self.publisher = publisher
+        self._state = IDLE
+        self._until: float | None = None
+        self._lock = threading.Lock()
+
+    def busy(self, state: str, for_s: float = 0.0) -> None:
+        """The node is now doing ``state`` (no spaces), for about ``for_s`` seconds (0: no bound)."""
+        with self._lock:
+            self._state = "_".join(state.split()) or IDLE
+            self._until = time.monotonic() + for_s if for_s > 0.0 else None
+
+    def idle(self) -> None:
+        """The node has ended what it was doing."""
+        self.busy(IDLE)
+
+    @property
+    def state(self) -> str:
+        return self._state
+
+    def text(self) -> str:
+        """The beat to send now."""
+        with self._lock:
+            state, until = self._state, self._until
+        if until is None:
+            return f"{INSTANCE} {state}"
+        return f"{INSTANCE} {state} {max(until - time.monotonic(), 0.0):.2f}"
+
+
+def announce_alive(node: Node) -> Heartbeat:
+    """Send a heartbeat naming this process instance and what the node does on ``~/alive`` every
+    :data:`ALIVE_PERIOD_S`, from a thread of its own (so a busy executor does not look dead); peers holding a
+    :class:`Peer` learn when it stops.
+
+    Call it last in a node's constructor, after its services exist. Returns the node's :class:`Heartbeat`.
     """
     pub = node.create_publisher(String, f"~/{ALIVE_TOPIC}", ALIVE)
-    beat = String(data=INSTANCE)
+    heart = Heartbeat(pub)
     context = node.context
     logger = node.get_logger()
 
@@ -56,7 +137,7 @@ def announce_alive(node: Node) -> Any:
         last = time.monotonic()
         while context.ok():
             try:
-                pub.publish(beat)
+                pub.publish(String(data=heart.text()))
             except Exception:  # the node or context is going away
                 return
             now = time.monotonic()
@@ -66,7 +147,7 @@ def announce_alive(node: Node) -> Any:
             time.sleep(ALIVE_PERIOD_S)
 
     threading.Thread(target=run, daemon=True, name=f"{node.get_name()}-alive").start()
-    return pub
+    return heart
 
 
 class Peer:
@@ -94,6 +175,8 @@ class Peer:
         self._heard: dict[str, float] = {}
         self._first: dict[str, float] = {}
         self._latest = ""
+        self.beat = Beat("")
+        """The last beat heard (its state)."""
         self._changed = threading.Condition()
         self._sub = node.create_subscription(
             String, f"{name}/{ALIVE_TOPIC}", self._on_beat, ALIVE, callback_group=callback_group
@@ -101,9 +184,11 @@ class Peer:
 
     def _on_beat(self, m: String) -> None:
         now = time.monotonic()
-        self._heard[m.data] = now
-        self._first.setdefault(m.data, now)
-        self._latest = m.data
+        beat = parse_beat(m.data)
+        self._heard[beat.instance] = now
+        self._first.setdefault(beat.instance, now)
+        self._latest = beat.instance
+        self.beat = beat
         with self._changed:
             self._changed.notify_all()
 
@@ -126,6 +211,10 @@ class Peer:
         """True when ``instance`` was heard and has not been for :data:`ALIVE_TIMEOUT_S`."""
         t = self._heard.get(instance)
         return t is not None and time.monotonic() - t > ALIVE_TIMEOUT_S
+
+    def heard(self, instance: str) -> bool:
+        """True once ``instance`` has beaten."""
+        return instance in self._heard
 
     def fresh(self, instance: str) -> bool:
         """True when ``instance`` beat within the last :data:`ALIVE_SUSPECT_S`."""

@@ -15,10 +15,14 @@ waited for); the time it took is printed. On SIGINT or SIGTERM (also while it wa
 sends SIGINT to every node, waits, then escalates to SIGTERM and SIGKILL, and exits 0. A node that dies on its own
 is restarted if it is in ``restart`` (default: the recorder only; ``--restart stage`` etc. adds others), at most
 ``max_restarts`` times each, with the log line ``[launch] recorder died (exit -9); restarted (pid 1234)``; the other
-nodes keep running (a restarted stage gets the controller in force from the latched realisation). Any other death,
+nodes keep running (a restarted stage gets the controller in force from the latched realisation; a restarted
+controller comes back with its last accepted set and version, kept next to the bags). Any other death,
 or one past the restart budget, stops the rest and exits 1, except the recorder's: without it the graph goes on,
-unrecorded, and says so. A node whose launcher is gone (even killed with SIGKILL) notices within half a second and
-shuts down (see :func:`ift_ros.ros.runtime.start_parent_watchdog`).
+unrecorded, and says so. A node that still beats but answers nobody is deaf: the supervisor
+(:mod:`~ift_ros.ros.tools.supervisor`, ``--probe-period``, ``--deaf-after``) finds it, the launcher logs it with
+the node's state, has it write its threads' stacks to the log and restarts it as above (``[launch] /stage is
+deaf: ...``, then the ``died (exit -9); restarted`` line). A node whose launcher is gone (even killed with
+SIGKILL) notices within half a second and shuts down (see :func:`ift_ros.ros.runtime.start_parent_watchdog`).
 """
 
 from __future__ import annotations
@@ -41,6 +45,10 @@ from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualifie
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
 from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals
+from ift_ros.ros.tools.supervisor import DEAF_AFTER_S, PROBE_PERIOD_S, Supervisor
+
+DUMP_WAIT_S = 0.5
+"""How long a deaf node is given to write its threads' stacks (``kill -USR1``) before it is killed, s."""
 
 EXIT_BOUND_S = 5.0
 """How long the launcher may take to exit once its nodes are stopped, s (then its stacks go to stderr, exit 1)."""
@@ -116,6 +124,12 @@ class LaunchOptions:
     nodes : tuple of str
         Start only these nodes (from :data:`NODES` and ``recorder``; empty = all): each host of a graph spread over
         several starts its part. The others it needs (:data:`NEEDS`) are its peers, named while missing.
+    probe_period_s : float
+        How often the supervisor probes each node, s (0: no supervision); see
+        :data:`~ift_ros.ros.tools.supervisor.PROBE_PERIOD_S`.
+    deaf_after_s : float
+        A node that beats, is not busy and answered no probe for this long is deaf, and restarted if it is in
+        ``restart``, s; see :data:`~ift_ros.ros.tools.supervisor.DEAF_AFTER_S`.
     """
 
     scenario: str = "wafer_stage"
@@ -135,6 +149,8 @@ class LaunchOptions:
     max_restarts: int = 3
     namespace: str = ""
     nodes: tuple[str, ...] = ()
+    probe_period_s: float = PROBE_PERIOD_S
+    deaf_after_s: float = DEAF_AFTER_S
 
 
 class Launcher:
@@ -169,6 +185,11 @@ class Launcher:
             raise ValueError("nodes: a chosen subset runs as processes; single_process starts the whole graph")
         if RECORDER in options.nodes and not options.record:
             raise ValueError("nodes: recorder chosen, but record is off (--no-record)")
+        if options.probe_period_s < 0.0 or (options.probe_period_s and options.deaf_after_s <= options.probe_period_s):
+            raise ValueError(
+                f"probe_period_s {options.probe_period_s:g}, deaf_after_s {options.deaf_after_s:g}: need "
+                "probe_period_s >= 0 (0: no supervision) and deaf_after_s > probe_period_s"
+            )
         self.options = options
         self.out = out or sys.stdout
         self.children: dict[str, subprocess.Popen[bytes]] = {}
@@ -186,6 +207,8 @@ class Launcher:
         self._peers_missing: list[str] = []
         self._peers_checked = False
         self._peers_told = 0.0
+        self.supervisor: Supervisor | None = None
+        """Probes the nodes once the graph is ready (:meth:`supervise`), unless ``probe_period_s`` is 0."""
 
     # -- output ---------------------------------------------------------------------------------------------
     def say(self, line: str, prefix: str = "launch") -> None:
@@ -227,6 +250,8 @@ class Launcher:
             "-p",
             f"record:={'true' if o.record else 'false'}",
             *(["-p", f"bags_dir:={o.bags_dir}"] if o.bags_dir else []),
+            "-p",
+            f"state_file:={self.controller_state_file()}",
             *o.ros_args,
             *(x for f in o.params_files for x in ("--params-file", str(Path(f).resolve()))),
         ]
@@ -234,6 +259,15 @@ class Launcher:
         if o.single_process:
             return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
         return {name: [sys.executable, "-m", f"ift_ros.ros.nodes.{name}", *ros] for name in self.nodes}
+
+    def controller_state_file(self) -> Path:
+        """Where the controller keeps its last accepted set (next to the bags: ``.ift_ros/`` in the bags
+        directory, one file per domain and namespace), so that it restarts into it."""
+        from ift_ros.ros.nodes.recorder import DEFAULT_BAGS_DIR
+
+        bags = Path(self.options.bags_dir) if self.options.bags_dir else DEFAULT_BAGS_DIR
+        ns = self.namespace.strip("/").replace("/", "_")
+        return bags.resolve() / ".ift_ros" / f"controller-d{self.options.domain_id}{'_' + ns if ns else ''}.json"
 
     @property
     def nodes(self) -> tuple[str, ...]:
@@ -302,12 +336,15 @@ class Launcher:
 
         Returns the name of a child whose death ends the graph ("" if none).
         """
+        self._handle_deaf()
         for name in self.dead():
             code = self.children[name].returncode
             budget = self.options.max_restarts
             if name in self.options.restart and self.restarts.get(name, 0) < budget:
                 self.restarts[name] = self.restarts.get(name, 0) + 1
-                proc = self._spawn(name, self.commands()[name], self.env())
+                # the controller (alone or in the graph's process) comes back with its last accepted set
+                resume = ["-p", "resume:=true"] if name in ("controller", "graph") else []
+                proc = self._spawn(name, self.commands()[name] + resume, self.env())
                 self.say(f"{name} died (exit {code}); restarted (pid {proc.pid})")
             elif name == RECORDER:
                 self._given_up.add(name)
@@ -318,6 +355,55 @@ class Launcher:
                     self.say(f"{name} died (exit {code}); not restarted (already restarted {budget} times)")
                 return name
         return ""
+
+    def supervise(self) -> None:
+        """Start probing the started nodes (:class:`~ift_ros.ros.tools.supervisor.Supervisor`), unless
+        ``probe_period_s`` is 0; :meth:`supervise_once` then restarts the deaf ones."""
+        o = self.options
+        if not o.probe_period_s or self.supervisor is not None:
+            return
+        held = {"graph": list(self.nodes)} if o.single_process else {n: [n] for n in self.nodes}
+        nodes = {child: [qualified(self.namespace, n) for n in names] for child, names in held.items()}
+        self.supervisor = Supervisor(
+            self._probe(),
+            nodes,
+            namespace=self.namespace,
+            probe_period_s=o.probe_period_s,
+            deaf_after_s=o.deaf_after_s,
+        )
+        self.supervisor.start()
+
+    def _handle_deaf(self) -> None:
+        """Log each deaf node with its state, have its process write its threads' stacks into the log, and kill it
+        if it is to be restarted (the dead-child handling that follows restarts it)."""
+        if self.supervisor is None:
+            return
+        for v in self.supervisor.verdicts():
+            proc = self.children.get(v.child)
+            if proc is None or proc.poll() is not None:
+                continue
+            budget = self.options.max_restarts
+            restart = v.child in self.options.restart and self.restarts.get(v.child, 0) < budget
+            why = (
+                ""
+                if restart
+                else (
+                    f"; not restarted (already restarted {budget} times)"
+                    if v.child in self.options.restart
+                    else "; not restarted (restart is off)"
+                )
+            )
+            line = f"{v.describe()}; its threads' stacks follow" + ("; restarting it" if restart else why)
+            self.say(line)
+            self.supervisor.say(line)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGUSR1)  # faulthandler in every node process (run_nodes)
+            time.sleep(DUMP_WAIT_S)
+            if restart:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    proc.wait(5.0)
 
     def _probe(self) -> Any:
         """The launcher's own node on the graph's domain (made once, kept until :meth:`stop` has stopped the
@@ -469,6 +555,9 @@ class Launcher:
             r.join(timeout=1.0)
         codes = {name: p.returncode for name, p in self.children.items()}
         self.say(f"stopped {'cleanly' if clean else 'with escalation'}: exit codes {codes}")
+        if self.supervisor is not None:
+            self.supervisor.stop()
+            self.say(f"supervisor: {self.supervisor.summary()}")
         self._close_probe()  # last, the nodes gone: its destroy is the one step that has hung (see _probe)
         return clean
 
@@ -493,6 +582,7 @@ class Launcher:
             self.start()
             try:
                 self.wait_ready(cancel=stop)
+                self.supervise()
             except RuntimeError as exc:
                 if not stop.is_set():
                     self.say(f"start failed: {exc}")
@@ -573,6 +663,21 @@ def parser() -> argparse.ArgumentParser:
         help="a ROS 2 parameter file (/controller: or /**: with ros__parameters:, as ros2 param dump writes it); "
         "checked first, then read by every node; repeatable",
     )
+    p.add_argument(
+        "--probe-period",
+        type=float,
+        default=PROBE_PERIOD_S,
+        metavar="S",
+        help=f"probe each node this often, s (default {PROBE_PERIOD_S:g}; 0: no supervision)",
+    )
+    p.add_argument(
+        "--deaf-after",
+        type=float,
+        default=DEAF_AFTER_S,
+        metavar="S",
+        help=f"a node that beats, is not busy and answers no probe this long is deaf and restarted (if in --restart), "
+        f"s (default {DEAF_AFTER_S:g})",
+    )
     return p
 
 
@@ -612,6 +717,8 @@ def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> 
                 max_restarts=a.max_restarts,
                 namespace=a.namespace,
                 nodes=tuple(n.strip() for n in a.nodes.split(",") if n.strip()),
+                probe_period_s=a.probe_period,
+                deaf_after_s=a.deaf_after,
             )
         )
     except ValueError as exc:

@@ -1,0 +1,240 @@
+"""The launcher's supervisor: it probes every node it started and tells a deaf node from a busy one.
+
+A node can go deaf for good while it still beats: a Fast DDS deadlock stops every receive thread of its process
+(``docs/fastdds_deadlock.md``), and only a restart recovers it. So, like systemd's watchdog or a liveness probe,
+the supervisor calls each node's ``get_parameters`` (a cheap call its executor answers) every ``probe_period_s``,
+one call in flight per node, through a client made anew when two periods pass without an answer (DDS here has
+lost answers to one client for seconds while a new one was answered). A node is **deaf** when it beats
+(:class:`~ift_ros.ros.runtime.liveness.Peer`) but has answered no probe for ``deaf_after_s`` while it is not busy:
+its heartbeats say what it does (:class:`~ift_ros.ros.runtime.liveness.Beat`), and a node busy with work of a known
+length (the stage in an experiment: its length over the real-time factor) gets that long more. A node that stops
+beating is dead, not deaf: the launcher sees its process end.
+
+Each deaf node instance yields one :class:`Verdict`; the launcher logs it with the node's state, has the process
+write its threads' stacks to the graph's log (``kill -USR1``, faulthandler) and restarts it. The supervisor's own
+node is the launcher's probe node; its executor runs in a thread of its own.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rcl_interfaces.srv import GetParameters
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from ift_ros.ros.runtime.liveness import ALIVE_TIMEOUT_S, ALIVE_TOPIC, Beat, parse_beat
+from ift_ros.ros.runtime.qos import ALIVE, STREAM
+
+PROBE_PERIOD_S = 1.0
+"""Default of ``probe_period_s``: one probe per node per this, s (its cost: see docs/supervision.md)."""
+
+DEAF_AFTER_S = 10.0
+"""Default of ``deaf_after_s``: a beating, not busy node that answered no probe for this long is deaf, s. The
+probes' answers took at most 0.4 s here on an idle graph and 2.6 s with two busy loops on the two cores during the
+fault tests (docs/supervision.md); lost answers are made up by the client made anew every two periods."""
+
+PROBE_RENEW = 2
+"""Periods a probe may stay unanswered before it is dropped and sent again through a new client."""
+
+EVENTS_TOPIC = "supervisor/events"
+"""Where the supervisor says what it did (``std_msgs/String``, under the graph's namespace): the recorder records
+it into the bag of a campaign that was running."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A node found deaf.
+
+    Attributes
+    ----------
+    child : str
+        The launcher's child (process) that holds it.
+    node : str
+        The node's full name.
+    beat : Beat
+        Its last heartbeat (instance, state).
+    silent_s : float
+        Seconds since its last answer (or since it was first heard), s.
+    probes : int
+        Probes sent to this instance that were not answered.
+    """
+
+    child: str
+    node: str
+    beat: Beat
+    silent_s: float
+    probes: int
+
+    def describe(self) -> str:
+        """One line for the log."""
+        return (
+            f"{self.node} is deaf: it beats (instance {self.beat.instance}, state {self.beat.state}) but answered "
+            f"no probe for {self.silent_s:.1f} s ({self.probes} probes)"
+        )
+
+
+@dataclass
+class _Watched:
+    child: str
+    node: str
+    client: Any
+    instance: str = ""
+    beat: Beat = field(default_factory=lambda: Beat(""))
+    heard_s: float = 0.0
+    """When its last beat came (monotonic)."""
+    ok_s: float = 0.0
+    """When this instance last answered a probe, or was first heard."""
+    busy_until_s: float = 0.0
+    probe: Any = None
+    sent_s: float = 0.0
+    unanswered: int = 0
+    judged: bool = False
+
+
+class Supervisor:
+    """Probes the nodes ``nodes`` (launcher child -> the full names of its nodes) from ``node``.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The launcher's probe node (spun here, in a thread of its own, from :meth:`start` to :meth:`stop`).
+    nodes : mapping of str to sequence of str
+        Which nodes each child process holds (``{"stage": ["/stage"]}``; single process: all of them).
+    namespace : str
+        The graph's namespace, for :data:`EVENTS_TOPIC`.
+    probe_period_s, deaf_after_s : float
+        See :data:`PROBE_PERIOD_S`, :data:`DEAF_AFTER_S`.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        nodes: Mapping[str, Sequence[str]],
+        *,
+        namespace: str = "/",
+        probe_period_s: float = PROBE_PERIOD_S,
+        deaf_after_s: float = DEAF_AFTER_S,
+    ) -> None:
+        if not probe_period_s > 0.0 or not deaf_after_s > probe_period_s:
+            raise ValueError(
+                f"probe_period_s={probe_period_s!r}, deaf_after_s={deaf_after_s!r}: need 0 < probe_period_s < "
+                "deaf_after_s"
+            )
+        self._node = node
+        self.probe_period_s = probe_period_s
+        self.deaf_after_s = deaf_after_s
+        self._lock = threading.RLock()
+        self._verdicts: list[Verdict] = []
+        self._watched: list[_Watched] = []
+        self.answered = 0
+        """Probes answered."""
+        self.latency_max_s = 0.0
+        """The longest a probe took to be answered, s."""
+        self.renewed = 0
+        """Probe clients made anew (an answer that did not come within :data:`PROBE_RENEW` periods)."""
+        for child, names in nodes.items():
+            for name in names:
+                w = _Watched(child, name, node.create_client(GetParameters, f"{name}/get_parameters"))
+                node.create_subscription(String, f"{name}/{ALIVE_TOPIC}", self._beat_callback(w), ALIVE)
+                self._watched.append(w)
+        ns = namespace.rstrip("/")
+        self._events = node.create_publisher(String, f"{ns}/{EVENTS_TOPIC}", STREAM)
+        self._timer = node.create_timer(probe_period_s, self._tick)
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._thread: threading.Thread | None = None
+
+    def _beat_callback(self, w: _Watched) -> Any:
+        def on_beat(m: String) -> None:
+            now = time.monotonic()
+            beat = parse_beat(m.data)
+            with self._lock:
+                if beat.instance != w.instance:  # a (re)started instance: judged afresh
+                    self._drop_probe(w)
+                    w.instance, w.ok_s, w.unanswered, w.judged, w.busy_until_s = beat.instance, now, 0, False, 0.0
+                w.beat, w.heard_s = beat, now
+                if beat.busy_for_s > 0.0:
+                    w.busy_until_s = max(w.busy_until_s, now + beat.busy_for_s)
+
+        return on_beat
+
+    def _drop_probe(self, w: _Watched) -> None:
+        if w.probe is not None and not w.probe.done():
+            w.client.remove_pending_request(w.probe)
+        w.probe = None
+
+    def _send(self, w: _Watched, now: float) -> None:
+        future = w.client.call_async(GetParameters.Request(names=[]))
+        w.probe, w.sent_s = future, now
+        instance = w.instance
+
+        def answered(f: Any) -> None:
+            t = time.monotonic()
+            with self._lock:
+                if f is not w.probe or w.instance != instance:
+                    return
+                self.answered += 1
+                self.latency_max_s = max(self.latency_max_s, t - w.sent_s)
+                w.ok_s, w.unanswered, w.probe = t, 0, None
+
+        future.add_done_callback(answered)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for w in self._watched:
+                if not w.instance or now - w.heard_s > ALIVE_TIMEOUT_S:
+                    continue  # not heard yet, or not beating: dead is the launcher's to see
+                if w.probe is not None and now - w.sent_s >= PROBE_RENEW * self.probe_period_s:
+                    self._drop_probe(w)  # its answer may be one DDS lost: ask again, through a new client
+                    w.unanswered += 1
+                    self._node.destroy_client(w.client)
+                    w.client = self._node.create_client(GetParameters, f"{w.node}/get_parameters")
+                    self.renewed += 1
+                if w.probe is None and w.client.service_is_ready():
+                    self._send(w, now)
+                silent = now - max(w.ok_s, w.busy_until_s)
+                if not w.judged and silent > self.deaf_after_s:
+                    w.judged = True
+                    unanswered = w.unanswered + (w.probe is not None)
+                    self._verdicts.append(Verdict(w.child, w.node, w.beat, now - w.ok_s, unanswered))
+
+    def verdicts(self) -> list[Verdict]:
+        """The deaf nodes found since the last call (each instance once)."""
+        with self._lock:
+            out, self._verdicts = self._verdicts, []
+        return out
+
+    def say(self, line: str) -> None:
+        """Publish ``line`` on :data:`EVENTS_TOPIC` (recorded into the bag of a campaign that runs)."""
+        self._events.publish(String(data=line))
+
+    def summary(self) -> str:
+        """What the probes did, for the launcher's last line."""
+        return (
+            f"probes answered {self.answered}, the slowest in {self.latency_max_s * 1e3:.0f} ms, "
+            f"clients made anew {self.renewed}"
+        )
+
+    def start(self) -> None:
+        """Spin the probe node in a thread of its own."""
+        self._thread = threading.Thread(target=self._spin, daemon=True, name="supervisor")
+        self._thread.start()
+
+    def _spin(self) -> None:
+        with contextlib.suppress(ExternalShutdownException, ShutdownException):
+            self._executor.spin()
+
+    def stop(self) -> None:
+        """Stop probing (the node stays, the launcher's)."""
+        self._timer.cancel()
+        self._executor.shutdown(timeout_sec=1.0)
+        if self._thread is not None:
+            self._thread.join(2.0)
