@@ -10,23 +10,28 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
+import weakref
 from collections.abc import Callable, MutableMapping
 from types import TracebackType
 from typing import Any
 
 import rclpy
-from action_msgs.msg import GoalStatus
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from ift_ros_msgs.msg import TuningProgress
 from ift_ros_msgs.srv import Tune
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_action_status_default
 from rclpy.signals import SignalHandlerOptions
+from unique_identifier_msgs.msg import UUID  # type: ignore[import-untyped]
 
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
+from ift_ros.ros.runtime.liveness import IDLE
 from ift_ros.ros_env import ensure_fastdds_profile
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
@@ -36,7 +41,11 @@ ENDED_STATUSES = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalSt
 RESULT_RETRY_S = 1.0
 """A goal whose status says it ended and whose result has not come this long after is asked for its result again,
 s (the action server keeps results; DDS here lost service answers between live nodes, see
-:mod:`ift_ros.ros.runtime.serve`)."""
+:mod:`ift_ros.ros.runtime.serve`). Also how long a goal's or a cancel's answer is waited for before the action's
+status topic is asked instead (a goal it lists was accepted; a cancel is sent again until the status shows it)."""
+
+STATUS_TOPIC = "tuner/campaign/_action/status"
+"""The campaign action's goal statuses (latched, published by the server on every change)."""
 
 
 def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMapping[str, str] | None = None) -> None:
@@ -113,6 +122,8 @@ class GraphClient:
         self._actions: dict[str, Any] = {}
         # calls and waits run in the calling thread, on this client's own executor
         self._caller = Caller(self.node, executor=self.executor, restart_wait_s=0.0)
+        self.goal_answers_lost = 0
+        """Campaign goals whose answer did not come and that the action's status showed accepted."""
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
@@ -239,14 +250,27 @@ class GraphClient:
         # the tuner instance the goal goes to, known before it is sent: if it dies and the launcher restarts it,
         # the wait for the result must end, not follow the new instance (which knows nothing of this goal)
         tuner = Peer(self.node, "tuner")
-        self.spin_until(lambda: tuner.known, min(timeout_s, 5.0))
-        watch = PeerWatch(tuner)
-        sent = action.send_goal_async(goal, feedback_callback=feedback)
-        if not self.spin_until(sent.done, timeout_s):
-            raise GraphError(
-                f"{qualified(self.namespace, 'tuner/campaign')} did not answer the goal within {timeout_s:g} s"
-            )
-        handle = sent.result()
+        statuses: dict[bytes, int] = {}
+
+        def on_status(m: GoalStatusArray) -> None:
+            for st in m.status_list:
+                statuses[bytes(st.goal_info.goal_id.uuid)] = int(st.status)
+
+        status_sub = self.node.create_subscription(
+            GoalStatusArray, qualified(self.namespace, STATUS_TOPIC), on_status, qos_profile_action_status_default
+        )
+        try:
+            self.spin_until(lambda: tuner.known, min(timeout_s, 5.0))
+            watch = PeerWatch(tuner)
+            goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+            key = bytes(goal_id.uuid)
+            sent = action.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
+            handle = self._goal_answer(action, sent, goal_id, lambda: statuses.get(key, 0), tuner, timeout_s)
+        except BaseException:
+            tuner.destroy(self.node)
+            raise
+        finally:
+            self.node.destroy_subscription(status_sub)
         if not handle.accepted:
             tuner.destroy(self.node)
             raise GraphError(
@@ -254,6 +278,40 @@ class GraphClient:
                 "`ros2 service call /tuner/cancel std_srvs/srv/Trigger` cancels it)"
             )
         return CampaignGoal(self, handle, tuner, watch)
+
+    def _goal_answer(
+        self, action: Any, sent: Any, goal_id: Any, status: Callable[[], int], tuner: Peer, timeout_s: float
+    ) -> Any:
+        """The goal handle of ``sent`` (a goal request): its answer, or, when that is late by
+        :data:`RESULT_RETRY_S`, a handle made from the action's status topic once it lists the goal (the goal was
+        accepted and its answer lost on the way: DDS here loses answers)."""
+        from rclpy.action.client import ClientGoalHandle
+
+        deadline = time.monotonic() + timeout_s
+        late_at = time.monotonic() + RESULT_RETRY_S
+        what = qualified(self.namespace, "tuner/campaign")
+        while not sent.done():
+            if time.monotonic() >= deadline:
+                state = tuner.beat.state
+                busy = f" (the tuner says it is in {state}: it would reject the goal)" if state != IDLE else ""
+                raise GraphError(f"{what} did not answer the goal within {timeout_s:g} s{busy}")
+            self.spin_until(sent.done, min(0.1, max(deadline - time.monotonic(), 0.0)))
+            if not sent.done() and time.monotonic() >= late_at and status() >= GoalStatus.STATUS_ACCEPTED:
+                # Accepted, its answer lost: a handle of our own, and the late answer (if it comes) is ignored by
+                # the action client, whose pending request is dropped here (rclpy has no public call for it).
+                for seq, gid in list(action._goal_sequence_number_to_goal_id.items()):
+                    if bytes(gid.uuid) == bytes(goal_id.uuid):
+                        action._goal_sequence_number_to_goal_id.pop(seq, None)
+                        action._pending_goal_requests.pop(seq, None)
+                self.node.get_logger().warning(
+                    f"{what}: the answer to the goal did not come; its status says it was accepted"
+                )
+                response = action._action_type.Impl.SendGoalService.Response(accepted=True)
+                handle = ClientGoalHandle(action, goal_id, response)
+                action._goal_handles[bytes(goal_id.uuid)] = weakref.ref(handle)
+                self.goal_answers_lost += 1
+                return handle
+        return sent.result()
 
 
 class CampaignGoal:
@@ -268,6 +326,8 @@ class CampaignGoal:
         self._ended_at: float | None = None  # when the goal's status said it ended, with no result here yet
         self.result_requests = 1
         """``get_result`` requests sent (more than one: an answer was late or lost, see :meth:`wait`)."""
+        self.cancel_requests = 0
+        """Cancel requests sent (more than one: an answer was late or lost, see :meth:`cancel`)."""
 
     @property
     def done(self) -> bool:
@@ -296,11 +356,25 @@ class CampaignGoal:
         return None
 
     def cancel(self, timeout_s: float = 10.0) -> bool:
-        """Ask the tuner to cancel; returns whether it accepted (it stops once the call in flight has ended)."""
-        fut = self._handle.cancel_goal_async()
-        if not self._client.spin_until(fut.done, timeout_s):
-            return False
-        return bool(fut.result().goals_canceling)
+        """Ask the tuner to cancel; returns whether it accepted (it stops once the call in flight has ended).
+
+        A cancel whose answer has not come within :data:`RESULT_RETRY_S` is sent again (cancelling twice is
+        harmless), until it is answered or the goal's status shows it canceling or ended."""
+        deadline = time.monotonic() + timeout_s
+        shown = (GoalStatus.STATUS_CANCELING, *ENDED_STATUSES)
+        while time.monotonic() < deadline:
+            fut = self._handle.cancel_goal_async()
+            self.cancel_requests += 1
+            wait = min(RESULT_RETRY_S, max(deadline - time.monotonic(), 0.0))
+
+            def over(f: Any = fut) -> bool:
+                return bool(f.done()) or self._handle.status in shown
+
+            if self._client.spin_until(over, wait):
+                if fut.done():
+                    return bool(fut.result().goals_canceling) or self._handle.status in shown
+                return True
+        return False
 
     def close(self) -> None:
         self.tuner.destroy(self._client.node)
