@@ -164,21 +164,42 @@ def faults(path: Path) -> list[str]:
         "stage (campaign during its restart)": "stage SIGKILLed, a campaign asked for at once (during the restart)",
         "orchestrator (campaign during its restart)": "orchestrator SIGKILLed, a campaign asked for at once",
     }
+    seen = _records(path, "")
+    rows = []
+    for v, runs in seen.items():
+        answered = _span([r["answered_s"] for r in runs])
+        up = _span([r["restarted_s"] for r in runs])
+        rows.append(f"| {tried.get(v, v)} | {len(runs)} | {answered} | {up} | {cell(runs[0]['message'], 400)} |")
+    return rows
+
+
+def _records(path: Path, kind: str) -> dict[str, list[dict[str, Any]]]:
+    """The observations of ``kind`` ("": the SIGKILLs of test_faults.py, "deaf": test_deaf.py) by what was tried."""
     seen: dict[str, list[dict[str, Any]]] = {}
     for line in path.read_text().splitlines():
         r = json.loads(line)
-        seen.setdefault(r["victim"], []).append(r)
+        if r.get("kind", "") == kind:
+            seen.setdefault(r["victim"], []).append(r)
+    return seen
 
-    def span(values: list[float]) -> str:
-        lo, hi = min(values), max(values)
-        return f"{lo:.2f} s" if abs(hi - lo) < 0.005 else f"{lo:.2f}-{hi:.2f} s"
 
+def _span(values: list[float]) -> str:
+    values = [v for v in values if math.isfinite(v)]
+    if not values:
+        return "-"
+    lo, hi = min(values), max(values)
+    return f"{lo:.2f} s" if abs(hi - lo) < 0.005 else f"{lo:.2f}-{hi:.2f} s"
+
+
+def deaf(path: Path) -> list[str]:
+    """One row per deaf node (idle, mid-campaign) and per busy case: runs, when it was found, when it was up."""
+    if not path.is_file():
+        return ["| (no observations: run the deaf-node tests with `IFT_ROS_FAULTS_OUT`) | | | | |"]
     rows = []
-    for v, runs in seen.items():
-        answered = span([r["answered_s"] for r in runs])
-        up = span([r["restarted_s"] for r in runs])
-        rows.append(f"| {tried.get(v, v)} | {len(runs)} | {answered} | {up} | {cell(runs[0]['message'], 400)} |")
-    return rows
+    for v, runs in _records(path, "deaf").items():
+        found, up = _span([r["found_s"] for r in runs]), _span([r["restarted_s"] for r in runs])
+        rows.append(f"| {v} | {len(runs)} | {found} | {up} | {cell(runs[0]['message'], 400)} |")
+    return rows or ["| (no observations: run the deaf-node tests with `IFT_ROS_FAULTS_OUT`) | | | | |"]
 
 
 def soak(path: Path) -> list[str]:
@@ -244,6 +265,23 @@ assertions).
 | what was tried | runs | answered | restarted node up | what happened (first run) |
 |---|---|---|---|---|
 {chr(10).join(faults(Path(a.faults)))}
+
+## Deaf nodes (`tests/ros/test_deaf.py`)
+
+Graph launched one process per node with every node restarted (`--restart` each), `--deaf-after 3 --probe-period
+0.5` (the defaults are 10 s and 1 s), `timeout_s` 30 s on the tuner and orchestrator, and the test switch
+`IFT_ROS_TEST_DEAF_SIGNAL=1`: `kill -USR2` makes a node's executor take no more requests while its heartbeats go
+on, as after the Fast DDS deadlock (docs/fastdds_deadlock.md). Each node made deaf idle, and one iteration into a
+20-iteration paced feedforward campaign. "Found" is from the switch to the launcher's `is deaf` line; "up" from the
+switch to the restarted node's start-up line. The tests assert the bound, the state named, the threads' stacks in
+the log, the others' pids unchanged, the campaign's designed outcome (stage, orchestrator: it stops naming the node;
+tuner: `ift-ros tune` exits 2 naming it; recorder: the campaign completes, its bag left for repair; controller: the
+campaign completes over the restart, the controller back with the set it last applied), the controller running the
+last completed iteration's set, the supervisor's event in the bag, and the next campaign.
+
+| what was tried | runs | found deaf | restarted node up | what happened (first run) |
+|---|---|---|---|---|
+{chr(10).join(deaf(Path(a.faults)))}
 
 ## Safety gate (`tests/ros/test_safety_gate.py`)
 

@@ -7,6 +7,8 @@ Measured times are printed (``-s``) and, with ``IFT_ROS_FAULTS_OUT``, written fo
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import time
 from collections.abc import Iterator
@@ -27,7 +29,7 @@ from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.supervisor import EVENTS_TOPIC  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
-from tests.ros.test_faults import READY_LINE, _get, _report, _set  # noqa: E402
+from tests.ros.test_faults import READY_LINE, _get, _set  # noqa: E402
 
 DEAF_AFTER_S = 3.0
 """The graph's ``--deaf-after`` here (the default is longer): the bound a deaf node is found within, plus a probe
@@ -47,6 +49,7 @@ def graph() -> Iterator[LaunchedGraph]:
     args += ["--max-restarts", "20", "--deaf-after", str(DEAF_AFTER_S), "--probe-period", str(PROBE_PERIOD_S)]
     with launched(fresh_domain_id(), *args, "-p", f"timeout_s:={TIMEOUT_S}", env={DEAF_ENV: "1"}) as g:
         yield g
+    print("\n" + "\n".join(line for line in g.lines if "supervisor:" in line))  # the probes' figures
 
 
 @pytest.fixture
@@ -76,6 +79,16 @@ def _make_deaf(graph: LaunchedGraph, victim: str) -> dict[str, Any]:
     assert {n: p for n, p in after.items() if n != victim} == {n: p for n, p in before.items() if n != victim}
     assert after[victim] != before[victim]
     return {"found": found, "found_s": t_found, "up_s": t_up, "dump": dump, "mark": mark}
+
+
+def _report(what: str, run: dict[str, Any], outcome: str) -> None:
+    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (scripts/faults_table.py)."""
+    out = os.environ.get("IFT_ROS_FAULTS_OUT")
+    if out:
+        record = {"kind": "deaf", "victim": what, "found_s": run["found_s"], "restarted_s": run["up_s"]}
+        with open(out, "a") as f:
+            f.write(json.dumps({**record, "message": outcome.strip()}) + "\n")
+    print(f"\n{what}: found deaf {run['found_s']:.2f} s after the switch, up {run['up_s']:.2f} s after it: {outcome}")
 
 
 def _assert_found_as_designed(run: dict[str, Any], victim: str, state: str) -> None:
@@ -108,7 +121,7 @@ def _events(bag: Path) -> list[str]:
 def test_a_deaf_idle_node_is_restarted(graph: LaunchedGraph, client: GraphClient, tmp_path: Path, victim: str) -> None:
     version = _get(client, "controller", "kp") if victim == "controller" else None
     run = _make_deaf(graph, victim)
-    _report(f"{victim} deaf, idle", {"seconds": run["found_s"], "restarted_s": run["up_s"], "code": 0}, run["found"])
+    _report(f"{victim} deaf, idle", run, run["found"])
     _assert_found_as_designed(run, victim, "idle")
     assert _get(client, victim, "use_sim_time") == [False]  # the restarted node answers
     if victim == "controller":
@@ -140,14 +153,8 @@ def test_a_node_deaf_mid_campaign_is_restarted(
             proc.wait(5.0)
     client.node.destroy_subscription(sub)
     output = proc.stdout.read() if proc.stdout is not None else ""
-    import json
-
     res = json.loads(out.read_text()) if out.exists() else {}
-    _report(
-        f"{victim} deaf mid-campaign",
-        {"seconds": run["found_s"], "restarted_s": run["up_s"], "code": proc.returncode},
-        f"{run['found']} -> {res.get('message', output.strip())}",
-    )
+    _report(f"{victim} deaf mid-campaign", run, f"{run['found']} -> {res.get('message', output.strip())}")
     _assert_found_as_designed(run, victim, "campaign:" if victim in ("tuner", "controller") else "")
     running = [p for p in progress if p.state == "running"]
     if victim in ("stage", "orchestrator"):  # the call in flight went to the deaf instance: the campaign stops
@@ -188,12 +195,19 @@ def test_a_long_paced_experiment_is_never_taken_for_deaf(graph: LaunchedGraph, c
     assert took > 20.0 > 5 * DEAF_AFTER_S
     assert not any("is deaf" in line for line in graph.lines[mark:]), graph.text[-3000:]
     assert graph.node_pids == before
-    print(f"\n20 s paced FRF: answered after {took:.1f} s, no node taken for deaf (bound {DEAF_AFTER_S:g} s)")
+    outcome = f"answered after {took:.1f} s, success; no node taken for deaf, none restarted"
+    out = os.environ.get("IFT_ROS_FAULTS_OUT")
+    if out:
+        record = {"kind": "deaf", "victim": "a 20 s paced FRF experiment (the stage busy, not deaf)"}
+        with open(out, "a") as f:
+            f.write(json.dumps({**record, "found_s": math.nan, "restarted_s": math.nan, "message": outcome}) + "\n")
+    print(f"\n20 s paced FRF: {outcome} (bound {DEAF_AFTER_S:g} s)")
 
 
 def test_a_node_deaf_while_busy_is_judged_after_its_work(graph: LaunchedGraph, client: GraphClient) -> None:
     """The stage made deaf 1 s into a 10 s paced FRF experiment: its beats say it is busy until about its end, so
-    it is found deaf only after that, plus the bound."""
+    it is found deaf only after that, plus the bound (taken for deaf at the bound, it would be found ~4 s after
+    the switch)."""
     from ift_ros.ros.runtime.calls import Caller
 
     _set(client, "stage", real_time_factor=1.0)
@@ -207,11 +221,7 @@ def test_a_node_deaf_while_busy_is_judged_after_its_work(graph: LaunchedGraph, c
     finally:
         caller.abandon(call)
         caller.destroy()
-    _report(
-        "stage deaf 1 s into a 10 s paced experiment",
-        {"seconds": run["found_s"], "restarted_s": run["up_s"], "code": 0},
-        run["found"],
-    )
-    assert "state experiment:7002" in run["found"], run["found"]
+    _report("stage deaf 1 s into a 10 s paced experiment", run, run["found"])
+    # its worker ended the experiment meanwhile (its last beats say idle); the answer never left the deaf executor
     assert run["found_s"] > 9.0 + DEAF_AFTER_S - 1.0, run["found"]  # the experiment's length, then the bound
     _set(client, "stage", real_time_factor=0.0)

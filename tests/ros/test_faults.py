@@ -51,6 +51,7 @@ def graph() -> Iterator[LaunchedGraph]:
     args = ["--restart", "stage", "--restart", "orchestrator", "--restart", "tuner", "--restart", "recorder"]
     with launched(fresh_domain_id(), *args, "-p", f"timeout_s:={TIMEOUT_S}") as g:
         yield g
+    print("\n" + "\n".join(line for line in g.lines if "supervisor:" in line))  # the probes' figures
 
 
 @pytest.fixture

@@ -36,9 +36,9 @@ PROBE_PERIOD_S = 1.0
 """Default of ``probe_period_s``: one probe per node per this, s (its cost: see docs/supervision.md)."""
 
 DEAF_AFTER_S = 10.0
-"""Default of ``deaf_after_s``: a beating, not busy node that answered no probe for this long is deaf, s. The
-probes' answers took at most 0.4 s here on an idle graph and 2.6 s with two busy loops on the two cores during the
-fault tests (docs/supervision.md); lost answers are made up by the client made anew every two periods."""
+"""Default of ``deaf_after_s``: a beating, not busy node that answered no probe for this long is deaf, s. Far above
+the slowest probe answer measured (docs/supervision.md: on an idle graph, and through the fault and deaf-node tests
+under scripts/stress with a busy loop); lost answers are made up by the client made anew every two periods."""
 
 PROBE_RENEW = 2
 """Periods a probe may stay unanswered before it is dropped and sent again through a new client."""
