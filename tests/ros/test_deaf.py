@@ -39,6 +39,9 @@ FOUND_WITHIN_S = DEAF_AFTER_S + 2 * PROBE_PERIOD_S + 3.0
 """From the switch to the launcher's ``is deaf`` line, s (the slack: a loaded machine's scheduling)."""
 TIMEOUT_S = 30.0
 """The tuner's and orchestrator's ``timeout_s``: above the bound, so that only the supervisor ends a wait."""
+RESTART_WAIT_S = 30.0
+"""The nodes' ``peer_restart_wait_s``: how long a call waits for a restarted peer (a controller came back 9-13 s
+after the switch here, with the machine's two cores shared by several test runs)."""
 READY = {**READY_LINE, "controller": "controller version"}
 NODES = ("stage", "orchestrator", "tuner", "recorder", "controller")
 
@@ -47,7 +50,8 @@ NODES = ("stage", "orchestrator", "tuner", "recorder", "controller")
 def graph() -> Iterator[LaunchedGraph]:
     args = [x for n in NODES for x in ("--restart", n)]
     args += ["--max-restarts", "20", "--deaf-after", str(DEAF_AFTER_S), "--probe-period", str(PROBE_PERIOD_S)]
-    with launched(fresh_domain_id(), *args, "-p", f"timeout_s:={TIMEOUT_S}", env={DEAF_ENV: "1"}) as g:
+    args += ["-p", f"timeout_s:={TIMEOUT_S}", "-p", f"peer_restart_wait_s:={RESTART_WAIT_S}"]
+    with launched(fresh_domain_id(), *args, env={DEAF_ENV: "1"}) as g:
         yield g
     print("\n" + "\n".join(line for line in g.lines if "supervisor:" in line))  # the probes' figures
 
