@@ -347,6 +347,14 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ),
     ("controller/gate-sb-zero", "controller", {"safety.sb_db": 0.0}, ("safety.sb_db=0.0", "(0, 60] dB")),
     ("controller/campaign-id-not-a-string", "controller", {"campaign.id": 5}, ("Wrong parameter type", "STRING")),
+    ("controller/campaign-owner-not-a-string", "controller", {"campaign.owner": 5}, ("Wrong parameter type", "STRING")),
+    (
+        "controller/state-file-read-only",
+        "controller",
+        {"state_file": "/tmp/elsewhere.json"},
+        ("read-only", "state_file"),
+    ),
+    ("controller/resume-read-only", "controller", {"resume": True}, ("read-only", "resume")),
     ("controller/gate-sb-nan", "controller", {"safety.sb_db": NAN}, ("safety.sb_db=nan", "(0, 60] dB")),
     (
         "controller/gate-epsilon-negative",
