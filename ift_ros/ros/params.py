@@ -93,6 +93,9 @@ assert set(SAFETY_NAMES) == {SAFETY_ENFORCE, SAFETY_CHECK_BOUND, SAFETY_SB_DB, S
 CAMPAIGN_ID = "campaign.id"
 """The campaign that owns the controller parameters while it runs ("" = none): a set of a controller parameter is
 accepted then only in a set that names the same ``campaign.id`` (the tuner's own)."""
+CAMPAIGN_OWNER = "campaign.owner"
+"""The tuner process instance that claimed ``campaign.id`` (set with it): the controller drops the lock once that
+instance stops beating."""
 CAMPAIGN_SB_DB = "campaign.sb_db"
 CAMPAIGN_SB_CURVE_F_HZ, CAMPAIGN_SB_CURVE_DB = curve_names(CAMPAIGN_SB_DB)
 CAMPAIGN_EPSILON_DB = "campaign.epsilon_db"
