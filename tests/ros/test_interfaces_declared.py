@@ -105,7 +105,8 @@ def test_the_controller_parameters_are_the_declared_ones(ros_domain_id: int) -> 
         controller = ControllerNode(context=context)
         tuner = TunerNode(context=context)
         try:
-            own = {"scenario", "campaign.id", "peer_restart_wait_s", "use_sim_time", "start_type_description_service"}
+            own = {"scenario", "campaign.id", "campaign.owner", "state_file", "resume", "peer_restart_wait_s"}
+            own |= {"use_sim_time", "start_type_description_service"}
             names = set(controller.list_parameters([], 0).names) - own
             specs = {s.name: s for s in (*params.SPECS, *params.SAFETY_SPECS, *params.CAMPAIGN_SPECS)}
             assert names == set(specs)
