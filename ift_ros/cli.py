@@ -35,7 +35,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     """
     from ift_ros.ros.tools.client import set_discovery
 
-    set_discovery(a.discovery, a.static_peers)
+    set_discovery(a.discovery, a.static_peers, interface=a.interface)
     from ift_ros.ros import convert
     from ift_ros.ros.errors import GraphError
     from ift_ros.ros.tools.client import GraphClient, tune_request
@@ -178,6 +178,7 @@ def _tune_parser(sub: Any) -> None:
     p.add_argument("--discovery", default="LOCALHOST", type=str.upper, help="ROS_AUTOMATIC_DISCOVERY_RANGE")
     p.add_argument("--namespace", default="", metavar="NS", help="the graph's namespace (launch.py --namespace)")
     p.add_argument("--static-peers", default="", metavar="HOSTS", help="ROS_STATIC_PEERS (';'-separated hosts)")
+    p.add_argument("--interface", default="", metavar="IFACE", help="DDS on this tunnel interface only (launch.py's)")
     p.add_argument("--timeout", type=float, default=3600.0, help="bound of the whole campaign, s (default 3600)")
     p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/campaign, s (default 30)")
     p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")

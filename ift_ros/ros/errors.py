@@ -16,3 +16,8 @@ class ControllerRefusedError(IftRosError):
 class HostsError(IftRosError):
     """The emulated hosts (:mod:`ift_ros.ros.tools.hosts`) could not be made: not root, no ``ip``, or the kernel
     refused a network namespace or a veth pair."""
+
+
+class InterfaceError(IftRosError, ValueError):
+    """DDS cannot be bound to the named interface (``--interface``): it is absent, has no IPv4 address, or a tunnel
+    peer is reached through another interface. The graph is not opened."""

@@ -23,11 +23,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ift_ros.ros import convert
-from ift_ros.ros.errors import GraphError
+from ift_ros.ros.errors import GraphError, InterfaceError
+from ift_ros.ros.interface_profile import check_interface, interface_profile
 from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
 from ift_ros.ros.runtime.calls import PeerWatch
-from ift_ros.ros_env import ensure_fastdds_profile
+from ift_ros.ros_env import LOOPBACK_RANGE, PROFILE_VARS, RANGE_VAR, ensure_fastdds_profile
 
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -39,7 +40,13 @@ s (the action server keeps results; DDS here lost service answers between live n
 :mod:`ift_ros.ros.runtime.serve`)."""
 
 
-def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMapping[str, str] | None = None) -> None:
+def set_discovery(
+    discovery: str | None,
+    static_peers: str = "",
+    env: MutableMapping[str, str] | None = None,
+    *,
+    interface: str = "",
+) -> None:
     """Limit DDS discovery for this process (before ``rclpy.init``), or for a child's environment ``env``:
     ``LOCALHOST`` by default.
 
@@ -47,15 +54,25 @@ def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMap
     some on purpose. Without them it is carried out by the project's loopback profile (see
     :func:`ift_ros.ros_env.ensure_fastdds_profile`): the range variable reads ``SYSTEM_DEFAULT`` afterwards.
 
+    With ``interface`` (a tunnel's, e.g. ``wg0``) DDS uses that interface only, and ``static_peers`` are the tunnel
+    peers' addresses: a profile generated for them (:mod:`ift_ros.ros.interface_profile`) replaces any other,
+    ``ROS_STATIC_PEERS`` is dropped (the peers are in the profile), and the range reads ``SYSTEM_DEFAULT``.
+
     Raises
     ------
     ValueError
         For a range other than :data:`DISCOVERY_RANGES`.
+    InterfaceError
+        With ``interface`` (a ``ValueError`` too): a range other than ``LOCALHOST``, an absent interface or one
+        without an IPv4 address, or a peer not reached through it. Nothing in the environment is changed then.
     """
     env = os.environ if env is None else env
     value = (discovery or "LOCALHOST").upper()
     if value not in DISCOVERY_RANGES:
         raise ValueError(f"discovery {discovery!r}: must be one of {DISCOVERY_RANGES}")
+    if interface:
+        _bind_to_interface(value, interface, static_peers, env)
+        return
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = value
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; it would override the range
     if value == "LOCALHOST":
@@ -63,6 +80,21 @@ def set_discovery(discovery: str | None, static_peers: str = "", env: MutableMap
     if static_peers:
         env["ROS_STATIC_PEERS"] = static_peers
     ensure_fastdds_profile(env)  # after the peers: they decide between the loopback and the builtin profile
+
+
+def _bind_to_interface(discovery: str, interface: str, static_peers: str, env: MutableMapping[str, str]) -> None:
+    if discovery != "LOCALHOST":
+        raise InterfaceError(
+            f"discovery {discovery}: with an interface ({interface}) the graph is found through the tunnel peers "
+            "only; leave discovery at LOCALHOST"
+        )
+    bound = check_interface(interface, static_peers)  # raises before anything changes
+    profile = interface_profile(bound)
+    env[RANGE_VAR] = LOOPBACK_RANGE  # rmw_fastrtps leaves the transports to the profile
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_STATIC_PEERS", None)  # the peers are in the profile; rmw must not add locators of its own
+    env.pop(PROFILE_VARS[1], None)
+    env[PROFILE_VARS[0]] = str(profile)
 
 
 def tune_request(**fields: Any) -> Tune.Request:

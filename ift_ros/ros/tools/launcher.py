@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ift_ros import ros_env
+from ift_ros.ros.interface_profile import check_interface
 from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualified
 from ift_ros.ros.tools.client import DISCOVERY_RANGES, set_discovery
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file
@@ -116,6 +117,10 @@ class LaunchOptions:
     nodes : tuple of str
         Start only these nodes (from :data:`NODES` and ``recorder``; empty = all): each host of a graph spread over
         several starts its part. The others it needs (:data:`NEEDS`) are its peers, named while missing.
+    interface : str
+        Bind DDS to this interface only (a tunnel's, e.g. ``wg0``), with ``static_peers`` the tunnel peers'
+        addresses (:mod:`ift_ros.ros.interface_profile`); "" = not bound. Checked before anything starts: an absent
+        interface, or a peer reached through another one, is refused.
     """
 
     scenario: str = "wafer_stage"
@@ -135,6 +140,7 @@ class LaunchOptions:
     max_restarts: int = 3
     namespace: str = ""
     nodes: tuple[str, ...] = ()
+    interface: str = ""
 
 
 class Launcher:
@@ -169,6 +175,10 @@ class Launcher:
             raise ValueError("nodes: a chosen subset runs as processes; single_process starts the whole graph")
         if RECORDER in options.nodes and not options.record:
             raise ValueError("nodes: recorder chosen, but record is off (--no-record)")
+        self.bound = None
+        if options.interface:  # InterfaceError is a ValueError: the graph is not opened
+            set_discovery(options.discovery, options.static_peers, {}, interface=options.interface)
+            self.bound = check_interface(options.interface, options.static_peers)
         self.options = options
         self.out = out or sys.stdout
         self.children: dict[str, subprocess.Popen[bytes]] = {}
@@ -210,7 +220,7 @@ class Launcher:
                 "IFT_ROS_PARENT_PID": str(os.getpid()),
             }
         )
-        set_discovery(o.discovery, o.static_peers, env)  # as this launcher's own process has it
+        set_discovery(o.discovery, o.static_peers, env, interface=o.interface)  # as this launcher's own process has it
         return env
 
     def commands(self) -> dict[str, list[str]]:
@@ -264,6 +274,7 @@ class Launcher:
         self.say(
             f"scenario {o.scenario}, loop mode {o.loop_mode}, domain {o.domain_id}, discovery {o.discovery.upper()}"
             + (f", static peers {peers}" if peers else "")
+            + (f", DDS on {self.bound.describe()} only" if self.bound else "")
             + (f", namespace {self.namespace}" if self.namespace != "/" else "")
             + (", single process" if o.single_process else "")
         )
@@ -331,7 +342,7 @@ class Launcher:
             from rclpy.context import Context
             from rclpy.signals import SignalHandlerOptions
 
-            set_discovery(self.options.discovery, self.options.static_peers)
+            set_discovery(self.options.discovery, self.options.static_peers, interface=self.options.interface)
             ctx = Context()
             rclpy.init(context=ctx, domain_id=self.options.domain_id, signal_handler_options=SignalHandlerOptions.NO)
             self._probe_node = rclpy.create_node(
@@ -537,6 +548,13 @@ def parser() -> argparse.ArgumentParser:
         metavar="HOSTS",
         help="ROS_STATIC_PEERS for the nodes, ';'-separated: these hosts can discover the graph too",
     )
+    p.add_argument(
+        "--interface",
+        default="",
+        metavar="IFACE",
+        help="DDS on this interface only (a tunnel's, e.g. wg0), with --static-peers the tunnel peers' addresses; "
+        "refused if it is absent or a peer is reached through another interface",
+    )
     p.add_argument("--real-time-factor", type=float, default=0.0, help="stage pacing: 0 = as fast as possible")
     p.add_argument("--ready-timeout", type=float, default=60.0, help="s (default 60)")
     p.add_argument("--no-record", action="store_true", help="do not start the /recorder (campaigns are not bagged)")
@@ -612,6 +630,7 @@ def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> 
                 max_restarts=a.max_restarts,
                 namespace=a.namespace,
                 nodes=tuple(n.strip() for n in a.nodes.split(",") if n.strip()),
+                interface=a.interface,
             )
         )
     except ValueError as exc:
