@@ -38,6 +38,9 @@ WG_PORT = 51820
 UAPI_DIR = Path("/var/run/wireguard")
 """Where ``wireguard-go`` opens its control socket ``<interface>.sock`` once the interface exists."""
 TOOLS = ("wireguard-go", "wg")
+TXQUEUELEN = 10000
+"""Packets the kernel queues for the userspace daemon on the tunnel interface (500 by default): a DDS burst (a
+stage's answer, megabytes) waits there instead of being dropped while ``wireguard-go`` encrypts."""
 
 
 class ToolsMissingError(HostsError):
@@ -131,6 +134,7 @@ class Lan:
             for netns in (self.bridge_netns, *(h.netns for h in self.hosts)):
                 _ip("netns", "add", netns)
                 self._made.append(netns)
+            self._no_ipv6(self.bridge_netns)  # the bridge's own ports would send IPv6 neighbour discovery
             _ip("-n", self.bridge_netns, "link", "add", "br0", "type", "bridge", "ageing_time", "0")
             _ip("-n", self.bridge_netns, "link", "set", "br0", "up")
             for h in self.hosts:
@@ -184,7 +188,7 @@ class Lan:
                 stdin=end.private_key + "\n",
             )  # fmt: skip
             _ip("-n", h.netns, "addr", "add", f"{end.address}/24", "dev", end.interface)
-            _ip("-n", h.netns, "link", "set", end.interface, "up")
+            _ip("-n", h.netns, "link", "set", end.interface, "txqueuelen", str(TXQUEUELEN), "up")
             # weak host model: the kernel would accept a packet for the tunnel address arriving on the link
             _ip("-n", h.netns, "rule", "add", "pref", "10", "iif", h.link, "to", self.tunnel_subnet, "blackhole")
             _ip("-n", h.netns, "rule", "add", "pref", "20", "lookup", "local")
