@@ -104,8 +104,10 @@ def run_layout(hosts: TwoHosts | Lan, layout: str, domain_id: int, a: argparse.N
                 client = ["--interface", ws_end.interface, "--peers", rt_end.address]
             elif a.subnet:
                 ws_args, rt_args = ["--discovery", "SUBNET"], ["--discovery", "SUBNET"]
+                client = ["--peers", hosts.rt.address]  # the client finds the box's nodes by name
             else:
                 ws_args, rt_args = ["--static-peers", hosts.rt.address], ["--static-peers", hosts.ws.address]
+                client = ["--peers", hosts.rt.address]
             ws_nodes = ("--nodes", "orchestrator,tuner,recorder")
             ws = LaunchedGraph(domain_id, *ws_nodes, *ws_args, prefix=hosts.ws.command([]))
             launched.append(ws)

@@ -109,10 +109,11 @@ class Lan:
         if not 1 <= self.subnet <= 254:
             raise HostsError(f"subnet {self.subnet}: must be in 1..254")
         n, t = self.subnet, self.tag
-        self.rt = Host(f"ift{t}rt", f"ivr{t}"[:15], f"10.213.{n}.1")
-        self.ws = Host(f"ift{t}ws", f"ivw{t}"[:15], f"10.213.{n}.2")
-        self.intruder = Host(f"ift{t}ix", f"ivx{t}"[:15], f"10.213.{n}.3")
-        self.bridge_netns = f"ift{t}br"
+        # names apart from TwoHosts' (ift<tag>rt, ivr<tag>): both can exist at once (scripts/bench_hosts.py)
+        self.rt = Host(f"ifl{t}rt", f"ilr{t}"[:15], f"10.213.{n}.1")
+        self.ws = Host(f"ifl{t}ws", f"ilw{t}"[:15], f"10.213.{n}.2")
+        self.intruder = Host(f"ifl{t}ix", f"ilx{t}"[:15], f"10.213.{n}.3")
+        self.bridge_netns = f"ifl{t}br"
         self.rt_tunnel = TunnelEnd(self.rt, f"iwr{t}"[:15], f"10.214.{n}.1")
         self.ws_tunnel = TunnelEnd(self.ws, f"iww{t}"[:15], f"10.214.{n}.2")
 
