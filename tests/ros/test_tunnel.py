@@ -115,7 +115,13 @@ def finish(proc: subprocess.Popen[str], timeout_s: float) -> dict[str, object]:
     return dict(json.loads(out.strip().splitlines()[-1]))
 
 
-def test_a_campaign_through_the_tunnel_and_nothing_for_the_intruder(lan: Lan, domain_id: int, tmp_path: Path) -> None:
+DOMAIN_ID = 17
+"""Every participant of this test runs inside the test's own namespaces, which no other graph reaches: it needs no
+domain of the machine-wide pool (tests/ros/conftest.py), which other test runs may hold whole."""
+
+
+def test_a_campaign_through_the_tunnel_and_nothing_for_the_intruder(lan: Lan, tmp_path: Path) -> None:
+    domain_id = DOMAIN_ID
     rt, ws, ix = lan.rt, lan.ws, lan.intruder
     rt_end, ws_end = lan.rt_tunnel, lan.ws_tunnel
     # the intruder may route to the tunnel addresses over the link too (the hosts drop what arrives that way)
