@@ -20,3 +20,8 @@ class HostsError(IftRosError):
 
 class ControllerStateError(IftRosError):
     """The controller's durable state (its last accepted set) cannot be read or used."""
+
+
+class InterfaceError(IftRosError, ValueError):
+    """DDS cannot be bound to the named interface (``--interface``): it is absent, has no IPv4 address, or a tunnel
+    peer is reached through another interface. The graph is not opened."""
