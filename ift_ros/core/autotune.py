@@ -45,6 +45,7 @@ import numpy as np
 import scipy.optimize as opt
 
 from ift_ros.core.controllers import ControllerParams, realise
+from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.executor import ExperimentExecutor
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import FeedbackSettings, ift_gradient
@@ -84,33 +85,32 @@ class AutotuneSettings:
     first_experiment_id : int
     """
 
-    iterations: int = 12
+    iterations: int = setting(12, lo=1, hi=200, description="refinement iterations (IFT triples)")
     placement: PlacementSettings = field(default_factory=PlacementSettings)
-    trust_radius0: float = 0.15
-    trust_radius_max: float = 0.4
-    trust_radius_min: float = 0.01
-    noise_sigmas: float = 2.0
-    notch_ratio_max: float = 1.1
-    notch_travel: float = 0.08
-    tune_notches: bool = True
-    first_experiment_id: int = 1
+    trust_radius0: float = setting(0.15, lo=1e-4, hi=1.0, description="initial trust region, a relative step")
+    trust_radius_max: float = setting(0.4, lo=1e-4, hi=1.0, description="the trust region's ceiling (>= the start)")
+    trust_radius_min: float = setting(
+        0.01, lo=1e-6, hi=1.0, description="the trust region's floor, below which the campaign stops (<= the start)"
+    )
+    noise_sigmas: float = setting(
+        2.0, lo=0.0, hi=10.0, description="standard deviations of its noise a J_e difference must exceed"
+    )
+    notch_ratio_max: float = setting(1.1, lo=1.0, hi=2.0, description="fp / fz of a notch stays within [1/r, r]")
+    notch_travel: float = setting(
+        0.08, lo=0.0, hi=0.5, description="fz of a notch stays within this fraction of its placed frequency"
+    )
+    tune_notches: bool = setting(True, description="refine the notches' frequencies beside kp, fd_hz, fi_hz")
+    first_experiment_id: int = setting(1, lo=0, description="id of the campaign's first experiment")
 
     def __post_init__(self) -> None:
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or not 1 <= self.iterations <= 200:
-            raise InvalidParameterError("iterations", self.iterations, "must be an integer in [1, 200]")
-        checks = (
-            ("trust_radius0", self.trust_radius0, 1e-4, 1.0),
-            ("trust_radius_max", self.trust_radius_max, self.trust_radius0, 1.0),
-            ("trust_radius_min", self.trust_radius_min, 1e-6, self.trust_radius0),
-            ("noise_sigmas", self.noise_sigmas, 0.0, 10.0),
-            ("notch_ratio_max", self.notch_ratio_max, 1.0, 2.0),
-            ("notch_travel", self.notch_travel, 0.0, 0.5),
-        )
-        for name, v, lo, hi in checks:
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise InvalidParameterError(name, v, f"must lie in [{lo:g}, {hi:g}]")
-        if self.first_experiment_id < 0:
-            raise InvalidParameterError("first_experiment_id", self.first_experiment_id, "must be >= 0")
+        check_declared(self)
+        if not self.trust_radius_min <= self.trust_radius0 <= self.trust_radius_max:
+            raise InvalidParameterError(
+                "trust_radius0",
+                self.trust_radius0,
+                f"must lie in [trust_radius_min, trust_radius_max] = [{self.trust_radius_min:g}, "
+                f"{self.trust_radius_max:g}]",
+            )
 
 
 def refined_names(n_notches: int, *, tune_notches: bool = True) -> tuple[str, ...]:

@@ -18,13 +18,14 @@ number of samples appended as a shift register on the input, so the discrete pla
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.signal as sig
 
+from ift_ros.core.declare import check_declared, from_mapping, group, setting
 from ift_ros.core.lti import FloatArray, StateSpace
 from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant
 from ift_ros.errors import InvalidParameterError, ScenarioError
@@ -49,10 +50,12 @@ class Mode:
         ``True``: the mode adds with the rigid body's sign; ``False``: with the opposite sign (phase flip).
     """
 
-    f_hz: float
-    damping: float
-    gain: float
-    collocated: bool = True
+    f_hz: float = setting(
+        description="natural frequency of the mode (below 0.9 Nyquist)", unit="Hz", lo=0.0, lo_open=True
+    )
+    damping: float = setting(description="damping ratio of the mode", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    gain: float = setting(description="modal gain relative to the rigid body", lo=0.0, hi=100.0, lo_open=True)
+    collocated: bool = setting(True, description="the mode adds with the rigid body's sign (false: a phase flip)")
 
 
 @dataclass(frozen=True)
@@ -70,10 +73,10 @@ class ModalStage:
         Input delay in s, a whole number of samples (``>= 0``).
     """
 
-    mass_kg: float
-    modes: tuple[Mode, ...] = ()
-    viscous_n_s_m: float = 0.0
-    delay_s: float = 0.0
+    mass_kg: float = setting(description="moving mass m", unit="kg", lo=0.0, lo_open=True)
+    modes: tuple[Mode, ...] = group((), prefix="mode_", many=True, element="mode")
+    viscous_n_s_m: float = setting(0.0, description="viscous damping c", unit="N s/m", lo=0.0)
+    delay_s: float = setting(0.0, description="input delay, a whole number of samples", unit="s", lo=0.0)
 
     def validated(self, ts_s: float) -> ModalStage:
         """Check every field against ``ts_s`` (s).
@@ -83,20 +86,14 @@ class ModalStage:
         InvalidParameterError
             Naming the first bad field and its allowed range.
         """
-        if not (np.isfinite(self.mass_kg) and self.mass_kg > 0.0):
-            raise InvalidParameterError("mass_kg", self.mass_kg, "must be a finite number > 0")
-        if not (np.isfinite(self.viscous_n_s_m) and self.viscous_n_s_m >= 0.0):
-            raise InvalidParameterError("viscous_n_s_m", self.viscous_n_s_m, "must be a finite number >= 0")
+        check_declared(self)
         if len(self.modes) > MAX_MODES:
             raise InvalidParameterError("modes", len(self.modes), f"at most {MAX_MODES} modes")
         nyq = 0.5 / ts_s
         for i, md in enumerate(self.modes):
-            if not (np.isfinite(md.f_hz) and 0.0 < md.f_hz < 0.9 * nyq):
+            check_declared(md, prefix=f"modes[{i}].")
+            if not md.f_hz < 0.9 * nyq:
                 raise InvalidParameterError(f"modes[{i}].f_hz", md.f_hz, f"must lie in (0, {0.9 * nyq:g}) Hz")
-            if not (np.isfinite(md.damping) and 0.0 < md.damping < 1.0):
-                raise InvalidParameterError(f"modes[{i}].damping", md.damping, "must lie in (0, 1)")
-            if not (np.isfinite(md.gain) and 0.0 < md.gain <= 100.0):
-                raise InvalidParameterError(f"modes[{i}].gain", md.gain, "must lie in (0, 100]")
         n = self.delay_samples(ts_s)
         if not 0 <= n <= MAX_DELAY_SAMPLES:
             raise InvalidParameterError("delay_s", self.delay_s, f"must lie in [0, {MAX_DELAY_SAMPLES} samples]")
@@ -188,23 +185,8 @@ def _modal_realisation(st: ModalStage) -> tuple[FloatArray, FloatArray, FloatArr
     return a, b, c
 
 
-_MODAL_KEYS = {"type", "mass_kg", "viscous_n_s_m", "delay_s", "modes", "name"}
-_MODE_KEYS = {"f_hz", "damping", "gain", "collocated"}
-
-
-def _number(d: Mapping[str, Any], key: str, path: str, default: float | None = None) -> float:
-    if key not in d or d[key] is None:
-        if default is None:
-            raise ScenarioError(f"{path}.{key}: required")
-        return default
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{path}.{key}: expected a number, got {v!r}")
-    return float(v)
-
-
 def parse_modal_stage(d: Mapping[str, Any], path: str = "plant") -> ModalStage:
-    """A :class:`ModalStage` from a scenario's ``plant`` mapping (``type: modal``)::
+    """A :class:`ModalStage` from a scenario's ``plant`` mapping (``type: modal``), read by its declarations::
 
         plant:
           type: modal
@@ -218,34 +200,12 @@ def parse_modal_stage(d: Mapping[str, Any], path: str = "plant") -> ModalStage:
     Raises
     ------
     ScenarioError
-        Naming the key path of an unknown key or a value of the wrong type.
+        Naming the key path of an unknown key, a value of the wrong type or out of its declared range.
     """
     if not isinstance(d, Mapping):
         raise ScenarioError(f"{path}: expected a mapping, got {type(d).__name__}")
-    unknown = set(d) - _MODAL_KEYS
-    if unknown:
-        raise ScenarioError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: {sorted(_MODAL_KEYS)}")
-    raw = d.get("modes", [])
-    if not isinstance(raw, Sequence) or isinstance(raw, str):
-        raise ScenarioError(f"{path}.modes: expected a list")
-    modes = []
-    for i, md in enumerate(raw):
-        p = f"{path}.modes[{i}]"
-        if not isinstance(md, Mapping):
-            raise ScenarioError(f"{p}: expected a mapping, got {type(md).__name__}")
-        bad = set(md) - _MODE_KEYS
-        if bad:
-            raise ScenarioError(f"{p}: unknown key(s) {sorted(bad)}; allowed: {sorted(_MODE_KEYS)}")
-        col = md.get("collocated", True)
-        if not isinstance(col, bool):
-            raise ScenarioError(f"{p}.collocated: expected true or false, got {col!r}")
-        modes.append(Mode(_number(md, "f_hz", p), _number(md, "damping", p), _number(md, "gain", p), col))
-    return ModalStage(
-        mass_kg=_number(d, "mass_kg", path),
-        modes=tuple(modes),
-        viscous_n_s_m=_number(d, "viscous_n_s_m", path, 0.0),
-        delay_s=_number(d, "delay_s", path, 0.0),
-    )
+    fields = {k: v for k, v in d.items() if k not in ("type", "name")}
+    return from_mapping(ModalStage, fields, path)  # type: ignore[no-any-return]
 
 
 def modal_plant_from_scenario(d: Mapping[str, Any], ts_s: float) -> DiscretePlant:

@@ -35,6 +35,7 @@ import scipy.optimize as opt
 import scipy.signal as sig
 
 from ift_ros.core.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.frf import FrequencyResponse
 from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.lti import FloatArray
@@ -128,30 +129,22 @@ class PlacementSettings:
         or 1 kHz.
     """
 
-    n_averages: int = 78
-    min_peak_db: float = 6.0
-    min_confidence: float = 5.0
-    min_coherence: float = 0.5
-    min_width_bins: int = 3
-    max_notches: int = 4
-    margin_db: float = 0.5
-    lowpass_zeta: float = 0.7
+    n_averages: int = setting(78, lo=1, hi=1_000_000, description="Welch averages behind the FRF")
+    min_peak_db: float = setting(
+        6.0, unit="dB", lo=0.5, hi=60.0, description="smallest peak above the rigid-body line that is a resonance"
+    )
+    min_confidence: float = setting(5.0, lo=0.0, hi=1e3, description="smallest peak_db / std_db for a notch")
+    min_coherence: float = setting(0.5, lo=0.0, hi=1.0, description="smallest coherence at a peak for a notch")
+    min_width_bins: int = setting(3, lo=1, hi=1000, description="fewest FRF points in a peak's half-power band")
+    max_notches: int = setting(4, lo=0, hi=8, description="most notches placed")
+    margin_db: float = setting(
+        0.5, unit="dB", lo=0.0, hi=20.0, description="the design keeps |S| <= S_b - margin on the measured FRF"
+    )
+    lowpass_zeta: float = setting(0.7, lo=0.05, hi=2.0, description="damping of the placed low-pass")
     f_design_hz: float | None = None
 
     def __post_init__(self) -> None:
-        checks = (
-            ("n_averages", self.n_averages, 1, 1e6),
-            ("min_peak_db", self.min_peak_db, 0.5, 60.0),
-            ("min_confidence", self.min_confidence, 0.0, 1e3),
-            ("min_coherence", self.min_coherence, 0.0, 1.0),
-            ("min_width_bins", self.min_width_bins, 1, 1000),
-            ("max_notches", self.max_notches, 0, 8),
-            ("margin_db", self.margin_db, 0.0, 20.0),
-            ("lowpass_zeta", self.lowpass_zeta, 0.05, 2.0),
-        )
-        for name, v, lo, hi in checks:
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and lo <= v <= hi):
-                raise InvalidParameterError(name, v, f"must lie in [{lo:g}, {hi:g}]")
+        check_declared(self)
         if self.f_design_hz is not None and not (math.isfinite(self.f_design_hz) and self.f_design_hz > 0):
             raise InvalidParameterError("f_design_hz", self.f_design_hz, "must be finite and > 0 Hz, or None")
 
