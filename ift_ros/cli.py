@@ -10,7 +10,7 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
   required check passes.
 * ``ift-ros study``: the robustness study, offline (no graph): N campaigns over plant variations in parallel, a
   progress bar, a summary table and a report page.
-* ``ift-ros autotune``: autotune a scenario's stage offline from its controller (:mod:`ift_ros.core.autotune`):
+* ``ift-ros autotune``: autotune a scenario's stage offline from its controller (:mod:`ift_ros.core.tune.autotune`):
   the resonances found, the controllers at each stage and the refinement, as tables (and JSON).
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
@@ -179,13 +179,13 @@ def _tune_parser(sub: Any) -> None:
 
 
 def cmd_study(a: argparse.Namespace) -> int:
-    """Run the robustness study (:mod:`ift_ros.core.study`) offline, with a progress bar; print the summary and
+    """Run the robustness study (:mod:`ift_ros.core.study.study`) offline, with a progress bar; print the summary and
     write the report page (``study.html``, figures, ``study.json``) into ``--out``."""
     import dataclasses
 
     from ift_ros.console import table
     from ift_ros.core.scenario import load_scenario
-    from ift_ros.core.study import PlantVariations, run_study
+    from ift_ros.core.study.study import PlantVariations, run_study
 
     sc = load_scenario(a.scenario)
     campaign = sc.campaign if a.iterations is None else dataclasses.replace(sc.campaign, iterations=a.iterations)
@@ -323,9 +323,9 @@ def _study_parser(sub: Any) -> None:
 def cmd_autotune(a: argparse.Namespace) -> int:
     """Autotune the scenario's stage offline, from the scenario's controller; print what it found and did."""
     from ift_ros.console import table
-    from ift_ros.core.autotune import AutotuneSettings, run_autotune
-    from ift_ros.core.placement import PlacementSettings, welch_averages
     from ift_ros.core.scenario import load_scenario
+    from ift_ros.core.tune.autotune import AutotuneSettings, run_autotune
+    from ift_ros.core.tune.placement import PlacementSettings, welch_averages
     from ift_ros.report.autotune import autotune_dict, autotune_tables
 
     sc = load_scenario(a.scenario)

@@ -3,12 +3,12 @@
 
 For each shipped modal stage: the resonances found against the stage's modes, ``J_e`` of the start, the placed
 and the final controller and of the oracle (the best controller of the same structure found with the true plant,
-:mod:`ift_ros.core.oracle`), and the largest ``|S|`` of every applied controller on the true plant, judged by
+:mod:`ift_ros.core.study.oracle`), and the largest ``|S|`` of every applied controller on the true plant, judged by
 python-control alone (``tests/judge.py``). The same campaign without refining the notches' frequencies shows
 whether tuning them ever ends worse. Then ``--study N`` random modal stages (2-3 modes; ranges in
 :func:`random_stage`) from the same kind of safe start.
 
-``J_e`` everywhere is :func:`~ift_ros.core.oracle.evaluation_cost`: the mean over four fixed disturbance
+``J_e`` everywhere is :func:`~ift_ros.core.study.oracle.evaluation_cost`: the mean over four fixed disturbance
 realisations that no campaign uses, so every controller is judged on the same data.
 
 Usage: ``.venv/bin/python scripts/autotune_bench.py [--study N] [--seed S] [--iterations K] [--out FILE]``
@@ -29,12 +29,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.core.autotune import AutotuneSettings, refined_names, run_autotune
-from ift_ros.core.controllers import ControllerParams, LowPass
-from ift_ros.core.modal import ModalStage, Mode, parse_modal_stage
-from ift_ros.core.oracle import best_controller, evaluation_cost
-from ift_ros.core.placement import PlacementSettings, welch_averages
+from ift_ros.core.model.controllers import ControllerParams, LowPass
+from ift_ros.core.model.modal import ModalStage, Mode, parse_modal_stage
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
+from ift_ros.core.study.oracle import best_controller, evaluation_cost
+from ift_ros.core.tune.autotune import AutotuneSettings, refined_names, run_autotune
+from ift_ros.core.tune.placement import PlacementSettings, welch_averages
 from tests.judge import judge, plant_response
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")

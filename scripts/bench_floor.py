@@ -41,7 +41,7 @@ def serve(samples: int) -> None:
     from ift_ros_msgs.srv import RunExperiment
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from ift_ros.core.trace import TRACE_SIGNALS
+    from ift_ros.core.emulate.trace import TRACE_SIGNALS
     from ift_ros.ros.runtime import LOCKSTEP
 
     rclpy.init()

@@ -42,8 +42,8 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 from rclpy.parameter import Parameter
 
 from ift_ros import ros_env
-from ift_ros.core.campaign import run_campaign
 from ift_ros.core.scenario import load_scenario
+from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.ros_executor import IFT_SIGNALS
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request

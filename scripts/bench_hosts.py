@@ -58,8 +58,8 @@ def measure(domain_id: int, iterations: int, calls: int, interface: str = "", pe
     import numpy as np
     from bench_graph import latencies_ms  # type: ignore[import-not-found]
 
-    from ift_ros.core.campaign import run_campaign
     from ift_ros.core.scenario import load_scenario
+    from ift_ros.core.tune.campaign import run_campaign
     from ift_ros.ros import convert
     from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 

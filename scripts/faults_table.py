@@ -92,7 +92,7 @@ def concurrency(graph: Any) -> str:
 def interlocks(graph: Any) -> list[str]:
     from ift_ros_msgs.srv import ResetStage, RunExperiment, Tune
 
-    from ift_ros.core.trace import TRACE_SIGNALS
+    from ift_ros.core.emulate.trace import TRACE_SIGNALS
     from ift_ros.ros import convert
     from ift_ros.ros.tools.client import tune_request
 

@@ -25,13 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from ift_ros.core.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.executor import InProcessExecutor
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed
+from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.study import true_sensitivity
-from ift_ros.core.testbed import SimulatedTestbed
-from ift_ros.core.tuning import window_mask
+from ift_ros.core.study.study import true_sensitivity
+from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
+from ift_ros.core.tune.tuning import window_mask
 
 OUT = Path(__file__).resolve().parent.parent / "out"
 EVAL_IDS = tuple(2_000_000_000 + k for k in range(5))

@@ -27,7 +27,7 @@ from filters_demo_runs import (
     with_resonance,
 )
 
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, realise
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, realise
 from ift_ros.core.scenario import load_scenario
 from ift_ros.errors import IftRosError
 from ift_ros.report import write_report

@@ -14,16 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.campaign import CampaignLog, run_campaign
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, realise
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import wafer_stage_eq27
-from ift_ros.core.safety import check_controller
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import wafer_stage_eq27
 from ift_ros.core.scenario import Scenario
-from ift_ros.core.trace import Trace
-from ift_ros.core.tuning import CampaignResult
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
+from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.tuning import CampaignResult
 
 NOTCH_SET = (*FEEDBACK_RHO_NAMES, "notch1.fz_hz", "notch1.fp_hz")
 """``[kp, fd, fi]`` plus N1's zero and pole frequencies."""

@@ -2,7 +2,7 @@
 
 Run it only when a change of the results is intended, then update the README's figures with it; the test
 (``tests/core/test_pinned_results.py``) judges the recomputed campaigns against this record by the one rule of
-:func:`ift_ros.core.crosscheck.compare`. ``.venv/bin/python scripts/pin_results.py``
+:func:`ift_ros.core.study.crosscheck.compare`. ``.venv/bin/python scripts/pin_results.py``
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ import dataclasses
 import time
 from pathlib import Path
 
-from ift_ros.core.campaign import CampaignLog, run_campaign
 from ift_ros.core.scenario import load_scenario, shipped_scenarios
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
 from ift_ros.report import CampaignRecord, write_report
 
 DEMOS = (("wafer_stage", "feedback"), ("mass_damper", "feedforward"), ("mass_damper_ripple", "ripple"))

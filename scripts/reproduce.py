@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from ift_ros.core.campaign import CampaignLog, run_campaign
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.disturbances import DisturbanceModel
-from ift_ros.core.ift import ift_gradient
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.disturbances import DisturbanceModel
 from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.tuning import CampaignResult, window_mask
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
+from ift_ros.core.tune.ift import ift_gradient
+from ift_ros.core.tune.tuning import CampaignResult, window_mask
 
 OUT = Path(__file__).resolve().parent.parent / "out"
 F_TRUE = np.logspace(0, np.log10(4999), 6000)

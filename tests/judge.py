@@ -13,8 +13,8 @@ from typing import Any
 import control
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.modal import ModalStage
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.modal import ModalStage
 
 
 def controller_tf(p: ControllerParams) -> Any:

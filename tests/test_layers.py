@@ -80,7 +80,7 @@ def test_the_check_sees_an_upward_import(tmp_path: Path) -> None:
     probe = tmp_path / "probe.py"
     probe.write_text(
         "from __future__ import annotations\n"
-        "from ift_ros.core.lti import FloatArray\n"
+        "from ift_ros.core.model.lti import FloatArray\n"
         "def f() -> None:\n"
         "    from ift_ros.ros.nodes import tuner\n"
         "    from ..report import html\n"

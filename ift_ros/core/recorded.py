@@ -1,6 +1,6 @@
-"""An :class:`~ift_ros.core.executor.ExperimentExecutor` that serves recorded experiments.
+"""An :class:`~ift_ros.core.emulate.executor.ExperimentExecutor` that serves recorded experiments.
 
-Replaying a campaign's traces and FRF through the same :func:`~ift_ros.core.campaign.run_campaign` re-runs every
+Replaying a campaign's traces and FRF through the same :func:`~ift_ros.core.tune.campaign.run_campaign` re-runs every
 tuner decision exactly: the tuner cannot tell a bag from a live stage. The executor also audits the replay: an
 experiment asked for must exist in the record with the same kind, the auxiliary input it is asked to run with
 must equal the recorded one, and (when the record says which controller ran) so must the controller.
@@ -12,11 +12,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError, IftRosError
 
 
@@ -79,7 +79,7 @@ class RecordedExecutor:
         return tr
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
-        from ift_ros.core.executor import ift_triple
+        from ift_ros.core.emulate.executor import ift_triple
 
         return ift_triple(self, first_experiment_id)
 

@@ -11,12 +11,12 @@ from typing import Any
 
 import yaml
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import NOTCH_GAINS, ControllerParams
-from ift_ros.core.ff_tuning import FeedforwardSettings
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound
-from ift_ros.core.ripple_tuning import RippleSettings
-from ift_ros.core.trajectories import JerkProfile, Phase
+from ift_ros.core.model.controllers import NOTCH_GAINS, ControllerParams
+from ift_ros.core.model.trajectories import JerkProfile, Phase
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ff_tuning import FeedforwardSettings
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.tune.ripple_tuning import RippleSettings
 from ift_ros.errors import ScenarioError
 
 

@@ -17,18 +17,18 @@ from typing import Any
 
 import yaml
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import PRESETS, ControllerParams, feedback_names
 from ift_ros.core.declare import declared, from_mapping
-from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
-from ift_ros.core.executor import FrfSettings, InProcessExecutor
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.modal import modal_plant_from_scenario
-from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
-from ift_ros.core.safety import GateSettings
-from ift_ros.core.simulate import Interlocks
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trajectories import JerkProfile, point_to_point, scan_and_return
+from ift_ros.core.emulate.executor import FrfSettings, InProcessExecutor
+from ift_ros.core.emulate.simulate import Interlocks
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.model.controllers import PRESETS, ControllerParams, feedback_names
+from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
+from ift_ros.core.model.modal import modal_plant_from_scenario
+from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
+from ift_ros.core.model.trajectories import JerkProfile, point_to_point, scan_and_return
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.safety import GateSettings
 from ift_ros.errors import IftRosError, ScenarioError
 
 MAX_SCENARIO_BYTES = 1 << 20

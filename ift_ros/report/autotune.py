@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from ift_ros.core.autotune import AutotuneResult
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.tune.autotune import AutotuneResult
 
 
 def _controller(p: ControllerParams) -> dict[str, Any]:

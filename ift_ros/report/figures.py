@@ -32,9 +32,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.signal as sig
 
-from ift_ros.core.controllers import realise
-from ift_ros.core.ift import sensitivity_db
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.model.controllers import realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.tune.ift import sensitivity_db
 from ift_ros.errors import InvalidParameterError
 from ift_ros.report.record import CampaignRecord, parameter_unit
 
@@ -42,8 +42,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from ift_ros.core.study import StudyResult
-    from ift_ros.core.trace import Trace
+    from ift_ros.core.emulate.trace import Trace
+    from ift_ros.core.study.study import StudyResult
 
 FIGURES = ("parameters", "cost", "sensitivity", "controller", "error", "frf")
 """Every figure a report can hold, in the order the page shows them."""
@@ -536,7 +536,7 @@ def render_figures(record: CampaignRecord, out_dir: str | Path, *, dpi: int = DP
     return {name: _PLOTTERS[name](record, out / f"{name}.png", dpi=dpi) for name in available_figures(record)}
 
 
-# -- the robustness study (ift_ros.core.study) -------------------------------------------------------------
+# -- the robustness study (ift_ros.core.study.study) -------------------------------------------------------------
 def study_histogram_data(result: StudyResult) -> dict[str, FloatArray]:
     """What the study's histograms show: ``improvement`` (cost before / after, one per case) and
     ``true_max_s_db`` (the true ``max |S|`` of every controller a campaign applied, all cases)."""
@@ -594,7 +594,7 @@ STUDY_FIGURES = {"improvement": plot_study_improvement, "sensitivity": plot_stud
 
 
 def autotune_figure(res: Any, sb_db: float, path: str | Path, *, dpi: int = DPI) -> Path:
-    """An autotune campaign (:class:`~ift_ros.core.autotune.AutotuneResult`): the measured FRF with the rigid-body
+    """An autotune campaign (:class:`~ift_ros.core.tune.autotune.AutotuneResult`): the measured FRF with the rigid-body
     line, the trusted resonances (dots) and the placed notches (lines); ``|S|`` at each stage against ``S_b``."""
     from ift_ros.report.autotune import autotune_curves
 

@@ -17,15 +17,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ift_ros.core.campaign import CampaignLog, CampaignSettings, rho_of
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.ripple_tuning import ripple_parameter_names
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import MODES, CampaignResult, TuningStep, window_mask
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, rho_of
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.ripple_tuning import ripple_parameter_names
+from ift_ros.core.tune.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 if TYPE_CHECKING:
@@ -158,7 +158,7 @@ class CampaignRecord:
         Parameters
         ----------
         result : CampaignResult
-            What :func:`~ift_ros.core.campaign.run_campaign` returned.
+            What :func:`~ift_ros.core.tune.campaign.run_campaign` returned.
         log : CampaignLog
             The log passed to the same ``run_campaign`` call.
         scenario : Scenario

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ift_ros.core.study import StudyResult
+from ift_ros.core.study.study import StudyResult
 from ift_ros.report.figures import DPI, STUDY_FIGURES
 from ift_ros.report.html import _CSS, _e, _num, _row, figure_html
 

@@ -17,13 +17,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from ift_ros_msgs import msg
 
-from ift_ros.core.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
 from ift_ros.core.declare import DOUBLE, DOUBLE_ARRAY, declared, flat_declared, flat_values, from_flat
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.records import from_yaml
-from ift_ros.core.trace import TRACE_SIGNALS, Trace
-from ift_ros.core.tuning import TuningStep, rho_history_of
+from ift_ros.core.tune.tuning import TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
 
@@ -74,7 +74,7 @@ def check_signals(names: Sequence[str]) -> tuple[str, ...]:
 
 
 def trace_to_msg(trace: Trace, *, stamp: Time | None = None, signals: Sequence[str] = ()) -> msg.Trace:
-    """A :class:`~ift_ros.core.trace.Trace` as a ``Trace`` message (``meta`` is not carried).
+    """A :class:`~ift_ros.core.emulate.trace.Trace` as a ``Trace`` message (``meta`` is not carried).
 
     ``signals`` (validated by :func:`check_signals`) limits the arrays filled; the others stay empty (a partial
     trace: read it with :func:`signals_from_msg`)."""
@@ -152,7 +152,7 @@ def trace_from_msg(m: msg.Trace) -> Trace:
 
 # -- frequency responses --------------------------------------------------------------------------------------
 def frf_to_msg(frf: FrequencyResponse, *, stamp: Time | None = None) -> msg.Frf:
-    """A :class:`~ift_ros.core.frf.FrequencyResponse` as an ``Frf`` message."""
+    """A :class:`~ift_ros.core.identify.frf.FrequencyResponse` as an ``Frf`` message."""
     m = msg.Frf(
         experiment_id=int(frf.experiment_id),
         method=frf.method,

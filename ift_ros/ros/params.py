@@ -1,14 +1,14 @@
 """The controller's ROS parameters, derived from the core's declarations.
 
-* Controller parameters: every flat name of :class:`~ift_ros.core.controllers.ControllerParams`
+* Controller parameters: every flat name of :class:`~ift_ros.core.model.controllers.ControllerParams`
   (:func:`~ift_ros.core.declare.flat_declared`): ``kp``, ``fd_hz``, ``fi_hz``, ``lp_f_hz``, ``lp_zeta``, four double
   arrays for the notches (one entry per notch), ``ff_acc``, ``ff_vel``, and ``ripple_enabled`` plus the ripple
   compensation's coefficients. Descriptions, units and ranges are the declarations'; validation is the core's
   (:func:`params_from_values` builds the frozen object, which checks itself).
-* ``safety.*``: the controller's own gate, :class:`~ift_ros.core.safety.GateSettings`.
+* ``safety.*``: the controller's own gate, :class:`~ift_ros.core.tune.safety.GateSettings`.
 * ``campaign.*``: the campaign that owns the controller (``campaign.id``) and the bound it promised
   (``campaign.sb_db`` or the curve ``campaign.sb_curve_f_hz``/``campaign.sb_curve_db``, ``campaign.epsilon_db``),
-  from :class:`~ift_ros.core.ift.FeedbackSettings`' declarations; the tuner sets them in one atomic call when it
+  from :class:`~ift_ros.core.tune.ift.FeedbackSettings`' declarations; the tuner sets them in one atomic call when it
   claims the controller, and the gate judges the campaign's sets on them.
 """
 
@@ -22,7 +22,6 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, ParameterValue
 from rcl_interfaces.msg import Parameter as ParameterMsg
 
-from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.declare import (
     BOOL,
     DOUBLE,
@@ -37,8 +36,9 @@ from ift_ros.core.declare import (
     flat_values,
     from_flat,
 )
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound
-from ift_ros.core.safety import FEEDBACK_FIELDS, GateSettings
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.tune.safety import FEEDBACK_FIELDS, GateSettings
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.settings import curve_names
 

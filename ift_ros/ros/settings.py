@@ -8,7 +8,7 @@
   scenario, overridden by a ``--params-file`` or ``ros2 param set``.
 * The ``ift-ros tune`` flags (:func:`add_request_flags`).
 
-Precedence is :func:`ift_ros.core.precedence.resolve`'s: defaults < scenario < parameters < request.
+Precedence is :func:`ift_ros.core.tune.precedence.resolve`'s: defaults < scenario < parameters < request.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ift_ros.core.campaign import CampaignSettings
 from ift_ros.core.declare import (
     BOOL,
     BOUND,
@@ -32,8 +31,9 @@ from ift_ros.core.declare import (
     Setting,
     flat_declared,
 )
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.precedence import campaign_values
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.precedence import campaign_values
 from ift_ros.errors import InvalidParameterError
 
 CURVE_F = "_curve_f_hz"

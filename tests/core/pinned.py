@@ -1,5 +1,5 @@
 """The pinned campaigns: shipped scenarios with their fixed seeds, recomputed and judged against their record in
-``pinned_results.json`` by the one rule of :func:`ift_ros.core.crosscheck.compare` (same decisions; parameters
+``pinned_results.json`` by the one rule of :func:`ift_ros.core.study.crosscheck.compare` (same decisions; parameters
 and costs bit for bit or within its relative tolerance).
 
 ``scripts/pin_results.py`` writes the record; re-pin only when a change of the results is intended (and update
@@ -14,10 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ift_ros.core.campaign import run_campaign
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.study import PlantVariations, run_case, sample_case
-from ift_ros.core.tuning import CampaignResult
+from ift_ros.core.study.study import PlantVariations, run_case, sample_case
+from ift_ros.core.tune.campaign import run_campaign
+from ift_ros.core.tune.tuning import CampaignResult
 
 PINNED_PATH = Path(__file__).with_name("pinned_results.json")
 

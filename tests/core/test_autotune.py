@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ift_ros.core.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
-from ift_ros.core.controllers import ControllerParams, LowPass, Notch
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.modal import ModalStage, parse_modal_stage
-from ift_ros.core.oracle import best_controller, evaluation_cost
-from ift_ros.core.placement import PlacementSettings
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
+from ift_ros.core.model.modal import ModalStage, parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
+from ift_ros.core.study.oracle import best_controller, evaluation_cost
+from ift_ros.core.tune.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
+from ift_ros.core.tune.placement import PlacementSettings
 from tests.judge import judge
 
 TS = 1e-4
@@ -116,7 +116,7 @@ def test_autotune_ends_far_below_the_start_and_near_the_oracle(low_mode: tuple) 
     ],
 )
 def test_candidate_judged_against_the_noise_of_j_e(j_cand: float, on_edge: bool, keep: bool, radius: float) -> None:
-    from ift_ros.core.autotune import judge_candidate
+    from ift_ros.core.tune.autotune import judge_candidate
 
     v = judge_candidate(1.0e-18, j_cand, 0.02, 0.1, on_edge, AutotuneSettings(noise_sigmas=2.0))
     assert v.keep == keep and v.radius == pytest.approx(radius)
@@ -132,7 +132,7 @@ def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
     assert judge(stage, start).stable and judge(stage, start).max_s_db > fb.bound.constant_db + fb.epsilon_db
     tb = sc.testbed()
     tb.apply(start)
-    from ift_ros.core.executor import InProcessExecutor
+    from ift_ros.core.emulate.executor import InProcessExecutor
 
     res = run_autotune(InProcessExecutor(tb, sc.frf), AutotuneSettings(iterations=1), fb)
     assert res.s_max_db["start"] > fb.bound.constant_db + fb.epsilon_db  # the FRF says so too

@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings, run_campaign
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.trace import Trace
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
 from ift_ros.errors import CampaignCancelledError
 
 

@@ -7,7 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import (
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.records import campaign_from_dict, campaign_to_dict
+from ift_ros.core.scenario import Scenario, load_scenario
+from ift_ros.core.tune.campaign import (
     COMBINED_MODE,
     CampaignLog,
     CampaignSettings,
@@ -15,15 +22,8 @@ from ift_ros.core.campaign import (
     campaign_parts,
     run_campaign,
 )
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.ift import constraint_g
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.records import campaign_from_dict, campaign_to_dict
-from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.testbed import SimulatedTestbed
-from ift_ros.core.trace import Trace
-from ift_ros.core.tuning import CampaignResult
+from ift_ros.core.tune.ift import constraint_g
+from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import InvalidParameterError
 
 FB_NAMES = ("kp", "fd_hz", "fi_hz")

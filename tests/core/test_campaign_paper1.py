@@ -7,14 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignLog, run_campaign
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import constraint_g
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.trace import Trace
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
+from ift_ros.core.tune.ift import constraint_g
 from ift_ros.errors import UnsafeControllerError
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import (
+from ift_ros.core.model.controllers import (
     PAPER1_LOWPASS,
     PAPER1_NOTCHES,
     ControllerParams,
@@ -16,7 +16,7 @@ from ift_ros.core.controllers import (
     RippleCompensation,
     realise,
 )
-from ift_ros.core.lti import sos_is_stable
+from ift_ros.core.model.lti import sos_is_stable
 from ift_ros.errors import InvalidParameterError
 
 GOOD = ControllerParams(kp=3e6, fd_hz=50.0, fi_hz=10.0, lowpass=PAPER1_LOWPASS, notches=PAPER1_NOTCHES)

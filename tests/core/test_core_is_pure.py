@@ -15,7 +15,9 @@ FORBIDDEN = ("rclpy", "ift_ros_msgs", "rosidl", "rcl_interfaces", "std_msgs", "i
 
 
 def test_no_core_module_imports_ros_statically() -> None:
-    for path in sorted(CORE.glob("*.py")):
+    paths = sorted(CORE.rglob("*.py"))
+    assert len(paths) > 30 and (CORE / "tune" / "ift.py") in paths  # the rooms are read too
+    for path in paths:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             names = []
@@ -28,7 +30,8 @@ def test_no_core_module_imports_ros_statically() -> None:
 
 
 def test_importing_every_core_module_loads_no_ros() -> None:
-    mods = [f"ift_ros.core.{m.name}" for m in pkgutil.iter_modules([str(CORE)])]
+    mods = [m.name for m in pkgutil.walk_packages([str(CORE)], prefix="ift_ros.core.")]
+    assert "ift_ros.core.tune.ift" in mods
     code = (
         "import sys\n"
         + "".join(f"import {m}\n" for m in mods)

@@ -1,11 +1,11 @@
-"""The one rule a recomputed result is judged by (ift_ros.core.crosscheck.compare), on hand-made sequences."""
+"""The one rule a recomputed result is judged by (ift_ros.core.study.crosscheck.compare), on hand-made sequences."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ift_ros.core.crosscheck import REL_TOLERANCE, compare, max_rel_difference
+from ift_ros.core.study.crosscheck import REL_TOLERANCE, compare, max_rel_difference
 
 RECORDED = np.array([[0.0, 0.0], [0.25, 0.4], [0.44, 0.6]])
 

@@ -7,10 +7,10 @@ import math
 
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams, RippleCompensation
 from ift_ros.core.declare import NYQUIST, Setting, flat_declared, flat_values, from_flat, from_mapping
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.model.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams, RippleCompensation
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound
 from ift_ros.errors import InvalidParameterError, ScenarioError
 
 

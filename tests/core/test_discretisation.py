@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import (
+from ift_ros.core.model.controllers import (
     LOWPASS_RHO_NAMES,
     NOTCH_RHO_FIELDS,
     ControllerParams,
@@ -15,8 +15,8 @@ from ift_ros.core.controllers import (
     feedback_gradient_filters,
     realise,
 )
-from ift_ros.core.lti import sos_inverse, sos_response, tustin, tustin_k
-from ift_ros.core.plants import from_continuous_tf, mass_damper, wafer_stage_eq27
+from ift_ros.core.model.lti import sos_inverse, sos_response, tustin, tustin_k
+from ift_ros.core.model.plants import from_continuous_tf, mass_damper, wafer_stage_eq27
 
 TS = 1e-4
 F_HZ = np.logspace(0, np.log10(4900), 400)

@@ -16,23 +16,23 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from ift_ros.core.campaign import CampaignSettings, run_campaign
-from ift_ros.core.controllers import ControllerParams, LowPass, realise
-from ift_ros.core.disturbances import DisturbanceModel
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.ff_tuning import (
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
+from ift_ros.core.model.disturbances import DisturbanceModel
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant, mass_damper
+from ift_ros.core.model.trajectories import JerkProfile, scan_and_return
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
+from ift_ros.core.tune.ff_tuning import (
     FeedforwardSettings,
     derivatives_ahead,
     feedforward_sensitivity,
     feedforward_update,
     zeros_at_nyquist,
 )
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import DiscretePlant, mass_damper
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile, scan_and_return
-from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 # -- paper 2's simulation scenario (section III.A) --------------------------------------------------------------

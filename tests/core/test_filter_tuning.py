@@ -12,15 +12,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings, run_campaign
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import FeedbackSettings
-from ift_ros.core.plants import wafer_stage_eq27
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES
+from ift_ros.core.model.plants import wafer_stage_eq27
 from ift_ros.core.records import campaign_from_dict, campaign_to_dict
-from ift_ros.core.safety import check_controller
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario, safe_load
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
+from ift_ros.core.tune.ift import FeedbackSettings
+from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import InvalidParameterError, ScenarioError
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
-from ift_ros.core.disturbances import DisturbanceModel, NoiseComponent
-from ift_ros.core.executor import FrfSettings, InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf, excitation
-from ift_ros.core.plants import wafer_stage_eq27
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trajectories import point_to_point
+from ift_ros.core.emulate.executor import FrfSettings, InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.identify.frf import FrequencyResponse, estimate_plant_frf, excitation
+from ift_ros.core.model.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
+from ift_ros.core.model.disturbances import DisturbanceModel, NoiseComponent
+from ift_ros.core.model.plants import wafer_stage_eq27
+from ift_ros.core.model.trajectories import point_to_point
 from ift_ros.errors import FrfError, InvalidParameterError
 
 # the wafer_stage scenario's disturbance ("default noise")

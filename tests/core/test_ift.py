@@ -7,7 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import (
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import (
     FEEDBACK_RHO_NAMES,
     LOWPASS_RHO_NAMES,
     NOTCH_RHO_FIELDS,
@@ -15,9 +17,10 @@ from ift_ros.core.controllers import (
     PAPER1_NOTCHES,
     ControllerParams,
 )
-from ift_ros.core.disturbances import DisturbanceModel
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import (
+from ift_ros.core.model.disturbances import DisturbanceModel
+from ift_ros.core.model.plants import wafer_stage_eq27
+from ift_ros.core.model.trajectories import point_to_point
+from ift_ros.core.tune.ift import (
     FeedbackSettings,
     SensitivityBound,
     constraint_g,
@@ -26,10 +29,7 @@ from ift_ros.core.ift import (
     ift_gradient,
     sensitivity_db,
 )
-from ift_ros.core.plants import wafer_stage_eq27
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trajectories import point_to_point
-from ift_ros.core.tuning import window_mask
+from ift_ros.core.tune.tuning import window_mask
 from ift_ros.errors import InvalidParameterError, UnsafeControllerError
 
 PLANT = wafer_stage_eq27(damping=0.009)
@@ -124,7 +124,7 @@ def _true_frf() -> FrequencyResponse:
 def test_sensitivity_on_frf_matches_direct_formula() -> None:
     frf = _true_frf()
     p = _params((5e6, 60.0, 12.0))
-    from ift_ros.core.controllers import realise
+    from ift_ros.core.model.controllers import realise
 
     s_direct = 1 / (1 + realise(p).response(frf.f_hz) * PLANT.response(frf.f_hz))
     np.testing.assert_allclose(sensitivity_db(p, frf), 20 * np.log10(np.abs(s_direct)), rtol=1e-12)

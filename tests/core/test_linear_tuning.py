@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams
-from ift_ros.core.linear_tuning import LinearModel, linear_update
+from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.tuning import StepOutcome
+from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
+from ift_ros.core.tune.tuning import StepOutcome
 from ift_ros.errors import TuningError
 
 

@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.modal import ModalStage, Mode, parse_modal_stage
+from ift_ros.core.model.modal import ModalStage, Mode, parse_modal_stage
 from ift_ros.core.scenario import load_scenario, parse_scenario, safe_load
 from ift_ros.errors import InvalidParameterError, ScenarioError
 

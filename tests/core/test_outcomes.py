@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import ift_ros.core.campaign as campaign_mod
-import ift_ros.core.ift as ift_mod
-from ift_ros.core.campaign import CampaignLog, run_campaign
-from ift_ros.core.ift import APPLIED, FeedbackSettings, next_gamma
+import ift_ros.core.tune.campaign as campaign_mod
+import ift_ros.core.tune.ift as ift_mod
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.tuning import CampaignOutcome, StepOutcome, TuningStep
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
+from ift_ros.core.tune.ift import APPLIED, FeedbackSettings, next_gamma
+from ift_ros.core.tune.tuning import CampaignOutcome, StepOutcome, TuningStep
 
 
 def _step(outcome: StepOutcome, *, inner: int = 0, cost_e: float = 1.0, gamma: float = 0.5) -> TuningStep:

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import ControllerParams, LowPass
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.modal import ModalStage, Mode
-from ift_ros.core.placement import (
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, LowPass
+from ift_ros.core.model.modal import ModalStage, Mode
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.placement import (
     PlacementSettings,
     Resonance,
     estimate_std_db,

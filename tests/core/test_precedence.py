@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.ift import FeedbackSettings, SensitivityBound, bound_excess_db
-from ift_ros.core.precedence import resolve
-from ift_ros.core.safety import GateSettings, campaign_within_gate
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, bound_excess_db
+from ift_ros.core.tune.precedence import resolve
+from ift_ros.core.tune.safety import GateSettings, campaign_within_gate
 from ift_ros.errors import InvalidParameterError
 
 SCENARIO = CampaignSettings(iterations=7, feedback=FeedbackSettings(bound=SensitivityBound(7.5), epsilon_db=0.3))

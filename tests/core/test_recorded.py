@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignLog, run_campaign
 from ift_ros.core.recorded import RecordedExecutor, ReplayMismatchError
 from ift_ros.core.scenario import load_scenario
+from ift_ros.core.tune.campaign import CampaignLog, run_campaign
 
 
 @pytest.mark.parametrize(("name", "mode"), [("wafer_stage", "feedback"), ("mass_damper", "feedforward")])

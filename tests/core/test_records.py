@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.records import (
     campaign_from_dict,
     campaign_to_dict,
@@ -17,6 +16,7 @@ from ift_ros.core.records import (
     trajectory_to_dict,
 )
 from ift_ros.core.scenario import load_scenario, shipped_scenarios
+from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import ScenarioError
 
 

@@ -12,21 +12,21 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings, run_campaign
-from ift_ros.core.controllers import ControllerParams, LowPass, RippleCompensation
-from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import mass_damper
-from ift_ros.core.ripple_tuning import (
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams, LowPass, RippleCompensation
+from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import mass_damper
+from ift_ros.core.model.trajectories import JerkProfile, scan_and_return
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
+from ift_ros.core.tune.ripple_tuning import (
     RippleSettings,
     ripple_parameter_names,
     ripple_update,
 )
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile, scan_and_return
-from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 K, M, B = 12.0, 5.3, 7.2  # paper 2's stage, P(s) = 12 / (5.3 s^2 + 7.2 s)

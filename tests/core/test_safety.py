@@ -7,15 +7,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-import ift_ros.core.campaign as campaign_mod
-import ift_ros.core.ift as ift_mod
-from ift_ros.core.campaign import run_campaign
-from ift_ros.core.controllers import realise
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.safety import check_controller
+import ift_ros.core.tune.campaign as campaign_mod
+import ift_ros.core.tune.ift as ift_mod
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.identify.stability import closed_loop_poles
+from ift_ros.core.model.controllers import realise
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.stability import closed_loop_poles
+from ift_ros.core.tune.campaign import run_campaign
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import IftRosError
 
 
@@ -84,7 +84,7 @@ def test_an_unstable_initial_controller_never_gets_an_frf() -> None:
 def test_the_gate_judges_a_campaigns_set_on_the_bound_it_promised() -> None:
     """The paper-1 optimum for 9.5 dB (true max|S| 9.53 dB) passes the gate's own 9.5 dB but not a campaign that
     promised 7.5 dB; with no FRF, the gate off, or the loop unchanged, the gate does not act."""
-    from ift_ros.core.safety import GateSettings, judge
+    from ift_ros.core.tune.safety import GateSettings, judge
 
     sc = load_scenario("wafer_stage")
     frf = sc.executor().identify_frf(experiment_id=1)

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams, realise
-from ift_ros.core.crosscheck import python_control_loop, python_control_response
-from ift_ros.core.disturbances import CableForce, ForceRipple
-from ift_ros.core.plants import mass_damper, wafer_stage_eq27
-from ift_ros.core.simulate import Interlocks, LoopInputs, simulate, simulate_python
-from ift_ros.core.trajectories import point_to_point
+from ift_ros.core.emulate.simulate import Interlocks, LoopInputs, simulate, simulate_python
+from ift_ros.core.model.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams, realise
+from ift_ros.core.model.disturbances import CableForce, ForceRipple
+from ift_ros.core.model.plants import mass_damper, wafer_stage_eq27
+from ift_ros.core.model.trajectories import point_to_point
+from ift_ros.core.study.crosscheck import python_control_loop, python_control_response
 
 TS = 1e-4
 

@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.controllers import ControllerRealisation, realise
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import biquad_from_z
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.stability import closed_loop_poles, loop_stability, nyquist_stability, plant_integrators
+from ift_ros.core.model.controllers import ControllerRealisation, realise
+from ift_ros.core.model.lti import biquad_from_z
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.stability import closed_loop_poles, loop_stability, nyquist_stability, plant_integrators
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def _truth(sc: Scenario, real: ControllerRealisation) -> bool:
 
 
 def test_closed_loop_poles_match_python_control(sc: Scenario) -> None:
-    from ift_ros.core.crosscheck import python_control_loop
+    from ift_ros.core.study.crosscheck import python_control_loop
 
     real = realise(sc.controller)
     ours = np.sort_complex(closed_loop_poles(sc.stage.plant.ss.a, sc.stage.plant.ss.b, sc.stage.plant.ss.c, real))
@@ -81,9 +81,9 @@ def test_the_response_the_nyquist_test_returns_is_the_controllers_exactly(
     """The safety gate and a candidate's judgement take |S| from the response the Nyquist test computed: it must
     be the controller's own response at the FRF's frequencies, bit for bit, so that the gate and the tuner agree
     on g exactly (a candidate on the constraint's boundary must not be judged twice differently)."""
-    from ift_ros.core.ift import SensitivityBound, constraint_g
-    from ift_ros.core.safety import check_controller
-    from ift_ros.core.stability import loop_stability_and_response
+    from ift_ros.core.identify.stability import loop_stability_and_response
+    from ift_ros.core.tune.ift import SensitivityBound, constraint_g
+    from ift_ros.core.tune.safety import check_controller
 
     bound = SensitivityBound(6.0)
     rng = np.random.default_rng(3)

@@ -13,13 +13,12 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignSettings, run_campaign
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.study import (
+from ift_ros.core.study.study import (
     CaseResult,
     PlantVariations,
     StudyCase,
@@ -34,7 +33,8 @@ from ift_ros.core.study import (
     summarise,
     true_sensitivity,
 )
-from ift_ros.core.testbed import SimulatedTestbed
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
+from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import InvalidParameterError
 
 NO_VARIATION = PlantVariations(0.0, 0.0, (1.0, 1.0), (1.0, 1.0), (1.0, 1.0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ift_ros.core.trajectories import point_to_point, scan_and_return
+from ift_ros.core.model.trajectories import point_to_point, scan_and_return
 from ift_ros.errors import InvalidParameterError
 
 TS = 1e-5

@@ -14,10 +14,10 @@ import yaml
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from ift_ros.core.controllers import PAPER1_LOWPASS, ControllerParams, LowPass, Notch, realise
-from ift_ros.core.lti import sos_is_stable
+from ift_ros.core.model.controllers import PAPER1_LOWPASS, ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.lti import sos_is_stable
+from ift_ros.core.model.trajectories import JerkProfile, scan_and_return
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
-from ift_ros.core.trajectories import JerkProfile, scan_and_return
 from ift_ros.errors import InvalidParameterError, ScenarioError
 
 NYQ = 5000.0

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import CampaignLog, CampaignSettings, run_campaign
-from ift_ros.core.controllers import realise
+from ift_ros.core.model.controllers import realise
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario
+from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, run_campaign
 from ift_ros.errors import InvalidParameterError
 from ift_ros.report import CampaignRecord, write_report
 from ift_ros.report.figures import (

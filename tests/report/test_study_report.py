@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.study import StudyResult, run_study
+from ift_ros.core.study.study import StudyResult, run_study
 from ift_ros.report.figures import study_histogram_data
 from ift_ros.report.study import write_study_report
 

@@ -16,7 +16,7 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from ift_ros.core.controllers import realise  # noqa: E402
+from ift_ros.core.model.controllers import realise  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402

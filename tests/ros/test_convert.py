@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from ift_ros.core.controllers import Notch, RippleCompensation, realise
-from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.emulate.trace import TRACE_SIGNALS
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import Notch, RippleCompensation, realise
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.trace import TRACE_SIGNALS
-from ift_ros.core.tuning import TuningStep
+from ift_ros.core.tune.tuning import TuningStep
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
 

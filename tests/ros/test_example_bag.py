@@ -2,8 +2,8 @@
 interfaces, re-tunes to the recorded decisions and reports.
 
 It is recorded on one machine and re-tuned on every other (CI included): the cross-machine check of
-:func:`ift_ros.core.crosscheck.compare`'s rule. When a message definition or a tuner decision changes, re-record it
-(``scripts/record_example_bag.py``) and commit it; until then these tests fail.
+:func:`ift_ros.core.study.crosscheck.compare`'s rule. When a message definition or a tuner decision changes,
+re-record it (``scripts/record_example_bag.py``) and commit it; until then these tests fail.
 """
 
 from __future__ import annotations

@@ -18,11 +18,11 @@ import yaml
 from ift_ros_msgs.srv import Tune
 from rcl_interfaces.srv import GetParameters
 
-from ift_ros.core.campaign import run_campaign
-from ift_ros.core.controllers import realise
-from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
-from ift_ros.core.crosscheck import compare
+from ift_ros.core.model.controllers import realise
 from ift_ros.core.scenario import Scenario, load_scenario, shipped_scenarios
+from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
+from ift_ros.core.study.crosscheck import compare
+from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.tools.client import GraphClient, tune_request
 from tests.ros.conftest import fresh_domain_id
 from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from ift_ros.core.campaign import COMBINED_MODE, run_campaign
-from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
-from ift_ros.core.crosscheck import compare
 from ift_ros.core.scenario import load_scenario
+from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
+from ift_ros.core.study.crosscheck import compare
+from ift_ros.core.tune.campaign import COMBINED_MODE, run_campaign
 from ift_ros.ros.tools.bag_campaign import retune
 from tests.ros.graphs import cli_tune, launched
 

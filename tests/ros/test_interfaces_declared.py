@@ -16,11 +16,11 @@ import yaml
 from ift_ros_msgs import action, msg, srv
 from rcl_interfaces.msg import ParameterType
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import ControllerParams, Notch
 from ift_ros.core.declare import declared, flat_declared
-from ift_ros.core.safety import GateSettings
+from ift_ros.core.model.controllers import ControllerParams, Notch
 from ift_ros.core.scenario import parse_scenario, safe_load
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.safety import GateSettings
 from ift_ros.ros import params
 from ift_ros.ros import settings as settings_io
 

@@ -15,8 +15,8 @@ from ift_ros_msgs.srv import ResetStage, RunExperiment, StartBag, StopBag, Tune
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import scan_bag
+from ift_ros.core.emulate.trace import TRACE_SIGNALS
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.trace import TRACE_SIGNALS
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.stage import StageNode

@@ -393,7 +393,7 @@ def test_service_fields_and_defaults(name: str) -> None:
 
 def test_a_default_tune_request_names_no_setting() -> None:
     """Every field of a default Tune request says "unset", so the tuner's settings (the scenario's) hold."""
-    from ift_ros.core.ift import SensitivityBound
+    from ift_ros.core.tune.ift import SensitivityBound
     from ift_ros.ros.settings import request_overrides
 
     assert request_overrides(srv.Tune.Request()) == {}

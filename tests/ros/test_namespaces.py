@@ -20,10 +20,10 @@ from ift_ros_msgs.msg import TuningProgress
 from rcl_interfaces.srv import GetParameters
 
 from ift_ros.bag.reader import scan_bag
-from ift_ros.core.campaign import run_campaign
-from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
-from ift_ros.core.crosscheck import compare
 from ift_ros.core.scenario import load_scenario
+from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
+from ift_ros.core.study.crosscheck import compare
+from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.names import GRAPH_NODES
 from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.bag_campaign import retune

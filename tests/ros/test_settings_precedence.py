@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ift_ros.core.campaign import run_campaign
-from ift_ros.core.ift import SensitivityBound
 from ift_ros.core.scenario import Scenario, load_scenario
+from ift_ros.core.tune.campaign import run_campaign
+from ift_ros.core.tune.ift import SensitivityBound
 from tests.ros.graphs import cli_tune, launched
 
 pytestmark = pytest.mark.ros
@@ -39,7 +39,7 @@ def _true_max_s_minus_bound_db(sc: Scenario, rho: list[float], bound: Sensitivit
     controller sections (the test may look at the plant; the tuner may not)."""
     import scipy.signal as sig
 
-    from ift_ros.core.controllers import realise
+    from ift_ros.core.model.controllers import realise
 
     w = 2 * np.pi * F_TRUE * sc.stage.plant.ts_s
     c = np.prod([sig.freqz(s[:3], s[3:], worN=w)[1] for s in realise(sc.controller.with_feedback(rho)).sos], axis=0)

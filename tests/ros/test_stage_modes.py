@@ -11,7 +11,7 @@ from ift_ros_msgs.srv import RunExperiment, RunExperiments
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
-from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.core.emulate.trace import TRACE_SIGNALS
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.stage import StageNode
@@ -87,7 +87,7 @@ def test_bad_loop_mode_is_refused(graph: InProcessGraph) -> None:
 def test_the_stage_makes_the_identification_excitation_it_is_asked_for(graph: InProcessGraph) -> None:
     """An FRF request carries the excitation's numbers, not the signal: the stage's run equals one given the
     excitation sample for sample; a request that gives both, or a bad RMS, is refused and runs nothing."""
-    from ift_ros.core.frf import identification_excitation
+    from ift_ros.core.identify.frf import identification_excitation
 
     ts = 1e-4  # the scenario's sample time
     fields = {"experiment_id": 21, "kind": "frf", "duration_s": 0.2, "reference": False, "controller_version": 1}

@@ -27,8 +27,8 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-from ift_ros.core.campaign import run_campaign  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
+from ift_ros.core.tune.campaign import run_campaign  # noqa: E402
 from ift_ros.ros.errors import HostsError  # noqa: E402
 from ift_ros.ros.tools.lan import WG_PORT, Lan, ToolsMissingError  # noqa: E402
 from tests.ros.capture import RTPS_MAGIC, Capture, Packet, read_pcap  # noqa: E402

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from ift_ros.bag.reader import scan_bag
-from ift_ros.core.campaign import run_campaign
-from ift_ros.core.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
-from ift_ros.core.crosscheck import compare
 from ift_ros.core.scenario import load_scenario
+from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
+from ift_ros.core.study.crosscheck import compare
+from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.errors import HostsError
 from ift_ros.ros.tools.bag_campaign import retune
 from ift_ros.ros.tools.hosts import TwoHosts

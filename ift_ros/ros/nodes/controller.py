@@ -1,7 +1,7 @@
 """The ``/controller`` node: every controller parameter is a ROS parameter; it publishes what is in force.
 
 * Parameters (see :mod:`ift_ros.ros.params`): declared with descriptors (units, ranges), validated on set by
-  the core (:class:`~ift_ros.core.controllers.ControllerParams` validates itself: every filter stays realisable,
+  the core (:class:`~ift_ros.core.model.controllers.ControllerParams` validates itself: every filter stays realisable,
   frequencies in (0, Nyquist), dampings > 0, poles and notch zeros strictly inside the unit circle). A refused set
   changes nothing and says why; ``set_parameters_atomically`` applies several parameters together or not at all.
   Eq. (30)'s notch-gain reading is the scenario's (``controller.notch_gain``), fixed like the sample time; the
@@ -9,11 +9,11 @@
 * After every accepted set it realises the controller and publishes, latched, ``/controller/params`` and
   ``/controller/realisation`` with a ``version`` that grows by one per update.
 * Lockstep mode: answers each ``/stage/loop_sample`` (the error) with ``/controller/control`` (the feedback
-  force), running the published realisation sample by sample (:class:`~ift_ros.core.simulate.SosState`).
+  force), running the published realisation sample by sample (:class:`~ift_ros.core.emulate.simulate.SosState`).
 * Safety gate: the node keeps the last good FRF from the latched ``/orchestrator/frf`` (a malformed one is ignored
   with a warning). While ``safety.enforce`` is on (default) and an FRF is known, a set that changes the feedback
   loop (``kp``, ``fd_hz``, ``fi_hz``, ``lp_*``, ``notch_*``) is judged by
-  :func:`~ift_ros.core.safety.check_controller` on it: Nyquist stability always, and ``g <= safety.epsilon_db``
+  :func:`~ift_ros.core.tune.safety.check_controller` on it: Nyquist stability always, and ``g <= safety.epsilon_db``
   for the bound ``safety.sb_db`` when ``safety.check_bound`` is on (default). A set that fails is refused, with
   the verdict, the modulus margin and ``g`` in the reason; the controller keeps what it had. The tuner's own sets
   pass the same gate. Plain (unconstrained) IFT needs ``safety.check_bound`` off, set on purpose; stability is
@@ -48,12 +48,12 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
 from ift_ros.core.declare import flat_values
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.safety import GateSettings, SafetyVerdict, campaign_within_gate, judge
-from ift_ros.core.simulate import SosState
+from ift_ros.core.emulate.simulate import SosState
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.safety import GateSettings, SafetyVerdict, campaign_within_gate, judge
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerStateError, GraphError

@@ -1,9 +1,9 @@
 """Lockstep mode, the stage's half: the loop closed over DDS, one sample at a time.
 
 Per sample ``k`` the stage computes the measured position and the error exactly as the compiled loop
-(:func:`ift_ros.core.simulate.simulate`) does, publishes the error as a ``LoopSample``, waits for the
+(:func:`ift_ros.core.emulate.simulate.simulate`) does, publishes the error as a ``LoopSample``, waits for the
 controller node's ``ControlSample`` (the feedback force), adds the feedforward and advances the plant
-(:class:`~ift_ros.core.simulate.PlantState`). Same inputs, same arithmetic, same order: the trace equals the
+(:class:`~ift_ros.core.emulate.simulate.PlantState`). Same inputs, same arithmetic, same order: the trace equals the
 embedded one.
 
 The stage's thread that runs the loop also takes the controller's answers itself: its ``wait`` spins the executor
@@ -19,10 +19,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.simulate import ABORT_FOLLOWING_ERROR, ABORT_FORCE, ABORT_NON_FINITE, ABORT_REASONS, PlantState
-from ift_ros.core.testbed import SimulatedTestbed
-from ift_ros.core.trace import Trace
+from ift_ros.core.emulate.simulate import (
+    ABORT_FOLLOWING_ERROR,
+    ABORT_FORCE,
+    ABORT_NON_FINITE,
+    ABORT_REASONS,
+    PlantState,
+)
+from ift_ros.core.emulate.testbed import SimulatedTestbed
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError
 
 
@@ -115,7 +121,7 @@ def run_lockstep(
     y, e, ufb, f = (np.zeros(n) for _ in range(4))
     rl, ual, ufl, vl, nl = (x.tolist() for x in (r, u_aux, u_ff, v, noise))
     code, stop = 0, n
-    for k in range(n):  # the order of ift_ros.core.simulate._loop
+    for k in range(n):  # the order of ift_ros.core.emulate.simulate._loop
         yt = plant.position()
         dn = vl[k] + nl[k]
         yk = yt + dn

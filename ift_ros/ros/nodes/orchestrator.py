@@ -4,11 +4,11 @@ Services (each forwards to ``/stage/run_experiment`` or ``/stage/run_experiments
 
 * ``/orchestrator/run_experiment`` (``RunExperiment``): one experiment (nominal, feedforward, ripple, final...).
 * ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III, the
-  experiments of :func:`ift_ros.core.executor.ift_triple`, in one batch to ``/stage/run_experiments``: the stage
+  experiments of :func:`ift_ros.core.emulate.executor.ift_triple`, in one batch to ``/stage/run_experiments``: the stage
   runs the three back to back and takes II's auxiliary input from I's error itself.
 * ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
-  (:func:`ift_ros.core.frf.excitation`), the plant FRF estimated from its trace
-  (:func:`ift_ros.core.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf`` (the
+  (:func:`ift_ros.core.identify.frf.excitation`), the plant FRF estimated from its trace
+  (:func:`ift_ros.core.identify.frf.estimate_plant_frf`), returned and published latched on ``/orchestrator/frf`` (the
   controller's safety gate judges manual changes on it).
 
 Requests are checked before anything runs (durations, amplitudes, experiment ids; the answer names the field and
@@ -32,9 +32,9 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ift_ros.core.executor import plan_frf
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.emulate.executor import plan_frf
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.health import orchestrator_health
@@ -58,7 +58,8 @@ from ift_ros.ros.runtime import (
 
 MAX_EXPERIMENT_ID = 2**64 - 1
 FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
-"""What the FRF estimate needs from the stage besides the excitation (:class:`~ift_ros.core.executor.FrfPlan`)."""
+"""What the FRF estimate needs from the stage besides the excitation
+(:class:`~ift_ros.core.emulate.executor.FrfPlan`)."""
 
 
 class OrchestratorNode(Node):
@@ -238,7 +239,7 @@ class OrchestratorNode(Node):
         self, first_experiment_id: int, *, controller_version: int, signals: tuple[str, ...] = ()
     ) -> Generator[PendingCall, None, RunExperiments.Response]:
         """Paper 1's experiments I, II (``u_aux = e_I``) and III on the stage, ids ``first_experiment_id`` + 0, 1,
-        2 as :func:`ift_ros.core.executor.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
+        2 as :func:`ift_ros.core.emulate.executor.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
         ``u_aux_from`` takes I's error on the stage, and no answer travels between them. Returns the stage's
         answer (its three traces in that order, each with ``signals``; ``()``: every signal). A generator that
         yields the call whose answer it needs (:func:`~ift_ros.ros.runtime.stepped`).
@@ -282,7 +283,7 @@ class OrchestratorNode(Node):
         controller_version: int = 0,
         published: dict[str, int] | None = None,
     ) -> FrequencyResponse:
-        """The FRF experiment of :meth:`ift_ros.core.executor.InProcessExecutor.identify_frf`, on the stage.
+        """The FRF experiment of :meth:`ift_ros.core.emulate.executor.InProcessExecutor.identify_frf`, on the stage.
 
         What the stage published for it is added to ``published`` (topic -> messages) when given.
 

@@ -1,4 +1,4 @@
-"""The :class:`~ift_ros.core.executor.ExperimentExecutor` protocol over the ROS graph, for the tuner.
+"""The :class:`~ift_ros.core.emulate.executor.ExperimentExecutor` protocol over the ROS graph, for the tuner.
 
 Experiments and the FRF come from ``/orchestrator``; controllers are applied through
 ``/controller/set_parameters_atomically`` (so ``ros2 param get /controller kp`` shows them), and the executor
@@ -31,12 +31,12 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import CampaignCancelledError, ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
@@ -47,7 +47,7 @@ SET_ANSWER_POLL_S = 0.25
 normally comes milliseconds after the realisation)."""
 
 IFT_SIGNALS = ("t_s", "e_m", "y_m")
-"""What the feedback update reads of an IFT triple (:func:`~ift_ros.core.ift.feedback_update`): the time for its
+"""What the feedback update reads of an IFT triple (:func:`~ift_ros.core.tune.ift.feedback_update`): the time for its
 window, experiment I's error, experiments II and III's output."""
 
 

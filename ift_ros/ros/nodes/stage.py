@@ -53,10 +53,10 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 
 from ift_ros.core.declare import declaration, declared
-from ift_ros.core.frf import identification_excitation
+from ift_ros.core.emulate.simulate import Interlocks
+from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
+from ift_ros.core.identify.frf import identification_excitation
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.simulate import Interlocks
-from ift_ros.core.trace import TRACE_SIGNALS, Trace
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
@@ -83,7 +83,7 @@ MAX_KIND_CHARS = 64
 MAX_BATCH = 16
 """Experiments one ``/stage/run_experiments`` request may hold."""
 INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)}
-"""Stage parameter -> :class:`~ift_ros.core.simulate.Interlocks` field."""
+"""Stage parameter -> :class:`~ift_ros.core.emulate.simulate.Interlocks` field."""
 DEACTIVATE_WAIT_S = 10.0
 """How long ``deactivate`` waits for the experiment in flight to stop (at its next telemetry batch), s."""
 

@@ -1,7 +1,7 @@
 """The ``/tuner`` node: the ``/tuner/tune`` service and the ``/tuner/campaign`` action run the core's campaign
 against the graph.
 
-``/tuner/tune`` (``ift_ros_msgs/srv/Tune``) runs :func:`ift_ros.core.campaign.run_campaign` with a
+``/tuner/tune`` (``ift_ros_msgs/srv/Tune``) runs :func:`ift_ros.core.tune.campaign.run_campaign` with a
 :class:`~ift_ros.ros.nodes.ros_executor.RosExecutor` (experiments from ``/orchestrator``, parameters applied to
 ``/controller``), publishes ``/tuner/progress`` after every iteration and once at the end (``done``, ``failed``
 or ``cancelled``), and answers when the campaign ends. ``/tuner/campaign`` (``ift_ros_msgs/action/Tune``,
@@ -41,13 +41,13 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from ift_ros.core.campaign import COMBINED_MODE, CampaignSettings, rho_of, run_campaign
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
-from ift_ros.core.ift import FeedbackSettings
-from ift_ros.core.precedence import Resolved, resolve
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
-from ift_ros.core.safety import campaign_within_gate, check_controller
-from ift_ros.core.tuning import CampaignOutcome, CampaignResult, TuningStep
+from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignSettings, rho_of, run_campaign
+from ift_ros.core.tune.ift import FeedbackSettings
+from ift_ros.core.tune.precedence import Resolved, resolve
+from ift_ros.core.tune.safety import campaign_within_gate, check_controller
+from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
 from ift_ros.ros import settings as settings_io
@@ -110,7 +110,7 @@ def campaign_settings(
 ) -> Resolved:
     """The campaign's settings: the scenario's, under the tuner's ``tuning.*`` ``parameters`` (flat names, from
     :func:`~ift_ros.ros.settings.settings_from_parameters`), under what the request names; validated by the core,
-    with where each came from (:func:`ift_ros.core.precedence.resolve`).
+    with where each came from (:func:`ift_ros.core.tune.precedence.resolve`).
 
     A notch index the controller does not have is refused by :meth:`TunerNode._preflight`, which knows it.
 

@@ -11,12 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ift_ros.core.campaign import CampaignSettings
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.executor import FrfSettings
-from ift_ros.core.safety import GateSettings
+from ift_ros.core.emulate.executor import FrfSettings
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.safety import GateSettings
 
 
 @dataclass(frozen=True)

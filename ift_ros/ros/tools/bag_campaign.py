@@ -16,15 +16,15 @@ from ift_ros_msgs import msg
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import BagScan, scan_bag
-from ift_ros.core.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.crosscheck import Agreement, compare
-from ift_ros.core.frf import FrequencyResponse
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.recorded import RecordedExecutor
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import CampaignResult
+from ift_ros.core.study.crosscheck import Agreement, compare
+from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
+from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import BagError
 from ift_ros.ros import convert
 from ift_ros.ros.names import namespace_of, qualified
@@ -138,7 +138,7 @@ def load_campaign(bag: Path) -> RecordedCampaign:
 @dataclass(frozen=True)
 class RetuneReport:
     """Outcome of :func:`retune`: the recomputed sequence judged against the recorded one by the rule of
-    :func:`ift_ros.core.crosscheck.compare` (bit for bit, within its tolerance, or diverged)."""
+    :func:`ift_ros.core.study.crosscheck.compare` (bit for bit, within its tolerance, or diverged)."""
 
     campaign_id: str
     iterations: int

@@ -146,7 +146,7 @@ def add_parsers(sub: Any) -> None:
     p = sub.add_parser("replay", help="publish a bag's topics with their recorded timing and QoS")
     add_arguments(p)
     p.set_defaults(func=cmd_replay)
-    from ift_ros.core.crosscheck import REL_TOLERANCE
+    from ift_ros.core.study.crosscheck import REL_TOLERANCE
 
     p = sub.add_parser(
         "retune",

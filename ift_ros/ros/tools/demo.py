@@ -8,7 +8,7 @@ Each campaign is recorded by the ``/recorder`` into ``bags/<campaign id>/``; fro
 every tuner decision (``ift-ros retune``) and writes the report (``ift-ros report``). Both results tables are
 printed and written as JSON to ``out/demo/`` (``--out``), with the emulator's view of the result (true max|S|,
 the plant's m/k and b/k: facts the tuner never saw). Exit 0 only if both campaigns succeeded and both bags
-re-tune by :func:`ift_ros.core.crosscheck.compare`'s rule.
+re-tune by :func:`ift_ros.core.study.crosscheck.compare`'s rule.
 ``python -m ift_ros.ros.tools.demo [--domain-id N] [--out DIR]``.
 """
 
@@ -38,7 +38,7 @@ def emulator_view(scenario: str, mode: str, result: dict[str, Any]) -> str:
     """What the emulator (which knows the plant) says of the tuned controller; the tuner never sees this."""
     import numpy as np
 
-    from ift_ros.core.controllers import realise
+    from ift_ros.core.model.controllers import realise
     from ift_ros.core.scenario import load_scenario
 
     sc = load_scenario(scenario)

@@ -7,7 +7,7 @@ import math
 import pytest
 from ift_ros_msgs.srv import RunExperiment
 
-from ift_ros.core.trace import TRACE_SIGNALS
+from ift_ros.core.emulate.trace import TRACE_SIGNALS
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode

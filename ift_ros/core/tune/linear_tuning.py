@@ -3,7 +3,7 @@
 Both tuners model the tracking error as linear in their parameters, ``e(rho + d) = e - psi^T d`` with ``psi`` the
 estimated ``dy/drho`` (paper 2 eqs. 2-4), minimise ``J = sum e^2`` over a window and step
 ``rho_{k+1} = rho_k - gamma R^{-1} dJ/drho``. They differ only in ``psi``, in how ``R`` is regularised and in
-where the parameters live in :class:`~ift_ros.core.controllers.ControllerParams`: that is a
+where the parameters live in :class:`~ift_ros.core.model.controllers.ControllerParams`: that is a
 :class:`LinearModel`, and :func:`linear_update` is the rest.
 """
 
@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.lti import BoolArray, FloatArray
-from ift_ros.core.tuning import StepOutcome, TuningStep
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import BoolArray, FloatArray
+from ift_ros.core.tune.tuning import StepOutcome, TuningStep
 from ift_ros.errors import TuningError
 
 

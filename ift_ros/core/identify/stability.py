@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import ComplexArray, FloatArray, sos_response
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.model.lti import ComplexArray, FloatArray, sos_response
 
 MAX_TAIL_LOOP_GAIN = 0.3
 """|L| allowed at the FRF's upper edge for the rest of the band to be taken as encirclement-free."""

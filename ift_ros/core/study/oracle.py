@@ -20,14 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.stability import closed_loop_poles
-from ift_ros.core.study import true_grid
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import window_mask
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.identify.stability import closed_loop_poles
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.study.study import true_grid
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.tuning import window_mask
 from ift_ros.errors import IftRosError
 
 EVALUATION_IDS = (900_001, 900_002, 900_003, 900_004)

@@ -1,8 +1,8 @@
 """The campaign runner: iterates a tuning mode against an :class:`ExperimentExecutor`.
 
 It does the experiments and applies accepted parameters; every decision is made by the pure update functions
-(:func:`~ift_ros.core.ift.feedback_update`, :func:`~ift_ros.core.ff_tuning.feedforward_update`,
-:func:`~ift_ros.core.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
+(:func:`~ift_ros.core.tune.ift.feedback_update`, :func:`~ift_ros.core.tune.ff_tuning.feedforward_update`,
+:func:`~ift_ros.core.tune.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
 ``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
 
 The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign: the FRF experiment,
@@ -37,17 +37,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.declare import check_declared, group, setting
-from ift_ros.core.executor import ExperimentExecutor
-from ift_ros.core.ff_tuning import FeedforwardSettings, feedforward_update
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import FeedbackSettings, feedback_update, next_gamma
-from ift_ros.core.ripple_tuning import RippleSettings, ripple_update
-from ift_ros.core.safety import check_controller
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import MODES, CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
+from ift_ros.core.emulate.executor import ExperimentExecutor
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.ff_tuning import FeedforwardSettings, feedforward_update
+from ift_ros.core.tune.ift import FeedbackSettings, feedback_update, next_gamma
+from ift_ros.core.tune.ripple_tuning import RippleSettings, ripple_update
+from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.tuning import MODES, CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
@@ -131,7 +131,7 @@ def run_campaign(
     Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
     :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
     asked for: the experiment, IFT triple or FRF in flight ends first). Either way the campaign ends there:
-    ``outcome`` is :attr:`~ift_ros.core.tuning.CampaignOutcome.CANCELLED` and ``stopped`` says
+    ``outcome`` is :attr:`~ift_ros.core.tune.tuning.CampaignOutcome.CANCELLED` and ``stopped`` says
     ``"cancelled after N iterations"``, the steps are the N completed ones (an iteration cut short
     leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.lti import ComplexArray, FloatArray, StateSpace, ss_from_z, zoh_from_s
+from ift_ros.core.model.lti import ComplexArray, FloatArray, StateSpace, ss_from_z, zoh_from_s
 from ift_ros.errors import InvalidParameterError
 
 TS_DEFAULT_S = 1e-4

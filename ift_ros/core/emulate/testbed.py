@@ -8,14 +8,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams, ControllerRealisation, realise
-from ift_ros.core.disturbances import CableForce, DisturbanceModel, ForceRipple
-from ift_ros.core.feedforward import feedforward_force
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import DiscretePlant
-from ift_ros.core.simulate import Interlocks, LoopInputs, simulate
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.emulate.simulate import Interlocks, LoopInputs, simulate
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, realise
+from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.feedforward import feedforward_force
 from ift_ros.errors import InvalidParameterError
 
 

@@ -14,13 +14,13 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
 from ift_ros.core.declare import NYQUIST, check_declared, setting
-from ift_ros.core.frf import FrequencyResponse, estimate_plant_frf_from_signals, identification_excitation
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.testbed import SimulatedTestbed
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.emulate.testbed import SimulatedTestbed
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse, estimate_plant_frf_from_signals, identification_excitation
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError, InvalidParameterError
 
 

@@ -11,7 +11,7 @@ applied on the **true** perturbed plant, which the study knows:
   ``S_b``: ``max |S| > S_b + epsilon``). The tuner's FRF gate is meant to keep this at 0;
 * the improvement of the campaign's cost: the initial and the final controller run on the same disturbance
   realisation (an experiment id no campaign uses), cost as the campaign defines it
-  (:func:`~ift_ros.core.campaign.campaign_cost`), ratio before / after (> 1 is better; 1 when the campaign applied
+  (:func:`~ift_ros.core.tune.campaign.campaign_cost`), ratio before / after (> 1 is better; 1 when the campaign applied
   nothing; NaN when the initial controller's own evaluation run tripped an interlock, so there is no baseline);
 * whether it *converged*: the campaign ran all its iterations (no refused candidate, no aborted experiment) and
   the largest relative change of a tuned parameter was at most ``settle_rel`` (default 2 %) in each of its last
@@ -48,20 +48,20 @@ from typing import Any
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
-from ift_ros.core.controllers import ControllerParams, realise
-from ift_ros.core.disturbances import NoiseComponent
-from ift_ros.core.executor import InProcessExecutor
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.lti import ComplexArray, FloatArray
-from ift_ros.core.plants import DiscretePlant, mass_damper, wafer_stage_eq27
+from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.stability import closed_loop_poles
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.disturbances import NoiseComponent
+from ift_ros.core.model.lti import ComplexArray, FloatArray
+from ift_ros.core.model.plants import DiscretePlant, mass_damper, wafer_stage_eq27
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario
-from ift_ros.core.stability import closed_loop_poles
-from ift_ros.core.testbed import SimulatedTestbed, StageModel
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import CampaignOutcome, CampaignResult, rho_history_of
+from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, rho_history_of
 from ift_ros.errors import IftRosError, InvalidParameterError
 
 MAX_CASES = 100_000

@@ -1,7 +1,7 @@
 """Constrained Iterative Feedback Tuning of ``C_fb`` (paper 1, sections 2.2-2.4).
 
 ``rho = [kp, fd_hz, fi_hz]`` (paper 1) by default; ``FeedbackSettings.parameters`` may add the low-pass's and the
-notches' parameters (:func:`~ift_ros.core.controllers.feedback_names`).
+notches' parameters (:func:`~ift_ros.core.model.controllers.feedback_names`).
 
 One iteration uses three experiments at ``rho_i``: I (``u_aux = 0``),
 II (``u_aux = e_I``) and III (``u_aux = 0``), and the plant FRF measured once per campaign. The update is pure:
@@ -17,7 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.controllers import (
+from ift_ros.core.declare import BOUND, check_declared, setting
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.stability import loop_stability_and_response
+from ift_ros.core.model.controllers import (
     FEEDBACK_RHO_NAMES,
     ControllerParams,
     feedback_gradient_filters,
@@ -25,13 +29,9 @@ from ift_ros.core.controllers import (
     filter_bank,
     realise,
 )
-from ift_ros.core.declare import BOUND, check_declared, setting
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.lti import BoolArray, ComplexArray, FloatArray
-from ift_ros.core.stability import loop_stability_and_response
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import StepOutcome, TuningStep, window_mask
+from ift_ros.core.model.lti import BoolArray, ComplexArray, FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.tuning import StepOutcome, TuningStep, window_mask
 from ift_ros.errors import IftRosError, InvalidParameterError, UnsafeControllerError
 
 
@@ -191,7 +191,7 @@ class FeedbackSettings:
     f_band_hz : tuple of float
         FRF band over which ``g`` is evaluated.
     parameters : tuple of str
-        The feedback rho, by name (:func:`~ift_ros.core.controllers.feedback_names`): default paper 1's
+        The feedback rho, by name (:func:`~ift_ros.core.model.controllers.feedback_names`): default paper 1's
         ``kp, fd_hz, fi_hz``; ``lp_f_hz``, ``lp_zeta`` and ``notch<i>.fz_hz`` etc. may be added.
     frf_margin_db : float
         Room left for the FRF's estimation error, dB: a candidate is accepted once ``g <= epsilon -
@@ -310,7 +310,8 @@ def ift_gradient(
 
 def sensitivity_db(params: ControllerParams, frf: FrequencyResponse, c: ComplexArray | None = None) -> FloatArray:
     """``|S| = |1/(1 + C_fb P)|`` in dB on the measured FRF's frequencies (eq. 4), shape (M,). ``c``: the
-    controller's response there, when already computed (:func:`~ift_ros.core.stability.loop_stability_and_response`)."""
+    controller's response there, when already computed
+    (:func:`~ift_ros.core.identify.stability.loop_stability_and_response`)."""
     c = realise(params).response(frf.f_hz) if c is None else c
     return np.asarray(20.0 * np.log10(np.abs(1.0 / (1.0 + c * frf.response))))
 

@@ -29,12 +29,12 @@ from typing import Any
 import numba
 import numpy as np
 
-from ift_ros.core.controllers import ControllerRealisation
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.disturbances import CableForce, ForceRipple
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import DiscretePlant
-from ift_ros.core.trace import Trace
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerRealisation
+from ift_ros.core.model.disturbances import CableForce, ForceRipple
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant
 from ift_ros.errors import InvalidParameterError
 
 ABORT_NONE = 0

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal as sig
 
-from ift_ros.core.lti import ComplexArray, FloatArray
-from ift_ros.core.trace import Trace
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.errors import FrfError, InvalidParameterError
 
 MIN_FRF_POINTS = 8

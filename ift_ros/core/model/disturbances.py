@@ -15,7 +15,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.signal as sig
 
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import InvalidParameterError
 
 NOISE_KINDS = ("white", "bandpass", "lowpass", "highpass")

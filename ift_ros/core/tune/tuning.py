@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.lti import BoolArray, FloatArray
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import BoolArray, FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.errors import InvalidParameterError
 
 MODES = ("feedback", "feedforward", "ripple")

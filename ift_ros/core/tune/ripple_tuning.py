@@ -1,6 +1,6 @@
 """Iterative tuning of the force-ripple compensation (paper 2, section IV).
 
-The compensation (:class:`~ift_ros.core.controllers.RippleCompensation`, section IV.A) adds to the
+The compensation (:class:`~ift_ros.core.model.controllers.RippleCompensation`, section IV.A) adds to the
 feedforward::
 
     F_fr(t) = kc v(t) [sum_k a_k sin(k w0 r(t)) + sum_k b_k cos(k w0 r(t)) + gamma0 + gamma1 r(t)]
@@ -55,18 +55,18 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal as sig
 
-from ift_ros.core.controllers import ControllerParams, RippleCompensation, realise
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.ff_tuning import (
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import ControllerParams, RippleCompensation, realise
+from ift_ros.core.model.lti import FloatArray, sos_inverse
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.ff_tuning import (
     check_window,
     checked_tracking_error,
     zeros_at_nyquist,
 )
-from ift_ros.core.linear_tuning import LinearModel, linear_update
-from ift_ros.core.lti import FloatArray, sos_inverse
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
+from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 
@@ -111,8 +111,8 @@ def ripple_sensitivity(params: ControllerParams, trajectory: JerkProfile, t_s: F
     """Paper 2's approximation ``dy/dtheta ~ (1/C) kc v [sin(k w0 r), cos(k w0 r), 1, r]`` (section IV.A).
 
     The regressors are evaluated on the reference at the feedforward instants, ``t + Ts/2``, plus half a
-    sample per ``(1 + z^-1)`` factor that :func:`~ift_ros.core.lti.sos_inverse` drops from ``1/C`` (that
-    replacement delays by half a sample; see :mod:`ift_ros.core.ff_tuning`).
+    sample per ``(1 + z^-1)`` factor that :func:`~ift_ros.core.model.lti.sos_inverse` drops from ``1/C`` (that
+    replacement delays by half a sample; see :mod:`ift_ros.core.tune.ff_tuning`).
 
     Parameters
     ----------

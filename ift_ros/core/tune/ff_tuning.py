@@ -19,9 +19,9 @@ plant, the disturbance realisation or the force on the plant.
 
 Discrete details (why they are what they are)
 ---------------------------------------------
-* ``1/C`` is :func:`~ift_ros.core.lti.sos_inverse` of the realised ``C_fb``. It replaces each zero at
+* ``1/C`` is :func:`~ift_ros.core.model.lti.sos_inverse` of the realised ``C_fb``. It replaces each zero at
   ``z = -1`` by its DC gain, i.e. multiplies the exact inverse by ``(1 + z^-1)/2``: a half-sample *delay* at
-  low frequency. The feedforward reads the reference half a sample *ahead* (:mod:`ift_ros.core.feedforward`).
+  low frequency. The feedforward reads the reference half a sample *ahead* (:mod:`ift_ros.core.tune.feedforward`).
   The derivatives of ``y/C`` are therefore taken ``(1 + n_-1)/2`` samples ahead (one sample for the usual
   ``C_fb`` with one such zero, from the integrator), with central differences (:func:`derivatives_ahead`).
   Without that shift the one-step estimate of ``rho2`` is biased by ~0.3 %; with it ``psi`` at ``rho = 0``
@@ -58,13 +58,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal as sig
 
-from ift_ros.core.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.linear_tuning import LinearModel, linear_update
-from ift_ros.core.lti import FloatArray, sos_inverse
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import TuningStep, window_mask
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray, sos_inverse
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
+from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 DIRECTIONS = ("gauss-newton", "steepest")
@@ -187,7 +187,7 @@ def checked_tracking_error(trace: Trace, trajectory: JerkProfile, params: Contro
 
 
 def zeros_at_nyquist(sos: FloatArray) -> int:
-    """How many ``(1 + z^-1)`` factors :func:`~ift_ros.core.lti.sos_inverse` replaces by their DC gain.
+    """How many ``(1 + z^-1)`` factors :func:`~ift_ros.core.model.lti.sos_inverse` replaces by their DC gain.
 
     Each replacement multiplies the exact ``1/C`` by ``(1 + z^-1)/2 = exp(-j w Ts/2) cos(w Ts/2)``, i.e.
     delays the filtered signal by half a sample at low frequency; the tuners undo that delay.

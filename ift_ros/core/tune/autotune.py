@@ -1,14 +1,14 @@
 """Autotune: from a safe, low-bandwidth start on an unknown stage to a tuned ``C_PID C_LP prod N_i``.
 
-One campaign against an :class:`~ift_ros.core.executor.ExperimentExecutor` (the tuner never reads the plant):
+One campaign against an :class:`~ift_ros.core.emulate.executor.ExperimentExecutor` (the tuner never reads the plant):
 
 1. the plant FRF, measured under the controller in force, and one experiment for the start's ``J_e``;
-2. the placement (:func:`~ift_ros.core.placement.place_controller`): rigid-body line, resonances with their
+2. the placement (:func:`~ift_ros.core.tune.placement.place_controller`): rigid-body line, resonances with their
    confidence, a notch per resonance that limits the loop, the low-pass and ``kp, fd, fi`` shaped on the FRF;
 3. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz`` and each placed notch's ``fz_hz`` and
    ``fp_hz``, as a trust-region method (:func:`refine_step`).
 
-Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.safety.check_controller`)
+Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.tune.safety.check_controller`)
 and keeps ``|S|_dB <= S_b - margin`` on it; a step the data cannot support is refused with its reason and the
 campaign ends at the last safe controller.
 
@@ -44,17 +44,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.controllers import ControllerParams, realise
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.executor import ExperimentExecutor
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import FeedbackSettings, ift_gradient
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.placement import Placement, PlacementSettings, place_controller
-from ift_ros.core.safety import check_controller
-from ift_ros.core.trace import Trace
-from ift_ros.core.trajectories import JerkProfile
-from ift_ros.core.tuning import CampaignResult, TuningStep, window_mask
+from ift_ros.core.emulate.executor import ExperimentExecutor
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.ift import FeedbackSettings, ift_gradient
+from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
+from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.tuning import CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError
 
 AUTOTUNE_MODE = "autotune"
@@ -63,7 +63,7 @@ AUTOTUNE_MODE = "autotune"
 @dataclass(frozen=True)
 class AutotuneSettings:
     """How autotune places and refines (the bound, epsilon and cost window come from
-    :class:`~ift_ros.core.ift.FeedbackSettings`).
+    :class:`~ift_ros.core.tune.ift.FeedbackSettings`).
 
     Attributes
     ----------
@@ -326,7 +326,8 @@ class AutotuneResult:
     stopped: str
 
     def campaign_result(self) -> CampaignResult:
-        """As a :class:`~ift_ros.core.tuning.CampaignResult` of mode ``"autotune"`` (its ``initial`` is the start)."""
+        """As a :class:`~ift_ros.core.tune.tuning.CampaignResult` of mode ``"autotune"`` (its ``initial`` is the
+        start)."""
         return CampaignResult(AUTOTUNE_MODE, self.steps, self.start, self.final, self.stopped, self.cost_e_final)
 
 
@@ -349,7 +350,7 @@ def run_autotune(
 
     ``feedback`` gives the bound ``S_b``, ``epsilon`` and the cost window; the margin every applied controller
     keeps under ``S_b`` on the FRF is ``settings.placement.margin_db``. Cancelling works as in
-    :func:`~ift_ros.core.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
+    :func:`~ift_ros.core.tune.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
     executor may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
     the result says ``"cancelled ..."`` with ``cost_e_final`` NaN.
     """

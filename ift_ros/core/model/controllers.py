@@ -34,8 +34,16 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.declare import NYQUIST, check_declared, group, setting
-from ift_ros.core.lti import ComplexArray, FloatArray, biquad_from_z, sos_is_stable, sos_response, tustin, tustin_k
-from ift_ros.core.plants import TS_DEFAULT_S
+from ift_ros.core.model.lti import (
+    ComplexArray,
+    FloatArray,
+    biquad_from_z,
+    sos_is_stable,
+    sos_response,
+    tustin,
+    tustin_k,
+)
+from ift_ros.core.model.plants import TS_DEFAULT_S
 from ift_ros.errors import InvalidParameterError
 
 TWO_PI = 2.0 * math.pi
@@ -489,7 +497,7 @@ def _tustin_quadratic(k: float, w: float, zeta: float) -> tuple[FloatArray, Floa
     """Tustin's image of ``s^2 + 2 zeta w s + w^2`` times ``(1 + z^-1)^2`` and its partial derivatives.
 
     Returns ``q, dq/dk, dq/dw, dq/dzeta``, each shape (3,), ascending powers of ``z^-1``: the unnormalised
-    numerator or denominator of a section (:func:`~ift_ros.core.lti.tustin` divides both by the same ``a0``,
+    numerator or denominator of a section (:func:`~ift_ros.core.model.lti.tustin` divides both by the same ``a0``,
     which cancels in ``(1/C) dC/drho``).
     """
     q = np.array([k * k + 2.0 * zeta * w * k + w * w, 2.0 * (w * w - k * k), k * k - 2.0 * zeta * w * k + w * w])

@@ -46,9 +46,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerRealisation
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.plants import DiscretePlant
+from ift_ros.core.model.controllers import ControllerRealisation
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant
 
 REL_TOLERANCE = 1e-9
 """Largest relative difference of a parameter recomputed from the same recorded data that still counts as the same

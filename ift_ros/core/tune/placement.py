@@ -1,6 +1,6 @@
 """A controller designed from a measured FRF alone: rigid-body line, resonances, notches, low-pass and PID gains.
 
-This is the first half of autotune (:mod:`ift_ros.core.autotune`): what a motion engineer reads off a measured
+This is the first half of autotune (:mod:`ift_ros.core.tune.autotune`): what a motion engineer reads off a measured
 plant FRF before any closed-loop tuning. It never sees the plant model.
 
 1. :func:`fit_rigid_body`: the mass line ``|P(jw)| = 1 / (m w^2)`` fitted to the low-frequency magnitude
@@ -34,12 +34,12 @@ import numpy as np
 import scipy.optimize as opt
 import scipy.signal as sig
 
-from ift_ros.core.controllers import ControllerParams, LowPass, Notch, realise
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.safety import check_controller
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -150,7 +150,7 @@ class PlacementSettings:
 
 
 def welch_averages(duration_s: float, resolution_hz: float, settle_s: float = 0.1) -> int:
-    """Welch segments (50 % overlap, scipy's default) behind :func:`~ift_ros.core.frf.estimate_plant_frf`."""
+    """Welch segments (50 % overlap, scipy's default) behind :func:`~ift_ros.core.identify.frf.estimate_plant_frf`."""
     n_seg = 1.0 / resolution_hz
     return max(1, int(((duration_s - settle_s) - n_seg) // (0.5 * n_seg)) + 1)
 

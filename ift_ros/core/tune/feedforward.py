@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ift_ros.core.controllers import ControllerParams
-from ift_ros.core.lti import FloatArray
-from ift_ros.core.trajectories import JerkProfile, Samples
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile, Samples
 
 
 def feedforward_samples(trajectory: JerkProfile, t_s: FloatArray, ts_s: float) -> Samples:

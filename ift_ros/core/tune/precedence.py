@@ -3,7 +3,8 @@
     shipped defaults  <  scenario file  <  parameters (--params-file, ros2 param set)  <  what a request names
 
 Every campaign setting has a flat name (:func:`~ift_ros.core.declare.flat_declared` of
-:class:`~ift_ros.core.campaign.CampaignSettings`: ``iterations``, ``feedback.sb_db``, ``feedback.epsilon_db``, ...).
+:class:`~ift_ros.core.tune.campaign.CampaignSettings`: ``iterations``, ``feedback.sb_db``, ``feedback.epsilon_db``,
+...).
 :func:`resolve` starts from the scenario's settings (which hold the declared default of every key the file leaves
 out), lays the parameters and then the request over them, validates the result as one object, and says for every
 name which of the four it came from. A request that leaves a field unset keeps what is below it: it never brings
@@ -16,9 +17,9 @@ from collections.abc import Mapping, Set
 from dataclasses import dataclass
 from typing import Any
 
-from ift_ros.core.campaign import CampaignSettings
 from ift_ros.core.declare import BOUND, flat_declared, flat_values, from_flat
-from ift_ros.core.ift import SensitivityBound
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import InvalidParameterError
 
 DEFAULT, SCENARIO, PARAMETER, REQUEST = "default", "scenario", "parameter", "request"
@@ -32,7 +33,7 @@ def campaign_names() -> tuple[str, ...]:
 
 
 def campaign_values(settings: CampaignSettings) -> dict[str, Any]:
-    """Flat name -> value (a bound as a :class:`~ift_ros.core.ift.SensitivityBound`, arrays as lists)."""
+    """Flat name -> value (a bound as a :class:`~ift_ros.core.tune.ift.SensitivityBound`, arrays as lists)."""
     return flat_values(settings)
 
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ift_ros.core.controllers import ControllerParams, realise
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.frf import FrequencyResponse
-from ift_ros.core.ift import SensitivityBound, bound_excess_db, constraint_g
-from ift_ros.core.stability import StabilityVerdict, loop_stability_and_response
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.stability import StabilityVerdict, loop_stability_and_response
+from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.tune.ift import SensitivityBound, bound_excess_db, constraint_g
 from ift_ros.errors import InvalidParameterError
 
 
@@ -75,7 +75,7 @@ def check_controller(
 
 
 FEEDBACK_FIELDS = ("kp", "fd_hz", "fi_hz", "lowpass", "notches")
-"""The fields of :class:`~ift_ros.core.controllers.ControllerParams` the feedback loop is made of."""
+"""The fields of :class:`~ift_ros.core.model.controllers.ControllerParams` the feedback loop is made of."""
 
 
 def feedback_part(p: ControllerParams) -> tuple[object, ...]:

@@ -12,7 +12,7 @@ apart from the rigid body) and ``-1`` for a non-collocated one (the resonance co
 another 180 deg: a loop crossing there would see its phase flipped).
 
 The realisation is modal (block diagonal in continuous time, well conditioned for any frequency spread), and is
-zero-order-hold discretised like :func:`~ift_ros.core.plants.from_continuous_tf`; the delay ``tau`` is a whole
+zero-order-hold discretised like :func:`~ift_ros.core.model.plants.from_continuous_tf`; the delay ``tau`` is a whole
 number of samples appended as a shift register on the input, so the discrete plant stays strictly proper.
 """
 
@@ -26,8 +26,8 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, from_mapping, group, setting
-from ift_ros.core.lti import FloatArray, StateSpace
-from ift_ros.core.plants import TS_DEFAULT_S, DiscretePlant
+from ift_ros.core.model.lti import FloatArray, StateSpace
+from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant
 from ift_ros.errors import InvalidParameterError, ScenarioError
 
 MAX_MODES = 8

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.lti import FloatArray
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import InvalidParameterError
 
 
