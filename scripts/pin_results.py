@@ -1,7 +1,7 @@
-"""Write ``tests/core/pinned_results.json``: the record of every pinned campaign (tests/core/pinned.py).
+"""Write ``tests/core/study/pinned_results.json``: the record of every pinned campaign (tests/core/study/pinned.py).
 
 Run it only when a change of the results is intended, then update the README's figures with it; the test
-(``tests/core/test_pinned_results.py``) judges the recomputed campaigns against this record by the one rule of
+(``tests/core/study/test_pinned_results.py``) judges the recomputed campaigns against this record by the one rule of
 :func:`ift_ros.core.study.crosscheck.compare`. ``.venv/bin/python scripts/pin_results.py``
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.core.pinned import PINNED, PINNED_PATH
+from tests.core.study.pinned import PINNED, PINNED_PATH
 
 
 def main() -> int:

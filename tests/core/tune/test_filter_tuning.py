@@ -34,7 +34,7 @@ def _demo() -> ModuleType:
     return mod
 
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 demo = _demo()
 NOTCH_SET: tuple[str, ...] = demo.NOTCH_SET
 AuditingExecutor = demo.AuditingExecutor

@@ -96,7 +96,7 @@ def test_ift_gradient_of_filter_parameters_matches_finite_differences(rho: tuple
     and a check with it passes whatever the gradient. With 1 %: dropping the prewarp's ``dK/dwz`` from the fz
     filter moves dJ_e/dfz by 3.6 % in the third case, which fails; in the two literal cases it moves it by 1e-5
     and 1e-4 only (the central difference agrees to 3e-4 at best), so there the C(z) check of the filters
-    (tests/core/test_discretisation.py) is the one that catches it."""
+    (tests/core/model/test_discretisation.py) is the one that catches it."""
     base = dataclasses.replace(_params((1.0, 1.0, 1.0)), notch_gain=notch_gain)
     p = base.with_feedback_vector(ALL_NAMES, rho)
     tb = SimulatedTestbed(StageModel(PLANT, DisturbanceModel()), TRAJ, p)
