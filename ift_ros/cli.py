@@ -340,7 +340,7 @@ def cmd_autotune(a: argparse.Namespace) -> int:
             bar.update(step.iteration + 1, st.iterations, f"J_e {step.cost_e:.3g} m^2")
 
     try:
-        res = run_autotune(sc.executor(), st, sc.campaign.feedback, on_step=on_step)
+        res = run_autotune(sc.rig(), st, sc.campaign.feedback, on_step=on_step)
     finally:
         if bar is not None:
             bar.close()

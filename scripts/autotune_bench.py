@@ -68,7 +68,7 @@ def run_case(
     """One autotune campaign on ``scenario`` (its true modal ``stage`` known to the judge only), measured."""
     fb = scenario.campaign.feedback
     t0 = time.perf_counter()
-    res = run_autotune(scenario.executor(), settings, fb)
+    res = run_autotune(scenario.rig(), settings, fb)
     wall = time.perf_counter() - t0
 
     def ev(p: ControllerParams) -> float:
@@ -121,7 +121,7 @@ def run_case(
         out["oracle_s"] = round(time.perf_counter() - t1, 1)
         out["final_over_oracle"] = out["j_final"] / orc.cost_e
     if compare_fixed_notches and res.placed.notches:
-        fixed = run_autotune(scenario.executor(), replace(settings, tune_notches=False), fb)
+        fixed = run_autotune(scenario.rig(), replace(settings, tune_notches=False), fb)
         out["j_final_fixed_notches"] = ev(fixed.final)
         out["unsafe_applied_fixed_notches"] = sum(
             1

@@ -45,7 +45,7 @@ from ift_ros import ros_env
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros import convert
-from ift_ros.ros.nodes.ros_executor import IFT_SIGNALS
+from ift_ros.ros.nodes.graph_rig import IFT_SIGNALS
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 
@@ -56,7 +56,7 @@ def offline(scenario: str, iterations: int) -> tuple[list[float], Any]:
     settings = dataclasses.replace(sc.campaign, iterations=iterations)
     times, first = [], None
     for _ in range(2):
-        ex = sc.executor()
+        ex = sc.rig()
         t0 = time.perf_counter()
         res = run_campaign(ex, settings)
         times.append(time.perf_counter() - t0)

@@ -65,7 +65,7 @@ def measure(domain_id: int, iterations: int, calls: int, interface: str = "", pe
 
     set_discovery("LOCALHOST", peers, interface=interface)
     sc = load_scenario("wafer_stage")
-    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=iterations))
     out: dict[str, Any] = {}
     with GraphClient(domain_id=domain_id) as client:
         times, same = [], False

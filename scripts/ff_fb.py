@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.scenario import Scenario, load_scenario
@@ -39,7 +39,7 @@ SHORT = ("start", "ff", "fb", "fb->ff", "ff+fb")
 """Short names of the rows of :func:`rows_for`, in order."""
 
 
-class _Applied(InProcessExecutor):
+class _Applied(InProcessRig):
     def __init__(self, sc: Scenario) -> None:
         super().__init__(sc.testbed(), sc.frf)
         self.applied: list[ControllerParams] = []

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, realise
@@ -31,7 +31,7 @@ F_TRUE_HZ = np.unique(np.concatenate([np.logspace(0.0, np.log10(4999.0), 6000), 
 """Where the true ``|S|`` is evaluated, Hz (dense around the resonance and the notch)."""
 
 
-class AuditingExecutor(InProcessExecutor):
+class AuditingRig(InProcessRig):
     """An in-process testbed that judges, before every experiment, the controller it runs with on the campaign's
     measured FRF (the safety gate's verdict: Nyquist stability and ``g <= epsilon``) and notes any it refuses."""
 
@@ -103,7 +103,7 @@ def variant(sc: Scenario, names: tuple[str, ...], notch_gain: str) -> Scenario:
 def audited_campaign(sc: Scenario, names: tuple[str, ...], notch_gain: str) -> FilterRun:
     """Run the scenario's campaign with the feedback rho ``names`` under ``notch_gain``, audited."""
     v = variant(sc, names, notch_gain)
-    ex = AuditingExecutor(v)
+    ex = AuditingRig(v)
     log = CampaignLog()
     res = run_campaign(ex, v.campaign, log=log)
     applied = [v.controller.with_feedback_vector(names, rho) for rho in res.rho_history]

@@ -27,7 +27,7 @@ def run_demo(name: str, out_root: Path, iterations: int | None) -> Path:
     sc = load_scenario(name)
     settings = sc.campaign if iterations is None else dataclasses.replace(sc.campaign, iterations=iterations)
     log = CampaignLog()
-    res = run_campaign(sc.executor(), settings, log=log)
+    res = run_campaign(sc.rig(), settings, log=log)
     record = CampaignRecord.from_campaign(res, log, sc, settings=settings)
     return write_report(record, out_root / name)
 

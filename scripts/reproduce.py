@@ -35,13 +35,13 @@ def paper1() -> dict[str, Any]:
     sc = load_scenario("wafer_stage")
     log = CampaignLog()
     t0 = time.perf_counter()
-    res = run_campaign(sc.executor(), sc.campaign, log=log)
+    res = run_campaign(sc.rig(), sc.campaign, log=log)
     wall = time.perf_counter() - t0
     assert log.frf is not None
     h = res.rho_history
     rel = np.abs(np.diff(h, axis=0)) / np.abs(h[:-1])
     unc = run_campaign(
-        sc.executor(),
+        sc.rig(),
         dataclasses.replace(sc.campaign, feedback=dataclasses.replace(sc.campaign.feedback, constrained=False)),
     )
     unc_s = [true_max_s_db(sc, sc.controller.with_feedback(r)) for r in unc.rho_history]
@@ -121,7 +121,7 @@ def gradient_check() -> dict[str, Any]:
 def _feedforward(name: str) -> dict[str, Any]:
     sc = load_scenario(name)
     log = CampaignLog()
-    res: CampaignResult = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode="feedforward"), log=log)
+    res: CampaignResult = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, mode="feedforward"), log=log)
     plant = sc.stage.plant.description
     target = np.array([plant["m"] / plant["k"], plant["b"] / plant["k"]])  # type: ignore[operator]
     first, final = log.traces[0], log.final_trace
@@ -158,7 +158,7 @@ def _feedforward(name: str) -> dict[str, Any]:
 def _ripple(name: str) -> dict[str, Any]:
     sc = load_scenario(name)
     log = CampaignLog()
-    res = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode="ripple"), log=log)
+    res = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, mode="ripple"), log=log)
     first, final = log.traces[0], log.final_trace
     assert final is not None
     m0 = window_mask(first, sc.trajectory, sc.campaign.ripple.window)

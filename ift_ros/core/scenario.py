@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from ift_ros.core.declare import declared, from_mapping
-from ift_ros.core.emulate.executor import FrfSettings, InProcessExecutor
+from ift_ros.core.emulate.rig import FrfSettings, InProcessRig
 from ift_ros.core.emulate.simulate import Interlocks
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.model.controllers import PRESETS, ControllerParams, feedback_names
@@ -79,8 +79,8 @@ class Scenario:
         """A fresh emulated testbed with the scenario's initial controller."""
         return SimulatedTestbed(self.stage, self.trajectory, self.controller)
 
-    def executor(self) -> InProcessExecutor:
-        return InProcessExecutor(self.testbed(), self.frf)
+    def rig(self) -> InProcessRig:
+        return InProcessRig(self.testbed(), self.frf)
 
 
 def _take(d: Mapping[str, Any], path: str, allowed: set[str]) -> dict[str, Any]:

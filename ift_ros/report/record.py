@@ -162,7 +162,7 @@ class CampaignRecord:
         log : CampaignLog
             The log passed to the same ``run_campaign`` call.
         scenario : Scenario
-            The scenario whose executor ran it (gives the trajectory and, by default, the settings).
+            The scenario whose rig ran it (gives the trajectory and, by default, the settings).
         settings : CampaignSettings, optional
             The settings the campaign ran with, when not ``scenario.campaign`` (e.g. fewer iterations). The
             cost window and the sensitivity bound are taken from here.

@@ -68,7 +68,7 @@ RIPPLE: dict[str, Any] = {
 
 def _record(sc: Scenario, settings: CampaignSettings) -> CampaignRecord:
     log = CampaignLog()
-    res = run_campaign(sc.executor(), settings, log=log)
+    res = run_campaign(sc.rig(), settings, log=log)
     return CampaignRecord.from_campaign(res, log, sc, settings=settings)
 
 

@@ -118,7 +118,7 @@ def test_a_set_whose_answer_is_lost_is_known_applied_from_the_realisation(graph:
     from rclpy.callback_groups import ReentrantCallbackGroup
 
     from ift_ros.ros.errors import ControllerRefusedError
-    from ift_ros.ros.nodes.ros_executor import RosExecutor
+    from ift_ros.ros.nodes.graph_rig import GraphRig
 
     node = graph.node(ControllerNode)
     srv = next(s for s in node.services if s.srv_name.endswith("/set_parameters_atomically"))
@@ -133,7 +133,7 @@ def test_a_set_whose_answer_is_lost_is_known_applied_from_the_realisation(graph:
 
     srv.send_response = lossy  # type: ignore[method-assign]
     sc = load_scenario("wafer_stage")
-    ex = RosExecutor(graph.client, sc.trajectory, caller=graph.caller, callback_group=ReentrantCallbackGroup())
+    ex = GraphRig(graph.client, sc.trajectory, caller=graph.caller, callback_group=ReentrantCallbackGroup())
     p0 = ex.current_controller()
     assert ex.version == 1
     ex.apply_controller(p0.with_feedback([1.1 * p0.kp, p0.fd_hz, p0.fi_hz]))

@@ -71,7 +71,7 @@ def test_paper1_constrained_feedback_through_the_graph(domain_id: int, tmp_path:
                 assert not bad.success and name in bad.message, bad.message
             assert controller_param(client, "kp") == res["final_parameters"][0]
     # the graph campaign is the offline campaign: same ids, same seed, same parameters
-    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
     decisions = ([r["accepted"] for r in res["history"]], [s.accepted for s in offline.steps])
     same = compare(hist, offline.rho_history, decisions=decisions, rel_tolerance=RESIMULATED)
     assert same.ok, same.describe()
@@ -205,7 +205,7 @@ def test_filter_parameters_through_the_graph(domain_id: int, tmp_path: Path, not
             code, res, out = cli_tune(domain_id, "--feedback-parameters", "kp", "notch9.fz_hz", tmp=tmp_path)
             assert code != 0 and "feedback_parameters" in out and "notch9.fz_hz" in out, out
     hist = np.vstack([list(resp.history[0].parameters), *[list(r.parameters_next) for r in resp.history]])
-    offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=iterations))
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=iterations))
     assert offline.parameter_names == tuple(FILTER_SET) and offline.final.notch_gain == notch_gain
     decisions = ([r.accepted for r in resp.history], [s.accepted for s in offline.steps])
     same = compare(hist, offline.rho_history, decisions=decisions, rel_tolerance=RESIMULATED)

@@ -30,7 +30,7 @@ def test_feedforward_and_feedback_in_one_campaign_through_the_graph(domain_id: i
     assert [len(r["parameters"]) for r in hist] == [2] * 3 + [3] * 10 + [2] * 2
     eps = sc.campaign.feedback.epsilon_db
     assert all(r["g_next_db"] <= eps for r in hist[3:13] if r["accepted"])
-    offline = run_campaign(sc.executor(), sc.campaign)
+    offline = run_campaign(sc.rig(), sc.campaign)
     assert compare(res["final_parameters"], offline.rho_history[-1], rel_tolerance=RESIMULATED).ok
     for rec, step in zip(hist, offline.steps, strict=True):
         same = compare(

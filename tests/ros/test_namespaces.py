@@ -92,7 +92,7 @@ def test_two_namespaced_graphs_tuned_at_once_each_as_alone(domain_id: int, tmp_p
         r = res[ns]
         assert r["success"] and len(r["history"]) == iterations, r["message"]
         sc = load_scenario(scenario)
-        alone = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode=mode, iterations=iterations))
+        alone = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, mode=mode, iterations=iterations))
         assert compare(_history(r), alone.rho_history, rel_tolerance=RESIMULATED).ok
         # each bag: complete, only its own graph's topics, and the campaign re-computes from it exactly
         assert "incomplete" not in r["message"] and "not closed" not in r["message"], r["message"]

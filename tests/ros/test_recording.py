@@ -196,7 +196,7 @@ def test_retune_detects_a_doctored_bag(feedback_bag: tuple[Path, Any, Any], tmp_
     """Drop one experiment from a copy of the bag: the audit must fail, not invent a result."""
     from ift_ros.bag.msgdefs import MessageDefinition
     from ift_ros.bag.writer import BagWriter
-    from ift_ros.core.recorded import ReplayMismatchError
+    from ift_ros.core.recorded import RecordMismatchError
 
     bag, _, _ = feedback_bag
     scan = scan_bag(bag)
@@ -211,7 +211,7 @@ def test_retune_detects_a_doctored_bag(feedback_bag: tuple[Path, Any, Any], tmp_
             continue
         w.write(m.topic, m.log_time_ns, m.data)
     w.close()
-    with pytest.raises(ReplayMismatchError):
+    with pytest.raises(RecordMismatchError):
         retune(copy)
 
 
@@ -241,7 +241,7 @@ def test_feedforward_bag_retunes_and_reports(tmp_path: Path) -> None:
 
 
 def _replay_and_listen(bag: Path, topics: tuple[str, ...], want: dict[str, list[bytes]]) -> tuple[Any, ...]:
-    """Replay ``bag`` on a fresh domain into raw listeners; returns (ok, heard, exit code, output)."""
+    """CallMemo ``bag`` on a fresh domain into raw listeners; returns (ok, heard, exit code, output)."""
     domain = fresh_domain_id()
     heard: dict[str, list[bytes]] = {t: [] for t in topics}
     with GraphClient(domain_id=domain) as c:

@@ -1,4 +1,4 @@
-"""Replay's QoS from a bag's recorded profiles: a recorded depth of 0 (unknown) gives a sensible depth and no
+"""CallMemo's QoS from a bag's recorded profiles: a recorded depth of 0 (unknown) gives a sensible depth and no
 rclpy warning ("A zero depth with KEEP_LAST doesn't make sense")."""
 
 from __future__ import annotations

@@ -66,7 +66,7 @@ def test_the_scenarios_bound_holds_through_the_graph_and_a_request_overrides_it(
         assert used["feedback.epsilon_db"]["source"] == "scenario" and used["feedback.h_rel"]["source"] == "default"
         assert "feedback.sb_db 7.5 dB (scenario)" in res["message"]
         hist = _history(res)
-        offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
+        offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
         np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
         eps = sc.campaign.feedback.epsilon_db
         assert all(r["g_next_db"] <= eps for r in res["history"] if r["accepted"])
@@ -96,7 +96,7 @@ def test_a_curve_and_a_params_file_hold_through_the_graph(domain_id: int, tmp_pa
         assert used["feedback.epsilon_db"] == {"value": 0.4, "source": "parameter"}
         assert used["mode"] == {"value": "feedback", "source": "scenario"}
         fb = dataclasses.replace(sc.campaign.feedback, epsilon_db=0.4)
-        offline = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=6, feedback=fb))
+        offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=6, feedback=fb))
         hist = _history(res)
         np.testing.assert_allclose(hist, offline.rho_history, rtol=1e-9, atol=0)
         assert all(r["g_next_db"] <= 0.4 for r in res["history"] if r["accepted"])

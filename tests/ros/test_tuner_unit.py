@@ -35,7 +35,7 @@ def test_the_tuner_view_has_no_plant() -> None:
         assert "Stage" not in type(getattr(view, f)).__name__ and "Plant" not in type(getattr(view, f)).__name__
 
 
-@pytest.mark.parametrize("module", ["tuner.py", "ros_executor.py"])
+@pytest.mark.parametrize("module", ["tuner.py", "graph_rig.py"])
 def test_the_tuner_cannot_reach_the_plant(module: str) -> None:
     """Structural: the tuner and its executor import nothing that builds or holds a plant."""
     forbidden = ("scenario", "testbed", "plants", "simulate", "disturbances", "lockstep", "stage")

@@ -179,7 +179,7 @@ def test_a_campaign_through_the_tunnel_and_nothing_for_the_intruder(lan: Lan, tm
     # the campaign across the tunnel is the single-host one
     assert code == 0, out
     sc = load_scenario(SCENARIO)
-    single_host = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=ITERATIONS))
+    single_host = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=ITERATIONS))
     hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
     np.testing.assert_allclose(hist, single_host.rho_history, rtol=1e-9, atol=0)
     # the same stock client finds the graph on the tunnel, and nothing from the link

@@ -85,7 +85,7 @@ def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: P
             rx1, _ = ws.link_bytes()
     assert code == 0, out
     sc = load_scenario("wafer_stage")
-    single_host = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, iterations=10))
+    single_host = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
     hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
     same = compare(hist, single_host.rho_history, rel_tolerance=RESIMULATED)
     assert same.ok, same.describe()

@@ -1,3 +1,3 @@
-"""The core's emulate room: the emulated testbed: the 10 kHz loop, the testbed, traces, and the executor
+"""The core's emulate room: the emulated testbed: the 10 kHz loop, the testbed, traces, and the rig
 protocol the tuner sees.
 """

@@ -102,7 +102,7 @@ def identification_excitation(
 ) -> FloatArray:
     """The excitation of FRF experiment ``experiment_id``: :func:`excitation` over ``duration_s`` (s) at ``ts_s``,
     seeded by the experiment id, shape (round(duration_s / ts_s) + 1,). Whoever runs the experiment (the offline
-    executor, the stage) and whoever estimates from it (the orchestrator) make the same signal from these numbers.
+    rig, the stage) and whoever estimates from it (the orchestrator) make the same signal from these numbers.
     """
     if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise InvalidParameterError("duration_s", duration_s, "must be finite and > 0 for an excitation")

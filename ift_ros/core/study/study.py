@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
@@ -288,8 +288,8 @@ def true_sensitivity(
 
 
 # -- one case ----------------------------------------------------------------------------------------------
-class _RecordingExecutor(InProcessExecutor):
-    """The in-process executor, keeping every controller the campaign applied (in order)."""
+class _RecordingRig(InProcessRig):
+    """The in-process rig, keeping every controller the campaign applied (in order)."""
 
     def __init__(self, testbed: SimulatedTestbed, scenario: Scenario) -> None:
         super().__init__(testbed, scenario.frf)
@@ -423,7 +423,7 @@ def run_case(
     t0 = time.perf_counter()
     stage = perturbed_stage(scenario.stage, case)
     tb = SimulatedTestbed(stage, scenario.trajectory, scenario.controller)
-    ex = _RecordingExecutor(tb, scenario)
+    ex = _RecordingRig(tb, scenario)
     final = scenario.controller
     changes = (float("nan"), float("nan"))
     log = CampaignLog()

@@ -1,6 +1,6 @@
 """Autotune: from a safe, low-bandwidth start on an unknown stage to a tuned ``C_PID C_LP prod N_i``.
 
-One campaign against an :class:`~ift_ros.core.emulate.executor.ExperimentExecutor` (the tuner never reads the plant):
+One campaign against an :class:`~ift_ros.core.emulate.rig.ExperimentRig` (the tuner never reads the plant):
 
 1. the plant FRF, measured under the controller in force, and one experiment for the start's ``J_e``;
 2. the placement (:func:`~ift_ros.core.tune.placement.place_controller`): rigid-body line, resonances with their
@@ -45,7 +45,7 @@ import numpy as np
 import scipy.optimize as opt
 
 from ift_ros.core.declare import check_declared, setting
-from ift_ros.core.emulate.executor import ExperimentExecutor
+from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, realise
@@ -339,7 +339,7 @@ class _State:
 
 
 def run_autotune(
-    executor: ExperimentExecutor,
+    rig: ExperimentRig,
     settings: AutotuneSettings,
     feedback: FeedbackSettings,
     *,
@@ -351,13 +351,13 @@ def run_autotune(
     ``feedback`` gives the bound ``S_b``, ``epsilon`` and the cost window; the margin every applied controller
     keeps under ``S_b`` on the FRF is ``settings.placement.margin_db``. Cancelling works as in
     :func:`~ift_ros.core.tune.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
-    executor may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
+    rig may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
     the result says ``"cancelled ..."`` with ``cost_e_final`` NaN.
     """
     st = _State(settings.first_experiment_id)
-    start = executor.current_controller()
+    start = rig.current_controller()
     bound, eps, window = feedback.bound, feedback.epsilon_db, feedback.window
-    traj = executor.trajectory
+    traj = rig.trajectory
     nan = float("nan")
     frf: FrequencyResponse | None = None
     placement: Placement | None = None
@@ -376,17 +376,17 @@ def run_autotune(
             raise CampaignCancelledError(f"cancelled {where}")
 
     def apply(params: ControllerParams) -> None:
-        executor.apply_controller(params)
+        rig.apply_controller(params)
         st.applied.append(params)
 
     try:
         check_stop("before the FRF")
-        frf = executor.identify_frf(experiment_id=st.next_id)
+        frf = rig.identify_frf(experiment_id=st.next_id)
         st.next_id += 1
         limit = bound.at(frf.f_hz) - settings.placement.margin_db
         s_max["start"] = float(np.max(_s_db(start, frf)))
         check_stop("before the start's experiment")
-        cost_start = _cost(executor.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
+        cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
         st.next_id += 1
 
         def gate(params: ControllerParams) -> str:
@@ -402,12 +402,10 @@ def run_autotune(
         try:
             placement = place_controller(frf, start, bound, settings.placement, epsilon_db=eps)
         except FrfError as exc:
-            return _final(executor, st, traj, window, done, f"stopped: no placement from the FRF ({exc})", start)
+            return _final(rig, st, traj, window, done, f"stopped: no placement from the FRF ({exc})", start)
         reason = gate(placement.params)
         if reason:
-            return _final(
-                executor, st, traj, window, done, f"stopped: the placed controller is refused ({reason})", start
-            )
+            return _final(rig, st, traj, window, done, f"stopped: the placed controller is refused ({reason})", start)
         placed = current = placement.params
         apply(placed)
         s_max["placed"] = float(np.max(_s_db(placed, frf)))
@@ -420,7 +418,7 @@ def run_autotune(
         stopped = "completed"
         for it in range(settings.iterations):
             check_stop(f"before iteration {it}")
-            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=st.next_id)
+            tr_i, tr_ii, tr_iii = rig.run_ift_triple(first_experiment_id=st.next_id)
             ids = (st.next_id, st.next_id + 1, st.next_id + 2)
             st.next_id += 3
             mask = window_mask(tr_i, traj, window)
@@ -489,13 +487,13 @@ def run_autotune(
         if best is not None and current != best[0]:  # the last candidate was not measured: end on the best one
             current = best[0]
             apply(current)
-        return _final(executor, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
+        return _final(rig, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
     except CampaignCancelledError:
-        return done(f"cancelled after {len(st.steps)} iterations", executor.current_controller(), nan)
+        return done(f"cancelled after {len(st.steps)} iterations", rig.current_controller(), nan)
 
 
 def _final(
-    executor: ExperimentExecutor,
+    rig: ExperimentRig,
     st: _State,
     traj: JerkProfile,
     window: tuple[str, ...],
@@ -509,6 +507,6 @@ def _final(
     """The final experiment at ``final`` and the result."""
     if s_max is not None and frf is not None:
         s_max["final"] = float(np.max(_s_db(final, frf)))
-    trace = executor.run_experiment(experiment_id=st.next_id, kind="final")
+    trace = rig.run_experiment(experiment_id=st.next_id, kind="final")
     st.next_id += 1
     return done(stopped, final, _cost(trace, traj, window))

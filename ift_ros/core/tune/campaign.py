@@ -1,11 +1,11 @@
-"""The campaign runner: iterates a tuning mode against an :class:`ExperimentExecutor`.
+"""The campaign runner: iterates a tuning mode against an :class:`ExperimentRig`.
 
 It does the experiments and applies accepted parameters; every decision is made by the pure update functions
 (:func:`~ift_ros.core.tune.ift.feedback_update`, :func:`~ift_ros.core.tune.ff_tuning.feedforward_update`,
 :func:`~ift_ros.core.tune.ripple_tuning.ripple_update`). Experiment ids are assigned deterministically from
 ``first_experiment_id``, so the same campaign against the same testbed reproduces exactly.
 
-The combined mode ``"feedforward+feedback"`` runs, on one executor and in one campaign: the FRF experiment,
+The combined mode ``"feedforward+feedback"`` runs, on one rig and in one campaign: the FRF experiment,
 paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's constrained feedback IFT
 (``iterations``), and the feedforward again (``feedforward_after``). Why in that order (measured on the
 ``wafer_stage`` scenario, see docs/results.md):
@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ift_ros.core.declare import check_declared, group, setting
-from ift_ros.core.emulate.executor import ExperimentExecutor
+from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
@@ -113,7 +113,7 @@ class CampaignLog:
 
 
 def run_campaign(
-    executor: ExperimentExecutor,
+    rig: ExperimentRig,
     settings: CampaignSettings,
     *,
     on_step: Callable[[TuningStep], None] | None = None,
@@ -124,11 +124,11 @@ def run_campaign(
 
     Feedback and feedforward+feedback modes measure the plant FRF first (with the current controller) and refuse
     to start from a controller the FRF says is unstable or (when constrained) violates the bound. Every accepted
-    parameter set is checked the same way before ``executor.apply_controller``: one that fails is never applied,
+    parameter set is checked the same way before ``rig.apply_controller``: one that fails is never applied,
     the campaign stops with the reason in ``stopped``, and the controller keeps its last accepted set. Feedforward
     and ripple modes do not change the feedback loop. A final experiment at the last parameters measures the cost.
 
-    Cancelling: ``should_stop()`` is asked before each iteration, and the executor may raise
+    Cancelling: ``should_stop()`` is asked before each iteration, and the rig may raise
     :class:`~ift_ros.errors.CampaignCancelledError` instead of starting a call (the graph's does once a cancel was
     asked for: the experiment, IFT triple or FRF in flight ends first). Either way the campaign ends there:
     ``outcome`` is :attr:`~ift_ros.core.tune.tuning.CampaignOutcome.CANCELLED` and ``stopped`` says
@@ -136,15 +136,15 @@ def run_campaign(
     leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """
     log = log if log is not None else CampaignLog()
-    params0 = executor.current_controller()
+    params0 = rig.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
         if settings.mode in ("feedback", COMBINED_MODE):
             # a notch the controller does not have is refused before anything runs
             feedback_names(settings.feedback.parameters, len(params0.notches))
-            _measure_frf(executor, settings, run, log)
+            _measure_frf(rig, settings, run, log)
         for mode, iterations in campaign_parts(settings):
-            _iterate(executor, settings, run, log, on_step, should_stop, mode, iterations)
+            _iterate(rig, settings, run, log, on_step, should_stop, mode, iterations)
             if run.outcome is not CampaignOutcome.COMPLETED:
                 break
     except CampaignCancelledError:
@@ -157,7 +157,7 @@ def run_campaign(
             final_cost_e=float("nan"),
             outcome=CampaignOutcome.CANCELLED,
         )
-    final = executor.run_experiment(experiment_id=run.next_id, kind="final")
+    final = rig.run_experiment(experiment_id=run.next_id, kind="final")
     log.final_trace = final
     return CampaignResult(
         mode=settings.mode,
@@ -165,7 +165,7 @@ def run_campaign(
         initial=params0,
         final=run.params,
         stopped=run.stopped,
-        final_cost_e=campaign_cost(final, executor.trajectory, settings),
+        final_cost_e=campaign_cost(final, rig.trajectory, settings),
         outcome=run.outcome,
     )
 
@@ -210,7 +210,7 @@ class _Run:
     frf: FrequencyResponse | None = None
 
 
-def _measure_frf(executor: ExperimentExecutor, settings: CampaignSettings, run: _Run, log: CampaignLog) -> None:
+def _measure_frf(rig: ExperimentRig, settings: CampaignSettings, run: _Run, log: CampaignLog) -> None:
     """Measure the plant FRF with the controller in force and refuse to go on if that controller fails the gate.
 
     The FRF is measured with the current, known-safe controller; every later change is judged on it.
@@ -221,7 +221,7 @@ def _measure_frf(executor: ExperimentExecutor, settings: CampaignSettings, run: 
         If the controller in force is unstable on the FRF or (constrained) violates the bound.
     """
     fb = settings.feedback
-    run.frf = log.frf = executor.identify_frf(experiment_id=run.next_id)
+    run.frf = log.frf = rig.identify_frf(experiment_id=run.next_id)
     run.next_id += 1
     bound = fb.bound if fb.constrained else None
     verdict = check_controller(run.params, run.frf, bound=bound, epsilon_db=fb.epsilon_db)
@@ -230,7 +230,7 @@ def _measure_frf(executor: ExperimentExecutor, settings: CampaignSettings, run: 
 
 
 def _iterate(
-    executor: ExperimentExecutor,
+    rig: ExperimentRig,
     settings: CampaignSettings,
     run: _Run,
     log: CampaignLog,
@@ -250,21 +250,21 @@ def _iterate(
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")
         if mode == "feedback":
-            tr_i, tr_ii, tr_iii = executor.run_ift_triple(first_experiment_id=run.next_id)
+            tr_i, tr_ii, tr_iii = rig.run_ift_triple(first_experiment_id=run.next_id)
             run.next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
             gamma = fb.gamma0 if not steps else next_gamma(steps[-2] if len(steps) > 1 else None, steps[-1], fb)
             step, new = feedback_update(
-                run.params, (tr_i, tr_ii, tr_iii), frf, executor.trajectory, fb, iteration=it, gamma=gamma
+                run.params, (tr_i, tr_ii, tr_iii), frf, rig.trajectory, fb, iteration=it, gamma=gamma
             )
         else:
-            tr = executor.run_experiment(experiment_id=run.next_id, kind=mode)
+            tr = rig.run_experiment(experiment_id=run.next_id, kind=mode)
             run.next_id += 1
             log.traces.append(tr)
             if mode == "feedforward":
-                step, new = feedforward_update(run.params, tr, executor.trajectory, settings.feedforward, iteration=it)
+                step, new = feedforward_update(run.params, tr, rig.trajectory, settings.feedforward, iteration=it)
             else:
-                step, new = ripple_update(run.params, tr, executor.trajectory, settings.ripple, iteration=it)
+                step, new = ripple_update(run.params, tr, rig.trajectory, settings.ripple, iteration=it)
         if step.accepted and new != run.params and frf is not None:
             verdict = check_controller(new, frf, bound=bound, epsilon_db=fb.epsilon_db)
             if not verdict.safe:  # never applied: keep the last accepted set and stop, saying why
@@ -280,7 +280,7 @@ def _iterate(
                 run.stopped = f"stopped at iteration {it}: candidate refused ({verdict.reason})"
                 run.outcome = CampaignOutcome.REFUSED
         if step.accepted and new != run.params:
-            executor.apply_controller(new)
+            rig.apply_controller(new)
             run.params = new
         steps.append(step)
         run.steps.append(step)

@@ -37,7 +37,7 @@ def orchestrator_health(node: Any) -> Health:
 
 def tuner_health(node: Any) -> Health:
     """``/tuner``: the campaign running, the last experiment it asked for, the controller version it runs."""
-    ex = node.executor_adapter
+    ex = node.rig
     running = node.running
     ids = ex.experiment_ids
     return Health(

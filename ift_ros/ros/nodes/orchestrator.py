@@ -4,7 +4,7 @@ Services (each forwards to ``/stage/run_experiment`` or ``/stage/run_experiments
 
 * ``/orchestrator/run_experiment`` (``RunExperiment``): one experiment (nominal, feedforward, ripple, final...).
 * ``/orchestrator/run_ift_triple`` (``RunIftTriple``): paper 1's experiments I, II (``u_aux = e_I``) and III, the
-  experiments of :func:`ift_ros.core.emulate.executor.ift_triple`, in one batch to ``/stage/run_experiments``: the stage
+  experiments of :func:`ift_ros.core.emulate.rig.ift_triple`, in one batch to ``/stage/run_experiments``: the stage
   runs the three back to back and takes II's auxiliary input from I's error itself.
 * ``/orchestrator/identify_frf`` (``IdentifyFrf``): the standstill excitation experiment
   (:func:`ift_ros.core.identify.frf.excitation`), the plant FRF estimated from its trace
@@ -17,7 +17,7 @@ its range). A stage that dies during an experiment is noticed within about a sec
 orchestrator keeps serving. A stage that is gone when an experiment is asked for (the launcher restarting it) is
 waited for, up to ``peer_restart_wait_s``. The stage's answers are taken by the waiting worker itself
 (:class:`~ift_ros.ros.runtime.Caller`); a late one is asked for again with the same ``call_id``, and a request
-repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.Replay`).
+repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.CallMemo`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ift_ros.core.emulate.executor import plan_frf
+from ift_ros.core.emulate.rig import plan_frf
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
@@ -42,10 +42,10 @@ from ift_ros.ros.nodes.tuner_view import orchestrator_view
 from ift_ros.ros.runtime import (
     LATCHED,
     Caller,
+    CallMemo,
     Diagnostics,
     Peer,
     PendingCall,
-    Replay,
     ServoThread,
     announce_alive,
     declare_bounded,
@@ -59,7 +59,7 @@ from ift_ros.ros.runtime import (
 MAX_EXPERIMENT_ID = 2**64 - 1
 FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
 """What the FRF estimate needs from the stage besides the excitation
-(:class:`~ift_ros.core.emulate.executor.FrfPlan`)."""
+(:class:`~ift_ros.core.emulate.rig.FrfPlan`)."""
 
 
 class OrchestratorNode(Node):
@@ -120,7 +120,7 @@ class OrchestratorNode(Node):
                 self._on_run_experiment,
                 lock=self._sequence,
                 inline=self.may_wait_inline,
-                replay=Replay(self),
+                memo=CallMemo(self),
             ),
             callback_group=group,
         )
@@ -134,14 +134,14 @@ class OrchestratorNode(Node):
                 lock=self._sequence,
                 inline=self.may_wait_inline,
                 check=self._check_ift_triple,
-                replay=Replay(self),
+                memo=CallMemo(self),
             ),
             callback_group=group,
         )
         self.create_service(
             IdentifyFrf,
             "~/identify_frf",
-            threaded(self, self._on_identify_frf, replay=Replay(self)),
+            threaded(self, self._on_identify_frf, memo=CallMemo(self)),
             callback_group=group,
         )
         self._alive = announce_alive(self)
@@ -239,7 +239,7 @@ class OrchestratorNode(Node):
         self, first_experiment_id: int, *, controller_version: int, signals: tuple[str, ...] = ()
     ) -> Generator[PendingCall, None, RunExperiments.Response]:
         """Paper 1's experiments I, II (``u_aux = e_I``) and III on the stage, ids ``first_experiment_id`` + 0, 1,
-        2 as :func:`ift_ros.core.emulate.executor.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
+        2 as :func:`ift_ros.core.emulate.rig.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
         ``u_aux_from`` takes I's error on the stage, and no answer travels between them. Returns the stage's
         answer (its three traces in that order, each with ``signals``; ``()``: every signal). A generator that
         yields the call whose answer it needs (:func:`~ift_ros.ros.runtime.stepped`).
@@ -283,7 +283,7 @@ class OrchestratorNode(Node):
         controller_version: int = 0,
         published: dict[str, int] | None = None,
     ) -> FrequencyResponse:
-        """The FRF experiment of :meth:`ift_ros.core.emulate.executor.InProcessExecutor.identify_frf`, on the stage.
+        """The FRF experiment of :meth:`ift_ros.core.emulate.rig.InProcessRig.identify_frf`, on the stage.
 
         What the stage published for it is added to ``published`` (topic -> messages) when given.
 

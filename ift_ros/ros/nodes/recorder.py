@@ -41,9 +41,9 @@ from ift_ros.ros.nodes.health import recorder_health
 from ift_ros.ros.runtime import (
     ALIVE_TOPIC,
     DIAGNOSTICS_TOPIC,
+    CallMemo,
     Diagnostics,
     Peer,
-    Replay,
     announce_alive,
     run_nodes,
     threaded,
@@ -144,11 +144,11 @@ class RecorderNode(Node):
         self._group = group
         self.add_on_set_parameters_callback(self._on_set)
         # threaded: opening waits for subscriptions to match, which needs the executor to keep spinning
-        # a start or stop is run once per call_id: the tuner sends it again while its answer is late (see Replay)
+        # a start or stop is run once per call_id: the tuner sends it again while its answer is late (see CallMemo)
         self.create_service(
-            StartBag, "~/start", threaded(self, self._on_start, replay=Replay(self)), callback_group=group
+            StartBag, "~/start", threaded(self, self._on_start, memo=CallMemo(self)), callback_group=group
         )
-        self.create_service(StopBag, "~/stop", threaded(self, self._on_stop, replay=Replay(self)), callback_group=group)
+        self.create_service(StopBag, "~/stop", threaded(self, self._on_stop, memo=CallMemo(self)), callback_group=group)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
         self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()

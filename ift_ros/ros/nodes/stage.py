@@ -67,10 +67,10 @@ from ift_ros.ros.runtime import (
     TELEMETRY,
     TRACES,
     Caller,
+    CallMemo,
     Diagnostics,
     FastLog,
     Health,
-    Replay,
     announce_alive,
     declare_bounded,
     now_stamp,
@@ -232,13 +232,13 @@ class StageNode(LifecycleNode):
         self.create_service(
             RunExperiment,
             "~/run_experiment",
-            threaded(self, self._on_run_experiment, inline=self._runs_inline, replay=Replay(self)),
+            threaded(self, self._on_run_experiment, inline=self._runs_inline, memo=CallMemo(self)),
             callback_group=group,
         )
         self.create_service(
             RunExperiments,
             "~/run_experiments",
-            threaded(self, self._on_run_experiments, inline=self._batch_runs_inline, replay=Replay(self)),
+            threaded(self, self._on_run_experiments, inline=self._batch_runs_inline, memo=CallMemo(self)),
             callback_group=group,
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)

@@ -2,7 +2,7 @@
 against the graph.
 
 ``/tuner/tune`` (``ift_ros_msgs/srv/Tune``) runs :func:`ift_ros.core.tune.campaign.run_campaign` with a
-:class:`~ift_ros.ros.nodes.ros_executor.RosExecutor` (experiments from ``/orchestrator``, parameters applied to
+:class:`~ift_ros.ros.nodes.graph_rig.GraphRig` (experiments from ``/orchestrator``, parameters applied to
 ``/controller``), publishes ``/tuner/progress`` after every iteration and once at the end (``done``, ``failed``
 or ``cancelled``), and answers when the campaign ends. ``/tuner/campaign`` (``ift_ros_msgs/action/Tune``,
 :mod:`~ift_ros.ros.nodes.campaign_action`) does the same as an action with feedback and cancel; ``/tuner/cancel``
@@ -54,8 +54,8 @@ from ift_ros.ros import settings as settings_io
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.campaign_action import CampaignAction
+from ift_ros.ros.nodes.graph_rig import GraphRig
 from ift_ros.ros.nodes.health import tuner_health
-from ift_ros.ros.nodes.ros_executor import RosExecutor
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
 from ift_ros.ros.runtime import (
     LATCHED,
@@ -209,7 +209,7 @@ class TunerNode(Node):
         group = ReentrantCallbackGroup()  # the heartbeats must not wait for the tune task
         self._caller = Caller(self)
         declare_restart_wait(self, self._caller)
-        self.executor_adapter = RosExecutor(
+        self.rig = GraphRig(
             self,
             self._view.trajectory,
             caller=self._caller,
@@ -300,7 +300,7 @@ class TunerNode(Node):
             )
             return "failed", resp
         try:
-            self.executor_adapter.cancel.clear()  # a cancel is for the campaign it was asked during
+            self.rig.cancel.clear()  # a cancel is for the campaign it was asked during
             self._feedback, self._state = feedback, "failed"
             resp = self._tune(req, resp)
             return self._state, resp
@@ -313,7 +313,7 @@ class TunerNode(Node):
         """Ask the running campaign to stop once the call in flight has ended; returns its id ("" if none runs)."""
         running = self.running
         if running:
-            self.executor_adapter.cancel.set()
+            self.rig.cancel.set()
             self.get_logger().info(f"campaign {running}: cancel asked for; it stops once the call in flight has ended")
         return running
 
@@ -322,7 +322,7 @@ class TunerNode(Node):
         self._campaign = resp.campaign_id = campaign_id
         self._alive.busy(f"campaign:{campaign_id}")  # no bound: the executor keeps serving meanwhile
         mode = str(req.mode) or self._view.campaign.mode  # the campaign's, once its settings are resolved
-        ex = self.executor_adapter
+        ex = self.rig
         ex.timeout_s = float(self.get_parameter("timeout_s").value)
         ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
         ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
@@ -396,7 +396,7 @@ class TunerNode(Node):
 
     def _release(self, resp: Tune.Response) -> None:
         """Give /controller back, and name the changes others made to it during the campaign."""
-        ex = self.executor_adapter
+        ex = self.rig
         if ex.campaign_id and ex.controller.gone:  # a restarted controller starts without the lock
             ex.campaign_id = ""
         elif ex.campaign_id:
@@ -416,7 +416,7 @@ class TunerNode(Node):
 
     def _on_parameter_event(self, m: ParameterEvent) -> None:
         """Note a change of /controller's parameters that is not this campaign's (its sets name campaign.id)."""
-        if m.node != self._controller_name or not self.executor_adapter.campaign_id:
+        if m.node != self._controller_name or not self.rig.campaign_id:
             return
         changed = [*m.new_parameters, *m.changed_parameters]
         names = {p.name for p in changed}
@@ -427,13 +427,13 @@ class TunerNode(Node):
 
     def _kept(self) -> str:
         """What the controller runs after a failed campaign (its last accepted set), for the failure message."""
-        v = self.executor_adapter.version
+        v = self.rig.version
         return f"; the controller keeps its last accepted set (version {v})" if v else ""
 
     def _preflight(self, settings: CampaignSettings, req: Tune.Request) -> tuple[list[float] | None, str]:
         """Refuse, before anything runs or is recorded, what the campaign could not do; returns the initial
         parameters (None: the controller's) and a note for the answer ("" or what is not enforced)."""
-        current = self.executor_adapter.current_controller()
+        current = self.rig.current_controller()
         names = settings.feedback.parameters
         if settings.mode == "feedback":
             feedback_names(names, len(current.notches))  # raises naming feedback_parameters
@@ -454,7 +454,7 @@ class TunerNode(Node):
 
     def _gate_settings(self) -> dict[str, Any]:
         """``/controller``'s safety-gate parameters (an unset one is None)."""
-        ex = self.executor_adapter
+        ex = self.rig
         req = GetParameters.Request(names=list(params.SAFETY_NAMES))
         ans = self._caller.call(self._controller_params, req, ex.apply_timeout_s, peer=ex.controller)
         return {n: parameter_value_to_python(v) for n, v in zip(params.SAFETY_NAMES, ans.values, strict=False)}
@@ -484,7 +484,7 @@ class TunerNode(Node):
     def _apply_initial(self, settings: CampaignSettings, rho: list[float]) -> None:
         """Apply ``initial_parameters``; in feedback mode only if the FRF measured with the controller in force
         says they are stable and (constrained) within the bound, so an unsafe controller never runs."""
-        ex = self.executor_adapter
+        ex = self.rig
         start = with_rho(ex.current_controller(), settings.mode, rho, settings.feedback.parameters)
         fb = settings.feedback
         if settings.mode == "feedback":
@@ -519,7 +519,7 @@ class TunerNode(Node):
             self.get_logger().warning("no /recorder: this campaign is not recorded")
             return ""
         try:
-            ex = self.executor_adapter
+            ex = self.rig
             nodes = [qualified(self.get_namespace(), p.name) for p in (ex.stage, ex.controller, ex.orchestrator)]
             expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
             request = StartBag.Request(
@@ -549,7 +549,7 @@ class TunerNode(Node):
         try:
             timeout = float(self.get_parameter("recorder_timeout_s").value)
             died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
-            expected = expectations_without(self.executor_adapter.published, died, self.get_namespace())
+            expected = expectations_without(self.rig.published, died, self.get_namespace())
             if died:
                 names = ", ".join(qualified(self.get_namespace(), n) for n in sorted(died))
                 resp.message += (
@@ -591,12 +591,12 @@ class TunerNode(Node):
                 settings_yaml=to_yaml(
                     {
                         **campaign_to_dict(settings),
-                        "controller": structure_to_dict(self.executor_adapter.current_controller()),
+                        "controller": structure_to_dict(self.rig.current_controller()),
                         "sources": dict(resolved.sources),
                     }
                 ),
                 trajectory_yaml=to_yaml(trajectory_to_dict(self._view.trajectory)),
-                initial=convert.params_to_msg(self.executor_adapter.current_controller()),
+                initial=convert.params_to_msg(self.rig.current_controller()),
                 first_experiment_id=int(settings.first_experiment_id),
                 bag_path=bag,
             )
@@ -674,7 +674,7 @@ class TunerNode(Node):
 
     def _tally(self, publisher: Any) -> None:
         """Count one message of this campaign on ``publisher``'s topic (see :meth:`_stop_bag`)."""
-        convert.count_published(self.executor_adapter.published, publisher.topic_name)
+        convert.count_published(self.rig.published, publisher.topic_name)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ift_ros.core.emulate.executor import FrfSettings
+from ift_ros.core.emulate.rig import FrfSettings
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import load_scenario

@@ -34,7 +34,7 @@ from ift_ros.ros.runtime.process import (
     start_parent_watchdog,
 )
 from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY, TRACES
-from ift_ros.ros.runtime.serve import Replay, guarded, now_stamp, offload, stepped, threaded
+from ift_ros.ros.runtime.serve import CallMemo, guarded, now_stamp, offload, stepped, threaded
 
 __all__ = [
     "ALIVE",
@@ -52,13 +52,13 @@ __all__ = [
     "STREAM",
     "TELEMETRY",
     "TRACES",
+    "CallMemo",
     "Caller",
     "Diagnostics",
     "FastLog",
     "Health",
     "Peer",
     "PendingCall",
-    "Replay",
     "ServoThread",
     "announce_alive",
     "bound_exit",

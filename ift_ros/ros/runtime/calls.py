@@ -23,7 +23,7 @@ A call made with ``resend`` marks its request with a ``call_id`` and sends it ag
 its answer has not come and the peer instance it went to beats (never to a restarted one: that would run the work
 a second time, on a stage that started afresh). The server runs the work once, answers a repeat of a call still
 running with ``pending: true`` and one of a call answered with the same answer
-(:class:`~ift_ros.ros.runtime.serve.Replay`). Why: DDS here can lose service answers between two live nodes, and every
+(:class:`~ift_ros.ros.runtime.serve.CallMemo`). Why: DDS here can lose service answers between two live nodes, and every
 re-send for seconds after (see :mod:`.serve`).
 """
 
@@ -216,7 +216,7 @@ class Caller:
         resend : bool
             Send the request again while its answer is late (see the module docstring). The request must have a
             ``call_id`` field, which is set here when empty, and the server must answer repeats
-            (:class:`~ift_ros.ros.runtime.serve.Replay`).
+            (:class:`~ift_ros.ros.runtime.serve.CallMemo`).
 
         Raises
         ------

@@ -10,7 +10,7 @@
 * A worker that calls other nodes does so through a :class:`~ift_ros.ros.runtime.calls.Caller`.
 * :func:`threaded` and :func:`guarded` turn an unexpected exception in a handler into a ``success: false``
   answer (and an error in the log) instead of an executor crash.
-* A request that carries a ``call_id`` is answered once per id (:class:`Replay`): its caller re-sends it while the
+* A request that carries a ``call_id`` is answered once per id (:class:`CallMemo`): its caller re-sends it while the
   answer is late (:meth:`~ift_ros.ros.runtime.calls.Caller.call` with ``resend``), because DDS here can lose
   service answers between two live nodes, and every re-send for seconds, after a third node is SIGKILLed (a
   reproduction stalled 15 of 30 campaigns over shared memory, 7 of 21 over UDP alone). A repeat of a request still
@@ -104,11 +104,11 @@ def guarded(node: Node, handler: Callable[[Any, Any], Any]) -> Callable[[Any, An
 
 
 REPLAY_KEEP = 2
-"""Answers a :class:`Replay` keeps for repeats, the newest (a caller repeats only the call it waits for; an answer
+"""Answers a :class:`CallMemo` keeps for repeats, the newest (a caller repeats only the call it waits for; an answer
 can be an FRF experiment's 4.8 MB)."""
 
 
-class Replay:
+class CallMemo:
     """The answers of one service to requests that carry a ``call_id``, so that a repeated request runs once.
 
     A repeat of a request still running is answered at once with ``pending: true`` (the answer follows); a repeat
@@ -163,14 +163,14 @@ def threaded(
     handler: Callable[[Any, Any], Any],
     *,
     inline: Callable[[Any], bool] | None = None,
-    replay: Replay | None = None,
+    memo: CallMemo | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
     exception is answered ``success: false`` (see :func:`guarded`).
 
     ``inline(request)`` true: this request is short and needs nothing the executor delivers meanwhile, so it runs
     in the executor thread instead (the hand-off to a worker and back costs more than such a request).
-    With ``replay``, a request whose ``call_id`` was seen before is answered as the first one was (:class:`Replay`).
+    With ``memo``, a request whose ``call_id`` was seen before is answered as the first one was (:class:`CallMemo`).
     """
 
     async def run(request: Any, response: Any) -> Any:
@@ -178,7 +178,7 @@ def threaded(
             return handler(request, response)
         return await offload(node, lambda: handler(request, response))
 
-    return _served(node, handler, run, replay)
+    return _served(node, handler, run, memo)
 
 
 INLINE_WAIT_S = 0.1
@@ -194,7 +194,7 @@ def stepped(
     lock: threading.Lock,
     inline: Callable[[], bool] = lambda: True,
     check: Callable[[Any, Any], Any] | None = None,
-    replay: Replay | None = None,
+    memo: CallMemo | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback for a ``handler`` that calls other nodes: a generator function that sends its calls with
     ``caller.send``, yields each :class:`~ift_ros.ros.runtime.calls.PendingCall` it needs the answer of next, and
@@ -249,16 +249,16 @@ def stepped(
             raise
         return await offload(node, lambda: finish(steps, call))
 
-    return _served(node, handler, run, replay)
+    return _served(node, handler, run, memo)
 
 
 def _served(
     node: Node,
     handler: Callable[..., Any],
     run: Callable[[Any, Any], Awaitable[Any]],
-    replay: Replay | None,
+    memo: CallMemo | None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
-    """The service callback of :func:`threaded` and :func:`stepped`: ``run`` guarded, behind ``replay``."""
+    """The service callback of :func:`threaded` and :func:`stepped`: ``run`` guarded, behind ``memo``."""
 
     async def guarded_run(request: Any, response: Any) -> Any:
         try:
@@ -267,14 +267,14 @@ def _served(
             return _internal_error(node, handler, response, exc)
 
     async def callback(request: Any, response: Any) -> Any:
-        if replay is None or not request.call_id:
+        if memo is None or not request.call_id:
             return await guarded_run(request, response)
         call_id = str(request.call_id)
-        answer = replay.begin(call_id, response)
+        answer = memo.begin(call_id, response)
         if answer is not None:
             return answer
         answer = await guarded_run(request, response)
-        replay.end(call_id, answer)
+        memo.end(call_id, answer)
         return answer
 
     return callback

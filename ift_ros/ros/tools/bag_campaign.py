@@ -20,7 +20,7 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.recorded import RecordedExecutor
+from ift_ros.core.recorded import RecordedRig
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
 from ift_ros.core.study.crosscheck import Agreement, compare
 from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
@@ -185,7 +185,7 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
     if rc.final_state == "cancelled":  # it ran its recorded iterations and no final experiment: stop there too
         should_stop, iterations = (lambda: len(done) >= len(rc.records)), min(len(rc.records) + 1, MAX_ITERATIONS)
     settings = dataclasses.replace(rc.settings, iterations=iterations)
-    ex = RecordedExecutor(rc.trajectory, rc.initial, rc.traces, rc.frf)
+    ex = RecordedRig(rc.trajectory, rc.initial, rc.traces, rc.frf)
     result = run_campaign(ex, settings, on_step=done.append, should_stop=should_stop)
     mine = result.rho_history
     decisions = (

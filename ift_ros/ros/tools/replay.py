@@ -1,4 +1,4 @@
-"""Replay a bag: publish its topics with their recorded timing and QoS, as serialized bytes (no decoding).
+"""CallMemo a bag: publish its topics with their recorded timing and QoS, as serialized bytes (no decoding).
 
 ``ift-ros replay BAG [--rate R] [--topics /a /b] [--start-offset S] [--loop] [--namespace NS]``. Latched topics are
 re-published transient-local, so a late subscriber still gets the last controller realisation or FRF. Topics go
@@ -57,7 +57,7 @@ class ReplayOptions:
 
 
 LATCHED_DEPTH, STREAM_DEPTH = 1, 100
-"""Replay depths: a latched topic keeps its last message; a stream keeps at least 100 for a slow subscriber."""
+"""CallMemo depths: a latched topic keeps its last message; a stream keeps at least 100 for a slow subscriber."""
 
 
 def _qos(profiles: list[dict[str, Any]]) -> QoSProfile:
@@ -154,7 +154,7 @@ def wait_for_subscribers(node: ReplayNode, timeout_s: float) -> None:
 
 
 def replay(bag: Path, options: ReplayOptions, *, discovery_s: float = 2.0) -> int:
-    """Replay ``bag`` (rclpy must not be initialised by the caller); returns the number of messages published."""
+    """CallMemo ``bag`` (rclpy must not be initialised by the caller); returns the number of messages published."""
     scan = scan_bag(bag)
     rclpy.init()
     try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import FrfSettings, InProcessExecutor
+from ift_ros.core.emulate.rig import FrfSettings, InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.identify.frf import FrequencyResponse, estimate_plant_frf, excitation
 from ift_ros.core.model.controllers import PAPER1_LOWPASS, PAPER1_NOTCHES, ControllerParams
@@ -24,8 +24,8 @@ PLANT = wafer_stage_eq27(damping=0.009)
 TRAJ = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5.0, j_max_m_s3=1000.0, scan_time_s=0.1)
 
 
-def _executor(params: ControllerParams, noise: DisturbanceModel = NOISE) -> InProcessExecutor:
-    return InProcessExecutor(SimulatedTestbed(StageModel(PLANT, noise), TRAJ, params), FrfSettings())
+def _executor(params: ControllerParams, noise: DisturbanceModel = NOISE) -> InProcessRig:
+    return InProcessRig(SimulatedTestbed(StageModel(PLANT, noise), TRAJ, params), FrfSettings())
 
 
 @pytest.mark.parametrize("notches", [PAPER1_NOTCHES[:1], PAPER1_NOTCHES])

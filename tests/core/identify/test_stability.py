@@ -21,7 +21,7 @@ def sc() -> Scenario:
 
 @pytest.fixture(scope="module")
 def measured(sc: Scenario) -> FrequencyResponse:
-    return sc.executor().identify_frf(experiment_id=1)
+    return sc.rig().identify_frf(experiment_id=1)
 
 
 def _truth(sc: Scenario, real: ControllerRealisation) -> bool:

@@ -39,7 +39,7 @@ def _campaign(scenario: str, **changes: Any) -> Callable[[], dict[str, Any]]:
         if "constrained" in changes:
             fb = dataclasses.replace(settings.feedback, constrained=changes.pop("constrained"))
             settings = dataclasses.replace(settings, feedback=fb)
-        return campaign_record(run_campaign(sc.executor(), dataclasses.replace(settings, **changes)))
+        return campaign_record(run_campaign(sc.rig(), dataclasses.replace(settings, **changes)))
 
     return run
 

@@ -36,7 +36,7 @@ def true_max_s_db(sc: Scenario, params: ControllerParams) -> float:
 def paper1() -> tuple[Scenario, CampaignResult, CampaignLog]:
     sc = load_scenario("wafer_stage")
     log = CampaignLog()
-    return sc, run_campaign(sc.executor(), sc.campaign, log=log), log
+    return sc, run_campaign(sc.rig(), sc.campaign, log=log), log
 
 
 def test_paper1_constrained_feedback(paper1: tuple[Scenario, CampaignResult, CampaignLog]) -> None:
@@ -67,7 +67,7 @@ def test_paper1_unconstrained_feedback_exceeds_the_bound() -> None:
     """Results: the unconstrained IFT from the same rho0 drives max|S| on the true plant to 19.3 dB."""
     sc = load_scenario("wafer_stage")
     fb = dataclasses.replace(sc.campaign.feedback, constrained=False)
-    res = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, feedback=fb))
+    res = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, feedback=fb))
     worst = max(true_max_s_db(sc, sc.controller.with_feedback(r)) for r in res.rho_history)
     assert worst == pytest.approx(19.32, abs=0.05)
 
@@ -95,7 +95,7 @@ def test_paper2_feedforward(name: str, rho: tuple[float, float]) -> None:
     ~9e-6 -> 3.85e-9 m."""
     sc = load_scenario(name)
     log = CampaignLog()
-    res = run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode="feedforward"), log=log)
+    res = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, mode="feedforward"), log=log)
     h = res.rho_history
     assert h.shape == (11, 2)
     np.testing.assert_array_equal(h[0], [0.0, 0.0])
@@ -116,7 +116,7 @@ def test_paper2_ripple_compensation() -> None:
     """Results: scan-phase max|e| 2.35e-6 -> 8.19e-7 m (2.9x), scan-phase SSE 5.66e-9 -> 1.03e-10 m^2 (55x)."""
     sc = load_scenario("mass_damper_ripple")
     log = CampaignLog()
-    run_campaign(sc.executor(), dataclasses.replace(sc.campaign, mode="ripple"), log=log)
+    run_campaign(sc.rig(), dataclasses.replace(sc.campaign, mode="ripple"), log=log)
     first, final = log.traces[0], log.final_trace
     assert final is not None
     m0 = window_mask(first, sc.trajectory, sc.campaign.ripple.window)

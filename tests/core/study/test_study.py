@@ -13,7 +13,7 @@ import control
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
@@ -202,7 +202,7 @@ def control_judgement(plant: Any, c: Any) -> tuple[float, bool]:
     return float(20 * np.log10(mag.max())), bool(np.all(np.abs(control.poles(s)) < 1.0))
 
 
-class _Applied(InProcessExecutor):
+class _Applied(InProcessRig):
     """The in-process executor, keeping every controller the campaign applied."""
 
     def __init__(self, tb: SimulatedTestbed, sc: Scenario) -> None:
@@ -400,7 +400,7 @@ def test_a_combined_campaign_that_ran_every_part_is_completed() -> None:
     # settling is judged on the feedback part (steps 1 and 2), recomputed here from the same campaign
     case = sample_case(0, seed=0, variations=NO_VARIATION, n_components=2)
     tb = SimulatedTestbed(perturbed_stage(sc.stage, case), sc.trajectory, sc.controller)
-    steps = run_campaign(InProcessExecutor(tb, sc.frf), settings).steps[1:3]
+    steps = run_campaign(InProcessRig(tb, sc.frf), settings).steps[1:3]
     h = np.array([steps[0].rho, steps[0].rho_next, steps[1].rho_next])
     expected = (np.abs(np.diff(h, axis=0)) / np.abs(h[:-1])).max(axis=1)
     np.testing.assert_allclose(r.rho_change_last_two, expected, rtol=1e-12)

@@ -70,7 +70,7 @@ def low_mode() -> tuple[object, ModalStage, object]:
     sc = load_scenario("modal_stage_low_mode")
     stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
     st = AutotuneSettings(iterations=8)
-    return sc, stage, run_autotune(sc.executor(), st, sc.campaign.feedback)
+    return sc, stage, run_autotune(sc.rig(), st, sc.campaign.feedback)
 
 
 def test_autotune_finds_the_modes_and_applies_nothing_unsafe(low_mode: tuple) -> None:  # type: ignore[type-arg]
@@ -132,9 +132,9 @@ def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
     assert judge(stage, start).stable and judge(stage, start).max_s_db > fb.bound.constant_db + fb.epsilon_db
     tb = sc.testbed()
     tb.apply(start)
-    from ift_ros.core.emulate.executor import InProcessExecutor
+    from ift_ros.core.emulate.rig import InProcessRig
 
-    res = run_autotune(InProcessExecutor(tb, sc.frf), AutotuneSettings(iterations=1), fb)
+    res = run_autotune(InProcessRig(tb, sc.frf), AutotuneSettings(iterations=1), fb)
     assert res.s_max_db["start"] > fb.bound.constant_db + fb.epsilon_db  # the FRF says so too
     assert res.applied and res.applied[0] == res.placed != start
     for p in res.applied:
@@ -144,7 +144,7 @@ def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
 
 def test_cancel_keeps_the_last_applied_set_and_runs_no_final_experiment() -> None:
     sc = load_scenario("modal_stage_noncollocated")
-    ex = sc.executor()
+    ex = sc.rig()
     asked = []
 
     def should_stop() -> bool:  # yes from the second refinement iteration on

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams
@@ -19,7 +19,7 @@ from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
 from ift_ros.errors import CampaignCancelledError
 
 
-class CancellingExecutor(InProcessExecutor):
+class CancellingRig(InProcessRig):
     """Raises CampaignCancelledError instead of the ``cancel_at``-th experiment call (counting from 1), as the
     graph's executor does once a cancel was asked for; records which calls ran and what was applied."""
 
@@ -54,13 +54,13 @@ def _settings(scenario: str, iterations: int) -> CampaignSettings:
 
 @pytest.fixture(scope="module")
 def uncancelled() -> object:
-    ex = InProcessExecutor(load_scenario("mass_damper").testbed(), load_scenario("mass_damper").frf)
+    ex = InProcessRig(load_scenario("mass_damper").testbed(), load_scenario("mass_damper").frf)
     return run_campaign(ex, _settings("mass_damper", 4))  # type: ignore[arg-type]
 
 
 def test_should_stop_ends_the_campaign_at_an_iteration_boundary(uncancelled: object) -> None:
     sc = load_scenario("mass_damper")
-    ex = CancellingExecutor("mass_damper", cancel_at=0)  # never raises
+    ex = CancellingRig("mass_damper", cancel_at=0)  # never raises
     steps_seen: list[object] = []
     res = run_campaign(
         ex, _settings("mass_damper", 4), on_step=steps_seen.append, should_stop=lambda: len(steps_seen) >= 2
@@ -73,7 +73,7 @@ def test_should_stop_ends_the_campaign_at_an_iteration_boundary(uncancelled: obj
 
 
 def test_a_call_refused_mid_campaign_keeps_the_completed_iterations(uncancelled: object) -> None:
-    ex = CancellingExecutor("mass_damper", cancel_at=3)  # the third experiment is refused
+    ex = CancellingRig("mass_damper", cancel_at=3)  # the third experiment is refused
     res = run_campaign(ex, _settings("mass_damper", 4))  # type: ignore[arg-type]
     assert res.stopped == "cancelled after 2 iterations" and len(res.steps) == 2
     assert len(ex.calls) == 2 and "final" not in ex.calls
@@ -83,7 +83,7 @@ def test_a_call_refused_mid_campaign_keeps_the_completed_iterations(uncancelled:
 
 
 def test_a_feedback_campaign_cancelled_before_its_frf_has_no_step() -> None:
-    ex = CancellingExecutor("wafer_stage", cancel_at=1)
+    ex = CancellingRig("wafer_stage", cancel_at=1)
     before = ex.current_controller()
     res = run_campaign(ex, _settings("wafer_stage", 2))  # type: ignore[arg-type]
     assert res.stopped == "cancelled after 0 iterations" and res.steps == ()

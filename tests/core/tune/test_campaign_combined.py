@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import ControllerParams
@@ -30,7 +30,7 @@ FB_NAMES = ("kp", "fd_hz", "fi_hz")
 FF_NAMES = ("ff_acc", "ff_vel")
 
 
-class Applied(InProcessExecutor):
+class Applied(InProcessRig):
     def __init__(self, sc: Scenario, controller: ControllerParams | None = None) -> None:
         tb = sc.testbed() if controller is None else SimulatedTestbed(sc.stage, sc.trajectory, controller)
         super().__init__(tb, sc.frf)

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, realise
@@ -26,7 +26,7 @@ def true_max_s_db(sc: Scenario, params: ControllerParams) -> float:
     return float(20 * np.log10(np.abs(s).max()))
 
 
-class AuditingExecutor(InProcessExecutor):
+class AuditingRig(InProcessRig):
     """Records, for every experiment, the FRF-predicted g of the controller it ran with."""
 
     def __init__(self, sc: Scenario) -> None:
@@ -51,8 +51,8 @@ def scenario() -> Scenario:
 
 
 @pytest.fixture(scope="module")
-def constrained(scenario: Scenario) -> tuple[AuditingExecutor, object, CampaignLog]:
-    ex = AuditingExecutor(scenario)
+def constrained(scenario: Scenario) -> tuple[AuditingRig, object, CampaignLog]:
+    ex = AuditingRig(scenario)
     log = CampaignLog()
     return ex, run_campaign(ex, scenario.campaign, log=log), log
 
@@ -83,7 +83,7 @@ def test_unconstrained_ift_from_the_same_start_violates_the_bound(scenario: Scen
     settings = dataclasses.replace(
         scenario.campaign, feedback=dataclasses.replace(scenario.campaign.feedback, constrained=False)
     )
-    res = run_campaign(scenario.executor(), settings)
+    res = run_campaign(scenario.rig(), settings)
     worst = max(true_max_s_db(scenario, scenario.controller.with_feedback(r)) for r in res.rho_history)
     assert worst > 10.0 + 3.0  # measured: ~18 dB, far above Sb + epsilon
 
@@ -93,10 +93,10 @@ def test_campaign_refuses_an_initial_controller_the_frf_calls_unsafe(scenario: S
     tb = scenario.testbed()
     tb.apply(wild)
     with pytest.raises(UnsafeControllerError, match="initial controller"):
-        run_campaign(InProcessExecutor(tb, scenario.frf), scenario.campaign)
+        run_campaign(InProcessRig(tb, scenario.frf), scenario.campaign)
 
 
 def test_same_seed_same_campaign(scenario: Scenario, constrained) -> None:  # type: ignore[no-untyped-def]
     _, res, _ = constrained
-    again = run_campaign(scenario.executor(), scenario.campaign)
+    again = run_campaign(scenario.rig(), scenario.campaign)
     np.testing.assert_array_equal(again.rho_history, res.rho_history)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
@@ -318,7 +318,7 @@ def test_bad_trace_is_refused(case: str, nominal: tuple[ControllerParams, Trace]
     assert exc.value.name == field and str(exc.value).startswith(f"{field}="), str(exc.value)
 
 
-class _DamagesOneTrace(InProcessExecutor):
+class _DamagesOneTrace(InProcessRig):
     """The emulator, except that experiment ``bad_id`` comes back with a NaN in ``y_m``."""
 
     def __init__(self, testbed: SimulatedTestbed, bad_id: int) -> None:
@@ -339,7 +339,7 @@ def test_a_campaign_stops_at_a_bad_trace_and_keeps_the_last_applied_controller(t
     """Experiments 1, 2 are good, 3 is damaged: the campaign refuses it, the testbed keeps the controller applied
     after experiment 2 (nothing half-updated is applied), and no experiment runs after the refusal."""
     settings = CampaignSettings(mode="feedforward", iterations=5)
-    clean = run_campaign(InProcessExecutor(SimulatedTestbed(stage(PAPER_PLANT), trajectory, pid(8000.0))), settings)
+    clean = run_campaign(InProcessRig(SimulatedTestbed(stage(PAPER_PLANT), trajectory, pid(8000.0))), settings)
     ex = _DamagesOneTrace(SimulatedTestbed(stage(PAPER_PLANT), trajectory, pid(8000.0)), bad_id=3)
     with pytest.raises(InvalidParameterError) as exc:
         run_campaign(ex, settings)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES
 from ift_ros.core.model.plants import wafer_stage_eq27
@@ -37,7 +37,7 @@ def _demo() -> ModuleType:
 ROOT = Path(__file__).resolve().parents[3]
 demo = _demo()
 NOTCH_SET: tuple[str, ...] = demo.NOTCH_SET
-AuditingExecutor = demo.AuditingExecutor
+AuditingRig = demo.AuditingRig
 audited_campaign = demo.audited_campaign
 variant = demo.variant
 with_resonance = demo.with_resonance
@@ -85,7 +85,7 @@ def test_tuning_the_notch_frequencies_beats_the_pid_alone(scenario: Scenario, ca
     assert campaigns["filters"].final_true_db <= 10.01
 
 
-class _Untouchable(InProcessExecutor):
+class _Untouchable(InProcessRig):
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
         raise AssertionError("nothing may run for a refused set")
 
@@ -140,7 +140,7 @@ def test_an_update_never_proposes_a_loop_the_frf_calls_unstable(scenario: Scenar
     base = variant(scenario, FILTER_SET, "literal")
     plant = wafer_stage_eq27(beta=4.42e9, omega_n_rad_s=6031.857894892402, damping=0.009)
     sc = dataclasses.replace(base, stage=dataclasses.replace(base.stage, plant=plant))
-    ex = AuditingExecutor(sc)
+    ex = AuditingRig(sc)
     res = run_campaign(ex, dataclasses.replace(sc.campaign, iterations=3))
     assert res.stopped == "completed" and all(s.accepted for s in res.steps)
     assert ex.unsafe == [] and ex.frf is not None

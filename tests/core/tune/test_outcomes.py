@@ -61,7 +61,7 @@ def test_the_outcomes_of_a_campaign_that_backs_off_agree_with_what_it_applied() 
     """The detuned-notch campaign needs inner iterations and back-offs; each step's outcome says which, agrees
     with ``accepted`` and with the note, and the applied parameters are the steps' ``rho_next`` in order."""
     sc = load_scenario("wafer_stage_detuned_notch")
-    res = run_campaign(sc.executor(), sc.campaign, log=CampaignLog())
+    res = run_campaign(sc.rig(), sc.campaign, log=CampaignLog())
     assert res.outcome is CampaignOutcome.COMPLETED and res.stopped == "completed"
     seen = {s.outcome for s in res.steps}
     assert {StepOutcome.BACKED_OFF, StepOutcome.CONSTRAINED} <= seen, seen
@@ -81,7 +81,7 @@ def test_the_outcomes_of_a_campaign_that_backs_off_agree_with_what_it_applied() 
 
 def test_a_cancelled_campaign_says_so_in_its_outcome() -> None:
     sc = load_scenario("wafer_stage")
-    res = run_campaign(sc.executor(), sc.campaign, should_stop=lambda: True)
+    res = run_campaign(sc.rig(), sc.campaign, should_stop=lambda: True)
     assert res.outcome is CampaignOutcome.CANCELLED and res.steps == ()
     assert res.stopped == "cancelled after 0 iterations"
 
@@ -103,7 +103,7 @@ def test_a_refused_candidate_stops_the_campaign_with_its_outcome(monkeypatch: py
         return step, new
 
     monkeypatch.setattr(campaign_mod, "feedback_update", rogue)
-    res = run_campaign(sc.executor(), settings)
+    res = run_campaign(sc.rig(), settings)
     assert res.outcome is CampaignOutcome.REFUSED and "refused" in res.stopped
     assert [s.outcome for s in res.steps] == [res.steps[0].outcome, StepOutcome.REFUSED]
     assert res.steps[0].outcome in APPLIED and not res.steps[1].accepted

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import ControllerParams, LowPass, RippleCompensation
@@ -209,7 +209,7 @@ def test_bad_input_is_refused(
     assert exc.value.name == field and str(exc.value).startswith(f"{field}="), str(exc.value)
 
 
-class _DamagesOneTrace(InProcessExecutor):
+class _DamagesOneTrace(InProcessRig):
     """The emulator, except that experiment ``bad_id`` comes back with a NaN in ``y_m``."""
 
     def __init__(self, testbed: SimulatedTestbed, bad_id: int) -> None:
@@ -230,7 +230,7 @@ def test_a_campaign_stops_at_a_bad_trace_and_keeps_the_last_applied_theta(trajec
     """Experiments 1, 2 are good, 3 is damaged: the campaign refuses it, the testbed keeps the compensation applied
     after experiment 2, and no experiment runs after the refusal."""
     settings = CampaignSettings(mode="ripple", iterations=4)
-    clean = run_campaign(InProcessExecutor(make_testbed(trajectory, controller())), settings)
+    clean = run_campaign(InProcessRig(make_testbed(trajectory, controller())), settings)
     ex = _DamagesOneTrace(make_testbed(trajectory, controller()), bad_id=3)
     with pytest.raises(InvalidParameterError) as exc:
         run_campaign(ex, settings)

@@ -9,7 +9,7 @@ import pytest
 
 import ift_ros.core.tune.campaign as campaign_mod
 import ift_ros.core.tune.ift as ift_mod
-from ift_ros.core.emulate.executor import InProcessExecutor
+from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.identify.stability import closed_loop_poles
 from ift_ros.core.model.controllers import realise
 from ift_ros.core.scenario import load_scenario
@@ -19,7 +19,7 @@ from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import IftRosError
 
 
-class CountingExecutor(InProcessExecutor):
+class CountingRig(InProcessRig):
     def __init__(self, *a: object, **k: object) -> None:
         super().__init__(*a, **k)  # type: ignore[arg-type]
         self.applied: list[object] = []
@@ -31,7 +31,7 @@ class CountingExecutor(InProcessExecutor):
 
 def test_check_controller_reasons() -> None:
     sc = load_scenario("wafer_stage")
-    frf = sc.executor().identify_frf(experiment_id=1)
+    frf = sc.rig().identify_frf(experiment_id=1)
     ok = check_controller(sc.controller, frf, bound=SensitivityBound(9.5))
     assert ok.safe and ok.g_db < 0
     hot = check_controller(sc.controller.with_feedback([1.8e7, 100.0, 50.0]), frf, bound=SensitivityBound(9.5))
@@ -63,7 +63,7 @@ def test_an_unsafe_candidate_is_never_applied_and_the_campaign_says_why(
         return step, new
 
     monkeypatch.setattr(campaign_mod, "feedback_update", rogue)
-    ex = CountingExecutor(sc.testbed(), sc.frf)
+    ex = CountingRig(sc.testbed(), sc.frf)
     res = run_campaign(ex, settings)
     assert "refused" in res.stopped and "unstable" in res.stopped
     assert len(res.steps) == 2 and not res.steps[1].accepted and "refused" in res.steps[1].note
@@ -78,7 +78,7 @@ def test_an_unstable_initial_controller_never_gets_an_frf() -> None:
     tb = sc.testbed()
     tb.apply(sc.controller.with_feedback([2e8, 100.0, 50.0]))
     with pytest.raises(IftRosError, match="aborted"):
-        run_campaign(InProcessExecutor(tb, sc.frf), sc.campaign)
+        run_campaign(InProcessRig(tb, sc.frf), sc.campaign)
 
 
 def test_the_gate_judges_a_campaigns_set_on_the_bound_it_promised() -> None:
@@ -87,7 +87,7 @@ def test_the_gate_judges_a_campaigns_set_on_the_bound_it_promised() -> None:
     from ift_ros.core.tune.safety import GateSettings, judge
 
     sc = load_scenario("wafer_stage")
-    frf = sc.executor().identify_frf(experiment_id=1)
+    frf = sc.rig().identify_frf(experiment_id=1)
     tuned = sc.controller.with_feedback([1.3526e7, 99.128, 51.521])
     gate = GateSettings()
     own = judge(sc.controller, tuned, frf, gate)

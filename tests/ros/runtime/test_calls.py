@@ -20,14 +20,14 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, Peer, Replay, threaded
+from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, CallMemo, Peer, threaded
 from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S
 from tests.ros.conftest import fresh_domain_id
 
 pytestmark = pytest.mark.ros
 
 
-class Rig:
+class CallPair:
     """A server node with a ``Trigger`` service that answers after ``delay_s``, heartbeats we control, and a
     client node with a :class:`Peer` of the server, each spun by an executor thread of its own (like two node
     processes)."""
@@ -44,7 +44,7 @@ class Rig:
         run = self.server.create_service(
             RunExperiment,
             "~/run",
-            threaded(self.server, self._run, replay=Replay(self.server)),
+            threaded(self.server, self._run, memo=CallMemo(self.server)),
             callback_group=ReentrantCallbackGroup(),
         )
         send = run.send_response
@@ -105,75 +105,75 @@ class Rig:
 
 
 @pytest.fixture
-def rig() -> Iterator[Rig]:
-    r = Rig()
+def pair() -> Iterator[CallPair]:
+    r = CallPair()
     try:
         yield r
     finally:
         r.close()
 
 
-def test_the_waiting_thread_takes_the_answer_itself(rig: Rig) -> None:
+def test_the_waiting_thread_takes_the_answer_itself(pair: CallPair) -> None:
     delivered: list[int] = []
-    future = rig.client.call_async(Trigger.Request())
+    future = pair.client.call_async(Trigger.Request())
     future.add_done_callback(lambda _f: delivered.append(threading.get_ident()))
-    assert rig.caller.spin_until(future.done, 10.0)
-    assert rig.caller.spin_until(lambda: bool(delivered), 5.0)  # its callbacks run on the caller's executor...
+    assert pair.caller.spin_until(future.done, 10.0)
+    assert pair.caller.spin_until(lambda: bool(delivered), 5.0)  # its callbacks run on the caller's executor...
     assert delivered == [threading.get_ident()]  # ...in this thread: nothing was handed over by another
-    assert rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer).message == "first"
+    assert pair.caller.call(pair.client, Trigger.Request(), 10.0, peer=pair.peer).message == "first"
 
 
-def test_a_peer_that_is_gone_is_waited_for_until_it_is_back(rig: Rig) -> None:
-    rig.beating.clear()
-    assert _wait(lambda: rig.peer.gone, ALIVE_TIMEOUT_S + 3.0)
+def test_a_peer_that_is_gone_is_waited_for_until_it_is_back(pair: CallPair) -> None:
+    pair.beating.clear()
+    assert _wait(lambda: pair.peer.gone, ALIVE_TIMEOUT_S + 3.0)
 
     def restart() -> None:
         time.sleep(1.0)
-        rig.instance = "second"
-        rig.beating.set()
+        pair.instance = "second"
+        pair.beating.set()
 
     threading.Thread(target=restart, daemon=True).start()
     t0 = time.monotonic()
-    answer = rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer)
+    answer = pair.caller.call(pair.client, Trigger.Request(), 10.0, peer=pair.peer)
     waited = time.monotonic() - t0
     print(f"\ncall to a restarting peer answered after {waited:.2f} s (restart 1.0 s + settle)")
     assert answer.success and answer.message == "second"
     assert 1.0 <= waited < 5.0
 
 
-def test_a_peer_that_does_not_come_back_is_named_within_the_bound(rig: Rig) -> None:
-    rig.beating.clear()
-    assert _wait(lambda: rig.peer.gone, ALIVE_TIMEOUT_S + 3.0)
-    rig.caller.restart_wait_s = 0.5
+def test_a_peer_that_does_not_come_back_is_named_within_the_bound(pair: CallPair) -> None:
+    pair.beating.clear()
+    assert _wait(lambda: pair.peer.gone, ALIVE_TIMEOUT_S + 3.0)
+    pair.caller.restart_wait_s = 0.5
     t0 = time.monotonic()
     with pytest.raises(GraphError, match=r"/server is gone .* within 0.5 s \(peer_restart_wait_s\)"):
-        rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer)
+        pair.caller.call(pair.client, Trigger.Request(), 10.0, peer=pair.peer)
     took = time.monotonic() - t0
     print(f"\nno peer: refused after {took:.2f} s (bound 0.5 s)")
     assert 0.5 <= took < 3.0
 
 
-def test_a_peer_dying_mid_call_ends_the_wait_at_once(rig: Rig) -> None:
-    rig.delay_s = 8.0
+def test_a_peer_dying_mid_call_ends_the_wait_at_once(pair: CallPair) -> None:
+    pair.delay_s = 8.0
 
     def die() -> None:
         time.sleep(0.3)
-        rig.beating.clear()
+        pair.beating.clear()
 
     threading.Thread(target=die, daemon=True).start()
     t0 = time.monotonic()
     with pytest.raises(GraphError, match="/server went away while the call was pending"):
-        rig.caller.call(rig.client, Trigger.Request(), 30.0, peer=rig.peer)
+        pair.caller.call(pair.client, Trigger.Request(), 30.0, peer=pair.peer)
     took = time.monotonic() - t0
     print(f"\npeer died mid-call: noticed after {took:.2f} s (heartbeat timeout {ALIVE_TIMEOUT_S} s)")
     assert took < ALIVE_TIMEOUT_S + 3.0
 
 
-def test_an_unanswered_call_fails_at_its_timeout_naming_the_service(rig: Rig) -> None:
-    rig.delay_s = 3.0
+def test_an_unanswered_call_fails_at_its_timeout_naming_the_service(pair: CallPair) -> None:
+    pair.delay_s = 3.0
     t0 = time.monotonic()
     with pytest.raises(GraphError, match=r"call to /server/ask: no answer within 0.5 s"):
-        rig.caller.call(rig.client, Trigger.Request(), 0.5)
+        pair.caller.call(pair.client, Trigger.Request(), 0.5)
     assert time.monotonic() - t0 < 2.5
 
 
@@ -186,24 +186,24 @@ def _wait(pred: Any, timeout_s: float) -> bool:
     return True
 
 
-def test_late_beats_seen_after_a_stall_do_not_end_the_call(rig: Rig) -> None:
+def test_late_beats_seen_after_a_stall_do_not_end_the_call(pair: CallPair) -> None:
     """A caller that was not scheduled for a while sees the peer's last beat as old until the beats queued meanwhile
     are delivered: that alone must not end the call (the loss is confirmed for two heartbeat periods first)."""
-    rig.delay_s = 1.0
+    pair.delay_s = 1.0
     stall_s = 0.3  # a stated stall, shorter than the two 0.2 s heartbeat periods the module promises to wait
 
     def stall() -> None:  # what the caller sees after a stall: the last beat long ago, for a while
         time.sleep(0.2)
         t_end = time.monotonic() + stall_s
         while time.monotonic() < t_end:
-            rig.peer._heard[rig.instance] = time.monotonic() - 2 * ALIVE_TIMEOUT_S
+            pair.peer._heard[pair.instance] = time.monotonic() - 2 * ALIVE_TIMEOUT_S
             time.sleep(0.005)
 
     threading.Thread(target=stall, daemon=True).start()
-    assert rig.caller.call(rig.client, Trigger.Request(), 10.0, peer=rig.peer).success
+    assert pair.caller.call(pair.client, Trigger.Request(), 10.0, peer=pair.peer).success
 
 
-def test_a_wait_in_slices_ends_when_its_instance_dies_even_if_the_node_restarts(rig: Rig) -> None:
+def test_a_wait_in_slices_ends_when_its_instance_dies_even_if_the_node_restarts(pair: CallPair) -> None:
     """``ift-ros tune`` waits for a campaign's result in 0.5 s slices (to stay responsive to Ctrl-C). One
     PeerWatch over all slices follows the instance the goal went to: its death ends the wait although the
     launcher's restart beats at once (a watch made per slice would follow the new instance and wait for ever;
@@ -212,57 +212,57 @@ def test_a_wait_in_slices_ends_when_its_instance_dies_even_if_the_node_restarts(
 
     from ift_ros.ros.runtime.calls import PeerWatch
 
-    watch = PeerWatch(rig.peer)
+    watch = PeerWatch(pair.peer)
     assert watch.instance == "first"
     never: Future = Future()
-    rig.instance = "second"  # the first instance dies and its restart beats from the next beat on
+    pair.instance = "second"  # the first instance dies and its restart beats from the next beat on
     t0 = time.monotonic()
     with pytest.raises(GraphError, match="/server went away"):
         while time.monotonic() - t0 < ALIVE_TIMEOUT_S + LOSS_CONFIRM_S + 5.0:
-            rig.caller.wait_for(never, 0.5, what="the result", watch=watch)
+            pair.caller.wait_for(never, 0.5, what="the result", watch=watch)
     took = time.monotonic() - t0
     print(f"a dead instance's wait ended {took:.2f} s after it stopped beating, its restart beating meanwhile")
     assert took < ALIVE_TIMEOUT_S + LOSS_CONFIRM_S + 3.0
 
 
-def test_a_late_answer_is_never_asked_of_a_restarted_instance(rig: Rig) -> None:
+def test_a_late_answer_is_never_asked_of_a_restarted_instance(pair: CallPair) -> None:
     """A ``resend`` call whose peer dies without answering must fail naming it, not re-send to the launcher's
     restart, which would run the experiment again on a stage started afresh (seen under scripts/stress: a campaign
     whose stage was SIGKILLed went on with the new one)."""
-    rig.mute = True  # the first instance takes the request, never answers, and dies
+    pair.mute = True  # the first instance takes the request, never answers, and dies
 
     def restart() -> None:
         time.sleep(0.3)
-        rig.instance = "second"  # beats from the next beat on: well before the first is taken as gone
-        rig.mute = False
+        pair.instance = "second"  # beats from the next beat on: well before the first is taken as gone
+        pair.mute = False
 
     threading.Thread(target=restart, daemon=True).start()
     with pytest.raises(GraphError, match="/server went away"):
-        rig.caller.call(rig.run, RunExperiment.Request(experiment_id=1), 20.0, peer=rig.peer, resend=True)
-    assert rig.ran == [1] and rig.caller.resent == 0
+        pair.caller.call(pair.run, RunExperiment.Request(experiment_id=1), 20.0, peer=pair.peer, resend=True)
+    assert pair.ran == [1] and pair.caller.resent == 0
 
 
-def test_a_drain_with_nothing_queued_looks_once(rig: Rig) -> None:
+def test_a_drain_with_nothing_queued_looks_once(pair: CallPair) -> None:
     """A drain stops at the first look that finds nothing ready (each look is a wait set, about 0.15 ms here),
     instead of looking DRAIN_ROUNDS times; what arrived is still delivered by a draining wait."""
     from ift_ros.ros.runtime import LATCHED
     from ift_ros.ros.runtime.calls import DRAIN_ROUNDS
 
     got: list[str] = []
-    pubs = [rig.server.create_publisher(String, f"~/latched_{k}", LATCHED) for k in range(2)]
+    pubs = [pair.server.create_publisher(String, f"~/latched_{k}", LATCHED) for k in range(2)]
     for k in range(2):
-        rig.caller.subscription(String, f"server/latched_{k}", lambda m: got.append(m.data), LATCHED)
+        pair.caller.subscription(String, f"server/latched_{k}", lambda m: got.append(m.data), LATCHED)
     for k, pub in enumerate(pubs):
         pub.publish(String(data=f"latched {k}"))
-    assert rig.caller.spin_until(lambda: len(got) == 2, 10.0, drain=True)
+    assert pair.caller.spin_until(lambda: len(got) == 2, 10.0, drain=True)
     looks = 0
-    look = rig.caller.executor.wait_for_ready_callbacks
+    look = pair.caller.executor.wait_for_ready_callbacks
 
     def counted(*a: Any, **k: Any) -> Any:
         nonlocal looks
         looks += 1
         return look(*a, **k)
 
-    rig.caller.executor.wait_for_ready_callbacks = counted  # type: ignore[method-assign]
-    rig.caller.drain()
+    pair.caller.executor.wait_for_ready_callbacks = counted  # type: ignore[method-assign]
+    pair.caller.drain()
     assert looks == 1 < DRAIN_ROUNDS and sorted(got) == ["latched 0", "latched 1"]

@@ -1,7 +1,7 @@
-"""The :class:`~ift_ros.core.emulate.executor.ExperimentExecutor` protocol over the ROS graph, for the tuner.
+"""The :class:`~ift_ros.core.emulate.rig.ExperimentRig` protocol over the ROS graph, for the tuner.
 
 Experiments and the FRF come from ``/orchestrator``; controllers are applied through
-``/controller/set_parameters_atomically`` (so ``ros2 param get /controller kp`` shows them), and the executor
+``/controller/set_parameters_atomically`` (so ``ros2 param get /controller kp`` shows them), and the rig
 then waits until ``/controller/realisation`` carries the new version and passes that version with the next
 experiment, so the stage never runs an experiment with a stale controller. It has no plant and no scenario:
 only the trajectory the tuner commands.
@@ -14,7 +14,7 @@ waits for it, up to the caller's ``restart_wait_s`` (:class:`~ift_ros.ros.runtim
 A campaign's controller that restarts (the launcher restarts a deaf or dead one) comes back with its last accepted
 set and version (:mod:`~ift_ros.ros.nodes.controller_state`). The campaign then goes on if that set is the one it
 last applied: it claims the controller again, sends a set that the old instance never answered once more, and
-says so in :attr:`RosExecutor.notes`. A controller that came back with another set stops it, naming both versions:
+says so in :attr:`GraphRig.notes`. A controller that came back with another set stops it, naming both versions:
 its experiments belong to the controller it applied.
 """
 
@@ -51,7 +51,7 @@ IFT_SIGNALS = ("t_s", "e_m", "y_m")
 window, experiment I's error, experiments II and III's output."""
 
 
-class RosExecutor:
+class GraphRig:
     """Experiments through ``/orchestrator``, controllers through ``/controller``'s parameter service.
 
     Parameters
@@ -112,7 +112,7 @@ class RosExecutor:
         call in flight (an experiment, an IFT triple, the FRF, a parameter set) ends first, none is cut short."""
 
         self.campaign_id = ""
-        """The campaign this executor runs: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
+        """The campaign this rig serves: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
         self._claimed = ""
         """The controller instance the campaign claimed."""
         self._newest: Any = None

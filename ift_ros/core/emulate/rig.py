@@ -1,8 +1,8 @@
 """Where experiments come from, as the tuner sees it.
 
-The tuner talks to an :class:`ExperimentExecutor` only: it applies controllers, asks for experiments on the
+The tuner talks to an :class:`ExperimentRig` only: it applies controllers, asks for experiments on the
 tuning reference and for an FRF measurement, and gets traces and frequency-response data back. It never sees
-the plant. :class:`InProcessExecutor` wraps the emulator in-process; the ROS orchestrator client implements the
+the plant. :class:`InProcessRig` wraps the emulator in-process; the ROS orchestrator client implements the
 same protocol over services, and a bag reader implements it for replay.
 """
 
@@ -144,7 +144,7 @@ def plan_frf(
 
 
 @runtime_checkable
-class ExperimentExecutor(Protocol):
+class ExperimentRig(Protocol):
     """What a testbed offers a tuner."""
 
     @property
@@ -173,8 +173,8 @@ class ExperimentExecutor(Protocol):
         ...
 
 
-class InProcessExecutor:
-    """The emulator as an executor, in this process."""
+class InProcessRig:
+    """The emulator as an rig, in this process."""
 
     def __init__(self, testbed: SimulatedTestbed, frf: FrfSettings | None = None) -> None:
         self._tb = testbed
@@ -216,9 +216,9 @@ class _RunsExperiments(Protocol):
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace: ...
 
 
-def ift_triple(executor: _RunsExperiments, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+def ift_triple(rig: _RunsExperiments, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
     """Paper 1 section 2.3: experiment I, then II with ``u_aux = e_I``, then III (ids in that order)."""
-    tr_i = executor.run_experiment(experiment_id=first_experiment_id, kind="ift_I")
-    tr_ii = executor.run_experiment(experiment_id=first_experiment_id + 1, kind="ift_II", u_aux_m=tr_i.e_m)
-    tr_iii = executor.run_experiment(experiment_id=first_experiment_id + 2, kind="ift_III")
+    tr_i = rig.run_experiment(experiment_id=first_experiment_id, kind="ift_I")
+    tr_ii = rig.run_experiment(experiment_id=first_experiment_id + 1, kind="ift_II", u_aux_m=tr_i.e_m)
+    tr_iii = rig.run_experiment(experiment_id=first_experiment_id + 2, kind="ift_III")
     return tr_i, tr_ii, tr_iii

@@ -1,5 +1,5 @@
 """Calls that survive a lost answer: ``Caller.call(resend=True)`` sends its request again while the answer is late,
-and a server with a :class:`~ift_ros.ros.runtime.serve.Replay` runs the work once per ``call_id``.
+and a server with a :class:`~ift_ros.ros.runtime.serve.CallMemo` runs the work once per ``call_id``.
 
 The losses are made here by dropping answers in the server (``Service.send_response``), as DDS did between two
 live nodes after a third was SIGKILLed (see ``ift_ros.ros.runtime.serve``)."""
@@ -17,7 +17,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime import Caller, Replay, threaded
+from ift_ros.ros.runtime import Caller, CallMemo, threaded
 from ift_ros.ros.runtime.calls import RESEND_S
 from tests.ros.runtime.pair import server_and_caller
 
@@ -28,7 +28,7 @@ pytestmark = pytest.mark.ros
 class Server:
     """What the test server did: the requests its handler ran, the answers it sent and the ones it dropped."""
 
-    replay: Replay
+    memo: CallMemo
     ran: list[int] = field(default_factory=list)
     sent: list[Any] = field(default_factory=list)
     drop_answers: int = 0
@@ -40,7 +40,7 @@ class Server:
 @pytest.fixture
 def served() -> Iterator[tuple[Caller, Any, Server]]:
     def setup(node: Node) -> Server:
-        server = Server(replay=Replay(node))
+        server = Server(memo=CallMemo(node))
 
         def handle(req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
             server.ran.append(int(req.experiment_id))
@@ -51,7 +51,7 @@ def served() -> Iterator[tuple[Caller, Any, Server]]:
         srv = node.create_service(  # reentrant, as the nodes' are: a repeat is taken while the first call runs
             RunExperiment,
             "~/run",
-            threaded(node, handle, replay=server.replay),
+            threaded(node, handle, memo=server.memo),
             callback_group=ReentrantCallbackGroup(),
         )
         send = srv.send_response
@@ -78,7 +78,7 @@ def test_a_lost_answer_is_asked_for_again_and_the_work_runs_once(served: Any) ->
     took = time.monotonic() - t0
     assert ans.success and not ans.pending and ans.message == "experiment 7 run 1"
     assert server.ran == [7]  # run once; the repeats got its answer
-    assert server.replay.repeats >= 2 and caller.resent >= 2
+    assert server.memo.repeats >= 2 and caller.resent >= 2
     assert took < 3 * RESEND_S + 5.0, took  # not the 30 s timeout
 
 
@@ -93,7 +93,7 @@ def test_a_client_whose_answers_stop_coming_is_replaced(served: Any) -> None:
     srv.get_pending_request = deaf
     ans = caller.call(srv, RunExperiment.Request(experiment_id=2), 30.0, resend=True)
     assert ans.success and ans.message == "experiment 2 run 2"
-    assert server.ran == [1, 2] and caller.renewed == 1 and server.replay.repeats >= 2
+    assert server.ran == [1, 2] and caller.renewed == 1 and server.memo.repeats >= 2
     assert caller.call(srv, RunExperiment.Request(experiment_id=3), 10.0, resend=True).success  # the new one stays
     assert caller.renewed == 1
 
@@ -112,7 +112,7 @@ def test_requests_without_a_call_id_all_run(served: Any) -> None:
     caller, srv, server = served
     for _ in range(2):
         assert caller.call(srv, RunExperiment.Request(experiment_id=9), 10.0).success
-    assert server.ran == [9, 9] and server.replay.repeats == 0
+    assert server.ran == [9, 9] and server.memo.repeats == 0
 
 
 def test_a_call_that_does_not_resend_waits_out_a_lost_answer(served: Any) -> None:
