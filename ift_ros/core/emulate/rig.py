@@ -174,7 +174,7 @@ class ExperimentRig(Protocol):
 
 
 class InProcessRig:
-    """The emulator as an rig, in this process."""
+    """The emulator as a rig, in this process."""
 
     def __init__(self, testbed: SimulatedTestbed, frf: FrfSettings | None = None) -> None:
         self._tb = testbed
