@@ -283,13 +283,13 @@ last completed iteration's set, the supervisor's event in the bag, and the next 
 |---|---|---|---|---|
 {chr(10).join(deaf(Path(a.faults)))}
 
-## Safety gate (`tests/ros/test_safety_gate.py`)
+## Safety gate (`tests/ros/nodes/test_safety_gate.py`)
 
 | what was tried | answer | ms |
 |---|---|---|
 {chr(10).join(gate_rows)}
 
-## Interlocks (`tests/ros/test_interlocks.py`)
+## Interlocks (`tests/ros/nodes/test_interlocks.py`)
 
 | what was tried | answer | ms |
 |---|---|---|

@@ -4,7 +4,7 @@ Launches the graph for ``mass_damper_quick`` (paper 2's mass-damper, a 1 s scan-
 runs a 3-iteration feedforward campaign through ``/tuner/tune``, checks that ``ift-ros retune`` reproduces it bit
 for bit on this machine, and replaces ``bags/example_feedforward`` with it (the mcap renamed to
 ``example_feedforward_0.mcap``). Run it when a message definition or a tuner decision changes, and commit the bag:
-``tests/ros/test_example_bag.py`` fails until then.
+``tests/ros/tools/test_example_bag.py`` fails until then.
 
 ``.venv/bin/python scripts/record_example_bag.py [--domain-id N] [--out DIR]``
 """

@@ -15,7 +15,7 @@ from ift_ros.bag.reader import scan_bag
 
 pytestmark = pytest.mark.ros
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "bags" / "example_feedforward"
+EXAMPLE = Path(__file__).resolve().parents[3] / "bags" / "example_feedforward"
 
 
 def _info(*args: str) -> subprocess.CompletedProcess[str]:

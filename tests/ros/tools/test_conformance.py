@@ -27,7 +27,7 @@ from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E
 from tests.ros.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
 from tests.ros.stages import BROKEN  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def battery(domain_id: int, namespace: str = "") -> dict[str, Any]:

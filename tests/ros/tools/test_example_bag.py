@@ -18,7 +18,7 @@ from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retun
 
 pytestmark = pytest.mark.ros
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "bags" / "example_feedforward"
+EXAMPLE = Path(__file__).resolve().parents[3] / "bags" / "example_feedforward"
 
 
 def test_shipped_bag_is_small_and_complete() -> None:

@@ -10,7 +10,7 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "bags" / "example_feedforward"
 
 
