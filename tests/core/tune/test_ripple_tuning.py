@@ -28,6 +28,7 @@ from ift_ros.core.tune.ripple_tuning import (
 )
 from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
+from tests.core.tune.rigs import DamagesOneTrace
 
 K, M, B = 12.0, 5.3, 7.2  # paper 2's stage, P(s) = 12 / (5.3 s^2 + 7.2 s)
 MAGNET_PITCH_M = 0.03
@@ -209,29 +210,12 @@ def test_bad_input_is_refused(
     assert exc.value.name == field and str(exc.value).startswith(f"{field}="), str(exc.value)
 
 
-class _DamagesOneTrace(InProcessRig):
-    """The emulator, except that experiment ``bad_id`` comes back with a NaN in ``y_m``."""
-
-    def __init__(self, testbed: SimulatedTestbed, bad_id: int) -> None:
-        super().__init__(testbed)
-        self.bad_id = bad_id
-        self.applied: list[ControllerParams] = []
-
-    def apply_controller(self, params: ControllerParams) -> None:
-        self.applied.append(params)
-        super().apply_controller(params)
-
-    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
-        tr = super().run_experiment(experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m)
-        return _with_nan(tr) if experiment_id == self.bad_id else tr
-
-
 def test_a_campaign_stops_at_a_bad_trace_and_keeps_the_last_applied_theta(trajectory: JerkProfile) -> None:
     """Experiments 1, 2 are good, 3 is damaged: the campaign refuses it, the testbed keeps the compensation applied
     after experiment 2, and no experiment runs after the refusal."""
     settings = CampaignSettings(mode="ripple", iterations=4)
     clean = run_campaign(InProcessRig(make_testbed(trajectory, controller())), settings)
-    ex = _DamagesOneTrace(make_testbed(trajectory, controller()), bad_id=3)
+    ex = DamagesOneTrace(make_testbed(trajectory, controller()), bad_id=3, damage=_with_nan)
     with pytest.raises(InvalidParameterError) as exc:
         run_campaign(ex, settings)
     assert exc.value.name == "trace.y_m"
