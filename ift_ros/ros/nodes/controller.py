@@ -233,11 +233,7 @@ class ControllerNode(Node):
         return self._version
 
     def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
-        values = {name: self.get_parameter(name).value for name in params.NAMES}
-        for p in changes:
-            if p.name in values:
-                values[p.name] = p.value
-        return values
+        return self._current(params.NAMES, changes)
 
     def _from_values(self, values: dict[str, Any]) -> ControllerParams:
         return params.params_from_values(values, ts_s=self._ts_s, notch_gain=self._notch_gain)
@@ -271,6 +267,7 @@ class ControllerNode(Node):
         )
 
     def _current(self, names: Sequence[str], changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+        """The values of ``names``, with those in ``changes`` applied."""
         values = {name: self.get_parameter(name).value for name in names}
         values.update({p.name: p.value for p in changes if p.name in values})
         return values
