@@ -19,6 +19,7 @@ rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is inst
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -324,15 +325,18 @@ def cmd_autotune(a: argparse.Namespace) -> int:
     """Autotune the scenario's stage offline, from the scenario's controller; print what it found and did."""
     from ift_ros.console import table
     from ift_ros.core.scenario import load_scenario
-    from ift_ros.core.tune.autotune import AutotuneSettings, run_autotune
-    from ift_ros.core.tune.placement import PlacementSettings, welch_averages
+    from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
     from ift_ros.report.autotune import autotune_dict, autotune_tables
 
     sc = load_scenario(a.scenario)
-    placement = PlacementSettings(
-        n_averages=welch_averages(sc.frf.duration_s, sc.frf.resolution_hz), margin_db=a.margin_db
+    c = sc.campaign
+    st = dataclasses.replace(
+        c,
+        mode=AUTOTUNE_MODE,
+        iterations=c.iterations if a.iterations is None else a.iterations,
+        placement=c.placement if a.margin_db is None else dataclasses.replace(c.placement, margin_db=a.margin_db),
+        autotune=dataclasses.replace(c.autotune, tune_notches=False) if a.no_notch_tuning else c.autotune,
     )
-    st = AutotuneSettings(iterations=a.iterations, placement=placement, tune_notches=not a.no_notch_tuning)
     bar = None if a.no_progress else ProgressBar(label="autotune")
 
     def on_step(step: Any) -> None:
@@ -340,7 +344,7 @@ def cmd_autotune(a: argparse.Namespace) -> int:
             bar.update(step.iteration + 1, st.iterations, f"J_e {step.cost_e:.3g} m^2")
 
     try:
-        res = run_autotune(sc.rig(), st, sc.campaign.feedback, on_step=on_step)
+        res = run_autotune(sc.rig(), st, on_step=on_step)
     finally:
         if bar is not None:
             bar.close()
@@ -362,8 +366,12 @@ def cmd_autotune(a: argparse.Namespace) -> int:
 def _autotune_parser(sub: Any) -> None:
     p = sub.add_parser("autotune", help="autotune a scenario's stage offline: FRF, notches placed, refinement")
     p.add_argument("--scenario", required=True, help="scenario name or file")
-    p.add_argument("--iterations", type=int, default=12, help="refinement iterations (default 12)")
-    p.add_argument("--margin-db", type=float, default=0.5, help="keep |S| <= S_b - this on the FRF (default 0.5)")
+    p.add_argument("--iterations", type=int, help="refinement iterations (default: the scenario's tuning.iterations)")
+    p.add_argument(
+        "--margin-db",
+        type=float,
+        help="keep |S| <= S_b - this on the FRF, dB (default: the scenario's placement.margin_db)",
+    )
     p.add_argument("--no-notch-tuning", action="store_true", help="refine kp, fd, fi only")
     p.add_argument("--json", metavar="FILE", help="also write the campaign as JSON")
     p.add_argument("--figure", metavar="PNG", help="also draw the FRF, resonances, notches and |S| per stage")

@@ -33,8 +33,8 @@ from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.model.modal import ModalStage, Mode, parse_modal_stage
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
-from ift_ros.core.tune.autotune import AutotuneSettings, refined_names, run_autotune
-from ift_ros.core.tune.placement import PlacementSettings, welch_averages
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, run_autotune
+from ift_ros.core.tune.campaign import CampaignSettings
 from tests.judge import judge, plant_response
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
@@ -60,15 +60,15 @@ def run_case(
     label: str,
     scenario: Scenario,
     stage: ModalStage,
-    settings: AutotuneSettings,
+    campaign: CampaignSettings,
     *,
     with_oracle: bool = True,
     compare_fixed_notches: bool = True,
 ) -> dict[str, Any]:
     """One autotune campaign on ``scenario`` (its true modal ``stage`` known to the judge only), measured."""
-    fb = scenario.campaign.feedback
+    fb = campaign.feedback
     t0 = time.perf_counter()
-    res = run_autotune(scenario.rig(), settings, fb)
+    res = run_autotune(scenario.rig(), campaign)
     wall = time.perf_counter() - t0
 
     def ev(p: ControllerParams) -> float:
@@ -112,16 +112,16 @@ def run_case(
             oracle_starts(res.placed, res.final),
             names,
             fb.bound,
-            margin_db=settings.placement.margin_db,
+            margin_db=campaign.placement.margin_db,
             window=fb.window,
-            notch_ratio_max=settings.notch_ratio_max,
+            notch_ratio_max=campaign.autotune.notch_ratio_max,
         )
         out["j_oracle"] = orc.cost_e
         out["oracle_true_s_db"] = judge(stage, orc.params).max_s_db
         out["oracle_s"] = round(time.perf_counter() - t1, 1)
         out["final_over_oracle"] = out["j_final"] / orc.cost_e
     if compare_fixed_notches and res.placed.notches:
-        fixed = run_autotune(scenario.rig(), replace(settings, tune_notches=False), fb)
+        fixed = run_autotune(scenario.rig(), replace(campaign, autotune=replace(campaign.autotune, tune_notches=False)))
         out["j_final_fixed_notches"] = ev(fixed.final)
         out["unsafe_applied_fixed_notches"] = sum(
             1
@@ -188,7 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=int, default=0, help="random modal stages to run (default 0)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--iterations", type=int, default=AutotuneSettings().iterations)
+    ap.add_argument(
+        "--iterations", type=int, default=12, help="refinement iterations (default 12, the shipped stages')"
+    )
     ap.add_argument("--study-oracle", type=int, default=8, help="study cases that also get an oracle (default 8)")
     ap.add_argument("--skip-shipped", action="store_true")
     ap.add_argument("--out", default="out/autotune_bench.json")
@@ -197,18 +199,14 @@ def main(argv: list[str] | None = None) -> int:
     for name in () if a.skip_shipped else SHIPPED:
         sc = load_scenario(name)
         stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
-        st = AutotuneSettings(
-            iterations=a.iterations,
-            placement=PlacementSettings(n_averages=welch_averages(sc.frf.duration_s, sc.frf.resolution_hz)),
-        )
-        r = run_case(name, sc, stage, st)
+        r = run_case(name, sc, stage, replace(sc.campaign, mode=AUTOTUNE_MODE, iterations=a.iterations))
         results["shipped"].append(r)
         print(json.dumps(r, default=float), flush=True)
     template = load_scenario("modal_stage_low_mode")
     for i in range(a.study):
         stage = random_stage(a.seed, i)
         sc = study_scenario(template, stage, i)
-        st = AutotuneSettings(iterations=a.iterations)
+        st = replace(sc.campaign, mode=AUTOTUNE_MODE, iterations=a.iterations)
         r = run_case(f"case{i}", sc, stage, st, with_oracle=i < a.study_oracle, compare_fixed_notches=False)
         results["study"].append(r)
         print(json.dumps(r, default=float), flush=True)

@@ -13,9 +13,11 @@ import yaml
 
 from ift_ros.core.model.controllers import NOTCH_GAINS, ControllerParams
 from ift_ros.core.model.trajectories import JerkProfile, Phase
+from ift_ros.core.tune.autotune import AutotuneSettings
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ff_tuning import FeedforwardSettings
 from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound
+from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.core.tune.ripple_tuning import RippleSettings
 from ift_ros.errors import ScenarioError
 
@@ -71,6 +73,9 @@ def campaign_from_dict(d: dict[str, Any]) -> CampaignSettings:
             # absent from records written before the combined mode existed: its defaults
             feedforward_before=int(d.get("feedforward_before", 3)),
             feedforward_after=int(d.get("feedforward_after", 2)),
+            # absent from records written before autotune existed: its defaults
+            autotune=AutotuneSettings(**{k: _tuplify(v) for k, v in d.get("autotune", {}).items()}),
+            placement=PlacementSettings(**{k: _tuplify(v) for k, v in d.get("placement", {}).items()}),
         )
     except (KeyError, TypeError) as exc:
         raise ScenarioError(f"not a campaign settings record: {exc}") from None

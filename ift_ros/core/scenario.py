@@ -28,6 +28,7 @@ from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant, from_continuo
 from ift_ros.core.model.trajectories import JerkProfile, point_to_point, scan_and_return
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.placement import welch_averages
 from ift_ros.core.tune.safety import GateSettings
 from ift_ros.errors import IftRosError, ScenarioError
 
@@ -256,6 +257,13 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         stage = StageModel(_plant(d["plant"], ts), dist, ripple, cable, interlocks)
         controller = _controller(d["controller"], ts)
         campaign = _campaign(d.get("tuning") or {})
+        keys = set_keys(d.get("tuning"))
+        if "placement.n_averages" not in keys:  # the FRF experiment's own: the averages its design gives
+            n_avg = welch_averages(frf.duration_s, frf.resolution_hz)
+            campaign = dataclasses.replace(
+                campaign, placement=dataclasses.replace(campaign.placement, n_averages=n_avg)
+            )
+            keys |= {"placement.n_averages"}
         gate = from_mapping(GateSettings, d.get("safety"), "safety")
         feedback_names(campaign.feedback.parameters, len(controller.notches))  # a notch the controller lacks
         return Scenario(
@@ -267,7 +275,7 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
             frf=frf,
             campaign=campaign,
             gate=gate,
-            campaign_keys=set_keys(d.get("tuning")),
+            campaign_keys=keys,
             source=source,
         )
     except ScenarioError as exc:

@@ -47,8 +47,10 @@ frf:
   f_max_hz: 4500.0
   resolution_hz: 2.0
 tuning:
-  mode: feedback
-  iterations: 10
+  mode: autotune                 # FRF, notches and low-pass placed, then a trust-region IFT
+  iterations: 12                 # of the refinement
+  placement:
+    margin_db: 0.5               # |S| <= S_b - 0.5 dB on the measured FRF for every applied controller
   feedback:
     sb_db: 6.0
     epsilon_db: 0.5

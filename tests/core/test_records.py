@@ -37,6 +37,23 @@ def test_frequency_dependent_bound_round_trips() -> None:
     assert campaign_from_dict(from_yaml(to_yaml(campaign_to_dict(s)))) == s
 
 
+def test_autotune_settings_round_trip_and_an_older_record_has_their_defaults() -> None:
+    from ift_ros.core.tune.autotune import AutotuneSettings
+    from ift_ros.core.tune.placement import PlacementSettings
+
+    sc = load_scenario("modal_stage_low_mode")
+    s = dataclasses.replace(
+        sc.campaign,
+        autotune=dataclasses.replace(sc.campaign.autotune, notch_travel=0.05, tune_notches=False),
+        placement=dataclasses.replace(sc.campaign.placement, margin_db=1.25, max_notches=2),
+    )
+    assert campaign_from_dict(from_yaml(to_yaml(campaign_to_dict(s)))) == s
+    older = campaign_to_dict(s)
+    del older["autotune"], older["placement"]
+    back = campaign_from_dict(older)
+    assert back.autotune == AutotuneSettings() and back.placement == PlacementSettings()
+
+
 def test_garbage_is_refused() -> None:
     with pytest.raises(ScenarioError):
         campaign_from_dict({"mode": "feedback"})

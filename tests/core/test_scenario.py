@@ -84,3 +84,15 @@ def test_yaml_cannot_construct_objects(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError):
         load_scenario(evil)
     assert not marker.exists()
+
+
+def test_the_placement_counts_the_averages_of_the_scenarios_own_frf(tmp_path: Path) -> None:
+    """``tuning.placement.n_averages`` (behind each peak's confidence) is what the scenario's FRF design gives unless
+    the scenario sets it; hand-worked: 10 s at 2 Hz is 99 000 samples after the 0.1 s settle, segments of 5 000
+    with half overlap, (99 000 - 2 500) // 2 500 = 38 of them."""
+    p = tmp_path / "frf.yaml"
+    p.write_text(MINIMAL + "frf: {duration_s: 10.0, resolution_hz: 2.0}\n")
+    sc = load_scenario(p)
+    assert sc.campaign.placement.n_averages == 38 and "placement.n_averages" in sc.campaign_keys
+    p.write_text(MINIMAL + "frf: {duration_s: 10.0, resolution_hz: 2.0}\ntuning: {placement: {n_averages: 12}}\n")
+    assert load_scenario(p).campaign.placement.n_averages == 12

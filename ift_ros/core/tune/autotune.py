@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.optimize as opt
@@ -51,25 +52,26 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.tune.ift import FeedbackSettings, ift_gradient
-from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
+from ift_ros.core.tune.ift import ift_gradient
+from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
-from ift_ros.core.tune.tuning import CampaignResult, TuningStep, window_mask
+from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError
+
+if TYPE_CHECKING:  # the campaign's settings hold autotune's: a run-time import would be circular
+    from ift_ros.core.tune.campaign import CampaignSettings
 
 AUTOTUNE_MODE = "autotune"
 
 
 @dataclass(frozen=True)
 class AutotuneSettings:
-    """How autotune places and refines (the bound, epsilon and cost window come from
-    :class:`~ift_ros.core.tune.ift.FeedbackSettings`).
+    """How autotune refines (a campaign's ``autotune`` settings, :class:`~ift_ros.core.tune.campaign.CampaignSettings`;
+    the bound, epsilon and cost window are its ``feedback`` settings, the placement its ``placement`` settings, the
+    number of refinement iterations its ``iterations``).
 
     Attributes
     ----------
-    iterations : int
-        Refinement iterations (IFT triples), 1..200.
-    placement : PlacementSettings
     trust_radius0 : float
         Initial trust region, a relative step ``|d_j / rho_j|``.
     trust_radius_max, trust_radius_min : float
@@ -82,11 +84,8 @@ class AutotuneSettings:
         ``fz`` of a notch stays within this fraction of its placed frequency.
     tune_notches : bool
         Refine the notches' frequencies beside ``kp, fd_hz, fi_hz`` (``False``: the PID alone).
-    first_experiment_id : int
     """
 
-    iterations: int = setting(12, lo=1, hi=200, description="refinement iterations (IFT triples)")
-    placement: PlacementSettings = field(default_factory=PlacementSettings)
     trust_radius0: float = setting(0.15, lo=1e-4, hi=1.0, description="initial trust region, a relative step")
     trust_radius_max: float = setting(0.4, lo=1e-4, hi=1.0, description="the trust region's ceiling (>= the start)")
     trust_radius_min: float = setting(
@@ -100,7 +99,6 @@ class AutotuneSettings:
         0.08, lo=0.0, hi=0.5, description="fz of a notch stays within this fraction of its placed frequency"
     )
     tune_notches: bool = setting(True, description="refine the notches' frequencies beside kp, fd_hz, fi_hz")
-    first_experiment_id: int = setting(1, lo=0, description="id of the campaign's first experiment")
 
     def __post_init__(self) -> None:
         check_declared(self)
@@ -310,6 +308,9 @@ class AutotuneResult:
     applied : tuple of ControllerParams
         Every controller applied, in order.
     stopped : str
+    outcome : CampaignOutcome
+        ``REFUSED`` when the FRF gave no placement or the gate refused the placed set (nothing applied),
+        ``CANCELLED`` on a cancel, else ``COMPLETED`` (every iteration ran, or the trust region reached its floor).
     """
 
     frf: FrequencyResponse | None
@@ -324,11 +325,32 @@ class AutotuneResult:
     steps: tuple[TuningStep, ...]
     applied: tuple[ControllerParams, ...]
     stopped: str
+    outcome: CampaignOutcome = CampaignOutcome.COMPLETED
+
+    def summary(self) -> str:
+        """The placement and the three stages in one line, for an answer or a log."""
+        parts = []
+        if self.placement is not None:
+            pl, found = self.placement, self.placement.resonances
+            trusted = sum(1 for r in found if r.trusted)
+            notches = ", ".join(f"{n.fz_hz:.1f}" for n in self.placed.notches) or "none"
+            lp = self.placed.lowpass
+            parts.append(
+                f"FRF: rigid body {pl.rigid.mass_kg:.4g} kg, {len(found)} resonances ({trusted} trusted); placed "
+                f"notches at {notches} Hz" + (f", low-pass {lp.f_hz:.1f} Hz" if lp is not None else "")
+            )
+        stages = [("start", self.cost_e_start), ("placed", self.cost_e_placed), ("final", self.cost_e_final)]
+        parts.append("J_e " + ", ".join(f"{k} {v:.4g}" for k, v in stages if math.isfinite(v)) + " m^2")
+        if self.s_max_db:
+            parts.append("max|S| on the FRF " + ", ".join(f"{k} {v:.2f}" for k, v in self.s_max_db.items()) + " dB")
+        return "; ".join(parts)
 
     def campaign_result(self) -> CampaignResult:
         """As a :class:`~ift_ros.core.tune.tuning.CampaignResult` of mode ``"autotune"`` (its ``initial`` is the
         start)."""
-        return CampaignResult(AUTOTUNE_MODE, self.steps, self.start, self.final, self.stopped, self.cost_e_final)
+        return CampaignResult(
+            AUTOTUNE_MODE, self.steps, self.start, self.final, self.stopped, self.cost_e_final, self.outcome
+        )
 
 
 @dataclass
@@ -340,21 +362,23 @@ class _State:
 
 def run_autotune(
     rig: ExperimentRig,
-    settings: AutotuneSettings,
-    feedback: FeedbackSettings,
+    campaign: CampaignSettings,
     *,
     on_step: Callable[[TuningStep], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> AutotuneResult:
     """Run an autotune campaign (the module docstring) and return what it did.
 
-    ``feedback`` gives the bound ``S_b``, ``epsilon`` and the cost window; the margin every applied controller
-    keeps under ``S_b`` on the FRF is ``settings.placement.margin_db``. Cancelling works as in
+    ``campaign`` gives ``iterations`` (of the refinement), ``first_experiment_id``, the bound ``S_b``, ``epsilon``
+    and the cost window (``feedback``), the placement (``placement``; the margin every applied controller keeps
+    under ``S_b`` on the FRF is its ``margin_db``) and the refinement's rule (``autotune``). Cancelling works as in
     :func:`~ift_ros.core.tune.campaign.run_campaign`: ``should_stop()`` is asked before each experiment call, the
     rig may raise :class:`~ift_ros.errors.CampaignCancelledError`; the stage keeps the last applied set and
     the result says ``"cancelled ..."`` with ``cost_e_final`` NaN.
     """
-    st = _State(settings.first_experiment_id)
+    settings, placing, feedback = campaign.autotune, campaign.placement, campaign.feedback
+    iterations = campaign.iterations
+    st = _State(campaign.first_experiment_id)
     start = rig.current_controller()
     bound, eps, window = feedback.bound, feedback.epsilon_db, feedback.window
     traj = rig.trajectory
@@ -365,10 +389,12 @@ def run_autotune(
     s_max: dict[str, float] = {}
     cost_start = cost_placed = nan
 
-    def done(stopped: str, final: ControllerParams, cost_final: float) -> AutotuneResult:
+    def done(
+        stopped: str, final: ControllerParams, cost_final: float, outcome: CampaignOutcome = CampaignOutcome.COMPLETED
+    ) -> AutotuneResult:
         return AutotuneResult(
             frf, placement, start, placed, final, cost_start, cost_placed, cost_final, s_max,
-            tuple(st.steps), tuple(st.applied), stopped,
+            tuple(st.steps), tuple(st.applied), stopped, outcome,
         )  # fmt: skip
 
     def check_stop(where: str) -> None:
@@ -383,7 +409,7 @@ def run_autotune(
         check_stop("before the FRF")
         frf = rig.identify_frf(experiment_id=st.next_id)
         st.next_id += 1
-        limit = bound.at(frf.f_hz) - settings.placement.margin_db
+        limit = bound.at(frf.f_hz) - placing.margin_db
         s_max["start"] = float(np.max(_s_db(start, frf)))
         check_stop("before the start's experiment")
         cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
@@ -400,12 +426,14 @@ def run_autotune(
             return ""
 
         try:
-            placement = place_controller(frf, start, bound, settings.placement, epsilon_db=eps)
+            placement = place_controller(frf, start, bound, placing, epsilon_db=eps)
         except FrfError as exc:
-            return _final(rig, st, traj, window, done, f"stopped: no placement from the FRF ({exc})", start)
+            why = f"stopped: no placement from the FRF ({exc})"
+            return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
         reason = gate(placement.params)
         if reason:
-            return _final(rig, st, traj, window, done, f"stopped: the placed controller is refused ({reason})", start)
+            why = f"stopped: the placed controller is refused ({reason})"
+            return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
         placed = current = placement.params
         apply(placed)
         s_max["placed"] = float(np.max(_s_db(placed, frf)))
@@ -416,7 +444,7 @@ def run_autotune(
         rel_noise: list[float] = []
         last_solution: StepSolution | None = None
         stopped = "completed"
-        for it in range(settings.iterations):
+        for it in range(iterations):
             check_stop(f"before iteration {it}")
             tr_i, tr_ii, tr_iii = rig.run_ift_triple(first_experiment_id=st.next_id)
             ids = (st.next_id, st.next_id + 1, st.next_id + 2)
@@ -449,7 +477,7 @@ def run_autotune(
                     f"stopped at iteration {it}: trust radius {radius:.3g} < {settings.trust_radius_min:g} "
                     "(the data cannot support a smaller step)"
                 )
-            elif it < settings.iterations - 1:
+            elif it < iterations - 1:
                 problem = StepProblem(
                     best[0], names, best[2], best[3], frf, limit, radius, placed_fz,
                     settings.notch_ratio_max, settings.notch_travel,
@@ -489,7 +517,9 @@ def run_autotune(
             apply(current)
         return _final(rig, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
     except CampaignCancelledError:
-        return done(f"cancelled after {len(st.steps)} iterations", rig.current_controller(), nan)
+        return done(
+            f"cancelled after {len(st.steps)} iterations", rig.current_controller(), nan, CampaignOutcome.CANCELLED
+        )
 
 
 def _final(
@@ -497,16 +527,17 @@ def _final(
     st: _State,
     traj: JerkProfile,
     window: tuple[str, ...],
-    done: Callable[[str, ControllerParams, float], AutotuneResult],
+    done: Callable[[str, ControllerParams, float, CampaignOutcome], AutotuneResult],
     stopped: str,
     final: ControllerParams,
     *,
     s_max: dict[str, float] | None = None,
     frf: FrequencyResponse | None = None,
+    outcome: CampaignOutcome = CampaignOutcome.COMPLETED,
 ) -> AutotuneResult:
     """The final experiment at ``final`` and the result."""
     if s_max is not None and frf is not None:
         s_max["final"] = float(np.max(_s_db(final, frf)))
     trace = rig.run_experiment(experiment_id=st.next_id, kind="final")
     st.next_id += 1
-    return done(stopped, final, _cost(trace, traj, window))
+    return done(stopped, final, _cost(trace, traj, window), outcome)

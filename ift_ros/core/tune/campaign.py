@@ -27,6 +27,10 @@ paper 2's feedforward tuning (``feedforward_before`` iterations), paper 1's cons
 The feedforward's gradient stays valid with any feedback controller, and the IFT gradient with any feedforward
 (experiment II's ``u_aux`` does not pass through the feedforward), so the parts need nothing from each other but
 the controller in force. If a part stops (a refused candidate), the campaign stops there.
+
+The mode ``"autotune"`` (:mod:`~ift_ros.core.tune.autotune`) starts from a safe, low-bandwidth controller: the FRF,
+a placement of notches, low-pass and PID on it (``placement`` settings), then ``iterations`` trust-region IFT
+steps (``autotune`` settings) under the ``feedback`` bound.
 """
 
 from __future__ import annotations
@@ -43,8 +47,10 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult, AutotuneSettings, refined_names, run_autotune
 from ift_ros.core.tune.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.tune.ift import FeedbackSettings, feedback_update, next_gamma
+from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.core.tune.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.tuning import MODES, CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
@@ -53,7 +59,9 @@ from ift_ros.errors import CampaignCancelledError, InvalidParameterError, Unsafe
 MAX_ITERATIONS = 200
 COMBINED_MODE = "feedforward+feedback"
 """Paper 2's feedforward, paper 1's feedback, then the feedforward again, in one campaign (see the module doc)."""
-CAMPAIGN_MODES = (*MODES, COMBINED_MODE)
+CAMPAIGN_MODES = (*MODES, COMBINED_MODE, AUTOTUNE_MODE)
+GATED_MODES = ("feedback", COMBINED_MODE, AUTOTUNE_MODE)
+"""The modes that change the feedback loop: each measures the FRF first and gates every set on it."""
 
 
 @dataclass(frozen=True)
@@ -62,9 +70,12 @@ class CampaignSettings:
 
     Attributes
     ----------
-    mode : {"feedback", "feedforward", "ripple", "feedforward+feedback"}
+    mode : {"feedback", "feedforward", "ripple", "feedforward+feedback", "autotune"}
     iterations : int
-        Number of tuning iterations, 1..200 (of the feedback part in ``"feedforward+feedback"``).
+        Number of tuning iterations, 1..200 (of the feedback part in ``"feedforward+feedback"``, of the
+        refinement in ``"autotune"``).
+    autotune, placement : AutotuneSettings, PlacementSettings
+        ``"autotune"`` only: the refinement's rule, and how the FRF is read and the loop shaped.
     first_experiment_id : int
         Id of the campaign's first experiment; the rest follow in order.
     feedforward_before, feedforward_after : int
@@ -77,11 +88,13 @@ class CampaignSettings:
         request=True,
         lo=1,
         hi=MAX_ITERATIONS,
-        description="tuning iterations (of the feedback part in feedforward+feedback)",
+        description="tuning iterations (of the feedback part in feedforward+feedback, of the refinement in autotune)",
     )
     feedback: FeedbackSettings = group(factory=FeedbackSettings, prefix="feedback.")
     feedforward: FeedforwardSettings = group(factory=FeedforwardSettings, prefix="feedforward.")
     ripple: RippleSettings = group(factory=RippleSettings, prefix="ripple.")
+    autotune: AutotuneSettings = group(factory=AutotuneSettings, prefix="autotune.")
+    placement: PlacementSettings = group(factory=PlacementSettings, prefix="placement.")
     first_experiment_id: int = setting(1, lo=0, description="id of the campaign's first experiment")
     feedforward_before: int = setting(
         3, lo=0, hi=MAX_ITERATIONS, description="feedforward+feedback: feedforward iterations before the feedback"
@@ -110,6 +123,8 @@ class CampaignLog:
     traces: list[Trace] = field(default_factory=list)
     final_trace: Trace | None = None
     refused: list[ControllerParams] = field(default_factory=list)
+    autotune: AutotuneResult | None = None
+    """An ``"autotune"`` campaign's whole account (the placement, ``|S|`` and ``J_e`` at each stage)."""
 
 
 def run_campaign(
@@ -136,6 +151,10 @@ def run_campaign(
     leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """
     log = log if log is not None else CampaignLog()
+    if settings.mode == AUTOTUNE_MODE:
+        account = run_autotune(rig, settings, on_step=on_step, should_stop=should_stop)
+        log.frf, log.autotune = account.frf, account
+        return account.campaign_result()
     params0 = rig.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
@@ -181,9 +200,10 @@ def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSetti
         "feedforward": settings.feedforward.window,
         "ripple": settings.ripple.window,
         COMBINED_MODE: settings.feedback.window,
+        AUTOTUNE_MODE: settings.feedback.window,
     }
     e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
-    return float(e @ e) / (2.0 * len(e)) if settings.mode in ("feedback", COMBINED_MODE) else float(e @ e)
+    return float(e @ e) / (2.0 * len(e)) if settings.mode in GATED_MODES else float(e @ e)
 
 
 def campaign_parts(settings: CampaignSettings) -> tuple[tuple[str, int], ...]:
@@ -292,9 +312,12 @@ def _iterate(
 
 def rho_of(params: ControllerParams, mode: str, names: Sequence[str] = FEEDBACK_RHO_NAMES) -> np.ndarray:
     """The tuned vector of ``mode`` in ``params`` (feedback: the parameters ``names``; ``"feedforward+feedback"``:
-    the feedforward's, then the feedback's, the order of its default parts)."""
+    the feedforward's, then the feedback's, the order of its default parts; ``"autotune"``: ``kp, fd_hz, fi_hz`` and
+    each notch's frequencies, :func:`~ift_ros.core.tune.autotune.refined_names`)."""
     if mode == "feedback":
         return params.feedback_vector(names)
+    if mode == AUTOTUNE_MODE:
+        return params.feedback_vector(refined_names(len(params.notches)))
     if mode == "feedforward":
         return params.rho_feedforward
     if mode == COMBINED_MODE:

@@ -43,7 +43,8 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
-from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignSettings, rho_of, run_campaign
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names
+from ift_ros.core.tune.campaign import COMBINED_MODE, GATED_MODES, CampaignLog, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.tune.ift import FeedbackSettings
 from ift_ros.core.tune.precedence import Resolved, resolve
 from ift_ros.core.tune.safety import campaign_within_gate, check_controller
@@ -80,6 +81,8 @@ FEEDBACK_REPORTED = (
     "feedback.frf_margin_db",
 )
 """The feedback settings a campaign's answer names with their sources."""
+AUTOTUNE_REPORTED = ("feedback.sb_db", "feedback.epsilon_db", "placement.margin_db")
+"""What an autotune campaign's answer names with their sources (it keeps ``|S| <= S_b - margin`` on the FRF)."""
 
 RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
@@ -340,8 +343,8 @@ class TunerNode(Node):
             resp.settings_yaml = to_yaml(resolved.report())
             rho0, note = self._preflight(settings, req)
             mode = settings.mode
-            if mode in ("feedback", COMBINED_MODE):
-                promise = resolved.line(FEEDBACK_REPORTED)
+            if mode in GATED_MODES:
+                promise = resolved.line(AUTOTUNE_REPORTED if mode == AUTOTUNE_MODE else FEEDBACK_REPORTED)
                 note = f"{promise}; {note}" if note else promise
             self.get_logger().info(
                 f"campaign {campaign_id}: {settings.mode} x{settings.iterations}, first experiment {self._next_id}"
@@ -354,7 +357,7 @@ class TunerNode(Node):
             try:
                 self._foreign = []
                 fb = settings.feedback
-                promised = fb.bound if settings.mode in ("feedback", COMBINED_MODE) and fb.constrained else None
+                promised = fb.bound if settings.mode in GATED_MODES and fb.constrained else None
                 ex.claim(campaign_id, promised, fb.epsilon_db)  # /controller belongs to this campaign until it ends
                 if rho0 is not None:
                     self._apply_initial(settings, rho0)
@@ -364,7 +367,8 @@ class TunerNode(Node):
                 def on_step(step: TuningStep) -> None:
                     self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
 
-                result = run_campaign(ex, settings, on_step=on_step)
+                log = CampaignLog()
+                result = run_campaign(ex, settings, on_step=on_step, log=log)
             except CampaignCancelledError as exc:  # before the campaign proper (initial_parameters)
                 return self._cancelled(resp, campaign_id, mode, req, f"{exc}{self._kept()}", bag=bag)
             except IftRosError as exc:
@@ -381,6 +385,7 @@ class TunerNode(Node):
                 f"{result.stopped}: {len(result.steps)} iterations in {time.perf_counter() - t0:.2f} s, "
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
             ) + (f"; eq. (30) notch gain read {resp.notch_gain}" if mode == "feedback" else "")
+            resp.message += f"; {log.autotune.summary()}" if log.autotune is not None else ""
             resp.message += f"; {note}" if note else ""
             if result.outcome is CampaignOutcome.CANCELLED:
                 resp.success = False
@@ -440,17 +445,20 @@ class TunerNode(Node):
         rho0 = None
         if len(req.initial_parameters):
             rho0 = convert.from_array(req.initial_parameters).tolist()
-            if settings.mode == COMBINED_MODE:
+            if settings.mode in (COMBINED_MODE, AUTOTUNE_MODE):
                 raise InvalidParameterError(
-                    "initial_parameters", rho0, f"not taken in mode {COMBINED_MODE}: set /controller's parameters first"
+                    "initial_parameters", rho0, f"not taken in mode {settings.mode}: set /controller's parameters first"
                 )
             with_rho(current, settings.mode, rho0, names)  # raises naming initial_parameters
         if settings.mode == "ripple" and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
             )
-        feedback = settings.mode in ("feedback", COMBINED_MODE)
-        return rho0, self._check_gate(settings.feedback) if feedback else ""
+        if settings.mode == AUTOTUNE_MODE and not settings.feedback.constrained:
+            raise InvalidParameterError(
+                "constrained", False, "autotune keeps |S| <= S_b - margin on the measured FRF for every set it applies"
+            )
+        return rho0, self._check_gate(settings.feedback) if settings.mode in GATED_MODES else ""
 
     def _gate_settings(self) -> dict[str, Any]:
         """``/controller``'s safety-gate parameters (an unset one is None)."""
@@ -610,11 +618,16 @@ class TunerNode(Node):
             "feedback": names,
             "feedforward": FEEDFORWARD_RHO_NAMES,
             COMBINED_MODE: FEEDFORWARD_RHO_NAMES + tuple(names),
+            AUTOTUNE_MODE: refined_names(len(result.final.notches)),
         }.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
-        # a combined campaign's vector follows its parts' order (result.parameter_names)
-        final = result.rho_history[-1] if result.mode == COMBINED_MODE and result.steps else None
-        resp.final_parameters = convert.to_array(rho_of(result.final, result.mode, names) if final is None else final)
+        if result.mode == AUTOTUNE_MODE:  # the final set's own: autotune ends on the best set it measured
+            final = result.final.feedback_vector(resp.parameter_names)
+        elif result.mode == COMBINED_MODE and result.steps:  # its vector follows its parts' order
+            final = result.rho_history[-1]
+        else:
+            final = rho_of(result.final, result.mode, names)
+        resp.final_parameters = convert.to_array(final)
         resp.notch_gain = result.final.notch_gain
         resp.history = [convert.step_to_record(s) for s in result.steps]
         resp.final_cost_e = float(result.final_cost_e)

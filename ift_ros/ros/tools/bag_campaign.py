@@ -1,5 +1,6 @@
 """A recorded campaign, read back from its bag: what was asked (``/tuner/campaign``), what was measured (traces,
-FRF) and what the tuner decided (``/tuner/progress``); and the audit that re-runs every decision from it.
+FRF), what the tuner decided (``/tuner/progress``) and what it applied (``/controller/realisation``); and the audit
+that re-runs every decision from it.
 
 Messages are decoded with the installed ``ift_ros_msgs`` types (no graph needs to run).
 """
@@ -23,16 +24,18 @@ from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.recorded import RecordedRig
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
 from ift_ros.core.study.crosscheck import Agreement, compare
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE
 from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
 from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import BagError
-from ift_ros.ros import convert
+from ift_ros.ros import convert, params
 from ift_ros.ros.names import namespace_of, qualified
 
 CAMPAIGN_TOPIC = "/tuner/campaign"
 PROGRESS_TOPIC = "/tuner/progress"
 TRACE_TOPIC = "/stage/trace"
 FRF_TOPIC = "/orchestrator/frf"
+REALISATION_TOPIC = "/controller/realisation"
 """The topics a campaign is read from, in a graph without a namespace; a namespaced graph's are under it
 (``/x/tuner/campaign``; :func:`bag_namespace`)."""
 FINAL_STATES = ("done", "failed", "cancelled")
@@ -55,6 +58,9 @@ class RecordedCampaign:
     final_state: str
     final_message: str
     scan: BagScan
+    applied: list[ControllerParams] | None = None
+    """Every controller the campaign applied, in order (each new version ``/controller/realisation`` showed after
+    the campaign's initial set); None when the bag has no realisations."""
 
     @property
     def recorded_rho(self) -> np.ndarray:
@@ -120,6 +126,7 @@ def load_campaign(bag: Path) -> RecordedCampaign:
     ]
     records = [p.record for p in progress if p.state == "running"]
     final = next((p for p in reversed(progress) if p.state in FINAL_STATES), None)
+    realisations = _decode(scan, qualified(ns, REALISATION_TOPIC), msg.ControllerRealisation)
     return RecordedCampaign(
         path=Path(bag),
         campaign_id=str(info.campaign_id),
@@ -132,7 +139,41 @@ def load_campaign(bag: Path) -> RecordedCampaign:
         final_state=str(final.state) if final is not None else "unfinished",
         final_message=str(final.message) if final is not None else "",
         scan=scan,
+        applied=applied_after(realisations, initial),
     )
+
+
+def applied_after(realisations: list[Any], initial: ControllerParams) -> list[ControllerParams] | None:
+    """The controllers applied after ``initial``: from the first realisation that shows ``initial``, each newer
+    version once, in order (a restarted controller repeats its version; a bag's first realisation is the one in
+    force when it opened, latched). None when no realisation shows ``initial`` (nothing to audit against)."""
+    shown = (i for i, m in enumerate(realisations) if convert.realised_params_from_msg(m) == initial)
+    start = next(shown, None)
+    if start is None:
+        return None
+    out, version = [], int(realisations[start].version)
+    for m in realisations[start + 1 :]:
+        if int(m.version) > version:
+            version = int(m.version)
+            out.append(convert.realised_params_from_msg(m))
+    return out
+
+
+def controller_rows(applied: list[ControllerParams]) -> tuple[list[tuple[Any, ...]], np.ndarray]:
+    """The structure of each controller (notches, low-pass, ripple: decisions) and its numbers, one row each."""
+    structure = [(len(p.notches), p.lowpass is not None, p.ripple is not None) for p in applied]
+    rows = []
+    for p in applied:
+        row: list[float] = []
+        for v in params.values_of(p).values():
+            if isinstance(v, list | tuple):
+                row.extend(float(x) for x in v)
+            elif not isinstance(v, bool | str):
+                row.append(float(v))
+        rows.append(row)
+    if len(set(structure)) > 1:  # rows of several lengths: the structures (compared first) tell them apart
+        return structure, np.zeros((len(applied), 0))
+    return structure, np.asarray(rows, dtype=float).reshape(len(applied), -1)
 
 
 @dataclass(frozen=True)
@@ -180,8 +221,9 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
     """:func:`retune` of a campaign already read from its bag."""
     done: list[object] = []
     should_stop = None
-    # a combined campaign's records span its parts: its settings say how many of each
-    iterations = rc.settings.iterations if rc.settings.mode == COMBINED_MODE else max(len(rc.records), 1)
+    # a combined campaign's records span its parts, an autotune campaign may end early: their settings say it
+    whole = rc.settings.mode in (COMBINED_MODE, AUTOTUNE_MODE)
+    iterations = rc.settings.iterations if whole else max(len(rc.records), 1)
     if rc.final_state == "cancelled":  # it ran its recorded iterations and no final experiment: stop there too
         should_stop, iterations = (lambda: len(done) >= len(rc.records)), min(len(rc.records) + 1, MAX_ITERATIONS)
     settings = dataclasses.replace(rc.settings, iterations=iterations)
@@ -193,6 +235,13 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
         [(bool(r.accepted), int(r.inner_iterations)) for r in rc.records],
     )
     agreement = compare(mine, rc.recorded_rho, decisions=decisions)
+    if agreement.ok and rc.applied is not None:  # and every controller applied, the placement's included
+        (s_mine, v_mine), (s_rec, v_rec) = controller_rows(ex.applied), controller_rows(rc.applied)
+        sets = compare(v_mine, v_rec, decisions=(s_mine, s_rec), rel_tolerance=agreement.rel_tolerance)
+        if not sets.ok:
+            agreement = dataclasses.replace(sets, reason=f"the controllers applied: {sets.reason}")
+        elif sets.max_rel_difference > agreement.max_rel_difference:
+            agreement = sets
     return RetuneReport(rc.campaign_id, len(result.steps), mine, rc.recorded_rho, agreement, result)
 
 
@@ -210,6 +259,7 @@ def campaign_record(bag: Path) -> Any:
         "feedforward": s.feedforward.window,
         "ripple": s.ripple.window,
         COMBINED_MODE: s.feedback.window,
+        AUTOTUNE_MODE: s.feedback.window,
     }
     return CampaignRecord(
         mode=s.mode,
@@ -217,7 +267,7 @@ def campaign_record(bag: Path) -> Any:
         steps=rt.result.steps,
         initial=rc.initial,
         final=rt.result.final,
-        frf=rc.frf if s.mode == "feedback" else None,
+        frf=rc.frf if s.mode in ("feedback", AUTOTUNE_MODE) else None,
         traces=tuple(t for t in traces if t.kind not in ("final", "frf")),
         final_trace=final,
         trajectory=rc.trajectory,

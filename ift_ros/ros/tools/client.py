@@ -12,7 +12,7 @@ import os
 import time
 import uuid
 import weakref
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, MutableMapping, Sequence
 from types import TracebackType
 from typing import Any
 
@@ -285,8 +285,10 @@ class GraphClient:
         # the wait for the result must end, not follow the new instance (which knows nothing of this goal)
         tuner = Peer(self.node, "tuner")
         statuses: dict[bytes, int] = {}
+        heard: list[bool] = []  # whether a status message came since the goal was sent
 
         def on_status(m: GoalStatusArray) -> None:
+            heard[:] = [True]
             for st in m.status_list:
                 statuses[bytes(st.goal_info.goal_id.uuid)] = int(st.status)
 
@@ -298,8 +300,12 @@ class GraphClient:
             watch = PeerWatch(tuner)
             goal_id = UUID(uuid=list(uuid.uuid4().bytes))
             key = bytes(goal_id.uuid)
+            busy = tuner.beat.state if tuner.beat.state != IDLE else ""  # the tuner must reject the goal
+            heard.clear()
             sent = action.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
-            handle = self._goal_answer(action, sent, goal_id, lambda: statuses.get(key, 0), tuner, timeout_s)
+            handle = self._goal_answer(
+                action, sent, goal_id, lambda: statuses.get(key, 0), tuner, timeout_s, busy=busy, heard=heard
+            )
         except BaseException:
             tuner.destroy(self.node)
             raise
@@ -314,11 +320,25 @@ class GraphClient:
         return CampaignGoal(self, handle, tuner, watch)
 
     def _goal_answer(
-        self, action: Any, sent: Any, goal_id: Any, status: Callable[[], int], tuner: Peer, timeout_s: float
+        self,
+        action: Any,
+        sent: Any,
+        goal_id: Any,
+        status: Callable[[], int],
+        tuner: Peer,
+        timeout_s: float,
+        *,
+        busy: str = "",
+        heard: Sequence[bool] = (),
     ) -> Any:
         """The goal handle of ``sent`` (a goal request): its answer, or, when that is late by
         :data:`RESULT_RETRY_S`, a handle made from the action's status topic once it lists the goal (the goal was
-        accepted and its answer lost on the way: DDS here loses answers)."""
+        accepted and its answer lost on the way: DDS here loses answers).
+
+        A rejection's answer can be lost too, and a rejected goal is never listed. When the tuner said it was in
+        ``busy`` (a campaign) as the goal was sent, and twice :data:`RESULT_RETRY_S` later the status topic (heard
+        since, in ``heard``) still does not list the goal while the tuner still says it is busy, the goal was
+        rejected: one campaign at a time."""
         from rclpy.action.client import ClientGoalHandle
 
         deadline = time.monotonic() + timeout_s
@@ -330,13 +350,24 @@ class GraphClient:
                 busy = f" (the tuner says it is in {state}: it would reject the goal)" if state != IDLE else ""
                 raise GraphError(f"{what} did not answer the goal within {timeout_s:g} s{busy}")
             self.spin_until(sent.done, min(0.1, max(deadline - time.monotonic(), 0.0)))
+            if (
+                busy
+                and not sent.done()
+                and time.monotonic() >= late_at + RESULT_RETRY_S
+                and any(heard)
+                and status() == 0
+                and tuner.beat.state != IDLE
+            ):
+                self.node.get_logger().warning(
+                    f"{what}: the answer to the goal did not come; the tuner was in {busy} and the status does not "
+                    "list the goal: it was rejected"
+                )
+                _forget_goal_request(action, goal_id)
+                self.goal_answers_lost += 1
+                return _Rejected()
             if not sent.done() and time.monotonic() >= late_at and status() >= GoalStatus.STATUS_ACCEPTED:
-                # Accepted, its answer lost: a handle of our own, and the late answer (if it comes) is ignored by
-                # the action client, whose pending request is dropped here (rclpy has no public call for it).
-                for seq, gid in list(action._goal_sequence_number_to_goal_id.items()):
-                    if bytes(gid.uuid) == bytes(goal_id.uuid):
-                        action._goal_sequence_number_to_goal_id.pop(seq, None)
-                        action._pending_goal_requests.pop(seq, None)
+                # Accepted, its answer lost: a handle of our own, and the late answer (if it comes) is ignored
+                _forget_goal_request(action, goal_id)
                 self.node.get_logger().warning(
                     f"{what}: the answer to the goal did not come; its status says it was accepted"
                 )
@@ -346,6 +377,21 @@ class GraphClient:
                 self.goal_answers_lost += 1
                 return handle
         return sent.result()
+
+
+def _forget_goal_request(action: Any, goal_id: Any) -> None:
+    """Drop the action client's pending request of ``goal_id``, so that its late answer, if it comes, is ignored
+    (rclpy has no public call for it)."""
+    for seq, gid in list(action._goal_sequence_number_to_goal_id.items()):
+        if bytes(gid.uuid) == bytes(goal_id.uuid):
+            action._goal_sequence_number_to_goal_id.pop(seq, None)
+            action._pending_goal_requests.pop(seq, None)
+
+
+class _Rejected:
+    """A goal found rejected after its answer was lost (:meth:`GraphClient._goal_answer`)."""
+
+    accepted = False
 
 
 class CampaignGoal:

@@ -4,6 +4,7 @@ step against its hand-worked answer."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
 from ift_ros.core.tune.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
 from ift_ros.core.tune.placement import PlacementSettings
+from ift_ros.core.tune.tuning import CampaignOutcome
 from tests.judge import judge
 
 TS = 1e-4
@@ -69,8 +71,7 @@ def test_step_keeps_a_notch_a_notch() -> None:
 def low_mode() -> tuple[object, ModalStage, object]:
     sc = load_scenario("modal_stage_low_mode")
     stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
-    st = AutotuneSettings(iterations=8)
-    return sc, stage, run_autotune(sc.rig(), st, sc.campaign.feedback)
+    return sc, stage, run_autotune(sc.rig(), replace(sc.campaign, iterations=8))
 
 
 def test_autotune_finds_the_modes_and_applies_nothing_unsafe(low_mode: tuple) -> None:  # type: ignore[type-arg]
@@ -134,7 +135,7 @@ def test_a_start_the_frf_calls_unsafe_is_not_a_dead_end() -> None:
     tb.apply(start)
     from ift_ros.core.emulate.rig import InProcessRig
 
-    res = run_autotune(InProcessRig(tb, sc.frf), AutotuneSettings(iterations=1), fb)
+    res = run_autotune(InProcessRig(tb, sc.frf), replace(sc.campaign, iterations=1))
     assert res.s_max_db["start"] > fb.bound.constant_db + fb.epsilon_db  # the FRF says so too
     assert res.applied and res.applied[0] == res.placed != start
     for p in res.applied:
@@ -152,8 +153,9 @@ def test_cancel_keeps_the_last_applied_set_and_runs_no_final_experiment() -> Non
         return len(asked) > 3
 
     seen: list[object] = []
-    st = AutotuneSettings(iterations=5)
-    res = run_autotune(ex, st, sc.campaign.feedback, on_step=seen.append, should_stop=should_stop)
+    st = replace(sc.campaign, iterations=5)
+    res = run_autotune(ex, st, on_step=seen.append, should_stop=should_stop)
     assert res.stopped == "cancelled after 1 iterations" and len(res.steps) == len(seen) == 1
+    assert res.outcome is CampaignOutcome.CANCELLED
     assert np.isnan(res.cost_e_final) and res.final == ex.current_controller() == res.applied[-1]
     assert ex.traces_run == 1 + 3  # the start's experiment and one triple; no final experiment

@@ -1,7 +1,7 @@
-"""No answer lost for good: a campaign goal whose answer is lost, and a cancel whose answer is lost, do not leave
-``GraphClient`` (and so ``ift-ros tune``) waiting for its bound. The loss is made at the client: the answer's
-pending request is dropped as it is sent, so when the answer comes the action client ignores it, as if DDS had lost
-it on the way."""
+"""No answer lost for good: a campaign goal whose answer is lost (accepted or rejected), and a cancel whose answer
+is lost, do not leave ``GraphClient`` (and so ``ift-ros tune``) waiting for its bound. The loss is made at the
+client: the answer's pending request is dropped as it is sent, so when the answer comes the action client ignores
+it, as if DDS had lost it on the way."""
 
 from __future__ import annotations
 
@@ -17,8 +17,10 @@ pytestmark = pytest.mark.ros
 
 from ift_ros_msgs.action import Tune as TuneAction  # noqa: E402
 from rclpy.action.client import ActionClient, ClientGoalHandle  # noqa: E402
-from rclpy.action.server import ActionServer, CancelResponse  # noqa: E402
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse  # noqa: E402
 
+from ift_ros.ros.errors import GraphError  # noqa: E402
+from ift_ros.ros.runtime import Peer  # noqa: E402
 from ift_ros.ros.tools.client import RESULT_RETRY_S, GraphClient, tune_request  # noqa: E402
 
 BOUND_S = 10.0
@@ -26,7 +28,8 @@ BOUND_S = 10.0
 
 
 class FakeTuner:
-    """A ``/tuner`` with the campaign action (a goal runs until cancelled, or ``run_s``) and heartbeats."""
+    """A ``/tuner`` with the campaign action (a goal runs until cancelled, or ``run_s``; one at a time, as the
+    tuner's: a goal while one runs is rejected) and heartbeats that say ``campaign:fake`` while one runs."""
 
     def __init__(self, domain_id: int, run_s: float = 30.0) -> None:
         import rclpy
@@ -42,15 +45,17 @@ class FakeTuner:
         self.node = rclpy.create_node("tuner", context=self.context)
         self.run_s = run_s
         self.cancelled = threading.Event()
+        self.running = threading.Event()
         self.server = ActionServer(
             self.node,
             TuneAction,
             "~/campaign",
             execute_callback=self._execute,
+            goal_callback=lambda _g: GoalResponse.REJECT if self.running.is_set() else GoalResponse.ACCEPT,
             cancel_callback=lambda _h: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup(),
         )
-        announce_alive(self.node)
+        self.heart = announce_alive(self.node)
         self.executor = MultiThreadedExecutor(num_threads=3, context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -63,6 +68,15 @@ class FakeTuner:
             self.executor.spin()
 
     def _execute(self, handle: Any) -> Any:
+        self.running.set()
+        self.heart.busy("campaign:fake")
+        try:
+            return self._run(handle)
+        finally:
+            self.heart.idle()
+            self.running.clear()
+
+    def _run(self, handle: Any) -> Any:
         deadline = time.monotonic() + self.run_s
         while not handle.is_cancel_requested and time.monotonic() < deadline:
             time.sleep(0.02)  # in a thread of the executor's: its other callbacks (the cancel) go on
@@ -129,6 +143,32 @@ def test_a_lost_goal_answer_is_made_up_from_the_status(
     assert lost and client.goal_answers_lost == 1
     assert took < BOUND_S / 2, took  # not the bound: the status said accepted
     assert result is not None and result.state == "done"
+
+
+def test_a_lost_rejection_is_found_from_the_status_and_the_tuners_beat(
+    domain_id: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A goal sent while a campaign runs is rejected; its answer lost, the client finds the rejection (the tuner
+    says it is busy, the status never lists the goal) instead of waiting for its bound."""
+    tuner = FakeTuner(domain_id, run_s=30.0)
+    try:
+        with GraphClient(domain_id=domain_id) as client:
+            first = client.send_campaign(tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S)
+            peer = Peer(client.node, "tuner")
+            busy = client.spin_until(lambda: peer.beat.state.startswith("campaign:"), 10.0)
+            assert busy, "the tuner never said it was busy"
+            lost = _lose_goal_answers(monkeypatch)
+            t0 = time.monotonic()
+            with pytest.raises(GraphError, match="the tuner rejected the campaign: one is running"):
+                client.send_campaign(tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S)
+            took = time.monotonic() - t0
+            first.cancel()
+            first.close()
+    finally:
+        tuner.close()
+    print(f"\nlost rejection: found after {took:.2f} s (bound {BOUND_S:g} s)")
+    assert lost and client.goal_answers_lost == 1
+    assert 2 * RESULT_RETRY_S <= took < BOUND_S / 2, took
 
 
 def test_a_lost_cancel_answer_is_sent_again(domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
