@@ -186,6 +186,15 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "first_experiment_id": 9,
             "feedforward_before": 1,
             "feedforward_after": 1,
+            "autotune.trust_radius0": 0.2,
+            "autotune.trust_radius_max": 0.5,
+            "autotune.trust_radius_min": 0.005,
+            "autotune.notch_ratio_max": 1.2,
+            "autotune.tune_notches": False,
+            "placement.n_averages": 40,
+            "placement.min_peak_db": 3.0,
+            "placement.min_width_bins": 4,
+            "placement.max_notches": 2,
         }.get(f.name, 0.25)
         target[key] = value
         sc = parse_scenario(d)

@@ -285,7 +285,7 @@ class GraphClient:
         # the wait for the result must end, not follow the new instance (which knows nothing of this goal)
         tuner = Peer(self.node, "tuner")
         statuses: dict[bytes, int] = {}
-        heard: list[bool] = []  # whether a status message came since the goal was sent
+        heard: list[bool] = []  # whether a status message came (the latched one, or one since): the topic works
 
         def on_status(m: GoalStatusArray) -> None:
             heard[:] = [True]
@@ -301,7 +301,6 @@ class GraphClient:
             goal_id = UUID(uuid=list(uuid.uuid4().bytes))
             key = bytes(goal_id.uuid)
             busy = tuner.beat.state if tuner.beat.state != IDLE else ""  # the tuner must reject the goal
-            heard.clear()
             sent = action.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
             handle = self._goal_answer(
                 action, sent, goal_id, lambda: statuses.get(key, 0), tuner, timeout_s, busy=busy, heard=heard
@@ -336,8 +335,8 @@ class GraphClient:
         accepted and its answer lost on the way: DDS here loses answers).
 
         A rejection's answer can be lost too, and a rejected goal is never listed. When the tuner said it was in
-        ``busy`` (a campaign) as the goal was sent, and twice :data:`RESULT_RETRY_S` later the status topic (heard
-        since, in ``heard``) still does not list the goal while the tuner still says it is busy, the goal was
+        ``busy`` (a campaign) as the goal was sent, and twice :data:`RESULT_RETRY_S` later the status topic (``heard``
+        from: its latched message or a newer one) still does not list the goal while the tuner still says it is busy, the goal was
         rejected: one campaign at a time."""
         from rclpy.action.client import ClientGoalHandle
 
