@@ -335,9 +335,9 @@ class GraphClient:
         accepted and its answer lost on the way: DDS here loses answers).
 
         A rejection's answer can be lost too, and a rejected goal is never listed. When the tuner said it was in
-        ``busy`` (a campaign) as the goal was sent, and twice :data:`RESULT_RETRY_S` later the status topic (``heard``
-        from: its latched message or a newer one) still does not list the goal while the tuner still says it is busy, the goal was
-        rejected: one campaign at a time."""
+        ``busy`` (a campaign) as the goal was sent, and twice :data:`RESULT_RETRY_S` later the status topic
+        (``heard`` from: its latched message or a newer one) still does not list the goal while the tuner still
+        says it is busy, the goal was rejected: one campaign at a time."""
         from rclpy.action.client import ClientGoalHandle
 
         deadline = time.monotonic() + timeout_s
