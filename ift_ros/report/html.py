@@ -10,6 +10,7 @@ import base64
 import html
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -244,4 +245,38 @@ def write_report(record: CampaignRecord, out_dir: str | Path, *, dpi: int = DPI)
     figures = render_figures(record, out, dpi=dpi)
     page = out / REPORT_FILE
     page.write_text(render_html(record, figures), encoding="utf-8")
+    return page
+
+
+def write_autotune_report(account: Any, sb_db: float, out_dir: str | Path, *, title: str, dpi: int = DPI) -> Path:
+    """An autotune campaign's report (:class:`~ift_ros.core.tune.autotune.AutotuneResult`): its tables (resonances
+    found and placed, the controller at each stage with ``max|S|`` on the FRF and ``J_e``, the refinement), the
+    figure of the FRF, resonances, notches and ``|S|`` per stage (``autotune.png``), and the campaign as JSON
+    (``autotune.json``), in ``out_dir``; returns ``out_dir / "report.html"``."""
+    import json
+
+    from ift_ros.report.autotune import autotune_dict, autotune_tables
+    from ift_ros.report.figures import autotune_figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "autotune.json").write_text(json.dumps(autotune_dict(account, sb_db=sb_db), indent=1))
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{_e(title)}</h1>",
+        f"<p>{_e(account.stopped)}; {_e(account.summary())}</p>",
+    ]
+    for name, head, rows in autotune_tables(account, sb_db=sb_db):
+        parts += [f"<h2>{_e(name)}</h2>", '<table class="iter">', _row([_e(h) for h in head], header=True)]
+        parts += [_row([_e(c) for c in r]) for r in rows] + ["</table>"]
+    if account.frf is not None:
+        png = autotune_figure(account, sb_db, out / "autotune.png", dpi=dpi)
+        caption = "the measured FRF with the rigid-body line and the resonances found, the notches placed, and the "
+        caption += "sensitivity |S| of the start, the placed and the final controller on the FRF against S_b"
+        parts.append(figure_html("autotune", png, "Autotune", _e(caption)))
+    parts.append("</body></html>")
+    page = out / REPORT_FILE
+    page.write_text("\n".join(parts) + "\n", encoding="utf-8")
     return page

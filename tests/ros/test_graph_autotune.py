@@ -114,6 +114,14 @@ def test_the_bag_audit_catches_a_placement_it_did_not_make(graph: LaunchedGraph,
     tampered = dataclasses.replace(rc, applied=[moved, *rc.applied[1:]])
     report = retune_campaign(tampered)
     assert not report.reproduces and "the controllers applied" in report.agreement.reason, report.summary()
+    # `ift-ros report` of the bag: autotune's own account, recomputed from the bag
+    from ift_ros.cli import main
+
+    assert main(["report", res["bag_path"], "--out", str(tmp_path / "report")]) == 0
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "resonances on the measured FRF" in page and "data:image/png;base64," in page
+    data = json.loads((tmp_path / "report" / "autotune.json").read_text())
+    assert [n["fz_hz"] for n in data["controllers"]["placed"]["notches"]] == [n.fz_hz for n in rc.applied[0].notches]
 
 
 def test_an_autotune_campaign_cancels_after_the_call_in_flight(graph: LaunchedGraph, tmp_path: Path) -> None:

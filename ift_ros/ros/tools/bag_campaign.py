@@ -24,8 +24,8 @@ from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.recorded import RecordedRig
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
 from ift_ros.core.study.crosscheck import Agreement, compare
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE
-from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignSettings, run_campaign
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult
+from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignLog, CampaignSettings, run_campaign
 from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import BagError
 from ift_ros.ros import convert, params
@@ -187,6 +187,8 @@ class RetuneReport:
     recorded_rho: np.ndarray
     agreement: Agreement
     result: CampaignResult
+    account: AutotuneResult | None = None
+    """An autotune campaign's whole account, recomputed (the placement, ``|S|`` and ``J_e`` at each stage)."""
 
     @property
     def exact(self) -> bool:
@@ -228,7 +230,8 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
         should_stop, iterations = (lambda: len(done) >= len(rc.records)), min(len(rc.records) + 1, MAX_ITERATIONS)
     settings = dataclasses.replace(rc.settings, iterations=iterations)
     ex = RecordedRig(rc.trajectory, rc.initial, rc.traces, rc.frf)
-    result = run_campaign(ex, settings, on_step=done.append, should_stop=should_stop)
+    log = CampaignLog()
+    result = run_campaign(ex, settings, on_step=done.append, should_stop=should_stop, log=log)
     mine = result.rho_history
     decisions = (
         [(bool(s.accepted), int(s.inner_iterations)) for s in result.steps],
@@ -242,15 +245,16 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
             agreement = dataclasses.replace(sets, reason=f"the controllers applied: {sets.reason}")
         elif sets.max_rel_difference > agreement.max_rel_difference:
             agreement = sets
-    return RetuneReport(rc.campaign_id, len(result.steps), mine, rc.recorded_rho, agreement, result)
+    return RetuneReport(rc.campaign_id, len(result.steps), mine, rc.recorded_rho, agreement, result, log.autotune)
 
 
-def campaign_record(bag: Path) -> Any:
-    """The report's :class:`~ift_ros.report.record.CampaignRecord` of a bag (steps re-computed exactly)."""
+def campaign_record(bag: Path | RecordedCampaign) -> Any:
+    """The report's :class:`~ift_ros.report.record.CampaignRecord` of a bag, or of a campaign already read from it
+    (steps re-computed exactly)."""
     from ift_ros.report.record import CampaignRecord
 
-    rc = load_campaign(bag)
-    rt = retune_campaign(rc)  # the bag is read once
+    rc = bag if isinstance(bag, RecordedCampaign) else load_campaign(bag)
+    rt = retune_campaign(rc)
     traces = rc.campaign_traces
     final = next((t for t in reversed(traces) if t.kind == "final"), None)
     s = rc.settings
@@ -275,7 +279,7 @@ def campaign_record(bag: Path) -> Any:
         sb_db_curve=s.feedback.bound,
         epsilon_db=s.feedback.epsilon_db,
         title=f"{rc.campaign_id}: {s.mode} tuning",
-        source=str(bag),
+        source=str(rc.path),
         final_cost_e=rt.result.final_cost_e,
         stopped=rt.result.stopped,
     )

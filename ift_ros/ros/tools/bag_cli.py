@@ -31,15 +31,26 @@ def cmd_retune(a: argparse.Namespace) -> int:
 
 
 def cmd_report(a: argparse.Namespace) -> int:
+    from ift_ros.core.tune.autotune import AUTOTUNE_MODE
     from ift_ros.report import write_report
-    from ift_ros.ros.tools.bag_campaign import campaign_record
+    from ift_ros.report.html import write_autotune_report
+    from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retune_campaign
 
+    out = Path(a.out) if a.out else Path(a.bag) / "report"
     try:
-        rec = campaign_record(a.bag)
+        rc = load_campaign(a.bag)
+        if rc.settings.mode == AUTOTUNE_MODE:  # its own account: the placement, |S| and J_e at each stage
+            account = retune_campaign(rc).account
+            assert account is not None
+            sb = rc.settings.feedback.bound.sb_db
+            sb_db = float(sb) if isinstance(sb, int | float) else float("nan")
+            page = write_autotune_report(account, sb_db, out, title=f"{rc.campaign_id}: autotune")
+            print(f"report of {a.bag}: {page}")
+            return 0
+        rec = campaign_record(rc)
     except IftRosError as exc:
         print(f"ift-ros report: {exc}", file=sys.stderr)
         return 2
-    out = Path(a.out) if a.out else Path(a.bag) / "report"
     page = write_report(rec, out)
     print(f"report of {a.bag}: {page}")
     return 0
