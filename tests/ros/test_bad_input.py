@@ -385,6 +385,12 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
         ("feedback_parameters", "named twice"),
     ),
     (
+        "tuner/tuning-autotune-trust-region",
+        "tuner",
+        {"tuning.autotune.trust_radius0": 0.9},
+        ("trust_radius0", "must lie in [trust_radius_min, trust_radius_max]"),
+    ),
+    (
         "controller/campaign-bound-without-a-claim",
         "controller",
         {"campaign.sb_db": 12.0},
