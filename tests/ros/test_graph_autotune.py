@@ -93,13 +93,12 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
         verdict = judge(stage, p)
         assert verdict.stable and verdict.max_s_db <= fb.bound.constant_db + fb.epsilon_db, verdict
     again = retune(Path(res["bag_path"]))
-    assert again.reproduces, again.summary()
-    assert again.agreement.verdict == "bit for bit"  # the same machine's kernels: the same numbers
+    assert again.reproduces, again.summary()  # within OPTIMISED_REL_TOLERANCE: SLSQP's argument, see crosscheck
 
 
 def test_the_bag_audit_catches_a_placement_it_did_not_make(graph: LaunchedGraph, tmp_path: Path) -> None:
-    """The retune compares the controllers applied, not only the refined vector: a placed low-pass moved by 1e-6
-    (not a refined parameter) is a divergence."""
+    """The retune compares the controllers applied, not only the refined vector: a placed low-pass moved by 1e-4
+    (not a refined parameter; 100 times the retune's tolerance) is a divergence."""
     _restore_start(graph.domain_id)
     code, res, out = cli_tune(graph.domain_id, "--mode", AUTOTUNE_MODE, "--iterations", "1", tmp=tmp_path)
     assert code == 0 and res["success"], out
@@ -110,7 +109,7 @@ def test_the_bag_audit_catches_a_placement_it_did_not_make(graph: LaunchedGraph,
     assert retune_campaign(rc).reproduces
     assert rc.applied[0].lowpass is not None
     lp = rc.applied[0].lowpass
-    moved = dataclasses.replace(rc.applied[0], lowpass=dataclasses.replace(lp, f_hz=lp.f_hz * (1 + 1e-6)))
+    moved = dataclasses.replace(rc.applied[0], lowpass=dataclasses.replace(lp, f_hz=lp.f_hz * (1 + 1e-4)))
     tampered = dataclasses.replace(rc, applied=[moved, *rc.applied[1:]])
     report = retune_campaign(tampered)
     assert not report.reproduces and "the controllers applied" in report.agreement.reason, report.summary()

@@ -55,6 +55,12 @@ REL_TOLERANCE = 1e-9
 result (see the module docstring)."""
 RESIMULATED_REL_TOLERANCE = 1e-5
 """The same for a campaign whose experiments are simulated again (see the module docstring)."""
+OPTIMISED_REL_TOLERANCE = 1e-6
+"""The same for decisions an optimiser makes from the same recorded data (autotune's placement and trust-region
+steps, SLSQP with ``ftol`` 1e-12): a minimiser's argument is fixed only to about the square root of the objective's
+tolerance along flat directions, so a rounding difference of one ulp in the data moves it by up to ~1e-8 (measured:
+2.5e-8 and 2.8e-8 between the graph's tuner process and a retune in another process on one machine), far more than
+the 1e-9 of a linear step."""
 
 Verdict = Literal["bit for bit", "within tolerance", "diverged"]
 

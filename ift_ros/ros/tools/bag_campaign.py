@@ -23,7 +23,7 @@ from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.recorded import RecordedRig
 from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_gain, trajectory_from_dict
-from ift_ros.core.study.crosscheck import Agreement, compare
+from ift_ros.core.study.crosscheck import OPTIMISED_REL_TOLERANCE, REL_TOLERANCE, Agreement, compare
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult
 from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignLog, CampaignSettings, run_campaign
 from ift_ros.core.tune.tuning import CampaignResult
@@ -237,7 +237,9 @@ def retune_campaign(rc: RecordedCampaign) -> RetuneReport:
         [(bool(s.accepted), int(s.inner_iterations)) for s in result.steps],
         [(bool(r.accepted), int(r.inner_iterations)) for r in rc.records],
     )
-    agreement = compare(mine, rc.recorded_rho, decisions=decisions)
+    # autotune's decisions are an optimiser's: the tolerance of its argument (see OPTIMISED_REL_TOLERANCE)
+    tolerance = OPTIMISED_REL_TOLERANCE if rc.settings.mode == AUTOTUNE_MODE else REL_TOLERANCE
+    agreement = compare(mine, rc.recorded_rho, decisions=decisions, rel_tolerance=tolerance)
     if agreement.ok and rc.applied is not None:  # and every controller applied, the placement's included
         (s_mine, v_mine), (s_rec, v_rec) = controller_rows(ex.applied), controller_rows(rc.applied)
         sets = compare(v_mine, v_rec, decisions=(s_mine, s_rec), rel_tolerance=agreement.rel_tolerance)
