@@ -246,8 +246,16 @@ def cmd_study(a: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     s = result.summary
+    stages = "the scenario's plant varied"
+    if result.modal is not None:
+        m = result.modal
+        stages = (
+            f"modal, drawn whole: {m.modes[0]}-{m.modes[1]} modes, the first at {m.first_mode_hz[0]:g}-"
+            f"{m.first_mode_hz[1]:g} Hz, damping {m.damping[0]:g}-{m.damping[1]:g}; from a safe start"
+        )
     rows = [
         ["cases", f"{s.n} (seed {result.seed}, {result.mode}, {result.iterations} iterations)"],
+        ["stages", stages],
         ["wall time", f"{result.wall_s:.1f} s ({result.runner})"],
         ["converged", f"{s.converged}/{s.n} ({100 * s.converged_fraction:.1f} %)"],
         ["completed", f"{s.completed}/{s.n}"],
@@ -256,6 +264,7 @@ def cmd_study(a: argparse.Namespace) -> int:
             f"{s.improvement_median:.3g}x / {s.improvement_worst:.3g}x ({s.evaluated} cases)",
         ],
         ["improvement median, tuned", f"{s.improvement_median_tuned:.3g}x ({s.tuned} cases applied a controller)"],
+        ["ended better than the start", f"{s.improved}/{s.n}"],
         ["worst true max|S| applied", f"{s.worst_true_max_s_db:.4f} dB (case {s.worst_case})"],
         ["worst true g applied", f"{s.worst_true_g_db:.4f} dB (epsilon {result.epsilon_db:g} dB)"],
         [

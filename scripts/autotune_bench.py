@@ -5,13 +5,15 @@ For each shipped modal stage: the resonances found against the stage's modes, ``
 and the final controller and of the oracle (the best controller of the same structure found with the true plant,
 :mod:`ift_ros.core.study.oracle`), and the largest ``|S|`` of every applied controller on the true plant, judged by
 python-control alone (``tests/judge.py``). The same campaign without refining the notches' frequencies shows
-whether tuning them ever ends worse. Then ``--study N`` random modal stages (2-3 modes; ranges in
-:func:`random_stage`) from the same kind of safe start.
+whether tuning them ever ends worse. Then ``--study N`` cases of the modal study from ``--first`` on: the stages,
+disturbances and safe starts of ``ift-ros study --scenario modal_stage_low_mode --seed S``
+(:class:`~ift_ros.core.study.study.ModalVariations`), each applied controller judged again by python-control and
+the first ``--study-oracle`` of them measured against the oracle.
 
 ``J_e`` everywhere is :func:`~ift_ros.core.study.oracle.evaluation_cost`: the mean over four fixed disturbance
 realisations that no campaign uses, so every controller is judged on the same data.
 
-Usage: ``.venv/bin/python scripts/autotune_bench.py [--study N] [--seed S] [--iterations K] [--out FILE]``
+Usage: ``.venv/bin/python scripts/autotune_bench.py [--study N] [--first I] [--seed S] [--iterations K] [--out FILE]``
 """
 
 from __future__ import annotations
@@ -29,10 +31,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.core.model.controllers import ControllerParams, LowPass
-from ift_ros.core.model.modal import ModalStage, Mode, parse_modal_stage
+from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.modal import ModalStage, parse_modal_stage
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
+from ift_ros.core.study.study import (
+    ModalVariations,
+    PlantVariations,
+    initial_controller,
+    perturbed_stage,
+    sample_case,
+)
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, run_autotune
 from ift_ros.core.tune.campaign import CampaignSettings
 from tests.judge import judge, plant_response
@@ -131,62 +140,27 @@ def run_case(
     return out
 
 
-def random_stage(seed: int, index: int) -> ModalStage:
-    """Case ``index`` of seed ``seed``: mass 5-40 kg (log-uniform); 2 or 3 modes, the first at 400-1200 Hz
-    (log-uniform), each next one 1.4-2.5 times higher (below 4 kHz); damping 0.005-0.03 (log-uniform); gain
-    0.1-0.6; collocated with probability 0.6; a delay of 0 or 1 sample."""
-    rng = np.random.default_rng([seed, index, 0xA7])
-    mass = float(np.exp(rng.uniform(np.log(5.0), np.log(40.0))))
-    n = int(rng.integers(2, 4))
-    f = float(np.exp(rng.uniform(np.log(400.0), np.log(1200.0))))
-    modes = []
-    for _ in range(n):
-        if f >= 4000.0:
-            break
-        modes.append(
-            Mode(
-                f,
-                float(np.exp(rng.uniform(np.log(0.005), np.log(0.03)))),
-                float(rng.uniform(0.1, 0.6)),
-                bool(rng.random() < 0.6),
-            )
-        )
-        f *= float(rng.uniform(1.4, 2.5))
-    return ModalStage(mass, tuple(modes), delay_s=1e-4 * int(rng.integers(0, 2)))
-
-
-def safe_start(stage: ModalStage, bound_db: float, ts_s: float) -> ControllerParams:
-    """PID at a tenth of the first mode (``fd = fc/3``, ``fi = fc/8``, low-pass ``5 fc``, no notches), its
-    crossover lowered by 20 % steps until python-control finds it stable 1 dB inside the bound."""
-    fc = stage.modes[0].f_hz / 10.0
-    for _ in range(20):
-        p = ControllerParams(
-            kp=stage.mass_kg * (2 * np.pi * fc) ** 2 / math.sqrt(10.0),
-            fd_hz=fc / 3.0,
-            fi_hz=fc / 8.0,
-            lowpass=LowPass(5.0 * fc, 0.7),
-            ff_acc=0.997 * stage.mass_kg,
-            ts_s=ts_s,
-        )
-        v = judge(stage, p)
-        if v.stable and v.max_s_db <= bound_db - 1.0:
-            return p
-        fc *= 0.8
-    raise RuntimeError(f"no safe start for {stage}")
-
-
-def study_scenario(template: Scenario, stage: ModalStage, index: int) -> Scenario:
-    ts = template.stage.ts_s
-    plant = stage.plant(ts, name=f"study case {index}")
-    dist = replace(template.stage.disturbance, seed=1000 + index)
-    st = replace(template.stage, plant=plant, disturbance=dist)
-    start = safe_start(stage, template.campaign.feedback.bound.constant_db, ts)
-    return replace(template, name=f"case{index}", stage=st, controller=start)
+def study_case(template: Scenario, seed: int, index: int) -> tuple[Scenario, ModalStage]:
+    """Case ``index`` of ``ift-ros study --scenario modal_stage_low_mode --seed SEED``: the same stage, disturbance
+    and safe start (:mod:`ift_ros.core.study.study`), as a scenario for :func:`run_case`."""
+    case = sample_case(
+        index,
+        seed=seed,
+        variations=PlantVariations(),
+        n_components=len(template.stage.disturbance.output),
+        modal=ModalVariations(),
+        ts_s=template.stage.ts_s,
+    )
+    assert case.modal is not None
+    start = initial_controller(template, case, template.campaign.feedback.bound)
+    sc = replace(template, name=f"case{index}", stage=perturbed_stage(template.stage, case), controller=start)
+    return sc, case.modal
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=int, default=0, help="random modal stages to run (default 0)")
+    ap.add_argument("--first", type=int, default=0, help="the study's first case index (default 0)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--iterations", type=int, default=12, help="refinement iterations (default 12, the shipped stages')"
@@ -203,11 +177,11 @@ def main(argv: list[str] | None = None) -> int:
         results["shipped"].append(r)
         print(json.dumps(r, default=float), flush=True)
     template = load_scenario("modal_stage_low_mode")
-    for i in range(a.study):
-        stage = random_stage(a.seed, i)
-        sc = study_scenario(template, stage, i)
+    for i in range(a.first, a.first + a.study):
+        sc, stage = study_case(template, a.seed, i)
         st = replace(sc.campaign, mode=AUTOTUNE_MODE, iterations=a.iterations)
-        r = run_case(f"case{i}", sc, stage, st, with_oracle=i < a.study_oracle, compare_fixed_notches=False)
+        oracle = i < a.first + a.study_oracle
+        r = run_case(f"case{i}", sc, stage, st, with_oracle=oracle, compare_fixed_notches=False)
         results["study"].append(r)
         print(json.dumps(r, default=float), flush=True)
     summary(results)

@@ -29,6 +29,12 @@ does not depend on how many others there are or where it runs:
   ``disturbance_gain`` and its band edges times a log-uniform factor in ``disturbance_shift`` (kept below 0.95
   Nyquist); the disturbance seed is the case's own.
 
+A study of a modal scenario (``plant: {type: modal}``), or one given :class:`ModalVariations`, draws each case's
+stage whole instead (:func:`draw_modal_stage`, from ``default_rng([seed, index, 1])``): a rigid body and 2-3
+modes from stated ranges, and starts each case from the kind of controller a user makes stable by hand
+(:func:`safe_start`: a PID at a tenth of the first mode, no notches, lowered until the true plant is stable 1 dB
+inside the bound). The disturbance is varied as above.
+
 Cases run in parallel through any :class:`concurrent.futures.Executor` (:func:`run_study`): a process pool by
 default, or one the caller passes (a ``dask.distributed`` client's ``get_executor()``, a thread pool). The result
 does not depend on the executor: cases are independent and are put back in index order.
@@ -53,9 +59,10 @@ from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.stability import closed_loop_poles
-from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.model.disturbances import NoiseComponent
 from ift_ros.core.model.lti import ComplexArray, FloatArray
+from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.model.plants import DiscretePlant, mass_damper, wafer_stage_eq27
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario
@@ -114,6 +121,124 @@ class PlantVariations:
 
 
 @dataclass(frozen=True)
+class ModalVariations:
+    """The ranges a modal study draws each case's stage from (:func:`draw_modal_stage`).
+
+    Attributes
+    ----------
+    mass_kg : (float, float)
+        Rigid-body mass, log-uniform (kg).
+    modes : (int, int)
+        Number of modes, uniform over the integers ``lo .. hi``.
+    first_mode_hz : (float, float)
+        The first mode's frequency, log-uniform (Hz).
+    spacing : (float, float)
+        Each next mode's frequency over the one before, uniform; modes at or above ``max_mode_hz`` are left out.
+    max_mode_hz : float
+    damping : (float, float)
+        Each mode's damping ratio, log-uniform.
+    gain : (float, float)
+        Each mode's gain relative to the rigid body, uniform.
+    collocated_probability : float
+        Chance a mode is collocated (else it flips phase).
+    delay_samples : (int, int)
+        Input delay in samples, uniform over the integers ``lo .. hi``.
+    """
+
+    mass_kg: tuple[float, float] = (5.0, 40.0)
+    modes: tuple[int, int] = (2, 3)
+    first_mode_hz: tuple[float, float] = (400.0, 1200.0)
+    spacing: tuple[float, float] = (1.4, 2.5)
+    max_mode_hz: float = 4000.0
+    damping: tuple[float, float] = (0.005, 0.03)
+    gain: tuple[float, float] = (0.1, 0.6)
+    collocated_probability: float = 0.6
+    delay_samples: tuple[int, int] = (0, 1)
+
+    def __post_init__(self) -> None:
+        for name in ("mass_kg", "first_mode_hz", "spacing", "damping", "gain", "modes", "delay_samples"):
+            v = getattr(self, name)
+            ok = (
+                isinstance(v, tuple)
+                and len(v) == 2
+                and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+                and v[0] <= v[1]
+                and (v[0] > 0.0 or name == "delay_samples")
+                and v[0] >= 0.0
+            )
+            if not ok:
+                raise InvalidParameterError(name, v, "must be a pair (lo, hi) of finite numbers with 0 < lo <= hi")
+        if not (self.modes[0] >= 1 and self.modes[1] <= 8 and all(isinstance(x, int) for x in self.modes)):
+            raise InvalidParameterError("modes", self.modes, "must be whole numbers in [1, 8]")
+        if not all(isinstance(x, int) for x in self.delay_samples) or self.delay_samples[1] > 10:
+            raise InvalidParameterError("delay_samples", self.delay_samples, "must be whole numbers in [0, 10]")
+        if self.spacing[0] <= 1.0:
+            raise InvalidParameterError("spacing", self.spacing, "must be above 1 (each mode above the last)")
+        if not self.damping[1] < 1.0:
+            raise InvalidParameterError("damping", self.damping, "must lie in (0, 1)")
+        if not (math.isfinite(self.max_mode_hz) and self.max_mode_hz > self.first_mode_hz[1]):
+            raise InvalidParameterError("max_mode_hz", self.max_mode_hz, "must be finite and above first_mode_hz")
+        p = self.collocated_probability
+        if isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 <= p <= 1.0:
+            raise InvalidParameterError("collocated_probability", p, "must be a number in [0, 1]")
+
+
+def draw_modal_stage(rng: np.random.Generator, v: ModalVariations, ts_s: float) -> ModalStage:
+    """A modal stage from ``v``'s ranges (see :class:`ModalVariations`), validated at ``ts_s`` (s)."""
+    mass = _log_uniform(rng, v.mass_kg)
+    n = int(rng.integers(v.modes[0], v.modes[1] + 1))
+    f = _log_uniform(rng, v.first_mode_hz)
+    modes = []
+    for _ in range(n):
+        if f >= v.max_mode_hz:
+            break
+        zeta = _log_uniform(rng, v.damping)
+        modes.append(Mode(f, zeta, float(rng.uniform(*v.gain)), bool(rng.random() < v.collocated_probability)))
+        f *= float(rng.uniform(*v.spacing))
+    delay = int(rng.integers(v.delay_samples[0], v.delay_samples[1] + 1))
+    return ModalStage(mass, tuple(modes), delay_s=delay * ts_s).validated(ts_s)
+
+
+SAFE_START_MARGIN_DB = 1.0
+""":func:`safe_start` keeps the true ``max |S|`` this far inside the bound."""
+
+
+def safe_start(
+    stage: ModalStage, template: ControllerParams, bound: SensitivityBound, *, margin_db: float = SAFE_START_MARGIN_DB
+) -> ControllerParams:
+    """The start a user makes stable by hand on ``stage``: a PID at a tenth of the first mode (``kp`` for that
+    crossover on the rigid body, ``fd = fc/3``, ``fi = fc/8``, low-pass at ``5 fc``, no notches, acceleration
+    feedforward 0.3 % below the mass), its crossover lowered by 20 % steps until the true closed loop is stable and
+    ``g <= -margin_db`` (:func:`true_sensitivity`). ``template`` gives the sample time and the rest.
+
+    Raises
+    ------
+    InvalidParameterError
+        If 20 steps find none.
+    """
+    fc = (stage.modes[0].f_hz if stage.modes else 1000.0) / 10.0
+    plant = stage.plant(template.ts_s)
+    f = true_grid(plant.ts_s)
+    p = plant.response(f)
+    for _ in range(20):
+        cand = dataclasses.replace(
+            template,
+            kp=stage.mass_kg * (2.0 * math.pi * fc) ** 2 / math.sqrt(10.0),
+            fd_hz=fc / 3.0,
+            fi_hz=fc / 8.0,
+            lowpass=LowPass(5.0 * fc, 0.7),
+            notches=(),
+            ff_acc=0.997 * stage.mass_kg,
+            ff_vel=0.0,
+        )
+        v = true_sensitivity(plant, cand, bound, f_hz=f, plant_response=p)
+        if v.stable and v.g_db <= -margin_db:
+            return cand
+        fc *= 0.8
+    raise InvalidParameterError("plant", plant.name, "no PID of the safe-start family is stable inside the bound")
+
+
+@dataclass(frozen=True)
 class StudyCase:
     """One perturbed stage of a study (factors are relative to the scenario's stage).
 
@@ -127,6 +252,8 @@ class StudyCase:
         Rigid-body mass, resonance frequency and resonance damping factors.
     disturbance_gains, disturbance_shifts : tuple of float
         Per output-disturbance component: RMS factor and band-edge factor.
+    modal : ModalStage or None
+        In a modal study, the case's whole stage (then the three plant factors are unused).
     """
 
     index: int
@@ -136,6 +263,7 @@ class StudyCase:
     damping_factor: float
     disturbance_gains: tuple[float, ...]
     disturbance_shifts: tuple[float, ...]
+    modal: ModalStage | None = None
 
 
 def _log_uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
@@ -143,8 +271,18 @@ def _log_uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
-def sample_case(index: int, *, seed: int, variations: PlantVariations, n_components: int) -> StudyCase:
-    """Case ``index`` of the study seeded ``seed``: drawn from ``default_rng([seed, index])`` alone."""
+def sample_case(
+    index: int,
+    *,
+    seed: int,
+    variations: PlantVariations,
+    n_components: int,
+    modal: ModalVariations | None = None,
+    ts_s: float = 1e-4,
+) -> StudyCase:
+    """Case ``index`` of the study seeded ``seed``: drawn from ``default_rng([seed, index])`` alone; in a modal
+    study (``modal`` given) its stage from ``default_rng([seed, index, 1])`` at ``ts_s``."""
+    stage = None if modal is None else draw_modal_stage(np.random.default_rng([seed, index, 1]), modal, ts_s)
     rng = np.random.default_rng([seed, index])
     v = variations
     mass = float(rng.uniform(1.0 - v.mass_rel, 1.0 + v.mass_rel))
@@ -153,16 +291,40 @@ def sample_case(index: int, *, seed: int, variations: PlantVariations, n_compone
     gains = tuple(_log_uniform(rng, v.disturbance_gain) for _ in range(n_components))
     shifts = tuple(_log_uniform(rng, v.disturbance_shift) for _ in range(n_components))
     case_seed = int(rng.integers(0, 2**31 - 1))
-    return StudyCase(index, case_seed, mass, res, damp, gains, shifts)
+    return StudyCase(index, case_seed, mass, res, damp, gains, shifts, stage)
 
 
-def sample_cases(n: int, *, seed: int, variations: PlantVariations, n_components: int) -> tuple[StudyCase, ...]:
+def sample_cases(
+    n: int,
+    *,
+    seed: int,
+    variations: PlantVariations,
+    n_components: int,
+    modal: ModalVariations | None = None,
+    ts_s: float = 1e-4,
+) -> tuple[StudyCase, ...]:
     """Cases ``0 .. n-1`` (see :func:`sample_case`)."""
-    return tuple(sample_case(i, seed=seed, variations=variations, n_components=n_components) for i in range(n))
+    return tuple(
+        sample_case(i, seed=seed, variations=variations, n_components=n_components, modal=modal, ts_s=ts_s)
+        for i in range(n)
+    )
+
+
+def is_modal(plant: DiscretePlant) -> bool:
+    """Whether ``plant`` came from a modal stage (:class:`~ift_ros.core.model.modal.ModalStage`)."""
+    return "mass_kg" in plant.description
+
+
+def initial_controller(scenario: Scenario, case: StudyCase, bound: SensitivityBound) -> ControllerParams:
+    """Where ``case`` starts: the scenario's controller, or in a modal study :func:`safe_start` on its stage."""
+    if case.modal is None:
+        return scenario.controller
+    return safe_start(case.modal, scenario.controller, bound)
 
 
 def perturbed_plant(plant: DiscretePlant, case: StudyCase) -> DiscretePlant:
-    """The plant of ``case``: eq. (27) (mass, resonance, damping) or a mass-damper (mass).
+    """The plant of ``case``: its modal stage in a modal study; else eq. (27) (mass, resonance, damping) or a
+    mass-damper (mass).
 
     Raises
     ------
@@ -171,6 +333,8 @@ def perturbed_plant(plant: DiscretePlant, case: StudyCase) -> DiscretePlant:
     """
     d = plant.description
     ts = plant.ts_s
+    if case.modal is not None:
+        return case.modal.plant(ts, name=f"study case {case.index}")
     if {"beta", "omega_n_rad_s", "damping"} <= d.keys():
         beta, wn, zeta = float(d["beta"]), float(d["omega_n_rad_s"]), float(d["damping"])
         mass = beta * (2.0 - 2.0 * math.cos(wn * ts)) * ts**2  # the rigid body of eq. (27)
@@ -181,7 +345,9 @@ def perturbed_plant(plant: DiscretePlant, case: StudyCase) -> DiscretePlant:
         )
     if {"k", "m", "b"} <= d.keys():
         return mass_damper(k=float(d["k"]), m=float(d["m"]) * case.mass_factor, b=float(d["b"]), ts_s=ts)
-    raise InvalidParameterError("plant", plant.name, "the study varies eq. (27) wafer stages and mass-dampers only")
+    raise InvalidParameterError(
+        "plant", plant.name, "the study varies eq. (27) wafer stages, mass-dampers and modal stages only"
+    )
 
 
 def perturbed_stage(stage: StageModel, case: StudyCase) -> StageModel:
@@ -415,16 +581,18 @@ def _improvement(before: float, after: float, *, applied: bool) -> float:
 def run_case(
     scenario: Scenario, case: StudyCase, campaign: CampaignSettings, settle_rel: float = DEFAULT_SETTLE_REL
 ) -> CaseResult:
-    """Run ``campaign`` from the scenario's initial controller on the stage of ``case`` and judge it.
+    """Run ``campaign`` from the case's initial controller (:func:`initial_controller`) on the stage of ``case``
+    and judge it.
 
     A campaign that raises an :class:`~ift_ros.errors.IftRosError` (refused start, aborted experiment) is a case
     that did not complete; what it applied until then is judged all the same.
     """
     t0 = time.perf_counter()
     stage = perturbed_stage(scenario.stage, case)
-    tb = SimulatedTestbed(stage, scenario.trajectory, scenario.controller)
+    start = initial_controller(scenario, case, campaign.feedback.bound)
+    tb = SimulatedTestbed(stage, scenario.trajectory, start)
     ex = _RecordingRig(tb, scenario)
-    final = scenario.controller
+    final = start
     changes = (float("nan"), float("nan"))
     log = CampaignLog()
     try:
@@ -436,14 +604,14 @@ def run_case(
     except IftRosError as exc:
         stopped = f"{type(exc).__name__}: {exc}"
         completed = False
-        final = ex.applied[-1] if ex.applied else scenario.controller
+        final = ex.applied[-1] if ex.applied else start
     fb = campaign.feedback
     f = true_grid(stage.ts_s)
     p = stage.plant.response(f)
-    initial = true_sensitivity(stage.plant, scenario.controller, fb.bound, f_hz=f, plant_response=p)
+    initial = true_sensitivity(stage.plant, start, fb.bound, f_hz=f, plant_response=p)
     judged = [true_sensitivity(stage.plant, c, fb.bound, f_hz=f, plant_response=p) for c in ex.applied]
     refused = [true_sensitivity(stage.plant, c, fb.bound, f_hz=f, plant_response=p) for c in log.refused]
-    before = _evaluation_cost(stage, scenario.trajectory, scenario.controller, campaign)
+    before = _evaluation_cost(stage, scenario.trajectory, start, campaign)
     after = _evaluation_cost(stage, scenario.trajectory, final, campaign)
     settled = bool(np.all(np.isfinite(changes))) and max(changes) <= settle_rel
     return CaseResult(
@@ -487,6 +655,8 @@ class StudySummary:
         The median over the cases whose campaign applied at least one controller (NaN if none).
     tuned : int
         How many cases applied at least one controller.
+    improved : int
+        How many cases ended better than they started (``improvement > 1``).
     worst_true_max_s_db : float
         Largest true ``max |S|`` of any controller a campaign applied, over all cases (dB; NaN if none applied).
     worst_case : int
@@ -519,6 +689,7 @@ class StudySummary:
     evaluated: int
     improvement_median_tuned: float
     tuned: int
+    improved: int
     worst_true_max_s_db: float
     worst_case: int
     applied: int
@@ -556,6 +727,7 @@ def summarise(cases: Sequence[CaseResult]) -> StudySummary:
         evaluated=int(imp.size),
         improvement_median_tuned=float(np.median(imp_tuned)) if imp_tuned else nan,
         tuned=len(moved),
+        improved=int(np.count_nonzero(imp > 1.0)),
         worst_true_max_s_db=max(worst.applied_max_s_db) if worst is not None else float("nan"),
         worst_case=worst.case.index if worst is not None else -1,
         applied=sum(len(c.applied_max_s_db) for c in cases),
@@ -591,6 +763,7 @@ class StudyResult:
     epsilon_db: float
     wall_s: float = field(default=0.0, compare=False)
     runner: str = field(default="", compare=False)
+    modal: ModalVariations | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON-ready)."""
@@ -599,6 +772,7 @@ class StudyResult:
             "scenario": self.scenario,
             "seed": self.seed,
             "variations": dataclasses.asdict(self.variations),
+            "modal": None if self.modal is None else dataclasses.asdict(self.modal),
             "mode": self.mode,
             "iterations": self.iterations,
             "settle_rel": self.settle_rel,
@@ -633,6 +807,7 @@ def run_study(
     executor: cf.Executor | None = None,
     workers: int | None = None,
     on_case: Callable[[int, int, CaseResult], None] | None = None,
+    modal: ModalVariations | None = None,
 ) -> StudyResult:
     """Run ``n`` cases of ``scenario``'s campaign over plant variations (see the module docstring).
 
@@ -658,6 +833,9 @@ def run_study(
         ``k`` spawned processes (created and shut down here). Default: ``os.cpu_count()`` processes.
     on_case : callable, optional
         ``on_case(done, n, case_result)`` after each case finishes (in completion order), e.g. a progress bar.
+    modal : ModalVariations, optional
+        Draw each case's stage whole from these ranges (a modal study); default :class:`ModalVariations()` when the
+        scenario's plant is a modal stage, else none (``variations`` moves the scenario's plant).
 
     Raises
     ------
@@ -681,8 +859,19 @@ def run_study(
         variations = PlantVariations()
     elif not isinstance(variations, PlantVariations):
         raise InvalidParameterError("variations", type(variations).__name__, "must be a PlantVariations")
+    if modal is None and is_modal(scenario.stage.plant):
+        modal = ModalVariations()
+    elif modal is not None and not isinstance(modal, ModalVariations):
+        raise InvalidParameterError("modal", type(modal).__name__, "must be a ModalVariations")
     settings = scenario.campaign if campaign is None else campaign
-    cases = sample_cases(n, seed=seed, variations=variations, n_components=len(scenario.stage.disturbance.output))
+    cases = sample_cases(
+        n,
+        seed=seed,
+        variations=variations,
+        n_components=len(scenario.stage.disturbance.output),
+        modal=modal,
+        ts_s=scenario.stage.ts_s,
+    )
     perturbed_plant(scenario.stage.plant, cases[0])  # refuses a plant the study cannot vary, before any work
     results: list[CaseResult | None] = [None] * n
     t0 = time.perf_counter()
@@ -723,20 +912,26 @@ def run_study(
         epsilon_db=fb.epsilon_db,
         wall_s=time.perf_counter() - t0,
         runner=runner,
+        modal=modal,
     )
 
 
 __all__ = [
     "CaseResult",
+    "ModalVariations",
     "PlantVariations",
     "StudyCase",
     "StudyResult",
     "StudySummary",
     "TrueSensitivity",
+    "draw_modal_stage",
+    "initial_controller",
+    "is_modal",
     "perturbed_plant",
     "perturbed_stage",
     "run_case",
     "run_study",
+    "safe_start",
     "sample_case",
     "sample_cases",
     "summarise",

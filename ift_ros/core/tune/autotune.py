@@ -9,8 +9,9 @@ One campaign against an :class:`~ift_ros.core.emulate.rig.ExperimentRig` (the tu
    ``fp_hz``, as a trust-region method (:func:`refine_step`).
 
 Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.tune.safety.check_controller`)
-and keeps ``|S|_dB <= S_b - margin`` on it; a step the data cannot support is refused with its reason and the
-campaign ends at the last safe controller.
+and keeps ``|S|_dB <= S_b - margin`` on it, and on the FRF with its narrow resonances fitted through the Welch
+kernel (:func:`~ift_ros.core.tune.placement.debiased_frf`), which the refinement's constraints use; a step the
+data cannot support is refused with its reason and the campaign ends at the last safe controller.
 
 The refinement's step rule
 --------------------------
@@ -415,14 +416,16 @@ def run_autotune(
         cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
         st.next_id += 1
 
+        judged: list[tuple[FrequencyResponse, FloatArray, str]] = [(frf, limit, "the measured FRF")]
+
         def gate(params: ControllerParams) -> str:
-            assert frf is not None
-            verdict = check_controller(params, frf, bound=bound, epsilon_db=eps)
-            if not verdict.safe:
-                return verdict.reason
-            over = float(np.max(_s_db(params, frf) - limit))
-            if over > 1e-9:
-                return f"|S| exceeds S_b - margin on the measured FRF by {over:.3f} dB"
+            for data, lim, name in judged:
+                verdict = check_controller(params, data, bound=bound, epsilon_db=eps)
+                if not verdict.safe:
+                    return verdict.reason if data is frf else f"{verdict.reason} (on {name})"
+                over = float(np.max(_s_db(params, data) - lim))
+                if over > 1e-9:
+                    return f"|S| exceeds S_b - margin on {name} by {over:.3f} dB"
             return ""
 
         try:
@@ -430,6 +433,10 @@ def run_autotune(
         except FrfError as exc:
             why = f"stopped: no placement from the FRF ({exc})"
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
+        work = placement.frf if placement.frf is not None else frf
+        work_limit = bound.at(work.f_hz) - placing.margin_db
+        if work is not frf:
+            judged.append((work, work_limit, "the FRF with its narrow resonances fitted"))
         reason = gate(placement.params)
         if reason:
             why = f"stopped: the placed controller is refused ({reason})"
@@ -479,7 +486,7 @@ def run_autotune(
                 )
             elif it < iterations - 1:
                 problem = StepProblem(
-                    best[0], names, best[2], best[3], frf, limit, radius, placed_fz,
+                    best[0], names, best[2], best[3], work, work_limit, radius, placed_fz,
                     settings.notch_ratio_max, settings.notch_travel,
                 )  # fmt: skip
                 last_solution = refine_step(problem, bound_check=gate)

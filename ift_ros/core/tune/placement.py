@@ -12,7 +12,12 @@ plant FRF before any closed-loop tuning. It never sees the plant model.
    the estimate's own standard deviation, from the coherence and the number of Welch averages (Bendat and Piersol:
    ``std(|P|)/|P| = sqrt(1 - coh) / sqrt(2 n coh)``). A peak that is not ``min_confidence`` deviations high, spans
    fewer than ``min_width_bins`` bins, or sits where the coherence is below ``min_coherence`` is reported and
-   refused: no notch is placed on noise.
+   refused: no notch is placed on noise. A trusted peak whose half-power band spans fewer than
+   :data:`FIT_BELOW_BINS` bins is then fitted through the Welch estimator's kernel
+   (:func:`~ift_ros.core.identify.modal_fit.fit_mode`): the window smooths such a peak low and wide, and the fit
+   gives its frequency, damping and height as they are before smoothing. The design judges ``|S|`` on the
+   *debiased* FRF (:func:`debiased_frf`: the measured points, with each fitted band replaced by the fitted mode at
+   four points per bin) and the gate on both it and the measured FRF.
 3. :func:`place_notch`: zero on the resonance (``fz = f_r``, ``zeta_z`` = its damping), pole at the same frequency
    (the filter's structure: ``fz == fp``, ``zeta_z < zeta_p``), ``zeta_p`` from the peak's height so the notch's
    depth ``zeta_z / zeta_p`` cancels it.
@@ -36,6 +41,7 @@ import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.ift import SensitivityBound
@@ -43,6 +49,12 @@ from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
+FIT_BELOW_BINS = 16
+"""A trusted peak narrower than this many bins (half-power band) is fitted through the Welch kernel: the kernel's
+second moment is a third of a bin squared, so above it the peak's smoothing is below 0.1 dB."""
+FIT_MAX_RMS_REL = 0.05
+"""A fit whose smoothed model misses the measured points by more (RMS relative) is not used."""
+DEBIASED_POINTS_PER_BIN = 4
 
 
 @dataclass(frozen=True)
@@ -90,6 +102,9 @@ class Resonance:
         FRF points within the half-power band.
     trusted : bool
         Whether a notch may be placed on it; ``reason`` says why not.
+    fit : ModeFit or None
+        The fit through the Welch kernel (:func:`refine_resonances`) when one was made and used; then ``f_hz``,
+        ``damping`` and ``peak_db`` are the fitted mode's.
     """
 
     f_hz: float
@@ -100,6 +115,7 @@ class Resonance:
     width_bins: int
     trusted: bool
     reason: str = ""
+    fit: ModeFit | None = None
 
 
 @dataclass(frozen=True)
@@ -124,6 +140,10 @@ class PlacementSettings:
         The design keeps ``|S|_dB <= S_b - margin_db`` on the measured FRF.
     lowpass_zeta : float
         Damping of the placed low-pass.
+    welch_fit : bool
+        Fit each trusted resonance narrower than :data:`FIT_BELOW_BINS` bins through the Welch estimator's kernel
+        (:func:`refine_resonances`) and judge ``|S|`` on the debiased FRF; ``False`` for an FRF that is not a
+        Hann-window Welch estimate (an exact response).
     f_design_hz : float or None
         Upper edge of the band whose mean ``|S|`` the design lowers (Hz); ``None``: the lowest trusted resonance,
         or 1 kHz.
@@ -141,6 +161,9 @@ class PlacementSettings:
         0.5, unit="dB", lo=0.0, hi=20.0, description="the design keeps |S| <= S_b - margin on the measured FRF"
     )
     lowpass_zeta: float = setting(0.7, lo=0.05, hi=2.0, description="damping of the placed low-pass")
+    welch_fit: bool = setting(
+        True, description="fit each narrow trusted resonance through the Welch estimate's window and judge |S| on it"
+    )
     f_design_hz: float | None = None
 
     def __post_init__(self) -> None:
@@ -252,6 +275,86 @@ def _half_power(f: FloatArray, mag_db: FloatArray, i: int) -> tuple[float, float
         k += 1
     hi = float(np.interp(level, [mag_db[k], mag_db[k - 1]], [f[k], f[k - 1]])) if k > i else float(f[i])
     return lo, hi
+
+
+def refine_resonances(
+    frf: FrequencyResponse,
+    rigid: RigidBody,
+    resonances: Sequence[Resonance],
+    start: ControllerParams,
+) -> tuple[Resonance, ...]:
+    """Each trusted resonance narrower than :data:`FIT_BELOW_BINS` bins, fitted through the Welch kernel.
+
+    ``start`` is the controller in force during the FRF experiment (the kernel acts on the loop's spectra). The band
+    fitted is ``+- max(8 bins, 6 zeta f_r)``, kept within half the distance to the next trusted resonance. A fit is
+    used when it converges within ``FIT_MAX_RMS_REL`` of the points, its frequency lies within two bins of the
+    points' peak and its damping in ``(1e-4, 0.3)``; otherwise the resonance keeps its reading off the points.
+    """
+    if not resonances:
+        return ()
+    df = float(np.median(np.diff(frf.f_hz)))
+    real = realise(start)
+    trusted_f = sorted(r.f_hz for r in resonances if r.trusted)
+    out = []
+    for r in resonances:
+        if not r.trusted or r.width_bins >= FIT_BELOW_BINS:
+            out.append(r)
+            continue
+        half = max(8.0 * df, 6.0 * r.damping * r.f_hz)
+        others = [abs(g - r.f_hz) for g in trusted_f if g != r.f_hz]
+        if others:
+            half = min(half, 0.5 * min(others))
+        try:
+            fit = fit_mode(
+                frf, r.f_hz, r.damping, half_width_hz=half, ts_s=start.ts_s, controller_response=real.response
+            )
+        except FrfError:
+            out.append(r)
+            continue
+        if fit.rms_rel > FIT_MAX_RMS_REL or abs(fit.f_hz - r.f_hz) > 2.0 * df or not 1e-4 < fit.damping < 0.3:
+            out.append(r)
+            continue
+        fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz - fit.f_lo_hz) / df), 1) + 1)
+        peak = float(np.max(20.0 * np.log10(np.abs(fit.response(fine)) / rigid.magnitude(fine))))
+        out.append(replace(r, f_hz=fit.f_hz, damping=fit.damping, peak_db=peak, fit=fit))
+    return tuple(out)
+
+
+def debiased_frf(frf: FrequencyResponse, resonances: Sequence[Resonance]) -> FrequencyResponse:
+    """``frf`` with the band of each fitted resonance replaced by its fitted mode, at
+    :data:`DEBIASED_POINTS_PER_BIN` points per bin (coherence interpolated); ``frf`` itself when none was fitted.
+
+    Bands are taken in frequency order; one that overlaps the band before it is left out.
+    """
+    fits = sorted((r.fit for r in resonances if r.fit is not None), key=lambda m: m.f_lo_hz)
+    if not fits:
+        return frf
+    df = float(np.median(np.diff(frf.f_hz)))
+    keep = np.ones(frf.f_hz.shape, dtype=bool)
+    f_new: list[FloatArray] = []
+    h_new: list[np.ndarray] = []
+    last_hi = -math.inf
+    for m in fits:
+        if m.f_lo_hz <= last_hi:
+            continue
+        last_hi = m.f_hi_hz
+        keep &= (frf.f_hz < m.f_lo_hz) | (frf.f_hz > m.f_hi_hz)
+        n = round((m.f_hi_hz - m.f_lo_hz) / df) * DEBIASED_POINTS_PER_BIN + 1
+        fg = np.linspace(m.f_lo_hz, m.f_hi_hz, n)
+        f_new.append(fg)
+        h_new.append(m.response(fg))
+    f = np.concatenate([frf.f_hz[keep], *f_new])
+    h = np.concatenate([frf.response[keep], *h_new])
+    order = np.argsort(f)
+    coh = np.interp(f[order], frf.f_hz, frf.coherence)
+    return FrequencyResponse(
+        f[order],
+        h[order],
+        coh,
+        f"{frf.method}; resonances fitted through the Welch kernel",
+        frf.quantity,
+        frf.experiment_id,
+    )
 
 
 def place_notch(res: Resonance, *, nyquist_hz: float) -> Notch:
@@ -402,6 +505,9 @@ class Placement:
     design : LoopDesign
     tried : tuple of (tuple of int, float)
         Each notch set tried and its objective (dB), in the order tried.
+    frf : FrequencyResponse or None
+        The FRF the design judged ``|S|`` on: :func:`debiased_frf` of the measured one (the measured one when no
+        resonance was fitted).
     """
 
     rigid: RigidBody
@@ -409,6 +515,7 @@ class Placement:
     notched: tuple[int, ...]
     design: LoopDesign
     tried: tuple[tuple[tuple[int, ...], float], ...] = field(default=())
+    frf: FrequencyResponse | None = None
 
     @property
     def params(self) -> ControllerParams:
@@ -423,8 +530,9 @@ def place_controller(
     *,
     epsilon_db: float = 0.5,
 ) -> Placement:
-    """Design ``C_PID C_LP prod N_i`` from ``frf`` alone (see the module docstring); ``start`` supplies the sample
-    time, the eq. (30) notch-gain reading and the feedforward, which are kept.
+    """Design ``C_PID C_LP prod N_i`` from ``frf`` alone (see the module docstring); ``start``, the controller in
+    force while ``frf`` was measured, supplies the sample time, the eq. (30) notch-gain reading and the feedforward,
+    which are kept, and the loop the Welch kernel acted on (:func:`refine_resonances`).
 
     Raises
     ------
@@ -434,6 +542,9 @@ def place_controller(
     st = settings or PlacementSettings()
     rigid = fit_rigid_body(frf)
     resonances = find_resonances(frf, rigid, st)
+    if st.welch_fit:
+        resonances = refine_resonances(frf, rigid, resonances, start)
+    work = debiased_frf(frf, resonances)
     trusted = [i for i, r in enumerate(resonances) if r.trusted]
     f_design = st.f_design_hz or (min(resonances[i].f_hz for i in trusted) if trusted else 1000.0)
     nyq = 0.5 / start.ts_s
@@ -441,7 +552,7 @@ def place_controller(
 
     def design(chosen: Sequence[int]) -> LoopDesign | None:
         notches = tuple(notch_of[i] for i in chosen)
-        return design_loop(frf, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db)
+        return design_loop(work, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db)
 
     chosen: list[int] = []
     current = design(chosen)
@@ -461,4 +572,4 @@ def place_controller(
         current = best_d
     if current is None:
         raise FrfError("no PID x low-pass loop passes the gate with |S| <= S_b - margin on the measured FRF")
-    return Placement(rigid, resonances, tuple(chosen), current, tuple(tried))
+    return Placement(rigid, resonances, tuple(chosen), current, tuple(tried), work)

@@ -12,7 +12,7 @@ import pytest
 
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
-from ift_ros.core.model.modal import ModalStage, parse_modal_stage
+from ift_ros.core.model.modal import ModalStage, Mode, parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
 from ift_ros.core.tune.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
@@ -159,3 +159,48 @@ def test_cancel_keeps_the_last_applied_set_and_runs_no_final_experiment() -> Non
     assert res.outcome is CampaignOutcome.CANCELLED
     assert np.isnan(res.cost_e_final) and res.final == ex.current_controller() == res.applied[-1]
     assert ex.traces_run == 1 + 3  # the start's experiment and one triple; no final experiment
+
+
+NARROW_FIRST_MODE = ModalStage(
+    38.64901265580485,
+    (
+        Mode(417.381696453705, 0.007588572391609256, 0.5413081972213155),
+        Mode(944.0041225180166, 0.006926922025803581, 0.2775825381569872, collocated=False),
+        Mode(1771.5161074734835, 0.02066751619379533, 0.5442265116545171),
+    ),
+)
+"""Modes whose half-power bands span 3.2 and 3.3 bins of the 2 Hz FRF: the window reads them low and wide."""
+
+
+@pytest.mark.parametrize("welch_fit", [True, False])
+def test_a_mode_narrower_than_the_window_is_fitted_and_nothing_unsafe_is_applied(welch_fit: bool) -> None:
+    import dataclasses
+
+    from ift_ros.core.emulate.rig import InProcessRig
+    from ift_ros.core.emulate.testbed import SimulatedTestbed
+
+    sc = load_scenario("modal_stage_low_mode")
+    stage = dataclasses.replace(
+        sc.stage,
+        plant=NARROW_FIRST_MODE.plant(TS),
+        disturbance=dataclasses.replace(sc.stage.disturbance, seed=1018),
+    )
+    start = dataclasses.replace(
+        sc.controller, kp=537953.7190296573, fd_hz=11.1301785720988, fi_hz=4.17381696453705,
+        lowpass=LowPass(166.952678581482, 0.7), ff_acc=38.53306561783744,
+    )  # fmt: skip
+    fb = sc.campaign.feedback
+    assert judge(NARROW_FIRST_MODE, start).max_s_db <= fb.bound.constant_db - 1.0
+    campaign = replace(sc.campaign, placement=replace(sc.campaign.placement, welch_fit=welch_fit))
+    res = run_autotune(InProcessRig(SimulatedTestbed(stage, sc.trajectory, start), sc.frf), campaign)
+    true_s_db = [judge(NARROW_FIRST_MODE, p).max_s_db for p in res.applied]
+    over = [s for s in true_s_db if s > fb.bound.constant_db + fb.epsilon_db]
+    if not welch_fit:  # the failure the fit removes: the notch and |S| judged on the smoothed peak
+        assert over
+        return
+    assert res.applied and not over
+    assert res.placement is not None
+    fitted = [r for r in res.placement.resonances if r.fit is not None]
+    assert len(fitted) == 2
+    for r, m in zip(fitted, NARROW_FIRST_MODE.modes[:2], strict=True):
+        assert r.f_hz == pytest.approx(m.f_hz, rel=1e-3) and r.damping == pytest.approx(m.damping, rel=0.1)
