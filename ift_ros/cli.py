@@ -335,7 +335,7 @@ def cmd_autotune(a: argparse.Namespace) -> int:
     from ift_ros.console import table
     from ift_ros.core.scenario import load_scenario
     from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
-    from ift_ros.report.autotune import autotune_dict, autotune_tables
+    from ift_ros.report.autotune import autotune_dict, autotune_tables, table_sb_db
 
     sc = load_scenario(a.scenario)
     c = sc.campaign
@@ -357,8 +357,7 @@ def cmd_autotune(a: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    sb = sc.campaign.feedback.bound.sb_db
-    sb_db = float(sb) if isinstance(sb, int | float) else float("nan")
+    sb_db = table_sb_db(sc.campaign.feedback.bound)
     for title, head, rows in autotune_tables(res, sb_db=sb_db):
         print(table(head, rows, title=title))
     print(f"stopped: {res.stopped}")

@@ -10,6 +10,12 @@ import numpy as np
 from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.autotune import AutotuneResult
+from ift_ros.core.tune.ift import SensitivityBound
+
+
+def table_sb_db(bound: SensitivityBound) -> float:
+    """``S_b`` as the one number the tables show (dB): the constant bound, or NaN for a curve."""
+    return float("nan") if bound.is_curve else bound.constant_db
 
 
 def _controller(p: ControllerParams) -> dict[str, Any]:
@@ -43,6 +49,7 @@ def autotune_dict(res: AutotuneResult, *, sb_db: float) -> dict[str, Any]:
                 "trusted": r.trusted,
                 "reason": r.reason,
                 "notched": i in pl.notched,
+                "fitted_through_welch_kernel": r.fit is not None,
             }
             for i, r in enumerate(pl.resonances)
         ],
@@ -77,6 +84,7 @@ def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, lis
     if pl is not None:
         rows = [
             [f"{r.f_hz:.1f}", f"{r.damping:.4f}", f"{r.peak_db:.1f}", f"{r.confidence:.0f}", f"{r.coherence:.2f}",
+             "fitted" if r.fit is not None else "points",
              "notch" if i in pl.notched else ("trusted" if r.trusted else "refused")]
             for i, r in enumerate(pl.resonances)
             if r.trusted
@@ -85,7 +93,8 @@ def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, lis
         title = (
             f"resonances on the measured FRF (rigid body {pl.rigid.mass_kg:.3g} kg; {refused} peaks refused as noise)"
         )
-        out.append((title, ["f [Hz]", "damping", "peak [dB]", "confidence", "coherence", "placed"], rows))
+        head = ["f [Hz]", "damping", "peak [dB]", "confidence", "coherence", "read from", "placed"]
+        out.append((title, head, rows))
     stages = [("start", res.start, res.cost_e_start), ("placed", res.placed, res.cost_e_placed)]
     stages.append(("final", res.final, res.cost_e_final))
     rows = []

@@ -17,7 +17,7 @@ plant FRF before any closed-loop tuning. It never sees the plant model.
    (:func:`~ift_ros.core.identify.modal_fit.fit_mode`): the window smooths such a peak low and wide, and the fit
    gives its frequency, damping and height as they are before smoothing. The design judges ``|S|`` on the
    *debiased* FRF (:func:`debiased_frf`: the measured points, with each fitted band replaced by the fitted mode at
-   four points per bin) and the gate on both it and the measured FRF.
+   four points per bin) and on the measured FRF, and the gate checks both.
 3. :func:`place_notch`: zero on the resonance (``fz = f_r``, ``zeta_z`` = its damping), pole at the same frequency
    (the filter's structure: ``fz == fp``, ``zeta_z < zeta_p``), ``zeta_p`` from the peak's height so the notch's
    depth ``zeta_z / zeta_p`` cancels it.
@@ -416,15 +416,20 @@ def design_loop(
     *,
     f_design_hz: float,
     epsilon_db: float = 0.5,
+    also: FrequencyResponse | None = None,
 ) -> LoopDesign | None:
     """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
 
+    ``also``: a second FRF every design must pass on as well (the measured one, when ``frf`` is debiased).
     Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
     """
     f = frf.f_hz
     p = frf.response
     sb = bound.at(f)
-    limit = sb - settings.margin_db
+    judged = [frf] if also is None or also is frf else [frf, also]
+    f_all = np.concatenate([d.f_hz for d in judged])
+    p_all = np.concatenate([d.response for d in judged])
+    limit_all = bound.at(f_all) - settings.margin_db
     w_obj = (f <= f_design_hz) / f  # log-frequency weights over the design band
     if not w_obj.any():
         raise InvalidParameterError("f_design_hz", f_design_hz, f"must lie above the FRF's first point {f[0]:g} Hz")
@@ -434,10 +439,14 @@ def design_loop(
         c = realise(params).response(f)
         return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p)))
 
+    def s_db_all(params: ControllerParams) -> FloatArray:
+        c = realise(params).response(f_all)
+        return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p_all)))
+
     def passes(params: ControllerParams) -> bool:
-        if float(np.max(s_db(params) - limit)) > 0.0:
+        if float(np.max(s_db_all(params) - limit_all)) > 0.0:
             return False
-        return check_controller(params, frf, bound=bound, epsilon_db=epsilon_db).safe
+        return all(check_controller(params, d, bound=bound, epsilon_db=epsilon_db).safe for d in judged)
 
     nyq = 0.5 / base.ts_s
     best: ControllerParams | None = None
@@ -468,7 +477,7 @@ def design_loop(
 
     def margin(x: FloatArray) -> FloatArray:
         q = at(x)
-        return np.full(len(f), -1e3) if q is None else np.asarray(limit - s_db(q))
+        return np.full(len(f_all), -1e3) if q is None else np.asarray(limit_all - s_db_all(q))
 
     res = opt.minimize(
         objective,
@@ -552,7 +561,9 @@ def place_controller(
 
     def design(chosen: Sequence[int]) -> LoopDesign | None:
         notches = tuple(notch_of[i] for i in chosen)
-        return design_loop(work, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db)
+        return design_loop(
+            work, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db, also=frf
+        )
 
     chosen: list[int] = []
     current = design(chosen)

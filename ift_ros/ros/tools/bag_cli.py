@@ -33,6 +33,7 @@ def cmd_retune(a: argparse.Namespace) -> int:
 def cmd_report(a: argparse.Namespace) -> int:
     from ift_ros.core.tune.autotune import AUTOTUNE_MODE
     from ift_ros.report import write_report
+    from ift_ros.report.autotune import table_sb_db
     from ift_ros.report.html import write_autotune_report
     from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retune_campaign
 
@@ -42,8 +43,7 @@ def cmd_report(a: argparse.Namespace) -> int:
         if rc.settings.mode == AUTOTUNE_MODE:  # its own account: the placement, |S| and J_e at each stage
             account = retune_campaign(rc).account
             assert account is not None
-            sb = rc.settings.feedback.bound.sb_db
-            sb_db = float(sb) if isinstance(sb, int | float) else float("nan")
+            sb_db = table_sb_db(rc.settings.feedback.bound)
             page = write_autotune_report(account, sb_db, out, title=f"{rc.campaign_id}: autotune")
             print(f"report of {a.bag}: {page}")
             return 0
