@@ -195,6 +195,7 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "placement.min_peak_db": 3.0,
             "placement.min_width_bins": 4,
             "placement.max_notches": 2,
+            "placement.welch_fit": False,
         }.get(f.name, 0.25)
         target[key] = value
         sc = parse_scenario(d)

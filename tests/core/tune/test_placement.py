@@ -90,3 +90,24 @@ def test_placed_loop_keeps_the_bound_on_the_frf_and_raises_the_bandwidth() -> No
     s_start = -20 * np.log10(np.abs(1 + np.asarray(controller_tf(start)(z)) * frf.response))
     # |S| below -20 dB up to at least twice the start's frequency: a higher bandwidth
     assert F[np.argmax(s_db > -20.0)] > 2.0 * F[np.argmax(s_start > -20.0)]
+
+
+def test_debiased_frf_replaces_each_fitted_band_by_the_mode_at_four_points_per_bin() -> None:
+    from dataclasses import replace
+
+    from ift_ros.core.identify.modal_fit import ModeFit
+    from ift_ros.core.tune.placement import debiased_frf
+
+    frf = _frf(STAGE)
+    fit = ModeFit(720.0, 0.02, complex(-1e-3, 0.0), (0j, 0j), 720.0, 700.0, 740.0, 0.01)
+    overlapping = replace(fit, f_lo_hz=730.0, f_hi_hz=760.0)
+    r = Resonance(720.0, 0.02, 20.0, 100.0, 0.99, 10, True, fit=fit)
+    out = debiased_frf(frf, [r, replace(r, fit=overlapping)])
+    inside = (out.f_hz >= 700.0) & (out.f_hz <= 740.0)
+    assert np.count_nonzero(inside) == 20 * 4 + 1 and np.all(np.diff(out.f_hz) > 0)
+    f = out.f_hz[inside]
+    w = 720.0**2 - f**2 + 2j * 0.02 * 720.0 * f
+    np.testing.assert_allclose(out.response[inside], -1e-3 / w, rtol=1e-12)  # the mode, by hand
+    outside = ~inside
+    np.testing.assert_array_equal(out.response[outside], frf.response[(frf.f_hz < 700.0) | (frf.f_hz > 740.0)])
+    assert debiased_frf(frf, [replace(r, fit=None)]) is frf
