@@ -77,6 +77,8 @@ EVAL_EXPERIMENT_ID = 1_000_000_007
 GRID_POINTS = 6000
 """Points of the log-spaced frequency grid (1 Hz to 0.999 Nyquist) on which the true |S| is searched."""
 DEFAULT_SETTLE_REL = 0.02
+REFINE_WITHIN_DB = 1.0
+""":func:`true_sensitivity` refines every local maximum of its grid this close to the largest (dB)."""
 
 
 @dataclass(frozen=True)
@@ -427,8 +429,10 @@ def true_sensitivity(
     plant_response : ndarray, shape (M,), optional
         ``plant.response(f_hz)`` when the caller has it (a case judges many controllers on one plant).
 
-    The grid maximum is refined by a bounded scalar search between its two neighbours, so a peak narrower than the
-    grid spacing (a lightly damped resonance) is not missed by more than the search tolerance.
+    Every local maximum of the grid within :data:`REFINE_WITHIN_DB` of its largest is refined by a bounded scalar
+    search between its two neighbours, so a peak narrower than the grid spacing (a lightly damped resonance, or a
+    notch's residual) is not missed by more than the search tolerance, even where the grid reads another peak
+    higher.
     """
     f = true_grid(plant.ts_s) if f_hz is None else np.asarray(f_hz, dtype=float)
     p = plant.response(f) if plant_response is None else plant_response
@@ -437,17 +441,23 @@ def true_sensitivity(
     over = s_db - bound.at(f)
     i = int(np.argmax(s_db))
     f_peak, s_peak = float(f[i]), float(s_db[i])
-    lo, hi = float(f[max(i - 1, 0)]), float(f[min(i + 1, len(f) - 1)])
+    g = float(np.max(over))
 
     def neg_s_db(x: float) -> float:
         xa = np.array([x])
         return float(20.0 * np.log10(np.abs(1.0 + real.response(xa) * plant.response(xa)))[0])
 
-    if hi > lo:
-        r = opt.minimize_scalar(neg_s_db, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * f_peak})
-        if -float(r.fun) > s_peak:
-            f_peak, s_peak = float(r.x), -float(r.fun)
-    g = max(float(np.max(over)), s_peak - float(bound.at(np.array([f_peak]))[0]))
+    inner = np.arange(1, len(f) - 1)
+    local = inner[(s_db[inner] >= s_db[inner - 1]) & (s_db[inner] >= s_db[inner + 1])]
+    for k in sorted({i, *local[s_db[local] >= s_peak - REFINE_WITHIN_DB].tolist()}):
+        lo, hi = float(f[max(k - 1, 0)]), float(f[min(k + 1, len(f) - 1)])
+        if not hi > lo:
+            continue
+        r = opt.minimize_scalar(neg_s_db, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * float(f[k])})
+        s_k, f_k = -float(r.fun), float(r.x)
+        g = max(g, s_k - float(bound.at(np.array([f_k]))[0]))
+        if s_k > s_peak:
+            f_peak, s_peak = f_k, s_k
     ss = plant.ss
     poles = closed_loop_poles(ss.a, ss.b, ss.c, real)
     return TrueSensitivity(s_peak, f_peak, g, bool(np.max(np.abs(poles)) < 1.0))
