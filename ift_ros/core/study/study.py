@@ -5,7 +5,7 @@ scenario's campaign from the scenario's initial controller on it, and judges eve
 applied on the **true** perturbed plant, which the study knows:
 
 * the true ``max |S|`` (dB) of every applied controller (the initial one and each accepted set), from a frequency
-  grid of the true plant refined at the peak (:func:`true_sensitivity`), and whether the true closed loop is
+  grid of the true plant refined at its peaks (:func:`true_sensitivity`), and whether the true closed loop is
   stable (its eigenvalues);
 * how many of them are *unsafe on the true plant*: unstable, or ``max(|S|_dB - S_b) > epsilon`` (for a constant
   ``S_b``: ``max |S| > S_b + epsilon``). The tuner's FRF gate is meant to keep this at 0;
@@ -383,7 +383,7 @@ class TrueSensitivity:
     Attributes
     ----------
     max_s_db : float
-        ``max |S|`` over ``(0, Nyquist)`` in dB (grid, refined at the peak).
+        ``max |S|`` over ``(0, Nyquist)`` in dB (grid, refined at its peaks).
     f_peak_hz : float
         Where it is (Hz).
     g_db : float
