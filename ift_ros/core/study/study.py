@@ -59,7 +59,7 @@ from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.stability import closed_loop_poles
-from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
+from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.disturbances import NoiseComponent
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.core.model.modal import ModalStage, Mode
@@ -68,6 +68,7 @@ from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario
 from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
 from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.placement import pid_family
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, rho_history_of
 from ift_ros.errors import IftRosError, InvalidParameterError
 
@@ -79,6 +80,21 @@ GRID_POINTS = 6000
 DEFAULT_SETTLE_REL = 0.02
 REFINE_WITHIN_DB = 1.0
 """:func:`true_sensitivity` refines every local maximum of its grid this close to the largest (dB)."""
+
+
+def _check_pair(name: str, v: object, *, zero_ok: bool = False) -> None:
+    """Refuse ``v`` unless it is a pair ``(lo, hi)`` of finite numbers with ``0 < lo <= hi`` (``0 <= lo`` when
+    ``zero_ok``)."""
+    ok = (
+        isinstance(v, tuple)
+        and len(v) == 2
+        and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        and (v[0] >= 0.0 if zero_ok else v[0] > 0.0)
+        and v[0] <= v[1]
+    )
+    if not ok:
+        bound = "0 <= lo <= hi" if zero_ok else "0 < lo <= hi"
+        raise InvalidParameterError(name, v, f"must be a pair (lo, hi) of finite numbers with {bound}")
 
 
 @dataclass(frozen=True)
@@ -111,15 +127,7 @@ class PlantVariations:
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0.0 <= v < 1.0):
                 raise InvalidParameterError(name, v, "must be a number in [0, 1)")
         for name in ("damping_factor", "disturbance_gain", "disturbance_shift"):
-            v = getattr(self, name)
-            ok = (
-                isinstance(v, tuple)
-                and len(v) == 2
-                and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
-                and 0.0 < v[0] <= v[1]
-            )
-            if not ok:
-                raise InvalidParameterError(name, v, "must be a pair (lo, hi) of finite numbers with 0 < lo <= hi")
+            _check_pair(name, getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -158,18 +166,9 @@ class ModalVariations:
     delay_samples: tuple[int, int] = (0, 1)
 
     def __post_init__(self) -> None:
-        for name in ("mass_kg", "first_mode_hz", "spacing", "damping", "gain", "modes", "delay_samples"):
-            v = getattr(self, name)
-            ok = (
-                isinstance(v, tuple)
-                and len(v) == 2
-                and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
-                and v[0] <= v[1]
-                and (v[0] > 0.0 or name == "delay_samples")
-                and v[0] >= 0.0
-            )
-            if not ok:
-                raise InvalidParameterError(name, v, "must be a pair (lo, hi) of finite numbers with 0 < lo <= hi")
+        for name in ("mass_kg", "first_mode_hz", "spacing", "damping", "gain", "modes"):
+            _check_pair(name, getattr(self, name))
+        _check_pair("delay_samples", self.delay_samples, zero_ok=True)
         if not (self.modes[0] >= 1 and self.modes[1] <= 8 and all(isinstance(x, int) for x in self.modes)):
             raise InvalidParameterError("modes", self.modes, "must be whole numbers in [1, 8]")
         if not all(isinstance(x, int) for x in self.delay_samples) or self.delay_samples[1] > 10:
@@ -203,14 +202,15 @@ def draw_modal_stage(rng: np.random.Generator, v: ModalVariations, ts_s: float) 
 
 SAFE_START_MARGIN_DB = 1.0
 """:func:`safe_start` keeps the true ``max |S|`` this far inside the bound."""
+SAFE_START_LOWPASS_ZETA = 0.7
 
 
 def safe_start(
     stage: ModalStage, template: ControllerParams, bound: SensitivityBound, *, margin_db: float = SAFE_START_MARGIN_DB
 ) -> ControllerParams:
-    """The start a user makes stable by hand on ``stage``: a PID at a tenth of the first mode (``kp`` for that
-    crossover on the rigid body, ``fd = fc/3``, ``fi = fc/8``, low-pass at ``5 fc``, no notches, acceleration
-    feedforward 0.3 % below the mass), its crossover lowered by 20 % steps until the true closed loop is stable and
+    """The start a user makes stable by hand on ``stage``: the placement's PID family
+    (:func:`~ift_ros.core.tune.placement.pid_family`) at a tenth of the first mode, no notches, acceleration
+    feedforward 0.3 % below the mass, its crossover lowered by 20 % steps until the true closed loop is stable and
     ``g <= -margin_db`` (:func:`true_sensitivity`). ``template`` gives the sample time and the rest.
 
     Raises
@@ -223,16 +223,8 @@ def safe_start(
     f = true_grid(plant.ts_s)
     p = plant.response(f)
     for _ in range(20):
-        cand = dataclasses.replace(
-            template,
-            kp=stage.mass_kg * (2.0 * math.pi * fc) ** 2 / math.sqrt(10.0),
-            fd_hz=fc / 3.0,
-            fi_hz=fc / 8.0,
-            lowpass=LowPass(5.0 * fc, 0.7),
-            notches=(),
-            ff_acc=0.997 * stage.mass_kg,
-            ff_vel=0.0,
-        )
+        family = pid_family(fc, stage.mass_kg, template, (), SAFE_START_LOWPASS_ZETA)
+        cand = dataclasses.replace(family, ff_acc=0.997 * stage.mass_kg, ff_vel=0.0)
         v = true_sensitivity(plant, cand, bound, f_hz=f, plant_response=p)
         if v.stable and v.g_db <= -margin_db:
             return cand

@@ -391,7 +391,7 @@ class LoopDesign:
     crossover_hz: float
 
 
-def _pid_family(
+def pid_family(
     fc_hz: float, mass_kg: float, base: ControllerParams, notches: tuple[Notch, ...], zeta_lp: float
 ) -> ControllerParams:
     """A PID at crossover ``fc_hz`` on the rigid body: ``fd = fc/3``, ``fi = fc/8``, low-pass ``5 fc``."""
@@ -452,7 +452,7 @@ def design_loop(
     best: ControllerParams | None = None
     for fc in np.geomspace(5.0, 0.2 * nyq, 60):
         try:
-            cand = _pid_family(float(fc), rigid.mass_kg, base, notches, settings.lowpass_zeta)
+            cand = pid_family(float(fc), rigid.mass_kg, base, notches, settings.lowpass_zeta)
         except IftRosError:
             continue
         if passes(cand):
