@@ -349,3 +349,27 @@ def test_a_gate_that_does_not_enforce_or_check_the_bound_refuses_no_campaign() -
     campaign_within_gate(loose, 5.0, dataclasses.replace(GATE, check_bound=False), what="sb_db")
     with pytest.raises(InvalidParameterError):
         campaign_within_gate(loose, 5.0, GATE, what="sb_db")
+
+
+@pytest.mark.parametrize("delta_db", [0.01, -0.01])
+def test_judge_holds_a_set_to_a_campaigns_curve_at_its_threshold(delta_db: float) -> None:
+    """A curve rising from 1 dB at 1 Hz to 3 dB at 4.5 kHz, linear in log f, shifted so that
+    max(|S|_dB - S_b(f)) (computed here with numpy) is epsilon + delta."""
+    sdb = 20.0 * np.log10(np.abs(1.0 / (1.0 + _c_scipy(PID, F_HZ) * FRF.response)))
+    f_pts, v_pts = np.array([1.0, 4500.0]), np.array([1.0, 3.0])
+    curve = np.interp(np.log10(F_HZ), np.log10(f_pts), v_pts)
+    shift = float(np.max(sdb - curve)) - 0.2 - delta_db
+    assert shift > -1.0  # the curve stays positive
+    bound = SensitivityBound(tuple((float(f), float(v + shift)) for f, v in zip(f_pts, v_pts, strict=True)))
+    v = judge(CURRENT, PID, FRF, GATE, campaign_bound=bound, campaign_epsilon_db=0.2)
+    assert v is not None and v.safe is (delta_db < 0)
+    assert v.g_db == pytest.approx(0.2 + delta_db, abs=1e-9)
+
+
+def test_a_campaign_curve_is_refused_where_it_rises_above_the_gate() -> None:
+    """A curve that touches the gate's 9.5 dB at its middle breakpoint (100 Hz) is allowed; 0.01 dB higher there it
+    is refused, naming 100 Hz."""
+    campaign_within_gate(SensitivityBound(((1.0, 8.0), (100.0, 9.5), (1000.0, 8.0))), 0.5, GATE, what="sb_db")
+    with pytest.raises(InvalidParameterError) as err:
+        campaign_within_gate(SensitivityBound(((1.0, 8.0), (100.0, 9.51), (1000.0, 8.0))), 0.5, GATE, what="sb_db")
+    assert "up to 0.01 dB more at 100 Hz than" in err.value.allowed
