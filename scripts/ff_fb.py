@@ -29,7 +29,7 @@ from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.study.study import true_sensitivity
+from ift_ros.core.study.true_sensitivity import true_sensitivity
 from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
 from ift_ros.core.tune.tuning import window_mask
 

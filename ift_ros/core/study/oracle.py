@@ -25,7 +25,7 @@ from ift_ros.core.identify.stability import closed_loop_poles
 from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.study.study import true_grid
+from ift_ros.core.study.true_sensitivity import true_grid
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.tuning import window_mask
 from ift_ros.errors import IftRosError

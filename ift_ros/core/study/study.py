@@ -5,8 +5,8 @@ scenario's campaign from the scenario's initial controller on it, and judges eve
 applied on the **true** perturbed plant, which the study knows:
 
 * the true ``max |S|`` (dB) of every applied controller (the initial one and each accepted set), from a frequency
-  grid of the true plant refined at its peaks (:func:`true_sensitivity`), and whether the true closed loop is
-  stable (its eigenvalues);
+  grid of the true plant refined at its peaks, and whether the true closed loop is stable (its eigenvalues): the
+  judge of :mod:`~ift_ros.core.study.true_sensitivity`;
 * how many of them are *unsafe on the true plant*: unstable, or ``max(|S|_dB - S_b) > epsilon`` (for a constant
   ``S_b``: ``max |S| > S_b + epsilon``). The tuner's FRF gate is meant to keep this at 0;
 * the improvement of the campaign's cost: the initial and the final controller run on the same disturbance
@@ -52,20 +52,19 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.optimize as opt
 
 from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.identify.stability import closed_loop_poles
-from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.disturbances import NoiseComponent
-from ift_ros.core.model.lti import ComplexArray, FloatArray
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.model.plants import DiscretePlant, mass_damper, wafer_stage_eq27
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario
+from ift_ros.core.study.true_sensitivity import TrueSensitivity, true_grid, true_sensitivity
 from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import pid_family
@@ -75,11 +74,7 @@ from ift_ros.errors import IftRosError, InvalidParameterError
 MAX_CASES = 100_000
 EVAL_EXPERIMENT_ID = 1_000_000_007
 """Experiment id of the before/after evaluation runs (campaigns number theirs from 1)."""
-GRID_POINTS = 6000
-"""Points of the log-spaced frequency grid (1 Hz to 0.999 Nyquist) on which the true |S| is searched."""
 DEFAULT_SETTLE_REL = 0.02
-REFINE_WITHIN_DB = 1.0
-""":func:`true_sensitivity` refines every local maximum of its grid this close to the largest (dB)."""
 
 
 def _check_pair(name: str, v: object, *, zero_ok: bool = False) -> None:
@@ -365,94 +360,6 @@ def perturbed_stage(stage: StageModel, case: StudyCase) -> StageModel:
         )
     dist = dataclasses.replace(stage.disturbance, output=tuple(comps), seed=case.seed).validated(stage.ts_s)
     return dataclasses.replace(stage, plant=perturbed_plant(stage.plant, case), disturbance=dist)
-
-
-# -- the true sensitivity ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class TrueSensitivity:
-    """``S = 1/(1 + C P)`` of one controller on the true plant.
-
-    Attributes
-    ----------
-    max_s_db : float
-        ``max |S|`` over ``(0, Nyquist)`` in dB (grid, refined at its peaks).
-    f_peak_hz : float
-        Where it is (Hz).
-    g_db : float
-        ``max (|S|_dB - S_b)`` (dB) on the same points: the constraint of paper 1 eq. (3) on the true plant.
-    stable : bool
-        Whether every eigenvalue of the true closed loop lies strictly inside the unit circle.
-    """
-
-    max_s_db: float
-    f_peak_hz: float
-    g_db: float
-    stable: bool
-
-    def unsafe(self, epsilon_db: float) -> bool:
-        """Unstable, or over the bound by more than ``epsilon_db``."""
-        return not self.stable or self.g_db > epsilon_db
-
-
-def true_grid(ts_s: float, points: int = GRID_POINTS) -> FloatArray:
-    """The log-spaced search grid, 1 Hz to 0.999 Nyquist (Hz), shape (points,)."""
-    return np.logspace(0.0, math.log10(0.999 * 0.5 / ts_s), points)
-
-
-def true_sensitivity(
-    plant: DiscretePlant,
-    params: ControllerParams,
-    bound: SensitivityBound,
-    *,
-    f_hz: FloatArray | None = None,
-    plant_response: ComplexArray | None = None,
-) -> TrueSensitivity:
-    """``max |S|`` and ``g`` of ``params`` on the true ``plant`` (see :class:`TrueSensitivity`).
-
-    Parameters
-    ----------
-    plant : DiscretePlant
-        The true plant (the study knows it; the tuner never does).
-    params : ControllerParams
-    bound : SensitivityBound
-        ``S_b`` for ``g``.
-    f_hz : ndarray, shape (M,), optional
-        Search grid (Hz); default :func:`true_grid`.
-    plant_response : ndarray, shape (M,), optional
-        ``plant.response(f_hz)`` when the caller has it (a case judges many controllers on one plant).
-
-    Every local maximum of the grid within :data:`REFINE_WITHIN_DB` of its largest is refined by a bounded scalar
-    search between its two neighbours, so a peak narrower than the grid spacing (a lightly damped resonance, or a
-    notch's residual) is not missed by more than the search tolerance, even where the grid reads another peak
-    higher.
-    """
-    f = true_grid(plant.ts_s) if f_hz is None else np.asarray(f_hz, dtype=float)
-    p = plant.response(f) if plant_response is None else plant_response
-    real = realise(params)
-    s_db = -20.0 * np.log10(np.abs(1.0 + real.response(f) * p))
-    over = s_db - bound.at(f)
-    i = int(np.argmax(s_db))
-    f_peak, s_peak = float(f[i]), float(s_db[i])
-    g = float(np.max(over))
-
-    def neg_s_db(x: float) -> float:
-        xa = np.array([x])
-        return float(20.0 * np.log10(np.abs(1.0 + real.response(xa) * plant.response(xa)))[0])
-
-    inner = np.arange(1, len(f) - 1)
-    local = inner[(s_db[inner] >= s_db[inner - 1]) & (s_db[inner] >= s_db[inner + 1])]
-    for k in sorted({i, *local[s_db[local] >= s_peak - REFINE_WITHIN_DB].tolist()}):
-        lo, hi = float(f[max(k - 1, 0)]), float(f[min(k + 1, len(f) - 1)])
-        if not hi > lo:
-            continue
-        r = opt.minimize_scalar(neg_s_db, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * float(f[k])})
-        s_k, f_k = -float(r.fun), float(r.x)
-        g = max(g, s_k - float(bound.at(np.array([f_k]))[0]))
-        if s_k > s_peak:
-            f_peak, s_peak = f_k, s_k
-    ss = plant.ss
-    poles = closed_loop_poles(ss.a, ss.b, ss.c, real)
-    return TrueSensitivity(s_peak, f_peak, g, bool(np.max(np.abs(poles)) < 1.0))
 
 
 # -- one case ----------------------------------------------------------------------------------------------
@@ -925,7 +832,6 @@ __all__ = [
     "StudyCase",
     "StudyResult",
     "StudySummary",
-    "TrueSensitivity",
     "draw_modal_stage",
     "initial_controller",
     "is_modal",
@@ -937,5 +843,4 @@ __all__ = [
     "sample_case",
     "sample_cases",
     "summarise",
-    "true_sensitivity",
 ]
