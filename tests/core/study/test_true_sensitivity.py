@@ -1,16 +1,231 @@
-"""The study's judge on the true plant against python-control."""
+"""The study's judge on the true plant: max |S| refined at every near-largest grid peak, g, unsafe(epsilon), stability.
+
+The loop of most tests is built so that its answers are known apart from the judge: a mass with a lightly damped
+resonance at 1500 Hz, partly cancelled by a notch, under a PID at 100 Hz. Its |S| has a broad peak near 229 Hz
+(crossover) and a narrow one at 1500 Hz (the notch's residual) that is truly 0.3 dB higher. Each test chooses the
+grid so that a decision of the judge matters, and python-control (the plant ZOH-discretised from the same continuous
+transfer function, the controller from :mod:`tests.judge`) gives the true maxima on a 200000-point grid refined by
+scipy.
+"""
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
 import pytest
+import scipy.optimize as opt
 
-from ift_ros.core.model.controllers import ControllerParams, realise
-from ift_ros.core.model.plants import DiscretePlant, wafer_stage_eq27
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.study.true_sensitivity import true_sensitivity
+from ift_ros.core.study.true_sensitivity import GRID_POINTS, TrueSensitivity, true_grid, true_sensitivity
 from ift_ros.core.tune.ift import SensitivityBound
+from tests.judge import controller_tf
+
+TS = 1e-4
+MASS_KG = 10.0
+RESONANCE_HZ = 1500.0
+RESONANCE_ZETA = 0.003
+RESONANCE_GAIN = 0.5
+_W = 2.0 * math.pi * RESONANCE_HZ
+NUM_S = [1.0 + RESONANCE_GAIN, 2.0 * RESONANCE_ZETA * _W, _W**2]
+"""``1/(m s^2) + g/(m (s^2 + 2 zeta w s + w^2))`` over one denominator, descending powers of s."""
+DEN_S = [float(x) for x in np.polymul([MASS_KG, 0.0, 0.0], [1.0, 2.0 * RESONANCE_ZETA * _W, _W**2])]
+KP = MASS_KG * (2.0 * math.pi * 100.0) ** 2 / 3.0
+KP_CRITICAL = 4.1203e6
+"""The gain (N/m) above which the loop is unstable (python-control's poles, checked in the test that uses it)."""
+BROAD = (150.0, 400.0)
+NARROW = (1400.0, 1600.0)
+"""Windows (Hz) holding the broad and the narrow peak of |S|."""
+
+
+def pid(kp: float = KP) -> ControllerParams:
+    return ControllerParams(
+        kp=kp,
+        fd_hz=100.0 / 3.0,
+        fi_hz=12.5,
+        lowpass=LowPass(500.0, 0.7),
+        notches=(Notch(RESONANCE_HZ, 0.175, RESONANCE_HZ, 0.3),),
+        ts_s=TS,
+    )
+
+
+@dataclass(frozen=True)
+class Peak:
+    s_db: float
+    f_hz: float
+
+
+@dataclass(frozen=True)
+class Oracle:
+    """|S| of the loop by python-control alone (not the project's plant, controller or judge)."""
+
+    plant: Any
+    controller: Any
+
+    def s_db(self, f_hz: FloatArray) -> FloatArray:
+        z = np.exp(2j * np.pi * np.asarray(f_hz, dtype=float) * TS)
+        loop = np.asarray(self.controller(z)) * np.asarray(self.plant(z))
+        return np.asarray(-20.0 * np.log10(np.abs(1.0 + loop)))
+
+    def peak(self, lo_hz: float, hi_hz: float) -> Peak:
+        """The largest |S| in ``[lo_hz, hi_hz]``: a 200000-point grid, then a bounded search around its best point."""
+        f = np.geomspace(lo_hz, hi_hz, 200_000)
+        k = int(np.argmax(self.s_db(f)))
+        r = opt.minimize_scalar(
+            lambda x: -float(self.s_db(np.array([x]))[0]),
+            bounds=(f[k - 1], f[k + 1]),
+            method="bounded",
+            options={"xatol": 1e-10 * f[k]},
+        )
+        return Peak(-float(r.fun), float(r.x))
+
+    def stable(self, params: ControllerParams) -> bool:
+        cl = control.feedback(controller_tf(params) * self.plant, 1)
+        return bool(np.max(np.abs(control.poles(cl))) < 1.0)
+
+
+@dataclass(frozen=True)
+class Loop:
+    plant: DiscretePlant
+    params: ControllerParams
+    oracle: Oracle
+    broad: Peak
+    narrow: Peak
+
+
+@pytest.fixture(scope="module")
+def loop() -> Loop:
+    params = pid()
+    oracle = Oracle(control.c2d(control.tf(NUM_S, DEN_S), TS, "zoh"), controller_tf(params))
+    lp = Loop(from_continuous_tf(NUM_S, DEN_S, ts_s=TS), params, oracle, oracle.peak(*BROAD), oracle.peak(*NARROW))
+    assert lp.narrow.s_db - lp.broad.s_db == pytest.approx(0.305, abs=0.01)  # the construction
+    return lp
+
+
+def log_grid(anchor_hz: float, ratio: float, phase: float, lo_hz: float = 100.0, hi_hz: float = 3000.0) -> FloatArray:
+    """``anchor_hz * ratio**(k + phase)`` for every integer k that keeps it in ``[lo_hz, hi_hz]``."""
+    k_lo = math.ceil(math.log(lo_hz / anchor_hz) / math.log(ratio) - phase)
+    k_hi = math.floor(math.log(hi_hz / anchor_hz) / math.log(ratio) - phase)
+    return np.asarray(anchor_hz * ratio ** (np.arange(k_lo, k_hi + 1) + phase))
+
+
+def window_max(oracle: Oracle, f: FloatArray, window: tuple[float, float]) -> float:
+    inside = f[(f >= window[0]) & (f <= window[1])]
+    return float(np.max(oracle.s_db(inside)))
+
+
+def judged(lp: Loop, f: FloatArray, bound: SensitivityBound | None = None) -> TrueSensitivity:
+    return true_sensitivity(lp.plant, lp.params, SensitivityBound(9.5) if bound is None else bound, f_hz=f)
+
+
+# -- the refinement -----------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("gap_db", "refined"), [(-0.5, True), (-0.9, True), (-1.1, False)])
+def test_every_grid_peak_within_1_db_of_the_grid_largest_is_refined(loop: Loop, gap_db: float, refined: bool) -> None:
+    """The grid reads the narrow peak ``gap_db`` below the broad one (it lies midway between two points), yet it is
+    truly the higher: within 1 dB the judge refines it and returns its true maximum; 1.1 dB below it stays unrefined
+    and the judge returns the broad peak's."""
+
+    def gap(ratio: float) -> float:
+        f = log_grid(loop.narrow.f_hz, ratio, 0.5)
+        return window_max(loop.oracle, f, NARROW) - window_max(loop.oracle, f, BROAD) - gap_db
+
+    f = log_grid(loop.narrow.f_hz, opt.brentq(gap, 1.0005, 1.01, xtol=1e-12), 0.5)
+    assert gap(float(f[1] / f[0])) == pytest.approx(0.0, abs=1e-6)
+    v = judged(loop, f)
+    want = loop.narrow if refined else loop.broad
+    assert v.max_s_db == pytest.approx(want.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(want.f_hz, rel=1e-4)
+    assert v.g_db == pytest.approx(want.s_db - 9.5, abs=1e-4)
+
+
+@pytest.mark.parametrize("phase", [0.25, -0.25], ids=["peak-below-a-point", "peak-above-a-point"])
+def test_the_refinement_searches_both_sides_of_a_grid_peak(loop: Loop, phase: float) -> None:
+    """The true narrow peak lies a quarter spacing below (or above) its nearest grid point: the search between both
+    neighbours finds it, frequency and value."""
+    f = log_grid(loop.narrow.f_hz, 1.0025, phase)
+    nearest = int(np.argmin(np.abs(f - loop.narrow.f_hz)))
+    assert (f[nearest] > loop.narrow.f_hz) == (phase > 0)
+    assert loop.narrow.s_db - window_max(loop.oracle, f, NARROW) > 0.1  # the grid alone reads it low
+    v = judged(loop, f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
+
+
+@pytest.mark.parametrize("end", ["first", "last"])
+def test_a_largest_grid_point_at_either_end_of_the_grid_is_refined(loop: Loop, end: str) -> None:
+    """The grid ends a quarter spacing past the narrow peak, so its largest point is its first (last) one, not a
+    local maximum of its interior: the judge still searches next to it and finds the true peak."""
+    if end == "first":
+        f = log_grid(loop.narrow.f_hz, 1.0025, -0.25, lo_hz=loop.narrow.f_hz / 1.003)
+    else:
+        f = log_grid(loop.narrow.f_hz, 1.0025, 0.25, hi_hz=loop.narrow.f_hz * 1.003)
+    s = loop.oracle.s_db(f)
+    assert int(np.argmax(s)) == (0 if end == "first" else len(f) - 1)
+    assert loop.narrow.s_db - float(np.max(s)) > 0.1
+    v = judged(loop, f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
+
+
+# -- g and the verdict --------------------------------------------------------------------------------------
+def test_g_is_the_largest_excess_over_a_curve_bound_wherever_it_lies(loop: Loop) -> None:
+    """With S_b 4 dB up to 500 Hz and 9.5 dB from 1 kHz, g is set by the broad peak (its |S| minus 4 dB), not by the
+    higher narrow one (its |S| minus 9.5 dB)."""
+    bound = SensitivityBound(((100.0, 4.0), (500.0, 4.0), (1000.0, 9.5), (3000.0, 9.5)))
+    f = log_grid(loop.narrow.f_hz, 1.0025, 0.5)
+    dense = np.geomspace(100.0, 3000.0, 200_000)
+    sb = np.interp(np.log10(dense), np.log10([100.0, 500.0, 1000.0, 3000.0]), [4.0, 4.0, 9.5, 9.5])
+    assert float(np.max(loop.oracle.s_db(dense) - sb)) == pytest.approx(loop.broad.s_db - 4.0, abs=1e-6)
+    v = judged(loop, f, bound)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.g_db == pytest.approx(loop.broad.s_db - 4.0, abs=1e-4)
+
+
+@pytest.mark.parametrize(("over_db", "unsafe"), [(0.01, True), (-0.01, False)])
+def test_unsafe_decides_at_s_b_plus_epsilon(loop: Loop, over_db: float, unsafe: bool) -> None:
+    """On the default grid, the true max |S| 0.01 dB over S_b + epsilon is unsafe, 0.01 dB under it is not."""
+    eps = 0.5
+    bound = SensitivityBound(loop.narrow.s_db - eps - over_db)
+    v = true_sensitivity(loop.plant, loop.params, bound)
+    assert v.stable
+    assert v.g_db == pytest.approx(eps + over_db, abs=1e-4)
+    assert v.unsafe(eps) is unsafe
+
+
+@pytest.mark.parametrize(("factor", "stable"), [(0.999, True), (1.001, False)])
+def test_stability_is_decided_at_the_critical_gain(loop: Loop, factor: float, stable: bool) -> None:
+    """0.1 % under the critical gain the true loop is stable, 0.1 % over it unstable (its poles within 3e-6 of the
+    unit circle); an unstable loop is unsafe whatever its g (S_b 80 dB puts g far below epsilon)."""
+    params = pid(KP_CRITICAL * factor)
+    assert loop.oracle.stable(params) is stable
+    v = true_sensitivity(loop.plant, params, SensitivityBound(80.0), f_hz=log_grid(1000.0, 1.003, 0.0, 10.0, 4900.0))
+    assert v.stable is stable
+    assert v.g_db < -10.0
+    assert v.unsafe(0.5) is not stable
+
+
+def test_unsafe_is_unstable_or_g_over_epsilon() -> None:
+    """g equal to epsilon is safe, 1e-9 dB over it unsafe; an unstable loop is unsafe even far under the bound."""
+    assert not TrueSensitivity(10.0, 100.0, 0.5, True).unsafe(0.5)
+    assert TrueSensitivity(10.0, 100.0, 0.5 + 1e-9, True).unsafe(0.5)
+    assert TrueSensitivity(-3.0, 100.0, -12.5, False).unsafe(0.5)
+
+
+def test_true_grid_is_log_spaced_from_1_hz_to_0_999_nyquist() -> None:
+    f = true_grid(TS)
+    assert len(f) == GRID_POINTS == 6000
+    assert f[0] == pytest.approx(1.0, rel=1e-12)
+    assert f[-1] == pytest.approx(0.999 * 0.5 / TS, rel=1e-12)
+    ratio = f[1:] / f[:-1]
+    assert np.allclose(ratio, (0.999 * 0.5 / TS) ** (1.0 / 5999), rtol=1e-10, atol=0.0)
+    assert len(true_grid(2e-4, 7)) == 7
+    assert true_grid(2e-4, 7)[-1] == pytest.approx(0.999 * 0.5 / 2e-4, rel=1e-12)
 
 
 # -- against python-control on the papers' wafer stage ------------------------------------------------------
