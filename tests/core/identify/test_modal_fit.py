@@ -17,6 +17,8 @@ from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.placement import find_resonances, fit_rigid_body
 from ift_ros.errors import FrfError
+from ift_ros.core.model.controllers import ControllerParams, LowPass
+from tests.core.identify.welch_synthetic import hann_power, kernel_offsets, welch_smoothed
 from tests.judge import plant_response
 
 TS = 1e-4
@@ -48,18 +50,20 @@ def test_fit_recovers_the_narrow_mode_the_window_smoothed(measured: tuple) -> No
     r = next(x for x in find_resonances(frf, fit_rigid_body(frf)) if abs(x.f_hz - 417.0) < 5.0)
     assert r.damping > 1.2 * true_mode.damping  # the points read the mode wide
     fit = fit_mode(frf, r.f_hz, r.damping, half_width_hz=25.0, ts_s=TS, controller_response=realise(start).response)
-    assert fit.f_hz == pytest.approx(true_mode.f_hz, rel=5e-4)
-    assert fit.damping == pytest.approx(true_mode.damping, rel=0.08)
+    # what the fit achieves here: frequency +6.7e-5, damping +3.0 %, response within 2.7 %, peak -2.6 %; without
+    # the closed-loop weighting of the kernel the damping is 5.3 % off, the response 3.9 % and the peak 4.1 %
+    assert fit.f_hz == pytest.approx(true_mode.f_hz, rel=1e-4)
+    assert fit.damping == pytest.approx(true_mode.damping, rel=0.042)
     band = (frf.f_hz >= fit.f_lo_hz) & (frf.f_hz <= fit.f_hi_hz)
     f = frf.f_hz[band]
     truth = plant_response(NARROW, f, TS)
     raw_err = np.abs(frf.response[band] / truth - 1.0)
     fit_err = np.abs(fit.response(f) / truth - 1.0)
     assert raw_err.max() > 0.10  # the window's bias at the peak
-    assert fit_err.max() < 0.05
+    assert fit_err.max() < 0.037
     fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 801)
     peak_true = np.max(np.abs(plant_response(NARROW, fine, TS)))
-    assert np.max(np.abs(fit.response(fine))) == pytest.approx(peak_true, rel=0.06)
+    assert np.max(np.abs(fit.response(fine))) == pytest.approx(peak_true, rel=0.036)
     assert np.max(np.abs(frf.response[band])) < 0.9 * peak_true
 
 
@@ -75,3 +79,65 @@ def test_fit_refuses_too_few_points_and_a_grid_that_is_not_uniform(measured: tup
         fit_mode(bent, 417.0, 0.01, half_width_hz=25.0, ts_s=TS, controller_response=c)
     with pytest.raises(FrfError, match="too short"):
         welch_kernel(4)
+
+
+def test_hann_kernel_is_the_closed_form_power_of_the_periodic_window() -> None:
+    """The sampled kernel is ``|W|^2`` of the periodic Hann window (Dirichlet closed form), normalised: 4 : 1 between
+    the centre and one bin off, nothing at two bins, and a centre weight of 1/24 (``|W(0)|^2 = N^2/4`` over 16
+    samples per bin times ``int |W|^2 = 3 N^2 / 8``)."""
+    k = welch_kernel(5000)
+    np.testing.assert_array_equal(k.offsets_bins, kernel_offsets())
+    q = hann_power(kernel_offsets(), 5000)
+    np.testing.assert_allclose(k.weights, q / q.sum(), rtol=1e-9, atol=1e-15)
+    centre = len(k.weights) // 2
+    assert k.weights[centre] / k.weights[centre + 16] == pytest.approx(4.0, rel=1e-9)
+    assert k.weights[centre - 16] == pytest.approx(k.weights[centre + 16], rel=1e-12)
+    assert k.weights[centre + 32] < 1e-12 * k.weights[centre]
+    assert k.weights[centre] == pytest.approx(1.0 / 24.0, rel=1e-4)  # the +-4 bins hold all but ~1e-5 of it
+    small = welch_kernel(64, span_bins=2, points_per_bin=4)
+    assert small.offsets_bins.tolist() == [x / 4 for x in range(-8, 9)]
+    q_small = hann_power(small.offsets_bins, 64)
+    np.testing.assert_allclose(small.weights, q_small / q_small.sum(), rtol=1e-9, atol=1e-15)
+
+
+LOCAL_F0 = 416.0
+LOCAL = (417.3, 0.0076, complex(-2e-4, 1e-5), (complex(-4e-9, 1e-11), complex(2e-9, 0.0)))
+"""A local model exactly of the fitted form: ``f_r``, ``zeta``, ``a``, ``(b_0, b_1)`` about ``LOCAL_F0``."""
+START = ControllerParams(kp=5.4e5, fd_hz=11.1, fi_hz=4.2, lowpass=LowPass(167.0, 0.7), ts_s=TS)
+
+
+def _local(f: np.ndarray) -> np.ndarray:
+    fr, z, a, (b0, b1) = LOCAL
+    return np.asarray(a / (fr**2 - f**2 + 2j * z * fr * f) + b0 + b1 * (f - LOCAL_F0) / LOCAL_F0)
+
+
+def _local_frf(f: np.ndarray) -> FrequencyResponse:
+    h = welch_smoothed(_local, realise(START).response, f, df_hz=2.0, nper=5000)
+    return FrequencyResponse(f, h, np.ones_like(f))
+
+
+def test_fit_recovers_a_mode_of_its_own_form_exactly_through_the_closed_loop_kernel() -> None:
+    """Points smoothed by construction (closed-form kernel, ``S_dy / S_du`` under the controller) of a plant of the
+    fitted form give back its frequency, damping, residue and background to 1e-6."""
+    f = np.arange(380.0, 456.0, 2.0)
+    frf = _local_frf(f)
+    assert np.max(np.abs(frf.response / _local(f) - 1.0)) > 0.05  # the window reads the peak 8.6 % off
+    fit = fit_mode(frf, LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=TS, controller_response=realise(START).response)
+    fr, z, a, (b0, b1) = LOCAL
+    assert fit.f_hz == pytest.approx(fr, rel=1e-9)
+    assert fit.damping == pytest.approx(z, rel=1e-6)
+    assert abs(fit.residue - a) < 1e-6 * abs(a)
+    assert abs(fit.background[0] - b0) < 1e-6 * abs(b0) and abs(fit.background[1] - b1) < 1e-6 * abs(b1)
+    assert (fit.f_ref_hz, fit.f_lo_hz, fit.f_hi_hz) == (LOCAL_F0, 392.0, 440.0)
+    assert fit.rms_rel < 1e-8
+
+
+def test_fit_needs_eight_points_in_the_band() -> None:
+    """+-7 Hz about a bin holds 7 points of a 2 Hz grid (refused); about a half bin, 8 (fitted)."""
+    f = np.arange(380.0, 456.0, 2.0)
+    frf = _local_frf(f)
+    c = realise(START).response
+    with pytest.raises(FrfError, match="7 FRF points"):
+        fit_mode(frf, 416.0, 0.01, half_width_hz=7.0, ts_s=TS, controller_response=c)
+    fit = fit_mode(frf, 417.0, 0.01, half_width_hz=7.0, ts_s=TS, controller_response=c)
+    assert (fit.f_lo_hz, fit.f_hi_hz) == (410.0, 424.0)
