@@ -12,12 +12,11 @@ from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import fit_mode, welch_kernel
-from ift_ros.core.model.controllers import realise
+from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.placement import find_resonances, fit_rigid_body
 from ift_ros.errors import FrfError
-from ift_ros.core.model.controllers import ControllerParams, LowPass
 from tests.core.identify.welch_synthetic import hann_power, kernel_offsets, welch_smoothed
 from tests.judge import plant_response
 
