@@ -9,6 +9,7 @@ import pytest
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.model.modal import ModalStage, Mode
+from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import (
     PlacementSettings,
@@ -381,3 +382,23 @@ def test_design_passes_on_the_second_frf_as_well() -> None:
     c = np.asarray(controller_tf(d.params)(z))
     for frf in (a, b):
         assert np.max(-20 * np.log10(np.abs(1 + c * frf.response))) <= 6.0 - 0.5 + 1e-6
+
+
+def test_placement_judges_every_design_on_the_debiased_and_the_measured_frf(
+    narrow: Narrow, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each loop is designed on the debiased FRF with the measured one as the second FRF it must pass on (the
+    design step is stood in for by one that records its FRFs and finds no loop)."""
+    frf, _, _ = narrow
+    seen: list[tuple[FrequencyResponse, FrequencyResponse | None]] = []
+
+    def record(work: FrequencyResponse, *args: object, also: FrequencyResponse | None = None, **kw: object) -> None:
+        seen.append((work, also))
+
+    monkeypatch.setattr(placement, "design_loop", record)
+    with pytest.raises(FrfError, match="no PID"):
+        place_controller(frf, START_N, SensitivityBound(6.0), PlacementSettings())
+    assert len(seen) == 2  # no notch, then the one trusted resonance's
+    for work, also in seen:
+        assert also is frf
+        assert work.f_hz.size > frf.f_hz.size and "fitted through the Welch kernel" in work.method
