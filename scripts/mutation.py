@@ -78,7 +78,16 @@ MODULES: tuple[Module, ...] = (
         "ift_ros/core/study/true_sensitivity.py",
         _mirror("ift_ros/core/study/true_sensitivity.py"),
     ),
-    Module("crosscheck", "ift_ros/core/study/crosscheck.py", _mirror("ift_ros/core/study/crosscheck.py")),
+    Module(
+        "crosscheck",
+        "ift_ros/core/study/crosscheck.py",
+        # its python-control loop is the oracle of the simulator's and the Nyquist test's own tests
+        _mirror(
+            "ift_ros/core/study/crosscheck.py",
+            "tests/core/emulate/test_simulate.py",
+            "tests/core/identify/test_stability.py",
+        ),
+    ),
     Module("precedence", "ift_ros/core/tune/precedence.py", _mirror("ift_ros/core/tune/precedence.py")),
     Module(
         "declare",

@@ -145,10 +145,18 @@ def test_an_unknown_name_is_refused_naming_it_in_each_layer() -> None:
     for layer in ("parameters", "request"):
         with pytest.raises(InvalidParameterError) as err:
             resolve(SCENARIO, KEYS, **{layer: {"no.such": 1}})  # type: ignore[arg-type]
-        assert err.value.name == "no.such" and err.value.allowed == "not a campaign setting"
+        assert (err.value.name, err.value.value, err.value.allowed) == ("no.such", 1, "not a campaign setting")
     with pytest.raises(InvalidParameterError) as err:
         with_values(SCENARIO, {"no.such": 1})
-    assert err.value.name == "no.such" and err.value.allowed.startswith("not a campaign setting (mode, iterations, ")
+    assert err.value.name == "no.such" and err.value.value == 1
+    assert err.value.allowed.startswith("not a campaign setting (mode, iterations, ")
+
+
+@pytest.mark.parametrize("layer", ["parameters", "request"])
+def test_a_number_given_for_a_list_setting_is_refused_as_a_value(layer: str) -> None:
+    """A scalar for a list setting (``feedback.parameters: 3.0``) is a bad value, refused as one, not a crash."""
+    with pytest.raises(InvalidParameterError, match="must be a list of names"):
+        resolve(SCENARIO, KEYS, **{layer: {"feedback.parameters": 3.0}})  # type: ignore[arg-type]
 
 
 def test_a_bad_bound_is_refused_naming_its_flat_name() -> None:

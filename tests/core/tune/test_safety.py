@@ -164,7 +164,11 @@ def test_an_uncertain_nyquist_verdict_is_refused_with_its_reason() -> None:
     )
     for bound in (SensitivityBound(9.5), None):
         v = check_controller(PID, short, bound=bound)
-        assert not v.safe and not v.stability.certain and v.reason == expected
+        assert v.safe is False and not v.stability.certain and v.reason == expected
+    # the refused verdict still reports g on the FRF it has (computed apart from the gate, with scipy's C)
+    assert check_controller(PID, short, bound=SensitivityBound(9.5)).g_db == pytest.approx(
+        _peak_s_db(PID, short) - 9.5, abs=1e-9
+    )
     judged = judge(CURRENT, PID, short, GATE)
     assert judged is not None and not judged.safe and judged.reason == expected
     stability_only = judge(CURRENT, PID, short, dataclasses.replace(GATE, check_bound=False))
@@ -173,7 +177,7 @@ def test_an_uncertain_nyquist_verdict_is_refused_with_its_reason() -> None:
 
 def test_an_unstable_loop_is_refused_as_unstable_and_reports_its_g() -> None:
     v = check_controller(WILD, FRF, bound=SensitivityBound(9.5))
-    assert not v.safe and v.stability.certain and not v.stability.stable
+    assert v.safe is False and v.stability.certain and not v.stability.stable
     assert v.reason.startswith("unstable on the measured FRF: ") and v.reason.endswith(v.stability.reason)
     assert v.g_db == pytest.approx(_peak_s_db(WILD) - 9.5, abs=1e-9)
     bare = check_controller(WILD, FRF, bound=None)
