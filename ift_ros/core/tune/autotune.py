@@ -53,7 +53,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.tune.ift import ift_gradient
+from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
 from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
@@ -249,6 +249,35 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     return StepSolution(None, rho, 0.0, False, f"no step the gate accepts: {last}")
 
 
+def gate_candidate(
+    params: ControllerParams,
+    measured: FrequencyResponse,
+    debiased: FrequencyResponse | None = None,
+    *,
+    bound: SensitivityBound,
+    epsilon_db: float,
+    margin_db: float,
+) -> str:
+    """The gate every controller autotune applies passes: ``""`` when it accepts ``params``, else the reason.
+
+    On the measured FRF and then on the debiased one (:func:`~ift_ros.core.tune.placement.debiased_frf`; skipped
+    when None or the measured one itself), in that order, the first refusal wins: the safety gate
+    (:func:`~ift_ros.core.tune.safety.check_controller`: certainly stable, ``g <= epsilon_db``), then
+    ``|S|_dB <= S_b - margin_db`` at every point (to 1e-9 dB). A refusal on the debiased FRF names it.
+    """
+    judged = [(measured, "the measured FRF")]
+    if debiased is not None and debiased is not measured:
+        judged.append((debiased, "the FRF with its narrow resonances fitted"))
+    for data, name in judged:
+        verdict = check_controller(params, data, bound=bound, epsilon_db=epsilon_db)
+        if not verdict.safe:
+            return verdict.reason if data is measured else f"{verdict.reason} (on {name})"
+        over = float(np.max(_s_db(params, data) - (bound.at(data.f_hz) - margin_db)))
+        if over > 1e-9:
+            return f"|S| exceeds S_b - margin on {name} by {over:.3f} dB"
+    return ""
+
+
 @dataclass(frozen=True)
 class CandidateVerdict:
     """Whether a measured candidate replaces the best set, the next trust radius, and why."""
@@ -410,23 +439,10 @@ def run_autotune(
         check_stop("before the FRF")
         frf = rig.identify_frf(experiment_id=st.next_id)
         st.next_id += 1
-        limit = bound.at(frf.f_hz) - placing.margin_db
         s_max["start"] = float(np.max(_s_db(start, frf)))
         check_stop("before the start's experiment")
         cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
         st.next_id += 1
-
-        judged: list[tuple[FrequencyResponse, FloatArray, str]] = [(frf, limit, "the measured FRF")]
-
-        def gate(params: ControllerParams) -> str:
-            for data, lim, name in judged:
-                verdict = check_controller(params, data, bound=bound, epsilon_db=eps)
-                if not verdict.safe:
-                    return verdict.reason if data is frf else f"{verdict.reason} (on {name})"
-                over = float(np.max(_s_db(params, data) - lim))
-                if over > 1e-9:
-                    return f"|S| exceeds S_b - margin on {name} by {over:.3f} dB"
-            return ""
 
         try:
             placement = place_controller(frf, start, bound, placing, epsilon_db=eps)
@@ -435,8 +451,10 @@ def run_autotune(
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
         work = placement.frf if placement.frf is not None else frf
         work_limit = bound.at(work.f_hz) - placing.margin_db
-        if work is not frf:
-            judged.append((work, work_limit, "the FRF with its narrow resonances fitted"))
+
+        def gate(params: ControllerParams) -> str:
+            return gate_candidate(params, frf, work, bound=bound, epsilon_db=eps, margin_db=placing.margin_db)
+
         reason = gate(placement.params)
         if reason:
             why = f"stopped: the placed controller is refused ({reason})"
