@@ -1,0 +1,462 @@
+"""Autotune's decisions one at a time, on hand-made data: the gate on the measured and the debiased FRF at its
+thresholds, the notch rules of the step subproblem, the trust-region verdict at ``noise_sigmas``, and the refinement
+loop against a scripted rig (no step is designed after the last experiment).
+
+Every ``|S|`` the expected verdicts rest on is computed here with numpy from python-control's controller
+(:func:`tests.judge.controller_tf`) and a rigid-body FRF built by hand; the bound is then set so that ``max |S|``
+sits a chosen distance from ``S_b - margin`` or ``S_b + epsilon``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune import autotune
+from ift_ros.core.tune.autotune import (
+    AutotuneSettings,
+    StepProblem,
+    StepSolution,
+    gate_candidate,
+    judge_candidate,
+    refine_step,
+    run_autotune,
+)
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.ift import FeedbackSettings, IftGradient, SensitivityBound
+from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, RigidBody
+from ift_ros.core.tune.tuning import CampaignOutcome
+from tests.judge import controller_tf
+
+TS = 1e-4
+PID = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(), ts_s=TS)
+EPS = 0.3
+MARGIN = 0.8
+"""epsilon and margin differ (and differ from their defaults), so a gate that swapped or dropped one is seen."""
+MEASURED_REASON = "the measured FRF"
+DEBIASED_REASON = "the FRF with its narrow resonances fitted"
+
+
+def _rigid(mass_kg: float, step_hz: float, f_max_hz: float = 4000.0) -> FrequencyResponse:
+    """``P = -1 / (m w^2)`` from 6 Hz up; a negative ``mass_kg`` gives the plant of the opposite sign."""
+    f = np.arange(6.0, f_max_hz, step_hz)
+    return FrequencyResponse(f, (-1.0 / (mass_kg * (2 * np.pi * f) ** 2)).astype(complex), np.ones_like(f))
+
+
+HEAVY = _rigid(10.0, 4.0)
+"""The PID's loop on 10 kg: max |S| 1.64 dB, Nyquist-certain and stable."""
+LIGHT = _rigid(5.0, 1.0)
+"""On 5 kg (a finer grid, as a debiased FRF has): max |S| 3.15 dB."""
+REVERSED = _rigid(-10.0, 4.0)
+"""The plant's sign reversed: with every PID gain positive the closed-loop polynomial is ``m s^3 - kp (s^2 / w_d +
+s + w_i)`` (low-pass aside), whose coefficients change sign once: a positive real root (Descartes), unstable by
+construction."""
+SHORT = _rigid(10.0, 4.0, 60.0)
+"""Ends at 58 Hz where ``|L|`` is 0.44 (the loop crosses over near 50 Hz): the band above is not covered."""
+
+
+def _max_s_db(params: ControllerParams, frf: FrequencyResponse) -> float:
+    """``max |S|`` in dB, with python-control's controller (not the project's)."""
+    c = np.asarray(controller_tf(params)(np.exp(2j * np.pi * frf.f_hz * params.ts_s)))
+    return float(np.max(-20.0 * np.log10(np.abs(1.0 + c * frf.response))))
+
+
+M_HEAVY = _max_s_db(PID, HEAVY)
+M_LIGHT = _max_s_db(PID, LIGHT)
+
+
+def test_the_synthetic_loops_are_what_the_gate_tests_assume() -> None:
+    """The hand-made FRFs: the two rigid bodies 1.5 dB apart in max |S|, far more than any case's 0.01 dB."""
+    assert abs(M_HEAVY - 1.635) < 1e-3 and abs(M_LIGHT - 3.148) < 1e-3
+
+
+def _gate(measured: FrequencyResponse, debiased: FrequencyResponse | None, sb_db: float) -> str:
+    return gate_candidate(PID, measured, debiased, bound=SensitivityBound(sb_db), epsilon_db=EPS, margin_db=MARGIN)
+
+
+@pytest.mark.parametrize(
+    ("over_db", "reason"),
+    [
+        (-0.01, ""),
+        (0.01, f"|S| exceeds S_b - margin on {MEASURED_REASON} by 0.010 dB"),
+        (0.5e-9, ""),  # inside the 1e-9 dB tolerance
+        (2e-9, f"|S| exceeds S_b - margin on {MEASURED_REASON} by 0.000 dB"),
+    ],
+)
+def test_gate_keeps_the_margin_on_the_measured_frf(over_db: float, reason: str) -> None:
+    """max |S| ``over_db`` above ``S_b - margin`` on the measured FRF, far below ``S_b + epsilon``: refused from
+    1e-9 dB over, with the excess in the reason."""
+    sb = M_HEAVY + MARGIN - over_db
+    assert _gate(HEAVY, None, sb) == reason
+
+
+@pytest.mark.parametrize(
+    ("g_db", "reason"),
+    [
+        (EPS + 0.01, f"violates the sensitivity bound on the measured FRF: g = 0.310 dB > epsilon = {EPS} dB"),
+        (EPS - 0.01, f"|S| exceeds S_b - margin on {MEASURED_REASON} by 1.090 dB"),
+    ],
+)
+def test_gate_checks_epsilon_before_the_margin(g_db: float, reason: str) -> None:
+    """``g = max |S| - S_b`` just over epsilon: the safety gate's reason; just under: the margin's
+    (``g + margin`` = 1.09 dB)."""
+    assert _gate(HEAVY, None, M_HEAVY - g_db) == reason
+
+
+@pytest.mark.parametrize(
+    ("measured", "debiased", "over_db", "reason"),
+    [
+        # fine on the measured FRF (1.5 dB lower), over on the debiased one
+        (HEAVY, LIGHT, 0.01, f"|S| exceeds S_b - margin on {DEBIASED_REASON} by 0.010 dB"),
+        (HEAVY, LIGHT, -0.01, ""),
+        # fine on the debiased FRF, over on the measured one
+        (LIGHT, HEAVY, 0.01, f"|S| exceeds S_b - margin on {MEASURED_REASON} by 0.010 dB"),
+        (LIGHT, HEAVY, -0.01, ""),
+    ],
+)
+def test_gate_keeps_the_margin_on_both_frfs(
+    measured: FrequencyResponse, debiased: FrequencyResponse, over_db: float, reason: str
+) -> None:
+    """The higher of the two max |S| is ``over_db`` above ``S_b - margin``: refused on the FRF that carries it."""
+    assert _gate(measured, debiased, M_LIGHT + MARGIN - over_db) == reason
+
+
+def test_gate_checks_epsilon_on_the_debiased_frf() -> None:
+    """``g`` over epsilon on the debiased FRF alone: the safety gate's refusal, naming the debiased FRF."""
+    got = _gate(HEAVY, LIGHT, M_LIGHT - EPS - 0.01)
+    want = f"violates the sensitivity bound on the measured FRF: g = 0.310 dB > epsilon = {EPS} dB"
+    assert got == f"{want} (on {DEBIASED_REASON})"
+
+
+@pytest.mark.parametrize(
+    ("measured", "debiased", "start", "end"),
+    [
+        (REVERSED, None, "unstable on the measured FRF: ", "(W = -1, P = 0)"),
+        (SHORT, None, "stability cannot be certified on the measured FRF: ", "the band above is not covered"),
+        (HEAVY, REVERSED, "unstable on the measured FRF: ", f"(W = -1, P = 0) (on {DEBIASED_REASON})"),
+        (
+            HEAVY,
+            SHORT,
+            "stability cannot be certified on the measured FRF: ",
+            f"the band above is not covered (on {DEBIASED_REASON})",
+        ),
+        # the measured FRF is judged first: its refusal is the one reported
+        (REVERSED, HEAVY, "unstable on the measured FRF: ", "(W = -1, P = 0)"),
+    ],
+)
+def test_gate_refuses_an_unstable_or_uncertain_loop_with_its_reason(
+    measured: FrequencyResponse, debiased: FrequencyResponse | None, start: str, end: str
+) -> None:
+    """Stability is certified on each FRF before ``|S|`` is read (the bound here is far above every ``|S|``)."""
+    got = _gate(measured, debiased, 30.0)
+    assert got.startswith(start) and got.endswith(end)
+
+
+def test_gate_reports_the_measured_frf_first() -> None:
+    """Over the margin on the measured FRF and unstable on the debiased one: the measured FRF's reason."""
+    got = _gate(HEAVY, REVERSED, M_HEAVY + MARGIN - 0.01)
+    assert got == f"|S| exceeds S_b - margin on {MEASURED_REASON} by 0.010 dB"
+
+
+def test_gate_on_the_measured_frf_twice_is_the_measured_gate() -> None:
+    """A debiased FRF that is the measured one is not judged again (no second name in the reason)."""
+    assert _gate(HEAVY, HEAVY, M_HEAVY + MARGIN - 0.01) == _gate(HEAVY, None, M_HEAVY + MARGIN - 0.01)
+
+
+# --- the step subproblem: a notch stays a notch, near its placed frequency ---
+
+C_SCALE = 3e-16
+COARSE = _rigid(10.0, 20.0)
+"""10 kg on a 20 Hz grid: the step tests' |S| limit never binds, and fewer points keep SLSQP fast."""
+
+
+def _notch_problem(notch: Notch, pulled: str, sign: float, *, placed_fz_hz: float, ratio: float) -> StepProblem:
+    """A Gauss-Newton model whose unconstrained step moves ``pulled`` (``"fz_hz"`` or ``"fp_hz"``) by ``sign`` 10 %
+    and nothing else; the FRF is 10 kg with ``|S|`` 48 dB below its limit, the trust region 0.3, the travel 0.08."""
+    p = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(notch,), ts_s=TS)
+    names = ("notch1.fz_hz", "notch1.fp_hz")  # kp, fd, fi left out: a smaller subproblem, the same notch rules
+    rho = p.feedback_vector(names)
+    grad = np.zeros(len(rho))
+    j = names.index(f"notch1.{pulled}")
+    grad[j] = -sign * 0.1 * C_SCALE / rho[j]
+    return StepProblem(
+        p, names, grad, C_SCALE * np.diag(1.0 / rho**2), COARSE, np.full(len(COARSE.f_hz), 50.0), 0.3,
+        (placed_fz_hz,), ratio, 0.08,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(("pulled", "sign"), [("fp_hz", 1.0), ("fz_hz", 1.0), ("fp_hz", -1.0), ("fz_hz", -1.0)])
+def test_step_keeps_the_notch_ratio_on_both_sides(pulled: str, sign: float) -> None:
+    """A 10 % pull on one of a notch's frequencies (fz = fp = 1000 Hz) ends where ``fp / fz`` reaches ``r = 1.05``
+    (a pull that widens ``fp`` over ``fz``) or ``1 / r`` (the other way), the other frequency following.
+
+    In relative coordinates ``x = (x_z, x_p)`` the model is ``|x - x0|^2 / 2`` plus a constant, ``x0`` the pull, so
+    the answer is ``x0`` projected onto the active side's line ``a . x = b``: ``r x_z - x_p = 1 - r`` when
+    ``fp / fz <= r`` binds, ``r x_p - x_z = 1 - r`` when ``fz / fp <= r`` does (inside the 8 % travel)."""
+    r = 1.05
+    pr = _notch_problem(Notch(1000.0, 0.02, 1000.0, 0.2), pulled, sign, placed_fz_hz=1000.0, ratio=r)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    x0 = np.array([0.1 * sign, 0.0]) if pulled == "fz_hz" else np.array([0.0, 0.1 * sign])
+    fp_over_fz = (pulled == "fp_hz") == (sign > 0)
+    a = np.array([r, -1.0]) if fp_over_fz else np.array([-1.0, r])
+    x = x0 + a * ((1.0 - r) - a @ x0) / (a @ a)
+    assert np.all(np.abs(x) < 0.08)
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.fz_hz == pytest.approx(1000.0 * (1 + x[0]), rel=1e-6)
+    assert n.fp_hz == pytest.approx(1000.0 * (1 + x[1]), rel=1e-6)
+    assert (n.fp_hz / n.fz_hz if fp_over_fz else n.fz_hz / n.fp_hz) == pytest.approx(r, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("fz_now_hz", "sign", "fz_hz"),
+    [
+        (1050.0, 1.0, 1080.0),  # travel binds: 1000 (1 + 0.08), not 1050 (1 + 0.08)
+        (950.0, -1.0, 920.0),  # travel binds: 1000 (1 - 0.08), not 950 (1 - 0.08)
+        (1050.0, -1.0, 945.0),  # the full 10 %: above 1000 (1 - 0.08), below 1050 (1 - 0.08)
+        (950.0, 1.0, 1045.0),  # the full 10 %: below 1000 (1 + 0.08), above 950 (1 + 0.08)
+    ],
+)
+def test_step_measures_the_notch_travel_from_its_placed_frequency(fz_now_hz: float, sign: float, fz_hz: float) -> None:
+    """A notch placed at 1000 Hz that has moved to ``fz_now_hz``: a 10 % pull on ``fz`` ends at the placed
+    frequency +/- 8 % when that binds, else at the full step (``fp`` stays, the ratio bound 2 is not reached)."""
+    notch = Notch(fz_now_hz, 0.02, fz_now_hz, 0.2)
+    pr = _notch_problem(notch, "fz_hz", sign, placed_fz_hz=1000.0, ratio=2.0)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.fz_hz == pytest.approx(fz_hz, rel=1e-6) and n.fp_hz == pytest.approx(fz_now_hz, rel=1e-6)
+
+
+# --- the trust-region verdict on a measured candidate ---
+
+SIGMA_REL = 0.1
+J_BEST = 1e-18
+
+
+def _j_after(z: float, sigma_rel: float = SIGMA_REL) -> float:
+    """The candidate's ``J_e`` that differs from ``J_BEST`` by ``z`` standard deviations ``sigma_rel (J_b + J_c)
+    / 2`` (``z > 0`` a rise, ``z < 0`` a fall): ``J_c - J_b = z s (J_b + J_c) / 2`` solved for ``J_c``."""
+    h = 0.5 * z * sigma_rel
+    return J_BEST * (1.0 + h) / (1.0 - h)
+
+
+@pytest.mark.parametrize(
+    ("z", "on_edge", "radius", "keep", "radius_next", "note"),
+    [
+        (2.01, False, 0.1, False, 0.05, "J_e rose 2.0 sd: back to the best set, trust radius halved"),
+        (2.01, True, 0.1, False, 0.05, "J_e rose 2.0 sd: back to the best set, trust radius halved"),
+        (1.99, True, 0.1, True, 0.1, "J_e rose 2.0 sd: kept"),
+        (-2.01, True, 0.1, True, 0.2, "J_e fell 2.0 sd: kept, trust radius 0.2"),
+        (-2.01, True, 0.15, True, 0.3, "J_e fell 2.0 sd: kept, trust radius 0.3"),
+        (-2.01, True, 0.3, True, 0.4, "J_e fell 2.0 sd: kept, trust radius 0.4"),  # the ceiling
+        (-2.01, False, 0.1, True, 0.1, "J_e fell 2.0 sd: kept"),
+        (-1.99, True, 0.1, True, 0.1, "J_e fell 2.0 sd: kept"),
+    ],
+)
+def test_candidate_verdict_at_the_noise_threshold(
+    z: float, on_edge: bool, radius: float, keep: bool, radius_next: float, note: str
+) -> None:
+    """``noise_sigmas = 2``: a rise past 2 sd of the mean ``J_e`` goes back and halves the radius; a fall past it
+    from the region's edge doubles it up to ``trust_radius_max = 0.4``; within 2 sd, kept as it is."""
+    settings = AutotuneSettings(noise_sigmas=2.0, trust_radius_max=0.4)
+    v = judge_candidate(J_BEST, _j_after(z), SIGMA_REL, radius, on_edge, settings)
+    assert (v.keep, v.note) == (keep, note)
+    assert v.radius == pytest.approx(radius_next, rel=1e-12)
+
+
+@pytest.mark.parametrize(("z", "keep"), [(2.9, True), (3.01, False)])
+def test_candidate_verdict_follows_noise_sigmas(z: float, keep: bool) -> None:
+    """``noise_sigmas = 3``: a rise of 2.9 sd is noise, 3.01 sd is not."""
+    v = judge_candidate(J_BEST, _j_after(z), SIGMA_REL, 0.1, False, AutotuneSettings(noise_sigmas=3.0))
+    assert v.keep is keep and v.radius == pytest.approx(0.1 if keep else 0.05, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("j_cand", "on_edge", "keep", "radius_next"),
+    [(J_BEST * (1 + 1e-9), False, False, 0.05), (J_BEST * (1 - 1e-9), True, True, 0.2), (J_BEST, True, True, 0.1)],
+)
+def test_candidate_verdict_without_noise(j_cand: float, on_edge: bool, keep: bool, radius_next: float) -> None:
+    """With no measured noise every rise counts and every fall from the edge grows the region; an equal ``J_e``
+    is kept with the radius as it is."""
+    v = judge_candidate(J_BEST, j_cand, 0.0, 0.1, on_edge, AutotuneSettings(noise_sigmas=2.0))
+    assert v.keep is keep and v.radius == pytest.approx(radius_next, rel=1e-12)
+
+
+# --- the refinement loop against a scripted rig ---
+
+E_M = 1e-9
+J_E = 0.5 * E_M**2
+"""Every trace's error is ``E_M`` throughout: ``J_e = e^T e / 2N`` is this for every experiment, so each candidate
+is within the (zero) noise of the best set and is kept with the radius as it is."""
+
+
+def _trace(experiment_id: int, kind: str) -> Trace:
+    n = 8
+    z = np.zeros(n)
+    t, e = TS * np.arange(n, dtype=np.float64), np.full(n, E_M)
+    return Trace(t, z, z, e, z, z, z, z, z, z, TS, experiment_id=experiment_id, kind=kind)
+
+
+@dataclass
+class ScriptedRig:
+    """An :class:`~ift_ros.core.emulate.rig.ExperimentRig` that returns ``frf`` and constant-error traces and
+    records every call."""
+
+    frf: FrequencyResponse
+    controller: ControllerParams = PID
+    calls: list[tuple[str, int]] = field(default_factory=list)
+    applied: list[ControllerParams] = field(default_factory=list)
+
+    @property
+    def trajectory(self) -> JerkProfile:
+        return JerkProfile((0.1,), (0.0,))
+
+    def current_controller(self) -> ControllerParams:
+        return self.controller
+
+    def apply_controller(self, params: ControllerParams) -> None:
+        self.controller = params
+        self.applied.append(params)
+
+    def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
+        self.calls.append((kind, experiment_id))
+        return _trace(experiment_id, kind)
+
+    def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        self.calls.append(("triple", first_experiment_id))
+        return (
+            _trace(first_experiment_id, "ift_i"),
+            _trace(first_experiment_id + 1, "ift_ii"),
+            _trace(first_experiment_id + 2, "ift_iii"),
+        )
+
+    def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
+        self.calls.append(("frf", experiment_id))
+        return self.frf
+
+
+@dataclass
+class Scripted:
+    """What the campaign is given in place of the placement, the IFT gradient and the step design, and what it
+    asked of the step design."""
+
+    placed: ControllerParams
+    debiased: FrequencyResponse | None
+    steps_succeed: bool = True
+    problems: list[StepProblem] = field(default_factory=list)
+    gates: list[Callable[[ControllerParams], str]] = field(default_factory=list)
+
+    def place(self, frf: FrequencyResponse, *args: object, **kwargs: object) -> Placement:
+        design = LoopDesign(self.placed, 0.0, 0.0, 50.0)
+        return Placement(RigidBody(10.0, 6.0, 60.0, 0.0), (), (), design, (), self.debiased)
+
+    def gradient(self, params: ControllerParams, *args: object) -> IftGradient:
+        names = args[-1]
+        assert isinstance(names, tuple)
+        m = len(names)
+        return IftGradient(J_E, np.zeros(m), np.eye(m), np.zeros((m, 8)))
+
+    def step(self, problem: StepProblem, *, bound_check: Callable[[ControllerParams], str]) -> StepSolution:
+        self.problems.append(problem)
+        self.gates.append(bound_check)
+        if not self.steps_succeed:
+            return StepSolution(None, problem.params.feedback_vector(problem.names), 0.0, False, "no step")
+        q = problem.params.with_feedback_vector(("kp",), [problem.params.kp * 1.01])
+        return StepSolution(q, q.feedback_vector(problem.names), 1e-20, False, "step")
+
+
+def _campaign(
+    iterations: int, sb_db: float = 9.5, autotune_settings: AutotuneSettings | None = None
+) -> CampaignSettings:
+    return CampaignSettings(
+        mode="autotune",
+        iterations=iterations,
+        feedback=FeedbackSettings(bound=SensitivityBound(sb_db), epsilon_db=EPS, window=()),
+        placement=PlacementSettings(margin_db=MARGIN),
+        autotune=autotune_settings or AutotuneSettings(),
+    )
+
+
+@pytest.fixture
+def scripted(monkeypatch: pytest.MonkeyPatch) -> Scripted:
+    s = Scripted(PID, LIGHT)
+    monkeypatch.setattr(autotune, "place_controller", s.place)
+    monkeypatch.setattr(autotune, "ift_gradient", s.gradient)
+    monkeypatch.setattr(autotune, "refine_step", s.step)
+    return s
+
+
+@pytest.mark.parametrize("iterations", [1, 3])
+def test_no_step_is_designed_after_the_last_experiment(scripted: Scripted, iterations: int) -> None:
+    """``iterations`` triples, a step designed and applied after each but the last; the last step applied is the
+    final set, measured once more."""
+    rig = ScriptedRig(HEAVY)
+    res = run_autotune(rig, _campaign(iterations))
+    assert res.outcome is CampaignOutcome.COMPLETED and res.stopped == "completed"
+    assert len(scripted.problems) == iterations - 1
+    kps = [1e5 * 1.01**k for k in range(iterations)]
+    assert [p.kp for p in rig.applied] == pytest.approx(kps, rel=1e-12)
+    assert res.applied == tuple(rig.applied) and res.final == rig.applied[-1]
+    ids = [("frf", 1), ("autotune_start", 2), *(("triple", 3 + 3 * k) for k in range(iterations))]
+    assert rig.calls == [*ids, ("final", 3 + 3 * iterations)]
+    assert [s.accepted for s in res.steps] == [True] * (iterations - 1) + [False]
+
+
+def test_the_step_is_designed_on_the_debiased_frf_and_gated_on_both(scripted: Scripted) -> None:
+    """The step subproblem holds the debiased FRF with ``S_b - margin`` at its points, the settings' notch rules,
+    and a gate that refuses max |S| 0.01 dB over ``S_b - margin`` on either FRF."""
+    at = AutotuneSettings(notch_ratio_max=1.3, notch_travel=0.2, trust_radius0=0.25)
+    sb = M_LIGHT + MARGIN + 0.01  # the placed PID passes on both with 0.01 dB to spare
+    run_autotune(ScriptedRig(HEAVY), _campaign(2, sb, at))
+    (pr,) = scripted.problems
+    assert pr.frf is LIGHT and pr.radius == 0.25 and (pr.notch_ratio_max, pr.notch_travel) == (1.3, 0.2)
+    np.testing.assert_allclose(pr.limit_db, sb - MARGIN, rtol=0.0, atol=1e-12)
+    gate = scripted.gates[0]
+    assert gate(PID) == ""
+    # a stiffer PID: within the limit on the measured FRF, above it on the debiased one
+    stiff = PID.with_feedback_vector(("kp",), [1.05e5])
+    assert _max_s_db(stiff, HEAVY) < sb - MARGIN < _max_s_db(stiff, LIGHT)
+    assert gate(stiff).startswith(f"|S| exceeds S_b - margin on {DEBIASED_REASON} by ")
+
+
+@pytest.mark.parametrize(
+    ("measured", "debiased", "where"),
+    [(HEAVY, LIGHT, DEBIASED_REASON), (LIGHT, HEAVY, MEASURED_REASON), (LIGHT, None, MEASURED_REASON)],
+)
+def test_a_placed_set_over_the_margin_on_either_frf_is_never_applied(
+    monkeypatch: pytest.MonkeyPatch,
+    measured: FrequencyResponse,
+    debiased: FrequencyResponse | None,
+    where: str,
+) -> None:
+    """The placed set 0.01 dB over ``S_b - margin`` on one FRF (within it on the other): refused, nothing applied,
+    the start measured once more."""
+    s = Scripted(PID, debiased)
+    monkeypatch.setattr(autotune, "place_controller", s.place)
+    rig = ScriptedRig(measured)
+    res = run_autotune(rig, _campaign(3, M_LIGHT + MARGIN - 0.01))
+    assert res.outcome is CampaignOutcome.REFUSED and not res.applied and not rig.applied
+    assert res.stopped == f"stopped: the placed controller is refused (|S| exceeds S_b - margin on {where} by 0.010 dB)"
+    assert rig.calls == [("frf", 1), ("autotune_start", 2), ("final", 3)]
+
+
+def test_refused_steps_halve_the_radius_until_it_falls_below_its_floor(scripted: Scripted) -> None:
+    """Every design refused: 0.04, 0.02, then 0.01 (not below the floor 0.01: one more design), then 0.005 stops
+    the campaign before a fourth design."""
+    scripted.steps_succeed = False
+    at = AutotuneSettings(trust_radius0=0.04, trust_radius_min=0.01)
+    rig = ScriptedRig(HEAVY)
+    res = run_autotune(rig, _campaign(10, autotune_settings=at))
+    assert [p.radius for p in scripted.problems] == pytest.approx([0.04, 0.02, 0.01], rel=1e-12)
+    assert [s.gamma for s in res.steps] == pytest.approx([0.02, 0.01, 0.005, 0.005], rel=1e-12)
+    assert res.stopped == "stopped at iteration 3: trust radius 0.005 < 0.01 (the data cannot support a smaller step)"
+    assert rig.applied == [PID] and res.final == PID and res.outcome is CampaignOutcome.COMPLETED
