@@ -114,8 +114,6 @@ def max_rel_difference(recomputed: Any, recorded: Any) -> float:
         return float("inf")
     if a.size == 0:
         return 0.0
-    if a.ndim == 1:
-        a, b = a[:, None], b[:, None]
     diff = np.abs(a - b)
     diff[np.isnan(a) & np.isnan(b)] = 0.0  # NaN on both sides (a figure that does not apply) agrees
     diff[np.isnan(diff)] = np.inf  # NaN on one side only does not
