@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -153,3 +155,44 @@ def test_a_nan_recorded_on_both_sides_neither_counts_nor_scales() -> None:
     assert max_rel_difference([[float("nan")], [2.2]], recorded) == pytest.approx(0.1, rel=1e-12)
     assert max_rel_difference([[1.0], [2.0]], recorded) == float("inf")
     assert max_rel_difference([[float("nan")], [2.0]], [[1.0], [2.0]]) == float("inf")
+
+
+def test_exact_numbers_are_judged_as_their_float64_values() -> None:
+    """Fractions and integers beyond 64 bits, on either side, are converted to float64 before they are judged."""
+    assert max_rel_difference([[Fraction(5, 4)]], [[1.0]]) == 0.25
+    assert max_rel_difference([[1.25]], [[Fraction(1)]]) == 0.25
+    assert compare([[Fraction(1, 3)]], [[1.0 / 3.0]]).verdict == "bit for bit"
+    assert compare([[1.0 / 3.0]], [[Fraction(1, 3)]]).verdict == "bit for bit"
+    assert compare([2**70], [float(2**70)]).verdict == "bit for bit"
+
+
+def test_a_nan_recorded_does_not_scale_the_column() -> None:
+    """The column's scale is its largest |recorded| apart from NaN: a NaN does not count as a magnitude of 1."""
+    assert max_rel_difference([[float("nan")], [0.625]], [[float("nan")], [0.5]]) == 0.25  # 0.125 over 0.5
+    assert max_rel_difference([[float("nan")], [0.5]], [[float("nan")], [0.0]]) == float("inf")
+
+
+@pytest.mark.filterwarnings("error")
+def test_a_column_zero_throughout_is_judged_without_a_floating_point_warning() -> None:
+    """No division by the zero scale happens (no RuntimeWarning), whether the other side is zero or not."""
+    assert max_rel_difference([[0.0, 1.0]], [[0.0, 1.0]]) == 0.0
+    assert max_rel_difference([[1e-300, 1.0]], [[0.0, 1.0]]) == float("inf")
+    assert compare([[0.5, 1.0]], [[0.0, 1.0]]).max_rel_difference == float("inf")
+
+
+@pytest.mark.parametrize(
+    ("recomputed", "decisions", "verdict"),
+    [
+        (ONE, None, "bit for bit"),
+        (_perturbed(5e-6), None, "within tolerance"),
+        (_perturbed(2e-5), None, "diverged"),
+        (ONE, ([True, False], [True, True]), "diverged"),
+        (ONE, ([True], [True, True]), "diverged"),
+    ],
+    ids=["bit for bit", "within", "beyond", "another decision", "another count"],
+)
+def test_every_verdict_carries_the_tolerance_it_was_judged_against(
+    recomputed: FloatArray, decisions: tuple[list[bool], list[bool]] | None, verdict: str
+) -> None:
+    a = compare(recomputed, ONE, decisions=decisions, rel_tolerance=1e-5)
+    assert (a.verdict, a.rel_tolerance) == (verdict, 1e-5)
