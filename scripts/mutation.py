@@ -28,6 +28,7 @@ import argparse
 import ast
 import difflib
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -43,6 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "out" / "mutation"
 EQUIVALENT_DIR = ROOT / "tests" / "mutation_equivalent"
 TARGET_SCORE = 0.90
+WALL_FILE = "wall_s.txt"
+"""Where a kept run notes its wall time in seconds (``--read`` reports it)."""
 MUTMUT = Path(sys.executable).with_name("mutmut")
 
 
@@ -165,10 +168,12 @@ def _function(mutant: str, module_dotted: str) -> str:
 
 def _functions(source: str) -> dict[str, str]:
     """Every function of mutmut's rewritten module by name (the original as ``<name>__mutmut_orig``)."""
-    tree = ast.parse(source)
+    lines = source.splitlines()
+    # by line numbers: ast.get_source_segment scans the source from its start on each call, quadratic in a
+    # rewritten module of a thousand mutants
     return {
-        node.name: ast.get_source_segment(source, node) or ""
-        for node in ast.walk(tree)
+        node.name: "\n".join(lines[node.lineno - 1 : node.end_lineno])
+        for node in ast.walk(ast.parse(source))
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and "__mutmut_" in node.name
     }
 
@@ -227,10 +232,14 @@ def _config(module: Module, tests: Sequence[str]) -> str:
     )
 
 
-def run_module(module: Module, *, workers: int) -> ModuleResult:
-    """Mutate ``module`` in a copy of the tree and read every mutant's verdict."""
+def run_module(module: Module, *, workers: int, read_only: bool = False) -> ModuleResult:
+    """Mutate ``module`` in a copy of the tree and read every mutant's verdict (``read_only``: read the verdicts
+    of the run kept in ``out/mutation/<module>/``)."""
     tests = module.test_files()
     where = WORK / module.name
+    if read_only:
+        wall = where / WALL_FILE
+        return _read(module, tests, where, seconds=float(wall.read_text()) if wall.exists() else math.nan)
     _copy_tree(where)
     with (where / "pyproject.toml").open("a", encoding="utf-8") as f:
         f.write(_config(module, tests))
@@ -244,10 +253,17 @@ def run_module(module: Module, *, workers: int) -> ModuleResult:
             [str(MUTMUT), "run", "--max-children", str(workers)], cwd=where, env=env, stdout=out, stderr=out
         ).returncode
     seconds = time.perf_counter() - t0
-    meta_path = where / "mutants" / (module.path + ".meta")
-    if code != 0 or not meta_path.exists():
+    (where / WALL_FILE).write_text(f"{seconds:.1f}\n", encoding="utf-8")
+    if code != 0:
         tail = log.read_text(encoding="utf-8", errors="replace")[-3000:]
         raise SystemExit(f"mutation: mutmut failed on {module.path} (exit {code}); the end of {log}:\n{tail}")
+    return _read(module, tests, where, seconds=seconds)
+
+
+def _read(module: Module, tests: list[str], where: Path, *, seconds: float) -> ModuleResult:
+    meta_path = where / "mutants" / (module.path + ".meta")
+    if not meta_path.exists():
+        raise SystemExit(f"mutation: no mutmut results for {module.path} in {where}")
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
     dotted = module.path.removesuffix(".py").replace("/", ".")
     sources = _functions((where / "mutants" / module.path).read_text(encoding="utf-8"))
@@ -359,6 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1), help="mutants at once")
     parser.add_argument("--doc", type=Path, default=None, help="write the page (docs/mutation.md)")
     parser.add_argument("--keep", action="store_true", help="keep out/mutation/<module>/ (mutmut's own state)")
+    parser.add_argument("--read", action="store_true", help="only read the kept runs' verdicts (after --keep)")
     args = parser.parse_args(argv)
     known = {m.name: m for m in MODULES}
     unknown = [n for n in args.modules if n not in known]
@@ -370,13 +387,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     results, stale = [], []
     for module in chosen:
         print(f"== {module.path} ({', '.join(module.test_files())})", flush=True)
-        r = run_module(module, workers=args.workers)
+        r = run_module(module, workers=args.workers, read_only=args.read)
         stale += apply_equivalents(r, load_equivalents(module.name))
         results.append(r)
         print(f"   {len(r.mutants)} mutants, {r.count(KILLED)} killed, score {100 * r.score:.1f} %, {r.seconds:.0f} s")
         for m in r.survivors():
             print(f"   {r.path}:{m.line} {m.function} ({m.status}): {m.mutated}")
-        if not args.keep:
+        if not (args.keep or args.read):
             shutil.rmtree(WORK / module.name, ignore_errors=True)
     WORK.mkdir(parents=True, exist_ok=True)
     (WORK / "results.json").write_text(
