@@ -3,15 +3,19 @@ the true plant (python-control) where the measured points are biased by the wind
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
+import scipy.optimize as opt
 
 from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.identify.modal_fit import fit_mode, welch_kernel
+from ift_ros.core.identify.modal_fit import ModeFit, fit_mode, welch_kernel
 from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.scenario import load_scenario
@@ -140,3 +144,175 @@ def test_fit_needs_eight_points_in_the_band() -> None:
         fit_mode(frf, 416.0, 0.01, half_width_hz=7.0, ts_s=TS, controller_response=c)
     fit = fit_mode(frf, 417.0, 0.01, half_width_hz=7.0, ts_s=TS, controller_response=c)
     assert (fit.f_lo_hz, fit.f_hi_hz) == (410.0, 424.0)
+
+
+def test_hann_kernel_of_eight_samples_is_the_shortest() -> None:
+    """A segment of 8 samples has a kernel (the closed form's, normalised); one of 7 is refused."""
+    k = welch_kernel(8)
+    q = hann_power(kernel_offsets(), 8)
+    np.testing.assert_allclose(k.weights, q / q.sum(), rtol=1e-9, atol=1e-15)
+    with pytest.raises(FrfError, match="7 samples is too short"):
+        welch_kernel(7)
+
+
+def test_fit_smooths_through_the_kernel_of_one_over_df_ts_samples() -> None:
+    """On a 2 Hz grid sampled at 1/16 s the Welch segment is 8 samples: points smoothed by that kernel give the mode
+    back to 1e-9 (a kernel of 16 samples reads it 5e-5 off in frequency)."""
+    f = np.arange(380.0, 456.0, 2.0)
+    h = welch_smoothed(_local, realise(START).response, f, df_hz=2.0, nper=8)
+    frf = FrequencyResponse(f, h, np.ones_like(f))
+    fit = fit_mode(
+        frf, LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=1.0 / 16.0, controller_response=realise(START).response
+    )
+    fr, z, a, _ = LOCAL
+    assert fit.f_hz == pytest.approx(fr, rel=1e-9)
+    assert fit.damping == pytest.approx(z, rel=1e-7)
+    assert abs(fit.residue - a) < 1e-7 * abs(a)
+    assert fit.rms_rel < 1e-8
+
+
+def test_response_is_evaluated_in_double_precision() -> None:
+    """Frequencies given as float32 are evaluated as doubles: the response matches the model in float64 at the same
+    values to 1e-12 (float32 arithmetic is 3e-6 off near the peak)."""
+    fr, z, a, b = LOCAL
+    mode = ModeFit(fr, z, a, b, LOCAL_F0, 392.0, 440.0, 0.0)
+    f32 = np.linspace(392.0, 440.0, 97).astype(np.float32)
+    got = mode.response(f32)  # type: ignore[arg-type]
+    assert got.dtype == np.complex128
+    np.testing.assert_allclose(got, _local(f32.astype(np.float64)), rtol=1e-12)
+
+
+DF_EXACT = 1e6 / 2**20
+"""A bin of ``10^6 / 2^20`` Hz: the grid ``380 + k df`` is exact in doubles and ``1e-6 df`` is exactly ``2^-20`` Hz."""
+
+
+def test_fit_accepts_a_grid_off_by_one_millionth_of_a_bin_and_refuses_more() -> None:
+    """One point moved by exactly ``1e-6 df`` (two spacings off by that) is still a uniform grid and the mode is
+    fitted; moved by ``(1 + 2^-7) 1e-6 df`` the grid is refused."""
+    assert 1e-6 * DF_EXACT == 2.0**-20
+    c = realise(START).response
+    ts = 1.0 / (64 * DF_EXACT)  # a segment of 64 samples
+    for shift, uniform in ((2.0**-20, True), (2.0**-20 + 2.0**-27, False)):
+        f = 380.0 + np.arange(80) * DF_EXACT
+        f[40] += shift
+        assert np.max(np.abs(np.diff(f) - DF_EXACT)) == shift  # exact: every value is a multiple of 2^-44
+        h = welch_smoothed(_local, c, f, df_hz=DF_EXACT, nper=64)
+        frf = FrequencyResponse(f, h, np.ones_like(f))
+        if uniform:
+            fit = fit_mode(frf, LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=ts, controller_response=c)
+            assert fit.f_hz == pytest.approx(LOCAL[0], rel=1e-9)
+        else:
+            with pytest.raises(FrfError, match="not uniform"):
+                fit_mode(frf, LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=ts, controller_response=c)
+
+
+_LEAST_SQUARES = opt.least_squares
+
+
+class _Optimiser:
+    """Stands in for ``scipy.optimize.least_squares``: records each call and answers with ``answer`` (or the real
+    optimiser's result when ``answer`` is None)."""
+
+    def __init__(self, answer: SimpleNamespace | None = None) -> None:
+        self.answer = answer
+        self.calls: list[tuple[np.ndarray, dict[str, object]]] = []
+
+    def __call__(self, fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, **kw: Any) -> object:
+        self.calls.append((np.array(x0), kw))
+        return _LEAST_SQUARES(fun, x0, **kw) if self.answer is None else self.answer
+
+
+def _start_frf(f: np.ndarray) -> FrequencyResponse:
+    """Points exactly of the local form at the start's frequency and damping, unsmoothed (``LOCAL``'s residue and
+    background about ``LOCAL_F0``, damping 0.01)."""
+    _, _, a, (b0, b1) = LOCAL
+    h = a / (LOCAL_F0**2 - f**2 + 2j * 0.01 * LOCAL_F0 * f) + b0 + b1 * (f - LOCAL_F0) / LOCAL_F0
+    return FrequencyResponse(f, h, np.ones_like(f))
+
+
+def test_fit_starts_at_the_peak_with_the_residue_and_background_that_fit_the_points(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """From points that are exactly ``a / (f_0^2 - f^2 + 2 j zeta_0 f_0 f) + b_0 + b_1 (f - f_0) / f_0``, the start
+    is ``(f_0, ln zeta_0, a, b_0, b_1)``; each parameter is stepped on its own scale (a bin, 0.3 in log-damping,
+    ``|a|``, ``|b_0|``, ``|b_0| + |b_1|``) within 200 evaluations."""
+    spy = _Optimiser()
+    monkeypatch.setattr(opt, "least_squares", spy)
+    f = np.arange(380.0, 456.0, 2.0)
+    fit_mode(_start_frf(f), LOCAL_F0, 0.01, half_width_hz=25.0, ts_s=TS, controller_response=realise(START).response)
+    (x0, kw), *_ = spy.calls
+    _, _, a, (b0, b1) = LOCAL
+    start = [LOCAL_F0, np.log(0.01), a.real, a.imag, b0.real, b0.imag, b1.real, b1.imag]
+    size = [LOCAL_F0, 1.0, abs(a), abs(a), abs(b0), abs(b0), abs(b1), abs(b1)]
+    assert np.all(np.abs(x0 - start) <= 1e-9 * np.array(size))
+    b = abs(b0) + abs(b1)
+    np.testing.assert_allclose(np.asarray(kw["x_scale"]), [2.0, 0.3, abs(a), abs(a), abs(b0), abs(b0), b, b], rtol=1e-9)
+    assert kw["max_nfev"] == 200
+
+
+@pytest.mark.parametrize(("damping0", "zeta0"), [(0.0, 1e-4), (5e-5, 1e-4), (0.03, 0.03), (1.0, 0.5), (2.0, 0.5)])
+def test_fit_starts_from_the_damping_read_clipped_to_1e_4_and_0_5(
+    damping0: float, zeta0: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The start's damping is the one read off the points, held within ``[1e-4, 0.5]``."""
+    spy = _Optimiser(SimpleNamespace(x=np.full(8, np.nan), success=False, message="stopped", fun=np.zeros(2)))
+    monkeypatch.setattr(opt, "least_squares", spy)
+    f = np.arange(380.0, 456.0, 2.0)
+    with pytest.raises(FrfError, match="did not converge: stopped"):
+        fit_mode(
+            _start_frf(f), LOCAL_F0, damping0, half_width_hz=25.0, ts_s=TS, controller_response=realise(START).response
+        )
+    assert spy.calls[0][0][1] == pytest.approx(np.log(zeta0), abs=1e-12)
+
+
+@pytest.mark.parametrize(("success", "x_finite"), [(False, True), (True, False)])
+def test_fit_refuses_an_optimiser_that_stops_short_or_ends_off_the_numbers(
+    success: bool, x_finite: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A fit whose optimiser reports failure (finite parameters), or success on parameters that are not finite, is
+    refused with the optimiser's message."""
+    x = np.array([417.0, np.log(0.01), -2e-4, 0.0, -4e-9, 0.0, 2e-9, 0.0]) if x_finite else np.full(8, np.nan)
+    answer = SimpleNamespace(x=x, success=success, message="the budget is spent", fun=np.zeros(2))
+    monkeypatch.setattr(opt, "least_squares", _Optimiser(answer))
+    f = np.arange(380.0, 456.0, 2.0)
+    with pytest.raises(FrfError, match="the mode fit near 416 Hz did not converge: the budget is spent"):
+        fit_mode(
+            _local_frf(f), LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=TS, controller_response=realise(START).response
+        )
+
+
+def test_fit_fails_with_its_frequency_named_when_the_controller_response_is_not_finite() -> None:
+    """A controller response of NaN leaves the optimiser no finite residual to start from: FrfError, naming the
+    frequency and the optimiser's reason."""
+    f = np.arange(380.0, 456.0, 2.0)
+
+    def undefined(x: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(x), complex(np.nan, 0.0))
+
+    with np.errstate(invalid="ignore"), pytest.raises(FrfError, match=r"the mode fit near 416 Hz failed: Residuals"):
+        fit_mode(_local_frf(f), LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=TS, controller_response=undefined)
+
+
+def test_fit_reports_the_rms_of_the_relative_complex_misfit() -> None:
+    """Points of the local form, each scaled by ``1 +- 0.01`` in turn, leave a misfit: ``rms_rel`` is
+    ``sqrt(mean |smoothed - measured|^2 / |measured|^2)`` over the band, the smoothed model being the fitted
+    parameters through the closed-form kernel, and lies near 0.01."""
+    f = np.arange(380.0, 456.0, 2.0)
+    c = realise(START).response
+    frf = _local_frf(f)
+    ripple = 1.0 + 0.01 * (-1.0) ** np.arange(f.size)
+    rough = FrequencyResponse(f, frf.response * ripple, frf.coherence)
+    fit = fit_mode(rough, LOCAL_F0, 0.012, half_width_hz=25.0, ts_s=TS, controller_response=c)
+    band = (f >= fit.f_lo_hz) & (f <= fit.f_hi_hz)
+    (b0, b1) = fit.background
+
+    def fitted(x: np.ndarray) -> np.ndarray:
+        return np.asarray(
+            fit.residue / (fit.f_hz**2 - x**2 + 2j * fit.damping * fit.f_hz * x) + b0 + b1 * (x - LOCAL_F0) / LOCAL_F0
+        )
+
+    smoothed = welch_smoothed(fitted, c, f[band], df_hz=2.0, nper=5000)
+    measured = rough.response[band]
+    expected = float(np.sqrt(np.mean(np.abs(smoothed - measured) ** 2 / np.abs(measured) ** 2)))
+    assert 0.005 < expected < 0.012
+    assert fit.rms_rel == pytest.approx(expected, rel=1e-6)
