@@ -20,7 +20,7 @@ import pytest
 import scipy.optimize as opt
 
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
-from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.lti import ComplexArray, FloatArray, StateSpace
 from ift_ros.core.model.plants import DiscretePlant, from_continuous_tf, wafer_stage_eq27
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.study.true_sensitivity import GRID_POINTS, TrueSensitivity, true_grid, true_sensitivity
@@ -44,14 +44,15 @@ NARROW = (1400.0, 1600.0)
 """Windows (Hz) holding the broad and the narrow peak of |S|."""
 
 
-def pid(kp: float = KP) -> ControllerParams:
+def pid(kp: float = KP, scale: float = 1.0) -> ControllerParams:
+    """The loop's PID; ``scale`` multiplies every frequency and divides the sample time (the same discrete loop)."""
     return ControllerParams(
         kp=kp,
-        fd_hz=100.0 / 3.0,
-        fi_hz=12.5,
-        lowpass=LowPass(500.0, 0.7),
-        notches=(Notch(RESONANCE_HZ, 0.175, RESONANCE_HZ, 0.3),),
-        ts_s=TS,
+        fd_hz=100.0 / 3.0 * scale,
+        fi_hz=12.5 * scale,
+        lowpass=LowPass(500.0 * scale, 0.7),
+        notches=(Notch(RESONANCE_HZ * scale, 0.175, RESONANCE_HZ * scale, 0.3),),
+        ts_s=TS / scale,
     )
 
 
@@ -173,6 +174,104 @@ def test_a_largest_grid_point_at_either_end_of_the_grid_is_refined(loop: Loop, e
     assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
 
 
+def test_a_local_maximum_next_to_the_first_point_is_refined(loop: Loop) -> None:
+    """The grid's second point is a local maximum of the broad peak, read 0.02 dB low (its neighbours are 160 and
+    400 Hz), and the grid's largest lies at the narrow peak: the judge refines the second point too, so g under a bound
+    of 4 dB up to 500 Hz is the broad peak's true |S| minus 4 dB."""
+    bound = SensitivityBound(((100.0, 4.0), (500.0, 4.0), (1000.0, 9.5), (3000.0, 9.5)))
+    f = np.concatenate([[160.0, 250.0, 400.0], log_grid(loop.narrow.f_hz, 1.0025, 0.0, 1000.0, 3000.0)])
+    s = loop.oracle.s_db(f)
+    assert s[1] >= max(s[0], s[2]) and int(np.argmax(s)) > 2  # the construction
+    assert loop.broad.s_db - s[1] > 0.02
+    v = judged(loop, f, bound)
+    assert v.g_db == pytest.approx(loop.broad.s_db - 4.0, abs=1e-4)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+
+
+def test_a_local_maximum_next_to_the_last_point_is_refined_past_a_dip(loop: Loop) -> None:
+    """The grid ``150 Hz, the broad peak, 1490, f_n + 2, 1505 Hz``: its second-to-last point is a local maximum of the
+    narrow peak, read 0.77 dB low, below the broad peak's point two places before it and above the dip between them.
+    The judge refines it and returns the narrow peak's true maximum."""
+    f = np.array([150.0, loop.broad.f_hz, 1490.0, loop.narrow.f_hz + 2.0, 1505.0])
+    s = loop.oracle.s_db(f)
+    assert int(np.argmax(s)) == 1 and s[2] < s[3] < s[1] and s[3] > s[4]  # the construction
+    assert s[1] - s[3] < 1.0 and loop.narrow.s_db - s[3] > 0.7
+    v = judged(loop, f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
+
+
+def test_the_search_stays_between_the_two_neighbours_of_a_grid_peak(loop: Loop) -> None:
+    """The narrow peak's local maximum (f_n + 2 Hz) has close neighbours (1490 and 1505 Hz) and far ones beyond them
+    (300 Hz on the broad peak's flank, 4900 Hz near Nyquist): the search between the close ones finds the narrow
+    peak, which a bracket reaching to the far ones loses to the broad flank or to the rise toward Nyquist."""
+    f = np.array([150.0, loop.broad.f_hz, 300.0, 1490.0, loop.narrow.f_hz + 2.0, 1505.0, 4900.0])
+    s = loop.oracle.s_db(f)
+    assert int(np.argmax(s)) == 1 and s[4] > max(s[3], s[5]) and s[1] - s[4] < 1.0  # the construction
+    v = judged(loop, f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
+
+
+@pytest.mark.parametrize("case", ["below-the-peak", "above-the-peak", "at-the-largest-first-point"])
+def test_a_repeated_grid_point_is_refined_on_its_own_side(loop: Loop, case: str) -> None:
+    """Grids joined at a shared point repeat it. A point repeated 2 Hz below (above) the narrow peak is a local
+    maximum twice, once with the peak between it and its next neighbour above (below): the judge finds the peak. The
+    grid's largest point repeated at its start has no room to search, and the judge goes on to the narrow peak."""
+    fn, fb = loop.narrow.f_hz, loop.broad.f_hz
+    f = {
+        "below-the-peak": np.array([150.0, fb, 300.0, 1490.0, fn - 2.0, fn - 2.0, 1505.0, 2000.0]),
+        "above-the-peak": np.array([150.0, fb, 300.0, 1490.0, fn + 2.0, fn + 2.0, 1505.0, 2000.0]),
+        "at-the-largest-first-point": np.array([fb, fb, 300.0, 1490.0, fn + 2.0, 1505.0, 2000.0]),
+    }[case]
+    s = loop.oracle.s_db(f)
+    narrow_points = s[(f > 1490.0) & (f < 1505.0)]
+    assert float(np.max(s)) - float(np.max(narrow_points)) < 1.0  # the construction: within 1 dB, read low
+    assert loop.narrow.s_db - float(np.max(narrow_points)) > 0.4
+    v = judged(loop, f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz, rel=1e-5)
+
+
+SLOW = 1.25e-4
+"""Frequency scale of the slow copy of the loop: sampled at 0.8 s, its narrow peak at 0.19 Hz."""
+
+
+def _scaled(coefficients: list[float], scale: float) -> list[float]:
+    """``H(s / scale)``'s coefficients (descending powers of s): every frequency of ``H`` times ``scale``."""
+    n = len(coefficients) - 1
+    return [c / scale ** (n - j) for j, c in enumerate(coefficients)]
+
+
+@pytest.mark.parametrize("phase", [0.25, -0.25])
+def test_the_search_tolerance_is_relative_to_the_frequency(loop: Loop, phase: float) -> None:
+    """The loop with every frequency times 1.25e-4 (sampled at 0.8 s) is the same discrete loop, so its narrow peak
+    is the loop's, at 1.25e-4 of its frequency: the judge locates it to 1e-6 of that frequency, as at 1.5 kHz."""
+    plant = from_continuous_tf(_scaled(NUM_S, SLOW), _scaled(DEN_S, SLOW), ts_s=TS / SLOW)
+    f = log_grid(loop.narrow.f_hz * SLOW, 1.0025, phase, 100.0 * SLOW, 3000.0 * SLOW)
+    v = true_sensitivity(plant, pid(scale=SLOW), SensitivityBound(9.5), f_hz=f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert v.f_peak_hz == pytest.approx(loop.narrow.f_hz * SLOW, rel=1e-6)
+
+
+def test_a_supplied_plant_response_is_not_computed_again(loop: Loop, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Given ``plant_response`` on the grid, the judge evaluates the plant only at the single points of its searches,
+    and reads the same peak."""
+    f = log_grid(loop.narrow.f_hz, 1.0025, 0.25)
+    p = loop.plant.response(f)
+    sizes: list[int] = []
+    response = DiscretePlant.response
+
+    def counted(self: DiscretePlant, f_hz: FloatArray) -> ComplexArray:
+        sizes.append(len(f_hz))
+        return response(self, f_hz)
+
+    monkeypatch.setattr(DiscretePlant, "response", counted)
+    v = true_sensitivity(loop.plant, loop.params, SensitivityBound(9.5), f_hz=f, plant_response=p)
+    assert sizes and max(sizes) == 1
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+
+
 # -- g and the verdict --------------------------------------------------------------------------------------
 def test_g_is_the_largest_excess_over_a_curve_bound_wherever_it_lies(loop: Loop) -> None:
     """With S_b 4 dB up to 500 Hz and 9.5 dB from 1 kHz, g is set by the broad peak (its |S| minus 4 dB), not by the
@@ -208,6 +307,22 @@ def test_stability_is_decided_at_the_critical_gain(loop: Loop, factor: float, st
     assert v.stable is stable
     assert v.g_db < -10.0
     assert v.unsafe(0.5) is not stable
+
+
+def test_a_closed_loop_pole_on_the_unit_circle_is_unstable(loop: Loop) -> None:
+    """The plant with one more state, at z = 1, that the input does not move nor the output see: |S| is the loop's,
+    but that pole stays in the closed loop, on the unit circle, not strictly inside it, so the loop is unstable."""
+    ss = loop.plant.ss
+    n = ss.order
+    a = np.zeros((n + 1, n + 1))
+    a[0, 0] = 1.0
+    a[1:, 1:] = ss.a
+    drift = DiscretePlant("drift", StateSpace(a, np.concatenate([[0.0], ss.b]), np.concatenate([[0.0], ss.c]), 0.0, TS))
+    f = log_grid(loop.narrow.f_hz, 1.0025, 0.25)
+    v = true_sensitivity(drift, loop.params, SensitivityBound(9.5), f_hz=f)
+    assert v.max_s_db == pytest.approx(loop.narrow.s_db, abs=1e-4)
+    assert not v.stable
+    assert v.unsafe(0.5)
 
 
 def test_unsafe_is_unstable_or_g_over_epsilon() -> None:
