@@ -12,9 +12,6 @@
   mutated: 'inner = np.arange(len(f) - 1)'
   why: equivalent in result; it refines more points (also the first when it beats its neighbour and, wrapped, the last) and s_peak and g are maxima over every search, so an extra search never lowers them; every point the contract names is refined as before
 - function: true_sensitivity
-  mutated: 'local = inner[(s_db[inner] >= s_db[inner - 1]) | (s_db[inner] >= s_db[inner + 1])]'
-  why: equivalent in result; it refines more points (every point at least one neighbour), a superset of the local maxima, and s_peak and g are maxima over every search, so an extra search never lowers them
-- function: true_sensitivity
   mutated: 'local = inner[(s_db[inner] >= s_db[inner + 1]) & (s_db[inner] >= s_db[inner + 1])]'
   why: equivalent in result; it refines more points (every point at least its right neighbour), a superset of the local maxima, and s_peak and g are maxima over every search, so an extra search never lowers them
 - function: true_sensitivity
