@@ -197,9 +197,10 @@ def _diff(sources: dict[str, str], local: str) -> tuple[str, str]:
     return diff, " / ".join(plus) or "(line removed)"
 
 
-def _copy_tree(dst: Path) -> None:
-    """The files git tracks or would track (the work tree as it is, uncommitted changes included)."""
-    if dst.exists():
+def _copy_tree(dst: Path, *, fresh: bool = True) -> None:
+    """The files git tracks or would track (the work tree as it is, uncommitted changes included); ``fresh=False``
+    copies them over a kept run, whose mutmut state stays."""
+    if fresh and dst.exists():
         shutil.rmtree(dst)
     names = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
@@ -232,15 +233,22 @@ def _config(module: Module, tests: Sequence[str]) -> str:
     )
 
 
-def run_module(module: Module, *, workers: int, read_only: bool = False) -> ModuleResult:
-    """Mutate ``module`` in a copy of the tree and read every mutant's verdict (``read_only``: read the verdicts
-    of the run kept in ``out/mutation/<module>/``)."""
+def run_module(module: Module, *, workers: int, read_only: bool = False, update: bool = False) -> ModuleResult:
+    """Mutate ``module`` in a copy of the tree and read every mutant's verdict.
+
+    ``read_only``: read the verdicts of the run kept in ``out/mutation/<module>/``. ``update``: bring the kept
+    run's copy up to the work tree and let mutmut re-test what the changes reach (the survivors a new test file may
+    kill, every mutant of a function an edited test or an edited source covers); the wall time adds up.
+    """
     tests = module.test_files()
     where = WORK / module.name
+    wall = where / WALL_FILE
+    before = float(wall.read_text()) if wall.exists() else math.nan
     if read_only:
-        wall = where / WALL_FILE
-        return _read(module, tests, where, seconds=float(wall.read_text()) if wall.exists() else math.nan)
-    _copy_tree(where)
+        return _read(module, tests, where, seconds=before)
+    if update and not (where / "mutants").exists():
+        raise SystemExit(f"mutation: no kept run of {module.name} to update in {where}")
+    _copy_tree(where, fresh=not update)
     with (where / "pyproject.toml").open("a", encoding="utf-8") as f:
         f.write(_config(module, tests))
     # mutmut forks each mutant's run from a process that has run tests: a BLAS thread pool (or pytest-timeout's
@@ -252,7 +260,7 @@ def run_module(module: Module, *, workers: int, read_only: bool = False) -> Modu
         code = subprocess.run(
             [str(MUTMUT), "run", "--max-children", str(workers)], cwd=where, env=env, stdout=out, stderr=out
         ).returncode
-    seconds = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0 + (before if update else 0.0)
     (where / WALL_FILE).write_text(f"{seconds:.1f}\n", encoding="utf-8")
     if code != 0:
         tail = log.read_text(encoding="utf-8", errors="replace")[-3000:]
@@ -342,7 +350,8 @@ def write_doc(results: Sequence[ModuleResult], path: Path, command: str) -> None
         "test fails or runs past mutmut's time bound; a survivor is either listed below to be killed or argued",
         "equivalent in `tests/mutation_equivalent/<module>.yaml` (one line of reason each). Score = killed /",
         f"(mutants - equivalent); the target is {100 * TARGET_SCORE:.0f} % for every module. A mutant that ran past",
-        "mutmut's time bound counts as killed; the timeout column says how many did.",
+        "mutmut's time bound counts as killed; the timeout column says how many did. The wall time is mutmut's,",
+        "added up over the runs of a module that `--update` brought up to the tree.",
         "",
         f"Measured with `{command}` on this project's 2-core machine.",
         "",
@@ -376,6 +385,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--doc", type=Path, default=None, help="write the page (docs/mutation.md)")
     parser.add_argument("--keep", action="store_true", help="keep out/mutation/<module>/ (mutmut's own state)")
     parser.add_argument("--read", action="store_true", help="only read the kept runs' verdicts (after --keep)")
+    parser.add_argument("--update", action="store_true", help="re-test a kept run where the tree changed (keeps it)")
     args = parser.parse_args(argv)
     known = {m.name: m for m in MODULES}
     unknown = [n for n in args.modules if n not in known]
@@ -387,13 +397,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     results, stale = [], []
     for module in chosen:
         print(f"== {module.path} ({', '.join(module.test_files())})", flush=True)
-        r = run_module(module, workers=args.workers, read_only=args.read)
+        r = run_module(module, workers=args.workers, read_only=args.read, update=args.update)
         stale += apply_equivalents(r, load_equivalents(module.name))
         results.append(r)
         print(f"   {len(r.mutants)} mutants, {r.count(KILLED)} killed, score {100 * r.score:.1f} %, {r.seconds:.0f} s")
         for m in r.survivors():
             print(f"   {r.path}:{m.line} {m.function} ({m.status}): {m.mutated}")
-        if not (args.keep or args.read):
+        if not (args.keep or args.read or args.update):
             shutil.rmtree(WORK / module.name, ignore_errors=True)
     WORK.mkdir(parents=True, exist_ok=True)
     (WORK / "results.json").write_text(
