@@ -73,7 +73,9 @@ def _mirror(path: str, *extra: str) -> tuple[str, ...]:
 
 MODULES: tuple[Module, ...] = (
     Module("safety", "ift_ros/core/tune/safety.py", _mirror("ift_ros/core/tune/safety.py")),
-    Module("autotune", "ift_ros/core/tune/autotune.py", _mirror("ift_ros/core/tune/autotune.py")),
+    # autotune's unit tests of its gate, its steps and its loop on a scripted rig: test_autotune.py's whole
+    # campaigns (about 20 s a run on an idle machine) would be paid again by every survivor of every function
+    Module("autotune", "ift_ros/core/tune/autotune.py", ("tests/core/tune/test_autotune_*.py",)),
     Module("placement", "ift_ros/core/tune/placement.py", _mirror("ift_ros/core/tune/placement.py")),
     Module("modal_fit", "ift_ros/core/identify/modal_fit.py", _mirror("ift_ros/core/identify/modal_fit.py")),
     Module(
