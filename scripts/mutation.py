@@ -334,9 +334,8 @@ def _table(results: Sequence[ModuleResult]) -> list[str]:
         counts = [len(r.mutants), r.count(KILLED), timeouts, survived, uncovered, len(r.equivalent)]
         total = [a + b for a, b in zip(total, counts, strict=True)]
         tests = ", ".join(f"`{Path(t).name}`" for t in r.tests)
-        rows.append(
-            f"| `{r.path}` | {' | '.join(map(str, counts))} | {100 * r.score:.1f} % | {tests} | {r.seconds:.0f} s |"
-        )
+        wall = "—" if math.isnan(r.seconds) else f"{r.seconds:.0f} s"  # a kept run whose script was stopped
+        rows.append(f"| `{r.path}` | {' | '.join(map(str, counts))} | {100 * r.score:.1f} % | {tests} | {wall} |")
     judged = total[0] - total[5]
     score = total[1] / judged if judged else 1.0
     rows.append(f"| **all** | {' | '.join(map(str, total))} | **{100 * score:.1f} %** | | |")
