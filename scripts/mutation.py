@@ -323,20 +323,21 @@ def apply_equivalents(result: ModuleResult, entries: Sequence[dict[str, str]]) -
 
 def _table(results: Sequence[ModuleResult]) -> list[str]:
     rows = [
-        "| module | mutants | killed | of them timeouts | survived | not covered | equivalent | score | tests | wall |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        "| module | mutants | killed | of them timeouts | survived | not covered | not run | equivalent | score | tests"
+        " | wall |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
     ]
-    total = [0, 0, 0, 0, 0, 0]
+    total = [0, 0, 0, 0, 0, 0, 0]
     for r in results:
         survived = sum(m.status == SURVIVED and m.name not in r.equivalent for m in r.mutants)
         uncovered = sum(m.status == NOT_COVERED and m.name not in r.equivalent for m in r.mutants)
         timeouts = sum(m.timed_out for m in r.mutants)
-        counts = [len(r.mutants), r.count(KILLED), timeouts, survived, uncovered, len(r.equivalent)]
+        counts = [len(r.mutants), r.count(KILLED), timeouts, survived, uncovered, r.count(PENDING), len(r.equivalent)]
         total = [a + b for a, b in zip(total, counts, strict=True)]
         tests = ", ".join(f"`{Path(t).name}`" for t in r.tests)
         wall = "—" if math.isnan(r.seconds) else f"{r.seconds:.0f} s"  # a kept run whose script was stopped
         rows.append(f"| `{r.path}` | {' | '.join(map(str, counts))} | {100 * r.score:.1f} % | {tests} | {wall} |")
-    judged = total[0] - total[5]
+    judged = total[0] - total[6]
     score = total[1] / judged if judged else 1.0
     rows.append(f"| **all** | {' | '.join(map(str, total))} | **{100 * score:.1f} %** | | |")
     return rows
@@ -351,8 +352,9 @@ def write_doc(results: Sequence[ModuleResult], path: Path, command: str) -> None
         "test fails or runs past mutmut's time bound; a survivor is either listed below to be killed or argued",
         "equivalent in `tests/mutation_equivalent/<module>.yaml` (one line of reason each). Score = killed /",
         f"(mutants - equivalent); the target is {100 * TARGET_SCORE:.0f} % for every module. A mutant that ran past",
-        "mutmut's time bound counts as killed; the timeout column says how many did. The wall time is mutmut's,",
-        "added up over the runs of a module that `--update` brought up to the tree.",
+        "mutmut's time bound counts as killed; the timeout column says how many did; a mutant not run counts as",
+        "surviving. The wall time is mutmut's, added up over the runs of a module that `--update` brought up to the",
+        "tree.",
         "",
         f"Measured with `{command}` on this project's 2-core machine.",
         "",
