@@ -356,7 +356,8 @@ def write_doc(results: Sequence[ModuleResult], path: Path, command: str) -> None
         "surviving. The wall time is mutmut's, added up over the runs of a module that `--update` brought up to the",
         "tree.",
         "",
-        f"Measured with `{command}` on this project's 2-core machine.",
+        f"Written by `{command}` on this project's 2-core machine (`--read`: from the runs kept by `--keep` and",
+        "brought up to the tree by `--update`).",
         "",
         *_table(results),
         "",
@@ -414,8 +415,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print("\n".join(_table(results)))
     if args.doc is not None:
-        command = "python scripts/mutation.py" + (" " + " ".join(args.modules) if args.modules else "")
-        write_doc(results, args.doc, command + f" --workers {args.workers} --doc {args.doc}")
+        command = " ".join(["python scripts/mutation.py", *(sys.argv[1:] if argv is None else argv)])
+        write_doc(results, args.doc, command)
     for entry in stale:
         print(f"mutation: stale equivalence (no surviving mutant matches): {entry}", file=sys.stderr)
     low = [r for r in results if r.score < TARGET_SCORE]
