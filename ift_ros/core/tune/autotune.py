@@ -537,9 +537,8 @@ def run_autotune(
                 on_step(step)
             if stopped != "completed":
                 break
-        if best is not None and current != best[0]:  # the last candidate was not measured: end on the best one
-            current = best[0]
-            apply(current)
+        # every candidate applied was measured and judged (none is designed after the last triple): current is
+        # the best set
         return _final(rig, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
     except CampaignCancelledError:
         return done(
@@ -564,5 +563,4 @@ def _final(
     if s_max is not None and frf is not None:
         s_max["final"] = float(np.max(_s_db(final, frf)))
     trace = rig.run_experiment(experiment_id=st.next_id, kind="final")
-    st.next_id += 1
     return done(stopped, final, _cost(trace, traj, window), outcome)

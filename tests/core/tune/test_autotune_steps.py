@@ -19,9 +19,10 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.lti import FloatArray
-from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.model.trajectories import JerkProfile, Phase
 from ift_ros.core.tune import autotune
 from ift_ros.core.tune.autotune import (
+    AutotuneResult,
     AutotuneSettings,
     StepProblem,
     StepSolution,
@@ -32,8 +33,9 @@ from ift_ros.core.tune.autotune import (
 )
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import FeedbackSettings, IftGradient, SensitivityBound
-from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, RigidBody
-from ift_ros.core.tune.tuning import CampaignOutcome
+from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, Resonance, RigidBody
+from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult
+from ift_ros.errors import FrfError
 from tests.judge import controller_tf
 
 TS = 1e-4
@@ -236,6 +238,83 @@ def test_step_measures_the_notch_travel_from_its_placed_frequency(fz_now_hz: flo
     assert n.fz_hz == pytest.approx(fz_hz, rel=1e-6) and n.fp_hz == pytest.approx(fz_now_hz, rel=1e-6)
 
 
+@pytest.mark.parametrize(("fz_now_hz", "sign"), [(900.0, -1.0), (1100.0, 1.0)])
+def test_step_leaves_a_notch_outside_its_travel_where_it_is(fz_now_hz: float, sign: float) -> None:
+    """A notch placed at 1000 Hz that sits outside its 8 % travel, ``fz`` and ``fp`` both pulled 10 % further out:
+    not moving ``fz`` is allowed (the travel never forces a step), so it stays where it is rather than jumping to
+    the travel's edge, and ``fp`` takes its full step (the ratio bound 2 is far)."""
+    pr = _notch_problem(Notch(fz_now_hz, 0.02, fz_now_hz, 0.2), "fz_hz", sign, placed_fz_hz=1000.0, ratio=2.0)
+    grad = pr.gradient.copy()
+    grad[1] = grad[0]  # fz = fp: the same pull on fp
+    sol = refine_step(StepProblem(**{**pr.__dict__, "gradient": grad}), bound_check=lambda q: "")
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.fz_hz == pytest.approx(fz_now_hz, rel=1e-9) and n.fp_hz == pytest.approx(fz_now_hz * (1 + 0.1 * sign))
+
+
+def _pid_problem(hessian_rel: FloatArray, x_newton: FloatArray, radius: float, fd_hz: float = 10.0) -> StepProblem:
+    """The PID's ``kp, fd_hz, fi_hz`` on COARSE (``|S|`` far below its limit), a model ``c (x^T H x / 2 - x^T H
+    x_newton)`` in relative coordinates ``x = d_rho / rho``: its unconstrained minimum is ``x_newton``."""
+    p = ControllerParams(kp=1e5, fd_hz=fd_hz, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(), ts_s=TS)
+    names = ("kp", "fd_hz", "fi_hz")
+    rho = p.feedback_vector(names)
+    grad = -C_SCALE * (hessian_rel @ x_newton) / rho
+    return StepProblem(
+        p, names, grad, C_SCALE * hessian_rel / np.outer(rho, rho), COARSE, np.full(len(COARSE.f_hz), 50.0),
+        radius, (), 1.05, 0.08,
+    )  # fmt: skip
+
+
+def _relative_step(pr: StepProblem, sol: StepSolution) -> FloatArray:
+    return np.asarray(sol.rho / pr.params.feedback_vector(pr.names) - 1.0)
+
+
+def test_step_of_a_coupled_model_is_its_minimum_in_the_box_not_the_clipped_newton_step() -> None:
+    """``H = [[1, .5, 0], [.5, 1, 0], [0, 0, 1]]``, a pull on ``kp`` alone (Newton step (2/15, -1/15, 0)) in a
+    region of 0.05: ``x_kp`` sits on the edge and ``x_fd`` minimises the rest, ``-0.5 x_kp = -0.025`` (clipping the
+    Newton step would give -0.05); the model falls by ``0.1 x_kp - (x_kp^2 + x_kp x_fd + x_fd^2) / 2 =
+    0.0040625`` (in units of c)."""
+    h = np.array([[1.0, 0.5, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    pr = _pid_problem(h, np.linalg.solve(h, [0.1, 0.0, 0.0]), 0.05)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and sol.on_edge
+    np.testing.assert_allclose(_relative_step(pr, sol), [0.05, -0.025, 0.0], rtol=0.0, atol=1e-10)
+    assert sol.predicted_decrease == pytest.approx(0.0040625 * C_SCALE, rel=1e-9)
+
+
+def test_step_of_an_ill_conditioned_model_is_its_newton_step() -> None:
+    """A Hessian with eigenvalues 1, 1e-2, 1e-4 (rotated off the axes) and its Newton step (0.1, 0.05, -0.05)
+    inside the region: the step reaches it to 1e-6 (the model changes by only ~1e-6 along the weak direction, so
+    a solver stopping at a looser tolerance falls short)."""
+    th, ph = 0.7, 0.4
+    rz = np.array([[np.cos(th), -np.sin(th), 0.0], [np.sin(th), np.cos(th), 0.0], [0.0, 0.0, 1.0]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(ph), -np.sin(ph)], [0.0, np.sin(ph), np.cos(ph)]])
+    q = rz @ rx
+    h = q @ np.diag([1.0, 1e-2, 1e-4]) @ q.T
+    x_newton = np.array([0.1, 0.05, -0.05])
+    pr = _pid_problem(h, x_newton, 0.3)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and not sol.on_edge
+    np.testing.assert_allclose(_relative_step(pr, sol), x_newton, rtol=0.0, atol=1e-6)
+
+
+def test_step_is_the_exact_newton_step_of_a_separable_model() -> None:
+    """``H = I``, Newton step 10 % on each parameter, inside the region: reached to 1e-10 (the model's own
+    gradient, not a finite-difference one)."""
+    pr = _pid_problem(np.eye(3), np.full(3, 0.1), 0.3)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    np.testing.assert_allclose(_relative_step(pr, sol), 0.1, rtol=0.0, atol=1e-10)
+
+
+def test_step_past_the_nyquist_frequency_is_shortened_into_the_valid_range() -> None:
+    """``fd = 3000 Hz`` pulled to twice itself in a region of 1.0: past 5 kHz no controller exists; the step is
+    still designed and comes back shortened to a valid ``fd`` between 3 and 5 kHz, its reason given."""
+    pr = _pid_problem(np.eye(3), np.array([0.0, 1.0, 0.0]), 1.0, fd_hz=3000.0)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and 3000.0 < sol.params.fd_hz < 5000.0
+    assert sol.note.startswith("shortened to ") and "the step leaves the controller's valid range" in sol.note
+
+
 # --- the trust-region verdict on a measured candidate ---
 
 SIGMA_REL = 0.1
@@ -260,6 +339,7 @@ def _j_after(z: float, sigma_rel: float = SIGMA_REL) -> float:
         (-2.01, True, 0.3, True, 0.4, "J_e fell 2.0 sd: kept, trust radius 0.4"),  # the ceiling
         (-2.01, False, 0.1, True, 0.1, "J_e fell 2.0 sd: kept"),
         (-1.99, True, 0.1, True, 0.1, "J_e fell 2.0 sd: kept"),
+        (0.0, True, 0.1, True, 0.1, "J_e rose 0.0 sd: kept"),  # no change is not a fall
     ],
 )
 def test_candidate_verdict_at_the_noise_threshold(
@@ -299,26 +379,33 @@ J_E = 0.5 * E_M**2
 is within the (zero) noise of the best set and is kept with the radius as it is."""
 
 
-def _trace(experiment_id: int, kind: str) -> Trace:
+SCAN = Phase("scan", 4 * TS, 8 * TS)
+"""The scripted trajectory's one phase: the last four of a trace's eight samples."""
+
+
+def _trace(experiment_id: int, kind: str, e_m: float | FloatArray = E_M) -> Trace:
     n = 8
     z = np.zeros(n)
-    t, e = TS * np.arange(n, dtype=np.float64), np.full(n, E_M)
+    t, e = TS * np.arange(n, dtype=np.float64), np.broadcast_to(np.asarray(e_m, dtype=float), (n,)).copy()
     return Trace(t, z, z, e, z, z, z, z, z, z, TS, experiment_id=experiment_id, kind=kind)
 
 
 @dataclass
 class ScriptedRig:
-    """An :class:`~ift_ros.core.emulate.rig.ExperimentRig` that returns ``frf`` and constant-error traces and
-    records every call."""
+    """An :class:`~ift_ros.core.emulate.rig.ExperimentRig` that returns ``frf`` and scripted traces and records
+    every call: an experiment's error is ``errors[kind]`` (``E_M`` when not given), the k-th triple's is
+    ``triple_errors[k]`` (that of I and II, that of III; ``E_M`` for all three when not given)."""
 
     frf: FrequencyResponse
     controller: ControllerParams = PID
+    errors: dict[str, float | FloatArray] = field(default_factory=dict)
+    triple_errors: list[tuple[float, float]] = field(default_factory=list)
     calls: list[tuple[str, int]] = field(default_factory=list)
     applied: list[ControllerParams] = field(default_factory=list)
 
     @property
     def trajectory(self) -> JerkProfile:
-        return JerkProfile((0.1,), (0.0,))
+        return JerkProfile((0.1,), (0.0,), phases=(SCAN,))
 
     def current_controller(self) -> ControllerParams:
         return self.controller
@@ -329,14 +416,16 @@ class ScriptedRig:
 
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
         self.calls.append((kind, experiment_id))
-        return _trace(experiment_id, kind)
+        return _trace(experiment_id, kind, self.errors.get(kind, E_M))
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
+        k = sum(1 for c in self.calls if c[0] == "triple")
+        e_12, e_3 = self.triple_errors[k] if k < len(self.triple_errors) else (E_M, E_M)
         self.calls.append(("triple", first_experiment_id))
         return (
-            _trace(first_experiment_id, "ift_i"),
-            _trace(first_experiment_id + 1, "ift_ii"),
-            _trace(first_experiment_id + 2, "ift_iii"),
+            _trace(first_experiment_id, "ift_i", e_12),
+            _trace(first_experiment_id + 1, "ift_ii", e_12),
+            _trace(first_experiment_id + 2, "ift_iii", e_3),
         )
 
     def identify_frf(self, *, experiment_id: int) -> FrequencyResponse:
@@ -352,6 +441,7 @@ class Scripted:
     placed: ControllerParams
     debiased: FrequencyResponse | None
     steps_succeed: bool = True
+    on_edge: bool = False
     problems: list[StepProblem] = field(default_factory=list)
     gates: list[Callable[[ControllerParams], str]] = field(default_factory=list)
 
@@ -360,10 +450,11 @@ class Scripted:
         return Placement(RigidBody(10.0, 6.0, 60.0, 0.0), (), (), design, (), self.debiased)
 
     def gradient(self, params: ControllerParams, *args: object) -> IftGradient:
-        names = args[-1]
-        assert isinstance(names, tuple)
+        """``J_e`` of experiment I over every sample (the scripted triples' errors are constant in time)."""
+        tr_i, names = args[0], args[-1]
+        assert isinstance(tr_i, Trace) and isinstance(names, tuple)
         m = len(names)
-        return IftGradient(J_E, np.zeros(m), np.eye(m), np.zeros((m, 8)))
+        return IftGradient(0.5 * float(np.mean(tr_i.e_m**2)), np.zeros(m), np.eye(m), np.zeros((m, 8)))
 
     def step(self, problem: StepProblem, *, bound_check: Callable[[ControllerParams], str]) -> StepSolution:
         self.problems.append(problem)
@@ -371,16 +462,19 @@ class Scripted:
         if not self.steps_succeed:
             return StepSolution(None, problem.params.feedback_vector(problem.names), 0.0, False, "no step")
         q = problem.params.with_feedback_vector(("kp",), [problem.params.kp * 1.01])
-        return StepSolution(q, q.feedback_vector(problem.names), 1e-20, False, "step")
+        return StepSolution(q, q.feedback_vector(problem.names), 1e-20, self.on_edge, "step")
 
 
 def _campaign(
-    iterations: int, sb_db: float = 9.5, autotune_settings: AutotuneSettings | None = None
+    iterations: int,
+    sb_db: float = 9.5,
+    autotune_settings: AutotuneSettings | None = None,
+    window: tuple[str, ...] = (),
 ) -> CampaignSettings:
     return CampaignSettings(
         mode="autotune",
         iterations=iterations,
-        feedback=FeedbackSettings(bound=SensitivityBound(sb_db), epsilon_db=EPS, window=()),
+        feedback=FeedbackSettings(bound=SensitivityBound(sb_db), epsilon_db=EPS, window=window),
         placement=PlacementSettings(margin_db=MARGIN),
         autotune=autotune_settings or AutotuneSettings(),
     )
@@ -460,3 +554,137 @@ def test_refused_steps_halve_the_radius_until_it_falls_below_its_floor(scripted:
     assert [s.gamma for s in res.steps] == pytest.approx([0.02, 0.01, 0.005, 0.005], rel=1e-12)
     assert res.stopped == "stopped at iteration 3: trust radius 0.005 < 0.01 (the data cannot support a smaller step)"
     assert rig.applied == [PID] and res.final == PID and res.outcome is CampaignOutcome.COMPLETED
+
+
+# --- the result: its one-line summary and its form as a campaign result ---
+
+NOTCHED = ControllerParams(
+    kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(Notch(417.3, 0.02, 417.3, 0.2),), ts_s=TS
+)
+
+
+def _result(
+    placement: Placement | None, s_max_db: dict[str, float], costs: tuple[float, float, float]
+) -> AutotuneResult:
+    return AutotuneResult(
+        HEAVY, placement, PID, NOTCHED, NOTCHED, *costs, s_max_db, (), (NOTCHED,), "completed",
+        CampaignOutcome.COMPLETED,
+    )  # fmt: skip
+
+
+def test_summary_names_the_placement_and_the_finite_stages() -> None:
+    """Two resonances, one trusted, one notch at 417.3 Hz and the 200 Hz low-pass; the placed set's ``J_e`` not
+    measured (NaN) is left out; every ``max |S|`` to two decimals."""
+    found = tuple(Resonance(f, 0.01, 20.0, 9.0, 0.99, 4, trusted) for f, trusted in ((417.3, True), (950.0, False)))
+    pl = Placement(RigidBody(10.0, 6.0, 60.0, 0.0), found, (0,), LoopDesign(NOTCHED, 0.0, 0.0, 50.0))
+    res = _result(pl, {"start": 1.234, "placed": 2.5, "final": 3.0}, (2e-12, float("nan"), 1.5e-13))
+    assert res.summary() == (
+        "FRF: rigid body 10 kg, 2 resonances (1 trusted); placed notches at 417.3 Hz, low-pass 200.0 Hz; "
+        "J_e start 2e-12, final 1.5e-13 m^2; max|S| on the FRF start 1.23, placed 2.50, final 3.00 dB"
+    )
+
+
+def test_summary_without_a_placement_gives_the_costs_alone() -> None:
+    """No placement and no ``max |S|`` recorded: the ``J_e`` part alone."""
+    assert _result(None, {}, (2e-12, 3e-13, 1.5e-13)).summary() == "J_e start 2e-12, placed 3e-13, final 1.5e-13 m^2"
+
+
+def test_campaign_result_carries_the_start_the_final_set_and_how_it_ended() -> None:
+    """Mode ``"autotune"``, the steps, the start as ``initial``, the final set, the reason, the final ``J_e`` and
+    the outcome, each passed on as it is."""
+    res = AutotuneResult(
+        HEAVY, None, PID, NOTCHED, NOTCHED, 2e-12, 3e-13, 1.5e-13, {}, (), (NOTCHED,), "stopped: refused",
+        CampaignOutcome.REFUSED,
+    )  # fmt: skip
+    assert res.campaign_result() == CampaignResult(
+        "autotune", (), PID, NOTCHED, "stopped: refused", 1.5e-13, CampaignOutcome.REFUSED
+    )
+
+
+# --- the loop's records: costs, noise, verdicts and what each step holds ---
+
+J_0 = 0.5 * E_M**2
+"""``J_e`` of an error ``E_M`` throughout; an error ``a E_M`` gives ``a^2 J_0``."""
+KP_STEP = PID.with_feedback_vector(("kp",), [1.01e5])
+
+
+def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -> None:
+    """Triple 1: I at ``E_M``, III at ``1.1 E_M`` (``J_e`` 1 and 1.21 ``J_0``, mean 1.105, relative difference
+    ``r = -0.21 / 1.105``); triple 2 at the step, ``2 E_M`` throughout (``J_e`` 4 ``J_0``, ``r = 0``). The noise of one
+    experiment is ``sqrt(mean(r^2) / 2)``; the rise ``2.895 J_0`` against ``sigma (1.105 + 4) / 2 J_0`` is far beyond
+    2 sd: back to the placed set, the radius halved. The start and the final experiment are judged on the cost
+    window (the last four samples) alone."""
+    front, back = np.array([3.0, 3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0]), np.array([1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0])
+    rig = ScriptedRig(
+        HEAVY,
+        errors={"autotune_start": front * E_M, "final": back * E_M},
+        triple_errors=[(E_M, 1.1 * E_M), (2.0 * E_M, 2.0 * E_M)],
+    )
+    res = run_autotune(rig, _campaign(2, window=("scan",)))
+    r0 = -0.21 / 1.105
+    sigma = [abs(r0) / np.sqrt(2.0), abs(r0) / 2.0]
+    z = 2.895 / (sigma[1] * 0.5 * (1.105 + 4.0))
+    assert res.cost_e_start == pytest.approx(J_0, rel=1e-12) and res.cost_e_final == pytest.approx(9 * J_0, rel=1e-12)
+    assert res.cost_e_placed == pytest.approx(1.105 * J_0, rel=1e-12)
+    s0, s1 = res.steps
+    assert [s.cost for s in res.steps] == [s.cost_e for s in res.steps] == pytest.approx([1.105 * J_0, 4 * J_0])
+    assert s0.extra == pytest.approx({"cost_e_iii": 1.21 * J_0, "noise_rel": sigma[0]}, rel=1e-12)
+    assert s1.extra == pytest.approx({"cost_e_iii": 4 * J_0, "noise_rel": sigma[1]}, rel=1e-12)
+    assert (s0.iteration, s0.experiment_ids, s1.iteration, s1.experiment_ids) == (0, (3, 4, 5), 1, (6, 7, 8))
+    assert (s0.accepted, s0.note, s1.accepted) == (True, "placed set measured; step", False)
+    assert [s0.gamma, s1.gamma] == pytest.approx([0.15, 0.075], rel=1e-12)
+    assert s1.note == f"J_e rose {z:.1f} sd: back to the best set, trust radius halved"
+    kp = [s0.rho[0], s0.rho_next[0], s1.rho[0], s1.rho_next[0]]
+    assert kp == pytest.approx([1e5, 1.01e5, 1.01e5, 1e5], rel=1e-12)
+    assert s0.parameter_names == s1.parameter_names == ("kp", "fd_hz", "fi_hz")
+    assert s0.g_db == pytest.approx(_max_s_db(KP_STEP, HEAVY) - 9.5, abs=1e-9)  # the step applied
+    assert s1.g_db == pytest.approx(M_HEAVY - 9.5, abs=1e-9)  # back at the placed set
+    assert rig.applied == [PID, KP_STEP, PID] and res.final == PID
+    assert res.s_max_db == pytest.approx({"start": M_HEAVY, "placed": M_HEAVY, "final": M_HEAVY}, abs=1e-9)
+
+
+@pytest.mark.parametrize(("on_edge", "radius"), [(True, 0.3), (False, 0.15)])
+def test_a_fall_beyond_the_noise_from_the_edge_grows_the_region(
+    scripted: Scripted, on_edge: bool, radius: float
+) -> None:
+    """Without noise, ``J_e`` falling from 4 ``J_0`` to ``J_0`` at the step: kept; the next step's region doubled
+    (0.15 to 0.3) when the step reached the edge of its region, unchanged when it did not. The final set is the
+    second step, measured on the FRF."""
+    scripted.on_edge = on_edge
+    rig = ScriptedRig(HEAVY, triple_errors=[(2.0 * E_M, 2.0 * E_M), (E_M, E_M)])
+    res = run_autotune(rig, _campaign(3))
+    assert [p.radius for p in scripted.problems] == pytest.approx([0.15, radius], rel=1e-12)
+    final = PID.with_feedback_vector(("kp",), [1e5 * 1.01**2])
+    assert res.final == final and rig.applied == [PID, KP_STEP, final]
+    assert res.s_max_db["start"] == res.s_max_db["placed"] == pytest.approx(M_HEAVY, abs=1e-9)
+    assert res.s_max_db["final"] == pytest.approx(_max_s_db(final, HEAVY), abs=1e-9)
+
+
+@pytest.mark.parametrize("tune_notches", [True, False])
+def test_the_step_refines_the_placed_notches_or_the_pid_alone(scripted: Scripted, tune_notches: bool) -> None:
+    """A placed set with one notch (417.3 Hz): the step problem refines its ``fz, fp`` beside ``kp, fd, fi`` and
+    holds its placed ``fz``, or (``tune_notches=False``) the PID alone and no notch. With no debiased FRF, the
+    step is designed on the measured one."""
+    scripted.placed, scripted.debiased = NOTCHED, None
+    run_autotune(ScriptedRig(HEAVY), _campaign(2, autotune_settings=AutotuneSettings(tune_notches=tune_notches)))
+    (pr,) = scripted.problems
+    pid = ("kp", "fd_hz", "fi_hz")
+    assert pr.names == ((*pid, "notch1.fz_hz", "notch1.fp_hz") if tune_notches else pid)
+    assert pr.placed_fz_hz == ((417.3,) if tune_notches else ())
+    assert pr.frf is HEAVY
+
+
+def test_no_placement_from_the_frf_applies_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A placement that fails on the FRF: refused with its reason, nothing applied, the start measured once more."""
+
+    def fail(*args: object, **kwargs: object) -> Placement:
+        raise FrfError("no rigid-body line")
+
+    monkeypatch.setattr(autotune, "place_controller", fail)
+    rig = ScriptedRig(HEAVY, errors={"final": 2.0 * E_M})
+    res = run_autotune(rig, _campaign(3))
+    assert res.outcome is CampaignOutcome.REFUSED and res.placement is None and res.placed == res.final == PID
+    assert res.stopped == "stopped: no placement from the FRF (no rigid-body line)"
+    assert not res.applied and not rig.applied and not res.steps
+    assert rig.calls == [("frf", 1), ("autotune_start", 2), ("final", 3)]
+    assert res.cost_e_final == pytest.approx(4 * J_0, rel=1e-12) and set(res.s_max_db) == {"start"}

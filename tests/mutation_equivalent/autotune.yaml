@@ -1,0 +1,31 @@
+# Surviving mutants of scripts/mutation.py's module autotune that no test can tell apart from the code, each with why.
+# An entry names the function and the mutated line(s) as mutmut writes them (the diff's + lines, stripped, joined by
+# " / "). An entry that matches no surviving mutant is stale, and the script says so.
+
+- function: refine_step
+  mutated: scale = float(np.max(np.abs(pr.gradient * d))) or 2.0
+  why: the fallback is taken only for a zero gradient, where x = 0 is the model's stationary point SLSQP starts and stays at, and the step is refused as no decrease whatever the scale
+- function: refine_step
+  mutated: return np.full(len(pr.frf.f_hz), +1e3) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+  why: SLSQP's iterates reach the model's minimum without heeding the marker of an invalid controller (seen on steps past Nyquist, the final digits alone differ); the step is then shortened into the valid range whatever the marker
+- function: refine_step
+  mutated: return np.full(len(pr.frf.f_hz), -1001.0) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+  why: any value far below every attainable margin marks an invalid controller; -1001 and -1000 dB differ only in SLSQP's last digits
+- function: refine_step
+  mutated: cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], ))
+  why: LinearConstraint's ub defaults to np.inf, what the line passes
+- function: refine_step
+  mutated: method=None,
+  why: scipy.optimize.minimize chooses SLSQP itself when constraints are given, and cons always holds the |S| constraint
+- function: refine_step
+  mutated: (line removed)
+  why: the removed method="SLSQP" is what scipy.optimize.minimize chooses itself when constraints are given (cons always holds the |S| constraint)
+- function: refine_step
+  mutated: options={"maxiter": 101, "ftol": 1e-12},
+  why: SLSQP converges on these quadratic models in far fewer than 100 iterations; a 101st is never reached
+- function: AutotuneResult.summary
+  mutated: f"notches at {notches} Hz" + (f", low-pass {lp.f_hz:.1f} Hz" if (lp is not None) or True else "")
+  why: ControllerParams refuses a missing low-pass (the PID needs a roll-off), so lp is never None
+- function: _final
+  mutated: "if s_max is not None or frf is not None:"
+  why: run_autotune passes s_max and frf together or neither, so or and and agree on every call
