@@ -41,7 +41,7 @@ def test_step_is_the_newton_step_inside_the_region() -> None:
     sol = refine_step(_problem(0.3), bound_check=lambda q: "")
     assert sol.params is not None and not sol.on_edge
     np.testing.assert_allclose(sol.rho / _problem(0.3).params.feedback_vector(("kp", "fd_hz", "fi_hz")), 1.1, rtol=1e-6)
-    assert sol.predicted_decrease == pytest.approx(3 * 0.5 * 0.1**2 * 3e-16, rel=1e-6)
+    assert sol.predicted_decrease == pytest.approx(3 * 0.5 * 0.1**2 * 3e-16, rel=1e-6, abs=0.0)
 
 
 def test_step_stops_at_the_trust_region_and_the_gate() -> None:

@@ -279,7 +279,7 @@ def test_step_of_a_coupled_model_is_its_minimum_in_the_box_not_the_clipped_newto
     sol = refine_step(pr, bound_check=lambda q: "")
     assert sol.params is not None and sol.on_edge
     np.testing.assert_allclose(_relative_step(pr, sol), [0.05, -0.025, 0.0], rtol=0.0, atol=1e-10)
-    assert sol.predicted_decrease == pytest.approx(0.0040625 * C_SCALE, rel=1e-9)
+    assert sol.predicted_decrease == pytest.approx(0.0040625 * C_SCALE, rel=1e-9, abs=0.0)
 
 
 def test_step_of_an_ill_conditioned_model_is_its_newton_step() -> None:
@@ -624,12 +624,16 @@ def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -
     r0 = -0.21 / 1.105
     sigma = [abs(r0) / np.sqrt(2.0), abs(r0) / 2.0]
     z = 2.895 / (sigma[1] * 0.5 * (1.105 + 4.0))
-    assert res.cost_e_start == pytest.approx(J_0, rel=1e-12) and res.cost_e_final == pytest.approx(9 * J_0, rel=1e-12)
-    assert res.cost_e_placed == pytest.approx(1.105 * J_0, rel=1e-12)
+    assert (res.cost_e_start / J_0, res.cost_e_final / J_0) == pytest.approx((1.0, 9.0), rel=1e-12)
+    assert res.cost_e_placed / J_0 == pytest.approx(1.105, rel=1e-12)
     s0, s1 = res.steps
-    assert [s.cost for s in res.steps] == [s.cost_e for s in res.steps] == pytest.approx([1.105 * J_0, 4 * J_0])
-    assert s0.extra == pytest.approx({"cost_e_iii": 1.21 * J_0, "noise_rel": sigma[0]}, rel=1e-12)
-    assert s1.extra == pytest.approx({"cost_e_iii": 4 * J_0, "noise_rel": sigma[1]}, rel=1e-12)
+    assert (
+        [s.cost / J_0 for s in res.steps]
+        == [s.cost_e / J_0 for s in res.steps]
+        == pytest.approx([1.105, 4.0], rel=1e-12)
+    )
+    assert s0.extra == pytest.approx({"cost_e_iii": 1.21 * J_0, "noise_rel": sigma[0]}, rel=1e-12, abs=0.0)
+    assert s1.extra == pytest.approx({"cost_e_iii": 4 * J_0, "noise_rel": sigma[1]}, rel=1e-12, abs=0.0)
     assert (s0.iteration, s0.experiment_ids, s1.iteration, s1.experiment_ids) == (0, (3, 4, 5), 1, (6, 7, 8))
     assert (s0.accepted, s0.note, s1.accepted) == (True, "placed set measured; step", False)
     assert [s0.gamma, s1.gamma] == pytest.approx([0.15, 0.075], rel=1e-12)
@@ -687,4 +691,4 @@ def test_no_placement_from_the_frf_applies_nothing(monkeypatch: pytest.MonkeyPat
     assert res.stopped == "stopped: no placement from the FRF (no rigid-body line)"
     assert not res.applied and not rig.applied and not res.steps
     assert rig.calls == [("frf", 1), ("autotune_start", 2), ("final", 3)]
-    assert res.cost_e_final == pytest.approx(4 * J_0, rel=1e-12) and set(res.s_max_db) == {"start"}
+    assert res.cost_e_final / J_0 == pytest.approx(4.0, rel=1e-12) and set(res.s_max_db) == {"start"}
