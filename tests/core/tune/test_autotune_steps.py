@@ -9,6 +9,7 @@ sits a chosen distance from ``S_b - margin`` or ``S_b + epsilon``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -35,7 +36,7 @@ from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import FeedbackSettings, IftGradient, SensitivityBound
 from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, Resonance, RigidBody
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult
-from ift_ros.errors import FrfError
+from ift_ros.errors import FrfError, InvalidParameterError
 from tests.judge import controller_tf
 
 TS = 1e-4
@@ -313,6 +314,32 @@ def test_step_past_the_nyquist_frequency_is_shortened_into_the_valid_range() -> 
     sol = refine_step(pr, bound_check=lambda q: "")
     assert sol.params is not None and 3000.0 < sol.params.fd_hz < 5000.0
     assert sol.note.startswith("shortened to ") and "the step leaves the controller's valid range" in sol.note
+
+
+@pytest.mark.parametrize(
+    ("r0", "r_min", "r_max", "ok"),
+    [(0.01, 0.01, 0.4, True), (0.4, 0.01, 0.4, True), (0.0099, 0.01, 0.4, False), (0.41, 0.01, 0.4, False)],
+)
+def test_settings_keep_the_initial_radius_between_its_floor_and_ceiling(
+    r0: float, r_min: float, r_max: float, ok: bool
+) -> None:
+    """``trust_radius0`` may equal its floor or its ceiling; outside them it is refused, the range named."""
+    if ok:
+        assert AutotuneSettings(trust_radius0=r0, trust_radius_min=r_min, trust_radius_max=r_max).trust_radius0 == r0
+        return
+    with pytest.raises(InvalidParameterError) as exc:
+        AutotuneSettings(trust_radius0=r0, trust_radius_min=r_min, trust_radius_max=r_max)
+    assert (exc.value.name, exc.value.value) == ("trust_radius0", r0)
+    assert exc.value.allowed == "must lie in [trust_radius_min, trust_radius_max] = [0.01, 0.4]"
+
+
+def test_refined_names_are_the_pid_then_each_notch_pair() -> None:
+    """Two notches: ``kp, fd_hz, fi_hz`` then ``fz_hz, fp_hz`` of notch 1 and of notch 2; without the notches'
+    refinement the PID alone."""
+    assert autotune.refined_names(2) == (
+        "kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz", "notch2.fz_hz", "notch2.fp_hz",
+    )  # fmt: skip
+    assert autotune.refined_names(2, tune_notches=False) == ("kp", "fd_hz", "fi_hz")
 
 
 # --- the trust-region verdict on a measured candidate ---
@@ -643,7 +670,9 @@ def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -
     assert s0.parameter_names == s1.parameter_names == ("kp", "fd_hz", "fi_hz")
     assert s0.g_db == pytest.approx(_max_s_db(KP_STEP, HEAVY) - 9.5, abs=1e-9)  # the step applied
     assert s1.g_db == pytest.approx(M_HEAVY - 9.5, abs=1e-9)  # back at the placed set
-    assert rig.applied == [PID, KP_STEP, PID] and res.final == PID
+    assert rig.applied == [PID, KP_STEP, PID] and res.final == PID and res.applied == (PID, KP_STEP, PID)
+    assert res.start == res.placed == PID and res.frf is HEAVY and res.placement is not None
+    assert res.placement.frf is LIGHT and res.outcome is CampaignOutcome.COMPLETED and res.stopped == "completed"
     assert res.s_max_db == pytest.approx({"start": M_HEAVY, "placed": M_HEAVY, "final": M_HEAVY}, abs=1e-9)
 
 
@@ -692,3 +721,32 @@ def test_no_placement_from_the_frf_applies_nothing(monkeypatch: pytest.MonkeyPat
     assert not res.applied and not rig.applied and not res.steps
     assert rig.calls == [("frf", 1), ("autotune_start", 2), ("final", 3)]
     assert res.cost_e_final / J_0 == pytest.approx(4.0, rel=1e-12) and set(res.s_max_db) == {"start"}
+
+
+@pytest.mark.parametrize(
+    ("asks", "calls", "applied"),
+    [
+        (1, [], 0),  # before the FRF
+        (2, [("frf", 1)], 0),  # before the start's experiment
+        (3, [("frf", 1), ("autotune_start", 2)], 1),  # before the first triple: the placed set is applied
+        (4, [("frf", 1), ("autotune_start", 2), ("triple", 3)], 2),  # before the second: the step is applied
+    ],
+)
+def test_a_cancel_before_any_experiment_stops_there(
+    scripted: Scripted, asks: int, calls: list[tuple[str, int]], applied: int
+) -> None:
+    """``should_stop`` says yes at its ``asks``-th question: no experiment after it, no final experiment, the
+    stage left at the last set applied, ``J_e`` of what was not measured NaN."""
+    asked: list[int] = []
+
+    def should_stop() -> bool:
+        asked.append(1)
+        return len(asked) >= asks
+
+    rig = ScriptedRig(HEAVY)
+    res = run_autotune(rig, _campaign(3), should_stop=should_stop)
+    assert res.outcome is CampaignOutcome.CANCELLED and rig.calls == calls and len(res.applied) == applied
+    assert res.stopped == f"cancelled after {max(asks - 3, 0)} iterations" and len(res.steps) == max(asks - 3, 0)
+    assert res.final == rig.controller and math.isnan(res.cost_e_final) and math.isnan(res.cost_e_placed) == (asks < 4)
+    assert (res.frf is None) == (asks == 1) and (res.placement is None) == (asks < 3)
+    assert math.isnan(res.cost_e_start) == (asks < 3)
