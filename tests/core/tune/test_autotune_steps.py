@@ -404,6 +404,8 @@ E_M = 1e-9
 J_E = 0.5 * E_M**2
 """Every trace's error is ``E_M`` throughout: ``J_e = e^T e / 2N`` is this for every experiment, so each candidate
 is within the (zero) noise of the best set and is kept with the radius as it is."""
+J_0 = 0.5 * E_M**2
+"""``J_e`` of an error ``E_M`` throughout; an error ``a E_M`` gives ``a^2 J_0``."""
 
 
 SCAN = Phase("scan", 4 * TS, 8 * TS)
@@ -426,7 +428,7 @@ class ScriptedRig:
     frf: FrequencyResponse
     controller: ControllerParams = PID
     errors: dict[str, float | FloatArray] = field(default_factory=dict)
-    triple_errors: list[tuple[float, float]] = field(default_factory=list)
+    triple_errors: list[tuple[float, float | FloatArray]] = field(default_factory=list)
     calls: list[tuple[str, int]] = field(default_factory=list)
     applied: list[ControllerParams] = field(default_factory=list)
 
@@ -460,6 +462,11 @@ class ScriptedRig:
         return self.frf
 
 
+def _grad_of(m: int) -> FloatArray:
+    """The scripted IFT gradient: ``1, 2, ..., m`` (m^2 per unit), told apart from its Hessian ``2 I``."""
+    return np.arange(1.0, m + 1.0)
+
+
 @dataclass
 class Scripted:
     """What the campaign is given in place of the placement, the IFT gradient and the step design, and what it
@@ -470,6 +477,7 @@ class Scripted:
     steps_succeed: bool = True
     on_edge: bool = False
     problems: list[StepProblem] = field(default_factory=list)
+    gradient_args: list[tuple[object, ...]] = field(default_factory=list)
     gates: list[Callable[[ControllerParams], str]] = field(default_factory=list)
 
     def place(self, frf: FrequencyResponse, *args: object, **kwargs: object) -> Placement:
@@ -478,10 +486,11 @@ class Scripted:
 
     def gradient(self, params: ControllerParams, *args: object) -> IftGradient:
         """``J_e`` of experiment I over every sample (the scripted triples' errors are constant in time)."""
+        self.gradient_args.append((params, *args))
         tr_i, names = args[0], args[-1]
         assert isinstance(tr_i, Trace) and isinstance(names, tuple)
         m = len(names)
-        return IftGradient(0.5 * float(np.mean(tr_i.e_m**2)), np.zeros(m), np.eye(m), np.zeros((m, 8)))
+        return IftGradient(0.5 * float(np.mean(tr_i.e_m**2)), _grad_of(m), 2.0 * np.eye(m), np.zeros((m, 8)))
 
     def step(self, problem: StepProblem, *, bound_check: Callable[[ControllerParams], str]) -> StepSolution:
         self.problems.append(problem)
@@ -563,8 +572,10 @@ def test_a_placed_set_over_the_margin_on_either_frf_is_never_applied(
     the start measured once more."""
     s = Scripted(PID, debiased)
     monkeypatch.setattr(autotune, "place_controller", s.place)
-    rig = ScriptedRig(measured)
-    res = run_autotune(rig, _campaign(3, M_LIGHT + MARGIN - 0.01))
+    rig = ScriptedRig(measured, errors={"final": np.array([1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0]) * E_M})
+    res = run_autotune(rig, _campaign(3, M_LIGHT + MARGIN - 0.01, window=("scan",)))
+    assert res.cost_e_final / J_0 == pytest.approx(4.0, rel=1e-12)  # the final experiment on the window
+    assert math.isnan(res.cost_e_placed) and res.placed == res.final == PID
     assert res.outcome is CampaignOutcome.REFUSED and not res.applied and not rig.applied
     assert res.stopped == f"stopped: the placed controller is refused (|S| exceeds S_b - margin on {where} by 0.010 dB)"
     assert rig.calls == [("frf", 1), ("autotune_start", 2), ("final", 3)]
@@ -630,24 +641,35 @@ def test_campaign_result_carries_the_start_the_final_set_and_how_it_ended() -> N
 
 # --- the loop's records: costs, noise, verdicts and what each step holds ---
 
-J_0 = 0.5 * E_M**2
-"""``J_e`` of an error ``E_M`` throughout; an error ``a E_M`` gives ``a^2 J_0``."""
 KP_STEP = PID.with_feedback_vector(("kp",), [1.01e5])
 
 
 def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -> None:
-    """Triple 1: I at ``E_M``, III at ``1.1 E_M`` (``J_e`` 1 and 1.21 ``J_0``, mean 1.105, relative difference
-    ``r = -0.21 / 1.105``); triple 2 at the step, ``2 E_M`` throughout (``J_e`` 4 ``J_0``, ``r = 0``). The noise of one
-    experiment is ``sqrt(mean(r^2) / 2)``; the rise ``2.895 J_0`` against ``sigma (1.105 + 4) / 2 J_0`` is far beyond
-    2 sd: back to the placed set, the radius halved. The start and the final experiment are judged on the cost
-    window (the last four samples) alone."""
+    """Triple 1: I at ``E_M``, III at ``1.1 E_M`` in the cost window (the last four samples; ``5 E_M`` before it),
+    so ``J_e`` 1 and 1.21 ``J_0``, mean 1.105, relative difference ``r = -0.21 / 1.105``; triple 2 at the step,
+    ``2 E_M`` throughout (``J_e`` 4 ``J_0``, ``r = 0``). The noise of one experiment is ``sqrt(mean(r^2) / 2)``; the
+    rise ``2.895 J_0`` against ``sigma (1.105 + 4) / 2 J_0`` is far beyond 2 sd: back to the placed set, the radius
+    halved. The start and the final experiment are judged on the cost window alone; the IFT gradient is given the
+    set measured, the triple, the window's mask and the names, and the step its gradient and Hessian."""
     front, back = np.array([3.0, 3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0]), np.array([1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0])
     rig = ScriptedRig(
         HEAVY,
         errors={"autotune_start": front * E_M, "final": back * E_M},
-        triple_errors=[(E_M, 1.1 * E_M), (2.0 * E_M, 2.0 * E_M)],
+        triple_errors=[(E_M, np.array([5.0, 5.0, 5.0, 5.0, 1.1, 1.1, 1.1, 1.1]) * E_M), (2.0 * E_M, 2.0 * E_M)],
     )
-    res = run_autotune(rig, _campaign(2, window=("scan",)))
+    seen: list[object] = []
+    res = run_autotune(rig, _campaign(2, window=("scan",)), on_step=seen.append)
+    assert seen == list(res.steps)
+    in_scan = np.array([False] * 4 + [True] * 4)
+    for k, (params, tr_i, tr_ii, tr_iii, mask, names) in enumerate(scripted.gradient_args):
+        assert params == [PID, KP_STEP][k] and names == ("kp", "fd_hz", "fi_hz")
+        assert isinstance(tr_i, Trace) and isinstance(tr_ii, Trace) and isinstance(tr_iii, Trace)
+        assert (tr_i.kind, tr_ii.kind, tr_iii.kind) == ("ift_i", "ift_ii", "ift_iii")
+        assert tr_i.experiment_id == 3 + 3 * k and np.array_equal(np.asarray(mask), in_scan)
+    (pr,) = scripted.problems
+    assert pr.params == PID and np.array_equal(pr.gradient, _grad_of(3)) and np.array_equal(pr.hessian, 2 * np.eye(3))
+    for st in res.steps:
+        assert np.array_equal(st.gradient, _grad_of(3)) and np.array_equal(st.hessian, 2 * np.eye(3))
     r0 = -0.21 / 1.105
     sigma = [abs(r0) / np.sqrt(2.0), abs(r0) / 2.0]
     z = 2.895 / (sigma[1] * 0.5 * (1.105 + 4.0))
@@ -714,8 +736,8 @@ def test_no_placement_from_the_frf_applies_nothing(monkeypatch: pytest.MonkeyPat
         raise FrfError("no rigid-body line")
 
     monkeypatch.setattr(autotune, "place_controller", fail)
-    rig = ScriptedRig(HEAVY, errors={"final": 2.0 * E_M})
-    res = run_autotune(rig, _campaign(3))
+    rig = ScriptedRig(HEAVY, errors={"final": np.array([1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0]) * E_M})
+    res = run_autotune(rig, _campaign(3, window=("scan",)))
     assert res.outcome is CampaignOutcome.REFUSED and res.placement is None and res.placed == res.final == PID
     assert res.stopped == "stopped: no placement from the FRF (no rigid-body line)"
     assert not res.applied and not rig.applied and not res.steps
