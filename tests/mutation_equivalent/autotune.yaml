@@ -29,3 +29,15 @@
 - function: _final
   mutated: "if s_max is not None or frf is not None:"
   why: run_autotune passes s_max and frf together or neither, so or and and agree on every call
+- function: run_autotune
+  mutated: raise CampaignCancelledError(None)
+  why: run_autotune catches its own CampaignCancelledError and words the result itself ("cancelled after N iterations"); the exception's message is read nowhere
+- function: run_autotune
+  mutated: check_stop(None)
+  why: where the cancel came from only goes into the message of a CampaignCancelledError that run_autotune catches and never reads
+- function: run_autotune
+  mutated: rho_next=np.asarray(rho_next, dtype=None).copy(),
+  why: rho_next is a feedback_vector or a StepSolution's rho, float64 arrays already
+- function: run_autotune
+  mutated: rho_next=np.asarray(rho_next, ).copy(),
+  why: rho_next is a feedback_vector or a StepSolution's rho, float64 arrays already
