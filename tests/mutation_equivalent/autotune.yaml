@@ -18,10 +18,10 @@
   mutated: method=None,
   why: scipy.optimize.minimize chooses SLSQP itself when constraints are given, and cons always holds the |S| constraint
 - function: refine_step
-  mutated: (line removed)
+  mutated: "(line removed)"
   why: the removed method="SLSQP" is what scipy.optimize.minimize chooses itself when constraints are given (cons always holds the |S| constraint)
 - function: refine_step
-  mutated: options={"maxiter": 101, "ftol": 1e-12},
+  mutated: "options={\"maxiter\": 101, \"ftol\": 1e-12},"
   why: SLSQP converges on these quadratic models in far fewer than 100 iterations; a 101st is never reached
 - function: AutotuneResult.summary
   mutated: f"notches at {notches} Hz" + (f", low-pass {lp.f_hz:.1f} Hz" if (lp is not None) or True else "")
@@ -41,3 +41,9 @@
 - function: run_autotune
   mutated: rho_next=np.asarray(rho_next, ).copy(),
   why: rho_next is a feedback_vector or a StepSolution's rho, float64 arrays already
+- function: refine_step
+  mutated: x = np.clip(np.asarray(res.x, dtype=None), lo, hi)
+  why: SLSQP's res.x is a float64 array already
+- function: refine_step
+  mutated: x = np.clip(np.asarray(res.x, ), lo, hi)
+  why: SLSQP's res.x is a float64 array already

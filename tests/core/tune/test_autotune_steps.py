@@ -307,6 +307,16 @@ def test_step_is_the_exact_newton_step_of_a_separable_model() -> None:
     np.testing.assert_allclose(_relative_step(pr, sol), 0.1, rtol=0.0, atol=1e-10)
 
 
+def test_a_model_with_no_slope_gives_no_step() -> None:
+    """A zero gradient: no step decreases the model (``x = 0`` is its minimum, the model 0 there), so none is
+    offered: no candidate, the centre's rho, no predicted decrease, not on the edge, and why."""
+    pr = _pid_problem(np.eye(3), np.zeros(3), 0.3)
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert (sol.params, sol.predicted_decrease, sol.on_edge) == (None, 0.0, False)
+    assert sol.note == "the model predicts no decrease inside the constraints"
+    np.testing.assert_array_equal(sol.rho, pr.params.feedback_vector(pr.names))
+
+
 def test_step_past_the_nyquist_frequency_is_shortened_into_the_valid_range() -> None:
     """``fd = 3000 Hz`` pulled to twice itself in a region of 1.0: past 5 kHz no controller exists; the step is
     still designed and comes back shortened to a valid ``fd`` between 3 and 5 kHz, its reason given."""
