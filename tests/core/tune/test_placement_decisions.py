@@ -1,0 +1,247 @@
+"""The placement's decisions pinned one by one: the half-power band's edges, the debiased FRF's bands and labels, and
+the greedy choice of notches, read off a design step that is stood in for by a table of objectives."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.modal_fit import ModeFit
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
+from ift_ros.core.tune import placement
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.placement import LoopDesign, PlacementSettings, Resonance, debiased_frf, place_controller
+from ift_ros.errors import FrfError
+
+# --- the half-power band's edges ---
+
+
+def test_half_power_edge_is_the_first_point_when_the_flank_stays_within_3_db() -> None:
+    """A left flank that never falls 3 dB below the peak ends the band at the FRF's first point, 0 Hz here."""
+    f = np.arange(5.0)
+    lo, hi = placement._half_power(f, np.array([9.0, 9.0, 10.0, 9.0, 0.0]), 2)
+    assert lo == 0.0
+    assert hi == pytest.approx(4.0 - (10.0 - 3.0103) / 9.0, abs=1e-12)  # 9 -> 0 dB over the last bin
+
+
+def test_half_power_edge_is_a_point_exactly_at_the_level() -> None:
+    """A point exactly 3.0103 dB below the peak is the band's edge, though the flank rises again beyond it."""
+    level = 10.0 - 3.0103
+    f = np.arange(7.0)
+    lo, _ = placement._half_power(f, np.array([0.0, 9.0, level, 9.0, 10.0, 9.0, 0.0]), 4)
+    assert lo == 2.0
+
+
+# --- the debiased FRF ---
+
+
+def _fit(f_lo_hz: float, f_hi_hz: float) -> ModeFit:
+    f_r = 0.5 * (f_lo_hz + f_hi_hz)
+    return ModeFit(f_r, 0.02, complex(-1e-3, 0.0), (0j, 0j), f_r, f_lo_hz, f_hi_hz, 0.01)
+
+
+def _fitted(*bands: tuple[float, float]) -> list[Resonance]:
+    return [Resonance(0.5 * (a + b), 0.02, 20.0, 100.0, 0.99, 10, True, fit=_fit(a, b)) for a, b in bands]
+
+
+F_D = np.arange(6.0, 2000.0, 2.0)
+MEASURED = FrequencyResponse(
+    F_D, -1.0 / (18.0 * (2 * np.pi * F_D) ** 2) + 0j, np.full(F_D.shape, 0.999), "Welch", "plant m/N", 7
+)
+
+
+def _count(frf: FrequencyResponse, lo: float, hi: float) -> int:
+    return int(np.count_nonzero((frf.f_hz >= lo) & (frf.f_hz <= hi)))
+
+
+@pytest.mark.parametrize(
+    ("bands", "counts"),
+    [
+        # two bands apart: both replaced, 20 bins of 2 Hz at four points per bin
+        (((700.0, 740.0), (900.0, 940.0)), ((700.0, 740.0, 81), (900.0, 940.0, 81))),
+        # one that starts where the band before it ends overlaps it and is left out: 742 to 780 Hz as measured
+        (((700.0, 740.0), (740.0, 780.0)), ((700.0, 740.0, 81), (742.0, 780.0, 20))),
+        # one left out does not end the bands after it
+        (
+            ((700.0, 740.0), (720.0, 760.0), (900.0, 940.0)),
+            ((700.0, 740.0, 81), (742.0, 760.0, 10), (900.0, 940.0, 81)),
+        ),
+    ],
+)
+def test_debiased_frf_replaces_each_band_that_overlaps_none_before_it(
+    bands: tuple[tuple[float, float], ...], counts: tuple[tuple[float, float, int], ...]
+) -> None:
+    out = debiased_frf(MEASURED, _fitted(*bands))
+    assert [_count(out, lo, hi) for lo, hi, _ in counts] == [n for _, _, n in counts]
+    assert np.all(np.diff(out.f_hz) > 0)
+
+
+def test_debiased_frf_keeps_the_measured_frfs_quantity_and_experiment() -> None:
+    out = debiased_frf(MEASURED, _fitted((700.0, 740.0)))
+    assert (out.quantity, out.experiment_id) == ("plant m/N", 7)
+    assert out.method == "Welch; resonances fitted through the Welch kernel"
+
+
+# --- the greedy choice of notches, on a design step that reads its objective off a table ---
+
+TS = 1e-4
+F_G = np.arange(6.0, 5000.0, 2.0)
+M_RB = 18.0
+START = ControllerParams(kp=8e5, fd_hz=20.0, fi_hz=6.0, lowpass=LowPass(300.0, 0.7), ts_s=TS)
+BOUND = SensitivityBound(6.0)
+
+
+def _profile_frf(peaks: dict[float, float]) -> FrequencyResponse:
+    """The rigid-body line times parabolas in dB (``H - 0.05 (f - f_r)^2``), each centred on a bin: every
+    peak reads ``f_r`` and ``H`` exactly, and is trusted (20 dB, about 8 bins wide, coherence 0.999)."""
+    y = np.zeros(F_G.shape)
+    for f_r, h_db in peaks.items():
+        y = np.maximum(y, h_db - 0.05 * (F_G - f_r) ** 2)
+    return FrequencyResponse(F_G, -(10.0 ** (y / 20.0)) / (M_RB * (2 * np.pi * F_G) ** 2), np.full(F_G.shape, 0.999))
+
+
+# 800, 1500 and 4850 Hz trusted; 3000 Hz is 8 dB high, a resonance only for min_peak_db below 8 dB.
+THREE = _profile_frf({800.0: 20.0, 1500.0: 20.0, 3000.0: 8.0, 4850.0: 20.0})
+NOTCH_HZ = {0: 800.0, 1: 1500.0, 2: 4750.0}  # 4850 Hz is placed at 0.95 of the 5 kHz Nyquist frequency
+
+
+@dataclass
+class Call:
+    notch_hz: tuple[float, ...]
+    f_design_hz: float
+    epsilon_db: float
+    work: FrequencyResponse
+    also: FrequencyResponse | None
+
+
+def _stand_in(
+    table: dict[frozenset[float], float | None], calls: list[Call], monkeypatch: pytest.MonkeyPatch
+) -> dict[frozenset[float], LoopDesign]:
+    """Replace the design step by one that records its call and returns the table's objective for its notch set
+    (``None``: no loop passes); returns the designs it hands out."""
+    designs = {k: LoopDesign(START, v, -1.0, 100.0) for k, v in table.items() if v is not None}
+
+    def design(
+        work: FrequencyResponse,
+        rigid: object,
+        base: ControllerParams,
+        notches: tuple[Notch, ...],
+        bound: SensitivityBound,
+        settings: PlacementSettings,
+        *,
+        f_design_hz: float,
+        epsilon_db: float = math.nan,
+        also: FrequencyResponse | None = None,
+    ) -> LoopDesign | None:
+        hz = tuple(round(n.fz_hz, 6) for n in notches)
+        calls.append(Call(hz, f_design_hz, epsilon_db, work, also))
+        return designs.get(frozenset(hz))
+
+    monkeypatch.setattr(placement, "design_loop", design)
+    return designs
+
+
+def _set(*hz: float) -> frozenset[float]:
+    return frozenset(hz)
+
+
+GREEDY: dict[frozenset[float], float | None] = {
+    _set(): -10.0,
+    _set(800.0): -10.5,  # the best first notch
+    _set(1500.0): -10.3,
+    _set(4750.0): None,  # no loop passes
+    _set(800.0, 1500.0): -10.9,  # the best second notch
+    _set(800.0, 4750.0): -10.7,
+    _set(800.0, 1500.0, 4750.0): -10.9 - 0.05,  # exactly 0.05 dB lower: not enough for a third notch
+}
+
+
+def test_notches_are_added_greedily_while_one_lowers_the_objective_by_more_than_0_05_db(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    calls: list[Call] = []
+    designs = _stand_in(GREEDY, calls, monkeypatch)
+    st = PlacementSettings(min_peak_db=10.0, welch_fit=False)
+    pl = place_controller(THREE, START, BOUND, st, epsilon_db=1.0)
+    assert [r.f_hz for r in pl.resonances] == [800.0, 1500.0, 4850.0]
+    assert pl.rigid.mass_kg == pytest.approx(M_RB, rel=1e-12)
+    assert pl.notched == (0, 1)
+    assert pl.design is designs[_set(800.0, 1500.0)]
+    assert pl.tried == (
+        ((), -10.0),
+        ((0,), -10.5),
+        ((1,), -10.3),
+        ((2,), math.inf),
+        ((0, 1), -10.9),
+        ((0, 2), -10.7),
+        ((0, 1, 2), -10.9 - 0.05),
+    )
+    assert pl.frf is THREE
+    assert [c.notch_hz for c in calls] == [
+        (),
+        (800.0,),
+        (1500.0,),
+        (4750.0,),
+        (800.0, 1500.0),
+        (800.0, 4750.0),
+        (800.0, 1500.0, 4750.0),
+    ]
+    for c in calls:
+        # the design band ends at the lowest trusted resonance; epsilon is passed on; judged on both FRFs
+        assert (c.f_design_hz, c.epsilon_db) == (800.0, 1.0)
+        assert c.work is THREE and c.also is THREE
+
+
+def test_at_most_max_notches_are_placed(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[Call] = []
+    _stand_in(GREEDY, calls, monkeypatch)
+    pl = place_controller(THREE, START, BOUND, PlacementSettings(min_peak_db=10.0, max_notches=1, welch_fit=False))
+    assert pl.notched == (0,)
+    assert [t for t, _ in pl.tried] == [(), (0,), (1,), (2,)]
+
+
+def test_the_gate_epsilon_defaults_to_0_5_db(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[Call] = []
+    _stand_in({_set(): -10.0}, calls, monkeypatch)
+    place_controller(THREE, START, BOUND, PlacementSettings(min_peak_db=10.0, max_notches=0, welch_fit=False))
+    assert [c.epsilon_db for c in calls] == [0.5]
+
+
+def test_the_design_band_is_1_khz_without_a_trusted_resonance(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[Call] = []
+    _stand_in({_set(): -10.0}, calls, monkeypatch)
+    pl = place_controller(_profile_frf({}), START, BOUND, PlacementSettings(welch_fit=False))
+    assert pl.resonances == () and pl.notched == ()
+    assert [c.f_design_hz for c in calls] == [1000.0]
+
+
+def test_no_loop_at_all_raises(monkeypatch: pytest.MonkeyPatch) -> None:
+    _stand_in({}, [], monkeypatch)
+    with pytest.raises(FrfError, match="no PID"):
+        place_controller(THREE, START, BOUND, PlacementSettings(min_peak_db=10.0, welch_fit=False))
+
+
+def test_the_controllers_notches_are_in_frequency_order_whatever_the_resonances_order(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A fit may move a reading by up to two bins; the notches follow the readings' frequencies, not the indices:
+    resonance 0 read at 1500 Hz and 1 at 800 Hz give the notches 800, 1500 Hz, ``notched`` (1, 0)."""
+
+    def swapped(
+        frf: FrequencyResponse, rigid: object, resonances: tuple[Resonance, ...], start: ControllerParams
+    ) -> tuple[Resonance, ...]:
+        a, b, *rest = resonances
+        return (replace(a, f_hz=b.f_hz), replace(b, f_hz=a.f_hz), *rest)
+
+    monkeypatch.setattr(placement, "refine_resonances", swapped)
+    calls: list[Call] = []
+    table: dict[frozenset[float], float | None] = {_set(): -10.0, _set(1500.0): -10.5, _set(800.0, 1500.0): -11.0}
+    _stand_in(table, calls, monkeypatch)
+    pl = place_controller(THREE, START, BOUND, PlacementSettings(min_peak_db=10.0, max_notches=2))
+    assert pl.notched == (1, 0)
+    # the pairs tried, each in frequency order: (0, 1) and (0, 2)
+    assert [c.notch_hz for c in calls if len(c.notch_hz) == 2] == [(800.0, 1500.0), (1500.0, 4750.0)]
