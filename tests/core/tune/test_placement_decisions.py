@@ -20,20 +20,28 @@ from ift_ros.errors import FrfError
 # --- the half-power band's edges ---
 
 
-def test_half_power_edge_is_the_first_point_when_the_flank_stays_within_3_db() -> None:
-    """A left flank that never falls 3 dB below the peak ends the band at the FRF's first point, 0 Hz here."""
-    f = np.arange(5.0)
-    lo, hi = placement._half_power(f, np.array([9.0, 9.0, 10.0, 9.0, 0.0]), 2)
-    assert lo == 0.0
-    assert hi == pytest.approx(4.0 - (10.0 - 3.0103) / 9.0, abs=1e-12)  # 9 -> 0 dB over the last bin
+LEVEL = 10.0 - 3.0103  # 3 dB below a 10 dB peak
+FALL = (LEVEL - 5.0) / 3.0  # where the level is crossed between points at 5 and 8 dB, in bins from the 5 dB one
 
 
-def test_half_power_edge_is_a_point_exactly_at_the_level() -> None:
-    """A point exactly 3.0103 dB below the peak is the band's edge, though the flank rises again beyond it."""
-    level = 10.0 - 3.0103
-    f = np.arange(7.0)
-    lo, _ = placement._half_power(f, np.array([0.0, 9.0, level, 9.0, 10.0, 9.0, 0.0]), 4)
-    assert lo == 2.0
+@pytest.mark.parametrize(
+    ("mag_db", "peak", "edges"),
+    [
+        # flanks that stay within 3 dB of the peak: the band runs to the FRF's first and last points
+        ([9.0, 9.0, 10.0, 9.0, 9.0], 2, (0, 4)),
+        # a point exactly at the level is the edge, though the flank rises again beyond it
+        ([0.0, 9.0, LEVEL, 9.0, 10.0, 9.0, LEVEL, 9.0, 0.0], 4, (2, 6)),
+        # flanks falling 10, 9, 8, 5, 0 dB: crossed between the 8 and 5 dB points
+        ([0.0, 5.0, 8.0, 9.0, 10.0, 9.0, 8.0, 5.0, 0.0], 4, (1 + FALL, 7 - FALL)),
+        # a peak on the first point: its band starts there; 10 to 0 dB in the next bin
+        ([10.0, 0.0, 0.0, 0.0, 0.0], 0, (0, 1 - LEVEL / 10.0)),
+    ],
+)
+def test_half_power_edges_by_hand(mag_db: list[float], peak: int, edges: tuple[float, float]) -> None:
+    """The band's edges, in bins from the first point of a 2 Hz grid that starts at 100 Hz."""
+    f = 100.0 + 2.0 * np.arange(len(mag_db))
+    lo, hi = placement._half_power(f, np.array(mag_db), peak)
+    assert (lo, hi) == pytest.approx((100.0 + 2.0 * edges[0], 100.0 + 2.0 * edges[1]), abs=1e-12)
 
 
 # --- the debiased FRF ---
@@ -245,3 +253,26 @@ def test_the_controllers_notches_are_in_frequency_order_whatever_the_resonances_
     assert pl.notched == (1, 0)
     # the pairs tried, each in frequency order: (0, 1) and (0, 2)
     assert [c.notch_hz for c in calls if len(c.notch_hz) == 2] == [(800.0, 1500.0), (1500.0, 4750.0)]
+
+
+# --- the PID family the design starts from ---
+
+
+@pytest.mark.parametrize(("fc_hz", "lowpass_hz"), [(100.0, 500.0), (1000.0, 2250.0)])
+def test_pid_family_by_hand(fc_hz: float, lowpass_hz: float) -> None:
+    """``kp = m (2 pi fc)^2 / sqrt(10)``, ``fd = fc / 3``, ``fi = fc / 8``, the low-pass at ``5 fc`` but at most
+    0.45 of the 5 kHz Nyquist frequency (2250 Hz); the notches given, the rest of the base kept."""
+    notch = Notch(800.0, 0.02, 800.0, 0.2)
+    p = placement.pid_family(fc_hz, 18.0, START, (notch,), 0.6)
+    assert p.kp == pytest.approx(18.0 * (2 * np.pi * fc_hz) ** 2 / np.sqrt(10.0), rel=1e-12)
+    assert (p.fd_hz, p.fi_hz) == pytest.approx((fc_hz / 3.0, fc_hz / 8.0), rel=1e-12)
+    assert (p.lowpass.f_hz, p.lowpass.zeta) == pytest.approx((lowpass_hz, 0.6), rel=1e-12)
+    assert p.notches == (notch,)
+    assert replace(p, kp=START.kp, fd_hz=START.fd_hz, fi_hz=START.fi_hz, lowpass=START.lowpass, notches=()) == START
+
+
+def test_loop_coordinates_are_the_logarithms_of_kp_fd_fi_and_the_low_pass() -> None:
+    x = np.log([2e5, 30.0, 7.0, 900.0])
+    p = placement._with_x(START, x)
+    assert (p.kp, p.fd_hz, p.fi_hz, p.lowpass.f_hz) == pytest.approx((2e5, 30.0, 7.0, 900.0), rel=1e-12)
+    assert p.lowpass.zeta == START.lowpass.zeta and p.ts_s == START.ts_s
