@@ -782,3 +782,84 @@ def test_a_cancel_before_any_experiment_stops_there(
     assert res.final == rig.controller and math.isnan(res.cost_e_final) and math.isnan(res.cost_e_placed) == (asks < 4)
     assert (res.frf is None) == (asks == 1) and (res.placement is None) == (asks < 3)
     assert math.isnan(res.cost_e_start) == (asks < 3)
+
+
+# --- the step's fallbacks: shortened until the gate accepts, and the |S| limit on the FRF ---
+
+FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+"""The step's lengths the gate is asked about, in order, before none is offered."""
+
+
+def _asked(pr: StepProblem, refuse: int) -> tuple[StepSolution, list[float]]:
+    """``refine_step`` on the separable 10 % problem with a gate that refuses its first ``refuse`` candidates
+    (reason ``refused k``); returns the solution and the relative kp step of each candidate asked about."""
+    asked: list[ControllerParams] = []
+
+    def gate(q: ControllerParams) -> str:
+        asked.append(q)
+        return f"refused {len(asked)}" if len(asked) <= refuse else ""
+
+    sol = refine_step(pr, bound_check=gate)
+    return sol, [q.kp / pr.params.kp - 1.0 for q in asked]
+
+
+def test_a_step_no_length_of_which_the_gate_accepts_is_not_offered() -> None:
+    pr = _pid_problem(np.eye(3), np.full(3, 0.1), 0.3)
+    sol, steps = _asked(pr, refuse=len(FRACTIONS))
+    np.testing.assert_allclose(steps, [0.1 * f for f in FRACTIONS], rtol=0.0, atol=1e-10)
+    assert sol.params is None and sol.predicted_decrease == 0.0 and sol.on_edge is False
+    assert sol.note == f"no step the gate accepts: refused {len(FRACTIONS)}"
+    np.testing.assert_array_equal(sol.rho, pr.params.feedback_vector(pr.names))
+
+
+def test_a_refused_step_is_shortened_to_the_first_length_the_gate_accepts() -> None:
+    """Refused at 1 and 1/2, accepted at 1/4: x = 0.025 on each of kp, fd, fi; the model ``c (|x|^2 / 2 - 0.1 *
+    sum x)`` falls by ``c * 3 * (0.0025 - 0.0003125) = 0.0065625 c``."""
+    pr = _pid_problem(np.eye(3), np.full(3, 0.1), 0.3)
+    sol, steps = _asked(pr, refuse=2)
+    np.testing.assert_allclose(steps, [0.1, 0.05, 0.025], rtol=0.0, atol=1e-10)
+    assert sol.params is not None and sol.on_edge is False
+    assert sol.note == "shortened to 0.25 of the step (refused 2)"
+    np.testing.assert_allclose(_relative_step(pr, sol), 0.025, rtol=0.0, atol=1e-10)
+    assert sol.predicted_decrease / C_SCALE == pytest.approx(0.0065625, rel=1e-9, abs=0.0)
+
+
+def test_the_step_keeps_the_sensitivity_limit_on_the_frf_and_reaches_it() -> None:
+    """A pull of +60 % on kp whose Newton step raises max |S| on the FRF past a limit 0.2 dB above the centre's:
+    the step stops on the limit (max |S|, by python-control's controller, within 0.02 dB below it) instead of going
+    to the Newton step or staying far inside."""
+    p = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(), ts_s=TS)
+    names = ("kp",)
+    rho = p.feedback_vector(names)
+    limit = _max_s_db(p, COARSE) + 0.2
+    newton = p.with_feedback_vector(names, rho * 1.6)
+    assert _max_s_db(newton, COARSE) > limit + 0.5  # the limit binds
+    pr = StepProblem(
+        p, names, -C_SCALE * 0.6 / rho, C_SCALE * np.diag(1.0 / rho**2), COARSE, np.full(len(COARSE.f_hz), limit),
+        1.0, (), 1.05, 0.08,
+    )  # fmt: skip
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and sol.note == "step"
+    reached = _max_s_db(sol.params, COARSE)
+    assert limit - 0.02 <= reached <= limit + 1e-6
+    assert 0.0 < sol.params.kp / p.kp - 1.0 < 0.6
+
+
+def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_campaigns_bound(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """run_autotune hands the placement the FRF it measured, the start, the campaign's bound, its placement
+    settings and epsilon (here 0.3 dB, not the placement's default 0.5 dB)."""
+    seen: list[tuple[tuple[object, ...], dict[str, object]]] = []
+
+    def record(*args: object, **kwargs: object) -> Placement:
+        seen.append((args, kwargs))
+        raise FrfError("recorded")
+
+    monkeypatch.setattr(autotune, "place_controller", record)
+    rig = ScriptedRig(HEAVY)
+    settings = _campaign(2)
+    run_autotune(rig, settings)
+    ((args, kwargs),) = seen
+    assert args[0] is HEAVY and args[1] == PID and args[2] == SensitivityBound(9.5)
+    assert args[3] == settings.placement and kwargs == {"epsilon_db": EPS}
