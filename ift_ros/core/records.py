@@ -12,7 +12,7 @@ from typing import Any
 import yaml
 
 from ift_ros.core.model.controllers import NOTCH_GAINS, ControllerParams
-from ift_ros.core.model.trajectories import JerkProfile, Phase
+from ift_ros.core.model.trajectories import JerkProfile, Phase, SnapProfile
 from ift_ros.core.tune.autotune import AutotuneSettings
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ff_tuning import FeedforwardSettings
@@ -82,26 +82,32 @@ def campaign_from_dict(d: dict[str, Any]) -> CampaignSettings:
 
 
 def trajectory_to_dict(traj: JerkProfile) -> dict[str, Any]:
-    """A trajectory as its constant-jerk segments and named phases."""
-    return {
+    """A trajectory as its segments (constant-jerk; constant-snap with ``snaps_m_s4``) and named phases."""
+    out: dict[str, Any] = {
         "name": traj.name,
         "p0_m": traj.p0_m,
         "durations_s": list(traj.durations_s),
         "jerks_m_s3": list(traj.jerks_m_s3),
         "phases": [[p.name, p.t0_s, p.t1_s] for p in traj.phases],
     }
+    if isinstance(traj, SnapProfile):
+        out["snaps_m_s4"] = list(traj.snaps_m_s4)
+    return out
 
 
 def trajectory_from_dict(d: dict[str, Any]) -> JerkProfile:
     """Inverse of :func:`trajectory_to_dict`."""
     try:
-        return JerkProfile(
+        args = (
             tuple(float(x) for x in d["durations_s"]),
             tuple(float(x) for x in d["jerks_m_s3"]),
             tuple(Phase(str(n), float(a), float(b)) for n, a, b in d["phases"]),
             float(d["p0_m"]),
             str(d["name"]),
         )
+        if "snaps_m_s4" in d:
+            return SnapProfile(*args, snaps_m_s4=tuple(float(x) for x in d["snaps_m_s4"]))
+        return JerkProfile(*args)
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(f"not a trajectory record: {exc}") from None
 

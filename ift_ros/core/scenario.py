@@ -25,7 +25,7 @@ from ift_ros.core.model.controllers import PRESETS, ControllerParams, feedback_n
 from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
 from ift_ros.core.model.modal import modal_plant_from_scenario
 from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
-from ift_ros.core.model.trajectories import JerkProfile, point_to_point, scan_and_return
+from ift_ros.core.model.trajectories import JerkProfile, point_to_point, scan_and_return, snap_limited
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import welch_averages
@@ -157,8 +157,17 @@ def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
 
 
 def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
+    """The reference: third order (constant-jerk segments), or fourth order (constant-snap segments,
+    :func:`~ift_ros.core.model.trajectories.snap_limited`) when ``s_max_m_s4`` (m/s^4, > 0) is given."""
+    profile = _third_order(d)
+    if d.get("s_max_m_s4") is None:
+        return profile
+    return snap_limited(profile, s_max_m_s4=_num(d, "s_max_m_s4", "trajectory"))
+
+
+def _third_order(d: Mapping[str, Any]) -> JerkProfile:
     kind = d.get("type") if isinstance(d, Mapping) else None
-    common = {"type", "scan_velocity_m_s", "a_max_m_s2", "j_max_m_s3", "scan_time_s", "lead_time_s"}
+    common = {"type", "scan_velocity_m_s", "a_max_m_s2", "j_max_m_s3", "scan_time_s", "lead_time_s", "s_max_m_s4"}
     if kind == "point_to_point":
         d = _take(d, "trajectory", common | {"settle_time_s"})
         return point_to_point(

@@ -1,7 +1,14 @@
-"""Reference trajectories with analytic position, velocity, acceleration and jerk.
+"""Reference trajectories with analytic position, velocity, acceleration, jerk and snap.
 
-A trajectory is a sequence of constant-jerk segments; integrating it in closed form gives exact derivatives at
-any time, so feedforward uses the true acceleration and velocity, not differences of sampled positions.
+A trajectory is a sequence of constant-jerk segments (:class:`JerkProfile`, third order) or of constant-snap
+segments (:class:`SnapProfile`, fourth order); integrating it in closed form gives exact derivatives at any time,
+so feedforward uses the true acceleration, velocity and snap, not differences of sampled positions.
+
+A fourth-order profile is what a snap feedforward needs: a third-order profile's jerk steps, so its snap is a
+train of Dirac pulses. :func:`snap_limited` makes one from a third-order profile by averaging it over a moving
+window of ``tau = j_max / s_max``: each jerk step becomes a ramp of slope ``+-s_max`` (Lambrechts, Boerlage,
+Steinbuch, "Trajectory planning and feedforward design for electromechanical motion systems", CEP 2005), the
+velocity, acceleration and jerk stay within the third-order profile's bounds, and the move lasts ``tau`` longer.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ class Samples:
     Attributes
     ----------
     t_s : time in s. pos_m : position in m. vel_m_s : m/s. acc_m_s2 : m/s^2. jerk_m_s3 : m/s^3.
+    snap_m_s4 : m/s^4 (the 4th derivative; zero for a constant-jerk profile).
     """
 
     t_s: FloatArray
@@ -29,6 +37,7 @@ class Samples:
     vel_m_s: FloatArray
     acc_m_s2: FloatArray
     jerk_m_s3: FloatArray
+    snap_m_s4: FloatArray
 
 
 @dataclass(frozen=True)
@@ -103,13 +112,79 @@ class JerkProfile:
         pos = p[idx] + v[idx] * tau + a[idx] * tau**2 / 2.0 + j * tau**3 / 6.0
         vel = v[idx] + a[idx] * tau + j * tau**2 / 2.0
         acc = a[idx] + j * tau
-        return Samples(t, pos, vel, acc, j)
+        return Samples(t, pos, vel, acc, j, np.zeros_like(t))
 
     def phase(self, name: str) -> Phase:
         for ph in self.phases:
             if ph.name == name:
                 return ph
         raise InvalidParameterError("phase", name, f"known phases: {[p.name for p in self.phases]}")
+
+
+@dataclass(frozen=True)
+class SnapProfile(JerkProfile):
+    """Piecewise constant-snap trajectory (fourth order): in segment ``i`` the jerk is
+    ``jerks_m_s3[i] + snaps_m_s4[i] tau`` at ``tau`` s into it.
+
+    A :class:`JerkProfile` whose jerk may ramp, so it goes wherever a trajectory goes (testbed, feedforward,
+    tuners, records). :func:`snap_limited` builds one from a third-order profile.
+
+    Attributes
+    ----------
+    durations_s : tuple of float
+        Segment durations in s.
+    jerks_m_s3 : tuple of float
+        Jerk at the start of each segment, m/s^3 (continuous for :func:`snap_limited`'s profiles).
+    phases : tuple of Phase
+    p0_m : float
+        Start position in m (at rest: velocity and acceleration start at 0).
+    name : str
+    snaps_m_s4 : tuple of float
+        Snap in each segment, m/s^4; one per duration.
+    """
+
+    snaps_m_s4: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if len(self.snaps_m_s4) != len(self.durations_s):
+            raise InvalidParameterError("snaps_m_s4", self.snaps_m_s4, "one snap per duration")
+        for i, sn in enumerate(self.snaps_m_s4):
+            if not math.isfinite(sn):
+                raise InvalidParameterError(f"snaps_m_s4[{i}]", sn, "must be finite")
+
+    def _knots4(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Segment start times and the state (p, v, a, j) at each start; index ``n`` is the end."""
+        n = len(self.durations_s)
+        t0 = np.zeros(n + 1)
+        p, v, a, j = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        p[0] = self.p0_m
+        j[:n] = self.jerks_m_s3
+        for i, (d, sn) in enumerate(zip(self.durations_s, self.snaps_m_s4, strict=True)):
+            t0[i + 1] = t0[i] + d
+            p[i + 1] = p[i] + v[i] * d + a[i] * d**2 / 2.0 + j[i] * d**3 / 6.0 + sn * d**4 / 24.0
+            v[i + 1] = v[i] + a[i] * d + j[i] * d**2 / 2.0 + sn * d**3 / 6.0
+            a[i + 1] = a[i] + j[i] * d + sn * d**2 / 2.0
+            if i == n - 1:
+                j[n] = j[i] + sn * d
+        return t0, p, v, a, j
+
+    def sample(self, t_s: FloatArray) -> Samples:
+        """Evaluate at times ``t_s`` (s), shape (N,); before 0 the start state holds, after the end the final
+        state continues with its velocity, acceleration and jerk (normally at rest) and zero snap."""
+        t = np.asarray(t_s, dtype=float)
+        t0, p, v, a, j = self._knots4()
+        snaps = np.asarray(self.snaps_m_s4, dtype=float)
+        n = len(snaps)
+        idx = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, n)
+        tau = np.clip(t - t0[idx], 0.0, None)
+        sn = np.where((idx < n) & (t >= 0.0), snaps[np.minimum(idx, n - 1)], 0.0)
+        ji = j[idx]
+        pos = p[idx] + v[idx] * tau + a[idx] * tau**2 / 2.0 + ji * tau**3 / 6.0 + sn * tau**4 / 24.0
+        vel = v[idx] + a[idx] * tau + ji * tau**2 / 2.0 + sn * tau**3 / 6.0
+        acc = a[idx] + ji * tau + sn * tau**2 / 2.0
+        jerk = ji + sn * tau
+        return Samples(t, pos, vel, acc, jerk, sn)
 
 
 MAX_SEGMENT_S = 1e4
@@ -215,3 +290,87 @@ def scan_and_return(
 
 def _span(ph: Phase) -> tuple[float, float]:
     return ph.t0_s, ph.t1_s
+
+
+def snap_limited(profile: JerkProfile, *, s_max_m_s4: float) -> SnapProfile:
+    """The fourth-order version of a third-order profile: its jerk ramps at ``+-s_max_m_s4`` instead of stepping.
+
+    The result is ``profile`` averaged over a moving window of ``tau = j_max / s_max_m_s4`` s (``j_max`` the
+    profile's largest ``|jerk|``), ``x4(t) = (1/tau) int_{t-tau}^{t} x3``: its snap is
+    ``(j3(t) - j3(t - tau)) / tau``, constant between the profile's jerk switches and those switches delayed by
+    ``tau``; its velocity, acceleration and jerk never exceed the profile's, it ends ``tau`` later at the same
+    position, and a steady phase (constant velocity: ``scan``, ``settle``, ``dwell``) starts ``tau`` later while a
+    motion phase ends ``tau`` later.
+
+    Parameters
+    ----------
+    profile : JerkProfile
+        The third-order profile, at rest at its start and end.
+    s_max_m_s4 : float
+        Snap limit in m/s^4, finite and > 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``s_max_m_s4`` not finite and positive, or so low that two of the profile's jerk switches fall within
+        ``tau`` of each other (the ramps would overlap and the snap exceed the limit) or a steady phase is shorter
+        than ``tau``.
+    """
+    if isinstance(profile, SnapProfile):
+        raise InvalidParameterError("profile", profile.name, "is already a snap profile")
+    if not math.isfinite(s_max_m_s4) or s_max_m_s4 <= 0.0:
+        raise InvalidParameterError("s_max_m_s4", s_max_m_s4, "must be finite and > 0")
+    j_max = max(abs(j) for j in profile.jerks_m_s3)
+    if j_max == 0.0:
+        raise InvalidParameterError("profile", profile.name, "has no jerk: nothing to limit")
+    tau = j_max / s_max_m_s4
+    if not math.isfinite(tau) or tau > MAX_SEGMENT_S:
+        raise InvalidParameterError(
+            "s_max_m_s4", s_max_m_s4, f"too small: the jerk would ramp for {tau:g} s (> {MAX_SEGMENT_S:g} s)"
+        )
+    switches = np.concatenate([[0.0], np.cumsum(profile.durations_s)])
+    t_end = float(switches[-1])
+    knots = np.unique(np.concatenate([switches, switches + tau]))
+    mid = 0.5 * (knots[:-1] + knots[1:])
+    j3 = profile.sample(mid).jerk_m_s3
+    j3_late = np.where(mid - tau < 0.0, 0.0, profile.sample(mid - tau).jerk_m_s3)
+    snaps = (j3 - j3_late) / tau
+    peak = float(np.max(np.abs(snaps)))
+    if peak > s_max_m_s4 * (1.0 + 1e-9):
+        raise InvalidParameterError(
+            "s_max_m_s4",
+            s_max_m_s4,
+            f"too low for this move: jerk switches lie within tau = j_max/s_max = {tau:g} s of each other "
+            f"(the snap would reach {peak:g} m/s^4)",
+        )
+    durations = np.diff(knots)
+    jerks = np.concatenate([[0.0], np.cumsum(snaps * durations)[:-1]])
+    phases = []
+    for ph in profile.phases:
+        steady = _is_steady(profile, ph)
+        t0 = ph.t0_s + tau if steady else ph.t0_s
+        t1 = ph.t1_s + tau if (not steady or ph.t1_s >= t_end - _END_TOL_S) else ph.t1_s
+        if not t1 > t0:
+            raise InvalidParameterError(
+                "s_max_m_s4", s_max_m_s4, f"too low: phase {ph.name!r} is shorter than tau = {tau:g} s"
+            )
+        phases.append(Phase(ph.name, t0, t1))
+    return SnapProfile(
+        tuple(float(d) for d in durations),
+        tuple(float(j) for j in jerks),
+        tuple(phases),
+        profile.p0_m,
+        profile.name,
+        snaps_m_s4=tuple(float(x) for x in snaps),
+    )
+
+
+_END_TOL_S = 1e-9
+"""How close to a profile's end (s) a phase's end counts as the end (phase ends and segment sums round apart)."""
+
+
+def _is_steady(profile: JerkProfile, ph: Phase) -> bool:
+    """Whether ``profile`` moves at constant velocity (zero acceleration and jerk) throughout phase ``ph``."""
+    t = np.linspace(ph.t0_s, ph.t1_s, 9)[1:-1]
+    s = profile.sample(t)
+    return bool(np.all(s.acc_m_s2 == 0.0) and np.all(s.jerk_m_s3 == 0.0))
