@@ -62,6 +62,7 @@ def test_the_controllers_flat_names_are_its_ros_parameters_in_order() -> None:
         "notch_zeta_p",
         "ff_acc",
         "ff_vel",
+        "ff_snap",
         "ripple_enabled",
         "ripple_kc",
         "ripple_w0_rad_per_m",

@@ -199,6 +199,9 @@ PRESETS: dict[str, tuple[LowPass, tuple[Notch, ...]]] = {
 FEEDBACK_RHO_NAMES = ("kp", "fd_hz", "fi_hz")
 """Paper 1's feedback rho, the default set."""
 FEEDFORWARD_RHO_NAMES = ("ff_acc", "ff_vel")
+"""Paper 2's feedforward rho, the default set."""
+FEEDFORWARD_NAMES = ("ff_acc", "ff_vel", "ff_snap")
+"""Every feedforward gain a feedforward rho may name, in this order."""
 LOWPASS_RHO_NAMES = ("lp_f_hz", "lp_zeta")
 NOTCH_RHO_FIELDS = ("fz_hz", "fp_hz", "zeta_z", "zeta_p")
 """Each notch's tunable fields; in a feedback rho they are named ``notch<i>.<field>``, ``i`` from 1."""
@@ -241,6 +244,33 @@ def feedback_names(names: Sequence[str], n_notches: int | None = None) -> tuple[
     return out
 
 
+def feedforward_names(names: Sequence[str]) -> tuple[str, ...]:
+    """Validate a feedforward rho's parameter names (empty: paper 2's ``ff_acc, ff_vel``).
+
+    Allowed: ``ff_acc``, ``ff_vel``, ``ff_snap``, each once, in any order.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``feedforward_parameters``, naming the unknown or duplicated name.
+    """
+    if isinstance(names, str):
+        raise InvalidParameterError("feedforward_parameters", names, "must be a list of names")
+    out = tuple(names)
+    if not out:
+        return FEEDFORWARD_RHO_NAMES
+    for i, name in enumerate(out):
+        if name not in FEEDFORWARD_NAMES:
+            raise InvalidParameterError(
+                "feedforward_parameters",
+                list(out),
+                f"unknown parameter {name!r}; allowed: {', '.join(FEEDFORWARD_NAMES)}",
+            )
+        if name in out[:i]:
+            raise InvalidParameterError("feedforward_parameters", list(out), f"{name!r} is named twice")
+    return out
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Every parameter of the stage controller; validates itself on construction.
@@ -260,6 +290,9 @@ class ControllerParams:
         Feedforward gain on the reference acceleration, N s^2/m (a mass; paper 2's rho1 in input units).
     ff_vel : float
         Feedforward gain on the reference velocity, N s/m (paper 2's rho2).
+    ff_snap : float
+        Feedforward gain on the reference snap (4th derivative), N s^4/m: minus the mass times the modes' static
+        compliance on a flexible stage (needs a fourth-order reference, or its snap is zero).
     ripple : RippleCompensation or None
     ts_s : float
         Sample time in s.
@@ -291,6 +324,14 @@ class ControllerParams:
     )
     ff_vel: float = setting(
         0.0, description="feedforward gain on the reference velocity", unit="N s/m", lo=-1e9, hi=1e9, hi_open=True
+    )
+    ff_snap: float = setting(
+        0.0,
+        description="feedforward gain on the reference snap (4th derivative; a mass times a compliance)",
+        unit="N s^4/m",
+        lo=-1e9,
+        hi=1e9,
+        hi_open=True,
     )
     ripple: RippleCompensation | None = group(None, prefix="ripple_", optional=True, key="ripple_compensation")
     ts_s: float = TS_DEFAULT_S
@@ -399,6 +440,24 @@ class ControllerParams:
         if len(r) != 2:
             raise InvalidParameterError("rho", r, "needs 2 values [ff_acc, ff_vel]")
         return replace(self, ff_acc=float(r[0]), ff_vel=float(r[1]))
+
+    def feedforward_vector(self, names: Sequence[str]) -> FloatArray:
+        """The feedforward rho named by ``names`` (see :func:`feedforward_names`), shape (len(names),)."""
+        return np.array([getattr(self, n) for n in feedforward_names(names)], dtype=float)
+
+    def with_feedforward_vector(self, names: Sequence[str], rho: Sequence[float] | FloatArray) -> ControllerParams:
+        """These parameters with the feedforward rho named by ``names`` set to ``rho`` (validated as a whole).
+
+        Raises
+        ------
+        InvalidParameterError
+            If a name is invalid, ``rho`` has the wrong length, or a value is out of range.
+        """
+        keys = feedforward_names(names)
+        r = [float(x) for x in rho]
+        if len(r) != len(keys):
+            raise InvalidParameterError("rho", r, f"needs {len(keys)} values {list(keys)}")
+        return replace(self, **dict(zip(keys, r, strict=True)))  # type: ignore[arg-type]
 
     def with_ripple_theta(self, theta: Sequence[float] | FloatArray) -> ControllerParams:
         if self.ripple is None:

@@ -45,7 +45,7 @@ from ift_ros.core.declare import check_declared, group, setting
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, ControllerParams, feedback_names
+from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult, AutotuneSettings, refined_names, run_autotune
 from ift_ros.core.tune.ff_tuning import FeedforwardSettings, feedforward_update
@@ -310,18 +310,25 @@ def _iterate(
             break
 
 
-def rho_of(params: ControllerParams, mode: str, names: Sequence[str] = FEEDBACK_RHO_NAMES) -> np.ndarray:
-    """The tuned vector of ``mode`` in ``params`` (feedback: the parameters ``names``; ``"feedforward+feedback"``:
-    the feedforward's, then the feedback's, the order of its default parts; ``"autotune"``: ``kp, fd_hz, fi_hz`` and
-    each notch's frequencies, :func:`~ift_ros.core.tune.autotune.refined_names`)."""
+def rho_of(
+    params: ControllerParams,
+    mode: str,
+    names: Sequence[str] = FEEDBACK_RHO_NAMES,
+    *,
+    feedforward: Sequence[str] = FEEDFORWARD_RHO_NAMES,
+) -> np.ndarray:
+    """The tuned vector of ``mode`` in ``params`` (feedback: the parameters ``names``; feedforward: the gains
+    ``feedforward``; ``"feedforward+feedback"``: the feedforward's, then the feedback's, the order of its default
+    parts; ``"autotune"``: ``kp, fd_hz, fi_hz`` and each notch's frequencies,
+    :func:`~ift_ros.core.tune.autotune.refined_names`)."""
     if mode == "feedback":
         return params.feedback_vector(names)
     if mode == AUTOTUNE_MODE:
         return params.feedback_vector(refined_names(len(params.notches)))
     if mode == "feedforward":
-        return params.rho_feedforward
+        return params.feedforward_vector(feedforward)
     if mode == COMBINED_MODE:
-        return np.concatenate([params.rho_feedforward, params.feedback_vector(names)])
+        return np.concatenate([params.feedforward_vector(feedforward), params.feedback_vector(names)])
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation configured")
     return params.ripple.theta

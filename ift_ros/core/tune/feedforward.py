@@ -1,6 +1,7 @@
-"""Feedforward force the controller adds to the feedback: ``ff_acc a_r + ff_vel v_r`` plus ripple compensation.
+"""Feedforward force the controller adds to the feedback: ``ff_acc a_r + ff_vel v_r + ff_snap s_r`` plus ripple
+compensation (``s_r`` the reference's snap, its 4th derivative, non-zero on a fourth-order reference).
 
-Feedforward uses the reference's analytic acceleration and velocity evaluated half a sample ahead,
+Feedforward uses the reference's analytic acceleration, velocity and snap evaluated half a sample ahead,
 ``t_k + Ts/2``: the zero-order hold applies ``u[k]`` over ``[t_k, t_k + Ts)``, so the mid-interval value is what
 makes ``F = m a`` exact to second order in ``Ts`` (without it the hold's half-sample delay leaves an error
 proportional to velocity that a velocity gain would wrongly absorb).
@@ -8,9 +9,11 @@ proportional to velocity that a velocity gain would wrongly absorb).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, feedforward_names
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile, Samples
 
@@ -20,16 +23,20 @@ def feedforward_samples(trajectory: JerkProfile, t_s: FloatArray, ts_s: float) -
     return trajectory.sample(np.asarray(t_s) + 0.5 * ts_s)
 
 
-def feedforward_regressors(trajectory: JerkProfile, t_s: FloatArray, ts_s: float) -> FloatArray:
-    """``[a_r, v_r]`` at the feedforward instants, shape (2, N): the signals ``ff_acc`` and ``ff_vel`` scale."""
+def feedforward_regressors(
+    trajectory: JerkProfile, t_s: FloatArray, ts_s: float, names: Sequence[str] = FEEDFORWARD_RHO_NAMES
+) -> FloatArray:
+    """The signals the feedforward gains ``names`` scale, at the feedforward instants, shape (len(names), N):
+    ``a_r`` (m/s^2) for ``ff_acc``, ``v_r`` (m/s) for ``ff_vel``, ``s_r`` (m/s^4) for ``ff_snap``."""
     s = feedforward_samples(trajectory, t_s, ts_s)
-    return np.vstack([s.acc_m_s2, s.vel_m_s])
+    signal = {"ff_acc": s.acc_m_s2, "ff_vel": s.vel_m_s, "ff_snap": s.snap_m_s4}
+    return np.vstack([signal[n] for n in feedforward_names(names)])
 
 
 def feedforward_force(params: ControllerParams, trajectory: JerkProfile, t_s: FloatArray) -> FloatArray:
-    """Total feedforward force in N, shape (N,): acceleration/velocity feedforward plus ripple compensation."""
+    """Total feedforward force in N, shape (N,): acceleration/velocity/snap feedforward plus ripple compensation."""
     s = feedforward_samples(trajectory, t_s, params.ts_s)
-    u = params.ff_acc * s.acc_m_s2 + params.ff_vel * s.vel_m_s
+    u = params.ff_acc * s.acc_m_s2 + params.ff_vel * s.vel_m_s + params.ff_snap * s.snap_m_s4
     if params.ripple is not None:
         u = u + params.ripple.force(s.pos_m, s.vel_m_s)
     return np.asarray(u)

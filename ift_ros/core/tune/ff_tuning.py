@@ -1,12 +1,14 @@
-"""Iterative tuning of the acceleration/velocity feedforward (paper 2, section II).
+"""Iterative tuning of the acceleration/velocity(/snap) feedforward (paper 2, section II).
 
 The feedforward is paper 2's ``F(s) = rho1 s^2 + rho2 s`` with ``rho = [ff_acc, ff_vel]``
-(:attr:`ControllerParams.rho_feedforward`). One iteration takes the trace of one experiment on the tuning
+(:attr:`ControllerParams.rho_feedforward`), by default; ``FeedforwardSettings.parameters`` may add the snap gain
+``ff_snap`` (``F(s) = rho1 s^2 + rho2 s + rho3 s^4``), whose regressor is ``(y/C)''''`` by the same argument: the
+error is linear in every feedforward gain. One iteration takes the trace of one experiment on the tuning
 reference and returns the update::
 
     J(rho)       = sum_k e[k]^2                                   eq. (1), discrete, m^2
     dJ/drho      = -2 sum_k e[k] psi[k]                           eq. (2)
-    psi          = dy/drho ~ [(y/C)'', (y/C)']                     paper 2, section II
+    psi          = dy/drho ~ [(y/C)'', (y/C)'(, (y/C)'''')]         paper 2, section II
     rho_{k+1}    = rho_k - gamma R^{-1} dJ/drho                    paper 2's update equation
 
 with ``e = r - y`` the tracking error, ``y`` the *measured* position and ``C`` the feedback controller.
@@ -60,7 +62,7 @@ import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.trace import Trace
-from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, realise
+from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, feedforward_names, realise
 from ift_ros.core.model.lti import FloatArray, sos_inverse
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
@@ -94,6 +96,10 @@ class FeedforwardSettings:
     levenberg : float
         Ridge ``lambda``: ``R + lambda diag(R)`` (Gauss-Newton only), ``>= 0``. Not needed for paper 2's
         scenarios (``R`` is well conditioned on a scan-and-return), so 0 by default.
+    parameters : tuple of str
+        The feedforward gains tuned, by name (:func:`~ift_ros.core.model.controllers.feedforward_names`):
+        paper 2's ``ff_acc, ff_vel`` by default; ``ff_snap`` needs a fourth-order tuning reference (a
+        third-order one has no snap to excite it, and ``R`` is then singular).
     """
 
     gamma: float = setting(
@@ -105,9 +111,13 @@ class FeedforwardSettings:
         200.0, unit="Hz", lo=0.0, description="zero-phase low-pass of y/C before it is differentiated (0: off)"
     )
     levenberg: float = setting(0.0, lo=0.0, description="Levenberg ridge lambda: R + lambda diag(R)")
+    parameters: tuple[str, ...] = setting(
+        FEEDFORWARD_RHO_NAMES, description="feedforward rho by name (ff_acc, ff_vel, ff_snap)"
+    )
 
     def validated(self) -> FeedforwardSettings:
         check_window(self.window)
+        feedforward_names(self.parameters)
         check_declared(self)
         return self
 
@@ -246,9 +256,71 @@ def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[Fl
     return np.pad(d1v, pad, mode="edge"), np.pad(d2v, pad, mode="edge")
 
 
+def higher_derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[FloatArray, FloatArray]:
+    """Third and fourth derivative of samples ``x`` at ``t_k + half_samples ts/2`` (non-causal differences).
+
+    Central differences about sample ``k + j`` when ``half_samples = 2 j``
+    (``(x[+2] - 2 x[+1] + 2 x[-1] - x[-2]) / 2 ts^3`` and ``(x[+2] - 4 x[+1] + 6 x[0] - 4 x[-1] + x[-2]) / ts^4``);
+    about ``k + j + 1/2`` when ``half_samples = 2 j + 1`` (the four-point third difference, and the mean of the
+    fourth differences at ``k + j`` and ``k + j + 1``). All are second-order accurate in ``ts``, like
+    :func:`derivatives_ahead`.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., N)
+        Samples at ``t_k``, at rest before ``k = 0`` (earlier samples are taken as ``x[0]``),
+        ``N >= half_samples + 6``; where a difference would need samples beyond the record, the nearest
+        computable derivative is held.
+    ts_s : float
+        Sample time in s.
+    half_samples : int
+        How far ahead, in half samples, ``>= 0``.
+
+    Returns
+    -------
+    d3, d4 : ndarray, shape (..., N)
+        In units of ``x`` per s^3 and per s^4.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
+    j, odd = divmod(int(half_samples), 2)
+    if half_samples < 0 or n < j + 6:
+        raise InvalidParameterError("x", f"{n} samples", f"needs at least {j + 6} samples, half_samples >= 0")
+    front = 2
+    xp = np.concatenate([np.repeat(x[..., :1], front, axis=-1), x], axis=-1)  # xp[i] = x[i - 2]
+    rows = n - (j + 3 if odd else j + 2)
+
+    def at(offset: int) -> FloatArray:
+        """``x[k + offset]`` for ``k = 0 .. rows - 1`` (offset >= -2)."""
+        return xp[..., offset + front : offset + front + rows]
+
+    if odd:
+        d3v = (at(j + 2) - 3.0 * at(j + 1) + 3.0 * at(j) - at(j - 1)) / ts_s**3
+        d4v = (at(j + 3) - 3.0 * at(j + 2) + 2.0 * at(j + 1) + 2.0 * at(j) - 3.0 * at(j - 1) + at(j - 2)) / (
+            2.0 * ts_s**4
+        )
+    else:
+        d3v = (at(j + 2) - 2.0 * at(j + 1) + 2.0 * at(j - 1) - at(j - 2)) / (2.0 * ts_s**3)
+        d4v = (at(j + 2) - 4.0 * at(j + 1) + 6.0 * at(j) - 4.0 * at(j - 1) + at(j - 2)) / ts_s**4
+    pad = [(0, 0)] * (x.ndim - 1) + [(0, n - d3v.shape[-1])]
+    return np.pad(d3v, pad, mode="edge"), np.pad(d4v, pad, mode="edge")
+
+
 # -- feedforward -------------------------------------------------------------------------------------------
-def feedforward_sensitivity(params: ControllerParams, y_m: FloatArray, *, smoothing_hz: float = 0.0) -> FloatArray:
-    """Paper 2's estimate of ``dy/drho`` for ``rho = [ff_acc, ff_vel]``: ``[(y/C)'', (y/C)']`` (section II).
+def feedforward_sensitivity(
+    params: ControllerParams,
+    y_m: FloatArray,
+    *,
+    smoothing_hz: float = 0.0,
+    names: tuple[str, ...] = FEEDFORWARD_RHO_NAMES,
+) -> FloatArray:
+    """Paper 2's estimate of ``dy/drho`` for the feedforward gains ``names`` (section II): ``(y/C)''`` for
+    ``ff_acc``, ``(y/C)'`` for ``ff_vel``, ``(y/C)''''`` for ``ff_snap``.
+
+    ``y/C = S P r`` when the experiment ran without feedforward, and each gain's regressor is ``S P`` times its
+    reference signal (``a_r = r''``, ``v_r = r'``, ``s_r = r''''``), hence the derivatives, all read at the
+    feedforward instants. The fourth derivative is taken with the same smoothing and look-ahead as the others
+    (:func:`higher_derivatives_ahead`).
 
     Parameters
     ----------
@@ -258,17 +330,24 @@ def feedforward_sensitivity(params: ControllerParams, y_m: FloatArray, *, smooth
         Measured position (m), from rest at ``k = 0``.
     smoothing_hz : float
         Zero-phase low-pass of ``y/C`` before differentiation (0 = none), see :class:`FeedforwardSettings`.
+    names : tuple of str
+        The gains, by name (:func:`~ift_ros.core.model.controllers.feedforward_names`); paper 2's two by default.
 
     Returns
     -------
-    ndarray, shape (2, N)
-        ``[(y/C)'', (y/C)']`` at the feedforward instants, in m per (N s^2/m) and m per (N s/m).
+    ndarray, shape (len(names), N)
+        One row per name, in m per (N s^2/m), m per (N s/m) and m per (N s^4/m).
     """
+    keys = feedforward_names(names)
     sos_c = realise(params).sos
     x = smooth(sig.sosfilt(sos_inverse(sos_c), y_m), smoothing_hz, params.ts_s)  # y/C
     # 1 half sample for the feedforward's t + Ts/2, 1 per (1 + z^-1) that sos_inverse dropped (its delay).
-    d1, d2 = derivatives_ahead(x, params.ts_s, 1 + zeros_at_nyquist(sos_c))
-    return np.vstack([d2, d1])
+    ahead = 1 + zeros_at_nyquist(sos_c)
+    d1, d2 = derivatives_ahead(x, params.ts_s, ahead)
+    rows = {"ff_acc": d2, "ff_vel": d1}
+    if "ff_snap" in keys:
+        rows["ff_snap"] = higher_derivatives_ahead(x, params.ts_s, ahead)[1]
+    return np.vstack([rows[k] for k in keys])
 
 
 def feedforward_update(
@@ -284,7 +363,7 @@ def feedforward_update(
     Parameters
     ----------
     params : ControllerParams
-        The controller the experiment ran with; ``rho_k = params.rho_feedforward``.
+        The controller the experiment ran with; ``rho_k`` its gains ``settings.parameters``.
     trace : Trace
         One nominal experiment on ``trajectory`` (N samples covering it).
     trajectory : JerkProfile
@@ -310,15 +389,17 @@ def feedforward_update(
         If ``R`` cannot be inverted on the window.
     """
     s = settings.validated()
+    names = feedforward_names(s.parameters)
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
+    symbols = {"ff_acc": "(y/C)''", "ff_vel": "(y/C)'", "ff_snap": "(y/C)''''"}
     model = LinearModel(
-        names=FEEDFORWARD_RHO_NAMES,
-        rho=params.rho_feedforward,
-        psi=feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz),
-        apply=lambda rho: params.with_feedforward(rho.tolist()),
-        read=lambda p: p.rho_feedforward,
-        note=f"{s.direction} step, psi = [(y/C)'', (y/C)'] (paper 2 section II)",
+        names=names,
+        rho=params.feedforward_vector(names),
+        psi=feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz, names=names),
+        apply=lambda rho: params.with_feedforward_vector(names, rho.tolist()),
+        read=lambda p: p.feedforward_vector(names),
+        note=f"{s.direction} step, psi = [{', '.join(symbols[n] for n in names)}] (paper 2 section II)",
     )
     return linear_update(
         model,
