@@ -346,6 +346,12 @@ def feedforward_sensitivity(
     d1, d2 = derivatives_ahead(x, params.ts_s, ahead)
     rows = {"ff_acc": d2, "ff_vel": d1}
     if "ff_snap" in keys:
+        # From the smoothed y/C like the others. Smoothing the 4th difference instead is the same filter in exact
+        # arithmetic, but the noise differenced four times dwarfs the content and rounding swamps it: with 0.3 nm
+        # RMS sensor noise the tuned ff_snap stalled below 10 % of its optimum for four iterations. Measured
+        # on a 20 kg stage with a 640 Hz mode, noise-free at 200 Hz: 2-5 % relative error in (y/C)'''' inside the
+        # record (the low-pass blurs the snap's kHz content) and 19 % overall, from the record's last
+        # 1/smoothing_hz s, where smooth()'s end extension sets its 4th derivative.
         rows["ff_snap"] = higher_derivatives_ahead(x, params.ts_s, ahead)[1]
     return np.vstack([rows[k] for k in keys])
 
