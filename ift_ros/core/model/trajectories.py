@@ -6,7 +6,7 @@ so feedforward uses the true acceleration, velocity and snap, not differences of
 
 A fourth-order profile is what a snap feedforward needs: a third-order profile's jerk steps, so its snap is a
 train of Dirac pulses. :func:`snap_limited` makes one from a third-order profile by averaging it over a moving
-window of ``tau = j_max / s_max``: each jerk step becomes a ramp of slope ``+-s_max`` (Lambrechts, Boerlage,
+window of ``tau = j_max / s_max``: each jerk step of ``j_max`` becomes a ramp of slope ``+-s_max`` (Lambrechts, Boerlage,
 Steinbuch, "Trajectory planning and feedforward design for electromechanical motion systems", CEP 2005), the
 velocity, acceleration and jerk stay within the third-order profile's bounds, and the move lasts ``tau`` longer.
 """
@@ -295,8 +295,9 @@ def _span(ph: Phase) -> tuple[float, float]:
 def snap_limited(profile: JerkProfile, *, s_max_m_s4: float) -> SnapProfile:
     """The fourth-order version of a third-order profile: its jerk ramps at ``+-s_max_m_s4`` instead of stepping.
 
-    The result is ``profile`` averaged over a moving window of ``tau = j_max / s_max_m_s4`` s (``j_max`` the
-    profile's largest ``|jerk|``), ``x4(t) = (1/tau) int_{t-tau}^{t} x3``: its snap is
+    The result is ``profile`` averaged over a moving window of ``tau = dj / s_max_m_s4`` s, with ``dj`` the
+    profile's largest jerk step (``j_max``, or ``2 j_max`` where the jerk switches from ``+j_max`` straight to
+    ``-j_max``, as in a triangular acceleration), ``x4(t) = (1/tau) int_{t-tau}^{t} x3``: its snap is
     ``(j3(t) - j3(t - tau)) / tau``, constant between the profile's jerk switches and those switches delayed by
     ``tau``; its velocity, acceleration and jerk never exceed the profile's, it ends ``tau`` later at the same
     position, and a steady phase (constant velocity: ``scan``, ``settle``, ``dwell``) starts ``tau`` later while a
@@ -313,17 +314,20 @@ def snap_limited(profile: JerkProfile, *, s_max_m_s4: float) -> SnapProfile:
     ------
     InvalidParameterError
         ``s_max_m_s4`` not finite and positive, or so low that two of the profile's jerk switches fall within
-        ``tau`` of each other (the ramps would overlap and the snap exceed the limit) or a steady phase is shorter
-        than ``tau``.
+        ``tau`` of each other and the ramps would add up beyond the limit, or a steady phase is shorter than
+        ``tau``.
     """
     if isinstance(profile, SnapProfile):
         raise InvalidParameterError("profile", profile.name, "is already a snap profile")
     if not math.isfinite(s_max_m_s4) or s_max_m_s4 <= 0.0:
         raise InvalidParameterError("s_max_m_s4", s_max_m_s4, "must be finite and > 0")
-    j_max = max(abs(j) for j in profile.jerks_m_s3)
-    if j_max == 0.0:
+    # The largest jerk step sets the ramp: a direct switch from +j_max to -j_max (a triangular acceleration) is a
+    # step of 2 j_max and takes 2 j_max / s_max to ramp through.
+    steady = [j for d, j in zip(profile.durations_s, profile.jerks_m_s3, strict=True) if d > 0.0]
+    step_m_s3 = float(np.max(np.abs(np.diff([0.0, *steady, 0.0]))))
+    if step_m_s3 == 0.0:
         raise InvalidParameterError("profile", profile.name, "has no jerk: nothing to limit")
-    tau = j_max / s_max_m_s4
+    tau = step_m_s3 / s_max_m_s4
     if not math.isfinite(tau) or tau > MAX_SEGMENT_S:
         raise InvalidParameterError(
             "s_max_m_s4", s_max_m_s4, f"too small: the jerk would ramp for {tau:g} s (> {MAX_SEGMENT_S:g} s)"
@@ -340,16 +344,23 @@ def snap_limited(profile: JerkProfile, *, s_max_m_s4: float) -> SnapProfile:
         raise InvalidParameterError(
             "s_max_m_s4",
             s_max_m_s4,
-            f"too low for this move: jerk switches lie within tau = j_max/s_max = {tau:g} s of each other "
+            f"too low for this move: jerk switches lie within tau = {tau:g} s of each other "
             f"(the snap would reach {peak:g} m/s^4)",
         )
     durations = np.diff(knots)
     jerks = np.concatenate([[0.0], np.cumsum(snaps * durations)[:-1]])
+    starts = np.concatenate([[0.0], np.cumsum(durations)])  # as sample() adds them up
+
+    def on_knot(t: float) -> float:
+        """``t`` moved onto the segment start it rounds apart from, so a phase starts where its segment does."""
+        i = int(np.argmin(np.abs(starts - t)))
+        return float(starts[i]) if abs(starts[i] - t) <= _END_TOL_S else t
+
     phases = []
     for ph in profile.phases:
         steady = _is_steady(profile, ph)
-        t0 = ph.t0_s + tau if steady else ph.t0_s
-        t1 = ph.t1_s + tau if (not steady or ph.t1_s >= t_end - _END_TOL_S) else ph.t1_s
+        t0 = on_knot(ph.t0_s + tau if steady else ph.t0_s)
+        t1 = on_knot(ph.t1_s + tau if (not steady or ph.t1_s >= t_end - _END_TOL_S) else ph.t1_s)
         if not t1 > t0:
             raise InvalidParameterError(
                 "s_max_m_s4", s_max_m_s4, f"too low: phase {ph.name!r} is shorter than tau = {tau:g} s"
