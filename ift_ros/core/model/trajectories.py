@@ -6,9 +6,9 @@ so feedforward uses the true acceleration, velocity and snap, not differences of
 
 A fourth-order profile is what a snap feedforward needs: a third-order profile's jerk steps, so its snap is a
 train of Dirac pulses. :func:`snap_limited` makes one from a third-order profile by averaging it over a moving
-window of ``tau = j_max / s_max``: each jerk step of ``j_max`` becomes a ramp of slope ``+-s_max`` (Lambrechts, Boerlage,
-Steinbuch, "Trajectory planning and feedforward design for electromechanical motion systems", CEP 2005), the
-velocity, acceleration and jerk stay within the third-order profile's bounds, and the move lasts ``tau`` longer.
+window of ``tau = j_max / s_max``: each jerk step of ``j_max`` becomes a ramp of slope ``+-s_max`` (Lambrechts,
+Boerlage, Steinbuch, "Trajectory planning and feedforward design for electromechanical motion systems", CEP 2005),
+the velocity, acceleration and jerk stay within the third-order profile's bounds, and the move lasts ``tau`` longer.
 """
 
 from __future__ import annotations

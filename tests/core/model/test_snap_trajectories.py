@@ -9,6 +9,8 @@ third-order profile's position over the averaging window.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -107,7 +109,7 @@ def test_it_is_the_moving_average_of_the_third_order_position(traj3: JerkProfile
     for t in np.linspace(0.0, traj4.duration_s + 0.01, 157):
         edges = np.unique(np.clip(np.concatenate([[t - tau, t], knots]), t - tau, t))
         total = 0.0
-        for a, b in zip(edges[:-1], edges[1:], strict=True):
+        for a, b in itertools.pairwise(edges):
             p = traj3.sample(np.array([a, 0.5 * (a + b), b])).pos_m
             total += (b - a) / 6.0 * (p[0] + 4.0 * p[1] + p[2])
         assert traj4.sample(np.array([t])).pos_m[0] == pytest.approx(total / tau, rel=1e-11, abs=1e-15)
