@@ -323,8 +323,8 @@ def snap_limited(profile: JerkProfile, *, s_max_m_s4: float) -> SnapProfile:
         raise InvalidParameterError("s_max_m_s4", s_max_m_s4, "must be finite and > 0")
     # The largest jerk step sets the ramp: a direct switch from +j_max to -j_max (a triangular acceleration) is a
     # step of 2 j_max and takes 2 j_max / s_max to ramp through.
-    steady = [j for d, j in zip(profile.durations_s, profile.jerks_m_s3, strict=True) if d > 0.0]
-    step_m_s3 = float(np.max(np.abs(np.diff([0.0, *steady, 0.0]))))
+    held = [j for d, j in zip(profile.durations_s, profile.jerks_m_s3, strict=True) if d > 0.0]
+    step_m_s3 = float(np.max(np.abs(np.diff([0.0, *held, 0.0]))))
     if step_m_s3 == 0.0:
         raise InvalidParameterError("profile", profile.name, "has no jerk: nothing to limit")
     tau = step_m_s3 / s_max_m_s4
