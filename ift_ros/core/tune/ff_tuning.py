@@ -64,7 +64,7 @@ from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, feedforward_names, realise
 from ift_ros.core.model.lti import FloatArray, sos_inverse
-from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.model.trajectories import JerkProfile, SnapProfile
 from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
 from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
@@ -389,13 +389,18 @@ def feedforward_update(
     Raises
     ------
     InvalidParameterError
-        Bad settings, an unknown window phase, or a trace that is aborted, truncated, non-finite or not on
-        ``trajectory``. Nothing is updated.
+        Bad settings, an unknown window phase, ``ff_snap`` tuned on a reference without snap, or a trace that is
+        aborted, truncated, non-finite or not on ``trajectory``. Nothing is updated.
     TuningError
         If ``R`` cannot be inverted on the window.
     """
     s = settings.validated()
     names = feedforward_names(s.parameters)
+    if "ff_snap" in names and not (isinstance(trajectory, SnapProfile) and any(trajectory.snaps_m_s4)):
+        # A third-order reference's snap is Dirac pulses the feedforward never applies (it reads s_r = 0).
+        raise InvalidParameterError(
+            "feedforward_parameters", list(names), "ff_snap needs a fourth-order tuning reference (s_max_m_s4)"
+        )
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
     symbols = {"ff_acc": "(y/C)''", "ff_vel": "(y/C)'", "ff_snap": "(y/C)''''"}
