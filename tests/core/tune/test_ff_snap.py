@@ -44,9 +44,11 @@ D4_N_S4_M = -MASS_KG * MODE.gain / (2.0 * np.pi * MODE.f_hz) ** 2
 SNAP_NAMES = ("ff_acc", "ff_vel", "ff_snap")
 
 
-def pid(**ff: float) -> ControllerParams:
-    """``modal_stage_low_mode.yaml``'s safe start (about 60 Hz crossover on 20 kg), with feedforward ``ff``."""
-    return ControllerParams(kp=9.0e5, fd_hz=20.0, fi_hz=6.0, lowpass=LowPass(300.0, 0.7), **ff)
+def pid(*, ff_acc: float = 0.0, ff_vel: float = 0.0, ff_snap: float = 0.0) -> ControllerParams:
+    """``modal_stage_low_mode.yaml``'s safe start (about 60 Hz crossover on 20 kg), with this feedforward."""
+    return ControllerParams(
+        kp=9.0e5, fd_hz=20.0, fi_hz=6.0, lowpass=LowPass(300.0, 0.7), ff_acc=ff_acc, ff_vel=ff_vel, ff_snap=ff_snap
+    )
 
 
 def third_order() -> JerkProfile:
