@@ -50,6 +50,12 @@ frequencies) elsewhere. That does not move the fixed point: ``e`` is affine in `
 are small and contract by a factor of order ``|F/C|``. That is fast enough (paper 2's scenario is within
 0.01 % after two iterations), so the paper's expression is kept rather than an exact ``1/(C + F)`` filter
 (which would also need ``F``'s non-causal half-sample differences inverted).
+
+The snap regressor lives where ``|F/C|`` is largest (a snap-limited reference's snap has content up to
+``1/tau``), so ``ff_snap`` converges more slowly. Measured on a 20 kg stage with a 640 Hz mode (no noise), from
+``ff_acc`` at the fitted mass: ``ff_snap`` reaches 0.99-1.01 of the compliance optimum in 5 iterations with
+``tau = 5 ms`` (``s_max = 2e5 m/s^4``), 0.92 in 10 with ``tau = 1 ms`` (``1e6 m/s^4``, about 0.78 of the
+remaining gap kept per iteration).
 """
 
 from __future__ import annotations
@@ -268,7 +274,7 @@ def higher_derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> t
     Parameters
     ----------
     x : ndarray, shape (..., N)
-        Samples at ``t_k``, at rest before ``k = 0`` (earlier samples are taken as ``x[0]``),
+        Samples at ``t_k``, at rest before ``k = 0`` (samples before it are taken as ``x[0]``),
         ``N >= half_samples + 6``; where a difference would need samples beyond the record, the nearest
         computable derivative is held.
     ts_s : float
