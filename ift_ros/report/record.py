@@ -172,9 +172,8 @@ class CampaignRecord:
         """
         s = settings if settings is not None else scenario.campaign
         windows = {"feedback": s.feedback.window, "feedforward": s.feedforward.window, "ripple": s.ripple.window}
-        names = result.parameter_names or (
-            s.feedback.parameters if result.mode == "feedback" else default_parameter_names(result.mode, result.initial)
-        )
+        tuned = {"feedback": s.feedback.parameters, "feedforward": s.feedforward.parameters}
+        names = result.parameter_names or tuned.get(result.mode) or default_parameter_names(result.mode, result.initial)
         return cls(
             mode=result.mode,
             parameter_names=names,
@@ -212,12 +211,17 @@ class CampaignRecord:
     @property
     def rho_initial(self) -> FloatArray:
         """The tuned vector of ``initial``, shape (m,)."""
-        return rho_of(self.initial, self.mode, self.parameter_names)
+        return rho_of(self.initial, self.mode, self.parameter_names, feedforward=self._feedforward_names)
 
     @property
     def rho_final(self) -> FloatArray:
         """The tuned vector of ``final``, shape (m,)."""
-        return rho_of(self.final, self.mode, self.parameter_names)
+        return rho_of(self.final, self.mode, self.parameter_names, feedforward=self._feedforward_names)
+
+    @property
+    def _feedforward_names(self) -> tuple[str, ...]:
+        """The feedforward gains a feedforward campaign tuned (paper 2's two otherwise)."""
+        return self.parameter_names if self.mode == "feedforward" else FEEDFORWARD_RHO_NAMES
 
     @property
     def rho_history(self) -> FloatArray:

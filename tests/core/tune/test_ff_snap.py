@@ -26,6 +26,8 @@ from ift_ros.core.model.disturbances import DisturbanceModel
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.model.trajectories import JerkProfile, SnapProfile, point_to_point, snap_limited
+from ift_ros.core.scenario import parse_scenario
+from ift_ros.core.tune.campaign import rho_of, run_campaign
 from ift_ros.core.tune.feedforward import feedforward_force, feedforward_regressors
 from ift_ros.core.tune.ff_tuning import (
     FeedforwardSettings,
@@ -209,3 +211,30 @@ def test_the_snap_gain_is_not_tuned_on_a_third_order_reference() -> None:
     tr = make_testbed(third, pid(ff_acc=19.94)).run(experiment_id=0)
     with pytest.raises(InvalidParameterError, match="fourth-order"):
         feedforward_update(pid(ff_acc=19.94), tr, third, FeedforwardSettings(parameters=SNAP_NAMES))
+
+
+def test_a_scenario_campaign_tunes_the_snap_gain_it_names() -> None:
+    """The scenario keys ``trajectory.s_max_m_s4`` and ``tuning.feedforward.parameters`` through
+    :func:`run_campaign`: three gains in every step and in the history, the snap gain on its way to ``d4``."""
+    data = {
+        "ts_s": TS_S,
+        "plant": {"type": "modal", "mass_kg": MASS_KG, "modes": [{"f_hz": 640.0, "damping": 0.02, "gain": 0.5}]},
+        "controller": {"kp": 9e5, "fd_hz": 20, "fi_hz": 6, "lowpass": {"f_hz": 300, "zeta": 0.7}, "ff_acc": 19.94},
+        "trajectory": {
+            "type": "point_to_point",
+            "scan_velocity_m_s": 0.25,
+            "a_max_m_s2": 5.0,
+            "j_max_m_s3": 1000.0,
+            "scan_time_s": 0.1,
+            "lead_time_s": 0.005,
+            "settle_time_s": 0.05,
+            "s_max_m_s4": 2.0e5,
+        },
+        "tuning": {"mode": "feedforward", "iterations": 4, "feedforward": {"parameters": list(SNAP_NAMES)}},
+    }
+    sc = parse_scenario(data)
+    assert sc.campaign.feedforward.parameters == SNAP_NAMES
+    res = run_campaign(sc.rig(), sc.campaign)
+    assert res.parameter_names == SNAP_NAMES and res.rho_history.shape == (5, 3)
+    np.testing.assert_array_equal(rho_of(res.final, "feedforward", feedforward=SNAP_NAMES), res.rho_history[-1])
+    assert res.final.ff_snap == pytest.approx(D4_N_S4_M, rel=0.05)  # measured 0.98 after four iterations
