@@ -118,7 +118,9 @@ class FeedforwardSettings:
     )
     levenberg: float = setting(0.0, lo=0.0, description="Levenberg ridge lambda: R + lambda diag(R)")
     parameters: tuple[str, ...] = setting(
-        FEEDFORWARD_RHO_NAMES, description="feedforward rho by name (ff_acc, ff_vel, ff_snap)"
+        FEEDFORWARD_RHO_NAMES,
+        request="feedforward_parameters",
+        description="feedforward rho by name (ff_acc, ff_vel, ff_snap)",
     )
 
     def validated(self) -> FeedforwardSettings:

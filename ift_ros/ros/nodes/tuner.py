@@ -41,7 +41,13 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
+from ift_ros.core.model.controllers import (
+    FEEDBACK_RHO_NAMES,
+    FEEDFORWARD_RHO_NAMES,
+    ControllerParams,
+    feedback_names,
+    feedforward_names,
+)
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names
 from ift_ros.core.tune.campaign import COMBINED_MODE, GATED_MODES, CampaignLog, CampaignSettings, rho_of, run_campaign
@@ -137,10 +143,15 @@ def expectations_without(published: dict[str, int], nodes: set[str], namespace: 
 
 
 def with_rho(
-    params: ControllerParams, mode: str, rho: Sequence[float], names: Sequence[str] = FEEDBACK_RHO_NAMES
+    params: ControllerParams,
+    mode: str,
+    rho: Sequence[float],
+    names: Sequence[str] = FEEDBACK_RHO_NAMES,
+    *,
+    feedforward: Sequence[str] = FEEDFORWARD_RHO_NAMES,
 ) -> ControllerParams:
     """``params`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``; feedback: the
-    parameters ``names``).
+    parameters ``names``; feedforward: the gains ``feedforward``).
 
     Raises
     ------
@@ -151,7 +162,7 @@ def with_rho(
         if mode == "feedback":
             return params.with_feedback_vector(names, rho)
         if mode == "feedforward":
-            return params.with_feedforward(rho)
+            return params.with_feedforward_vector(feedforward, rho)
         return params.with_ripple_theta(rho)
     except InvalidParameterError as exc:
         raise InvalidParameterError("initial_parameters", list(rho), str(exc)) from None
@@ -449,7 +460,8 @@ class TunerNode(Node):
                 raise InvalidParameterError(
                     "initial_parameters", rho0, f"not taken in mode {settings.mode}: set /controller's parameters first"
                 )
-            with_rho(current, settings.mode, rho0, names)  # raises naming initial_parameters
+            # raises naming initial_parameters
+            with_rho(current, settings.mode, rho0, names, feedforward=settings.feedforward.parameters)
         if settings.mode == "ripple" and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
@@ -493,7 +505,13 @@ class TunerNode(Node):
         """Apply ``initial_parameters``; in feedback mode only if the FRF measured with the controller in force
         says they are stable and (constrained) within the bound, so an unsafe controller never runs."""
         ex = self.rig
-        start = with_rho(ex.current_controller(), settings.mode, rho, settings.feedback.parameters)
+        start = with_rho(
+            ex.current_controller(),
+            settings.mode,
+            rho,
+            settings.feedback.parameters,
+            feedforward=settings.feedforward.parameters,
+        )
         fb = settings.feedback
         if settings.mode == "feedback":
             frf = ex.identify_frf(experiment_id=self._next_id)
@@ -614,10 +632,11 @@ class TunerNode(Node):
     def _fill(self, resp: Tune.Response, result: CampaignResult, settings: CampaignSettings) -> None:
         resp.success = True
         names = settings.feedback.parameters
+        ff_names = feedforward_names(settings.feedforward.parameters)
         default = {
             "feedback": names,
-            "feedforward": FEEDFORWARD_RHO_NAMES,
-            COMBINED_MODE: FEEDFORWARD_RHO_NAMES + tuple(names),
+            "feedforward": ff_names,
+            COMBINED_MODE: ff_names + tuple(names),
             AUTOTUNE_MODE: refined_names(len(result.final.notches)),
         }.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
@@ -626,7 +645,7 @@ class TunerNode(Node):
         elif result.mode == COMBINED_MODE and result.steps:  # its vector follows its parts' order
             final = result.rho_history[-1]
         else:
-            final = rho_of(result.final, result.mode, names)
+            final = rho_of(result.final, result.mode, names, feedforward=ff_names)
         resp.final_parameters = convert.to_array(final)
         resp.notch_gain = result.final.notch_gain
         resp.history = [convert.step_to_record(s) for s in result.steps]
