@@ -305,7 +305,8 @@ class MinimalStage(LifecycleNode):
                 _, v_ff, a_ff = sample(self.segments, t + self.ts_s / 2)
                 p = real.params
                 r_ff = sample(self.segments, t + self.ts_s / 2)[0]
-                u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff
+                s_ff = np.zeros(n)  # constant-jerk segments' snap: 0 (its pulses at segment starts are not applied)
+                u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff + p.ff_snap * s_ff
                 if p.ripple_enabled:
                     h = np.arange(1, len(p.ripple_a) + 1)[:, None]
                     w = p.ripple_w0_rad_per_m * r_ff

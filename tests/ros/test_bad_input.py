@@ -95,6 +95,13 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
     ("tune/gamma0-negative", Tune, "tuner/tune", {"gamma0": -2.0}, ("gamma0=-2.0", "(0, 1]")),
     ("tune/gamma0-inf", Tune, "tuner/tune", {"gamma0": INF}, ("gamma0=inf", "(0, 1]")),
     (
+        "tune/feedforward-parameters-unknown",
+        Tune,
+        "tuner/tune",
+        {"feedforward_parameters": ["ff_jerk"]},
+        ("feedforward_parameters", "unknown parameter 'ff_jerk'"),
+    ),
+    (
         "tune/initial-wrong-length",
         Tune,
         "tuner/tune",
@@ -317,6 +324,7 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("controller/lp-zeta-zero", "controller", {"lp_zeta": 0.0}, ("lp_zeta=0.0", "(0, 10)")),
     ("controller/lp-f-nyquist", "controller", {"lp_f_hz": 5000.0}, ("lp_f_hz=5000.0", "(0, 5000) Hz")),
     ("controller/ff-vel-nan", "controller", {"ff_vel": NAN}, ("ff_vel out of range",)),
+    ("controller/ff-snap-nan", "controller", {"ff_snap": NAN}, ("ff_snap out of range",)),
     ("controller/ff-acc-inf", "controller", {"ff_acc": INF}, ("ff_acc out of range",)),
     ("controller/ff-acc-huge", "controller", {"ff_acc": 1e10}, ("ff_acc out of range", "Max: 1000000000.0")),
     (

@@ -59,6 +59,7 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "notches": "sequence<ift_ros_msgs/Notch>",
         "ff_acc": D,
         "ff_vel": D,
+        "ff_snap": D,
         "ripple_enabled": "boolean",
         "ripple_kc": D,
         "ripple_w0_rad_per_m": D,
@@ -160,6 +161,7 @@ SRV_FIELDS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
             "constrained": "int8",
             "feedback_parameters": "sequence<string>",
             "frf_margin_db": D,
+            "feedforward_parameters": "sequence<string>",
             "initial_parameters": SD,
         },
         {
@@ -300,6 +302,7 @@ SRV_DEFAULTS: dict[str, dict[str, Any]] = {
         "constrained": -1,
         "feedback_parameters": [],
         "frf_margin_db": -1.0,
+        "feedforward_parameters": [],
         "initial_parameters": [],
     },
     "RunExperiment": {

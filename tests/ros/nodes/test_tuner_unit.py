@@ -136,6 +136,10 @@ def test_initial_parameters_of_the_wrong_length_are_refused() -> None:
     with pytest.raises(InvalidParameterError, match="initial_parameters"):
         tuner.with_rho(p, "feedback", [1e7, 80.0])
     assert tuner.with_rho(p, "feedforward", [1.0, 2.0]).rho_feedforward.tolist() == [1.0, 2.0]
+    with_snap = tuner.with_rho(p, "feedforward", [1.0, 2.0, 3e-7], feedforward=("ff_acc", "ff_vel", "ff_snap"))
+    assert (with_snap.ff_acc, with_snap.ff_vel, with_snap.ff_snap) == (1.0, 2.0, 3e-7)
+    with pytest.raises(InvalidParameterError, match="initial_parameters"):  # ff_snap alone: 1 value
+        tuner.with_rho(p, "feedforward", [1.0, 2.0], feedforward=("ff_snap",))
 
 
 def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
