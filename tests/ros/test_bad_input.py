@@ -102,6 +102,13 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         ("feedforward_parameters", "unknown parameter 'ff_jerk'"),
     ),
     (
+        "tune/ff-snap-on-a-third-order-reference",
+        Tune,
+        "tuner/tune",
+        {"mode": "feedforward", "feedforward_parameters": ["ff_acc", "ff_vel", "ff_snap"]},
+        ("feedforward_parameters", "ff_snap needs a fourth-order tuning reference"),
+    ),
+    (
         "tune/initial-wrong-length",
         Tune,
         "tuner/tune",

@@ -61,6 +61,7 @@ remaining gap kept per iteration).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +79,23 @@ from ift_ros.errors import InvalidParameterError
 DIRECTIONS = ("gauss-newton", "steepest")
 _REF_TOL_M = 1e-9
 """How far the trace's reference may be from the trajectory's (m) before the trace is refused."""
+
+
+def check_feedforward_reference(parameters: Sequence[str], trajectory: JerkProfile) -> tuple[str, ...]:
+    """The feedforward gains ``parameters`` names (validated), if ``trajectory`` can excite each of them.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``feedforward_parameters``: a bad name, or ``ff_snap`` on a reference without snap.
+    """
+    names = feedforward_names(parameters)
+    if "ff_snap" in names and not (isinstance(trajectory, SnapProfile) and any(trajectory.snaps_m_s4)):
+        # A third-order reference's snap is Dirac pulses the feedforward never applies (it reads s_r = 0).
+        raise InvalidParameterError(
+            "feedforward_parameters", list(names), "ff_snap needs a fourth-order tuning reference (s_max_m_s4)"
+        )
+    return names
 
 
 @dataclass(frozen=True)
@@ -403,12 +421,7 @@ def feedforward_update(
         If ``R`` cannot be inverted on the window.
     """
     s = settings.validated()
-    names = feedforward_names(s.parameters)
-    if "ff_snap" in names and not (isinstance(trajectory, SnapProfile) and any(trajectory.snaps_m_s4)):
-        # A third-order reference's snap is Dirac pulses the feedforward never applies (it reads s_r = 0).
-        raise InvalidParameterError(
-            "feedforward_parameters", list(names), "ff_snap needs a fourth-order tuning reference (s_max_m_s4)"
-        )
+    names = check_feedforward_reference(s.parameters, trajectory)
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
     symbols = {"ff_acc": "(y/C)''", "ff_vel": "(y/C)'", "ff_snap": "(y/C)''''"}

@@ -51,6 +51,7 @@ from ift_ros.core.model.controllers import (
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names
 from ift_ros.core.tune.campaign import COMBINED_MODE, GATED_MODES, CampaignLog, CampaignSettings, rho_of, run_campaign
+from ift_ros.core.tune.ff_tuning import check_feedforward_reference
 from ift_ros.core.tune.ift import FeedbackSettings
 from ift_ros.core.tune.precedence import Resolved, resolve
 from ift_ros.core.tune.safety import campaign_within_gate, check_controller
@@ -462,6 +463,8 @@ class TunerNode(Node):
                 )
             # raises naming initial_parameters
             with_rho(current, settings.mode, rho0, names, feedforward=settings.feedforward.parameters)
+        if settings.mode in ("feedforward", COMBINED_MODE):
+            check_feedforward_reference(settings.feedforward.parameters, self._view.trajectory)  # ff_snap needs snap
         if settings.mode == "ripple" and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
