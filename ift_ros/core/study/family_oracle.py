@@ -1,0 +1,684 @@
+"""An independent yardstick for autotune: the best controller of the project's whole family, found with the true plant.
+
+:func:`~ift_ros.core.study.oracle.best_controller` refines the structure a campaign placed, from the campaign's own
+sets, so it measures the refinement's last steps. :func:`family_oracle` knows nothing of any campaign: it searches
+``C_PID C_LP prod N_i`` with up to two second-order filters ``N_i`` (paper 1 eqs. 28-30) globally, by
+:func:`scipy.optimize.differential_evolution` (seeded, serial, deterministic) and an SLSQP finish, over bounds
+derived from the true plant's rigid-body mass and the Nyquist frequency alone.
+
+The problem (:class:`FamilyProblem`) is the one a campaign promises to solve, judged as the study judges it:
+
+* the cost is :func:`~ift_ros.core.study.oracle.evaluation_cost`: the mean ``J_e`` (m^2) over the fixed
+  realisations :data:`~ift_ros.core.study.oracle.EVALUATION_IDS` on the campaign's window;
+* the bound is ``max |S| <= S_b - margin`` on the true plant (a 12000-point grid in the search, then
+  :func:`~ift_ros.core.study.true_sensitivity.true_sensitivity`, the study's judge with its refined peaks, for the
+  pick), with every closed-loop eigenvalue strictly inside the unit circle;
+* each filter obeys autotune's structure rules: ``1/r <= fp/fz <= r`` and ``zeta_z <= zeta_p`` (a notch, never a
+  peak); a filter with ``fz = fp`` and ``zeta_z = zeta_p`` is the identity, so a structure with more filters
+  contains the ones with fewer.
+
+Each structure (0, 1 and 2 filters) is searched on its own; the 0-filter one is the best plain ``PID x LP``
+(:attr:`FamilyOracleResult.plain`), which autotune must never end worse than.
+
+The fast error path
+-------------------
+A candidate's ``J_e`` needs four closed-loop runs. :class:`FastEvaluator` draws each realisation's loop inputs
+(reference, feedforward, disturbance, noise) once and runs the emulator's compiled loop
+(:func:`~ift_ros.core.emulate.simulate.simulate`) on them for each candidate: the same operations in the same order
+as :meth:`~ift_ros.core.emulate.testbed.SimulatedTestbed.run`, so its ``J_e`` equals ``evaluation_cost`` bit for
+bit, interlocks, force ripple and cable force included (about 0.6 ms a run of 5251 samples here, against 5 ms for
+a full evaluation that redraws the inputs). Filtering the inputs through the loop's ``S`` and ``P S``
+(``scipy.signal.sosfilt``) would be no faster than that recursion and would only agree to a tolerance.
+
+The least-squares feedforward (:meth:`FastEvaluator.least_squares`) uses the loop's linearity in
+``u_ff = ff_acc a_r + ff_vel v_r`` (no force ripple on the stage): ``e = e_0 + ff_acc e_a + ff_vel e_v``, with
+``e_0`` each realisation's error without that feedforward and ``e_a``, ``e_v`` the responses to the regressors
+alone (the same for every realisation), so the mean ``J_e`` is a quadratic in ``(ff_acc, ff_vel)`` minimised in
+closed form. It agrees with the full simulation of the solved feedforward to 1e-9 relative
+(``tests/core/study/test_family_oracle.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.optimize as opt
+
+from ift_ros.core.emulate.simulate import Interlocks, LoopInputs, simulate
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.stability import closed_loop_poles
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.plants import DiscretePlant
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.study.oracle import EVALUATION_IDS, evaluation_cost
+from ift_ros.core.study.true_sensitivity import TrueSensitivity, true_grid, true_sensitivity
+from ift_ros.core.tune.feedforward import feedforward_force, feedforward_regressors
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.tuning import window_mask
+from ift_ros.errors import IftRosError, InvalidParameterError
+
+FEEDFORWARD_MODES = ("kept", "least_squares")
+"""How a candidate's feedforward is chosen: the problem's base controller's, or the least-squares one."""
+SEARCH_GRID_POINTS = 12000
+"""Points of the log-spaced grid (:func:`~ift_ros.core.study.true_sensitivity.true_grid`) the search judges ``|S|``
+on; the pick is judged again with the study's refined peaks."""
+FINISH_CUSHION_DB = 1e-3
+"""The finish keeps ``|S|`` this far inside the bound on the search grid (dB): SLSQP may end on the constraint's
+far side by its tolerance, and the study's judge refines peaks between the grid's points."""
+JUDGE_TOLERANCE_DB = 1e-6
+"""The pick may exceed ``S_b - margin`` by this much on the study's judge (dB), SLSQP's constraint tolerance."""
+
+
+def rigid_mass_kg(plant: DiscretePlant, f_hz: float = 10.0) -> float:
+    """The rigid-body mass ``1 / (|P| w^2)`` read off the true plant at ``f_hz`` (kg): the scale of ``kp``'s bounds.
+
+    At 10 Hz a stage's viscous term and its modes (hundreds of Hz and up) change it by a few per cent, which the
+    search's bounds (a decade and a half of crossover) do not notice.
+    """
+    w = 2.0 * math.pi * f_hz
+    return float(1.0 / (abs(complex(plant.response(np.array([f_hz]))[0])) * w * w))
+
+
+# -- the fast error path --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FeedforwardFit:
+    """The least-squares feedforward of one feedback controller.
+
+    Attributes
+    ----------
+    ff_acc : float
+        N s^2/m.
+    ff_vel : float
+        N s/m.
+    cost_e : float
+        The mean ``J_e`` (m^2) over the realisations with it; ``inf`` when an interlock would trip.
+    """
+
+    ff_acc: float
+    ff_vel: float
+    cost_e: float
+
+
+class FastEvaluator:
+    """``J_e`` of many controllers on one stage and trajectory, from loop inputs drawn once.
+
+    Parameters
+    ----------
+    stage : StageModel
+        The true stage.
+    trajectory : JerkProfile
+    base : ControllerParams
+        Supplies the feedforward (``ff_acc``, ``ff_vel``, ripple compensation) every candidate keeps, the sample
+        time and the notch-gain reading.
+    window : tuple of str
+        The trajectory phases ``J_e`` is taken over (the campaign's cost window).
+    ids : sequence of int
+        The realisations (experiment ids); default :data:`~ift_ros.core.study.oracle.EVALUATION_IDS`.
+    """
+
+    def __init__(
+        self,
+        stage: StageModel,
+        trajectory: JerkProfile,
+        base: ControllerParams,
+        window: tuple[str, ...],
+        ids: Sequence[int] = EVALUATION_IDS,
+    ) -> None:
+        self.stage = stage
+        self.trajectory = trajectory
+        self.base = base
+        self.window = window
+        self.ids = tuple(int(i) for i in ids)
+        tb = SimulatedTestbed(stage, trajectory, base)
+        self._inputs = [tb.loop_inputs(experiment_id=i) for i in self.ids]
+        t = self._inputs[0].t_s
+        zeros = np.zeros(len(t))
+        shell = Trace(t, zeros, zeros, zeros, zeros, zeros, zeros, zeros, zeros, zeros, stage.ts_s)
+        self.mask = window_mask(shell, trajectory, window)
+        self.runs = 0
+        self._regressors: FloatArray | None = None
+        self._no_ff: list[LoopInputs] | None = None
+
+    def _run(
+        self, params: ControllerParams, inputs: LoopInputs, *, part: bool = False, cable_offset: bool = True
+    ) -> Trace:
+        """One compiled run; ``part``: a term of the superposition (no interlocks; without ``cable_offset``, the
+        cable's constant force left out, as it belongs to ``e_0`` alone)."""
+        self.runs += 1
+        st = self.stage
+        cable = st.cable
+        if cable is not None and not cable_offset:
+            cable = replace(cable, offset_n=0.0)
+        return simulate(
+            st.plant,
+            realise(params),
+            inputs,
+            ripple=st.ripple,
+            cable=cable,
+            interlocks=Interlocks() if part else st.interlocks,
+        )
+
+    def errors(self, params: ControllerParams) -> list[FloatArray] | None:
+        """The servo error (m) of ``params`` (with ``base``'s feedforward) on each realisation, each shape (N,);
+        ``None`` when an interlock trips on one of them."""
+        out = []
+        for inputs in self._inputs:
+            tr = self._run(params, inputs)
+            if not tr.ok:
+                return None
+            out.append(tr.e_m)
+        return out
+
+    def cost(self, params: ControllerParams) -> float:
+        """The mean ``J_e`` (m^2) of ``params`` with ``base``'s feedforward: ``evaluation_cost`` bit for bit
+        (``inf`` when an interlock trips); ``params``' own feedforward is not used."""
+        total = 0.0
+        for inputs in self._inputs:
+            tr = self._run(params, inputs)
+            if not tr.ok:
+                return math.inf
+            e = tr.e_m[self.mask]
+            total += float(e @ e) / (2.0 * len(e))
+        return total / len(self._inputs)
+
+    def least_squares(self, params: ControllerParams) -> FeedforwardFit:
+        """The ``(ff_acc, ff_vel)`` minimising the mean ``J_e`` of ``params``' feedback (module docstring), with
+        ``base``'s ripple compensation kept.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the stage has force ripple (the loop is not linear in the feedforward).
+        """
+        if self.stage.ripple is not None:
+            raise InvalidParameterError(
+                "feedforward", "least_squares", "needs a stage without force ripple (the loop must be linear in it)"
+            )
+        t = self._inputs[0].t_s
+        if self._no_ff is None or self._regressors is None:
+            self._regressors = feedforward_regressors(self.trajectory, t, self.base.ts_s)
+            rest = feedforward_force(replace(self.base, ff_acc=0.0, ff_vel=0.0), self.trajectory, t)  # ripple comp.
+            self._no_ff = [replace(x, u_ff_n=rest) for x in self._inputs]
+        reg = self._regressors
+        zeros = np.zeros(len(t))
+        parts = []
+        for row in reg:
+            tr = self._run(
+                params, LoopInputs(t, zeros, zeros, np.asarray(row), zeros, zeros), part=True, cable_offset=False
+            )
+            parts.append((tr.e_m, tr.force_n))
+        base_runs = []
+        for inputs in self._no_ff:
+            tr = self._run(params, inputs, part=True)
+            base_runs.append((tr.e_m, tr.force_n))
+        if any(len(e) != len(t) for e, _ in [*parts, *base_runs]):  # a non-finite value ended a run
+            return FeedforwardFit(math.nan, math.nan, math.inf)
+        m = self.mask
+        a = np.column_stack([parts[0][0][m], parts[1][0][m]])
+        b = np.mean([e[m] for e, _ in base_runs], axis=0)
+        theta = np.linalg.lstsq(a, -b, rcond=None)[0]
+        ff_acc, ff_vel = float(theta[0]), float(theta[1])
+        lim = self.stage.interlocks
+        total = 0.0
+        for e0, f0 in base_runs:
+            e = e0 + ff_acc * parts[0][0] + ff_vel * parts[1][0]
+            f = f0 + ff_acc * parts[0][1] + ff_vel * parts[1][1]
+            if np.max(np.abs(e)) > lim.following_error_limit_m or np.max(np.abs(f)) > lim.force_limit_n:
+                return FeedforwardFit(ff_acc, ff_vel, math.inf)
+            ew = e[m]
+            total += float(ew @ ew) / (2.0 * len(ew))
+        return FeedforwardFit(ff_acc, ff_vel, total / len(base_runs))
+
+
+# -- the search space -----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FamilySpace:
+    """The bounds of the search (every variable searched in log coordinates).
+
+    Attributes
+    ----------
+    n_filters : int
+        Second-order filters ``N_i`` (0, 1 or 2).
+    tune_lowpass : bool
+        Search the low-pass frequency and damping (``False``: ``base``'s low-pass, a PID-only space).
+    crossover_hz : (float, float)
+        Range of the rigid-body crossover ``fc`` that sets ``kp = m (2 pi fc)^2 / sqrt(10)`` (Hz).
+    fd_hz, fi_hz : (float, float)
+        PID corners (Hz).
+    lowpass_hz : (float, float or None)
+        Low-pass frequency (Hz); ``None``: 0.45 Nyquist.
+    lowpass_zeta : (float, float)
+    filter_hz : (float, float or None)
+        A filter's zero frequency ``fz`` (Hz); ``None``: 0.95 Nyquist.
+    zeta_p : (float, float)
+        A filter's pole damping.
+    depth : (float, float)
+        ``zeta_z / zeta_p`` (at most 1: a notch, never a peak; 1 with ``fp = fz`` is the identity).
+    """
+
+    n_filters: int = 2
+    tune_lowpass: bool = True
+    crossover_hz: tuple[float, float] = (20.0, 1000.0)
+    fd_hz: tuple[float, float] = (2.0, 2000.0)
+    fi_hz: tuple[float, float] = (0.05, 500.0)
+    lowpass_hz: tuple[float, float | None] = (20.0, None)
+    lowpass_zeta: tuple[float, float] = (0.1, 2.0)
+    filter_hz: tuple[float, float | None] = (50.0, None)
+    zeta_p: tuple[float, float] = (0.005, 2.0)
+    depth: tuple[float, float] = (0.003, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.n_filters not in (0, 1, 2):
+            raise InvalidParameterError("n_filters", self.n_filters, "must be 0, 1 or 2")
+
+    def bounds(self, ts_s: float, notch_ratio_max: float) -> list[tuple[float, float]]:
+        """The search's bounds in log coordinates, one pair per variable (see :meth:`decode`)."""
+        nyq = 0.5 / ts_s
+        lp = (self.lowpass_hz[0], self.lowpass_hz[1] or 0.45 * nyq)
+        fz = (self.filter_hz[0], self.filter_hz[1] or 0.95 * nyq)
+        pairs = [self.crossover_hz, self.fd_hz, self.fi_hz]
+        if self.tune_lowpass:
+            pairs += [lp, self.lowpass_zeta]
+        out = [(math.log(lo), math.log(hi)) for lo, hi in pairs]
+        lr = math.log(notch_ratio_max)
+        for _ in range(self.n_filters):
+            out += [(math.log(fz[0]), math.log(fz[1])), (-lr, lr)]
+            out += [(math.log(lo), math.log(hi)) for lo, hi in (self.zeta_p, self.depth)]
+        return out
+
+    def decode(self, x: FloatArray, base: ControllerParams, mass_kg: float) -> ControllerParams | None:
+        """The controller at ``x`` (log crossover, fd, fi, [lp f, lp zeta], then per filter log fz, log fp/fz,
+        log zeta_p, log depth); ``base``'s feedforward, sample time and notch gain; ``None`` when it is not a
+        valid controller."""
+        v = np.asarray(x, dtype=float)
+        kp = mass_kg * (2.0 * math.pi * math.exp(v[0])) ** 2 / math.sqrt(10.0)
+        k = 3
+        lowpass = base.lowpass
+        if self.tune_lowpass:
+            lowpass = LowPass(math.exp(v[3]), math.exp(v[4]))
+            k = 5
+        notches = []
+        for _ in range(self.n_filters):
+            fz, zp = math.exp(v[k]), math.exp(v[k + 2])
+            notches.append(Notch(fz, zp * math.exp(v[k + 3]), fz * math.exp(v[k + 1]), zp))
+            k += 4
+        try:
+            return replace(
+                base, kp=kp, fd_hz=math.exp(v[1]), fi_hz=math.exp(v[2]), lowpass=lowpass, notches=tuple(notches)
+            )
+        except IftRosError:
+            return None
+
+
+# -- problem and result ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FamilyProblem:
+    """What the family oracle solves (see the module docstring).
+
+    Attributes
+    ----------
+    stage : StageModel
+        The true stage.
+    trajectory : JerkProfile
+    base : ControllerParams
+        Supplies the feedforward kept (``feedforward="kept"``), the ripple compensation, the sample time, the
+        notch-gain reading and, for a space that does not search it, the low-pass; its feedback is not a start.
+    bound : SensitivityBound
+        ``S_b`` (dB).
+    margin_db : float
+        The bound is ``S_b - margin_db`` (dB), the campaign's placement margin.
+    window : tuple of str
+        The cost window.
+    notch_ratio_max : float
+        ``r`` of ``1/r <= fp/fz <= r``.
+    ids : tuple of int
+        The realisations ``J_e`` is averaged over.
+    feedforward : {"kept", "least_squares"}
+        Each candidate keeps ``base``'s feedforward, or gets its least-squares one.
+    """
+
+    stage: StageModel
+    trajectory: JerkProfile
+    base: ControllerParams
+    bound: SensitivityBound
+    margin_db: float
+    window: tuple[str, ...]
+    notch_ratio_max: float = 1.1
+    ids: tuple[int, ...] = EVALUATION_IDS
+    feedforward: str = "kept"
+
+    def __post_init__(self) -> None:
+        if self.feedforward not in FEEDFORWARD_MODES:
+            raise InvalidParameterError("feedforward", self.feedforward, f"must be one of {FEEDFORWARD_MODES}")
+        if not (math.isfinite(self.notch_ratio_max) and self.notch_ratio_max >= 1.0):
+            raise InvalidParameterError("notch_ratio_max", self.notch_ratio_max, "must be finite and >= 1")
+
+
+@dataclass(frozen=True)
+class StructureResult:
+    """The best controller of one structure (a number of filters).
+
+    Attributes
+    ----------
+    n_filters : int
+    params : ControllerParams
+        With the feedforward it was judged with (the least-squares one when the problem asks for it).
+    cost_e : float
+        Its mean ``J_e`` (m^2) under the problem's feedforward mode.
+    judged : TrueSensitivity
+        The study's judge on the true plant.
+    evaluations : int
+        Candidates whose ``J_e`` was computed (the bound and stability are checked first).
+    candidates : int
+        Candidates the search and the finish looked at.
+    wall_s : float
+        Wall time of this structure's search (s).
+    """
+
+    n_filters: int
+    params: ControllerParams
+    cost_e: float
+    judged: TrueSensitivity
+    evaluations: int
+    candidates: int
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class FamilyOracleResult:
+    """The family oracle's answer.
+
+    Attributes
+    ----------
+    best : StructureResult
+        The lowest ``J_e`` over the structures searched.
+    structures : tuple of StructureResult
+        Each structure's best, by number of filters.
+    cost_e_kept : float
+        ``best``'s feedback with the base feedforward, mean ``J_e`` (m^2), full simulation.
+    cost_e_least_squares : float
+        ``best``'s feedback with its least-squares feedforward, mean ``J_e`` (m^2), full simulation (NaN on a
+        stage with force ripple).
+    feedforward_least_squares : FeedforwardFit or None
+    wall_s : float
+        The whole search (s).
+    seed : int
+    """
+
+    best: StructureResult
+    structures: tuple[StructureResult, ...]
+    cost_e_kept: float
+    cost_e_least_squares: float
+    feedforward_least_squares: FeedforwardFit | None
+    wall_s: float
+    seed: int
+    extra: dict[str, float] = field(default_factory=dict, compare=False)
+
+    @property
+    def plain(self) -> StructureResult | None:
+        """The best plain ``PID x LP`` (0 filters), when it was searched."""
+        return next((s for s in self.structures if s.n_filters == 0), None)
+
+    @property
+    def params(self) -> ControllerParams:
+        return self.best.params
+
+    @property
+    def cost_e(self) -> float:
+        return self.best.cost_e
+
+
+class _Objective:
+    """One structure's objectives: the search's penalised one (``log J_e`` when feasible, else ``100 +`` the
+    violation in dB) and the finish's smooth ``log J_e`` (the bound is then SLSQP's constraint)."""
+
+    def __init__(self, problem: FamilyProblem, space: FamilySpace, evaluator: FastEvaluator, mass_kg: float) -> None:
+        self.problem, self.space, self.evaluator, self.mass_kg = problem, space, evaluator, mass_kg
+        plant = problem.stage.plant
+        self.f = true_grid(plant.ts_s, SEARCH_GRID_POINTS)
+        self.p = plant.response(self.f)
+        self.limit = problem.bound.at(self.f) - problem.margin_db
+        zi = np.exp(-2j * math.pi * self.f * plant.ts_s)
+        self._zi, self._zi2 = zi, zi * zi
+        self.ss = plant.ss
+        self.judge_f = true_grid(plant.ts_s)
+        self.judge_p = plant.response(self.judge_f)
+        self.candidates = 0
+        self.evaluations = 0
+        self._penalised: dict[bytes, float] = {}
+        self._costs: dict[bytes, tuple[float, ControllerParams | None]] = {}
+
+    def decode(self, x: FloatArray) -> ControllerParams | None:
+        return self.space.decode(x, self.problem.base, self.mass_kg)
+
+    def s_db(self, q: ControllerParams) -> FloatArray:
+        """``|S|`` (dB) of ``q`` on the search grid: each section evaluated in ``z^-1`` directly (what
+        :func:`~ift_ros.model.lti.sos_response` computes, without its per-call overhead)."""
+        c = np.ones(len(self.f), dtype=complex)
+        for b0, b1, b2, _, a1, a2 in realise(q).sos:
+            c *= (b0 + b1 * self._zi + b2 * self._zi2) / (1.0 + a1 * self._zi + a2 * self._zi2)
+        return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * self.p)))
+
+    def stable(self, q: ControllerParams) -> bool:
+        return bool(np.max(np.abs(closed_loop_poles(self.ss.a, self.ss.b, self.ss.c, realise(q)))) < 1.0)
+
+    def cost(self, x: FloatArray) -> tuple[float, ControllerParams | None]:
+        """``J_e`` (m^2) at ``x`` under the problem's feedforward mode (``inf`` for an invalid controller or an
+        interlock), and the controller with that feedforward."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in self._costs:
+            q = self.decode(x)
+            if q is None:
+                self._costs[key] = (math.inf, None)
+            else:
+                self.evaluations += 1
+                if self.problem.feedforward == "kept":
+                    self._costs[key] = (self.evaluator.cost(q), q)
+                else:
+                    fit = self.evaluator.least_squares(q)
+                    self._costs[key] = (fit.cost_e, replace(q, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel))
+        return self._costs[key]
+
+    def __call__(self, x: FloatArray) -> float:
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in self._penalised:
+            self.candidates += 1
+            q = self.decode(x)
+            if q is None:
+                out = 300.0
+            else:
+                over = float(np.max(self.s_db(q) - self.limit))
+                stable = self.stable(q)
+                if over > 0.0:
+                    out = 100.0 + min(over, 100.0) + (0.0 if stable else 50.0)
+                elif not stable:
+                    out = 200.0
+                else:
+                    out = self.smooth(x)
+            self._penalised[key] = out
+        return self._penalised[key]
+
+    def smooth(self, x: FloatArray) -> float:
+        j = self.cost(x)[0]
+        return math.log(j) if math.isfinite(j) and j > 0.0 else 90.0
+
+    def margin(self, x: FloatArray) -> FloatArray:
+        q = self.decode(x)
+        return np.full(len(self.f), -1e3) if q is None else np.asarray(self.limit - self.s_db(q))
+
+
+def _search_structure(
+    problem: FamilyProblem,
+    space: FamilySpace,
+    evaluator: FastEvaluator,
+    mass_kg: float,
+    *,
+    seed: int,
+    maxiter: int,
+    popsize: int,
+    finish_maxiter: int,
+    finishes: int,
+) -> StructureResult:
+    t0 = time.perf_counter()
+    obj = _Objective(problem, space, evaluator, mass_kg)
+    bounds = space.bounds(problem.base.ts_s, problem.notch_ratio_max)
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    de = opt.differential_evolution(
+        obj,
+        opt.Bounds(lo, hi),
+        seed=np.random.default_rng(seed),
+        maxiter=maxiter,
+        popsize=popsize,
+        tol=1e-8,
+        mutation=(0.5, 1.0),
+        recombination=0.9,
+        polish=False,
+        init="latinhypercube",
+        updating="immediate",
+        workers=1,
+    )
+    starts: list[FloatArray] = []
+    for i in np.argsort(de.population_energies):  # the best feasible members, apart from one another
+        x = np.asarray(de.population[i], dtype=float)
+        if de.population_energies[i] >= 100.0 or len(starts) == finishes:
+            break
+        if all(float(np.max(np.abs(x - y))) > 0.05 for y in starts):
+            starts.append(x)
+    paths: list[list[FloatArray]] = []
+    for x0 in starts:  # SLSQP on the smooth log J_e under the grid bound, kept FINISH_CUSHION_DB inside it
+        res = opt.minimize(
+            obj.smooth,
+            x0,
+            method="SLSQP",
+            bounds=opt.Bounds(lo, hi),
+            constraints=[opt.NonlinearConstraint(lambda x: obj.margin(x) - FINISH_CUSHION_DB, 0.0, np.inf)],
+            options={"maxiter": finish_maxiter, "ftol": 1e-10, "eps": 1e-6},
+        )
+        x_fin = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+        # back along the path to the start when the end is over the bound (SLSQP may end just outside it)
+        paths.append([x0 + frac * (x_fin - x0) for frac in (1.0, 0.99, 0.95, 0.8, 0.5, 0.0)])
+
+    def judged(x: FloatArray) -> tuple[float, ControllerParams, TrueSensitivity] | None:
+        """``x``'s ``J_e``, controller and verdict when the study's judge passes it, else None."""
+        if obj(x) >= 100.0:
+            return None
+        j, q = obj.cost(x)
+        if q is None or not math.isfinite(j):
+            return None
+        verdict = true_sensitivity(problem.stage.plant, q, problem.bound, f_hz=obj.judge_f, plant_response=obj.judge_p)
+        if not verdict.stable or verdict.g_db > -problem.margin_db + JUDGE_TOLERANCE_DB:
+            return None
+        return j, q, verdict
+
+    passed = []
+    for path in paths:  # the first point of each path that the study's judge passes
+        v = next((v for v in map(judged, path) if v is not None), None)
+        if v is not None:
+            passed.append(v)
+    best = min(passed, key=lambda v: v[0]) if passed else None
+    if best is None:  # the population, best first, until one passes
+        for i in np.argsort(de.population_energies):
+            best = judged(np.asarray(de.population[i], dtype=float))
+            if best is not None:
+                break
+    if best is None:
+        raise IftRosError(
+            f"the family oracle found no feasible controller with {space.n_filters} filters: every candidate "
+            "violates the bound on the true plant or destabilises the loop"
+        )
+    j, q, verdict = best
+    return StructureResult(space.n_filters, q, j, verdict, obj.evaluations, obj.candidates, time.perf_counter() - t0)
+
+
+def family_oracle(
+    problem: FamilyProblem,
+    *,
+    spaces: Sequence[FamilySpace] = (FamilySpace(0), FamilySpace(1), FamilySpace(2)),
+    seed: int = 0,
+    maxiter: int = 60,
+    popsize: int = 8,
+    finish_maxiter: int = 100,
+    finishes: int = 3,
+) -> FamilyOracleResult:
+    """The best controller of the family (the module docstring): one seeded differential evolution per structure
+    of ``spaces``, each finished by SLSQP, the pick of each judged by the study's judge.
+
+    Parameters
+    ----------
+    problem : FamilyProblem
+    spaces : sequence of FamilySpace
+        The structures searched (default: 0, 1 and 2 filters, low-pass searched).
+    seed : int
+        Seeds every search (structure ``k`` uses ``[seed, k]``): the answer is a function of it.
+    maxiter, popsize : int
+        Differential evolution's generations and population per variable.
+    finish_maxiter : int
+        SLSQP iterations of each finish.
+    finishes : int
+        Finishes per structure: from the best feasible members of the final population, apart from one another.
+
+    Returns
+    -------
+    FamilyOracleResult
+        ``cost_e_kept`` and ``cost_e_least_squares`` re-judged by full simulations.
+
+    Raises
+    ------
+    IftRosError
+        When a structure has no feasible candidate.
+    """
+    t0 = time.perf_counter()
+    evaluator = FastEvaluator(problem.stage, problem.trajectory, problem.base, problem.window, problem.ids)
+    mass = rigid_mass_kg(problem.stage.plant)
+    results = tuple(
+        _search_structure(
+            problem,
+            space,
+            evaluator,
+            mass,
+            seed=int(np.random.SeedSequence([seed, k]).generate_state(1)[0]),
+            maxiter=maxiter,
+            popsize=popsize,
+            finish_maxiter=finish_maxiter,
+            finishes=finishes,
+        )
+        for k, space in enumerate(spaces)
+    )
+    best = min(results, key=lambda r: r.cost_e)
+    kept = replace(best.params, ff_acc=problem.base.ff_acc, ff_vel=problem.base.ff_vel)
+    j_kept = evaluation_cost(problem.stage, problem.trajectory, kept, problem.window, problem.ids)
+    fit: FeedforwardFit | None = None
+    j_ls = math.nan
+    if problem.stage.ripple is None:
+        fit = evaluator.least_squares(best.params)
+        with_ls = replace(best.params, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel)
+        j_ls = evaluation_cost(problem.stage, problem.trajectory, with_ls, problem.window, problem.ids)
+    return FamilyOracleResult(best, results, j_kept, j_ls, fit, time.perf_counter() - t0, seed)
+
+
+__all__ = [
+    "FEEDFORWARD_MODES",
+    "JUDGE_TOLERANCE_DB",
+    "SEARCH_GRID_POINTS",
+    "FamilyOracleResult",
+    "FamilyProblem",
+    "FamilySpace",
+    "FastEvaluator",
+    "FeedforwardFit",
+    "StructureResult",
+    "family_oracle",
+    "rigid_mass_kg",
+]
