@@ -191,7 +191,13 @@ class FastEvaluator:
 
     def least_squares(self, params: ControllerParams) -> FeedforwardFit:
         """The ``(ff_acc, ff_vel)`` minimising the mean ``J_e`` of ``params``' feedback (module docstring), with
-        ``base``'s ripple compensation kept.
+        ``base``'s ripple compensation kept (see :meth:`least_squares_errors`)."""
+        return self.least_squares_errors(params)[0]
+
+    def least_squares_errors(self, params: ControllerParams) -> tuple[FeedforwardFit, list[FloatArray]]:
+        """The least-squares feedforward of ``params``' feedback and the servo error (m) it leaves on each
+        realisation, each shape (N,), by superposition (the module docstring); no errors when a run ends on a
+        non-finite value.
 
         Raises
         ------
@@ -220,7 +226,7 @@ class FastEvaluator:
             tr = self._run(params, inputs, part=True)
             base_runs.append((tr.e_m, tr.force_n))
         if any(len(e) != len(t) for e, _ in [*parts, *base_runs]):  # a non-finite value ended a run
-            return FeedforwardFit(math.nan, math.nan, math.inf)
+            return FeedforwardFit(math.nan, math.nan, math.inf), []
         m = self.mask
         a = np.column_stack([parts[0][0][m], parts[1][0][m]])
         b = np.mean([e[m] for e, _ in base_runs], axis=0)
@@ -228,14 +234,16 @@ class FastEvaluator:
         ff_acc, ff_vel = float(theta[0]), float(theta[1])
         lim = self.stage.interlocks
         total = 0.0
+        errors = []
+        tripped = False
         for e0, f0 in base_runs:
             e = e0 + ff_acc * parts[0][0] + ff_vel * parts[1][0]
             f = f0 + ff_acc * parts[0][1] + ff_vel * parts[1][1]
-            if np.max(np.abs(e)) > lim.following_error_limit_m or np.max(np.abs(f)) > lim.force_limit_n:
-                return FeedforwardFit(ff_acc, ff_vel, math.inf)
+            tripped |= bool(np.max(np.abs(e)) > lim.following_error_limit_m or np.max(np.abs(f)) > lim.force_limit_n)
+            errors.append(e)
             ew = e[m]
             total += float(ew @ ew) / (2.0 * len(ew))
-        return FeedforwardFit(ff_acc, ff_vel, total / len(base_runs))
+        return FeedforwardFit(ff_acc, ff_vel, math.inf if tripped else total / len(base_runs)), errors
 
 
 # -- the search space -----------------------------------------------------------------------------------------------

@@ -1,0 +1,212 @@
+"""The family oracle: its fast error path against the full simulation, its bound judged by python-control, its search
+against a brute-force grid, its determinism, and the least-squares feedforward against the normal equations worked
+by hand on a rigid mass.
+
+Tolerances: the fast path runs the emulator's own compiled loop on the same inputs, so its ``J_e`` and errors equal
+the full simulation's exactly; the least-squares feedforward's errors are a superposition of three runs, equal to a
+full simulation with the solved feedforward to 1e-9 relative (the error is about 1e-3 of the runs it is summed from,
+so rounding of 1e-16 grows to about 1e-13). The bound allows 1e-3 dB between python-control's realisation and the
+project's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
+from ift_ros.core.model.modal import parse_modal_stage
+from ift_ros.core.model.plants import mass_damper
+from ift_ros.core.model.trajectories import point_to_point
+from ift_ros.core.scenario import Scenario, load_scenario, safe_load
+from ift_ros.core.study.family_oracle import (
+    FamilyOracleResult,
+    FamilyProblem,
+    FamilySpace,
+    FastEvaluator,
+    family_oracle,
+    rigid_mass_kg,
+)
+from ift_ros.core.study.oracle import EVALUATION_IDS, evaluation_cost
+from ift_ros.core.study.true_sensitivity import true_grid, true_sensitivity
+from ift_ros.core.tune.tuning import window_mask
+from ift_ros.errors import InvalidParameterError
+from tests.judge import judge
+
+LS_REL_TOLERANCE = 1e-9
+BOUND_TOLERANCE_DB = 1e-3
+PID_ONLY = FamilySpace(0, tune_lowpass=False)
+ONE_ID = EVALUATION_IDS[:1]
+
+
+@pytest.fixture(scope="module")
+def low_mode() -> Scenario:
+    return load_scenario("modal_stage_low_mode")
+
+
+def problem_of(sc: Scenario, *, ids: tuple[int, ...] = EVALUATION_IDS, feedforward: str = "kept") -> FamilyProblem:
+    fb = sc.campaign.feedback
+    return FamilyProblem(
+        sc.stage,
+        sc.trajectory,
+        sc.controller,
+        fb.bound,
+        sc.campaign.placement.margin_db,
+        fb.window,
+        ids=ids,
+        feedforward=feedforward,
+    )
+
+
+def notched(sc: Scenario) -> ControllerParams:
+    """A higher-bandwidth set with a notch on the 640 Hz mode (a member of the family, not any campaign's)."""
+    return replace(
+        sc.controller,
+        kp=4.0e6,
+        fd_hz=45.0,
+        fi_hz=12.0,
+        lowpass=LowPass(900.0, 0.7),
+        notches=(Notch(640.0, 0.02, 660.0, 0.2),),
+    )
+
+
+def test_fast_path_equals_the_full_simulation(low_mode: Scenario) -> None:
+    sc = low_mode
+    window = sc.campaign.feedback.window
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, window)
+    for p in (sc.controller, notched(sc)):
+        assert ev.cost(p) == evaluation_cost(sc.stage, sc.trajectory, p, window)
+        errors = ev.errors(p)
+        assert errors is not None
+        tb = SimulatedTestbed(sc.stage, sc.trajectory, p)
+        for i, e in zip(EVALUATION_IDS, errors, strict=True):
+            assert np.array_equal(e, tb.run(experiment_id=i, kind="oracle").e_m)
+
+
+def test_least_squares_feedforward_matches_the_full_simulation(low_mode: Scenario) -> None:
+    sc = low_mode
+    window = sc.campaign.feedback.window
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, window)
+    for p in (sc.controller, notched(sc)):
+        fit, errors = ev.least_squares_errors(p)
+        q = replace(p, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel)
+        tb = SimulatedTestbed(sc.stage, sc.trajectory, q)
+        for i, e in zip(EVALUATION_IDS, errors, strict=True):
+            full = tb.run(experiment_id=i, kind="oracle").e_m
+            assert np.linalg.norm(e - full) <= LS_REL_TOLERANCE * np.linalg.norm(full)
+        j_full = evaluation_cost(sc.stage, sc.trajectory, q, window)
+        assert fit.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE)
+        assert fit.cost_e <= ev.cost(p)  # the scenario's feedforward is one of the candidates
+
+
+def test_least_squares_feedforward_on_a_rigid_mass_is_the_normal_equations_solution() -> None:
+    """``J(theta) = sum |e_0 + theta_a e_a + theta_v e_v|^2`` is a quadratic; its minimiser, by Cramer's rule on
+    ``e_0``, ``e_a``, ``e_v`` taken from three full simulations, is what the oracle's least squares returns; and on
+    a rigid mass with no disturbance it is ``ff_acc = m`` to the hold's third-order residual (``j Ts^3 / 12`` a
+    sample in position), ``ff_vel`` near 0."""
+    m_kg = 20.0
+    stage = StageModel(mass_damper(k=1.0, m=m_kg, b=0.0))
+    traj = point_to_point(scan_velocity_m_s=0.25, a_max_m_s2=5.0, j_max_m_s3=1000.0, scan_time_s=0.1, lead_time_s=0.005)
+    window = ("acceleration", "scan")
+    fc = 60.0
+    base = ControllerParams(
+        kp=m_kg * (2 * math.pi * fc) ** 2 / math.sqrt(10.0),
+        fd_hz=fc / 3,
+        fi_hz=fc / 8,
+        lowpass=LowPass(5 * fc, 0.7),
+        ts_s=1e-4,
+    )
+    ids = (7,)
+
+    def error(ff_acc: float, ff_vel: float) -> np.ndarray:
+        tr = SimulatedTestbed(stage, traj, replace(base, ff_acc=ff_acc, ff_vel=ff_vel)).run(experiment_id=7)
+        return tr.e_m[window_mask(tr, traj, window)]
+
+    e0 = error(0.0, 0.0)
+    ea = error(1.0, 0.0) - e0
+    ev_ = error(0.0, 1.0) - e0
+    # d/dtheta |e0 + A theta|^2 = 0: [[ea.ea, ea.ev], [ev.ea, ev.ev]] theta = -[ea.e0, ev.e0]
+    g11, g12, g22 = ea @ ea, ea @ ev_, ev_ @ ev_
+    r1, r2 = -(ea @ e0), -(ev_ @ e0)
+    det = g11 * g22 - g12 * g12
+    theta_a, theta_v = (r1 * g22 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det
+
+    fit = FastEvaluator(stage, traj, base, window, ids).least_squares(base)
+    assert fit.ff_acc == pytest.approx(theta_a, rel=1e-6)
+    assert fit.ff_vel == pytest.approx(theta_v, rel=1e-6, abs=1e-6 * m_kg)
+    assert fit.ff_acc == pytest.approx(m_kg, rel=1e-3)
+    assert abs(fit.ff_vel) < 1e-2 * m_kg  # N s/m: no damping to compensate
+    j_mass = float(error(m_kg, 0.0) @ error(m_kg, 0.0)) / (2 * len(e0))
+    assert fit.cost_e <= j_mass  # the analytic F = m a is one candidate
+
+
+def tiny(seed: int = 0) -> FamilyOracleResult:
+    """PID only (kp, fd, fi; the scenario's low-pass), one realisation: a search of seconds."""
+    sc = load_scenario("modal_stage_low_mode")
+    return family_oracle(
+        problem_of(sc, ids=ONE_ID), spaces=(PID_ONLY,), seed=seed, maxiter=8, popsize=5, finishes=2, finish_maxiter=30
+    )
+
+
+def test_search_is_no_worse_than_a_brute_force_grid(low_mode: Scenario) -> None:
+    sc = low_mode
+    prob = problem_of(sc, ids=ONE_ID)
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, prob.window, ONE_ID)
+    mass = rigid_mass_kg(sc.stage.plant)
+    bounds = PID_ONLY.bounds(sc.stage.ts_s, prob.notch_ratio_max)
+    axes = [np.linspace(lo, hi, 9) for lo, hi in bounds]
+    f = true_grid(sc.stage.ts_s)
+    p = sc.stage.plant.response(f)
+    grid_best = math.inf
+    for x in np.array(np.meshgrid(*axes)).reshape(3, -1).T:
+        q = PID_ONLY.decode(x, sc.controller, mass)
+        if q is None:
+            continue
+        v = true_sensitivity(sc.stage.plant, q, prob.bound, f_hz=f, plant_response=p)
+        if v.stable and v.g_db <= -prob.margin_db:
+            grid_best = min(grid_best, ev.cost(q))
+    assert math.isfinite(grid_best)
+    res = tiny()
+    assert res.cost_e <= grid_best
+    assert res.cost_e == evaluation_cost(sc.stage, sc.trajectory, res.params, prob.window, ONE_ID)
+
+
+def test_search_is_deterministic_for_a_seed() -> None:
+    a, b = tiny(3), tiny(3)
+    assert a.params == b.params
+    assert a.cost_e == b.cost_e
+    assert a.best.evaluations == b.best.evaluations
+
+
+def test_the_oracle_keeps_the_bound_on_the_true_plant_judged_by_python_control(low_mode: Scenario) -> None:
+    sc = low_mode
+    res = family_oracle(
+        problem_of(sc, ids=ONE_ID),
+        spaces=(FamilySpace(1),),
+        seed=1,
+        maxiter=3,
+        popsize=4,
+        finishes=1,
+        finish_maxiter=15,
+    )
+    stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
+    limit = sc.campaign.feedback.bound.constant_db - sc.campaign.placement.margin_db
+    for s in res.structures:
+        v = judge(stage, s.params)
+        assert v.stable
+        assert v.max_s_db <= limit + BOUND_TOLERANCE_DB
+        for n in s.params.notches:  # autotune's structure rules
+            assert 1 / 1.1 - 1e-12 <= n.fp_hz / n.fz_hz <= 1.1 + 1e-12
+            assert n.zeta_z <= n.zeta_p * (1 + 1e-12)
+    assert res.cost_e_kept == pytest.approx(res.cost_e, rel=0.0)
+    assert res.cost_e_least_squares <= res.cost_e_kept
+
+
+def test_problem_refuses_an_unknown_feedforward_mode(low_mode: Scenario) -> None:
+    with pytest.raises(InvalidParameterError, match="feedforward"):
+        problem_of(low_mode, feedforward="tuned")
