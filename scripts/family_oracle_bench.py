@@ -5,9 +5,9 @@ For each shipped modal stage: one autotune campaign (the scenario's, ``--iterati
 :func:`~ift_ros.core.study.family_oracle.family_oracle` on the same stage, bound, margin, window and realisations,
 never seeded with the campaign's result: the best ``PID x LP x`` up to two filters, and the best plain ``PID x LP``
 (0 filters). Every ``J_e`` is :func:`~ift_ros.core.study.oracle.evaluation_cost` (full simulation, the mean over the
-four fixed realisations), with the scenario's feedforward kept as autotune keeps it, and again with each feedback's
-least-squares feedforward. Each pick is judged on the true plant by python-control alone (``tests/judge.py``), and
-the fast error path is compared with the full simulation on the controllers reported.
+four fixed realisations), and again on 16 held-out ones, with the scenario's feedforward kept as autotune keeps it,
+and with each feedback's least-squares feedforward. Each pick is judged on the true plant by python-control alone
+(``tests/judge.py``), and the fast error path is compared with the full simulation on the controllers reported.
 
 Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``
 """
@@ -33,6 +33,9 @@ from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
 from tests.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
+HOLDOUT_IDS = tuple(range(910_001, 910_017))
+"""Realisations neither the oracle nor any campaign uses: the oracle is fitted to the evaluation ids, and ``J_e`` on
+these says how much of its lead is that fit."""
 
 
 def describe(p: ControllerParams) -> dict[str, Any]:
@@ -79,6 +82,11 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
     j_final_ls = full(replace(res.final, ff_acc=fit_final.ff_acc, ff_vel=fit_final.ff_vel))
     fit_plain = ev.least_squares(plain.params)
     j_plain_ls = full(replace(plain.params, ff_acc=fit_plain.ff_acc, ff_vel=fit_plain.ff_vel))
+
+    def holdout(p: ControllerParams) -> float:
+        return evaluation_cost(sc.stage, sc.trajectory, p, fb.window, HOLDOUT_IDS)
+
+    h_final, h_family, h_plain = holdout(res.final), holdout(orc.best.params), holdout(plain.params)
     agreement = []
     for p in (res.final, *(s.params for s in orc.structures)):
         jf = full(p)
@@ -120,6 +128,11 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         "final_over_family": j_final / orc.cost_e_kept,
         "final_over_plain": j_final / full(plain.params),
         "final_ls_over_family_ls": j_final_ls / orc.cost_e_least_squares,
+        "holdout_j_final": h_final,
+        "holdout_j_family": h_family,
+        "holdout_j_plain": h_plain,
+        "holdout_final_over_family": h_final / h_family,
+        "holdout_final_over_plain": h_final / h_plain,
         "oracle_wall_s": round(orc.wall_s, 1),
         "fast_path_max_rel_diff": max(agreement),
         "ls_superposition_max_rel_diff": max(ls_agreement),
@@ -131,14 +144,15 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
 def table(rows: list[dict[str, Any]]) -> str:
     lines = [
         "| stage | J_e autotune final [m^2] | family oracle (filters) | final / family | best plain PID x LP "
-        "| final / plain | with least-squares feedforward: final, family, final / family | oracle wall "
-        "| fast path vs simulation |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| final / plain | held-out realisations: final / family, final / plain "
+        "| with least-squares feedforward: final, family, final / family | oracle wall | fast path vs simulation |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         lines.append(
             f"| `{r['stage']}` | {r['j_final']:.3g} | {r['j_family']:.3g} ({r['family_filters']}) "
             f"| {r['final_over_family']:.2f} | {r['j_plain']:.3g} | {r['final_over_plain']:.2f} "
+            f"| {r['holdout_final_over_family']:.2f}, {r['holdout_final_over_plain']:.2f} "
             f"| {r['j_final_ls_ff']:.3g}, {r['j_family_ls_ff']:.3g}, {r['final_ls_over_family_ls']:.2f} "
             f"| {r['oracle_wall_s']:.0f} s | {r['fast_path_max_rel_diff']:.1e} |"
         )

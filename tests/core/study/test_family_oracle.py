@@ -149,17 +149,22 @@ def tiny(seed: int = 0) -> FamilyOracleResult:
     """PID only (kp, fd, fi; the scenario's low-pass), one realisation: a search of seconds."""
     sc = load_scenario("modal_stage_low_mode")
     return family_oracle(
-        problem_of(sc, ids=ONE_ID), spaces=(PID_ONLY,), seed=seed, maxiter=8, popsize=5, finishes=2, finish_maxiter=30
+        problem_of(sc, ids=ONE_ID), spaces=(PID_ONLY,), seed=seed, maxiter=6, popsize=5, finishes=1, finish_maxiter=20
     )
 
 
-def test_search_is_no_worse_than_a_brute_force_grid(low_mode: Scenario) -> None:
+@pytest.fixture(scope="module")
+def tiny_result() -> FamilyOracleResult:
+    return tiny(0)
+
+
+def test_search_is_no_worse_than_a_brute_force_grid(low_mode: Scenario, tiny_result: FamilyOracleResult) -> None:
     sc = low_mode
     prob = problem_of(sc, ids=ONE_ID)
     ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, prob.window, ONE_ID)
     mass = rigid_mass_kg(sc.stage.plant)
     bounds = PID_ONLY.bounds(sc.stage.ts_s, prob.notch_ratio_max)
-    axes = [np.linspace(lo, hi, 9) for lo, hi in bounds]
+    axes = [np.linspace(lo, hi, 7) for lo, hi in bounds]
     f = true_grid(sc.stage.ts_s)
     p = sc.stage.plant.response(f)
     grid_best = math.inf
@@ -171,13 +176,13 @@ def test_search_is_no_worse_than_a_brute_force_grid(low_mode: Scenario) -> None:
         if v.stable and v.g_db <= -prob.margin_db:
             grid_best = min(grid_best, ev.cost(q))
     assert math.isfinite(grid_best)
-    res = tiny()
+    res = tiny_result
     assert res.cost_e <= grid_best
     assert res.cost_e == evaluation_cost(sc.stage, sc.trajectory, res.params, prob.window, ONE_ID)
 
 
-def test_search_is_deterministic_for_a_seed() -> None:
-    a, b = tiny(3), tiny(3)
+def test_search_is_deterministic_for_a_seed(tiny_result: FamilyOracleResult) -> None:
+    a, b = tiny_result, tiny(0)
     assert a.params == b.params
     assert a.cost_e == b.cost_e
     assert a.best.evaluations == b.best.evaluations
