@@ -72,23 +72,28 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         campaign.placement.margin_db,
         fb.window,
         notch_ratio_max=campaign.autotune.notch_ratio_max,
+        feedforward=a.feedforward,
     )
     orc = family_oracle(problem, seed=a.seed, maxiter=a.maxiter, popsize=a.popsize, finishes=a.finishes)
-    plain = orc.plain
-    assert plain is not None
+    assert orc.plain is not None
+
+    def kept(p: ControllerParams) -> ControllerParams:
+        return replace(p, ff_acc=sc.controller.ff_acc, ff_vel=sc.controller.ff_vel)
+
+    plain, family = kept(orc.plain.params), kept(orc.best.params)
     j_final = full(res.final)
     ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window)
     fit_final = ev.least_squares(res.final)
     j_final_ls = full(replace(res.final, ff_acc=fit_final.ff_acc, ff_vel=fit_final.ff_vel))
-    fit_plain = ev.least_squares(plain.params)
-    j_plain_ls = full(replace(plain.params, ff_acc=fit_plain.ff_acc, ff_vel=fit_plain.ff_vel))
+    fit_plain = ev.least_squares(plain)
+    j_plain_ls = full(replace(plain, ff_acc=fit_plain.ff_acc, ff_vel=fit_plain.ff_vel))
 
     def holdout(p: ControllerParams) -> float:
         return evaluation_cost(sc.stage, sc.trajectory, p, fb.window, HOLDOUT_IDS)
 
-    h_final, h_family, h_plain = holdout(res.final), holdout(orc.best.params), holdout(plain.params)
+    h_final, h_family, h_plain = holdout(res.final), holdout(family), holdout(plain)
     agreement = []
-    for p in (res.final, *(s.params for s in orc.structures)):
+    for p in (res.final, *(kept(s.params) for s in orc.structures)):
         jf = full(p)
         agreement.append(abs(ev.cost(p) - jf) / jf)
     ls_agreement = [abs(fit_final.cost_e - j_final_ls) / j_final_ls, abs(fit_plain.cost_e - j_plain_ls) / j_plain_ls]
@@ -123,10 +128,10 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         "family_ls_ff": [orc.feedforward_least_squares.ff_acc, orc.feedforward_least_squares.ff_vel]
         if orc.feedforward_least_squares is not None
         else None,
-        "j_plain": full(plain.params),
+        "j_plain": full(plain),
         "j_plain_ls_ff": j_plain_ls,
         "final_over_family": j_final / orc.cost_e_kept,
-        "final_over_plain": j_final / full(plain.params),
+        "final_over_plain": j_final / full(plain),
         "final_ls_over_family_ls": j_final_ls / orc.cost_e_least_squares,
         "holdout_j_final": h_final,
         "holdout_j_family": h_family,
@@ -137,7 +142,13 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         "fast_path_max_rel_diff": max(agreement),
         "ls_superposition_max_rel_diff": max(ls_agreement),
         "structures": structures,
-        "settings": {"seed": a.seed, "maxiter": a.maxiter, "popsize": a.popsize, "finishes": a.finishes},
+        "settings": {
+            "seed": a.seed,
+            "maxiter": a.maxiter,
+            "popsize": a.popsize,
+            "finishes": a.finishes,
+            "feedforward": a.feedforward,
+        },
     }
 
 
@@ -166,6 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--popsize", type=int, default=8, help="population per variable (default 8)")
     ap.add_argument("--finishes", type=int, default=3, help="SLSQP finishes per structure (default 3)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--feedforward",
+        choices=("kept", "least_squares"),
+        default="kept",
+        help="the search's feedforward: the scenario's (kept by autotune; default) or each candidate's least squares",
+    )
     ap.add_argument("--stage", action="append", help="a shipped stage (default both)")
     ap.add_argument("--out", default="out/family_oracle_bench.json")
     a = ap.parse_args(argv)

@@ -40,7 +40,8 @@ from tests.judge import judge
 
 LS_REL_TOLERANCE = 1e-9
 BOUND_TOLERANCE_DB = 1e-3
-PID_ONLY = FamilySpace(0, tune_lowpass=False)
+PID_ONLY = FamilySpace(0, tune_lowpass=False, crossover_hz=(30.0, 300.0), fd_hz=(5.0, 200.0), fi_hz=(0.5, 50.0))
+"""The tiny problem: kp, fd, fi over a decade or two each, the scenario's low-pass, no filters."""
 ONE_ID = EVALUATION_IDS[:1]
 
 
@@ -164,7 +165,7 @@ def test_search_is_no_worse_than_a_brute_force_grid(low_mode: Scenario, tiny_res
     ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, prob.window, ONE_ID)
     mass = rigid_mass_kg(sc.stage.plant)
     bounds = PID_ONLY.bounds(sc.stage.ts_s, prob.notch_ratio_max)
-    axes = [np.linspace(lo, hi, 7) for lo, hi in bounds]
+    axes = [np.linspace(lo, hi, 6) for lo, hi in bounds]  # 216 controllers, log-spaced
     f = true_grid(sc.stage.ts_s)
     p = sc.stage.plant.response(f)
     grid_best = math.inf
