@@ -382,13 +382,13 @@ class StructureResult:
     ----------
     n_filters : int
     params : ControllerParams
-        With the feedforward it was judged with (the least-squares one when the problem asks for it).
+        With the feedforward its ``J_e`` is taken with (the least-squares one when the problem asks for it).
     cost_e : float
         Its mean ``J_e`` (m^2) under the problem's feedforward mode.
     judged : TrueSensitivity
         The study's judge on the true plant.
     evaluations : int
-        Candidates whose ``J_e`` was computed (the bound and stability are checked first).
+        Candidates whose ``J_e`` the search computed (the bound and stability are checked first).
     candidates : int
         Candidates the search and the finish looked at.
     wall_s : float
@@ -436,7 +436,7 @@ class FamilyOracleResult:
 
     @property
     def plain(self) -> StructureResult | None:
-        """The best plain ``PID x LP`` (0 filters), when it was searched."""
+        """The best plain ``PID x LP`` (0 filters), when that structure is among those searched."""
         return next((s for s in self.structures if s.n_filters == 0), None)
 
     @property
