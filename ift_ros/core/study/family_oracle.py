@@ -496,7 +496,10 @@ class _Objective:
                     self._costs[key] = (self.evaluator.cost(q), q)
                 else:
                     fit = self.evaluator.least_squares(q)
-                    self._costs[key] = (fit.cost_e, replace(q, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel))
+                    try:
+                        self._costs[key] = (fit.cost_e, replace(q, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel))
+                    except IftRosError:  # a run ended on a non-finite value, or a gain out of its range
+                        self._costs[key] = (math.inf, q)
         return self._costs[key]
 
     def __call__(self, x: FloatArray) -> float:
