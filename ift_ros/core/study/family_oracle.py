@@ -675,8 +675,12 @@ def family_oracle(
     j_ls = math.nan
     if problem.stage.ripple is None:
         fit = evaluator.least_squares(best.params)
-        with_ls = replace(best.params, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel)
-        j_ls = evaluation_cost(problem.stage, problem.trajectory, with_ls, problem.window, problem.ids)
+        try:
+            with_ls = replace(best.params, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel)
+        except IftRosError:  # no valid least-squares gains for this feedback
+            fit = None
+        else:
+            j_ls = evaluation_cost(problem.stage, problem.trajectory, with_ls, problem.window, problem.ids)
     return FamilyOracleResult(best, results, j_kept, j_ls, fit, time.perf_counter() - t0, seed)
 
 

@@ -213,6 +213,16 @@ def test_the_oracle_keeps_the_bound_on_the_true_plant_judged_by_python_control(l
     assert res.cost_e_least_squares <= res.cost_e_kept
 
 
+def test_search_with_the_least_squares_feedforward(low_mode: Scenario) -> None:
+    sc = low_mode
+    prob = problem_of(sc, ids=ONE_ID, feedforward="least_squares")
+    res = family_oracle(prob, spaces=(PID_ONLY,), maxiter=2, popsize=4, finishes=1, finish_maxiter=10)
+    j_full = evaluation_cost(sc.stage, sc.trajectory, res.params, prob.window, ONE_ID)
+    assert res.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE)  # the pick carries its feedforward
+    assert res.cost_e_least_squares == pytest.approx(res.cost_e, rel=LS_REL_TOLERANCE)
+    assert res.cost_e <= res.cost_e_kept
+
+
 def test_problem_refuses_an_unknown_feedforward_mode(low_mode: Scenario) -> None:
     with pytest.raises(InvalidParameterError, match="feedforward"):
         problem_of(low_mode, feedforward="tuned")
