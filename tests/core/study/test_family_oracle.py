@@ -5,7 +5,8 @@ by hand on a rigid mass.
 Tolerances: the fast path runs the emulator's own compiled loop on the same inputs, so its ``J_e`` and errors equal
 the full simulation's exactly; the least-squares feedforward's errors are a superposition of three runs, equal to a
 full simulation with the solved feedforward to 1e-9 relative (the error is about 1e-3 of the runs it is summed from,
-so rounding of 1e-16 grows to about 1e-13). The bound allows 1e-3 dB between python-control's realisation and the
+so rounding of 1e-16 grows to about 1e-13); ``pytest.approx`` is given ``abs=0`` (its default absolute 1e-12
+would pass any two ``J_e`` of 1e-15 m^2). The bound allows 1e-3 dB between python-control's realisation and the
 project's.
 """
 
@@ -101,7 +102,7 @@ def test_least_squares_feedforward_matches_the_full_simulation(low_mode: Scenari
             full = tb.run(experiment_id=i, kind="oracle").e_m
             assert np.linalg.norm(e - full) <= LS_REL_TOLERANCE * np.linalg.norm(full)
         j_full = evaluation_cost(sc.stage, sc.trajectory, q, window)
-        assert fit.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE)
+        assert fit.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE, abs=0.0)
         assert fit.cost_e <= ev.cost(p)  # the scenario's feedforward is one of the candidates
 
 
@@ -209,7 +210,7 @@ def test_the_oracle_keeps_the_bound_on_the_true_plant_judged_by_python_control(l
         for n in s.params.notches:  # autotune's structure rules
             assert 1 / 1.1 - 1e-12 <= n.fp_hz / n.fz_hz <= 1.1 + 1e-12
             assert n.zeta_z <= n.zeta_p * (1 + 1e-12)
-    assert res.cost_e_kept == pytest.approx(res.cost_e, rel=0.0)
+    assert res.cost_e_kept == res.cost_e  # the same simulation
     assert res.cost_e_least_squares <= res.cost_e_kept
 
 
@@ -218,8 +219,8 @@ def test_search_with_the_least_squares_feedforward(low_mode: Scenario) -> None:
     prob = problem_of(sc, ids=ONE_ID, feedforward="least_squares")
     res = family_oracle(prob, spaces=(PID_ONLY,), maxiter=2, popsize=4, finishes=1, finish_maxiter=10)
     j_full = evaluation_cost(sc.stage, sc.trajectory, res.params, prob.window, ONE_ID)
-    assert res.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE)  # the pick carries its feedforward
-    assert res.cost_e_least_squares == pytest.approx(res.cost_e, rel=LS_REL_TOLERANCE)
+    assert res.cost_e == pytest.approx(j_full, rel=LS_REL_TOLERANCE, abs=0.0)  # the pick carries its feedforward
+    assert res.cost_e_least_squares == pytest.approx(res.cost_e, rel=LS_REL_TOLERANCE, abs=0.0)
     assert res.cost_e <= res.cost_e_kept
 
 
