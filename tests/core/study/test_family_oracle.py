@@ -139,10 +139,10 @@ def test_least_squares_feedforward_on_a_rigid_mass_is_the_normal_equations_solut
     theta_a, theta_v = (r1 * g22 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det
 
     fit = FastEvaluator(stage, traj, base, window, ids).least_squares(base)
-    assert fit.ff_acc == pytest.approx(theta_a, rel=1e-6)
-    assert fit.ff_vel == pytest.approx(theta_v, rel=1e-6, abs=1e-6 * m_kg)
-    assert fit.ff_acc == pytest.approx(m_kg, rel=1e-3)
-    assert abs(fit.ff_vel) < 1e-2 * m_kg  # N s/m: no damping to compensate
+    assert fit.ff_acc == pytest.approx(theta_a, rel=1e-9, abs=0.0)  # measured 6e-13
+    assert fit.ff_vel == pytest.approx(theta_v, abs=1e-8)  # N s/m; both about 1e-10
+    assert fit.ff_acc == pytest.approx(m_kg, rel=1e-4, abs=0.0)  # measured 20.000108 kg
+    assert abs(fit.ff_vel) < 1e-6  # N s/m: no damping to compensate
     j_mass = float(error(m_kg, 0.0) @ error(m_kg, 0.0)) / (2 * len(e0))
     assert fit.cost_e <= j_mass  # the analytic F = m a is one candidate
 
