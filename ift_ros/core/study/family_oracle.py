@@ -304,6 +304,20 @@ class FamilySpace:
             out += [(math.log(lo), math.log(hi)) for lo, hi in (self.zeta_p, self.depth)]
         return out
 
+    def embed(self, x: FloatArray, smaller: FamilySpace, ts_s: float, notch_ratio_max: float) -> FloatArray | None:
+        """``smaller``'s point ``x`` in this space, its missing filters the identity (``fp = fz`` at the geometric
+        middle of their range, ``zeta_z = zeta_p``): the same controller; ``None`` when the spaces differ in the
+        low-pass or ``smaller`` has more filters."""
+        if smaller.tune_lowpass != self.tune_lowpass or smaller.n_filters > self.n_filters:
+            return None
+        b = self.bounds(ts_s, notch_ratio_max)
+        out = list(np.asarray(x, dtype=float))
+        while len(out) < len(b):
+            k = len(out)
+            zp = min(max(math.log(0.1), b[k + 2][0]), b[k + 2][1])
+            out += [0.5 * (b[k][0] + b[k][1]), 0.0, zp, min(0.0, b[k + 3][1])]
+        return np.array(out)
+
     def decode(self, x: FloatArray, base: ControllerParams, mass_kg: float) -> ControllerParams | None:
         """The controller at ``x`` (log crossover, fd, fi, [lp f, lp zeta], then per filter log fz, log fp/fz,
         log zeta_p, log depth); ``base``'s feedforward, sample time and notch gain; ``None`` when it is not a
@@ -393,6 +407,8 @@ class StructureResult:
         Candidates the search and the finish looked at.
     wall_s : float
         Wall time of this structure's search (s).
+    x : ndarray, shape (n,)
+        The pick in the search's coordinates (:meth:`FamilySpace.decode`).
     """
 
     n_filters: int
@@ -402,6 +418,7 @@ class StructureResult:
     evaluations: int
     candidates: int
     wall_s: float
+    x: FloatArray = field(default_factory=lambda: np.zeros(0), compare=False)
 
 
 @dataclass(frozen=True)
@@ -541,6 +558,7 @@ def _search_structure(
     popsize: int,
     finish_maxiter: int,
     finishes: int,
+    also: Sequence[FloatArray] = (),
 ) -> StructureResult:
     t0 = time.perf_counter()
     obj = _Objective(problem, space, evaluator, mass_kg)
@@ -568,6 +586,7 @@ def _search_structure(
             break
         if all(float(np.max(np.abs(x - y))) > 0.05 for y in starts):
             starts.append(x)
+    starts += [np.asarray(x, dtype=float) for x in also if obj(x) < 100.0]
     paths: list[list[FloatArray]] = []
     for x0 in starts:  # SLSQP on the smooth log J_e under the grid bound, kept FINISH_CUSHION_DB inside it
         res = opt.minimize(
@@ -582,8 +601,8 @@ def _search_structure(
         # back along the path to the start when the end is over the bound (SLSQP may end just outside it)
         paths.append([x0 + frac * (x_fin - x0) for frac in (1.0, 0.99, 0.95, 0.8, 0.5, 0.0)])
 
-    def judged(x: FloatArray) -> tuple[float, ControllerParams, TrueSensitivity] | None:
-        """``x``'s ``J_e``, controller and verdict when the study's judge passes it, else None."""
+    def judged(x: FloatArray) -> tuple[float, ControllerParams, TrueSensitivity, FloatArray] | None:
+        """``x``'s ``J_e``, controller and verdict when the study's judge passes it, and ``x``; else None."""
         if obj(x) >= 100.0:
             return None
         j, q = obj.cost(x)
@@ -592,7 +611,7 @@ def _search_structure(
         verdict = true_sensitivity(problem.stage.plant, q, problem.bound, f_hz=obj.judge_f, plant_response=obj.judge_p)
         if not verdict.stable or verdict.g_db > -problem.margin_db + JUDGE_TOLERANCE_DB:
             return None
-        return j, q, verdict
+        return j, q, verdict, np.asarray(x, dtype=float)
 
     passed = []
     for path in paths:  # the first point of each path that the study's judge passes
@@ -610,8 +629,10 @@ def _search_structure(
             f"the family oracle found no feasible controller with {space.n_filters} filters: every candidate "
             "violates the bound on the true plant or destabilises the loop"
         )
-    j, q, verdict = best
-    return StructureResult(space.n_filters, q, j, verdict, obj.evaluations, obj.candidates, time.perf_counter() - t0)
+    j, q, verdict, x_best = best
+    return StructureResult(
+        space.n_filters, q, j, verdict, obj.evaluations, obj.candidates, time.perf_counter() - t0, x_best
+    )
 
 
 def family_oracle(
@@ -654,8 +675,11 @@ def family_oracle(
     t0 = time.perf_counter()
     evaluator = FastEvaluator(problem.stage, problem.trajectory, problem.base, problem.window, problem.ids)
     mass = rigid_mass_kg(problem.stage.plant)
-    results = tuple(
-        _search_structure(
+    found: list[tuple[FamilySpace, StructureResult]] = []
+    for k, space in enumerate(spaces):
+        # the picks of the structures searched before, embedded (a structure with more filters contains them)
+        also = [space.embed(r.x, sp, problem.base.ts_s, problem.notch_ratio_max) for sp, r in found]
+        r = _search_structure(
             problem,
             space,
             evaluator,
@@ -665,9 +689,10 @@ def family_oracle(
             popsize=popsize,
             finish_maxiter=finish_maxiter,
             finishes=finishes,
+            also=[x for x in also if x is not None],
         )
-        for k, space in enumerate(spaces)
-    )
+        found.append((space, r))
+    results = tuple(r for _, r in found)
     best = min(results, key=lambda r: r.cost_e)
     kept = replace(best.params, ff_acc=problem.base.ff_acc, ff_vel=problem.base.ff_vel)
     j_kept = evaluation_cost(problem.stage, problem.trajectory, kept, problem.window, problem.ids)

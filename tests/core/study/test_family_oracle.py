@@ -224,6 +224,21 @@ def test_search_with_the_least_squares_feedforward(low_mode: Scenario) -> None:
     assert res.cost_e <= res.cost_e_kept
 
 
+def test_a_smaller_structure_embeds_as_the_same_controller(low_mode: Scenario) -> None:
+    """A structure with more filters contains one with fewer: the identity filters leave ``J_e`` and ``|S|``."""
+    sc = low_mode
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, sc.campaign.feedback.window, ONE_ID)
+    mass = rigid_mass_kg(sc.stage.plant)
+    small, big = FamilySpace(0), FamilySpace(2)
+    x = np.array([math.log(v) for v in (80.0, 30.0, 8.0, 500.0, 0.7)])
+    xb = big.embed(x, small, sc.stage.ts_s, 1.1)
+    assert xb is not None and len(xb) == 13
+    q0, q2 = small.decode(x, sc.controller, mass), big.decode(xb, sc.controller, mass)
+    assert q0 is not None and q2 is not None and len(q2.notches) == 2
+    assert ev.cost(q2) == pytest.approx(ev.cost(q0), rel=1e-9, abs=0.0)
+    assert small.embed(xb, big, sc.stage.ts_s, 1.1) is None
+
+
 def test_problem_refuses_an_unknown_feedforward_mode(low_mode: Scenario) -> None:
     with pytest.raises(InvalidParameterError, match="feedforward"):
         problem_of(low_mode, feedforward="tuned")
