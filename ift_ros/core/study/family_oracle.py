@@ -3,7 +3,7 @@
 :func:`~ift_ros.core.study.oracle.best_controller` refines the structure a campaign placed, from the campaign's own
 sets, so it measures the refinement's last steps. :func:`family_oracle` knows nothing of any campaign: it searches
 ``C_PID C_LP prod N_i`` with up to two second-order filters ``N_i`` (paper 1 eqs. 28-30) globally, by
-:func:`scipy.optimize.differential_evolution` (seeded, serial, deterministic) and an SLSQP finish, over bounds
+:func:`scipy.optimize.differential_evolution` (seeded, serial, deterministic) and SLSQP finishes, over bounds
 derived from the true plant's rigid-body mass and the Nyquist frequency alone.
 
 The problem (:class:`FamilyProblem`) is the one a campaign promises to solve, judged as the study judges it:
@@ -13,12 +13,15 @@ The problem (:class:`FamilyProblem`) is the one a campaign promises to solve, ju
 * the bound is ``max |S| <= S_b - margin`` on the true plant (a 12000-point grid in the search, then
   :func:`~ift_ros.core.study.true_sensitivity.true_sensitivity`, the study's judge with its refined peaks, for the
   pick), with every closed-loop eigenvalue strictly inside the unit circle;
-* each filter obeys autotune's structure rules: ``1/r <= fp/fz <= r`` and ``zeta_z <= zeta_p`` (a notch, never a
-  peak); a filter with ``fz = fp`` and ``zeta_z = zeta_p`` is the identity, so a structure with more filters
-  contains the ones with fewer.
+* each filter obeys autotune's structure rules: ``1/r <= fp/fz <= r`` and ``zeta_z <= zeta_p`` (with ``fp != fz``
+  a skewed notch: its gain rises near ``fp`` as it falls near ``fz``); a filter with ``fz = fp`` and
+  ``zeta_z = zeta_p`` is the identity, so a structure with more filters contains the ones with fewer.
 
-Each structure (0, 1 and 2 filters) is searched on its own; the 0-filter one is the best plain ``PID x LP``
-(:attr:`FamilyOracleResult.plain`), which autotune must never end worse than.
+Each structure (0, 1 and 2 filters) is searched by its own differential evolution, then finished by SLSQP from the
+best members of its last population and from the picks of the smaller structures, embedded with identity filters
+(:meth:`FamilySpace.embed`), so a structure with more filters never ends worse. The 0-filter one is the best plain
+``PID x LP`` (:attr:`FamilyOracleResult.plain`), which autotune must never end worse than. The search is global but
+not exhaustive: its pick is an upper bound on the family's best ``J_e``.
 
 The fast error path
 -------------------
@@ -271,7 +274,7 @@ class FamilySpace:
     zeta_p : (float, float)
         A filter's pole damping.
     depth : (float, float)
-        ``zeta_z / zeta_p`` (at most 1: a notch, never a peak; 1 with ``fp = fz`` is the identity).
+        ``zeta_z / zeta_p`` (at most 1, autotune's ``zeta_z <= zeta_p``; 1 with ``fp = fz`` is the identity).
     """
 
     n_filters: int = 2
