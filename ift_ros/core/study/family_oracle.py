@@ -244,8 +244,9 @@ class FastEvaluator:
             f = f0 + ff_acc * parts[0][1] + ff_vel * parts[1][1]
             tripped |= bool(np.max(np.abs(e)) > lim.following_error_limit_m or np.max(np.abs(f)) > lim.force_limit_n)
             errors.append(e)
-            ew = e[m]
-            total += float(ew @ ew) / (2.0 * len(ew))
+            if not tripped:  # an interlock's J_e is inf, and an unstable loop's error overflows the sum
+                ew = e[m]
+                total += float(ew @ ew) / (2.0 * len(ew))
         return FeedforwardFit(ff_acc, ff_vel, math.inf if tripped else total / len(base_runs)), errors
 
 
