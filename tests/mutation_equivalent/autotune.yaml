@@ -47,3 +47,12 @@
 - function: refine_step
   mutated: x = np.clip(np.asarray(res.x, ), lo, hi)
   why: SLSQP's res.x is a float64 array already
+- function: refine_step
+  mutated: last = None
+  why: last is read only in a note written after a refusal or a step out of the valid range, each of which sets it first
+- function: refine_step
+  mutated: edge = bool(np.any(np.abs(xs) > 0.98 * pr.radius))
+  why: differs only when a step lands exactly on 0.98 of the radius, a float coincidence of SLSQP's solution
+- function: gate_candidate
+  mutated: "if over >= 1e-9:"
+  why: differs only when max|S| exceeds the limit by exactly 1e-9 dB; 0.5e-9 accepted and 2e-9 refused pin the side
