@@ -97,7 +97,8 @@ MODULES: tuple[Module, ...] = (
     Module(
         "declare",
         "ift_ros/core/declare.py",
-        _mirror("ift_ros/core/declare.py", "tests/core/test_validation_properties.py"),
+        # the declarations are read and checked through the scenario's sections and the settings' own checks
+        _mirror("ift_ros/core/declare.py", "tests/core/test_validation_properties.py", "tests/core/test_scenario.py"),
     ),
 )
 """What decides what is applied and what is reported, each with its tests."""
