@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1070798260
+    nanoseconds: 1353695298
   starting_time:
-    nanoseconds_since_epoch: 1797711095985734352
+    nanoseconds_since_epoch: 1798068267979900865
   message_count: 62
   topics_with_message_count:
   - topic_metadata:
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_66a15383a398d6be946e63b08490f58e4bf1a6f3b8ce678c1bfd070fa1712c58
+      type_description_hash: RIHS01_a38528b262b35d163d289bafeb87a93b2a3ad25e8e989af118c1e589e1e1cdd8
     message_count: 4
   - topic_metadata:
       name: /controller/realisation
@@ -49,7 +49,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_c2c6819ad8a1a4b4ae7ee51279de4a5befd81f7490ab77e331d3f65ed0fb861c
+      type_description_hash: RIHS01_7bb55bcf81f827864b4879528b5815648cf24c0d336ff64b23a9d122a5f03607
     message_count: 4
   - topic_metadata:
       name: /parameter_events
@@ -93,7 +93,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_3a9d3b6f67c18096091e8665089f0fad37ab6278f083276240725e99825fa97d
+      type_description_hash: RIHS01_b6f071d4eeaeeae1ded70484c05c27e599360feb720428ea4c10f9b4ede9c5bc
     message_count: 1
   - topic_metadata:
       name: /stage/telemetry
@@ -168,9 +168,9 @@ rosbag2_bagfile_information:
   files:
   - path: example_feedforward_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797711095985734352
+      nanoseconds_since_epoch: 1798068267979900865
     duration:
-      nanoseconds: 1070798260
+      nanoseconds: 1353695298
     message_count: 62
   custom_data: {}
   ros_distro: jazzy
