@@ -154,3 +154,14 @@ def test_a_resonance_left_unfitted_leaves_the_next_fitted(
     assert len(out) == 2
     assert out[0] == first
     assert out[1].fit is good
+
+
+# --- the half-power band of a peak on the FRF's last point ---
+
+
+def test_half_power_band_of_a_peak_on_the_last_point_ends_there() -> None:
+    """A peak of 10 dB on the last point of a 2 Hz grid from 100 Hz, 0 dB before it: the band runs from where the
+    level (10 - 3.0103 dB) is crossed in the last bin, ``3 + (10 - 3.0103) / 10`` bins, to the last point."""
+    f = 100.0 + 2.0 * np.arange(5)
+    lo, hi = placement._half_power(f, np.array([0.0, 0.0, 0.0, 0.0, 10.0]), 4)
+    assert (lo, hi) == pytest.approx((100.0 + 2.0 * (3.0 + (10.0 - 3.0103) / 10.0), 108.0), abs=1e-12)
