@@ -1,0 +1,55 @@
+# readings
+- function: estimate_std_db
+  mutated: 'c = np.clip(np.asarray(coherence, dtype=float), 1e-6, None)'
+  why: a coherence above 1 gives max(1 - c, 0) = 0 over a positive finite sqrt(2 n c), so the std is 0 clipped at 1 or not
+- function: estimate_std_db
+  mutated: 'c = np.clip(np.asarray(coherence, dtype=float), 1e-6, 2.0)'
+  why: a coherence above 1 gives max(1 - c, 0) = 0 over a positive finite sqrt(2 n c), so the std is 0 clipped at 1 or at 2
+- function: estimate_std_db
+  mutated: 'c = np.clip(np.asarray(coherence, dtype=None), 1e-6, 1.0)'
+  why: the coherence is a float64 FloatArray by contract, and an integer array is promoted to float64 by the float bounds of np.clip, so the values are the same
+- function: estimate_std_db
+  mutated: 'c = np.clip(np.asarray(coherence, ), 1e-6, 1.0)'
+  why: the coherence is a float64 FloatArray by contract, and an integer array is promoted to float64 by the float bounds of np.clip, so the values are the same
+- function: find_resonances
+  mutated: 'if 0 <= i < len(f) - 1:'
+  why: scipy's find_peaks never returns the first or last index (a peak needs a neighbour on each side), so 0 < i holds for every i
+- function: find_resonances
+  mutated: 'if 0 < i <= len(f) - 1:'
+  why: scipy's find_peaks never returns the last index, so i < len(f) - 1 holds for every i
+- function: find_resonances
+  mutated: 'if 0 < i < len(f) + 1:'
+  why: scipy's find_peaks never returns the last index, so i < len(f) - 1 holds for every i
+- function: find_resonances
+  mutated: 'f_r, peak = None'
+  why: the branch runs only for i = 0 or i = len(f) - 1, which scipy's find_peaks never returns (the branch is unreachable)
+- function: find_resonances
+  mutated: 'f_r, peak = float(None), float(r_db[i])'
+  why: the branch runs only for i = 0 or i = len(f) - 1, which scipy's find_peaks never returns (the branch is unreachable)
+- function: find_resonances
+  mutated: 'f_r, peak = float(f[i]), float(None)'
+  why: the branch runs only for i = 0 or i = len(f) - 1, which scipy's find_peaks never returns (the branch is unreachable)
+- function: find_resonances
+  mutated: 'f_r = float(f[i] + np.clip(shift, None, 0.5) * (f[i + 1] - f[i - 1]) / 2.0)'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, None, 0.5))'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'f_r = float(f[i] + np.clip(shift, -0.5, None) * (f[i + 1] - f[i - 1]) / 2.0)'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -0.5, None))'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'f_r = float(f[i] + np.clip(shift, -1.5, 0.5) * (f[i + 1] - f[i - 1]) / 2.0)'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -1.5, 0.5))'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'f_r = float(f[i] + np.clip(shift, -0.5, 1.5) * (f[i + 1] - f[i - 1]) / 2.0)'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: find_resonances
+  mutated: 'peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -0.5, 1.5))'
+  why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
