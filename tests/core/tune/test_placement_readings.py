@@ -169,11 +169,11 @@ def test_half_power_band_of_a_peak_on_the_last_point_ends_there() -> None:
 
 def test_a_fitted_peak_is_read_on_64_points_a_bin_with_both_band_ends(monkeypatch: pytest.MonkeyPatch) -> None:
     """A mode at 1000.5 Hz of damping 2e-4 (half-power half-width 0.2 Hz) fitted over 996-1004 Hz: 1000.5 Hz lies on
-    the grid of 64 points a bin from 996 Hz, where the height is ``|a| / (2 zeta f_r^2) * m (2 pi f_r)^2``; a grid
-    that misses it by 4 mHz reads 0.0017 dB lower."""
+    the grid of 64 points a bin from 996 Hz, where the height is ``|a| / (2 zeta f_r^2) * m (2 pi f_r)^2`` (within
+    1e-6 dB); a grid of two points fewer misses it and reads 4e-4 dB lower."""
     f_r, zeta, a = 1000.5, 2e-4, -1e-3
     fit = ModeFit(f_r, zeta, complex(a, 0.0), (0j, 0j), f_r, 996.0, 1004.0, 0.01)
     monkeypatch.setattr(placement, "fit_mode", _stand_in({1000.0: fit}))
     (r,) = refine_resonances(FRF_R, RIGID_R, [_narrow(1000.0)], START)
     height = abs(a) / (2.0 * zeta * f_r**2) * M_RB * (2.0 * np.pi * f_r) ** 2
-    assert r.peak_db == pytest.approx(20.0 * np.log10(height), abs=2e-4)
+    assert r.peak_db == pytest.approx(20.0 * np.log10(height), abs=5e-5)
