@@ -177,3 +177,28 @@ def test_a_fitted_peak_is_read_on_64_points_a_bin_with_both_band_ends(monkeypatc
     (r,) = refine_resonances(FRF_R, RIGID_R, [_narrow(1000.0)], START)
     height = abs(a) / (2.0 * zeta * f_r**2) * M_RB * (2.0 * np.pi * f_r) ** 2
     assert r.peak_db == pytest.approx(20.0 * np.log10(height), abs=5e-5)
+
+
+def _at_level(peak: float) -> float:
+    """A magnitude whose ``20 log10`` is exactly ``20 log10(peak) - 3.0103`` in floating point (searched ulp by ulp
+    from ``peak 10^(-3.0103/20)``)."""
+    level = 20.0 * np.log10(peak) - 3.0103
+    x = peak * 10.0 ** (-3.0103 / 20.0)
+    for _ in range(200):
+        got = 20.0 * np.log10(x)
+        if got == level:
+            return float(x)
+        x = float(np.nextafter(x, np.inf if got < level else -np.inf))
+    raise AssertionError("no magnitude at the level")
+
+
+def test_a_point_exactly_at_the_half_power_level_is_in_the_band() -> None:
+    """Points 19, 20 dB above the rigid line near 1000 Hz, then one exactly 3.0103 dB below the peak in |P|, then
+    0 dB: the band holds the three (its end is that point)."""
+    i = int(np.searchsorted(F_R, 1000.0))
+    y = np.zeros(F_R.shape)
+    y[i - 1 : i + 1] = [19.0, 20.0]
+    mag = RIGID_R.magnitude(F_R) * 10.0 ** (y / 20.0)
+    mag[i + 1] = _at_level(float(mag[i]))
+    (r,) = find_resonances(FrequencyResponse(F_R, -mag + 0j, np.full(F_R.shape, 0.999)), RIGID_R)
+    assert r.width_bins == 3
