@@ -4,6 +4,7 @@ resonances are used."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit
 from ift_ros.core.tune import placement
-from ift_ros.core.tune.placement import Resonance, RigidBody, find_resonances, refine_resonances
+from ift_ros.core.tune.placement import PlacementSettings, Resonance, RigidBody, find_resonances, refine_resonances
 from ift_ros.errors import FrfError
 from tests.core.tune.test_placement import M_RB, F, _profile_frf
 from tests.core.tune.test_placement_decisions import START
@@ -202,3 +203,20 @@ def test_a_point_exactly_at_the_half_power_level_is_in_the_band() -> None:
     mag[i + 1] = _at_level(float(mag[i]))
     (r,) = find_resonances(FrequencyResponse(F_R, -mag + 0j, np.full(F_R.shape, 0.999)), RIGID_R)
     assert r.width_bins == 3
+
+
+@pytest.mark.parametrize(("above", "trusted"), [(0, True), (1, False)])
+def test_a_confidence_of_exactly_min_confidence_is_trusted(above: int, trusted: bool) -> None:
+    """A peak of exactly 8 times the rigid line between points of 2 times it reads ``20 log10 8`` dB (no shift); at
+    a coherence of 0.75 and 6 averages ``std = 20/ln 10 * sqrt(0.25) / sqrt(9) = 20/ln 10 / 6`` dB. A
+    ``min_confidence`` of exactly their ratio is met; one a ulp above it is not."""
+    ratio = np.full(G.shape, 1.0)
+    ratio[19:22] = [2.0, 8.0, 2.0]
+    coh = np.full(G.shape, 0.999)
+    coh[20] = 0.75
+    frf = FrequencyResponse(G, BELOW.magnitude(G) * ratio, coh)
+    conf = 20.0 * np.log10(8.0) / (20.0 / math.log(10.0) * (0.5 / 3.0))
+    threshold = float(np.nextafter(conf, np.inf)) if above else float(conf)
+    settings = PlacementSettings(n_averages=6, min_confidence=threshold, min_width_bins=1)
+    (r,) = find_resonances(frf, BELOW, settings)
+    assert r.trusted is trusted and ("confidence" in r.reason) is not trusted
