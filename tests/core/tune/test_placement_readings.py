@@ -201,7 +201,9 @@ def test_a_point_exactly_at_the_half_power_level_is_in_the_band() -> None:
     y[i - 1 : i + 1] = [19.0, 20.0]
     mag = RIGID_R.magnitude(F_R) * 10.0 ** (y / 20.0)
     mag[i + 1] = _at_level(float(mag[i]))
-    (r,) = find_resonances(FrequencyResponse(F_R, -mag + 0j, np.full(F_R.shape, 0.999)), RIGID_R)
+    (r,) = find_resonances(
+        FrequencyResponse(F_R, np.asarray(-mag, dtype=np.complex128), np.full(F_R.shape, 0.999)), RIGID_R
+    )
     assert r.width_bins == 3
 
 
