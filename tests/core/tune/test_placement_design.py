@@ -1,0 +1,153 @@
+"""The loop design on an FRF: the problem handed to SLSQP (start, box, constraint, options) pinned by hand, the
+objective and constraint it optimises rebuilt with python-control, the walk back along the path, and the numbers
+the design reports."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pytest
+import scipy.optimize as real_opt
+
+from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.model.controllers import ControllerParams, LowPass
+from ift_ros.core.tune import placement
+from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
+from ift_ros.errors import InvalidParameterError
+from tests.core.tune.test_placement import STAGE, TS
+from tests.judge import controller_tf
+
+F = np.arange(6.0, 4500.0, 6.0)
+FRF = FrequencyResponse(F, STAGE.plant(TS).response(F), np.full(F.shape, 0.999))
+START = ControllerParams(kp=8e5, fd_hz=20.0, fi_hz=6.0, lowpass=LowPass(300.0, 0.7), ts_s=TS)
+NYQ = 0.5 / TS
+BOUND = SensitivityBound(((6.0, 5.5), (4500.0, 7.0)))  # a curve: S_b differs from point to point
+SETTINGS = PlacementSettings(margin_db=0.5)
+MASS = fit_rigid_body(FRF).mass_kg  # the rigid-body line, tested on its own
+F_DESIGN = 702.0  # a point of F: the band is f <= 702 Hz
+
+
+def _s_db(p: ControllerParams, frf: FrequencyResponse = FRF) -> np.ndarray:
+    c = np.asarray(controller_tf(p)(np.exp(1j * 2 * np.pi * frf.f_hz * TS)))
+    return np.asarray(-20 * np.log10(np.abs(1 + c * frf.response)))
+
+
+def _sb(f: np.ndarray) -> np.ndarray:
+    """The bound by hand: linear in log f from 5.5 dB at 6 Hz to 7 dB at 4500 Hz."""
+    return 5.5 + 1.5 * np.log(f / 6.0) / np.log(4500.0 / 6.0)
+
+
+def _objective(p: ControllerParams) -> float:
+    band = F <= F_DESIGN
+    w = 1.0 / F[band]
+    return float(np.sum(w * _s_db(p)[band]) / np.sum(w))
+
+
+def _params(x: np.ndarray) -> ControllerParams:
+    kp, fd, fi, lp = np.exp(x)
+    return ControllerParams(kp=kp, fd_hz=fd, fi_hz=fi, lowpass=LowPass(lp, SETTINGS.lowpass_zeta), ts_s=TS)
+
+
+@dataclass
+class Seen:
+    calls: list[tuple[Any, ...]] = field(default_factory=list)
+    kw: list[dict[str, Any]] = field(default_factory=list)
+    res_x: list[np.ndarray] = field(default_factory=list)
+
+
+def _record(monkeypatch: pytest.MonkeyPatch, step: Any = None) -> Seen:
+    """Stand in for ``scipy.optimize.minimize``: record the problem, solve it for real, and (with ``step``) hand
+    back ``step(x0, x_opt)`` as the solution instead."""
+    seen = Seen()
+
+    class Opt:
+        Bounds = real_opt.Bounds
+        NonlinearConstraint = real_opt.NonlinearConstraint
+
+        @staticmethod
+        def minimize(fun: Any, x0: Any, **kw: Any) -> Any:
+            seen.calls.append((fun, np.array(x0)))
+            seen.kw.append(kw)
+            res = real_opt.minimize(fun, x0, **kw)
+            if step is not None:
+                res.x = step(np.array(x0), np.asarray(res.x))
+            seen.res_x.append(np.asarray(res.x))
+            return res
+
+    monkeypatch.setattr(placement, "opt", Opt)
+    return seen
+
+
+def _design(**kw: Any) -> Any:
+    return design_loop(FRF, fit_rigid_body(FRF), START, (), BOUND, SETTINGS, f_design_hz=F_DESIGN, **kw)
+
+
+def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
+    """x0 is the log of a family member on the crossover grid geomspace(5, 0.2 nyq, 60); the box is
+    1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 0; SLSQP, 200 its, 1e-6."""
+    seen = _record(monkeypatch)
+    d = _design()
+    assert d is not None
+    (fun, x0), kw = seen.calls[0], seen.kw[0]
+    fd = float(np.exp(x0[1]))
+    fc = 3.0 * fd
+    grid = np.geomspace(5.0, 0.2 * NYQ, 60)
+    assert np.min(np.abs(grid - fc)) < 1e-9 * fc
+    kp = MASS * (2 * np.pi * fc) ** 2 / np.sqrt(10.0)
+    np.testing.assert_allclose(np.exp(x0), [kp, fc / 3, fc / 8, min(5 * fc, 0.45 * NYQ)], rtol=1e-9)
+    assert kw["method"] == "SLSQP"
+    assert kw["options"] == {"maxiter": 200, "ftol": 1e-6}
+    b = kw["bounds"]
+    np.testing.assert_allclose(np.exp(b.lb), [1e-3 * kp, 0.5, 0.1, 20.0], rtol=1e-9)
+    np.testing.assert_allclose(np.exp(b.ub), [1e3 * kp, 0.3 * NYQ, 0.3 * NYQ, 0.45 * NYQ], rtol=1e-9)
+    (con,) = kw["constraints"]
+    assert con.lb == 0.0 and con.ub == np.inf
+    # The family point passes with its |S| under S_b - margin, and the next crossover on the grid does not.
+    p0 = _params(x0)
+    assert np.max(_s_db(p0) - (_sb(F) - 0.5)) <= 1e-9
+    k = int(np.argmin(np.abs(grid - fc)))
+    nxt = grid[k + 1]
+    p1 = _params(np.log([MASS * (2 * np.pi * nxt) ** 2 / np.sqrt(10.0), nxt / 3, nxt / 8, min(5 * nxt, 0.45 * NYQ)]))
+    assert np.max(_s_db(p1) - (_sb(F) - 0.5)) > 0.0
+    # The objective and the constraint at x0, rebuilt with python-control.
+    assert fun(x0) == pytest.approx(_objective(p0), abs=1e-6)
+    margin = con.fun(x0)
+    assert margin.shape == F.shape
+    np.testing.assert_allclose(margin, _sb(F) - 0.5 - _s_db(p0), atol=1e-6)
+    # Outside the box both are evaluated at the clipped point.
+    far_hi = x0 + np.array([20.0, 0.0, 0.0, 0.0])
+    clip_hi = np.array([b.ub[0], x0[1], x0[2], x0[3]])
+    assert fun(far_hi) == pytest.approx(_objective(_params(clip_hi)), abs=1e-4)
+    np.testing.assert_allclose(con.fun(far_hi), _sb(F) - 0.5 - _s_db(_params(clip_hi)), atol=1e-4)
+    far_lo = x0 - np.array([20.0, 0.0, 0.0, 0.0])
+    clip_lo = np.array([b.lb[0], x0[1], x0[2], x0[3]])
+    assert fun(far_lo) == pytest.approx(_objective(_params(clip_lo)), abs=1e-4)
+    # A point whose loop cannot be built (stood in for: the integral corner above the derivative corner) is 1e3 dB
+    # and a constraint violated by 1e3 dB at every frequency.
+    bad = np.array([x0[0], b.lb[1], b.ub[2], x0[3]])
+    real_with_x = placement._with_x
+
+    def refusing(base: ControllerParams, x: np.ndarray) -> ControllerParams:
+        if x[2] > x[1]:
+            raise InvalidParameterError("fi_hz", float(np.exp(x[2])), "stood in for an unrealisable loop")
+        return real_with_x(base, x)
+
+    monkeypatch.setattr(placement, "_with_x", refusing)
+    assert fun(bad) == 1e3
+    np.testing.assert_array_equal(con.fun(bad), np.full(F.shape, -1e3))
+
+
+def test_the_reported_numbers_are_those_of_the_chosen_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The objective, ``max(|S| - S_b)`` and the crossover (first |C P| < 1) of the chosen loop, by python-control."""
+    seen = _record(monkeypatch)
+    d = _design()
+    assert d is not None
+    assert d.objective_db == pytest.approx(_objective(d.params), abs=1e-6)
+    assert d.g_db == pytest.approx(float(np.max(_s_db(d.params) - _sb(F))), abs=1e-6)
+    c = np.asarray(controller_tf(d.params)(np.exp(1j * 2 * np.pi * F * TS)))
+    fc = F[np.nonzero(np.abs(c * FRF.response) < 1.0)[0][0]]
+    assert d.crossover_hz == fc
+    assert np.max(_s_db(d.params) - (_sb(F) - 0.5)) <= 1e-6
