@@ -37,7 +37,7 @@ def _s_db(p: ControllerParams, frf: FrequencyResponse = FRF) -> np.ndarray:
 
 def _sb(f: np.ndarray) -> np.ndarray:
     """The bound by hand: linear in log f from 5.5 dB at 6 Hz to 7 dB at 4500 Hz."""
-    return 5.5 + 1.5 * np.log(f / 6.0) / np.log(4500.0 / 6.0)
+    return np.asarray(5.5 + 1.5 * np.log(f / 6.0) / np.log(4500.0 / 6.0))
 
 
 def _objective(p: ControllerParams) -> float:
@@ -140,9 +140,8 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     np.testing.assert_array_equal(con.fun(bad), np.full(F.shape, -1e3))
 
 
-def test_the_reported_numbers_are_those_of_the_chosen_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_reported_numbers_are_those_of_the_chosen_loop() -> None:
     """The objective, ``max(|S| - S_b)`` and the crossover (first |C P| < 1) of the chosen loop, by python-control."""
-    seen = _record(monkeypatch)
     d = _design()
     assert d is not None
     assert d.objective_db == pytest.approx(_objective(d.params), abs=1e-6)
@@ -151,3 +150,84 @@ def test_the_reported_numbers_are_those_of_the_chosen_loop(monkeypatch: pytest.M
     fc = F[np.nonzero(np.abs(c * FRF.response) < 1.0)[0][0]]
     assert d.crossover_hz == fc
     assert np.max(_s_db(d.params) - (_sb(F) - 0.5)) <= 1e-6
+
+
+def _passes(x: np.ndarray) -> bool:
+    return bool(np.max(_s_db(_params(x)) - (_sb(F) - 0.5)) <= 0.0)
+
+
+@pytest.mark.parametrize("k", [1.0, 0.5, 2.0, 4.0])
+def test_the_design_walks_back_along_the_path_to_the_first_passing_better_point(
+    monkeypatch: pytest.MonkeyPatch, k: float
+) -> None:
+    """SLSQP's answer stood in for by ``x0 + k (x_opt - x0)``; the design takes the first of the full, half and
+    quarter steps toward it that passes and lowers the objective (or the family point), judged by python-control."""
+    seen = _record(monkeypatch, step=lambda x0, xo: x0 + k * (xo - x0))
+    d = _design()
+    assert d is not None
+    x0, xr = seen.calls[0][1], seen.res_x[0]
+    got = np.log([d.params.kp, d.params.fd_hz, d.params.fi_hz, d.params.lowpass.f_hz])
+    expected = x0
+    for frac in (1.0, 0.5, 0.25):
+        x = x0 + frac * (xr - x0)
+        if _passes(x) and _objective(_params(x)) < _objective(_params(x0)):
+            expected = x
+            break
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+
+
+def test_every_loop_is_gated_on_each_frf_with_the_bound_and_epsilon_0_5(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The gate sees the bound, ``epsilon_db=0.5`` by default, and both FRFs when a second one is given; the
+    constraint covers both FRFs' points against the bound at each."""
+    gated: list[tuple[FrequencyResponse, object, float]] = []
+    real_check = placement.check_controller
+
+    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: object, epsilon_db: float) -> Any:
+        gated.append((frf, bound, epsilon_db))
+        return real_check(params, frf, bound=bound, epsilon_db=epsilon_db)
+
+    monkeypatch.setattr(placement, "check_controller", check)
+    seen = _record(monkeypatch)
+    f2 = F[::2]
+    other = FrequencyResponse(f2, FRF.response[::2] * 1.05, FRF.coherence[::2])
+    assert _design(also=other) is not None
+    assert gated and all(b is BOUND and e == 0.5 for _, b, e in gated)
+    assert {id(g) for g, _, _ in gated} == {id(FRF), id(other)}
+    x0 = seen.calls[0][1]
+    (con,) = seen.kw[0]["constraints"]
+    s_all = np.concatenate([_s_db(_params(x0)), _s_db(_params(x0), other)])
+    np.testing.assert_allclose(con.fun(x0), np.concatenate([_sb(F), _sb(f2)]) - 0.5 - s_all, atol=1e-6)
+
+
+@pytest.mark.parametrize("also_same", [False, True])
+def test_one_frf_is_judged_once(monkeypatch: pytest.MonkeyPatch, also_same: bool) -> None:
+    """Without a second FRF, or with the same one again, the constraint and the gate cover the FRF once."""
+    gated: list[FrequencyResponse] = []
+    real_check = placement.check_controller
+
+    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: object, epsilon_db: float) -> Any:
+        gated.append(frf)
+        return real_check(params, frf, bound=bound, epsilon_db=epsilon_db)
+
+    monkeypatch.setattr(placement, "check_controller", check)
+    seen = _record(monkeypatch)
+    assert (_design(also=FRF) if also_same else _design()) is not None
+    (con,) = seen.kw[0]["constraints"]
+    assert con.fun(seen.calls[0][1]).shape == F.shape
+    assert gated and all(g is FRF for g in gated)
+
+
+def test_a_design_band_below_the_first_point_is_refused() -> None:
+    with pytest.raises(InvalidParameterError) as e:
+        design_loop(FRF, fit_rigid_body(FRF), START, (), BOUND, SETTINGS, f_design_hz=5.0)
+    assert (e.value.name, e.value.value, e.value.allowed) == (
+        "f_design_hz",
+        5.0,
+        "must lie above the FRF's first point 6 Hz",
+    )
+
+
+def test_no_loop_under_0_db_everywhere() -> None:
+    """Under S_b - margin = 0 dB at every frequency no loop exists (Bode's integral): ``None``."""
+    rb = fit_rigid_body(FRF)
+    assert design_loop(FRF, rb, START, (), SensitivityBound(0.5), SETTINGS, f_design_hz=F_DESIGN) is None
