@@ -16,6 +16,7 @@ from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
+from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import InvalidParameterError
 from tests.core.tune.test_placement import STAGE, TS
 from tests.judge import controller_tf
@@ -179,10 +180,10 @@ def test_the_design_walks_back_along_the_path_to_the_first_passing_better_point(
 def test_every_loop_is_gated_on_each_frf_with_the_bound_and_epsilon_0_5(monkeypatch: pytest.MonkeyPatch) -> None:
     """The gate sees the bound, ``epsilon_db=0.5`` by default, and both FRFs when a second one is given; the
     constraint covers both FRFs' points against the bound at each."""
-    gated: list[tuple[FrequencyResponse, object, float]] = []
-    real_check = placement.check_controller
+    gated: list[tuple[FrequencyResponse, SensitivityBound, float]] = []
+    real_check = check_controller
 
-    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: object, epsilon_db: float) -> Any:
+    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: SensitivityBound, epsilon_db: float) -> Any:
         gated.append((frf, bound, epsilon_db))
         return real_check(params, frf, bound=bound, epsilon_db=epsilon_db)
 
@@ -203,9 +204,9 @@ def test_every_loop_is_gated_on_each_frf_with_the_bound_and_epsilon_0_5(monkeypa
 def test_one_frf_is_judged_once(monkeypatch: pytest.MonkeyPatch, also_same: bool) -> None:
     """Without a second FRF, or with the same one again, the constraint and the gate cover the FRF once."""
     gated: list[FrequencyResponse] = []
-    real_check = placement.check_controller
+    real_check = check_controller
 
-    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: object, epsilon_db: float) -> Any:
+    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: SensitivityBound, epsilon_db: float) -> Any:
         gated.append(frf)
         return real_check(params, frf, bound=bound, epsilon_db=epsilon_db)
 
