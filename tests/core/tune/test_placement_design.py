@@ -4,7 +4,8 @@ the design reports."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -232,3 +233,57 @@ def test_no_loop_under_0_db_everywhere() -> None:
     """Under S_b - margin = 0 dB at every frequency no loop exists (Bode's integral): ``None``."""
     rb = fit_rigid_body(FRF)
     assert design_loop(FRF, rb, START, (), SensitivityBound(0.5), SETTINGS, f_design_hz=F_DESIGN) is None
+
+
+GRID = np.geomspace(5.0, 0.2 * NYQ, 60)
+
+
+def _family_x(fc: float) -> np.ndarray:
+    return np.log([MASS * (2 * np.pi * fc) ** 2 / np.sqrt(10.0), fc / 3, fc / 8, min(5 * fc, 0.45 * NYQ)])
+
+
+@functools.cache
+def _last_passing() -> int:
+    """The last grid crossover whose family member keeps |S| under S_b - margin (python-control), scanning up."""
+    ok = [k for k, fc in enumerate(GRID) if _passes(_family_x(float(fc)))]
+    assert ok and ok == list(range(ok[0], ok[-1] + 1))  # one run of passing crossovers
+    return ok[-1]
+
+
+@pytest.mark.parametrize(("refused", "start_back"), [(1, 0), (5, 6), (4, 0)])
+def test_the_crossover_scan_stops_past_1_5_times_the_last_passing_crossover(
+    monkeypatch: pytest.MonkeyPatch, refused: int, start_back: int
+) -> None:
+    """The gate (stood in for) refuses the ``refused`` crossovers just below the last one that passes: a gap of
+    one or four steps (x1.094 each, up to x1.43) is crossed, a gap of five (x1.57 > 1.5) ends the scan."""
+    top = _last_passing()
+    gap = {float(GRID[k]) for k in range(top - refused, top)}
+    real_check = check_controller
+
+    def check(params: ControllerParams, frf: FrequencyResponse, *, bound: SensitivityBound, epsilon_db: float) -> Any:
+        r = real_check(params, frf, bound=bound, epsilon_db=epsilon_db)
+        if any(abs(3.0 * params.fd_hz - g) < 1e-9 * g for g in gap):
+            return replace(r, safe=False)
+        return r
+
+    monkeypatch.setattr(placement, "check_controller", check)
+    seen = _record(monkeypatch)
+    assert _design() is not None
+    expected = GRID[top - start_back]
+    assert 3.0 * np.exp(seen.calls[0][1][1]) == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_family_member_that_cannot_be_built_is_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A crossover whose member raises is passed over and the scan goes on to the last passing crossover."""
+    top = _last_passing()
+    real_family = placement.pid_family
+
+    def family(fc_hz: float, *args: Any) -> ControllerParams:
+        if fc_hz < GRID[top - 1]:
+            raise InvalidParameterError("fc_hz", fc_hz, "stood in for an unbuildable member")
+        return real_family(fc_hz, *args)
+
+    monkeypatch.setattr(placement, "pid_family", family)
+    seen = _record(monkeypatch)
+    assert _design() is not None
+    assert 3.0 * np.exp(seen.calls[0][1][1]) == pytest.approx(GRID[top], rel=1e-9)
