@@ -287,3 +287,21 @@ def test_a_family_member_that_cannot_be_built_is_skipped(monkeypatch: pytest.Mon
     seen = _record(monkeypatch)
     assert _design() is not None
     assert 3.0 * np.exp(seen.calls[0][1][1]) == pytest.approx(GRID[top], rel=1e-9)
+
+
+def test_a_loop_crossing_over_beyond_the_frf_reports_the_frfs_last_point(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On an FRF of 6..18 Hz, with the gate stood in for by one that accepts every loop, |C P| > 1 at every point
+    (checked by python-control): the crossover reported is the FRF's last point, 18 Hz."""
+    fs = np.arange(6.0, 19.0, 1.0)
+    short = FrequencyResponse(fs, STAGE.plant(TS).response(fs), np.full(fs.shape, 0.999))
+    real_check = check_controller
+
+    def accept(params: ControllerParams, frf: FrequencyResponse, *, bound: SensitivityBound, epsilon_db: float) -> Any:
+        return replace(real_check(params, frf, bound=bound, epsilon_db=epsilon_db), safe=True)
+
+    monkeypatch.setattr(placement, "check_controller", accept)
+    d = design_loop(short, fit_rigid_body(short), START, (), SensitivityBound(6.0), SETTINGS, f_design_hz=18.0)
+    assert d is not None
+    c = np.asarray(controller_tf(d.params)(np.exp(1j * 2 * np.pi * fs * TS)))
+    assert np.min(np.abs(c * short.response)) > 1.0
+    assert d.crossover_hz == 18.0
