@@ -61,7 +61,7 @@ remaining gap kept per iteration).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,6 +236,41 @@ def zeros_at_nyquist(sos: FloatArray) -> int:
     return n
 
 
+def _window_ahead(
+    x: FloatArray, half_samples: int, *, reach: int
+) -> tuple[int, int, bool, Callable[[int], FloatArray]]:
+    """What the differences of :func:`derivatives_ahead` (``reach`` 1) and :func:`higher_derivatives_ahead`
+    (``reach`` 2) share: ``N``, ``j`` and whether ``half_samples = 2 j + 1``, and ``at(offset)``, the samples
+    ``x[k + offset]`` (``offset >= -reach``; at rest before ``k = 0``: earlier samples are ``x[0]``) for every ``k``
+    whose differences lie inside the record.
+
+    Raises
+    ------
+    InvalidParameterError
+        Fewer than ``j + 2 reach + 2`` samples, or ``half_samples < 0``.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
+    j, odd = divmod(int(half_samples), 2)
+    need = j + 2 * reach + 2
+    if half_samples < 0 or n < need:
+        raise InvalidParameterError("x", f"{n} samples", f"needs at least {need} samples, half_samples >= 0")
+    xp = np.concatenate([np.repeat(x[..., :1], reach, axis=-1), x], axis=-1)  # xp[i] = x[i - reach]
+    rows = n - (j + reach + 1 if odd else j + reach)
+
+    def at(offset: int) -> FloatArray:
+        return xp[..., offset + reach : offset + reach + rows]
+
+    return n, j, bool(odd), at
+
+
+def _held(v: FloatArray, n: int) -> FloatArray:
+    """``v`` padded to ``n`` samples by holding its last value: the derivative is held, not the signal (a held
+    signal would put a kink, i.e. a spike in the next derivative, at the end)."""
+    pad = [(0, 0)] * (v.ndim - 1) + [(0, n - v.shape[-1])]
+    return np.pad(v, pad, mode="edge")
+
+
 def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[FloatArray, FloatArray]:
     """First and second derivative of samples ``x`` at ``t_k + half_samples ts/2`` (non-causal differences).
 
@@ -258,28 +293,14 @@ def derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[Fl
     d1, d2 : ndarray, shape (..., N)
         In units of ``x`` per s and per s^2.
     """
-    x = np.asarray(x, dtype=float)
-    n = x.shape[-1]
-    j, odd = divmod(int(half_samples), 2)
-    if half_samples < 0 or n < j + 4:
-        raise InvalidParameterError("x", f"{n} samples", f"needs at least {j + 4} samples, half_samples >= 0")
-    xp = np.concatenate([x[..., :1], x], axis=-1)  # xp[i] = x[i - 1], x[-1] := x[0] (at rest before k = 0)
-
-    rows = n - (j + 2 if odd else j + 1)  # samples k whose differences lie inside the record
-
-    def at(offset: int) -> FloatArray:
-        """``x[k + offset]`` for ``k = 0 .. rows - 1`` (offset >= -1)."""
-        return xp[..., offset + 1 : offset + 1 + rows]
-
+    n, j, odd, at = _window_ahead(x, half_samples, reach=1)
     if odd:
         d1v = (at(j + 1) - at(j)) / ts_s
         d2v = (at(j + 2) - at(j + 1) - at(j) + at(j - 1)) / (2.0 * ts_s**2)
     else:
         d1v = (at(j + 1) - at(j - 1)) / (2.0 * ts_s)
         d2v = (at(j + 1) - 2.0 * at(j) + at(j - 1)) / ts_s**2
-    pad = [(0, 0)] * (x.ndim - 1) + [(0, n - d1v.shape[-1])]
-    # Hold the derivative (not the signal: a held signal would put a kink, i.e. a spike in d2, at the end).
-    return np.pad(d1v, pad, mode="edge"), np.pad(d2v, pad, mode="edge")
+    return _held(d1v, n), _held(d2v, n)
 
 
 def higher_derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> tuple[FloatArray, FloatArray]:
@@ -307,19 +328,7 @@ def higher_derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> t
     d3, d4 : ndarray, shape (..., N)
         In units of ``x`` per s^3 and per s^4.
     """
-    x = np.asarray(x, dtype=float)
-    n = x.shape[-1]
-    j, odd = divmod(int(half_samples), 2)
-    if half_samples < 0 or n < j + 6:
-        raise InvalidParameterError("x", f"{n} samples", f"needs at least {j + 6} samples, half_samples >= 0")
-    front = 2
-    xp = np.concatenate([np.repeat(x[..., :1], front, axis=-1), x], axis=-1)  # xp[i] = x[i - 2]
-    rows = n - (j + 3 if odd else j + 2)
-
-    def at(offset: int) -> FloatArray:
-        """``x[k + offset]`` for ``k = 0 .. rows - 1`` (offset >= -2)."""
-        return xp[..., offset + front : offset + front + rows]
-
+    n, j, odd, at = _window_ahead(x, half_samples, reach=2)
     if odd:
         d3v = (at(j + 2) - 3.0 * at(j + 1) + 3.0 * at(j) - at(j - 1)) / ts_s**3
         d4v = (at(j + 3) - 3.0 * at(j + 2) + 2.0 * at(j + 1) + 2.0 * at(j) - 3.0 * at(j - 1) + at(j - 2)) / (
@@ -328,8 +337,7 @@ def higher_derivatives_ahead(x: FloatArray, ts_s: float, half_samples: int) -> t
     else:
         d3v = (at(j + 2) - 2.0 * at(j + 1) + 2.0 * at(j - 1) - at(j - 2)) / (2.0 * ts_s**3)
         d4v = (at(j + 2) - 4.0 * at(j + 1) + 6.0 * at(j) - 4.0 * at(j - 1) + at(j - 2)) / ts_s**4
-    pad = [(0, 0)] * (x.ndim - 1) + [(0, n - d3v.shape[-1])]
-    return np.pad(d3v, pad, mode="edge"), np.pad(d4v, pad, mode="edge")
+    return _held(d3v, n), _held(d4v, n)
 
 
 # -- feedforward -------------------------------------------------------------------------------------------
