@@ -200,7 +200,7 @@ FEEDBACK_RHO_NAMES = ("kp", "fd_hz", "fi_hz")
 """Paper 1's feedback rho, the default set."""
 FEEDFORWARD_RHO_NAMES = ("ff_acc", "ff_vel")
 """Paper 2's feedforward rho, the default set."""
-FEEDFORWARD_NAMES = ("ff_acc", "ff_vel", "ff_snap")
+FEEDFORWARD_NAMES = ("ff_acc", "ff_vel", "ff_jerk", "ff_snap")
 """Every feedforward gain a feedforward rho may name, in this order."""
 LOWPASS_RHO_NAMES = ("lp_f_hz", "lp_zeta")
 NOTCH_RHO_FIELDS = ("fz_hz", "fp_hz", "zeta_z", "zeta_p")
@@ -247,7 +247,7 @@ def feedback_names(names: Sequence[str], n_notches: int | None = None) -> tuple[
 def feedforward_names(names: Sequence[str]) -> tuple[str, ...]:
     """Validate a feedforward rho's parameter names (empty: paper 2's ``ff_acc, ff_vel``).
 
-    Allowed: ``ff_acc``, ``ff_vel``, ``ff_snap``, each once, in any order.
+    Allowed: ``ff_acc``, ``ff_vel``, ``ff_jerk``, ``ff_snap``, each once, in any order.
 
     Raises
     ------
@@ -293,6 +293,9 @@ class ControllerParams:
     ff_snap : float
         Feedforward gain on the reference snap (4th derivative), N s^4/m: minus the mass times the modes' static
         compliance on a flexible stage (needs a fourth-order reference, or its snap is zero).
+    ff_jerk : float
+        Feedforward gain on the reference jerk (3rd derivative), N s^3/m: the mass times the loop's delay beyond
+        the hold's half sample (actuator, computation, measurement), to first order in that delay.
     ripple : RippleCompensation or None
     ts_s : float
         Sample time in s.
@@ -329,6 +332,14 @@ class ControllerParams:
         0.0,
         description="feedforward gain on the reference snap (4th derivative; a mass times a compliance)",
         unit="N s^4/m",
+        lo=-1e9,
+        hi=1e9,
+        hi_open=True,
+    )
+    ff_jerk: float = setting(
+        0.0,
+        description="feedforward gain on the reference jerk (3rd derivative; a mass times a delay)",
+        unit="N s^3/m",
         lo=-1e9,
         hi=1e9,
         hi_open=True,

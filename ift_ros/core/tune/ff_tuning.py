@@ -1,14 +1,16 @@
-"""Iterative tuning of the acceleration/velocity(/snap) feedforward (paper 2, section II).
+"""Iterative tuning of the acceleration/velocity(/jerk/snap) feedforward (paper 2, section II).
 
 The feedforward is paper 2's ``F(s) = rho1 s^2 + rho2 s`` with ``rho = [ff_acc, ff_vel]``
-(:attr:`ControllerParams.rho_feedforward`), by default; ``FeedforwardSettings.parameters`` may add the snap gain
-``ff_snap`` (``F(s) = rho1 s^2 + rho2 s + rho3 s^4``), whose regressor is ``(y/C)''''`` by the same argument: the
-error is linear in every feedforward gain. One iteration takes the trace of one experiment on the tuning
+(:attr:`ControllerParams.rho_feedforward`), by default; ``FeedforwardSettings.parameters`` may add the jerk gain
+``ff_jerk`` and the snap gain ``ff_snap`` (``F(s) = rho1 s^2 + rho2 s + rho3 s^3 + rho4 s^4``), whose regressors
+are ``(y/C)'''`` and ``(y/C)''''`` by the same argument: the error is linear in every feedforward gain. The jerk
+gain compensates the loop's delay (``m s^2 e^{s T} = m s^2 + m T s^3 + ...``), the snap gain the modes' compliance
+(and the delay's second-order term). One iteration takes the trace of one experiment on the tuning
 reference and returns the update::
 
     J(rho)       = sum_k e[k]^2                                   eq. (1), discrete, m^2
     dJ/drho      = -2 sum_k e[k] psi[k]                           eq. (2)
-    psi          = dy/drho ~ [(y/C)'', (y/C)'(, (y/C)'''')]         paper 2, section II
+    psi          = dy/drho ~ [(y/C)'', (y/C)'(, (y/C)''', (y/C)'''')]  paper 2, section II
     rho_{k+1}    = rho_k - gamma R^{-1} dJ/drho                    paper 2's update equation
 
 with ``e = r - y`` the tracking error, ``y`` the *measured* position and ``C`` the feedback controller.
@@ -122,8 +124,8 @@ class FeedforwardSettings:
         scenarios (``R`` is well conditioned on a scan-and-return), so 0 by default.
     parameters : tuple of str
         The feedforward gains tuned, by name (:func:`~ift_ros.core.model.controllers.feedforward_names`):
-        paper 2's ``ff_acc, ff_vel`` by default; ``ff_snap`` needs a fourth-order tuning reference (a
-        third-order one has no snap to excite it, and ``R`` is then singular).
+        paper 2's ``ff_acc, ff_vel`` by default; ``ff_jerk`` for a loop with delay; ``ff_snap`` needs a
+        fourth-order tuning reference (a third-order one has no snap to excite it, and ``R`` is then singular).
     """
 
     gamma: float = setting(
@@ -138,7 +140,7 @@ class FeedforwardSettings:
     parameters: tuple[str, ...] = setting(
         FEEDFORWARD_RHO_NAMES,
         request="feedforward_parameters",
-        description="feedforward rho by name (ff_acc, ff_vel, ff_snap)",
+        description="feedforward rho by name (ff_acc, ff_vel, ff_jerk, ff_snap)",
     )
 
     def validated(self) -> FeedforwardSettings:
@@ -349,11 +351,12 @@ def feedforward_sensitivity(
     names: tuple[str, ...] = FEEDFORWARD_RHO_NAMES,
 ) -> FloatArray:
     """Paper 2's estimate of ``dy/drho`` for the feedforward gains ``names`` (section II): ``(y/C)''`` for
-    ``ff_acc``, ``(y/C)'`` for ``ff_vel``, ``(y/C)''''`` for ``ff_snap``.
+    ``ff_acc``, ``(y/C)'`` for ``ff_vel``, ``(y/C)'''`` for ``ff_jerk``, ``(y/C)''''`` for ``ff_snap``.
 
     ``y/C = S P r`` when the experiment ran without feedforward, and each gain's regressor is ``S P`` times its
-    reference signal (``a_r = r''``, ``v_r = r'``, ``s_r = r''''``), hence the derivatives, all read at the
-    feedforward instants. The fourth derivative is taken with the same smoothing and look-ahead as the others
+    reference signal (``a_r = r''``, ``v_r = r'``, ``j_r = r'''``, ``s_r = r''''``), hence the derivatives, all read
+    at the feedforward instants. The third and fourth derivatives are taken with the same smoothing and look-ahead
+    as the others
     (:func:`higher_derivatives_ahead`).
 
     Parameters
@@ -370,7 +373,7 @@ def feedforward_sensitivity(
     Returns
     -------
     ndarray, shape (len(names), N)
-        One row per name, in m per (N s^2/m), m per (N s/m) and m per (N s^4/m).
+        One row per name, in m per (N s^2/m), m per (N s/m), m per (N s^3/m) and m per (N s^4/m).
     """
     keys = feedforward_names(names)
     sos_c = realise(params).sos
@@ -379,14 +382,14 @@ def feedforward_sensitivity(
     ahead = 1 + zeros_at_nyquist(sos_c)
     d1, d2 = derivatives_ahead(x, params.ts_s, ahead)
     rows = {"ff_acc": d2, "ff_vel": d1}
-    if "ff_snap" in keys:
+    if "ff_jerk" in keys or "ff_snap" in keys:
         # From the smoothed y/C like the others. Smoothing the 4th difference instead is the same filter in exact
         # arithmetic, but the noise differenced four times dwarfs the content and rounding swamps it: with 0.3 nm
         # RMS sensor noise the tuned ff_snap stalled below 10 % of its optimum for four iterations. Measured
         # on a 20 kg stage with a 640 Hz mode, noise-free at 200 Hz: 2-5 % relative error in (y/C)'''' inside the
         # record (the low-pass blurs the snap's kHz content) and 19 % overall, from the record's last
         # 1/smoothing_hz s, where smooth()'s end extension sets its 4th derivative.
-        rows["ff_snap"] = higher_derivatives_ahead(x, params.ts_s, ahead)[1]
+        rows["ff_jerk"], rows["ff_snap"] = higher_derivatives_ahead(x, params.ts_s, ahead)
     return np.vstack([rows[k] for k in keys])
 
 
@@ -432,7 +435,7 @@ def feedforward_update(
     names = check_feedforward_reference(s.parameters, trajectory)
     e = checked_tracking_error(trace, trajectory, params)
     mask = window_mask(trace, trajectory, s.window)
-    symbols = {"ff_acc": "(y/C)''", "ff_vel": "(y/C)'", "ff_snap": "(y/C)''''"}
+    symbols = {"ff_acc": "(y/C)''", "ff_vel": "(y/C)'", "ff_jerk": "(y/C)'''", "ff_snap": "(y/C)''''"}
     model = LinearModel(
         names=names,
         rho=params.feedforward_vector(names),

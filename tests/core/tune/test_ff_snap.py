@@ -109,13 +109,13 @@ def test_feedforward_names_and_vectors() -> None:
     p = pid().with_feedforward_vector(SNAP_NAMES, [1.0, 2.0, -3e-7])
     assert (p.ff_acc, p.ff_vel, p.ff_snap) == (1.0, 2.0, -3e-7)
     np.testing.assert_array_equal(p.feedforward_vector(("ff_snap", "ff_acc")), [-3e-7, 1.0])
-    for bad, needle in ((("ff_jerk",), "unknown"), (("ff_acc", "ff_acc"), "twice"), ("ff_acc", "list")):
+    for bad, needle in ((("ff_jolt",), "unknown"), (("ff_acc", "ff_acc"), "twice"), ("ff_acc", "list")):
         with pytest.raises(InvalidParameterError, match=needle):
             feedforward_names(bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="needs 3 values"):
         pid().with_feedforward_vector(SNAP_NAMES, [1.0, 2.0])
-    with pytest.raises(InvalidParameterError, match="ff_jerk"):
-        FeedforwardSettings(parameters=("ff_jerk",)).validated()
+    with pytest.raises(InvalidParameterError, match="ff_jolt"):
+        FeedforwardSettings(parameters=("ff_jolt",)).validated()
     assert FeedforwardSettings().parameters == ("ff_acc", "ff_vel")
 
 
