@@ -89,7 +89,9 @@ def test_without_the_gain_the_force_is_unchanged_bit_for_bit() -> None:
     t = np.arange(0.0, traj.duration_s, TS_S)
     p = pid(ff_acc=20.0, ff_vel=1.0)
     s = traj.sample(t + 0.5 * TS_S)
-    np.testing.assert_array_equal(feedforward_force(p, traj, t), 20.0 * s.acc_m_s2 + 1.0 * s.vel_m_s + 0.0 * s.snap_m_s4)
+    np.testing.assert_array_equal(
+        feedforward_force(p, traj, t), 20.0 * s.acc_m_s2 + 1.0 * s.vel_m_s + 0.0 * s.snap_m_s4
+    )
 
 
 def test_the_delay_optimal_jerk_gain_removes_most_of_the_reference_error() -> None:
