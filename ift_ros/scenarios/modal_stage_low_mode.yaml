@@ -38,6 +38,7 @@ trajectory:
   scan_velocity_m_s: 0.25
   a_max_m_s2: 5.0
   j_max_m_s3: 1000.0
+  s_max_m_s4: 2.0e+5               # snap-limited (jerk ramps over 5 ms): autotune tunes ff_snap on it
   scan_time_s: 0.4
   lead_time_s: 0.005
   settle_time_s: 0.01

@@ -1,12 +1,25 @@
-"""Autotune: from a safe, low-bandwidth start on an unknown stage to a tuned ``C_PID C_LP prod N_i``.
+"""Autotune: from a safe, low-bandwidth start on an unknown stage to a tuned controller, feedback and feedforward.
 
 One campaign against an :class:`~ift_ros.core.emulate.rig.ExperimentRig` (the tuner never reads the plant):
 
 1. the plant FRF, measured under the controller in force, and one experiment for the start's ``J_e``;
 2. the placement (:func:`~ift_ros.core.tune.placement.place_controller`): rigid-body line, resonances with their
-   confidence, a notch per resonance that limits the loop, the low-pass and ``kp, fd, fi`` shaped on the FRF;
-3. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz`` and each placed notch's ``fz_hz`` and
-   ``fp_hz``, as a trust-region method (:func:`refine_step`).
+   confidence, a notch per resonance that limits the loop, the low-pass and ``kp, fd, fi`` shaped on the FRF; the
+   acceleration feedforward starts at the FRF's rigid-body mass when the start has no feedforward;
+3. the feedforward (``feedforward_before`` iterations of paper 2, :func:`~ift_ros.core.tune.ff_tuning.
+   feedforward_update`) of :func:`feedforward_gains`: ``ff_acc, ff_vel, ff_jerk`` and, on a fourth-order
+   reference, ``ff_snap``;
+4. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz`` and each placed notch's ``fz_hz`` and
+   ``fp_hz``, as a trust-region method (:func:`refine_step`);
+5. the feedforward again (``feedforward_after`` iterations), for the refined loop.
+
+Why the feedforward comes before the refinement: on a stage with modes and delay the error the reference causes
+dwarfs the disturbance's (on ``modal_stage_low_mode`` 99 % of the placed loop's ``J_e``: the delay's ``m T j_r``
+and the modes' compliance times ``s_r``, which only ``ff_jerk`` and ``ff_snap`` remove). A refinement on that error
+would shape the loop for a reference error the feedforward is about to remove; after the feedforward it shapes the
+loop for the disturbance. The error is linear in the feedforward (paper 2), so a few Gauss-Newton steps converge;
+the ones after the refinement follow the loop's change. Every set a feedforward step proposes passes the same gate
+as the refinement's before it is applied (it leaves the loop as it is, so the gate's verdict is the loop's).
 
 Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.tune.safety.check_controller`)
 and keeps ``|S|_dB <= S_b - margin`` on it, and on the FRF with its narrow resonances fitted through the Welch
@@ -40,7 +53,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -50,14 +63,15 @@ from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.ff_tuning import check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
 from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
-from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError
+from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError, TuningError
 
 if TYPE_CHECKING:  # the campaign's settings hold autotune's: a run-time import would be circular
     from ift_ros.core.tune.campaign import CampaignSettings
@@ -85,6 +99,9 @@ class AutotuneSettings:
         ``fz`` of a notch stays within this fraction of its placed frequency.
     tune_notches : bool
         Refine the notches' frequencies beside ``kp, fd_hz, fi_hz`` (``False``: the PID alone).
+    feedforward_before, feedforward_after : int
+        Feedforward iterations (one experiment each) between the placement and the refinement, and after it; both
+        0 keeps the start's feedforward.
     """
 
     trust_radius0: float = setting(0.15, lo=1e-4, hi=1.0, description="initial trust region, a relative step")
@@ -100,6 +117,10 @@ class AutotuneSettings:
         0.08, lo=0.0, hi=0.5, description="fz of a notch stays within this fraction of its placed frequency"
     )
     tune_notches: bool = setting(True, description="refine the notches' frequencies beside kp, fd_hz, fi_hz")
+    feedforward_before: int = setting(
+        4, lo=0, hi=50, description="feedforward iterations between the placement and the feedback refinement"
+    )
+    feedforward_after: int = setting(2, lo=0, hi=50, description="feedforward iterations after the refinement")
 
     def __post_init__(self) -> None:
         check_declared(self)
@@ -110,6 +131,27 @@ class AutotuneSettings:
                 f"must lie in [trust_radius_min, trust_radius_max] = [{self.trust_radius_min:g}, "
                 f"{self.trust_radius_max:g}]",
             )
+
+
+def feedforward_gains(trajectory: JerkProfile) -> tuple[str, ...]:
+    """The feedforward gains autotune tunes on ``trajectory``: ``ff_acc, ff_vel, ff_jerk``, and ``ff_snap`` when the
+    reference is fourth order (a third-order one has no snap to excite it,
+    :func:`~ift_ros.core.tune.ff_tuning.check_feedforward_reference`)."""
+    names = ("ff_acc", "ff_vel", "ff_jerk")
+    with_snap = (*names, "ff_snap")
+    try:
+        return check_feedforward_reference(with_snap, trajectory)
+    except InvalidParameterError:
+        return names
+
+
+def rho_named(params: ControllerParams, names: tuple[str, ...]) -> FloatArray:
+    """The values of ``names`` in ``params``, feedforward gains and feedback parameters alike, shape (len(names),)."""
+    ff = set(FEEDFORWARD_NAMES)
+    fb = tuple(n for n in names if n not in ff)
+    values = dict(zip(fb, params.feedback_vector(fb), strict=True)) if fb else {}
+    values.update((n, float(getattr(params, n))) for n in names if n in ff)
+    return np.array([values[n] for n in names], dtype=float)
 
 
 def refined_names(n_notches: int, *, tune_notches: bool = True) -> tuple[str, ...]:
@@ -329,12 +371,14 @@ class AutotuneResult:
     start, placed, final : ControllerParams
         The controller at each stage (``placed`` is ``start`` when the placement failed or was refused).
     cost_e_start, cost_e_placed, cost_e_final : float
-        ``J_e`` (m^2) of each: one experiment for the start, the mean of experiments I and III of the first
-        triple for the placed set, the final experiment for the final one.
+        ``J_e`` (m^2) of each: one experiment for the start, the first feedforward experiment for the placed set
+        (the mean of experiments I and III of the first triple when no feedforward is tuned before the
+        refinement), the final experiment for the final one.
     s_max_db : dict of str to float
         ``max |S|`` on the measured FRF at each stage (``"start"``, ``"placed"``, ``"final"``), dB.
     steps : tuple of TuningStep
-        The refinement (``gamma`` holds the trust radius).
+        The feedforward and refinement iterations in order (a refinement step's ``gamma`` holds the trust radius;
+        a feedforward step's ``cost_e`` is its experiment's ``J_e`` on the campaign's window).
     applied : tuple of ControllerParams
         Every controller applied, in order.
     stopped : str
@@ -455,13 +499,58 @@ def run_autotune(
         def gate(params: ControllerParams) -> str:
             return gate_candidate(params, frf, work, bound=bound, epsilon_db=eps, margin_db=placing.margin_db)
 
-        reason = gate(placement.params)
+        candidate = placement.params
+        tunes_feedforward = settings.feedforward_before + settings.feedforward_after > 0
+        if tunes_feedforward and not start.feedforward_vector(FEEDFORWARD_NAMES).any():
+            candidate = replace(candidate, ff_acc=placement.rigid.mass_kg)  # the FRF's mass, not zero
+        reason = gate(candidate)
         if reason:
             why = f"stopped: the placed controller is refused ({reason})"
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
-        placed = current = placement.params
+        placed = current = candidate
         apply(placed)
         s_max["placed"] = float(np.max(_s_db(placed, frf)))
+        ff_settings = replace(campaign.feedforward, parameters=feedforward_gains(traj))
+
+        def feedforward_part(count: int, where: str) -> None:
+            """``count`` feedforward iterations from ``current``, each step gated; stops at the first refusal."""
+            nonlocal current, cost_placed
+            for _ in range(count):
+                check_stop(f"before feedforward iteration {len(st.steps)}")
+                trace = rig.run_experiment(experiment_id=st.next_id, kind="feedforward")
+                st.next_id += 1
+                j_e = _cost(trace, traj, window)
+                if math.isnan(cost_placed):
+                    cost_placed = j_e
+                try:
+                    step, new = feedforward_update(current, trace, traj, ff_settings, iteration=len(st.steps))
+                    reason = gate(new) if new != current else ""
+                except (TuningError, InvalidParameterError) as exc:
+                    step, new, reason = None, current, f"no feedforward step ({exc})"
+                if step is None or reason:
+                    why = reason if step is None else f"refused: {reason}"
+                    note = f"{where}: {why}; the feedforward part ends"
+                    step = TuningStep(
+                        iteration=len(st.steps), parameter_names=ff_settings.parameters,
+                        rho=current.feedforward_vector(ff_settings.parameters),
+                        rho_next=current.feedforward_vector(ff_settings.parameters), cost=j_e, cost_e=j_e,
+                        gradient=np.zeros(len(ff_settings.parameters)),
+                        hessian=np.zeros((len(ff_settings.parameters),) * 2), accepted=False, note=note,
+                        experiment_ids=(trace.experiment_id,),
+                    )  # fmt: skip
+                    new = current
+                else:
+                    step = replace(step, cost_e=j_e, note=f"{where}: {step.note}")
+                if step.accepted and new != current:
+                    current = new
+                    apply(current)
+                st.steps.append(step)
+                if on_step is not None:
+                    on_step(step)
+                if not step.accepted:
+                    break
+
+        feedforward_part(settings.feedforward_before, "feedforward")
         names = refined_names(len(placed.notches), tune_notches=settings.tune_notches)
         placed_fz = tuple(n.fz_hz for n in placed.notches) if settings.tune_notches else ()
         radius = settings.trust_radius0
@@ -469,7 +558,8 @@ def run_autotune(
         rel_noise: list[float] = []
         last_solution: StepSolution | None = None
         stopped = "completed"
-        for it in range(iterations):
+        first = len(st.steps)
+        for it in range(first, first + iterations):
             check_stop(f"before iteration {it}")
             tr_i, tr_ii, tr_iii = rig.run_ift_triple(first_experiment_id=st.next_id)
             ids = (st.next_id, st.next_id + 1, st.next_id + 2)
@@ -482,7 +572,7 @@ def run_autotune(
             sigma_rel = math.sqrt(float(np.mean(np.square(rel_noise))) / 2.0)  # of one experiment's J_e
             rho_cur = current.feedback_vector(names)
             if best is None:
-                cost_placed = j_cur
+                cost_placed = j_cur if math.isnan(cost_placed) else cost_placed
                 best = (current, j_cur, grad.gradient, grad.hessian)
                 note = "placed set measured"
             else:
@@ -502,7 +592,7 @@ def run_autotune(
                     f"stopped at iteration {it}: trust radius {radius:.3g} < {settings.trust_radius_min:g} "
                     "(the data cannot support a smaller step)"
                 )
-            elif it < iterations - 1:
+            elif it < first + iterations - 1:
                 problem = StepProblem(
                     best[0], names, best[2], best[3], work, work_limit, radius, placed_fz,
                     settings.notch_ratio_max, settings.notch_travel,
@@ -539,6 +629,7 @@ def run_autotune(
                 break
         # every candidate applied was measured and judged (none is designed after the last triple): current is
         # the best set
+        feedforward_part(settings.feedforward_after, "feedforward after the refinement")
         return _final(rig, st, traj, window, done, stopped, current, s_max=s_max, frf=frf)
     except CampaignCancelledError:
         return done(
