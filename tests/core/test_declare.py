@@ -63,6 +63,7 @@ def test_the_controllers_flat_names_are_its_ros_parameters_in_order() -> None:
         "ff_acc",
         "ff_vel",
         "ff_snap",
+        "ff_jerk",
         "ripple_enabled",
         "ripple_kc",
         "ripple_w0_rad_per_m",
