@@ -110,10 +110,8 @@ def best_controller(
     best: tuple[ControllerParams, float] | None = None
     for start in starts:
         for q, j in _optimise_from(start, names, s_db, limit, notch_ratio_max, maxiter, cost_of):
-            if feasible(q):
-                if best is None or j < best[1]:
-                    best = (q, j)
-                break
+            if feasible(q) and (best is None or j < best[1]):  # SLSQP's end may cost more than its start
+                best = (q, j)
     if best is None:
         raise IftRosError("no feasible start for the oracle: every start violates the bound on the true plant")
     return OracleResult(best[0], best[1], float(np.max(s_db(best[0]))), len(starts))

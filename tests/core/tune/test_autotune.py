@@ -102,7 +102,9 @@ def test_autotune_ends_far_below_the_start_and_near_the_oracle(low_mode: tuple) 
         sc.stage, sc.trajectory, [res.placed, res.final], names, fb.bound,
         margin_db=PlacementSettings().margin_db, window=fb.window, maxiter=30,
     )  # fmt: skip
-    assert orc.cost_e <= j_final * (1 + 1e-12)
+    # e = r - y at positions of 0.25 m resolves ~1e-17 m, so J_e of a start's round trip through log coordinates
+    # (a few ulps of kp) agrees with J_e of the start to ~1e-10 relative: the oracle never ends above it by more
+    assert orc.cost_e <= j_final * (1 + 1e-8)
     assert judge(stage, orc.params).max_s_db <= fb.bound.constant_db - PlacementSettings().margin_db + 0.02
     assert j_final <= 1.3 * orc.cost_e
 
@@ -148,17 +150,20 @@ def test_cancel_keeps_the_last_applied_set_and_runs_no_final_experiment() -> Non
     ex = sc.rig()
     asked = []
 
-    def should_stop() -> bool:  # yes from the second refinement iteration on
-        asked.append(1)
-        return len(asked) > 3
+    st = replace(sc.campaign, iterations=5)
+    n_ff = st.autotune.feedforward_before
+
+    def should_stop() -> bool:  # asked before the FRF, the start's experiment and each iteration: yes from the
+        asked.append(1)  # second refinement iteration on
+        return len(asked) > 2 + n_ff + 1
 
     seen: list[object] = []
-    st = replace(sc.campaign, iterations=5)
     res = run_autotune(ex, st, on_step=seen.append, should_stop=should_stop)
-    assert res.stopped == "cancelled after 1 iterations" and len(res.steps) == len(seen) == 1
+    assert res.stopped == f"cancelled after {n_ff + 1} iterations" and len(res.steps) == len(seen) == n_ff + 1
     assert res.outcome is CampaignOutcome.CANCELLED
     assert np.isnan(res.cost_e_final) and res.final == ex.current_controller() == res.applied[-1]
-    assert ex.traces_run == 1 + 3  # the start's experiment and one triple; no final experiment
+    # the start's experiment, one per feedforward iteration and one triple; no final experiment
+    assert ex.traces_run == 1 + n_ff + 3
 
 
 NARROW_FIRST_MODE = ModalStage(
@@ -191,7 +196,12 @@ def test_a_mode_narrower_than_the_window_is_fitted_and_nothing_unsafe_is_applied
     )  # fmt: skip
     fb = sc.campaign.feedback
     assert judge(NARROW_FIRST_MODE, start).max_s_db <= fb.bound.constant_db - 1.0
-    campaign = replace(sc.campaign, placement=replace(sc.campaign.placement, welch_fit=welch_fit))
+    # the placement's reading on its own: the feedforward parts left out (they change the refinement's path)
+    campaign = replace(
+        sc.campaign,
+        placement=replace(sc.campaign.placement, welch_fit=welch_fit),
+        autotune=replace(sc.campaign.autotune, feedforward_before=0, feedforward_after=0),
+    )
     res = run_autotune(InProcessRig(SimulatedTestbed(stage, sc.trajectory, start), sc.frf), campaign)
     true_s_db = [judge(NARROW_FIRST_MODE, p).max_s_db for p in res.applied]
     over = [s for s in true_s_db if s > fb.bound.constant_db + fb.epsilon_db]
