@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
@@ -516,13 +516,19 @@ def _campaign(
     sb_db: float = 9.5,
     autotune_settings: AutotuneSettings | None = None,
     window: tuple[str, ...] = (),
+    *,
+    feedforward: bool = False,
 ) -> CampaignSettings:
+    """An autotune campaign; without ``feedforward`` its feedforward parts are left out (the feedback alone)."""
+    at = autotune_settings or AutotuneSettings()
+    if not feedforward:
+        at = replace(at, feedforward_before=0, feedforward_after=0)
     return CampaignSettings(
         mode="autotune",
         iterations=iterations,
         feedback=FeedbackSettings(bound=SensitivityBound(sb_db), epsilon_db=EPS, window=window),
         placement=PlacementSettings(margin_db=MARGIN),
-        autotune=autotune_settings or AutotuneSettings(),
+        autotune=at,
     )
 
 
