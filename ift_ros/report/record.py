@@ -38,6 +38,7 @@ PARAMETER_UNITS: dict[str, str] = {
     "lp_f_hz": "Hz",
     "ff_acc": "N s²/m",
     "ff_vel": "N s/m",
+    "ff_jerk": "N s³/m",
     "ff_snap": "N s⁴/m",
     "gamma0": "-",
     "gamma1": "1/m",

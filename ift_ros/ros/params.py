@@ -2,9 +2,10 @@
 
 * Controller parameters: every flat name of :class:`~ift_ros.core.model.controllers.ControllerParams`
   (:func:`~ift_ros.core.declare.flat_declared`): ``kp``, ``fd_hz``, ``fi_hz``, ``lp_f_hz``, ``lp_zeta``, four double
-  arrays for the notches (one entry per notch), ``ff_acc``, ``ff_vel``, ``ff_snap``, and ``ripple_enabled`` plus
-  the ripple compensation's coefficients. Descriptions, units and ranges are the declarations'; validation is the
-  core's (:func:`params_from_values` builds the frozen object, which checks itself).
+  arrays for the notches (one entry per notch), ``ff_acc``, ``ff_vel``, ``ff_snap``, ``ff_jerk``, and
+  ``ripple_enabled`` plus the ripple compensation's coefficients. Descriptions, units and ranges are the
+  declarations'; validation is the core's (:func:`params_from_values` builds the frozen object, which checks
+  itself).
 * ``safety.*``: the controller's own gate, :class:`~ift_ros.core.tune.safety.GateSettings`.
 * ``campaign.*``: the campaign that owns the controller (``campaign.id``) and the bound it promised
   (``campaign.sb_db`` or the curve ``campaign.sb_curve_f_hz``/``campaign.sb_curve_db``, ``campaign.epsilon_db``),

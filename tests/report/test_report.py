@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ift_ros.core.model.controllers import realise
+from ift_ros.core.declare import SETTING
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario
 from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, run_campaign
 from ift_ros.errors import InvalidParameterError
@@ -213,6 +214,15 @@ def test_a_filter_campaign_report_shows_the_controller_and_the_eq30_reading(
     for needle in ("notch1.fz_hz", "eq. (30) notch gain", "literal", "Controller before and after"):
         assert needle in text
     assert parameter_unit("notch1.fz_hz") == "Hz" and parameter_unit("notch1.zeta_p") == "-"
+
+
+def test_every_feedforward_gain_is_shown_in_its_declared_unit() -> None:
+    """The report's unit of each feedforward gain is its declaration's, powers as superscripts (``N s^3/m``:
+    ``N s³/m``)."""
+    superscript = str.maketrans("234", "²³⁴")
+    declared = {f.name: f.metadata[SETTING].unit for f in dataclasses.fields(ControllerParams) if SETTING in f.metadata}
+    for name in FEEDFORWARD_NAMES:
+        assert parameter_unit(name) == declared[name].replace("^", "").translate(superscript), name
 
 
 def test_feedback_html_embeds_every_figure_and_is_self_contained(feedback_report: Path) -> None:

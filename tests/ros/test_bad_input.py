@@ -98,8 +98,8 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         "tune/feedforward-parameters-unknown",
         Tune,
         "tuner/tune",
-        {"feedforward_parameters": ["ff_jerk"]},
-        ("feedforward_parameters", "unknown parameter 'ff_jerk'"),
+        {"feedforward_parameters": ["ff_jolt"]},
+        ("feedforward_parameters", "unknown parameter 'ff_jolt'"),
     ),
     (
         "tune/ff-snap-on-a-third-order-reference",
@@ -332,6 +332,7 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("controller/lp-f-nyquist", "controller", {"lp_f_hz": 5000.0}, ("lp_f_hz=5000.0", "(0, 5000) Hz")),
     ("controller/ff-vel-nan", "controller", {"ff_vel": NAN}, ("ff_vel out of range",)),
     ("controller/ff-snap-nan", "controller", {"ff_snap": NAN}, ("ff_snap out of range",)),
+    ("controller/ff-jerk-nan", "controller", {"ff_jerk": NAN}, ("ff_jerk out of range",)),
     ("controller/ff-acc-inf", "controller", {"ff_acc": INF}, ("ff_acc out of range",)),
     ("controller/ff-acc-huge", "controller", {"ff_acc": 1e10}, ("ff_acc out of range", "Max: 1000000000.0")),
     (

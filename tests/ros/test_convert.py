@@ -93,6 +93,7 @@ def test_params_and_realisation_round_trip(scenario, variant: str) -> None:  # t
             notches=(Notch(1100.0, 0.12, 900.0, 0.2), Notch(430.0, 0.01, 430.0, 0.03)),
             ff_vel=1.5,
             ff_snap=-2.5e-7,
+            ff_jerk=1.75e-3,
             ripple=RippleCompensation(kc=2.0, w0_rad_per_m=196.35, a=(0.01, 0.003), b=(0.005, 0.001), gamma0=0.1),
         )
     assert convert.params_from_msg(_wire(convert.params_to_msg(p)), ts_s=p.ts_s) == p

@@ -182,7 +182,7 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "feedback.max_inner": 12,
             "feedforward.window": ["scan"],
             "feedforward.direction": "steepest",
-            "feedforward.parameters": ["ff_acc", "ff_vel", "ff_snap"],
+            "feedforward.parameters": ["ff_acc", "ff_vel", "ff_jerk", "ff_snap"],
             "ripple.window": ["scan"],
             "first_experiment_id": 9,
             "feedforward_before": 1,

@@ -60,6 +60,7 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "ff_acc": D,
         "ff_vel": D,
         "ff_snap": D,
+        "ff_jerk": D,
         "ripple_enabled": "boolean",
         "ripple_kc": D,
         "ripple_w0_rad_per_m": D,

@@ -413,7 +413,7 @@ class ControllerNode(Node):
     def _summary(p: ControllerParams) -> str:
         return (
             f"kp={p.kp:.6g} N/m, fd={p.fd_hz:.6g} Hz, fi={p.fi_hz:.6g} Hz, "
-            f"ff_acc={p.ff_acc:.6g}, ff_vel={p.ff_vel:.6g}, ff_snap={p.ff_snap:.6g}"
+            f"ff_acc={p.ff_acc:.6g}, ff_vel={p.ff_vel:.6g}, ff_jerk={p.ff_jerk:.6g}, ff_snap={p.ff_snap:.6g}"
         )
 
     def destroy_node(self) -> None:

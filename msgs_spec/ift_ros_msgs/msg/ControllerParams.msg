@@ -9,6 +9,7 @@ Notch[] notches  # notch filters, in series
 float64 ff_acc   # feedforward gain on reference acceleration, N s^2/m
 float64 ff_vel   # feedforward gain on reference velocity, N s/m
 float64 ff_snap  # feedforward gain on reference snap (4th derivative), N s^4/m
+float64 ff_jerk  # feedforward gain on reference jerk (3rd derivative), N s^3/m
 
 # Position-dependent force-ripple compensation (ignored unless ripple_enabled).
 bool ripple_enabled

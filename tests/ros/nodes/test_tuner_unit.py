@@ -131,6 +131,17 @@ def test_the_feedback_set_comes_from_the_request_else_the_scenario() -> None:
     assert tuner.with_rho(p, "feedback", [1e7, 80.0, 20.0, 1000.0, 850.0], filters).notches[0].fz_hz == 1000.0
 
 
+def test_the_feedforward_set_comes_from_the_request_else_the_scenario() -> None:
+    view = tuner_view.tuner_view("wafer_stage")
+    assert tuner.campaign_settings(view, Tune.Request(), first_experiment_id=1).settings.feedforward.parameters == (
+        "ff_acc",
+        "ff_vel",
+    )
+    req = Tune.Request(feedforward_parameters=["ff_acc", "ff_vel", "ff_jerk"])
+    got = tuner.campaign_settings(view, req, first_experiment_id=1).settings.feedforward.parameters
+    assert got == ("ff_acc", "ff_vel", "ff_jerk")
+
+
 def test_initial_parameters_of_the_wrong_length_are_refused() -> None:
     p = tuner_view.tuner_view("wafer_stage").controller
     with pytest.raises(InvalidParameterError, match="initial_parameters"):
@@ -140,6 +151,8 @@ def test_initial_parameters_of_the_wrong_length_are_refused() -> None:
     assert (with_snap.ff_acc, with_snap.ff_vel, with_snap.ff_snap) == (1.0, 2.0, 3e-7)
     with pytest.raises(InvalidParameterError, match="initial_parameters"):  # ff_snap alone: 1 value
         tuner.with_rho(p, "feedforward", [1.0, 2.0], feedforward=("ff_snap",))
+    with_jerk = tuner.with_rho(p, "feedforward", [2e-3, 18.5], feedforward=("ff_jerk", "ff_acc"))
+    assert (with_jerk.ff_acc, with_jerk.ff_vel, with_jerk.ff_jerk) == (18.5, p.ff_vel, 2e-3)
 
 
 def test_the_ros2_cli_example_request_needs_no_more_fields() -> None:
