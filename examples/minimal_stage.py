@@ -72,8 +72,9 @@ def scan_and_return(v: float, a: float, j: float, scan: float, dwell: float, lea
     return fwd + back
 
 
-def sample(segments: list[tuple[float, float]], t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity, acceleration at times ``t`` (closed form; the final state holds after the end)."""
+def sample(segments: list[tuple[float, float]], t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, acceleration and jerk at times ``t`` (closed form; the final state holds after the end,
+    the jerk of a segment from its start, included, to its end, excluded)."""
     t0, p, v, a = [0.0], [0.0], [0.0], [0.0]
     for d, j in segments:
         p.append(p[-1] + v[-1] * d + a[-1] * d**2 / 2 + j * d**3 / 6)
@@ -85,7 +86,7 @@ def sample(segments: list[tuple[float, float]], t: np.ndarray) -> tuple[np.ndarr
     tau = np.clip(t - np.array(t0)[idx], 0.0, None)
     jj = np.where(t < 0, 0.0, jerk[idx])
     pa, va, aa = np.array(p)[idx], np.array(v)[idx], np.array(a)[idx]
-    return pa + va * tau + aa * tau**2 / 2 + jj * tau**3 / 6, va + aa * tau + jj * tau**2 / 2, aa + jj * tau
+    return pa + va * tau + aa * tau**2 / 2 + jj * tau**3 / 6, va + aa * tau + jj * tau**2 / 2, aa + jj * tau, jj
 
 
 class RefusedError(Exception):
@@ -302,11 +303,10 @@ class MinimalStage(LifecycleNode):
             t = np.arange(n) * self.ts_s
             if req.reference:
                 r = sample(self.segments, t)[0]
-                _, v_ff, a_ff = sample(self.segments, t + self.ts_s / 2)
+                r_ff, v_ff, a_ff, j_ff = sample(self.segments, t + self.ts_s / 2)
                 p = real.params
-                r_ff = sample(self.segments, t + self.ts_s / 2)[0]
                 s_ff = np.zeros(n)  # constant-jerk segments' snap: 0 (its pulses at segment starts are not applied)
-                u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff + p.ff_snap * s_ff
+                u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff + p.ff_jerk * j_ff + p.ff_snap * s_ff
                 if p.ripple_enabled:
                     h = np.arange(1, len(p.ripple_a) + 1)[:, None]
                     w = p.ripple_w0_rad_per_m * r_ff

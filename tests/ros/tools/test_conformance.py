@@ -4,6 +4,7 @@ each of the others (every other required check passing)."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -17,7 +18,9 @@ import pytest
 pytestmark = pytest.mark.ros
 
 from ift_ros.core.model.controllers import realise  # noqa: E402
+from ift_ros.core.model.trajectories import scan_and_return  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
+from ift_ros.core.tune.feedforward import feedforward_force  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
@@ -25,7 +28,7 @@ from ift_ros.ros.runtime import LATCHED  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
 from tests.ros.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
-from tests.ros.stages import BROKEN  # noqa: E402
+from tests.ros.stages import BROKEN, example  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -106,6 +109,36 @@ def test_the_example_stage_passes_every_check(domain_id: int) -> None:
     with realisation(domain_id, "mass_damper_quick", [""]), stage_process(domain_id, "ok"):
         results = battery(domain_id)
     assert all(r.outcome == "pass" for r in results.values()), summary(results)
+
+
+def test_the_example_stage_applies_the_feedforward_as_the_emulator_does(ros_context: Any) -> None:
+    """``u_ff_n`` of an experiment on the example stage is the emulator's feedforward (``feedforward_force``: the
+    core's closed-form reference read at ``t_k + ts_s/2``) with every gain set, ``ff_jerk`` included; its jerk term
+    is ``ff_jerk J = 2e-3 * 100 = 0.2`` N on the jerk segments and 0 elsewhere."""
+    from ift_ros_msgs.srv import RunExperiment
+    from rclpy.parameter import Parameter
+
+    ms = example()
+    base = load_scenario("mass_damper_quick").controller
+    params = dataclasses.replace(base, ff_acc=0.5, ff_vel=0.75, ff_jerk=2e-3, ff_snap=-1e-7)
+    overrides = [("autostart", True), ("real_time_factor", 0.0), ("sensor_noise_rms_m", 0.0)]
+    stage = ms.MinimalStage(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides])
+    try:
+        stage.on_realisation(convert.realisation_to_msg(realise(params), version=1))
+        trace, _ = stage.experiment(RunExperiment.Request(experiment_id=1, kind="feedforward"))
+    finally:
+        stage.destroy_node()
+    assert trace.status == "ok", trace.message
+    t, u_ff = np.asarray(trace.t_s), np.asarray(trace.u_ff_n)
+    # the example's default trajectory.* parameters
+    traj = scan_and_return(
+        scan_velocity_m_s=0.1, a_max_m_s2=1.0, j_max_m_s3=100.0, scan_time_s=0.2, dwell_time_s=0.05, lead_time_s=0.02
+    )
+    np.testing.assert_allclose(u_ff, feedforward_force(params, traj, t), rtol=0.0, atol=1e-12)
+    jerk_n = u_ff - feedforward_force(dataclasses.replace(params, ff_jerk=0.0), traj, t)
+    np.testing.assert_allclose(np.abs(jerk_n[np.abs(jerk_n) > 0.1]), 0.2, rtol=1e-9)
+    assert np.all(np.abs(jerk_n[np.abs(jerk_n) <= 0.1]) < 1e-12)
+    assert np.count_nonzero(np.abs(jerk_n) > 0.1) == 8 * 100  # 8 jerk segments of tj = A/J = 10 ms, 100 samples each
 
 
 def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int) -> None:
