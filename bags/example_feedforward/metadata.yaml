@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1353695298
+    nanoseconds: 4652083274
   starting_time:
-    nanoseconds_since_epoch: 1798068267979900865
+    nanoseconds_since_epoch: 1798072504925291246
   message_count: 62
   topics_with_message_count:
   - topic_metadata:
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a38528b262b35d163d289bafeb87a93b2a3ad25e8e989af118c1e589e1e1cdd8
+      type_description_hash: RIHS01_3373fa7b98661519cbc029db2f8cd24068e4d706c01adf2f07fcc30af5a18132
     message_count: 4
   - topic_metadata:
       name: /controller/realisation
@@ -49,13 +49,28 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_7bb55bcf81f827864b4879528b5815648cf24c0d336ff64b23a9d122a5f03607
+      type_description_hash: RIHS01_a205c9b269bfa849614a877a58bc235e1002f31f738902c5373ade83c05a7c91
     message_count: 4
   - topic_metadata:
       name: /parameter_events
       type: rcl_interfaces/msg/ParameterEvent
       serialization_format: cdr
       offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
       - history: unknown
         depth: 0
         reliability: reliable
@@ -93,7 +108,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_b6f071d4eeaeeae1ded70484c05c27e599360feb720428ea4c10f9b4ede9c5bc
+      type_description_hash: RIHS01_c5d81f3b217d423857a3c2d51872775bfc5ea1f6fd5047a5fe75e3493c4b940e
     message_count: 1
   - topic_metadata:
       name: /stage/telemetry
@@ -168,9 +183,9 @@ rosbag2_bagfile_information:
   files:
   - path: example_feedforward_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798068267979900865
+      nanoseconds_since_epoch: 1798072504925291246
     duration:
-      nanoseconds: 1353695298
+      nanoseconds: 4652083274
     message_count: 62
   custom_data: {}
   ros_distro: jazzy
