@@ -91,6 +91,29 @@ def test_paper2_feedforward_through_the_graph(domain_id: int, tmp_path: Path) ->
     assert cost[-1] < 1e-2 * cost[0]
 
 
+def test_the_jerk_gain_is_tuned_through_the_graph_as_offline(domain_id: int, tmp_path: Path) -> None:
+    """``ift-ros tune --feedforward-parameters ff_acc ff_vel ff_jerk``: three gains in every step, the controller
+    left with the final ones, the same vectors as the offline campaign, and the plant's own feedforward reached:
+    ``m/k``, ``b/k`` and no jerk gain (the emulated loop has no delay beyond the hold's half sample)."""
+    names = ["ff_acc", "ff_vel", "ff_jerk"]
+    with launched(domain_id, "--scenario", "mass_damper_quick", "--single-process"):
+        code, res, out = cli_tune(
+            domain_id, "--mode", "feedforward", "--iterations", "3", "--feedforward-parameters", *names, tmp=tmp_path
+        )
+        assert code == 0, out
+        with GraphClient(domain_id=domain_id) as client:
+            assert [controller_param(client, n) for n in names] == res["final_parameters"]
+    assert res["parameter_names"] == names
+    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
+    k, m, b = 12.0, 5.3, 7.2  # the scenario's plant, P(s) = k / (m s^2 + b s)
+    np.testing.assert_allclose(hist[-1, :2], [m / k, b / k], rtol=1e-4)
+    assert abs(hist[-1, 2]) < 1e-6 * m / k  # its delay ff_jerk / (m/k) below 1 us (measured 4e-8 s)
+    sc = load_scenario("mass_damper_quick")
+    ff = dataclasses.replace(sc.campaign.feedforward, parameters=tuple(names))
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=3, feedforward=ff))
+    assert compare(hist, offline.rho_history, rel_tolerance=RESIMULATED).ok
+
+
 def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: int, tmp_path: Path) -> None:
     with launched(domain_id, "--single-process") as _g, GraphClient(domain_id=domain_id) as client:
         first, out = start_cli_tune(domain_id, "--iterations", "60", "--no-progress", tmp=tmp_path)
