@@ -27,7 +27,7 @@ def test_autotune_command_reports_resonances_notches_and_stages(
     # the stage's modes are at 1180 Hz (non-collocated) and 2350 Hz; the design needs a notch on the first
     assert any(abs(f / 1180.0 - 1.0) < 0.02 for f in notched)
     assert all(r["trusted"] for r in data["resonances"] if r["notched"])
-    assert len(data["steps"]) == 2 and data["sb_db"] == 6.0
+    assert len(data["steps"]) == 4 + 2 + 2 and data["sb_db"] == 6.0  # the feedforward parts and the refinement's
     j = data["cost_e_m2"]
     assert j["final"] < j["start"] / 10.0
     assert data["max_s_frf_db"]["final"] <= 6.0 - 0.5 + 1e-6

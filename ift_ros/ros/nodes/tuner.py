@@ -49,7 +49,7 @@ from ift_ros.core.model.controllers import (
     feedforward_names,
 )
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, rho_named
 from ift_ros.core.tune.campaign import COMBINED_MODE, GATED_MODES, CampaignLog, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.tune.ff_tuning import check_feedforward_reference
 from ift_ros.core.tune.ift import FeedbackSettings
@@ -644,7 +644,7 @@ class TunerNode(Node):
         }.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
         if result.mode == AUTOTUNE_MODE:  # the final set's own: autotune ends on the best set it measured
-            final = result.final.feedback_vector(resp.parameter_names)
+            final = rho_named(result.final, tuple(resp.parameter_names))
         elif result.mode == COMBINED_MODE and result.steps:  # its vector follows its parts' order
             final = result.rho_history[-1]
         else:

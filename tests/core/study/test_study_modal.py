@@ -72,7 +72,9 @@ def test_a_modal_study_runs_autotune_on_the_drawn_stage_from_the_safe_start() ->
         start = safe_start(c.case.modal, sc.controller, bound)
         assert c.initial.max_s_db == pytest.approx(judge(c.case.modal, start).max_s_db, abs=0.02)
         assert c.applied_max_s_db and c.unsafe_applied == 0 and c.improvement > 1.0
-        assert c.experiments == 1 + 1 + 3 * 2 + 1  # FRF, the start's, two triples, the final; no evaluation runs
+        n_ff = campaign.autotune.feedforward_before + campaign.autotune.feedforward_after
+        # FRF, the start's, one per feedforward iteration, two triples, the final; no evaluation runs
+        assert c.experiments == 1 + 1 + n_ff + 3 * 2 + 1
         assert math.isfinite(c.cost_before_m2)
     assert res.summary.improved == 2
 
