@@ -23,7 +23,7 @@ from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
 from ift_ros.core.study.crosscheck import compare
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, rho_named, run_autotune
 from ift_ros.ros import params
 from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
@@ -64,7 +64,8 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
     assert code == 0 and res["success"], out
     assert "placed notches at" in res["message"] and "J_e start" in res["message"], res["message"]
     offline = run_autotune(sc.rig(), dataclasses.replace(sc.campaign, iterations=ITERATIONS))
-    names = [
+    names = [  # the feedforward part's gains first: its steps come first
+        *feedforward_gains(sc.trajectory),
         "kp",
         "fd_hz",
         "fi_hz",
@@ -81,7 +82,7 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
             rel_tolerance=RESIMULATED,
         )
         assert same.ok, same.describe()
-    assert compare(res["final_parameters"], offline.final.feedback_vector(names), rel_tolerance=RESIMULATED).ok
+    assert compare(res["final_parameters"], rho_named(offline.final, tuple(names)), rel_tolerance=RESIMULATED).ok
     assert compare([res["final_cost_e"]], [offline.cost_e_final], rel_tolerance=RESIMULATED).ok
     # every controller the graph applied: the offline campaign's, in order, and safe on the true plant
     rc = load_campaign(Path(res["bag_path"]))
@@ -140,11 +141,12 @@ def test_an_autotune_campaign_cancels_after_the_call_in_flight(graph: LaunchedGr
                 proc.send_signal(signal.SIGKILL)
                 proc.wait(10.0)
         res = json.loads(out.read_text())
-        resp = client.call(GetParameters, "controller/get_parameters", GetParameters.Request(names=["kp"]), 10.0)
-        kp = parameter_value_to_python(resp.values[0])
+        name = res["parameter_names"][0]  # ff_acc when cancelled in the feedforward part, else kp: both /controller's
+        resp = client.call(GetParameters, "controller/get_parameters", GetParameters.Request(names=[name]), 10.0)
+        held = parameter_value_to_python(resp.values[0])
     assert not res["success"] and "cancelled after" in res["message"], res["message"]
     assert 1 <= len(res["history"]) < 12 and np.isnan(res["final_cost_e"])
-    assert kp == res["final_parameters"][0]  # the controller keeps the last set applied: the answer's
+    assert held == res["final_parameters"][0]  # the controller keeps the last set applied: the answer's
     rc = load_campaign(Path(res["bag_path"]))
     assert rc.final_state == "cancelled" and "final" not in {t.kind for t in rc.campaign_traces}
     rt = retune(Path(res["bag_path"]))
