@@ -34,11 +34,14 @@ a full evaluation that redraws the inputs). Filtering the inputs through the loo
 (``scipy.signal.sosfilt``) would be no faster than that recursion and would only agree to a tolerance.
 
 The least-squares feedforward (:meth:`FastEvaluator.least_squares`) uses the loop's linearity in
-``u_ff = ff_acc a_r + ff_vel v_r`` (no force ripple on the stage): ``e = e_0 + ff_acc e_a + ff_vel e_v``, with
-``e_0`` each realisation's error without that feedforward and ``e_a``, ``e_v`` the responses to the regressors
-alone (the same for every realisation), so the mean ``J_e`` is a quadratic in ``(ff_acc, ff_vel)`` minimised in
-closed form. It agrees with the full simulation of the solved feedforward to 1e-9 relative
-(``tests/core/study/test_family_oracle.py``).
+``u_ff = sum_k theta_k r_k`` over the gains it fits (by default every gain autotune tunes on the trajectory,
+:func:`~ift_ros.core.tune.autotune.feedforward_gains`: ``ff_acc a_r + ff_vel v_r + ff_jerk j_r`` and ``ff_snap s_r``
+on a fourth-order reference; no force ripple on the stage): ``e = e_0 + sum_k (theta_k - b_k) e_k``, with ``e_0``
+each realisation's error with the base controller's gains ``b`` and ``e_k`` the response to the regressor ``r_k``
+alone (the same for every realisation), so the mean ``J_e`` is a quadratic in ``theta`` minimised in closed form.
+Superposing around ``b`` rather than zero keeps the terms summed near the size of the error left (a loop of low
+gain without feedforward errs by 1e5 times more, and the rounding of that sum would show at 1e-9 relative). It
+agrees with the full simulation of the solved feedforward to 1e-9 relative (``tests/core/study/test_family_oracle.py``).
 """
 
 from __future__ import annotations
@@ -55,13 +58,15 @@ from ift_ros.core.emulate.simulate import Interlocks, LoopInputs, simulate
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.stability import closed_loop_poles
-from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, LowPass, Notch, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.plants import DiscretePlant
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.study.oracle import EVALUATION_IDS, evaluation_cost
 from ift_ros.core.study.true_sensitivity import TrueSensitivity, true_grid, true_sensitivity
-from ift_ros.core.tune.feedforward import feedforward_force, feedforward_regressors
+from ift_ros.core.tune.autotune import feedforward_gains
+from ift_ros.core.tune.feedforward import feedforward_regressors
+from ift_ros.core.tune.ff_tuning import check_feedforward_reference
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.tuning import window_mask
 from ift_ros.errors import IftRosError, InvalidParameterError
@@ -97,17 +102,50 @@ class FeedforwardFit:
 
     Attributes
     ----------
-    ff_acc : float
-        N s^2/m.
-    ff_vel : float
-        N s/m.
+    names : tuple of str
+        The gains fitted (a subset of :data:`~ift_ros.core.model.controllers.FEEDFORWARD_NAMES`).
+    feedforward : tuple of float
+        Every gain of :data:`~ift_ros.core.model.controllers.FEEDFORWARD_NAMES` (``ff_acc`` N s^2/m, ``ff_vel``
+        N s/m, ``ff_jerk`` N s^3/m, ``ff_snap`` N s^4/m) that ``cost_e`` is taken with: the fitted ones solved
+        (NaN when a run ended on a non-finite value), the others the evaluator's base values.
     cost_e : float
         The mean ``J_e`` (m^2) over the realisations with it; ``inf`` when an interlock would trip.
     """
 
-    ff_acc: float
-    ff_vel: float
+    names: tuple[str, ...]
+    feedforward: tuple[float, ...]
     cost_e: float
+
+    @property
+    def gains(self) -> dict[str, float]:
+        """Every feedforward gain by name."""
+        return dict(zip(FEEDFORWARD_NAMES, self.feedforward, strict=True))
+
+    @property
+    def values(self) -> tuple[float, ...]:
+        """The fitted gains, in the order of ``names``."""
+        g = self.gains
+        return tuple(g[n] for n in self.names)
+
+    @property
+    def ff_acc(self) -> float:
+        """N s^2/m."""
+        return self.gains["ff_acc"]
+
+    @property
+    def ff_vel(self) -> float:
+        """N s/m."""
+        return self.gains["ff_vel"]
+
+    def applied(self, params: ControllerParams) -> ControllerParams:
+        """``params``' feedback with this feedforward (every gain).
+
+        Raises
+        ------
+        InvalidParameterError
+            When a fitted value is not a valid gain (NaN, or out of its range).
+        """
+        return params.with_feedforward_vector(FEEDFORWARD_NAMES, self.feedforward)
 
 
 class FastEvaluator:
@@ -119,12 +157,20 @@ class FastEvaluator:
         The true stage.
     trajectory : JerkProfile
     base : ControllerParams
-        Supplies the feedforward (``ff_acc``, ``ff_vel``, ripple compensation) every candidate keeps, the sample
-        time and the notch-gain reading.
+        Supplies the feedforward (its gains and ripple compensation) every candidate keeps in :meth:`cost`, and
+        in :meth:`least_squares` the gains not fitted; the sample time and the notch-gain reading.
     window : tuple of str
         The trajectory phases ``J_e`` is taken over (the campaign's cost window).
     ids : sequence of int
         The realisations (experiment ids); default :data:`~ift_ros.core.study.oracle.EVALUATION_IDS`.
+    names : sequence of str, optional
+        The feedforward gains :meth:`least_squares` fits; default every gain autotune tunes on ``trajectory``
+        (:func:`~ift_ros.core.tune.autotune.feedforward_gains`), so the yardstick fits what the campaign tunes.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``feedforward_parameters``: a bad name in ``names``, or ``ff_snap`` on a reference without snap.
     """
 
     def __init__(
@@ -134,12 +180,15 @@ class FastEvaluator:
         base: ControllerParams,
         window: tuple[str, ...],
         ids: Sequence[int] = EVALUATION_IDS,
+        *,
+        names: Sequence[str] | None = None,
     ) -> None:
         self.stage = stage
         self.trajectory = trajectory
         self.base = base
         self.window = window
         self.ids = tuple(int(i) for i in ids)
+        self.names = feedforward_gains(trajectory) if names is None else check_feedforward_reference(names, trajectory)
         tb = SimulatedTestbed(stage, trajectory, base)
         self._inputs = [tb.loop_inputs(experiment_id=i) for i in self.ids]
         t = self._inputs[0].t_s
@@ -148,7 +197,6 @@ class FastEvaluator:
         self.mask = window_mask(shell, trajectory, window)
         self.runs = 0
         self._regressors: FloatArray | None = None
-        self._no_ff: list[LoopInputs] | None = None
 
     def _run(
         self, params: ControllerParams, inputs: LoopInputs, *, part: bool = False, cable_offset: bool = True
@@ -193,8 +241,8 @@ class FastEvaluator:
         return total / len(self._inputs)
 
     def least_squares(self, params: ControllerParams) -> FeedforwardFit:
-        """The ``(ff_acc, ff_vel)`` minimising the mean ``J_e`` of ``params``' feedback (module docstring), with
-        ``base``'s ripple compensation kept (see :meth:`least_squares_errors`)."""
+        """The gains :attr:`names` minimising the mean ``J_e`` of ``params``' feedback (module docstring), with
+        ``base``'s other gains and ripple compensation kept (see :meth:`least_squares_errors`)."""
         return self.least_squares_errors(params)[0]
 
     def least_squares_errors(self, params: ControllerParams) -> tuple[FeedforwardFit, list[FloatArray]]:
@@ -212,10 +260,8 @@ class FastEvaluator:
                 "feedforward", "least_squares", "needs a stage without force ripple (the loop must be linear in it)"
             )
         t = self._inputs[0].t_s
-        if self._no_ff is None or self._regressors is None:
-            self._regressors = feedforward_regressors(self.trajectory, t, self.base.ts_s)
-            rest = feedforward_force(replace(self.base, ff_acc=0.0, ff_vel=0.0), self.trajectory, t)  # ripple comp.
-            self._no_ff = [replace(x, u_ff_n=rest) for x in self._inputs]
+        if self._regressors is None:
+            self._regressors = feedforward_regressors(self.trajectory, t, self.base.ts_s, self.names)
         reg = self._regressors
         zeros = np.zeros(len(t))
         parts = []
@@ -225,29 +271,35 @@ class FastEvaluator:
             )
             parts.append((tr.e_m, tr.force_n))
         base_runs = []
-        for inputs in self._no_ff:
+        for inputs in self._inputs:  # with base's feedforward: e_0 is about the size of the error left
             tr = self._run(params, inputs, part=True)
             base_runs.append((tr.e_m, tr.force_n))
+        names = self.names
+        gains = dict(zip(FEEDFORWARD_NAMES, self.base.feedforward_vector(FEEDFORWARD_NAMES), strict=True))
         if any(len(e) != len(t) for e, _ in [*parts, *base_runs]):  # a non-finite value ended a run
-            return FeedforwardFit(math.nan, math.nan, math.inf), []
+            gains.update(dict.fromkeys(names, math.nan))
+            return FeedforwardFit(names, tuple(gains.values()), math.inf), []
         m = self.mask
-        a = np.column_stack([parts[0][0][m], parts[1][0][m]])
+        # sum_i |e0_i + A d|^2 = n |mean_i e0_i + A d|^2 + const: one least squares on the mean error
+        a = np.column_stack([e[m] for e, _ in parts])
         b = np.mean([e[m] for e, _ in base_runs], axis=0)
-        theta = np.linalg.lstsq(a, -b, rcond=None)[0]
-        ff_acc, ff_vel = float(theta[0]), float(theta[1])
+        step = np.linalg.lstsq(a, -b, rcond=None)[0]
+        gains.update((n, gains[n] + float(d)) for n, d in zip(names, step, strict=True))
+        e_ff = sum((d * e for d, (e, _) in zip(step, parts, strict=True)), np.zeros(len(t)))
+        f_ff = sum((d * f for d, (_, f) in zip(step, parts, strict=True)), np.zeros(len(t)))
         lim = self.stage.interlocks
         total = 0.0
         errors = []
         tripped = False
         for e0, f0 in base_runs:
-            e = e0 + ff_acc * parts[0][0] + ff_vel * parts[1][0]
-            f = f0 + ff_acc * parts[0][1] + ff_vel * parts[1][1]
+            e = e0 + e_ff
+            f = f0 + f_ff
             tripped |= bool(np.max(np.abs(e)) > lim.following_error_limit_m or np.max(np.abs(f)) > lim.force_limit_n)
             errors.append(e)
             if not tripped:  # an interlock's J_e is inf, and an unstable loop's error overflows the sum
                 ew = e[m]
                 total += float(ew @ ew) / (2.0 * len(ew))
-        return FeedforwardFit(ff_acc, ff_vel, math.inf if tripped else total / len(base_runs)), errors
+        return FeedforwardFit(names, tuple(gains.values()), math.inf if tripped else total / len(base_runs)), errors
 
 
 # -- the search space -----------------------------------------------------------------------------------------------
@@ -373,6 +425,9 @@ class FamilyProblem:
         The realisations ``J_e`` is averaged over.
     feedforward : {"kept", "least_squares"}
         Each candidate keeps ``base``'s feedforward, or gets its least-squares one.
+    feedforward_names : tuple of str or None
+        The gains the least-squares feedforward fits (:class:`FastEvaluator`'s ``names``); ``None``: every gain
+        autotune tunes on ``trajectory``.
     """
 
     stage: StageModel
@@ -384,6 +439,7 @@ class FamilyProblem:
     notch_ratio_max: float = 1.1
     ids: tuple[int, ...] = EVALUATION_IDS
     feedforward: str = "kept"
+    feedforward_names: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.feedforward not in FEEDFORWARD_MODES:
@@ -518,7 +574,7 @@ class _Objective:
                 else:
                     fit = self.evaluator.least_squares(q)
                     try:
-                        self._costs[key] = (fit.cost_e, replace(q, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel))
+                        self._costs[key] = (fit.cost_e, fit.applied(q))
                     except IftRosError:  # a run ended on a non-finite value, or a gain out of its range
                         self._costs[key] = (math.inf, q)
         return self._costs[key]
@@ -677,7 +733,9 @@ def family_oracle(
         When a structure has no feasible candidate.
     """
     t0 = time.perf_counter()
-    evaluator = FastEvaluator(problem.stage, problem.trajectory, problem.base, problem.window, problem.ids)
+    evaluator = FastEvaluator(
+        problem.stage, problem.trajectory, problem.base, problem.window, problem.ids, names=problem.feedforward_names
+    )
     mass = rigid_mass_kg(problem.stage.plant)
     found: list[tuple[FamilySpace, StructureResult]] = []
     for k, space in enumerate(spaces):
@@ -698,14 +756,14 @@ def family_oracle(
         found.append((space, r))
     results = tuple(r for _, r in found)
     best = min(results, key=lambda r: r.cost_e)
-    kept = replace(best.params, ff_acc=problem.base.ff_acc, ff_vel=problem.base.ff_vel)
+    kept = best.params.with_feedforward_vector(FEEDFORWARD_NAMES, problem.base.feedforward_vector(FEEDFORWARD_NAMES))
     j_kept = evaluation_cost(problem.stage, problem.trajectory, kept, problem.window, problem.ids)
     fit: FeedforwardFit | None = None
     j_ls = math.nan
     if problem.stage.ripple is None:
         fit = evaluator.least_squares(best.params)
         try:
-            with_ls = replace(best.params, ff_acc=fit.ff_acc, ff_vel=fit.ff_vel)
+            with_ls = fit.applied(best.params)
         except IftRosError:  # no valid least-squares gains for this feedback
             fit = None
         else:
