@@ -275,7 +275,7 @@ class FastEvaluator:
             tr = self._run(params, inputs, part=True)
             base_runs.append((tr.e_m, tr.force_n))
         names = self.names
-        gains = dict(zip(FEEDFORWARD_NAMES, self.base.feedforward_vector(FEEDFORWARD_NAMES), strict=True))
+        gains = {n: float(getattr(self.base, n)) for n in FEEDFORWARD_NAMES}
         if any(len(e) != len(t) for e, _ in [*parts, *base_runs]):  # a non-finite value ended a run
             gains.update(dict.fromkeys(names, math.nan))
             return FeedforwardFit(names, tuple(gains.values()), math.inf), []
