@@ -1,13 +1,17 @@
 #!/usr/bin/env python3
 """Autotune against an independent yardstick: the best controller of the whole family found with the true plant.
 
-For each shipped modal stage: one autotune campaign (the scenario's, ``--iterations`` refinement iterations), then
+For each shipped modal stage: one autotune campaign with the scenario's settings (the whole controller: feedback
+and the feedforward gains it tunes, ``feedforward_gains(trajectory)``), then
 :func:`~ift_ros.core.study.family_oracle.family_oracle` on the same stage, bound, margin, window and realisations,
 never seeded with the campaign's result: the best ``PID x LP x`` up to two filters, and the best plain ``PID x LP``
-(0 filters). Every ``J_e`` is :func:`~ift_ros.core.study.oracle.evaluation_cost` (full simulation, the mean over the
-four fixed realisations), and again on 16 held-out ones, with the scenario's feedforward kept as autotune keeps it,
-and with each feedback's least-squares feedforward. Each pick is judged on the true plant by python-control alone
-(``tests/judge.py``), and the fast error path is compared with the full simulation on the controllers reported.
+(0 filters), each candidate with its least-squares feedforward of the same gains autotune tunes (by default; the
+fair yardstick for a campaign that tunes its feedforward). Every ``J_e`` is
+:func:`~ift_ros.core.study.oracle.evaluation_cost` (full simulation, the mean over the four fixed realisations), and
+again on 16 held-out ones. The reference-induced share of a ``J_e`` is the ``J_e`` on the same stage with its
+disturbance and sensor noise removed, over the ``J_e``. Each pick is judged on the true plant by python-control
+alone (``tests/judge.py``), and the fast error path and the least-squares superposition are compared with the full
+simulation on the controllers reported.
 
 Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``
 """
@@ -24,12 +28,13 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams
+from ift_ros.core.model.disturbances import DisturbanceModel
 from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.family_oracle import FamilyProblem, FastEvaluator, family_oracle
 from ift_ros.core.study.oracle import evaluation_cost
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, run_autotune
 from tests.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
@@ -39,7 +44,7 @@ these says how much of its lead is that fit."""
 
 
 def describe(p: ControllerParams) -> dict[str, Any]:
-    """The feedback of ``p`` as plain numbers."""
+    """The controller ``p`` as plain numbers: its feedback and every feedforward gain."""
     return {
         "kp": p.kp,
         "fd_hz": p.fd_hz,
@@ -47,22 +52,32 @@ def describe(p: ControllerParams) -> dict[str, Any]:
         "lp_f_hz": p.lowpass.f_hz,
         "lp_zeta": p.lowpass.zeta,
         "notches": [[n.fz_hz, n.zeta_z, n.fp_hz, n.zeta_p] for n in p.notches],
-        "ff_acc": p.ff_acc,
-        "ff_vel": p.ff_vel,
+        **{n: float(getattr(p, n)) for n in FEEDFORWARD_NAMES},
     }
 
 
 def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
     sc = load_scenario(name)
     stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
-    campaign = replace(sc.campaign, mode=AUTOTUNE_MODE, iterations=a.iterations)
+    campaign = replace(sc.campaign, mode=AUTOTUNE_MODE)
+    if a.iterations is not None:
+        campaign = replace(campaign, iterations=a.iterations)
     fb = campaign.feedback
+    names = feedforward_gains(sc.trajectory)
     t0 = time.perf_counter()
     res = run_autotune(sc.rig(), campaign)
     wall_autotune = time.perf_counter() - t0
+    quiet = replace(sc.stage, disturbance=DisturbanceModel())
 
     def full(p: ControllerParams) -> float:
         return evaluation_cost(sc.stage, sc.trajectory, p, fb.window)
+
+    def reference_share(p: ControllerParams) -> float:
+        """The share of ``p``'s ``J_e`` the reference leaves with no disturbance and no sensor noise."""
+        return evaluation_cost(quiet, sc.trajectory, p, fb.window) / full(p)
+
+    def holdout(p: ControllerParams) -> float:
+        return evaluation_cost(sc.stage, sc.trajectory, p, fb.window, HOLDOUT_IDS)
 
     problem = FamilyProblem(
         sc.stage,
@@ -73,30 +88,35 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         fb.window,
         notch_ratio_max=campaign.autotune.notch_ratio_max,
         feedforward=a.feedforward,
+        feedforward_names=names,
     )
+    t0 = time.perf_counter()
     orc = family_oracle(problem, seed=a.seed, maxiter=a.maxiter, popsize=a.popsize, finishes=a.finishes)
-    assert orc.plain is not None
-
-    def kept(p: ControllerParams) -> ControllerParams:
-        return replace(p, ff_acc=sc.controller.ff_acc, ff_vel=sc.controller.ff_vel)
-
-    plain, family = kept(orc.plain.params), kept(orc.best.params)
-    j_final = full(res.final)
-    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window)
-    fit_final = ev.least_squares(res.final)
-    j_final_ls = full(replace(res.final, ff_acc=fit_final.ff_acc, ff_vel=fit_final.ff_vel))
-    fit_plain = ev.least_squares(plain)
-    j_plain_ls = full(replace(plain, ff_acc=fit_plain.ff_acc, ff_vel=fit_plain.ff_vel))
-
-    def holdout(p: ControllerParams) -> float:
-        return evaluation_cost(sc.stage, sc.trajectory, p, fb.window, HOLDOUT_IDS)
-
-    h_final, h_family, h_plain = holdout(res.final), holdout(family), holdout(plain)
-    agreement = []
-    for p in (res.final, *(kept(s.params) for s in orc.structures)):
-        jf = full(p)
-        agreement.append(abs(ev.cost(p) - jf) / jf)
-    ls_agreement = [abs(fit_final.cost_e - j_final_ls) / j_final_ls, abs(fit_plain.cost_e - j_plain_ls) / j_plain_ls]
+    wall_oracle = time.perf_counter() - t0
+    assert orc.plain is not None and orc.feedforward_least_squares is not None
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window, names=names)
+    fits = {
+        "final": ev.least_squares(res.final),
+        "family": orc.feedforward_least_squares,
+        "plain": ev.least_squares(orc.plain.params),
+    }
+    final = res.final
+    family = fits["family"].applied(orc.best.params)
+    plain = fits["plain"].applied(orc.plain.params)
+    final_ls = fits["final"].applied(res.final)
+    j = {"final": full(final), "family": orc.cost_e_least_squares, "plain": full(plain), "final_ls": full(final_ls)}
+    ls_agreement = {
+        k: abs(fits[k].cost_e - full(fits[k].applied(p))) / full(fits[k].applied(p))
+        for k, p in (("final", res.final), ("family", orc.best.params), ("plain", orc.plain.params))
+    }
+    base_ff = sc.controller.feedforward_vector(FEEDFORWARD_NAMES)
+    agreement = []  # the fast path keeps the scenario's feedforward
+    for p in (res.final, *(s.params for s in orc.structures)):
+        q = p.with_feedforward_vector(FEEDFORWARD_NAMES, base_ff)
+        jf = full(q)
+        agreement.append(abs(ev.cost(q) - jf) / jf)
+    h = {k: holdout(p) for k, p in (("final", final), ("family", family), ("plain", plain))}
+    share = {k: reference_share(p) for k, p in (("final", final), ("family", family), ("plain", plain))}
     structures = []
     for s in orc.structures:
         v = judge(stage, s.params)
@@ -114,35 +134,41 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
                 "params": describe(s.params),
             }
         )
+    final_verdict = judge(stage, final)
     return {
         "stage": name,
+        "feedforward_gains": list(names),
         "autotune_wall_s": round(wall_autotune, 1),
-        "autotune_notches": len(res.final.notches),
-        "j_final": j_final,
-        "j_final_ls_ff": j_final_ls,
-        "final_params": describe(res.final),
-        "final_python_control_max_s_db": judge(stage, res.final).max_s_db,
-        "j_family": orc.cost_e_kept,
+        "autotune_stopped": res.stopped,
+        "autotune_notches": len(final.notches),
+        "j_final": j["final"],
+        "j_final_reported": res.cost_e_final,
+        "final_params": describe(final),
+        "final_python_control_max_s_db": final_verdict.max_s_db,
+        "final_python_control_stable": final_verdict.stable,
+        "j_family": j["family"],
         "family_filters": orc.best.n_filters,
-        "j_family_ls_ff": orc.cost_e_least_squares,
-        "family_ls_ff": [orc.feedforward_least_squares.ff_acc, orc.feedforward_least_squares.ff_vel]
-        if orc.feedforward_least_squares is not None
-        else None,
-        "j_plain": full(plain),
-        "j_plain_ls_ff": j_plain_ls,
-        "final_over_family": j_final / orc.cost_e_kept,
-        "final_over_plain": j_final / full(plain),
-        "final_ls_over_family_ls": j_final_ls / orc.cost_e_least_squares,
-        "holdout_j_final": h_final,
-        "holdout_j_family": h_family,
-        "holdout_j_plain": h_plain,
-        "holdout_final_over_family": h_final / h_family,
-        "holdout_final_over_plain": h_final / h_plain,
-        "oracle_wall_s": round(orc.wall_s, 1),
+        "family_params": describe(family),
+        "j_plain": j["plain"],
+        "plain_params": describe(plain),
+        "final_over_family": j["final"] / j["family"],
+        "final_over_plain": j["final"] / j["plain"],
+        "reference_share_final": share["final"],
+        "reference_share_family": share["family"],
+        "reference_share_plain": share["plain"],
+        "j_final_feedback_ls_ff": j["final_ls"],
+        "final_ls_params": describe(final_ls),
+        "holdout_j_final": h["final"],
+        "holdout_j_family": h["family"],
+        "holdout_j_plain": h["plain"],
+        "holdout_final_over_family": h["final"] / h["family"],
+        "holdout_final_over_plain": h["final"] / h["plain"],
+        "oracle_wall_s": round(wall_oracle, 1),
         "fast_path_max_rel_diff": max(agreement),
-        "ls_superposition_max_rel_diff": max(ls_agreement),
+        "ls_superposition_max_rel_diff": max(ls_agreement.values()),
         "structures": structures,
         "settings": {
+            "iterations": campaign.iterations,
             "seed": a.seed,
             "maxiter": a.maxiter,
             "popsize": a.popsize,
@@ -153,26 +179,32 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
+    """The bench's Markdown table, one row a stage."""
     lines = [
         "| stage | J_e autotune final [m^2] | family oracle (filters) | final / family | best plain PID x LP "
-        "| final / plain | held-out realisations: final / family, final / plain "
-        "| with least-squares feedforward: final, family, final / family | oracle wall | fast path vs simulation |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| final / plain | reference-induced share: final, family, plain "
+        "| final's feedback with least-squares feedforward: J_e, final / it "
+        "| held-out: final / family, final / plain | python-control max\\|S\\| final [dB] | autotune, oracle wall |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         lines.append(
             f"| `{r['stage']}` | {r['j_final']:.3g} | {r['j_family']:.3g} ({r['family_filters']}) "
-            f"| {r['final_over_family']:.2f} | {r['j_plain']:.3g} | {r['final_over_plain']:.2f} "
+            f"| **{r['final_over_family']:.2f}** | {r['j_plain']:.3g} | **{r['final_over_plain']:.2f}** "
+            f"| {r['reference_share_final']:.2f}, {r['reference_share_family']:.2f}, {r['reference_share_plain']:.2f} "
+            f"| {r['j_final_feedback_ls_ff']:.3g}, {r['j_final'] / r['j_final_feedback_ls_ff']:.2f} "
             f"| {r['holdout_final_over_family']:.2f}, {r['holdout_final_over_plain']:.2f} "
-            f"| {r['j_final_ls_ff']:.3g}, {r['j_family_ls_ff']:.3g}, {r['final_ls_over_family_ls']:.2f} "
-            f"| {r['oracle_wall_s']:.0f} s | {r['fast_path_max_rel_diff']:.1e} |"
+            f"| {r['final_python_control_max_s_db']:.3f} "
+            f"| {r['autotune_wall_s']:.0f} s, {r['oracle_wall_s']:.0f} s |"
         )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--iterations", type=int, default=12, help="autotune refinement iterations (default 12)")
+    ap.add_argument(
+        "--iterations", type=int, default=None, help="autotune refinement iterations (default: the scenario's)"
+    )
     ap.add_argument("--maxiter", type=int, default=20, help="differential evolution generations (default 20)")
     ap.add_argument("--popsize", type=int, default=8, help="population per variable (default 8)")
     ap.add_argument("--finishes", type=int, default=3, help="SLSQP finishes per structure (default 3)")
@@ -180,12 +212,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--feedforward",
         choices=("kept", "least_squares"),
-        default="kept",
-        help="the search's feedforward: the scenario's (kept by autotune; default) or each candidate's least squares",
+        default="least_squares",
+        help="the search's feedforward: each candidate's least squares of the gains autotune tunes (default), or "
+        "the scenario's",
     )
-    ap.add_argument("--stage", action="append", help="a shipped stage (default both)")
+    ap.add_argument("--stage", action="append", help="a shipped stage (default both, one after the other)")
     ap.add_argument("--out", default="out/family_oracle_bench.json")
+    ap.add_argument("--table", metavar="JSON", help="print the table of a written result file and exit")
     a = ap.parse_args(argv)
+    if a.table is not None:
+        print(table(json.loads(Path(a.table).read_text())))
+        return 0
     rows = []
     for name in a.stage or SHIPPED:
         r = run_stage(name, a)
