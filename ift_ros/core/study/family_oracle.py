@@ -39,9 +39,10 @@ The least-squares feedforward (:meth:`FastEvaluator.least_squares`) uses the loo
 on a fourth-order reference; no force ripple on the stage): ``e = e_0 + sum_k (theta_k - b_k) e_k``, with ``e_0``
 each realisation's error with the base controller's gains ``b`` and ``e_k`` the response to the regressor ``r_k``
 alone (the same for every realisation), so the mean ``J_e`` is a quadratic in ``theta`` minimised in closed form.
-Superposing around ``b`` rather than zero keeps the terms summed near the size of the error left (a loop of low
-gain without feedforward errs by 1e5 times more, and the rounding of that sum would show at 1e-9 relative). It
-agrees with the full simulation of the solved feedforward to 1e-9 relative (``tests/core/study/test_family_oracle.py``).
+Superposing around ``b`` rather than zero keeps the terms summed near the size of the error left (a loop soft at
+low frequency errs by 1e5 times more without feedforward, and the rounding of that sum would show at 1e-9). Its
+errors equal the full simulation of the solved feedforward to a few ulps of the reference position, the rounding of
+``e = r - y`` in the simulation itself (``tests/core/study/test_family_oracle.py``).
 """
 
 from __future__ import annotations
