@@ -13,7 +13,8 @@ disturbance and sensor noise removed, over the ``J_e``. Each pick is judged on t
 alone (``tests/judge.py``), and the fast error path and the least-squares superposition are compared with the full
 simulation on the controllers reported.
 
-Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``
+Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``;
+``... --table FILE`` prints the table of a result file.
 """
 
 from __future__ import annotations
@@ -117,6 +118,18 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         agreement.append(abs(ev.cost(q) - jf) / jf)
     h = {k: holdout(p) for k, p in (("final", final), ("family", family), ("plain", plain))}
     share = {k: reference_share(p) for k, p in (("final", final), ("family", family), ("plain", plain))}
+    # each feedback with the scenario's feedforward gains instead (what a search keeping them would judge it by)
+    scenario_ff = {
+        k: full(p.with_feedforward_vector(FEEDFORWARD_NAMES, base_ff))
+        for k, p in (("final", final), ("family", family), ("plain", plain))
+    }
+    # the family's feedback with each gain left at the scenario's value and the others fitted
+    without = {
+        n: FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window, names=tuple(m for m in names if m != n))
+        .least_squares(orc.best.params)
+        .cost_e
+        for n in names
+    }
     structures = []
     for s in orc.structures:
         v = judge(stage, s.params)
@@ -156,6 +169,10 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         "reference_share_final": share["final"],
         "reference_share_family": share["family"],
         "reference_share_plain": share["plain"],
+        "j_final_scenario_ff": scenario_ff["final"],
+        "j_family_scenario_ff": scenario_ff["family"],
+        "j_plain_scenario_ff": scenario_ff["plain"],
+        "j_family_one_gain_at_scenario_value": without,
         "j_final_feedback_ls_ff": j["final_ls"],
         "final_ls_params": describe(final_ls),
         "holdout_j_final": h["final"],
@@ -187,11 +204,12 @@ def table(rows: list[dict[str, Any]]) -> str:
         "| held-out: final / family, final / plain | python-control max\\|S\\| final [dB] | autotune, oracle wall |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    shares = ("reference_share_final", "reference_share_family", "reference_share_plain")
     for r in rows:
         lines.append(
             f"| `{r['stage']}` | {r['j_final']:.3g} | {r['j_family']:.3g} ({r['family_filters']}) "
             f"| **{r['final_over_family']:.2f}** | {r['j_plain']:.3g} | **{r['final_over_plain']:.2f}** "
-            f"| {r['reference_share_final']:.2f}, {r['reference_share_family']:.2f}, {r['reference_share_plain']:.2f} "
+            f"| {', '.join(f'{100 * r[k]:.2g} %' for k in shares)} "
             f"| {r['j_final_feedback_ls_ff']:.3g}, {r['j_final'] / r['j_final_feedback_ls_ff']:.2f} "
             f"| {r['holdout_final_over_family']:.2f}, {r['holdout_final_over_plain']:.2f} "
             f"| {r['final_python_control_max_s_db']:.3f} "
