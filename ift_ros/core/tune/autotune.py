@@ -64,6 +64,7 @@ from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
+from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.ff_tuning import check_feedforward_reference, feedforward_update
@@ -255,11 +256,32 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     def model_grad(x: FloatArray) -> FloatArray:
         return np.asarray(g + h @ x)
 
-    def s_margin(x: FloatArray) -> FloatArray:
-        q = at(x)
-        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+    # |S| and its gradient in closed form on the FRF; only the candidates tried below are validated
+    loop = FeedbackResponse(pr.params, pr.names, pr.frf.f_hz)
+    memo: list[tuple[bytes, tuple[FloatArray, FloatArray] | None]] = []
 
-    cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [opt.NonlinearConstraint(s_margin, 0.0, np.inf)]
+    def sens(x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        key = np.asarray(x, dtype=float).tobytes()
+        if not memo or memo[0][0] != key:
+            r = rho * (1.0 + x)
+            out = None
+            if loop.admissible(r):
+                sd, ds = loop.sensitivity_db(r, pr.frf.response)
+                out = (sd, ds * rho[:, None])
+            memo[:] = [(key, out)]
+        return memo[0][1]
+
+    def s_margin(x: FloatArray) -> FloatArray:
+        q = sens(x)
+        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - q[0])
+
+    def s_margin_jac(x: FloatArray) -> FloatArray:
+        q = sens(x)
+        return np.zeros((len(pr.frf.f_hz), m)) if q is None else np.asarray(-q[1].T)
+
+    cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [
+        opt.NonlinearConstraint(s_margin, 0.0, np.inf, jac=s_margin_jac)
+    ]
     if lin_a:
         a = np.array(lin_a)
         cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))

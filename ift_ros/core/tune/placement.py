@@ -43,6 +43,7 @@ from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
+from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
@@ -55,6 +56,9 @@ second moment is a third of a bin squared, so above it the peak's smoothing is b
 FIT_MAX_RMS_REL = 0.05
 """A fit whose smoothed model misses the measured points by more (RMS relative) is not used."""
 DEBIASED_POINTS_PER_BIN = 4
+SLSQP_GUARD_DB = 1e-6
+"""The margin SLSQP keeps above ``S_b - margin`` (dB): its answer lies on the active constraint, and whether the
+strict check after it passes must not be decided by rounding (the computations of ``|S|`` differ by ~1e-9 dB)."""
 
 
 @dataclass(frozen=True)
@@ -471,20 +475,47 @@ def design_loop(
         except IftRosError:
             return None
 
+    # |S| and its gradient in closed form on every judged point; a design is validated only where it is accepted
+    loop_all = FeedbackResponse(best, ("kp", "fd_hz", "fi_hz", "lp_f_hz"), f_all)
+    n_f = len(f)
+    memo: list[tuple[bytes, tuple[FloatArray, FloatArray] | None]] = []
+
+    def sens(x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """``|S|_dB`` on ``f_all`` and its gradient in ``x`` (shape (4, M)); None outside the declared ranges."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if not memo or memo[0][0] != key:
+            rho = np.exp(np.clip(x, lo, hi))
+            out = None
+            if loop_all.admissible(rho):
+                sd, ds = loop_all.sensitivity_db(rho, p_all)
+                inside = (x >= lo) & (x <= hi)  # the clip holds the value where x leaves the bounds
+                out = (sd, ds * (rho * inside)[:, None])
+            memo[:] = [(key, out)]
+        return memo[0][1]
+
     def objective(x: FloatArray) -> float:
-        q = at(x)
-        return 1e3 if q is None else float(w_obj @ s_db(q))
+        r = sens(x)
+        return 1e3 if r is None else float(w_obj @ r[0][:n_f])
+
+    def objective_grad(x: FloatArray) -> FloatArray:
+        r = sens(x)
+        return np.zeros(4) if r is None else np.asarray(r[1][:, :n_f] @ w_obj)
 
     def margin(x: FloatArray) -> FloatArray:
-        q = at(x)
-        return np.full(len(f_all), -1e3) if q is None else np.asarray(limit_all - s_db_all(q))
+        r = sens(x)
+        return np.full(len(f_all), -1e3) if r is None else np.asarray(limit_all - r[0])
+
+    def margin_jac(x: FloatArray) -> FloatArray:
+        r = sens(x)
+        return np.zeros((len(f_all), 4)) if r is None else np.asarray(-r[1].T)
 
     res = opt.minimize(
         objective,
         x0,
+        jac=objective_grad,
         method="SLSQP",
         bounds=opt.Bounds(lo, hi),
-        constraints=[opt.NonlinearConstraint(margin, 0.0, np.inf)],
+        constraints=[opt.NonlinearConstraint(margin, SLSQP_GUARD_DB, np.inf, jac=margin_jac)],
         options={"maxiter": 200, "ftol": 1e-6},
     )
     chosen = best

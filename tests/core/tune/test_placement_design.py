@@ -14,6 +14,7 @@ import scipy.optimize as real_opt
 
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass
+from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
@@ -89,7 +90,8 @@ def _design(**kw: Any) -> Any:
 
 def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     """x0 is the log of a family member on the crossover grid geomspace(5, 0.2 nyq, 60); the box is
-    1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 0; SLSQP, 200 its, 1e-6."""
+    1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 1e-6 dB; SLSQP, 200 its,
+    1e-6; the objective's and the constraint's Jacobians those of python-control's rebuild."""
     seen = _record(monkeypatch)
     d = _design()
     assert d is not None
@@ -106,7 +108,7 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     np.testing.assert_allclose(np.exp(b.lb), [1e-3 * kp, 0.5, 0.1, 20.0], rtol=1e-9)
     np.testing.assert_allclose(np.exp(b.ub), [1e3 * kp, 0.3 * NYQ, 0.3 * NYQ, 0.45 * NYQ], rtol=1e-9)
     (con,) = kw["constraints"]
-    assert con.lb == 0.0 and con.ub == np.inf
+    assert con.lb == 1e-6 and con.ub == np.inf
     # The family point passes with its |S| under S_b - margin, and the next crossover on the grid does not.
     p0 = _params(x0)
     assert np.max(_s_db(p0) - (_sb(F) - 0.5)) <= 1e-9
@@ -127,17 +129,24 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     far_lo = x0 - np.array([20.0, 0.0, 0.0, 0.0])
     clip_lo = np.array([b.lb[0], x0[1], x0[2], x0[3]])
     assert fun(far_lo) == pytest.approx(_objective(_params(clip_lo)), abs=1e-4)
-    # A point whose loop cannot be built (stood in for: the integral corner above the derivative corner) is 1e3 dB
-    # and a constraint violated by 1e3 dB at every frequency.
+    # The Jacobians handed to SLSQP: central differences of python-control's rebuild (step 1e-3 in log: its
+    # polynomial evaluation rounds at ~1e-9 dB, which a smaller step amplifies).
+    h = 1e-3
+    for j in range(4):
+        e = h * np.eye(4)[j]
+        up, down = _params(x0 + e), _params(x0 - e)
+        d_obj = (_objective(up) - _objective(down)) / (2 * h)
+        assert kw["jac"](x0)[j] == pytest.approx(d_obj, rel=3e-5)
+        d_margin = -(_s_db(up) - _s_db(down)) / (2 * h)
+        np.testing.assert_allclose(con.jac(x0)[:, j], d_margin, rtol=0, atol=3e-5 * np.max(np.abs(d_margin)))
+    # A point outside the controller's declared ranges (stood in for: the integral corner above the derivative
+    # corner) is 1e3 dB and a constraint violated by 1e3 dB at every frequency.
     bad = np.array([x0[0], b.lb[1], b.ub[2], x0[3]])
-    real_with_x = placement._with_x
 
-    def refusing(base: ControllerParams, x: np.ndarray) -> ControllerParams:
-        if x[2] > x[1]:
-            raise InvalidParameterError("fi_hz", float(np.exp(x[2])), "stood in for an unrealisable loop")
-        return real_with_x(base, x)
+    def refusing(self: FeedbackResponse, rho: np.ndarray) -> np.ndarray:
+        return np.asarray(rho[2] <= rho[1])
 
-    monkeypatch.setattr(placement, "_with_x", refusing)
+    monkeypatch.setattr(FeedbackResponse, "admissible", refusing)
     assert fun(bad) == 1e3
     np.testing.assert_array_equal(con.fun(bad), np.full(F.shape, -1e3))
 
