@@ -32,7 +32,7 @@ plant FRF before any closed-loop tuning. It never sees the plant model.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -399,10 +399,80 @@ def pid_family(
     fc_hz: float, mass_kg: float, base: ControllerParams, notches: tuple[Notch, ...], zeta_lp: float
 ) -> ControllerParams:
     """A PID at crossover ``fc_hz`` on the rigid body: ``fd = fc/3``, ``fi = fc/8``, low-pass ``5 fc``."""
-    nyq = 0.5 / base.ts_s
+    kp, fd, fi, f_lp = _family_rho(fc_hz, mass_kg, 0.5 / base.ts_s)
+    return replace(base, kp=kp, fd_hz=fd, fi_hz=fi, lowpass=LowPass(f_lp, zeta_lp), notches=notches)
+
+
+def _family_rho(fc_hz: float, mass_kg: float, nyq_hz: float) -> tuple[float, float, float, float]:
+    """``kp, fd_hz, fi_hz`` and the low-pass frequency of :func:`pid_family`'s member at ``fc_hz``."""
     kp = mass_kg * (2.0 * np.pi * fc_hz) ** 2 / math.sqrt(10.0)
-    lp = LowPass(min(5.0 * fc_hz, 0.45 * nyq), zeta_lp)
-    return replace(base, kp=kp, fd_hz=fc_hz / 3.0, fi_hz=fc_hz / 8.0, lowpass=lp, notches=notches)
+    return kp, fc_hz / 3.0, fc_hz / 8.0, min(5.0 * fc_hz, 0.45 * nyq_hz)
+
+
+def _crossover_scan(
+    grid: Sequence[float],
+    member: Callable[[float], ControllerParams | None],
+    passes: Callable[[ControllerParams], bool],
+    hint: Callable[[ControllerParams], Sequence[bool | None]],
+) -> ControllerParams | None:
+    """The last member of ``grid`` (crossovers in Hz, ascending) that ``passes``, scanning up and stopping at the
+    first refused member past 1.5 times the last passing crossover; a member that cannot be built (None) is passed
+    over.
+
+    ``hint(first)`` says cheaply, from the first member built, whether each member may pass (False: it does not;
+    None: it cannot be built). The scan runs on the hints and then gates only the members that decide its answer
+    if they are right: that answer, the member it stops at, and below it one member in every 1.5x of crossover (a
+    stop needs a refused stretch wider than that). When one of them disagrees the scan runs member by member.
+    """
+    built: dict[int, ControllerParams | None] = {}
+    judged: dict[int, bool] = {}
+
+    def get(k: int) -> ControllerParams | None:
+        if k not in built:
+            built[k] = member(grid[k])
+        return built[k]
+
+    def ok(k: int) -> bool:
+        if k not in judged:
+            c = get(k)
+            judged[k] = c is not None and passes(c)
+        return judged[k]
+
+    def run(verdict: Callable[[int], bool | None], fd_hz: Callable[[int], float]) -> tuple[int | None, int | None]:
+        """The last passing index and the index the scan stops at (None: it runs to the end)."""
+        best = None
+        for k, fc in enumerate(grid):
+            v = verdict(k)
+            if v is None:
+                continue
+            if v:
+                best = k
+            elif best is not None and fc > 1.5 * fd_hz(best) * 3.0:
+                return best, k  # well past the last passing crossover
+        return best, None
+
+    def fd_of(k: int) -> float:
+        c = get(k)
+        assert c is not None
+        return c.fd_hz
+
+    first = next((c for k in range(len(grid)) if (c := get(k)) is not None), None)
+    if first is None:
+        return None
+    hints = hint(first)
+    top, stop = run(lambda k: hints[k], lambda k: grid[k] / 3.0)
+    if top is None:
+        return None  # a member the hints refuse does not pass
+    passing = [k for k in range(top + 1) if hints[k]]
+    checks = [passing[0]]
+    while checks[-1] != top:
+        later = [k for k in passing if k > checks[-1]]
+        within = [k for k in later if grid[k] <= 1.5 * (grid[checks[-1]] / 3.0) * 3.0]
+        checks.append(within[-1] if within else later[0])
+    if all(ok(k) for k in checks) and (stop is None or get(stop) is not None):
+        return get(top)
+    best, _ = run(lambda k: None if get(k) is None else ok(k), fd_of)
+    return None if best is None else get(best)
 
 
 def _with_x(base: ControllerParams, x: FloatArray) -> ControllerParams:
@@ -453,16 +523,23 @@ def design_loop(
         return all(check_controller(params, d, bound=bound, epsilon_db=epsilon_db).safe for d in judged)
 
     nyq = 0.5 / base.ts_s
-    best: ControllerParams | None = None
-    for fc in np.geomspace(5.0, 0.2 * nyq, 60):
+    grid = [float(fc) for fc in np.geomspace(5.0, 0.2 * nyq, 60)]
+
+    def member(fc: float) -> ControllerParams | None:
         try:
-            cand = pid_family(float(fc), rigid.mass_kg, base, notches, settings.lowpass_zeta)
+            return pid_family(fc, rigid.mass_kg, base, notches, settings.lowpass_zeta)
         except IftRosError:
-            continue
-        if passes(cand):
-            best = cand
-        elif best is not None and fc > 1.5 * best.fd_hz * 3.0:
-            break  # well past the last passing crossover
+            return None
+
+    def hint(first: ControllerParams) -> list[bool | None]:
+        """Each member's |S| under S_b - margin (to 1e-9 dB), in closed form for the whole family at once."""
+        fam = FeedbackResponse(first, ("kp", "fd_hz", "fi_hz", "lp_f_hz"), f_all)
+        rho = np.array([_family_rho(fc, rigid.mass_kg, nyq) for fc in grid])
+        s_all = -20.0 * np.log10(np.abs(1.0 + fam.response(rho) * p_all))
+        ok = np.max(s_all - limit_all, axis=1) <= 1e-9
+        return [bool(o) if a else None for o, a in zip(ok, fam.admissible(rho), strict=True)]
+
+    best = _crossover_scan(grid, member, passes, hint)
     if best is None:
         return None
     x0 = np.log([best.kp, best.fd_hz, best.fi_hz, best.lowpass.f_hz])

@@ -314,3 +314,71 @@ def test_a_loop_crossing_over_beyond_the_frf_reports_the_frfs_last_point(monkeyp
     c = np.asarray(controller_tf(d.params)(np.exp(1j * 2 * np.pi * fs * TS)))
     assert np.min(np.abs(c * short.response)) > 1.0
     assert d.crossover_hz == 18.0
+
+
+def _plain_scan(grid: list[float], verdicts: list[bool | None]) -> int | None:
+    """The crossover scan member by member, by hand: the last pass before the first refusal past 1.5 x it."""
+    best = None
+    for k, fc in enumerate(grid):
+        if verdicts[k] is None:
+            continue
+        if verdicts[k]:
+            best = k
+        elif best is not None and fc > 1.5 * grid[best]:
+            break
+    return best
+
+
+def _scan_of(
+    grid: list[float], truth: list[bool | None], hints: list[bool | None]
+) -> tuple[ControllerParams | None, list[float]]:
+    """The scan on members that stand in for the family (the gate's verdict ``truth``), and the crossovers gated."""
+    gated: list[float] = []
+
+    def member(fc: float) -> ControllerParams | None:
+        return None if truth[grid.index(fc)] is None else replace(START, fd_hz=fc / 3.0)
+
+    def passes(p: ControllerParams) -> bool:
+        k = int(np.argmin(np.abs(np.array(grid) - 3.0 * p.fd_hz)))
+        gated.append(grid[k])
+        return bool(truth[k])
+
+    return placement._crossover_scan(grid, member, passes, lambda first: hints), gated
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_hinted_scan_answers_as_the_member_by_member_scan(seed: int) -> None:
+    """Random patterns of passing, refused and unbuildable members, with hints that may pass more members than
+    the gate does (never fewer): the scan's answer is the member-by-member scan's."""
+    rng = np.random.default_rng(seed)
+    n_pass = int(rng.integers(0, 60))
+    truth: list[bool | None] = [k < n_pass for k in range(60)]
+    for k in rng.choice(60, size=int(rng.integers(0, 12)), replace=False):
+        truth[k] = None if rng.random() < 0.3 else bool(rng.random() < 0.2)
+    hints = [None if t is None else bool(t or rng.random() < 0.1) for t in truth]
+    grid = [float(fc) for fc in GRID]
+    got, _ = _scan_of(grid, truth, hints)
+    expected = _plain_scan(grid, truth)
+    assert (None if got is None else 3.0 * got.fd_hz) == (None if expected is None else pytest.approx(grid[expected]))
+
+
+@pytest.mark.parametrize("n_pass", [1, 2, 17, 40, 60])
+def test_right_hints_gate_one_member_in_four_crossovers(n_pass: int) -> None:
+    """Members 0..n_pass-1 pass and the hints say so: the scan gates member 0, every fourth after it (x1.43 < 1.5
+    each) and the last passing one, and answers the last passing one."""
+    grid = [float(fc) for fc in GRID]
+    truth: list[bool | None] = [k < n_pass for k in range(60)]
+    got, gated = _scan_of(grid, truth, truth)
+    assert got is not None and 3.0 * got.fd_hz == pytest.approx(grid[n_pass - 1])
+    assert gated == [grid[k] for k in sorted({*range(0, n_pass - 1, 4), n_pass - 1})]
+
+
+def test_a_scan_the_hints_stop_at_an_unbuildable_member_goes_on() -> None:
+    """Members 0..19 pass, 20..24 cannot be built (the hints call them refused) and 25 passes: the scan does not
+    stop at member 24 (an unbuildable member is passed over) and answers member 25."""
+    grid = [float(fc) for fc in GRID]
+    truth: list[bool | None] = [k < 20 or k == 25 for k in range(60)]
+    truth[20:25] = [None] * 5
+    hints: list[bool | None] = [bool(t) for t in truth]
+    got, _ = _scan_of(grid, truth, hints)
+    assert got is not None and 3.0 * got.fd_hz == pytest.approx(grid[25])
