@@ -71,6 +71,7 @@ from ift_ros.core.tune.ff_tuning import check_feedforward_reference, feedforward
 from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
 from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.screened_margin import ScreenedMargin
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError, TuningError
 
@@ -279,21 +280,23 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
         q = sens(x)
         return np.zeros((len(pr.frf.f_hz), m)) if q is None else np.asarray(-q[1].T)
 
-    cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [
-        opt.NonlinearConstraint(s_margin, 0.0, np.inf, jac=s_margin_jac)
-    ]
-    if lin_a:
-        a = np.array(lin_a)
-        cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))
-    res = opt.minimize(
-        model,
-        np.zeros(m),
-        jac=model_grad,
-        method="SLSQP",
-        bounds=opt.Bounds(lo, hi),
-        constraints=cons,
-        options={"maxiter": 100, "ftol": 1e-12},
-    )
+    screen = ScreenedMargin(lambda x: (s_margin(x), s_margin_jac(x)), np.zeros(m), lb=0.0)
+    while True:  # solved again when a point left out of the |S| constraint is violated at the answer
+        cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [screen.constraint()]
+        if lin_a:
+            a = np.array(lin_a)
+            cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))
+        res = opt.minimize(
+            model,
+            np.zeros(m),
+            jac=model_grad,
+            method="SLSQP",
+            bounds=opt.Bounds(lo, hi),
+            constraints=cons,
+            options={"maxiter": 100, "ftol": 1e-12},
+        )
+        if not screen.widen(np.asarray(res.x, dtype=float)):
+            break
     x = np.clip(np.asarray(res.x, dtype=float), lo, hi)
     if model(x) >= 0.0:
         return StepSolution(None, rho, 0.0, False, "the model predicts no decrease inside the constraints")
