@@ -514,7 +514,7 @@ def design_loop(
         return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p)))
 
     def s_db_all(params: ControllerParams) -> FloatArray:
-        c = realise(params).response(f_all)
+        c = FeedbackResponse(params, (), f_all).response(params.rho_feedback)  # the realised sections' response
         return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p_all)))
 
     def passes(params: ControllerParams) -> bool:
