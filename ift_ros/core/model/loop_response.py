@@ -84,6 +84,8 @@ class FeedbackResponse:
             raise InvalidParameterError("f_hz", shown, f"must be a non-empty 1-D grid inside (0, {nyq:g}) Hz")
         self.f_hz = f
         self._tan = np.tan(np.pi * f * ts)  # s = j K tan(w Ts / 2) on the unit circle
+        self._s = 1j * (2.0 / ts) * self._tan
+        self._s2 = self._s * self._s
         self._n_notches = len(base.notches)
         self._power = 1.0 if base.notch_gain == "literal" else 2.0
         full = _all_names(self._n_notches)
@@ -168,11 +170,11 @@ class FeedbackResponse:
         full[..., self._index] = rho
         col = full[..., :, None]  # each parameter as shape (..., 1), broadcast against the grid
         ts = self.base.ts_s
-        s = 1j * (2.0 / ts) * self._tan
+        s, s2 = self._s, self._s2
         kp, zl = col[..., 0, :], col[..., 4, :]
         wd, wi, wl = TWO_PI * col[..., 1, :], TWO_PI * col[..., 2, :], TWO_PI * col[..., 3, :]
-        pid = s * s + wd * s + wd * wi
-        lp = s * s + 2.0 * zl * wl * s + wl * wl
+        pid = s2 + wd * s + wd * wi
+        lp = s2 + (2.0 * zl * wl) * s + wl * wl
         c = kp * (wl * wl / wd) * pid / (s * lp)
         want = set(self.names) if gradient else set()
         dlog: dict[str, ComplexArray] = {}
@@ -193,9 +195,10 @@ class FeedbackResponse:
             zz, zp = col[..., j + 2, :], col[..., j + 3, :]
             x = 0.5 * wz * ts
             k = wz / np.tan(x)  # the prewarp at fz_hz
-            sn = 1j * k * self._tan
-            num = sn * sn + 2.0 * zz * wz * sn + wz * wz
-            den = sn * sn + 2.0 * zp * wp * sn + wp * wp
+            sn = (0.5 * ts * k) * s  # this section's own Tustin K
+            sn2 = sn * sn
+            num = sn2 + (2.0 * zz * wz) * sn + wz * wz
+            den = sn2 + (2.0 * zp * wp) * sn + wp * wp
             c = c * ((wp / wz) ** power) * num / den
             key = f"notch{i + 1}."
             if key + "fz_hz" in want:
