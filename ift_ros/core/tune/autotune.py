@@ -64,12 +64,14 @@ from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
+from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.ff_tuning import check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
 from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.screened_margin import ScreenedMargin
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError, TuningError
 
@@ -255,23 +257,46 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     def model_grad(x: FloatArray) -> FloatArray:
         return np.asarray(g + h @ x)
 
-    def s_margin(x: FloatArray) -> FloatArray:
-        q = at(x)
-        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+    # |S| and its gradient in closed form on the FRF; only the candidates tried below are validated
+    loop = FeedbackResponse(pr.params, pr.names, pr.frf.f_hz)
+    memo: list[tuple[bytes, tuple[FloatArray, FloatArray] | None]] = []
 
-    cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [opt.NonlinearConstraint(s_margin, 0.0, np.inf)]
-    if lin_a:
-        a = np.array(lin_a)
-        cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))
-    res = opt.minimize(
-        model,
-        np.zeros(m),
-        jac=model_grad,
-        method="SLSQP",
-        bounds=opt.Bounds(lo, hi),
-        constraints=cons,
-        options={"maxiter": 100, "ftol": 1e-12},
-    )
+    def sens(x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        key = np.asarray(x, dtype=float).tobytes()
+        if not memo or memo[0][0] != key:
+            r = rho * (1.0 + x)
+            out = None
+            if loop.admissible(r):
+                sd, ds = loop.sensitivity_db(r, pr.frf.response)
+                out = (sd, ds * rho[:, None])
+            memo[:] = [(key, out)]
+        return memo[0][1]
+
+    def s_margin(x: FloatArray) -> FloatArray:
+        q = sens(x)
+        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - q[0])
+
+    def s_margin_jac(x: FloatArray) -> FloatArray:
+        q = sens(x)
+        return np.zeros((len(pr.frf.f_hz), m)) if q is None else np.asarray(-q[1].T)
+
+    screen = ScreenedMargin(lambda x: (s_margin(x), s_margin_jac(x)), np.zeros(m), lb=0.0)
+    while True:  # solved again when a point left out of the |S| constraint is violated at the answer
+        cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [screen.constraint()]
+        if lin_a:
+            a = np.array(lin_a)
+            cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], np.inf))
+        res = opt.minimize(
+            model,
+            np.zeros(m),
+            jac=model_grad,
+            method="SLSQP",
+            bounds=opt.Bounds(lo, hi),
+            constraints=cons,
+            options={"maxiter": 100, "ftol": 1e-12},
+        )
+        if not screen.widen(np.asarray(res.x, dtype=float)):
+            break
     x = np.clip(np.asarray(res.x, dtype=float), lo, hi)
     if model(x) >= 0.0:
         return StepSolution(None, rho, 0.0, False, "the model predicts no decrease inside the constraints")

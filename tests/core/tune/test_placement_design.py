@@ -14,6 +14,7 @@ import scipy.optimize as real_opt
 
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass
+from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
@@ -89,7 +90,8 @@ def _design(**kw: Any) -> Any:
 
 def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     """x0 is the log of a family member on the crossover grid geomspace(5, 0.2 nyq, 60); the box is
-    1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 0; SLSQP, 200 its, 1e-6."""
+    1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 1e-6 dB; SLSQP, 200 its,
+    1e-6; the objective's and the constraint's Jacobians those of python-control's rebuild."""
     seen = _record(monkeypatch)
     d = _design()
     assert d is not None
@@ -106,7 +108,7 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     np.testing.assert_allclose(np.exp(b.lb), [1e-3 * kp, 0.5, 0.1, 20.0], rtol=1e-9)
     np.testing.assert_allclose(np.exp(b.ub), [1e3 * kp, 0.3 * NYQ, 0.3 * NYQ, 0.45 * NYQ], rtol=1e-9)
     (con,) = kw["constraints"]
-    assert con.lb == 0.0 and con.ub == np.inf
+    assert con.lb == 1e-6 and con.ub == np.inf
     # The family point passes with its |S| under S_b - margin, and the next crossover on the grid does not.
     p0 = _params(x0)
     assert np.max(_s_db(p0) - (_sb(F) - 0.5)) <= 1e-9
@@ -127,17 +129,24 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     far_lo = x0 - np.array([20.0, 0.0, 0.0, 0.0])
     clip_lo = np.array([b.lb[0], x0[1], x0[2], x0[3]])
     assert fun(far_lo) == pytest.approx(_objective(_params(clip_lo)), abs=1e-4)
-    # A point whose loop cannot be built (stood in for: the integral corner above the derivative corner) is 1e3 dB
-    # and a constraint violated by 1e3 dB at every frequency.
+    # The Jacobians handed to SLSQP: central differences of python-control's rebuild (step 1e-3 in log: its
+    # polynomial evaluation rounds at ~1e-9 dB, which a smaller step amplifies).
+    h = 1e-3
+    for j in range(4):
+        e = h * np.eye(4)[j]
+        up, down = _params(x0 + e), _params(x0 - e)
+        d_obj = (_objective(up) - _objective(down)) / (2 * h)
+        assert kw["jac"](x0)[j] == pytest.approx(d_obj, rel=3e-5)
+        d_margin = -(_s_db(up) - _s_db(down)) / (2 * h)
+        np.testing.assert_allclose(con.jac(x0)[:, j], d_margin, rtol=0, atol=3e-5 * np.max(np.abs(d_margin)))
+    # A point outside the controller's declared ranges (stood in for: the integral corner above the derivative
+    # corner) is 1e3 dB and a constraint violated by 1e3 dB at every frequency.
     bad = np.array([x0[0], b.lb[1], b.ub[2], x0[3]])
-    real_with_x = placement._with_x
 
-    def refusing(base: ControllerParams, x: np.ndarray) -> ControllerParams:
-        if x[2] > x[1]:
-            raise InvalidParameterError("fi_hz", float(np.exp(x[2])), "stood in for an unrealisable loop")
-        return real_with_x(base, x)
+    def refusing(self: FeedbackResponse, rho: np.ndarray) -> np.ndarray:
+        return np.asarray(rho[2] <= rho[1])
 
-    monkeypatch.setattr(placement, "_with_x", refusing)
+    monkeypatch.setattr(FeedbackResponse, "admissible", refusing)
     assert fun(bad) == 1e3
     np.testing.assert_array_equal(con.fun(bad), np.full(F.shape, -1e3))
 
@@ -305,3 +314,71 @@ def test_a_loop_crossing_over_beyond_the_frf_reports_the_frfs_last_point(monkeyp
     c = np.asarray(controller_tf(d.params)(np.exp(1j * 2 * np.pi * fs * TS)))
     assert np.min(np.abs(c * short.response)) > 1.0
     assert d.crossover_hz == 18.0
+
+
+def _plain_scan(grid: list[float], verdicts: list[bool | None]) -> int | None:
+    """The crossover scan member by member, by hand: the last pass before the first refusal past 1.5 x it."""
+    best = None
+    for k, fc in enumerate(grid):
+        if verdicts[k] is None:
+            continue
+        if verdicts[k]:
+            best = k
+        elif best is not None and fc > 1.5 * grid[best]:
+            break
+    return best
+
+
+def _scan_of(
+    grid: list[float], truth: list[bool | None], hints: list[bool | None]
+) -> tuple[ControllerParams | None, list[float]]:
+    """The scan on members that stand in for the family (the gate's verdict ``truth``), and the crossovers gated."""
+    gated: list[float] = []
+
+    def member(fc: float) -> ControllerParams | None:
+        return None if truth[grid.index(fc)] is None else replace(START, fd_hz=fc / 3.0)
+
+    def passes(p: ControllerParams) -> bool:
+        k = int(np.argmin(np.abs(np.array(grid) - 3.0 * p.fd_hz)))
+        gated.append(grid[k])
+        return bool(truth[k])
+
+    return placement._crossover_scan(grid, member, passes, lambda first: hints), gated
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_hinted_scan_answers_as_the_member_by_member_scan(seed: int) -> None:
+    """Random patterns of passing, refused and unbuildable members, with hints that may pass more members than
+    the gate does (never fewer): the scan's answer is the member-by-member scan's."""
+    rng = np.random.default_rng(seed)
+    n_pass = int(rng.integers(0, 60))
+    truth: list[bool | None] = [k < n_pass for k in range(60)]
+    for k in rng.choice(60, size=int(rng.integers(0, 12)), replace=False):
+        truth[k] = None if rng.random() < 0.3 else bool(rng.random() < 0.2)
+    hints = [None if t is None else bool(t or rng.random() < 0.1) for t in truth]
+    grid = [float(fc) for fc in GRID]
+    got, _ = _scan_of(grid, truth, hints)
+    expected = _plain_scan(grid, truth)
+    assert (None if got is None else 3.0 * got.fd_hz) == (None if expected is None else pytest.approx(grid[expected]))
+
+
+@pytest.mark.parametrize("n_pass", [1, 2, 17, 40, 60])
+def test_right_hints_gate_one_member_in_four_crossovers(n_pass: int) -> None:
+    """Members 0..n_pass-1 pass and the hints say so: the scan gates member 0, every fourth after it (x1.43 < 1.5
+    each) and the last passing one, and answers the last passing one."""
+    grid = [float(fc) for fc in GRID]
+    truth: list[bool | None] = [k < n_pass for k in range(60)]
+    got, gated = _scan_of(grid, truth, truth)
+    assert got is not None and 3.0 * got.fd_hz == pytest.approx(grid[n_pass - 1])
+    assert gated == [grid[k] for k in sorted({*range(0, n_pass - 1, 4), n_pass - 1})]
+
+
+def test_a_scan_the_hints_stop_at_an_unbuildable_member_goes_on() -> None:
+    """Members 0..19 pass, 20..24 cannot be built (the hints call them refused) and 25 passes: the scan does not
+    stop at member 24 (an unbuildable member is passed over) and answers member 25."""
+    grid = [float(fc) for fc in GRID]
+    truth: list[bool | None] = [k < 20 or k == 25 for k in range(60)]
+    truth[20:25] = [None] * 5
+    hints: list[bool | None] = [bool(t) for t in truth]
+    got, _ = _scan_of(grid, truth, hints)
+    assert got is not None and 3.0 * got.fd_hz == pytest.approx(grid[25])
