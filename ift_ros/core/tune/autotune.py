@@ -550,25 +550,23 @@ def run_autotune(
                 try:
                     step, new = feedforward_update(current, trace, traj, ff_settings, iteration=len(st.steps))
                     reason = gate(new) if new != current else ""
+                    why = f"refused: {reason}" if reason else ""
                 except (TuningError, InvalidParameterError) as exc:
-                    step, new, reason = None, current, f"no feedforward step ({exc})"
-                if step is None or reason:
-                    why = reason if step is None else f"refused: {reason}"
-                    note = f"{where}: {why}; the feedforward part ends"
+                    step, new, why = None, current, f"no feedforward step ({exc})"
+                if why or step is None:
+                    names_ff = ff_settings.parameters
+                    rho = current.feedforward_vector(names_ff)
                     step = TuningStep(
-                        iteration=len(st.steps), parameter_names=ff_settings.parameters,
-                        rho=current.feedforward_vector(ff_settings.parameters),
-                        rho_next=current.feedforward_vector(ff_settings.parameters), cost=j_e, cost_e=j_e,
-                        gradient=np.zeros(len(ff_settings.parameters)),
-                        hessian=np.zeros((len(ff_settings.parameters),) * 2), accepted=False, note=note,
+                        iteration=len(st.steps), parameter_names=names_ff, rho=rho, rho_next=rho.copy(), cost=j_e,
+                        cost_e=j_e, gradient=np.zeros(len(names_ff)), hessian=np.zeros((len(names_ff),) * 2),
+                        accepted=False, note=f"{where}: {why}; the feedforward part ends",
                         experiment_ids=(trace.experiment_id,),
                     )  # fmt: skip
-                    new = current
                 else:
                     step = replace(step, cost_e=j_e, note=f"{where}: {step.note}")
-                if step.accepted and new != current:
-                    current = new
-                    apply(current)
+                    if step.accepted and new != current:
+                        current = new
+                        apply(current)
                 st.steps.append(step)
                 if on_step is not None:
                     on_step(step)
@@ -640,7 +638,7 @@ def run_autotune(
                 cost_e=j_cur,
                 gradient=grad.gradient,
                 hessian=grad.hessian,
-                g_db=float(np.max(_s_db(best[0] if not accepted else current, frf) - bound.at(frf.f_hz))),
+                g_db=float(np.max(_s_db(current, frf) - bound.at(frf.f_hz))),  # current is the best set or the step
                 gamma=radius,
                 accepted=accepted,
                 note=note,
