@@ -190,9 +190,17 @@ def test_a_scenario_asks_for_a_fourth_order_reference_with_s_max() -> None:
             parse_scenario(safe_load(SCENARIO % bad))
 
 
-def test_every_shipped_scenario_keeps_its_third_order_reference() -> None:
+FOURTH_ORDER = {"modal_stage_low_mode": 2e5, "modal_stage_noncollocated": 2e5}
+"""The shipped scenarios whose move is snap-limited (m/s^4): the modal stages, whose feedforward has a snap gain."""
+
+
+def test_the_modal_stages_move_is_fourth_order_and_every_other_third_order() -> None:
     for name in shipped_scenarios():
-        assert type(load_scenario(name).trajectory) is JerkProfile, name
+        traj = load_scenario(name).trajectory
+        if name in FOURTH_ORDER:
+            assert isinstance(traj, SnapProfile) and max(abs(s) for s in traj.snaps_m_s4) == FOURTH_ORDER[name], name
+        else:
+            assert type(traj) is JerkProfile, name
 
 
 def test_a_snap_profile_round_trips_through_its_record() -> None:
