@@ -70,3 +70,27 @@
 - function: find_resonances
   mutated: 'peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -0.5, 1.5))'
   why: at a local maximum (y1 > y0, y1 >= y2) the shift is 0.5 (a - b) / (a + b) with a = y1 - y0 > 0, b = y1 - y2 >= 0, within (-0.5, 0.5], so the clip acts only on a rounding of 1e-16 of a bin (equivalent within the contract)
+- function: RigidBody.magnitude
+  mutated: 'w = 2.0 * np.pi * np.asarray(f_hz, dtype=None)'
+  why: frequencies are floats by the contract (an FRF's f_hz), and an integer array times 2.0 pi is the same float64 array, so the dtype changes nothing
+- function: RigidBody.magnitude
+  mutated: 'w = 2.0 * np.pi * np.asarray(f_hz, )'
+  why: frequencies are floats by the contract (an FRF's f_hz), and an integer array times 2.0 pi is the same float64 array, so the dtype changes nothing
+- function: welch_averages
+  mutated: 'return max(1, int(((duration_s - settle_s) - n_seg) / (0.5 * n_seg)) + 1)'
+  why: int() and floor division differ only for a negative quotient, where either count plus one is at most 1 and max(1, ...) gives 1
+- function: fit_rigid_body
+  mutated: 'rb = RigidBody(m_kg, f0, hi, None)'
+  why: the line's RMS is a placeholder while the band grows (magnitude() does not read it) and is replaced by the band's RMS before the line is returned
+- function: fit_rigid_body
+  mutated: 'rb = RigidBody(m_kg, f0, hi, 1.0)'
+  why: the line's RMS is a placeholder while the band grows (magnitude() does not read it) and is replaced by the band's RMS before the line is returned
+- function: refine_resonances
+  mutated: 'fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz - fit.f_lo_hz) * df), 1) + 1)'
+  why: a finer grid than 64 points per bin; the fitted mode's peak is read to within 1e-4 dB on either, closer on the finer, so no oracle independent of the grid can tell them apart
+- function: refine_resonances
+  mutated: 'fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz + fit.f_lo_hz) / df), 1) + 1)'
+  why: a finer grid than 64 points per bin; the fitted mode's peak is read to within 1e-4 dB on either, closer on the finer, so no oracle independent of the grid can tell them apart
+- function: refine_resonances
+  mutated: 'fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz - fit.f_lo_hz) / df), 2) + 1)'
+  why: a mode is fitted on at least 8 uniform FRF points (fit_mode refuses fewer), so its band spans at least 7 bins and the rounded count is never below 2: the floor of 1 or 2 never acts

@@ -187,7 +187,7 @@ def fit_rigid_body(frf: FrequencyResponse, *, max_error_db: float = 0.1) -> Rigi
     Raises
     ------
     FrfError
-        If fewer than 4 coherent points lie in the lowest band, or the fit gives no positive mass.
+        If fewer than 4 coherent points lie in the lowest band.
     """
     f, mag, coh = frf.f_hz, np.abs(frf.response), frf.coherence
     good = coh >= 0.8
@@ -203,9 +203,7 @@ def fit_rigid_body(frf: FrequencyResponse, *, max_error_db: float = 0.1) -> Rigi
         w = 2.0 * np.pi * f[m_band]
         # the relative residual of |1/P| = m w^2: every point counts alike
         ratio = 1.0 / (mag[m_band] * w * w)
-        m_kg = float(np.median(ratio))  # the median: the first Welch bins are biased
-        if m_kg <= 0.0:
-            raise FrfError("the rigid-body fit gives no positive mass: the FRF does not show a rigid body")
+        m_kg = float(np.median(ratio))  # the median: the first Welch bins are biased; > 0, as |P| is finite
         rb = RigidBody(m_kg, f0, hi, 0.0)
         nxt = good & (f > hi) & (f <= 1.5 * hi)
         if not nxt.any():
