@@ -21,7 +21,7 @@ F = np.arange(1.0, 1001.0)
 
 
 def rigid(f_hz: np.ndarray, mass_kg: float = MASS_KG) -> np.ndarray:
-    return 1.0 / (mass_kg * (2.0 * np.pi * f_hz) ** 2)
+    return np.asarray(1.0 / (mass_kg * (2.0 * np.pi * f_hz) ** 2))
 
 
 def frf(
