@@ -93,4 +93,4 @@
   why: a finer grid than 64 points per bin; the fitted mode's peak is read to within 1e-4 dB on either, closer on the finer, so no oracle independent of the grid can tell them apart
 - function: refine_resonances
   mutated: 'fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz - fit.f_lo_hz) / df), 2) + 1)'
-  why: a mode is fitted on at least 8 uniform FRF points (fit_mode refuses fewer), so its band spans at least 7 bins and the rounded count is never below 2: the floor of 1 or 2 never acts
+  why: a mode is fitted on at least 8 uniform FRF points (fit_mode refuses fewer), so its band spans at least 7 bins and the rounded count is never below 2, where the floor of 1 or 2 would act
