@@ -1,12 +1,20 @@
-"""Time bounds of the whole suite (pytest-timeout; the default bound and the method are in pyproject.toml).
+"""Time bounds of the whole suite (pytest-timeout; the default bound and the method are in pyproject.toml), and
+``pytest.approx`` without a hidden absolute tolerance.
 
 A test marked ``ros`` may start graphs, launchers and client processes: it gets :data:`ROS_TIMEOUT_S`; an endurance
 run (``soak``) :data:`SOAK_TIMEOUT_S`. A test's own ``@pytest.mark.timeout(...)`` wins.
+
+``pytest.approx(x, rel=r)`` also accepts anything within 1e-12 of ``x`` (its default ``abs``), and this project's
+costs are 1e-19..1e-12 m^2 and its positions 1e-9 m: every such comparison would pass whatever the value. Here
+``approx`` has no absolute tolerance unless a test states one (``abs=``).
 """
 
 from __future__ import annotations
 
 import pytest
+from _pytest.approx import ApproxScalar
+
+ApproxScalar.DEFAULT_ABSOLUTE_TOLERANCE = 0.0
 
 ROS_TIMEOUT_S = 900.0
 """A graph test: several campaigns, graph start-ups and shutdowns on a busy 2-core machine."""
