@@ -6,10 +6,10 @@
   mutated: scale = float(np.max(np.abs(pr.gradient * d))) or 2.0
   why: the fallback is taken only for a zero gradient, where x = 0 is the model's stationary point SLSQP starts and stays at, and the step is refused as no decrease whatever the scale
 - function: refine_step
-  mutated: return np.full(len(pr.frf.f_hz), +1e3) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+  mutated: return np.full(len(pr.frf.f_hz), +1e3) if q is None else np.asarray(pr.limit_db - q[0])
   why: SLSQP's iterates reach the model's minimum without heeding the marker of an invalid controller (seen on steps past Nyquist, the final digits alone differ); the step is then shortened into the valid range whatever the marker
 - function: refine_step
-  mutated: return np.full(len(pr.frf.f_hz), -1001.0) if q is None else np.asarray(pr.limit_db - _s_db(q, pr.frf))
+  mutated: return np.full(len(pr.frf.f_hz), -1001.0) if q is None else np.asarray(pr.limit_db - q[0])
   why: any value far below every attainable margin marks an invalid controller; -1001 and -1000 dB differ only in SLSQP's last digits
 - function: refine_step
   mutated: cons.append(opt.LinearConstraint(a[:, :m], -a[:, m], ))
@@ -56,3 +56,48 @@
 - function: gate_candidate
   mutated: "if over >= 1e-9:"
   why: differs only when max|S| exceeds the limit by exactly 1e-9 dB; 0.5e-9 accepted and 2e-9 refused pin the side
+- function: rho_named
+  mutated: values = dict(zip(fb, params.feedback_vector(fb), strict=None)) if fb else {}
+  why: feedback_vector(fb) returns one value per name of fb, so the zip's lengths are always equal and strict= changes nothing
+- function: rho_named
+  mutated: values = dict(zip(fb, params.feedback_vector(fb), )) if fb else {}
+  why: feedback_vector(fb) returns one value per name of fb, so the zip's lengths are always equal and strict= changes nothing
+- function: rho_named
+  mutated: values = dict(zip(fb, params.feedback_vector(fb), strict=False)) if fb else {}
+  why: feedback_vector(fb) returns one value per name of fb, so the zip's lengths are always equal and strict= changes nothing
+- function: rho_named
+  mutated: return np.array([values[n] for n in names], dtype=None)
+  why: every value is a float (a declared float field or a feedback_vector entry), so numpy infers float64 either way
+- function: rho_named
+  mutated: return np.array([values[n] for n in names], )
+  why: every value is a float (a declared float field or a feedback_vector entry), so numpy infers float64 either way
+- function: refine_step
+  mutated: key = np.asarray(x, dtype=None).tobytes()
+  why: 'the memo key of SLSQP''s iterate: x is a float64 array already, so its bytes are the same'
+- function: refine_step
+  mutated: key = np.asarray(x, ).tobytes()
+  why: 'the memo key of SLSQP''s iterate: x is a float64 array already, so its bytes are the same'
+- function: refine_step
+  mutated: 'if not memo or memo[0][1] != key:'
+  why: the memo only saves recomputing |S| for an x just seen; comparing the cached value with the key is always unequal, so |S| is recomputed each time, the same values (speed only)
+- function: refine_step
+  mutated: 'if not screen.widen(np.asarray(res.x, dtype=None)):'
+  why: SLSQP's res.x is a float64 array already
+- function: refine_step
+  mutated: 'if not screen.widen(np.asarray(res.x, )):'
+  why: SLSQP's res.x is a float64 array already
+- function: refine_step
+  mutated: x = np.clip(np.asarray(res.x, dtype=float), None, hi)
+  why: SLSQP keeps its iterates within the bounds it is given (it projects on them), so the clip's other side never acts
+- function: refine_step
+  mutated: x = np.clip(np.asarray(res.x, dtype=float), lo, None)
+  why: SLSQP keeps its iterates within the bounds it is given (it projects on them), so the clip's other side never acts
+- function: run_autotune
+  mutated: reason = gate(new) if (new != current) or True else ""
+  why: 'gating an unchanged set gates current again, which passed the same deterministic gate when it was applied: the verdict is the same empty reason'
+- function: run_autotune
+  mutated: return
+  why: the loop's break is the feedforward part's last statement, so returning from the part there is the same
+- function: run_autotune
+  mutated: 'last_solution: StepSolution | None = ""'
+  why: last_solution is read from the second iteration on, and the first always designs a step (trust_radius0 >= trust_radius_min by the settings' check, and a second iteration means the first was not the last), which sets it
