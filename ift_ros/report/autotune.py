@@ -7,10 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from ift_ros.core.model.controllers import ControllerParams, realise
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.autotune import AutotuneResult
 from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.tuning import TuningStep
 
 
 def table_sb_db(bound: SensitivityBound) -> float:
@@ -77,6 +78,11 @@ def autotune_dict(res: AutotuneResult, *, sb_db: float) -> dict[str, Any]:
     }
 
 
+def _feedforward(step: TuningStep) -> bool:
+    """Whether ``step`` is one of the feedforward parts' (it tunes feedforward gains only)."""
+    return all(n in FEEDFORWARD_NAMES for n in step.parameter_names)
+
+
 def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, list[str], list[list[str]]]]:
     """``(title, head, rows)`` of each table of the campaign."""
     out: list[tuple[str, list[str], list[list[str]]]] = []
@@ -105,9 +111,10 @@ def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, lis
                      f"{s:.2f}", f"{j:.3g}"])  # fmt: skip
     out.append((f"controllers (S_b = {sb_db:g} dB)", ["", "kp [N/m]", "fd [Hz]", "fi [Hz]", "lp [Hz]", "notches fz/fp",
                 "max|S| FRF [dB]", "J_e [m^2]"], rows))  # fmt: skip
-    rows = [[str(s.iteration), f"{s.cost_e:.3g}", f"{s.gamma:.3g}", "yes" if s.accepted else "no", s.note]
-            for s in res.steps]  # fmt: skip
-    out.append(("refinement", ["it", "J_e [m^2]", "trust radius", "step applied", "decision"], rows))
+    # a feedforward step has no trust radius (its gamma is paper 2's step size)
+    rows = [[str(s.iteration), f"{s.cost_e:.3g}", "-" if _feedforward(s) else f"{s.gamma:.3g}",
+             "yes" if s.accepted else "no", s.note] for s in res.steps]  # fmt: skip
+    out.append(("feedforward and refinement", ["it", "J_e [m^2]", "trust radius", "step applied", "decision"], rows))
     return out
 
 
