@@ -316,6 +316,22 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     return StepSolution(None, rho, 0.0, False, f"no step the gate accepts: {last}")
 
 
+BETWEEN_POINTS = 4
+"""The gate also judges ``|S|`` at ``BETWEEN_POINTS - 1`` points between each two of an FRF's."""
+
+
+def between_points(frf: FrequencyResponse, per_interval: int = BETWEEN_POINTS) -> tuple[FloatArray, FloatArray]:
+    """Frequencies between the FRF's points (``per_interval - 1`` evenly in each interval, Hz) and the plant there
+    (m/N), interpolated linearly in ``P f^2``: the FRF with its rigid-body line divided out, smooth away from its
+    resonances. Shapes (``(per_interval - 1) (M - 1)``,)."""
+    f = frf.f_hz
+    t = np.arange(1, per_interval) / per_interval
+    fm = (f[:-1, None] + np.diff(f)[:, None] * t).ravel()
+    q = frf.response * f**2
+    qm = (q[:-1, None] + np.diff(q)[:, None] * t).ravel()
+    return np.asarray(fm), np.asarray(qm / fm**2)
+
+
 def gate_candidate(
     params: ControllerParams,
     measured: FrequencyResponse,
@@ -330,7 +346,10 @@ def gate_candidate(
     On the measured FRF and then on the debiased one (:func:`~ift_ros.core.tune.placement.debiased_frf`; skipped
     when None or the measured one itself), in that order, the first refusal wins: the safety gate
     (:func:`~ift_ros.core.tune.safety.check_controller`: certainly stable, ``g <= epsilon_db``), then
-    ``|S|_dB <= S_b - margin_db`` at every point (to 1e-9 dB). A refusal on the debiased FRF names it.
+    ``|S|_dB <= S_b - margin_db`` at every point (to 1e-9 dB), then ``|S|_dB <= S_b + epsilon_db`` between its points
+    (:func:`between_points`): a loop whose ``|S|`` peaks sharply between two of the FRF's frequencies (a lightly
+    damped closed-loop pole, which the points alone cannot see) is refused there by the safety promise itself, the
+    interpolated plant being less sure than a measured point. A refusal on the debiased FRF names it.
     """
     judged = [(measured, "the measured FRF")]
     if debiased is not None and debiased is not measured:
@@ -342,6 +361,13 @@ def gate_candidate(
         over = float(np.max(_s_db(params, data) - (bound.at(data.f_hz) - margin_db)))
         if over > 1e-9:
             return f"|S| exceeds S_b - margin on {name} by {over:.3f} dB"
+        fm, pm = between_points(data)
+        s_mid = -20.0 * np.log10(np.abs(1.0 + realise(params).response(fm) * pm))
+        g_mid = s_mid - bound.at(fm)
+        k = int(np.argmax(g_mid))
+        if g_mid[k] > epsilon_db:
+            over_eps = float(g_mid[k] - epsilon_db)
+            return f"|S| exceeds S_b + epsilon between the points of {name} by {over_eps:.3f} dB (at {fm[k]:.1f} Hz)"
     return ""
 
 
