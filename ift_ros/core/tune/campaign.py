@@ -110,7 +110,10 @@ class CampaignSettings:
 
     @property
     def total_iterations(self) -> int:
-        """Iterations over every part (``iterations`` but in ``"feedforward+feedback"``)."""
+        """Iterations over every part (``iterations`` but in ``"feedforward+feedback"``, and in ``"autotune"``,
+        whose feedforward parts add ``autotune.feedforward_before + autotune.feedforward_after``)."""
+        if self.mode == AUTOTUNE_MODE:
+            return self.iterations + self.autotune.feedforward_before + self.autotune.feedforward_after
         return sum(n for _, n in campaign_parts(self))
 
 
