@@ -76,6 +76,11 @@ def test_a_loop_peaking_between_the_points_is_refused() -> None:
     assert reason.startswith("|S| exceeds S_b + epsilon between the points of the measured FRF by "), reason
     at_hz = float(reason.rsplit("(at ", 1)[1].split(" Hz")[0])
     assert 32.0 < at_hz < 34.0
+    # the excess over S_b + epsilon it reports: positive, and no more than the true peak's (a point between two
+    # others reads at most the peak, to the interpolation's error)
+    excess = float(reason.split(" by ")[1].split(" dB")[0])
+    true_excess = judge(STAGE, SHARP).max_s_db - sb - EPS
+    assert 0.0 < excess <= true_excess + 0.02
 
 
 def test_a_broad_loop_passes_at_and_between_the_points() -> None:
