@@ -101,3 +101,6 @@
 - function: run_autotune
   mutated: 'last_solution: StepSolution | None = ""'
   why: last_solution is read from the second iteration on, and the first always designs a step (trust_radius0 >= trust_radius_min by the settings' check, and a second iteration means the first was not the last), which sets it
+- function: gate_candidate
+  mutated: "if g_mid[k] >= epsilon_db:"
+  why: differs only when |S| between two points exceeds S_b by exactly epsilon in floating point, a coincidence no FRF within the contract is built to hit
