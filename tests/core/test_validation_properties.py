@@ -74,8 +74,12 @@ def test_filters_are_valid_exactly_when_realisable_and_stable(
 
         wz = 2 * np.pi * fz
         k_notch = wz / np.tan(wz * 1e-4 / 2)
-        expect = radius(lf, lz, 2e4) < 1 - 1e-9 and radius(fp, zp, k_notch) < 1 - 1e-9
-        expect = expect and radius(fz, zz, k_notch) < 1 - 1e-9  # the notch zeros too (IFT filters divide by them)
+        radii = (radius(lf, lz, 2e4), radius(fp, zp, k_notch), radius(fz, zz, k_notch))  # the notch zeros too
+        # a pair of roots within 1e-6 of the unit circle is read from float64 coefficients only to sqrt(eps), 1e-8,
+        # when the two nearly coincide (a damping near 1 close to z = 1): there either verdict is the rounding's
+        if any(abs(r - (1 - 1e-9)) < 1e-6 for r in radii):
+            return
+        expect = all(r < 1 - 1e-9 for r in radii)
     try:
         p = ControllerParams(kp=1e6, fd_hz=50, fi_hz=10, lowpass=LowPass(lf, lz), notches=(Notch(fz, zz, fp, zp),))
     except InvalidParameterError:
