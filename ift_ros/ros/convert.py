@@ -20,6 +20,7 @@ from ift_ros_msgs import msg
 from ift_ros.core.declare import DOUBLE, DOUBLE_ARRAY, declared, flat_declared, flat_values, from_flat
 from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
 from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.records import from_yaml
@@ -161,6 +162,8 @@ def frf_to_msg(frf: FrequencyResponse, *, stamp: Time | None = None) -> msg.Frf:
         re=to_array(frf.response.real),
         im=to_array(frf.response.imag),
         coherence=to_array(frf.coherence),
+        noise_f_hz=to_array(frf.noise.f_hz if frf.noise is not None else np.zeros(0)),
+        noise_psd=to_array(frf.noise.psd_m2_hz if frf.noise is not None else np.zeros(0)),
     )
     if stamp is not None:
         m.stamp = stamp
@@ -174,6 +177,8 @@ def frf_from_msg(m: msg.Frf) -> FrequencyResponse:
     coh = from_array(m.coherence)
     if re.shape != f.shape or im.shape != f.shape:
         raise GraphError(f"FRF {m.experiment_id}: f_hz, re and im have different lengths")
+    noise_f, noise_psd = from_array(m.noise_f_hz), from_array(m.noise_psd)
+    noise = OutputNoise(noise_f, noise_psd) if noise_f.size or noise_psd.size else None
     return FrequencyResponse(
         f,
         re + 1j * im,
@@ -181,6 +186,7 @@ def frf_from_msg(m: msg.Frf) -> FrequencyResponse:
         method=str(m.method),
         quantity=str(m.quantity),
         experiment_id=int(m.experiment_id),
+        noise=noise,
     )
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.output_noise import OutputNoise, estimate_output_noise, noise_frequencies
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.errors import FrfError, InvalidParameterError
 
@@ -40,6 +41,10 @@ class FrequencyResponse:
         Coherence in [0, 1]; ones when unknown.
     method, quantity : str
         How it was obtained and what it is (e.g. ``"plant m/N"``).
+    experiment_id : int
+    noise : OutputNoise or None
+        The output's noise in the experiment the FRF was estimated from, the part the excitation does not explain
+        (:func:`~ift_ros.core.identify.output_noise.estimate_output_noise`); None when unknown.
     """
 
     f_hz: FloatArray
@@ -48,6 +53,7 @@ class FrequencyResponse:
     method: str = "closed-loop indirect S_dy/S_du (Welch)"
     quantity: str = "plant m/N"
     experiment_id: int = 0
+    noise: OutputNoise | None = None
 
     def __post_init__(self) -> None:
         f, h, c = self.f_hz, self.response, self.coherence
@@ -66,7 +72,13 @@ class FrequencyResponse:
         """The points with ``f_lo_hz <= f <= f_hi_hz``."""
         m = (self.f_hz >= f_lo_hz) & (self.f_hz <= f_hi_hz)
         return FrequencyResponse(
-            self.f_hz[m], self.response[m], self.coherence[m], self.method, self.quantity, self.experiment_id
+            self.f_hz[m],
+            self.response[m],
+            self.coherence[m],
+            self.method,
+            self.quantity,
+            self.experiment_id,
+            self.noise,
         )
 
     @property
@@ -165,7 +177,8 @@ def estimate_plant_frf_from_signals(
 ) -> FrequencyResponse:
     """:func:`estimate_plant_frf` from the three signals it uses, shape (N,) each: the excitation ``d_m`` (m),
     the commanded force ``u_n`` (feedback plus feedforward, N) and the measured output ``y_m`` (m), sampled
-    every ``ts_s`` seconds (for a caller that has only these, such as the orchestrator)."""
+    every ``ts_s`` seconds (for a caller that has only these, such as the orchestrator). The estimate carries the
+    output's noise (:attr:`FrequencyResponse.noise`) when the record is long enough for it."""
     ts = ts_s
     k0 = round(settle_s / ts)
     d = np.asarray(d_m)[k0:]
@@ -182,6 +195,11 @@ def estimate_plant_frf_from_signals(
     _, coh = sig.coherence(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
     f_hi = f_max_hz if f_max_hz is not None else 0.45 * fs
     m = (f >= max(f_min_hz, 3.0 * resolution_hz)) & (f <= f_hi)
+    f_frf = np.asarray(f[m])
+    try:
+        noise = estimate_output_noise(d, y, ts_s=ts, f_hz=noise_frequencies(f_frf))
+    except FrfError:
+        noise = None  # a record too short for the local polynomial method's neighbourhoods
     return FrequencyResponse(
-        np.asarray(f[m]), np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=experiment_id
+        f_frf, np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=experiment_id, noise=noise
     )

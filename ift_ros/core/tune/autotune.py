@@ -67,7 +67,7 @@ from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, 
 from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.tune.ff_tuning import check_feedforward_reference, feedforward_update
+from ift_ros.core.tune.ff_tuning import REGRESSORS, check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
 from ift_ros.core.tune.placement import Placement, place_controller
 from ift_ros.core.tune.safety import check_controller
@@ -104,6 +104,9 @@ class AutotuneSettings:
     feedforward_before, feedforward_after : int
         Feedforward iterations (one experiment each) between the placement and the refinement, and after it; both
         0 keeps the start's feedforward.
+    feedforward_regressor : {"exact", "paper"}
+        The feedforward parts' ``psi`` (:class:`~ift_ros.core.tune.ff_tuning.FeedforwardSettings`): exact with the
+        feedforward applied by default, which a loop shaped for the disturbance needs (its ``|F/C|`` is large).
     """
 
     trust_radius0: float = setting(0.15, lo=1e-4, hi=1.0, description="initial trust region, a relative step")
@@ -123,6 +126,9 @@ class AutotuneSettings:
         4, lo=0, hi=50, description="feedforward iterations between the placement and the feedback refinement"
     )
     feedforward_after: int = setting(2, lo=0, hi=50, description="feedforward iterations after the refinement")
+    feedforward_regressor: str = setting(
+        "exact", choices=REGRESSORS, description="the feedforward parts' psi: exact with F applied, or paper 2's"
+    )
 
     def __post_init__(self) -> None:
         check_declared(self)
@@ -539,6 +545,10 @@ def run_autotune(
         cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
         st.next_id += 1
 
+        if settings.feedforward_before == 0:
+            # shaped for the disturbance, a loop is soft below its crossover and leaves the reference's error to the
+            # feedforward: only when the feedforward is tuned on it before the refinement
+            placing = replace(placing, for_disturbance=False)
         try:
             placement = place_controller(frf, start, bound, placing, epsilon_db=eps)
         except FrfError as exc:
@@ -561,7 +571,9 @@ def run_autotune(
         placed = current = candidate
         apply(placed)
         s_max["placed"] = float(np.max(_s_db(placed, frf)))
-        ff_settings = replace(campaign.feedforward, parameters=feedforward_gains(traj))
+        ff_settings = replace(
+            campaign.feedforward, parameters=feedforward_gains(traj), regressor=settings.feedforward_regressor
+        )
 
         def feedforward_part(count: int, where: str) -> None:
             """``count`` feedforward iterations from ``current``, each step gated; stops at the first refusal."""

@@ -74,11 +74,13 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import FEEDFORWARD_RHO_NAMES, ControllerParams, feedforward_names, realise
 from ift_ros.core.model.lti import FloatArray, sos_inverse
 from ift_ros.core.model.trajectories import JerkProfile, SnapProfile
+from ift_ros.core.tune.ff_regressor import exact_feedforward_sensitivity
 from ift_ros.core.tune.linear_tuning import LinearModel, linear_update
 from ift_ros.core.tune.tuning import TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
 
 DIRECTIONS = ("gauss-newton", "steepest")
+REGRESSORS = ("paper", "exact")
 _REF_TOL_M = 1e-9
 """How far the trace's reference may be from the trajectory's (m) before the trace is refused."""
 
@@ -126,6 +128,10 @@ class FeedforwardSettings:
         The feedforward gains tuned, by name (:func:`~ift_ros.core.model.controllers.feedforward_names`):
         paper 2's ``ff_acc, ff_vel`` by default; ``ff_jerk`` for a loop with delay; ``ff_snap`` needs a
         fourth-order tuning reference (a third-order one has no snap to excite it, and ``R`` is then singular).
+    regressor : {"paper", "exact"}
+        ``psi`` as paper 2 has it, ``(y/C)^(n)`` (:func:`feedforward_sensitivity`, exact without feedforward), or
+        ``s^n y / (C + F)``, exact with the feedforward applied
+        (:func:`~ift_ros.core.tune.ff_regressor.exact_feedforward_sensitivity`).
     """
 
     gamma: float = setting(
@@ -141,6 +147,9 @@ class FeedforwardSettings:
         FEEDFORWARD_RHO_NAMES,
         request="feedforward_parameters",
         description="feedforward rho by name (ff_acc, ff_vel, ff_jerk, ff_snap)",
+    )
+    regressor: str = setting(
+        "paper", choices=REGRESSORS, description="psi: paper 2's (y/C)^(n), or s^n y / (C + F), exact with F applied"
     )
 
     def validated(self) -> FeedforwardSettings:
@@ -439,10 +448,13 @@ def feedforward_update(
     model = LinearModel(
         names=names,
         rho=params.feedforward_vector(names),
-        psi=feedforward_sensitivity(params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz, names=names),
+        psi=(exact_feedforward_sensitivity if s.regressor == "exact" else feedforward_sensitivity)(
+            params, np.asarray(trace.y_m), smoothing_hz=s.smoothing_hz, names=names
+        ),
         apply=lambda rho: params.with_feedforward_vector(names, rho.tolist()),
         read=lambda p: p.feedforward_vector(names),
-        note=f"{s.direction} step, psi = [{', '.join(symbols[n] for n in names)}] (paper 2 section II)",
+        note=f"{s.direction} step, psi = [{', '.join(symbols[n] for n in names)}]"
+        + (" / (1 + F/C), exact with F applied" if s.regressor == "exact" else " (paper 2 section II)"),
     )
     return linear_update(
         model,

@@ -44,7 +44,8 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
 from ift_ros.core.model.loop_response import FeedbackResponse
-from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.lti import ComplexArray, FloatArray
+from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbance_weights
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
@@ -151,6 +152,10 @@ class PlacementSettings:
     f_design_hz : float or None
         Upper edge of the band whose mean ``|S|`` the design lowers (Hz); ``None``: the lowest trusted resonance,
         or 1 kHz.
+    for_disturbance : bool
+        When the FRF carries its experiment's output noise, shape the loop for that disturbance
+        (:mod:`ift_ros.core.tune.disturbance_weights`): the design minimises the predicted error power instead of
+        the mean ``|S|`` below ``f_design_hz``.
     """
 
     n_averages: int = setting(78, lo=1, hi=1_000_000, description="Welch averages behind the FRF")
@@ -169,6 +174,10 @@ class PlacementSettings:
         True, description="fit each narrow trusted resonance through the Welch estimate's window and judge |S| on it"
     )
     f_design_hz: float | None = None
+    for_disturbance: bool = setting(
+        True,
+        description="shape the loop for the disturbance the FRF experiment measured (its output noise)",
+    )
 
     def __post_init__(self) -> None:
         check_declared(self)
@@ -474,8 +483,16 @@ def _crossover_scan(
 
 
 def _with_x(base: ControllerParams, x: FloatArray) -> ControllerParams:
-    kp, fd, fi, lp = np.exp(x)
-    return replace(base, kp=float(kp), fd_hz=float(fd), fi_hz=float(fi), lowpass=replace(base.lowpass, f_hz=float(lp)))
+    """``base`` with ``kp, fd_hz, fi_hz, lp_f_hz`` (and ``lp_zeta`` when ``x`` has five values) at ``exp(x)``."""
+    v = np.exp(x)
+    zeta = float(v[4]) if len(v) > 4 else base.lowpass.zeta
+    return replace(base, kp=float(v[0]), fd_hz=float(v[1]), fi_hz=float(v[2]), lowpass=LowPass(float(v[3]), zeta))
+
+
+def _x_of(params: ControllerParams, n: int) -> FloatArray:
+    """The log-coordinates of :func:`_with_x` (``n`` = 4 or 5)."""
+    v = [params.kp, params.fd_hz, params.fi_hz, params.lowpass.f_hz, params.lowpass.zeta]
+    return np.log(v[:n])
 
 
 def design_loop(
@@ -489,10 +506,14 @@ def design_loop(
     f_design_hz: float,
     epsilon_db: float = 0.5,
     also: FrequencyResponse | None = None,
+    weights: DisturbanceWeights | None = None,
 ) -> LoopDesign | None:
     """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
 
     ``also``: a second FRF every design must pass on as well (the measured one, when ``frf`` is debiased).
+    ``weights``: shape the loop for the measured disturbance instead (the module docstring): minimise the
+    predicted error power :meth:`DisturbanceWeights.predicted_db` over ``kp, fd_hz, fi_hz`` and the low-pass's
+    frequency and damping, from the family member and from D-dominated starts (:data:`SOFT_STARTS`).
     Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
     """
     f = frf.f_hz
@@ -540,6 +561,8 @@ def design_loop(
     best = _crossover_scan(grid, member, passes, hint)
     if best is None:
         return None
+    if weights is not None:
+        return _design_for_disturbance(best, weights, f, p, sb, f_all, p_all, limit_all, passes, nyq)
     x0 = np.log([best.kp, best.fd_hz, best.fi_hz, best.lowpass.f_hz])
     lo = np.log([1e-3 * best.kp, 0.5, 0.1, 20.0])
     hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq])
@@ -606,6 +629,110 @@ def design_loop(
     return LoopDesign(chosen, float(w_obj @ sd), float(np.max(sd - sb)), fc_hz)
 
 
+SOFT_STARTS = ((1.0, 2.0), (0.5, 2.0), (0.25, 2.0))
+"""D-dominated starts of the disturbance design, each ``(crossover factor, fd_hz)``: the family member's crossover
+times the factor, reached by the derivative alone on the rigid body (``kp = m w_c 2 pi fd``), ``fi = fd / 20``, the
+low-pass at 8 times the crossover with damping 0.3. The loop that rejects a disturbance concentrated above its
+crossover keeps its phase near -90 degrees there (``|S| < 1``), which the family's PID does not."""
+DISTURBANCE_LOWER = (1e-3, 0.5, 0.01, 20.0, 0.1)
+"""Lower bounds of the disturbance design's ``kp`` (times the family member's), ``fd_hz``, ``fi_hz``,
+``lp_f_hz`` (Hz) and ``lp_zeta``."""
+
+
+def _design_for_disturbance(
+    best: ControllerParams,
+    weights: DisturbanceWeights,
+    f: FloatArray,
+    p: ComplexArray,
+    sb: FloatArray,
+    f_all: FloatArray,
+    p_all: ComplexArray,
+    limit_all: FloatArray,
+    passes: Callable[[ControllerParams], bool],
+    nyq: float,
+) -> LoopDesign:
+    """:func:`design_loop` with ``weights``: SLSQP from each start, the lowest predicted error that passes."""
+    names = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
+    k_lo, fd_lo, fi_lo, lp_lo, z_lo = DISTURBANCE_LOWER
+    lo = np.log([k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo])
+    hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq, 2.0])
+    loop_obj = FeedbackResponse(best, names, weights.f_hz)
+    loop_all = FeedbackResponse(best, names, f_all)
+    memo: dict[bytes, tuple[float, FloatArray, FloatArray, FloatArray] | None] = {}
+
+    def evaluate(x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
+        """Objective, its gradient, the margin on every judged point and its Jacobian; None outside the ranges."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in memo:
+            if len(memo) > 8:
+                memo.clear()
+            rho = np.exp(np.clip(x, lo, hi))
+            out = None
+            if loop_obj.admissible(rho):
+                inside = (x >= lo) & (x <= hi)
+                so, dso = loop_obj.sensitivity_db(rho, weights.plant)
+                sa, dsa = loop_all.sensitivity_db(rho, p_all)
+                scale = (rho * inside)[:, None]
+                out = (
+                    weights.predicted_db(so),
+                    weights.predicted_db_gradient(so, dso * scale),
+                    np.asarray(limit_all - sa),
+                    np.asarray(-(dsa * scale).T),
+                )
+            memo[key] = out
+        return memo[key]
+
+    def at(x: FloatArray) -> ControllerParams | None:
+        try:
+            return _with_x(best, np.clip(x, lo, hi))
+        except IftRosError:
+            return None
+
+    def objective(x: FloatArray) -> float:
+        r = evaluate(x)
+        return 1e3 if r is None else r[0]
+
+    def objective_grad(x: FloatArray) -> FloatArray:
+        r = evaluate(x)
+        return np.zeros(len(names)) if r is None else r[1]
+
+    def margin(x: FloatArray) -> FloatArray:
+        r = evaluate(x)
+        return np.full(len(f_all), -1e3) if r is None else r[2]
+
+    def margin_jac(x: FloatArray) -> FloatArray:
+        r = evaluate(x)
+        return np.zeros((len(f_all), len(names))) if r is None else r[3]
+
+    m_w = best.kp * math.sqrt(10.0) / (2.0 * math.pi * max(best.fd_hz * 3.0, 1e-9))  # m w_c of the family member
+    fc_hz = best.fd_hz * 3.0
+    starts = [_x_of(best, 5)]
+    for factor, fd in SOFT_STARTS:
+        fc = factor * fc_hz
+        kp = (m_w * factor) * (2.0 * math.pi * fd)
+        starts.append(np.log([kp, fd, fd / 20.0, min(8.0 * fc, 0.45 * nyq), 0.3]))
+    chosen, chosen_obj = best, objective(_x_of(best, 5))
+    for x0 in starts:
+        x0 = np.clip(x0, lo, hi)
+        res = opt.minimize(
+            objective,
+            x0,
+            jac=objective_grad,
+            method="SLSQP",
+            bounds=opt.Bounds(lo, hi),
+            constraints=[opt.NonlinearConstraint(margin, SLSQP_GUARD_DB, np.inf, jac=margin_jac)],
+            options={"maxiter": 200, "ftol": 1e-6},
+        )
+        q = at(np.asarray(res.x))
+        if q is not None and objective(_x_of(q, 5)) < chosen_obj and passes(q):
+            chosen, chosen_obj = q, objective(_x_of(q, 5))
+    sd = np.asarray(-20.0 * np.log10(np.abs(1.0 + realise(chosen).response(f) * p)))
+    loop = np.abs(realise(chosen).response(f) * p)
+    below = np.nonzero(loop < 1.0)[0]
+    fc_found = float(f[below[0]]) if below.size else float(f[-1])
+    return LoopDesign(chosen, chosen_obj, float(np.max(sd - sb)), fc_found)
+
+
 @dataclass(frozen=True)
 class Placement:
     """What :func:`place_controller` read off the FRF and designed.
@@ -664,11 +791,23 @@ def place_controller(
     f_design = st.f_design_hz or (min(resonances[i].f_hz for i in trusted) if trusted else 1000.0)
     nyq = 0.5 / start.ts_s
     notch_of = {i: place_notch(resonances[i], nyquist_hz=nyq) for i in trusted}
+    weights = None
+    if st.for_disturbance and frf.noise is not None:
+        weights = disturbance_weights(frf.noise, work, start, rigid.mass_kg)
 
     def design(chosen: Sequence[int]) -> LoopDesign | None:
         notches = tuple(notch_of[i] for i in chosen)
         return design_loop(
-            work, rigid, start, notches, bound, st, f_design_hz=f_design, epsilon_db=epsilon_db, also=frf
+            work,
+            rigid,
+            start,
+            notches,
+            bound,
+            st,
+            f_design_hz=f_design,
+            epsilon_db=epsilon_db,
+            also=frf,
+            weights=weights,
         )
 
     chosen: list[int] = []

@@ -169,7 +169,9 @@ def test_the_parts_use_the_campaigns_feedforward_settings_with_autotunes_gains(
     campaign = replace(campaign, feedforward=FeedforwardSettings(gamma=0.5, smoothing_hz=150.0, levenberg=0.1))
     run_autotune(ScriptedRig(HEAVY), campaign)
     for _, _, st, _ in ff.calls:
-        assert st == FeedforwardSettings(gamma=0.5, smoothing_hz=150.0, levenberg=0.1, parameters=FF_GAINS)
+        assert st == FeedforwardSettings(
+            gamma=0.5, smoothing_hz=150.0, levenberg=0.1, parameters=FF_GAINS, regressor="exact"
+        )
 
 
 def test_a_failed_update_ends_its_part_and_the_campaign_goes_on(

@@ -855,7 +855,8 @@ def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """run_autotune hands the placement the FRF it measured, the start, the campaign's bound, its placement
-    settings and epsilon (here 0.3 dB, not the placement's default 0.5 dB)."""
+    settings and epsilon (here 0.3 dB, not the placement's default 0.5 dB); a loop shaped for the disturbance only
+    when the feedforward is tuned before the refinement."""
     seen: list[tuple[tuple[object, ...], dict[str, object]]] = []
 
     def record(*args: object, **kwargs: object) -> Placement:
@@ -863,9 +864,11 @@ def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_
         raise FrfError("recorded")
 
     monkeypatch.setattr(autotune, "place_controller", record)
-    rig = ScriptedRig(HEAVY)
-    settings = _campaign(2)
-    run_autotune(rig, settings)
-    ((args, kwargs),) = seen
-    assert args[0] is HEAVY and args[1] == PID and args[2] == SensitivityBound(9.5)
-    assert args[3] == settings.placement and kwargs == {"epsilon_db": EPS}
+    for feedforward in (False, True):
+        seen.clear()
+        settings = _campaign(2, feedforward=feedforward)
+        run_autotune(ScriptedRig(HEAVY), settings)
+        ((args, kwargs),) = seen
+        assert args[0] is HEAVY and args[1] == PID and args[2] == SensitivityBound(9.5)
+        assert settings.placement.for_disturbance and kwargs == {"epsilon_db": EPS}
+        assert args[3] == replace(settings.placement, for_disturbance=feedforward)

@@ -13,6 +13,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.tune import placement
+from ift_ros.core.tune.disturbance_weights import DisturbanceWeights
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import LoopDesign, PlacementSettings, Resonance, debiased_frf, place_controller
 from ift_ros.errors import FrfError
@@ -144,7 +145,9 @@ def _stand_in(
         f_design_hz: float,
         epsilon_db: float = math.nan,
         also: FrequencyResponse | None = None,
+        weights: DisturbanceWeights | None = None,
     ) -> LoopDesign | None:
+        assert weights is None  # these FRFs carry no output noise
         hz = tuple(round(n.fz_hz, 6) for n in notches)
         calls.append(Call(hz, f_design_hz, epsilon_db, work, also))
         return designs.get(frozenset(hz))
