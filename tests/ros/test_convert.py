@@ -11,9 +11,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from ift_ros.core.emulate.trace import TRACE_SIGNALS
 from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import Notch, RippleCompensation, realise
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.tuning import TuningStep
+from ift_ros.errors import FrfError
 from ift_ros.ros import convert
 from ift_ros.ros.errors import GraphError
 
@@ -82,6 +84,21 @@ def test_frf_round_trip() -> None:
     np.testing.assert_array_equal(back.response, h)
     np.testing.assert_array_equal(back.coherence, frf.coherence)
     assert (back.method, back.quantity, back.experiment_id) == (frf.method, frf.quantity, 3)
+    assert back.noise is None
+
+
+def test_an_frfs_output_noise_travels_with_it_and_a_bad_one_is_refused() -> None:
+    f = np.linspace(2.0, 4500.0, 100)
+    noise = OutputNoise(np.linspace(0.5, 4500.0, 120), np.linspace(1e-22, 1e-20, 120))
+    frf = FrequencyResponse(f, 1.0 / (1j * f) ** 2, np.ones(100), noise=noise)
+    back = convert.frf_from_msg(_wire(convert.frf_to_msg(frf)))
+    assert back.noise is not None
+    np.testing.assert_array_equal(back.noise.f_hz, noise.f_hz)
+    np.testing.assert_array_equal(back.noise.psd_m2_hz, noise.psd_m2_hz)
+    m = convert.frf_to_msg(frf)
+    m.noise_psd = convert.to_array(np.ones(3))
+    with pytest.raises(FrfError, match="one non-zero length"):
+        convert.frf_from_msg(m)
 
 
 @pytest.mark.parametrize("variant", ["scenario", "notches+ripple"])
