@@ -62,6 +62,8 @@ NODES = ("stage", "controller", "orchestrator", "tuner")
 """Node names; each is also its module in :mod:`ift_ros.ros.nodes`."""
 RECORDER = "recorder"
 """The recorder node, started unless ``record=False``."""
+VIEWER = "viewer"
+"""The live view (:mod:`ift_ros.ros.nodes.viewer`), a process of its own, started with ``view_port``."""
 
 NODE_SERVICES = {
     "stage": ("stage/run_experiment", "stage/reset", "stage/change_state"),
@@ -142,6 +144,11 @@ class LaunchOptions:
     deaf_after_s : float
         A node that beats, is not busy and answered no probe for this long is deaf, and restarted if it is in
         ``restart``, s; see :data:`~ift_ros.ros.tools.supervisor.DEAF_AFTER_S`.
+    view_port : int or None
+        Start the live view (Foxglove WebSocket server) on this port (0: any free one); None: no view. A view that
+        cannot start (its port taken) fails the start; its death later is logged and ends nothing.
+    view_host : str
+        The address the view listens on: loopback unless given on purpose.
     interface : str
         Bind DDS to this interface only (a tunnel's, e.g. ``wg0``), with ``static_peers`` the tunnel peers'
         addresses (:mod:`ift_ros.ros.interface_profile`); "" = not bound. Checked before anything starts: an absent
@@ -168,6 +175,8 @@ class LaunchOptions:
     probe_period_s: float = PROBE_PERIOD_S
     deaf_after_s: float = DEAF_AFTER_S
     interface: str = ""
+    view_port: int | None = None
+    view_host: str = "127.0.0.1"
 
 
 class Launcher:
@@ -207,6 +216,10 @@ class Launcher:
                 f"probe_period_s {options.probe_period_s:g}, deaf_after_s {options.deaf_after_s:g}: need "
                 "probe_period_s >= 0 (0: no supervision) and deaf_after_s > probe_period_s"
             )
+        if options.view_port is not None and not 0 <= options.view_port <= 65535:
+            raise ValueError(f"view_port {options.view_port}: must be a TCP port, 0..65535 (0: any free one)")
+        if not options.view_host.strip():
+            raise ValueError("view_host: must name an address to listen on (default 127.0.0.1)")
         self.bound = None
         if options.interface:  # InterfaceError is a ValueError: the graph is not opened
             set_discovery(options.discovery, options.static_peers, {}, interface=options.interface)
@@ -279,18 +292,30 @@ class Launcher:
         ]
         ros += namespace_arguments(self.namespace)
         if o.single_process:
-            return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
+            return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros], **self._view_command()}
         managed = ["-p", f"autostart:={'true' if autostart else 'false'}"]
         return {
-            name: [
-                sys.executable,
-                "-m",
-                f"ift_ros.ros.nodes.{name}",
-                *ros,
-                *(managed if name in LIFECYCLE_NODES else []),
-            ]
-            for name in self.nodes
+            **{
+                name: [
+                    sys.executable,
+                    "-m",
+                    f"ift_ros.ros.nodes.{name}",
+                    *ros,
+                    *(managed if name in LIFECYCLE_NODES else []),
+                ]
+                for name in self.nodes
+            },
+            **self._view_command(),
         }
+
+    def _view_command(self) -> dict[str, list[str]]:
+        """The viewer's command line (none without ``view_port``): its own process, so that serving clients takes
+        no time from the nodes' executors."""
+        o = self.options
+        if o.view_port is None:
+            return {}
+        view = ["-p", f"port:={o.view_port}", "-p", f"host:={o.view_host}", *namespace_arguments(self.namespace)]
+        return {VIEWER: [sys.executable, "-m", "ift_ros.ros.nodes.viewer", "--ros-args", *view]}
 
     def controller_state_file(self) -> Path:
         """Where the controller keeps its last accepted set (next to the bags: ``.ift_ros/`` in the bags
@@ -379,6 +404,9 @@ class Launcher:
                 resume = ["-p", "resume:=true"] if name in ("controller", "graph") else []
                 proc = self._spawn(name, self.commands(autostart=True)[name] + resume, self.env())
                 self.say(f"{name} died (exit {code}); restarted (pid {proc.pid})")
+            elif name == VIEWER:
+                self._given_up.add(name)
+                self.say(f"{name} died (exit {code}); the graph runs on without the live view")
             elif name == RECORDER:
                 self._given_up.add(name)
                 why = f"already restarted {budget} times" if name in self.options.restart else "restart is off"
@@ -740,6 +768,21 @@ def parser() -> argparse.ArgumentParser:
         "checked first, then read by every node; repeatable",
     )
     p.add_argument(
+        "--view",
+        nargs="?",
+        type=int,
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="serve the graph live to Foxglove (ws://HOST:PORT, default port 8765; 0: any free one)",
+    )
+    p.add_argument(
+        "--view-host",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="the address the live view listens on (default 127.0.0.1: this host only)",
+    )
+    p.add_argument(
         "--probe-period",
         type=float,
         default=PROBE_PERIOD_S,
@@ -796,6 +839,8 @@ def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> 
                 probe_period_s=a.probe_period,
                 deaf_after_s=a.deaf_after,
                 interface=a.interface,
+                view_port=a.view,
+                view_host=a.view_host,
             )
         )
     except ValueError as exc:

@@ -174,3 +174,16 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
         while any(pid_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert not any(pid_alive(p) for p in pids), out
+
+
+def test_the_view_is_its_own_process_on_loopback_unless_told() -> None:
+    assert "viewer" not in Launcher(LaunchOptions()).commands()
+    cmd = " ".join(Launcher(LaunchOptions(view_port=0, single_process=True)).commands()["viewer"])
+    assert "ift_ros.ros.nodes.viewer" in cmd and "port:=0" in cmd and "host:=127.0.0.1" in cmd
+    cmd = " ".join(Launcher(LaunchOptions(view_port=9000, view_host="0.0.0.0", namespace="x")).commands()["viewer"])
+    assert "port:=9000" in cmd and "host:=0.0.0.0" in cmd and "__ns:=/x" in cmd
+
+
+def test_a_bad_view_port_is_refused_and_nothing_starts(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--view", "70000"], stop=StopRequest()) == 2
+    assert "view_port 70000" in capsys.readouterr().err

@@ -1,0 +1,191 @@
+"""The ``viewer`` node: serves the running graph live over the Foxglove WebSocket protocol (``foxglove-sdk``).
+
+``python -m ift_ros.ros.nodes.viewer --ros-args -p port:=8765`` (``scripts/launch.py --view [PORT]`` starts it).
+It subscribes to the topics of :data:`~ift_ros.ros.view.VIEWED` with ``raw=True`` and hands the CDR bytes, as DDS
+delivered them, to one Foxglove channel per topic (``cdr`` messages, ``ros2msg`` schema: the complete definition
+text of the installed ``.msg`` files, as in the recorder's bags), so the layout of ``share/`` works live and on a bag.
+
+It costs the graph little and never holds a publisher back: a subscription callback only admits the message
+(telemetry at most ``telemetry_hz`` per second, :class:`~ift_ros.ros.view.RateGate`) and puts it on a bounded queue
+(``queue_size``); a full queue drops the message and counts it. A worker thread logs from the queue to the server,
+which keeps at most ``backlog`` messages per client and drops a stalled client's oldest. A client that subscribes to a
+latched topic is sent its last message again. The server listens on ``host`` (``127.0.0.1`` unless given on purpose).
+"""
+
+from __future__ import annotations
+
+import importlib
+import queue
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import foxglove
+from foxglove.websocket import ServerListener
+from rclpy.node import Node
+
+from ift_ros.bag.msgdefs import definition
+from ift_ros.errors import InvalidParameterError
+from ift_ros.ros.names import qualified
+from ift_ros.ros.runtime import run_nodes
+from ift_ros.ros.runtime.qos import LATCHED, STREAM, TELEMETRY, TRACES
+from ift_ros.ros.view import (
+    TELEMETRY_HZ,
+    VIEWED,
+    RateGate,
+    ViewedTopic,
+    channel_metadata,
+    check_telemetry_hz,
+    schema_text,
+)
+
+
+def _msg_class(msgtype: str) -> Any:
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+_QOS = {"latched": LATCHED, "stream": STREAM, "traces": TRACES, "telemetry": TELEMETRY}
+READY_LINE = "viewer: serving"
+"""Start of the line the viewer logs once its server listens: ``viewer: serving ws://HOST:PORT (N channels)``."""
+
+
+def check_port(port: int) -> int:
+    """``port`` if a server can listen on it (0: any free port).
+
+    Raises
+    ------
+    InvalidParameterError
+        For a port outside 0..65535.
+    """
+    if not (isinstance(port, int) and 0 <= port <= 65535):
+        raise InvalidParameterError("port", port, "must be a TCP port, 0..65535 (0: any free one)")
+    return port
+
+
+class ViewerNode(Node):
+    """Serves the graph's topics over the Foxglove WebSocket protocol."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("viewer", **kwargs)
+        host = str(self.declare_parameter("host", "127.0.0.1").value)
+        port = check_port(int(self.declare_parameter("port", 8765).value))
+        telemetry_hz = check_telemetry_hz(float(self.declare_parameter("telemetry_hz", TELEMETRY_HZ).value))
+        queue_size = int(self.declare_parameter("queue_size", 1000).value)
+        backlog = int(self.declare_parameter("backlog", 1024).value)
+        if queue_size < 1 or backlog < 1:
+            raise InvalidParameterError("queue_size/backlog", (queue_size, backlog), "must be >= 1")
+        self.add_on_set_parameters_callback(self._on_set)
+        self.dropped = 0
+        self.logged = 0
+        self._queue: queue.Queue[tuple[str, int, bytes]] = queue.Queue(maxsize=queue_size)
+        self._stop = threading.Event()
+        self._latched: dict[str, tuple[int, bytes]] = {}
+        self._lock = threading.Lock()
+        self._fox = foxglove.Context()
+        self._channels: dict[str, Any] = {}
+        self._gates: dict[str, RateGate] = {}
+        self._subs: list[Any] = []
+        ns = self.get_namespace()
+        for t in VIEWED:
+            topic = qualified(ns, t.name)
+            md = definition(t.msgtype)
+            self._channels[topic] = foxglove.Channel(
+                topic,
+                message_encoding="cdr",
+                schema=foxglove.Schema(name=md.msgtype, encoding="ros2msg", data=schema_text(md.text).encode()),
+                context=self._fox,
+                metadata=channel_metadata(t, telemetry_hz),
+            )
+            if t.decimated:
+                self._gates[topic] = RateGate(telemetry_hz)
+            self._subs.append(
+                self.create_subscription(_msg_class(t.msgtype), topic, self._receiver(topic, t), _QOS[t.qos], raw=True)
+            )
+        self._by_id = {ch.id(): topic for topic, ch in self._channels.items()}
+        self._thread = threading.Thread(target=self._drain, daemon=True, name="viewer-log")
+        self._thread.start()
+        self.server = foxglove.start_server(
+            name=f"ift-ros {ns}",
+            host=host,
+            port=port,
+            context=self._fox,
+            server_listener=_Resend(self),
+            message_backlog_size=backlog,
+        )
+        where = f"ws://{host}:{self.server.port}"
+        self.get_logger().info(f"{READY_LINE} {where} ({len(self._channels)} channels, telemetry {telemetry_hz:g}/s)")
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            self.get_logger().warning(f"the view listens on {host}: reachable beyond this host")
+
+    @staticmethod
+    def _on_set(changes: list[Any]) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+
+        names = [p.name for p in changes if p.name in ("host", "port", "telemetry_hz", "queue_size", "backlog")]
+        if names:
+            return SetParametersResult(successful=False, reason=f"{', '.join(names)}: read at start-up only")
+        return SetParametersResult(successful=True)
+
+    def _receiver(self, topic: str, viewed: ViewedTopic) -> Any:
+        gate = self._gates.get(topic)
+        latched = viewed.qos == "latched"
+
+        def receive(data: bytes) -> None:
+            if gate is not None and not gate.admit(time.monotonic()):
+                return
+            t_ns = time.time_ns()
+            if latched:
+                with self._lock:
+                    self._latched[topic] = (t_ns, data)
+            self._offer(topic, t_ns, data)
+
+        return receive
+
+    def _offer(self, topic: str, t_ns: int, data: bytes) -> None:
+        try:
+            self._queue.put_nowait((topic, t_ns, data))
+        except queue.Full:
+            self.dropped += 1
+
+    def resend(self, channel_id: int) -> None:
+        """Queue the last message of a latched channel again (a client has just subscribed to it)."""
+        topic = self._by_id.get(channel_id, "")
+        with self._lock:
+            last = self._latched.get(topic)
+        if last is not None:
+            self._offer(topic, *last)
+
+    def _drain(self) -> None:
+        while not self._stop.is_set():
+            try:
+                topic, t_ns, data = self._queue.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self._channels[topic].log(data, log_time=t_ns)
+            self.logged += 1
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.server.stop()
+        super().destroy_node()
+
+
+class _Resend(ServerListener):
+    """Server listener: a subscription to a latched channel gets that channel's last message."""
+
+    def __init__(self, viewer: ViewerNode) -> None:
+        self._viewer = viewer
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self._viewer.resend(int(channel.id))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_nodes([ViewerNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
