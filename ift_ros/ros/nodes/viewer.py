@@ -167,6 +167,8 @@ class ViewerNode(Node):
             self.logged += 1
 
     def destroy_node(self) -> None:
+        shown = ", ".join(f"{t}: {g.passed} of {g.passed + g.held}" for t, g in self._gates.items())
+        self.get_logger().info(f"viewer: {self.logged} messages served, {self.dropped} dropped; shown {shown}")
         self._stop.set()
         self._thread.join(timeout=2.0)
         self.server.stop()

@@ -1,0 +1,205 @@
+#!/usr/bin/env python3
+"""Benchmark: what the live view costs a campaign. The same campaign through the launched graph without the view,
+with the view and a connected Foxglove client (``scripts/foxglove_client``: subscribed to every channel, decoding
+every message), and with the view and a stalled client (connected, subscribed, never reading).
+
+Target (issue: watch a campaign live in Foxglove): each with-view campaign within 5 % of the one without, and the
+same result (the campaign's J_e series and final parameters, bit for bit).
+
+``.venv/bin/python scripts/bench_view.py [--scenario wafer_stage] [--mode feedback] [--iterations 3] [--runs 3]
+[--rounds 2] [--domain-id N] [--json docs/bench/view_overhead.json] [--doc docs/view.md]``
+
+Each configuration is a graph of its own (``--single-process``), started, given one warm-up campaign (the first
+campaign of a process is slower), then ``--runs`` campaigns timed at the client, from the request to the answer.
+``--rounds`` repeats the sweep, the configurations in the reverse order each round, so a load that comes and goes
+on the machine falls on every configuration. The figures are the medians over all timed campaigns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ift_ros.ros.errors import GraphError  # noqa: E402
+from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
+from tests.ros.graphs import LaunchedGraph  # noqa: E402
+from tests.ros.view_client import ViewClient, client_missing  # noqa: E402
+
+CONFIGS = ("no view", "view + client", "view + stalled client")
+TARGET = 1.05
+"""A with-view campaign's wall time over the one without, at most."""
+
+
+def _campaign(domain_id: int, mode: str, iterations: int) -> tuple[float, dict[str, Any]]:
+    with GraphClient(domain_id=domain_id) as client:
+        t0 = time.perf_counter()
+        resp = client.tune(tune_request(mode=mode, iterations=iterations))
+        wall = time.perf_counter() - t0
+    if not resp.success:
+        raise RuntimeError(f"campaign failed: {resp.message}")
+    result = {
+        "cost_e": [float(r.cost_e) for r in resp.history],
+        "final_parameters": [float(x) for x in resp.final_parameters],
+        "final_cost_e": float(resp.final_cost_e),
+    }
+    return wall, result
+
+
+def run_config(
+    config: str, a: argparse.Namespace, tmp: Path, failures: list[str]
+) -> tuple[list[float], list[dict[str, Any]], str]:
+    """One graph in ``config``: a warm-up campaign, then ``a.runs`` timed ones; returns the walls (s), the results
+    and the viewer's closing line. A campaign that fails is named in ``failures`` and not timed."""
+    view = [] if config == "no view" else ["--view", "0"]
+    record = [] if a.record else ["--no-record"]
+    g = LaunchedGraph(a.domain_id, "--scenario", a.scenario, "--single-process", *record, *view)
+    clients: list[ViewClient] = []
+    try:
+        if view:
+            m = re.search(r"ws://127\.0\.0\.1:\d+", g.wait_for_line("viewer: serving", 30.0))
+            if not m:
+                raise RuntimeError("the viewer did not start:\n" + "\n".join(g.lines[-20:]))
+            clients.append(ViewClient(m.group(0), tmp / f"{len(os.listdir(tmp))}.json", stall="stalled" in config))
+        _campaign(a.domain_id, a.mode, a.iterations)
+        walls, results = [], []
+        for _ in range(a.runs):
+            try:
+                wall, result = _campaign(a.domain_id, a.mode, a.iterations)
+            except (GraphError, RuntimeError) as exc:  # counted, not timed: a loaded machine can lose a peer
+                failures.append(f"{config}: {exc}")
+                continue
+            walls.append(wall)
+            results.append(result)
+        for c in clients:
+            c.stop()
+    finally:
+        g.stop()
+    closing = next((line for line in reversed(g.lines) if "messages served" in line), "")
+    return walls, results, closing.split("viewer: ", 1)[-1]
+
+
+def render(out: dict[str, Any]) -> str:
+    """docs/view.md from a run's figures (``--render JSON`` writes it again without measuring)."""
+    walls, median, same = out["walls_s"], out["median_s"], out["same_result_as_no_view"]
+    base = median["no view"]
+    rows = "\n".join(
+        f"| {c} | {median[c]:.2f} | {min(walls[c]):.2f} - {max(walls[c]):.2f} | {median[c] / base:.3f} | "
+        f"{'yes' if same[c] else 'NO'} |"
+        for c in CONFIGS
+    )
+    served = "\n".join(f"- {c}: {'; '.join(v)}" for c, v in out["viewer_closing"].items())
+    record = "" if out["recorder"] else " --no-record"
+    return f"""# The live view (Foxglove)
+
+`scripts/launch.py --view [PORT] [--view-host HOST]` starts the `viewer` node
+([ift_ros/ros/nodes/viewer.py](../ift_ros/ros/nodes/viewer.py)), a process of its own: a Foxglove WebSocket server
+(`foxglove-sdk`) on 127.0.0.1 unless `--view-host` says otherwise, one channel per topic of
+[ift_ros/ros/view.py](../ift_ros/ros/view.py)'s `VIEWED`, with the message's ROS 2 type as its schema (`ros2msg`) and
+the CDR bytes DDS delivered as its messages, so the layout
+[share/ift_ros/foxglove_layout.json](../share/ift_ros/foxglove_layout.json) reads the live view and a bag alike. The
+stage's telemetry is shown at most `telemetry_hz` (20) batches per second, stated in the channel's metadata; the
+bag keeps every batch. A full queue drops display messages, and the server keeps at most `backlog` messages per
+client, dropping a stalled client's oldest: no publisher waits for the view. A client that subscribes to a latched
+topic (the controller's sets, the FRF, the campaign) is sent its last message.
+
+The layout is built with the SDK's `foxglove.layouts` (`scripts/view_layout.py` writes it). The server accepts the
+subprotocol `foxglove.sdk.v1` only; `@foxglove/ws-protocol` 0.8's client speaks the same protocol under it
+(`scripts/foxglove_client/client.mjs`, the tests' client).
+
+## What it costs a campaign
+
+Written by `scripts/bench_view.py` ({out["scenario"]}, {out["mode"]}, {out["iterations"]} iterations,
+{out["runs_per_round"]} timed campaigns per configuration in each of {out["rounds"]} rounds, after a warm-up campaign;
+each configuration a graph of its own, `--single-process`{record}; {out["cpus"]} CPUs shared with other work, load
+average {out["load_avg_at_end"][0]:.2f} at the end). Wall time of a campaign at the client, from the request to the
+answer:
+
+| configuration | median (s) | range (s) | ratio to no view | same result |
+| --- | --- | --- | --- | --- |
+{rows}
+
+Target: each ratio at most {out["target_ratio"]:g}; "same result": every campaign's J_e series, final parameters and
+final J_e equal, bit for bit, to those of the first campaign without the view.
+
+What the viewer served (its closing log line, per graph):
+
+{served}
+
+Campaigns that failed (not timed): {"; ".join(out["failed_campaigns"]) or "none"}.
+"""
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="wafer_stage")
+    p.add_argument("--mode", default="feedback")
+    p.add_argument("--iterations", type=int, default=3)
+    p.add_argument("--runs", type=int, default=3, help="timed campaigns per configuration and round")
+    p.add_argument("--rounds", type=int, default=2)
+    p.add_argument("--no-record", dest="record", action="store_false", help="without the recorder (default: with)")
+    p.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "61") or 61))
+    p.add_argument("--json", type=Path, default=ROOT / "docs" / "bench" / "view_overhead.json")
+    p.add_argument("--doc", type=Path, default=ROOT / "docs" / "view.md")
+    p.add_argument("--render", type=Path, default=None, metavar="JSON", help="write --doc from a run's JSON; no run")
+    a = p.parse_args()
+    if a.render is not None:
+        a.doc.write_text(render(json.loads(a.render.read_text())))
+        return 0
+    if client_missing():
+        print(f"bench_view: {client_missing()}", file=sys.stderr)
+        return 2
+    walls: dict[str, list[float]] = {c: [] for c in CONFIGS}
+    results: dict[str, list[dict[str, Any]]] = {c: [] for c in CONFIGS}
+    viewer: dict[str, list[str]] = {c: [] for c in CONFIGS[1:]}
+    failures: list[str] = []
+    with tempfile.TemporaryDirectory(prefix="bench_view_") as tmp:
+        for r in range(a.rounds):
+            for config in CONFIGS if r % 2 == 0 else tuple(reversed(CONFIGS)):
+                w, res, closing = run_config(config, a, Path(tmp), failures)
+                walls[config] += w
+                results[config] += res
+                if config in viewer:
+                    viewer[config].append(closing)
+                print(f"round {r + 1} {config}: " + ", ".join(f"{x:.2f} s" for x in w), flush=True)
+    median = {c: statistics.median(w) for c, w in walls.items()}
+    base = median["no view"]
+    reference = results["no view"][0]
+    same = {c: all(res == reference for res in results[c]) for c in CONFIGS}
+    out = {
+        "scenario": a.scenario,
+        "mode": a.mode,
+        "iterations": a.iterations,
+        "runs_per_round": a.runs,
+        "rounds": a.rounds,
+        "recorder": a.record,
+        "cpus": os.cpu_count(),
+        "load_avg_at_end": list(os.getloadavg()),
+        "walls_s": walls,
+        "median_s": median,
+        "ratio_to_no_view": {c: median[c] / base for c in CONFIGS},
+        "target_ratio": TARGET,
+        "within_target": {c: median[c] / base <= TARGET for c in CONFIGS},
+        "same_result_as_no_view": same,
+        "viewer_closing": viewer,
+        "failed_campaigns": failures,
+    }
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(json.dumps(out, indent=2) + "\n")
+    a.doc.write_text(render(out))
+    print(json.dumps({"median_s": median, "ratio": out["ratio_to_no_view"], "same": same}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
