@@ -113,7 +113,12 @@ bag keeps every batch. A full queue drops display messages, and the server keeps
 client, dropping a stalled client's oldest: no publisher waits for the view. A client that subscribes to a latched
 topic (the controller's sets, the FRF, the campaign) is sent its last message.
 
-The layout is built with the SDK's `foxglove.layouts` (`scripts/view_layout.py` writes it). The server accepts the
+The layout is built with the SDK's `foxglove.layouts` (`scripts/view_layout.py` writes it). |S| of the controller
+in force on the measured FRF, S_b and the FRF's |P|, in dB over frequency, are computed inside Foxglove by the
+layout's user script ([share/ift_ros/sensitivity_script.ts](../share/ift_ros/sensitivity_script.ts)) from
+`/orchestrator/frf`, `/controller/realisation` and `/tuner/campaign` (a constant S_b only; a bound given as a
+curve is not drawn), so they show live and on a bag alike; `tests/ros/test_view_layout.py` checks the script's |S|
+against `core.tune.ift.sensitivity_db`. The graph publishes no |S| of a refused candidate. The server accepts the
 subprotocol `foxglove.sdk.v1` only; `@foxglove/ws-protocol` 0.8's client speaks the same protocol under it
 (`scripts/foxglove_client/client.mjs`, the tests' client).
 

@@ -4,7 +4,8 @@ bag (the recorder's topics, the same names and types).
 
 Panels: the latest experiment's e(t) and force, J_e per iteration, the parameters each iteration ran with and the
 update, the controller's applied sets, the measured FRF (real and imaginary part over frequency, and its coherence),
-the tuner's progress as it is (accepted or refused, and why), the stage's telemetry and ``/diagnostics``.
+the tuner's progress as it is (accepted or refused, and why), the stage's telemetry and ``/diagnostics``; and, from
+the user script :data:`SENSITIVITY_SCRIPT`, |S| of the controller in force against S_b and the FRF's |P|, in dB.
 ``scripts/view_layout.py`` writes the file; ``tests/ros/test_view_layout.py`` checks that it is what this module
 builds and that every panel's topic is one the view serves.
 """
@@ -19,8 +20,15 @@ import foxglove.layouts as fl
 
 from ift_ros.ros.names import qualified
 
-LAYOUT_PATH = Path(__file__).resolve().parents[2] / "share" / "ift_ros" / "foxglove_layout.json"
+SHARE = Path(__file__).resolve().parents[2] / "share" / "ift_ros"
+LAYOUT_PATH = SHARE / "foxglove_layout.json"
 """Where the layout lives in a source checkout (installed into ``<prefix>/share/ift_ros/``)."""
+SENSITIVITY_SCRIPT = SHARE / "sensitivity_script.ts"
+"""The layout's user script: |P| of the measured FRF, |S| of the controller in force on it and S_b, in dB over
+frequency, computed in Foxglove from ``/orchestrator/frf``, ``/controller/realisation`` and ``/tuner/campaign``."""
+SENSITIVITY_TOPIC = "/foxglove_script/ift_ros/sensitivity"
+"""Where the user script publishes, inside Foxglove only."""
+SCRIPT_INPUTS = ("orchestrator/frf", "controller/realisation", "tuner/campaign")
 
 RUNNING = '{state=="running"}'
 """Message-path filter: the progress messages of the iterations (not the campaign's last, which has no record)."""
@@ -62,6 +70,14 @@ def _per_iteration(series: list[fl.PlotSeries], *, title: str, y_label: str, ns:
 
 def _item(content: Any, proportion: float = 1.0) -> fl.SplitItem:
     return fl.SplitItem(content=content, proportion=proportion)
+
+
+def sensitivity_script(namespace: str = "/") -> str:
+    """The user script's source with its inputs under ``namespace``."""
+    source = SENSITIVITY_SCRIPT.read_text()
+    for name in SCRIPT_INPUTS:
+        source = source.replace(f'"/{name}"', f'"{qualified(namespace, name)}"')
+    return source
 
 
 def build_layout(namespace: str = "/") -> fl.Layout:
@@ -133,6 +149,21 @@ def build_layout(namespace: str = "/") -> fl.Layout:
         y_label="-",
         x_label="f (Hz)",
     )
+    sens = SENSITIVITY_TOPIC
+    s_panel = _over(
+        f"{sens}.f_hz[:]",
+        [_series(f"{sens}.s_db[:]", "|S| (dB)"), _series(f"{sens}.sb_db[:]", "S_b (dB)")],
+        title="|S| of the controller in force on the measured FRF, and S_b",
+        y_label="dB",
+        x_label="f (Hz)",
+    )
+    p_panel = _over(
+        f"{sens}.f_hz[:]",
+        [_series(f"{sens}.plant_db[:]", "|P| (dB re 1 m/N)")],
+        title="FRF |P|",
+        y_label="dB",
+        x_label="f (Hz)",
+    )
     telemetry = fl.PlotPanel(
         title="telemetry e, latest shown batch (decimated: see the channel metadata)",
         config=fl.PlotConfig(paths=[_series(f"{tel}.e_m[:]", "e (m)")], x_axis_val="index", show_legend=True),
@@ -142,17 +173,19 @@ def build_layout(namespace: str = "/") -> fl.Layout:
         config=fl.DiagnosticsSummaryConfig(topic_to_render=qualified(namespace, "diagnostics"))
     )
     return fl.Layout(
+        user_scripts={
+            "ift_ros_sensitivity": fl.UserScript(name="ift-ros |S| and |P|", source_code=sensitivity_script(namespace))
+        },
         content=fl.SplitContainer(
             direction="row",
             items=[
                 _item(fl.SplitContainer(direction="column", items=[_item(error), _item(force), _item(telemetry)])),
                 _item(fl.SplitContainer(direction="column", items=[_item(cost), _item(rho), _item(g)])),
-                _item(
-                    fl.SplitContainer(direction="column", items=[_item(frf_panel), _item(coherence), _item(applied)])
-                ),
+                _item(fl.SplitContainer(direction="column", items=[_item(s_panel), _item(p_panel), _item(frf_panel)])),
+                _item(fl.SplitContainer(direction="column", items=[_item(coherence), _item(applied)])),
                 _item(fl.SplitContainer(direction="column", items=[_item(feedback), _item(state), _item(diagnostics)])),
             ],
-        )
+        ),
     )
 
 
