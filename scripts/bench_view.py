@@ -41,6 +41,15 @@ TARGET = 1.05
 """A with-view campaign's wall time over the one without, at most."""
 
 
+def cpu_s(pid: int) -> float:
+    """CPU time (user + system) process ``pid`` has used so far, s; NaN once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _campaign(domain_id: int, mode: str, iterations: int) -> tuple[float, dict[str, Any]]:
     with GraphClient(domain_id=domain_id) as client:
         t0 = time.perf_counter()
@@ -57,10 +66,11 @@ def _campaign(domain_id: int, mode: str, iterations: int) -> tuple[float, dict[s
 
 
 def run_config(
-    config: str, a: argparse.Namespace, tmp: Path, failures: list[str]
+    config: str, a: argparse.Namespace, tmp: Path, failures: list[str], cpu: dict[str, list[float]]
 ) -> tuple[list[float], list[dict[str, Any]], str]:
     """One graph in ``config``: a warm-up campaign, then ``a.runs`` timed ones; returns the walls (s), the results
-    and the viewer's closing line. A campaign that fails is named in ``failures`` and not timed."""
+    and the viewer's closing line, and adds each timed campaign's CPU time (s) of the graph's process, the viewer's
+    and the client's to ``cpu``. A campaign that fails is named in ``failures`` and not timed."""
     view = [] if config == "no view" else ["--view", "0"]
     record = [] if a.record else ["--no-record"]
     g = LaunchedGraph(a.domain_id, "--scenario", a.scenario, "--single-process", *record, *view)
@@ -73,7 +83,10 @@ def run_config(
             clients.append(ViewClient(m.group(0), tmp / f"{len(os.listdir(tmp))}.json", stall="stalled" in config))
         _campaign(a.domain_id, a.mode, a.iterations)
         walls, results = [], []
+        pids = {"graph": g.node_pids["graph"], "viewer": g.node_pids.get("viewer", 0)}
+        pids |= {"client": clients[0].proc.pid} if clients else {}
         for _ in range(a.runs):
+            before = {k: cpu_s(p) for k, p in pids.items() if p}
             try:
                 wall, result = _campaign(a.domain_id, a.mode, a.iterations)
             except (GraphError, RuntimeError) as exc:  # counted, not timed: a loaded machine can lose a peer
@@ -81,6 +94,8 @@ def run_config(
                 continue
             walls.append(wall)
             results.append(result)
+            for k, t0 in before.items():
+                cpu.setdefault(k, []).append(cpu_s(pids[k]) - t0)
         for c in clients:
             c.stop()
     finally:
@@ -99,6 +114,13 @@ def render(out: dict[str, Any]) -> str:
         for c in CONFIGS
     )
     served = "\n".join(f"- {c}: {'; '.join(v)}" for c, v in out["viewer_closing"].items())
+    cpu = out["median_cpu_s"]
+    cpu_rows = "\n".join(
+        f"| {c} | "
+        + " | ".join(f"{cpu[c][k]:.2f}" if k in cpu[c] else "-" for k in ("graph", "viewer", "client"))
+        + " |"
+        for c in CONFIGS
+    )
     record = "" if out["recorder"] else " --no-record"
     return f"""# The live view (Foxglove)
 
@@ -134,6 +156,13 @@ answer:
 | --- | --- | --- | --- | --- |
 {rows}
 
+CPU time per campaign (median, s), of the graph's process, the viewer's and the client's (node): what the view
+takes from the machine, whatever else runs on it:
+
+| configuration | graph | viewer | client |
+| --- | --- | --- | --- |
+{cpu_rows}
+
 Target: each ratio at most {out["target_ratio"]:g}; "same result": every campaign's J_e series, final parameters and
 final J_e equal, bit for bit, to those of the first campaign without the view.
 
@@ -168,10 +197,11 @@ def main() -> int:
     results: dict[str, list[dict[str, Any]]] = {c: [] for c in CONFIGS}
     viewer: dict[str, list[str]] = {c: [] for c in CONFIGS[1:]}
     failures: list[str] = []
+    cpu: dict[str, dict[str, list[float]]] = {c: {} for c in CONFIGS}
     with tempfile.TemporaryDirectory(prefix="bench_view_") as tmp:
         for r in range(a.rounds):
             for config in CONFIGS if r % 2 == 0 else tuple(reversed(CONFIGS)):
-                w, res, closing = run_config(config, a, Path(tmp), failures)
+                w, res, closing = run_config(config, a, Path(tmp), failures, cpu[config])
                 walls[config] += w
                 results[config] += res
                 if config in viewer:
@@ -198,6 +228,8 @@ def main() -> int:
         "same_result_as_no_view": same,
         "viewer_closing": viewer,
         "failed_campaigns": failures,
+        "cpu_s_per_campaign": cpu,
+        "median_cpu_s": {c: {k: statistics.median(v) for k, v in d.items()} for c, d in cpu.items()},
     }
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(out, indent=2) + "\n")
