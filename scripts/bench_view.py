@@ -164,7 +164,8 @@ takes from the machine, whatever else runs on it:
 {cpu_rows}
 
 Target: each ratio at most {out["target_ratio"]:g}; "same result": every campaign's J_e series, final parameters and
-final J_e equal, bit for bit, to those of the first campaign without the view.
+final J_e equal, bit for bit, to those of the campaign in the same place of the first graph without the view (a
+campaign starts from the controller the one before it left).
 
 What the viewer served (its closing log line, per graph):
 
@@ -209,8 +210,10 @@ def main() -> int:
                 print(f"round {r + 1} {config}: " + ", ".join(f"{x:.2f} s" for x in w), flush=True)
     median = {c: statistics.median(w) for c, w in walls.items()}
     base = median["no view"]
-    reference = results["no view"][0]
-    same = {c: all(res == reference for res in results[c]) for c in CONFIGS}
+    # each graph runs the same sequence (a campaign starts from the controller the one before left): the k-th timed
+    # campaign of every graph is compared with the k-th of the first graph without the view
+    reference = results["no view"][: a.runs]
+    same = {c: all(res == reference[i % a.runs] for i, res in enumerate(results[c])) for c in CONFIGS}
     out = {
         "scenario": a.scenario,
         "mode": a.mode,

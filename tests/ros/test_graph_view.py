@@ -1,11 +1,12 @@
 """The live view through a real Foxglove protocol client (``@foxglove/ws-protocol``, driven by node): connected to
 ``scripts/launch.py --view`` during a campaign, it is advertised every viewed topic with its ROS 2 schema, decodes
 every message it gets with that schema, and receives the campaign's J_e series; a second client that never reads
-meanwhile changes nothing in the campaign."""
+and a third that leaves after the first iteration change nothing in the campaign."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULAT
 from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.view import channel_topics
-from tests.ros.graphs import cli_tune, launched
+from tests.ros.graphs import launched, start_cli_tune
 from tests.ros.view_client import ViewClient, client_missing
 
 pytestmark = [
@@ -36,8 +37,13 @@ def test_a_foxglove_client_decodes_every_channel_and_gets_the_campaigns_costs(do
         assert m, "the viewer did not say where it serves:\n" + "\n".join(g.lines[-20:])
         stalled = ViewClient(m.group(0), tmp_path / "stalled.json", stall=True)
         client = ViewClient(m.group(0), tmp_path / "client.json")
-        code, res, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp_path)
-        assert code == 0, out
+        leaver = ViewClient(m.group(0), tmp_path / "leaver.json")
+        cli, result = start_cli_tune(domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp_path)
+        assert leaver.wait_for_line("progress running", 60.0), "\n".join(leaver.lines)
+        leaver.stop()
+        out, _ = cli.communicate(timeout=120)
+        assert cli.returncode == 0, out
+        res = json.loads(result.read_text())
         assert client.wait_for_line("progress done", 30.0), "\n".join(client.lines[-10:])
         seen = client.stop()
         stalled.stop()

@@ -106,14 +106,18 @@ class ViewerNode(Node):
         self._by_id = {ch.id(): topic for topic, ch in self._channels.items()}
         self._thread = threading.Thread(target=self._drain, daemon=True, name="viewer-log")
         self._thread.start()
-        self.server = foxglove.start_server(
-            name=f"ift-ros {ns}",
-            host=host,
-            port=port,
-            context=self._fox,
-            server_listener=_Resend(self),
-            message_backlog_size=backlog,
-        )
+        try:
+            self.server = foxglove.start_server(
+                name=f"ift-ros {ns}",
+                host=host,
+                port=port,
+                context=self._fox,
+                server_listener=_Resend(self),
+                message_backlog_size=backlog,
+            )
+        except RuntimeError as exc:  # FoxgloveError: the port is taken, the host is not an address here
+            self._stop.set()
+            raise InvalidParameterError("host/port", f"{host}:{port}", f"cannot serve there: {exc}") from None
         where = f"ws://{host}:{self.server.port}"
         self.get_logger().info(f"{READY_LINE} {where} ({len(self._channels)} channels, telemetry {telemetry_hz:g}/s)")
         if host not in ("127.0.0.1", "localhost", "::1"):

@@ -29,3 +29,13 @@ def test_its_settings_are_fixed_while_it_serves(ros_context: Any) -> None:
         assert node.get_parameter("telemetry_hz").value == 20.0
     finally:
         node.destroy_node()
+
+
+def test_a_taken_port_is_refused_by_name(ros_context: Any) -> None:
+    first = ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=0)])
+    try:
+        taken = first.server.port
+        with pytest.raises(InvalidParameterError, match=f"127.0.0.1:{taken}' is invalid: cannot serve there"):
+            ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=taken)])
+    finally:
+        first.destroy_node()
