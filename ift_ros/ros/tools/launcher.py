@@ -292,23 +292,20 @@ class Launcher:
         ]
         ros += namespace_arguments(self.namespace)
         if o.single_process:
-            return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros], **self._view_command()}
+            return {"graph": [sys.executable, "-m", "ift_ros.ros.nodes.graph", *ros]}
         managed = ["-p", f"autostart:={'true' if autostart else 'false'}"]
         return {
-            **{
-                name: [
-                    sys.executable,
-                    "-m",
-                    f"ift_ros.ros.nodes.{name}",
-                    *ros,
-                    *(managed if name in LIFECYCLE_NODES else []),
-                ]
-                for name in self.nodes
-            },
-            **self._view_command(),
+            name: [
+                sys.executable,
+                "-m",
+                f"ift_ros.ros.nodes.{name}",
+                *ros,
+                *(managed if name in LIFECYCLE_NODES else []),
+            ]
+            for name in self.nodes
         }
 
-    def _view_command(self) -> dict[str, list[str]]:
+    def view_command(self) -> dict[str, list[str]]:
         """The viewer's command line (none without ``view_port``): its own process, so that serving clients takes
         no time from the nodes' executors."""
         o = self.options
@@ -364,7 +361,7 @@ class Launcher:
                 f"nodes {', '.join(qualified(self.namespace, n) for n in self.nodes)}; "
                 + (f"waits for peers {', '.join(self.peers)}" if self.peers else "needs no peer")
             )
-        for name, cmd in self.commands().items():
+        for name, cmd in {**self.commands(), **self.view_command()}.items():
             proc = self._spawn(name, cmd, env)
             self.say(f"started {name} (pid {proc.pid})")
 

@@ -177,10 +177,10 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
 
 
 def test_the_view_is_its_own_process_on_loopback_unless_told() -> None:
-    assert "viewer" not in Launcher(LaunchOptions()).commands()
-    cmd = " ".join(Launcher(LaunchOptions(view_port=0, single_process=True)).commands()["viewer"])
+    assert Launcher(LaunchOptions()).view_command() == {}
+    cmd = " ".join(Launcher(LaunchOptions(view_port=0, single_process=True)).view_command()["viewer"])
     assert "ift_ros.ros.nodes.viewer" in cmd and "port:=0" in cmd and "host:=127.0.0.1" in cmd
-    cmd = " ".join(Launcher(LaunchOptions(view_port=9000, view_host="0.0.0.0", namespace="x")).commands()["viewer"])
+    cmd = " ".join(Launcher(LaunchOptions(view_port=9000, view_host="0.0.0.0", namespace="x")).view_command()["viewer"])
     assert "port:=9000" in cmd and "host:=0.0.0.0" in cmd and "__ns:=/x" in cmd
 
 
