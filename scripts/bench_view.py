@@ -122,6 +122,14 @@ def render(out: dict[str, Any]) -> str:
         for c in CONFIGS
     )
     record = "" if out["recorder"] else " --no-record"
+    narrowest = min(max(w) - min(w) for w in walls.values())
+    widest_gap = max(median.values()) - min(median.values())
+    spread = (
+        f"The narrowest range of one configuration ({narrowest:.2f} s) is wider than the largest difference of the "
+        f"medians ({widest_gap:.2f} s): at this load the walls do not separate the configurations."
+        if narrowest > widest_gap
+        else f"The largest difference of the medians is {widest_gap:.2f} s, the narrowest range {narrowest:.2f} s."
+    )
     return f"""# The live view (Foxglove)
 
 `scripts/launch.py --view [PORT] [--view-host HOST]` starts the `viewer` node
@@ -162,6 +170,9 @@ takes from the machine, whatever else runs on it:
 | configuration | graph | viewer | client |
 | --- | --- | --- | --- |
 {cpu_rows}
+
+Within the target: {", ".join(c for c in CONFIGS[1:] if out["within_target"][c]) or "none"}; not within:
+{", ".join(c for c in CONFIGS[1:] if not out["within_target"][c]) or "none"}. {spread}
 
 Target: each ratio at most {out["target_ratio"]:g}; "same result": every campaign's J_e series, final parameters and
 final J_e equal, bit for bit, to those of the campaign in the same place of the first graph without the view (a
