@@ -77,8 +77,12 @@ class ViewerNode(Node):
         if queue_size < 1 or backlog < 1:
             raise InvalidParameterError("queue_size/backlog", (queue_size, backlog), "must be >= 1")
         self.add_on_set_parameters_callback(self._on_set)
+        self.received = 0
+        """Messages the subscriptions delivered (the telemetry's included, shown or not)."""
         self.dropped = 0
+        """Admitted messages the full queue dropped."""
         self.logged = 0
+        """Messages handed to the server."""
         self._queue: queue.Queue[tuple[str, int, bytes]] = queue.Queue(maxsize=queue_size)
         self._stop = threading.Event()
         self._latched: dict[str, tuple[int, bytes]] = {}
@@ -137,6 +141,7 @@ class ViewerNode(Node):
         latched = viewed.qos == "latched"
 
         def receive(data: bytes) -> None:
+            self.received += 1
             if gate is not None and not gate.admit(time.monotonic()):
                 return
             t_ns = time.time_ns()
@@ -172,7 +177,9 @@ class ViewerNode(Node):
 
     def destroy_node(self) -> None:
         shown = ", ".join(f"{t}: {g.passed} of {g.passed + g.held}" for t, g in self._gates.items())
-        self.get_logger().info(f"viewer: {self.logged} messages served, {self.dropped} dropped; shown {shown}")
+        self.get_logger().info(
+            f"viewer: {self.received} received, {self.logged} messages served, {self.dropped} dropped; shown {shown}"
+        )
         self._stop.set()
         self._thread.join(timeout=2.0)
         self.server.stop()

@@ -39,3 +39,47 @@ def test_a_taken_port_is_refused_by_name(ros_context: Any) -> None:
             ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=taken)])
     finally:
         first.destroy_node()
+
+
+def test_a_full_queue_drops_and_counts_and_the_publisher_goes_on(ros_context: Any) -> None:
+    """The queue to the server holds one message and its reader is stopped: of 8 progress messages (within the
+    topic's history of 10) one waits, the other 7 are dropped and counted, and every publish returns at once."""
+    import threading
+    import time
+
+    from ift_ros_msgs.msg import TuningProgress
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ift_ros.ros.runtime.qos import STREAM
+    from tests.ros.graphs import wait_until
+
+    viewer = ViewerNode(
+        context=ros_context, parameter_overrides=[Parameter("port", value=0), Parameter("queue_size", value=1)]
+    )
+    viewer._stop.set()  # the server's side reads nothing from the queue
+    viewer._thread.join(2.0)
+    pub_node = rclpy_node(ros_context)
+    pub = pub_node.create_publisher(TuningProgress, "tuner/progress", STREAM)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(viewer)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 10.0)
+        t0 = time.perf_counter()
+        for i in range(8):
+            pub.publish(TuningProgress(iteration=i))
+        publish_s = time.perf_counter() - t0
+        assert wait_until(lambda: viewer.received == 8, 10.0), viewer.received
+        assert (viewer.dropped, viewer._queue.qsize(), viewer.logged) == (7, 1, 0)
+        assert publish_s < 1.0, publish_s  # measured: a few ms
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        pub_node.destroy_node()
+        viewer.destroy_node()
+
+
+def rclpy_node(context: Any) -> Any:
+    import rclpy
+
+    return rclpy.create_node("viewer_test_publisher", context=context)
