@@ -5,20 +5,25 @@ and a third that leaves after the first iteration change nothing in the campaign
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import json
 import re
+import subprocess
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from ift_ros.bag.reader import scan_bag
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULATED
 from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.view import channel_topics
+from ift_ros.ros.view_layout import layout_json
 from tests.ros.graphs import launched, start_cli_tune
-from tests.ros.view_client import ViewClient, client_missing
+from tests.ros.view_client import CLIENT_DIR, ViewClient, client_missing
 
 pytestmark = [
     pytest.mark.ros,
@@ -61,3 +66,33 @@ def test_a_foxglove_client_decodes_every_channel_and_gets_the_campaigns_costs(do
     sc = load_scenario("mass_damper_quick")  # the stalled client changed nothing: the campaign is the offline one
     offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=2))
     assert compare([p["cost_e"] for p in running], [r.cost_e for r in offline.steps], rel_tolerance=RESIMULATED).ok
+    check_the_bag_opens_in_the_layout(Path(res["bag_path"]), running, tmp_path)
+
+
+def check_the_bag_opens_in_the_layout(bag: Path, live: list[dict[str, Any]], tmp: Path) -> None:
+    """The campaign's bag, decoded as Foxglove decodes a bag (its own schema texts): every topic of the layout that
+    the bag records decodes, and its J_e series is the one the live client received."""
+    scan = scan_bag(bag)
+    layout = layout_json()
+    read = {t for t in scan.topics if f'"{t}' in layout}
+    assert {"/stage/trace", "/tuner/progress", "/controller/params", "/tuner/campaign"} <= read
+    messages = [
+        {"topic": m.topic, "schema": scan.schemas[m.msgtype], "data_b64": base64.b64encode(m.data).decode()}
+        for m in scan.messages
+        if m.topic in read
+    ]
+    (tmp / "bag.json").write_text(json.dumps(messages))
+    proc = subprocess.run(
+        ["node", str(CLIENT_DIR / "decode.mjs"), str(tmp / "bag.json")],
+        cwd=CLIENT_DIR,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    for topic in read:
+        assert got["topics"][topic]["errors"] == [] and got["topics"][topic]["decoded"] == scan.count(topic), topic
+    assert [p for p in got["progress"] if p["state"] == "running"] == [
+        {k: p[k] for k in ("iteration", "cost_e", "accepted", "state")} for p in live
+    ]
