@@ -1,7 +1,8 @@
 """The live view through a real Foxglove protocol client (``@foxglove/ws-protocol``, driven by node): connected to
 ``scripts/launch.py --view`` during a campaign, it is advertised every viewed topic with its ROS 2 schema, decodes
 every message it gets with that schema, and receives the campaign's J_e series; a second client that never reads
-and a third that leaves after the first iteration change nothing in the campaign."""
+and a third that leaves after the first iteration change nothing in the campaign; the campaign's bag decodes the
+same way on every topic the layout reads."""
 
 from __future__ import annotations
 
