@@ -63,6 +63,11 @@ def campaign_from_dict(d: dict[str, Any]) -> CampaignSettings:
         fb = dict(d["feedback"])
         bound = fb.pop("bound")["sb_db"]
         fb = {k: _tuplify(v) for k, v in fb.items()}
+        # absent from records written before a notch's frequencies needed asking for: they ran allowed
+        fb.setdefault("notch_frequencies", True)
+        at = {k: _tuplify(v) for k, v in d.get("autotune", {}).items()}
+        if at:  # absent from records written before the exact regressors: paper 2's ran
+            at.setdefault("feedforward_regressor", "paper")
         return CampaignSettings(
             mode=d["mode"],
             iterations=int(d["iterations"]),
@@ -74,7 +79,7 @@ def campaign_from_dict(d: dict[str, Any]) -> CampaignSettings:
             feedforward_before=int(d.get("feedforward_before", 3)),
             feedforward_after=int(d.get("feedforward_after", 2)),
             # absent from records written before autotune existed: its defaults
-            autotune=AutotuneSettings(**{k: _tuplify(v) for k, v in d.get("autotune", {}).items()}),
+            autotune=AutotuneSettings(**at),
             placement=PlacementSettings(**{k: _tuplify(v) for k, v in d.get("placement", {}).items()}),
         )
     except (KeyError, TypeError) as exc:

@@ -56,3 +56,4 @@ tuning:
     constrained: true
     window: [acceleration, scan]
     parameters: [kp, fd_hz, fi_hz, notch1.fz_hz, notch1.fp_hz]
+    notch_frequencies: true        # N1's frequencies tuned on the linear route, knowingly (autotune keeps a notch a notch)

@@ -198,6 +198,10 @@ class FeedbackSettings:
         frf_margin_db`` on the measured FRF (the start, and the controller's gate, still accept up to
         ``epsilon``). Default 0, paper 1's rule: the tuner then converges onto ``g = epsilon`` on the FRF, and the
         true ``|S|`` lands within the FRF's error of ``S_b + epsilon``, on either side.
+    notch_frequencies : bool
+        Allow a notch's ``fz_hz`` / ``fp_hz`` in :attr:`parameters`. Off by default: on the linear route a tuned
+        notch's zero and pole part and it becomes a lead filter (a stage whose resonance sits above N1 ended 1.27x
+        worse than with kp, fd, fi alone); ``autotune`` places a notch on a measured resonance and keeps it a notch.
     """
 
     bound: SensitivityBound = setting(
@@ -245,11 +249,23 @@ class FeedbackSettings:
         hi=20.0,
         description="room left for the FRF's error: a candidate must reach g <= epsilon - margin on the FRF",
     )
+    notch_frequencies: bool = setting(
+        False, description="allow notch<i>.fz_hz / fp_hz in the feedback rho (autotune keeps a notch on its mode)"
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.parameters, str) or not isinstance(self.parameters, tuple | list):
             raise InvalidParameterError("feedback_parameters", self.parameters, "must be a list of names")
         object.__setattr__(self, "parameters", feedback_names(tuple(self.parameters)))
+        frequencies = [n for n in self.parameters if n.endswith((".fz_hz", ".fp_hz"))]
+        if frequencies and self.notch_frequencies is not True:
+            raise InvalidParameterError(
+                "feedback_parameters",
+                list(self.parameters),
+                f"{', '.join(frequencies)}: a notch's frequencies are autotune's to place and refine (mode autotune "
+                "keeps each notch on a measured resonance); tuned here, a notch can turn into a lead filter and end "
+                "worse than not tuning it. Set tuning.feedback.notch_frequencies: true to tune them anyway",
+            )
         if not isinstance(self.bound, SensitivityBound):
             raise InvalidParameterError("sb_db", self.bound, "must be a SensitivityBound")
         check_declared(self)

@@ -91,7 +91,7 @@ class _Untouchable(InProcessRig):
 
 
 def test_the_filter_set_round_trips_through_the_campaign_record() -> None:
-    st = CampaignSettings(feedback=FeedbackSettings(parameters=FILTER_SET))
+    st = CampaignSettings(feedback=FeedbackSettings(parameters=FILTER_SET, notch_frequencies=True))
     back = campaign_from_dict(campaign_to_dict(st))
     assert back == st and back.feedback.parameters == FILTER_SET
     old = campaign_to_dict(CampaignSettings())
@@ -159,3 +159,20 @@ def test_the_what_if_variants_keep_the_mass_and_move_the_resonance(scenario: Sce
     np.testing.assert_allclose(moved.stage.plant.response(low), scenario.stage.plant.response(low), rtol=1e-4)
     g = np.linspace(850, 1050, 4001)
     assert abs(g[np.argmax(np.abs(moved.stage.plant.response(g)) * g**2)] - 935.0) < 1.0
+
+
+def test_a_notchs_frequencies_are_refused_on_the_linear_route_unless_asked_for_by_name() -> None:
+    for names in (("kp", "notch1.fz_hz"), ("kp", "notch2.fp_hz", "notch2.zeta_p")):
+        with pytest.raises(InvalidParameterError, match="feedback_parameters") as exc:
+            FeedbackSettings(parameters=names)
+        assert "autotune" in str(exc.value) and "notch_frequencies: true" in str(exc.value)
+        assert names[1] in str(exc.value)
+        assert FeedbackSettings(parameters=names, notch_frequencies=True).parameters == names
+    assert FeedbackSettings(parameters=("kp", "notch1.zeta_z", "lp_f_hz")).parameters == (
+        "kp",
+        "notch1.zeta_z",
+        "lp_f_hz",
+    )
+    d = campaign_to_dict(CampaignSettings(feedback=FeedbackSettings(parameters=FILTER_SET, notch_frequencies=True)))
+    del d["feedback"]["notch_frequencies"]  # a record without the field ran with them allowed
+    assert campaign_from_dict(d).feedback.parameters == FILTER_SET
