@@ -168,7 +168,12 @@ def _tune_parser(sub: Any) -> None:
     p.add_argument("--static-peers", default="", metavar="HOSTS", help="ROS_STATIC_PEERS (';'-separated hosts)")
     p.add_argument("--interface", default="", metavar="IFACE", help="DDS on this tunnel interface only (launch.py's)")
     p.add_argument("--timeout", type=float, default=3600.0, help="bound of the whole campaign, s (default 3600)")
-    p.add_argument("--wait", type=float, default=30.0, help="how long to look for /tuner/campaign, s (default 30)")
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=30.0,
+        help="how long to look for /tuner/campaign and wait for the stage to be active, s (default 30)",
+    )
     p.add_argument("--json", metavar="FILE", help="also write the result as JSON ('-': only JSON, to stdout)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(

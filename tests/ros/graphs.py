@@ -45,7 +45,8 @@ def graph_env(domain_id: int) -> dict[str, str]:
 
 class LaunchedGraph:
     """``scripts/launch.py`` running as a subprocess; its output is collected line by line. ``prefix`` runs it
-    through another command (``ip netns exec NS``, which execs the launcher: the pid stays the launcher's)."""
+    through another command (``ip netns exec NS``, which execs the launcher: the pid stays the launcher's).
+    ``wait_ready=False`` returns as soon as the launcher is started (:meth:`wait_ready` waits later)."""
 
     def __init__(
         self,
@@ -54,6 +55,7 @@ class LaunchedGraph:
         ready_timeout_s: float = 90.0,
         prefix: Sequence[str] = (),
         env: dict[str, str] | None = None,
+        wait_ready: bool = True,
     ) -> None:
         self.domain_id = domain_id
         if "--bags-dir" not in args and "--no-record" not in args:  # tests never write into the repository's bags/
@@ -74,12 +76,19 @@ class LaunchedGraph:
         self._ready = threading.Event()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
-        if not self._ready.wait(ready_timeout_s):
+        self.time_to_ready_s = float("nan")
+        if wait_ready:
+            self.wait_ready(ready_timeout_s)
+
+    def wait_ready(self, timeout_s: float = 90.0) -> float:
+        """Wait for the launcher's ``graph ready in`` line; returns the time it says (kills the graph if none)."""
+        if not self._ready.wait(timeout_s):
             self.kill()
             raise AssertionError("graph not ready:\n" + "\n".join(self.lines[-40:]))
         m = re.search(r"graph ready in ([0-9.]+) s", self.text)
         assert m, self.text
         self.time_to_ready_s = float(m.group(1))
+        return self.time_to_ready_s
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -162,11 +171,15 @@ class LaunchedGraph:
 
 @contextmanager
 def launched(
-    domain_id: int, *args: str, prefix: Sequence[str] = (), env: dict[str, str] | None = None
+    domain_id: int,
+    *args: str,
+    prefix: Sequence[str] = (),
+    env: dict[str, str] | None = None,
+    wait_ready: bool = True,
 ) -> Iterator[LaunchedGraph]:
     """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind (``env``: more
-    environment for the launcher and its nodes)."""
-    g = LaunchedGraph(domain_id, *args, prefix=prefix, env=env)
+    environment for the launcher and its nodes; ``wait_ready``: see :class:`LaunchedGraph`)."""
+    g = LaunchedGraph(domain_id, *args, prefix=prefix, env=env, wait_ready=wait_ready)
     try:
         yield g
     finally:

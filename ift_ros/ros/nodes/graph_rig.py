@@ -26,6 +26,7 @@ from typing import Any
 
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
+from lifecycle_msgs.srv import GetState
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
@@ -92,10 +93,12 @@ class GraphRig:
         self._triple = caller.client(RunIftTriple, "orchestrator/run_ift_triple")
         self._frf = caller.client(IdentifyFrf, "orchestrator/identify_frf")
         self._set = caller.client(SetParametersAtomically, "controller/set_parameters_atomically")
+        self._stage_state = caller.client(GetState, "stage/get_state")
         self.orchestrator = Peer(node, "orchestrator", callback_group=g)
         self.controller = Peer(node, "controller", callback_group=g)
         self.stage = Peer(node, "stage", callback_group=g)
-        """Not called, only watched: a stage that dies takes what it had not delivered yet with it."""
+        """Asked only for its lifecycle state (:meth:`stage_state`), else watched: a stage that dies takes what it
+        had not delivered yet with it."""
         self._latest: tuple[int, ControllerParams] | None = None
         self._sent: tuple[Any, ControllerParams] | None = None
         """The parameters of the last set sent, as a message and as built: the realisation that shows them is not
@@ -223,6 +226,17 @@ class GraphRig:
     @property
     def trajectory(self) -> JerkProfile:
         return self._trajectory
+
+    def stage_state(self) -> str:
+        """The stage's lifecycle state (``stage/get_state``): ``active``, ``inactive``, ``unconfigured`` ...
+
+        Raises
+        ------
+        GraphError
+            If the stage is not discovered or does not answer within ``apply_timeout_s``.
+        """
+        ans = self.caller.call(self._stage_state, GetState.Request(), self.apply_timeout_s, peer=self.stage)
+        return str(ans.current_state.label)
 
     def current_controller(self) -> ControllerParams:
         """The controller in force, from the latched ``/controller/realisation``."""

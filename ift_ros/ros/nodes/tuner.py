@@ -15,7 +15,9 @@ their ranges), ``feedback_parameters`` (an unknown or repeated name, a notch the
 ``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
 safety gate would refuse mid-campaign: ``constrained: false`` while ``/controller``'s ``safety.check_bound`` is on,
 or a bound looser than the gate's. With the gate's bound switched off on purpose, an unconstrained campaign runs
-and says so in its answer (the gate still checks stability). If a node the campaign needs dies, the campaign fails
+and says so in its answer (the gate still checks stability). A campaign asked for while the stage is not active (a
+graph still coming up) is refused too, before the controller is claimed (``ift-ros tune`` first waits for the stage
+to be active, within its ``--wait``). If a node the campaign needs dies, the campaign fails
 within about a second (or its timeout), the bag is closed, and the controller keeps its last accepted set.
 
 The tuner knows the scenario only through :func:`~ift_ros.ros.nodes.tuner_view.tuner_view`: trajectory, controller
@@ -90,6 +92,9 @@ FEEDBACK_REPORTED = (
 """The feedback settings a campaign's answer names with their sources."""
 AUTOTUNE_REPORTED = ("feedback.sb_db", "feedback.epsilon_db", "placement.margin_db")
 """What an autotune campaign's answer names with their sources (it keeps ``|S| <= S_b - margin`` on the FRF)."""
+
+STAGE_ACTIVE = "active"
+"""The stage's lifecycle state (``lifecycle_msgs/msg/State`` label) in which it runs experiments."""
 
 RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
@@ -450,6 +455,7 @@ class TunerNode(Node):
     def _preflight(self, settings: CampaignSettings, req: Tune.Request) -> tuple[list[float] | None, str]:
         """Refuse, before anything runs or is recorded, what the campaign could not do; returns the initial
         parameters (None: the controller's) and a note for the answer ("" or what is not enforced)."""
+        self._check_stage()
         current = self.rig.current_controller()
         names = settings.feedback.parameters
         if settings.mode == "feedback":
@@ -474,6 +480,17 @@ class TunerNode(Node):
                 "constrained", False, "autotune keeps |S| <= S_b - margin on the measured FRF for every set it applies"
             )
         return rho0, self._check_gate(settings.feedback) if settings.mode in GATED_MODES else ""
+
+    def _check_stage(self) -> None:
+        """Refuse a campaign while the stage is not active (a graph still coming up: the launcher activates the
+        stage once every node's services are visible), before the controller is claimed or a bag opened."""
+        state = self.rig.stage_state()
+        if state != STAGE_ACTIVE:
+            stage = qualified(self.get_namespace(), "stage")
+            raise GraphError(
+                f"{stage} is {state}, not active: a campaign starts only on an active stage (the launcher activates "
+                f"it once the graph is up; else `ros2 lifecycle set {stage} activate`); nothing was claimed or recorded"
+            )
 
     def _gate_settings(self) -> dict[str, Any]:
         """``/controller``'s safety-gate parameters (an unset one is None)."""

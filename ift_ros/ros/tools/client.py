@@ -46,6 +46,10 @@ s (the action server keeps results; DDS here lost service answers between live n
 :mod:`ift_ros.ros.runtime.serve`). Also how long a goal's or a cancel's answer is waited for before the action's
 status topic is asked instead (a goal it lists was accepted; a cancel is sent again until the status shows it)."""
 
+STAGE_RECHECK_S = 0.5
+"""While the stage is not active, how often its state is asked for again, s (a ``stage/transition_event`` to active
+ends the wait at once; the event sent before this client's reader matched is lost, the next ask finds it)."""
+
 STATUS_TOPIC = "tuner/campaign/_action/status"
 """The campaign action's goal statuses (latched, published by the server on every change)."""
 
@@ -235,6 +239,52 @@ class GraphClient:
             if sub is not None:
                 self.node.destroy_subscription(sub)
 
+    def wait_for_stage(self, timeout_s: float) -> float:
+        """Wait until the stage's lifecycle state is ``active`` (``stage/get_state``; a graph just launched activates
+        its stage once every node's services are visible); returns how long it waited, s.
+
+        Raises
+        ------
+        GraphError
+            If the stage is not discovered, or not active, within ``timeout_s``, naming its state.
+        """
+        from lifecycle_msgs.msg import TransitionEvent
+        from lifecycle_msgs.srv import GetState
+
+        t0 = time.monotonic()
+        deadline = t0 + timeout_s
+        activated: list[bool] = []
+        told = False  # the log says once that this client waits
+
+        def on_event(m: TransitionEvent) -> None:
+            if m.goal_state.label == "active":
+                activated.append(True)
+
+        sub = self.node.create_subscription(TransitionEvent, "stage/transition_event", on_event, 10)
+        stage = qualified(self.namespace, "stage")
+        try:
+            while True:
+                left = max(deadline - time.monotonic(), 0.0)
+                ans = self.call(
+                    GetState, "stage/get_state", GetState.Request(), max(left, 1.0), discovery_timeout_s=left
+                )
+                state = str(ans.current_state.label)
+                if state == "active":
+                    return time.monotonic() - t0
+                left = deadline - time.monotonic()
+                if not told:
+                    self.node.get_logger().info(f"{stage} is {state}: waiting for it to be active ({left:.1f} s left)")
+                    told = True
+                if left <= 0.0:
+                    raise GraphError(
+                        f"{stage} is {state}, not active, after {timeout_s:g} s (a launcher activates it once the "
+                        f"graph is up; else `ros2 lifecycle set {stage} activate`)"
+                    )
+                self.spin_until(lambda: bool(activated), min(STAGE_RECHECK_S, left))
+                activated.clear()
+        finally:
+            self.node.destroy_subscription(sub)
+
     def parameters(self, node: str, timeout_s: float = 10.0) -> dict[str, Any]:
         """Every parameter of ``node`` (e.g. ``controller``) by name, as Python values (what ``ros2 param dump``
         reads)."""
@@ -258,15 +308,19 @@ class GraphClient:
         """Send a campaign to the ``/tuner/campaign`` action (the goal has the request's fields); returns the
         accepted goal, whose result, feedback and cancel are waited for in the calling thread.
 
+        The goal is sent once the stage is active (:meth:`wait_for_stage`): the tuner refuses a campaign on a stage
+        that is not, and a graph launched a moment ago activates its stage last.
+
         Raises
         ------
         GraphError
-            If the action is not found in ``discovery_timeout_s``, the goal is not answered in ``timeout_s``, or the
-            tuner rejects it (a campaign is running).
+            If the action is not found or the stage is not active in ``discovery_timeout_s``, the goal is not
+            answered in ``timeout_s``, or the tuner rejects it (a campaign is running).
         """
         from ift_ros_msgs.action import Tune as TuneAction
         from rclpy.action.client import ActionClient
 
+        t0 = time.monotonic()
         goal = convert.copy_fields(request, TuneAction.Goal())
         action = self._actions.get("tuner/campaign")
         if action is None:
@@ -276,6 +330,7 @@ class GraphClient:
                 f"action {qualified(self.namespace, 'tuner/campaign')} not found on domain {self.domain_id} "
                 f"within {discovery_timeout_s:g} s"
             )
+        self.wait_for_stage(max(discovery_timeout_s - (time.monotonic() - t0), 0.0))  # a graph still coming up
 
         def feedback(m: Any) -> None:
             if on_feedback is not None:
