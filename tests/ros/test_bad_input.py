@@ -102,6 +102,20 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         ("feedforward_parameters", "unknown parameter 'ff_jolt'"),
     ),
     (
+        "tune/feedback-parameters-in-a-feedforward-request",
+        Tune,
+        "tuner/tune",
+        {"mode": "feedforward", "feedback_parameters": ["notch9.fz_hz"]},
+        ("feedback_parameters=['notch9.fz_hz']", "does not apply to mode feedforward"),
+    ),
+    (
+        "tune/gamma0-in-an-autotune-request",
+        Tune,
+        "tuner/tune",
+        {"mode": "autotune", "gamma0": 0.5},
+        ("gamma0=0.5", "does not apply to mode autotune"),
+    ),
+    (
         "tune/ff-snap-on-a-third-order-reference",
         Tune,
         "tuner/tune",

@@ -36,12 +36,12 @@ steps (``autotune`` settings) under the ``feedback`` bound.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ift_ros.core.declare import check_declared, group, setting
+from ift_ros.core.declare import check_declared, flat_declared, group, setting
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
@@ -207,6 +207,66 @@ def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSetti
     }
     e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
     return float(e @ e) / (2.0 * len(e)) if settings.mode in GATED_MODES else float(e @ e)
+
+
+COMMON_SETTINGS = ("mode", "iterations", "first_experiment_id")
+"""The settings every mode reads."""
+MODE_READS: dict[str, tuple[str, ...]] = {
+    "feedback": ("feedback.",),
+    "feedforward": ("feedforward.",),
+    "ripple": ("ripple.",),
+    COMBINED_MODE: ("feedback.", "feedforward.", "feedforward_before", "feedforward_after"),
+    AUTOTUNE_MODE: ("feedback.", "feedforward.", "autotune.", "placement."),
+}
+"""The settings (flat names; a name ending in ``.``: its whole group) each mode reads, besides
+:data:`COMMON_SETTINGS`."""
+MODE_SKIPS: dict[str, tuple[str, ...]] = {
+    # autotune takes S_b, epsilon and the window of the feedback settings; its refinement is a trust-region step
+    # (autotune.*) over the parameters it places, not paper 1's step, and its feedforward gains follow the trajectory
+    AUTOTUNE_MODE: (
+        "feedback.alpha_m2",
+        "feedback.gamma0",
+        "feedback.parameters",
+        "feedback.frf_margin_db",
+        "feedforward.parameters",
+    ),
+}
+"""Within the groups of :data:`MODE_READS`, what a mode does not read."""
+
+
+def reads_setting(mode: str, name: str) -> bool:
+    """Whether a campaign of ``mode`` (one of :data:`CAMPAIGN_MODES`) reads the setting ``name`` (a flat name,
+    ``feedback.parameters``)."""
+    if name in COMMON_SETTINGS:
+        return True
+    if name in MODE_SKIPS.get(mode, ()):
+        return False
+    return any(name == r or (r.endswith(".") and name.startswith(r)) for r in MODE_READS[mode])
+
+
+def check_request_applies(mode: str, named: Mapping[str, object]) -> None:
+    """Refuse a request that names a setting its campaign's ``mode`` does not read (``named``: flat name -> value,
+    what the request sets): a field a mode would silently ignore is a mistake in the request.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the first such setting by its request field (``feedback_parameters``), the mode, and the modes that
+        read it.
+    """
+    fields = {f.name: f.setting.request for f in flat_declared(CampaignSettings)}
+    for name, value in named.items():
+        if reads_setting(mode, name):
+            continue
+        req = fields.get(name)
+        field_name = req if isinstance(req, str) else name.rsplit(".", 1)[-1] if req else name
+        readers = [m for m in CAMPAIGN_MODES if reads_setting(m, name)]
+        raise InvalidParameterError(
+            field_name,
+            list(value) if isinstance(value, tuple) else value,
+            f"does not apply to mode {mode}: a {mode} campaign does not read {name} "
+            f"(modes {', '.join(readers)} do); leave it unset",
+        )
 
 
 def campaign_parts(settings: CampaignSettings) -> tuple[tuple[str, int], ...]:

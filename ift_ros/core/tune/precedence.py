@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ift_ros.core.declare import BOUND, flat_declared, flat_values, from_flat
-from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.campaign import CampaignSettings, check_request_applies
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import InvalidParameterError
 
@@ -110,12 +110,15 @@ def resolve(
     """The campaign's settings: ``scenario`` < ``parameters`` < ``request`` (flat names; see the module doc).
 
     ``scenario_keys`` are the dotted keys the scenario file sets (the rest are declared defaults). A parameter equal
-    to the scenario's value is not an override; every name in ``request`` is one, whatever its value.
+    to the scenario's value is not an override; every name in ``request`` is one, whatever its value, and must be a
+    setting the campaign's mode reads (:func:`~ift_ros.core.tune.campaign.check_request_applies`): the scenario and
+    the parameters hold every setting, a request names only what its campaign uses.
 
     Raises
     ------
     InvalidParameterError
-        Naming the setting: an unknown name, a value out of its declared range, a combination the settings refuse.
+        Naming the setting: an unknown name, a value out of its declared range, a combination the settings refuse,
+        a request's setting its mode does not read.
     """
     base = campaign_values(scenario)
     sources = {n: SCENARIO if n in scenario_keys else DEFAULT for n in base}
@@ -131,4 +134,6 @@ def resolve(
             raise InvalidParameterError(name, v, "not a campaign setting")
         over[name] = v
         sources[name] = REQUEST
-    return Resolved(with_values(scenario, over) if over else scenario, sources)
+    settings = with_values(scenario, over) if over else scenario
+    check_request_applies(settings.mode, request or {})
+    return Resolved(settings, sources)

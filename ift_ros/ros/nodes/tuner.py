@@ -11,7 +11,8 @@ request while one runs is answered ``success: false`` at once. The campaign runs
 executor keeps serving its other callbacks (parameters, the clients' answers, the busy answer, a cancel) meanwhile.
 
 Everything a request can get wrong is refused before anything runs or is recorded: the settings (named, with
-their ranges), ``feedback_parameters`` (an unknown or repeated name, a notch the controller does not have),
+their ranges; one its mode does not read, see :func:`~ift_ros.core.tune.campaign.check_request_applies`),
+``feedback_parameters`` (an unknown or repeated name, a notch the controller does not have),
 ``initial_parameters``, a mode the controller cannot tune, and (feedback) settings the controller's
 safety gate would refuse mid-campaign: ``constrained: false`` while ``/controller``'s ``safety.check_bound`` is on,
 or a bound looser than the gate's. With the gate's bound switched off on purpose, an unconstrained campaign runs

@@ -25,7 +25,7 @@ def test_each_layer_overrides_the_one_below_for_its_own_names() -> None:
         SCENARIO,
         KEYS,
         parameters={"feedback.sb_db": 8.0, "feedback.gamma0": 0.5, "iterations": 7},
-        request={"feedback.gamma0": 0.25, "mode": "feedforward"},
+        request={"feedback.gamma0": 0.25, "mode": "feedforward+feedback"},
     )
     fb = r.settings.feedback
     assert (fb.bound.sb_db, fb.epsilon_db, fb.gamma0, r.settings.iterations, r.settings.mode) == (
@@ -33,7 +33,7 @@ def test_each_layer_overrides_the_one_below_for_its_own_names() -> None:
         0.3,
         0.25,
         7,
-        "feedforward",
+        "feedforward+feedback",
     )
     assert [
         r.sources[n] for n in ("feedback.sb_db", "feedback.epsilon_db", "feedback.gamma0", "iterations", "mode")

@@ -137,7 +137,7 @@ def test_the_feedforward_set_comes_from_the_request_else_the_scenario() -> None:
         "ff_acc",
         "ff_vel",
     )
-    req = Tune.Request(feedforward_parameters=["ff_acc", "ff_vel", "ff_jerk"])
+    req = Tune.Request(mode="feedforward", feedforward_parameters=["ff_acc", "ff_vel", "ff_jerk"])
     got = tuner.campaign_settings(view, req, first_experiment_id=1).settings.feedforward.parameters
     assert got == ("ff_acc", "ff_vel", "ff_jerk")
 
