@@ -25,8 +25,12 @@ or one past the restart budget, stops the rest and exits 1, except the recorder'
 unrecorded, and says so. A node that still beats but answers nobody is deaf: the supervisor
 (:mod:`~ift_ros.ros.tools.supervisor`, ``--probe-period``, ``--deaf-after``) finds it, the launcher logs it with
 the node's state, has it write its threads' stacks to the log and restarts it as above (``[launch] /stage is
-deaf: ...``, then the ``died (exit -9); restarted`` line). A node whose launcher is gone (even killed with
-SIGKILL) notices within half a second and shuts down (see :func:`ift_ros.ros.runtime.start_parent_watchdog`).
+deaf: ...``, then the ``died (exit -9); restarted`` line). A node that neither beats nor answers while its process
+lives is judged by its process (:mod:`~ift_ros.ros.tools.hung`): hung (stopped with SIGSTOP, or no CPU time, for
+``--deaf-after``) is restarted the same way (``[launch] /controller is hung: stopped (SIGSTOP) for 10.2 s; ...``;
+SIGKILL, which a stopped process takes), busy (it uses CPU time) is said once and left running. A node whose
+launcher is gone (even killed with SIGKILL) notices within half a second and shuts down (see
+:func:`ift_ros.ros.runtime.start_parent_watchdog`).
 """
 
 from __future__ import annotations
@@ -403,18 +407,30 @@ class Launcher:
             namespace=self.namespace,
             probe_period_s=o.probe_period_s,
             deaf_after_s=o.deaf_after_s,
+            pid_of=self._pid_of,
         )
         self.supervisor.start()
 
+    def _pid_of(self, child: str) -> int | None:
+        """The pid of the process ``child`` runs now (None: none runs)."""
+        proc = self.children.get(child)
+        return proc.pid if proc is not None and proc.poll() is None else None
+
     def _handle_deaf(self) -> None:
-        """Log each deaf node with its state, have its process write its threads' stacks into the log, and kill it
-        if it is to be restarted (the dead-child handling that follows restarts it)."""
+        """Log each deaf or hung node with its state, have its process write its threads' stacks into the log (not a
+        stopped one: it runs no handler), and kill it if it is to be restarted (the dead-child handling that follows
+        restarts it). A busy node is logged and left running."""
         if self.supervisor is None:
             return
         for v in self.supervisor.verdicts():
             proc = self.children.get(v.child)
             if proc is None or proc.poll() is not None:
                 continue
+            if not v.restarts:
+                self.say(v.describe())
+                self.supervisor.say(v.describe())
+                continue
+            stopped = v.process is not None and v.process.stopped
             budget = self.options.max_restarts
             restart = v.child in self.options.restart and self.restarts.get(v.child, 0) < budget
             why = (
@@ -426,13 +442,15 @@ class Launcher:
                     else "; not restarted (restart is off)"
                 )
             )
-            line = f"{v.describe()}; its threads' stacks follow" + ("; restarting it" if restart else why)
+            stacks = "a stopped process writes no stacks" if stopped else "its threads' stacks follow"
+            line = f"{v.describe()}; {stacks}" + ("; restarting it" if restart else why)
             self.say(line)
             self.supervisor.say(line)
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(proc.pid, signal.SIGUSR1)  # faulthandler in every node process (run_nodes)
-            time.sleep(DUMP_WAIT_S)
-            if restart:
+            if not stopped:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGUSR1)  # faulthandler in every node process (run_nodes)
+                time.sleep(DUMP_WAIT_S)
+            if restart:  # SIGKILL: the one signal a stopped process takes
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(proc.pid, signal.SIGKILL)
                 with contextlib.suppress(subprocess.TimeoutExpired):

@@ -10,9 +10,15 @@ its heartbeats say what it does (:class:`~ift_ros.ros.runtime.liveness.Beat`), a
 length (the stage in an experiment: its length over the real-time factor) gets that long more. A node that stops
 beating is dead, not deaf: the launcher sees its process end.
 
-Each deaf node instance yields one :class:`Verdict`; the launcher logs it with the node's state, has the process
-write its threads' stacks to the graph's log (``kill -USR1``, faulthandler) and restarts it. The supervisor's own
-node is the launcher's probe node; its executor runs in a thread of its own.
+A node that stops beating *and* answering is dead, busy or hung, and its process tells which (given the pids,
+:mod:`~ift_ros.ros.tools.hung`): ended (the launcher's to see), using CPU time (busy: said once, left running), or
+alive without progress for ``deaf_after_s`` (hung: stopped with SIGSTOP, or no CPU time), which the launcher restarts
+as it restarts a deaf node.
+
+Each deaf, hung or busy node instance yields one :class:`Verdict` of each kind; the launcher logs it with the node's
+state, has the process write its threads' stacks to the graph's log (``kill -USR1``, faulthandler; not a stopped
+process, which runs no handler) and restarts it (not a busy one). The supervisor's own node is the launcher's probe
+node; its executor runs in a thread of its own.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +37,7 @@ from std_msgs.msg import String
 
 from ift_ros.ros.runtime.liveness import ALIVE_TIMEOUT_S, ALIVE_TOPIC, Beat, parse_beat
 from ift_ros.ros.runtime.qos import ALIVE, STREAM
+from ift_ros.ros.tools.hung import BUSY, HUNG, ProcessVerdict, ProcessWatch, judge, read_proc
 
 PROBE_PERIOD_S = 1.0
 """Default of ``probe_period_s``: one probe per node per this, s (its cost: see docs/supervision.md)."""
@@ -43,6 +50,9 @@ under scripts/stress with a busy loop); lost answers are made up by the client m
 PROBE_RENEW = 2
 """Periods a probe may stay unanswered before it is dropped and sent again through a new client."""
 
+DEAF = "deaf"
+"""The verdict on a node that beats and answers no probe."""
+
 EVENTS_TOPIC = "supervisor/events"
 """Where the supervisor says what it did (``std_msgs/String``, under the graph's namespace): the recorder records
 it into the bag of a campaign that was running."""
@@ -50,7 +60,7 @@ it into the bag of a campaign that was running."""
 
 @dataclass(frozen=True)
 class Verdict:
-    """A node found deaf.
+    """A node found deaf, hung or busy.
 
     Attributes
     ----------
@@ -61,9 +71,11 @@ class Verdict:
     beat : Beat
         Its last heartbeat (instance, state).
     silent_s : float
-        Seconds since its last answer (or since it was first heard), s.
+        Seconds since its last answer (or since it was first heard; hung or busy: or since its last beat), s.
     probes : int
         Probes sent to this instance that were not answered.
+    process : ProcessVerdict or None
+        What its process does, for a node that stopped beating (None: deaf, it beats).
     """
 
     child: str
@@ -71,13 +83,30 @@ class Verdict:
     beat: Beat
     silent_s: float
     probes: int
+    process: ProcessVerdict | None = None
+
+    @property
+    def kind(self) -> str:
+        """``deaf``, ``hung`` or ``busy``."""
+        return DEAF if self.process is None else self.process.kind
+
+    @property
+    def restarts(self) -> bool:
+        """Whether the launcher restarts the node for it (deaf or hung, not busy)."""
+        return self.kind != BUSY
 
     def describe(self) -> str:
         """One line for the log."""
-        return (
-            f"{self.node} is deaf: it beats (instance {self.beat.instance}, state {self.beat.state}) but answered "
-            f"no probe for {self.silent_s:.1f} s ({self.probes} probes)"
-        )
+        p = self.process
+        if p is None:
+            return (
+                f"{self.node} is deaf: it beats (instance {self.beat.instance}, state {self.beat.state}) but answered "
+                f"no probe for {self.silent_s:.1f} s ({self.probes} probes)"
+            )
+        silent = f"no heartbeat and no answer for {self.silent_s:.1f} s (last state {self.beat.state})"
+        if p.kind == HUNG:
+            return f"{self.node} is hung: {p.cause}; {silent}"
+        return f"{self.node} is busy: {silent}, but {p.cause}; left running"
 
 
 @dataclass
@@ -95,7 +124,8 @@ class _Watched:
     probe: Any = None
     sent_s: float = 0.0
     unanswered: int = 0
-    judged: bool = False
+    judged: set[str] = field(default_factory=set)
+    """The verdicts given on this instance (each kind once)."""
 
 
 class Supervisor:
@@ -110,7 +140,11 @@ class Supervisor:
     namespace : str
         The graph's namespace, for :data:`EVENTS_TOPIC`.
     probe_period_s, deaf_after_s : float
-        See :data:`PROBE_PERIOD_S`, :data:`DEAF_AFTER_S`.
+        See :data:`PROBE_PERIOD_S`, :data:`DEAF_AFTER_S`; ``deaf_after_s`` is also the bound of a hung node.
+    pid_of : callable, optional
+        The pid of the process a child runs now (None: none runs): with it, a node that stops beating is judged by
+        its process (hung or busy, :mod:`~ift_ros.ros.tools.hung`); without, it is left to the launcher's exit
+        codes.
     """
 
     def __init__(
@@ -121,6 +155,7 @@ class Supervisor:
         namespace: str = "/",
         probe_period_s: float = PROBE_PERIOD_S,
         deaf_after_s: float = DEAF_AFTER_S,
+        pid_of: Callable[[str], int | None] | None = None,
     ) -> None:
         if not probe_period_s > 0.0 or not deaf_after_s > probe_period_s:
             raise ValueError(
@@ -133,6 +168,8 @@ class Supervisor:
         self._lock = threading.RLock()
         self._verdicts: list[Verdict] = []
         self._watched: list[_Watched] = []
+        self._pid_of = pid_of
+        self._processes: dict[str, ProcessWatch] = {}  # child -> its process's readings
         self.answered = 0
         """Probes answered."""
         self.latency_max_s = 0.0
@@ -158,7 +195,7 @@ class Supervisor:
             with self._lock:
                 if beat.instance != w.instance:  # a (re)started instance: judged afresh
                     self._drop_probe(w)
-                    w.instance, w.ok_s, w.unanswered, w.judged, w.busy_until_s = beat.instance, now, 0, False, 0.0
+                    w.instance, w.ok_s, w.unanswered, w.judged, w.busy_until_s = beat.instance, now, 0, set(), 0.0
                 w.beat, w.heard_s = beat, now
                 if beat.busy_for_s > 0.0:
                     w.busy_until_s = max(w.busy_until_s, now + beat.busy_for_s)
@@ -186,12 +223,43 @@ class Supervisor:
 
         future.add_done_callback(answered)
 
+    def _read_processes(self, now: float) -> None:
+        """Read every child's ``/proc/PID/stat`` (its process made anew: its readings too)."""
+        if self._pid_of is None:
+            return
+        for child in {w.child for w in self._watched}:
+            pid = self._pid_of(child)
+            watch = self._processes.get(child)
+            if pid is None:
+                self._processes.pop(child, None)
+                continue
+            if watch is None or watch.pid != pid:
+                watch = self._processes[child] = ProcessWatch(pid, self.deaf_after_s)
+            watch.add(read_proc(pid, now))
+
+    def _judge_silent(self, w: _Watched, now: float) -> None:
+        """A node that stopped beating: hung or busy, by its process (dead is the launcher's to see)."""
+        watch = self._processes.get(w.child)
+        if watch is None:
+            return
+        silent = now - max(w.heard_s, w.ok_s)
+        verdict = judge(watch, silent_s=silent, bound_s=self.deaf_after_s)
+        if verdict is None or verdict.kind in w.judged or HUNG in w.judged or DEAF in w.judged:
+            return
+        w.judged.add(verdict.kind)
+        unanswered = w.unanswered + (w.probe is not None)
+        self._verdicts.append(Verdict(w.child, w.node, w.beat, silent, unanswered, verdict))
+
     def _tick(self) -> None:
         now = time.monotonic()
         with self._lock:
+            self._read_processes(now)
             for w in self._watched:
-                if not w.instance or now - w.heard_s > ALIVE_TIMEOUT_S:
-                    continue  # not heard yet, or not beating: dead is the launcher's to see
+                if not w.instance:
+                    continue  # not heard yet
+                if now - w.heard_s > ALIVE_TIMEOUT_S:
+                    self._judge_silent(w, now)  # not beating
+                    continue
                 if w.probe is not None and now - w.sent_s >= PROBE_RENEW * self.probe_period_s:
                     self._drop_probe(w)  # its answer may be one DDS lost: ask again, through a new client
                     w.unanswered += 1
@@ -201,13 +269,14 @@ class Supervisor:
                 if w.probe is None and w.client.service_is_ready():
                     self._send(w, now)
                 silent = now - max(w.ok_s, w.busy_until_s)
-                if not w.judged and silent > self.deaf_after_s:
-                    w.judged = True
+                if not w.judged & {DEAF, HUNG} and silent > self.deaf_after_s:
+                    w.judged.add(DEAF)
                     unanswered = w.unanswered + (w.probe is not None)
                     self._verdicts.append(Verdict(w.child, w.node, w.beat, now - w.ok_s, unanswered))
 
     def verdicts(self) -> list[Verdict]:
-        """The deaf nodes found since the last call (each instance once)."""
+        """The deaf, hung and busy nodes found since the last call (each instance once per kind; none after it was
+        found deaf or hung)."""
         with self._lock:
             out, self._verdicts = self._verdicts, []
         return out
