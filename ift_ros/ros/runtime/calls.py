@@ -185,8 +185,8 @@ class Caller:
         wait = self.restart_wait_s if peer.gone else ALIVE_SETTLE_S + 0.5
         if not peer.wait_back(wait):
             raise GraphError(
-                f"{what}: /{peer.name} is gone (its process ended) and no new instance came back within {wait:g} s"
-                " (peer_restart_wait_s)"
+                f"{what}: /{peer.name} is gone (no heartbeat for {peer.age_s():.1f} s: its process ended, was stopped "
+                f"or is held up) and no new instance came back within {wait:g} s (peer_restart_wait_s)"
             )
 
     def call(
@@ -374,7 +374,10 @@ class Caller:
         if any(f.done() for f in futures):
             return True
         if watch is not None and watch.lost():
-            raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending (its process ended)")
+            raise GraphError(
+                f"{what}: /{watch.peer.name} went away while the call was pending (no heartbeat for "
+                f"{watch.peer.age_s():.1f} s: its process ended, was stopped or is held up)"
+            )
         return False
 
     def wait_for(
