@@ -21,8 +21,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 HUNG_CPU_FRACTION = 0.005
-"""A silent process that used less than this fraction of one core over the bound is hung, not busy (an idle node
-uses about 1 % of a core while it beats; its DDS threads alone, a few ticks in 10 s)."""
+"""A silent process that used less than this fraction of one core over the bound is hung, not busy (below what an
+idle node uses while it beats: about 1 % of a core, docs/supervision.md's probe cost)."""
 
 STOPPED = "T"
 """``/proc/PID/stat`` state of a process stopped by a signal (SIGSTOP, SIGTSTP)."""

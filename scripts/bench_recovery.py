@@ -1,0 +1,179 @@
+#!/usr/bin/env python3
+"""How the graph comes through a start-up race and a hung node, measured over repeated tries.
+
+``.venv/bin/python scripts/bench_recovery.py [--tries 20] [--only launch-then-tune|stopped-controller] [--no-doc]``
+
+* ``launch-then-tune``: ``scripts/launch.py --scenario mass_damper`` started, and at once (not waiting for its ready
+  line) ``ift-ros tune --mode feedforward --iterations 2``; per try the client's exit code and state, whether it
+  found the stage not active yet and waited for it, and the wall time from the launch to the result.
+* ``stopped-controller``: the same graph with ``--restart controller`` and the supervisor's defaults; the
+  controller stopped with SIGSTOP at idle; per try the time from the stop to the launcher's ``is hung`` line, to its
+  ``restarted`` line and to the new controller's first line, then whether a campaign (feedforward, 2 iterations)
+  succeeds.
+
+Writes ``out/bench_recovery.json`` and, unless ``--no-doc`` or ``--only``, the measured block of
+``docs/supervision.md`` (between its ``bench_recovery`` markers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.ros import conftest  # noqa: E402, F401  (the test environment: LOCALHOST, ament prefix)
+from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.graphs import LaunchedGraph, cli_tune, pid_alive  # noqa: E402
+
+DOC = ROOT / "docs" / "supervision.md"
+BEGIN, END = "<!-- bench_recovery: begin -->", "<!-- bench_recovery: end -->"
+WAITED = "waiting for it to be active"
+"""What ``ift-ros tune`` logs when it finds the stage not active yet."""
+
+
+def launch_then_tune(tmp: Path) -> dict[str, Any]:
+    domain = fresh_domain_id()
+    t0 = time.monotonic()
+    g = LaunchedGraph(domain, "--scenario", "mass_damper", wait_ready=False)
+    try:
+        code, res, out = cli_tune(domain, "--mode", "feedforward", "--iterations", "2", "--wait", "60", tmp=tmp)
+        wall = time.monotonic() - t0
+        g.wait_ready()
+    finally:
+        g.stop()
+    return {
+        "code": code,
+        "state": res.get("state", ""),
+        "waited": WAITED in out,
+        "refused": "not active" in out,
+        "wall_s": wall,
+        "ready_s": g.time_to_ready_s,
+        "message": res.get("message", out[-300:]),
+    }
+
+
+def stopped_controller(tmp: Path) -> dict[str, Any]:
+    domain = fresh_domain_id()
+    g = LaunchedGraph(domain, "--scenario", "mass_damper", "--restart", "controller")
+    out: dict[str, Any] = {"found_s": None, "restarted_s": None, "up_s": None, "line": "", "code": None}
+    try:
+        victim = g.node_pids["controller"]
+        mark = len(g.lines)
+        t0 = time.monotonic()
+        os.kill(victim, signal.SIGSTOP)
+        found = g.wait_for_line("/controller is hung:", 30.0, after=mark)
+        if found:
+            out["found_s"], out["line"] = g.times[g.lines.index(found)] - t0, found
+        restarted = g.wait_for_line("[launch] controller died (exit -9); restarted (pid", 15.0, after=mark)
+        if restarted:
+            out["restarted_s"] = g.times[g.lines.index(restarted)] - t0
+            up = g.wait_for_line("[controller]", 30.0, after=g.lines.index(restarted))
+            out["up_s"] = g.times[g.lines.index(up)] - t0 if up else None
+        out["old_gone"] = not pid_alive(victim)
+        out["others"] = [line for line in g.lines[mark:] if "is deaf" in line or "is busy" in line]
+        code, res, text = cli_tune(domain, "--mode", "feedforward", "--iterations", "2", tmp=tmp)
+        out.update(code=code, state=res.get("state", ""), message=res.get("message", text[-300:]))
+        if pid_alive(victim):  # not restarted: let it go, so that the launcher can stop it
+            os.kill(victim, signal.SIGCONT)
+    finally:
+        g.stop()
+    return out
+
+
+def _range(values: list[float]) -> str:
+    return f"{min(values):.2f}-{max(values):.2f} s" if values else "-"
+
+
+def doc_block(results: dict[str, list[dict[str, Any]]]) -> str:
+    lines = [
+        BEGIN,
+        "",
+        f"Written by `scripts/bench_recovery.py` on {time.strftime('%Y-%m-%d')} ({os.cpu_count()} CPUs).",
+        "",
+    ]
+    runs = results.get("launch-then-tune", [])
+    if runs:
+        ok = [r for r in runs if r["code"] == 0 and r["state"] == "done"]
+        waited = [r for r in runs if r["waited"]]
+        lines += [
+            "| launch, then `ift-ros tune` at once | tries | campaign done | the client waited for the stage | "
+            "from the launch to the result |",
+            "|---|---|---|---|---|",
+            f"| `launch.py --scenario mass_damper &`, `ift-ros tune --mode feedforward --iterations 2` | {len(runs)} | "
+            f"{len(ok)} | {len(waited)} | {_range([r['wall_s'] for r in runs])} |",
+            "",
+        ]
+    runs = results.get("stopped-controller", [])
+    if runs:
+        found = [r["found_s"] for r in runs if r["found_s"] is not None]
+        restarted = [r["restarted_s"] for r in runs if r["restarted_s"] is not None]
+        up = [r["up_s"] for r in runs if r["up_s"] is not None]
+        ok = [r for r in runs if r["code"] == 0 and r["state"] == "done"]
+        other = sum(len(r["others"]) for r in runs)
+        first = next((r["line"] for r in runs if r["line"]), "")
+        lines += [
+            "| controller stopped (SIGSTOP) at idle, default bounds | tries | found hung | restarted | new controller "
+            "up | next campaign done | other verdicts |",
+            "|---|---|---|---|---|---|---|",
+            f"| `launch.py --scenario mass_damper --restart controller` | {len(runs)} | "
+            f"{len(found)}: {_range(found)} | "
+            f"{len(restarted)}: {_range(restarted)} | {_range(up)} | {len(ok)} | {other} |",
+            "",
+            f"The verdict line (first try): `{first}`",
+            "",
+        ]
+    return "\n".join([*lines, END])
+
+
+def write_doc(block: str) -> None:
+    text = DOC.read_text()
+    if BEGIN in text and END in text:
+        head, rest = text.split(BEGIN, 1)
+        text = head + block + rest.split(END, 1)[1]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    DOC.write_text(text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--tries", type=int, default=20)
+    p.add_argument("--only", choices=("launch-then-tune", "stopped-controller"))
+    p.add_argument("--no-doc", action="store_true", help="do not write docs/supervision.md")
+    p.add_argument("--out", type=Path, default=ROOT / "out" / "bench_recovery.json")
+    a = p.parse_args(argv)
+    if a.tries < 1:
+        print("bench_recovery: --tries must be >= 1", file=sys.stderr)
+        return 2
+    measures = {"launch-then-tune": launch_then_tune, "stopped-controller": stopped_controller}
+    results: dict[str, list[dict[str, Any]]] = {}
+    with tempfile.TemporaryDirectory(prefix="ift_ros_bench_recovery_") as tmp:
+        for name, measure in measures.items():
+            if a.only and name != a.only:
+                continue
+            results[name] = []
+            for i in range(1, a.tries + 1):
+                r = measure(Path(tmp))
+                results[name].append(r)
+                shown = {k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items() if k != "message"}
+                print(f"{name} {i}/{a.tries}: {shown}", flush=True)
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(results, indent=1) + "\n")
+    block = doc_block(results)
+    print(block)
+    if not a.no_doc and not a.only:  # the block holds both measures
+        write_doc(block)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
