@@ -304,12 +304,14 @@ class GraphClient:
         on_feedback: Callable[[TuningProgress], None] | None = None,
         discovery_timeout_s: float = 30.0,
         timeout_s: float = 10.0,
+        needs_stage: bool = True,
     ) -> CampaignGoal:
         """Send a campaign to the ``/tuner/campaign`` action (the goal has the request's fields); returns the
         accepted goal, whose result, feedback and cancel are waited for in the calling thread.
 
-        The goal is sent once the stage is active (:meth:`wait_for_stage`): the tuner refuses a campaign on a stage
-        that is not, and a graph launched a moment ago activates its stage last.
+        The goal is sent once the stage is active (:meth:`wait_for_stage`; ``needs_stage=False``: at once, for a
+        graph without a stage, such as a test's stand-in tuner): the tuner refuses a campaign on a stage that is not,
+        and a graph launched a moment ago activates its stage last.
 
         Raises
         ------
@@ -330,7 +332,8 @@ class GraphClient:
                 f"action {qualified(self.namespace, 'tuner/campaign')} not found on domain {self.domain_id} "
                 f"within {discovery_timeout_s:g} s"
             )
-        self.wait_for_stage(max(discovery_timeout_s - (time.monotonic() - t0), 0.0))  # a graph still coming up
+        if needs_stage:  # a graph still coming up activates its stage last
+            self.wait_for_stage(max(discovery_timeout_s - (time.monotonic() - t0), 0.0))
 
         def feedback(m: Any) -> None:
             if on_feedback is not None:

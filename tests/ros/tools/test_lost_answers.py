@@ -130,7 +130,9 @@ def test_a_lost_goal_answer_is_made_up_from_the_status(
     lost = _lose_goal_answers(monkeypatch)
     with GraphClient(domain_id=domain_id) as client:
         t0 = time.monotonic()
-        goal = client.send_campaign(tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S)
+        goal = client.send_campaign(
+            tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S, needs_stage=False
+        )
         took = time.monotonic() - t0
         try:
             result = None
@@ -153,14 +155,18 @@ def test_a_lost_rejection_is_found_from_the_status_and_the_tuners_beat(
     tuner = FakeTuner(domain_id, run_s=30.0)
     try:
         with GraphClient(domain_id=domain_id) as client:
-            first = client.send_campaign(tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S)
+            first = client.send_campaign(
+                tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S, needs_stage=False
+            )
             peer = Peer(client.node, "tuner")
             busy = client.spin_until(lambda: peer.beat.state.startswith("campaign:"), 10.0)
             assert busy, "the tuner never said it was busy"
             lost = _lose_goal_answers(monkeypatch)
             t0 = time.monotonic()
             with pytest.raises(GraphError, match="the tuner rejected the campaign: one is running"):
-                client.send_campaign(tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S)
+                client.send_campaign(
+                    tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S, needs_stage=False
+                )
             took = time.monotonic() - t0
             first.cancel()
             first.close()
@@ -189,7 +195,7 @@ def test_a_lost_cancel_answer_is_sent_again(domain_id: int, monkeypatch: pytest.
     monkeypatch.setattr(ClientGoalHandle, "cancel_goal_async", cancel_and_lose)
     try:
         with GraphClient(domain_id=domain_id) as client:
-            goal = client.send_campaign(tune_request(mode="feedforward", iterations=1))
+            goal = client.send_campaign(tune_request(mode="feedforward", iterations=1), needs_stage=False)
             try:
                 t0 = time.monotonic()
                 accepted = goal.cancel(BOUND_S)
