@@ -8,7 +8,7 @@ lost answers to one client for seconds while a new one was answered). A node is 
 (:class:`~ift_ros.ros.runtime.liveness.Peer`) but has answered no probe for ``deaf_after_s`` while it is not busy:
 its heartbeats say what it does (:class:`~ift_ros.ros.runtime.liveness.Beat`), and a node busy with work of a known
 length (the stage in an experiment: its length over the real-time factor) gets that long more. A node that stops
-beating is dead, not deaf: the launcher sees its process end.
+beating is not deaf (below).
 
 A node that stops beating *and* answering is dead, busy or hung, and its process tells which (given the pids,
 :mod:`~ift_ros.ros.tools.hung`): ended (the launcher's to see), using CPU time (busy: said once, left running), or
