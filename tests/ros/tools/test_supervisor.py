@@ -1,11 +1,16 @@
 """The launcher's supervisor on its own, in one process: a node that beats and answers is never judged deaf; one
 that beats but whose executor takes no requests is, once, within ``deaf_after_s`` plus a probe period; one that
 says it is busy for a known time gets that time first; a new instance of a node is judged afresh; bad bounds are
-refused. The nodes are plain rclpy nodes with the project's heartbeat (no launcher, no graph)."""
+refused; a node that stops beating in a stopped process is hung, in one that uses CPU time busy. The nodes are plain
+rclpy nodes with the project's heartbeat (no launcher, no graph)."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -15,10 +20,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
 pytestmark = pytest.mark.ros
 
-from ift_ros.ros.runtime.liveness import announce_alive  # noqa: E402
+from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_TOPIC, announce_alive  # noqa: E402
+from ift_ros.ros.runtime.qos import ALIVE  # noqa: E402
 from ift_ros.ros.tools.supervisor import Supervisor, Verdict  # noqa: E402
 from tests.ros.conftest import fresh_domain_id  # noqa: E402
 
@@ -121,3 +128,85 @@ def test_bad_bounds_are_refused(period: float, deaf_after: float) -> None:
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+SILENT_BOUND_S = 2.0
+"""``deaf_after_s`` of :class:`SilentRig`: above ``ALIVE_TIMEOUT_S``, so that the node has stopped beating (not
+beating and deaf) when its bound runs out, as with the launcher's default bound."""
+
+
+class SilentRig:
+    """A node ``/silent`` whose beats the test sends itself (then stops), held by a child process ``child`` (a real
+    one: ``sleep``, or a busy loop) that the supervisor reads through ``pid_of``."""
+
+    def __init__(self, child: subprocess.Popen[bytes]) -> None:
+        self.child = child
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=fresh_domain_id(), signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("silent_beats", context=self.context)
+        self.beats = self.node.create_publisher(String, f"/silent/{ALIVE_TOPIC}", ALIVE)
+        self.probe = rclpy.create_node("probe", context=self.context)
+        self.supervisor = Supervisor(
+            self.probe,
+            {"silent": ["/silent"]},
+            probe_period_s=PERIOD_S,
+            deaf_after_s=SILENT_BOUND_S,
+            pid_of=lambda name: child.pid if name == "silent" and child.poll() is None else None,
+        )
+        self.supervisor.start()
+
+    def beat_then_stop(self) -> float:
+        """Beat until the supervisor has heard it, then stop; returns when the last beat was sent."""
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            self.beats.publish(String(data="silent-instance-1 idle"))
+            if self.supervisor._watched[0].instance:
+                break
+            time.sleep(ALIVE_PERIOD_S)  # a beat's period, as a node's heartbeat thread waits
+        assert self.supervisor._watched[0].instance == "silent-instance-1"
+        return time.monotonic()
+
+    def close(self) -> None:
+        self.supervisor.stop()
+        for n in (self.node, self.probe):
+            n.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.child.kill()
+        self.child.wait()
+
+
+def _wait_verdict(supervisor: Supervisor, timeout_s: float) -> Verdict | None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        found = supervisor.verdicts()
+        if found:
+            assert len(found) == 1, found
+            return found[0]
+        time.sleep(0.05)  # polling the supervisor's own list; the verdicts come from its timer
+    return None
+
+
+def test_a_node_that_stops_beating_in_a_stopped_process_is_hung() -> None:
+    rig = SilentRig(subprocess.Popen(["sleep", "60"]))
+    try:
+        os.kill(rig.child.pid, signal.SIGSTOP)
+        last = rig.beat_then_stop()
+        verdict = _wait_verdict(rig.supervisor, 10.0)
+        assert verdict is not None and verdict.kind == "hung" and verdict.restarts, verdict
+        assert verdict.process is not None and verdict.process.stopped
+        assert time.monotonic() - last >= SILENT_BOUND_S
+        assert verdict.describe().startswith("/silent is hung: stopped (SIGSTOP) for "), verdict.describe()
+        assert _wait_verdict(rig.supervisor, 2 * SILENT_BOUND_S) is None  # once
+    finally:
+        rig.close()
+
+
+def test_a_node_that_stops_beating_in_a_process_using_cpu_is_busy_and_left() -> None:
+    rig = SilentRig(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+    try:
+        rig.beat_then_stop()
+        verdict = _wait_verdict(rig.supervisor, 10.0)
+        assert verdict is not None and verdict.kind == "busy" and not verdict.restarts, verdict
+        assert "left running" in verdict.describe() and "of CPU time in the last" in verdict.describe()
+    finally:
+        rig.close()
