@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """How the graph comes through a start-up race and a hung node, measured over repeated tries.
 
-``.venv/bin/python scripts/bench_recovery.py [--tries 20] [--only launch-then-tune|stopped-controller] [--no-doc]``
+``.venv/bin/python scripts/bench_recovery.py [--tries 20] [--domain-id N] [--only launch-then-tune|stopped-controller]
+[--no-doc]``: every graph on the one domain ``N`` (default: ``ROS_DOMAIN_ID``), one after the other.
 
 * ``launch-then-tune``: ``scripts/launch.py --scenario mass_damper`` started, and at once (not waiting for its ready
   line) ``ift-ros tune --mode feedforward --iterations 2``; per try the client's exit code and state, whether it
@@ -21,6 +22,7 @@ import argparse
 import json
 import os
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -29,9 +31,11 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+"""The environment's domain, read before the test environment is set (it sets its own)."""
 
 from tests.ros import conftest  # noqa: E402, F401  (the test environment: LOCALHOST, ament prefix)
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from tests.ros.conftest import _lock_domain, domain_is_busy  # noqa: E402
 from tests.ros.graphs import LaunchedGraph, cli_tune, pid_alive  # noqa: E402
 
 DOC = ROOT / "docs" / "supervision.md"
@@ -40,8 +44,26 @@ WAITED = "waiting for it to be active"
 """What ``ift-ros tune`` logs when it finds the stage not active yet."""
 
 
-def launch_then_tune(tmp: Path) -> dict[str, Any]:
-    domain = fresh_domain_id()
+def free_domain(domain: int, timeout_s: float = 30.0) -> int:
+    """``domain``, once no participant shows on it (the last try's graph gone); its lock is taken, so that no test
+    process of this machine picks it meanwhile.
+
+    Raises
+    ------
+    RuntimeError
+        If another process holds its lock, or a graph stays on it for ``timeout_s``.
+    """
+    if not _lock_domain(domain):
+        raise RuntimeError(f"domain {domain}: a test process of this machine holds it")
+    deadline = time.monotonic() + timeout_s
+    while domain_is_busy(domain):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"domain {domain}: another graph runs on it")
+    return domain
+
+
+def launch_then_tune(tmp: Path, domain: int) -> dict[str, Any]:
+    domain = free_domain(domain)
     t0 = time.monotonic()
     g = LaunchedGraph(domain, "--scenario", "mass_damper", wait_ready=False)
     try:
@@ -61,8 +83,8 @@ def launch_then_tune(tmp: Path) -> dict[str, Any]:
     }
 
 
-def stopped_controller(tmp: Path) -> dict[str, Any]:
-    domain = fresh_domain_id()
+def stopped_controller(tmp: Path, domain: int) -> dict[str, Any]:
+    domain = free_domain(domain)
     g = LaunchedGraph(domain, "--scenario", "mass_damper", "--restart", "controller")
     out: dict[str, Any] = {"found_s": None, "restarted_s": None, "up_s": None, "line": "", "code": None}
     try:
@@ -102,24 +124,24 @@ def doc_block(results: dict[str, list[dict[str, Any]]]) -> str:
     ]
     runs = results.get("launch-then-tune", [])
     if runs:
-        ok = [r for r in runs if r["code"] == 0 and r["state"] == "done"]
-        waited = [r for r in runs if r["waited"]]
+        ok = [r for r in runs if r.get("code") == 0 and r.get("state") == "done"]
+        waited = [r for r in runs if r.get("waited")]
         lines += [
             "| launch, then `ift-ros tune` at once | tries | campaign done | the client waited for the stage | "
             "from the launch to the result |",
             "|---|---|---|---|---|",
             f"| `launch.py --scenario mass_damper &`, `ift-ros tune --mode feedforward --iterations 2` | {len(runs)} | "
-            f"{len(ok)} | {len(waited)} | {_range([r['wall_s'] for r in runs])} |",
+            f"{len(ok)} | {len(waited)} | {_range([r['wall_s'] for r in runs if 'wall_s' in r])} |",
             "",
         ]
     runs = results.get("stopped-controller", [])
     if runs:
-        found = [r["found_s"] for r in runs if r["found_s"] is not None]
-        restarted = [r["restarted_s"] for r in runs if r["restarted_s"] is not None]
-        up = [r["up_s"] for r in runs if r["up_s"] is not None]
-        ok = [r for r in runs if r["code"] == 0 and r["state"] == "done"]
-        other = sum(len(r["others"]) for r in runs)
-        first = next((r["line"] for r in runs if r["line"]), "")
+        found = [r["found_s"] for r in runs if r.get("found_s") is not None]
+        restarted = [r["restarted_s"] for r in runs if r.get("restarted_s") is not None]
+        up = [r["up_s"] for r in runs if r.get("up_s") is not None]
+        ok = [r for r in runs if r.get("code") == 0 and r.get("state") == "done"]
+        other = sum(len(r.get("others", [])) for r in runs)
+        first = next((r["line"] for r in runs if r.get("line")), "")
         lines += [
             "| controller stopped (SIGSTOP) at idle, default bounds | tries | found hung | restarted | new controller "
             "up | next campaign done | other verdicts |",
@@ -147,6 +169,13 @@ def write_doc(block: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--tries", type=int, default=20)
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=DOMAIN,
+        help="the graphs' ROS_DOMAIN_ID, one at a time (default: the environment's); refused while another graph "
+        "is on it",
+    )
     p.add_argument("--only", choices=("launch-then-tune", "stopped-controller"))
     p.add_argument("--no-doc", action="store_true", help="do not write docs/supervision.md")
     p.add_argument("--out", type=Path, default=ROOT / "out" / "bench_recovery.json")
@@ -162,7 +191,10 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             results[name] = []
             for i in range(1, a.tries + 1):
-                r = measure(Path(tmp))
+                try:
+                    r = measure(Path(tmp), a.domain_id)
+                except (AssertionError, subprocess.TimeoutExpired) as exc:  # a failed try, counted as one
+                    r = {"error": str(exc)[-2000:]}
                 results[name].append(r)
                 shown = {k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items() if k != "message"}
                 print(f"{name} {i}/{a.tries}: {shown}", flush=True)
