@@ -612,6 +612,7 @@ class Launcher:
             if p.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, sig)
+                    os.killpg(p.pid, signal.SIGCONT)  # a stopped node (kill -STOP) takes the signal once it runs
 
     def _wait_all(self, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s

@@ -103,7 +103,8 @@ class Verdict:
                 f"{self.node} is deaf: it beats (instance {self.beat.instance}, state {self.beat.state}) but answered "
                 f"no probe for {self.silent_s:.1f} s ({self.probes} probes)"
             )
-        silent = f"no heartbeat and no answer for {self.silent_s:.1f} s (last state {self.beat.state})"
+        last = f"last state {self.beat.state}" if self.beat.instance else "none heard since the supervision began"
+        silent = f"no heartbeat and no answer for {self.silent_s:.1f} s ({last})"
         if p.kind == HUNG:
             return f"{self.node} is hung: {p.cause}; {silent}"
         return f"{self.node} is busy: {silent}, but {p.cause}; left running"
@@ -187,6 +188,8 @@ class Supervisor:
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._thread: threading.Thread | None = None
+        self._started_s = time.monotonic()
+        """When the supervision began (a node never heard is silent since)."""
 
     def _beat_callback(self, w: _Watched) -> Any:
         def on_beat(m: String) -> None:
@@ -238,13 +241,17 @@ class Supervisor:
             watch.add(read_proc(pid, now))
 
     def _judge_silent(self, w: _Watched, now: float) -> None:
-        """A node that stopped beating: hung or busy, by its process (dead is the launcher's to see)."""
+        """A node that stopped beating, or was never heard: hung or busy, by its process (dead is the launcher's to
+        see). One never heard is silent since the supervision began, and only judged hung (a node still starting
+        uses CPU time)."""
         watch = self._processes.get(w.child)
         if watch is None:
             return
-        silent = now - max(w.heard_s, w.ok_s)
+        silent = now - (max(w.heard_s, w.ok_s) if w.instance else self._started_s)
         verdict = judge(watch, silent_s=silent, bound_s=self.deaf_after_s)
         if verdict is None or verdict.kind in w.judged or HUNG in w.judged or DEAF in w.judged:
+            return
+        if not w.instance and verdict.kind != HUNG:
             return
         w.judged.add(verdict.kind)
         unanswered = w.unanswered + (w.probe is not None)
@@ -255,10 +262,8 @@ class Supervisor:
         with self._lock:
             self._read_processes(now)
             for w in self._watched:
-                if not w.instance:
-                    continue  # not heard yet
-                if now - w.heard_s > ALIVE_TIMEOUT_S:
-                    self._judge_silent(w, now)  # not beating
+                if not w.instance or now - w.heard_s > ALIVE_TIMEOUT_S:
+                    self._judge_silent(w, now)  # not heard yet, or not beating
                     continue
                 if w.probe is not None and now - w.sent_s >= PROBE_RENEW * self.probe_period_s:
                     self._drop_probe(w)  # its answer may be one DDS lost: ask again, through a new client
@@ -294,6 +299,7 @@ class Supervisor:
 
     def start(self) -> None:
         """Spin the probe node in a thread of its own."""
+        self._started_s = time.monotonic()
         self._thread = threading.Thread(target=self._spin, daemon=True, name="supervisor")
         self._thread.start()
 

@@ -201,6 +201,28 @@ def test_a_node_that_stops_beating_in_a_stopped_process_is_hung() -> None:
         rig.close()
 
 
+def test_a_node_never_heard_in_a_stopped_process_is_hung() -> None:
+    """Stopped before the supervisor heard its first beat (right after the graph is ready): silent since the
+    supervision began."""
+    rig = SilentRig(subprocess.Popen(["sleep", "60"]))
+    try:
+        os.kill(rig.child.pid, signal.SIGSTOP)
+        verdict = _wait_verdict(rig.supervisor, 10.0)
+        assert verdict is not None and verdict.kind == "hung" and verdict.restarts, verdict
+        assert "(none heard since the supervision began)" in verdict.describe(), verdict.describe()
+    finally:
+        rig.close()
+
+
+def test_a_node_never_heard_in_a_process_using_cpu_is_not_judged() -> None:
+    """A node still starting uses CPU time: not busy, not hung, until it beats."""
+    rig = SilentRig(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+    try:
+        assert _wait_verdict(rig.supervisor, 2 * SILENT_BOUND_S) is None
+    finally:
+        rig.close()
+
+
 def test_a_node_that_stops_beating_in_a_process_using_cpu_is_busy_and_left() -> None:
     rig = SilentRig(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
     try:
