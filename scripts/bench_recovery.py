@@ -8,7 +8,8 @@
   line) ``ift-ros tune --mode feedforward --iterations 2``; per try the client's exit code and state, whether it
   found the stage not active yet and waited for it, and the wall time from the launch to the result.
 * ``stopped-controller``: the same graph with ``--restart controller`` and the supervisor's defaults; the
-  controller stopped with SIGSTOP at idle; per try the time from the stop to the launcher's ``is hung`` line, to its
+  controller stopped with SIGSTOP at idle (in turn right after the graph is ready, and after a one-iteration
+  campaign); per try the time from the stop to the launcher's ``is hung`` line, to its
   ``restarted`` line and to the new controller's first line, then whether a campaign (feedforward, 2 iterations)
   succeeds.
 
@@ -26,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -83,11 +85,16 @@ def launch_then_tune(tmp: Path, domain: int) -> dict[str, Any]:
     }
 
 
-def stopped_controller(tmp: Path, domain: int) -> dict[str, Any]:
+def stopped_controller(tmp: Path, domain: int, after_campaign: bool) -> dict[str, Any]:
     domain = free_domain(domain)
     g = LaunchedGraph(domain, "--scenario", "mass_damper", "--restart", "controller")
     out: dict[str, Any] = {"found_s": None, "restarted_s": None, "up_s": None, "line": "", "code": None}
+    out["after_campaign"] = after_campaign
     try:
+        if after_campaign:  # idle after a campaign: the supervisor has heard the controller beat
+            code, _, text = cli_tune(domain, "--mode", "feedforward", "--iterations", "1", tmp=tmp)
+            if code != 0:
+                raise AssertionError(f"the campaign before the stop failed: {text[-500:]}")
         victim = g.node_pids["controller"]
         mark = len(g.lines)
         t0 = time.monotonic()
@@ -141,7 +148,8 @@ def doc_block(results: dict[str, list[dict[str, Any]]]) -> str:
         up = [r["up_s"] for r in runs if r.get("up_s") is not None]
         ok = [r for r in runs if r.get("code") == 0 and r.get("state") == "done"]
         other = sum(len(r.get("others", [])) for r in runs)
-        first = next((r["line"] for r in runs if r.get("line")), "")
+        first = next((r["line"] for r in runs if r.get("line") and not r.get("after_campaign")), "")
+        heard = next((r["line"] for r in runs if r.get("line") and r.get("after_campaign")), "")
         lines += [
             "| controller stopped (SIGSTOP) at idle, default bounds | tries | found hung | restarted | new controller "
             "up | next campaign done | other verdicts |",
@@ -150,7 +158,11 @@ def doc_block(results: dict[str, list[dict[str, Any]]]) -> str:
             f"{len(found)}: {_range(found)} | "
             f"{len(restarted)}: {_range(restarted)} | {_range(up)} | {len(ok)} | {other} |",
             "",
-            f"The verdict line (first try): `{first}`",
+            "Every other try stops the controller right after the graph is ready (before the supervisor heard it "
+            "beat), the others at idle after a one-iteration campaign. The verdict lines (first try of each):",
+            "",
+            f"- right after ready: `{first}`",
+            f"- after a campaign: `{heard}`",
             "",
         ]
     return "\n".join([*lines, END])
@@ -183,7 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     if a.tries < 1:
         print("bench_recovery: --tries must be >= 1", file=sys.stderr)
         return 2
-    measures = {"launch-then-tune": launch_then_tune, "stopped-controller": stopped_controller}
+    measures: dict[str, Callable[[Path, int, int], dict[str, Any]]] = {
+        "launch-then-tune": lambda tmp, domain, _i: launch_then_tune(tmp, domain),
+        # right after the graph is ready (before the supervisor heard it beat) and idle after a campaign, in turn
+        "stopped-controller": lambda tmp, domain, i: stopped_controller(tmp, domain, after_campaign=i % 2 == 0),
+    }
     results: dict[str, list[dict[str, Any]]] = {}
     with tempfile.TemporaryDirectory(prefix="ift_ros_bench_recovery_") as tmp:
         for name, measure in measures.items():
@@ -192,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
             results[name] = []
             for i in range(1, a.tries + 1):
                 try:
-                    r = measure(Path(tmp), a.domain_id)
+                    r = measure(Path(tmp), a.domain_id, i)
                 except (AssertionError, subprocess.TimeoutExpired) as exc:  # a failed try, counted as one
                     r = {"error": str(exc)[-2000:]}
                 results[name].append(r)
