@@ -17,7 +17,7 @@ pytestmark = pytest.mark.ros
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.hung import read_proc  # noqa: E402
 from ift_ros.ros.tools.supervisor import DEAF_AFTER_S  # noqa: E402
-from tests.ros.graphs import cli_tune, launched, pid_alive  # noqa: E402
+from tests.ros.graphs import cli_tune, launched, pid_alive, wait_until  # noqa: E402
 from tests.ros.test_faults import _get  # noqa: E402
 
 RESTARTED_WITHIN_S = 15.0
@@ -33,8 +33,12 @@ def test_a_controller_stopped_at_idle_is_restarted_and_a_campaign_then_succeeds(
             mark = len(g.lines)
             t0 = time.monotonic()
             os.kill(victim, signal.SIGSTOP)
-            reading = read_proc(victim, time.monotonic())
-            assert reading is not None and reading.state == "T"
+
+            def stopped() -> bool:  # the signal is delivered once the process is next scheduled
+                reading = read_proc(victim, time.monotonic())
+                return reading is not None and reading.state == "T"
+
+            assert wait_until(stopped, 5.0)
             found = g.wait_for_line("/controller is hung: stopped (SIGSTOP) for", DEAF_AFTER_S + 10.0, after=mark)
             assert found, g.text[-3000:]
             t_found = g.times[g.lines.index(found)] - t0
