@@ -90,7 +90,7 @@ def test_frf_round_trip() -> None:
 def test_an_frfs_output_noise_travels_with_it_and_a_bad_one_is_refused() -> None:
     f = np.linspace(2.0, 4500.0, 100)
     noise = OutputNoise(np.linspace(0.5, 4500.0, 120), np.linspace(1e-22, 1e-20, 120))
-    frf = FrequencyResponse(f, 1.0 / (1j * f) ** 2, np.ones(100), noise=noise)
+    frf = FrequencyResponse(f, np.asarray(1.0 / (1j * f) ** 2, dtype=complex), np.ones(100), noise=noise)
     back = convert.frf_from_msg(_wire(convert.frf_to_msg(frf)))
     assert back.noise is not None
     np.testing.assert_array_equal(back.noise.f_hz, noise.f_hz)

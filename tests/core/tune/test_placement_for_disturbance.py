@@ -24,13 +24,13 @@ SETTINGS = PlacementSettings(welch_fit=False, margin_db=0.5)
 
 
 def _plant(f: np.ndarray) -> np.ndarray:
-    """A 20 kg mass with one sample of delay (its ZOH response to second order is the continuous one)."""
-    return -1.0 / (MASS * (2 * np.pi * f) ** 2) * np.exp(-2j * np.pi * f * TS * 1.5)
+    """A 20 kg mass with one sample of delay and the hold's half sample."""
+    return np.asarray(-1.0 / (MASS * (2 * np.pi * f) ** 2) * np.exp(-2j * np.pi * f * TS * 1.5))
 
 
 def _s(params: ControllerParams, f: np.ndarray) -> np.ndarray:
     c = np.asarray(controller_tf(params)(np.exp(2j * np.pi * f * TS)))  # python-control's C(z)
-    return 1.0 / (1.0 + c * _plant(f))
+    return np.asarray(1.0 / (1.0 + c * _plant(f)))
 
 
 # the disturbance at the output: a band of 150-300 Hz (1.5 nm RMS) over a floor of 0.05 nm RMS to 4.5 kHz
