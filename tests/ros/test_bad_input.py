@@ -105,8 +105,8 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         "tune/feedback-parameters-in-a-feedforward-request",
         Tune,
         "tuner/tune",
-        {"mode": "feedforward", "feedback_parameters": ["notch9.fz_hz"]},
-        ("feedback_parameters=['notch9.fz_hz']", "does not apply to mode feedforward"),
+        {"mode": "feedforward", "feedback_parameters": ["notch9.zeta_z"]},
+        ("feedback_parameters=['notch9.zeta_z']", "does not apply to mode feedforward"),
     ),
     (
         "tune/gamma0-in-an-autotune-request",

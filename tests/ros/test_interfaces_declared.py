@@ -180,6 +180,8 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "feedback.parameters": ["kp", "fd_hz"],
             "feedback.constrained": False,
             "feedback.max_inner": 12,
+            "feedback.notch_frequencies": True,
+            "feedforward.regressor": "exact",
             "feedforward.window": ["scan"],
             "feedforward.direction": "steepest",
             "feedforward.parameters": ["ff_acc", "ff_vel", "ff_jerk", "ff_snap"],
@@ -194,11 +196,13 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "autotune.tune_notches": False,
             "autotune.feedforward_before": 2,
             "autotune.feedforward_after": 3,
+            "autotune.feedforward_regressor": "paper",
             "placement.n_averages": 40,
             "placement.min_peak_db": 3.0,
             "placement.min_width_bins": 4,
             "placement.max_notches": 2,
             "placement.welch_fit": False,
+            "placement.for_disturbance": False,
         }.get(f.name, 0.25)
         target[key] = value
         sc = parse_scenario(d)

@@ -116,6 +116,8 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "re": SD,
         "im": SD,
         "coherence": SD,
+        "noise_f_hz": SD,
+        "noise_psd": SD,
     },
     "IterationRecord": {
         "iteration": "uint32",

@@ -47,6 +47,10 @@ s (the action server keeps results; DDS here lost service answers between live n
 status topic is asked instead (a goal it lists was accepted; a cancel is sent again until the status shows it)."""
 
 STAGE_RECHECK_S = 0.5
+STAGE_VISIBLE_S = 5.0
+"""How long the client looks for the stage's ``get_state`` once the tuner's action is there (s): on one host a
+graph's services appear within a second of each other; a stage on another host behind discovery this client does
+not share stays unseen, and the tuner, which sees it, judges it before it claims anything."""
 """While the stage is not active, how often its state is asked for again, s (a ``stage/transition_event`` to active
 ends the wait at once; the event sent before this client's reader matched is lost, the next ask finds it)."""
 
@@ -241,12 +245,14 @@ class GraphClient:
 
     def wait_for_stage(self, timeout_s: float) -> float:
         """Wait until the stage's lifecycle state is ``active`` (``stage/get_state``; a graph just launched activates
-        its stage once every node's services are visible); returns how long it waited, s.
+        its stage once every node's services are visible); returns how long it waited, s. A stage this client does
+        not see within :data:`STAGE_VISIBLE_S` (on another host, behind discovery it does not share) is left to the
+        tuner, which refuses a campaign while its stage is not active.
 
         Raises
         ------
         GraphError
-            If the stage is not discovered, or not active, within ``timeout_s``, naming its state.
+            If the stage, once seen, is not active within ``timeout_s``, naming its state.
         """
         from lifecycle_msgs.msg import TransitionEvent
         from lifecycle_msgs.srv import GetState
@@ -265,9 +271,21 @@ class GraphClient:
         try:
             while True:
                 left = max(deadline - time.monotonic(), 0.0)
-                ans = self.call(
-                    GetState, "stage/get_state", GetState.Request(), max(left, 1.0), discovery_timeout_s=left
-                )
+                try:
+                    ans = self.call(
+                        GetState,
+                        "stage/get_state",
+                        GetState.Request(),
+                        max(left, 1.0),
+                        discovery_timeout_s=left if told else min(left, STAGE_VISIBLE_S),
+                    )
+                except GraphError:
+                    if told:
+                        raise
+                    self.node.get_logger().info(
+                        f"{stage} is not visible from here within {STAGE_VISIBLE_S:g} s: the tuner judges its state"
+                    )
+                    return time.monotonic() - t0
                 state = str(ans.current_state.label)
                 if state == "active":
                     return time.monotonic() - t0

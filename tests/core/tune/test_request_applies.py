@@ -64,10 +64,10 @@ def test_a_field_is_taken_by_the_modes_that_read_it_and_refused_by_the_others(mo
 def test_a_feedback_parameter_in_a_feedforward_request_is_refused_naming_it() -> None:
     with pytest.raises(InvalidParameterError) as err:
         resolve(
-            CampaignSettings(), frozenset(), request={"mode": "feedforward", "feedback.parameters": ("notch9.fz_hz",)}
+            CampaignSettings(), frozenset(), request={"mode": "feedforward", "feedback.parameters": ("notch9.zeta_z",)}
         )
     assert str(err.value) == (
-        "feedback_parameters=['notch9.fz_hz'] is invalid: does not apply to mode feedforward: a feedforward campaign "
+        "feedback_parameters=['notch9.zeta_z'] is invalid: does not apply to mode feedforward: a feedforward campaign "
         "does not read feedback.parameters (modes feedback, feedforward+feedback do); leave it unset"
     )
 
