@@ -528,10 +528,6 @@ def design_loop(
         raise InvalidParameterError("f_design_hz", f_design_hz, f"must lie above the FRF's first point {f[0]:g} Hz")
     w_obj = w_obj / w_obj.sum()
 
-    def s_db(params: ControllerParams) -> FloatArray:
-        c = realise(params).response(f)
-        return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p)))
-
     def s_db_all(params: ControllerParams) -> FloatArray:
         c = FeedbackResponse(params, (), f_all).response(params.rho_feedback)  # the realised sections' response
         return np.asarray(-20.0 * np.log10(np.abs(1.0 + c * p_all)))
@@ -607,6 +603,27 @@ def design_loop(
         r = sens(x)
         return np.zeros((len(f_all), 4)) if r is None else np.asarray(-r[1].T)
 
+    x_end = _slsqp(objective, objective_grad, margin, margin_jac, x0, lo, hi)
+    chosen = best
+    for frac in (1.0, 0.5, 0.25):  # SLSQP may leave the certified region: back along the path to the family point
+        q = at(x0 + frac * (x_end - x0))
+        if q is not None and passes(q) and objective(_x_of(q, 4)) < objective(x0):
+            chosen = q
+            break
+    sd, g_db, fc_hz = _on_frf(chosen, f, p, sb)
+    return LoopDesign(chosen, float(w_obj @ sd), g_db, fc_hz)
+
+
+def _slsqp(
+    objective: Callable[[FloatArray], float],
+    objective_grad: Callable[[FloatArray], FloatArray],
+    margin: Callable[[FloatArray], FloatArray],
+    margin_jac: Callable[[FloatArray], FloatArray],
+    x0: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> FloatArray:
+    """SLSQP's answer for a design: ``objective`` inside ``[lo, hi]`` with ``margin >= SLSQP_GUARD_DB`` (dB)."""
     res = opt.minimize(
         objective,
         x0,
@@ -616,17 +633,18 @@ def design_loop(
         constraints=[opt.NonlinearConstraint(margin, SLSQP_GUARD_DB, np.inf, jac=margin_jac)],
         options={"maxiter": 200, "ftol": 1e-6},
     )
-    chosen = best
-    for frac in (1.0, 0.5, 0.25):  # SLSQP may leave the certified region: back along the path to the family point
-        q = at(x0 + frac * (np.asarray(res.x) - x0))
-        if q is not None and passes(q) and objective(np.log([q.kp, q.fd_hz, q.fi_hz, q.lowpass.f_hz])) < objective(x0):
-            chosen = q
-            break
-    sd = s_db(chosen)
-    loop = np.abs(realise(chosen).response(f) * p)
-    below = np.nonzero(loop < 1.0)[0]
-    fc_hz = float(f[below[0]]) if below.size else float(f[-1])
-    return LoopDesign(chosen, float(w_obj @ sd), float(np.max(sd - sb)), fc_hz)
+    return np.asarray(res.x)
+
+
+def _on_frf(
+    params: ControllerParams, f: FloatArray, p: ComplexArray, sb: FloatArray
+) -> tuple[FloatArray, float, float]:
+    """``|S|_dB`` of ``params`` on the FRF ``p`` at ``f``, its largest excess over ``sb`` (dB), and the crossover:
+    where ``|C P|`` first falls below 1 (Hz; the last point when it never does)."""
+    loop = realise(params).response(f) * p
+    sd = np.asarray(-20.0 * np.log10(np.abs(1.0 + loop)))
+    below = np.nonzero(np.abs(loop) < 1.0)[0]
+    return sd, float(np.max(sd - sb)), float(f[below[0]]) if below.size else float(f[-1])
 
 
 SOFT_STARTS = ((1.0, 2.0), (0.5, 2.0), (0.25, 2.0))
@@ -713,24 +731,11 @@ def _design_for_disturbance(
         starts.append(np.log([kp, fd, fd / 20.0, min(8.0 * fc, 0.45 * nyq), 0.3]))
     chosen, chosen_obj = best, objective(_x_of(best, 5))
     for x0 in starts:
-        x0 = np.clip(x0, lo, hi)
-        res = opt.minimize(
-            objective,
-            x0,
-            jac=objective_grad,
-            method="SLSQP",
-            bounds=opt.Bounds(lo, hi),
-            constraints=[opt.NonlinearConstraint(margin, SLSQP_GUARD_DB, np.inf, jac=margin_jac)],
-            options={"maxiter": 200, "ftol": 1e-6},
-        )
-        q = at(np.asarray(res.x))
+        q = at(_slsqp(objective, objective_grad, margin, margin_jac, np.clip(x0, lo, hi), lo, hi))
         if q is not None and objective(_x_of(q, 5)) < chosen_obj and passes(q):
             chosen, chosen_obj = q, objective(_x_of(q, 5))
-    sd = np.asarray(-20.0 * np.log10(np.abs(1.0 + realise(chosen).response(f) * p)))
-    loop = np.abs(realise(chosen).response(f) * p)
-    below = np.nonzero(loop < 1.0)[0]
-    fc_found = float(f[below[0]]) if below.size else float(f[-1])
-    return LoopDesign(chosen, chosen_obj, float(np.max(sd - sb)), fc_found)
+    _, g_db, fc_found = _on_frf(chosen, f, p, sb)
+    return LoopDesign(chosen, chosen_obj, g_db, fc_found)
 
 
 @dataclass(frozen=True)
