@@ -33,12 +33,13 @@ anything = st.one_of(
 @given(kp=anything, fd=anything, fi=anything)
 @settings(max_examples=300, deadline=None)
 def test_pid_values_are_accepted_exactly_when_in_range(kp: Any, fd: Any, fi: Any) -> None:
-    def ok(v: Any, hi: float) -> bool:
+    def ok(v: Any, lo: float, hi: float) -> bool:
         if isinstance(v, bool) or not isinstance(v, int | float):
             return False  # strings, None: refused even when float() could parse them
-        return math.isfinite(float(v)) and 0.0 < float(v) < hi
+        return math.isfinite(float(v)) and (0.0 < float(v) if lo == 0.0 else lo <= float(v)) and float(v) < hi
 
-    expect = ok(kp, 1e12) and ok(fd, NYQ) and ok(fi, NYQ)
+    # kp in (0, 1e12); the corners in [1e-6 Hz, Nyquist): a finite floor, as a corner at 1e-306 Hz overflows
+    expect = ok(kp, 0.0, 1e12) and ok(fd, 1e-6, NYQ) and ok(fi, 1e-6, NYQ)
     try:
         p = ControllerParams(kp=kp, fd_hz=fd, fi_hz=fi, lowpass=PAPER1_LOWPASS)
     except InvalidParameterError as exc:
@@ -117,15 +118,15 @@ def _trajectory_carries(sc: Scenario, key: str, value: float) -> bool:
 
 
 # (section, key) -> (the values accepted, a sub-range inside them where acceptance is certain, does a built scenario
-# carry the value). Values accepted on their own but refused in combination (fd_hz = 1e-300 Hz is not realisable, an
+# carry the value). Values accepted on their own but refused in combination (an
 # acceleration of 1e-300 m/s^2 makes a move longer than 10000 s) are not generated as "certain".
 NUMERIC: dict[tuple[str, str], tuple[Callable[[float], bool], tuple[float, float], Any]] = {
     ("plant", "k"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["k"])),  # type: ignore[arg-type, return-value]
     ("plant", "m"): (lambda v: v > 0, (1e-3, 1e9), _carries(lambda sc: sc.stage.plant.description["m"])),  # type: ignore[arg-type, return-value]
     ("plant", "b"): (lambda v: v >= 0, (0.0, 1e9), _carries(lambda sc: sc.stage.plant.description["b"])),  # type: ignore[arg-type, return-value]
     ("controller", "kp"): (lambda v: 0 < v < 1e12, (1e-3, 1e11), _carries(lambda sc: sc.controller.kp)),
-    ("controller", "fd_hz"): (lambda v: 0 < v < NYQ, (0.1, 4999.0), _carries(lambda sc: sc.controller.fd_hz)),
-    ("controller", "fi_hz"): (lambda v: 0 < v < NYQ, (1e-3, 4999.0), _carries(lambda sc: sc.controller.fi_hz)),
+    ("controller", "fd_hz"): (lambda v: 1e-6 <= v < NYQ, (0.1, 4999.0), _carries(lambda sc: sc.controller.fd_hz)),
+    ("controller", "fi_hz"): (lambda v: 1e-6 <= v < NYQ, (1e-3, 4999.0), _carries(lambda sc: sc.controller.fi_hz)),
     ("trajectory", "scan_time_s"): (lambda v: v > 0, (1e-3, 100.0), _trajectory_carries),
     ("trajectory", "a_max_m_s2"): (lambda v: v > 0, (1e-2, 1e6), _trajectory_carries),
     ("trajectory", "j_max_m_s3"): (lambda v: v > 0, (1e-1, 1e8), _trajectory_carries),

@@ -155,7 +155,7 @@ SERVICE_CASES: list[tuple[str, Any, str, dict[str, Any], tuple[str, ...]]] = [
         Tune,
         "tuner/tune",
         {"initial_parameters": [1e7, INF, 20.0]},
-        ("initial_parameters", "fd_hz=inf", "(0, 5000)"),
+        ("initial_parameters", "fd_hz=inf", "[1e-06, 5000)"),
     ),
     (
         "tune/feedforward-initial-wrong-length",
@@ -339,7 +339,7 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("controller/kp-negative", "controller", {"kp": -1.0}, ("kp out of range", "Min: 0.0")),
     ("controller/kp-zero", "controller", {"kp": 0.0}, ("kp=0.0", "(0, 1e+12) N/m")),
     ("controller/kp-string", "controller", {"kp": "fast"}, ("Wrong parameter type", "DOUBLE")),
-    ("controller/fd-zero", "controller", {"fd_hz": 0.0}, ("fd_hz=0.0", "(0, 5000) Hz")),
+    ("controller/fd-zero", "controller", {"fd_hz": 0.0}, ("fd_hz out of range", "Min: 1e-06")),
     ("controller/fd-above-nyquist", "controller", {"fd_hz": 6000.0}, ("fd_hz out of range", "Max: 5000.0")),
     ("controller/fi-nan", "controller", {"fi_hz": NAN}, ("fi_hz out of range",)),
     ("controller/lp-zeta-zero", "controller", {"lp_zeta": 0.0}, ("lp_zeta=0.0", "(0, 10)")),

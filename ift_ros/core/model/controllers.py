@@ -47,6 +47,9 @@ from ift_ros.core.model.plants import TS_DEFAULT_S
 from ift_ros.errors import InvalidParameterError
 
 TWO_PI = 2.0 * math.pi
+# The PID corners' floor: a corner at 1 uHz is already a pure P / D / I term, and below about 1e-300 Hz the
+# discretisation overflows, so the range is closed at a finite value instead of at 0.
+CORNER_FLOOR_HZ = 1e-6
 
 
 def _finite(name: str, value: float) -> float:
@@ -310,10 +313,14 @@ class ControllerParams:
 
     kp: float = setting(description="PID proportional gain", unit="N/m", lo=0.0, hi=1e12, lo_open=True, hi_open=True)
     fd_hz: float = setting(
-        description="PID derivative (lead) corner frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+        description="PID derivative (lead) corner frequency",
+        unit="Hz",
+        lo=CORNER_FLOOR_HZ,
+        hi=NYQUIST,
+        hi_open=True,
     )
     fi_hz: float = setting(
-        description="PID integrator corner frequency", unit="Hz", lo=0.0, hi=NYQUIST, lo_open=True, hi_open=True
+        description="PID integrator corner frequency", unit="Hz", lo=CORNER_FLOOR_HZ, hi=NYQUIST, hi_open=True
     )
     lowpass: LowPass = group(prefix="lp_")
     notches: tuple[Notch, ...] = group((), prefix="notch_", many=True, element="notch")
