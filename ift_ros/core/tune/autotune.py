@@ -464,11 +464,16 @@ class AutotuneResult:
         if self.placement is not None:
             pl, found = self.placement, self.placement.resonances
             trusted = sum(1 for r in found if r.trusted)
-            notches = ", ".join(f"{n.fz_hz:.1f}" for n in self.placed.notches) or "none"
+            n_shaping = len(pl.shaping_filters)
+            on_modes = self.placed.notches[: len(self.placed.notches) - n_shaping]
+            notches = ", ".join(f"{n.fz_hz:.1f}" for n in on_modes) or "none"
+            shaping = ", ".join(f"{n.fz_hz:.1f}" for n in self.placed.notches[len(on_modes) :])
             lp = self.placed.lowpass
             parts.append(
                 f"FRF: rigid body {pl.rigid.mass_kg:.4g} kg, {len(found)} resonances ({trusted} trusted); placed "
-                f"notches at {notches} Hz" + (f", low-pass {lp.f_hz:.1f} Hz" if lp is not None else "")
+                f"notches at {notches} Hz"
+                + (f", shaping filters at {shaping} Hz" if shaping else "")
+                + (f", low-pass {lp.f_hz:.1f} Hz" if lp is not None else "")
             )
         stages = [("start", self.cost_e_start), ("placed", self.cost_e_placed), ("final", self.cost_e_final)]
         parts.append("J_e " + ", ".join(f"{k} {v:.4g}" for k, v in stages if math.isfinite(v)) + " m^2")
@@ -550,7 +555,17 @@ def run_autotune(
             # feedforward: only when the feedforward is tuned on it before the refinement
             placing = replace(placing, for_disturbance=False)
         try:
-            placement = place_controller(frf, start, bound, placing, epsilon_db=eps)
+            measured = frf
+
+            def admit(params: ControllerParams, debiased: FrequencyResponse) -> bool:
+                reason = gate_candidate(
+                    params, measured, debiased, bound=bound, epsilon_db=eps, margin_db=placing.margin_db
+                )
+                return not reason
+
+            placement = place_controller(
+                frf, start, bound, placing, epsilon_db=eps, filter_ratio_max=settings.notch_ratio_max, admit=admit
+            )
         except FrfError as exc:
             why = f"stopped: no placement from the FRF ({exc})"
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)

@@ -46,8 +46,11 @@ from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, rea
 from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbance_weights
+from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
+from ift_ros.core.tune.shaping import JudgedPoints, add_shaping_filters
+from ift_ros.core.tune.slsqp_design import Evaluation, slsqp_design
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -156,6 +159,10 @@ class PlacementSettings:
         When the FRF carries its experiment's output noise, shape the loop for that disturbance
         (:mod:`ift_ros.core.tune.disturbance_weights`): the design minimises the predicted error power instead of
         the mean ``|S|`` below ``f_design_hz``.
+    shaped_filters : int
+        With ``for_disturbance``: the loop may add shaping filters (:mod:`ift_ros.core.tune.shaping`) up to this
+        many second-order filters in all, keeping the notches that helped most and dropping the others where the
+        filters do better (:func:`place_controller`); 0: none added.
     """
 
     n_averages: int = setting(78, lo=1, hi=1_000_000, description="Welch averages behind the FRF")
@@ -177,6 +184,13 @@ class PlacementSettings:
     for_disturbance: bool = setting(
         True,
         description="shape the loop for the disturbance the FRF experiment measured (its output noise)",
+    )
+    shaped_filters: int = setting(
+        2,
+        lo=0,
+        hi=2,
+        description="second-order filters (notches included) a loop shaped for the disturbance may reach by adding "
+        "shaping filters; 0: none added",
     )
 
     def __post_init__(self) -> None:
@@ -394,12 +408,15 @@ class LoopDesign:
         ``max(|S|_dB - S_b)`` on the measured FRF (dB).
     crossover_hz : float
         Where ``|C P|`` first falls below 1 on the measured FRF (Hz).
+    shaping : int
+        How many of ``params``' notches, the last ones, are shaping filters (:mod:`ift_ros.core.tune.shaping`).
     """
 
     params: ControllerParams
     objective_db: float
     g_db: float
     crossover_hz: float
+    shaping: int = 0
 
 
 def pid_family(
@@ -507,13 +524,19 @@ def design_loop(
     epsilon_db: float = 0.5,
     also: FrequencyResponse | None = None,
     weights: DisturbanceWeights | None = None,
+    shaping: int = 0,
+    filter_ratio_max: float = 1.1,
+    admit: Callable[[ControllerParams, FrequencyResponse], bool] | None = None,
 ) -> LoopDesign | None:
     """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
 
     ``also``: a second FRF every design must pass on as well (the measured one, when ``frf`` is debiased).
     ``weights``: shape the loop for the measured disturbance instead (the module docstring): minimise the
     predicted error power :meth:`DisturbanceWeights.predicted_db` over ``kp, fd_hz, fi_hz`` and the low-pass's
-    frequency and damping, from the family member and from D-dominated starts (:data:`SOFT_STARTS`).
+    frequency and damping, from the family member and from D-dominated starts (:data:`SOFT_STARTS`); with
+    ``shaping`` (1 or 2), that loop with as many shaping filters added (:func:`~ift_ros.core.tune.shaping.
+    add_shaping_filters`, each ``fp / fz`` within ``filter_ratio_max``) when they lower the predicted error.
+    ``admit``: a further check every shaped design must pass, given the design and ``frf`` (autotune's gate).
     Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
     """
     f = frf.f_hz
@@ -558,7 +581,25 @@ def design_loop(
     if best is None:
         return None
     if weights is not None:
-        return _design_for_disturbance(best, weights, f, p, sb, f_all, p_all, limit_all, passes, nyq)
+        judged_points = JudgedPoints(f_all, p_all, limit_all, GroupedMargin.over([len(d.f_hz) for d in judged]))
+        design = _design_for_disturbance(best, weights, f, p, sb, judged_points, passes, nyq)
+        if shaping == 0:
+            return design
+        lower, upper = _disturbance_box(best, nyq)
+        shaped = add_shaping_filters(
+            design.params,
+            shaping,
+            weights,
+            judged_points,
+            lambda q: passes(q) and (admit is None or admit(q, frf)),
+            ratio_max=filter_ratio_max,
+            lower=lower,
+            upper=upper,
+        )
+        if shaped is None or shaped.objective_db >= design.objective_db:
+            return design
+        _, g_db, fc_found = _on_frf(shaped.params, f, p, sb)
+        return LoopDesign(shaped.params, shaped.objective_db, g_db, fc_found, shaping=shaping)
     x0 = np.log([best.kp, best.fd_hz, best.fi_hz, best.lowpass.f_hz])
     lo = np.log([1e-3 * best.kp, 0.5, 0.1, 20.0])
     hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq])
@@ -657,48 +698,40 @@ DISTURBANCE_LOWER = (1e-3, 0.5, 0.01, 20.0, 0.1)
 ``lp_f_hz`` (Hz) and ``lp_zeta``."""
 
 
+def _disturbance_box(best: ControllerParams, nyq: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The disturbance design's box: ``kp`` (N/m), ``fd_hz``, ``fi_hz``, ``lp_f_hz`` (Hz), ``lp_zeta``."""
+    k_lo, fd_lo, fi_lo, lp_lo, z_lo = DISTURBANCE_LOWER
+    return (k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo), (1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq, 2.0)
+
+
 def _design_for_disturbance(
     best: ControllerParams,
     weights: DisturbanceWeights,
     f: FloatArray,
     p: ComplexArray,
     sb: FloatArray,
-    f_all: FloatArray,
-    p_all: ComplexArray,
-    limit_all: FloatArray,
+    judged: JudgedPoints,
     passes: Callable[[ControllerParams], bool],
     nyq: float,
 ) -> LoopDesign:
     """:func:`design_loop` with ``weights``: SLSQP from each start, the lowest predicted error that passes."""
     names = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
-    k_lo, fd_lo, fi_lo, lp_lo, z_lo = DISTURBANCE_LOWER
-    lo = np.log([k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo])
-    hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq, 2.0])
+    lower, upper = _disturbance_box(best, nyq)
+    lo, hi = np.log(lower), np.log(upper)
     loop_obj = FeedbackResponse(best, names, weights.f_hz)
-    loop_all = FeedbackResponse(best, names, f_all)
-    memo: dict[bytes, tuple[float, FloatArray, FloatArray, FloatArray] | None] = {}
+    loop_all = FeedbackResponse(best, names, judged.f_hz)
 
-    def evaluate(x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
-        """Objective, its gradient, the margin on every judged point and its Jacobian; None outside the ranges."""
-        key = np.asarray(x, dtype=float).tobytes()
-        if key not in memo:
-            if len(memo) > 8:
-                memo.clear()
-            rho = np.exp(np.clip(x, lo, hi))
-            out = None
-            if loop_obj.admissible(rho):
-                inside = (x >= lo) & (x <= hi)
-                so, dso = loop_obj.sensitivity_db(rho, weights.plant)
-                sa, dsa = loop_all.sensitivity_db(rho, p_all)
-                scale = (rho * inside)[:, None]
-                out = (
-                    weights.predicted_db(so),
-                    weights.predicted_db_gradient(so, dso * scale),
-                    np.asarray(limit_all - sa),
-                    np.asarray(-(dsa * scale).T),
-                )
-            memo[key] = out
-        return memo[key]
+    def evaluate(x: FloatArray) -> Evaluation | None:
+        """Objective, its gradient, the grouped margins and their Jacobian; None outside the ranges."""
+        rho = np.exp(np.clip(x, lo, hi))
+        if not loop_obj.admissible(rho):
+            return None
+        inside = (x >= lo) & (x <= hi)
+        so, dso = loop_obj.sensitivity_db(rho, weights.plant)
+        sa, dsa = loop_all.sensitivity_db(rho, judged.plant)
+        scale = (rho * inside)[:, None]
+        g, dg = judged.grouping.fold(judged.limit_db - sa, -(dsa * scale).T)
+        return weights.predicted_db(so), weights.predicted_db_gradient(so, dso * scale), g, dg
 
     def at(x: FloatArray) -> ControllerParams | None:
         try:
@@ -706,21 +739,9 @@ def _design_for_disturbance(
         except IftRosError:
             return None
 
-    def objective(x: FloatArray) -> float:
-        r = evaluate(x)
+    def objective(q: ControllerParams) -> float:
+        r = evaluate(_x_of(q, 5))
         return 1e3 if r is None else r[0]
-
-    def objective_grad(x: FloatArray) -> FloatArray:
-        r = evaluate(x)
-        return np.zeros(len(names)) if r is None else r[1]
-
-    def margin(x: FloatArray) -> FloatArray:
-        r = evaluate(x)
-        return np.full(len(f_all), -1e3) if r is None else r[2]
-
-    def margin_jac(x: FloatArray) -> FloatArray:
-        r = evaluate(x)
-        return np.zeros((len(f_all), len(names))) if r is None else r[3]
 
     m_w = best.kp * math.sqrt(10.0) / (2.0 * math.pi * max(best.fd_hz * 3.0, 1e-9))  # m w_c of the family member
     fc_hz = best.fd_hz * 3.0
@@ -729,11 +750,12 @@ def _design_for_disturbance(
         fc = factor * fc_hz
         kp = (m_w * factor) * (2.0 * math.pi * fd)
         starts.append(np.log([kp, fd, fd / 20.0, min(8.0 * fc, 0.45 * nyq), 0.3]))
-    chosen, chosen_obj = best, objective(_x_of(best, 5))
+    chosen, chosen_obj = best, objective(best)
     for x0 in starts:
-        q = at(_slsqp(objective, objective_grad, margin, margin_jac, np.clip(x0, lo, hi), lo, hi))
-        if q is not None and objective(_x_of(q, 5)) < chosen_obj and passes(q):
-            chosen, chosen_obj = q, objective(_x_of(q, 5))
+        x_end, _ = slsqp_design(evaluate, np.clip(x0, lo, hi), lo, hi, judged.grouping.n_groups)
+        q = at(x_end)
+        if q is not None and objective(q) < chosen_obj and passes(q):
+            chosen, chosen_obj = q, objective(q)
     _, g_db, fc_found = _on_frf(chosen, f, p, sb)
     return LoopDesign(chosen, chosen_obj, g_db, fc_found)
 
@@ -751,7 +773,7 @@ class Placement:
         Indices into ``resonances`` that got a notch, in the order of the controller's notches.
     design : LoopDesign
     tried : tuple of (tuple of int, float)
-        Each notch set tried and its objective (dB), in the order tried.
+        Each notch set tried and its objective (dB), in the order tried (without shaping filters).
     frf : FrequencyResponse or None
         The FRF the design judged ``|S|`` on: :func:`debiased_frf` of the measured one (the measured one when no
         resonance was fitted).
@@ -768,6 +790,12 @@ class Placement:
     def params(self) -> ControllerParams:
         return self.design.params
 
+    @property
+    def shaping_filters(self) -> tuple[Notch, ...]:
+        """The controller's shaping filters (its last notches; the first ones sit on ``notched``)."""
+        n = self.design.shaping
+        return self.params.notches[len(self.params.notches) - n :] if n else ()
+
 
 def place_controller(
     frf: FrequencyResponse,
@@ -776,10 +804,17 @@ def place_controller(
     settings: PlacementSettings | None = None,
     *,
     epsilon_db: float = 0.5,
+    filter_ratio_max: float = 1.1,
+    admit: Callable[[ControllerParams, FrequencyResponse], bool] | None = None,
 ) -> Placement:
     """Design ``C_PID C_LP prod N_i`` from ``frf`` alone (see the module docstring); ``start``, the controller in
     force while ``frf`` was measured, supplies the sample time, the eq. (30) notch-gain reading and the feedforward,
     which are kept, and the loop the Welch kernel acted on (:func:`refine_resonances`).
+
+    A loop shaped for the disturbance then tries shaping filters (``settings.shaped_filters``): for each number of
+    notches kept, from all those chosen down to none (the ones that helped most first), it adds filters up to
+    ``shaped_filters`` in all, each ``fp / fz`` within ``filter_ratio_max`` and accepted by ``admit`` (autotune's
+    gate, given the design and the debiased FRF), and keeps the lowest predicted error.
 
     Raises
     ------
@@ -800,22 +835,30 @@ def place_controller(
     if st.for_disturbance and frf.noise is not None:
         weights = disturbance_weights(frf.noise, work, start, rigid.mass_kg)
 
-    def design(chosen: Sequence[int]) -> LoopDesign | None:
-        notches = tuple(notch_of[i] for i in chosen)
-        return design_loop(
-            work,
-            rigid,
-            start,
-            notches,
-            bound,
-            st,
-            f_design_hz=f_design,
-            epsilon_db=epsilon_db,
-            also=frf,
-            weights=weights,
-        )
+    designs: dict[tuple[tuple[int, ...], int], LoopDesign | None] = {}
+
+    def design(chosen: Sequence[int], shaping: int = 0) -> LoopDesign | None:
+        key = (tuple(chosen), shaping)
+        if key not in designs:
+            designs[key] = design_loop(
+                work,
+                rigid,
+                start,
+                tuple(notch_of[i] for i in chosen),
+                bound,
+                st,
+                f_design_hz=f_design,
+                epsilon_db=epsilon_db,
+                also=frf,
+                weights=weights,
+                shaping=shaping,
+                filter_ratio_max=filter_ratio_max,
+                admit=admit,
+            )
+        return designs[key]
 
     chosen: list[int] = []
+    added: list[int] = []  # the chosen notches in the order the greedy added them
     current = design(chosen)
     tried: list[tuple[tuple[int, ...], float]] = [((), current.objective_db if current else math.inf)]
     while len(chosen) < st.max_notches:  # greedy: add the notch that lowers the objective most
@@ -830,7 +873,14 @@ def place_controller(
         if best_i is None:
             break
         chosen = sorted([*chosen, best_i], key=lambda k: resonances[k].f_hz)
+        added.append(best_i)
         current = best_d
     if current is None:
         raise FrfError("no PID x low-pass loop passes the gate with |S| <= S_b - margin on the measured FRF")
+    if weights is not None:
+        for keep in range(min(len(added), st.shaped_filters - 1), -1, -1):
+            kept = sorted(added[:keep], key=lambda k: resonances[k].f_hz)
+            d = design(kept, min(st.shaped_filters - keep, 2))
+            if d is not None and d.shaping and d.objective_db < current.objective_db:
+                chosen, current = kept, d
     return Placement(rigid, resonances, tuple(chosen), current, tuple(tried), work)

@@ -98,14 +98,16 @@ def test_autotune_ends_far_below_the_start_and_near_the_oracle(low_mode: tuple) 
     j_final = evaluation_cost(sc.stage, sc.trajectory, res.final, fb.window)
     assert j_final < j_start / 10.0
     names = refined_names(len(res.placed.notches))
+    # autotune keeps S_b - margin on the measured FRF, which differs from the true plant by a few 0.01 dB: the
+    # oracle gets that much room on the true plant, so autotune's own sets are feasible starts for it
     orc = best_controller(
         sc.stage, sc.trajectory, [res.placed, res.final], names, fb.bound,
-        margin_db=PlacementSettings().margin_db, window=fb.window, maxiter=30,
+        margin_db=PlacementSettings().margin_db - 0.05, window=fb.window, maxiter=30,
     )  # fmt: skip
     # e = r - y at positions of 0.25 m resolves ~1e-17 m, so J_e of a start's round trip through log coordinates
     # (a few ulps of kp) agrees with J_e of the start to ~1e-10 relative: the oracle never ends above it by more
     assert orc.cost_e <= j_final * (1 + 1e-8)
-    assert judge(stage, orc.params).max_s_db <= fb.bound.constant_db - PlacementSettings().margin_db + 0.02
+    assert judge(stage, orc.params).max_s_db <= fb.bound.constant_db - PlacementSettings().margin_db + 0.05 + 0.02
     assert j_final <= 1.3 * orc.cost_e
 
 

@@ -855,8 +855,8 @@ def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """run_autotune hands the placement the FRF it measured, the start, the campaign's bound, its placement
-    settings and epsilon (here 0.3 dB, not the placement's default 0.5 dB); a loop shaped for the disturbance only
-    when the feedforward is tuned before the refinement."""
+    settings and epsilon (here 0.3 dB, not the placement's default 0.5 dB), the refinement's fp / fz rule and its
+    gate; a loop shaped for the disturbance only when the feedforward is tuned before the refinement."""
     seen: list[tuple[tuple[object, ...], dict[str, object]]] = []
 
     def record(*args: object, **kwargs: object) -> Placement:
@@ -870,5 +870,11 @@ def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_
         run_autotune(ScriptedRig(HEAVY), settings)
         ((args, kwargs),) = seen
         assert args[0] is HEAVY and args[1] == PID and args[2] == SensitivityBound(9.5)
-        assert settings.placement.for_disturbance and kwargs == {"epsilon_db": EPS}
+        admit = kwargs.pop("admit")
+        assert settings.placement.for_disturbance and kwargs == {
+            "epsilon_db": EPS,
+            "filter_ratio_max": settings.autotune.notch_ratio_max,
+        }
         assert args[3] == replace(settings.placement, for_disturbance=feedforward)
+        # the shaping filters are admitted by autotune's own gate: the start passes it, a loop 100x stiffer does not
+        assert callable(admit) and admit(PID, HEAVY) and not admit(replace(PID, kp=100.0 * PID.kp), HEAVY)

@@ -146,8 +146,9 @@ def _stand_in(
         epsilon_db: float = math.nan,
         also: FrequencyResponse | None = None,
         weights: DisturbanceWeights | None = None,
+        **shaping: object,
     ) -> LoopDesign | None:
-        assert weights is None  # these FRFs carry no output noise
+        assert weights is None and not shaping.get("shaping")  # these FRFs carry no output noise: no shaping
         hz = tuple(round(n.fz_hz, 6) for n in notches)
         calls.append(Call(hz, f_design_hz, epsilon_db, work, also))
         return designs.get(frozenset(hz))

@@ -181,7 +181,11 @@ def test_the_design_walks_back_along_the_path_to_the_first_passing_better_point(
     expected = x0
     for frac in (1.0, 0.5, 0.25):
         x = x0 + frac * (xr - x0)
-        if _passes(x) and _objective(_params(x)) < _objective(_params(x0)):
+        try:
+            better = _passes(x) and _objective(_params(x)) < _objective(_params(x0))
+        except InvalidParameterError:  # a corner below its declared floor: not a controller
+            better = False
+        if better:
             expected = x
             break
     np.testing.assert_allclose(got, expected, atol=1e-9)

@@ -1,0 +1,184 @@
+"""Shaping filters: second-order filters placed for the measured disturbance, not on a mode.
+
+A loop shaped for the disturbance (:mod:`ift_ros.core.tune.disturbance_weights`) has ``kp``, ``fd``, ``fi`` and the
+low-pass tuned with the resonance notches fixed. A motion engineer also places filters that are not on a mode: a
+lead-lag pair or a shallow notch that buys phase where the loop needs it and gain where the disturbance is, so the
+loop rejects more under the same ``|S|`` bound. :func:`add_shaping_filters` adds ``n`` such filters, each with its
+zero and pole frequency and damping free under autotune's structure rules (``1/r <= fp/fz <= r``,
+``zeta_z <= zeta_p``), designed jointly with ``kp``, ``fd``, ``fi`` and the low-pass's frequency and damping:
+
+* objective: the predicted error power :meth:`~ift_ros.core.tune.disturbance_weights.DisturbanceWeights.predicted_db`,
+  with closed-form gradients (:class:`~ift_ros.core.model.loop_response.FeedbackResponse`);
+* constraint: ``|S|_dB <= S_b - margin`` on every judged point, folded into soft minima per group of points
+  (:mod:`ift_ros.core.tune.grouped_margin`);
+* coordinates: ``log kp, log fd, log fi, log lp_f, log lp_zeta``, then per filter ``log fz, log(fp/fz),
+  log zeta_p, log(zeta_z/zeta_p)``, so the structure rules are the box's bounds;
+* SLSQP from each start (the filters' zero frequencies on :data:`START_HZ`, ``fp = fz``, ``zeta_p`` 0.5, depth
+  0.3); the lowest predicted error whose design passes (``passes``: every point and the safety gate).
+
+The search uses the FRF and the measured disturbance alone, as the rest of the placement does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ift_ros.core.model.controllers import ControllerParams, Notch
+from ift_ros.core.model.loop_response import FeedbackResponse
+from ift_ros.core.model.lti import ComplexArray, FloatArray
+from ift_ros.core.tune.disturbance_weights import DisturbanceWeights
+from ift_ros.core.tune.grouped_margin import GroupedMargin
+from ift_ros.core.tune.slsqp_design import slsqp_design
+from ift_ros.errors import IftRosError, InvalidParameterError
+
+START_HZ = (60.0, 163.0, 445.0, 1212.0)
+"""The filters' starting zero frequencies (Hz), a log grid over the band where a stage's loop is shaped: one filter
+starts at each, two at each pair."""
+START_ZETA_P = 0.5
+START_DEPTH = 0.3
+KP_RANGE = 10.0
+"""``kp`` stays within this factor of the loop's it starts from."""
+FILTER_HZ_LO = 50.0
+"""Lowest zero frequency of a shaping filter (Hz)."""
+ZETA_P = (0.005, 2.0)
+DEPTH_LO = 0.003
+"""Smallest ``zeta_z / zeta_p``."""
+LOOP_NAMES = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
+
+
+@dataclass(frozen=True)
+class JudgedPoints:
+    """Where a design's ``|S|`` is constrained: the judged FRFs' points, concatenated.
+
+    Attributes
+    ----------
+    f_hz : ndarray, shape (M,)
+    plant : ndarray of complex, shape (M,)
+        The FRFs' responses there (m/N).
+    limit_db : ndarray, shape (M,)
+        ``S_b - margin`` there (dB).
+    grouping : GroupedMargin
+        How the points fold into constraints.
+    """
+
+    f_hz: FloatArray
+    plant: ComplexArray
+    limit_db: FloatArray
+    grouping: GroupedMargin
+
+
+@dataclass(frozen=True)
+class ShapedLoop:
+    """A loop with its shaping filters and its predicted error.
+
+    Attributes
+    ----------
+    params : ControllerParams
+        The loop's notches first, then the shaping filters.
+    objective_db : float
+        Its predicted error power (dB relative to no feedback).
+    """
+
+    params: ControllerParams
+    objective_db: float
+
+
+def add_shaping_filters(
+    loop: ControllerParams,
+    n_filters: int,
+    weights: DisturbanceWeights,
+    judged: JudgedPoints,
+    passes: Callable[[ControllerParams], bool],
+    *,
+    ratio_max: float,
+    lower: tuple[float, ...],
+    upper: tuple[float, ...],
+) -> ShapedLoop | None:
+    """``loop`` with ``n_filters`` shaping filters added and redesigned (see the module docstring).
+
+    Parameters
+    ----------
+    loop : ControllerParams
+        The loop to extend; its notches stay as they are.
+    n_filters : int
+        Filters to add (1 or 2).
+    weights : DisturbanceWeights
+    judged : JudgedPoints
+    passes : callable
+        Whether a design passes on every judged point and the safety gate.
+    ratio_max : float
+        ``r`` of the structure rule ``1/r <= fp/fz <= r`` (>= 1).
+    lower, upper : tuple of 5 float
+        Bounds of ``fd_hz, fi_hz, lp_f_hz`` (Hz) and ``lp_zeta``, after ``kp``'s (ignored; ``kp`` stays within
+        :data:`KP_RANGE` of ``loop``'s): the disturbance design's box.
+
+    Returns
+    -------
+    ShapedLoop or None
+        The lowest predicted error that passes; ``None`` when no start ends in a design that passes.
+    """
+    if n_filters not in (1, 2):
+        raise InvalidParameterError("n_filters", n_filters, "must be 1 or 2")
+    if not (math.isfinite(ratio_max) and ratio_max >= 1.0):
+        raise InvalidParameterError("ratio_max", ratio_max, "must be finite and >= 1")
+    nyq = 0.5 / loop.ts_s
+    first = len(loop.notches) + 1
+    names = list(LOOP_NAMES)
+    for i in range(first, first + n_filters):
+        names += [f"notch{i}.fz_hz", f"notch{i}.fp_hz", f"notch{i}.zeta_z", f"notch{i}.zeta_p"]
+    # log rho = A x: per filter (log fz, log fp/fz, log zeta_p, log depth) -> (log fz, log fp, log zeta_z, log zeta_p)
+    a = np.eye(len(names))
+    block = np.array([[1.0, 0, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 0]])
+    for j in range(n_filters):
+        k = len(LOOP_NAMES) + 4 * j
+        a[k : k + 4, k : k + 4] = block
+    lr = math.log(ratio_max)
+    lo = [math.log(loop.kp / KP_RANGE), *np.log(lower[1:])]
+    hi = [math.log(loop.kp * KP_RANGE), *np.log(upper[1:])]
+    for _ in range(n_filters):
+        lo += [math.log(FILTER_HZ_LO), -lr, math.log(ZETA_P[0]), math.log(DEPTH_LO)]
+        hi += [math.log(0.95 * nyq / ratio_max), lr, math.log(ZETA_P[1]), 0.0]
+    lo_x, hi_x = np.array(lo), np.array(hi)
+
+    def seeded(fz_hz: tuple[float, ...]) -> ControllerParams:
+        zp = START_ZETA_P
+        added = tuple(Notch(f, START_DEPTH * zp, f, zp) for f in fz_hz)
+        return replace(loop, notches=loop.notches + added)
+
+    base = seeded(START_HZ[:n_filters])
+    on_weights = FeedbackResponse(base, names, weights.f_hz)
+    on_judged = FeedbackResponse(base, names, judged.f_hz)
+    a_t = a.T
+
+    def evaluate(x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
+        rho = np.exp(a @ np.clip(x, lo_x, hi_x))
+        if not on_weights.admissible(rho):
+            return None
+        inside = ((x >= lo_x) & (x <= hi_x)).astype(float)  # the clip holds the value where x leaves the box
+        so, dso = on_weights.sensitivity_db(rho, weights.plant)
+        sa, dsa = on_judged.sensitivity_db(rho, judged.plant)
+        grad = inside * (a_t @ weights.predicted_db_gradient(so, dso * rho[:, None]))
+        g, dg = judged.grouping.fold(judged.limit_db - sa, -(a_t @ (dsa * rho[:, None])).T * inside)
+        return weights.predicted_db(so), grad, g, dg
+
+    def at(x: FloatArray) -> ControllerParams | None:
+        try:
+            return on_judged.params(np.exp(a @ np.clip(x, lo_x, hi_x)))
+        except IftRosError:
+            return None
+
+    best: ShapedLoop | None = None
+    for fz_hz in itertools.combinations(START_HZ, n_filters):
+        x0 = np.clip(np.linalg.solve(a, np.log(seeded(fz_hz).feedback_vector(names))), lo_x, hi_x)
+        x, objective = slsqp_design(evaluate, x0, lo_x, hi_x, judged.grouping.n_groups)
+        q = at(x)
+        if q is None or objective is None or (best is not None and objective >= best.objective_db):
+            continue
+        if passes(q):
+            best = ShapedLoop(q, objective)
+    return best
