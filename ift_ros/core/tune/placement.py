@@ -527,6 +527,7 @@ def design_loop(
     shaping: int = 0,
     filter_ratio_max: float = 1.1,
     admit: Callable[[ControllerParams, FrequencyResponse], bool] | None = None,
+    unshaped: LoopDesign | None = None,
 ) -> LoopDesign | None:
     """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
 
@@ -537,6 +538,7 @@ def design_loop(
     ``shaping`` (1 or 2), that loop with as many shaping filters added (:func:`~ift_ros.core.tune.shaping.
     add_shaping_filters`, each ``fp / fz`` within ``filter_ratio_max``) when they lower the predicted error.
     ``admit``: a further check every shaped design must pass, given the design and ``frf`` (autotune's gate).
+    ``unshaped``: this call's design without ``shaping`` when it is already known (only the filters are added).
     Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
     """
     f = frf.f_hz
@@ -577,15 +579,18 @@ def design_loop(
         ok = np.max(s_all - limit_all, axis=1) <= 1e-9
         return [bool(o) if a else None for o, a in zip(ok, fam.admissible(rho), strict=True)]
 
-    best = _crossover_scan(grid, member, passes, hint)
-    if best is None:
-        return None
-    if weights is not None:
-        judged_points = JudgedPoints(f_all, p_all, limit_all, GroupedMargin.over([len(d.f_hz) for d in judged]))
+    judged_points = _judged_points(f_all, p_all, limit_all)
+    if weights is not None and shaping and unshaped is not None:
+        design = unshaped
+    else:
+        best = _crossover_scan(grid, member, passes, hint)
+        if best is None:
+            return None
+        if weights is None:
+            return _design_for_bandwidth(best, f, p, sb, f_all, p_all, limit_all, w_obj, passes, nyq)
         design = _design_for_disturbance(best, weights, f, p, sb, judged_points, passes, nyq)
-        if shaping == 0:
-            return design
-        lower, upper = _disturbance_box(best, nyq)
+    if shaping:
+        lower, upper = _disturbance_box(design.params, nyq)
         shaped = add_shaping_filters(
             design.params,
             shaping,
@@ -596,10 +601,33 @@ def design_loop(
             lower=lower,
             upper=upper,
         )
-        if shaped is None or shaped.objective_db >= design.objective_db:
-            return design
-        _, g_db, fc_found = _on_frf(shaped.params, f, p, sb)
-        return LoopDesign(shaped.params, shaped.objective_db, g_db, fc_found, shaping=shaping)
+        if shaped is not None and shaped.objective_db < design.objective_db:
+            _, g_db, fc_found = _on_frf(shaped.params, f, p, sb)
+            return LoopDesign(shaped.params, shaped.objective_db, g_db, fc_found, shaping=shaping)
+    return design
+
+
+def _judged_points(f_all: FloatArray, p_all: ComplexArray, limit_all: FloatArray) -> JudgedPoints:
+    """The judged FRFs' points once each (a debiased FRF repeats the measured one outside its fitted bands), in
+    frequency order, grouped for the constraint (:mod:`ift_ros.core.tune.grouped_margin`)."""
+    keys = np.stack([f_all, p_all.real, p_all.imag], axis=1)
+    _, first = np.unique(keys, axis=0, return_index=True)  # sorted by frequency, then by the response
+    return JudgedPoints(f_all[first], p_all[first], limit_all[first], GroupedMargin.over([len(first)]))
+
+
+def _design_for_bandwidth(
+    best: ControllerParams,
+    f: FloatArray,
+    p: ComplexArray,
+    sb: FloatArray,
+    f_all: FloatArray,
+    p_all: ComplexArray,
+    limit_all: FloatArray,
+    w_obj: FloatArray,
+    passes: Callable[[ControllerParams], bool],
+    nyq: float,
+) -> LoopDesign:
+    """:func:`design_loop` without weights: the mean ``|S|`` over the design band, from the family member."""
     x0 = np.log([best.kp, best.fd_hz, best.fi_hz, best.lowpass.f_hz])
     lo = np.log([1e-3 * best.kp, 0.5, 0.1, 20.0])
     hi = np.log([1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq])
@@ -840,6 +868,7 @@ def place_controller(
     def design(chosen: Sequence[int], shaping: int = 0) -> LoopDesign | None:
         key = (tuple(chosen), shaping)
         if key not in designs:
+            unshaped = design(chosen) if shaping else None
             designs[key] = design_loop(
                 work,
                 rigid,
@@ -854,6 +883,7 @@ def place_controller(
                 shaping=shaping,
                 filter_ratio_max=filter_ratio_max,
                 admit=admit,
+                unshaped=unshaped,
             )
         return designs[key]
 

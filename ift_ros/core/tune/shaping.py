@@ -33,7 +33,7 @@ from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.core.tune.disturbance_weights import DisturbanceWeights
 from ift_ros.core.tune.grouped_margin import GroupedMargin
-from ift_ros.core.tune.slsqp_design import slsqp_design
+from ift_ros.core.tune.slsqp_design import Evaluation, slsqp_design
 from ift_ros.errors import IftRosError, InvalidParameterError
 
 START_HZ = (60.0, 163.0, 445.0, 1212.0)
@@ -88,6 +88,104 @@ class ShapedLoop:
     objective_db: float
 
 
+class ShapingProblem:
+    """The design of ``loop`` with ``n_filters`` shaping filters added, in the coordinates of the module docstring.
+
+    Parameters
+    ----------
+    loop : ControllerParams
+        The loop to extend; its notches stay as they are.
+    n_filters : int
+        Filters to add (1 or 2).
+    weights : DisturbanceWeights
+    judged : JudgedPoints
+    ratio_max : float
+        ``r`` of the structure rule ``1/r <= fp/fz <= r`` (>= 1).
+    lower, upper : tuple of 5 float
+        The disturbance design's box: ``kp`` (ignored: ``kp`` stays within :data:`KP_RANGE` of ``loop``'s), then
+        ``fd_hz``, ``fi_hz``, ``lp_f_hz`` (Hz) and ``lp_zeta``.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The parameters designed, :data:`LOOP_NAMES` then each filter's ``fz_hz, fp_hz, zeta_z, zeta_p``.
+    lo, hi : ndarray, shape (n,)
+        The box in the design's coordinates ``x``.
+    """
+
+    def __init__(
+        self,
+        loop: ControllerParams,
+        n_filters: int,
+        weights: DisturbanceWeights,
+        judged: JudgedPoints,
+        *,
+        ratio_max: float,
+        lower: tuple[float, ...],
+        upper: tuple[float, ...],
+    ) -> None:
+        if n_filters not in (1, 2):
+            raise InvalidParameterError("n_filters", n_filters, "must be 1 or 2")
+        if not (math.isfinite(ratio_max) and ratio_max >= 1.0):
+            raise InvalidParameterError("ratio_max", ratio_max, "must be finite and >= 1")
+        self.loop, self.n_filters, self.weights, self.judged = loop, n_filters, weights, judged
+        nyq = 0.5 / loop.ts_s
+        first = len(loop.notches) + 1
+        names = list(LOOP_NAMES)
+        for i in range(first, first + n_filters):
+            names += [f"notch{i}.fz_hz", f"notch{i}.fp_hz", f"notch{i}.zeta_z", f"notch{i}.zeta_p"]
+        self.names = tuple(names)
+        # log rho = A x; per filter (log fz, log fp/fz, log zeta_p, log depth) -> (log fz, log fp, log zz, log zp)
+        a = np.eye(len(names))
+        block = np.array([[1.0, 0, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 0]])
+        for j in range(n_filters):
+            k = len(LOOP_NAMES) + 4 * j
+            a[k : k + 4, k : k + 4] = block
+        self._a = a
+        lr = math.log(ratio_max)
+        lo = [math.log(loop.kp / KP_RANGE), *np.log(lower[1:])]
+        hi = [math.log(loop.kp * KP_RANGE), *np.log(upper[1:])]
+        for _ in range(n_filters):
+            lo += [math.log(FILTER_HZ_LO), -lr, math.log(ZETA_P[0]), math.log(DEPTH_LO)]
+            hi += [math.log(0.95 * nyq / ratio_max), lr, math.log(ZETA_P[1]), 0.0]
+        self.lo, self.hi = np.array(lo), np.array(hi)
+        base = self._seeded(START_HZ[:n_filters])
+        self._on_weights = FeedbackResponse(base, names, weights.f_hz)
+        self._on_judged = FeedbackResponse(base, names, judged.f_hz)
+
+    def _seeded(self, fz_hz: tuple[float, ...]) -> ControllerParams:
+        zp = START_ZETA_P
+        added = tuple(Notch(f, START_DEPTH * zp, f, zp) for f in fz_hz)
+        return replace(self.loop, notches=self.loop.notches + added)
+
+    def start(self, fz_hz: tuple[float, ...]) -> FloatArray:
+        """The start with the filters' zeros at ``fz_hz`` (``fp = fz``, ``zeta_p`` 0.5, depth 0.3), inside the box."""
+        rho = self._seeded(fz_hz).feedback_vector(self.names)
+        return np.asarray(np.clip(np.linalg.solve(self._a, np.log(rho)), self.lo, self.hi))
+
+    def evaluate(self, x: FloatArray) -> Evaluation | None:
+        """The predicted error (dB), its gradient, the grouped margins (dB) and their Jacobian at ``x`` (held to
+        the box); ``None`` outside the parameters' declared ranges."""
+        a = self._a
+        rho = np.exp(a @ np.clip(x, self.lo, self.hi))
+        if not self._on_weights.admissible(rho):
+            return None
+        inside = ((x >= self.lo) & (x <= self.hi)).astype(float)  # the clip holds the value where x leaves the box
+        w, judged = self.weights, self.judged
+        so, dso = self._on_weights.sensitivity_db(rho, w.plant)
+        sa, dsa = self._on_judged.sensitivity_db(rho, judged.plant)
+        grad = inside * (a.T @ w.predicted_db_gradient(so, dso * rho[:, None]))
+        g, dg = judged.grouping.fold(judged.limit_db - sa, -(a.T @ (dsa * rho[:, None])).T * inside)
+        return w.predicted_db(so), np.asarray(grad), g, dg
+
+    def params(self, x: FloatArray) -> ControllerParams | None:
+        """The controller at ``x`` (held to the box); ``None`` when it is not a valid controller."""
+        try:
+            return self._on_judged.params(np.exp(self._a @ np.clip(x, self.lo, self.hi)))
+        except IftRosError:
+            return None
+
+
 def add_shaping_filters(
     loop: ControllerParams,
     n_filters: int,
@@ -99,84 +197,22 @@ def add_shaping_filters(
     lower: tuple[float, ...],
     upper: tuple[float, ...],
 ) -> ShapedLoop | None:
-    """``loop`` with ``n_filters`` shaping filters added and redesigned (see the module docstring).
-
-    Parameters
-    ----------
-    loop : ControllerParams
-        The loop to extend; its notches stay as they are.
-    n_filters : int
-        Filters to add (1 or 2).
-    weights : DisturbanceWeights
-    judged : JudgedPoints
-    passes : callable
-        Whether a design passes on every judged point and the safety gate.
-    ratio_max : float
-        ``r`` of the structure rule ``1/r <= fp/fz <= r`` (>= 1).
-    lower, upper : tuple of 5 float
-        Bounds of ``fd_hz, fi_hz, lp_f_hz`` (Hz) and ``lp_zeta``, after ``kp``'s (ignored; ``kp`` stays within
-        :data:`KP_RANGE` of ``loop``'s): the disturbance design's box.
+    """``loop`` with ``n_filters`` shaping filters added and redesigned (see the module docstring and
+    :class:`ShapingProblem` for the parameters); ``passes``: whether a design passes on every judged point and
+    the safety gate.
 
     Returns
     -------
     ShapedLoop or None
         The lowest predicted error that passes; ``None`` when no start ends in a design that passes.
     """
-    if n_filters not in (1, 2):
-        raise InvalidParameterError("n_filters", n_filters, "must be 1 or 2")
-    if not (math.isfinite(ratio_max) and ratio_max >= 1.0):
-        raise InvalidParameterError("ratio_max", ratio_max, "must be finite and >= 1")
-    nyq = 0.5 / loop.ts_s
-    first = len(loop.notches) + 1
-    names = list(LOOP_NAMES)
-    for i in range(first, first + n_filters):
-        names += [f"notch{i}.fz_hz", f"notch{i}.fp_hz", f"notch{i}.zeta_z", f"notch{i}.zeta_p"]
-    # log rho = A x: per filter (log fz, log fp/fz, log zeta_p, log depth) -> (log fz, log fp, log zeta_z, log zeta_p)
-    a = np.eye(len(names))
-    block = np.array([[1.0, 0, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 0]])
-    for j in range(n_filters):
-        k = len(LOOP_NAMES) + 4 * j
-        a[k : k + 4, k : k + 4] = block
-    lr = math.log(ratio_max)
-    lo = [math.log(loop.kp / KP_RANGE), *np.log(lower[1:])]
-    hi = [math.log(loop.kp * KP_RANGE), *np.log(upper[1:])]
-    for _ in range(n_filters):
-        lo += [math.log(FILTER_HZ_LO), -lr, math.log(ZETA_P[0]), math.log(DEPTH_LO)]
-        hi += [math.log(0.95 * nyq / ratio_max), lr, math.log(ZETA_P[1]), 0.0]
-    lo_x, hi_x = np.array(lo), np.array(hi)
-
-    def seeded(fz_hz: tuple[float, ...]) -> ControllerParams:
-        zp = START_ZETA_P
-        added = tuple(Notch(f, START_DEPTH * zp, f, zp) for f in fz_hz)
-        return replace(loop, notches=loop.notches + added)
-
-    base = seeded(START_HZ[:n_filters])
-    on_weights = FeedbackResponse(base, names, weights.f_hz)
-    on_judged = FeedbackResponse(base, names, judged.f_hz)
-    a_t = a.T
-
-    def evaluate(x: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray] | None:
-        rho = np.exp(a @ np.clip(x, lo_x, hi_x))
-        if not on_weights.admissible(rho):
-            return None
-        inside = ((x >= lo_x) & (x <= hi_x)).astype(float)  # the clip holds the value where x leaves the box
-        so, dso = on_weights.sensitivity_db(rho, weights.plant)
-        sa, dsa = on_judged.sensitivity_db(rho, judged.plant)
-        grad = inside * (a_t @ weights.predicted_db_gradient(so, dso * rho[:, None]))
-        g, dg = judged.grouping.fold(judged.limit_db - sa, -(a_t @ (dsa * rho[:, None])).T * inside)
-        return weights.predicted_db(so), grad, g, dg
-
-    def at(x: FloatArray) -> ControllerParams | None:
-        try:
-            return on_judged.params(np.exp(a @ np.clip(x, lo_x, hi_x)))
-        except IftRosError:
-            return None
-
+    problem = ShapingProblem(loop, n_filters, weights, judged, ratio_max=ratio_max, lower=lower, upper=upper)
     best: ShapedLoop | None = None
     for fz_hz in itertools.combinations(START_HZ, n_filters):
-        x0 = np.clip(np.linalg.solve(a, np.log(seeded(fz_hz).feedback_vector(names))), lo_x, hi_x)
-        x, objective = slsqp_design(evaluate, x0, lo_x, hi_x, judged.grouping.n_groups)
-        q = at(x)
+        x, objective = slsqp_design(
+            problem.evaluate, problem.start(fz_hz), problem.lo, problem.hi, judged.grouping.n_groups
+        )
+        q = problem.params(x)
         if q is None or objective is None or (best is not None and objective >= best.objective_db):
             continue
         if passes(q):

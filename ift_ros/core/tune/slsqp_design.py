@@ -31,7 +31,7 @@ def slsqp_design(
     n_constraints: int,
     *,
     maxiter: int = 200,
-    ftol: float = 1e-6,
+    ftol: float = 1e-4,
 ) -> tuple[FloatArray, float | None]:
     """SLSQP from ``x0`` inside ``[lo, hi]`` with every margin ``>= GUARD_DB``.
 
