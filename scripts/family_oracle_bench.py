@@ -14,7 +14,9 @@ alone (``tests/judge.py``), and the fast error path and the least-squares superp
 simulation on the controllers reported.
 
 Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``;
-``... --table FILE`` prints the table of a result file.
+``... --oracle-from FILE`` takes the oracle's picks from a result file instead of searching again (the oracle never
+sees the campaign; its picks are simulated again and checked); ``... --table FILE`` prints the table of a result
+file.
 """
 
 from __future__ import annotations
@@ -23,13 +25,14 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams
+from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, LowPass, Notch
 from ift_ros.core.model.disturbances import DisturbanceModel
 from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
@@ -80,6 +83,11 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
     def holdout(p: ControllerParams) -> float:
         return evaluation_cost(sc.stage, sc.trajectory, p, fb.window, HOLDOUT_IDS)
 
+    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window, names=names)
+    if a.oracle_from is not None:
+        return _with_stored_oracle(
+            name, a, res, wall_autotune, full, reference_share, holdout, ev, stage, campaign.iterations
+        )
     problem = FamilyProblem(
         sc.stage,
         sc.trajectory,
@@ -95,7 +103,6 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
     orc = family_oracle(problem, seed=a.seed, maxiter=a.maxiter, popsize=a.popsize, finishes=a.finishes)
     wall_oracle = time.perf_counter() - t0
     assert orc.plain is not None and orc.feedforward_least_squares is not None
-    ev = FastEvaluator(sc.stage, sc.trajectory, sc.controller, fb.window, names=names)
     fits = {
         "final": ev.least_squares(res.final),
         "family": orc.feedforward_least_squares,
@@ -195,6 +202,83 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def controller_of(d: dict[str, Any], template: ControllerParams) -> ControllerParams:
+    """The controller :func:`describe` wrote, on ``template``'s sample time and notch-gain reading."""
+    return replace(
+        template,
+        kp=d["kp"],
+        fd_hz=d["fd_hz"],
+        fi_hz=d["fi_hz"],
+        lowpass=LowPass(d["lp_f_hz"], d["lp_zeta"]),
+        notches=tuple(Notch(*n) for n in d["notches"]),
+        **{n: d[n] for n in FEEDFORWARD_NAMES},
+    )
+
+
+def _with_stored_oracle(
+    name: str,
+    a: argparse.Namespace,
+    res: Any,
+    wall_autotune: float,
+    full: Callable[[ControllerParams], float],
+    reference_share: Callable[[ControllerParams], float],
+    holdout: Callable[[ControllerParams], float],
+    ev: FastEvaluator,
+    stage: Any,
+    iterations: int,
+) -> dict[str, Any]:
+    """The row of ``name`` with the oracle's picks read from ``a.oracle_from`` instead of searched again.
+
+    The oracle never sees the campaign, so its picks stand for any autotune; their ``J_e`` is simulated again here
+    and must agree with the stored one to 1e-9 relative (the same stage, realisations and window)."""
+    stored = {r["stage"]: r for r in json.loads(Path(a.oracle_from).read_text())}[name]
+    family = controller_of(stored["family_params"], res.final)
+    plain = controller_of(stored["plain_params"], res.final)
+    j_family, j_plain = full(family), full(plain)
+    for got, want in ((j_family, stored["j_family"]), (j_plain, stored["j_plain"])):
+        if abs(got / want - 1.0) > 1e-9:
+            raise SystemExit(f"{name}: the stored oracle's J_e {want:.6g} simulates to {got:.6g} here")
+    final = res.final
+    final_ls = ev.least_squares(final).applied(final)
+    verdict = judge(stage, final)
+    h = {k: holdout(p) for k, p in (("final", final), ("family", family), ("plain", plain))}
+    j_final = full(final)
+    keep = ("family_filters", "oracle_wall_s", "structures", "j_family_one_gain_at_scenario_value")
+    return {
+        **{k: stored[k] for k in keep},
+        "stage": name,
+        "oracle_from": a.oracle_from,
+        "feedforward_gains": stored["feedforward_gains"],
+        "autotune_wall_s": round(wall_autotune, 1),
+        "autotune_stopped": res.stopped,
+        "autotune_notches": len(final.notches),
+        "autotune_shaping_filters": res.placement.design.shaping if res.placement is not None else 0,
+        "autotune_summary": res.summary(),
+        "j_final": j_final,
+        "j_final_reported": res.cost_e_final,
+        "final_params": describe(final),
+        "final_python_control_max_s_db": verdict.max_s_db,
+        "final_python_control_stable": verdict.stable,
+        "j_family": j_family,
+        "family_params": describe(family),
+        "j_plain": j_plain,
+        "plain_params": describe(plain),
+        "final_over_family": j_final / j_family,
+        "final_over_plain": j_final / j_plain,
+        "reference_share_final": reference_share(final),
+        "reference_share_family": reference_share(family),
+        "reference_share_plain": reference_share(plain),
+        "j_final_feedback_ls_ff": full(final_ls),
+        "final_ls_params": describe(final_ls),
+        "holdout_j_final": h["final"],
+        "holdout_j_family": h["family"],
+        "holdout_j_plain": h["plain"],
+        "holdout_final_over_family": h["final"] / h["family"],
+        "holdout_final_over_plain": h["final"] / h["plain"],
+        "settings": {**stored["settings"], "iterations": iterations},
+    }
+
+
 def table(rows: list[dict[str, Any]]) -> str:
     """The bench's Markdown table, one row a stage."""
     lines = [
@@ -235,6 +319,11 @@ def main(argv: list[str] | None = None) -> int:
         "the scenario's",
     )
     ap.add_argument("--stage", action="append", help="a shipped stage (default both, one after the other)")
+    ap.add_argument(
+        "--oracle-from",
+        metavar="JSON",
+        help="take the oracle's picks from this result file (simulated again and checked) instead of searching",
+    )
     ap.add_argument("--out", default="out/family_oracle_bench.json")
     ap.add_argument("--table", metavar="JSON", help="print the table of a written result file and exit")
     a = ap.parse_args(argv)
