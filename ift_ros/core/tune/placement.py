@@ -27,6 +27,9 @@ plant FRF before any closed-loop tuning. It never sees the plant model.
    point, started from the highest crossover of a PID family that passes; every result is checked by the safety
    gate (Nyquist on the measured FRF). :func:`place_controller` chooses the notches greedily: a resonance gets one
    only when it lets the loop reach a lower objective.
+5. With the loop shaped for the measured disturbance, shaping filters (:mod:`ift_ros.core.tune.shaping`): filters
+   on no mode, designed with the loop, up to ``shaped_filters`` second-order filters in all; the notches that
+   helped most are kept first, and the others dropped where the filters do better.
 """
 
 from __future__ import annotations
