@@ -56,6 +56,7 @@ def autotune_dict(res: AutotuneResult, *, sb_db: float) -> dict[str, Any]:
         ],
         "cost_e_m2": {"start": res.cost_e_start, "placed": res.cost_e_placed, "final": res.cost_e_final},
         "max_s_frf_db": res.s_max_db,
+        "shaping_filters": 0 if pl is None else len(pl.shaping_filters),
         "controllers": {
             "start": _controller(res.start),
             "placed": _controller(res.placed),
@@ -104,9 +105,17 @@ def autotune_tables(res: AutotuneResult, *, sb_db: float) -> list[tuple[str, lis
     stages = [("start", res.start, res.cost_e_start), ("placed", res.placed, res.cost_e_placed)]
     stages.append(("final", res.final, res.cost_e_final))
     rows = []
+    n_shaping = len(res.placement.shaping_filters) if res.placement is not None else 0
     for name, p, j in stages:
         s = res.s_max_db.get(name, float("nan"))
-        notches = ", ".join(f"{n.fz_hz:.0f}/{n.fp_hz:.0f} Hz" for n in p.notches) or "-"
+        first = len(p.notches) - (n_shaping if name != "start" else 0)  # the placed set's last: shaping filters
+        notches = (
+            ", ".join(
+                f"{n.fz_hz:.0f}/{n.fp_hz:.0f} Hz" + (" (shaping)" if i >= first else "")
+                for i, n in enumerate(p.notches)
+            )
+            or "-"
+        )
         rows.append([name, f"{p.kp:.4g}", f"{p.fd_hz:.2f}", f"{p.fi_hz:.2f}", f"{p.lowpass.f_hz:.0f}", notches,
                      f"{s:.2f}", f"{j:.3g}"])  # fmt: skip
     out.append((f"controllers (S_b = {sb_db:g} dB)", ["", "kp [N/m]", "fd [Hz]", "fi [Hz]", "lp [Hz]", "notches fz/fp",
