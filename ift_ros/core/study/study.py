@@ -65,6 +65,7 @@ from ift_ros.core.model.plants import DiscretePlant, mass_damper, wafer_stage_eq
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario
 from ift_ros.core.study.true_sensitivity import TrueSensitivity, true_grid, true_sensitivity
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE
 from ift_ros.core.tune.campaign import COMBINED_MODE, CampaignLog, CampaignSettings, campaign_cost, run_campaign
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import pid_family
@@ -460,12 +461,16 @@ def _rho_changes(rho_history: FloatArray) -> tuple[float, float]:
 
 
 def _settling_history(res: CampaignResult, campaign: CampaignSettings) -> FloatArray:
-    """The parameter history convergence is judged on: the whole campaign's, or in ``"feedforward+feedback"`` its
-    feedback part's (the feedforward parts are Gauss-Newton steps on an error affine in rho that land in about one
-    step, and ff_vel sits near 0 on a stage without damping, where a relative change says nothing)."""
-    if campaign.mode != COMBINED_MODE:
+    """The parameter history convergence is judged on: the whole campaign's, or in ``"feedforward+feedback"`` and
+    ``"autotune"`` its feedback part's (the feedforward parts are Gauss-Newton steps on an error affine in rho that
+    land in about one step, and ff_vel sits near 0 on a stage without damping, where a relative change says
+    nothing)."""
+    if campaign.mode == COMBINED_MODE:
+        first = campaign.feedforward_before
+    elif campaign.mode == AUTOTUNE_MODE:
+        first = campaign.autotune.feedforward_before
+    else:
         return res.rho_history
-    first = campaign.feedforward_before
     part = res.steps[first : first + campaign.iterations]
     return rho_history_of([(s.parameter_names, s.rho, s.rho_next) for s in part])[1]
 

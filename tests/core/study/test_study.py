@@ -354,3 +354,38 @@ def test_a_combined_campaign_that_ran_every_part_is_completed() -> None:
     h = np.array([steps[0].rho, steps[0].rho_next, steps[1].rho_next])
     expected = (np.abs(np.diff(h, axis=0)) / np.abs(h[:-1])).max(axis=1)
     np.testing.assert_allclose(r.rho_change_last_two, expected, rtol=1e-12)
+
+
+def test_an_autotune_case_settles_on_its_refinement_not_on_its_feedforward_steps() -> None:
+    """Autotune's last steps are feedforward steps whose ff_vel sits near 0 (a relative change says nothing):
+    convergence is judged on the refinement's last two updates, here under 2 % (hand-worked: 1 % and 0.5 %)."""
+    from ift_ros.core.study.study import _rho_changes, _settling_history
+    from ift_ros.core.tune.autotune import AUTOTUNE_MODE
+    from ift_ros.core.tune.tuning import CampaignResult, TuningStep
+
+    sc = load_scenario("modal_stage_low_mode")
+    campaign = dataclasses.replace(
+        sc.campaign,
+        mode=AUTOTUNE_MODE,
+        iterations=3,
+        autotune=dataclasses.replace(sc.campaign.autotune, feedforward_before=2, feedforward_after=2),
+    )
+    ff, fb = ("ff_acc", "ff_vel"), ("kp", "fd_hz", "fi_hz")
+
+    def step(i: int, names: tuple[str, ...], rho: list[float], nxt: list[float]) -> TuningStep:
+        n = len(names)
+        return TuningStep(i, names, np.array(rho), np.array(nxt), 1.0, 1.0, np.zeros(n), np.eye(n))
+
+    steps = (
+        step(0, ff, [20.0, 1e-6], [19.0, 3e-6]),
+        step(1, ff, [19.0, 3e-6], [19.5, 1e-6]),
+        step(2, fb, [1e5, 1.0, 0.1], [2e5, 1.0, 0.1]),
+        step(3, fb, [2e5, 1.0, 0.1], [2.02e5, 1.0, 0.1]),  # 1 %
+        step(4, fb, [2.02e5, 1.0, 0.1], [2.0301e5, 1.0, 0.1]),  # 0.5 %
+        step(5, ff, [19.5, 1e-6], [19.6, 5e-6]),  # ff_vel x5
+        step(6, ff, [19.6, 5e-6], [19.6, 1e-6]),
+    )
+    res = CampaignResult(AUTOTUNE_MODE, steps, sc.controller, sc.controller)
+    changes = _rho_changes(_settling_history(res, campaign))
+    assert changes == pytest.approx((0.01, 0.005), rel=1e-9)
+    assert max(_rho_changes(res.rho_history)) > 1.0  # the whole history's last steps: feedforward, far from settled
