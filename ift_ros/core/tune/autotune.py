@@ -62,6 +62,7 @@ import scipy.optimize as opt
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
 from ift_ros.core.model.loop_response import FeedbackResponse
@@ -320,22 +321,6 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
             return StepSolution(q, rho * (1.0 + xs), -model(xs) * scale, edge, note)
         last = reason
     return StepSolution(None, rho, 0.0, False, f"no step the gate accepts: {last}")
-
-
-BETWEEN_POINTS = 4
-"""The gate also judges ``|S|`` at ``BETWEEN_POINTS - 1`` points between each two of an FRF's."""
-
-
-def between_points(frf: FrequencyResponse, per_interval: int = BETWEEN_POINTS) -> tuple[FloatArray, FloatArray]:
-    """Frequencies between the FRF's points (``per_interval - 1`` evenly in each interval, Hz) and the plant there
-    (m/N), interpolated linearly in ``P f^2``: the FRF with its rigid-body line divided out, smooth away from its
-    resonances. Shapes (``(per_interval - 1) (M - 1)``,)."""
-    f = frf.f_hz
-    t = np.arange(1, per_interval) / per_interval
-    fm = (f[:-1, None] + np.diff(f)[:, None] * t).ravel()
-    q = frf.response * f**2
-    qm = (q[:-1, None] + np.diff(q)[:, None] * t).ravel()
-    return np.asarray(fm), np.asarray(qm / fm**2)
 
 
 def gate_candidate(

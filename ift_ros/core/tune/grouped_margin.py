@@ -24,10 +24,10 @@ import numpy.typing as npt
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import InvalidParameterError
 
-GROUP_POINTS = 16
+GROUP_POINTS = 64
 """Adjacent points of one FRF folded into one constraint."""
 TAU_DB = 0.02
-"""The soft minimum's temperature (dB): it lies at most ``TAU_DB ln(GROUP_POINTS)`` (0.055 dB) below the minimum."""
+"""The soft minimum's temperature (dB): it lies at most ``TAU_DB ln(GROUP_POINTS)`` (0.083 dB) below the minimum."""
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ import scipy.optimize as opt
 import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
+from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
@@ -582,7 +583,7 @@ def design_loop(
         ok = np.max(s_all - limit_all, axis=1) <= 1e-9
         return [bool(o) if a else None for o, a in zip(ok, fam.admissible(rho), strict=True)]
 
-    judged_points = _judged_points(f_all, p_all, limit_all)
+    judged_points = _judged_points(judged, bound, settings.margin_db)
     if weights is not None and shaping and unshaped is not None:
         design = unshaped
     else:
@@ -610,12 +611,18 @@ def design_loop(
     return design
 
 
-def _judged_points(f_all: FloatArray, p_all: ComplexArray, limit_all: FloatArray) -> JudgedPoints:
-    """The judged FRFs' points once each (a debiased FRF repeats the measured one outside its fitted bands), in
-    frequency order, grouped for the constraint (:mod:`ift_ros.core.tune.grouped_margin`)."""
+def _judged_points(judged: Sequence[FrequencyResponse], bound: SensitivityBound, margin_db: float) -> JudgedPoints:
+    """The judged FRFs' points once each (a debiased FRF repeats the measured one outside its fitted bands) and
+    the midpoint of each two of an FRF's (:func:`~ift_ros.core.identify.between_points.between_points`: a design
+    that keeps its ``|S|`` under the bound only at the points can peak between them), in frequency order, grouped
+    for the constraint (:mod:`ift_ros.core.tune.grouped_margin`)."""
+    parts = [(d.f_hz, d.response) for d in judged] + [between_points(d) for d in judged]
+    f_all = np.concatenate([f for f, _ in parts])
+    p_all = np.concatenate([p for _, p in parts])
     keys = np.stack([f_all, p_all.real, p_all.imag], axis=1)
     _, first = np.unique(keys, axis=0, return_index=True)  # sorted by frequency, then by the response
-    return JudgedPoints(f_all[first], p_all[first], limit_all[first], GroupedMargin.over([len(first)]))
+    f, p = f_all[first], np.asarray(p_all[first], dtype=complex)
+    return JudgedPoints(f, p, bound.at(f) - margin_db, GroupedMargin.over([len(first)]))
 
 
 def _design_for_bandwidth(

@@ -148,3 +148,12 @@ def test_every_notch_is_dropped_where_two_filters_do_best(monkeypatch: pytest.Mo
 def test_the_notches_stay_where_no_filter_does_better(monkeypatch: pytest.MonkeyPatch) -> None:
     pl = _table_placement({((800.0,), 1): -10.8, ((), 2): -10.9}, monkeypatch)
     assert pl.notched == (0, 1) and pl.design.objective_db == -10.9 and pl.design.shaping == 0
+
+
+def test_the_shaped_loop_keeps_the_bound_between_the_frfs_points(shaped: dict[int, Placement]) -> None:
+    """A sharp shaping filter can put a peak of |S| between two points of the 2 Hz FRF; the design holds its
+    bound at the points between them too, so python-control reads it under the bound on a 0.1 Hz grid (the plant
+    between the points is interpolated, 0.05 dB allowed for that)."""
+    fine = np.arange(F[0], F[-1], 0.1)
+    for k in (1, 2):
+        assert np.max(20 * np.log10(np.abs(_s(shaped[k].params, fine)))) <= LIMIT_DB + 0.05
