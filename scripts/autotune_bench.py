@@ -4,7 +4,7 @@
 For each shipped modal stage: the resonances found against the stage's modes, ``J_e`` of the start, the placed
 and the final controller and of the oracle (the best controller of the same structure found with the true plant,
 :mod:`ift_ros.core.study.oracle`), and the largest ``|S|`` of every applied controller on the true plant, judged by
-python-control alone (``tests/judge.py``). The same campaign without refining the notches' frequencies shows
+python-control alone (``ift_ros/testing/judge.py``). The same campaign without refining the notches' frequencies shows
 whether tuning them ever ends worse. Then ``--study N`` cases of the modal study from ``--first`` on: the stages,
 disturbances and safe starts of ``ift-ros study --scenario modal_stage_low_mode --seed S``
 (:class:`~ift_ros.core.study.study.ModalVariations`), each applied controller judged again by python-control and
@@ -21,15 +21,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.modal import ModalStage, parse_modal_stage
@@ -44,7 +41,7 @@ from ift_ros.core.study.study import (
 )
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, run_autotune
 from ift_ros.core.tune.campaign import CampaignSettings
-from tests.judge import judge, plant_response
+from ift_ros.testing.judge import judge, plant_response
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
 

@@ -5,7 +5,7 @@ For each stage: the offline campaign (``run_autotune`` on the scenario's rig), t
 per node, recorder on) and ``/tuner/tune`` with ``mode: autotune``; the two parameter sequences and final ``J_e``
 compared by the crosscheck rule for re-simulated campaigns, the controllers the graph applied (read back from the
 bag's ``/controller/realisation``) against the offline ones and judged on the true plant by python-control alone
-(``tests/judge.py``), and ``ift-ros retune`` of the bag. Wall times of both, and the answer's placement line.
+(``ift_ros/testing/judge.py``), and ``ift-ros retune`` of the bag. Wall times of both, and the answer's placement line.
 
 Usage: ``.venv/bin/python scripts/autotune_graph.py [--iterations 12] [--scenario NAME ...] [--out FILE]``
 """
@@ -16,13 +16,10 @@ import argparse
 import dataclasses
 import json
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
@@ -32,7 +29,7 @@ from ift_ros.ros import convert
 from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
 

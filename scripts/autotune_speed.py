@@ -18,13 +18,10 @@ import argparse
 import json
 import os
 import platform
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace

@@ -13,7 +13,7 @@ iterations each):
 Each final controller's ``J_e`` is :func:`~ift_ros.core.study.oracle.evaluation_cost` (the mean over the fixed
 evaluation realisations) on its own move, and again on the stage without its disturbance (every bit of that error
 comes from the reference): their ratio is the reference-induced share. Every controller each campaign applied is
-judged on the true plant by python-control alone (``tests/judge.py``) against ``S_b + epsilon``.
+judged on the true plant by python-control alone (``ift_ros/testing/judge.py``) against ``S_b + epsilon``.
 
 Usage: ``.venv/bin/python scripts/autotune_whole.py [--iterations K] [--stage NAME ...] [--out FILE]``
 """
@@ -22,13 +22,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.model.disturbances import DisturbanceModel
@@ -37,7 +34,7 @@ from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario, load_scenario, parse_scenario, safe_load
 from ift_ros.core.study.oracle import evaluation_cost
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
 

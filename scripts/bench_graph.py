@@ -32,9 +32,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import bench_floor  # type: ignore[import-not-found]
 import numpy as np
 from ift_ros_msgs.srv import RunExperiment, RunIftTriple, Tune

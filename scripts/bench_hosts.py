@@ -35,14 +35,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
+from ift_ros import ros_env
+from ift_ros.ros.tools.hosts import TwoHosts
+from ift_ros.ros.tools.lan import Lan
+from ift_ros.testing.graphs import LaunchedGraph
 
-from ift_ros import ros_env  # noqa: E402
-from ift_ros.ros.tools.hosts import TwoHosts  # noqa: E402
-from ift_ros.ros.tools.lan import Lan  # noqa: E402
-from tests.ros.graphs import LaunchedGraph  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _seconds(g: LaunchedGraph, text: str, pattern: str, timeout_s: float = 60.0) -> float:

@@ -31,14 +31,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ift_ros.testing.domains import domain_is_busy, isolate_process, lock_domain, own_domain_id
+from ift_ros.testing.graphs import LaunchedGraph, cli_tune, pid_alive
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 DOMAIN = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
 """The environment's domain, read before the test environment is set (it sets its own)."""
 
-from tests.ros import conftest  # noqa: E402, F401  (the test environment: LOCALHOST, ament prefix)
-from tests.ros.conftest import _lock_domain, domain_is_busy  # noqa: E402
-from tests.ros.graphs import LaunchedGraph, cli_tune, pid_alive  # noqa: E402
 
 DOC = ROOT / "docs" / "supervision.md"
 BEGIN, END = "<!-- bench_recovery: begin -->", "<!-- bench_recovery: end -->"
@@ -55,7 +54,7 @@ def free_domain(domain: int, timeout_s: float = 30.0) -> int:
     RuntimeError
         If another process holds its lock, or a graph stays on it for ``timeout_s``.
     """
-    if not _lock_domain(domain):
+    if not lock_domain(domain):
         raise RuntimeError(f"domain {domain}: a test process of this machine holds it")
     deadline = time.monotonic() + timeout_s
     while domain_is_busy(domain):
@@ -195,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.tries < 1:
         print("bench_recovery: --tries must be >= 1", file=sys.stderr)
         return 2
+    isolate_process(own_domain_id())  # the test environment: LOCALHOST, ament prefix
     measures: dict[str, Callable[[Path, int, int], dict[str, Any]]] = {
         "launch-then-tune": lambda tmp, domain, _i: launch_then_tune(tmp, domain),
         # right after the graph is ready (before the supervisor heard it beat) and idle after a campaign, in turn

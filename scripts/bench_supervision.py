@@ -21,10 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from ift_ros import ros_env
 
-from ift_ros import ros_env  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 TICK = os.sysconf("SC_CLK_TCK")
 

@@ -28,13 +28,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from ift_ros.ros.errors import GraphError
+from ift_ros.ros.tools.client import GraphClient, tune_request
+from ift_ros.testing.graphs import LaunchedGraph
+from ift_ros.testing.view_client import ViewClient, client_missing
 
-from ift_ros.ros.errors import GraphError  # noqa: E402
-from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
-from tests.ros.graphs import LaunchedGraph  # noqa: E402
-from tests.ros.view_client import ViewClient, client_missing  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 CONFIGS = ("no view", "view + client", "view + stalled client")
 TARGET = 1.05

@@ -10,8 +10,8 @@ fair yardstick for a campaign that tunes its feedforward). Every ``J_e`` is
 :func:`~ift_ros.core.study.oracle.evaluation_cost` (full simulation, the mean over the four fixed realisations), and
 again on 16 held-out ones. The reference-induced share of a ``J_e`` is the ``J_e`` on the same stage with its
 disturbance and sensor noise removed, over the ``J_e``. Each pick is judged on the true plant by python-control
-alone (``tests/judge.py``), and the fast error path and the least-squares superposition are compared with the full
-simulation on the controllers reported.
+alone (``ift_ros/testing/judge.py``), and the fast error path and the least-squares superposition are compared
+with the full simulation on the controllers reported.
 
 Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``;
 ``... --table FILE`` prints the table of a result file.
@@ -21,13 +21,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams
 from ift_ros.core.model.disturbances import DisturbanceModel
@@ -36,7 +33,7 @@ from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.family_oracle import FamilyProblem, FastEvaluator, family_oracle
 from ift_ros.core.study.oracle import evaluation_cost
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, run_autotune
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")
 HOLDOUT_IDS = tuple(range(910_001, 910_017))

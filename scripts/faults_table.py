@@ -16,19 +16,17 @@ import argparse
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ift_ros.testing.domains import fresh_domain_id, isolate_process, own_domain_id
+from ift_ros.testing.graphs import concurrent_tunes, full_graph, set_param, set_params
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import numpy as np  # noqa: E402
-
-from tests.ros import conftest  # noqa: E402  (the test environment: LOCALHOST, ament prefix)
-from tests.ros.graphs import concurrent_tunes, full_graph, set_param, set_params  # noqa: E402
 
 
 def cell(text: str, limit: int = 220) -> str:
@@ -46,12 +44,12 @@ def fmt_value(v: Any) -> str:
 
 
 def bad_inputs(graph: Any) -> tuple[list[str], list[str]]:
-    from tests.ros.test_bad_input import PARAM_CASES, SERVICE_CASES, _param, _request
+    from ift_ros.testing.bad_input import PARAM_CASES, SERVICE_CASES, parameter, request
 
     services = []
     for case_id, srv, name, fields, _ in SERVICE_CASES:
         t = time.perf_counter()
-        resp = graph.call(srv, name, _request(srv, fields), 30.0)
+        resp = graph.call(srv, name, request(srv, fields), 30.0)
         ms = 1e3 * (time.perf_counter() - t)
         req = ", ".join(f"{k}={fmt_value(v)}" for k, v in fields.items()) or "(empty)"
         services.append(
@@ -66,7 +64,7 @@ def bad_inputs(graph: Any) -> tuple[list[str], list[str]]:
             results = set_params(graph, node, **values)
         else:
             req = SetParametersAtomically.Request(
-                parameters=[_param(k, v).to_parameter_msg() for k, v in values.items()]
+                parameters=[parameter(k, v).to_parameter_msg() for k, v in values.items()]
             )
             results = [graph.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result]
         ms = 1e3 * (time.perf_counter() - t)
@@ -228,9 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="docs/faults.md")
     p.add_argument("--domain-id", type=int, default=0, help="default: a free test domain")
     a = p.parse_args(argv)
+    isolate_process(own_domain_id())  # the test environment: LOCALHOST, ament prefix
     from ift_ros_msgs.srv import IdentifyFrf
 
-    domain = a.domain_id or conftest.fresh_domain_id()
+    domain = a.domain_id or fresh_domain_id()
     with tempfile.TemporaryDirectory(prefix="ift_ros_faults_") as tmp:
         (Path(tmp) / "taken").mkdir()
         (Path(tmp) / "taken" / "x").write_text("occupied")

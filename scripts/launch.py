@@ -8,9 +8,6 @@ The logic is :mod:`ift_ros.ros.tools.launcher` (importable by tests and the CLI)
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals  # first: a Ctrl-C from here on is kept
 

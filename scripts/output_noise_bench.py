@@ -18,14 +18,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import scipy.signal as sig
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.core.emulate.rig import FRF_SETTLE_S, plan_frf
 from ift_ros.core.emulate.testbed import SimulatedTestbed

@@ -1,4 +1,4 @@
-"""Write ``tests/core/study/pinned_results.json``: the record of every pinned campaign (tests/core/study/pinned.py).
+"""Write ``tests/core/study/pinned_results.json``: the record of every pinned campaign (ift_ros/testing/pinned.py).
 
 Run it only when a change of the results is intended, then update the README's figures with it; the test
 (``tests/core/study/test_pinned_results.py``) judges the recomputed campaigns against this record by the one rule of
@@ -8,12 +8,8 @@ Run it only when a change of the results is intended, then update the README's f
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tests.core.study.pinned import PINNED, PINNED_PATH
+from ift_ros.testing.pinned import PINNED, PINNED_PATH
 
 
 def main() -> int:

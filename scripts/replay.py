@@ -8,9 +8,6 @@ The same as ``ift-ros replay``; the logic is :mod:`ift_ros.ros.tools.replay`.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.ros.tools.replay import main
 

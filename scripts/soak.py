@@ -22,8 +22,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
 

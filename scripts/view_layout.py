@@ -5,10 +5,7 @@ NS] [--out FILE]`` (default ``share/ift_ros/foxglove_layout.json``, the root nam
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ift_ros.ros.view_layout import LAYOUT_PATH, layout_json
 

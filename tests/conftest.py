@@ -1,5 +1,5 @@
 """Time bounds of the whole suite (pytest-timeout; the default bound and the method are in pyproject.toml), and
-``pytest.approx`` without a hidden absolute tolerance.
+``pytest.approx`` without a hidden absolute tolerance, and this checkout first on the children's ``PYTHONPATH``.
 
 A test marked ``ros`` may start graphs, launchers and client processes: it gets :data:`ROS_TIMEOUT_S`; an endurance
 run (``soak``) :data:`SOAK_TIMEOUT_S`. A test's own ``@pytest.mark.timeout(...)`` wins.
@@ -11,10 +11,16 @@ costs are 1e-19..1e-12 m^2 and its positions 1e-9 m: every such comparison would
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from _pytest.approx import ApproxScalar
 
+from ift_ros.testing.graphs import checkout_path
+
 ApproxScalar.DEFAULT_ABSOLUTE_TOLERANCE = 0.0
+# every child process of the suite (the launcher, the CLI, the scripts) imports the ift_ros under test
+os.environ["PYTHONPATH"] = checkout_path()
 
 ROS_TIMEOUT_S = 900.0
 """A graph test: several campaigns, graph start-ups and shutdowns on a busy 2-core machine."""

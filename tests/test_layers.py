@@ -1,6 +1,6 @@
-"""The layers import only downward: ``cli`` over ``ros.tools`` over ``ros.nodes`` over the rest of ``ros`` over
-``report`` over ``bag`` over ``core`` over the package's base modules (docs/architecture.md). Every ``import`` of
-an ``ift_ros`` module counts, also one inside a function."""
+"""The layers import only downward: ``testing`` over ``cli`` over ``ros.tools`` over ``ros.nodes`` over the rest of
+``ros`` over ``report`` over ``bag`` over ``core`` over the package's base modules (docs/architecture.md). Every
+``import`` of an ``ift_ros`` module counts, also one inside a function."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "ift_ros"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
+    ("ift_ros.testing",),
     ("ift_ros.cli",),
     ("ift_ros.ros.tools",),
     ("ift_ros.ros.nodes",),

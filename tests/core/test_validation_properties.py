@@ -36,7 +36,7 @@ def test_pid_values_are_accepted_exactly_when_in_range(kp: Any, fd: Any, fi: Any
     def ok(v: Any, lo: float, hi: float) -> bool:
         if isinstance(v, bool) or not isinstance(v, int | float):
             return False  # strings, None: refused even when float() could parse them
-        return math.isfinite(float(v)) and (0.0 < float(v) if lo == 0.0 else lo <= float(v)) and float(v) < hi
+        return math.isfinite(float(v)) and (float(v) > 0.0 if lo == 0.0 else lo <= float(v)) and float(v) < hi
 
     # kp in (0, 1e12); the corners in [1e-6 Hz, Nyquist): a finite floor, as a corner at 1e-306 Hz overflows
     expect = ok(kp, 0.0, 1e12) and ok(fd, 1e-6, NYQ) and ok(fi, 1e-6, NYQ)

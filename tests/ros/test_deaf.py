@@ -27,8 +27,8 @@ from ift_ros.ros.runtime import STREAM  # noqa: E402
 from ift_ros.ros.runtime.deaf import DEAF_ENV, DEAF_LINE, DEAF_SIGNAL  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.supervisor import EVENTS_TOPIC  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
+from ift_ros.testing.domains import fresh_domain_id  # noqa: E402
+from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
 from tests.ros.test_faults import READY_LINE, _get, _set  # noqa: E402
 
 DEAF_AFTER_S = 3.0

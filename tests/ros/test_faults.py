@@ -30,8 +30,8 @@ from ift_ros.bag.repair import repair_bag
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.client import GraphClient
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
 

@@ -28,9 +28,9 @@ from ift_ros.ros import params
 from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, tune_request
-from tests.judge import judge
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
+from ift_ros.testing.judge import judge
 
 pytestmark = pytest.mark.ros
 

@@ -24,8 +24,8 @@ from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULAT
 from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.tools.client import GraphClient, tune_request
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until
 
 pytestmark = pytest.mark.ros
 

@@ -13,7 +13,7 @@ from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE as RESIMULAT
 from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import COMBINED_MODE, run_campaign
 from ift_ros.ros.tools.bag_campaign import retune
-from tests.ros.graphs import cli_tune, launched
+from ift_ros.testing.graphs import cli_tune, launched
 
 pytestmark = pytest.mark.ros
 

@@ -23,8 +23,8 @@ from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.view import channel_topics
 from ift_ros.ros.view_layout import layout_json
-from tests.ros.graphs import launched, start_cli_tune
-from tests.ros.view_client import CLIENT_DIR, ViewClient, client_missing
+from ift_ros.testing.graphs import launched, start_cli_tune
+from ift_ros.testing.view_client import CLIENT_DIR, ViewClient, client_missing
 
 pytestmark = [
     pytest.mark.ros,

@@ -28,7 +28,7 @@ from ift_ros.ros.names import GRAPH_NODES
 from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.bag_campaign import retune
 from ift_ros.ros.tools.client import GraphClient
-from tests.ros.graphs import graph_env, launched, start_cli_tune
+from ift_ros.testing.graphs import graph_env, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
 

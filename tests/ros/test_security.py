@@ -16,7 +16,7 @@ from ift_ros.ros.nodes.recorder import RecorderNode
 from ift_ros.ros.tools.client import set_discovery
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser
 from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE, FASTDDS_PROFILE
-from tests.ros.graphs import InProcessGraph, graph_env, launched
+from ift_ros.testing.graphs import InProcessGraph, graph_env, launched
 
 pytestmark = pytest.mark.ros
 

@@ -17,7 +17,7 @@ import pytest
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.core.tune.ift import SensitivityBound
-from tests.ros.graphs import cli_tune, launched
+from ift_ros.testing.graphs import cli_tune, launched
 
 pytestmark = pytest.mark.ros
 

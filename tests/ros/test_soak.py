@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ros.graphs import ROOT, graph_env
+from ift_ros.testing.graphs import ROOT, graph_env
 
 pytestmark = pytest.mark.ros
 

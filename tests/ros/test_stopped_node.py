@@ -17,7 +17,7 @@ pytestmark = pytest.mark.ros
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.hung import read_proc  # noqa: E402
 from ift_ros.ros.tools.supervisor import DEAF_AFTER_S  # noqa: E402
-from tests.ros.graphs import cli_tune, launched, pid_alive, wait_until  # noqa: E402
+from ift_ros.testing.graphs import cli_tune, launched, pid_alive, wait_until  # noqa: E402
 from tests.ros.test_faults import _get  # noqa: E402
 
 RESTARTED_WITHIN_S = 15.0

@@ -31,8 +31,9 @@ from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.core.tune.campaign import run_campaign  # noqa: E402
 from ift_ros.ros.errors import HostsError  # noqa: E402
 from ift_ros.ros.tools.lan import WG_PORT, Lan, ToolsMissingError  # noqa: E402
+from ift_ros.testing.domains import pool  # noqa: E402
+from ift_ros.testing.graphs import cli_tune, graph_env, launched  # noqa: E402
 from tests.ros.capture import RTPS_MAGIC, Capture, Packet, read_pcap  # noqa: E402
-from tests.ros.graphs import cli_tune, graph_env, launched  # noqa: E402
 from tests.ros.test_security import shm_files, udp_addresses  # noqa: E402
 
 SCENARIO = "mass_damper_quick"
@@ -115,9 +116,10 @@ def finish(proc: subprocess.Popen[str], timeout_s: float) -> dict[str, object]:
     return dict(json.loads(out.strip().splitlines()[-1]))
 
 
-DOMAIN_ID = 17
+DOMAIN_ID = (pool() or range(17, 18))[0]
 """Every participant of this test runs inside the test's own namespaces, which no other graph reaches: it needs no
-domain of the machine-wide pool (tests/ros/conftest.py), which other test runs may hold whole."""
+lock of the machine-wide pool (ift_ros/testing/domains.py), which other test runs may hold whole; it keeps to the
+run's ``IFT_ROS_TEST_DOMAINS`` if one is given."""
 
 
 def test_a_campaign_through_the_tunnel_and_nothing_for_the_intruder(lan: Lan, tmp_path: Path) -> None:

@@ -26,7 +26,7 @@ from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.errors import HostsError
 from ift_ros.ros.tools.bag_campaign import retune
 from ift_ros.ros.tools.hosts import TwoHosts
-from tests.ros.graphs import cli_tune, launched
+from ift_ros.testing.graphs import cli_tune, launched
 
 pytestmark = pytest.mark.ros
 

@@ -19,7 +19,7 @@ from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.ift import sensitivity_db
 from ift_ros.ros.view import channel_topics
 from ift_ros.ros.view_layout import LAYOUT_PATH, SENSITIVITY_TOPIC, layout_json, sensitivity_script
-from tests.ros.view_client import CLIENT_DIR, client_missing
+from ift_ros.testing.view_client import CLIENT_DIR, client_missing
 
 PATH_KEYS = ("value", "topicToRender", "topicPath")
 """The layout keys that hold a topic or a message path (``/topic{filter}.field[:]``)."""

@@ -21,8 +21,8 @@ from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.placement import find_resonances, fit_rigid_body
 from ift_ros.errors import FrfError
+from ift_ros.testing.judge import plant_response
 from tests.core.identify.welch_synthetic import hann_power, kernel_offsets, welch_smoothed
-from tests.judge import plant_response
 
 TS = 1e-4
 NARROW = ModalStage(38.65, (Mode(417.38, 0.0076, 0.54), Mode(1771.5, 0.0207, 0.54)))

@@ -40,7 +40,7 @@ from ift_ros.core.study.oracle import EVALUATION_IDS, evaluation_cost
 from ift_ros.core.study.true_sensitivity import true_grid, true_sensitivity
 from ift_ros.core.tune.tuning import window_mask
 from ift_ros.errors import InvalidParameterError
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 LS_ULPS = 32
 """The superposed errors' tolerance, in ulps of the largest reference position (see the module docstring)."""

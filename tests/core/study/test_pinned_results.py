@@ -4,7 +4,7 @@ The campaigns are deterministic (seeded disturbances and FRF excitation), so the
 change to the simulator, the FRF estimate or the tuning mathematics that moves a published figure fails here and
 docs/results.md has to be updated with it. Computed the way scripts/reproduce.py computes them.
 
-Beside the rounded figures of docs/results.md, every pinned campaign (tests/core/study/pinned.py) is judged against its
+Beside the rounded figures of docs/results.md, every pinned campaign (ift_ros/testing/pinned.py) is judged against its
 full record (``pinned_results.json``, written by ``scripts/pin_results.py``) by the one rule of
 :func:`ift_ros.core.study.crosscheck.compare`: the same decisions, the parameters and costs bit for bit or within its
 relative tolerance for re-simulated campaigns (another machine's BLAS kernel rounds differently).
@@ -22,7 +22,7 @@ from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE, compare
 from ift_ros.core.tune.campaign import CampaignLog, run_campaign
 from ift_ros.core.tune.tuning import CampaignResult, window_mask
-from tests.core.study.pinned import PINNED, load_pinned
+from ift_ros.testing.pinned import PINNED, load_pinned
 
 F_TRUE = np.logspace(0, np.log10(4999), 6000)
 

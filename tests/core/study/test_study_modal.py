@@ -20,7 +20,7 @@ from ift_ros.core.study.study import (
     sample_case,
 )
 from ift_ros.errors import InvalidParameterError
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 TS = 1e-4
 V = ModalVariations()

@@ -4,8 +4,8 @@ The loop of most tests is built so that its answers are known apart from the jud
 resonance at 1500 Hz, partly cancelled by a notch, under a PID at 100 Hz. Its |S| has a broad peak near 229 Hz
 (crossover) and a narrow one at 1500 Hz (the notch's residual) that is truly 0.3 dB higher. Each test chooses the
 grid so that a decision of the judge matters, and python-control (the plant ZOH-discretised from the same continuous
-transfer function, the controller from :mod:`tests.judge`) gives the true maxima on a 200000-point grid refined by
-scipy.
+transfer function, the controller from :mod:`ift_ros.testing.judge`) gives the true maxima on a 200000-point grid
+refined by scipy.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from ift_ros.core.model.plants import DiscretePlant, from_continuous_tf, wafer_s
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.core.study.true_sensitivity import GRID_POINTS, TrueSensitivity, true_grid, true_sensitivity
 from ift_ros.core.tune.ift import SensitivityBound
-from tests.judge import controller_tf
+from ift_ros.testing.judge import controller_tf
 
 TS = 1e-4
 MASS_KG = 10.0

@@ -18,7 +18,7 @@ from ift_ros.core.study.oracle import best_controller, evaluation_cost
 from ift_ros.core.tune.autotune import AutotuneSettings, StepProblem, refine_step, refined_names, run_autotune
 from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.core.tune.tuning import CampaignOutcome
-from tests.judge import judge
+from ift_ros.testing.judge import judge
 
 TS = 1e-4
 

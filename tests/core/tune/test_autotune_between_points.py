@@ -3,7 +3,7 @@
 The loop below is one the refinement reached on a stage of the modal study (seed 0, case 29): its integrator corner
 (131 Hz) far above its derivative corner (8 Hz) leaves a lightly damped closed-loop pole at 33 Hz. On the stage's
 exact response at the 2 Hz FRF's points its ``|S|`` stays under the bound; python-control's rebuild on a fine grid
-(``tests/judge.py``) reads 7.9 dB, 2.4 dB over it, at 33 Hz, between two points.
+(``ift_ros/testing/judge.py``) reads 7.9 dB, 2.4 dB over it, at 33 Hz, between two points.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.tune.autotune import between_points, gate_candidate
 from ift_ros.core.tune.ift import SensitivityBound
-from tests.judge import controller_tf, judge
+from ift_ros.testing.judge import controller_tf, judge
 
 TS = 1e-4
 STAGE = ModalStage(

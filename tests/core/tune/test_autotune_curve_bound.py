@@ -17,9 +17,9 @@ from ift_ros.core.model.trajectories import JerkProfile, snap_limited
 from ift_ros.core.tune import autotune
 from ift_ros.core.tune.autotune import AutotuneSettings, gate_candidate, run_autotune
 from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound
+from ift_ros.testing.judge import controller_tf
 from tests.core.tune.test_autotune_feedforward import ScriptedFeedforward
 from tests.core.tune.test_autotune_steps import EPS, HEAVY, MARGIN, PID, SCAN, Scripted, ScriptedRig, _campaign
-from tests.judge import controller_tf
 
 CURVE = ((10.0, 9.0), (100.0, 6.0), (1000.0, 12.0))
 """A bound that falls from 9 dB at 10 Hz to 6 dB at 100 Hz, then rises to 12 dB at 1 kHz (log-linear between)."""

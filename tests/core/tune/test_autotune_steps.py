@@ -3,8 +3,8 @@ thresholds, the notch rules of the step subproblem, the trust-region verdict at 
 loop against a scripted rig (no step is designed after the last experiment).
 
 Every ``|S|`` the expected verdicts rest on is computed here with numpy from python-control's controller
-(:func:`tests.judge.controller_tf`) and a rigid-body FRF built by hand; the bound is then set so that ``max |S|``
-sits a chosen distance from ``S_b - margin`` or ``S_b + epsilon``.
+(:func:`ift_ros.testing.judge.controller_tf`) and a rigid-body FRF built by hand; the bound is then set so that
+``max |S|`` sits a chosen distance from ``S_b - margin`` or ``S_b + epsilon``.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from ift_ros.core.tune.ift import FeedbackSettings, IftGradient, SensitivityBoun
 from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, Resonance, RigidBody
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult
 from ift_ros.errors import FrfError, InvalidParameterError
-from tests.judge import controller_tf
+from ift_ros.testing.judge import controller_tf
 
 TS = 1e-4
 PID = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=LowPass(200.0, 0.7), notches=(), ts_s=TS)

@@ -10,7 +10,7 @@ from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbance_weights
 from ift_ros.errors import FrfError
-from tests.judge import controller_tf
+from ift_ros.testing.judge import controller_tf
 
 PID = ControllerParams(kp=2e5, fd_hz=20.0, fi_hz=5.0, lowpass=LowPass(500.0, 0.7), ts_s=1e-4)
 MASS = 10.0

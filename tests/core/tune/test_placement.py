@@ -25,8 +25,8 @@ from ift_ros.core.tune.placement import (
     welch_averages,
 )
 from ift_ros.errors import FrfError
+from ift_ros.testing.judge import controller_tf
 from tests.core.identify.welch_synthetic import welch_smoothed
-from tests.judge import controller_tf
 
 TS = 1e-4
 F = np.arange(6.0, 4500.0, 2.0)

@@ -20,8 +20,8 @@ from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import InvalidParameterError
+from ift_ros.testing.judge import controller_tf
 from tests.core.tune.test_placement import STAGE, TS
-from tests.judge import controller_tf
 
 F = np.arange(6.0, 4500.0, 6.0)
 FRF = FrequencyResponse(F, STAGE.plant(TS).response(F), np.full(F.shape, 0.999))

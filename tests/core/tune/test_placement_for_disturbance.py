@@ -13,7 +13,7 @@ from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
-from tests.judge import controller_tf
+from ift_ros.testing.judge import controller_tf
 
 TS = 1e-4
 MASS = 20.0

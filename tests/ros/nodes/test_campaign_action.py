@@ -26,8 +26,8 @@ from std_srvs.srv import Trigger
 
 from ift_ros.ros.tools.bag_campaign import load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, tune_request
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import LaunchedGraph, launched, start_cli_tune
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import LaunchedGraph, launched, start_cli_tune
 
 pytestmark = pytest.mark.ros
 

@@ -14,7 +14,7 @@ from ift_ros.core.scenario import load_scenario
 from ift_ros.ros import convert, params
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.runtime import LATCHED
-from tests.ros.graphs import InProcessGraph, wait_until
+from ift_ros.testing.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
 

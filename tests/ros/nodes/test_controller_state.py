@@ -23,7 +23,7 @@ from ift_ros.ros.errors import ControllerStateError  # noqa: E402
 from ift_ros.ros.nodes import controller_state  # noqa: E402
 from ift_ros.ros.nodes.controller import CLAIM_HEARD_WITHIN_S, ControllerNode  # noqa: E402
 from ift_ros.ros.runtime import LATCHED  # noqa: E402
-from tests.ros.graphs import InProcessGraph, wait_until  # noqa: E402
+from ift_ros.testing.graphs import InProcessGraph, wait_until  # noqa: E402
 
 
 def _set(graph: InProcessGraph, values: dict[str, Any]) -> Any:

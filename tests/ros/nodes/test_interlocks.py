@@ -22,7 +22,7 @@ from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.stage import StageNode
 from ift_ros.ros.runtime import STREAM, TELEMETRY
 from ift_ros.ros.tools.client import tune_request
-from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until
+from ift_ros.testing.graphs import InProcessGraph, full_graph, set_param, wait_until
 
 pytestmark = pytest.mark.ros
 

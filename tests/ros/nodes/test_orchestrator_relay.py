@@ -10,7 +10,7 @@ from ift_ros_msgs.srv import RunExperiment, RunIftTriple
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode
 from ift_ros.ros.nodes.stage import StageNode
-from tests.ros.graphs import InProcessGraph, wait_until
+from ift_ros.testing.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
 

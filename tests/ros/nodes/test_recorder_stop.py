@@ -15,7 +15,7 @@ from std_msgs.msg import String
 
 from ift_ros.bag.reader import scan_bag
 from ift_ros.ros.nodes.recorder import MATCH_SETTLE_S, RecorderNode
-from tests.ros.graphs import InProcessGraph, wait_until
+from ift_ros.testing.graphs import InProcessGraph, wait_until
 
 pytestmark = pytest.mark.ros
 

@@ -19,8 +19,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ift_ros.bag.reader import scan_bag
 from ift_ros.ros.tools.bag_campaign import campaign_record, load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, tune_request
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import graph_env, launched, wait_until
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import graph_env, launched, wait_until
 
 pytestmark = pytest.mark.ros
 

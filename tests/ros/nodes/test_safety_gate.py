@@ -19,7 +19,7 @@ from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.tuner import TunerNode
 from ift_ros.ros.runtime import LATCHED
 from ift_ros.ros.tools.client import tune_request
-from tests.ros.graphs import InProcessGraph, full_graph, set_param, wait_until
+from ift_ros.testing.graphs import InProcessGraph, full_graph, set_param, wait_until
 
 pytestmark = pytest.mark.ros
 

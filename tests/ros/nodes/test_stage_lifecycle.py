@@ -22,7 +22,7 @@ from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.runtime import TELEMETRY  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions  # noqa: E402
-from tests.ros.graphs import InProcessGraph, launched, wait_until  # noqa: E402
+from ift_ros.testing.graphs import InProcessGraph, launched, wait_until  # noqa: E402
 
 
 def lifecycle_get(g: InProcessGraph) -> str:

@@ -15,7 +15,7 @@ from ift_ros.core.emulate.trace import TRACE_SIGNALS
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.stage import StageNode
-from tests.ros.graphs import InProcessGraph
+from ift_ros.testing.graphs import InProcessGraph
 
 pytestmark = pytest.mark.ros
 

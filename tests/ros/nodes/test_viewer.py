@@ -51,7 +51,7 @@ def test_a_full_queue_drops_and_counts_and_the_publisher_goes_on(ros_context: An
     from rclpy.executors import SingleThreadedExecutor
 
     from ift_ros.ros.runtime.qos import STREAM
-    from tests.ros.graphs import wait_until
+    from ift_ros.testing.graphs import wait_until
 
     viewer = ViewerNode(
         context=ros_context, parameter_overrides=[Parameter("port", value=0), Parameter("queue_size", value=1)]

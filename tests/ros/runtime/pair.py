@@ -16,7 +16,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ift_ros.ros.runtime import Caller
 from ift_ros.ros.runtime.serve import shutdown_pool
-from tests.ros.conftest import fresh_domain_id
+from ift_ros.testing.domains import fresh_domain_id
 
 
 @contextlib.contextmanager

@@ -22,7 +22,7 @@ from std_srvs.srv import Trigger
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.runtime import ALIVE, ALIVE_TIMEOUT_S, Caller, CallMemo, Peer, threaded
 from ift_ros.ros.runtime.calls import LOSS_CONFIRM_S
-from tests.ros.conftest import fresh_domain_id
+from ift_ros.testing.domains import fresh_domain_id
 
 pytestmark = pytest.mark.ros
 

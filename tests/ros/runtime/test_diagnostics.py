@@ -18,7 +18,7 @@ from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.runtime import STREAM  # noqa: E402
 from ift_ros.ros.runtime.diagnostics import KEYS  # noqa: E402
-from tests.ros.graphs import full_graph, set_param, wait_until  # noqa: E402
+from ift_ros.testing.graphs import full_graph, set_param, wait_until  # noqa: E402
 
 NODES = ("/stage", "/controller", "/orchestrator", "/tuner", "/recorder")
 

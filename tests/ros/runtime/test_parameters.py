@@ -13,8 +13,8 @@ from ift_ros.ros.nodes.controller import ControllerNode
 from ift_ros.ros.nodes.orchestrator import OrchestratorNode
 from ift_ros.ros.nodes.stage import StageNode
 from ift_ros.ros.runtime.calls import DEFAULT_RESTART_WAIT_S
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import InProcessGraph, set_param
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import InProcessGraph, set_param
 
 pytestmark = pytest.mark.ros
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ros.graphs import graph_env
+from ift_ros.testing.graphs import graph_env
 
 pytestmark = pytest.mark.ros
 

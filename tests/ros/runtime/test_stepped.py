@@ -30,7 +30,7 @@ from ift_ros.ros.runtime import (
     threaded,
 )
 from ift_ros.ros.runtime.serve import INLINE_WAIT_S, shutdown_pool
-from tests.ros.conftest import fresh_domain_id
+from ift_ros.testing.domains import fresh_domain_id
 
 pytestmark = pytest.mark.ros
 

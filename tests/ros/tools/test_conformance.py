@@ -27,7 +27,7 @@ from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.runtime import LATCHED  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
-from tests.ros.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
+from ift_ros.testing.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
 from tests.ros.stages import BROKEN, example  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]

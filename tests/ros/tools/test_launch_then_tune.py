@@ -17,7 +17,7 @@ from rcl_interfaces.srv import GetParameters  # noqa: E402
 from ift_ros.ros import params  # noqa: E402
 from ift_ros.ros.errors import GraphError  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient, tune_request  # noqa: E402
-from tests.ros.graphs import cli_tune, full_graph, launched  # noqa: E402
+from ift_ros.testing.graphs import cli_tune, full_graph, launched  # noqa: E402
 from tests.ros.nodes.test_stage_lifecycle import lifecycle_get, lifecycle_set  # noqa: E402
 
 

@@ -141,7 +141,7 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
     import sys
     import time
 
-    from tests.ros.graphs import LAUNCH, graph_env, pid_alive
+    from ift_ros.testing.graphs import LAUNCH, graph_env, pid_alive
 
     for after in ("[launch] scenario", "[launch] started graph"):
         proc = subprocess.Popen(

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from ift_ros.ros.tools.params_file import ParamsFileError, check_params_file, dump_params, read_params_file
-from tests.ros.conftest import fresh_domain_id
-from tests.ros.graphs import LAUNCH, cli_tune, graph_env, launched
+from ift_ros.testing.domains import fresh_domain_id
+from ift_ros.testing.graphs import LAUNCH, cli_tune, graph_env, launched
 
 pytestmark = pytest.mark.ros
 

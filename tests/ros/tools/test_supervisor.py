@@ -27,7 +27,7 @@ pytestmark = pytest.mark.ros
 from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_TOPIC, announce_alive  # noqa: E402
 from ift_ros.ros.runtime.qos import ALIVE  # noqa: E402
 from ift_ros.ros.tools.supervisor import Supervisor, Verdict  # noqa: E402
-from tests.ros.conftest import fresh_domain_id  # noqa: E402
+from ift_ros.testing.domains import fresh_domain_id  # noqa: E402
 
 PERIOD_S = 0.2
 DEAF_AFTER_S = 1.0

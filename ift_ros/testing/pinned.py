@@ -19,7 +19,8 @@ from ift_ros.core.study.study import PlantVariations, run_case, sample_case
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.core.tune.tuning import CampaignResult
 
-PINNED_PATH = Path(__file__).with_name("pinned_results.json")
+PINNED_PATH = Path(__file__).resolve().parents[2] / "tests" / "core" / "study" / "pinned_results.json"
+"""The record, in the source checkout beside the test that judges it (tests/core/study/test_pinned_results.py)."""
 
 
 def campaign_record(res: CampaignResult) -> dict[str, Any]:

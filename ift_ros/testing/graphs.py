@@ -22,6 +22,7 @@ from typing import Any
 from ift_ros import ros_env
 
 ROOT = Path(__file__).resolve().parents[2]
+"""The source checkout this package is in (the launcher and the scripts are not installed)."""
 LAUNCH = ROOT / "scripts" / "launch.py"
 
 
@@ -37,9 +38,22 @@ def pid_alive(pid: int) -> bool:
         return False
 
 
+def checkout_path(env: dict[str, str] | None = None) -> str:
+    """``PYTHONPATH`` with the checkout of this ``ift_ros`` first: a child process imports the same ``ift_ros`` as
+    this one, also where the venv's installed one is another checkout's (a git worktree sharing a venv)."""
+    paths = (os.environ if env is None else env).get("PYTHONPATH", "").split(os.pathsep)
+    return os.pathsep.join([str(ROOT), *(p for p in paths if p and p != str(ROOT))])
+
+
 def graph_env(domain_id: int) -> dict[str, str]:
+    """The environment of a graph's or a client's process: ``domain_id``, discovery on this host, this checkout."""
     return ros_env.child_env(
-        {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+        {
+            "ROS_DOMAIN_ID": str(domain_id),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "PYTHONUNBUFFERED": "1",
+            "PYTHONPATH": checkout_path(),
+        }
     )
 
 
