@@ -54,7 +54,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import scipy.optimize as opt
@@ -67,16 +67,32 @@ from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, 
 from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.tune.ff_tuning import REGRESSORS, check_feedforward_reference, feedforward_update
-from ift_ros.core.tune.ift import SensitivityBound, ift_gradient
-from ift_ros.core.tune.placement import Placement, place_controller
+from ift_ros.core.tune.ff_tuning import REGRESSORS, FeedforwardSettings, check_feedforward_reference, feedforward_update
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, ift_gradient
+from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.screened_margin import ScreenedMargin
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError, TuningError
 
-if TYPE_CHECKING:  # the campaign's settings hold autotune's: a run-time import would be circular
-    from ift_ros.core.tune.campaign import CampaignSettings
+
+class AutotuneCampaign(Protocol):
+    """What :func:`run_autotune` reads of a campaign's settings (:class:`~ift_ros.core.tune.campaign.CampaignSettings`
+    has them; they hold :class:`AutotuneSettings`, so this module does not import theirs)."""
+
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def first_experiment_id(self) -> int: ...
+    @property
+    def feedback(self) -> FeedbackSettings: ...
+    @property
+    def feedforward(self) -> FeedforwardSettings: ...
+    @property
+    def placement(self) -> PlacementSettings: ...
+    @property
+    def autotune(self) -> AutotuneSettings: ...
+
 
 AUTOTUNE_MODE = "autotune"
 
@@ -493,7 +509,7 @@ class _State:
 
 def run_autotune(
     rig: ExperimentRig,
-    campaign: CampaignSettings,
+    campaign: AutotuneCampaign,
     *,
     on_step: Callable[[TuningStep], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
