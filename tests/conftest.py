@@ -35,3 +35,13 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.timeout(SOAK_TIMEOUT_S))
         elif item.get_closest_marker("ros") is not None:
             item.add_marker(pytest.mark.timeout(ROS_TIMEOUT_S))
+    items[:] = graph_modules_first(items)
+
+
+def graph_modules_first(items: list[pytest.Item]) -> list[pytest.Item]:
+    """The modules with a graph test (marker ``ros``: the longest ones) first, each module's tests in their order.
+
+    pytest-xdist (``scripts/test``) hands the modules to its workers in this order: the long ones start first and
+    the short ones fill the end, so that no worker is left alone with a long module at the end of the run."""
+    graph = {item.path for item in items if item.get_closest_marker("ros") is not None}
+    return sorted(items, key=lambda item: item.path not in graph)  # stable: the order within a module is kept

@@ -1,0 +1,87 @@
+"""DDS domains for test processes: the pool read from the environment, and concurrent processes (as pytest-xdist
+workers are) never holding the same domain, each holding at most ``HELD_MAX`` graph domains.
+
+The processes here take the domains' locks but start no DDS participant (the busy probe is replaced): what is
+checked is the locking, which keeps concurrent processes apart whatever runs on a domain."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ift_ros.testing.domains import HELD_MAX, OWN_ENV, POOL_ENV, own_candidates, parse_pool
+
+TAKE = """
+import json, sys
+import ift_ros.testing.domains as d
+d.domain_is_busy = lambda domain, listen_s=0.5: False
+own = d.own_domain_id()
+graphs = [d.fresh_domain_id() for _ in range(int(sys.argv[1]))]
+print(json.dumps({"own": own, "graphs": graphs}), flush=True)
+sys.stdin.read()  # hold the locks until the test has heard every process
+"""
+
+
+def test_a_pool_is_read_and_a_bad_one_refused_by_name() -> None:
+    assert parse_pool("100-140") == range(100, 141)
+    assert parse_pool(" 7-8 ") == range(7, 9)
+    for bad in ("100", "a-b", "140-100", "0-300", "5-5", "-3-4"):
+        with pytest.raises(ValueError, match=POOL_ENV):
+            parse_pool(bad)
+
+
+def test_the_own_domain_asked_for_comes_first_and_must_lie_in_the_pool() -> None:
+    env = {POOL_ENV: "100-140", OWN_ENV: "120"}
+    candidates = own_candidates(4321, env)
+    assert candidates[0] == 120 and sorted(candidates) == list(range(100, 141))
+    assert sorted(own_candidates(4321, {POOL_ENV: "100-140"})) == list(range(100, 141))
+    assert sorted(own_candidates(4321, {})) == list(range(100, 200))  # no pool: the processes' own range
+    with pytest.raises(ValueError, match=f"{OWN_ENV}=150 is outside {POOL_ENV}=100-140"):
+        own_candidates(4321, {POOL_ENV: "100-140", OWN_ENV: "150"})
+
+
+def _start(graphs: int) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-c", TAKE, str(graphs)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+
+
+def _heard(proc: subprocess.Popen[str]) -> tuple[int, list[int]]:
+    """The process's own domain and its graphs' domains, as it printed them."""
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    assert line, f"the process ended without its domains (exit {proc.wait(30.0)})"
+    taken = json.loads(line)
+    return int(taken["own"]), [int(d) for d in taken["graphs"]]
+
+
+def test_concurrent_processes_never_share_a_domain() -> None:
+    procs = [_start(3) for _ in range(3)]
+    try:
+        taken = [_heard(p) for p in procs]
+    finally:
+        for p in procs:
+            p.communicate("", timeout=30.0)
+    domains = [d for own, graphs in taken for d in (own, *graphs)]
+    assert len(domains) == 12 and len(set(domains)) == 12, taken
+    pool = os.environ.get(POOL_ENV)
+    if pool:
+        assert set(domains) <= set(parse_pool(pool)), taken
+
+
+def test_a_process_holds_at_most_held_max_graph_domains_and_never_its_own_for_a_graph() -> None:
+    proc = _start(HELD_MAX + 5)
+    try:
+        own, graphs = _heard(proc)
+    finally:
+        proc.communicate("", timeout=30.0)
+    assert len(graphs) == HELD_MAX + 5
+    assert len(set(graphs)) == HELD_MAX and own not in graphs
