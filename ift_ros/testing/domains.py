@@ -34,8 +34,9 @@ OWN_DOMAINS = range(100, 200)
 GRAPH_DOMAINS = range(1, 100)
 """The graphs' domains without :data:`POOL_ENV`: disjoint from :data:`OWN_DOMAINS`."""
 HELD_MAX = 8
-"""Graph domains one process holds at most: past them it takes its own again in turn, so that the processes of a
-run share a small pool (41 domains for 2 xdist workers) instead of the first one taking it whole."""
+"""Graph domains one process holds before it takes its own again in turn (a new one only if they are all busy), so
+that the processes of a run share a small pool (41 domains for 2 xdist workers) instead of the first one taking it
+whole."""
 MAX_DOMAIN_ID = 232
 """The highest domain id whose ports the RTPS port mapping keeps below 65536."""
 LOCK_DIR = Path(tempfile.gettempdir())
@@ -145,20 +146,17 @@ def domain_is_busy(domain: int, listen_s: float = 0.5) -> bool:
 def fresh_domain_id() -> int:
     """A graph's domain: one this process holds the lock of, on which no node is running, never its own.
 
-    A domain this process has not used yet is preferred (a graph it closed a moment ago may still be leaving the
-    domain) while it holds fewer than :data:`HELD_MAX`; past that it takes the ones it holds again in turn."""
+    While this process holds fewer than :data:`HELD_MAX` graph domains, one it has not used yet is preferred (a
+    graph it closed a moment ago may still be leaving its domain); past that, it takes the ones it holds again in
+    turn, and a new one only if all of those are busy (a graph a test left running)."""
     own = _own[0] if _own else None
-    graphs = [d for d in _held if d != own]
-    if len(graphs) < HELD_MAX:
-        for domain in graph_candidates(os.getpid()):
-            if domain == own or domain in _held:
-                continue
-            if lock_domain(domain) and not domain_is_busy(domain):
-                return domain
     mine = sorted(d for d in _held if d != own)
-    for i in range(len(mine)):
-        domain = mine[(next(_order) + i) % len(mine)]
-        if not domain_is_busy(domain):
+    start = next(_order)
+    again = [mine[(start + i) % len(mine)] for i in range(len(mine))]
+    new = [d for d in graph_candidates(os.getpid()) if d != own and d not in _held]
+    tries = [*again, *new] if len(mine) >= HELD_MAX else [*new, *again]
+    for domain in tries:
+        if lock_domain(domain) and not domain_is_busy(domain):
             return domain
     raise RuntimeError(f"no free ROS domain for a graph in {graph_candidates(os.getpid())}")
 

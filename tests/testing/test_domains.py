@@ -18,9 +18,15 @@ from ift_ros.testing.domains import HELD_MAX, OWN_ENV, POOL_ENV, own_candidates,
 TAKE = """
 import json, sys
 import ift_ros.testing.domains as d
-d.domain_is_busy = lambda domain, listen_s=0.5: False
+busy = set()
+d.domain_is_busy = lambda domain, listen_s=0.5: domain in busy
 own = d.own_domain_id()
 graphs = [d.fresh_domain_id() for _ in range(int(sys.argv[1]))]
+if len(sys.argv) > 2:  # every graph left running: each next one needs a new domain
+    busy |= set(graphs)
+    for _ in range(int(sys.argv[2])):
+        graphs.append(d.fresh_domain_id())
+        busy.add(graphs[-1])
 print(json.dumps({"own": own, "graphs": graphs}), flush=True)
 sys.stdin.read()  # hold the locks until the test has heard every process
 """
@@ -44,9 +50,9 @@ def test_the_own_domain_asked_for_comes_first_and_must_lie_in_the_pool() -> None
         own_candidates(4321, {POOL_ENV: "100-140", OWN_ENV: "150"})
 
 
-def _start(graphs: int) -> subprocess.Popen[str]:
+def _start(graphs: int, *more: int) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-c", TAKE, str(graphs)],
+        [sys.executable, "-c", TAKE, str(graphs), *map(str, more)],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
@@ -85,3 +91,12 @@ def test_a_process_holds_at_most_held_max_graph_domains_and_never_its_own_for_a_
         proc.communicate("", timeout=30.0)
     assert len(graphs) == HELD_MAX + 5
     assert len(set(graphs)) == HELD_MAX and own not in graphs
+
+
+def test_a_process_whose_graph_domains_are_all_busy_takes_new_ones() -> None:
+    proc = _start(HELD_MAX, 2)
+    try:
+        own, graphs = _heard(proc)
+    finally:
+        proc.communicate("", timeout=30.0)
+    assert len(graphs) == HELD_MAX + 2 and len(set(graphs)) == HELD_MAX + 2 and own not in graphs
