@@ -18,7 +18,6 @@ Which domains a process may use comes from the environment:
 from __future__ import annotations
 
 import fcntl
-import itertools
 import os
 import tempfile
 import time
@@ -37,13 +36,15 @@ HELD_MAX = 8
 """Graph domains one process holds before it takes its own again in turn (a new one only if they are all busy), so
 that the processes of a run share a small pool (41 domains for 2 xdist workers) instead of the first one taking it
 whole."""
+RECENT = 3
+"""The graph domains handed out last, never handed out again before others: each may be about to get its graph."""
 MAX_DOMAIN_ID = 232
 """The highest domain id whose ports the RTPS port mapping keeps below 65536."""
 LOCK_DIR = Path(tempfile.gettempdir())
 
 _held: dict[int, int] = {}  # domain -> the open lock file's descriptor, held until this process exits
 _own: list[int] = []  # this process's own domain, once taken (never a graph's)
-_order = itertools.count()
+_handed: list[int] = []  # the graph domains handed out, the most recent last
 
 
 def parse_pool(text: str) -> range:
@@ -147,16 +148,20 @@ def fresh_domain_id() -> int:
     """A graph's domain: one this process holds the lock of, on which no node is running, never its own.
 
     While this process holds fewer than :data:`HELD_MAX` graph domains, one it has not used yet is preferred (a
-    graph it closed a moment ago may still be leaving its domain); past that, it takes the ones it holds again in
-    turn, and a new one only if all of those are busy (a graph a test left running)."""
+    graph it closed a moment ago may still be leaving its domain); past that, it takes the one it handed out least
+    recently again, never one of the last :data:`RECENT` (a test may take several before it starts any graph, so
+    that none shows busy yet), and a new one only if all of those are busy (a graph a test left running)."""
     own = _own[0] if _own else None
-    mine = sorted(d for d in _held if d != own)
-    start = next(_order)
-    again = [mine[(start + i) % len(mine)] for i in range(len(mine))]
+    recent = _handed[-RECENT:]
+    order = {d: i for i, d in enumerate(_handed)}
+    again = sorted((d for d in _held if d != own and d not in recent), key=lambda d: order.get(d, -1))
     new = [d for d in graph_candidates(os.getpid()) if d != own and d not in _held]
-    tries = [*again, *new] if len(mine) >= HELD_MAX else [*new, *again]
-    for domain in tries:
+    held = sum(1 for d in _held if d != own)
+    for domain in [*again, *new] if held >= HELD_MAX else [*new, *again]:
         if lock_domain(domain) and not domain_is_busy(domain):
+            if domain in _handed:
+                _handed.remove(domain)
+            _handed.append(domain)
             return domain
     raise RuntimeError(f"no free ROS domain for a graph in {graph_candidates(os.getpid())}")
 

@@ -22,7 +22,10 @@ busy = set()
 d.domain_is_busy = lambda domain, listen_s=0.5: domain in busy
 own = d.own_domain_id()
 graphs = [d.fresh_domain_id() for _ in range(int(sys.argv[1]))]
-if len(sys.argv) > 2:  # every graph left running: each next one needs a new domain
+if len(sys.argv) > 3:  # every graph running but the last one's, not started yet: the next one taken meanwhile
+    busy |= set(graphs[:-1])
+    graphs += [d.fresh_domain_id() for _ in range(int(sys.argv[3]))]
+elif len(sys.argv) > 2:  # every graph left running: each next one needs a new domain
     busy |= set(graphs)
     for _ in range(int(sys.argv[2])):
         graphs.append(d.fresh_domain_id())
@@ -100,3 +103,14 @@ def test_a_process_whose_graph_domains_are_all_busy_takes_new_ones() -> None:
     finally:
         proc.communicate("", timeout=30.0)
     assert len(graphs) == HELD_MAX + 2 and len(set(graphs)) == HELD_MAX + 2 and own not in graphs
+
+
+def test_a_domain_just_handed_out_is_not_handed_out_again_before_its_graph_starts() -> None:
+    """A test may take two domains before it starts either graph: the first shows free still, yet is not handed
+    out again (nor any of the last ``RECENT``), also past ``HELD_MAX`` with every other one busy."""
+    proc = _start(HELD_MAX, 0, 1)
+    try:
+        _, graphs = _heard(proc)
+    finally:
+        proc.communicate("", timeout=30.0)
+    assert len(graphs) == HELD_MAX + 1 and graphs[-1] not in graphs[:-1], graphs
