@@ -35,13 +35,27 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.timeout(SOAK_TIMEOUT_S))
         elif item.get_closest_marker("ros") is not None:
             item.add_marker(pytest.mark.timeout(ROS_TIMEOUT_S))
+    for item in items:
+        if shares_fixtures(item):
+            item.add_marker(pytest.mark.xdist_group(item.path.as_posix()))
     items[:] = graph_modules_first(items)
+
+
+def shares_fixtures(item: pytest.Item) -> bool:
+    """True if ``item`` uses a fixture set up once for its module (or class, or package).
+
+    pytest-xdist (``scripts/test``, ``--dist loadgroup``) keeps such a module on one worker, so that the fixture (a
+    graph, started in seconds) starts once; every other test goes to whichever worker is free."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs and defs[-1].scope in ("module", "class", "package") for defs in info.name2fixturedefs.values())
 
 
 def graph_modules_first(items: list[pytest.Item]) -> list[pytest.Item]:
     """The modules with a graph test (marker ``ros``: the longest ones) first, each module's tests in their order.
 
-    pytest-xdist (``scripts/test``) hands the modules to its workers in this order: the long ones start first and
-    the short ones fill the end, so that no worker is left alone with a long module at the end of the run."""
+    pytest-xdist (``scripts/test``) hands the tests out in this order: the long ones start first and the short ones
+    fill the end, so that no worker is left alone with a long test at the end of the run."""
     graph = {item.path for item in items if item.get_closest_marker("ros") is not None}
     return sorted(items, key=lambda item: item.path not in graph)  # stable: the order within a module is kept
