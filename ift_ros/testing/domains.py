@@ -32,10 +32,10 @@ OWN_DOMAINS = range(100, 200)
 """The processes' own domains without :data:`POOL_ENV`: away from the default domain 0 of interactive use."""
 GRAPH_DOMAINS = range(1, 100)
 """The graphs' domains without :data:`POOL_ENV`: disjoint from :data:`OWN_DOMAINS`."""
-HELD_MAX = 8
-"""Graph domains one process holds before it takes its own again in turn (a new one only if they are all busy), so
-that the processes of a run share a small pool (41 domains for 2 xdist workers) instead of the first one taking it
-whole."""
+HELD_ENV = "IFT_ROS_TEST_HELD_MAX"
+"""How many graph domains one process takes before it takes them again (default: :func:`held_max`'s share)."""
+SPARE = 3
+"""Domains of a worker's share left for graphs that stay busy."""
 RECENT = 3
 """The graph domains handed out last, never handed out again before others: each may be about to get its graph."""
 MAX_DOMAIN_ID = 232
@@ -65,6 +65,18 @@ def pool(env: Mapping[str, str] | None = None) -> range | None:
     """The domains of :data:`POOL_ENV` in ``env`` (default ``os.environ``), or None if unset."""
     text = (os.environ if env is None else env).get(POOL_ENV, "")
     return parse_pool(text) if text.strip() else None
+
+
+def held_max(env: Mapping[str, str] | None = None) -> int:
+    """Graph domains one process takes before it takes its own again (a new one only if they are all busy): its
+    share of the pool over pytest-xdist's workers (``PYTEST_XDIST_WORKER_COUNT``), less its own domain and
+    :data:`SPARE`, at least 2, so that the processes of a run share the pool instead of the first one taking it whole;
+    :data:`HELD_ENV` sets it."""
+    env = os.environ if env is None else env
+    if env.get(HELD_ENV, "").strip():
+        return max(1, int(env[HELD_ENV]))
+    workers = max(1, int(env.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1))
+    return max(2, len(pool(env) or GRAPH_DOMAINS) // workers - 1 - SPARE)
 
 
 def own_candidates(pid: int, env: Mapping[str, str] | None = None) -> list[int]:
@@ -147,7 +159,7 @@ def domain_is_busy(domain: int, listen_s: float = 0.5) -> bool:
 def fresh_domain_id() -> int:
     """A graph's domain: one this process holds the lock of, on which no node is running, never its own.
 
-    While this process holds fewer than :data:`HELD_MAX` graph domains, one it has not used yet is preferred (a
+    While this process holds fewer than :func:`held_max` graph domains, one it has not used yet is preferred (a
     graph it closed a moment ago may still be leaving its domain); past that, it takes the one it handed out least
     recently again, never one of the last :data:`RECENT` (a test may take several before it starts any graph, so
     that none shows busy yet), and a new one only if all of those are busy (a graph a test left running)."""
@@ -157,7 +169,7 @@ def fresh_domain_id() -> int:
     again = sorted((d for d in _held if d != own and d not in recent), key=lambda d: order.get(d, -1))
     new = [d for d in graph_candidates(os.getpid()) if d != own and d not in _held]
     held = sum(1 for d in _held if d != own)
-    for domain in [*again, *new] if held >= HELD_MAX else [*new, *again]:
+    for domain in [*again, *new] if held >= held_max() else [*new, *again]:
         if lock_domain(domain) and not domain_is_busy(domain):
             if domain in _handed:
                 _handed.remove(domain)

@@ -1,5 +1,5 @@
 """DDS domains for test processes: the pool read from the environment, and concurrent processes (as pytest-xdist
-workers are) never holding the same domain, each holding at most ``HELD_MAX`` graph domains.
+workers are) never holding the same domain, each holding its share of graph domains before it takes them again.
 
 The processes here take the domains' locks but start no DDS participant (the busy probe is replaced): what is
 checked is the locking, which keeps concurrent processes apart whatever runs on a domain."""
@@ -13,7 +13,10 @@ import sys
 
 import pytest
 
-from ift_ros.testing.domains import HELD_MAX, OWN_ENV, POOL_ENV, own_candidates, parse_pool
+from ift_ros.testing.domains import HELD_ENV, OWN_ENV, POOL_ENV, held_max, own_candidates, parse_pool
+
+HELD_MAX = 4
+"""The processes here take 4 graph domains before they take them again."""
 
 TAKE = """
 import json, sys
@@ -59,7 +62,7 @@ def _start(graphs: int, *more: int) -> subprocess.Popen[str]:
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
-        env=dict(os.environ),
+        env={**os.environ, HELD_ENV: str(HELD_MAX)},
     )
 
 
@@ -114,3 +117,11 @@ def test_a_domain_just_handed_out_is_not_handed_out_again_before_its_graph_start
     finally:
         proc.communicate("", timeout=30.0)
     assert len(graphs) == HELD_MAX + 1 and graphs[-1] not in graphs[:-1], graphs
+
+
+def test_a_process_takes_its_share_of_the_pool_before_it_takes_domains_again() -> None:
+    assert held_max({POOL_ENV: "100-140", "PYTEST_XDIST_WORKER_COUNT": "2"}) == 16  # 2 x (16 + own) + 3 + 3 <= 41
+    assert held_max({POOL_ENV: "100-140"}) == 37
+    assert held_max({}) == 95  # graphs' 1..99, own domains apart
+    assert held_max({POOL_ENV: "100-105", "PYTEST_XDIST_WORKER_COUNT": "4"}) == 2
+    assert held_max({HELD_ENV: "5", POOL_ENV: "100-140"}) == 5
