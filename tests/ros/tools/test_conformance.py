@@ -8,7 +8,7 @@ import dataclasses
 import subprocess
 import sys
 from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager, suppress
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -141,24 +141,20 @@ def test_the_example_stage_applies_the_feedforward_as_the_emulator_does(ros_cont
     assert np.count_nonzero(np.abs(jerk_n) > 0.1) == 8 * 100  # 8 jerk segments of tj = A/J = 10 ms, 100 samples each
 
 
-def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int) -> None:
-    namespaces = {kind: f"/broken_{kind}" for kind in BROKEN}
-    failures: list[str] = []
-    with realisation(domain_id, "mass_damper_quick", list(namespaces.values())), ExitStack() as stack:
-        for kind, ns in namespaces.items():
-            stack.enter_context(stage_process(domain_id, kind, ns))
-        for kind, ns in namespaces.items():
-            results = battery(domain_id, ns)
-            caught = results[kind].outcome == "fail"
-            if kind == "interfaces":
-                others_pass = "run_experiments" in results[kind].reason
-            else:
-                others_pass = all(r.outcome == "pass" for name, r in results.items() if name != kind and r.required)
-            if not (caught and others_pass and not passed(list(results.values()))):
-                failures.append(f"{kind}:\n{summary(results)}")
-            else:
-                print(f"{kind}: caught: {results[kind].reason}")
-    assert not failures, "\n\n".join(failures)
+@pytest.mark.parametrize("kind", BROKEN)
+def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int, kind: str) -> None:
+    """One broken copy per test (its own domain, under a namespace): the battery of each takes seconds, so the
+    copies spread over pytest-xdist's workers; two stages sharing a domain are covered by the command's test."""
+    ns = f"/broken_{kind}"
+    with realisation(domain_id, "mass_damper_quick", [ns]), stage_process(domain_id, kind, ns):
+        results = battery(domain_id, ns)
+    caught = results[kind].outcome == "fail"
+    if kind == "interfaces":
+        others_pass = "run_experiments" in results[kind].reason
+    else:
+        others_pass = all(r.outcome == "pass" for name, r in results.items() if name != kind and r.required)
+    assert caught and others_pass and not passed(list(results.values())), f"{kind}:\n{summary(results)}"
+    print(f"{kind}: caught: {results[kind].reason}")
 
 
 def test_the_example_stage_is_tuned_by_the_unchanged_orchestrator_and_tuner(domain_id: int, tmp_path: Path) -> None:
