@@ -35,6 +35,11 @@ GRAPH_DOMAINS = range(1, 100)
 HELD_ENV = "IFT_ROS_TEST_HELD_MAX"
 """How many graph domains one process takes before it takes them again (default: :func:`held_max`'s share)."""
 SPARE = 3
+LISTEN_S = 0.5
+"""How long a domain not handed out yet is listened to before it counts as free, s."""
+LISTEN_AGAIN_S = 2.0
+"""The same for a domain handed out before, s: a graph of this process may still run on it (a module's fixture),
+and discovery on a loaded machine can take longer than :data:`LISTEN_S`."""
 """Domains of a worker's share left for graphs that stay busy."""
 RECENT = 3
 """The graph domains handed out last, never handed out again before others: each may be about to get its graph."""
@@ -170,7 +175,7 @@ def fresh_domain_id() -> int:
     new = [d for d in graph_candidates(os.getpid()) if d != own and d not in _held]
     held = sum(1 for d in _held if d != own)
     for domain in [*again, *new] if held >= held_max() else [*new, *again]:
-        if lock_domain(domain) and not domain_is_busy(domain):
+        if lock_domain(domain) and not domain_is_busy(domain, LISTEN_AGAIN_S if domain in _handed else LISTEN_S):
             if domain in _handed:
                 _handed.remove(domain)
             _handed.append(domain)

@@ -13,7 +13,16 @@ import sys
 
 import pytest
 
-from ift_ros.testing.domains import HELD_ENV, OWN_ENV, POOL_ENV, held_max, own_candidates, parse_pool
+from ift_ros.testing.domains import (
+    HELD_ENV,
+    LISTEN_AGAIN_S,
+    LISTEN_S,
+    OWN_ENV,
+    POOL_ENV,
+    held_max,
+    own_candidates,
+    parse_pool,
+)
 
 HELD_MAX = 4
 """The processes here take 4 graph domains before they take them again."""
@@ -22,7 +31,11 @@ TAKE = """
 import json, sys
 import ift_ros.testing.domains as d
 busy = set()
-d.domain_is_busy = lambda domain, listen_s=0.5: domain in busy
+listened = []
+def is_busy(domain, listen_s=0.5):
+    listened.append([domain, listen_s])
+    return domain in busy
+d.domain_is_busy = is_busy
 own = d.own_domain_id()
 graphs = [d.fresh_domain_id() for _ in range(int(sys.argv[1]))]
 if len(sys.argv) > 3:  # every graph running but the last one's, not started yet: the next one taken meanwhile
@@ -33,7 +46,7 @@ elif len(sys.argv) > 2:  # every graph left running: each next one needs a new d
     for _ in range(int(sys.argv[2])):
         graphs.append(d.fresh_domain_id())
         busy.add(graphs[-1])
-print(json.dumps({"own": own, "graphs": graphs}), flush=True)
+print(json.dumps({"own": own, "graphs": graphs, "listened": listened}), flush=True)
 sys.stdin.read()  # hold the locks until the test has heard every process
 """
 
@@ -68,11 +81,17 @@ def _start(graphs: int, *more: int) -> subprocess.Popen[str]:
 
 def _heard(proc: subprocess.Popen[str]) -> tuple[int, list[int]]:
     """The process's own domain and its graphs' domains, as it printed them."""
+    return _heard_all(proc)[:2]
+
+
+def _heard_all(proc: subprocess.Popen[str]) -> tuple[int, list[int], list[tuple[int, float]]]:
+    """Also every busy probe: (domain, how long it listened)."""
     assert proc.stdout is not None
     line = proc.stdout.readline()
     assert line, f"the process ended without its domains (exit {proc.wait(30.0)})"
     taken = json.loads(line)
-    return int(taken["own"]), [int(d) for d in taken["graphs"]]
+    probes = [(int(d), float(s)) for d, s in taken["listened"]]
+    return int(taken["own"]), [int(d) for d in taken["graphs"]], probes
 
 
 def test_concurrent_processes_never_share_a_domain() -> None:
@@ -125,3 +144,15 @@ def test_a_process_takes_its_share_of_the_pool_before_it_takes_domains_again() -
     assert held_max({}) == 95  # graphs' 1..99, own domains apart
     assert held_max({POOL_ENV: "100-105", "PYTEST_XDIST_WORKER_COUNT": "4"}) == 2
     assert held_max({HELD_ENV: "5", POOL_ENV: "100-140"}) == 5
+
+
+def test_a_domain_taken_again_is_listened_to_longer() -> None:
+    """A graph of this process may still run on a domain it handed out before (a module's fixture): the probe
+    listens :data:`LISTEN_AGAIN_S` there, :data:`LISTEN_S` on a domain not handed out yet."""
+    proc = _start(HELD_MAX + 2)
+    try:
+        _, graphs, probes = _heard_all(proc)
+    finally:
+        proc.communicate("", timeout=30.0)
+    assert [s for _, s in probes] == [LISTEN_S] * HELD_MAX + [LISTEN_AGAIN_S] * 2, probes
+    assert [d for d, _ in probes] == graphs
