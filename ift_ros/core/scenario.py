@@ -25,7 +25,8 @@ from ift_ros.core.model.controllers import PRESETS, ControllerParams, feedback_n
 from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
 from ift_ros.core.model.modal import modal_plant_from_scenario
 from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant, from_continuous_tf, mass_damper, wafer_stage_eq27
-from ift_ros.core.model.trajectories import JerkProfile, point_to_point, scan_and_return, snap_limited
+from ift_ros.core.model.reference import DEFAULTS, REQUIRED, TRAJECTORY_TYPES, ReferenceSpec
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import welch_averages
@@ -75,6 +76,9 @@ class Scenario:
     campaign_keys: frozenset[str] = frozenset()
     """The tuning settings the file sets (dotted keys under ``tuning``); the others are the declared defaults."""
     source: str = ""
+    reference: ReferenceSpec | None = None
+    """The trajectory by its parameters (what an experiment request carries); None for a scenario built in code
+    from a profile alone."""
 
     def testbed(self) -> SimulatedTestbed:
         """A fresh emulated testbed with the scenario's initial controller."""
@@ -156,39 +160,18 @@ def _controller(d: Mapping[str, Any], ts: float) -> ControllerParams:
     return from_mapping(ControllerParams, d, "controller", **fixed)  # type: ignore[no-any-return]
 
 
-def _trajectory(d: Mapping[str, Any]) -> JerkProfile:
-    """The reference: third order (constant-jerk segments), or fourth order (constant-snap segments,
+def _reference(d: Mapping[str, Any]) -> ReferenceSpec:
+    """The reference by its parameters (:class:`~ift_ros.core.model.reference.ReferenceSpec`, a key left out
+    taking its default): third order (constant-jerk segments), or fourth order (constant-snap segments,
     :func:`~ift_ros.core.model.trajectories.snap_limited`) when ``s_max_m_s4`` (m/s^4, > 0) is given."""
-    profile = _third_order(d)
-    if d.get("s_max_m_s4") is None:
-        return profile
-    return snap_limited(profile, s_max_m_s4=_num(d, "s_max_m_s4", "trajectory"))
-
-
-def _third_order(d: Mapping[str, Any]) -> JerkProfile:
     kind = d.get("type") if isinstance(d, Mapping) else None
-    common = {"type", "scan_velocity_m_s", "a_max_m_s2", "j_max_m_s3", "scan_time_s", "lead_time_s", "s_max_m_s4"}
-    if kind == "point_to_point":
-        d = _take(d, "trajectory", common | {"settle_time_s"})
-        return point_to_point(
-            scan_velocity_m_s=_num(d, "scan_velocity_m_s", "trajectory"),
-            a_max_m_s2=_num(d, "a_max_m_s2", "trajectory"),
-            j_max_m_s3=_num(d, "j_max_m_s3", "trajectory"),
-            scan_time_s=_num(d, "scan_time_s", "trajectory"),
-            settle_time_s=_num(d, "settle_time_s", "trajectory", 0.02),
-            lead_time_s=_num(d, "lead_time_s", "trajectory", 0.0),
-        )
-    if kind == "scan_and_return":
-        d = _take(d, "trajectory", common | {"dwell_time_s"})
-        return scan_and_return(
-            scan_velocity_m_s=_num(d, "scan_velocity_m_s", "trajectory"),
-            a_max_m_s2=_num(d, "a_max_m_s2", "trajectory"),
-            j_max_m_s3=_num(d, "j_max_m_s3", "trajectory"),
-            scan_time_s=_num(d, "scan_time_s", "trajectory"),
-            dwell_time_s=_num(d, "dwell_time_s", "trajectory", 0.05),
-            lead_time_s=_num(d, "lead_time_s", "trajectory", 0.02),
-        )
-    raise ScenarioError(f"trajectory.type: {kind!r} is not one of 'point_to_point', 'scan_and_return'")
+    if kind not in TRAJECTORY_TYPES:
+        raise ScenarioError(f"trajectory.type: {kind!r} is not one of 'point_to_point', 'scan_and_return'")
+    d = _take(d, "trajectory", {"type", *REQUIRED, *DEFAULTS[kind]})
+    if d.get("s_max_m_s4") is not None and not _num(d, "s_max_m_s4", "trajectory") > 0.0:
+        raise ScenarioError(f"trajectory.s_max_m_s4: {d['s_max_m_s4']!r} must be finite and > 0")
+    numbers = {k: _num(d, k, "trajectory", DEFAULTS[kind].get(k)) for k in (*REQUIRED, *DEFAULTS[kind])}
+    return ReferenceSpec(type=kind, **numbers)
 
 
 def _campaign(d: Mapping[str, Any]) -> CampaignSettings:
@@ -274,13 +257,15 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
             )
             keys |= {"placement.n_averages"}
         gate = from_mapping(GateSettings, d.get("safety"), "safety")
+        reference = _reference(d["trajectory"])
         feedback_names(campaign.feedback.parameters, len(controller.notches))  # a notch the controller lacks
         return Scenario(
             name=str(d.get("name", Path(source).stem)),
             description=str(d.get("description", "")),
             stage=stage,
             controller=controller,
-            trajectory=_trajectory(d["trajectory"]),
+            trajectory=reference.profile(),
+            reference=reference,
             frf=frf,
             campaign=campaign,
             gate=gate,

@@ -23,6 +23,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
 from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.reference import ReferenceSpec
 from ift_ros.core.records import from_yaml
 from ift_ros.core.tune.tuning import TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
@@ -253,12 +254,14 @@ def realisation_from_msg(m: msg.ControllerRealisation) -> ControllerRealisation:
     Raises
     ------
     GraphError
-        If ``sos`` is not ``n_sections x 6``.
+        If ``sos`` is not ``n_sections x 6`` finite numbers with ``a0 = 1`` in each row.
     """
     sos = from_array(m.sos)
     n = int(m.n_sections)
     if n < 1 or sos.shape != (6 * n,):
         raise GraphError(f"realisation {m.version}: sos has {sos.shape[0]} values, expected 6 x {n}")
+    if not np.all(np.isfinite(sos)) or np.any(sos.reshape(n, 6)[:, 3] != 1.0):
+        raise GraphError(f"realisation {m.version}: sos must be finite with a0 = 1 in every section")
     return ControllerRealisation(
         sos.reshape(n, 6),
         realised_params_from_msg(m),
@@ -284,6 +287,29 @@ def realised_params_from_msg(m: msg.ControllerRealisation) -> ControllerParams:
 
 
 # -- tuning ---------------------------------------------------------------------------------------------------
+_REFERENCE_NUMBERS = tuple(f for f in ReferenceSpec.__dataclass_fields__ if f != "type")
+
+
+def reference_to_msg(spec: ReferenceSpec | None) -> msg.Trajectory:
+    """An experiment request's ``trajectory`` field; None gives ``type ""`` (the stage's own reference)."""
+    if spec is None:
+        return msg.Trajectory()
+    return msg.Trajectory(type=spec.type, **{k: float(getattr(spec, k)) for k in _REFERENCE_NUMBERS})
+
+
+def reference_from_msg(m: msg.Trajectory) -> ReferenceSpec | None:
+    """The reference an experiment request names, None for ``type ""``.
+
+    Raises
+    ------
+    InvalidParameterError
+        An unknown type, a number out of range (naming the field ``trajectory.<name>``).
+    """
+    if not m.type:
+        return None
+    return ReferenceSpec(type=str(m.type), **{k: float(getattr(m, k)) for k in _REFERENCE_NUMBERS})
+
+
 def step_to_record(step: TuningStep) -> msg.IterationRecord:
     """One tuner iteration as an ``IterationRecord`` (NaN ``g`` where the mode has no constraint)."""
     return msg.IterationRecord(

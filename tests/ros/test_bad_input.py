@@ -439,6 +439,7 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("stage/f-limit-raised", "stage", {F_LIMIT: 1e9}, (F_LIMIT, "(0, 20000]")),
     ("stage/f-limit-negative", "stage", {F_LIMIT: -5.0}, (F_LIMIT, "(0, 20000]")),
     ("stage/scenario-read-only", "stage", {"scenario": "mass_damper"}, ("read-only", "scenario")),
+    ("stage/contract_version-read-only", "stage", {"contract_version": "2.0"}, ("read-only", "contract_version")),
     ("orchestrator/timeout-zero", "orchestrator", {"timeout_s": 0.0}, ("timeout_s out of range", "Min: 0.1")),
     ("orchestrator/timeout-nan", "orchestrator", {"timeout_s": NAN}, ("timeout_s out of range",)),
     ("orchestrator/frf-duration-zero", "orchestrator", {"max_frf_duration_s": 0.0}, ("max_frf_duration_s out",)),

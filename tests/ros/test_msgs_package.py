@@ -34,6 +34,7 @@ EXPERIMENT_FIELDS: dict[str, str] = {
     "signals": "sequence<string>",
     "excitation_rms_m": D,
     "excitation_f_max_hz": D,
+    "trajectory": "ift_ros_msgs/Trajectory",
 }
 
 # Field name -> ROS 2 type, in declaration order, as rosidl reports them (get_fields_and_field_types).
@@ -50,6 +51,17 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "bag_path": "string",
     },
     "Notch": {"fz_hz": D, "zeta_z": D, "fp_hz": D, "zeta_p": D},
+    "Trajectory": {
+        "type": "string",
+        "scan_velocity_m_s": D,
+        "a_max_m_s2": D,
+        "j_max_m_s3": D,
+        "scan_time_s": D,
+        "lead_time_s": D,
+        "dwell_time_s": D,
+        "settle_time_s": D,
+        "s_max_m_s4": D,
+    },
     "ControllerParams": {
         "kp": D,
         "fd_hz": D,

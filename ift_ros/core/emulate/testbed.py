@@ -76,8 +76,10 @@ class SimulatedTestbed:
         self.version += 1
 
     # -- experiments --------------------------------------------------------------------------------------
-    def time_grid(self, duration_s: float | None = None) -> FloatArray:
-        d = self.trajectory.duration_s if duration_s is None or duration_s <= 0.0 else duration_s
+    def time_grid(self, duration_s: float | None = None, trajectory: JerkProfile | None = None) -> FloatArray:
+        """``t_k = k ts_s`` over ``duration_s`` (None or 0: the trajectory's, ``trajectory`` or the testbed's)."""
+        own = self.trajectory if trajectory is None else trajectory
+        d = own.duration_s if duration_s is None or duration_s <= 0.0 else duration_s
         n = round(d / self.stage.ts_s) + 1
         return np.arange(n, dtype=float) * self.stage.ts_s
 
@@ -88,6 +90,7 @@ class SimulatedTestbed:
         u_aux_m: FloatArray | None = None,
         duration_s: float | None = None,
         reference: bool = True,
+        trajectory: JerkProfile | None = None,
     ) -> LoopInputs:
         """Everything one experiment feeds the loop (arguments as :meth:`run`): the time grid, the reference and
         its feedforward with the applied controller, the auxiliary input, and the disturbance realisation.
@@ -97,7 +100,8 @@ class SimulatedTestbed:
         InvalidParameterError
             If ``u_aux_m`` has the wrong length or a non-finite sample.
         """
-        t = self.time_grid(duration_s)
+        profile = self.trajectory if trajectory is None else trajectory
+        t = self.time_grid(duration_s, profile)
         n = len(t)
         if u_aux_m is None:
             u_aux = np.zeros(n)
@@ -108,8 +112,8 @@ class SimulatedTestbed:
             if not np.all(np.isfinite(u_aux)):
                 raise InvalidParameterError("u_aux_m", "non-finite", "every sample must be finite")
         if reference:
-            r = self.trajectory.sample(t).pos_m
-            u_ff = feedforward_force(self._params, self.trajectory, t)
+            r = profile.sample(t).pos_m
+            u_ff = feedforward_force(self._params, profile, t)
         else:
             r = np.zeros(n)
             u_ff = np.zeros(n)
@@ -124,6 +128,7 @@ class SimulatedTestbed:
         u_aux_m: FloatArray | None = None,
         duration_s: float | None = None,
         reference: bool = True,
+        trajectory: JerkProfile | None = None,
     ) -> Trace:
         """Run one experiment on the tuning reference (or at standstill with ``reference=False``).
 
@@ -133,9 +138,15 @@ class SimulatedTestbed:
             Selects the disturbance realisation; reusing an id reproduces the experiment exactly.
         u_aux_m : ndarray, shape (N,), optional
             Auxiliary input added at the error summation (experiment II uses ``e_I``).
+        trajectory : JerkProfile, optional
+            The reference of this experiment (an experiment request's); None: the testbed's.
         """
         inputs = self.loop_inputs(
-            experiment_id=experiment_id, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+            experiment_id=experiment_id,
+            u_aux_m=u_aux_m,
+            duration_s=duration_s,
+            reference=reference,
+            trajectory=trajectory,
         )
         self.experiments_run += 1
         tr = simulate(

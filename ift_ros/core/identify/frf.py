@@ -90,6 +90,21 @@ class FrequencyResponse:
         return np.asarray(np.degrees(np.unwrap(np.angle(self.response))))
 
 
+def check_excitation(*, rms_m: float, f_max_hz: float, ts_s: float) -> None:
+    """Refuse numbers :func:`excitation` cannot make a signal of: ``rms_m`` (m) finite and > 0, ``f_max_hz`` in
+    (0, Nyquist) (a Butterworth band edge of 0 Hz or below is undefined).
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the number and its range.
+    """
+    if not rms_m > 0.0 or not np.isfinite(rms_m):
+        raise InvalidParameterError("amplitude_m", rms_m, "must be finite and > 0")
+    if not 0.0 < f_max_hz < 0.5 / ts_s:
+        raise InvalidParameterError("f_max_hz", f_max_hz, f"must lie in (0, {0.5 / ts_s:g}) Hz")
+
+
 def excitation(n: int, *, rms_m: float, f_max_hz: float, seed: int, ts_s: float) -> FloatArray:
     """Band-limited Gaussian excitation for identification, shape (n,), RMS ``rms_m`` (m).
 
@@ -98,10 +113,7 @@ def excitation(n: int, *, rms_m: float, f_max_hz: float, seed: int, ts_s: float)
     f_max_hz : float
         Upper band edge (8th-order Butterworth), below Nyquist.
     """
-    if not rms_m > 0.0 or not np.isfinite(rms_m):
-        raise InvalidParameterError("amplitude_m", rms_m, "must be finite and > 0")
-    if not 0.0 < f_max_hz < 0.5 / ts_s:
-        raise InvalidParameterError("f_max_hz", f_max_hz, f"must lie in (0, {0.5 / ts_s:g}) Hz")
+    check_excitation(rms_m=rms_m, f_max_hz=f_max_hz, ts_s=ts_s)
     rng = np.random.default_rng([int(seed), 0xF4F])
     w = rng.standard_normal(n)
     if f_max_hz < 0.49 / ts_s:

@@ -29,6 +29,7 @@ from ift_ros.core.emulate.simulate import (
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.lti import FloatArray
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError
 
 
@@ -102,6 +103,7 @@ def run_lockstep(
     u_aux_m: FloatArray | None = None,
     duration_s: float | None = None,
     reference: bool = True,
+    trajectory: JerkProfile | None = None,
     on_sample: Callable[[int, float, float, float, float], None] | None = None,
 ) -> Trace:
     """Run one experiment with the feedback computed by the controller node (arguments as
@@ -111,7 +113,11 @@ def run_lockstep(
     """
     stage = testbed.stage
     inputs = testbed.loop_inputs(
-        experiment_id=experiment_id, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+        experiment_id=experiment_id,
+        u_aux_m=u_aux_m,
+        duration_s=duration_s,
+        reference=reference,
+        trajectory=trajectory,
     )
     t, r, u_aux, u_ff, v, noise = inputs.t_s, inputs.r_m, inputs.u_aux_m, inputs.u_ff_n, inputs.v_m, inputs.noise_m
     n = len(t)

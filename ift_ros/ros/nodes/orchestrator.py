@@ -18,6 +18,12 @@ orchestrator keeps serving. A stage that is gone when an experiment is asked for
 waited for, up to ``peer_restart_wait_s``. The stage's answers are taken by the waiting worker itself
 (:class:`~ift_ros.ros.runtime.Caller`); a late one is asked for again with the same ``call_id``, and a request
 repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.CallMemo`).
+
+Every request to the stage carries the scenario's reference by its parameters (``trajectory``; a
+``RunExperiment`` request that names one keeps it). Before the first experiment on a stage instance the
+orchestrator reads the contract version the stage states (``contract_version``, :mod:`ift_ros.ros.contract`)
+and refuses every experiment on a stage it cannot drive, naming both versions; a stage that states none is a
+contract 1.0 stage, driven, which runs its own reference.
 """
 
 from __future__ import annotations
@@ -26,9 +32,10 @@ import threading
 from collections.abc import Generator, Sequence
 from typing import Any
 
-from ift_ros_msgs.msg import ExperimentRequest, Frf
+from ift_ros_msgs.msg import ExperimentRequest, Frf, Trajectory
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunExperiments, RunIftTriple
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -37,6 +44,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
+from ift_ros.ros.contract import UNSTATED_VERSION, VERSION_PARAMETER, refusal, speaks_request_reference
 from ift_ros.ros.nodes.health import orchestrator_health
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
 from ift_ros.ros.runtime import (
@@ -104,6 +112,9 @@ class OrchestratorNode(Node):
         declare_restart_wait(self, self._caller)
         self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
         self._stage_batch = self._caller.client(RunExperiments, "stage/run_experiments")
+        self._stage_params = self._caller.client(GetParameters, "stage/get_parameters")
+        self._reference = convert.reference_to_msg(self._view.reference)
+        self._contract: tuple[str, str] | None = None  # (stage instance, the version it states), once read
         # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
@@ -174,10 +185,11 @@ class OrchestratorNode(Node):
         signals: tuple[str, ...] = (),
         excitation_rms_m: float = 0.0,
         excitation_f_max_hz: float = 0.0,
+        trajectory: Trajectory | None = None,
     ) -> PendingCall:
         """Send one experiment's request to the stage (``signals``: the trace signals to answer with, ``()``
         every one; ``excitation_*``: the identification excitation the stage makes itself, instead of
-        ``u_aux_m``); its answer is :meth:`_stage_answer`'s.
+        ``u_aux_m``; ``trajectory``: the reference, None the scenario's); its answer is :meth:`_stage_answer`'s.
 
         Raises
         ------
@@ -193,12 +205,58 @@ class OrchestratorNode(Node):
             signals=list(signals),
             excitation_rms_m=excitation_rms_m,
             excitation_f_max_hz=excitation_f_max_hz,
+            trajectory=self._reference if trajectory is None or not trajectory.type else trajectory,
         )
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         return self._call_stage(self._stage, req, self.timeout_s, f"experiment {experiment_id} ({kind})")
 
-    def _call_stage(self, client: Any, request: Any, timeout_s: float, what: str) -> PendingCall:
+    def stage_contract(self) -> Generator[PendingCall, None, str]:
+        """The contract version the stage states (read once per stage instance: ``stage/get_parameters``);
+        a generator as :meth:`ift_triple` (it yields the call whose answer it needs).
+
+        Raises
+        ------
+        ExperimentAbortedError
+            When this orchestrator cannot drive the stage (the message names both versions), or the stage's
+            parameters do not answer.
+        """
+        instance = self._stage_peer.current()
+        if self._contract is None or self._contract[0] != instance:
+            call = self._call_stage(
+                self._stage_params,
+                GetParameters.Request(names=[VERSION_PARAMETER]),
+                min(self.timeout_s, 10.0),
+                f"the stage's {VERSION_PARAMETER}",
+                resend=False,
+            )
+            yield call
+            try:
+                values = self._caller.result(call).values
+            except IftRosError as exc:
+                raise ExperimentAbortedError(f"the stage's {VERSION_PARAMETER}: {exc}") from None
+            stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
+            version = stated or UNSTATED_VERSION
+            self._contract = (instance, version)
+            if not refusal(version) and not speaks_request_reference(version):
+                self.get_logger().warning(
+                    f"the stage speaks stage contract {version}: it runs its own reference, not the one in the "
+                    "request (the tuner refuses a trace whose r_m differs from its trajectory)"
+                )
+        version = self._contract[1]
+        why = refusal(version)
+        if why:
+            raise ExperimentAbortedError(f"stage contract: {why}")
+        return version
+
+    def _drive(self) -> None:
+        """:meth:`stage_contract`, waited for in this thread."""
+        for call in self.stage_contract():
+            self._caller.wait(call, float("inf"))
+
+    def _call_stage(
+        self, client: Any, request: Any, timeout_s: float, what: str, *, resend: bool = True
+    ) -> PendingCall:
         """Send ``request`` to the stage through ``client`` (re-sent while late, waiting for a restarting stage).
 
         Raises
@@ -213,7 +271,7 @@ class OrchestratorNode(Node):
                 timeout_s,
                 discovery_timeout_s=min(self.timeout_s, 10.0),
                 peer=self._stage_peer,
-                resend=True,
+                resend=resend,
             )
         except IftRosError as exc:
             raise ExperimentAbortedError(f"{what}: {exc}") from None
@@ -256,10 +314,12 @@ class OrchestratorNode(Node):
                 controller_version=controller_version,
                 signals=list(signals),
                 u_aux_from=0 if kind == "ift_II" else -1,
+                trajectory=self._reference,
             )
             for k, kind in enumerate(("ift_I", "ift_II", "ift_III"))
         ]
         what = f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}"
+        yield from self.stage_contract()
         call = self._call_stage(self._stage_batch, RunExperiments.Request(experiments=batch), 3 * self.timeout_s, what)
         try:
             yield call
@@ -303,6 +363,7 @@ class OrchestratorNode(Node):
             max_duration_s=float(self.get_parameter("max_frf_duration_s").value),
             max_amplitude_m=float(self.get_parameter("max_frf_amplitude_m").value),
         )
+        self._drive()
         # The stage makes the excitation from these numbers (a 20 s one is 1.6 MB: sending it took ~20 ms more
         # here), and only what the estimate uses comes back (4.8 of 16 MB): the stage still publishes the whole
         # trace on /stage/trace for a recorder.
@@ -335,6 +396,7 @@ class OrchestratorNode(Node):
         self, req: RunExperiment.Request, resp: RunExperiment.Response
     ) -> Generator[PendingCall, None, RunExperiment.Response]:
         try:
+            yield from self.stage_contract()
             call = self._send_stage(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
@@ -343,6 +405,7 @@ class OrchestratorNode(Node):
                 reference=bool(req.reference),
                 controller_version=int(req.controller_version),
                 signals=tuple(req.signals),
+                trajectory=req.trajectory,
             )
             yield call
             return self._stage_answer(call)

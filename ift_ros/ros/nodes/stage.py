@@ -36,6 +36,7 @@ factor is in the response and the log), ``telemetry_batch``, ``controller_timeou
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -43,6 +44,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
 from ift_ros_msgs.msg import ControlSample, ExperimentRequest, LoopSample, TelemetryBatch
 from ift_ros_msgs.msg import Trace as TraceMsg
@@ -55,10 +57,13 @@ from rclpy.parameter import Parameter
 from ift_ros.core.declare import declaration, declared
 from ift_ros.core.emulate.simulate import Interlocks
 from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
-from ift_ros.core.identify.frf import identification_excitation
+from ift_ros.core.identify.frf import check_excitation, identification_excitation
+from ift_ros.core.model.reference import ReferenceSpec
+from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario, load_scenario
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
+from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.nodes.lockstep import ControlLink, run_lockstep
 from ift_ros.ros.runtime import (
@@ -141,6 +146,11 @@ class StageNode(LifecycleNode):
         scenario = self.declare_parameter(
             "scenario", "wafer_stage", d(description="scenario file or shipped name", read_only=True)
         ).value
+        self.declare_parameter(
+            VERSION_PARAMETER,
+            CONTRACT_VERSION,
+            d(description="the stage contract version this stage speaks (docs/stage-contract.md)", read_only=True),
+        )
         autostart = self.declare_parameter(
             "autostart",
             True,
@@ -265,6 +275,7 @@ class StageNode(LifecycleNode):
                 "interlock_trips": self._trips,
                 "missed_deadlines": self._missed,
                 "controller_version": self._version,
+                VERSION_PARAMETER: CONTRACT_VERSION,
                 "loop_mode": self._param("loop_mode"),
                 "real_time_factor": f"{self.last_real_time_factor:.3g}",
             },
@@ -430,9 +441,11 @@ class StageNode(LifecycleNode):
         duration_s: float | None = None,
         reference: bool = True,
         controller_version: int = 0,
+        trajectory: JerkProfile | None = None,
     ) -> tuple[Trace, float, int]:
         """Run one experiment; returns the trace, the wall-clock time it took (s) and how many
-        ``/stage/telemetry`` messages it published.
+        ``/stage/telemetry`` messages it published. ``trajectory``: the reference (an experiment request's),
+        None: the scenario's.
 
         Raises
         ------
@@ -449,24 +462,30 @@ class StageNode(LifecycleNode):
             self._wait_version(controller_version)
             self._check_active()
             self._apply_interlocks()
-            self._alive.busy(f"experiment:{experiment_id}", self._expected_s(duration_s))
+            self._alive.busy(f"experiment:{experiment_id}", self._expected_s(duration_s, trajectory))
             try:
-                return self._run_locked(experiment_id, kind, u_aux_m, duration_s, reference)
+                return self._run_locked(experiment_id, kind, u_aux_m, duration_s, reference, trajectory)
             finally:
                 self._alive.idle()
 
-    def _expected_s(self, duration_s: float | None) -> float:
+    def _expected_s(self, duration_s: float | None, trajectory: JerkProfile | None = None) -> float:
         """About how long an experiment of ``duration_s`` (None: the trajectory's) takes here, s: its length over
         the real-time factor when paced, plus a margin (unpaced, milliseconds to tens of them; lockstep, a sample
         per round trip). What the heartbeats say, so that a supervisor takes a long experiment for busy."""
-        length = self._testbed.time_grid(duration_s).size * self._testbed.stage.ts_s
+        length = self._testbed.time_grid(duration_s, trajectory).size * self._testbed.stage.ts_s
         rtf = float(self._param("real_time_factor"))
         paced = length / rtf if rtf > 0.0 else 0.0
         lockstep = length * 1e4 * 1e-3 if self._param("loop_mode") == "lockstep" else 0.0  # ~1 ms a sample
         return max(paced, lockstep) + 1.0
 
     def _run_locked(
-        self, experiment_id: int, kind: str, u_aux_m: Any, duration_s: float | None, reference: bool
+        self,
+        experiment_id: int,
+        kind: str,
+        u_aux_m: Any,
+        duration_s: float | None,
+        reference: bool,
+        trajectory: JerkProfile | None,
     ) -> tuple[Trace, float, int]:
         """:meth:`run`'s experiment, with ``self._cond`` held and the request checked."""
         self._telemetry_sent = 0
@@ -477,7 +496,9 @@ class StageNode(LifecycleNode):
         pacer = _Pacer(ts, rtf)
         if mode == "lockstep":
             try:
-                trace = self._run_lockstep(experiment_id, kind, u_aux_m, duration_s, reference, pacer, batch)
+                trace = self._run_lockstep(
+                    experiment_id, kind, u_aux_m, duration_s, reference, trajectory, pacer, batch
+                )
             except ExperimentAbortedError as exc:  # the controller stopped answering: trip, like a servo
                 self._trip(f"experiment {experiment_id} ({kind}) aborted: {exc}")
                 raise
@@ -488,7 +509,12 @@ class StageNode(LifecycleNode):
         stopped = False
         if mode != "lockstep":
             trace = self._testbed.run(
-                experiment_id=experiment_id, kind=kind, u_aux_m=u_aux_m, duration_s=duration_s, reference=reference
+                experiment_id=experiment_id,
+                kind=kind,
+                u_aux_m=u_aux_m,
+                duration_s=duration_s,
+                reference=reference,
+                trajectory=trajectory,
             )
             for i0 in range(0, len(trace), batch):
                 if self._stop.is_set():  # the samples after i0 have not happened yet (paced): cut them
@@ -533,6 +559,7 @@ class StageNode(LifecycleNode):
         u_aux_m: Any,
         duration_s: float | None,
         reference: bool,
+        trajectory: JerkProfile | None,
         pacer: _Pacer,
         batch: int,
     ) -> Trace:
@@ -566,6 +593,7 @@ class StageNode(LifecycleNode):
             u_aux_m=u_aux_m,
             duration_s=duration_s,
             reference=reference,
+            trajectory=trajectory,
             on_sample=on_sample,
         )
         if buf[0]:
@@ -616,6 +644,14 @@ class StageNode(LifecycleNode):
         if not 1 <= len(items) <= MAX_BATCH:
             resp.success, resp.message = False, f"experiments: {len(items)} given, must be 1..{MAX_BATCH}"
             return resp
+        for k, item in enumerate(items):  # a bad field anywhere refuses the whole batch before any runs
+            try:
+                self._check_fields(item, k)
+            except IftRosError as exc:
+                resp.success = False
+                resp.message = f"experiment {item.experiment_id} ({item.kind}) refused (batch item {k}): {exc}"
+                self.get_logger().warning(resp.message + "; nothing ran")
+                return resp
         ran: list[_Ran] = []
         published: dict[str, int] = {}
         resp.success, resp.message = True, f"{len(items)} experiments"
@@ -637,6 +673,35 @@ class StageNode(LifecycleNode):
         convert.set_published(resp, published)
         return resp
 
+    def _check_fields(self, item: ExperimentRequest, k: int) -> None:
+        """Refuse batch item ``k`` for a bad field (what needs no experiment to know: kind, duration, signals,
+        trajectory, ``u_aux_m``, ``u_aux_from``, excitation).
+
+        Raises
+        ------
+        InvalidParameterError
+            Naming the field and what is allowed.
+        """
+        duration = float(item.duration_s)
+        self._check_request(str(item.kind), duration)
+        convert.check_signals(list(item.signals))
+        profile = _profile(convert.reference_from_msg(item.trajectory))
+        if int(item.u_aux_from) >= 0:
+            self._batch_u_aux(item, k, [])
+        n = self._testbed.time_grid(duration if duration != 0.0 else None, profile).size
+        if len(item.u_aux_m) and (len(item.u_aux_m) != n or not np.all(np.isfinite(convert.from_array(item.u_aux_m)))):
+            raise InvalidParameterError("u_aux_m", f"{len(item.u_aux_m)} samples", f"must hold {n} finite samples")
+        if item.excitation_rms_m != 0.0:
+            if len(item.u_aux_m) or not duration > 0.0:
+                raise InvalidParameterError(
+                    "excitation_rms_m", item.excitation_rms_m, "needs duration_s > 0 and u_aux_m empty"
+                )
+            check_excitation(
+                rms_m=float(item.excitation_rms_m),
+                f_max_hz=float(item.excitation_f_max_hz),
+                ts_s=self._testbed.stage.ts_s,
+            )
+
     @staticmethod
     def _batch_u_aux(item: ExperimentRequest, k: int, ran: list[_Ran]) -> Any:
         """The ``u_aux`` that batch item ``k`` takes from an earlier one (None: its own fields say it).
@@ -655,7 +720,7 @@ class StageNode(LifecycleNode):
             )
         if len(item.u_aux_m) or item.excitation_rms_m != 0.0:
             raise InvalidParameterError("u_aux_from", source, "u_aux_m must then be empty and excitation_rms_m 0")
-        return ran[source].trace.e_m
+        return ran[source].trace.e_m if ran else None
 
     def _experiment(self, req: RunExperiment.Request | ExperimentRequest, *, u_aux_m: Any = None) -> _Ran:
         """Run the experiment ``req`` asks for (``u_aux_m``: its auxiliary input, given here instead of in
@@ -669,6 +734,7 @@ class StageNode(LifecycleNode):
         u_aux = u_aux_m if u_aux_m is not None else (convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None)
         duration = float(req.duration_s)
         signals = convert.check_signals(list(req.signals))
+        trajectory = _profile(convert.reference_from_msg(req.trajectory))
         if req.excitation_rms_m != 0.0:
             u_aux = self._excitation(req, u_aux)
         trace, wall, n_telemetry = self.run(
@@ -678,6 +744,7 @@ class StageNode(LifecycleNode):
             duration_s=duration if duration != 0.0 else None,
             reference=bool(req.reference),
             controller_version=int(req.controller_version),
+            trajectory=trajectory,
         )
         stamp = now_stamp(self)
         published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
@@ -734,6 +801,18 @@ class StageNode(LifecycleNode):
         )
         self.get_logger().info(resp.message)
         return resp
+
+
+@functools.lru_cache(maxsize=8)
+def _profile(spec: ReferenceSpec | None) -> JerkProfile | None:
+    """The trajectory a request names (None: the scenario's), built once per set of numbers.
+
+    Raises
+    ------
+    InvalidParameterError
+        Numbers the trajectory cannot be built from.
+    """
+    return None if spec is None else spec.profile()
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ift_ros.core.emulate.rig import FrfSettings
 from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.model.reference import ReferenceSpec
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import load_scenario
 from ift_ros.core.tune.campaign import CampaignSettings
@@ -49,11 +50,13 @@ class TunerView:
 
 @dataclass(frozen=True)
 class OrchestratorView:
-    """The parts of a scenario the orchestrator uses: the FRF experiment design and the sample time (s)."""
+    """The parts of a scenario the orchestrator uses: the FRF experiment design, the sample time (s) and the
+    reference by its parameters (what every experiment request carries; None: the stage's own)."""
 
     name: str
     ts_s: float
     frf: FrfSettings
+    reference: ReferenceSpec | None = None
 
 
 def tuner_view(scenario: str | Path) -> TunerView:
@@ -65,7 +68,7 @@ def tuner_view(scenario: str | Path) -> TunerView:
 def orchestrator_view(scenario: str | Path) -> OrchestratorView:
     """Load ``scenario`` and keep the FRF experiment settings."""
     sc = load_scenario(scenario)
-    return OrchestratorView(sc.name, sc.stage.ts_s, sc.frf)
+    return OrchestratorView(sc.name, sc.stage.ts_s, sc.frf, sc.reference)
 
 
 def controller_view(scenario: str | Path) -> tuple[ControllerParams, GateSettings]:
