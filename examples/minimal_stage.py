@@ -1,6 +1,6 @@
-"""A minimal stage behind the stage contract (docs/stage-contract.md, contract 1.0): a mass-spring-damper in plain
-NumPy, ``m x'' + b x' + c x = k u``, sampled with a zero-order hold. It uses only rclpy, the message packages and
-NumPy: nothing of the emulator.
+"""A minimal stage behind the stage contract (docs/stage-contract.md, contract 1.1): a mass-spring-damper in plain
+NumPy, ``m x'' + b x' + c x = k u``, sampled with a zero-order hold. It uses only rclpy, the message packages,
+NumPy and SciPy (the excitation's filter): nothing of the emulator.
 
 Run it (unconfigured, as a managed node; ``-p autostart:=true`` to come up active), then a controller and the rest::
 
@@ -10,8 +10,9 @@ Run it (unconfigured, as a managed node; ``-p autostart:=true`` to come up activ
     ift-ros conformance
     ift-ros tune --mode feedforward
 
-Its reference is the ``scan_and_return`` of the contract, with the parameters ``trajectory.*`` (default: the
-``mass_damper_quick`` scenario's). It cannot make the FRF excitation and refuses it (feedback tuning needs it).
+Its reference is the one each experiment request carries (``trajectory``: ``scan_and_return`` or
+``point_to_point``, evaluated in closed form as the contract writes them); it refuses a snap-limited one
+(``s_max_m_s4 > 0``). It makes the FRF excitation itself (SciPy's Butterworth filter), so feedback tuning runs.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from ift_ros_msgs.msg import ControllerRealisation, TelemetryBatch, Trace
 from ift_ros_msgs.srv import ResetStage, RunExperiment, RunExperiments
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -37,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 SIGNALS = ("t_s", "r_m", "y_m", "e_m", "u_aux_m", "u_fb_n", "u_ff_n", "force_n", "v_m", "noise_m")
+CONTRACT_VERSION = "1.1"
 
 
 def qos(depth: int, *, reliable: bool = True, latched: bool = False) -> QoSProfile:
@@ -62,14 +64,38 @@ def expm(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def scan_and_return(v: float, a: float, j: float, scan: float, dwell: float, lead: float) -> list[tuple[float, float]]:
-    """The contract's (duration s, jerk m/s^3) segments."""
+def move(v: float, a: float, j: float, scan: float, rest: float) -> list[tuple[float, float]]:
+    """The contract's (duration s, jerk m/s^3) segments of one move at velocity ``v`` (its sign the direction),
+    then ``rest`` s at rest."""
+    s, v = math.copysign(1.0, v), abs(v)
     tj, ta = a / j, v / a - a / j
     if v < a * tj:
         tj, ta = math.sqrt(v / j), 0.0
-    fwd = [(lead, 0.0), (tj, j), (ta, 0.0), (tj, -j), (scan, 0.0), (tj, -j), (ta, 0.0), (tj, j), (dwell, 0.0)]
-    back = [(0.0, 0.0), (tj, -j), (ta, 0.0), (tj, j), (scan, 0.0), (tj, j), (ta, 0.0), (tj, -j), (dwell, 0.0)]
-    return fwd + back
+    return [(tj, s * j), (ta, 0.0), (tj, -s * j), (scan, 0.0), (tj, -s * j), (ta, 0.0), (tj, s * j), (rest, 0.0)]
+
+
+def segments(traj: Any) -> list[tuple[float, float]]:
+    """The request's reference (``ift_ros_msgs/Trajectory``) as segments; raises RefusedError for one this stage
+    cannot run."""
+    if traj.type not in ("scan_and_return", "point_to_point"):
+        raise RefusedError(f"trajectory.type {traj.type!r}: scan_and_return or point_to_point")
+    if traj.s_max_m_s4 != 0.0:
+        raise RefusedError("trajectory.s_max_m_s4: this stage runs third-order references only (0)")
+    numbers = [traj.scan_velocity_m_s, traj.a_max_m_s2, traj.j_max_m_s3, traj.scan_time_s, traj.lead_time_s]
+    rests = [traj.dwell_time_s, traj.settle_time_s]
+    if not all(math.isfinite(x) for x in numbers + rests) or traj.scan_velocity_m_s == 0.0:
+        raise RefusedError("trajectory: every number finite, scan_velocity_m_s non-zero")
+    if min(traj.a_max_m_s2, traj.j_max_m_s3, traj.scan_time_s) <= 0.0 or min(traj.lead_time_s, *rests) < 0.0:
+        raise RefusedError("trajectory: a_max, j_max, scan_time > 0; lead, dwell, settle >= 0")
+    v, a, j, scan = numbers[:4]
+    if traj.type == "point_to_point":
+        if traj.dwell_time_s != 0.0:
+            raise RefusedError("trajectory.dwell_time_s must be 0 for point_to_point")
+        return [(traj.lead_time_s, 0.0), *move(v, a, j, scan, traj.settle_time_s)]
+    if traj.settle_time_s != 0.0:
+        raise RefusedError("trajectory.settle_time_s must be 0 for scan_and_return")
+    dwell = traj.dwell_time_s
+    return [(traj.lead_time_s, 0.0), *move(v, a, j, scan, dwell), *move(-v, a, j, scan, dwell)]
 
 
 def sample(segments: list[tuple[float, float]], t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -105,17 +131,11 @@ class MinimalStage(LifecycleNode):
             k: p(k, v).value
             for k, v in (("mass_kg", 2.0), ("damping_n_s_m", 3.0), ("stiffness_n_m", 0.0), ("gain_n_per_u", 4.0))
         }
-        self.traj = {
-            k: p(f"trajectory.{k}", v).value
-            for k, v in (
-                ("scan_velocity_m_s", 0.1),
-                ("a_max_m_s2", 1.0),
-                ("j_max_m_s3", 100.0),
-                ("scan_time_s", 0.2),
-                ("dwell_time_s", 0.05),
-                ("lead_time_s", 0.02),
-            )
-        }
+        p(
+            "contract_version",
+            CONTRACT_VERSION,
+            ParameterDescriptor(description="the stage contract version it speaks", read_only=True),
+        )
         p("sensor_noise_rms_m", 1e-9)
         p("real_time_factor", 1.0)
         p("max_duration_s", 30.0)
@@ -129,12 +149,6 @@ class MinimalStage(LifecycleNode):
         aug[1, 2] = k / m
         e = expm(aug * self.ts_s)
         self.ad, self.bd = e[:2, :2], e[:2, 2]
-        self.segments = scan_and_return(
-            *(
-                self.traj[x]
-                for x in ("scan_velocity_m_s", "a_max_m_s2", "j_max_m_s3", "scan_time_s", "dwell_time_s", "lead_time_s")
-            )
-        )
         self.realisation: ControllerRealisation | None = None
         self.state = "unconfigured"
         self.fault = ""
@@ -195,6 +209,7 @@ class MinimalStage(LifecycleNode):
             "interlock_trips": self.trips,
             "missed_deadlines": self.missed,
             "controller_version": self.realisation.version if self.realisation else 0,
+            "contract_version": CONTRACT_VERSION,
         }
         status = DiagnosticStatus(
             level=level,
@@ -244,15 +259,20 @@ class MinimalStage(LifecycleNode):
         return SetParametersResult(successful=True)
 
     def on_realisation(self, m: ControllerRealisation) -> None:
-        if abs(m.ts_s - self.ts_s) > 1e-15 or m.n_sections < 1 or len(m.sos) != 6 * m.n_sections:
-            self.get_logger().error(f"ignored realisation {m.version}: ts_s {m.ts_s} or sos of {len(m.sos)} values")
+        sos = np.asarray(m.sos, dtype=float)
+        bad = len(sos) != 6 * m.n_sections or not np.all(np.isfinite(sos)) or np.any(sos[3::6] != 1.0)
+        if abs(m.ts_s - self.ts_s) > 1e-15 or m.n_sections < 1 or bad:
+            self.get_logger().error(
+                f"ignored realisation {m.version}: ts_s {m.ts_s}, or sos not 6 x {m.n_sections} finite with a0 = 1"
+            )
             return
         with self.lock:  # between experiments only
             self.realisation = m
 
     # -- experiments ------------------------------------------------------------------------------------------
-    def check(self, req: Any, u_aux: np.ndarray | None) -> tuple[int, np.ndarray]:
-        """Refuse what the contract says a stage refuses; returns N and the auxiliary input."""
+    def check(self, req: Any, u_aux: np.ndarray | None) -> tuple[int, np.ndarray, list[tuple[float, float]]]:
+        """Refuse what the contract says a stage refuses; returns N, the auxiliary input and the reference's
+        segments (none for a standstill experiment of a given length without a trajectory)."""
         if self.state != "active":
             raise RefusedError(
                 f"the stage is {self.state}, not active (ros2 lifecycle set {self.get_fully_qualified_name()} activate)"
@@ -267,15 +287,34 @@ class MinimalStage(LifecycleNode):
         bad = [s for s in req.signals if s not in SIGNALS]
         if bad:
             raise RefusedError(f"signals: unknown {bad}")
-        if req.excitation_rms_m != 0.0:
-            raise RefusedError("excitation_rms_m: this stage cannot make the identification excitation")
-        duration = req.duration_s or sum(d for d, _ in self.segments)
+        given = bool(req.trajectory.type)
+        if not given and (req.reference or req.duration_s == 0.0):
+            raise RefusedError("trajectory: none given (type ''); this stage has no reference of its own")
+        segs = segments(req.trajectory) if given else []
+        duration = req.duration_s or sum(d for d, _ in segs)
         n = round(duration / self.ts_s) + 1
+        if req.excitation_rms_m != 0.0:
+            if u_aux is not None or len(req.u_aux_m) or req.duration_s <= 0.0:
+                raise RefusedError("excitation_rms_m > 0 needs duration_s > 0 and no u_aux_m")
+            u_aux = self.excitation(req.experiment_id, n, req.excitation_rms_m, req.excitation_f_max_hz)
         if u_aux is None:
             u_aux = np.asarray(req.u_aux_m, dtype=float) if len(req.u_aux_m) else np.zeros(n)
         if u_aux.shape != (n,) or not np.all(np.isfinite(u_aux)):
             raise RefusedError(f"u_aux_m must hold {n} finite samples")
-        return n, u_aux
+        return n, u_aux, segs
+
+    def excitation(self, experiment_id: int, n: int, rms_m: float, f_max_hz: float) -> np.ndarray:
+        """The contract's identification excitation of ``n`` samples (SciPy for its Butterworth filter)."""
+        if not (math.isfinite(rms_m) and rms_m > 0.0):
+            raise RefusedError(f"excitation_rms_m={rms_m}: finite and > 0")
+        if not (math.isfinite(f_max_hz) and 0.0 < f_max_hz < 0.5 / self.ts_s):
+            raise RefusedError(f"excitation_f_max_hz={f_max_hz}: in (0, {0.5 / self.ts_s:g}) Hz")
+        from scipy import signal
+
+        w = np.random.default_rng([experiment_id, 0xF4F]).standard_normal(n)
+        if f_max_hz < 0.49 / self.ts_s:
+            w = signal.sosfilt(signal.butter(8, f_max_hz, fs=1.0 / self.ts_s, output="sos"), w)
+        return np.asarray(rms_m * w / np.std(w))
 
     def limits(self) -> tuple[float, float]:
         """The interlocks in force: following error (m), force (N)."""
@@ -294,7 +333,7 @@ class MinimalStage(LifecycleNode):
     def experiment(self, req: Any, u_aux: np.ndarray | None = None) -> tuple[Trace, float]:
         """Run one experiment (the contract's loop); returns its trace and wall-clock time (s). An interlock or a
         deactivate ends the trace early."""
-        n, u_aux = self.check(req, u_aux)
+        n, u_aux, segs = self.check(req, u_aux)
         real = self.wait_version(int(req.controller_version))
         with self.lock:
             if self.state != "active":
@@ -302,8 +341,8 @@ class MinimalStage(LifecycleNode):
             sos = [tuple(float(c) for c in row) for row in np.asarray(real.sos).reshape(-1, 6)]
             t = np.arange(n) * self.ts_s
             if req.reference:
-                r = sample(self.segments, t)[0]
-                r_ff, v_ff, a_ff, j_ff = sample(self.segments, t + self.ts_s / 2)
+                r = sample(segs, t)[0]
+                r_ff, v_ff, a_ff, j_ff = sample(segs, t + self.ts_s / 2)
                 p = real.params
                 s_ff = np.zeros(n)  # constant-jerk segments' snap: 0 (its pulses at segment starts are not applied)
                 u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff + p.ff_jerk * j_ff + p.ff_snap * s_ff
@@ -452,18 +491,18 @@ class MinimalStage(LifecycleNode):
             if not 1 <= len(items) <= 16:
                 resp.success, resp.message = False, f"{len(items)} experiments: must be 1..16"
                 return resp
+            for i, item in enumerate(items):  # a bad field anywhere: the whole batch refused, nothing runs
+                try:
+                    if item.u_aux_from >= 0 and (item.u_aux_from >= i or len(item.u_aux_m)):
+                        raise RefusedError("u_aux_from must name an earlier one (and u_aux_m be empty)")
+                    self.check(item, None)
+                except RefusedError as exc:
+                    resp.success, resp.message = False, f"experiment {item.experiment_id} (item {i}) refused: {exc}"
+                    return resp
             traces: list[Trace] = []
             resp.success, resp.message = True, f"{len(items)} experiments"
-            for i, item in enumerate(items):
-                u_aux = None
-                if item.u_aux_from >= 0:
-                    if item.u_aux_from >= i or len(item.u_aux_m):
-                        resp.success, resp.message = (
-                            False,
-                            f"experiment {item.experiment_id}: u_aux_from must name an earlier one",
-                        )
-                        break
-                    u_aux = np.asarray(traces[item.u_aux_from].e_m)
+            for item in items:
+                u_aux = None if item.u_aux_from < 0 else np.asarray(traces[item.u_aux_from].e_m)
                 try:
                     trace, wall = self.experiment(item, u_aux)
                 except RefusedError as exc:

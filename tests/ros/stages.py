@@ -7,14 +7,18 @@ each breaking one rule of ``docs/stage-contract.md`` (:data:`BROKEN`: the check 
 from __future__ import annotations
 
 import importlib.util
+import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "minimal_stage.py"
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "examples" / "minimal_stage.py"
 
 
 def example() -> Any:
@@ -63,10 +67,12 @@ def broken_classes(ms: Any) -> dict[str, type]:
             finally:
                 self.state = state
 
-    class OneSampleShort(ms.MinimalStage):  # experiment: N = round(d / ts) samples, not + 1
+    class OneSampleShort(ms.MinimalStage):  # experiment: N = round(d / ts) samples, not + 1, at standstill
         def check(self, req: Any, u_aux: Any) -> Any:
-            n, u = super().check(req, None if u_aux is None else np.append(u_aux, 0.0))
-            return n - 1, u[:-1]
+            if req.reference or req.excitation_rms_m:
+                return super().check(req, u_aux)
+            n, u, segs = super().check(req, None if u_aux is None else np.append(u_aux, 0.0))
+            return n - 1, u[:-1], segs
 
     class NoTraceTopic(ms.MinimalStage):  # trace_topic: nothing on stage/trace
         def experiment(self, req: Any, u_aux: Any = None) -> Any:
@@ -101,7 +107,58 @@ def broken_classes(ms: Any) -> dict[str, type]:
             self.state = state
             return ms.TransitionCallbackReturn.SUCCESS
 
+    class StatesNoVersion(ms.MinimalStage):  # version: no contract_version parameter (a 1.0 stage)
+        def declare_parameter(self, name: str, *a: Any, **kw: Any) -> Any:
+            return None if name == "contract_version" else super().declare_parameter(name, *a, **kw)
+
+    class HalfSampleAhead(ms.MinimalStage):  # reference: r read at t_k + ts_s/2 (where the feedforward reads it)
+        def check(self, req: Any, u_aux: Any) -> Any:
+            n, u, segs = super().check(req, u_aux)
+            if not segs:
+                return n, u, segs
+            half = self.ts_s / 2
+            if segs[0][0] < half:  # no lead to take the half sample from
+                return n, u, segs
+            return n, u, [(segs[0][0] - half, 0.0), *segs[1:], (half, 0.0)]
+
+    class RunsGoodItemsFirst(ms.MinimalStage):  # batch_refusal: items run one by one until one is refused
+        def on_run_batch(self, req: Any, resp: Any) -> Any:
+            traces: list[Any] = []
+            resp.success, resp.message = True, "ran"
+            for item in req.experiments:
+                if item.u_aux_from >= 0:
+                    item.u_aux_m, item.u_aux_from = list(traces[item.u_aux_from].e_m), -1
+                one = super().on_run_batch(RunExperiments.Request(experiments=[item]), RunExperiments.Response())
+                traces += list(one.traces)
+                if not one.success:
+                    resp.success, resp.message = False, one.message
+                    break
+            resp.traces = traces
+            resp.published_topics, resp.published_counts = [self.trace_pub.topic_name], [len(traces)]
+            return resp
+
+    class TakesAnyAcceleration(ms.MinimalStage):  # trajectory_refusal: a negative a_max_m_s2 is run as |a_max|
+        def check(self, req: Any, u_aux: Any) -> Any:
+            req.trajectory.a_max_m_s2 = abs(req.trajectory.a_max_m_s2)
+            return super().check(req, u_aux)
+
+    class SeedsByIdAlone(ms.MinimalStage):  # excitation: seeded by the experiment id alone, not [id, 0xF4F]
+        def excitation(self, experiment_id: int, n: int, rms_m: float, f_max_hz: float) -> Any:
+            from scipy import signal
+
+            super().excitation(experiment_id, n, rms_m, f_max_hz)  # its refusals
+            w = signal.sosfilt(
+                signal.butter(8, f_max_hz, fs=1.0 / self.ts_s, output="sos"),
+                np.random.default_rng(experiment_id).standard_normal(n),
+            )
+            return rms_m * w / np.std(w)
+
     return {
+        "version": StatesNoVersion,
+        "reference": HalfSampleAhead,
+        "batch_refusal": RunsGoodItemsFirst,
+        "trajectory_refusal": TakesAnyAcceleration,
+        "excitation": SeedsByIdAlone,
         "interfaces": NoBatchService,
         "heartbeat": SlowHeart,
         "lifecycle": IgnoresLifecycle,
@@ -116,6 +173,11 @@ def broken_classes(ms: Any) -> dict[str, type]:
 
 
 BROKEN = (
+    "version",
+    "reference",
+    "batch_refusal",
+    "trajectory_refusal",
+    "excitation",
     "interfaces",
     "heartbeat",
     "lifecycle",
@@ -128,6 +190,66 @@ BROKEN = (
     "deactivate",
 )
 """The broken stages, by the check that must catch each."""
+
+
+@contextmanager
+def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) -> Iterator[subprocess.Popen[str]]:
+    """``tests/ros/stages.py KIND`` (the example, or a broken copy) as a process, active from the start;
+    ``params`` are ``name:=value`` parameters."""
+    args = ["--ros-args", "-p", "autostart:=true", *(["-r", f"__ns:={namespace}"] if namespace else [])]
+    args += [x for p in params for x in ("-p", p)]
+    from tests.ros.graphs import graph_env
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.ros.stages", kind, *args],
+        cwd=REPO,
+        env=graph_env(domain_id),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5.0)
+        assert proc.stdout is not None
+        with suppress(Exception):
+            print(proc.stdout.read()[-3000:])
+
+
+@contextmanager
+def realisation(domain_id: int, scenario: str, namespaces: list[str]) -> Iterator[None]:
+    """A latched ``controller/realisation`` of ``scenario``'s controller in each namespace (what ``/controller``
+    publishes), without a controller node."""
+    import rclpy
+    from ift_ros_msgs.msg import ControllerRealisation
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from ift_ros.core.model.controllers import realise
+    from ift_ros.core.scenario import load_scenario
+    from ift_ros.ros import convert
+    from ift_ros.ros.runtime import LATCHED
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    msg = convert.realisation_to_msg(realise(load_scenario(scenario).controller), version=1)
+    nodes = []
+    for i, ns in enumerate(namespaces):
+        node = rclpy.create_node(f"fake_controller_{i}", namespace=ns or "/", context=ctx)
+        node.create_publisher(ControllerRealisation, "controller/realisation", LATCHED).publish(msg)
+        nodes.append(node)
+    try:
+        yield
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=ctx)
 
 
 def main(argv: list[str]) -> int:

@@ -70,6 +70,11 @@ FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
 (:class:`~ift_ros.core.emulate.rig.FrfPlan`)."""
 
 
+CONTRACT_ASKS = 5
+CONTRACT_ASK_S = 2.0
+"""How many times the stage's contract version is asked for, and how long each ask waits, s."""
+
+
 class OrchestratorNode(Node):
     """Sequences experiments on ``/stage`` (see the module docstring)."""
 
@@ -223,18 +228,22 @@ class OrchestratorNode(Node):
         """
         instance = self._stage_peer.current()
         if self._contract is None or self._contract[0] != instance:
-            call = self._call_stage(
-                self._stage_params,
-                GetParameters.Request(names=[VERSION_PARAMETER]),
-                min(self.timeout_s, 10.0),
-                f"the stage's {VERSION_PARAMETER}",
-                resend=False,
-            )
-            yield call
-            try:
-                values = self._caller.result(call).values
-            except IftRosError as exc:
-                raise ExperimentAbortedError(f"the stage's {VERSION_PARAMETER}: {exc}") from None
+            what = f"the stage's {VERSION_PARAMETER}"
+            for attempt in range(CONTRACT_ASKS):  # a first answer may be lost on its way (an idempotent ask)
+                call = self._call_stage(
+                    self._stage_params,
+                    GetParameters.Request(names=[VERSION_PARAMETER]),
+                    CONTRACT_ASK_S,
+                    what,
+                    resend=False,
+                )
+                yield call
+                try:
+                    values = self._caller.result(call).values
+                    break
+                except IftRosError as exc:
+                    if attempt == CONTRACT_ASKS - 1:
+                        raise ExperimentAbortedError(f"{what}: {exc} ({CONTRACT_ASKS} asks)") from None
             stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
             version = stated or UNSTATED_VERSION
             self._contract = (instance, version)

@@ -1,7 +1,8 @@
 """``ift-ros conformance``: check whatever answers at the stage's names against ``docs/stage-contract.md``.
 
 A battery of checks (:data:`CHECKS`), run in order against ``/stage`` (or ``/NS/stage``) with a controller node
-publishing ``controller/realisation``; each names the contract rule it checks and ends ``pass``, ``fail`` or
+publishing ``controller/realisation``; each names the section of the contract it holds the stage to (its ``rule``
+starts with the section's title) and ends ``pass``, ``fail`` or
 ``skip`` with a reason. The stage is left as it was found, active: every parameter the battery changes is set
 back, a safe state it caused is reset. Every required check must pass; an optional one covers what the contract
 lets a stage leave out (an interlock parameter to tighten, diagnostics, a paced run to deactivate) and is skipped
@@ -27,7 +28,12 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import String
 
+from ift_ros.core.identify.frf import identification_excitation
+from ift_ros.core.model.reference import ReferenceSpec
+from ift_ros.core.tune.feedforward import feedforward_force
 from ift_ros.errors import IftRosError
+from ift_ros.ros import convert
+from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER, parse_version, refusal
 from ift_ros.ros.names import qualified
 from ift_ros.ros.runtime import ALIVE, ALIVE_PERIOD_S, ALIVE_TIMEOUT_S, LATCHED, STREAM, TELEMETRY, TRACES
 from ift_ros.ros.runtime.diagnostics import KEYS
@@ -49,6 +55,19 @@ TRIP_AT = 20
 """The sample at which the interlock check's ``u_aux`` steps."""
 INFLIGHT_S = 3.0
 """Length of the experiment the deactivate check stops, s."""
+REFERENCES = (
+    ReferenceSpec("scan_and_return", 0.1, 1.0, 100.0, 0.2, lead_time_s=0.02, dwell_time_s=0.05),
+    ReferenceSpec("point_to_point", -0.05, 2.0, 400.0, 0.1, lead_time_s=0.0, settle_time_s=0.02),
+)
+"""The references the ``reference`` check runs whole (both types, third order; the second moves the negative way
+with a triangular acceleration: ``v < a_max^2 / j_max``)."""
+REFERENCE_TOL_M = 1e-9
+"""How far ``r_m`` may be from the closed-form reference, m (the tuner's bound)."""
+EXCITATION_RMS_M = 1e-7
+EXCITATION_S = 0.05
+"""The excitation check's experiment: its RMS (m) and length (s); its band edge is a fifth of the sample rate."""
+STAGE_KEYS = (*KEYS, VERSION_PARAMETER)
+"""The keys of the stage's diagnostics status."""
 
 REQUIRED_SERVICES = {
     "stage/run_experiment": "ift_ros_msgs/srv/RunExperiment",
@@ -320,6 +339,9 @@ def check_trace_topic(b: Battery) -> str:
     if asked != {"t_s", "e_m"}:
         raise _fail(f"signals [t_s, e_m] asked for, the answer carries {sorted(asked)}")
     counts = dict(zip(resp.published_topics, resp.published_counts, strict=False))
+    relative = [t for t in resp.published_topics if not t.startswith("/")]
+    if relative:
+        raise _fail(f"published_topics {relative}: full names expected (/stage/trace, /NS/stage/trace)")
     topic = f"{b.stage}/trace"
     if counts.get(topic) != 1:
         raise _fail(f"published_counts says {counts.get(topic)} for {topic}, 1 was published")
@@ -339,6 +361,131 @@ def check_batch(b: Battery) -> str:
     if list(resp.traces[1].u_aux_m) != list(resp.traces[0].e_m):
         raise _fail("u_aux_from=0: the second experiment's u_aux_m is not the first's e_m")
     return "2 experiments back to back, the second's u_aux the first's error"
+
+
+def check_version(b: Battery) -> str:
+    value = b.parameter(VERSION_PARAMETER)
+    if value is None or value.type != ParameterType.PARAMETER_STRING:
+        raise _fail(f"no string parameter {VERSION_PARAMETER}: the stage states no contract version (1.0)")
+    stated = str(value.string_value)
+    if parse_version(stated) is None:
+        raise _fail(f"{VERSION_PARAMETER} {stated!r} is not MAJOR.MINOR")
+    why = refusal(stated)
+    if why:
+        raise _fail(why)
+    ok, _ = b.set_parameter(VERSION_PARAMETER, ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="0.0"))
+    if ok:
+        b.set_parameter(VERSION_PARAMETER, value)
+        raise _fail(f"{VERSION_PARAMETER} could be set: it must be read-only")
+    return f"{VERSION_PARAMETER} {stated} (read-only); this battery speaks {CONTRACT_VERSION}"
+
+
+def check_reference(b: Battery) -> str:
+    version = b.version()
+    assert b.realisation is not None
+    params = convert.realised_params_from_msg(b.realisation)
+    ts = b.ts_s()
+    worst_r, worst_ff, lengths = 0.0, 0.0, []
+    for spec in REFERENCES:
+        profile = spec.profile()
+        resp = b.good(
+            duration_s=0.0,
+            reference=True,
+            controller_version=version,
+            trajectory=convert.reference_to_msg(spec),
+            signals=["t_s", "r_m", "u_ff_n"],
+        )
+        n = round(profile.duration_s / ts) + 1
+        t = np.arange(n, dtype=np.float64) * ts
+        r, u_ff = np.asarray(resp.trace.r_m), np.asarray(resp.trace.u_ff_n)
+        if len(r) != n or len(u_ff) != n:
+            raise _fail(f"{spec.type}: {len(r)} samples of r_m, the trajectory's {profile.duration_s:.6g} s is {n}")
+        dr = float(np.max(np.abs(r - profile.sample(t).pos_m)))
+        if dr > REFERENCE_TOL_M:
+            k = int(np.argmax(np.abs(r - profile.sample(t).pos_m)))
+            raise _fail(f"{spec.type}: r_m off the trajectory by {dr:.3g} m at sample {k} (> {REFERENCE_TOL_M:g} m)")
+        want = feedforward_force(params, profile, t)
+        dff = float(np.max(np.abs(u_ff - want)))
+        if dff > 1e-9 * max(float(np.max(np.abs(want))), 1e-3):
+            k = int(np.argmax(np.abs(u_ff - want)))
+            raise _fail(f"{spec.type}: u_ff_n off the feedforward by {dff:.3g} N at sample {k}")
+        worst_r, worst_ff = max(worst_r, dr), max(worst_ff, dff)
+        lengths.append(n)
+    types = " and ".join(s.type for s in REFERENCES)
+    return f"{types} whole ({lengths} samples): r_m within {worst_r:.2g} m, u_ff_n within {worst_ff:.2g} N"
+
+
+def check_excitation(b: Battery) -> str:
+    ts = b.ts_s()
+    f_max = 0.2 / ts
+    eid = b.new_id()
+    resp = b.experiment(
+        experiment_id=eid,
+        duration_s=EXCITATION_S,
+        excitation_rms_m=EXCITATION_RMS_M,
+        excitation_f_max_hz=f_max,
+        signals=["u_aux_m", "y_m"],
+    )
+    if not resp.success:
+        if "excitation" not in resp.message:
+            raise _fail(f"the excitation was refused without naming it: {resp.message}")
+        raise CheckSkippedError(f"the stage does not make the excitation: {resp.message}")
+    want = identification_excitation(eid, duration_s=EXCITATION_S, rms_m=EXCITATION_RMS_M, f_max_hz=f_max, ts_s=ts)
+    got = np.asarray(resp.trace.u_aux_m)
+    if got.shape != want.shape or not np.allclose(got, want, rtol=0.0, atol=1e-9 * EXCITATION_RMS_M):
+        off = float(np.max(np.abs(got - want))) if got.shape == want.shape else math.inf
+        raise _fail(f"u_aux_m is not the excitation of experiment {eid} (off by {off:.3g} m; {got.shape} samples)")
+    for bad in (0.0, -1.0, 0.5 / ts):
+        refused = b.experiment(duration_s=EXCITATION_S, excitation_rms_m=EXCITATION_RMS_M, excitation_f_max_hz=bad)
+        if refused.success or not refused.message:
+            raise _fail(f"excitation_f_max_hz={bad:g} was run (it must lie in (0, {0.5 / ts:g}) Hz)")
+    return f"experiment {eid}: {len(got)} samples as the formula makes them; f_max_hz 0, -1, Nyquist refused"
+
+
+BAD_TRAJECTORIES: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("trajectory.type='bogus'", {"type": "bogus"}),
+    ("trajectory.scan_velocity_m_s=0", {"scan_velocity_m_s": 0.0}),
+    ("trajectory.a_max_m_s2=-1", {"a_max_m_s2": -1.0}),
+    ("trajectory.j_max_m_s3=nan", {"j_max_m_s3": math.nan}),
+    ("trajectory.lead_time_s=-1", {"lead_time_s": -1.0}),
+    ("trajectory.settle_time_s=0.1 on scan_and_return", {"settle_time_s": 0.1}),
+)
+
+
+def check_trajectory_refusal(b: Battery) -> str:
+    base = convert.reference_to_msg(REFERENCES[0])
+    for what, change in BAD_TRAJECTORIES:
+        traj = convert.reference_to_msg(REFERENCES[0])
+        for k, v in change.items():
+            setattr(traj, k, v)
+        resp = b.experiment(duration_s=0.0, reference=True, trajectory=traj)
+        if resp.success:
+            raise _fail(f"{what} was run, not refused")
+        if "trajectory" not in resp.message:
+            raise _fail(f"{what} was refused without naming the field: {resp.message}")
+    b.good(reference=True, trajectory=base, duration_s=SHORT_S)
+    return f"{len(BAD_TRAJECTORIES)} bad trajectories refused naming the field; the next experiment runs"
+
+
+def check_batch_refusal(b: Battery) -> str:
+    version = b.version()
+    item = {"kind": "conformance", "reference": False, "controller_version": version}
+    first = b.new_id()
+    items = [
+        ExperimentRequest(experiment_id=first, duration_s=SHORT_S, **item),
+        ExperimentRequest(experiment_id=b.new_id(), duration_s=-1.0, **item),
+    ]
+    resp = b.call(RunExperiments, "stage/run_experiments", RunExperiments.Request(experiments=items))
+    if resp.success or len(resp.traces):
+        raise _fail(
+            f"a batch whose item 1 has duration_s -1: success {resp.success}, {len(resp.traces)} traces (none may run)"
+        )
+    if not resp.message:
+        raise _fail("the batch was refused without a reason")
+    b.client.spin_until(lambda: bool(b.traces_of(first)), 0.5)
+    if b.traces_of(first):
+        raise _fail(f"item 0 (experiment {first}) ran although item 1 was refused: nothing of the batch may run")
+    return f"refused whole: {resp.message[:70]}"
 
 
 BAD_REQUESTS: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -483,25 +630,42 @@ def check_diagnostics(b: Battery) -> str:
         raise CheckSkippedError(f"no DiagnosticStatus named {b.stage} on diagnostics within 5 s")
     status = mine()[-1]
     keys = {kv.key for kv in status.values}
-    missing = [k for k in KEYS if k not in keys]
+    missing = [k for k in STAGE_KEYS if k not in keys]
     if missing:
         raise _fail(f"the status lacks {missing}")
     level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+    if level not in (0, 1, 2):
+        raise _fail(f"level {level}: OK (0), WARN (1) or ERROR (2)")
     return f"level {level}: {status.message}"
 
 
 CHECKS: tuple[Check, ...] = (
-    Check("interfaces", "required interfaces: names and types", True, check_interfaces),
-    Check("heartbeat", "liveness: stage/alive every 0.2 s, one instance", True, check_heartbeat),
-    Check("lifecycle", "lifecycle: experiments only when active", True, check_lifecycle),
-    Check("experiment", "an experiment: the trace's shape, timing, loop identity, version", True, check_experiment),
-    Check("trace_topic", "stage/trace carries every trace whole; signals; published_counts", True, check_trace_topic),
-    Check("batch", "RunExperiments: in order, u_aux_from", True, check_batch),
-    Check("refusal", "what a stage refuses: reason given, nothing changed", True, check_refusal),
-    Check("call_id", "repeated call_id: answered once", True, check_call_id),
-    Check("interlock", "interlocks and the safe state", False, check_interlock),
-    Check("deactivate", "lifecycle: deactivate stops an experiment in flight", False, check_deactivate_in_flight),
-    Check("diagnostics", "diagnostics: the stage's status with the keys", False, check_diagnostics),
+    Check("interfaces", "Required interfaces: names and types", True, check_interfaces),
+    Check("version", "Contract version: stated, read-only, drivable", True, check_version),
+    Check("heartbeat", "Liveness: stage/alive every 0.2 s, one instance", True, check_heartbeat),
+    Check("lifecycle", "Lifecycle: experiments only when active", True, check_lifecycle),
+    Check("experiment", "An experiment: shape, timing, loop identity, version", True, check_experiment),
+    Check(
+        "reference",
+        "The reference: whole, r_m to 1e-9 m, u_ff_n",
+        True,
+        check_reference,
+    ),
+    Check("trace_topic", "An experiment: stage/trace, signals, published_*", True, check_trace_topic),
+    Check("batch", "A batch: in order, u_aux_from", True, check_batch),
+    Check("batch_refusal", "A batch: a bad item refuses it whole", True, check_batch_refusal),
+    Check("refusal", "What a stage refuses: reason given, nothing changed", True, check_refusal),
+    Check("trajectory_refusal", "What a stage refuses: a bad trajectory", True, check_trajectory_refusal),
+    Check("call_id", "Repeated call_id: answered once", True, check_call_id),
+    Check(
+        "excitation",
+        "The identification excitation: formula, f_max_hz",
+        False,
+        check_excitation,
+    ),
+    Check("interlock", "Interlocks and the safe state", False, check_interlock),
+    Check("deactivate", "Lifecycle: deactivate stops an experiment in flight", False, check_deactivate_in_flight),
+    Check("diagnostics", "Diagnostics: the stage's status, its keys and level", False, check_diagnostics),
 )
 """The battery, in the order it runs (each check may rely on the earlier ones: the stage found and active)."""
 

@@ -7,8 +7,7 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
-from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager, suppress
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +23,10 @@ from ift_ros.core.tune.feedforward import feedforward_force  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
-from ift_ros.ros.runtime import LATCHED  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
 from tests.ros.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
-from tests.ros.stages import BROKEN, example  # noqa: E402
+from tests.ros.stages import BROKEN, example, realisation, stage_process  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -41,59 +39,6 @@ def battery(domain_id: int, namespace: str = "") -> dict[str, Any]:
 
 def summary(results: dict[str, Any]) -> str:
     return "\n".join(f"{r.name}: {r.outcome}: {r.reason}" for r in results.values())
-
-
-@contextmanager
-def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) -> Iterator[subprocess.Popen[str]]:
-    """``tests/ros/stages.py KIND`` (the example, or a broken copy) as a process, active from the start;
-    ``params`` are ``name:=value`` parameters."""
-    args = ["--ros-args", "-p", "autostart:=true", *(["-r", f"__ns:={namespace}"] if namespace else [])]
-    args += [x for p in params for x in ("-p", p)]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tests.ros.stages", kind, *args],
-        cwd=REPO,
-        env=graph_env(domain_id),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        yield proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5.0)
-        assert proc.stdout is not None
-        with suppress(Exception):
-            print(proc.stdout.read()[-3000:])
-
-
-@contextmanager
-def realisation(domain_id: int, scenario: str, namespaces: list[str]) -> Iterator[None]:
-    """A latched ``controller/realisation`` of ``scenario``'s controller in each namespace (what ``/controller``
-    publishes), without a controller node."""
-    import rclpy
-    from ift_ros_msgs.msg import ControllerRealisation
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    msg = convert.realisation_to_msg(realise(load_scenario(scenario).controller), version=1)
-    nodes = []
-    for i, ns in enumerate(namespaces):
-        node = rclpy.create_node(f"fake_controller_{i}", namespace=ns or "/", context=ctx)
-        node.create_publisher(ControllerRealisation, "controller/realisation", LATCHED).publish(msg)
-        nodes.append(node)
-    try:
-        yield
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=ctx)
 
 
 def test_the_emulator_stage_passes_every_check(domain_id: int) -> None:
@@ -120,17 +65,18 @@ def test_the_example_stage_applies_the_feedforward_as_the_emulator_does(ros_cont
 
     ms = example()
     base = load_scenario("mass_damper_quick").controller
+    spec = load_scenario("mass_damper_quick").reference  # the request carries it; the oracle is written out below
     params = dataclasses.replace(base, ff_acc=0.5, ff_vel=0.75, ff_jerk=2e-3, ff_snap=-1e-7)
     overrides = [("autostart", True), ("real_time_factor", 0.0), ("sensor_noise_rms_m", 0.0)]
     stage = ms.MinimalStage(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides])
     try:
         stage.on_realisation(convert.realisation_to_msg(realise(params), version=1))
-        trace, _ = stage.experiment(RunExperiment.Request(experiment_id=1, kind="feedforward"))
+        req = RunExperiment.Request(experiment_id=1, kind="feedforward", trajectory=convert.reference_to_msg(spec))
+        trace, _ = stage.experiment(req)
     finally:
         stage.destroy_node()
     assert trace.status == "ok", trace.message
     t, u_ff = np.asarray(trace.t_s), np.asarray(trace.u_ff_n)
-    # the example's default trajectory.* parameters
     traj = scan_and_return(
         scan_velocity_m_s=0.1, a_max_m_s2=1.0, j_max_m_s3=100.0, scan_time_s=0.2, dwell_time_s=0.05, lead_time_s=0.02
     )
