@@ -411,7 +411,13 @@ def cmd_conformance(a: argparse.Namespace) -> int:
     set_discovery(a.discovery, a.static_peers)
     with GraphClient(domain_id=a.domain_id, namespace=a.namespace, node_name=f"ift_ros_conformance_{os.getpid()}") as c:
         results = run_battery(c)
-    print(table(TABLE_HEAD, table_rows(results), title=f"stage conformance (contract {CONTRACT_VERSION}), namespace {c.namespace}"))
+    print(
+        table(
+            TABLE_HEAD,
+            table_rows(results),
+            title=f"stage conformance (contract {CONTRACT_VERSION}), namespace {c.namespace}",
+        )
+    )
     ok = passed(results)
     failed = [r.name for r in results if r.outcome == "fail" or (r.required and r.outcome != "pass")]
     print("conformant: every required check passed" if ok else f"not conformant: {', '.join(failed)} failed")
