@@ -1,7 +1,8 @@
 """Stages for the conformance tests: the example of ``examples/minimal_stage.py`` as it is, and broken copies of it,
 each breaking one rule of ``docs/stage-contract.md`` (:data:`BROKEN`: the check that must catch it).
 
-``python -m tests.ros.stages KIND [--ros-args ...]`` runs one (``ok`` or a key of :data:`BROKEN`).
+``python -m tests.ros.stages KIND [--ros-args ...]`` runs one (``ok``, a key of :data:`BROKEN`, or ``delayed``: the
+second stage written from the page, :mod:`tests.ros.delayed_stage`).
 """
 
 from __future__ import annotations
@@ -253,8 +254,12 @@ def realisation(domain_id: int, scenario: str, namespaces: list[str]) -> Iterato
 
 
 def main(argv: list[str]) -> int:
-    ms = example()
     kind = argv[1]
+    if kind == "delayed":  # the second stage written from the page (tests/ros/delayed_stage.py)
+        from tests.ros.delayed_stage import main as delayed
+
+        return delayed(argv)
+    ms = example()
     return int(ms.main(argv, ms.MinimalStage if kind == "ok" else broken_classes(ms)[kind]))
 
 

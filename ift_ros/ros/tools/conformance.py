@@ -558,15 +558,16 @@ def check_interlock(b: Battery) -> str:
         if not (resp.message and t.message):
             raise _fail("the abort names no reason")
         e = np.asarray(t.e_m)
-        within = e[:-1] if len(e) == TRIP_AT + 1 else e
+        # it trips at the step at the latest (a stage's own disturbance may trip it before)
         if (
-            len(e) > TRIP_AT + 1
+            not 0 < len(e) <= TRIP_AT + 1
             or not np.all(np.isfinite(e))
-            or (len(within) and np.max(np.abs(within)) > TRIP_LIMIT_M)
+            or abs(e[-1]) <= TRIP_LIMIT_M
+            or (len(e) > 1 and np.max(np.abs(e[:-1])) > TRIP_LIMIT_M)
         ):
             raise _fail(
                 f"the aborted trace holds {len(e)} samples (the step at {TRIP_AT}): it must end with the sample that "
-                "tripped the interlock, every earlier one within the limit"
+                "tripped the interlock (|e| beyond the limit), every earlier one within it"
             )
         refused = b.experiment()
         if refused.success:

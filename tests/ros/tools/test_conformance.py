@@ -151,3 +151,35 @@ def test_the_command_exits_0_for_a_conformant_stage_and_1_naming_the_broken_rule
     row = next(line for line in bad.stdout.splitlines() if line.strip().startswith("call_id"))
     assert " fail " in row and "ran again" in row
     assert "not conformant: call_id failed" in bad.stdout
+
+
+def test_a_second_stage_written_from_the_page_passes_conformance(domain_id: int) -> None:
+    """The delayed stage (``tests/ros/delayed_stage.py``: another plant, a one-sample actuator delay, a disturbance
+    force, NaN ``v_m``): every required check passes; of the optional ones only the paced deactivate is skipped
+    (it runs unpaced)."""
+    with realisation(domain_id, "mass_damper_quick", [""]), stage_process(domain_id, "delayed"):
+        results = battery(domain_id)
+    assert passed(list(results.values())), summary(results)
+    skipped = [r.name for r in results.values() if r.outcome == "skip"]
+    assert skipped == ["deactivate"], summary(results)
+
+
+def test_the_second_stage_is_tuned_by_feedforward_and_feedback(domain_id: int, tmp_path: Path) -> None:
+    """The delayed stage tuned by the unchanged orchestrator and tuner, nothing copied from the scenario: the
+    feedforward comes near its plant's (m, b) = (3, 25) (the delay and the unknown load move the optimum a
+    little), and a feedback campaign identifies its FRF and runs to its end."""
+    with (
+        stage_process(domain_id, "delayed"),
+        launched(
+            domain_id, "--scenario", "mass_damper_quick", "--nodes", "controller,orchestrator,tuner", "--no-record"
+        ),
+    ):
+        code, ff, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "6", tmp=tmp_path)
+        assert code == 0, out
+        code_fb, fb, out_fb = cli_tune(domain_id, "--mode", "feedback", "--iterations", "2", tmp=tmp_path)
+    print(f"feedforward after 6 iterations: {ff['final_parameters']}; feedback: {fb.get('final_parameters')}")
+    np.testing.assert_allclose(ff["final_parameters"], [3.0, 25.0], rtol=0.02)
+    costs = [r["cost_e"] for r in ff["history"]]
+    assert costs[-1] < 1e-2 * costs[0]
+    assert code_fb == 0, out_fb
+    assert len(fb["history"]) >= 1
