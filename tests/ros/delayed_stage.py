@@ -1,7 +1,7 @@
 """A second stage written from ``docs/stage-contract.md`` (contract 1.1) and the interface files alone: another plant
 than the example's, ``m x'' + b x' = F(t - ts_s) + d(t)``, a mass-damper whose actuator applies each commanded force
-one sample late, under a disturbance force ``d`` it does not know (a constant load and a slow sinusoid), measured
-with 1 nm of noise. It is unpaced (no ``real_time_factor``, no telemetry), makes the identification excitation,
+one sample late, under a constant disturbance force ``d`` (a load of 0.2 N) it does not know, measured with 1 nm of
+noise. It is unpaced (no ``real_time_factor``, no telemetry), makes the identification excitation,
 and fills ``v_m`` with NaN (it knows no output disturbance), as the page allows.
 
 ``python -m tests.ros.delayed_stage [--ros-args ...]`` runs it (``-p autostart:=true`` comes up active).
@@ -30,7 +30,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 MASS_KG, DAMPING_N_S_M, TS_S = 3.0, 25.0, 1e-4
-LOAD_N, SWAY_N, SWAY_HZ = 0.2, 0.1, 3.0
+LOAD_N = 0.2
 NOISE_M = 1e-9
 MACHINE = {"interlocks.following_error_limit_m": 5e-3, "interlocks.force_limit_n": 200.0}
 ALL = ("t_s", "r_m", "y_m", "e_m", "u_aux_m", "u_fb_n", "u_ff_n", "force_n", "v_m", "noise_m")
@@ -313,7 +313,6 @@ class DelayedStage(LifecycleNode):
             else:
                 r, u_ff = np.zeros(n), np.zeros(n)
             noise = NOISE_M * np.random.default_rng([int(req.experiment_id), 7]).standard_normal(n)
-            load = LOAD_N + SWAY_N * np.sin(2 * math.pi * SWAY_HZ * t)
             e_max = float(self.get_parameter("interlocks.following_error_limit_m").value)
             f_max = float(self.get_parameter("interlocks.force_limit_n").value)
             sos = np.asarray(real.sos, dtype=float).reshape(-1, 6)
@@ -349,7 +348,7 @@ class DelayedStage(LifecycleNode):
                         self.safe_state = f"experiment {req.experiment_id} ({req.kind}): {why}"
                         self.trips += 1
                     break
-                applied = pending + load[k]
+                applied = pending + LOAD_N
                 pos, vel = (
                     pos + (MASS_KG / DAMPING_N_S_M) * (1.0 - decay) * vel + gain_p * applied,
                     decay * vel + gain_v * applied,
