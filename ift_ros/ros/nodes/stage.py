@@ -26,7 +26,11 @@ activates at construction (a graph in one process); the launcher starts the stag
 brings it up through ``~/change_state``, as a lifecycle manager does. The contract a stage follows is
 ``docs/stage-contract.md``.
 
-Parameters: ``scenario`` (read-only), ``autostart`` (read-only), ``loop_mode`` (``embedded``: the loop runs here,
+Each request's ``trajectory`` is the reference the experiment follows (built by the core's
+:class:`~ift_ros.core.model.reference.ReferenceSpec`); a request without one runs the scenario's.
+
+Parameters: ``contract_version`` (read-only: the stage contract it speaks), ``scenario`` (read-only), ``autostart``
+(read-only), ``loop_mode`` (``embedded``: the loop runs here,
 compiled, like a real-time servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
 ``real_time_factor`` (0: as fast as possible; 1: the 10 kHz loop paced to the wall clock; the achieved
 factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``,
