@@ -50,10 +50,8 @@ def ros_context(ros_domain_id: int) -> Iterator[object]:
             rclpy.shutdown(context=context)
 
 
-_GRAPH_RANGE = os.environ.get("IFT_ROS_GRAPH_DOMAINS", "1-99").split("-")
-GRAPH_DOMAINS = range(int(_GRAPH_RANGE[0]), int(_GRAPH_RANGE[-1]) + 1)
-"""Domains for the tests' graphs: disjoint from the processes' own 100..199 (``IFT_ROS_GRAPH_DOMAINS=LO-HI``
-narrows them, for a machine whose domains are shared out)."""
+GRAPH_DOMAINS = range(1, 100)
+"""Domains for the tests' graphs: disjoint from the processes' own 100..199."""
 LOCK_DIR = Path(tempfile.gettempdir())
 _held: dict[int, int] = {}  # domain -> the open lock file's descriptor, held until this process exits
 _order = itertools.count()
