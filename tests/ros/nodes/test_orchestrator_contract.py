@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import pytest
 from ift_ros_msgs.srv import RunExperiment
-from lifecycle_msgs.srv import GetState
+from std_msgs.msg import String
 
 from ift_ros.ros.contract import CONTRACT_VERSION
+from ift_ros.ros.runtime import ALIVE
 from ift_ros.ros.tools.client import GraphClient
 from tests.ros.graphs import launched
 from tests.ros.stages import stage_process
@@ -17,9 +18,11 @@ pytestmark = pytest.mark.ros
 
 
 def _experiment(domain_id: int, experiment_id: int) -> RunExperiment.Response:
-    """A nominal experiment through ``/orchestrator``, once the stage process answers."""
+    """A nominal experiment through ``/orchestrator``, once the stage process beats."""
     with GraphClient(domain_id=domain_id) as client:
-        client.call(GetState, "stage/get_state", GetState.Request(), 30.0, discovery_timeout_s=60.0)
+        beats: list[String] = []
+        client.node.create_subscription(String, "stage/alive", beats.append, ALIVE)
+        assert client.spin_until(lambda: bool(beats), 60.0), "the stage process does not beat"
         req = RunExperiment.Request(experiment_id=experiment_id, kind="nominal", duration_s=0.05)
         return client.call(RunExperiment, "orchestrator/run_experiment", req, 60.0, discovery_timeout_s=20.0)
 
