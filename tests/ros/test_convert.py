@@ -169,3 +169,21 @@ def test_a_realisation_is_recognised_as_the_parameters_sent() -> None:
     other = p.with_feedback([1.1 * p.kp, p.fd_hz, p.fi_hz])
     assert m.params != convert.params_to_msg(other)
     assert not convert.realises(m, dataclasses.replace(p, ts_s=2 * p.ts_s))
+
+
+@pytest.mark.parametrize("name", ["mass_damper_ripple", "modal_stage_low_mode", "wafer_stage"])
+def test_a_reference_round_trips_through_its_message(name: str) -> None:
+    spec = load_scenario(name).reference
+    m = deserialize_message(serialize_message(convert.reference_to_msg(spec)), type(convert.reference_to_msg(spec)))
+    assert convert.reference_from_msg(m) == spec
+    assert convert.reference_from_msg(convert.reference_to_msg(None)) is None
+
+
+@pytest.mark.parametrize(("index", "value"), [(3, 2.0), (0, float("nan")), (5, float("inf"))])
+def test_a_realisation_with_a0_not_1_or_a_non_finite_coefficient_is_refused(index: int, value: float) -> None:
+    m = convert.realisation_to_msg(realise(load_scenario("mass_damper_quick").controller), version=3)
+    sos = list(m.sos)
+    sos[index] = value
+    m.sos = sos
+    with pytest.raises(GraphError, match="finite with a0 = 1"):
+        convert.realisation_from_msg(m)
