@@ -95,9 +95,13 @@ def broken_classes(ms: Any) -> dict[str, type]:
                 req.kind = "x"
             return super().check(req, u_aux)
 
-    class RunsEveryRepeat(ms.MinimalStage):  # call_id: every repeat runs again
+    class RunsEveryRepeat(ms.MinimalStage):  # call_id: a repeat of an experiment that ran runs again
         def once(self, req: Any, resp: Any, run: Any) -> Any:
-            return run(req, resp)
+            answer = super().once(req, resp, run)
+            if req.call_id and answer.success:
+                with self.ids:
+                    self.answered.pop(req.call_id, None)
+            return answer
 
     class NoInterlock(ms.MinimalStage):  # interlock: the limits are never enforced
         def limits(self) -> tuple[float, float]:
@@ -127,7 +131,7 @@ def broken_classes(ms: Any) -> dict[str, type]:
             traces: list[Any] = []
             resp.success, resp.message = True, "ran"
             for item in req.experiments:
-                if item.u_aux_from >= 0:
+                if 0 <= item.u_aux_from < len(traces):  # else the batch of one refuses it
                     item.u_aux_m, item.u_aux_from = list(traces[item.u_aux_from].e_m), -1
                 one = super().on_run_batch(RunExperiments.Request(experiments=[item]), RunExperiments.Response())
                 traces += list(one.traces)
@@ -154,7 +158,16 @@ def broken_classes(ms: Any) -> dict[str, type]:
             )
             return rms_m * w / np.std(w)
 
+    class ForgetsRefusals(ms.MinimalStage):  # call_id_refusal: a refused call_id runs when it comes again
+        def once(self, req: Any, resp: Any, run: Any) -> Any:
+            answer = super().once(req, resp, run)
+            if req.call_id and not answer.success and not answer.pending:
+                with self.ids:
+                    self.answered.pop(req.call_id, None)
+            return answer
+
     return {
+        "call_id_refusal": ForgetsRefusals,
         "version": StatesNoVersion,
         "reference": HalfSampleAhead,
         "batch_refusal": RunsGoodItemsFirst,
@@ -174,6 +187,7 @@ def broken_classes(ms: Any) -> dict[str, type]:
 
 
 BROKEN = (
+    "call_id_refusal",
     "version",
     "reference",
     "batch_refusal",

@@ -360,7 +360,11 @@ def check_batch(b: Battery) -> str:
         raise _fail(f"a batch of 2: success {resp.success}, {len(resp.traces)} traces ({resp.message})")
     if list(resp.traces[1].u_aux_m) != list(resp.traces[0].e_m):
         raise _fail("u_aux_from=0: the second experiment's u_aux_m is not the first's e_m")
-    return "2 experiments back to back, the second's u_aux the first's error"
+    own = [ExperimentRequest(experiment_id=b.new_id(), **item), ExperimentRequest(u_aux_from=1, **item)]
+    bad = b.call(RunExperiments, "stage/run_experiments", RunExperiments.Request(experiments=own))
+    if bad.success or len(bad.traces) > 1 or not bad.message:  # whether item 0 ran is batch_refusal's rule
+        raise _fail(f"u_aux_from naming its own item: success {bad.success}, {len(bad.traces)} traces (refuse it)")
+    return "2 experiments back to back, the second's u_aux the first's error; a u_aux_from of its own item refused"
 
 
 def check_version(b: Battery) -> str:
@@ -485,7 +489,31 @@ def check_batch_refusal(b: Battery) -> str:
     b.client.spin_until(lambda: bool(b.traces_of(first)), 0.5)
     if b.traces_of(first):
         raise _fail(f"item 0 (experiment {first}) ran although item 1 was refused: nothing of the batch may run")
-    return f"refused whole: {resp.message[:70]}"
+    good = ExperimentRequest(experiment_id=b.new_id(), duration_s=SHORT_S, **item)
+    for what, batch in (
+        ("a batch of 0", []),
+        ("a batch of 17", [good] * 17),
+    ):
+        bad = b.call(RunExperiments, "stage/run_experiments", RunExperiments.Request(experiments=batch))
+        if bad.success or len(bad.traces) or not bad.message:
+            raise _fail(f"{what}: success {bad.success}, {len(bad.traces)} traces, message {bad.message!r}")
+    return f"refused whole: {resp.message[:70]}; batches of 0 and 17 refused"
+
+
+def check_call_id_refusal(b: Battery) -> str:
+    eid = b.new_id()
+    call_id = f"conformance-refused-{os.getpid()}-{eid}"
+    first = b.experiment(experiment_id=eid, call_id=call_id, duration_s=-1.0)
+    if first.success:
+        raise _fail("duration_s -1 was run, not refused")
+    again = b.experiment(experiment_id=eid, call_id=call_id)  # the same call_id, now a valid request
+    if again.success or len(again.trace.t_s) or again.message != first.message:
+        raise _fail(
+            f"a repeat of a refused call_id got {'a run' if again.success else repr(again.message)}: "
+            "the first answer (the refusal) must be given again"
+        )
+    b.good()
+    return "the repeat of a refused call_id got the same refusal"
 
 
 BAD_REQUESTS: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -658,6 +686,7 @@ CHECKS: tuple[Check, ...] = (
     Check("refusal", "What a stage refuses: reason given, nothing changed", True, check_refusal),
     Check("trajectory_refusal", "What a stage refuses: a bad trajectory", True, check_trajectory_refusal),
     Check("call_id", "Repeated call_id: answered once", True, check_call_id),
+    Check("call_id_refusal", "Repeated call_id: a refusal remembered too", True, check_call_id_refusal),
     Check(
         "excitation",
         "The identification excitation: formula, f_max_hz",

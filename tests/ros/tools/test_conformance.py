@@ -150,7 +150,7 @@ def test_the_command_exits_0_for_a_conformant_stage_and_1_naming_the_broken_rule
     assert bad.returncode == 1, bad.stdout + bad.stderr
     row = next(line for line in bad.stdout.splitlines() if line.strip().startswith("call_id"))
     assert " fail " in row and "ran again" in row
-    assert "not conformant: call_id failed" in bad.stdout
+    assert "not conformant: call_id failed" in bad.stdout, bad.stdout  # call_id_refusal passes: refusals are kept
 
 
 def test_a_second_stage_written_from_the_page_passes_conformance(domain_id: int) -> None:
