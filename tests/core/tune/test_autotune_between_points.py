@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.modal import ModalStage, Mode
-from ift_ros.core.tune.autotune import between_points, gate_candidate
+from ift_ros.core.tune.autotune import gate_candidate
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.testing.judge import controller_tf, judge
 
