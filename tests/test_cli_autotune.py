@@ -23,10 +23,14 @@ def test_autotune_command_reports_resonances_notches_and_stages(
     assert code == 0, text
     assert "resonances on the measured FRF" in text and "refinement" in text and "stopped: " in text
     data = json.loads(out.read_text())
-    notched = [r["f_hz"] for r in data["resonances"] if r["notched"]]
-    # the stage's modes are at 1180 Hz (non-collocated) and 2350 Hz; the design needs a notch on the first
-    assert any(abs(f / 1180.0 - 1.0) < 0.02 for f in notched)
+    trusted = [r["f_hz"] for r in data["resonances"] if r["trusted"]]
+    # the stage's modes are at 1180 Hz (non-collocated) and 2350 Hz: both found; the loop is shaped with two
+    # filters on no mode (the structure the family oracle finds with the true plant), labelled in the table
+    assert any(abs(f / 1180.0 - 1.0) < 0.02 for f in trusted) and any(abs(f / 2350.0 - 1.0) < 0.02 for f in trusted)
     assert all(r["trusted"] for r in data["resonances"] if r["notched"])
+    placed = data["controllers"]["placed"]["notches"]
+    n_on_modes = sum(r["notched"] for r in data["resonances"])
+    assert data["shaping_filters"] == 2 and len(placed) == n_on_modes + 2 and text.count("(shaping)") >= 2
     assert len(data["steps"]) == 4 + 2 + 2 and data["sb_db"] == 6.0  # the feedforward parts and the refinement's
     j = data["cost_e_m2"]
     assert j["final"] < j["start"] / 10.0

@@ -198,6 +198,7 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "autotune.feedforward_after": 3,
             "autotune.feedforward_regressor": "paper",
             "placement.n_averages": 40,
+            "placement.shaped_filters": 1,
             "placement.min_peak_db": 3.0,
             "placement.min_width_bins": 4,
             "placement.max_notches": 2,
