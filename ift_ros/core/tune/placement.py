@@ -54,7 +54,7 @@ from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.shaping import JudgedPoints, add_shaping_filters
-from ift_ros.core.tune.slsqp_design import Evaluation, slsqp_design
+from ift_ros.core.tune.slsqp_design import GUARD_DB, Evaluation, slsqp_design
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -64,9 +64,6 @@ second moment is a third of a bin squared, so above it the peak's smoothing is b
 FIT_MAX_RMS_REL = 0.05
 """A fit whose smoothed model misses the measured points by more (RMS relative) is not used."""
 DEBIASED_POINTS_PER_BIN = 4
-SLSQP_GUARD_DB = 1e-6
-"""The margin SLSQP keeps above ``S_b - margin`` (dB): its answer lies on the active constraint, and whether the
-strict check after it passes must not be decided by rounding (the computations of ``|S|`` differ by ~1e-9 dB)."""
 
 
 @dataclass(frozen=True)
@@ -702,14 +699,14 @@ def _slsqp(
     lo: FloatArray,
     hi: FloatArray,
 ) -> FloatArray:
-    """SLSQP's answer for a design: ``objective`` inside ``[lo, hi]`` with ``margin >= SLSQP_GUARD_DB`` (dB)."""
+    """SLSQP's answer for a design: ``objective`` inside ``[lo, hi]`` with ``margin >= GUARD_DB`` (dB)."""
     res = opt.minimize(
         objective,
         x0,
         jac=objective_grad,
         method="SLSQP",
         bounds=opt.Bounds(lo, hi),
-        constraints=[opt.NonlinearConstraint(margin, SLSQP_GUARD_DB, np.inf, jac=margin_jac)],
+        constraints=[opt.NonlinearConstraint(margin, GUARD_DB, np.inf, jac=margin_jac)],
         options={"maxiter": 200, "ftol": 1e-6},
     )
     return np.asarray(res.x)

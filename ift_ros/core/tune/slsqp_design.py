@@ -15,7 +15,8 @@ import scipy.optimize as opt
 from ift_ros.core.model.lti import FloatArray
 
 GUARD_DB = 1e-6
-"""The margin SLSQP keeps above 0 dB (its constraints are met to its own tolerance)."""
+"""The margin SLSQP keeps above ``S_b - margin`` (dB): its answer lies on the active constraint, and whether the
+strict check after it passes must not be decided by rounding (the computations of ``|S|`` differ by ~1e-9 dB)."""
 OUTSIDE = 1e3
 """Objective and negative margin reported where the evaluation is not admissible (dB)."""
 
