@@ -497,6 +497,33 @@ class _State:
     steps: list[TuningStep] = field(default_factory=list)
 
 
+def placement_settings(campaign: AutotuneCampaign) -> PlacementSettings:
+    """The placement autotune runs: ``campaign.placement``, shaped for the disturbance only when the feedforward
+    is tuned before the refinement (shaped for the disturbance, a loop is soft below its crossover and leaves the
+    reference's error to the feedforward)."""
+    placing = campaign.placement
+    return placing if campaign.autotune.feedforward_before > 0 else replace(placing, for_disturbance=False)
+
+
+def autotune_placement(frf: FrequencyResponse, start: ControllerParams, campaign: AutotuneCampaign) -> Placement:
+    """:func:`~ift_ros.core.tune.placement.place_controller` as autotune runs it on ``frf`` (measured with
+    ``start`` in force): :func:`placement_settings`, and every shaped design admitted by :func:`gate_candidate`.
+
+    Raises
+    ------
+    FrfError
+        As :func:`~ift_ros.core.tune.placement.place_controller`.
+    """
+    placing, feedback = placement_settings(campaign), campaign.feedback
+    bound, eps = feedback.bound, feedback.epsilon_db
+
+    def admit(params: ControllerParams, debiased: FrequencyResponse) -> bool:
+        return not gate_candidate(params, frf, debiased, bound=bound, epsilon_db=eps, margin_db=placing.margin_db)
+
+    ratio = campaign.autotune.notch_ratio_max
+    return place_controller(frf, start, bound, placing, epsilon_db=eps, filter_ratio_max=ratio, admit=admit)
+
+
 def run_autotune(
     rig: ExperimentRig,
     campaign: AutotuneCampaign,
@@ -551,22 +578,9 @@ def run_autotune(
         cost_start = _cost(rig.run_experiment(experiment_id=st.next_id, kind="autotune_start"), traj, window)
         st.next_id += 1
 
-        if settings.feedforward_before == 0:
-            # shaped for the disturbance, a loop is soft below its crossover and leaves the reference's error to the
-            # feedforward: only when the feedforward is tuned on it before the refinement
-            placing = replace(placing, for_disturbance=False)
+        placing = placement_settings(campaign)
         try:
-            measured = frf
-
-            def admit(params: ControllerParams, debiased: FrequencyResponse) -> bool:
-                reason = gate_candidate(
-                    params, measured, debiased, bound=bound, epsilon_db=eps, margin_db=placing.margin_db
-                )
-                return not reason
-
-            placement = place_controller(
-                frf, start, bound, placing, epsilon_db=eps, filter_ratio_max=settings.notch_ratio_max, admit=admit
-            )
+            placement = autotune_placement(frf, start, campaign)
         except FrfError as exc:
             why = f"stopped: no placement from the FRF ({exc})"
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)

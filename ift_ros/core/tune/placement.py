@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
-import scipy.optimize as opt
 import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
@@ -53,8 +53,8 @@ from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbanc
 from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
-from ift_ros.core.tune.shaping import JudgedPoints, add_shaping_filters
-from ift_ros.core.tune.slsqp_design import GUARD_DB, Evaluation, slsqp_design
+from ift_ros.core.tune.shaping import Densify, JudgedPoints, add_shaping_filters
+from ift_ros.core.tune.slsqp_design import OUTSIDE, Evaluation, Tightened, lowest_of_starts, slsqp_design
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -581,6 +581,7 @@ def design_loop(
         return [bool(o) if a else None for o, a in zip(ok, fam.admissible(rho), strict=True)]
 
     judged_points = _judged_points(judged, bound, settings.margin_db)
+    densify = _densifier(judged, judged_points, bound, settings.margin_db)
     if weights is not None and shaping and unshaped is not None:
         design = unshaped
     else:
@@ -589,7 +590,7 @@ def design_loop(
             return None
         if weights is None:
             return _design_for_bandwidth(best, f, p, sb, f_all, p_all, limit_all, w_obj, passes, nyq)
-        design = _design_for_disturbance(best, weights, f, p, sb, judged_points, passes, nyq)
+        design = _design_for_disturbance(best, weights, f, p, sb, judged_points, passes, nyq, densify)
     if shaping:
         lower, upper = _disturbance_box(design.params, nyq)
         shaped = add_shaping_filters(
@@ -601,6 +602,7 @@ def design_loop(
             ratio_max=filter_ratio_max,
             lower=lower,
             upper=upper,
+            densify=densify,
         )
         if shaped is not None and shaped.objective_db < design.objective_db:
             _, g_db, fc_found = _on_frf(shaped.params, f, p, sb)
@@ -620,6 +622,44 @@ def _judged_points(judged: Sequence[FrequencyResponse], bound: SensitivityBound,
     _, first = np.unique(keys, axis=0, return_index=True)  # sorted by frequency, then by the response
     f, p = f_all[first], np.asarray(p_all[first], dtype=complex)
     return JudgedPoints(f, p, bound.at(f) - margin_db, GroupedMargin.over([len(first)]))
+
+
+DENSE_PER_INTERVAL = 16
+"""After its polish, a design's ``|S|`` is read at ``DENSE_PER_INTERVAL - 1`` points between each two of an FRF's
+(the plant interpolated: :func:`~ift_ros.core.identify.between_points.between_points`)."""
+DENSE_SLACK_DB = 0.01
+"""How far (dB) ``|S|`` may rise above ``S_b - margin`` at those points before they join the design's constraints."""
+DENSE_BAND_DB = 1.0
+"""When they join, the dense points of every FRF interval where ``|S|`` comes within this much (dB) of the limit
+join with them."""
+
+
+def _densifier(
+    judged: Sequence[FrequencyResponse], points: JudgedPoints, bound: SensitivityBound, margin_db: float
+) -> Densify:
+    """The :data:`~ift_ros.core.tune.shaping.Densify` of a design judged at ``points`` on the FRFs ``judged``: a
+    design constrained at a few points between the FRF's can still peak between those (a sharp shaping filter,
+    polished against the bound). Where its ``|S|`` at the dense points (:data:`DENSE_PER_INTERVAL`) rises more than
+    :data:`DENSE_SLACK_DB` above the limit, the dense points of every FRF interval where it comes within
+    :data:`DENSE_BAND_DB` of the limit join the constraints, and the design is polished again. The band, not the
+    peaks alone: a peak held at one point moves to the next in the next design, and which points join must not hang
+    on rounding (those the band adds or leaves out are inactive, ``DENSE_BAND_DB`` below the limit)."""
+    parts = [between_points(d, DENSE_PER_INTERVAL) for d in judged]
+    f_d = np.concatenate([f for f, _ in parts])
+    p_d = np.asarray(np.concatenate([q for _, q in parts]), dtype=complex)
+    limit_d = bound.at(f_d) - margin_db
+
+    def densify(design: ControllerParams, added: Any) -> tuple[JudgedPoints, Any] | None:
+        c = FeedbackResponse(design, (), f_d).response(design.rho_feedback)
+        excess = -20.0 * np.log10(np.abs(1.0 + c * p_d)) - limit_d
+        if not np.any(excess > DENSE_SLACK_DB):
+            return None
+        close = (excess > -DENSE_BAND_DB).reshape(-1, DENSE_PER_INTERVAL - 1).any(axis=1)
+        mask = np.repeat(close, DENSE_PER_INTERVAL - 1) | (False if added is None else added)
+        k = np.nonzero(mask)[0]
+        return points.with_points(f_d[k], p_d[k], limit_d[k]), mask
+
+    return densify
 
 
 def _design_for_bandwidth(
@@ -663,23 +703,18 @@ def _design_for_bandwidth(
             memo[:] = [(key, out)]
         return memo[0][1]
 
+    def evaluate(x: FloatArray) -> Evaluation | None:
+        r = sens(x)
+        if r is None:
+            return None
+        sd, ds = r
+        return float(w_obj @ sd[:n_f]), np.asarray(ds[:, :n_f] @ w_obj), np.asarray(limit_all - sd), -ds.T
+
     def objective(x: FloatArray) -> float:
-        r = sens(x)
-        return 1e3 if r is None else float(w_obj @ r[0][:n_f])
+        r = evaluate(x)
+        return OUTSIDE if r is None else r[0]
 
-    def objective_grad(x: FloatArray) -> FloatArray:
-        r = sens(x)
-        return np.zeros(4) if r is None else np.asarray(r[1][:, :n_f] @ w_obj)
-
-    def margin(x: FloatArray) -> FloatArray:
-        r = sens(x)
-        return np.full(len(f_all), -1e3) if r is None else np.asarray(limit_all - r[0])
-
-    def margin_jac(x: FloatArray) -> FloatArray:
-        r = sens(x)
-        return np.zeros((len(f_all), 4)) if r is None else np.asarray(-r[1].T)
-
-    x_end = _slsqp(objective, objective_grad, margin, margin_jac, x0, lo, hi)
+    x_end, _ = slsqp_design(evaluate, x0, lo, hi, len(f_all))
     chosen = best
     for frac in (1.0, 0.5, 0.25):  # SLSQP may leave the certified region: back along the path to the family point
         q = at(x0 + frac * (x_end - x0))
@@ -688,28 +723,6 @@ def _design_for_bandwidth(
             break
     sd, g_db, fc_hz = _on_frf(chosen, f, p, sb)
     return LoopDesign(chosen, float(w_obj @ sd), g_db, fc_hz)
-
-
-def _slsqp(
-    objective: Callable[[FloatArray], float],
-    objective_grad: Callable[[FloatArray], FloatArray],
-    margin: Callable[[FloatArray], FloatArray],
-    margin_jac: Callable[[FloatArray], FloatArray],
-    x0: FloatArray,
-    lo: FloatArray,
-    hi: FloatArray,
-) -> FloatArray:
-    """SLSQP's answer for a design: ``objective`` inside ``[lo, hi]`` with ``margin >= GUARD_DB`` (dB)."""
-    res = opt.minimize(
-        objective,
-        x0,
-        jac=objective_grad,
-        method="SLSQP",
-        bounds=opt.Bounds(lo, hi),
-        constraints=[opt.NonlinearConstraint(margin, GUARD_DB, np.inf, jac=margin_jac)],
-        options={"maxiter": 200, "ftol": 1e-6},
-    )
-    return np.asarray(res.x)
 
 
 def _on_frf(
@@ -748,25 +761,41 @@ def _design_for_disturbance(
     judged: JudgedPoints,
     passes: Callable[[ControllerParams], bool],
     nyq: float,
+    densify: Densify | None = None,
 ) -> LoopDesign:
-    """:func:`design_loop` with ``weights``: SLSQP from each start, the lowest predicted error that passes."""
+    """:func:`design_loop` with ``weights``: SLSQP from each start, the lowest predicted error that passes (and,
+    with ``densify``, holds its limit between the judged points: :func:`_densifier`)."""
     names = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
     lower, upper = _disturbance_box(best, nyq)
     lo, hi = np.log(lower), np.log(upper)
     loop_obj = FeedbackResponse(best, names, weights.f_hz)
-    loop_all = FeedbackResponse(best, names, judged.f_hz)
 
-    def evaluate(x: FloatArray) -> Evaluation | None:
-        """Objective, its gradient, the grouped margins and their Jacobian; None outside the ranges."""
-        rho = np.exp(np.clip(x, lo, hi))
-        if not loop_obj.admissible(rho):
+    def evaluator(jp: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
+        loop_all = FeedbackResponse(best, names, jp.f_hz)
+
+        def evaluate(x: FloatArray) -> Evaluation | None:
+            """Objective, its gradient, the grouped margins and their Jacobian; None outside the ranges."""
+            rho = np.exp(np.clip(x, lo, hi))
+            if not loop_obj.admissible(rho):
+                return None
+            inside = (x >= lo) & (x <= hi)
+            so, dso = loop_obj.sensitivity_db(rho, weights.plant)
+            sa, dsa = loop_all.sensitivity_db(rho, jp.plant)
+            scale = (rho * inside)[:, None]
+            g, dg = jp.grouping.fold(jp.limit_db - sa, -(dsa * scale).T)
+            return weights.predicted_db(so), weights.predicted_db_gradient(so, dso * scale), g, dg
+
+        return evaluate
+
+    evaluate = evaluator(judged)
+
+    def tighten(x: FloatArray, added: Any) -> Tightened | None:
+        q = at(x)
+        more = None if q is None or densify is None else densify(q, added)
+        if more is None:
             return None
-        inside = (x >= lo) & (x <= hi)
-        so, dso = loop_obj.sensitivity_db(rho, weights.plant)
-        sa, dsa = loop_all.sensitivity_db(rho, judged.plant)
-        scale = (rho * inside)[:, None]
-        g, dg = judged.grouping.fold(judged.limit_db - sa, -(dsa * scale).T)
-        return weights.predicted_db(so), weights.predicted_db_gradient(so, dso * scale), g, dg
+        points, added = more
+        return evaluator(points), points.grouping.n_groups, added
 
     def at(x: FloatArray) -> ControllerParams | None:
         try:
@@ -785,12 +814,19 @@ def _design_for_disturbance(
         fc = factor * fc_hz
         kp = (m_w * factor) * (2.0 * math.pi * fd)
         starts.append(np.log([kp, fd, fd / 20.0, min(8.0 * fc, 0.45 * nyq), 0.3]))
+
+    def passes_at(x: FloatArray) -> bool:
+        q = at(x)
+        return q is not None and passes(q)
+
     chosen, chosen_obj = best, objective(best)
-    for x0 in starts:
-        x_end, _ = slsqp_design(evaluate, np.clip(x0, lo, hi), lo, hi, judged.grouping.n_groups)
-        q = at(x_end)
-        if q is not None and objective(q) < chosen_obj and passes(q):
-            chosen, chosen_obj = q, objective(q)
+    found = lowest_of_starts(
+        evaluate, starts, lo, hi, judged.grouping.n_groups, passes_at, below=chosen_obj, tighten=tighten
+    )
+    if found is not None:
+        q = at(found[0])
+        assert q is not None  # passes_at held
+        chosen, chosen_obj = q, objective(q)
     _, g_db, fc_found = _on_frf(chosen, f, p, sb)
     return LoopDesign(chosen, chosen_obj, g_db, fc_found)
 

@@ -25,6 +25,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.core.tune.disturbance_weights import DisturbanceWeights
 from ift_ros.core.tune.grouped_margin import GroupedMargin
-from ift_ros.core.tune.slsqp_design import Evaluation, slsqp_design
+from ift_ros.core.tune.slsqp_design import Evaluation, Tightened, lowest_of_starts
 from ift_ros.errors import IftRosError, InvalidParameterError
 
 START_HZ = (60.0, 163.0, 445.0, 1212.0)
@@ -70,6 +71,23 @@ class JudgedPoints:
     plant: ComplexArray
     limit_db: FloatArray
     grouping: GroupedMargin
+
+    def with_points(self, f_hz: FloatArray, plant: ComplexArray, limit_db: FloatArray) -> JudgedPoints:
+        """These points and ``f_hz`` (shape (K,), with their plant and limit) after them, as one group more."""
+        g = self.grouping
+        grouping = GroupedMargin(np.append(g.starts, g.n_points).astype(np.intp), g.n_points + len(f_hz), g.tau_db)
+        return JudgedPoints(
+            np.concatenate([self.f_hz, f_hz]),
+            np.concatenate([self.plant, plant]),
+            np.concatenate([self.limit_db, limit_db]),
+            grouping,
+        )
+
+
+Densify = Callable[[ControllerParams, Any], "tuple[JudgedPoints, Any] | None"]
+"""``(design, added) -> (points, added)``: the judged points with those added where ``design`` breaks its limit
+between them, on top of those ``added`` before (None the first time), or None where it breaks none (the
+``tighten`` of :func:`~ift_ros.core.tune.slsqp_design.lowest_of_starts`)."""
 
 
 @dataclass(frozen=True)
@@ -196,10 +214,12 @@ def add_shaping_filters(
     ratio_max: float,
     lower: tuple[float, ...],
     upper: tuple[float, ...],
+    densify: Densify | None = None,
 ) -> ShapedLoop | None:
     """``loop`` with ``n_filters`` shaping filters added and redesigned (see the module docstring and
     :class:`ShapingProblem` for the parameters); ``passes``: whether a design passes on every judged point and
-    the safety gate.
+    the safety gate; ``densify``: the judged points with those added where a design breaks its limit between them
+    (:data:`Densify`).
 
     Returns
     -------
@@ -207,14 +227,26 @@ def add_shaping_filters(
         The lowest predicted error that passes; ``None`` when no start ends in a design that passes.
     """
     problem = ShapingProblem(loop, n_filters, weights, judged, ratio_max=ratio_max, lower=lower, upper=upper)
-    best: ShapedLoop | None = None
-    for fz_hz in itertools.combinations(START_HZ, n_filters):
-        x, objective = slsqp_design(
-            problem.evaluate, problem.start(fz_hz), problem.lo, problem.hi, judged.grouping.n_groups
-        )
+
+    def passes_at(x: FloatArray) -> bool:
         q = problem.params(x)
-        if q is None or objective is None or (best is not None and objective >= best.objective_db):
-            continue
-        if passes(q):
-            best = ShapedLoop(q, objective)
-    return best
+        return q is not None and passes(q)
+
+    def tighten(x: FloatArray, added: Any) -> Tightened | None:
+        q = problem.params(x)
+        more = None if q is None or densify is None else densify(q, added)
+        if more is None:
+            return None
+        points, added = more
+        tightened = ShapingProblem(loop, n_filters, weights, points, ratio_max=ratio_max, lower=lower, upper=upper)
+        return tightened.evaluate, points.grouping.n_groups, added
+
+    starts = [problem.start(fz_hz) for fz_hz in itertools.combinations(START_HZ, n_filters)]
+    found = lowest_of_starts(
+        problem.evaluate, starts, problem.lo, problem.hi, judged.grouping.n_groups, passes_at, tighten=tighten
+    )
+    if found is None:
+        return None
+    q = problem.params(found[0])
+    assert q is not None  # passes_at held
+    return ShapedLoop(q, found[1])

@@ -1,13 +1,20 @@
-"""One SLSQP run of a loop design whose objective and constraints come from one evaluation.
+"""SLSQP runs of a loop design whose objective and constraints come from one evaluation.
 
 A design's objective (dB), its gradient, its ``|S|`` margins (dB, ``>= 0`` where allowed) and their Jacobian all come
 from one response of the loop on the grid, so :func:`slsqp_design` evaluates each point once and serves SLSQP's four
 callbacks from it.
+
+A design started from several points (:func:`lowest_of_starts`) searches from each with a loose tolerance
+(:data:`SEARCH_FTOL`) and polishes only the ends that can win (:data:`POLISH_FTOL`). The polish is what makes the
+answer a property of the data: stopped at ``ftol`` 1e-4 dB, SLSQP's argument along the objective's flat directions is
+fixed only to about 1 %, and a rounding difference in the FRF (another BLAS kernel or thread count) moved the
+placement of a modal stage by 0.9 %; polished, by at most 3e-7 (``scripts/placement_rounding.py``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.optimize as opt
@@ -17,11 +24,26 @@ from ift_ros.core.model.lti import FloatArray
 GUARD_DB = 1e-6
 """The margin SLSQP keeps above ``S_b - margin`` (dB): its answer lies on the active constraint, and whether the
 strict check after it passes must not be decided by rounding (the computations of ``|S|`` differ by ~1e-9 dB)."""
+SEARCH_FTOL = 1e-4
+"""SLSQP's accuracy goal (dB) while searching from each start: enough to rank the ends."""
+POLISH_FTOL = 1e-14
+"""Its goal (dB) for the answer: the argument then moves by at most ~3e-7 relative with the FRF's rounding (the
+module docstring), within :data:`~ift_ros.core.study.crosscheck.OPTIMISED_REL_TOLERANCE`."""
+NEAR_DB = 0.01
+"""A searched end within this much (dB) of the lowest that passes is polished too: a search stopped at
+:data:`SEARCH_FTOL` ranks ends closer than that by chance."""
+EXCHANGE_ROUNDS = 3
+"""How many times a polished end may be tightened and polished again (``tighten`` of :func:`lowest_of_starts`)."""
+SAME_BASIN = 1e-2
+"""Ends closer than this (largest difference of a coordinate, log units) polish to the same point: one is kept."""
 OUTSIDE = 1e3
 """Objective and negative margin reported where the evaluation is not admissible (dB)."""
 
 Evaluation = tuple[float, FloatArray, FloatArray, FloatArray]
 """Objective (dB), its gradient (n,), the margins (G,) and their Jacobian (G, n)."""
+Tightened = tuple[Callable[[FloatArray], "Evaluation | None"], int, Any]
+"""A design's ``evaluate`` with constraints added, its constraints' count, and what was added (for the next
+``tighten``)."""
 
 
 def slsqp_design(
@@ -32,7 +54,7 @@ def slsqp_design(
     n_constraints: int,
     *,
     maxiter: int = 200,
-    ftol: float = 1e-4,
+    ftol: float = POLISH_FTOL,
 ) -> tuple[FloatArray, float | None]:
     """SLSQP from ``x0`` inside ``[lo, hi]`` with every margin ``>= GUARD_DB``.
 
@@ -43,6 +65,10 @@ def slsqp_design(
     x0, lo, hi : ndarray, shape (n,)
     n_constraints : int
         ``G``, the margins' count.
+    maxiter : int
+        SLSQP's iteration limit.
+    ftol : float
+        SLSQP's accuracy goal on the objective (dB).
 
     Returns
     -------
@@ -90,3 +116,89 @@ def slsqp_design(
     x = np.asarray(res.x)
     end = at(x)
     return x, None if end is None else end[0]
+
+
+def lowest_of_starts(
+    evaluate: Callable[[FloatArray], Evaluation | None],
+    starts: Sequence[FloatArray],
+    lo: FloatArray,
+    hi: FloatArray,
+    n_constraints: int,
+    passes: Callable[[FloatArray], bool],
+    *,
+    below: float = np.inf,
+    tighten: Callable[[FloatArray, Any], Tightened | None] | None = None,
+) -> tuple[FloatArray, float] | None:
+    """The lowest polished end of SLSQP from ``starts`` that ``passes``, if its objective is under ``below``.
+
+    Each start is searched (:data:`SEARCH_FTOL`); the ends are taken from the lowest objective up, each polished
+    (:func:`slsqp_design` at :data:`POLISH_FTOL` from where it ended) and judged by ``passes``, until the next end
+    is :data:`NEAR_DB` above the best polished one. Ends within :data:`SAME_BASIN` of one already polished are
+    skipped. With ``tighten``, a polished end that breaks a constraint the design does not carry (``|S|`` between
+    the judged points) is polished again under the constraints ``tighten`` adds, up to :data:`EXCHANGE_ROUNDS`
+    times (an exchange method: the points where the answer breaks the bound join the constraints), and dropped
+    when it still breaks one.
+
+    Parameters
+    ----------
+    evaluate, lo, hi, n_constraints
+        As for :func:`slsqp_design`.
+    starts : sequence of ndarray, shape (n,)
+        The start points (held to the box).
+    passes : callable
+        ``x -> bool``: whether the design at ``x`` passes (the gate after the optimisation).
+    below : float
+        The objective (dB) an answer must be under (the design it would replace).
+    tighten : callable, optional
+        ``(x, added) -> (evaluate, n_constraints, added)``: the design with the constraints ``x`` breaks added to
+        those ``added`` before (None at each end's first polish), or None when ``x`` breaks none.
+
+    Returns
+    -------
+    (x, objective) or None
+        None when no polished end passes under ``below``.
+    """
+    ends = []
+    for i, x0 in enumerate(starts):
+        x, objective = slsqp_design(evaluate, np.clip(x0, lo, hi), lo, hi, n_constraints, ftol=SEARCH_FTOL)
+        if objective is not None and objective < below + NEAR_DB:
+            ends.append((objective, i, x))
+    ends.sort(key=lambda e: (e[0], e[1]))
+    best: tuple[FloatArray, float] | None = None
+    polished_from: list[FloatArray] = []
+    for objective, _, x in ends:
+        if best is not None and objective > best[1] + NEAR_DB:
+            break
+        if any(np.max(np.abs(x - y)) < SAME_BASIN for y in polished_from):
+            continue
+        polished_from.append(x)
+        xp, objective_p = _polished(evaluate, x, lo, hi, n_constraints, tighten)
+        if objective_p is None or objective_p >= below or (best is not None and objective_p >= best[1]):
+            continue
+        if passes(xp):
+            best = (xp, objective_p)
+    return best
+
+
+def _polished(
+    evaluate: Callable[[FloatArray], Evaluation | None],
+    x: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    n_constraints: int,
+    tighten: Callable[[FloatArray, Any], Tightened | None] | None,
+) -> tuple[FloatArray, float | None]:
+    """:func:`slsqp_design` at :data:`POLISH_FTOL` from ``x``, tightened and polished again while it breaks a
+    constraint ``tighten`` adds (:func:`lowest_of_starts`); objective None when it is not admissible or still
+    breaks one after :data:`EXCHANGE_ROUNDS`."""
+    xp, objective = slsqp_design(evaluate, x, lo, hi, n_constraints, ftol=POLISH_FTOL)
+    if tighten is None:
+        return xp, objective
+    added = None
+    for _ in range(EXCHANGE_ROUNDS):
+        more = tighten(xp, added) if objective is not None else None
+        if more is None:
+            return xp, objective
+        evaluate_more, n_more, added = more
+        xp, objective = slsqp_design(evaluate_more, xp, lo, hi, n_more, ftol=POLISH_FTOL)
+    return xp, None if objective is None or tighten(xp, added) is not None else objective

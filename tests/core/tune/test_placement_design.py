@@ -15,7 +15,7 @@ import scipy.optimize as real_opt
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.model.loop_response import FeedbackResponse
-from ift_ros.core.tune import placement
+from ift_ros.core.tune import placement, slsqp_design
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
 from ift_ros.core.tune.safety import check_controller
@@ -80,7 +80,7 @@ def _record(monkeypatch: pytest.MonkeyPatch, step: Any = None) -> Seen:
             seen.res_x.append(np.asarray(res.x))
             return res
 
-    monkeypatch.setattr(placement, "opt", Opt)
+    monkeypatch.setattr(slsqp_design, "opt", Opt)
     return seen
 
 
@@ -91,7 +91,7 @@ def _design(**kw: Any) -> Any:
 def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     """x0 is the log of a family member on the crossover grid geomspace(5, 0.2 nyq, 60); the box is
     1e-3..1e3 kp, fd 0.5..0.3 nyq, fi 0.1..0.3 nyq, low-pass 20 Hz..0.45 nyq; margin >= 1e-6 dB; SLSQP, 200 its,
-    1e-6; the objective's and the constraint's Jacobians those of python-control's rebuild."""
+    1e-14; the objective's and the constraint's Jacobians those of python-control's rebuild."""
     seen = _record(monkeypatch)
     d = _design()
     assert d is not None
@@ -103,7 +103,7 @@ def test_the_problem_posed_to_slsqp(monkeypatch: pytest.MonkeyPatch) -> None:
     kp = MASS * (2 * np.pi * fc) ** 2 / np.sqrt(10.0)
     np.testing.assert_allclose(np.exp(x0), [kp, fc / 3, fc / 8, min(5 * fc, 0.45 * NYQ)], rtol=1e-9)
     assert kw["method"] == "SLSQP"
-    assert kw["options"] == {"maxiter": 200, "ftol": 1e-6}
+    assert kw["options"] == {"maxiter": 200, "ftol": 1e-14}
     b = kw["bounds"]
     np.testing.assert_allclose(np.exp(b.lb), [1e-3 * kp, 0.5, 0.1, 20.0], rtol=1e-9)
     np.testing.assert_allclose(np.exp(b.ub), [1e3 * kp, 0.3 * NYQ, 0.3 * NYQ, 0.45 * NYQ], rtol=1e-9)

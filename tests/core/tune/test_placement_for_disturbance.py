@@ -65,9 +65,11 @@ def test_the_loop_shaped_for_the_disturbance_leaves_less_of_it_under_the_same_bo
 
 def test_the_predicted_error_is_the_weighted_power_of_s(placements: tuple[Placement, Placement, Placement]) -> None:
     shaped, _, _ = placements
-    # the design's objective, 10 log10 of the error power over the disturbance's, read with python-control
+    # the design's objective, 10 log10 of the error power over the disturbance's, read with python-control; below
+    # the FRF's first point the weights' plant is the fitted mass line without the stage's delay, a difference of
+    # order 1e-6 dB in the total
     expected = 10.0 * np.log10(_error_power(shaped.params) / (float(np.sum(PHI_V)) * 2.0))
-    assert shaped.design.objective_db == pytest.approx(expected, abs=1e-6)
+    assert shaped.design.objective_db == pytest.approx(expected, abs=1e-5)
 
 
 def test_without_output_noise_the_loop_is_shaped_for_bandwidth(

@@ -14,11 +14,19 @@ import pytest
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams
+from ift_ros.core.study.crosscheck import OPTIMISED_REL_TOLERANCE
 from ift_ros.core.tune import placement
 from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbance_weights
 from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, place_controller
-from ift_ros.core.tune.shaping import FILTER_HZ_LO, KP_RANGE, JudgedPoints, ShapingProblem, add_shaping_filters
+from ift_ros.core.tune.shaping import (
+    FILTER_HZ_LO,
+    KP_RANGE,
+    LOOP_NAMES,
+    JudgedPoints,
+    ShapingProblem,
+    add_shaping_filters,
+)
 from ift_ros.errors import InvalidParameterError
 from tests.core.tune.test_placement_decisions import BOUND as BOUND_G
 from tests.core.tune.test_placement_decisions import START as START_G
@@ -93,15 +101,15 @@ def test_the_objective_is_python_controls_error_power_and_its_gradients_finite_d
 def test_only_a_design_that_passes_is_returned(shaped: dict[int, Placement]) -> None:
     loop = shaped[0].params
     _, w, judged = _problem(loop, 1)
-    box = dict(lower=(0.0, 0.5, 0.01, 20.0, 0.1), upper=(0.0, 1500.0, 1500.0, 2250.0, 2.0))
-    assert add_shaping_filters(loop, 1, w, judged, lambda q: False, ratio_max=1.1, **box) is None
+    lower, upper = (0.0, 0.5, 0.01, 20.0, 0.1), (0.0, 1500.0, 1500.0, 2250.0, 2.0)
+    assert add_shaping_filters(loop, 1, w, judged, lambda q: False, ratio_max=1.1, lower=lower, upper=upper) is None
     seen: list[ControllerParams] = []
 
     def soft_only(q: ControllerParams) -> bool:
         seen.append(q)
         return q.kp <= loop.kp  # refuses the stiffer designs the filters reach
 
-    got = add_shaping_filters(loop, 1, w, judged, soft_only, ratio_max=1.1, **box)
+    got = add_shaping_filters(loop, 1, w, judged, soft_only, ratio_max=1.1, lower=lower, upper=upper)
     assert seen and (got is None or got.params.kp <= loop.kp)
 
 
@@ -157,3 +165,23 @@ def test_the_shaped_loop_keeps_the_bound_between_the_frfs_points(shaped: dict[in
     fine = np.arange(F[0], F[-1], 0.1)
     for k in (1, 2):
         assert np.max(20 * np.log10(np.abs(_s(shaped[k].params, fine)))) <= LIMIT_DB + 0.05
+
+
+def test_a_shaped_design_does_not_move_with_the_rounding_of_its_frf(shaped: dict[int, Placement]) -> None:
+    """Another BLAS kernel or thread count rounds the FRF's last bits differently; the design must not move by more
+    than the retune's tolerance with it (stopped at the search's ftol, it moved by 8e-4 to 0.8)."""
+    loop = shaped[0].params
+    _, w, judged = _problem(loop, 1)
+    lower, upper = (0.0, 0.5, 0.01, 20.0, 0.1), (0.0, 1500.0, 1500.0, 2250.0, 2.0)
+
+    def design(points: JudgedPoints) -> np.ndarray:
+        got = add_shaping_filters(loop, 1, w, points, lambda q: True, ratio_max=1.1, lower=lower, upper=upper)
+        assert got is not None
+        (n,) = got.params.notches
+        return np.array([*got.params.feedback_vector(LOOP_NAMES), n.fz_hz, n.zeta_z, n.fp_hz, n.zeta_p])
+
+    reference = design(judged)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        rounded = replace(judged, plant=judged.plant * (1.0 + 1e-14 * rng.standard_normal(judged.plant.size)))
+        assert np.max(np.abs(design(rounded) - reference) / np.abs(reference)) <= OPTIMISED_REL_TOLERANCE
