@@ -2,13 +2,14 @@
 
 Every process that imports ift-ros computes with one BLAS thread. OpenBLAS splits a long dot product (``e @ e``
 over a trace of more than 1e4 samples) between its threads and sums the parts, so its last bits depend on how many
-threads it runs, which is the machine's core count unless told otherwise; a placement or a refinement whose
-argument is fixed only loosely along a flat direction (the integrator's corner) carries that difference to the
-parameters (0.15 relative on ``fi_hz`` between one and two threads, ``scripts/placement_rounding.py`` and
-docs/reproducibility.md). With one thread, the graph's tuner, an offline campaign and ``ift-ros retune`` sum alike
-on every machine with the same BLAS kernel. The core's products are of a few parameters over long traces, where
-the threads gain nothing that matters. ``OPENBLAS_NUM_THREADS`` and its kin are set before NumPy loads BLAS (and
-inherited by the nodes this process starts); if it was loaded before, ``threadpoolctl`` limits it in place.
+threads it runs, which is the machine's core count unless told otherwise; an optimiser's argument along a flat
+direction carries such a difference far (an offline autotune of ``modal_stage_noncollocated`` under one and under
+two threads: ``fi_hz`` 0.0100 against 0.0085). With one thread, the graph's tuner, an offline campaign and
+``ift-ros retune`` sum alike on every machine with the same BLAS kernel (docs/reproducibility.md). The threads
+gain nothing here either: the core's products are of a few parameters over long traces, and on two cores the
+placement of ``modal_stage_noncollocated`` took 12.4 s of CPU (6.9 s wall) with two threads, 4.9 s with one.
+``OPENBLAS_NUM_THREADS`` and its kin are set before NumPy loads BLAS (and inherited by the nodes this process
+starts); if it was loaded before, ``threadpoolctl`` limits it in place.
 """
 
 import os as _os

@@ -56,11 +56,11 @@ result (see the module docstring)."""
 RESIMULATED_REL_TOLERANCE = 1e-5
 """The same for a campaign whose experiments are simulated again (see the module docstring)."""
 OPTIMISED_REL_TOLERANCE = 1e-6
-"""The same for decisions an optimiser makes from the same recorded data (autotune's placement and trust-region
-steps, SLSQP with ``ftol`` 1e-12): a minimiser's argument is fixed only to about the square root of the objective's
-tolerance along flat directions, so a rounding difference of one ulp in the data moves it by up to ~1e-8 (measured:
-2.5e-8 and 2.8e-8 between the graph's tuner process and a retune in another process on one machine), far more than
-the 1e-9 of a linear step."""
+"""The same for decisions an optimiser makes from the same recorded data (autotune's placement, polished by SLSQP
+at ``ftol`` 1e-14, and its trust-region steps at 1e-12): a minimiser's argument is fixed only to about the square
+root of the objective's tolerance along flat directions, so rounding differences in the data move it far more than
+the 1e-9 of a linear step (measured: the placement by at most 3.8e-7 when the FRF is perturbed by 1e-14,
+``scripts/placement_rounding.py``; docs/reproducibility.md)."""
 
 Verdict = Literal["bit for bit", "within tolerance", "diverged"]
 

@@ -20,7 +20,7 @@ waited for, up to ``peer_restart_wait_s``. The stage's answers are taken by the 
 repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.CallMemo`).
 
 Every request to the stage carries the scenario's reference by its parameters (``trajectory``; a
-``RunExperiment`` request that names one keeps it). Before the first experiment on a stage instance the
+``RunExperiment`` request that names one keeps it). Before the experiments of every request the
 orchestrator reads the contract version the stage states (``contract_version``, :mod:`ift_ros.ros.contract`)
 and refuses every experiment on a stage it cannot drive, naming both versions; a stage that states none is a
 contract 1.0 stage, driven, which runs its own reference.
@@ -119,7 +119,7 @@ class OrchestratorNode(Node):
         self._stage_batch = self._caller.client(RunExperiments, "stage/run_experiments")
         self._stage_params = self._caller.client(GetParameters, "stage/get_parameters")
         self._reference = convert.reference_to_msg(self._view.reference)
-        self._contract: tuple[str, str] | None = None  # (stage instance, the version it states), once read
+        self._warned_version = ""  # the last version warned of (a 1.0 stage runs its own reference)
         # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
@@ -217,8 +217,9 @@ class OrchestratorNode(Node):
         return self._call_stage(self._stage, req, self.timeout_s, f"experiment {experiment_id} ({kind})")
 
     def stage_contract(self) -> Generator[PendingCall, None, str]:
-        """The contract version the stage states (read once per stage instance: ``stage/get_parameters``);
-        a generator as :meth:`ift_triple` (it yields the call whose answer it needs).
+        """The contract version the stage states (``stage/get_parameters``), read afresh for every request: a
+        restarted stage may speak another version, and its first beat may reach this node after the request; a
+        generator as :meth:`ift_triple` (it yields the call whose answer it needs).
 
         Raises
         ------
@@ -226,36 +227,33 @@ class OrchestratorNode(Node):
             When this orchestrator cannot drive the stage (the message names both versions), or the stage's
             parameters do not answer.
         """
-        instance = self._stage_peer.current()
-        if self._contract is None or self._contract[0] != instance:
-            what = f"the stage's {VERSION_PARAMETER}"
-            for attempt in range(CONTRACT_ASKS):  # a first answer may be lost on its way (an idempotent ask)
-                call = self._call_stage(
-                    self._stage_params,
-                    GetParameters.Request(names=[VERSION_PARAMETER]),
-                    CONTRACT_ASK_S,
-                    what,
-                    resend=False,
-                )
-                yield call
-                try:
-                    values = self._caller.result(call).values
-                    break
-                except IftRosError as exc:
-                    if attempt == CONTRACT_ASKS - 1:
-                        raise ExperimentAbortedError(f"{what}: {exc} ({CONTRACT_ASKS} asks)") from None
-            stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
-            version = stated or UNSTATED_VERSION
-            self._contract = (instance, version)
-            if not refusal(version) and not speaks_request_reference(version):
-                self.get_logger().warning(
-                    f"the stage speaks stage contract {version}: it runs its own reference, not the one in the "
-                    "request (the tuner refuses a trace whose r_m differs from its trajectory)"
-                )
-        version = self._contract[1]
+        what = f"the stage's {VERSION_PARAMETER}"
+        for attempt in range(CONTRACT_ASKS):  # a first answer may be lost on its way (an idempotent ask)
+            call = self._call_stage(
+                self._stage_params,
+                GetParameters.Request(names=[VERSION_PARAMETER]),
+                CONTRACT_ASK_S,
+                what,
+                resend=False,
+            )
+            yield call
+            try:
+                values = self._caller.result(call).values
+                break
+            except IftRosError as exc:
+                if attempt == CONTRACT_ASKS - 1:
+                    raise ExperimentAbortedError(f"{what}: {exc} ({CONTRACT_ASKS} asks)") from None
+        stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
+        version = stated or UNSTATED_VERSION
         why = refusal(version)
         if why:
             raise ExperimentAbortedError(f"stage contract: {why}")
+        if not speaks_request_reference(version) and self._warned_version != version:
+            self._warned_version = version
+            self.get_logger().warning(
+                f"the stage speaks stage contract {version}: it runs its own reference, not the one in the "
+                "request (the tuner refuses a trace whose r_m differs from its trajectory)"
+            )
         return version
 
     def _drive(self) -> None:
