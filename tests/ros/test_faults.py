@@ -178,7 +178,9 @@ def _next_campaign_succeeds(graph: LaunchedGraph, client: GraphClient, tmp: Path
 
 
 def test_the_stage_killed_mid_campaign(graph: LaunchedGraph, client: GraphClient, tmp_path: Path) -> None:
-    run = _kill_mid_campaign(graph, client, "stage", tmp_path)
+    # 0.25 s into the next experiment (0.55 s long at real time): killed between two, the stage is back before the
+    # next request and the campaign goes on, as it should (the orchestrator waits for a restarting stage)
+    run = _kill_mid_campaign(graph, client, "stage", tmp_path, delay_s=0.25)
     res = run["result"]
     _report("stage", run, res["message"])
     assert run["code"] == 1 and not res["success"], run["output"]
