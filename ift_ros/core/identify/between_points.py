@@ -25,3 +25,21 @@ def between_points(frf: FrequencyResponse, per_interval: int = BETWEEN_POINTS) -
     q = frf.response * f**2
     qm = (q[:-1, None] + np.diff(q)[:, None] * t).ravel()
     return np.asarray(fm), np.asarray(qm / fm**2)
+
+
+def with_between_points(frf: FrequencyResponse, per_interval: int = BETWEEN_POINTS) -> FrequencyResponse:
+    """``frf`` with :func:`between_points` among its points, in frequency order (``M + (per_interval - 1) (M - 1)``
+    points); the coherence between two points is theirs interpolated linearly, and the output noise is dropped (it
+    is the measured FRF's, on its own points)."""
+    fm, pm = between_points(frf, per_interval)
+    k = per_interval - 1
+    f = np.empty(frf.f_hz.size + fm.size)
+    p = np.empty(f.size, dtype=complex)
+    c = np.empty(f.size)
+    stride = per_interval
+    f[::stride], p[::stride], c[::stride] = frf.f_hz, frf.response, frf.coherence
+    t = np.arange(1, per_interval) / per_interval
+    cm = (frf.coherence[:-1, None] + np.diff(frf.coherence)[:, None] * t).ravel()
+    for j in range(k):
+        f[1 + j :: stride], p[1 + j :: stride], c[1 + j :: stride] = fm[j::k], pm[j::k], cm[j::k]
+    return FrequencyResponse(f, p, c)

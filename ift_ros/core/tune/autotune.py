@@ -62,7 +62,7 @@ import scipy.optimize as opt
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.rig import ExperimentRig
 from ift_ros.core.emulate.trace import Trace
-from ift_ros.core.identify.between_points import between_points
+from ift_ros.core.identify.between_points import between_points, with_between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
 from ift_ros.core.model.loop_response import FeedbackResponse
@@ -585,7 +585,10 @@ def run_autotune(
             why = f"stopped: no placement from the FRF ({exc})"
             return _final(rig, st, traj, window, done, why, start, outcome=CampaignOutcome.REFUSED)
         work = placement.frf if placement.frf is not None else frf
-        work_limit = bound.at(work.f_hz) - placing.margin_db
+        # the refinement holds |S| between the FRF's points too, as the placement does (a step that moves a sharp
+        # filter can raise a peak between two of them)
+        work_steps = with_between_points(work)
+        work_limit = bound.at(work_steps.f_hz) - placing.margin_db
 
         def gate(params: ControllerParams) -> str:
             return gate_candidate(params, frf, work, bound=bound, epsilon_db=eps, margin_db=placing.margin_db)
@@ -685,7 +688,7 @@ def run_autotune(
                 )
             elif it < first + iterations - 1:
                 problem = StepProblem(
-                    best[0], names, best[2], best[3], work, work_limit, radius, placed_fz,
+                    best[0], names, best[2], best[3], work_steps, work_limit, radius, placed_fz,
                     settings.notch_ratio_max, settings.notch_travel,
                 )  # fmt: skip
                 last_solution = refine_step(problem, bound_check=gate)

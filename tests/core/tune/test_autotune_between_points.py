@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ift_ros.core.identify.between_points import between_points
+from ift_ros.core.identify.between_points import between_points, with_between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.modal import ModalStage, Mode
@@ -60,6 +60,25 @@ def test_points_between_are_the_plant_interpolated_in_p_f_squared() -> None:
     np.testing.assert_allclose(p[:6], np.array(first + second) / f[:6] ** 2, rtol=1e-12)
     f2, _ = between_points(FrequencyResponse(f0, r0, np.ones(8)), per_interval=2)
     np.testing.assert_allclose(f2[:2], [11.0, 16.0], rtol=0.0, atol=1e-12)
+
+
+def test_an_frf_with_its_points_between_is_in_frequency_order() -> None:
+    """The refinement judges ``|S|`` on the FRF with the points between: every point once, in order, the
+    measured ones unchanged, the coherence interpolated (hand-worked: 0.5 to 1.0 over 2 Hz at 0.5 Hz steps)."""
+    f0 = np.array([10.0, 12.0, 20.0, 30.0, 31.0, 40.0, 50.0, 60.0])
+    r0 = np.array([1.0 + 1.0j, 2.0, 0.5j, 1.0, 1.0, 1.0, 1.0, 1.0])
+    c0 = np.array([0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.9])
+    frf = FrequencyResponse(f0, r0, c0)
+    w = with_between_points(frf)
+    fm, pm = between_points(frf)
+    assert w.f_hz.size == 8 + 3 * 7 and np.all(np.diff(w.f_hz) > 0.0)
+    np.testing.assert_array_equal(w.f_hz[::4], f0)
+    np.testing.assert_array_equal(w.response[::4], r0)
+    np.testing.assert_allclose(w.f_hz[1:4], [10.5, 11.0, 11.5], rtol=0.0, atol=1e-12)
+    np.testing.assert_array_equal(np.sort(np.concatenate([f0, fm])), w.f_hz)
+    np.testing.assert_array_equal(w.response[np.searchsorted(w.f_hz, fm)], pm)
+    np.testing.assert_allclose(w.coherence[:5], [0.5, 0.625, 0.75, 0.875, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(w.coherence[-4:], [0.975, 0.95, 0.925, 0.9], rtol=1e-12)
 
 
 def test_a_rigid_body_is_interpolated_exactly() -> None:

@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.model.trajectories import JerkProfile, snap_limited
 from ift_ros.core.tune import autotune
 from ift_ros.core.tune.autotune import AutotuneSettings, gate_candidate, run_autotune
@@ -61,7 +62,7 @@ def test_the_gate_keeps_the_margin_under_the_curve(over_db: float) -> None:
 
 
 def test_the_refinement_limit_and_each_steps_g_are_read_off_the_curve(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The step subproblem's limit is ``S_b(f) - margin`` at the FRF's points; each step's ``g_db`` is
+    """The step subproblem's limit is ``S_b(f) - margin`` at the FRF's points and between them; each step's ``g_db`` is
     ``max(|S| - S_b(f))`` of the set it leaves applied."""
     s = Scripted(PID, None)
     monkeypatch.setattr(autotune, "place_controller", s.place)
@@ -70,7 +71,9 @@ def test_the_refinement_limit_and_each_steps_g_are_read_off_the_curve(monkeypatc
     rig = ScriptedRig(HEAVY)
     res = run_autotune(rig, _curve_campaign(2))  # type: ignore[arg-type]
     (pr,) = s.problems
-    np.testing.assert_allclose(pr.limit_db, curve_db(HEAVY.f_hz) - MARGIN, rtol=0.0, atol=1e-9)
+    fm, _ = between_points(HEAVY)
+    np.testing.assert_array_equal(pr.frf.f_hz, np.sort(np.concatenate([HEAVY.f_hz, fm])))  # and between them
+    np.testing.assert_allclose(pr.limit_db, curve_db(pr.frf.f_hz) - MARGIN, rtol=0.0, atol=1e-9)
     assert len(res.steps) == 2
     for step, params in zip(res.steps, rig.applied[1:] + rig.applied[-1:], strict=True):
         g = float(np.max(s_db(params, HEAVY.f_hz, HEAVY.response) - curve_db(HEAVY.f_hz)))

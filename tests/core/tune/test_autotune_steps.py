@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from ift_ros.core.emulate.trace import Trace
+from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.lti import FloatArray
@@ -557,14 +558,23 @@ def test_no_step_is_designed_after_the_last_experiment(scripted: Scripted, itera
     assert [s.accepted for s in res.steps] == [True] * (iterations - 1) + [False]
 
 
+def _assert_with_between_points(judged: FrequencyResponse, frf: FrequencyResponse) -> None:
+    """``judged`` is ``frf``'s points with ``between_points(frf)`` among them, in order."""
+    fm, pm = between_points(frf)
+    np.testing.assert_array_equal(judged.f_hz, np.sort(np.concatenate([frf.f_hz, fm])))
+    np.testing.assert_array_equal(judged.response[np.searchsorted(judged.f_hz, frf.f_hz)], frf.response)
+    np.testing.assert_array_equal(judged.response[np.searchsorted(judged.f_hz, fm)], pm)
+
+
 def test_the_step_is_designed_on_the_debiased_frf_and_gated_on_both(scripted: Scripted) -> None:
-    """The step subproblem holds the debiased FRF with ``S_b - margin`` at its points, the settings' notch rules,
-    and a gate that refuses max |S| 0.01 dB over ``S_b - margin`` on either FRF."""
+    """The step subproblem holds the debiased FRF with ``S_b - margin`` at its points and between them, the
+    settings' notch rules, and a gate that refuses max |S| 0.01 dB over ``S_b - margin`` on either FRF."""
     at = AutotuneSettings(notch_ratio_max=1.3, notch_travel=0.2, trust_radius0=0.25)
     sb = M_LIGHT + MARGIN + 0.01  # the placed PID passes on both with 0.01 dB to spare
     run_autotune(ScriptedRig(HEAVY), _campaign(2, sb, at))
     (pr,) = scripted.problems
-    assert pr.frf is LIGHT and pr.radius == 0.25 and (pr.notch_ratio_max, pr.notch_travel) == (1.3, 0.2)
+    _assert_with_between_points(pr.frf, LIGHT)
+    assert pr.radius == 0.25 and (pr.notch_ratio_max, pr.notch_travel) == (1.3, 0.2)
     np.testing.assert_allclose(pr.limit_db, sb - MARGIN, rtol=0.0, atol=1e-12)
     gate = scripted.gates[0]
     assert gate(PID) == ""
@@ -742,7 +752,7 @@ def test_the_step_refines_the_placed_notches_or_the_pid_alone(scripted: Scripted
     pid = ("kp", "fd_hz", "fi_hz")
     assert pr.names == ((*pid, "notch1.fz_hz", "notch1.fp_hz") if tune_notches else pid)
     assert pr.placed_fz_hz == ((417.3,) if tune_notches else ())
-    assert pr.frf is HEAVY
+    _assert_with_between_points(pr.frf, HEAVY)
 
 
 def test_no_placement_from_the_frf_applies_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
