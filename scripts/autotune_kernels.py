@@ -54,8 +54,26 @@ def run_one(scenario: str, iterations: int, out: Path) -> None:
         rows=rows,
         structure=np.array([str(s) for s in structure]),
         accepted=np.array([bool(s.accepted) for s in res.steps]),
+        names=np.array([list(s.parameter_names) + [""] * (width - len(s.rho)) for s in res.steps]),
         cost=np.array([res.cost_e_final]),
     )
+
+
+def _worst(got: np.ndarray, base: np.ndarray, names: np.ndarray) -> dict[str, Any]:
+    """Where the steps differ most, relative to each column's largest magnitude: the step, the parameter (its
+    ``rho`` or ``rho_next``) and both values."""
+    if got.shape != base.shape:
+        return {}
+    rel = np.abs(got - base) / np.maximum(np.max(np.abs(base), axis=0), np.finfo(float).tiny)
+    i, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+    width = base.shape[1] // 2
+    name = str(names[i][j % width])
+    return {
+        "step": int(i),
+        "parameter": f"{name} ({'rho_next' if j >= width else 'rho'})",
+        "kernel": float(got[i, j]),
+        "default": float(base[i, j]),
+    }
 
 
 def _campaign(kernel: str | None, scenario: str, iterations: int, out: Path) -> str:
@@ -106,6 +124,7 @@ def main() -> None:
             )
             placed = compare(got["rows"][:1], base["rows"][:1], rel_tolerance=OPTIMISED_REL_TOLERANCE)
             cost = compare(got["cost"], base["cost"], rel_tolerance=RESIMULATED_REL_TOLERANCE)
+            worst = _worst(got["steps"], base["steps"], base["names"])
             rows.append(
                 {
                     "kernel": kernel,
@@ -115,9 +134,10 @@ def main() -> None:
                     "placement": placed.describe(),
                     "placement_max_rel_difference": placed.max_rel_difference,
                     "final_cost_max_rel_difference": cost.max_rel_difference,
+                    "worst_step": worst,
                 }
             )
-            print(f"{kernel}: campaign {campaign.describe()}; placement {placed.describe()}")
+            print(f"{kernel}: campaign {campaign.describe()}; placement {placed.describe()}; worst {worst}")
     out = {"scenario": args.scenario, "iterations": args.iterations, "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
