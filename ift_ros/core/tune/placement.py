@@ -53,8 +53,8 @@ from ift_ros.core.tune.disturbance_weights import DisturbanceWeights, disturbanc
 from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.safety import check_controller
-from ift_ros.core.tune.shaping import Densify, JudgedPoints, add_shaping_filters
-from ift_ros.core.tune.slsqp_design import OUTSIDE, Evaluation, Tightened, lowest_of_starts, slsqp_design
+from ift_ros.core.tune.shaping import Densify, JudgedPoints, add_shaping_filters, exchange, passes_at
+from ift_ros.core.tune.slsqp_design import OUTSIDE, Evaluation, lowest_of_starts, slsqp_design
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -789,14 +789,6 @@ def _design_for_disturbance(
 
     evaluate = evaluator(judged)
 
-    def tighten(x: FloatArray, added: Any) -> Tightened | None:
-        q = at(x)
-        more = None if q is None or densify is None else densify(q, added)
-        if more is None:
-            return None
-        points, added = more
-        return evaluator(points), points.grouping.n_groups, added
-
     def at(x: FloatArray) -> ControllerParams | None:
         try:
             return _with_x(best, np.clip(x, lo, hi))
@@ -815,13 +807,16 @@ def _design_for_disturbance(
         kp = (m_w * factor) * (2.0 * math.pi * fd)
         starts.append(np.log([kp, fd, fd / 20.0, min(8.0 * fc, 0.45 * nyq), 0.3]))
 
-    def passes_at(x: FloatArray) -> bool:
-        q = at(x)
-        return q is not None and passes(q)
-
     chosen, chosen_obj = best, objective(best)
     found = lowest_of_starts(
-        evaluate, starts, lo, hi, judged.grouping.n_groups, passes_at, below=chosen_obj, tighten=tighten
+        evaluate,
+        starts,
+        lo,
+        hi,
+        judged.grouping.n_groups,
+        passes_at(at, passes),
+        below=chosen_obj,
+        tighten=exchange(at, evaluator, densify),
     )
     if found is not None:
         q = at(found[0])

@@ -204,6 +204,36 @@ class ShapingProblem:
             return None
 
 
+def passes_at(
+    params_at: Callable[[FloatArray], ControllerParams | None], passes: Callable[[ControllerParams], bool]
+) -> Callable[[FloatArray], bool]:
+    """``passes`` of the design at ``x`` (``params_at(x)``; False where that is no valid controller): the
+    ``passes`` of :func:`~ift_ros.core.tune.slsqp_design.lowest_of_starts`."""
+    return lambda x: (q := params_at(x)) is not None and passes(q)
+
+
+def exchange(
+    params_at: Callable[[FloatArray], ControllerParams | None],
+    on: Callable[[JudgedPoints], Callable[[FloatArray], Evaluation | None]],
+    densify: Densify | None,
+) -> Callable[[FloatArray, Any], Tightened | None] | None:
+    """The ``tighten`` of :func:`~ift_ros.core.tune.slsqp_design.lowest_of_starts` for a design whose controller at
+    ``x`` is ``params_at(x)`` and whose evaluation judged at ``points`` is ``on(points)``: the points ``densify``
+    adds where the design breaks its limit between them (None without ``densify``)."""
+    if densify is None:
+        return None
+
+    def tighten(x: FloatArray, added: Any) -> Tightened | None:
+        q = params_at(x)
+        more = None if q is None else densify(q, added)
+        if more is None:
+            return None
+        points, added = more
+        return on(points), points.grouping.n_groups, added
+
+    return tighten
+
+
 def add_shaping_filters(
     loop: ControllerParams,
     n_filters: int,
@@ -228,22 +258,18 @@ def add_shaping_filters(
     """
     problem = ShapingProblem(loop, n_filters, weights, judged, ratio_max=ratio_max, lower=lower, upper=upper)
 
-    def passes_at(x: FloatArray) -> bool:
-        q = problem.params(x)
-        return q is not None and passes(q)
-
-    def tighten(x: FloatArray, added: Any) -> Tightened | None:
-        q = problem.params(x)
-        more = None if q is None or densify is None else densify(q, added)
-        if more is None:
-            return None
-        points, added = more
-        tightened = ShapingProblem(loop, n_filters, weights, points, ratio_max=ratio_max, lower=lower, upper=upper)
-        return tightened.evaluate, points.grouping.n_groups, added
+    def on(points: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
+        return ShapingProblem(loop, n_filters, weights, points, ratio_max=ratio_max, lower=lower, upper=upper).evaluate
 
     starts = [problem.start(fz_hz) for fz_hz in itertools.combinations(START_HZ, n_filters)]
     found = lowest_of_starts(
-        problem.evaluate, starts, problem.lo, problem.hi, judged.grouping.n_groups, passes_at, tighten=tighten
+        problem.evaluate,
+        starts,
+        problem.lo,
+        problem.hi,
+        judged.grouping.n_groups,
+        passes_at(problem.params, passes),
+        tighten=exchange(problem.params, on, densify),
     )
     if found is None:
         return None

@@ -8,7 +8,7 @@ A design started from several points (:func:`lowest_of_starts`) searches from ea
 (:data:`SEARCH_FTOL`) and polishes only the ends that can win (:data:`POLISH_FTOL`). The polish is what makes the
 answer a property of the data: stopped at ``ftol`` 1e-4 dB, SLSQP's argument along the objective's flat directions is
 fixed only to about 1 %, and a rounding difference in the FRF (another BLAS kernel or thread count) moved the
-placement of a modal stage by 0.9 %; polished, by at most 3e-7 (``scripts/placement_rounding.py``).
+placement of a modal stage by 0.9 %; polished, by at most 3.8e-7 (``scripts/placement_rounding.py``).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ strict check after it passes must not be decided by rounding (the computations o
 SEARCH_FTOL = 1e-4
 """SLSQP's accuracy goal (dB) while searching from each start: enough to rank the ends."""
 POLISH_FTOL = 1e-14
-"""Its goal (dB) for the answer: the argument then moves by at most ~3e-7 relative with the FRF's rounding (the
+"""Its goal (dB) for the answer: the argument then moves by at most 3.8e-7 relative with the FRF's rounding (the
 module docstring), within :data:`~ift_ros.core.study.crosscheck.OPTIMISED_REL_TOLERANCE`."""
 NEAR_DB = 0.01
 """A searched end within this much (dB) of the lowest that passes is polished too: a search stopped at
