@@ -23,6 +23,7 @@ from ift_ros_msgs.msg import TuningProgress  # noqa: E402
 from ift_ros_msgs.srv import IdentifyFrf  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
+from ift_ros.ros.nodes.orchestrator import ASKING_AGAIN  # noqa: E402
 from ift_ros.ros.runtime import STREAM  # noqa: E402
 from ift_ros.ros.runtime.deaf import DEAF_ENV, DEAF_LINE, DEAF_SIGNAL  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
@@ -137,7 +138,9 @@ def test_a_deaf_idle_node_is_restarted(graph: LaunchedGraph, client: GraphClient
 def test_a_node_deaf_mid_campaign_is_restarted(
     graph: LaunchedGraph, client: GraphClient, tmp_path: Path, victim: str
 ) -> None:
-    """A 20-iteration paced feedforward campaign; ``victim`` made deaf after its first iteration."""
+    """A 20-iteration paced feedforward campaign; ``victim`` made deaf after its first iteration. A stage made deaf
+    mid-experiment stops the campaign; one made deaf between experiments is asked for its contract again, and the
+    restarted stage carries the campaign on (the orchestrator's log says which)."""
     _set(client, "stage", real_time_factor=1.0)
     progress: list[Any] = []
     sub = client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
@@ -161,7 +164,12 @@ def test_a_node_deaf_mid_campaign_is_restarted(
     _report(f"{victim} deaf mid-campaign", run, f"{run['found']} -> {res.get('message', output.strip())}")
     _assert_found_as_designed(run, victim, "campaign:" if victim in ("tuner", "controller") else "")
     running = [p for p in progress if p.state == "running"]
-    if victim in ("stage", "orchestrator"):  # the call in flight went to the deaf instance: the campaign stops
+    asked_again = [ln for ln in graph.lines[run["mark"] :] if ln.startswith("[orchestrator]") and ASKING_AGAIN in ln]
+    if victim == "stage" and asked_again:  # deaf between experiments: the call in flight was the contract ask, an
+        # idempotent read asked again of the restarted stage; no experiment went to the deaf one: the campaign goes on
+        assert proc.returncode == 0 and res["success"], output
+        assert "contract_version" in asked_again[0], asked_again
+    elif victim in ("stage", "orchestrator"):  # an experiment in flight went to the deaf instance: the campaign stops
         assert proc.returncode == 1 and not res["success"], output
         assert f"/{victim} went away" in res["message"] and "keeps its last accepted set" in res["message"]
     elif victim == "tuner":  # the campaign's tuner is gone: the client says so, the recorder closes the bag

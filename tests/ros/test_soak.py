@@ -21,13 +21,24 @@ SOAK = ROOT / "scripts" / "soak.py"
 
 
 def _soak(domain_id: int, campaigns: int, out: Path, timeout_s: float) -> dict[str, object]:
-    proc = subprocess.run(
-        [sys.executable, str(SOAK), "--campaigns", str(campaigns), "--domain-id", str(domain_id), "--out", str(out)],
-        env=graph_env(domain_id),
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-    )
+    cmd = [
+        sys.executable,
+        "-u",
+        str(SOAK),
+        "--campaigns",
+        str(campaigns),
+        "--domain-id",
+        str(domain_id),
+        "--out",
+        str(out),
+    ]
+    try:  # --verbose: the launcher's and the nodes' lines, to show where a run that overstays its bound hung
+        proc = subprocess.run(
+            [*cmd, "--verbose"], env=graph_env(domain_id), capture_output=True, text=True, timeout=timeout_s
+        )
+    except subprocess.TimeoutExpired as exc:
+        text = exc.stdout.decode(errors="replace") if isinstance(exc.stdout, bytes) else str(exc.stdout or "")
+        pytest.fail(f"the soak overstayed {timeout_s:g} s; its last lines:\n{text[-4000:]}")
     print(proc.stdout)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     result: dict[str, object] = json.loads(out.read_text())

@@ -73,6 +73,9 @@ FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
 CONTRACT_ASKS = 5
 CONTRACT_ASK_S = 2.0
 """How many times the stage's contract version is asked for, and how long each ask waits, s."""
+ASKING_AGAIN = "asking again"
+"""What the log says when a contract ask got no answer and is made again (a stage deaf or restarting between
+experiments: the read is idempotent, so the campaign goes on with the stage that answers)."""
 
 
 class OrchestratorNode(Node):
@@ -243,6 +246,7 @@ class OrchestratorNode(Node):
             except IftRosError as exc:
                 if attempt == CONTRACT_ASKS - 1:
                     raise ExperimentAbortedError(f"{what}: {exc} ({CONTRACT_ASKS} asks)") from None
+                self.get_logger().warning(f"{what}: {exc}; {ASKING_AGAIN} ({attempt + 2} of {CONTRACT_ASKS})")
         stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
         version = stated or UNSTATED_VERSION
         why = refusal(version)
