@@ -166,7 +166,18 @@ def broken_classes(ms: Any) -> dict[str, type]:
                     self.answered.pop(req.call_id, None)
             return answer
 
+    class TakesAnyRms(ms.MinimalStage):  # excitation_refusal: a negative excitation_rms_m is run as |rms|
+        def check(self, req: Any, u_aux: Any) -> Any:
+            req.excitation_rms_m = abs(req.excitation_rms_m)
+            return super().check(req, u_aux)
+
+    class RunsAnyVersion(ms.MinimalStage):  # version_wait: a controller_version never loaded is not waited for
+        def wait_version(self, version: int) -> Any:
+            return super().wait_version(0)
+
     return {
+        "excitation_refusal": TakesAnyRms,
+        "version_wait": RunsAnyVersion,
         "call_id_refusal": ForgetsRefusals,
         "version": StatesNoVersion,
         "reference": HalfSampleAhead,
@@ -187,6 +198,8 @@ def broken_classes(ms: Any) -> dict[str, type]:
 
 
 BROKEN = (
+    "excitation_refusal",
+    "version_wait",
     "call_id_refusal",
     "version",
     "reference",

@@ -63,6 +63,12 @@ REFERENCES = (
 with a triangular acceleration: ``v < a_max^2 / j_max``)."""
 REFERENCE_TOL_M = 1e-9
 """How far ``r_m`` may be from the closed-form reference, m (the tuner's bound)."""
+VERSION_AHEAD = 1000
+"""How far above the loaded realisation's version the ``version_wait`` check asks (a version no one loads)."""
+VERSION_WAIT_S = 5.0
+VERSION_WAIT_SLACK_S = 0.25
+"""A stage waits at least this long for a ``controller_version`` not yet loaded (s), less the slack for the call's
+own travel (s)."""
 EXCITATION_RMS_M = 1e-7
 EXCITATION_S = 0.05
 """The excitation check's experiment: its RMS (m) and length (s); its band edge is a fifth of the sample rate."""
@@ -439,11 +445,41 @@ def check_excitation(b: Battery) -> str:
     if got.shape != want.shape or not np.allclose(got, want, rtol=0.0, atol=1e-9 * EXCITATION_RMS_M):
         off = float(np.max(np.abs(got - want))) if got.shape == want.shape else math.inf
         raise _fail(f"u_aux_m is not the excitation of experiment {eid} (off by {off:.3g} m; {got.shape} samples)")
-    for bad in (0.0, -1.0, 0.5 / ts):
-        refused = b.experiment(duration_s=EXCITATION_S, excitation_rms_m=EXCITATION_RMS_M, excitation_f_max_hz=bad)
-        if refused.success or not refused.message:
-            raise _fail(f"excitation_f_max_hz={bad:g} was run (it must lie in (0, {0.5 / ts:g}) Hz)")
-    return f"experiment {eid}: {len(got)} samples as the formula makes them; f_max_hz 0, -1, Nyquist refused"
+    return f"experiment {eid}: {len(got)} samples as the formula makes them"
+
+
+def _bad_excitations(ts_s: float) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """What the page's excitation rules refuse, each as ``(what, request fields)`` (the rest a good excitation)."""
+    n = round(EXCITATION_S / ts_s) + 1
+    return (
+        ("excitation_f_max_hz=0", {"excitation_f_max_hz": 0.0}),
+        ("excitation_f_max_hz=-1", {"excitation_f_max_hz": -1.0}),
+        (f"excitation_f_max_hz={0.5 / ts_s:g} (Nyquist)", {"excitation_f_max_hz": 0.5 / ts_s}),
+        ("excitation_f_max_hz=nan", {"excitation_f_max_hz": math.nan}),
+        ("excitation_rms_m<0", {"excitation_rms_m": -EXCITATION_RMS_M}),
+        ("excitation_rms_m=nan", {"excitation_rms_m": math.nan}),
+        ("an excitation with duration_s=0", {"duration_s": 0.0}),
+        ("an excitation with u_aux_m given", {"u_aux_m": [0.0] * n}),
+    )
+
+
+def check_excitation_refusal(b: Battery) -> str:
+    ts = b.ts_s()
+    good = {"duration_s": EXCITATION_S, "excitation_rms_m": EXCITATION_RMS_M, "excitation_f_max_hz": 0.2 / ts}
+    first = b.experiment(**good)
+    if not first.success:
+        raise CheckSkippedError(f"the stage does not make the excitation: {first.message}")
+    bad = _bad_excitations(ts)
+    for what, change in bad:
+        resp = b.experiment(**{**good, **change})
+        if resp.success:
+            raise _fail(f"{what} was run, not refused")
+        if not resp.message:
+            raise _fail(f"{what} was refused without a reason")
+        if len(resp.trace.t_s):
+            raise _fail(f"{what} was refused with a trace")
+    b.good(**good)
+    return f"{len(bad)} bad excitations refused with reasons; the next one runs"
 
 
 BAD_TRAJECTORIES: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -545,6 +581,24 @@ def check_refusal(b: Battery) -> str:
         raise _fail(f"the refusals changed the lifecycle state ({state} -> {b.state()})")
     b.good()
     return f"{len(BAD_REQUESTS)} bad requests refused with reasons; still {state}, the next experiment runs"
+
+
+def check_version_wait(b: Battery) -> str:
+    loaded = b.version()
+    want = loaded + VERSION_AHEAD
+    t0 = time.monotonic()
+    resp = b.experiment(controller_version=want)
+    waited = time.monotonic() - t0
+    if resp.success:
+        raise _fail(f"controller_version {want} was never loaded ({loaded} is), yet the experiment ran")
+    if len(resp.trace.t_s):
+        raise _fail(f"controller_version {want}: refused with a trace")
+    if str(loaded) not in resp.message:
+        raise _fail(f"the refusal does not name the version loaded ({loaded}): {resp.message}")
+    if waited < VERSION_WAIT_S - VERSION_WAIT_SLACK_S:
+        raise _fail(f"refused after {waited:.2f} s: a stage waits at least {VERSION_WAIT_S:g} s for the version")
+    b.good()
+    return f"controller_version {want} refused after {waited:.1f} s naming {loaded}; the next experiment runs"
 
 
 def check_call_id(b: Battery) -> str:
@@ -685,6 +739,7 @@ CHECKS: tuple[Check, ...] = (
     Check("batch_refusal", "A batch: a bad item refuses it whole", True, check_batch_refusal),
     Check("refusal", "What a stage refuses: reason given, nothing changed", True, check_refusal),
     Check("trajectory_refusal", "What a stage refuses: a bad trajectory", True, check_trajectory_refusal),
+    Check("version_wait", "What a stage refuses: a controller_version not loaded in time", True, check_version_wait),
     Check("call_id", "Repeated call_id: answered once", True, check_call_id),
     Check("call_id_refusal", "Repeated call_id: a refusal remembered too", True, check_call_id_refusal),
     Check(
@@ -692,6 +747,12 @@ CHECKS: tuple[Check, ...] = (
         "The identification excitation: formula, f_max_hz",
         False,
         check_excitation,
+    ),
+    Check(
+        "excitation_refusal",
+        "The identification excitation: f_max_hz, rms_m, duration_s, u_aux_m",
+        False,
+        check_excitation_refusal,
     ),
     Check("interlock", "Interlocks and the safe state", False, check_interlock),
     Check("deactivate", "Lifecycle: deactivate stops an experiment in flight", False, check_deactivate_in_flight),

@@ -30,9 +30,9 @@ from tests.ros.stages import BROKEN, example, realisation, stage_process  # noqa
 REPO = Path(__file__).resolve().parents[3]
 
 
-def battery(domain_id: int, namespace: str = "") -> dict[str, Any]:
+def battery(domain_id: int, namespace: str = "", checks: tuple[Any, ...] = CHECKS) -> dict[str, Any]:
     with GraphClient(domain_id=domain_id, namespace=namespace) as client:
-        results = run_battery(client)
+        results = run_battery(client, checks)
     return {r.name: r for r in results}
 
 
@@ -91,8 +91,10 @@ def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int, kind:
     """One broken copy per test (its own domain, under a namespace): the battery of each takes seconds, so the
     copies spread over pytest-xdist's workers; two stages sharing a domain are covered by the command's test."""
     ns = f"/broken_{kind}"
+    slow = ("version_wait",)  # waits out the stage's 5 s: run on the copy that breaks it only
+    checks = tuple(c for c in CHECKS if c.name not in slow or c.name == kind)
     with realisation(domain_id, "mass_damper_quick", [ns]), stage_process(domain_id, kind, ns):
-        results = battery(domain_id, ns)
+        results = battery(domain_id, ns, checks)
     caught = results[kind].outcome == "fail"
     if kind == "interfaces":
         others_pass = "run_experiments" in results[kind].reason
