@@ -11,8 +11,8 @@ Run it (unconfigured, as a managed node; ``-p autostart:=true`` to come up activ
     ift-ros tune --mode feedforward
 
 Its reference is the one each experiment request carries (``trajectory``: ``scan_and_return`` or
-``point_to_point``, evaluated in closed form as the contract writes them); it refuses a snap-limited one
-(``s_max_m_s4 > 0``). It makes the FRF excitation itself (SciPy's Butterworth filter), so feedback tuning runs.
+``point_to_point``, third order or snap-limited (``s_max_m_s4 > 0``), evaluated in closed form as the contract
+writes them). It makes the FRF excitation itself (SciPy's Butterworth filter), so feedback tuning runs.
 """
 
 from __future__ import annotations
@@ -79,14 +79,12 @@ def segments(traj: Any) -> list[tuple[float, float]]:
     cannot run."""
     if traj.type not in ("scan_and_return", "point_to_point"):
         raise RefusedError(f"trajectory.type {traj.type!r}: scan_and_return or point_to_point")
-    if traj.s_max_m_s4 != 0.0:
-        raise RefusedError("trajectory.s_max_m_s4: this stage runs third-order references only (0)")
     numbers = [traj.scan_velocity_m_s, traj.a_max_m_s2, traj.j_max_m_s3, traj.scan_time_s, traj.lead_time_s]
-    rests = [traj.dwell_time_s, traj.settle_time_s]
+    rests = [traj.dwell_time_s, traj.settle_time_s, traj.s_max_m_s4]
     if not all(math.isfinite(x) for x in numbers + rests) or traj.scan_velocity_m_s == 0.0:
         raise RefusedError("trajectory: every number finite, scan_velocity_m_s non-zero")
     if min(traj.a_max_m_s2, traj.j_max_m_s3, traj.scan_time_s) <= 0.0 or min(traj.lead_time_s, *rests) < 0.0:
-        raise RefusedError("trajectory: a_max, j_max, scan_time > 0; lead, dwell, settle >= 0")
+        raise RefusedError("trajectory: a_max, j_max, scan_time > 0; lead, dwell, settle, s_max >= 0")
     v, a, j, scan = numbers[:4]
     if traj.type == "point_to_point":
         if traj.dwell_time_s != 0.0:
@@ -98,21 +96,49 @@ def segments(traj: Any) -> list[tuple[float, float]]:
     return [(traj.lead_time_s, 0.0), *move(v, a, j, scan, dwell), *move(-v, a, j, scan, dwell)]
 
 
-def sample(segments: list[tuple[float, float]], t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity, acceleration and jerk at times ``t`` (closed form; the final state holds after the end,
-    the jerk of a segment from its start, included, to its end, excluded)."""
-    t0, p, v, a = [0.0], [0.0], [0.0], [0.0]
-    for d, j in segments:
-        p.append(p[-1] + v[-1] * d + a[-1] * d**2 / 2 + j * d**3 / 6)
-        v.append(v[-1] + a[-1] * d + j * d**2 / 2)
-        a.append(a[-1] + j * d)
+def snap_segments(jerks: list[tuple[float, float]], s_max: float) -> list[tuple[float, float]]:
+    """The fourth-order version of (duration s, jerk m/s^3) segments, as (duration s, snap m/s^4) segments: the
+    third-order profile averaged over ``tau = dj / s_max`` (``dj`` its largest jerk step), whose snap
+    ``(j(t) - j(t - tau)) / tau`` is constant between the jerk switches and those switches delayed by ``tau``."""
+    held = [j for d, j in jerks if d > 0.0]
+    tau = max(abs(y - x) for x, y in zip([0.0, *held], [*held, 0.0], strict=True)) / s_max
+    switches = np.concatenate([[0.0], np.cumsum([d for d, _ in jerks])])
+    knots = np.unique(np.concatenate([switches, switches + tau]))
+    mid = 0.5 * (knots[:-1] + knots[1:])
+    snaps = (sample(jerks, mid)[3] - sample(jerks, mid - tau)[3]) / tau
+    if np.max(np.abs(snaps)) > s_max * (1.0 + 1e-9):
+        raise RefusedError(f"trajectory.s_max_m_s4={s_max:g}: too low (two jerk switches closer than {tau:g} s)")
+    return [(float(d), float(x)) for d, x in zip(np.diff(knots), snaps, strict=True)]
+
+
+def sample(segments: list[tuple[float, float]], t: np.ndarray, order: int = 3) -> list[np.ndarray]:
+    """Position and its derivatives up to the ``order``-th at times ``t`` (closed form), for segments of
+    (duration s, the ``order``-th derivative held over it): order 3, jerk segments (returns position, velocity,
+    acceleration, jerk); 4, snap segments (and the snap). At rest before 0; the final state holds after the end;
+    a segment's value from its start, included, to its end, excluded."""
+    t0, state = [0.0], [np.zeros(order)]  # position .. the (order-1)-th derivative at each segment start
+    for d, x in segments:
+        s = state[-1]
+        state.append(
+            np.array(
+                [
+                    sum(s[i + k] * d**k / math.factorial(k) for k in range(order - i))
+                    + x * d ** (order - i) / math.factorial(order - i)
+                    for i in range(order)
+                ]
+            )
+        )
         t0.append(t0[-1] + d)
-    jerk = np.array([j for _, j in segments] + [0.0])
+    top = np.array([x for _, x in segments] + [0.0])
     idx = np.clip(np.searchsorted(np.array(t0), t, side="right") - 1, 0, len(segments))
     tau = np.clip(t - np.array(t0)[idx], 0.0, None)
-    jj = np.where(t < 0, 0.0, jerk[idx])
-    pa, va, aa = np.array(p)[idx], np.array(v)[idx], np.array(a)[idx]
-    return pa + va * tau + aa * tau**2 / 2 + jj * tau**3 / 6, va + aa * tau + jj * tau**2 / 2, aa + jj * tau, jj
+    at = np.array(state)[idx]  # shape (len(t), order)
+    xx = np.where(t < 0, 0.0, top[idx])
+    out = []
+    for i in range(order):
+        taylor = sum(at[:, i + k] * tau**k / math.factorial(k) for k in range(order - i))
+        out.append(np.where(t < 0, 0.0, taylor + xx * tau ** (order - i) / math.factorial(order - i)))
+    return [*out, xx]
 
 
 class RefusedError(Exception):
@@ -291,6 +317,8 @@ class MinimalStage(LifecycleNode):
         if not given and (req.reference or req.duration_s == 0.0):
             raise RefusedError("trajectory: none given (type ''); this stage has no reference of its own")
         segs = segments(req.trajectory) if given else []
+        if given and req.trajectory.s_max_m_s4 > 0.0:
+            segs = snap_segments(segs, req.trajectory.s_max_m_s4)
         duration = req.duration_s or sum(d for d, _ in segs)
         n = round(duration / self.ts_s) + 1
         if req.excitation_rms_m != 0.0:
@@ -334,6 +362,7 @@ class MinimalStage(LifecycleNode):
         """Run one experiment (the contract's loop); returns its trace and wall-clock time (s). An interlock or a
         deactivate ends the trace early."""
         n, u_aux, segs = self.check(req, u_aux)
+        order = 4 if req.trajectory.s_max_m_s4 > 0.0 else 3
         real = self.wait_version(int(req.controller_version))
         with self.lock:
             if self.state != "active":
@@ -341,10 +370,11 @@ class MinimalStage(LifecycleNode):
             sos = [tuple(float(c) for c in row) for row in np.asarray(real.sos).reshape(-1, 6)]
             t = np.arange(n) * self.ts_s
             if req.reference:
-                r = sample(segs, t)[0]
-                r_ff, v_ff, a_ff, j_ff = sample(segs, t + self.ts_s / 2)
+                r = sample(segs, t, order)[0]
+                r_ff, v_ff, a_ff, j_ff, *snap = sample(segs, t + self.ts_s / 2, order)
                 p = real.params
-                s_ff = np.zeros(n)  # constant-jerk segments' snap: 0 (its pulses at segment starts are not applied)
+                # constant-jerk segments' snap is 0 (its pulses at segment starts are not applied)
+                s_ff = snap[0] if snap else np.zeros(n)
                 u_ff = p.ff_acc * a_ff + p.ff_vel * v_ff + p.ff_jerk * j_ff + p.ff_snap * s_ff
                 if p.ripple_enabled:
                     h = np.arange(1, len(p.ripple_a) + 1)[:, None]

@@ -61,6 +61,11 @@ REFERENCES = (
 )
 """The references the ``reference`` check runs whole (both types, third order; the second moves the negative way
 with a triangular acceleration: ``v < a_max^2 / j_max``)."""
+SNAP_REFERENCE = ReferenceSpec(
+    "point_to_point", 0.05, 2.0, 400.0, 0.1, lead_time_s=0.01, settle_time_s=0.02, s_max_m_s4=2e5
+)
+"""The fourth-order reference it runs too (the jerk ramps over 2 ms); a stage that runs third-order references only
+may refuse it, naming ``s_max_m_s4``."""
 REFERENCE_TOL_M = 1e-9
 """How far ``r_m`` may be from the closed-form reference, m (the tuner's bound)."""
 VERSION_AHEAD = 1000
@@ -395,16 +400,23 @@ def check_reference(b: Battery) -> str:
     assert b.realisation is not None
     params = convert.realised_params_from_msg(b.realisation)
     ts = b.ts_s()
-    worst_r, worst_ff, lengths = 0.0, 0.0, []
-    for spec in REFERENCES:
+    worst_r, worst_ff, lengths, ran = 0.0, 0.0, [], []
+    snap = "; the snap-limited one refused (third order only)"
+    for spec in (*REFERENCES, SNAP_REFERENCE):
         profile = spec.profile()
-        resp = b.good(
+        resp = b.experiment(
             duration_s=0.0,
             reference=True,
             controller_version=version,
             trajectory=convert.reference_to_msg(spec),
             signals=["t_s", "r_m", "u_ff_n"],
         )
+        if not resp.success and spec is SNAP_REFERENCE and "s_max_m_s4" in resp.message:
+            break
+        if not resp.success:
+            raise _fail(f"a valid experiment was refused: {resp.message}")
+        if spec is SNAP_REFERENCE:
+            snap = ""
         n = round(profile.duration_s / ts) + 1
         t = np.arange(n, dtype=np.float64) * ts
         r, u_ff = np.asarray(resp.trace.r_m), np.asarray(resp.trace.u_ff_n)
@@ -421,8 +433,10 @@ def check_reference(b: Battery) -> str:
             raise _fail(f"{spec.type}: u_ff_n off the feedforward by {dff:.3g} N at sample {k}")
         worst_r, worst_ff = max(worst_r, dr), max(worst_ff, dff)
         lengths.append(n)
-    types = " and ".join(s.type for s in REFERENCES)
-    return f"{types} whole ({lengths} samples): r_m within {worst_r:.2g} m, u_ff_n within {worst_ff:.2g} N"
+        ran.append(f"{spec.type}{' (snap-limited)' if spec.s_max_m_s4 else ''}")
+    return (
+        f"{', '.join(ran)} whole ({lengths} samples): r_m within {worst_r:.2g} m, u_ff_n within {worst_ff:.2g} N" + snap
+    )
 
 
 def check_excitation(b: Battery) -> str:

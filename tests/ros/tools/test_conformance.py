@@ -47,12 +47,14 @@ def test_the_emulator_stage_passes_every_check(domain_id: int) -> None:
         assert g.node(StageNode).fault == ""  # the trip it caused is reset
     assert all(r.outcome == "pass" for r in results.values()), summary(results)
     assert list(results) == [c.name for c in CHECKS]
+    assert "point_to_point (snap-limited)" in results["reference"].reason
 
 
 def test_the_example_stage_passes_every_check(domain_id: int) -> None:
     with realisation(domain_id, "mass_damper_quick", [""]), stage_process(domain_id, "ok"):
         results = battery(domain_id)
     assert all(r.outcome == "pass" for r in results.values()), summary(results)
+    assert "point_to_point (snap-limited)" in results["reference"].reason  # the fourth-order reference run whole
 
 
 def test_the_example_stage_applies_the_feedforward_as_the_emulator_does(ros_context: Any) -> None:
@@ -159,6 +161,7 @@ def test_a_second_stage_written_from_the_page_passes_conformance(domain_id: int)
     assert passed(list(results.values())), summary(results)
     skipped = [r.name for r in results.values() if r.outcome == "skip"]
     assert skipped == ["deactivate"], summary(results)
+    assert "the snap-limited one refused" in results["reference"].reason  # third order only, as the page allows
 
 
 def test_the_second_stage_is_tuned_by_feedforward_and_feedback(domain_id: int, tmp_path: Path) -> None:
