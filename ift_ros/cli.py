@@ -12,6 +12,9 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
   progress bar, a summary table and a report page.
 * ``ift-ros autotune``: autotune a scenario's stage offline from its controller (:mod:`ift_ros.core.tune.autotune`):
   the resonances found, the controllers at each stage and the refinement, as tables (and JSON).
+* ``ift-ros launch``: start the node graph in the foreground, with the options of ``scripts/launch.py``
+  (:mod:`ift_ros.ros.tools.launcher`); Ctrl-C stops it.
+* ``ift-ros replay``, ``retune``, ``report``, ``bag``: a recorded campaign's bag (:mod:`ift_ros.ros.tools.bag_cli`).
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
 """
@@ -442,7 +445,26 @@ def _bag_parsers(sub: Any) -> None:
     add_parsers(sub)
 
 
+def cmd_launch(argv: Sequence[str]) -> int:
+    """``ift-ros launch [OPTIONS]``: the launcher with ``argv``, Ctrl-C and SIGTERM kept from before its imports."""
+    from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals
+
+    stop = StopRequest()
+    on_stop_signals(stop)
+    from ift_ros.ros.tools.launcher import run_as_process
+
+    return run_as_process(stop, argv, prog="ift-ros launch")
+
+
+def _launch_parser(sub: Any) -> None:
+    """Listed in ``ift-ros --help``; :func:`main` hands ``launch``'s arguments to the launcher's own parser."""
+    sub.add_parser(
+        "launch", help="start the node graph (the options of scripts/launch.py: ift-ros launch --help)", add_help=False
+    )
+
+
 COMMANDS: dict[str, Callable[[Any], None]] = {
+    "launch": _launch_parser,
     "tune": _tune_parser,
     "conformance": _conformance_parser,
     "study": _study_parser,
@@ -463,6 +485,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ift-ros`` console script."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["launch"]:  # the launcher parses its own options (and --help)
+        return cmd_launch(args[1:])
     a = parser().parse_args(argv)
     try:
         code: int = a.func(a)

@@ -24,6 +24,8 @@ from ift_ros import ros_env
 ROOT = Path(__file__).resolve().parents[2]
 """The source checkout this package is in (the launcher and the scripts are not installed)."""
 LAUNCH = ROOT / "scripts" / "launch.py"
+CLI_LAUNCH = (sys.executable, "-m", "ift_ros.cli", "launch")
+"""``ift-ros launch``, the same launcher from the console script (``entry`` of :class:`LaunchedGraph`)."""
 
 
 def pid_alive(pid: int) -> bool:
@@ -60,7 +62,8 @@ def graph_env(domain_id: int) -> dict[str, str]:
 class LaunchedGraph:
     """``scripts/launch.py`` running as a subprocess; its output is collected line by line. ``prefix`` runs it
     through another command (``ip netns exec NS``, which execs the launcher: the pid stays the launcher's).
-    ``wait_ready=False`` returns as soon as the launcher is started (:meth:`wait_ready` waits later)."""
+    ``wait_ready=False`` returns as soon as the launcher is started (:meth:`wait_ready` waits later). ``entry``: the
+    command that starts it (default ``scripts/launch.py``; :data:`CLI_LAUNCH`)."""
 
     def __init__(
         self,
@@ -70,13 +73,14 @@ class LaunchedGraph:
         prefix: Sequence[str] = (),
         env: dict[str, str] | None = None,
         wait_ready: bool = True,
+        entry: Sequence[str] = (),
     ) -> None:
         self.domain_id = domain_id
         if "--bags-dir" not in args and "--no-record" not in args:  # tests never write into the repository's bags/
             self._bags = tempfile.TemporaryDirectory(prefix="ift_ros_bags_")
             args = (*args, "--bags-dir", self._bags.name)
         self.proc = subprocess.Popen(
-            [*prefix, sys.executable, str(LAUNCH), "--domain-id", str(domain_id), *args],
+            [*prefix, *(entry or (sys.executable, str(LAUNCH))), "--domain-id", str(domain_id), *args],
             env={**graph_env(domain_id), **(env or {}), "IFT_ROS_PARENT_PID": str(os.getpid())},  # none outlives this
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
@@ -190,10 +194,11 @@ def launched(
     prefix: Sequence[str] = (),
     env: dict[str, str] | None = None,
     wait_ready: bool = True,
+    entry: Sequence[str] = (),
 ) -> Iterator[LaunchedGraph]:
     """A launched graph that is stopped (SIGINT) afterwards, and checked to leave no process behind (``env``: more
-    environment for the launcher and its nodes; ``wait_ready``: see :class:`LaunchedGraph`)."""
-    g = LaunchedGraph(domain_id, *args, prefix=prefix, env=env, wait_ready=wait_ready)
+    environment for the launcher and its nodes; ``wait_ready``, ``entry``: see :class:`LaunchedGraph`)."""
+    g = LaunchedGraph(domain_id, *args, prefix=prefix, env=env, wait_ready=wait_ready, entry=entry)
     try:
         yield g
     finally:

@@ -25,7 +25,15 @@ from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.tools.client import GraphClient, tune_request
 from ift_ros.testing.domains import fresh_domain_id
-from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, pid_alive, start_cli_tune, wait_until
+from ift_ros.testing.graphs import (
+    CLI_LAUNCH,
+    LaunchedGraph,
+    cli_tune,
+    launched,
+    pid_alive,
+    start_cli_tune,
+    wait_until,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -150,6 +158,16 @@ def test_shutdown_on_sigterm_leaves_no_process(domain_id: int) -> None:
     finally:
         if g.proc.poll() is None:  # a failed assertion must not leave the graph behind
             g.kill()
+
+
+def test_ift_ros_launch_starts_the_graph_that_tunes_and_stops_on_ctrl_c(domain_id: int, tmp_path: Path) -> None:
+    """``ift-ros launch`` is ``scripts/launch.py`` from the console script: its options, a campaign through it, and
+    Ctrl-C (SIGINT, by :func:`launched`) ending every node with exit 0."""
+    with launched(domain_id, "--scenario", "mass_damper_quick", entry=CLI_LAUNCH) as g:
+        assert len(g.node_pids) == 5, g.text
+        code, res, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp_path)
+        assert code == 0 and res["success"] and len(res["history"]) == 2, out
+    assert "stopped cleanly" in g.text
 
 
 def test_graphs_on_different_domains_do_not_see_each_other(domain_id: int) -> None:

@@ -715,9 +715,9 @@ class Launcher:
         return code
 
 
-def parser() -> argparse.ArgumentParser:
+def parser(prog: str = "launch.py") -> argparse.ArgumentParser:
     """The launcher's command line."""
-    p = argparse.ArgumentParser(prog="launch.py", description="Start the ift-ros node graph (Ctrl-C stops it).")
+    p = argparse.ArgumentParser(prog=prog, description="Start the ift-ros node graph (Ctrl-C stops it).")
     p.add_argument("--scenario", default="wafer_stage", help="scenario file or shipped name (default wafer_stage)")
     p.add_argument("--loop-mode", choices=("embedded", "lockstep"), default="embedded", help="default embedded")
     p.add_argument(
@@ -816,8 +816,8 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> int:
-    """``scripts/launch.py``: run the graph in the foreground.
+def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None, prog: str = "launch.py") -> int:
+    """``scripts/launch.py`` (and ``ift-ros launch``, ``prog``): run the graph in the foreground.
 
     Started by a supervisor that sets ``IFT_ROS_PARENT_PID`` to its own pid (the tests do), the launcher stops the
     graph when that process is gone, so no graph outlives a killed test run.
@@ -825,7 +825,7 @@ def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> 
     from ift_ros.ros.runtime import start_parent_watchdog
 
     start_parent_watchdog()
-    a = parser().parse_args(argv)
+    a = parser(prog).parse_args(argv)
     extra = [x for v in a.param for x in ("-p", v)]
     try:
         for f in a.params_file:
@@ -865,13 +865,14 @@ def main(argv: Sequence[str] | None = None, stop: StopRequest | None = None) -> 
     return launcher.run(stop)
 
 
-def run_as_process(stop: StopRequest | None = None) -> int:
-    """``scripts/launch.py`` as its own process: :func:`main`, with ``kill -USR1`` writing the stacks of its threads
-    to stderr, and :data:`EXIT_BOUND_S` to end once its nodes are stopped (not in :func:`main`, which tests call in
-    their own process). ``stop``: set by SIGINT and SIGTERM since before the imports (``scripts/launch.py``)."""
+def run_as_process(stop: StopRequest | None = None, argv: Sequence[str] | None = None, prog: str = "launch.py") -> int:
+    """``scripts/launch.py`` (or ``ift-ros launch``) as its own process: :func:`main` on ``argv`` (default the
+    command line's), with ``kill -USR1`` writing the stacks of its threads to stderr, and :data:`EXIT_BOUND_S` to end
+    once its nodes are stopped (not in :func:`main`, which tests call in their own process). ``stop``: set by SIGINT
+    and SIGTERM since before the imports (``scripts/launch.py``, ``ift-ros launch``)."""
     from ift_ros.ros.runtime import bound_exit, dump_stacks_on_signal
 
     dump_stacks_on_signal()
-    code = main(stop=stop)
+    code = main(argv, stop=stop, prog=prog)
     bound_exit(EXIT_BOUND_S)
     return code
