@@ -35,6 +35,7 @@ import scipy.signal as sig
 from ift_ros.core.model.controllers import realise
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.ift import sensitivity_db
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.errors import InvalidParameterError
 from ift_ros.report.record import CampaignRecord, parameter_unit
 
@@ -270,13 +271,13 @@ def plot_cost(record: CampaignRecord, path: str | Path, *, dpi: int = DPI) -> Pa
     n = record.iterations
     fig = _new_figure(8.0, 4.2)
     ax = fig.subplots()
-    exp_label = "experiment I of iteration i" if record.mode == "feedback" else "experiment of iteration i"
+    exp_label = "experiment I of iteration i" if record.mode == CampaignMode.FEEDBACK else "experiment of iteration i"
     ax.semilogy(np.arange(n), costs[:n], "o-", color=_BEFORE, ms=5, label=exp_label)
     if math.isfinite(costs[n]) and costs[n] > 0.0:
         if n:
             ax.semilogy([n - 1, n], costs[n - 1 :], ":", color=_BEFORE)
         ax.semilogy([n], costs[n:], "*", color=_AFTER, ms=14, label="final experiment (final parameters)")
-    symbol = "$J_e$" if record.mode == "feedback" else "Σe²"
+    symbol = "$J_e$" if record.mode == CampaignMode.FEEDBACK else "Σe²"
     ax.set_ylabel(f"{symbol} (m²)")
     ax.set_xlabel("iteration i")
     _integer_x(ax)
@@ -285,7 +286,7 @@ def plot_cost(record: CampaignRecord, path: str | Path, *, dpi: int = DPI) -> Pa
     c0, cn = costs[0], costs[-1]
     change = f"; {c0:.3g} → {cn:.3g} m² ({TIMES}{cn / c0:.3g})" if c0 > 0 and math.isfinite(cn) else ""
     ax.set_title(f"cost window: {_phase_list(record.window)}{change}", fontsize="medium")
-    name = "$J_e = e^T e / 2N$" if record.mode == "feedback" else "sum of squared error Σe²"
+    name = "$J_e = e^T e / 2N$" if record.mode == CampaignMode.FEEDBACK else "sum of squared error Σe²"
     fig.suptitle(f"Cost per iteration: {name}\n{record.title}")
     return _save(fig, path, dpi)
 
@@ -523,7 +524,7 @@ def available_figures(record: CampaignRecord) -> tuple[str, ...]:
         "parameters": bool(record.steps),
         "cost": bool(record.steps) or record.final_trace is not None,
         "sensitivity": record.frf is not None,
-        "controller": record.mode == "feedback" and tunes_filters(record.parameter_names),
+        "controller": record.mode == CampaignMode.FEEDBACK and tunes_filters(record.parameter_names),
         "error": record.before is not None or record.after is not None,
         "frf": record.frf is not None,
     }

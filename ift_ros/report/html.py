@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.report.figures import DPI, render_figures
 from ift_ros.report.record import CampaignRecord, parameter_unit
 
@@ -59,7 +60,7 @@ def _captions(record: CampaignRecord) -> dict[str, str]:
     after = record.after
     b_id = f"experiment {before.experiment_id}" if before is not None else "none"
     a_id = f"experiment {after.experiment_id}" if after is not None else "none"
-    if record.mode == "feedback":
+    if record.mode == CampaignMode.FEEDBACK:
         cost = (
             "J<sub>e</sub> = e<sup>T</sup>e / 2N over the cost window (paper 1 eq. 1), from experiment I of "
             "each iteration; the star is the final experiment at the final parameters."
@@ -126,7 +127,7 @@ def _summary(record: CampaignRecord) -> str:
         ("trajectory", _e(f"{record.trajectory.name}, {record.trajectory.duration_s:.4g} s")),
         ("source", f"<code>{_e(record.source)}</code>"),
     ]
-    if record.mode == "feedback":
+    if record.mode == CampaignMode.FEEDBACK:
         bound = record.sb_db_curve.sb_db
         sb = f"{bound:g} dB" if isinstance(bound, float | int) else "curve " + _e(bound)
         rows.insert(5, ("bound", f"S<sub>b</sub> = {sb}, &epsilon; = {record.epsilon_db:g} dB"))
@@ -150,7 +151,7 @@ def _parameters_table(record: CampaignRecord) -> str:
 
 
 def _iterations_table(record: CampaignRecord) -> str:
-    fb = record.mode == "feedback"
+    fb = record.mode == CampaignMode.FEEDBACK
     names = [_e(f"{n} ({parameter_unit(n)})") for n in record.parameter_names]
     head = ["i", *names, "J<sub>e</sub> (m²)" if fb else "&Sigma;e² (m²)"]
     if fb:

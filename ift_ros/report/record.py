@@ -24,6 +24,7 @@ from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, rho_of
 from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.core.tune.ripple_tuning import ripple_parameter_names
 from ift_ros.core.tune.tuning import MODES, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import InvalidParameterError
@@ -55,9 +56,9 @@ def parameter_unit(name: str) -> str:
 
 def default_parameter_names(mode: str, params: ControllerParams) -> tuple[str, ...]:
     """The names of the vector ``mode`` tunes in ``params`` (used when a campaign recorded no step)."""
-    if mode == "feedback":
+    if mode == CampaignMode.FEEDBACK:
         return FEEDBACK_RHO_NAMES
-    if mode == "feedforward":
+    if mode == CampaignMode.FEEDFORWARD:
         return FEEDFORWARD_RHO_NAMES
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "ripple mode needs a configured ripple compensation")
@@ -70,7 +71,7 @@ def data_cost(e_m: FloatArray, mode: str) -> float:
     Feedback: ``J_e = e^T e / 2N`` (paper 1 eq. 1); feedforward and ripple: ``sum e^2`` (paper 2 eq. 1).
     """
     e = np.asarray(e_m, dtype=float)
-    if mode == "feedback":
+    if mode == CampaignMode.FEEDBACK:
         return float(e @ e) / (2.0 * len(e))
     return float(e @ e)
 
@@ -222,7 +223,7 @@ class CampaignRecord:
     @property
     def _feedforward_names(self) -> tuple[str, ...]:
         """The feedforward gains a feedforward campaign tuned (paper 2's two otherwise)."""
-        return self.parameter_names if self.mode == "feedforward" else FEEDFORWARD_RHO_NAMES
+        return self.parameter_names if self.mode == CampaignMode.FEEDFORWARD else FEEDFORWARD_RHO_NAMES
 
     @property
     def rho_history(self) -> FloatArray:
@@ -234,7 +235,7 @@ class CampaignRecord:
     @property
     def cost_name(self) -> str:
         """What ``cost_history`` holds, for labels."""
-        return "J_e = eᵀe / 2N" if self.mode == "feedback" else "sum of squared error Σe²"
+        return "J_e = eᵀe / 2N" if self.mode == CampaignMode.FEEDBACK else "sum of squared error Σe²"
 
     def window_mask(self, trace: Trace) -> NDArray[np.bool_]:
         """Boolean mask (N,) of the cost-window samples of ``trace``."""

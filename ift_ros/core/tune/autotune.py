@@ -70,6 +70,7 @@ from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.ff_tuning import REGRESSORS, FeedforwardSettings, check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, ift_gradient
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.screened_margin import ScreenedMargin
@@ -95,7 +96,7 @@ class AutotuneCampaign(Protocol):
     def autotune(self) -> AutotuneSettings: ...
 
 
-AUTOTUNE_MODE = "autotune"
+AUTOTUNE_MODE = CampaignMode.AUTOTUNE.value
 
 
 @dataclass(frozen=True)

@@ -47,21 +47,19 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDBACK_RHO_NAMES, FEEDFORWARD_RHO_NAMES, ControllerParams, feedback_names
 from ift_ros.core.model.trajectories import JerkProfile
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult, AutotuneSettings, refined_names, run_autotune
+from ift_ros.core.tune.autotune import AutotuneResult, AutotuneSettings, refined_names, run_autotune
 from ift_ros.core.tune.ff_tuning import FeedforwardSettings, feedforward_update
 from ift_ros.core.tune.ift import FeedbackSettings, feedback_update, next_gamma
+from ift_ros.core.tune.modes import CAMPAIGN_MODES, GATED_MODES, CampaignMode
 from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.core.tune.ripple_tuning import RippleSettings, ripple_update
 from ift_ros.core.tune.safety import check_controller
-from ift_ros.core.tune.tuning import MODES, CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
+from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, StepOutcome, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, InvalidParameterError, UnsafeControllerError
 
 MAX_ITERATIONS = 200
-COMBINED_MODE = "feedforward+feedback"
+COMBINED_MODE = CampaignMode.COMBINED.value
 """Paper 2's feedforward, paper 1's feedback, then the feedforward again, in one campaign (see the module doc)."""
-CAMPAIGN_MODES = (*MODES, COMBINED_MODE, AUTOTUNE_MODE)
-GATED_MODES = ("feedback", COMBINED_MODE, AUTOTUNE_MODE)
-"""The modes that change the feedback loop: each measures the FRF first and gates every set on it."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +110,7 @@ class CampaignSettings:
     def total_iterations(self) -> int:
         """Iterations over every part (``iterations`` but in ``"feedforward+feedback"``, and in ``"autotune"``,
         whose feedforward parts add ``autotune.feedforward_before + autotune.feedforward_after``)."""
-        if self.mode == AUTOTUNE_MODE:
+        if self.mode == CampaignMode.AUTOTUNE:
             return self.iterations + self.autotune.feedforward_before + self.autotune.feedforward_after
         return sum(n for _, n in campaign_parts(self))
 
@@ -154,14 +152,14 @@ def run_campaign(
     leaves no step and applies nothing), no final experiment runs and ``final_cost_e`` is NaN.
     """
     log = log if log is not None else CampaignLog()
-    if settings.mode == AUTOTUNE_MODE:
+    if settings.mode == CampaignMode.AUTOTUNE:
         account = run_autotune(rig, settings, on_step=on_step, should_stop=should_stop)
         log.frf, log.autotune = account.frf, account
         return account.campaign_result()
     params0 = rig.current_controller()
     run = _Run(params=params0, next_id=settings.first_experiment_id)
     try:
-        if settings.mode in ("feedback", COMBINED_MODE):
+        if settings.mode in (CampaignMode.FEEDBACK, CampaignMode.COMBINED):
             # a notch the controller does not have is refused before anything runs
             feedback_names(settings.feedback.parameters, len(params0.notches))
             _measure_frf(rig, settings, run, log)
@@ -198,12 +196,12 @@ def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSetti
     Feedback: ``J_e = e^T e / 2N`` over the feedback window (paper 1 eq. 1); feedforward and ripple: the sum of
     squared error over their window (paper 2 eq. 1). ``trace`` is one experiment on ``trajectory``.
     """
-    window = {
-        "feedback": settings.feedback.window,
-        "feedforward": settings.feedforward.window,
-        "ripple": settings.ripple.window,
-        COMBINED_MODE: settings.feedback.window,
-        AUTOTUNE_MODE: settings.feedback.window,
+    window: dict[str, tuple[str, ...]] = {
+        CampaignMode.FEEDBACK: settings.feedback.window,
+        CampaignMode.FEEDFORWARD: settings.feedforward.window,
+        CampaignMode.RIPPLE: settings.ripple.window,
+        CampaignMode.COMBINED: settings.feedback.window,
+        CampaignMode.AUTOTUNE: settings.feedback.window,
     }
     e = trace.e_m[window_mask(trace, trajectory, window[settings.mode])]
     return float(e @ e) / (2.0 * len(e)) if settings.mode in GATED_MODES else float(e @ e)
@@ -212,18 +210,18 @@ def campaign_cost(trace: Trace, trajectory: JerkProfile, settings: CampaignSetti
 COMMON_SETTINGS = ("mode", "iterations", "first_experiment_id")
 """The settings every mode reads."""
 MODE_READS: dict[str, tuple[str, ...]] = {
-    "feedback": ("feedback.",),
-    "feedforward": ("feedforward.",),
-    "ripple": ("ripple.",),
-    COMBINED_MODE: ("feedback.", "feedforward.", "feedforward_before", "feedforward_after"),
-    AUTOTUNE_MODE: ("feedback.", "feedforward.", "autotune.", "placement."),
+    CampaignMode.FEEDBACK: ("feedback.",),
+    CampaignMode.FEEDFORWARD: ("feedforward.",),
+    CampaignMode.RIPPLE: ("ripple.",),
+    CampaignMode.COMBINED: ("feedback.", "feedforward.", "feedforward_before", "feedforward_after"),
+    CampaignMode.AUTOTUNE: ("feedback.", "feedforward.", "autotune.", "placement."),
 }
 """The settings (flat names; a name ending in ``.``: its whole group) each mode reads, besides
 :data:`COMMON_SETTINGS`."""
 MODE_SKIPS: dict[str, tuple[str, ...]] = {
     # autotune takes S_b, epsilon and the window of the feedback settings; its refinement is a trust-region step
     # (autotune.*) over the parameters it places, not paper 1's step, and its feedforward gains follow the trajectory
-    AUTOTUNE_MODE: (
+    CampaignMode.AUTOTUNE: (
         "feedback.alpha_m2",
         "feedback.gamma0",
         "feedback.parameters",
@@ -271,12 +269,12 @@ def check_request_applies(mode: str, named: Mapping[str, object]) -> None:
 
 def campaign_parts(settings: CampaignSettings) -> tuple[tuple[str, int], ...]:
     """The single-mode parts a campaign runs, in order, as ``(mode, iterations)``; empty parts left out."""
-    if settings.mode != COMBINED_MODE:
+    if settings.mode != CampaignMode.COMBINED:
         return ((settings.mode, settings.iterations),)
     parts = (
-        ("feedforward", settings.feedforward_before),
-        ("feedback", settings.iterations),
-        ("feedforward", settings.feedforward_after),
+        (CampaignMode.FEEDFORWARD.value, settings.feedforward_before),
+        (CampaignMode.FEEDBACK.value, settings.iterations),
+        (CampaignMode.FEEDFORWARD.value, settings.feedforward_after),
     )
     return tuple(p for p in parts if p[1] > 0)
 
@@ -332,7 +330,7 @@ def _iterate(
     for it in range(first, first + iterations):
         if should_stop is not None and should_stop():
             raise CampaignCancelledError(f"cancelled before iteration {it}")
-        if mode == "feedback":
+        if mode == CampaignMode.FEEDBACK:
             tr_i, tr_ii, tr_iii = rig.run_ift_triple(first_experiment_id=run.next_id)
             run.next_id += 3
             log.traces.extend((tr_i, tr_ii, tr_iii))
@@ -344,7 +342,7 @@ def _iterate(
             tr = rig.run_experiment(experiment_id=run.next_id, kind=mode)
             run.next_id += 1
             log.traces.append(tr)
-            if mode == "feedforward":
+            if mode == CampaignMode.FEEDFORWARD:
                 step, new = feedforward_update(run.params, tr, rig.trajectory, settings.feedforward, iteration=it)
             else:
                 step, new = ripple_update(run.params, tr, rig.trajectory, settings.ripple, iteration=it)
@@ -384,13 +382,13 @@ def rho_of(
     ``feedforward``; ``"feedforward+feedback"``: the feedforward's, then the feedback's, the order of its default
     parts; ``"autotune"``: ``kp, fd_hz, fi_hz`` and each notch's frequencies,
     :func:`~ift_ros.core.tune.autotune.refined_names`)."""
-    if mode == "feedback":
+    if mode == CampaignMode.FEEDBACK:
         return params.feedback_vector(names)
-    if mode == AUTOTUNE_MODE:
+    if mode == CampaignMode.AUTOTUNE:
         return params.feedback_vector(refined_names(len(params.notches)))
-    if mode == "feedforward":
+    if mode == CampaignMode.FEEDFORWARD:
         return params.feedforward_vector(feedforward)
-    if mode == COMBINED_MODE:
+    if mode == CampaignMode.COMBINED:
         return np.concatenate([params.feedforward_vector(feedforward), params.feedback_vector(names)])
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation configured")

@@ -16,9 +16,11 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.lti import BoolArray, FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.tune.modes import SINGLE_MODES
 from ift_ros.errors import InvalidParameterError
 
-MODES = ("feedback", "feedforward", "ripple")
+MODES = SINGLE_MODES
+"""The modes a tuning step has (:data:`~ift_ros.core.tune.modes.SINGLE_MODES`)."""
 
 
 class StepOutcome(enum.Enum):

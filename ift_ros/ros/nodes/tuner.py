@@ -52,10 +52,11 @@ from ift_ros.core.model.controllers import (
     feedforward_names,
 )
 from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, trajectory_to_dict
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, rho_named
-from ift_ros.core.tune.campaign import COMBINED_MODE, GATED_MODES, CampaignLog, CampaignSettings, rho_of, run_campaign
+from ift_ros.core.tune.autotune import refined_names, rho_named
+from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.tune.ff_tuning import check_feedforward_reference
 from ift_ros.core.tune.ift import FeedbackSettings
+from ift_ros.core.tune.modes import GATED_MODES, CampaignMode
 from ift_ros.core.tune.precedence import Resolved, resolve
 from ift_ros.core.tune.safety import campaign_within_gate, check_controller
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep
@@ -166,9 +167,9 @@ def with_rho(
         If ``rho`` has the wrong length or makes an invalid controller.
     """
     try:
-        if mode == "feedback":
+        if mode == CampaignMode.FEEDBACK:
             return params.with_feedback_vector(names, rho)
-        if mode == "feedforward":
+        if mode == CampaignMode.FEEDFORWARD:
             return params.with_feedforward_vector(feedforward, rho)
         return params.with_ripple_theta(rho)
     except InvalidParameterError as exc:
@@ -362,7 +363,7 @@ class TunerNode(Node):
             rho0, note = self._preflight(settings, req)
             mode = settings.mode
             if mode in GATED_MODES:
-                promise = resolved.line(AUTOTUNE_REPORTED if mode == AUTOTUNE_MODE else FEEDBACK_REPORTED)
+                promise = resolved.line(AUTOTUNE_REPORTED if mode == CampaignMode.AUTOTUNE else FEEDBACK_REPORTED)
                 note = f"{promise}; {note}" if note else promise
             self.get_logger().info(
                 f"campaign {campaign_id}: {settings.mode} x{settings.iterations}, first experiment {self._next_id}"
@@ -402,7 +403,7 @@ class TunerNode(Node):
             resp.message = (
                 f"{result.stopped}: {len(result.steps)} iterations in {time.perf_counter() - t0:.2f} s, "
                 f"final {dict(zip(resp.parameter_names, np.round(resp.final_parameters, 6).tolist(), strict=True))}"
-            ) + (f"; eq. (30) notch gain read {resp.notch_gain}" if mode == "feedback" else "")
+            ) + (f"; eq. (30) notch gain read {resp.notch_gain}" if mode == CampaignMode.FEEDBACK else "")
             resp.message += f"; {log.autotune.summary()}" if log.autotune is not None else ""
             resp.message += f"; {note}" if note else ""
             if result.outcome is CampaignOutcome.CANCELLED:
@@ -459,24 +460,24 @@ class TunerNode(Node):
         self._check_stage()
         current = self.rig.current_controller()
         names = settings.feedback.parameters
-        if settings.mode == "feedback":
+        if settings.mode == CampaignMode.FEEDBACK:
             feedback_names(names, len(current.notches))  # raises naming feedback_parameters
         rho0 = None
         if len(req.initial_parameters):
             rho0 = convert.from_array(req.initial_parameters).tolist()
-            if settings.mode in (COMBINED_MODE, AUTOTUNE_MODE):
+            if settings.mode in (CampaignMode.COMBINED, CampaignMode.AUTOTUNE):
                 raise InvalidParameterError(
                     "initial_parameters", rho0, f"not taken in mode {settings.mode}: set /controller's parameters first"
                 )
             # raises naming initial_parameters
             with_rho(current, settings.mode, rho0, names, feedforward=settings.feedforward.parameters)
-        if settings.mode in ("feedforward", COMBINED_MODE):
+        if settings.mode in (CampaignMode.FEEDFORWARD, CampaignMode.COMBINED):
             check_feedforward_reference(settings.feedforward.parameters, self._view.trajectory)  # ff_snap needs snap
-        if settings.mode == "ripple" and current.ripple is None:
+        if settings.mode == CampaignMode.RIPPLE and current.ripple is None:
             raise InvalidParameterError(
                 "mode", "ripple", "needs ripple compensation on /controller (ripple_enabled: true)"
             )
-        if settings.mode == AUTOTUNE_MODE and not settings.feedback.constrained:
+        if settings.mode == CampaignMode.AUTOTUNE and not settings.feedback.constrained:
             raise InvalidParameterError(
                 "constrained", False, "autotune keeps |S| <= S_b - margin on the measured FRF for every set it applies"
             )
@@ -534,7 +535,7 @@ class TunerNode(Node):
             feedforward=settings.feedforward.parameters,
         )
         fb = settings.feedback
-        if settings.mode == "feedback":
+        if settings.mode == CampaignMode.FEEDBACK:
             frf = ex.identify_frf(experiment_id=self._next_id)
             self._next_id += 1
             verdict = check_controller(start, frf, bound=fb.bound if fb.constrained else None, epsilon_db=fb.epsilon_db)
@@ -654,16 +655,17 @@ class TunerNode(Node):
         resp.success = True
         names = settings.feedback.parameters
         ff_names = feedforward_names(settings.feedforward.parameters)
-        default = {
-            "feedback": names,
-            "feedforward": ff_names,
-            COMBINED_MODE: ff_names + tuple(names),
-            AUTOTUNE_MODE: refined_names(len(result.final.notches)),
-        }.get(result.mode, ())
+        defaults: dict[str, tuple[str, ...]] = {
+            CampaignMode.FEEDBACK: tuple(names),
+            CampaignMode.FEEDFORWARD: ff_names,
+            CampaignMode.COMBINED: ff_names + tuple(names),
+            CampaignMode.AUTOTUNE: refined_names(len(result.final.notches)),
+        }
+        default = defaults.get(result.mode, ())
         resp.parameter_names = list(result.parameter_names or default)
-        if result.mode == AUTOTUNE_MODE:  # the final set's own: autotune ends on the best set it measured
+        if result.mode == CampaignMode.AUTOTUNE:  # the final set's own: autotune ends on the best set it measured
             final = rho_named(result.final, tuple(resp.parameter_names))
-        elif result.mode == COMBINED_MODE and result.steps:  # its vector follows its parts' order
+        elif result.mode == CampaignMode.COMBINED and result.steps:  # its vector follows its parts' order
             final = result.rho_history[-1]
         else:
             final = rho_of(result.final, result.mode, names, feedforward=ff_names)

@@ -26,6 +26,7 @@ from ift_ros.core.records import campaign_from_dict, from_yaml, structure_notch_
 from ift_ros.core.study.crosscheck import OPTIMISED_REL_TOLERANCE, REL_TOLERANCE, Agreement, compare
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, AutotuneResult
 from ift_ros.core.tune.campaign import COMBINED_MODE, MAX_ITERATIONS, CampaignLog, CampaignSettings, run_campaign
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import BagError
 from ift_ros.ros import convert, params
@@ -273,7 +274,7 @@ def campaign_record(bag: Path | RecordedCampaign) -> Any:
         steps=rt.result.steps,
         initial=rc.initial,
         final=rt.result.final,
-        frf=rc.frf if s.mode in ("feedback", AUTOTUNE_MODE) else None,
+        frf=rc.frf if s.mode in (CampaignMode.FEEDBACK, CampaignMode.AUTOTUNE) else None,
         traces=tuple(t for t in traces if t.kind not in ("final", "frf")),
         final_trace=final,
         trajectory=rc.trajectory,

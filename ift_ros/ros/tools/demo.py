@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ift_ros.console import result_table
+from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.ros import convert
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
 from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
@@ -43,7 +44,7 @@ def emulator_view(scenario: str, mode: str, result: dict[str, Any]) -> str:
 
     sc = load_scenario(scenario)
     final = result["final_parameters"]
-    if mode == "feedback":
+    if mode == CampaignMode.FEEDBACK:
         f = np.logspace(0, np.log10(4999), 6000)
         p = sc.controller.with_feedback(final)
         s = 1 / (1 + realise(p).response(f) * sc.stage.plant.response(f))

@@ -13,8 +13,9 @@ import pytest
 
 from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.tune.campaign import CAMPAIGN_MODES, CampaignSettings, run_campaign
+from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
 from ift_ros.core.tune.ift import SensitivityBound
+from ift_ros.core.tune.modes import CAMPAIGN_MODES
 from ift_ros.core.tune.precedence import resolve, with_values
 from ift_ros.core.tune.tuning import CampaignResult
 from ift_ros.errors import InvalidParameterError
