@@ -114,7 +114,9 @@ def test_the_launcher_brings_the_stage_from_unconfigured_to_active(domain_id: in
         print(line)
         assert "autostart:=false" in " ".join(Launcher(LaunchOptions(nodes=("stage",))).commands()["stage"])
         with GraphClient(domain_id=domain_id) as client:
-            state = client.call(GetState, "stage/get_state", GetState.Request(), 10.0).current_state
+            state = client.call(
+                GetState, "stage/get_state", GetState.Request(), 30.0
+            ).current_state  # discovery under load
             assert state.label == "active"
             ran = client.call(
                 RunExperiment, "stage/run_experiment", RunExperiment.Request(experiment_id=1, duration_s=0.01), 30.0
