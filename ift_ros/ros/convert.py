@@ -171,6 +171,35 @@ def frf_to_msg(frf: FrequencyResponse, *, stamp: Time | None = None) -> msg.Frf:
     return m
 
 
+def sensitivity_check_to_msg(
+    campaign_id: str,
+    iteration: int,
+    f_hz: FloatArray,
+    s_db: FloatArray,
+    bound_db: FloatArray,
+    *,
+    applied: bool,
+    verdict: str,
+    stamp: Time | None = None,
+) -> msg.SensitivityCheck:
+    """One judged set's ``|S|`` on the measured FRF (``f_hz``, ``s_db``, dB) against ``bound_db`` (dB), each shape
+    (M,), as a ``SensitivityCheck`` message."""
+    m = msg.SensitivityCheck(
+        campaign_id=campaign_id,
+        iteration=int(iteration),
+        applied=bool(applied),
+        verdict=verdict,
+        max_s_db=float(np.max(s_db)),
+        g_db=float(np.max(s_db - bound_db)),
+        f_hz=to_array(f_hz),
+        s_db=to_array(s_db),
+        bound_db=to_array(bound_db),
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    return m
+
+
 def frf_from_msg(m: msg.Frf) -> FrequencyResponse:
     """The frequency response an ``Frf`` message carries (validated by the core: raises ``FrfError``)."""
     f = from_array(m.f_hz)

@@ -61,12 +61,13 @@ VIEWED = (
     ViewedTopic("controller/realisation", "ift_ros_msgs/msg/ControllerRealisation", "latched"),
     ViewedTopic("orchestrator/frf", "ift_ros_msgs/msg/Frf", "latched"),
     ViewedTopic("tuner/progress", "ift_ros_msgs/msg/TuningProgress", "stream"),
+    ViewedTopic("tuner/sensitivity", "ift_ros_msgs/msg/SensitivityCheck", "stream"),
     ViewedTopic("tuner/campaign", "ift_ros_msgs/msg/CampaignInfo", "latched"),
     ViewedTopic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "stream"),
 )
 """The topics the view serves: the stage's telemetry and traces, the controller's applied sets, the measured FRF,
-the tuner's progress and campaign, every node's health. Not served: the lockstep exchange (one message per loop
-sample), the ``~/alive`` heartbeats and the log."""
+the tuner's progress, campaign and the |S| of every set it judged on the FRF, every node's health. Not served: the
+lockstep exchange (one message per loop sample), the ``~/alive`` heartbeats and the log."""
 
 
 def channel_topics(namespace: str) -> list[str]:

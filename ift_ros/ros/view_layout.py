@@ -5,7 +5,8 @@ bag (the recorder's topics, the same names and types).
 Panels: the latest experiment's e(t) and force, J_e per iteration, the parameters each iteration ran with and the
 update, the controller's applied sets, the measured FRF (real and imaginary part over frequency, and its coherence),
 the tuner's progress as it is (accepted or refused, and why), the stage's telemetry and ``/diagnostics``; and, from
-the user script :data:`SENSITIVITY_SCRIPT`, |S| of the controller in force against S_b and the FRF's |P|, in dB.
+the user script :data:`SENSITIVITY_SCRIPT`, |S| of the controller in force against S_b and the FRF's |P|, in dB;
+and |S| of each set the tuner judged, applied or refused (``tuner/sensitivity``).
 ``scripts/view_layout.py`` writes the file; ``tests/ros/test_view_layout.py`` checks that it is what this module
 builds and that every panel's topic is one the view serves.
 """
@@ -157,6 +158,14 @@ def build_layout(namespace: str = "/") -> fl.Layout:
         y_label="dB",
         x_label="f (Hz)",
     )
+    judged = qualified(namespace, "tuner/sensitivity")
+    candidate = _over(
+        f"{judged}.f_hz[:]",
+        [_series(f"{judged}.s_db[:]", "|S| (dB)"), _series(f"{judged}.bound_db[:]", "S_b (dB)")],
+        title="|S| of the latest set the tuner judged (applied or refused: tuner/sensitivity), and S_b",
+        y_label="dB",
+        x_label="f (Hz)",
+    )
     p_panel = _over(
         f"{sens}.f_hz[:]",
         [_series(f"{sens}.plant_db[:]", "|P| (dB re 1 m/N)")],
@@ -182,7 +191,9 @@ def build_layout(namespace: str = "/") -> fl.Layout:
                 _item(fl.SplitContainer(direction="column", items=[_item(error), _item(force), _item(telemetry)])),
                 _item(fl.SplitContainer(direction="column", items=[_item(cost), _item(rho), _item(g)])),
                 _item(fl.SplitContainer(direction="column", items=[_item(s_panel), _item(p_panel), _item(frf_panel)])),
-                _item(fl.SplitContainer(direction="column", items=[_item(coherence), _item(applied)])),
+                _item(
+                    fl.SplitContainer(direction="column", items=[_item(candidate), _item(coherence), _item(applied)])
+                ),
                 _item(fl.SplitContainer(direction="column", items=[_item(feedback), _item(state), _item(diagnostics)])),
             ],
         ),

@@ -32,8 +32,8 @@ pytestmark = [
     pytest.mark.skipif(bool(client_missing()), reason=client_missing() or "client present"),
 ]
 
-NOT_IN_A_FEEDFORWARD_CAMPAIGN = {"/orchestrator/frf"}
-"""Topics a feedforward campaign publishes nothing on (it identifies no FRF)."""
+NOT_IN_A_FEEDFORWARD_CAMPAIGN = {"/orchestrator/frf", "/tuner/sensitivity"}
+"""Topics a feedforward campaign publishes nothing on (it identifies no FRF and gates no loop)."""
 
 
 def test_a_foxglove_client_decodes_every_channel_and_gets_the_campaigns_costs(domain_id: int, tmp_path: Path) -> None:

@@ -157,6 +157,18 @@ MSG_FIELDS: dict[str, dict[str, str]] = {
         "message": "string",
         "bag_path": "string",
     },
+    "SensitivityCheck": {
+        "stamp": TIME,
+        "campaign_id": "string",
+        "iteration": "uint32",
+        "applied": "boolean",
+        "verdict": "string",
+        "max_s_db": D,
+        "g_db": D,
+        "f_hz": "sequence<double>",
+        "s_db": "sequence<double>",
+        "bound_db": "sequence<double>",
+    },
     "LoopSample": {"experiment_id": "uint64", "index": "uint64", "e_m": D, "r_m": D},
     "ControlSample": {"experiment_id": "uint64", "index": "uint64", "u_fb_n": D},
 }

@@ -100,6 +100,8 @@ class GraphRig:
         """Asked only for its lifecycle state (:meth:`stage_state`), else watched: a stage that dies takes what it
         had not delivered yet with it."""
         self._latest: tuple[int, ControllerParams] | None = None
+        self.last_frf: FrequencyResponse | None = None
+        """The FRF this rig identified last (what a campaign that changes the loop gates its sets on)."""
         self._sent: tuple[Any, ControllerParams] | None = None
         """The parameters of the last set sent, as a message and as built: the realisation that shows them is not
         parsed (and validated) again, on the campaign's critical path."""
@@ -238,6 +240,11 @@ class GraphRig:
         ans = self.caller.call(self._stage_state, GetState.Request(), self.apply_timeout_s, peer=self.stage)
         return str(ans.current_state.label)
 
+    @property
+    def in_force(self) -> ControllerParams | None:
+        """The controller of the newest realisation seen (no wait; None before the first)."""
+        return None if self._latest is None else self._latest[1]
+
     def current_controller(self) -> ControllerParams:
         """The controller in force, from the latched ``/controller/realisation``."""
         version, p = self._wait_latest(lambda v, p: True, self.apply_timeout_s, "the controller in force")
@@ -352,4 +359,5 @@ class GraphRig:
         convert.add_published(self.published, resp)
         if not resp.success:
             raise ExperimentAbortedError(f"FRF experiment {experiment_id}: {resp.message}")
-        return convert.frf_from_msg(resp.frf)
+        self.last_frf = convert.frf_from_msg(resp.frf)
+        return self.last_frf

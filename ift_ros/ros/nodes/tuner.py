@@ -36,7 +36,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from ift_ros_msgs.msg import CampaignInfo, TuningProgress
+from ift_ros_msgs.msg import CampaignInfo, SensitivityCheck, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
@@ -44,6 +44,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import (
     FEEDBACK_RHO_NAMES,
     FEEDFORWARD_RHO_NAMES,
@@ -55,10 +56,10 @@ from ift_ros.core.records import campaign_to_dict, structure_to_dict, to_yaml, t
 from ift_ros.core.tune.autotune import refined_names, rho_named
 from ift_ros.core.tune.campaign import CampaignLog, CampaignSettings, rho_of, run_campaign
 from ift_ros.core.tune.ff_tuning import check_feedforward_reference
-from ift_ros.core.tune.ift import FeedbackSettings
+from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, sensitivity_db
 from ift_ros.core.tune.modes import GATED_MODES, CampaignMode
 from ift_ros.core.tune.precedence import Resolved, resolve
-from ift_ros.core.tune.safety import campaign_within_gate, check_controller
+from ift_ros.core.tune.safety import campaign_within_gate, check_controller, feedback_part
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep
 from ift_ros.errors import CampaignCancelledError, IftRosError, InvalidParameterError, UnsafeControllerError
 from ift_ros.ros import convert, params
@@ -106,7 +107,7 @@ CAMPAIGN_TOPICS = {
     "stage": ("trace", "telemetry"),
     "controller": ("params", "realisation"),
     "orchestrator": ("frf",),
-    "tuner": ("progress", "campaign"),
+    "tuner": ("progress", "campaign", "sensitivity"),
 }
 """What each node publishes during a campaign (topics relative to the node), besides ``/parameter_events``."""
 
@@ -176,6 +177,16 @@ def with_rho(
         raise InvalidParameterError("initial_parameters", list(rho), str(exc)) from None
 
 
+@dataclasses.dataclass
+class _JudgedSets:
+    """What ``tuner/sensitivity`` has shown of a campaign: the FRF the rig held before it (a set is shown on the
+    campaign's own), the refused candidates shown, the loop last shown as applied."""
+
+    frf_before: FrequencyResponse | None
+    loop: ControllerParams | None
+    refused: int = 0
+
+
 class TunerNode(Node):
     """The tuner as a node (see the module docstring)."""
 
@@ -240,6 +251,7 @@ class TunerNode(Node):
             apply_timeout_s=float(self.get_parameter("apply_timeout_s").value),
         )
         self._progress = self.create_publisher(TuningProgress, "~/progress", STREAM)
+        self._sensitivity = self.create_publisher(SensitivityCheck, "~/sensitivity", STREAM)
         self._info = self.create_publisher(CampaignInfo, "~/campaign", LATCHED)
         self._bag_start = self._caller.client(StartBag, "recorder/start")  # the recorder of this graph's namespace
         self._bag_stop = self._caller.client(StopBag, "recorder/stop")
@@ -383,10 +395,14 @@ class TunerNode(Node):
                     settings = dataclasses.replace(settings, first_experiment_id=self._next_id)
                 self._publish_info(campaign_id, resolved, settings, bag)
 
+                log = CampaignLog()
+                checks = _JudgedSets(ex.last_frf, ex.in_force if settings.mode in GATED_MODES else None)
+
                 def on_step(step: TuningStep) -> None:
                     self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
+                    if settings.mode in GATED_MODES:
+                        self._publish_check(campaign_id, step, log, fb.bound, checks)
 
-                log = CampaignLog()
                 result = run_campaign(ex, settings, on_step=on_step, log=log)
             except CampaignCancelledError as exc:  # before the campaign proper (initial_parameters)
                 return self._cancelled(resp, campaign_id, mode, req, f"{exc}{self._kept()}", bag=bag)
@@ -695,6 +711,38 @@ class TunerNode(Node):
         total, done = self._total, len(resp.history)
         self._publish(campaign_id, mode, total, None, state, message, iteration=done, bag=bag)
         return resp
+
+    def _publish_check(
+        self, campaign_id: str, step: TuningStep, log: CampaignLog, bound: SensitivityBound, seen: _JudgedSets
+    ) -> None:
+        """``tuner/sensitivity``: |S| on the campaign's measured FRF of the set ``step`` ended with, when it is new
+        to the loop: the candidate the gate refused, or the set applied (its feedback changed)."""
+        frf = self.rig.last_frf
+        if frf is None or frf is seen.frf_before:
+            return
+        if len(log.refused) > seen.refused:
+            seen.refused = len(log.refused)
+            params, applied, verdict = log.refused[-1], False, step.note
+        else:
+            params_in_force = self.rig.in_force
+            if not step.accepted or params_in_force is None:
+                return
+            if seen.loop is not None and feedback_part(params_in_force) == feedback_part(seen.loop):
+                return
+            params, applied, verdict = params_in_force, True, ""
+            seen.loop = params
+        m = convert.sensitivity_check_to_msg(
+            campaign_id,
+            step.iteration + 1,
+            frf.f_hz,
+            sensitivity_db(params, frf),
+            bound.at(frf.f_hz),
+            applied=applied,
+            verdict=verdict,
+            stamp=now_stamp(self),
+        )
+        self._sensitivity.publish(m)
+        self._tally(self._sensitivity)
 
     def _publish(
         self,

@@ -34,6 +34,7 @@ STREAM_TOPICS = {
     "/stage/trace": msg.Trace,
     "/stage/telemetry": msg.TelemetryBatch,
     "/tuner/progress": msg.TuningProgress,
+    "/tuner/sensitivity": msg.SensitivityCheck,
     "/parameter_events": ParameterEvent,
 }
 
@@ -146,6 +147,32 @@ def test_counts_per_topic_match_what_was_published(feedback_bag: tuple[Path, Any
             # compare counts first: a list of multi-MB messages as an assertion diff buries the summary
             assert len(recorded) == len(got), f"{topic}: bag {len(recorded)}, published {len(got)}"
             assert _first_difference(recorded, got) is None, f"{topic}: same count, different bytes or order"
+
+
+def test_the_sensitivity_of_each_applied_set_is_the_realisations_on_the_frf(
+    feedback_bag: tuple[Path, Any, Any],
+) -> None:
+    """``/tuner/sensitivity``: one message per set the feedback campaign applied, its |S| the one scipy's
+    ``sosfreqz`` of the realisation in force gives on the bag's FRF (not the core's response), against S_b."""
+    from rclpy.serialization import deserialize_message
+    from scipy import signal
+
+    bag, _, _ = feedback_bag
+    scan = scan_bag(bag)
+    checks = [deserialize_message(m.data, msg.SensitivityCheck) for m in scan.on("/tuner/sensitivity")]
+    assert [c.iteration for c in checks] == [1, 2] and all(c.applied and not c.verdict for c in checks)
+    frf = deserialize_message(next(iter(scan.on("/orchestrator/frf"))).data, msg.Frf)
+    p = np.asarray(frf.re) + 1j * np.asarray(frf.im)
+    realised = [deserialize_message(m.data, msg.ControllerRealisation) for m in scan.on("/controller/realisation")]
+    for c, r in zip(checks, realised[-2:], strict=True):  # the sets of iterations 1 and 2, in order
+        sos = np.asarray(r.sos).reshape(-1, 6)
+        _, h = signal.sosfreqz(sos, worN=np.asarray(frf.f_hz), fs=1.0 / r.ts_s)
+        want = -20.0 * np.log10(np.abs(1.0 + h * p))
+        assert np.asarray(c.f_hz).tolist() == list(frf.f_hz)
+        assert np.max(np.abs(np.asarray(c.s_db) - want)) < 1e-9  # dB
+        assert np.all(np.asarray(c.bound_db) == 9.5)  # wafer_stage's S_b
+        assert c.max_s_db == pytest.approx(float(np.max(want)), abs=1e-9)
+        assert c.g_db == pytest.approx(float(np.max(want)) - 9.5, abs=1e-9)
 
 
 def test_rosbags_decodes_every_message_from_the_bags_own_definitions(feedback_bag: tuple[Path, Any, Any]) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import pytest
 from ift_ros_msgs.srv import Tune
@@ -185,6 +186,7 @@ def test_the_bag_expects_every_campaign_topic_of_every_node() -> None:
         ("/orchestrator/frf", "/orchestrator"),
         ("/tuner/progress", "/tuner"),
         ("/tuner/campaign", "/tuner"),
+        ("/tuner/sensitivity", "/tuner"),
         *(("/parameter_events", n) for n in ("/stage", "/controller", "/orchestrator", "/tuner")),
     }
     assert len(pairs) == len(set(pairs))
@@ -197,3 +199,50 @@ def test_under_a_namespace_the_bag_expectations_are_the_namespaces() -> None:
     pairs = tuner.bag_publishers(["/x/stage", "/x/tuner"], "/x/parameter_events")
     assert ("/x/stage/trace", "/x/stage") in pairs and ("/x/parameter_events", "/x/tuner") in pairs
     assert all(t.startswith("/x/") and n.startswith("/x/") for t, n in pairs)
+
+
+def test_a_refused_candidate_is_shown_once_and_an_unchanged_loop_not_again() -> None:
+    """``tuner/sensitivity`` from :meth:`TunerNode._publish_check`, on stand-ins for the node's rig and publisher:
+    the refused candidate with the gate's reason and its |S| (against the FRF's own formula, -20 log10 |1 + C P|),
+    then an applied set, then a step whose loop did not change (nothing)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ift_ros.core.model.controllers import realise
+    from ift_ros.core.scenario import load_scenario
+    from ift_ros.core.tune.campaign import CampaignLog
+    from ift_ros.core.tune.tuning import TuningStep
+
+    sc = load_scenario("wafer_stage")
+    frf = sc.rig().identify_frf(experiment_id=1)
+    start = sc.controller
+    refused = dataclasses.replace(start, kp=40.0 * start.kp)
+    sent: list[Any] = []
+    rig = SimpleNamespace(last_frf=frf, in_force=start)
+    node = SimpleNamespace(
+        rig=rig,
+        _sensitivity=SimpleNamespace(publish=sent.append),
+        _tally=lambda _pub: None,
+        get_clock=lambda: SimpleNamespace(now=lambda: SimpleNamespace(to_msg=lambda: None)),
+    )
+    log = CampaignLog()
+    seen = tuner._JudgedSets(frf_before=None, loop=start)
+    bound = sc.campaign.feedback.bound
+
+    def step(i: int, accepted: bool, note: str) -> TuningStep:
+        z = np.zeros(1)
+        return TuningStep(i, ("kp",), z, z, 0.0, 0.0, z, np.eye(1), accepted=accepted, note=note)
+
+    log.refused.append(refused)
+    tuner.TunerNode._publish_check(node, "c1", step(0, False, "refused: unstable"), log, bound, seen)  # type: ignore[arg-type]
+    applied = dataclasses.replace(start, kp=1.1 * start.kp)
+    rig.in_force = applied
+    tuner.TunerNode._publish_check(node, "c1", step(1, True, "accepted"), log, bound, seen)  # type: ignore[arg-type]
+    rig.in_force = dataclasses.replace(applied, ff_acc=applied.ff_acc + 1.0)  # the feedforward only: same loop
+    tuner.TunerNode._publish_check(node, "c1", step(2, True, "accepted"), log, bound, seen)  # type: ignore[arg-type]
+    assert [(m.iteration, m.applied, m.verdict) for m in sent] == [(1, False, "refused: unstable"), (2, True, "")]
+    for m, p in zip(sent, (refused, applied), strict=True):
+        want = -20.0 * np.log10(np.abs(1.0 + realise(p).response(frf.f_hz) * frf.response))
+        assert np.max(np.abs(np.asarray(m.s_db) - want)) < 1e-9
+        assert m.g_db == pytest.approx(float(np.max(want - bound.at(frf.f_hz))), abs=1e-9)
