@@ -33,7 +33,7 @@ from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, 
 from ift_ros.core.model.disturbances import DisturbanceModel
 from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
-from ift_ros.core.study.family_oracle import FamilyProblem, FastEvaluator, family_oracle
+from ift_ros.core.study.family_oracle import FamilyProblem, FastEvaluator, family_oracle, family_spaces
 from ift_ros.core.study.oracle import evaluation_cost
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, run_autotune
 from ift_ros.testing.judge import judge
@@ -97,7 +97,9 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
         feedforward_names=names,
     )
     t0 = time.perf_counter()
-    orc = family_oracle(problem, seed=a.seed, maxiter=a.maxiter, popsize=a.popsize, finishes=a.finishes)
+    orc = family_oracle(
+        problem, spaces=family_spaces(a.box), seed=a.seed, maxiter=a.maxiter, popsize=a.popsize, finishes=a.finishes
+    )
     wall_oracle = time.perf_counter() - t0
     assert orc.plain is not None and orc.feedforward_least_squares is not None
     fits = {
@@ -195,6 +197,7 @@ def run_stage(name: str, a: argparse.Namespace) -> dict[str, Any]:
             "popsize": a.popsize,
             "finishes": a.finishes,
             "feedforward": a.feedforward,
+            "box": a.box,
         },
     }
 
@@ -276,6 +279,21 @@ def _with_stored_oracle(
     }
 
 
+def best_of(files: list[str]) -> list[dict[str, Any]]:
+    """Per stage, the row with the lowest family ``J_e`` over the result ``files``, its plain pick replaced by the
+    lowest plain one; each keeps the file it came from (``family_from``, ``plain_from``)."""
+    found = [{r["stage"]: r for r in json.loads(Path(f).read_text())} for f in files]
+    rows = []
+    for stage in SHIPPED:
+        have = [(f, rows_[stage]) for f, rows_ in zip(files, found, strict=True) if stage in rows_]
+        fam_file, fam = min(have, key=lambda x: x[1]["j_family"])
+        plain_file, plain = min(have, key=lambda x: x[1]["j_plain"])
+        row = {**fam, "j_plain": plain["j_plain"], "plain_params": plain["plain_params"]}
+        row.update(family_from=fam_file, plain_from=plain_file, oracle_wall_s=sum(r["oracle_wall_s"] for _, r in have))
+        rows.append(row)
+    return rows
+
+
 def table(rows: list[dict[str, Any]]) -> str:
     """The bench's Markdown table, one row a stage."""
     lines = [
@@ -321,11 +339,23 @@ def main(argv: list[str] | None = None) -> int:
         metavar="JSON",
         help="take the oracle's picks from this result file (simulated again and checked) instead of searching",
     )
+    ap.add_argument("--box", default="wide", help="the search box (family_oracle.BOXES: wide, fd2; default wide)")
     ap.add_argument("--out", default="out/family_oracle_bench.json")
     ap.add_argument("--table", metavar="JSON", help="print the table of a written result file and exit")
+    ap.add_argument(
+        "--best-of",
+        nargs="+",
+        metavar="JSON",
+        help="write to --out, per stage, the searches' lowest family pick and lowest plain pick over these result "
+        "files (each an upper bound on the family's best; for --oracle-from), and exit",
+    )
     a = ap.parse_args(argv)
     if a.table is not None:
         print(table(json.loads(Path(a.table).read_text())))
+        return 0
+    if a.best_of:
+        Path(a.out).write_text(json.dumps(best_of(a.best_of), indent=1, default=float))
+        print(f"wrote {a.out}")
         return 0
     rows = []
     for name in a.stage or SHIPPED:

@@ -308,7 +308,10 @@ class FastEvaluator:
 
 @dataclass(frozen=True)
 class FamilySpace:
-    """The bounds of the search (every variable searched in log coordinates).
+    """The bounds of the search (every variable searched in log coordinates). The defaults hold the finals autotune
+    reaches on 23 of 24 cases of the modal study (down to ``fd`` 0.13 Hz, ``fi`` 0.0017 Hz, a filter at 49 Hz; one
+    ends at ``fd`` 0.041 Hz, docs/autotune.md): a box smaller than what it measures reads a campaign that leaves it
+    as better than "the best".
 
     Attributes
     ----------
@@ -333,12 +336,12 @@ class FamilySpace:
 
     n_filters: int = 2
     tune_lowpass: bool = True
-    crossover_hz: tuple[float, float] = (20.0, 1000.0)
-    fd_hz: tuple[float, float] = (2.0, 2000.0)
-    fi_hz: tuple[float, float] = (0.05, 500.0)
+    crossover_hz: tuple[float, float] = (5.0, 1000.0)
+    fd_hz: tuple[float, float] = (0.1, 2000.0)
+    fi_hz: tuple[float, float] = (0.001, 500.0)
     lowpass_hz: tuple[float, float | None] = (20.0, None)
     lowpass_zeta: tuple[float, float] = (0.1, 2.0)
-    filter_hz: tuple[float, float | None] = (50.0, None)
+    filter_hz: tuple[float, float | None] = (20.0, None)
     zeta_p: tuple[float, float] = (0.005, 2.0)
     depth: tuple[float, float] = (0.003, 1.0)
 
@@ -397,6 +400,28 @@ class FamilySpace:
             )
         except IftRosError:
             return None
+
+
+BOXES: dict[str, dict[str, tuple[float, float | None]]] = {
+    "wide": {},
+    "fd2": {"crossover_hz": (20.0, 1000.0), "fd_hz": (2.0, 2000.0), "fi_hz": (0.05, 500.0), "filter_hz": (50.0, None)},
+}
+"""Named search boxes: ``wide``, :class:`FamilySpace`'s defaults; ``fd2``, ``fd >= 2 Hz``, ``fi >= 0.05 Hz``,
+filters from 50 Hz, crossover from 20 Hz (smaller than autotune's reach, and for the same budget often searched
+better: each box's pick is an upper bound on the family's best, so the lowest over boxes is one too)."""
+
+
+def family_spaces(box: str = "wide") -> tuple[FamilySpace, ...]:
+    """The 0-, 1- and 2-filter spaces of the named box (:data:`BOXES`).
+
+    Raises
+    ------
+    InvalidParameterError
+        For a box not in :data:`BOXES`.
+    """
+    if box not in BOXES:
+        raise InvalidParameterError("box", box, f"must be one of {sorted(BOXES)}")
+    return tuple(FamilySpace(n, **BOXES[box]) for n in (0, 1, 2))  # type: ignore[arg-type]
 
 
 # -- problem and result ---------------------------------------------------------------------------------------------

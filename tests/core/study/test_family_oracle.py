@@ -34,6 +34,7 @@ from ift_ros.core.study.family_oracle import (
     FamilySpace,
     FastEvaluator,
     family_oracle,
+    family_spaces,
     rigid_mass_kg,
 )
 from ift_ros.core.study.oracle import EVALUATION_IDS, evaluation_cost
@@ -348,3 +349,14 @@ def test_a_smaller_structure_embeds_as_the_same_controller(low_mode: Scenario) -
 def test_problem_refuses_an_unknown_feedforward_mode(low_mode: Scenario) -> None:
     with pytest.raises(InvalidParameterError, match="feedforward"):
         problem_of(low_mode, feedforward="tuned")
+
+
+def test_the_named_boxes_and_a_refused_name() -> None:
+    wide, fd2 = family_spaces("wide"), family_spaces("fd2")
+    assert [s.n_filters for s in wide] == [0, 1, 2] and wide[2] == FamilySpace(2)
+    assert fd2[1].fd_hz == (2.0, 2000.0) and fd2[1].filter_hz == (50.0, None) and fd2[1].n_filters == 1
+    for small, big in zip(fd2, wide, strict=True):  # the wide box holds the fd2 one
+        assert big.fd_hz[0] < small.fd_hz[0] and big.fi_hz[0] < small.fi_hz[0]
+        assert big.crossover_hz[0] < small.crossover_hz[0] and big.filter_hz[0] < small.filter_hz[0]
+    with pytest.raises(InvalidParameterError, match="box"):
+        family_spaces("narrow")
