@@ -42,10 +42,33 @@ def _watch_parent(parent_pid: int, poll_s: float = 0.5) -> None:
 
 
 def start_parent_watchdog() -> None:
-    """If started by the launcher, end this process with SIGINT when the launcher is gone."""
+    """If started by the launcher, end this process with SIGINT when the launcher is gone; if the launcher is gone
+    already (it died while this process started, which then belongs to init), end it now.
+
+    Raises
+    ------
+    SystemExit
+        The orphan's end, naming the launcher's pid (a stage left so would run unmanaged, unconfigured, and answer
+        another graph's requests on a domain the tests hand out again).
+    """
     pid = os.environ.get(PARENT_PID_ENV)
-    if pid and pid.isdigit() and os.getppid() == int(pid):
+    if not (pid and pid.isdigit()):
+        return
+    if os.getppid() == int(pid):
         threading.Thread(target=_watch_parent, args=(int(pid),), daemon=True, name="parent-watchdog").start()
+    elif not _alive(int(pid)):
+        raise SystemExit(f"the process that started this one ({PARENT_PID_ENV}={pid}) is gone: not starting")
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (signal 0)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def dump_stacks_on_signal() -> None:

@@ -124,3 +124,36 @@ def test_a_ctrl_c_that_rclpy_turned_into_another_error_is_a_clean_shutdown(domai
     finally:
         node.end()
     assert code == 0, node.text
+
+
+ORPHAN = """
+import time
+from ift_ros.ros.runtime import start_parent_watchdog
+start_parent_watchdog()
+print("started", flush=True)
+time.sleep(5)
+"""
+
+
+def test_a_node_whose_launcher_died_while_it_started_does_not_start() -> None:
+    """``IFT_ROS_PARENT_PID`` names a process that is gone (the launcher died while this one imported): it ends at
+    once, naming it, instead of running unmanaged; with the variable naming a live process that is not its parent
+    (inherited), it runs on."""
+    dead_pid = subprocess.Popen([sys.executable, "-c", "pass"])  # a pid that has ended
+    dead_pid.wait()
+    env = {**graph_env(0), "IFT_ROS_PARENT_PID": str(dead_pid.pid)}
+    ended = subprocess.run([sys.executable, "-c", ORPHAN], env=env, capture_output=True, text=True, timeout=30)
+    assert ended.returncode == 1 and "started" not in ended.stdout, ended.stdout + ended.stderr
+    assert f"IFT_ROS_PARENT_PID={dead_pid.pid}" in ended.stderr and "is gone" in ended.stderr
+    live = subprocess.Popen(
+        [sys.executable, "-c", ORPHAN],
+        env={**graph_env(0), "IFT_ROS_PARENT_PID": "1"},  # alive, not its parent: no watchdog, no exit
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert live.stdout is not None and live.stdout.readline().strip() == "started"
+        assert live.poll() is None
+    finally:
+        live.kill()
+        live.wait(5.0)
