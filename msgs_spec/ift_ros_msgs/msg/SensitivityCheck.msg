@@ -1,6 +1,7 @@
 # The gate's reading of one set the tuner judged in a campaign that changes the feedback loop: |S| of the set on
-# the campaign's measured FRF against the bound, published for every set it applied and every candidate it refused,
-# in the order judged (tuner/sensitivity).
+# the campaign's measured FRF against the bound, in the order judged (tuner/sensitivity): every set it applied, and
+# every candidate the campaign's gate refused (in autotune, its refinement's refusals are named in the progress
+# note only).
 builtin_interfaces/Time stamp
 string campaign_id
 uint32 iteration          # the tuning iteration (1-based) that proposed the set
