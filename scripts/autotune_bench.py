@@ -32,13 +32,7 @@ from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.modal import ModalStage, parse_modal_stage
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
-from ift_ros.core.study.study import (
-    ModalVariations,
-    PlantVariations,
-    initial_controller,
-    perturbed_stage,
-    sample_case,
-)
+from ift_ros.core.study.study import modal_case_scenario
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, run_autotune
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.testing.judge import judge, plant_response
@@ -137,23 +131,6 @@ def run_case(
     return out
 
 
-def study_case(template: Scenario, seed: int, index: int) -> tuple[Scenario, ModalStage]:
-    """Case ``index`` of ``ift-ros study --scenario modal_stage_low_mode --seed SEED``: the same stage, disturbance
-    and safe start (:mod:`ift_ros.core.study.study`), as a scenario for :func:`run_case`."""
-    case = sample_case(
-        index,
-        seed=seed,
-        variations=PlantVariations(),
-        n_components=len(template.stage.disturbance.output),
-        modal=ModalVariations(),
-        ts_s=template.stage.ts_s,
-    )
-    assert case.modal is not None
-    start = initial_controller(template, case, template.campaign.feedback.bound)
-    sc = replace(template, name=f"case{index}", stage=perturbed_stage(template.stage, case), controller=start)
-    return sc, case.modal
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=int, default=0, help="random modal stages to run (default 0)")
@@ -175,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(r, default=float), flush=True)
     template = load_scenario("modal_stage_low_mode")
     for i in range(a.first, a.first + a.study):
-        sc, stage = study_case(template, a.seed, i)
+        sc, stage = modal_case_scenario(template, a.seed, i)
         st = replace(sc.campaign, mode=AUTOTUNE_MODE, iterations=a.iterations)
         oracle = i < a.first + a.study_oracle
         r = run_case(f"case{i}", sc, stage, st, with_oracle=oracle, compare_fixed_notches=False)

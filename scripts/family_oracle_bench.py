@@ -317,14 +317,23 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def add_search_arguments(ap: argparse.ArgumentParser, *, maxiter: int, popsize: int, finishes: int) -> None:
+    """The family oracle's search options (``--maxiter``, ``--popsize``, ``--finishes``, ``--box``), with these
+    defaults."""
+    ap.add_argument(
+        "--maxiter", type=int, default=maxiter, help=f"differential evolution generations (default {maxiter})"
+    )
+    ap.add_argument("--popsize", type=int, default=popsize, help="population per variable (default %(default)s)")
+    ap.add_argument("--finishes", type=int, default=finishes, help="SLSQP finishes per structure (default %(default)s)")
+    ap.add_argument("--box", default="wide", help="the search box (family_oracle.BOXES: wide, fd2; default wide)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--iterations", type=int, default=None, help="autotune refinement iterations (default: the scenario's)"
     )
-    ap.add_argument("--maxiter", type=int, default=20, help="differential evolution generations (default 20)")
-    ap.add_argument("--popsize", type=int, default=8, help="population per variable (default 8)")
-    ap.add_argument("--finishes", type=int, default=3, help="SLSQP finishes per structure (default 3)")
+    add_search_arguments(ap, maxiter=20, popsize=8, finishes=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--feedforward",
@@ -339,7 +348,6 @@ def main(argv: list[str] | None = None) -> int:
         metavar="JSON",
         help="take the oracle's picks from this result file (simulated again and checked) instead of searching",
     )
-    ap.add_argument("--box", default="wide", help="the search box (family_oracle.BOXES: wide, fd2; default wide)")
     ap.add_argument("--out", default="out/family_oracle_bench.json")
     ap.add_argument("--table", metavar="JSON", help="print the table of a written result file and exit")
     ap.add_argument(

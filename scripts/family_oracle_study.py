@@ -30,7 +30,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from family_oracle_bench import describe  # this folder's: the controllers as plain numbers
+from family_oracle_bench import add_search_arguments, describe  # this folder's: plain numbers, search options
 
 DEFAULT_SCENARIO = "modal_stage_low_mode"
 
@@ -39,36 +39,18 @@ def run_case(
     scenario: str, index: int, seed: int, maxiter: int, popsize: int, finishes: int, box: str = "wide"
 ) -> dict[str, Any]:
     """Case ``index``: autotune, then the family oracle on the same stage; every figure of its row."""
-    from ift_ros.core.emulate.rig import InProcessRig
-    from ift_ros.core.emulate.testbed import SimulatedTestbed
     from ift_ros.core.scenario import load_scenario
     from ift_ros.core.study.family_oracle import FamilyProblem, family_oracle, family_spaces
     from ift_ros.core.study.oracle import evaluation_cost
-    from ift_ros.core.study.study import (
-        ModalVariations,
-        PlantVariations,
-        initial_controller,
-        perturbed_stage,
-        sample_case,
-    )
+    from ift_ros.core.study.study import modal_case_scenario
     from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, run_autotune
     from ift_ros.errors import IftRosError
     from ift_ros.testing.judge import judge
 
-    sc = load_scenario(scenario)
-    case = sample_case(
-        index,
-        seed=seed,
-        variations=PlantVariations(),
-        n_components=len(sc.stage.disturbance.output),
-        modal=ModalVariations(),
-        ts_s=sc.stage.ts_s,
-    )
-    assert case.modal is not None
-    stage = perturbed_stage(sc.stage, case)
+    sc, modal = modal_case_scenario(load_scenario(scenario), seed, index)
+    stage, start = sc.stage, sc.controller
     campaign = replace(sc.campaign, mode=AUTOTUNE_MODE)
     fb = campaign.feedback
-    start = initial_controller(sc, case, fb.bound)
     names = feedforward_gains(sc.trajectory)
 
     def full(p: Any) -> float:
@@ -76,7 +58,7 @@ def run_case(
 
     t0 = time.perf_counter()
     try:
-        res = run_autotune(InProcessRig(SimulatedTestbed(stage, sc.trajectory, start), sc.frf), campaign)
+        res = run_autotune(sc.rig(), campaign)
         final, stopped = res.final, res.stopped
     except IftRosError as exc:  # a campaign that did not complete: its start stands
         final, stopped = start, f"{type(exc).__name__}: {exc}"
@@ -100,11 +82,11 @@ def run_case(
     assert orc.plain is not None and orc.feedforward_least_squares is not None
     j_final, j_family = full(final), orc.cost_e_least_squares
     j_plain = full(orc.plain.params)
-    verdict = judge(case.modal, final)
+    verdict = judge(modal, final)
     return {
         "case": index,
-        "modes_hz": [m.f_hz for m in case.modal.modes],
-        "mass_kg": case.modal.mass_kg,
+        "modes_hz": [m.f_hz for m in modal.modes],
+        "mass_kg": modal.mass_kg,
         "autotune_stopped": stopped,
         "autotune_notches": len(final.notches),
         "j_start": full(start),
@@ -208,10 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=24, help="cases 0 .. N-1 of the study (default 24)")
     ap.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-    ap.add_argument("--maxiter", type=int, default=8, help="differential evolution generations (default 8)")
-    ap.add_argument("--popsize", type=int, default=6, help="population per variable (default 6)")
-    ap.add_argument("--finishes", type=int, default=2, help="SLSQP finishes per structure (default 2)")
-    ap.add_argument("--box", default="wide", help="the search box (family_oracle.BOXES: wide, fd2; default wide)")
+    add_search_arguments(ap, maxiter=8, popsize=6, finishes=2)
     ap.add_argument("--out", default="out/family_oracle_study.json")
     ap.add_argument("--table", metavar="JSON", help="print the table of a written result file and exit")
     ap.add_argument(

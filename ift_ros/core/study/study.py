@@ -363,6 +363,27 @@ def perturbed_stage(stage: StageModel, case: StudyCase) -> StageModel:
     return dataclasses.replace(stage, plant=perturbed_plant(stage.plant, case), disturbance=dist)
 
 
+def modal_case_scenario(template: Scenario, seed: int, index: int) -> tuple[Scenario, ModalStage]:
+    """Case ``index`` of the modal study of ``template`` seeded ``seed`` (``ift-ros study --scenario NAME --seed
+    SEED``) as a scenario: the case's stage (:func:`perturbed_stage`), its safe start (:func:`initial_controller`
+    under ``template``'s bound) and the template's reference and settings, named ``case<index>``; and its modal
+    stage (for a true-plant judge)."""
+    case = sample_case(
+        index,
+        seed=seed,
+        variations=PlantVariations(),
+        n_components=len(template.stage.disturbance.output),
+        modal=ModalVariations(),
+        ts_s=template.stage.ts_s,
+    )
+    assert case.modal is not None
+    start = initial_controller(template, case, template.campaign.feedback.bound)
+    sc = dataclasses.replace(
+        template, name=f"case{index}", stage=perturbed_stage(template.stage, case), controller=start
+    )
+    return sc, case.modal
+
+
 # -- one case ----------------------------------------------------------------------------------------------
 class _RecordingRig(InProcessRig):
     """The in-process rig, keeping every controller the campaign applied (in order)."""

@@ -95,3 +95,26 @@ def test_bad_ranges_are_refused_by_name(kwargs: dict[str, Any], name: str) -> No
     with pytest.raises(InvalidParameterError) as e:
         ModalVariations(**kwargs)
     assert e.value.name == name
+
+
+def test_a_case_as_a_scenario_is_the_studys_case() -> None:
+    """``modal_case_scenario``: the case's plant is its modal stage (the response python-control's judge builds
+    from the stage alone), its start the safe start inside the bound, its disturbance seeded as the case, and the
+    template's reference and settings."""
+    import numpy as np
+
+    from ift_ros.core.study.study import modal_case_scenario
+    from ift_ros.testing.judge import plant_response
+
+    template = load_scenario("modal_stage_low_mode")
+    sc, modal = modal_case_scenario(template, 0, 3)
+    case = sample_case(3, seed=0, variations=PlantVariations(), n_components=2, modal=V, ts_s=TS)
+    assert case.modal == modal and sc.name == "case3"
+    f = np.geomspace(1.0, 4000.0, 400)
+    want = plant_response(modal, f, TS)
+    assert np.max(np.abs(sc.stage.plant.response(f) / want - 1.0)) < 1e-5  # two discretisations: 3.7e-6 here
+    v = judge(modal, sc.controller)
+    bound = template.campaign.feedback.bound
+    assert v.stable and v.max_s_db <= bound.constant_db - 1.0 + 0.02  # the safe start's rule, two grids: 0.02 dB
+    assert sc.stage.disturbance.seed == case.seed
+    assert sc.trajectory == template.trajectory and sc.campaign == template.campaign
