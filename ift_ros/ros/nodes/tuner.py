@@ -396,7 +396,7 @@ class TunerNode(Node):
                 self._publish_info(campaign_id, resolved, settings, bag)
 
                 log = CampaignLog()
-                checks = _JudgedSets(ex.last_frf, ex.in_force if settings.mode in GATED_MODES else None)
+                checks = _JudgedSets(ex.last_frf, ex.in_force)
 
                 def on_step(step: TuningStep) -> None:
                     self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
