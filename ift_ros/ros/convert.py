@@ -95,6 +95,19 @@ def trace_to_msg(trace: Trace, *, stamp: Time | None = None, signals: Sequence[s
     return m
 
 
+def trace_msg_bytes(m: msg.Trace) -> int:
+    """The bytes of a ``Trace`` message's signals (8 per sample of each signal it carries): what dominates the size
+    of an answer that carries it."""
+    return 8 * sum(len(getattr(m, name)) for name in TRACE_SIGNALS)
+
+
+def answer_bytes(answer: Any) -> int:
+    """About how many bytes a stage's answer is on the wire: the signals of the ``Trace`` (``trace``) or traces
+    (``traces``) it carries (:func:`trace_msg_bytes`); 0 for an answer without them."""
+    traces = list(getattr(answer, "traces", ())) + ([answer.trace] if hasattr(answer, "trace") else [])
+    return sum(trace_msg_bytes(m) for m in traces)
+
+
 def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray]:
     """The named signals of a (partial) ``Trace`` message, each shape (N,).
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -99,3 +100,37 @@ def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: P
     # what the stage and the controller sent reached the workstation over the link (not through shared memory)
     from_rt = sum(len(m.data) for m in scan.messages if m.topic.startswith(("/stage/", "/controller/")))
     assert rx1 - rx0 >= from_rt, f"{rx1 - rx0} bytes over the link, {from_rt} recorded from the real-time box"
+
+
+def test_over_a_20_mbit_link_the_recorder_beside_the_stage_keeps_the_traces_off_it(
+    hosts: TwoHosts, domain_id: int, tmp_path: Path
+) -> None:
+    """The lab's slow link: both ends shaped to 20 Mbit/s, the recorder on the real-time box beside the stage. The
+    campaign is the offline one, its bag (on the box) complete and retuned exactly; what crossed the link is the
+    answers the tuner reads, under 30 MB, less than the bag holds of the stage's data (every trace and telemetry
+    batch stays on the box); no node was taken for gone while its answer crawled over the link."""
+    rt, ws = hosts.rt, hosts.ws
+    hosts.shape(20.0)
+    box_nodes, station_nodes = "stage,controller,recorder", "orchestrator,tuner"
+    with (
+        launched(domain_id, "--nodes", station_nodes, "--static-peers", rt.address, prefix=ws.command([])) as gws,
+        launched(domain_id, "--nodes", box_nodes, "--static-peers", ws.address, prefix=rt.command([])) as grt,
+    ):
+        assert gws.wait_for_line("peers up: /stage, /controller, /recorder", 60.0), gws.text[-3000:]
+        rx0, _ = ws.link_bytes()
+        code, res, out = cli_tune(domain_id, "--iterations", "10", tmp=tmp_path, prefix=ws.command([]))
+        rx1, _ = ws.link_bytes()
+    assert code == 0, out
+    sc = load_scenario("wafer_stage")
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
+    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
+    same = compare(hist, offline.rho_history, rel_tolerance=RESIMULATED)
+    assert same.ok, same.describe()
+    scan = scan_bag(Path(res["bag_path"]))
+    assert scan.complete, scan.problem
+    assert retune(Path(res["bag_path"])).reproduces
+    from_stage = sum(len(m.data) for m in scan.messages if m.topic.startswith("/stage/"))
+    crossed = rx1 - rx0
+    assert crossed <= 30e6 and crossed < 0.5 * from_stage, f"{crossed} bytes crossed, {from_stage} recorded"
+    for line in (gws.text + grt.text).splitlines():
+        assert not re.search(r"went away|is gone", line), line

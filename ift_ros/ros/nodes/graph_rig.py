@@ -50,6 +50,10 @@ normally comes milliseconds after the realisation)."""
 IFT_SIGNALS = ("t_s", "e_m", "y_m")
 """What the feedback update reads of an IFT triple (:func:`~ift_ros.core.tune.ift.feedback_update`): the time for its
 window, experiment I's error, experiments II and III's output."""
+EXPERIMENT_SIGNALS = ("t_s", "r_m", "y_m", "e_m", "u_aux_m")
+"""What a campaign reads of one experiment's trace (:meth:`GraphRig.run_experiment`): the feedforward and ripple
+updates' tracking error (``t_s``, ``r_m``, ``y_m``, and ``u_aux_m`` to check the experiment is nominal), and the
+costs' ``e_m``. Half the data of a whole trace; the bag still gets whole ones on ``/stage/trace``."""
 
 
 class GraphRig:
@@ -317,17 +321,24 @@ class GraphRig:
         return tr
 
     def run_experiment(self, *, experiment_id: int, kind: str, u_aux_m: FloatArray | None = None) -> Trace:
-        self._go_on(f"experiment {experiment_id} ({kind})")
-        req = RunExperiment.Request(experiment_id=experiment_id, kind=kind, controller_version=self.version)
+        """One experiment; its trace carries :data:`EXPERIMENT_SIGNALS` only (the rest NaN)."""
+        what = f"experiment {experiment_id} ({kind})"
+        self._go_on(what)
+        req = RunExperiment.Request(
+            experiment_id=experiment_id, kind=kind, controller_version=self.version, signals=list(EXPERIMENT_SIGNALS)
+        )
         if u_aux_m is not None:
             req.u_aux_m = convert.to_array(u_aux_m)
         self.experiment_ids.append(experiment_id)
         resp = self.caller.call(self._run, req, self.timeout_s, peer=self.orchestrator, resend=True)
         convert.add_published(self.published, resp)
         if not resp.success:
-            what = f"experiment {experiment_id} ({kind})"
             raise ExperimentAbortedError(resp.message if resp.message.startswith(what) else f"{what}: {resp.message}")
-        return self._check(convert.trace_from_msg(resp.trace), f"experiment {experiment_id} ({kind})")
+        try:
+            trace = convert.partial_trace_from_msg(resp.trace, EXPERIMENT_SIGNALS)
+        except GraphError as exc:
+            raise ExperimentAbortedError(f"{what}: {exc}") from None
+        return self._check(trace, what)
 
     def run_ift_triple(self, *, first_experiment_id: int) -> tuple[Trace, Trace, Trace]:
         """The three IFT experiments; their traces carry :data:`IFT_SIGNALS` only (the rest NaN): all the feedback

@@ -243,16 +243,24 @@ class StageNode(LifecycleNode):
             LATCHED,
             callback_group=group,
         )
+        # a repeat of an answer of megabytes, while it may still cross a slow link, gets `pending`, not it again
+        answers, batch_answers = CallMemo(self, size=convert.answer_bytes), CallMemo(self, size=convert.answer_bytes)
         self.create_service(
             RunExperiment,
             "~/run_experiment",
-            threaded(self, self._on_run_experiment, inline=self._runs_inline, memo=CallMemo(self)),
+            threaded(self, self._on_run_experiment, inline=self._runs_inline, memo=answers, announce=self._answering),
             callback_group=group,
         )
         self.create_service(
             RunExperiments,
             "~/run_experiments",
-            threaded(self, self._on_run_experiments, inline=self._batch_runs_inline, memo=CallMemo(self)),
+            threaded(
+                self,
+                self._on_run_experiments,
+                inline=self._batch_runs_inline,
+                memo=batch_answers,
+                announce=self._answering,
+            ),
             callback_group=group,
         )
         self.create_service(ResetStage, "~/reset", threaded(self, self._on_reset), callback_group=group)
@@ -638,6 +646,12 @@ class StageNode(LifecycleNode):
         resp.trace, resp.wall_time_s, resp.real_time_factor = ran.msg, ran.wall_s, ran.real_time_factor
         resp.success, resp.message = ran.trace.ok, ran.outcome
         return resp
+
+    def _answering(self, answer: Any) -> None:
+        """Say in a heartbeat sent now that an answer of this size follows (peers then wait for it on a slow link)."""
+        traces = list(getattr(answer, "traces", ())) + ([answer.trace] if hasattr(answer, "trace") else [])
+        first = traces[0].experiment_id if traces else 0
+        self._alive.answering(f"experiment:{first}", convert.answer_bytes(answer))
 
     def _on_run_experiments(
         self, req: RunExperiments.Request, resp: RunExperiments.Response

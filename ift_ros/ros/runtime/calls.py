@@ -45,7 +45,7 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_SETTLE_S, Peer
+from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_SETTLE_S, LINK_FLOOR_BYTES_PER_S, Peer
 
 PEER_POLL_S = 0.05
 """While an answer is pending, how often the waiting thread looks at the peer's heartbeat, s."""
@@ -185,8 +185,8 @@ class Caller:
         wait = self.restart_wait_s if peer.gone else ALIVE_SETTLE_S + 0.5
         if not peer.wait_back(wait):
             raise GraphError(
-                f"{what}: /{peer.name} is gone (no heartbeat for {peer.age_s():.1f} s: its process ended, was stopped "
-                f"or is held up) and no new instance came back within {wait:g} s (peer_restart_wait_s)"
+                f"{what}: /{peer.name} is gone ({silence(peer)}) and no new instance came back within {wait:g} s "
+                "(peer_restart_wait_s)"
             )
 
     def call(
@@ -374,10 +374,7 @@ class Caller:
         if any(f.done() for f in futures):
             return True
         if watch is not None and watch.lost():
-            raise GraphError(
-                f"{what}: /{watch.peer.name} went away while the call was pending (no heartbeat for "
-                f"{watch.peer.age_s():.1f} s: its process ended, was stopped or is held up)"
-            )
+            raise GraphError(f"{what}: /{watch.peer.name} went away while the call was pending ({silence(watch.peer)})")
         return False
 
     def wait_for(
@@ -450,6 +447,18 @@ class PendingCall:
     def may_resend(self) -> bool:
         """Whether a send now would reach the instance the call went to (never a restarted one)."""
         return self.watch is None or self.watch.beating()
+
+
+def silence(peer: Peer) -> str:
+    """How long ``peer`` has been silent and what that may mean, for a message: ``no heartbeat for 2.6 s: its
+    process ended, ...``, or, when its last beat announced an answer, ``... while its answer of 4.8 MB was in
+    flight``."""
+    age = f"no heartbeat for {peer.age_s():.1f} s"
+    flight = peer.in_flight()
+    if flight:
+        floor_mbit = 8 * LINK_FLOOR_BYTES_PER_S / 1e6
+        return f"{age} while {flight} was in flight, beyond the time it takes at {floor_mbit:g} Mbit/s"
+    return f"{age}: its process ended, was stopped or is held up"
 
 
 class PeerWatch:

@@ -5,6 +5,10 @@ busy with work of a known length, ``experiment:<id>`` and the seconds it has lef
 node (:mod:`ift_ros.ros.tools.supervisor`) so tells a node that answers nobody because it is busy from one that is
 deaf.
 
+A node that answers with megabytes says so first (:meth:`Heartbeat.answering`): its beats then queue behind the answer
+on a slow link, and a :class:`Peer` waits :data:`ALIVE_TIMEOUT_S` plus the time the answer takes at
+:data:`LINK_FLOOR_BYTES_PER_S` before it takes the node for gone.
+
 A node that dies is noticed within about :data:`ALIVE_TIMEOUT_S`, not after the DDS participant lease (5 s in the
 project's Fast DDS profile, 20 s by default): every node sends a heartbeat on ``~/alive`` naming its process
 instance (:func:`announce_alive`), and a caller gives up as soon as the instance it called stops beating, whatever
@@ -14,6 +18,7 @@ after a restart.) A restarted node is another instance; :meth:`Peer.wait_back` l
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import threading
@@ -42,6 +47,30 @@ ALIVE_SETTLE_S = 0.3
 services are matched too (a request sent before its reader matched would be lost), s."""
 
 ALIVE_TOPIC = "alive"
+
+ANSWERING = "answering"
+"""The state of a node whose answer is on its way (``answering:<what>:<bytes>``, :meth:`Heartbeat.answering`)."""
+
+LINK_FLOOR_BYTES_PER_S = 0.5e6
+"""The slowest link a campaign is promised to cross (4 Mbit/s): a node that announced an answer of ``n`` bytes is
+given ``n / LINK_FLOOR_BYTES_PER_S`` seconds more before its silence counts (its beats wait behind the answer)."""
+
+
+def answer_grace_s(n_bytes: int) -> float:
+    """How much longer than :data:`ALIVE_TIMEOUT_S` a peer sending an answer of ``n_bytes`` may stay silent, s."""
+    return max(int(n_bytes), 0) / LINK_FLOOR_BYTES_PER_S
+
+
+def answering_bytes(state: str) -> int | None:
+    """The bytes of the answer an ``answering:<what>:<bytes>`` state announces (None for another state)."""
+    head, _, tail = state.rpartition(":")
+    if not state.startswith(ANSWERING + ":") or not head:
+        return None
+    try:
+        return max(int(tail), 0)
+    except ValueError:
+        return None
+
 
 IDLE = "idle"
 """The state of a node that does nothing it was asked for."""
@@ -96,6 +125,7 @@ class Heartbeat:
         self.publisher = publisher
         self._state = IDLE
         self._until: float | None = None
+        self._then_idle = False  # the state ends with its time (an answer's grace)
         self._lock = threading.Lock()
 
     def busy(self, state: str, for_s: float = 0.0) -> None:
@@ -103,10 +133,23 @@ class Heartbeat:
         with self._lock:
             self._state = "_".join(state.split()) or IDLE
             self._until = time.monotonic() + for_s if for_s > 0.0 else None
+            self._then_idle = False
 
     def idle(self) -> None:
         """The node has ended what it was doing."""
         self.busy(IDLE)
+
+    def answering(self, what: str, n_bytes: int) -> None:
+        """The node is about to send an answer of ``n_bytes`` for ``what`` (no spaces): say so in a beat sent now,
+        ahead of the answer, so that a peer whose next beats queue behind it on a slow link waits for them
+        (:data:`LINK_FLOOR_BYTES_PER_S`). The state lasts as long as that grace, then the node is idle again."""
+        grace = answer_grace_s(n_bytes)
+        with self._lock:
+            self._state = f"{ANSWERING}:{'_'.join(what.split()) or 'call'}:{int(n_bytes)}"
+            self._until = time.monotonic() + grace
+            self._then_idle = True
+        with contextlib.suppress(Exception):  # the node or context is going away
+            self.publisher.publish(String(data=self.text()))
 
     @property
     def state(self) -> str:
@@ -115,10 +158,20 @@ class Heartbeat:
     def text(self) -> str:
         """The beat to send now."""
         with self._lock:
+            if self._then_idle and self._until is not None and time.monotonic() >= self._until:
+                self._state, self._until, self._then_idle = IDLE, None, False
             state, until = self._state, self._until
         if until is None:
             return f"{INSTANCE} {state}"
         return f"{INSTANCE} {state} {max(until - time.monotonic(), 0.0):.2f}"
+
+
+def _why_late(gap_s: float, publish_s: float) -> str:
+    """Why a heartbeat came ``gap_s`` after the last one, its publish having taken ``publish_s``: the sending (the
+    middleware waited for room on a busy link) or this process (not scheduled, or its thread held)."""
+    if publish_s > 0.5 * gap_s:
+        return f"sending it took {publish_s:.2f} s: the link is busy, this process was not held up"
+    return "this process was held up"
 
 
 def announce_alive(node: Node) -> Heartbeat:
@@ -136,13 +189,14 @@ def announce_alive(node: Node) -> Heartbeat:
     def run() -> None:
         last = time.monotonic()
         while context.ok():
+            sent = time.monotonic()
             try:
                 pub.publish(String(data=heart.text()))
             except Exception:  # the node or context is going away
                 return
             now = time.monotonic()
-            if now - last > ALIVE_SUSPECT_S:  # peers may take this process for dead: say so, with the gap
-                logger.warning(f"heartbeat {now - last:.2f} s after the last one (this process was held up)")
+            if now - last > ALIVE_SUSPECT_S:  # peers may take this process for dead: say so, with the gap and why
+                logger.warning(f"heartbeat {now - last:.2f} s after the last one ({_why_late(now - last, now - sent)})")
             last = now
             time.sleep(ALIVE_PERIOD_S)
 
@@ -173,6 +227,7 @@ class Peer:
     def __init__(self, node: Node, name: str, *, callback_group: CallbackGroup | None = None) -> None:
         self.name = name.strip("/")
         self._heard: dict[str, float] = {}
+        self._grace: dict[str, float] = {}  # an instance's extra silence allowed while its answer is in flight, s
         self._first: dict[str, float] = {}
         self._latest = ""
         self.beat = Beat("")
@@ -186,6 +241,8 @@ class Peer:
         now = time.monotonic()
         beat = parse_beat(m.data)
         self._heard[beat.instance] = now
+        answering = answering_bytes(beat.state) is not None
+        self._grace[beat.instance] = beat.busy_for_s if answering else 0.0
         self._first.setdefault(beat.instance, now)
         self._latest = beat.instance
         self.beat = beat
@@ -208,9 +265,15 @@ class Peer:
         return latest if latest and not self.stale(latest) else ""
 
     def stale(self, instance: str) -> bool:
-        """True when ``instance`` was heard and has not been for :data:`ALIVE_TIMEOUT_S`."""
+        """True when ``instance`` was heard and has not been for :data:`ALIVE_TIMEOUT_S` (plus the grace of an
+        answer its last beat announced, :meth:`Heartbeat.answering`)."""
         t = self._heard.get(instance)
-        return t is not None and time.monotonic() - t > ALIVE_TIMEOUT_S
+        return t is not None and time.monotonic() - t > ALIVE_TIMEOUT_S + self._grace.get(instance, 0.0)
+
+    def in_flight(self) -> str:
+        """What the instance heard last announced it is sending (``"its answer of 4.8 MB"``), "" when nothing."""
+        n = answering_bytes(self.beat.state)
+        return "" if n is None else f"its answer of {n / 1e6:.1f} MB"
 
     def heard(self, instance: str) -> bool:
         """True once ``instance`` has beaten."""

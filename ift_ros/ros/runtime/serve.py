@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 import traceback
 import weakref
 from collections import OrderedDict
@@ -33,6 +34,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ift_ros.ros.runtime.calls import Caller, PendingCall
+from ift_ros.ros.runtime.liveness import answer_grace_s
 
 T = TypeVar("T")
 
@@ -113,7 +115,10 @@ class CallMemo:
 
     A repeat of a request still running is answered at once with ``pending: true`` (the answer follows); a repeat
     of a request already answered gets the same answer again (and a warning in the log: the first answer was lost
-    on the way). Requests with an empty ``call_id`` are not tracked. Used from the executor thread (the callbacks of
+    on the way), unless that answer may still be on its way: with ``size``, an answer of ``n`` bytes is given
+    :func:`~ift_ros.ros.runtime.liveness.answer_grace_s` ``(n)`` to cross the slowest link, and a repeat within it
+    is answered ``pending: true`` (a few bytes, where the whole answer again would queue behind the first on a slow
+    link). Requests with an empty ``call_id`` are not tracked. Used from the executor thread (the callbacks of
     :func:`threaded`).
 
     Parameters
@@ -122,13 +127,17 @@ class CallMemo:
         The serving node (its logger).
     keep : int
         Answered calls remembered.
+    size : callable, optional
+        ``answer -> bytes``: about how large an answer is on the wire.
     """
 
-    def __init__(self, node: Node, keep: int = REPLAY_KEEP) -> None:
+    def __init__(self, node: Node, keep: int = REPLAY_KEEP, *, size: Callable[[Any], int] | None = None) -> None:
         self._node = node
         self._keep = keep
+        self._size = size
         self._running: set[str] = set()
         self._answered: OrderedDict[str, Any] = OrderedDict()
+        self._in_flight_until: dict[str, float] = {}  # monotonic time until which an answer may still be crossing
         self.repeats = 0
         """Repeated requests seen (of calls running or answered)."""
 
@@ -138,6 +147,10 @@ class CallMemo:
         running, and :meth:`end` gets its answer."""
         if call_id in self._answered:
             self.repeats += 1
+            if time.monotonic() < self._in_flight_until.get(call_id, -math.inf):
+                response.pending, response.success = True, False
+                response.message = f"call {call_id} is answered; its answer is on its way"
+                return response
             self._node.get_logger().warning(
                 f"call {call_id} repeated after it was answered: answered again (the first answer was lost on the way)"
             )
@@ -154,8 +167,11 @@ class CallMemo:
         """``call_id``'s answer, kept for its repeats."""
         self._running.discard(call_id)
         self._answered[call_id] = answer
+        if self._size is not None:
+            self._in_flight_until[call_id] = time.monotonic() + answer_grace_s(self._size(answer))
         while len(self._answered) > self._keep:
-            self._answered.popitem(last=False)
+            old, _ = self._answered.popitem(last=False)
+            self._in_flight_until.pop(old, None)
 
 
 def threaded(
@@ -164,9 +180,12 @@ def threaded(
     *,
     inline: Callable[[Any], bool] | None = None,
     memo: CallMemo | None = None,
+    announce: Callable[[Any], None] | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback that runs the blocking ``handler(request, response)`` in a worker thread; an unexpected
-    exception is answered ``success: false`` (see :func:`guarded`).
+    exception is answered ``success: false`` (see :func:`guarded`). ``announce(answer)`` runs in the executor
+    thread just before each answer is sent (a node announcing a large answer in its heartbeat: only an executor
+    that still serves sends one).
 
     ``inline(request)`` true: this request is short and needs nothing the executor delivers meanwhile, so it runs
     in the executor thread instead (the hand-off to a worker and back costs more than such a request).
@@ -178,7 +197,7 @@ def threaded(
             return handler(request, response)
         return await offload(node, lambda: handler(request, response))
 
-    return _served(node, handler, run, memo)
+    return _served(node, handler, run, memo, announce)
 
 
 INLINE_WAIT_S = 0.1
@@ -257,8 +276,10 @@ def _served(
     handler: Callable[..., Any],
     run: Callable[[Any, Any], Awaitable[Any]],
     memo: CallMemo | None,
+    announce: Callable[[Any], None] | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
-    """The service callback of :func:`threaded` and :func:`stepped`: ``run`` guarded, behind ``memo``."""
+    """The service callback of :func:`threaded` and :func:`stepped`: ``run`` guarded, behind ``memo``; ``announce``
+    is given each answer (not a ``pending`` one) in the executor thread, just before it is sent."""
 
     async def guarded_run(request: Any, response: Any) -> Any:
         try:
@@ -266,16 +287,21 @@ def _served(
         except Exception as exc:
             return _internal_error(node, handler, response, exc)
 
+    def sent(answer: Any) -> Any:
+        if announce is not None and not getattr(answer, "pending", False):
+            announce(answer)
+        return answer
+
     async def callback(request: Any, response: Any) -> Any:
         if memo is None or not request.call_id:
-            return await guarded_run(request, response)
+            return sent(await guarded_run(request, response))
         call_id = str(request.call_id)
         answer = memo.begin(call_id, response)
         if answer is not None:
-            return answer
+            return sent(answer)
         answer = await guarded_run(request, response)
         memo.end(call_id, answer)
-        return answer
+        return sent(answer)
 
     return callback
 

@@ -37,6 +37,7 @@ from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER, parse_vers
 from ift_ros.ros.names import qualified
 from ift_ros.ros.runtime import ALIVE, ALIVE_PERIOD_S, ALIVE_TIMEOUT_S, LATCHED, STREAM, TELEMETRY, TRACES
 from ift_ros.ros.runtime.diagnostics import KEYS
+from ift_ros.ros.runtime.liveness import answer_grace_s
 from ift_ros.ros.tools.client import GraphClient
 
 TRACE_SIGNALS = ("t_s", "r_m", "y_m", "e_m", "u_aux_m", "u_fb_n", "u_ff_n", "force_n", "v_m", "noise_m")
@@ -619,6 +620,8 @@ def check_call_id(b: Battery) -> str:
     eid = b.new_id()
     call_id = f"conformance-{os.getpid()}-{eid}"
     first = b.good(experiment_id=eid, call_id=call_id)
+    # a stage may answer `pending` to a repeat while its first answer may still be crossing a slow link: wait that out
+    b.client.spin_until(lambda: False, answer_grace_s(convert.answer_bytes(first)) + 0.1)
     again = b.experiment(experiment_id=eid, call_id=call_id)
     if not again.success:
         raise _fail(f"the repeat was not answered as the first: {again.message}")

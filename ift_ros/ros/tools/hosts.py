@@ -95,6 +95,28 @@ class TwoHosts:
             raise
         return self
 
+    def shape(self, rate_mbit: float) -> None:
+        """Shape both ends of the link to ``rate_mbit`` Mbit/s with a token bucket (``tc qdisc ... tbf``: burst 64 kB,
+        packets queued up to 1 s), as a slow link between the two machines is.
+
+        Raises
+        ------
+        HostsError
+            If ``tc`` refuses (or the rate is not positive).
+        """
+        if not rate_mbit > 0.0:
+            raise HostsError(f"rate {rate_mbit} Mbit/s: must be > 0")
+        for h in (self.rt, self.ws):
+            cmd = ["tc", "qdisc", "replace", "dev", h.link, "root", "tbf", "rate", f"{rate_mbit:g}mbit"]
+            try:
+                proc = subprocess.run(
+                    h.command([*cmd, "burst", "64kb", "latency", "1000ms"]), capture_output=True, text=True, timeout=10
+                )
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                raise HostsError(f"{' '.join(cmd)}: {exc}") from None
+            if proc.returncode != 0:
+                raise HostsError(f"{' '.join(cmd)}: {proc.stderr.strip() or f'exit {proc.returncode}'}")
+
     def remove(self) -> None:
         """Delete both namespaces (the veth pair goes with them); what is already gone is skipped."""
         for netns in reversed(self._made):

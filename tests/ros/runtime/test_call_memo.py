@@ -35,12 +35,14 @@ class Server:
     """Answers still to drop (each dropped answer counts down)."""
 
     work_s: float = 0.0
+    answer_bytes: int = 0
+    """How large the memo takes each answer to be (0: a repeat of an answered call gets the answer again at once)."""
 
 
 @pytest.fixture
 def served() -> Iterator[tuple[Caller, Any, Server]]:
     def setup(node: Node) -> Server:
-        server = Server(memo=CallMemo(node))
+        server = Server(memo=CallMemo(node, size=lambda _answer: server.answer_bytes))
 
         def handle(req: RunExperiment.Request, resp: RunExperiment.Response) -> RunExperiment.Response:
             server.ran.append(int(req.experiment_id))
@@ -106,6 +108,24 @@ def test_a_repeat_of_a_call_still_running_is_answered_pending_and_not_run_again(
     assert server.ran == [8]
     pending = [a for a in server.sent if a.pending]
     assert len(pending) >= 1 and all(not a.success and "is running" in a.message for a in pending)
+
+
+def test_a_repeat_while_a_large_answer_may_still_be_crossing_is_answered_pending_then_the_answer_again(
+    served: Any,
+) -> None:
+    """An answer of 1.25 MB is given 2.5 s to cross (the slowest link, 4 Mbit/s): repeats within that get a small
+    ``pending``, not the megabytes again behind the first copy; a repeat after it gets the answer again."""
+    caller, srv, server = served
+    server.answer_bytes = 1_250_000
+    server.drop_answers = 1  # the first answer is lost
+    t0 = time.monotonic()
+    ans = caller.call(srv, RunExperiment.Request(experiment_id=5), 30.0, resend=True)
+    took = time.monotonic() - t0
+    assert ans.success and not ans.pending and ans.message == "experiment 5 run 1"
+    assert server.ran == [5]
+    on_its_way = [a for a in server.sent if a.pending and "on its way" in a.message]
+    assert len(on_its_way) >= 1 and all(not a.success for a in on_its_way)
+    assert 2.5 <= took < 2.5 + 2 * RESEND_S + 3.0, took
 
 
 def test_requests_without_a_call_id_all_run(served: Any) -> None:
