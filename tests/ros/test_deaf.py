@@ -30,7 +30,7 @@ from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.supervisor import EVENTS_TOPIC  # noqa: E402
 from ift_ros.testing.domains import fresh_domain_id  # noqa: E402
 from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune  # noqa: E402
-from tests.ros.test_faults import READY_LINE, _get, _set  # noqa: E402
+from tests.ros.node_parameters import READY_LINE, get_parameters, set_parameters  # noqa: E402
 
 DEAF_AFTER_S = 3.0
 """The graph's ``--deaf-after`` here (the default is longer): the bound a deaf node is found within, plus a probe
@@ -107,7 +107,7 @@ def _assert_found_as_designed(run: dict[str, Any], victim: str, state: str) -> N
 
 
 def _next_campaign_succeeds(graph: LaunchedGraph, client: GraphClient, tmp: Path) -> dict[str, Any]:
-    _set(client, "stage", real_time_factor=0.0)
+    set_parameters(client, "stage", real_time_factor=0.0)
     code, res, out = cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp, timeout_s=120.0)
     assert code == 0, out
     assert res["success"] and len(res["history"]) == 2, res.get("message")
@@ -124,13 +124,13 @@ def _events(bag: Path) -> list[str]:
 
 @pytest.mark.parametrize("victim", NODES)
 def test_a_deaf_idle_node_is_restarted(graph: LaunchedGraph, client: GraphClient, tmp_path: Path, victim: str) -> None:
-    version = _get(client, "controller", "kp") if victim == "controller" else None
+    version = get_parameters(client, "controller", "kp") if victim == "controller" else None
     run = _make_deaf(graph, victim)
     _report(f"{victim} deaf, idle", run, run["found"])
     _assert_found_as_designed(run, victim, "idle")
-    assert _get(client, victim, "use_sim_time") == [False]  # the restarted node answers
+    assert get_parameters(client, victim, "use_sim_time") == [False]  # the restarted node answers
     if victim == "controller":
-        assert _get(client, "controller", "kp") == version
+        assert get_parameters(client, "controller", "kp") == version
     _next_campaign_succeeds(graph, client, tmp_path)
 
 
@@ -141,7 +141,7 @@ def test_a_node_deaf_mid_campaign_is_restarted(
     """A 20-iteration paced feedforward campaign; ``victim`` made deaf after its first iteration. A stage made deaf
     mid-experiment stops the campaign; one made deaf between experiments is asked for its contract again, and the
     restarted stage carries the campaign on (the orchestrator's log says which)."""
-    _set(client, "stage", real_time_factor=1.0)
+    set_parameters(client, "stage", real_time_factor=1.0)
     progress: list[Any] = []
     sub = client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
     assert client.spin_until(lambda: sub.get_publisher_count() > 0, 10.0)
@@ -183,7 +183,7 @@ def test_a_node_deaf_mid_campaign_is_restarted(
     if victim != "controller":  # nothing unsafe applied: the controller runs the last completed iteration's set
         from ift_ros.ros import convert
 
-        ff = _get(client, "controller", "ff_acc", "ff_vel")
+        ff = get_parameters(client, "controller", "ff_acc", "ff_vel")
         assert ff == convert.from_array(running[-1].record.parameters_next).tolist()
     bag = res.get("bag_path", "")
     if victim in ("stage", "orchestrator", "controller") and bag:  # the bag says what happened
@@ -195,14 +195,14 @@ def test_a_node_deaf_mid_campaign_is_restarted(
 def test_a_long_paced_experiment_is_never_taken_for_deaf(graph: LaunchedGraph, client: GraphClient) -> None:
     """A 20 s FRF experiment paced to real time: the stage is busy far longer than the deaf bound; its executor
     answers the probes meanwhile, and it is not restarted."""
-    _set(client, "stage", real_time_factor=1.0)
+    set_parameters(client, "stage", real_time_factor=1.0)
     before = graph.node_pids
     mark = len(graph.lines)
     t0 = time.monotonic()
     req = IdentifyFrf.Request(experiment_id=7001, duration_s=20.0)
     ans = client.call(IdentifyFrf, "orchestrator/identify_frf", req, 120.0)
     took = time.monotonic() - t0
-    _set(client, "stage", real_time_factor=0.0)
+    set_parameters(client, "stage", real_time_factor=0.0)
     assert ans.success, ans.message
     assert took > 20.0 > 5 * DEAF_AFTER_S
     assert not any("is deaf" in line for line in graph.lines[mark:]), graph.text[-3000:]
@@ -222,7 +222,7 @@ def test_a_node_deaf_while_busy_is_judged_after_its_work(graph: LaunchedGraph, c
     the switch)."""
     from ift_ros.ros.runtime.calls import Caller
 
-    _set(client, "stage", real_time_factor=1.0)
+    set_parameters(client, "stage", real_time_factor=1.0)
     caller = Caller(client.node, suffix="busy")
     frf = caller.client(IdentifyFrf, "orchestrator/identify_frf")
     assert caller.spin_until(frf.service_is_ready, 10.0)
@@ -236,4 +236,4 @@ def test_a_node_deaf_while_busy_is_judged_after_its_work(graph: LaunchedGraph, c
     _report("stage deaf 1 s into a 10 s paced experiment", run, run["found"])
     # its worker ended the experiment meanwhile (its last beats say idle); the answer never left the deaf executor
     assert run["found_s"] > 9.0 + DEAF_AFTER_S - 1.0, run["found"]  # the experiment's length, then the bound
-    _set(client, "stage", real_time_factor=0.0)
+    set_parameters(client, "stage", real_time_factor=0.0)

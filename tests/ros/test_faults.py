@@ -21,8 +21,6 @@ from typing import Any
 import pytest
 from ift_ros_msgs.msg import TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
 from ift_ros.bag.reader import scan_bag
@@ -32,18 +30,12 @@ from ift_ros.ros.runtime import STREAM
 from ift_ros.ros.tools.client import GraphClient
 from ift_ros.testing.domains import fresh_domain_id
 from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
+from tests.ros.node_parameters import READY_LINE, get_parameters, set_parameters
 
 pytestmark = pytest.mark.ros
 
 TIMEOUT_S = 15.0  # the tuner's and orchestrator's timeout_s: the bound if a death went unnoticed
 FAIL_WITHIN_S = 5.0  # what the liveliness watch must achieve (measured: ~1-2 s, CLI exit included)
-READY_LINE = {
-    "stage": "loop_mode=",
-    "orchestrator": "FRF FrfSettings",
-    "tuner": "next experiment id",
-    "recorder": "ready: bags under",
-}
-"""A line each node logs at the end of its constructor (services up)."""
 
 
 @pytest.fixture(scope="module")
@@ -60,38 +52,12 @@ def client(graph: LaunchedGraph) -> Iterator[GraphClient]:
         yield c
 
 
-def _call(client: GraphClient, srv: Any, name: str, req: Any, *, tries: int = 12) -> Any:
-    """A short, idempotent call, retried: right after a restart a long-lived client may still send to the dead
-    server's endpoint, which DDS discovery keeps until its lease ends (5 s in the project's profile; the request is
-    then lost)."""
-    for attempt in range(tries):
-        try:
-            return client.call(srv, name, req, 5.0)
-        except GraphError:
-            if attempt == tries - 1:
-                raise
-    raise AssertionError("unreachable")
-
-
-def _set(client: GraphClient, node: str, **values: Any) -> None:
-    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-    results = _call(client, SetParameters, f"{node}/set_parameters", req).results
-    assert all(r.successful for r in results), [r.reason for r in results]
-
-
-def _get(client: GraphClient, node: str, *names: str) -> list[Any]:
-    from rclpy.parameter import parameter_value_to_python
-
-    resp = _call(client, GetParameters, f"{node}/get_parameters", GetParameters.Request(names=list(names)))
-    return [parameter_value_to_python(v) for v in resp.values]
-
-
 def _kill_mid_campaign(
     graph: LaunchedGraph, client: GraphClient, victim: str, tmp: Path, *, delay_s: float = 0.0, iterations: int = 1
 ) -> dict[str, Any]:
     """Start a 10-iteration feedforward campaign (stage paced to real time: ~0.55 s per experiment), SIGKILL
     ``victim`` after ``iterations`` iterations (+ ``delay_s``) and wait for the campaign's end."""
-    _set(client, "stage", real_time_factor=1.0)
+    set_parameters(client, "stage", real_time_factor=1.0)
     progress: list[Any] = []
     sub = client.node.create_subscription(TuningProgress, "tuner/progress", progress.append, STREAM)
     assert client.spin_until(lambda: sub.get_publisher_count() > 0, 10.0)
@@ -121,7 +87,7 @@ def _kill_mid_campaign(
     up = graph.wait_for_line(READY_LINE[victim], 60.0, after=graph.lines.index(restarted))
     assert up, graph.text[-3000:]
     t_up = graph.times[graph.lines.index(up)] - t_kill  # the restarted node's constructor is done
-    assert _get(client, victim, "use_sim_time") == [False]  # the restarted node answers
+    assert get_parameters(client, victim, "use_sim_time") == [False]  # the restarted node answers
     client.spin_until(lambda: False, 0.5)  # and its heartbeat has reached the graph's nodes
     after = graph.node_pids
     assert {n: p for n, p in after.items() if n != victim} == {n: p for n, p in before.items() if n != victim}
@@ -164,12 +130,12 @@ def _controller_kept(client: GraphClient, last_progress: Any) -> None:
     """The controller runs the parameters of the last iteration the campaign completed."""
     from ift_ros.ros import convert
 
-    ff = _get(client, "controller", "ff_acc", "ff_vel")
+    ff = get_parameters(client, "controller", "ff_acc", "ff_vel")
     assert ff == convert.from_array(last_progress.record.parameters_next).tolist()
 
 
 def _next_campaign_succeeds(graph: LaunchedGraph, client: GraphClient, tmp: Path) -> dict[str, Any]:
-    _set(client, "stage", real_time_factor=0.0)
+    set_parameters(client, "stage", real_time_factor=0.0)
     code, res, out = cli_tune(graph.domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp, timeout_s=120.0)
     assert code == 0, out
     assert res["success"] and len(res["history"]) == 2
@@ -277,7 +243,7 @@ def test_a_campaign_requested_while_a_node_restarts(
 ) -> None:
     """Kill a node and ask for a campaign at once: the calls to it wait for the restarted instance
     (``peer_restart_wait_s``) and the campaign succeeds."""
-    _set(client, "stage", real_time_factor=0.0)
+    set_parameters(client, "stage", real_time_factor=0.0)
     before = graph.node_pids
     mark = len(graph.lines)
     os.kill(before[victim], signal.SIGKILL)
@@ -300,6 +266,6 @@ def test_a_dead_peer_is_noticed_not_waited_for(graph: LaunchedGraph) -> None:
     with GraphClient(domain_id=graph.domain_id) as c:
         for node in ("stage", "controller", "orchestrator", "tuner", "recorder"):
             try:
-                assert _get(c, node, "use_sim_time") == [False]
+                assert get_parameters(c, node, "use_sim_time") == [False]
             except GraphError as exc:  # pragma: no cover - the failure message is the point
                 raise AssertionError(f"{node}: {exc}") from None

@@ -18,7 +18,7 @@ from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.hung import read_proc  # noqa: E402
 from ift_ros.ros.tools.supervisor import DEAF_AFTER_S  # noqa: E402
 from ift_ros.testing.graphs import cli_tune, launched, pid_alive, wait_until  # noqa: E402
-from tests.ros.test_faults import _get  # noqa: E402
+from tests.ros.node_parameters import get_parameters  # noqa: E402
 
 RESTARTED_WITHIN_S = 15.0
 """From the SIGSTOP to the launcher's ``restarted`` line, s: the default bound (10 s) plus the probe period and the
@@ -28,7 +28,7 @@ kill."""
 def test_a_controller_stopped_at_idle_is_restarted_and_a_campaign_then_succeeds(domain_id: int, tmp_path: Path) -> None:
     with launched(domain_id, "--scenario", "mass_damper", "--restart", "controller") as g:
         with GraphClient(domain_id=domain_id) as client:
-            kp = _get(client, "controller", "kp")
+            kp = get_parameters(client, "controller", "kp")
             victim = g.node_pids["controller"]
             mark = len(g.lines)
             t0 = time.monotonic()
@@ -58,7 +58,7 @@ def test_a_controller_stopped_at_idle_is_restarted_and_a_campaign_then_succeeds(
             assert not pid_alive(victim)
             assert g.node_pids["controller"] != victim
             assert not [line for line in g.lines[mark:] if "is deaf" in line or "is busy" in line]
-            assert _get(client, "controller", "kp") == kp  # its last accepted set
+            assert get_parameters(client, "controller", "kp") == kp  # its last accepted set
         code, res, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "2", tmp=tmp_path)
         assert code == 0, out
         assert res["success"] and len(res["history"]) == 2, res.get("message")

@@ -356,14 +356,14 @@ class TunerNode(Node):
         self._campaign = resp.campaign_id = campaign_id
         self._alive.busy(f"campaign:{campaign_id}")  # no bound: the executor keeps serving meanwhile
         mode = str(req.mode) or self._view.campaign.mode  # the campaign's, once its settings are resolved
-        ex = self.rig
-        ex.timeout_s = float(self.get_parameter("timeout_s").value)
-        ex.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
-        ex.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
-        publishers = {p.name: p for p in (ex.stage, ex.orchestrator, ex.controller)}
+        rig = self.rig
+        rig.timeout_s = float(self.get_parameter("timeout_s").value)
+        rig.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
+        rig.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
+        publishers = {p.name: p for p in (rig.stage, rig.orchestrator, rig.controller)}
         self._instances = {name: (peer, peer.current()) for name, peer in publishers.items()}
         t0 = time.perf_counter()
-        ids_before = len(ex.experiment_ids)
+        ids_before = len(rig.experiment_ids)
         self._total = int(req.iterations)
         try:
             resolved = campaign_settings(
@@ -389,21 +389,21 @@ class TunerNode(Node):
                 self._foreign = []
                 fb = settings.feedback
                 promised = fb.bound if settings.mode in GATED_MODES and fb.constrained else None
-                ex.claim(campaign_id, promised, fb.epsilon_db)  # /controller belongs to this campaign until it ends
+                rig.claim(campaign_id, promised, fb.epsilon_db)  # /controller belongs to this campaign until it ends
                 if rho0 is not None:
                     self._apply_initial(settings, rho0)
                     settings = dataclasses.replace(settings, first_experiment_id=self._next_id)
                 self._publish_info(campaign_id, resolved, settings, bag)
 
                 log = CampaignLog()
-                checks = _JudgedSets(ex.last_frf, ex.in_force)
+                checks = _JudgedSets(rig.last_frf, rig.in_force)
 
                 def on_step(step: TuningStep) -> None:
                     self._publish(campaign_id, mode, settings.total_iterations, step, "running", step.note, bag=bag)
                     if settings.mode in GATED_MODES:
                         self._publish_check(campaign_id, step, log, fb.bound, checks)
 
-                result = run_campaign(ex, settings, on_step=on_step, log=log)
+                result = run_campaign(rig, settings, on_step=on_step, log=log)
             except CampaignCancelledError as exc:  # before the campaign proper (initial_parameters)
                 return self._cancelled(resp, campaign_id, mode, req, f"{exc}{self._kept()}", bag=bag)
             except IftRosError as exc:
@@ -412,7 +412,7 @@ class TunerNode(Node):
                 self.get_logger().error(f"campaign {campaign_id}: internal error: {exc!r}")
                 return self._failed(resp, campaign_id, mode, req, f"internal error: {exc!r}", bag=bag)
             finally:
-                used = ex.experiment_ids[ids_before:]
+                used = rig.experiment_ids[ids_before:]
                 if used:
                     self._next_id = max(self._next_id, max(used) + 1)
             self._fill(resp, result, settings)
@@ -436,17 +436,17 @@ class TunerNode(Node):
 
     def _release(self, resp: Tune.Response) -> None:
         """Give /controller back, and name the changes others made to it during the campaign."""
-        ex = self.rig
-        if ex.campaign_id and ex.controller.gone:  # a restarted controller starts without the lock
-            ex.campaign_id = ""
-        elif ex.campaign_id:
+        rig = self.rig
+        if rig.campaign_id and rig.controller.gone:  # a restarted controller starts without the lock
+            rig.campaign_id = ""
+        elif rig.campaign_id:
             try:
-                ex.release()
+                rig.release()
             except IftRosError as exc:  # a controller that died meanwhile restarts without the lock
                 self.get_logger().warning(f"could not clear /controller's {params.CAMPAIGN_ID}: {exc}")
-        ex.caller.drain()  # the last parameter events
-        if ex.notes:  # a controller restart the campaign went on over
-            resp.message += "; " + "; ".join(ex.notes)
+        rig.caller.drain()  # the last parameter events
+        if rig.notes:  # a controller restart the campaign went on over
+            resp.message += "; " + "; ".join(rig.notes)
         if self._foreign:
             resp.message += (
                 "; /controller was changed during the campaign, not by it: "
@@ -512,9 +512,9 @@ class TunerNode(Node):
 
     def _gate_settings(self) -> dict[str, Any]:
         """``/controller``'s safety-gate parameters (an unset one is None)."""
-        ex = self.rig
+        rig = self.rig
         req = GetParameters.Request(names=list(params.SAFETY_NAMES))
-        ans = self._caller.call(self._controller_params, req, ex.apply_timeout_s, peer=ex.controller)
+        ans = self._caller.call(self._controller_params, req, rig.apply_timeout_s, peer=rig.controller)
         return {n: parameter_value_to_python(v) for n, v in zip(params.SAFETY_NAMES, ans.values, strict=False)}
 
     def _check_gate(self, fb: FeedbackSettings) -> str:
@@ -542,9 +542,9 @@ class TunerNode(Node):
     def _apply_initial(self, settings: CampaignSettings, rho: list[float]) -> None:
         """Apply ``initial_parameters``; in feedback mode only if the FRF measured with the controller in force
         says they are stable and (constrained) within the bound, so an unsafe controller never runs."""
-        ex = self.rig
+        rig = self.rig
         start = with_rho(
-            ex.current_controller(),
+            rig.current_controller(),
             settings.mode,
             rho,
             settings.feedback.parameters,
@@ -552,7 +552,7 @@ class TunerNode(Node):
         )
         fb = settings.feedback
         if settings.mode == CampaignMode.FEEDBACK:
-            frf = ex.identify_frf(experiment_id=self._next_id)
+            frf = rig.identify_frf(experiment_id=self._next_id)
             self._next_id += 1
             verdict = check_controller(start, frf, bound=fb.bound if fb.constrained else None, epsilon_db=fb.epsilon_db)
             if not verdict.safe:
@@ -560,7 +560,7 @@ class TunerNode(Node):
                     f"initial_parameters {rho} refused on the FRF measured with the controller in force: "
                     f"{verdict.reason}; nothing applied"
                 )
-        ex.apply_controller(start)
+        rig.apply_controller(start)
 
     # -- recording -------------------------------------------------------------------------------------------
     def _start_bag(self, campaign_id: str) -> str:
@@ -583,8 +583,8 @@ class TunerNode(Node):
             self.get_logger().warning("no /recorder: this campaign is not recorded")
             return ""
         try:
-            ex = self.rig
-            nodes = [qualified(self.get_namespace(), p.name) for p in (ex.stage, ex.controller, ex.orchestrator)]
+            rig = self.rig
+            nodes = [qualified(self.get_namespace(), p.name) for p in (rig.stage, rig.controller, rig.orchestrator)]
             expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
             request = StartBag.Request(
                 name=campaign_id,
