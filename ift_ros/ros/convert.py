@@ -101,11 +101,15 @@ def trace_msg_bytes(m: msg.Trace) -> int:
     return 8 * sum(len(getattr(m, name)) for name in TRACE_SIGNALS)
 
 
+def answer_traces(answer: Any) -> list[msg.Trace]:
+    """The ``Trace`` messages a stage's answer carries: its ``traces``, or its ``trace`` (none for another answer)."""
+    return list(getattr(answer, "traces", ())) + ([answer.trace] if hasattr(answer, "trace") else [])
+
+
 def answer_bytes(answer: Any) -> int:
-    """About how many bytes a stage's answer is on the wire: the signals of the ``Trace`` (``trace``) or traces
-    (``traces``) it carries (:func:`trace_msg_bytes`); 0 for an answer without them."""
-    traces = list(getattr(answer, "traces", ())) + ([answer.trace] if hasattr(answer, "trace") else [])
-    return sum(trace_msg_bytes(m) for m in traces)
+    """About how many bytes a stage's answer is on the wire: the signals of the traces it carries
+    (:func:`answer_traces`, :func:`trace_msg_bytes`); 0 for an answer without them."""
+    return sum(trace_msg_bytes(m) for m in answer_traces(answer))
 
 
 def signals_from_msg(m: msg.Trace, names: Sequence[str]) -> dict[str, FloatArray]:

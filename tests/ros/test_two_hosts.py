@@ -15,6 +15,7 @@ import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,7 +27,7 @@ from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros.errors import HostsError
 from ift_ros.ros.tools.bag_campaign import retune
-from ift_ros.ros.tools.hosts import TwoHosts
+from ift_ros.ros.tools.hosts import Host, TwoHosts
 from ift_ros.testing.graphs import cli_tune, launched
 
 pytestmark = pytest.mark.ros
@@ -49,6 +50,26 @@ def hosts() -> Iterator[TwoHosts]:
         yield h
     finally:
         h.remove()
+
+
+def _campaign_from(ws: Host, domain_id: int, tmp: Path) -> tuple[dict[str, Any], int]:
+    """A 10-iteration campaign asked for with ``ift-ros tune`` on the workstation ``ws``: its answer, and the bytes
+    that reached the workstation over the link meanwhile."""
+    rx0, _ = ws.link_bytes()
+    code, res, out = cli_tune(domain_id, "--iterations", "10", tmp=tmp, prefix=ws.command([]))
+    rx1, _ = ws.link_bytes()
+    assert code == 0, out
+    return res, rx1 - rx0
+
+
+def _assert_the_single_host_campaign(res: dict[str, Any]) -> None:
+    """The campaign's rho history is the offline one's (the single-host graph's, same seed) to the re-simulated
+    tolerance."""
+    sc = load_scenario("wafer_stage")
+    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
+    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
+    same = compare(hist, offline.rho_history, rel_tolerance=RESIMULATED)
+    assert same.ok, same.describe()
 
 
 def test_the_hosts_are_made_and_removed() -> None:
@@ -81,15 +102,8 @@ def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: P
             assert "needs no peer" in grt.text and set(grt.node_pids) == {"stage", "controller"}
             assert set(gws.node_pids) == {"orchestrator", "tuner", "recorder"}
             assert gws.wait_for_line("peers up: /stage, /controller", 30.0), gws.text[-3000:]
-            rx0, _ = ws.link_bytes()
-            code, res, out = cli_tune(domain_id, "--iterations", "10", tmp=tmp_path, prefix=ws.command([]))
-            rx1, _ = ws.link_bytes()
-    assert code == 0, out
-    sc = load_scenario("wafer_stage")
-    single_host = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
-    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
-    same = compare(hist, single_host.rho_history, rel_tolerance=RESIMULATED)
-    assert same.ok, same.describe()
+            res, crossed = _campaign_from(ws, domain_id, tmp_path)
+    _assert_the_single_host_campaign(res)
     # the workstation's bag: complete, and the campaign re-computes from it exactly
     assert "incomplete" not in res["message"], res["message"]
     scan = scan_bag(Path(res["bag_path"]))
@@ -99,7 +113,7 @@ def test_one_graph_across_two_hosts(hosts: TwoHosts, domain_id: int, tmp_path: P
     assert retune(Path(res["bag_path"])).reproduces
     # what the stage and the controller sent reached the workstation over the link (not through shared memory)
     from_rt = sum(len(m.data) for m in scan.messages if m.topic.startswith(("/stage/", "/controller/")))
-    assert rx1 - rx0 >= from_rt, f"{rx1 - rx0} bytes over the link, {from_rt} recorded from the real-time box"
+    assert crossed >= from_rt, f"{crossed} bytes over the link, {from_rt} recorded from the real-time box"
 
 
 def test_over_a_20_mbit_link_the_recorder_beside_the_stage_keeps_the_traces_off_it(
@@ -117,20 +131,12 @@ def test_over_a_20_mbit_link_the_recorder_beside_the_stage_keeps_the_traces_off_
         launched(domain_id, "--nodes", box_nodes, "--static-peers", ws.address, prefix=rt.command([])) as grt,
     ):
         assert gws.wait_for_line("peers up: /stage, /controller, /recorder", 60.0), gws.text[-3000:]
-        rx0, _ = ws.link_bytes()
-        code, res, out = cli_tune(domain_id, "--iterations", "10", tmp=tmp_path, prefix=ws.command([]))
-        rx1, _ = ws.link_bytes()
-    assert code == 0, out
-    sc = load_scenario("wafer_stage")
-    offline = run_campaign(sc.rig(), dataclasses.replace(sc.campaign, iterations=10))
-    hist = np.vstack([res["history"][0]["parameters"], *[r["parameters_next"] for r in res["history"]]])
-    same = compare(hist, offline.rho_history, rel_tolerance=RESIMULATED)
-    assert same.ok, same.describe()
+        res, crossed = _campaign_from(ws, domain_id, tmp_path)
+    _assert_the_single_host_campaign(res)
     scan = scan_bag(Path(res["bag_path"]))
     assert scan.complete, scan.problem
     assert retune(Path(res["bag_path"])).reproduces
     from_stage = sum(len(m.data) for m in scan.messages if m.topic.startswith("/stage/"))
-    crossed = rx1 - rx0
     assert crossed <= 30e6 and crossed < 0.5 * from_stage, f"{crossed} bytes crossed, {from_stage} recorded"
     for line in (gws.text + grt.text).splitlines():
         assert not re.search(r"went away|is gone", line), line

@@ -649,7 +649,7 @@ class StageNode(LifecycleNode):
 
     def _answering(self, answer: Any) -> None:
         """Say in a heartbeat sent now that an answer of this size follows (peers then wait for it on a slow link)."""
-        traces = list(getattr(answer, "traces", ())) + ([answer.trace] if hasattr(answer, "trace") else [])
+        traces = convert.answer_traces(answer)
         first = traces[0].experiment_id if traces else 0
         self._alive.answering(f"experiment:{first}", convert.answer_bytes(answer))
 
