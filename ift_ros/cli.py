@@ -194,7 +194,8 @@ def cmd_study(a: argparse.Namespace) -> int:
 
     from ift_ros.console import table
     from ift_ros.core.scenario import load_scenario
-    from ift_ros.core.study.study import PlantVariations, run_study
+    from ift_ros.core.study.cases import PlantVariations
+    from ift_ros.core.study.study import run_study
 
     sc = load_scenario(a.scenario)
     campaign = sc.campaign if a.iterations is None else dataclasses.replace(sc.campaign, iterations=a.iterations)

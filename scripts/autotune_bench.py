@@ -7,7 +7,7 @@ and the final controller and of the oracle (the best controller of the same stru
 python-control alone (``ift_ros/testing/judge.py``). The same campaign without refining the notches' frequencies shows
 whether tuning them ever ends worse. Then ``--study N`` cases of the modal study from ``--first`` on: the stages,
 disturbances and safe starts of ``ift-ros study --scenario modal_stage_low_mode --seed S``
-(:class:`~ift_ros.core.study.study.ModalVariations`), each applied controller judged again by python-control and
+(:class:`~ift_ros.core.study.cases.ModalVariations`), each applied controller judged again by python-control and
 the first ``--study-oracle`` of them measured against the oracle.
 
 ``J_e`` everywhere is :func:`~ift_ros.core.study.oracle.evaluation_cost`: the mean over four fixed disturbance
@@ -31,8 +31,8 @@ import numpy as np
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.modal import ModalStage, parse_modal_stage
 from ift_ros.core.scenario import Scenario, load_scenario, safe_load
+from ift_ros.core.study.cases import modal_case_scenario
 from ift_ros.core.study.oracle import best_controller, evaluation_cost
-from ift_ros.core.study.study import modal_case_scenario
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, refined_names, run_autotune
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.testing.judge import judge, plant_response

@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.study.study import PlantVariations, run_case, sample_case
+from ift_ros.core.study.cases import PlantVariations, sample_case
+from ift_ros.core.study.study import run_case
 from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.core.tune.tuning import CampaignResult
 

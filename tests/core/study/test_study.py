@@ -18,19 +18,15 @@ from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.model.plants import from_continuous_tf
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.core.study.study import (
-    CaseResult,
+from ift_ros.core.study.cases import (
     PlantVariations,
     StudyCase,
-    StudyResult,
     perturbed_plant,
     perturbed_stage,
-    run_case,
-    run_study,
     sample_case,
     sample_cases,
-    summarise,
 )
+from ift_ros.core.study.study import CaseResult, StudyResult, run_case, run_study, summarise
 from ift_ros.core.study.true_sensitivity import TrueSensitivity
 from ift_ros.core.tune.campaign import CampaignSettings, run_campaign
 from ift_ros.errors import InvalidParameterError

@@ -10,15 +10,15 @@ from typing import Any
 import pytest
 
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.study.study import (
+from ift_ros.core.study.cases import (
     ModalVariations,
     PlantVariations,
     draw_modal_stage,
     perturbed_plant,
-    run_study,
     safe_start,
     sample_case,
 )
+from ift_ros.core.study.study import run_study
 from ift_ros.errors import InvalidParameterError
 from ift_ros.testing.judge import judge
 
@@ -103,7 +103,7 @@ def test_a_case_as_a_scenario_is_the_studys_case() -> None:
     template's reference and settings."""
     import numpy as np
 
-    from ift_ros.core.study.study import modal_case_scenario
+    from ift_ros.core.study.cases import modal_case_scenario
     from ift_ros.testing.judge import plant_response
 
     template = load_scenario("modal_stage_low_mode")
