@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Autotune against the independent family oracle on cases of the modal study (stages the project never tuned).
 
-Case ``i`` of the modal study seeded ``--seed`` (:func:`~ift_ros.core.study.study.sample_case`, the stage drawn
-whole from :class:`~ift_ros.core.study.study.ModalVariations`, the disturbance scaled and shifted, the case's
-seed) starts where the study starts it (:func:`~ift_ros.core.study.study.initial_controller`) and runs one
+Case ``i`` of the modal study seeded ``--seed`` (:func:`~ift_ros.core.study.cases.sample_case`, the stage drawn
+whole from :class:`~ift_ros.core.study.cases.ModalVariations`, the disturbance scaled and shifted, the case's
+seed) starts where the study starts it (:func:`~ift_ros.core.study.cases.initial_controller`) and runs one
 whole-controller autotune campaign with the scenario's settings. Then
 :func:`~ift_ros.core.study.family_oracle.family_oracle` searches the same stage with the true plant, under the
 bound the campaign promises, on the same realisations and window, never seeded with the campaign's result: the
@@ -15,7 +15,9 @@ The oracle is a global search with a finite budget (``--maxiter``, ``--popsize``
 an upper bound on the family's best, so ``final / family`` below 1 says the search missed what autotune found.
 
 Usage: ``.venv/bin/python scripts/family_oracle_study.py [--cases 24] [--seed 0] [--workers 2] [--out FILE]``;
-``... --table FILE`` prints the table and the summary of a result file.
+``... --table FILE`` prints the table and the summary of a result file; ``... --against FILE --out FILE2`` runs
+the campaigns of FILE's cases again and judges them by FILE's oracle figures (a change to autotune is measured
+against the same yardstick without searching it again).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import json
 import multiprocessing
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -35,27 +38,26 @@ from family_oracle_bench import add_search_arguments, describe  # this folder's:
 DEFAULT_SCENARIO = "modal_stage_low_mode"
 
 
-def run_case(
-    scenario: str, index: int, seed: int, maxiter: int, popsize: int, finishes: int, box: str = "wide"
-) -> dict[str, Any]:
-    """Case ``index``: autotune, then the family oracle on the same stage; every figure of its row."""
+def _case(scenario: str, index: int, seed: int) -> tuple[Any, Any, Any, Callable[[Any], float]]:
+    """Case ``index``'s scenario, its modal stage, the autotune campaign, and its ``J_e`` of a controller."""
     from ift_ros.core.scenario import load_scenario
-    from ift_ros.core.study.family_oracle import FamilyProblem, family_oracle, family_spaces
+    from ift_ros.core.study.cases import modal_case_scenario
     from ift_ros.core.study.oracle import evaluation_cost
-    from ift_ros.core.study.study import modal_case_scenario
-    from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, run_autotune
+    from ift_ros.core.tune.autotune import AUTOTUNE_MODE
+
+    sc, modal = modal_case_scenario(load_scenario(scenario), seed, index)
+    campaign = replace(sc.campaign, mode=AUTOTUNE_MODE)
+    return sc, modal, campaign, lambda p: evaluation_cost(sc.stage, sc.trajectory, p, campaign.feedback.window)
+
+
+def autotune_row(scenario: str, index: int, seed: int) -> dict[str, Any]:
+    """Case ``index``'s campaign: its row's figures that do not come from the oracle."""
+    from ift_ros.core.tune.autotune import run_autotune
     from ift_ros.errors import IftRosError
     from ift_ros.testing.judge import judge
 
-    sc, modal = modal_case_scenario(load_scenario(scenario), seed, index)
-    stage, start = sc.stage, sc.controller
-    campaign = replace(sc.campaign, mode=AUTOTUNE_MODE)
-    fb = campaign.feedback
-    names = feedforward_gains(sc.trajectory)
-
-    def full(p: Any) -> float:
-        return evaluation_cost(stage, sc.trajectory, p, fb.window)
-
+    sc, modal, campaign, full = _case(scenario, index, seed)
+    start = sc.controller
     t0 = time.perf_counter()
     try:
         res = run_autotune(sc.rig(), campaign)
@@ -63,25 +65,6 @@ def run_case(
     except IftRosError as exc:  # a campaign that did not complete: its start stands
         final, stopped = start, f"{type(exc).__name__}: {exc}"
     wall_autotune = time.perf_counter() - t0
-    problem = FamilyProblem(
-        stage,
-        sc.trajectory,
-        start,
-        fb.bound,
-        campaign.placement.margin_db,
-        fb.window,
-        notch_ratio_max=campaign.autotune.notch_ratio_max,
-        feedforward="least_squares",
-        feedforward_names=names,
-    )
-    t0 = time.perf_counter()
-    orc = family_oracle(
-        problem, spaces=family_spaces(box), seed=seed, maxiter=maxiter, popsize=popsize, finishes=finishes
-    )
-    wall_oracle = time.perf_counter() - t0
-    assert orc.plain is not None and orc.feedforward_least_squares is not None
-    j_final, j_family = full(final), orc.cost_e_least_squares
-    j_plain = full(orc.plain.params)
     verdict = judge(modal, final)
     return {
         "case": index,
@@ -90,25 +73,71 @@ def run_case(
         "autotune_stopped": stopped,
         "autotune_notches": len(final.notches),
         "j_start": full(start),
-        "j_final": j_final,
-        "j_family": j_family,
-        "family_filters": orc.best.n_filters,
-        "j_plain": j_plain,
-        "final_over_family": j_final / j_family,
-        "final_over_plain": j_final / j_plain,
+        "j_final": full(final),
         "final_python_control_max_s_db": verdict.max_s_db,
         "final_python_control_stable": verdict.stable,
         "final_params": describe(final),
-        "family_params": describe(
+        "bound_db": campaign.feedback.bound.plain(),
+        "autotune_wall_s": round(wall_autotune, 1),
+    }
+
+
+def _with_ratios(row: dict[str, Any]) -> dict[str, Any]:
+    row["final_over_family"] = row["j_final"] / row["j_family"]
+    row["final_over_plain"] = row["j_final"] / row["j_plain"]
+    return row
+
+
+def run_case(
+    scenario: str, index: int, seed: int, maxiter: int, popsize: int, finishes: int, box: str = "wide"
+) -> dict[str, Any]:
+    """Case ``index``: autotune, then the family oracle on the same stage; every figure of its row."""
+    from ift_ros.core.study.family_oracle import FamilyProblem, family_oracle, family_spaces
+    from ift_ros.core.tune.autotune import feedforward_gains
+
+    row = autotune_row(scenario, index, seed)
+    sc, _, campaign, full = _case(scenario, index, seed)
+    fb = campaign.feedback
+    problem = FamilyProblem(
+        sc.stage,
+        sc.trajectory,
+        sc.controller,
+        fb.bound,
+        campaign.placement.margin_db,
+        fb.window,
+        notch_ratio_max=campaign.autotune.notch_ratio_max,
+        feedforward="least_squares",
+        feedforward_names=feedforward_gains(sc.trajectory),
+    )
+    t0 = time.perf_counter()
+    orc = family_oracle(
+        problem, spaces=family_spaces(box), seed=seed, maxiter=maxiter, popsize=popsize, finishes=finishes
+    )
+    wall_oracle = time.perf_counter() - t0
+    assert orc.plain is not None and orc.feedforward_least_squares is not None
+    row.update(
+        j_family=orc.cost_e_least_squares,
+        family_filters=orc.best.n_filters,
+        j_plain=full(orc.plain.params),
+        family_params=describe(
             orc.best.params
             if orc.feedforward_least_squares is None
             else orc.feedforward_least_squares.applied(orc.best.params)
         ),
-        "plain_params": describe(orc.plain.params),
-        "bound_db": fb.bound.plain(),
-        "autotune_wall_s": round(wall_autotune, 1),
-        "oracle_wall_s": round(wall_oracle, 1),
-    }
+        plain_params=describe(orc.plain.params),
+        oracle_wall_s=round(wall_oracle, 1),
+    )
+    return _with_ratios(row)
+
+
+def against(scenario: str, index: int, seed: int, stored: dict[str, Any]) -> dict[str, Any]:
+    """Case ``index``'s campaign run again, judged by the oracle's figures of ``stored`` (its row in a result
+    file): the oracle never sees the campaign, so its figures stand while the stage, the start and the trajectory
+    do (the start's ``J_e`` must agree to 1e-12 relative)."""
+    row = autotune_row(scenario, index, seed)
+    if abs(row["j_start"] / stored["j_start"] - 1.0) > 1e-12:
+        raise SystemExit(f"case {index}: the start's J_e {row['j_start']} is not the file's {stored['j_start']}")
+    return _with_ratios({**stored, **row})
 
 
 def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -200,6 +229,12 @@ def main(argv: list[str] | None = None) -> int:
         help="combine result files of the same cases into --out: per case the lowest family and plain J_e any of "
         "their searches found (each an upper bound on the family's best), and exit",
     )
+    ap.add_argument(
+        "--against",
+        metavar="JSON",
+        help="run the campaigns of the cases of a written result file again and judge them by its oracle's "
+        "figures (the oracle is not searched again) into --out",
+    )
     a = ap.parse_args(argv)
     if a.table:
         print(table(json.loads(Path(a.table).read_text())))
@@ -213,11 +248,15 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     ctx = multiprocessing.get_context("spawn")
+    stored = json.loads(Path(a.against).read_text()) if a.against else None
     with cf.ProcessPoolExecutor(max_workers=a.workers, mp_context=ctx) as pool:
-        futures = [
-            pool.submit(run_case, a.scenario, i, a.seed, a.maxiter, a.popsize, a.finishes, a.box)
-            for i in range(a.cases)
-        ]
+        if stored is None:
+            futures = [
+                pool.submit(run_case, a.scenario, i, a.seed, a.maxiter, a.popsize, a.finishes, a.box)
+                for i in range(a.cases)
+            ]
+        else:
+            futures = [pool.submit(against, a.scenario, int(r["case"]), a.seed, r) for r in stored["rows"]]
         for fut in cf.as_completed(futures):
             r = fut.result()
             rows.append(r)
@@ -229,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     rows.sort(key=lambda r: int(r["case"]))
     keys = ("scenario", "cases", "seed", "workers", "maxiter", "popsize", "finishes", "box")
     settings = {k: getattr(a, k) for k in keys}
+    if stored is not None:
+        settings = {**stored["settings"], "against": a.against, "workers": a.workers}
     result = {"settings": settings, "wall_s": time.perf_counter() - t0, "summary": summary(rows), "rows": rows}
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(result, indent=1))
