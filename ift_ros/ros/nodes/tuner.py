@@ -67,6 +67,7 @@ from ift_ros.ros import settings as settings_io
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.campaign_action import CampaignAction
+from ift_ros.ros.nodes.campaign_bag import CampaignBag
 from ift_ros.ros.nodes.graph_rig import GraphRig
 from ift_ros.ros.nodes.health import tuner_health
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
@@ -98,10 +99,6 @@ AUTOTUNE_REPORTED = ("feedback.sb_db", "feedback.epsilon_db", "placement.margin_
 
 STAGE_ACTIVE = "active"
 """The stage's lifecycle state (``lifecycle_msgs/msg/State`` label) in which it runs experiments."""
-
-RECORDER_DISCOVERY_S = 3.0
-"""How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
-
 
 CAMPAIGN_TOPICS = {
     "stage": ("trace", "telemetry"),
@@ -253,11 +250,16 @@ class TunerNode(Node):
         self._progress = self.create_publisher(TuningProgress, "~/progress", STREAM)
         self._sensitivity = self.create_publisher(SensitivityCheck, "~/sensitivity", STREAM)
         self._info = self.create_publisher(CampaignInfo, "~/campaign", LATCHED)
-        self._bag_start = self._caller.client(StartBag, "recorder/start")  # the recorder of this graph's namespace
-        self._bag_stop = self._caller.client(StopBag, "recorder/stop")
         self._recorder = Peer(self, "recorder", callback_group=group)
+        self._bag = CampaignBag(
+            self._caller,
+            self._caller.client(StartBag, "recorder/start"),  # the recorder of this graph's namespace
+            self._caller.client(StopBag, "recorder/stop"),
+            self._recorder,
+            self.get_logger(),
+            self.get_fully_qualified_name(),
+        )
         self._instances: dict[str, tuple[Peer, str]] = {}  # publishing nodes' instances when the campaign began
-        self._bag_unmatched: list[str] = []  # what the recorder had not matched when the campaign's bag opened
         self._feedback: Callable[[TuningProgress], None] | None = None  # the action goal's, while one runs
         self._state = ""  # how the campaign last run ended: done, failed, cancelled
         self._total = 0  # iterations of the campaign running, over every part
@@ -266,7 +268,6 @@ class TunerNode(Node):
         self._parameter_events = self.resolve_topic_name("/parameter_events")
         self._controller_name = qualified(self.get_namespace(), "controller")
         self._caller.subscription(ParameterEvent, self._parameter_events, self._on_parameter_event, STREAM)
-        self._recorder_missing = False  # a first campaign found no recorder: later ones do not wait for one
         self._controller_params = self._caller.client(GetParameters, "controller/get_parameters")
         self.create_service(Tune, "~/tune", threaded(self, self._on_tune), callback_group=group)
         self._action = CampaignAction(self, callback_group=group)
@@ -564,85 +565,23 @@ class TunerNode(Node):
 
     # -- recording -------------------------------------------------------------------------------------------
     def _start_bag(self, campaign_id: str) -> str:
-        """Open the campaign's bag through /recorder; returns its path, or "" when not recording.
-
-        The tuner owns the bag (``StartBag.owner``): if the tuner dies mid-campaign the recorder closes it. The bag
-        opens once the recorder has matched every node's campaign topics (:func:`bag_publishers`): a node that
-        started a moment ago may not be discovered by the recorder yet.
-        """
-        self._bag_unmatched = []
+        """Open the campaign's bag through /recorder (:class:`~ift_ros.ros.nodes.campaign_bag.CampaignBag`), to hold
+        every node's campaign topics (:func:`bag_publishers`); returns its path, or "" when not recording."""
         if not bool(self.get_parameter("record").value):
+            self._bag.unmatched = []
             return ""
-        timeout = float(self.get_parameter("recorder_timeout_s").value)
-        # Right after start-up the recorder may not be discovered yet: wait for it (a recorder that was heard is
-        # waited for up to the timeout, an unknown one up to RECORDER_DISCOVERY_S, once).
-        grace = timeout if self._recorder.known else (0.0 if self._recorder_missing else RECORDER_DISCOVERY_S)
-        self._caller.spin_until(self._bag_start.service_is_ready, grace)
-        if not self._bag_start.service_is_ready() or self._recorder.gone:
-            self._recorder_missing = not self._recorder.known
-            self.get_logger().warning("no /recorder: this campaign is not recorded")
-            return ""
-        try:
-            rig = self.rig
-            nodes = [qualified(self.get_namespace(), p.name) for p in (rig.stage, rig.controller, rig.orchestrator)]
-            expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
-            request = StartBag.Request(
-                name=campaign_id,
-                owner=self.get_fully_qualified_name(),
-                expect_topics=[t for t, _ in expect],
-                expect_nodes=[n for _, n in expect],
-            )
-            ans = self._caller.call(self._bag_start, request, timeout, peer=self._recorder, resend=True)
-        except GraphError as exc:
-            self.get_logger().warning(f"recorder did not start a bag: {exc}; this campaign is not recorded")
-            return ""
-        if not ans.success:
-            raise GraphError(f"the recorder refused to start a bag: {ans.message}")
-        self._bag_unmatched = list(ans.unmatched)
-        if self._bag_unmatched:
-            self.get_logger().warning(f"campaign {campaign_id}: {ans.bag_path}: {ans.message}")
-        else:
-            self.get_logger().info(f"campaign {campaign_id}: recording into {ans.bag_path}")
-        return str(ans.bag_path)
+        rig = self.rig
+        nodes = [qualified(self.get_namespace(), p.name) for p in (rig.stage, rig.controller, rig.orchestrator)]
+        expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
+        return self._bag.start(campaign_id, expect, float(self.get_parameter("recorder_timeout_s").value))
 
     def _stop_bag(self, resp: Tune.Response, bag: str) -> None:
-        if not bag:
-            return
-        resp.bag_path = bag
-        repair = f"(what was written is readable; `ift-ros bag repair {bag}` makes it whole)"
-        try:
-            timeout = float(self.get_parameter("recorder_timeout_s").value)
-            died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
-            expected = expectations_without(self.rig.published, died, self.get_namespace())
-            if died:
-                names = ", ".join(qualified(self.get_namespace(), n) for n in sorted(died))
-                resp.message += (
-                    f"; the bag was not made to wait for what {names} published, "
-                    "which died during the campaign (what it had not delivered is lost)"
-                )
-            request = StopBag.Request(expect_topics=list(expected), expect_counts=list(expected.values()))
-            ans = self._caller.call(self._bag_stop, request, timeout, peer=self._recorder, resend=True)
-        except GraphError as exc:
-            resp.message += f"; bag {bag} not closed: {exc} {repair}"
-            self.get_logger().warning(f"bag {bag} not closed: {exc}")
-            return
-        if not ans.success or str(ans.bag_path) != bag:
-            why = ans.message if not ans.success else f"the recorder closed {ans.bag_path} instead"
-            resp.message += f"; bag {bag} not closed: {why} (was the recorder restarted?) {repair}"
-            self.get_logger().warning(f"bag {bag} not closed: {why}")
-            return
-        resp.bag_path = str(ans.bag_path)
-        resp.bag_messages = int(ans.total_messages)
-        counts = ", ".join(f"{t}: {c}" for t, c in zip(ans.topics, ans.message_counts, strict=True))
-        resp.message += f"; bag {ans.bag_path} ({ans.total_messages} messages: {counts})"
-        if self._bag_unmatched:  # the recorder could not have had their first messages
-            late = ", ".join(self._bag_unmatched)
-            resp.message += f"; the bag is incomplete: it opened before the recorder had matched {late}"
-        if not ans.complete:
-            resp.message += f"; the bag is incomplete: {ans.message}"
-            self.get_logger().warning(f"bag {ans.bag_path}: {ans.message}")
-        else:
-            self.get_logger().info(f"bag {ans.bag_path}: {ans.message}")
+        """Close the campaign's bag once it holds what the campaign published, less what a node that died during it
+        took with it."""
+        died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
+        expected = expectations_without(self.rig.published, died, self.get_namespace())
+        names = [qualified(self.get_namespace(), n) for n in sorted(died)]
+        self._bag.stop(resp, bag, expected, names, float(self.get_parameter("recorder_timeout_s").value))
 
     def _publish_info(self, campaign_id: str, resolved: Resolved, settings: CampaignSettings, bag: str) -> None:
         # settings_yaml: the tuner settings, under "controller" what the parameters do not say (eq. (30)'s reading),
