@@ -149,14 +149,14 @@ def expectations_without(published: dict[str, int], nodes: set[str], namespace: 
 
 
 def with_rho(
-    params: ControllerParams,
+    base: ControllerParams,
     mode: str,
     rho: Sequence[float],
     names: Sequence[str] = FEEDBACK_RHO_NAMES,
     *,
     feedforward: Sequence[str] = FEEDFORWARD_RHO_NAMES,
 ) -> ControllerParams:
-    """``params`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``; feedback: the
+    """``base`` with the tuned vector of ``mode`` replaced by ``rho`` (``initial_parameters``; feedback: the
     parameters ``names``; feedforward: the gains ``feedforward``).
 
     Raises
@@ -166,10 +166,10 @@ def with_rho(
     """
     try:
         if mode == CampaignMode.FEEDBACK:
-            return params.with_feedback_vector(names, rho)
+            return base.with_feedback_vector(names, rho)
         if mode == CampaignMode.FEEDFORWARD:
-            return params.with_feedforward_vector(feedforward, rho)
-        return params.with_ripple_theta(rho)
+            return base.with_feedforward_vector(feedforward, rho)
+        return base.with_ripple_theta(rho)
     except InvalidParameterError as exc:
         raise InvalidParameterError("initial_parameters", list(rho), str(exc)) from None
 
