@@ -40,7 +40,6 @@ factor is in the response and the log), ``telemetry_batch``, ``controller_timeou
 
 from __future__ import annotations
 
-import functools
 import math
 import threading
 import time
@@ -48,9 +47,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
-from ift_ros_msgs.msg import ControlSample, ExperimentRequest, LoopSample, TelemetryBatch
+from ift_ros_msgs.msg import ControlSample, LoopSample, TelemetryBatch
 from ift_ros_msgs.msg import Trace as TraceMsg
 from ift_ros_msgs.srv import ResetStage, RunExperiment, RunExperiments
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -61,15 +59,15 @@ from rclpy.parameter import Parameter
 from ift_ros.core.declare import declaration, declared
 from ift_ros.core.emulate.simulate import Interlocks
 from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
-from ift_ros.core.identify.frf import check_excitation, identification_excitation
-from ift_ros.core.model.reference import ReferenceSpec
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.scenario import Scenario, load_scenario
-from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
+from ift_ros.errors import ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert
 from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.nodes import stage_request
 from ift_ros.ros.nodes.lockstep import ControlLink, run_lockstep
+from ift_ros.ros.nodes.stage_request import MAX_BATCH
 from ift_ros.ros.runtime import (
     LATCHED,
     LOCKSTEP,
@@ -88,8 +86,6 @@ from ift_ros.ros.runtime import (
 )
 
 LOOP_MODES = ("embedded", "lockstep")
-MAX_KIND_CHARS = 64
-MAX_BATCH = 16
 """Experiments one ``/stage/run_experiments`` request may hold."""
 INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)}
 """Stage parameter -> :class:`~ift_ros.core.emulate.simulate.Interlocks` field."""
@@ -381,13 +377,7 @@ class StageNode(LifecycleNode):
 
     def _check_request(self, kind: str, duration_s: float) -> None:
         """Refuse a request the stage cannot run, naming the field and its allowed range."""
-        if not 1 <= len(kind) <= MAX_KIND_CHARS:
-            raise InvalidParameterError("kind", kind, f"must have 1..{MAX_KIND_CHARS} characters")
-        longest = float(self._param("max_duration_s"))
-        if not (math.isfinite(duration_s) and 0.0 <= duration_s <= longest):
-            raise InvalidParameterError(
-                "duration_s", duration_s, f"must lie in [0, {longest:g}] s (0 = the trajectory's; max_duration_s)"
-            )
+        stage_request.check_kind_and_duration(kind, duration_s, float(self._param("max_duration_s")))
 
     # -- controller -----------------------------------------------------------------------------------------
     @property
@@ -664,7 +654,13 @@ class StageNode(LifecycleNode):
             return resp
         for k, item in enumerate(items):  # a bad field anywhere refuses the whole batch before any runs
             try:
-                self._check_fields(item, k)
+                stage_request.check_item(
+                    item,
+                    k,
+                    max_duration_s=float(self._param("max_duration_s")),
+                    ts_s=self._testbed.stage.ts_s,
+                    samples=lambda d, t: self._testbed.time_grid(d, t).size,
+                )
             except IftRosError as exc:
                 resp.success = False
                 resp.message = f"experiment {item.experiment_id} ({item.kind}) refused (batch item {k}): {exc}"
@@ -676,7 +672,8 @@ class StageNode(LifecycleNode):
         for k, item in enumerate(items):
             what = f"experiment {item.experiment_id} ({item.kind})"
             try:
-                ran.append(self._experiment(item, u_aux_m=self._batch_u_aux(item, k, ran)))
+                u_aux = stage_request.batch_u_aux(item, k, [r.trace.e_m for r in ran])
+                ran.append(self._experiment(item, u_aux_m=u_aux))
             except IftRosError as exc:
                 resp.success, resp.message = False, f"{what} refused: {exc}"
                 self.get_logger().warning(resp.message)
@@ -691,56 +688,7 @@ class StageNode(LifecycleNode):
         convert.set_published(resp, published)
         return resp
 
-    def _check_fields(self, item: ExperimentRequest, k: int) -> None:
-        """Refuse batch item ``k`` for a bad field (what needs no experiment to know: kind, duration, signals,
-        trajectory, ``u_aux_m``, ``u_aux_from``, excitation).
-
-        Raises
-        ------
-        InvalidParameterError
-            Naming the field and what is allowed.
-        """
-        duration = float(item.duration_s)
-        self._check_request(str(item.kind), duration)
-        convert.check_signals(list(item.signals))
-        profile = _profile(convert.reference_from_msg(item.trajectory))
-        if int(item.u_aux_from) >= 0:
-            self._batch_u_aux(item, k, [])
-        n = self._testbed.time_grid(duration if duration != 0.0 else None, profile).size
-        if len(item.u_aux_m) and (len(item.u_aux_m) != n or not np.all(np.isfinite(convert.from_array(item.u_aux_m)))):
-            raise InvalidParameterError("u_aux_m", f"{len(item.u_aux_m)} samples", f"must hold {n} finite samples")
-        if item.excitation_rms_m != 0.0:
-            if len(item.u_aux_m) or not duration > 0.0:
-                raise InvalidParameterError(
-                    "excitation_rms_m", item.excitation_rms_m, "needs duration_s > 0 and u_aux_m empty"
-                )
-            check_excitation(
-                rms_m=float(item.excitation_rms_m),
-                f_max_hz=float(item.excitation_f_max_hz),
-                ts_s=self._testbed.stage.ts_s,
-            )
-
-    @staticmethod
-    def _batch_u_aux(item: ExperimentRequest, k: int, ran: list[_Ran]) -> Any:
-        """The ``u_aux`` that batch item ``k`` takes from an earlier one (None: its own fields say it).
-
-        Raises
-        ------
-        InvalidParameterError
-            ``u_aux_from`` names no earlier item, or the item gives its own ``u_aux`` too.
-        """
-        source = int(item.u_aux_from)
-        if source < 0:
-            return None
-        if source >= k:
-            raise InvalidParameterError(
-                "u_aux_from", source, f"must name an earlier experiment of the batch (0..{k - 1}), or be -1"
-            )
-        if len(item.u_aux_m) or item.excitation_rms_m != 0.0:
-            raise InvalidParameterError("u_aux_from", source, "u_aux_m must then be empty and excitation_rms_m 0")
-        return ran[source].trace.e_m if ran else None
-
-    def _experiment(self, req: RunExperiment.Request | ExperimentRequest, *, u_aux_m: Any = None) -> _Ran:
+    def _experiment(self, req: stage_request.Request, *, u_aux_m: Any = None) -> _Ran:
         """Run the experiment ``req`` asks for (``u_aux_m``: its auxiliary input, given here instead of in
         ``req``), publish its whole trace for a listener, and log it; returns what its answer needs.
 
@@ -749,20 +697,16 @@ class StageNode(LifecycleNode):
         IftRosError
             When it is refused (bad request, safe state, no controller realisation in time).
         """
-        u_aux = u_aux_m if u_aux_m is not None else (convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None)
-        duration = float(req.duration_s)
-        signals = convert.check_signals(list(req.signals))
-        trajectory = _profile(convert.reference_from_msg(req.trajectory))
-        if req.excitation_rms_m != 0.0:
-            u_aux = self._excitation(req, u_aux)
+        a = stage_request.asked(req, ts_s=self._testbed.stage.ts_s, u_aux_m=u_aux_m)
+        signals = a.signals
         trace, wall, n_telemetry = self.run(
-            experiment_id=int(req.experiment_id),
-            kind=str(req.kind),
-            u_aux_m=u_aux,
-            duration_s=duration if duration != 0.0 else None,
-            reference=bool(req.reference),
-            controller_version=int(req.controller_version),
-            trajectory=trajectory,
+            experiment_id=a.experiment_id,
+            kind=a.kind,
+            u_aux_m=a.u_aux_m,
+            duration_s=a.duration_s,
+            reference=a.reference,
+            controller_version=a.controller_version,
+            trajectory=a.trajectory,
         )
         stamp = now_stamp(self)
         published = {self._telemetry_pub.topic_name: n_telemetry, self._trace_pub.topic_name: 0}
@@ -789,26 +733,6 @@ class StageNode(LifecycleNode):
         )
         return _Ran(trace, whole, wall, rtf, published, outcome)
 
-    def _excitation(self, req: RunExperiment.Request, u_aux: Any) -> Any:
-        """The identification excitation a request asks the stage to make (``excitation_rms_m`` > 0).
-
-        Raises
-        ------
-        InvalidParameterError
-            Also given in ``u_aux_m``; no ``duration_s``; a bad RMS or band edge.
-        """
-        if u_aux is not None:
-            raise InvalidParameterError(
-                "u_aux_m", f"{len(req.u_aux_m)} samples", "must be empty when excitation_rms_m asks for the excitation"
-            )
-        return identification_excitation(
-            int(req.experiment_id),
-            duration_s=float(req.duration_s),
-            rms_m=float(req.excitation_rms_m),
-            f_max_hz=float(req.excitation_f_max_hz),
-            ts_s=self._testbed.stage.ts_s,
-        )
-
     def _on_reset(self, _req: ResetStage.Request, resp: ResetStage.Response) -> ResetStage.Response:
         with self._cond:
             self._fresh_testbed()
@@ -819,18 +743,6 @@ class StageNode(LifecycleNode):
         )
         self.get_logger().info(resp.message)
         return resp
-
-
-@functools.lru_cache(maxsize=8)
-def _profile(spec: ReferenceSpec | None) -> JerkProfile | None:
-    """The trajectory a request names (None: the scenario's), built once per set of numbers.
-
-    Raises
-    ------
-    InvalidParameterError
-        Numbers the trajectory cannot be built from.
-    """
-    return None if spec is None else spec.profile()
 
 
 def main(args: Sequence[str] | None = None) -> int:
