@@ -31,15 +31,25 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from family_oracle_bench import add_search_arguments, describe  # this folder's: plain numbers, search options
 
 DEFAULT_SCENARIO = "modal_stage_low_mode"
 
 
-def _case(scenario: str, index: int, seed: int) -> tuple[Any, Any, Any, Callable[[Any], float]]:
-    """Case ``index``'s scenario, its modal stage, the autotune campaign, and its ``J_e`` of a controller."""
+class Case(NamedTuple):
+    """One case of the study: its scenario, its modal stage, the autotune campaign, and the ``J_e`` of a
+    controller on it."""
+
+    sc: Any
+    modal: Any
+    campaign: Any
+    cost: Callable[[Any], float]
+
+
+def _case(scenario: str, index: int, seed: int) -> Case:
+    """Case ``index`` of the study seeded ``seed`` (drawn once: its start is lowered until stable)."""
     from ift_ros.core.scenario import load_scenario
     from ift_ros.core.study.cases import modal_case_scenario
     from ift_ros.core.study.oracle import evaluation_cost
@@ -47,16 +57,16 @@ def _case(scenario: str, index: int, seed: int) -> tuple[Any, Any, Any, Callable
 
     sc, modal = modal_case_scenario(load_scenario(scenario), seed, index)
     campaign = replace(sc.campaign, mode=AUTOTUNE_MODE)
-    return sc, modal, campaign, lambda p: evaluation_cost(sc.stage, sc.trajectory, p, campaign.feedback.window)
+    return Case(sc, modal, campaign, lambda p: evaluation_cost(sc.stage, sc.trajectory, p, campaign.feedback.window))
 
 
-def autotune_row(scenario: str, index: int, seed: int) -> dict[str, Any]:
+def autotune_row(index: int, case: Case) -> dict[str, Any]:
     """Case ``index``'s campaign: its row's figures that do not come from the oracle."""
     from ift_ros.core.tune.autotune import run_autotune
     from ift_ros.errors import IftRosError
     from ift_ros.testing.judge import judge
 
-    sc, modal, campaign, full = _case(scenario, index, seed)
+    sc, modal, campaign, full = case
     start = sc.controller
     t0 = time.perf_counter()
     try:
@@ -95,8 +105,9 @@ def run_case(
     from ift_ros.core.study.family_oracle import FamilyProblem, family_oracle, family_spaces
     from ift_ros.core.tune.autotune import feedforward_gains
 
-    row = autotune_row(scenario, index, seed)
-    sc, _, campaign, full = _case(scenario, index, seed)
+    case = _case(scenario, index, seed)
+    row = autotune_row(index, case)
+    sc, _, campaign, full = case
     fb = campaign.feedback
     problem = FamilyProblem(
         sc.stage,
@@ -134,7 +145,7 @@ def against(scenario: str, index: int, seed: int, stored: dict[str, Any]) -> dic
     """Case ``index``'s campaign run again, judged by the oracle's figures of ``stored`` (its row in a result
     file): the oracle never sees the campaign, so its figures stand while the stage, the start and the trajectory
     do (the start's ``J_e`` must agree to 1e-12 relative)."""
-    row = autotune_row(scenario, index, seed)
+    row = autotune_row(index, _case(scenario, index, seed))
     if abs(row["j_start"] / stored["j_start"] - 1.0) > 1e-12:
         raise SystemExit(f"case {index}: the start's J_e {row['j_start']} is not the file's {stored['j_start']}")
     return _with_ratios({**stored, **row})

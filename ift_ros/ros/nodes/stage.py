@@ -86,7 +86,6 @@ from ift_ros.ros.runtime import (
 )
 
 LOOP_MODES = ("embedded", "lockstep")
-"""Experiments one ``/stage/run_experiments`` request may hold."""
 INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)}
 """Stage parameter -> :class:`~ift_ros.core.emulate.simulate.Interlocks` field."""
 DEACTIVATE_WAIT_S = 10.0
@@ -698,7 +697,6 @@ class StageNode(LifecycleNode):
             When it is refused (bad request, safe state, no controller realisation in time).
         """
         a = stage_request.asked(req, ts_s=self._testbed.stage.ts_s, u_aux_m=u_aux_m)
-        signals = a.signals
         trace, wall, n_telemetry = self.run(
             experiment_id=a.experiment_id,
             kind=a.kind,
@@ -715,8 +713,8 @@ class StageNode(LifecycleNode):
             whole = convert.trace_to_msg(trace, stamp=stamp)
             self._trace_pub.publish(whole)
             published[self._trace_pub.topic_name] = 1
-        if whole is None or signals != TRACE_SIGNALS:  # the request may ask for fewer signals than the topic carries
-            whole = convert.trace_to_msg(trace, stamp=stamp, signals=signals)
+        if whole is None or a.signals != TRACE_SIGNALS:  # the request may ask for fewer signals than the topic carries
+            whole = convert.trace_to_msg(trace, stamp=stamp, signals=a.signals)
         rtf = len(trace) * trace.ts_s / wall if wall > 0 else math.inf
         self.last_real_time_factor = rtf
         if trace.ok:

@@ -28,7 +28,9 @@ from ift_ros.errors import InvalidParameterError
 from ift_ros.ros import convert
 
 MAX_KIND_CHARS = 64
+"""Longest ``kind`` a request may name."""
 MAX_BATCH = 16
+"""Experiments one ``/stage/run_experiments`` request may hold."""
 
 Request = Any
 """A ``RunExperiment.Request`` or a batch's ``ExperimentRequest`` (the message classes carry no static types)."""
@@ -100,7 +102,7 @@ def asked(req: Request, *, ts_s: float, u_aux_m: Any = None) -> Asked:
     """
     u_aux = u_aux_m if u_aux_m is not None else (convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None)
     duration = float(req.duration_s)
-    signals = tuple(convert.check_signals(list(req.signals)))
+    signals = convert.check_signals(list(req.signals))
     trajectory = profile(convert.reference_from_msg(req.trajectory))
     if req.excitation_rms_m != 0.0:
         if u_aux is not None:

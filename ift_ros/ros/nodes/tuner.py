@@ -568,7 +568,6 @@ class TunerNode(Node):
         """Open the campaign's bag through /recorder (:class:`~ift_ros.ros.nodes.campaign_bag.CampaignBag`), to hold
         every node's campaign topics (:func:`bag_publishers`); returns its path, or "" when not recording."""
         if not bool(self.get_parameter("record").value):
-            self._bag.unmatched = []
             return ""
         rig = self.rig
         nodes = [qualified(self.get_namespace(), p.name) for p in (rig.stage, rig.controller, rig.orchestrator)]
