@@ -59,7 +59,7 @@ OPTIMISED_REL_TOLERANCE = 1e-6
 """The same for decisions an optimiser makes from the same recorded data (autotune's placement, polished by SLSQP
 at ``ftol`` 1e-14, and its trust-region steps at 1e-12): a minimiser's argument is fixed only to about the square
 root of the objective's tolerance along flat directions, so rounding differences in the data move it far more than
-the 1e-9 of a linear step (measured: the placement by at most 3.8e-7 when the FRF is perturbed by 1e-14,
+the 1e-9 of a linear step (measured: the placement by at most 4.9e-8 when the FRF is perturbed by 1e-14,
 ``scripts/placement_rounding.py``; docs/reproducibility.md)."""
 
 Verdict = Literal["bit for bit", "within tolerance", "diverged"]

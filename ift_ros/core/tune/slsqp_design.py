@@ -4,11 +4,16 @@ A design's objective (dB), its gradient, its ``|S|`` margins (dB, ``>= 0`` where
 from one response of the loop on the grid, so :func:`slsqp_design` evaluates each point once and serves SLSQP's four
 callbacks from it.
 
-A design started from several points (:func:`lowest_of_starts`) searches from each with a loose tolerance
-(:data:`SEARCH_FTOL`) and polishes only the ends that can win (:data:`POLISH_FTOL`). The polish is what makes the
-answer a property of the data: stopped at ``ftol`` 1e-4 dB, SLSQP's argument along the objective's flat directions is
-fixed only to about 1 %, and a rounding difference in the FRF (another BLAS kernel or thread count) moved the
-placement of a modal stage by 0.9 %; polished, by at most 3.8e-7 (``scripts/placement_rounding.py``).
+A design started from several points (:func:`lowest_of_starts`) searches from each (:data:`SEARCH_FTOL`) and polishes
+only the ends that can win (:data:`POLISH_FTOL`, then :func:`newton_finish`). Both make the answer a property of the
+data rather than of the path to it:
+
+* a search stopped at ``ftol`` 1e-4 dB ends along the objective's flat directions only to about 1 %, and a polish
+  from there can cross into another basin: a rounding difference of 1e-14 in the FRF moved a shaping filter from
+  1288 Hz to 322 Hz on AVX2 kernels (``tests/core/tune/test_shaping.py``); searched to 1e-6 dB it stays;
+* a polish stops once the objective falls by less than its own rounding, which fixes the argument along a flat
+  direction only to about 1e-6 relative; the Newton finish on the gradient fixes it to about 1e-11 on the same
+  test, and ``scripts/placement_rounding.py`` measures the placement of the modal stages move by at most 4.9e-8.
 """
 
 from __future__ import annotations
@@ -24,11 +29,13 @@ from ift_ros.core.model.lti import FloatArray
 GUARD_DB = 1e-6
 """The margin SLSQP keeps above ``S_b - margin`` (dB): its answer lies on the active constraint, and whether the
 strict check after it passes must not be decided by rounding (the computations of ``|S|`` differ by ~1e-9 dB)."""
-SEARCH_FTOL = 1e-4
-"""SLSQP's accuracy goal (dB) while searching from each start: enough to rank the ends."""
+SEARCH_FTOL = 1e-6
+"""SLSQP's accuracy goal (dB) while searching from each start: enough to rank the ends, and to end each search in
+its own basin whatever the rounding (the module docstring)."""
 POLISH_FTOL = 1e-14
-"""Its goal (dB) for the answer: the argument then moves by at most 3.8e-7 relative with the FRF's rounding (the
-module docstring), within :data:`~ift_ros.core.study.crosscheck.OPTIMISED_REL_TOLERANCE`."""
+"""Its goal (dB) for the answer, before :func:`newton_finish`: together they move the argument by at most 4.9e-8
+relative with the FRF's rounding (the module docstring), within
+:data:`~ift_ros.core.study.crosscheck.OPTIMISED_REL_TOLERANCE`."""
 NEAR_DB = 0.01
 """A searched end within this much (dB) of the lowest that passes is polished too: a search stopped at
 :data:`SEARCH_FTOL` ranks ends closer than that by chance."""
@@ -38,6 +45,14 @@ SAME_BASIN = 1e-2
 """Ends closer than this (largest difference of a coordinate, log units) polish to the same point: one is kept."""
 OUTSIDE = 1e3
 """Objective and negative margin reported where the evaluation is not admissible (dB)."""
+NEWTON_STEPS = 2
+"""Newton steps on the reduced gradient after a polish (:func:`newton_finish`)."""
+ACTIVE_DB = 1e-7
+"""A margin within this much (dB) of :data:`GUARD_DB` counts as an active constraint of the polished answer."""
+NEWTON_STEP_MAX = 1e-3
+"""Largest coordinate of a Newton step kept (a longer one is not a correction of a polished answer)."""
+NEWTON_DIFFERENCE = 1e-6
+"""The step of the gradient's differences that give the reduced Hessian (in the design's coordinates)."""
 
 Evaluation = tuple[float, FloatArray, FloatArray, FloatArray]
 """Objective (dB), its gradient (n,), the margins (G,) and their Jacobian (G, n)."""
@@ -55,6 +70,7 @@ def slsqp_design(
     *,
     maxiter: int = 200,
     ftol: float = POLISH_FTOL,
+    finish: bool = False,
 ) -> tuple[FloatArray, float | None]:
     """SLSQP from ``x0`` inside ``[lo, hi]`` with every margin ``>= GUARD_DB``.
 
@@ -69,6 +85,8 @@ def slsqp_design(
         SLSQP's iteration limit.
     ftol : float
         SLSQP's accuracy goal on the objective (dB).
+    finish : bool
+        End with :func:`newton_finish` (a polish).
 
     Returns
     -------
@@ -114,8 +132,72 @@ def slsqp_design(
         options={"maxiter": maxiter, "ftol": ftol},
     )
     x = np.asarray(res.x)
+    if finish:
+        x = newton_finish(at, x, lo, hi, n_constraints)
     end = at(x)
     return x, None if end is None else end[0]
+
+
+def newton_finish(
+    at: Callable[[FloatArray], Evaluation | None], x: FloatArray, lo: FloatArray, hi: FloatArray, n_constraints: int
+) -> FloatArray:
+    """``x``, a polished SLSQP answer, moved to where the objective's gradient vanishes on its active constraints.
+
+    SLSQP stops once the objective falls by less than its own rounding (about 1e-15 of a few tens of dB), which
+    fixes the argument along a direction of curvature ``c`` (dB per unit squared) only to about
+    ``sqrt(1e-14 / c)``: 1e-6 relative for a filter's damping on a flat optimum, so another rounding of the same
+    data ends elsewhere by more than a retune allows. The gradient there is known to far better than that. Up to
+    :data:`NEWTON_STEPS` Newton steps solve ``Z^T g(x + Z d) = 0`` for ``d``, ``Z`` the null space of the active
+    constraints' rows (margins within :data:`ACTIVE_DB` of :data:`GUARD_DB`, bounds reached), the reduced
+    Hessian from differences of the gradient. A step is kept only when the reduced Hessian is positive definite,
+    the step is a correction (at most :data:`NEWTON_STEP_MAX` in every coordinate), every margin stays above half
+    of :data:`GUARD_DB` and the objective does not rise beyond its rounding; otherwise ``x`` stands.
+
+    Parameters
+    ----------
+    at : callable
+        ``x -> (objective, gradient, margins, jacobian)`` or ``None`` (:func:`slsqp_design`'s evaluation).
+    x, lo, hi : ndarray, shape (n,)
+    n_constraints : int
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    for _ in range(NEWTON_STEPS):
+        here = at(x)
+        if here is None:
+            return x
+        objective, grad, margins, jac = here
+        rows = [jac[i] for i in range(n_constraints) if margins[i] - GUARD_DB < ACTIVE_DB]
+        rows += [np.eye(len(x))[j] for j in range(len(x)) if x[j] <= lo[j] or x[j] >= hi[j]]
+        if rows:
+            _, sv, vt = np.linalg.svd(np.array(rows))
+            rank = int(np.sum(sv > 1e-10 * sv[0]))
+            z = vt[rank:].T
+        else:
+            z = np.eye(len(x))
+        if z.shape[1] == 0:
+            return x
+        gz = z.T @ grad
+        hz = np.empty((z.shape[1], z.shape[1]))
+        for k in range(z.shape[1]):
+            moved = at(x + NEWTON_DIFFERENCE * z[:, k])
+            if moved is None:
+                return x
+            hz[:, k] = (z.T @ moved[1] - gz) / NEWTON_DIFFERENCE
+        hz = 0.5 * (hz + hz.T)
+        if np.linalg.eigvalsh(hz)[0] <= 0.0:
+            return x
+        step = z @ np.linalg.solve(hz, -gz)
+        if np.max(np.abs(step)) > NEWTON_STEP_MAX:
+            return x
+        x_new = np.clip(x + step, lo, hi)
+        there = at(x_new)
+        if there is None or np.min(there[2]) < 0.5 * GUARD_DB or there[0] > objective + 1e-12:
+            return x
+        x = x_new
+    return x
 
 
 def lowest_of_starts(
@@ -191,7 +273,7 @@ def _polished(
     """:func:`slsqp_design` at :data:`POLISH_FTOL` from ``x``, tightened and polished again while it breaks a
     constraint ``tighten`` adds (:func:`lowest_of_starts`); objective None when it is not admissible or still
     breaks one after :data:`EXCHANGE_ROUNDS`."""
-    xp, objective = slsqp_design(evaluate, x, lo, hi, n_constraints, ftol=POLISH_FTOL)
+    xp, objective = slsqp_design(evaluate, x, lo, hi, n_constraints, ftol=POLISH_FTOL, finish=True)
     if tighten is None:
         return xp, objective
     added = None
@@ -200,5 +282,5 @@ def _polished(
         if more is None:
             return xp, objective
         evaluate_more, n_more, added = more
-        xp, objective = slsqp_design(evaluate_more, xp, lo, hi, n_more, ftol=POLISH_FTOL)
+        xp, objective = slsqp_design(evaluate_more, xp, lo, hi, n_more, ftol=POLISH_FTOL, finish=True)
     return xp, None if objective is None or tighten(xp, added) is not None else objective
