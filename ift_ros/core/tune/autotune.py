@@ -9,8 +9,9 @@ One campaign against an :class:`~ift_ros.core.emulate.rig.ExperimentRig` (the tu
 3. the feedforward (``feedforward_before`` iterations of paper 2, :func:`~ift_ros.core.tune.ff_tuning.
    feedforward_update`) of :func:`feedforward_gains`: ``ff_acc, ff_vel, ff_jerk`` and, on a fourth-order
    reference, ``ff_snap``;
-4. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz`` and each placed notch's ``fz_hz`` and
-   ``fp_hz``, as a trust-region method (:func:`refine_step`);
+4. the refinement: constrained IFT (paper 1) of ``kp, fd_hz, fi_hz``, the low-pass's ``lp_f_hz`` and ``lp_zeta``,
+   and each placed filter's ``fz_hz``, ``fp_hz``, ``zeta_z`` and ``zeta_p``, as a trust-region method
+   (:func:`refine_step`);
 5. the feedforward again (``feedforward_after`` iterations), for the refined loop.
 
 Why the feedforward comes before the refinement: on a stage with modes and delay the error the reference causes
@@ -43,8 +44,10 @@ The constraints of the step subproblem (SLSQP on the model):
 
 * ``|S|_dB <= S_b - margin`` at every measured FRF point (paper 1 eq. 3 on the FRF, as a hard constraint
   instead of the penalty ``alpha J_g`` of eq. 7);
-* each notch stays a notch: ``1 / r <= fp / fz <= r`` (``notch_ratio_max``, linear in the step), with
-  ``zeta_z < zeta_p`` kept from the placement (the dampings are not tuned);
+* each notch stays a notch: ``1 / r <= fp / fz <= r`` (``notch_ratio_max``) and ``DEPTH_LO zeta_p <= zeta_z <=
+  zeta_p`` (:data:`~ift_ros.core.tune.shaping.DEPTH_LO`), both linear in the step;
+* the low-pass and the filters' dampings stay in the placement's box (:func:`refinement_box`): the structure the
+  placement chose is refined, not left;
 * each notch stays on its resonance: ``|fz / fz_placed - 1| <= notch_travel`` (the placement found it within
   the FRF's resolution; a gradient step from noisy data must not walk it away).
 """
@@ -71,9 +74,10 @@ from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.ff_tuning import REGRESSORS, FeedforwardSettings, check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, ift_gradient
 from ift_ros.core.tune.modes import CampaignMode
-from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
+from ift_ros.core.tune.placement import Placement, PlacementSettings, lowpass_box, place_controller
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.screened_margin import ScreenedMargin
+from ift_ros.core.tune.shaping import DEPTH_LO, ZETA_P
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult, TuningStep, window_mask
 from ift_ros.errors import CampaignCancelledError, FrfError, IftRosError, InvalidParameterError, TuningError
 
@@ -118,7 +122,11 @@ class AutotuneSettings:
     notch_travel : float
         ``fz`` of a notch stays within this fraction of its placed frequency.
     tune_notches : bool
-        Refine the notches' frequencies beside ``kp, fd_hz, fi_hz`` (``False``: the PID alone).
+        Refine the notches' frequencies beside ``kp, fd_hz, fi_hz`` (``False``: no notch parameter).
+    tune_dampings : bool
+        With ``tune_notches``, refine each notch's ``zeta_z`` and ``zeta_p`` too.
+    tune_lowpass : bool
+        Refine the low-pass's ``lp_f_hz`` and ``lp_zeta``.
     feedforward_before, feedforward_after : int
         Feedforward iterations (one experiment each) between the placement and the refinement, and after it; both
         0 keeps the start's feedforward.
@@ -140,6 +148,8 @@ class AutotuneSettings:
         0.08, lo=0.0, hi=0.5, description="fz of a notch stays within this fraction of its placed frequency"
     )
     tune_notches: bool = setting(True, description="refine the notches' frequencies beside kp, fd_hz, fi_hz")
+    tune_dampings: bool = setting(True, description="with tune_notches, refine each notch's zeta_z and zeta_p too")
+    tune_lowpass: bool = setting(True, description="refine the low-pass's lp_f_hz and lp_zeta")
     feedforward_before: int = setting(
         4, lo=0, hi=50, description="feedforward iterations between the placement and the feedback refinement"
     )
@@ -180,10 +190,31 @@ def rho_named(params: ControllerParams, names: tuple[str, ...]) -> FloatArray:
     return np.array([values[n] for n in names], dtype=float)
 
 
-def refined_names(n_notches: int, *, tune_notches: bool = True) -> tuple[str, ...]:
-    """The refined rho: ``kp, fd_hz, fi_hz`` and (``tune_notches``) each notch's ``fz_hz``, ``fp_hz``."""
-    per = ("fz_hz", "fp_hz") if tune_notches else ()
-    return ("kp", "fd_hz", "fi_hz", *(f"notch{i + 1}.{k}" for i in range(n_notches) for k in per))
+def refined_names(
+    n_notches: int, *, tune_notches: bool = True, tune_dampings: bool = False, tune_lowpass: bool = False
+) -> tuple[str, ...]:
+    """The refined rho: ``kp, fd_hz, fi_hz``, (``tune_lowpass``) ``lp_f_hz, lp_zeta``, and (``tune_notches``) each
+    notch's ``fz_hz``, ``fp_hz`` and (``tune_dampings``) ``zeta_z``, ``zeta_p``."""
+    per = ("fz_hz", "fp_hz", *(("zeta_z", "zeta_p") if tune_dampings else ())) if tune_notches else ()
+    lp = ("lp_f_hz", "lp_zeta") if tune_lowpass else ()
+    return ("kp", "fd_hz", "fi_hz", *lp, *(f"notch{i + 1}.{k}" for i in range(n_notches) for k in per))
+
+
+def refinement_box(names: tuple[str, ...], nyq_hz: float) -> tuple[FloatArray, FloatArray]:
+    """The bounds the refinement keeps each of ``names`` within, shape (m,) each: the placement's low-pass
+    (:func:`~ift_ros.core.tune.placement.lowpass_box`) and filters' pole damping
+    (:data:`~ift_ros.core.tune.shaping.ZETA_P`), ``zeta_z`` from ``DEPTH_LO`` times the lowest ``zeta_p`` to the
+    highest; ``kp``, ``fd_hz``, ``fi_hz`` and the filters' frequencies are unbounded here (the trust region, the
+    ratio and the travel hold them)."""
+    (lp_lo, z_lo), (lp_hi, z_hi) = lowpass_box(nyq_hz)
+    box = {
+        "lp_f_hz": (lp_lo, lp_hi),
+        "lp_zeta": (z_lo, z_hi),
+        "zeta_p": ZETA_P,
+        "zeta_z": (DEPTH_LO * ZETA_P[0], ZETA_P[1]),
+    }
+    pairs = [box.get(n.rsplit(".", 1)[-1], (-math.inf, math.inf)) for n in names]
+    return np.array([p[0] for p in pairs], dtype=float), np.array([p[1] for p in pairs], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -266,6 +297,23 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
         row2 = np.zeros(m + 1)
         row2[jp], row2[jz], row2[m] = r * fp, -fz, r * fp - fz
         lin_a.extend([row1, row2])
+    for i in range(len(pr.params.notches)):
+        key = f"notch{i + 1}."
+        if key + "zeta_z" not in pr.names or key + "zeta_p" not in pr.names:
+            continue
+        jz, jp = pr.names.index(key + "zeta_z"), pr.names.index(key + "zeta_p")
+        zz, zp = rho[jz], rho[jp]
+        # d_lo zp (1 + x_p) <= zz (1 + x_z) <= d_hi zp (1 + x_p) as a x + c >= 0 rows, [d_lo, d_hi] the depth
+        # range [DEPTH_LO, 1] widened to the notch's own depth where the placement left it outside (no further out)
+        d_lo, d_hi = min(DEPTH_LO, zz / zp), max(1.0, zz / zp)
+        row1 = np.zeros(m + 1)
+        row1[jp], row1[jz], row1[m] = d_hi * zp, -zz, d_hi * zp - zz
+        row2 = np.zeros(m + 1)
+        row2[jz], row2[jp], row2[m] = zz, -d_lo * zp, zz - d_lo * zp
+        lin_a.extend([row1, row2])
+    box_lo, box_hi = refinement_box(pr.names, 0.5 / pr.params.ts_s)
+    lo = np.maximum(lo, box_lo / rho - 1.0)
+    hi = np.minimum(hi, box_hi / rho - 1.0)
     lo = np.minimum(lo, 0.0)
     hi = np.maximum(hi, 0.0)
 
@@ -646,7 +694,12 @@ def run_autotune(
                     break
 
         feedforward_part(settings.feedforward_before, "feedforward")
-        names = refined_names(len(placed.notches), tune_notches=settings.tune_notches)
+        names = refined_names(
+            len(placed.notches),
+            tune_notches=settings.tune_notches,
+            tune_dampings=settings.tune_dampings,
+            tune_lowpass=settings.tune_lowpass and placed.lowpass is not None,
+        )
         placed_fz = tuple(n.fz_hz for n in placed.notches) if settings.tune_notches else ()
         radius = settings.trust_radius0
         best: tuple[ControllerParams, float, FloatArray, FloatArray] | None = None

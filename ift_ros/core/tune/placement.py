@@ -746,10 +746,17 @@ DISTURBANCE_LOWER = (1e-3, 0.5, 0.01, 20.0, 0.1)
 ``lp_f_hz`` (Hz) and ``lp_zeta``."""
 
 
+def lowpass_box(nyq: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The low-pass every design keeps to: ``(lp_f_hz, lp_zeta)`` from ``(20 Hz, 0.1)`` to ``(0.45 nyq, 2)``
+    (``nyq`` the Nyquist frequency, Hz)."""
+    return (DISTURBANCE_LOWER[3], DISTURBANCE_LOWER[4]), (0.45 * nyq, 2.0)
+
+
 def _disturbance_box(best: ControllerParams, nyq: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The disturbance design's box: ``kp`` (N/m), ``fd_hz``, ``fi_hz``, ``lp_f_hz`` (Hz), ``lp_zeta``."""
-    k_lo, fd_lo, fi_lo, lp_lo, z_lo = DISTURBANCE_LOWER
-    return (k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo), (1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, 0.45 * nyq, 2.0)
+    k_lo, fd_lo, fi_lo = DISTURBANCE_LOWER[:3]
+    (lp_lo, z_lo), (lp_hi, z_hi) = lowpass_box(nyq)
+    return (k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo), (1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, lp_hi, z_hi)
 
 
 def _design_for_disturbance(

@@ -346,11 +346,67 @@ def test_settings_keep_the_initial_radius_between_its_floor_and_ceiling(
 
 def test_refined_names_are_the_pid_then_each_notch_pair() -> None:
     """Two notches: ``kp, fd_hz, fi_hz`` then ``fz_hz, fp_hz`` of notch 1 and of notch 2; without the notches'
-    refinement the PID alone."""
+    refinement the PID alone; the low-pass after the PID, each notch's dampings after its frequencies."""
     assert autotune.refined_names(2) == (
         "kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz", "notch2.fz_hz", "notch2.fp_hz",
     )  # fmt: skip
     assert autotune.refined_names(2, tune_notches=False) == ("kp", "fd_hz", "fi_hz")
+    assert autotune.refined_names(1, tune_dampings=True, tune_lowpass=True) == (
+        "kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta", "notch1.fz_hz", "notch1.fp_hz", "notch1.zeta_z",
+        "notch1.zeta_p",
+    )  # fmt: skip
+    assert autotune.refined_names(1, tune_notches=False, tune_dampings=True) == ("kp", "fd_hz", "fi_hz")
+
+
+def test_refinement_box_is_the_placements_lowpass_and_pole_damping() -> None:
+    """At 10 kHz (Nyquist 5 kHz): ``lp_f_hz`` in [20, 2250] Hz, ``lp_zeta`` in [0.1, 2], ``zeta_p`` in
+    [0.005, 2], ``zeta_z`` in [0.003 * 0.005, 2]; the rest unbounded."""
+    names = ("kp", "lp_f_hz", "lp_zeta", "notch1.fz_hz", "notch1.zeta_z", "notch1.zeta_p")
+    lo, hi = autotune.refinement_box(names, 5000.0)
+    inf = math.inf
+    assert lo.tolist() == [-inf, 20.0, 0.1, -inf, 1.5e-5, 0.005]
+    assert hi.tolist() == [inf, 2250.0, 2.0, inf, 2.0, 2.0]
+
+
+def _damping_problem(notch: Notch, grad_rel: tuple[float, float], lowpass: LowPass) -> StepProblem:
+    """A separable model ``|x - x0|^2 / 2`` in relative coordinates of ``lp_zeta, zeta_z, zeta_p``, ``x0`` = 0.3
+    for ``lp_zeta`` and ``grad_rel`` for the notch's dampings; COARSE (``|S|`` far below its limit), radius 0.4."""
+    p = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=lowpass, notches=(notch,), ts_s=TS)
+    names = ("lp_zeta", "notch1.zeta_z", "notch1.zeta_p")
+    rho = p.feedback_vector(names)
+    grad = -C_SCALE * np.array([0.3, *grad_rel]) / rho
+    return StepProblem(
+        p, names, grad, C_SCALE * np.diag(1.0 / rho**2), COARSE, np.full(len(COARSE.f_hz), 50.0), 0.4, (),
+        1.1, 0.08,
+    )  # fmt: skip
+
+
+def test_step_keeps_the_dampings_a_notchs_and_the_lowpass_in_its_box() -> None:
+    """``lp_zeta`` 1.8 pulled up 30 % stops at the box's 2.0; a notch with ``zeta_z`` 0.1, ``zeta_p`` 0.11
+    whose zero damping is pulled up 30 % and pole damping down 30 %: the model's minimum ``(0.13, 0.077)``
+    breaks ``zeta_z <= zeta_p``, so the step ends on that line, at the projection of ``x0 = (0.3, -0.3)`` onto
+    ``-0.1 x_z + 0.11 x_p = -0.01`` (worked by hand: ``x = x0 + a (b - a.x0) / |a|^2``)."""
+    pr = _damping_problem(Notch(1000.0, 0.1, 1000.0, 0.11), (0.3, -0.3), LowPass(200.0, 1.8))
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and sol.params.lowpass is not None
+    assert sol.params.lowpass.zeta == pytest.approx(2.0, rel=1e-9)
+    a, b, x0 = np.array([-0.1, 0.11]), -0.01, np.array([0.3, -0.3])
+    x = x0 + a * (b - a @ x0) / (a @ a)
+    n = sol.params.notches[0]
+    assert n.zeta_z == pytest.approx(0.1 * (1 + x[0]), rel=1e-6)
+    assert n.zeta_p == pytest.approx(0.11 * (1 + x[1]), rel=1e-6)
+    assert n.zeta_z == pytest.approx(n.zeta_p, rel=1e-9)
+
+
+def test_step_keeps_a_notchs_depth_it_was_placed_beyond() -> None:
+    """A notch placed deeper than ``DEPTH_LO`` (``zeta_z / zeta_p`` = 0.001 < 0.003) with its zero damping pulled
+    down 30 %: the step may not deepen it further, so it ends on the line of its own depth, ``x_z = x_p``, at the
+    projection of ``x0 = (-0.3, 0)`` onto it: both dampings 15 % lower, the depth still 0.001."""
+    pr = _damping_problem(Notch(1000.0, 0.0002, 1000.0, 0.2), (-0.3, 0.0), LowPass(200.0, 0.7))
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.zeta_z == pytest.approx(0.0002 * 0.85, rel=1e-6) and n.zeta_p == pytest.approx(0.2 * 0.85, rel=1e-6)
 
 
 # --- the trust-region verdict on a measured candidate ---
@@ -688,14 +744,14 @@ def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -
     assert seen == list(res.steps)
     in_scan = np.array([False] * 4 + [True] * 4)
     for k, (params, tr_i, tr_ii, tr_iii, mask, names) in enumerate(scripted.gradient_args):
-        assert params == [PID, KP_STEP][k] and names == ("kp", "fd_hz", "fi_hz")
+        assert params == [PID, KP_STEP][k] and names == ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
         assert isinstance(tr_i, Trace) and isinstance(tr_ii, Trace) and isinstance(tr_iii, Trace)
         assert (tr_i.kind, tr_ii.kind, tr_iii.kind) == ("ift_i", "ift_ii", "ift_iii")
         assert tr_i.experiment_id == 3 + 3 * k and np.array_equal(np.asarray(mask), in_scan)
     (pr,) = scripted.problems
-    assert pr.params == PID and np.array_equal(pr.gradient, _grad_of(3)) and np.array_equal(pr.hessian, 2 * np.eye(3))
+    assert pr.params == PID and np.array_equal(pr.gradient, _grad_of(5)) and np.array_equal(pr.hessian, 2 * np.eye(5))
     for st in res.steps:
-        assert np.array_equal(st.gradient, _grad_of(3)) and np.array_equal(st.hessian, 2 * np.eye(3))
+        assert np.array_equal(st.gradient, _grad_of(5)) and np.array_equal(st.hessian, 2 * np.eye(5))
     r0 = -0.21 / 1.105
     sigma = [abs(r0) / np.sqrt(2.0), abs(r0) / 2.0]
     z = 2.895 / (sigma[1] * 0.5 * (1.105 + 4.0))
@@ -715,7 +771,7 @@ def test_a_rise_beyond_the_noise_goes_back_to_the_best_set(scripted: Scripted) -
     assert s1.note == f"J_e rose {z:.1f} sd: back to the best set, trust radius halved"
     kp = [s0.rho[0], s0.rho_next[0], s1.rho[0], s1.rho_next[0]]
     assert kp == pytest.approx([1e5, 1.01e5, 1.01e5, 1e5], rel=1e-12)
-    assert s0.parameter_names == s1.parameter_names == ("kp", "fd_hz", "fi_hz")
+    assert s0.parameter_names == s1.parameter_names == ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
     assert s0.g_db == pytest.approx(_max_s_db(KP_STEP, HEAVY) - 9.5, abs=1e-9)  # the step applied
     assert s1.g_db == pytest.approx(M_HEAVY - 9.5, abs=1e-9)  # back at the placed set
     assert rig.applied == [PID, KP_STEP, PID] and res.final == PID and res.applied == (PID, KP_STEP, PID)
@@ -750,7 +806,8 @@ def test_the_step_refines_the_placed_notches_or_the_pid_alone(scripted: Scripted
     run_autotune(ScriptedRig(HEAVY), _campaign(2, autotune_settings=AutotuneSettings(tune_notches=tune_notches)))
     (pr,) = scripted.problems
     pid = ("kp", "fd_hz", "fi_hz")
-    assert pr.names == ((*pid, "notch1.fz_hz", "notch1.fp_hz") if tune_notches else pid)
+    notch = ("notch1.fz_hz", "notch1.fp_hz", "notch1.zeta_z", "notch1.zeta_p")
+    assert pr.names == ((*pid, "lp_f_hz", "lp_zeta", *notch) if tune_notches else (*pid, "lp_f_hz", "lp_zeta"))
     assert pr.placed_fz_hz == ((417.3,) if tune_notches else ())
     _assert_with_between_points(pr.frf, HEAVY)
 
