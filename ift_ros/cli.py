@@ -13,7 +13,7 @@ Subcommands (one function each, registered in :data:`COMMANDS`):
 * ``ift-ros autotune``: autotune a scenario's stage offline from its controller (:mod:`ift_ros.core.tune.autotune`):
   the resonances found, the controllers at each stage and the refinement, as tables (and JSON).
 * ``ift-ros launch``: start the node graph in the foreground, with the options of ``scripts/launch.py``
-  (:mod:`ift_ros.ros.tools.launcher`); Ctrl-C stops it.
+  (:mod:`ift_ros.ros.tools.launch_cli`); Ctrl-C stops it.
 * ``ift-ros replay``, ``retune``, ``report``, ``bag``: a recorded campaign's bag (:mod:`ift_ros.ros.tools.bag_cli`).
 
 rclpy is imported only when a subcommand needs it, so ``ift-ros --help`` is instant.
@@ -452,7 +452,7 @@ def cmd_launch(argv: Sequence[str]) -> int:
 
     stop = StopRequest()
     on_stop_signals(stop)
-    from ift_ros.ros.tools.launcher import run_as_process
+    from ift_ros.ros.tools.launch_cli import run_as_process
 
     return run_as_process(stop, argv, prog="ift-ros launch")
 

@@ -28,7 +28,8 @@ from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
 from ift_ros.ros import convert
 from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 from ift_ros.testing.judge import judge
 
 SHIPPED = ("modal_stage_low_mode", "modal_stage_noncollocated")

@@ -44,7 +44,8 @@ from ift_ros.core.tune.campaign import run_campaign
 from ift_ros.ros import convert
 from ift_ros.ros.nodes.graph_rig import IFT_SIGNALS
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 
 
 def offline(scenario: str, iterations: int) -> tuple[list[float], Any]:

@@ -32,7 +32,8 @@ from rclpy.serialization import deserialize_message
 from ift_ros.bag.reader import scan_bag
 from ift_ros.ros.runtime import TELEMETRY
 from ift_ros.ros.tools.client import GraphClient, set_discovery
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 
 OUT = Path(__file__).resolve().parent.parent / "out"
 

@@ -2,7 +2,8 @@
 """Start the ift-ros ROS 2 graph: ``.venv/bin/python scripts/launch.py [--scenario NAME] [--loop-mode lockstep]
 [--domain-id N] [--single-process] [--discovery SUBNET]``; Ctrl-C (or SIGTERM) stops every node.
 
-The logic is :mod:`ift_ros.ros.tools.launcher` (importable by tests and the CLI).
+Its command line is :mod:`ift_ros.ros.tools.launch_cli`, the launcher :mod:`ift_ros.ros.tools.launcher` (both
+importable by tests and the CLI).
 """
 
 from __future__ import annotations
@@ -14,6 +15,6 @@ from ift_ros.ros.tools.stop_request import StopRequest, on_stop_signals  # first
 if __name__ == "__main__":
     stop = StopRequest()
     on_stop_signals(stop)
-    from ift_ros.ros.tools.launcher import run_as_process
+    from ift_ros.ros.tools.launch_cli import run_as_process
 
     sys.exit(run_as_process(stop))

@@ -22,7 +22,8 @@ import yaml
 
 from ift_ros.ros.tools.bag_campaign import retune
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 
 ROOT = Path(__file__).resolve().parents[1]
 NAME = "example_feedforward"

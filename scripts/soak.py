@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 
 
 def rss_kib(pid: int) -> int:

@@ -14,7 +14,9 @@ from ift_ros_msgs.srv import StartBag, StopBag
 
 from ift_ros.ros.nodes.recorder import RecorderNode
 from ift_ros.ros.tools.client import set_discovery
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser
+from ift_ros.ros.tools.launch_cli import parser
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE, FASTDDS_PROFILE
 from ift_ros.testing.graphs import InProcessGraph, graph_env, launched
 
@@ -24,7 +26,7 @@ pytestmark = pytest.mark.ros
 def test_discovery_is_localhost_only_by_default(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")
     monkeypatch.setenv("ROS_LOCALHOST_ONLY", "0")
-    env = Launcher(LaunchOptions(domain_id=42)).env()
+    env = Launcher(LaunchOptions(domain_id=42)).plan.env()
     assert env["ROS_DOMAIN_ID"] == "42"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"  # LOCALHOST, through the loopback profile
     assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_LOOPBACK_PROFILE)
@@ -34,10 +36,10 @@ def test_discovery_is_localhost_only_by_default(monkeypatch: pytest.MonkeyPatch)
 
 def test_opening_discovery_is_explicit(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")
-    env = Launcher(LaunchOptions(discovery="SUBNET")).env()
+    env = Launcher(LaunchOptions(discovery="SUBNET")).plan.env()
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and env["ROS_STATIC_PEERS"] == "192.0.2.7"
     assert parser().parse_args(["--discovery", "subnet"]).discovery == "SUBNET"
-    env = Launcher(LaunchOptions(static_peers="192.0.2.9;192.0.2.10")).env()  # localhost plus named hosts
+    env = Launcher(LaunchOptions(static_peers="192.0.2.9;192.0.2.10")).plan.env()  # localhost plus named hosts
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_STATIC_PEERS"] == "192.0.2.9;192.0.2.10"
     for bad in (LaunchOptions(discovery="EVERYWHERE"), LaunchOptions(domain_id=233), LaunchOptions(domain_id=-1)):
         with pytest.raises(ValueError):

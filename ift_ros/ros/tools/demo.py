@@ -27,7 +27,8 @@ from ift_ros.console import result_table
 from ift_ros.core.tune.modes import CampaignMode
 from ift_ros.ros import convert
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 
 CAMPAIGNS = (
     ("wafer_stage", {"mode": "feedback", "iterations": 10}, "paper 1: constrained feedback IFT"),

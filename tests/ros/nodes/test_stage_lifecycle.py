@@ -21,7 +21,8 @@ from ift_ros.ros.nodes.orchestrator import OrchestratorNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.runtime import TELEMETRY  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions  # noqa: E402
+from ift_ros.ros.tools.launch_options import LaunchOptions  # noqa: E402
+from ift_ros.ros.tools.launcher import Launcher  # noqa: E402
 from ift_ros.testing.graphs import InProcessGraph, launched, wait_until  # noqa: E402
 
 
@@ -112,7 +113,7 @@ def test_the_launcher_brings_the_stage_from_unconfigured_to_active(domain_id: in
     with launched(domain_id, "--nodes", "stage,controller", "--no-record") as g:
         line = next(x for x in g.lines if "/stage: configure, activate: active in" in x)
         print(line)
-        assert "autostart:=false" in " ".join(Launcher(LaunchOptions(nodes=("stage",))).commands()["stage"])
+        assert "autostart:=false" in " ".join(Launcher(LaunchOptions(nodes=("stage",))).plan.commands()["stage"])
         with GraphClient(domain_id=domain_id) as client:
             state = client.call(
                 GetState, "stage/get_state", GetState.Request(), 30.0

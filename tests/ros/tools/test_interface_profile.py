@@ -20,7 +20,9 @@ from ift_ros.ros.interface_profile import (
     profile_xml,
 )
 from ift_ros.ros.tools.client import set_discovery
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, parser
+from ift_ros.ros.tools.launch_cli import parser
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 from ift_ros.ros_env import FASTDDS_LOOPBACK_PROFILE
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
@@ -129,7 +131,7 @@ def test_the_launcher_refuses_an_interface_it_cannot_bind_to() -> None:
         Launcher(LaunchOptions(interface="nosuch0", static_peers="10.77.0.2"))
     with pytest.raises(InterfaceError, match="not reached through lo"):
         Launcher(LaunchOptions(interface="lo", static_peers="192.0.2.7"))
-    env = Launcher(LaunchOptions(interface="lo", static_peers="127.0.0.2", domain_id=42)).env()
+    env = Launcher(LaunchOptions(interface="lo", static_peers="127.0.0.2", domain_id=42)).plan.env()
     assert env["ROS_DOMAIN_ID"] == "42" and "ROS_STATIC_PEERS" not in env
     root = ET.parse(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).getroot()
     assert _addresses(root, "initialPeersList") == ["127.0.0.1", "127.0.0.2"]

@@ -7,7 +7,9 @@ import pytest
 
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros import names
-from ift_ros.ros.tools.launcher import Launcher, LaunchOptions, main
+from ift_ros.ros.tools.launch_cli import main
+from ift_ros.ros.tools.launch_options import LaunchOptions
+from ift_ros.ros.tools.launcher import Launcher
 from ift_ros.ros.tools.stop_request import StopRequest
 
 pytestmark = pytest.mark.ros
@@ -15,32 +17,33 @@ pytestmark = pytest.mark.ros
 
 def test_without_options_the_graph_is_as_before() -> None:
     la = Launcher(LaunchOptions())
-    assert la.nodes == ("stage", "controller", "orchestrator", "tuner", "recorder") and la.peers == ()
-    assert "/stage/run_experiment" in la.services and "/recorder/start" in la.services
-    assert all("__ns" not in " ".join(cmd) for cmd in la.commands().values())
-    assert Launcher(LaunchOptions(record=False)).nodes == ("stage", "controller", "orchestrator", "tuner")
+    assert la.plan.nodes == ("stage", "controller", "orchestrator", "tuner", "recorder") and la.plan.peers == ()
+    assert "/stage/run_experiment" in la.plan.services and "/recorder/start" in la.plan.services
+    assert all("__ns" not in " ".join(cmd) for cmd in la.plan.commands().values())
+    assert Launcher(LaunchOptions(record=False)).plan.nodes == ("stage", "controller", "orchestrator", "tuner")
 
 
 def test_a_namespace_reaches_every_node_and_what_readiness_waits_for() -> None:
     la = Launcher(LaunchOptions(namespace="x"))
-    for cmd in la.commands().values():
+    for cmd in la.plan.commands().values():
         args = " ".join(cmd)
         assert "-r __ns:=/x" in args and "-r /parameter_events:=/x/parameter_events" in args
-    assert all(s.startswith("/x/") for s in la.services) and "/x/tuner/tune" in la.services
-    single = Launcher(LaunchOptions(namespace="/lab/y/", single_process=True)).commands()["graph"]
+    assert all(s.startswith("/x/") for s in la.plan.services) and "/x/tuner/tune" in la.plan.services
+    single = Launcher(LaunchOptions(namespace="/lab/y/", single_process=True)).plan.commands()["graph"]
     assert "__ns:=/lab/y" in " ".join(single)
 
 
 def test_a_subset_names_the_peers_it_needs() -> None:
     ws = Launcher(LaunchOptions(nodes=("tuner", "orchestrator", "recorder"), namespace="x"))
-    assert ws.nodes == ("orchestrator", "tuner", "recorder")  # in graph order
-    assert ws.peers == ("/x/stage", "/x/controller")
-    assert set(ws.commands()) == {"orchestrator", "tuner", "recorder"}
-    assert not any(s.startswith(("/x/stage/", "/x/controller/")) for s in ws.services)
+    assert ws.plan.nodes == ("orchestrator", "tuner", "recorder")  # in graph order
+    assert ws.plan.peers == ("/x/stage", "/x/controller")
+    assert set(ws.plan.commands()) == {"orchestrator", "tuner", "recorder"}
+    assert not any(s.startswith(("/x/stage/", "/x/controller/")) for s in ws.plan.services)
     rt = Launcher(LaunchOptions(nodes=("stage", "controller")))
-    assert rt.peers == () and set(rt.commands()) == {"stage", "controller"}
-    assert Launcher(LaunchOptions(nodes=("stage",))).peers == ("/controller",)
-    assert Launcher(LaunchOptions(nodes=("tuner",), record=False)).peers == ("/stage", "/controller", "/orchestrator")
+    assert rt.plan.peers == () and set(rt.plan.commands()) == {"stage", "controller"}
+    assert Launcher(LaunchOptions(nodes=("stage",))).plan.peers == ("/controller",)
+    tuner = Launcher(LaunchOptions(nodes=("tuner",), record=False))
+    assert tuner.plan.peers == ("/stage", "/controller", "/orchestrator")
 
 
 @pytest.mark.parametrize(
@@ -177,10 +180,11 @@ def test_a_ctrl_c_during_the_start_stops_the_launcher(domain_id: int) -> None:
 
 
 def test_the_view_is_its_own_process_on_loopback_unless_told() -> None:
-    assert Launcher(LaunchOptions()).view_command() == {}
-    cmd = " ".join(Launcher(LaunchOptions(view_port=0, single_process=True)).view_command()["viewer"])
+    assert Launcher(LaunchOptions()).plan.view_command() == {}
+    cmd = " ".join(Launcher(LaunchOptions(view_port=0, single_process=True)).plan.view_command()["viewer"])
     assert "ift_ros.ros.nodes.viewer" in cmd and "port:=0" in cmd and "host:=127.0.0.1" in cmd
-    cmd = " ".join(Launcher(LaunchOptions(view_port=9000, view_host="0.0.0.0", namespace="x")).view_command()["viewer"])
+    la = Launcher(LaunchOptions(view_port=9000, view_host="0.0.0.0", namespace="x"))
+    cmd = " ".join(la.plan.view_command()["viewer"])
     assert "port:=9000" in cmd and "host:=0.0.0.0" in cmd and "__ns:=/x" in cmd
 
 
