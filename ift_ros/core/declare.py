@@ -66,6 +66,8 @@ class Setting:
         One of :data:`KINDS`; derived from the field's type when not given.
     allow_inf : bool
         A double that may be ``inf`` (a limit that is off).
+    read_only : bool
+        Read at start-up only: a node declares it read-only, so a set while it runs is refused.
     """
 
     description: str
@@ -79,6 +81,7 @@ class Setting:
     key: str = ""
     kind: str = ""
     allow_inf: bool = False
+    read_only: bool = False
 
     def upper(self, nyquist_hz: float | None) -> float | None:
         """``hi`` as a number (``"nyquist"`` resolved; None without a sample time)."""

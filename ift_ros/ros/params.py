@@ -28,7 +28,6 @@ from ift_ros.core.declare import (
     DOUBLE,
     DOUBLE_ARRAY,
     INTEGER,
-    NYQUIST,
     STRING,
     STRING_ARRAY,
     Setting,
@@ -216,16 +215,42 @@ _TYPES = {
 }
 
 
-def descriptor(spec: ParamSpec, *, ts_s: float, read_only: bool = False) -> ParameterDescriptor:
-    """The ``ParameterDescriptor`` of ``spec`` at sample time ``ts_s`` (s): type, description, range (a closed
-    ``FloatingPointRange`` where both ends are declared; the core refuses an open end itself)."""
-    s = spec.setting
-    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], description=spec.description, read_only=read_only)
-    if spec.kind == DOUBLE and s.lo is not None and s.hi is not None:
-        hi = 0.5 / ts_s if s.hi == NYQUIST else float(s.hi)
+def setting_descriptor(
+    name: str,
+    s: Setting,
+    *,
+    kind: str = "",
+    description: str = "",
+    nyquist_hz: float | None = None,
+    read_only: bool = False,
+) -> ParameterDescriptor:
+    """The ``ParameterDescriptor`` of the parameter ``name`` declared by ``s``: type (``kind``, default the
+    declaration's), description (default :meth:`Setting.text`), the range rclpy enforces on every set (a closed
+    ``FloatingPointRange`` or ``IntegerRange`` where both ends are declared, ``"nyquist"`` resolved with
+    ``nyquist_hz``, Hz; the core refuses an open end itself), the choices of a string and ``read_only``."""
+    kind = kind or s.kind
+    d = ParameterDescriptor(name=name, type=_TYPES[kind], description=description or s.text(), read_only=read_only)
+    hi = s.upper(nyquist_hz)
+    if kind == DOUBLE and s.lo is not None and hi is not None:
         d.floating_point_range = [FloatingPointRange(from_value=float(s.lo), to_value=hi, step=0.0)]
-    if spec.kind == INTEGER and s.lo is not None and isinstance(s.hi, int | float):
-        d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi), step=1)]
+    if kind == INTEGER and s.lo is not None and hi is not None:
+        d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(hi), step=1)]
+    if kind == STRING and s.choices:
+        d.additional_constraints = "one of: " + " | ".join(s.choices)
+    return d
+
+
+def descriptor(spec: ParamSpec, *, ts_s: float, read_only: bool = False) -> ParameterDescriptor:
+    """The ``ParameterDescriptor`` of ``spec`` at sample time ``ts_s`` (s) (:func:`setting_descriptor`), with the
+    notch arrays' rule on each of them."""
+    d = setting_descriptor(
+        spec.name,
+        spec.setting,
+        kind=spec.kind,
+        description=spec.description,
+        nyquist_hz=0.5 / ts_s,
+        read_only=read_only,
+    )
     if spec.per:
         d.additional_constraints = (
             f"the {', '.join(NOTCH_FIELDS)} arrays must have equal lengths; set them in one atomic call"

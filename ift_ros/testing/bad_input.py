@@ -378,10 +378,10 @@ PARAM_CASES: list[tuple[str, str, dict[str, Any], tuple[str, ...]]] = [
     ("tuner/recorder-timeout-nan", "tuner", {"recorder_timeout_s": NAN}, ("recorder_timeout_s out of range",)),
     ("tuner/first-id-read-only", "tuner", {"first_experiment_id": 5}, ("read-only", "first_experiment_id")),
     ("recorder/compression-unknown", "recorder", {"compression": "rar"}, ("compression='rar'", "zstd")),
-    ("recorder/flush-negative", "recorder", {"flush_interval_s": -1.0}, ("flush_interval_s=-1.0", "[0, 600] s")),
-    ("recorder/match-timeout-inf", "recorder", {"match_timeout_s": math.inf}, ("match_timeout_s=inf", "[0, 600] s")),
-    ("recorder/queue-size", "recorder", {"queue_size": 5}, ("queue_size", "start-up")),
-    ("recorder/bags-dir", "recorder", {"bags_dir": "/"}, ("bags_dir is fixed at start-up",)),
+    ("recorder/flush-negative", "recorder", {"flush_interval_s": -1.0}, ("flush_interval_s out of range", "Min: 0.0")),
+    ("recorder/match-timeout-inf", "recorder", {"match_timeout_s": math.inf}, ("match_timeout_s out of", "600.0")),
+    ("recorder/queue-size", "recorder", {"queue_size": 5}, ("read-only", "queue_size")),
+    ("recorder/bags-dir", "recorder", {"bags_dir": "/"}, ("read-only", "bags_dir")),
 ]
 
 

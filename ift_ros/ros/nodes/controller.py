@@ -59,6 +59,7 @@ from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerStateError, GraphError
 from ift_ros.ros.nodes import controller_state
 from ift_ros.ros.nodes.health import controller_health
+from ift_ros.ros.nodes.options import ControllerOptions
 from ift_ros.ros.nodes.tuner_view import controller_view
 from ift_ros.ros.runtime import (
     ALIVE_PERIOD_S,
@@ -73,6 +74,7 @@ from ift_ros.ros.runtime import (
     now_stamp,
     run_nodes,
 )
+from ift_ros.ros.runtime.options import declare_options
 
 SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
 SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
@@ -94,11 +96,8 @@ class ControllerNode(Node):
 
     def __init__(self, node_name: str = "controller", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        scenario = self.declare_parameter(
-            "scenario",
-            "wafer_stage",
-            ParameterDescriptor(description="scenario file or shipped name (initial controller, ts_s)", read_only=True),
-        ).value
+        self._options = declare_options(self, ControllerOptions).current  # read-only: fixed while it runs
+        scenario = self._options.scenario
         initial, gate = controller_view(scenario)
         self._ts_s = initial.ts_s
         self._notch_gain = initial.notch_gain  # eq. (30)'s reading: structure, like ts_s, not a ROS parameter
@@ -118,25 +117,12 @@ class ControllerNode(Node):
                 "naming the same campaign.id"
             ),
         )
-        d = ParameterDescriptor
         self.declare_parameter(
             CAMPAIGN_OWNER,
             "",
-            d(description="the tuner process instance that claimed campaign.id (set with it; '' = the first heard)"),
-        )
-        self.declare_parameter(
-            "state_file",
-            "",
-            d(
-                description="where every accepted set and its version are kept ('' = nowhere); launch.py gives one "
-                "next to the bags",
-                read_only=True,
+            ParameterDescriptor(
+                description="the tuner process instance that claimed campaign.id (set with it; '' = the first heard)"
             ),
-        )
-        self.declare_parameter(
-            "resume",
-            False,
-            d(description="start with the set and version kept in state_file, not the scenario's", read_only=True),
         )
         self._scenario = str(scenario)
         restored = self._restore()
@@ -176,7 +162,7 @@ class ControllerNode(Node):
         self.create_timer(ALIVE_PERIOD_S, self._watch_lock)
         self._alive = announce_alive(self)
         self.diagnostics = Diagnostics(self, lambda: controller_health(self))
-        came = f"restored from {self.get_parameter('state_file').value}: " if restored else ""
+        came = f"restored from {self._options.state_file}: " if restored else ""
         self.get_logger().info(
             f"scenario {scenario}: {came}controller version {self._version} ({self._summary(self._params)})"
         )
@@ -191,8 +177,8 @@ class ControllerNode(Node):
         ControllerStateError
             ``resume`` without a readable state of this scenario: the node does not start from the scenario's set.
         """
-        path = str(self.get_parameter("state_file").value)
-        if not self.get_parameter("resume").value:
+        path = self._options.state_file
+        if not self._options.resume:
             return 0
         if not path:
             raise ControllerStateError("resume: true needs a state_file")
@@ -208,7 +194,7 @@ class ControllerNode(Node):
 
     def _save(self) -> None:
         """Keep the set in force and its version in ``state_file`` (a failure is logged: the node goes on)."""
-        path = str(self.get_parameter("state_file").value)
+        path = self._options.state_file
         if not path:
             return
         with self._lock:

@@ -34,7 +34,7 @@ from typing import Any
 
 from ift_ros_msgs.msg import ExperimentRequest, Frf, Trajectory
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunExperiments, RunIftTriple
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -46,6 +46,7 @@ from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameter
 from ift_ros.ros import convert
 from ift_ros.ros.contract import UNSTATED_VERSION, VERSION_PARAMETER, refusal, speaks_request_reference
 from ift_ros.ros.nodes.health import orchestrator_health
+from ift_ros.ros.nodes.options import FrfRequestLimits, OrchestratorOptions
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
 from ift_ros.ros.runtime import (
     LATCHED,
@@ -56,13 +57,13 @@ from ift_ros.ros.runtime import (
     PendingCall,
     ServoThread,
     announce_alive,
-    declare_bounded,
     declare_restart_wait,
     now_stamp,
     run_nodes,
     stepped,
     threaded,
 )
+from ift_ros.ros.runtime.options import declare_options
 
 MAX_EXPERIMENT_ID = 2**64 - 1
 FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
@@ -83,36 +84,13 @@ class OrchestratorNode(Node):
 
     def __init__(self, node_name: str = "orchestrator", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        scenario = self.declare_parameter(
-            "scenario",
-            "wafer_stage",
-            ParameterDescriptor(description="scenario file or shipped name (FRF experiment settings)", read_only=True),
-        ).value
-        declare_bounded(
-            self,
-            "timeout_s",
-            120.0,
-            "how long one stage experiment may take before it counts as failed, s",
-            0.1,
-            86400.0,
-        )
-        self._view = orchestrator_view(scenario)
+        self._options = declare_options(self, OrchestratorOptions)
+        self._view = orchestrator_view(self._options.current.scenario)
         frf = self._view.frf
-        declare_bounded(
+        self._frf_limits = declare_options(
             self,
-            "max_frf_duration_s",
-            max(60.0, frf.duration_s),
-            "longest FRF experiment a request may ask for, s",
-            1.0,
-            3600.0,
-        )
-        declare_bounded(
-            self,
-            "max_frf_amplitude_m",
-            10.0 * frf.amplitude_m,
-            "largest FRF excitation RMS a request may ask for, m (default 10x the scenario's)",
-            1e-12,
-            1.0,
+            FrfRequestLimits,
+            defaults={"max_frf_duration_s": max(60.0, frf.duration_s), "max_frf_amplitude_m": 10.0 * frf.amplitude_m},
         )
         self._sequence = threading.Lock()
         group = ReentrantCallbackGroup()  # the heartbeats must not wait for a service task
@@ -178,7 +156,7 @@ class OrchestratorNode(Node):
 
     @property
     def timeout_s(self) -> float:
-        return float(self.get_parameter("timeout_s").value)
+        return self._options.current.timeout_s
 
     # -- the stage ------------------------------------------------------------------------------------------
     def _send_stage(
@@ -371,8 +349,8 @@ class OrchestratorNode(Node):
             ts_s=self._view.ts_s,
             duration_s=duration_s,
             amplitude_m=amplitude_m,
-            max_duration_s=float(self.get_parameter("max_frf_duration_s").value),
-            max_amplitude_m=float(self.get_parameter("max_frf_amplitude_m").value),
+            max_duration_s=self._frf_limits.current.max_frf_duration_s,
+            max_amplitude_m=self._frf_limits.current.max_frf_amplitude_m,
         )
         self._drive()
         # The stage makes the excitation from these numbers (a 20 s one is 1.6 MB: sending it took ~20 ms more

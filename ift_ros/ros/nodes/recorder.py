@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import importlib
-import math
 import queue
 import re
 import threading
@@ -38,6 +37,7 @@ from ift_ros.bag.writer import BagWriter, qos_profile
 from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.names import GRAPH_NODES, qualified, under
 from ift_ros.ros.nodes.health import recorder_health
+from ift_ros.ros.nodes.options import RecorderOptions
 from ift_ros.ros.runtime import (
     ALIVE_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -49,8 +49,8 @@ from ift_ros.ros.runtime import (
     threaded,
 )
 from ift_ros.ros.runtime.calls import PeerWatch
+from ift_ros.ros.runtime.options import declare_options
 
-COMPRESSIONS = ("zstd", "lz4", "none")
 MATCH_SETTLE_S = 0.5
 """A bag opens no sooner than this after a subscription it records was made (s): the publisher's side of the match
 must have caught up too, and the recorder cannot see it."""
@@ -109,15 +109,12 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
-        self.declare_parameter("bags_dir", str(DEFAULT_BAGS_DIR))
-        self.declare_parameter("compression", "zstd")
-        self.declare_parameter("discovery_period_s", 0.2)
-        self.declare_parameter("flush_interval_s", 0.5)
-        self.declare_parameter("queue_size", 10000)
-        self.declare_parameter("exclude", not_recorded(self.get_namespace()))
-        self.declare_parameter("quiet_s", 0.3)
-        self.declare_parameter("quiet_timeout_s", 5.0)
-        self.declare_parameter("match_timeout_s", 3.0)
+        self._options = declare_options(
+            self,
+            RecorderOptions,
+            defaults={"bags_dir": str(DEFAULT_BAGS_DIR), "exclude": not_recorded(self.get_namespace())},
+        )
+        start = self._options.current
         self._last_rx = time.monotonic()
         self._last_topic = ""
         self._lock = threading.Lock()
@@ -130,9 +127,7 @@ class RecorderNode(Node):
         self._owner_watch: PeerWatch | None = None  # whether the instance of it that started the bag died
         self._peers: dict[str, Peer] = {}  # one heartbeat watch per owner name, kept (a handful at most)
         self._stop_lock = threading.Lock()  # one start or stop at a time (service calls, or the owner's death)
-        self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(
-            maxsize=int(self.get_parameter("queue_size").value)
-        )
+        self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(maxsize=start.queue_size)
         self.received: dict[str, int] = {}
         self._since_open: dict[str, int] = {}  # messages received per topic since the open bag was opened
         self.dropped = 0
@@ -142,40 +137,18 @@ class RecorderNode(Node):
 
         group = ReentrantCallbackGroup()  # stopping waits for messages, which must keep arriving meanwhile
         self._group = group
-        self.add_on_set_parameters_callback(self._on_set)
         # threaded: opening waits for subscriptions to match, which needs the executor to keep spinning
         # a start or stop is run once per call_id: the tuner sends it again while its answer is late (see CallMemo)
         self.create_service(
             StartBag, "~/start", threaded(self, self._on_start, memo=CallMemo(self)), callback_group=group
         )
         self.create_service(StopBag, "~/stop", threaded(self, self._on_stop, memo=CallMemo(self)), callback_group=group)
-        self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover)
+        self.create_timer(start.discovery_period_s, self._discover)
         self.create_timer(0.1, self._watch_owner, callback_group=group)
         self._discover()
         self._alive = announce_alive(self)
         self.diagnostics = Diagnostics(self, lambda: recorder_health(self))
-        self.get_logger().info(f"ready: bags under {self.get_parameter('bags_dir').value} (idle until /recorder/start)")
-
-    @staticmethod
-    def _on_set(changes: list[Any]) -> Any:
-        from rcl_interfaces.msg import SetParametersResult
-
-        for p in changes:
-            v = p.value
-            if p.name == "compression" and v not in COMPRESSIONS:
-                return SetParametersResult(successful=False, reason=f"compression={v!r}: must be one of {COMPRESSIONS}")
-            if p.name in ("flush_interval_s", "quiet_s", "quiet_timeout_s", "match_timeout_s") and not (
-                isinstance(v, float) and math.isfinite(v) and 0.0 <= v <= 600.0
-            ):
-                return SetParametersResult(successful=False, reason=f"{p.name}={v!r}: must lie in [0, 600] s")
-            if p.name in ("queue_size", "discovery_period_s"):
-                return SetParametersResult(successful=False, reason=f"{p.name} is read at start-up only")
-            if p.name == "bags_dir":  # bag names are confined to it; moving it is a start-up decision
-                return SetParametersResult(
-                    successful=False,
-                    reason="bags_dir is fixed at start-up (launch.py --bags-dir); StartBag.path records elsewhere",
-                )
-        return SetParametersResult(successful=True)
+        self.get_logger().info(f"ready: bags under {start.bags_dir} (idle until /recorder/start)")
 
     def _watch_owner(self) -> None:
         """Close the bag, in a worker thread, when the node that started it has died."""
@@ -224,7 +197,7 @@ class RecorderNode(Node):
                 or now - self._created.get(topic, 0.0) < MATCH_SETTLE_S
             )
         ]
-        exclude = set(self.get_parameter("exclude").value or [])
+        exclude = set(self._options.current.exclude)
         for topic, node in expect:
             if topic in exclude:
                 continue
@@ -233,7 +206,7 @@ class RecorderNode(Node):
         return waiting
 
     def _discover_locked(self) -> None:
-        exclude = set(self.get_parameter("exclude").value or [])
+        exclude = set(self._options.current.exclude)
         namespace = self.get_namespace()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in exclude or len(types) != 1 or _hidden(topic):
@@ -328,12 +301,12 @@ class RecorderNode(Node):
         if self._writer is not None:
             raise BagError(f"already recording into {self._writer.directory}; stop it first")
         name = name or datetime.now(UTC).strftime("ift_%Y%m%d_%H%M%S_%f")
-        directory = bag_directory(Path(str(self.get_parameter("bags_dir").value)), name, path)
+        directory = bag_directory(Path(self._options.current.bags_dir), name, path)
         # Every topic's subscription must have matched its publishers before the bag opens: on a loaded machine DDS
         # can take seconds to match an endpoint, and a latched value (the controller in force) that is replaced
         # before the match is never delivered at all (bounded by match_timeout_s; what is left is logged).
         self._discover()
-        deadline = time.monotonic() + float(self.get_parameter("match_timeout_s").value)
+        deadline = time.monotonic() + self._options.current.match_timeout_s
         discovered_at = time.monotonic()
         while (unmatched := self._unmatched(expect)) and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -342,11 +315,8 @@ class RecorderNode(Node):
                 discovered_at = time.monotonic()
         if unmatched:
             self.get_logger().warning(f"opening {directory} before these topics matched: {', '.join(unmatched)}")
-        w = BagWriter(
-            directory,
-            compression=str(self.get_parameter("compression").value),
-            flush_interval_s=float(self.get_parameter("flush_interval_s").value),
-        )
+        options = self._options.current
+        w = BagWriter(directory, compression=options.compression, flush_interval_s=options.flush_interval_s)
         with self._lock:
             for topic, (t_ns, data) in sorted(self._latched.items()):
                 self._ensure_topic(w, topic)
@@ -386,9 +356,10 @@ class RecorderNode(Node):
         with self._stop_lock:
             if self._writer is None:
                 raise BagError("no bag is being recorded")
-            quiet = float(self.get_parameter("quiet_s").value)
+            options = self._options.current
+            quiet = options.quiet_s
             t0 = time.monotonic()
-            deadline = t0 + float(self.get_parameter("quiet_timeout_s").value)
+            deadline = t0 + options.quiet_timeout_s
             met_at = None
             while time.monotonic() < deadline:
                 if met_at is None and not self._missing(expect):

@@ -29,9 +29,10 @@ brings it up through ``~/change_state``, as a lifecycle manager does. The contra
 Each request's ``trajectory`` is the reference the experiment follows (built by the core's
 :class:`~ift_ros.core.model.reference.ReferenceSpec`); a request without one runs the scenario's.
 
-Parameters: ``contract_version`` (read-only: the stage contract it speaks), ``scenario`` (read-only), ``autostart``
-(read-only), ``loop_mode`` (``embedded``: the loop runs here,
-compiled, like a real-time servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
+Parameters (declared by :class:`~ift_ros.ros.nodes.options.StageOptions`, the interlocks' by the scenario's
+:class:`~ift_ros.core.emulate.simulate.Interlocks`): ``contract_version`` (read-only: the stage contract it speaks),
+``scenario`` (read-only), ``autostart`` (read-only), ``loop_mode`` (``embedded``: the loop runs here, compiled, like a
+real-time servo target; ``lockstep``: every sample's feedback comes from the controller node over DDS),
 ``real_time_factor`` (0: as fast as possible; 1: the 10 kHz loop paced to the wall clock; the achieved
 factor is in the response and the log), ``telemetry_batch``, ``controller_timeout_s``, ``lockstep_timeout_s``,
 ``max_duration_s`` (longest experiment a request may ask for), ``interlocks.following_error_limit_m`` and
@@ -67,6 +68,7 @@ from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.nodes import stage_request
 from ift_ros.ros.nodes.lockstep import ControlLink, run_lockstep
+from ift_ros.ros.nodes.options import StageOptions
 from ift_ros.ros.nodes.stage_request import MAX_BATCH
 from ift_ros.ros.runtime import (
     LATCHED,
@@ -79,13 +81,12 @@ from ift_ros.ros.runtime import (
     FastLog,
     Health,
     announce_alive,
-    declare_bounded,
     now_stamp,
     run_nodes,
     threaded,
 )
+from ift_ros.ros.runtime.options import declare_options
 
-LOOP_MODES = ("embedded", "lockstep")
 INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)}
 """Stage parameter -> :class:`~ift_ros.core.emulate.simulate.Interlocks` field."""
 DEACTIVATE_WAIT_S = 10.0
@@ -141,63 +142,15 @@ class StageNode(LifecycleNode):
 
     def __init__(self, node_name: str = "stage", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        scenario = self.declare_parameter(
-            "scenario", "wafer_stage", d(description="scenario file or shipped name", read_only=True)
-        ).value
-        self.declare_parameter(
-            VERSION_PARAMETER,
-            CONTRACT_VERSION,
-            d(description="the stage contract version this stage speaks (docs/stage-contract.md)", read_only=True),
-        )
-        autostart = self.declare_parameter(
-            "autostart",
-            True,
-            d(description="configure and activate at start (false: stay unconfigured for a manager)", read_only=True),
-        ).value
-        self.declare_parameter(
-            "loop_mode", "embedded", d(description="embedded | lockstep", additional_constraints=" | ".join(LOOP_MODES))
-        )
-        declare_bounded(
-            self,
-            "real_time_factor",
-            0.0,
-            "0 = as fast as possible; 1 = the loop paced to the wall clock (>= 0)",
-            0.0,
-            1000.0,
-        )
-        declare_bounded(self, "telemetry_batch", 1000, "samples per /stage/telemetry message", 1, 1_000_000)
-        declare_bounded(
-            self,
-            "controller_timeout_s",
-            10.0,
-            "how long an experiment waits for the controller realisation it needs, s",
-            0.0,
-            3600.0,
-        )
-        declare_bounded(
-            self,
-            "lockstep_timeout_s",
-            5.0,
-            "lockstep: how long one sample waits for the controller's answer, s",
-            0.001,
-            3600.0,
-        )
-        declare_bounded(
-            self,
-            "max_duration_s",
-            60.0,
-            "longest experiment a request may ask for, s (a 60 s trace is ~50 MB)",
-            0.001,
-            3600.0,
-        )
-        self._scenario: Scenario = load_scenario(scenario)
+        self._options = declare_options(self, StageOptions)
+        start = self._options.current
+        self._scenario: Scenario = load_scenario(start.scenario)
         self._machine_limits = self._scenario.stage.interlocks
         for name, attr in INTERLOCK_PARAMS.items():
             self.declare_parameter(
                 name,
                 float(getattr(self._machine_limits, attr)),
-                d(
+                ParameterDescriptor(
                     description=f"{declaration(Interlocks, attr).text()}; "
                     f"0 < value <= the scenario's {getattr(self._machine_limits, attr):g} (tighten only)"
                 ),
@@ -226,9 +179,7 @@ class StageNode(LifecycleNode):
         self._loop_pub = self.create_publisher(LoopSample, "~/loop_sample", LOCKSTEP)
         # lockstep: the experiment's thread takes the controller's answers itself (no hand-off per sample)
         self._loop = Caller(self, suffix="loop")
-        self._link = ControlLink(
-            self._send_sample, wait=self._loop.spin_until, timeout_s=self._param("lockstep_timeout_s")
-        )
+        self._link = ControlLink(self._send_sample, wait=self._loop.spin_until, timeout_s=start.lockstep_timeout_s)
         self._control_sub = self._loop.subscription(ControlSample, "controller/control", self._on_control, LOCKSTEP)
         self._log = FastLog(self)
         self.create_subscription(
@@ -262,10 +213,10 @@ class StageNode(LifecycleNode):
         self._alive = announce_alive(self)
         self.diagnostics = Diagnostics(self, self.health)
         self.get_logger().info(
-            f"scenario {self._scenario.name} ({self._scenario.source}), loop_mode={self._param('loop_mode')}, "
-            f"real_time_factor={self._param('real_time_factor')}"
+            f"scenario {self._scenario.name} ({self._scenario.source}), loop_mode={start.loop_mode}, "
+            f"real_time_factor={start.real_time_factor}"
         )
-        if autostart:
+        if start.autostart:
             self.trigger_configure()
             self.trigger_activate()
 
@@ -283,7 +234,7 @@ class StageNode(LifecycleNode):
                 "missed_deadlines": self._missed,
                 "controller_version": self._version,
                 VERSION_PARAMETER: CONTRACT_VERSION,
-                "loop_mode": self._param("loop_mode"),
+                "loop_mode": self._options.current.loop_mode,
                 "real_time_factor": f"{self.last_real_time_factor:.3g}",
             },
         )
@@ -336,19 +287,9 @@ class StageNode(LifecycleNode):
             self.get_logger().error(f"{new_state}: the experiment in flight did not stop within {DEACTIVATE_WAIT_S} s")
         self.get_logger().info(f"{new_state}: experiments refused")
 
-    def _param(self, name: str) -> Any:
-        return self.get_parameter(name).value
-
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
-        for p in changes:
-            if p.name == "loop_mode" and p.value not in LOOP_MODES:
-                return SetParametersResult(
-                    successful=False, reason=f"loop_mode={p.value!r}: must be one of {LOOP_MODES}"
-                )
-            if p.name == "real_time_factor" and not (
-                isinstance(p.value, float) and math.isfinite(p.value) and p.value >= 0
-            ):
-                return SetParametersResult(successful=False, reason=f"real_time_factor={p.value!r}: must be >= 0")
+        """Refuse an ``interlocks.*`` set that raises a limit above the scenario's (the stage's own parameters are
+        checked by their declarations, :class:`~ift_ros.ros.nodes.options.StageOptions`)."""
         limits = {INTERLOCK_PARAMS[p.name]: p.value for p in changes if p.name in INTERLOCK_PARAMS}
         try:
             self._machine_limits.tightened(limits)
@@ -366,7 +307,9 @@ class StageNode(LifecycleNode):
 
     def _apply_interlocks(self) -> None:
         """Put the interlock parameters into the testbed (called with the testbed idle)."""
-        limits = self._machine_limits.tightened({a: float(self._param(n)) for n, a in INTERLOCK_PARAMS.items()})
+        limits = self._machine_limits.tightened(
+            {a: float(self.get_parameter(n).value) for n, a in INTERLOCK_PARAMS.items()}
+        )
         self._testbed.stage = replace(self._testbed.stage, interlocks=limits)
 
     @property
@@ -376,7 +319,7 @@ class StageNode(LifecycleNode):
 
     def _check_request(self, kind: str, duration_s: float) -> None:
         """Refuse a request the stage cannot run, naming the field and its allowed range."""
-        stage_request.check_kind_and_duration(kind, duration_s, float(self._param("max_duration_s")))
+        stage_request.check_kind_and_duration(kind, duration_s, self._options.current.max_duration_s)
 
     # -- controller -----------------------------------------------------------------------------------------
     @property
@@ -410,7 +353,8 @@ class StageNode(LifecycleNode):
     def _runs_inline(self, req: RunExperiment.Request) -> bool:
         """Whether an experiment can run in the executor thread: unpaced and embedded (milliseconds; an FRF tens),
         its controller already loaded (waiting for one needs the executor), and no other experiment running."""
-        if self._param("loop_mode") != "embedded" or float(self._param("real_time_factor")) != 0.0:
+        options = self._options.current
+        if options.loop_mode != "embedded" or options.real_time_factor != 0.0:
             return False
         if not (self._version > 0 and int(req.controller_version) <= self._version):
             return False
@@ -425,7 +369,7 @@ class StageNode(LifecycleNode):
 
     def _wait_version(self, version: int) -> None:
         """With ``self._cond`` held: wait until realisation ``version`` (0: any) is loaded."""
-        timeout = float(self._param("controller_timeout_s"))
+        timeout = self._options.current.controller_timeout_s
         if not self._cond.wait_for(lambda: self._version >= max(version, 1) or self._stop.is_set(), timeout):
             raise GraphError(
                 f"controller realisation {version or 'any'} not received within {timeout:g} s "
@@ -474,9 +418,10 @@ class StageNode(LifecycleNode):
         the real-time factor when paced, plus a margin (unpaced, milliseconds to tens of them; lockstep, a sample
         per round trip). What the heartbeats say, so that a supervisor takes a long experiment for busy."""
         length = self._testbed.time_grid(duration_s, trajectory).size * self._testbed.stage.ts_s
-        rtf = float(self._param("real_time_factor"))
+        options = self._options.current
+        rtf = options.real_time_factor
         paced = length / rtf if rtf > 0.0 else 0.0
-        lockstep = length * 1e4 * 1e-3 if self._param("loop_mode") == "lockstep" else 0.0  # ~1 ms a sample
+        lockstep = length * 1e4 * 1e-3 if options.loop_mode == "lockstep" else 0.0  # ~1 ms a sample
         return max(paced, lockstep) + 1.0
 
     def _run_locked(
@@ -490,9 +435,8 @@ class StageNode(LifecycleNode):
     ) -> tuple[Trace, float, int]:
         """:meth:`run`'s experiment, with ``self._cond`` held and the request checked."""
         self._telemetry_sent = 0
-        mode = self._param("loop_mode")
-        rtf = float(self._param("real_time_factor"))
-        batch = int(self._param("telemetry_batch"))
+        options = self._options.current  # one set of values for the whole experiment
+        mode, rtf, batch = options.loop_mode, options.real_time_factor, options.telemetry_batch
         ts = self._testbed.stage.ts_s
         pacer = _Pacer(ts, rtf)
         if mode == "lockstep":
@@ -564,7 +508,7 @@ class StageNode(LifecycleNode):
         pacer: _Pacer,
         batch: int,
     ) -> Trace:
-        self._link.timeout_s = float(self._param("lockstep_timeout_s"))
+        self._link.timeout_s = self._options.current.lockstep_timeout_s
         deadline = time.monotonic() + self._link.timeout_s
         while self._loop_pub.get_subscription_count() == 0 or self._control_sub.get_publisher_count() == 0:
             if time.monotonic() > deadline:
@@ -656,7 +600,7 @@ class StageNode(LifecycleNode):
                 stage_request.check_item(
                     item,
                     k,
-                    max_duration_s=float(self._param("max_duration_s")),
+                    max_duration_s=self._options.current.max_duration_s,
                     ts_s=self._testbed.stage.ts_s,
                     samples=lambda d, t: self._testbed.time_grid(d, t).size,
                 )
@@ -725,7 +669,8 @@ class StageNode(LifecycleNode):
             outcome = f"aborted: {trace.message}"
         self._last_experiment = f"{trace.experiment_id} ({trace.kind}): {outcome}"
         self._log.info(
-            f"experiment {trace.experiment_id} ({trace.kind}, {self._param('loop_mode')}): {len(trace)} samples in "
+            f"experiment {trace.experiment_id} ({trace.kind}, {self._options.current.loop_mode}): {len(trace)} "
+            f"samples in "
             f"{wall:.3f} s, real-time factor {rtf:.3g}, controller v{trace.controller_version}"
             + ("" if trace.ok else f", ABORTED: {trace.message}")
         )

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from ift_ros_msgs.msg import CampaignInfo, SensitivityCheck, TuningProgress
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
-from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, SetParametersResult
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -70,6 +70,7 @@ from ift_ros.ros.nodes.campaign_action import CampaignAction
 from ift_ros.ros.nodes.campaign_bag import CampaignBag
 from ift_ros.ros.nodes.graph_rig import GraphRig
 from ift_ros.ros.nodes.health import tuner_health
+from ift_ros.ros.nodes.options import TunerOptions
 from ift_ros.ros.nodes.tuner_view import TunerView, tuner_view
 from ift_ros.ros.runtime import (
     LATCHED,
@@ -78,13 +79,13 @@ from ift_ros.ros.runtime import (
     Diagnostics,
     Peer,
     announce_alive,
-    declare_bounded,
     declare_restart_wait,
     declare_typed,
     now_stamp,
     run_nodes,
     threaded,
 )
+from ift_ros.ros.runtime.options import declare_options
 
 FEEDBACK_REPORTED = (
     "feedback.sb_db",
@@ -189,49 +190,16 @@ class TunerNode(Node):
 
     def __init__(self, node_name: str = "tuner", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        scenario = self.declare_parameter(
-            "scenario",
-            "wafer_stage",
-            d(
-                description="scenario file or shipped name (trajectory, controller structure, tuning settings)",
-                read_only=True,
-            ),
-        ).value
-        declare_bounded(self, "timeout_s", 120.0, "bound of one experiment or FRF call, s", 0.1, 86400.0)
-        declare_bounded(
-            self,
-            "apply_timeout_s",
-            10.0,
-            "bound of one parameter set on /controller plus the wait for its realisation, s",
-            0.1,
-            3600.0,
-        )
-        declare_bounded(
-            self,
-            "first_experiment_id",
-            -1,
-            "id of the first campaign's first experiment; -1 = the scenario's",
-            -1,
-            2**62,
-            read_only=True,
-        )
-        self.declare_parameter(
-            "record",
-            True,
-            d(description="record every campaign into a bag through /recorder (when it runs)"),
-        )
-        declare_bounded(
-            self, "recorder_timeout_s", 10.0, "bound of a /recorder/start or /recorder/stop call, s", 0.1, 600.0
-        )
-        self._view: TunerView = tuner_view(scenario)
+        self._options = declare_options(self, TunerOptions)
+        start_options = self._options.current
+        self._view: TunerView = tuner_view(start_options.scenario)
         start = settings_io.tuning_parameter_values(self._view.campaign)
         for tp in settings_io.tuning_parameters():
             spec = params.ParamSpec(tp.name, tp.kind, tp.setting)
             declare_typed(self, tp.name, start[tp.name], params.descriptor(spec, ts_s=self._view.ts_s))
         self._tuning_parameters()  # a --params-file's values are checked here: a bad one stops the node at start
         self.add_on_set_parameters_callback(self._on_set_tuning)
-        first = int(self.get_parameter("first_experiment_id").value)
+        first = start_options.first_experiment_id
         self._next_id = first if first >= 0 else self._view.campaign.first_experiment_id
         self._busy = threading.Lock()
         self._campaign: str = ""
@@ -244,8 +212,8 @@ class TunerNode(Node):
             self._view.trajectory,
             caller=self._caller,
             callback_group=group,
-            timeout_s=float(self.get_parameter("timeout_s").value),
-            apply_timeout_s=float(self.get_parameter("apply_timeout_s").value),
+            timeout_s=start_options.timeout_s,
+            apply_timeout_s=start_options.apply_timeout_s,
         )
         self._progress = self.create_publisher(TuningProgress, "~/progress", STREAM)
         self._sensitivity = self.create_publisher(SensitivityCheck, "~/sensitivity", STREAM)
@@ -358,8 +326,8 @@ class TunerNode(Node):
         self._alive.busy(f"campaign:{campaign_id}")  # no bound: the executor keeps serving meanwhile
         mode = str(req.mode) or self._view.campaign.mode  # the campaign's, once its settings are resolved
         rig = self.rig
-        rig.timeout_s = float(self.get_parameter("timeout_s").value)
-        rig.apply_timeout_s = float(self.get_parameter("apply_timeout_s").value)
+        options = self._options.current
+        rig.timeout_s, rig.apply_timeout_s = options.timeout_s, options.apply_timeout_s
         rig.published = {}  # what this campaign publishes: the recorder waits for all of it before closing its bag
         publishers = {p.name: p for p in (rig.stage, rig.orchestrator, rig.controller)}
         self._instances = {name: (peer, peer.current()) for name, peer in publishers.items()}
@@ -567,12 +535,12 @@ class TunerNode(Node):
     def _start_bag(self, campaign_id: str) -> str:
         """Open the campaign's bag through /recorder (:class:`~ift_ros.ros.nodes.campaign_bag.CampaignBag`), to hold
         every node's campaign topics (:func:`bag_publishers`); returns its path, or "" when not recording."""
-        if not bool(self.get_parameter("record").value):
+        if not self._options.current.record:
             return ""
         rig = self.rig
         nodes = [qualified(self.get_namespace(), p.name) for p in (rig.stage, rig.controller, rig.orchestrator)]
         expect = bag_publishers([*nodes, self.get_fully_qualified_name()], self._parameter_events)
-        return self._bag.start(campaign_id, expect, float(self.get_parameter("recorder_timeout_s").value))
+        return self._bag.start(campaign_id, expect, self._options.current.recorder_timeout_s)
 
     def _stop_bag(self, resp: Tune.Response, bag: str) -> None:
         """Close the campaign's bag once it holds what the campaign published, less what a node that died during it
@@ -580,7 +548,7 @@ class TunerNode(Node):
         died = {name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst}
         expected = expectations_without(self.rig.published, died, self.get_namespace())
         names = [qualified(self.get_namespace(), n) for n in sorted(died)]
-        self._bag.stop(resp, bag, expected, names, float(self.get_parameter("recorder_timeout_s").value))
+        self._bag.stop(resp, bag, expected, names, self._options.current.recorder_timeout_s)
 
     def _publish_info(self, campaign_id: str, resolved: Resolved, settings: CampaignSettings, bag: str) -> None:
         # settings_yaml: the tuner settings, under "controller" what the parameters do not say (eq. (30)'s reading),

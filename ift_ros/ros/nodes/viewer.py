@@ -10,6 +10,7 @@ It costs the graph little and never holds a publisher back: a subscription callb
 (``queue_size``); a full queue drops the message and counts it. A worker thread logs from the queue to the server,
 which keeps at most ``backlog`` messages per client and drops a stalled client's oldest. A client that subscribes to a
 latched topic is sent its last message again. The server listens on ``host`` (``127.0.0.1`` unless given on purpose).
+Its parameters (:class:`~ift_ros.ros.nodes.options.ViewerOptions`) are read at start-up only.
 """
 
 from __future__ import annotations
@@ -28,17 +29,11 @@ from rclpy.node import Node
 from ift_ros.bag.msgdefs import definition
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.names import qualified
+from ift_ros.ros.nodes.options import ViewerOptions
 from ift_ros.ros.runtime import run_nodes
+from ift_ros.ros.runtime.options import declare_options
 from ift_ros.ros.runtime.qos import LATCHED, STREAM, TELEMETRY, TRACES
-from ift_ros.ros.view import (
-    TELEMETRY_HZ,
-    VIEWED,
-    RateGate,
-    ViewedTopic,
-    channel_metadata,
-    check_telemetry_hz,
-    schema_text,
-)
+from ift_ros.ros.view import VIEWED, RateGate, ViewedTopic, channel_metadata, schema_text
 
 
 def _msg_class(msgtype: str) -> Any:
@@ -51,39 +46,20 @@ READY_LINE = "viewer: serving"
 """Start of the line the viewer logs once its server listens: ``viewer: serving ws://HOST:PORT (N channels)``."""
 
 
-def check_port(port: int) -> int:
-    """``port`` if a server can listen on it (0: any free port).
-
-    Raises
-    ------
-    InvalidParameterError
-        For a port outside 0..65535.
-    """
-    if not (isinstance(port, int) and 0 <= port <= 65535):
-        raise InvalidParameterError("port", port, "must be a TCP port, 0..65535 (0: any free one)")
-    return port
-
-
 class ViewerNode(Node):
     """Serves the graph's topics over the Foxglove WebSocket protocol."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("viewer", **kwargs)
-        host = str(self.declare_parameter("host", "127.0.0.1").value)
-        port = check_port(int(self.declare_parameter("port", 8765).value))
-        telemetry_hz = check_telemetry_hz(float(self.declare_parameter("telemetry_hz", TELEMETRY_HZ).value))
-        queue_size = int(self.declare_parameter("queue_size", 1000).value)
-        backlog = int(self.declare_parameter("backlog", 1024).value)
-        if queue_size < 1 or backlog < 1:
-            raise InvalidParameterError("queue_size/backlog", (queue_size, backlog), "must be >= 1")
-        self.add_on_set_parameters_callback(self._on_set)
+        options = declare_options(self, ViewerOptions).current  # read-only: fixed while it serves
+        host, port, telemetry_hz = options.host, options.port, options.telemetry_hz
         self.received = 0
         """Messages the subscriptions delivered (the telemetry's included, shown or not)."""
         self.dropped = 0
         """Admitted messages the full queue dropped."""
         self.logged = 0
         """Messages handed to the server."""
-        self._queue: queue.Queue[tuple[str, int, bytes]] = queue.Queue(maxsize=queue_size)
+        self._queue: queue.Queue[tuple[str, int, bytes]] = queue.Queue(maxsize=options.queue_size)
         self._stop = threading.Event()
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._lock = threading.Lock()
@@ -117,7 +93,7 @@ class ViewerNode(Node):
                 port=port,
                 context=self._fox,
                 server_listener=_Resend(self),
-                message_backlog_size=backlog,
+                message_backlog_size=options.backlog,
             )
         except RuntimeError as exc:  # FoxgloveError: the port is taken, the host is not an address here
             self._stop.set()
@@ -126,15 +102,6 @@ class ViewerNode(Node):
         self.get_logger().info(f"{READY_LINE} {where} ({len(self._channels)} channels, telemetry {telemetry_hz:g}/s)")
         if host not in ("127.0.0.1", "localhost", "::1"):
             self.get_logger().warning(f"the view listens on {host}: reachable beyond this host")
-
-    @staticmethod
-    def _on_set(changes: list[Any]) -> Any:
-        from rcl_interfaces.msg import SetParametersResult
-
-        names = [p.name for p in changes if p.name in ("host", "port", "telemetry_hz", "queue_size", "backlog")]
-        if names:
-            return SetParametersResult(successful=False, reason=f"{', '.join(names)}: read at start-up only")
-        return SetParametersResult(successful=True)
 
     def _receiver(self, topic: str, viewed: ViewedTopic) -> Any:
         gate = self._gates.get(topic)

@@ -25,7 +25,7 @@ def test_its_settings_are_fixed_while_it_serves(ros_context: Any) -> None:
     node = ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=0)])
     try:
         result = node.set_parameters([Parameter("telemetry_hz", value=5.0)])[0]
-        assert not result.successful and "start-up" in result.reason
+        assert not result.successful and "read-only parameter: telemetry_hz" in result.reason
         assert node.get_parameter("telemetry_hz").value == 20.0
     finally:
         node.destroy_node()
