@@ -8,6 +8,7 @@ answer, how peers' liveness is known, and the QoS profiles.
 * :mod:`.liveness`: heartbeats (:func:`announce_alive`) and :class:`Peer`.
 * :mod:`.process`: a node process's entry point (:func:`run_nodes`).
 * :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
+* :mod:`.options`: a node's own parameters declared from its options class (:func:`~.options.declare_options`).
 * :mod:`.log`: log lines without rclpy's per-line caller inspection.
 * :mod:`.diagnostics`: every node's health on ``diagnostics`` (:class:`Diagnostics`).
 """
