@@ -28,19 +28,12 @@ T = TypeVar("T")
 
 
 class Options(Generic[T]):
-    """A node's own parameters, declared from the options class ``cls`` (see :func:`declare_options`).
-
-    Attributes
-    ----------
-    names : tuple of str
-        The parameters, in declaration order (the fields' names).
-    """
+    """A node's own parameters, declared from the options class ``cls`` (see :func:`declare_options`): the options
+    in force, and the callbacks that check a set against the declarations and then take it in."""
 
     def __init__(self, node: Node, cls: type[T], current: T) -> None:
-        self._cls = cls
         self._current = current
         self._fields = {d.name: d for d in declared(cls)}
-        self.names = tuple(self._fields)
         if any(not _setting(d).read_only for d in self._fields.values()):
             node.add_on_set_parameters_callback(self._on_set)
             node.add_post_set_parameters_callback(self._on_applied)
