@@ -33,7 +33,11 @@ def _on_a_line(x: FloatArray) -> Evaluation:
 def test_a_polish_along_a_flat_direction_ends_at_its_minimum() -> None:
     """SLSQP polished from (1.2, 1.5) stops where the objective stops falling by more than its rounding; finished,
     the answer is where the gradient vanishes (scipy's ``root`` on the gradient, from (1, 2)) to 1e-9."""
-    found = opt.root(lambda x: _flat(x)[1], np.array([1.0, 2.0]), tol=1e-14)
+
+    def gradient(x: FloatArray) -> FloatArray:
+        return _flat(x)[1]
+
+    found = opt.root(gradient, np.array([1.0, 2.0]), tol=1e-14)
     assert found.success
     xf, objective = slsqp_design(_flat, np.array([1.2, 1.5]), LO, HI, 1, finish=True)
     assert np.max(np.abs(xf - found.x)) < 1e-9
