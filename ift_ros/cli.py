@@ -389,7 +389,9 @@ def _autotune_parser(sub: Any) -> None:
         type=float,
         help="keep |S| <= S_b - this on the FRF, dB (default: the scenario's placement.margin_db)",
     )
-    p.add_argument("--no-notch-tuning", action="store_true", help="refine kp, fd, fi only")
+    p.add_argument(
+        "--no-notch-tuning", action="store_true", help="refine no filter parameter (kp, fd, fi and the low-pass)"
+    )
     p.add_argument("--json", metavar="FILE", help="also write the campaign as JSON")
     p.add_argument("--figure", metavar="PNG", help="also draw the FRF, resonances, notches and |S| per stage")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

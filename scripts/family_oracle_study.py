@@ -144,9 +144,12 @@ def run_case(
 def against(scenario: str, index: int, seed: int, stored: dict[str, Any]) -> dict[str, Any]:
     """Case ``index``'s campaign run again, judged by the oracle's figures of ``stored`` (its row in a result
     file): the oracle never sees the campaign, so its figures stand while the stage, the start and the trajectory
-    do (the start's ``J_e`` must agree to 1e-12 relative)."""
+    do (the start's ``J_e`` must agree to :data:`~ift_ros.core.study.crosscheck.REL_TOLERANCE`, 1e-9 relative: the
+    same simulation on another CPU differs by up to 1.4e-12, a different case by far more)."""
+    from ift_ros.core.study.crosscheck import REL_TOLERANCE
+
     row = autotune_row(index, _case(scenario, index, seed))
-    if abs(row["j_start"] / stored["j_start"] - 1.0) > 1e-12:
+    if abs(row["j_start"] / stored["j_start"] - 1.0) > REL_TOLERANCE:
         raise SystemExit(f"case {index}: the start's J_e {row['j_start']} is not the file's {stored['j_start']}")
     return _with_ratios({**stored, **row})
 
