@@ -69,7 +69,7 @@ def not_recorded(namespace: str) -> list[str]:
 
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
-_REPO = Path(__file__).resolve().parents[2]
+_REPO = Path(__file__).resolve().parents[3]
 DEFAULT_BAGS_DIR = _REPO / "bags" if (_REPO / "pyproject.toml").is_file() else Path.cwd() / "bags"
 """The repository's ``bags/`` in a source checkout, else ``./bags``."""
 
