@@ -24,7 +24,7 @@
   mutated: "options={\"maxiter\": 101, \"ftol\": 1e-12},"
   why: SLSQP converges on these quadratic models in far fewer than 100 iterations; a 101st is never reached
 - function: AutotuneResult.summary
-  mutated: f"notches at {notches} Hz" + (f", low-pass {lp.f_hz:.1f} Hz" if (lp is not None) or True else "")
+  mutated: "+ (f\", low-pass {lp.f_hz:.1f} Hz\" if (lp is not None) or True else \"\")"
   why: ControllerParams refuses a missing low-pass (the PID needs a roll-off), so lp is never None
 - function: _final
   mutated: "if s_max is not None or frf is not None:"
@@ -104,3 +104,24 @@
 - function: gate_candidate
   mutated: "if g_mid[k] >= epsilon_db:"
   why: differs only when |S| between two points exceeds S_b by exactly epsilon in floating point, a coincidence no FRF within the contract is built to hit
+- function: refinement_box
+  mutated: pairs = [box.get(n.rsplit(".", )[-1], (-math.inf, math.inf)) for n in names]
+  why: a refined name holds at most one dot (notchN.key, lp_f_hz), so every split of it ends in the same key
+- function: refinement_box
+  mutated: pairs = [box.get(n.split(".", 1)[-1], (-math.inf, math.inf)) for n in names]
+  why: a refined name holds at most one dot (notchN.key, lp_f_hz), so every split of it ends in the same key
+- function: refinement_box
+  mutated: pairs = [box.get(n.rsplit(".", 2)[-1], (-math.inf, math.inf)) for n in names]
+  why: a refined name holds at most one dot (notchN.key, lp_f_hz), so every split of it ends in the same key
+- function: refinement_box
+  mutated: return np.array([p[0] for p in pairs], dtype=None), np.array([p[1] for p in pairs], dtype=float)
+  why: every bound is a Python float (the box's numbers and math.inf), which NumPy makes float64 without the dtype
+- function: refinement_box
+  mutated: return np.array([p[0] for p in pairs], ), np.array([p[1] for p in pairs], dtype=float)
+  why: every bound is a Python float (the box's numbers and math.inf), which NumPy makes float64 without the dtype
+- function: refinement_box
+  mutated: return np.array([p[0] for p in pairs], dtype=float), np.array([p[1] for p in pairs], dtype=None)
+  why: every bound is a Python float (the box's numbers and math.inf), which NumPy makes float64 without the dtype
+- function: refinement_box
+  mutated: return np.array([p[0] for p in pairs], dtype=float), np.array([p[1] for p in pairs], )
+  why: every bound is a Python float (the box's numbers and math.inf), which NumPy makes float64 without the dtype

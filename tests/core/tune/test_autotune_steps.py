@@ -945,3 +945,128 @@ def test_the_placement_is_asked_for_on_the_measured_frf_from_the_start_with_the_
         assert args[3] == replace(settings.placement, for_disturbance=feedforward)
         # the shaping filters are admitted by autotune's own gate: the start passes it, a loop 100x stiffer does not
         assert callable(admit) and admit(PID, HEAVY) and not admit(replace(PID, kp=100.0 * PID.kp), HEAVY)
+
+
+# --- the refinement's box and damping rows on problems their rules must bind ---
+
+
+def _box_problem(
+    notches: tuple[Notch, ...], lowpass: LowPass, names: tuple[str, ...], pull: dict[str, float]
+) -> StepProblem:
+    """A separable model ``|x - x0|^2 / 2`` in relative coordinates of ``names``, ``x0`` the relative ``pull`` of
+    each (0 where not given); COARSE (``|S|`` far below its limit), radius 0.4, 10 kHz."""
+    p = ControllerParams(kp=1e5, fd_hz=10.0, fi_hz=2.0, lowpass=lowpass, notches=notches, ts_s=TS)
+    rho = p.feedback_vector(names)
+    grad = -C_SCALE * np.array([pull.get(n, 0.0) for n in names]) / rho
+    return StepProblem(
+        p, names, grad, C_SCALE * np.diag(1.0 / rho**2), COARSE, np.full(len(COARSE.f_hz), 50.0), 0.4, (),
+        1.1, 0.08,
+    )  # fmt: skip
+
+
+def test_step_keeps_the_lowpass_between_its_box_edges() -> None:
+    """``lp_f_hz`` 2000 Hz pulled up 30 % stops at 0.45 Nyquist = 2250 Hz (10 kHz); ``lp_zeta`` 0.12 pulled down
+    30 % stops at 0.1."""
+    pr = _box_problem((), LowPass(2000.0, 0.12), ("lp_f_hz", "lp_zeta"), {"lp_f_hz": 0.3, "lp_zeta": -0.3})
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None and sol.params.lowpass is not None
+    assert sol.params.lowpass.f_hz == pytest.approx(2250.0, rel=1e-9)
+    assert sol.params.lowpass.zeta == pytest.approx(0.1, rel=1e-9)
+
+
+def test_step_holds_the_damping_rule_of_the_notch_whose_dampings_are_refined() -> None:
+    """Two notches, the second's dampings refined alone (``zeta_z`` 0.1, ``zeta_p`` 0.11, pulled up and down 30 %):
+    its step ends on ``zeta_z = zeta_p`` as in the one-notch case, the first notch untouched."""
+    first, second = Notch(300.0, 0.02, 300.0, 0.2), Notch(1000.0, 0.1, 1000.0, 0.11)
+    names = ("notch2.zeta_z", "notch2.zeta_p")
+    pr = _box_problem((first, second), LowPass(2000.0, 0.7), names, {names[0]: 0.3, names[1]: -0.3})
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    a, b, x0 = np.array([-0.1, 0.11]), -0.01, np.array([0.3, -0.3])
+    x = x0 + a * (b - a @ x0) / (a @ a)
+    n1, n2 = sol.params.notches
+    assert n1 == first
+    assert n2.zeta_z == pytest.approx(0.1 * (1 + x[0]), rel=1e-6) and n2.zeta_z == pytest.approx(n2.zeta_p, rel=1e-9)
+
+
+def test_a_zero_damping_refined_without_its_pole_damping_has_no_damping_rule() -> None:
+    """``zeta_z`` alone (0.1, ``zeta_p`` 0.11 kept) pulled up 30 %: the rule needs both, so none binds and the step is
+    the full 30 %."""
+    pr = _box_problem(
+        (Notch(1000.0, 0.1, 1000.0, 0.11),), LowPass(2000.0, 0.7), ("notch1.zeta_z",), {"notch1.zeta_z": 0.3}
+    )
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    assert sol.params.notches[0].zeta_z == pytest.approx(0.13, rel=1e-6)
+
+
+def test_step_keeps_the_height_of_a_filter_placed_above_one() -> None:
+    """A filter placed with ``zeta_z / zeta_p`` = 1.5 (0.3 over 0.2) whose zero damping is pulled up 30 %: its own
+    ratio is the ceiling, ``x_z <= x_p``, so the step is the projection of ``x0 = (0.3, 0)`` onto ``x_z = x_p``:
+    both 15 % up."""
+    names = ("notch1.zeta_z", "notch1.zeta_p")
+    pr = _box_problem((Notch(1000.0, 0.3, 1000.0, 0.2),), LowPass(2000.0, 0.7), names, {names[0]: 0.3})
+    sol = refine_step(pr, bound_check=lambda q: "")
+    assert sol.params is not None
+    n = sol.params.notches[0]
+    assert n.zeta_z == pytest.approx(0.3 * 1.15, rel=1e-6) and n.zeta_p == pytest.approx(0.2 * 1.15, rel=1e-6)
+
+
+# --- the placement autotune asks for ---
+
+
+@pytest.mark.parametrize(("before", "for_disturbance"), [(0, False), (1, True), (4, True)])
+def test_the_placement_is_shaped_for_the_disturbance_when_feedforward_comes_first(
+    before: int, for_disturbance: bool
+) -> None:
+    """One feedforward iteration before the refinement is enough for the loop to be shaped for the disturbance
+    (the scenario's setting kept); none, and it is shaped for bandwidth."""
+    c = _campaign(2, autotune_settings=AutotuneSettings(feedforward_before=before), feedforward=True)
+    assert c.placement.for_disturbance
+    assert autotune.placement_settings(c).for_disturbance is for_disturbance
+
+
+@pytest.mark.parametrize(
+    ("measured", "debiased", "admitted"),
+    [(HEAVY, LIGHT, False), (LIGHT, HEAVY, False), (HEAVY, HEAVY, True)],
+)
+def test_the_placement_admits_a_design_only_where_both_frfs_keep_the_margin(
+    monkeypatch: pytest.MonkeyPatch, measured: FrequencyResponse, debiased: FrequencyResponse, admitted: bool
+) -> None:
+    """The placement's ``admit`` is the gate on the measured FRF and the design's debiased one: ``S_b`` 0.01 dB
+    too low for the light body's max |S| (and 1.5 dB above the heavy one's), a design is refused wherever the light
+    body is one of the two."""
+    seen: dict[str, object] = {}
+
+    def place(*args: object, **kwargs: object) -> str:
+        seen.update(kwargs)
+        return "placed"
+
+    monkeypatch.setattr(autotune, "place_controller", place)
+    campaign = _campaign(2, sb_db=M_LIGHT + MARGIN - 0.01)
+    assert autotune.autotune_placement(measured, PID, campaign) == "placed"
+    admit = seen["admit"]
+    assert callable(admit)
+    assert admit(PID, debiased) is admitted
+
+
+def test_summary_names_the_shaping_filters_apart_from_the_notches() -> None:
+    """One notch on a mode (417.3 Hz) and one shaping filter (120 Hz, the last notch): each named in its place."""
+    shaped = replace(NOTCHED, notches=(*NOTCHED.notches, Notch(120.0, 0.05, 130.0, 0.5)))
+    found = (Resonance(417.3, 0.01, 20.0, 9.0, 0.99, 4, True),)
+    pl = Placement(RigidBody(10.0, 6.0, 60.0, 0.0), found, (0,), LoopDesign(shaped, 0.0, 0.0, 50.0, 1))
+    res = replace(_result(pl, {}, (2e-12, 3e-13, 1.5e-13)), placed=shaped)
+    assert res.summary().startswith(
+        "FRF: rigid body 10 kg, 1 resonances (1 trusted); placed notches at 417.3 Hz, shaping filters at 120.0 Hz, "
+        "low-pass 200.0 Hz; "
+    )
+
+
+def test_the_step_leaves_the_lowpass_and_the_dampings_where_told(scripted: Scripted) -> None:
+    """``tune_lowpass`` and ``tune_dampings`` off: the step problem refines ``kp, fd, fi`` and the notch's
+    frequencies, not the low-pass nor the dampings."""
+    scripted.placed, scripted.debiased = NOTCHED, None
+    settings = AutotuneSettings(tune_lowpass=False, tune_dampings=False)
+    run_autotune(ScriptedRig(HEAVY), _campaign(2, autotune_settings=settings))
+    (pr,) = scripted.problems
+    assert pr.names == ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
