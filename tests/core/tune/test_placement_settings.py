@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from ift_ros.core.tune.placement import PlacementSettings
+from ift_ros.core.tune.placement import PlacementSettings, lowpass_box
 from ift_ros.errors import InvalidParameterError
 
 
@@ -22,3 +22,8 @@ def test_a_design_frequency_that_is_not_positive_and_finite_is_refused(f_hz: flo
 @pytest.mark.parametrize("f_hz", [None, 0.5, 1e-6, 800.0])
 def test_a_positive_finite_design_frequency_or_none_is_kept(f_hz: float | None) -> None:
     assert PlacementSettings(f_design_hz=f_hz).f_design_hz == f_hz
+
+
+def test_the_lowpass_box_is_20_hz_to_045_nyquist_and_damping_01_to_2() -> None:
+    """At 10 kHz (Nyquist 5 kHz): ``(lp_f_hz, lp_zeta)`` from ``(20 Hz, 0.1)`` to ``(2250 Hz, 2)``."""
+    assert lowpass_box(5000.0) == ((20.0, 0.1), (2250.0, 2.0))
