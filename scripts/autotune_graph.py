@@ -24,7 +24,7 @@ from typing import Any
 from ift_ros.core.model.modal import parse_modal_stage
 from ift_ros.core.scenario import load_scenario, safe_load
 from ift_ros.core.study.crosscheck import RESIMULATED_REL_TOLERANCE, compare
-from ift_ros.core.tune.autotune import AUTOTUNE_MODE, run_autotune
+from ift_ros.core.tune.autotune import AUTOTUNE_MODE, rho_named, run_autotune
 from ift_ros.ros import convert
 from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
 from ift_ros.ros.tools.client import GraphClient, set_discovery, tune_request
@@ -62,7 +62,7 @@ def one_stage(name: str, iterations: int, domain_id: int, bags: Path) -> dict[st
     )
     final = compare(
         [*convert.from_array(resp.final_parameters), resp.final_cost_e],
-        [*off.final.feedback_vector(names), off.cost_e_final],
+        [*rho_named(off.final, tuple(names)), off.cost_e_final],
         rel_tolerance=RESIMULATED_REL_TOLERANCE,
     )
     applied = rc.applied or []

@@ -62,14 +62,20 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
     args = ("--mode", AUTOTUNE_MODE, "--iterations", str(ITERATIONS))
     code, res, out = cli_tune(graph.domain_id, *args, tmp=tmp_path, timeout_s=600.0)
     assert code == 0 and res["success"], out
-    assert "placed notches at" in res["message"] and "J_e start" in res["message"], res["message"]
+    assert "FRF: rigid body" in res["message"] and "J_e start" in res["message"], res["message"]
     offline = run_autotune(sc.rig(), dataclasses.replace(sc.campaign, iterations=ITERATIONS))
     names = [  # the feedforward part's gains first: its steps come first
         *feedforward_gains(sc.trajectory),
         "kp",
         "fd_hz",
         "fi_hz",
-        *(f"notch{i + 1}.{k}" for i in range(len(offline.placed.notches)) for k in ("fz_hz", "fp_hz")),
+        "lp_f_hz",
+        "lp_zeta",
+        *(
+            f"notch{i + 1}.{k}"
+            for i in range(len(offline.placed.notches))
+            for k in ("fz_hz", "fp_hz", "zeta_z", "zeta_p")
+        ),
     ]
     assert res["parameter_names"] == names and offline.placed.notches
     hist = res["history"]

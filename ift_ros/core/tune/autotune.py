@@ -516,12 +516,12 @@ class AutotuneResult:
             trusted = sum(1 for r in found if r.trusted)
             n_shaping = len(pl.shaping_filters)
             on_modes = self.placed.notches[: len(self.placed.notches) - n_shaping]
-            notches = ", ".join(f"{n.fz_hz:.1f}" for n in on_modes) or "none"
+            notches = ", ".join(f"{n.fz_hz:.1f}" for n in on_modes)
             shaping = ", ".join(f"{n.fz_hz:.1f}" for n in self.placed.notches[len(on_modes) :])
             lp = self.placed.lowpass
             parts.append(
                 f"FRF: rigid body {pl.rigid.mass_kg:.4g} kg, {len(found)} resonances ({trusted} trusted); placed "
-                f"notches at {notches} Hz"
+                + (f"notches at {notches} Hz" if notches else "no notch")
                 + (f", shaping filters at {shaping} Hz" if shaping else "")
                 + (f", low-pass {lp.f_hz:.1f} Hz" if lp is not None else "")
             )

@@ -1070,3 +1070,14 @@ def test_the_step_leaves_the_lowpass_and_the_dampings_where_told(scripted: Scrip
     run_autotune(ScriptedRig(HEAVY), _campaign(2, autotune_settings=settings))
     (pr,) = scripted.problems
     assert pr.names == ("kp", "fd_hz", "fi_hz", "notch1.fz_hz", "notch1.fp_hz")
+
+
+def test_summary_of_a_placement_without_a_notch_on_a_mode_says_so() -> None:
+    """Two shaping filters and no notch on a mode: "placed no notch", then the filters."""
+    shaped = replace(PID, notches=(Notch(70.0, 0.05, 77.0, 0.5), Notch(390.0, 0.1, 360.0, 0.1)))
+    pl = Placement(RigidBody(10.0, 6.0, 60.0, 0.0), (), (), LoopDesign(shaped, 0.0, 0.0, 50.0, 2))
+    res = replace(_result(pl, {}, (2e-12, 3e-13, 1.5e-13)), placed=shaped)
+    assert res.summary().startswith(
+        "FRF: rigid body 10 kg, 0 resonances (0 trusted); placed no notch, shaping filters at 70.0, 390.0 Hz, "
+        "low-pass 200.0 Hz; "
+    )
