@@ -1037,14 +1037,15 @@ def test_the_placement_admits_a_design_only_where_both_frfs_keep_the_margin(
     too low for the light body's max |S| (and 1.5 dB above the heavy one's), a design is refused wherever the light
     body is one of the two."""
     seen: dict[str, object] = {}
+    placed = Placement(RigidBody(10.0, 6.0, 60.0, 0.0), (), (), LoopDesign(PID, 0.0, 0.0, 50.0))
 
-    def place(*args: object, **kwargs: object) -> str:
+    def place(*args: object, **kwargs: object) -> Placement:
         seen.update(kwargs)
-        return "placed"
+        return placed
 
     monkeypatch.setattr(autotune, "place_controller", place)
     campaign = _campaign(2, sb_db=M_LIGHT + MARGIN - 0.01)
-    assert autotune.autotune_placement(measured, PID, campaign) == "placed"
+    assert autotune.autotune_placement(measured, PID, campaign) is placed
     admit = seen["admit"]
     assert callable(admit)
     assert admit(PID, debiased) is admitted
