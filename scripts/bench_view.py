@@ -148,8 +148,13 @@ in force on the measured FRF, S_b and the FRF's |P|, in dB over frequency, are c
 layout's user script ([share/ift_ros/sensitivity_script.ts](../share/ift_ros/sensitivity_script.ts)) from
 `/orchestrator/frf`, `/controller/realisation` and `/tuner/campaign` (a constant S_b only; a bound given as a
 curve is not drawn), so they show live and on a bag alike; `tests/ros/test_view_layout.py` checks the script's |S|
-against `core.tune.ift.sensitivity_db`. The graph publishes no |S| of a refused candidate. The server accepts the
-subprotocol `foxglove.sdk.v1` only; `@foxglove/ws-protocol` 0.8's client speaks the same protocol under it
+against `core.tune.ift.sensitivity_db`. In a campaign that changes the feedback loop (feedback, combined,
+autotune), the tuner publishes `/tuner/sensitivity` (`SensitivityCheck`) for every set it applies and every
+candidate its gate refuses (the refinement's refusals in autotune are named in the progress note only): |S| of
+the set on the campaign's measured FRF, S_b there (a curve too), `max_s_db`, `g_db`, applied or not and the
+gate's reason; the layout plots the latest against S_b, live and on a bag (the recorder keeps the topic);
+`tests/ros/nodes/test_recording.py` checks each against scipy's `sosfreqz` of the realisation in force. The server
+accepts the subprotocol `foxglove.sdk.v1` only; `@foxglove/ws-protocol` 0.8's client speaks the same protocol under it
 (`scripts/foxglove_client/client.mjs`, the tests' client).
 
 ## What it costs a campaign
