@@ -194,6 +194,8 @@ def test_every_declared_campaign_setting_is_a_scenario_key() -> None:
             "autotune.trust_radius_min": 0.005,
             "autotune.notch_ratio_max": 1.2,
             "autotune.tune_notches": False,
+            "autotune.tune_dampings": False,
+            "autotune.tune_lowpass": False,
             "autotune.feedforward_before": 2,
             "autotune.feedforward_after": 3,
             "autotune.feedforward_regressor": "paper",
