@@ -267,6 +267,13 @@ def _s_db(params: ControllerParams, frf: FrequencyResponse) -> FloatArray:
     return np.asarray(-20.0 * np.log10(np.abs(1.0 + realise(params).response(frf.f_hz) * frf.response)))
 
 
+def _at_most(m: int, j_num: int, num: float, c: float, j_den: int, den: float) -> FloatArray:
+    """``num (1 + x[j_num]) <= c den (1 + x[j_den])`` as the row ``(a, b)`` of ``a . x + b >= 0``, shape (m + 1,)."""
+    row = np.zeros(m + 1)
+    row[j_den], row[j_num], row[m] = c * den, -num, c * den - num
+    return row
+
+
 def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams], str]) -> StepSolution:
     """Solve the trust-region subproblem (the module docstring) and return a candidate the gate accepts.
 
@@ -290,27 +297,19 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
         # |fz (1 + x_z) / fz0 - 1| <= travel: bounds on x_z
         lo[jz] = max(lo[jz], (fz0 * (1.0 - pr.notch_travel)) / fz - 1.0)
         hi[jz] = min(hi[jz], (fz0 * (1.0 + pr.notch_travel)) / fz - 1.0)
-        # fp (1 + x_p) <= r fz (1 + x_z) and fz (1 + x_z) <= r fp (1 + x_p), as a x >= b rows
+        # fp (1 + x_p) <= r fz (1 + x_z) and fz (1 + x_z) <= r fp (1 + x_p)
         r = pr.notch_ratio_max
-        row1 = np.zeros(m + 1)
-        row1[jz], row1[jp], row1[m] = r * fz, -fp, r * fz - fp
-        row2 = np.zeros(m + 1)
-        row2[jp], row2[jz], row2[m] = r * fp, -fz, r * fp - fz
-        lin_a.extend([row1, row2])
+        lin_a += [_at_most(m, jp, fp, r, jz, fz), _at_most(m, jz, fz, r, jp, fp)]
     for i in range(len(pr.params.notches)):
         key = f"notch{i + 1}."
         if key + "zeta_z" not in pr.names or key + "zeta_p" not in pr.names:
             continue
         jz, jp = pr.names.index(key + "zeta_z"), pr.names.index(key + "zeta_p")
         zz, zp = rho[jz], rho[jp]
-        # d_lo zp (1 + x_p) <= zz (1 + x_z) <= d_hi zp (1 + x_p) as a x + c >= 0 rows, [d_lo, d_hi] the depth
-        # range [DEPTH_LO, 1] widened to the notch's own depth where the placement left it outside (no further out)
+        # d_lo zp (1 + x_p) <= zz (1 + x_z) <= d_hi zp (1 + x_p), [d_lo, d_hi] the depth range [DEPTH_LO, 1]
+        # widened to the notch's own depth where the placement left it outside (no further out)
         d_lo, d_hi = min(DEPTH_LO, zz / zp), max(1.0, zz / zp)
-        row1 = np.zeros(m + 1)
-        row1[jp], row1[jz], row1[m] = d_hi * zp, -zz, d_hi * zp - zz
-        row2 = np.zeros(m + 1)
-        row2[jz], row2[jp], row2[m] = zz, -d_lo * zp, zz - d_lo * zp
-        lin_a.extend([row1, row2])
+        lin_a += [_at_most(m, jz, zz, d_hi, jp, zp), _at_most(m, jp, d_lo * zp, 1.0, jz, zz)]
     box_lo, box_hi = refinement_box(pr.names, 0.5 / pr.params.ts_s)
     lo = np.maximum(lo, box_lo / rho - 1.0)
     hi = np.minimum(hi, box_hi / rho - 1.0)
