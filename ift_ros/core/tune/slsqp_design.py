@@ -164,8 +164,8 @@ def newton_finish(
     -------
     ndarray, shape (n,)
     """
+    here = at(x)
     for _ in range(NEWTON_STEPS):
-        here = at(x)
         if here is None:
             return x
         objective, grad, margins, jac = here
@@ -196,7 +196,7 @@ def newton_finish(
         there = at(x_new)
         if there is None or np.min(there[2]) < 0.5 * GUARD_DB or there[0] > objective + 1e-12:
             return x
-        x = x_new
+        x, here = x_new, there  # the next step starts from the evaluation just made (the memo may have dropped it)
     return x
 
 
