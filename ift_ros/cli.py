@@ -425,8 +425,10 @@ def cmd_conformance(a: argparse.Namespace) -> int:
         )
     )
     ok = passed(results)
-    failed = [r.name for r in results if r.outcome == "fail" or (r.required and r.outcome != "pass")]
-    print("conformant: every required check passed" if ok else f"not conformant: {', '.join(failed)} failed")
+    failed = [r.name for r in results if r.ran and (r.outcome == "fail" or (r.required and r.outcome != "pass"))]
+    not_run = sum(not r.ran for r in results)
+    after = f" ({not_run} checks not run)" if not_run else ""
+    print("conformant: every required check passed" if ok else f"not conformant: {', '.join(failed)} failed{after}")
     return 0 if ok else 1
 
 

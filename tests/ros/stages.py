@@ -251,6 +251,37 @@ def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) 
 
 
 @contextmanager
+def stage_1_0_process(domain_id: int, *params: str) -> Iterator[subprocess.Popen[str]]:
+    """The stage of contract 1.0 (:mod:`tests.ros.contract_1_0.stage`) as a process importing the 1.0 interface
+    package (built first when it is not: :mod:`tests.ros.contract_1_0.build`), active from the start; ``params``
+    are ``name:=value`` parameters."""
+    from ift_ros.testing.graphs import graph_env
+    from tests.ros.contract_1_0 import build
+
+    args = ["--ros-args", "-p", "autostart:=true", *(x for p in params for x in ("-p", p))]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.ros.contract_1_0.stage", *args],
+        cwd=REPO,
+        env=build.env(graph_env(domain_id)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5.0)
+        assert proc.stdout is not None
+        with suppress(Exception):
+            print(proc.stdout.read()[-3000:])
+
+
+@contextmanager
 def realisation(domain_id: int, scenario: str, namespaces: list[str]) -> Iterator[None]:
     """A latched ``controller/realisation`` of ``scenario``'s controller in each namespace (what ``/controller``
     publishes), without a controller node."""

@@ -22,8 +22,9 @@ repeated by the tuner is answered once (:class:`~ift_ros.ros.runtime.CallMemo`).
 Every request to the stage carries the scenario's reference by its parameters (``trajectory``; a
 ``RunExperiment`` request that names one keeps it). Before the experiments of every request the
 orchestrator reads the contract version the stage states (``contract_version``, :mod:`ift_ros.ros.contract`)
-and refuses every experiment on a stage it cannot drive, naming both versions; a stage that states none is a
-contract 1.0 stage, driven, which runs its own reference.
+and refuses every experiment on a stage it cannot drive, naming both versions: a stage of another major version,
+and a stage that states none or ``1.0`` (a 1.0 stage cannot read a 1.1 request:
+:data:`~ift_ros.ros.contract.OLDEST_DRIVEN`).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.contract import UNSTATED_VERSION, VERSION_PARAMETER, refusal, speaks_request_reference
+from ift_ros.ros.contract import UNSTATED_VERSION, VERSION_PARAMETER, refusal
 from ift_ros.ros.nodes.health import orchestrator_health
 from ift_ros.ros.nodes.options import FrfRequestLimits, OrchestratorOptions
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
@@ -100,7 +101,6 @@ class OrchestratorNode(Node):
         self._stage_batch = self._caller.client(RunExperiments, "stage/run_experiments")
         self._stage_params = self._caller.client(GetParameters, "stage/get_parameters")
         self._reference = convert.reference_to_msg(self._view.reference)
-        self._warned_version = ""  # the last version warned of (a 1.0 stage runs its own reference)
         # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
@@ -227,15 +227,9 @@ class OrchestratorNode(Node):
                 self.get_logger().warning(f"{what}: {exc}; {ASKING_AGAIN} ({attempt + 2} of {CONTRACT_ASKS})")
         stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
         version = stated or UNSTATED_VERSION
-        why = refusal(version)
+        why = refusal(version, stated=bool(stated))
         if why:
             raise ExperimentAbortedError(f"stage contract: {why}")
-        if not speaks_request_reference(version) and self._warned_version != version:
-            self._warned_version = version
-            self.get_logger().warning(
-                f"the stage speaks stage contract {version}: it runs its own reference, not the one in the "
-                "request (the tuner refuses a trace whose r_m differs from its trajectory)"
-            )
         return version
 
     def _drive(self) -> None:

@@ -33,7 +33,7 @@ from ift_ros.core.model.reference import ReferenceSpec
 from ift_ros.core.tune.feedforward import feedforward_force
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert
-from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER, parse_version, refusal
+from ift_ros.ros.contract import CONTRACT_VERSION, UNSTATED_VERSION, VERSION_PARAMETER, parse_version, refusal
 from ift_ros.ros.names import qualified
 from ift_ros.ros.runtime import ALIVE, ALIVE_PERIOD_S, ALIVE_TIMEOUT_S, LATCHED, STREAM, TELEMETRY, TRACES
 from ift_ros.ros.runtime.diagnostics import KEYS
@@ -97,6 +97,12 @@ class RuleBrokenError(IftRosError):
     """A check's verdict: the stage breaks the rule (the message says how)."""
 
 
+class UndrivableStageError(RuleBrokenError):
+    """The stage speaks a contract version this battery cannot drive (the message names both): the checks after
+    it are not run, their requests would be misread (a 1.0 stage takes a 1.1 request's trajectory for its
+    ``call_id``)."""
+
+
 class CheckSkippedError(IftRosError):
     """A check that cannot run against this stage (the message says why); optional checks only."""
 
@@ -111,6 +117,8 @@ class Result:
     outcome: str
     reason: str
     seconds: float = 0.0
+    ran: bool = True
+    """False for a check not run (the stage's interfaces missing, or a version the battery cannot drive)."""
 
 
 @dataclass(frozen=True)
@@ -382,13 +390,13 @@ def check_batch(b: Battery) -> str:
 def check_version(b: Battery) -> str:
     value = b.parameter(VERSION_PARAMETER)
     if value is None or value.type != ParameterType.PARAMETER_STRING:
-        raise _fail(f"no string parameter {VERSION_PARAMETER}: the stage states no contract version (1.0)")
+        raise UndrivableStageError(refusal(UNSTATED_VERSION, stated=False) or f"no string {VERSION_PARAMETER}")
     stated = str(value.string_value)
     if parse_version(stated) is None:
-        raise _fail(f"{VERSION_PARAMETER} {stated!r} is not MAJOR.MINOR")
+        raise UndrivableStageError(f"{VERSION_PARAMETER} {stated!r} is not MAJOR.MINOR")
     why = refusal(stated)
     if why:
-        raise _fail(why)
+        raise UndrivableStageError(why)
     ok, _ = b.set_parameter(VERSION_PARAMETER, ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="0.0"))
     if ok:
         b.set_parameter(VERSION_PARAMETER, value)
@@ -779,26 +787,32 @@ CHECKS: tuple[Check, ...] = (
 
 
 def run_battery(client: GraphClient, checks: Sequence[Check] = CHECKS) -> list[Result]:
-    """Run ``checks`` against the stage ``client`` sees; a required check that fails stops the ones that need the
-    stage to answer (everything after ``interfaces``) only if it is ``interfaces`` itself."""
+    """Run ``checks`` against the stage ``client`` sees. A failed ``interfaces`` check stops the ones after it (they
+    need the stage to answer), and so does a stage of a contract version the battery cannot drive
+    (:class:`UndrivableStageError`: its requests would be misread); each of those is failed (required) or skipped
+    (optional), saying why it did not run."""
     b = Battery(client)
     results: list[Result] = []
     for check in checks:
         t0 = time.monotonic()
+        stop = ""
         try:
             outcome, reason = "pass", check.run(b)
         except CheckSkippedError as exc:
             outcome, reason = ("skip" if not check.required else "fail"), str(exc)
+        except UndrivableStageError as exc:
+            outcome, reason = "fail", str(exc)
+            stop = f"not run: this battery speaks contract {CONTRACT_VERSION} and cannot drive the stage ({check.name})"
         except RuleBrokenError as exc:
             outcome, reason = "fail", str(exc)
         except Exception as exc:  # a stage that answers nonsense: the check fails, the battery goes on
             outcome, reason = "fail", f"{type(exc).__name__}: {exc}"
         results.append(Result(check.name, check.rule, check.required, outcome, reason, time.monotonic() - t0))
         if check.name == "interfaces" and outcome == "fail":
+            stop = "the stage's interfaces are missing"
+        if stop:
             results += [
-                Result(
-                    c.name, c.rule, c.required, "fail" if c.required else "skip", "the stage's interfaces are missing"
-                )
+                Result(c.name, c.rule, c.required, "fail" if c.required else "skip", stop, ran=False)
                 for c in checks[len(results) :]
             ]
             break

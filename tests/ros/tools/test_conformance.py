@@ -20,12 +20,13 @@ from ift_ros.core.model.trajectories import scan_and_return  # noqa: E402
 from ift_ros.core.scenario import load_scenario  # noqa: E402
 from ift_ros.core.tune.feedforward import feedforward_force  # noqa: E402
 from ift_ros.ros import convert  # noqa: E402
+from ift_ros.ros.contract import CONTRACT_VERSION  # noqa: E402
 from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
 from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
 from ift_ros.testing.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
-from tests.ros.stages import BROKEN, example, realisation, stage_process  # noqa: E402
+from tests.ros.stages import BROKEN, example, realisation, stage_1_0_process, stage_process  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -100,6 +101,8 @@ def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int, kind:
     caught = results[kind].outcome == "fail"
     if kind == "interfaces":
         others_pass = "run_experiments" in results[kind].reason
+    elif kind == "version":  # a stage of 1.0 is not driven: nothing after the check runs
+        others_pass = "'1.0'" in results[kind].reason and all(not r.ran for r in list(results.values())[2:])
     else:
         others_pass = all(r.outcome == "pass" for name, r in results.items() if name != kind and r.required)
     assert caught and others_pass and not passed(list(results.values())), f"{kind}:\n{summary(results)}"
@@ -150,6 +153,26 @@ def test_the_command_exits_0_for_a_conformant_stage_and_1_naming_the_broken_rule
     row = next(line for line in bad.stdout.splitlines() if line.strip().startswith("call_id"))
     assert " fail " in row and "ran again" in row
     assert "not conformant: call_id failed" in bad.stdout, bad.stdout  # call_id_refusal passes: refusals are kept
+
+
+def test_a_stage_of_1_0_gets_one_verdict_naming_both_versions(domain_id: int) -> None:
+    """The example stage of contract 1.0, built against the 1.0 interface files (``tests/ros/contract_1_0``): the
+    ``version`` check fails naming 1.0 and 1.1, and no check after it runs (a 1.0 stage misreads a 1.1 request);
+    the command says so in its last line."""
+    with realisation(domain_id, "mass_damper_quick", [""]), stage_1_0_process(domain_id):
+        results = battery(domain_id)
+        cli = conformance_cli(domain_id)
+    assert results["interfaces"].outcome == "pass", summary(results)
+    version = results["version"]
+    assert version.outcome == "fail" and "'1.0' (it declares no contract_version)" in version.reason, summary(results)
+    assert f"this caller speaks {CONTRACT_VERSION}" in version.reason, version.reason
+    rest = list(results.values())[2:]
+    assert rest and all(not r.ran and r.outcome == ("fail" if r.required else "skip") for r in rest), summary(results)
+    assert not passed(list(results.values()))
+    assert cli.returncode == 1, cli.stdout + cli.stderr
+    last = cli.stdout.strip().splitlines()[-1]
+    assert last == f"not conformant: version failed ({len(rest)} checks not run)", cli.stdout
+    print(f"version: {version.reason}\n{last}")
 
 
 def test_a_second_stage_written_from_the_page_passes_conformance(domain_id: int) -> None:
