@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import array
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,8 +24,10 @@ from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, ControllerRealisation, Notch, notch_gain_of
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.reference import ReferenceSpec
-from ift_ros.core.records import from_yaml
-from ift_ros.core.tune.tuning import TuningStep, rho_history_of
+from ift_ros.core.model.trajectories import JerkProfile
+from ift_ros.core.records import campaign_to_dict, from_yaml, structure_to_dict, to_yaml, trajectory_to_dict
+from ift_ros.core.tune.campaign import CampaignSettings
+from ift_ros.core.tune.tuning import CampaignResult, TuningStep, rho_history_of
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.errors import GraphError
 
@@ -373,6 +375,80 @@ def step_to_record(step: TuningStep) -> msg.IterationRecord:
         note=step.note,
         experiment_ids=[int(i) for i in step.experiment_ids],
     )
+
+
+def progress_to_msg(
+    campaign_id: str,
+    mode: str,
+    total: int,
+    state: str,
+    message: str,
+    *,
+    step: TuningStep | None = None,
+    iteration: int | None = None,
+    bag: str = "",
+    stamp: Time | None = None,
+) -> msg.TuningProgress:
+    """A campaign's progress as ``TuningProgress``: ``total`` iterations over every part (a negative one reads 0),
+    its ``state`` (running, done, failed, cancelled); after ``step`` its 1-based iteration and record, else
+    ``iteration`` (the iterations done) when given."""
+    m = msg.TuningProgress(
+        campaign_id=campaign_id,
+        mode=mode,
+        iterations_total=max(int(total), 0),
+        state=state,
+        message=message,
+        bag_path=bag,
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    if step is not None:
+        m.iteration = step.iteration + 1
+        m.record = step_to_record(step)
+    elif iteration is not None:
+        m.iteration = iteration
+    return m
+
+
+def campaign_info_to_msg(
+    campaign_id: str,
+    settings: CampaignSettings,
+    sources: Mapping[str, str],
+    controller: ControllerParams,
+    trajectory: JerkProfile,
+    *,
+    bag: str = "",
+    stamp: Time | None = None,
+) -> msg.CampaignInfo:
+    """A campaign's inputs as ``CampaignInfo``: its settings (``settings_yaml``: the settings, under ``controller``
+    what the parameters of ``controller``, the controller it starts from, do not say (eq. (30)'s reading), under
+    ``sources`` where each setting came from), the trajectory, the starting controller, the bag's path."""
+    m = msg.CampaignInfo(
+        campaign_id=campaign_id,
+        mode=settings.mode,
+        settings_yaml=to_yaml(
+            {**campaign_to_dict(settings), "controller": structure_to_dict(controller), "sources": dict(sources)}
+        ),
+        trajectory_yaml=to_yaml(trajectory_to_dict(trajectory)),
+        initial=params_to_msg(controller),
+        first_experiment_id=int(settings.first_experiment_id),
+        bag_path=bag,
+    )
+    if stamp is not None:
+        m.stamp = stamp
+    return m
+
+
+def result_to_response(resp: Any, result: CampaignResult, names: Sequence[str], final: FloatArray) -> None:
+    """Write a campaign's ``result`` into a successful ``Tune`` response: the parameters ``names`` and their
+    ``final`` values (shape (len(names),)), the notch gain reading, every iteration's record, the final cost
+    ``J_e`` (m^2)."""
+    resp.success = True
+    resp.parameter_names = list(names)
+    resp.final_parameters = to_array(final)
+    resp.notch_gain = result.final.notch_gain
+    resp.history = [step_to_record(s) for s in result.steps]
+    resp.final_cost_e = float(result.final_cost_e)
 
 
 def record_to_dict(rec: msg.IterationRecord) -> dict[str, Any]:

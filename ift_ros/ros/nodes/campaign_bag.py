@@ -1,13 +1,14 @@
 """A campaign's bag through the graph's recorder: opened before the campaign, closed after it with what it must hold.
 
 The tuner owns the bag (``StartBag.owner``): if the tuner dies mid-campaign the recorder closes it. The bag opens once
-the recorder has matched every node's campaign topics (the tuner's ``bag_publishers``): a node that started a moment
-ago may not be discovered by the recorder yet. It closes once the recorder has written every message the campaign
-published, less what a node that died during it took with it.
+the recorder has matched every node's campaign topics (:func:`bag_publishers`): a node that started a moment ago may
+not be discovered by the recorder yet. It closes once the recorder has written every message the campaign published,
+less what a node that died during it took with it (:func:`expectations_without`).
 
-:class:`CampaignBag` makes the two calls and writes what they mean into the campaign's answer; the tuner says what
-the bag must hold. It uses no node of its own: the calls, the recorder's liveness and the logger are given (a test
-drives it with stand-ins).
+:class:`CampaignBag` makes the two calls and writes what they mean into the campaign's answer;
+:class:`CampaignRecording` says what the bag must hold: the publishing nodes' topics when it opens, what they
+published when it closes, less the nodes whose instance changed meanwhile. Neither uses a node of its own: the calls,
+the peers' liveness and the logger are given (a test drives them with stand-ins).
 """
 
 from __future__ import annotations
@@ -18,9 +19,36 @@ from typing import Any, Protocol
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
 
 from ift_ros.ros.errors import GraphError
+from ift_ros.ros.names import qualified
 
 RECORDER_DISCOVERY_S = 3.0
 """How long the first campaign waits for a recorder that has not been heard of (discovery after start-up), s."""
+
+CAMPAIGN_TOPICS = {
+    "stage": ("trace", "telemetry"),
+    "controller": ("params", "realisation"),
+    "orchestrator": ("frf",),
+    "tuner": ("progress", "campaign", "sensitivity"),
+}
+"""What each node publishes during a campaign (topics relative to the node), besides ``/parameter_events``."""
+
+
+def bag_publishers(nodes: Sequence[str], parameter_events: str = "/parameter_events") -> list[tuple[str, str]]:
+    """The ``(topic, node)`` publishers a campaign's bag must hold from its first message on: each node's
+    :data:`CAMPAIGN_TOPICS` and its parameter events (``parameter_events``: ``/NS/parameter_events`` in a
+    namespaced graph, see :mod:`ift_ros.ros.names`). ``nodes`` are full names (``/stage``, ``/x/stage``)."""
+    return [
+        (topic, node)
+        for node in nodes
+        for topic in (*(f"{node}/{t}" for t in CAMPAIGN_TOPICS[node.rsplit("/", 1)[-1]]), parameter_events)
+    ]
+
+
+def expectations_without(published: Mapping[str, int], nodes: set[str], namespace: str = "/") -> dict[str, int]:
+    """What a bag must hold (topic -> messages) less the topics of ``nodes`` (``<namespace>/<node>/...``): a node
+    that died took with it what it had published and not yet delivered, so a bag waiting for it would only time
+    out."""
+    return {t: n for t, n in published.items() if not any(t.startswith(qualified(namespace, d) + "/") for d in nodes)}
 
 
 class _Logger(Protocol):
@@ -134,3 +162,52 @@ class CampaignBag:
             self._log.warning(f"bag {ans.bag_path}: {ans.message}")
         else:
             self._log.info(f"bag {ans.bag_path}: {ans.message}")
+
+
+class _Peer(Protocol):
+    @property
+    def name(self) -> str: ...
+
+    def current(self) -> str: ...
+
+
+class CampaignRecording:
+    """What one campaign's bag must hold, opened and closed through a :class:`CampaignBag`.
+
+    Parameters
+    ----------
+    bag : CampaignBag
+        The recorder's calls.
+    namespace : str
+        The graph's namespace (``/`` or ``/x``): the peers' names are relative to it.
+    owner : str
+        The tuner's fully qualified name: its own campaign topics are expected as well.
+    parameter_events : str
+        The parameter events topic as the graph's nodes publish it (``/x/parameter_events`` in a namespaced graph).
+    """
+
+    def __init__(self, bag: CampaignBag, *, namespace: str, owner: str, parameter_events: str) -> None:
+        self._bag, self._namespace, self._owner, self._events = bag, namespace, owner, parameter_events
+        self._instances: dict[str, tuple[_Peer, str]] = {}
+
+    def watch(self, peers: Sequence[_Peer]) -> None:
+        """Note each publishing node's instance as the campaign begins (``peers``: their liveness, in the order the
+        bag is asked to expect them)."""
+        self._instances = {p.name: (p, p.current()) for p in peers}
+
+    def open(self, campaign_id: str, timeout_s: float) -> str:
+        """Open the campaign's bag for every watched node's campaign topics and the tuner's; its path, or "" when
+        not recorded (see :meth:`CampaignBag.start`, which raises what it raises)."""
+        nodes = [qualified(self._namespace, name) for name in self._instances]
+        return self._bag.start(campaign_id, bag_publishers([*nodes, self._owner], self._events), timeout_s)
+
+    def died(self) -> list[str]:
+        """The watched nodes whose instance changed since :meth:`watch` (relative names, sorted)."""
+        return sorted(name for name, (peer, inst) in self._instances.items() if inst and peer.current() != inst)
+
+    def close(self, resp: Tune.Response, bag: str, published: Mapping[str, int], timeout_s: float) -> None:
+        """Close ``bag`` once it holds ``published`` (topic -> messages), less what a node that died during the
+        campaign took with it (see :meth:`CampaignBag.stop`)."""
+        died = self.died()
+        expected = expectations_without(published, set(died), self._namespace)
+        self._bag.stop(resp, bag, expected, [qualified(self._namespace, n) for n in died], timeout_s)

@@ -115,7 +115,8 @@ class GraphRig:
         self.experiment_ids: list[int] = []
         """Every experiment id used, in order."""
         self.published: dict[str, int] = {}
-        """What the graph published for these experiments, per topic (traces, telemetry, FRF), as reported."""
+        """What the graph published for the campaign's experiments, per topic (traces, telemetry, FRF), as reported,
+        and the tuner's own messages (:meth:`count_published`); emptied by :meth:`begin`."""
         self.cancel = threading.Event()
         """Once set, every call raises :class:`~ift_ros.errors.CampaignCancelledError` instead of starting: the
         call in flight (an experiment, an IFT triple, the FRF, a parameter set) ends first, none is cut short."""
@@ -142,9 +143,30 @@ class GraphRig:
         self.notes = []
 
     def release(self) -> None:
-        """Give ``/controller`` back (``campaign.id`` and its bound cleared)."""
-        self.campaign_id = ""
-        self._set_campaign_id("", None, 0.0)
+        """Give ``/controller`` back (``campaign.id`` and its bound cleared); nothing when no campaign holds it. A
+        controller gone meanwhile is only let go: the restarted one starts without the lock.
+
+        Raises
+        ------
+        IftRosError
+            When the controller does not answer (a controller that died meanwhile restarts without the lock) or
+            refuses; the rig serves no campaign any more all the same.
+        """
+        if not self.campaign_id:
+            return
+        gone, self.campaign_id = self.controller.gone, ""
+        if not gone:
+            self._set_campaign_id("", None, 0.0)
+
+    def begin(self, *, timeout_s: float, apply_timeout_s: float) -> None:
+        """Start serving a campaign: the call bounds in force (s, see the class) and nothing published yet."""
+        self.timeout_s, self.apply_timeout_s = timeout_s, apply_timeout_s
+        self.published = {}
+
+    def count_published(self, topic: str) -> None:
+        """Count one message the tuner published on ``topic`` for the campaign, besides what the graph reported
+        (:attr:`published`: the recorder waits for all of it before it closes the campaign's bag)."""
+        convert.count_published(self.published, topic)
 
     def _set_campaign_id(self, campaign_id: str, bound: SensitivityBound | None, epsilon_db: float) -> None:
         owner = INSTANCE if campaign_id else ""  # the claim names this process: a lock it cannot watch is dropped

@@ -37,16 +37,15 @@ def orchestrator_health(node: Any) -> Health:
 
 def tuner_health(node: Any) -> Health:
     """``/tuner``: the campaign running, the last experiment it asked for, the controller version it runs."""
-    ex = node.rig
     running = node.running
-    ids = ex.experiment_ids
+    ids = node.rig.experiment_ids
     return Health(
         "OK",
         f"campaign {running} running" if running else "idle",
         {
             "state": f"campaign {running}" if running else "idle",
             "last_experiment": ids[-1] if ids else "",
-            "controller_version": ex.version,
+            "controller_version": node.rig.version,
         },
     )
 

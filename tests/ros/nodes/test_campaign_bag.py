@@ -9,7 +9,7 @@ import pytest
 from ift_ros_msgs.srv import StartBag, StopBag, Tune
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.nodes.campaign_bag import RECORDER_DISCOVERY_S, CampaignBag
+from ift_ros.ros.nodes.campaign_bag import RECORDER_DISCOVERY_S, CampaignBag, CampaignRecording
 
 pytestmark = pytest.mark.ros
 
@@ -133,3 +133,52 @@ def test_a_refusal_raises_and_a_silent_recorder_leaves_the_campaign_unrecorded()
     resp = Tune.Response()
     _bag(_Caller()).stop(resp, "", {}, [], 10.0)
     assert resp.bag_path == "" and resp.message == ""
+
+
+class _Node:
+    """A publishing node's liveness: its name and the instance beating now."""
+
+    def __init__(self, name: str, instance: str) -> None:
+        self.name, self.instance = name, instance
+
+    def current(self) -> str:
+        return self.instance
+
+
+def test_a_namespaced_campaign_expects_every_nodes_topics_and_not_what_a_restarted_node_took() -> None:
+    """The bag of a campaign in ``/x``: every watched node's campaign topics and the tuner's, each with its parameter
+    events, when it opens; when it closes, what was published less the topics of the node whose instance changed
+    (and of none that merely was not heard), named in the answer. The expected lists are written out by hand."""
+    caller = _Caller(_opened("/bags/c1"), _closed("/bags/c1"))
+    bag = CampaignBag(caller, _Client(True), _Client(True), _Peer(), _Log(), "/x/tuner")
+    recording = CampaignRecording(bag, namespace="/x", owner="/x/tuner", parameter_events="/x/parameter_events")
+    stage, controller, orchestrator = _Node("stage", "s1"), _Node("controller", "c1"), _Node("orchestrator", "")
+    recording.watch([stage, controller, orchestrator])
+    assert recording.open("c1", 10.0) == "/bags/c1"
+    start = caller.requests[0]
+    assert list(zip(start.expect_topics, start.expect_nodes, strict=True)) == [
+        ("/x/stage/trace", "/x/stage"),
+        ("/x/stage/telemetry", "/x/stage"),
+        ("/x/parameter_events", "/x/stage"),
+        ("/x/controller/params", "/x/controller"),
+        ("/x/controller/realisation", "/x/controller"),
+        ("/x/parameter_events", "/x/controller"),
+        ("/x/orchestrator/frf", "/x/orchestrator"),
+        ("/x/parameter_events", "/x/orchestrator"),
+        ("/x/tuner/progress", "/x/tuner"),
+        ("/x/tuner/campaign", "/x/tuner"),
+        ("/x/tuner/sensitivity", "/x/tuner"),
+        ("/x/parameter_events", "/x/tuner"),
+    ]
+    stage.instance = "s2"  # restarted during the campaign
+    orchestrator.instance = "o1"  # not heard when the campaign began: nothing to compare with
+    assert recording.died() == ["stage"]
+    published = {"/x/stage/trace": 3, "/x/orchestrator/frf": 1, "/x/stage/telemetry": 40, "/x/tuner/progress": 4}
+    resp = Tune.Response()
+    recording.close(resp, "/bags/c1", published, 10.0)
+    stop = caller.requests[1]
+    assert list(zip(stop.expect_topics, stop.expect_counts, strict=True)) == [
+        ("/x/orchestrator/frf", 1),
+        ("/x/tuner/progress", 4),
+    ]
+    assert resp.message.startswith("; the bag was not made to wait for what /x/stage published, which died")
