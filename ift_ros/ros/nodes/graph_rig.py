@@ -16,13 +16,15 @@ set and version (:mod:`~ift_ros.ros.nodes.controller_state`). The campaign then 
 last applied: it claims the controller again, sends a set that the old instance never answered once more, and
 says so in :attr:`GraphRig.notes`. A controller that came back with another set stops it, naming both versions:
 its experiments belong to the controller it applied.
+
+The claim is :class:`~ift_ros.ros.nodes.controller_claim.ControllerClaim`'s, the realisations heard
+:class:`~ift_ros.ros.nodes.realisations.Realisations`'.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from typing import Any
 
 from ift_ros_msgs.msg import ControllerRealisation as ControllerRealisationMsg
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunIftTriple
@@ -41,7 +43,9 @@ from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.errors import CampaignCancelledError, ExperimentAbortedError, IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerRefusedError, GraphError
-from ift_ros.ros.runtime import INSTANCE, LATCHED, Caller, Peer
+from ift_ros.ros.nodes.controller_claim import ControllerClaim
+from ift_ros.ros.nodes.realisations import Realisations
+from ift_ros.ros.runtime import LATCHED, Caller, Peer
 
 SET_ANSWER_POLL_S = 0.25
 """While a parameter set's answer has not come, how often the controller's realisation is looked at, s (the answer
@@ -103,13 +107,10 @@ class GraphRig:
         self.stage = Peer(node, "stage", callback_group=g)
         """Asked only for its lifecycle state (:meth:`stage_state`), else watched: a stage that dies takes what it
         had not delivered yet with it."""
-        self._latest: tuple[int, ControllerParams] | None = None
         self.last_frf: FrequencyResponse | None = None
         """The FRF this rig identified last (what a campaign that changes the loop gates its sets on)."""
-        self._sent: tuple[Any, ControllerParams] | None = None
-        """The parameters of the last set sent, as a message and as built: the realisation that shows them is not
-        parsed (and validated) again, on the campaign's critical path."""
-        caller.subscription(ControllerRealisationMsg, "controller/realisation", self._on_realisation, LATCHED)
+        self._seen = Realisations(caller, node.get_logger())
+        caller.subscription(ControllerRealisationMsg, "controller/realisation", self._seen.on_message, LATCHED)
         self.version = 0
         """The controller version the next experiment must run with (0 until the first one is known)."""
         self.experiment_ids: list[int] = []
@@ -120,43 +121,25 @@ class GraphRig:
         self.cancel = threading.Event()
         """Once set, every call raises :class:`~ift_ros.errors.CampaignCancelledError` instead of starting: the
         call in flight (an experiment, an IFT triple, the FRF, a parameter set) ends first, none is cut short."""
-
-        self.campaign_id = ""
-        """The campaign this rig serves: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
-        self._claimed = ""
-        """The controller instance the campaign claimed."""
-        self._newest: Any = None
-        """The newest realisation message heard, whatever its version (a restarted controller's repeats one)."""
-        self._latest_stamp: tuple[int, int] = (0, 0)
-        self._promise: tuple[SensitivityBound | None, float] = (None, 0.0)  # the claim's bound and epsilon
+        self._claim = ControllerClaim(caller, self._set, self.controller)
         self.notes: list[str] = []
         """What the campaign went through that its answer should say (a controller restart it carried on over)."""
+
+    @property
+    def campaign_id(self) -> str:
+        """The campaign this rig serves: it owns ``/controller`` meanwhile (``campaign.id``, see :meth:`claim`)."""
+        return self._claim.campaign_id
 
     def claim(self, campaign_id: str, bound: SensitivityBound | None = None, epsilon_db: float = 0.0) -> None:
         """Take ``/controller`` for ``campaign_id`` (its ``campaign.id``) and the bound it promised (the gate then
         judges every set on it, besides its own ``safety.*``): until :meth:`release`, the controller refuses any set
         of its parameters that does not name this campaign, as :meth:`apply_controller`'s do."""
-        self._set_campaign_id(campaign_id, bound, epsilon_db)
-        self.campaign_id = campaign_id
-        self._promise = (bound, epsilon_db)
-        self._claimed = self.controller.current()
+        self._claim.claim(campaign_id, bound, epsilon_db, timeout_s=self.apply_timeout_s)
         self.notes = []
 
     def release(self) -> None:
-        """Give ``/controller`` back (``campaign.id`` and its bound cleared); nothing when no campaign holds it. A
-        controller gone meanwhile is only let go: the restarted one starts without the lock.
-
-        Raises
-        ------
-        IftRosError
-            When the controller does not answer (a controller that died meanwhile restarts without the lock) or
-            refuses; the rig serves no campaign any more all the same.
-        """
-        if not self.campaign_id:
-            return
-        gone, self.campaign_id = self.controller.gone, ""
-        if not gone:
-            self._set_campaign_id("", None, 0.0)
+        """Give ``/controller`` back (see :meth:`ControllerClaim.release`, which raises what it raises)."""
+        self._claim.release(timeout_s=self.apply_timeout_s)
 
     def begin(self, *, timeout_s: float, apply_timeout_s: float) -> None:
         """Start serving a campaign: the call bounds in force (s, see the class) and nothing published yet."""
@@ -167,22 +150,6 @@ class GraphRig:
         """Count one message the tuner published on ``topic`` for the campaign, besides what the graph reported
         (:attr:`published`: the recorder waits for all of it before it closes the campaign's bag)."""
         convert.count_published(self.published, topic)
-
-    def _set_campaign_id(self, campaign_id: str, bound: SensitivityBound | None, epsilon_db: float) -> None:
-        owner = INSTANCE if campaign_id else ""  # the claim names this process: a lock it cannot watch is dropped
-        msgs = params.to_parameter_msgs(params.campaign_bound_values(bound, epsilon_db))
-        req = SetParametersAtomically.Request(
-            parameters=[
-                *msgs,
-                Parameter(params.CAMPAIGN_ID, value=campaign_id).to_parameter_msg(),
-                Parameter(params.CAMPAIGN_OWNER, value=owner).to_parameter_msg(),
-            ]
-        )
-        result = self.caller.call(self._set, req, self.apply_timeout_s, peer=self.controller).result
-        if not result.successful:
-            raise ControllerRefusedError(
-                f"the controller refused {params.CAMPAIGN_ID}={campaign_id!r}: {result.reason}"
-            )
 
     def _go_on(self, what: str) -> None:
         if self.cancel.is_set():
@@ -198,20 +165,12 @@ class GraphRig:
         GraphError
             The restarted controller runs another set (or does not show its set in time).
         """
-        instance = self.controller.current()
-        if not self.campaign_id or not self._claimed or not instance or instance == self._claimed:
+        if not self._claim.restarted():
             return
-        self._claimed = instance
-        expected = self._latest
-        before = self._latest_stamp
-
-        def shown() -> bool:
-            m = self._newest
-            return m is not None and (m.stamp.sec, m.stamp.nanosec) > before
-
-        if not self.caller.spin_until(shown, self.apply_timeout_s, drain=True):
+        expected = self._seen.latest
+        m = self._seen.wait_newer(self.apply_timeout_s)
+        if m is None:
             raise GraphError(f"/controller restarted and did not show its set within {self.apply_timeout_s:g} s")
-        m = self._newest
         try:
             p = convert.realised_params_from_msg(m)
         except IftRosError as exc:
@@ -222,35 +181,13 @@ class GraphRig:
                 f"/controller restarted into version {m.version}, not the {was} this campaign last applied: the "
                 "campaign stops (its experiments belong to the controller it applied)"
             )
-        self._latest, self._latest_stamp = (int(m.version), p), (m.stamp.sec, m.stamp.nanosec)
-        self._set_campaign_id(self.campaign_id, *self._promise)  # the restarted controller belongs to no campaign
+        self._seen.take(m, p)
+        self._claim.renew(timeout_s=self.apply_timeout_s)  # the restarted controller belongs to no campaign
         note = f"/controller restarted into version {m.version}, the set this campaign last applied: it went on"
         self.notes.append(note)
         self._node.get_logger().warning(f"campaign {self.campaign_id}: {note}")
 
     # -- controller -----------------------------------------------------------------------------------------
-    def _on_realisation(self, m: ControllerRealisationMsg) -> None:
-        self._newest = m
-        if self._latest is not None and m.version <= self._latest[0]:
-            return
-        sent = self._sent
-        if sent is not None and m.params == sent[0] and convert.realises(m, sent[1]):
-            p = sent[1]
-        else:
-            try:
-                p = convert.realised_params_from_msg(m)
-            except IftRosError as exc:
-                self._node.get_logger().error(f"unusable controller realisation {m.version}: {exc}")
-                return
-        self._latest, self._latest_stamp = (int(m.version), p), (m.stamp.sec, m.stamp.nanosec)
-
-    def _wait_latest(self, pred: Any, timeout_s: float, what: str) -> tuple[int, ControllerParams]:
-        """Take realisations in this thread until the newest satisfies ``pred(version, params)``."""
-        if not self.caller.spin_until(lambda: self._latest is not None and pred(*self._latest), timeout_s, drain=True):
-            raise GraphError(f"{what}: /controller/realisation did not show it within {timeout_s:g} s")
-        assert self._latest is not None
-        return self._latest
-
     @property
     def trajectory(self) -> JerkProfile:
         return self._trajectory
@@ -269,11 +206,12 @@ class GraphRig:
     @property
     def in_force(self) -> ControllerParams | None:
         """The controller of the newest realisation seen (no wait; None before the first)."""
-        return None if self._latest is None else self._latest[1]
+        latest = self._seen.latest
+        return None if latest is None else latest[1]
 
     def current_controller(self) -> ControllerParams:
         """The controller in force, from the latched ``/controller/realisation``."""
-        version, p = self._wait_latest(lambda v, p: True, self.apply_timeout_s, "the controller in force")
+        version, p = self._seen.wait(lambda v, p: True, self.apply_timeout_s, "the controller in force")
         self.version = version
         return p
 
@@ -293,10 +231,7 @@ class GraphRig:
         except GraphError:
             # its instance died with the set pending (a deaf one is restarted): the restarted one, if it runs the set
             # this campaign last applied, gets the set once more
-            moved = self.controller.gone or self.controller.current() != self._claimed
-            if not (self.campaign_id and self._claimed and moved) or not self.controller.wait_back(
-                self.caller.restart_wait_s
-            ):
+            if not self._claim.lost() or not self.controller.wait_back(self.caller.restart_wait_s):
                 raise
             self._follow_controller()
             self._apply(params_)
@@ -304,12 +239,13 @@ class GraphRig:
     def _apply(self, params_: ControllerParams) -> None:
         """:meth:`apply_controller`'s one set and wait."""
         self.caller.drain()  # the newest realisation already sent
-        before = self._latest[0] if self._latest is not None else 0
-        msgs = params.to_parameter_msgs(params.changed_values(params_, self._latest[1] if self._latest else None))
+        latest = self._seen.latest
+        before = latest[0] if latest is not None else 0
+        msgs = params.to_parameter_msgs(params.changed_values(params_, latest[1] if latest else None))
         if self.campaign_id:  # the campaign's own set: the controller's lock lets it through
             msgs.append(Parameter(params.CAMPAIGN_ID, value=self.campaign_id).to_parameter_msg())
         req = SetParametersAtomically.Request(parameters=msgs)
-        self._sent = (convert.params_to_msg(params_), params_)
+        self._seen.sending(convert.params_to_msg(params_), params_)
         t0 = time.monotonic()
 
         def shown(v: int, p: ControllerParams) -> bool:
@@ -320,18 +256,19 @@ class GraphRig:
         # answers for seconds (see ift_ros.ros.runtime.serve): the realisation the controller publishes before it
         # answers shows the set as well, so either ends the wait.
         while not self.caller.wait(call, SET_ANSWER_POLL_S):
-            if self._latest is not None and shown(*self._latest):
+            latest = self._seen.latest
+            if latest is not None and shown(*latest):
                 self.caller.abandon(call)
                 self._node.get_logger().warning(
-                    f"the controller's answer to set v{self._latest[0]} did not come; its realisation shows the set"
+                    f"the controller's answer to set v{latest[0]} did not come; its realisation shows the set"
                 )
-                self.version = self._latest[0]
+                self.version = latest[0]
                 return
         result = self.caller.result(call).result
         if not result.successful:
             raise ControllerRefusedError(f"the controller refused the parameters: {result.reason}")
         left = max(self.apply_timeout_s - (time.monotonic() - t0), 0.0)
-        version, _ = self._wait_latest(shown, left, "the new controller")
+        version, _ = self._seen.wait(shown, left, "the new controller")
         self.version = version
 
     # -- experiments ----------------------------------------------------------------------------------------

@@ -48,6 +48,8 @@ def test_the_tuner_view_has_no_plant() -> None:
         "campaign_bag.py",
         "tuning_parameters.py",
         "controller_changes.py",
+        "controller_claim.py",
+        "realisations.py",
     ],
 )
 def test_the_tuner_cannot_reach_the_plant(module: str) -> None:
