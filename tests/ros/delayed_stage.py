@@ -2,8 +2,7 @@
 than the example's, ``m x'' + b x' = F(t - ts_s) + d(t)``, a mass-damper whose actuator applies each commanded force
 one sample late, under a constant disturbance force ``d`` (a load of 0.2 N) it does not know, measured with 1 nm of
 noise. It is unpaced (no ``real_time_factor``, no telemetry), makes the identification excitation,
-and fills ``v_m`` with NaN (it knows no output disturbance), as the page allows. :class:`SwayStage` is the same
-stage under a load that sways at 3 Hz instead (``python -m tests.ros.stages sway``).
+and fills ``v_m`` with NaN (it knows no output disturbance), as the page allows.
 
 ``python -m tests.ros.delayed_stage [--ros-args ...]`` runs it (``-p autostart:=true`` comes up active).
 """
@@ -32,10 +31,6 @@ from std_msgs.msg import String
 
 MASS_KG, DAMPING_N_S_M, TS_S = 3.0, 25.0, 1e-4
 LOAD_N = 0.2
-SWAY_N, SWAY_HZ = 0.2, 3.0
-SOUND_KP = 54400.0
-"""A kp sound on this plant: ``mass_damper_quick``'s loop shape at this mass (its kp 8000 times 3 kg over its
-5.3 / 12), crossover 36 Hz, max|S| 0.81 dB; the scenario's own kp crosses over at 8 Hz here with max|S| 17 dB."""
 NOISE_M = 1e-9
 MACHINE = {"interlocks.following_error_limit_m": 5e-3, "interlocks.force_limit_n": 200.0}
 ALL = ("t_s", "r_m", "y_m", "e_m", "u_aux_m", "u_fb_n", "u_ff_n", "force_n", "v_m", "noise_m")
@@ -248,10 +243,6 @@ class DelayedStage(LifecycleNode):
             self.real = m
 
     # -- one experiment ------------------------------------------------------------------------------------
-    def load_n(self, t_s: np.ndarray) -> np.ndarray:
-        """The disturbance force at ``t_s`` (s from the experiment's start), N: the constant load."""
-        return np.full(t_s.shape, LOAD_N)
-
     def _plan(self, req: Any, u_aux: np.ndarray | None) -> tuple[int, np.ndarray, list[tuple[float, float]]]:
         """What needs no experiment to know: N, u_aux, the reference; refuses a bad field."""
         if not 1 <= len(req.kind) <= 64:
@@ -322,7 +313,6 @@ class DelayedStage(LifecycleNode):
             else:
                 r, u_ff = np.zeros(n), np.zeros(n)
             noise = NOISE_M * np.random.default_rng([int(req.experiment_id), 7]).standard_normal(n)
-            load = self.load_n(t)
             e_max = float(self.get_parameter("interlocks.following_error_limit_m").value)
             f_max = float(self.get_parameter("interlocks.force_limit_n").value)
             sos = np.asarray(real.sos, dtype=float).reshape(-1, 6)
@@ -358,7 +348,7 @@ class DelayedStage(LifecycleNode):
                         self.safe_state = f"experiment {req.experiment_id} ({req.kind}): {why}"
                         self.trips += 1
                     break
-                applied = pending + load[k]
+                applied = pending + LOAD_N
                 pos, vel = (
                     pos + (MASS_KG / DAMPING_N_S_M) * (1.0 - decay) * vel + gain_p * applied,
                     decay * vel + gain_v * applied,
@@ -496,17 +486,9 @@ class DelayedStage(LifecycleNode):
         return resp
 
 
-class SwayStage(DelayedStage):
-    """The same stage under a load that sways: ``SWAY_N`` sin(2 pi ``SWAY_HZ`` t) instead of the constant load (a
-    spectral line in the disturbance, which the FRF experiment sees below its band)."""
-
-    def load_n(self, t_s: np.ndarray) -> np.ndarray:
-        return np.asarray(SWAY_N * np.sin(2 * np.pi * SWAY_HZ * t_s))
-
-
-def main(args: list[str] | None = None, stage: type[DelayedStage] = DelayedStage) -> int:
+def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
-    node = stage()
+    node = DelayedStage()
     executor = MultiThreadedExecutor(num_threads=4)
     executor.add_node(node)
     try:

@@ -1,8 +1,8 @@
 """Stages for the conformance tests: the example of ``examples/minimal_stage.py`` as it is, and broken copies of it,
 each breaking one rule of ``docs/stage-contract.md`` (:data:`BROKEN`: the check that must catch it).
 
-``python -m tests.ros.stages KIND [--ros-args ...]`` runs one (``ok``, a key of :data:`BROKEN`, ``delayed``: the
-second stage written from the page, :mod:`tests.ros.delayed_stage`, or ``sway``: that stage under a 3 Hz load sway).
+``python -m tests.ros.stages KIND [--ros-args ...]`` runs one (``ok``, a key of :data:`BROKEN`, or ``delayed``: the
+second stage written from the page, :mod:`tests.ros.delayed_stage`).
 """
 
 from __future__ import annotations
@@ -317,11 +317,6 @@ def main(argv: list[str]) -> int:
         from tests.ros.delayed_stage import main as delayed
 
         return delayed(argv)
-    if kind == "sway":  # the second stage under a 3 Hz load sway instead of its constant load
-        from tests.ros.delayed_stage import SwayStage
-        from tests.ros.delayed_stage import main as delayed
-
-        return delayed(argv, SwayStage)
     ms = example()
     return int(ms.main(argv, ms.MinimalStage if kind == "ok" else broken_classes(ms)[kind]))
 

@@ -20,14 +20,11 @@ import numpy as np
 import scipy.signal as sig
 
 from ift_ros.core.emulate.trace import Trace
-from ift_ros.core.identify.lines import find_lines, line_note, remove_lines
 from ift_ros.core.identify.output_noise import OutputNoise, estimate_output_noise, noise_frequencies
 from ift_ros.core.model.lti import ComplexArray, FloatArray
 from ift_ros.errors import FrfError, InvalidParameterError
 
 MIN_FRF_POINTS = 8
-WELCH_METHOD = "closed-loop indirect S_dy/S_du (Welch)"
-"""The method of an FRF :func:`estimate_plant_frf_from_signals` made (notes may follow it)."""
 
 
 @dataclass(frozen=True)
@@ -43,8 +40,7 @@ class FrequencyResponse:
     coherence : ndarray, shape (M,)
         Coherence in [0, 1]; ones when unknown.
     method, quantity : str
-        How it was obtained (:data:`WELCH_METHOD` and notes for an estimate; ``"given"``, the default, for one
-        computed or written by hand) and what it is (e.g. ``"plant m/N"``).
+        How it was obtained and what it is (e.g. ``"plant m/N"``).
     experiment_id : int
     noise : OutputNoise or None
         The output's noise in the experiment the FRF was estimated from, the part the excitation does not explain
@@ -54,7 +50,7 @@ class FrequencyResponse:
     f_hz: FloatArray
     response: ComplexArray
     coherence: FloatArray
-    method: str = "given"
+    method: str = "closed-loop indirect S_dy/S_du (Welch)"
     quantity: str = "plant m/N"
     experiment_id: int = 0
     noise: OutputNoise | None = None
@@ -92,18 +88,6 @@ class FrequencyResponse:
     @property
     def phase_deg(self) -> FloatArray:
         return np.asarray(np.degrees(np.unwrap(np.angle(self.response))))
-
-
-def welch_resolution_hz(frf: FrequencyResponse) -> float:
-    """The resolution (Hz) of the Welch estimate ``frf`` is, read from its grid: the step of its first points when
-    its method is :data:`WELCH_METHOD` and they lie on multiples of that step, as a Welch estimate's DFT bins do;
-    0 for any other FRF (exact, synthetic, or a grid of its own)."""
-    f = frf.f_hz
-    step = float(f[1] - f[0])
-    first = f[: min(f.size, 4)]
-    on_bins = np.allclose(first / step, np.round(first / step), rtol=0.0, atol=1e-9)
-    uniform = np.allclose(np.diff(first), step, rtol=1e-9, atol=0.0)
-    return step if frf.method.startswith(WELCH_METHOD) and on_bins and uniform else 0.0
 
 
 def check_excitation(*, rms_m: float, f_max_hz: float, ts_s: float) -> None:
@@ -218,10 +202,6 @@ def estimate_plant_frf_from_signals(
     if not np.any(d):
         raise FrfError("the trace carries no excitation (u_aux_m is zero)")
     fs = 1.0 / ts
-    lines = find_lines(y, ts_s=ts)  # a disturbance's sinusoids leak into the first points (identify.lines)
-    y_raw = y
-    if lines:
-        u, y = remove_lines(u, lines, ts_s=ts), remove_lines(y, lines, ts_s=ts)
     f, s_du = sig.csd(d, u, fs=fs, nperseg=nper, window="hann", detrend="constant")
     _, s_dy = sig.csd(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
     _, coh = sig.coherence(d, y, fs=fs, nperseg=nper, window="hann", detrend="constant")
@@ -229,15 +209,9 @@ def estimate_plant_frf_from_signals(
     m = (f >= max(f_min_hz, 3.0 * resolution_hz)) & (f <= f_hi)
     f_frf = np.asarray(f[m])
     try:
-        noise = estimate_output_noise(d, y_raw, ts_s=ts, f_hz=noise_frequencies(f_frf))  # the lines are noise
+        noise = estimate_output_noise(d, y, ts_s=ts, f_hz=noise_frequencies(f_frf))
     except FrfError:
         noise = None  # a record too short for the local polynomial method's neighbourhoods
-    method = WELCH_METHOD + line_note(lines)
     return FrequencyResponse(
-        f_frf,
-        np.asarray(s_dy[m] / s_du[m]),
-        np.asarray(coh[m]),
-        method=method,
-        experiment_id=experiment_id,
-        noise=noise,
+        f_frf, np.asarray(s_dy[m] / s_du[m]), np.asarray(coh[m]), experiment_id=experiment_id, noise=noise
     )

@@ -12,8 +12,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 
 pytestmark = pytest.mark.ros
 
@@ -28,7 +26,6 @@ from ift_ros.ros.nodes.stage import StageNode  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402
 from ift_ros.ros.tools.conformance import CHECKS, passed, run_battery  # noqa: E402
 from ift_ros.testing.graphs import InProcessGraph, cli_tune, graph_env, launched  # noqa: E402
-from tests.ros.delayed_stage import SOUND_KP  # noqa: E402
 from tests.ros.stages import BROKEN, example, realisation, stage_1_0_process, stage_process  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
@@ -193,9 +190,7 @@ def test_a_second_stage_written_from_the_page_passes_conformance(domain_id: int)
 def test_the_second_stage_is_tuned_by_feedforward_and_feedback(domain_id: int, tmp_path: Path) -> None:
     """The delayed stage tuned by the unchanged orchestrator and tuner, nothing copied from the scenario: the
     feedforward comes near its plant's (m, b) = (3, 25) (the delay and the unknown load move the optimum a
-    little), and a feedback campaign identifies its FRF and runs to its end from a loop sound on this plant (the
-    scenario's, crossing over at 8 Hz with max|S| 17 dB here, is refused on the FRF's first points:
-    ``tests/ros/tools/test_sway_stage.py``)."""
+    little), and a feedback campaign identifies its FRF and runs to its end."""
     with (
         stage_process(domain_id, "delayed"),
         launched(
@@ -204,10 +199,6 @@ def test_the_second_stage_is_tuned_by_feedforward_and_feedback(domain_id: int, t
     ):
         code, ff, out = cli_tune(domain_id, "--mode", "feedforward", "--iterations", "6", tmp=tmp_path)
         assert code == 0, out
-        with GraphClient(domain_id=domain_id) as client:
-            value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=SOUND_KP)
-            req = SetParameters.Request(parameters=[Parameter(name="kp", value=value)])
-            assert client.call(SetParameters, "controller/set_parameters", req, 30.0).results[0].successful
         code_fb, fb, out_fb = cli_tune(domain_id, "--mode", "feedback", "--iterations", "2", tmp=tmp_path)
     print(f"feedforward after 6 iterations: {ff['final_parameters']}; feedback: {fb.get('final_parameters')}")
     np.testing.assert_allclose(ff["final_parameters"], [3.0, 25.0], rtol=0.02)
