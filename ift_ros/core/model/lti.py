@@ -25,7 +25,6 @@ from ift_ros.errors import InvalidParameterError
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.intp]
 ComplexArray = NDArray[np.complex128]
 
 

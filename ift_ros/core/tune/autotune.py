@@ -68,8 +68,8 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.between_points import between_points, with_between_points
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.controllers import FEEDFORWARD_NAMES, ControllerParams, realise
-from ift_ros.core.model.loop_response import FeedbackResponse, Sensitivity
-from ift_ros.core.model.lti import FloatArray, IntArray
+from ift_ros.core.model.loop_response import FeedbackResponse
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.ff_tuning import REGRESSORS, FeedforwardSettings, check_feedforward_reference, feedforward_update
 from ift_ros.core.tune.ift import FeedbackSettings, SensitivityBound, ift_gradient
@@ -330,22 +330,28 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
 
     # |S| and its gradient in closed form on the FRF; only the candidates tried below are validated
     loop = FeedbackResponse(pr.params, pr.names, pr.frf.f_hz)
-    memo: list[tuple[bytes, Sensitivity | None]] = []
+    memo: list[tuple[bytes, tuple[FloatArray, FloatArray] | None]] = []
 
-    def sens(x: FloatArray) -> Sensitivity | None:
+    def sens(x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
         key = np.asarray(x, dtype=float).tobytes()
         if not memo or memo[0][0] != key:
             r = rho * (1.0 + x)
-            memo[:] = [(key, loop.sensitivity(r, pr.frf.response) if loop.admissible(r) else None)]
+            out = None
+            if loop.admissible(r):
+                sd, ds = loop.sensitivity_db(r, pr.frf.response)
+                out = (sd, ds * rho[:, None])
+            memo[:] = [(key, out)]
         return memo[0][1]
 
-    def s_margin(x: FloatArray) -> tuple[FloatArray, Callable[[IntArray], FloatArray]]:
+    def s_margin(x: FloatArray) -> FloatArray:
         q = sens(x)
-        if q is None:
-            return np.full(len(pr.frf.f_hz), -1e3), lambda index: np.zeros((len(index), m))
-        return np.asarray(pr.limit_db - q.s_db), lambda index: np.asarray(-q.rows(index) * rho)
+        return np.full(len(pr.frf.f_hz), -1e3) if q is None else np.asarray(pr.limit_db - q[0])
 
-    screen = ScreenedMargin(s_margin, np.zeros(m), lb=0.0)
+    def s_margin_jac(x: FloatArray) -> FloatArray:
+        q = sens(x)
+        return np.zeros((len(pr.frf.f_hz), m)) if q is None else np.asarray(-q[1].T)
+
+    screen = ScreenedMargin(lambda x: (s_margin(x), s_margin_jac(x)), np.zeros(m), lb=0.0)
     while True:  # solved again when a point left out of the |S| constraint is violated at the answer
         cons: list[opt.NonlinearConstraint | opt.LinearConstraint] = [screen.constraint()]
         if lin_a:

@@ -10,7 +10,7 @@ measured FRF, and a loop ``C`` leaves the servo error a power of
 the part of ``J_e`` feedback decides once the feedforward has removed the reference's. :class:`DisturbanceWeights`
 holds ``Phi_v df`` on the noise's grid and the plant there (the FRF's points, and below its first point the fitted
 rigid-body line, ``P = -1 / (m w^2)``, where a stage is a mass), and gives ``J`` in dB relative to no feedback
-(``S = 1``) and each point's share of its gradient.
+(``S = 1``) and its gradient from ``|S|_dB`` and its gradient.
 """
 
 from __future__ import annotations
@@ -57,12 +57,10 @@ class DisturbanceWeights:
         s2 = 10.0 ** (np.asarray(s_db) / 10.0)
         return float(10.0 * np.log10(self.weights_m2 @ s2 / self.total_m2))
 
-    def predicted_db_and_share(self, s_db: FloatArray) -> tuple[float, FloatArray]:
-        """:meth:`predicted_db` and each point's share of its gradient: ``sum_k share_k d|S_k|_dB`` is the
-        gradient (``share = w |S|^2 / sum(w |S|^2)``), for ``|S|_dB`` on :attr:`f_hz`, shape (K,)."""
+    def predicted_db_gradient(self, s_db: FloatArray, ds_db: FloatArray) -> FloatArray:
+        """The gradient of :meth:`predicted_db` from ``|S|_dB`` (shape (K,)) and its gradient (shape (m, K))."""
         ws2 = self.weights_m2 * 10.0 ** (np.asarray(s_db) / 10.0)
-        total = float(np.sum(ws2))
-        return float(10.0 * np.log10(total / self.total_m2)), np.asarray(ws2 / total)
+        return np.asarray(np.asarray(ds_db) @ ws2 / np.sum(ws2))
 
 
 def disturbance_weights(

@@ -9,9 +9,8 @@ becomes one constraint, the soft minimum of its margins ``m_i`` (dB):
 
 which lies below the group's smallest margin (by at most ``tau ln(n)`` for ``n`` points), so a design whose every
 ``g >= 0`` keeps every point's margin ``>= 0``: the folding only ever tightens the constraint. It is smooth, and its
-gradient is the points' gradients weighted by their softmax (:meth:`GroupedMargin.soft_min` gives those weights;
-:meth:`~ift_ros.core.model.loop_response.Sensitivity.contract` sums a loop's gradient with them). Every design is
-still checked on every point and by the safety gate afterwards.
+gradient is the points' gradients weighted by their softmax. Every design is still checked on every point and by
+the safety gate afterwards.
 """
 
 from __future__ import annotations
@@ -62,21 +61,21 @@ class GroupedMargin:
     def n_groups(self) -> int:
         return len(self.starts)
 
-    def soft_min(self, margin_db: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The groups' soft minima and each point's share of its group's gradient (its softmax weight): the
-        Jacobian of ``g`` is ``sum_i share_i d m_i`` over each group's points.
+    def fold(self, margin_db: FloatArray, jacobian: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The groups' soft minima and their Jacobian.
 
         Parameters
         ----------
         margin_db : ndarray, shape (M,)
             Each point's margin (dB).
+        jacobian : ndarray, shape (M, n)
+            Its gradient in the design's ``n`` coordinates.
 
         Returns
         -------
         g : ndarray, shape (G,)
             dB.
-        share : ndarray, shape (M,)
-            In ``[0, 1]``, summing to 1 over each group.
+        dg : ndarray, shape (G, n)
         """
         z = -np.asarray(margin_db, dtype=float) / self.tau_db
         if z.shape != (self.n_points,):
@@ -86,4 +85,6 @@ class GroupedMargin:
         e = np.exp(z - top)
         total = np.add.reduceat(e, self.starts)
         g = -self.tau_db * (top[self.starts] + np.log(total))
-        return np.asarray(g), np.asarray(e / np.repeat(total, sizes))
+        share = e / np.repeat(total, sizes)
+        dg = np.add.reduceat(share[:, None] * np.asarray(jacobian, dtype=float), self.starts, axis=0)
+        return np.asarray(g), np.asarray(dg)

@@ -759,33 +759,6 @@ def _disturbance_box(best: ControllerParams, nyq: float) -> tuple[tuple[float, .
     return (k_lo * best.kp, fd_lo, fi_lo, lp_lo, z_lo), (1e3 * best.kp, 0.3 * nyq, 0.3 * nyq, lp_hi, z_hi)
 
 
-def disturbance_evaluation(
-    best: ControllerParams, weights: DisturbanceWeights, judged: JudgedPoints, lo: FloatArray, hi: FloatArray
-) -> Callable[[FloatArray], Evaluation | None]:
-    """The disturbance design's evaluation at ``x = log(kp, fd_hz, fi_hz, lp_f_hz, lp_zeta)`` (held to the box
-    ``[lo, hi]``, every other parameter ``best``'s): the predicted error (dB, :class:`DisturbanceWeights`), its
-    gradient, the soft minima of the margins at the judged points (:class:`GroupedMargin`) and their Jacobian;
-    None outside the parameters' declared ranges."""
-    names = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
-    loop_obj = FeedbackResponse(best, names, weights.f_hz)
-    loop_all = FeedbackResponse(best, names, judged.f_hz)
-
-    def evaluate(x: FloatArray) -> Evaluation | None:
-        rho = np.exp(np.clip(x, lo, hi))
-        if not loop_obj.admissible(rho):
-            return None
-        inside = (x >= lo) & (x <= hi)  # the clip holds the value where x leaves the box
-        so = loop_obj.sensitivity(rho, weights.plant)
-        sa = loop_all.sensitivity(rho, judged.plant)
-        scale = rho * inside
-        objective, share = weights.predicted_db_and_share(so.s_db)
-        g, share_j = judged.grouping.soft_min(judged.limit_db - sa.s_db)
-        dg = -sa.contract(share_j, judged.grouping.starts) * scale
-        return objective, np.asarray(so.contract(share) * scale), g, np.asarray(dg)
-
-    return evaluate
-
-
 def _design_for_disturbance(
     best: ControllerParams,
     weights: DisturbanceWeights,
@@ -799,11 +772,27 @@ def _design_for_disturbance(
 ) -> LoopDesign:
     """:func:`design_loop` with ``weights``: SLSQP from each start, the lowest predicted error that passes (and,
     with ``densify``, holds its limit between the judged points: :func:`_densifier`)."""
+    names = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
     lower, upper = _disturbance_box(best, nyq)
     lo, hi = np.log(lower), np.log(upper)
+    loop_obj = FeedbackResponse(best, names, weights.f_hz)
 
     def evaluator(jp: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
-        return disturbance_evaluation(best, weights, jp, lo, hi)
+        loop_all = FeedbackResponse(best, names, jp.f_hz)
+
+        def evaluate(x: FloatArray) -> Evaluation | None:
+            """Objective, its gradient, the grouped margins and their Jacobian; None outside the ranges."""
+            rho = np.exp(np.clip(x, lo, hi))
+            if not loop_obj.admissible(rho):
+                return None
+            inside = (x >= lo) & (x <= hi)
+            so, dso = loop_obj.sensitivity_db(rho, weights.plant)
+            sa, dsa = loop_all.sensitivity_db(rho, jp.plant)
+            scale = (rho * inside)[:, None]
+            g, dg = jp.grouping.fold(jp.limit_db - sa, -(dsa * scale).T)
+            return weights.predicted_db(so), weights.predicted_db_gradient(so, dso * scale), g, dg
+
+        return evaluate
 
     evaluate = evaluator(judged)
 

@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.optimize as opt
 
-from ift_ros.core.model.lti import BoolArray, FloatArray, IntArray
+from ift_ros.core.model.lti import BoolArray, FloatArray
 from ift_ros.errors import InvalidParameterError
 
 
@@ -26,8 +26,7 @@ class ScreenedMargin:
     Parameters
     ----------
     evaluate : callable
-        ``x -> (margin, rows)``: the margin at every point, shape (M,), and ``rows(index)``, its Jacobian at the
-        points ``index`` (shape (R,)), shape (R, n).
+        ``x -> (margin, jacobian)``: the margin at every point, shape (M,), and its Jacobian, shape (M, n).
     x0 : ndarray, shape (n,)
         The start of the solve.
     lb : float
@@ -41,7 +40,7 @@ class ScreenedMargin:
 
     def __init__(
         self,
-        evaluate: Callable[[FloatArray], tuple[FloatArray, Callable[[IntArray], FloatArray]]],
+        evaluate: Callable[[FloatArray], tuple[FloatArray, FloatArray]],
         x0: FloatArray,
         *,
         lb: float,
@@ -67,7 +66,7 @@ class ScreenedMargin:
             return np.asarray(self._evaluate(x)[0][idx])
 
         def jac(x: FloatArray) -> FloatArray:
-            return np.asarray(self._evaluate(x)[1](idx))
+            return np.asarray(self._evaluate(x)[1][idx])
 
         return opt.NonlinearConstraint(fun, self.lb, np.inf, jac=jac)
 

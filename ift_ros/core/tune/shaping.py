@@ -46,11 +46,7 @@ KP_RANGE = 10.0
 """``kp`` stays within this factor of the loop's it starts from."""
 FILTER_HZ_LO = 50.0
 """Lowest zero frequency of a shaping filter (Hz)."""
-ZETA_P = (0.02, 2.0)
-"""A shaping filter's pole damping range. Below 0.02 (a half-power band under 4 % of its frequency) a filter is a
-resonance of the controller rather than a shaping filter: it acts on a few of the FRF's points, its basin is
-narrower than a search's steps, and whether a search from a start finds it hangs on rounding (on a test stage a
-1e-14 rounding of the FRF moved the answer between 1288 Hz and such a filter at 322 Hz, damping 0.005)."""
+ZETA_P = (0.005, 2.0)
 DEPTH_LO = 0.003
 """Smallest ``zeta_z / zeta_p``."""
 LOOP_NAMES = ("kp", "fd_hz", "fi_hz", "lp_f_hz", "lp_zeta")
@@ -194,14 +190,11 @@ class ShapingProblem:
             return None
         inside = ((x >= self.lo) & (x <= self.hi)).astype(float)  # the clip holds the value where x leaves the box
         w, judged = self.weights, self.judged
-        so = self._on_weights.sensitivity(rho, w.plant)
-        sa = self._on_judged.sensitivity(rho, judged.plant)
-        objective, share = w.predicted_db_and_share(so.s_db)
-        grad = inside * (a.T @ (so.contract(share) * rho))
-        grouping = judged.grouping
-        g, share_j = grouping.soft_min(judged.limit_db - sa.s_db)
-        dg = -((sa.contract(share_j, grouping.starts) * rho) @ a) * inside
-        return objective, np.asarray(grad), g, np.asarray(dg)
+        so, dso = self._on_weights.sensitivity_db(rho, w.plant)
+        sa, dsa = self._on_judged.sensitivity_db(rho, judged.plant)
+        grad = inside * (a.T @ w.predicted_db_gradient(so, dso * rho[:, None]))
+        g, dg = judged.grouping.fold(judged.limit_db - sa, -(a.T @ (dsa * rho[:, None])).T * inside)
+        return w.predicted_db(so), np.asarray(grad), g, dg
 
     def params(self, x: FloatArray) -> ControllerParams | None:
         """The controller at ``x`` (held to the box); ``None`` when it is not a valid controller."""

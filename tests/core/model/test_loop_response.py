@@ -144,52 +144,7 @@ def test_bad_vectors_names_and_plants_are_refused() -> None:
         fr.response(np.array([1e6, np.inf]))
     with pytest.raises(InvalidParameterError, match="plant"):
         fr.sensitivity_db(fr.rho0, np.ones(3))
-    with pytest.raises(InvalidParameterError, match="plant"):
-        fr.sensitivity(fr.rho0, np.ones(3))
-    with pytest.raises(InvalidParameterError, match="one vector"):
-        fr.sensitivity(np.array([fr.rho0, fr.rho0]), np.ones(len(F_HZ)))
     with pytest.raises(InvalidParameterError, match="feedback_parameters"):
         FeedbackResponse(_params(), ("kd",), F_HZ)
     with pytest.raises(InvalidParameterError, match="feedback_parameters"):
         FeedbackResponse(_params(), ("notch3.fz_hz",), F_HZ)
-
-
-def _delayed_mass(f_hz: FloatArray) -> ComplexArray:
-    w = 2.0 * np.pi * f_hz
-    return np.asarray(np.exp(-1j * w * 2e-4) / (-20.0 * w * w))
-
-
-@pytest.mark.parametrize("notch_gain", ["literal", "squared"])
-def test_the_sensitivitys_sums_of_its_gradient_are_finite_differences(notch_gain: str) -> None:
-    """Sensitivity: |S|_dB is that of the realised controller (to 1e-9 dB) at every vector; ``contract(w)`` is the
-    central difference of ``sum_k w_k |S_k|_dB``, grouped the difference of each group's sum, and ``rows`` that of
-    each point's |S|_dB (step 1e-5 relative, to 1e-6 of the largest; the realisation itself rounds to about 1e-12,
-    which a difference that short sees, so the differences are of |S|_dB checked against it), for every parameter
-    of a controller with a wide and a narrow notch away from their ``fz = fp``, on a rigid body with a delay."""
-    p = _params(notch_gain)
-    plant = _delayed_mass(F_HZ)
-    fr = FeedbackResponse(p, ALL_NAMES, F_HZ)
-    rho = fr.rho0 * np.linspace(0.97, 1.03, len(ALL_NAMES))
-    q0 = p.with_feedback_vector(ALL_NAMES, rho)
-
-    def s_db(q: ControllerParams) -> FloatArray:
-        return np.asarray(-20.0 * np.log10(np.abs(1.0 + _realised(q, F_HZ) * plant)))
-
-    sens = fr.sensitivity(rho, plant)
-    assert np.max(np.abs(sens.s_db - s_db(q0))) < 1e-9
-    other = rho * np.linspace(1.05, 0.95, len(ALL_NAMES))
-    assert np.max(np.abs(fr.sensitivity(other, plant).s_db - s_db(p.with_feedback_vector(ALL_NAMES, other)))) < 1e-9
-    w = np.random.default_rng(5).uniform(0.0, 1.0, len(F_HZ))
-    starts = np.array([0, 64, 100, 128, 399])  # groups of 64, 36, 28, 271 and the last point alone
-    index = np.array([0, 57, 203, 399])
-    total, grouped, rows = sens.contract(w), sens.contract(w, starts), sens.rows(index)
-    assert total.shape == (len(ALL_NAMES),) and grouped.shape == (5, len(ALL_NAMES)) and rows.shape == (4, 13)
-    for j, name in enumerate(ALL_NAMES):
-        h = 1e-5 * abs(rho[j])
-        step = h * np.eye(len(rho))[j]
-        fd = (fr.sensitivity(rho + step, plant).s_db - fr.sensitivity(rho - step, plant).s_db) / (2.0 * h)
-        assert total[j] == pytest.approx(fd @ w, rel=1e-6, abs=1e-6 * np.max(np.abs(fd))), name
-        np.testing.assert_allclose(
-            grouped[:, j], np.add.reduceat(w * fd, starts), rtol=1e-6, atol=1e-6 * np.max(np.abs(fd)), err_msg=name
-        )
-        np.testing.assert_allclose(rows[:, j], fd[index], rtol=1e-6, atol=1e-6 * np.max(np.abs(fd)), err_msg=name)

@@ -360,11 +360,11 @@ def test_refined_names_are_the_pid_then_each_notch_pair() -> None:
 
 def test_refinement_box_is_the_placements_lowpass_and_pole_damping() -> None:
     """At 10 kHz (Nyquist 5 kHz): ``lp_f_hz`` in [20, 2250] Hz, ``lp_zeta`` in [0.1, 2], ``zeta_p`` in
-    [0.02, 2], ``zeta_z`` in [0.003 * 0.02, 2]; the rest unbounded."""
+    [0.005, 2], ``zeta_z`` in [0.003 * 0.005, 2]; the rest unbounded."""
     names = ("kp", "lp_f_hz", "lp_zeta", "notch1.fz_hz", "notch1.zeta_z", "notch1.zeta_p")
     lo, hi = autotune.refinement_box(names, 5000.0)
     inf = math.inf
-    assert lo.tolist() == [-inf, 20.0, 0.1, -inf, 6e-5, 0.02]
+    assert lo.tolist() == [-inf, 20.0, 0.1, -inf, 1.5e-5, 0.005]
     assert hi.tolist() == [inf, 2250.0, 2.0, inf, 2.0, 2.0]
 
 

@@ -43,14 +43,12 @@ def test_noise_points_above_the_frf_are_dropped_and_all_above_is_refused() -> No
         disturbance_weights(OutputNoise(np.array([10.0, 20.0]), np.zeros(2)), frf, PID, MASS)
 
 
-def test_the_prediction_is_the_weighted_power_of_s_in_db_and_its_shares_give_a_finite_difference() -> None:
+def test_the_prediction_is_the_weighted_power_of_s_in_db_and_its_gradient_a_finite_difference() -> None:
     w = DisturbanceWeights(np.array([1.0, 2.0]), np.ones(2, dtype=complex), np.array([1.0, 3.0]))
     s_db = np.array([0.0, -10.0 * np.log10(3.0)])  # |S|^2 = 1 and 1/3: J = 1 + 1 = 2 of 4
     assert w.predicted_db(s_db) == pytest.approx(10.0 * np.log10(0.5), rel=1e-12, abs=0.0)
     ds = np.array([[1.0, -2.0], [0.5, 0.25]])  # d|S|_dB / dx for two parameters
-    value, share = w.predicted_db_and_share(s_db)
-    assert value == w.predicted_db(s_db) and share.tolist() == pytest.approx([0.5, 0.5], rel=1e-12)
-    grad = ds @ share
+    grad = w.predicted_db_gradient(s_db, ds)
     h = 1e-6
     for i in range(2):
         fd = (w.predicted_db(s_db + h * ds[i]) - w.predicted_db(s_db - h * ds[i])) / (2 * h)

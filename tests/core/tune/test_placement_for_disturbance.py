@@ -11,11 +11,8 @@ import pytest
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.output_noise import OutputNoise
 from ift_ros.core.model.controllers import ControllerParams, LowPass
-from ift_ros.core.tune.disturbance_weights import disturbance_weights
-from ift_ros.core.tune.grouped_margin import GroupedMargin
 from ift_ros.core.tune.ift import SensitivityBound
-from ift_ros.core.tune.placement import Placement, PlacementSettings, disturbance_evaluation, place_controller
-from ift_ros.core.tune.shaping import JudgedPoints
+from ift_ros.core.tune.placement import Placement, PlacementSettings, place_controller
 from ift_ros.testing.judge import controller_tf
 
 TS = 1e-4
@@ -80,33 +77,3 @@ def test_without_output_noise_the_loop_is_shaped_for_bandwidth(
 ) -> None:
     _, for_bandwidth, without_noise = placements
     assert without_noise.params == for_bandwidth.params
-
-
-def test_the_designs_gradients_are_finite_differences_and_its_objective_python_controls() -> None:
-    """The disturbance design's evaluation: the objective is 10 log10 of the error power python-control reads over
-    the disturbance's; its gradient and the Jacobian of the grouped margins are central differences (step 1e-6 in
-    log units); a coordinate beyond the box is held at its edge and has no gradient."""
-    noise = OutputNoise(F, PHI_V * np.abs(_s(START, F)) ** 2)
-    frf = FrequencyResponse(F, _plant(F), np.ones(F.size), noise=noise)
-    weights = disturbance_weights(noise, frf, START, MASS)
-    judged = JudgedPoints(F, _plant(F), np.full(F.size, 5.5), GroupedMargin.over([F.size], size=64))
-    x = np.log([6e5, 35.0, 4.0, 900.0, 0.5])
-    lo, hi = x - 1.0, x + 1.0
-    hi[4] = x[4] - 0.1  # lp_zeta beyond the box: held at its edge
-    evaluate = disturbance_evaluation(START, weights, judged, lo, hi)
-    r = evaluate(x)
-    assert r is not None
-    objective, gradient, margins, jacobian = r
-    q = replace(START, kp=6e5, fd_hz=35.0, fi_hz=4.0, lowpass=LowPass(900.0, 0.5 * np.exp(-0.1)))
-    expected = 10.0 * np.log10(float(weights.weights_m2 @ np.abs(_s(q, weights.f_hz)) ** 2) / weights.total_m2)
-    assert objective == pytest.approx(expected, abs=1e-5)
-    assert margins.shape == (judged.grouping.n_groups,) and jacobian.shape == (judged.grouping.n_groups, 5)
-    h = 1e-6
-    for k in range(4):
-        e = np.zeros(5)
-        e[k] = h
-        up, down = evaluate(x + e), evaluate(x - e)
-        assert up is not None and down is not None
-        assert gradient[k] == pytest.approx((up[0] - down[0]) / (2 * h), rel=1e-5, abs=1e-8)
-        np.testing.assert_allclose(jacobian[:, k], (up[2] - down[2]) / (2 * h), rtol=1e-5, atol=1e-6)
-    assert gradient[4] == 0.0 and not np.any(jacobian[:, 4])

@@ -3,13 +3,11 @@ linprog on the full problem."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pytest
 import scipy.optimize as opt
 
-from ift_ros.core.model.lti import FloatArray, IntArray
+from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.tune.screened_margin import ScreenedMargin
 from ift_ros.errors import InvalidParameterError
 
@@ -21,8 +19,8 @@ A = np.column_stack([np.cos(ANGLES), np.sin(ANGLES)])
 B = 1.0 + 20.0 * (1.0 + np.cos(ANGLES - np.arctan2(-C[1], -C[0])))
 
 
-def _evaluate(x: FloatArray) -> tuple[FloatArray, Callable[[IntArray], FloatArray]]:
-    return np.asarray(B - A @ x), lambda index: np.asarray(-A[index])
+def _evaluate(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    return np.asarray(B - A @ x), np.asarray(-A)
 
 
 def _cost(x: FloatArray) -> float:
