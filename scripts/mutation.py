@@ -3,12 +3,12 @@
 
     .venv/bin/python scripts/mutation.py [MODULE ...] [--workers K] [--keep] [--doc docs/mutation.md]
 
-Each module of :data:`MODULES` (the safety gate, autotune's gate and steps, the placement's design and readings,
-the modal fit, the study's true-plant judge, the cross-machine rule, precedence, the declarations) is mutated by
-mutmut and judged by *its own* core tests, the files that mirror it (``tests/core/<room>/test_<module>*.py``) and
-the few it names beside them; no ROS test runs. Every module runs in a copy of the work tree of its own under
-``out/mutation/<module>/``, with its own ``[tool.mutmut]`` section, so that the repository's ``pyproject.toml``
-and tree are never touched.
+Each module of :data:`MODULES` (the safety gate, autotune's gate and steps, the placement's design, the FRF's
+rigid-body line and resonances, the modal fit, the study's true-plant judge, the cross-machine rule, precedence, the
+declarations) is mutated by mutmut and judged by *its own* core tests, the files that mirror it
+(``tests/core/<room>/test_<module>*.py``) and the few it names beside them; no ROS test runs. Every module runs in a
+copy of the work tree of its own under ``out/mutation/<module>/``, with its own ``[tool.mutmut]`` section, so that
+the repository's ``pyproject.toml`` and tree are never touched.
 
 A mutant is *killed* when its tests fail or exceed mutmut's time bound, *survives* when they pass, and is *not
 covered* when no selected test reaches its function (counted as surviving). A survivor may be argued equivalent in
@@ -77,6 +77,8 @@ MODULES: tuple[Module, ...] = (
     # campaigns (about 20 s a run on an idle machine) would be paid again by every survivor of every function
     Module("autotune", "ift_ros/core/tune/autotune.py", ("tests/core/tune/test_autotune_*.py",)),
     Module("placement", "ift_ros/core/tune/placement.py", _mirror("ift_ros/core/tune/placement.py")),
+    Module("rigid_body", "ift_ros/core/identify/rigid_body.py", _mirror("ift_ros/core/identify/rigid_body.py")),
+    Module("resonances", "ift_ros/core/identify/resonances.py", _mirror("ift_ros/core/identify/resonances.py")),
     Module("modal_fit", "ift_ros/core/identify/modal_fit.py", _mirror("ift_ros/core/identify/modal_fit.py")),
     Module(
         "true_sensitivity",

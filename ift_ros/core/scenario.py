@@ -21,6 +21,7 @@ from ift_ros.core.declare import declared, from_mapping
 from ift_ros.core.emulate.rig import FrfSettings, InProcessRig
 from ift_ros.core.emulate.simulate import Interlocks
 from ift_ros.core.emulate.testbed import SimulatedTestbed, StageModel
+from ift_ros.core.identify.resonances import welch_averages
 from ift_ros.core.model.controllers import PRESETS, ControllerParams, feedback_names
 from ift_ros.core.model.disturbances import CableForce, DisturbanceModel, ForceRipple, NoiseComponent
 from ift_ros.core.model.modal import modal_plant_from_scenario
@@ -29,7 +30,6 @@ from ift_ros.core.model.reference import DEFAULTS, REQUIRED, TRAJECTORY_TYPES, R
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import SensitivityBound
-from ift_ros.core.tune.placement import welch_averages
 from ift_ros.core.tune.safety import GateSettings
 from ift_ros.errors import IftRosError, ScenarioError
 

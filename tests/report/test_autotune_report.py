@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from ift_ros.core.identify.resonances import Resonance
+from ift_ros.core.identify.rigid_body import RigidBody
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.tune.autotune import AutotuneResult
-from ift_ros.core.tune.placement import LoopDesign, Placement, Resonance, RigidBody
+from ift_ros.core.tune.placement import LoopDesign, Placement
 from ift_ros.report.autotune import autotune_dict, autotune_tables
 
 START = ControllerParams(kp=9e5, fd_hz=20.0, fi_hz=6.0, lowpass=LowPass(300.0, 0.7), ts_s=1e-4)

@@ -24,7 +24,7 @@ as the refinement's before it is applied (it leaves the loop as it is, so the ga
 
 Every controller applied passes the gate on the measured FRF (:func:`~ift_ros.core.tune.safety.check_controller`)
 and keeps ``|S|_dB <= S_b - margin`` on it, and on the FRF with its narrow resonances fitted through the Welch
-kernel (:func:`~ift_ros.core.tune.placement.debiased_frf`), which the refinement's constraints use; a step the
+kernel (:func:`~ift_ros.core.identify.resonances.debiased_frf`), which the refinement's constraints use; a step the
 data cannot support is refused with its reason and the campaign ends at the last safe controller.
 
 The refinement's step rule
@@ -392,7 +392,7 @@ def gate_candidate(
 ) -> str:
     """The gate every controller autotune applies passes: ``""`` when it accepts ``params``, else the reason.
 
-    On the measured FRF and then on the debiased one (:func:`~ift_ros.core.tune.placement.debiased_frf`; skipped
+    On the measured FRF and then on the debiased one (:func:`~ift_ros.core.identify.resonances.debiased_frf`; skipped
     when None or the measured one itself), in that order, the first refusal wins: the safety gate
     (:func:`~ift_ros.core.tune.safety.check_controller`: certainly stable, ``g <= epsilon_db``), then
     ``|S|_dB <= S_b - margin_db`` at every point (to 1e-9 dB), then ``|S|_dB <= S_b + epsilon_db`` between its points

@@ -3,31 +3,22 @@
 This is the first half of autotune (:mod:`ift_ros.core.tune.autotune`): what a motion engineer reads off a measured
 plant FRF before any closed-loop tuning. It never sees the plant model.
 
-1. :func:`fit_rigid_body`: the mass line ``|P(jw)| = 1 / (m w^2)`` fitted to the low-frequency magnitude
-   (magnitude only, so a delay or the hold's lag does not bias it), over the band where the data follow it. A
-   viscous term is not fitted: at the FRF's lowest frequencies a stage's ``c w`` is below the estimate's error
-   (fitted, it absorbs the bias of the first Welch bins).
-2. :func:`find_resonances`: peaks of ``|P| / |P_rb|`` of at least ``min_peak_db``; each gets a frequency
-   (parabolic interpolation of the peak), a damping from its half-power width, and a confidence: its height over
-   the estimate's own standard deviation, from the coherence and the number of Welch averages (Bendat and Piersol:
-   ``std(|P|)/|P| = sqrt(1 - coh) / sqrt(2 n coh)``). A peak that is not ``min_confidence`` deviations high, spans
-   fewer than ``min_width_bins`` bins, or sits where the coherence is below ``min_coherence`` is reported and
-   refused: no notch is placed on noise. A trusted peak whose half-power band spans fewer than
-   :data:`FIT_BELOW_BINS` bins is then fitted through the Welch estimator's kernel
-   (:func:`~ift_ros.core.identify.modal_fit.fit_mode`): the window smooths such a peak low and wide, and the fit
-   gives its frequency, damping and height as they are before smoothing. The design judges ``|S|`` on the
-   *debiased* FRF (:func:`debiased_frf`: the measured points, with each fitted band replaced by the fitted mode at
-   four points per bin) and on the measured FRF, and the gate checks both.
-3. :func:`place_notch`: zero on the resonance (``fz = f_r``, ``zeta_z`` = its damping), pole at the same frequency
+1. The readings (:mod:`ift_ros.core.identify.rigid_body`, :mod:`ift_ros.core.identify.resonances`): the mass line
+   fitted to the low-frequency magnitude; the resonances above it, each with a confidence from the coherence and
+   the number of Welch averages, refused when they may be noise (no notch is placed on noise); the narrow trusted
+   ones fitted through the Welch estimator's kernel. The design judges ``|S|`` on the *debiased* FRF
+   (:func:`~ift_ros.core.identify.resonances.debiased_frf`: the measured points, with each fitted band replaced by
+   the fitted mode) and on the measured FRF, and the gate checks both.
+2. :func:`place_notch`: zero on the resonance (``fz = f_r``, ``zeta_z`` = its damping), pole at the same frequency
    (the filter's structure: ``fz == fp``, ``zeta_z < zeta_p``), ``zeta_p`` from the peak's height so the notch's
    depth ``zeta_z / zeta_p`` cancels it.
-4. :func:`design_loop`: ``kp, fd, fi`` and the low-pass frequency by a small optimisation (SLSQP in log
+3. :func:`design_loop`: ``kp, fd, fi`` and the low-pass frequency by a small optimisation (SLSQP in log
    coordinates): minimise the log-frequency mean of ``|S|`` in dB below ``f_design_hz`` (the disturbance-rejection
    band; the lower it is pushed, the higher the bandwidth) subject to ``|S|_dB <= S_b - margin`` at every measured
    point, started from the highest crossover of a PID family that passes; every result is checked by the safety
    gate (Nyquist on the measured FRF). :func:`place_controller` chooses the notches greedily: a resonance gets one
    only when it lets the loop reach a lower objective.
-5. With the loop shaped for the measured disturbance, shaping filters (:mod:`ift_ros.core.tune.shaping`): filters
+4. With the loop shaped for the measured disturbance, shaping filters (:mod:`ift_ros.core.tune.shaping`): filters
    on no mode, designed with the loop, up to ``shaped_filters`` second-order filters in all; the notches that
    helped most are kept first, and the others dropped where the filters do better.
 """
@@ -40,12 +31,17 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
+from ift_ros.core.identify.resonances import (
+    Resonance,
+    debiased_frf,
+    find_resonances,
+    refine_resonances,
+)
+from ift_ros.core.identify.rigid_body import RigidBody, fit_rigid_body
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch, realise
 from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.model.lti import ComplexArray, FloatArray
@@ -56,75 +52,6 @@ from ift_ros.core.tune.safety import check_controller
 from ift_ros.core.tune.shaping import Densify, JudgedPoints, add_shaping_filters, exchange, passes_at
 from ift_ros.core.tune.slsqp_design import OUTSIDE, Evaluation, lowest_of_starts, slsqp_design
 from ift_ros.errors import FrfError, IftRosError, InvalidParameterError
-
-DB_PER_NEPER = 20.0 / math.log(10.0)
-FIT_BELOW_BINS = 16
-"""A trusted peak narrower than this many bins (half-power band) is fitted through the Welch kernel: the kernel's
-second moment is a third of a bin squared, so above it the peak's smoothing is below 0.1 dB."""
-FIT_MAX_RMS_REL = 0.05
-"""A fit whose smoothed model misses the measured points by more (RMS relative) is not used."""
-DEBIASED_POINTS_PER_BIN = 4
-
-
-@dataclass(frozen=True)
-class RigidBody:
-    """The rigid-body line fitted to a measured FRF.
-
-    Attributes
-    ----------
-    mass_kg : float
-        ``m`` in kg.
-    f_lo_hz, f_hi_hz : float
-        The band the fit used (Hz).
-    rms_error_db : float
-        RMS of ``20 log10(|P| / |P_rb|)`` over that band (dB).
-    """
-
-    mass_kg: float
-    f_lo_hz: float
-    f_hi_hz: float
-    rms_error_db: float
-
-    def magnitude(self, f_hz: FloatArray) -> FloatArray:
-        """``|P_rb|`` in m/N at ``f_hz``, shape like ``f_hz``."""
-        w = 2.0 * np.pi * np.asarray(f_hz, dtype=float)
-        return np.asarray(1.0 / (self.mass_kg * w * w))
-
-
-@dataclass(frozen=True)
-class Resonance:
-    """A peak of the measured FRF above its rigid-body line.
-
-    Attributes
-    ----------
-    f_hz : float
-        Resonance frequency (Hz).
-    damping : float
-        From the half-power width, ``(f2 - f1) / (2 f_r)``.
-    peak_db : float
-        Height above the rigid-body line (dB).
-    confidence : float
-        ``peak_db`` over the estimate's standard deviation at the peak (dB / dB).
-    coherence : float
-        The FRF's coherence at the peak.
-    width_bins : int
-        FRF points within the half-power band.
-    trusted : bool
-        Whether a notch may be placed on it; ``reason`` says why not.
-    fit : ModeFit or None
-        The fit through the Welch kernel (:func:`refine_resonances`) when one was made and used; then ``f_hz``,
-        ``damping`` and ``peak_db`` are the fitted mode's.
-    """
-
-    f_hz: float
-    damping: float
-    peak_db: float
-    confidence: float
-    coherence: float
-    width_bins: int
-    trusted: bool
-    reason: str = ""
-    fit: ModeFit | None = None
 
 
 @dataclass(frozen=True)
@@ -150,9 +77,10 @@ class PlacementSettings:
     lowpass_zeta : float
         Damping of the placed low-pass.
     welch_fit : bool
-        Fit each trusted resonance narrower than :data:`FIT_BELOW_BINS` bins through the Welch estimator's kernel
-        (:func:`refine_resonances`) and judge ``|S|`` on the debiased FRF; ``False`` for an FRF that is not a
-        Hann-window Welch estimate (an exact response).
+        Fit each trusted resonance narrower than :data:`~ift_ros.core.identify.resonances.FIT_BELOW_BINS` bins
+        through the Welch estimator's kernel (:func:`~ift_ros.core.identify.resonances.refine_resonances`) and judge
+        ``|S|`` on the debiased FRF; ``False`` for an FRF that is not a Hann-window Welch estimate (an exact
+        response).
     f_design_hz : float or None
         Upper edge of the band whose mean ``|S|`` the design lowers (Hz); ``None``: the lowest trusted resonance,
         or 1 kHz.
@@ -198,189 +126,6 @@ class PlacementSettings:
         check_declared(self)
         if self.f_design_hz is not None and not (math.isfinite(self.f_design_hz) and self.f_design_hz > 0):
             raise InvalidParameterError("f_design_hz", self.f_design_hz, "must be finite and > 0 Hz, or None")
-
-
-def welch_averages(duration_s: float, resolution_hz: float, settle_s: float = 0.1) -> int:
-    """Welch segments (50 % overlap, scipy's default) behind :func:`~ift_ros.core.identify.frf.estimate_plant_frf`."""
-    n_seg = 1.0 / resolution_hz
-    return max(1, int(((duration_s - settle_s) - n_seg) // (0.5 * n_seg)) + 1)
-
-
-def fit_rigid_body(frf: FrequencyResponse, *, max_error_db: float = 0.1) -> RigidBody:
-    """Fit ``1 / (m s^2 + c s)`` to the low-frequency magnitude of ``frf`` (see the module docstring).
-
-    The fit starts on the lowest two octaves of coherent points and grows the band by half while the points above
-    it stay within ``max_error_db`` of the line (a mode's compliance or anti-resonance ends it).
-
-    Raises
-    ------
-    FrfError
-        If fewer than 4 coherent points lie in the lowest band.
-    """
-    f, mag, coh = frf.f_hz, np.abs(frf.response), frf.coherence
-    good = coh >= 0.8
-    if good.sum() < 4:
-        raise FrfError("too few coherent FRF points (coherence >= 0.8) to fit the rigid-body line")
-    f0 = float(f[good][0])
-    hi = 4.0 * f0
-    for _ in range(12):
-        m_band = good & (f <= hi)
-        if m_band.sum() < 4:
-            hi *= 1.5
-            continue
-        w = 2.0 * np.pi * f[m_band]
-        # the relative residual of |1/P| = m w^2: every point counts alike
-        ratio = 1.0 / (mag[m_band] * w * w)
-        m_kg = float(np.median(ratio))  # the median: the first Welch bins are biased; > 0, as |P| is finite
-        rb = RigidBody(m_kg, f0, hi, 0.0)
-        nxt = good & (f > hi) & (f <= 1.5 * hi)
-        if not nxt.any():
-            break
-        err = np.abs(20.0 * np.log10(mag[nxt] / rb.magnitude(f[nxt])))
-        if float(np.max(err)) > max_error_db:
-            break
-        hi *= 1.5
-    band = good & (f <= rb.f_hi_hz)
-    rms = float(np.sqrt(np.mean((20.0 * np.log10(mag[band] / rb.magnitude(f[band]))) ** 2)))
-    return replace(rb, rms_error_db=rms)
-
-
-def estimate_std_db(coherence: FloatArray, n_averages: int) -> FloatArray:
-    """Standard deviation of ``20 log10 |P_hat|`` from the coherence and ``n_averages`` (dB), shape like it."""
-    c = np.clip(np.asarray(coherence, dtype=float), 1e-6, 1.0)
-    rel = np.sqrt(np.maximum(1.0 - c, 0.0)) / np.sqrt(2.0 * n_averages * c)
-    return np.asarray(DB_PER_NEPER * rel)
-
-
-def find_resonances(
-    frf: FrequencyResponse, rigid: RigidBody, settings: PlacementSettings | None = None
-) -> tuple[Resonance, ...]:
-    """Every peak of ``|P| / |P_rb|`` at least ``settings.min_peak_db`` high, trusted or not, by frequency."""
-    st = settings or PlacementSettings()
-    f = frf.f_hz
-    r_db = 20.0 * np.log10(np.abs(frf.response) / rigid.magnitude(f))
-    std_db = estimate_std_db(frf.coherence, st.n_averages)
-    above = f > rigid.f_hi_hz
-    idx, _ = sig.find_peaks(np.where(above, r_db, -np.inf), height=st.min_peak_db, prominence=3.0)
-    out = []
-    for i in idx:
-        # the peak's own frequency: a parabola through the three points in dB
-        if 0 < i < len(f) - 1:
-            y0, y1, y2 = r_db[i - 1], r_db[i], r_db[i + 1]
-            den = y0 - 2.0 * y1 + y2
-            shift = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-            f_r = float(f[i] + np.clip(shift, -0.5, 0.5) * (f[i + 1] - f[i - 1]) / 2.0)
-            peak = float(y1 - 0.25 * (y0 - y2) * np.clip(shift, -0.5, 0.5))
-        else:
-            f_r, peak = float(f[i]), float(r_db[i])
-        lo, hi = _half_power(f, 20.0 * np.log10(np.abs(frf.response)), int(i))
-        width = int(np.count_nonzero((f >= lo) & (f <= hi)))
-        zeta = max((hi - lo) / (2.0 * f_r), 1e-4)
-        conf = peak / max(float(std_db[i]), 1e-9)
-        coh = float(frf.coherence[i])
-        reasons = []
-        if coh < st.min_coherence:
-            reasons.append(f"coherence {coh:.2f} < {st.min_coherence:g}")
-        if conf < st.min_confidence:
-            reasons.append(f"confidence {conf:.1f} < {st.min_confidence:g} standard deviations")
-        if width < st.min_width_bins:
-            reasons.append(f"{width} bins in the half-power band < {st.min_width_bins}")
-        out.append(Resonance(f_r, zeta, peak, conf, coh, width, not reasons, "; ".join(reasons)))
-    return tuple(out)
-
-
-def _half_power(f: FloatArray, mag_db: FloatArray, i: int) -> tuple[float, float]:
-    """The frequencies (Hz) either side of peak ``i`` where ``mag_db`` is 3 dB below it, interpolated."""
-    level = mag_db[i] - 3.0103
-    j = i
-    while j > 0 and mag_db[j] > level:
-        j -= 1
-    lo = float(np.interp(level, [mag_db[j], mag_db[j + 1]], [f[j], f[j + 1]])) if j < i else float(f[i])
-    k = i
-    while k < len(f) - 1 and mag_db[k] > level:
-        k += 1
-    hi = float(np.interp(level, [mag_db[k], mag_db[k - 1]], [f[k], f[k - 1]])) if k > i else float(f[i])
-    return lo, hi
-
-
-def refine_resonances(
-    frf: FrequencyResponse,
-    rigid: RigidBody,
-    resonances: Sequence[Resonance],
-    start: ControllerParams,
-) -> tuple[Resonance, ...]:
-    """Each trusted resonance narrower than :data:`FIT_BELOW_BINS` bins, fitted through the Welch kernel.
-
-    ``start`` is the controller in force during the FRF experiment (the kernel acts on the loop's spectra). The band
-    fitted is ``+- max(8 bins, 6 zeta f_r)``, kept within half the distance to the next trusted resonance. A fit is
-    used when it converges within ``FIT_MAX_RMS_REL`` of the points, its frequency lies within two bins of the
-    points' peak and its damping in ``(1e-4, 0.3)``; otherwise the resonance keeps its reading off the points.
-    """
-    if not resonances:
-        return ()
-    df = float(np.median(np.diff(frf.f_hz)))
-    real = realise(start)
-    trusted_f = sorted(r.f_hz for r in resonances if r.trusted)
-    out = []
-    for r in resonances:
-        if not r.trusted or r.width_bins >= FIT_BELOW_BINS:
-            out.append(r)
-            continue
-        half = max(8.0 * df, 6.0 * r.damping * r.f_hz)
-        others = [abs(g - r.f_hz) for g in trusted_f if g != r.f_hz]
-        if others:
-            half = min(half, 0.5 * min(others))
-        try:
-            fit = fit_mode(
-                frf, r.f_hz, r.damping, half_width_hz=half, ts_s=start.ts_s, controller_response=real.response
-            )
-        except FrfError:
-            out.append(r)
-            continue
-        if fit.rms_rel > FIT_MAX_RMS_REL or abs(fit.f_hz - r.f_hz) > 2.0 * df or not 1e-4 < fit.damping < 0.3:
-            out.append(r)
-            continue
-        fine = np.linspace(fit.f_lo_hz, fit.f_hi_hz, 64 * max(round((fit.f_hi_hz - fit.f_lo_hz) / df), 1) + 1)
-        peak = float(np.max(20.0 * np.log10(np.abs(fit.response(fine)) / rigid.magnitude(fine))))
-        out.append(replace(r, f_hz=fit.f_hz, damping=fit.damping, peak_db=peak, fit=fit))
-    return tuple(out)
-
-
-def debiased_frf(frf: FrequencyResponse, resonances: Sequence[Resonance]) -> FrequencyResponse:
-    """``frf`` with the band of each fitted resonance replaced by its fitted mode, at
-    :data:`DEBIASED_POINTS_PER_BIN` points per bin (coherence interpolated); ``frf`` itself when none was fitted.
-
-    Bands are taken in frequency order; one that overlaps the band before it is left out.
-    """
-    fits = sorted((r.fit for r in resonances if r.fit is not None), key=lambda m: m.f_lo_hz)
-    if not fits:
-        return frf
-    df = float(np.median(np.diff(frf.f_hz)))
-    keep = np.ones(frf.f_hz.shape, dtype=bool)
-    f_new: list[FloatArray] = []
-    h_new: list[np.ndarray] = []
-    last_hi = -math.inf
-    for m in fits:
-        if m.f_lo_hz <= last_hi:
-            continue
-        last_hi = m.f_hi_hz
-        keep &= (frf.f_hz < m.f_lo_hz) | (frf.f_hz > m.f_hi_hz)
-        n = round((m.f_hi_hz - m.f_lo_hz) / df) * DEBIASED_POINTS_PER_BIN + 1
-        fg = np.linspace(m.f_lo_hz, m.f_hi_hz, n)
-        f_new.append(fg)
-        h_new.append(m.response(fg))
-    f = np.concatenate([frf.f_hz[keep], *f_new])
-    h = np.concatenate([frf.response[keep], *h_new])
-    order = np.argsort(f)
-    coh = np.interp(f[order], frf.f_hz, frf.coherence)
-    return FrequencyResponse(
-        f[order],
-        h[order],
-        coh,
-        f"{frf.method}; resonances fitted through the Welch kernel",
-        frf.quantity,
-        frf.experiment_id,
-    )
 
 
 def place_notch(res: Resonance, *, nyquist_hz: float) -> Notch:
@@ -859,8 +604,8 @@ class Placement:
     tried : tuple of (tuple of int, float)
         Each notch set tried and its objective (dB), in the order tried (without shaping filters).
     frf : FrequencyResponse or None
-        The FRF the design judged ``|S|`` on: :func:`debiased_frf` of the measured one (the measured one when no
-        resonance was fitted).
+        The FRF the design judged ``|S|`` on: :func:`~ift_ros.core.identify.resonances.debiased_frf` of the measured
+        one (the measured one when no resonance was fitted).
     """
 
     rigid: RigidBody
@@ -893,7 +638,8 @@ def place_controller(
 ) -> Placement:
     """Design ``C_PID C_LP prod N_i`` from ``frf`` alone (see the module docstring); ``start``, the controller in
     force while ``frf`` was measured, supplies the sample time, the eq. (30) notch-gain reading and the feedforward,
-    which are kept, and the loop the Welch kernel acted on (:func:`refine_resonances`).
+    which are kept, and the loop the Welch kernel acted on
+    (:func:`~ift_ros.core.identify.resonances.refine_resonances`).
 
     A loop shaped for the disturbance then tries shaping filters (``settings.shaped_filters``): for each number of
     notches kept, from all those chosen down to none (the ones that helped most first), it adds filters up to

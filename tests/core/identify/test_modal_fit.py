@@ -16,10 +16,12 @@ from ift_ros.core.emulate.rig import InProcessRig
 from ift_ros.core.emulate.testbed import SimulatedTestbed
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit, fit_mode, welch_kernel
+from ift_ros.core.identify.resonances import find_resonances
+from ift_ros.core.identify.rigid_body import fit_rigid_body
 from ift_ros.core.model.controllers import ControllerParams, LowPass, realise
 from ift_ros.core.model.modal import ModalStage, Mode
 from ift_ros.core.scenario import load_scenario
-from ift_ros.core.tune.placement import find_resonances, fit_rigid_body
+from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.errors import FrfError
 from ift_ros.testing.judge import plant_response
 from tests.core.identify.welch_synthetic import hann_power, kernel_offsets, welch_smoothed
@@ -50,7 +52,7 @@ def measured() -> tuple[FrequencyResponse, object]:
 def test_fit_recovers_the_narrow_mode_the_window_smoothed(measured: tuple) -> None:  # type: ignore[type-arg]
     frf, start = measured
     true_mode = NARROW.modes[0]
-    r = next(x for x in find_resonances(frf, fit_rigid_body(frf)) if abs(x.f_hz - 417.0) < 5.0)
+    r = next(x for x in find_resonances(frf, fit_rigid_body(frf), PlacementSettings()) if abs(x.f_hz - 417.0) < 5.0)
     assert r.damping > 1.2 * true_mode.damping  # the points read the mode wide
     fit = fit_mode(frf, r.f_hz, r.damping, half_width_hz=25.0, ts_s=TS, controller_response=realise(start).response)
     # what the fit achieves here: frequency +6.7e-5, damping +3.0 %, response within 2.7 %, peak -2.6 %; without

@@ -19,6 +19,8 @@ import pytest
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.between_points import between_points
 from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.resonances import Resonance
+from ift_ros.core.identify.rigid_body import RigidBody
 from ift_ros.core.model.controllers import ControllerParams, LowPass, Notch
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile, Phase
@@ -35,7 +37,7 @@ from ift_ros.core.tune.autotune import (
 )
 from ift_ros.core.tune.campaign import CampaignSettings
 from ift_ros.core.tune.ift import FeedbackSettings, IftGradient, SensitivityBound
-from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings, Resonance, RigidBody
+from ift_ros.core.tune.placement import LoopDesign, Placement, PlacementSettings
 from ift_ros.core.tune.tuning import CampaignOutcome, CampaignResult
 from ift_ros.errors import FrfError, InvalidParameterError
 from ift_ros.testing.judge import controller_tf

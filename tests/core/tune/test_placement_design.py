@@ -13,15 +13,16 @@ import pytest
 import scipy.optimize as real_opt
 
 from ift_ros.core.identify.frf import FrequencyResponse
+from ift_ros.core.identify.rigid_body import fit_rigid_body
 from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.model.loop_response import FeedbackResponse
 from ift_ros.core.tune import placement, slsqp_design
 from ift_ros.core.tune.ift import SensitivityBound
-from ift_ros.core.tune.placement import PlacementSettings, design_loop, fit_rigid_body
+from ift_ros.core.tune.placement import PlacementSettings, design_loop
 from ift_ros.core.tune.safety import check_controller
 from ift_ros.errors import InvalidParameterError
 from ift_ros.testing.judge import controller_tf
-from tests.core.tune.test_placement import STAGE, TS
+from tests.core.identify.test_resonances import STAGE, TS
 
 F = np.arange(6.0, 4500.0, 6.0)
 FRF = FrequencyResponse(F, STAGE.plant(TS).response(F), np.full(F.shape, 0.999))

@@ -9,10 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from ift_ros.core.identify.rigid_body import fit_rigid_body
 from ift_ros.core.model.controllers import ControllerParams
 from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
-from ift_ros.core.tune.placement import design_loop, fit_rigid_body, pid_family
+from ift_ros.core.tune.placement import design_loop, pid_family
 from ift_ros.errors import IftRosError
 from tests.core.tune.test_placement_design import BOUND, F_DESIGN, FRF, NYQ, SETTINGS, START, _record, _s_db, _sb
 

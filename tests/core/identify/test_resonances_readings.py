@@ -10,12 +10,14 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from ift_ros.core.identify import resonances
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit
-from ift_ros.core.tune import placement
-from ift_ros.core.tune.placement import PlacementSettings, Resonance, RigidBody, find_resonances, refine_resonances
+from ift_ros.core.identify.resonances import Resonance, find_resonances, refine_resonances
+from ift_ros.core.identify.rigid_body import RigidBody
+from ift_ros.core.tune.placement import PlacementSettings
 from ift_ros.errors import FrfError
-from tests.core.tune.test_placement import M_RB, F, _profile_frf
+from tests.core.identify.test_resonances import CRITERIA, M_RB, F, _profile_frf
 from tests.core.tune.test_placement_decisions import START
 
 DB_PER_NEPER = 20.0 / np.log(10.0)
@@ -51,7 +53,7 @@ def test_a_peak_counts_from_the_first_point_above_the_rigid_band(f_hi_hz: float,
     y = np.zeros(F.shape)
     i = int(np.searchsorted(F, 1000.0))
     y[i - 1 : i + 2] = [10.0, 20.0, 5.0]
-    got = find_resonances(_profile_frf(y), RigidBody(M_RB, 6.0, f_hi_hz, 0.0))
+    got = find_resonances(_profile_frf(y), RigidBody(M_RB, 6.0, f_hi_hz, 0.0), CRITERIA)
     assert [r.f_hz for r in got] == (
         [pytest.approx(_vertex(F[i - 1 : i + 2], y[i - 1 : i + 2])[0], abs=1e-6)] if found else []
     )
@@ -66,7 +68,7 @@ def test_a_peak_on_the_second_point_is_read_by_its_parabola_and_its_band_starts_
     the confidence."""
     y = np.zeros(G.shape)
     y[:3] = [16.9, 20.0, 19.0]
-    (r,) = find_resonances(_on_grid(y), BELOW)
+    (r,) = find_resonances(_on_grid(y), BELOW, CRITERIA)
     f_top, peak = _vertex(G[:3], y[:3])
     assert (r.f_hz, r.peak_db) == pytest.approx((f_top, peak), abs=1e-9)
     assert r.width_bins == 3
@@ -76,7 +78,7 @@ def test_a_peak_on_the_second_point_is_read_by_its_parabola_and_its_band_starts_
 def test_a_peak_on_the_last_but_one_point_is_read_by_its_parabola() -> None:
     y = np.zeros(G.shape)
     y[-3:] = [19.0, 20.0, 16.9]
-    (r,) = find_resonances(_on_grid(y), BELOW)
+    (r,) = find_resonances(_on_grid(y), BELOW, CRITERIA)
     f_top, peak = _vertex(G[-3:], y[-3:])
     assert (r.f_hz, r.peak_db) == pytest.approx((f_top, peak), abs=1e-9)
 
@@ -87,7 +89,7 @@ def test_a_flat_top_is_read_at_its_middle_point() -> None:
     ratio = np.full(G.shape, 2.0)
     ratio[20:23] = 8.0
     frf = FrequencyResponse(G, BELOW.magnitude(G) * ratio, np.full(G.shape, 0.999))
-    (r,) = find_resonances(frf, BELOW)
+    (r,) = find_resonances(frf, BELOW, CRITERIA)
     assert r.f_hz == G[21]
     assert r.peak_db == pytest.approx(20.0 * np.log10(8.0), abs=1e-12)
 
@@ -123,7 +125,7 @@ def _stand_in(fits: dict[float, ModeFit | None]) -> Callable[..., ModeFit]:
 @pytest.mark.parametrize(
     ("fit", "used"),
     [
-        (_mode(1000.0, 0.02, placement.FIT_MAX_RMS_REL), True),  # a misfit of FIT_MAX_RMS_REL is used
+        (_mode(1000.0, 0.02, resonances.FIT_MAX_RMS_REL), True),  # a misfit of FIT_MAX_RMS_REL is used
         (_mode(1000.0 + 2.0 * DF, 0.02, 0.01), True),  # a frequency two bins off is used
         (_mode(1000.0, 1e-4, 0.01), False),  # the damping lies in (1e-4, 0.3), both ends out
         (_mode(1000.0, 0.3, 0.01), False),
@@ -131,7 +133,7 @@ def _stand_in(fits: dict[float, ModeFit | None]) -> Callable[..., ModeFit]:
     ],
 )
 def test_a_fit_is_used_within_its_thresholds(monkeypatch: pytest.MonkeyPatch, fit: ModeFit, used: bool) -> None:
-    monkeypatch.setattr(placement, "fit_mode", _stand_in({1000.0: fit}))
+    monkeypatch.setattr(resonances, "fit_mode", _stand_in({1000.0: fit}))
     (r,) = refine_resonances(FRF_R, RIGID_R, [_narrow(1000.0)], START)
     assert (r.fit is fit) is used
     assert r.f_hz == (fit.f_hz if used else 1000.0)
@@ -150,7 +152,7 @@ def test_a_resonance_left_unfitted_leaves_the_next_fitted(
 ) -> None:
     """The resonance keeps its reading off the points, and the one after it is still fitted."""
     good = _mode(1000.0, 0.02, 0.01)
-    monkeypatch.setattr(placement, "fit_mode", _stand_in({500.0: fit_first, 1000.0: good}))
+    monkeypatch.setattr(resonances, "fit_mode", _stand_in({500.0: fit_first, 1000.0: good}))
     out = refine_resonances(FRF_R, RIGID_R, [first, _narrow(1000.0)], START)
     assert len(out) == 2
     assert out[0] == first
@@ -164,7 +166,7 @@ def test_half_power_band_of_a_peak_on_the_last_point_ends_there() -> None:
     """A peak of 10 dB on the last point of a 2 Hz grid from 100 Hz, 0 dB before it: the band runs from where the
     level (10 - 3.0103 dB) is crossed in the last bin, ``3 + (10 - 3.0103) / 10`` bins, to the last point."""
     f = 100.0 + 2.0 * np.arange(5)
-    lo, hi = placement._half_power(f, np.array([0.0, 0.0, 0.0, 0.0, 10.0]), 4)
+    lo, hi = resonances._half_power(f, np.array([0.0, 0.0, 0.0, 0.0, 10.0]), 4)
     assert (lo, hi) == pytest.approx((100.0 + 2.0 * (3.0 + (10.0 - 3.0103) / 10.0), 108.0), abs=1e-12)
 
 
@@ -174,7 +176,7 @@ def test_a_fitted_peak_is_read_on_64_points_a_bin_with_both_band_ends(monkeypatc
     1e-6 dB); a grid of two points fewer misses it and reads 4e-4 dB lower."""
     f_r, zeta, a = 1000.5, 2e-4, -1e-3
     fit = ModeFit(f_r, zeta, complex(a, 0.0), (0j, 0j), f_r, 996.0, 1004.0, 0.01)
-    monkeypatch.setattr(placement, "fit_mode", _stand_in({1000.0: fit}))
+    monkeypatch.setattr(resonances, "fit_mode", _stand_in({1000.0: fit}))
     (r,) = refine_resonances(FRF_R, RIGID_R, [_narrow(1000.0)], START)
     height = abs(a) / (2.0 * zeta * f_r**2) * M_RB * (2.0 * np.pi * f_r) ** 2
     assert r.peak_db == pytest.approx(20.0 * np.log10(height), abs=5e-5)
@@ -202,7 +204,7 @@ def test_a_point_exactly_at_the_half_power_level_is_in_the_band() -> None:
     mag = RIGID_R.magnitude(F_R) * 10.0 ** (y / 20.0)
     mag[i + 1] = _at_level(float(mag[i]))
     (r,) = find_resonances(
-        FrequencyResponse(F_R, np.asarray(-mag, dtype=np.complex128), np.full(F_R.shape, 0.999)), RIGID_R
+        FrequencyResponse(F_R, np.asarray(-mag, dtype=np.complex128), np.full(F_R.shape, 0.999)), RIGID_R, CRITERIA
     )
     assert r.width_bins == 3
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.tune.placement import fit_rigid_body
+from ift_ros.core.identify.rigid_body import fit_rigid_body
 
 MASS_KG = 7.0
 F = np.arange(1.0, 1001.0)
