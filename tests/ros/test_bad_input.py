@@ -59,7 +59,7 @@ def snapshot(g: InProcessGraph) -> dict[str, Any]:
         out[node.get_name()] = {n: node.get_parameter(n).value for n in names}
     c, s, t, r = (g.node(k) for k in (ControllerNode, StageNode, TunerNode, RecorderNode))
     out["controller_state"] = (c.version, c.controller, c.frf.experiment_id if c.frf is not None else None)
-    out["stage_state"] = (s.version, s.fault, s._testbed.experiments_run)
+    out["stage_state"] = (s.version, s.fault, s.testbed.experiments_run)
     out["tuner_state"] = (t.next_experiment_id, len(t.rig.experiment_ids))
     bags = Path(r.get_parameter("bags_dir").value)
     out["recorder_state"] = (r._writer is None, sorted(p.name for p in bags.iterdir()))

@@ -8,7 +8,9 @@ embedded one.
 
 The stage's thread that runs the loop also takes the controller's answers itself: its ``wait`` spins the executor
 that delivers ``/controller/control`` (:meth:`ift_ros.ros.runtime.Caller.spin_until`), so each sample costs the
-two DDS hops and no hand-off between threads.
+two DDS hops and no hand-off between threads. :func:`run_connected` runs an experiment once the controller node
+is connected; the stage's run loop (:meth:`ift_ros.core.emulate.stage_loop.StageLoop.stepped`) gives it the
+``on_sample`` that paces the samples and sends them as telemetry.
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.core.model.trajectories import JerkProfile
 from ift_ros.errors import ExperimentAbortedError
+from ift_ros.ros.errors import GraphError
+
+CONNECT_POLL_S = 0.01
+"""How often :func:`run_connected` looks whether the controller node is connected, s."""
 
 
 class ControlLink:
@@ -167,4 +173,45 @@ def run_lockstep(
         kind=kind,
         status=status,
         message=message,
+    )
+
+
+def run_connected(
+    testbed: SimulatedTestbed,
+    link: ControlLink,
+    *,
+    connected: Callable[[], bool],
+    experiment_id: int,
+    kind: str = "nominal",
+    u_aux_m: FloatArray | None = None,
+    duration_s: float | None = None,
+    reference: bool = True,
+    trajectory: JerkProfile | None = None,
+    on_sample: Callable[[int, float, float, float, float], None] | None = None,
+) -> Trace:
+    """:func:`run_lockstep` once ``connected()`` (the controller node listens on ``/stage/loop_sample`` and
+    publishes on ``/controller/control``), waited for up to ``link.timeout_s``.
+
+    Raises
+    ------
+    GraphError
+        If the controller node is not connected in time.
+    ExperimentAbortedError
+        If it stops answering during the experiment.
+    """
+    deadline = time.monotonic() + link.timeout_s
+    while not connected():
+        if time.monotonic() > deadline:
+            raise GraphError("lockstep: the controller node is not connected (/stage/loop_sample, /controller/control)")
+        time.sleep(CONNECT_POLL_S)
+    return run_lockstep(
+        testbed,
+        link,
+        experiment_id=experiment_id,
+        kind=kind,
+        u_aux_m=u_aux_m,
+        duration_s=duration_s,
+        reference=reference,
+        trajectory=trajectory,
+        on_sample=on_sample,
     )

@@ -35,13 +35,13 @@ def test_a_stage_in_another_executor_is_waited_for_inline_and_the_triple_is_one_
         stage = plant.node(StageNode)
         assert wait_until(lambda: stage.version > 0, 10.0)  # its controller loaded: it runs each one as it comes
         ran: list[int] = []
-        run = stage.run
+        run = stage.runner.run
 
         def recording_run(**kw: object) -> object:
             ran.append(int(kw["experiment_id"]))  # type: ignore[call-overload]
             return run(**kw)  # type: ignore[arg-type]
 
-        stage.run = recording_run  # type: ignore[method-assign]
+        stage.runner.run = recording_run  # type: ignore[method-assign]
         req = RunIftTriple.Request(first_experiment_id=40, signals=["t_s", "e_m", "y_m"])
         resp = g.call(RunIftTriple, "orchestrator/run_ift_triple", req)
         assert resp.success, resp.message

@@ -46,7 +46,7 @@ def test_the_stage_runs_the_requests_trajectory_whole(graph: InProcessGraph) -> 
     assert len(trace) == n != round(load_scenario(SCENARIO).trajectory.duration_s / trace.ts_s) + 1
     t = np.arange(n, dtype=np.float64) * trace.ts_s
     np.testing.assert_allclose(trace.r_m, profile.sample(t).pos_m, rtol=0.0, atol=1e-12)
-    controller = graph.node(StageNode)._testbed.controller  # the set the controller node published
+    controller = graph.node(StageNode).testbed.controller  # the set the controller node published
     np.testing.assert_allclose(trace.u_ff_n, feedforward_force(controller, profile, t), rtol=0.0, atol=1e-9)
     assert np.max(np.abs(trace.r_m)) > 0.9 * 0.05 * 0.05  # it moved
 
