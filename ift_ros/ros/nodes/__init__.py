@@ -1,6 +1,7 @@
 """The five nodes of the graph, one module each, and what only they use.
 
-``/stage`` (:mod:`.stage`, with :mod:`.lockstep`), ``/controller`` (:mod:`.controller`), ``/orchestrator``
+``/stage`` (:mod:`.stage`, with :mod:`.stage_runner`, :mod:`.stage_experiments`, :mod:`.stage_request` and
+:mod:`.lockstep`), ``/controller`` (:mod:`.controller`), ``/orchestrator``
 (:mod:`.orchestrator`), ``/tuner`` (:mod:`.tuner`, with :mod:`.graph_rig`, :mod:`.campaign_action` and
 :mod:`.tuner_view`) and ``/recorder`` (:mod:`.recorder`); :mod:`.graph` runs several in one process. Each node
 module has a ``main(args=None)`` run as ``python -m ift_ros.ros.nodes.<node>``. Nodes are thin adapters: the

@@ -6,6 +6,8 @@ embedded loop."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from dataclasses import replace
 from typing import Any
 
@@ -243,3 +245,12 @@ def test_an_experiment_that_may_run_inline() -> None:
     rig.options = replace(rig.options, real_time_factor=0.0, loop_mode="lockstep")
     assert not runner.runs_inline(0)
     assert math.isclose(runner.options().real_time_factor, 0.0)
+
+
+def test_the_stages_plain_classes_import_no_rclpy() -> None:
+    code = (
+        "import sys, ift_ros.ros.nodes.stage_runner, ift_ros.ros.nodes.stage_experiments, "
+        "ift_ros.core.emulate.stage_loop; print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert out.stdout.strip() == "[]"
