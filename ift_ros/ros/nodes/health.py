@@ -1,12 +1,36 @@
 """What each node of the graph reports on ``diagnostics`` (:class:`~ift_ros.ros.runtime.Diagnostics`): one function
-per node, reading only what is safe to read from another thread. The stage's is its own (:meth:`StageNode.health`).
+per node, reading only what is safe to read from another thread.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER
+from ift_ros.ros.nodes.stage_experiments import ExperimentRunner
+from ift_ros.ros.nodes.stage_runner import StageRunner
 from ift_ros.ros.runtime import Health
+
+
+def stage_health(runner: StageRunner, experiments: ExperimentRunner, loop_mode: str) -> Health:
+    """``/stage``: ERROR in the safe state, WARN when not active; the last experiment, the trips, the missed
+    deadlines, the controller version loaded, the contract it speaks, its loop mode and last real-time factor."""
+    fault = runner.fault
+    level = "ERROR" if fault else ("OK" if runner.state == "active" else "WARN")
+    return Health(
+        level,
+        f"safe state: {fault}" if fault else runner.state,
+        {
+            "state": runner.state,
+            "last_experiment": experiments.last_experiment,
+            "interlock_trips": runner.trips,
+            "missed_deadlines": runner.missed,
+            "controller_version": runner.version,
+            VERSION_PARAMETER: CONTRACT_VERSION,
+            "loop_mode": loop_mode,
+            "real_time_factor": f"{experiments.last_real_time_factor:.3g}",
+        },
+    )
 
 
 def controller_health(node: Any) -> Health:

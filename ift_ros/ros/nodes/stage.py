@@ -66,8 +66,8 @@ from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
 from ift_ros.core.scenario import load_scenario
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert
-from ift_ros.ros.contract import CONTRACT_VERSION, VERSION_PARAMETER
 from ift_ros.ros.nodes import lockstep
+from ift_ros.ros.nodes.health import stage_health
 from ift_ros.ros.nodes.options import StageOptions
 from ift_ros.ros.nodes.stage_experiments import ExperimentRunner
 from ift_ros.ros.nodes.stage_runner import StageRunner
@@ -92,6 +92,13 @@ INTERLOCK_PARAMS = {f"interlocks.{d.name}": d.name for d in declared(Interlocks)
 """Stage parameter -> :class:`~ift_ros.core.emulate.simulate.Interlocks` field."""
 
 
+def _interlock_parameter(machine: Interlocks, attr: str) -> tuple[float, ParameterDescriptor]:
+    """The default (the machine's limit) and the descriptor of the ``interlocks.<attr>`` parameter."""
+    limit = getattr(machine, attr)
+    text = f"{declaration(Interlocks, attr).text()}; 0 < value <= the scenario's {limit:g} (tighten only)"
+    return float(limit), ParameterDescriptor(description=text)
+
+
 class StageNode(LifecycleNode):
     """The emulated stage as a managed node (see the module docstring): the ROS side of :attr:`runner` (the
     stage's state and its experiments) and :attr:`experiments` (the requests' answers)."""
@@ -102,15 +109,7 @@ class StageNode(LifecycleNode):
         start = self._options.current
         scenario = load_scenario(start.scenario)
         for name, attr in INTERLOCK_PARAMS.items():
-            limit = getattr(scenario.stage.interlocks, attr)
-            self.declare_parameter(
-                name,
-                float(limit),
-                ParameterDescriptor(
-                    description=f"{declaration(Interlocks, attr).text()}; "
-                    f"0 < value <= the scenario's {limit:g} (tighten only)"
-                ),
-            )
+            self.declare_parameter(name, *_interlock_parameter(scenario.stage.interlocks, attr))
         # one reentrant group: a running experiment (an async service task) must not hold back the
         # subscription it waits for (the realisation)
         group = ReentrantCallbackGroup()
@@ -177,24 +176,8 @@ class StageNode(LifecycleNode):
             self.trigger_activate()
 
     def health(self) -> Health:
-        """The stage's status on ``/diagnostics``: ERROR in the safe state, WARN when not active."""
-        r, x = self.runner, self.experiments
-        fault = r.fault
-        level = "ERROR" if fault else ("OK" if r.state == "active" else "WARN")
-        return Health(
-            level,
-            f"safe state: {fault}" if fault else r.state,
-            {
-                "state": r.state,
-                "last_experiment": x.last_experiment,
-                "interlock_trips": r.trips,
-                "missed_deadlines": r.missed,
-                "controller_version": r.version,
-                VERSION_PARAMETER: CONTRACT_VERSION,
-                "loop_mode": self._options.current.loop_mode,
-                "real_time_factor": f"{x.last_real_time_factor:.3g}",
-            },
-        )
+        """The stage's status on ``/diagnostics`` (:func:`~ift_ros.ros.nodes.health.stage_health`)."""
+        return stage_health(self.runner, self.experiments, self._options.current.loop_mode)
 
     @property
     def state(self) -> str:

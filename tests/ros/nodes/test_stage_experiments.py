@@ -15,6 +15,7 @@ from ift_ros_msgs.srv import RunExperiment
 from ift_ros.core.emulate.trace import TRACE_SIGNALS, Trace
 from ift_ros.core.model.controllers import realise
 from ift_ros.errors import ExperimentAbortedError
+from ift_ros.ros.nodes.health import stage_health
 from ift_ros.ros.nodes.stage_experiments import ExperimentRunner
 from tests.ros.nodes.test_stage_runner import Rig
 
@@ -123,3 +124,23 @@ def test_a_refused_experiment_raises_and_leaves_the_last_one_named() -> None:
     rig.runner.activate()
     rig.runner.load(realise(rig.runner.testbed.controller), 2)
     assert x.experiment(RunExperiment.Request(experiment_id=1, kind="a", duration_s=0.01)).trace.controller_version == 2
+
+
+def test_the_stages_health_names_its_safe_state_and_its_last_experiment() -> None:
+    rig, x, _ = _runner()
+    ok = stage_health(rig.runner, x, "embedded")
+    assert (ok.level, ok.message, ok.values["interlock_trips"], ok.values["real_time_factor"]) == (
+        "OK",
+        "active",
+        0,
+        "nan",
+    )
+    rig.limits = {"following_error_limit_m": 1e-9}
+    ran = x.experiment(RunExperiment.Request(experiment_id=3, kind="ift_I", duration_s=0.01))
+    h = stage_health(rig.runner, x, "lockstep")
+    assert (h.level, h.message) == ("ERROR", f"safe state: experiment 3 (ift_I) aborted: {ran.trace.message}")
+    assert h.values["last_experiment"] == f"3 (ift_I): {ran.outcome}" and h.values["interlock_trips"] == 1
+    assert (h.values["state"], h.values["controller_version"], h.values["loop_mode"]) == ("active", 1, "lockstep")
+    rig.runner.reset()
+    rig.runner.stopping("inactive")
+    assert stage_health(rig.runner, x, "embedded").level == "WARN"
