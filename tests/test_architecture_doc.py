@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "architecture.md"
-TREES = ("ift_ros", "tests", "scripts", "docs", "msgs_spec", "share", "examples", "bags")
+TREES = ("ift_ros", "tests", "scripts", "benchmarks", "docgen", "docs", "msgs_spec", "share", "examples", "bags")
 NAMED = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)*[\w-]+\.(?:py|md|yaml|json|msg|srv|action|xml|ts|mcap)|scripts/[\w.-]+)")
 
 

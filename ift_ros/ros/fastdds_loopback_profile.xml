@@ -17,7 +17,7 @@
   Socket buffers of 4 MiB (the kernel caps them at net.core.rmem_max / wmem_max, 4 MiB on the machine measured):
   an answer of the stage (100-400 kB, 64 kB datagrams) is more than the default 208 KiB receive buffer holds, and
   is slow with it (what a full buffer drops waits for Fast DDS's repair: the cause as read, not traced).
-  scripts/bench_graph.py on this profile (docs/bench/bench_graph_loopback_run*.json): the triple with whole traces
+  benchmarks/bench_graph.py on this profile (docs/bench/bench_graph_loopback_run*.json): the triple with whole traces
   11.5-16.1 ms (33-36 ms over shared memory, whose 512 KiB segment the 1.26 MB answer overflows:
   docs/bench/bench_graph_shared_memory_run*.json); with the
   kernel's caps at 208 KiB (docs/bench/bench_graph_loopback_rmem208k_run*.json) 28.5-35.3 ms.

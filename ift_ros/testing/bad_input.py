@@ -1,7 +1,7 @@
 """Bad input to every service and every parameter of the graph, as tables of cases with what the refusal must say.
 
 ``tests/ros/test_bad_input.py`` sends every case to an in-process graph and checks the refusal and that nothing
-changed; ``scripts/faults_table.py`` sends them too and writes the answers and their times to docs/faults.md.
+changed; ``docgen/faults_table.py`` sends them too and writes the answers and their times to docs/faults.md.
 A service case is ``(id, service type, service name, request fields, texts of the message)``; a parameter case
 ``(id, node, {name: value}, texts of the reason)``.
 """

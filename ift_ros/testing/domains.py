@@ -3,7 +3,7 @@
 Every test process has a domain of its own (its in-process contexts, :func:`own_domain_id`) and takes a fresh one
 for each graph it starts (:func:`fresh_domain_id`). A domain is taken under an ``flock`` on
 ``<tmp>/ift_ros_test_domain_<N>.lock``, held until the process exits, so that concurrent test processes (pytest-xdist
-workers, a second pytest, ``scripts/faults_table.py``) never share one.
+workers, a second pytest, ``docgen/faults_table.py``) never share one.
 
 Which domains a process may use comes from the environment:
 

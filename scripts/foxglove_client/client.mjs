@@ -1,6 +1,6 @@
 // A Foxglove WebSocket protocol client (@foxglove/ws-protocol) that subscribes to every channel a server advertises
 // and decodes every message with the channel's advertised schema (ros2msg text parsed by @foxglove/rosmsg, CDR read
-// by @foxglove/rosmsg2-serialization): the tests' and scripts/bench_view.py's client of the live view.
+// by @foxglove/rosmsg2-serialization): the tests' and benchmarks/bench_view.py's client of the live view.
 //
 //   node client.mjs URL OUT.json [--stall]
 //

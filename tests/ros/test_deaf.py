@@ -87,7 +87,7 @@ def _make_deaf(graph: LaunchedGraph, victim: str) -> dict[str, Any]:
 
 
 def _report(what: str, run: dict[str, Any], outcome: str) -> None:
-    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (scripts/faults_table.py)."""
+    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (docgen/faults_table.py)."""
     out = os.environ.get("IFT_ROS_FAULTS_OUT")
     if out:
         record = {"kind": "deaf", "victim": what, "found_s": run["found_s"], "restarted_s": run["up_s"]}

@@ -107,7 +107,7 @@ def _kill_mid_campaign(
 
 
 def _report(victim: str, run: dict[str, Any], message: str, **extra: Any) -> None:
-    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (scripts/faults_table.py)."""
+    """Print what happened; with ``IFT_ROS_FAULTS_OUT=<file>`` also append it there (docgen/faults_table.py)."""
     out = os.environ.get("IFT_ROS_FAULTS_OUT")
     if out:
         record = {

@@ -1,4 +1,4 @@
-"""Soak: consecutive short campaigns through the launched graph (scripts/soak.py), no failure, bounded memory.
+"""Soak: consecutive short campaigns through the launched graph (benchmarks/soak.py), no failure, bounded memory.
 
 The short run (5 campaigns, ~10 s) is part of the default test run; the full one (50 campaigns, ~30 s plus start-up)
 is marked ``soak`` and runs with ``pytest -m soak``.
@@ -17,7 +17,7 @@ from ift_ros.testing.graphs import ROOT, graph_env
 
 pytestmark = pytest.mark.ros
 
-SOAK = ROOT / "scripts" / "soak.py"
+SOAK = ROOT / "benchmarks" / "soak.py"
 
 
 def _soak(domain_id: int, campaigns: int, out: Path, timeout_s: float) -> dict[str, object]:

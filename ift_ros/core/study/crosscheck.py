@@ -28,7 +28,7 @@ products, the small ``solve``) goes through BLAS/LAPACK, whose kernels (OpenBLAS
 Both sit well above what rounding gives and far below what another decision does (a rejected step leaves rho where
 it was, an accepted one moves it by ``gamma`` times a Gauss-Newton step, ``>= 1e-3`` relative).
 
-Making the decision math itself kernel-independent was measured and not taken (``scripts/bench_reductions.py``):
+Making the decision math itself kernel-independent was measured and not taken (``benchmarks/bench_reductions.py``):
 NumPy's own pairwise reductions (``np.add.reduce(a * b)``) gave the same bits under the three kernels tried where
 BLAS did not, at 1.1-6.3x the time of a BLAS product of a 1e4-sample trace under the default and Haswell kernels
 (the 9-parameter Gram matrix the slowest); but the ``solve``/``lstsq``/``cond``/``eigvals`` calls would need the
@@ -60,7 +60,7 @@ OPTIMISED_REL_TOLERANCE = 1e-6
 at ``ftol`` 1e-14, and its trust-region steps at 1e-12): a minimiser's argument is fixed only to about the square
 root of the objective's tolerance along flat directions, so rounding differences in the data move it far more than
 the 1e-9 of a linear step (measured: the placement by at most 4.9e-8 when the FRF is perturbed by 1e-14,
-``scripts/placement_rounding.py``; docs/reproducibility.md)."""
+``benchmarks/placement_rounding.py``; docs/reproducibility.md)."""
 
 Verdict = Literal["bit for bit", "within tolerance", "diverged"]
 

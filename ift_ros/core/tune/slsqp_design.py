@@ -13,7 +13,7 @@ data rather than of the path to it:
   1288 Hz to 322 Hz on AVX2 kernels (``tests/core/tune/test_shaping.py``); searched to 1e-6 dB it stays;
 * a polish stops once the objective falls by less than its own rounding, which fixes the argument along a flat
   direction only to about 1e-6 relative; the Newton finish on the gradient fixes it to about 1e-11 on the same
-  test, and ``scripts/placement_rounding.py`` measures the placement of the modal stages move by at most 4.9e-8.
+  test, and ``benchmarks/placement_rounding.py`` measures the placement of the modal stages move by at most 4.9e-8.
 """
 
 from __future__ import annotations

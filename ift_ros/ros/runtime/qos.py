@@ -29,7 +29,7 @@ TRACES = QoSProfile(
 """``/stage/trace``: a campaign publishes a trace per experiment, three within milliseconds for an IFT triple, each
 0.5 MB (the FRF's 16 MB). With the writer keeping 10, a reliable reader that fell behind lost the oldest before
 their repair reached it: across two emulated hosts (UDP over a veth, no shared memory) the recorder missed 5 of a
-campaign's 32 traces, on one host 1 of 32 at load 5 on 2 cores (``scripts/bench_hosts.py``). 100 covers three
+campaign's 32 traces, on one host 1 of 32 at load 5 on 2 cores (``benchmarks/bench_hosts.py``). 100 covers three
 campaigns' traces; the history grows only as far as it is filled."""
 
 TELEMETRY = QoSProfile(

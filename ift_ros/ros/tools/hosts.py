@@ -6,7 +6,7 @@ no route out, so DDS traffic between them crosses the link and goes nowhere else
 process's pid (``ift<pid>rt``, ``ift<pid>ws``) so parallel runs do not clash. :class:`TwoHosts` is a context
 manager that removes both namespaces (and with them the link) on exit, also when the body fails.
 
-Used by ``tests/ros/test_two_hosts.py`` and ``scripts/bench_hosts.py``.
+Used by ``tests/ros/test_two_hosts.py`` and ``benchmarks/bench_hosts.py``.
 """
 
 from __future__ import annotations

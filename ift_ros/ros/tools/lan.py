@@ -13,7 +13,7 @@ interface (weak host model) and a host on the link could reach the graph's socke
 IPv6 is off on the link, so nothing but IPv4 and ARP crosses it.
 
 :class:`Lan` is a context manager that stops the tunnel daemons and removes every namespace (and with them the
-links) on exit, also when the body fails. Used by ``tests/ros/test_tunnel.py`` and ``scripts/bench_hosts.py``.
+links) on exit, also when the body fails. Used by ``tests/ros/test_tunnel.py`` and ``benchmarks/bench_hosts.py``.
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ class Lan:
         if not 1 <= self.subnet <= 254:
             raise HostsError(f"subnet {self.subnet}: must be in 1..254")
         n, t = self.subnet, self.tag
-        # names apart from TwoHosts' (ift<tag>rt, ivr<tag>): both can exist at once (scripts/bench_hosts.py)
+        # names apart from TwoHosts' (ift<tag>rt, ivr<tag>): both can exist at once (benchmarks/bench_hosts.py)
         self.rt = Host(f"ifl{t}rt", f"ilr{t}"[:15], f"10.213.{n}.1")
         self.ws = Host(f"ifl{t}ws", f"ilw{t}"[:15], f"10.213.{n}.2")
         self.intruder = Host(f"ifl{t}ix", f"ilx{t}"[:15], f"10.213.{n}.3")

@@ -7,7 +7,9 @@ compared by the crosscheck rule for re-simulated campaigns, the controllers the 
 bag's ``/controller/realisation``) against the offline ones and judged on the true plant by python-control alone
 (``ift_ros/testing/judge.py``), and ``ift-ros retune`` of the bag. Wall times of both, and the answer's placement line.
 
-Usage: ``.venv/bin/python scripts/autotune_graph.py [--iterations 12] [--scenario NAME ...] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/autotune_graph.py [--iterations 12] [--scenario NAME ...] [--out FILE]``
+
+Writes ``docs/bench/autotune_graph.json`` (``--out`` to change it).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What the supervisor's probes cost: an idle graph's CPU with supervision off (``--probe-period 0``) and on.
 
-``.venv/bin/python scripts/bench_supervision.py [--rounds 2] [--window 30] [--probe-period 1]`` launches the graph
+``.venv/bin/python benchmarks/bench_supervision.py [--rounds 2] [--window 30] [--probe-period 1]`` launches the graph
 (one process per node) in turn without and with the probes, lets it settle, and sums the CPU time (user + system,
 from ``/proc/<pid>/stat``) of the launcher and every node process over ``--window`` seconds; prints each run's CPU
 as a percentage of one core, and the launcher's own line on its probes (answered, the slowest). Writes

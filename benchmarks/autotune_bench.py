@@ -13,7 +13,10 @@ the first ``--study-oracle`` of them measured against the oracle.
 ``J_e`` everywhere is :func:`~ift_ros.core.study.oracle.evaluation_cost`: the mean over four fixed disturbance
 realisations that no campaign uses, so every controller is judged on the same data.
 
-Usage: ``.venv/bin/python scripts/autotune_bench.py [--study N] [--first I] [--seed S] [--iterations K] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/autotune_bench.py [--study N] [--first I] [--seed S] [--iterations K]
+[--out FILE]``
+
+Writes ``out/autotune_bench.json`` (``--out`` to change it).
 """
 
 from __future__ import annotations

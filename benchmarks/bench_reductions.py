@@ -1,10 +1,13 @@
-"""Could the tuner's decision math be independent of the BLAS kernel? Times the products the decisions are made
+"""Could the tuner's decision math be independent of the BLAS kernel? BLAS against NumPy's own reductions.
+
+Times the products the decisions are made
 of (``e @ e``, ``psi @ e``, ``psi @ psi.T`` over a trace) through BLAS and through NumPy's own pairwise reductions
 (``np.add.reduce(a * b)``, not BLAS), and prints a digest of each result, so that runs under different
 ``OPENBLAS_CORETYPE`` show which results change with the kernel (docs/reproducibility.md).
 
-``.venv/bin/python scripts/bench_reductions.py`` (by hand; for a digest per kernel:
-``for k in Prescott Haswell Zen SkylakeX; do OPENBLAS_CORETYPE=$k .venv/bin/python scripts/bench_reductions.py; done``)
+``.venv/bin/python benchmarks/bench_reductions.py`` (by hand; for a digest per kernel:
+``for k in Prescott Haswell Zen SkylakeX; do OPENBLAS_CORETYPE=$k .venv/bin/python benchmarks/bench_reductions.py;
+done``)
 """
 
 from __future__ import annotations

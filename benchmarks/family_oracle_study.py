@@ -14,10 +14,11 @@ final controller's true ``max|S|`` is python-control's (``ift_ros/testing/judge.
 The oracle is a global search with a finite budget (``--maxiter``, ``--popsize``, ``--finishes``): its ``J_e`` is
 an upper bound on the family's best, so ``final / family`` below 1 says the search missed what autotune found.
 
-Usage: ``.venv/bin/python scripts/family_oracle_study.py [--cases 24] [--seed 0] [--workers 2] [--out FILE]``;
+Usage: ``.venv/bin/python benchmarks/family_oracle_study.py [--cases 24] [--seed 0] [--workers 2] [--out FILE]``;
 ``... --table FILE`` prints the table and the summary of a result file; ``... --against FILE --out FILE2`` runs
 the campaigns of FILE's cases again and judges them by FILE's oracle figures (a change to autotune is measured
-against the same yardstick without searching it again).
+against the same yardstick without searching it again). Writes ``out/family_oracle_study.json`` (``--out`` to change
+it).
 """
 
 from __future__ import annotations

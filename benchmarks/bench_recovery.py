@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """How the graph comes through a start-up race and a hung node, measured over repeated tries.
 
-``.venv/bin/python scripts/bench_recovery.py [--tries 20] [--domain-id N] [--only launch-then-tune|stopped-controller]
-[--no-doc]``: every graph on the one domain ``N`` (default: ``ROS_DOMAIN_ID``), one after the other.
+``.venv/bin/python benchmarks/bench_recovery.py [--tries 20] [--domain-id N]
+[--only launch-then-tune|stopped-controller] [--no-doc]``: every graph on the one domain ``N`` (default:
+``ROS_DOMAIN_ID``), one after the other.
 
 * ``launch-then-tune``: ``scripts/launch.py --scenario mass_damper`` started, and at once (not waiting for its ready
   line) ``ift-ros tune --mode feedforward --iterations 2``; per try the client's exit code and state, whether it
@@ -125,7 +126,7 @@ def doc_block(results: dict[str, list[dict[str, Any]]]) -> str:
     lines = [
         BEGIN,
         "",
-        f"Written by `scripts/bench_recovery.py` on {time.strftime('%Y-%m-%d')} ({os.cpu_count()} CPUs).",
+        f"Written by `benchmarks/bench_recovery.py` on {time.strftime('%Y-%m-%d')} ({os.cpu_count()} CPUs).",
         "",
     ]
     runs = results.get("launch-then-tune", [])

@@ -1,4 +1,4 @@
-"""Benchmark of the 10 kHz closed-loop simulator (see scripts/bench).
+"""Benchmark of the 10 kHz closed-loop simulator.
 
 Loop: paper 1's experimental controller (PID x LP x N1..N5, Table 1) on the eq. (27) wafer stage.
 Figures: samples/s of the compiled loop with force ripple on and off, python-control's forced_response on the

@@ -9,7 +9,7 @@ experiment in flight is answered. ``--stage-python PY`` runs the stage with anot
 ``.venv/bin/python``, run from that checkout, e.g. one whose stage is a plain node) for the ``RunExperiment``
 comparison.
 
-    .venv/bin/python scripts/bench_lifecycle.py [--domain-id 77] [--n 200] [--stage-python PY]
+    .venv/bin/python benchmarks/bench_lifecycle.py [--domain-id 77] [--n 200] [--stage-python PY]
 """
 
 from __future__ import annotations

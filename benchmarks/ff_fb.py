@@ -1,7 +1,9 @@
-"""Feedforward and feedback in one campaign (mode ``feedforward+feedback``) against each part alone and the other
-order, on the eq. (27) wafer stage; prints the table of docs/results.md and writes ``out/ff_fb.json``.
+"""Feedforward and feedback in one campaign against each part alone and the other order, on the wafer stage.
 
-Run: ``.venv/bin/python scripts/ff_fb.py [--seeds 1-10]``. Every number is measured in the run:
+Mode ``feedforward+feedback`` against each part alone and the other order, on the eq. (27) wafer stage; prints
+the table of docs/results.md and writes ``out/ff_fb.json``.
+
+Run: ``.venv/bin/python benchmarks/ff_fb.py [--seeds 1-10]``. Every number is measured in the run:
 
 * J_e (paper 1 eq. 1, m^2, over the feedback window) of the controller a campaign ends with, averaged over five
   evaluation experiments on the true stage (ids no campaign uses, the same for every row), and the peak |e| over

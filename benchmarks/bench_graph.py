@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Benchmark: a 10-iteration constrained feedback campaign through the ROS 2 graph (embedded mode) against the
+"""Benchmark: the ROS 2 graph against the same campaign offline and against the bare-rclpy floor.
+
+A 10-iteration constrained feedback campaign through the ROS 2 graph (embedded mode) against the
 same campaign offline in one process; the round trips a campaign is made of against the bare-rclpy floor measured
 in the same run (:mod:`bench_floor`: a parameter round trip, a service answering with a trace as large as the
 stage's, a topic ping-pong, each between two processes); the launcher's time to ready, lockstep's samples/s and
@@ -13,7 +15,8 @@ Targets, each printed as a ratio beside its figure and written to the JSON:
 * the warm campaign <= 1.3x offline, the cold one <= 1.5x, the same parameter sequence to 1e-9;
 * lockstep samples/s >= 0.7x the floor's ping-pong round trips/s.
 
-``.venv/bin/python scripts/bench_graph.py [--domain-id N] [--out out/bench_graph.json]``
+``.venv/bin/python benchmarks/bench_graph.py [--domain-id N] [--out out/bench_graph.json]``: writes
+``out/bench_graph.json``.
 
 "cold" is each side's first campaign in a fresh process (the graph's first after the launcher is ready; the
 offline one right after loading the scenario), "warm" the second. Both graph campaigns are timed at the client,
@@ -137,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"offline: cold {off_times[0]:.3f} s, warm {off_times[1]:.3f} s", flush=True)
 
     log = sys.stdout if a.show_log else open(os.devnull, "w")  # noqa: SIM115
-    # no recorder: this measures the graph itself (scripts/bench_recorder.py measures recording)
+    # no recorder: this measures the graph itself (benchmarks/bench_recorder.py measures recording)
     opts = LaunchOptions(scenario=a.scenario, domain_id=a.domain_id, record=False)
     figures: dict[str, Any] = {"scenario": a.scenario, "iterations": a.iterations, "cpus": os.cpu_count()}
     floor_domain = 1 + (a.domain_id + 50) % 101

@@ -10,7 +10,7 @@ the CPU cannot run (SkylakeX without AVX-512) is reported as such.
 
 Writes ``docs/bench/autotune_kernels.json`` (``--out`` to change it).
 
-Usage: ``.venv/bin/python scripts/autotune_kernels.py [--scenario NAME] [--iterations N] [--kernels K,K] [--out F]``
+Usage: ``.venv/bin/python benchmarks/autotune_kernels.py [--scenario NAME] [--iterations N] [--kernels K,K] [--out F]``
 """
 
 from __future__ import annotations

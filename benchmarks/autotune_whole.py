@@ -15,7 +15,9 @@ evaluation realisations) on its own move, and again on the stage without its dis
 comes from the reference): their ratio is the reference-induced share. Every controller each campaign applied is
 judged on the true plant by python-control alone (``ift_ros/testing/judge.py``) against ``S_b + epsilon``.
 
-Usage: ``.venv/bin/python scripts/autotune_whole.py [--iterations K] [--stage NAME ...] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/autotune_whole.py [--iterations K] [--stage NAME ...] [--out FILE]``
+
+Writes ``docs/bench/autotune_whole.json`` (``--out`` to change it).
 """
 
 from __future__ import annotations

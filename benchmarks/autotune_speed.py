@@ -9,7 +9,7 @@ keeps the run with the smallest computation time (the least disturbed by other l
 
 Writes ``docs/bench/autotune_speed.json`` (``--out`` to change it).
 
-Usage: ``.venv/bin/python scripts/autotune_speed.py [--scenario NAME] [--repeats N] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/autotune_speed.py [--scenario NAME] [--repeats N] [--out FILE]``
 """
 
 from __future__ import annotations

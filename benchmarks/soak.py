@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """Soak test: many consecutive short campaigns through the launched graph, watching every node's memory.
 
-``.venv/bin/python scripts/soak.py [--campaigns 50] [--scenario mass_damper_quick] [--mode feedforward]
+``.venv/bin/python benchmarks/soak.py [--campaigns 50] [--scenario mass_damper_quick] [--mode feedforward]
 [--iterations 2] [--domain-id N] [--out out/soak.json]``
 
 The graph runs one process per node (recorder included: every campaign is bagged, into a temporary directory
 unless ``--bags-dir``). Each node's RSS (``VmRSS`` of ``/proc/<pid>/status``) is read after the first campaign
 (the baseline, so that imports, compiled code and first-use caches are excluded) and after the last. Prints a
-table and writes the numbers as JSON; exits 1 if a campaign failed, a node died, or any node's RSS grew by more
-than ``--max-growth`` (default 20 %).
+table and writes the numbers as JSON (``out/soak.json``); exits 1 if a campaign failed, a node died, or any node's
+RSS grew by more than ``--max-growth`` (default 20 %).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ logs are searched for a liveness verdict on a node (taken for gone, restarted, d
 
 Writes ``docs/bench/link_campaigns[_tunnel][_<R>mbit].json`` (``--out`` to change it).
 
-``sudo .venv/bin/python scripts/link_campaigns.py [--rate-mbit 20 | --tunnel] [--campaigns 10]
+``sudo .venv/bin/python benchmarks/link_campaigns.py [--rate-mbit 20 | --tunnel] [--campaigns 10]
 [--scenarios wafer_stage,mass_damper] [--iterations 10] [--recorder box|workstation] [--logs DIR]``
 """
 

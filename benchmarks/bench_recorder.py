@@ -9,7 +9,7 @@ Two runs, on a launched graph (with the recorder):
    can for a few seconds, numbered; the bag must hold every one of them.
 
 Prints messages/s, MB/s and drops for both, and writes ``out/bench_recorder.json``.
-``.venv/bin/python scripts/bench_recorder.py [--seconds 10] [--flood-seconds 5]``.
+``.venv/bin/python benchmarks/bench_recorder.py [--seconds 10] [--flood-seconds 5]``.
 """
 
 from __future__ import annotations

@@ -15,11 +15,11 @@ workstation. Layouts, one after the other on the same link:
 For each: the launchers' time to ready (and, across hosts, when the workstation's launcher saw its peers), then,
 from a client in the workstation namespace: a 10-iteration constrained campaign twice (cold, warm; the first must
 repeat the offline campaign to 1e-9) and the median round trips of the calls a campaign is made of
-(``scripts/bench_graph.py``'s :func:`latencies_ms`): ``get_parameters`` to ``/controller``, a stage experiment and a
+(``benchmarks/bench_graph.py``'s :func:`latencies_ms`): ``get_parameters`` to ``/controller``, a stage experiment and a
 controller parameter set cross the link in ``two_hosts``; an IFT triple's three stage experiments do too.
 
-``sudo .venv/bin/python scripts/bench_hosts.py [--calls 20] [--subnet] [--layouts one_host,two_hosts,tunnel]
-[--out out/bench_hosts.json]``
+``sudo .venv/bin/python benchmarks/bench_hosts.py [--calls 20] [--subnet] [--layouts one_host,two_hosts,tunnel]
+[--out out/bench_hosts.json]``: writes ``out/bench_hosts.json``.
 """
 
 from __future__ import annotations

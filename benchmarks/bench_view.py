@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
-"""Benchmark: what the live view costs a campaign. The same campaign through the launched graph without the view,
+"""Benchmark: what the live view costs a campaign.
+
+The same campaign through the launched graph without the view,
 with the view and a connected Foxglove client (``scripts/foxglove_client``: subscribed to every channel, decoding
 every message), and with the view and a stalled client (connected, subscribed, never reading).
 
 Target (issue: watch a campaign live in Foxglove): each with-view campaign within 5 % of the one without, and the
 same result (the campaign's J_e series and final parameters, bit for bit).
 
-``.venv/bin/python scripts/bench_view.py [--scenario wafer_stage] [--mode feedback] [--iterations 3] [--runs 3]
-[--rounds 2] [--domain-id N] [--json docs/bench/view_overhead.json] [--doc docs/view.md]``
+``.venv/bin/python benchmarks/bench_view.py [--scenario wafer_stage] [--mode feedback] [--iterations 3] [--runs 3]
+[--rounds 2] [--domain-id N] [--json docs/bench/view_overhead.json] [--doc docs/view.md]``: writes
+``docs/bench/view_overhead.json`` and ``docs/view.md``.
 
 Each configuration is a graph of its own (``--single-process``), started, given one warm-up campaign (the first
 campaign of a process is slower), then ``--runs`` campaigns timed at the client, from the request to the answer.
@@ -159,7 +162,7 @@ accepts the subprotocol `foxglove.sdk.v1` only; `@foxglove/ws-protocol` 0.8's cl
 
 ## What it costs a campaign
 
-Written by `scripts/bench_view.py` ({out["scenario"]}, {out["mode"]}, {out["iterations"]} iterations,
+Written by `benchmarks/bench_view.py` ({out["scenario"]}, {out["mode"]}, {out["iterations"]} iterations,
 {out["runs_per_round"]} timed campaigns per configuration in each of {out["rounds"]} rounds, after a warm-up campaign;
 each configuration a graph of its own, `--single-process`{record}; {out["cpus"]} CPUs shared with other work, load
 average {out["load_avg_at_end"][0]:.2f} at the end). Wall time of a campaign at the client, from the request to the

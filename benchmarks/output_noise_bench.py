@@ -10,7 +10,7 @@ residual ``S_yy - |S_dy|^2 / S_dd``.
 
 Writes ``docs/bench/output_noise.json`` (``--out`` to change it).
 
-Usage: ``.venv/bin/python scripts/output_noise_bench.py [--scenario NAME] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/output_noise_bench.py [--scenario NAME] [--out FILE]``
 """
 
 from __future__ import annotations

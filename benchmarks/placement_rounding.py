@@ -14,7 +14,7 @@ copies, relative to each parameter of the unperturbed placement; the time is the
 
 Writes ``docs/bench/placement_rounding.json`` (``--out`` to change it).
 
-Usage: ``.venv/bin/python scripts/placement_rounding.py [--copies N] [--rounding D] [--out FILE]``
+Usage: ``.venv/bin/python benchmarks/placement_rounding.py [--copies N] [--rounding D] [--out FILE]``
 """
 
 from __future__ import annotations

@@ -13,10 +13,10 @@ disturbance and sensor noise removed, over the ``J_e``. Each pick is judged on t
 alone (``ift_ros/testing/judge.py``), and the fast error path and the least-squares superposition are compared
 with the full simulation on the controllers reported.
 
-Usage: ``.venv/bin/python scripts/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``;
+Usage: ``.venv/bin/python benchmarks/family_oracle_bench.py [--maxiter G] [--popsize P] [--seed S] [--out FILE]``;
 ``... --oracle-from FILE`` takes the oracle's picks from a result file instead of searching again (the oracle never
 sees the campaign; its picks are simulated again and checked); ``... --table FILE`` prints the table of a result
-file.
+file. Writes ``out/family_oracle_bench.json`` (``--out`` to change it).
 """
 
 from __future__ import annotations

@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """Print the Markdown tables of docs/results.md from the JSON that the graph and two-host benchmarks write.
 
-    .venv/bin/python scripts/bench_table.py graph docs/bench/bench_graph_loopback_run*.json
-    .venv/bin/python scripts/bench_table.py hosts docs/bench/bench_hosts_run*.json
+    .venv/bin/python docgen/bench_table.py graph docs/bench/bench_graph_loopback_run*.json
+    .venv/bin/python docgen/bench_table.py hosts docs/bench/bench_hosts_run*.json
 
-``graph``: one column per run of ``scripts/bench_graph.py`` (each ratio taken within its run against the bare-rclpy
-floor of ``scripts/bench_floor.py``); ``hosts``: one host against two hosts, per run of ``scripts/bench_hosts.py``.
+``graph``: one column per run of ``benchmarks/bench_graph.py`` (each ratio taken within its run against the
+bare-rclpy floor of ``benchmarks/bench_floor.py``); ``hosts``: one host against two hosts, per run of
+``benchmarks/bench_hosts.py``.
 """
 
 from __future__ import annotations
