@@ -23,7 +23,7 @@ from ift_ros_msgs.msg import TuningProgress  # noqa: E402
 from ift_ros_msgs.srv import IdentifyFrf  # noqa: E402
 
 from ift_ros.bag.reader import scan_bag  # noqa: E402
-from ift_ros.ros.nodes.orchestrator import ASKING_AGAIN  # noqa: E402
+from ift_ros.ros.nodes.stage_client import ASKING_AGAIN  # noqa: E402
 from ift_ros.ros.runtime import STREAM  # noqa: E402
 from ift_ros.ros.runtime.deaf import DEAF_ENV, DEAF_LINE, DEAF_SIGNAL  # noqa: E402
 from ift_ros.ros.tools.client import GraphClient  # noqa: E402

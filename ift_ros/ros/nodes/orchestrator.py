@@ -33,21 +33,19 @@ import threading
 from collections.abc import Generator, Sequence
 from typing import Any
 
-from ift_ros_msgs.msg import ExperimentRequest, Frf, Trajectory
+from ift_ros_msgs.msg import Frf
 from ift_ros_msgs.srv import IdentifyFrf, RunExperiment, RunExperiments, RunIftTriple
-from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ift_ros.core.emulate.rig import plan_frf
 from ift_ros.core.identify.frf import FrequencyResponse
-from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import ExperimentAbortedError, IftRosError, InvalidParameterError
 from ift_ros.ros import convert
-from ift_ros.ros.contract import UNSTATED_VERSION, VERSION_PARAMETER, refusal
 from ift_ros.ros.nodes.health import orchestrator_health
 from ift_ros.ros.nodes.options import FrfRequestLimits, OrchestratorOptions
+from ift_ros.ros.nodes.stage_client import StageClient
 from ift_ros.ros.nodes.tuner_view import orchestrator_view
 from ift_ros.ros.runtime import (
     LATCHED,
@@ -72,14 +70,6 @@ FRF_SIGNALS = ("y_m", "u_fb_n", "u_ff_n")
 (:class:`~ift_ros.core.emulate.rig.FrfPlan`)."""
 
 
-CONTRACT_ASKS = 5
-CONTRACT_ASK_S = 2.0
-"""How many times the stage's contract version is asked for, and how long each ask waits, s."""
-ASKING_AGAIN = "asking again"
-"""What the log says when a contract ask got no answer and is made again (a stage deaf or restarting between
-experiments: the read is idempotent, so the campaign goes on with the stage that answers)."""
-
-
 class OrchestratorNode(Node):
     """Sequences experiments on ``/stage`` (see the module docstring)."""
 
@@ -100,13 +90,23 @@ class OrchestratorNode(Node):
         self._stage = self._caller.client(RunExperiment, "stage/run_experiment")
         self._stage_batch = self._caller.client(RunExperiments, "stage/run_experiments")
         self._stage_params = self._caller.client(GetParameters, "stage/get_parameters")
-        self._reference = convert.reference_to_msg(self._view.reference)
+        reference = convert.reference_to_msg(self._view.reference)
         # the stage's beats are heard in a thread of their own: the executor thread waits for the stage's short
         # experiments itself (stepped)
         self._peers = ServoThread(self, suffix="peers")
         self._stage_peer = Peer(self._peers.node, "stage")
         self._stage_fqn = self._peers.node.resolve_service_name("stage")  # the stage node's name, namespace and all
         self._peers.start()
+        self._stage_client = StageClient(
+            self._caller,
+            run=self._stage,
+            batch=self._stage_batch,
+            params=self._stage_params,
+            peer=self._stage_peer,
+            reference=reference,
+            timeout_s=lambda: self.timeout_s,
+            logger=self.get_logger(),
+        )
         self._frf_pub = self.create_publisher(Frf, "~/frf", LATCHED)
         self.create_service(
             RunExperiment,
@@ -159,164 +159,6 @@ class OrchestratorNode(Node):
         return self._options.current.timeout_s
 
     # -- the stage ------------------------------------------------------------------------------------------
-    def _send_stage(
-        self,
-        *,
-        experiment_id: int,
-        kind: str,
-        u_aux_m: FloatArray | None = None,
-        duration_s: float = 0.0,
-        reference: bool = True,
-        controller_version: int = 0,
-        signals: tuple[str, ...] = (),
-        excitation_rms_m: float = 0.0,
-        excitation_f_max_hz: float = 0.0,
-        trajectory: Trajectory | None = None,
-    ) -> PendingCall:
-        """Send one experiment's request to the stage (``signals``: the trace signals to answer with, ``()``
-        every one; ``excitation_*``: the identification excitation the stage makes itself, instead of
-        ``u_aux_m``; ``trajectory``: the reference, None the scenario's); its answer is :meth:`_stage_answer`'s.
-
-        Raises
-        ------
-        ExperimentAbortedError
-            When the stage is gone and not back in time, or its service is not discovered.
-        """
-        req = RunExperiment.Request(
-            experiment_id=experiment_id,
-            kind=kind,
-            duration_s=duration_s,
-            reference=reference,
-            controller_version=controller_version,
-            signals=list(signals),
-            excitation_rms_m=excitation_rms_m,
-            excitation_f_max_hz=excitation_f_max_hz,
-            trajectory=self._reference if trajectory is None or not trajectory.type else trajectory,
-        )
-        if u_aux_m is not None:
-            req.u_aux_m = convert.to_array(u_aux_m)
-        return self._call_stage(self._stage, req, self.timeout_s, f"experiment {experiment_id} ({kind})")
-
-    def stage_contract(self) -> Generator[PendingCall, None, str]:
-        """The contract version the stage states (``stage/get_parameters``), read afresh for every request: a
-        restarted stage may speak another version, and its first beat may reach this node after the request; a
-        generator as :meth:`ift_triple` (it yields the call whose answer it needs).
-
-        Raises
-        ------
-        ExperimentAbortedError
-            When this orchestrator cannot drive the stage (the message names both versions), or the stage's
-            parameters do not answer.
-        """
-        what = f"the stage's {VERSION_PARAMETER}"
-        for attempt in range(CONTRACT_ASKS):  # a first answer may be lost on its way (an idempotent ask)
-            call = self._call_stage(
-                self._stage_params,
-                GetParameters.Request(names=[VERSION_PARAMETER]),
-                CONTRACT_ASK_S,
-                what,
-                resend=False,
-            )
-            yield call
-            try:
-                values = self._caller.result(call).values
-                break
-            except IftRosError as exc:
-                if attempt == CONTRACT_ASKS - 1:
-                    raise ExperimentAbortedError(f"{what}: {exc} ({CONTRACT_ASKS} asks)") from None
-                self.get_logger().warning(f"{what}: {exc}; {ASKING_AGAIN} ({attempt + 2} of {CONTRACT_ASKS})")
-        stated = values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ""
-        version = stated or UNSTATED_VERSION
-        why = refusal(version, stated=bool(stated))
-        if why:
-            raise ExperimentAbortedError(f"stage contract: {why}")
-        return version
-
-    def _drive(self) -> None:
-        """:meth:`stage_contract`, waited for in this thread."""
-        for call in self.stage_contract():
-            self._caller.wait(call, float("inf"))
-
-    def _call_stage(
-        self, client: Any, request: Any, timeout_s: float, what: str, *, resend: bool = True
-    ) -> PendingCall:
-        """Send ``request`` to the stage through ``client`` (re-sent while late, waiting for a restarting stage).
-
-        Raises
-        ------
-        ExperimentAbortedError
-            Naming ``what``, when the stage is gone and not back in time, or its service is not discovered.
-        """
-        try:
-            return self._caller.send(
-                client,
-                request,
-                timeout_s,
-                discovery_timeout_s=min(self.timeout_s, 10.0),
-                peer=self._stage_peer,
-                resend=resend,
-            )
-        except IftRosError as exc:
-            raise ExperimentAbortedError(f"{what}: {exc}") from None
-
-    def _stage_answer(self, call: PendingCall) -> RunExperiment.Response:
-        """The stage's successful answer to ``call`` (:meth:`_send_stage`).
-
-        Raises
-        ------
-        ExperimentAbortedError
-            When the stage refuses or aborts the experiment (its message says why) or does not answer.
-        """
-        what = f"experiment {call.request.experiment_id} ({call.request.kind})"
-        try:
-            resp = self._caller.result(call)
-        except IftRosError as exc:
-            raise ExperimentAbortedError(f"{what}: {exc}") from None
-        if not resp.success:
-            raise ExperimentAbortedError(f"{what} failed on the stage: {resp.message}")
-        return resp
-
-    def ift_triple(
-        self, first_experiment_id: int, *, controller_version: int, signals: tuple[str, ...] = ()
-    ) -> Generator[PendingCall, None, RunExperiments.Response]:
-        """Paper 1's experiments I, II (``u_aux = e_I``) and III on the stage, ids ``first_experiment_id`` + 0, 1,
-        2 as :func:`ift_ros.core.emulate.rig.ift_triple` runs them, in one batch (``/stage/run_experiments``): II's
-        ``u_aux_from`` takes I's error on the stage, and no answer travels between them. Returns the stage's
-        answer (its three traces in that order, each with ``signals``; ``()``: every signal). A generator that
-        yields the call whose answer it needs (:func:`~ift_ros.ros.runtime.stepped`).
-
-        Raises
-        ------
-        ExperimentAbortedError
-            When the stage refuses or aborts one of them (its message names which), or does not answer.
-        """
-        batch = [
-            ExperimentRequest(
-                experiment_id=first_experiment_id + k,
-                kind=kind,
-                controller_version=controller_version,
-                signals=list(signals),
-                u_aux_from=0 if kind == "ift_II" else -1,
-                trajectory=self._reference,
-            )
-            for k, kind in enumerate(("ift_I", "ift_II", "ift_III"))
-        ]
-        what = f"IFT experiments {first_experiment_id}..{first_experiment_id + 2}"
-        yield from self.stage_contract()
-        call = self._call_stage(self._stage_batch, RunExperiments.Request(experiments=batch), 3 * self.timeout_s, what)
-        try:
-            yield call
-            resp = self._caller.result(call)
-        except IftRosError as exc:
-            raise ExperimentAbortedError(f"{what}: {exc}") from None
-        finally:
-            self._caller.abandon(call)  # nothing once answered; else a later answer is dropped
-        if not resp.success:
-            raise ExperimentAbortedError(f"on the stage, {resp.message}")
-        if len(resp.traces) != 3:
-            raise ExperimentAbortedError(f"{what}: the stage answered {len(resp.traces)} traces, not 3")
-        return resp
-
     def identify_frf(
         self,
         *,
@@ -346,11 +188,11 @@ class OrchestratorNode(Node):
             max_duration_s=self._frf_limits.current.max_frf_duration_s,
             max_amplitude_m=self._frf_limits.current.max_frf_amplitude_m,
         )
-        self._drive()
+        self._stage_client.drive()
         # The stage makes the excitation from these numbers (a 20 s one is 1.6 MB: sending it took ~20 ms more
         # here), and only what the estimate uses comes back (4.8 of 16 MB): the stage still publishes the whole
         # trace on /stage/trace for a recorder.
-        call = self._send_stage(
+        call = self._stage_client.send(
             experiment_id=experiment_id,
             kind="frf",
             duration_s=plan.duration_s,
@@ -361,7 +203,7 @@ class OrchestratorNode(Node):
             excitation_f_max_hz=plan.f_max_hz,
         )
         d = plan.excitation()  # the same signal, for the estimate, made while the stage runs the experiment
-        resp = self._stage_answer(call)
+        resp = self._stage_client.answer(call)
         if published is not None:
             convert.add_published(published, resp)
         try:
@@ -379,8 +221,8 @@ class OrchestratorNode(Node):
         self, req: RunExperiment.Request, resp: RunExperiment.Response
     ) -> Generator[PendingCall, None, RunExperiment.Response]:
         try:
-            yield from self.stage_contract()
-            call = self._send_stage(
+            yield from self._stage_client.contract()
+            call = self._stage_client.send(
                 experiment_id=int(req.experiment_id),
                 kind=str(req.kind),
                 u_aux_m=convert.from_array(req.u_aux_m) if len(req.u_aux_m) else None,
@@ -391,7 +233,7 @@ class OrchestratorNode(Node):
                 trajectory=req.trajectory,
             )
             yield call
-            return self._stage_answer(call)
+            return self._stage_client.answer(call)
         except IftRosError as exc:
             resp.success, resp.message = False, str(exc)
             return resp
@@ -416,7 +258,7 @@ class OrchestratorNode(Node):
     ) -> Generator[PendingCall, None, RunIftTriple.Response]:
         signals = tuple(req.signals)
         try:
-            answer = yield from self.ift_triple(
+            answer = yield from self._stage_client.ift_triple(
                 int(req.first_experiment_id), controller_version=int(req.controller_version), signals=signals
             )
         except IftRosError as exc:
