@@ -24,8 +24,8 @@
   names the campaign (the tuner's own sets do). The ``safety.*`` parameters stay settable (tightening the gate is
   always allowed; the tuner names such changes in its answer). The claim names the tuner's process instance
   (``campaign.owner``); the lock is dropped once that instance stops beating, or if it has not beaten within
-  :data:`CLAIM_HEARD_WITHIN_S` (a claim from a tuner that died); ``ros2 param set /controller campaign.id ''`` drops
-  it by hand.
+  :data:`~ift_ros.ros.nodes.controller_lock.CLAIM_HEARD_WITHIN_S` (a claim from a tuner that died);
+  ``ros2 param set /controller campaign.id ''`` drops it by hand (:mod:`~ift_ros.ros.nodes.controller_lock`).
 * Durable state: with ``state_file`` (the launcher gives one next to the bags), every accepted set and its version
   are written there (:mod:`~ift_ros.ros.nodes.controller_state`); a controller started with ``resume`` (the
   launcher's restart) comes back with that set and version, never the scenario's start, so the stage, which keeps
@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -57,7 +56,10 @@ from ift_ros.core.tune.safety import GateSettings, SafetyVerdict, campaign_withi
 from ift_ros.errors import IftRosError
 from ift_ros.ros import convert, params
 from ift_ros.ros.errors import ControllerStateError, GraphError
-from ift_ros.ros.nodes import controller_state
+from ift_ros.ros.nodes import controller_lock, controller_state
+from ift_ros.ros.nodes.controller_lock import CampaignLock
+from ift_ros.ros.nodes.controller_loop import LoopAnswers
+from ift_ros.ros.nodes.controller_words import gate_refusal, summary
 from ift_ros.ros.nodes.health import controller_health
 from ift_ros.ros.nodes.options import ControllerOptions
 from ift_ros.ros.nodes.tuner_view import controller_view
@@ -79,8 +81,6 @@ from ift_ros.ros.runtime.options import declare_options
 SAFETY_ENFORCE, SAFETY_CHECK_BOUND = params.SAFETY_ENFORCE, params.SAFETY_CHECK_BOUND
 SAFETY_SB_DB, SAFETY_EPSILON_DB, SAFETY_NAMES = params.SAFETY_SB_DB, params.SAFETY_EPSILON_DB, params.SAFETY_NAMES
 CAMPAIGN_ID, CAMPAIGN_OWNER = params.CAMPAIGN_ID, params.CAMPAIGN_OWNER
-CLAIM_HEARD_WITHIN_S = 5.0
-"""A claim naming a tuner instance that has not beaten within this long is dropped (a claim of a dead tuner), s."""
 
 
 class ControllerNode(Node):
@@ -126,8 +126,7 @@ class ControllerNode(Node):
         )
         self._scenario = str(scenario)
         restored = self._restore()
-        self._lock_instance: str | None = None  # the tuner instance that took campaign.id ("" until heard)
-        self._lock_since = 0.0
+        self._campaign_lock = CampaignLock()
         self._frf: FrequencyResponse | None = None
         self.refusals = 0
         """Feedback sets the gate refused (for tests and the log)."""
@@ -149,9 +148,7 @@ class ControllerNode(Node):
         self._publish()
 
         # lockstep: one filter state per experiment, restarted at sample 0
-        self._loop_state: SosState | None = None
-        self._loop_key: tuple[int, int] = (-1, -1)
-        self._loop_last = 0.0
+        self._loop = LoopAnswers(self._loop_start)
         self._control_pub = self.create_publisher(ControlSample, "~/control", LOCKSTEP)
         # answered by a thread of its own: a sample never waits behind parameter services or the gate
         self._servo = ServoThread(self)
@@ -164,7 +161,7 @@ class ControllerNode(Node):
         self.diagnostics = Diagnostics(self, lambda: controller_health(self))
         came = f"restored from {self._options.state_file}: " if restored else ""
         self.get_logger().info(
-            f"scenario {scenario}: {came}controller version {self._version} ({self._summary(self._params)})"
+            f"scenario {scenario}: {came}controller version {self._version} ({summary(self._params)})"
         )
 
     # -- durable state --------------------------------------------------------------------------------------
@@ -298,35 +295,15 @@ class ControllerNode(Node):
 
     def _watch_lock(self) -> None:
         """Drop ``campaign.id`` when the tuner instance that took it has died (its campaign cannot end it)."""
-        instance = self._lock_instance
-        if instance is None or not self.get_parameter(CAMPAIGN_ID).value:
-            return
-        if not instance:
-            self._lock_instance = self._tuner.current()
-        elif self._tuner.stale(instance) or (
-            not self._tuner.heard(instance) and time.monotonic() - self._lock_since > CLAIM_HEARD_WITHIN_S
-        ):
+        if self._campaign_lock.gone(str(self.get_parameter(CAMPAIGN_ID).value), self._tuner):
             campaign = self.get_parameter(CAMPAIGN_ID).value
             self.get_logger().warning(f"/tuner, which ran campaign {campaign}, is gone: {CAMPAIGN_ID} dropped")
             self.set_parameters([Parameter(CAMPAIGN_ID, value="")])
 
-    def _locked_out(self, changes: Sequence[Parameter]) -> str:
-        """Why ``changes`` may not touch the controller now ("" if they may): a campaign owns it."""
-        campaign = str(self.get_parameter(CAMPAIGN_ID).value)
-        touched = [p.name for p in changes if p.name in params.NAMES]
-        named = [p.value for p in changes if p.name == CAMPAIGN_ID]
-        if not campaign or not touched or (named and named[-1] == campaign):
-            return ""
-        return (
-            f"{', '.join(touched)}: the controller belongs to campaign {campaign}, which is running; wait for it to "
-            "end, or cancel it (ros2 service call /tuner/cancel std_srvs/srv/Trigger); "
-            f"the controller keeps version {self._version}"
-        )
-
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
         """Refuse the whole set unless current values plus all changes make a valid controller that, if it changes
         the feedback loop, the safety gate accepts, and no other campaign owns the controller."""
-        locked = self._locked_out(changes)
+        locked = controller_lock.refusal(str(self.get_parameter(CAMPAIGN_ID).value), changes, self._version)
         if locked:
             self.get_logger().warning(f"refused: {locked}")
             return SetParametersResult(successful=False, reason=locked)
@@ -358,27 +335,18 @@ class ControllerNode(Node):
             return SetParametersResult(successful=False, reason=f"invalid controller: {exc}")
         if verdict is not None and not verdict.safe:
             assert self._frf is not None
-            g = "n/a (safety.check_bound off)" if math.isnan(verdict.g_db) else f"{verdict.g_db:.3f} dB"
-            reason = (
-                f"refused by the safety gate ({SAFETY_ENFORCE} is on): {verdict.reason}; "
-                f"modulus margin {verdict.stability.modulus_margin:.3f}, g = {g}, "
-                f"judged on FRF {self._frf.experiment_id}; the controller keeps version {self._version}"
-            )
+            reason = gate_refusal(verdict, frf_experiment_id=self._frf.experiment_id, version=self._version)
             self.refusals += 1
             self.get_logger().warning(f"refused {[p.name for p in changes]}: {reason}")
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _on_applied(self, changes: list[Parameter]) -> None:
-        for p in changes:
-            if p.name == CAMPAIGN_ID:
-                owner = [str(q.value) for q in changes if q.name == CAMPAIGN_OWNER]
-                self._lock_instance = (owner[-1] if owner and owner[-1] else self._tuner.current()) if p.value else None
-                self._lock_since = time.monotonic()
-                if p.value:
-                    self._alive.busy(f"campaign:{p.value}")
-                else:
-                    self._alive.idle()
+        for campaign in self._campaign_lock.applied(changes, self._tuner):
+            if campaign:
+                self._alive.busy(f"campaign:{campaign}")
+            else:
+                self._alive.idle()
         if not any(p.name in params.NAMES for p in changes):
             return
         cand, real = self._candidate(())
@@ -387,7 +355,7 @@ class ControllerNode(Node):
             self._version += 1
         self._save()  # before the realisation goes out: a restart after it comes back with this set
         self._publish()
-        self._log.info(f"controller version {self._version} ({self._summary(cand)})")
+        self._log.info(f"controller version {self._version} ({summary(cand)})")
 
     def _publish(self) -> None:
         with self._lock:
@@ -395,32 +363,22 @@ class ControllerNode(Node):
         self._params_pub.publish(convert.params_to_msg(real.params))
         self._real_pub.publish(convert.realisation_to_msg(real, version=version, stamp=now_stamp(self)))
 
-    @staticmethod
-    def _summary(p: ControllerParams) -> str:
-        return (
-            f"kp={p.kp:.6g} N/m, fd={p.fd_hz:.6g} Hz, fi={p.fi_hz:.6g} Hz, "
-            f"ff_acc={p.ff_acc:.6g}, ff_vel={p.ff_vel:.6g}, ff_jerk={p.ff_jerk:.6g}, ff_snap={p.ff_snap:.6g}"
-        )
-
     def destroy_node(self) -> None:
         self._servo.destroy()
         super().destroy_node()
 
     # -- lockstep -------------------------------------------------------------------------------------------
+    def _loop_start(self) -> SosState:
+        with self._lock:
+            return SosState(self._realisation.sos)
+
     def _on_loop_sample(self, m: LoopSample) -> None:
-        key = (int(m.experiment_id), int(m.index))
-        if key == self._loop_key:  # the stage resent a sample whose answer it missed: same answer, no step
-            u = self._loop_last
-        elif m.index == 0:
-            with self._lock:
-                self._loop_state = SosState(self._realisation.sos)
-            u = self._loop_state.step(float(m.e_m))
-        elif self._loop_state is not None and key == (self._loop_key[0], self._loop_key[1] + 1):
-            u = self._loop_state.step(float(m.e_m))
-        else:
-            self._log.warning(f"lockstep: sample {key} out of order after {self._loop_key}; ignored")
+        last = self._loop.key
+        u = self._loop.answer(int(m.experiment_id), int(m.index), float(m.e_m))
+        if u is None:
+            key = (int(m.experiment_id), int(m.index))
+            self._log.warning(f"lockstep: sample {key} out of order after {last}; ignored")
             return
-        self._loop_key, self._loop_last = key, u
         self._control_pub.publish(ControlSample(experiment_id=m.experiment_id, index=m.index, u_fb_n=u))
 
 

@@ -21,7 +21,8 @@ from ift_ros.errors import InvalidParameterError  # noqa: E402
 from ift_ros.ros import convert, params  # noqa: E402
 from ift_ros.ros.errors import ControllerStateError  # noqa: E402
 from ift_ros.ros.nodes import controller_state  # noqa: E402
-from ift_ros.ros.nodes.controller import CLAIM_HEARD_WITHIN_S, ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.controller import ControllerNode  # noqa: E402
+from ift_ros.ros.nodes.controller_lock import CLAIM_HEARD_WITHIN_S  # noqa: E402
 from ift_ros.ros.runtime import LATCHED  # noqa: E402
 from ift_ros.testing.graphs import InProcessGraph, wait_until  # noqa: E402
 
