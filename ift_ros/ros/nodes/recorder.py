@@ -38,6 +38,7 @@ from ift_ros.errors import BagError, IftRosError, InvalidParameterError
 from ift_ros.ros.names import GRAPH_NODES, qualified, under
 from ift_ros.ros.nodes.health import recorder_health
 from ift_ros.ros.nodes.options import RecorderOptions
+from ift_ros.ros.nodes.recorder_arrivals import Arrivals, shortfall
 from ift_ros.ros.runtime import (
     ALIVE_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -115,8 +116,7 @@ class RecorderNode(Node):
             defaults={"bags_dir": str(DEFAULT_BAGS_DIR), "exclude": not_recorded(self.get_namespace())},
         )
         start = self._options.current
-        self._last_rx = time.monotonic()
-        self._last_topic = ""
+        self._arrivals = Arrivals()
         self._lock = threading.Lock()
         self._discover_lock = threading.Lock()  # the discovery timer and a starting bag both discover
         self._subs: dict[str, tuple[Any, str, list[dict[str, Any]], bool]] = {}
@@ -128,8 +128,7 @@ class RecorderNode(Node):
         self._peers: dict[str, Peer] = {}  # one heartbeat watch per owner name, kept (a handful at most)
         self._stop_lock = threading.Lock()  # one start or stop at a time (service calls, or the owner's death)
         self._queue: queue.Queue[tuple[str, int, bytes] | None] = queue.Queue(maxsize=start.queue_size)
-        self.received: dict[str, int] = {}
-        self._since_open: dict[str, int] = {}  # messages received per topic since the open bag was opened
+        self.received = self._arrivals.received
         self.dropped = 0
         self._thread = threading.Thread(target=self._drain, daemon=True, name="recorder-writer")
         self._thread.start()
@@ -246,13 +245,11 @@ class RecorderNode(Node):
     # -- data path ------------------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes) -> None:
         t_ns = time.time_ns()
-        self._last_rx = time.monotonic()
-        self._last_topic = topic
-        self.received[topic] = self.received.get(topic, 0) + 1
+        self._arrivals.heard(topic)
         if self._subs[topic][3]:
             self._latched[topic] = (t_ns, data)
         if self._writer is not None:
-            self._since_open[topic] = self._since_open.get(topic, 0) + 1
+            self._arrivals.recorded(topic)
             try:
                 self._queue.put_nowait((topic, t_ns, data))
             except queue.Full:
@@ -321,7 +318,7 @@ class RecorderNode(Node):
             for topic, (t_ns, data) in sorted(self._latched.items()):
                 self._ensure_topic(w, topic)
                 w.write(topic, t_ns, data)
-            self._since_open = {}
+            self._arrivals.opened()
             self._writer = w
         if owner:
             self._owner = self._peers.get(owner) or Peer(self, owner, callback_group=self._group)
@@ -329,10 +326,6 @@ class RecorderNode(Node):
             self._owner_watch = PeerWatch(self._owner)
         self.get_logger().info(f"recording into {directory}" + (f" for {owner}" if owner else ""))
         return w, unmatched
-
-    def _missing(self, expect: dict[str, int]) -> dict[str, tuple[int, int]]:
-        """Topics of ``expect`` with fewer messages received since the bag opened: topic -> (received, expected)."""
-        return {t: (self._since_open.get(t, 0), n) for t, n in expect.items() if self._since_open.get(t, 0) < n}
 
     def stop_bag(
         self, expect: dict[str, int] | None = None
@@ -357,23 +350,9 @@ class RecorderNode(Node):
             if self._writer is None:
                 raise BagError("no bag is being recorded")
             options = self._options.current
-            quiet = options.quiet_s
-            t0 = time.monotonic()
-            deadline = t0 + options.quiet_timeout_s
-            met_at = None
-            while time.monotonic() < deadline:
-                if met_at is None and not self._missing(expect):
-                    met_at = time.monotonic()
-                if met_at is not None and time.monotonic() - self._last_rx >= quiet:
-                    break
-                time.sleep(0.02)
-            missing = self._missing(expect)
-            if time.monotonic() - t0 > 1.0:  # say what held the bag open
-                self.get_logger().info(
-                    f"stop waited {time.monotonic() - t0:.2f} s: expected messages "
-                    + (f"in after {met_at - t0:.2f} s" if met_at is not None else f"short: {_shortfall(missing)}")
-                    + f", last message {time.monotonic() - self._last_rx:.2f} s ago, last topic {self._last_topic}"
-                )
+            missing, account = self._arrivals.settle(expect, quiet_s=options.quiet_s, timeout_s=options.quiet_timeout_s)
+            if account:  # say what held the bag open
+                self.get_logger().info(account)
             self._queue.join()
             with self._lock:
                 w, self._writer = self._writer, None
@@ -382,7 +361,7 @@ class RecorderNode(Node):
         counts = {t: info.message_count for t, info in w.topics.items()}
         self.get_logger().info(f"closed {w.directory}: {sum(counts.values())} messages on {len(counts)} topics")
         if missing:
-            self.get_logger().warning(f"{w.directory} is incomplete: {_shortfall(missing)}")
+            self.get_logger().warning(f"{w.directory} is incomplete: {shortfall(missing)}")
         return w, counts, missing
 
     def _on_start(self, request: Any, response: Any) -> Any:
@@ -405,7 +384,7 @@ class RecorderNode(Node):
             return response
         response.success, response.complete = True, not missing
         response.message = f"{sum(counts.values())} messages on {len(counts)} topics, {self.dropped} dropped" + (
-            f"; short of what was published: {_shortfall(missing)}" if missing else ""
+            f"; short of what was published: {shortfall(missing)}" if missing else ""
         )
         response.bag_path = str(w.directory)
         response.topics = list(counts)
@@ -459,10 +438,6 @@ def _expectation(topics: Sequence[str], counts: Sequence[int]) -> dict[str, int]
             raise InvalidParameterError("expect_topics", str(t), "must be absolute topic names (start with '/')")
         expect[str(t)] = expect.get(str(t), 0) + int(n)
     return expect
-
-
-def _shortfall(missing: dict[str, tuple[int, int]]) -> str:
-    return ", ".join(f"{t} {got} of {want}" for t, (got, want) in sorted(missing.items()))
 
 
 def main(args: Sequence[str] | None = None) -> int:
