@@ -221,17 +221,12 @@ BROKEN = (
 
 
 @contextmanager
-def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) -> Iterator[subprocess.Popen[str]]:
-    """``tests/ros/stages.py KIND`` (the example, or a broken copy) as a process, active from the start;
-    ``params`` are ``name:=value`` parameters."""
-    args = ["--ros-args", "-p", "autostart:=true", *(["-r", f"__ns:={namespace}"] if namespace else [])]
-    args += [x for p in params for x in ("-p", p)]
-    from ift_ros.testing.graphs import graph_env
-
+def _process(module: str, args: list[str], env: dict[str, str]) -> Iterator[subprocess.Popen[str]]:
+    """``python -m module args`` from the checkout, stopped on exit (killed after 10 s), its last output printed."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tests.ros.stages", kind, *args],
+        [sys.executable, "-m", module, *args],
         cwd=REPO,
-        env=graph_env(domain_id),
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -251,6 +246,18 @@ def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) 
 
 
 @contextmanager
+def stage_process(domain_id: int, kind: str, namespace: str = "", *params: str) -> Iterator[subprocess.Popen[str]]:
+    """``tests/ros/stages.py KIND`` (the example, or a broken copy) as a process, active from the start;
+    ``params`` are ``name:=value`` parameters."""
+    args = ["--ros-args", "-p", "autostart:=true", *(["-r", f"__ns:={namespace}"] if namespace else [])]
+    args += [x for p in params for x in ("-p", p)]
+    from ift_ros.testing.graphs import graph_env
+
+    with _process("tests.ros.stages", [kind, *args], graph_env(domain_id)) as proc:
+        yield proc
+
+
+@contextmanager
 def stage_1_0_process(domain_id: int, *params: str) -> Iterator[subprocess.Popen[str]]:
     """The stage of contract 1.0 (:mod:`tests.ros.contract_1_0.stage`) as a process importing the 1.0 interface
     package (built first when it is not: :mod:`tests.ros.contract_1_0.build`), active from the start; ``params``
@@ -259,26 +266,8 @@ def stage_1_0_process(domain_id: int, *params: str) -> Iterator[subprocess.Popen
     from tests.ros.contract_1_0 import build
 
     args = ["--ros-args", "-p", "autostart:=true", *(x for p in params for x in ("-p", p))]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tests.ros.contract_1_0.stage", *args],
-        cwd=REPO,
-        env=build.env(graph_env(domain_id)),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
+    with _process("tests.ros.contract_1_0.stage", args, build.env(graph_env(domain_id))) as proc:
         yield proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5.0)
-        assert proc.stdout is not None
-        with suppress(Exception):
-            print(proc.stdout.read()[-3000:])
 
 
 @contextmanager
