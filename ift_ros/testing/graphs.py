@@ -310,12 +310,12 @@ class InProcessGraph:
         import rclpy
 
         self.executor.shutdown(timeout_sec=2.0)
+        self._thread.join(5.0)  # the spin has left its wait set before the nodes' entities go
         self.caller.destroy()
         for n in [*self.nodes, self.client]:
             n.destroy_node()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
-        self._thread.join(5.0)
 
 
 def wait_until(pred: Any, timeout_s: float, poll_s: float = 0.01) -> bool:

@@ -11,10 +11,11 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
-from rclpy.utilities import try_shutdown
+from rclpy.utilities import get_default_context, try_shutdown
 
 from ift_ros.errors import IftRosError, is_interrupt
 from ift_ros.ros.runtime.deaf import arm, block_deaf_signal
@@ -28,6 +29,10 @@ written to stderr (what held it up) and the process exits with code 1. Below the
 DUMP_SIGNAL = signal.SIGUSR1
 """``kill -USR1 PID`` writes the stacks of every thread of a node process (or the launcher) to its stderr, and it
 goes on: for a process that looks stuck (the tests send it before they kill a graph that did not stop)."""
+
+WAKE_POLL_S = 0.1
+"""How often a node process looks whether its context was shut down without its executor being woken, s
+(:class:`ShutdownWaker`): the longest a SIGINT or SIGTERM can wait to end the spin."""
 
 PARENT_PID_ENV = "IFT_ROS_PARENT_PID"
 """Set by the launcher: a node process whose parent dies shuts itself down (no orphan survives a killed launcher)."""
@@ -71,6 +76,35 @@ def _alive(pid: int) -> bool:
     return True
 
 
+class ShutdownWaker:
+    """Wakes ``executor`` once ``context`` is shut down, which rclpy's own signal handling can leave asleep.
+
+    rclpy turns SIGINT and SIGTERM into two steps on a thread of its own: it triggers the executors' guard
+    conditions, then shuts the contexts down, and nothing wakes an executor at the second step. An executor that
+    wakes at the first, finds its context still up and waits again sleeps through the shutdown: the signal is lost.
+    Python's own KeyboardInterrupt covers SIGINT only where its handler is installed (not in a process started with
+    SIGINT ignored, such as a shell's background job) and never covers SIGTERM; this thread covers both, looking
+    every ``poll_s``.
+    """
+
+    def __init__(self, executor: Executor, context: Context, poll_s: float = WAKE_POLL_S) -> None:
+        self._executor, self._context, self._poll_s = executor, context, poll_s
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True, name="shutdown-waker")
+        self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._done.wait(self._poll_s):
+            if not self._context.ok():
+                self._executor.wake()
+                return
+
+    def stop(self) -> None:
+        """End the watch (before the executor is shut down, so it never wakes one that is gone)."""
+        self._done.set()
+        self._thread.join()
+
+
 def dump_stacks_on_signal() -> None:
     """``kill -USR1`` this process to get its threads' stacks on stderr (:data:`DUMP_SIGNAL`)."""
     faulthandler.register(DUMP_SIGNAL, all_threads=True, chain=False)
@@ -96,10 +130,10 @@ def run_nodes(
 ) -> int:
     """Entry point of a node process: init, build the nodes, spin them in one executor, shut down cleanly.
 
-    rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin``. The shutdown that
-    follows is bounded by ``shutdown_bound_s`` (:func:`bound_exit`); ``kill -USR1`` dumps the threads' stacks at any
-    time (:func:`dump_stacks_on_signal`). In tests, ``kill -USR2`` can make the process deaf
-    (:mod:`~ift_ros.ros.runtime.deaf`).
+    rclpy's own handlers turn SIGINT and SIGTERM into a context shutdown, which ends ``spin`` (:class:`ShutdownWaker`
+    makes sure it does). The shutdown that follows is bounded by ``shutdown_bound_s`` (:func:`bound_exit`);
+    ``kill -USR1`` dumps the threads' stacks at any time (:func:`dump_stacks_on_signal`). In tests, ``kill -USR2`` can
+    make the process deaf (:mod:`~ift_ros.ros.runtime.deaf`).
 
     Returns 0 on a normal shutdown (Ctrl-C, SIGTERM, the launcher's SIGINT) and 2 when a node cannot be built
     (bad scenario, bad parameter override); the reason is logged, not a traceback.
@@ -118,7 +152,11 @@ def run_nodes(
             executor.add_node(node)
         if nodes:
             arm(nodes[0])
-        executor.spin()
+        waker = ShutdownWaker(executor, get_default_context())
+        try:
+            executor.spin()
+        finally:
+            waker.stop()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except IftRosError as exc:

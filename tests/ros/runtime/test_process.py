@@ -33,12 +33,19 @@ class Stuck(Node):
         self.destroy_timer(self._said)
         if sys.argv[1] == "mangled":  # what pybind11 makes of a Ctrl-C that hits inside rclpy's C++ layer
             self.create_timer(0.2, self._mangled)
+        if sys.argv[1] == "silent":  # a shutdown as rclpy's signal thread makes it: no executor is woken
+            threading.Thread(target=self._shut_down_silently, daemon=True).start()
 
     def _mangled(self):
         try:
             raise KeyboardInterrupt
         except KeyboardInterrupt as ki:
             raise TypeError("Unable to convert function return value to a Python type!") from ki
+
+    def _shut_down_silently(self):
+        time.sleep(0.3)  # the executor is back in its wait
+        with self.context.handle:
+            self.context.handle.shutdown()
 
     def destroy_node(self):  # what a hang at shutdown looks like: a call that never returns
         if sys.argv[1] == "stuck":
@@ -121,6 +128,18 @@ def test_a_ctrl_c_that_rclpy_turned_into_another_error_is_a_clean_shutdown(domai
     node = NodeProcess("mangled", domain_id)
     try:
         code = node.proc.wait(20.0)
+    finally:
+        node.end()
+    assert code == 0, node.text
+
+
+def test_a_context_shut_down_without_waking_the_executor_still_ends_the_spin(domain_id: int) -> None:
+    """rclpy's signal thread triggers the executor's guard conditions before it shuts the context down: an executor
+    that woke in between waits again, and nothing wakes it for the shutdown (a lost SIGINT, 1 in about 100 under
+    load; every SIGTERM can meet it). Here the shutdown comes that way on purpose."""
+    node = NodeProcess("silent", domain_id)
+    try:
+        code = node.proc.wait(10.0)
     finally:
         node.end()
     assert code == 0, node.text
