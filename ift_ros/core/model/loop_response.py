@@ -162,11 +162,15 @@ class FeedbackResponse:
         c, dc = self.response_and_gradient(rho)
         loop = 1.0 + c * p
         s_db = -DB_PER_NEPER * np.log(np.abs(loop))
-        ds_db = -DB_PER_NEPER * np.real(dc * (p / loop)[..., None, :])
+        dc *= (p / loop)[..., None, :]  # in place: the (m, M) gradient is this call's own
+        ds_db = -DB_PER_NEPER * dc.real
         return np.asarray(s_db), np.asarray(ds_db)
 
     def _evaluate(self, rho: FloatArray, *, gradient: bool) -> tuple[ComplexArray, ComplexArray | None]:
-        full = np.broadcast_to(self._full0, (*rho.shape[:-1], len(self._full0))).copy()
+        if rho.ndim == 1:  # one vector: the design's case (a broadcast costs more than the copy)
+            full = self._full0.copy()
+        else:
+            full = np.broadcast_to(self._full0, (*rho.shape[:-1], len(self._full0))).copy()
         full[..., self._index] = rho
         col = full[..., :, None]  # each parameter as shape (..., 1), broadcast against the grid
         ts = self.base.ts_s
@@ -215,5 +219,8 @@ class FeedbackResponse:
         c = np.asarray(c, dtype=complex)
         if not gradient:
             return c, None
-        dc = np.stack([np.broadcast_to(dlog[n], c.shape) for n in self.names], axis=-2) * c[..., None, :]
-        return c, np.asarray(dc, dtype=complex)
+        dc = np.empty((*c.shape[:-1], len(self.names), c.shape[-1]), dtype=complex)
+        for row, n in enumerate(self.names):
+            dc[..., row, :] = dlog[n]  # the log-derivative, broadcast over the grid where it is constant
+        dc *= c[..., None, :]
+        return c, dc
