@@ -108,10 +108,15 @@ def test_what_a_mode_is_said_not_to_read_does_not_change_its_campaign(mode: str,
     reference = _campaign(base)
     unread = [f for f in FIELDS if f not in USES[mode]]
     assert unread
+    values = {}
     for field in unread:
         flat, value = FIELDS[field]
-        if flat == "feedback.sb_db":
-            value = SensitivityBound(value)
-        changed = with_values(base, {flat: value})
-        assert changed != base, field
-        assert _same(_campaign(changed), reference), f"{mode} reads {field}"
+        values[flat] = SensitivityBound(value) if flat == "feedback.sb_db" else value
+        assert with_values(base, {flat: values[flat]}) != base, field
+    if not _same(_campaign(with_values(base, values)), reference):  # all changed at once; then name which is read
+        read = [
+            f
+            for f in unread
+            if not _same(_campaign(with_values(base, {FIELDS[f][0]: values[FIELDS[f][0]]})), reference)
+        ]
+        pytest.fail(f"{mode} reads {read or 'the unread fields together'}")
