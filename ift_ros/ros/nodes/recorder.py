@@ -49,8 +49,8 @@ from ift_ros.ros.runtime import (
     run_nodes,
     threaded,
 )
-from ift_ros.ros.runtime.calls import PeerWatch
 from ift_ros.ros.runtime.options import declare_options
+from ift_ros.ros.runtime.peer_watch import PeerWatch
 
 MATCH_SETTLE_S = 0.5
 """A bag opens no sooner than this after a subscription it records was made (s): the publisher's side of the match

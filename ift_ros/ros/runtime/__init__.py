@@ -4,7 +4,9 @@ answer, how peers' liveness is known, and the QoS profiles.
 * :mod:`.qos`: the topics' QoS profiles.
 * :mod:`.serve`: service callbacks in the executor thread (:func:`guarded`) or in a worker (:func:`threaded`).
 * :mod:`.calls`: :class:`Caller`, calls whose answers the waiting thread takes itself (one at a
-  time, or several pending: :class:`PendingCall`); :class:`ServoThread`.
+  time, or several pending); with :mod:`.peer_watch` (whether the called peer is there, or died), :mod:`.sends`
+  (the requests on the way, :class:`PendingCall`, and their repeats) and :mod:`.hidden_node` (the hidden node a
+  caller spins; :class:`ServoThread`).
 * :mod:`.liveness`: heartbeats (:func:`announce_alive`) and :class:`Peer`.
 * :mod:`.process`: a node process's entry point (:func:`run_nodes`).
 * :mod:`.parameters`: bounded parameters and ``peer_restart_wait_s``.
@@ -13,8 +15,9 @@ answer, how peers' liveness is known, and the QoS profiles.
 * :mod:`.diagnostics`: every node's health on ``diagnostics`` (:class:`Diagnostics`).
 """
 
-from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller, PendingCall, ServoThread
+from ift_ros.ros.runtime.calls import PEER_POLL_S, Caller
 from ift_ros.ros.runtime.diagnostics import DIAGNOSTICS_TOPIC, Diagnostics, Health
+from ift_ros.ros.runtime.hidden_node import ServoThread
 from ift_ros.ros.runtime.liveness import (
     ALIVE_PERIOD_S,
     ALIVE_SETTLE_S,
@@ -35,6 +38,7 @@ from ift_ros.ros.runtime.process import (
     start_parent_watchdog,
 )
 from ift_ros.ros.runtime.qos import ALIVE, LATCHED, LOCKSTEP, STREAM, TELEMETRY, TRACES
+from ift_ros.ros.runtime.sends import PendingCall
 from ift_ros.ros.runtime.serve import CallMemo, guarded, now_stamp, offload, stepped, threaded
 
 __all__ = [

@@ -17,19 +17,21 @@ Every wait is bounded and named in its error (:class:`~ift_ros.ros.errors.GraphE
 * a just restarted peer is called only once it has settled (:data:`~ift_ros.ros.runtime.liveness.ALIVE_SETTLE_S`),
   and one whose beats are late (it may have just died) only once it beats again or is known to be gone;
 * a peer that dies while the call is pending ends the wait within about 2 s (its heartbeat timeout plus
-  :data:`LOSS_CONFIRM_S`), not at the timeout.
+  :data:`~.peer_watch.LOSS_CONFIRM_S`), not at the timeout.
 
-A call made with ``resend`` marks its request with a ``call_id`` and sends it again every :data:`RESEND_S` while
-its answer has not come and the peer instance it went to beats (never to a restarted one: that would run the work
-a second time, on a stage that started afresh). The server runs the work once, answers a repeat of a call still
-running with ``pending: true`` and one of a call answered with the same answer
+A call made with ``resend`` marks its request with a ``call_id`` and sends it again every
+:data:`~.sends.RESEND_S` while its answer has not come and the peer instance it went to beats (never to a restarted
+one: that would run the work a second time, on a stage that started afresh). The server runs the work once,
+answers a repeat of a call still running with ``pending: true`` and one of a call answered with the same answer
 (:class:`~ift_ros.ros.runtime.serve.CallMemo`). Why: DDS here can lose service answers between two live nodes, and every
 re-send for seconds after (see :mod:`.serve`).
+
+Its parts: whether the peer is there and whether it died (:mod:`.peer_watch`), the requests on the way and their
+repeats (:mod:`.sends`), the hidden node (:mod:`.hidden_node`); their names are importable from here as well.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
@@ -37,53 +39,42 @@ import uuid
 from collections.abc import Callable
 from typing import Any
 
-import rclpy
 from rclpy.client import Client
-from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
+from rclpy.executors import ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from ift_ros.ros.errors import GraphError
-from ift_ros.ros.runtime.liveness import ALIVE_PERIOD_S, ALIVE_SETTLE_S, LINK_FLOOR_BYTES_PER_S, Peer
+from ift_ros.ros.runtime.hidden_node import ServoThread, hidden_node
+from ift_ros.ros.runtime.liveness import Peer
+from ift_ros.ros.runtime.peer_watch import LOSS_CONFIRM_S, PeerWatch, silence, wait_for_peer
+from ift_ros.ros.runtime.sends import RESEND_RENEW, RESEND_S, PendingCall, Sends
+
+__all__ = [
+    "DEFAULT_RESTART_WAIT_S",
+    "DRAIN_ROUNDS",
+    "LOSS_CONFIRM_S",
+    "PEER_POLL_S",
+    "RESEND_RENEW",
+    "RESEND_S",
+    "Caller",
+    "PeerWatch",
+    "PendingCall",
+    "ServoThread",
+    "hidden_node",
+    "silence",
+]
 
 PEER_POLL_S = 0.05
 """While an answer is pending, how often the waiting thread looks at the peer's heartbeat, s."""
-
-LOSS_CONFIRM_S = 2 * ALIVE_PERIOD_S
-"""How long a pending call's peer must stay silent after its heartbeat timed out before the call gives up, s."""
 
 DRAIN_ROUNDS = 4
 """Callbacks delivered at most, without waiting, before a draining :meth:`Caller.spin_until` looks (a handful are
 queued at most: its subscriptions keep the last message); it stops at the first look that finds none ready."""
 
-RESEND_RENEW = 2
-"""A ``resend`` call whose last this many sends got no answer at all (not even ``pending``) makes a new client for
-the service and sends through it: the answers to the old one may be the ones being lost (seen here for 15 s and
-more, while the requests went through)."""
-
-RESEND_S = 1.0
-"""A ``resend`` call sends its request again each time this long has passed without its answer, s (an unpaced
-experiment or IFT triple takes milliseconds; a repeat of a call still running costs one small answer)."""
-
 DEFAULT_RESTART_WAIT_S = 10.0
 """Default of the nodes' ``peer_restart_wait_s``: how long a call waits for a peer the launcher restarts, s."""
-
-
-def hidden_node(node: Node, suffix: str) -> tuple[Node, SingleThreadedExecutor]:
-    """A hidden node ``_<node>_<suffix>`` beside ``node`` (same namespace and context; no parameter services, no
-    rosout, no global remappings) in an executor of its own."""
-    hidden = rclpy.create_node(
-        f"_{node.get_name()}_{suffix}",
-        namespace=node.get_namespace(),
-        context=node.context,
-        start_parameter_services=False,
-        enable_rosout=False,
-        use_global_arguments=False,
-    )
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(hidden)
-    return hidden, executor
 
 
 class Caller:
@@ -122,13 +113,18 @@ class Caller:
         else:
             self.node, self.executor = node, executor
         self._lock = threading.RLock()
-        self.resent = 0
-        """Requests sent again by ``resend`` calls (each one a request or an answer that was late or lost)."""
-        self.renewed = 0
-        """Clients made anew by ``resend`` calls whose answers stopped coming (:data:`RESEND_RENEW`)."""
-        self._renewed: dict[Client, Client] = {}
-        self._retired: list[Client] = []
+        self._sends = Sends(self.node, self.spin_until)
         self._pending: set[PendingCall] = set()
+
+    @property
+    def resent(self) -> int:
+        """Requests sent again by ``resend`` calls (each one a request or an answer that was late or lost)."""
+        return self._sends.resent
+
+    @property
+    def renewed(self) -> int:
+        """Clients made anew by ``resend`` calls whose answers stopped coming (:data:`~.sends.RESEND_RENEW`)."""
+        return self._sends.renewed
 
     # -- entities -------------------------------------------------------------------------------------------
     def client(self, srv_type: Any, name: str) -> Client:
@@ -175,19 +171,6 @@ class Caller:
     def drain(self) -> None:
         """Deliver what has already arrived (the newest message of each subscription), without waiting."""
         self.spin_until(lambda: False, 0.0, drain=True)
-
-    def _wait_peer(self, peer: Peer, what: str) -> None:
-        """Before a call: make sure of a peer whose beats are late, wait for one that is gone (restarting) or not
-        settled yet."""
-        peer.wait_fresh()
-        if not peer.known or peer.settled():
-            return
-        wait = self.restart_wait_s if peer.gone else ALIVE_SETTLE_S + 0.5
-        if not peer.wait_back(wait):
-            raise GraphError(
-                f"{what}: /{peer.name} is gone ({silence(peer)}) and no new instance came back within {wait:g} s "
-                "(peer_restart_wait_s)"
-            )
 
     def call(
         self,
@@ -249,10 +232,10 @@ class Caller:
         """
         what = f"call to {client.service_name}"
         if peer is not None:
-            self._wait_peer(peer, what)
+            wait_for_peer(peer, self.restart_wait_s, what)
         discovery = timeout_s if discovery_timeout_s is None else discovery_timeout_s
         with self._lock:
-            if not self.spin_until(self._renewed.get(client, client).service_is_ready, discovery):
+            if not self.spin_until(self._sends.current(client).service_is_ready, discovery):
                 raise GraphError(f"{what}: service not available (waited {discovery:g} s)")
             if resend and not request.call_id:
                 request.call_id = uuid.uuid4().hex
@@ -266,7 +249,7 @@ class Caller:
                 watch=PeerWatch(peer) if peer is not None else None,
             )
             self._pending.add(call)
-            self._send(call)
+            self._sends.send(call)
         return call
 
     def wait(self, call: PendingCall, timeout_s: float) -> bool:
@@ -288,7 +271,7 @@ class Caller:
                     self._wait_any(call.futures, min(call.next_send - now, left, until - now), call.what, call.watch)
                     call.take_answer()
                     if call.answer is None and time.monotonic() >= call.next_send and call.may_resend():
-                        self._resend(call)
+                        self._sends.resend(call)
             except GraphError as exc:
                 call.error = exc
             self.abandon(call)
@@ -320,53 +303,10 @@ class Caller:
     def abandon(self, call: PendingCall) -> None:
         """Stop waiting for ``call``: an answer that comes later is dropped (the server may still do the work)."""
         with self._lock:
-            self._drop_sends(call)
+            call.drop_sends()
             self._pending.discard(call)
             if not self._pending:  # the clients replaced meanwhile have no pending request left
-                for c in self._retired:
-                    self.node.destroy_client(c)
-                self._retired.clear()
-
-    @staticmethod
-    def _drop_sends(call: PendingCall) -> None:
-        """Drop the answers still awaited for ``call``'s sends (from its client's pending requests too)."""
-        for f in call.futures:
-            if not f.done():
-                call.client.remove_pending_request(f)
-        call.futures.clear()
-
-    def _send(self, call: PendingCall) -> None:
-        """Send ``call``'s request (again) through the client its service is called through now."""
-        client = self._renewed.get(call.asked, call.asked)
-        if client is not call.client:  # another call replaced it: what was pending on the old one is lost
-            self._drop_sends(call)
-            call.client = client
-        call.futures.append(client.call_async(call.request))
-        call.unanswered += 1
-        call.next_send = time.monotonic() + RESEND_S if call.resend else math.inf
-
-    def _resend(self, call: PendingCall) -> None:
-        """Send a late ``call`` again, through a new client once :data:`RESEND_RENEW` sends got no answer."""
-        if call.unanswered >= RESEND_RENEW:
-            self.node.get_logger().warning(
-                f"{call.what}: no answer to {call.unanswered} sends of call {call.request.call_id}: sending it "
-                "through a new client"
-            )
-            self._renew(call)
-        self._send(call)
-        self.resent += 1
-
-    def _renew(self, call: PendingCall) -> None:
-        """A new client in place of ``call``'s, once it has matched the service (bounded by the call's deadline);
-        the requests pending on the old one are dropped with it (it is destroyed once no call is pending)."""
-        old = call.client
-        fresh = self.client(call.asked.srv_type, call.asked.srv_name)
-        self._drop_sends(call)
-        if old is not call.asked:
-            self._retired.append(old)
-        self._renewed[call.asked] = fresh
-        self.renewed += 1
-        self.spin_until(fresh.service_is_ready, max(call.deadline - time.monotonic(), 0.0))
+                self._sends.retire()
 
     def _wait_any(self, futures: list[Any], timeout_s: float, what: str, watch: PeerWatch | None) -> bool:
         """Spin until one of ``futures`` is done (True) or ``timeout_s`` (False); raise if ``watch``'s peer died."""
@@ -398,128 +338,3 @@ class Caller:
         if self._owns:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
-
-
-class PendingCall:
-    """A request sent by :meth:`Caller.send` whose answer :meth:`Caller.result` waits for (the caller's own
-    bookkeeping: what was sent, through which client, and when to send it again)."""
-
-    def __init__(
-        self,
-        *,
-        what: str,
-        asked: Client,
-        request: Any,
-        deadline: float,
-        timeout_s: float,
-        resend: bool,
-        watch: PeerWatch | None,
-    ) -> None:
-        self.what = what
-        self.asked = asked
-        """The client the call was made with (a replaced one is looked up by it)."""
-        self.client = asked
-        """The client the last send went through."""
-        self.request = request
-        self.deadline = deadline
-        self.timeout_s = timeout_s
-        self.resend = resend
-        self.watch = watch
-        self.futures: list[Any] = []
-        """The sends whose answers are awaited."""
-        self.answer: Any = None
-        """The future holding the answer, once it came."""
-        self.error: GraphError | None = None
-        """What ended the call without an answer (its bound passed, its peer died)."""
-        self.unanswered = 0
-        """Sends since the last answer of any kind."""
-        self.next_send = math.inf
-
-    def take_answer(self) -> None:
-        """Take the answers that came: a ``pending`` one only says the server has the call."""
-        for f in [f for f in self.futures if f.done()]:
-            self.futures.remove(f)
-            self.unanswered = 0
-            if f.exception() is not None or not getattr(f.result(), "pending", False):
-                self.answer = f
-                return
-
-    def may_resend(self) -> bool:
-        """Whether a send now would reach the instance the call went to (never a restarted one)."""
-        return self.watch is None or self.watch.beating()
-
-
-def silence(peer: Peer) -> str:
-    """How long ``peer`` has been silent and what that may mean, for a message: ``no heartbeat for 2.6 s: its
-    process ended, ...``, or, when its last beat announced an answer, ``... while its answer of 4.8 MB was in
-    flight``."""
-    age = f"no heartbeat for {peer.age_s():.1f} s"
-    flight = peer.in_flight()
-    if flight:
-        floor_mbit = 8 * LINK_FLOOR_BYTES_PER_S / 1e6
-        return f"{age} while {flight} was in flight, beyond the time it takes at {floor_mbit:g} Mbit/s"
-    return f"{age}: its process ended, was stopped or is held up"
-
-
-class PeerWatch:
-    """Whether the instance of ``peer`` that a pending call went to has died.
-
-    The instance is the one beating when the watch is made (or the first heard after). It is taken as gone only
-    once its beats stay late for :data:`LOSS_CONFIRM_S` more as seen by the waiting loop: a process that was not
-    scheduled for a while (a loaded machine) sees every beat as late when it resumes, until the beats queued
-    meanwhile arrive. A restarted node is another instance: it does not revive the call the dead one held.
-    """
-
-    def __init__(self, peer: Peer) -> None:
-        self.peer = peer
-        self.instance = peer.current()
-        self._suspect_since: float | None = None
-
-    def beating(self) -> bool:
-        """True while the instance the call went to is the one beating, and its last beat is recent (a re-send
-        then reaches it; it must never reach a restarted instance, which would run the call again)."""
-        return bool(self.instance) and self.peer.current() == self.instance and self.peer.fresh(self.instance)
-
-    def lost(self) -> bool:
-        if not self.instance:  # not heard when the wait began: watch the first instance heard
-            self.instance = self.peer.current()
-        if not (self.peer.gone or (bool(self.instance) and self.peer.stale(self.instance))):
-            self._suspect_since = None
-            return False
-        now = time.monotonic()
-        self._suspect_since = now if self._suspect_since is None else self._suspect_since
-        return now - self._suspect_since >= LOSS_CONFIRM_S
-
-
-class ServoThread:
-    """A hidden node (``_<node>_<suffix>``) whose callbacks a thread of its own runs, like a servo task: for a
-    per-sample exchange that must not wait behind the node's other callbacks, nor rebuild their wait set each
-    sample (the controller's lockstep loop).
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The owner (name, namespace, context).
-    suffix : str
-        Of the hidden node's name.
-    """
-
-    def __init__(self, node: Node, *, suffix: str = "servo") -> None:
-        self.node, self.executor = hidden_node(node, suffix)
-        self._thread: threading.Thread | None = None
-
-    def start(self) -> None:
-        """Start the thread (after the node's subscriptions exist)."""
-        self._thread = threading.Thread(target=self._spin, daemon=True, name=f"{self.node.get_name()}-servo")
-        self._thread.start()
-
-    def _spin(self) -> None:
-        with contextlib.suppress(ExternalShutdownException, ShutdownException):
-            self.executor.spin()
-
-    def destroy(self) -> None:
-        """Stop the thread, destroy the node."""
-        self.executor.shutdown(timeout_sec=1.0)
-        if self._thread is not None:
-            self._thread.join(2.0)
-        self.node.destroy_node()

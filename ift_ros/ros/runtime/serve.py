@@ -33,8 +33,9 @@ from typing import Any, TypeVar
 from rclpy.node import Node
 from rclpy.task import Future
 
-from ift_ros.ros.runtime.calls import Caller, PendingCall
+from ift_ros.ros.runtime.calls import Caller
 from ift_ros.ros.runtime.liveness import answer_grace_s
+from ift_ros.ros.runtime.sends import PendingCall
 
 T = TypeVar("T")
 
@@ -216,7 +217,7 @@ def stepped(
     memo: CallMemo | None = None,
 ) -> Callable[[Any, Any], Awaitable[Any]]:
     """A service callback for a ``handler`` that calls other nodes: a generator function that sends its calls with
-    ``caller.send``, yields each :class:`~ift_ros.ros.runtime.calls.PendingCall` it needs the answer of next, and
+    ``caller.send``, yields each :class:`~ift_ros.ros.runtime.sends.PendingCall` it needs the answer of next, and
     returns the response. Answered as :func:`threaded` answers; ``handler`` runs holding ``lock`` (one sequence
     at a time), after ``check(request, response)``, which returns a refusal to answer at once or None.
 
@@ -227,7 +228,7 @@ def stepped(
     answered by then, and the rest of the handler, move to a worker, so the node keeps serving while a long
     (paced) experiment runs. When a worker holds ``lock``, the handler waits for it in a worker. A node whose
     callbacks judge a peer's liveness must hear its beats from a thread of its own
-    (:class:`~ift_ros.ros.runtime.calls.ServoThread`): the executor thread may be waiting here.
+    (:class:`~ift_ros.ros.runtime.hidden_node.ServoThread`): the executor thread may be waiting here.
     """
 
     def finish(steps: Generator[PendingCall, None, Any], call: PendingCall | None) -> Any:

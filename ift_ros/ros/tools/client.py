@@ -31,8 +31,8 @@ from ift_ros.ros.errors import GraphError, InterfaceError
 from ift_ros.ros.interface_profile import check_interface, interface_profile
 from ift_ros.ros.names import normalize_namespace, qualified
 from ift_ros.ros.runtime import STREAM, Caller, Peer
-from ift_ros.ros.runtime.calls import PeerWatch
 from ift_ros.ros.runtime.liveness import IDLE
+from ift_ros.ros.runtime.peer_watch import PeerWatch
 from ift_ros.ros.settings import set_request
 from ift_ros.ros_env import LOOPBACK_RANGE, PROFILE_VARS, RANGE_VAR, ensure_fastdds_profile
 
