@@ -42,7 +42,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     second Ctrl-C exits at once. Exit 0 when the campaign completed, 1 when the tuner refused it or it failed or was
     cancelled elsewhere, 2 when the graph is not there, 130 when this Ctrl-C cancelled it.
     """
-    from ift_ros.ros.tools.client import set_discovery
+    from ift_ros.ros.tools.discovery import set_discovery
 
     set_discovery(a.discovery, a.static_peers, interface=a.interface)
     from ift_ros.ros import convert

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ift_ros.ros.tools.client import DISCOVERY_RANGES
+from ift_ros.ros.tools.discovery import DISCOVERY_RANGES
 from ift_ros.ros.tools.graph_nodes import NODES, RECORDER
 from ift_ros.ros.tools.launch_options import LaunchOptions
 from ift_ros.ros.tools.launcher import Launcher

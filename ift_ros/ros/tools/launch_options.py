@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ift_ros.ros.names import normalize_namespace
-from ift_ros.ros.tools.client import DISCOVERY_RANGES
+from ift_ros.ros.tools.discovery import DISCOVERY_RANGES
 from ift_ros.ros.tools.graph_nodes import NODES, RECORDER
 from ift_ros.ros.tools.supervisor import DEAF_AFTER_S, PROBE_PERIOD_S
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ift_ros import ros_env
 from ift_ros.ros.names import namespace_arguments, normalize_namespace, qualified
-from ift_ros.ros.tools.client import set_discovery
+from ift_ros.ros.tools.discovery import set_discovery
 from ift_ros.ros.tools.graph_nodes import LIFECYCLE_NODES, NEEDS, NODE_SERVICES, NODES, RECORDER, VIEWER
 from ift_ros.ros.tools.launch_options import LaunchOptions
 

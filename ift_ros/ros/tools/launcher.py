@@ -53,7 +53,7 @@ from ift_ros.ros.interface_profile import check_interface
 from ift_ros.ros.names import qualified
 from ift_ros.ros.tools.child_processes import ChildProcesses
 from ift_ros.ros.tools.child_supervision import ChildSupervision
-from ift_ros.ros.tools.client import set_discovery
+from ift_ros.ros.tools.discovery import set_discovery
 from ift_ros.ros.tools.graph_nodes import LIFECYCLE_NODES
 from ift_ros.ros.tools.launch_options import LaunchOptions, check_options
 from ift_ros.ros.tools.launch_plan import LaunchPlan

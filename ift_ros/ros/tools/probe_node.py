@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from ift_ros.ros.tools.client import set_discovery
+from ift_ros.ros.tools.discovery import set_discovery
 from ift_ros.ros.tools.launch_options import LaunchOptions
 
 EXIT_BOUND_S = 5.0
