@@ -212,3 +212,45 @@ def test_a_lost_cancel_answer_is_sent_again(domain_id: int, monkeypatch: pytest.
     assert dropped and accepted and tuner.cancelled.is_set()
     assert took < RESULT_RETRY_S + 3.0 < BOUND_S, took
     assert result is not None and result.state == "cancelled"
+
+
+def test_an_adopted_goal_follows_the_status_and_asks_again_for_a_lost_result(
+    domain_id: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A goal whose answer is lost is adopted from the status; the adopted handle follows the status as the one an
+    answer makes would, so when the answer to its result request is lost as well, the result is asked for again
+    once the status says the goal ended."""
+    tuner = FakeTuner(domain_id, run_s=3.0)  # ends well after the goal is adopted (RESULT_RETRY_S)
+    lost = _lose_goal_answers(monkeypatch)
+    dropped: list[Any] = []
+    get_result = ClientGoalHandle.get_result_async
+
+    def get_result_and_lose(self: ClientGoalHandle) -> Any:
+        future = get_result(self)
+        if not dropped:  # the first result request's answer is lost
+            pending = self._action_client._pending_result_requests
+            for seq, f in list(pending.items()):
+                if f is future:
+                    del pending[seq]
+                    dropped.append(seq)
+        return future
+
+    monkeypatch.setattr(ClientGoalHandle, "get_result_async", get_result_and_lose)
+    try:
+        with GraphClient(domain_id=domain_id) as client:
+            goal = client.send_campaign(
+                tune_request(mode="feedforward", iterations=1), timeout_s=BOUND_S, needs_stage=False
+            )
+            try:
+                result = None
+                deadline = time.monotonic() + 20.0
+                while result is None and time.monotonic() < deadline:
+                    result = goal.wait(0.5)
+            finally:
+                goal.close()
+    finally:
+        tuner.close()
+    print(f"\nlost goal and result answers: {goal.result_requests} result requests")
+    assert lost and dropped and client.goal_answers_lost == 1
+    assert result is not None and result.state == "done"
+    assert goal.result_requests == 2
