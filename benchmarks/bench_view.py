@@ -31,6 +31,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ift_ros.ros.errors import GraphError
 from ift_ros.ros.tools.client import GraphClient, tune_request
 from ift_ros.testing.graphs import LaunchedGraph
@@ -107,15 +109,37 @@ def run_config(
     return walls, results, closing.split("viewer: ", 1)[-1]
 
 
+INTERVAL_RESAMPLES = 4000
+"""Bootstrap resamples of the interval of a ratio of medians (:func:`ratio_interval`)."""
+
+
+def ratio_interval(walls: list[float], base: list[float], seed: int = 0) -> tuple[float, float]:
+    """The 95 % bootstrap interval of ``median(walls) / median(base)``: both samples drawn again with replacement
+    :data:`INTERVAL_RESAMPLES` times (a fixed seed, so a rendering is reproducible), the 2.5th and 97.5th percentiles
+    of the ratios. A ratio whose interval lies below the target is resolved by the data; one whose interval straddles
+    it is not, whatever its median says."""
+    rng = np.random.default_rng(seed)
+    w, b = np.asarray(walls, dtype=float), np.asarray(base, dtype=float)
+    ratios = np.median(rng.choice(w, (INTERVAL_RESAMPLES, w.size)), axis=1) / np.median(
+        rng.choice(b, (INTERVAL_RESAMPLES, b.size)), axis=1
+    )
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 def render(out: dict[str, Any]) -> str:
     """docs/view.md from a run's figures (``--render JSON`` writes it again without measuring)."""
     walls, median, same = out["walls_s"], out["median_s"], out["same_result_as_no_view"]
     base = median["no view"]
+    interval = {c: ratio_interval(walls[c], walls["no view"]) for c in CONFIGS[1:]}
     rows = "\n".join(
         f"| {c} | {median[c]:.2f} | {min(walls[c]):.2f} - {max(walls[c]):.2f} | {median[c] / base:.3f} | "
-        f"{'yes' if same[c] else 'NO'} |"
+        + (f"{interval[c][0]:.3f} - {interval[c][1]:.3f}" if c in interval else "-")
+        + f" | {'yes' if same[c] else 'NO'} |"
         for c in CONFIGS
     )
+    resolved = [c for c in interval if interval[c][1] <= out["target_ratio"]]
+    unresolved = [c for c in interval if c not in resolved]
     served = "\n".join(f"- {c}: {'; '.join(v)}" for c, v in out["viewer_closing"].items())
     cpu = out["median_cpu_s"]
     cpu_rows = "\n".join(
@@ -168,8 +192,8 @@ each configuration a graph of its own, `--single-process`{record}; {out["cpus"]}
 average {out["load_avg_at_end"][0]:.2f} at the end). Wall time of a campaign at the client, from the request to the
 answer:
 
-| configuration | median (s) | range (s) | ratio to no view | same result |
-| --- | --- | --- | --- | --- |
+| configuration | median (s) | range (s) | ratio to no view | 95 % interval of the ratio | same result |
+| --- | --- | --- | --- | --- | --- |
 {rows}
 
 CPU time per campaign (median, s), of the graph's process, the viewer's and the client's (node): what the view
@@ -180,7 +204,10 @@ takes from the machine, whatever else runs on it:
 {cpu_rows}
 
 Within the target: {", ".join(c for c in CONFIGS[1:] if out["within_target"][c]) or "none"}; not within:
-{", ".join(c for c in CONFIGS[1:] if not out["within_target"][c]) or "none"}. {spread}
+{", ".join(c for c in CONFIGS[1:] if not out["within_target"][c]) or "none"}. {spread} The interval is the
+bootstrap's ({INTERVAL_RESAMPLES} resamples of each configuration's walls): below the target for
+{", ".join(resolved) or "none"}; reaching above it for {", ".join(unresolved) or "none"}, where these walls do not
+show the ratio to be within the target, whatever its median.
 
 Target: each ratio at most {out["target_ratio"]:g}; "same result": every campaign's J_e series, final parameters and
 final J_e equal, bit for bit, to those of the campaign in the same place of the first graph without the view (a
