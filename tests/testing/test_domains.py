@@ -26,6 +26,16 @@ from ift_ros.testing.domains import (
 
 HELD_MAX = 4
 """The processes here take 4 graph domains before they take them again."""
+APART = "200-232"
+"""The pool of the processes here when the run has none: above every domain a run's own processes take (1-199), so the
+run's xdist workers, which may hold nearly all of theirs by the time this module runs (each its share, 45 of the
+99 graph domains with two workers), leave it whole."""
+
+
+def _pool() -> str:
+    """The processes' pool: the run's own (the domains it was confined to), else :data:`APART`."""
+    return os.environ.get(POOL_ENV) or APART
+
 
 TAKE = """
 import json, sys
@@ -75,7 +85,7 @@ def _start(graphs: int, *more: int) -> subprocess.Popen[str]:
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
-        env={**os.environ, HELD_ENV: str(HELD_MAX)},
+        env={**os.environ, HELD_ENV: str(HELD_MAX), POOL_ENV: _pool()},
     )
 
 
@@ -103,9 +113,7 @@ def test_concurrent_processes_never_share_a_domain() -> None:
             p.communicate("", timeout=30.0)
     domains = [d for own, graphs in taken for d in (own, *graphs)]
     assert len(domains) == 12 and len(set(domains)) == 12, taken
-    pool = os.environ.get(POOL_ENV)
-    if pool:
-        assert set(domains) <= set(parse_pool(pool)), taken
+    assert set(domains) <= set(parse_pool(_pool())), taken
 
 
 def test_a_process_holds_at_most_held_max_graph_domains_and_never_its_own_for_a_graph() -> None:
