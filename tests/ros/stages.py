@@ -175,7 +175,23 @@ def broken_classes(ms: Any) -> dict[str, type]:
         def wait_version(self, version: int) -> Any:
             return super().wait_version(0)
 
+    class StatusWithoutMissedDeadlines(ms.MinimalStage):  # diagnostics: a key of the status left out
+        def publish_health(self) -> None:
+            publish = self.diag_pub.publish
+
+            def without(msg: Any) -> None:
+                for status in msg.status:
+                    status.values = [kv for kv in status.values if kv.key != "missed_deadlines"]
+                publish(msg)
+
+            self.diag_pub.publish = without
+            try:
+                super().publish_health()
+            finally:
+                self.diag_pub.publish = publish
+
     return {
+        "diagnostics": StatusWithoutMissedDeadlines,
         "excitation_refusal": TakesAnyRms,
         "version_wait": RunsAnyVersion,
         "call_id_refusal": ForgetsRefusals,
@@ -216,6 +232,7 @@ BROKEN = (
     "call_id",
     "interlock",
     "deactivate",
+    "diagnostics",
 )
 """The broken stages, by the check that must catch each."""
 

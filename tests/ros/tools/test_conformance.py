@@ -89,6 +89,10 @@ def test_the_example_stage_applies_the_feedforward_as_the_emulator_does(ros_cont
     assert np.count_nonzero(np.abs(jerk_n) > 0.1) == 8 * 100  # 8 jerk segments of tj = A/J = 10 ms, 100 samples each
 
 
+def test_every_check_has_a_broken_stage_it_must_catch() -> None:
+    assert sorted(c.name for c in CHECKS) == sorted(BROKEN)
+
+
 @pytest.mark.parametrize("kind", BROKEN)
 def test_each_broken_stage_is_caught_by_the_rule_it_breaks(domain_id: int, kind: str) -> None:
     """One broken copy per test (its own domain, under a namespace): the battery of each takes seconds, so the
