@@ -124,6 +124,26 @@ def _lose_goal_answers(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     return lost
 
 
+def _lose_first_handle_answer(monkeypatch: pytest.MonkeyPatch, method: str, pending: str) -> list[int]:
+    """The answer to the first request a goal handle sends through ``method`` (``cancel_goal_async``,
+    ``get_result_async``) is lost: the action client forgets it from its ``pending`` requests as it is sent."""
+    dropped: list[int] = []
+    call = getattr(ClientGoalHandle, method)
+
+    def call_and_lose(self: ClientGoalHandle) -> Any:
+        future = call(self)
+        if not dropped:
+            requests = getattr(self._action_client, pending)
+            for seq, f in list(requests.items()):
+                if f is future:
+                    del requests[seq]
+                    dropped.append(seq)
+        return future
+
+    monkeypatch.setattr(ClientGoalHandle, method, call_and_lose)
+    return dropped
+
+
 def test_a_lost_goal_answer_is_made_up_from_the_status(
     tuner: FakeTuner, domain_id: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -179,20 +199,7 @@ def test_a_lost_rejection_is_found_from_the_status_and_the_tuners_beat(
 
 def test_a_lost_cancel_answer_is_sent_again(domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
     tuner = FakeTuner(domain_id, run_s=60.0)
-    dropped: list[Any] = []
-    cancel = ClientGoalHandle.cancel_goal_async
-
-    def cancel_and_lose(self: ClientGoalHandle) -> Any:
-        future = cancel(self)
-        if not dropped:  # the first cancel's answer is lost
-            pending = self._action_client._pending_cancel_requests
-            for seq, f in list(pending.items()):
-                if f is future:
-                    del pending[seq]
-                    dropped.append(seq)
-        return future
-
-    monkeypatch.setattr(ClientGoalHandle, "cancel_goal_async", cancel_and_lose)
+    dropped = _lose_first_handle_answer(monkeypatch, "cancel_goal_async", "_pending_cancel_requests")
     try:
         with GraphClient(domain_id=domain_id) as client:
             goal = client.send_campaign(tune_request(mode="feedforward", iterations=1), needs_stage=False)
@@ -222,20 +229,7 @@ def test_an_adopted_goal_follows_the_status_and_asks_again_for_a_lost_result(
     once the status says the goal ended."""
     tuner = FakeTuner(domain_id, run_s=3.0)  # ends well after the goal is adopted (RESULT_RETRY_S)
     lost = _lose_goal_answers(monkeypatch)
-    dropped: list[Any] = []
-    get_result = ClientGoalHandle.get_result_async
-
-    def get_result_and_lose(self: ClientGoalHandle) -> Any:
-        future = get_result(self)
-        if not dropped:  # the first result request's answer is lost
-            pending = self._action_client._pending_result_requests
-            for seq, f in list(pending.items()):
-                if f is future:
-                    del pending[seq]
-                    dropped.append(seq)
-        return future
-
-    monkeypatch.setattr(ClientGoalHandle, "get_result_async", get_result_and_lose)
+    dropped = _lose_first_handle_answer(monkeypatch, "get_result_async", "_pending_result_requests")
     try:
         with GraphClient(domain_id=domain_id) as client:
             goal = client.send_campaign(
