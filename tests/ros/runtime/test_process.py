@@ -94,6 +94,13 @@ class NodeProcess:
             time.sleep(0.02)
         return False
 
+    def ends_alone(self, timeout_s: float) -> int:
+        """Its exit code once it ends with no signal sent (within ``timeout_s``, else TimeoutExpired); ended anyway."""
+        try:
+            return self.proc.wait(timeout_s)
+        finally:
+            self.end()
+
     def end(self) -> int:
         """SIGINT it and wait (kill it if it hangs); returns its exit code."""
         if self.proc.poll() is None:
@@ -126,11 +133,7 @@ def test_a_clean_shutdown_exits_0_and_usr1_dumps_stacks_without_stopping(domain_
 
 def test_a_ctrl_c_that_rclpy_turned_into_another_error_is_a_clean_shutdown(domain_id: int) -> None:
     node = NodeProcess("mangled", domain_id)
-    try:
-        code = node.proc.wait(20.0)
-    finally:
-        node.end()
-    assert code == 0, node.text
+    assert node.ends_alone(20.0) == 0, node.text
 
 
 def test_a_context_shut_down_without_waking_the_executor_still_ends_the_spin(domain_id: int) -> None:
@@ -138,11 +141,7 @@ def test_a_context_shut_down_without_waking_the_executor_still_ends_the_spin(dom
     that woke in between waits again, and nothing wakes it for the shutdown (a lost SIGINT, 1 in about 100 under
     load; every SIGTERM can meet it). Here the shutdown comes that way on purpose."""
     node = NodeProcess("silent", domain_id)
-    try:
-        code = node.proc.wait(10.0)
-    finally:
-        node.end()
-    assert code == 0, node.text
+    assert node.ends_alone(10.0) == 0, node.text
 
 
 ORPHAN = """
