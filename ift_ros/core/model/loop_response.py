@@ -167,10 +167,7 @@ class FeedbackResponse:
         return np.asarray(s_db), np.asarray(ds_db)
 
     def _evaluate(self, rho: FloatArray, *, gradient: bool) -> tuple[ComplexArray, ComplexArray | None]:
-        if rho.ndim == 1:  # one vector: the design's case (a broadcast costs more than the copy)
-            full = self._full0.copy()
-        else:
-            full = np.broadcast_to(self._full0, (*rho.shape[:-1], len(self._full0))).copy()
+        full = np.broadcast_to(self._full0, (*rho.shape[:-1], len(self._full0))).copy()
         full[..., self._index] = rho
         col = full[..., :, None]  # each parameter as shape (..., 1), broadcast against the grid
         ts = self.base.ts_s
