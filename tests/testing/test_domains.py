@@ -27,14 +27,16 @@ from ift_ros.testing.domains import (
 HELD_MAX = 4
 """The processes here take 4 graph domains before they take them again."""
 APART = "200-232"
-"""The pool of the processes here when the run has none: above every domain a run's own processes take (1-199), so the
-run's xdist workers, which may hold nearly all of theirs by the time this module runs (each its share, 45 of the
-99 graph domains with two workers), leave it whole."""
+"""The pool of the processes here: above every domain a run's own processes take (1-199) unless the run is confined
+to a pool, so the run's processes, which may hold nearly all of theirs by the time this module runs (each xdist
+worker its share, 45 of the 99 graph domains with two), leave it whole. The processes here start no participant: a
+domain is only a lock to them, and it needs no place in the run's pool."""
 
 
 def _pool() -> str:
-    """The processes' pool: the run's own (the domains it was confined to), else :data:`APART`."""
-    return os.environ.get(POOL_ENV) or APART
+    """The processes' pool: :data:`APART`, or the run's own pool when that overlaps it (the run holds those)."""
+    run = os.environ.get(POOL_ENV)
+    return run if run and set(parse_pool(run)) & set(parse_pool(APART)) else APART
 
 
 TAKE = """
