@@ -11,22 +11,22 @@ Per sample ``k`` (the order a real servo target runs in)::
     x      = A x + B F
 
 The loop is compiled with numba (``cache=True``, IEEE semantics, no fastmath) because the 10 kHz emulator must run
-campaigns far faster than real time. It is bound by the latency of one sample's dependency chain, so what does not
-need this sample's force is computed beside it (see ``_loop``). :func:`simulate_python` is the same loop, the same
-operations in the same order, in plain Python: the reference implementation (they agree bit for bit) and the
-per-sample step of the lockstep mode. Fusing ``a * b + c`` (fastmath ``contract``) made the loop another 10 %
-faster but the Python steps could no longer follow it to 1e-12 (the tracking error, a small difference of large
-positions, differed by 4e-10 relative); it is not used.
+campaigns far faster than real time; numba is imported by the first simulation only. It is bound by the latency of one
+sample's dependency chain, so what does not need this sample's force is computed beside it (see ``_loop``).
+:func:`simulate_python` is the same loop, the same operations in the same order, in plain Python: the reference
+implementation (they agree bit for bit) and the per-sample step of the lockstep mode. Fusing ``a * b + c`` (fastmath
+``contract``) made the loop another 10 % faster but the Python steps could no longer follow it to 1e-12 (the tracking
+error, a small difference of large positions, differed by 4e-10 relative); it is not used.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numba
 import numpy as np
 
 from ift_ros.core.declare import check_declared, setting
@@ -48,8 +48,7 @@ ABORT_REASONS = {
 }
 
 
-@numba.njit(cache=True, nogil=True)  # type: ignore[misc]
-def _loop(  # pragma: no cover - compiled
+def _loop(  # pragma: no cover - compiled (_compiled_loop)
     sos: FloatArray,
     a: FloatArray,
     b: FloatArray,
@@ -132,6 +131,15 @@ def _loop(  # pragma: no cover - compiled
             xn[i] = acc + b[i] * f
         x, xn = xn, x
     return ABORT_NONE, n
+
+
+@functools.cache
+def _compiled_loop() -> Any:
+    """``_loop`` compiled, on the first simulation: numba is imported here, so that a process that never simulates
+    (every node but the stage) does not pay its import (0.6 s of CPU)."""
+    import numba
+
+    return numba.njit(cache=True, nogil=True)(_loop)
 
 
 @dataclass(frozen=True)
@@ -220,7 +228,7 @@ def simulate(
     y, e, ufb, f = (np.empty(n) for _ in range(4))  # every sample up to an abort is written by the loop
     cab = cable or CableForce()
     lim = interlocks or Interlocks()
-    loop: Any = _loop
+    loop = _compiled_loop()
     code, k_end = loop(
         np.ascontiguousarray(controller.sos, dtype=float),
         a,

@@ -17,7 +17,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.emulate.trace import Trace
 from ift_ros.core.identify.output_noise import OutputNoise, estimate_output_noise, noise_frequencies
@@ -113,6 +112,8 @@ def excitation(n: int, *, rms_m: float, f_max_hz: float, seed: int, ts_s: float)
     f_max_hz : float
         Upper band edge (8th-order Butterworth), below Nyquist.
     """
+    import scipy.signal as sig
+
     check_excitation(rms_m=rms_m, f_max_hz=f_max_hz, ts_s=ts_s)
     rng = np.random.default_rng([int(seed), 0xF4F])
     w = rng.standard_normal(n)
@@ -191,6 +192,8 @@ def estimate_plant_frf_from_signals(
     the commanded force ``u_n`` (feedback plus feedforward, N) and the measured output ``y_m`` (m), sampled
     every ``ts_s`` seconds (for a caller that has only these, such as the orchestrator). The estimate carries the
     output's noise (:attr:`FrequencyResponse.noise`) when the record is long enough for it."""
+    import scipy.signal as sig
+
     ts = ts_s
     k0 = round(settle_s / ts)
     d = np.asarray(d_m)[k0:]

@@ -27,7 +27,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as opt
 
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.model.lti import ComplexArray, FloatArray
@@ -141,6 +140,8 @@ def fit_mode(
     FrfError
         If the band holds fewer than 8 points, the grid is not uniform, or the fit does not converge.
     """
+    import scipy.optimize as opt
+
     f_all = frf.f_hz
     df = float(np.median(np.diff(f_all)))
     band = np.abs(f_all - f0_hz) <= half_width_hz

@@ -22,7 +22,6 @@ from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.modal_fit import ModeFit, fit_mode
@@ -121,6 +120,8 @@ def estimate_std_db(coherence: FloatArray, n_averages: int) -> FloatArray:
 
 def find_resonances(frf: FrequencyResponse, rigid: RigidBody, settings: PeakCriteria) -> tuple[Resonance, ...]:
     """Every peak of ``|P| / |P_rb|`` at least ``settings.min_peak_db`` high, trusted or not, by frequency."""
+    import scipy.signal as sig
+
     f = frf.f_hz
     r_db = 20.0 * np.log10(np.abs(frf.response) / rigid.magnitude(f))
     std_db = estimate_std_db(frf.coherence, settings.n_averages)

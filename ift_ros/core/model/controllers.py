@@ -31,7 +31,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.declare import NYQUIST, check_declared, group, setting
 from ift_ros.core.model.lti import (
@@ -654,4 +653,6 @@ def feedback_gradient_filters(p: ControllerParams, names: Sequence[str] = FEEDBA
 
 def filter_bank(terms: FloatArray, x: FloatArray) -> FloatArray:
     """Filter ``x`` (shape (N,)) through a parallel bank of biquads (shape (n_terms, 6)): the sum of outputs."""
+    import scipy.signal as sig
+
     return np.asarray(sum(sig.sosfilt(row[None, :], x) for row in terms))

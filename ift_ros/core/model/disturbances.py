@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.model.lti import FloatArray
 from ift_ros.errors import InvalidParameterError
@@ -64,6 +63,8 @@ class NoiseComponent:
 @lru_cache(maxsize=64)
 def _shaping(kind: str, f_lo_hz: float, f_hi_hz: float, order: int, ts_s: float) -> tuple[FloatArray, float]:
     """Butterworth shaping filter (sos) and its white-noise RMS gain."""
+    import scipy.signal as sig
+
     fs = 1.0 / ts_s
     if kind == "bandpass":
         sos = sig.butter(order, [f_lo_hz, f_hi_hz], btype="bandpass", fs=fs, output="sos")
@@ -106,6 +107,8 @@ class DisturbanceModel:
 
     def realise(self, n: int, experiment_id: int, ts_s: float) -> tuple[FloatArray, FloatArray]:
         """Draw ``(v_m, noise_m)``, each shape (n,), for experiment ``experiment_id``."""
+        import scipy.signal as sig
+
         rng = np.random.default_rng([int(self.seed), int(experiment_id)])
         v = np.zeros(n)
         warm = int(0.2 / ts_s)  # let the shaping filters reach steady state

@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
 from numpy.typing import NDArray
 
 from ift_ros.errors import InvalidParameterError
@@ -105,6 +104,8 @@ def sos_response(sos: FloatArray, f_hz: FloatArray, ts_s: float) -> ComplexArray
     -------
     ndarray of complex, shape (len(f_hz),)
     """
+    import scipy.signal as sig
+
     if len(sos) == 0:
         return np.ones(np.shape(f_hz), dtype=complex)
     _, h = sig.sosfreqz(sos, worN=np.asarray(f_hz, dtype=float), fs=1.0 / ts_s)
@@ -214,6 +215,8 @@ def ss_from_z(num_z: FloatArray, den_z: FloatArray, ts_s: float) -> StateSpace:
 
 def zoh_from_s(num_s: FloatArray, den_s: FloatArray, ts_s: float) -> StateSpace:
     """Zero-order-hold discretisation of a continuous transfer function (descending powers of ``s``)."""
+    import scipy.signal as sig
+
     num_s = np.atleast_1d(np.asarray(num_s, dtype=float))
     den_s = np.atleast_1d(np.asarray(den_s, dtype=float))
     if len(num_s) > len(den_s):

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, from_mapping, group, setting
 from ift_ros.core.model.lti import FloatArray, StateSpace
@@ -135,6 +134,8 @@ class ModalStage:
         InvalidParameterError
             If a field is out of range (:meth:`validated`).
         """
+        import scipy.signal as sig
+
         self.validated(ts_s)
         a, b, c = _modal_realisation(self)
         ad, bd, cd, _, _ = sig.cont2discrete((a, b[:, None], c[None, :], np.zeros((1, 1))), ts_s, method="zoh")

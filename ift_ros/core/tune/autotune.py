@@ -60,7 +60,6 @@ from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
-import scipy.optimize as opt
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.rig import ExperimentRig
@@ -280,6 +279,8 @@ def refine_step(problem: StepProblem, *, bound_check: Callable[[ControllerParams
     ``bound_check(params)`` returns ``""`` when the gate accepts ``params``, else the reason. A solution the gate
     refuses is shortened (halves, four times) before the step is given up.
     """
+    import scipy.optimize as opt
+
     pr = problem
     rho = pr.params.feedback_vector(pr.names)
     d = np.abs(rho)

@@ -23,7 +23,6 @@ and what the tuner applied enter: ``y``, ``C`` and ``F``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.model.controllers import ControllerParams, feedforward_names, realise
 from ift_ros.core.model.lti import FloatArray
@@ -56,6 +55,8 @@ def exact_feedforward_sensitivity(
     ndarray, shape (len(names), N)
         One row per name, in m per (N s^n/m).
     """
+    import scipy.signal as sig
+
     keys = feedforward_names(names)
     ts = params.ts_s
     y = np.asarray(y_m, dtype=float)

@@ -67,7 +67,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.trace import Trace
@@ -183,6 +182,8 @@ def smooth(x: FloatArray, f_hz: float, ts_s: float) -> FloatArray:
     ts_s : float
         Sample time in s.
     """
+    import scipy.signal as sig
+
     x = np.asarray(x, dtype=float)
     if f_hz == 0.0:
         return x
@@ -384,6 +385,8 @@ def feedforward_sensitivity(
     ndarray, shape (len(names), N)
         One row per name, in m per (N s^2/m), m per (N s/m), m per (N s^3/m) and m per (N s^4/m).
     """
+    import scipy.signal as sig
+
     keys = feedforward_names(names)
     sos_c = realise(params).sos
     x = smooth(sig.sosfilt(sos_inverse(sos_c), y_m), smoothing_hz, params.ts_s)  # y/C

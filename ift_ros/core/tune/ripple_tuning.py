@@ -53,7 +53,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as sig
 
 from ift_ros.core.declare import check_declared, setting
 from ift_ros.core.emulate.trace import Trace
@@ -127,6 +126,8 @@ def ripple_sensitivity(params: ControllerParams, trajectory: JerkProfile, t_s: F
     ndarray, shape (2 n + 2, N)
         m per unit of each ``theta`` component.
     """
+    import scipy.signal as sig
+
     if params.ripple is None:
         raise InvalidParameterError("ripple", None, "no ripple compensation is configured")
     sos_c = realise(params).sos

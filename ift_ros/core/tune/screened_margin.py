@@ -12,12 +12,15 @@ points left out are inactive there.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.optimize as opt
 
 from ift_ros.core.model.lti import BoolArray, FloatArray
 from ift_ros.errors import InvalidParameterError
+
+if TYPE_CHECKING:
+    import scipy.optimize as opt
 
 
 class ScreenedMargin:
@@ -60,6 +63,8 @@ class ScreenedMargin:
 
     def constraint(self) -> opt.NonlinearConstraint:
         """The constraint on the points kept, with its Jacobian."""
+        import scipy.optimize as opt
+
         idx = np.flatnonzero(self.kept)
 
         def fun(x: FloatArray) -> FloatArray:

@@ -22,7 +22,6 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import scipy.optimize as opt
 
 from ift_ros.core.model.lti import FloatArray
 
@@ -95,6 +94,8 @@ def slsqp_design(
     objective : float or None
         The objective there; ``None`` when that point is not admissible.
     """
+    import scipy.optimize as opt
+
     n = len(x0)
     memo: dict[bytes, Evaluation | None] = {}
 

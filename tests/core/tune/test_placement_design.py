@@ -16,7 +16,7 @@ from ift_ros.core.identify.frf import FrequencyResponse
 from ift_ros.core.identify.rigid_body import fit_rigid_body
 from ift_ros.core.model.controllers import ControllerParams, LowPass
 from ift_ros.core.model.loop_response import FeedbackResponse
-from ift_ros.core.tune import placement, slsqp_design
+from ift_ros.core.tune import placement
 from ift_ros.core.tune.ift import SensitivityBound
 from ift_ros.core.tune.placement import PlacementSettings, design_loop
 from ift_ros.core.tune.safety import check_controller
@@ -66,22 +66,18 @@ def _record(monkeypatch: pytest.MonkeyPatch, step: Any = None) -> Seen:
     """Stand in for ``scipy.optimize.minimize``: record the problem, solve it for real, and (with ``step``) hand
     back ``step(x0, x_opt)`` as the solution instead."""
     seen = Seen()
+    solve = real_opt.minimize
 
-    class Opt:
-        Bounds = real_opt.Bounds
-        NonlinearConstraint = real_opt.NonlinearConstraint
+    def minimize(fun: Any, x0: Any, **kw: Any) -> Any:
+        seen.calls.append((fun, np.array(x0)))
+        seen.kw.append(kw)
+        res = solve(fun, x0, **kw)
+        if step is not None:
+            res.x = step(np.array(x0), np.asarray(res.x))
+        seen.res_x.append(np.asarray(res.x))
+        return res
 
-        @staticmethod
-        def minimize(fun: Any, x0: Any, **kw: Any) -> Any:
-            seen.calls.append((fun, np.array(x0)))
-            seen.kw.append(kw)
-            res = real_opt.minimize(fun, x0, **kw)
-            if step is not None:
-                res.x = step(np.array(x0), np.asarray(res.x))
-            seen.res_x.append(np.asarray(res.x))
-            return res
-
-    monkeypatch.setattr(slsqp_design, "opt", Opt)
+    monkeypatch.setattr(real_opt, "minimize", minimize)  # what slsqp_design calls: it imports scipy.optimize
     return seen
 
 

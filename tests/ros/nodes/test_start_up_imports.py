@@ -1,0 +1,55 @@
+"""A node process starts without importing scipy's signal, optimize or stats packages or numba: they cost about
+2 s of CPU per process (a graph starts six), and the core imports each one where it is used."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from ift_ros.ros_env import child_env
+
+HEAVY = ("scipy.signal", "scipy.optimize", "scipy.stats", "numba")
+STARTED = (
+    "ift_ros.ros.nodes.stage",
+    "ift_ros.ros.nodes.controller",
+    "ift_ros.ros.nodes.orchestrator",
+    "ift_ros.ros.nodes.tuner",
+    "ift_ros.ros.nodes.recorder",
+    "ift_ros.ros.nodes.viewer",
+    "ift_ros.ros.nodes.graph",
+    "ift_ros.ros.tools.launcher",
+    "ift_ros.cli",
+)
+
+# Imports each module in turn and names, for each, the heavy packages loaded once it is imported.
+PROBE = f"""
+import importlib, json, sys
+seen = {{}}
+for name in {STARTED!r}:
+    importlib.import_module(name)
+    seen[name] = [m for m in {HEAVY!r} if m in sys.modules]
+print(json.dumps(seen))
+"""
+
+
+def test_no_node_module_imports_scipy_signal_optimize_stats_or_numba() -> None:
+    done = subprocess.run([sys.executable, "-c", PROBE], env=child_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    loaded = {name: heavy for name, heavy in json.loads(done.stdout).items() if heavy}
+    assert loaded == {}, f"the first module that loads them: {next(iter(loaded.items()))}"
+
+
+def test_the_heavy_packages_load_when_a_simulation_needs_them() -> None:
+    """The probe can see them: a simulated experiment (scenario, disturbance, compiled loop) loads them."""
+    probe = (
+        "import sys\n"
+        "from ift_ros.core.scenario import load_scenario\n"
+        "from ift_ros.core.emulate.testbed import SimulatedTestbed\n"
+        "sc = load_scenario('mass_damper')\n"
+        "SimulatedTestbed(sc.stage, sc.trajectory, sc.controller).run(experiment_id=1, duration_s=0.01)\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "scipy.signal" in done.stdout and "numba" in done.stdout, done.stdout
