@@ -2,8 +2,10 @@
 1.0) built with ``rosidl_generate_interfaces`` into a prefix of its own under the checkout's ``build/``, and the
 environment of a process that imports it instead of the venv's 1.1 ``ift_ros_msgs``.
 
-The build (about 1 minute on an idle machine, 3 on a loaded one) runs once: a stamp of the interface files' hash
-says the prefix is whole, and a lock lets one test process build while the others wait.
+The build generates only what the 1.0 stage needs (the package's ``CMakeLists.txt`` says which generators run) and
+compiles it unoptimised in unity batches: about 25 s on an idle 2-core machine, 45 s on a loaded one. It runs once,
+from clean: a stamp of the interface files' hash says the prefix is whole, and a lock lets one test process build
+while the others wait.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -47,8 +50,11 @@ def prefix() -> Path:
         if stamp.exists() and stamp.read_text() == want and (SITE / "ift_ros_msgs" / "__init__.py").exists():
             return PREFIX
         stamp.unlink(missing_ok=True)
-        env = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix, CMAKE_PREFIX_PATH=sys.prefix)
         bdir = WORK / "cmake"
+        # A clean build: the prefix holds what this recipe installs and nothing of another one.
+        shutil.rmtree(bdir, ignore_errors=True)
+        shutil.rmtree(PREFIX, ignore_errors=True)
+        env = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix, CMAKE_PREFIX_PATH=sys.prefix)
         steps = [
             [
                 "cmake",
@@ -56,8 +62,12 @@ def prefix() -> Path:
                 str(SPEC),
                 "-B",
                 str(bdir),
-                *(["-G", "Ninja"] if not (bdir / "Makefile").exists() else []),
-                "-DCMAKE_BUILD_TYPE=Release",
+                *(["-G", "Ninja"] if shutil.which("ninja") else []),
+                # Unoptimised test code compiles in about half the time; NDEBUG keeps the asserts of the
+                # generated code out, as in a release build.
+                "-DCMAKE_BUILD_TYPE=",
+                "-DCMAKE_C_FLAGS=-O0 -DNDEBUG",
+                "-DCMAKE_CXX_FLAGS=-O0 -DNDEBUG",
                 f"-DCMAKE_INSTALL_PREFIX={PREFIX}",
                 f"-DCMAKE_PREFIX_PATH={sys.prefix}",
                 f"-DPython3_EXECUTABLE={sys.executable}",
@@ -68,7 +78,7 @@ def prefix() -> Path:
                 "-Wno-dev",
                 "--log-level=WARNING",
             ],
-            ["cmake", "--build", str(bdir), "--parallel", "2"],
+            ["cmake", "--build", str(bdir), "--parallel", str(os.cpu_count() or 2)],
             ["cmake", "--install", str(bdir)],
         ]
         for step in steps:
