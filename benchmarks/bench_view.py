@@ -13,7 +13,8 @@ same result (the campaign's J_e series and final parameters, bit for bit).
 ``docs/bench/view_overhead.json`` and ``docs/view.md``.
 
 Each configuration is a graph of its own (``--single-process``), started, given one warm-up campaign (the first
-campaign of a process is slower), then ``--runs`` campaigns timed at the client, from the request to the answer.
+campaign of a process is slower), then ``--runs`` campaigns timed at the client, from the request to the answer
+(one client per graph, which has found the tuner in the warm-up: no discovery is timed).
 ``--rounds`` repeats the sweep, the configurations in the reverse order each round, so a load that comes and goes
 on the machine falls on every configuration. The figures are the medians over all timed campaigns.
 """
@@ -55,11 +56,12 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _campaign(domain_id: int, mode: str, iterations: int) -> tuple[float, dict[str, Any]]:
-    with GraphClient(domain_id=domain_id) as client:
-        t0 = time.perf_counter()
-        resp = client.tune(tune_request(mode=mode, iterations=iterations))
-        wall = time.perf_counter() - t0
+def _campaign(client: GraphClient, mode: str, iterations: int) -> tuple[float, dict[str, Any]]:
+    """One campaign from ``client`` (which has found the tuner: the warm-up's call): its wall from the request to
+    the answer, s, and its result."""
+    t0 = time.perf_counter()
+    resp = client.tune(tune_request(mode=mode, iterations=iterations))
+    wall = time.perf_counter() - t0
     if not resp.success:
         raise RuntimeError(f"campaign failed: {resp.message}")
     result = {
@@ -80,20 +82,22 @@ def run_config(
     record = [] if a.record else ["--no-record"]
     g = LaunchedGraph(a.domain_id, "--scenario", a.scenario, "--single-process", *record, *view)
     clients: list[ViewClient] = []
+    tuner = None
     try:
         if view:
             m = re.search(r"ws://127\.0\.0\.1:\d+", g.wait_for_line("viewer: serving", 30.0))
             if not m:
                 raise RuntimeError("the viewer did not start:\n" + "\n".join(g.lines[-20:]))
             clients.append(ViewClient(m.group(0), tmp / f"{len(os.listdir(tmp))}.json", stall="stalled" in config))
-        _campaign(a.domain_id, a.mode, a.iterations)
+        tuner = GraphClient(domain_id=a.domain_id)  # one client for every campaign: no discovery in a timed one
+        _campaign(tuner, a.mode, a.iterations)
         walls, results = [], []
         pids = {"graph": g.node_pids["graph"], "viewer": g.node_pids.get("viewer", 0)}
         pids |= {"client": clients[0].proc.pid} if clients else {}
         for _ in range(a.runs):
             before = {k: cpu_s(p) for k, p in pids.items() if p}
             try:
-                wall, result = _campaign(a.domain_id, a.mode, a.iterations)
+                wall, result = _campaign(tuner, a.mode, a.iterations)
             except (GraphError, RuntimeError) as exc:  # counted, not timed: a loaded machine can lose a peer
                 failures.append(f"{config}: {exc}")
                 continue
@@ -104,6 +108,8 @@ def run_config(
         for c in clients:
             c.stop()
     finally:
+        if tuner is not None:
+            tuner.close()
         g.stop()
     closing = next((line for line in reversed(g.lines) if "messages served" in line), "")
     return walls, results, closing.split("viewer: ", 1)[-1]
@@ -166,9 +172,11 @@ def render(out: dict[str, Any]) -> str:
 the CDR bytes DDS delivered as its messages, so the layout
 [share/ift_ros/foxglove_layout.json](../share/ift_ros/foxglove_layout.json) reads the live view and a bag alike. The
 stage's telemetry is shown at most `telemetry_hz` (20) batches per second, stated in the channel's metadata; the
-bag keeps every batch. A full queue drops display messages, and the server keeps at most `backlog` messages per
-client, dropping a stalled client's oldest: no publisher waits for the view. A client that subscribes to a latched
-topic (the controller's sets, the FRF, the campaign) is sent its last message.
+bag keeps every batch. The view reads the telemetry best effort (`runtime/qos.py`'s `DISPLAY`), so the stage's
+writer neither waits for its acknowledgements nor repairs what it missed. A full queue drops display messages, and
+the server keeps at most `backlog` messages per client, dropping a stalled client's oldest: no publisher waits for
+the view. A client that subscribes to a latched topic (the controller's sets, the FRF, the campaign) is sent its last
+message.
 
 The layout is built with the SDK's `foxglove.layouts` (`scripts/view_layout.py` writes it). |S| of the controller
 in force on the measured FRF, S_b and the FRF's |P|, in dB over frequency, are computed inside Foxglove by the
@@ -190,7 +198,7 @@ Written by `benchmarks/bench_view.py` ({out["scenario"]}, {out["mode"]}, {out["i
 {out["runs_per_round"]} timed campaigns per configuration in each of {out["rounds"]} rounds, after a warm-up campaign;
 each configuration a graph of its own, `--single-process`{record}; {out["cpus"]} CPUs shared with other work, load
 average {out["load_avg_at_end"][0]:.2f} at the end). Wall time of a campaign at the client, from the request to the
-answer:
+answer (one client per graph, which found the tuner in the warm-up):
 
 | configuration | median (s) | range (s) | ratio to no view | 95 % interval of the ratio | same result |
 | --- | --- | --- | --- | --- | --- |

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from ift_ros.errors import InvalidParameterError
 from ift_ros.ros.names import qualified
 
-QOS_NAMES = ("latched", "stream", "traces", "telemetry")
+QOS_NAMES = ("latched", "stream", "traces", "display")
 """The profiles of :mod:`ift_ros.ros.runtime.qos` a viewed topic's subscription takes, by name."""
 
 TELEMETRY_HZ = 20.0
@@ -38,8 +38,8 @@ class ViewedTopic:
     msgtype : str
         ROS 2 message type, ``pkg/msg/Name``.
     qos : str
-        The subscription's profile, one of :data:`QOS_NAMES` (the publisher's: a latched topic's last message
-        reaches the view when it starts).
+        The subscription's profile, one of :data:`QOS_NAMES`: the publisher's (a latched topic's last message
+        reaches the view when it starts), or ``display`` (best effort) for a topic it shows a sample of.
     decimated : bool
         Shown at most the viewer's ``telemetry_hz`` messages per second (:class:`RateGate`); else every message.
     """
@@ -55,7 +55,7 @@ class ViewedTopic:
 
 
 VIEWED = (
-    ViewedTopic("stage/telemetry", "ift_ros_msgs/msg/TelemetryBatch", "telemetry", decimated=True),
+    ViewedTopic("stage/telemetry", "ift_ros_msgs/msg/TelemetryBatch", "display", decimated=True),
     ViewedTopic("stage/trace", "ift_ros_msgs/msg/Trace", "traces"),
     ViewedTopic("controller/params", "ift_ros_msgs/msg/ControllerParams", "latched"),
     ViewedTopic("controller/realisation", "ift_ros_msgs/msg/ControllerRealisation", "latched"),

@@ -32,7 +32,7 @@ from ift_ros.ros.names import qualified
 from ift_ros.ros.nodes.options import ViewerOptions
 from ift_ros.ros.runtime import run_nodes
 from ift_ros.ros.runtime.options import declare_options
-from ift_ros.ros.runtime.qos import LATCHED, STREAM, TELEMETRY, TRACES
+from ift_ros.ros.runtime.qos import DISPLAY, LATCHED, STREAM, TRACES
 from ift_ros.ros.view import VIEWED, RateGate, ViewedTopic, channel_metadata, schema_text
 
 
@@ -41,7 +41,7 @@ def _msg_class(msgtype: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-_QOS = {"latched": LATCHED, "stream": STREAM, "traces": TRACES, "telemetry": TELEMETRY}
+_QOS = {"latched": LATCHED, "stream": STREAM, "traces": TRACES, "display": DISPLAY}
 READY_LINE = "viewer: serving"
 """Start of the line the viewer logs once its server listens: ``viewer: serving ws://HOST:PORT (N channels)``."""
 

@@ -41,6 +41,15 @@ TELEMETRY = QoSProfile(
 """Telemetry batches: a whole experiment's batches can leave at once (real_time_factor 0), so the writer keeps
 enough history (1000 x ~32 kB) for a slower reliable reader, such as the recorder, to catch up without a loss."""
 
+DISPLAY = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""A display's reading of telemetry (the live view shows 20 batches a second of thousands): best effort, so that the
+stage's writer neither waits for its acknowledgements nor repairs what it missed; a reliable writer serves it."""
+
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=16,
