@@ -83,3 +83,24 @@ def rclpy_node(context: Any) -> Any:
     import rclpy
 
     return rclpy.create_node("viewer_test_publisher", context=context)
+
+
+def test_it_reads_the_telemetry_best_effort_and_the_rest_as_published(ros_context: Any) -> None:
+    """The graph's view of the viewer's subscriptions (``get_subscriptions_info_by_topic``): telemetry best effort,
+    so that the stage's writer neither waits for nor repairs a display; traces and progress reliable."""
+    from rclpy.qos import ReliabilityPolicy
+
+    from ift_ros.testing.graphs import wait_until
+
+    viewer = ViewerNode(context=ros_context, parameter_overrides=[Parameter("port", value=0)])
+    try:
+
+        def reliability(topic: str) -> list[Any]:
+            return [i.qos_profile.reliability for i in viewer.get_subscriptions_info_by_topic(topic)]
+
+        assert wait_until(lambda: reliability("/stage/telemetry") != [], 5.0)
+        assert reliability("/stage/telemetry") == [ReliabilityPolicy.BEST_EFFORT]
+        assert reliability("/stage/trace") == [ReliabilityPolicy.RELIABLE]
+        assert reliability("/tuner/progress") == [ReliabilityPolicy.RELIABLE]
+    finally:
+        viewer.destroy_node()
