@@ -280,6 +280,7 @@ class InProcessGraph:
         self.executor = SingleThreadedExecutor(context=self.context)
         for n in [*self.nodes, self.client]:
             self.executor.add_node(n)
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -287,7 +288,8 @@ class InProcessGraph:
         from rclpy.executors import ExternalShutdownException
 
         with suppress(ExternalShutdownException):
-            self.executor.spin()
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=0.1)
 
     def node(self, cls: type) -> Any:
         return next(n for n in self.nodes if isinstance(n, cls))
@@ -309,8 +311,12 @@ class InProcessGraph:
     def close(self) -> None:
         import rclpy
 
+        # The spin thread ends first, its callback done, and only then does the executor shut down: rclpy 7.1.6's
+        # Executor.shutdown destroys its guard condition without waiting for a callback in flight, whose handler
+        # then triggers it (InvalidHandle in the spin thread).
+        self._stop.set()
+        self._thread.join(30.0)
         self.executor.shutdown(timeout_sec=2.0)
-        self._thread.join(5.0)  # the spin has left its wait set before the nodes' entities go
         self.caller.destroy()
         for n in [*self.nodes, self.client]:
             n.destroy_node()
