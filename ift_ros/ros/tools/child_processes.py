@@ -44,7 +44,7 @@ class ChildProcesses:
             self._say(line, name)
 
     def spawn(self, name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
-        """Start ``cmd`` as the child ``name`` (replacing the process it ran) in a session of its own."""
+        """Start ``cmd`` as the child ``name`` (replacing the process it ran) in a new POSIX session (setsid)."""
         proc = subprocess.Popen(
             cmd,
             env=env,
