@@ -10,6 +10,7 @@ import json
 import signal
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,7 +27,14 @@ from ift_ros.core.study.crosscheck import compare
 from ift_ros.core.tune.autotune import AUTOTUNE_MODE, feedforward_gains, rho_named, run_autotune
 from ift_ros.ros import params
 from ift_ros.ros.runtime import STREAM
-from ift_ros.ros.tools.bag_campaign import controller_rows, load_campaign, retune
+from ift_ros.ros.tools.bag_campaign import (
+    RecordedCampaign,
+    RetuneReport,
+    controller_rows,
+    load_campaign,
+    retune,
+    retune_campaign,
+)
 from ift_ros.ros.tools.client import GraphClient, tune_request
 from ift_ros.testing.domains import fresh_domain_id
 from ift_ros.testing.graphs import LaunchedGraph, cli_tune, launched, start_cli_tune
@@ -56,12 +64,32 @@ def _restore_start(domain_id: int) -> None:
     assert ans.result.successful, ans.result.reason
 
 
-def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph, tmp_path: Path) -> None:
+@dataclasses.dataclass(frozen=True)
+class GraphCampaign:
+    """The module's autotune campaign through the graph, from the scenario's start: the CLI's answer, the campaign
+    read back from its bag and the bag's retune."""
+
+    res: dict[str, Any]
+    recorded: RecordedCampaign
+    retuned: RetuneReport
+
+
+@pytest.fixture(scope="module")
+def campaign(graph: LaunchedGraph, tmp_path_factory: pytest.TempPathFactory) -> GraphCampaign:
+    """One campaign of ``ITERATIONS`` refinement iterations, which the tests below read (a campaign and its retune
+    take most of a minute on a loaded machine)."""
+    _restore_start(graph.domain_id)
+    args = ("--mode", AUTOTUNE_MODE, "--iterations", str(ITERATIONS))
+    code, res, out = cli_tune(graph.domain_id, *args, tmp=tmp_path_factory.mktemp("campaign"), timeout_s=600.0)
+    assert code == 0 and res["success"], out
+    rc = load_campaign(Path(res["bag_path"]))
+    return GraphCampaign(res, rc, retune_campaign(rc))
+
+
+def test_autotune_through_the_graph_is_the_offline_campaign(campaign: GraphCampaign) -> None:
     sc = load_scenario(SCENARIO)
     stage = parse_modal_stage(safe_load(Path(sc.source).read_text())["plant"])
-    args = ("--mode", AUTOTUNE_MODE, "--iterations", str(ITERATIONS))
-    code, res, out = cli_tune(graph.domain_id, *args, tmp=tmp_path, timeout_s=600.0)
-    assert code == 0 and res["success"], out
+    res = campaign.res
     assert "FRF: rigid body" in res["message"] and "J_e start" in res["message"], res["message"]
     offline = run_autotune(sc.rig(), dataclasses.replace(sc.campaign, iterations=ITERATIONS))
     names = [  # the feedforward part's gains first: its steps come first
@@ -91,7 +119,7 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
     assert compare(res["final_parameters"], rho_named(offline.final, tuple(names)), rel_tolerance=RESIMULATED).ok
     assert compare([res["final_cost_e"]], [offline.cost_e_final], rel_tolerance=RESIMULATED).ok
     # every controller the graph applied: the offline campaign's, in order, and safe on the true plant
-    rc = load_campaign(Path(res["bag_path"]))
+    rc = campaign.recorded
     assert rc.applied is not None and len(rc.applied) == len(offline.applied)
     (s_graph, v_graph), (s_off, v_off) = controller_rows(rc.applied), controller_rows(list(offline.applied))
     assert compare(v_graph, v_off, decisions=(s_graph, s_off), rel_tolerance=RESIMULATED).ok
@@ -99,22 +127,16 @@ def test_autotune_through_the_graph_is_the_offline_campaign(graph: LaunchedGraph
     for p in rc.applied:
         verdict = judge(stage, p)
         assert verdict.stable and verdict.max_s_db <= fb.bound.constant_db + fb.epsilon_db, verdict
-    again = retune(Path(res["bag_path"]))
+    again = campaign.retuned
     assert again.reproduces, again.summary()  # within OPTIMISED_REL_TOLERANCE: SLSQP's argument, see crosscheck
 
 
-def test_the_bag_audit_catches_a_placement_it_did_not_make(graph: LaunchedGraph, tmp_path: Path) -> None:
+def test_the_bag_audit_catches_a_placement_it_did_not_make(campaign: GraphCampaign, tmp_path: Path) -> None:
     """The retune compares the controllers applied, not only the refined vector: a placed low-pass moved by 1e-4
     (not a refined parameter; 100 times the retune's tolerance) is a divergence."""
-    _restore_start(graph.domain_id)
-    code, res, out = cli_tune(graph.domain_id, "--mode", AUTOTUNE_MODE, "--iterations", "1", tmp=tmp_path)
-    assert code == 0 and res["success"], out
-    rc = load_campaign(Path(res["bag_path"]))
+    res, rc = campaign.res, campaign.recorded
+    assert campaign.retuned.reproduces, campaign.retuned.summary()
     assert rc.applied and rc.applied[0].lowpass is not None
-    from ift_ros.ros.tools.bag_campaign import retune_campaign
-
-    assert retune_campaign(rc).reproduces
-    assert rc.applied[0].lowpass is not None
     lp = rc.applied[0].lowpass
     moved = dataclasses.replace(rc.applied[0], lowpass=dataclasses.replace(lp, f_hz=lp.f_hz * (1 + 1e-4)))
     tampered = dataclasses.replace(rc, applied=[moved, *rc.applied[1:]])

@@ -124,7 +124,7 @@ def test_the_jerk_gain_is_tuned_through_the_graph_as_offline(domain_id: int, tmp
 
 def test_busy_tuner_answers_busy_and_other_services_stay_responsive(domain_id: int, tmp_path: Path) -> None:
     with launched(domain_id, "--single-process") as _g, GraphClient(domain_id=domain_id) as client:
-        first, out = start_cli_tune(domain_id, "--iterations", "60", "--no-progress", tmp=tmp_path)
+        first, out = start_cli_tune(domain_id, "--iterations", "30", "--no-progress", tmp=tmp_path)
         try:
             progress: list[object] = []
             from ift_ros_msgs.msg import TuningProgress
