@@ -13,8 +13,10 @@ zero and pole frequency and damping free under autotune's structure rules (``1/r
   (:mod:`ift_ros.core.tune.grouped_margin`);
 * coordinates: ``log kp, log fd, log fi, log lp_f, log lp_zeta``, then per filter ``log fz, log(fp/fz),
   log zeta_p, log(zeta_z/zeta_p)``, so the structure rules are the box's bounds;
-* SLSQP from each start (the filters' zero frequencies on :data:`START_HZ`, ``fp = fz``, ``zeta_p`` 0.5, depth
-  0.3); the lowest predicted error whose design passes (``passes``: every point and the safety gate).
+* SLSQP from each start (:func:`filter_starts`: the filters' zero frequencies on :data:`START_HZ`, ``fp = fz``,
+  ``zeta_p`` 0.5, depth 0.3; where the loop's low-pass lies well below the top of its box, the same again with the
+  low-pass at the top); the lowest predicted error whose design passes (``passes``: every point and the safety
+  gate).
 
 The search uses the FRF and the measured disturbance alone, as the rest of the placement does.
 """
@@ -42,6 +44,10 @@ START_HZ = (60.0, 163.0, 445.0, 1212.0)
 starts at each, two at each pair."""
 START_ZETA_P = 0.5
 START_DEPTH = 0.3
+START_LOWPASS_ZETA = 0.7
+"""The low-pass damping of the starts with the low-pass at the top of its box."""
+LOWPASS_APART = math.log(1.5)
+"""Those starts are added when the loop's low-pass lies more than this (log units) below the top of its box."""
 KP_RANGE = 10.0
 """``kp`` stays within this factor of the loop's it starts from."""
 FILTER_HZ_LO = 50.0
@@ -178,7 +184,11 @@ class ShapingProblem:
 
     def start(self, fz_hz: tuple[float, ...]) -> FloatArray:
         """The start with the filters' zeros at ``fz_hz`` (``fp = fz``, ``zeta_p`` 0.5, depth 0.3), inside the box."""
-        rho = self._seeded(fz_hz).feedback_vector(self.names)
+        return self.start_at(self._seeded(fz_hz).notches[len(self.loop.notches) :])
+
+    def start_at(self, filters: tuple[Notch, ...]) -> FloatArray:
+        """The start with the added filters at ``filters`` (``n_filters`` of them), held to the box."""
+        rho = replace(self.loop, notches=self.loop.notches + filters).feedback_vector(self.names)
         return np.asarray(np.clip(np.linalg.solve(self._a, np.log(rho)), self.lo, self.hi))
 
     def evaluate(self, x: FloatArray) -> Evaluation | None:
@@ -202,6 +212,13 @@ class ShapingProblem:
             return self._on_judged.params(np.exp(self._a @ np.clip(x, self.lo, self.hi)))
         except IftRosError:
             return None
+
+
+def filter_starts(n_filters: int) -> list[tuple[Notch, ...]]:
+    """The added filters of each start: the filters at :data:`START_HZ` (``fp = fz``, ``zeta_p`` 0.5, depth 0.3),
+    one at each, two at each pair."""
+    generic = [Notch(f, START_DEPTH * START_ZETA_P, f, START_ZETA_P) for f in START_HZ]
+    return list(itertools.combinations(generic, n_filters))
 
 
 def passes_at(
@@ -256,12 +273,21 @@ def add_shaping_filters(
     ShapedLoop or None
         The lowest predicted error that passes; ``None`` when no start ends in a design that passes.
     """
+
     problem = ShapingProblem(loop, n_filters, weights, judged, ratio_max=ratio_max, lower=lower, upper=upper)
 
     def on(points: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
         return ShapingProblem(loop, n_filters, weights, points, ratio_max=ratio_max, lower=lower, upper=upper).evaluate
 
-    starts = [problem.start(fz_hz) for fz_hz in itertools.combinations(START_HZ, n_filters)]
+    starts = [problem.start_at(filters) for filters in filter_starts(n_filters)]
+    lp_top = math.log(upper[3])
+    if problem.lo[3] < lp_top and abs(starts[0][3] - lp_top) > LOWPASS_APART:
+        # the loop's low-pass may be doing a filter's job (a resonant one below the disturbance): the filters
+        # start again with it out of their way
+        for filters in filter_starts(n_filters):
+            x0 = problem.start_at(filters)
+            x0[3], x0[4] = lp_top, math.log(START_LOWPASS_ZETA)
+            starts.append(np.clip(x0, problem.lo, problem.hi))
     found = lowest_of_starts(
         problem.evaluate,
         starts,
