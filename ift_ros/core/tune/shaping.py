@@ -47,7 +47,9 @@ START_DEPTH = 0.3
 START_LOWPASS_ZETA = 0.7
 """The low-pass damping of the starts with the low-pass at the top of its box."""
 LOWPASS_APART = math.log(1.5)
-"""Those starts are added when the loop's low-pass lies more than this (log units) below the top of its box."""
+"""Those starts are added when the loop's low-pass lies more than this (log units) below the top of its box..."""
+RESONANT_ZETA = 1.0 / math.sqrt(2.0)
+"""... and its damping is below this: it peaks (a shaping element, not a roll-off)."""
 KP_RANGE = 10.0
 """``kp`` stays within this factor of the loop's it starts from."""
 FILTER_HZ_LO = 50.0
@@ -281,9 +283,9 @@ def add_shaping_filters(
 
     starts = [problem.start_at(filters) for filters in filter_starts(n_filters)]
     lp_top = math.log(upper[3])
-    if problem.lo[3] < lp_top and abs(starts[0][3] - lp_top) > LOWPASS_APART:
-        # the loop's low-pass may be doing a filter's job (a resonant one below the disturbance): the filters
-        # start again with it out of their way
+    if abs(starts[0][3] - lp_top) > LOWPASS_APART and loop.lowpass.zeta < RESONANT_ZETA:
+        # the loop's low-pass is doing a filter's job (a resonant one, below the disturbance): the filters start
+        # again with it out of their way
         for filters in filter_starts(n_filters):
             x0 = problem.start_at(filters)
             x0[3], x0[4] = lp_top, math.log(START_LOWPASS_ZETA)
