@@ -22,17 +22,14 @@ from ift_ros.core.tune.autotune import AUTOTUNE_MODE, autotune_placement
 from ift_ros.core.tune.disturbance_weights import disturbance_weights
 from ift_ros.core.tune.placement import Placement
 
-ORACLE_PICK = {
-    "kp": 117758.48135346809,
-    "fd_hz": 2.0,
-    "fi_hz": 0.11077663804015188,
-    "lowpass": (2249.9999999996608, 0.19511101844964193),
-    "notches": (
-        (1427.7678457034506, 0.006159984072381041, 1297.970768821431, 0.039743109781757525),
-        (135.08949411578456, 0.0010532383814796638, 148.59844352734947, 0.35107743690712695),
-    ),
-}
-"""The family oracle's pick on case 5 (its feedback; ``J_e`` 5.88e-19 m^2 with its least-squares feedforward)."""
+PICK_PID = (117758.48135346809, 2.0, 0.11077663804015188)
+PICK_LOWPASS = LowPass(2249.9999999996608, 0.19511101844964193)
+PICK_FILTERS = (
+    Notch(1427.7678457034506, 0.006159984072381041, 1297.970768821431, 0.039743109781757525),
+    Notch(135.08949411578456, 0.0010532383814796638, 148.59844352734947, 0.35107743690712695),
+)
+"""The family oracle's pick on case 5: ``kp, fd_hz, fi_hz``, low-pass and filters (``J_e`` 5.88e-19 m^2 with its
+least-squares feedforward)."""
 
 
 def _placement() -> tuple[Placement, ControllerParams, float]:
@@ -44,14 +41,8 @@ def _placement() -> tuple[Placement, ControllerParams, float]:
     placed = autotune_placement(frf, start, campaign)
     assert frf.noise is not None and placed.frf is not None
     w = disturbance_weights(frf.noise, placed.frf, start, placed.rigid.mass_kg)
-    pick = replace(
-        start,
-        kp=ORACLE_PICK["kp"],
-        fd_hz=ORACLE_PICK["fd_hz"],
-        fi_hz=ORACLE_PICK["fi_hz"],
-        lowpass=LowPass(*ORACLE_PICK["lowpass"]),
-        notches=tuple(Notch(*n) for n in ORACLE_PICK["notches"]),
-    )
+    kp, fd_hz, fi_hz = PICK_PID
+    pick = replace(start, kp=kp, fd_hz=fd_hz, fi_hz=fi_hz, lowpass=PICK_LOWPASS, notches=PICK_FILTERS)
     s_db = -20.0 * np.log10(np.abs(1.0 + realise(pick).response(w.f_hz) * w.plant))
     return placed, start, w.predicted_db(s_db)
 
