@@ -180,13 +180,11 @@ class ShapingProblem:
         self._on_judged = FeedbackResponse(base, names, judged.f_hz)
 
     def _seeded(self, fz_hz: tuple[float, ...]) -> ControllerParams:
-        zp = START_ZETA_P
-        added = tuple(Notch(f, START_DEPTH * zp, f, zp) for f in fz_hz)
-        return replace(self.loop, notches=self.loop.notches + added)
+        return replace(self.loop, notches=self.loop.notches + tuple(map(start_filter, fz_hz)))
 
     def start(self, fz_hz: tuple[float, ...]) -> FloatArray:
-        """The start with the filters' zeros at ``fz_hz`` (``fp = fz``, ``zeta_p`` 0.5, depth 0.3), inside the box."""
-        return self.start_at(self._seeded(fz_hz).notches[len(self.loop.notches) :])
+        """The start with the filters' zeros at ``fz_hz`` (:func:`start_filter`), inside the box."""
+        return self.start_at(tuple(map(start_filter, fz_hz)))
 
     def start_at(self, filters: tuple[Notch, ...]) -> FloatArray:
         """The start with the added filters at ``filters`` (``n_filters`` of them), held to the box."""
@@ -216,11 +214,14 @@ class ShapingProblem:
             return None
 
 
+def start_filter(fz_hz: float) -> Notch:
+    """A start's added filter with its zero at ``fz_hz``: ``fp = fz``, ``zeta_p`` 0.5, depth 0.3."""
+    return Notch(fz_hz, START_DEPTH * START_ZETA_P, fz_hz, START_ZETA_P)
+
+
 def filter_starts(n_filters: int) -> list[tuple[Notch, ...]]:
-    """The added filters of each start: the filters at :data:`START_HZ` (``fp = fz``, ``zeta_p`` 0.5, depth 0.3),
-    one at each, two at each pair."""
-    generic = [Notch(f, START_DEPTH * START_ZETA_P, f, START_ZETA_P) for f in START_HZ]
-    return list(itertools.combinations(generic, n_filters))
+    """The added filters of each start: :func:`start_filter` at :data:`START_HZ`, one at each, two at each pair."""
+    return list(itertools.combinations(map(start_filter, START_HZ), n_filters))
 
 
 def passes_at(
@@ -275,7 +276,6 @@ def add_shaping_filters(
     ShapedLoop or None
         The lowest predicted error that passes; ``None`` when no start ends in a design that passes.
     """
-
     problem = ShapingProblem(loop, n_filters, weights, judged, ratio_max=ratio_max, lower=lower, upper=upper)
 
     def on(points: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
@@ -286,8 +286,8 @@ def add_shaping_filters(
     if abs(starts[0][3] - lp_top) > LOWPASS_APART and loop.lowpass.zeta < RESONANT_ZETA:
         # the loop's low-pass is doing a filter's job (a resonant one, below the disturbance): the filters start
         # again with it out of their way
-        for filters in filter_starts(n_filters):
-            x0 = problem.start_at(filters)
+        for generic in list(starts):
+            x0 = generic.copy()
             x0[3], x0[4] = lp_top, math.log(START_LOWPASS_ZETA)
             starts.append(np.clip(x0, problem.lo, problem.hi))
     found = lowest_of_starts(
