@@ -12,8 +12,10 @@ data rather than of the path to it:
   from there can cross into another basin: a rounding difference of 1e-14 in the FRF moved a shaping filter from
   1288 Hz to 322 Hz on AVX2 kernels (``tests/core/tune/test_shaping.py``); searched to 1e-6 dB it stays;
 * a polish stops once the objective falls by less than its own rounding, which fixes the argument along a flat
-  direction only to about 1e-6 relative; the Newton finish on the gradient fixes it to about 1e-11 on the same
-  test, and ``benchmarks/placement_rounding.py`` measures the placement of the modal stages move by at most 4.9e-8.
+  direction only to about 1e-6 relative, or on a failed line search where several margins and bounds meet; the
+  Newton finish on the KKT system of its active set (:func:`newton_finish`) fixes it to about 1e-11 on the same
+  test, and ``benchmarks/placement_rounding.py`` measures the placement of the modal stages move by at most
+  1.2e-13.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+import scipy.linalg
 
 from ift_ros.core.model.lti import FloatArray
 
@@ -32,7 +36,7 @@ SEARCH_FTOL = 1e-6
 """SLSQP's accuracy goal (dB) while searching from each start: enough to rank the ends, and to end each search in
 its own basin whatever the rounding (the module docstring)."""
 POLISH_FTOL = 1e-14
-"""Its goal (dB) for the answer, before :func:`newton_finish`: together they move the argument by at most 4.9e-8
+"""Its goal (dB) for the answer, before :func:`newton_finish`: together they move the argument by at most 1.2e-13
 relative with the FRF's rounding (the module docstring), within
 :data:`~ift_ros.core.study.crosscheck.OPTIMISED_REL_TOLERANCE`."""
 NEAR_DB = 0.01
@@ -44,14 +48,27 @@ SAME_BASIN = 1e-2
 """Ends closer than this (largest difference of a coordinate, log units) polish to the same point: one is kept."""
 OUTSIDE = 1e3
 """Objective and negative margin reported where the evaluation is not admissible (dB)."""
-NEWTON_STEPS = 2
-"""Newton steps on the reduced gradient after a polish (:func:`newton_finish`)."""
+NEWTON_STEPS = 6
+"""Most Newton steps on the KKT system after a polish (:func:`newton_finish`; two or three reach
+:data:`NEWTON_CONVERGED` from SLSQP's end)."""
+NEWTON_CONVERGED = 1e-12
+"""A Newton step under this in every coordinate ends the finish (the design's coordinates, log units)."""
 ACTIVE_DB = 1e-7
 """A margin within this much (dB) of :data:`GUARD_DB` counts as an active constraint of the polished answer."""
+ON_BOUND = 1e-9
+"""A coordinate within this of a bound (log units) lies on it: SLSQP ends on a bound only to its rounding."""
+INDEPENDENT = 1e-9
+"""Active margin rows whose pivot falls below this times the largest (QR with pivoting) depend on the others."""
+WRONG_SIGN = 1e-9
+"""A multiplier of the wrong sign by more than this times the gradient's largest coordinate releases its margin
+or bound."""
 NEWTON_STEP_MAX = 1e-3
-"""Largest coordinate of a Newton step kept (a longer one is not a correction of a polished answer)."""
+"""Largest coordinate of the finish's move kept (a longer one is not a correction of a polished answer)."""
+NEWTON_RISE_DB = 1e-9
+"""How much (dB) the finish may raise the objective: holding the active margins on :data:`GUARD_DB` from SLSQP's
+end (within about 1e-10 dB of it) costs their multipliers times that."""
 NEWTON_DIFFERENCE = 1e-6
-"""The step of the gradient's differences that give the reduced Hessian (in the design's coordinates)."""
+"""The step of the gradient's differences that give the Lagrangian's Hessian (in the design's coordinates)."""
 
 Evaluation = tuple[float, FloatArray, FloatArray, FloatArray]
 """Objective (dB), its gradient (n,), the margins (G,) and their Jacobian (G, n)."""
@@ -142,17 +159,31 @@ def slsqp_design(
 def newton_finish(
     at: Callable[[FloatArray], Evaluation | None], x: FloatArray, lo: FloatArray, hi: FloatArray, n_constraints: int
 ) -> FloatArray:
-    """``x``, a polished SLSQP answer, moved to where the objective's gradient vanishes on its active constraints.
+    """``x``, a polished SLSQP answer, moved to the KKT point of its active set: where the gradient of the
+    Lagrangian vanishes and every active margin is :data:`GUARD_DB`.
 
     SLSQP stops once the objective falls by less than its own rounding (about 1e-15 of a few tens of dB), which
     fixes the argument along a direction of curvature ``c`` (dB per unit squared) only to about
     ``sqrt(1e-14 / c)``: 1e-6 relative for a filter's damping on a flat optimum, so another rounding of the same
-    data ends elsewhere by more than a retune allows. The gradient there is known to far better than that. Up to
-    :data:`NEWTON_STEPS` Newton steps solve ``Z^T g(x + Z d) = 0`` for ``d``, ``Z`` the null space of the active
-    constraints' rows (margins within :data:`ACTIVE_DB` of :data:`GUARD_DB`, bounds reached), the reduced
-    Hessian from differences of the gradient. A step is kept only when the reduced Hessian is positive definite,
-    the step is a correction (at most :data:`NEWTON_STEP_MAX` in every coordinate), every margin stays above half
-    of :data:`GUARD_DB` and the objective does not rise beyond its rounding; otherwise ``x`` stands.
+    data ends elsewhere by more than a retune allows. It may also stop on a failed line search where several
+    margins and bounds meet (a shaping filter reshaping a notch on a mode). The KKT point of the active set is a
+    property of the data, wherever SLSQP stopped near it:
+
+    * the active set (:func:`_active_set`): margins within :data:`ACTIVE_DB` of :data:`GUARD_DB`, coordinates
+      within :data:`ON_BOUND` of a bound (put on it), rows that depend on the others dropped, and a margin or
+      bound whose multiplier has the wrong sign released, one at a time;
+    * the Hessian of the Lagrangian on the free coordinates, from differences of its gradient
+      (:data:`NEWTON_DIFFERENCE`) at SLSQP's multipliers: the objective's own Hessian misses the margins'
+      curvature, which near a mode is what holds the answer (its reduced Hessian can be indefinite where the
+      Lagrangian's is not);
+    * up to :data:`NEWTON_STEPS` Newton steps on the KKT system with that Hessian held (a chord method: its fixed
+      point, the KKT point, does not depend on the Hessian's differences), until a step is under
+      :data:`NEWTON_CONVERGED` in every coordinate.
+
+    The end is kept only when the steps converged, the Lagrangian's reduced Hessian is positive definite (a
+    minimum on the active set), the end is a correction (at most :data:`NEWTON_STEP_MAX` from ``x`` in every
+    coordinate), every margin stays above half of :data:`GUARD_DB` and the objective rises by at most
+    :data:`NEWTON_RISE_DB` (what holding the active margins on :data:`GUARD_DB` costs); otherwise ``x`` stands.
 
     Parameters
     ----------
@@ -165,40 +196,114 @@ def newton_finish(
     -------
     ndarray, shape (n,)
     """
+    x = np.asarray(x, dtype=float)
     here = at(x)
+    if here is None or len(here[2]) != n_constraints:
+        return x
+    y = np.where(x - lo < ON_BOUND, lo, np.where(hi - x < ON_BOUND, hi, x))
+    start = at(y)
+    if start is None:
+        return x
+    rows, free, lam = _active_set(y, lo, hi, start)
+    if not free.size:
+        return x
+    hessian = _lagrangian_hessian(at, y, free, rows, lam, start)
+    if hessian is None:
+        return x
+    a = start[3][np.ix_(rows, free)]
+    z = np.linalg.svd(a)[2][rows.size :].T if rows.size else np.eye(free.size)
+    if z.shape[1] and np.linalg.eigvalsh(z.T @ hessian @ z)[0] <= 0.0:
+        return x
+    kkt = np.block([[hessian, -a.T], [a, np.zeros((rows.size, rows.size))]])
+    there = start
     for _ in range(NEWTON_STEPS):
-        if here is None:
+        _, grad, margins, jac = there
+        rhs = np.concatenate([-grad[free], GUARD_DB - margins[rows]])
+        kkt[free.size :, : free.size] = jac[np.ix_(rows, free)]
+        kkt[: free.size, free.size :] = -jac[np.ix_(rows, free)].T
+        try:
+            step = np.linalg.solve(kkt, rhs)[: free.size]
+        except np.linalg.LinAlgError:
             return x
-        objective, grad, margins, jac = here
-        rows = [jac[i] for i in range(n_constraints) if margins[i] - GUARD_DB < ACTIVE_DB]
-        rows += [np.eye(len(x))[j] for j in range(len(x)) if x[j] <= lo[j] or x[j] >= hi[j]]
-        if rows:
-            _, sv, vt = np.linalg.svd(np.array(rows))
-            rank = int(np.sum(sv > 1e-10 * sv[0]))
-            z = vt[rank:].T
-        else:
-            z = np.eye(len(x))
-        if z.shape[1] == 0:
+        y = y.copy()
+        y[free] += step
+        if np.any(y < lo) or np.any(y > hi) or np.max(np.abs(y - x)) > NEWTON_STEP_MAX:
             return x
-        gz = z.T @ grad
-        hz = np.empty((z.shape[1], z.shape[1]))
-        for k in range(z.shape[1]):
-            moved = at(x + NEWTON_DIFFERENCE * z[:, k])
-            if moved is None:
+        moved = at(y)
+        if moved is None:
+            return x
+        there = moved
+        if np.max(np.abs(step)) < NEWTON_CONVERGED:
+            if np.min(there[2]) < 0.5 * GUARD_DB or there[0] > here[0] + NEWTON_RISE_DB:
                 return x
-            hz[:, k] = (z.T @ moved[1] - gz) / NEWTON_DIFFERENCE
-        hz = 0.5 * (hz + hz.T)
-        if np.linalg.eigvalsh(hz)[0] <= 0.0:
-            return x
-        step = z @ np.linalg.solve(hz, -gz)
-        if np.max(np.abs(step)) > NEWTON_STEP_MAX:
-            return x
-        x_new = np.clip(x + step, lo, hi)
-        there = at(x_new)
-        if there is None or np.min(there[2]) < 0.5 * GUARD_DB or there[0] > objective + 1e-12:
-            return x
-        x, here = x_new, there  # the next step starts from the evaluation just made (the memo may have dropped it)
+            return y
     return x
+
+
+def _active_set(
+    x: FloatArray, lo: FloatArray, hi: FloatArray, here: Evaluation
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]:
+    """The active margins (independent rows), the free coordinates and the margins' multipliers at ``x`` (on its
+    bounds where it is within :data:`ON_BOUND`), for :func:`newton_finish`.
+
+    A margin within :data:`ACTIVE_DB` of :data:`GUARD_DB` is active and a coordinate on a bound is fixed; a margin
+    row that depends on the others (rank of the rows, :data:`INDEPENDENT`) is dropped, as it adds no constraint at
+    first order; then the multipliers of ``gradient = J_A^T lam`` on the free coordinates (least squares), and
+    while one has the wrong sign (a margin's below zero, a bound's reduced gradient pointing into the box) the
+    worst is released and the multipliers taken again.
+    """
+    _, grad, margins, jac = here
+    rows = np.flatnonzero(margins - GUARD_DB < ACTIVE_DB)
+    at_lo, at_hi = x <= lo, x >= hi
+    if rows.size and not np.all(at_lo | at_hi):
+        a = jac[np.ix_(rows, np.flatnonzero(~(at_lo | at_hi)))]
+        r, pivots = scipy.linalg.qr(a.T, mode="r", pivoting=True)
+        d = np.abs(np.diag(r))
+        rank = int(np.sum(d > INDEPENDENT * d[0])) if d.size and d[0] > 0.0 else 0
+        rows = np.sort(rows[pivots[:rank]])
+    scale = float(np.max(np.abs(grad))) or 1.0
+    lam = np.zeros(0)
+    for _ in range(rows.size + len(x)):
+        free = np.flatnonzero(~(at_lo | at_hi))
+        a = jac[np.ix_(rows, free)]
+        lam = np.asarray(np.linalg.lstsq(a.T, grad[free], rcond=None)[0]) if rows.size else np.zeros(0)
+        reduced = grad - jac[rows].T @ lam
+        wrong = np.concatenate([-lam, np.where(at_lo, -reduced, 0.0) + np.where(at_hi, reduced, 0.0)])
+        k = int(np.argmax(wrong)) if wrong.size else 0
+        if not wrong.size or wrong[k] <= WRONG_SIGN * scale:
+            return rows, free, lam
+        if k < rows.size:
+            rows = np.delete(rows, k)
+        else:
+            at_lo[k - rows.size] = at_hi[k - rows.size] = False
+    return rows, np.flatnonzero(~(at_lo | at_hi)), lam
+
+
+def _lagrangian_hessian(
+    at: Callable[[FloatArray], Evaluation | None],
+    x: FloatArray,
+    free: npt.NDArray[np.intp],
+    rows: npt.NDArray[np.intp],
+    lam: FloatArray,
+    here: Evaluation,
+) -> FloatArray | None:
+    """The Hessian of ``objective - lam . margins[rows]`` on the ``free`` coordinates at ``x``, from forward
+    differences of its gradient (:data:`NEWTON_DIFFERENCE`), symmetrised; None where a difference leaves the
+    admissible designs."""
+
+    def gradient(e: Evaluation) -> FloatArray:
+        return np.asarray(e[1][free] - e[3][np.ix_(rows, free)].T @ lam)
+
+    g0 = gradient(here)
+    h = np.empty((free.size, free.size))
+    for k, j in enumerate(free):
+        y = x.copy()
+        y[j] += NEWTON_DIFFERENCE
+        moved = at(y)
+        if moved is None:
+            return None
+        h[:, k] = (gradient(moved) - g0) / NEWTON_DIFFERENCE
+    return 0.5 * (h + h.T)
 
 
 def lowest_of_starts(
