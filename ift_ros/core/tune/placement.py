@@ -274,6 +274,7 @@ def design_loop(
     filter_ratio_max: float = 1.1,
     admit: Callable[[ControllerParams, FrequencyResponse], bool] | None = None,
     unshaped: LoopDesign | None = None,
+    on_modes: tuple[Notch, ...] = (),
 ) -> LoopDesign | None:
     """The best loop of ``kp, fd_hz, fi_hz`` and low-pass frequency with ``notches`` (see the module docstring).
 
@@ -285,6 +286,7 @@ def design_loop(
     add_shaping_filters`, each ``fp / fz`` within ``filter_ratio_max``) when they lower the predicted error.
     ``admit``: a further check every shaped design must pass, given the design and ``frf`` (autotune's gate).
     ``unshaped``: this call's design without ``shaping`` when it is already known (only the filters are added).
+    ``on_modes``: the notches of the trusted resonances ``notches`` leaves out, where shaping filters start too.
     Returns ``None`` when no member of the PID family passes the gate with ``|S| <= S_b - margin`` on the FRF.
     """
     f = frf.f_hz
@@ -348,6 +350,7 @@ def design_loop(
             lower=lower,
             upper=upper,
             densify=densify,
+            on_modes=on_modes,
         )
         if shaped is not None and shaped.objective_db < design.objective_db:
             _, g_db, fc_found = _on_frf(shaped.params, f, p, sb)
@@ -675,6 +678,7 @@ def place_controller(
                 filter_ratio_max=filter_ratio_max,
                 admit=admit,
                 unshaped=unshaped,
+                on_modes=tuple(notch_of[i] for i in trusted if i not in chosen) if shaping else (),
             )
         return designs[key]
 

@@ -14,7 +14,8 @@ zero and pole frequency and damping free under autotune's structure rules (``1/r
 * coordinates: ``log kp, log fd, log fi, log lp_f, log lp_zeta``, then per filter ``log fz, log(fp/fz),
   log zeta_p, log(zeta_z/zeta_p)``, so the structure rules are the box's bounds;
 * SLSQP from each start (:func:`filter_starts`: the filters' zero frequencies on :data:`START_HZ`, ``fp = fz``,
-  ``zeta_p`` 0.5, depth 0.3; where the loop's low-pass lies well below the top of its box, the same again with the
+  ``zeta_p`` 0.5, depth 0.3, and a filter on each trusted resonance the loop leaves without a notch, as its notch;
+  where the loop's low-pass lies well below the top of its box, the filters at :data:`START_HZ` again with the
   low-pass at the top); the lowest predicted error whose design passes (``passes``: every point and the safety
   gate).
 
@@ -219,9 +220,23 @@ def start_filter(fz_hz: float) -> Notch:
     return Notch(fz_hz, START_DEPTH * START_ZETA_P, fz_hz, START_ZETA_P)
 
 
-def filter_starts(n_filters: int) -> list[tuple[Notch, ...]]:
-    """The added filters of each start: :func:`start_filter` at :data:`START_HZ`, one at each, two at each pair."""
-    return list(itertools.combinations(map(start_filter, START_HZ), n_filters))
+def filter_starts(n_filters: int, on_modes: tuple[Notch, ...] = ()) -> list[tuple[Notch, ...]]:
+    """The added filters of each start: :func:`start_filter` at :data:`START_HZ`, one at each, two at each pair;
+    then those with a filter on a mode: each of ``on_modes`` (a trusted resonance's notch) alone (one filter), or
+    with each later one of ``on_modes`` and with each filter at :data:`START_HZ` (two filters).
+
+    A mode's notch is a start because the filter the loop needs there is often that notch reshaped, not a notch
+    dropped: its pole moved off the zero (``fp / fz`` up to the structure rule's ratio), deeper or shallower, which
+    no start away from the mode reaches under the ``|S|`` constraint the mode makes sharp.
+    """
+    generic = list(map(start_filter, START_HZ))
+    starts = list(itertools.combinations(generic, n_filters))
+    for k, mode in enumerate(on_modes):
+        if n_filters == 1:
+            starts.append((mode,))
+        else:
+            starts += [(mode, other) for other in [*on_modes[k + 1 :], *generic]]
+    return starts
 
 
 def passes_at(
@@ -265,11 +280,13 @@ def add_shaping_filters(
     lower: tuple[float, ...],
     upper: tuple[float, ...],
     densify: Densify | None = None,
+    on_modes: tuple[Notch, ...] = (),
 ) -> ShapedLoop | None:
     """``loop`` with ``n_filters`` shaping filters added and redesigned (see the module docstring and
     :class:`ShapingProblem` for the parameters); ``passes``: whether a design passes on every judged point and
     the safety gate; ``densify``: the judged points with those added where a design breaks its limit between them
-    (:data:`Densify`).
+    (:data:`Densify`); ``on_modes``: the notches of the FRF's trusted resonances ``loop`` does not carry, each a
+    start of a filter too (:func:`filter_starts`).
 
     Returns
     -------
@@ -281,12 +298,12 @@ def add_shaping_filters(
     def on(points: JudgedPoints) -> Callable[[FloatArray], Evaluation | None]:
         return ShapingProblem(loop, n_filters, weights, points, ratio_max=ratio_max, lower=lower, upper=upper).evaluate
 
-    starts = [problem.start_at(filters) for filters in filter_starts(n_filters)]
+    starts = [problem.start_at(filters) for filters in filter_starts(n_filters, on_modes)]
     lp_top = math.log(upper[3])
     if abs(starts[0][3] - lp_top) > LOWPASS_APART and loop.lowpass.zeta < RESONANT_ZETA:
-        # the loop's low-pass is doing a filter's job (a resonant one, below the disturbance): the filters start
-        # again with it out of their way
-        for generic in list(starts):
+        # the loop's low-pass is doing a filter's job (a resonant one, below the disturbance): the filters at
+        # START_HZ start again with it out of their way
+        for generic in starts[: len(filter_starts(n_filters))]:
             x0 = generic.copy()
             x0[3], x0[4] = lp_top, math.log(START_LOWPASS_ZETA)
             starts.append(np.clip(x0, problem.lo, problem.hi))
