@@ -15,6 +15,7 @@ of the Tustin images when all factors use the same ``K``. The controller relies 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,16 +101,41 @@ def biquad_from_z(num_z: FloatArray, den_z: FloatArray) -> FloatArray:
 def sos_response(sos: FloatArray, f_hz: FloatArray, ts_s: float) -> ComplexArray:
     """Frequency response of a cascade of sections at ``f_hz``.
 
+    The same arithmetic as ``scipy.signal.sosfreqz`` at these frequencies (each section's numerator and
+    denominator by Horner's rule in ``z^-1``, divided, the sections multiplied in order), so the same numbers bit for
+    bit, written out with NumPy because the safety gate runs it in the controller, whose process then need not
+    import ``scipy.signal`` (about 1 s of CPU).
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+        ``b0, b1, b2, a0, a1, a2`` per section (``a0`` 1).
+    f_hz : ndarray, shape (n,)
+        Frequencies, Hz.
+    ts_s : float
+        Sample time, s.
+
     Returns
     -------
-    ndarray of complex, shape (len(f_hz),)
+    ndarray of complex, shape (n,)
     """
-    import scipy.signal as sig
-
     if len(sos) == 0:
         return np.ones(np.shape(f_hz), dtype=complex)
-    _, h = sig.sosfreqz(sos, worN=np.asarray(f_hz, dtype=float), fs=1.0 / ts_s)
+    w = 2 * math.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) / float(1.0 / ts_s)
+    zm1 = np.exp(-1j * w)
+    sections = np.asarray(sos, dtype=float)
+    h = 1.0 * (_horner(sections[0, :3], zm1) / _horner(sections[0, 3:], zm1))
+    for row in sections[1:]:
+        h *= _horner(row[:3], zm1) / _horner(row[3:], zm1)  # in place, as scipy: its loop rounds as scipy's does
     return np.asarray(h, dtype=complex)
+
+
+def _horner(c: FloatArray, x: ComplexArray) -> ComplexArray:
+    """``c[0] + c[1] x + c[2] x^2`` by Horner's rule, from a complex start as ``scipy.signal``'s ``freqz`` does."""
+    acc = np.full(x.shape, c[-1], dtype=complex)
+    for coefficient in c[-2::-1]:
+        acc = coefficient + acc * x
+    return acc
 
 
 def sos_is_stable(sos: FloatArray, *, margin: float = 0.0) -> bool:

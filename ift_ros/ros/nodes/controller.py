@@ -382,13 +382,9 @@ class ControllerNode(Node):
         self._control_pub.publish(ControlSample(experiment_id=m.experiment_id, index=m.index, u_fb_n=u))
 
 
-GATE_LIBRARIES = ("scipy.signal",)
-"""What the safety gate's first verdict imports (the loop's response on the FRF), loaded once the node is up."""
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the ``/controller`` node until Ctrl-C or SIGTERM."""
-    return run_nodes([ControllerNode], args, preload=GATE_LIBRARIES)
+    return run_nodes([ControllerNode], args)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ from rclpy.utilities import get_default_context, try_shutdown
 
 from ift_ros.errors import IftRosError, is_interrupt
 from ift_ros.ros.runtime.deaf import arm, block_deaf_signal
-from ift_ros.ros.runtime.preload import start_preload
 from ift_ros.ros.runtime.serve import shutdown_pool
 
 SHUTDOWN_BOUND_S = 6.0
@@ -128,7 +127,6 @@ def run_nodes(
     args: Sequence[str] | None = None,
     *,
     shutdown_bound_s: float = SHUTDOWN_BOUND_S,
-    preload: Sequence[str] = (),
 ) -> int:
     """Entry point of a node process: init, build the nodes, spin them in one executor, shut down cleanly.
 
@@ -136,9 +134,6 @@ def run_nodes(
     makes sure it does). The shutdown that follows is bounded by ``shutdown_bound_s`` (:func:`bound_exit`);
     ``kill -USR1`` dumps the threads' stacks at any time (:func:`dump_stacks_on_signal`). In tests, ``kill -USR2`` can
     make the process deaf (:mod:`~ift_ros.ros.runtime.deaf`).
-
-    ``preload`` names libraries the nodes' first requests need, imported in the background once the nodes are
-    built (:mod:`~ift_ros.ros.runtime.preload`).
 
     Returns 0 on a normal shutdown (Ctrl-C, SIGTERM, the launcher's SIGINT) and 2 when a node cannot be built
     (bad scenario, bad parameter override); the reason is logged, not a traceback.
@@ -157,7 +152,6 @@ def run_nodes(
             executor.add_node(node)
         if nodes:
             arm(nodes[0])
-        start_preload(preload)
         waker = ShutdownWaker(executor, get_default_context())
         try:
             executor.spin()

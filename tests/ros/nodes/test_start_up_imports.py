@@ -1,5 +1,6 @@
 """A node process starts without importing scipy's signal, optimize or stats packages or numba: they cost about
-2 s of CPU per process (a graph starts six), and the core imports each one where it is used."""
+2 s of CPU per process (a graph starts six), and the core imports each one where it is used; the controller's
+safety gate needs none of them."""
 
 from __future__ import annotations
 
@@ -53,3 +54,24 @@ def test_the_heavy_packages_load_when_a_simulation_needs_them() -> None:
     done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "scipy.signal" in done.stdout and "numba" in done.stdout, done.stdout
+
+
+def test_the_safety_gate_judges_without_them() -> None:
+    """The controller's gate (``core.tune.safety.judge`` on an FRF) loads none of them: a campaign's first apply
+    waits on that verdict within the tuner's ``apply_timeout_s``, and the controller process never pays the import."""
+    probe = (
+        "import dataclasses, sys\n"
+        "import numpy as np\n"
+        "from ift_ros.core.identify.frf import FrequencyResponse\n"
+        "from ift_ros.core.scenario import load_scenario\n"
+        "from ift_ros.core.tune.safety import GateSettings, judge\n"
+        "c = load_scenario('wafer_stage').controller\n"
+        "f = np.geomspace(1.0, 4000.0, 400)\n"
+        "frf = FrequencyResponse(f, 1.0 / (20.0 * (2j * np.pi * f) ** 2), np.ones_like(f))\n"
+        "verdict = judge(c, dataclasses.replace(c, kp=1.1 * c.kp), frf, GateSettings())\n"
+        "assert verdict is not None and verdict.safe, verdict\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", done.stdout
