@@ -240,13 +240,62 @@ def ss_from_z(num_z: FloatArray, den_z: FloatArray, ts_s: float) -> StateSpace:
 
 
 def zoh_from_s(num_s: FloatArray, den_s: FloatArray, ts_s: float) -> StateSpace:
-    """Zero-order-hold discretisation of a continuous transfer function (descending powers of ``s``)."""
-    import scipy.signal as sig
+    """Zero-order-hold discretisation of a continuous transfer function (descending powers of ``s``).
 
+    ``scipy.signal``'s ``tf2ss`` and ``cont2discrete(method="zoh")`` written out (:func:`_controllable_s` and
+    :func:`zoh`), the same numbers bit for bit, so that loading a scenario needs no ``scipy.signal`` (about 1 s of
+    CPU in every node process that loads one).
+    """
     num_s = np.atleast_1d(np.asarray(num_s, dtype=float))
     den_s = np.atleast_1d(np.asarray(den_s, dtype=float))
     if len(num_s) > len(den_s):
         raise InvalidParameterError("num_s", num_s.tolist(), "the transfer function must be proper")
-    am, bm, cm, dm = sig.tf2ss(num_s, den_s)
-    ad, bd, cd, dd, _ = sig.cont2discrete((am, bm, cm, dm), ts_s, method="zoh")
-    return StateSpace(np.asarray(ad), np.asarray(bd).ravel(), np.asarray(cd).ravel(), float(np.squeeze(dd)), ts_s)
+    am, bm, cm, dm = _controllable_s(num_s, den_s)
+    ad, bd = zoh(am, bm, ts_s)
+    return StateSpace(ad, bd.ravel(), cm.ravel(), float(dm), ts_s)
+
+
+def _controllable_s(num_s: FloatArray, den_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+    """``A, B (n, 1), C (1, n), D`` of ``num/den`` in ``s`` as ``scipy.signal.tf2ss`` builds them: leading zeros of
+    ``den`` trimmed, both divided by its first coefficient, leading numerator coefficients of magnitude up to 1e-14
+    taken as zeros, the numerator padded to the denominator's length."""
+    nonzero = np.flatnonzero(den_s)
+    if nonzero.size == 0:
+        raise InvalidParameterError("den_s", den_s.tolist(), "must have a non-zero coefficient")
+    den = den_s[nonzero[0] :]
+    num, den = num_s / den[0], den / den[0]
+    small = np.abs(num) <= 1e-14
+    lead = int(np.argmin(small)) if not small.all() else len(num) - 1
+    num = num[lead:]
+    k = len(den)
+    if len(num) > k:
+        raise InvalidParameterError("num_s", num_s.tolist(), "the transfer function must be proper")
+    num = np.concatenate([np.zeros(k - len(num)), num])
+    if k == 1:
+        return np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), float(num[0])
+    a = np.vstack([-den[None, 1:], np.eye(k - 2, k - 1)])
+    b = np.eye(k - 1, 1)
+    c = num[None, 1:] - np.outer(num[:1], den[1:])
+    return a, b, c, float(num[0])
+
+
+def zoh(a: FloatArray, b: FloatArray, ts_s: float) -> tuple[FloatArray, FloatArray]:
+    """``A_d, B_d`` of the zero-order-hold discretisation of ``x' = A x + B u`` over ``ts_s`` (s): the matrix
+    exponential of ``[[A, B], [0, 0]] ts_s``, as ``scipy.signal.cont2discrete(method="zoh")`` computes it.
+
+    Parameters
+    ----------
+    a : ndarray, shape (n, n)
+    b : ndarray, shape (n, m)
+
+    Returns
+    -------
+    a_d : ndarray, shape (n, n)
+    b_d : ndarray, shape (n, m)
+    """
+    from scipy import linalg
+
+    n, m = a.shape[0], b.shape[1]
+    em = np.vstack((np.hstack((a, b)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))
+    ms = linalg.expm(ts_s * em)[:n, :]
+    return np.asarray(ms[:, :n]), np.asarray(ms[:, n:])

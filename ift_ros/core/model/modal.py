@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ift_ros.core.declare import check_declared, from_mapping, group, setting
-from ift_ros.core.model.lti import FloatArray, StateSpace
+from ift_ros.core.model.lti import FloatArray, StateSpace, zoh
 from ift_ros.core.model.plants import TS_DEFAULT_S, DiscretePlant
 from ift_ros.errors import InvalidParameterError, ScenarioError
 
@@ -134,14 +134,12 @@ class ModalStage:
         InvalidParameterError
             If a field is out of range (:meth:`validated`).
         """
-        import scipy.signal as sig
-
         self.validated(ts_s)
         a, b, c = _modal_realisation(self)
-        ad, bd, cd, _, _ = sig.cont2discrete((a, b[:, None], c[None, :], np.zeros((1, 1))), ts_s, method="zoh")
+        ad, bd = zoh(a, b[:, None], ts_s)
         ad_m: FloatArray = np.asarray(ad, dtype=float)
         bd_v: FloatArray = np.asarray(bd, dtype=float).ravel()
-        cd_v: FloatArray = np.asarray(cd, dtype=float).ravel()
+        cd_v: FloatArray = np.asarray(c, dtype=float).ravel()
         nd = self.delay_samples(ts_s)
         if nd:  # u[k] -> shift register of nd states -> the plant's input
             n = ad_m.shape[0]

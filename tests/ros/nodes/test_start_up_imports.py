@@ -75,3 +75,18 @@ def test_the_safety_gate_judges_without_them() -> None:
     done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]", done.stdout
+
+
+def test_loading_any_shipped_scenario_loads_none_of_them() -> None:
+    """The controller, the orchestrator and the tuner load the scenario to read their part of it: its plant's
+    discretisation (``lti.zoh_from_s``, ``lti.zoh``) needs none of them."""
+    probe = (
+        "import sys\n"
+        "from ift_ros.core.scenario import load_scenario, shipped_scenarios\n"
+        "for name in shipped_scenarios():\n"
+        "    load_scenario(name)\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", done.stdout
