@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 
 from ift_ros.core.model.lti import FloatArray
 
@@ -256,6 +255,8 @@ def _active_set(
     rows = np.flatnonzero(margins - GUARD_DB < ACTIVE_DB)
     at_lo, at_hi = x <= lo, x >= hi
     if rows.size and not np.all(at_lo | at_hi):
+        import scipy.linalg  # here, not at the top: every node process imports this module through ros.convert
+
         a = jac[np.ix_(rows, np.flatnonzero(~(at_lo | at_hi)))]
         r, pivots = scipy.linalg.qr(a.T, mode="r", pivoting=True)
         d = np.abs(np.diag(r))

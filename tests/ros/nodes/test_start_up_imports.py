@@ -1,6 +1,6 @@
-"""A node process starts without importing scipy's signal, optimize or stats packages or numba: they cost about
-2 s of CPU per process (a graph starts six), and the core imports each one where it is used; the controller's
-safety gate needs none of them."""
+"""A node process starts without importing scipy's signal, optimize, stats or linalg packages or numba: they cost
+about 2 s of CPU per process (a graph starts six; scipy.linalg alone 0.1 s), and the core imports each one where it
+is used; the controller's safety gate and a scenario's loading need none of them."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import sys
 
 from ift_ros.ros_env import child_env
 
-HEAVY = ("scipy.signal", "scipy.optimize", "scipy.stats", "numba")
+HEAVY = ("scipy.signal", "scipy.optimize", "scipy.stats", "scipy.linalg", "numba")
 STARTED = (
     "ift_ros.ros.nodes.stage",
     "ift_ros.ros.nodes.controller",
@@ -34,7 +34,7 @@ print(json.dumps(seen))
 """
 
 
-def test_no_node_module_imports_scipy_signal_optimize_stats_or_numba() -> None:
+def test_no_node_module_imports_scipy_signal_optimize_stats_linalg_or_numba() -> None:
     done = subprocess.run([sys.executable, "-c", PROBE], env=child_env(), capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     loaded = {name: heavy for name, heavy in json.loads(done.stdout).items() if heavy}
@@ -79,13 +79,13 @@ def test_the_safety_gate_judges_without_them() -> None:
 
 def test_loading_any_shipped_scenario_loads_none_of_them() -> None:
     """The controller, the orchestrator and the tuner load the scenario to read their part of it: its plant's
-    discretisation (``lti.zoh_from_s``, ``lti.zoh``) needs none of them."""
+    discretisation (``lti.zoh_from_s``, ``lti.zoh``) needs none of them but ``scipy.linalg`` (its ``expm``)."""
     probe = (
         "import sys\n"
         "from ift_ros.core.scenario import load_scenario, shipped_scenarios\n"
         "for name in shipped_scenarios():\n"
         "    load_scenario(name)\n"
-        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules and m != 'scipy.linalg'))\n"
     )
     done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
