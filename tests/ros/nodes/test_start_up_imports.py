@@ -34,33 +34,42 @@ print(json.dumps(seen))
 """
 
 
-def test_no_node_module_imports_scipy_signal_optimize_stats_linalg_or_numba() -> None:
-    done = subprocess.run([sys.executable, "-c", PROBE], env=child_env(), capture_output=True, text=True, timeout=60)
+def _run(code: str, timeout_s: float = 120.0) -> str:
+    """``code`` run in a fresh interpreter with a node's environment: its standard output (it must exit 0)."""
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=child_env(), capture_output=True, text=True, timeout=timeout_s
+    )
     assert done.returncode == 0, done.stderr
-    loaded = {name: heavy for name, heavy in json.loads(done.stdout).items() if heavy}
+    return done.stdout
+
+
+def _heavy_after(code: str) -> list[str]:
+    """The packages of :data:`HEAVY` loaded once ``code`` has run in a fresh interpreter."""
+    out = _run(code + f"\nimport sys, json\nprint(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))\n")
+    return [str(m) for m in json.loads(out)]
+
+
+def test_no_node_module_imports_scipy_signal_optimize_stats_linalg_or_numba() -> None:
+    loaded = {name: heavy for name, heavy in json.loads(_run(PROBE, timeout_s=60.0)).items() if heavy}
     assert loaded == {}, f"the first module that loads them: {next(iter(loaded.items()))}"
 
 
 def test_the_heavy_packages_load_when_a_simulation_needs_them() -> None:
     """The probe can see them: a simulated experiment (scenario, disturbance, compiled loop) loads them."""
-    probe = (
-        "import sys\n"
+    loaded = _heavy_after(
         "from ift_ros.core.scenario import load_scenario\n"
         "from ift_ros.core.emulate.testbed import SimulatedTestbed\n"
         "sc = load_scenario('mass_damper')\n"
         "SimulatedTestbed(sc.stage, sc.trajectory, sc.controller).run(experiment_id=1, duration_s=0.01)\n"
-        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
     )
-    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert "scipy.signal" in done.stdout and "numba" in done.stdout, done.stdout
+    assert "scipy.signal" in loaded and "numba" in loaded, loaded
 
 
 def test_the_safety_gate_judges_without_them() -> None:
     """The controller's gate (``core.tune.safety.judge`` on an FRF) loads none of them: a campaign's first apply
     waits on that verdict within the tuner's ``apply_timeout_s``, and the controller process never pays the import."""
-    probe = (
-        "import dataclasses, sys\n"
+    loaded = _heavy_after(
+        "import dataclasses\n"
         "import numpy as np\n"
         "from ift_ros.core.identify.frf import FrequencyResponse\n"
         "from ift_ros.core.scenario import load_scenario\n"
@@ -70,23 +79,16 @@ def test_the_safety_gate_judges_without_them() -> None:
         "frf = FrequencyResponse(f, 1.0 / (20.0 * (2j * np.pi * f) ** 2), np.ones_like(f))\n"
         "verdict = judge(c, dataclasses.replace(c, kp=1.1 * c.kp), frf, GateSettings())\n"
         "assert verdict is not None and verdict.safe, verdict\n"
-        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
     )
-    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "[]", done.stdout
+    assert loaded == [], loaded
 
 
 def test_loading_any_shipped_scenario_loads_none_of_them() -> None:
     """The controller, the orchestrator and the tuner load the scenario to read their part of it: its plant's
     discretisation (``lti.zoh_from_s``, ``lti.zoh``) needs none of them but ``scipy.linalg`` (its ``expm``)."""
-    probe = (
-        "import sys\n"
+    loaded = _heavy_after(
         "from ift_ros.core.scenario import load_scenario, shipped_scenarios\n"
         "for name in shipped_scenarios():\n"
         "    load_scenario(name)\n"
-        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules and m != 'scipy.linalg'))\n"
     )
-    done = subprocess.run([sys.executable, "-c", probe], env=child_env(), capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "[]", done.stdout
+    assert [m for m in loaded if m != "scipy.linalg"] == [], loaded
