@@ -303,7 +303,7 @@ def add_shaping_filters(
     if abs(starts[0][3] - lp_top) > LOWPASS_APART and loop.lowpass.zeta < RESONANT_ZETA:
         # the loop's low-pass is doing a filter's job (a resonant one, below the disturbance): the filters at
         # START_HZ start again with it out of their way
-        for generic in starts[: len(filter_starts(n_filters))]:
+        for generic in starts[: math.comb(len(START_HZ), n_filters)]:  # filter_starts lists them first
             x0 = generic.copy()
             x0[3], x0[4] = lp_top, math.log(START_LOWPASS_ZETA)
             starts.append(np.clip(x0, problem.lo, problem.hi))
